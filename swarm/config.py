@@ -1,0 +1,237 @@
+"""Run configuration: the TOML schema, its defaults and its validation.
+
+Every number the paper leaves open lives here with a default; the reasons for
+each default are in ``configs/README.md``. :func:`load_config` turns any
+problem into a :class:`ConfigError` whose message is one line naming the file,
+the key and the reason.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from swarm.model.apf import ApfParams
+from swarm.model.gotopose import GoToPoseGains, eq15_violations
+
+Num = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+Pos = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
+NonNeg = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0)]
+Point = Annotated[list[Num], Field(min_length=2, max_length=2)]
+Pose = Annotated[list[Num], Field(min_length=3, max_length=3)]
+
+
+class ConfigError(ValueError):
+    """A config problem, already formatted as ``file: key: reason``."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SimSection(_Section):
+    dt: Pos = 0.05
+    max_time_s: Pos = 600.0
+    seed: Annotated[int, Field(strict=True, ge=0)] = 0
+
+
+class WorldSection(_Section):
+    obstacles: list[Point] = []
+    bounds: Annotated[list[Num], Field(min_length=4, max_length=4)] | None = None
+    robot_radius: Pos = 0.15
+    bounds_margin: NonNeg = 3.0
+
+    @model_validator(mode="after")
+    def _bounds_ordered(self) -> WorldSection:
+        if self.bounds is not None and not (
+            self.bounds[0] < self.bounds[2] and self.bounds[1] < self.bounds[3]
+        ):
+            raise ValueError("bounds must be [xmin, ymin, xmax, ymax] with xmin < xmax, ymin < ymax")
+        return self
+
+
+class PlannerSection(_Section):
+    connectivity: Literal[4, 8] = 8
+    inflation_m: NonNeg | None = None  # default: the robot radius
+
+
+class LeaderSection(_Section):
+    start: Pose
+    goal: Pose
+    k_rho: Num = 0.5
+    k_alpha: Num = 1.5
+    k_beta: Num = -0.4
+    v_max: Pos = 0.3
+    omega_max: Pos = 1.0
+    waypoint_radius_m: Pos = 0.3
+    goal_tolerance_m: Pos = 0.01
+    goal_tolerance_rad: Pos = 0.01
+    allow_reverse: bool = True
+
+    @model_validator(mode="after")
+    def _eq15(self) -> LeaderSection:
+        problems = eq15_violations(self.k_rho, self.k_alpha, self.k_beta)
+        if problems:
+            raise ValueError("gains violate eq. 15: " + "; ".join(problems))
+        return self
+
+
+class ApfSection(_Section):
+    k_att: Pos = 0.5
+    k_rep: NonNeg = 0.05
+    eps0_obstacle_m: Pos = 0.6
+    eps0_robot_m: Pos = 0.8
+    v_max: Pos = 0.6
+    omega_max: Pos = 2.0
+    heading_gain: Pos = 2.0
+    stop_tolerance_m: Pos = 0.01
+    speed_alignment: Literal["cosine", "none"] = "cosine"
+
+
+class FollowerSection(_Section):
+    id: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")] | None = None
+    start: Pose
+    d: Pos
+    phi: Num
+
+
+class PaperSection(_Section):
+    final_leader: Pose | None = None
+    final_followers: list[Pose] = []
+    duration_s: Pos | None = None
+    figure: str | None = None
+
+
+class Config(_Section):
+    name: str = "run"
+    description: str = ""
+    sim: SimSection = SimSection()
+    world: WorldSection = WorldSection()
+    planner: PlannerSection = PlannerSection()
+    leader: LeaderSection
+    apf: ApfSection = ApfSection()
+    followers: list[FollowerSection] = []
+    paper: PaperSection | None = None
+
+    # ---- derived views used by the model layer ----------------------------
+    @property
+    def follower_ids(self) -> list[str]:
+        return [f.id or f"f{i + 1}" for i, f in enumerate(self.followers)]
+
+    @property
+    def robot_ids(self) -> list[str]:
+        return ["leader", *self.follower_ids]
+
+    @property
+    def bounds(self) -> list[float]:
+        if self.world.bounds is not None:
+            return list(self.world.bounds)
+        pts = [self.leader.start[:2], self.leader.goal[:2]]
+        pts += [f.start[:2] for f in self.followers] + [list(o) for o in self.world.obstacles]
+        m = self.world.bounds_margin
+        return [min(p[0] for p in pts) - m, min(p[1] for p in pts) - m,
+                max(p[0] for p in pts) + m, max(p[1] for p in pts) + m]
+
+    @property
+    def inflation(self) -> float:
+        p = self.planner.inflation_m
+        return self.world.robot_radius if p is None else p
+
+    def gains(self) -> GoToPoseGains:
+        ld = self.leader
+        return GoToPoseGains(ld.k_rho, ld.k_alpha, ld.k_beta, ld.v_max, ld.omega_max,
+                             ld.waypoint_radius_m, ld.goal_tolerance_m, ld.goal_tolerance_rad,
+                             ld.allow_reverse)
+
+    def apf_params(self) -> ApfParams:
+        a = self.apf
+        return ApfParams(a.k_att, a.k_rep, a.eps0_obstacle_m, a.eps0_robot_m, a.v_max,
+                         a.omega_max, a.heading_gain, a.stop_tolerance_m, a.speed_alignment)
+
+
+def _format_loc(loc: tuple[Any, ...]) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "(top level)"
+
+
+def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
+    """Checks that need more than one key; returns (key, reason) or None."""
+    from swarm.model.grid import OccupancyGrid, PlanningError, plan_path, point_to_cells_distance
+    import numpy as np
+
+    ids = cfg.follower_ids
+    if len(set(ids)) != len(ids) or "leader" in ids:
+        return "followers", f"follower ids must be unique and not 'leader' (got {ids})"
+    obstacles = np.array(cfg.world.obstacles, dtype=float).reshape(-1, 2)
+    r = cfg.world.robot_radius
+    starts = [("leader.start", cfg.leader.start)] + [
+        (f"followers[{i}].start", f.start) for i, f in enumerate(cfg.followers)]
+    xmin, ymin, xmax, ymax = cfg.bounds
+    for key, p in [*starts, ("leader.goal", cfg.leader.goal)]:
+        if not (xmin <= p[0] <= xmax and ymin <= p[1] <= ymax):
+            return key, f"{p[:2]} is outside world.bounds {cfg.bounds}"
+        if len(obstacles) and point_to_cells_distance(p[0], p[1], obstacles).min() < r:
+            return key, f"{p[:2]} is inside an obstacle (closer than robot_radius {r} m to a cell)"
+    for a in range(len(starts)):
+        for b in range(a + 1, len(starts)):
+            pa, pb = starts[a][1], starts[b][1]
+            if math.dist(pa[:2], pb[:2]) < 2 * r:
+                return starts[b][0], f"robot overlaps {starts[a][0]} at the start"
+    grid = OccupancyGrid.from_bounds(cfg.bounds, cfg.world.obstacles, cfg.inflation)
+    try:
+        plan_path(grid, cfg.leader.start[:2], cfg.leader.goal[:2], cfg.planner.connectivity)
+    except PlanningError as exc:
+        return "leader.goal", str(exc)
+    if cfg.paper is not None and cfg.paper.final_followers and \
+            len(cfg.paper.final_followers) != len(cfg.followers):
+        return "paper.final_followers", (
+            f"has {len(cfg.paper.final_followers)} poses for {len(cfg.followers)} followers")
+    return None
+
+
+def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
+    """Validate a parsed TOML document; raises :class:`ConfigError`."""
+    try:
+        cfg = Config.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = tuple(p for p in err["loc"] if p not in ("function-after",))
+        msg = err["msg"]
+        if msg.startswith("Value error, "):
+            msg = msg[len("Value error, "):]
+        if err["type"] == "missing":
+            msg = "required key is missing"
+        elif err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        more = f" (and {len(exc.errors()) - 1} more problem(s))" if len(exc.errors()) > 1 else ""
+        raise ConfigError(f"{source}: {_format_loc(loc)}: {msg}{more}") from None
+    problem = _semantic_checks(cfg)
+    if problem is not None:
+        raise ConfigError(f"{source}: {problem[0]}: {problem[1]}")
+    return cfg
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate a TOML config file; raises :class:`ConfigError`."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: TOML syntax: {exc}") from None
+    cfg = parse_config(data, str(path))
+    if cfg.name == "run" and "name" not in data:
+        cfg = cfg.model_copy(update={"name": path.stem})
+    return cfg

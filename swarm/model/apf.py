@@ -1,0 +1,97 @@
+"""The followers' artificial potential field controller (paper Algorithm 1).
+
+Attraction to the formation slot X_D (eq. 18): F_att = K_att (X_D − X_R).
+Repulsion from every obstacle cell and every other robot closer than its
+influence distance ε0 (eqs. 19–20, Algorithm 1 line 7):
+
+    F_rep = K_rep Σ (1/ε_i³)(1/ε0 − 1/ε_i) (X_oi − X_R),   ε_i ≤ ε0
+
+For an obstacle cell ε_i is the distance to the nearest point of its 1 m
+square and X_oi that point (a point obstacle at the cell centre would let a
+robot graze the cell's corners); for a robot, ε_i is the centre distance.
+Obstacles and robots have separate ε0 (see configs/README.md for why).
+
+Command (Algorithm 1 lines 10–12): v = min(‖F_tot‖, v_max), ω the heading error
+towards F_tot, saturated at ω_max. Two documented refinements, each a config
+switch: ``heading_gain`` scales the heading error (Algorithm 1 uses 1 s⁻¹), and
+``speed_alignment = "cosine"`` multiplies v by max(0, cos e_θ) so that a robot
+whose force points behind it turns before it drives (Algorithm 1 would drive on
+at v_max while turning, into whatever repels it). Within ``stop_tolerance`` of
+the slot the robot stops (Algorithm 1 line 1, ρ > δ).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from swarm.model.grid import point_to_cells_distance
+from swarm.model.kinematics import Pose, wrap_angle
+
+
+@dataclass(frozen=True)
+class ApfParams:
+    k_att: float
+    k_rep: float
+    eps0_obstacle: float
+    eps0_robot: float
+    v_max: float
+    omega_max: float
+    heading_gain: float
+    stop_tolerance: float
+    speed_alignment: str = "cosine"  # or "none" (Algorithm 1 as printed)
+
+
+def _repulsion(x: float, y: float, points: np.ndarray, dists: np.ndarray, eps0: float,
+               k_rep: float) -> tuple[float, float]:
+    near = (dists <= eps0) & (dists > 1e-9)
+    if not near.any():
+        return 0.0, 0.0
+    eps = dists[near]
+    scale = k_rep * (1.0 / eps**3) * (1.0 / eps0 - 1.0 / eps)  # ≤ 0 inside ε0
+    fx = float(np.sum(scale * (points[near, 0] - x)))
+    fy = float(np.sum(scale * (points[near, 1] - y)))
+    return fx, fy
+
+
+def nearest_points_on_cells(x: float, y: float, centres: np.ndarray) -> np.ndarray:
+    """The nearest point of each 1 m cell square (N×2) to (x, y)."""
+    return np.column_stack([
+        np.clip(x, centres[:, 0] - 0.5, centres[:, 0] + 0.5),
+        np.clip(y, centres[:, 1] - 0.5, centres[:, 1] + 0.5),
+    ])
+
+
+def apf_force(pose: Pose, slot: tuple[float, float], obstacles: np.ndarray,
+              others: np.ndarray, p: ApfParams) -> tuple[float, float]:
+    """F_tot = F_att + F_rep (eq. 21) at the robot's position."""
+    x, y = pose[0], pose[1]
+    fx = p.k_att * (slot[0] - x)
+    fy = p.k_att * (slot[1] - y)
+    if len(obstacles):
+        near_pts = nearest_points_on_cells(x, y, obstacles)
+        rx, ry = _repulsion(x, y, near_pts, point_to_cells_distance(x, y, obstacles),
+                            p.eps0_obstacle, p.k_rep)
+        fx, fy = fx + rx, fy + ry
+    if len(others):
+        d = np.hypot(others[:, 0] - x, others[:, 1] - y)
+        rx, ry = _repulsion(x, y, others[:, :2], d, p.eps0_robot, p.k_rep)
+        fx, fy = fx + rx, fy + ry
+    return fx, fy
+
+
+def apf_command(pose: Pose, slot: tuple[float, float], obstacles: np.ndarray,
+                others: np.ndarray, p: ApfParams) -> tuple[float, float]:
+    """Algorithm 1: the (v, ω) command of one follower for one tick."""
+    if math.hypot(slot[0] - pose[0], slot[1] - pose[1]) <= p.stop_tolerance:
+        return 0.0, 0.0
+    fx, fy = apf_force(pose, slot, obstacles, others, p)
+    heading_error = wrap_angle(math.atan2(fy, fx) - pose[2])
+    v = min(math.hypot(fx, fy), p.v_max)
+    if p.speed_alignment == "cosine":
+        v *= max(0.0, math.cos(heading_error))
+    omega = p.heading_gain * heading_error
+    omega = math.copysign(min(abs(omega), p.omega_max), omega)
+    return v, omega

@@ -1,0 +1,55 @@
+"""Per-robot controllers built from a config: the leader and each follower.
+
+A controller sees only what a process on the bus sees: the poses of tick k
+(its own and the others'), and returns the command for tick k.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from swarm.config import Config
+from swarm.model.apf import apf_command
+from swarm.model.formation import formation_slot
+from swarm.model.gotopose import LeaderController
+from swarm.model.grid import OccupancyGrid, plan_path
+from swarm.model.kinematics import Pose
+
+Command = tuple[float, float]
+
+
+def plan_for(cfg: Config) -> list[tuple[float, float]]:
+    """The A* waypoints from the leader's start to its goal (the planner's job)."""
+    grid = OccupancyGrid.from_bounds(cfg.bounds, cfg.world.obstacles, cfg.inflation)
+    return plan_path(grid, cfg.leader.start[:2], cfg.leader.goal[:2], cfg.planner.connectivity)
+
+
+def make_leader(cfg: Config, waypoints: Sequence[Sequence[float]]) -> LeaderController:
+    return LeaderController(waypoints, cfg.leader.goal[2], cfg.gains())
+
+
+class FollowerController:
+    """Algorithm 1 for one follower, given everybody's poses of the tick."""
+
+    def __init__(self, cfg: Config, robot_id: str, d: float, phi: float) -> None:
+        self.robot_id = robot_id
+        self.d = d
+        self.phi = phi
+        self.params = cfg.apf_params()
+        self.obstacles = np.array(cfg.world.obstacles, dtype=float).reshape(-1, 2)
+
+    @classmethod
+    def from_config(cls, cfg: Config, index: int) -> FollowerController:
+        f = cfg.followers[index]
+        return cls(cfg, cfg.follower_ids[index], f.d, f.phi)
+
+    def slot(self, leader: Pose) -> tuple[float, float]:
+        return formation_slot(leader, self.d, self.phi)
+
+    def command(self, poses: Mapping[str, Pose]) -> Command:
+        me = poses[self.robot_id]
+        others = np.array([p for rid, p in poses.items() if rid != self.robot_id],
+                          dtype=float).reshape(-1, 3)
+        return apf_command(me, self.slot(poses["leader"]), self.obstacles, others, self.params)

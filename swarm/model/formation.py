@@ -1,0 +1,36 @@
+"""Formation slots and the paper's error metrics.
+
+Slot of follower i (checked against all seven of the paper's final poses):
+
+    p_i* = p_L − d_i [cos(θ_L − φ_i), sin(θ_L − φ_i)]
+
+so φ = 0 is straight behind the leader and, for θ_L = 0, a positive φ puts the
+slot at +y. Errors (paper §III-H): the leader's distance and wrapped heading
+error to its goal pose; a follower's |‖p_L − p_i‖ − d_i| and the wrapped
+difference between θ_L − atan2(y_L − y_i, x_L − x_i) and φ_i.
+"""
+
+from __future__ import annotations
+
+import math
+
+from swarm.model.kinematics import Pose, wrap_angle
+
+
+def formation_slot(leader: Pose, d: float, phi: float) -> tuple[float, float]:
+    angle = leader[2] - phi
+    return leader[0] - d * math.cos(angle), leader[1] - d * math.sin(angle)
+
+
+def follower_errors(leader: Pose, follower: Pose, d: float, phi: float) -> tuple[float, float]:
+    """(distance error m, angle error rad) of a follower, the paper's metric."""
+    dx, dy = leader[0] - follower[0], leader[1] - follower[1]
+    distance_error = abs(math.hypot(dx, dy) - d)
+    measured_phi = leader[2] - math.atan2(dy, dx)
+    return distance_error, abs(wrap_angle(measured_phi - phi))
+
+
+def leader_errors(leader: Pose, goal: Pose) -> tuple[float, float]:
+    """(distance m, wrapped heading error rad) from the leader to its goal pose."""
+    return (math.hypot(goal[0] - leader[0], goal[1] - leader[1]),
+            abs(wrap_angle(goal[2] - leader[2])))

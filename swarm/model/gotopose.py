@@ -1,0 +1,132 @@
+"""The leader's go-to-pose law (Siegwart et al., paper eqs. 4, 12 and 15).
+
+With ρ the distance to the target, γ the bearing of the target and θ_G the
+target heading (eq. 4):
+
+    α = wrap(γ − θ),  β = wrap(θ_G − γ),  v = k_ρ ρ,  ω = k_α α + k_β β
+
+which is locally exponentially stable for k_ρ > 0, k_β < 0, k_α > k_ρ (eq. 15).
+
+The leader visits the A* waypoints in turn. An intermediate waypoint's target
+heading is the direction of the next path segment, and the leader moves on once
+it is within ``waypoint_radius`` of it; the last waypoint is the goal pose. When
+a target lies behind the robot (|α| > π/2 when the target is taken up) the
+leader drives backwards to it, as Siegwart et al. prescribe, instead of spinning
+round; the direction is kept until the next waypoint so it cannot chatter at
+|α| = π/2. Once within the position tolerance of the goal, any heading error
+left is removed by turning in place. Outputs are saturated at v_max, ω_max.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from swarm.model.kinematics import Pose, wrap_angle
+
+
+@dataclass(frozen=True)
+class GoToPoseGains:
+    k_rho: float
+    k_alpha: float
+    k_beta: float
+    v_max: float
+    omega_max: float
+    waypoint_radius: float
+    goal_tolerance_m: float
+    goal_tolerance_rad: float
+    allow_reverse: bool = True
+
+
+def eq15_violations(k_rho: float, k_alpha: float, k_beta: float) -> list[str]:
+    """The conditions of eq. (15) that the gains break (empty when stable)."""
+    problems = []
+    if not k_rho > 0:
+        problems.append(f"k_rho must be > 0 (got {k_rho})")
+    if not k_beta < 0:
+        problems.append(f"k_beta must be < 0 (got {k_beta})")
+    if not k_alpha > k_rho:
+        problems.append(f"k_alpha must be > k_rho (got k_alpha={k_alpha}, k_rho={k_rho})")
+    return problems
+
+
+def _saturate(value: float, limit: float) -> float:
+    return max(-limit, min(limit, value))
+
+
+def go_to_pose(pose: Pose, target: Pose, gains: GoToPoseGains, reverse: bool) -> tuple[float, float]:
+    """One evaluation of eq. (12)'s control law towards ``target``."""
+    x, y, theta = pose
+    gx, gy, gtheta = target
+    rho = math.hypot(gx - x, gy - y)
+    gamma = math.atan2(gy - y, gx - x)
+    if reverse:
+        # A robot driving backwards is a forward robot whose heading is θ + π.
+        theta, gtheta = theta + math.pi, gtheta + math.pi
+    alpha = wrap_angle(gamma - theta)
+    beta = wrap_angle(gtheta - gamma)
+    v = gains.k_rho * rho
+    omega = gains.k_alpha * alpha + gains.k_beta * beta
+    if reverse:
+        v = -v
+    return _saturate(v, gains.v_max), _saturate(omega, gains.omega_max)
+
+
+class LeaderController:
+    """Follows A* waypoints to the goal pose with :func:`go_to_pose`."""
+
+    def __init__(self, waypoints: Sequence[Sequence[float]], goal_heading: float,
+                 gains: GoToPoseGains) -> None:
+        if len(waypoints) < 1:
+            raise ValueError("the leader needs at least one waypoint")
+        pts = [(float(p[0]), float(p[1])) for p in waypoints]
+        targets: list[Pose] = []
+        for k in range(1, len(pts)):
+            if k == len(pts) - 1:
+                heading = goal_heading
+            else:
+                nx, ny = pts[k + 1]
+                heading = math.atan2(ny - pts[k][1], nx - pts[k][0])
+            targets.append((pts[k][0], pts[k][1], heading))
+        if not targets:  # start == goal cell: only the final pose
+            targets.append((pts[0][0], pts[0][1], goal_heading))
+        self.targets = targets
+        self.gains = gains
+        self.index = 0
+        self.reverse: bool | None = None
+        self.arrived = False
+
+    @property
+    def target(self) -> Pose:
+        return self.targets[self.index]
+
+    def goal_errors(self, pose: Pose) -> tuple[float, float]:
+        gx, gy, gtheta = self.targets[-1]
+        return math.hypot(gx - pose[0], gy - pose[1]), abs(wrap_angle(gtheta - pose[2]))
+
+    def command(self, pose: Pose) -> tuple[float, float]:
+        """The (v, ω) command for the current pose; advances waypoints as reached."""
+        g = self.gains
+        while self.index < len(self.targets) - 1:
+            tx, ty, _ = self.targets[self.index]
+            if math.hypot(tx - pose[0], ty - pose[1]) > g.waypoint_radius:
+                break
+            self.index += 1
+            self.reverse = None
+        last = self.index == len(self.targets) - 1
+        if last:
+            dist, heading_err = self.goal_errors(pose)
+            if dist <= g.goal_tolerance_m:
+                if heading_err <= g.goal_tolerance_rad:
+                    self.arrived = True
+                    return 0.0, 0.0
+                # position reached first: turn in place onto the goal heading
+                return 0.0, _saturate(g.k_alpha * wrap_angle(self.target[2] - pose[2]),
+                                      g.omega_max)
+        self.arrived = False
+        if self.reverse is None:
+            alpha = wrap_angle(math.atan2(self.target[1] - pose[1], self.target[0] - pose[0])
+                               - pose[2])
+            self.reverse = g.allow_reverse and abs(alpha) > math.pi / 2
+        return go_to_pose(pose, self.target, g, self.reverse)

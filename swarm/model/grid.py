@@ -1,0 +1,216 @@
+"""Occupancy grid on the paper's 1 m lattice and A* search on it (eq. 16).
+
+Cells are 1 m squares centred on half-integers: the obstacle ``[5.5, 6.5]``
+occupies x ∈ [5, 6], y ∈ [6, 7]. The search is 8-connected; a diagonal step is
+allowed only when both cells it squeezes between are free, so no step cuts the
+corner of an occupied cell (a 4-connected search is available for comparison,
+its paths are up to √2 longer). With that rule every segment of the path keeps
+at least 0.5 m from every obstacle cell, so for robots narrower than that the
+inflation by the robot radius blocks no extra cell; wider robots block every
+cell whose centre is closer than the radius to an obstacle.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+Point = tuple[float, float]
+Cell = tuple[int, int]
+
+_SQRT2 = math.sqrt(2.0)
+
+
+class PlanningError(ValueError):
+    """The planner cannot produce a path (start/goal blocked, goal unreachable)."""
+
+
+def point_to_cells_distance(x: float, y: float, centres: np.ndarray) -> np.ndarray:
+    """Distance from (x, y) to each 1 m cell square given by its centre (N×2)."""
+    if len(centres) == 0:
+        return np.empty(0)
+    dx = np.maximum(np.abs(x - centres[:, 0]) - 0.5, 0.0)
+    dy = np.maximum(np.abs(y - centres[:, 1]) - 0.5, 0.0)
+    return np.hypot(dx, dy)
+
+
+@dataclass(frozen=True)
+class OccupancyGrid:
+    """A rectangular window of the 1 m lattice with occupied cells.
+
+    ``origin`` is the integer corner (xmin, ymin); cell (i, j) has its centre at
+    (xmin + i + 0.5, ymin + j + 0.5). ``blocked`` holds the occupied cells and,
+    when ``inflation`` > 0, every cell whose centre lies closer than
+    ``inflation`` to an occupied cell.
+    """
+
+    origin: tuple[int, int]
+    width: int
+    height: int
+    obstacles: np.ndarray  # N×2 cell centres, as given
+    inflation: float = 0.0
+    blocked: np.ndarray = field(init=False, repr=False)  # width×height bool
+
+    def __post_init__(self) -> None:
+        blocked = np.zeros((self.width, self.height), dtype=bool)
+        reach = math.ceil(self.inflation)
+        for ox, oy in self.obstacles:
+            ci, cj = self.cell_of((float(ox), float(oy)))
+            for i in range(ci - reach, ci + reach + 1):
+                for j in range(cj - reach, cj + reach + 1):
+                    if not (0 <= i < self.width and 0 <= j < self.height):
+                        continue
+                    if (i, j) == (ci, cj):
+                        blocked[i, j] = True
+                        continue
+                    cx, cy = self.centre_of((i, j))
+                    dist = point_to_cells_distance(cx, cy, np.array([[ox, oy]]))[0]
+                    if dist < self.inflation:
+                        blocked[i, j] = True
+        object.__setattr__(self, "blocked", blocked)
+
+    @classmethod
+    def from_bounds(
+        cls,
+        bounds: Sequence[float],
+        obstacles: Iterable[Sequence[float]],
+        inflation: float = 0.0,
+    ) -> OccupancyGrid:
+        """Build the grid covering ``bounds`` = [xmin, ymin, xmax, ymax] (m)."""
+        xmin, ymin = math.floor(bounds[0]), math.floor(bounds[1])
+        xmax, ymax = math.ceil(bounds[2]), math.ceil(bounds[3])
+        obs = np.array([list(o) for o in obstacles], dtype=float).reshape(-1, 2)
+        return cls((xmin, ymin), xmax - xmin, ymax - ymin, obs, inflation)
+
+    def cell_of(self, point: Sequence[float]) -> Cell:
+        return (
+            math.floor(point[0]) - self.origin[0],
+            math.floor(point[1]) - self.origin[1],
+        )
+
+    def centre_of(self, cell: Cell) -> Point:
+        return (self.origin[0] + cell[0] + 0.5, self.origin[1] + cell[1] + 0.5)
+
+    def inside(self, cell: Cell) -> bool:
+        return 0 <= cell[0] < self.width and 0 <= cell[1] < self.height
+
+    def is_free(self, cell: Cell) -> bool:
+        return self.inside(cell) and not self.blocked[cell]
+
+
+def astar_cells(grid: OccupancyGrid, start: Cell, goal: Cell, connectivity: int = 8) -> list[Cell]:
+    """A* over grid cells: F(x) = g(x) + h(x) (eq. 16), heapq open set.
+
+    g is the travelled length (1 per straight step, √2 per diagonal), h the
+    octile distance (8-connected) or Manhattan distance (4-connected); both are
+    consistent, so the first time the goal is popped its path is optimal.
+    Ties on F are broken towards smaller h, then by insertion order, so the
+    result is deterministic. Raises :class:`PlanningError` when start or goal is
+    outside the grid or blocked, or when the goal is unreachable.
+    """
+    if connectivity not in (4, 8):
+        raise ValueError(f"connectivity must be 4 or 8, got {connectivity}")
+    for name, cell in (("start", start), ("goal", goal)):
+        if not grid.inside(cell):
+            raise PlanningError(f"{name} {grid.centre_of(cell)} is outside the map")
+        if grid.blocked[cell]:
+            raise PlanningError(f"{name} {grid.centre_of(cell)} is inside an obstacle")
+
+    width, height = grid.width, grid.height
+    blocked = grid.blocked.ravel().tolist()  # index = i * height + j
+    gi, gj = goal
+
+    if connectivity == 8:
+        def heuristic(i: int, j: int) -> float:
+            dx, dy = abs(i - gi), abs(j - gj)
+            return (dx + dy) + (_SQRT2 - 2.0) * min(dx, dy)
+        steps = [(1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0),
+                 (1, 1, _SQRT2), (1, -1, _SQRT2), (-1, 1, _SQRT2), (-1, -1, _SQRT2)]
+    else:
+        def heuristic(i: int, j: int) -> float:
+            return float(abs(i - gi) + abs(j - gj))
+        steps = [(1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0)]
+
+    start_idx = start[0] * height + start[1]
+    goal_idx = gi * height + gj
+    g_cost = {start_idx: 0.0}
+    parent: dict[int, int] = {start_idx: -1}
+    closed = bytearray(width * height)
+    counter = 0
+    h0 = heuristic(*start)
+    open_heap: list[tuple[float, float, int, int]] = [(h0, h0, 0, start_idx)]
+
+    while open_heap:
+        _, _, _, idx = heapq.heappop(open_heap)
+        if closed[idx]:
+            continue
+        if idx == goal_idx:
+            break
+        closed[idx] = 1
+        i, j = divmod(idx, height)
+        g_here = g_cost[idx]
+        for di, dj, cost in steps:
+            ni, nj = i + di, j + dj
+            if not (0 <= ni < width and 0 <= nj < height):
+                continue
+            nidx = ni * height + nj
+            if blocked[nidx] or closed[nidx]:
+                continue
+            if di and dj and (blocked[ni * height + j] or blocked[i * height + nj]):
+                continue  # would cut the corner of an occupied cell
+            g_new = g_here + cost
+            if g_new < g_cost.get(nidx, math.inf):
+                g_cost[nidx] = g_new
+                parent[nidx] = idx
+                h = heuristic(ni, nj)
+                counter += 1
+                heapq.heappush(open_heap, (g_new + h, h, counter, nidx))
+    else:
+        raise PlanningError(
+            f"goal {grid.centre_of(goal)} is unreachable from {grid.centre_of(start)}"
+        )
+
+    path: list[Cell] = []
+    idx = goal_idx
+    while idx != -1:
+        path.append(divmod(idx, height))
+        idx = parent[idx]
+    path.reverse()
+    return path
+
+
+def corner_points(cells: Sequence[Cell]) -> list[Cell]:
+    """Keep the first and last cell and every cell where the direction changes."""
+    if len(cells) <= 2:
+        return list(cells)
+    out = [cells[0]]
+    for prev, here, nxt in zip(cells, cells[1:], cells[2:], strict=False):
+        if (here[0] - prev[0], here[1] - prev[1]) != (nxt[0] - here[0], nxt[1] - here[1]):
+            out.append(here)
+    out.append(cells[-1])
+    return out
+
+
+def plan_path(
+    grid: OccupancyGrid, start: Point, goal: Point, connectivity: int = 8
+) -> list[Point]:
+    """The leader's waypoints: A* corners from ``start`` to ``goal``.
+
+    The first waypoint is the exact start point and the last the exact goal
+    point (which need not be cell centres); the ones between are the centres
+    of the cells where the A* path turns.
+    """
+    cells = astar_cells(grid, grid.cell_of(start), grid.cell_of(goal), connectivity)
+    corners = corner_points(cells)
+    points = [grid.centre_of(c) for c in corners]
+    points[0] = (float(start[0]), float(start[1]))
+    points[-1] = (float(goal[0]), float(goal[1]))
+    return points
+
+
+def path_length(points: Sequence[Point]) -> float:
+    return sum(math.dist(a, b) for a, b in zip(points, points[1:], strict=False))

@@ -1,0 +1,120 @@
+"""The world's truth: every robot's pose, the step, collisions, completion.
+
+The distributed world node and the in-process reference run both drive this
+class, so they integrate, detect collisions and decide "done" identically.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from swarm.config import Config
+from swarm.model.collision import obstacle_gaps, pairwise_centre_distances
+from swarm.model.formation import formation_slot
+from swarm.model.kinematics import Pose, step_unicycle
+
+
+@dataclass
+class Slot:
+    """What world needs to know of a follower to judge convergence."""
+
+    d: float
+    phi: float
+
+
+@dataclass
+class World:
+    dt: float
+    radius: float
+    obstacles: np.ndarray
+    goal: Pose
+    goal_tol_m: float
+    goal_tol_rad: float
+    follower_tol_m: float
+    poses: dict[str, Pose]
+    slots: dict[str, Slot]
+    tick: int = 0
+    collisions: list[dict] = field(default_factory=list)
+    min_separation: float = math.inf
+    min_clearance: float = math.inf
+    _in_contact: set = field(default_factory=set)
+
+    @classmethod
+    def from_config(cls, cfg: Config) -> World:
+        poses: dict[str, Pose] = {"leader": tuple(cfg.leader.start)}  # type: ignore[dict-item]
+        slots: dict[str, Slot] = {}
+        for rid, f in zip(cfg.follower_ids, cfg.followers, strict=True):
+            poses[rid] = tuple(f.start)  # type: ignore[assignment]
+            slots[rid] = Slot(f.d, f.phi)
+        return cls(cfg.sim.dt, cfg.world.robot_radius,
+                   np.array(cfg.world.obstacles, dtype=float).reshape(-1, 2),
+                   tuple(cfg.leader.goal), cfg.leader.goal_tolerance_m,  # type: ignore[arg-type]
+                   cfg.leader.goal_tolerance_rad, cfg.apf.stop_tolerance_m, poses, slots)
+
+    @property
+    def time(self) -> float:
+        return self.tick * self.dt
+
+    def add_robot(self, robot_id: str, pose: Pose, slot: Slot | None) -> None:
+        self.poses[robot_id] = pose
+        if slot is not None:
+            self.slots[robot_id] = slot
+
+    def check_collisions(self) -> list[dict]:
+        """Record new contacts at the current tick; returns the new ones."""
+        ids = list(self.poses)
+        pos = np.array([self.poses[r][:2] for r in ids], dtype=float).reshape(-1, 2)
+        new: list[dict] = []
+        contact: set = set()
+        if len(ids) > 1:
+            d = pairwise_centre_distances(pos)
+            self.min_separation = min(self.min_separation, float(d.min()))
+            i, j = np.triu_indices(len(ids), k=1)
+            for a, b, dist in zip(i, j, d, strict=True):
+                if dist < 2 * self.radius:
+                    contact.add((ids[a], ids[b]))
+        gaps = obstacle_gaps(pos, self.obstacles, self.radius)
+        if len(gaps) and np.isfinite(gaps).any():
+            self.min_clearance = min(self.min_clearance, float(gaps.min()))
+        for rid, gap in zip(ids, gaps, strict=True):
+            if gap < 0:
+                contact.add((rid, "obstacle"))
+        for pair in sorted(contact - self._in_contact):
+            event = {"tick": self.tick, "time_s": self.time, "a": pair[0], "b": pair[1]}
+            self.collisions.append(event)
+            new.append(event)
+        self._in_contact = contact
+        return new
+
+    def leader_arrived(self) -> bool:
+        x, y, th = self.poses["leader"]
+        gx, gy, gth = self.goal
+        dth = abs((gth - th + math.pi) % (2 * math.pi) - math.pi)
+        return math.hypot(gx - x, gy - y) <= self.goal_tol_m and dth <= self.goal_tol_rad
+
+    def distance_to_target(self, robot_id: str) -> float:
+        """The leader's distance to its goal, a follower's to its formation slot."""
+        x, y, _ = self.poses[robot_id]
+        if robot_id == "leader":
+            return math.hypot(self.goal[0] - x, self.goal[1] - y)
+        s = self.slots[robot_id]
+        sx, sy = formation_slot(self.poses["leader"], s.d, s.phi)
+        return math.hypot(sx - x, sy - y)
+
+    def done(self, active: set[str] | None = None) -> bool:
+        """Leader on its goal pose and every (active) follower within δ of its slot."""
+        if not self.leader_arrived():
+            return False
+        return all(self.distance_to_target(r) <= self.follower_tol_m
+                   for r in self.slots if active is None or r in active)
+
+    def step(self, commands: Mapping[str, tuple[float, float]]) -> None:
+        """Integrate eq. (1) over dt; a robot with no command holds still."""
+        for rid, (v, w) in commands.items():
+            if rid in self.poses:
+                self.poses[rid] = step_unicycle(self.poses[rid], v, w, self.dt)
+        self.tick += 1
