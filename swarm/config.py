@@ -71,6 +71,7 @@ class LeaderSection(_Section):
     goal_tolerance_m: Pos = 0.01
     goal_tolerance_rad: Pos = 0.01
     allow_reverse: bool = True
+    final_approach_m: Pos = 1.0
 
     @model_validator(mode="after")
     def _eq15(self) -> LeaderSection:
@@ -90,6 +91,8 @@ class ApfSection(_Section):
     heading_gain: Pos = 2.0
     stop_tolerance_m: Pos = 0.01
     speed_alignment: Literal["cosine", "none"] = "cosine"
+    align_heading: bool = True
+    align_tolerance_rad: Pos = 0.02
 
 
 class FollowerSection(_Section):
@@ -145,12 +148,13 @@ class Config(_Section):
         ld = self.leader
         return GoToPoseGains(ld.k_rho, ld.k_alpha, ld.k_beta, ld.v_max, ld.omega_max,
                              ld.waypoint_radius_m, ld.goal_tolerance_m, ld.goal_tolerance_rad,
-                             ld.allow_reverse)
+                             ld.allow_reverse, ld.final_approach_m)
 
     def apf_params(self) -> ApfParams:
         a = self.apf
         return ApfParams(a.k_att, a.k_rep, a.eps0_obstacle_m, a.eps0_robot_m, a.v_max,
-                         a.omega_max, a.heading_gain, a.stop_tolerance_m, a.speed_alignment)
+                         a.omega_max, a.heading_gain, a.stop_tolerance_m, a.speed_alignment,
+                         a.align_heading, a.align_tolerance_rad)
 
 
 def _format_loc(loc: tuple[Any, ...]) -> str:

@@ -17,7 +17,9 @@ switch: ``heading_gain`` scales the heading error (Algorithm 1 uses 1 s⁻¹), a
 ``speed_alignment = "cosine"`` multiplies v by max(0, cos e_θ) so that a robot
 whose force points behind it turns before it drives (Algorithm 1 would drive on
 at v_max while turning, into whatever repels it). Within ``stop_tolerance`` of
-the slot the robot stops (Algorithm 1 line 1, ρ > δ).
+the slot the robot stops (Algorithm 1 line 1, ρ > δ); with ``align_heading``
+it then turns in place onto the leader's heading, as the paper's followers end
+(their final headings are the leader's within 0.1 rad in all seven runs).
 """
 
 from __future__ import annotations
@@ -42,6 +44,8 @@ class ApfParams:
     heading_gain: float
     stop_tolerance: float
     speed_alignment: str = "cosine"  # or "none" (Algorithm 1 as printed)
+    align_heading: bool = True
+    align_tolerance_rad: float = 0.02
 
 
 def _repulsion(x: float, y: float, points: np.ndarray, dists: np.ndarray, eps0: float,
@@ -82,16 +86,23 @@ def apf_force(pose: Pose, slot: tuple[float, float], obstacles: np.ndarray,
     return fx, fy
 
 
+def _saturate(omega: float, limit: float) -> float:
+    return math.copysign(min(abs(omega), limit), omega)
+
+
 def apf_command(pose: Pose, slot: tuple[float, float], obstacles: np.ndarray,
-                others: np.ndarray, p: ApfParams) -> tuple[float, float]:
+                others: np.ndarray, p: ApfParams, leader_heading: float = 0.0
+                ) -> tuple[float, float]:
     """Algorithm 1: the (v, ω) command of one follower for one tick."""
     if math.hypot(slot[0] - pose[0], slot[1] - pose[1]) <= p.stop_tolerance:
+        if p.align_heading:
+            err = wrap_angle(leader_heading - pose[2])
+            if abs(err) > p.align_tolerance_rad:
+                return 0.0, _saturate(p.heading_gain * err, p.omega_max)
         return 0.0, 0.0
     fx, fy = apf_force(pose, slot, obstacles, others, p)
     heading_error = wrap_angle(math.atan2(fy, fx) - pose[2])
     v = min(math.hypot(fx, fy), p.v_max)
     if p.speed_alignment == "cosine":
         v *= max(0.0, math.cos(heading_error))
-    omega = p.heading_gain * heading_error
-    omega = math.copysign(min(abs(omega), p.omega_max), omega)
-    return v, omega
+    return v, _saturate(p.heading_gain * heading_error, p.omega_max)

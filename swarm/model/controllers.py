@@ -52,4 +52,5 @@ class FollowerController:
         me = poses[self.robot_id]
         others = np.array([p for rid, p in poses.items() if rid != self.robot_id],
                           dtype=float).reshape(-1, 3)
-        return apf_command(me, self.slot(poses["leader"]), self.obstacles, others, self.params)
+        leader = poses["leader"]
+        return apf_command(me, self.slot(leader), self.obstacles, others, self.params, leader[2])

@@ -7,14 +7,21 @@ target heading (eq. 4):
 
 which is locally exponentially stable for k_ρ > 0, k_β < 0, k_α > k_ρ (eq. 15).
 
-The leader visits the A* waypoints in turn. An intermediate waypoint's target
-heading is the direction of the next path segment, and the leader moves on once
-it is within ``waypoint_radius`` of it; the last waypoint is the goal pose. When
-a target lies behind the robot (|α| > π/2 when the target is taken up) the
-leader drives backwards to it, as Siegwart et al. prescribe, instead of spinning
-round; the direction is kept until the next waypoint so it cannot chatter at
-|α| = π/2. Once within the position tolerance of the goal, any heading error
-left is removed by turning in place. Outputs are saturated at v_max, ω_max.
+The leader visits the A* waypoints in turn and moves on once within
+``waypoint_radius`` of one. Towards an intermediate waypoint only the point
+matters, so the law runs with the β term off and v scaled by max(0, cos α):
+the leader turns onto the segment, then drives along it, and never strays more
+than about the waypoint radius from the A* polyline (whose cell-centre corners
+keep 0.5 m from every obstacle). The last waypoint, the goal pose, is headed
+for the same way until the leader is within ``final_approach_m`` of it; from
+there the full law of eq. (12) applies. (Over a long last segment the full law
+first swings away from the goal heading to arrive on it, and that swing can
+clip an obstacle beside the path; a property test found such a case.) When the goal lies behind the robot (|α| > π/2
+when it is taken up) the leader drives backwards to it, as Siegwart et al.
+prescribe, instead of spinning round; the direction is kept until arrival so
+it cannot chatter at |α| = π/2. Once within the position tolerance of the
+goal, any heading error left is removed by turning in place. Outputs are
+saturated at v_max and ω_max.
 """
 
 from __future__ import annotations
@@ -37,6 +44,7 @@ class GoToPoseGains:
     goal_tolerance_m: float
     goal_tolerance_rad: float
     allow_reverse: bool = True
+    final_approach_m: float = 1.0
 
 
 def eq15_violations(k_rho: float, k_alpha: float, k_beta: float) -> list[str]:
@@ -71,6 +79,15 @@ def go_to_pose(pose: Pose, target: Pose, gains: GoToPoseGains, reverse: bool) ->
     if reverse:
         v = -v
     return _saturate(v, gains.v_max), _saturate(omega, gains.omega_max)
+
+
+def go_to_point(pose: Pose, target: Pose, gains: GoToPoseGains) -> tuple[float, float]:
+    """Eq. (12) with k_β = 0 and v scaled by max(0, cos α): head for a waypoint."""
+    x, y, theta = pose
+    rho = math.hypot(target[0] - x, target[1] - y)
+    alpha = wrap_angle(math.atan2(target[1] - y, target[0] - x) - theta)
+    v = gains.k_rho * rho * max(0.0, math.cos(alpha))
+    return min(v, gains.v_max), _saturate(gains.k_alpha * alpha, gains.omega_max)
 
 
 class LeaderController:
@@ -125,6 +142,8 @@ class LeaderController:
                 return 0.0, _saturate(g.k_alpha * wrap_angle(self.target[2] - pose[2]),
                                       g.omega_max)
         self.arrived = False
+        if not last or (self.reverse is None and dist > g.final_approach_m):
+            return go_to_point(pose, self.target, g)
         if self.reverse is None:
             alpha = wrap_angle(math.atan2(self.target[1] - pose[1], self.target[0] - pose[0])
                                - pose[2])

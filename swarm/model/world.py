@@ -35,6 +35,7 @@ class World:
     goal_tol_m: float
     goal_tol_rad: float
     follower_tol_m: float
+    align_tol_rad: float | None
     poses: dict[str, Pose]
     slots: dict[str, Slot]
     tick: int = 0
@@ -53,7 +54,9 @@ class World:
         return cls(cfg.sim.dt, cfg.world.robot_radius,
                    np.array(cfg.world.obstacles, dtype=float).reshape(-1, 2),
                    tuple(cfg.leader.goal), cfg.leader.goal_tolerance_m,  # type: ignore[arg-type]
-                   cfg.leader.goal_tolerance_rad, cfg.apf.stop_tolerance_m, poses, slots)
+                   cfg.leader.goal_tolerance_rad, cfg.apf.stop_tolerance_m,
+                   cfg.apf.align_tolerance_rad if cfg.apf.align_heading else None,
+                   poses, slots)
 
     @property
     def time(self) -> float:
@@ -105,11 +108,20 @@ class World:
         sx, sy = formation_slot(self.poses["leader"], s.d, s.phi)
         return math.hypot(sx - x, sy - y)
 
+    def follower_settled(self, robot_id: str) -> bool:
+        """Within δ of its slot (and, when aligning, on the leader's heading)."""
+        if self.distance_to_target(robot_id) > self.follower_tol_m:
+            return False
+        if self.align_tol_rad is None:
+            return True
+        err = self.poses["leader"][2] - self.poses[robot_id][2]
+        return abs((err + math.pi) % (2 * math.pi) - math.pi) <= self.align_tol_rad
+
     def done(self, active: set[str] | None = None) -> bool:
-        """Leader on its goal pose and every (active) follower within δ of its slot."""
+        """Leader on its goal pose and every (active) follower settled in its slot."""
         if not self.leader_arrived():
             return False
-        return all(self.distance_to_target(r) <= self.follower_tol_m
+        return all(self.follower_settled(r)
                    for r in self.slots if active is None or r in active)
 
     def step(self, commands: Mapping[str, tuple[float, float]]) -> None:

@@ -1,0 +1,66 @@
+"""The ``swarm`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from rich.console import Console
+
+from swarm import __version__
+from swarm.config import ConfigError, load_config
+
+EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def _add_up(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("up", help="run an experiment (every role its own process, or --in-process)")
+    p.add_argument("config", help="path to a TOML config, e.g. configs/exp7.toml")
+    p.add_argument("--in-process", action="store_true",
+                   help="run every role inside this process (the reference run)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default runs/<name>-<time>/)")
+    p.add_argument("--seed", type=int, default=None, help="run seed (default: sim.seed)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="swarm", description="Leader-follower robot formations on a Zenoh bus.")
+    parser.add_argument("--version", action="version", version=f"swarm {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_up(sub)
+    return parser
+
+
+def _cmd_up(args: argparse.Namespace, console: Console) -> int:
+    cfg = load_config(args.config)
+    seed = cfg.sim.seed if args.seed is None else args.seed
+    if seed < 0:
+        raise ConfigError(f"--seed: must be >= 0 (got {seed})")
+    from swarm.rundir import resolve_run_dir
+    out_dir = resolve_run_dir(args.out, cfg.name)
+    if args.in_process:
+        from swarm.up_inprocess import run_up_in_process
+        return run_up_in_process(cfg, args.config, out_dir, seed, console)
+    from swarm.launch import run_up_distributed
+    return run_up_distributed(cfg, args, out_dir, seed, console)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    console = Console()
+    err = Console(stderr=True)
+    try:
+        if args.command == "up":
+            return _cmd_up(args, console)
+    except ConfigError as exc:
+        err.print(f"swarm: error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        err.print("swarm: interrupted", markup=False)
+        return 130
+    return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,59 @@
+"""Rich tables of a run's result beside the paper's numbers."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from swarm.config import Config
+from swarm.results import ACCURACY_M, ACCURACY_RAD, paper_errors, run_succeeded
+
+
+def _fmt(x: float | None, digits: int = 3) -> str:
+    return "—" if x is None else f"{x:.{digits}f}"
+
+
+def _pose(p: list[float] | None) -> str:
+    return "—" if p is None else f"[{p[0]:.2f}, {p[1]:.2f}, {p[2]:.3f}]"
+
+
+def result_table(cfg: Config, result: dict[str, Any]) -> Table:
+    paper = paper_errors(cfg) or {}
+    paper_poses: dict[str, list[float]] = {}
+    if cfg.paper is not None and cfg.paper.final_leader is not None:
+        paper_poses["leader"] = list(cfg.paper.final_leader)
+        paper_poses.update(zip(cfg.follower_ids, cfg.paper.final_followers, strict=False))
+    title = f"{cfg.name}: sim {result['sim_time_s']:.1f} s"
+    if cfg.paper is not None and cfg.paper.duration_s:
+        title += f" (paper {cfg.paper.duration_s:.1f} s)"
+    table = Table(title=title, caption=(
+        f"errors: leader to goal pose; followers |‖p_L−p_i‖−d|, wrapped φ error. "
+        f"bar: ≤ {ACCURACY_M} m, ≤ {ACCURACY_RAD} rad"))
+    for col in ("robot", "final pose", "dist err m", "angle err rad",
+                "paper pose", "paper dist m", "paper angle rad"):
+        table.add_column(col, justify="left" if col in ("robot",) else "right")
+    for r in result["robots"]:
+        rid = r["id"]
+        pd, pa = paper.get(rid, (None, None))
+        ok = (r["distance_error_m"] is not None and r["distance_error_m"] <= ACCURACY_M
+              and r["angle_error_rad"] is not None and r["angle_error_rad"] <= ACCURACY_RAD)
+        style = "green" if ok else "red"
+        table.add_row(rid, _pose(r["final_pose"]),
+                      f"[{style}]{_fmt(r['distance_error_m'], 4)}[/]",
+                      f"[{style}]{_fmt(r['angle_error_rad'], 4)}[/]",
+                      _pose(paper_poses.get(rid)), _fmt(pd), _fmt(pa))
+    return table
+
+
+def print_summary(console: Console, cfg: Config, result: dict[str, Any]) -> None:
+    console.print(result_table(cfg, result))
+    status = "[green]converged, no collision[/]" if run_succeeded(result) else (
+        "[red]did not converge[/]" if not result["completed"] else "[red]collision[/]")
+    console.print(
+        f"{status} · ticks {result['ticks']} · wall {result['wall_time_s']:.2f} s · "
+        f"min separation {_fmt(result['min_separation_m'], 2)} m · "
+        f"min obstacle clearance {_fmt(result['min_obstacle_clearance_m'], 2)} m")
+    for c in result["collisions"]:
+        console.print(f"[red]collision[/] {c['a']} – {c['b']} at t = {c['time_s']:.2f} s")

@@ -1,0 +1,85 @@
+"""Every broken-config class: one line naming file, key and reason; exit 2; nothing written."""
+
+import subprocess
+import sys
+
+import pytest
+
+from swarm.cli import main
+from tests.conftest import CONFIGS
+
+GOOD = """
+[world]
+obstacles = [[5.5, 5.5], [5.5, 6.5]]
+[leader]
+start = [1.5, 5.5, 0.0]
+goal  = [10.5, 6.5, 0.767]
+[[followers]]
+start = [-3.5, 7.5, 0.0]
+d = 2.5
+phi = 0.5236
+"""
+
+CASES = {
+    "toml_syntax": (GOOD.replace("d = 2.5", "d = = 2.5"), "TOML syntax"),
+    "missing_key": (GOOD.replace("goal  = [10.5, 6.5, 0.767]", ""),
+                    "leader.goal: required key is missing"),
+    "wrong_type": (GOOD.replace("d = 2.5", 'd = "far"'), "followers[0].d: Input should be"),
+    "wrong_length": (GOOD.replace("[1.5, 5.5, 0.0]", "[1.5, 5.5]"),
+                     "leader.start: List should have at least 3 items"),
+    "nan": (GOOD.replace("phi = 0.5236", "phi = nan"), "followers[0].phi: Input should be a finite"),
+    "negative_distance": (GOOD.replace("d = 2.5", "d = -1.0"),
+                          "followers[0].d: Input should be greater than 0"),
+    "eq15_gains": (GOOD.replace("goal  = [10.5, 6.5, 0.767]",
+                                "goal  = [10.5, 6.5, 0.767]\nk_beta = 0.2"),
+                   "leader: gains violate eq. 15: k_beta must be < 0"),
+    "start_in_obstacle": (GOOD.replace("start = [1.5, 5.5, 0.0]", "start = [5.5, 5.6, 0.0]"),
+                          "leader.start: [5.5, 5.6] is inside an obstacle"),
+    "unreachable_goal": (GOOD.replace("[[5.5, 5.5], [5.5, 6.5]]",
+                                      "[[9.5, 5.5], [9.5, 6.5], [9.5, 7.5], [10.5, 5.5], "
+                                      "[11.5, 5.5], [11.5, 6.5], [11.5, 7.5], [10.5, 7.5]]"),
+                         "leader.goal: goal (10.5, 6.5) is unreachable"),
+    "unknown_key": (GOOD.replace("phi = 0.5236", "phi = 0.5236\nspeed = 3"),
+                    "followers[0].speed: unknown key"),
+    "unknown_section": (GOOD + "\n[wrld]\nx = 1\n", "wrld: unknown key"),
+    "bool_as_number": (GOOD.replace("d = 2.5", "d = true"), "followers[0].d: Input should be"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_broken_config_one_line_exit_2_nothing_written(case, tmp_path, capsys):
+    text, expected = CASES[case]
+    cfg = tmp_path / f"{case}.toml"
+    cfg.write_text(text)
+    out = tmp_path / "out"
+    rc = main(["up", str(cfg), "--in-process", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"swarm: error: {cfg}: ")
+    assert expected in lines[0]
+    assert not out.exists()
+
+
+def test_missing_file_is_one_line(tmp_path, capsys):
+    rc = main(["up", str(tmp_path / "nope.toml"), "--in-process"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "nope.toml: cannot read" in err and len(err.splitlines()) == 1
+
+
+def test_real_process_prints_no_traceback(tmp_path):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(CASES["eq15_gains"][0])
+    proc = subprocess.run([sys.executable, "-m", "swarm.cli", "up", str(cfg), "--in-process",
+                           "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.count("\n") == 1
+
+
+def test_shipped_configs_are_valid():
+    from swarm.config import load_config
+    for path in sorted(CONFIGS.glob("*.toml")):
+        load_config(path)

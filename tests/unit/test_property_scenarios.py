@@ -1,0 +1,74 @@
+"""Beyond the paper's seven: random solvable scenarios must converge without collision.
+
+"Solvable" is stated, not hidden: the formation's slots are at least 1 m apart
+(the robot–robot ε0 is 0.8 m, so the formation is a force equilibrium), every
+slot at the goal keeps 0.7 m from every obstacle cell, and the robots start
+apart. A failing example is printed by hypothesis with its whole config.
+"""
+
+import math
+
+import numpy as np
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from swarm.config import ConfigError, parse_config
+from swarm.inprocess import run_in_process
+from swarm.model.formation import formation_slot
+from swarm.model.grid import point_to_cells_distance
+from swarm.results import ACCURACY_M, ACCURACY_RAD, robot_errors
+
+
+@st.composite
+def scenarios(draw):
+    lx, ly = draw(st.floats(0.0, 2.0)), draw(st.floats(4.0, 8.0))
+    lth = draw(st.floats(-math.pi / 2, math.pi / 2))
+    gx, gy = draw(st.floats(10.0, 12.0)), draw(st.floats(3.0, 9.0))
+    gth = draw(st.floats(-math.pi, math.pi))
+    cells = draw(st.sets(st.tuples(st.sampled_from([5.5, 6.5]),
+                                   st.sampled_from([3.5, 4.5, 5.5, 6.5, 7.5, 8.5])),
+                         max_size=4))
+    n = draw(st.integers(1, 6))
+    formation = [(draw(st.floats(1.0, 3.0)), draw(st.floats(-1.2, 1.2))) for _ in range(n)]
+    jitter = [(draw(st.floats(-0.5, 0.5)), draw(st.floats(-0.5, 0.5)),
+               draw(st.floats(-math.pi, math.pi))) for _ in range(n)]
+    return (lx, ly, lth), (gx, gy, gth), sorted(cells), formation, jitter
+
+
+def check_solvable(leader, goal, cells, formation, jitter):
+    obstacles = np.array(cells, dtype=float).reshape(-1, 2)
+    slots_goal = [formation_slot(goal, d, p) for d, p in formation]
+    slots_start = [formation_slot(leader, d, p) for d, p in formation]
+    for a in range(len(formation)):
+        for b in range(a + 1, len(formation)):
+            assume(math.dist(slots_goal[a], slots_goal[b]) >= 1.0)
+        if len(obstacles):
+            assume(point_to_cells_distance(*slots_goal[a], obstacles).min() >= 0.7)
+    starts = [(sx + jx, sy + jy, jt) for (sx, sy), (jx, jy, jt) in zip(slots_start, jitter,
+                                                                        strict=True)]
+    points = [leader[:2]] + [s[:2] for s in starts]
+    for a in range(len(points)):
+        for b in range(a + 1, len(points)):
+            assume(math.dist(points[a], points[b]) >= 0.8)
+    return starts
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.filter_too_much,
+                                                                   HealthCheck.too_slow])
+@given(scenarios())
+def test_random_solvable_scenarios_converge_without_collision(case):
+    leader, goal, cells, formation, jitter = case
+    starts = check_solvable(leader, goal, cells, formation, jitter)
+    doc = {"sim": {"max_time_s": 150.0}, "world": {"obstacles": [list(c) for c in cells]},
+           "leader": {"start": list(leader), "goal": list(goal)},
+           "followers": [{"start": list(s), "d": d, "phi": p}
+                         for s, (d, p) in zip(starts, formation, strict=True)]}
+    try:
+        cfg = parse_config(doc)
+    except ConfigError:
+        assume(False)  # e.g. a start inside an obstacle: not a solvable scenario
+    out = run_in_process(cfg, record=False)
+    assert out.world.collisions == [], f"collision in {doc}"
+    assert out.completed, f"no convergence in {doc}: {out.world.poses}"
+    for rid, (dist, ang) in robot_errors(cfg, out.world.poses).items():
+        assert dist <= ACCURACY_M and ang <= ACCURACY_RAD, (rid, dist, ang)
