@@ -21,6 +21,13 @@ def _add_up(sub: argparse._SubParsersAction) -> None:
                    help="run every role inside this process (the reference run)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<name>-<time>/)")
     p.add_argument("--seed", type=int, default=None, help="run seed (default: sim.seed)")
+    p.add_argument("--rate", default="max",
+                   help="real-time factor: 'max' (as fast as the lockstep allows) or a number")
+    p.add_argument("--connect", metavar="ENDPOINT",
+                   help="use this zenoh router (e.g. tcp/HOST:7447) instead of an embedded one")
+    p.add_argument("--listen", metavar="ENDPOINT",
+                   help="endpoint of the embedded router (default tcp/127.0.0.1:<free port>)")
+    p.add_argument("--no-record", action="store_true", help="do not start the recorder")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"swarm {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_up(sub)
+    from swarm.nodes.main import add_node_parser
+    add_node_parser(sub)
     return parser
 
 
@@ -53,6 +62,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "up":
             return _cmd_up(args, console)
+        if args.command == "node":
+            from swarm.nodes.main import run_node
+            return run_node(args)
     except ConfigError as exc:
         err.print(f"swarm: error: {exc}", markup=False, highlight=False, soft_wrap=True)
         return EXIT_USAGE

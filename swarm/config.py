@@ -93,6 +93,7 @@ class ApfSection(_Section):
     speed_alignment: Literal["cosine", "none"] = "cosine"
     align_heading: bool = True
     align_tolerance_rad: Pos = 0.02
+    swirl: NonNeg = 1.0
 
 
 class FollowerSection(_Section):
@@ -154,7 +155,7 @@ class Config(_Section):
         a = self.apf
         return ApfParams(a.k_att, a.k_rep, a.eps0_obstacle_m, a.eps0_robot_m, a.v_max,
                          a.omega_max, a.heading_gain, a.stop_tolerance_m, a.speed_alignment,
-                         a.align_heading, a.align_tolerance_rad)
+                         a.align_heading, a.align_tolerance_rad, a.swirl)
 
 
 def _format_loc(loc: tuple[Any, ...]) -> str:

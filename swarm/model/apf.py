@@ -11,6 +11,17 @@ square and X_oi that point (a point obstacle at the cell centre would let a
 robot graze the cell's corners); for a robot, ε_i is the centre distance.
 Obstacles and robots have separate ε0 (see configs/README.md for why).
 
+Beyond the paper: a pure potential field has local minima, e.g. a slot straight
+behind an obstacle cell, where attraction and repulsion cancel and the robot
+stops short for good (a property test found one). ``swirl`` adds to each
+obstacle's repulsion a tangential part of ``swirl`` × its magnitude, all turned
+the same way round (``swirl_sign``: +1 counter-clockwise), so the robot slides
+along a wall instead of stalling. The controller picks the sign when it enters
+an obstacle's influence, towards the side the attraction leans to, and keeps it
+until it is clear of every obstacle: a sign re-chosen each tick would flip
+where the lean does and make a new stall point. ``swirl = 0`` is the paper's
+field.
+
 Command (Algorithm 1 lines 10–12): v = min(‖F_tot‖, v_max), ω the heading error
 towards F_tot, saturated at ω_max. Two documented refinements, each a config
 switch: ``heading_gain`` scales the heading error (Algorithm 1 uses 1 s⁻¹), and
@@ -46,18 +57,21 @@ class ApfParams:
     speed_alignment: str = "cosine"  # or "none" (Algorithm 1 as printed)
     align_heading: bool = True
     align_tolerance_rad: float = 0.02
+    swirl: float = 1.0
 
 
 def _repulsion(x: float, y: float, points: np.ndarray, dists: np.ndarray, eps0: float,
-               k_rep: float) -> tuple[float, float]:
+               k_rep: float, swirl: float = 0.0) -> tuple[float, float]:
     near = (dists <= eps0) & (dists > 1e-9)
     if not near.any():
         return 0.0, 0.0
     eps = dists[near]
     scale = k_rep * (1.0 / eps**3) * (1.0 / eps0 - 1.0 / eps)  # ≤ 0 inside ε0
-    fx = float(np.sum(scale * (points[near, 0] - x)))
-    fy = float(np.sum(scale * (points[near, 1] - y)))
-    return fx, fy
+    rx = scale * (points[near, 0] - x)
+    ry = scale * (points[near, 1] - y)
+    if swirl:  # (−ry, rx) is the repulsion turned +90°, i.e. counter-clockwise round it
+        rx, ry = rx - swirl * ry, ry + swirl * rx
+    return float(np.sum(rx)), float(np.sum(ry))
 
 
 def nearest_points_on_cells(x: float, y: float, centres: np.ndarray) -> np.ndarray:
@@ -68,8 +82,24 @@ def nearest_points_on_cells(x: float, y: float, centres: np.ndarray) -> np.ndarr
     ])
 
 
+def choose_swirl_sign(pose: Pose, slot: tuple[float, float], obstacles: np.ndarray,
+                      p: ApfParams) -> float | None:
+    """The way round (+1 ccw, −1 cw) the attraction leans to; None if no cell is near."""
+    if not len(obstacles):
+        return None
+    x, y = pose[0], pose[1]
+    dists = point_to_cells_distance(x, y, obstacles)
+    if not (dists <= p.eps0_obstacle).any():
+        return None
+    rx, ry = _repulsion(x, y, nearest_points_on_cells(x, y, obstacles), dists,
+                        p.eps0_obstacle, p.k_rep)
+    lean = -ry * (slot[0] - x) + rx * (slot[1] - y)
+    return -1.0 if lean < 0.0 else 1.0
+
+
 def apf_force(pose: Pose, slot: tuple[float, float], obstacles: np.ndarray,
-              others: np.ndarray, p: ApfParams) -> tuple[float, float]:
+              others: np.ndarray, p: ApfParams, swirl_sign: float = 1.0
+              ) -> tuple[float, float]:
     """F_tot = F_att + F_rep (eq. 21) at the robot's position."""
     x, y = pose[0], pose[1]
     fx = p.k_att * (slot[0] - x)
@@ -77,7 +107,7 @@ def apf_force(pose: Pose, slot: tuple[float, float], obstacles: np.ndarray,
     if len(obstacles):
         near_pts = nearest_points_on_cells(x, y, obstacles)
         rx, ry = _repulsion(x, y, near_pts, point_to_cells_distance(x, y, obstacles),
-                            p.eps0_obstacle, p.k_rep)
+                            p.eps0_obstacle, p.k_rep, p.swirl * swirl_sign)
         fx, fy = fx + rx, fy + ry
     if len(others):
         d = np.hypot(others[:, 0] - x, others[:, 1] - y)
@@ -91,8 +121,8 @@ def _saturate(omega: float, limit: float) -> float:
 
 
 def apf_command(pose: Pose, slot: tuple[float, float], obstacles: np.ndarray,
-                others: np.ndarray, p: ApfParams, leader_heading: float = 0.0
-                ) -> tuple[float, float]:
+                others: np.ndarray, p: ApfParams, leader_heading: float = 0.0,
+                swirl_sign: float = 1.0) -> tuple[float, float]:
     """Algorithm 1: the (v, ω) command of one follower for one tick."""
     if math.hypot(slot[0] - pose[0], slot[1] - pose[1]) <= p.stop_tolerance:
         if p.align_heading:
@@ -100,7 +130,7 @@ def apf_command(pose: Pose, slot: tuple[float, float], obstacles: np.ndarray,
             if abs(err) > p.align_tolerance_rad:
                 return 0.0, _saturate(p.heading_gain * err, p.omega_max)
         return 0.0, 0.0
-    fx, fy = apf_force(pose, slot, obstacles, others, p)
+    fx, fy = apf_force(pose, slot, obstacles, others, p, swirl_sign)
     heading_error = wrap_angle(math.atan2(fy, fx) - pose[2])
     v = min(math.hypot(fx, fy), p.v_max)
     if p.speed_alignment == "cosine":

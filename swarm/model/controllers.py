@@ -11,7 +11,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from swarm.config import Config
-from swarm.model.apf import apf_command
+from swarm.model.apf import apf_command, choose_swirl_sign
 from swarm.model.formation import formation_slot
 from swarm.model.gotopose import LeaderController
 from swarm.model.grid import OccupancyGrid, plan_path
@@ -39,6 +39,7 @@ class FollowerController:
         self.phi = phi
         self.params = cfg.apf_params()
         self.obstacles = np.array(cfg.world.obstacles, dtype=float).reshape(-1, 2)
+        self.swirl_sign: float | None = None  # kept while any obstacle is within ε0
 
     @classmethod
     def from_config(cls, cfg: Config, index: int) -> FollowerController:
@@ -53,4 +54,11 @@ class FollowerController:
         others = np.array([p for rid, p in poses.items() if rid != self.robot_id],
                           dtype=float).reshape(-1, 3)
         leader = poses["leader"]
-        return apf_command(me, self.slot(leader), self.obstacles, others, self.params, leader[2])
+        slot = self.slot(leader)
+        lean = choose_swirl_sign(me, slot, self.obstacles, self.params)
+        if lean is None:
+            self.swirl_sign = None
+        elif self.swirl_sign is None:
+            self.swirl_sign = lean
+        return apf_command(me, slot, self.obstacles, others, self.params, leader[2],
+                           self.swirl_sign or 1.0)

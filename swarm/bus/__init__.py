@@ -1,0 +1,1 @@
+"""The bus layer over eclipse-zenoh: sessions, key expressions, payload codec."""

@@ -1,0 +1,44 @@
+"""The one codec of the bus: msgpack maps with a schema version.
+
+Every payload is a map whose ``_v`` is :data:`SCHEMA_VERSION`. Simulated time
+travels in the payload (``t``, seconds; ``tick``), never in zenoh's own
+timestamps (those are the router's hybrid logical clock).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgpack
+
+SCHEMA_VERSION = 1
+
+
+class CodecError(ValueError):
+    pass
+
+
+def encode(payload: dict[str, Any]) -> bytes:
+    return msgpack.packb({"_v": SCHEMA_VERSION, **payload}, use_bin_type=True)
+
+
+def decode(data: bytes) -> dict[str, Any]:
+    try:
+        msg = msgpack.unpackb(data, raw=False, strict_map_key=False)
+    except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError) as exc:
+        raise CodecError(f"not a msgpack payload: {exc}") from None
+    if not isinstance(msg, dict) or msg.get("_v") != SCHEMA_VERSION:
+        raise CodecError(f"unsupported payload (schema {msg.get('_v') if isinstance(msg, dict) else '?'})")
+    return msg
+
+
+def pose_msg(tick: int, t: float, pose: tuple[float, float, float]) -> bytes:
+    return encode({"tick": tick, "t": t, "x": pose[0], "y": pose[1], "theta": pose[2]})
+
+
+def cmd_msg(tick: int, t: float, v: float, omega: float) -> bytes:
+    return encode({"tick": tick, "t": t, "v_lin": v, "omega": omega})
+
+
+def clock_msg(tick: int, t: float, robots: list[str]) -> bytes:
+    return encode({"tick": tick, "t": t, "robots": robots})

@@ -1,0 +1,58 @@
+"""Key expressions: one run = one prefix ``swarm/<run>/``.
+
+- ``clock``: tick k and sim time, after the poses of tick k
+- ``pose/<robot>``: ground-truth pose of tick k (world)
+- ``cmd/<robot>``: (v, ω) for tick k (the robot's controller)
+- ``path/<robot>``: the planned path (planner)
+- ``event/<kind>``: collision, done, ...
+- ``plan``: queryable, the planner answers path requests
+- liveliness ``alive/<role>/<robot>``: who is there
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Keys:
+    run: str
+
+    @property
+    def prefix(self) -> str:
+        return f"swarm/{self.run}"
+
+    @property
+    def all(self) -> str:
+        return f"{self.prefix}/**"
+
+    @property
+    def clock(self) -> str:
+        return f"{self.prefix}/clock"
+
+    def pose(self, robot: str = "*") -> str:
+        return f"{self.prefix}/pose/{robot}"
+
+    def cmd(self, robot: str = "*") -> str:
+        return f"{self.prefix}/cmd/{robot}"
+
+    def path(self, robot: str = "leader") -> str:
+        return f"{self.prefix}/path/{robot}"
+
+    def event(self, kind: str = "*") -> str:
+        return f"{self.prefix}/event/{kind}"
+
+    @property
+    def plan(self) -> str:
+        return f"{self.prefix}/plan"
+
+    def alive(self, role: str = "*", robot: str = "*") -> str:
+        return f"{self.prefix}/alive/{role}/{robot}"
+
+    @property
+    def alive_all(self) -> str:
+        return f"{self.prefix}/alive/**"
+
+    def leaf(self, key: str) -> list[str]:
+        """The parts of ``key`` after the run prefix (e.g. ['pose', 'f1'])."""
+        return key[len(self.prefix) + 1:].split("/")

@@ -1,0 +1,44 @@
+"""Zenoh session setup: router, peer or client, multicast scouting off."""
+
+from __future__ import annotations
+
+import json
+import socket
+from collections.abc import Sequence
+
+import zenoh
+
+#: Transport lease (ms): a killed process's liveliness tokens vanish for the
+#: others within about this long (zenoh's default is 10 s).
+LEASE_MS = 1000
+
+
+def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zenoh.Config:
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(mode))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
+    conf.insert_json5("transport/link/tx/keep_alive", "4")
+    if listen:
+        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    return conf
+
+
+def open_session(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = ()
+                 ) -> zenoh.Session:
+    return zenoh.open(make_config(mode, listen, connect))
+
+
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    """A port that was free a moment ago (the OS picks it)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+def publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
+    """Lockstep traffic: express (no batching delay), reliable, blocking on congestion."""
+    return session.declare_publisher(key, express=True,
+                                     congestion_control=zenoh.CongestionControl.BLOCK)

@@ -1,0 +1,1 @@
+"""MCAP logs: writing (recorder) and reading back."""

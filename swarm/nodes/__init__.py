@@ -1,0 +1,1 @@
+"""The processes of a run: world, planner, leader, follower, recorder."""

@@ -1,0 +1,84 @@
+"""Leader and follower nodes: on each clock tick, a command from what arrived.
+
+A controller keeps the newest pose of every robot it listens to. On ``clock``
+k it waits until it holds the poses of tick k for the robots the clock lists,
+computes its command with the model layer, and publishes ``cmd/<robot>`` for k.
+It exits on ``event/done`` or when world's liveliness token disappears.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from swarm.bus.codec import cmd_msg, decode
+from swarm.bus.session import publisher
+from swarm.config import Config
+from swarm.model.controllers import FollowerController, make_leader
+from swarm.model.kinematics import Pose
+from swarm.nodes.base import STARTUP_TIMEOUT_S, Node, NodeStopped
+
+Policy = Callable[[dict[str, Pose]], tuple[float, float]]
+
+
+def fetch_plan(node: Node, timeout: float = STARTUP_TIMEOUT_S) -> list[tuple[float, float]]:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for reply in node.session.get(node.keys.plan, timeout=2.0):
+            if reply.ok is not None:
+                msg = decode(reply.ok.payload.to_bytes())
+                return [(float(p[0]), float(p[1])) for p in msg["points"]]
+        time.sleep(0.1)
+    raise NodeStopped("no planner answered the plan request")
+
+
+def control_loop(node: Node, policy: Policy, listen_all: bool) -> None:
+    keys = node.keys
+    node.subscribe(keys.pose("*") if listen_all else keys.pose(node.robot))
+    node.subscribe(keys.clock)
+    node.subscribe(keys.event("done"))
+    node.watch_liveliness(keys.alive("world", "*"))
+    pub = publisher(node.session, keys.cmd(node.robot))
+    node.announce()
+    latest: dict[str, tuple[int, Pose]] = {}
+    pending: dict | None = None  # the clock message we are answering
+    world_seen = False
+    while True:
+        item = node.get(5.0)
+        if item is None:
+            continue
+        parts = keys.leaf(item.key)
+        kind = parts[0]
+        if kind == "alive":
+            if item.kind == "put":
+                world_seen = True
+            elif world_seen:
+                raise NodeStopped("world is gone")
+            continue
+        if kind == "event":
+            return
+        if kind == "pose":
+            m = item.msg
+            latest[parts[1]] = (int(m["tick"]), (m["x"], m["y"], m["theta"]))
+        elif kind == "clock":
+            pending = item.msg
+        if pending is None:
+            continue
+        tick = int(pending["tick"])
+        wanted = pending["robots"] if listen_all else [node.robot]
+        if all(latest.get(r, (-1,))[0] == tick for r in wanted):
+            poses = {r: latest[r][1] for r in wanted}
+            v, w = policy(poses)
+            pub.put(cmd_msg(tick, float(pending["t"]), v, w))
+            pending = None
+
+
+def run_leader(node: Node, cfg: Config) -> None:
+    leader = make_leader(cfg, fetch_plan(node))
+    control_loop(node, lambda poses: leader.command(poses["leader"]), listen_all=False)
+
+
+def run_follower(node: Node, cfg: Config) -> None:
+    index = cfg.follower_ids.index(node.robot)
+    follower = FollowerController.from_config(cfg, index)
+    control_loop(node, follower.command, listen_all=True)

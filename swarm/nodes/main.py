@@ -1,0 +1,70 @@
+"""``swarm node ROLE CONFIG``: run one role of a swarm as this process."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from swarm.config import load_config
+from swarm.nodes.base import Node, NodeStopped, exit_with_parent
+
+ROLES = ("world", "planner", "leader", "follower", "recorder")
+
+
+def add_node_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("node", help="run one role (world, planner, leader, follower, recorder)")
+    p.add_argument("role", choices=ROLES)
+    p.add_argument("config")
+    p.add_argument("--run", required=True, help="run id: the key prefix swarm/<run>/")
+    p.add_argument("--robot", help="robot id (follower: f1, f2, ...)")
+    p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                   help="zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
+    p.add_argument("--mode", choices=("client", "peer", "router"), default="client")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--rate", type=float, default=None, help="world: real-time factor")
+    p.add_argument("--expect", action="append", default=[], metavar="ROLE/ROBOT",
+                   help="world: tokens to wait for before tick 0")
+    p.add_argument("--out", help="recorder: the MCAP file to write")
+    p.add_argument("--with-parent", action="store_true",
+                   help="exit when the launching process dies")
+
+
+def run_node(args: argparse.Namespace) -> int:
+    cfg = load_config(args.config)
+    seed = cfg.sim.seed if args.seed is None else args.seed
+    robot = args.robot or {"follower": ""}.get(args.role, args.role)
+    if args.role == "follower" and robot not in cfg.follower_ids:
+        print(f"swarm node: error: --robot: {robot!r} is not a follower of {args.config} "
+              f"({', '.join(cfg.follower_ids)})", file=sys.stderr)
+        return 2
+    node = None
+    try:
+        if args.with_parent:
+            exit_with_parent()
+        node = Node.open(args.role, robot, args.run, args.mode, args.connect, args.listen)
+        if args.role == "world":
+            from swarm.nodes.world import run_world
+            run_world(node, cfg, args.rate, args.expect)
+        elif args.role == "planner":
+            from swarm.nodes.planner import run_planner
+            run_planner(node, cfg)
+        elif args.role == "leader":
+            from swarm.nodes.controller import run_leader
+            run_leader(node, cfg)
+        elif args.role == "follower":
+            from swarm.nodes.controller import run_follower
+            run_follower(node, cfg)
+        else:
+            from swarm.nodes.recorder import run_recorder
+            out = Path(args.out or "run.mcap")
+            run_recorder(node, out, Path(args.config).read_text(encoding="utf-8"),
+                         args.config, seed)
+    except NodeStopped as exc:
+        print(f"swarm node {args.role} {robot}: stopped: {exc}", file=sys.stderr)
+        return 0 if str(exc).startswith("signal") else 1
+    finally:
+        if node is not None:
+            node.close()
+    return 0

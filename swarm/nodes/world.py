@@ -1,0 +1,113 @@
+"""The world node: owns the true poses and the clock; the lockstep's pacemaker.
+
+Tick k: check collisions, publish ``pose/<robot>`` for every robot, then
+``clock`` (k, t_k); stop with ``event/done`` when the formation has converged
+or time is up; otherwise wait until a command for tick k has arrived from every
+live controller (a controller whose liveliness token is gone is skipped and its
+robot holds still), integrate eq. (1) to k + 1, and go on.
+"""
+
+from __future__ import annotations
+
+import time
+
+from swarm.bus.codec import clock_msg, encode, pose_msg
+from swarm.bus.session import publisher
+from swarm.config import Config
+from swarm.model.world import World
+from swarm.nodes.base import STARTUP_TIMEOUT_S, Inbound, Node, NodeStopped, wait_until
+
+
+class WorldNode:
+    def __init__(self, node: Node, cfg: Config, rate: float | None,
+                 expect: list[str]) -> None:
+        self.node = node
+        self.cfg = cfg
+        self.rate = rate
+        self.expect = expect  # tokens ("role/robot") that must be up before tick 0
+        self.world = World.from_config(cfg)
+        self.controllers = set(self.world.poses)  # robots driven by a controller
+        self.live: set[str] = set()  # "role/robot" tokens seen alive
+        self.cmds: dict[str, tuple[int, float, float]] = {}
+        keys = node.keys
+        self.pose_pubs = {r: publisher(node.session, keys.pose(r)) for r in self.world.poses}
+        self.clock_pub = publisher(node.session, keys.clock)
+        node.subscribe(keys.cmd("*"))
+        node.watch_liveliness(keys.alive_all)
+
+    # -- inbox ---------------------------------------------------------------
+    def _handle(self, item: Inbound) -> None:
+        parts = self.node.keys.leaf(item.key)
+        if parts[0] == "alive":
+            token = "/".join(parts[1:3])
+            if item.kind == "put":
+                self.live.add(token)
+            else:
+                self.live.discard(token)
+                self._event("leave", {"token": token})
+        elif parts[0] == "cmd" and item.kind == "put":
+            m = item.msg
+            self.cmds[parts[1]] = (int(m["tick"]), float(m["v_lin"]), float(m["omega"]))
+
+    def _pump(self, timeout: float) -> None:
+        item = self.node.get(timeout)
+        while item is not None:
+            self._handle(item)
+            item = self.node.get(0.0) if not self.node.inbox.empty() else None
+
+    def _live_controller(self, robot: str) -> bool:
+        role = "leader" if robot == "leader" else "follower"
+        return f"{role}/{robot}" in self.live
+
+    def _event(self, kind: str, body: dict) -> None:
+        self.node.session.put(self.node.keys.event(kind),
+                              encode({"t": self.world.time, "tick": self.world.tick, **body}))
+
+    # -- lockstep ------------------------------------------------------------
+    def run(self) -> None:
+        wait_until(lambda: all(tok in self.live for tok in self.expect), self._pump,
+                   STARTUP_TIMEOUT_S, "the other nodes: " + ", ".join(self.expect))
+        w = self.world
+        max_ticks = round(self.cfg.sim.max_time_s / self.cfg.sim.dt)
+        wall0 = time.monotonic()
+        completed = False
+        while True:
+            for event in w.check_collisions():
+                self._event("collision", event)
+            t = w.time
+            for robot, pose in w.poses.items():
+                self.pose_pubs[robot].put(pose_msg(w.tick, t, pose))
+            self.clock_pub.put(clock_msg(w.tick, t, list(w.poses)))
+            if w.done():
+                completed = True
+                break
+            if w.tick >= max_ticks:
+                break
+            commands = self._collect_commands(w.tick)
+            w.step(commands)
+            if self.rate:
+                ahead = w.time / self.rate - (time.monotonic() - wall0)
+                if ahead > 0:
+                    time.sleep(ahead)
+        self._event("done", {
+            "completed": completed, "ticks": w.tick, "sim_time_s": w.time,
+            "poses": {r: list(p) for r, p in w.poses.items()},
+            "collisions": w.collisions, "min_separation_m": w.min_separation,
+            "min_obstacle_clearance_m": w.min_clearance,
+        })
+
+    def _collect_commands(self, tick: int) -> dict[str, tuple[float, float]]:
+        def have_all() -> bool:
+            return all(self.cmds.get(r, (-1,))[0] == tick
+                       for r in self.controllers if self._live_controller(r))
+        while not have_all():
+            if not any(self._live_controller(r) for r in self.controllers):
+                raise NodeStopped("every controller is gone")
+            self._pump(0.5)
+        return {r: (c[1], c[2]) for r, c in self.cmds.items()
+                if c[0] == tick and self._live_controller(r)}
+
+
+def run_world(node: Node, cfg: Config, rate: float | None, expect: list[str]) -> None:
+    node.announce()
+    WorldNode(node, cfg, rate, expect).run()
