@@ -50,7 +50,8 @@ class WorldSection(_Section):
         if self.bounds is not None and not (
             self.bounds[0] < self.bounds[2] and self.bounds[1] < self.bounds[3]
         ):
-            raise ValueError("bounds must be [xmin, ymin, xmax, ymax] with xmin < xmax, ymin < ymax")
+            raise ValueError(
+                "bounds must be [xmin, ymin, xmax, ymax] with xmin < xmax, ymin < ymax")
         return self
 
 
@@ -94,6 +95,7 @@ class ApfSection(_Section):
     align_heading: bool = True
     align_tolerance_rad: Pos = 0.02
     swirl: NonNeg = 1.0
+    guidance: Literal["line_of_sight", "none"] = "line_of_sight"
 
 
 class FollowerSection(_Section):
@@ -170,8 +172,9 @@ def _format_loc(loc: tuple[Any, ...]) -> str:
 
 def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     """Checks that need more than one key; returns (key, reason) or None."""
-    from swarm.model.grid import OccupancyGrid, PlanningError, plan_path, point_to_cells_distance
     import numpy as np
+
+    from swarm.model.grid import OccupancyGrid, PlanningError, plan_path, point_to_cells_distance
 
     ids = cfg.follower_ids
     if len(set(ids)) != len(ids) or "leader" in ids:

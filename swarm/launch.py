@@ -9,6 +9,7 @@ OS processes, shows a live view, ends them all on finish or Ctrl-C, and writes
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import queue
 import secrets
@@ -143,12 +144,10 @@ class LiveView:
         self.wall0 = time.monotonic()
         self.first_tick_wall: float | None = None
 
-    def on_pose(self, robot: str, msg: dict[str, Any]) -> None:
-        if robot in self.world.poses:
-            self.world.poses[robot] = (msg["x"], msg["y"], msg["theta"])
-
     def on_clock(self, msg: dict[str, Any]) -> None:
         self.tick, self.t = int(msg["tick"]), float(msg["t"])
+        for robot, pose in msg["poses"].items():
+            self.world.poses[robot] = (pose[0], pose[1], pose[2])
         if self.first_tick_wall is None:
             self.first_tick_wall = time.monotonic()
 
@@ -182,14 +181,11 @@ def run_up_distributed(cfg: Config, args: argparse.Namespace, out_dir: Path, see
     inbox: queue.Queue = queue.Queue()
 
     def on_sample(sample: zenoh.Sample) -> None:
-        try:
+        with contextlib.suppress(CodecError):
             inbox.put((str(sample.key_expr), decode(sample.payload.to_bytes())))
-        except CodecError:
-            pass
 
     subs = [session.declare_subscriber(keys.event("**"), on_sample),
-            session.declare_subscriber(keys.clock, on_sample),
-            session.declare_subscriber(keys.pose("*"), on_sample)]
+            session.declare_subscriber(keys.clock, on_sample)]
     swarm = Swarm(run, endpoint, Path(args.config).resolve(), out_dir, seed, rate)
     view = LiveView(cfg, run)
     events: list[dict] = []
@@ -207,9 +203,7 @@ def run_up_distributed(cfg: Config, args: argparse.Namespace, out_dir: Path, see
                 except queue.Empty:
                     key, msg = "", {}
                 parts = keys.leaf(key) if key else [""]
-                if parts[0] == "pose":
-                    view.on_pose(parts[1], msg)
-                elif parts[0] == "clock":
+                if parts[0] == "clock":
                     view.on_clock(msg)
                 elif parts[0] == "event":
                     if parts[1] == "done":
@@ -245,7 +239,10 @@ def run_up_distributed(cfg: Config, args: argparse.Namespace, out_dir: Path, see
         min_clearance=float(done["min_obstacle_clearance_m"]), mode="distributed",
         events=events, extra={"run_id": run, "endpoint": endpoint, "rate": args.rate,
                               "mcap": None if args.no_record else "run.mcap",
-                              "real_time_factor": float(done["sim_time_s"]) / wall})
+                              "real_time_factor": float(done["sim_time_s"]) / wall,
+                              "startup_s": (view.first_tick_wall or wall0) - wall0,
+                              "lockstep_ticks_per_s": int(done["ticks"]) / max(
+                                  float(done.get("lockstep_wall_s", 0.0)), 1e-9)})
     write_json_atomic(out_dir / "result.json", result)
     print_summary(console, cfg, result)
     console.print(f"wrote {out_dir / 'result.json'}"

@@ -28,7 +28,8 @@ def decode(data: bytes) -> dict[str, Any]:
     except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError) as exc:
         raise CodecError(f"not a msgpack payload: {exc}") from None
     if not isinstance(msg, dict) or msg.get("_v") != SCHEMA_VERSION:
-        raise CodecError(f"unsupported payload (schema {msg.get('_v') if isinstance(msg, dict) else '?'})")
+        version = msg.get("_v") if isinstance(msg, dict) else "?"
+        raise CodecError(f"unsupported payload (schema {version})")
     return msg
 
 
@@ -40,5 +41,6 @@ def cmd_msg(tick: int, t: float, v: float, omega: float) -> bytes:
     return encode({"tick": tick, "t": t, "v_lin": v, "omega": omega})
 
 
-def clock_msg(tick: int, t: float, robots: list[str]) -> bytes:
-    return encode({"tick": tick, "t": t, "robots": robots})
+def clock_msg(tick: int, t: float, poses: dict[str, tuple[float, float, float]]) -> bytes:
+    """Tick k, t_k and every robot's pose of tick k: one message per controller per tick."""
+    return encode({"tick": tick, "t": t, "poses": {r: list(p) for r, p in poses.items()}})

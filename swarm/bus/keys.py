@@ -1,7 +1,8 @@
 """Key expressions: one run = one prefix ``swarm/<run>/``.
 
-- ``clock``: tick k and sim time, after the poses of tick k
-- ``pose/<robot>``: ground-truth pose of tick k (world)
+- ``clock``: tick k, sim time t_k and every robot's pose of tick k (world);
+  a controller needs this one message per tick
+- ``pose/<robot>``: the same pose, per robot, for loggers and tools (world)
 - ``cmd/<robot>``: (v, ω) for tick k (the robot's controller)
 - ``path/<robot>``: the planned path (planner)
 - ``event/<kind>``: collision, done, ...

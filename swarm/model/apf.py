@@ -36,12 +36,11 @@ it then turns in place onto the leader's heading, as the paper's followers end
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
-from swarm.model.grid import point_to_cells_distance
 from swarm.model.kinematics import Pose, wrap_angle
+from swarm.model.obstacles import NearPoint, ObstacleIndex
 
 
 @dataclass(frozen=True)
@@ -60,68 +59,56 @@ class ApfParams:
     swirl: float = 1.0
 
 
-def _repulsion(x: float, y: float, points: np.ndarray, dists: np.ndarray, eps0: float,
-               k_rep: float, swirl: float = 0.0) -> tuple[float, float]:
-    near = (dists <= eps0) & (dists > 1e-9)
-    if not near.any():
-        return 0.0, 0.0
-    eps = dists[near]
-    scale = k_rep * (1.0 / eps**3) * (1.0 / eps0 - 1.0 / eps)  # ≤ 0 inside ε0
-    rx = scale * (points[near, 0] - x)
-    ry = scale * (points[near, 1] - y)
-    if swirl:  # (−ry, rx) is the repulsion turned +90°, i.e. counter-clockwise round it
-        rx, ry = rx - swirl * ry, ry + swirl * rx
-    return float(np.sum(rx)), float(np.sum(ry))
+def _repulsion(x: float, y: float, near: Sequence[NearPoint], eps0: float, k_rep: float,
+               swirl: float = 0.0) -> tuple[float, float]:
+    """Σ K_rep (1/ε³)(1/ε0 − 1/ε)(X_o − X_R) over the points within ε0 (eq. 20)."""
+    fx = fy = 0.0
+    for px, py, eps in near:
+        if eps <= 1e-9 or eps > eps0:
+            continue
+        scale = k_rep / eps**3 * (1.0 / eps0 - 1.0 / eps)  # ≤ 0 inside ε0
+        rx, ry = scale * (px - x), scale * (py - y)
+        if swirl:  # (−ry, rx) is the repulsion turned +90°, i.e. counter-clockwise round it
+            rx, ry = rx - swirl * ry, ry + swirl * rx
+        fx += rx
+        fy += ry
+    return fx, fy
 
 
-def nearest_points_on_cells(x: float, y: float, centres: np.ndarray) -> np.ndarray:
-    """The nearest point of each 1 m cell square (N×2) to (x, y)."""
-    return np.column_stack([
-        np.clip(x, centres[:, 0] - 0.5, centres[:, 0] + 0.5),
-        np.clip(y, centres[:, 1] - 0.5, centres[:, 1] + 0.5),
-    ])
-
-
-def choose_swirl_sign(pose: Pose, slot: tuple[float, float], obstacles: np.ndarray,
+def choose_swirl_sign(pose: Pose, slot: tuple[float, float], obstacles: ObstacleIndex,
                       p: ApfParams) -> float | None:
     """The way round (+1 ccw, −1 cw) the attraction leans to; None if no cell is near."""
-    if not len(obstacles):
-        return None
     x, y = pose[0], pose[1]
-    dists = point_to_cells_distance(x, y, obstacles)
-    if not (dists <= p.eps0_obstacle).any():
+    near = obstacles.near(x, y, p.eps0_obstacle)
+    if not near:
         return None
-    rx, ry = _repulsion(x, y, nearest_points_on_cells(x, y, obstacles), dists,
-                        p.eps0_obstacle, p.k_rep)
+    rx, ry = _repulsion(x, y, near, p.eps0_obstacle, p.k_rep)
     lean = -ry * (slot[0] - x) + rx * (slot[1] - y)
     return -1.0 if lean < 0.0 else 1.0
 
 
-def apf_force(pose: Pose, slot: tuple[float, float], obstacles: np.ndarray,
-              others: np.ndarray, p: ApfParams, swirl_sign: float = 1.0
+def apf_force(pose: Pose, slot: tuple[float, float], obstacles: ObstacleIndex,
+              others: Sequence[Sequence[float]], p: ApfParams, swirl_sign: float = 1.0
               ) -> tuple[float, float]:
     """F_tot = F_att + F_rep (eq. 21) at the robot's position."""
     x, y = pose[0], pose[1]
     fx = p.k_att * (slot[0] - x)
     fy = p.k_att * (slot[1] - y)
-    if len(obstacles):
-        near_pts = nearest_points_on_cells(x, y, obstacles)
-        rx, ry = _repulsion(x, y, near_pts, point_to_cells_distance(x, y, obstacles),
-                            p.eps0_obstacle, p.k_rep, p.swirl * swirl_sign)
+    near = obstacles.near(x, y, p.eps0_obstacle)
+    if near:
+        rx, ry = _repulsion(x, y, near, p.eps0_obstacle, p.k_rep, p.swirl * swirl_sign)
         fx, fy = fx + rx, fy + ry
-    if len(others):
-        d = np.hypot(others[:, 0] - x, others[:, 1] - y)
-        rx, ry = _repulsion(x, y, others[:, :2], d, p.eps0_robot, p.k_rep)
-        fx, fy = fx + rx, fy + ry
-    return fx, fy
+    robots = [(o[0], o[1], math.hypot(o[0] - x, o[1] - y)) for o in others]
+    rx, ry = _repulsion(x, y, robots, p.eps0_robot, p.k_rep)
+    return fx + rx, fy + ry
 
 
 def _saturate(omega: float, limit: float) -> float:
     return math.copysign(min(abs(omega), limit), omega)
 
 
-def apf_command(pose: Pose, slot: tuple[float, float], obstacles: np.ndarray,
-                others: np.ndarray, p: ApfParams, leader_heading: float = 0.0,
+def apf_command(pose: Pose, slot: tuple[float, float], obstacles: ObstacleIndex,
+                others: Sequence[Sequence[float]], p: ApfParams, leader_heading: float = 0.0,
                 swirl_sign: float = 1.0) -> tuple[float, float]:
     """Algorithm 1: the (v, ω) command of one follower for one tick."""
     if math.hypot(slot[0] - pose[0], slot[1] - pose[1]) <= p.stop_tolerance:

@@ -2,34 +2,34 @@
 
 from __future__ import annotations
 
-import numpy as np
+import math
+from collections.abc import Mapping, Sequence
 
-from swarm.model.grid import point_to_cells_distance
-
-
-def pairwise_centre_distances(positions: np.ndarray) -> np.ndarray:
-    """Condensed upper-triangle centre distances for N×2 positions."""
-    n = len(positions)
-    if n < 2:
-        return np.empty(0)
-    i, j = np.triu_indices(n, k=1)
-    return np.hypot(positions[i, 0] - positions[j, 0], positions[i, 1] - positions[j, 1])
+from swarm.model.obstacles import ObstacleIndex
 
 
-def robot_pairs_in_contact(positions: np.ndarray, radius: float) -> list[tuple[int, int]]:
-    """Index pairs whose discs of ``radius`` overlap (centre distance < 2r)."""
-    n = len(positions)
-    if n < 2:
-        return []
-    i, j = np.triu_indices(n, k=1)
-    d = pairwise_centre_distances(positions)
-    hit = d < 2.0 * radius
-    return [(int(a), int(b)) for a, b in zip(i[hit], j[hit], strict=True)]
+def robot_contacts(poses: Mapping[str, Sequence[float]], radius: float
+                   ) -> tuple[list[tuple[str, str]], float]:
+    """Pairs whose discs overlap (centre distance < 2r), and the smallest centre distance."""
+    ids = list(poses)
+    pts = [(poses[r][0], poses[r][1]) for r in ids]
+    contact: list[tuple[str, str]] = []
+    best = math.inf
+    limit = 2.0 * radius
+    for a in range(len(ids)):
+        ax, ay = pts[a]
+        for b in range(a + 1, len(ids)):
+            d = math.hypot(pts[b][0] - ax, pts[b][1] - ay)
+            if d < best:
+                best = d
+            if d < limit:
+                contact.append((ids[a], ids[b]))
+    return contact, best
 
 
-def obstacle_gaps(positions: np.ndarray, obstacles: np.ndarray, radius: float) -> np.ndarray:
-    """Per robot, the gap between its disc and the nearest obstacle cell (<0: contact)."""
-    if len(obstacles) == 0:
-        return np.full(len(positions), np.inf)
-    return np.array([point_to_cells_distance(x, y, obstacles).min() - radius
-                     for x, y in positions[:, :2]])
+def obstacle_gaps(poses: Mapping[str, Sequence[float]], obstacles: ObstacleIndex,
+                  radius: float) -> dict[str, float]:
+    """Per robot, the gap between its disc and the nearest obstacle cell (< 0: contact)."""
+    if not len(obstacles):
+        return {}
+    return {r: obstacles.distance(p[0], p[1]) - radius for r, p in poses.items()}

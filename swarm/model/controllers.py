@@ -6,16 +6,17 @@ A controller sees only what a process on the bus sees: the poses of tick k
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
-
-import numpy as np
 
 from swarm.config import Config
 from swarm.model.apf import apf_command, choose_swirl_sign
 from swarm.model.formation import formation_slot
 from swarm.model.gotopose import LeaderController
 from swarm.model.grid import OccupancyGrid, plan_path
+from swarm.model.guidance import LineOfSightGuide
 from swarm.model.kinematics import Pose
+from swarm.model.obstacles import ObstacleIndex
 
 Command = tuple[float, float]
 
@@ -38,8 +39,12 @@ class FollowerController:
         self.d = d
         self.phi = phi
         self.params = cfg.apf_params()
-        self.obstacles = np.array(cfg.world.obstacles, dtype=float).reshape(-1, 2)
+        self.obstacles = ObstacleIndex(cfg.world.obstacles)
         self.swirl_sign: float | None = None  # kept while any obstacle is within ε0
+        self.guide: LineOfSightGuide | None = None
+        if cfg.apf.guidance == "line_of_sight" and len(self.obstacles):
+            grid = OccupancyGrid.from_bounds(cfg.bounds, cfg.world.obstacles, cfg.inflation)
+            self.guide = LineOfSightGuide(grid, self.obstacles, cfg.world.robot_radius)
 
     @classmethod
     def from_config(cls, cfg: Config, index: int) -> FollowerController:
@@ -51,10 +56,12 @@ class FollowerController:
 
     def command(self, poses: Mapping[str, Pose]) -> Command:
         me = poses[self.robot_id]
-        others = np.array([p for rid, p in poses.items() if rid != self.robot_id],
-                          dtype=float).reshape(-1, 3)
+        others = [p for rid, p in poses.items() if rid != self.robot_id]
         leader = poses["leader"]
         slot = self.slot(leader)
+        if self.guide is not None and math.hypot(slot[0] - me[0], slot[1] - me[1]) > \
+                self.params.stop_tolerance:
+            slot = self.guide.target((me[0], me[1]), slot)
         lean = choose_swirl_sign(me, slot, self.obstacles, self.params)
         if lean is None:
             self.swirl_sign = None

@@ -16,12 +16,14 @@ keep 0.5 m from every obstacle). The last waypoint, the goal pose, is headed
 for the same way until the leader is within ``final_approach_m`` of it; from
 there the full law of eq. (12) applies. (Over a long last segment the full law
 first swings away from the goal heading to arrive on it, and that swing can
-clip an obstacle beside the path; a property test found such a case.) When the goal lies behind the robot (|α| > π/2
-when it is taken up) the leader drives backwards to it, as Siegwart et al.
-prescribe, instead of spinning round; the direction is kept until arrival so
-it cannot chatter at |α| = π/2. Once within the position tolerance of the
-goal, any heading error left is removed by turning in place. Outputs are
-saturated at v_max and ω_max.
+clip an obstacle beside the path; a property test found such a case.)
+
+When the goal lies behind the robot (|α| > π/2 when it is taken up) the leader
+drives backwards to it with the full law, as Siegwart et al. prescribe,
+instead of spinning round; the direction is kept until arrival so it cannot
+chatter at |α| = π/2. Once within the position tolerance of the goal, any
+heading error left is removed by turning in place. Outputs are saturated at
+v_max and ω_max.
 """
 
 from __future__ import annotations
@@ -63,7 +65,8 @@ def _saturate(value: float, limit: float) -> float:
     return max(-limit, min(limit, value))
 
 
-def go_to_pose(pose: Pose, target: Pose, gains: GoToPoseGains, reverse: bool) -> tuple[float, float]:
+def go_to_pose(pose: Pose, target: Pose, gains: GoToPoseGains, reverse: bool
+               ) -> tuple[float, float]:
     """One evaluation of eq. (12)'s control law towards ``target``."""
     x, y, theta = pose
     gx, gy, gtheta = target
@@ -142,10 +145,15 @@ class LeaderController:
                 return 0.0, _saturate(g.k_alpha * wrap_angle(self.target[2] - pose[2]),
                                       g.omega_max)
         self.arrived = False
-        if not last or (self.reverse is None and dist > g.final_approach_m):
+        if not last:
             return go_to_point(pose, self.target, g)
         if self.reverse is None:
             alpha = wrap_angle(math.atan2(self.target[1] - pose[1], self.target[0] - pose[0])
                                - pose[2])
-            self.reverse = g.allow_reverse and abs(alpha) > math.pi / 2
+            if g.allow_reverse and abs(alpha) > math.pi / 2:
+                self.reverse = True
+            elif dist > g.final_approach_m:
+                return go_to_point(pose, self.target, g)
+            else:
+                self.reverse = False
         return go_to_pose(pose, self.target, g, self.reverse)

@@ -10,12 +10,11 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from swarm.config import Config
-from swarm.model.collision import obstacle_gaps, pairwise_centre_distances
+from swarm.model.collision import obstacle_gaps, robot_contacts
 from swarm.model.formation import formation_slot
 from swarm.model.kinematics import Pose, step_unicycle
+from swarm.model.obstacles import ObstacleIndex
 
 
 @dataclass
@@ -30,7 +29,7 @@ class Slot:
 class World:
     dt: float
     radius: float
-    obstacles: np.ndarray
+    obstacles: ObstacleIndex
     goal: Pose
     goal_tol_m: float
     goal_tol_rad: float
@@ -52,7 +51,7 @@ class World:
             poses[rid] = tuple(f.start)  # type: ignore[assignment]
             slots[rid] = Slot(f.d, f.phi)
         return cls(cfg.sim.dt, cfg.world.robot_radius,
-                   np.array(cfg.world.obstacles, dtype=float).reshape(-1, 2),
+                   ObstacleIndex(cfg.world.obstacles),
                    tuple(cfg.leader.goal), cfg.leader.goal_tolerance_m,  # type: ignore[arg-type]
                    cfg.leader.goal_tolerance_rad, cfg.apf.stop_tolerance_m,
                    cfg.apf.align_tolerance_rad if cfg.apf.align_heading else None,
@@ -69,23 +68,14 @@ class World:
 
     def check_collisions(self) -> list[dict]:
         """Record new contacts at the current tick; returns the new ones."""
-        ids = list(self.poses)
-        pos = np.array([self.poses[r][:2] for r in ids], dtype=float).reshape(-1, 2)
-        new: list[dict] = []
-        contact: set = set()
-        if len(ids) > 1:
-            d = pairwise_centre_distances(pos)
-            self.min_separation = min(self.min_separation, float(d.min()))
-            i, j = np.triu_indices(len(ids), k=1)
-            for a, b, dist in zip(i, j, d, strict=True):
-                if dist < 2 * self.radius:
-                    contact.add((ids[a], ids[b]))
-        gaps = obstacle_gaps(pos, self.obstacles, self.radius)
-        if len(gaps) and np.isfinite(gaps).any():
-            self.min_clearance = min(self.min_clearance, float(gaps.min()))
-        for rid, gap in zip(ids, gaps, strict=True):
+        pairs, min_sep = robot_contacts(self.poses, self.radius)
+        self.min_separation = min(self.min_separation, min_sep)
+        contact = set(pairs)
+        for rid, gap in obstacle_gaps(self.poses, self.obstacles, self.radius).items():
+            self.min_clearance = min(self.min_clearance, gap)
             if gap < 0:
                 contact.add((rid, "obstacle"))
+        new: list[dict] = []
         for pair in sorted(contact - self._in_contact):
             event = {"tick": self.tick, "time_s": self.time, "a": pair[0], "b": pair[1]}
             self.collisions.append(event)

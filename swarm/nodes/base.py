@@ -8,6 +8,7 @@ closed on the way out (an unclosed session can keep a process alive).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import queue
@@ -110,10 +111,8 @@ class Node:
 
     def close(self) -> None:
         for item in reversed(self._declared):
-            try:
+            with contextlib.suppress(Exception):
                 item.undeclare()
-            except Exception:  # noqa: BLE001 - best effort on the way out
-                pass
         self._declared.clear()
         self.session.close()
 

@@ -1,8 +1,7 @@
 """Leader and follower nodes: on each clock tick, a command from what arrived.
 
-A controller keeps the newest pose of every robot it listens to. On ``clock``
-k it waits until it holds the poses of tick k for the robots the clock lists,
-computes its command with the model layer, and publishes ``cmd/<robot>`` for k.
+On ``clock`` k (which carries every robot's pose of tick k) a controller
+computes its command with the model layer and publishes ``cmd/<robot>`` for k.
 It exits on ``event/done`` or when world's liveliness token disappears.
 """
 
@@ -32,16 +31,13 @@ def fetch_plan(node: Node, timeout: float = STARTUP_TIMEOUT_S) -> list[tuple[flo
     raise NodeStopped("no planner answered the plan request")
 
 
-def control_loop(node: Node, policy: Policy, listen_all: bool) -> None:
+def control_loop(node: Node, policy: Policy) -> None:
     keys = node.keys
-    node.subscribe(keys.pose("*") if listen_all else keys.pose(node.robot))
     node.subscribe(keys.clock)
     node.subscribe(keys.event("done"))
     node.watch_liveliness(keys.alive("world", "*"))
     pub = publisher(node.session, keys.cmd(node.robot))
     node.announce()
-    latest: dict[str, tuple[int, Pose]] = {}
-    pending: dict | None = None  # the clock message we are answering
     world_seen = False
     while True:
         item = node.get(5.0)
@@ -57,28 +53,19 @@ def control_loop(node: Node, policy: Policy, listen_all: bool) -> None:
             continue
         if kind == "event":
             return
-        if kind == "pose":
+        if kind == "clock":
             m = item.msg
-            latest[parts[1]] = (int(m["tick"]), (m["x"], m["y"], m["theta"]))
-        elif kind == "clock":
-            pending = item.msg
-        if pending is None:
-            continue
-        tick = int(pending["tick"])
-        wanted = pending["robots"] if listen_all else [node.robot]
-        if all(latest.get(r, (-1,))[0] == tick for r in wanted):
-            poses = {r: latest[r][1] for r in wanted}
+            poses: dict[str, Pose] = {r: (p[0], p[1], p[2]) for r, p in m["poses"].items()}
             v, w = policy(poses)
-            pub.put(cmd_msg(tick, float(pending["t"]), v, w))
-            pending = None
+            pub.put(cmd_msg(int(m["tick"]), float(m["t"]), v, w))
 
 
 def run_leader(node: Node, cfg: Config) -> None:
     leader = make_leader(cfg, fetch_plan(node))
-    control_loop(node, lambda poses: leader.command(poses["leader"]), listen_all=False)
+    control_loop(node, lambda poses: leader.command(poses["leader"]))
 
 
 def run_follower(node: Node, cfg: Config) -> None:
     index = cfg.follower_ids.index(node.robot)
     follower = FollowerController.from_config(cfg, index)
-    control_loop(node, follower.command, listen_all=True)
+    control_loop(node, follower.command)

@@ -1,21 +1,27 @@
 """The world node: owns the true poses and the clock; the lockstep's pacemaker.
 
 Tick k: check collisions, publish ``pose/<robot>`` for every robot, then
-``clock`` (k, t_k); stop with ``event/done`` when the formation has converged
-or time is up; otherwise wait until a command for tick k has arrived from every
-live controller (a controller whose liveliness token is gone is skipped and its
-robot holds still), integrate eq. (1) to k + 1, and go on.
+``clock`` (k, t_k and all poses of tick k); stop with ``event/done`` when the
+formation has converged or time is up; otherwise wait until a command for
+tick k has arrived from every live controller (a controller whose liveliness
+token is gone is skipped and its robot holds still), integrate eq. (1) to
+k + 1, and go on.
 """
 
 from __future__ import annotations
 
 import time
 
+import zenoh
+
 from swarm.bus.codec import clock_msg, encode, pose_msg
 from swarm.bus.session import publisher
 from swarm.config import Config
 from swarm.model.world import World
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Inbound, Node, NodeStopped, wait_until
+
+#: After "done", how long world waits for the controllers to leave (s).
+DRAIN_S = 3.0
 
 
 class WorldNode:
@@ -61,7 +67,8 @@ class WorldNode:
 
     def _event(self, kind: str, body: dict) -> None:
         self.node.session.put(self.node.keys.event(kind),
-                              encode({"t": self.world.time, "tick": self.world.tick, **body}))
+                              encode({"t": self.world.time, "tick": self.world.tick, **body}),
+                              express=True, congestion_control=zenoh.CongestionControl.BLOCK)
 
     # -- lockstep ------------------------------------------------------------
     def run(self) -> None:
@@ -77,7 +84,7 @@ class WorldNode:
             t = w.time
             for robot, pose in w.poses.items():
                 self.pose_pubs[robot].put(pose_msg(w.tick, t, pose))
-            self.clock_pub.put(clock_msg(w.tick, t, list(w.poses)))
+            self.clock_pub.put(clock_msg(w.tick, t, w.poses))
             if w.done():
                 completed = True
                 break
@@ -94,7 +101,14 @@ class WorldNode:
             "poses": {r: list(p) for r, p in w.poses.items()},
             "collisions": w.collisions, "min_separation_m": w.min_separation,
             "min_obstacle_clearance_m": w.min_clearance,
+            "lockstep_wall_s": time.monotonic() - wall0,
         })
+        # Let the controllers see "done" and leave before world's own token goes,
+        # so none of them mistakes the end of the run for a lost world.
+        deadline = time.monotonic() + DRAIN_S
+        while any(self._live_controller(r) for r in self.controllers) and \
+                time.monotonic() < deadline:
+            self._pump(0.05)
 
     def _collect_commands(self, tick: int) -> dict[str, tuple[float, float]]:
         def have_all() -> bool:

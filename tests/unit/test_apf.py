@@ -1,15 +1,15 @@
 import math
 
-import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
 from swarm.model.apf import ApfParams, apf_command, apf_force
+from swarm.model.obstacles import ObstacleIndex
 
 P = ApfParams(k_att=0.5, k_rep=0.05, eps0_obstacle=0.6, eps0_robot=0.8, v_max=0.6,
               omega_max=2.0, heading_gain=2.0, stop_tolerance=0.01)
-NONE = np.empty((0, 2))
-NO_ROBOTS = np.empty((0, 3))
+NONE = ObstacleIndex([])
+NO_ROBOTS: list = []
 
 
 @given(st.floats(-5, 5), st.floats(-5, 5))
@@ -20,7 +20,7 @@ def test_attraction_only_points_at_slot_with_k_att_gain(sx, sy):
 
 
 def test_obstacle_repulsion_pushes_away_inside_eps0_only():
-    obstacle = np.array([[1.5, 0.5]])  # square x 1..2, y 0..1
+    obstacle = ObstacleIndex([[1.5, 0.5]])  # square x 1..2, y 0..1
     slot = (0.0, 0.5)
     near = apf_force((0.6, 0.5, 0.0), slot, obstacle, NO_ROBOTS, P)  # 0.4 m from the face
     far = apf_force((0.3, 0.5, 0.0), slot, obstacle, NO_ROBOTS, P)  # 0.7 m: outside ε0
@@ -33,7 +33,7 @@ def test_obstacle_repulsion_pushes_away_inside_eps0_only():
 
 
 def test_robot_repulsion_uses_centre_distance():
-    other = np.array([[0.5, 0.0, 0.0]])
+    other = [(0.5, 0.0, 0.0)]
     fx, _ = apf_force((0.0, 0.0, 0.0), (0.0, 0.0), NONE, other, P)
     assert fx < 0
 
@@ -58,3 +58,50 @@ def test_in_slot_stops_then_aligns_with_leader():
     assert v == 0.0 and w > 0
     v, w = apf_command((1.0, 1.0, 1.0), (1.005, 1.0), NONE, NO_ROBOTS, P, 1.0)
     assert (v, w) == (0.0, 0.0)
+
+
+def test_swirl_slides_round_a_wall_instead_of_stalling():
+    """A slot straight behind a wall is a stall point of the pure field (swirl = 0)."""
+    import math as m
+
+    from swarm.model.apf import choose_swirl_sign
+    from swarm.model.kinematics import step_unicycle
+
+    wall = ObstacleIndex([[1.5, y + 0.5] for y in range(-2, 2)])  # x 1..2, y −2..2
+
+    def run(params):
+        pose, sign = (0.0, 0.0, 0.0), None
+        for _ in range(2400):
+            lean = choose_swirl_sign(pose, (3.5, 0.0), wall, params)
+            sign = None if lean is None else (sign or lean)
+            v, w = apf_command(pose, (3.5, 0.0), wall, [], params, 0.0, sign or 1.0)
+            pose = step_unicycle(pose, v, w, 0.05)
+        return m.hypot(3.5 - pose[0], pose[1])
+
+    assert run(ApfParams(**{**P.__dict__, "swirl": 0.0})) > 2.0  # stalled behind the wall
+    assert run(P) < 0.05
+
+
+def test_obstacle_index_matches_brute_force():
+    import random
+
+    rnd = random.Random(1)
+    cells = [[rnd.randrange(-5, 5) + 0.5, rnd.randrange(-5, 5) + 0.5] for _ in range(30)]
+    idx = ObstacleIndex(cells)
+    for _ in range(300):
+        x, y = rnd.uniform(-7, 7), rnd.uniform(-7, 7)
+        brute = min(m for m in (
+            math.hypot(max(abs(x - cx) - 0.5, 0), max(abs(y - cy) - 0.5, 0)) for cx, cy in cells))
+        assert math.isclose(idx.distance(x, y), brute, abs_tol=1e-12)
+        near = idx.near(x, y, 1.3)
+        assert sorted(round(d, 9) for *_, d in near) == sorted(
+            round(d, 9) for d in (math.hypot(max(abs(x - cx) - 0.5, 0), max(abs(y - cy) - 0.5, 0))
+                                  for cx, cy in set(map(tuple, cells))) if d <= 1.3)
+
+
+def test_segment_clear():
+    idx = ObstacleIndex([[1.5, 0.5]])
+    assert not idx.segment_clear((0.0, 0.5), (3.0, 0.5), 0.1)
+    assert idx.segment_clear((0.0, 1.3), (3.0, 1.3), 0.1)
+    assert not idx.segment_clear((0.0, 1.05), (3.0, 1.05), 0.1)
+    assert not idx.segment_clear((0.0, 2.0), (2.0, 0.0), 0.1)  # through the corner

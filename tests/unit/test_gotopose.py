@@ -50,7 +50,7 @@ def test_reaches_goal_pose_from_anywhere(x, y, th, goal_th):
 
 def test_goal_behind_is_reached_backwards_without_spinning():
     ctrl = LeaderController([(0.0, 0.0), (-2.0, 0.0)], 0.0, GAINS)
-    pose, t, turned = drive(ctrl, (0.0, 0.0, 0.0))
+    _pose, t, turned = drive(ctrl, (0.0, 0.0, 0.0))
     assert t < 60
     assert turned < 0.2  # a forward-only law would have to turn round twice (2π)
     assert ctrl.reverse is True

@@ -1,4 +1,5 @@
 import heapq
+import itertools
 import math
 
 import numpy as np
@@ -59,7 +60,7 @@ def random_grids(draw):
 
 
 def cell_steps_valid(grid, cells):
-    for (i, j), (k, m) in zip(cells, cells[1:], strict=False):
+    for (i, j), (k, m) in itertools.pairwise(cells):
         di, dj = k - i, m - j
         assert max(abs(di), abs(dj)) == 1
         assert grid.is_free((k, m))
@@ -83,7 +84,7 @@ def test_astar_is_optimal_and_legal_or_reports_unreachable(case, connectivity):
     cells = astar_cells(grid, start, goal, connectivity)
     assert cells[0] == start and cells[-1] == goal
     cell_steps_valid(grid, cells)
-    length = sum(math.dist(a, b) for a, b in zip(cells, cells[1:], strict=False))
+    length = sum(math.dist(a, b) for a, b in itertools.pairwise(cells))
     assert math.isclose(length, ref, abs_tol=1e-9)
 
 
@@ -122,7 +123,7 @@ def test_plan_path_ends_exactly_and_keeps_corners_only():
         cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
         assert abs(cross) > 1e-9, "collinear waypoint kept"
     obstacles = np.array([[5.5, 5.5], [5.5, 6.5]])
-    for a, b in zip(pts, pts[1:], strict=False):
+    for a, b in itertools.pairwise(pts):
         for t in np.linspace(0, 1, 50):
             p = (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]))
             d = np.hypot(np.maximum(abs(p[0] - obstacles[:, 0]) - 0.5, 0),

@@ -9,7 +9,7 @@ apart. A failing example is printed by hypothesis with its whole config.
 import math
 
 import numpy as np
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from swarm.config import ConfigError, parse_config
@@ -56,6 +56,15 @@ def check_solvable(leader, goal, cells, formation, jitter):
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.filter_too_much,
                                                                    HealthCheck.too_slow])
 @given(scenarios())
+# Cases hypothesis found before line-of-sight guidance existed (see swarm/model/guidance.py):
+@example(((0.0, 8.0, 0.0), (10.0, 3.0, 0.0), [(5.5, 4.5), (5.5, 6.5), (6.5, 5.5)],
+          [(1.5, -1.0)], [(0.0, 0.0, 0.0)]))  # a U-shaped pocket trapped the follower
+@example(((0.0, 6.0, 0.0), (10.0, 3.0, 0.0), [(5.5, 3.5), (6.5, 4.5)],
+          [(1.0, -1.0)], [(0.0, 0.0, 0.0)]))  # squeezed between corner-touching cells
+@example(((0.0, 6.0, 0.0), (10.0, 3.0, -1.0), [(5.5, 3.5), (5.5, 4.5)],
+          [(3.0, -0.5)], [(0.0, 0.0, 0.0)]))  # stalled behind a 2-cell wall
+@example(((0.0, 4.0, -1.5), (10.0, 5.0, 0.0), [(5.5, 5.5)],
+          [(1.0, 0.0)], [(0.0, 0.0, 0.0)]))  # the leader's final swing clipped a cell
 def test_random_solvable_scenarios_converge_without_collision(case):
     leader, goal, cells, formation, jitter = case
     starts = check_solvable(leader, goal, cells, formation, jitter)

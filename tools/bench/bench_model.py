@@ -19,15 +19,17 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-import numpy as np  # noqa: E402
-from rich.console import Console  # noqa: E402
-from rich.table import Table  # noqa: E402
+import itertools
 
-from swarm.config import parse_config  # noqa: E402
-from swarm.model.controllers import FollowerController, make_leader, plan_for  # noqa: E402
-from swarm.model.grid import OccupancyGrid, astar_cells  # noqa: E402
-from swarm.model.world import World  # noqa: E402
-from swarm.scenarios import column_scenario  # noqa: E402
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from swarm.config import parse_config
+from swarm.model.controllers import FollowerController, make_leader, plan_for
+from swarm.model.grid import OccupancyGrid, astar_cells
+from swarm.model.world import World
+from swarm.scenarios import column_scenario
 
 
 def ticks_per_second(n_followers: int, ticks: int = 400, repeats: int = 3) -> float:
@@ -119,7 +121,7 @@ def main() -> None:
         grid, s, g = wall_grid(size)
         ours = time_call(lambda grid=grid, s=s, g=g: astar_cells(grid, s, g), repeats)
         cells = astar_cells(grid, s, g)
-        length = sum(math.dist(a, b) for a, b in zip(cells, cells[1:], strict=False))
+        length = sum(math.dist(a, b) for a, b in itertools.pairwise(cells))
         base_len = [0.0]
 
         def run_base(grid=grid, s=s, g=g, out=base_len):

@@ -1,0 +1,89 @@
+"""Occupied 1 m cells, indexed by integer cell for constant-time neighbourhood look-ups.
+
+Controllers ask many small questions per tick (which cells are within ε0, is
+this segment clear); with a handful of cells numpy's per-call overhead costs
+more than the arithmetic, and with thousands of cells a full scan does. The
+index answers from the few cells around the query point, in plain Python, so
+a query costs the same on a 3-cell map and on a 1000 × 1000 one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+NearPoint = tuple[float, float, float]  # (x, y) of the nearest point of a cell, distance
+
+
+class ObstacleIndex:
+    def __init__(self, centres: Iterable[Sequence[float]]) -> None:
+        self.centres = [(float(c[0]), float(c[1])) for c in centres]
+        self.cells = {(math.floor(x), math.floor(y)) for x, y in self.centres}
+
+    def __len__(self) -> int:
+        return len(self.cells)
+
+    def near(self, x: float, y: float, radius: float) -> list[NearPoint]:
+        """Nearest point and distance of every cell whose square is within ``radius``."""
+        out: list[NearPoint] = []
+        if not self.cells:
+            return out
+        cells = self.cells
+        for i in range(math.floor(x - radius), math.floor(x + radius) + 1):
+            px = min(max(x, i), i + 1.0)
+            dx = x - px
+            for j in range(math.floor(y - radius), math.floor(y + radius) + 1):
+                if (i, j) not in cells:
+                    continue
+                py = min(max(y, j), j + 1.0)
+                d = math.hypot(dx, y - py)
+                if d <= radius:
+                    out.append((px, py, d))
+        return out
+
+    def distance(self, x: float, y: float, horizon: float = 3.0) -> float:
+        """Distance from (x, y) to the nearest cell (inf when there is none)."""
+        near = self.near(x, y, horizon)
+        if near:
+            return min(d for _, _, d in near)
+        best = math.inf
+        for i, j in self.cells:
+            dx = max(i - x, 0.0, x - i - 1.0)
+            dy = max(j - y, 0.0, y - j - 1.0)
+            best = min(best, math.hypot(dx, dy))
+        return best
+
+    def segment_clear(self, a: Sequence[float], b: Sequence[float], clearance: float) -> bool:
+        """True when segment a→b keeps at least ``clearance`` from every cell.
+
+        Slab test against each nearby cell square grown by ``clearance`` (a
+        square margin: slightly conservative at the corners).
+        """
+        if not self.cells:
+            return True
+        ax, ay, bx, by = a[0], a[1], b[0], b[1]
+        dx, dy = bx - ax, by - ay
+        m = clearance
+        for i in range(math.floor(min(ax, bx) - m) - 1, math.floor(max(ax, bx) + m) + 1):
+            for j in range(math.floor(min(ay, by) - m) - 1, math.floor(max(ay, by) + m) + 1):
+                if (i, j) in self.cells and _segment_hits_box(
+                        ax, ay, dx, dy, i - m, j - m, i + 1.0 + m, j + 1.0 + m):
+                    return False
+        return True
+
+
+def _segment_hits_box(ax: float, ay: float, dx: float, dy: float,
+                      x0: float, y0: float, x1: float, y1: float) -> bool:
+    t0, t1 = 0.0, 1.0
+    for start, delta, lo, hi in ((ax, dx, x0, x1), (ay, dy, y0, y1)):
+        if abs(delta) < 1e-12:
+            if start < lo or start > hi:
+                return False
+            continue
+        ta, tb = (lo - start) / delta, (hi - start) / delta
+        if ta > tb:
+            ta, tb = tb, ta
+        t0, t1 = max(t0, ta), min(t1, tb)
+        if t0 > t1:
+            return False
+    return True

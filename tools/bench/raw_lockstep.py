@@ -1,0 +1,77 @@
+"""Raw zenoh lockstep, no framework: the baseline of bench_bus.py.
+
+    python raw_lockstep.py world ENDPOINT N TICKS   # prints ticks/s
+    python raw_lockstep.py ctrl ENDPOINT ID
+
+The same message pattern as a swarm run: per tick the world publishes one
+pose message per robot and a clock message carrying every pose (msgpack), and
+waits for one command from each of N controllers, which answer every clock.
+Plain zenoh: default FIFO-channel subscribers, blocking recv, no framework.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import msgpack
+import zenoh
+
+
+def session(endpoint: str) -> zenoh.Session:
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    return zenoh.open(conf)
+
+
+def pub(s: zenoh.Session, key: str) -> zenoh.Publisher:
+    return s.declare_publisher(key, express=True, congestion_control=zenoh.CongestionControl.BLOCK)
+
+
+def world(endpoint: str, n: int, ticks: int) -> None:
+    with session(endpoint) as s:
+        robots = ["leader"] + [f"f{i + 1}" for i in range(n - 1)]
+        cmd_sub = s.declare_subscriber("raw/cmd/*")
+        alive = s.liveliness().declare_subscriber("raw/alive/*", history=True)
+        pose_pubs = {r: pub(s, f"raw/pose/{r}") for r in robots}
+        clock = pub(s, "raw/clock")
+        seen = set()
+        while len(seen) < n:
+            seen.add(str(alive.recv().key_expr))
+        poses = {r: [0.1 * i, 0.2 * i, 0.3] for i, r in enumerate(robots)}
+        t0 = time.perf_counter()
+        for k in range(ticks + 1):
+            for r, p in poses.items():
+                pose_pubs[r].put(msgpack.packb({"_v": 1, "tick": k, "t": k * 0.05, "x": p[0],
+                                                "y": p[1], "theta": p[2]}))
+            clock.put(msgpack.packb({"_v": 1, "tick": k if k < ticks else -1, "t": k * 0.05,
+                                     "poses": poses}))
+            if k == ticks:
+                break
+            for _ in range(n):
+                msgpack.unpackb(cmd_sub.recv().payload.to_bytes())
+        print(ticks / (time.perf_counter() - t0))
+
+
+def ctrl(endpoint: str, rid: str) -> None:
+    with session(endpoint) as s:
+        sub = s.declare_subscriber("raw/clock")
+        out = pub(s, f"raw/cmd/{rid}")
+        token = s.liveliness().declare_token(f"raw/alive/{rid}")
+        for sample in sub:
+            m = msgpack.unpackb(sample.payload.to_bytes())
+            if m["tick"] < 0:
+                break
+            out.put(msgpack.packb({"_v": 1, "tick": m["tick"], "t": m["t"], "v_lin": 0.1,
+                                   "omega": 0.0}))
+        token.undeclare()
+
+
+if __name__ == "__main__":
+    if sys.argv[1] == "world":
+        world(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]))
+    else:
+        ctrl(sys.argv[2], sys.argv[3])
