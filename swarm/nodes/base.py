@@ -1,36 +1,46 @@
-"""What every node process shares: its session, inbox, token and clean exit.
+"""What every node process shares: its session, its hot channel, its clean exit.
 
-Zenoh callbacks run on zenoh's threads; they only put samples into the node's
-inbox (a ``queue.Queue``) and the node's own loop does the work. SIGINT and
-SIGTERM end the loop through :class:`NodeStopped`, and the session is always
-closed on the way out (an unclosed session can keep a process alive).
+Each node reads the one key expression on its critical path (a controller's
+``clock``, world's ``cmd/*``) from a zenoh FIFO channel with a blocking
+``recv`` in its own loop: no Python callback thread, no extra queue, so a
+lockstep round costs what plain zenoh costs. Everything rare (liveliness
+changes, the end of the run, a signal) is turned into a message put on that
+same key with ``Locality.SESSION_LOCAL``, which only this session sees, so the
+loop wakes for it too.
+
+SIGINT and SIGTERM are blocked in every thread and taken by a small thread
+with ``sigwait``; it wakes the loop, which raises :class:`NodeStopped`, and the
+session is always closed on the way out (an unclosed session can keep a
+process alive).
 """
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import os
-import queue
 import signal
 import sys
-import time
-from collections.abc import Callable
+import threading
 from dataclasses import dataclass, field
 from typing import Any
 
 import zenoh
 
-from swarm.bus.codec import CodecError, decode
+from swarm.bus.codec import CodecError, decode, encode
 from swarm.bus.keys import Keys
 from swarm.bus.session import open_session
 
 #: How long a node waits for the others to appear before it gives up (s).
 STARTUP_TIMEOUT_S = 60.0
+_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
 class NodeStopped(Exception):
-    """The node was asked to stop (signal) or lost what it cannot run without."""
+    """The loop must end: ``ok`` for a signal or the end of the run, else a failure."""
+
+    def __init__(self, reason: str, ok: bool = False) -> None:
+        super().__init__(reason)
+        self.ok = ok
 
 
 def exit_with_parent() -> None:
@@ -46,17 +56,12 @@ def exit_with_parent() -> None:
         raise NodeStopped("launcher is gone")
 
 
-def _raise_stop(signum: int, _frame: Any) -> None:
-    raise NodeStopped(f"signal {signal.Signals(signum).name}")
-
-
 @dataclass
 class Inbound:
-    """One sample from the bus: its key, decoded payload and kind."""
+    """One message from the hot channel: its key and decoded payload."""
 
     key: str
     msg: dict[str, Any]
-    kind: str = "put"  # "put" | "delete" (liveliness)
 
 
 @dataclass
@@ -65,62 +70,97 @@ class Node:
     robot: str
     keys: Keys
     session: zenoh.Session
-    inbox: queue.Queue = field(default_factory=queue.Queue)
+    stop_reason: str | None = None
+    _stop_ok: bool = False
+    _hot: Any = None
+    _hot_key: str = ""
     _declared: list = field(default_factory=list)
+    _timers: list = field(default_factory=list)
 
     @classmethod
     def open(cls, role: str, robot: str, run: str, mode: str, connect: list[str],
              listen: list[str]) -> Node:
-        signal.signal(signal.SIGINT, _raise_stop)
-        signal.signal(signal.SIGTERM, _raise_stop)
+        # Block the signals before zenoh starts its threads, so they inherit the mask.
+        signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
         session = open_session(mode, listen=listen, connect=connect)
-        return cls(role, robot, Keys(run), session)
+        node = cls(role, robot, Keys(run), session)
+        threading.Thread(target=node._wait_for_signal, name="signals", daemon=True).start()
+        return node
 
-    def _enqueue(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        if sample.kind == zenoh.SampleKind.DELETE:
-            self.inbox.put(Inbound(key, {}, "delete"))
+    def _wait_for_signal(self) -> None:
+        signum = signal.sigwait(_SIGNALS)
+        self.stop(f"signal {signal.Signals(signum).name}", ok=True)
+
+    # -- the hot channel -----------------------------------------------------
+    def listen_hot(self, key: str) -> None:
+        """Declare the subscriber whose FIFO channel the node's loop reads."""
+        self._hot_key = key
+        self._hot = self.session.declare_subscriber(key)
+        self._declared.append(self._hot)
+
+    def inject(self, key: str | None, body: dict[str, Any]) -> None:
+        """Put ``body`` on the hot channel, seen by this session only."""
+        if self._hot is None:
             return
-        try:
-            msg = decode(sample.payload.to_bytes())
-        except CodecError:
-            return
-        self.inbox.put(Inbound(key, msg))
+        target = key or self._hot_key.replace("*", "_local")
+        self.session.put(target, encode(body), allowed_destination=zenoh.Locality.SESSION_LOCAL)
 
-    def subscribe(self, key: str, callback: Callable[[zenoh.Sample], None] | None = None) -> None:
-        self._declared.append(self.session.declare_subscriber(key, callback or self._enqueue))
+    def stop(self, reason: str, ok: bool = False) -> None:
+        """Ask the loop to end (from any thread); ``ok`` when that is no failure."""
+        if self.stop_reason is None:
+            self.stop_reason, self._stop_ok = reason, ok
+        self.inject(None, {"_stop": reason, "_ok": ok})
 
-    def watch_liveliness(self, key: str) -> None:
-        """Liveliness PUT/DELETE of ``key`` into the inbox (with current tokens)."""
+    def stop_after(self, seconds: float, reason: str, ok: bool = False) -> threading.Timer:
+        timer = threading.Timer(seconds, self.stop, args=(reason, ok))
+        timer.daemon = True
+        timer.start()
+        self._timers.append(timer)
+        return timer
+
+    def recv(self) -> Inbound:
+        """The next message of the hot channel; raises NodeStopped when asked to stop."""
+        while True:
+            if self.stop_reason is not None:
+                raise NodeStopped(self.stop_reason, self._stop_ok)
+            sample = self._hot.recv()
+            try:
+                msg = decode(sample.payload.to_bytes())
+            except CodecError:
+                continue
+            if "_stop" in msg:
+                raise NodeStopped(str(msg["_stop"]), bool(msg.get("_ok")))
+            return Inbound(str(sample.key_expr), msg)
+
+    # -- the rare paths ------------------------------------------------------
+    def on_liveliness(self, key: str, callback: Any) -> None:
+        """Call ``callback(token_key, alive)`` for tokens under ``key`` (current ones too)."""
         def on_token(sample: zenoh.Sample) -> None:
-            kind = "delete" if sample.kind == zenoh.SampleKind.DELETE else "put"
-            self.inbox.put(Inbound(str(sample.key_expr), {"_live": True}, kind))
+            callback(str(sample.key_expr), sample.kind != zenoh.SampleKind.DELETE)
         self._declared.append(
             self.session.liveliness().declare_subscriber(key, on_token, history=True))
+
+    def on_message(self, key: str, callback: Any) -> None:
+        """Call ``callback(key, msg)`` from zenoh's thread; it must not block."""
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                callback(str(sample.key_expr), decode(sample.payload.to_bytes()))
+            except CodecError:
+                return
+        self._declared.append(self.session.declare_subscriber(key, on_sample))
 
     def announce(self) -> None:
         """Declare this node's liveliness token ``alive/<role>/<robot>``."""
         self._declared.append(
             self.session.liveliness().declare_token(self.keys.alive(self.role, self.robot)))
 
-    def get(self, timeout: float) -> Inbound | None:
-        try:
-            return self.inbox.get(timeout=timeout)
-        except queue.Empty:
-            return None
-
     def close(self) -> None:
+        for timer in self._timers:
+            timer.cancel()
         for item in reversed(self._declared):
-            with contextlib.suppress(Exception):
+            try:
                 item.undeclare()
+            except Exception:
+                continue
         self._declared.clear()
         self.session.close()
-
-
-def wait_until(predicate: Callable[[], bool], step: Callable[[float], None],
-               timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise NodeStopped(f"timed out after {timeout:.0f} s waiting for {what}")
-        step(0.05)

@@ -23,6 +23,8 @@ Policy = Callable[[dict[str, Pose]], tuple[float, float]]
 def fetch_plan(node: Node, timeout: float = STARTUP_TIMEOUT_S) -> list[tuple[float, float]]:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
+        if node.stop_reason is not None:
+            raise NodeStopped(node.stop_reason, ok=True)
         for reply in node.session.get(node.keys.plan, timeout=2.0):
             if reply.ok is not None:
                 msg = decode(reply.ok.payload.to_bytes())
@@ -31,33 +33,31 @@ def fetch_plan(node: Node, timeout: float = STARTUP_TIMEOUT_S) -> list[tuple[flo
     raise NodeStopped("no planner answered the plan request")
 
 
+def watch_world(node: Node) -> None:
+    """Stop the node when world's token goes (it was seen) or the run is done."""
+    seen = [False]
+
+    def on_world(_key: str, alive: bool) -> None:
+        if alive:
+            seen[0] = True
+        elif seen[0]:
+            node.stop("world is gone")
+
+    node.on_liveliness(node.keys.alive("world", "*"), on_world)
+    node.on_message(node.keys.event("done"), lambda _k, _m: node.stop("done", ok=True))
+
+
 def control_loop(node: Node, policy: Policy) -> None:
     keys = node.keys
-    node.subscribe(keys.clock)
-    node.subscribe(keys.event("done"))
-    node.watch_liveliness(keys.alive("world", "*"))
+    node.listen_hot(keys.clock)
+    watch_world(node)
     pub = publisher(node.session, keys.cmd(node.robot))
     node.announce()
-    world_seen = False
     while True:
-        item = node.get(5.0)
-        if item is None:
-            continue
-        parts = keys.leaf(item.key)
-        kind = parts[0]
-        if kind == "alive":
-            if item.kind == "put":
-                world_seen = True
-            elif world_seen:
-                raise NodeStopped("world is gone")
-            continue
-        if kind == "event":
-            return
-        if kind == "clock":
-            m = item.msg
-            poses: dict[str, Pose] = {r: (p[0], p[1], p[2]) for r, p in m["poses"].items()}
-            v, w = policy(poses)
-            pub.put(cmd_msg(int(m["tick"]), float(m["t"]), v, w))
+        m = node.recv().msg
+        poses: dict[str, Pose] = {r: (p[0], p[1], p[2]) for r, p in m["poses"].items()}
+        v, w = policy(poses)
+        pub.put(cmd_msg(int(m["tick"]), float(m["t"]), v, w))
 
 
 def run_leader(node: Node, cfg: Config) -> None:

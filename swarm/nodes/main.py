@@ -62,8 +62,9 @@ def run_node(args: argparse.Namespace) -> int:
             run_recorder(node, out, Path(args.config).read_text(encoding="utf-8"),
                          args.config, seed)
     except NodeStopped as exc:
-        print(f"swarm node {args.role} {robot}: stopped: {exc}", file=sys.stderr)
-        return 0 if str(exc).startswith("signal") else 1
+        if not exc.ok or str(exc).startswith("signal"):
+            print(f"swarm node {args.role} {robot}: stopped: {exc}", file=sys.stderr)
+        return 0 if exc.ok else 1
     finally:
         if node is not None:
             node.close()

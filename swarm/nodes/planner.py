@@ -18,10 +18,7 @@ def run_planner(node: Node, cfg: Config) -> None:
         query.reply(query.key_expr, reply)
 
     node._declared.append(node.session.declare_queryable(node.keys.plan, on_query))
-    node.subscribe(node.keys.event("done"))
+    node.listen_hot(node.keys.event("done"))
     node.announce()
     node.session.put(node.keys.path("leader"), reply)
-    while True:
-        item = node.get(1.0)
-        if item is not None and item.key.endswith("/event/done"):
-            return
+    node.recv()  # the run is done

@@ -1,51 +1,61 @@
-"""The recorder node: every message of the run's key space into ``run.mcap``."""
+"""The recorder node: every message of the run's key space into ``run.mcap``.
+
+The recorder is off the lockstep's critical path: it reads its subscription's
+FIFO channel from its own loop (no callback thread, no extra queue), runs at a
+lower CPU priority so that on a loaded machine the controllers and world go
+first, and catches up from the channel's backlog.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import os
 import platform
-import queue
+import time
 from pathlib import Path
-
-import zenoh
 
 from swarm import __version__
 from swarm.bus.codec import CodecError, decode
 from swarm.logs.writer import RunLogWriter
-from swarm.nodes.base import Node
+from swarm.nodes.base import Node, NodeStopped
 
 #: After ``event/done``, keep draining until the bus has been quiet this long (s).
 QUIET_S = 0.3
+#: Niceness increment of the recorder process (0 to keep the priority).
+NICE = 5
+_IDLE_S = 0.002
 
 
 def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed: int) -> None:
-    raw: queue.Queue = queue.Queue()
-
-    def on_sample(sample: zenoh.Sample) -> None:
-        raw.put((str(sample.key_expr), sample.payload.to_bytes()))
-
+    with contextlib.suppress(OSError):
+        os.nice(NICE)
     writer = RunLogWriter(out)
     try:
         writer.add_metadata("swarm", {"config_path": config_path, "seed": str(seed),
                                       "run": node.keys.run, "version": __version__,
                                       "host": platform.node()})
         writer.add_metadata("config", {"toml": config_text})
-        node.subscribe(node.keys.all, on_sample)
+        sub = node.session.declare_subscriber(node.keys.all)
+        node._declared.append(sub)
         node.announce()
-        done = False
+        done_at: float | None = None
         while True:
-            try:
-                key, data = raw.get(timeout=QUIET_S if done else 5.0)
-            except queue.Empty:
-                if done:
+            if node.stop_reason is not None:
+                raise NodeStopped(node.stop_reason, ok=True)
+            sample = sub.try_recv()
+            if sample is None:
+                if done_at is not None and time.monotonic() - done_at > QUIET_S:
                     return
+                time.sleep(_IDLE_S)
                 continue
+            key = str(sample.key_expr)
+            data = sample.payload.to_bytes()
             try:
                 msg = decode(data)
             except CodecError:
                 continue
-            t = float(msg.get("t", 0.0))
-            writer.write(key, round(t * 1e9), data)
-            if key.endswith("/event/done"):
-                done = True
+            writer.write(key, round(float(msg.get("t", 0.0)) * 1e9), data)
+            if done_at is not None or key.endswith("/event/done"):
+                done_at = time.monotonic()
     finally:
         writer.finish()

@@ -18,10 +18,12 @@ from swarm.bus.codec import clock_msg, encode, pose_msg
 from swarm.bus.session import publisher
 from swarm.config import Config
 from swarm.model.world import World
-from swarm.nodes.base import STARTUP_TIMEOUT_S, Inbound, Node, NodeStopped, wait_until
+from swarm.nodes.base import STARTUP_TIMEOUT_S, Node, NodeStopped
 
 #: After "done", how long world waits for the controllers to leave (s).
 DRAIN_S = 3.0
+#: The leaf of ``cmd/*`` on which liveliness changes are injected.
+LIVE_LEAF = "_live"
 
 
 class WorldNode:
@@ -38,28 +40,24 @@ class WorldNode:
         keys = node.keys
         self.pose_pubs = {r: publisher(node.session, keys.pose(r)) for r in self.world.poses}
         self.clock_pub = publisher(node.session, keys.clock)
-        node.subscribe(keys.cmd("*"))
-        node.watch_liveliness(keys.alive_all)
+        node.listen_hot(keys.cmd("*"))
+        live_key = keys.cmd(LIVE_LEAF)
+        node.on_liveliness(keys.alive_all, lambda token, alive: node.inject(
+            live_key, {"token": "/".join(keys.leaf(token)[1:3]), "alive": alive}))
 
-    # -- inbox ---------------------------------------------------------------
-    def _handle(self, item: Inbound) -> None:
-        parts = self.node.keys.leaf(item.key)
-        if parts[0] == "alive":
-            token = "/".join(parts[1:3])
-            if item.kind == "put":
-                self.live.add(token)
-            else:
-                self.live.discard(token)
-                self._event("leave", {"token": token})
-        elif parts[0] == "cmd" and item.kind == "put":
-            m = item.msg
-            self.cmds[parts[1]] = (int(m["tick"]), float(m["v_lin"]), float(m["omega"]))
-
-    def _pump(self, timeout: float) -> None:
-        item = self.node.get(timeout)
-        while item is not None:
-            self._handle(item)
-            item = self.node.get(0.0) if not self.node.inbox.empty() else None
+    def _receive(self) -> None:
+        """Handle one message of the hot channel: a command or a liveliness change."""
+        item = self.node.recv()
+        robot = self.node.keys.leaf(item.key)[1]
+        m = item.msg
+        if robot == LIVE_LEAF:
+            if m["alive"]:
+                self.live.add(m["token"])
+            elif m["token"] in self.live:
+                self.live.discard(m["token"])
+                self._event("leave", {"token": m["token"]})
+        else:
+            self.cmds[robot] = (int(m["tick"]), float(m["v_lin"]), float(m["omega"]))
 
     def _live_controller(self, robot: str) -> bool:
         role = "leader" if robot == "leader" else "follower"
@@ -72,8 +70,12 @@ class WorldNode:
 
     # -- lockstep ------------------------------------------------------------
     def run(self) -> None:
-        wait_until(lambda: all(tok in self.live for tok in self.expect), self._pump,
-                   STARTUP_TIMEOUT_S, "the other nodes: " + ", ".join(self.expect))
+        timer = self.node.stop_after(
+            STARTUP_TIMEOUT_S, f"timed out after {STARTUP_TIMEOUT_S:.0f} s waiting for "
+            + ", ".join(self.expect))
+        while not all(tok in self.live for tok in self.expect):
+            self._receive()
+        timer.cancel()
         w = self.world
         max_ticks = round(self.cfg.sim.max_time_s / self.cfg.sim.dt)
         wall0 = time.monotonic()
@@ -90,8 +92,7 @@ class WorldNode:
                 break
             if w.tick >= max_ticks:
                 break
-            commands = self._collect_commands(w.tick)
-            w.step(commands)
+            w.step(self._collect_commands(w.tick))
             if self.rate:
                 ahead = w.time / self.rate - (time.monotonic() - wall0)
                 if ahead > 0:
@@ -105,19 +106,21 @@ class WorldNode:
         })
         # Let the controllers see "done" and leave before world's own token goes,
         # so none of them mistakes the end of the run for a lost world.
-        deadline = time.monotonic() + DRAIN_S
-        while any(self._live_controller(r) for r in self.controllers) and \
-                time.monotonic() < deadline:
-            self._pump(0.05)
+        self.node.stop_after(DRAIN_S, "drained", ok=True)
+        try:
+            while any(self._live_controller(r) for r in self.controllers):
+                self._receive()
+        except NodeStopped:
+            return
 
     def _collect_commands(self, tick: int) -> dict[str, tuple[float, float]]:
-        def have_all() -> bool:
-            return all(self.cmds.get(r, (-1,))[0] == tick
+        def waiting() -> bool:
+            return any(self.cmds.get(r, (-1,))[0] != tick
                        for r in self.controllers if self._live_controller(r))
-        while not have_all():
+        while waiting():
             if not any(self._live_controller(r) for r in self.controllers):
                 raise NodeStopped("every controller is gone")
-            self._pump(0.5)
+            self._receive()
         return {r: (c[1], c[2]) for r, c in self.cmds.items()
                 if c[0] == tick and self._live_controller(r)}
 
