@@ -166,9 +166,14 @@ class LiveView:
         return Group(head, table)
 
 
+def _terminate_as_interrupt(_signum: int, _frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
 def run_up_distributed(cfg: Config, args: argparse.Namespace, out_dir: Path, seed: int,
                        console: Console) -> int:
     rate = parse_rate(args.rate)
+    signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     out_dir.mkdir(parents=True, exist_ok=True)
     run = f"{cfg.name}-{os.getpid()}-{secrets.token_hex(3)}"
     if args.connect:

@@ -56,6 +56,16 @@ def exit_with_parent() -> None:
         raise NodeStopped("launcher is gone")
 
 
+def block_signals() -> None:
+    """Block SIGINT/SIGTERM in this thread and every thread started after it.
+
+    Call it first thing in a node process, before zenoh or numpy (OpenBLAS)
+    start threads: a signal the kernel hands to a thread that does not block it
+    takes its default action and kills the process mid-write.
+    """
+    signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+
+
 @dataclass
 class Inbound:
     """One message from the hot channel: its key and decoded payload."""
@@ -80,8 +90,7 @@ class Node:
     @classmethod
     def open(cls, role: str, robot: str, run: str, mode: str, connect: list[str],
              listen: list[str]) -> Node:
-        # Block the signals before zenoh starts its threads, so they inherit the mask.
-        signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+        block_signals()
         session = open_session(mode, listen=listen, connect=connect)
         node = cls(role, robot, Keys(run), session)
         threading.Thread(target=node._wait_for_signal, name="signals", daemon=True).start()

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from swarm.config import load_config
-from swarm.nodes.base import Node, NodeStopped, exit_with_parent
+from swarm.nodes.base import Node, NodeStopped, block_signals, exit_with_parent
 
 ROLES = ("world", "planner", "leader", "follower", "recorder")
 
@@ -32,6 +32,7 @@ def add_node_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run_node(args: argparse.Namespace) -> int:
+    block_signals()
     cfg = load_config(args.config)
     seed = cfg.sim.seed if args.seed is None else args.seed
     robot = args.robot or {"follower": ""}.get(args.role, args.role)

@@ -1,4 +1,8 @@
-"""The planner node: answers plan requests with the A* path and publishes it."""
+"""The planner node: answers plan requests with the A* path and publishes it.
+
+The path is published on ``path/leader`` when world announces ``event/start``
+(every node is up by then, the recorder included, so the log holds it).
+"""
 
 from __future__ import annotations
 
@@ -18,7 +22,11 @@ def run_planner(node: Node, cfg: Config) -> None:
         query.reply(query.key_expr, reply)
 
     node._declared.append(node.session.declare_queryable(node.keys.plan, on_query))
-    node.listen_hot(node.keys.event("done"))
+    node.listen_hot(node.keys.event("*"))
     node.announce()
-    node.session.put(node.keys.path("leader"), reply)
-    node.recv()  # the run is done
+    while True:
+        kind = node.keys.leaf(node.recv().key)[1]
+        if kind == "start":
+            node.session.put(node.keys.path("leader"), reply)
+        elif kind == "done":
+            return

@@ -76,6 +76,7 @@ class WorldNode:
         while not all(tok in self.live for tok in self.expect):
             self._receive()
         timer.cancel()
+        self._event("start", {"robots": list(self.world.poses)})
         w = self.world
         max_ticks = round(self.cfg.sim.max_time_s / self.cfg.sim.dt)
         wall0 = time.monotonic()

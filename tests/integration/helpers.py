@@ -1,0 +1,42 @@
+"""Running the real CLI in subprocesses, and reading what it wrote."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def swarm_cmd(*args: str) -> list[str]:
+    return [sys.executable, "-m", "swarm.cli", *args]
+
+
+def run_swarm(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    return subprocess.run(swarm_cmd(*args), capture_output=True, text=True, timeout=timeout,
+                          cwd=ROOT, env={**os.environ, "COLUMNS": "120"})
+
+
+def start_swarm(*args: str) -> subprocess.Popen:
+    return subprocess.Popen(swarm_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=ROOT, env={**os.environ, "COLUMNS": "120"})
+
+
+def load_result(out: Path) -> dict:
+    return json.loads((out / "result.json").read_text())
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie is dead for our purposes
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False

@@ -1,0 +1,109 @@
+"""The seven experiments as real distributed runs: processes on a real Zenoh bus."""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+
+import numpy as np
+import pytest
+
+from swarm.config import load_config
+from swarm.inprocess import run_in_process
+from swarm.logs.reader import iter_messages, read_metadata
+from swarm.results import ACCURACY_M, ACCURACY_RAD
+from tests.conftest import CONFIGS, EXPERIMENTS
+from tests.integration.helpers import load_result, pid_alive, run_swarm, start_swarm
+
+
+@pytest.fixture(scope="module")
+def distributed(tmp_path_factory):
+    """Run all seven, two at a time side by side (distinct run ids, free ports)."""
+    base = tmp_path_factory.mktemp("runs")
+    results = {}
+    pending = list(EXPERIMENTS)
+    while pending:
+        batch, pending = pending[:2], pending[2:]
+        procs = {n: start_swarm("up", str(CONFIGS / f"{n}.toml"), "--out", str(base / n))
+                 for n in batch}
+        for name, proc in procs.items():
+            out, err = proc.communicate(timeout=180)
+            results[name] = (proc.returncode, out, err, base / name)
+    return results
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_distributed_run_meets_the_bar(name, distributed):
+    rc, out, err, run_dir = distributed[name]
+    assert rc == 0, f"{name}: exit {rc}\n{out}\n{err}"
+    result = load_result(run_dir)
+    assert result["mode"] == "distributed" and result["completed"] and not result["collisions"]
+    cfg = load_config(CONFIGS / f"{name}.toml")
+    assert result["sim_time_s"] <= cfg.paper.duration_s
+    for robot in result["robots"]:
+        assert robot["distance_error_m"] <= ACCURACY_M, robot
+        assert robot["angle_error_rad"] <= ACCURACY_RAD, robot
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_pose_stream_equals_in_process_bit_for_bit(name, distributed):
+    run_dir = distributed[name][3]
+    cfg = load_config(CONFIGS / f"{name}.toml")
+    reference = run_in_process(cfg).trajectory
+    ids = reference.robot_ids
+    clocks = [m.msg for m in iter_messages(run_dir / "run.mcap") if m.topic.endswith("/clock")]
+    assert [c["tick"] for c in clocks] == list(range(len(reference.poses)))
+    streamed = np.array([[c["poses"][r] for r in ids] for c in clocks])
+    assert streamed.shape == reference.as_array().shape
+    assert (streamed == reference.as_array()).all()  # exact: same code, float64 on the wire
+
+
+@pytest.mark.parametrize("name", ["exp1", "exp7"])
+def test_mcap_is_complete_and_consistent(name, distributed):
+    run_dir = distributed[name][3]
+    result = load_result(run_dir)
+    ticks = result["ticks"]
+    by_topic: dict[str, list] = defaultdict(list)
+    for m in iter_messages(run_dir / "run.mcap"):
+        by_topic[m.topic].append(m)
+    run = result["run_id"]
+    ids = [r["id"] for r in result["robots"]]
+    expected = {f"swarm/{run}/clock", f"swarm/{run}/path/leader", f"swarm/{run}/event/done"}
+    expected |= {f"swarm/{run}/pose/{r}" for r in ids} | {f"swarm/{run}/cmd/{r}" for r in ids}
+    assert expected <= set(by_topic), sorted(set(by_topic))
+    # what world published: ticks + 1 clocks and poses per robot; every controller answered
+    # every clock (the last one too, which world no longer needs)
+    assert len(by_topic[f"swarm/{run}/clock"]) == ticks + 1
+    for r in ids:
+        assert len(by_topic[f"swarm/{run}/pose/{r}"]) == ticks + 1
+        assert len(by_topic[f"swarm/{run}/cmd/{r}"]) == ticks + 1
+    for topic, msgs in by_topic.items():
+        times = [m.log_time_ns for m in msgs]
+        assert times == sorted(times), topic
+        assert [m.sequence for m in msgs] == list(range(len(msgs))), topic
+    for robot in result["robots"]:
+        last = by_topic[f"swarm/{run}/pose/{robot['id']}"][-1].msg
+        assert [last["x"], last["y"], last["theta"]] == robot["final_pose"]
+        assert math.isclose(last["t"], result["sim_time_s"])
+    meta = read_metadata(run_dir / "run.mcap")
+    assert meta["swarm"]["seed"] == "0" and meta["swarm"]["run"] == run
+    assert "[leader]" in meta["config"]["toml"]
+
+
+def test_one_process_per_role_and_none_left(distributed):
+    import json
+    run_dir = distributed["exp7"][3]
+    pids = json.loads((run_dir / "pids.json").read_text())
+    roles = {"launcher", "world", "planner", "leader", "recorder", "f1", "f2", "f3", "f4"}
+    assert set(pids) == roles
+    assert len(set(pids.values())) == len(roles)
+    assert not [name for name, pid in pids.items() if name != "launcher" and pid_alive(pid)]
+
+
+def test_bad_rate_is_a_one_line_error(tmp_path):
+    proc = run_swarm("up", str(CONFIGS / "exp1.toml"), "--rate", "fast", "--out",
+                     str(tmp_path / "o"))
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "swarm: error: --rate: must be 'max' or a number > 0 " \
+                                  "(got 'fast')"
+    assert not (tmp_path / "o").exists()

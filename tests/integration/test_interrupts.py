@@ -1,0 +1,75 @@
+"""Ctrl-C and a killed launcher: nothing hangs, nothing is left, the log is readable."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+
+from mcap.reader import make_reader
+
+from tests.conftest import CONFIGS
+from tests.integration.helpers import pid_alive, start_swarm
+
+
+def wait_for(path, timeout=30.0):
+    deadline = time.monotonic() + timeout
+    while not path.exists():
+        assert time.monotonic() < deadline, f"{path} never appeared"
+        time.sleep(0.05)
+
+
+def wait_for_ticks(mcap_path, minimum_bytes=20_000, timeout=30.0):
+    deadline = time.monotonic() + timeout
+    while not (mcap_path.exists() and mcap_path.stat().st_size > minimum_bytes):
+        assert time.monotonic() < deadline, "the run never got going"
+        time.sleep(0.1)
+
+
+def test_sigint_mid_run_stops_everything_within_5s(tmp_path):
+    out = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(out))
+    try:
+        wait_for(out / "pids.json")
+        wait_for_ticks(out / "run.mcap")  # a 256 KiB chunk, or more, is on disk
+        pids = json.loads((out / "pids.json").read_text())
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=10)
+        elapsed = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert elapsed < 5.0, f"took {elapsed:.1f} s to stop"
+    assert proc.returncode == 130
+    assert [n for n, pid in pids.items() if n != "launcher" and pid_alive(pid)] == []
+    with open(out / "run.mcap", "rb") as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()  # only a finished file has one
+        assert summary is not None
+        assert summary.statistics.message_count > 1000
+        topics = {c.topic for c in summary.channels.values()}
+    assert any(t.endswith("/clock") for t in topics)
+    assert not (out / "result.json").exists()
+
+
+def test_killed_launcher_leaves_no_orphans(tmp_path):
+    out = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(out))
+    try:
+        wait_for(out / "pids.json")
+        time.sleep(1.0)
+        pids = json.loads((out / "pids.json").read_text())
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=5)
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:
+            alive = [n for n, pid in pids.items() if n != "launcher" and pid_alive(pid)]
+            if not alive:
+                break
+            time.sleep(0.1)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert alive == [], f"orphans left: {alive}"
