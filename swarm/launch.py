@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import multiprocessing
+import multiprocessing.context
+import multiprocessing.process
 import os
 import queue
 import secrets
 import signal
 import subprocess
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,11 +54,61 @@ def parse_rate(text: str) -> float | None:
     return rate
 
 
+class ForkedProcess:
+    """A node process forked by the forkserver, with the ``Popen`` calls we use."""
+
+    def __init__(self, proc: multiprocessing.process.BaseProcess) -> None:
+        self._proc = proc
+
+    @property
+    def pid(self) -> int:
+        return int(self._proc.pid or 0)
+
+    @property
+    def returncode(self) -> int | None:
+        return self._proc.exitcode
+
+    def poll(self) -> int | None:
+        return self._proc.exitcode
+
+    def wait(self, timeout: float | None = None) -> int:
+        self._proc.join(timeout)
+        if self._proc.exitcode is None:
+            raise subprocess.TimeoutExpired("swarm node", timeout or 0.0)
+        return self._proc.exitcode
+
+    def send_signal(self, signum: int) -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(self.pid, signum)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
 @dataclass
 class Child:
     name: str
-    proc: subprocess.Popen
+    proc: ForkedProcess
     log: Path
+
+
+_forkserver: multiprocessing.context.BaseContext | None = None
+
+
+def node_context() -> multiprocessing.context.BaseContext:
+    """A forkserver that has imported the node code once: nodes start in milliseconds.
+
+    The forkserver is exec'ed (it shares nothing with this process, which holds a
+    zenoh session and must not fork) and forks each node before any session
+    exists in it; every node opens its own session.
+    """
+    global _forkserver
+    if _forkserver is None:
+        from swarm.nodes.main import PRELOAD
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(PRELOAD)
+        _forkserver = ctx
+    return _forkserver
 
 
 @dataclass
@@ -72,19 +124,21 @@ class Swarm:
     children: list[Child] = field(default_factory=list)
 
     def node_cmd(self, role: str, *extra: str) -> list[str]:
-        cmd = [sys.executable, "-m", "swarm.cli", "node", role, str(self.config_path),
-               "--run", self.run, "--connect", self.endpoint, "--seed", str(self.seed),
-               "--with-parent"]
+        """The arguments of ``swarm node`` for one role of this run."""
+        cmd = [role, str(self.config_path), "--run", self.run, "--connect", self.endpoint,
+               "--seed", str(self.seed), "--with-parent"]
         return cmd + list(extra)
 
-    def spawn(self, name: str, cmd: list[str]) -> Child:
+    def spawn(self, name: str, argv: list[str]) -> Child:
+        from swarm.nodes.main import node_entry
         logs = self.out_dir / "logs"
         logs.mkdir(parents=True, exist_ok=True)
         log = logs / f"{name}.log"
-        with open(log, "wb") as fh:
-            proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=fh, stderr=fh,
-                                    start_new_session=True)
-        child = Child(name, proc, log)
+        log.write_bytes(b"")
+        proc = node_context().Process(target=node_entry, args=(argv, str(log)),
+                                      name=f"swarm-{name}", daemon=False)
+        proc.start()
+        child = Child(name, ForkedProcess(proc), log)
         self.children.append(child)
         return child
 

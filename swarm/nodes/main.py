@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -29,6 +30,29 @@ def add_node_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", help="recorder: the MCAP file to write")
     p.add_argument("--with-parent", action="store_true",
                    help="exit when the launching process dies")
+
+
+def node_entry(argv: list[str], log_path: str) -> None:
+    """A node process forked by ``swarm up`` (multiprocessing's forkserver).
+
+    Detaches from the terminal's process group (Ctrl-C goes to the launcher,
+    which stops the nodes in order), sends its output to ``log_path`` and runs
+    ``swarm node ARGV``; its exit code is the node's.
+    """
+    os.setsid()
+    fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
+    parser = argparse.ArgumentParser(prog="swarm")
+    add_node_parser(parser.add_subparsers(dest="command"))
+    sys.exit(run_node(parser.parse_args(["node", *argv])))
+
+
+#: What the forkserver imports once, so that every node it forks starts warm.
+PRELOAD = ["swarm.nodes.main", "swarm.nodes.world", "swarm.nodes.controller",
+           "swarm.nodes.planner", "swarm.nodes.recorder", "swarm.model.controllers",
+           "swarm.config"]
 
 
 def run_node(args: argparse.Namespace) -> int:

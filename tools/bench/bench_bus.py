@@ -1,0 +1,138 @@
+"""Bus benchmark: the lockstep with real processes, framework against raw zenoh.
+
+    python tools/bench/bench_bus.py [--followers 1,4,16,64] [--ticks 300]
+
+For each follower count N it runs, in the same session and on the same
+machine, (a) ``swarm up`` on the column scenario (leader + N follower
+processes, world, planner; no recorder, since the raw script has none) for a
+fixed number of ticks, and (b) tools/bench/raw_lockstep.py: a minimal zenoh
+script with the same message pattern (per tick N + 1 pose messages and a clock
+carrying every pose; one command back from each of the N + 1 controllers), no
+framework. It prints lockstep ticks/s of both and the cost-per-tick ratio
+framework / raw. It also measures exp7 end to end at --rate max (start-up
+included; real-time factor = simulated s / wall s, with and without the
+recorder) and the resident memory of one follower process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+import tomli_w  # noqa: E402
+from rich.console import Console  # noqa: E402
+from rich.table import Table  # noqa: E402
+
+from swarm.bus.session import free_tcp_port, open_session  # noqa: E402
+from swarm.scenarios import column_scenario  # noqa: E402
+
+PY = sys.executable
+RAW = str(ROOT / "tools" / "bench" / "raw_lockstep.py")
+
+
+def framework_rate(n: int, ticks: int, work: Path) -> float:
+    doc = column_scenario(n)
+    doc["sim"] = {"max_time_s": ticks * 0.05, "dt": 0.05}
+    doc["leader"]["goal"] = [60.5, 0.5, 0.0]  # far: the run ends on time, after `ticks`
+    cfg = work / f"column{n}.toml"
+    cfg.write_text(tomli_w.dumps(doc))
+    out = work / f"out{n}"
+    proc = subprocess.run([PY, "-m", "swarm.cli", "up", str(cfg), "--no-record", "--out",
+                           str(out)], capture_output=True, text=True, cwd=ROOT, timeout=900)
+    result = json.loads((out / "result.json").read_text())
+    if result["ticks"] != ticks:
+        raise RuntimeError(f"framework run ended at tick {result['ticks']}: {proc.stdout[-500:]}")
+    return float(result["lockstep_ticks_per_s"])
+
+
+def raw_rate(n: int, ticks: int) -> float:
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    router = open_session("router", listen=[endpoint])
+    try:
+        ctrls = [subprocess.Popen([PY, RAW, "ctrl", endpoint, f"r{i}"]) for i in range(n + 1)]
+        world = subprocess.run([PY, RAW, "world", endpoint, str(n + 1), str(ticks)],
+                               capture_output=True, text=True, timeout=900)
+        for c in ctrls:
+            c.wait(30)
+        return float(world.stdout.strip())
+    finally:
+        router.close()
+
+
+def exp7_end_to_end(work: Path, record: bool) -> tuple[float, float]:
+    out = work / f"exp7-{'rec' if record else 'norec'}"
+    args = [PY, "-m", "swarm.cli", "up", str(ROOT / "configs" / "exp7.toml"), "--out", str(out)]
+    if not record:
+        args.append("--no-record")
+    t0 = time.monotonic()
+    subprocess.run(args, capture_output=True, cwd=ROOT, timeout=300, check=True)
+    wall = time.monotonic() - t0
+    result = json.loads((out / "result.json").read_text())
+    return result["sim_time_s"] / wall, wall
+
+
+def follower_rss_mb(work: Path) -> float:
+    out = work / "rss"
+    proc = subprocess.Popen([PY, "-m", "swarm.cli", "up", str(ROOT / "configs" / "exp7.toml"),
+                             "--rate", "1", "--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, cwd=ROOT)
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / "pids.json").exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(5.0)  # in the lockstep for a while
+        pid = json.loads((out / "pids.json").read_text())["f1"]
+        status = Path(f"/proc/{pid}/status").read_text()
+        rss_kb = next(int(line.split()[1]) for line in status.splitlines()
+                      if line.startswith("VmHWM:"))
+        return rss_kb / 1024
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(30)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--followers", default="1,4,16,64")
+    parser.add_argument("--ticks", type=int, default=300)
+    args = parser.parse_args()
+    console = Console()
+    table = Table(title=f"lockstep, {args.ticks} ticks, every controller its own process")
+    for col in ("followers", "framework ticks/s", "raw zenoh ticks/s",
+                "cost per tick framework / raw"):
+        table.add_column(col, justify="right")
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        with console.status("measuring") as status:
+            for n in (int(x) for x in args.followers.split(",")):
+                status.update(f"{n} followers: framework")
+                fw = framework_rate(n, args.ticks, work)
+                status.update(f"{n} followers: raw")
+                raw = raw_rate(n, args.ticks)
+                table.add_row(str(n), f"{fw:,.0f}", f"{raw:,.0f}", f"{raw / fw:.2f}×")
+            status.update("exp7 end to end")
+            rtf_rec, wall_rec = exp7_end_to_end(work, True)
+            rtf_norec, wall_norec = exp7_end_to_end(work, False)
+            status.update("follower memory")
+            rss = follower_rss_mb(work)
+        console.print(table)
+        t2 = Table(title="exp7 at --rate max, start-up included; one follower's memory")
+        t2.add_column("figure")
+        t2.add_column("value", justify="right")
+        t2.add_row("real-time factor, with recorder", f"{rtf_rec:.1f} ({wall_rec:.2f} s wall)")
+        t2.add_row("real-time factor, --no-record", f"{rtf_norec:.1f} ({wall_norec:.2f} s wall)")
+        t2.add_row("follower peak resident memory (VmHWM)", f"{rss:.1f} MB")
+        console.print(t2)
+
+
+if __name__ == "__main__":
+    main()
