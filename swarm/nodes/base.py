@@ -32,6 +32,8 @@ from swarm.bus.session import open_session
 
 #: How long a node waits for the others to appear before it gives up (s).
 STARTUP_TIMEOUT_S = 60.0
+#: How long closing the session may take before the process exits regardless (s).
+CLOSE_DEADLINE_S = 2.0
 _SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
@@ -99,6 +101,8 @@ class Node:
     def _wait_for_signal(self) -> None:
         signum = signal.sigwait(_SIGNALS)
         self.stop(f"signal {signal.Signals(signum).name}", ok=True)
+        signal.sigwait(_SIGNALS)  # a second signal: no more waiting
+        os._exit(128 + signum)
 
     # -- the hot channel -----------------------------------------------------
     def listen_hot(self, key: str) -> None:
@@ -164,6 +168,15 @@ class Node:
             self.session.liveliness().declare_token(self.keys.alive(self.role, self.robot)))
 
     def close(self) -> None:
+        """Undeclare everything and close the session, within CLOSE_DEADLINE_S.
+
+        With the router gone, zenoh's close can wait for a peer that never
+        answers; past the deadline the process exits anyway (what it had to
+        write, it wrote before closing).
+        """
+        guard = threading.Timer(CLOSE_DEADLINE_S, os._exit, args=(3,))
+        guard.daemon = True
+        guard.start()
         for timer in self._timers:
             timer.cancel()
         for item in reversed(self._declared):

@@ -73,3 +73,39 @@ def test_killed_launcher_leaves_no_orphans(tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert alive == [], f"orphans left: {alive}"
+
+
+def test_killed_launcher_takes_the_forkserver_too(tmp_path):
+    """The router lives in the launcher: every node must notice and exit, none hang."""
+    out = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(out))
+    try:
+        wait_for(out / "pids.json")
+        time.sleep(1.0)
+        forkserver = [int(p) for p in os.listdir("/proc") if p.isdigit()
+                      and _parent(int(p)) == proc.pid and "forkserver" in _cmdline(int(p))]
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=5)
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and any(pid_alive(p) for p in forkserver):
+            time.sleep(0.1)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert forkserver and not any(pid_alive(p) for p in forkserver)
+
+
+def _parent(pid: int) -> int:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return int(fh.read().split(")")[-1].split()[1])
+    except OSError:
+        return -1
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as fh:
+            return fh.read().decode(errors="replace")
+    except OSError:
+        return ""
