@@ -50,7 +50,8 @@ def node_entry(argv: list[str], log_path: str) -> None:
 
 
 #: What the forkserver imports once, so that every node it forks starts warm.
-PRELOAD = ["swarm.nodes.forkserver_guard", "swarm.nodes.main", "swarm.nodes.world", "swarm.nodes.controller",
+PRELOAD = ["swarm.nodes.forkserver_guard", "swarm.nodes.main", "swarm.nodes.world",
+           "swarm.nodes.controller",
            "swarm.nodes.planner", "swarm.nodes.recorder", "swarm.model.controllers",
            "swarm.config"]
 
