@@ -196,21 +196,42 @@ def corner_points(cells: Sequence[Cell]) -> list[Cell]:
     return out
 
 
+def drop_collinear(points: Sequence[Point], tol: float = 1e-9) -> list[Point]:
+    """Remove every point that lies on the segment between its neighbours."""
+    out: list[Point] = []
+    for p in points:
+        if out and math.dist(out[-1], p) < tol:
+            continue
+        while len(out) >= 2:
+            a, b = out[-2], out[-1]
+            cross = (b[0] - a[0]) * (p[1] - b[1]) - (b[1] - a[1]) * (p[0] - b[0])
+            forward = (b[0] - a[0]) * (p[0] - b[0]) + (b[1] - a[1]) * (p[1] - b[1]) >= 0
+            if abs(cross) < tol and forward:
+                out.pop()
+            else:
+                break
+        out.append(p)
+    return out
+
+
 def plan_path(
     grid: OccupancyGrid, start: Point, goal: Point, connectivity: int = 8
 ) -> list[Point]:
     """The leader's waypoints: A* corners from ``start`` to ``goal``.
 
-    The first waypoint is the exact start point and the last the exact goal
-    point (which need not be cell centres); the ones between are the centres
-    of the cells where the A* path turns.
+    The path runs from the exact start point to the centre of its cell, along
+    the centres of the cells where the A* path turns, to the centre of the goal
+    cell and on to the exact goal point (start and goal need not be cell
+    centres; the hops inside their own free cells keep the path on the grid's
+    cell-centre lines, which stay 0.5 m from every obstacle; a property test
+    found a straight run off those lines grazing a cell). Collinear points are
+    dropped.
     """
     cells = astar_cells(grid, grid.cell_of(start), grid.cell_of(goal), connectivity)
-    corners = corner_points(cells)
-    points = [grid.centre_of(c) for c in corners]
-    points[0] = (float(start[0]), float(start[1]))
-    points[-1] = (float(goal[0]), float(goal[1]))
-    return points
+    points = [(float(start[0]), float(start[1]))]
+    points += [grid.centre_of(c) for c in corner_points(cells)]
+    points.append((float(goal[0]), float(goal[1])))
+    return drop_collinear(points)
 
 
 def path_length(points: Sequence[Point]) -> float:

@@ -132,5 +132,13 @@ def test_plan_path_ends_exactly_and_keeps_corners_only():
     assert path_length(pts) >= math.dist((1.5, 5.5), (10.5, 6.5))
 
 
+def test_off_centre_start_and_goal_join_the_cell_centre_lines():
+    grid = OccupancyGrid.from_bounds([0, 0, 12, 12], [[5.5, 6.5]])
+    pts = plan_path(grid, (0.0, 5.875), (10.0, 5.875))
+    assert pts[0] == (0.0, 5.875) and pts[-1] == (10.0, 5.875)
+    assert (0.5, 5.5) in pts and (10.5, 5.5) in pts
+    assert all(p[1] == 5.5 for p in pts[1:-1])
+
+
 def test_corner_points_of_straight_run():
     assert corner_points([(0, 0), (1, 0), (2, 0), (3, 1)]) == [(0, 0), (2, 0), (3, 1)]

@@ -53,7 +53,7 @@ def check_solvable(leader, goal, cells, formation, jitter):
     return starts
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.filter_too_much,
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much,
                                                                    HealthCheck.too_slow])
 @given(scenarios())
 # Cases hypothesis found before line-of-sight guidance existed (see swarm/model/guidance.py):
@@ -65,6 +65,10 @@ def check_solvable(leader, goal, cells, formation, jitter):
           [(3.0, -0.5)], [(0.0, 0.0, 0.0)]))  # stalled behind a 2-cell wall
 @example(((0.0, 4.0, -1.5), (10.0, 5.0, 0.0), [(5.5, 5.5)],
           [(1.0, 0.0)], [(0.0, 0.0, 0.0)]))  # the leader's final swing clipped a cell
+@example(((0.0, 5.875, 0.0), (10.0, 5.875, 0.0), [(6.5, 6.5)],
+          [(1.0, 0.0)], [(0.0, 0.0, 0.0)]))  # a straight run off the cell-centre line
+@example(((0.0, 5.875, 0.0), (10.0, 5.875, 0.0), [(5.5, 6.5)],
+          [(1.0, 0.0)], [(0.0, 0.0, 0.0)]))
 def test_random_solvable_scenarios_converge_without_collision(case):
     leader, goal, cells, formation, jitter = case
     starts = check_solvable(leader, goal, cells, formation, jitter)
