@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from rich.console import Console
 
 from swarm import __version__
-from swarm.config import ConfigError, load_config
+from swarm.config import ConfigError, load_config, with_fault_overrides
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -28,6 +28,14 @@ def _add_up(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--listen", metavar="ENDPOINT",
                    help="endpoint of the embedded router (default tcp/127.0.0.1:<free port>)")
     p.add_argument("--no-record", action="store_true", help="do not start the recorder")
+    add_fault_flags(p)
+
+
+def add_fault_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("network faults (every link; [faults] in the config for more)")
+    g.add_argument("--latency", type=float, metavar="S", help="delay in simulated seconds")
+    g.add_argument("--jitter", type=float, metavar="S", help="jitter half-width (uniform)")
+    g.add_argument("--dropout", type=float, metavar="P", help="Bernoulli loss probability")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,9 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _cmd_up(args: argparse.Namespace, console: Console) -> int:
     cfg = load_config(args.config)
-    seed = cfg.sim.seed if args.seed is None else args.seed
-    if seed < 0:
-        raise ConfigError(f"--seed: must be >= 0 (got {seed})")
+    cfg = with_fault_overrides(cfg, latency=args.latency, jitter=args.jitter,
+                               dropout=args.dropout, seed=args.seed)
+    seed = cfg.sim.seed
     from swarm.rundir import resolve_run_dir
     out_dir = resolve_run_dir(args.out, cfg.name)
     if args.in_process:

@@ -16,6 +16,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from swarm.model.apf import ApfParams
+from swarm.model.faults import Burst, LinkSpec
 from swarm.model.gotopose import GoToPoseGains, eq15_violations
 
 Num = Annotated[float, Field(strict=True, allow_inf_nan=False)]
@@ -105,6 +106,44 @@ class FollowerSection(_Section):
     phi: Num
 
 
+Prob = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1)]
+
+
+class BurstSection(_Section):
+    """Gilbert–Elliott loss: good → bad with p, bad → good with r (mean burst 1/r)."""
+
+    p: Prob
+    r: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=1)]
+    loss_good: Prob = 0.0
+    loss_bad: Prob = 1.0
+
+
+class LinkFaultsSection(_Section):
+    """Overrides for one link or group; a key left out keeps the [faults] value."""
+
+    latency_s: NonNeg | None = None
+    jitter_s: NonNeg | None = None
+    jitter: Literal["uniform", "normal"] | None = None
+    dropout: Prob | None = None
+    burst: BurstSection | None = None
+    reorder: bool | None = None
+    after_s: NonNeg | None = None
+    until_s: Pos | None = None
+
+
+class FaultsSection(_Section):
+    """Simulated network faults; the values here apply to every link."""
+
+    latency_s: NonNeg = 0.0
+    jitter_s: NonNeg = 0.0
+    jitter: Literal["uniform", "normal"] = "uniform"
+    dropout: Prob = 0.0
+    burst: BurstSection | None = None
+    reorder: bool = False
+    staleness_s: Pos = 1.0
+    links: dict[str, LinkFaultsSection] = {}
+
+
 class PaperSection(_Section):
     final_leader: Pose | None = None
     final_followers: list[Pose] = []
@@ -121,6 +160,7 @@ class Config(_Section):
     leader: LeaderSection
     apf: ApfSection = ApfSection()
     followers: list[FollowerSection] = []
+    faults: FaultsSection = FaultsSection()
     paper: PaperSection | None = None
 
     # ---- derived views used by the model layer ----------------------------
@@ -153,6 +193,33 @@ class Config(_Section):
                              ld.waypoint_radius_m, ld.goal_tolerance_m, ld.goal_tolerance_rad,
                              ld.allow_reverse, ld.final_approach_m)
 
+    def link_spec(self, link: str) -> LinkSpec:
+        """The fault model of a link: [faults], then its group, then the link itself.
+
+        Links: ``world->leader``, ``leader->world``, ``world->ID``, ``ID->world``
+        for follower ID; groups: ``world->followers``, ``followers->world``.
+        """
+        f = self.faults
+        values: dict[str, Any] = {"latency_s": f.latency_s, "jitter_s": f.jitter_s,
+                                  "jitter": f.jitter, "dropout": f.dropout,
+                                  "burst": f.burst, "reorder": f.reorder,
+                                  "after_s": 0.0, "until_s": math.inf}
+        src, _, dst = link.partition("->")
+        group = None
+        if dst not in ("world", "leader"):
+            group = "world->followers"
+        elif src not in ("world", "leader"):
+            group = "followers->world"
+        for key in (group, link):
+            override = f.links.get(key) if key else None
+            if override is not None:
+                values.update({k: v for k, v in override.model_dump().items()
+                               if v is not None and k != "burst"})
+                if override.burst is not None:
+                    values["burst"] = override.burst
+        burst = values.pop("burst")
+        return LinkSpec(**values, burst=None if burst is None else Burst(**burst.model_dump()))
+
     def apf_params(self) -> ApfParams:
         a = self.apf
         return ApfParams(a.k_att, a.k_rep, a.eps0_obstacle_m, a.eps0_robot_m, a.v_max,
@@ -177,8 +244,15 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     from swarm.model.grid import OccupancyGrid, PlanningError, plan_path, point_to_cells_distance
 
     ids = cfg.follower_ids
-    if len(set(ids)) != len(ids) or "leader" in ids:
-        return "followers", f"follower ids must be unique and not 'leader' (got {ids})"
+    if len(set(ids)) != len(ids) or "leader" in ids or "followers" in ids or "world" in ids:
+        return "followers", f"follower ids must be unique and not a role name (got {ids})"
+    ends = {"leader", "followers", *ids}
+    for link in cfg.faults.links:
+        src, arrow, dst = link.partition("->")
+        if not arrow or not ((src == "world" and dst in ends) or (dst == "world" and src in ends)):
+            return f"faults.links.{link}", (
+                "not a link: use world->leader, leader->world, world->followers, "
+                "followers->world, world->ID or ID->world for a follower ID")
     obstacles = np.array(cfg.world.obstacles, dtype=float).reshape(-1, 2)
     r = cfg.world.robot_radius
     starts = [("leader.start", cfg.leader.start)] + [
@@ -226,6 +300,31 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
     if problem is not None:
         raise ConfigError(f"{source}: {problem[0]}: {problem[1]}")
     return cfg
+
+
+def config_document(cfg: Config) -> dict[str, Any]:
+    """The config as a TOML-ready document (what a run actually used)."""
+    return cfg.model_dump(exclude_none=True)
+
+
+def with_fault_overrides(cfg: Config, *, latency: float | None = None,
+                         jitter: float | None = None, dropout: float | None = None,
+                         seed: int | None = None) -> Config:
+    """Apply ``--latency/--jitter/--dropout/--seed`` (every link) to a config."""
+    checks = (("--latency", latency, 0.0, math.inf), ("--jitter", jitter, 0.0, math.inf),
+              ("--dropout", dropout, 0.0, 1.0), ("--seed", seed, 0, math.inf))
+    for flag, value, lo, hi in checks:
+        if value is not None and not (lo <= value <= hi):
+            bound = f"between {lo} and {hi}" if hi != math.inf else f">= {lo}"
+            raise ConfigError(f"{flag}: must be {bound} (got {value})")
+    doc = config_document(cfg)
+    faults = doc.setdefault("faults", {})
+    for key, value in (("latency_s", latency), ("jitter_s", jitter), ("dropout", dropout)):
+        if value is not None:
+            faults[key] = float(value)
+    if seed is not None:
+        doc.setdefault("sim", {})["seed"] = int(seed)
+    return parse_config(doc, "command line")
 
 
 def load_config(path: str | Path) -> Config:

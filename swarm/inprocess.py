@@ -1,9 +1,12 @@
 """The in-process reference run: every role in one process, same model code.
 
-The lockstep is the one the distributed run follows (docs/architecture.md):
-on tick k world checks collisions and completion on the poses of tick k, each
-controller computes its command for tick k from those poses, and world
-integrates to tick k + 1.
+The lockstep and the fault layer are the distributed run's (see
+docs/architecture.md): on tick k world checks collisions and completion on the
+poses of tick k; each controller computes its command for tick k from the
+newest poses that reached it over its simulated link; world applies the newest
+command that reached it and integrates to tick k + 1. ``sink`` receives the
+messages the distributed run would put on the bus, byte for byte, so both can
+be logged and compared.
 """
 
 from __future__ import annotations
@@ -14,9 +17,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from swarm.bus.codec import clock_msg, cmd_msg, encode, pose_msg
 from swarm.config import Config
 from swarm.model.controllers import FollowerController, make_leader, plan_for
+from swarm.model.runtime import ObservingController, WorldInput
 from swarm.model.world import World
+
+#: sink(key leaf, sim time s, payload bytes), e.g. ("pose/f1", 1.25, b"...")
+Sink = Callable[[str, float, bytes], None]
 
 
 @dataclass
@@ -44,34 +52,72 @@ class RunOutcome:
     events: list[dict] = field(default_factory=list)
 
 
+def make_controllers(cfg: Config, path: list[tuple[float, float]], seed: int
+                     ) -> list[ObservingController]:
+    leader = make_leader(cfg, path)
+    out = [ObservingController(cfg, "leader", lambda poses: leader.command(poses["leader"]),
+                               seed)]
+    for i in range(len(cfg.followers)):
+        f = FollowerController.from_config(cfg, i)
+        out.append(ObservingController(cfg, f.robot_id, f.command, seed))
+    return out
+
+
 def run_in_process(cfg: Config, progress: Callable[[World], None] | None = None,
-                   record: bool = True) -> RunOutcome:
+                   record: bool = True, seed: int | None = None,
+                   sink: Sink | None = None) -> RunOutcome:
     """Run the whole experiment in this process and return its outcome."""
     wall0 = time.perf_counter()
+    seed = cfg.sim.seed if seed is None else seed
     path = plan_for(cfg)
-    leader = make_leader(cfg, path)
-    followers = [FollowerController.from_config(cfg, i) for i in range(len(cfg.followers))]
+    controllers = make_controllers(cfg, path, seed)
     world = World.from_config(cfg)
     ids = list(world.poses)
+    world_input = WorldInput(cfg, ids, seed)
     traj = Trajectory(ids, cfg.sim.dt)
     max_ticks = round(cfg.sim.max_time_s / cfg.sim.dt)
     completed = False
+    events: list[dict] = []
+    notes: dict[str, dict] = {}
+
+    def emit(leaf: str, t: float, body: dict) -> None:
+        events.append({"kind": leaf.split("/")[1], "t": t, "tick": world.tick, **body})
+        if sink is not None:
+            sink(leaf, t, encode({"t": t, "tick": world.tick, **body}))
+
+    if sink is not None:
+        emit("event/start", 0.0, {"robots": ids})
+        sink("path/leader", 0.0, encode({"t": 0.0, "robot": "leader",
+                                         "points": [list(p) for p in path]}))
     while True:
-        world.check_collisions()
+        t = world.time
+        for collision in world.check_collisions():
+            emit("event/collision", t, collision)
+        if sink is not None:
+            for r in ids:
+                sink(f"pose/{r}", t, pose_msg(world.tick, t, world.poses[r], notes.get(r)))
+            sink("clock", t, clock_msg(world.tick, t, world.poses))
         if record:
             traj.poses.append(np.array([world.poses[r] for r in ids]))
+        # Every controller answers every clock, the last one too (as on the bus).
+        received = {}
+        for c in controllers:
+            (v, w), info = c.step(world.tick, t, dict(world.poses))
+            received[c.robot] = (v, w)
+            if sink is not None:
+                sink(f"cmd/{c.robot}", t, cmd_msg(world.tick, t, v, w, info))
         if world.done():
             completed = True
             break
         if world.tick >= max_ticks:
             break
-        commands = {"leader": leader.command(world.poses["leader"])}
-        for f in followers:
-            commands[f.robot_id] = f.command(world.poses)
+        commands, notes, stale_events = world_input.apply(world.tick, t, received)
+        for event in stale_events:
+            emit("event/stale", t, event)
         if record:
             traj.commands.append(np.array([commands[r] for r in ids]))
         world.step(commands)
         if progress is not None:
             progress(world)
     return RunOutcome(completed, world.tick, world.time, time.perf_counter() - wall0,
-                      world, path, traj)
+                      world, path, traj, events)

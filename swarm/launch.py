@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import tomli_w
 import zenoh
 from rich.console import Console, Group
 from rich.live import Live
@@ -32,10 +33,10 @@ from rich.text import Text
 from swarm.bus.codec import CodecError, decode
 from swarm.bus.keys import Keys
 from swarm.bus.session import free_tcp_port, open_session
-from swarm.config import Config, ConfigError
+from swarm.config import Config, ConfigError, config_document
 from swarm.model.world import World
 from swarm.report import print_summary
-from swarm.results import build_result, run_succeeded, write_json_atomic
+from swarm.results import build_result, run_succeeded, write_json_atomic, write_text_atomic
 
 #: How long children get to exit on their own after the run, and after SIGTERM (s).
 EXIT_GRACE_S = 10.0
@@ -245,7 +246,9 @@ def run_up_distributed(cfg: Config, args: argparse.Namespace, out_dir: Path, see
 
     subs = [session.declare_subscriber(keys.event("**"), on_sample),
             session.declare_subscriber(keys.clock, on_sample)]
-    swarm = Swarm(run, endpoint, Path(args.config).resolve(), out_dir, seed, rate)
+    effective = out_dir / "config.toml"
+    write_text_atomic(effective, tomli_w.dumps(config_document(cfg)))
+    swarm = Swarm(run, endpoint, effective.resolve(), out_dir, seed, rate)
     view = LiveView(cfg, run)
     events: list[dict] = []
     done: dict[str, Any] | None = None

@@ -33,12 +33,19 @@ def decode(data: bytes) -> dict[str, Any]:
     return msg
 
 
-def pose_msg(tick: int, t: float, pose: tuple[float, float, float]) -> bytes:
-    return encode({"tick": tick, "t": t, "x": pose[0], "y": pose[1], "theta": pose[2]})
+def pose_msg(tick: int, t: float, pose: tuple[float, float, float],
+             note: dict[str, Any] | None = None) -> bytes:
+    """A robot's pose; ``note`` tells which command moved it there and what the
+    network did to it (``cmd_tick``, ``cmd_rx``, ``stale``)."""
+    return encode({"tick": tick, "t": t, "x": pose[0], "y": pose[1], "theta": pose[2],
+                   **(note or {})})
 
 
-def cmd_msg(tick: int, t: float, v: float, omega: float) -> bytes:
-    return encode({"tick": tick, "t": t, "v_lin": v, "omega": omega})
+def cmd_msg(tick: int, t: float, v: float, omega: float,
+            info: dict[str, Any] | None = None) -> bytes:
+    """A command; ``info`` tells which poses it was computed from (``obs_tick``)
+    and what the network did to them (``rx``)."""
+    return encode({"tick": tick, "t": t, "v_lin": v, "omega": omega, **(info or {})})
 
 
 def clock_msg(tick: int, t: float, poses: dict[str, tuple[float, float, float]]) -> bytes:

@@ -50,3 +50,13 @@ class RunLogWriter:
             return
         self._writer.finish()
         self._fh.close()
+
+
+def write_run_metadata(writer: RunLogWriter, run: str, config_path: str, seed: int,
+                       config_text: str) -> None:
+    """The run's identity and its effective config, as MCAP metadata records."""
+    import platform
+
+    writer.add_metadata("swarm", {"config_path": config_path, "seed": str(seed), "run": run,
+                                  "version": __version__, "host": platform.node()})
+    writer.add_metadata("config", {"toml": config_text})

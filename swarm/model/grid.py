@@ -24,6 +24,9 @@ Point = tuple[float, float]
 Cell = tuple[int, int]
 
 _SQRT2 = math.sqrt(2.0)
+#: What every segment between cell centres keeps from obstacle cells (m), the
+#: diagonal steps included, since no step may cut an occupied corner.
+GRID_CLEARANCE = 0.5
 
 
 class PlanningError(ValueError):
@@ -219,18 +222,26 @@ def plan_path(
 ) -> list[Point]:
     """The leader's waypoints: A* corners from ``start`` to ``goal``.
 
-    The path runs from the exact start point to the centre of its cell, along
-    the centres of the cells where the A* path turns, to the centre of the goal
-    cell and on to the exact goal point (start and goal need not be cell
-    centres; the hops inside their own free cells keep the path on the grid's
-    cell-centre lines, which stay 0.5 m from every obstacle; a property test
-    found a straight run off those lines grazing a cell). Collinear points are
-    dropped.
+    The path runs from the exact start point through the centres of the cells
+    where the A* path turns to the exact goal point (start and goal need not be
+    cell centres). The centres of the start and goal cells are waypoints too,
+    unless going straight past them keeps the 0.5 m clearance that the grid's
+    cell-centre lines have: a property test found a straight run off those
+    lines grazing a cell, and another a leader that drove back to its own cell
+    centre into its follower. Collinear points are dropped.
     """
+    from swarm.model.obstacles import ObstacleIndex
+
     cells = astar_cells(grid, grid.cell_of(start), grid.cell_of(goal), connectivity)
     points = [(float(start[0]), float(start[1]))]
     points += [grid.centre_of(c) for c in corner_points(cells)]
     points.append((float(goal[0]), float(goal[1])))
+    index = ObstacleIndex(grid.obstacles)
+    clearance = max(GRID_CLEARANCE, grid.inflation)
+    if len(points) > 2 and index.segment_clear(points[0], points[2], clearance):
+        points.pop(1)
+    if len(points) > 2 and index.segment_clear(points[-3], points[-1], clearance):
+        points.pop(-2)
     return drop_collinear(points)
 
 

@@ -8,16 +8,14 @@ It exits on ``event/done`` or when world's liveliness token disappears.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 
 from swarm.bus.codec import cmd_msg, decode
 from swarm.bus.session import publisher
 from swarm.config import Config
 from swarm.model.controllers import FollowerController, make_leader
 from swarm.model.kinematics import Pose
+from swarm.model.runtime import ObservingController
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Node, NodeStopped
-
-Policy = Callable[[dict[str, Pose]], tuple[float, float]]
 
 
 def fetch_plan(node: Node, timeout: float = STARTUP_TIMEOUT_S) -> list[tuple[float, float]]:
@@ -47,7 +45,7 @@ def watch_world(node: Node) -> None:
     node.on_message(node.keys.event("done"), lambda _k, _m: node.stop("done", ok=True))
 
 
-def control_loop(node: Node, policy: Policy) -> None:
+def control_loop(node: Node, controller: ObservingController) -> None:
     keys = node.keys
     node.listen_hot(keys.clock)
     watch_world(node)
@@ -56,16 +54,18 @@ def control_loop(node: Node, policy: Policy) -> None:
     while True:
         m = node.recv().msg
         poses: dict[str, Pose] = {r: (p[0], p[1], p[2]) for r, p in m["poses"].items()}
-        v, w = policy(poses)
-        pub.put(cmd_msg(int(m["tick"]), float(m["t"]), v, w))
+        tick, t = int(m["tick"]), float(m["t"])
+        (v, w), info = controller.step(tick, t, poses)
+        pub.put(cmd_msg(tick, t, v, w, info))
 
 
-def run_leader(node: Node, cfg: Config) -> None:
+def run_leader(node: Node, cfg: Config, seed: int) -> None:
     leader = make_leader(cfg, fetch_plan(node))
-    control_loop(node, lambda poses: leader.command(poses["leader"]))
+    control_loop(node, ObservingController(
+        cfg, "leader", lambda poses: leader.command(poses["leader"]), seed))
 
 
-def run_follower(node: Node, cfg: Config) -> None:
+def run_follower(node: Node, cfg: Config, seed: int) -> None:
     index = cfg.follower_ids.index(node.robot)
     follower = FollowerController.from_config(cfg, index)
-    control_loop(node, follower.command)
+    control_loop(node, ObservingController(cfg, node.robot, follower.command, seed))

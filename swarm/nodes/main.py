@@ -72,16 +72,16 @@ def run_node(args: argparse.Namespace) -> int:
         node = Node.open(args.role, robot, args.run, args.mode, args.connect, args.listen)
         if args.role == "world":
             from swarm.nodes.world import run_world
-            run_world(node, cfg, args.rate, args.expect)
+            run_world(node, cfg, args.rate, args.expect, seed)
         elif args.role == "planner":
             from swarm.nodes.planner import run_planner
             run_planner(node, cfg)
         elif args.role == "leader":
             from swarm.nodes.controller import run_leader
-            run_leader(node, cfg)
+            run_leader(node, cfg, seed)
         elif args.role == "follower":
             from swarm.nodes.controller import run_follower
-            run_follower(node, cfg)
+            run_follower(node, cfg, seed)
         else:
             from swarm.nodes.recorder import run_recorder
             out = Path(args.out or "run.mcap")

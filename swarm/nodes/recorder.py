@@ -10,13 +10,11 @@ from __future__ import annotations
 
 import contextlib
 import os
-import platform
 import time
 from pathlib import Path
 
-from swarm import __version__
 from swarm.bus.codec import CodecError, decode
-from swarm.logs.writer import RunLogWriter
+from swarm.logs.writer import RunLogWriter, write_run_metadata
 from swarm.nodes.base import Node, NodeStopped
 
 #: After ``event/done``, keep draining until the bus has been quiet this long (s).
@@ -31,10 +29,7 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
         os.nice(NICE)
     writer = RunLogWriter(out)
     try:
-        writer.add_metadata("swarm", {"config_path": config_path, "seed": str(seed),
-                                      "run": node.keys.run, "version": __version__,
-                                      "host": platform.node()})
-        writer.add_metadata("config", {"toml": config_text})
+        write_run_metadata(writer, node.keys.run, config_path, seed, config_text)
         sub = node.session.declare_subscriber(node.keys.all)
         node._declared.append(sub)
         node.announce()

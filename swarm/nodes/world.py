@@ -17,6 +17,7 @@ import zenoh
 from swarm.bus.codec import clock_msg, encode, pose_msg
 from swarm.bus.session import publisher
 from swarm.config import Config
+from swarm.model.runtime import WorldInput
 from swarm.model.world import World
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Node, NodeStopped
 
@@ -28,7 +29,7 @@ LIVE_LEAF = "_live"
 
 class WorldNode:
     def __init__(self, node: Node, cfg: Config, rate: float | None,
-                 expect: list[str]) -> None:
+                 expect: list[str], seed: int) -> None:
         self.node = node
         self.cfg = cfg
         self.rate = rate
@@ -37,6 +38,8 @@ class WorldNode:
         self.controllers = set(self.world.poses)  # robots driven by a controller
         self.live: set[str] = set()  # "role/robot" tokens seen alive
         self.cmds: dict[str, tuple[int, float, float]] = {}
+        self.input = WorldInput(cfg, list(self.world.poses), seed)
+        self.notes: dict[str, dict] = {}
         keys = node.keys
         self.pose_pubs = {r: publisher(node.session, keys.pose(r)) for r in self.world.poses}
         self.clock_pub = publisher(node.session, keys.clock)
@@ -86,14 +89,18 @@ class WorldNode:
                 self._event("collision", event)
             t = w.time
             for robot, pose in w.poses.items():
-                self.pose_pubs[robot].put(pose_msg(w.tick, t, pose))
+                self.pose_pubs[robot].put(pose_msg(w.tick, t, pose, self.notes.get(robot)))
             self.clock_pub.put(clock_msg(w.tick, t, w.poses))
             if w.done():
                 completed = True
                 break
             if w.tick >= max_ticks:
                 break
-            w.step(self._collect_commands(w.tick))
+            received = self._collect_commands(w.tick)
+            commands, self.notes, stale_events = self.input.apply(w.tick, t, received)
+            for event in stale_events:
+                self._event("stale", event)
+            w.step(commands)
             if self.rate:
                 ahead = w.time / self.rate - (time.monotonic() - wall0)
                 if ahead > 0:
@@ -126,6 +133,7 @@ class WorldNode:
                 if c[0] == tick and self._live_controller(r)}
 
 
-def run_world(node: Node, cfg: Config, rate: float | None, expect: list[str]) -> None:
+def run_world(node: Node, cfg: Config, rate: float | None, expect: list[str],
+              seed: int) -> None:
     node.announce()
-    WorldNode(node, cfg, rate, expect).run()
+    WorldNode(node, cfg, rate, expect, seed).run()

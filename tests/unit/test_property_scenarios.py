@@ -69,6 +69,8 @@ def check_solvable(leader, goal, cells, formation, jitter):
           [(1.0, 0.0)], [(0.0, 0.0, 0.0)]))  # a straight run off the cell-centre line
 @example(((0.0, 5.875, 0.0), (10.0, 5.875, 0.0), [(5.5, 6.5)],
           [(1.0, 0.0)], [(0.0, 0.0, 0.0)]))
+@example(((0.96875, 4.5, 0.0), (10.0, 4.0, 0.0), [],
+          [(2.0, 0.0)], [(0.0, 0.0, 0.0)]))  # leader drove back to its cell centre
 def test_random_solvable_scenarios_converge_without_collision(case):
     leader, goal, cells, formation, jitter = case
     starts = check_solvable(leader, goal, cells, formation, jitter)

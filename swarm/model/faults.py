@@ -1,0 +1,155 @@
+"""Network faults in simulated time: latency, jitter, loss (Bernoulli, bursts).
+
+A simulated link carries one message per tick from a sender to a receiver.
+Every draw for message ``seq`` on link ``name`` comes from a hash of
+(run seed, link name, seq), so a run is reproducible bit for bit, fault
+pattern included, however the OS schedules the processes, and the same draws
+serve the distributed and the in-process run.
+
+- delay = latency + jitter, jitter uniform on [−j, j] or normal with σ = j,
+  the delay clipped at 0. Unless ``reorder`` is set, a message is never
+  delivered before one sent earlier on the same link (its delivery time is
+  raised to its predecessor's).
+- a window: the faults act on messages sent in [after_s, until_s) only (a link
+  that fails at t = 10 s, or recovers).
+- loss: Bernoulli with probability ``dropout``, or Gilbert–Elliott: a good and
+  a bad state, good → bad with probability p, bad → good with probability r
+  (mean burst length 1/r), loss probability ``loss_good`` / ``loss_bad`` in each.
+
+The lockstep itself is not faulted: the fault layer sits on the receiving side
+and decides what the *simulated* receiver sees and when.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import struct
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+_SCALE = 1.0 / 2**64
+
+
+@dataclass(frozen=True)
+class Burst:
+    p: float  # good → bad
+    r: float  # bad → good
+    loss_good: float = 0.0
+    loss_bad: float = 1.0
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    latency_s: float = 0.0
+    jitter_s: float = 0.0
+    jitter: str = "uniform"  # or "normal"
+    dropout: float = 0.0
+    burst: Burst | None = None
+    reorder: bool = False
+    after_s: float = 0.0  # the faults act on messages sent in [after_s, until_s)
+    until_s: float = math.inf
+
+    @property
+    def is_perfect(self) -> bool:
+        return (self.latency_s == 0 and self.jitter_s == 0 and self.dropout == 0
+                and self.burst is None)
+
+    def active(self, t: float) -> bool:
+        return self.after_s <= t < self.until_s
+
+
+def uniforms(seed: int, link: str, seq: int) -> tuple[float, float, float, float]:
+    """Four independent uniforms in [0, 1) for message ``seq`` of ``link``."""
+    digest = hashlib.blake2b(f"{seed}/{link}/{seq}".encode(), digest_size=32).digest()
+    return tuple(v * _SCALE for v in struct.unpack("<4Q", digest))  # type: ignore[return-value]
+
+
+@dataclass
+class Delivery:
+    seq: int
+    sent_t: float
+    deliver_t: float
+    payload: Any
+
+
+@dataclass
+class FaultyLink:
+    """The receiving side of one simulated link."""
+
+    name: str
+    spec: LinkSpec
+    seed: int
+    _bad: bool = False
+    _last_deliver_t: float = -math.inf
+    _queue: deque = field(default_factory=deque)
+    dropped: int = 0
+    delivered: int = 0
+
+    def draw(self, seq: int) -> tuple[bool, float]:
+        """(dropped, delay s) for message ``seq``; advances the burst state."""
+        s = self.spec
+        u_loss, u_state, u_j1, u_j2 = uniforms(self.seed, self.name, seq)
+        if s.burst is not None:
+            b = s.burst
+            self._bad = (u_state >= b.r) if self._bad else (u_state < b.p)
+            lost = u_loss < (b.loss_bad if self._bad else b.loss_good)
+        else:
+            lost = u_loss < s.dropout
+        jitter = 0.0
+        if s.jitter_s > 0:
+            if s.jitter == "normal":
+                # Box–Muller; 1 − u keeps the log finite
+                jitter = s.jitter_s * math.sqrt(-2.0 * math.log(1.0 - u_j1)) * \
+                    math.cos(2.0 * math.pi * u_j2)
+            else:
+                jitter = s.jitter_s * (2.0 * u_j1 - 1.0)
+        return lost, max(0.0, s.latency_s + jitter)
+
+    def send(self, seq: int, sent_t: float, payload: Any) -> tuple[bool, float]:
+        """Offer message ``seq`` (sent at ``sent_t``) to the link; returns (dropped, delay)."""
+        if self.spec.is_perfect or not self.spec.active(sent_t):
+            deliver_t = max(sent_t, self._last_deliver_t) if not self.spec.reorder else sent_t
+            self._last_deliver_t = max(self._last_deliver_t, deliver_t)
+            self._queue.append(Delivery(seq, sent_t, deliver_t, payload))
+            self.delivered += 1
+            return False, 0.0
+        lost, delay = self.draw(seq)
+        if lost:
+            self.dropped += 1
+            return True, delay
+        deliver_t = sent_t + delay
+        if not self.spec.reorder:
+            deliver_t = max(deliver_t, self._last_deliver_t)
+            self._last_deliver_t = deliver_t
+        self._queue.append(Delivery(seq, sent_t, deliver_t, payload))
+        self.delivered += 1
+        return False, deliver_t - sent_t
+
+    def arrived(self, now: float, eps: float = 1e-9) -> list[Delivery]:
+        """Every message delivered by sim time ``now``, in delivery order; removes them."""
+        if self.spec.reorder:
+            ready = sorted((d for d in self._queue if d.deliver_t <= now + eps),
+                           key=lambda d: (d.deliver_t, d.seq))
+            for d in ready:
+                self._queue.remove(d)
+            return ready
+        out = []
+        while self._queue and self._queue[0].deliver_t <= now + eps:
+            out.append(self._queue.popleft())
+        return out
+
+
+class NewestValue:
+    """What a receiver acts on: the newest message (by send time) that has arrived."""
+
+    def __init__(self, link: FaultyLink) -> None:
+        self.link = link
+        self.latest: Delivery | None = None
+
+    def update(self, now: float) -> Delivery | None:
+        for d in self.link.arrived(now):
+            if self.latest is None or d.seq > self.latest.seq:
+                self.latest = d
+        return self.latest

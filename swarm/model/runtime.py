@@ -1,0 +1,109 @@
+"""The fault layer wrapped round the controllers and world's command input.
+
+Both the distributed nodes and the in-process run use these two classes, so
+both see the same network, message for message.
+
+- :class:`ObservingController`: a controller receives world's poses of tick k
+  over the link ``world-><robot>``; it acts on the newest poses that have
+  arrived by t_k (none yet: it commands (0, 0)).
+- :class:`CommandInbox`: world receives a controller's command of tick k over
+  ``<robot>->world`` and applies the newest command that has arrived by t_k
+  (zero-order hold), unless that command was sent more than ``staleness_s``
+  ago: then the robot stops.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from swarm.config import Config
+from swarm.model.faults import FaultyLink, NewestValue
+from swarm.model.kinematics import Pose
+
+Command = tuple[float, float]
+Policy = Callable[[Mapping[str, Pose]], Command]
+
+
+def link_for(cfg: Config, name: str, seed: int) -> FaultyLink:
+    return FaultyLink(name, cfg.link_spec(name), seed)
+
+
+class ObservingController:
+    def __init__(self, cfg: Config, robot: str, policy: Policy, seed: int) -> None:
+        self.robot = robot
+        self.policy = policy
+        self.inbox = NewestValue(link_for(cfg, f"world->{robot}", seed))
+
+    def step(self, tick: int, t: float, poses: Mapping[str, Pose]) -> tuple[Command, dict]:
+        """The command of tick k, and what the network did (for the log)."""
+        dropped, delay = self.inbox.link.send(tick, t, poses)
+        latest = self.inbox.update(t)
+        info: dict[str, Any] = {"obs_tick": -1 if latest is None else latest.seq}
+        if dropped or delay:
+            info["rx"] = {"dropped": dropped, "delay": delay}
+        if latest is None:
+            return (0.0, 0.0), info
+        return self.policy(latest.payload), info
+
+
+@dataclass
+class Applied:
+    command: Command
+    cmd_tick: int  # tick the applied command was computed for (−1: none)
+    stale: bool
+
+
+class CommandInbox:
+    def __init__(self, cfg: Config, robot: str, seed: int) -> None:
+        self.robot = robot
+        self.staleness = cfg.faults.staleness_s
+        self.inbox = NewestValue(link_for(cfg, f"{robot}->world", seed))
+        self.stale = False
+
+    def offer(self, tick: int, t: float, command: Command) -> tuple[bool, float]:
+        return self.inbox.link.send(tick, t, command)
+
+    def applied(self, now: float) -> Applied:
+        latest = self.inbox.update(now)
+        if latest is None:
+            return Applied((0.0, 0.0), -1, False)
+        stale = now - latest.sent_t > self.staleness + 1e-9
+        return Applied((0.0, 0.0) if stale else latest.payload, latest.seq, stale)
+
+
+class WorldInput:
+    """World's side of every ``<robot>->world`` link."""
+
+    def __init__(self, cfg: Config, robots: list[str], seed: int) -> None:
+        self.cfg = cfg
+        self.seed = seed
+        self.inboxes = {r: CommandInbox(cfg, r, seed) for r in robots}
+
+    def add(self, robot: str) -> None:
+        self.inboxes.setdefault(robot, CommandInbox(self.cfg, robot, self.seed))
+
+    def apply(self, tick: int, t: float, received: Mapping[str, Command]
+              ) -> tuple[dict[str, Command], dict[str, dict], list[dict]]:
+        """Commands to integrate at tick k, the per-robot log annotations, stale events."""
+        commands: dict[str, Command] = {}
+        notes: dict[str, dict] = {}
+        events: list[dict] = []
+        for robot, inbox in self.inboxes.items():
+            note: dict[str, Any] = {}
+            if robot in received:
+                dropped, delay = inbox.offer(tick, t, received[robot])
+                if dropped or delay:
+                    note["cmd_rx"] = {"dropped": dropped, "delay": delay}
+            applied = inbox.applied(t)
+            commands[robot] = applied.command
+            note["cmd_tick"] = applied.cmd_tick
+            if applied.stale:
+                note["stale"] = True
+            if applied.stale != inbox.stale:
+                inbox.stale = applied.stale
+                events.append({"robot": robot, "stale": applied.stale,
+                               "cmd_tick": applied.cmd_tick})
+            notes[robot] = note
+        return commands, notes, events

@@ -1,0 +1,103 @@
+"""Faults in real distributed runs: determinism, robustness, staleness."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from swarm.logs.compare import first_difference, lockstep_streams
+from swarm.logs.reader import iter_messages
+from swarm.results import ACCURACY_M, ACCURACY_RAD
+from tests.conftest import CONFIGS
+from tests.integration.helpers import load_result, run_swarm
+
+FAULTS = ("--latency", "0.1", "--dropout", "0.2", "--jitter", "0.02", "--seed", "11")
+
+
+@pytest.fixture(scope="module")
+def faulty_runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("faulty")
+    cfg = str(CONFIGS / "exp7.toml")
+    runs = {
+        "a": run_swarm("up", cfg, *FAULTS, "--out", str(base / "a")),
+        "b": run_swarm("up", cfg, *FAULTS, "--out", str(base / "b")),
+        "inproc": run_swarm("up", cfg, *FAULTS, "--in-process", "--out", str(base / "inproc")),
+        "other_seed": run_swarm("up", cfg, *FAULTS[:-1], "12", "--in-process", "--out",
+                                str(base / "other_seed")),
+    }
+    return base, runs
+
+
+def test_exp7_with_latency_and_dropout_completes_without_collision(faulty_runs):
+    base, runs = faulty_runs
+    assert runs["a"].returncode == 0, runs["a"].stdout + runs["a"].stderr
+    result = load_result(base / "a")
+    assert result["completed"] and result["collisions"] == []
+    for robot in result["robots"]:
+        assert robot["distance_error_m"] <= ACCURACY_M
+        assert robot["angle_error_rad"] <= ACCURACY_RAD
+
+
+def test_same_seed_same_faults_same_log_distributed_and_in_process(faulty_runs):
+    base, runs = faulty_runs
+    for r in runs.values():
+        assert r.returncode == 0, r.stdout + r.stderr
+    assert first_difference(base / "a" / "run.mcap", base / "b" / "run.mcap") is None
+    assert first_difference(base / "a" / "run.mcap", base / "inproc" / "run.mcap") is None
+    # and the seed matters: another seed, another fault pattern
+    assert first_difference(base / "a" / "run.mcap", base / "other_seed" / "run.mcap")
+
+
+def test_the_log_shows_what_the_network_did(faulty_runs):
+    base, _ = faulty_runs
+    streams = lockstep_streams(base / "a" / "run.mcap")
+    import msgpack
+    cmds = [msgpack.unpackb(b) for b in streams["cmd/f1"]]
+    poses = [msgpack.unpackb(b) for b in streams["pose/f1"]]
+    dropped = sum(1 for c in cmds if c.get("rx", {}).get("dropped"))
+    assert 0.1 < dropped / len(cmds) < 0.3  # 20 % dropout on world->f1
+    lags = [c["tick"] - c["obs_tick"] for c in cmds if c["obs_tick"] >= 0]
+    assert min(lags) >= 2  # 0.1 s ± 0.02 s of latency is 2 ticks or more
+    held = [p for p in poses[1:] if p["cmd_tick"] < p["tick"] - 1]
+    assert held, "with latency, world applies commands computed ticks ago"
+    assert any(p.get("cmd_rx", {}).get("dropped") for p in poses)
+
+
+def test_faults_off_changes_nothing(tmp_path):
+    """Zero faults given explicitly: the log equals a run without a [faults] table."""
+    cfg = str(CONFIGS / "exp3.toml")
+    a = run_swarm("up", cfg, "--in-process", "--out", str(tmp_path / "plain"))
+    b = run_swarm("up", cfg, "--latency", "0", "--dropout", "0", "--out", str(tmp_path / "zero"))
+    assert a.returncode == 0 and b.returncode == 0
+    assert first_difference(tmp_path / "plain" / "run.mcap", tmp_path / "zero" / "run.mcap") \
+        is None
+
+
+def test_a_dead_command_link_stops_that_robot_the_others_complete(tmp_path):
+    doc = (CONFIGS / "exp7.toml").read_text()
+    doc = doc.replace('name = "exp7"', 'name = "exp7-deadlink"')
+    doc += ("\n[sim]\nmax_time_s = 90.0\n"
+            "[faults]\nstaleness_s = 0.5\n"
+            '[faults.links."f2->world"]\ndropout = 1.0\nafter_s = 10.0\n')
+    cfg = tmp_path / "deadlink.toml"
+    cfg.write_text(doc)
+    proc = run_swarm("up", str(cfg), "--out", str(tmp_path / "run"))
+    assert proc.returncode == 1  # f2 never reaches its slot: not converged
+    result = load_result(tmp_path / "run")
+    assert not result["completed"] and result["collisions"] == []
+    for robot in result["robots"]:
+        if robot["id"] not in ("f2",):
+            assert robot["distance_error_m"] <= ACCURACY_M, robot
+            assert robot["angle_error_rad"] <= ACCURACY_RAD, robot
+    stale = [e for e in result["events"] if e["kind"] == "stale"]
+    assert [(e["robot"], e["stale"]) for e in stale] == [("f2", True)]
+    # last command sent before 10 s is tick 199; stale once older than 0.5 s
+    assert stale[0]["cmd_tick"] == 199 and abs(stale[0]["t"] - 10.5) < 0.051
+    f2 = [m.msg for m in iter_messages(tmp_path / "run" / "run.mcap")
+          if m.topic.endswith("/pose/f2")]
+    after = {(p["x"], p["y"], p["theta"]) for p in f2 if p["t"] > 10.6}
+    assert len(after) == 1  # parked
+    before = {(p["x"], p["y"]) for p in f2 if 10.0 <= p["t"] <= 10.5}
+    assert len(before) > 1  # zero-order hold: it kept driving on its last command
+    json.dumps(result)

@@ -1,0 +1,115 @@
+import math
+import tomllib
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from swarm.config import ConfigError, parse_config
+from swarm.model.faults import Burst, FaultyLink, LinkSpec, NewestValue, uniforms
+from swarm.model.runtime import CommandInbox
+from tests.conftest import CONFIGS
+
+
+@given(st.integers(0, 2**31), st.text(min_size=1, max_size=20), st.integers(0, 10**9))
+def test_draws_are_pure_functions_of_seed_link_seq(seed, link, seq):
+    a = uniforms(seed, link, seq)
+    assert a == uniforms(seed, link, seq)
+    assert all(0.0 <= u < 1.0 for u in a)
+    assert a != uniforms(seed + 1, link, seq)
+
+
+def test_bernoulli_loss_rate():
+    link = FaultyLink("x->world", LinkSpec(dropout=0.3), seed=7)
+    lost = sum(link.send(k, k * 0.05, k)[0] for k in range(20000))
+    assert abs(lost / 20000 - 0.3) < 0.015
+
+
+def loss_runs(pattern):
+    runs, current = [], 0
+    for lost in pattern:
+        if lost:
+            current += 1
+        elif current:
+            runs.append(current)
+            current = 0
+    return runs
+
+
+@pytest.mark.parametrize(("p", "r"), [(0.05, 0.5), (0.02, 0.2), (0.1, 0.8)])
+def test_gilbert_elliott_bursts_have_mean_length_one_over_r(p, r):
+    link = FaultyLink("world->f1", LinkSpec(burst=Burst(p=p, r=r)), seed=3)
+    pattern = [link.send(k, k * 0.05, k)[0] for k in range(200_000)]
+    runs = loss_runs(pattern)
+    mean = sum(runs) / len(runs)
+    # the mean of a geometric(r) variable over n runs has sd sqrt(1 - r) / (r sqrt n)
+    tolerance = 4 * math.sqrt(1 - r) / (r * math.sqrt(len(runs)))
+    assert abs(mean - 1 / r) < tolerance, (mean, 1 / r, len(runs))
+    assert abs(sum(pattern) / len(pattern) - p / (p + r)) < 0.01  # stationary loss rate
+
+
+def test_latency_delays_delivery_in_sim_time():
+    link = FaultyLink("world->f1", LinkSpec(latency_s=0.1), seed=0)
+    newest = NewestValue(link)
+    for k in range(3):
+        link.send(k, k * 0.05, k)
+    assert newest.update(0.05) is None
+    assert newest.update(0.1).payload == 0
+    assert newest.update(0.2).payload == 2
+
+
+@given(st.integers(0, 1000))
+def test_jitter_never_reorders_unless_asked(seed):
+    link = FaultyLink("world->f1", LinkSpec(latency_s=0.05, jitter_s=0.2), seed=seed)
+    for k in range(50):
+        link.send(k, k * 0.05, k)
+    order = [d.seq for d in link.arrived(100.0)]
+    assert order == sorted(order)
+
+
+def test_reorder_and_normal_jitter_clip_at_zero():
+    link = FaultyLink("world->f1", LinkSpec(jitter_s=0.3, jitter="normal", reorder=True), 1)
+    delays = [link.send(k, k * 0.05, k)[1] for k in range(2000)]
+    assert min(delays) == 0.0 and max(delays) > 0.3
+    order = [d.seq for d in link.arrived(1000.0)]
+    assert order != sorted(order)  # with reorder asked for, it happens
+
+
+def test_fault_window():
+    link = FaultyLink("f2->world", LinkSpec(dropout=1.0, after_s=1.0), seed=0)
+    lost = [link.send(k, k * 0.5, k)[0] for k in range(5)]
+    assert lost == [False, False, True, True, True]
+
+
+def cfg_with(faults):
+    with open(CONFIGS / "exp7.toml", "rb") as fh:
+        doc = tomllib.load(fh)
+    doc["faults"] = faults
+    return parse_config(doc, "test.toml")
+
+
+def test_command_goes_stale_and_the_robot_stops():
+    cfg = cfg_with({"staleness_s": 0.5, "links": {"f1->world": {"dropout": 1.0,
+                                                                 "after_s": 1.0}}})
+    inbox = CommandInbox(cfg, "f1", 0)
+    applied = []
+    for k in range(40):
+        t = k * 0.05
+        inbox.offer(k, t, (0.3, 0.1))
+        applied.append(inbox.applied(t))
+    assert applied[19].command == (0.3, 0.1) and applied[19].cmd_tick == 19
+    assert applied[25].command == (0.3, 0.1) and applied[25].cmd_tick == 19  # held
+    assert applied[30].stale and applied[30].command == (0.0, 0.0)  # 1.5 − 0.95 > 0.5
+
+
+def test_link_spec_precedence_and_bad_link_names():
+    cfg = cfg_with({"latency_s": 0.1, "links": {"world->followers": {"dropout": 0.2},
+                                                "world->f3": {"latency_s": 0.3}}})
+    assert cfg.link_spec("world->leader") == LinkSpec(latency_s=0.1)
+    assert cfg.link_spec("world->f1") == LinkSpec(latency_s=0.1, dropout=0.2)
+    assert cfg.link_spec("world->f3") == LinkSpec(latency_s=0.3, dropout=0.2)
+    assert cfg.link_spec("f3->world") == LinkSpec(latency_s=0.1)
+    with pytest.raises(ConfigError, match=r"test.toml: faults.links.world->f9: not a link"):
+        cfg_with({"links": {"world->f9": {"dropout": 0.1}}})
+    with pytest.raises(ConfigError, match=r"faults.dropout: Input should be less than"):
+        cfg_with({"dropout": 1.5})
