@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 
@@ -38,12 +39,25 @@ def add_fault_flags(p: argparse.ArgumentParser) -> None:
     g.add_argument("--dropout", type=float, metavar="P", help="Bernoulli loss probability")
 
 
+def _add_sweep(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sweep", help="run a grid of latency × dropout × seeds")
+    p.add_argument("config")
+    p.add_argument("--latency", default="0,0.05,0.1,0.2,0.4", help="comma-separated, s")
+    p.add_argument("--dropout", default="0,0.1,0.3", help="comma-separated probabilities")
+    p.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 per grid point")
+    p.add_argument("--jobs", type=int, default=1, help="runs at a time")
+    p.add_argument("--out", metavar="DIR", help="default runs/sweep-<name>-<time>/")
+    p.add_argument("--in-process", action="store_true",
+                   help="run each point in-process (same poses as distributed, faster)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="swarm", description="Leader-follower robot formations on a Zenoh bus.")
     parser.add_argument("--version", action="version", version=f"swarm {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_up(sub)
+    _add_sweep(sub)
     from swarm.nodes.main import add_node_parser
     add_node_parser(sub)
     return parser
@@ -63,6 +77,21 @@ def _cmd_up(args: argparse.Namespace, console: Console) -> int:
     return run_up_distributed(cfg, args, out_dir, seed, console)
 
 
+def _cmd_sweep(args: argparse.Namespace, console: Console) -> int:
+    from swarm.rundir import resolve_run_dir
+    from swarm.sweep import parse_list, run_sweep
+    cfg = load_config(args.config)
+    latencies = parse_list("--latency", args.latency, 0.0, math.inf)
+    dropouts = parse_list("--dropout", args.dropout, 0.0, 1.0)
+    if args.seeds < 1:
+        raise ConfigError(f"--seeds: must be >= 1 (got {args.seeds})")
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs: must be >= 1 (got {args.jobs})")
+    out = resolve_run_dir(args.out, f"sweep-{cfg.name}")
+    return run_sweep(args.config, latencies, dropouts, args.seeds, args.jobs, out,
+                     args.in_process, console)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     console = Console()
@@ -70,6 +99,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "up":
             return _cmd_up(args, console)
+        if args.command == "sweep":
+            return _cmd_sweep(args, console)
         if args.command == "node":
             from swarm.nodes.main import run_node
             return run_node(args)

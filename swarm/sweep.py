@@ -1,0 +1,174 @@
+"""``swarm sweep``: how much network can the formation controller take?
+
+Runs ``swarm up`` (distributed, ``--rate max``; or ``--in-process``, which gives
+the same poses bit for bit) over a grid of latency × dropout × seeds, shows
+progress, and writes ``sweep.csv`` (one row a run), ``summary.csv`` (one row
+per grid point, over the seeds), a rich table and ``sweep.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from statistics import mean
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from swarm.config import ConfigError
+
+
+def parse_list(flag: str, text: str, lo: float, hi: float) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ConfigError(f"{flag}: expected comma-separated numbers (got {text!r})") from None
+    if not values or any(not (lo <= v <= hi) or math.isnan(v) for v in values):
+        raise ConfigError(f"{flag}: every value must be in [{lo}, {hi}] (got {text!r})")
+    return values
+
+
+@dataclass
+class RunRow:
+    latency_s: float
+    dropout: float
+    seed: int
+    exit_code: int
+    completed: bool
+    sim_time_s: float
+    max_distance_error_m: float
+    max_angle_error_rad: float
+    collisions: int
+    min_separation_m: float
+
+
+def _row(latency: float, dropout: float, seed: int, code: int, out: Path) -> RunRow:
+    try:
+        r = json.loads((out / "result.json").read_text())
+    except (OSError, ValueError):
+        return RunRow(latency, dropout, seed, code, False, math.nan, math.nan, math.nan, 0,
+                      math.nan)
+    followers = [x for x in r["robots"] if x["role"] == "follower"]
+    dist = max((x["distance_error_m"] or math.inf for x in followers), default=0.0)
+    ang = max((x["angle_error_rad"] or math.inf for x in followers), default=0.0)
+    return RunRow(latency, dropout, seed, code, bool(r["completed"]), r["sim_time_s"], dist,
+                  ang, len(r["collisions"]), r["min_separation_m"] or math.nan)
+
+
+def run_sweep(config: str, latencies: list[float], dropouts: list[float], seeds: int,
+              jobs: int, out_dir: Path, in_process: bool, console: Console) -> int:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    grid = list(itertools.product(latencies, dropouts, range(seeds)))
+    rows: list[RunRow] = []
+
+    def one(latency: float, dropout: float, seed: int) -> RunRow:
+        run_dir = out_dir / "runs" / f"lat{latency:g}-drop{dropout:g}-seed{seed}"
+        cmd = [sys.executable, "-m", "swarm.cli", "up", config, "--latency", str(latency),
+               "--dropout", str(dropout), "--seed", str(seed), "--out", str(run_dir)]
+        cmd += ["--in-process"] if in_process else ["--no-record"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        return _row(latency, dropout, seed, proc.returncode, run_dir)
+
+    with Progress(TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("{task.fields[last]}"), TimeElapsedColumn(),
+                  console=console) as progress:
+        task = progress.add_task("sweep", total=len(grid), last="")
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            futures = [pool.submit(one, *point) for point in grid]
+            for fut in as_completed(futures):
+                row = fut.result()
+                rows.append(row)
+                progress.update(task, advance=1, last=(
+                    f"latency {row.latency_s:g} s, dropout {row.dropout:g}, seed {row.seed}: "
+                    + ("ok" if row.completed and not row.collisions else "FAILED")))
+    rows.sort(key=lambda r: (r.latency_s, r.dropout, r.seed))
+    write_csv(out_dir / "sweep.csv", [asdict(r) for r in rows])
+    summary = summarise(rows)
+    write_csv(out_dir / "summary.csv", summary)
+    console.print(summary_table(summary))
+    plot_sweep(summary, out_dir / "sweep.png", Path(config).stem)
+    console.print(f"wrote {out_dir / 'sweep.csv'}, {out_dir / 'summary.csv'}, "
+                  f"{out_dir / 'sweep.png'}")
+    crashed = [r for r in rows if r.exit_code not in (0, 1)]
+    for r in crashed:
+        console.print(f"[red]run latency {r.latency_s} dropout {r.dropout} seed {r.seed} "
+                      f"crashed (exit {r.exit_code})[/]")
+    return 1 if crashed else 0
+
+
+def summarise(rows: list[RunRow]) -> list[dict]:
+    out = []
+    key = lambda r: (r.latency_s, r.dropout)  # noqa: E731
+    for (lat, drop), group in itertools.groupby(sorted(rows, key=key), key=key):
+        g = list(group)
+        done = [r for r in g if r.completed]
+        out.append({
+            "latency_s": lat, "dropout": drop, "runs": len(g),
+            "completed": len(done),
+            "collisions": sum(r.collisions for r in g),
+            "max_distance_error_m": max(r.max_distance_error_m for r in g),
+            "max_angle_error_rad": max(r.max_angle_error_rad for r in g),
+            "mean_sim_time_s": mean(r.sim_time_s for r in g),
+            "min_separation_m": min(r.min_separation_m for r in g),
+        })
+    return out
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def summary_table(summary: list[dict]) -> Table:
+    t = Table(title="sweep: worst follower error over seeds")
+    for col in ("latency s", "dropout", "completed", "collisions", "max dist err m",
+                "max angle err rad", "mean time s", "min sep m"):
+        t.add_column(col, justify="right")
+    for s in summary:
+        bad = s["max_distance_error_m"] > 0.1 or s["collisions"] or s["completed"] < s["runs"]
+        style = "red" if bad else "green"
+        t.add_row(f"{s['latency_s']:g}", f"{s['dropout']:g}",
+                  f"[{style}]{s['completed']}/{s['runs']}[/]", str(s["collisions"]),
+                  f"{s['max_distance_error_m']:.4f}", f"{s['max_angle_error_rad']:.4f}",
+                  f"{s['mean_sim_time_s']:.1f}", f"{s['min_separation_m']:.2f}")
+    return t
+
+
+def plot_sweep(summary: list[dict], path: Path, name: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    dropouts = sorted({s["dropout"] for s in summary})
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    for drop in dropouts:
+        pts = sorted((s for s in summary if s["dropout"] == drop), key=lambda s: s["latency_s"])
+        lat = [s["latency_s"] for s in pts]
+        label = f"dropout {drop:g}"
+        axes[0].plot(lat, [s["max_distance_error_m"] for s in pts], "o-", label=label)
+        axes[1].plot(lat, [s["mean_sim_time_s"] for s in pts], "o-", label=label)
+        axes[2].plot(lat, [s["collisions"] for s in pts], "o-", label=label)
+    axes[0].axhline(0.1, color="grey", ls="--", lw=1, label="paper's 0.1 m")
+    axes[0].set_ylabel("worst final follower distance error (m)")
+    axes[0].set_yscale("symlog", linthresh=0.01)
+    axes[1].set_ylabel("mean completion time (simulated s)")
+    axes[2].set_ylabel("collisions (all seeds)")
+    for ax in axes:
+        ax.set_xlabel("latency (simulated s)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{name}: formation under network faults")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

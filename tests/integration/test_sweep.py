@@ -1,0 +1,37 @@
+"""`swarm sweep`: a small real grid, CSV and figure written, failures counted."""
+
+from __future__ import annotations
+
+import csv
+
+from tests.conftest import CONFIGS
+from tests.integration.helpers import run_swarm
+
+
+def test_small_sweep_writes_table_csv_and_figure(tmp_path):
+    out = tmp_path / "sweep"
+    proc = run_swarm("sweep", str(CONFIGS / "exp1.toml"), "--latency", "0,0.1",
+                     "--dropout", "0", "--seeds", "2", "--jobs", "2", "--out", str(out),
+                     timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    rows = list(csv.DictReader(open(out / "sweep.csv")))
+    assert [(r["latency_s"], r["seed"]) for r in rows] == [
+        ("0.0", "0"), ("0.0", "1"), ("0.1", "0"), ("0.1", "1")]
+    assert all(r["completed"] == "True" for r in rows)
+    # no faults: the seed cannot matter; with latency it does not have to either (no
+    # random part), so both seeds agree exactly
+    assert rows[0]["sim_time_s"] == rows[1]["sim_time_s"]
+    summary = list(csv.DictReader(open(out / "summary.csv")))
+    assert [s["runs"] for s in summary] == ["2", "2"]
+    png = (out / "sweep.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    assert "sweep: worst follower error" in proc.stdout
+
+
+def test_sweep_rejects_bad_lists(tmp_path):
+    proc = run_swarm("sweep", str(CONFIGS / "exp1.toml"), "--dropout", "0,1.5",
+                     "--out", str(tmp_path / "s"))
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == ("swarm: error: --dropout: every value must be in "
+                                   "[0.0, 1.0] (got '0,1.5')")
+    assert not (tmp_path / "s").exists()
