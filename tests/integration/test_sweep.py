@@ -14,14 +14,14 @@ def test_small_sweep_writes_table_csv_and_figure(tmp_path):
                      "--dropout", "0", "--seeds", "2", "--jobs", "2", "--out", str(out),
                      timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    rows = list(csv.DictReader(open(out / "sweep.csv")))
+    rows = list(csv.DictReader((out / "sweep.csv").read_text().splitlines()))
     assert [(r["latency_s"], r["seed"]) for r in rows] == [
         ("0.0", "0"), ("0.0", "1"), ("0.1", "0"), ("0.1", "1")]
     assert all(r["completed"] == "True" for r in rows)
     # no faults: the seed cannot matter; with latency it does not have to either (no
     # random part), so both seeds agree exactly
     assert rows[0]["sim_time_s"] == rows[1]["sim_time_s"]
-    summary = list(csv.DictReader(open(out / "summary.csv")))
+    summary = list(csv.DictReader((out / "summary.csv").read_text().splitlines()))
     assert [s["runs"] for s in summary] == ["2", "2"]
     png = (out / "sweep.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
