@@ -29,6 +29,10 @@ def _add_up(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--listen", metavar="ENDPOINT",
                    help="endpoint of the embedded router (default tcp/127.0.0.1:<free port>)")
     p.add_argument("--no-record", action="store_true", help="do not start the recorder")
+    p.add_argument("--wait-for-joins", type=float, default=0.0, metavar="S",
+                   help="keep the run open until simulated time S, for swarm join")
+    p.add_argument("--restart", default="no", metavar="POLICY",
+                   help="'on-failure': restart a controller process that dies (3 times at most)")
     add_fault_flags(p)
 
 
@@ -58,6 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_up(sub)
     _add_sweep(sub)
+    from swarm.join import add_join_parser
+    add_join_parser(sub)
     from swarm.nodes.main import add_node_parser
     add_node_parser(sub)
     return parser
@@ -92,8 +98,22 @@ def _cmd_sweep(args: argparse.Namespace, console: Console) -> int:
                      args.in_process, console)
 
 
+def _glue_negative_values(argv: list[str]) -> list[str]:
+    """``--start -2.5,3.5,0`` means ``--start=-2.5,3.5,0`` (argparse reads -2.5… as a flag)."""
+    out: list[str] = []
+    it = iter(argv)
+    for arg in it:
+        if arg in ("--start",):
+            value = next(it, None)
+            out.append(arg if value is None else f"{arg}={value}")
+        else:
+            out.append(arg)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(_glue_negative_values(list(
+        sys.argv[1:] if argv is None else argv)))
     console = Console()
     err = Console(stderr=True)
     try:
@@ -101,6 +121,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_up(args, console)
         if args.command == "sweep":
             return _cmd_sweep(args, console)
+        if args.command == "join":
+            from swarm.join import run_join
+            return run_join(args)
         if args.command == "node":
             from swarm.nodes.main import run_node
             return run_node(args)

@@ -144,6 +144,17 @@ class FaultsSection(_Section):
     links: dict[str, LinkFaultsSection] = {}
 
 
+class JoinSection(FollowerSection):
+    id: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
+
+
+class EventSection(_Section):
+    """Something scheduled in simulated time; for now a follower joining."""
+
+    at: NonNeg
+    join: JoinSection
+
+
 class PaperSection(_Section):
     final_leader: Pose | None = None
     final_followers: list[Pose] = []
@@ -161,6 +172,7 @@ class Config(_Section):
     apf: ApfSection = ApfSection()
     followers: list[FollowerSection] = []
     faults: FaultsSection = FaultsSection()
+    events: list[EventSection] = []
     paper: PaperSection | None = None
 
     # ---- derived views used by the model layer ----------------------------
@@ -173,11 +185,29 @@ class Config(_Section):
         return ["leader", *self.follower_ids]
 
     @property
+    def scheduled_join_ids(self) -> list[str]:
+        return [e.join.id for e in self.events]
+
+    def join_tick(self, event: EventSection) -> int:
+        return round(event.at / self.sim.dt)
+
+    def slot_of(self, robot: str) -> tuple[float, float] | None:
+        """(d, φ) of a follower given in the config or joining by a scheduled event."""
+        for rid, f in zip(self.follower_ids, self.followers, strict=True):
+            if rid == robot:
+                return f.d, f.phi
+        for e in self.events:
+            if e.join.id == robot:
+                return e.join.d, e.join.phi
+        return None
+
+    @property
     def bounds(self) -> list[float]:
         if self.world.bounds is not None:
             return list(self.world.bounds)
         pts = [self.leader.start[:2], self.leader.goal[:2]]
         pts += [f.start[:2] for f in self.followers] + [list(o) for o in self.world.obstacles]
+        pts += [e.join.start[:2] for e in self.events]
         m = self.world.bounds_margin
         return [min(p[0] for p in pts) - m, min(p[1] for p in pts) - m,
                 max(p[0] for p in pts) + m, max(p[1] for p in pts) + m]
@@ -243,7 +273,7 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
 
     from swarm.model.grid import OccupancyGrid, PlanningError, plan_path, point_to_cells_distance
 
-    ids = cfg.follower_ids
+    ids = cfg.follower_ids + cfg.scheduled_join_ids
     if len(set(ids)) != len(ids) or "leader" in ids or "followers" in ids or "world" in ids:
         return "followers", f"follower ids must be unique and not a role name (got {ids})"
     ends = {"leader", "followers", *ids}
@@ -257,8 +287,9 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     r = cfg.world.robot_radius
     starts = [("leader.start", cfg.leader.start)] + [
         (f"followers[{i}].start", f.start) for i, f in enumerate(cfg.followers)]
+    joins = [(f"events[{i}].join.start", e.join.start) for i, e in enumerate(cfg.events)]
     xmin, ymin, xmax, ymax = cfg.bounds
-    for key, p in [*starts, ("leader.goal", cfg.leader.goal)]:
+    for key, p in [*starts, *joins, ("leader.goal", cfg.leader.goal)]:
         if not (xmin <= p[0] <= xmax and ymin <= p[1] <= ymax):
             return key, f"{p[:2]} is outside world.bounds {cfg.bounds}"
         if len(obstacles) and point_to_cells_distance(p[0], p[1], obstacles).min() < r:

@@ -20,7 +20,8 @@ import numpy as np
 from swarm.bus.codec import clock_msg, cmd_msg, encode, pose_msg
 from swarm.config import Config
 from swarm.model.controllers import FollowerController, make_leader, plan_for
-from swarm.model.runtime import ObservingController, WorldInput
+from swarm.model.lockstep import Lockstep
+from swarm.model.runtime import ObservingController
 from swarm.model.world import World
 
 #: sink(key leaf, sim time s, payload bytes), e.g. ("pose/f1", 1.25, b"...")
@@ -50,16 +51,18 @@ class RunOutcome:
     path: list[tuple[float, float]]
     trajectory: Trajectory
     events: list[dict] = field(default_factory=list)
+    reason: str = ""
 
 
 def make_controllers(cfg: Config, path: list[tuple[float, float]], seed: int
                      ) -> list[ObservingController]:
+    """The leader, every follower and every follower of a scheduled join."""
     leader = make_leader(cfg, path)
     out = [ObservingController(cfg, "leader", lambda poses: leader.command(poses["leader"]),
                                seed)]
-    for i in range(len(cfg.followers)):
-        f = FollowerController.from_config(cfg, i)
-        out.append(ObservingController(cfg, f.robot_id, f.command, seed))
+    for robot in cfg.follower_ids + cfg.scheduled_join_ids:
+        f = FollowerController.for_robot(cfg, robot)
+        out.append(ObservingController(cfg, robot, f.command, seed))
     return out
 
 
@@ -71,53 +74,47 @@ def run_in_process(cfg: Config, progress: Callable[[World], None] | None = None,
     seed = cfg.sim.seed if seed is None else seed
     path = plan_for(cfg)
     controllers = make_controllers(cfg, path, seed)
-    world = World.from_config(cfg)
-    ids = list(world.poses)
-    world_input = WorldInput(cfg, ids, seed)
-    traj = Trajectory(ids, cfg.sim.dt)
-    max_ticks = round(cfg.sim.max_time_s / cfg.sim.dt)
-    completed = False
+    step = Lockstep(cfg, seed)
+    world = step.world
+    traj = Trajectory(list(world.poses), cfg.sim.dt)
     events: list[dict] = []
-    notes: dict[str, dict] = {}
 
-    def emit(leaf: str, t: float, body: dict) -> None:
-        events.append({"kind": leaf.split("/")[1], "t": t, "tick": world.tick, **body})
+    def emit(kind: str, body: dict) -> None:
+        t = world.time
+        events.append({"kind": kind, "t": t, "tick": world.tick, **body})
         if sink is not None:
-            sink(leaf, t, encode({"t": t, "tick": world.tick, **body}))
+            sink(f"event/{kind}", t, encode({"t": t, "tick": world.tick, **body}))
 
     if sink is not None:
-        emit("event/start", 0.0, {"robots": ids})
+        emit("start", {"robots": list(world.poses)})
         sink("path/leader", 0.0, encode({"t": 0.0, "robot": "leader",
                                          "points": [list(p) for p in path]}))
     while True:
         t = world.time
-        for collision in world.check_collisions():
-            emit("event/collision", t, collision)
+        for kind, body in step.begin_tick():
+            emit(kind, body)
         if sink is not None:
-            for r in ids:
-                sink(f"pose/{r}", t, pose_msg(world.tick, t, world.poses[r], notes.get(r)))
+            for r, pose in world.poses.items():
+                sink(f"pose/{r}", t, pose_msg(world.tick, t, pose, step.notes.get(r)))
             sink("clock", t, clock_msg(world.tick, t, world.poses))
-        if record:
-            traj.poses.append(np.array([world.poses[r] for r in ids]))
-        # Every controller answers every clock, the last one too (as on the bus).
+        if record and len(world.poses) == len(traj.robot_ids):
+            traj.poses.append(np.array([world.poses[r] for r in traj.robot_ids]))
+        # Every controller answers every clock that holds its robot, the last one
+        # too (as on the bus).
         received = {}
         for c in controllers:
+            if c.robot not in world.poses:
+                continue
             (v, w), info = c.step(world.tick, t, dict(world.poses))
             received[c.robot] = (v, w)
             if sink is not None:
                 sink(f"cmd/{c.robot}", t, cmd_msg(world.tick, t, v, w, info))
-        if world.done():
-            completed = True
+        ending = step.ending()
+        if ending is not None:
             break
-        if world.tick >= max_ticks:
-            break
-        commands, notes, stale_events = world_input.apply(world.tick, t, received)
-        for event in stale_events:
-            emit("event/stale", t, event)
-        if record:
-            traj.commands.append(np.array([commands[r] for r in ids]))
-        world.step(commands)
+        for kind, body in step.step(received):
+            emit(kind, body)
         if progress is not None:
             progress(world)
-    return RunOutcome(completed, world.tick, world.time, time.perf_counter() - wall0,
-                      world, path, traj, events)
+    return RunOutcome(ending.completed, world.tick, world.time, time.perf_counter() - wall0,
+                      world, path, traj, events, ending.reason)

@@ -34,7 +34,7 @@ from swarm.bus.codec import CodecError, decode
 from swarm.bus.keys import Keys
 from swarm.bus.session import free_tcp_port, open_session
 from swarm.config import Config, ConfigError, config_document
-from swarm.model.world import World
+from swarm.model.world import Slot, World
 from swarm.report import print_summary
 from swarm.results import build_result, run_succeeded, write_json_atomic, write_text_atomic
 
@@ -122,7 +122,9 @@ class Swarm:
     out_dir: Path
     seed: int
     rate: float | None
+    hold_open_s: float = 0.0
     children: list[Child] = field(default_factory=list)
+    argv: dict[str, list[str]] = field(default_factory=dict)
 
     def node_cmd(self, role: str, *extra: str) -> list[str]:
         """The arguments of ``swarm node`` for one role of this run."""
@@ -135,16 +137,19 @@ class Swarm:
         logs = self.out_dir / "logs"
         logs.mkdir(parents=True, exist_ok=True)
         log = logs / f"{name}.log"
-        log.write_bytes(b"")
+        if not log.exists():
+            log.write_bytes(b"")
         proc = node_context().Process(target=node_entry, args=(argv, str(log)),
                                       name=f"swarm-{name}", daemon=False)
         proc.start()
         child = Child(name, ForkedProcess(proc), log)
-        self.children.append(child)
+        self.children = [c for c in self.children if c.name != name] + [child]
+        self.argv[name] = argv
         return child
 
     def start_all(self, cfg: Config, record: bool) -> None:
-        expect = ["leader/leader"] + [f"follower/{f}" for f in cfg.follower_ids]
+        controllers = ["leader", *cfg.follower_ids, *cfg.scheduled_join_ids]
+        expect = [f"{'leader' if r == 'leader' else 'follower'}/{r}" for r in controllers]
         if record:
             expect.append("recorder/recorder")
             self.spawn("recorder", self.node_cmd("recorder", "--out",
@@ -153,13 +158,16 @@ class Swarm:
         world_extra = [a for tok in expect for a in ("--expect", tok)]
         if self.rate is not None:
             world_extra += ["--rate", str(self.rate)]
+        if self.hold_open_s:
+            world_extra += ["--hold-open", str(self.hold_open_s)]
         self.spawn("world", self.node_cmd("world", *world_extra))
-        self.spawn("leader", self.node_cmd("leader", "--robot", "leader"))
-        for fid in cfg.follower_ids:
-            self.spawn(fid, self.node_cmd("follower", "--robot", fid))
+        for robot in controllers:
+            role = "leader" if robot == "leader" else "follower"
+            self.spawn(robot, self.node_cmd(role, "--robot", robot))
 
-    def failed(self) -> list[Child]:
-        return [c for c in self.children if c.proc.poll() not in (None, 0)]
+    def exited(self) -> list[Child]:
+        """Children that have ended (with any exit code)."""
+        return [c for c in self.children if c.proc.poll() is not None]
 
     def wait_all(self, timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -188,7 +196,7 @@ class Swarm:
 
 
 class LiveView:
-    """What the launcher shows while a run goes: sim time, RTF, distances."""
+    """What the launcher shows while a run goes: sim time, RTF, robots as they come and go."""
 
     def __init__(self, cfg: Config, run: str) -> None:
         self.cfg = cfg
@@ -198,13 +206,34 @@ class LiveView:
         self.t = 0.0
         self.wall0 = time.monotonic()
         self.first_tick_wall: float | None = None
+        self.status: dict[str, str] = {}
+        self.notices: list[str] = []
 
     def on_clock(self, msg: dict[str, Any]) -> None:
         self.tick, self.t = int(msg["tick"]), float(msg["t"])
-        for robot, pose in msg["poses"].items():
-            self.world.poses[robot] = (pose[0], pose[1], pose[2])
         if self.first_tick_wall is None:
             self.first_tick_wall = time.monotonic()
+        for robot, pose in msg["poses"].items():
+            self.world.poses[robot] = (pose[0], pose[1], pose[2])
+
+    def on_event(self, kind: str, msg: dict[str, Any]) -> None:
+        robot = msg.get("robot", "")
+        if kind == "join":
+            self.world.slots[robot] = Slot(float(msg["d"]), float(msg["phi"]))
+            self.status[robot] = "joined"
+        elif kind in ("leave", "leader_lost") and robot:
+            self.status[robot] = "parked (controller gone)"
+        elif kind == "rejoin":
+            self.status[robot] = "rejoined"
+        elif kind == "stale":
+            self.status[robot] = "stale: stopped" if msg["stale"] else ""
+        if kind in ("join", "leave", "leader_lost", "rejoin", "collision", "refused"):
+            self.notice(f"t = {float(msg.get('t', 0.0)):6.2f} s  {kind} "
+                        + " ".join(f"{k}={v}" for k, v in msg.items()
+                                   if k in ("robot", "token", "a", "b", "reason")))
+
+    def notice(self, text: str) -> None:
+        self.notices = [*self.notices, text][-6:]
 
     def render(self) -> Group:
         wall = time.monotonic() - self.wall0
@@ -215,19 +244,36 @@ class LiveView:
         table.add_column("robot")
         table.add_column("pose", justify="right")
         table.add_column("to goal / slot m", justify="right")
+        table.add_column("status")
         for rid, pose in self.world.poses.items():
-            table.add_row(rid, f"{pose[0]:6.2f} {pose[1]:6.2f} {pose[2]:+.2f}",
-                          f"{self.world.distance_to_target(rid):.3f}")
-        return Group(head, table)
+            known = rid == "leader" or rid in self.world.slots
+            dist = f"{self.world.distance_to_target(rid):.3f}" if known else "—"
+            table.add_row(rid, f"{pose[0]:6.2f} {pose[1]:6.2f} {pose[2]:+.2f}", dist,
+                          self.status.get(rid, ""))
+        return Group(head, table, *(Text(n, style="yellow") for n in self.notices))
 
 
 def _terminate_as_interrupt(_signum: int, _frame: Any) -> None:
     raise KeyboardInterrupt
 
 
+def parse_restart(text: str) -> bool:
+    if text not in ("no", "on-failure"):
+        raise ConfigError(f"--restart: must be 'no' or 'on-failure' (got {text!r})")
+    return text == "on-failure"
+
+
+#: Restarts a child may get under --restart on-failure.
+MAX_RESTARTS = 3
+
+
 def run_up_distributed(cfg: Config, args: argparse.Namespace, out_dir: Path, seed: int,
                        console: Console) -> int:
     rate = parse_rate(args.rate)
+    restart = parse_restart(getattr(args, "restart", "no"))
+    hold_open = float(getattr(args, "wait_for_joins", 0.0) or 0.0)
+    if hold_open < 0:
+        raise ConfigError(f"--wait-for-joins: must be >= 0 (got {hold_open})")
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     out_dir.mkdir(parents=True, exist_ok=True)
     run = f"{cfg.name}-{os.getpid()}-{secrets.token_hex(3)}"
@@ -248,9 +294,13 @@ def run_up_distributed(cfg: Config, args: argparse.Namespace, out_dir: Path, see
             session.declare_subscriber(keys.clock, on_sample)]
     effective = out_dir / "config.toml"
     write_text_atomic(effective, tomli_w.dumps(config_document(cfg)))
-    swarm = Swarm(run, endpoint, effective.resolve(), out_dir, seed, rate)
+    write_json_atomic(out_dir / "run.json", {"run_id": run, "endpoint": endpoint,
+                                             "launcher": os.getpid()})
+    swarm = Swarm(run, endpoint, effective.resolve(), out_dir, seed, rate, hold_open)
     view = LiveView(cfg, run)
     events: list[dict] = []
+    restarts: dict[str, int] = {}
+    reported: set[tuple[str, int]] = set()
     done: dict[str, Any] | None = None
     wall0 = time.monotonic()
     try:
@@ -270,15 +320,35 @@ def run_up_distributed(cfg: Config, args: argparse.Namespace, out_dir: Path, see
                 elif parts[0] == "event":
                     if parts[1] == "done":
                         done = msg
-                    else:
-                        events.append({"kind": parts[1], **{k: v for k, v in msg.items()
-                                                              if k != "_v"}})
-                dead = swarm.failed()
-                if dead and done is None:
-                    names = ", ".join(f"{c.name} (exit {c.proc.returncode}, see {c.log})"
-                                      for c in dead)
-                    console.print(f"[red]swarm: a process failed: {names}[/]")
-                    return 1
+                        continue
+                    events.append({"kind": parts[1], **{k: v for k, v in msg.items()
+                                                          if k != "_v"}})
+                    view.on_event(parts[1], msg)
+                for child in swarm.exited():
+                    if (child.name, child.proc.pid) in reported:
+                        continue
+                    if child.name == "world" and not inbox.empty():
+                        break  # its last messages ("done") are still to be read
+                    reported.add((child.name, child.proc.pid))
+                    code = child.proc.returncode
+                    events.append({"kind": "process_exit", "process": child.name,
+                                   "exit_code": code, "t": view.t, "wall": time.time(),
+                                   "log": str(child.log)})
+                    view.notice(f"t = {view.t:6.2f} s  process {child.name} exited ({code})")
+                    if child.name == "world":
+                        console.print(f"[red]swarm: world exited ({code}) before the run "
+                                      f"ended; see {child.log}[/]")
+                        return 1
+                    if restart and code != 0 and child.name != "recorder" and \
+                            restarts.get(child.name, 0) < MAX_RESTARTS:
+                        restarts[child.name] = restarts.get(child.name, 0) + 1
+                        new = swarm.spawn(child.name, swarm.argv[child.name])
+                        events.append({"kind": "restart", "process": child.name,
+                                       "pid": new.proc.pid, "t": view.t,
+                                       "wall": time.time()})
+                        view.notice(f"t = {view.t:6.2f} s  restarted {child.name}")
+                        write_json_atomic(out_dir / "pids.json",
+                                          {"launcher": os.getpid(), **swarm.pids})
                 if time.monotonic() - last > 0.25:
                     live.update(view.render())
                     last = time.monotonic()
@@ -299,12 +369,15 @@ def run_up_distributed(cfg: Config, args: argparse.Namespace, out_dir: Path, see
         poses=poses, collisions=done["collisions"],
         min_separation=float(done["min_separation_m"]),
         min_clearance=float(done["min_obstacle_clearance_m"]), mode="distributed",
-        events=events, extra={"run_id": run, "endpoint": endpoint, "rate": args.rate,
-                              "mcap": None if args.no_record else "run.mcap",
-                              "real_time_factor": float(done["sim_time_s"]) / wall,
-                              "startup_s": (view.first_tick_wall or wall0) - wall0,
-                              "lockstep_ticks_per_s": int(done["ticks"]) / max(
-                                  float(done.get("lockstep_wall_s", 0.0)), 1e-9)})
+        events=events, reason=str(done.get("reason", "")),
+        slots={r: (v[0], v[1]) for r, v in done.get("slots", {}).items()},
+        parked=list(done.get("parked", [])),
+        extra={"run_id": run, "endpoint": endpoint, "rate": args.rate,
+               "mcap": None if args.no_record else "run.mcap",
+               "real_time_factor": float(done["sim_time_s"]) / wall,
+               "startup_s": (view.first_tick_wall or wall0) - wall0,
+               "lockstep_ticks_per_s": int(done["ticks"]) / max(
+                   float(done.get("lockstep_wall_s", 0.0)), 1e-9)})
     write_json_atomic(out_dir / "result.json", result)
     print_summary(console, cfg, result)
     console.print(f"wrote {out_dir / 'result.json'}"

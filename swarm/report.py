@@ -49,8 +49,12 @@ def result_table(cfg: Config, result: dict[str, Any]) -> Table:
 
 def print_summary(console: Console, cfg: Config, result: dict[str, Any]) -> None:
     console.print(result_table(cfg, result))
-    status = "[green]converged, no collision[/]" if run_succeeded(result) else (
-        "[red]did not converge[/]" if not result["completed"] else "[red]collision[/]")
+    if run_succeeded(result):
+        status = "[green]converged, no collision[/]"
+    elif result["collisions"]:
+        status = "[red]collision[/]"
+    else:
+        status = f"[red]{result.get('reason') or 'did not converge'}[/]"
     console.print(
         f"{status} · ticks {result['ticks']} · wall {result['wall_time_s']:.2f} s · "
         f"min separation {_fmt(result['min_separation_m'], 2)} m · "

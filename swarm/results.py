@@ -18,13 +18,21 @@ ACCURACY_M = 0.02
 ACCURACY_RAD = 0.02
 
 
-def robot_errors(cfg: Config, poses: dict[str, Pose]) -> dict[str, tuple[float, float]]:
-    """The paper's error metrics for every robot present in ``poses``."""
+def robot_errors(cfg: Config, poses: dict[str, Pose],
+                 slots: dict[str, tuple[float, float]] | None = None
+                 ) -> dict[str, tuple[float, float]]:
+    """The paper's error metrics for every robot present in ``poses``.
+
+    A follower's slot comes from ``slots`` (world's, which knows joiners) or the config.
+    """
     leader = poses["leader"]
     out = {"leader": leader_errors(leader, tuple(cfg.leader.goal))}  # type: ignore[arg-type]
-    for rid, f in zip(cfg.follower_ids, cfg.followers, strict=True):
-        if rid in poses:
-            out[rid] = follower_errors(leader, poses[rid], f.d, f.phi)
+    for rid, pose in poses.items():
+        if rid == "leader":
+            continue
+        slot = (slots or {}).get(rid) or cfg.slot_of(rid)
+        if slot is not None:
+            out[rid] = follower_errors(leader, pose, slot[0], slot[1])
     return out
 
 
@@ -47,8 +55,10 @@ def build_result(cfg: Config, *, config_path: str, seed: int, completed: bool, t
                  sim_time_s: float, wall_time_s: float, poses: dict[str, Pose],
                  collisions: list[dict], min_separation: float, min_clearance: float,
                  mode: str, events: list[dict] | None = None,
-                 extra: dict[str, Any] | None = None) -> dict[str, Any]:
-    errors = robot_errors(cfg, poses)
+                 extra: dict[str, Any] | None = None, reason: str = "",
+                 slots: dict[str, tuple[float, float]] | None = None,
+                 parked: list[str] | None = None) -> dict[str, Any]:
+    errors = robot_errors(cfg, poses, slots)
     robots = []
     for rid, pose in poses.items():
         role = "leader" if rid == "leader" else "follower"
@@ -57,7 +67,8 @@ def build_result(cfg: Config, *, config_path: str, seed: int, completed: bool, t
                        "distance_error_m": _finite(dist), "angle_error_rad": _finite(ang)})
     result: dict[str, Any] = {
         "config": config_path, "name": cfg.name, "mode": mode, "seed": seed, "dt": cfg.sim.dt,
-        "completed": completed, "sim_time_s": sim_time_s, "wall_time_s": wall_time_s,
+        "completed": completed, "reason": reason, "parked": parked or [],
+        "sim_time_s": sim_time_s, "wall_time_s": wall_time_s,
         "ticks": ticks, "collisions": collisions,
         "min_separation_m": _finite(min_separation),
         "min_obstacle_clearance_m": _finite(min_clearance),
@@ -73,8 +84,8 @@ def build_result(cfg: Config, *, config_path: str, seed: int, completed: bool, t
 
 
 def run_succeeded(result: dict[str, Any]) -> bool:
-    """Converged (every robot on target) and no collision."""
-    return bool(result["completed"]) and not result["collisions"]
+    """Converged (every robot on target), no collision, no robot parked."""
+    return bool(result["completed"]) and not result["collisions"] and not result["parked"]
 
 
 def write_text_atomic(path: Path, text: str) -> None:

@@ -52,7 +52,7 @@ def run_up_in_process(cfg: Config, config_path: str, out_dir: Path, seed: int,
                           wall_time_s=outcome.wall_time_s, poses=dict(w.poses),
                           collisions=w.collisions, min_separation=w.min_separation,
                           min_clearance=w.min_clearance, mode="in-process",
-                          events=outcome.events,
+                          events=outcome.events, reason=outcome.reason,
                           extra={"path": [list(p) for p in outcome.path], "run_id": run,
                                  "mcap": "run.mcap"})
     write_json_atomic(out_dir / "result.json", result)

@@ -7,6 +7,7 @@
 - ``path/<robot>``: the planned path (planner)
 - ``event/<kind>``: collision, done, ...
 - ``plan``: queryable, the planner answers path requests
+- ``snapshot``, ``spawn``: queryables of world, for late joiners
 - liveliness ``alive/<role>/<robot>``: who is there
 """
 
@@ -46,6 +47,16 @@ class Keys:
     @property
     def plan(self) -> str:
         return f"{self.prefix}/plan"
+
+    @property
+    def snapshot(self) -> str:
+        """Queryable (world): map, formation, current poses, tick, effective config."""
+        return f"{self.prefix}/snapshot"
+
+    @property
+    def spawn(self) -> str:
+        """Queryable (world): add a robot; answers ok or a refusal with its reason."""
+        return f"{self.prefix}/spawn"
 
     def alive(self, role: str = "*", robot: str = "*") -> str:
         return f"{self.prefix}/alive/{role}/{robot}"

@@ -51,6 +51,14 @@ class FollowerController:
         f = cfg.followers[index]
         return cls(cfg, cfg.follower_ids[index], f.d, f.phi)
 
+    @classmethod
+    def for_robot(cls, cfg: Config, robot: str) -> FollowerController:
+        """The controller of a follower of the config or of a scheduled join."""
+        slot = cfg.slot_of(robot)
+        if slot is None:
+            raise KeyError(f"{robot!r} is no follower of this config")
+        return cls(cfg, robot, *slot)
+
     def slot(self, leader: Pose) -> tuple[float, float]:
         return formation_slot(leader, self.d, self.phi)
 

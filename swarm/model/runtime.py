@@ -84,14 +84,22 @@ class WorldInput:
     def add(self, robot: str) -> None:
         self.inboxes.setdefault(robot, CommandInbox(self.cfg, robot, self.seed))
 
-    def apply(self, tick: int, t: float, received: Mapping[str, Command]
+    def apply(self, tick: int, t: float, received: Mapping[str, Command],
+              parked: set[str] | frozenset[str] = frozenset()
               ) -> tuple[dict[str, Command], dict[str, dict], list[dict]]:
-        """Commands to integrate at tick k, the per-robot log annotations, stale events."""
+        """Commands to integrate at tick k, the per-robot log annotations, stale events.
+
+        A parked robot (its controller is gone) gets (0, 0) whatever it sent last.
+        """
         commands: dict[str, Command] = {}
         notes: dict[str, dict] = {}
         events: list[dict] = []
         for robot, inbox in self.inboxes.items():
             note: dict[str, Any] = {}
+            if robot in parked:
+                commands[robot] = (0.0, 0.0)
+                notes[robot] = {"parked": True}
+                continue
             if robot in received:
                 dropped, delay = inbox.offer(tick, t, received[robot])
                 if dropped or delay:

@@ -8,6 +8,7 @@ It exits on ``event/done`` or when world's liveliness token disappears.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 from swarm.bus.codec import cmd_msg, decode
 from swarm.bus.session import publisher
@@ -45,14 +46,21 @@ def watch_world(node: Node) -> None:
     node.on_message(node.keys.event("done"), lambda _k, _m: node.stop("done", ok=True))
 
 
-def control_loop(node: Node, controller: ObservingController) -> None:
+def control_loop(node: Node, controller: ObservingController,
+                 before_loop: Callable[[], None] | None = None) -> None:
+    """Answer every clock that holds this robot; ``before_loop`` runs once subscribed
+    and announced (a joiner asks world to spawn its robot there)."""
     keys = node.keys
     node.listen_hot(keys.clock)
     watch_world(node)
     pub = publisher(node.session, keys.cmd(node.robot))
     node.announce()
+    if before_loop is not None:
+        before_loop()
     while True:
         m = node.recv().msg
+        if node.robot not in m["poses"]:
+            continue  # not in the world yet (a join takes effect from a later tick)
         poses: dict[str, Pose] = {r: (p[0], p[1], p[2]) for r, p in m["poses"].items()}
         tick, t = int(m["tick"]), float(m["t"])
         (v, w), info = controller.step(tick, t, poses)
@@ -65,7 +73,13 @@ def run_leader(node: Node, cfg: Config, seed: int) -> None:
         cfg, "leader", lambda poses: leader.command(poses["leader"]), seed))
 
 
-def run_follower(node: Node, cfg: Config, seed: int) -> None:
-    index = cfg.follower_ids.index(node.robot)
-    follower = FollowerController.from_config(cfg, index)
-    control_loop(node, ObservingController(cfg, node.robot, follower.command, seed))
+def run_follower(node: Node, cfg: Config, seed: int,
+                 slot: tuple[float, float] | None = None,
+                 before_loop: Callable[[], None] | None = None) -> None:
+    """A follower of the config, of a scheduled join, or (``slot``) one joining by hand."""
+    if slot is None:
+        follower = FollowerController.for_robot(cfg, node.robot)
+    else:
+        follower = FollowerController(cfg, node.robot, *slot)
+    control_loop(node, ObservingController(cfg, node.robot, follower.command, seed),
+                 before_loop)

@@ -7,6 +7,8 @@ import os
 import sys
 from pathlib import Path
 
+import zenoh
+
 from swarm.config import load_config
 from swarm.nodes.base import Node, NodeStopped, block_signals, exit_with_parent
 
@@ -28,6 +30,8 @@ def add_node_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--expect", action="append", default=[], metavar="ROLE/ROBOT",
                    help="world: tokens to wait for before tick 0")
     p.add_argument("--out", help="recorder: the MCAP file to write")
+    p.add_argument("--hold-open", type=float, default=0.0, metavar="S",
+                   help="world: do not end the run before this simulated time (joins)")
     p.add_argument("--with-parent", action="store_true",
                    help="exit when the launching process dies")
 
@@ -61,18 +65,25 @@ def run_node(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     seed = cfg.sim.seed if args.seed is None else args.seed
     robot = args.robot or {"follower": ""}.get(args.role, args.role)
-    if args.role == "follower" and robot not in cfg.follower_ids:
+    if args.role == "follower" and cfg.slot_of(robot) is None:
+        known = cfg.follower_ids + cfg.scheduled_join_ids
         print(f"swarm node: error: --robot: {robot!r} is not a follower of {args.config} "
-              f"({', '.join(cfg.follower_ids)})", file=sys.stderr)
+              f"({', '.join(known)}); use swarm join for a new one", file=sys.stderr)
         return 2
     node = None
     try:
         if args.with_parent:
             exit_with_parent()
-        node = Node.open(args.role, robot, args.run, args.mode, args.connect, args.listen)
+        try:
+            node = Node.open(args.role, robot, args.run, args.mode, args.connect, args.listen)
+        except zenoh.ZError as exc:
+            print(f"swarm node {args.role}: error: cannot open a zenoh session "
+                  f"({', '.join(args.connect + args.listen) or 'no endpoint'}): {exc}",
+                  file=sys.stderr)
+            return 2
         if args.role == "world":
             from swarm.nodes.world import run_world
-            run_world(node, cfg, args.rate, args.expect, seed)
+            run_world(node, cfg, args.rate, args.expect, seed, args.hold_open)
         elif args.role == "planner":
             from swarm.nodes.planner import run_planner
             run_planner(node, cfg)

@@ -1,70 +1,154 @@
 """The world node: owns the true poses and the clock; the lockstep's pacemaker.
 
-Tick k: check collisions, publish ``pose/<robot>`` for every robot, then
-``clock`` (k, t_k and all poses of tick k); stop with ``event/done`` when the
-formation has converged or time is up; otherwise wait until a command for
-tick k has arrived from every live controller (a controller whose liveliness
-token is gone is skipped and its robot holds still), integrate eq. (1) to
-k + 1, and go on.
+Tick k: add the robots joining now, check collisions, publish ``pose/<robot>``
+for every robot, then ``clock`` (k, t_k and all poses of tick k); stop with
+``event/done`` when the run is over (:meth:`Lockstep.ending`); otherwise wait
+until a command for tick k has arrived from every controller that is required
+(live, and live since before clock k went out), apply what the simulated
+network delivered, integrate eq. (1) to k + 1, and go on.
+
+A controller whose liveliness token goes is not waited for: its robot is
+parked (held still, still an obstacle for the others) and the event logged.
+If its token comes back (a restarted process with the same id) the robot is
+driven again from the next clock on. A robot can also be added by a spawn
+request (``swarm join``), answered from this loop at a tick boundary.
 """
 
 from __future__ import annotations
 
+import queue
 import time
+from typing import Any
 
 import zenoh
 
-from swarm.bus.codec import clock_msg, encode, pose_msg
+from swarm.bus.codec import clock_msg, decode, encode, pose_msg
 from swarm.bus.session import publisher
-from swarm.config import Config
-from swarm.model.runtime import WorldInput
-from swarm.model.world import World
+from swarm.config import Config, config_document
+from swarm.model.lockstep import Lockstep
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Node, NodeStopped
 
 #: After "done", how long world waits for the controllers to leave (s).
 DRAIN_S = 3.0
-#: The leaf of ``cmd/*`` on which liveliness changes are injected.
+#: Leaves of ``cmd/*`` on which liveliness changes and spawn requests are injected.
 LIVE_LEAF = "_live"
+SPAWN_LEAF = "_spawn"
+
+
+def role_of(robot: str) -> str:
+    return "leader" if robot == "leader" else "follower"
 
 
 class WorldNode:
-    def __init__(self, node: Node, cfg: Config, rate: float | None,
-                 expect: list[str], seed: int) -> None:
+    def __init__(self, node: Node, cfg: Config, rate: float | None, expect: list[str],
+                 seed: int, hold_open_s: float = 0.0) -> None:
         self.node = node
         self.cfg = cfg
         self.rate = rate
         self.expect = expect  # tokens ("role/robot") that must be up before tick 0
-        self.world = World.from_config(cfg)
-        self.controllers = set(self.world.poses)  # robots driven by a controller
-        self.live: set[str] = set()  # "role/robot" tokens seen alive
+        self.lockstep = Lockstep(cfg, seed, hold_open_s=hold_open_s)
+        self.world = self.lockstep.world
+        self.live: set[str] = set()  # "role/robot" tokens alive now
+        self.required_from: dict[str, int] = {}  # robot -> first tick its command is due
         self.cmds: dict[str, tuple[int, float, float]] = {}
-        self.input = WorldInput(cfg, list(self.world.poses), seed)
-        self.notes: dict[str, dict] = {}
+        self.spawns: queue.Queue = queue.Queue()
         keys = node.keys
-        self.pose_pubs = {r: publisher(node.session, keys.pose(r)) for r in self.world.poses}
+        self.pose_pubs: dict[str, Any] = {}
         self.clock_pub = publisher(node.session, keys.clock)
         node.listen_hot(keys.cmd("*"))
-        live_key = keys.cmd(LIVE_LEAF)
+        live_key, spawn_key = keys.cmd(LIVE_LEAF), keys.cmd(SPAWN_LEAF)
         node.on_liveliness(keys.alive_all, lambda token, alive: node.inject(
             live_key, {"token": "/".join(keys.leaf(token)[1:3]), "alive": alive}))
+        self.config_text = ""
 
+        def on_spawn(query: zenoh.Query) -> None:
+            self.spawns.put(query)
+            node.inject(spawn_key, {})
+
+        def on_snapshot(query: zenoh.Query) -> None:
+            query.reply(query.key_expr, self._snapshot())
+
+        node._declared.append(node.session.declare_queryable(keys.spawn, on_spawn))
+        node._declared.append(node.session.declare_queryable(keys.snapshot, on_snapshot))
+
+    # -- what a late joiner fetches -----------------------------------------
+    def _snapshot(self) -> bytes:
+        w = self.world
+        import tomli_w
+
+        if not self.config_text:
+            self.config_text = tomli_w.dumps(config_document(self.cfg))
+        return encode({"t": w.time, "tick": w.tick, "run": self.node.keys.run,
+                       "config": self.config_text,
+                       "poses": {r: list(p) for r, p in dict(w.poses).items()},
+                       "slots": {r: [s.d, s.phi] for r, s in dict(w.slots).items()},
+                       "parked": sorted(self.lockstep.parked), "live": sorted(self.live)})
+
+    def _answer_spawns(self) -> None:
+        while not self.spawns.empty():
+            query = self.spawns.get()
+            try:
+                req = decode(query.payload.to_bytes()) if query.payload else {}
+                robot = str(req["id"])
+                pose = tuple(float(v) for v in req["start"])
+                d, phi = float(req["d"]), float(req["phi"])
+            except (KeyError, TypeError, ValueError) as exc:
+                query.reply(query.key_expr, encode({"ok": False, "reason": f"bad request: {exc}"}))
+                continue
+            if robot in self.world.slots and robot in self.lockstep.parked:
+                # a restarted follower: its robot is still there; drive it again
+                query.reply(query.key_expr, encode({"ok": True, "rejoin": True,
+                                                    "tick": self.world.tick + 1}))
+                continue
+            refusal = "d must be > 0" if not d > 0 else \
+                self.lockstep.spawn_refusal(robot, pose)  # type: ignore[arg-type]
+            if refusal is not None:
+                query.reply(query.key_expr, encode({"ok": False, "reason": refusal}))
+                self._event("refused", {"robot": robot, "reason": refusal})
+                continue
+            self.lockstep.spawn(robot, pose, d, phi)  # type: ignore[arg-type]
+            self.required_from[robot] = self.world.tick + 1
+            query.reply(query.key_expr, encode({"ok": True, "rejoin": False,
+                                                "tick": self.world.tick + 1}))
+
+    # -- inbox ---------------------------------------------------------------
     def _receive(self) -> None:
-        """Handle one message of the hot channel: a command or a liveliness change."""
+        """Handle one message of the hot channel."""
         item = self.node.recv()
-        robot = self.node.keys.leaf(item.key)[1]
+        leaf = self.node.keys.leaf(item.key)[1]
         m = item.msg
-        if robot == LIVE_LEAF:
-            if m["alive"]:
-                self.live.add(m["token"])
-            elif m["token"] in self.live:
-                self.live.discard(m["token"])
-                self._event("leave", {"token": m["token"]})
+        if leaf == LIVE_LEAF:
+            self._liveliness(m["token"], bool(m["alive"]))
+        elif leaf == SPAWN_LEAF:
+            self._answer_spawns()
         else:
-            self.cmds[robot] = (int(m["tick"]), float(m["v_lin"]), float(m["omega"]))
+            self.cmds[leaf] = (int(m["tick"]), float(m["v_lin"]), float(m["omega"]))
 
-    def _live_controller(self, robot: str) -> bool:
-        role = "leader" if robot == "leader" else "follower"
-        return f"{role}/{robot}" in self.live
+    def _liveliness(self, token: str, alive: bool) -> None:
+        role, _, robot = token.partition("/")
+        if alive:
+            self.live.add(token)
+            if role in ("leader", "follower"):
+                # due from the first clock published after we saw the token
+                self.required_from[robot] = max(self.required_from.get(robot, 0),
+                                                self.world.tick + 1)
+                if robot in self.lockstep.parked:
+                    self.lockstep.unpark(robot)
+                    self._event("rejoin", {"robot": robot, "wall": time.time()})
+            return
+        if token not in self.live:
+            return
+        self.live.discard(token)
+        if role in ("leader", "follower") and self.lockstep.park(robot):
+            kind = "leader_lost" if robot == "leader" else "leave"
+            self._event(kind, {"robot": robot, "wall": time.time()})
+        elif role not in ("leader", "follower"):
+            self._event("leave", {"token": token, "wall": time.time()})
+
+    def _required(self, robot: str, tick: int) -> bool:
+        return (f"{role_of(robot)}/{robot}" in self.live
+                and self.required_from.get(robot, 0) <= tick
+                and robot not in self.lockstep.parked)
 
     def _event(self, kind: str, body: dict) -> None:
         self.node.session.put(self.node.keys.event(kind),
@@ -79,35 +163,35 @@ class WorldNode:
         while not all(tok in self.live for tok in self.expect):
             self._receive()
         timer.cancel()
+        self.required_from = {r: 0 for r in self.required_from}
         self._event("start", {"robots": list(self.world.poses)})
-        w = self.world
-        max_ticks = round(self.cfg.sim.max_time_s / self.cfg.sim.dt)
+        ls, w = self.lockstep, self.world
         wall0 = time.monotonic()
-        completed = False
         while True:
-            for event in w.check_collisions():
-                self._event("collision", event)
+            for kind, body in ls.begin_tick():
+                self._event(kind, body)
             t = w.time
             for robot, pose in w.poses.items():
-                self.pose_pubs[robot].put(pose_msg(w.tick, t, pose, self.notes.get(robot)))
+                pub = self.pose_pubs.get(robot)
+                if pub is None:
+                    pub = self.pose_pubs[robot] = publisher(self.node.session,
+                                                            self.node.keys.pose(robot))
+                pub.put(pose_msg(w.tick, t, pose, ls.notes.get(robot)))
             self.clock_pub.put(clock_msg(w.tick, t, w.poses))
-            if w.done():
-                completed = True
+            ending = ls.ending()
+            if ending is not None:
                 break
-            if w.tick >= max_ticks:
-                break
-            received = self._collect_commands(w.tick)
-            commands, self.notes, stale_events = self.input.apply(w.tick, t, received)
-            for event in stale_events:
-                self._event("stale", event)
-            w.step(commands)
+            for kind, body in ls.step(self._collect_commands(w.tick)):
+                self._event(kind, body)
             if self.rate:
                 ahead = w.time / self.rate - (time.monotonic() - wall0)
                 if ahead > 0:
                     time.sleep(ahead)
         self._event("done", {
-            "completed": completed, "ticks": w.tick, "sim_time_s": w.time,
-            "poses": {r: list(p) for r, p in w.poses.items()},
+            "completed": ending.completed, "reason": ending.reason, "ticks": w.tick,
+            "sim_time_s": w.time, "poses": {r: list(p) for r, p in w.poses.items()},
+            "slots": {r: [s.d, s.phi] for r, s in w.slots.items()},
+            "parked": sorted(ls.parked),
             "collisions": w.collisions, "min_separation_m": w.min_separation,
             "min_obstacle_clearance_m": w.min_clearance,
             "lockstep_wall_s": time.monotonic() - wall0,
@@ -116,24 +200,24 @@ class WorldNode:
         # so none of them mistakes the end of the run for a lost world.
         self.node.stop_after(DRAIN_S, "drained", ok=True)
         try:
-            while any(self._live_controller(r) for r in self.controllers):
+            while any(tok.split("/")[0] in ("leader", "follower") for tok in self.live):
                 self._receive()
         except NodeStopped:
             return
 
     def _collect_commands(self, tick: int) -> dict[str, tuple[float, float]]:
+        robots = list(self.world.poses)
+
         def waiting() -> bool:
             return any(self.cmds.get(r, (-1,))[0] != tick
-                       for r in self.controllers if self._live_controller(r))
+                       for r in robots if self._required(r, tick))
         while waiting():
-            if not any(self._live_controller(r) for r in self.controllers):
-                raise NodeStopped("every controller is gone")
             self._receive()
         return {r: (c[1], c[2]) for r, c in self.cmds.items()
-                if c[0] == tick and self._live_controller(r)}
+                if c[0] == tick and r in self.world.poses}
 
 
 def run_world(node: Node, cfg: Config, rate: float | None, expect: list[str],
-              seed: int) -> None:
+              seed: int, hold_open_s: float = 0.0) -> None:
     node.announce()
-    WorldNode(node, cfg, rate, expect, seed).run()
+    WorldNode(node, cfg, rate, expect, seed, hold_open_s).run()

@@ -1,0 +1,166 @@
+"""``swarm join``: a follower process started by hand against a running swarm.
+
+It connects to the run's router, fetches world's snapshot (effective config,
+map, formation, current poses and tick), subscribes and announces itself, asks
+world to spawn its robot, and is in the lockstep from the next tick. A request
+world refuses (a robot there, an obstacle, outside the map, a taken id) ends
+with one line giving world's reason and exit code 2.
+
+``--slot auto`` picks the first free slot of a wedge behind the leader: ranks
+1.2 m apart, in each rank the offsets 0, +1.2, −1.2, +2.4, −2.4 m across; a
+slot is free when it is at least 1.0 m from every other follower's slot and
+from the leader (the formation must stay a force equilibrium: robots repel
+inside 0.8 m).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tomllib
+from pathlib import Path
+
+import zenoh
+
+from swarm.bus.codec import decode, encode
+from swarm.config import ConfigError, parse_config
+from swarm.nodes.base import Node, NodeStopped, block_signals
+
+AUTO_SPACING_M = 1.2
+AUTO_MIN_GAP_M = 1.0
+
+
+class JoinError(Exception):
+    """The join cannot go ahead: one line, exit code 2."""
+
+
+def add_join_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("join", help="add a follower process to a running swarm")
+    p.add_argument("target", help="the run folder of a running `swarm up`, or a zenoh "
+                                  "endpoint such as tcp/127.0.0.1:7447")
+    p.add_argument("--run", help="run id (needed when the router carries several runs)")
+    p.add_argument("--start", required=True, metavar="X,Y,THETA")
+    p.add_argument("--d", type=float, help="slot distance to the leader, m")
+    p.add_argument("--phi", type=float, help="slot angle, rad (0: straight behind)")
+    p.add_argument("--slot", choices=("auto",), help="pick a free slot (see swarm join -h)")
+    p.add_argument("--id", help="robot id (default: the next free jN); an id whose "
+                                "process died rejoins and drives its robot again")
+    p.add_argument("--seed", type=int, default=None)
+
+
+def auto_slot(slots: dict[str, list[float]]) -> tuple[float, float]:
+    """The first free slot of the wedge (see the module docstring)."""
+    taken = [(-d * math.cos(phi), d * math.sin(phi)) for d, phi in slots.values()]
+    taken.append((0.0, 0.0))  # the leader itself
+    for rank in range(1, 50):
+        back = AUTO_SPACING_M * rank
+        for k in (0, 1, -1, 2, -2):
+            x, y = -back, k * AUTO_SPACING_M
+            if all(math.hypot(x - a, y - b) >= AUTO_MIN_GAP_M for a, b in taken):
+                return math.hypot(x, y), math.atan2(y, -x)
+    raise JoinError("no free slot in 50 ranks")
+
+
+def parse_start(text: str) -> tuple[float, float, float]:
+    try:
+        x, y, theta = (float(v) for v in text.split(","))
+    except ValueError:
+        raise JoinError(f"--start: expected X,Y,THETA (got {text!r})") from None
+    if not all(math.isfinite(v) for v in (x, y, theta)):
+        raise JoinError(f"--start: must be finite (got {text!r})")
+    return x, y, theta
+
+
+def resolve_target(target: str, run: str | None) -> tuple[str, str | None]:
+    """(endpoint, run id or None) from a run folder or an endpoint."""
+    folder = Path(target)
+    if (folder / "run.json").exists():
+        info = json.loads((folder / "run.json").read_text())
+        return info["endpoint"], run or info["run_id"]
+    if "/" in target and not folder.exists():
+        return target, run
+    raise JoinError(f"{target}: neither a running swarm's folder (no run.json) "
+                    "nor an endpoint like tcp/127.0.0.1:7447")
+
+
+def fetch_snapshot(node_session, run: str | None) -> dict:
+    key = f"swarm/{run}/snapshot" if run else "swarm/*/snapshot"
+    replies = []
+    for _attempt in range(3):
+        replies = [decode(r.ok.payload.to_bytes()) for r in node_session.get(key, timeout=3.0)
+                   if r.ok is not None]
+        if replies:
+            break
+    if not replies:
+        raise JoinError(f"no running swarm answered on {key}")
+    if len(replies) > 1:
+        raise JoinError("several runs on this router, pick one with --run: "
+                        + ", ".join(sorted(r["run"] for r in replies)))
+    return replies[0]
+
+
+def run_join(args: argparse.Namespace) -> int:
+    block_signals()
+    node: Node | None = None
+    try:
+        start = parse_start(args.start)
+        if args.slot is None and (args.d is None or args.phi is None) and args.id is None:
+            raise JoinError("give --d and --phi, or --slot auto")
+        endpoint, run = resolve_target(args.target, args.run)
+        try:
+            node = Node.open("follower", "", run or "_", "client", [endpoint], [])
+        except zenoh.ZError:
+            raise JoinError(f"cannot reach a swarm at {endpoint} (is the run still going?)") \
+                from None
+        snap = fetch_snapshot(node.session, run)
+        node.keys = type(node.keys)(snap["run"])
+        try:
+            cfg = parse_config(tomllib.loads(snap["config"]), "world's snapshot")
+        except ConfigError as exc:
+            raise JoinError(str(exc)) from None
+        slots = snap["slots"]
+        robot = args.id or next(f"j{n}" for n in range(1, 10_000)
+                                if f"j{n}" not in snap["poses"])
+        rejoin = robot in slots and robot in snap["parked"]
+        if rejoin:
+            d, phi = slots[robot]
+        elif args.slot == "auto":
+            d, phi = auto_slot(slots)
+        elif args.d is None or args.phi is None:
+            raise JoinError(f"{robot!r} is not a parked robot of this run: give --d and "
+                            "--phi, or --slot auto")
+        else:
+            d, phi = args.d, args.phi
+        if not d > 0:
+            raise JoinError(f"--d: must be > 0 (got {d})")
+        node.robot = robot
+        seed = cfg.sim.seed if args.seed is None else args.seed
+
+        def ask_to_spawn() -> None:
+            request = encode({"id": robot, "start": list(start), "d": d, "phi": phi})
+            answers = [decode(r.ok.payload.to_bytes())
+                       for r in node.session.get(node.keys.spawn, payload=request, timeout=5.0)
+                       if r.ok is not None]
+            if not answers:
+                raise JoinError("world did not answer the spawn request")
+            if not answers[0]["ok"]:
+                raise JoinError(f"world refused {robot}: {answers[0]['reason']}")
+            what = "rejoined as" if answers[0]["rejoin"] else "joined as"
+            print(f"swarm join: {what} {robot} (d = {d:.3f} m, phi = {phi:.4f} rad) from tick "
+                  f"{answers[0]['tick']} of run {snap['run']}", flush=True)
+
+        from swarm.nodes.controller import run_follower
+        run_follower(node, cfg, seed, slot=(d, phi), before_loop=ask_to_spawn)
+    except JoinError as exc:
+        print(f"swarm join: error: {exc}", file=sys.stderr)
+        return 2
+    except NodeStopped as exc:
+        if not exc.ok:
+            print(f"swarm join: stopped: {exc}", file=sys.stderr)
+            return 1
+    finally:
+        if node is not None:
+            node.close()
+    return 0

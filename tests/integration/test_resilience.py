@@ -1,0 +1,222 @@
+"""A living swarm: joins at runtime, killed processes, nothing hangs."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from swarm.logs.compare import first_difference
+from swarm.results import ACCURACY_M, ACCURACY_RAD
+from tests.conftest import CONFIGS
+from tests.integration.helpers import load_result, pid_alive, run_swarm, start_swarm, swarm_cmd
+
+#: The documented bound on noticing a killed controller (docs/resilience.md).
+DETECTION_BOUND_S = 1.0
+
+TWO_FOLLOWERS = """
+name = "exp7-two"
+[world]
+obstacles = [[5.5, 5.5], [5.5, 6.5]]
+[leader]
+start = [1.5, 5.5, 0.0]
+goal  = [10.5, 6.5, 0.767]
+[[followers]]
+start = [-3.5, 7.5, 0.0]
+d = 2.5
+phi = 0.5236
+[[followers]]
+start = [-1.5, 5.0, 0.0]
+d = 1.0
+phi = 0.0
+"""
+
+
+def wait_for_ticks(run_dir: Path, timeout: float = 30.0) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if (run_dir / "pids.json").exists() and (run_dir / "run.json").exists():
+            mcap = run_dir / "run.mcap"
+            if mcap.exists() and mcap.stat().st_size > 0:
+                time.sleep(1.0)
+                return json.loads((run_dir / "pids.json").read_text())
+        time.sleep(0.05)
+    raise AssertionError("the run never got going")
+
+
+def parked_position(run_dir: Path, robot: str) -> tuple[float, float]:
+    """Where world holds a parked robot, from world's snapshot."""
+    from swarm.bus.codec import decode
+    from swarm.bus.session import open_session
+
+    info = json.loads((run_dir / "run.json").read_text())
+    session = open_session("client", connect=[info["endpoint"]])
+    try:
+        replies = list(session.get(f"swarm/{info['run_id']}/snapshot", timeout=5.0))
+        snap = decode(replies[0].ok.payload.to_bytes())
+    finally:
+        session.close()
+    assert robot in snap["parked"], snap["parked"]
+    return snap["poses"][robot][0], snap["poses"][robot][1]
+
+
+def finish(proc: subprocess.Popen, timeout: float = 120.0) -> tuple[int, str]:
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc.returncode, out + err
+
+
+def assert_in_bar(robot: dict) -> None:
+    assert robot["distance_error_m"] <= ACCURACY_M, robot
+    assert robot["angle_error_rad"] <= ACCURACY_RAD, robot
+
+
+def test_two_followers_join_mid_run_and_all_four_end_in_formation(tmp_path):
+    cfg = tmp_path / "two.toml"
+    cfg.write_text(TWO_FOLLOWERS)
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", str(cfg), "--rate", "4", "--out", str(run_dir))
+    wait_for_ticks(run_dir)
+    joins = [subprocess.Popen(swarm_cmd("join", str(run_dir), "--start", start, "--d", d,
+                                        "--phi", phi, "--id", rid),
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for rid, start, d, phi in (("f3", "0.5,2.5,0", "2.0", "0.0"),
+                                        ("f4", "-2.5,3.5,0", "2.5", "-0.5236"))]
+    code, out = finish(proc)
+    join_out = [j.communicate(timeout=30) for j in joins]
+    assert code == 0, out
+    assert all(j.returncode == 0 for j in joins), join_out
+    assert "joined as f3" in join_out[0][0] and "joined as f4" in join_out[1][0]
+    result = load_result(run_dir)
+    assert sorted(r["id"] for r in result["robots"]) == ["f1", "f2", "f3", "f4", "leader"]
+    for robot in result["robots"]:
+        assert_in_bar(robot)
+    assert sorted(e["robot"] for e in result["events"] if e["kind"] == "join") == ["f3", "f4"]
+
+
+def test_a_join_onto_another_robot_is_refused_with_the_reason(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(run_dir))
+    try:
+        pids = wait_for_ticks(run_dir)
+        os.kill(pids["f2"], signal.SIGKILL)  # f2's robot is parked where it is now
+        time.sleep(1.0)
+        x, y = parked_position(run_dir, "f2")
+        onto = run_swarm("join", str(run_dir), "--start", f"{x + 0.1},{y},0", "--slot", "auto")
+        in_wall = run_swarm("join", str(run_dir), "--start", "5.5,6.0,0", "--slot", "auto")
+    finally:
+        proc.send_signal(signal.SIGINT)
+        finish(proc)
+    assert onto.returncode == 2
+    assert onto.stderr.strip().startswith("swarm join: error: world refused j1: start "), \
+        onto.stderr
+    assert onto.stderr.strip().endswith("collides with f2")
+    assert in_wall.returncode == 2
+    assert "is inside an obstacle" in in_wall.stderr
+
+
+def test_killed_follower_is_detected_parked_and_the_others_complete(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--out", str(run_dir))
+    pids = wait_for_ticks(run_dir)
+    killed_at = time.time()
+    os.kill(pids["f2"], signal.SIGKILL)
+    code, out = finish(proc)
+    assert code == 1, out  # a robot was lost: not a clean run
+    result = load_result(run_dir)
+    assert result["parked"] == ["f2"] and result["collisions"] == []
+    assert result["reason"] == "converged, but parked: f2"
+    leave = [e for e in result["events"] if e["kind"] == "leave" and e.get("robot") == "f2"]
+    assert len(leave) == 1
+    delay = leave[0]["wall"] - killed_at
+    assert 0 <= delay < DETECTION_BOUND_S, f"detected after {delay:.3f} s"
+    for robot in result["robots"]:
+        if robot["id"] != "f2":
+            assert_in_bar(robot)
+    exits = [e for e in result["events"] if e["kind"] == "process_exit"]
+    assert [(e["process"], e["exit_code"]) for e in exits] == [("f2", -9)]
+
+
+def test_killed_follower_restarted_on_failure_rejoins_and_reaches_its_slot(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--restart",
+                       "on-failure", "--out", str(run_dir))
+    pids = wait_for_ticks(run_dir)
+    os.kill(pids["f2"], signal.SIGKILL)
+    code, out = finish(proc)
+    assert code == 0, out
+    result = load_result(run_dir)
+    kinds = [(e["kind"], e.get("robot") or e.get("process")) for e in result["events"]]
+    assert ("leave", "f2") in kinds and ("restart", "f2") in kinds and ("rejoin", "f2") in kinds
+    assert result["parked"] == [] and result["completed"]
+    for robot in result["robots"]:
+        assert_in_bar(robot)
+
+
+def test_killed_world_leaves_no_process_after_5s(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(run_dir))
+    pids = wait_for_ticks(run_dir)
+    os.kill(pids["world"], signal.SIGKILL)
+    t0 = time.monotonic()
+    code, out = finish(proc, timeout=10)
+    while time.monotonic() - t0 < 5 and any(pid_alive(p) for p in pids.values()):
+        time.sleep(0.1)
+    assert [n for n, p in pids.items() if pid_alive(p)] == []
+    assert code == 1 and "world exited" in out
+
+
+def test_killed_leader_followers_hold_no_collision_clear_reason(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--out", str(run_dir))
+    pids = wait_for_ticks(run_dir)
+    os.kill(pids["leader"], signal.SIGKILL)
+    code, out = finish(proc)
+    assert code == 1
+    result = load_result(run_dir)
+    assert result["collisions"] == [] and not result["completed"]
+    assert result["reason"].startswith("leader lost at t = ")
+    assert "leader lost at t = " in out
+    assert [e["kind"] for e in result["events"]].count("leader_lost") == 1
+    for robot in result["robots"]:
+        if robot["role"] == "follower":  # in their slots around the parked leader
+            assert_in_bar(robot)
+
+
+SCHEDULED = """
+[sim]
+max_time_s = 120.0
+[[events]]
+at = 12.0
+join = { id = "late", start = [-2.5, 3.5, 0.0], d = 2.5, phi = -0.5236 }
+"""
+
+
+@pytest.fixture(scope="module")
+def scheduled(tmp_path_factory):
+    base = tmp_path_factory.mktemp("scheduled")
+    cfg = base / "scheduled.toml"
+    cfg.write_text(TWO_FOLLOWERS.replace('"exp7-two"', '"exp7-late"') + SCHEDULED)
+    return cfg, {name: run_swarm("up", str(cfg), *extra, "--out", str(base / name))
+                 for name, extra in (("a", ()), ("b", ()), ("inproc", ("--in-process",)))}, base
+
+
+def test_a_join_scheduled_in_the_config_is_deterministic(scheduled):
+    cfg, runs, base = scheduled
+    for name, r in runs.items():
+        assert r.returncode == 0, (name, r.stdout + r.stderr)
+    assert first_difference(base / "a" / "run.mcap", base / "b" / "run.mcap") is None
+    assert first_difference(base / "a" / "run.mcap", base / "inproc" / "run.mcap") is None
+    result = load_result(base / "a")
+    join = [e for e in result["events"] if e["kind"] == "join"]
+    assert [(e["robot"], e["tick"]) for e in join] == [("late", 240)]
+    for robot in result["robots"]:
+        assert_in_bar(robot)
