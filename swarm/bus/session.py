@@ -8,9 +8,13 @@ from collections.abc import Sequence
 
 import zenoh
 
-#: Transport lease (ms): a killed process's liveliness tokens vanish for the
-#: others within about this long (zenoh's default is 10 s).
-LEASE_MS = 1000
+#: Transport lease (ms). A process that exits or is killed closes its TCP link,
+#: and its liveliness tokens vanish for the others at once; the lease bounds how
+#: long a process that is frozen or cut off by the network is still believed
+#: alive (zenoh's default is 10 s). 1 s was too tight: on a 2-core machine
+#: running two sweeps side by side, starved processes missed keep-alives and
+#: healthy nodes were declared gone.
+LEASE_MS = 3000
 
 
 def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zenoh.Config:

@@ -116,7 +116,11 @@ class Node:
         if self._hot is None:
             return
         target = key or self._hot_key.replace("*", "_local")
-        self.session.put(target, encode(body), allowed_destination=zenoh.Locality.SESSION_LOCAL)
+        try:
+            self.session.put(target, encode(body),
+                             allowed_destination=zenoh.Locality.SESSION_LOCAL)
+        except zenoh.ZError:
+            return  # the session is closing: nobody is left to wake
 
     def stop(self, reason: str, ok: bool = False) -> None:
         """Ask the loop to end (from any thread); ``ok`` when that is no failure."""

@@ -210,7 +210,7 @@ def scheduled(tmp_path_factory):
 
 
 def test_a_join_scheduled_in_the_config_is_deterministic(scheduled):
-    cfg, runs, base = scheduled
+    _cfg, runs, base = scheduled
     for name, r in runs.items():
         assert r.returncode == 0, (name, r.stdout + r.stderr)
     assert first_difference(base / "a" / "run.mcap", base / "b" / "run.mcap") is None
