@@ -64,6 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sweep(sub)
     from swarm.join import add_join_parser
     add_join_parser(sub)
+    from swarm.logs.cli import add_log_parser
+    add_log_parser(sub)
     from swarm.nodes.main import add_node_parser
     add_node_parser(sub)
     return parser
@@ -121,6 +123,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_up(args, console)
         if args.command == "sweep":
             return _cmd_sweep(args, console)
+        if args.command == "log":
+            from swarm.logs.cli import run_log
+            return run_log(args, console)
         if args.command == "join":
             from swarm.join import run_join
             return run_join(args)

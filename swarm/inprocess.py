@@ -52,6 +52,7 @@ class RunOutcome:
     trajectory: Trajectory
     events: list[dict] = field(default_factory=list)
     reason: str = ""
+    done: dict = field(default_factory=dict)
 
 
 def make_controllers(cfg: Config, path: list[tuple[float, float]], seed: int
@@ -116,5 +117,8 @@ def run_in_process(cfg: Config, progress: Callable[[World], None] | None = None,
             emit(kind, body)
         if progress is not None:
             progress(world)
+    done = step.done_payload(ending)
+    if sink is not None:
+        sink("event/done", world.time, encode({"t": world.time, "tick": world.tick, **done}))
     return RunOutcome(ending.completed, world.tick, world.time, time.perf_counter() - wall0,
-                      world, path, traj, events, ending.reason)
+                      world, path, traj, events, ending.reason, done)

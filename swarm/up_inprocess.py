@@ -9,10 +9,9 @@ import tomli_w
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from swarm.bus.codec import encode
 from swarm.config import Config, config_document
 from swarm.inprocess import run_in_process
-from swarm.logs.writer import RunLogWriter, write_run_metadata
+from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.model.world import World
 from swarm.report import print_summary
 from swarm.results import build_result, run_succeeded, write_json_atomic, write_text_atomic
@@ -35,15 +34,12 @@ def run_up_in_process(cfg: Config, config_path: str, out_dir: Path, seed: int,
         run = f"{cfg.name}-inproc-{os.getpid()}"
         log = RunLogWriter(out_dir / "run.mcap")
         try:
-            write_run_metadata(log, run, config_path, seed,
-                               (out_dir / "config.toml").read_text(encoding="utf-8"))
+            config_text = (out_dir / "config.toml").read_text(encoding="utf-8")
+            write_run_metadata(log, run, config_path, seed, config_text)
+            recording = Recording(log, config_text)
             outcome = run_in_process(
                 cfg, progress=show, seed=seed,
-                sink=lambda leaf, t, data: log.write(f"swarm/{run}/{leaf}", round(t * 1e9),
-                                                     data))
-            log.write(f"swarm/{run}/event/done", round(outcome.sim_time_s * 1e9),
-                      encode({"t": outcome.sim_time_s, "tick": outcome.ticks,
-                              "completed": outcome.completed}))
+                sink=lambda leaf, _t, data: recording.record(f"swarm/{run}/{leaf}", data))
         finally:
             log.finish()
     w = outcome.world
@@ -53,6 +49,8 @@ def run_up_in_process(cfg: Config, config_path: str, out_dir: Path, seed: int,
                           collisions=w.collisions, min_separation=w.min_separation,
                           min_clearance=w.min_clearance, mode="in-process",
                           events=outcome.events, reason=outcome.reason,
+                          parked=outcome.done["parked"],
+                          slots={r: (v[0], v[1]) for r, v in outcome.done["slots"].items()},
                           extra={"path": [list(p) for p in outcome.path], "run_id": run,
                                  "mcap": "run.mcap"})
     write_json_atomic(out_dir / "result.json", result)

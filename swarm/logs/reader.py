@@ -1,15 +1,28 @@
-"""Reading a run log back: messages decoded, per channel, in log-time order."""
+"""Reading a run log back: fast from the summary section, by a scan when it has none.
+
+A finished file has a summary (channels, statistics, chunk and metadata
+indexes), so counts and the time range come without reading a message, and
+messages of one channel at one time are found through the chunk indexes. A
+file whose writer was killed has none; it is then read by a linear scan that
+stops at the first incomplete record (everything before it is intact).
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from dataclasses import dataclass
+import fnmatch
+import json
+from collections import Counter
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
 
-from swarm.bus.codec import decode
+from swarm.bus.codec import CodecError, decode
 
 
 @dataclass(frozen=True)
@@ -18,21 +31,211 @@ class LogMessage:
     log_time_ns: int
     sequence: int
     data: bytes
+    encoding: str = "msgpack"
 
     @property
     def msg(self) -> dict[str, Any]:
+        if self.encoding == "json":
+            return json.loads(self.data)
         return decode(self.data)
+
+    @property
+    def t(self) -> float:
+        return self.log_time_ns / 1e9
+
+
+def decode_payload(encoding: str, data: bytes) -> Any:
+    try:
+        return json.loads(data) if encoding == "json" else decode(data)
+    except (CodecError, ValueError):
+        return {"_undecodable": data.hex()[:64]}
+
+
+@dataclass
+class ScanResult:
+    """What a linear scan found: every complete record before the first broken one."""
+
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    messages: list[Message] = field(default_factory=list)
+    metadata: list[Metadata] = field(default_factory=list)
+    complete: bool = False  # the file ended with a proper footer
+    error: str = ""
+    bytes_read: int = 0
+
+
+def scan(path: str | Path, keep_messages: bool = True) -> ScanResult:
+    """Read records in file order until the end or the first broken record."""
+    out = ScanResult()
+    with open(path, "rb") as fh:
+        reader = StreamReader(fh, emit_chunks=False)
+        try:
+            for record in reader.records:
+                if isinstance(record, Schema):
+                    out.schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    out.channels[record.id] = record
+                elif isinstance(record, Message):
+                    if keep_messages:
+                        out.messages.append(record)
+                    else:
+                        out.messages.append(Message(record.channel_id, record.sequence,
+                                                    record.log_time, record.publish_time,
+                                                    b""))
+                elif isinstance(record, Metadata):
+                    out.metadata.append(record)
+                elif type(record).__name__ == "Footer":
+                    out.complete = True
+        except (McapError, ValueError, EOFError, OSError, KeyError) as exc:
+            out.error = f"{type(exc).__name__}: {exc}"
+        except Exception as exc:
+            out.error = f"{type(exc).__name__}: {exc}"
+        out.bytes_read = fh.tell()
+    return out
+
+
+@dataclass
+class ChannelInfo:
+    topic: str
+    encoding: str
+    schema: str
+    count: int
+    first_ns: int | None = None
+    last_ns: int | None = None
+
+
+class RunLog:
+    """One MCAP file, read lazily."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._fh = open(self.path, "rb")  # noqa: SIM115 - closed in close()
+        self._reader = make_reader(self._fh)
+        try:
+            self.summary = self._reader.get_summary()
+        except (McapError, ValueError, EOFError):
+            self.summary = None
+        self._scan: ScanResult | None = None
+
+    def close(self) -> None:
+        self._fh.close()
+
+    def __enter__(self) -> RunLog:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+    @property
+    def indexed(self) -> bool:
+        return self.summary is not None and self.summary.statistics is not None
+
+    def _scanned(self) -> ScanResult:
+        if self._scan is None:
+            self._scan = scan(self.path)
+        return self._scan
+
+    # -- overview -------------------------------------------------------------
+    def channels(self) -> list[ChannelInfo]:
+        if self.indexed:
+            s = self.summary
+            stats = s.statistics
+            out = []
+            for cid, ch in s.channels.items():
+                schema = s.schemas.get(ch.schema_id)
+                out.append(ChannelInfo(ch.topic, ch.message_encoding,
+                                       schema.name if schema else "",
+                                       stats.channel_message_counts.get(cid, 0)))
+            return out
+        sc = self._scanned()
+        counts = Counter(m.channel_id for m in sc.messages)
+        first: dict[int, int] = {}
+        last: dict[int, int] = {}
+        for m in sc.messages:
+            first.setdefault(m.channel_id, m.log_time)
+            last[m.channel_id] = m.log_time
+        return [ChannelInfo(ch.topic, ch.message_encoding,
+                            sc.schemas[ch.schema_id].name if ch.schema_id in sc.schemas else "",
+                            counts.get(cid, 0), first.get(cid), last.get(cid))
+                for cid, ch in sc.channels.items()]
+
+    def time_range_ns(self) -> tuple[int, int]:
+        if self.indexed:
+            st = self.summary.statistics
+            return st.message_start_time, st.message_end_time
+        times = [m.log_time for m in self._scanned().messages]
+        return (min(times), max(times)) if times else (0, 0)
+
+    def message_count(self) -> int:
+        if self.indexed:
+            return self.summary.statistics.message_count
+        return len(self._scanned().messages)
+
+    def metadata(self) -> dict[str, dict[str, str]]:
+        if self.indexed:
+            return {m.name: dict(m.metadata) for m in self._reader.iter_metadata()}
+        return {m.name: dict(m.metadata) for m in self._scanned().metadata}
+
+    # -- messages -------------------------------------------------------------
+    def messages(self, topics: Iterable[str] | None = None, start_ns: int | None = None,
+                 end_ns: int | None = None, pattern: str | None = None,
+                 reverse: bool = False) -> Iterator[LogMessage]:
+        """Messages in log-time order (file order for an unindexed file)."""
+        wanted = set(topics) if topics is not None else None
+        if pattern is not None:
+            matched = {c.topic for c in self.channels() if fnmatch.fnmatchcase(c.topic, pattern)}
+            wanted = matched if wanted is None else wanted & matched
+        if self.indexed:
+            for _schema, ch, m in self._reader.iter_messages(
+                    topics=sorted(wanted) if wanted is not None else None,
+                    start_time=start_ns, end_time=None if end_ns is None else end_ns + 1,
+                    reverse=reverse):
+                yield LogMessage(ch.topic, m.log_time, m.sequence, m.data,
+                                 ch.message_encoding)
+            return
+        sc = self._scanned()
+        seq = reversed(sc.messages) if reverse else sc.messages
+        for m in seq:
+            ch = sc.channels.get(m.channel_id)
+            if ch is None or (wanted is not None and ch.topic not in wanted):
+                continue
+            if (start_ns is not None and m.log_time < start_ns) or \
+                    (end_ns is not None and m.log_time > end_ns):
+                continue
+            yield LogMessage(ch.topic, m.log_time, m.sequence, m.data, ch.message_encoding)
+
+    def topic(self, suffix: str) -> str | None:
+        """The full topic ending in ``/suffix`` (e.g. ``event/done``), if any."""
+        for c in self.channels():
+            if c.topic.endswith("/" + suffix) and c.topic.startswith("swarm/"):
+                return c.topic
+        return None
+
+    def last(self, suffix: str) -> LogMessage | None:
+        topic = self.topic(suffix)
+        if topic is None:
+            return None
+        return next(self.messages([topic], reverse=True), None)
+
+    def at(self, topic: str, t_ns: int) -> LogMessage | None:
+        """The last message of ``topic`` at or before ``t_ns`` (else the first after)."""
+        before = next(self.messages([topic], end_ns=t_ns, reverse=True), None)
+        return before or next(self.messages([topic], start_ns=t_ns), None)
 
 
 def iter_messages(path: str | Path) -> Iterator[LogMessage]:
-    """Every message of the file in the order it was written."""
-    with open(path, "rb") as fh:
-        reader = make_reader(fh)
-        for _schema, channel, message in reader.iter_messages(log_time_order=False):
-            yield LogMessage(channel.topic, message.log_time, message.sequence, message.data)
+    """Every message of the file in file order (tests, comparisons)."""
+    with RunLog(path) as log:
+        if log.indexed:
+            with open(path, "rb") as fh:
+                reader = make_reader(fh)
+                for _s, ch, m in reader.iter_messages(log_time_order=False):
+                    yield LogMessage(ch.topic, m.log_time, m.sequence, m.data,
+                                     ch.message_encoding)
+            return
+        yield from log.messages()
 
 
 def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
-    with open(path, "rb") as fh:
-        reader = make_reader(fh)
-        return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    with RunLog(path) as log:
+        return log.metadata()

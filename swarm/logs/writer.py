@@ -1,49 +1,80 @@
 """The run log: every bus message in one MCAP file, one channel per key.
 
-Messages keep their msgpack bytes as they travelled (message encoding
-``msgpack``); log and publish time are the simulated time the payload carries,
-in integer nanoseconds. The config text and the seed are MCAP metadata.
-Chunks are bounded by ``chunk_size`` bytes, so a killed recorder loses at most
-the chunk it was filling.
+Bus messages keep their msgpack bytes as they travelled (message encoding
+``msgpack``, no schema); log and publish time are the simulated time the
+payload carries, in integer nanoseconds. Beside them, :class:`Recording` adds
+channels that Foxglove decodes (``/foxglove/...``, JSON, see
+:mod:`swarm.logs.foxglove`). The effective config, the seed, the software
+version and the host are MCAP metadata.
+
+Chunks are bounded twice: by ``chunk_size`` bytes and by ``flush_every_s`` of
+simulated time (the writer closes the chunk and flushes the file), so a
+killed recorder loses at most the chunk it was filling; ``swarm log recover``
+rewrites such a file into a valid one.
 """
 
 from __future__ import annotations
 
+import contextlib
+import platform
+import tomllib
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 from mcap.writer import CompressionType, Writer
 
 from swarm import __version__
+from swarm.bus.codec import CodecError, decode
+from swarm.logs import foxglove as fg
 
 CHUNK_SIZE = 256 * 1024
+FLUSH_EVERY_S = 1.0
 
 
 class RunLogWriter:
-    def __init__(self, path: Path, chunk_size: int = CHUNK_SIZE) -> None:
+    def __init__(self, path: Path, chunk_size: int = CHUNK_SIZE,
+                 flush_every_s: float = FLUSH_EVERY_S) -> None:
         self.path = path
         self._fh: BinaryIO = open(path, "wb")  # noqa: SIM115 - closed in finish()
         self._writer = Writer(self._fh, chunk_size=chunk_size,
                               compression=CompressionType.NONE)
         self._writer.start(profile="", library=f"swarm {__version__}")
         self._channels: dict[str, int] = {}
-        self._sequence: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
+        self._sequence: dict[int, int] = {}
+        self._flush_ns = round(flush_every_s * 1e9)
+        self._last_flush_ns = 0
         self.count = 0
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         self._writer.add_metadata(name, data)
 
-    def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
+    def _channel(self, topic: str, encoding: str, schema: str | None) -> int:
         channel = self._channels.get(topic)
         if channel is None:
-            channel = self._writer.register_channel(topic=topic, message_encoding="msgpack",
-                                                    schema_id=0)
+            schema_id = 0
+            if schema is not None:
+                schema_id = self._schemas.get(schema, 0)
+                if not schema_id:
+                    schema_id = self._writer.register_schema(
+                        schema, "jsonschema", fg.dumps(fg.SCHEMAS[schema]))
+                    self._schemas[schema] = schema_id
+            channel = self._writer.register_channel(topic=topic, message_encoding=encoding,
+                                                    schema_id=schema_id)
             self._channels[topic] = channel
-            self._sequence[topic] = 0
-        seq = self._sequence[topic]
-        self._sequence[topic] = seq + 1
+            self._sequence[channel] = 0
+        return channel
+
+    def write(self, topic: str, log_time_ns: int, data: bytes, encoding: str = "msgpack",
+              schema: str | None = None) -> None:
+        channel = self._channel(topic, encoding, schema)
+        seq = self._sequence[channel]
+        self._sequence[channel] = seq + 1
         self._writer.add_message(channel, log_time_ns, data, log_time_ns, seq)
         self.count += 1
+        if log_time_ns - self._last_flush_ns >= self._flush_ns:
+            self._last_flush_ns = log_time_ns
+            self._writer.flush()
 
     def finish(self) -> None:
         if self._fh.closed:
@@ -55,8 +86,75 @@ class RunLogWriter:
 def write_run_metadata(writer: RunLogWriter, run: str, config_path: str, seed: int,
                        config_text: str) -> None:
     """The run's identity and its effective config, as MCAP metadata records."""
-    import platform
-
     writer.add_metadata("swarm", {"config_path": config_path, "seed": str(seed), "run": run,
                                   "version": __version__, "host": platform.node()})
     writer.add_metadata("config", {"toml": config_text})
+
+
+class Recording:
+    """Writes bus messages and derives the Foxglove channels from them.
+
+    ``/foxglove/pose/<robot>`` (PoseInFrame) from each pose, ``/foxglove/path``
+    (PosesInFrame) from the planned path, ``/foxglove/scene`` (SceneUpdate:
+    obstacles, robots, formation slots) every ``scene_every`` ticks from the
+    clock, ``/foxglove/log`` (Log) from events.
+    """
+
+    def __init__(self, writer: RunLogWriter, config_text: str, scene_every: int = 10) -> None:
+        from swarm.config import parse_config
+
+        self.writer = writer
+        cfg = parse_config(tomllib.loads(config_text), "the run's config")
+        self.obstacles = [list(o) for o in cfg.world.obstacles]
+        self.radius = cfg.world.robot_radius
+        self.slots: dict[str, tuple[float, float]] = {}
+        for rid in cfg.follower_ids:
+            slot = cfg.slot_of(rid)
+            if slot is not None:
+                self.slots[rid] = slot
+        self.scene_every = scene_every
+
+    def record(self, topic: str, data: bytes) -> dict[str, Any] | None:
+        """Write one bus message (and what Foxglove should see of it); returns it decoded."""
+        try:
+            msg = decode(data)
+        except CodecError:
+            return None
+        t = float(msg.get("t", 0.0))
+        t_ns = round(t * 1e9)
+        self.writer.write(topic, t_ns, data)
+        # a message of an unexpected shape: keep the raw one only
+        with contextlib.suppress(KeyError, TypeError, ValueError, IndexError):
+            self._mirror(topic, t, t_ns, msg)
+        return msg
+
+    def _mirror(self, topic: str, t: float, t_ns: int, msg: dict[str, Any]) -> None:
+        from swarm.model.formation import formation_slot
+
+        parts = topic.split("/")[2:]
+        kind = parts[0]
+        out = self.writer.write
+        if kind == "pose":
+            out(f"/foxglove/pose/{parts[1]}", t_ns,
+                fg.dumps(fg.pose_in_frame(t, msg["x"], msg["y"], msg["theta"])), "json",
+                "foxglove.PoseInFrame")
+        elif kind == "path":
+            out("/foxglove/path", t_ns, fg.dumps(fg.poses_in_frame(t, msg["points"])), "json",
+                "foxglove.PosesInFrame")
+        elif kind == "clock" and int(msg["tick"]) % self.scene_every == 0:
+            poses = msg["poses"]
+            leader = poses.get("leader")
+            slots = {r: formation_slot(tuple(leader), d, phi)
+                     for r, (d, phi) in self.slots.items() if leader is not None}
+            out("/foxglove/scene", t_ns,
+                fg.dumps(fg.scene_update(t, self.obstacles, poses, slots, self.radius)),
+                "json", "foxglove.SceneUpdate")
+        elif kind == "event":
+            if parts[1] == "join":
+                self.slots[msg["robot"]] = (float(msg["d"]), float(msg["phi"]))
+            level = fg.LOG_WARNING if parts[1] in ("collision", "leave", "leader_lost",
+                                                   "stale", "refused") else fg.LOG_INFO
+            text = parts[1] + " " + " ".join(f"{k}={v}" for k, v in msg.items()
+                                             if k not in ("_v", "t", "poses", "slots"))
+            out("/foxglove/log", t_ns, fg.dumps(fg.log(t, level, text[:2000])), "json",
+                "foxglove.Log")

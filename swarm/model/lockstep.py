@@ -115,6 +115,16 @@ class Lockstep:
             return Ending(True, "converged")
         return self._timeout()
 
+    def done_payload(self, ending: Ending) -> dict:
+        """What ``event/done`` says of the run (the launcher builds result.json from it)."""
+        w = self.world
+        return {"completed": ending.completed, "reason": ending.reason, "ticks": w.tick,
+                "sim_time_s": w.time, "poses": {r: list(p) for r, p in w.poses.items()},
+                "slots": {r: [s.d, s.phi] for r, s in w.slots.items()},
+                "parked": sorted(self.parked), "collisions": w.collisions,
+                "min_separation_m": w.min_separation,
+                "min_obstacle_clearance_m": w.min_clearance}
+
     def _timeout(self) -> Ending | None:
         if self.tick >= self.max_ticks:
             return Ending(False, f"not converged after {self.cfg.sim.max_time_s:g} s")

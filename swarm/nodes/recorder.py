@@ -13,8 +13,7 @@ import os
 import time
 from pathlib import Path
 
-from swarm.bus.codec import CodecError, decode
-from swarm.logs.writer import RunLogWriter, write_run_metadata
+from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.nodes.base import Node, NodeStopped
 
 #: After ``event/done``, keep draining until the bus has been quiet this long (s).
@@ -30,6 +29,7 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
     writer = RunLogWriter(out)
     try:
         write_run_metadata(writer, node.keys.run, config_path, seed, config_text)
+        recording = Recording(writer, config_text)
         sub = node.session.declare_subscriber(node.keys.all)
         node._declared.append(sub)
         node.announce()
@@ -44,12 +44,8 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
                 time.sleep(_IDLE_S)
                 continue
             key = str(sample.key_expr)
-            data = sample.payload.to_bytes()
-            try:
-                msg = decode(data)
-            except CodecError:
+            if recording.record(key, sample.payload.to_bytes()) is None:
                 continue
-            writer.write(key, round(float(msg.get("t", 0.0)) * 1e9), data)
             if done_at is not None or key.endswith("/event/done"):
                 done_at = time.monotonic()
     finally:

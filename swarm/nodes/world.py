@@ -187,15 +187,8 @@ class WorldNode:
                 ahead = w.time / self.rate - (time.monotonic() - wall0)
                 if ahead > 0:
                     time.sleep(ahead)
-        self._event("done", {
-            "completed": ending.completed, "reason": ending.reason, "ticks": w.tick,
-            "sim_time_s": w.time, "poses": {r: list(p) for r, p in w.poses.items()},
-            "slots": {r: [s.d, s.phi] for r, s in w.slots.items()},
-            "parked": sorted(ls.parked),
-            "collisions": w.collisions, "min_separation_m": w.min_separation,
-            "min_obstacle_clearance_m": w.min_clearance,
-            "lockstep_wall_s": time.monotonic() - wall0,
-        })
+        self._event("done", {**ls.done_payload(ending),
+                             "lockstep_wall_s": time.monotonic() - wall0})
         # Let the controllers see "done" and leave before world's own token goes,
         # so none of them mistakes the end of the run for a lost world.
         self.node.stop_after(DRAIN_S, "drained", ok=True)

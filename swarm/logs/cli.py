@@ -1,0 +1,70 @@
+"""``swarm log info|cat|plot|view|recover``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+
+from swarm.config import ConfigError
+
+
+def add_log_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("log", help="inspect a run log (MCAP)")
+    logs = p.add_subparsers(dest="log_command", required=True)
+    i = logs.add_parser("info", help="duration, counts and rates per channel, metadata, outcome")
+    i.add_argument("file")
+    c = logs.add_parser("cat", help="print messages")
+    c.add_argument("file")
+    c.add_argument("--topic", metavar="GLOB", help="e.g. '*/pose/f1' or '/foxglove/*'")
+    c.add_argument("--start", type=float, metavar="S", help="from this simulated time")
+    c.add_argument("--end", type=float, metavar="S", help="to this simulated time")
+    c.add_argument("--format", choices=("text", "ndjson"), default="text")
+    pl = logs.add_parser("plot", help="the paper's figures for this run (PNG)")
+    pl.add_argument("file")
+    pl.add_argument("-o", "--out", metavar="PNG", help="default: FILE with .png")
+    v = logs.add_parser("view", help="terminal UI: channels, time cursor, map, errors")
+    v.add_argument("file")
+    r = logs.add_parser("recover", help="rewrite a truncated log into a valid one")
+    r.add_argument("file")
+    r.add_argument("-o", "--out", metavar="OUT", help="default: FILE.recovered.mcap")
+
+
+def _check_file(path: str) -> Path:
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{path}: no such file")
+    with open(p, "rb") as fh:
+        if fh.read(8) != b"\x89MCAP0\r\n":
+            raise ConfigError(f"{path}: not an MCAP file")
+    return p
+
+
+def run_log(args: argparse.Namespace, console: Console) -> int:
+    path = _check_file(args.file)
+    if args.log_command == "info":
+        from swarm.logs.info import print_info
+        return print_info(path, console)
+    if args.log_command == "cat":
+        from swarm.logs.cat import cat
+        return cat(path, args.topic, args.start, args.end, args.format)
+    if args.log_command == "plot":
+        from swarm.logs.plot import plot_run
+        out, robots = plot_run(path, args.out)
+        console.print(f"wrote {out} ({', '.join(robots)})")
+        return 0
+    if args.log_command == "recover":
+        from swarm.logs.recover import recover
+        try:
+            r = recover(path, args.out)
+        except ValueError as exc:
+            raise ConfigError(f"--out: {exc}") from None
+        state = "was complete" if r.was_complete else f"was truncated ({r.error})"
+        console.print(f"{path} {state}: kept {r.messages:,} messages on {r.channels} channels "
+                      f"up to t = {r.last_time_s:.2f} s; read {r.bytes_scanned:,} of "
+                      f"{r.bytes_in:,} bytes; wrote {r.out}")
+        return 0
+    from swarm.logs.tui import LogViewer
+    LogViewer(path).run()
+    return 0

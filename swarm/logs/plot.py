@@ -1,0 +1,141 @@
+"""``swarm log plot FILE [-o PNG]``: the paper's figures for one run.
+
+Left, like the paper's Figs. 5–11: obstacles, the A* path, every robot's
+trajectory (leader red, followers in yellows, as in the paper), start poses
+and the goal pose. Middle and right, like Figs. 12–18: each robot's distance
+and angle error against time, with the paper's metrics (leader: to the goal
+pose; follower: |‖p_L − p_i‖ − d_i| and the wrapped φ error).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from swarm.config import parse_config
+from swarm.logs.reader import RunLog
+from swarm.model.formation import follower_errors, leader_errors
+
+
+@dataclass
+class RunSeries:
+    name: str
+    times: list[float] = field(default_factory=list)
+    poses: dict[str, list[tuple[float, float, float, float]]] = field(default_factory=dict)
+    path: list[list[float]] = field(default_factory=list)
+    slots: dict[str, tuple[float, float]] = field(default_factory=dict)
+
+
+def load_series(log: RunLog):
+    meta = log.metadata()
+    cfg = parse_config(tomllib.loads(meta["config"]["toml"]), f"{log.path} (config metadata)")
+    series = RunSeries(cfg.name)
+    series.slots = {r: s for r in cfg.follower_ids if (s := cfg.slot_of(r)) is not None}
+    clock = log.topic("clock")
+    for m in log.messages([clock] if clock else []):
+        msg = m.msg
+        series.times.append(float(msg["t"]))
+        for r, p in msg["poses"].items():
+            series.poses.setdefault(r, []).append((float(msg["t"]), p[0], p[1], p[2]))
+    path = log.last("path/leader")
+    if path is not None:
+        series.path = path.msg["points"]
+    join_topic = log.topic("event/join")
+    for m in log.messages([join_topic] if join_topic else []):
+        series.slots[m.msg["robot"]] = (float(m.msg["d"]), float(m.msg["phi"]))
+    return cfg, series
+
+
+def error_series(cfg, series: RunSeries) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per robot: (times, distance errors, angle errors)."""
+    leader = {p[0]: p[1:] for p in series.poses.get("leader", [])}
+    goal = tuple(cfg.leader.goal)
+    out = {}
+    for robot, track in series.poses.items():
+        ts, de, ae = [], [], []
+        for t, x, y, th in track:
+            if robot == "leader":
+                d, a = leader_errors((x, y, th), goal)
+            else:
+                if t not in leader or robot not in series.slots:
+                    continue
+                d, a = follower_errors(leader[t], (x, y, th), *series.slots[robot])
+            ts.append(t)
+            de.append(d)
+            ae.append(a)
+        out[robot] = (np.array(ts), np.array(de), np.array(ae))
+    return out
+
+
+def _colour(robot: str, index: int, n: int):
+    if robot == "leader":
+        return (0.85, 0.1, 0.1)
+    shade = index / max(n - 1, 1)
+    return (0.95, 0.55 + 0.35 * (1 - shade), 0.05 + 0.3 * shade)
+
+
+def plot_run(path: str | Path, out: str | Path | None = None) -> tuple[Path, list[str]]:
+    """Write the figure; returns its path and the robots drawn."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    path = Path(path)
+    out = Path(out) if out else path.with_suffix(".png")
+    with RunLog(path) as log:
+        cfg, series = load_series(log)
+    errors = error_series(cfg, series)
+    robots = sorted(series.poses, key=lambda r: (r != "leader", r))
+    fig, (ax_map, ax_d, ax_a) = plt.subplots(1, 3, figsize=(17, 5.2),
+                                             gridspec_kw={"width_ratios": [1.25, 1, 1]})
+    for ox, oy in cfg.world.obstacles:
+        ax_map.add_patch(Rectangle((ox - 0.5, oy - 0.5), 1, 1, color="0.35", zorder=1))
+    if series.path:
+        pts = np.array(series.path)
+        ax_map.plot(pts[:, 0], pts[:, 1], "k--", lw=1, label="A* path", zorder=2)
+    drawn = []
+    followers = [r for r in robots if r != "leader"]
+    for robot in robots:
+        track = np.array(series.poses[robot])
+        colour = _colour(robot, followers.index(robot) if robot != "leader" else 0,
+                         len(followers))
+        ax_map.plot(track[:, 1], track[:, 2], color=colour, lw=1.6, label=robot, zorder=3)
+        x0, y0, th0 = track[0, 1:]
+        ax_map.annotate("", xy=(x0 + 0.5 * math.cos(th0), y0 + 0.5 * math.sin(th0)),
+                        xytext=(x0, y0), arrowprops={"arrowstyle": "->", "color": colour})
+        ax_map.plot([track[-1, 1]], [track[-1, 2]], "o", color=colour, ms=5, zorder=4)
+        t, d, a = errors.get(robot, ([], [], []))
+        ax_d.plot(t, d, color=colour, lw=1.3, label=robot)
+        ax_a.plot(t, a, color=colour, lw=1.3, label=robot)
+        drawn.append(robot)
+    gx, gy, gth = cfg.leader.goal
+    ax_map.annotate("", xy=(gx + 0.7 * math.cos(gth), gy + 0.7 * math.sin(gth)),
+                    xytext=(gx, gy), arrowprops={"arrowstyle": "-|>", "color": "green",
+                                                 "lw": 2})
+    ax_map.plot([gx], [gy], "*", color="green", ms=12, label="goal", zorder=5)
+    ax_map.set_aspect("equal")
+    ax_map.grid(alpha=0.3)
+    ax_map.set_xlabel("x (m)")
+    ax_map.set_ylabel("y (m)")
+    ax_map.set_title(f"{series.name}: trajectories")
+    ax_map.legend(fontsize=7, loc="best")
+    for ax, what in ((ax_d, "distance error (m)"), (ax_a, "angle error (rad)")):
+        ax.axhline(0.1, color="grey", ls=":", lw=1)
+        ax.set_yscale("symlog", linthresh=0.01)
+        ax.set_ylim(bottom=0)
+        ax.set_xlabel("simulated time (s)")
+        ax.set_ylabel(what)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    ax_d.set_title("distance errors (dotted: the paper's 0.1)")
+    ax_a.set_title("angle errors")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out, drawn

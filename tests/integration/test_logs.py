@@ -1,0 +1,145 @@
+"""Logs people can use: info, cat, plot, recover, Foxglove channels, read back with mcap."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from collections import defaultdict
+
+import jsonschema
+import pytest
+from mcap.reader import make_reader
+
+from swarm.logs.plot import plot_run
+from swarm.logs.reader import RunLog, iter_messages, scan
+from swarm.logs.writer import FLUSH_EVERY_S
+from tests.conftest import CONFIGS, EXPERIMENTS
+from tests.integration.helpers import load_result, run_swarm, start_swarm
+from tests.unit.test_foxglove import to_sdk
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    """In-process logs of all seven experiments (same bytes as distributed ones)."""
+    base = tmp_path_factory.mktemp("logs")
+    out = {}
+    for name in EXPERIMENTS:
+        r = run_swarm("up", str(CONFIGS / f"{name}.toml"), "--in-process", "--out",
+                      str(base / name))
+        assert r.returncode == 0, r.stdout + r.stderr
+        out[name] = base / name
+    return out
+
+
+def test_info_reports_known_counts(logs):
+    run_dir = logs["exp7"]
+    ticks = load_result(run_dir)["ticks"]
+    r = run_swarm("log", "info", str(run_dir / "run.mcap"))
+    assert r.returncode == 0, r.stderr
+    text = r.stdout
+    assert f"{ticks + 1:,}" in text  # every pose channel: one message per tick
+    assert "leader, f1, f2, f3, f4" in text
+    assert "converged" in text and f"ticks {ticks}" in text
+    assert "52.55 s simulated" in text
+    assert "foxglove.PoseInFrame" in text and "20.02" in text  # 20 Hz poses
+    with RunLog(run_dir / "run.mcap") as log:
+        counts = {c.topic.split("/", 2)[-1] if c.topic.startswith("swarm/") else c.topic:
+                  c.count for c in log.channels()}
+    assert counts["pose/f3"] == counts["clock"] == counts["/foxglove/pose/f3"] == ticks + 1
+
+
+def test_foxglove_channels_validate_against_their_schemas(logs):
+    path = logs["exp5"] / "run.mcap"
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        schemas = {ch.topic: summary.schemas[ch.schema_id] for ch in summary.channels.values()
+                   if ch.schema_id}
+        assert {s.name for s in schemas.values()} == {
+            "foxglove.PoseInFrame", "foxglove.PosesInFrame", "foxglove.SceneUpdate",
+            "foxglove.Log"}
+        seen = defaultdict(int)
+        for schema, channel, message in reader.iter_messages():
+            if schema is None:
+                continue
+            assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
+            msg = json.loads(message.data)
+            if seen[channel.topic] < 20:  # every channel, its first messages
+                jsonschema.validate(msg, json.loads(schema.data))
+                assert to_sdk(schema.name, msg).encode()
+            seen[channel.topic] += 1
+    assert seen["/foxglove/pose/leader"] > 1000 and seen["/foxglove/path"] == 1
+
+
+def test_cat_filters_by_topic_and_time(logs):
+    r = run_swarm("log", "cat", str(logs["exp1"] / "run.mcap"), "--topic", "swarm/*/pose/f1",
+                  "--start", "5", "--end", "6", "--format", "ndjson")
+    assert r.returncode == 0, r.stderr
+    rows = [json.loads(line) for line in r.stdout.splitlines()]
+    assert len(rows) == 21  # 5.00, 5.05, … 6.00
+    assert all(row["topic"].endswith("/pose/f1") and 5 <= row["t"] <= 6 for row in rows)
+    assert rows[0]["message"]["tick"] == 100
+    text = run_swarm("log", "cat", str(logs["exp1"] / "run.mcap"), "--topic", "*/event/*")
+    assert "event/start" in text.stdout and "event/done" in text.stdout
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_plot_draws_every_robot(name, logs, tmp_path):
+    out, robots = plot_run(logs[name] / "run.mcap", tmp_path / f"{name}.png")
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 50_000
+    expected = ["leader"] + [r["id"] for r in load_result(logs[name])["robots"]
+                             if r["role"] == "follower"]
+    assert robots == expected
+
+
+def test_bad_log_file_is_one_line(tmp_path):
+    bad = tmp_path / "x.mcap"
+    bad.write_text("hello")
+    r = run_swarm("log", "info", str(bad))
+    assert r.returncode == 2 and r.stderr.strip() == f"swarm: error: {bad}: not an MCAP file"
+
+
+def test_killed_recorder_loses_at_most_the_last_chunk_and_recover_repairs(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--out", str(run_dir))
+    try:
+        deadline = time.monotonic() + 60
+        while not (run_dir / "run.mcap").exists() or \
+                (run_dir / "run.mcap").stat().st_size < 600_000:
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        pids = json.loads((run_dir / "pids.json").read_text())
+        os.kill(pids["recorder"], signal.SIGKILL)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out + err  # the run goes on without its recorder
+    result = load_result(run_dir)
+    exit_event = [e for e in result["events"] if e["kind"] == "process_exit"]
+    assert [(e["process"], e["exit_code"]) for e in exit_event] == [("recorder", -9)]
+    killed_at = exit_event[0]["t"]  # the launcher's clock when it noticed
+
+    truncated = run_dir / "run.mcap"
+    assert not scan(truncated, keep_messages=False).complete
+    r = run_swarm("log", "recover", str(truncated), "-o", str(tmp_path / "fixed.mcap"))
+    assert r.returncode == 0, r.stderr
+    assert "was truncated" in r.stdout
+    with open(tmp_path / "fixed.mcap", "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None and summary.statistics.message_count > 1000
+    by_topic = defaultdict(list)
+    for m in iter_messages(tmp_path / "fixed.mcap"):
+        by_topic[m.topic].append(m)
+    for topic, msgs in by_topic.items():  # nothing missing in the middle
+        assert [m.sequence for m in msgs] == list(range(len(msgs))), topic
+    clock = next(t for t in by_topic if t.endswith("/clock"))
+    last_t = by_topic[clock][-1].log_time_ns / 1e9
+    lost_s = killed_at - last_t
+    # at most the chunk being filled: FLUSH_EVERY_S of simulated time, plus the
+    # launcher's own delay in noticing (0.1 s wall = 0.4 s simulated at --rate 4)
+    assert -0.5 <= lost_s <= FLUSH_EVERY_S + 0.5, lost_s
+    print(f"recorder killed at t = {killed_at:.2f} s; recovered up to {last_t:.2f} s")
