@@ -19,6 +19,25 @@ from swarm.inprocess import run_in_process  # noqa: E402
 from swarm.results import ACCURACY_M, ACCURACY_RAD, paper_errors, robot_errors  # noqa: E402
 
 
+def figures() -> list[str]:
+    """Run exp7 once more with its log and draw the paper's figures for it."""
+    import tempfile
+
+    from swarm.cli import main as swarm_main
+    from swarm.logs.plot import plot_run
+
+    out_png = ROOT / "docs" / "figures" / "exp7.png"
+    out_png.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        swarm_main(["up", str(ROOT / "configs" / "exp7.toml"), "--in-process", "--out", tmp])
+        plot_run(Path(tmp) / "run.mcap", out_png)
+    return ["## exp7, as the paper draws it", "",
+            "Trajectories (left, like the paper's Fig. 11: obstacles grey, A* path dashed, "
+            "leader red, followers in yellows, start arrows, goal star) and each robot's "
+            "distance and angle error against time (like Fig. 18). Made with "
+            "`swarm log plot run.mcap`.", "", "![exp7](figures/exp7.png)", ""]
+
+
 def main() -> int:
     rows = []
     for i in track(range(1, 8), description="running exp1..exp7"):
@@ -53,6 +72,7 @@ def main() -> int:
     lines += ["", "`min sep`: smallest centre-to-centre distance between any two robots "
               "(contact below 0.30 m); `min clearance`: smallest gap between a robot's "
               "edge and an obstacle cell.", ""]
+    lines += figures()
     (ROOT / "docs" / "results.md").write_text("\n".join(lines))
     Console().print(f"wrote {ROOT / 'docs' / 'results.md'}")
     return 0

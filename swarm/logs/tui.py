@@ -63,8 +63,10 @@ class LogViewer(App):
         Binding("shift+right", "step(5)", "+5 s", priority=True),
         Binding("home", "jump(0)", "start", priority=True),
         Binding("end", "jump(1)", "end", priority=True),
-        Binding("space", "play", "play/pause", priority=True), Binding("plus", "speed(2)", "faster"),
-        Binding("minus", "speed(0.5)", "slower"), Binding("question_mark", "help", "help"),
+        Binding("space", "play", "play/pause", priority=True),
+        Binding("plus", "speed(2)", "faster"),
+        Binding("minus", "speed(0.5)", "slower"),
+        Binding("question_mark", "help", "help"),
         Binding("q", "quit", "quit"),
     ]
 
