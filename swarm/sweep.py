@@ -162,6 +162,7 @@ def plot_sweep(summary: list[dict], path: Path, name: str) -> None:
     axes[0].axhline(0.1, color="grey", ls="--", lw=1, label="paper's 0.1 m")
     axes[0].set_ylabel("worst final follower distance error (m)")
     axes[0].set_yscale("symlog", linthresh=0.01)
+    axes[0].set_ylim(bottom=0)
     axes[1].set_ylabel("mean completion time (simulated s)")
     axes[2].set_ylabel("collisions (all seeds)")
     for ax in axes:
