@@ -7,6 +7,10 @@ the mcap library's Writer alone (the baseline), swarm's RunLogWriter (channel
 bookkeeping, sequence numbers, sim-time chunk flushes), and swarm's Recording
 (RunLogWriter plus the derived Foxglove JSON channels, which doubles the
 message count). Prints messages/s and the ratio to the baseline.
+(3) Records an in-process run long enough for over a million messages
+(column scenario, 16 followers, the goal far away) and times the terminal UI
+on it: opening to the first full render, and one scrub step (headless, with
+textual's test pilot), against reading that file's summary (the baseline).
 (2) Generates a log of about --gigabytes with the mcap library (pose-sized
 messages on 21 channels, 256 KiB chunks), then times `swarm log info` (the
 whole command, a new process, best of 3) against reading the same file's
@@ -113,6 +117,50 @@ def best_of(cmd: list[str], n: int = 3) -> float:
     return best
 
 
+def million_message_log(work: Path) -> Path:
+    import tomli_w
+
+    from swarm.scenarios import column_scenario
+
+    doc = column_scenario(16)
+    doc["sim"] = {"max_time_s": 1600.0}
+    doc["leader"]["goal"] = [400.5, 0.5, 0.0]
+    cfg = work / "long.toml"
+    cfg.write_text(tomli_w.dumps(doc))
+    out = work / "long"
+    subprocess.run([sys.executable, "-m", "swarm.cli", "up", str(cfg), "--in-process",
+                    "--out", str(out)], capture_output=True, cwd=ROOT, timeout=1800)
+    return out / "run.mcap"
+
+
+def time_tui(path: Path) -> tuple[float, float, int]:
+    import asyncio
+
+    from mcap.reader import make_reader
+
+    from swarm.logs.tui import LogViewer
+
+    with open(path, "rb") as fh:
+        count = make_reader(fh).get_summary().statistics.message_count
+
+    async def run() -> tuple[float, float]:
+        t0 = time.perf_counter()
+        app = LogViewer(path)
+        async with app.run_test(size=(130, 42)) as pilot:
+            await pilot.pause()
+            opened = time.perf_counter() - t0
+            t1 = time.perf_counter()
+            for _ in range(20):
+                await pilot.press("right")
+            await pilot.pause()
+            step = (time.perf_counter() - t1) / 20
+            await pilot.press("q")
+        return opened, step
+
+    opened, step = asyncio.run(run())
+    return opened, step, count
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--gigabytes", type=float, default=1.0)
@@ -147,6 +195,24 @@ def main() -> None:
         t2.add_row("mcap summary read alone (baseline)", f"{raw:.3f}")
         t2.add_row("ratio", f"{ours / raw:.2f}")
         console.print(t2)
+
+        with console.status("recording a run of over a million messages"):
+            long_log = million_message_log(work)
+        with console.status("timing the terminal UI"):
+            opened, step, count = time_tui(long_log)
+            t0 = time.perf_counter()
+            from mcap.reader import make_reader
+            with open(long_log, "rb") as fh:
+                make_reader(fh).get_summary()
+            summary_s = time.perf_counter() - t0
+        t3 = Table(title=f"swarm log view on {count:,} messages "
+                         f"({long_log.stat().st_size / 1e6:.0f} MB), headless")
+        for col in ("figure", "s"):
+            t3.add_column(col, justify="right")
+        t3.add_row("open to first render", f"{opened:.3f}")
+        t3.add_row("one scrub step (→), mean of 20", f"{step:.4f}")
+        t3.add_row("summary read alone (baseline)", f"{summary_s:.3f}")
+        console.print(t3)
 
 
 if __name__ == "__main__":
