@@ -269,9 +269,8 @@ def _format_loc(loc: tuple[Any, ...]) -> str:
 
 def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     """Checks that need more than one key; returns (key, reason) or None."""
-    import numpy as np
-
-    from swarm.model.grid import OccupancyGrid, PlanningError, plan_path, point_to_cells_distance
+    from swarm.model.grid import OccupancyGrid, PlanningError, plan_path
+    from swarm.model.obstacles import ObstacleIndex
 
     ids = cfg.follower_ids + cfg.scheduled_join_ids
     if len(set(ids)) != len(ids) or "leader" in ids or "followers" in ids or "world" in ids:
@@ -283,7 +282,7 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
             return f"faults.links.{link}", (
                 "not a link: use world->leader, leader->world, world->followers, "
                 "followers->world, world->ID or ID->world for a follower ID")
-    obstacles = np.array(cfg.world.obstacles, dtype=float).reshape(-1, 2)
+    index = ObstacleIndex(cfg.world.obstacles)
     r = cfg.world.robot_radius
     starts = [("leader.start", cfg.leader.start)] + [
         (f"followers[{i}].start", f.start) for i, f in enumerate(cfg.followers)]
@@ -292,7 +291,7 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     for key, p in [*starts, *joins, ("leader.goal", cfg.leader.goal)]:
         if not (xmin <= p[0] <= xmax and ymin <= p[1] <= ymax):
             return key, f"{p[:2]} is outside world.bounds {cfg.bounds}"
-        if len(obstacles) and point_to_cells_distance(p[0], p[1], obstacles).min() < r:
+        if index.distance(p[0], p[1]) < r:
             return key, f"{p[:2]} is inside an obstacle (closer than robot_radius {r} m to a cell)"
     for a in range(len(starts)):
         for b in range(a + 1, len(starts)):

@@ -35,7 +35,6 @@ class Trajectory:
     robot_ids: list[str]
     dt: float
     poses: list[np.ndarray] = field(default_factory=list)
-    commands: list[np.ndarray] = field(default_factory=list)
 
     def as_array(self) -> np.ndarray:
         return np.array(self.poses)

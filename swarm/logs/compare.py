@@ -15,6 +15,8 @@ def lockstep_streams(path: str | Path) -> dict[str, list[bytes]]:
     """Per channel leaf (``pose/f1``, ``clock``…), the payloads in order."""
     streams: dict[str, list[bytes]] = defaultdict(list)
     for m in iter_messages(path):
+        if not m.topic.startswith("swarm/"):
+            continue  # derived channels (Foxglove), not bus messages
         leaf = "/".join(m.topic.split("/")[2:])
         if leaf.split("/")[0] in LOCKSTEP:
             streams[leaf].append(m.data)

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 from swarm.config import Config
 from swarm.model.collision import obstacle_gaps, robot_contacts
-from swarm.model.formation import formation_slot
-from swarm.model.kinematics import Pose, step_unicycle
+from swarm.model.formation import formation_slot, leader_errors
+from swarm.model.kinematics import Pose, step_unicycle, wrap_angle
 from swarm.model.obstacles import ObstacleIndex
 
 
@@ -84,10 +84,8 @@ class World:
         return new
 
     def leader_arrived(self) -> bool:
-        x, y, th = self.poses["leader"]
-        gx, gy, gth = self.goal
-        dth = abs((gth - th + math.pi) % (2 * math.pi) - math.pi)
-        return math.hypot(gx - x, gy - y) <= self.goal_tol_m and dth <= self.goal_tol_rad
+        dist, dth = leader_errors(self.poses["leader"], self.goal)
+        return dist <= self.goal_tol_m and dth <= self.goal_tol_rad
 
     def distance_to_target(self, robot_id: str) -> float:
         """The leader's distance to its goal, a follower's to its formation slot."""
@@ -104,8 +102,8 @@ class World:
             return False
         if self.align_tol_rad is None:
             return True
-        err = self.poses["leader"][2] - self.poses[robot_id][2]
-        return abs((err + math.pi) % (2 * math.pi) - math.pi) <= self.align_tol_rad
+        err = wrap_angle(self.poses["leader"][2] - self.poses[robot_id][2])
+        return abs(err) <= self.align_tol_rad
 
     def done(self, active: set[str] | None = None) -> bool:
         """Leader on its goal pose and every (active) follower settled in its slot."""

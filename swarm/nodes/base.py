@@ -108,8 +108,7 @@ class Node:
     def listen_hot(self, key: str) -> None:
         """Declare the subscriber whose FIFO channel the node's loop reads."""
         self._hot_key = key
-        self._hot = self.session.declare_subscriber(key)
-        self._declared.append(self._hot)
+        self._hot = self.channel(key)
 
     def inject(self, key: str | None, body: dict[str, Any]) -> None:
         """Put ``body`` on the hot channel, seen by this session only."""
@@ -165,6 +164,16 @@ class Node:
             except CodecError:
                 return
         self._declared.append(self.session.declare_subscriber(key, on_sample))
+
+    def queryable(self, key: str, callback: Any) -> None:
+        """Answer queries on ``key`` from zenoh's thread (undeclared on close)."""
+        self._declared.append(self.session.declare_queryable(key, callback))
+
+    def channel(self, key: str) -> Any:
+        """A subscriber whose FIFO channel the caller reads itself (undeclared on close)."""
+        sub = self.session.declare_subscriber(key)
+        self._declared.append(sub)
+        return sub
 
     def announce(self) -> None:
         """Declare this node's liveliness token ``alive/<role>/<robot>``."""

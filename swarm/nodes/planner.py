@@ -21,7 +21,7 @@ def run_planner(node: Node, cfg: Config) -> None:
     def on_query(query: zenoh.Query) -> None:
         query.reply(query.key_expr, reply)
 
-    node._declared.append(node.session.declare_queryable(node.keys.plan, on_query))
+    node.queryable(node.keys.plan, on_query)
     node.listen_hot(node.keys.event("*"))
     node.announce()
     while True:

@@ -30,8 +30,7 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
     try:
         write_run_metadata(writer, node.keys.run, config_path, seed, config_text)
         recording = Recording(writer, config_text)
-        sub = node.session.declare_subscriber(node.keys.all)
-        node._declared.append(sub)
+        sub = node.channel(node.keys.all)
         node.announce()
         done_at: float | None = None
         while True:

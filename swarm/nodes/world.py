@@ -68,8 +68,8 @@ class WorldNode:
         def on_snapshot(query: zenoh.Query) -> None:
             query.reply(query.key_expr, self._snapshot())
 
-        node._declared.append(node.session.declare_queryable(keys.spawn, on_spawn))
-        node._declared.append(node.session.declare_queryable(keys.snapshot, on_snapshot))
+        node.queryable(keys.spawn, on_spawn)
+        node.queryable(keys.snapshot, on_snapshot)
 
     # -- what a late joiner fetches -----------------------------------------
     def _snapshot(self) -> bytes:

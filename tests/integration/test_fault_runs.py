@@ -95,7 +95,7 @@ def test_a_dead_command_link_stops_that_robot_the_others_complete(tmp_path):
     # last command sent before 10 s is tick 199; stale once older than 0.5 s
     assert stale[0]["cmd_tick"] == 199 and abs(stale[0]["t"] - 10.5) < 0.051
     f2 = [m.msg for m in iter_messages(tmp_path / "run" / "run.mcap")
-          if m.topic.endswith("/pose/f2")]
+          if m.topic.startswith("swarm/") and m.topic.endswith("/pose/f2")]
     after = {(p["x"], p["y"], p["theta"]) for p in f2 if p["t"] > 10.6}
     assert len(after) == 1  # parked
     before = {(p["x"], p["y"]) for p in f2 if 10.0 <= p["t"] <= 10.5}

@@ -20,7 +20,7 @@ def wait_for(path, timeout=30.0):
         time.sleep(0.05)
 
 
-def wait_for_ticks(mcap_path, minimum_bytes=20_000, timeout=30.0):
+def wait_for_ticks(mcap_path, minimum_bytes=300_000, timeout=30.0):
     deadline = time.monotonic() + timeout
     while not (mcap_path.exists() and mcap_path.stat().st_size > minimum_bytes):
         assert time.monotonic() < deadline, "the run never got going"
@@ -32,7 +32,7 @@ def test_sigint_mid_run_stops_everything_within_5s(tmp_path):
     proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(out))
     try:
         wait_for(out / "pids.json")
-        wait_for_ticks(out / "run.mcap")  # a 256 KiB chunk, or more, is on disk
+        wait_for_ticks(out / "run.mcap")  # a few seconds of the run are on disk
         pids = json.loads((out / "pids.json").read_text())
         t0 = time.monotonic()
         proc.send_signal(signal.SIGINT)
