@@ -1,0 +1,56 @@
+import math
+
+import msgpack
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from swarm.bus.codec import SCHEMA_VERSION, CodecError, clock_msg, cmd_msg, decode, encode, pose_msg
+
+floats = st.floats(allow_nan=False, allow_infinity=False, width=64)
+ids = st.text(alphabet="abcdefghij0123456789_", min_size=1, max_size=8)
+
+
+@given(st.integers(0, 2**40), floats, floats, floats, floats)
+def test_pose_roundtrip_is_exact(tick, t, x, y, theta):
+    m = decode(pose_msg(tick, t, (x, y, theta), {"cmd_tick": tick - 1}))
+    assert (m["tick"], m["t"], m["x"], m["y"], m["theta"]) == (tick, t, x, y, theta)
+    assert m["cmd_tick"] == tick - 1 and m["_v"] == SCHEMA_VERSION
+
+
+@given(st.integers(0, 2**40), floats, floats, floats,
+       st.fixed_dictionaries({}, optional={"obs_tick": st.integers(-1, 10**6),
+                                           "rx": st.fixed_dictionaries(
+                                               {"dropped": st.booleans(), "delay": floats})}))
+def test_cmd_roundtrip_is_exact(tick, t, v, w, info):
+    m = decode(cmd_msg(tick, t, v, w, info))
+    assert (m["tick"], m["t"], m["v_lin"], m["omega"]) == (tick, t, v, w)
+    for k, val in info.items():
+        assert m[k] == val
+
+
+@given(st.integers(0, 2**40), floats, st.dictionaries(ids, st.tuples(floats, floats, floats),
+                                                      max_size=70))
+def test_clock_roundtrip_keeps_every_pose_bit_for_bit(tick, t, poses):
+    m = decode(clock_msg(tick, t, poses))
+    assert {r: tuple(p) for r, p in m["poses"].items()} == poses
+    for r, p in poses.items():
+        assert all(math.copysign(1, a) == math.copysign(1, b) for a, b in zip(m["poses"][r], p,
+                                                                                strict=True))
+
+
+@given(st.binary(max_size=64))
+def test_garbage_is_a_codec_error_or_a_versioned_map(data):
+    try:
+        m = decode(data)
+    except CodecError:
+        return
+    assert isinstance(m, dict) and m["_v"] == SCHEMA_VERSION
+
+
+def test_other_schema_versions_are_refused():
+    with pytest.raises(CodecError, match="schema 99"):
+        decode(msgpack.packb({"_v": 99, "t": 0.0}))
+    with pytest.raises(CodecError):
+        decode(msgpack.packb([1, 2, 3]))
+    assert decode(encode({"t": 1.5}))["t"] == 1.5

@@ -1,0 +1,34 @@
+import math
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from swarm.join import AUTO_MIN_GAP_M, JoinError, auto_slot, parse_start
+
+
+def slot_xy(d, phi):
+    return (-d * math.cos(phi), d * math.sin(phi))
+
+
+def test_auto_slot_is_behind_the_leader_first():
+    d, phi = auto_slot({})
+    assert math.isclose(d, 1.2) and phi == 0.0
+
+
+@given(st.lists(st.tuples(st.floats(1.0, 4.0), st.floats(-1.2, 1.2)), max_size=8))
+def test_auto_slot_keeps_its_distance_from_every_slot_and_the_leader(existing):
+    slots = {f"f{i}": list(s) for i, s in enumerate(existing)}
+    d, phi = auto_slot(slots)
+    x, y = slot_xy(d, phi)
+    assert math.hypot(x, y) >= AUTO_MIN_GAP_M - 1e-9
+    for od, ophi in existing:
+        ox, oy = slot_xy(od, ophi)
+        assert math.hypot(x - ox, y - oy) >= AUTO_MIN_GAP_M - 1e-9
+
+
+def test_parse_start():
+    assert parse_start("-2.5,3.5,0") == (-2.5, 3.5, 0.0)
+    for bad in ("1,2", "a,b,c", "1,2,nan"):
+        with pytest.raises(JoinError, match="--start"):
+            parse_start(bad)
