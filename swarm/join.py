@@ -25,6 +25,7 @@ from pathlib import Path
 import zenoh
 
 from swarm.bus.codec import decode, encode
+from swarm.bus.keys import Keys
 from swarm.config import ConfigError, parse_config
 from swarm.nodes.base import Node, NodeStopped, block_signals
 
@@ -115,7 +116,7 @@ def run_join(args: argparse.Namespace) -> int:
             raise JoinError(f"cannot reach a swarm at {endpoint} (is the run still going?)") \
                 from None
         snap = fetch_snapshot(node.session, run)
-        node.keys = type(node.keys)(snap["run"])
+        node.keys = Keys(snap["run"])  # now we know which run we are joining
         try:
             cfg = parse_config(tomllib.loads(snap["config"]), "world's snapshot")
         except ConfigError as exc:

@@ -40,3 +40,15 @@ def pid_alive(pid: int) -> bool:
             return fh.read().split(")")[-1].split()[0] != "Z"
     except OSError:
         return False
+
+
+def still_alive_after(pids: dict[str, int], seconds: float) -> list[str]:
+    """Wait up to ``seconds`` for every process to be gone; the names of those left."""
+    import time
+
+    deadline = time.monotonic() + seconds
+    while True:
+        alive = [name for name, pid in pids.items() if pid_alive(pid)]
+        if not alive or time.monotonic() > deadline:
+            return alive
+        time.sleep(0.1)

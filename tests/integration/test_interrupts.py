@@ -10,7 +10,7 @@ import time
 from mcap.reader import make_reader
 
 from tests.conftest import CONFIGS
-from tests.integration.helpers import pid_alive, start_swarm
+from tests.integration.helpers import pid_alive, start_swarm, still_alive_after
 
 
 def wait_for(path, timeout=30.0):
@@ -54,45 +54,25 @@ def test_sigint_mid_run_stops_everything_within_5s(tmp_path):
     assert not (out / "result.json").exists()
 
 
-def test_killed_launcher_leaves_no_orphans(tmp_path):
-    out = tmp_path / "run"
-    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(out))
-    try:
-        wait_for(out / "pids.json")
-        time.sleep(1.0)
-        pids = json.loads((out / "pids.json").read_text())
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=5)
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline:
-            alive = [n for n, pid in pids.items() if n != "launcher" and pid_alive(pid)]
-            if not alive:
-                break
-            time.sleep(0.1)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert alive == [], f"orphans left: {alive}"
-
-
-def test_killed_launcher_takes_the_forkserver_too(tmp_path):
+def test_killed_launcher_leaves_no_orphans_and_takes_the_forkserver_too(tmp_path):
     """The router lives in the launcher: every node must notice and exit, none hang."""
     out = tmp_path / "run"
     proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(out))
     try:
         wait_for(out / "pids.json")
         time.sleep(1.0)
-        forkserver = [int(p) for p in os.listdir("/proc") if p.isdigit()
-                      and _parent(int(p)) == proc.pid and "forkserver" in _cmdline(int(p))]
+        pids = json.loads((out / "pids.json").read_text())
+        pids.pop("launcher")
+        pids.update({f"forkserver {p}": int(p) for p in os.listdir("/proc") if p.isdigit()
+                     and _parent(int(p)) == proc.pid and "forkserver" in _cmdline(int(p))})
+        assert any(name.startswith("forkserver") for name in pids)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=5)
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline and any(pid_alive(p) for p in forkserver):
-            time.sleep(0.1)
+        left = still_alive_after(pids, 5.0)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert forkserver and not any(pid_alive(p) for p in forkserver)
+    assert left == [], f"orphans left: {left}"
 
 
 def _parent(pid: int) -> int:

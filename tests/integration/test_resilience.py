@@ -14,7 +14,13 @@ import pytest
 from swarm.logs.compare import first_difference
 from swarm.results import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
-from tests.integration.helpers import load_result, pid_alive, run_swarm, start_swarm, swarm_cmd
+from tests.integration.helpers import (
+    load_result,
+    run_swarm,
+    start_swarm,
+    still_alive_after,
+    swarm_cmd,
+)
 
 #: The documented bound on noticing a killed controller (docs/resilience.md).
 DETECTION_BOUND_S = 1.0
@@ -168,9 +174,7 @@ def test_killed_world_leaves_no_process_after_5s(tmp_path):
     os.kill(pids["world"], signal.SIGKILL)
     t0 = time.monotonic()
     code, out = finish(proc, timeout=10)
-    while time.monotonic() - t0 < 5 and any(pid_alive(p) for p in pids.values()):
-        time.sleep(0.1)
-    assert [n for n, p in pids.items() if pid_alive(p)] == []
+    assert still_alive_after(pids, 5.0 - (time.monotonic() - t0)) == []
     assert code == 1 and "world exited" in out
 
 
