@@ -112,8 +112,8 @@ class WorldNode:
                                                 "tick": self.world.tick + 1}))
 
     # -- inbox ---------------------------------------------------------------
-    def _receive(self) -> None:
-        """Handle one message of the hot channel."""
+    def _receive(self) -> str | None:
+        """Handle one message of the hot channel; the robot whose command it was, if one."""
         item = self.node.recv()
         leaf = self.node.keys.leaf(item.key)[1]
         m = item.msg
@@ -123,6 +123,8 @@ class WorldNode:
             self._answer_spawns()
         else:
             self.cmds[leaf] = (int(m["tick"]), float(m["v_lin"]), float(m["omega"]))
+            return leaf
+        return None
 
     def _liveliness(self, token: str, alive: bool) -> None:
         role, _, robot = token.partition("/")
@@ -201,11 +203,17 @@ class WorldNode:
     def _collect_commands(self, tick: int) -> dict[str, tuple[float, float]]:
         robots = list(self.world.poses)
 
-        def waiting() -> bool:
-            return any(self.cmds.get(r, (-1,))[0] != tick
-                       for r in robots if self._required(r, tick))
-        while waiting():
-            self._receive()
+        def pending() -> set[str]:
+            return {r for r in robots
+                    if self._required(r, tick) and self.cmds.get(r, (-1,))[0] != tick}
+
+        waiting = pending()
+        while waiting:
+            robot = self._receive()
+            if robot is None:  # who is required may have changed
+                waiting = pending()
+            elif self.cmds[robot][0] == tick:
+                waiting.discard(robot)
         return {r: (c[1], c[2]) for r, c in self.cmds.items()
                 if c[0] == tick and r in self.world.poses}
 
