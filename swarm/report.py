@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from rich import box
 from rich.console import Console
 from rich.table import Table
 
@@ -16,7 +17,7 @@ def _fmt(x: float | None, digits: int = 3) -> str:
 
 
 def _pose(p: list[float] | None) -> str:
-    return "—" if p is None else f"[{p[0]:.2f}, {p[1]:.2f}, {p[2]:.3f}]"
+    return "—" if p is None else f"{p[0]:.2f} {p[1]:.2f} {p[2]:.2f}"
 
 
 def result_table(cfg: Config, result: dict[str, Any]) -> Table:
@@ -28,12 +29,13 @@ def result_table(cfg: Config, result: dict[str, Any]) -> Table:
     title = f"{cfg.name}: sim {result['sim_time_s']:.1f} s"
     if cfg.paper is not None and cfg.paper.duration_s:
         title += f" (paper {cfg.paper.duration_s:.1f} s)"
-    table = Table(title=title, caption=(
-        f"errors: leader to goal pose; followers |‖p_L−p_i‖−d|, wrapped φ error. "
-        f"bar: ≤ {ACCURACY_M} m, ≤ {ACCURACY_RAD} rad"))
-    for col in ("robot", "final pose", "dist err m", "angle err rad",
-                "paper pose", "paper dist m", "paper angle rad"):
-        table.add_column(col, justify="left" if col in ("robot",) else "right")
+    table = Table(title=title, box=box.SIMPLE_HEAD, padding=(0, 1), caption=(
+        f"errors, the paper's metrics: leader to its goal pose; followers "
+        f"|‖p_L−p_i‖−d| and φ error. Bar ≤ {ACCURACY_M} m, ≤ {ACCURACY_RAD} rad."))
+    for col, width in (("robot", 6), ("final x y θ", 15), ("err m", 6), ("rad", 6),
+                       ("paper x y θ", 15), ("err m", 5), ("rad", 5)):
+        table.add_column(col, justify="left" if col == "robot" else "right",
+                         min_width=width, no_wrap=True)
     for r in result["robots"]:
         rid = r["id"]
         pd, pa = paper.get(rid, (None, None))
