@@ -337,6 +337,13 @@ def config_document(cfg: Config) -> dict[str, Any]:
     return cfg.model_dump(exclude_none=True)
 
 
+def config_toml(cfg: Config) -> str:
+    """The effective config as TOML text (``config.toml``, MCAP metadata, snapshots)."""
+    import tomli_w
+
+    return tomli_w.dumps(config_document(cfg))
+
+
 def with_fault_overrides(cfg: Config, *, latency: float | None = None,
                          jitter: float | None = None, dropout: float | None = None,
                          seed: int | None = None) -> Config:

@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import tomli_w
 import zenoh
 from rich.console import Console, Group
 from rich.live import Live
@@ -33,7 +32,7 @@ from rich.text import Text
 from swarm.bus.codec import CodecError, decode
 from swarm.bus.keys import Keys
 from swarm.bus.session import free_tcp_port, open_session
-from swarm.config import Config, ConfigError, config_document
+from swarm.config import Config, ConfigError, config_toml
 from swarm.model.world import Slot, World
 from swarm.report import print_summary
 from swarm.results import build_result, run_succeeded, write_json_atomic, write_text_atomic
@@ -293,7 +292,7 @@ def run_up_distributed(cfg: Config, args: argparse.Namespace, out_dir: Path, see
     subs = [session.declare_subscriber(keys.event("**"), on_sample),
             session.declare_subscriber(keys.clock, on_sample)]
     effective = out_dir / "config.toml"
-    write_text_atomic(effective, tomli_w.dumps(config_document(cfg)))
+    write_text_atomic(effective, config_toml(cfg))
     write_json_atomic(out_dir / "run.json", {"run_id": run, "endpoint": endpoint,
                                              "launcher": os.getpid()})
     swarm = Swarm(run, endpoint, effective.resolve(), out_dir, seed, rate, hold_open)

@@ -5,11 +5,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import tomli_w
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from swarm.config import Config, config_document
+from swarm.config import Config, config_toml
 from swarm.inprocess import run_in_process
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.model.world import World
@@ -30,7 +29,7 @@ def run_up_in_process(cfg: Config, config_path: str, out_dir: Path, seed: int,
                 progress.update(task, completed=world.time, t=world.time)
 
         out_dir.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(out_dir / "config.toml", tomli_w.dumps(config_document(cfg)))
+        write_text_atomic(out_dir / "config.toml", config_toml(cfg))
         run = f"{cfg.name}-inproc-{os.getpid()}"
         log = RunLogWriter(out_dir / "run.mcap")
         try:

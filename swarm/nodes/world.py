@@ -24,7 +24,7 @@ import zenoh
 
 from swarm.bus.codec import clock_msg, decode, encode, pose_msg
 from swarm.bus.session import publisher
-from swarm.config import Config, config_document
+from swarm.config import Config, config_toml
 from swarm.model.lockstep import Lockstep
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Node, NodeStopped
 
@@ -74,10 +74,8 @@ class WorldNode:
     # -- what a late joiner fetches -----------------------------------------
     def _snapshot(self) -> bytes:
         w = self.world
-        import tomli_w
-
         if not self.config_text:
-            self.config_text = tomli_w.dumps(config_document(self.cfg))
+            self.config_text = config_toml(self.cfg)
         return encode({"t": w.time, "tick": w.tick, "run": self.node.keys.run,
                        "config": self.config_text,
                        "poses": {r: list(p) for r, p in dict(w.poses).items()},
