@@ -19,9 +19,9 @@ import numpy as np
 
 from swarm.bus.codec import clock_msg, cmd_msg, encode, pose_msg
 from swarm.config import Config
-from swarm.model.controllers import FollowerController, make_leader, plan_for
+from swarm.model.controllers import plan_for
 from swarm.model.lockstep import Lockstep
-from swarm.model.runtime import ObservingController
+from swarm.model.runtime import ObservingController, follower_observer, leader_observer
 from swarm.model.world import World
 
 #: sink(key leaf, sim time s, payload bytes), e.g. ("pose/f1", 1.25, b"...")
@@ -57,13 +57,9 @@ class RunOutcome:
 def make_controllers(cfg: Config, path: list[tuple[float, float]], seed: int
                      ) -> list[ObservingController]:
     """The leader, every follower and every follower of a scheduled join."""
-    leader = make_leader(cfg, path)
-    out = [ObservingController(cfg, "leader", lambda poses: leader.command(poses["leader"]),
-                               seed)]
-    for robot in cfg.follower_ids + cfg.scheduled_join_ids:
-        f = FollowerController.for_robot(cfg, robot)
-        out.append(ObservingController(cfg, robot, f.command, seed))
-    return out
+    return [leader_observer(cfg, path, seed)] + [
+        follower_observer(cfg, robot, seed)
+        for robot in cfg.follower_ids + cfg.scheduled_join_ids]
 
 
 def run_in_process(cfg: Config, progress: Callable[[World], None] | None = None,

@@ -19,11 +19,29 @@ from dataclasses import dataclass
 from typing import Any
 
 from swarm.config import Config
+from swarm.model.controllers import FollowerController, make_leader
 from swarm.model.faults import FaultyLink, NewestValue
 from swarm.model.kinematics import Pose
 
 Command = tuple[float, float]
 Policy = Callable[[Mapping[str, Pose]], Command]
+
+
+def leader_observer(cfg: Config, path: list[tuple[float, float]], seed: int
+                    ) -> ObservingController:
+    """The leader's go-to-pose controller behind its simulated link."""
+    leader = make_leader(cfg, path)
+    return ObservingController(cfg, "leader", lambda poses: leader.command(poses["leader"]),
+                               seed)
+
+
+def follower_observer(cfg: Config, robot: str, seed: int,
+                      slot: tuple[float, float] | None = None) -> ObservingController:
+    """A follower's APF controller behind its simulated link; ``slot`` for one that
+    joins by hand, else the config's (or a scheduled join's) slot."""
+    follower = (FollowerController.for_robot(cfg, robot) if slot is None
+                else FollowerController(cfg, robot, *slot))
+    return ObservingController(cfg, robot, follower.command, seed)
 
 
 def link_for(cfg: Config, name: str, seed: int) -> FaultyLink:

@@ -13,9 +13,8 @@ from collections.abc import Callable
 from swarm.bus.codec import cmd_msg, decode
 from swarm.bus.session import publisher
 from swarm.config import Config
-from swarm.model.controllers import FollowerController, make_leader
 from swarm.model.kinematics import Pose
-from swarm.model.runtime import ObservingController
+from swarm.model.runtime import ObservingController, follower_observer, leader_observer
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Node, NodeStopped
 
 
@@ -68,18 +67,11 @@ def control_loop(node: Node, controller: ObservingController,
 
 
 def run_leader(node: Node, cfg: Config, seed: int) -> None:
-    leader = make_leader(cfg, fetch_plan(node))
-    control_loop(node, ObservingController(
-        cfg, "leader", lambda poses: leader.command(poses["leader"]), seed))
+    control_loop(node, leader_observer(cfg, fetch_plan(node), seed))
 
 
 def run_follower(node: Node, cfg: Config, seed: int,
                  slot: tuple[float, float] | None = None,
                  before_loop: Callable[[], None] | None = None) -> None:
     """A follower of the config, of a scheduled join, or (``slot``) one joining by hand."""
-    if slot is None:
-        follower = FollowerController.for_robot(cfg, node.robot)
-    else:
-        follower = FollowerController(cfg, node.robot, *slot)
-    control_loop(node, ObservingController(cfg, node.robot, follower.command, seed),
-                 before_loop)
+    control_loop(node, follower_observer(cfg, node.robot, seed, slot), before_loop)
