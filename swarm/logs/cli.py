@@ -51,7 +51,10 @@ def run_log(args: argparse.Namespace, console: Console) -> int:
         return cat(path, args.topic, args.start, args.end, args.format)
     if args.log_command == "plot":
         from swarm.logs.plot import plot_run
-        out, robots = plot_run(path, args.out)
+        try:
+            out, robots = plot_run(path, args.out)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
         console.print(f"wrote {out} ({', '.join(robots)})")
         return 0
     if args.log_command == "recover":

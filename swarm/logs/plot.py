@@ -10,65 +10,43 @@ pose; follower: |‖p_L − p_i‖ − d_i| and the wrapped φ error).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from swarm.config import parse_config
+from swarm.config import Config
 from swarm.logs.reader import RunLog
-from swarm.model.formation import follower_errors, leader_errors
+from swarm.results import robot_errors
 
 
 @dataclass
 class RunSeries:
     name: str
-    times: list[float] = field(default_factory=list)
     poses: dict[str, list[tuple[float, float, float, float]]] = field(default_factory=dict)
+    errors: dict[str, list[tuple[float, float, float]]] = field(default_factory=dict)
     path: list[list[float]] = field(default_factory=list)
-    slots: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
-def load_series(log: RunLog):
-    meta = log.metadata()
-    cfg = parse_config(tomllib.loads(meta["config"]["toml"]), f"{log.path} (config metadata)")
+def load_series(log: RunLog) -> tuple[Config, RunSeries]:
+    """Every robot's (t, x, y, θ) and (t, distance error, angle error) from the clock."""
+    cfg = log.config()
+    if cfg is None:
+        raise ValueError(f"{log.path}: no config in the log's metadata")
     series = RunSeries(cfg.name)
-    series.slots = {r: s for r in cfg.follower_ids if (s := cfg.slot_of(r)) is not None}
+    slots = log.slots(cfg)
     clock = log.topic("clock")
     for m in log.messages([clock] if clock else []):
-        msg = m.msg
-        series.times.append(float(msg["t"]))
-        for r, p in msg["poses"].items():
-            series.poses.setdefault(r, []).append((float(msg["t"]), p[0], p[1], p[2]))
+        t = float(m.msg["t"])
+        poses = {r: (p[0], p[1], p[2]) for r, p in m.msg["poses"].items()}
+        for r, p in poses.items():
+            series.poses.setdefault(r, []).append((t, *p))
+        for r, (d, a) in robot_errors(cfg, poses, slots).items():
+            series.errors.setdefault(r, []).append((t, d, a))
     path = log.last("path/leader")
     if path is not None:
         series.path = path.msg["points"]
-    join_topic = log.topic("event/join")
-    for m in log.messages([join_topic] if join_topic else []):
-        series.slots[m.msg["robot"]] = (float(m.msg["d"]), float(m.msg["phi"]))
     return cfg, series
-
-
-def error_series(cfg, series: RunSeries) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Per robot: (times, distance errors, angle errors)."""
-    leader = {p[0]: p[1:] for p in series.poses.get("leader", [])}
-    goal = tuple(cfg.leader.goal)
-    out = {}
-    for robot, track in series.poses.items():
-        ts, de, ae = [], [], []
-        for t, x, y, th in track:
-            if robot == "leader":
-                d, a = leader_errors((x, y, th), goal)
-            else:
-                if t not in leader or robot not in series.slots:
-                    continue
-                d, a = follower_errors(leader[t], (x, y, th), *series.slots[robot])
-            ts.append(t)
-            de.append(d)
-            ae.append(a)
-        out[robot] = (np.array(ts), np.array(de), np.array(ae))
-    return out
 
 
 def _colour(robot: str, index: int, n: int):
@@ -90,7 +68,6 @@ def plot_run(path: str | Path, out: str | Path | None = None) -> tuple[Path, lis
     out = Path(out) if out else path.with_suffix(".png")
     with RunLog(path) as log:
         cfg, series = load_series(log)
-    errors = error_series(cfg, series)
     robots = sorted(series.poses, key=lambda r: (r != "leader", r))
     fig, (ax_map, ax_d, ax_a) = plt.subplots(1, 3, figsize=(17, 5.2),
                                              gridspec_kw={"width_ratios": [1.25, 1, 1]})
@@ -110,7 +87,8 @@ def plot_run(path: str | Path, out: str | Path | None = None) -> tuple[Path, lis
         ax_map.annotate("", xy=(x0 + 0.5 * math.cos(th0), y0 + 0.5 * math.sin(th0)),
                         xytext=(x0, y0), arrowprops={"arrowstyle": "->", "color": colour})
         ax_map.plot([track[-1, 1]], [track[-1, 2]], "o", color=colour, ms=5, zorder=4)
-        t, d, a = errors.get(robot, ([], [], []))
+        t, d, a = (np.array(series.errors[robot]).T if series.errors.get(robot)
+                   else ([], [], []))
         ax_d.plot(t, d, color=colour, lw=1.3, label=robot)
         ax_a.plot(t, a, color=colour, lw=1.3, label=robot)
         drawn.append(robot)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import fnmatch
 import json
+import tomllib
 from collections import Counter
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 from swarm.bus.codec import CodecError, decode
+from swarm.config import Config, parse_config
 
 
 @dataclass(frozen=True)
@@ -210,6 +212,21 @@ class RunLog:
             if c.topic.endswith("/" + suffix) and c.topic.startswith("swarm/"):
                 return c.topic
         return None
+
+    def config(self) -> Config | None:
+        """The run's effective config, from the log's metadata (None if it has none)."""
+        meta = self.metadata()
+        if "config" not in meta:
+            return None
+        return parse_config(tomllib.loads(meta["config"]["toml"]), f"{self.path} (metadata)")
+
+    def slots(self, cfg: Config) -> dict[str, tuple[float, float]]:
+        """Every follower's (d, φ): the config's, then those of robots that joined."""
+        slots = {r: s for r in cfg.follower_ids if (s := cfg.slot_of(r)) is not None}
+        join = self.topic("event/join")
+        for m in self.messages([join] if join else []):
+            slots[m.msg["robot"]] = (float(m.msg["d"]), float(m.msg["phi"]))
+        return slots
 
     def last(self, suffix: str) -> LogMessage | None:
         topic = self.topic(suffix)

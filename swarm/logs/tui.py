@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from pathlib import Path
 from typing import ClassVar
 
@@ -24,9 +23,8 @@ from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.widgets import DataTable, Footer, Header, Static
 
-from swarm.config import parse_config
 from swarm.logs.reader import RunLog, decode_payload
-from swarm.model.formation import follower_errors, leader_errors
+from swarm.results import robot_errors
 
 HELP = ("←/→ 0.5 s · shift+←/→ 5 s · home/end · space play/pause · +/− speed · "
         "↑/↓ channel · q quit")
@@ -79,10 +77,7 @@ class LogViewer(App):
         self.playing = False
         self.speed = 1.0
         self.topic = ""
-        meta = self.log_file.metadata()
-        self.cfg = None
-        if "config" in meta:
-            self.cfg = parse_config(tomllib.loads(meta["config"]["toml"]), str(self.path))
+        self.cfg = self.log_file.config()
         self.clock_topic = self.log_file.topic("clock")
         self.curves: dict[str, list[float]] = {}
         self.title = f"swarm log view · {self.path.name}"
@@ -231,24 +226,16 @@ class LogViewer(App):
         if self.cfg is None or self.clock_topic is None:
             return
         curves: dict[str, list[float]] = {}
-        slots = {r: s for r in self.cfg.follower_ids if (s := self.cfg.slot_of(r))}
         with RunLog(self.path) as log:
-            join = log.topic("event/join")
-            for m in log.messages([join] if join else []):
-                slots[m.msg["robot"]] = (float(m.msg["d"]), float(m.msg["phi"]))
+            slots = log.slots(self.cfg)
             for k in range(samples):
                 ns = self.start_ns + (self.end_ns - self.start_ns) * k // max(samples - 1, 1)
                 m = log.at(self.clock_topic, ns)
-                poses = {} if m is None else m.msg["poses"]
-                leader = poses.get("leader")
-                for robot, p in poses.items():
-                    if robot == "leader":
-                        err = leader_errors(tuple(p), tuple(self.cfg.leader.goal))[0]
-                    elif leader is not None and robot in slots:
-                        err = follower_errors(tuple(leader), tuple(p), *slots[robot])[0]
-                    else:
-                        continue
-                    curves.setdefault(robot, []).append(err)
+                poses = {} if m is None else {r: tuple(p) for r, p in m.msg["poses"].items()}
+                if "leader" not in poses:
+                    continue
+                for robot, (dist, _angle) in robot_errors(self.cfg, poses, slots).items():
+                    curves.setdefault(robot, []).append(dist)
         self.call_from_thread(self._curves_ready, curves)
 
     def _curves_ready(self, curves: dict[str, list[float]]) -> None:
