@@ -47,6 +47,18 @@ def sparkline(values: list[float], width: int, cursor: float | None) -> Text:
     return text
 
 
+class SizedView(Static):
+    """A view drawn to its own size: drawn again whenever layout gives it a new one
+    (a first draw can come before layout, at size 0)."""
+
+    def __init__(self, redraw: str, **kwargs: object) -> None:
+        super().__init__(**kwargs)  # type: ignore[arg-type]
+        self._redraw = redraw
+
+    def on_resize(self) -> None:
+        getattr(self.app, self._redraw)()
+
+
 class LogViewer(App):
     CSS = """
     #channels { width: 46; }
@@ -90,8 +102,8 @@ class LogViewer(App):
         with Horizontal():
             yield DataTable(id="channels", cursor_type="row", zebra_stripes=True)
             with Vertical():
-                yield Static(id="map")
-                yield Static(id="errors")
+                yield SizedView("refresh_map", id="map")
+                yield SizedView("refresh_errors", id="errors")
                 yield Static(id="inspector")
         yield Footer()
 
