@@ -1,0 +1,66 @@
+"""The behaviour fixture: digests of the in-process runs' message streams.
+
+``tests/fixtures/streams.json`` was recorded from main before the layering
+refactor (issue 13) and must not change unless behaviour is meant to change:
+for each case, the SHA-256 of every message the run puts on the bus (key leaf
+and payload bytes, in order) and of the pose stream alone (``pose/*`` and
+``clock``). Regenerate deliberately with ``python -m tests.unit.streams``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+FIXTURE = ROOT / "tests" / "fixtures" / "streams.json"
+
+SCHEDULED_JOIN = """
+[[events]]
+at = 12.0
+join = { id = "late", start = [-2.5, 3.5, 0.0], d = 2.5, phi = -0.5236 }
+"""
+
+#: (case name, config file, fault overrides, extra TOML appended)
+CASES: list[tuple[str, str, dict[str, float], str]] = [
+    *[(f"exp{i}", f"exp{i}", {}, "") for i in range(1, 8)],
+    ("exp7-faults", "exp7", {"latency": 0.1, "jitter": 0.02, "dropout": 0.2, "seed": 3}, ""),
+    ("exp3-scheduled-join", "exp3", {}, SCHEDULED_JOIN),
+]
+
+
+def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[str, object]:
+    """Run one case in-process and digest what it would put on the bus."""
+    import tomllib
+
+    from swarm.config import parse_config, with_fault_overrides
+    from swarm.inprocess import run_in_process
+
+    path = ROOT / "configs" / f"{config}.toml"
+    cfg = parse_config(tomllib.loads(path.read_text() + extra), str(path))
+    cfg = cfg.model_copy(update={"name": config})
+    cfg = with_fault_overrides(cfg, **overrides)  # type: ignore[arg-type]
+    everything, poses = hashlib.sha256(), hashlib.sha256()
+    count = [0]
+
+    def sink(leaf: str, _t: float, data: bytes) -> None:
+        count[0] += 1
+        for h in (everything, poses) if leaf == "clock" or leaf.startswith("pose/") \
+                else (everything,):
+            h.update(leaf.encode() + b"\0" + len(data).to_bytes(4, "little") + data)
+
+    outcome = run_in_process(cfg, record=False, sink=sink)
+    return {"ticks": outcome.ticks, "messages": count[0], "completed": outcome.completed,
+            "all_sha256": everything.hexdigest(), "poses_sha256": poses.hexdigest()}
+
+
+def record() -> None:
+    data = {name: case_streams(cfg, ov, extra) for name, cfg, ov, extra in CASES}
+    FIXTURE.write_text(json.dumps(data, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    record()
+    sys.stdout.write(FIXTURE.read_text())
