@@ -16,8 +16,10 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from swarm.model.apf import ApfParams
-from swarm.model.faults import Burst, LinkSpec
+from swarm.model.faults import Burst, FaultPlan, LinkOverride, LinkSpec
 from swarm.model.gotopose import GoToPoseGains, eq15_violations
+from swarm.model.kinematics import Pose as Pose3
+from swarm.model.scenario import FollowerSpec, MapSpec, Scenario, ScheduledJoin, Slot
 
 Num = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 Pos = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
@@ -188,21 +190,9 @@ class Config(_Section):
     def scheduled_join_ids(self) -> list[str]:
         return [e.join.id for e in self.events]
 
-    def join_tick(self, event: EventSection) -> int:
-        return round(event.at / self.sim.dt)
-
-    def slot_of(self, robot: str) -> tuple[float, float] | None:
-        """(d, φ) of a follower given in the config or joining by a scheduled event."""
-        for rid, f in zip(self.follower_ids, self.followers, strict=True):
-            if rid == robot:
-                return f.d, f.phi
-        for e in self.events:
-            if e.join.id == robot:
-                return e.join.d, e.join.phi
-        return None
-
     @property
     def bounds(self) -> list[float]:
+        """[xmin, ymin, xmax, ymax] (m): world.bounds, or every point given plus a margin."""
         if self.world.bounds is not None:
             return list(self.world.bounds)
         pts = [self.leader.start[:2], self.leader.goal[:2]]
@@ -214,47 +204,49 @@ class Config(_Section):
 
     @property
     def inflation(self) -> float:
+        """The planner's inflation (m): planner.inflation_m, else the robot radius."""
         p = self.planner.inflation_m
         return self.world.robot_radius if p is None else p
 
-    def gains(self) -> GoToPoseGains:
-        ld = self.leader
-        return GoToPoseGains(ld.k_rho, ld.k_alpha, ld.k_beta, ld.v_max, ld.omega_max,
-                             ld.waypoint_radius_m, ld.goal_tolerance_m, ld.goal_tolerance_rad,
-                             ld.allow_reverse, ld.final_approach_m)
 
-    def link_spec(self, link: str) -> LinkSpec:
-        """The fault model of a link: [faults], then its group, then the link itself.
+def _pose(values: list[float]) -> Pose3:
+    return (values[0], values[1], values[2])
 
-        Links: ``world->leader``, ``leader->world``, ``world->ID``, ``ID->world``
-        for follower ID; groups: ``world->followers``, ``followers->world``.
-        """
-        f = self.faults
-        values: dict[str, Any] = {"latency_s": f.latency_s, "jitter_s": f.jitter_s,
-                                  "jitter": f.jitter, "dropout": f.dropout,
-                                  "burst": f.burst, "reorder": f.reorder,
-                                  "after_s": 0.0, "until_s": math.inf}
-        src, _, dst = link.partition("->")
-        group = None
-        if dst not in ("world", "leader"):
-            group = "world->followers"
-        elif src not in ("world", "leader"):
-            group = "followers->world"
-        for key in (group, link):
-            override = f.links.get(key) if key else None
-            if override is not None:
-                values.update({k: v for k, v in override.model_dump().items()
-                               if v is not None and k != "burst"})
-                if override.burst is not None:
-                    values["burst"] = override.burst
-        burst = values.pop("burst")
-        return LinkSpec(**values, burst=None if burst is None else Burst(**burst.model_dump()))
 
-    def apf_params(self) -> ApfParams:
-        a = self.apf
-        return ApfParams(a.k_att, a.k_rep, a.eps0_obstacle_m, a.eps0_robot_m, a.v_max,
-                         a.omega_max, a.heading_gain, a.stop_tolerance_m, a.speed_alignment,
-                         a.align_heading, a.align_tolerance_rad, a.swirl)
+def _burst(b: BurstSection | None) -> Burst | None:
+    return None if b is None else Burst(b.p, b.r, b.loss_good, b.loss_bad)
+
+
+def fault_plan(f: FaultsSection) -> FaultPlan:
+    """The model's fault plan of a ``[faults]`` section (run-wide, groups, links)."""
+    base = LinkSpec(f.latency_s, f.jitter_s, f.jitter, f.dropout, _burst(f.burst), f.reorder)
+    overrides = {
+        name: LinkOverride(o.latency_s, o.jitter_s, o.jitter, o.dropout, _burst(o.burst),
+                           o.reorder, o.after_s, o.until_s)
+        for name, o in f.links.items()}
+    return FaultPlan(base, overrides, f.staleness_s)
+
+
+def to_scenario(cfg: Config) -> Scenario:
+    """The model's view of a validated config: every value it needs, nothing else."""
+    ld, a, w = cfg.leader, cfg.apf, cfg.world
+    gains = GoToPoseGains(ld.k_rho, ld.k_alpha, ld.k_beta, ld.v_max, ld.omega_max,
+                          ld.waypoint_radius_m, ld.goal_tolerance_m, ld.goal_tolerance_rad,
+                          ld.allow_reverse, ld.final_approach_m)
+    apf = ApfParams(a.k_att, a.k_rep, a.eps0_obstacle_m, a.eps0_robot_m, a.v_max,
+                    a.omega_max, a.heading_gain, a.stop_tolerance_m, a.speed_alignment,
+                    a.align_heading, a.align_tolerance_rad, a.swirl, a.guidance)
+    b = cfg.bounds
+    world_map = MapSpec(tuple((o[0], o[1]) for o in w.obstacles), (b[0], b[1], b[2], b[3]),
+                        w.robot_radius, cfg.inflation, cfg.planner.connectivity)
+    followers = tuple(FollowerSpec(rid, _pose(f.start), Slot(f.d, f.phi))
+                      for rid, f in zip(cfg.follower_ids, cfg.followers, strict=True))
+    joins = tuple(ScheduledJoin(round(e.at / cfg.sim.dt),
+                                FollowerSpec(e.join.id, _pose(e.join.start),
+                                             Slot(e.join.d, e.join.phi)))
+                  for e in cfg.events)
+    return Scenario(cfg.sim.dt, cfg.sim.max_time_s, world_map, _pose(ld.start), _pose(ld.goal),
+                    gains, apf, followers, joins, fault_plan(cfg.faults))
 
 
 def _format_loc(loc: tuple[Any, ...]) -> str:

@@ -14,9 +14,10 @@ from rich.progress import track
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from swarm.config import load_config  # noqa: E402
-from swarm.inprocess import run_in_process  # noqa: E402
-from swarm.results import ACCURACY_M, ACCURACY_RAD, paper_errors, robot_errors  # noqa: E402
+from swarm.config import load_config, to_scenario  # noqa: E402
+from swarm.run.inprocess import run_in_process  # noqa: E402
+from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD, errors_of  # noqa: E402
+from swarm.run.report import paper_errors  # noqa: E402
 
 
 def figures() -> list[str]:
@@ -43,9 +44,9 @@ def main() -> int:
     for i in track(range(1, 8), description="running exp1..exp7"):
         path = ROOT / "configs" / f"exp{i}.toml"
         cfg = load_config(path)
-        out = run_in_process(cfg, record=False)
-        ours = robot_errors(cfg, out.world.poses)
-        paper = paper_errors(cfg) or {}
+        out = run_in_process(to_scenario(cfg), cfg.sim.seed, keep_trajectory=False)
+        ours = errors_of(to_scenario(cfg), out.world.poses)
+        paper = paper_errors(cfg, to_scenario(cfg)) or {}
         for rid, (d, a) in ours.items():
             pd, pa = paper.get(rid, (float("nan"), float("nan")))
             rows.append((cfg.name, rid, out.sim_time_s, cfg.paper.duration_s, d, a, pd, pa,

@@ -51,3 +51,13 @@ def cmd_msg(tick: int, t: float, v: float, omega: float,
 def clock_msg(tick: int, t: float, poses: dict[str, tuple[float, float, float]]) -> bytes:
     """Tick k, t_k and every robot's pose of tick k: one message per controller per tick."""
     return encode({"tick": tick, "t": t, "poses": {r: list(p) for r, p in poses.items()}})
+
+
+def event_msg(t: float, tick: int, body: dict[str, Any]) -> bytes:
+    """An event of tick ``tick`` (sim time ``t`` s): ``event/<kind>``."""
+    return encode({"t": t, "tick": tick, **body})
+
+
+def path_msg(robot: str, points: list[tuple[float, float]]) -> bytes:
+    """A planned path: waypoints (x m, y m) from start to goal, ``path/<robot>``."""
+    return encode({"t": 0.0, "robot": robot, "points": [list(p) for p in points]})

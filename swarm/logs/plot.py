@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from swarm.config import Config
-from swarm.logs.reader import RunLog
-from swarm.results import robot_errors
+from swarm.logs.reader import RunLog, leader_goal
+from swarm.model.formation import robot_errors
 
 
 @dataclass
@@ -34,14 +34,14 @@ def load_series(log: RunLog) -> tuple[Config, RunSeries]:
     if cfg is None:
         raise ValueError(f"{log.path}: no config in the log's metadata")
     series = RunSeries(cfg.name)
-    slots = log.slots(cfg)
+    slots, goal = log.slots(cfg), leader_goal(cfg)
     clock = log.topic("clock")
     for m in log.messages([clock] if clock else []):
         t = float(m.msg["t"])
         poses = {r: (p[0], p[1], p[2]) for r, p in m.msg["poses"].items()}
         for r, p in poses.items():
             series.poses.setdefault(r, []).append((t, *p))
-        for r, (d, a) in robot_errors(cfg, poses, slots).items():
+        for r, (d, a) in robot_errors(goal, poses, slots).items():
             series.errors.setdefault(r, []).append((t, d, a))
     path = log.last("path/leader")
     if path is not None:
@@ -117,3 +117,4 @@ def plot_run(path: str | Path, out: str | Path | None = None) -> tuple[Path, lis
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out, drawn
+

@@ -24,7 +24,7 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 from swarm.bus.codec import CodecError, decode
-from swarm.config import Config, parse_config
+from swarm.config import Config, parse_config, to_scenario
 
 
 @dataclass(frozen=True)
@@ -222,7 +222,7 @@ class RunLog:
 
     def slots(self, cfg: Config) -> dict[str, tuple[float, float]]:
         """Every follower's (d, φ): the config's, then those of robots that joined."""
-        slots = {r: s for r in cfg.follower_ids if (s := cfg.slot_of(r)) is not None}
+        slots = {f.id: (f.slot.d, f.slot.phi) for f in to_scenario(cfg).followers}
         join = self.topic("event/join")
         for m in self.messages([join] if join else []):
             slots[m.msg["robot"]] = (float(m.msg["d"]), float(m.msg["phi"]))
@@ -256,3 +256,8 @@ def iter_messages(path: str | Path) -> Iterator[LogMessage]:
 def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
     with RunLog(path) as log:
         return log.metadata()
+
+
+def leader_goal(cfg: Config) -> tuple[float, float, float]:
+    """The leader's goal pose (x m, y m, θ rad) of a log's config."""
+    return to_scenario(cfg).leader_goal

@@ -23,8 +23,8 @@ from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.widgets import DataTable, Footer, Header, Static
 
-from swarm.logs.reader import RunLog, decode_payload
-from swarm.results import robot_errors
+from swarm.logs.reader import RunLog, decode_payload, leader_goal
+from swarm.model.formation import robot_errors
 
 HELP = ("←/→ 0.5 s · shift+←/→ 5 s · home/end · space play/pause · +/− speed · "
         "↑/↓ channel · q quit")
@@ -239,14 +239,14 @@ class LogViewer(App):
             return
         curves: dict[str, list[float]] = {}
         with RunLog(self.path) as log:
-            slots = log.slots(self.cfg)
+            slots, goal = log.slots(self.cfg), leader_goal(self.cfg)
             for k in range(samples):
                 ns = self.start_ns + (self.end_ns - self.start_ns) * k // max(samples - 1, 1)
                 m = log.at(self.clock_topic, ns)
                 poses = {} if m is None else {r: tuple(p) for r, p in m.msg["poses"].items()}
                 if "leader" not in poses:
                     continue
-                for robot, (dist, _angle) in robot_errors(self.cfg, poses, slots).items():
+                for robot, (dist, _angle) in robot_errors(goal, poses, slots).items():
                     curves.setdefault(robot, []).append(dist)
         self.call_from_thread(self._curves_ready, curves)
 
@@ -256,3 +256,4 @@ class LogViewer(App):
 
     def on_unmount(self) -> None:
         self.log_file.close()
+

@@ -101,17 +101,14 @@ class Recording:
     """
 
     def __init__(self, writer: RunLogWriter, config_text: str, scene_every: int = 10) -> None:
-        from swarm.config import parse_config
+        from swarm.config import parse_config, to_scenario
 
         self.writer = writer
         cfg = parse_config(tomllib.loads(config_text), "the run's config")
         self.obstacles = [list(o) for o in cfg.world.obstacles]
         self.radius = cfg.world.robot_radius
-        self.slots: dict[str, tuple[float, float]] = {}
-        for rid in cfg.follower_ids:
-            slot = cfg.slot_of(rid)
-            if slot is not None:
-                self.slots[rid] = slot
+        self.slots: dict[str, tuple[float, float]] = {
+            f.id: (f.slot.d, f.slot.phi) for f in to_scenario(cfg).followers}
         self.scene_every = scene_every
 
     def record(self, topic: str, data: bytes) -> dict[str, Any] | None:

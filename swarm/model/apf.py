@@ -45,6 +45,15 @@ from swarm.model.obstacles import NearPoint, ObstacleIndex
 
 @dataclass(frozen=True)
 class ApfParams:
+    """Algorithm 1's parameters and our documented switches (configs/README.md).
+
+    ``k_att`` (s⁻¹, eq. 18), ``k_rep`` (m³/s, eq. 20), influence distances
+    ``eps0_obstacle``/``eps0_robot`` (m), limits ``v_max`` (m/s) and
+    ``omega_max`` (rad/s), ``heading_gain`` (s⁻¹), ``stop_tolerance`` (m, δ of
+    line 1), ``align_tolerance_rad``, ``swirl`` (dimensionless), ``guidance``:
+    ``"line_of_sight"`` or ``"none"`` (Algorithm 1 as printed).
+    """
+
     k_att: float
     k_rep: float
     eps0_obstacle: float
@@ -57,6 +66,7 @@ class ApfParams:
     align_heading: bool = True
     align_tolerance_rad: float = 0.02
     swirl: float = 1.0
+    guidance: str = "line_of_sight"
 
 
 def _repulsion(x: float, y: float, near: Sequence[NearPoint], eps0: float, k_rep: float,

@@ -1,4 +1,4 @@
-"""Per-robot controllers built from a config: the leader and each follower.
+"""Per-robot controllers of a scenario: the leader and each follower.
 
 A controller sees only what a process on the bus sees: the poses of tick k
 (its own and the others'), and returns the command for tick k.
@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
-from swarm.config import Config
 from swarm.model.apf import apf_command, choose_swirl_sign
 from swarm.model.formation import formation_slot
 from swarm.model.gotopose import LeaderController
@@ -17,52 +16,57 @@ from swarm.model.grid import OccupancyGrid, plan_path
 from swarm.model.guidance import LineOfSightGuide
 from swarm.model.kinematics import Pose
 from swarm.model.obstacles import ObstacleIndex
+from swarm.model.scenario import MapSpec, Scenario, Slot
 
+#: (v m/s, ω rad/s)
 Command = tuple[float, float]
 
 
-def plan_for(cfg: Config) -> list[tuple[float, float]]:
-    """The A* waypoints from the leader's start to its goal (the planner's job)."""
-    grid = OccupancyGrid.from_bounds(cfg.bounds, cfg.world.obstacles, cfg.inflation)
-    return plan_path(grid, cfg.leader.start[:2], cfg.leader.goal[:2], cfg.planner.connectivity)
+def occupancy_grid(m: MapSpec) -> OccupancyGrid:
+    """The planner's grid of a map: its bounds, cells inflated by ``inflation_m``."""
+    return OccupancyGrid.from_bounds(m.bounds, m.obstacles, m.inflation_m)
 
 
-def make_leader(cfg: Config, waypoints: Sequence[Sequence[float]]) -> LeaderController:
-    return LeaderController(waypoints, cfg.leader.goal[2], cfg.gains())
+def plan_for(sc: Scenario) -> list[tuple[float, float]]:
+    """The A* waypoints (m) from the leader's start to its goal (the planner's job)."""
+    return plan_path(occupancy_grid(sc.map), sc.leader_start[:2], sc.leader_goal[:2],
+                     sc.map.connectivity)
+
+
+def make_leader(sc: Scenario, waypoints: Sequence[Sequence[float]]) -> LeaderController:
+    """The leader's go-to-pose controller (eqs. 4, 12, 15) along ``waypoints`` (m)."""
+    return LeaderController(waypoints, sc.leader_goal[2], sc.gains)
 
 
 class FollowerController:
-    """Algorithm 1 for one follower, given everybody's poses of the tick."""
+    """Algorithm 1 for one follower with slot ``slot``, given everybody's poses of the tick."""
 
-    def __init__(self, cfg: Config, robot_id: str, d: float, phi: float) -> None:
+    def __init__(self, sc: Scenario, robot_id: str, slot: Slot) -> None:
         self.robot_id = robot_id
-        self.d = d
-        self.phi = phi
-        self.params = cfg.apf_params()
-        self.obstacles = ObstacleIndex(cfg.world.obstacles)
+        self.d = slot.d
+        self.phi = slot.phi
+        self.params = sc.apf
+        self.obstacles = ObstacleIndex(sc.map.obstacles)
         self.swirl_sign: float | None = None  # kept while any obstacle is within ε0
         self.guide: LineOfSightGuide | None = None
-        if cfg.apf.guidance == "line_of_sight" and len(self.obstacles):
-            grid = OccupancyGrid.from_bounds(cfg.bounds, cfg.world.obstacles, cfg.inflation)
-            self.guide = LineOfSightGuide(grid, self.obstacles, cfg.world.robot_radius)
+        if sc.apf.guidance == "line_of_sight" and len(self.obstacles):
+            self.guide = LineOfSightGuide(occupancy_grid(sc.map), self.obstacles,
+                                          sc.map.robot_radius_m)
 
     @classmethod
-    def from_config(cls, cfg: Config, index: int) -> FollowerController:
-        f = cfg.followers[index]
-        return cls(cfg, cfg.follower_ids[index], f.d, f.phi)
-
-    @classmethod
-    def for_robot(cls, cfg: Config, robot: str) -> FollowerController:
-        """The controller of a follower of the config or of a scheduled join."""
-        slot = cfg.slot_of(robot)
+    def for_robot(cls, sc: Scenario, robot: str) -> FollowerController:
+        """The controller of a follower of the scenario or of a scheduled join."""
+        slot = sc.slot_of(robot)
         if slot is None:
-            raise KeyError(f"{robot!r} is no follower of this config")
-        return cls(cfg, robot, *slot)
+            raise KeyError(f"{robot!r} is no follower of this scenario")
+        return cls(sc, robot, slot)
 
     def slot(self, leader: Pose) -> tuple[float, float]:
+        """Where this follower should be (x m, y m) for the leader's pose."""
         return formation_slot(leader, self.d, self.phi)
 
     def command(self, poses: Mapping[str, Pose]) -> Command:
+        """The (v, ω) of this tick from every robot's pose (Algorithm 1)."""
         me = poses[self.robot_id]
         others = [p for rid, p in poses.items() if rid != self.robot_id]
         leader = poses["leader"]

@@ -22,10 +22,12 @@ and decides what the *simulated* receiver sees and when.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import struct
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -57,7 +59,61 @@ class LinkSpec:
                 and self.burst is None)
 
     def active(self, t: float) -> bool:
+        """Whether the faults act on a message sent at sim time ``t`` (s)."""
         return self.after_s <= t < self.until_s
+
+
+@dataclass(frozen=True)
+class LinkOverride:
+    """A link's or a group's departures from the run-wide :class:`LinkSpec`.
+
+    A field left ``None`` keeps the value of the level below (run-wide, then group).
+    Units as in :class:`LinkSpec`.
+    """
+
+    latency_s: float | None = None
+    jitter_s: float | None = None
+    jitter: str | None = None
+    dropout: float | None = None
+    burst: Burst | None = None
+    reorder: bool | None = None
+    after_s: float | None = None
+    until_s: float | None = None
+
+
+#: The links world talks over, and the groups a config may fault at once.
+FOLLOWER_GROUPS = ("world->followers", "followers->world")
+
+
+@dataclass(frozen=True)
+class FaultPlan:
+    """Every link's fault model: run-wide, then per group, then per link.
+
+    Links: ``world->leader``, ``leader->world``, ``world->ID``, ``ID->world``
+    for follower ID; groups: ``world->followers``, ``followers->world``.
+    ``staleness_s``: how long world holds a command before it stops the robot (s).
+    """
+
+    base: LinkSpec = LinkSpec()
+    overrides: Mapping[str, LinkOverride] = field(default_factory=dict)
+    staleness_s: float = 1.0
+
+    def link(self, name: str) -> LinkSpec:
+        """The fault model of link ``name`` (e.g. ``world->f1``)."""
+        src, _, dst = name.partition("->")
+        group = None
+        if dst not in ("world", "leader"):
+            group = FOLLOWER_GROUPS[0]
+        elif src not in ("world", "leader"):
+            group = FOLLOWER_GROUPS[1]
+        spec = self.base
+        for key in (group, name):
+            override = self.overrides.get(key) if key else None
+            if override is not None:
+                spec = dataclasses.replace(spec, **{
+                    f.name: getattr(override, f.name) for f in dataclasses.fields(override)
+                    if getattr(override, f.name) is not None})
+        return spec
 
 
 def uniforms(seed: int, link: str, seq: int) -> tuple[float, float, float, float]:

@@ -13,11 +13,13 @@ difference between θ_L − atan2(y_L − y_i, x_L − x_i) and φ_i.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 from swarm.model.kinematics import Pose, wrap_angle
 
 
 def formation_slot(leader: Pose, d: float, phi: float) -> tuple[float, float]:
+    """The slot (x m, y m) of a follower ``d`` m and ``phi`` rad behind the leader."""
     angle = leader[2] - phi
     return leader[0] - d * math.cos(angle), leader[1] - d * math.sin(angle)
 
@@ -34,3 +36,16 @@ def leader_errors(leader: Pose, goal: Pose) -> tuple[float, float]:
     """(distance m, wrapped heading error rad) from the leader to its goal pose."""
     return (math.hypot(goal[0] - leader[0], goal[1] - leader[1]),
             abs(wrap_angle(goal[2] - leader[2])))
+
+
+def robot_errors(goal: Pose, poses: Mapping[str, Pose],
+                 slots: Mapping[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
+    """The paper's (distance m, angle rad) errors of the leader and of every
+    follower of ``poses`` that has a slot (d m, φ rad) in ``slots``."""
+    leader = poses["leader"]
+    out = {"leader": leader_errors(leader, goal)}
+    for rid, pose in poses.items():
+        slot = slots.get(rid)
+        if rid != "leader" and slot is not None:
+            out[rid] = follower_errors(leader, pose, slot[0], slot[1])
+    return out

@@ -1,9 +1,16 @@
-"""One tick of the lockstep, shared by the world node and the in-process run.
+"""The lockstep, shared by the world node and the in-process run.
 
-Holds world's truth (:class:`World`), world's side of the command links
-(:class:`WorldInput`), the robots that are parked (their controller is gone:
-they hold still and stay obstacles for the others), the joins scheduled in the
-config, and the rule for when a run is over.
+:class:`Lockstep` holds world's truth (:class:`World`), world's side of the
+command links (:class:`WorldInput`), the robots that are parked (their
+controller is gone: they hold still and stay obstacles for the others), the
+joins scheduled in the scenario, and the rule for when a run is over.
+
+:func:`run_lockstep` is the one tick sequence. Tick k: add the robots joining
+now and check collisions (events), publish the poses and the clock of tick k,
+end the run if it is over, else collect the commands for tick k, apply what the
+simulated network delivered and integrate eq. (1) to k + 1. How poses go out
+and commands come in is the caller's (:class:`TickIO`): the bus for the world
+node, direct calls for the in-process run.
 """
 
 from __future__ import annotations
@@ -11,22 +18,35 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
-from swarm.config import Config
+from swarm.model.controllers import Command
 from swarm.model.kinematics import Pose
-from swarm.model.runtime import Command, WorldInput
-from swarm.model.world import Slot, World
+from swarm.model.runtime import WorldInput
+from swarm.model.scenario import FollowerSpec, Scenario, Slot
+from swarm.model.world import World
+
+#: An event of the run: its kind (``join``, ``collision``, ...) and its body.
+Event = tuple[str, dict[str, Any]]
 
 
 @dataclass
 class Ending:
+    """How a run ended: converged (``completed``) or not, and why."""
+
     completed: bool
     reason: str
 
 
 @dataclass
 class Lockstep:
-    cfg: Config
+    """World's side of the lockstep for scenario ``scenario`` and run seed ``seed``.
+
+    ``hold_open_s``: the run does not end before this simulated time (s), so
+    that followers can join by hand.
+    """
+
+    scenario: Scenario
     seed: int
     world: World = field(init=False)
     input: WorldInput = field(init=False)
@@ -37,24 +57,25 @@ class Lockstep:
     _pending: list[tuple[str, Pose, Slot]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self.world = World.from_config(self.cfg)
-        self.input = WorldInput(self.cfg, list(self.world.poses), self.seed)
-        self.max_ticks = round(self.cfg.sim.max_time_s / self.cfg.sim.dt)
-        self.schedule: dict[int, list] = {}
-        for e in self.cfg.events:
-            self.schedule.setdefault(self.cfg.join_tick(e), []).append(e.join)
+        sc = self.scenario
+        self.world = World.from_scenario(sc)
+        self.input = WorldInput(sc.faults, list(self.world.poses), self.seed)
+        self.max_ticks = sc.max_ticks
+        self.schedule: dict[int, list[FollowerSpec]] = {}
+        for j in sc.joins:
+            self.schedule.setdefault(j.tick, []).append(j.follower)
 
     @property
     def tick(self) -> int:
+        """The current tick."""
         return self.world.tick
 
-    def begin_tick(self) -> list[tuple[str, dict]]:
+    def begin_tick(self) -> list[Event]:
         """Robots joining now, then new collisions: the events of this tick."""
-        events: list[tuple[str, dict]] = []
-        joins = [(j.id, tuple(j.start), Slot(j.d, j.phi))
-                 for j in self.schedule.pop(self.tick, [])]
+        events: list[Event] = []
+        joins = [(f.id, f.start, f.slot) for f in self.schedule.pop(self.tick, [])]
         for robot, pose, slot in joins + self._pending:
-            self.world.add_robot(robot, pose, slot)  # type: ignore[arg-type]
+            self.world.add_robot(robot, pose, slot)
             self.input.add(robot)
             self.parked.discard(robot)
             events.append(("join", {"robot": robot, "pose": list(pose), "d": slot.d,
@@ -71,9 +92,9 @@ class Lockstep:
             return f"a robot named {robot!r} is already in the run"
         if not all(math.isfinite(v) for v in pose):
             return "the start pose must be finite"
-        xmin, ymin, xmax, ymax = self.cfg.bounds
-        if not (xmin <= pose[0] <= xmax and ymin <= pose[1] <= ymax):
-            return f"start ({pose[0]:g}, {pose[1]:g}) is outside the map {self.cfg.bounds}"
+        m = self.scenario.map
+        if not m.contains(pose[0], pose[1]):
+            return f"start ({pose[0]:g}, {pose[1]:g}) is outside the map {list(m.bounds)}"
         gap = w.obstacles.distance(pose[0], pose[1]) - w.radius
         if gap < 0:
             return f"start ({pose[0]:g}, {pose[1]:g}) is inside an obstacle"
@@ -82,9 +103,9 @@ class Lockstep:
                 return f"start ({pose[0]:g}, {pose[1]:g}) collides with {other}"
         return None
 
-    def spawn(self, robot: str, pose: Pose, d: float, phi: float) -> None:
-        """Add a robot at the start of the next tick (check :meth:`spawn_refusal` first)."""
-        self._pending.append((robot, pose, Slot(d, phi)))
+    def spawn(self, robot: str, pose: Pose, slot: Slot) -> None:
+        """Add a follower at the start of the next tick (check :meth:`spawn_refusal` first)."""
+        self._pending.append((robot, pose, slot))
 
     def park(self, robot: str) -> bool:
         """The robot's controller is gone: hold it still. True if it was moving."""
@@ -96,6 +117,7 @@ class Lockstep:
         return True
 
     def unpark(self, robot: str) -> None:
+        """The robot's controller is back: drive it again."""
         self.parked.discard(robot)
 
     def ending(self) -> Ending | None:
@@ -115,7 +137,7 @@ class Lockstep:
             return Ending(True, "converged")
         return self._timeout()
 
-    def done_payload(self, ending: Ending) -> dict:
+    def done_payload(self, ending: Ending) -> dict[str, Any]:
         """What ``event/done`` says of the run (the launcher builds result.json from it)."""
         w = self.world
         return {"completed": ending.completed, "reason": ending.reason, "ticks": w.tick,
@@ -127,12 +149,45 @@ class Lockstep:
 
     def _timeout(self) -> Ending | None:
         if self.tick >= self.max_ticks:
-            return Ending(False, f"not converged after {self.cfg.sim.max_time_s:g} s")
+            return Ending(False, f"not converged after {self.scenario.max_time_s:g} s")
         return None
 
-    def step(self, received: Mapping[str, Command]) -> list[tuple[str, dict]]:
+    def step(self, received: Mapping[str, Command]) -> list[Event]:
         """Apply the commands that reached world and integrate to the next tick."""
         commands, self.notes, stale = self.input.apply(self.tick, self.world.time, received,
                                                        self.parked)
         self.world.step(commands)
         return [("stale", e) for e in stale]
+
+
+class TickIO(Protocol):
+    """How a lockstep talks to its controllers (the bus, or direct calls)."""
+
+    def event(self, kind: str, body: dict[str, Any]) -> None:
+        """Announce an event of the current tick (``start``, ``join``, ..., ``done``)."""
+
+    def publish(self, lockstep: Lockstep) -> None:
+        """Send every robot's pose of the current tick, then the clock."""
+
+    def collect(self, tick: int) -> Mapping[str, Command]:
+        """The commands for ``tick`` that reached world, by robot."""
+
+    def after_step(self, lockstep: Lockstep) -> None:
+        """The world has moved to the next tick (pacing, progress)."""
+
+
+def run_lockstep(lockstep: Lockstep, io: TickIO) -> Ending:
+    """The tick sequence (see the module docstring), from ``start`` to ``done``."""
+    io.event("start", {"robots": list(lockstep.world.poses)})
+    while True:
+        for kind, body in lockstep.begin_tick():
+            io.event(kind, body)
+        io.publish(lockstep)
+        ending = lockstep.ending()
+        if ending is not None:
+            break
+        for kind, body in lockstep.step(io.collect(lockstep.tick)):
+            io.event(kind, body)
+        io.after_step(lockstep)
+    io.event("done", lockstep.done_payload(ending))
+    return ending

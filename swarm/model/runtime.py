@@ -18,41 +18,44 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from swarm.config import Config
-from swarm.model.controllers import FollowerController, make_leader
-from swarm.model.faults import FaultyLink, NewestValue
+from swarm.model.controllers import Command, FollowerController, make_leader
+from swarm.model.faults import FaultPlan, FaultyLink, NewestValue
 from swarm.model.kinematics import Pose
+from swarm.model.scenario import Scenario, Slot
 
-Command = tuple[float, float]
+#: A controller's law: every robot's pose of the tick -> (v m/s, ω rad/s).
 Policy = Callable[[Mapping[str, Pose]], Command]
 
 
-def leader_observer(cfg: Config, path: list[tuple[float, float]], seed: int
+def leader_observer(sc: Scenario, path: list[tuple[float, float]], seed: int
                     ) -> ObservingController:
     """The leader's go-to-pose controller behind its simulated link."""
-    leader = make_leader(cfg, path)
-    return ObservingController(cfg, "leader", lambda poses: leader.command(poses["leader"]),
-                               seed)
+    leader = make_leader(sc, path)
+    return ObservingController(sc.faults, "leader",
+                               lambda poses: leader.command(poses["leader"]), seed)
 
 
-def follower_observer(cfg: Config, robot: str, seed: int,
-                      slot: tuple[float, float] | None = None) -> ObservingController:
+def follower_observer(sc: Scenario, robot: str, seed: int,
+                      slot: Slot | None = None) -> ObservingController:
     """A follower's APF controller behind its simulated link; ``slot`` for one that
-    joins by hand, else the config's (or a scheduled join's) slot."""
-    follower = (FollowerController.for_robot(cfg, robot) if slot is None
-                else FollowerController(cfg, robot, *slot))
-    return ObservingController(cfg, robot, follower.command, seed)
+    joins by hand, else the scenario's (or a scheduled join's) slot."""
+    follower = (FollowerController.for_robot(sc, robot) if slot is None
+                else FollowerController(sc, robot, slot))
+    return ObservingController(sc.faults, robot, follower.command, seed)
 
 
-def link_for(cfg: Config, name: str, seed: int) -> FaultyLink:
-    return FaultyLink(name, cfg.link_spec(name), seed)
+def link_for(plan: FaultPlan, name: str, seed: int) -> FaultyLink:
+    """The receiving side of simulated link ``name`` under the run's fault plan."""
+    return FaultyLink(name, plan.link(name), seed)
 
 
 class ObservingController:
-    def __init__(self, cfg: Config, robot: str, policy: Policy, seed: int) -> None:
+    """A controller behind its ``world-><robot>`` link: it acts on what arrived."""
+
+    def __init__(self, plan: FaultPlan, robot: str, policy: Policy, seed: int) -> None:
         self.robot = robot
         self.policy = policy
-        self.inbox = NewestValue(link_for(cfg, f"world->{robot}", seed))
+        self.inbox = NewestValue(link_for(plan, f"world->{robot}", seed))
 
     def step(self, tick: int, t: float, poses: Mapping[str, Pose]) -> tuple[Command, dict]:
         """The command of tick k, and what the network did (for the log)."""
@@ -68,22 +71,29 @@ class ObservingController:
 
 @dataclass
 class Applied:
+    """The command world applies to a robot this tick, and where it came from."""
+
     command: Command
     cmd_tick: int  # tick the applied command was computed for (−1: none)
     stale: bool
 
 
 class CommandInbox:
-    def __init__(self, cfg: Config, robot: str, seed: int) -> None:
+    """World's side of one ``<robot>->world`` link, with the zero-order hold."""
+
+    def __init__(self, plan: FaultPlan, robot: str, seed: int) -> None:
         self.robot = robot
-        self.staleness = cfg.faults.staleness_s
-        self.inbox = NewestValue(link_for(cfg, f"{robot}->world", seed))
+        self.staleness = plan.staleness_s
+        self.inbox = NewestValue(link_for(plan, f"{robot}->world", seed))
         self.stale = False
 
     def offer(self, tick: int, t: float, command: Command) -> tuple[bool, float]:
+        """Send the command of tick ``tick`` (at sim time ``t`` s) over the link;
+        returns (dropped, delay s)."""
         return self.inbox.link.send(tick, t, command)
 
     def applied(self, now: float) -> Applied:
+        """The command to apply at sim time ``now`` (s): the newest arrived, unless stale."""
         latest = self.inbox.update(now)
         if latest is None:
             return Applied((0.0, 0.0), -1, False)
@@ -94,13 +104,14 @@ class CommandInbox:
 class WorldInput:
     """World's side of every ``<robot>->world`` link."""
 
-    def __init__(self, cfg: Config, robots: list[str], seed: int) -> None:
-        self.cfg = cfg
+    def __init__(self, plan: FaultPlan, robots: list[str], seed: int) -> None:
+        self.plan = plan
         self.seed = seed
-        self.inboxes = {r: CommandInbox(cfg, r, seed) for r in robots}
+        self.inboxes = {r: CommandInbox(plan, r, seed) for r in robots}
 
     def add(self, robot: str) -> None:
-        self.inboxes.setdefault(robot, CommandInbox(self.cfg, robot, self.seed))
+        """Open the command link of a robot that joined."""
+        self.inboxes.setdefault(robot, CommandInbox(self.plan, robot, self.seed))
 
     def apply(self, tick: int, t: float, received: Mapping[str, Command],
               parked: set[str] | frozenset[str] = frozenset()

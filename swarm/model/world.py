@@ -10,23 +10,25 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from swarm.config import Config
 from swarm.model.collision import obstacle_gaps, robot_contacts
 from swarm.model.formation import formation_slot, leader_errors
 from swarm.model.kinematics import Pose, step_unicycle, wrap_angle
 from swarm.model.obstacles import ObstacleIndex
-
-
-@dataclass
-class Slot:
-    """What world needs to know of a follower to judge convergence."""
-
-    d: float
-    phi: float
+from swarm.model.scenario import Scenario, Slot
 
 
 @dataclass
 class World:
+    """Every robot's true pose at tick ``tick``, and what the run has seen so far.
+
+    ``dt`` (s) is the time step, ``radius`` (m) every robot's radius; the leader
+    has arrived within ``goal_tol_m``/``goal_tol_rad`` of ``goal``, a follower
+    is settled within ``follower_tol_m`` of its slot (and, unless
+    ``align_tol_rad`` is None, within it of the leader's heading).
+    ``min_separation`` (m, centre to centre) and ``min_clearance`` (m, robot
+    edge to cell) are the run's minima so far.
+    """
+
     dt: float
     radius: float
     obstacles: ObstacleIndex
@@ -44,24 +46,26 @@ class World:
     _in_contact: set = field(default_factory=set)
 
     @classmethod
-    def from_config(cls, cfg: Config) -> World:
-        poses: dict[str, Pose] = {"leader": tuple(cfg.leader.start)}  # type: ignore[dict-item]
+    def from_scenario(cls, sc: Scenario) -> World:
+        """The world at tick 0: the leader and the config's followers at their starts."""
+        poses: dict[str, Pose] = {"leader": sc.leader_start}
         slots: dict[str, Slot] = {}
-        for rid, f in zip(cfg.follower_ids, cfg.followers, strict=True):
-            poses[rid] = tuple(f.start)  # type: ignore[assignment]
-            slots[rid] = Slot(f.d, f.phi)
-        return cls(cfg.sim.dt, cfg.world.robot_radius,
-                   ObstacleIndex(cfg.world.obstacles),
-                   tuple(cfg.leader.goal), cfg.leader.goal_tolerance_m,  # type: ignore[arg-type]
-                   cfg.leader.goal_tolerance_rad, cfg.apf.stop_tolerance_m,
-                   cfg.apf.align_tolerance_rad if cfg.apf.align_heading else None,
+        for f in sc.followers:
+            poses[f.id] = f.start
+            slots[f.id] = f.slot
+        return cls(sc.dt_s, sc.map.robot_radius_m, ObstacleIndex(sc.map.obstacles),
+                   sc.leader_goal, sc.gains.goal_tolerance_m, sc.gains.goal_tolerance_rad,
+                   sc.apf.stop_tolerance,
+                   sc.apf.align_tolerance_rad if sc.apf.align_heading else None,
                    poses, slots)
 
     @property
     def time(self) -> float:
+        """Simulated time of the current tick (s)."""
         return self.tick * self.dt
 
     def add_robot(self, robot_id: str, pose: Pose, slot: Slot | None) -> None:
+        """Put a robot into the world at ``pose`` (a follower with its ``slot``)."""
         self.poses[robot_id] = pose
         if slot is not None:
             self.slots[robot_id] = slot
@@ -84,6 +88,7 @@ class World:
         return new
 
     def leader_arrived(self) -> bool:
+        """The leader is on its goal pose within the goal tolerances."""
         dist, dth = leader_errors(self.poses["leader"], self.goal)
         return dist <= self.goal_tol_m and dth <= self.goal_tol_rad
 

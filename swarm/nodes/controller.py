@@ -12,9 +12,9 @@ from collections.abc import Callable
 
 from swarm.bus.codec import cmd_msg, decode
 from swarm.bus.session import publisher
-from swarm.config import Config
 from swarm.model.kinematics import Pose
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
+from swarm.model.scenario import Scenario, Slot
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Node, NodeStopped
 
 
@@ -66,12 +66,12 @@ def control_loop(node: Node, controller: ObservingController,
         pub.put(cmd_msg(tick, t, v, w, info))
 
 
-def run_leader(node: Node, cfg: Config, seed: int) -> None:
-    control_loop(node, leader_observer(cfg, fetch_plan(node), seed))
+def run_leader(node: Node, sc: Scenario, seed: int) -> None:
+    """The leader: fetch the plan, then answer every clock."""
+    control_loop(node, leader_observer(sc, fetch_plan(node), seed))
 
 
-def run_follower(node: Node, cfg: Config, seed: int,
-                 slot: tuple[float, float] | None = None,
+def run_follower(node: Node, sc: Scenario, seed: int, slot: Slot | None = None,
                  before_loop: Callable[[], None] | None = None) -> None:
-    """A follower of the config, of a scheduled join, or (``slot``) one joining by hand."""
-    control_loop(node, follower_observer(cfg, node.robot, seed, slot), before_loop)
+    """A follower of the scenario, of a scheduled join, or (``slot``) one joining by hand."""
+    control_loop(node, follower_observer(sc, node.robot, seed, slot), before_loop)

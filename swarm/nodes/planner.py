@@ -8,15 +8,15 @@ from __future__ import annotations
 
 import zenoh
 
-from swarm.bus.codec import encode
-from swarm.config import Config
+from swarm.bus.codec import path_msg
 from swarm.model.controllers import plan_for
+from swarm.model.scenario import Scenario
 from swarm.nodes.base import Node
 
 
-def run_planner(node: Node, cfg: Config) -> None:
-    path = [list(p) for p in plan_for(cfg)]
-    reply = encode({"t": 0.0, "robot": "leader", "points": path})
+def run_planner(node: Node, sc: Scenario) -> None:
+    """Answer plan requests; publish the path when the run starts; end with it."""
+    reply = path_msg("leader", plan_for(sc))
 
     def on_query(query: zenoh.Query) -> None:
         query.reply(query.key_expr, reply)

@@ -22,10 +22,11 @@ from typing import Any
 
 import zenoh
 
-from swarm.bus.codec import clock_msg, decode, encode, pose_msg
+from swarm.bus.codec import clock_msg, decode, encode, event_msg, pose_msg
 from swarm.bus.session import publisher
-from swarm.config import Config, config_toml
-from swarm.model.lockstep import Lockstep
+from swarm.config import Config, config_toml, to_scenario
+from swarm.model.lockstep import Lockstep, run_lockstep
+from swarm.model.scenario import Slot
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Node, NodeStopped
 
 #: After "done", how long world waits for the controllers to leave (s).
@@ -46,7 +47,9 @@ class WorldNode:
         self.cfg = cfg
         self.rate = rate
         self.expect = expect  # tokens ("role/robot") that must be up before tick 0
-        self.lockstep = Lockstep(cfg, seed, hold_open_s=hold_open_s)
+        self.lockstep = Lockstep(to_scenario(cfg), seed, hold_open_s=hold_open_s)
+        self.wall0 = time.monotonic()
+        self.ended = False  # "done" is out: processes that leave now end with the run
         self.world = self.lockstep.world
         self.live: set[str] = set()  # "role/robot" tokens alive now
         self.required_from: dict[str, int] = {}  # robot -> first tick its command is due
@@ -104,7 +107,7 @@ class WorldNode:
                 query.reply(query.key_expr, encode({"ok": False, "reason": refusal}))
                 self._event("refused", {"robot": robot, "reason": refusal})
                 continue
-            self.lockstep.spawn(robot, pose, d, phi)  # type: ignore[arg-type]
+            self.lockstep.spawn(robot, pose, Slot(d, phi))  # type: ignore[arg-type]
             self.required_from[robot] = self.world.tick + 1
             query.reply(query.key_expr, encode({"ok": True, "rejoin": False,
                                                 "tick": self.world.tick + 1}))
@@ -139,6 +142,8 @@ class WorldNode:
         if token not in self.live:
             return
         self.live.discard(token)
+        if self.ended:
+            return  # the run is over: a process that leaves now ends with it, no loss
         if role in ("leader", "follower") and self.lockstep.park(robot):
             kind = "leader_lost" if robot == "leader" else "leave"
             self._event(kind, {"robot": robot, "wall": time.time()})
@@ -150,12 +155,12 @@ class WorldNode:
                 and self.required_from.get(robot, 0) <= tick
                 and robot not in self.lockstep.parked)
 
-    def _event(self, kind: str, body: dict) -> None:
+    def _event(self, kind: str, body: dict[str, Any]) -> None:
         self.node.session.put(self.node.keys.event(kind),
-                              encode({"t": self.world.time, "tick": self.world.tick, **body}),
+                              event_msg(self.world.time, self.world.tick, body),
                               express=True, congestion_control=zenoh.CongestionControl.BLOCK)
 
-    # -- lockstep ------------------------------------------------------------
+    # -- lockstep (the tick sequence is the model's: run_lockstep) ----------
     def run(self) -> None:
         timer = self.node.stop_after(
             STARTUP_TIMEOUT_S, f"timed out after {STARTUP_TIMEOUT_S:.0f} s waiting for "
@@ -164,31 +169,9 @@ class WorldNode:
             self._receive()
         timer.cancel()
         self.required_from = {r: 0 for r in self.required_from}
-        self._event("start", {"robots": list(self.world.poses)})
-        ls, w = self.lockstep, self.world
-        wall0 = time.monotonic()
-        while True:
-            for kind, body in ls.begin_tick():
-                self._event(kind, body)
-            t = w.time
-            for robot, pose in w.poses.items():
-                pub = self.pose_pubs.get(robot)
-                if pub is None:
-                    pub = self.pose_pubs[robot] = publisher(self.node.session,
-                                                            self.node.keys.pose(robot))
-                pub.put(pose_msg(w.tick, t, pose, ls.notes.get(robot)))
-            self.clock_pub.put(clock_msg(w.tick, t, w.poses))
-            ending = ls.ending()
-            if ending is not None:
-                break
-            for kind, body in ls.step(self._collect_commands(w.tick)):
-                self._event(kind, body)
-            if self.rate:
-                ahead = w.time / self.rate - (time.monotonic() - wall0)
-                if ahead > 0:
-                    time.sleep(ahead)
-        self._event("done", {**ls.done_payload(ending),
-                             "lockstep_wall_s": time.monotonic() - wall0})
+        self.wall0 = time.monotonic()
+        run_lockstep(self.lockstep, self)
+        self.ended = True
         # Let the controllers see "done" and leave before world's own token goes,
         # so none of them mistakes the end of the run for a lost world.
         self.node.stop_after(DRAIN_S, "drained", ok=True)
@@ -197,6 +180,29 @@ class WorldNode:
                 self._receive()
         except NodeStopped:
             return
+
+    def event(self, kind: str, body: dict[str, Any]) -> None:
+        self._event(kind, body)
+
+    def publish(self, lockstep: Lockstep) -> None:
+        w = self.world
+        t = w.time
+        for robot, pose in w.poses.items():
+            pub = self.pose_pubs.get(robot)
+            if pub is None:
+                pub = self.pose_pubs[robot] = publisher(self.node.session,
+                                                        self.node.keys.pose(robot))
+            pub.put(pose_msg(w.tick, t, pose, lockstep.notes.get(robot)))
+        self.clock_pub.put(clock_msg(w.tick, t, w.poses))
+
+    def collect(self, tick: int) -> dict[str, tuple[float, float]]:
+        return self._collect_commands(tick)
+
+    def after_step(self, lockstep: Lockstep) -> None:
+        if self.rate:
+            ahead = self.world.time / self.rate - (time.monotonic() - self.wall0)
+            if ahead > 0:
+                time.sleep(ahead)
 
     def _collect_commands(self, tick: int) -> dict[str, tuple[float, float]]:
         robots = list(self.world.poses)

@@ -8,10 +8,10 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from swarm.config import load_config
-from swarm.inprocess import run_in_process
+from swarm.config import load_config, to_scenario
 from swarm.logs.reader import iter_messages, read_metadata
-from swarm.results import ACCURACY_M, ACCURACY_RAD
+from swarm.run.inprocess import run_in_process
+from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS, EXPERIMENTS
 from tests.integration.helpers import load_result, pid_alive, run_swarm, start_swarm
 
@@ -49,7 +49,7 @@ def test_distributed_run_meets_the_bar(name, distributed):
 def test_pose_stream_equals_in_process_bit_for_bit(name, distributed):
     run_dir = distributed[name][3]
     cfg = load_config(CONFIGS / f"{name}.toml")
-    reference = run_in_process(cfg).trajectory
+    reference = run_in_process(to_scenario(cfg), cfg.sim.seed).trajectory
     ids = reference.robot_ids
     clocks = [m.msg for m in iter_messages(run_dir / "run.mcap") if m.topic.endswith("/clock")]
     assert [c["tick"] for c in clocks] == list(range(len(reference.poses)))
@@ -88,6 +88,37 @@ def test_mcap_is_complete_and_consistent(name, distributed):
     meta = read_metadata(run_dir / "run.mcap")
     assert meta["swarm"]["seed"] == "0" and meta["swarm"]["run"] == run
     assert "[leader]" in meta["config"]["toml"]
+
+
+#: What a run that loses nothing must not report, in result.json or in its log.
+LOSS_EVENTS = {"leave", "leader_lost", "process_exit", "restart", "rejoin", "stale"}
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_a_clean_run_ends_without_loss_events(name, distributed):
+    """Processes that end with the run are no losses (issue 13): the log holds the
+    start and done events only, result.json the start event only."""
+    run_dir = distributed[name][3]
+    result = load_result(run_dir)
+    assert [e["kind"] for e in result["events"]] == ["start"]
+    logged = [m.topic.rsplit("/", 1)[1] for m in iter_messages(run_dir / "run.mcap")
+              if m.topic.startswith("swarm/") and "/event/" in m.topic]
+    assert logged == ["start", "done"]
+    assert not LOSS_EVENTS & set(logged)
+
+
+def test_in_process_and_distributed_logs_hold_the_same_events(distributed, tmp_path):
+    """Every bus message of the run, events and path included, byte for byte."""
+    run_dir = distributed["exp7"][3]
+    r = run_swarm("up", str(CONFIGS / "exp7.toml"), "--in-process", "--out",
+                  str(tmp_path / "inproc"))
+    assert r.returncode == 0, r.stdout + r.stderr
+
+    def bus(path):
+        return sorted((m.topic.split("/", 2)[2], m.data) for m in iter_messages(path)
+                      if m.topic.startswith("swarm/"))
+
+    assert bus(run_dir / "run.mcap") == bus(tmp_path / "inproc" / "run.mcap")
 
 
 def test_one_process_per_role_and_none_left(distributed):

@@ -35,8 +35,8 @@ def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[s
     """Run one case in-process and digest what it would put on the bus."""
     import tomllib
 
-    from swarm.config import parse_config, with_fault_overrides
-    from swarm.inprocess import run_in_process
+    from swarm.config import parse_config, to_scenario, with_fault_overrides
+    from swarm.run.inprocess import run_in_process
 
     path = ROOT / "configs" / f"{config}.toml"
     cfg = parse_config(tomllib.loads(path.read_text() + extra), str(path))
@@ -51,7 +51,7 @@ def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[s
                 else (everything,):
             h.update(leaf.encode() + b"\0" + len(data).to_bytes(4, "little") + data)
 
-    outcome = run_in_process(cfg, record=False, sink=sink)
+    outcome = run_in_process(to_scenario(cfg), cfg.sim.seed, keep_trajectory=False, sink=sink)
     return {"ticks": outcome.ticks, "messages": count[0], "completed": outcome.completed,
             "all_sha256": everything.hexdigest(), "poses_sha256": poses.hexdigest()}
 

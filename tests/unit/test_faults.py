@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from swarm.config import ConfigError, parse_config
+from swarm.config import ConfigError, fault_plan, parse_config
 from swarm.model.faults import Burst, FaultyLink, LinkSpec, NewestValue, uniforms
 from swarm.model.runtime import CommandInbox
 from tests.conftest import CONFIGS
@@ -91,7 +91,7 @@ def cfg_with(faults):
 def test_command_goes_stale_and_the_robot_stops():
     cfg = cfg_with({"staleness_s": 0.5, "links": {"f1->world": {"dropout": 1.0,
                                                                  "after_s": 1.0}}})
-    inbox = CommandInbox(cfg, "f1", 0)
+    inbox = CommandInbox(fault_plan(cfg.faults), "f1", 0)
     applied = []
     for k in range(40):
         t = k * 0.05
@@ -105,10 +105,11 @@ def test_command_goes_stale_and_the_robot_stops():
 def test_link_spec_precedence_and_bad_link_names():
     cfg = cfg_with({"latency_s": 0.1, "links": {"world->followers": {"dropout": 0.2},
                                                 "world->f3": {"latency_s": 0.3}}})
-    assert cfg.link_spec("world->leader") == LinkSpec(latency_s=0.1)
-    assert cfg.link_spec("world->f1") == LinkSpec(latency_s=0.1, dropout=0.2)
-    assert cfg.link_spec("world->f3") == LinkSpec(latency_s=0.3, dropout=0.2)
-    assert cfg.link_spec("f3->world") == LinkSpec(latency_s=0.1)
+    plan = fault_plan(cfg.faults)
+    assert plan.link("world->leader") == LinkSpec(latency_s=0.1)
+    assert plan.link("world->f1") == LinkSpec(latency_s=0.1, dropout=0.2)
+    assert plan.link("world->f3") == LinkSpec(latency_s=0.3, dropout=0.2)
+    assert plan.link("f3->world") == LinkSpec(latency_s=0.1)
     with pytest.raises(ConfigError, match=r"test.toml: faults.links.world->f9: not a link"):
         cfg_with({"links": {"world->f9": {"dropout": 0.1}}})
     with pytest.raises(ConfigError, match=r"faults.dropout: Input should be less than"):

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from swarm.join import AUTO_MIN_GAP_M, JoinError, auto_slot, parse_start
+from swarm.run.join import AUTO_MIN_GAP_M, JoinError, auto_slot, parse_start
 
 
 def slot_xy(d, phi):

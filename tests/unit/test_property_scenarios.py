@@ -12,11 +12,11 @@ import numpy as np
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
-from swarm.config import ConfigError, parse_config
-from swarm.inprocess import run_in_process
+from swarm.config import ConfigError, parse_config, to_scenario
 from swarm.model.formation import formation_slot
 from swarm.model.grid import point_to_cells_distance
-from swarm.results import ACCURACY_M, ACCURACY_RAD, robot_errors
+from swarm.run.inprocess import run_in_process
+from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD, errors_of
 
 
 @st.composite
@@ -82,8 +82,8 @@ def test_random_solvable_scenarios_converge_without_collision(case):
         cfg = parse_config(doc)
     except ConfigError:
         assume(False)  # e.g. a start inside an obstacle: not a solvable scenario
-    out = run_in_process(cfg, record=False)
+    out = run_in_process(to_scenario(cfg), cfg.sim.seed, keep_trajectory=False)
     assert out.world.collisions == [], f"collision in {doc}"
     assert out.completed, f"no convergence in {doc}: {out.world.poses}"
-    for rid, (dist, ang) in robot_errors(cfg, out.world.poses).items():
+    for rid, (dist, ang) in errors_of(to_scenario(cfg), out.world.poses).items():
         assert dist <= ACCURACY_M and ang <= ACCURACY_RAD, (rid, dist, ang)

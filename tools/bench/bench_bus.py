@@ -33,7 +33,7 @@ from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
 from swarm.bus.session import free_tcp_port, open_session  # noqa: E402
-from swarm.scenarios import column_scenario  # noqa: E402
+from tools.bench.scenarios import column_scenario  # noqa: E402
 
 PY = sys.executable
 RAW = str(ROOT / "tools" / "bench" / "raw_lockstep.py")

@@ -120,7 +120,7 @@ def best_of(cmd: list[str], n: int = 3) -> float:
 def million_message_log(work: Path) -> Path:
     import tomli_w
 
-    from swarm.scenarios import column_scenario
+    from tools.bench.scenarios import column_scenario
 
     doc = column_scenario(16)
     doc["sim"] = {"max_time_s": 1600.0}

@@ -25,20 +25,20 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from swarm.config import parse_config
+from swarm.config import parse_config, to_scenario
 from swarm.model.controllers import FollowerController, make_leader, plan_for
 from swarm.model.grid import OccupancyGrid, astar_cells
 from swarm.model.world import World
-from swarm.scenarios import column_scenario
+from tools.bench.scenarios import column_scenario
 
 
 def ticks_per_second(n_followers: int, ticks: int = 400, repeats: int = 3) -> float:
-    cfg = parse_config(column_scenario(n_followers))
+    sc = to_scenario(parse_config(column_scenario(n_followers)))
     best = math.inf
     for _ in range(repeats):
-        leader = make_leader(cfg, plan_for(cfg))
-        followers = [FollowerController.from_config(cfg, i) for i in range(n_followers)]
-        world = World.from_config(cfg)
+        leader = make_leader(sc, plan_for(sc))
+        followers = [FollowerController.for_robot(sc, f) for f in sc.follower_ids]
+        world = World.from_scenario(sc)
         t0 = time.perf_counter()
         for _ in range(ticks):
             world.check_collisions()

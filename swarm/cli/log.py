@@ -10,7 +10,7 @@ from rich.console import Console
 from swarm.config import ConfigError
 
 
-def add_log_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("log", help="inspect a run log (MCAP)")
     logs = p.add_subparsers(dest="log_command", required=True)
     i = logs.add_parser("info", help="duration, counts and rates per channel, metadata, outcome")
@@ -28,7 +28,7 @@ def add_log_parser(sub: argparse._SubParsersAction) -> None:
     v.add_argument("file")
     r = logs.add_parser("recover", help="rewrite a truncated log into a valid one")
     r.add_argument("file")
-    r.add_argument("-o", "--out", metavar="OUT", help="default: FILE.recovered.mcap")
+    r.add_argument("-o", "--out", metavar="OUT", help="default: FILE, .mcap -> .recovered.mcap")
 
 
 def _check_file(path: str) -> Path:
@@ -41,7 +41,7 @@ def _check_file(path: str) -> Path:
     return p
 
 
-def run_log(args: argparse.Namespace, console: Console) -> int:
+def run(args: argparse.Namespace, console: Console) -> int:
     path = _check_file(args.file)
     if args.log_command == "info":
         from swarm.logs.info import print_info

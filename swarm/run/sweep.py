@@ -36,6 +36,20 @@ def parse_list(flag: str, text: str, lo: float, hi: float) -> list[float]:
     return values
 
 
+@dataclass(frozen=True)
+class SweepOptions:
+    """A sweep: the config, the grid (latencies s, dropout probabilities, seeds
+    0..seeds-1), runs at a time, the output folder, in-process or distributed."""
+
+    config: str
+    latencies: list[float]
+    dropouts: list[float]
+    seeds: int
+    jobs: int
+    out_dir: Path
+    in_process: bool
+
+
 @dataclass
 class RunRow:
     latency_s: float
@@ -63,10 +77,12 @@ def _row(latency: float, dropout: float, seed: int, code: int, out: Path) -> Run
                   ang, len(r["collisions"]), r["min_separation_m"] or math.nan)
 
 
-def run_sweep(config: str, latencies: list[float], dropouts: list[float], seeds: int,
-              jobs: int, out_dir: Path, in_process: bool, console: Console) -> int:
+def run_sweep(opts: SweepOptions, console: Console) -> int:
+    """Run the grid, write the CSVs and figure, print the table; exit code 1 if a run
+    crashed."""
+    config, jobs, out_dir, in_process = opts.config, opts.jobs, opts.out_dir, opts.in_process
     out_dir.mkdir(parents=True, exist_ok=True)
-    grid = list(itertools.product(latencies, dropouts, range(seeds)))
+    grid = list(itertools.product(opts.latencies, opts.dropouts, range(opts.seeds)))
     rows: list[RunRow] = []
 
     def one(latency: float, dropout: float, seed: int) -> RunRow:

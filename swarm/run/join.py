@@ -15,18 +15,19 @@ inside 0.8 m).
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
 import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
 
 from swarm.bus.codec import decode, encode
 from swarm.bus.keys import Keys
-from swarm.config import ConfigError, parse_config
+from swarm.config import ConfigError, parse_config, to_scenario
+from swarm.model.scenario import Slot
 from swarm.nodes.base import Node, NodeStopped, block_signals
 
 AUTO_SPACING_M = 1.2
@@ -37,18 +38,19 @@ class JoinError(Exception):
     """The join cannot go ahead: one line, exit code 2."""
 
 
-def add_join_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("join", help="add a follower process to a running swarm")
-    p.add_argument("target", help="the run folder of a running `swarm up`, or a zenoh "
-                                  "endpoint such as tcp/127.0.0.1:7447")
-    p.add_argument("--run", help="run id (needed when the router carries several runs)")
-    p.add_argument("--start", required=True, metavar="X,Y,THETA")
-    p.add_argument("--d", type=float, help="slot distance to the leader, m")
-    p.add_argument("--phi", type=float, help="slot angle, rad (0: straight behind)")
-    p.add_argument("--slot", choices=("auto",), help="pick a free slot (see swarm join -h)")
-    p.add_argument("--id", help="robot id (default: the next free jN); an id whose "
-                                "process died rejoins and drives its robot again")
-    p.add_argument("--seed", type=int, default=None)
+@dataclass(frozen=True)
+class JoinOptions:
+    """A join: where to (a run folder or endpoint, and a run id), the start pose
+    (x m, y m, θ rad), the slot (``d`` m, ``phi`` rad, or ``auto_slot``), the robot id."""
+
+    target: str
+    start: tuple[float, float, float]
+    run: str | None = None
+    d: float | None = None
+    phi: float | None = None
+    auto_slot: bool = False
+    robot: str | None = None
+    seed: int | None = None
 
 
 def auto_slot(slots: dict[str, list[float]]) -> tuple[float, float]:
@@ -102,12 +104,13 @@ def fetch_snapshot(node_session, run: str | None) -> dict:
     return replies[0]
 
 
-def run_join(args: argparse.Namespace) -> int:
+def run_join(args: JoinOptions) -> int:
+    """Join the run; exit code 0 when the run ends, 2 on a refusal, 1 if stopped."""
     block_signals()
     node: Node | None = None
     try:
-        start = parse_start(args.start)
-        if args.slot is None and (args.d is None or args.phi is None) and args.id is None:
+        start = args.start
+        if not args.auto_slot and (args.d is None or args.phi is None) and args.robot is None:
             raise JoinError("give --d and --phi, or --slot auto")
         endpoint, run = resolve_target(args.target, args.run)
         try:
@@ -122,12 +125,12 @@ def run_join(args: argparse.Namespace) -> int:
         except ConfigError as exc:
             raise JoinError(str(exc)) from None
         slots = snap["slots"]
-        robot = args.id or next(f"j{n}" for n in range(1, 10_000)
+        robot = args.robot or next(f"j{n}" for n in range(1, 10_000)
                                 if f"j{n}" not in snap["poses"])
         rejoin = robot in slots and robot in snap["parked"]
         if rejoin:
             d, phi = slots[robot]
-        elif args.slot == "auto":
+        elif args.auto_slot:
             d, phi = auto_slot(slots)
         elif args.d is None or args.phi is None:
             raise JoinError(f"{robot!r} is not a parked robot of this run: give --d and "
@@ -153,7 +156,8 @@ def run_join(args: argparse.Namespace) -> int:
                   f"{answers[0]['tick']} of run {snap['run']}", flush=True)
 
         from swarm.nodes.controller import run_follower
-        run_follower(node, cfg, seed, slot=(d, phi), before_loop=ask_to_spawn)
+        run_follower(node, to_scenario(cfg), seed, slot=Slot(d, phi),
+                     before_loop=ask_to_spawn)
     except JoinError as exc:
         print(f"swarm join: error: {exc}", file=sys.stderr)
         return 2

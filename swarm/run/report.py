@@ -9,7 +9,21 @@ from rich.console import Console
 from rich.table import Table
 
 from swarm.config import Config
-from swarm.results import ACCURACY_M, ACCURACY_RAD, paper_errors, run_succeeded
+from swarm.model.kinematics import Pose
+from swarm.model.scenario import Scenario
+from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD, errors_of, run_succeeded
+
+
+def paper_errors(cfg: Config, sc: Scenario) -> dict[str, tuple[float, float]] | None:
+    """The paper's metrics applied to the final poses the paper reports."""
+    p = cfg.paper
+    if p is None or p.final_leader is None:
+        return None
+    poses: dict[str, Pose] = {"leader": (p.final_leader[0], p.final_leader[1],
+                                         p.final_leader[2])}
+    for rid, pose in zip(sc.follower_ids, p.final_followers, strict=False):
+        poses[rid] = (pose[0], pose[1], pose[2])
+    return errors_of(sc, poses)
 
 
 def _fmt(x: float | None, digits: int = 3) -> str:
@@ -20,8 +34,9 @@ def _pose(p: list[float] | None) -> str:
     return "—" if p is None else f"{p[0]:.2f} {p[1]:.2f} {p[2]:.2f}"
 
 
-def result_table(cfg: Config, result: dict[str, Any]) -> Table:
-    paper = paper_errors(cfg) or {}
+def result_table(cfg: Config, sc: Scenario, result: dict[str, Any]) -> Table:
+    """The run's final poses and errors beside the paper's (a rich table)."""
+    paper = paper_errors(cfg, sc) or {}
     paper_poses: dict[str, list[float]] = {}
     if cfg.paper is not None and cfg.paper.final_leader is not None:
         paper_poses["leader"] = list(cfg.paper.final_leader)
@@ -49,8 +64,9 @@ def result_table(cfg: Config, result: dict[str, Any]) -> Table:
     return table
 
 
-def print_summary(console: Console, cfg: Config, result: dict[str, Any]) -> None:
-    console.print(result_table(cfg, result))
+def print_summary(console: Console, cfg: Config, sc: Scenario, result: dict[str, Any]) -> None:
+    """The result table, then one line of outcome, and every collision."""
+    console.print(result_table(cfg, sc, result))
     if run_succeeded(result):
         status = "[green]converged, no collision[/]"
     elif result["collisions"]:

@@ -1,0 +1,69 @@
+"""The ``swarm`` command line: argument parsing only.
+
+Every subcommand is a module of this package with the same two functions:
+``add_parser(subparsers)`` defines its arguments, ``run(args, console)`` turns
+them into typed options and calls the run, log or node layer. A
+:class:`~swarm.config.ConfigError` from anywhere becomes one line on stderr and
+exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from rich.console import Console
+
+from swarm import __version__
+from swarm.config import ConfigError
+
+EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: Subcommand -> the module of this package that defines it.
+COMMANDS = {"up": "up", "sweep": "sweep", "join": "join", "log": "log", "node": "node"}
+#: Flags whose value may start with "-" (a negative coordinate).
+NEGATIVE_VALUE_FLAGS = ("--start",)
+
+
+def _command(name: str):  # type: ignore[no-untyped-def]
+    return importlib.import_module(f"swarm.cli.{COMMANDS[name]}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of every subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="swarm", description="Leader-follower robot formations on a Zenoh bus.")
+    parser.add_argument("--version", action="version", version=f"swarm {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name in COMMANDS:
+        _command(name).add_parser(sub)
+    return parser
+
+
+def glue_negative_values(argv: list[str]) -> list[str]:
+    """``--start -2.5,3.5,0`` means ``--start=-2.5,3.5,0`` (argparse reads -2.5… as a flag)."""
+    out: list[str] = []
+    it = iter(argv)
+    for arg in it:
+        if arg in NEGATIVE_VALUE_FLAGS:
+            value = next(it, None)
+            out.append(arg if value is None else f"{arg}={value}")
+        else:
+            out.append(arg)
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse, dispatch, and map errors to exit codes."""
+    args = build_parser().parse_args(glue_negative_values(list(
+        sys.argv[1:] if argv is None else argv)))
+    err = Console(stderr=True)
+    try:
+        return int(_command(args.command).run(args, Console()))
+    except ConfigError as exc:
+        err.print(f"swarm: error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        err.print("swarm: interrupted", markup=False)
+        return EXIT_INTERRUPTED

@@ -1,0 +1,35 @@
+"""``swarm join TARGET``: add a follower process to a running swarm."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from rich.console import Console
+
+from swarm.run.join import JoinError, JoinOptions, parse_start, run_join
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("join", help="add a follower process to a running swarm")
+    p.add_argument("target", help="the run folder of a running `swarm up`, or a zenoh "
+                                  "endpoint such as tcp/127.0.0.1:7447")
+    p.add_argument("--run", help="run id (needed when the router carries several runs)")
+    p.add_argument("--start", required=True, metavar="X,Y,THETA")
+    p.add_argument("--d", type=float, help="slot distance to the leader, m")
+    p.add_argument("--phi", type=float, help="slot angle, rad (0: straight behind)")
+    p.add_argument("--slot", choices=("auto",), help="pick a free slot (see swarm join -h)")
+    p.add_argument("--id", help="robot id (default: the next free jN); an id whose "
+                                "process died rejoins and drives its robot again")
+    p.add_argument("--seed", type=int, default=None)
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    try:
+        start = parse_start(args.start)
+    except JoinError as exc:
+        print(f"swarm join: error: {exc}", file=sys.stderr)
+        return 2
+    return run_join(JoinOptions(args.target, start, run=args.run, d=args.d, phi=args.phi,
+                                auto_slot=args.slot == "auto", robot=args.id,
+                                seed=args.seed))

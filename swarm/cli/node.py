@@ -1,0 +1,38 @@
+"""``swarm node ROLE CONFIG``: run one role of a swarm as this process."""
+
+from __future__ import annotations
+
+import argparse
+
+from rich.console import Console
+
+from swarm.nodes.main import ROLES, NodeOptions, run_node
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("node", help="run one role (world, planner, leader, follower, recorder)")
+    p.add_argument("role", choices=ROLES)
+    p.add_argument("config")
+    p.add_argument("--run", required=True, help="run id: the key prefix swarm/<run>/")
+    p.add_argument("--robot", help="robot id (follower: f1, f2, ...)")
+    p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                   help="zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
+    p.add_argument("--mode", choices=("client", "peer", "router"), default="client")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--rate", type=float, default=None, help="world: real-time factor")
+    p.add_argument("--expect", action="append", default=[], metavar="ROLE/ROBOT",
+                   help="world: tokens to wait for before tick 0")
+    p.add_argument("--out", help="recorder: the MCAP file to write")
+    p.add_argument("--hold-open", type=float, default=0.0, metavar="S",
+                   help="world: do not end the run before this simulated time (joins)")
+    p.add_argument("--with-parent", action="store_true",
+                   help="exit when the launching process dies")
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    return run_node(NodeOptions(
+        args.role, args.config, args.run, robot=args.robot or "",
+        connect=tuple(args.connect), listen=tuple(args.listen), mode=args.mode,
+        seed=args.seed, rate=args.rate, expect=tuple(args.expect),
+        hold_open_s=args.hold_open, out=args.out, with_parent=args.with_parent))

@@ -1,0 +1,37 @@
+"""``swarm sweep CONFIG``: a grid of runs over latency × dropout × seeds."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from rich.console import Console
+
+from swarm.config import ConfigError, load_config
+from swarm.run.outputs import resolve_run_dir
+from swarm.run.sweep import SweepOptions, parse_list, run_sweep
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("sweep", help="run a grid of latency × dropout × seeds")
+    p.add_argument("config")
+    p.add_argument("--latency", default="0,0.05,0.1,0.2,0.4", help="comma-separated, s")
+    p.add_argument("--dropout", default="0,0.1,0.3", help="comma-separated probabilities")
+    p.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 per grid point")
+    p.add_argument("--jobs", type=int, default=1, help="runs at a time")
+    p.add_argument("--out", metavar="DIR", help="default runs/sweep-<name>-<time>/")
+    p.add_argument("--in-process", action="store_true",
+                   help="run each point in-process (same poses as distributed, faster)")
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    cfg = load_config(args.config)
+    if args.seeds < 1:
+        raise ConfigError(f"--seeds: must be >= 1 (got {args.seeds})")
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs: must be >= 1 (got {args.jobs})")
+    opts = SweepOptions(args.config, parse_list("--latency", args.latency, 0.0, math.inf),
+                        parse_list("--dropout", args.dropout, 0.0, 1.0), args.seeds,
+                        args.jobs, resolve_run_dir(args.out, f"sweep-{cfg.name}"),
+                        args.in_process)
+    return run_sweep(opts, console)

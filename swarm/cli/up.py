@@ -1,0 +1,64 @@
+"""``swarm up CONFIG``: run an experiment, distributed or in-process."""
+
+from __future__ import annotations
+
+import argparse
+
+from rich.console import Console
+
+from swarm.config import load_config, to_scenario, with_fault_overrides
+from swarm.run.options import UpOptions, parse_hold_open, parse_rate, parse_restart
+from swarm.run.outputs import RunContext, new_run_id, resolve_run_dir
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("up", help="run an experiment (every role its own process, or --in-process)")
+    p.add_argument("config", help="path to a TOML config, e.g. configs/exp7.toml")
+    p.add_argument("--in-process", action="store_true",
+                   help="run every role inside this process (the reference run)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default runs/<name>-<time>/)")
+    p.add_argument("--seed", type=int, default=None, help="run seed (default: sim.seed)")
+    p.add_argument("--rate", default="max",
+                   help="real-time factor: 'max' (as fast as the lockstep allows) or a number")
+    p.add_argument("--connect", metavar="ENDPOINT",
+                   help="use this zenoh router (e.g. tcp/HOST:7447) instead of an embedded one")
+    p.add_argument("--listen", metavar="ENDPOINT",
+                   help="endpoint of the embedded router (default tcp/127.0.0.1:<free port>)")
+    p.add_argument("--no-record", action="store_true", help="do not write run.mcap")
+    p.add_argument("--wait-for-joins", type=float, default=0.0, metavar="S",
+                   help="keep the run open until simulated time S, for swarm join")
+    p.add_argument("--restart", default="no", metavar="POLICY",
+                   help="'on-failure': restart a controller or the planner that dies "
+                        "(3 times at most)")
+    add_fault_flags(p)
+
+
+def add_fault_flags(p: argparse.ArgumentParser) -> None:
+    """``--latency/--jitter/--dropout``: the run-wide ``[faults]`` values."""
+    g = p.add_argument_group("network faults (every link; [faults] in the config for more)")
+    g.add_argument("--latency", type=float, metavar="S", help="delay in simulated seconds")
+    g.add_argument("--jitter", type=float, metavar="S", help="jitter half-width (uniform)")
+    g.add_argument("--dropout", type=float, metavar="P", help="Bernoulli loss probability")
+
+
+def options(args: argparse.Namespace) -> UpOptions:
+    """The typed options of ``swarm up``'s arguments."""
+    return UpOptions(args.config, in_process=args.in_process, out=args.out,
+                     rate=parse_rate(args.rate), connect=args.connect, listen=args.listen,
+                     record=not args.no_record,
+                     hold_open_s=parse_hold_open(args.wait_for_joins),
+                     restart=parse_restart(args.restart))
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    opts = options(args)
+    cfg = with_fault_overrides(load_config(opts.config_path), latency=args.latency,
+                               jitter=args.jitter, dropout=args.dropout, seed=args.seed)
+    ctx = RunContext(cfg, to_scenario(cfg), opts.config_path,
+                     resolve_run_dir(opts.out, cfg.name), cfg.sim.seed, new_run_id(cfg.name),
+                     "in-process" if opts.in_process else "distributed")
+    if opts.in_process:
+        from swarm.run.up_inprocess import up_in_process
+        return up_in_process(ctx, opts.record, console)
+    from swarm.run.distributed import up_distributed
+    return up_distributed(ctx, opts, console)

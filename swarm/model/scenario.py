@@ -1,0 +1,105 @@
+"""What a run is, as the model sees it: map, robots, gains, faults, time.
+
+The config layer builds a :class:`Scenario` from a TOML file; the model never
+sees the file, its schema or its parser. Every length is in metres, every angle
+in radians, every time in seconds of simulated time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from swarm.model.apf import ApfParams
+from swarm.model.faults import FaultPlan
+from swarm.model.gotopose import GoToPoseGains
+from swarm.model.kinematics import Pose
+
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class MapSpec:
+    """The 1 m occupancy grid of the paper, and the robots' size on it.
+
+    ``obstacles``: occupied cell centres (m, on half-integers); ``bounds``:
+    (xmin, ymin, xmax, ymax) of the map (m); ``robot_radius_m``: every robot's
+    radius; ``inflation_m``: the planner's clearance from occupied cells;
+    ``connectivity``: 4 or 8 neighbours for A*.
+    """
+
+    obstacles: tuple[Point, ...]
+    bounds: tuple[float, float, float, float]
+    robot_radius_m: float
+    inflation_m: float
+    connectivity: int = 8
+
+    def contains(self, x: float, y: float) -> bool:
+        """Whether (x, y) (m) lies inside the map's bounds."""
+        xmin, ymin, xmax, ymax = self.bounds
+        return xmin <= x <= xmax and ymin <= y <= ymax
+
+
+@dataclass(frozen=True)
+class Slot:
+    """A follower's formation slot: distance ``d`` (m) and angle
+    ``phi`` (rad) behind the leader."""
+
+    d: float
+    phi: float
+
+
+@dataclass(frozen=True)
+class FollowerSpec:
+    """A follower: its id, start pose (x m, y m, θ rad) and formation slot."""
+
+    id: str
+    start: Pose
+    slot: Slot
+
+
+@dataclass(frozen=True)
+class ScheduledJoin:
+    """A follower that enters the run at tick ``tick`` (sim time tick · dt)."""
+
+    tick: int
+    follower: FollowerSpec
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One run: map, leader (start, goal, eq. 4/12/15 gains), followers
+    (Algorithm 1 parameters), scheduled joins, network faults, time step ``dt_s``
+    and the time limit ``max_time_s`` (s of simulated time)."""
+
+    dt_s: float
+    max_time_s: float
+    map: MapSpec
+    leader_start: Pose
+    leader_goal: Pose
+    gains: GoToPoseGains
+    apf: ApfParams
+    followers: tuple[FollowerSpec, ...] = ()
+    joins: tuple[ScheduledJoin, ...] = ()
+    faults: FaultPlan = field(default_factory=FaultPlan)
+
+    @property
+    def follower_ids(self) -> list[str]:
+        """The followers of the config, in order."""
+        return [f.id for f in self.followers]
+
+    @property
+    def scheduled_join_ids(self) -> list[str]:
+        """The followers that join by a scheduled event, in order."""
+        return [j.follower.id for j in self.joins]
+
+    @property
+    def max_ticks(self) -> int:
+        """The tick at which a run that has not converged ends."""
+        return round(self.max_time_s / self.dt_s)
+
+    def slot_of(self, robot: str) -> Slot | None:
+        """The slot of a follower of the config or of a scheduled join (None: neither)."""
+        for f in (*self.followers, *(j.follower for j in self.joins)):
+            if f.id == robot:
+                return f.slot
+        return None

@@ -1,0 +1,1 @@
+"""Running a swarm: the distributed launch, the in-process run, their outputs."""

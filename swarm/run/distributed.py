@@ -1,0 +1,209 @@
+"""``swarm up CONFIG``: the distributed run.
+
+Embeds a Zenoh router in this process (or connects to ``--connect``), starts
+world, planner, leader, one process per follower and the recorder as separate
+OS processes (:mod:`swarm.run.supervisor`), shows a live view, ends them all on
+finish or Ctrl-C, and writes ``result.json`` beside ``run.mcap``.
+
+The outcome is world's: the launcher reads ``event/done`` only from world's
+report, and judges a process that exits by its exit code. A node exits 0 only
+when the run is done or it was asked to stop, so an exit 0 is no loss (world's
+``leave`` event says when a robot was lost); any other exit code before the
+run's end is logged as ``process_exit``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import queue
+import signal
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import zenoh
+from rich.console import Console
+from rich.live import Live
+
+from swarm.bus.codec import CodecError, decode
+from swarm.bus.keys import Keys
+from swarm.bus.session import free_tcp_port, open_session
+from swarm.config import config_toml
+from swarm.run.liveview import LiveView
+from swarm.run.options import UpOptions
+from swarm.run.outputs import RunContext, finish_run, write_json_atomic, write_text_atomic
+from swarm.run.supervisor import EXIT_GRACE_S, Child, Swarm
+
+#: Restarts a child may get under --restart on-failure.
+MAX_RESTARTS = 3
+#: Children that are never restarted: world owns the truth; a new recorder would
+#: start a new file.
+NOT_RESTARTED = ("world", "recorder")
+#: How often the live view is redrawn (s).
+REDRAW_S = 0.25
+
+
+class WorldExited(Exception):
+    """World ended before it reported the end of the run."""
+
+
+def _terminate_as_interrupt(_signum: int, _frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def open_router(opts: UpOptions) -> tuple[zenoh.Session, str]:
+    """The launcher's session: a client of ``--connect``, else the embedded router."""
+    if opts.connect:
+        return open_session("client", connect=[opts.connect]), opts.connect
+    endpoint = opts.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
+    return open_session("router", listen=[endpoint]), endpoint
+
+
+@dataclass
+class Launcher:
+    """The launcher's side of one distributed run: its inbox, view and children."""
+
+    ctx: RunContext
+    opts: UpOptions
+    swarm: Swarm
+    view: LiveView
+    inbox: queue.Queue[tuple[str, dict[str, Any]]] = field(default_factory=queue.Queue)
+    events: list[dict[str, Any]] = field(default_factory=list)
+    restarts: dict[str, int] = field(default_factory=dict)
+    judged: set[tuple[str, int]] = field(default_factory=set)
+    done: dict[str, Any] | None = None
+    done_wall: float | None = None
+
+    def on_sample(self, sample: zenoh.Sample) -> None:
+        """zenoh's callback: decode and queue (never block here)."""
+        with contextlib.suppress(CodecError):
+            self.inbox.put((str(sample.key_expr), decode(sample.payload.to_bytes())))
+
+    def handle(self, key: str, msg: dict[str, Any]) -> None:
+        """One clock or event message of world."""
+        parts = self.swarm_keys.leaf(key)
+        if parts[0] == "clock":
+            self.view.on_clock(msg)
+        elif parts[0] == "event" and self.done is None:
+            if parts[1] == "done":
+                self.done, self.done_wall = msg, time.monotonic()
+                return
+            self.events.append({"kind": parts[1], **{k: v for k, v in msg.items()
+                                                     if k != "_v"}})
+            self.view.on_event(parts[1], msg)
+
+    @property
+    def swarm_keys(self) -> Keys:
+        return Keys(self.ctx.run_id)
+
+    def drain(self, timeout_s: float) -> None:
+        """Handle every message queued now (waiting up to ``timeout_s`` for the first)."""
+        try:
+            self.handle(*self.inbox.get(timeout=timeout_s))
+            while True:
+                self.handle(*self.inbox.get_nowait())
+        except queue.Empty:
+            return
+
+    def judge_exits(self) -> None:
+        """Log and act on children that ended before the run did."""
+        for child in self.swarm.exited():
+            if (child.name, child.proc.pid) in self.judged:
+                continue
+            self.drain(0.0)  # what it said before it went is in the queue: read it first
+            if self.done is not None:
+                return  # the run is over: whoever ends now ends with it
+            self.judged.add((child.name, child.proc.pid))
+            code = child.proc.returncode
+            if child.name == "world":
+                raise WorldExited(f"world exited ({code}) before the run ended; "
+                                  f"see {child.log}")
+            if code == 0:
+                continue  # asked to stop: no loss of its own (world reports the robot)
+            self.events.append({"kind": "process_exit", "process": child.name,
+                                "exit_code": code, "t": self.view.t, "wall": time.time(),
+                                "log": str(child.log)})
+            self.view.notice(f"t = {self.view.t:6.2f} s  process {child.name} exited ({code})")
+            self.maybe_restart(child)
+
+    def maybe_restart(self, child: Child) -> None:
+        """Under ``--restart on-failure``: start a failed controller or planner again."""
+        if not self.opts.restart or child.name in NOT_RESTARTED or \
+                self.restarts.get(child.name, 0) >= MAX_RESTARTS:
+            return
+        self.restarts[child.name] = self.restarts.get(child.name, 0) + 1
+        new = self.swarm.respawn(child.name)
+        self.events.append({"kind": "restart", "process": child.name, "pid": new.proc.pid,
+                            "t": self.view.t, "wall": time.time()})
+        self.view.notice(f"t = {self.view.t:6.2f} s  restarted {child.name}")
+        self.write_pids()
+
+    def write_pids(self) -> None:
+        write_json_atomic(self.ctx.out_dir / "pids.json",
+                          {"launcher": os.getpid(), **self.swarm.pids})
+
+    def pump(self, console: Console) -> dict[str, Any]:
+        """Run until world reports the end; world's ``done`` payload."""
+        with Live(self.view.render(), console=console, refresh_per_second=4,
+                  transient=True) as live:
+            last = 0.0
+            while self.done is None:
+                self.drain(0.1)
+                if self.done is None:
+                    self.judge_exits()
+                if time.monotonic() - last > REDRAW_S:
+                    live.update(self.view.render())
+                    last = time.monotonic()
+        return self.done
+
+
+def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
+    """Run the scenario as a swarm of processes; the exit code."""
+    signal.signal(signal.SIGTERM, _terminate_as_interrupt)
+    ctx.out_dir.mkdir(parents=True, exist_ok=True)
+    session, endpoint = open_router(opts)
+    keys = Keys(ctx.run_id)
+    effective = ctx.out_dir / "config.toml"
+    write_text_atomic(effective, config_toml(ctx.cfg))
+    write_json_atomic(ctx.out_dir / "run.json", {"run_id": ctx.run_id, "endpoint": endpoint,
+                                                 "launcher": os.getpid()})
+    swarm = Swarm(ctx.run_id, endpoint, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
+                  opts.hold_open_s)
+    launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id))
+    subs = [session.declare_subscriber(keys.event("**"), launcher.on_sample),
+            session.declare_subscriber(keys.clock, launcher.on_sample)]
+    wall0 = time.monotonic()
+    try:
+        sc = ctx.scenario
+        swarm.start_all(["leader", *sc.follower_ids, *sc.scheduled_join_ids], opts.record)
+        launcher.write_pids()
+        done = launcher.pump(console)
+        swarm.wait_all(EXIT_GRACE_S)
+    except WorldExited as exc:
+        console.print(f"[red]swarm: {exc}[/]")
+        return 1
+    except KeyboardInterrupt:
+        console.print("swarm: interrupted; stopping every process")
+        return 130
+    finally:
+        swarm.stop_all()
+        for s in subs:
+            s.undeclare()
+        session.close()
+    return finish_run(ctx, done, time.monotonic() - wall0, launcher.events,
+                      _extra(ctx, opts, endpoint, launcher, wall0), console)
+
+
+def _extra(ctx: RunContext, opts: UpOptions, endpoint: str, launcher: Launcher,
+           wall0: float) -> dict[str, Any]:
+    """What only a distributed run's ``result.json`` has: endpoint, pace, start-up."""
+    done, view = launcher.done or {}, launcher.view
+    wall = time.monotonic() - wall0
+    first = view.first_tick_wall or wall0
+    lockstep_s = max((launcher.done_wall or time.monotonic()) - first, 1e-9)
+    return {"endpoint": endpoint, "rate": "max" if opts.rate is None else opts.rate,
+            "mcap": "run.mcap" if opts.record else None,
+            "real_time_factor": float(done.get("sim_time_s", 0.0)) / wall,
+            "startup_s": first - wall0,
+            "lockstep_ticks_per_s": int(done.get("ticks", 0)) / lockstep_s}

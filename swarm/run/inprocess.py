@@ -1,0 +1,133 @@
+"""The in-process reference run: every role in one process, same model code.
+
+The tick sequence and the fault layer are the distributed run's
+(:func:`swarm.model.lockstep.run_lockstep`); here the controllers are called
+directly, in the order the bus would deliver to them. ``sink`` receives the
+messages the distributed run would put on the bus, byte for byte, so both can
+be logged and compared.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from swarm.bus.codec import clock_msg, cmd_msg, event_msg, path_msg, pose_msg
+from swarm.model.controllers import Command, plan_for
+from swarm.model.lockstep import Lockstep, run_lockstep
+from swarm.model.runtime import ObservingController, follower_observer, leader_observer
+from swarm.model.scenario import Scenario
+from swarm.model.world import World
+
+#: sink(key leaf, sim time s, payload bytes), e.g. ("pose/f1", 1.25, b"...")
+Sink = Callable[[str, float, bytes], None]
+
+
+@dataclass
+class Trajectory:
+    """Per-tick record of a run: poses[k, i] = (x, y, θ) of robot_ids[i] at tick k."""
+
+    robot_ids: list[str]
+    dt: float
+    poses: list[np.ndarray] = field(default_factory=list)
+
+    def as_array(self) -> np.ndarray:
+        return np.array(self.poses)
+
+
+@dataclass
+class RunOutcome:
+    completed: bool
+    ticks: int
+    sim_time_s: float
+    wall_time_s: float
+    world: World
+    path: list[tuple[float, float]]
+    trajectory: Trajectory
+    events: list[dict[str, Any]] = field(default_factory=list)
+    reason: str = ""
+    done: dict[str, Any] = field(default_factory=dict)
+
+
+def make_controllers(sc: Scenario, path: list[tuple[float, float]], seed: int
+                     ) -> list[ObservingController]:
+    """The leader, every follower and every follower of a scheduled join."""
+    return [leader_observer(sc, path, seed)] + [
+        follower_observer(sc, robot, seed)
+        for robot in sc.follower_ids + sc.scheduled_join_ids]
+
+
+class DirectIO:
+    """The lockstep's I/O when every controller lives in this process."""
+
+    def __init__(self, lockstep: Lockstep, controllers: list[ObservingController],
+                 path: list[tuple[float, float]], sink: Sink | None,
+                 progress: Callable[[World], None] | None, keep_trajectory: bool) -> None:
+        self.world = lockstep.world
+        self.controllers = controllers
+        self.path = path
+        self.sink = sink
+        self.progress = progress
+        self.trajectory = Trajectory(list(self.world.poses), lockstep.scenario.dt_s)
+        self.keep_trajectory = keep_trajectory
+        self.events: list[dict[str, Any]] = []
+        self.done: dict[str, Any] = {}
+        self.received: dict[str, Command] = {}
+
+    def event(self, kind: str, body: dict[str, Any]) -> None:
+        w = self.world
+        if kind == "done":
+            self.done = body
+        else:
+            self.events.append({"kind": kind, "t": w.time, "tick": w.tick, **body})
+        if self.sink is not None:
+            self.sink(f"event/{kind}", w.time, event_msg(w.time, w.tick, body))
+            if kind == "start":  # the planner's path goes out when the run starts
+                self.sink("path/leader", 0.0, path_msg("leader", self.path))
+
+    def publish(self, lockstep: Lockstep) -> None:
+        """Poses and clock out, then every controller answers the clock (the last one
+        too, as on the bus)."""
+        w, sink = self.world, self.sink
+        t = w.time
+        if sink is not None:
+            for r, pose in w.poses.items():
+                sink(f"pose/{r}", t, pose_msg(w.tick, t, pose, lockstep.notes.get(r)))
+            sink("clock", t, clock_msg(w.tick, t, w.poses))
+        traj = self.trajectory
+        if self.keep_trajectory and len(w.poses) == len(traj.robot_ids):
+            traj.poses.append(np.array([w.poses[r] for r in traj.robot_ids]))
+        self.received = {}
+        for c in self.controllers:
+            if c.robot not in w.poses:
+                continue
+            (v, omega), info = c.step(w.tick, t, dict(w.poses))
+            self.received[c.robot] = (v, omega)
+            if sink is not None:
+                sink(f"cmd/{c.robot}", t, cmd_msg(w.tick, t, v, omega, info))
+
+    def collect(self, tick: int) -> Mapping[str, Command]:
+        return self.received
+
+    def after_step(self, lockstep: Lockstep) -> None:
+        if self.progress is not None:
+            self.progress(self.world)
+
+
+def run_in_process(sc: Scenario, seed: int, progress: Callable[[World], None] | None = None,
+                   keep_trajectory: bool = True, sink: Sink | None = None) -> RunOutcome:
+    """Run the whole scenario in this process and return its outcome (with every
+    tick's poses in ``trajectory`` if ``keep_trajectory``)."""
+    wall0 = time.perf_counter()
+    path = plan_for(sc)
+    lockstep = Lockstep(sc, seed)
+    io = DirectIO(lockstep, make_controllers(sc, path, seed), path, sink, progress,
+                  keep_trajectory)
+    ending = run_lockstep(lockstep, io)
+    w = lockstep.world
+    return RunOutcome(ending.completed, w.tick, w.time, time.perf_counter() - wall0, w, path,
+                      io.trajectory, io.events, ending.reason, io.done)

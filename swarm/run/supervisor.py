@@ -1,0 +1,173 @@
+"""The processes of a distributed run: start, watch, restart, stop.
+
+Nodes are forked by a forkserver that has imported the node code once, so a
+node starts in milliseconds. The forkserver is exec'ed (it shares nothing with
+the launcher, which holds a zenoh session and must not fork) and forks each
+node before any session exists in it; every node opens its own session.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import multiprocessing
+import multiprocessing.context
+import multiprocessing.process
+import os
+import signal
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from swarm.nodes.main import NodeOptions
+
+#: How long children get to exit on their own after the run, and after SIGTERM (s).
+EXIT_GRACE_S = 10.0
+TERM_GRACE_S = 3.0
+
+
+class ForkedProcess:
+    """A node process forked by the forkserver, with the ``Popen`` calls we use."""
+
+    def __init__(self, proc: multiprocessing.process.BaseProcess) -> None:
+        self._proc = proc
+
+    @property
+    def pid(self) -> int:
+        return int(self._proc.pid or 0)
+
+    @property
+    def returncode(self) -> int | None:
+        return self._proc.exitcode
+
+    def poll(self) -> int | None:
+        return self._proc.exitcode
+
+    def wait(self, timeout: float | None = None) -> int:
+        self._proc.join(timeout)
+        if self._proc.exitcode is None:
+            raise subprocess.TimeoutExpired("swarm node", timeout or 0.0)
+        return self._proc.exitcode
+
+    def send_signal(self, signum: int) -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(self.pid, signum)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
+@dataclass
+class Child:
+    """One node process: its name (``world``, ``f1``, ...), process and log file."""
+
+    name: str
+    proc: ForkedProcess
+    log: Path
+
+
+_forkserver: multiprocessing.context.BaseContext | None = None
+
+
+def node_context() -> multiprocessing.context.BaseContext:
+    """The forkserver context, its node code preloaded (made once per launcher)."""
+    global _forkserver
+    if _forkserver is None:
+        from swarm.nodes.main import PRELOAD
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(PRELOAD)
+        _forkserver = ctx
+    return _forkserver
+
+
+@dataclass
+class Swarm:
+    """The children of one run and how to reach them."""
+
+    run: str
+    endpoint: str
+    config_path: Path
+    out_dir: Path
+    seed: int
+    rate: float | None
+    hold_open_s: float = 0.0
+    children: list[Child] = field(default_factory=list)
+    options: dict[str, NodeOptions] = field(default_factory=dict)
+
+    def node(self, role: str, robot: str = "", **extra: object) -> NodeOptions:
+        """The options of one node of this run."""
+        base = NodeOptions(role, str(self.config_path), self.run, robot=robot,
+                           connect=(self.endpoint,), seed=self.seed, with_parent=True)
+        return dataclasses.replace(base, **extra)  # type: ignore[arg-type]
+
+    def spawn(self, name: str, opts: NodeOptions) -> Child:
+        """Fork node ``name``; a child of that name already there is replaced."""
+        from swarm.nodes.main import node_entry
+        logs = self.out_dir / "logs"
+        logs.mkdir(parents=True, exist_ok=True)
+        log = logs / f"{name}.log"
+        if not log.exists():
+            log.write_bytes(b"")
+        proc = node_context().Process(target=node_entry, args=(opts, str(log)),
+                                      name=f"swarm-{name}", daemon=False)
+        proc.start()
+        child = Child(name, ForkedProcess(proc), log)
+        self.children = [c for c in self.children if c.name != name] + [child]
+        self.options[name] = opts
+        return child
+
+    def respawn(self, name: str) -> Child:
+        """Start node ``name`` again with the options it had."""
+        return self.spawn(name, self.options[name])
+
+    def start_all(self, controllers: list[str], record: bool) -> None:
+        """Recorder (if ``record``), planner, world, then every controller."""
+        expect = [f"{'leader' if r == 'leader' else 'follower'}/{r}" for r in controllers]
+        if record:
+            expect.append("recorder/recorder")
+            self.spawn("recorder", self.node("recorder", out=str(self.out_dir / "run.mcap")))
+        self.spawn("planner", self.node("planner"))
+        self.spawn("world", self.node("world", expect=tuple(expect), rate=self.rate,
+                                      hold_open_s=self.hold_open_s))
+        for robot in controllers:
+            role = "leader" if robot == "leader" else "follower"
+            self.spawn(robot, self.node(role, robot))
+
+    def exited(self) -> list[Child]:
+        """Children that have ended (with any exit code)."""
+        return [c for c in self.children if c.proc.poll() is not None]
+
+    def wait_all(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` s for every child to end; whether they all did."""
+        return _wait(self.children, timeout)
+
+    def stop_all(self) -> None:
+        """SIGTERM every child still running, the recorder after the others have
+        gone (so it logs their last messages); SIGKILL what outlives TERM_GRACE_S."""
+        others = [c for c in self.children if c.name != "recorder"]
+        recorder = [c for c in self.children if c.name == "recorder"]
+        for group in (others, recorder):
+            for c in group:
+                if c.proc.poll() is None:
+                    c.proc.send_signal(signal.SIGTERM)
+            if not _wait(group, TERM_GRACE_S):
+                for c in group:
+                    if c.proc.poll() is None:
+                        c.proc.kill()
+                _wait(group, TERM_GRACE_S)
+
+    @property
+    def pids(self) -> dict[str, int]:
+        """Every child's pid, by name."""
+        return {c.name: c.proc.pid for c in self.children}
+
+
+def _wait(children: list[Child], timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    for c in children:
+        try:
+            c.proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            return False
+    return True

@@ -1,0 +1,94 @@
+"""The layers of ``swarm``: an import only points down (docs/architecture.md).
+
+cli → run → nodes → logs → bus, config → model. The model is pure: the standard
+library and numpy, nothing of ours above it, no pydantic, zenoh or file formats.
+Every import statement counts, those inside functions too.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SWARM = Path(__file__).resolve().parents[2] / "swarm"
+
+#: layer -> the layers of ours it may import (itself included)
+ALLOWED = {
+    "model": {"model"},
+    "config": {"config", "model"},
+    "bus": {"bus", "model"},
+    "logs": {"logs", "bus", "config", "model", ""},
+    "nodes": {"nodes", "logs", "bus", "config", "model"},
+    "run": {"run", "nodes", "logs", "bus", "config", "model"},
+    "cli": {"cli", "run", "nodes", "logs", "bus", "config", "model", ""},
+}
+#: third-party packages the model may use
+MODEL_THIRD_PARTY = {"numpy"}
+
+
+def layer_of(module: str) -> str:
+    """``swarm.model.apf`` -> ``model``; ``swarm`` (its ``__init__``) -> ``""``."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def imports_of(path: Path) -> set[str]:
+    """Every module ``path`` imports, absolute names."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            out.add(node.module)
+    return out
+
+
+def modules() -> list[tuple[str, Path]]:
+    return [(".".join(("swarm", *p.relative_to(SWARM).with_suffix("").parts)), p)
+            for p in sorted(SWARM.rglob("*.py"))]
+
+
+def test_every_module_is_in_a_layer():
+    layers = {layer_of(m) for m, _ in modules() if not m.endswith("__init__")}
+    assert layers <= set(ALLOWED), layers - set(ALLOWED)
+
+
+@pytest.mark.parametrize(("module", "path"), modules(), ids=[m for m, _ in modules()])
+def test_imports_only_point_down(module, path):
+    layer = layer_of(module)
+    if layer == "" or module == "swarm.__init__":
+        return
+    ours = {m for m in imports_of(path) if m == "swarm" or m.startswith("swarm.")}
+    wrong = sorted(m for m in ours if layer_of(m) not in ALLOWED[layer])
+    assert not wrong, f"{module} ({layer}) imports {wrong}"
+
+
+def test_the_model_uses_the_standard_library_and_numpy_only():
+    stdlib = set(sys.stdlib_module_names) | {"__future__"}
+    for module, path in modules():
+        if layer_of(module) != "model":
+            continue
+        foreign = {m.split(".")[0] for m in imports_of(path)} - stdlib - {"swarm"}
+        assert foreign <= MODEL_THIRD_PARTY, f"{module} imports {sorted(foreign)}"
+
+
+def test_importing_the_model_loads_no_config_bus_or_pydantic():
+    code = ("import sys, swarm.model.lockstep, swarm.model.controllers, swarm.model.runtime\n"
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('pydantic', 'zenoh', "
+            "'msgpack', 'mcap', 'rich') or m in ('swarm.config', 'swarm.bus')]\n"
+            "print(','.join(sorted(bad)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == ""
+
+
+def test_the_checker_sees_a_wrong_import(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("def f():\n    from swarm.config import Config\n")
+    assert "swarm.config" in imports_of(bad)
+    assert layer_of("swarm.config") not in ALLOWED["model"]
