@@ -2,10 +2,20 @@
 
 from __future__ import annotations
 
+import os
 import tomllib
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+#: Property tests: the suite (``ci``, the default) is derandomized, so it gives
+#: the same verdict on every run and a machine; ``explore`` searches afresh with
+#: 10x the examples (``HYPOTHESIS_PROFILE=explore python -m pytest tests/unit``).
+#: A case ``explore`` finds is fixed and kept as an ``@example``.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+settings.register_profile("explore", derandomize=False, max_examples=600)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"

@@ -15,14 +15,19 @@ SCHEMA_VERSION = 1
 
 
 class CodecError(ValueError):
+    """A payload that is not msgpack, not a map, or not of :data:`SCHEMA_VERSION`."""
+
     pass
 
 
 def encode(payload: dict[str, Any]) -> bytes:
-    return msgpack.packb({"_v": SCHEMA_VERSION, **payload}, use_bin_type=True)
+    """``payload`` as a msgpack map, stamped with ``_v`` = :data:`SCHEMA_VERSION`."""
+    data: bytes = msgpack.packb({"_v": SCHEMA_VERSION, **payload}, use_bin_type=True)
+    return data
 
 
 def decode(data: bytes) -> dict[str, Any]:
+    """The map in ``data`` (``_v`` included); :class:`CodecError` if it is not one of ours."""
     try:
         msg = msgpack.unpackb(data, raw=False, strict_map_key=False)
     except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError) as exc:

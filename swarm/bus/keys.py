@@ -18,34 +18,47 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Keys:
+    """The key expressions of one run.
+
+    ``run``: the run's name; every key lies under ``swarm/<run>/``.
+    """
+
     run: str
 
     @property
     def prefix(self) -> str:
+        """The run prefix ``swarm/<run>``, no trailing slash."""
         return f"swarm/{self.run}"
 
     @property
     def all(self) -> str:
+        """Every key of the run: ``swarm/<run>/**``."""
         return f"{self.prefix}/**"
 
     @property
     def clock(self) -> str:
+        """Tick k, sim time t_k (s) and every robot's pose of tick k (world)."""
         return f"{self.prefix}/clock"
 
     def pose(self, robot: str = "*") -> str:
+        """A robot's pose (x m, y m, θ rad) per tick, from world; ``*`` for all robots."""
         return f"{self.prefix}/pose/{robot}"
 
     def cmd(self, robot: str = "*") -> str:
+        """A robot's command (v m/s, ω rad/s) for tick k, from its controller; ``*`` for all."""
         return f"{self.prefix}/cmd/{robot}"
 
     def path(self, robot: str = "leader") -> str:
+        """A robot's planned path, waypoints in m (planner); the leader's by default."""
         return f"{self.prefix}/path/{robot}"
 
     def event(self, kind: str = "*") -> str:
+        """Events of ``kind`` (collision, done, ...); ``*`` for every kind."""
         return f"{self.prefix}/event/{kind}"
 
     @property
     def plan(self) -> str:
+        """Queryable (planner): answers path requests."""
         return f"{self.prefix}/plan"
 
     @property
@@ -59,10 +72,12 @@ class Keys:
         return f"{self.prefix}/spawn"
 
     def alive(self, role: str = "*", robot: str = "*") -> str:
+        """Liveliness token of ``robot`` in ``role``: who is there; ``*`` for any."""
         return f"{self.prefix}/alive/{role}/{robot}"
 
     @property
     def alive_all(self) -> str:
+        """Every liveliness token of the run: ``alive/**``."""
         return f"{self.prefix}/alive/**"
 
     def leaf(self, key: str) -> list[str]:

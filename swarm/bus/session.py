@@ -18,6 +18,8 @@ LEASE_MS = 3000
 
 
 def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zenoh.Config:
+    """A zenoh config: ``mode`` (router, peer or client), the ``listen`` and ``connect``
+    endpoints (e.g. ``tcp/127.0.0.1:7447``), multicast scouting off, lease :data:`LEASE_MS`."""
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("scouting/multicast/enabled", "false")
@@ -32,6 +34,8 @@ def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = 
 
 def open_session(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = ()
                  ) -> zenoh.Session:
+    """A zenoh session opened with :func:`make_config`; close it, or use it as a context
+    manager."""
     return zenoh.open(make_config(mode, listen, connect))
 
 
@@ -39,7 +43,8 @@ def free_tcp_port(host: str = "127.0.0.1") -> int:
     """A port that was free a moment ago (the OS picks it)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind((host, 0))
-        return s.getsockname()[1]
+        port: int = s.getsockname()[1]
+        return port
 
 
 def publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:

@@ -36,6 +36,13 @@ _SCALE = 1.0 / 2**64
 
 @dataclass(frozen=True)
 class Burst:
+    """Gilbert–Elliott loss: a good and a bad state, one transition draw per message.
+
+    ``p``: probability per message of going good → bad; ``r``: of going bad → good
+    (mean burst length 1/r messages); ``loss_good``, ``loss_bad``: loss probability
+    of a message in each state.
+    """
+
     p: float  # good → bad
     r: float  # bad → good
     loss_good: float = 0.0
@@ -44,6 +51,16 @@ class Burst:
 
 @dataclass(frozen=True)
 class LinkSpec:
+    """The fault model of one link.
+
+    ``latency_s``: fixed delay (simulated s); ``jitter_s``: half-width j of a uniform
+    jitter on [−j, j], or σ of a normal one (s); ``jitter``: ``"uniform"`` or
+    ``"normal"``; ``dropout``: Bernoulli loss probability per message (unused when
+    ``burst`` is set); ``burst``: Gilbert–Elliott loss instead; ``reorder``: let a
+    message overtake one sent earlier; ``after_s``, ``until_s``: the faults act on
+    messages sent in [after_s, until_s) (simulated s).
+    """
+
     latency_s: float = 0.0
     jitter_s: float = 0.0
     jitter: str = "uniform"  # or "normal"
@@ -55,6 +72,7 @@ class LinkSpec:
 
     @property
     def is_perfect(self) -> bool:
+        """True when the link neither delays nor loses a message."""
         return (self.latency_s == 0 and self.jitter_s == 0 and self.dropout == 0
                 and self.burst is None)
 
@@ -119,11 +137,15 @@ class FaultPlan:
 def uniforms(seed: int, link: str, seq: int) -> tuple[float, float, float, float]:
     """Four independent uniforms in [0, 1) for message ``seq`` of ``link``."""
     digest = hashlib.blake2b(f"{seed}/{link}/{seq}".encode(), digest_size=32).digest()
-    return tuple(v * _SCALE for v in struct.unpack("<4Q", digest))  # type: ignore[return-value]
+    a, b, c, d = struct.unpack("<4Q", digest)
+    return a * _SCALE, b * _SCALE, c * _SCALE, d * _SCALE
 
 
 @dataclass
 class Delivery:
+    """A message on its way: ``seq`` on its link, ``sent_t`` and ``deliver_t``
+    (simulated s), and the ``payload`` as sent."""
+
     seq: int
     sent_t: float
     deliver_t: float
@@ -139,7 +161,7 @@ class FaultyLink:
     seed: int
     _bad: bool = False
     _last_deliver_t: float = -math.inf
-    _queue: deque = field(default_factory=deque)
+    _queue: deque[Delivery] = field(default_factory=deque)
     dropped: int = 0
     delivered: int = 0
 
@@ -205,6 +227,7 @@ class NewestValue:
         self.latest: Delivery | None = None
 
     def update(self, now: float) -> Delivery | None:
+        """Take in what arrived by sim time ``now`` (s); the newest message, or None yet."""
         for d in self.link.arrived(now):
             if self.latest is None or d.seq > self.latest.seq:
                 self.latest = d

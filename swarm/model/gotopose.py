@@ -19,9 +19,11 @@ first swings away from the goal heading to arrive on it, and that swing can
 clip an obstacle beside the path; a property test found such a case.)
 
 When the goal lies behind the robot (|α| > π/2 when it is taken up) the leader
-drives backwards to it with the full law, as Siegwart et al. prescribe,
-instead of spinning round; the direction is kept until arrival so it cannot
-chatter at |α| = π/2. Once within the position tolerance of the goal, any
+drives backwards to it, as Siegwart et al. prescribe, instead of spinning
+round: tail first towards the goal point while farther than
+``final_approach_m``, then with the full law (a property test found the full
+law driven backwards over 8 m swinging into a cell); the direction is kept
+until arrival so it cannot chatter at |α| = π/2. Once within the position tolerance of the goal, any
 heading error left is removed by turning in place. Outputs are saturated at
 v_max and ω_max.
 """
@@ -84,13 +86,17 @@ def go_to_pose(pose: Pose, target: Pose, gains: GoToPoseGains, reverse: bool
     return _saturate(v, gains.v_max), _saturate(omega, gains.omega_max)
 
 
-def go_to_point(pose: Pose, target: Pose, gains: GoToPoseGains) -> tuple[float, float]:
-    """Eq. (12) with k_β = 0 and v scaled by max(0, cos α): head for a waypoint."""
+def go_to_point(pose: Pose, target: Pose, gains: GoToPoseGains, reverse: bool = False
+                ) -> tuple[float, float]:
+    """Eq. (12) with k_β = 0 and v scaled by max(0, cos α): head for a waypoint
+    (backwards, tail first, if ``reverse``); (v m/s, ω rad/s)."""
     x, y, theta = pose
+    if reverse:  # as in go_to_pose: a forward robot whose heading is θ + π
+        theta = theta + math.pi
     rho = math.hypot(target[0] - x, target[1] - y)
     alpha = wrap_angle(math.atan2(target[1] - y, target[0] - x) - theta)
-    v = gains.k_rho * rho * max(0.0, math.cos(alpha))
-    return min(v, gains.v_max), _saturate(gains.k_alpha * alpha, gains.omega_max)
+    v = min(gains.k_rho * rho * max(0.0, math.cos(alpha)), gains.v_max)
+    return -v if reverse else v, _saturate(gains.k_alpha * alpha, gains.omega_max)
 
 
 class LeaderController:
@@ -156,4 +162,7 @@ class LeaderController:
                 return go_to_point(pose, self.target, g)
             else:
                 self.reverse = False
+        if self.reverse and dist > g.final_approach_m:
+            # backing up a long way: the point first, the full law only near the goal
+            return go_to_point(pose, self.target, g, reverse=True)
         return go_to_pose(pose, self.target, g, self.reverse)

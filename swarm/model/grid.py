@@ -91,18 +91,22 @@ class OccupancyGrid:
         return cls((xmin, ymin), xmax - xmin, ymax - ymin, obs, inflation)
 
     def cell_of(self, point: Sequence[float]) -> Cell:
+        """The cell (i, j) that contains ``point`` (x m, y m); it may lie outside the grid."""
         return (
             math.floor(point[0]) - self.origin[0],
             math.floor(point[1]) - self.origin[1],
         )
 
     def centre_of(self, cell: Cell) -> Point:
+        """The centre (x m, y m) of cell (i, j)."""
         return (self.origin[0] + cell[0] + 0.5, self.origin[1] + cell[1] + 0.5)
 
     def inside(self, cell: Cell) -> bool:
+        """Whether cell (i, j) lies in the grid."""
         return 0 <= cell[0] < self.width and 0 <= cell[1] < self.height
 
     def is_free(self, cell: Cell) -> bool:
+        """Whether cell (i, j) lies in the grid and is not blocked (occupied or inflated)."""
         return self.inside(cell) and not self.blocked[cell]
 
 
@@ -246,4 +250,5 @@ def plan_path(
 
 
 def path_length(points: Sequence[Point]) -> float:
+    """Length of the polyline through ``points`` (m); 0 for fewer than two."""
     return sum(math.dist(a, b) for a, b in itertools.pairwise(points))

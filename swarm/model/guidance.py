@@ -26,7 +26,7 @@ class LineOfSightGuide:
         self.grid = grid
         self.obstacles = obstacles
         self.clearance = clearance
-        self._cache: dict[tuple, list[Point]] = {}
+        self._cache: dict[tuple[object, ...], list[Point]] = {}
 
     def _path(self, start: Point, goal: Point) -> list[Point] | None:
         grid = self.grid
@@ -44,6 +44,8 @@ class LineOfSightGuide:
         return self._cache[key] or None
 
     def target(self, position: Point, slot: Point) -> Point:
+        """The point (x m, y m) a follower at ``position`` is attracted to: ``slot`` when
+        the line to it keeps ``clearance`` (m), else the farthest visible A* subgoal."""
         clear = self.obstacles.segment_clear
         if clear(position, slot, self.clearance):
             return slot

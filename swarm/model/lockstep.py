@@ -53,7 +53,7 @@ class Lockstep:
     parked: set[str] = field(default_factory=set)
     leader_lost_at: float | None = None
     hold_open_s: float = 0.0
-    notes: dict[str, dict] = field(default_factory=dict)
+    notes: dict[str, dict[str, Any]] = field(default_factory=dict)
     _pending: list[tuple[str, Pose, Slot]] = field(default_factory=list)
 
     def __post_init__(self) -> None:

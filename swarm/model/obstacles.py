@@ -16,6 +16,8 @@ NearPoint = tuple[float, float, float]  # (x, y) of the nearest point of a cell,
 
 
 class ObstacleIndex:
+    """Occupied 1 m cells, given by their centres (x m, y m), keyed by integer cell."""
+
     def __init__(self, centres: Iterable[Sequence[float]]) -> None:
         self.centres = [(float(c[0]), float(c[1])) for c in centres]
         self.cells = {(math.floor(x), math.floor(y)) for x, y in self.centres}

@@ -57,7 +57,8 @@ class ObservingController:
         self.policy = policy
         self.inbox = NewestValue(link_for(plan, f"world->{robot}", seed))
 
-    def step(self, tick: int, t: float, poses: Mapping[str, Pose]) -> tuple[Command, dict]:
+    def step(self, tick: int, t: float, poses: Mapping[str, Pose]
+             ) -> tuple[Command, dict[str, Any]]:
         """The command of tick k, and what the network did (for the log)."""
         dropped, delay = self.inbox.link.send(tick, t, poses)
         latest = self.inbox.update(t)
@@ -115,14 +116,14 @@ class WorldInput:
 
     def apply(self, tick: int, t: float, received: Mapping[str, Command],
               parked: set[str] | frozenset[str] = frozenset()
-              ) -> tuple[dict[str, Command], dict[str, dict], list[dict]]:
+              ) -> tuple[dict[str, Command], dict[str, dict[str, Any]], list[dict[str, Any]]]:
         """Commands to integrate at tick k, the per-robot log annotations, stale events.
 
         A parked robot (its controller is gone) gets (0, 0) whatever it sent last.
         """
         commands: dict[str, Command] = {}
-        notes: dict[str, dict] = {}
-        events: list[dict] = []
+        notes: dict[str, dict[str, Any]] = {}
+        events: list[dict[str, Any]] = []
         for robot, inbox in self.inboxes.items():
             note: dict[str, Any] = {}
             if robot in parked:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 from swarm.model.collision import obstacle_gaps, robot_contacts
 from swarm.model.formation import formation_slot, leader_errors
@@ -40,10 +41,10 @@ class World:
     poses: dict[str, Pose]
     slots: dict[str, Slot]
     tick: int = 0
-    collisions: list[dict] = field(default_factory=list)
+    collisions: list[dict[str, Any]] = field(default_factory=list)
     min_separation: float = math.inf
     min_clearance: float = math.inf
-    _in_contact: set = field(default_factory=set)
+    _in_contact: set[tuple[str, str]] = field(default_factory=set)
 
     @classmethod
     def from_scenario(cls, sc: Scenario) -> World:
@@ -70,7 +71,7 @@ class World:
         if slot is not None:
             self.slots[robot_id] = slot
 
-    def check_collisions(self) -> list[dict]:
+    def check_collisions(self) -> list[dict[str, Any]]:
         """Record new contacts at the current tick; returns the new ones."""
         pairs, min_sep = robot_contacts(self.poses, self.radius)
         self.min_separation = min(self.min_separation, min_sep)
@@ -79,7 +80,7 @@ class World:
             self.min_clearance = min(self.min_clearance, gap)
             if gap < 0:
                 contact.add((rid, "obstacle"))
-        new: list[dict] = []
+        new: list[dict[str, Any]] = []
         for pair in sorted(contact - self._in_contact):
             event = {"tick": self.tick, "time_s": self.time, "a": pair[0], "b": pair[1]}
             self.collisions.append(event)

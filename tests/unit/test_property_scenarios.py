@@ -53,8 +53,8 @@ def check_solvable(leader, goal, cells, formation, jitter):
     return starts
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much,
-                                                                   HealthCheck.too_slow])
+@settings(deadline=None,  # examples: the profile's (tests/conftest.py)
+          suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
 @given(scenarios())
 # Cases hypothesis found before line-of-sight guidance existed (see swarm/model/guidance.py):
 @example(((0.0, 8.0, 0.0), (10.0, 3.0, 0.0), [(5.5, 4.5), (5.5, 6.5), (6.5, 5.5)],
@@ -65,6 +65,8 @@ def check_solvable(leader, goal, cells, formation, jitter):
           [(3.0, -0.5)], [(0.0, 0.0, 0.0)]))  # stalled behind a 2-cell wall
 @example(((0.0, 4.0, -1.5), (10.0, 5.0, 0.0), [(5.5, 5.5)],
           [(1.0, 0.0)], [(0.0, 0.0, 0.0)]))  # the leader's final swing clipped a cell
+@example(((1.875, 4.5, 0.0), (10.0, 4.0, 1.0), [(5.5, 5.5)],
+          [(1.0, 0.0)], [(0.0, 0.0, 0.0)]))  # backed up 8 m with the full law into a cell
 @example(((0.0, 5.875, 0.0), (10.0, 5.875, 0.0), [(6.5, 6.5)],
           [(1.0, 0.0)], [(0.0, 0.0, 0.0)]))  # a straight run off the cell-centre line
 @example(((0.0, 5.875, 0.0), (10.0, 5.875, 0.0), [(5.5, 6.5)],
