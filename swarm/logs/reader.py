@@ -190,8 +190,7 @@ class RunLog:
         if self.indexed:
             for _schema, ch, m in self._reader.iter_messages(
                     topics=sorted(wanted) if wanted is not None else None,
-                    start_time=start_ns, end_time=None if end_ns is None else end_ns + 1,
-                    reverse=reverse):
+                    starting_at=start_ns, ending_at=end_ns, reverse=reverse):
                 yield LogMessage(ch.topic, m.log_time, m.sequence, m.data,
                                  ch.message_encoding)
             return

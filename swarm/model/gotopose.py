@@ -39,6 +39,16 @@ from swarm.model.kinematics import Pose, wrap_angle
 
 @dataclass(frozen=True)
 class GoToPoseGains:
+    """The leader's law and limits.
+
+    ``k_rho``, ``k_alpha``, ``k_beta`` (s⁻¹): the gains of eq. (12), stable under
+    eq. (15); ``v_max`` (m/s), ``omega_max`` (rad/s): saturation;
+    ``waypoint_radius`` (m): an A* waypoint counts as reached inside it;
+    ``goal_tolerance_m``, ``goal_tolerance_rad``: arrival at the goal pose;
+    ``allow_reverse``: back onto a goal that lies behind; ``final_approach_m`` (m):
+    the full law (with β) only this close to the goal.
+    """
+
     k_rho: float
     k_alpha: float
     k_beta: float
@@ -125,9 +135,11 @@ class LeaderController:
 
     @property
     def target(self) -> Pose:
+        """The pose (x m, y m, θ rad) the leader is heading for now."""
         return self.targets[self.index]
 
     def goal_errors(self, pose: Pose) -> tuple[float, float]:
+        """(distance m, wrapped heading error rad) from ``pose`` to the goal pose."""
         gx, gy, gtheta = self.targets[-1]
         return math.hypot(gx - pose[0], gy - pose[1]), abs(wrap_angle(gtheta - pose[2]))
 

@@ -21,6 +21,7 @@ import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import zenoh
 
@@ -88,7 +89,8 @@ def resolve_target(target: str, run: str | None) -> tuple[str, str | None]:
                     "nor an endpoint like tcp/127.0.0.1:7447")
 
 
-def fetch_snapshot(node_session, run: str | None) -> dict:
+def fetch_snapshot(node_session: zenoh.Session, run: str | None) -> dict[str, Any]:
+    """World's snapshot of the run (of the only run on the router, if ``run`` is None)."""
     key = f"swarm/{run}/snapshot" if run else "swarm/*/snapshot"
     replies = []
     for _attempt in range(3):
@@ -104,60 +106,71 @@ def fetch_snapshot(node_session, run: str | None) -> dict:
     return replies[0]
 
 
-def run_join(args: JoinOptions) -> int:
-    """Join the run; exit code 0 when the run ends, 2 on a refusal, 1 if stopped."""
-    block_signals()
-    node: Node | None = None
+def choose_slot(args: JoinOptions, snap: dict[str, Any], robot: str) -> Slot:
+    """A parked robot's own slot, the first free one (``--slot auto``) or ``--d/--phi``."""
+    slots = snap["slots"]
+    if robot in slots and robot in snap["parked"]:
+        d, phi = slots[robot]
+    elif args.auto_slot:
+        d, phi = auto_slot(slots)
+    elif args.d is None or args.phi is None:
+        raise JoinError(f"{robot!r} is not a parked robot of this run: give --d and "
+                        "--phi, or --slot auto")
+    else:
+        d, phi = args.d, args.phi
+    if not d > 0:
+        raise JoinError(f"--d: must be > 0 (got {d})")
+    return Slot(d, phi)
+
+
+def ask_to_spawn(node: Node, start: tuple[float, float, float], slot: Slot, run: str) -> None:
+    """Ask world to add ``node.robot`` at ``start``; raises JoinError on a refusal."""
+    request = encode({"id": node.robot, "start": list(start), "d": slot.d, "phi": slot.phi})
+    answers = [decode(r.ok.payload.to_bytes())
+               for r in node.session.get(node.keys.spawn, payload=request, timeout=5.0)
+               if r.ok is not None]
+    if not answers:
+        raise JoinError("world did not answer the spawn request")
+    if not answers[0]["ok"]:
+        raise JoinError(f"world refused {node.robot}: {answers[0]['reason']}")
+    what = "rejoined as" if answers[0]["rejoin"] else "joined as"
+    print(f"swarm join: {what} {node.robot} (d = {slot.d:.3f} m, phi = {slot.phi:.4f} rad) "
+          f"from tick {answers[0]['tick']} of run {run}", flush=True)
+
+
+def _join(args: JoinOptions) -> None:
+    """Connect, fetch the snapshot, choose the slot, and drive the robot until the end."""
+    if not args.auto_slot and (args.d is None or args.phi is None) and args.robot is None:
+        raise JoinError("give --d and --phi, or --slot auto")
+    endpoint, run = resolve_target(args.target, args.run)
     try:
-        start = args.start
-        if not args.auto_slot and (args.d is None or args.phi is None) and args.robot is None:
-            raise JoinError("give --d and --phi, or --slot auto")
-        endpoint, run = resolve_target(args.target, args.run)
-        try:
-            node = Node.open("follower", "", run or "_", "client", [endpoint], [])
-        except zenoh.ZError:
-            raise JoinError(f"cannot reach a swarm at {endpoint} (is the run still going?)") \
-                from None
+        node = Node.open("follower", "", run or "_", "client", [endpoint], [])
+    except zenoh.ZError:
+        raise JoinError(f"cannot reach a swarm at {endpoint} (is the run still going?)") \
+            from None
+    try:
         snap = fetch_snapshot(node.session, run)
         node.keys = Keys(snap["run"])  # now we know which run we are joining
         try:
             cfg = parse_config(tomllib.loads(snap["config"]), "world's snapshot")
         except ConfigError as exc:
             raise JoinError(str(exc)) from None
-        slots = snap["slots"]
-        robot = args.robot or next(f"j{n}" for n in range(1, 10_000)
-                                if f"j{n}" not in snap["poses"])
-        rejoin = robot in slots and robot in snap["parked"]
-        if rejoin:
-            d, phi = slots[robot]
-        elif args.auto_slot:
-            d, phi = auto_slot(slots)
-        elif args.d is None or args.phi is None:
-            raise JoinError(f"{robot!r} is not a parked robot of this run: give --d and "
-                            "--phi, or --slot auto")
-        else:
-            d, phi = args.d, args.phi
-        if not d > 0:
-            raise JoinError(f"--d: must be > 0 (got {d})")
-        node.robot = robot
+        node.robot = args.robot or next(f"j{n}" for n in range(1, 10_000)
+                                        if f"j{n}" not in snap["poses"])
+        slot = choose_slot(args, snap, node.robot)
         seed = cfg.sim.seed if args.seed is None else args.seed
-
-        def ask_to_spawn() -> None:
-            request = encode({"id": robot, "start": list(start), "d": d, "phi": phi})
-            answers = [decode(r.ok.payload.to_bytes())
-                       for r in node.session.get(node.keys.spawn, payload=request, timeout=5.0)
-                       if r.ok is not None]
-            if not answers:
-                raise JoinError("world did not answer the spawn request")
-            if not answers[0]["ok"]:
-                raise JoinError(f"world refused {robot}: {answers[0]['reason']}")
-            what = "rejoined as" if answers[0]["rejoin"] else "joined as"
-            print(f"swarm join: {what} {robot} (d = {d:.3f} m, phi = {phi:.4f} rad) from tick "
-                  f"{answers[0]['tick']} of run {snap['run']}", flush=True)
-
         from swarm.nodes.controller import run_follower
-        run_follower(node, to_scenario(cfg), seed, slot=Slot(d, phi),
-                     before_loop=ask_to_spawn)
+        run_follower(node, to_scenario(cfg), seed, slot=slot,
+                     before_loop=lambda: ask_to_spawn(node, args.start, slot, snap["run"]))
+    finally:
+        node.close()
+
+
+def run_join(args: JoinOptions) -> int:
+    """Join the run; exit code 0 when the run ends, 2 on a refusal, 1 if stopped."""
+    block_signals()
+    try:
+        _join(args)
     except JoinError as exc:
         print(f"swarm join: error: {exc}", file=sys.stderr)
         return 2
@@ -165,7 +178,4 @@ def run_join(args: JoinOptions) -> int:
         if not exc.ok:
             print(f"swarm join: stopped: {exc}", file=sys.stderr)
             return 1
-    finally:
-        if node is not None:
-            node.close()
     return 0
