@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from swarm.model.obstacles import ObstacleIndex
+
 Point = tuple[float, float]
 Cell = tuple[int, int]
 
@@ -234,19 +236,40 @@ def plan_path(
     lines grazing a cell, and another a leader that drove back to its own cell
     centre into its follower. Collinear points are dropped.
     """
-    from swarm.model.obstacles import ObstacleIndex
-
     cells = astar_cells(grid, grid.cell_of(start), grid.cell_of(goal), connectivity)
     points = [(float(start[0]), float(start[1]))]
     points += [grid.centre_of(c) for c in corner_points(cells)]
     points.append((float(goal[0]), float(goal[1])))
     index = ObstacleIndex(grid.obstacles)
     clearance = max(GRID_CLEARANCE, grid.inflation)
-    if len(points) > 2 and index.segment_clear(points[0], points[2], clearance):
-        points.pop(1)
-    if len(points) > 2 and index.segment_clear(points[-3], points[-1], clearance):
-        points.pop(-2)
+    if len(points) > 2:
+        if index.segment_clear(points[0], points[2], clearance):
+            points.pop(1)
+        else:
+            points[1] = _foot(points[0], points[1], points[2], index, grid.inflation)
+    if len(points) > 2:
+        if index.segment_clear(points[-3], points[-1], clearance):
+            points.pop(-2)
+        else:
+            points[-2] = _foot(points[-1], points[-2], points[-3], index, grid.inflation)
     return drop_collinear(points)
+
+
+def _foot(p: Point, centre: Point, toward: Point, index: ObstacleIndex,
+          clearance: float) -> Point:
+    """Where an off-centre start (or goal) ``p`` joins the cell-centre line
+    ``centre``→``toward``: the nearest point of that segment, if the hop there
+    keeps ``clearance`` (m), else the cell ``centre`` itself. Hopping back to the
+    centre of its own cell made a leader turn round towards its own followers
+    (a property test found the collision)."""
+    (cx, cy), (tx, ty) = centre, toward
+    dx, dy = tx - cx, ty - cy
+    length2 = dx * dx + dy * dy
+    if length2 == 0.0:
+        return centre
+    u = min(1.0, max(0.0, ((p[0] - cx) * dx + (p[1] - cy) * dy) / length2))
+    foot = (cx + u * dx, cy + u * dy)
+    return foot if index.segment_clear(p, foot, clearance) else centre
 
 
 def path_length(points: Sequence[Point]) -> float:

@@ -136,8 +136,16 @@ def test_off_centre_start_and_goal_join_the_cell_centre_lines():
     grid = OccupancyGrid.from_bounds([0, 0, 12, 12], [[5.5, 6.5]])
     pts = plan_path(grid, (0.0, 5.875), (10.0, 5.875))
     assert pts[0] == (0.0, 5.875) and pts[-1] == (10.0, 5.875)
-    assert (0.5, 5.5) in pts and (10.5, 5.5) in pts
+    # each joins the line at its nearest point (the start behind the first centre:
+    # that centre; the goal beside the line: its foot, not its cell's centre)
+    assert (0.5, 5.5) in pts and (10.0, 5.5) in pts and (10.5, 5.5) not in pts
     assert all(p[1] == 5.5 for p in pts[1:-1])
+
+
+def test_an_off_centre_start_does_not_hop_back_to_its_cell_centre():
+    grid = OccupancyGrid.from_bounds([0, 0, 12, 12], [[5.5, 5.5]])
+    pts = plan_path(grid, (1.9375, 4.5), (10.0, 5.0))
+    assert pts[0] == (1.9375, 4.5) and (1.5, 4.5) not in pts
 
 
 def test_corner_points_of_straight_run():

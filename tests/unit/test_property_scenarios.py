@@ -67,6 +67,8 @@ def check_solvable(leader, goal, cells, formation, jitter):
           [(1.0, 0.0)], [(0.0, 0.0, 0.0)]))  # the leader's final swing clipped a cell
 @example(((1.875, 4.5, 0.0), (10.0, 4.0, 1.0), [(5.5, 5.5)],
           [(1.0, 0.0)], [(0.0, 0.0, 0.0)]))  # backed up 8 m with the full law into a cell
+@example(((1.9375, 4.5, 0.0), (10.0, 5.0, 0.0), [(5.5, 5.5)],
+          [(2.0, 0.0)], [(0.0, 0.0, 0.0)]))  # turned round to its cell centre, into f1
 @example(((0.0, 5.875, 0.0), (10.0, 5.875, 0.0), [(6.5, 6.5)],
           [(1.0, 0.0)], [(0.0, 0.0, 0.0)]))  # a straight run off the cell-centre line
 @example(((0.0, 5.875, 0.0), (10.0, 5.875, 0.0), [(5.5, 6.5)],
