@@ -143,19 +143,20 @@ class Swarm:
         return _wait(self.children, timeout)
 
     def stop_all(self) -> None:
-        """SIGTERM every child still running, the recorder after the others have
-        gone (so it logs their last messages); SIGKILL what outlives TERM_GRACE_S."""
-        others = [c for c in self.children if c.name != "recorder"]
-        recorder = [c for c in self.children if c.name == "recorder"]
-        for group in (others, recorder):
-            for c in group:
+        """SIGTERM every child still running at once, SIGKILL what outlives TERM_GRACE_S.
+
+        The recorder finalises its file on SIGTERM (a stop on a signal is the
+        same clean exit as the end of a run); stopping it after the others
+        would make Ctrl-C wait for them twice over.
+        """
+        for c in self.children:
+            if c.proc.poll() is None:
+                c.proc.send_signal(signal.SIGTERM)
+        if not self.wait_all(TERM_GRACE_S):
+            for c in self.children:
                 if c.proc.poll() is None:
-                    c.proc.send_signal(signal.SIGTERM)
-            if not _wait(group, TERM_GRACE_S):
-                for c in group:
-                    if c.proc.poll() is None:
-                        c.proc.kill()
-                _wait(group, TERM_GRACE_S)
+                    c.proc.kill()
+            self.wait_all(TERM_GRACE_S)
 
     @property
     def pids(self) -> dict[str, int]:
