@@ -1,0 +1,800 @@
+"""Typed, validated bus messages: one decoder per key kind; nothing past it is trusted.
+
+Each ``decode_*`` takes the raw payload bytes and returns a frozen dataclass or
+raises :class:`Rejected`, whose one-line text names the key kind, the field
+and the reason (``cmd/f1: v_lin: not a finite number``). The encoders stay in
+:mod:`swarm.bus.codec` (their bytes are pinned by the behaviour fixture);
+``docs/protocol.md`` is the wire contract these decoders enforce.
+
+Every decoder checks, in this order: the payload size
+(:data:`MAX_PAYLOAD_BYTES`); msgpack that decodes completely, with ``str`` or
+``bytes`` map keys only (``strict_map_key``; a ``bytes`` key is refused
+next) and no extension type (the ``ext_hook`` refuses them; msgpack turns
+ext −1 into a ``Timestamp`` without asking the hook, so the type checks
+refuse those); a top-level map with ``_v == SCHEMA_VERSION``; then each
+field's exact type (``bool`` is not an ``int``; an ``int`` is taken where a
+number is expected, because msgpack may carry ``0`` as one), finite floats,
+ticks in ``0..MAX_TICK`` (and in the caller's ``tick_window``), robot ids
+matching :data:`ID_PATTERN`, container arity and the robot cap.
+
+**Unknown fields are ignored** (forward compatibility: a newer sender may add
+one without a schema bump), but they must still be *plain* values: nil,
+bool, int, finite float, str, or arrays and string-keyed maps of those,
+nested at most :data:`MAX_DEPTH` deep (no bin: nothing sends it). Event
+bodies obey the same rule; it is what :data:`Plain` means.
+
+Arrays decode as tuples (``use_list=False``) and the results' containers are
+typed read-only (``Mapping``, ``tuple``); the mappings are fresh dicts owned
+by the caller. The clock decoder runs once per tick in every controller with
+every robot's pose, so its loop only looks at what msgpack built (a valid map
+is returned as it came) and the precise, slower checks run only to say why a
+payload is refused (``tools/bench/bench_messages.py`` measures it).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, NoReturn, TypeAlias
+
+import msgpack  # type: ignore[import-untyped]
+
+#: The ``_v`` these decoders accept. It is codec.SCHEMA_VERSION (a test pins the
+#: two together); not imported from there so that ``mypy --strict`` of this
+#: module does not depend on the codec module's typing.
+SCHEMA_VERSION = 1
+
+#: Largest payload a decoder looks at (bytes). It bounds what one message can
+#: make a receiver allocate before any field is checked (msgpack may turn each
+#: byte into an object). The design point is ~1000 robots: a clock is ≈33 kB
+#: there, a snapshot with its config text ≈160 kB, so 1 MiB leaves ≥ 6×
+#: headroom while a flood of maximal messages stays cheap to refuse.
+MAX_PAYLOAD_BYTES = 1 << 20
+#: Most robots a clock, snapshot or done event may list: 10× the design point.
+#: It bounds the per-tick work a controller can be made to do (its laws are
+#: O(N) in the robots it sees). World's float64 poses cost ≥ 30 bytes each, so
+#: an honest clock of more than ≈35,000 never fits in MAX_PAYLOAD_BYTES; poses
+#: of small ints cost 6, which without the cap would let ≈170,000 in.
+MAX_ROBOTS = 10_000
+#: Deepest nesting of plain values, the payload map counting as level 1. Far
+#: more than any message needs (done's collisions are 3); it keeps code that
+#: walks a body recursively (JSON dumps, the TUI) away from Python's limit.
+MAX_DEPTH = 8
+#: Largest tick (2**53: beyond it a tick no longer maps to a distinct float t).
+MAX_TICK = 2**53
+#: Robot ids (and event kinds, liveliness roles): what the config allows, capped.
+ID_PATTERN = r"^[A-Za-z0-9_]{1,64}$"
+#: A run id becomes a key-expression chunk: no ``/ * $ ? #``, no control chars.
+RUN_PATTERN = r"^[^/*$?#\x00-\x1f\x7f]{1,256}$"
+
+_ID = re.compile(ID_PATTERN[1:-1])  # used with fullmatch: "$" would let a final "\n" in
+_RUN = re.compile(RUN_PATTERN[1:-1])
+_MISSING: Any = object()
+#: Ids that matched ID_PATTERN before (only speed depends on it, never a result).
+_KNOWN_IDS: set[str] = set()
+_KNOWN_IDS_MAX = 4 * MAX_ROBOTS
+
+Pose: TypeAlias = tuple[float, float, float]
+Plain: TypeAlias = "bool | int | float | str | tuple[Plain, ...] | dict[str, Plain] | None"
+
+
+class Rejected(ValueError):
+    """A payload refused: ``key``, ``field`` and ``reason``, always one line."""
+
+    def __init__(self, key: str, field: str, reason: str) -> None:
+        self.key, self.field, self.reason = _one_line(key), _one_line(field), _one_line(reason)
+        super().__init__(f"{self.key}: {self.field}: {self.reason}")
+
+    def __reduce__(self) -> tuple[type[Rejected], tuple[str, str, str]]:
+        return type(self), (self.key, self.field, self.reason)
+
+
+def _one_line(text: str, limit: int = 200) -> str:
+    if not text.isprintable():
+        text = text.encode("unicode_escape").decode("ascii")
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
+def _show(value: object) -> str:
+    """A short, safe rendering of a value for a reason."""
+    return _one_line(repr(value), 40)
+
+
+_KIND_NAMES = {type(None): "nil", bool: "bool", int: "integer", float: "float", str: "string",
+               bytes: "bin", tuple: "array", dict: "map", msgpack.Timestamp: "Timestamp (ext -1)"}
+
+
+def _kind_of(value: object) -> str:
+    """The msgpack name of a decoded value's type."""
+    return _KIND_NAMES.get(type(value), type(value).__name__)
+
+
+# -- results ---------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class LinkRx:
+    """What the simulated network did to a message: lost, or delayed ``delay`` s."""
+
+    dropped: bool
+    delay: float
+
+
+@dataclass(frozen=True, slots=True)
+class ClockMsg:
+    """``clock``: tick k, t_k (s) and every robot's pose (m, m, rad) of tick k."""
+
+    tick: int
+    t: float
+    poses: Mapping[str, Pose]
+
+
+@dataclass(frozen=True, slots=True)
+class PoseMsg:
+    """``pose/<robot>``: one robot's pose of tick k (x, y in m, theta in rad).
+
+    ``cmd_tick``: the tick of the command that moved it (−1: none yet; None:
+    not said); ``cmd_rx``: what the network did to that command; ``stale``:
+    the command was too old and the robot was stopped; ``parked``: its
+    controller is gone.
+    """
+
+    tick: int
+    t: float
+    x: float
+    y: float
+    theta: float
+    cmd_tick: int | None = None
+    cmd_rx: LinkRx | None = None
+    stale: bool = False
+    parked: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class CmdMsg:
+    """``cmd/<robot>``: (v_lin m/s, omega rad/s) computed for tick k.
+
+    ``obs_tick``: the tick of the poses it was computed from (−1: none had
+    arrived; None: not said); ``rx``: what the network did to those poses.
+    """
+
+    tick: int
+    t: float
+    v_lin: float
+    omega: float
+    obs_tick: int | None = None
+    rx: LinkRx | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class PathMsg:
+    """``path/<robot>`` and the ``plan`` reply: waypoints (m) for ``robot``."""
+
+    t: float
+    robot: str
+    points: tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """``event/<kind>``: what happened at tick k, t (s); ``body`` is every other field."""
+
+    kind: str
+    t: float
+    tick: int
+    body: Mapping[str, Plain]
+
+
+@dataclass(frozen=True, slots=True)
+class Collision:
+    """A new contact at ``tick``/``time_s`` (s) between ``a`` and ``b`` (``"obstacle"``)."""
+
+    tick: int
+    time_s: float
+    a: str
+    b: str
+
+
+@dataclass(frozen=True, slots=True)
+class DoneEvent:
+    """``event/done``: the outcome of the run (the launcher's result.json comes from it).
+
+    ``slots``: robot -> (d m, phi rad). ``min_separation_m`` is +inf when there
+    was never a pair of robots, ``min_obstacle_clearance_m`` +inf when the map
+    has no obstacle (negative: a contact). ``lockstep_wall_s``: wall time of
+    the lockstep, sent by the world node only.
+    """
+
+    t: float
+    tick: int
+    completed: bool
+    reason: str
+    ticks: int
+    sim_time_s: float
+    poses: Mapping[str, Pose]
+    slots: Mapping[str, tuple[float, float]]
+    parked: tuple[str, ...]
+    collisions: tuple[Collision, ...]
+    min_separation_m: float
+    min_obstacle_clearance_m: float
+    lockstep_wall_s: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Snapshot:
+    """The ``snapshot`` reply: what a late joiner needs.
+
+    ``config``: the effective config as TOML text (parse it with the config
+    schema); ``live``: the liveliness tokens present, as ``role/robot``.
+    """
+
+    t: float
+    tick: int
+    run: str
+    config: str
+    poses: Mapping[str, Pose]
+    slots: Mapping[str, tuple[float, float]]
+    parked: tuple[str, ...]
+    live: tuple[str, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class SpawnRequest:
+    """The ``spawn`` query: add robot ``id`` at ``start`` (m, m, rad), slot (d m, phi rad)."""
+
+    id: str
+    start: Pose
+    d: float
+    phi: float
+
+
+@dataclass(frozen=True, slots=True)
+class SpawnReply:
+    """The ``spawn`` reply: ``ok`` with ``rejoin`` and the first ``tick``, or a ``reason``."""
+
+    ok: bool
+    rejoin: bool = False
+    tick: int | None = None
+    reason: str = ""
+
+
+# -- the envelope ----------------------------------------------------------------
+class _ExtFound(Exception):
+    def __init__(self, code: int) -> None:
+        super().__init__(code)
+        self.code = code
+
+
+def _no_ext(code: int, _data: bytes) -> NoReturn:
+    raise _ExtFound(code)
+
+
+def _unpack(data: bytes, key: str) -> dict[str, Any]:
+    """The payload's top-level map, of this schema version."""
+    if len(data) > MAX_PAYLOAD_BYTES:
+        raise Rejected(key, "payload",
+                       f"{len(data)} bytes, over the {MAX_PAYLOAD_BYTES}-byte limit")
+    try:
+        msg = msgpack.unpackb(data, raw=False, strict_map_key=True, use_list=False,
+                              ext_hook=_no_ext)
+    except _ExtFound as exc:
+        raise Rejected(key, "payload", f"ExtType {exc.code} is not allowed") from None
+    except (ValueError, TypeError) as exc:
+        raise Rejected(key, "payload", _unpack_failure(exc)) from None
+    if type(msg) is not dict:
+        raise Rejected(key, "payload", f"not a map but {_kind_of(msg)}")
+    version = msg.get("_v", _MISSING)
+    if version is _MISSING:
+        raise Rejected(key, "_v", "missing (no schema version)")
+    if type(version) is not int or version != SCHEMA_VERSION:
+        raise Rejected(key, "_v", f"schema {_show(version)}, expected {SCHEMA_VERSION}")
+    return msg
+
+
+_PY_TYPE_NAMES = {"NoneType": "nil", "int": "integer", "tuple": "array", "dict": "map"}
+
+
+def _unpack_failure(exc: Exception) -> str:
+    text = str(exc)
+    if text.endswith(" is not allowed for map key when strict_map_key=True"):
+        name = text.split(" ", 1)[0]
+        name = _PY_TYPE_NAMES.get(name, name)
+        return f"a map key is {'an' if name[0] in 'aeiou' else 'a'} {name}, not a string"
+    return f"not msgpack: {text or type(exc).__name__}"
+
+
+def _extras(m: Mapping[Any, Any], known: frozenset[str], key: str, depth: int = 1) -> None:
+    """Unknown fields are ignored, but must be plain (see the module docstring)."""
+    for name, value in m.items():
+        if type(name) is not str:
+            raise Rejected(key, "payload", f"map key {_show(name)} is not a string")
+        if name not in known:
+            _plain(value, key, name, depth + 1)
+
+
+def _plain(value: Any, key: str, field: str, depth: int) -> None:
+    kind = type(value)
+    if value is None or kind is str or kind is int or kind is bool:
+        return
+    if kind is float:
+        if not math.isfinite(value):
+            raise Rejected(key, field, "not a finite number")
+        return
+    if kind is not tuple and kind is not dict:
+        raise Rejected(key, field, f"{_kind_of(value)} is not a plain msgpack value")
+    if depth > MAX_DEPTH:
+        raise Rejected(key, field, f"nested deeper than {MAX_DEPTH} levels")
+    if kind is tuple:
+        for i, item in enumerate(value):
+            _plain(item, key, f"{field}[{i}]", depth + 1)
+        return
+    for name, item in value.items():
+        if type(name) is not str:
+            raise Rejected(key, field, f"map key {_show(name)} is not a string")
+        _plain(item, key, f"{field}.{name}", depth + 1)
+
+
+# -- fields ----------------------------------------------------------------------
+def _get(m: Mapping[str, Any], key: str, field: str, within: str = "") -> Any:
+    """Field ``field`` of ``m``, which is itself at ``within`` (e.g. ``rx.``) of the payload."""
+    value = m.get(field, _MISSING)
+    if value is _MISSING:
+        raise Rejected(key, within + field, "missing")
+    return value
+
+
+def _int(value: Any, key: str, field: str, lo: int, hi: int) -> int:
+    if type(value) is not int:
+        raise Rejected(key, field, f"expected an integer, got {_kind_of(value)}")
+    if not lo <= value <= hi:
+        raise Rejected(key, field, f"{value} is outside {lo}..{hi}")
+    return value
+
+
+def _tick(value: Any, key: str, field: str, window: tuple[int, int] | None) -> int:
+    tick = _int(value, key, field, 0, MAX_TICK)
+    if window is not None and not window[0] <= tick <= window[1]:
+        raise Rejected(key, field, f"{tick} is outside the window {window[0]}..{window[1]}")
+    return tick
+
+
+def _num(value: Any, key: str, field: str) -> float:
+    """A finite number (an int is taken, a bool is not) as a float."""
+    kind = type(value)
+    if kind is float:
+        if value - value == 0.0:  # False for inf and NaN
+            return value  # type: ignore[no-any-return]
+        raise Rejected(key, field, "not a finite number")
+    if kind is int:
+        return float(value)
+    raise Rejected(key, field, f"expected a number, got {_kind_of(value)}")
+
+
+def _time(value: Any, key: str, field: str) -> float:
+    t = _num(value, key, field)
+    if t < 0.0:
+        raise Rejected(key, field, f"{t!r} s is negative")
+    return t
+
+
+def _positive(value: Any, key: str, field: str) -> float:
+    x = _num(value, key, field)
+    if not x > 0.0:
+        raise Rejected(key, field, f"must be > 0 (got {x!r})")
+    return x
+
+
+def _bool(value: Any, key: str, field: str) -> bool:
+    if type(value) is not bool:
+        raise Rejected(key, field, f"expected true or false, got {_kind_of(value)}")
+    return value
+
+
+def _str(value: Any, key: str, field: str) -> str:
+    if type(value) is not str:
+        raise Rejected(key, field, f"expected a string, got {_kind_of(value)}")
+    return value
+
+
+def _robot(value: Any, key: str, field: str) -> str:
+    if type(value) is not str:
+        raise Rejected(key, field, f"expected a robot id, got {_kind_of(value)}")
+    if value not in _KNOWN_IDS:
+        if _ID.fullmatch(value) is None:
+            raise Rejected(key, field, f"not a robot id: {_show(value)} (want {ID_PATTERN})")
+        if len(_KNOWN_IDS) >= _KNOWN_IDS_MAX:
+            _KNOWN_IDS.clear()  # a flood of new ids costs speed, never memory
+        _KNOWN_IDS.add(value)
+    return value
+
+
+def _pair(value: Any, key: str, field: str) -> tuple[float, float]:
+    if type(value) is not tuple or len(value) != 2:
+        raise Rejected(key, field, f"expected [a, b], got {_arity(value)}")
+    return _num(value[0], key, f"{field}[0]"), _num(value[1], key, f"{field}[1]")
+
+
+def _pose(value: Any, key: str, field: str) -> Pose:
+    if type(value) is not tuple or len(value) != 3:
+        raise Rejected(key, field, f"expected [x, y, theta], got {_arity(value)}")
+    return (_num(value[0], key, f"{field}[0]"), _num(value[1], key, f"{field}[1]"),
+            _num(value[2], key, f"{field}[2]"))
+
+
+def _arity(value: Any) -> str:
+    if type(value) is tuple:
+        return f"{len(value)} element" + ("" if len(value) == 1 else "s")
+    return _kind_of(value)
+
+
+def _ids(value: Any, key: str, field: str) -> tuple[str, ...]:
+    if type(value) is not tuple:
+        raise Rejected(key, field, f"expected an array of robot ids, got {_kind_of(value)}")
+    if len(value) > MAX_ROBOTS:
+        raise Rejected(key, field, f"{len(value)} robots, over the cap of {MAX_ROBOTS}")
+    return tuple(_robot(r, key, f"{field}[{i}]") for i, r in enumerate(value))
+
+
+def _robot_map(value: Any, key: str, field: str) -> dict[str, Any]:
+    if type(value) is not dict:
+        raise Rejected(key, field, f"expected a map of robot id to value, got {_kind_of(value)}")
+    if len(value) > MAX_ROBOTS:
+        raise Rejected(key, field, f"{len(value)} robots, over the cap of {MAX_ROBOTS}")
+    return value
+
+
+def _poses(value: Any, key: str, field: str) -> dict[str, Pose]:
+    """robot -> [x, y, theta]: the clock's hot loop.
+
+    The fast path only looks: msgpack made every array a tuple, so a pose
+    that unpacks into three floats already is the tuple to return, and the
+    map is returned as it came. Their sum is finite unless one is not (or it
+    overflows: then the slow path decides). Ids seen valid before are in
+    :data:`_KNOWN_IDS`, a set lookup instead of a regex match.
+    """
+    raw = _robot_map(value, key, field)
+    known, total = _KNOWN_IDS, 0.0
+    try:
+        for r, (x, y, th) in raw.items():
+            if (r not in known or type(x) is not float or type(y) is not float
+                    or type(th) is not float):
+                break
+            total += x + y + th
+        else:
+            if total - total == 0.0:
+                return raw
+    except (TypeError, ValueError):  # not a 3-element sequence
+        pass
+    poses: dict[str, Pose] = {}
+    for r, p in raw.items():
+        _robot(r, key, field)
+        poses[r] = _pose(p, key, f"{field}.{r}")
+    return poses
+
+
+def _slots(value: Any, key: str, field: str) -> dict[str, tuple[float, float]]:
+    slots: dict[str, tuple[float, float]] = {}
+    for r, s in _robot_map(value, key, field).items():
+        _robot(r, key, field)
+        d, phi = _pair(s, key, f"{field}.{r}")
+        if not d > 0.0:
+            raise Rejected(key, f"{field}.{r}[0]", f"slot distance must be > 0 (got {d!r})")
+        slots[r] = (d, phi)
+    return slots
+
+
+def _rx(value: Any, key: str, field: str) -> LinkRx:
+    if type(value) is not dict:
+        raise Rejected(key, field, f"expected a map, got {_kind_of(value)}")
+    dropped = _bool(_get(value, key, "dropped", f"{field}."), key, f"{field}.dropped")
+    delay = _num(_get(value, key, "delay", f"{field}."), key, f"{field}.delay")
+    if delay < 0.0:
+        raise Rejected(key, f"{field}.delay", f"{delay!r} s is negative")
+    if len(value) != 2:
+        _extras(value, _RX_FIELDS, key, depth=2)
+    return LinkRx(dropped, delay)
+
+
+def _prior_tick(value: Any, key: str, field: str, tick: int) -> int:
+    """A tick that came before (or is) ``tick``, −1 for none."""
+    return _int(value, key, field, -1, tick)
+
+
+_RX_FIELDS = frozenset({"dropped", "delay"})
+
+
+# -- the decoders ----------------------------------------------------------------
+_CLOCK_FIELDS = frozenset({"_v", "tick", "t", "poses"})
+
+
+def decode_clock(data: bytes, tick_window: tuple[int, int] | None = None) -> ClockMsg:
+    """``clock``; ``tick_window=(lo, hi)`` refuses a tick outside lo..hi (inclusive)."""
+    m = _unpack(data, "clock")
+    tick = _tick(_get(m, "clock", "tick"), "clock", "tick", tick_window)
+    t = _time(_get(m, "clock", "t"), "clock", "t")
+    poses = _poses(_get(m, "clock", "poses"), "clock", "poses")
+    if len(m) != 4:
+        _extras(m, _CLOCK_FIELDS, "clock")
+    return ClockMsg(tick, t, poses)
+
+
+_POSE_FIELDS = frozenset({"_v", "tick", "t", "x", "y", "theta", "cmd_tick", "cmd_rx", "stale",
+                          "parked"})
+
+
+def decode_pose(data: bytes, robot: str, tick_window: tuple[int, int] | None = None
+                ) -> PoseMsg:
+    """``pose/<robot>`` (``robot``: the key's last chunk)."""
+    key = _key("pose", robot)
+    m = _unpack(data, key)
+    tick = _tick(_get(m, key, "tick"), key, "tick", tick_window)
+    t = _time(_get(m, key, "t"), key, "t")
+    x, y, theta = (_num(_get(m, key, f), key, f) for f in ("x", "y", "theta"))
+    cmd_tick = m.get("cmd_tick", _MISSING)
+    cmd_rx = m.get("cmd_rx", _MISSING)
+    msg = PoseMsg(tick, t, x, y, theta,
+                  None if cmd_tick is _MISSING else _prior_tick(cmd_tick, key, "cmd_tick", tick),
+                  None if cmd_rx is _MISSING else _rx(cmd_rx, key, "cmd_rx"),
+                  _bool(m.get("stale", False), key, "stale"),
+                  _bool(m.get("parked", False), key, "parked"))
+    _extras(m, _POSE_FIELDS, key)
+    return msg
+
+
+_CMD_FIELDS = frozenset({"_v", "tick", "t", "v_lin", "omega", "obs_tick", "rx"})
+
+
+def decode_cmd(data: bytes, robot: str, v_bound_mps: float, omega_bound_radps: float,
+               tick_window: tuple[int, int] | None = None) -> CmdMsg:
+    """``cmd/<robot>``; refuses |v_lin| > ``v_bound_mps`` or |omega| > ``omega_bound_radps``.
+
+    The decoder never clamps: it returns what was sent or refuses it. The
+    controllers saturate at their configured v_max/ω_max, so those are the
+    natural bounds; pass looser ones (or ``math.inf``) to clamp in the model.
+    """
+    key = _key("cmd", robot)
+    m = _unpack(data, key)
+    tick = _tick(_get(m, key, "tick"), key, "tick", tick_window)
+    t = _time(_get(m, key, "t"), key, "t")
+    v = _num(_get(m, key, "v_lin"), key, "v_lin")
+    omega = _num(_get(m, key, "omega"), key, "omega")
+    if abs(v) > v_bound_mps:
+        raise Rejected(key, "v_lin", f"{v!r} m/s is beyond ±{v_bound_mps!r}")
+    if abs(omega) > omega_bound_radps:
+        raise Rejected(key, "omega", f"{omega!r} rad/s is beyond ±{omega_bound_radps!r}")
+    obs_tick, rx = m.get("obs_tick", _MISSING), m.get("rx", _MISSING)
+    msg = CmdMsg(tick, t, v, omega,
+                 None if obs_tick is _MISSING else _prior_tick(obs_tick, key, "obs_tick", tick),
+                 None if rx is _MISSING else _rx(rx, key, "rx"))
+    if len(m) != 5 + (obs_tick is not _MISSING) + (rx is not _MISSING):
+        _extras(m, _CMD_FIELDS, key)
+    return msg
+
+
+def _key(kind: str, robot: str) -> str:
+    """``kind/robot`` for a valid id; a bad id is itself the rejection."""
+    return f"{kind}/{_robot(robot, kind, 'key')}"
+
+
+_PATH_FIELDS = frozenset({"_v", "t", "robot", "points"})
+
+
+def decode_path(data: bytes, robot: str) -> PathMsg:
+    """``path/<robot>``: the payload's ``robot`` must be the key's."""
+    key = _key("path", robot)
+    msg = _path(data, key)
+    if msg.robot != robot:
+        raise Rejected(key, "robot", f"{_show(msg.robot)} published on the key of {robot!r}")
+    return msg
+
+
+def decode_plan_reply(data: bytes) -> PathMsg:
+    """The ``plan`` reply: the same payload as ``path/<robot>``."""
+    return _path(data, "plan")
+
+
+def _path(data: bytes, key: str) -> PathMsg:
+    m = _unpack(data, key)
+    t = _time(_get(m, key, "t"), key, "t")
+    robot = _robot(_get(m, key, "robot"), key, "robot")
+    raw = _get(m, key, "points")
+    if type(raw) is not tuple or not raw:
+        raise Rejected(key, "points", f"expected a non-empty array of [x, y], got {_arity(raw)}")
+    points = tuple(_pair(p, key, f"points[{i}]") for i, p in enumerate(raw))
+    _extras(m, _PATH_FIELDS, key)
+    return PathMsg(t, robot, points)
+
+
+def decode_event(data: bytes, kind: str, tick_window: tuple[int, int] | None = None) -> Event:
+    """``event/<kind>``: ``t``, ``tick`` and a plain body (``done`` is checked fully too)."""
+    key = _key("event", kind)
+    m = _unpack(data, key)
+    t = _time(_get(m, key, "t"), key, "t")
+    tick = _tick(_get(m, key, "tick"), key, "tick", tick_window)
+    if kind == "done":  # its distances may be +inf, which a plain body refuses
+        _done(m, key, t, tick)
+        _extras(m, _DONE_FIELDS, key)
+    else:
+        _extras(m, _EVENT_FIELDS, key)
+    return Event(kind, t, tick, {k: v for k, v in m.items() if k not in _EVENT_FIELDS})
+
+
+_EVENT_FIELDS = frozenset({"_v", "t", "tick"})
+
+
+def decode_done(data: bytes, tick_window: tuple[int, int] | None = None) -> DoneEvent:
+    """``event/done``, typed."""
+    key = "event/done"
+    m = _unpack(data, key)
+    t = _time(_get(m, key, "t"), key, "t")
+    tick = _tick(_get(m, key, "tick"), key, "tick", tick_window)
+    done = _done(m, key, t, tick)
+    _extras(m, _DONE_FIELDS, key)
+    return done
+
+
+_DONE_FIELDS = frozenset({"_v", "t", "tick", "completed", "reason", "ticks", "sim_time_s",
+                          "poses", "slots", "parked", "collisions", "min_separation_m",
+                          "min_obstacle_clearance_m", "lockstep_wall_s"})
+
+
+def _done(m: Mapping[str, Any], key: str, t: float, tick: int) -> DoneEvent:
+    def get(field: str) -> Any:
+        return _get(m, key, field)
+
+    wall = m.get("lockstep_wall_s")
+    return DoneEvent(
+        t, tick, _bool(get("completed"), key, "completed"), _str(get("reason"), key, "reason"),
+        _int(get("ticks"), key, "ticks", 0, MAX_TICK), _time(get("sim_time_s"), key, "sim_time_s"),
+        _poses(get("poses"), key, "poses"), _slots(get("slots"), key, "slots"),
+        _ids(get("parked"), key, "parked"), _collisions(get("collisions"), key),
+        _distance(get("min_separation_m"), key, "min_separation_m"),
+        _distance(get("min_obstacle_clearance_m"), key, "min_obstacle_clearance_m"),
+        None if wall is None else _time(wall, key, "lockstep_wall_s"))
+
+
+def _distance(value: Any, key: str, field: str) -> float:
+    """A finite distance (m), or +inf for "never measured"."""
+    if type(value) is float and value == math.inf:
+        return math.inf
+    return _num(value, key, field)
+
+
+def _collisions(value: Any, key: str) -> tuple[Collision, ...]:
+    if type(value) is not tuple:
+        raise Rejected(key, "collisions", f"expected an array, got {_kind_of(value)}")
+    out = []
+    for i, c in enumerate(value):
+        field = f"collisions[{i}]"
+        if type(c) is not dict:
+            raise Rejected(key, field, f"expected a map, got {_kind_of(c)}")
+        at = f"{field}."
+        out.append(Collision(_tick(_get(c, key, "tick", at), key, f"{at}tick", None),
+                             _time(_get(c, key, "time_s", at), key, f"{at}time_s"),
+                             _robot(_get(c, key, "a", at), key, f"{at}a"),
+                             _robot(_get(c, key, "b", at), key, f"{at}b")))
+        _extras(c, _COLLISION_FIELDS, key, depth=3)
+    return tuple(out)
+
+
+_COLLISION_FIELDS = frozenset({"tick", "time_s", "a", "b"})
+_SNAPSHOT_FIELDS = frozenset({"_v", "t", "tick", "run", "config", "poses", "slots", "parked",
+                              "live"})
+
+
+def decode_snapshot(data: bytes) -> Snapshot:
+    """The ``snapshot`` reply."""
+    key = "snapshot"
+    m = _unpack(data, key)
+    run = _str(_get(m, key, "run"), key, "run")
+    if _RUN.fullmatch(run) is None:
+        raise Rejected(key, "run", f"not a run id: {_show(run)} (a key chunk: no / * $ ? #)")
+    live = _get(m, key, "live")
+    if type(live) is not tuple or len(live) > 2 * MAX_ROBOTS:  # controllers + other roles
+        raise Rejected(key, "live", f"expected an array of role/robot tokens, got {_arity(live)}")
+    snap = Snapshot(_time(_get(m, key, "t"), key, "t"),
+                    _tick(_get(m, key, "tick"), key, "tick", None), run,
+                    _str(_get(m, key, "config"), key, "config"),
+                    _poses(_get(m, key, "poses"), key, "poses"),
+                    _slots(_get(m, key, "slots"), key, "slots"),
+                    _ids(_get(m, key, "parked"), key, "parked"),
+                    tuple(_token(tok, key, f"live[{i}]") for i, tok in enumerate(live)))
+    _extras(m, _SNAPSHOT_FIELDS, key)
+    return snap
+
+
+def _token(value: Any, key: str, field: str) -> str:
+    role, sep, robot = _str(value, key, field).partition("/")
+    if not sep:
+        raise Rejected(key, field, f"expected role/robot, got {_show(value)}")
+    _robot(role, key, field)
+    _robot(robot, key, field)
+    return value  # type: ignore[no-any-return]
+
+
+_SPAWN_FIELDS = frozenset({"_v", "id", "start", "d", "phi"})
+
+
+def decode_spawn_request(data: bytes) -> SpawnRequest:
+    """The ``spawn`` query's payload."""
+    key = "spawn"
+    m = _unpack(data, key)
+    req = SpawnRequest(_robot(_get(m, key, "id"), key, "id"),
+                       _pose(_get(m, key, "start"), key, "start"),
+                       _positive(_get(m, key, "d"), key, "d"),
+                       _num(_get(m, key, "phi"), key, "phi"))
+    _extras(m, _SPAWN_FIELDS, key)
+    return req
+
+
+_SPAWN_REPLY_FIELDS = frozenset({"_v", "ok", "rejoin", "tick", "reason"})
+
+
+def decode_spawn_reply(data: bytes) -> SpawnReply:
+    """The ``spawn`` reply: ``ok`` needs ``rejoin`` and ``tick``; a refusal, ``reason``."""
+    key = "spawn reply"
+    m = _unpack(data, key)
+    if _bool(_get(m, key, "ok"), key, "ok"):
+        reply = SpawnReply(True, _bool(_get(m, key, "rejoin"), key, "rejoin"),
+                           _tick(_get(m, key, "tick"), key, "tick", None))
+    else:
+        reply = SpawnReply(False, reason=_str(_get(m, key, "reason"), key, "reason"))
+    _extras(m, _SPAWN_REPLY_FIELDS, key)
+    return reply
+
+
+# -- counting rejections ---------------------------------------------------------
+#: Report hook: (key kind, source, rejections since the last report, the latest one).
+Report: TypeAlias = Callable[[str, str, int, Rejected], None]
+
+
+class RejectCounter:
+    """Counts rejected payloads per (key kind, source); reports each pair rate-limited.
+
+    ``count`` reports a pair's first rejection at once, then at most one per
+    ``interval_s`` of ``clock`` (injectable; monotonic wall time by default),
+    carrying how many came since the previous report; ``flush`` reports what
+    is still pending. A flood of new pairs cannot grow it without bound: past
+    ``max_pairs`` the rest are counted under ``("*", "*")``. Thread-safe
+    (zenoh callbacks and a node's loop may share one).
+    """
+
+    def __init__(self, report: Report, interval_s: float = 10.0,
+                 clock: Callable[[], float] = time.monotonic, max_pairs: int = 1024) -> None:
+        self._report = report
+        self._interval_s = interval_s
+        self._clock = clock
+        self._max_pairs = max_pairs
+        self._lock = threading.Lock()
+        self.totals: dict[tuple[str, str], int] = {}
+        self._pending: dict[tuple[str, str], tuple[int, Rejected]] = {}
+        self._last_report: dict[tuple[str, str], float] = {}
+
+    def count(self, exc: Rejected, source: str = "") -> None:
+        """Count one rejection of ``exc.key`` from ``source`` (a node or zenoh id, or "")."""
+        pair = (exc.key, source)
+        with self._lock:
+            if pair not in self.totals and len(self.totals) >= self._max_pairs:
+                pair = ("*", "*")
+            self.totals[pair] = self.totals.get(pair, 0) + 1
+            pending = self._pending.get(pair, (0, exc))[0] + 1
+            now = self._clock()
+            last = self._last_report.get(pair)
+            if last is not None and now - last < self._interval_s:
+                self._pending[pair] = (pending, exc)
+                return
+            self._pending.pop(pair, None)
+            self._last_report[pair] = now
+        self._report(pair[0], pair[1], pending, exc)
+
+    def flush(self) -> None:
+        """Report every pair with rejections not reported yet."""
+        with self._lock:
+            pending, self._pending = self._pending, {}
+            now = self._clock()
+            for pair in pending:
+                self._last_report[pair] = now
+        for (key, source), (n, exc) in pending.items():
+            self._report(key, source, n, exc)
