@@ -80,6 +80,10 @@ class Keys:
         """Every liveliness token of the run: ``alive/**``."""
         return f"{self.prefix}/alive/**"
 
+    def rejected(self, node: str = "*") -> str:
+        """``rejected/<node>``: how many payloads ``node`` refused (every node)."""
+        return f"{self.prefix}/rejected/{node}"
+
     def leaf(self, key: str) -> list[str]:
         """The parts of ``key`` after the run prefix (e.g. ['pose', 'f1'])."""
         return key[len(self.prefix) + 1:].split("/")

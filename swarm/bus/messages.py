@@ -41,7 +41,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, NoReturn, TypeAlias
 
-import msgpack  # type: ignore[import-untyped]
+import msgpack
 
 #: The ``_v`` these decoders accept. It is codec.SCHEMA_VERSION (a test pins the
 #: two together); not imported from there so that ``mypy --strict`` of this
@@ -798,3 +798,55 @@ class RejectCounter:
                 self._last_report[pair] = now
         for (key, source), (n, exc) in pending.items():
             self._report(key, source, n, exc)
+
+
+# -- the rejection reports -------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class RejectedReport:
+    """``rejected/<node>``: how many payloads ``node`` has refused so far, per key kind
+    (``totals``, cumulative: each report supersedes the last), and the latest reason."""
+
+    t: float
+    node: str
+    totals: Mapping[str, int]
+    reason: str
+
+
+_REJECTED_FIELDS = frozenset({"_v", "t", "node", "totals", "reason"})
+
+
+def decode_rejected(data: bytes, node: str) -> RejectedReport:
+    """``rejected/<node>`` (``node``: the key's last chunk)."""
+    key = _key("rejected", node)
+    m = _unpack(data, key)
+    t = _time(_get(m, key, "t"), key, "t")
+    sender = _robot(_get(m, key, "node"), key, "node")
+    if sender != node:
+        raise Rejected(key, "node", f"{_show(sender)} reported on another node's key")
+    raw = _get(m, key, "totals")
+    if type(raw) is not dict or len(raw) > 1024:
+        raise Rejected(key, "totals", f"expected a map of at most 1024 keys, got {_arity(raw)}")
+    totals = {_str(k, key, "totals"): _int(v, key, f"totals[{_show(k)}]", 0, MAX_TICK)
+              for k, v in raw.items()}
+    report = RejectedReport(t, sender, totals, _str(_get(m, key, "reason"), key, "reason"))
+    _extras(m, _REJECTED_FIELDS, key)
+    return report
+
+
+def decode_for_key(leaf: list[str], data: bytes) -> object:
+    """Decode a payload by the parts of its key after the run prefix (``["pose", "f1"]``):
+    what the recorder checks before it logs. Commands are checked for finiteness only."""
+    match leaf:
+        case ["clock"]:
+            return decode_clock(data)
+        case ["pose", robot]:
+            return decode_pose(data, robot)
+        case ["cmd", robot]:
+            return decode_cmd(data, robot, math.inf, math.inf)
+        case ["path", robot]:
+            return decode_path(data, robot)
+        case ["event", kind]:
+            return decode_event(data, kind)
+        case ["rejected", node]:
+            return decode_rejected(data, node)
+    raise Rejected(_one_line("/".join(leaf), 60), "key", "not a key of the run")

@@ -26,6 +26,8 @@ class World:
     has arrived within ``goal_tol_m``/``goal_tol_rad`` of ``goal``, a follower
     is settled within ``follower_tol_m`` of its slot (and, unless
     ``align_tol_rad`` is None, within it of the leader's heading).
+    ``leader_limits``/``follower_limits``: (v_max m/s, ω_max rad/s) that every
+    applied command is clamped to, as a robot's drive would.
     ``min_separation`` (m, centre to centre) and ``min_clearance`` (m, robot
     edge to cell) are the run's minima so far.
     """
@@ -42,6 +44,8 @@ class World:
     slots: dict[str, Slot]
     tick: int = 0
     collisions: list[dict[str, Any]] = field(default_factory=list)
+    leader_limits: tuple[float, float] = (math.inf, math.inf)
+    follower_limits: tuple[float, float] = (math.inf, math.inf)
     min_separation: float = math.inf
     min_clearance: float = math.inf
     _in_contact: set[tuple[str, str]] = field(default_factory=set)
@@ -58,7 +62,8 @@ class World:
                    sc.leader_goal, sc.gains.goal_tolerance_m, sc.gains.goal_tolerance_rad,
                    sc.apf.stop_tolerance,
                    sc.apf.align_tolerance_rad if sc.apf.align_heading else None,
-                   poses, slots)
+                   poses, slots, leader_limits=(sc.gains.v_max, sc.gains.omega_max),
+                   follower_limits=(sc.apf.v_max, sc.apf.omega_max))
 
     @property
     def time(self) -> float:
@@ -118,9 +123,16 @@ class World:
         return all(self.follower_settled(r)
                    for r in self.slots if active is None or r in active)
 
+    def limits(self, robot: str) -> tuple[float, float]:
+        """(v_max m/s, ω_max rad/s) of ``robot``'s drive."""
+        return self.leader_limits if robot == "leader" else self.follower_limits
+
     def step(self, commands: Mapping[str, tuple[float, float]]) -> None:
-        """Integrate eq. (1) over dt; a robot with no command holds still."""
+        """Integrate eq. (1) over dt, each command clamped to its robot's limits; a
+        robot with no command holds still."""
         for rid, (v, w) in commands.items():
             if rid in self.poses:
-                self.poses[rid] = step_unicycle(self.poses[rid], v, w, self.dt)
+                v_max, w_max = self.limits(rid)
+                self.poses[rid] = step_unicycle(self.poses[rid], max(-v_max, min(v_max, v)),
+                                                max(-w_max, min(w_max, w)), self.dt)
         self.tick += 1

@@ -4,9 +4,19 @@ Each node reads the one key expression on its critical path (a controller's
 ``clock``, world's ``cmd/*``) from a zenoh FIFO channel with a blocking
 ``recv`` in its own loop: no Python callback thread, no extra queue, so a
 lockstep round costs what plain zenoh costs. Everything rare (liveliness
-changes, the end of the run, a signal) is turned into a message put on that
-same key with ``Locality.SESSION_LOCAL``, which only this session sees, so the
-loop wakes for it too.
+changes, a spawn request, the end of the run, a signal) is a :class:`Local`
+item on a Python queue of this process; to wake the loop for it, the node
+rings a *doorbell*: a put of a random per-process nonce on the hot key with
+``Locality.SESSION_LOCAL``, which never leaves the session. What the item says
+never travels on the bus, so no other session can stop a node, fake a
+liveliness change or inject a spawn: a foreign put on the hot key is only a
+payload, decoded and refused like any other bad one.
+
+Every payload from the bus goes through a typed decoder
+(:mod:`swarm.bus.messages`); a refused one is dropped and counted
+(:class:`~swarm.bus.messages.RejectCounter`), and the node reports its
+cumulative counts on ``rejected/<node>`` (at most once a second, and once more
+when it closes), so the launcher can put them into ``result.json``.
 
 SIGINT and SIGTERM are blocked in every thread and taken by a small thread
 with ``sigwait``; it wakes the loop, which raises :class:`NodeStopped`, and the
@@ -18,22 +28,28 @@ from __future__ import annotations
 
 import ctypes
 import os
+import queue
+import secrets
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import zenoh
 
-from swarm.bus.codec import CodecError, decode, encode
+from swarm.bus.codec import encode
 from swarm.bus.keys import Keys
+from swarm.bus.messages import RejectCounter, Rejected
 from swarm.bus.session import open_session
 
 #: How long a node waits for the others to appear before it gives up (s).
 STARTUP_TIMEOUT_S = 60.0
 #: How long closing the session may take before the process exits regardless (s).
 CLOSE_DEADLINE_S = 2.0
+#: At most one rejection report per key kind and source this often (wall s).
+REJECT_REPORT_S = 1.0
 _SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
@@ -70,28 +86,51 @@ def block_signals() -> None:
 
 @dataclass
 class Inbound:
-    """One message from the hot channel: its key and decoded payload."""
+    """One payload from the hot channel: its key and raw bytes (not yet trusted)."""
 
     key: str
-    msg: dict[str, Any]
+    data: bytes
+
+
+@dataclass
+class Local:
+    """A wake-up from this process (``kind``: e.g. ``live``, ``spawn``): never from the bus."""
+
+    kind: str
+    body: Any = None
 
 
 @dataclass
 class Node:
+    """One node's session, keys, hot channel, local wake-ups and rejection counts."""
+
     role: str
     robot: str
     keys: Keys
     session: zenoh.Session
     stop_reason: str | None = None
+    sim_t: float = 0.0  # the newest simulated time this node knows (s), for its reports
     _stop_ok: bool = False
     _hot: Any = None
     _hot_key: str = ""
-    _declared: list = field(default_factory=list)
-    _timers: list = field(default_factory=list)
+    _declared: list[Any] = field(default_factory=list)
+    _timers: list[threading.Timer] = field(default_factory=list)
+    _local: queue.SimpleQueue[Local] = field(default_factory=queue.SimpleQueue)
+    _doorbell: bytes = field(default_factory=lambda: secrets.token_bytes(16))
+    rejects: RejectCounter = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.rejects = RejectCounter(self._report_rejections, interval_s=REJECT_REPORT_S)
+
+    @property
+    def name(self) -> str:
+        """The node's name in reports: its robot, else its role."""
+        return self.robot or self.role
 
     @classmethod
     def open(cls, role: str, robot: str, run: str, mode: str, connect: list[str],
              listen: list[str]) -> Node:
+        """Open the session (after blocking signals) and start the signal thread."""
         block_signals()
         session = open_session(mode, listen=listen, connect=connect)
         node = cls(role, robot, Keys(run), session)
@@ -110,13 +149,14 @@ class Node:
         self._hot_key = key
         self._hot = self.channel(key)
 
-    def inject(self, key: str | None, body: dict[str, Any]) -> None:
-        """Put ``body`` on the hot channel, seen by this session only."""
+    def wake(self, item: Local | None = None) -> None:
+        """Queue ``item`` (if any) and ring the doorbell (from any thread)."""
+        if item is not None:
+            self._local.put(item)
         if self._hot is None:
             return
-        target = key or self._hot_key.replace("*", "_local")
         try:
-            self.session.put(target, encode(body),
+            self.session.put(self._hot_key.replace("*", "_local"), self._doorbell,
                              allowed_destination=zenoh.Locality.SESSION_LOCAL)
         except zenoh.ZError:
             return  # the session is closing: nobody is left to wake
@@ -125,44 +165,65 @@ class Node:
         """Ask the loop to end (from any thread); ``ok`` when that is no failure."""
         if self.stop_reason is None:
             self.stop_reason, self._stop_ok = reason, ok
-        self.inject(None, {"_stop": reason, "_ok": ok})
+        self.wake()
 
     def stop_after(self, seconds: float, reason: str, ok: bool = False) -> threading.Timer:
+        """:meth:`stop` in ``seconds`` (wall), unless the returned timer is cancelled."""
         timer = threading.Timer(seconds, self.stop, args=(reason, ok))
         timer.daemon = True
         timer.start()
         self._timers.append(timer)
         return timer
 
-    def recv(self) -> Inbound:
-        """The next message of the hot channel; raises NodeStopped when asked to stop."""
+    def recv(self) -> Inbound | Local:
+        """The next local wake-up or hot-channel payload; raises NodeStopped when asked
+        to stop."""
         while True:
             if self.stop_reason is not None:
                 raise NodeStopped(self.stop_reason, self._stop_ok)
-            sample = self._hot.recv()
             try:
-                msg = decode(sample.payload.to_bytes())
-            except CodecError:
-                continue
-            if "_stop" in msg:
-                raise NodeStopped(str(msg["_stop"]), bool(msg.get("_ok")))
-            return Inbound(str(sample.key_expr), msg)
+                return self._local.get_nowait()
+            except queue.Empty:
+                pass
+            sample = self._hot.recv()
+            data = sample.payload.to_bytes()
+            if data != self._doorbell:
+                return Inbound(str(sample.key_expr), data)
+
+    # -- rejections ----------------------------------------------------------
+    def reject(self, exc: Rejected) -> None:
+        """Count a refused payload (its report goes out rate-limited)."""
+        self.rejects.count(exc)
+
+    def _report_rejections(self, _key: str, _source: str, _n: int, exc: Rejected) -> None:
+        self._publish_rejections(str(exc))
+        print(f"swarm node {self.name}: rejected {exc}", file=sys.stderr, flush=True)
+
+    def _publish_rejections(self, reason: str) -> None:
+        """Put the cumulative counts per key kind on ``rejected/<node>``."""
+        totals: dict[str, int] = {}
+        for (key, _src), n in dict(self.rejects.totals).items():
+            totals[key] = totals.get(key, 0) + n
+        try:
+            self.session.put(self.keys.rejected(self.name),
+                             encode({"t": self.sim_t, "node": self.name, "totals": totals,
+                                     "reason": reason}))
+        except zenoh.ZError:
+            return
 
     # -- the rare paths ------------------------------------------------------
-    def on_liveliness(self, key: str, callback: Any) -> None:
+    def on_liveliness(self, key: str, callback: Callable[[str, bool], None]) -> None:
         """Call ``callback(token_key, alive)`` for tokens under ``key`` (current ones too)."""
         def on_token(sample: zenoh.Sample) -> None:
             callback(str(sample.key_expr), sample.kind != zenoh.SampleKind.DELETE)
         self._declared.append(
             self.session.liveliness().declare_subscriber(key, on_token, history=True))
 
-    def on_message(self, key: str, callback: Any) -> None:
-        """Call ``callback(key, msg)`` from zenoh's thread; it must not block."""
+    def on_message(self, key: str, callback: Callable[[str, bytes], None]) -> None:
+        """Call ``callback(key, payload bytes)`` from zenoh's thread; it must not block,
+        and it decodes (and :meth:`reject`-s) the payload itself."""
         def on_sample(sample: zenoh.Sample) -> None:
-            try:
-                callback(str(sample.key_expr), decode(sample.payload.to_bytes()))
-            except CodecError:
-                return
+            callback(str(sample.key_expr), sample.payload.to_bytes())
         self._declared.append(self.session.declare_subscriber(key, on_sample))
 
     def queryable(self, key: str, callback: Any) -> None:
@@ -190,6 +251,8 @@ class Node:
         guard = threading.Timer(CLOSE_DEADLINE_S, os._exit, args=(3,))
         guard.daemon = True
         guard.start()
+        if self.rejects.totals:
+            self._publish_rejections("final count")
         for timer in self._timers:
             timer.cancel()
         for item in reversed(self._declared):

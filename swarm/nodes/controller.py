@@ -2,7 +2,12 @@
 
 On ``clock`` k (which carries every robot's pose of tick k) a controller
 computes its command with the model layer and publishes ``cmd/<robot>`` for k.
-It exits on ``event/done`` or when world's liveliness token disappears.
+It exits once it has handled the clock of the tick that ``event/done`` names
+(so every run logs the same messages, however the two subscriptions' deliveries
+interleave), or when world's liveliness token disappears. Every payload is
+decoded by :mod:`swarm.bus.messages`; a refused one is counted and dropped. After
+the first clock, a clock is taken only if it is the next tick: a forged clock far
+ahead cannot make the controller ignore world's.
 """
 
 from __future__ import annotations
@@ -10,29 +15,39 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from swarm.bus.codec import cmd_msg, decode
+from swarm.bus.codec import cmd_msg
+from swarm.bus.messages import (
+    MAX_TICK,
+    Rejected,
+    decode_clock,
+    decode_done,
+    decode_plan_reply,
+)
 from swarm.bus.session import publisher
-from swarm.model.kinematics import Pose
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
 from swarm.model.scenario import Scenario, Slot
-from swarm.nodes.base import STARTUP_TIMEOUT_S, Node, NodeStopped
+from swarm.nodes.base import STARTUP_TIMEOUT_S, Local, Node, NodeStopped
 
 
 def fetch_plan(node: Node, timeout: float = STARTUP_TIMEOUT_S) -> list[tuple[float, float]]:
+    """The planner's A* waypoints (m), asked until one valid reply comes."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if node.stop_reason is not None:
             raise NodeStopped(node.stop_reason, ok=True)
         for reply in node.session.get(node.keys.plan, timeout=2.0):
             if reply.ok is not None:
-                msg = decode(reply.ok.payload.to_bytes())
-                return [(float(p[0]), float(p[1])) for p in msg["points"]]
+                try:
+                    return list(decode_plan_reply(reply.ok.payload.to_bytes()).points)
+                except Rejected as exc:
+                    node.reject(exc)
         time.sleep(0.1)
     raise NodeStopped("no planner answered the plan request")
 
 
 def watch_world(node: Node) -> None:
-    """Stop the node when world's token goes (it was seen) or the run is done."""
+    """Stop the node when world's token goes (it was seen); tell the loop the tick the
+    run ended at when world announces ``done``."""
     seen = [False]
 
     def on_world(_key: str, alive: bool) -> None:
@@ -41,8 +56,16 @@ def watch_world(node: Node) -> None:
         elif seen[0]:
             node.stop("world is gone")
 
+    def on_done(_key: str, data: bytes) -> None:
+        try:
+            done = decode_done(data)
+        except Rejected as exc:
+            node.reject(exc)
+            return
+        node.wake(Local("done", done.tick))
+
     node.on_liveliness(node.keys.alive("world", "*"), on_world)
-    node.on_message(node.keys.event("done"), lambda _k, _m: node.stop("done", ok=True))
+    node.on_message(node.keys.event("done"), on_done)
 
 
 def control_loop(node: Node, controller: ObservingController,
@@ -56,14 +79,28 @@ def control_loop(node: Node, controller: ObservingController,
     node.announce()
     if before_loop is not None:
         before_loop()
+    window = (0, MAX_TICK)  # the first clock may be any tick; then each is the next one
+    last, end = -1, MAX_TICK + 1  # the last clock handled; the run's final tick, once known
     while True:
-        m = node.recv().msg
-        if node.robot not in m["poses"]:
+        if last >= end:
+            # world's last clock is answered too, so every run logs the same messages
+            raise NodeStopped("done", ok=True)
+        item = node.recv()
+        if isinstance(item, Local):
+            if item.kind == "done":
+                end = item.body
+            continue
+        try:
+            clock = decode_clock(item.data, tick_window=window)
+        except Rejected as exc:
+            node.reject(exc)
+            continue
+        window = (clock.tick + 1, clock.tick + 1)
+        last, node.sim_t = clock.tick, clock.t
+        if node.robot not in clock.poses:
             continue  # not in the world yet (a join takes effect from a later tick)
-        poses: dict[str, Pose] = {r: (p[0], p[1], p[2]) for r, p in m["poses"].items()}
-        tick, t = int(m["tick"]), float(m["t"])
-        (v, w), info = controller.step(tick, t, poses)
-        pub.put(cmd_msg(tick, t, v, w, info))
+        (v, w), info = controller.step(clock.tick, clock.t, dict(clock.poses))
+        pub.put(cmd_msg(clock.tick, clock.t, v, w, info))
 
 
 def run_leader(node: Node, sc: Scenario, seed: int) -> None:

@@ -28,7 +28,10 @@ class NodeOptions:
     ``rate``: world's real-time factor (None: as fast as the lockstep allows);
     ``expect``: the ``role/robot`` tokens world waits for before tick 0;
     ``hold_open_s``: world does not end the run before this simulated time;
-    ``out``: the recorder's MCAP file; ``with_parent``: exit when the launcher dies.
+    ``out``: the recorder's MCAP file; ``outcome``: where world writes the run's
+    outcome (its ``done`` payload, JSON) before it announces it, so the launcher
+    takes it from world and not from the bus; ``with_parent``: exit when the
+    launcher dies.
     """
 
     role: str
@@ -43,6 +46,7 @@ class NodeOptions:
     expect: tuple[str, ...] = field(default_factory=tuple)
     hold_open_s: float = 0.0
     out: str | None = None
+    outcome: str | None = None
     with_parent: bool = False
 
     @property
@@ -116,7 +120,8 @@ def run_node(opts: NodeOptions) -> int:
 def _run_role(node: Node, opts: NodeOptions, cfg: Config, sc: Scenario, seed: int) -> None:
     if opts.role == "world":
         from swarm.nodes.world import run_world
-        run_world(node, cfg, opts.rate, list(opts.expect), seed, opts.hold_open_s)
+        run_world(node, cfg, opts.rate, list(opts.expect), seed, opts.hold_open_s,
+                  opts.outcome)
     elif opts.role == "planner":
         from swarm.nodes.planner import run_planner
         run_planner(node, sc)

@@ -9,9 +9,10 @@ from __future__ import annotations
 import zenoh
 
 from swarm.bus.codec import path_msg
+from swarm.bus.messages import Rejected, decode_event
 from swarm.model.controllers import plan_for
 from swarm.model.scenario import Scenario
-from swarm.nodes.base import Node
+from swarm.nodes.base import Inbound, Node
 
 
 def run_planner(node: Node, sc: Scenario) -> None:
@@ -25,8 +26,18 @@ def run_planner(node: Node, sc: Scenario) -> None:
     node.listen_hot(node.keys.event("*"))
     node.announce()
     while True:
-        kind = node.keys.leaf(node.recv().key)[1]
+        item = node.recv()
+        if not isinstance(item, Inbound):
+            continue
+        kind = node.keys.leaf(item.key)[1]
+        if kind not in ("start", "done"):
+            continue  # no event the planner acts on (its payload is others' business)
+        try:
+            decode_event(item.data, kind)
+        except Rejected as exc:
+            node.reject(exc)
+            continue
         if kind == "start":
             node.session.put(node.keys.path("leader"), reply)
-        elif kind == "done":
+        else:
             return

@@ -16,24 +16,28 @@ request (``swarm join``), answered from this loop at a tick boundary.
 
 from __future__ import annotations
 
-import queue
 import time
+from pathlib import Path
 from typing import Any
 
 import zenoh
 
-from swarm.bus.codec import clock_msg, decode, encode, event_msg, pose_msg
+from swarm.bus.codec import clock_msg, encode, event_msg, pose_msg
+from swarm.bus.messages import Rejected, decode_cmd, decode_spawn_request
 from swarm.bus.session import publisher
 from swarm.config import Config, config_toml, to_scenario
+from swarm.files import write_json_atomic
 from swarm.model.lockstep import Lockstep, run_lockstep
 from swarm.model.scenario import Slot
-from swarm.nodes.base import STARTUP_TIMEOUT_S, Node, NodeStopped
+from swarm.nodes.base import STARTUP_TIMEOUT_S, Local, Node, NodeStopped
 
 #: After "done", how long world waits for the controllers to leave (s).
 DRAIN_S = 3.0
-#: Leaves of ``cmd/*`` on which liveliness changes and spawn requests are injected.
-LIVE_LEAF = "_live"
-SPAWN_LEAF = "_spawn"
+#: A command faster than this many times its robot's limits is no command of a
+#: controller of this run (they saturate at the limits): refused, not clamped.
+PHYSICAL_FACTOR = 10.0
+#: Roles whose liveliness tokens world knows.
+ROLES = ("world", "planner", "leader", "follower", "recorder")
 
 
 def role_of(robot: str) -> str:
@@ -42,8 +46,9 @@ def role_of(robot: str) -> str:
 
 class WorldNode:
     def __init__(self, node: Node, cfg: Config, rate: float | None, expect: list[str],
-                 seed: int, hold_open_s: float = 0.0) -> None:
+                 seed: int, hold_open_s: float = 0.0, outcome: str | None = None) -> None:
         self.node = node
+        self.outcome = outcome
         self.cfg = cfg
         self.rate = rate
         self.expect = expect  # tokens ("role/robot") that must be up before tick 0
@@ -54,19 +59,16 @@ class WorldNode:
         self.live: set[str] = set()  # "role/robot" tokens alive now
         self.required_from: dict[str, int] = {}  # robot -> first tick its command is due
         self.cmds: dict[str, tuple[int, float, float]] = {}
-        self.spawns: queue.Queue = queue.Queue()
         keys = node.keys
         self.pose_pubs: dict[str, Any] = {}
         self.clock_pub = publisher(node.session, keys.clock)
         node.listen_hot(keys.cmd("*"))
-        live_key, spawn_key = keys.cmd(LIVE_LEAF), keys.cmd(SPAWN_LEAF)
-        node.on_liveliness(keys.alive_all, lambda token, alive: node.inject(
-            live_key, {"token": "/".join(keys.leaf(token)[1:3]), "alive": alive}))
+        node.on_liveliness(keys.alive_all, lambda token, alive: node.wake(
+            Local("live", (keys.leaf(token)[1:], alive))))
         self.config_text = ""
 
         def on_spawn(query: zenoh.Query) -> None:
-            self.spawns.put(query)
-            node.inject(spawn_key, {})
+            node.wake(Local("spawn", query))
 
         def on_snapshot(query: zenoh.Query) -> None:
             query.reply(query.key_expr, self._snapshot())
@@ -85,50 +87,59 @@ class WorldNode:
                        "slots": {r: [s.d, s.phi] for r, s in dict(w.slots).items()},
                        "parked": sorted(self.lockstep.parked), "live": sorted(self.live)})
 
-    def _answer_spawns(self) -> None:
-        while not self.spawns.empty():
-            query = self.spawns.get()
-            try:
-                req = decode(query.payload.to_bytes()) if query.payload else {}
-                robot = str(req["id"])
-                pose = tuple(float(v) for v in req["start"])
-                d, phi = float(req["d"]), float(req["phi"])
-            except (KeyError, TypeError, ValueError) as exc:
-                query.reply(query.key_expr, encode({"ok": False, "reason": f"bad request: {exc}"}))
-                continue
-            if robot in self.world.slots and robot in self.lockstep.parked:
-                # a restarted follower: its robot is still there; drive it again
-                query.reply(query.key_expr, encode({"ok": True, "rejoin": True,
-                                                    "tick": self.world.tick + 1}))
-                continue
-            refusal = "d must be > 0" if not d > 0 else \
-                self.lockstep.spawn_refusal(robot, pose)  # type: ignore[arg-type]
-            if refusal is not None:
-                query.reply(query.key_expr, encode({"ok": False, "reason": refusal}))
-                self._event("refused", {"robot": robot, "reason": refusal})
-                continue
-            self.lockstep.spawn(robot, pose, Slot(d, phi))  # type: ignore[arg-type]
-            self.required_from[robot] = self.world.tick + 1
-            query.reply(query.key_expr, encode({"ok": True, "rejoin": False,
+    def _answer_spawn(self, query: zenoh.Query) -> None:
+        try:
+            req = decode_spawn_request(query.payload.to_bytes() if query.payload else b"")
+        except Rejected as exc:
+            self.node.reject(exc)
+            query.reply(query.key_expr, encode({"ok": False, "reason": f"bad request: {exc}"}))
+            return
+        robot, pose = req.id, req.start
+        if robot in self.world.slots and robot in self.lockstep.parked:
+            # a restarted follower: its robot is still there; drive it again
+            query.reply(query.key_expr, encode({"ok": True, "rejoin": True,
                                                 "tick": self.world.tick + 1}))
+            return
+        refusal = self.lockstep.spawn_refusal(robot, pose)
+        if refusal is not None:
+            query.reply(query.key_expr, encode({"ok": False, "reason": refusal}))
+            self._event("refused", {"robot": robot, "reason": refusal})
+            return
+        self.lockstep.spawn(robot, pose, Slot(req.d, req.phi))
+        self.required_from[robot] = self.world.tick + 1
+        query.reply(query.key_expr, encode({"ok": True, "rejoin": False,
+                                            "tick": self.world.tick + 1}))
 
     # -- inbox ---------------------------------------------------------------
     def _receive(self) -> str | None:
-        """Handle one message of the hot channel; the robot whose command it was, if one."""
+        """Handle one local wake-up or command; the robot whose command it was, if one."""
         item = self.node.recv()
-        leaf = self.node.keys.leaf(item.key)[1]
-        m = item.msg
-        if leaf == LIVE_LEAF:
-            self._liveliness(m["token"], bool(m["alive"]))
-        elif leaf == SPAWN_LEAF:
-            self._answer_spawns()
-        else:
-            self.cmds[leaf] = (int(m["tick"]), float(m["v_lin"]), float(m["omega"]))
-            return leaf
-        return None
+        if isinstance(item, Local):
+            if item.kind == "live":
+                self._liveliness(*item.body)
+            elif item.kind == "spawn":
+                self._answer_spawn(item.body)
+            return None
+        robot = self.node.keys.leaf(item.key)[1]
+        if robot not in self.world.poses:
+            return None  # a key of no robot of this run: nobody reads it
+        v_max, w_max = self.world.limits(robot)
+        try:
+            cmd = decode_cmd(item.data, robot, PHYSICAL_FACTOR * v_max, PHYSICAL_FACTOR * w_max,
+                             tick_window=(0, self.world.tick))
+        except Rejected as exc:
+            self.node.reject(exc)
+            return None
+        self.cmds[robot] = (cmd.tick, cmd.v_lin, cmd.omega)
+        return robot
 
-    def _liveliness(self, token: str, alive: bool) -> None:
-        role, _, robot = token.partition("/")
+    def _liveliness(self, parts: list[str], alive: bool) -> None:
+        if len(parts) != 2 or parts[0] not in ROLES or not parts[1]:
+            self.node.reject(Rejected("alive", "key", f"not a role/robot token: "
+                                      f"{'/'.join(parts)[:60]!r}"))
+            return
+        role, robot = parts
+        token = f"{role}/{robot}"
         if alive:
             self.live.add(token)
             if role in ("leader", "follower"):
@@ -182,6 +193,8 @@ class WorldNode:
             return
 
     def event(self, kind: str, body: dict[str, Any]) -> None:
+        if kind == "done" and self.outcome:
+            write_json_atomic(Path(self.outcome), body)  # before anyone hears of it
         self._event(kind, body)
 
     def publish(self, lockstep: Lockstep) -> None:
@@ -194,6 +207,7 @@ class WorldNode:
                                                         self.node.keys.pose(robot))
             pub.put(pose_msg(w.tick, t, pose, lockstep.notes.get(robot)))
         self.clock_pub.put(clock_msg(w.tick, t, w.poses))
+        self.node.sim_t = t
 
     def collect(self, tick: int) -> dict[str, tuple[float, float]]:
         return self._collect_commands(tick)
@@ -223,6 +237,7 @@ class WorldNode:
 
 
 def run_world(node: Node, cfg: Config, rate: float | None, expect: list[str],
-              seed: int, hold_open_s: float = 0.0) -> None:
+              seed: int, hold_open_s: float = 0.0, outcome: str | None = None) -> None:
+    """Run world until the run is over (``outcome``: see NodeOptions)."""
     node.announce()
-    WorldNode(node, cfg, rate, expect, seed, hold_open_s).run()
+    WorldNode(node, cfg, rate, expect, seed, hold_open_s, outcome).run()

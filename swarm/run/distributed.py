@@ -15,25 +15,28 @@ run's end is logged as ``process_exit``.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import queue
 import signal
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import zenoh
 from rich.console import Console
 from rich.live import Live
 
-from swarm.bus.codec import CodecError, decode
 from swarm.bus.keys import Keys
+from swarm.bus.messages import Rejected, decode_clock, decode_event, decode_rejected
 from swarm.bus.session import free_tcp_port, open_session
 from swarm.config import config_toml
+from swarm.files import write_json_atomic, write_text_atomic
 from swarm.run.liveview import LiveView
 from swarm.run.options import UpOptions
-from swarm.run.outputs import RunContext, finish_run, write_json_atomic, write_text_atomic
-from swarm.run.supervisor import EXIT_GRACE_S, Child, Swarm
+from swarm.run.outputs import RunContext, finish_run
+from swarm.run.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Swarm
 
 #: Restarts a child may get under --restart on-failure.
 MAX_RESTARTS = 3
@@ -42,6 +45,8 @@ MAX_RESTARTS = 3
 NOT_RESTARTED = ("world", "recorder")
 #: How often the live view is redrawn (s).
 REDRAW_S = 0.25
+#: After the nodes have exited, how long their last rejection reports may take (s).
+FINAL_REPORTS_S = 0.3
 
 
 class WorldExited(Exception):
@@ -68,34 +73,68 @@ class Launcher:
     opts: UpOptions
     swarm: Swarm
     view: LiveView
-    inbox: queue.Queue[tuple[str, dict[str, Any]]] = field(default_factory=queue.Queue)
+    inbox: queue.Queue[tuple[str, bytes]] = field(default_factory=queue.Queue)
     events: list[dict[str, Any]] = field(default_factory=list)
     restarts: dict[str, int] = field(default_factory=dict)
     judged: set[tuple[str, int]] = field(default_factory=set)
     done: dict[str, Any] | None = None
     done_wall: float | None = None
-
-    def on_sample(self, sample: zenoh.Sample) -> None:
-        """zenoh's callback: decode and queue (never block here)."""
-        with contextlib.suppress(CodecError):
-            self.inbox.put((str(sample.key_expr), decode(sample.payload.to_bytes())))
-
-    def handle(self, key: str, msg: dict[str, Any]) -> None:
-        """One clock or event message of world."""
-        parts = self.swarm_keys.leaf(key)
-        if parts[0] == "clock":
-            self.view.on_clock(msg)
-        elif parts[0] == "event" and self.done is None:
-            if parts[1] == "done":
-                self.done, self.done_wall = msg, time.monotonic()
-                return
-            self.events.append({"kind": parts[1], **{k: v for k, v in msg.items()
-                                                     if k != "_v"}})
-            self.view.on_event(parts[1], msg)
+    own_rejects: dict[str, int] = field(default_factory=dict)
+    latest_clock: bytes = b""
+    rejected: dict[str, dict[str, int]] = field(default_factory=dict)
 
     @property
-    def swarm_keys(self) -> Keys:
-        return Keys(self.ctx.run_id)
+    def outcome_path(self) -> Path:
+        """Where world writes the run's outcome before it announces ``done``."""
+        return self.ctx.out_dir / OUTCOME_FILE
+
+    def on_sample(self, sample: zenoh.Sample) -> None:
+        """zenoh's callback: queue the raw payload (never block or decode here)."""
+        self.inbox.put((str(sample.key_expr), sample.payload.to_bytes()))
+
+    def handle(self, key: str, data: bytes) -> None:
+        """One payload of the run's clock, events or rejection reports."""
+        parts = Keys(self.ctx.run_id).leaf(key)
+        try:
+            if parts == ["clock"]:  # decoded when the view is drawn: only the newest
+                self.latest_clock = data
+                if self.view.first_tick_wall is None:
+                    self.view.first_tick_wall = time.monotonic()
+            elif parts[0] == "rejected" and len(parts) == 2:
+                report = decode_rejected(data, parts[1])
+                self.rejected[report.node] = dict(report.totals)
+            elif parts[0] == "event" and len(parts) == 2 and self.done is None:
+                self.on_event(parts[1], data)
+        except Rejected as exc:
+            self.own_rejects[exc.key] = self.own_rejects.get(exc.key, 0) + 1
+
+    def on_event(self, kind: str, data: bytes) -> None:
+        """An event of world; ``done`` only says that world's outcome may be written."""
+        event = decode_event(data, kind)
+        if kind == "done":
+            self.take_outcome()
+            return
+        body = {"kind": kind, "t": event.t, "tick": event.tick, **event.body}
+        self.events.append(body)
+        self.view.on_event(kind, body)
+
+    def take_outcome(self) -> None:
+        """The run's outcome as world wrote it (nothing yet if it has not: a ``done``
+        on the bus from anyone else is no outcome)."""
+        try:
+            self.done = json.loads(self.outcome_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return
+        self.done_wall = time.monotonic()
+
+    def draw(self, live: Live) -> None:
+        """Redraw the view from the newest clock."""
+        if self.latest_clock:
+            with contextlib.suppress(Rejected):
+                self.view.on_clock(decode_clock(self.latest_clock))
+        self.view.rejected = sum(sum(t.values()) for t in self.rejected.values()) + \
+            sum(self.own_rejects.values())
+        live.update(self.view.render())
 
     def drain(self, timeout_s: float) -> None:
         """Handle every message queued now (waiting up to ``timeout_s`` for the first)."""
@@ -112,6 +151,8 @@ class Launcher:
             if (child.name, child.proc.pid) in self.judged:
                 continue
             self.drain(0.0)  # what it said before it went is in the queue: read it first
+            if child.name == "world" and self.done is None:
+                self.take_outcome()
             if self.done is not None:
                 return  # the run is over: whoever ends now ends with it
             self.judged.add((child.name, child.proc.pid))
@@ -153,7 +194,7 @@ class Launcher:
                 if self.done is None:
                     self.judge_exits()
                 if time.monotonic() - last > REDRAW_S:
-                    live.update(self.view.render())
+                    self.draw(live)
                     last = time.monotonic()
         return self.done
 
@@ -171,8 +212,8 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     swarm = Swarm(ctx.run_id, endpoint, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
                   opts.hold_open_s)
     launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id))
-    subs = [session.declare_subscriber(keys.event("**"), launcher.on_sample),
-            session.declare_subscriber(keys.clock, launcher.on_sample)]
+    subs = [session.declare_subscriber(key, launcher.on_sample)
+            for key in (keys.event("*"), keys.clock, keys.rejected("*"))]
     wall0 = time.monotonic()
     try:
         sc = ctx.scenario
@@ -180,6 +221,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
         launcher.write_pids()
         done = launcher.pump(console)
         swarm.wait_all(EXIT_GRACE_S)
+        launcher.drain(FINAL_REPORTS_S)  # the nodes' last rejection counts
     except WorldExited as exc:
         console.print(f"[red]swarm: {exc}[/]")
         return 1
@@ -202,7 +244,11 @@ def _extra(ctx: RunContext, opts: UpOptions, endpoint: str, launcher: Launcher,
     wall = time.monotonic() - wall0
     first = view.first_tick_wall or wall0
     lockstep_s = max((launcher.done_wall or time.monotonic()) - first, 1e-9)
+    rejected = {**launcher.rejected, **({"launcher": launcher.own_rejects}
+                                        if launcher.own_rejects else {})}
     return {"endpoint": endpoint, "rate": "max" if opts.rate is None else opts.rate,
+            "rejected": rejected,
+            "rejected_total": sum(sum(t.values()) for t in rejected.values()),
             "mcap": "run.mcap" if opts.record else None,
             "real_time_factor": float(done.get("sim_time_s", 0.0)) / wall,
             "startup_s": first - wall0,

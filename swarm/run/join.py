@@ -21,12 +21,12 @@ import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import zenoh
 
-from swarm.bus.codec import decode, encode
+from swarm.bus.codec import encode
 from swarm.bus.keys import Keys
+from swarm.bus.messages import Rejected, Snapshot, decode_snapshot, decode_spawn_reply
 from swarm.config import ConfigError, parse_config, to_scenario
 from swarm.model.scenario import Slot
 from swarm.nodes.base import Node, NodeStopped, block_signals
@@ -89,30 +89,35 @@ def resolve_target(target: str, run: str | None) -> tuple[str, str | None]:
                     "nor an endpoint like tcp/127.0.0.1:7447")
 
 
-def fetch_snapshot(node_session: zenoh.Session, run: str | None) -> dict[str, Any]:
+def fetch_snapshot(node_session: zenoh.Session, run: str | None) -> Snapshot:
     """World's snapshot of the run (of the only run on the router, if ``run`` is None)."""
     key = f"swarm/{run}/snapshot" if run else "swarm/*/snapshot"
-    replies = []
+    replies: list[Snapshot] = []
     for _attempt in range(3):
-        replies = [decode(r.ok.payload.to_bytes()) for r in node_session.get(key, timeout=3.0)
-                   if r.ok is not None]
+        for r in node_session.get(key, timeout=3.0):
+            if r.ok is None:
+                continue
+            try:
+                replies.append(decode_snapshot(r.ok.payload.to_bytes()))
+            except Rejected as exc:
+                raise JoinError(f"world's snapshot is not valid: {exc}") from None
         if replies:
             break
     if not replies:
         raise JoinError(f"no running swarm answered on {key}")
     if len(replies) > 1:
         raise JoinError("several runs on this router, pick one with --run: "
-                        + ", ".join(sorted(r["run"] for r in replies)))
+                        + ", ".join(sorted(r.run for r in replies)))
     return replies[0]
 
 
-def choose_slot(args: JoinOptions, snap: dict[str, Any], robot: str) -> Slot:
+def choose_slot(args: JoinOptions, snap: Snapshot, robot: str) -> Slot:
     """A parked robot's own slot, the first free one (``--slot auto``) or ``--d/--phi``."""
-    slots = snap["slots"]
-    if robot in slots and robot in snap["parked"]:
+    slots = snap.slots
+    if robot in slots and robot in snap.parked:
         d, phi = slots[robot]
     elif args.auto_slot:
-        d, phi = auto_slot(slots)
+        d, phi = auto_slot(dict(slots))
     elif args.d is None or args.phi is None:
         raise JoinError(f"{robot!r} is not a parked robot of this run: give --d and "
                         "--phi, or --slot auto")
@@ -126,16 +131,20 @@ def choose_slot(args: JoinOptions, snap: dict[str, Any], robot: str) -> Slot:
 def ask_to_spawn(node: Node, start: tuple[float, float, float], slot: Slot, run: str) -> None:
     """Ask world to add ``node.robot`` at ``start``; raises JoinError on a refusal."""
     request = encode({"id": node.robot, "start": list(start), "d": slot.d, "phi": slot.phi})
-    answers = [decode(r.ok.payload.to_bytes())
+    replies = [r.ok.payload.to_bytes()
                for r in node.session.get(node.keys.spawn, payload=request, timeout=5.0)
                if r.ok is not None]
-    if not answers:
+    if not replies:
         raise JoinError("world did not answer the spawn request")
-    if not answers[0]["ok"]:
-        raise JoinError(f"world refused {node.robot}: {answers[0]['reason']}")
-    what = "rejoined as" if answers[0]["rejoin"] else "joined as"
+    try:
+        answer = decode_spawn_reply(replies[0])
+    except Rejected as exc:
+        raise JoinError(f"world's answer is not valid: {exc}") from None
+    if not answer.ok:
+        raise JoinError(f"world refused {node.robot}: {answer.reason}")
+    what = "rejoined as" if answer.rejoin else "joined as"
     print(f"swarm join: {what} {node.robot} (d = {slot.d:.3f} m, phi = {slot.phi:.4f} rad) "
-          f"from tick {answers[0]['tick']} of run {run}", flush=True)
+          f"from tick {answer.tick} of run {run}", flush=True)
 
 
 def _join(args: JoinOptions) -> None:
@@ -150,18 +159,18 @@ def _join(args: JoinOptions) -> None:
             from None
     try:
         snap = fetch_snapshot(node.session, run)
-        node.keys = Keys(snap["run"])  # now we know which run we are joining
+        node.keys = Keys(snap.run)  # now we know which run we are joining
         try:
-            cfg = parse_config(tomllib.loads(snap["config"]), "world's snapshot")
-        except ConfigError as exc:
+            cfg = parse_config(tomllib.loads(snap.config), "world's snapshot")
+        except (ConfigError, tomllib.TOMLDecodeError) as exc:
             raise JoinError(str(exc)) from None
         node.robot = args.robot or next(f"j{n}" for n in range(1, 10_000)
-                                        if f"j{n}" not in snap["poses"])
+                                        if f"j{n}" not in snap.poses)
         slot = choose_slot(args, snap, node.robot)
         seed = cfg.sim.seed if args.seed is None else args.seed
         from swarm.nodes.controller import run_follower
         run_follower(node, to_scenario(cfg), seed, slot=slot,
-                     before_loop=lambda: ask_to_spawn(node, args.start, slot, snap["run"]))
+                     before_loop=lambda: ask_to_spawn(node, args.start, slot, snap.run))
     finally:
         node.close()
 

@@ -9,6 +9,7 @@ from rich.console import Group
 from rich.table import Table
 from rich.text import Text
 
+from swarm.bus.messages import ClockMsg
 from swarm.model.scenario import Scenario, Slot
 from swarm.model.world import World
 
@@ -30,14 +31,14 @@ class LiveView:
         self.first_tick_wall: float | None = None
         self.status: dict[str, str] = {}
         self.notices: list[str] = []
+        self.rejected = 0  # payloads refused by any node of the run so far
 
-    def on_clock(self, msg: dict[str, Any]) -> None:
+    def on_clock(self, clock: ClockMsg) -> None:
         """A clock of world: its tick, time and every robot's pose."""
-        self.tick, self.t = int(msg["tick"]), float(msg["t"])
+        self.tick, self.t = clock.tick, clock.t
         if self.first_tick_wall is None:
             self.first_tick_wall = time.monotonic()
-        for robot, pose in msg["poses"].items():
-            self.world.poses[robot] = (pose[0], pose[1], pose[2])
+        self.world.poses.update(clock.poses)
 
     def on_event(self, kind: str, msg: dict[str, Any]) -> None:
         """An event of world: robots' status and a notice line."""
@@ -65,7 +66,8 @@ class LiveView:
         wall = time.monotonic() - self.wall0
         rtf = self.t / wall if wall > 0 else 0.0
         head = Text(f"{self.name} · run {self.run} · sim {self.t:7.2f} s · tick "
-                    f"{self.tick} · wall {wall:5.1f} s · real-time factor {rtf:5.1f}×")
+                    f"{self.tick} · wall {wall:5.1f} s · real-time factor {rtf:5.1f}×"
+                    + (f" · rejected {self.rejected}" if self.rejected else ""))
         table = Table(show_header=True, header_style="bold")
         table.add_column("robot")
         table.add_column("pose", justify="right")

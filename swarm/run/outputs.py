@@ -7,11 +7,9 @@ atomically, prints the result table and gives the exit code.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import secrets
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +18,7 @@ from typing import Any
 from rich.console import Console
 
 from swarm.config import Config
+from swarm.files import write_json_atomic
 from swarm.model.formation import robot_errors
 from swarm.model.kinematics import Pose
 from swarm.model.scenario import Scenario
@@ -129,21 +128,3 @@ def finish_run(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
     console.print(f"wrote {ctx.out_dir / 'result.json'}"
                   + (f" and {ctx.out_dir / mcap}" if mcap else ""))
     return 0 if run_succeeded(result) else 1
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write via a temporary file and rename, so no half-written file is seen."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def write_json_atomic(path: Path, data: Any) -> None:
-    """:func:`write_text_atomic` of ``data`` as indented JSON."""
-    write_text_atomic(path, json.dumps(data, indent=2) + "\n")

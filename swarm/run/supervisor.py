@@ -22,6 +22,8 @@ from pathlib import Path
 
 from swarm.nodes.main import NodeOptions
 
+#: World writes the run's outcome here (in the run folder) before announcing it.
+OUTCOME_FILE = "outcome.json"
 #: How long children get to exit on their own after the run, and after SIGTERM (s).
 EXIT_GRACE_S = 10.0
 TERM_GRACE_S = 3.0
@@ -129,7 +131,8 @@ class Swarm:
             self.spawn("recorder", self.node("recorder", out=str(self.out_dir / "run.mcap")))
         self.spawn("planner", self.node("planner"))
         self.spawn("world", self.node("world", expect=tuple(expect), rate=self.rate,
-                                      hold_open_s=self.hold_open_s))
+                                      hold_open_s=self.hold_open_s,
+                                      outcome=str(self.out_dir / OUTCOME_FILE)))
         for robot in controllers:
             role = "leader" if robot == "leader" else "follower"
             self.spawn(robot, self.node(role, robot))

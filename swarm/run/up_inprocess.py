@@ -8,10 +8,11 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from swarm.config import config_toml
+from swarm.files import write_text_atomic
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.model.world import World
 from swarm.run.inprocess import RunOutcome, run_in_process
-from swarm.run.outputs import RunContext, finish_run, write_text_atomic
+from swarm.run.outputs import RunContext, finish_run
 
 #: Progress is redrawn every this many ticks.
 PROGRESS_EVERY = 50

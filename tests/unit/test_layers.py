@@ -19,12 +19,13 @@ SWARM = Path(__file__).resolve().parents[2] / "swarm"
 #: layer -> the layers of ours it may import (itself included)
 ALLOWED = {
     "model": {"model"},
+    "files": {"files"},
     "config": {"config", "model"},
     "bus": {"bus", "model"},
-    "logs": {"logs", "bus", "config", "model", ""},
-    "nodes": {"nodes", "logs", "bus", "config", "model"},
-    "run": {"run", "nodes", "logs", "bus", "config", "model"},
-    "cli": {"cli", "run", "nodes", "logs", "bus", "config", "model", ""},
+    "logs": {"logs", "bus", "config", "model", "files", ""},
+    "nodes": {"nodes", "logs", "bus", "config", "model", "files"},
+    "run": {"run", "nodes", "logs", "bus", "config", "model", "files"},
+    "cli": {"cli", "run", "nodes", "logs", "bus", "config", "model", "files", ""},
 }
 #: third-party packages the model may use
 MODEL_THIRD_PARTY = {"numpy"}

@@ -199,8 +199,8 @@ CASES = [("exp1", "", {}), ("exp3", "scheduled join", {}),
 @pytest.mark.parametrize(("config", "join", "faults"), CASES)
 def test_every_message_of_an_in_process_run_decodes(config, join, faults):
     """What the project puts on the bus today passes, with the configured speed bounds."""
-    from swarm.config import parse_config, with_fault_overrides
-    from swarm.inprocess import run_in_process
+    from swarm.config import parse_config, to_scenario, with_fault_overrides
+    from swarm.run.inprocess import run_in_process
     from tests.unit.streams import ROOT, SCHEDULED_JOIN
 
     path = ROOT / "configs" / f"{config}.toml"
@@ -208,7 +208,8 @@ def test_every_message_of_an_in_process_run_decodes(config, join, faults):
                        str(path))
     cfg = with_fault_overrides(cfg, **faults)
     sent: list[tuple[str, bytes]] = []
-    run_in_process(cfg, record=False, sink=lambda leaf, _t, data: sent.append((leaf, data)))
+    run_in_process(to_scenario(cfg), cfg.sim.seed, keep_trajectory=False,
+                   sink=lambda leaf, _t, data: sent.append((leaf, data)))
     seen: set[str] = set()
     for leaf, data in sent:
         kind, _, rest = leaf.partition("/")
