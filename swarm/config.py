@@ -9,11 +9,12 @@ the key and the reason.
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from swarm.model.apf import ApfParams
 from swarm.model.faults import Burst, FaultPlan, LinkOverride, LinkSpec
@@ -164,6 +165,17 @@ class PaperSection(_Section):
     figure: str | None = None
 
 
+#: A run name: it names the run folder and becomes part of every bus key, so only
+#: characters that are safe in both (no path separator, no "..", no zenoh wildcard).
+RUN_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$"
+RUN_NAME_RULE = "letters, digits, '_' and '-', at most 64, starting with a letter or digit"
+
+
+def is_run_name(text: str) -> bool:
+    """Whether ``text`` is a safe run name (see RUN_NAME_PATTERN)."""
+    return re.fullmatch(RUN_NAME_PATTERN, text) is not None
+
+
 class Config(_Section):
     name: str = "run"
     description: str = ""
@@ -176,6 +188,14 @@ class Config(_Section):
     faults: FaultsSection = FaultsSection()
     events: list[EventSection] = []
     paper: PaperSection | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _safe_name(cls, value: str) -> str:
+        if not is_run_name(value):
+            raise ValueError(f"{value!r} is not a run name ({RUN_NAME_RULE}): it names the "
+                             "run folder and the bus keys")
+        return value
 
     # ---- derived views used by the model layer ----------------------------
     @property
@@ -369,5 +389,8 @@ def load_config(path: str | Path) -> Config:
         raise ConfigError(f"{path}: TOML syntax: {exc}") from None
     cfg = parse_config(data, str(path))
     if cfg.name == "run" and "name" not in data:
+        if not is_run_name(path.stem):
+            raise ConfigError(f"{path}: name: the file's name {path.stem!r} is no run name "
+                              f"({RUN_NAME_RULE}); set name = \"...\" in the file")
         cfg = cfg.model_copy(update={"name": path.stem})
     return cfg

@@ -7,7 +7,14 @@ import argparse
 from rich.console import Console
 
 from swarm.config import load_config, to_scenario, with_fault_overrides
-from swarm.run.options import UpOptions, parse_hold_open, parse_rate, parse_restart
+from swarm.run.options import (
+    UpOptions,
+    check_exposure,
+    check_out_dir,
+    parse_hold_open,
+    parse_rate,
+    parse_restart,
+)
 from swarm.run.outputs import RunContext, new_run_id, resolve_run_dir
 
 
@@ -27,6 +34,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--no-record", action="store_true", help="do not write run.mcap")
     p.add_argument("--wait-for-joins", type=float, default=0.0, metavar="S",
                    help="keep the run open until simulated time S, for swarm join")
+    p.add_argument("--force", action="store_true",
+                   help="allow --out onto the folder of an earlier run (its files are replaced)")
+    p.add_argument("--secure", action="store_true",
+                   help="mTLS identities and an access-control list for this run "
+                        "(docs/security.md)")
+    p.add_argument("--insecure", action="store_true",
+                   help="allow --listen on an address other hosts can reach without --secure")
     p.add_argument("--restart", default="no", metavar="POLICY",
                    help="'on-failure': restart a controller or the planner that dies "
                         "(3 times at most)")
@@ -47,16 +61,19 @@ def options(args: argparse.Namespace) -> UpOptions:
                      rate=parse_rate(args.rate), connect=args.connect, listen=args.listen,
                      record=not args.no_record,
                      hold_open_s=parse_hold_open(args.wait_for_joins),
-                     restart=parse_restart(args.restart))
+                     restart=parse_restart(args.restart), force=args.force,
+                     secure=args.secure, insecure=args.insecure)
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
     opts = options(args)
+    check_exposure(opts.listen, opts.secure, opts.insecure)
     cfg = with_fault_overrides(load_config(opts.config_path), latency=args.latency,
                                jitter=args.jitter, dropout=args.dropout, seed=args.seed)
-    ctx = RunContext(cfg, to_scenario(cfg), opts.config_path,
-                     resolve_run_dir(opts.out, cfg.name), cfg.sim.seed, new_run_id(cfg.name),
-                     "in-process" if opts.in_process else "distributed")
+    out_dir = resolve_run_dir(opts.out, cfg.name)
+    check_out_dir(out_dir, opts.force)
+    ctx = RunContext(cfg, to_scenario(cfg), opts.config_path, out_dir, cfg.sim.seed,
+                     new_run_id(cfg.name), "in-process" if opts.in_process else "distributed")
     if opts.in_process:
         from swarm.run.up_inprocess import up_in_process
         return up_in_process(ctx, opts.record, console)

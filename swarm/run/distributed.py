@@ -14,7 +14,6 @@ run's end is logged as ``process_exit``.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import queue
@@ -80,7 +79,6 @@ class Launcher:
     done: dict[str, Any] | None = None
     done_wall: float | None = None
     own_rejects: dict[str, int] = field(default_factory=dict)
-    latest_clock: bytes = b""
     rejected: dict[str, dict[str, int]] = field(default_factory=dict)
 
     @property
@@ -96,10 +94,8 @@ class Launcher:
         """One payload of the run's clock, events or rejection reports."""
         parts = Keys(self.ctx.run_id).leaf(key)
         try:
-            if parts == ["clock"]:  # decoded when the view is drawn: only the newest
-                self.latest_clock = data
-                if self.view.first_tick_wall is None:
-                    self.view.first_tick_wall = time.monotonic()
+            if parts == ["clock"]:
+                self.view.on_clock(decode_clock(data))
             elif parts[0] == "rejected" and len(parts) == 2:
                 report = decode_rejected(data, parts[1])
                 self.rejected[report.node] = dict(report.totals)
@@ -128,10 +124,7 @@ class Launcher:
         self.done_wall = time.monotonic()
 
     def draw(self, live: Live) -> None:
-        """Redraw the view from the newest clock."""
-        if self.latest_clock:
-            with contextlib.suppress(Rejected):
-                self.view.on_clock(decode_clock(self.latest_clock))
+        """Redraw the view."""
         self.view.rejected = sum(sum(t.values()) for t in self.rejected.values()) + \
             sum(self.own_rejects.values())
         live.update(self.view.render())

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import ipaddress
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 from swarm.config import ConfigError
 
@@ -28,6 +30,9 @@ class UpOptions:
     record: bool = True
     hold_open_s: float = 0.0
     restart: bool = False
+    force: bool = False
+    secure: bool = False
+    insecure: bool = False
 
 
 def parse_rate(text: str) -> float | None:
@@ -48,6 +53,44 @@ def parse_restart(text: str) -> bool:
     if text not in ("no", "on-failure"):
         raise ConfigError(f"--restart: must be 'no' or 'on-failure' (got {text!r})")
     return text == "on-failure"
+
+
+#: What makes a folder a run's: any of these in it.
+RUN_FILES = ("result.json", "run.mcap", "config.toml", "run.json")
+
+
+def check_out_dir(out: Path, force: bool) -> None:
+    """``--out`` onto an earlier run is refused unless ``--force``."""
+    found = [f for f in RUN_FILES if (out / f).exists()]
+    if found and not force:
+        raise ConfigError(f"--out: {out} holds an earlier run ({', '.join(found)}); "
+                          "give --force to overwrite it, or another folder")
+
+
+def endpoint_host(endpoint: str) -> str:
+    """The host of a zenoh endpoint ``proto/host:port`` (``[v6]`` without brackets)."""
+    _proto, _, address = endpoint.partition("/")
+    host = address.rsplit(":", 1)[0] if ":" in address else address
+    return host[1:-1] if host.startswith("[") and host.endswith("]") else host
+
+
+def is_loopback(endpoint: str) -> bool:
+    """Whether only this host can reach ``endpoint`` (127.0.0.0/8, ::1, localhost)."""
+    host = endpoint_host(endpoint)
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # a host name: it may resolve to anything
+
+
+def check_exposure(listen: str | None, secure: bool, insecure: bool) -> None:
+    """An embedded router reachable from other hosts needs ``--secure`` (or ``--insecure``)."""
+    if listen is not None and not is_loopback(listen) and not secure and not insecure:
+        raise ConfigError(f"--listen: {listen} is reachable from other hosts, and without "
+                          "--secure anyone there can drive the robots: add --secure (or "
+                          "--insecure to accept that)")
 
 
 def parse_hold_open(value: float) -> float:
