@@ -40,6 +40,7 @@ class _Section(BaseModel):
 class SimSection(_Section):
     dt: Pos = 0.05
     max_time_s: Pos = 600.0
+    tick_deadline_s: Pos = 5.0
     seed: Annotated[int, Field(strict=True, ge=0)] = 0
 
 
@@ -134,6 +135,16 @@ class LinkFaultsSection(_Section):
     until_s: Pos | None = None
 
 
+class HangSection(_Section):
+    """A controller whose loop hangs: at simulated time ``at_s`` its process blocks for
+    ``wall_s`` seconds of wall-clock time, its zenoh session still up (distributed
+    runs only: what the lockstep watchdog, ``sim.tick_deadline_s``, is for)."""
+
+    robot: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
+    at_s: NonNeg
+    wall_s: Pos
+
+
 class FaultsSection(_Section):
     """Simulated network faults; the values here apply to every link."""
 
@@ -145,6 +156,7 @@ class FaultsSection(_Section):
     reorder: bool = False
     staleness_s: Pos = 1.0
     links: dict[str, LinkFaultsSection] = {}
+    hangs: list[HangSection] = []
 
 
 class JoinSection(FollowerSection):

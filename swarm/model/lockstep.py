@@ -117,8 +117,10 @@ class Lockstep:
         return True
 
     def unpark(self, robot: str) -> None:
-        """The robot's controller is back: drive it again."""
+        """The robot's controller is back: drive it again (a leader is no longer lost)."""
         self.parked.discard(robot)
+        if robot == "leader":
+            self.leader_lost_at = None
 
     def ending(self) -> Ending | None:
         """Whether the run is over at this tick, and how."""

@@ -199,11 +199,16 @@ class Node:
         self._publish_rejections(str(exc))
         print(f"swarm node {self.name}: rejected {exc}", file=sys.stderr, flush=True)
 
-    def _publish_rejections(self, reason: str) -> None:
-        """Put the cumulative counts per key kind on ``rejected/<node>``."""
+    def rejected_totals(self) -> dict[str, int]:
+        """Payloads refused so far, per key kind."""
         totals: dict[str, int] = {}
         for (key, _src), n in dict(self.rejects.totals).items():
             totals[key] = totals.get(key, 0) + n
+        return totals
+
+    def _publish_rejections(self, reason: str) -> None:
+        """Put the cumulative counts per key kind on ``rejected/<node>``."""
+        totals = self.rejected_totals()
         try:
             self.session.put(self.keys.rejected(self.name),
                              encode({"t": self.sim_t, "node": self.name, "totals": totals,

@@ -13,7 +13,7 @@ ahead cannot make the controller ignore world's.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from swarm.bus.codec import cmd_msg
 from swarm.bus.messages import (
@@ -69,9 +69,12 @@ def watch_world(node: Node) -> None:
 
 
 def control_loop(node: Node, controller: ObservingController,
-                 before_loop: Callable[[], None] | None = None) -> None:
+                 before_loop: Callable[[], None] | None = None,
+                 hangs: Sequence[tuple[float, float]] = ()) -> None:
     """Answer every clock that holds this robot; ``before_loop`` runs once subscribed
-    and announced (a joiner asks world to spawn its robot there)."""
+    and announced (a joiner asks world to spawn its robot there); ``hangs``: (at sim
+    s, for wall s) when the loop blocks, an injected fault (``[[faults.hangs]]``)."""
+    hangs = sorted(hangs)
     keys = node.keys
     node.listen_hot(keys.clock)
     watch_world(node)
@@ -97,18 +100,23 @@ def control_loop(node: Node, controller: ObservingController,
             continue
         window = (clock.tick + 1, clock.tick + 1)
         last, node.sim_t = clock.tick, clock.t
+        while hangs and clock.t >= hangs[0][0]:
+            time.sleep(hangs[0][1])  # the fault: this loop hangs, the session stays up
+            hangs = hangs[1:]
         if node.robot not in clock.poses:
             continue  # not in the world yet (a join takes effect from a later tick)
         (v, w), info = controller.step(clock.tick, clock.t, dict(clock.poses))
         pub.put(cmd_msg(clock.tick, clock.t, v, w, info))
 
 
-def run_leader(node: Node, sc: Scenario, seed: int) -> None:
+def run_leader(node: Node, sc: Scenario, seed: int,
+               hangs: Sequence[tuple[float, float]] = ()) -> None:
     """The leader: fetch the plan, then answer every clock."""
-    control_loop(node, leader_observer(sc, fetch_plan(node), seed))
+    control_loop(node, leader_observer(sc, fetch_plan(node), seed), hangs=hangs)
 
 
 def run_follower(node: Node, sc: Scenario, seed: int, slot: Slot | None = None,
-                 before_loop: Callable[[], None] | None = None) -> None:
+                 before_loop: Callable[[], None] | None = None,
+                 hangs: Sequence[tuple[float, float]] = ()) -> None:
     """A follower of the scenario, of a scheduled join, or (``slot``) one joining by hand."""
-    control_loop(node, follower_observer(sc, node.robot, seed, slot), before_loop)
+    control_loop(node, follower_observer(sc, node.robot, seed, slot), before_loop, hangs)

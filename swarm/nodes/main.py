@@ -15,6 +15,7 @@ from pathlib import Path
 import zenoh
 
 from swarm.config import Config, ConfigError, load_config, to_scenario
+from swarm.files import write_json_atomic
 from swarm.model.scenario import Scenario
 from swarm.nodes.base import Node, NodeStopped, block_signals, exit_with_parent
 
@@ -30,8 +31,9 @@ class NodeOptions:
     ``hold_open_s``: world does not end the run before this simulated time;
     ``out``: the recorder's MCAP file; ``outcome``: where world writes the run's
     outcome (its ``done`` payload, JSON) before it announces it, so the launcher
-    takes it from world and not from the bus; ``with_parent``: exit when the
-    launcher dies.
+    takes it from world and not from the bus; ``rejected_file``: where the node
+    writes its final count of refused payloads per key kind (JSON) when it ends;
+    ``with_parent``: exit when the launcher dies.
     """
 
     role: str
@@ -47,6 +49,7 @@ class NodeOptions:
     hold_open_s: float = 0.0
     out: str | None = None
     outcome: str | None = None
+    rejected_file: str | None = None
     with_parent: bool = False
 
     @property
@@ -114,6 +117,8 @@ def run_node(opts: NodeOptions) -> int:
     finally:
         if node is not None:
             node.close()
+            if opts.rejected_file:
+                write_json_atomic(Path(opts.rejected_file), node.rejected_totals())
     return 0
 
 
@@ -127,12 +132,17 @@ def _run_role(node: Node, opts: NodeOptions, cfg: Config, sc: Scenario, seed: in
         run_planner(node, sc)
     elif opts.role == "leader":
         from swarm.nodes.controller import run_leader
-        run_leader(node, sc, seed)
+        run_leader(node, sc, seed, _hangs(cfg, opts.robot_id))
     elif opts.role == "follower":
         from swarm.nodes.controller import run_follower
-        run_follower(node, sc, seed)
+        run_follower(node, sc, seed, hangs=_hangs(cfg, opts.robot_id))
     else:
         from swarm.nodes.recorder import run_recorder
         out = Path(opts.out or "run.mcap")
         run_recorder(node, out, Path(opts.config).read_text(encoding="utf-8"),
                      opts.config, seed)
+
+
+def _hangs(cfg: Config, robot: str) -> list[tuple[float, float]]:
+    """The injected hangs of ``robot``'s loop: (at sim s, for wall s)."""
+    return [(h.at_s, h.wall_s) for h in cfg.faults.hangs if h.robot == robot]

@@ -16,6 +16,7 @@ request (``swarm join``), answered from this loop at a tick boundary.
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -55,6 +56,9 @@ class WorldNode:
         self.lockstep = Lockstep(to_scenario(cfg), seed, hold_open_s=hold_open_s)
         self.wall0 = time.monotonic()
         self.ended = False  # "done" is out: processes that leave now end with the run
+        self.deadline_s = cfg.sim.tick_deadline_s
+        self.collecting_since: float | None = None  # wall time the current tick's wait began
+        self.stalled: set[str] = set()  # parked by the watchdog, not by a lost token
         self.world = self.lockstep.world
         self.live: set[str] = set()  # "role/robot" tokens alive now
         self.required_from: dict[str, int] = {}  # robot -> first tick its command is due
@@ -119,6 +123,8 @@ class WorldNode:
                 self._liveliness(*item.body)
             elif item.kind == "spawn":
                 self._answer_spawn(item.body)
+            elif item.kind == "deadline":
+                self._stall(item.body)
             return None
         robot = self.node.keys.leaf(item.key)[1]
         if robot not in self.world.poses:
@@ -131,6 +137,8 @@ class WorldNode:
             self.node.reject(exc)
             return None
         self.cmds[robot] = (cmd.tick, cmd.v_lin, cmd.omega)
+        if robot in self.stalled and not self.ended:
+            self._unstall(robot)
         return robot
 
     def _liveliness(self, parts: list[str], alive: bool) -> None:
@@ -155,7 +163,9 @@ class WorldNode:
         self.live.discard(token)
         if self.ended:
             return  # the run is over: a process that leaves now ends with it, no loss
-        if role in ("leader", "follower") and self.lockstep.park(robot):
+        if role in ("leader", "follower") and (self.lockstep.park(robot)
+                                               or robot in self.stalled):
+            self.stalled.discard(robot)
             kind = "leader_lost" if robot == "leader" else "leave"
             self._event(kind, {"robot": robot, "wall": time.time()})
         elif role not in ("leader", "follower"):
@@ -181,6 +191,7 @@ class WorldNode:
         timer.cancel()
         self.required_from = {r: 0 for r in self.required_from}
         self.wall0 = time.monotonic()
+        threading.Thread(target=self._watch_deadline, name="deadline", daemon=True).start()
         run_lockstep(self.lockstep, self)
         self.ended = True
         # Let the controllers see "done" and leave before world's own token goes,
@@ -226,14 +237,48 @@ class WorldNode:
                     if self._required(r, tick) and self.cmds.get(r, (-1,))[0] != tick}
 
         waiting = pending()
+        self.collecting_since = time.monotonic()
         while waiting:
             robot = self._receive()
             if robot is None:  # who is required may have changed
                 waiting = pending()
             elif self.cmds[robot][0] == tick:
                 waiting.discard(robot)
+        self.collecting_since = None
         return {r: (c[1], c[2]) for r, c in self.cmds.items()
                 if c[0] == tick and r in self.world.poses}
+
+    # -- the watchdog --------------------------------------------------------
+    def _watch_deadline(self) -> None:
+        """A thread: wake the loop once a tick has waited longer than the deadline."""
+        fired = -1
+        while not self.ended:
+            time.sleep(self.deadline_s / 4)
+            since, tick = self.collecting_since, self.world.tick
+            if since is not None and tick != fired and \
+                    time.monotonic() - since > self.deadline_s:
+                fired = tick
+                self.node.wake(Local("deadline", tick))
+
+    def _stall(self, tick: int) -> None:
+        """The deadline of ``tick`` passed: every controller still owing its command is
+        declared stalled and its robot parked (it rejoins when it answers again)."""
+        if tick != self.world.tick or self.collecting_since is None:
+            return  # a wake-up for a tick already done
+        waited = time.monotonic() - self.collecting_since
+        for robot in sorted(self.world.poses):
+            if self._required(robot, tick) and self.cmds.get(robot, (-1,))[0] != tick and \
+                    self.lockstep.park(robot):
+                self.stalled.add(robot)
+                self._event("stalled", {"robot": robot, "waited_s": waited,
+                                        "deadline_s": self.deadline_s, "wall": time.time()})
+
+    def _unstall(self, robot: str) -> None:
+        """A stalled controller answered again: drive its robot from the next tick."""
+        self.stalled.discard(robot)
+        self.lockstep.unpark(robot)
+        self.required_from[robot] = self.world.tick + 1
+        self._event("rejoin", {"robot": robot, "after": "stalled", "wall": time.time()})
 
 
 def run_world(node: Node, cfg: Config, rate: float | None, expect: list[str],

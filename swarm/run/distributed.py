@@ -44,8 +44,6 @@ MAX_RESTARTS = 3
 NOT_RESTARTED = ("world", "recorder")
 #: How often the live view is redrawn (s).
 REDRAW_S = 0.25
-#: After the nodes have exited, how long their last rejection reports may take (s).
-FINAL_REPORTS_S = 0.3
 
 
 class WorldExited(Exception):
@@ -122,6 +120,18 @@ class Launcher:
         except (OSError, ValueError):
             return
         self.done_wall = time.monotonic()
+
+    def read_final_counts(self) -> None:
+        """Each node's final count of refused payloads, from the file it wrote as it
+        ended (what it reported on the bus may still be under way)."""
+        for path in sorted((self.ctx.out_dir / "logs").glob("*.rejected.json")):
+            name = path.name.removesuffix(".rejected.json")
+            try:
+                totals = json.loads(path.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                continue
+            if totals:
+                self.rejected[name] = {str(k): int(v) for k, v in totals.items()}
 
     def draw(self, live: Live) -> None:
         """Redraw the view."""
@@ -214,7 +224,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
         launcher.write_pids()
         done = launcher.pump(console)
         swarm.wait_all(EXIT_GRACE_S)
-        launcher.drain(FINAL_REPORTS_S)  # the nodes' last rejection counts
+        launcher.read_final_counts()
     except WorldExited as exc:
         console.print(f"[red]swarm: {exc}[/]")
         return 1

@@ -111,6 +111,7 @@ class Swarm:
         log = logs / f"{name}.log"
         if not log.exists():
             log.write_bytes(b"")
+        opts = dataclasses.replace(opts, rejected_file=str(logs / f"{name}.rejected.json"))
         proc = node_context().Process(target=node_entry, args=(opts, str(log)),
                                       name=f"swarm-{name}", daemon=False)
         proc.start()

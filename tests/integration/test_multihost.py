@@ -63,7 +63,8 @@ def test_a_follower_on_another_host_joins_over_the_network(two_hosts, tmp_path):
     run_dir = tmp_path / "run"
     swarm = [sys.executable, "-m", "swarm.cli"]
     up = subprocess.Popen(["ip", "netns", "exec", host_a, *swarm, "up", str(cfg), "--rate", "4",
-                           "--listen", f"tcp/{address}:7447", "--out", str(run_dir)],
+                           "--listen", f"tcp/{address}:7447", "--insecure", "--out",
+                           str(run_dir)],
                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for_ticks(run_dir)
     join = subprocess.run(["ip", "netns", "exec", host_b, *swarm, "join", str(run_dir),

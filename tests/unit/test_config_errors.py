@@ -84,3 +84,63 @@ def test_shipped_configs_are_valid():
     from swarm.config import load_config
     for path in sorted(CONFIGS.glob("*.toml")):
         load_config(path)
+
+
+BAD_NAMES = ["../../x", "/abs", "a/b", "with space", "hash#", "what?", "dollar$", "star*",
+             ".hidden", "-dash-first", "x" * 65, ""]
+
+
+@pytest.mark.parametrize("name", BAD_NAMES)
+def test_unsafe_run_name_is_refused_before_anything_is_written(name, tmp_path, capsys):
+    cfg = tmp_path / "named.toml"
+    cfg.write_text(f"name = {name!r}\n".replace("'", '"') + GOOD)
+    out = tmp_path / "out"
+    rc = main(["up", str(cfg), "--in-process", "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith(f"swarm: error: {cfg}: name: ") and "is not a run name" in err
+    assert not out.exists()
+
+
+def test_a_file_stem_that_is_no_run_name_is_refused(tmp_path, capsys):
+    cfg = tmp_path / "my run.toml"
+    cfg.write_text(GOOD)
+    rc = main(["up", str(cfg), "--in-process", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert f"{cfg}: name: the file's name 'my run' is no run name" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_out_onto_an_earlier_run_needs_force(tmp_path, capsys):
+    cfg = tmp_path / "good.toml"
+    cfg.write_text(GOOD)
+    out = tmp_path / "out"
+    assert main(["up", str(cfg), "--in-process", "--out", str(out)]) == 0
+    first = (out / "result.json").read_text()
+    capsys.readouterr()
+    assert main(["up", str(cfg), "--in-process", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"swarm: error: --out: {out} holds an earlier run (result.json, run.mcap, "
+                   "config.toml); give --force to overwrite it, or another folder")
+    assert (out / "result.json").read_text() == first  # untouched
+    assert main(["up", str(cfg), "--in-process", "--out", str(out), "--force"]) == 0
+
+
+@pytest.mark.parametrize("endpoint", ["tcp/0.0.0.0:7447", "tcp/10.1.2.3:7447",
+                                      "tcp/[::]:7447", "tcp/example.org:7447"])
+def test_listen_beyond_loopback_needs_secure_or_insecure(endpoint, tmp_path, capsys):
+    cfg = tmp_path / "good.toml"
+    cfg.write_text(GOOD)
+    rc = main(["up", str(cfg), "--listen", endpoint, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert err.startswith(f"swarm: error: --listen: {endpoint} is reachable from other hosts")
+    assert not (tmp_path / "o").exists()
+
+
+def test_loopback_listen_is_fine():
+    from swarm.run.options import is_loopback
+    assert is_loopback("tcp/127.0.0.1:7447") and is_loopback("tcp/127.3.2.1:1")
+    assert is_loopback("tcp/[::1]:7447") and is_loopback("tcp/localhost:7447")
+    assert not is_loopback("tcp/0.0.0.0:7447") and not is_loopback("tls/192.168.1.2:7447")

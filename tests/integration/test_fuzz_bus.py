@@ -1,0 +1,162 @@
+"""A foreign session floods a running swarm with malformed payloads: nothing breaks.
+
+While exp7 runs distributed, a client of the run's router puts payloads that are
+invalid by construction (hypothesis, derandomized) on every key of the run and
+sends malformed spawn requests. The run must end as if nobody had been there:
+exit 0, the pose stream equal to the in-process run bit for bit, every node's
+count of refused payloads equal to what it was sent, and the MCAP valid with
+every clean message in it.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import time
+
+import msgpack
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from swarm.bus.session import open_session
+from swarm.config import load_config, to_scenario
+from swarm.logs.reader import iter_messages
+from swarm.run.inprocess import run_in_process
+from tests.conftest import CONFIGS
+from tests.integration.helpers import load_result, start_swarm
+from tests.integration.test_resilience import finish, wait_for_ticks
+
+ROBOTS = ["leader", "f1", "f2", "f3", "f4"]
+#: The fields every message kind needs, with values of the right type.
+SHAPES = {
+    "clock": {"tick": 5, "t": 0.25, "poses": {"leader": [1.0, 2.0, 0.0]}},
+    "pose": {"tick": 5, "t": 0.25, "x": 1.0, "y": 2.0, "theta": 0.0},
+    "cmd": {"tick": 5, "t": 0.25, "v_lin": 0.1, "omega": 0.0},
+    "path": {"t": 0.0, "robot": "leader", "points": [[1.0, 2.0], [3.0, 4.0]]},
+    "event": {"t": 0.25, "tick": 5},
+    "rejected": {"t": 0.25, "node": "world", "totals": {}, "reason": ""},
+    "spawn": {"id": "j9", "start": [0.5, 2.5, 0.0], "d": 2.0, "phi": 0.0},
+}
+
+
+def pack(obj: object) -> bytes:
+    return msgpack.packb(obj, use_bin_type=True)
+
+
+@st.composite
+def invalid_payload(draw, kind: str) -> bytes:
+    """A payload for ``kind`` that every decoder of it must refuse (one defect each)."""
+    base = {"_v": 1, **SHAPES[kind]}
+    field = draw(st.sampled_from(sorted(SHAPES[kind])))
+    defect = draw(st.sampled_from([
+        "not_msgpack", "not_a_map", "list_key", "no_version", "ext", "nan", "inf",
+        "string", "bool", "huge_tick", "missing", "oversize", "truncated", "arity"]))
+    m = dict(base)
+    if defect == "not_msgpack":
+        return b"\xc1" + draw(st.binary(max_size=16))  # 0xc1 is never used by msgpack
+    if defect == "not_a_map":
+        return pack(draw(st.one_of(st.integers(), st.text(max_size=8),
+                                   st.lists(st.integers(), max_size=3))))
+    if defect == "list_key":
+        return b"\x81\x90\x00"  # {[]: 0}
+    if defect == "truncated":
+        return pack(m)[:-1]
+    if defect == "oversize":
+        m["padding"] = "x" * (1 << 20)
+    elif defect == "no_version":
+        m["_v"] = draw(st.sampled_from([0, 2, "1", None]))
+    elif defect == "ext":
+        m[field] = msgpack.ExtType(draw(st.integers(0, 127)), b"\x00")
+    elif defect == "missing":
+        del m[field]
+    elif defect == "huge_tick" and "tick" in m:
+        m["tick"] = 2**63
+    elif defect == "arity" and kind in ("clock", "spawn"):
+        if kind == "clock":
+            m["poses"] = {"leader": [1.0, 2.0]}
+        else:
+            m["start"] = [0.5, 2.5]
+    else:  # a value of the wrong type or not finite, in a field that needs a number
+        numeric = [k for k, v in SHAPES[kind].items() if isinstance(v, float)] or ["t"]
+        target = draw(st.sampled_from(numeric))
+        m[target] = {"nan": math.nan, "inf": math.inf, "string": "1.0",
+                     "bool": True}.get(defect, -math.inf)
+    return pack(m)
+
+
+@functools.cache
+def payloads(kind: str, n: int) -> tuple[bytes, ...]:
+    """``n`` invalid payloads for ``kind``, the same on every run."""
+    drawn: list[bytes] = []
+
+    @settings(max_examples=n, derandomize=True, database=None,
+              suppress_health_check=list(HealthCheck))
+    @given(invalid_payload(kind))
+    def collect(data: bytes) -> None:
+        drawn.append(data)
+
+    collect()
+    assert len(drawn) >= n
+    return tuple(drawn[:n])
+
+
+PER_KEY = 12
+
+
+def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "3", "--out", str(run_dir))
+    wait_for_ticks(run_dir)
+    info = json.loads((run_dir / "run.json").read_text())
+    prefix = f"swarm/{info['run_id']}"
+    keys = {"clock": ["clock"], "pose": [f"pose/{r}" for r in ROBOTS],
+            "cmd": [f"cmd/{r}" for r in ROBOTS], "path": ["path/leader"],
+            "event": [f"event/{k}" for k in ("start", "done", "collision", "join", "leave")],
+            "rejected": [f"rejected/{n}" for n in ("world", "f1", "recorder")]}
+    sent: dict[str, int] = {}
+    session = open_session("client", connect=[info["endpoint"]])
+    try:
+        for kind, leaves in keys.items():
+            for leaf in leaves:
+                for data in payloads(kind, PER_KEY):
+                    session.put(f"{prefix}/{leaf}", data)
+                    sent[leaf] = sent.get(leaf, 0) + 1
+        for data in payloads("spawn", PER_KEY):
+            replies = list(session.get(f"{prefix}/spawn", payload=data, timeout=5.0))
+            assert replies and replies[0].ok is not None
+            assert msgpack.unpackb(replies[0].ok.payload.to_bytes())["ok"] is False
+        for query in ("plan", "snapshot"):
+            for data in payloads("spawn", 3):  # an unexpected payload is ignored
+                assert list(session.get(f"{prefix}/{query}", payload=data, timeout=5.0))
+        time.sleep(0.5)
+    finally:
+        session.close()
+    code, out = finish(proc)
+    assert code == 0, out
+    result = load_result(run_dir)
+    assert result["completed"] and not result["collisions"] and result["parked"] == []
+
+    # the run is the one nobody disturbed
+    cfg = load_config(CONFIGS / "exp7.toml")
+    reference = run_in_process(to_scenario(cfg), cfg.sim.seed).trajectory
+    clocks = [m.msg for m in iter_messages(run_dir / "run.mcap")
+              if m.topic == f"{prefix}/clock"]
+    assert [c["tick"] for c in clocks] == list(range(len(reference.poses)))
+    streamed = np.array([[c["poses"][r] for r in reference.robot_ids] for c in clocks])
+    assert (streamed == reference.as_array()).all()
+
+    # every refusal counted where it happened, and nothing else
+    n, rejected = PER_KEY, result["rejected"]
+    every_key = {leaf.split("/")[0] if leaf != "clock" else "clock" for leaf in sent}
+    assert every_key == set(keys)
+    for robot in ROBOTS:
+        assert rejected[robot] == {"clock": n, "event/done": n}, (robot, rejected[robot])
+    assert rejected["world"] == {**{f"cmd/{r}": n for r in ROBOTS}, "spawn": n}
+    assert rejected["planner"] == {"event/start": n, "event/done": n}
+    assert rejected["recorder"] == {leaf: n for leaf in sent}
+    assert rejected["launcher"] == {leaf: n for leaf in sent
+                                    if leaf == "clock" or leaf.split("/")[0] in
+                                    ("event", "rejected")}
+    assert result["rejected_total"] == sum(sum(v.values()) for v in rejected.values())

@@ -1,0 +1,59 @@
+"""The lockstep watchdog: a controller that is alive but silent does not hang the run."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+from tests.conftest import CONFIGS
+from tests.integration.helpers import load_result, start_swarm
+from tests.integration.test_resilience import assert_in_bar, finish, wait_for_ticks
+
+#: exp7 with a short deadline, so the test is quick; the default is 5 s.
+DEADLINE_S = 1.5
+
+
+def exp7_with(tmp_path, extra: str) -> str:
+    text = (CONFIGS / "exp7.toml").read_text().replace('name = "exp7"', 'name = "exp7-dog"')
+    cfg = tmp_path / "exp7-dog.toml"
+    cfg.write_text(f"{text}\n[sim]\ntick_deadline_s = {DEADLINE_S}\n{extra}")
+    return str(cfg)
+
+
+def test_a_hung_follower_is_stalled_within_the_deadline_and_rejoins(tmp_path):
+    """f2's loop blocks for 4 s at t = 8 s (its session stays up): world parks it after
+    the deadline, the others go on, and it drives again once it answers."""
+    cfg = exp7_with(tmp_path, "[[faults.hangs]]\nrobot = \"f2\"\nat_s = 8.0\nwall_s = 4.0\n")
+    run_dir = tmp_path / "run"
+    code, out = finish(start_swarm("up", cfg, "--rate", "4", "--out", str(run_dir)))
+    assert code == 0, out
+    result = load_result(run_dir)
+    kinds = [(e["kind"], e.get("robot")) for e in result["events"]]
+    assert ("stalled", "f2") in kinds and ("rejoin", "f2") in kinds, kinds
+    assert kinds.index(("stalled", "f2")) < kinds.index(("rejoin", "f2"))
+    stalled = next(e for e in result["events"] if e["kind"] == "stalled")
+    assert DEADLINE_S <= stalled["waited_s"] < DEADLINE_S + 1.0  # the watchdog's 1/4 steps
+    assert stalled["t"] >= 8.0
+    assert result["completed"] and result["parked"] == [] and not result["collisions"]
+    for robot in result["robots"]:
+        assert_in_bar(robot)
+
+
+def test_a_follower_frozen_by_sigstop_is_detected_and_recovers_on_sigcont(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", exp7_with(tmp_path, ""), "--rate", "4", "--out", str(run_dir))
+    pids = wait_for_ticks(run_dir)
+    os.kill(pids["f3"], signal.SIGSTOP)
+    time.sleep(DEADLINE_S + 2.0)
+    os.kill(pids["f3"], signal.SIGCONT)
+    code, out = finish(proc)
+    assert code == 0, out
+    result = load_result(run_dir)
+    kinds = [(e["kind"], e.get("robot")) for e in result["events"]]
+    lost = [k for k in kinds if k in (("stalled", "f3"), ("leave", "f3"))]
+    assert lost, kinds  # the watchdog (or the lease, if it runs out first) noticed
+    assert ("rejoin", "f3") in kinds, kinds
+    assert result["completed"] and result["parked"] == [] and not result["collisions"]
+    for robot in result["robots"]:
+        assert_in_bar(robot)
