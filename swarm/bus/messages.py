@@ -774,6 +774,9 @@ class RejectCounter:
 
     def count(self, exc: Rejected, source: str = "") -> None:
         """Count one rejection of ``exc.key`` from ``source`` (a node or zenoh id, or "")."""
+        # keep a copy without traceback: the frames of the caller must not live on
+        # (they may hold a zenoh query, which is answered only once it is freed)
+        exc = Rejected(exc.key, exc.field, exc.reason)
         pair = (exc.key, source)
         with self._lock:
             if pair not in self.totals and len(self.totals) >= self._max_pairs:

@@ -93,6 +93,12 @@ class WorldNode:
 
     def _answer_spawn(self, query: zenoh.Query) -> None:
         try:
+            self._reply_to_spawn(query)
+        finally:
+            query.drop()  # the query is over now, not when Python frees it
+
+    def _reply_to_spawn(self, query: zenoh.Query) -> None:
+        try:
             req = decode_spawn_request(query.payload.to_bytes() if query.payload else b"")
         except Rejected as exc:
             self.node.reject(exc)

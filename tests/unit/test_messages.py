@@ -493,7 +493,8 @@ def test_reject_counter_reports_once_per_interval_with_the_count():
     assert len(reports) == 3
     clock.now += 0.1
     counter.count(a, "peer1")
-    assert reports[-1][:3] == ("cmd/f1", "peer1", 4) and reports[-1][3] is a
+    assert reports[-1][:3] == ("cmd/f1", "peer1", 4) and str(reports[-1][3]) == str(a)
+    assert reports[-1][3].__traceback__ is None  # no caller frames kept alive
     counter.count(a, "peer1")
     counter.flush()
     assert reports[-1][:3] == ("cmd/f1", "peer1", 1)
