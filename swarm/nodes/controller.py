@@ -12,6 +12,8 @@ ahead cannot make the controller ignore world's.
 
 from __future__ import annotations
 
+import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 
@@ -45,16 +47,35 @@ def fetch_plan(node: Node, timeout: float = STARTUP_TIMEOUT_S) -> list[tuple[flo
     raise NodeStopped("no planner answered the plan request")
 
 
+#: How long a controller that lost its router waits for its session to come back (s).
+RECONNECT_S = 10.0
+
+
 def watch_world(node: Node) -> None:
-    """Stop the node when world's token goes (it was seen); tell the loop the tick the
-    run ended at when world announces ``done``."""
-    seen = [False]
+    """Stop the node when world's token goes (it was seen) while this node still has
+    its router; tell the loop the tick the run ended at when world announces ``done``.
+
+    If this node lost the router itself (a frozen process whose lease ran out, a
+    cut link), every token seems to go: it waits RECONNECT_S for its session to
+    come back, and tells the loop (``Local("reconnected")``) when world is seen again.
+    """
+    seen, cut_off = [False], [False]
 
     def on_world(_key: str, alive: bool) -> None:
         if alive:
             seen[0] = True
+            if cut_off[0]:
+                cut_off[0] = False
+                node.wake(Local("reconnected"))
         elif seen[0]:
-            node.stop("world is gone")
+            if node.session.info.routers_zid():
+                node.stop("world is gone")
+                return
+            cut_off[0] = True
+            print(f"swarm node {node.name}: cut off from the router; waiting "
+                  f"{RECONNECT_S:g} s for it", file=sys.stderr, flush=True)
+            threading.Timer(RECONNECT_S, lambda: cut_off[0] and node.stop(
+                "lost the router", ok=False)).start()
 
     def on_done(_key: str, data: bytes) -> None:
         try:
@@ -92,6 +113,8 @@ def control_loop(node: Node, controller: ObservingController,
         if isinstance(item, Local):
             if item.kind == "done":
                 end = item.body
+            elif item.kind == "reconnected":  # world went on without us: any later tick
+                window = (last + 1, MAX_TICK)
             continue
         try:
             clock = decode_clock(item.data, tick_window=window)

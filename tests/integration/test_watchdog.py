@@ -45,7 +45,7 @@ def test_a_follower_frozen_by_sigstop_is_detected_and_recovers_on_sigcont(tmp_pa
     proc = start_swarm("up", exp7_with(tmp_path, ""), "--rate", "4", "--out", str(run_dir))
     pids = wait_for_ticks(run_dir)
     os.kill(pids["f3"], signal.SIGSTOP)
-    time.sleep(DEADLINE_S + 2.0)
+    time.sleep(DEADLINE_S + 3.0)  # longer than the 3 s lease: world sees it gone, too
     os.kill(pids["f3"], signal.SIGCONT)
     code, out = finish(proc)
     assert code == 0, out
