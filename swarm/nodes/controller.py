@@ -74,8 +74,10 @@ def watch_world(node: Node) -> None:
             cut_off[0] = True
             print(f"swarm node {node.name}: cut off from the router; waiting "
                   f"{RECONNECT_S:g} s for it", file=sys.stderr, flush=True)
-            threading.Timer(RECONNECT_S, lambda: cut_off[0] and node.stop(
-                "lost the router", ok=False)).start()
+            timer = threading.Timer(RECONNECT_S, lambda: cut_off[0] and node.stop(
+                "lost the router", ok=False))
+            timer.daemon = True
+            timer.start()
 
     def on_done(_key: str, data: bytes) -> None:
         try:
