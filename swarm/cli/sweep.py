@@ -20,6 +20,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 per grid point")
     p.add_argument("--jobs", type=int, default=1, help="runs at a time")
     p.add_argument("--out", metavar="DIR", help="default runs/sweep-<name>-<time>/")
+    p.add_argument("--run-timeout", type=float, default=600.0, metavar="S",
+                   help="wall-clock limit of one run (s); a run that hits it is reported")
+    p.add_argument("--force", action="store_true",
+                   help="allow --out onto an earlier sweep's folder")
     p.add_argument("--in-process", action="store_true",
                    help="run each point in-process (same poses as distributed, faster)")
 
@@ -30,8 +34,13 @@ def run(args: argparse.Namespace, console: Console) -> int:
         raise ConfigError(f"--seeds: must be >= 1 (got {args.seeds})")
     if args.jobs < 1:
         raise ConfigError(f"--jobs: must be >= 1 (got {args.jobs})")
+    if not args.run_timeout > 0:
+        raise ConfigError(f"--run-timeout: must be > 0 (got {args.run_timeout})")
+    out_dir = resolve_run_dir(args.out, f"sweep-{cfg.name}")
+    if (out_dir / "sweep.csv").exists() and not args.force:
+        raise ConfigError(f"--out: {out_dir} holds an earlier sweep (sweep.csv); give "
+                          "--force to overwrite it, or another folder")
     opts = SweepOptions(args.config, parse_list("--latency", args.latency, 0.0, math.inf),
                         parse_list("--dropout", args.dropout, 0.0, 1.0), args.seeds,
-                        args.jobs, resolve_run_dir(args.out, f"sweep-{cfg.name}"),
-                        args.in_process)
+                        args.jobs, out_dir, args.in_process, args.run_timeout)
     return run_sweep(opts, console)

@@ -36,10 +36,15 @@ def parse_list(flag: str, text: str, lo: float, hi: float) -> list[float]:
     return values
 
 
+#: The exit code a row records for a run stopped at the wall-clock limit.
+TIMED_OUT = -1000
+
+
 @dataclass(frozen=True)
 class SweepOptions:
     """A sweep: the config, the grid (latencies s, dropout probabilities, seeds
-    0..seeds-1), runs at a time, the output folder, in-process or distributed."""
+    0..seeds-1), runs at a time, the output folder, in-process or distributed, and the
+    wall-clock limit of one run (s: a run that hits it is stopped and reported)."""
 
     config: str
     latencies: list[float]
@@ -48,6 +53,7 @@ class SweepOptions:
     jobs: int
     out_dir: Path
     in_process: bool
+    run_timeout_s: float = 600.0
 
 
 @dataclass
@@ -88,9 +94,14 @@ def run_sweep(opts: SweepOptions, console: Console) -> int:
     def one(latency: float, dropout: float, seed: int) -> RunRow:
         run_dir = out_dir / "runs" / f"lat{latency:g}-drop{dropout:g}-seed{seed}"
         cmd = [sys.executable, "-m", "swarm.cli", "up", config, "--latency", str(latency),
-               "--dropout", str(dropout), "--seed", str(seed), "--out", str(run_dir)]
+               "--dropout", str(dropout), "--seed", str(seed), "--out", str(run_dir),
+               "--force"]  # the sweep owns its folder
         cmd += ["--in-process"] if in_process else ["--no-record"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True,
+                                  timeout=opts.run_timeout_s)
+        except subprocess.TimeoutExpired:  # killed; its nodes die with it (no orphan)
+            return _row(latency, dropout, seed, TIMED_OUT, run_dir)
         return _row(latency, dropout, seed, proc.returncode, run_dir)
 
     with Progress(TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(),
@@ -115,8 +126,10 @@ def run_sweep(opts: SweepOptions, console: Console) -> int:
                   f"{out_dir / 'sweep.png'}")
     crashed = [r for r in rows if r.exit_code not in (0, 1)]
     for r in crashed:
+        what = (f"hit the wall-clock limit of {opts.run_timeout_s:g} s"
+                if r.exit_code == TIMED_OUT else f"crashed (exit {r.exit_code})")
         console.print(f"[red]run latency {r.latency_s} dropout {r.dropout} seed {r.seed} "
-                      f"crashed (exit {r.exit_code})[/]")
+                      f"{what}[/]")
     return 1 if crashed else 0
 
 

@@ -35,3 +35,33 @@ def test_sweep_rejects_bad_lists(tmp_path):
     assert proc.stderr.strip() == ("swarm: error: --dropout: every value must be in "
                                    "[0.0, 1.0] (got '0,1.5')")
     assert not (tmp_path / "s").exists()
+
+
+def test_a_run_that_hits_the_wall_clock_limit_is_reported_and_leaves_nothing(tmp_path):
+    import json
+
+    from tests.integration.helpers import still_alive_after
+
+    out = tmp_path / "sweep"
+    proc = run_swarm("sweep", str(CONFIGS / "exp1.toml"), "--latency", "0", "--dropout", "0",
+                     "--seeds", "1", "--run-timeout", "1.5", "--out", str(out), timeout=120)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "run latency 0.0 dropout 0.0 seed 0 hit the wall-clock limit of 1.5 s" in \
+        " ".join(proc.stdout.split())
+    rows = list(csv.DictReader((out / "sweep.csv").read_text().splitlines()))
+    assert [r["completed"] for r in rows] == ["False"]
+    pids_file = out / "runs" / "lat0-drop0-seed0" / "pids.json"
+    if pids_file.exists():  # the run got as far as starting its nodes
+        pids = json.loads(pids_file.read_text())
+        assert still_alive_after(pids, 5.0) == []
+
+
+def test_a_sweep_will_not_overwrite_an_earlier_one(tmp_path):
+    out = tmp_path / "sweep"
+    out.mkdir()
+    (out / "sweep.csv").write_text("x\n")
+    proc = run_swarm("sweep", str(CONFIGS / "exp1.toml"), "--out", str(out))
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == (f"swarm: error: --out: {out} holds an earlier sweep "
+                                   "(sweep.csv); give --force to overwrite it, or another "
+                                   "folder")
