@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 
 from swarm.bus.codec import clock_msg, decode  # noqa: E402
 from swarm.bus.messages import decode_clock  # noqa: E402
-from swarm.config import parse_config  # noqa: E402
+from swarm.config import parse_config, to_scenario  # noqa: E402
 from swarm.model.controllers import FollowerController  # noqa: E402
 
 
@@ -57,7 +57,7 @@ def main() -> None:
                  for r in ids}
         data = clock_msg(1234, 61.7, poses)
         assert dict(decode_clock(data).poses) == read_today(data)[2]
-        follower = FollowerController.for_robot(cfg, "f1")
+        follower = FollowerController.for_robot(to_scenario(cfg), "f1")
         plain = best_us(lambda data=data: decode(data))
         today = best_us(lambda data=data: read_today(data))
         checked = best_us(lambda data=data: decode_clock(data))
