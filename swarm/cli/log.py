@@ -26,6 +26,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     pl.add_argument("-o", "--out", metavar="PNG", help="default: FILE with .png")
     v = logs.add_parser("view", help="terminal UI: channels, time cursor, map, errors")
     v.add_argument("file")
+    e = logs.add_parser("export", help="one row per robot per tick (CSV): poses, commands, "
+                                       "errors")
+    e.add_argument("file")
+    e.add_argument("--format", choices=("csv",), default="csv")
+    e.add_argument("-o", "--out", metavar="CSV", help="default: FILE with .csv")
     r = logs.add_parser("recover", help="rewrite a truncated log into a valid one")
     r.add_argument("file")
     r.add_argument("-o", "--out", metavar="OUT", help="default: FILE, .mcap -> .recovered.mcap")
@@ -56,6 +61,14 @@ def run(args: argparse.Namespace, console: Console) -> int:
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
         console.print(f"wrote {out} ({', '.join(robots)})")
+        return 0
+    if args.log_command == "export":
+        from swarm.logs.export import export_csv
+        try:
+            out, rows = export_csv(path, Path(args.out) if args.out else None)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        console.print(f"wrote {out} ({rows:,} rows)")
         return 0
     if args.log_command == "recover":
         from swarm.logs.recover import recover

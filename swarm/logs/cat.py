@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import TextIO
 
-from swarm.logs.reader import RunLog, decode_payload
+from swarm.logs.reader import RunLog, decode_payload, short_topic
 
 
 def cat(path: str | Path, topic: str | None, start: float | None, end: float | None,
@@ -23,6 +23,6 @@ def cat(path: str | Path, topic: str | None, start: float | None, end: float | N
                 out.write(json.dumps({"topic": m.topic, "t": m.t, "sequence": m.sequence,
                                       "message": body}, separators=(",", ":")) + "\n")
             else:
-                out.write(f"{m.t:10.3f}  {m.topic}  {json.dumps(body, separators=(', ', ': '))}"
-                          "\n")
+                out.write(f"{m.t:10.3f}  {short_topic(m.topic)}  "
+                          f"{json.dumps(body, separators=(', ', ': '))}\n")
     return 0

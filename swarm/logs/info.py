@@ -10,7 +10,7 @@ from rich.console import Console, Group
 from rich.table import Table
 from rich.text import Text
 
-from swarm.logs.reader import RunLog
+from swarm.logs.reader import RunLog, short_topic
 
 
 @dataclass
@@ -72,12 +72,14 @@ def render_info(info: LogInfo) -> Group:
         head.add_row("outcome", ("[green]" if ok else "[red]") + f"{o.get('reason', '')}[/]"
                      + f"  (ticks {o.get('ticks', '?')}, collisions "
                      f"{len(o.get('collisions', []) or [])})")
-    table = Table(title="channels")
-    for col, justify in (("topic", "left"), ("encoding", "left"), ("schema", "left"),
-                         ("messages", "right"), ("rate Hz", "right")):
-        table.add_column(col, justify=justify)  # type: ignore[arg-type]
+    table = Table(title="channels (bus channels without the run's prefix swarm/<run>/)")
+    table.add_column("topic", no_wrap=True)  # never cut: it is what tells channels apart
+    table.add_column("encoding", no_wrap=True)
+    table.add_column("schema", overflow="ellipsis", no_wrap=True)
+    table.add_column("messages", justify="right", no_wrap=True)
+    table.add_column("Hz", justify="right", no_wrap=True)
     for topic, enc, schema, count, rate in info.channels:
-        table.add_row(topic, enc, schema or "—", f"{count:,}", f"{rate:.2f}")
+        table.add_row(short_topic(topic), enc, schema or "—", f"{count:,}", f"{rate:.2f}")
     return Group(head, Text(""), table)
 
 

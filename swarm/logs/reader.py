@@ -260,3 +260,8 @@ def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
 def leader_goal(cfg: Config) -> tuple[float, float, float]:
     """The leader's goal pose (x m, y m, θ rad) of a log's config."""
     return to_scenario(cfg).leader_goal
+
+
+def short_topic(topic: str) -> str:
+    """A bus channel without its run prefix (``swarm/<run>/cmd/f1`` -> ``cmd/f1``)."""
+    return topic.split("/", 2)[-1] if topic.startswith("swarm/") else topic

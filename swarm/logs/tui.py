@@ -23,7 +23,7 @@ from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.widgets import DataTable, Footer, Header, Static
 
-from swarm.logs.reader import RunLog, decode_payload, leader_goal
+from swarm.logs.reader import RunLog, decode_payload, leader_goal, short_topic
 from swarm.model.formation import robot_errors
 
 HELP = ("←/→ 0.5 s · shift+←/→ 5 s · home/end · space play/pause · +/− speed · "
@@ -112,7 +112,7 @@ class LogViewer(App):
         table.add_columns("channel", "msgs", "Hz")
         duration = max((self.end_ns - self.start_ns) / 1e9, 1e-9)
         for c in sorted(self.log_file.channels(), key=lambda c: c.topic):
-            short = c.topic.split("/", 2)[-1] if c.topic.startswith("swarm/") else c.topic
+            short = short_topic(c.topic)
             table.add_row(short, f"{c.count:,}", f"{c.count / duration:.1f}", key=c.topic)
         table.focus()
         self.set_interval(0.1, self._tick_play)
@@ -228,7 +228,7 @@ class LogViewer(App):
             widget.update(f"{self.topic}: no message")
             return
         body = decode_payload(m.encoding, m.data)
-        short = self.topic.split("/", 2)[-1] if self.topic.startswith("swarm/") else self.topic
+        short = short_topic(self.topic)
         widget.update(Text(f"{short}  t = {m.t:.3f} s  #{m.sequence}\n", style="bold")
                       + Text(json.dumps(body, indent=1)[:3000]))
 

@@ -50,6 +50,28 @@ def test_info_reports_known_counts(logs):
     assert counts["pose/f3"] == counts["clock"] == counts["/foxglove/pose/f3"] == ticks + 1
 
 
+def test_info_at_80_columns_names_every_channel_apart(logs):
+    """Every channel's name whole, the run id once (issue: all 15 bus channels were cut
+    to the same ``swarm/exp7-6447-38b2…``)."""
+    import os
+    import subprocess
+    import sys
+
+    path = logs["exp7"] / "run.mcap"
+    r = subprocess.run([sys.executable, "-m", "swarm.cli", "log", "info", str(path)],
+                       capture_output=True, text=True, env={**os.environ, "COLUMNS": "80"})
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert max(len(line) for line in lines) <= 80
+    with RunLog(path) as log:
+        topics = [c.topic for c in log.channels()]
+        run = log.metadata()["swarm"]["run"]
+    listed = [line.split("│")[1].strip() for line in lines if line.count("│") > 2]
+    expected = sorted(t.split("/", 2)[-1] if t.startswith("swarm/") else t for t in topics)
+    assert listed == expected and len(set(listed)) == len(topics) == 22
+    assert r.stdout.count(run) == 1
+
+
 def test_foxglove_channels_validate_against_their_schemas(logs):
     path = logs["exp5"] / "run.mcap"
     with open(path, "rb") as fh:
@@ -143,3 +165,24 @@ def test_killed_recorder_loses_at_most_the_last_chunk_and_recover_repairs(tmp_pa
     # launcher's own delay in noticing (0.1 s wall = 0.4 s simulated at --rate 4)
     assert -0.5 <= lost_s <= FLUSH_EVERY_S + 0.5, lost_s
     print(f"recorder killed at t = {killed_at:.2f} s; recovered up to {last_t:.2f} s")
+
+
+def test_export_csv_has_a_row_per_robot_per_tick_and_the_final_errors(logs, tmp_path):
+    import csv
+
+    run_dir = logs["exp3"]
+    result = load_result(run_dir)
+    out = tmp_path / "exp3.csv"
+    r = run_swarm("log", "export", str(run_dir / "run.mcap"), "--format", "csv", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader(out.read_text().splitlines()))
+    robots = [x["id"] for x in result["robots"]]
+    assert len(rows) == (result["ticks"] + 1) * len(robots)
+    last = {row["robot"]: row for row in rows if int(row["tick"]) == result["ticks"]}
+    for robot in result["robots"]:
+        row = last[robot["id"]]
+        assert [float(row[k]) for k in ("x", "y", "theta")] == robot["final_pose"]
+        assert float(row["distance_error_m"]) == robot["distance_error_m"]
+        assert float(row["angle_error_rad"]) == robot["angle_error_rad"]
+    first = [row for row in rows if row["tick"] == "0"]
+    assert all(row["v"] != "" for row in first)  # every controller answered tick 0
