@@ -10,9 +10,11 @@ x-node: &node
 
 services:
   router:
-    image: eclipse/zenoh:1.5.0
+    # the same zenoh minor version as the Python package (pyproject.toml pins both;
+    # tests/unit/test_compose.py checks it). No published port: an open router on
+    # the host's network would let anyone there drive the robots (docs/security.md).
+    image: eclipse/zenoh:1.10.2
     command: ["--no-multicast-scouting", "-l", "tcp/0.0.0.0:7447"]
-    ports: ["7447:7447"]
 
   world:
     <<: *node
