@@ -170,6 +170,13 @@ class EventSection(_Section):
     join: JoinSection
 
 
+class MetricsSection(_Section):
+    """The band within which a robot counts as settled (swarm/model/metrics.py)."""
+
+    band_m: Pos = 0.05
+    band_rad: Pos = 0.05
+
+
 class PaperSection(_Section):
     final_leader: Pose | None = None
     final_followers: list[Pose] = []
@@ -199,6 +206,7 @@ class Config(_Section):
     followers: list[FollowerSection] = []
     faults: FaultsSection = FaultsSection()
     events: list[EventSection] = []
+    metrics: MetricsSection = MetricsSection()
     paper: PaperSection | None = None
 
     @field_validator("name")
@@ -278,7 +286,8 @@ def to_scenario(cfg: Config) -> Scenario:
                                              Slot(e.join.d, e.join.phi)))
                   for e in cfg.events)
     return Scenario(cfg.sim.dt, cfg.sim.max_time_s, world_map, _pose(ld.start), _pose(ld.goal),
-                    gains, apf, followers, joins, fault_plan(cfg.faults))
+                    gains, apf, followers, joins, fault_plan(cfg.faults),
+                    cfg.metrics.band_m, cfg.metrics.band_rad)
 
 
 def _format_loc(loc: tuple[Any, ...]) -> str:

@@ -22,6 +22,7 @@ from typing import Any, Protocol
 
 from swarm.model.controllers import Command
 from swarm.model.kinematics import Pose
+from swarm.model.metrics import Metrics
 from swarm.model.runtime import WorldInput
 from swarm.model.scenario import FollowerSpec, Scenario, Slot
 from swarm.model.world import World
@@ -61,6 +62,7 @@ class Lockstep:
         self.world = World.from_scenario(sc)
         self.input = WorldInput(sc.faults, list(self.world.poses), self.seed)
         self.max_ticks = sc.max_ticks
+        self.metrics = Metrics(sc.dt_s, sc.settle_band_m, sc.settle_band_rad)
         self.schedule: dict[int, list[FollowerSpec]] = {}
         for j in sc.joins:
             self.schedule.setdefault(j.tick, []).append(j.follower)
@@ -83,6 +85,7 @@ class Lockstep:
         self._pending.clear()
         for c in self.world.check_collisions():
             events.append(("collision", c))
+        self.metrics.errors(self.tick, self.world.poses, self.world.errors())
         return events
 
     def spawn_refusal(self, robot: str, pose: Pose) -> str | None:
@@ -147,7 +150,8 @@ class Lockstep:
                 "slots": {r: [s.d, s.phi] for r, s in w.slots.items()},
                 "parked": sorted(self.parked), "collisions": w.collisions,
                 "min_separation_m": w.min_separation,
-                "min_obstacle_clearance_m": w.min_clearance}
+                "min_obstacle_clearance_m": w.min_clearance,
+                "metrics": self.metrics.summary(w.tick)}
 
     def _timeout(self) -> Ending | None:
         if self.tick >= self.max_ticks:
@@ -158,7 +162,7 @@ class Lockstep:
         """Apply the commands that reached world and integrate to the next tick."""
         commands, self.notes, stale = self.input.apply(self.tick, self.world.time, received,
                                                        self.parked)
-        self.world.step(commands)
+        self.metrics.applied(self.world.step(commands))
         return [("stale", e) for e in stale]
 
 

@@ -68,8 +68,9 @@ class ScheduledJoin:
 @dataclass(frozen=True)
 class Scenario:
     """One run: map, leader (start, goal, eq. 4/12/15 gains), followers
-    (Algorithm 1 parameters), scheduled joins, network faults, time step ``dt_s``
-    and the time limit ``max_time_s`` (s of simulated time)."""
+    (Algorithm 1 parameters), scheduled joins, network faults, time step ``dt_s``,
+    the time limit ``max_time_s`` (s of simulated time), and the band (m, rad) within
+    which a robot counts as settled (:mod:`swarm.model.metrics`)."""
 
     dt_s: float
     max_time_s: float
@@ -81,6 +82,8 @@ class Scenario:
     followers: tuple[FollowerSpec, ...] = ()
     joins: tuple[ScheduledJoin, ...] = ()
     faults: FaultPlan = field(default_factory=FaultPlan)
+    settle_band_m: float = 0.05
+    settle_band_rad: float = 0.05
 
     @property
     def follower_ids(self) -> list[str]:

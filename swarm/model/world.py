@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from swarm.model.collision import obstacle_gaps, robot_contacts
-from swarm.model.formation import formation_slot, leader_errors
+from swarm.model.formation import formation_slot, leader_errors, robot_errors
 from swarm.model.kinematics import Pose, step_unicycle, wrap_angle
 from swarm.model.obstacles import ObstacleIndex
 from swarm.model.scenario import Scenario, Slot
@@ -127,12 +127,21 @@ class World:
         """(v_max m/s, ω_max rad/s) of ``robot``'s drive."""
         return self.leader_limits if robot == "leader" else self.follower_limits
 
-    def step(self, commands: Mapping[str, tuple[float, float]]) -> None:
+    def step(self, commands: Mapping[str, tuple[float, float]]
+             ) -> dict[str, tuple[float, float]]:
         """Integrate eq. (1) over dt, each command clamped to its robot's limits; a
-        robot with no command holds still."""
+        robot with no command holds still. Returns what was applied (m/s, rad/s)."""
+        applied: dict[str, tuple[float, float]] = {}
         for rid, (v, w) in commands.items():
             if rid in self.poses:
                 v_max, w_max = self.limits(rid)
-                self.poses[rid] = step_unicycle(self.poses[rid], max(-v_max, min(v_max, v)),
-                                                max(-w_max, min(w_max, w)), self.dt)
+                v, w = max(-v_max, min(v_max, v)), max(-w_max, min(w_max, w))
+                self.poses[rid] = step_unicycle(self.poses[rid], v, w, self.dt)
+                applied[rid] = (v, w)
         self.tick += 1
+        return applied
+
+    def errors(self) -> dict[str, tuple[float, float]]:
+        """The paper's (distance m, angle rad) error of every robot with a target now."""
+        slots = {r: (s.d, s.phi) for r, s in self.slots.items()}
+        return robot_errors(self.goal, self.poses, slots)

@@ -86,12 +86,15 @@ def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
     poses: dict[str, Pose] = {r: (p[0], p[1], p[2]) for r, p in done["poses"].items()}
     slots = {r: (v[0], v[1]) for r, v in done.get("slots", {}).items()}
     errors = errors_of(ctx.scenario, poses, slots)
+    metrics = done.get("metrics") or {}
+    transient = metrics.get("robots", {})
     robots = []
     for rid, pose in poses.items():
         dist, ang = errors.get(rid, (math.nan, math.nan))
         robots.append({"id": rid, "role": "leader" if rid == "leader" else "follower",
                        "final_pose": [float(v) for v in pose],
-                       "distance_error_m": _finite(dist), "angle_error_rad": _finite(ang)})
+                       "distance_error_m": _finite(dist), "angle_error_rad": _finite(ang),
+                       **transient.get(rid, {})})
     cfg = ctx.cfg
     result: dict[str, Any] = {
         "config": ctx.config_path, "name": cfg.name, "mode": ctx.mode, "seed": ctx.seed,
@@ -102,6 +105,8 @@ def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
         "min_separation_m": _finite(float(done["min_separation_m"])),
         "min_obstacle_clearance_m": _finite(float(done["min_obstacle_clearance_m"])),
         "robots": robots, "events": events, "run_id": ctx.run_id,
+        "time_to_formation_s": metrics.get("time_to_formation_s"),
+        "settling_band": {"m": metrics.get("band_m"), "rad": metrics.get("band_rad")},
     }
     if cfg.paper is not None:
         result["paper"] = {"duration_s": cfg.paper.duration_s,

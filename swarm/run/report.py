@@ -64,9 +64,30 @@ def result_table(cfg: Config, sc: Scenario, result: dict[str, Any]) -> Table:
     return table
 
 
+def transient_table(result: dict[str, Any]) -> Table:
+    """How each robot got there: settling time, IAE, path length, control effort."""
+    band = result.get("settling_band") or {}
+    formation = result.get("time_to_formation_s")
+    table = Table(title=f"transient: time to formation {_fmt(formation, 1)} s",
+                  box=box.SIMPLE_HEAD, padding=(0, 1), caption=(
+                      f"settled: error within {band.get('m')} m and {band.get('rad')} rad "
+                      "from then on; IAE ∫|e| dt; effort ∫ v² + ω² dt"))
+    for col in ("robot", "settled s", "IAE m·s", "IAE rad·s", "peak after m", "path m",
+                "effort"):
+        table.add_column(col, justify="left" if col == "robot" else "right", no_wrap=True)
+    for r in result["robots"]:
+        table.add_row(r["id"], _fmt(r.get("settling_time_s"), 1),
+                      _fmt(r.get("iae_distance_m_s"), 2), _fmt(r.get("iae_angle_rad_s"), 2),
+                      _fmt(r.get("peak_error_after_settling_m"), 3),
+                      _fmt(r.get("path_length_m"), 1), _fmt(r.get("control_effort"), 2))
+    return table
+
+
 def print_summary(console: Console, cfg: Config, sc: Scenario, result: dict[str, Any]) -> None:
-    """The result table, then one line of outcome, and every collision."""
+    """The result tables, then one line of outcome, and every collision."""
     console.print(result_table(cfg, sc, result))
+    if any("settling_time_s" in r for r in result["robots"]):
+        console.print(transient_table(result))
     if run_succeeded(result):
         status = "[green]converged, no collision[/]"
     elif result["collisions"]:

@@ -3,8 +3,10 @@
 ``tests/fixtures/streams.json`` was recorded from main before the layering
 refactor (issue 13) and must not change unless behaviour is meant to change:
 for each case, the SHA-256 of every message the run puts on the bus (key leaf
-and payload bytes, in order) and of the pose stream alone (``pose/*`` and
-``clock``). Regenerate deliberately with ``python -m tests.unit.streams``.
+and payload bytes, in order), of the pose stream alone (``pose/*`` and
+``clock``), and of every message but ``event/done`` (whose payload gained the
+transient metrics, issue 11; the other digests were unchanged by it).
+Regenerate deliberately with ``python -m tests.unit.streams``.
 """
 
 from __future__ import annotations
@@ -42,18 +44,23 @@ def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[s
     cfg = parse_config(tomllib.loads(path.read_text() + extra), str(path))
     cfg = cfg.model_copy(update={"name": config})
     cfg = with_fault_overrides(cfg, **overrides)  # type: ignore[arg-type]
-    everything, poses = hashlib.sha256(), hashlib.sha256()
+    everything, poses, but_done = hashlib.sha256(), hashlib.sha256(), hashlib.sha256()
     count = [0]
 
     def sink(leaf: str, _t: float, data: bytes) -> None:
         count[0] += 1
-        for h in (everything, poses) if leaf == "clock" or leaf.startswith("pose/") \
-                else (everything,):
+        hashes = [everything]
+        if leaf == "clock" or leaf.startswith("pose/"):
+            hashes.append(poses)
+        if leaf != "event/done":
+            hashes.append(but_done)
+        for h in hashes:
             h.update(leaf.encode() + b"\0" + len(data).to_bytes(4, "little") + data)
 
     outcome = run_in_process(to_scenario(cfg), cfg.sim.seed, keep_trajectory=False, sink=sink)
     return {"ticks": outcome.ticks, "messages": count[0], "completed": outcome.completed,
-            "all_sha256": everything.hexdigest(), "poses_sha256": poses.hexdigest()}
+            "all_sha256": everything.hexdigest(), "poses_sha256": poses.hexdigest(),
+            "all_but_done_sha256": but_done.hexdigest()}
 
 
 def record() -> None:
