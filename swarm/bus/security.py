@@ -1,0 +1,464 @@
+"""Who may say what on a run's bus: a CA per run, mTLS, and the router's ACL.
+
+Every process of a run gets a key and a certificate of its own, signed by a CA
+made for this run alone (its key is never written down, so nobody can issue
+another identity afterwards), common name = the process name (``world``,
+``f1``, ...). The router (the launcher's embedded one) listens on ``tls/``
+only, requires a client certificate of that CA (mTLS) and matches each
+connection to an ACL subject by the certificate's common name; the ACL denies
+by default and allows each identity exactly the keys of its role
+(docs/protocol.md), on both sides of the router: *ingress* is what it may send
+or declare, *egress* what the router delivers to it (samples, queries, replies,
+liveliness tokens, and which subscriptions exist). A process runs in client
+mode behind the router with scouting off: peers that talk to each other
+directly would bypass the ACL.
+
+zenoh retries a failing TLS handshake forever and only logs a warning
+(eclipse-zenoh/zenoh#2720), so :func:`open_checked` waits until the session
+really has a router and otherwise fails with one line.
+
+What zenoh 1.10 does here (measured; tests/unit/test_security.py):
+
+- a client sends its certificate only with ``enable_mtls: true`` on its own
+  side too; TLS 1.3 only; P-256 and Ed25519 keys (PKCS#8) both work, P-256
+  is used as the most widely supported;
+- an ACL key expression must *include* the message's key: a subscription or
+  query wider than the grant (``swarm/*/snapshot``, ``alive/**``) is refused
+  whole, not narrowed;
+- a client's declared publisher sends only what a subscription it was told
+  of matches, and the router tells it with the subscriber's own key (the
+  recorder's ``<prefix>/**``): without egress ``declare_subscriber`` on
+  ``<prefix>/**``, world's clock never leaves world;
+- a session that holds a liveliness subscriber answers a liveliness ``get``
+  from its own cache, without a ``liveliness_query`` at the router;
+- a denied token never reaches anybody (the deny-all hole of
+  eclipse-zenoh/zenoh#1562 is closed); undeclaring a denied declaration
+  makes the router log an ERROR "Unknown subscriber/token/interest";
+- the router's own session (the launcher's) is not behind the ACL: it sees
+  whatever the ACL lets into the router.
+"""
+
+from __future__ import annotations
+
+import datetime
+import ipaddress
+import json
+import os
+import re
+import shutil
+import socket
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import zenoh
+from cryptography import x509
+from cryptography.hazmat.primitives import hashes, serialization
+from cryptography.hazmat.primitives.asymmetric import ec
+from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+
+from swarm.bus.keys import Keys
+from swarm.bus.session import LEASE_MS
+
+#: The router's identity; no process may take this name.
+ROUTER = "router"
+#: The CA certificate every process and the router trust (the run's only root).
+CA_FILE = "ca.pem"
+#: Roles an identity can have in :func:`router_config` (a joiner is a follower that
+#: may also ask for world's snapshot and a spawn).
+ROLES = ("world", "planner", "recorder", "leader", "follower", "joiner")
+#: Certificates are valid this long by default (days): longer than any run or sweep;
+#: the CA is thrown away with its run anyway.
+DAYS = 7
+#: Allowed clock skew between the processes: certificates start this early (s).
+SKEW_S = 300
+#: How often :func:`open_checked` looks for a router (s).
+POLL_S = 0.01
+#: At most this much of :func:`open_checked`'s timeout is kept for telling why (s).
+PROBE_S = 0.25
+_NAME = re.compile(r"^[A-Za-z0-9_]{1,64}$")
+
+
+class SecureConnectError(Exception):
+    """A session could not reach its router (one line: the endpoint and the likely reason)."""
+
+
+@dataclass(frozen=True)
+class Identity:
+    """The files of one process's identity in a secrets folder."""
+
+    name: str
+    key: Path
+    certificate: Path
+
+
+def identity(secrets_dir: Path, name: str) -> Identity:
+    """Where the key (``<name>.key``) and certificate (``<name>.pem``) of ``name`` are."""
+    secrets_dir = Path(secrets_dir).resolve()
+    return Identity(name, secrets_dir / f"{name}.key", secrets_dir / f"{name}.pem")
+
+
+# -- identities -----------------------------------------------------------------
+def make_identities(secrets_dir: Path, names: Sequence[str],
+                    hosts: Sequence[str] = ("127.0.0.1", "localhost"),
+                    days: int = DAYS) -> dict[str, Identity]:
+    """Make the run's CA and one identity per name plus the router's; write them.
+
+    ``secrets_dir`` must not exist (or be empty): it is filled in a temporary
+    folder beside it (mode 0700, every file 0600) and renamed into place at the
+    end, so a failure leaves nothing behind. ``hosts`` go into every
+    certificate's subject alternative names (IP addresses as IP, the rest as
+    DNS names); a client checks the router's against its endpoint's host.
+    The CA key stays in memory only. Returns the identities by name, the
+    router's (:data:`ROUTER`) included.
+    """
+    secrets_dir = Path(secrets_dir)
+    _check_names(names)
+    if secrets_dir.exists() and any(secrets_dir.iterdir()):
+        raise FileExistsError(f"{secrets_dir}: not empty; identities are made once per run")
+    secrets_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=secrets_dir.parent, prefix=f".{secrets_dir.name}."))
+    try:
+        ca_key, ca_cert = _make_ca(days)
+        _write_private(tmp / CA_FILE, ca_cert.public_bytes(serialization.Encoding.PEM))
+        for name in [ROUTER, *names]:
+            key, cert = _make_leaf(name, ca_key, ca_cert, hosts, days, server=name == ROUTER)
+            _write_private(tmp / f"{name}.key", key)
+            _write_private(tmp / f"{name}.pem", cert)
+        if secrets_dir.exists():
+            secrets_dir.rmdir()
+        os.rename(tmp, secrets_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return {n: identity(secrets_dir, n) for n in [ROUTER, *names]}
+
+
+def _check_names(names: Sequence[str]) -> None:
+    for name in names:
+        if not _NAME.match(name):
+            raise ValueError(f"identity {name!r}: not a robot id (want {_NAME.pattern})")
+        if name == ROUTER:
+            raise ValueError(f"identity {name!r}: reserved for the router")
+    if len(set(names)) != len(names):
+        raise ValueError(f"identities: a name appears twice in {list(names)}")
+
+
+def _validity(days: int) -> tuple[datetime.datetime, datetime.datetime]:
+    now = datetime.datetime.now(datetime.UTC)
+    return now - datetime.timedelta(seconds=SKEW_S), now + datetime.timedelta(days=days)
+
+
+def _make_ca(days: int) -> tuple[ec.EllipticCurvePrivateKey, x509.Certificate]:
+    key = ec.generate_private_key(ec.SECP256R1())
+    name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME,
+                                         f"swarm run CA {os.urandom(4).hex()}")])
+    start, end = _validity(days)
+    ski = x509.SubjectKeyIdentifier.from_public_key(key.public_key())
+    cert = (x509.CertificateBuilder().subject_name(name).issuer_name(name)
+            .public_key(key.public_key()).serial_number(x509.random_serial_number())
+            .not_valid_before(start).not_valid_after(end)
+            .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
+            .add_extension(x509.KeyUsage(digital_signature=False, content_commitment=False,
+                                         key_encipherment=False, data_encipherment=False,
+                                         key_agreement=False, key_cert_sign=True,
+                                         crl_sign=True, encipher_only=False,
+                                         decipher_only=False), critical=True)
+            .add_extension(ski, critical=False)
+            .sign(key, hashes.SHA256()))
+    return key, cert
+
+
+def _san(hosts: Sequence[str]) -> x509.SubjectAlternativeName:
+    entries: list[x509.GeneralName] = []
+    for host in hosts:
+        try:
+            entries.append(x509.IPAddress(ipaddress.ip_address(host)))
+        except ValueError:
+            entries.append(x509.DNSName(host))
+    return x509.SubjectAlternativeName(entries)
+
+
+def _make_leaf(name: str, ca_key: ec.EllipticCurvePrivateKey, ca_cert: x509.Certificate,
+               hosts: Sequence[str], days: int, server: bool) -> tuple[bytes, bytes]:
+    """A key (PKCS#8 PEM) and a certificate (PEM): the router's for TLS servers only,
+    a process's for TLS clients only, so no process can pose as the router."""
+    key = ec.generate_private_key(ec.SECP256R1())
+    start, end = _validity(days)
+    usage = ExtendedKeyUsageOID.SERVER_AUTH if server else ExtendedKeyUsageOID.CLIENT_AUTH
+    ca_ski = ca_cert.extensions.get_extension_for_class(x509.SubjectKeyIdentifier).value
+    cert = (x509.CertificateBuilder()
+            .subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, name)]))
+            .issuer_name(ca_cert.subject).public_key(key.public_key())
+            .serial_number(x509.random_serial_number())
+            .not_valid_before(start).not_valid_after(end)
+            .add_extension(_san(hosts), critical=False)
+            .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
+            .add_extension(x509.KeyUsage(digital_signature=True, content_commitment=False,
+                                         key_encipherment=False, data_encipherment=False,
+                                         key_agreement=False, key_cert_sign=False,
+                                         crl_sign=False, encipher_only=False,
+                                         decipher_only=False), critical=True)
+            .add_extension(x509.ExtendedKeyUsage([usage]), critical=False)
+            .add_extension(x509.AuthorityKeyIdentifier.from_issuer_subject_key_identifier(
+                ca_ski), critical=False)
+            .sign(ca_key, hashes.SHA256()))
+    key_pem = key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
+                                serialization.NoEncryption())
+    return key_pem, cert.public_bytes(serialization.Encoding.PEM)
+
+
+def _write_private(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` (mode 0600) via a temporary file and a rename."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, 0o600)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+# -- configs --------------------------------------------------------------------
+def _common(mode: str) -> dict[str, Any]:
+    """What every secure config shares: the mode, no scouting of any kind (a peer that
+    finds another one directly would bypass the router's ACL), session.py's lease,
+    TLS links only."""
+    return {
+        "mode": mode,
+        "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
+        "transport": {"link": {"protocols": ["tls"],
+                               "tx": {"lease": LEASE_MS, "keep_alive": 4}}},
+    }
+
+
+def process_config(secrets_dir: Path, name: str, connect_endpoint: str) -> dict[str, Any]:
+    """The zenoh config (as a dict) of process ``name``: a client of the router at
+    ``connect_endpoint`` (``tls/host:port``) that shows its own certificate (mTLS) and
+    trusts the run's CA, checking the router's name against the endpoint's host."""
+    ident = identity(secrets_dir, name)
+    conf = _common("client")
+    conf["connect"] = {"endpoints": [connect_endpoint]}
+    conf["listen"] = {"endpoints": []}
+    conf["transport"]["link"]["tls"] = {
+        "root_ca_certificate": str(ident.key.parent / CA_FILE),
+        "enable_mtls": True,  # a client sends its certificate only with this set
+        "connect_private_key": str(ident.key),
+        "connect_certificate": str(ident.certificate),
+        "verify_name_on_connect": True,
+    }
+    return conf
+
+
+def router_config(secrets_dir: Path, listen_endpoint: str, roles: Mapping[str, str],
+                  run: str) -> dict[str, Any]:
+    """The zenoh config (as a dict) of the run's router: it listens on
+    ``listen_endpoint`` (``tls/host:port``), requires a client certificate of the run's
+    CA, and lets each identity of ``roles`` (name -> one of :data:`ROLES`) do what its
+    role does on run ``run``'s keys; everything else is denied."""
+    ident = identity(secrets_dir, ROUTER)
+    conf = _common("router")
+    conf["listen"] = {"endpoints": [listen_endpoint]}
+    conf["connect"] = {"endpoints": []}
+    conf["transport"]["link"]["tls"] = {
+        "root_ca_certificate": str(ident.key.parent / CA_FILE),
+        "listen_private_key": str(ident.key),
+        "listen_certificate": str(ident.certificate),
+        "enable_mtls": True,
+    }
+    conf["access_control"] = access_control(roles, Keys(run))
+    return conf
+
+
+def write_configs(secrets_dir: Path, endpoint: str, roles: Mapping[str, str],
+                  run: str) -> dict[str, Path]:
+    """Write ``<name>.json5`` for every process of ``roles`` (a client of ``endpoint``)
+    and ``router.json5`` (listening on ``endpoint``) into ``secrets_dir``, each mode 0600
+    and loadable with ``zenoh.Config.from_file``; returns the paths by name."""
+    secrets_dir = Path(secrets_dir)
+    written: dict[str, Path] = {}
+    confs = {name: process_config(secrets_dir, name, endpoint) for name in roles}
+    confs[ROUTER] = router_config(secrets_dir, endpoint, roles, run)
+    for name, conf in confs.items():
+        path = secrets_dir / f"{name}.json5"
+        _write_private(path, (json.dumps(conf, indent=2) + "\n").encode())
+        written[name] = path
+    return written
+
+
+# -- the ACL --------------------------------------------------------------------
+#: (flow, message) -> key expressions: what one identity may do.
+Grants = dict[tuple[str, str], list[str]]
+
+
+def role_grants(role: str, name: str, keys: Keys) -> Grants:
+    """What identity ``name`` in ``role`` may send (``ingress`` at the router) and be
+    sent (``egress``), per zenoh ACL message, on ``keys`` (docs/protocol.md).
+
+    Besides its role's own, every identity is told which subscriptions of the run
+    exist (egress ``declare_subscriber`` on ``<prefix>/**``) and where the queryables
+    it may ask are: a client that has declared a publisher sends only what some
+    subscription it knows of matches, and the router names each with the
+    subscriber's own key (the recorder's ``<prefix>/**``); without them, world's
+    clock never leaves world. A subscription's key says nothing its payloads do.
+    """
+    grants = _own_grants(role, name, keys)
+    grants[("egress", "declare_subscriber")] = [keys.all]
+    queries = grants.get(("ingress", "query"), [])
+    if queries:
+        grants[("egress", "declare_queryable")] = list(queries)
+    return grants
+
+
+def _own_grants(role: str, name: str, keys: Keys) -> Grants:
+    if role == "world":
+        return _world_grants(name, keys)
+    if role == "planner":
+        return {("ingress", "put"): [keys.path("*"), keys.rejected(name)],
+                ("ingress", "declare_subscriber"): [keys.event("*")],
+                ("ingress", "declare_queryable"): [keys.plan],
+                ("ingress", "reply"): [keys.plan],
+                ("ingress", "liveliness_token"): [keys.alive("planner", name)],
+                ("egress", "put"): [keys.event("*")],
+                ("egress", "query"): [keys.plan]}
+    if role == "recorder":
+        return {("ingress", "put"): [keys.rejected(name)],
+                ("ingress", "declare_subscriber"): [keys.all],
+                ("ingress", "liveliness_token"): [keys.alive("recorder", name)],
+                **_watch_world(keys),
+                ("egress", "put"): [keys.all]}
+    if role in ("leader", "follower", "joiner"):
+        return _controller_grants("leader" if role == "leader" else "follower", name, keys,
+                                  joiner=role == "joiner")
+    raise ValueError(f"identity {name!r}: unknown role {role!r} (want one of {ROLES})")
+
+
+def _world_grants(name: str, keys: Keys) -> Grants:
+    mine = keys.rejected(name)
+    return {("ingress", "put"): [keys.clock, keys.pose("*"), keys.event("*"), mine],
+            ("ingress", "declare_subscriber"): [keys.cmd("*")],
+            ("ingress", "declare_queryable"): [keys.snapshot, keys.spawn],
+            ("ingress", "reply"): [keys.snapshot, keys.spawn],
+            ("ingress", "liveliness_token"): [keys.alive("world", name)],
+            ("ingress", "declare_liveliness_subscriber"): [keys.alive_all],
+            ("ingress", "liveliness_query"): [keys.alive_all],
+            ("egress", "put"): [keys.cmd("*")],
+            ("egress", "query"): [keys.snapshot, keys.spawn],
+            ("egress", "liveliness_token"): [keys.alive_all]}
+
+
+def _watch_world(keys: Keys) -> Grants:
+    """Watching world's token come and go (the tokens there now, then the changes)."""
+    return {("ingress", "declare_liveliness_subscriber"): [keys.alive("world", "*")],
+            ("ingress", "liveliness_query"): [keys.alive("world", "*")],
+            ("egress", "liveliness_token"): [keys.alive("world", "*")]}
+
+
+def _controller_grants(role: str, robot: str, keys: Keys, joiner: bool) -> Grants:
+    grants: Grants = {
+        ("ingress", "put"): [keys.cmd(robot), keys.rejected(robot)],
+        ("ingress", "declare_subscriber"): [keys.clock, keys.event("done")],
+        ("ingress", "liveliness_token"): [keys.alive(role, robot)],
+        ("ingress", "query"): [keys.plan],
+        **_watch_world(keys),
+        ("egress", "put"): [keys.clock, keys.event("done")],
+        ("egress", "reply"): [keys.plan]}
+    if joiner:
+        grants[("ingress", "query")] += [keys.snapshot, keys.spawn]
+        grants[("egress", "reply")] += [keys.snapshot, keys.spawn]
+    return grants
+
+
+def access_control(roles: Mapping[str, str], keys: Keys) -> dict[str, Any]:
+    """The router's ``access_control`` section: deny by default; per identity a subject
+    matched by its certificate's common name, and one allow rule per (flow, message)."""
+    rules: list[dict[str, Any]] = []
+    subjects: list[dict[str, Any]] = []
+    policies: list[dict[str, Any]] = []
+    for name, role in roles.items():
+        _check_names([name])
+        ids = []
+        for (flow, message), key_exprs in role_grants(role, name, keys).items():
+            rule_id = f"{name}:{flow}:{message}"
+            rules.append({"id": rule_id, "messages": [message], "flows": [flow],
+                          "permission": "allow", "key_exprs": key_exprs})
+            ids.append(rule_id)
+        subjects.append({"id": name, "cert_common_names": [name]})
+        policies.append({"id": name, "rules": ids, "subjects": [name]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules,
+            "subjects": subjects, "policies": policies}
+
+
+# -- opening a session ----------------------------------------------------------
+def open_checked(config: zenoh.Config, endpoint: str, timeout_s: float = 5.0) -> zenoh.Session:
+    """Open a session with ``config`` and return it once it has a router; else close it
+    and raise :class:`SecureConnectError` within ``timeout_s`` (wall s).
+
+    A client whose handshake fails makes ``zenoh.open`` raise at once, but with
+    a retrying ``connect`` config it blocks forever, and a peer's ``open``
+    returns with no router at all (eclipse-zenoh/zenoh#2720). So zenoh's own
+    connect wait is bounded by ``timeout_s`` (``connect/timeout_ms`` of
+    ``config`` is lowered to it if it is longer or unbounded) and the session
+    must show a router (``info.routers_zid()``) before the deadline.
+    ``endpoint`` (the one the config connects to) names the failure.
+    """
+    probe_s = min(PROBE_S, timeout_s / 5)  # kept for the diagnosis at the end
+    deadline = time.monotonic() + timeout_s - probe_s
+    _bound_connect_wait(config, timeout_s - probe_s)
+    try:
+        session = zenoh.open(config)
+    except zenoh.ZError:
+        raise SecureConnectError(_failure(config, endpoint, probe_s)) from None
+    while not session.info.routers_zid():
+        if time.monotonic() >= deadline:
+            session.close()  # type: ignore[no-untyped-call]
+            raise SecureConnectError(_failure(config, endpoint, probe_s))
+        time.sleep(POLL_S)
+    return session
+
+
+def _bound_connect_wait(config: zenoh.Config, timeout_s: float) -> None:
+    limit_ms = int(timeout_s * 1000)
+    mode = json.loads(config.get_json("mode")) or "peer"
+    wait = json.loads(config.get_json("connect/timeout_ms"))
+    if isinstance(wait, dict):
+        wait = wait.get(mode)
+    if wait is None:  # zenoh's defaults: a client tries once, a router or peer forever
+        wait = 0 if mode == "client" else -1
+    if not isinstance(wait, int) or wait < 0 or wait > limit_ms:
+        config.insert_json5("connect/timeout_ms", str(limit_ms))
+
+
+def _failure(config: zenoh.Config, endpoint: str, probe_s: float) -> str:
+    """One line: where the session could not get to, and the likely reason (a plain
+    TCP connection, at most ``probe_s``, tells a dead endpoint from a refused one)."""
+    proto, _, address = endpoint.partition("/")
+    address = address.split("#")[0].split("?")[0]
+    host, _, port = address.rpartition(":")
+    host = host.strip("[]")
+    try:
+        with socket.create_connection((host, int(port)), timeout=max(probe_s, 0.01)):
+            pass
+    except (OSError, ValueError):
+        return f"{endpoint}: no router: nothing accepts connections at {address}"
+    if proto != "tls":
+        return (f"{endpoint}: no router: something listens at {address} but the zenoh "
+                f"handshake did not complete (a secure router speaks tls/ only)")
+    mtls = json.loads(config.get_json("transport/link/tls/enable_mtls"))
+    cert = json.loads(config.get_json("transport/link/tls/connect_certificate"))
+    if not (mtls and cert):
+        return (f"{endpoint}: no router: the TLS handshake failed: this config shows no "
+                f"client certificate (set enable_mtls, connect_private_key, "
+                f"connect_certificate)")
+    return (f"{endpoint}: no router: the TLS handshake failed: a certificate of another "
+            f"CA than the router's (either side), an expired one, or a router certificate "
+            f"not made for host {host}")
+
+

@@ -1,0 +1,307 @@
+"""The secure bus on real zenoh sessions (127.0.0.1, free ports): identities, mTLS, the ACL.
+
+One router (from the ``router.json5`` that :func:`write_configs` wrote) serves
+the module; every process opens its session from its own ``<name>.json5``
+through :func:`open_checked`. A "reaches nobody" check sends the denied
+messages first and an allowed marker last on the same session: zenoh keeps the
+order of one session's reliable messages, so once the marker has arrived,
+anything sent before it that was let through would have arrived too.
+"""
+
+from __future__ import annotations
+
+import json
+import stat
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+import zenoh
+from cryptography import x509
+from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+
+from swarm.bus import security
+from swarm.bus.keys import Keys
+from swarm.bus.security import (
+    CA_FILE,
+    ROUTER,
+    SecureConnectError,
+    make_identities,
+    open_checked,
+    process_config,
+    router_config,
+    write_configs,
+)
+from swarm.bus.session import free_tcp_port, publisher
+
+RUN = "secure-1-abcdef"
+K = Keys(RUN)
+ROLES = {"world": "world", "planner": "planner", "recorder": "recorder", "leader": "leader",
+         "f1": "follower", "f2": "follower", "j1": "joiner"}
+#: open_checked's timeout in the failure tests (s); a failure must come before it (+ slack).
+FAIL_TIMEOUT_S = 2.0
+WAIT_S = 3.0
+
+
+def wait_for(predicate, timeout_s: float = WAIT_S) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.01)
+    return predicate()
+
+
+@dataclass
+class Seen:
+    """What a subscriber received: (key, payload) in order, thread-safe enough."""
+
+    items: list[tuple[str, bytes]] = field(default_factory=list)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def __call__(self, sample: zenoh.Sample) -> None:
+        with self.lock:
+            self.items.append((str(sample.key_expr), sample.payload.to_bytes()))
+
+    def key_list(self) -> list[str]:
+        with self.lock:
+            return [k for k, _ in self.items]
+
+    def has(self, key: str, data: bytes) -> bool:
+        with self.lock:
+            return (key, data) in self.items
+
+
+@dataclass
+class Bus:
+    secrets: Path
+    endpoint: str
+    router: zenoh.Session
+    sessions: dict[str, zenoh.Session]
+    declared: list = field(default_factory=list)
+
+    def keep(self, item):
+        self.declared.append(item)
+        return item
+
+
+@pytest.fixture(scope="module")
+def bus(tmp_path_factory) -> Iterator[Bus]:
+    secrets = tmp_path_factory.mktemp("run") / "secrets"
+    make_identities(secrets, list(ROLES))
+    endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
+    paths = write_configs(secrets, endpoint, ROLES, RUN)
+    router = zenoh.open(zenoh.Config.from_file(paths[ROUTER]))
+    sessions: dict[str, zenoh.Session] = {}
+    b = Bus(secrets, endpoint, router, sessions)
+    try:
+        for name in ("world", "f1", "f2", "j1"):
+            sessions[name] = open_checked(zenoh.Config.from_file(paths[name]), endpoint)
+        yield b
+    finally:
+        for item in reversed(b.declared):
+            item.undeclare()
+        for s in sessions.values():
+            s.close()
+        router.close()
+
+
+# -- identities and files -------------------------------------------------------
+def test_identities_files_modes_and_certificates(tmp_path):
+    secrets = tmp_path / "secrets"
+    ids = make_identities(secrets, ["world", "f1"])
+    assert set(ids) == {ROUTER, "world", "f1"}
+    assert stat.S_IMODE(secrets.stat().st_mode) == 0o700
+    files = sorted(p.name for p in secrets.iterdir())
+    assert files == sorted([CA_FILE, "router.key", "router.pem", "world.key", "world.pem",
+                            "f1.key", "f1.pem"])  # the CA's key is not among them
+    assert all(stat.S_IMODE(p.stat().st_mode) == 0o600 for p in secrets.iterdir())
+    ca = x509.load_pem_x509_certificate((secrets / CA_FILE).read_bytes())
+    for name, usage in (("f1", ExtendedKeyUsageOID.CLIENT_AUTH),
+                        (ROUTER, ExtendedKeyUsageOID.SERVER_AUTH)):
+        cert = x509.load_pem_x509_certificate(ids[name].certificate.read_bytes())
+        cert.verify_directly_issued_by(ca)
+        assert cert.subject.get_attributes_for_oid(NameOID.COMMON_NAME)[0].value == name
+        san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+        assert [str(ip) for ip in san.get_values_for_type(x509.IPAddress)] == ["127.0.0.1"]
+        assert san.get_values_for_type(x509.DNSName) == ["localhost"]
+        assert list(cert.extensions.get_extension_for_class(x509.ExtendedKeyUsage).value) \
+            == [usage]
+    paths = write_configs(secrets, "tls/127.0.0.1:7447", {"world": "world", "f1": "follower"},
+                          RUN)
+    assert set(paths) == {"world", "f1", ROUTER}
+    for path in paths.values():
+        assert stat.S_IMODE(path.stat().st_mode) == 0o600
+        zenoh.Config.from_file(path)  # loadable as JSON5
+    assert not [p for p in secrets.iterdir() if p.name.startswith(".")]
+
+
+def test_a_failure_leaves_nothing_behind(tmp_path, monkeypatch):
+    made = []
+
+    def fail_on_second(*args, **kwargs):
+        if made:
+            raise RuntimeError("disk full")
+        made.append(args[0])
+        return real(*args, **kwargs)
+
+    real = security._make_leaf
+    monkeypatch.setattr(security, "_make_leaf", fail_on_second)
+    with pytest.raises(RuntimeError, match="disk full"):
+        make_identities(tmp_path / "secrets", ["world", "f1"])
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.undo()
+    (tmp_path / "used").mkdir()
+    (tmp_path / "used" / "x").write_text("")
+    with pytest.raises(FileExistsError):
+        make_identities(tmp_path / "used", ["f1"])
+    with pytest.raises(ValueError, match="reserved"):
+        make_identities(tmp_path / "bad", [ROUTER])
+
+
+def test_configs_are_clients_behind_a_deny_by_default_router(tmp_path):
+    secrets = tmp_path / "s"
+    proc = process_config(secrets, "f1", "tls/127.0.0.1:7447")
+    assert proc["mode"] == "client" and proc["connect"]["endpoints"] == ["tls/127.0.0.1:7447"]
+    assert proc["scouting"]["multicast"]["enabled"] is False
+    assert proc["transport"]["link"]["tls"]["enable_mtls"] is True
+    router = router_config(secrets, "tls/127.0.0.1:7447", {"f1": "follower"}, RUN)
+    acl = router["access_control"]
+    assert router["mode"] == "router" and router["transport"]["link"]["tls"]["enable_mtls"]
+    assert acl["enabled"] is True and acl["default_permission"] == "deny"
+    assert acl["subjects"] == [{"id": "f1", "cert_common_names": ["f1"]}]
+    with pytest.raises(ValueError, match="unknown role"):
+        router_config(secrets, "tls/127.0.0.1:7447", {"f1": "pilot"}, RUN)
+
+
+# -- the ACL on a live bus ------------------------------------------------------
+def test_f1_commands_only_its_own_robot(bus):
+    world, f1, f2 = bus.sessions["world"], bus.sessions["f1"], bus.sessions["f2"]
+    at_world, at_f2, at_router = Seen(), Seen(), Seen()
+    bus.keep(world.declare_subscriber(K.cmd("*"), at_world))
+    bus.keep(f2.declare_subscriber(K.clock, at_f2))
+    bus.keep(f2.declare_subscriber(K.event("done"), at_f2))
+    bus.keep(bus.router.declare_subscriber(K.all, at_router))  # sees all the router lets in
+    # Declared publishers, as the nodes have: a client's publisher sends only what a
+    # subscription it has been told of matches, so these also check that world and
+    # f1 learn of the subscriptions (else even the allowed puts would stay home).
+    clock = bus.keep(publisher(world, K.clock))
+    own = bus.keep(publisher(f1, K.cmd("f1")))
+    forged = [bus.keep(publisher(f1, key))
+              for key in (K.cmd("f2"), K.clock, K.event("done"), K.rejected("world"))]
+    time.sleep(0.2)
+    for pub in forged:
+        pub.put(b"forged")
+    own.put(b"marker")
+    assert wait_for(lambda: at_world.has(K.cmd("f1"), b"marker")
+                    and at_router.has(K.cmd("f1"), b"marker"))
+    clock.put(b"tick")  # the allowed route to f2 works: f2 is listening
+    assert wait_for(lambda: at_f2.has(K.clock, b"tick"))
+    time.sleep(0.1)
+    assert at_world.key_list() == [K.cmd("f1")]
+    assert at_router.key_list() == [K.cmd("f1"), K.clock]  # world's tick, not f1's forgery
+    assert at_f2.items == [(K.clock, b"tick")]
+
+
+def test_f1_cannot_declare_another_robots_token(bus):
+    """The deny-all-let-tokens-through bug (eclipse-zenoh/zenoh#1562) must not be back."""
+    world, f1 = bus.sessions["world"], bus.sessions["f1"]
+    seen = Seen()
+    bus.keep(world.liveliness().declare_subscriber(K.alive_all, seen, history=True))
+    time.sleep(0.1)
+    bus.keep(f1.liveliness().declare_token(K.alive("follower", "f2")))
+    bus.keep(f1.liveliness().declare_token(K.alive("world", "world")))
+    bus.keep(f1.liveliness().declare_token(K.alive("follower", "f1")))  # its own: allowed
+    assert wait_for(lambda: K.alive("follower", "f1") in seen.key_list())
+    time.sleep(0.2)
+    assert seen.key_list() == [K.alive("follower", "f1")]
+    at_router = [str(r.ok.key_expr) for r in bus.router.liveliness().get(K.alive_all, timeout=1.0)
+                 if r.ok is not None]
+    assert at_router == [K.alive("follower", "f1")]
+
+
+def test_world_snapshot_answers_a_joiner_only(bus):
+    world = bus.sessions["world"]
+    bus.keep(world.declare_queryable(K.snapshot, lambda q: q.reply(K.snapshot, b"snap")))
+    time.sleep(0.1)
+
+    def ask(name: str, key: str) -> list[bytes]:
+        return [r.ok.payload.to_bytes() for r in bus.sessions[name].get(key, timeout=1.0)
+                if r.ok is not None]
+
+    assert ask("j1", K.snapshot) == [b"snap"]
+    assert ask("f1", K.snapshot) == []  # a plain follower may not ask
+    # A query wider than the grant is refused whole: a joiner must name its run.
+    assert ask("j1", "swarm/*/snapshot") == []
+
+
+# -- sessions that must not get in ------------------------------------------------
+def _fails_fast(config: zenoh.Config, endpoint: str, reason: str) -> None:
+    """open_checked raises within its timeout (run in a thread, so a hang is a failure)."""
+    outcome: list[BaseException | zenoh.Session] = []
+
+    def attempt() -> None:
+        try:
+            outcome.append(open_checked(config, endpoint, timeout_s=FAIL_TIMEOUT_S))
+        except BaseException as exc:
+            outcome.append(exc)
+
+    start = time.monotonic()
+    worker = threading.Thread(target=attempt, daemon=True)
+    worker.start()
+    worker.join(FAIL_TIMEOUT_S + 0.5)
+    assert outcome, f"open_checked did not return within {FAIL_TIMEOUT_S + 0.5} s"
+    if isinstance(outcome[0], zenoh.Session):
+        outcome[0].close()
+        pytest.fail(f"a session got in through {endpoint}")
+    assert time.monotonic() - start < FAIL_TIMEOUT_S + 0.5
+    assert isinstance(outcome[0], SecureConnectError), repr(outcome[0])
+    message = str(outcome[0])
+    assert reason in message and endpoint in message and "\n" not in message
+
+
+def test_plain_tcp_to_the_tls_router_fails(bus):
+    tcp = bus.endpoint.replace("tls/", "tcp/")
+    conf = zenoh.Config.from_json5(json.dumps(
+        {"mode": "client", "connect": {"endpoints": [tcp]},
+         "scouting": {"multicast": {"enabled": False}}}))
+    _fails_fast(conf, tcp, "tls/ only")
+
+
+def test_tls_without_a_client_certificate_fails(bus):
+    conf = process_config(bus.secrets, "f1", bus.endpoint)
+    tls = conf["transport"]["link"]["tls"]
+    del tls["connect_private_key"], tls["connect_certificate"]
+    tls["enable_mtls"] = False
+    _fails_fast(zenoh.Config.from_json5(json.dumps(conf)), bus.endpoint, "no client certificate")
+
+
+def test_a_certificate_of_another_ca_fails_even_where_zenoh_would_retry(bus, tmp_path):
+    make_identities(tmp_path / "other", ["f1"])
+    conf = zenoh.Config.from_json5(json.dumps(process_config(tmp_path / "other", "f1",
+                                                             bus.endpoint)))
+    _fails_fast(conf, bus.endpoint, "another CA")
+    retrying = zenoh.Config.from_json5(json.dumps(process_config(tmp_path / "other", "f1",
+                                                                 bus.endpoint)))
+    retrying.insert_json5("connect/timeout_ms", "-1")  # zenoh.open alone would block forever
+    retrying.insert_json5("connect/exit_on_failure", "false")
+    _fails_fast(retrying, bus.endpoint, "another CA")
+    peer = zenoh.Config.from_json5(json.dumps(process_config(tmp_path / "other", "f1",
+                                                             bus.endpoint)))
+    peer.insert_json5("mode", '"peer"')  # zenoh.open returns, without a router (#2720)
+    _fails_fast(peer, bus.endpoint, "another CA")
+
+
+def test_a_process_certificate_cannot_pose_as_the_router(bus):
+    """Process certificates are for TLS clients only: a node cannot run a fake router."""
+    fake = router_config(bus.secrets, f"tls/127.0.0.1:{free_tcp_port()}", {}, RUN)
+    tls = fake["transport"]["link"]["tls"]
+    tls["listen_private_key"] = str(bus.secrets / "f2.key")
+    tls["listen_certificate"] = str(bus.secrets / "f2.pem")
+    endpoint = fake["listen"]["endpoints"][0]
+    with zenoh.open(zenoh.Config.from_json5(json.dumps(fake))):
+        conf = zenoh.Config.from_json5(json.dumps(process_config(bus.secrets, "f1", endpoint)))
+        _fails_fast(conf, endpoint, "TLS handshake failed")
