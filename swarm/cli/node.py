@@ -26,6 +26,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--out", help="recorder: the MCAP file to write")
     p.add_argument("--hold-open", type=float, default=0.0, metavar="S",
                    help="world: do not end the run before this simulated time (joins)")
+    p.add_argument("--zenoh-config", metavar="FILE",
+                   help="the node's zenoh config (JSON5), e.g. RUN_DIR/secrets/f1.json5 of "
+                        "a --secure run; replaces --mode/--connect/--listen")
     p.add_argument("--with-parent", action="store_true",
                    help="exit when the launching process dies")
 
@@ -35,4 +38,5 @@ def run(args: argparse.Namespace, console: Console) -> int:
         args.role, args.config, args.run, robot=args.robot or "",
         connect=tuple(args.connect), listen=tuple(args.listen), mode=args.mode,
         seed=args.seed, rate=args.rate, expect=tuple(args.expect),
-        hold_open_s=args.hold_open, out=args.out, with_parent=args.with_parent))
+        hold_open_s=args.hold_open, out=args.out, zenoh_config=args.zenoh_config,
+        with_parent=args.with_parent))

@@ -11,6 +11,7 @@ from swarm.run.options import (
     UpOptions,
     check_exposure,
     check_out_dir,
+    check_secure,
     parse_hold_open,
     parse_rate,
     parse_restart,
@@ -68,6 +69,7 @@ def options(args: argparse.Namespace) -> UpOptions:
 def run(args: argparse.Namespace, console: Console) -> int:
     opts = options(args)
     check_exposure(opts.listen, opts.secure, opts.insecure)
+    check_secure(opts)
     cfg = with_fault_overrides(load_config(opts.config_path), latency=args.latency,
                                jitter=args.jitter, dropout=args.dropout, seed=args.seed)
     out_dir = resolve_run_dir(opts.out, cfg.name)

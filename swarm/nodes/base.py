@@ -27,6 +27,7 @@ process alive).
 from __future__ import annotations
 
 import ctypes
+import json
 import os
 import queue
 import secrets
@@ -42,6 +43,7 @@ import zenoh
 from swarm.bus.codec import encode
 from swarm.bus.keys import Keys
 from swarm.bus.messages import RejectCounter, Rejected
+from swarm.bus.security import open_checked
 from swarm.bus.session import open_session
 
 #: How long a node waits for the others to appear before it gives up (s).
@@ -129,10 +131,20 @@ class Node:
 
     @classmethod
     def open(cls, role: str, robot: str, run: str, mode: str, connect: list[str],
-             listen: list[str]) -> Node:
-        """Open the session (after blocking signals) and start the signal thread."""
+             listen: list[str], zenoh_config: str | None = None) -> Node:
+        """Open the session (after blocking signals) and start the signal thread.
+
+        With ``zenoh_config`` (a JSON5 file, e.g. ``RUN_DIR/secrets/f1.json5``) the
+        session is that config's, and opening fails with
+        :class:`~swarm.bus.security.SecureConnectError` unless a router accepts it.
+        """
         block_signals()
-        session = open_session(mode, listen=listen, connect=connect)
+        if zenoh_config is not None:
+            conf = zenoh.Config.from_file(zenoh_config)
+            endpoints = json.loads(conf.get_json("connect/endpoints")) or ["(none)"]
+            session = open_checked(conf, str(endpoints[0]))
+        else:
+            session = open_session(mode, listen=listen, connect=connect)
         node = cls(role, robot, Keys(run), session)
         threading.Thread(target=node._wait_for_signal, name="signals", daemon=True).start()
         return node

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import zenoh
 
+from swarm.bus.security import SecureConnectError
 from swarm.config import Config, ConfigError, load_config, to_scenario
 from swarm.files import write_json_atomic
 from swarm.model.scenario import Scenario
@@ -33,7 +34,8 @@ class NodeOptions:
     outcome (its ``done`` payload, JSON) before it announces it, so the launcher
     takes it from world and not from the bus; ``rejected_file``: where the node
     writes its final count of refused payloads per key kind (JSON) when it ends;
-    ``with_parent``: exit when the launcher dies.
+    ``zenoh_config``: the node's own zenoh config (JSON5; ``--secure`` runs write
+    one per process); ``with_parent``: exit when the launcher dies.
     """
 
     role: str
@@ -50,6 +52,7 @@ class NodeOptions:
     out: str | None = None
     outcome: str | None = None
     rejected_file: str | None = None
+    zenoh_config: str | None = None
     with_parent: bool = False
 
     @property
@@ -103,7 +106,10 @@ def run_node(opts: NodeOptions) -> int:
             exit_with_parent()
         try:
             node = Node.open(opts.role, robot, opts.run, opts.mode, list(opts.connect),
-                             list(opts.listen))
+                             list(opts.listen), opts.zenoh_config)
+        except SecureConnectError as exc:
+            print(f"swarm node {opts.role}: error: {exc}", file=sys.stderr)
+            return 2
         except zenoh.ZError as exc:
             print(f"swarm node {opts.role}: error: cannot open a zenoh session "
                   f"({', '.join(opts.connect + opts.listen) or 'no endpoint'}): {exc}",

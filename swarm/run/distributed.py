@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import queue
+import shutil
 import signal
 import time
 from dataclasses import dataclass, field
@@ -29,11 +30,12 @@ from rich.live import Live
 
 from swarm.bus.keys import Keys
 from swarm.bus.messages import Rejected, decode_clock, decode_event, decode_rejected
+from swarm.bus.security import make_identities, write_configs
 from swarm.bus.session import free_tcp_port, open_session
 from swarm.config import config_toml
 from swarm.files import write_json_atomic, write_text_atomic
 from swarm.run.liveview import LiveView
-from swarm.run.options import UpOptions
+from swarm.run.options import UpOptions, endpoint_host
 from swarm.run.outputs import RunContext, finish_run
 from swarm.run.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Swarm
 
@@ -42,6 +44,8 @@ MAX_RESTARTS = 3
 #: Children that are never restarted: world owns the truth; a new recorder would
 #: start a new file.
 NOT_RESTARTED = ("world", "recorder")
+#: Spare identities a --secure run makes for followers that join by hand (j1, j2, ...).
+JOINERS = 8
 #: How often the live view is redrawn (s).
 REDRAW_S = 0.25
 
@@ -54,12 +58,35 @@ def _terminate_as_interrupt(_signum: int, _frame: Any) -> None:
     raise KeyboardInterrupt
 
 
-def open_router(opts: UpOptions) -> tuple[zenoh.Session, str]:
-    """The launcher's session: a client of ``--connect``, else the embedded router."""
+def open_router(opts: UpOptions, ctx: RunContext) -> tuple[zenoh.Session, str, Path | None]:
+    """The launcher's session: a client of ``--connect``, else the embedded router (with
+    ``--secure``: on ``tls/``, behind the run's ACL); the endpoint; the secrets folder."""
     if opts.connect:
-        return open_session("client", connect=[opts.connect]), opts.connect
-    endpoint = opts.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
-    return open_session("router", listen=[endpoint]), endpoint
+        return open_session("client", connect=[opts.connect]), opts.connect, None
+    if not opts.secure:
+        endpoint = opts.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
+        return open_session("router", listen=[endpoint]), endpoint, None
+    endpoint = opts.listen or f"tls/127.0.0.1:{free_tcp_port()}"
+    secrets = prepare_secrets(ctx, endpoint, opts.force)
+    return zenoh.open(zenoh.Config.from_file(str(secrets / "router.json5"))), endpoint, secrets
+
+
+def prepare_secrets(ctx: RunContext, endpoint: str, force: bool) -> Path:
+    """``RUN_DIR/secrets``: the run's CA, an identity and a zenoh config per process
+    (and JOINERS spare joiner identities ``jN``), the router's config with the ACL."""
+    sc = ctx.scenario
+    controllers = {"leader": "leader", **{f: "follower" for f in
+                                          [*sc.follower_ids, *sc.scheduled_join_ids]}}
+    spare = [f"j{n}" for n in range(1, 100) if f"j{n}" not in controllers][:JOINERS]
+    roles = {"world": "world", "planner": "planner", "recorder": "recorder", **controllers,
+             **dict.fromkeys(spare, "joiner")}
+    secrets = ctx.out_dir / "secrets"
+    if force and secrets.exists():
+        shutil.rmtree(secrets)  # an earlier run's: its CA is of no use to this one
+    hosts = sorted({endpoint_host(endpoint), "127.0.0.1", "localhost"})
+    make_identities(secrets, list(roles), hosts=hosts)
+    write_configs(secrets, endpoint, roles, ctx.run_id)
+    return secrets
 
 
 @dataclass
@@ -206,14 +233,15 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     """Run the scenario as a swarm of processes; the exit code."""
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     ctx.out_dir.mkdir(parents=True, exist_ok=True)
-    session, endpoint = open_router(opts)
+    session, endpoint, secrets = open_router(opts, ctx)
     keys = Keys(ctx.run_id)
     effective = ctx.out_dir / "config.toml"
     write_text_atomic(effective, config_toml(ctx.cfg))
     write_json_atomic(ctx.out_dir / "run.json", {"run_id": ctx.run_id, "endpoint": endpoint,
-                                                 "launcher": os.getpid()})
+                                                 "launcher": os.getpid(),
+                                                 "secure": secrets is not None})
     swarm = Swarm(ctx.run_id, endpoint, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
-                  opts.hold_open_s)
+                  opts.hold_open_s, secrets=secrets)
     launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id))
     subs = [session.declare_subscriber(key, launcher.on_sample)
             for key in (keys.event("*"), keys.clock, keys.rejected("*"))]

@@ -27,6 +27,7 @@ import zenoh
 from swarm.bus.codec import encode
 from swarm.bus.keys import Keys
 from swarm.bus.messages import Rejected, Snapshot, decode_snapshot, decode_spawn_reply
+from swarm.bus.security import SecureConnectError
 from swarm.config import ConfigError, parse_config, to_scenario
 from swarm.model.scenario import Slot
 from swarm.nodes.base import Node, NodeStopped, block_signals
@@ -52,6 +53,7 @@ class JoinOptions:
     auto_slot: bool = False
     robot: str | None = None
     seed: int | None = None
+    zenoh_config: str | None = None
 
 
 def auto_slot(slots: dict[str, list[float]]) -> tuple[float, float]:
@@ -147,25 +149,68 @@ def ask_to_spawn(node: Node, start: tuple[float, float, float], slot: Slot, run:
           f"from tick {answer.tick} of run {run}", flush=True)
 
 
+def identities(args: JoinOptions) -> list[str | None]:
+    """The zenoh configs to try, in order (None: a plain session): ``--zenoh-config``;
+    for a ``--secure`` run's folder its spare joiner identities ``jN`` (or the one of
+    ``--id``, e.g. a parked robot's own, to drive it again); else none."""
+    if args.zenoh_config:
+        if args.robot is None:
+            raise JoinError("--zenoh-config: give --id too (the identity's name)")
+        return [args.zenoh_config]
+    folder = Path(args.target)
+    if not (folder / "run.json").exists() or \
+            not json.loads((folder / "run.json").read_text()).get("secure"):
+        return [None]
+    secrets = folder / "secrets"
+    if args.robot is not None:
+        conf = secrets / f"{args.robot}.json5"
+        if not conf.exists():
+            raise JoinError(f"--id: this secure run has no identity {args.robot!r} "
+                            f"(no {conf})")
+        return [str(conf)]
+    spare = sorted((p for p in secrets.glob("j*.json5") if p.stem[1:].isdigit()),
+                   key=lambda p: int(p.stem[1:]))
+    if not spare:
+        raise JoinError(f"{secrets}: no joiner identity left in this secure run")
+    return [str(p) for p in spare]
+
+
+def _connect(args: JoinOptions, conf: str | None, endpoint: str, run: str | None) -> Node:
+    try:
+        return Node.open("follower", "", run or "_", "client", [endpoint], [], conf)
+    except SecureConnectError as exc:
+        raise JoinError(str(exc)) from None
+    except zenoh.ZError:
+        raise JoinError(f"cannot reach a swarm at {endpoint} (is the run still going?)") \
+            from None
+
+
 def _join(args: JoinOptions) -> None:
     """Connect, fetch the snapshot, choose the slot, and drive the robot until the end."""
     if not args.auto_slot and (args.d is None or args.phi is None) and args.robot is None:
         raise JoinError("give --d and --phi, or --slot auto")
     endpoint, run = resolve_target(args.target, args.run)
+    for conf in identities(args):
+        node = _connect(args, conf, endpoint, run)
+        try:
+            snap = fetch_snapshot(node.session, run)
+        except BaseException:
+            node.close()
+            raise
+        name = Path(conf).stem if conf is not None and args.robot is None else args.robot
+        if name is None or args.robot is not None or name not in snap.poses:
+            break
+        node.close()  # that spare identity is taken: the next one
+    else:
+        raise JoinError("every spare joiner identity of this secure run is taken")
     try:
-        node = Node.open("follower", "", run or "_", "client", [endpoint], [])
-    except zenoh.ZError:
-        raise JoinError(f"cannot reach a swarm at {endpoint} (is the run still going?)") \
-            from None
-    try:
-        snap = fetch_snapshot(node.session, run)
         node.keys = Keys(snap.run)  # now we know which run we are joining
         try:
             cfg = parse_config(tomllib.loads(snap.config), "world's snapshot")
         except (ConfigError, tomllib.TOMLDecodeError) as exc:
             raise JoinError(str(exc)) from None
-        node.robot = args.robot or next(f"j{n}" for n in range(1, 10_000)
-                                        if f"j{n}" not in snap.poses)
+        node.robot = name or next(f"j{n}" for n in range(1, 10_000)
+                                  if f"j{n}" not in snap.poses)
         slot = choose_slot(args, snap, node.robot)
         seed = cfg.sim.seed if args.seed is None else args.seed
         from swarm.nodes.controller import run_follower

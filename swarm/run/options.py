@@ -85,6 +85,19 @@ def is_loopback(endpoint: str) -> bool:
         return False  # a host name: it may resolve to anything
 
 
+def check_secure(opts: UpOptions) -> None:
+    """``--secure`` embeds its own router, on a ``tls/`` endpoint."""
+    if not opts.secure:
+        return
+    if opts.connect:
+        raise ConfigError("--secure: the run's router is embedded (it holds the run's ACL); "
+                          "--connect cannot be combined with it")
+    if opts.in_process:
+        raise ConfigError("--secure: an --in-process run has no bus to secure")
+    if opts.listen is not None and not opts.listen.startswith("tls/"):
+        raise ConfigError(f"--listen: --secure listens on tls/ only (got {opts.listen})")
+
+
 def check_exposure(listen: str | None, secure: bool, insecure: bool) -> None:
     """An embedded router reachable from other hosts needs ``--secure`` (or ``--insecure``)."""
     if listen is not None and not is_loopback(listen) and not secure and not insecure:

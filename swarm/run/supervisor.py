@@ -94,13 +94,17 @@ class Swarm:
     seed: int
     rate: float | None
     hold_open_s: float = 0.0
+    secrets: Path | None = None  # --secure: every node's zenoh config is in here
     children: list[Child] = field(default_factory=list)
     options: dict[str, NodeOptions] = field(default_factory=dict)
 
     def node(self, role: str, robot: str = "", **extra: object) -> NodeOptions:
         """The options of one node of this run."""
+        name = robot or role
+        conf = None if self.secrets is None else str(self.secrets / f"{name}.json5")
         base = NodeOptions(role, str(self.config_path), self.run, robot=robot,
-                           connect=(self.endpoint,), seed=self.seed, with_parent=True)
+                           connect=(self.endpoint,), seed=self.seed, with_parent=True,
+                           zenoh_config=conf)
         return dataclasses.replace(base, **extra)  # type: ignore[arg-type]
 
     def spawn(self, name: str, opts: NodeOptions) -> Child:
