@@ -74,6 +74,12 @@ def attack(run_dir, info, base) -> dict[str, str]:
         with pytest.raises(SecureConnectError) as err:
             open_checked(conf, endpoint, timeout_s=3.0)
         attempts[name] = f"{time.monotonic() - t0:.2f} s: {err.value}"
+    conf = base / "other-f1.json5"
+    conf.write_text(json.dumps(process_config(other, "f1", endpoint)))
+    t0 = time.monotonic()
+    r = run_swarm("node", "follower", str(CONFIGS / "exp7.toml"), "--run", info["run_id"],
+                  "--robot", "f1", "--zenoh-config", str(conf), timeout=30)
+    attempts["node with another CA"] = (r.returncode, time.monotonic() - t0, r.stderr)
     # f1's own credentials: it may speak for f1 only
     session = open_checked(zenoh.Config.from_file(str(run_dir / "secrets" / "f1.json5")),
                            endpoint)
@@ -155,15 +161,9 @@ def test_a_joiner_gets_a_spare_identity_and_converges(tmp_path):
     assert_in_bar(j1)
 
 
-def test_a_node_with_another_cas_config_fails_in_one_line(tmp_path, secure_run):
-    run_dir, info, _ = secure_run
-    other = tmp_path / "other"
-    make_identities(other, ["f1"])
-    conf = tmp_path / "f1.json5"
-    conf.write_text(json.dumps(process_config(other, "f1", info["endpoint"])))
-    t0 = time.monotonic()
-    r = run_swarm("node", "follower", str(CONFIGS / "exp7.toml"), "--run", info["run_id"],
-                  "--robot", "f1", "--zenoh-config", str(conf), timeout=30)
-    assert r.returncode == 2 and time.monotonic() - t0 < 15
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "no router" in lines[0], r.stderr
+def test_a_node_with_another_cas_config_fails_in_one_line(secure_run):
+    _run_dir, _info, outcome = secure_run
+    code, seconds, stderr = outcome["attempts"]["node with another CA"]
+    assert code == 2 and seconds < 15, stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and "the TLS handshake failed" in lines[0], stderr
