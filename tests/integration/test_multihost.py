@@ -63,7 +63,7 @@ def test_a_follower_on_another_host_joins_over_the_network(two_hosts, tmp_path):
     run_dir = tmp_path / "run"
     swarm = [sys.executable, "-m", "swarm.cli"]
     up = subprocess.Popen(["ip", "netns", "exec", host_a, *swarm, "up", str(cfg), "--rate", "4",
-                           "--listen", f"tcp/{address}:7447", "--insecure", "--out",
+                           "--secure", "--listen", f"tls/{address}:7447", "--out",
                            str(run_dir)],
                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for_ticks(run_dir)
@@ -75,6 +75,6 @@ def test_a_follower_on_another_host_joins_over_the_network(two_hosts, tmp_path):
     assert "joined as f3" in join.stdout
     assert code == 0, out
     result = load_result(run_dir)
-    assert result["endpoint"] == f"tcp/{address}:7447"
+    assert result["endpoint"] == f"tls/{address}:7447"  # secure across the hosts
     f3 = next(r for r in result["robots"] if r["id"] == "f3")
     assert f3["distance_error_m"] <= 0.02 and f3["angle_error_rad"] <= 0.02
