@@ -68,13 +68,13 @@ def test_a_follower_on_another_host_joins_over_the_network(two_hosts, tmp_path):
                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for_ticks(run_dir)
     join = subprocess.run(["ip", "netns", "exec", host_b, *swarm, "join", str(run_dir),
-                           "--start", "0.5,2.5,0", "--d", "2.0", "--phi", "0.0", "--id", "f3"],
+                           "--start", "0.5,2.5,0", "--d", "2.0", "--phi", "0.0"],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     code, out = finish(up)
     assert join.returncode == 0, join.stdout + join.stderr
-    assert "joined as f3" in join.stdout
+    assert "joined as j1" in join.stdout  # the run's first spare identity
     assert code == 0, out
     result = load_result(run_dir)
     assert result["endpoint"] == f"tls/{address}:7447"  # secure across the hosts
-    f3 = next(r for r in result["robots"] if r["id"] == "f3")
-    assert f3["distance_error_m"] <= 0.02 and f3["angle_error_rad"] <= 0.02
+    j1 = next(r for r in result["robots"] if r["id"] == "j1")
+    assert j1["distance_error_m"] <= 0.02 and j1["angle_error_rad"] <= 0.02
