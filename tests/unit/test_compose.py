@@ -58,3 +58,30 @@ def test_no_compose_router_publishes_an_open_port():
         router = yaml.safe_load(path.read_text())["services"]["router"]
         if "ports" in router:
             assert "tls/" in " ".join(router["command"]), (path.name, "plain tcp published")
+
+
+def test_swarm_secrets_makes_what_the_secure_compose_file_mounts(tmp_path):
+    import json
+
+    from swarm.cli import main
+
+    out = tmp_path / "secrets"
+    assert main(["secrets", str(out), str(ROOT / "configs" / "exp7.toml"), "--run", "exp7",
+                 "--host", "router", "--mount", "/run/secrets"]) == 0
+    compose = yaml.safe_load((ROOT / "docker-compose.secure.yml").read_text())
+    declared = {name: spec["file"] for name, spec in compose["secrets"].items()}
+    for name, path in declared.items():
+        assert (out / Path(path).name).exists(), (name, path)  # ./secrets/<file>
+    for service, spec in compose["services"].items():
+        mine = set(spec["secrets"])
+        name = "router" if service == "router" else service
+        assert mine == {"ca.pem", f"{name}.key", f"{name}.pem", f"{name}.json5"}, service
+        conf = json.loads((out / f"{name}.json5").read_text())
+        tls = conf["transport"]["link"]["tls"]
+        assert all(v.startswith("/run/secrets/") for k, v in tls.items()
+                   if isinstance(v, str) and k.endswith(("certificate", "private_key"))), tls
+        if service != "router":
+            assert f"/run/secrets/{name}.json5" in spec["command"]
+            assert conf["connect"]["endpoints"] == ["tls/router:7447"]
+    assert main(["secrets", str(out), str(ROOT / "configs" / "exp7.toml"),
+                 "--run", "exp7"]) == 2  # made once

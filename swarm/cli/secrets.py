@@ -1,0 +1,58 @@
+"""``swarm secrets OUT CONFIG --run RUN``: a run's identities and zenoh configs, made ahead.
+
+What ``swarm up --secure`` makes for itself, for runs whose processes are started
+by something else (docker-compose, hosts of their own): the run's CA, a key and
+certificate per process of CONFIG (and spare joiners), each process's
+``<name>.json5`` and the router's ``router.json5`` with the ACL. The paths inside
+the configs are ``--mount DIR`` (where the files will be seen, e.g. compose's
+``/run/secrets``), the endpoint ``tls/HOST:PORT``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+
+from swarm.bus.security import make_identities, write_configs
+from swarm.config import ConfigError, load_config, to_scenario
+from swarm.files import write_text_atomic
+
+#: Spare joiner identities (as ``swarm up --secure``).
+JOINERS = 8
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("secrets", help="make a run's identities and zenoh configs ahead "
+                                       "(docker-compose, several hosts)")
+    p.add_argument("out", help="a new folder for them")
+    p.add_argument("config")
+    p.add_argument("--run", required=True, help="the run id the processes will use")
+    p.add_argument("--host", default="127.0.0.1", help="the router's host name or address")
+    p.add_argument("--port", type=int, default=7447)
+    p.add_argument("--mount", metavar="DIR",
+                   help="where the processes will find these files (default: OUT itself)")
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    out = Path(args.out)
+    if out.exists() and any(out.iterdir()):
+        raise ConfigError(f"{out}: not empty; identities are made once per run")
+    sc = to_scenario(load_config(args.config))
+    roles = {"world": "world", "planner": "planner", "recorder": "recorder",
+             "leader": "leader", **dict.fromkeys([*sc.follower_ids, *sc.scheduled_join_ids],
+                                                 "follower")}
+    roles |= dict.fromkeys([f"j{n}" for n in range(1, 100) if f"j{n}" not in roles]
+                           [:JOINERS], "joiner")
+    endpoint = f"tls/{args.host}:{args.port}"
+    make_identities(out, list(roles), hosts=sorted({args.host, "127.0.0.1", "localhost"}))
+    written = write_configs(out, endpoint, roles, args.run)
+    if args.mount:
+        local = str(out.resolve())
+        for path in written.values():
+            write_text_atomic(path, path.read_text().replace(local, args.mount.rstrip("/")))
+            path.chmod(0o600)
+    console.print(f"wrote {len(written)} configs and identities for run {args.run!r} "
+                  f"({endpoint}) to {out}")
+    return 0
