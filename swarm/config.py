@@ -8,6 +8,7 @@ the key and the reason.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import tomllib
@@ -195,8 +196,16 @@ def is_run_name(text: str) -> bool:
     return re.fullmatch(RUN_NAME_PATTERN, text) is not None
 
 
+#: What ``preset = "paper"`` switches off: every refinement of ours, so that the
+#: followers run Algorithm 1 and the leader the law of eq. (12) as printed.
+PAPER_APF = {"guidance": "none", "swirl": 0.0, "speed_alignment": "none",
+             "heading_gain": 1.0, "align_heading": False}
+PAPER_LEADER = {"printed": True, "allow_reverse": False}
+
+
 class Config(_Section):
     name: str = "run"
+    preset: Literal["swarm", "paper"] = "swarm"
     description: str = ""
     sim: SimSection = SimSection()
     world: WorldSection = WorldSection()
@@ -276,6 +285,9 @@ def to_scenario(cfg: Config) -> Scenario:
     apf = ApfParams(a.k_att, a.k_rep, a.eps0_obstacle_m, a.eps0_robot_m, a.v_max,
                     a.omega_max, a.heading_gain, a.stop_tolerance_m, a.speed_alignment,
                     a.align_heading, a.align_tolerance_rad, a.swirl, a.guidance)
+    if cfg.preset == "paper":
+        apf = dataclasses.replace(apf, **PAPER_APF)
+        gains = dataclasses.replace(gains, **PAPER_LEADER)
     b = cfg.bounds
     world_map = MapSpec(tuple((o[0], o[1]) for o in w.obstacles), (b[0], b[1], b[2], b[3]),
                         w.robot_radius, cfg.inflation, cfg.planner.connectivity)
@@ -379,8 +391,9 @@ def config_toml(cfg: Config) -> str:
 
 def with_fault_overrides(cfg: Config, *, latency: float | None = None,
                          jitter: float | None = None, dropout: float | None = None,
-                         seed: int | None = None) -> Config:
-    """Apply ``--latency/--jitter/--dropout/--seed`` (every link) to a config."""
+                         seed: int | None = None, preset: str | None = None) -> Config:
+    """Apply ``--latency/--jitter/--dropout/--seed`` (every link) and ``--preset`` to a
+    config."""
     checks = (("--latency", latency, 0.0, math.inf), ("--jitter", jitter, 0.0, math.inf),
               ("--dropout", dropout, 0.0, 1.0), ("--seed", seed, 0, math.inf))
     for flag, value, lo, hi in checks:
@@ -394,6 +407,8 @@ def with_fault_overrides(cfg: Config, *, latency: float | None = None,
             faults[key] = float(value)
     if seed is not None:
         doc.setdefault("sim", {})["seed"] = int(seed)
+    if preset is not None:
+        doc["preset"] = preset
     return parse_config(doc, "command line")
 
 

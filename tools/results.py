@@ -1,6 +1,10 @@
 """Regenerate docs/results.md: the paper's seven experiments, paper vs swarm.
 
     python tools/results.py            # in-process runs (the reference)
+
+Three tables: ours against the paper's reported final poses; the method as the
+paper prints it (``preset = "paper"``) beside ours, with what goes wrong where;
+and an ablation, each refinement of ours alone on top of the printed followers.
 """
 
 from __future__ import annotations
@@ -39,6 +43,75 @@ def figures() -> list[str]:
             "`swarm log plot run.mcap`.", "", "![exp7](figures/exp7.png)", ""]
 
 
+#: The ablation: (label, leader as printed?, APF switches set on top of Algorithm 1).
+ABLATION = [
+    ("as printed (preset paper)", True, {}),
+    ("printed followers, our leader", False, {}),
+    ("+ line-of-sight guidance", False, {"guidance": "line_of_sight"}),
+    ("+ swirl", False, {"swirl": 1.0}),
+    ("+ cosine speed alignment", False, {"speed_alignment": "cosine"}),
+    ("+ heading gain 2", False, {"heading_gain": 2.0}),
+    ("+ align heading in the slot", False, {"align_heading": True}),
+    ("ours (preset swarm)", False, None),
+]
+
+
+def run_variant(cfg, printed_leader: bool, apf: dict | None):
+    """One in-process run of ``cfg`` with the paper's switches, then ``apf`` on top
+    (None: our defaults, untouched)."""
+    import dataclasses
+
+    from swarm.config import PAPER_APF, PAPER_LEADER
+
+    sc = to_scenario(cfg)
+    if apf is not None:
+        sc = dataclasses.replace(sc, apf=dataclasses.replace(sc.apf, **{**PAPER_APF, **apf}))
+        if printed_leader:
+            sc = dataclasses.replace(sc, gains=dataclasses.replace(sc.gains, **PAPER_LEADER))
+    return run_in_process(sc, cfg.sim.seed, keep_trajectory=False)
+
+
+def outcome_cell(out) -> str:
+    """What a run did, in a few words: the first collision, or the time to formation."""
+    if out.world.collisions:
+        c = out.world.collisions[0]
+        return f"collision {c['a']}–{c['b']} at {c['time_s']:.1f} s"
+    if not out.completed:
+        return f"not converged ({out.reason})"
+    formation = out.done["metrics"]["time_to_formation_s"]
+    return f"ok, formation at {formation:.1f} s" if formation is not None else "ok"
+
+
+def method_tables() -> list[str]:
+    """The printed method beside ours, and the ablation, on all seven experiments."""
+    cfgs = [load_config(ROOT / "configs" / f"exp{i}.toml") for i in range(1, 8)]
+    cells = {label: [outcome_cell(run_variant(c, printed, apf)) for c in cfgs]
+             for label, printed, apf in track(ABLATION, description="ablation")}
+    head = "| | " + " | ".join(c.name for c in cfgs) + " |"
+    rule = "|---" * (len(cfgs) + 1) + "|"
+    lines = ["## The method as printed, and what each of our refinements does", "",
+             "`swarm up CONFIG --preset paper` runs Algorithm 1 and the leader's law "
+             "(eq. 12) exactly as printed: no line-of-sight guidance, no swirl, no speed "
+             "alignment, heading gain 1, no turn onto the leader's heading in the slot, and "
+             "a leader that applies v = k_ρ ρ, ω = k_α α + k_β β towards every waypoint, "
+             "forwards only. Each cell: the first collision (who with what, when), or the "
+             "time to formation (every robot's error within 5 cm and 0.05 rad from then on). "
+             "The rows below the first add one refinement of ours at a time to the printed "
+             "followers (with our leader); the last row is our default.", "", head, rule]
+    for label, _p, _a in ABLATION:
+        lines.append(f"| {label} | " + " | ".join(cells[label]) + " |")
+    lines += ["", "Read from the table (this run; each cell is a deterministic run): a row "
+              "with a collision is a method that fails that experiment. The printed followers "
+              "fail exp5 and exp7 behind our leader but not behind the printed one, whose "
+              "forwards-only full law takes another path to the goal; of our four follower "
+              "changes, cosine speed alignment alone and heading gain 2 alone each remove "
+              "every collision, while line-of-sight guidance alone or swirl alone add "
+              "collisions with obstacle cells (a follower sent round or along a wall at "
+              "Algorithm 1's full speed while it still turns); only the combination of all of "
+              "them is what our default runs.", ""]
+    return lines
+
+
 def main() -> int:
     rows = []
     for i in track(range(1, 8), description="running exp1..exp7"):
@@ -73,6 +146,7 @@ def main() -> int:
     lines += ["", "`min sep`: smallest centre-to-centre distance between any two robots "
               "(contact below 0.30 m); `min clearance`: smallest gap between a robot's "
               "edge and an obstacle cell.", ""]
+    lines += method_tables()
     lines += figures()
     (ROOT / "docs" / "results.md").write_text("\n".join(lines))
     Console().print(f"wrote {ROOT / 'docs' / 'results.md'}")

@@ -35,6 +35,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--no-record", action="store_true", help="do not write run.mcap")
     p.add_argument("--wait-for-joins", type=float, default=0.0, metavar="S",
                    help="keep the run open until simulated time S, for swarm join")
+    p.add_argument("--preset", choices=("swarm", "paper"),
+                   help="'paper': Algorithm 1 and the leader law exactly as printed, every "
+                        "refinement of ours off (default: the config's preset, 'swarm')")
     p.add_argument("--force", action="store_true",
                    help="allow --out onto the folder of an earlier run (its files are replaced)")
     p.add_argument("--secure", action="store_true",
@@ -71,7 +74,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
     check_exposure(opts.listen, opts.secure, opts.insecure)
     check_secure(opts)
     cfg = with_fault_overrides(load_config(opts.config_path), latency=args.latency,
-                               jitter=args.jitter, dropout=args.dropout, seed=args.seed)
+                               jitter=args.jitter, dropout=args.dropout, seed=args.seed,
+                               preset=args.preset)
     out_dir = resolve_run_dir(opts.out, cfg.name)
     check_out_dir(out_dir, opts.force)
     ctx = RunContext(cfg, to_scenario(cfg), opts.config_path, out_dir, cfg.sim.seed,

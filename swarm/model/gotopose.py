@@ -46,7 +46,8 @@ class GoToPoseGains:
     ``waypoint_radius`` (m): an A* waypoint counts as reached inside it;
     ``goal_tolerance_m``, ``goal_tolerance_rad``: arrival at the goal pose;
     ``allow_reverse``: back onto a goal that lies behind; ``final_approach_m`` (m):
-    the full law (with β) only this close to the goal.
+    the full law (with β) only this close to the goal; ``printed``: none of these
+    refinements, the law of eq. (12) as printed towards every target.
     """
 
     k_rho: float
@@ -59,6 +60,7 @@ class GoToPoseGains:
     goal_tolerance_rad: float
     allow_reverse: bool = True
     final_approach_m: float = 1.0
+    printed: bool = False
 
 
 def eq15_violations(k_rho: float, k_alpha: float, k_beta: float) -> list[str]:
@@ -153,6 +155,8 @@ class LeaderController:
             self.index += 1
             self.reverse = None
         last = self.index == len(self.targets) - 1
+        if g.printed:
+            return self._printed(pose, last)
         if last:
             dist, heading_err = self.goal_errors(pose)
             if dist <= g.goal_tolerance_m:
@@ -178,3 +182,14 @@ class LeaderController:
             # backing up a long way: the point first, the full law only near the goal
             return go_to_point(pose, self.target, g, reverse=True)
         return go_to_pose(pose, self.target, g, self.reverse)
+
+    def _printed(self, pose: Pose, last: bool) -> tuple[float, float]:
+        """The law as the paper prints it (eqs. 4, 12): v = k_ρ ρ, ω = k_α α + k_β β
+        towards every target, forwards only, until the goal pose is reached."""
+        g = self.gains
+        if last:
+            dist, heading_err = self.goal_errors(pose)
+            self.arrived = dist <= g.goal_tolerance_m and heading_err <= g.goal_tolerance_rad
+            if self.arrived:
+                return 0.0, 0.0
+        return go_to_pose(pose, self.target, g, reverse=False)

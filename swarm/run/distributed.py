@@ -242,7 +242,8 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                                                  "secure": secrets is not None})
     swarm = Swarm(ctx.run_id, endpoint, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
                   opts.hold_open_s, secrets=secrets)
-    launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id))
+    launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id,
+                                                           ctx.cfg.preset))
     subs = [session.declare_subscriber(key, launcher.on_sample)
             for key in (keys.event("*"), keys.clock, keys.rejected("*"))]
     wall0 = time.monotonic()

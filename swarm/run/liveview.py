@@ -21,8 +21,9 @@ NOTICE_LINES = 6
 class LiveView:
     """The launcher's view of a run, fed with clock messages and events."""
 
-    def __init__(self, name: str, sc: Scenario, run: str) -> None:
+    def __init__(self, name: str, sc: Scenario, run: str, preset: str = "swarm") -> None:
         self.name = name
+        self.preset = preset
         self.run = run
         self.world = World.from_scenario(sc)
         self.tick = 0
@@ -65,7 +66,7 @@ class LiveView:
         """The header line, the robots' table and the notices."""
         wall = time.monotonic() - self.wall0
         rtf = self.t / wall if wall > 0 else 0.0
-        head = Text(f"{self.name} · run {self.run} · sim {self.t:7.2f} s · tick "
+        head = Text(f"{self.name} ({self.preset}) · run {self.run} · sim {self.t:7.2f} s · tick "
                     f"{self.tick} · wall {wall:5.1f} s · real-time factor {rtf:5.1f}×"
                     + (f" · rejected {self.rejected}" if self.rejected else ""))
         table = Table(show_header=True, header_style="bold")

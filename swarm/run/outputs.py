@@ -97,7 +97,8 @@ def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
                        **transient.get(rid, {})})
     cfg = ctx.cfg
     result: dict[str, Any] = {
-        "config": ctx.config_path, "name": cfg.name, "mode": ctx.mode, "seed": ctx.seed,
+        "config": ctx.config_path, "name": cfg.name, "preset": cfg.preset, "mode": ctx.mode,
+        "seed": ctx.seed,
         "dt": cfg.sim.dt, "completed": bool(done["completed"]),
         "reason": str(done.get("reason", "")), "parked": list(done.get("parked", [])),
         "sim_time_s": float(done["sim_time_s"]), "wall_time_s": wall_time_s,

@@ -26,7 +26,7 @@ def up_in_process(ctx: RunContext, record: bool, console: Console) -> int:
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("sim {task.fields[t]:.1f} s"), TimeElapsedColumn(),
                   console=console, transient=True) as progress:
-        task = progress.add_task(f"{ctx.cfg.name} (in-process)",
+        task = progress.add_task(f"{ctx.cfg.name} ({ctx.cfg.preset}, in-process)",
                                  total=ctx.scenario.max_time_s, t=0.0)
 
         def show(world: World) -> None:
