@@ -21,6 +21,7 @@ from swarm.model.apf import ApfParams
 from swarm.model.faults import Burst, FaultPlan, LinkOverride, LinkSpec
 from swarm.model.gotopose import GoToPoseGains, eq15_violations
 from swarm.model.kinematics import Pose as Pose3
+from swarm.model.noise import DiffDrive, NoiseSpec
 from swarm.model.scenario import FollowerSpec, MapSpec, Scenario, ScheduledJoin, Slot
 
 Num = Annotated[float, Field(strict=True, allow_inf_nan=False)]
@@ -171,6 +172,28 @@ class EventSection(_Section):
     join: JoinSection
 
 
+class NoiseSection(_Section):
+    """Robot-level uncertainty (swarm/model/noise.py); zero: none."""
+
+    pose_sigma_m: NonNeg = 0.0
+    heading_sigma_rad: NonNeg = 0.0
+    v_sigma_mps: NonNeg = 0.0
+    omega_sigma_radps: NonNeg = 0.0
+
+
+class RobotSection(_Section):
+    """A differential drive: both keys, or neither (an ideal unicycle)."""
+
+    wheel_base_m: Pos | None = None
+    max_wheel_speed_mps: Pos | None = None
+
+    @model_validator(mode="after")
+    def _both_or_neither(self) -> RobotSection:
+        if (self.wheel_base_m is None) != (self.max_wheel_speed_mps is None):
+            raise ValueError("give wheel_base_m and max_wheel_speed_mps together, or neither")
+        return self
+
+
 class MetricsSection(_Section):
     """The band within which a robot counts as settled (swarm/model/metrics.py)."""
 
@@ -216,6 +239,8 @@ class Config(_Section):
     faults: FaultsSection = FaultsSection()
     events: list[EventSection] = []
     metrics: MetricsSection = MetricsSection()
+    noise: NoiseSection = NoiseSection()
+    robot: RobotSection = RobotSection()
     paper: PaperSection | None = None
 
     @field_validator("name")
@@ -297,9 +322,14 @@ def to_scenario(cfg: Config) -> Scenario:
                                 FollowerSpec(e.join.id, _pose(e.join.start),
                                              Slot(e.join.d, e.join.phi)))
                   for e in cfg.events)
+    n, r = cfg.noise, cfg.robot
+    drive = None if r.wheel_base_m is None or r.max_wheel_speed_mps is None else \
+        DiffDrive(r.wheel_base_m, r.max_wheel_speed_mps)
     return Scenario(cfg.sim.dt, cfg.sim.max_time_s, world_map, _pose(ld.start), _pose(ld.goal),
                     gains, apf, followers, joins, fault_plan(cfg.faults),
-                    cfg.metrics.band_m, cfg.metrics.band_rad)
+                    cfg.metrics.band_m, cfg.metrics.band_rad,
+                    NoiseSpec(n.pose_sigma_m, n.heading_sigma_rad, n.v_sigma_mps,
+                              n.omega_sigma_radps), drive)
 
 
 def _format_loc(loc: tuple[Any, ...]) -> str:
@@ -391,11 +421,13 @@ def config_toml(cfg: Config) -> str:
 
 def with_fault_overrides(cfg: Config, *, latency: float | None = None,
                          jitter: float | None = None, dropout: float | None = None,
-                         seed: int | None = None, preset: str | None = None) -> Config:
+                         seed: int | None = None, preset: str | None = None,
+                         pose_noise: float | None = None) -> Config:
     """Apply ``--latency/--jitter/--dropout/--seed`` (every link) and ``--preset`` to a
     config."""
     checks = (("--latency", latency, 0.0, math.inf), ("--jitter", jitter, 0.0, math.inf),
-              ("--dropout", dropout, 0.0, 1.0), ("--seed", seed, 0, math.inf))
+              ("--dropout", dropout, 0.0, 1.0), ("--seed", seed, 0, math.inf),
+              ("--pose-noise", pose_noise, 0.0, math.inf))
     for flag, value, lo, hi in checks:
         if value is not None and not (lo <= value <= hi):
             bound = f"between {lo} and {hi}" if hi != math.inf else f">= {lo}"
@@ -409,6 +441,8 @@ def with_fault_overrides(cfg: Config, *, latency: float | None = None,
         doc.setdefault("sim", {})["seed"] = int(seed)
     if preset is not None:
         doc["preset"] = preset
+    if pose_noise is not None:
+        doc.setdefault("noise", {})["pose_sigma_m"] = float(pose_noise)
     return parse_config(doc, "command line")
 
 

@@ -57,6 +57,8 @@ def add_fault_flags(p: argparse.ArgumentParser) -> None:
     g.add_argument("--latency", type=float, metavar="S", help="delay in simulated seconds")
     g.add_argument("--jitter", type=float, metavar="S", help="jitter half-width (uniform)")
     g.add_argument("--dropout", type=float, metavar="P", help="Bernoulli loss probability")
+    g.add_argument("--pose-noise", type=float, metavar="SIGMA_M",
+                   help="σ (m) of the noise on the positions the controllers see ([noise])")
 
 
 def options(args: argparse.Namespace) -> UpOptions:
@@ -75,7 +77,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     check_secure(opts)
     cfg = with_fault_overrides(load_config(opts.config_path), latency=args.latency,
                                jitter=args.jitter, dropout=args.dropout, seed=args.seed,
-                               preset=args.preset)
+                               preset=args.preset, pose_noise=args.pose_noise)
     out_dir = resolve_run_dir(opts.out, cfg.name)
     check_out_dir(out_dir, opts.force)
     ctx = RunContext(cfg, to_scenario(cfg), opts.config_path, out_dir, cfg.sim.seed,

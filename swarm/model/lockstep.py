@@ -60,6 +60,7 @@ class Lockstep:
     def __post_init__(self) -> None:
         sc = self.scenario
         self.world = World.from_scenario(sc)
+        self.world.seed = self.seed
         self.input = WorldInput(sc.faults, list(self.world.poses), self.seed)
         self.max_ticks = sc.max_ticks
         self.metrics = Metrics(sc.dt_s, sc.settle_band_m, sc.settle_band_rad)

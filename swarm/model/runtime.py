@@ -21,6 +21,7 @@ from typing import Any
 from swarm.model.controllers import Command, FollowerController, make_leader
 from swarm.model.faults import FaultPlan, FaultyLink, NewestValue
 from swarm.model.kinematics import Pose
+from swarm.model.noise import NoiseSpec, observe
 from swarm.model.scenario import Scenario, Slot
 
 #: A controller's law: every robot's pose of the tick -> (v m/s, ω rad/s).
@@ -32,7 +33,7 @@ def leader_observer(sc: Scenario, path: list[tuple[float, float]], seed: int
     """The leader's go-to-pose controller behind its simulated link."""
     leader = make_leader(sc, path)
     return ObservingController(sc.faults, "leader",
-                               lambda poses: leader.command(poses["leader"]), seed)
+                               lambda poses: leader.command(poses["leader"]), seed, sc.noise)
 
 
 def follower_observer(sc: Scenario, robot: str, seed: int,
@@ -41,7 +42,7 @@ def follower_observer(sc: Scenario, robot: str, seed: int,
     joins by hand, else the scenario's (or a scheduled join's) slot."""
     follower = (FollowerController.for_robot(sc, robot) if slot is None
                 else FollowerController(sc, robot, slot))
-    return ObservingController(sc.faults, robot, follower.command, seed)
+    return ObservingController(sc.faults, robot, follower.command, seed, sc.noise)
 
 
 def link_for(plan: FaultPlan, name: str, seed: int) -> FaultyLink:
@@ -52,9 +53,12 @@ def link_for(plan: FaultPlan, name: str, seed: int) -> FaultyLink:
 class ObservingController:
     """A controller behind its ``world-><robot>`` link: it acts on what arrived."""
 
-    def __init__(self, plan: FaultPlan, robot: str, policy: Policy, seed: int) -> None:
+    def __init__(self, plan: FaultPlan, robot: str, policy: Policy, seed: int,
+                 noise: NoiseSpec | None = None) -> None:
         self.robot = robot
         self.policy = policy
+        self.seed = seed
+        self.noise = noise if noise is not None and noise.observes else None
         self.inbox = NewestValue(link_for(plan, f"world->{robot}", seed))
 
     def step(self, tick: int, t: float, poses: Mapping[str, Pose]
@@ -67,6 +71,9 @@ class ObservingController:
             info["rx"] = {"dropped": dropped, "delay": delay}
         if latest is None:
             return (0.0, 0.0), info
+        if self.noise is not None:  # what its sensors give it, not the truth
+            return self.policy(observe(latest.payload, self.robot, latest.seq, self.seed,
+                                       self.noise)), info
         return self.policy(latest.payload), info
 
 

@@ -13,6 +13,7 @@ from swarm.model.apf import ApfParams
 from swarm.model.faults import FaultPlan
 from swarm.model.gotopose import GoToPoseGains
 from swarm.model.kinematics import Pose
+from swarm.model.noise import DiffDrive, NoiseSpec
 
 Point = tuple[float, float]
 
@@ -70,7 +71,8 @@ class Scenario:
     """One run: map, leader (start, goal, eq. 4/12/15 gains), followers
     (Algorithm 1 parameters), scheduled joins, network faults, time step ``dt_s``,
     the time limit ``max_time_s`` (s of simulated time), and the band (m, rad) within
-    which a robot counts as settled (:mod:`swarm.model.metrics`)."""
+    which a robot counts as settled (:mod:`swarm.model.metrics`), the robots' sensing
+    and actuation noise and their differential drive (:mod:`swarm.model.noise`)."""
 
     dt_s: float
     max_time_s: float
@@ -84,6 +86,8 @@ class Scenario:
     faults: FaultPlan = field(default_factory=FaultPlan)
     settle_band_m: float = 0.05
     settle_band_rad: float = 0.05
+    noise: NoiseSpec = field(default_factory=NoiseSpec)
+    drive: DiffDrive | None = None
 
     @property
     def follower_ids(self) -> list[str]:

@@ -14,6 +14,7 @@ from typing import Any
 from swarm.model.collision import obstacle_gaps, robot_contacts
 from swarm.model.formation import formation_slot, leader_errors, robot_errors
 from swarm.model.kinematics import Pose, step_unicycle, wrap_angle
+from swarm.model.noise import DiffDrive, NoiseSpec, actuate
 from swarm.model.obstacles import ObstacleIndex
 from swarm.model.scenario import Scenario, Slot
 
@@ -27,7 +28,9 @@ class World:
     is settled within ``follower_tol_m`` of its slot (and, unless
     ``align_tol_rad`` is None, within it of the leader's heading).
     ``leader_limits``/``follower_limits``: (v_max m/s, ω_max rad/s) that every
-    applied command is clamped to, as a robot's drive would.
+    applied command is clamped to, as a robot's drive would; then ``noise`` (its
+    actuator part, drawn with ``seed``) and the differential ``drive``'s wheel limits
+    act on it.
     ``min_separation`` (m, centre to centre) and ``min_clearance`` (m, robot
     edge to cell) are the run's minima so far.
     """
@@ -44,6 +47,9 @@ class World:
     slots: dict[str, Slot]
     tick: int = 0
     collisions: list[dict[str, Any]] = field(default_factory=list)
+    noise: NoiseSpec | None = None
+    drive: DiffDrive | None = None
+    seed: int = 0
     leader_limits: tuple[float, float] = (math.inf, math.inf)
     follower_limits: tuple[float, float] = (math.inf, math.inf)
     min_separation: float = math.inf
@@ -62,7 +68,8 @@ class World:
                    sc.leader_goal, sc.gains.goal_tolerance_m, sc.gains.goal_tolerance_rad,
                    sc.apf.stop_tolerance,
                    sc.apf.align_tolerance_rad if sc.apf.align_heading else None,
-                   poses, slots, leader_limits=(sc.gains.v_max, sc.gains.omega_max),
+                   poses, slots, noise=sc.noise if sc.noise.actuates else None,
+                   drive=sc.drive, leader_limits=(sc.gains.v_max, sc.gains.omega_max),
                    follower_limits=(sc.apf.v_max, sc.apf.omega_max))
 
     @property
@@ -136,6 +143,10 @@ class World:
             if rid in self.poses:
                 v_max, w_max = self.limits(rid)
                 v, w = max(-v_max, min(v_max, v)), max(-w_max, min(w_max, w))
+                if self.noise is not None:
+                    v, w = actuate(rid, self.tick, v, w, self.seed, self.noise)
+                if self.drive is not None:
+                    v, w = self.drive.limit(v, w)
                 self.poses[rid] = step_unicycle(self.poses[rid], v, w, self.dt)
                 applied[rid] = (v, w)
         self.tick += 1
