@@ -134,6 +134,7 @@ class LeaderController:
         self.index = 0
         self.reverse: bool | None = None
         self.arrived = False
+        self.holding = False  # on the goal position: turning in place only
 
     @property
     def target(self) -> Pose:
@@ -159,14 +160,18 @@ class LeaderController:
             return self._printed(pose, last)
         if last:
             dist, heading_err = self.goal_errors(pose)
-            if dist <= g.goal_tolerance_m:
+            if self.arrived:
+                return 0.0, 0.0  # latched: a pose it senses with noise does not undo it
+            if dist <= g.goal_tolerance_m or self.holding:
+                # position reached: from now on only turn in place onto the goal heading
+                # (with noisy sensing, the distance flickers round the tolerance, and the
+                # full law at ρ ≈ 0 would spin the leader and its formation with it)
+                self.holding = True
                 if heading_err <= g.goal_tolerance_rad:
                     self.arrived = True
                     return 0.0, 0.0
-                # position reached first: turn in place onto the goal heading
                 return 0.0, _saturate(g.k_alpha * wrap_angle(self.target[2] - pose[2]),
                                       g.omega_max)
-        self.arrived = False
         if not last:
             return go_to_point(pose, self.target, g)
         if self.reverse is None:

@@ -43,8 +43,10 @@ TIMED_OUT = -1000
 @dataclass(frozen=True)
 class SweepOptions:
     """A sweep: the config, the grid (latencies s, dropout probabilities, seeds
-    0..seeds-1), runs at a time, the output folder, in-process or distributed, and the
-    wall-clock limit of one run (s: a run that hits it is stopped and reported)."""
+    0..seeds-1, and the σ (m) of the noise on the positions the controllers see),
+    runs at a time, the output folder, in-process or distributed, the wall-clock
+    limit of one run (s: a run that hits it is stopped and reported), and the preset
+    (None: the config's)."""
 
     config: str
     latencies: list[float]
@@ -54,12 +56,15 @@ class SweepOptions:
     out_dir: Path
     in_process: bool
     run_timeout_s: float = 600.0
+    pose_noises: tuple[float, ...] = (0.0,)
+    preset: str | None = None
 
 
 @dataclass
 class RunRow:
     latency_s: float
     dropout: float
+    pose_noise_m: float
     seed: int
     exit_code: int
     completed: bool
@@ -68,19 +73,23 @@ class RunRow:
     max_angle_error_rad: float
     collisions: int
     min_separation_m: float
+    time_to_formation_s: float
 
 
-def _row(latency: float, dropout: float, seed: int, code: int, out: Path) -> RunRow:
+def _row(latency: float, dropout: float, noise: float, seed: int, code: int, out: Path
+         ) -> RunRow:
     try:
         r = json.loads((out / "result.json").read_text())
     except (OSError, ValueError):
-        return RunRow(latency, dropout, seed, code, False, math.nan, math.nan, math.nan, 0,
-                      math.nan)
+        return RunRow(latency, dropout, noise, seed, code, False, math.nan, math.nan, math.nan,
+                      0, math.nan, math.nan)
     followers = [x for x in r["robots"] if x["role"] == "follower"]
     dist = max((x["distance_error_m"] or math.inf for x in followers), default=0.0)
     ang = max((x["angle_error_rad"] or math.inf for x in followers), default=0.0)
-    return RunRow(latency, dropout, seed, code, bool(r["completed"]), r["sim_time_s"], dist,
-                  ang, len(r["collisions"]), r["min_separation_m"] or math.nan)
+    formation = r.get("time_to_formation_s")
+    return RunRow(latency, dropout, noise, seed, code, bool(r["completed"]), r["sim_time_s"],
+                  dist, ang, len(r["collisions"]), r["min_separation_m"] or math.nan,
+                  math.nan if formation is None else formation)
 
 
 def run_sweep(opts: SweepOptions, console: Console) -> int:
@@ -88,21 +97,24 @@ def run_sweep(opts: SweepOptions, console: Console) -> int:
     crashed."""
     config, jobs, out_dir, in_process = opts.config, opts.jobs, opts.out_dir, opts.in_process
     out_dir.mkdir(parents=True, exist_ok=True)
-    grid = list(itertools.product(opts.latencies, opts.dropouts, range(opts.seeds)))
+    grid = list(itertools.product(opts.latencies, opts.dropouts, opts.pose_noises,
+                                  range(opts.seeds)))
     rows: list[RunRow] = []
 
-    def one(latency: float, dropout: float, seed: int) -> RunRow:
-        run_dir = out_dir / "runs" / f"lat{latency:g}-drop{dropout:g}-seed{seed}"
+    def one(latency: float, dropout: float, noise: float, seed: int) -> RunRow:
+        tag = f"-noise{noise:g}" if opts.pose_noises != (0.0,) else ""
+        run_dir = out_dir / "runs" / f"lat{latency:g}-drop{dropout:g}{tag}-seed{seed}"
         cmd = [sys.executable, "-m", "swarm.cli", "up", config, "--latency", str(latency),
-               "--dropout", str(dropout), "--seed", str(seed), "--out", str(run_dir),
-               "--force"]  # the sweep owns its folder
+               "--dropout", str(dropout), "--pose-noise", str(noise), "--seed", str(seed),
+               "--out", str(run_dir), "--force"]  # the sweep owns its folder
         cmd += ["--in-process"] if in_process else ["--no-record"]
+        cmd += ["--preset", opts.preset] if opts.preset else []
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True,
                                   timeout=opts.run_timeout_s)
         except subprocess.TimeoutExpired:  # killed; its nodes die with it (no orphan)
-            return _row(latency, dropout, seed, TIMED_OUT, run_dir)
-        return _row(latency, dropout, seed, proc.returncode, run_dir)
+            return _row(latency, dropout, noise, seed, TIMED_OUT, run_dir)
+        return _row(latency, dropout, noise, seed, proc.returncode, run_dir)
 
     with Progress(TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("{task.fields[last]}"), TimeElapsedColumn(),
@@ -114,9 +126,10 @@ def run_sweep(opts: SweepOptions, console: Console) -> int:
                 row = fut.result()
                 rows.append(row)
                 progress.update(task, advance=1, last=(
-                    f"latency {row.latency_s:g} s, dropout {row.dropout:g}, seed {row.seed}: "
+                    f"latency {row.latency_s:g} s, dropout {row.dropout:g}, pose noise "
+                    f"{row.pose_noise_m:g} m, seed {row.seed}: "
                     + ("ok" if row.completed and not row.collisions else "FAILED")))
-    rows.sort(key=lambda r: (r.latency_s, r.dropout, r.seed))
+    rows.sort(key=lambda r: (r.latency_s, r.dropout, r.pose_noise_m, r.seed))
     write_csv(out_dir / "sweep.csv", [asdict(r) for r in rows])
     summary = summarise(rows)
     write_csv(out_dir / "summary.csv", summary)
@@ -135,18 +148,22 @@ def run_sweep(opts: SweepOptions, console: Console) -> int:
 
 def summarise(rows: list[RunRow]) -> list[dict]:
     out = []
-    key = lambda r: (r.latency_s, r.dropout)  # noqa: E731
-    for (lat, drop), group in itertools.groupby(sorted(rows, key=key), key=key):
+    key = lambda r: (r.latency_s, r.dropout, r.pose_noise_m)  # noqa: E731
+    for (lat, drop, noise), group in itertools.groupby(sorted(rows, key=key), key=key):
         g = list(group)
         done = [r for r in g if r.completed]
         out.append({
-            "latency_s": lat, "dropout": drop, "runs": len(g),
+            "latency_s": lat, "dropout": drop, "pose_noise_m": noise, "runs": len(g),
             "completed": len(done),
             "collisions": sum(r.collisions for r in g),
             "max_distance_error_m": max(r.max_distance_error_m for r in g),
             "max_angle_error_rad": max(r.max_angle_error_rad for r in g),
             "mean_sim_time_s": mean(r.sim_time_s for r in g),
             "min_separation_m": min(r.min_separation_m for r in g),
+            "formed": sum(math.isfinite(r.time_to_formation_s) for r in g),
+            "max_time_to_formation_s": max((r.time_to_formation_s for r in g
+                                            if math.isfinite(r.time_to_formation_s)),
+                                           default=math.nan),
         })
     return out
 
@@ -160,13 +177,13 @@ def write_csv(path: Path, rows: list[dict]) -> None:
 
 def summary_table(summary: list[dict]) -> Table:
     t = Table(title="sweep: worst follower error over seeds")
-    for col in ("latency s", "dropout", "completed", "collisions", "max dist err m",
-                "max angle err rad", "mean time s", "min sep m"):
+    for col in ("latency s", "dropout", "noise m", "completed", "collisions",
+                "max dist err m", "max angle err rad", "mean time s", "min sep m"):
         t.add_column(col, justify="right")
     for s in summary:
         bad = s["max_distance_error_m"] > 0.1 or s["collisions"] or s["completed"] < s["runs"]
         style = "red" if bad else "green"
-        t.add_row(f"{s['latency_s']:g}", f"{s['dropout']:g}",
+        t.add_row(f"{s['latency_s']:g}", f"{s['dropout']:g}", f"{s['pose_noise_m']:g}",
                   f"[{style}]{s['completed']}/{s['runs']}[/]", str(s["collisions"]),
                   f"{s['max_distance_error_m']:.4f}", f"{s['max_angle_error_rad']:.4f}",
                   f"{s['mean_sim_time_s']:.1f}", f"{s['min_separation_m']:.2f}")
@@ -179,12 +196,19 @@ def plot_sweep(summary: list[dict], path: Path, name: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    dropouts = sorted({s["dropout"] for s in summary})
+    by_noise = len({s["pose_noise_m"] for s in summary}) > len({s["latency_s"] for s in summary})
+    x_key, x_label = (("pose_noise_m", "σ of the pose noise the controllers see (m)")
+                      if by_noise else ("latency_s", "latency (simulated s)"))
+    line_keys = sorted({(s["dropout"], s["latency_s"] if by_noise else s["pose_noise_m"])
+                        for s in summary})
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
-    for drop in dropouts:
-        pts = sorted((s for s in summary if s["dropout"] == drop), key=lambda s: s["latency_s"])
-        lat = [s["latency_s"] for s in pts]
-        label = f"dropout {drop:g}"
+    for drop, other in line_keys:
+        other_key = "latency_s" if by_noise else "pose_noise_m"
+        pts = sorted((s for s in summary if s["dropout"] == drop and s[other_key] == other),
+                     key=lambda s: s[x_key])
+        lat = [s[x_key] for s in pts]
+        label = f"dropout {drop:g}" + (f", {other_key.split('_')[0]} {other:g}"
+                                       if len({k[1] for k in line_keys}) > 1 else "")
         axes[0].plot(lat, [s["max_distance_error_m"] for s in pts], "o-", label=label)
         axes[1].plot(lat, [s["mean_sim_time_s"] for s in pts], "o-", label=label)
         axes[2].plot(lat, [s["collisions"] for s in pts], "o-", label=label)
@@ -195,10 +219,11 @@ def plot_sweep(summary: list[dict], path: Path, name: str) -> None:
     axes[1].set_ylabel("mean completion time (simulated s)")
     axes[2].set_ylabel("collisions (all seeds)")
     for ax in axes:
-        ax.set_xlabel("latency (simulated s)")
+        ax.set_xlabel(x_label)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"{name}: formation under network faults")
+    fig.suptitle(f"{name}: formation under " + ("pose noise" if by_noise
+                                                 else "network faults"))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
