@@ -49,35 +49,45 @@ def fetch_plan(node: Node, timeout: float = STARTUP_TIMEOUT_S) -> list[tuple[flo
 
 #: How long a controller that lost its router waits for its session to come back (s).
 RECONNECT_S = 10.0
+#: How long world's token must stay gone, while this node has its router, before the
+#: node believes world is gone (s): a session that has just reconnected sees world's
+#: token go and come back.
+WORLD_GONE_S = 1.0
 
 
 def watch_world(node: Node) -> None:
-    """Stop the node when world's token goes (it was seen) while this node still has
-    its router; tell the loop the tick the run ended at when world announces ``done``.
+    """Stop the node when world's token goes (it was seen) and stays gone; tell the
+    loop the tick the run ended at when world announces ``done``.
 
-    If this node lost the router itself (a frozen process whose lease ran out, a
-    cut link), every token seems to go: it waits RECONNECT_S for its session to
-    come back, and tells the loop (``Local("reconnected")``) when world is seen again.
+    World's token going means world is gone only if it stays gone: WORLD_GONE_S
+    while this node has its router, RECONNECT_S if it lost the router itself (a
+    frozen process whose lease ran out, a cut link: every token seems to go then).
+    When world's token is back, the loop is told (``Local("reconnected")``).
     """
-    seen, cut_off = [False], [False]
+    seen, present, epoch = [False], [False], [0]  # epoch: changes of world's token
+
+    def decide(went: int) -> None:
+        if epoch[0] == went:  # no change since it went
+            node.stop("world is gone" if node.session.info.routers_zid()
+                      else "lost the router", ok=False)
 
     def on_world(_key: str, alive: bool) -> None:
+        epoch[0] += 1
         if alive:
-            seen[0] = True
-            if cut_off[0]:
-                cut_off[0] = False
+            if seen[0] and not present[0]:
                 node.wake(Local("reconnected"))
-        elif seen[0]:
-            if node.session.info.routers_zid():
-                node.stop("world is gone")
-                return
-            cut_off[0] = True
+            seen[0] = present[0] = True
+            return
+        present[0] = False
+        if not seen[0]:
+            return
+        wait_s = WORLD_GONE_S if node.session.info.routers_zid() else RECONNECT_S
+        if wait_s == RECONNECT_S:
             print(f"swarm node {node.name}: cut off from the router; waiting "
                   f"{RECONNECT_S:g} s for it", file=sys.stderr, flush=True)
-            timer = threading.Timer(RECONNECT_S, lambda: cut_off[0] and node.stop(
-                "lost the router", ok=False))
-            timer.daemon = True
-            timer.start()
+        timer = threading.Timer(wait_s, decide, args=(epoch[0],))
+        timer.daemon = True
+        timer.start()
 
     def on_done(_key: str, data: bytes) -> None:
         try:

@@ -17,6 +17,7 @@ import time
 
 import msgpack
 import numpy as np
+import zenoh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -121,7 +122,9 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
         for kind, leaves in keys.items():
             for leaf in leaves:
                 for data in payloads(kind, PER_KEY):
-                    session.put(f"{prefix}/{leaf}", data)
+                    # BLOCK: the router must not drop them on a loaded machine
+                    session.put(f"{prefix}/{leaf}", data,
+                                congestion_control=zenoh.CongestionControl.BLOCK)
                     sent[leaf] = sent.get(leaf, 0) + 1
         for data in payloads("spawn", PER_KEY):
             replies = list(session.get(f"{prefix}/spawn", payload=data, timeout=5.0))
