@@ -6,6 +6,10 @@ Foxglove's 3D panel recognises ``foxglove.PoseInFrame``, ``foxglove.PosesInFrame
 field lists of those messages (timestamps as {sec, nsec}, quaternions with w);
 the tests check every message we write against them and, independently,
 against the typed messages of Foxglove's own SDK (``foxglove-sdk``).
+
+``swarm.RobotErrors`` is ours: the paper's two error metrics of one robot at one
+tick, flat numbers that Foxglove's Plot panel takes by path
+(``/swarm/errors/f1.distance_error_m``).
 """
 
 from __future__ import annotations
@@ -68,6 +72,15 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "properties": {"timestamp": _TIME, "level": {"type": "integer", "enum": [0, 1, 2, 3, 4, 5]},
                        "message": {"type": "string"}, "name": {"type": "string"},
                        "file": {"type": "string"}, "line": {"type": "integer", "minimum": 0}}},
+    "swarm.RobotErrors": {
+        "title": "swarm.RobotErrors", "type": "object",
+        "description": "The paper's errors of one robot: a follower's to its formation slot "
+                       "(distance | |P_L - P_F| - d |, angle |phi_measured - phi|), the "
+                       "leader's to its goal pose",
+        "required": ["timestamp", "robot", "distance_error_m", "angle_error_rad"],
+        "additionalProperties": False,
+        "properties": {"timestamp": _TIME, "robot": {"type": "string"},
+                       "distance_error_m": _NUM, "angle_error_rad": _NUM}},
 }
 
 LOG_INFO, LOG_WARNING, LOG_ERROR = 2, 3, 4
@@ -125,6 +138,11 @@ def scene_update(t: float, obstacles: list[list[float]], robots: dict[str, list[
 def log(t: float, level: int, message: str, name: str = "world") -> dict[str, Any]:
     return {"timestamp": stamp(t), "level": level, "message": message, "name": name,
             "file": "", "line": 0}
+
+
+def robot_errors(t: float, robot: str, distance_m: float, angle_rad: float) -> dict[str, Any]:
+    return {"timestamp": stamp(t), "robot": robot, "distance_error_m": distance_m,
+            "angle_error_rad": angle_rad}
 
 
 def dumps(msg: dict[str, Any]) -> bytes:

@@ -15,9 +15,8 @@ rewrites such a file into a valid one.
 
 from __future__ import annotations
 
-import contextlib
 import platform
-import tomllib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -26,6 +25,7 @@ from mcap.writer import CompressionType, Writer
 from swarm import __version__
 from swarm.bus.codec import CodecError, decode
 from swarm.logs import foxglove as fg
+from swarm.logs.mirror import Fox, FoxgloveMirror
 
 CHUNK_SIZE = 256 * 1024
 FLUSH_EVERY_S = 1.0
@@ -92,24 +92,20 @@ def write_run_metadata(writer: RunLogWriter, run: str, config_path: str, seed: i
 
 
 class Recording:
-    """Writes bus messages and derives the Foxglove channels from them.
+    """Writes bus messages and the Foxglove channels derived from them
+    (:class:`~swarm.logs.mirror.FoxgloveMirror`: ``/foxglove/pose/<robot>``,
+    ``/foxglove/path``, ``/foxglove/scene`` every ``scene_every`` ticks,
+    ``/foxglove/log``).
 
-    ``/foxglove/pose/<robot>`` (PoseInFrame) from each pose, ``/foxglove/path``
-    (PosesInFrame) from the planned path, ``/foxglove/scene`` (SceneUpdate:
-    obstacles, robots, formation slots) every ``scene_every`` ticks from the
-    clock, ``/foxglove/log`` (Log) from events.
+    ``live(log time ns, messages)``, if given, gets the same Foxglove messages
+    and the live-only errors (a live server, fed by the in-process run).
     """
 
-    def __init__(self, writer: RunLogWriter, config_text: str, scene_every: int = 10) -> None:
-        from swarm.config import parse_config, to_scenario
-
+    def __init__(self, writer: RunLogWriter, config_text: str, scene_every: int = 10,
+                 live: Callable[[int, list[Fox]], None] | None = None) -> None:
         self.writer = writer
-        cfg = parse_config(tomllib.loads(config_text), "the run's config")
-        self.obstacles = [list(o) for o in cfg.world.obstacles]
-        self.radius = cfg.world.robot_radius
-        self.slots: dict[str, tuple[float, float]] = {
-            f.id: (f.slot.d, f.slot.phi) for f in to_scenario(cfg).followers}
-        self.scene_every = scene_every
+        self.mirror = FoxgloveMirror.from_text(config_text, scene_every)
+        self.live = live
 
     def record(self, topic: str, data: bytes) -> dict[str, Any] | None:
         """Write one bus message (and what Foxglove should see of it); returns it decoded."""
@@ -120,38 +116,10 @@ class Recording:
         t = float(msg.get("t", 0.0))
         t_ns = round(t * 1e9)
         self.writer.write(topic, t_ns, data)
-        # a message of an unexpected shape: keep the raw one only
-        with contextlib.suppress(KeyError, TypeError, ValueError, IndexError):
-            self._mirror(topic, t, t_ns, msg)
+        leaf = topic.split("/")[2:]
+        fox = self.mirror.convert(leaf, t, msg)
+        for fox_topic, schema, body in fox:
+            self.writer.write(fox_topic, t_ns, body, "json", schema)
+        if self.live is not None:
+            self.live(t_ns, fox + self.mirror.errors(leaf, t, msg))
         return msg
-
-    def _mirror(self, topic: str, t: float, t_ns: int, msg: dict[str, Any]) -> None:
-        from swarm.model.formation import formation_slot
-
-        parts = topic.split("/")[2:]
-        kind = parts[0]
-        out = self.writer.write
-        if kind == "pose":
-            out(f"/foxglove/pose/{parts[1]}", t_ns,
-                fg.dumps(fg.pose_in_frame(t, msg["x"], msg["y"], msg["theta"])), "json",
-                "foxglove.PoseInFrame")
-        elif kind == "path":
-            out("/foxglove/path", t_ns, fg.dumps(fg.poses_in_frame(t, msg["points"])), "json",
-                "foxglove.PosesInFrame")
-        elif kind == "clock" and int(msg["tick"]) % self.scene_every == 0:
-            poses = msg["poses"]
-            leader = poses.get("leader")
-            slots = {r: formation_slot(tuple(leader), d, phi)
-                     for r, (d, phi) in self.slots.items() if leader is not None}
-            out("/foxglove/scene", t_ns,
-                fg.dumps(fg.scene_update(t, self.obstacles, poses, slots, self.radius)),
-                "json", "foxglove.SceneUpdate")
-        elif kind == "event":
-            if parts[1] == "join":
-                self.slots[msg["robot"]] = (float(msg["d"]), float(msg["phi"]))
-            level = fg.LOG_WARNING if parts[1] in ("collision", "leave", "leader_lost",
-                                                   "stale", "refused") else fg.LOG_INFO
-            text = parts[1] + " " + " ".join(f"{k}={v}" for k, v in msg.items()
-                                             if k not in ("_v", "t", "poses", "slots"))
-            out("/foxglove/log", t_ns, fg.dumps(fg.log(t, level, text[:2000])), "json",
-                "foxglove.Log")
