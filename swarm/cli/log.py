@@ -1,8 +1,9 @@
-"""``swarm log info|cat|plot|view|recover``."""
+"""``swarm log info|cat|plot|view|export|serve|recover``."""
 
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from rich.console import Console
@@ -31,6 +32,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     e.add_argument("file")
     e.add_argument("--format", choices=("csv",), default="csv")
     e.add_argument("-o", "--out", metavar="CSV", help="default: FILE with .csv")
+    s = logs.add_parser("serve", help="play the log's Foxglove channels to Foxglove "
+                                      "(WebSocket), with seek")
+    s.add_argument("file")
+    s.add_argument("--rate", type=float, default=1.0, metavar="R",
+                   help="R x real time (default 1; Foxglove's speed control changes it)")
+    s.add_argument("--host", default="127.0.0.1", help="address to listen on (127.0.0.1)")
+    s.add_argument("--port", type=int, default=8765,
+                   help="port to listen on (8765); open ws://HOST:PORT in Foxglove")
+    s.add_argument("--loop", action="store_true", help="start over at the end")
     r = logs.add_parser("recover", help="rewrite a truncated log into a valid one")
     r.add_argument("file")
     r.add_argument("-o", "--out", metavar="OUT", help="default: FILE, .mcap -> .recovered.mcap")
@@ -70,6 +80,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
             raise ConfigError(str(exc)) from None
         console.print(f"wrote {out} ({rows:,} rows)")
         return 0
+    if args.log_command == "serve":
+        return _serve(path, args)
     if args.log_command == "recover":
         from swarm.logs.recover import recover
         try:
@@ -84,3 +96,18 @@ def run(args: argparse.Namespace, console: Console) -> int:
     from swarm.logs.tui import LogViewer
     LogViewer(path).run()
     return 0
+
+
+def _serve(path: Path, args: argparse.Namespace) -> int:
+    from swarm.logs.serve import serve_log
+    from swarm.run.options import check_port_free
+
+    if not (args.rate > 0 and math.isfinite(args.rate)):
+        raise ConfigError(f"--rate: must be a number > 0 (got {args.rate})")
+    if not 0 < args.port < 65536:
+        raise ConfigError(f"--port: want 1..65535 (got {args.port})")
+    check_port_free(args.host, args.port, "--port")
+    try:
+        return serve_log(path, args.rate, args.host, args.port, args.loop)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None

@@ -7,10 +7,12 @@ import argparse
 from rich.console import Console
 
 from swarm.nodes.main import ROLES, NodeOptions, run_node
+from swarm.run.options import parse_foxglove
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    p = sub.add_parser("node", help="run one role (world, planner, leader, follower, recorder)")
+    p = sub.add_parser("node", help="run one role (world, planner, leader, follower, "
+                                    "recorder, viewer)")
     p.add_argument("role", choices=ROLES)
     p.add_argument("config")
     p.add_argument("--run", required=True, help="run id: the key prefix swarm/<run>/")
@@ -26,13 +28,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--out", help="recorder: the MCAP file to write")
     p.add_argument("--hold-open", type=float, default=0.0, metavar="S",
                    help="world: do not end the run before this simulated time (joins)")
+    p.add_argument("--foxglove", metavar="[HOST:]PORT", default="127.0.0.1:8765",
+                   help="viewer: where to serve Foxglove's WebSocket protocol")
     p.add_argument("--with-parent", action="store_true",
                    help="exit when the launching process dies")
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
+    host, port = parse_foxglove(args.foxglove)
     return run_node(NodeOptions(
         args.role, args.config, args.run, robot=args.robot or "",
         connect=tuple(args.connect), listen=tuple(args.listen), mode=args.mode,
         seed=args.seed, rate=args.rate, expect=tuple(args.expect),
-        hold_open_s=args.hold_open, out=args.out, with_parent=args.with_parent))
+        hold_open_s=args.hold_open, out=args.out, with_parent=args.with_parent,
+        foxglove_host=host, foxglove_port=port))

@@ -11,6 +11,8 @@ from swarm.run.options import (
     UpOptions,
     check_exposure,
     check_out_dir,
+    check_port_free,
+    parse_foxglove,
     parse_hold_open,
     parse_rate,
     parse_restart,
@@ -44,6 +46,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--restart", default="no", metavar="POLICY",
                    help="'on-failure': restart a controller or the planner that dies "
                         "(3 times at most)")
+    p.add_argument("--foxglove", nargs="?", const="8765", metavar="[HOST:]PORT",
+                   help="serve the run live to Foxglove (WebSocket, default 127.0.0.1:8765): "
+                        "open ws://HOST:PORT in Foxglove's 'Open connection'")
     add_fault_flags(p)
 
 
@@ -62,12 +67,15 @@ def options(args: argparse.Namespace) -> UpOptions:
                      record=not args.no_record,
                      hold_open_s=parse_hold_open(args.wait_for_joins),
                      restart=parse_restart(args.restart), force=args.force,
-                     secure=args.secure, insecure=args.insecure)
+                     secure=args.secure, insecure=args.insecure,
+                     foxglove=None if args.foxglove is None else parse_foxglove(args.foxglove))
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
     opts = options(args)
     check_exposure(opts.listen, opts.secure, opts.insecure)
+    if opts.foxglove is not None:
+        check_port_free(*opts.foxglove)
     cfg = with_fault_overrides(load_config(opts.config_path), latency=args.latency,
                                jitter=args.jitter, dropout=args.dropout, seed=args.seed)
     out_dir = resolve_run_dir(opts.out, cfg.name)
@@ -76,6 +84,6 @@ def run(args: argparse.Namespace, console: Console) -> int:
                      new_run_id(cfg.name), "in-process" if opts.in_process else "distributed")
     if opts.in_process:
         from swarm.run.up_inprocess import up_in_process
-        return up_in_process(ctx, opts.record, console)
+        return up_in_process(ctx, opts.record, console, opts.foxglove, opts.rate)
     from swarm.run.distributed import up_distributed
     return up_distributed(ctx, opts, console)

@@ -241,6 +241,13 @@ class Node:
         self._declared.append(sub)
         return sub
 
+    def ring(self, key: str, capacity: int) -> Any:
+        """A subscriber whose ring channel keeps the newest ``capacity`` samples (older
+        ones are overwritten, never waited for); the caller polls it (undeclared on close)."""
+        sub = self.session.declare_subscriber(key, zenoh.handlers.RingChannel(capacity))
+        self._declared.append(sub)
+        return sub
+
     def announce(self) -> None:
         """Declare this node's liveliness token ``alive/<role>/<robot>``."""
         self._declared.append(

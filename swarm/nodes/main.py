@@ -19,7 +19,8 @@ from swarm.files import write_json_atomic
 from swarm.model.scenario import Scenario
 from swarm.nodes.base import Node, NodeStopped, block_signals, exit_with_parent
 
-ROLES = ("world", "planner", "leader", "follower", "recorder")
+#: Every role; world waits for none of "viewer" (it declares no token).
+ROLES = ("world", "planner", "leader", "follower", "recorder", "viewer")
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,8 @@ class NodeOptions:
     outcome (its ``done`` payload, JSON) before it announces it, so the launcher
     takes it from world and not from the bus; ``rejected_file``: where the node
     writes its final count of refused payloads per key kind (JSON) when it ends;
-    ``with_parent``: exit when the launcher dies.
+    ``with_parent``: exit when the launcher dies; ``foxglove_host``/``foxglove_port``:
+    where the viewer serves Foxglove's WebSocket protocol.
     """
 
     role: str
@@ -51,6 +53,8 @@ class NodeOptions:
     outcome: str | None = None
     rejected_file: str | None = None
     with_parent: bool = False
+    foxglove_host: str = "127.0.0.1"
+    foxglove_port: int = 8765
 
     @property
     def robot_id(self) -> str:
@@ -136,6 +140,10 @@ def _run_role(node: Node, opts: NodeOptions, cfg: Config, sc: Scenario, seed: in
     elif opts.role == "follower":
         from swarm.nodes.controller import run_follower
         run_follower(node, sc, seed, hangs=_hangs(cfg, opts.robot_id))
+    elif opts.role == "viewer":
+        from swarm.nodes.viewer import run_viewer
+        run_viewer(node, Path(opts.config).read_text(encoding="utf-8"), opts.foxglove_host,
+                   opts.foxglove_port)
     else:
         from swarm.nodes.recorder import run_recorder
         out = Path(opts.out or "run.mcap")

@@ -38,7 +38,7 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
         write_run_metadata(writer, node.keys.run, config_path, seed, config_text)
         recording = Recording(writer, config_text)
         sub = node.channel(node.keys.all)
-        world = _watch_world(node)
+        world = world_gone(node)
         node.announce()
         done_at: float | None = None
         quiet_since = time.monotonic()
@@ -67,7 +67,7 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
         writer.finish()
 
 
-def _watch_world(node: Node) -> threading.Event:
+def world_gone(node: Node) -> threading.Event:
     """Set once world's liveliness token, seen before, is gone."""
     gone, seen = threading.Event(), threading.Event()
 

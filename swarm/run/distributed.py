@@ -40,8 +40,8 @@ from swarm.run.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Swarm
 #: Restarts a child may get under --restart on-failure.
 MAX_RESTARTS = 3
 #: Children that are never restarted: world owns the truth; a new recorder would
-#: start a new file.
-NOT_RESTARTED = ("world", "recorder")
+#: start a new file; a viewer that failed (its port taken) would fail again.
+NOT_RESTARTED = ("world", "recorder", "viewer")
 #: How often the live view is redrawn (s).
 REDRAW_S = 0.25
 
@@ -220,7 +220,10 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     wall0 = time.monotonic()
     try:
         sc = ctx.scenario
-        swarm.start_all(["leader", *sc.follower_ids, *sc.scheduled_join_ids], opts.record)
+        swarm.start_all(["leader", *sc.follower_ids, *sc.scheduled_join_ids], opts.record,
+                        opts.foxglove)
+        if opts.foxglove is not None:
+            console.print(f"swarm: Foxglove: open ws://{opts.foxglove[0]}:{opts.foxglove[1]}")
         launcher.write_pids()
         done = launcher.pump(console)
         swarm.wait_all(EXIT_GRACE_S)

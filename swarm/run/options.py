@@ -18,7 +18,8 @@ class UpOptions:
     ``connect``: an existing router instead of the embedded one, which listens
     on ``listen`` (default: a free port on 127.0.0.1); ``hold_open_s``: the run
     does not end before this simulated time (for joins); ``restart``: restart a
-    controller or the planner that dies (at most MAX_RESTARTS times each).
+    controller or the planner that dies (at most MAX_RESTARTS times each);
+    ``foxglove``: (host, port) of a Foxglove WebSocket server fed live from the run.
     """
 
     config_path: str
@@ -33,6 +34,7 @@ class UpOptions:
     force: bool = False
     secure: bool = False
     insecure: bool = False
+    foxglove: tuple[str, int] | None = None
 
 
 def parse_rate(text: str) -> float | None:
@@ -98,3 +100,33 @@ def parse_hold_open(value: float) -> float:
     if not value >= 0:
         raise ConfigError(f"--wait-for-joins: must be >= 0 (got {value})")
     return value
+
+
+def parse_foxglove(text: str) -> tuple[str, int]:
+    """``--foxglove [HOST:]PORT``: (host, port); the host defaults to 127.0.0.1."""
+    host, _, port_text = text.rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    try:
+        port = int(port_text)
+    except ValueError:
+        port = -1
+    if not 0 < port < 65536:
+        raise ConfigError(f"--foxglove: want [HOST:]PORT with a port 1..65535 (got {text!r})")
+    return host or "127.0.0.1", port
+
+
+def check_port_free(host: str, port: int, flag: str = "--foxglove") -> None:
+    """Refuse before anything starts when ``host:port`` cannot be listened on."""
+    import socket
+
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except OSError as exc:
+        raise ConfigError(f"{flag}: {host}: {exc}") from None
+    family, _, _, _, address = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(address)
+        except OSError as exc:
+            raise ConfigError(f"{flag}: cannot listen on {host}:{port}: {exc.strerror}") from None

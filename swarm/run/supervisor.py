@@ -124,12 +124,17 @@ class Swarm:
         """Start node ``name`` again with the options it had."""
         return self.spawn(name, self.options[name])
 
-    def start_all(self, controllers: list[str], record: bool) -> None:
-        """Recorder (if ``record``), planner, world, then every controller."""
+    def start_all(self, controllers: list[str], record: bool,
+                  viewer: tuple[str, int] | None = None) -> None:
+        """Recorder (if ``record``), the viewer (if ``viewer``: its Foxglove host and
+        port; world does not wait for it), planner, world, then every controller."""
         expect = [f"{'leader' if r == 'leader' else 'follower'}/{r}" for r in controllers]
         if record:
             expect.append("recorder/recorder")
             self.spawn("recorder", self.node("recorder", out=str(self.out_dir / "run.mcap")))
+        if viewer is not None:
+            self.spawn("viewer", self.node("viewer", foxglove_host=viewer[0],
+                                           foxglove_port=viewer[1]))
         self.spawn("planner", self.node("planner"))
         self.spawn("world", self.node("world", expect=tuple(expect), rate=self.rate,
                                       hold_open_s=self.hold_open_s,

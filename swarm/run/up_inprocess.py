@@ -1,7 +1,14 @@
-"""``swarm up CONFIG --in-process``: every role in this process, the same files."""
+"""``swarm up CONFIG --in-process``: every role in this process, the same files.
+
+With ``--foxglove`` the run's sink also feeds a Foxglove WebSocket server in this
+process (the Foxglove messages the log gets, converted once, plus the errors),
+and ``--rate`` paces the run after each tick, so that there is something to watch;
+without it the in-process run ignores ``--rate``.
+"""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 from rich.console import Console
@@ -9,20 +16,38 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from swarm.config import config_toml
 from swarm.files import write_text_atomic
+from swarm.logs.live import FoxgloveServer, LiveFeed
+from swarm.logs.mirror import FoxgloveMirror
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.model.world import World
-from swarm.run.inprocess import RunOutcome, run_in_process
+from swarm.run.inprocess import RunOutcome, Sink, run_in_process
 from swarm.run.outputs import RunContext, finish_run
 
 #: Progress is redrawn every this many ticks.
 PROGRESS_EVERY = 50
 
 
-def up_in_process(ctx: RunContext, record: bool, console: Console) -> int:
+def up_in_process(ctx: RunContext, record: bool, console: Console,
+                  foxglove: tuple[str, int] | None = None, rate: float | None = None) -> int:
     """Run the scenario here, writing ``config.toml``, ``run.mcap`` (unless not
-    ``record``) and ``result.json``; the exit code."""
+    ``record``) and ``result.json``, serving it live on ``foxglove`` (host, port) if
+    given; the exit code."""
     config_text = config_toml(ctx.cfg)
     write_text_atomic(ctx.out_dir / "config.toml", config_text)
+    if foxglove is None:
+        return _up(ctx, record, console, config_text, None, None)
+    server = FoxgloveServer(*foxglove, name=f"swarm {ctx.run_id}")
+    console.print(f"swarm: Foxglove: open {server.url}")
+    try:
+        return _up(ctx, record, console, config_text, server, rate)
+    finally:
+        server.close()
+
+
+def _up(ctx: RunContext, record: bool, console: Console, config_text: str,
+        server: FoxgloveServer | None, rate: float | None) -> int:
+    pace = _pacer(rate)
+    live = None if server is None else LiveFeed(FoxgloveMirror.from_text(config_text), server)
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("sim {task.fields[t]:.1f} s"), TimeElapsedColumn(),
                   console=console, transient=True) as progress:
@@ -32,19 +57,40 @@ def up_in_process(ctx: RunContext, record: bool, console: Console) -> int:
         def show(world: World) -> None:
             if world.tick % PROGRESS_EVERY == 0:
                 progress.update(task, completed=world.time, t=world.time)
+            pace(world.time)
 
-        outcome = _run_recorded(ctx, config_text, show) if record else \
-            run_in_process(ctx.scenario, ctx.seed, progress=show, keep_trajectory=False)
+        if record:
+            outcome = _run_recorded(ctx, config_text, show, live)
+        else:
+            outcome = run_in_process(ctx.scenario, ctx.seed, progress=show,
+                                     keep_trajectory=False,
+                                     sink=None if live is None else _feeder(live))
     extra = {"path": [list(p) for p in outcome.path], "mcap": "run.mcap" if record else None}
     return finish_run(ctx, outcome.done, outcome.wall_time_s, outcome.events, extra, console)
 
 
-def _run_recorded(ctx: RunContext, config_text: str, show: Callable[[World], None]
-                  ) -> RunOutcome:
+def _pacer(rate: float | None) -> Callable[[float], None]:
+    """Sleeps so that simulated time runs at ``rate`` x wall time (None: no pacing)."""
+    wall0 = time.monotonic()
+
+    def pace(sim_t: float) -> None:
+        if rate is not None:
+            ahead = wall0 + sim_t / rate - time.monotonic()
+            if ahead > 0:
+                time.sleep(ahead)
+    return pace
+
+
+def _feeder(live: LiveFeed) -> Sink:
+    return lambda leaf, _t, data: live.feed(leaf.split("/"), data)
+
+
+def _run_recorded(ctx: RunContext, config_text: str, show: Callable[[World], None],
+                  live: LiveFeed | None) -> RunOutcome:
     log = RunLogWriter(ctx.out_dir / "run.mcap")
     try:
         write_run_metadata(log, ctx.run_id, ctx.config_path, ctx.seed, config_text)
-        recording = Recording(log, config_text)
+        recording = Recording(log, config_text, live=None if live is None else live.send)
         prefix = f"swarm/{ctx.run_id}/"
         return run_in_process(
             ctx.scenario, ctx.seed, progress=show, keep_trajectory=False,
