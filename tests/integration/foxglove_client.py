@@ -13,8 +13,10 @@ UTF-8).
 from __future__ import annotations
 
 import json
+import socket
 import struct
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -43,19 +45,29 @@ class FoxgloveClient:
     channels: dict[int, dict[str, Any]] = field(default_factory=dict)  # id -> advertised
     subscribed: dict[int, int] = field(default_factory=dict)  # subscription id -> channel id
     messages: list[Received] = field(default_factory=list)
+    counts: Counter[str] = field(default_factory=Counter)  # messages per topic
     other_binary: list[bytes] = field(default_factory=list)
 
     @classmethod
     def connect(cls, port: int, timeout_s: float = 30.0, max_queue: int | None = 64,
-                alive: Callable[[], bool] = lambda: True) -> FoxgloveClient:
-        """Connect once the server listens (retrying until ``timeout_s``)."""
+                alive: Callable[[], bool] = lambda: True,
+                rcvbuf: int | None = None) -> FoxgloveClient:
+        """Connect once the server listens (retrying until ``timeout_s``, or until
+        ``alive()`` is false); ``rcvbuf``: the socket's receive buffer (bytes)."""
         deadline = time.monotonic() + timeout_s
         while True:
+            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
             try:
-                ws = connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS,
+                if rcvbuf is not None:
+                    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
+                sock.settimeout(5)
+                sock.connect(("127.0.0.1", port))
+                ws = connect(f"ws://127.0.0.1:{port}", sock=sock, subprotocols=SUBPROTOCOLS,
                              max_queue=max_queue, open_timeout=5, close_timeout=1)
-                return cls(ws)
+                # a connection that outlives a `with` block; close() ends it
+                return cls(ws.__enter__())
             except (OSError, InvalidStatus, TimeoutError):
+                sock.close()
                 if time.monotonic() > deadline or not alive():
                     raise
                 time.sleep(0.2)
@@ -97,6 +109,7 @@ class FoxgloveClient:
         sub_id, log_time = struct.unpack_from("<IQ", frame, 1)
         topic = self.channels[self.subscribed[sub_id]]["topic"]
         self.messages.append(Received(topic, log_time, frame[13:]))
+        self.counts[topic] += 1
 
     def subscribe(self, topics: list[str]) -> None:
         ids = self.topics()
