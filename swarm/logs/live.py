@@ -165,14 +165,18 @@ class FoxgloveServer:
 class LiveFeed:
     """Bus messages of a run (already validated) into a :class:`FoxgloveServer`.
 
-    While no client is subscribed, a pose or clock is converted only the first time
-    its topic appears (so that its channels are advertised); events always are (a
-    ``join`` changes the formation).
+    A clock gives the scene (every ``scene_every`` ticks), the errors and, with
+    ``poses_from_clock``, every robot's pose too (then the ``pose/*`` messages are
+    not needed). While no client is subscribed, a clock or pose is converted only
+    the first time its key appears (so that its channels are advertised); events
+    always are (a ``join`` changes the formation).
     """
 
-    def __init__(self, mirror: FoxgloveMirror, server: FoxgloveServer) -> None:
+    def __init__(self, mirror: FoxgloveMirror, server: FoxgloveServer,
+                 poses_from_clock: bool = False) -> None:
         self.mirror = mirror
         self.server = server
+        self.poses_from_clock = poses_from_clock
         self._seen: set[str] = set()
         self.fed = 0
         self.skipped = 0
@@ -188,8 +192,10 @@ class LiveFeed:
         except CodecError:
             return
         t = float(msg.get("t", 0.0))
-        self.send(round(t * 1e9), self.mirror.convert(leaf, t, msg)
-                  + self.mirror.errors(leaf, t, msg))
+        out = self.mirror.convert(leaf, t, msg) + self.mirror.errors(leaf, t, msg)
+        if self.poses_from_clock and list(leaf) == ["clock"]:
+            out = self.mirror.poses_of_clock(t, msg) + out
+        self.send(round(t * 1e9), out)
         self.fed += 1
 
     def send(self, log_time_ns: int, messages: Sequence[Fox]) -> None:

@@ -85,6 +85,17 @@ class FoxgloveMirror:
             return [("/foxglove/log", "foxglove.Log", fg.dumps(fg.log(t, level, text[:2000])))]
         return []
 
+    def poses_of_clock(self, t: float, msg: dict[str, Any]) -> list[Fox]:
+        """From a clock: every robot's ``/foxglove/pose/<robot>``, the bytes its
+        ``pose/<robot>`` message of the same tick gives (world puts the same pose in
+        both), for a reader that takes one message a tick instead of N + 1."""
+        try:
+            return [fox for r, p in msg["poses"].items()
+                    for fox in self._convert(["pose", r], t,
+                                             {"x": p[0], "y": p[1], "theta": p[2]})]
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError):
+            return []
+
     def errors(self, leaf: Sequence[str], t: float, msg: dict[str, Any]) -> list[Fox]:
         """From a clock: every robot's (distance m, angle rad) error, one message per
         robot on ``/swarm/errors/<robot>`` (a non-finite value is left out: JSON has none)."""

@@ -2,20 +2,25 @@
 
 The viewer is never on the lockstep's path. It declares no liveliness token, so
 world neither waits for it nor reports it leaving, and nothing in the run
-changes when it is there, slow or gone. It reads ``clock``, ``pose/*``,
-``path/*`` and ``event/*`` (not the commands) from zenoh **ring** channels
-polled in its own loop: zenoh's receiving thread only stores a sample, and when
-the loop falls behind the oldest samples are overwritten, so a slow viewer
-loses frames instead of holding up its session and, through the router's
-blocking congestion control, the publishers. It runs at a lower CPU priority
-than the recorder. Every payload passes its key kind's decoder before it is
-shown; the conversion is the recorder's (:class:`~swarm.logs.mirror.FoxgloveMirror`).
-At the end it prints what it served and how many ticks it skipped.
+changes when it is there, slow or gone. It reads ``clock`` (which carries every
+robot's pose: the router forwards one message a tick to it, not N + 1),
+``path/*`` and ``event/*`` from zenoh **ring** channels polled in its own loop:
+zenoh's receiving thread only stores a sample, and when the loop falls behind
+the oldest samples are overwritten, so a slow viewer loses frames instead of
+holding up its session and, through the router's blocking congestion control,
+the publishers. It runs at a lower CPU priority than the recorder. Every payload
+passes its key kind's decoder before it is shown; the conversion is the
+recorder's (:class:`~swarm.logs.mirror.FoxgloveMirror`; a robot's pose from the
+clock gives the same bytes as from its ``pose/<robot>``). A clock is shown at
+most MAX_HZ times a second (wall time), the others only counted, which keeps a
+view of a ``--rate max`` run cheap. At the end it prints what it read, left out
+and served, how many ticks the ring lost, and its CPU time.
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import sys
 import time
@@ -30,8 +35,11 @@ from swarm.nodes.recorder import QUIET_S, WORLD_GONE_S, world_gone
 #: Niceness increment of the viewer process (the recorder's is 5).
 NICE = 10
 #: Ring capacity per subscription (samples): a few seconds of a 20 Hz run.
-RING = {"event": 256, "path": 16, "pose": 1024, "clock": 128}
-_IDLE_S = 0.005
+RING = {"event": 256, "path": 16, "clock": 128}
+#: A clock is shown at most this often (wall time): Foxglove draws at about the
+#: display's rate, and at --rate max a run ticks at 300-1000 Hz.
+MAX_HZ = 60.0
+_IDLE_S = 0.01
 
 
 def run_viewer(node: Node, config_text: str, host: str, port: int) -> None:
@@ -44,7 +52,7 @@ def run_viewer(node: Node, config_text: str, host: str, port: int) -> None:
     except RuntimeError as exc:
         raise NodeStopped(f"cannot serve Foxglove on {host}:{port}: {exc}") from None
     print(f"swarm viewer: serving {node.keys.run} on {server.url}", file=sys.stderr, flush=True)
-    feed = LiveFeed(mirror, server)
+    feed = LiveFeed(mirror, server, poses_from_clock=True)
     stats = _Stats()
     try:
         _loop(node, feed, stats)
@@ -59,6 +67,18 @@ class _Stats:
         self.clocks = 0
         self.first_tick: int | None = None
         self.last_tick = -1
+        self.capped = 0
+        self.shown_at: dict[str, float] = {}
+
+    def due(self, key: str) -> bool:
+        """Whether ``key`` may be shown now (at most MAX_HZ per key, wall time); if so,
+        it counts as shown."""
+        now = time.monotonic()
+        if now - self.shown_at.get(key, -math.inf) < 1.0 / MAX_HZ:
+            self.capped += 1
+            return False
+        self.shown_at[key] = now
+        return True
 
     def clock(self, tick: int) -> None:
         self.clocks += 1
@@ -68,18 +88,20 @@ class _Stats:
 
     def report(self, feed: LiveFeed) -> str:
         span = 0 if self.first_tick is None else self.last_tick - self.first_tick + 1
-        return (f"{self.received} messages read, {feed.fed} shown "
+        cpu = os.times()
+        return (f"{self.received} messages read, {self.capped} left out (over "
+                f"{MAX_HZ:g} Hz), {feed.fed} shown "
                 f"({feed.server.sent} Foxglove messages), {feed.skipped} not converted "
                 f"(no client subscribed); {self.clocks} of {span} ticks' clocks read "
-                f"({span - self.clocks} lost to a full ring)")
+                f"({span - self.clocks} lost to a full ring); "
+                f"CPU {cpu.user + cpu.system:.2f} s")
 
 
 def _subscribe(node: Node) -> list[tuple[str, Any]]:
     """Ring-channel subscribers, in the order the loop drains them (events first: a
     join changes the formation)."""
     keys = node.keys
-    wanted = [("event", keys.event("*")), ("path", keys.path("*")), ("pose", keys.pose("*")),
-              ("clock", keys.clock)]
+    wanted = [("event", keys.event("*")), ("path", keys.path("*")), ("clock", keys.clock)]
     return [(kind, node.ring(key, RING[kind])) for kind, key in wanted]
 
 
@@ -95,9 +117,11 @@ def _loop(node: Node, feed: LiveFeed, stats: _Stats) -> None:
         for kind, sub in subs:
             while (sample := sub.try_recv()) is not None:
                 got += 1
-                if _show(node, feed, stats, str(sample.key_expr), sample.payload.to_bytes()) \
-                        and kind == "event" and done_at is None \
-                        and str(sample.key_expr).endswith("/event/done"):
+                stats.received += 1
+                key = str(sample.key_expr)
+                shown = kind != "clock" or stats.due(key)
+                if _show(node, feed, stats, key, sample.payload.to_bytes(), shown) \
+                        and done_at is None and kind == "event" and key.endswith("/event/done"):
                     done_at = time.monotonic()
         now = time.monotonic()
         if got:
@@ -110,9 +134,9 @@ def _loop(node: Node, feed: LiveFeed, stats: _Stats) -> None:
         time.sleep(_IDLE_S)
 
 
-def _show(node: Node, feed: LiveFeed, stats: _Stats, key: str, data: bytes) -> bool:
-    """Validate one payload and serve it; whether it was valid."""
-    stats.received += 1
+def _show(node: Node, feed: LiveFeed, stats: _Stats, key: str, data: bytes,
+          shown: bool) -> bool:
+    """Validate one payload and serve it if ``shown``; whether it was valid."""
     leaf = node.keys.leaf(key)
     try:
         decoded = decode_for_key(leaf, data)
@@ -121,6 +145,6 @@ def _show(node: Node, feed: LiveFeed, stats: _Stats, key: str, data: bytes) -> b
         return False
     if isinstance(decoded, ClockMsg):
         stats.clock(decoded.tick)
-    feed.feed(leaf, data)
+    if shown:
+        feed.feed(leaf, data)
     return True
-
