@@ -5,14 +5,16 @@ Foxglove's SDK (``foxglove-sdk``) runs the server on its own threads; each
 other sink. A channel is created (and advertised to the clients) on its first
 message, with the JSON schema of :mod:`swarm.logs.foxglove`.
 
-What the SDK does that we rely on (0.30): ``Channel.log`` never waits for a
-client; each client has a queue of ``message_backlog_size`` messages, and when a
-client does not read, the oldest message of its queue is dropped (a client
-whose control queue fills, e.g. with time updates, is disconnected). So a slow
-or stalled viewer costs the feeding process the JSON and a copy, never a wait.
-The server speaks the WebSocket subprotocol ``foxglove.sdk.v1`` (the wire
-format of ``foxglove.websocket.v1`` under a new name); a client that offers only
-the old name gets HTTP 400.
+What the SDK does that we rely on (0.30, its ``start_server`` docs): ``Channel.log``
+never waits for a client; each client has a queue of ``message_backlog_size``
+(1024) messages, and when a client does not read, the oldest data message of its
+queue is dropped; a client whose control queue fills is disconnected (we send it
+the time at most 30 times a second). So a slow or stalled viewer costs the
+feeding process the JSON and a copy, never a wait
+(``tests/integration/test_foxglove_live.py`` stalls one). The server speaks the
+WebSocket subprotocol ``foxglove.sdk.v1`` (the wire format of
+``foxglove.websocket.v1`` under a new name); a client that offers only the old
+name gets HTTP 400.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ import threading
 import time
 from collections.abc import Sequence
 from typing import Any
+
+import foxglove
+from foxglove.websocket import Capability, ServerListener
 
 from swarm.bus.codec import CodecError, decode
 from swarm.logs import foxglove as fg
@@ -35,7 +40,7 @@ DEFAULT_PORT = 8765
 TIME_EVERY_S = 1 / 30
 
 
-class _Listener:
+class _Listener(ServerListener):
     """Counts the clients' subscriptions; hands playback requests to ``on_playback``."""
 
     def __init__(self, on_playback: Any = None) -> None:
@@ -76,10 +81,6 @@ class FoxgloveServer:
     def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
                  name: str = "swarm", playback_range_ns: tuple[int, int] | None = None,
                  on_playback: Any = None) -> None:
-        import foxglove
-        from foxglove.websocket import Capability
-
-        self._fg = foxglove
         self._context = foxglove.Context()
         self.listener = _Listener(on_playback)
         caps = [Capability.Time]
@@ -150,7 +151,7 @@ class FoxgloveServer:
                 self._channels[topic].log(data, log_time=log_time_ns)
 
     def _channel(self, topic: str, schema: str, schema_data: bytes, encoding: str) -> Any:
-        channel = self._fg.Channel(topic, schema=self._fg.Schema(
+        channel = foxglove.Channel(topic, schema=foxglove.Schema(
             name=schema, encoding="jsonschema", data=schema_data),
             message_encoding=encoding, context=self._context)
         self._channels[topic] = channel
