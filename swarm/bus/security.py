@@ -69,7 +69,7 @@ ROUTER = "router"
 CA_FILE = "ca.pem"
 #: Roles an identity can have in :func:`router_config` (a joiner is a follower that
 #: may also ask for world's snapshot and a spawn).
-ROLES = ("world", "planner", "recorder", "leader", "follower", "joiner")
+ROLES = ("world", "planner", "recorder", "leader", "follower", "joiner", "viewer")
 #: Certificates are valid this long by default (days): longer than any run or sweep;
 #: the CA is thrown away with its run anyway.
 DAYS = 7
@@ -334,6 +334,11 @@ def _own_grants(role: str, name: str, keys: Keys) -> Grants:
                 ("ingress", "liveliness_token"): [keys.alive("recorder", name)],
                 **_watch_world(keys),
                 ("egress", "put"): [keys.all]}
+    if role == "viewer":  # watches, never speaks: what a Foxglove bridge needs
+        return {("ingress", "put"): [keys.rejected(name)],
+                ("ingress", "declare_subscriber"): [keys.clock, keys.path("*"),
+                                                    keys.event("*")],
+                ("egress", "put"): [keys.clock, keys.path("*"), keys.event("*")]}
     if role in ("leader", "follower", "joiner"):
         return _controller_grants("leader" if role == "leader" else "follower", name, keys,
                                   joiner=role == "joiner")

@@ -40,7 +40,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if out.exists() and any(out.iterdir()):
         raise ConfigError(f"{out}: not empty; identities are made once per run")
     sc = to_scenario(load_config(args.config))
-    roles = {"world": "world", "planner": "planner", "recorder": "recorder",
+    roles = {"world": "world", "planner": "planner", "recorder": "recorder", "viewer": "viewer",
              "leader": "leader", **dict.fromkeys([*sc.follower_ids, *sc.scheduled_join_ids],
                                                  "follower")}
     roles |= dict.fromkeys([f"j{n}" for n in range(1, 100) if f"j{n}" not in roles]

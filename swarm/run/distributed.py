@@ -42,8 +42,8 @@ from swarm.run.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Swarm
 #: Restarts a child may get under --restart on-failure.
 MAX_RESTARTS = 3
 #: Children that are never restarted: world owns the truth; a new recorder would
-#: start a new file.
-NOT_RESTARTED = ("world", "recorder")
+#: start a new file; a viewer that failed (its port taken) would fail again.
+NOT_RESTARTED = ("world", "recorder", "viewer")
 #: Spare identities a --secure run makes for followers that join by hand (j1, j2, ...).
 JOINERS = 8
 #: How often the live view is redrawn (s).
@@ -78,7 +78,8 @@ def prepare_secrets(ctx: RunContext, endpoint: str, force: bool) -> Path:
     controllers = {"leader": "leader", **{f: "follower" for f in
                                           [*sc.follower_ids, *sc.scheduled_join_ids]}}
     spare = [f"j{n}" for n in range(1, 100) if f"j{n}" not in controllers][:JOINERS]
-    roles = {"world": "world", "planner": "planner", "recorder": "recorder", **controllers,
+    roles = {"world": "world", "planner": "planner", "recorder": "recorder",
+             "viewer": "viewer", **controllers,
              **dict.fromkeys(spare, "joiner")}
     secrets = ctx.out_dir / "secrets"
     if force and secrets.exists():
@@ -249,7 +250,10 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     wall0 = time.monotonic()
     try:
         sc = ctx.scenario
-        swarm.start_all(["leader", *sc.follower_ids, *sc.scheduled_join_ids], opts.record)
+        swarm.start_all(["leader", *sc.follower_ids, *sc.scheduled_join_ids], opts.record,
+                        opts.foxglove)
+        if opts.foxglove is not None:
+            console.print(f"swarm: Foxglove: open ws://{opts.foxglove[0]}:{opts.foxglove[1]}")
         launcher.write_pids()
         done = launcher.pump(console)
         swarm.wait_all(EXIT_GRACE_S)
