@@ -26,6 +26,7 @@ class RunSeries:
     poses: dict[str, list[tuple[float, float, float, float]]] = field(default_factory=dict)
     errors: dict[str, list[tuple[float, float, float]]] = field(default_factory=dict)
     path: list[list[float]] = field(default_factory=list)
+    settling_s: dict[str, float | None] = field(default_factory=dict)  # from world's metrics
 
 
 def load_series(log: RunLog) -> tuple[Config, RunSeries]:
@@ -46,6 +47,10 @@ def load_series(log: RunLog) -> tuple[Config, RunSeries]:
     path = log.last("path/leader")
     if path is not None:
         series.path = path.msg["points"]
+    done = log.last("event/done")
+    metrics = (done.msg.get("metrics") or {}) if done is not None else {}
+    series.settling_s = {r: m.get("settling_time_s")
+                         for r, m in (metrics.get("robots") or {}).items()}
     return cfg, series
 
 
@@ -91,6 +96,10 @@ def plot_run(path: str | Path, out: str | Path | None = None) -> tuple[Path, lis
                    else ([], [], []))
         ax_d.plot(t, d, color=colour, lw=1.3, label=robot)
         ax_a.plot(t, a, color=colour, lw=1.3, label=robot)
+        settled = series.settling_s.get(robot)
+        if settled is not None:  # from here on within the band: dashed, its colour
+            for ax in (ax_d, ax_a):
+                ax.axvline(settled, color=colour, ls="--", lw=0.9)
         drawn.append(robot)
     gx, gy, gth = cfg.leader.goal
     ax_map.annotate("", xy=(gx + 0.7 * math.cos(gth), gy + 0.7 * math.sin(gth)),
@@ -111,7 +120,7 @@ def plot_run(path: str | Path, out: str | Path | None = None) -> tuple[Path, lis
         ax.set_ylabel(what)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    ax_d.set_title("distance errors (dotted: the paper's 0.1)")
+    ax_d.set_title("distance errors (dotted: the paper's 0.1; dashed: settled)")
     ax_a.set_title("angle errors")
     fig.tight_layout()
     fig.savefig(out, dpi=110)

@@ -117,6 +117,17 @@ def test_plot_draws_every_robot(name, logs, tmp_path):
     assert robots == expected
 
 
+def test_plot_marks_each_robots_settling_time(logs):
+    from swarm.logs.plot import load_series
+
+    with RunLog(logs["exp4"] / "run.mcap") as log:
+        _cfg, series = load_series(log)
+    result = load_result(logs["exp4"])
+    assert series.settling_s == {r["id"]: r["settling_time_s"] for r in result["robots"]}
+    assert all(v is not None and 0 < v < result["sim_time_s"]
+               for v in series.settling_s.values())
+
+
 def test_bad_log_file_is_one_line(tmp_path):
     bad = tmp_path / "x.mcap"
     bad.write_text("hello")
