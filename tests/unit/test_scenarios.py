@@ -1,0 +1,44 @@
+"""Generated scale scenarios: valid configs of any size, and the shipped ones are theirs."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import pytest
+
+from swarm.cli import main
+from swarm.config import parse_config, to_scenario
+from swarm.run.scenarios import START_GAP_M, grid_scenario, grid_slots
+from tests.conftest import CONFIGS
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 17, 64, 256])
+def test_a_grid_of_any_size_is_a_valid_config(n):
+    doc = grid_scenario(n)
+    cfg = parse_config(doc, f"grid{n}")
+    sc = to_scenario(cfg)
+    assert len(sc.followers) == n and cfg.name == f"swarm{n}"
+    starts = [f.start[:2] for f in sc.followers] + [sc.leader_start[:2]]
+    assert min(math.dist(a, b) for i, a in enumerate(starts) for b in starts[i + 1:]) \
+        >= START_GAP_M
+    assert sorted((f.slot.d, f.slot.phi) for f in sc.followers) == \
+        sorted((round(d, 6), round(p, 6)) for d, p in grid_slots(n))
+
+
+def test_slots_keep_every_neighbour_outside_the_repulsion():
+    pts = [(-d * math.cos(p), d * math.sin(p)) for d, p in grid_slots(40)] + [(0.0, 0.0)]
+    assert min(math.dist(a, b) for i, a in enumerate(pts) for b in pts[i + 1:]) >= 1.2 - 1e-9
+
+
+def test_the_shipped_scale_configs_are_the_generators(tmp_path):
+    for n in (32, 128):
+        out = tmp_path / f"swarm{n}.toml"
+        assert main(["scenario", "grid", "--followers", str(n), "-o", str(out)]) == 0
+        shipped = tomllib.loads((CONFIGS / f"swarm{n}.toml").read_text())
+        assert tomllib.loads(out.read_text()) == shipped
+
+
+def test_a_bad_size_is_a_one_line_error(capsys):
+    assert main(["scenario", "grid", "--followers", "0", "-o", "/nonexistent/x.toml"]) == 2
+    assert "--followers: want at least 1" in capsys.readouterr().err
