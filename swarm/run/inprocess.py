@@ -102,10 +102,11 @@ class DirectIO:
         if self.keep_trajectory and len(w.poses) == len(traj.robot_ids):
             traj.poses.append(np.array([w.poses[r] for r in traj.robot_ids]))
         self.received = {}
+        seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
         for c in self.controllers:
             if c.robot not in w.poses:
                 continue
-            (v, omega), info = c.step(w.tick, t, dict(w.poses))
+            (v, omega), info = c.step(w.tick, t, seen)
             self.received[c.robot] = (v, omega)
             if sink is not None:
                 sink(f"cmd/{c.robot}", t, cmd_msg(w.tick, t, v, omega, info))

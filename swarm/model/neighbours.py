@@ -1,0 +1,103 @@
+"""Neighbour search on a uniform grid: who is near whom, without looking at all pairs.
+
+The robot–robot terms of Algorithm 1 (repulsion inside ε0) and the contact check
+(discs closer than 2r) only concern robots near each other, but a plain loop
+looks at every pair: O(N²) per tick. :class:`NeighbourGrid` buckets the robots by
+square cells of side ``cell_m`` ≥ the radius asked for, so the robots within that
+radius of a point are among the 3 × 3 cells round it.
+
+Results are returned **in the order the robots were given**, so a sum over them
+(the repulsion of eq. 20) adds the same terms in the same order as the loop over
+all robots did, and skips the same ones (those beyond ε0 add nothing there
+either): the forces are equal bit for bit, and so are the runs (a property test
+and the behaviour fixture hold it).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+from swarm.model.kinematics import Pose
+
+Cell = tuple[int, int]
+
+#: From how many robots on the grid pays (measured: tools/bench/bench_neighbours.py;
+#: at 16 followers it costs 1.6x the plain loop, at 64 it saves 1.4x). Below it the
+#: callers loop over everyone; the results are equal either way.
+GRID_FROM_ROBOTS = 40
+
+
+class NeighbourGrid:
+    """The robots of ``poses`` bucketed by cells of ``cell_m`` (m)."""
+
+    def __init__(self, poses: Mapping[str, Pose], cell_m: float) -> None:
+        self.cell_m = cell_m
+        self.ids = list(poses)
+        self.poses = [poses[r] for r in self.ids]
+        self.cells: dict[Cell, list[int]] = {}
+        for i, p in enumerate(self.poses):
+            self.cells.setdefault(self._cell(p[0], p[1]), []).append(i)
+
+    def _cell(self, x: float, y: float) -> Cell:
+        return math.floor(x / self.cell_m), math.floor(y / self.cell_m)
+
+    def near(self, x: float, y: float) -> list[int]:
+        """Indices (in the order given) of every robot within ``cell_m`` of (x, y), and
+        maybe some a little farther; never one that is closer and missing."""
+        cx, cy = self._cell(x, y)
+        found: list[int] = []
+        for i in range(cx - 1, cx + 2):
+            for j in range(cy - 1, cy + 2):
+                found += self.cells.get((i, j), ())
+        found.sort()
+        return found
+
+    def others_near(self, robot: str, x: float, y: float) -> list[Pose]:
+        """The poses of the robots but ``robot`` that :meth:`near` finds, in order."""
+        ids, poses = self.ids, self.poses
+        return [poses[i] for i in self.near(x, y) if ids[i] != robot]
+
+
+#: The grid last built, and the poses it was built from: every controller that is
+#: handed the same poses object in a tick (the in-process run) shares one grid.
+_last: tuple[object, float, NeighbourGrid] | None = None
+
+
+def grid_of(poses: Mapping[str, Pose], cell_m: float) -> NeighbourGrid:
+    """The grid of ``poses`` (built once per poses object and cell size)."""
+    global _last
+    if _last is not None and _last[0] is poses and _last[1] == cell_m:
+        return _last[2]
+    grid = NeighbourGrid(poses, cell_m)
+    _last = (poses, cell_m, grid)
+    return grid
+
+
+def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: float
+                 ) -> tuple[list[tuple[str, str]], float]:
+    """Pairs closer than ``limit_m`` (≤ ``cell_m``), in the order (a, b) with a given
+    first, and the smallest centre distance of all pairs (m; inf for < 2 robots)."""
+    ids = list(poses)
+    pts = [(poses[r][0], poses[r][1]) for r in ids]
+    cells: dict[Cell, list[int]] = {}
+    for i, (x, y) in enumerate(pts):
+        cells.setdefault((math.floor(x / cell_m), math.floor(y / cell_m)), []).append(i)
+    contact: list[tuple[str, str]] = []
+    best = math.inf
+    for (cx, cy), members in cells.items():
+        for a in members:
+            ax, ay = pts[a]
+            for i in range(cx - 1, cx + 2):
+                for j in range(cy - 1, cy + 2):
+                    for b in cells.get((i, j), ()):
+                        if b <= a:
+                            continue
+                        d = math.hypot(pts[b][0] - ax, pts[b][1] - ay)
+                        best = min(best, d)
+                        if d < limit_m:
+                            contact.append((ids[a], ids[b]))
+    if best > cell_m and len(ids) > 1:  # the closest pair may be farther apart: look
+        best = min(math.hypot(pts[b][0] - pts[a][0], pts[b][1] - pts[a][1])
+                   for a in range(len(ids)) for b in range(a + 1, len(ids)))
+    return contact, best

@@ -1,0 +1,66 @@
+"""Neighbour search equals looking at all pairs, exactly (property tests on random swarms)."""
+
+from __future__ import annotations
+
+import math
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from swarm.model.apf import ApfParams, apf_force
+from swarm.model.collision import CONTACT_CELL_M, robot_contacts_all_pairs
+from swarm.model.neighbours import NeighbourGrid, grid_of, pairs_within
+from swarm.model.obstacles import ObstacleIndex
+
+coord = st.floats(-15, 15, allow_nan=False)
+swarms = st.lists(st.tuples(coord, coord, st.floats(-3.1, 3.1)), min_size=1, max_size=80)
+PARAMS = ApfParams(0.5, 0.05, 0.6, 0.8, 0.6, 2.0, 2.0, 0.01)
+
+
+def as_poses(points):
+    return {f"r{i}": p for i, p in enumerate(points)}
+
+
+@settings(max_examples=200, deadline=None)
+@given(swarms, st.floats(0.05, 1.0))
+def test_contacts_and_min_separation_equal_all_pairs(points, radius):
+    poses = as_poses(points)
+    grid = pairs_within(poses, 2 * radius, max(2 * radius, CONTACT_CELL_M))
+    plain = robot_contacts_all_pairs(poses, radius)
+    assert sorted(grid[0]) == sorted(plain[0])
+    assert grid[1] == plain[1]
+
+
+@settings(max_examples=200, deadline=None)
+@given(swarms, st.integers(0, 79))
+def test_repulsion_from_neighbours_equals_repulsion_from_all(points, k):
+    poses = as_poses(points)
+    me_id = f"r{k % len(points)}"
+    me = poses[me_id]
+    everyone = [p for r, p in poses.items() if r != me_id]
+    near = NeighbourGrid(poses, PARAMS.eps0_robot).others_near(me_id, me[0], me[1])
+    slot = (me[0] + 1.0, me[1] - 0.5)
+    empty = ObstacleIndex([])
+    assert apf_force(me, slot, empty, near, PARAMS) == apf_force(me, slot, empty, everyone,
+                                                                  PARAMS)
+    within = [p for p in everyone if math.hypot(p[0] - me[0], p[1] - me[1]) <= 0.8]
+    assert all(p in near for p in within)
+
+
+def test_the_grid_is_shared_by_everyone_handed_the_same_poses():
+    poses = as_poses([(0.0, 0.0, 0.0), (0.5, 0.0, 0.0)])
+    assert grid_of(poses, 0.8) is grid_of(poses, 0.8)
+    assert grid_of(dict(poses), 0.8) is not grid_of(poses, 0.8)
+
+
+def test_a_large_swarm_goes_through_the_grid_and_agrees():
+    import random
+
+    from swarm.model.collision import robot_contacts
+    from swarm.model.neighbours import GRID_FROM_ROBOTS
+
+    rng = random.Random(3)
+    poses = as_poses([(rng.uniform(0, 20), rng.uniform(0, 20), 0.0)
+                      for _ in range(GRID_FROM_ROBOTS * 3)])
+    got, want = robot_contacts(poses, 0.15), robot_contacts_all_pairs(poses, 0.15)
+    assert sorted(got[0]) == sorted(want[0]) and got[1] == want[1]
