@@ -22,7 +22,8 @@ from swarm.config import ConfigError
 EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: Subcommand -> the module of this package that defines it.
 COMMANDS = {"up": "up", "sweep": "sweep", "join": "join", "view": "view", "log": "log",
-            "node": "node", "secrets": "secrets", "scenario": "scenario"}
+            "node": "node", "secrets": "secrets", "scenario": "scenario",
+            "router": "router"}
 #: Flags whose value may start with "-" (a negative coordinate).
 NEGATIVE_VALUE_FLAGS = ("--start",)
 
