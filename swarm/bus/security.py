@@ -336,6 +336,8 @@ def _own_grants(role: str, name: str, keys: Keys) -> Grants:
                 ("egress", "put"): [keys.all]}
     if role == "viewer":  # watches, never speaks: what a Foxglove bridge needs
         return {("ingress", "put"): [keys.rejected(name)],
+                ("ingress", "query"): [keys.plan],
+                ("egress", "reply"): [keys.plan],
                 ("ingress", "declare_subscriber"): [keys.clock, keys.path("*"),
                                                     keys.event("*")],
                 ("egress", "put"): [keys.clock, keys.path("*"), keys.event("*")]}

@@ -40,6 +40,9 @@ RING = {"event": 256, "path": 16, "clock": 128}
 #: display's rate, and at --rate max a run ticks at 300-1000 Hz.
 MAX_HZ = 60.0
 _IDLE_S = 0.01
+#: Until it has the path, the viewer asks the planner for it this often (wall s).
+PLAN_RETRY_S = 1.0
+PLAN_TIMEOUT_S = 0.5
 
 
 def run_viewer(node: Node, config_text: str, host: str, port: int) -> None:
@@ -105,11 +108,22 @@ def _subscribe(node: Node) -> list[tuple[str, Any]]:
     return [(kind, node.ring(key, RING[kind])) for kind, key in wanted]
 
 
+def _fetch_path(node: Node, feed: LiveFeed, stats: _Stats) -> bool:
+    """Ask the planner for the path (its put at the start may have come before this
+    viewer did); whether it was shown."""
+    for reply in node.session.get(node.keys.plan, timeout=PLAN_TIMEOUT_S):
+        if reply.ok is not None and _show(node, feed, stats, node.keys.path("leader"),
+                                          reply.ok.payload.to_bytes(), True):
+            return True
+    return False
+
+
 def _loop(node: Node, feed: LiveFeed, stats: _Stats) -> None:
     subs = _subscribe(node)
     world = world_gone(node)
     done_at: float | None = None
     quiet_since = time.monotonic()
+    path_asked, path_shown = -math.inf, False
     while True:
         if node.stop_reason is not None:
             raise NodeStopped(node.stop_reason, ok=True)
@@ -119,6 +133,7 @@ def _loop(node: Node, feed: LiveFeed, stats: _Stats) -> None:
                 got += 1
                 stats.received += 1
                 key = str(sample.key_expr)
+                path_shown = path_shown or kind == "path"
                 shown = kind != "clock" or stats.due(key)
                 if _show(node, feed, stats, key, sample.payload.to_bytes(), shown) \
                         and done_at is None and kind == "event" and key.endswith("/event/done"):
@@ -127,6 +142,8 @@ def _loop(node: Node, feed: LiveFeed, stats: _Stats) -> None:
         if got:
             quiet_since = now
             continue
+        if not path_shown and now - path_asked > PLAN_RETRY_S:
+            path_asked, path_shown = now, _fetch_path(node, feed, stats)
         feed.server.resend_latched()
         if done_at is not None and now - quiet_since > QUIET_S and (
                 world.is_set() or now - done_at > WORLD_GONE_S):
