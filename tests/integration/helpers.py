@@ -52,3 +52,24 @@ def still_alive_after(pids: dict[str, int], seconds: float) -> list[str]:
         if not alive or time.monotonic() > deadline:
             return alive
         time.sleep(0.1)
+
+
+def assert_poses_equal_in_process(mcap: Path, config: Path, run_id: str | None = None,
+                                  seed: int | None = None) -> None:
+    """The clocks in ``mcap`` (of run ``run_id``; any run if None) hold, tick by tick,
+    exactly the poses of the in-process run of ``config``: bit for bit, no tolerance."""
+    import numpy as np
+
+    from swarm.config import load_config, to_scenario
+    from swarm.logs.reader import iter_messages
+    from swarm.run.inprocess import run_in_process
+
+    cfg = load_config(config)
+    reference = run_in_process(to_scenario(cfg), cfg.sim.seed if seed is None else seed
+                               ).trajectory
+    clocks = [m.msg for m in iter_messages(mcap) if m.topic.endswith("/clock") and
+              (run_id is None or m.topic == f"swarm/{run_id}/clock")]
+    assert [c["tick"] for c in clocks] == list(range(len(reference.poses)))
+    streamed = np.array([[c["poses"][r] for r in reference.robot_ids] for c in clocks])
+    assert streamed.shape == reference.as_array().shape
+    assert (streamed == reference.as_array()).all()  # same code, float64 on the wire

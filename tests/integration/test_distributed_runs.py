@@ -5,15 +5,19 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 
-import numpy as np
 import pytest
 
-from swarm.config import load_config, to_scenario
+from swarm.config import load_config
 from swarm.logs.reader import iter_messages, read_metadata
-from swarm.run.inprocess import run_in_process
 from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS, EXPERIMENTS
-from tests.integration.helpers import load_result, pid_alive, run_swarm, start_swarm
+from tests.integration.helpers import (
+    assert_poses_equal_in_process,
+    load_result,
+    pid_alive,
+    run_swarm,
+    start_swarm,
+)
 
 
 @pytest.fixture(scope="module")
@@ -48,14 +52,7 @@ def test_distributed_run_meets_the_bar(name, distributed):
 @pytest.mark.parametrize("name", EXPERIMENTS)
 def test_pose_stream_equals_in_process_bit_for_bit(name, distributed):
     run_dir = distributed[name][3]
-    cfg = load_config(CONFIGS / f"{name}.toml")
-    reference = run_in_process(to_scenario(cfg), cfg.sim.seed).trajectory
-    ids = reference.robot_ids
-    clocks = [m.msg for m in iter_messages(run_dir / "run.mcap") if m.topic.endswith("/clock")]
-    assert [c["tick"] for c in clocks] == list(range(len(reference.poses)))
-    streamed = np.array([[c["poses"][r] for r in ids] for c in clocks])
-    assert streamed.shape == reference.as_array().shape
-    assert (streamed == reference.as_array()).all()  # exact: same code, float64 on the wire
+    assert_poses_equal_in_process(run_dir / "run.mcap", CONFIGS / f"{name}.toml")
 
 
 @pytest.mark.parametrize("name", ["exp1", "exp7"])

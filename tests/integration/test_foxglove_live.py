@@ -15,7 +15,6 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from swarm.bus.codec import decode
@@ -24,11 +23,15 @@ from swarm.config import load_config, to_scenario
 from swarm.logs.foxglove import stamp
 from swarm.logs.reader import iter_messages
 from swarm.model.formation import robot_errors
-from swarm.run.inprocess import run_in_process
 from swarm.run.outputs import scenario_slots
 from tests.conftest import CONFIGS
 from tests.integration.foxglove_client import FoxgloveClient
-from tests.integration.helpers import load_result, run_swarm, start_swarm
+from tests.integration.helpers import (
+    assert_poses_equal_in_process,
+    load_result,
+    run_swarm,
+    start_swarm,
+)
 
 EXP7 = str(CONFIGS / "exp7.toml")
 ROBOTS = ["leader", "f1", "f2", "f3", "f4"]
@@ -172,12 +175,7 @@ def test_the_viewer_changes_no_pose_and_a_client_that_never_reads_stalls_nothing
     assert proc.returncode == 0
     viewed = load_result(tmp_path / "viewed")
     assert viewed["wall_time_s"] < 1.5 * plain_s + 2.0, (viewed["wall_time_s"], plain_s)
-    cfg = load_config(EXP7)
-    reference = run_in_process(to_scenario(cfg), cfg.sim.seed).trajectory
-    clocks = [m.msg for m in iter_messages(tmp_path / "viewed" / "run.mcap")
-              if m.topic.endswith("/clock")]
-    streamed = np.array([[c["poses"][r] for r in reference.robot_ids] for c in clocks])
-    assert (streamed == reference.as_array()).all()
+    assert_poses_equal_in_process(tmp_path / "viewed" / "run.mcap", Path(EXP7))
     log = (tmp_path / "viewed" / "logs" / "viewer.log").read_text()
     read, skipped = (int(x) for x in re.search(
         r"(\d+) messages read, .* (\d+) not converted", log).groups())

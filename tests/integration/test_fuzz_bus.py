@@ -16,17 +16,13 @@ import math
 import time
 
 import msgpack
-import numpy as np
 import zenoh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from swarm.bus.session import open_session
-from swarm.config import load_config, to_scenario
-from swarm.logs.reader import iter_messages
-from swarm.run.inprocess import run_in_process
 from tests.conftest import CONFIGS
-from tests.integration.helpers import load_result, start_swarm
+from tests.integration.helpers import assert_poses_equal_in_process, load_result, start_swarm
 from tests.integration.test_resilience import finish, wait_for_ticks
 
 ROBOTS = ["leader", "f1", "f2", "f3", "f4"]
@@ -142,13 +138,8 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
     assert result["completed"] and not result["collisions"] and result["parked"] == []
 
     # the run is the one nobody disturbed
-    cfg = load_config(CONFIGS / "exp7.toml")
-    reference = run_in_process(to_scenario(cfg), cfg.sim.seed).trajectory
-    clocks = [m.msg for m in iter_messages(run_dir / "run.mcap")
-              if m.topic == f"{prefix}/clock"]
-    assert [c["tick"] for c in clocks] == list(range(len(reference.poses)))
-    streamed = np.array([[c["poses"][r] for r in reference.robot_ids] for c in clocks])
-    assert (streamed == reference.as_array()).all()
+    assert_poses_equal_in_process(run_dir / "run.mcap", CONFIGS / "exp7.toml",
+                                  info["run_id"])
 
     # every refusal counted where it happened, and nothing else
     n, rejected = PER_KEY, result["rejected"]

@@ -14,15 +14,12 @@ import shutil
 import subprocess
 import sys
 import time
+from pathlib import Path
 
-import numpy as np
 import pytest
 
-from swarm.config import load_config, to_scenario
-from swarm.logs.reader import iter_messages
-from swarm.run.inprocess import run_in_process
 from tests.conftest import CONFIGS
-from tests.integration.helpers import ROOT
+from tests.integration.helpers import ROOT, assert_poses_equal_in_process
 from tests.integration.test_multihost import sh
 
 LOCAL = "tcp/127.0.0.1:7447"
@@ -101,10 +98,4 @@ def test_three_hosts_with_a_router_each_equal_the_in_process_run(three_hosts, tm
                 p.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 p.kill()
-    conf = load_config(cfg)
-    reference = run_in_process(to_scenario(conf), conf.sim.seed).trajectory
-    clocks = [m.msg for m in iter_messages(tmp_path / "run.mcap")
-              if m.topic == f"swarm/{run}/clock"]
-    streamed = np.array([[x["poses"][r] for r in reference.robot_ids] for x in clocks])
-    assert streamed.shape == reference.as_array().shape
-    assert (streamed == reference.as_array()).all()
+    assert_poses_equal_in_process(tmp_path / "run.mcap", Path(cfg), run)

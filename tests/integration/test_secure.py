@@ -15,7 +15,6 @@ import stat
 import time
 
 import msgpack
-import numpy as np
 import pytest
 import zenoh
 
@@ -26,11 +25,13 @@ from swarm.bus.security import (
     open_checked,
     process_config,
 )
-from swarm.config import load_config, to_scenario
-from swarm.logs.reader import iter_messages
-from swarm.run.inprocess import run_in_process
 from tests.conftest import CONFIGS
-from tests.integration.helpers import load_result, run_swarm, start_swarm
+from tests.integration.helpers import (
+    assert_poses_equal_in_process,
+    load_result,
+    run_swarm,
+    start_swarm,
+)
 from tests.integration.test_resilience import TWO_FOLLOWERS, assert_in_bar, finish, wait_for_ticks
 
 
@@ -123,13 +124,8 @@ def test_f1s_credentials_move_nobody_stop_nobody_and_fake_nothing(secure_run):
     assert result["rejected_total"] == 0  # the ACL stopped it all before any decoder
     for robot in result["robots"]:
         assert_in_bar(robot)
-    cfg = load_config(CONFIGS / "exp7.toml")
-    reference = run_in_process(to_scenario(cfg), cfg.sim.seed).trajectory
-    clocks = [m.msg for m in iter_messages(run_dir / "run.mcap")
-              if m.topic == f"swarm/{info['run_id']}/clock"]
-    streamed = np.array([[c["poses"][r] for r in reference.robot_ids] for c in clocks])
-    assert streamed.shape == reference.as_array().shape
-    assert (streamed == reference.as_array()).all()
+    assert_poses_equal_in_process(run_dir / "run.mcap", CONFIGS / "exp7.toml",
+                                  info["run_id"])
 
 
 def test_the_secrets_are_private_and_loadable(secure_run):
