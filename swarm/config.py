@@ -22,6 +22,7 @@ from swarm.model.faults import Burst, FaultPlan, LinkOverride, LinkSpec
 from swarm.model.gotopose import GoToPoseGains, eq15_violations
 from swarm.model.kinematics import Pose as Pose3
 from swarm.model.noise import DiffDrive, NoiseSpec
+from swarm.model.scenario import ROBOT_ID_PATTERN as ID_PATTERN
 from swarm.model.scenario import FollowerSpec, MapSpec, Scenario, ScheduledJoin, Slot
 
 Num = Annotated[float, Field(strict=True, allow_inf_nan=False)]
@@ -106,7 +107,7 @@ class ApfSection(_Section):
 
 
 class FollowerSection(_Section):
-    id: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")] | None = None
+    id: Annotated[str, Field(pattern=ID_PATTERN)] | None = None
     start: Pose
     d: Pos
     phi: Num
@@ -142,7 +143,7 @@ class HangSection(_Section):
     ``wall_s`` seconds of wall-clock time, its zenoh session still up (distributed
     runs only: what the lockstep watchdog, ``sim.tick_deadline_s``, is for)."""
 
-    robot: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
+    robot: Annotated[str, Field(pattern=ID_PATTERN)]
     at_s: NonNeg
     wall_s: Pos
 
@@ -162,7 +163,7 @@ class FaultsSection(_Section):
 
 
 class JoinSection(FollowerSection):
-    id: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
+    id: Annotated[str, Field(pattern=ID_PATTERN)]
 
 
 class EventSection(_Section):

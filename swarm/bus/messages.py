@@ -43,6 +43,8 @@ from typing import Any, NoReturn, TypeAlias
 
 import msgpack
 
+from swarm.model.scenario import ROBOT_ID_PATTERN
+
 #: The ``_v`` these decoders accept. It is codec.SCHEMA_VERSION (a test pins the
 #: two together); not imported from there so that ``mypy --strict`` of this
 #: module does not depend on the codec module's typing.
@@ -66,8 +68,8 @@ MAX_ROBOTS = 10_000
 MAX_DEPTH = 8
 #: Largest tick (2**53: beyond it a tick no longer maps to a distinct float t).
 MAX_TICK = 2**53
-#: Robot ids (and event kinds, liveliness roles): what the config allows, capped.
-ID_PATTERN = r"^[A-Za-z0-9_]{1,64}$"
+#: Robot ids (and event kinds, liveliness roles): the config's own pattern.
+ID_PATTERN = ROBOT_ID_PATTERN
 #: A run id becomes a key-expression chunk: no ``/ * $ ? #``, no control chars.
 RUN_PATTERN = r"^[^/*$?#\x00-\x1f\x7f]{1,256}$"
 

@@ -73,6 +73,8 @@ ROLES = ("world", "planner", "recorder", "leader", "follower", "joiner", "viewer
 #: Certificates are valid this long by default (days): longer than any run or sweep;
 #: the CA is thrown away with its run anyway.
 DAYS = 7
+#: Spare identities a run makes for followers that join by hand (j1, j2, ...).
+JOINERS = 8
 #: Allowed clock skew between the processes: certificates start this early (s).
 SKEW_S = 300
 #: How often :func:`open_checked` looks for a router (s).
@@ -277,6 +279,15 @@ def router_config(secrets_dir: Path, listen_endpoint: str, roles: Mapping[str, s
     return conf
 
 
+def run_roles(followers: Sequence[str], joiners: int = JOINERS) -> dict[str, str]:
+    """Every identity of a run: its processes (``followers`` of the config and of its
+    scheduled joins included) and ``joiners`` spare joiner identities ``jN``."""
+    roles = {"world": "world", "planner": "planner", "recorder": "recorder",
+             "viewer": "viewer", "leader": "leader", **dict.fromkeys(followers, "follower")}
+    spare = [f"j{n}" for n in range(1, 10_000) if f"j{n}" not in roles][:joiners]
+    return roles | dict.fromkeys(spare, "joiner")
+
+
 def write_configs(secrets_dir: Path, endpoint: str, roles: Mapping[str, str],
                   run: str) -> dict[str, Path]:
     """Write ``<name>.json5`` for every process of ``roles`` (a client of ``endpoint``)
@@ -338,6 +349,7 @@ def _own_grants(role: str, name: str, keys: Keys) -> Grants:
         return {("ingress", "put"): [keys.rejected(name)],
                 ("ingress", "query"): [keys.plan],
                 ("egress", "reply"): [keys.plan],
+                **_watch_world(keys),
                 ("ingress", "declare_subscriber"): [keys.clock, keys.path("*"),
                                                     keys.event("*")],
                 ("egress", "put"): [keys.clock, keys.path("*"), keys.event("*")]}

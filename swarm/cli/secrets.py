@@ -15,12 +15,9 @@ from pathlib import Path
 
 from rich.console import Console
 
-from swarm.bus.security import make_identities, write_configs
+from swarm.bus.security import make_identities, run_roles, write_configs
 from swarm.config import ConfigError, load_config, to_scenario
 from swarm.files import write_text_atomic
-
-#: Spare joiner identities (as ``swarm up --secure``).
-JOINERS = 8
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -40,11 +37,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if out.exists() and any(out.iterdir()):
         raise ConfigError(f"{out}: not empty; identities are made once per run")
     sc = to_scenario(load_config(args.config))
-    roles = {"world": "world", "planner": "planner", "recorder": "recorder", "viewer": "viewer",
-             "leader": "leader", **dict.fromkeys([*sc.follower_ids, *sc.scheduled_join_ids],
-                                                 "follower")}
-    roles |= dict.fromkeys([f"j{n}" for n in range(1, 100) if f"j{n}" not in roles]
-                           [:JOINERS], "joiner")
+    roles = run_roles([*sc.follower_ids, *sc.scheduled_join_ids])
     endpoint = f"tls/{args.host}:{args.port}"
     make_identities(out, list(roles), hosts=sorted({args.host, "127.0.0.1", "localhost"}))
     written = write_configs(out, endpoint, roles, args.run)

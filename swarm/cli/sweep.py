@@ -20,8 +20,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 per grid point")
     p.add_argument("--jobs", type=int, default=1, help="runs at a time")
     p.add_argument("--out", metavar="DIR", help="default runs/sweep-<name>-<time>/")
-    p.add_argument("--pose-noise", default="0", metavar="SIGMAS",
-                   help="comma-separated σ (m) of the pose noise the controllers see")
+    p.add_argument("--pose-noise", metavar="SIGMAS",
+                   help="comma-separated σ (m) of the pose noise the controllers see "
+                        "(default: the config's [noise])")
     p.add_argument("--preset", choices=("swarm", "paper"),
                    help="run every point under this preset (default: the config's)")
     p.add_argument("--run-timeout", type=float, default=600.0, metavar="S",
@@ -47,6 +48,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     opts = SweepOptions(args.config, parse_list("--latency", args.latency, 0.0, math.inf),
                         parse_list("--dropout", args.dropout, 0.0, 1.0), args.seeds,
                         args.jobs, out_dir, args.in_process, args.run_timeout,
+                        None if args.pose_noise is None else
                         tuple(parse_list("--pose-noise", args.pose_noise, 0.0, math.inf)),
                         args.preset)
     return run_sweep(opts, console)

@@ -31,7 +31,7 @@ from swarm.model.formation import formation_slot, robot_errors
 #: One Foxglove message: (topic, schema name, JSON payload).
 Fox = tuple[str, str, bytes]
 #: Events shown as warnings in Foxglove's Log panel (the others as info).
-WARNING_EVENTS = ("collision", "leave", "leader_lost", "stale", "refused")
+WARNING_EVENTS = ("collision", "leave", "leader_lost", "stale", "stalled", "refused")
 ERRORS_TOPIC = "/swarm/errors/"
 
 

@@ -94,7 +94,7 @@ class Player:
                 server.declare(ERRORS_TOPIC + robot, "swarm.RobotErrors")
 
     def _reset(self, log_ns: int) -> None:
-        self._messages = self._reader.iter_messages(topics=self.topics, start_time=log_ns,
+        self._messages = self._reader.iter_messages(topics=self.topics, starting_at=log_ns,
                                                     log_time_order=True)
         self._pending: Any = None
         self._anchor: _Anchor | None = None

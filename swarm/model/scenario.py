@@ -17,6 +17,9 @@ from swarm.model.noise import DiffDrive, NoiseSpec
 
 Point = tuple[float, float]
 
+#: A robot id: what a config, a join and the bus accept (it is a key-expression chunk).
+ROBOT_ID_PATTERN = r"^[A-Za-z0-9_]{1,64}$"
+
 
 @dataclass(frozen=True)
 class MapSpec:

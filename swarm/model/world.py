@@ -143,7 +143,7 @@ class World:
             if rid in self.poses:
                 v_max, w_max = self.limits(rid)
                 v, w = max(-v_max, min(v_max, v)), max(-w_max, min(w_max, w))
-                if self.noise is not None:
+                if self.noise is not None and (v or w):  # (0, 0): held still, motors off
                     v, w = actuate(rid, self.tick, v, w, self.seed, self.noise)
                 if self.drive is not None:
                     v, w = self.drive.limit(v, w)

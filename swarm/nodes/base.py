@@ -286,3 +286,4 @@ class Node:
                 continue
         self._declared.clear()
         self.session.close()
+        guard.cancel()  # closed in time: the process goes on (a joiner tries the next)

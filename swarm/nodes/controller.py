@@ -133,6 +133,9 @@ def control_loop(node: Node, controller: ObservingController,
         except Rejected as exc:
             node.reject(exc)
             continue
+        if "leader" not in clock.poses:  # world's always holds it; the laws need it
+            node.reject(Rejected("clock", "poses", "no pose of the leader"))
+            continue
         window = (clock.tick + 1, clock.tick + 1)
         last, node.sim_t = clock.tick, clock.t
         while hangs and clock.t >= hangs[0][0]:

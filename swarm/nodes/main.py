@@ -127,9 +127,9 @@ def run_node(opts: NodeOptions) -> int:
         return 0 if exc.ok else 1
     finally:
         if node is not None:
-            node.close()
-            if opts.rejected_file:
+            if opts.rejected_file:  # before closing: a close past its deadline exits
                 write_json_atomic(Path(opts.rejected_file), node.rejected_totals())
+            node.close()
     return 0
 
 

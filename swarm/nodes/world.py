@@ -57,7 +57,9 @@ class WorldNode:
         self.wall0 = time.monotonic()
         self.ended = False  # "done" is out: processes that leave now end with the run
         self.deadline_s = cfg.sim.tick_deadline_s
-        self.collecting_since: float | None = None  # wall time the current tick's wait began
+        # (tick, wall time its wait for commands began) while world waits, else None:
+        # one value, so the watchdog thread never pairs one tick with another's start
+        self.collecting: tuple[int, float] | None = None
         self.stalled: set[str] = set()  # parked by the watchdog, not by a lost token
         self.world = self.lockstep.world
         self.live: set[str] = set()  # "role/robot" tokens alive now
@@ -75,7 +77,7 @@ class WorldNode:
             node.wake(Local("spawn", query))
 
         def on_snapshot(query: zenoh.Query) -> None:
-            query.reply(query.key_expr, self._snapshot())
+            node.wake(Local("snapshot", query))  # answered from the loop: a consistent tick
 
         node.queryable(keys.spawn, on_spawn)
         node.queryable(keys.snapshot, on_snapshot)
@@ -131,6 +133,11 @@ class WorldNode:
                 self._answer_spawn(item.body)
             elif item.kind == "deadline":
                 self._stall(item.body)
+            elif item.kind == "snapshot":
+                try:
+                    item.body.reply(item.body.key_expr, self._snapshot())
+                finally:
+                    item.body.drop()
             return None
         robot = self.node.keys.leaf(item.key)[1]
         if robot not in self.world.poses:
@@ -243,14 +250,14 @@ class WorldNode:
                     if self._required(r, tick) and self.cmds.get(r, (-1,))[0] != tick}
 
         waiting = pending()
-        self.collecting_since = time.monotonic()
+        self.collecting = (tick, time.monotonic())
         while waiting:
             robot = self._receive()
             if robot is None:  # who is required may have changed
                 waiting = pending()
             elif self.cmds[robot][0] == tick:
                 waiting.discard(robot)
-        self.collecting_since = None
+        self.collecting = None
         return {r: (c[1], c[2]) for r, c in self.cmds.items()
                 if c[0] == tick and r in self.world.poses}
 
@@ -260,18 +267,21 @@ class WorldNode:
         fired = -1
         while not self.ended:
             time.sleep(self.deadline_s / 4)
-            since, tick = self.collecting_since, self.world.tick
-            if since is not None and tick != fired and \
-                    time.monotonic() - since > self.deadline_s:
-                fired = tick
-                self.node.wake(Local("deadline", tick))
+            waiting = self.collecting
+            if waiting is not None and waiting[0] != fired and \
+                    time.monotonic() - waiting[1] > self.deadline_s:
+                fired = waiting[0]
+                self.node.wake(Local("deadline", waiting[0]))
 
     def _stall(self, tick: int) -> None:
         """The deadline of ``tick`` passed: every controller still owing its command is
         declared stalled and its robot parked (it rejoins when it answers again)."""
-        if tick != self.world.tick or self.collecting_since is None:
+        waiting = self.collecting
+        if waiting is None or waiting[0] != tick:
             return  # a wake-up for a tick already done
-        waited = time.monotonic() - self.collecting_since
+        waited = time.monotonic() - waiting[1]
+        if waited < self.deadline_s:
+            return
         for robot in sorted(self.world.poses):
             if self._required(robot, tick) and self.cmds.get(robot, (-1,))[0] != tick and \
                     self.lockstep.park(robot):

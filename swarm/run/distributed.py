@@ -30,7 +30,7 @@ from rich.live import Live
 
 from swarm.bus.keys import Keys
 from swarm.bus.messages import Rejected, decode_clock, decode_event, decode_rejected
-from swarm.bus.security import make_identities, write_configs
+from swarm.bus.security import make_identities, run_roles, write_configs
 from swarm.bus.session import free_tcp_port, open_session
 from swarm.config import config_toml
 from swarm.files import write_json_atomic, write_text_atomic
@@ -44,8 +44,6 @@ MAX_RESTARTS = 3
 #: Children that are never restarted: world owns the truth; a new recorder would
 #: start a new file; a viewer that failed (its port taken) would fail again.
 NOT_RESTARTED = ("world", "recorder", "viewer")
-#: Spare identities a --secure run makes for followers that join by hand (j1, j2, ...).
-JOINERS = 8
 #: How often the live view is redrawn (s).
 REDRAW_S = 0.25
 
@@ -74,13 +72,7 @@ def open_router(opts: UpOptions, ctx: RunContext) -> tuple[zenoh.Session, str, P
 def prepare_secrets(ctx: RunContext, endpoint: str, force: bool) -> Path:
     """``RUN_DIR/secrets``: the run's CA, an identity and a zenoh config per process
     (and JOINERS spare joiner identities ``jN``), the router's config with the ACL."""
-    sc = ctx.scenario
-    controllers = {"leader": "leader", **{f: "follower" for f in
-                                          [*sc.follower_ids, *sc.scheduled_join_ids]}}
-    spare = [f"j{n}" for n in range(1, 100) if f"j{n}" not in controllers][:JOINERS]
-    roles = {"world": "world", "planner": "planner", "recorder": "recorder",
-             "viewer": "viewer", **controllers,
-             **dict.fromkeys(spare, "joiner")}
+    roles = run_roles([*ctx.scenario.follower_ids, *ctx.scenario.scheduled_join_ids])
     secrets = ctx.out_dir / "secrets"
     if force and secrets.exists():
         shutil.rmtree(secrets)  # an earlier run's: its CA is of no use to this one
@@ -138,7 +130,10 @@ class Launcher:
             return
         body = {"kind": kind, "t": event.t, "tick": event.tick, **event.body}
         self.events.append(body)
-        self.view.on_event(kind, body)
+        try:
+            self.view.on_event(kind, body)
+        except (KeyError, TypeError, ValueError):  # a plain body of another shape
+            self.own_rejects[f"event/{kind}"] = self.own_rejects.get(f"event/{kind}", 0) + 1
 
     def take_outcome(self) -> None:
         """The run's outcome as world wrote it (nothing yet if it has not: a ``done``
@@ -234,6 +229,8 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     """Run the scenario as a swarm of processes; the exit code."""
     signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     ctx.out_dir.mkdir(parents=True, exist_ok=True)
+    for stale in [ctx.out_dir / OUTCOME_FILE, *(ctx.out_dir / "logs").glob("*.rejected.json")]:
+        stale.unlink(missing_ok=True)  # an earlier run's (--force): never this one's
     session, endpoint, secrets = open_router(opts, ctx)
     keys = Keys(ctx.run_id)
     effective = ctx.out_dir / "config.toml"

@@ -14,7 +14,8 @@ from swarm.model.scenario import Scenario, Slot
 from swarm.model.world import World
 
 #: Event kinds shown as a notice line under the table, and how many lines stay.
-NOTICE_KINDS = ("join", "leave", "leader_lost", "rejoin", "collision", "refused")
+NOTICE_KINDS = ("join", "leave", "leader_lost", "stalled", "rejoin", "collision",
+                "refused")
 NOTICE_LINES = 6
 
 
@@ -49,6 +50,8 @@ class LiveView:
             self.status[robot] = "joined"
         elif kind in ("leave", "leader_lost") and robot:
             self.status[robot] = "parked (controller gone)"
+        elif kind == "stalled":
+            self.status[robot] = "parked (controller stalled)"
         elif kind == "rejoin":
             self.status[robot] = "rejoined"
         elif kind == "stale":

@@ -23,7 +23,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from swarm.config import ConfigError
+from swarm.config import ConfigError, load_config
 
 
 def parse_list(flag: str, text: str, lo: float, hi: float) -> list[float]:
@@ -56,7 +56,7 @@ class SweepOptions:
     out_dir: Path
     in_process: bool
     run_timeout_s: float = 600.0
-    pose_noises: tuple[float, ...] = (0.0,)
+    pose_noises: tuple[float, ...] | None = None  # None: the config's own [noise]
     preset: str | None = None
 
 
@@ -97,24 +97,28 @@ def run_sweep(opts: SweepOptions, console: Console) -> int:
     crashed."""
     config, jobs, out_dir, in_process = opts.config, opts.jobs, opts.out_dir, opts.in_process
     out_dir.mkdir(parents=True, exist_ok=True)
-    grid = list(itertools.product(opts.latencies, opts.dropouts, opts.pose_noises,
-                                  range(opts.seeds)))
+    noises: tuple[float | None, ...] = opts.pose_noises or (None,)
+    own_noise = load_config(config).noise.pose_sigma_m  # what a run without the axis has
+    grid = list(itertools.product(opts.latencies, opts.dropouts, noises, range(opts.seeds)))
     rows: list[RunRow] = []
 
-    def one(latency: float, dropout: float, noise: float, seed: int) -> RunRow:
-        tag = f"-noise{noise:g}" if opts.pose_noises != (0.0,) else ""
+    def one(latency: float, dropout: float, noise: float | None, seed: int) -> RunRow:
+        tag = "" if noise is None else f"-noise{noise:g}"
         run_dir = out_dir / "runs" / f"lat{latency:g}-drop{dropout:g}{tag}-seed{seed}"
         cmd = [sys.executable, "-m", "swarm.cli", "up", config, "--latency", str(latency),
-               "--dropout", str(dropout), "--pose-noise", str(noise), "--seed", str(seed),
-               "--out", str(run_dir), "--force"]  # the sweep owns its folder
+               "--dropout", str(dropout), "--seed", str(seed), "--out", str(run_dir),
+               "--force"]  # the sweep owns its folder
+        cmd += [] if noise is None else ["--pose-noise", str(noise)]
         cmd += ["--in-process"] if in_process else ["--no-record"]
         cmd += ["--preset", opts.preset] if opts.preset else []
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True,
                                   timeout=opts.run_timeout_s)
         except subprocess.TimeoutExpired:  # killed; its nodes die with it (no orphan)
-            return _row(latency, dropout, noise, seed, TIMED_OUT, run_dir)
-        return _row(latency, dropout, noise, seed, proc.returncode, run_dir)
+            return _row(latency, dropout, own_noise if noise is None else noise, seed,
+                        TIMED_OUT, run_dir)
+        return _row(latency, dropout, own_noise if noise is None else noise, seed,
+                    proc.returncode, run_dir)
 
     with Progress(TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("{task.fields[last]}"), TimeElapsedColumn(),
