@@ -29,9 +29,12 @@ from swarm.bus.codec import CodecError, decode
 from swarm.logs.live import DEFAULT_HOST, DEFAULT_PORT, FoxgloveServer
 from swarm.logs.mirror import ERRORS_TOPIC, FoxgloveMirror
 from swarm.logs.reader import RunLog
+from swarm.process import deadline
 
 #: The loop sleeps at most this long at a time, to stay responsive (s).
 MAX_SLEEP_S = 0.1
+#: How long stopping the Foxglove server may take before the process exits anyway (s).
+STOP_DEADLINE_S = 3.0
 MIN_SPEED = 0.01
 
 
@@ -199,7 +202,8 @@ def serve_log(path: Path, rate: float = 1.0, host: str = DEFAULT_HOST,
     except KeyboardInterrupt:
         pass
     finally:
-        server.close()
+        with deadline(STOP_DEADLINE_S, 0, "stopping the Foxglove server"):
+            server.close()
         player.close()
     return 0
 

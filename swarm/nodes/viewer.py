@@ -31,6 +31,7 @@ from swarm.logs.live import FoxgloveServer, LiveFeed
 from swarm.logs.mirror import FoxgloveMirror
 from swarm.nodes.base import Node, NodeStopped
 from swarm.nodes.recorder import QUIET_S, WORLD_GONE_S, world_gone
+from swarm.process import deadline
 
 #: Niceness increment of the viewer process (the recorder's is 5).
 NICE = 10
@@ -40,6 +41,8 @@ RING = {"event": 256, "path": 16, "clock": 128}
 #: display's rate, and at --rate max a run ticks at 300-1000 Hz.
 MAX_HZ = 60.0
 _IDLE_S = 0.01
+#: How long stopping the Foxglove server may take before the process exits anyway (s).
+STOP_DEADLINE_S = 3.0
 #: Until it has the path, the viewer asks the planner for it this often (wall s).
 PLAN_RETRY_S = 1.0
 PLAN_TIMEOUT_S = 0.5
@@ -60,7 +63,8 @@ def run_viewer(node: Node, config_text: str, host: str, port: int) -> None:
     try:
         _loop(node, feed, stats)
     finally:
-        server.close()
+        with deadline(STOP_DEADLINE_S, 0, "stopping the Foxglove server"):
+            server.close()
         print(f"swarm viewer: {stats.report(feed)}", file=sys.stderr, flush=True)
 
 

@@ -34,6 +34,7 @@ from swarm.bus.security import make_identities, run_roles, write_configs
 from swarm.bus.session import free_tcp_port, open_session
 from swarm.config import config_toml
 from swarm.files import write_json_atomic, write_text_atomic
+from swarm.process import deadline
 from swarm.run.liveview import LiveView
 from swarm.run.options import UpOptions, endpoint_host
 from swarm.run.outputs import RunContext, finish_run
@@ -44,6 +45,8 @@ MAX_RESTARTS = 3
 #: Children that are never restarted: world owns the truth; a new recorder would
 #: start a new file; a viewer that failed (its port taken) would fail again.
 NOT_RESTARTED = ("world", "recorder", "viewer")
+#: How long closing the router may take before the launcher exits anyway (s).
+CLOSE_DEADLINE_S = 3.0
 #: How often the live view is redrawn (s).
 REDRAW_S = 0.25
 
@@ -245,6 +248,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     subs = [session.declare_subscriber(key, launcher.on_sample)
             for key in (keys.event("*"), keys.clock, keys.rejected("*"))]
     wall0 = time.monotonic()
+    code = 1
     try:
         sc = ctx.scenario
         swarm.start_all(["leader", *sc.follower_ids, *sc.scheduled_join_ids], opts.record,
@@ -255,19 +259,21 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
         done = launcher.pump(console)
         swarm.wait_all(EXIT_GRACE_S)
         launcher.read_final_counts()
+        code = finish_run(ctx, done, time.monotonic() - wall0, launcher.events,
+                          _extra(ctx, opts, endpoint, launcher, wall0), console)
     except WorldExited as exc:
         console.print(f"[red]swarm: {exc}[/]")
-        return 1
+        code = 1
     except KeyboardInterrupt:
         console.print("swarm: interrupted; stopping every process")
-        return 130
+        code = 130
     finally:
         swarm.stop_all()
-        for s in subs:
-            s.undeclare()
-        session.close()
-    return finish_run(ctx, done, time.monotonic() - wall0, launcher.events,
-                      _extra(ctx, opts, endpoint, launcher, wall0), console)
+        with deadline(CLOSE_DEADLINE_S, code, "closing the router"):
+            for s in subs:
+                s.undeclare()
+            session.close()
+    return code
 
 
 def _extra(ctx: RunContext, opts: UpOptions, endpoint: str, launcher: Launcher,

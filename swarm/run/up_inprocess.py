@@ -20,6 +20,7 @@ from swarm.logs.live import FoxgloveServer, LiveFeed
 from swarm.logs.mirror import FoxgloveMirror
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.model.world import World
+from swarm.process import deadline
 from swarm.run.inprocess import RunOutcome, Sink, run_in_process
 from swarm.run.outputs import RunContext, finish_run
 
@@ -38,10 +39,13 @@ def up_in_process(ctx: RunContext, record: bool, console: Console,
         return _up(ctx, record, console, config_text, None, None)
     server = FoxgloveServer(*foxglove, name=f"swarm {ctx.run_id}")
     console.print(f"swarm: Foxglove: open {server.url}")
+    code = 1
     try:
-        return _up(ctx, record, console, config_text, server, rate)
+        code = _up(ctx, record, console, config_text, server, rate)
+        return code
     finally:
-        server.close()
+        with deadline(3.0, code, "stopping the Foxglove server"):  # result.json is written
+            server.close()
 
 
 def _up(ctx: RunContext, record: bool, console: Console, config_text: str,

@@ -20,12 +20,14 @@ SWARM = Path(__file__).resolve().parents[2] / "swarm"
 ALLOWED = {
     "model": {"model"},
     "files": {"files"},
+    "process": {"process"},
     "config": {"config", "model"},
     "bus": {"bus", "model"},
-    "logs": {"logs", "bus", "config", "model", "files", ""},
-    "nodes": {"nodes", "logs", "bus", "config", "model", "files"},
-    "run": {"run", "nodes", "logs", "bus", "config", "model", "files"},
-    "cli": {"cli", "run", "nodes", "logs", "bus", "config", "model", "files", ""},
+    "logs": {"logs", "bus", "config", "model", "files", "process", ""},
+    "nodes": {"nodes", "logs", "bus", "config", "model", "files", "process"},
+    "run": {"run", "nodes", "logs", "bus", "config", "model", "files", "process"},
+    "cli": {"cli", "run", "nodes", "logs", "bus", "config", "model", "files", "process",
+            ""},
 }
 #: third-party packages the model may use
 MODEL_THIRD_PARTY = {"numpy"}
