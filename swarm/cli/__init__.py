@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -69,3 +70,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         err.print("swarm: interrupted", markup=False)
         return EXIT_INTERRUPTED
+
+
+def entry() -> None:
+    """The ``swarm`` command: :func:`main`, then exit without Python's finalisation.
+
+    Every file a command writes is written (atomically) before it returns; what is
+    left at interpreter exit are native threads of zenoh and the Foxglove server,
+    which can keep a finished process alive (eclipse-zenoh/zenoh-python#434). A
+    command that has said everything exits at once, with its code.
+    """
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -1,7 +1,5 @@
 """``python -m swarm.cli``: the same as the ``swarm`` command."""
 
-import sys
+from swarm.cli import entry
 
-from swarm.cli import main
-
-sys.exit(main())
+entry()

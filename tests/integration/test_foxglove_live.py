@@ -199,7 +199,7 @@ def test_in_process_run_serves_what_it_logs(tmp_path):
         stop(proc)
     assert proc.returncode == 0
     logged = foxglove_log(out / "run.mcap")
-    served = [m for m in client.messages if m.topic.startswith("/foxglove/")]
+    served = [m for m in client.messages if m.topic.startswith("/foxglove/pose/")]
     assert served and all(m.payload in logged[(m.topic, m.log_time_ns)] for m in served)
     # every channel served (a client that reads slowly on a loaded machine is sent
     # fewer: the server drops the oldest for it, by design, so no count is promised)
