@@ -346,6 +346,7 @@ def _format_loc(loc: tuple[Any, ...]) -> str:
 def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     """Checks that need more than one key; returns (key, reason) or None."""
     from swarm.model.grid import OccupancyGrid, PlanningError, plan_path
+    from swarm.model.neighbours import pairs_within
     from swarm.model.obstacles import ObstacleIndex
 
     ids = cfg.follower_ids + cfg.scheduled_join_ids
@@ -369,11 +370,10 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
             return key, f"{p[:2]} is outside world.bounds {cfg.bounds}"
         if index.distance(p[0], p[1]) < r:
             return key, f"{p[:2]} is inside an obstacle (closer than robot_radius {r} m to a cell)"
-    for a in range(len(starts)):
-        for b in range(a + 1, len(starts)):
-            pa, pb = starts[a][1], starts[b][1]
-            if math.dist(pa[:2], pb[:2]) < 2 * r:
-                return starts[b][0], f"robot overlaps {starts[a][0]} at the start"
+    overlaps, _ = pairs_within({str(i): p for i, (_, p) in enumerate(starts)}, 2 * r, 2 * r)
+    if overlaps:
+        a, b = min((int(a), int(b)) for a, b in overlaps)
+        return starts[b][0], f"robot overlaps {starts[a][0]} at the start"
     grid = OccupancyGrid.from_bounds(cfg.bounds, cfg.world.obstacles, cfg.inflation)
     try:
         plan_path(grid, cfg.leader.start[:2], cfg.leader.goal[:2], cfg.planner.connectivity)

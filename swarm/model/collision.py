@@ -13,18 +13,20 @@ from swarm.model.obstacles import ObstacleIndex
 CONTACT_CELL_M = 1.0
 
 
-def robot_contacts(poses: Mapping[str, Sequence[float]], radius: float
-                   ) -> tuple[list[tuple[str, str]], float]:
+def robot_contacts(poses: Mapping[str, Sequence[float]], radius: float,
+                   below_m: float = math.inf) -> tuple[list[tuple[str, str]], float]:
     """Pairs whose discs overlap (centre distance < 2r), and the smallest centre
-    distance (m), by a neighbour grid (:func:`~swarm.model.neighbours.pairs_within`)."""
+    distance (m) if it is below ``below_m`` (else some distance ≥ ``below_m``), by a
+    neighbour grid (:func:`~swarm.model.neighbours.pairs_within`)."""
     if len(poses) <= GRID_FROM_ROBOTS:
         return robot_contacts_all_pairs(poses, radius)
-    return pairs_within(poses, 2.0 * radius, max(2.0 * radius, CONTACT_CELL_M))
+    return pairs_within(poses, 2.0 * radius, max(2.0 * radius, CONTACT_CELL_M), below_m)
 
 
-def robot_contacts_all_pairs(poses: Mapping[str, Sequence[float]], radius: float
-                             ) -> tuple[list[tuple[str, str]], float]:
-    """:func:`robot_contacts` by looking at every pair (the reference)."""
+def robot_contacts_all_pairs(poses: Mapping[str, Sequence[float]], radius: float,
+                             below_m: float = math.inf) -> tuple[list[tuple[str, str]], float]:
+    """:func:`robot_contacts` by looking at every pair (the reference; its minimum is
+    exact whatever ``below_m``)."""
     ids = list(poses)
     pts = [(poses[r][0], poses[r][1]) for r in ids]
     contact: list[tuple[str, str]] = []
@@ -42,8 +44,23 @@ def robot_contacts_all_pairs(poses: Mapping[str, Sequence[float]], radius: float
 
 
 def obstacle_gaps(poses: Mapping[str, Sequence[float]], obstacles: ObstacleIndex,
-                  radius: float) -> dict[str, float]:
-    """Per robot, the gap between its disc and the nearest obstacle cell (< 0: contact)."""
+                  radius: float, below_m: float = math.inf) -> dict[str, float]:
+    """Per robot, the gap (m) between its disc and the nearest obstacle cell (< 0:
+    contact), for every robot whose gap is below ``max(below_m, 0)``; others may be
+    left out.
+
+    World passes its running minimum clearance: a robot farther from every cell
+    than that is neither a contact nor a new minimum, so only the cells within it
+    are looked at (or every cell, if they are fewer). Without the bound, each robot
+    looked at the 7 × 7 cells round it, and at every cell when none of those was
+    occupied: at 1,000 robots the costliest step of a tick.
+    """
     if not len(obstacles):
         return {}
-    return {r: obstacles.distance(p[0], p[1]) - radius for r, p in poses.items()}
+    limit = max(below_m, 0.0) + radius
+    gaps: dict[str, float] = {}
+    for r, p in poses.items():
+        d = obstacles.distance_below(p[0], p[1], limit)
+        if d < limit:
+            gaps[r] = d - radius
+    return gaps

@@ -74,30 +74,46 @@ def grid_of(poses: Mapping[str, Pose], cell_m: float) -> NeighbourGrid:
     return grid
 
 
-def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: float
-                 ) -> tuple[list[tuple[str, str]], float]:
+def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: float,
+                 below_m: float = math.inf) -> tuple[list[tuple[str, str]], float]:
     """Pairs closer than ``limit_m`` (≤ ``cell_m``), in the order (a, b) with a given
-    first, and the smallest centre distance of all pairs (m; inf for < 2 robots)."""
+    first, and the smallest centre distance of all pairs (m) **if it is below**
+    ``below_m`` (otherwise some distance ≥ ``below_m``; inf for < 2 robots).
+
+    A caller that keeps a running minimum passes it as ``below_m``: ``min(below_m,
+    result)`` is then exact, and a swarm whose robots are all farther apart than
+    ``cell_m`` is searched again on a grid of ``below_m`` instead of by all pairs
+    (which at 1,000 robots cost 0.5 M distances a tick).
+    """
     ids = list(poses)
     pts = [(poses[r][0], poses[r][1]) for r in ids]
+    contact: list[tuple[str, str]] = []
+    best = math.inf
+    for a, b, d in _close_pairs(pts, cell_m):
+        best = min(best, d)
+        if d < limit_m:
+            contact.append((ids[a], ids[b]))
+    if best > cell_m and len(ids) > 1:  # the closest pair may be farther apart: look
+        bound = min(below_m, math.hypot(pts[1][0] - pts[0][0], pts[1][1] - pts[0][1]))
+        if bound > cell_m:  # (a bound of a pair's distance: nothing closer is missed)
+            best = min([bound, *(d for _, _, d in _close_pairs(pts, bound))])
+    return contact, best
+
+
+def _close_pairs(pts: Sequence[tuple[float, float]], cell_m: float
+                 ) -> list[tuple[int, int, float]]:
+    """Every pair (a < b) in the 3 × 3 cells of side ``cell_m`` round a, with its
+    distance (m): all pairs closer than ``cell_m``, and some farther ones."""
     cells: dict[Cell, list[int]] = {}
     for i, (x, y) in enumerate(pts):
         cells.setdefault((math.floor(x / cell_m), math.floor(y / cell_m)), []).append(i)
-    contact: list[tuple[str, str]] = []
-    best = math.inf
+    found: list[tuple[int, int, float]] = []
     for (cx, cy), members in cells.items():
         for a in members:
             ax, ay = pts[a]
             for i in range(cx - 1, cx + 2):
                 for j in range(cy - 1, cy + 2):
                     for b in cells.get((i, j), ()):
-                        if b <= a:
-                            continue
-                        d = math.hypot(pts[b][0] - ax, pts[b][1] - ay)
-                        best = min(best, d)
-                        if d < limit_m:
-                            contact.append((ids[a], ids[b]))
-    if best > cell_m and len(ids) > 1:  # the closest pair may be farther apart: look
-        best = min(math.hypot(pts[b][0] - pts[a][0], pts[b][1] - pts[a][1])
-                   for a in range(len(ids)) for b in range(a + 1, len(ids)))
-    return contact, best
+                        if b > a:
+                            found.append((a, b, math.hypot(pts[b][0] - ax, pts[b][1] - ay)))
+    return found

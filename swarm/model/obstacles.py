@@ -13,6 +13,9 @@ import math
 from collections.abc import Iterable, Sequence
 
 NearPoint = tuple[float, float, float]  # (x, y) of the nearest point of a cell, distance
+#: A cell measured in a scan of every cell costs about this many look-ups of a cell
+#: round the point (timeit, 4-64 cells: ≈ 3 µs a scanned cell, ≈ 0.6 µs a look-up).
+SCAN_COST = 5.0
 
 
 class ObstacleIndex:
@@ -48,11 +51,24 @@ class ObstacleIndex:
         near = self.near(x, y, horizon)
         if near:
             return min(d for _, _, d in near)
+        return self._scan(x, y)
+
+    def distance_below(self, x: float, y: float, limit: float) -> float:
+        """The distance from (x, y) to the nearest cell if it is below ``limit`` (m),
+        else some distance ≥ ``limit`` (inf), by whichever of the cells round the
+        point and every cell is fewer to look at; equal to :meth:`distance` there."""
+        if (2.0 * limit + 2.0) ** 2 > SCAN_COST * len(self.cells):
+            return self._scan(x, y)
+        near = self.near(x, y, limit)
+        return min(d for _, _, d in near) if near else math.inf
+
+    def _scan(self, x: float, y: float) -> float:
+        """Distance to the nearest of every cell (each measured as :meth:`near` does)."""
         best = math.inf
         for i, j in self.cells:
-            dx = max(i - x, 0.0, x - i - 1.0)
-            dy = max(j - y, 0.0, y - j - 1.0)
-            best = min(best, math.hypot(dx, dy))
+            px = min(max(x, i), i + 1.0)
+            py = min(max(y, j), j + 1.0)
+            best = min(best, math.hypot(x - px, y - py))
         return best
 
     def segment_clear(self, a: Sequence[float], b: Sequence[float], clearance: float) -> bool:

@@ -85,10 +85,11 @@ class World:
 
     def check_collisions(self) -> list[dict[str, Any]]:
         """Record new contacts at the current tick; returns the new ones."""
-        pairs, min_sep = robot_contacts(self.poses, self.radius)
+        pairs, min_sep = robot_contacts(self.poses, self.radius, self.min_separation)
         self.min_separation = min(self.min_separation, min_sep)
         contact = set(pairs)
-        for rid, gap in obstacle_gaps(self.poses, self.obstacles, self.radius).items():
+        for rid, gap in obstacle_gaps(self.poses, self.obstacles, self.radius,
+                                       self.min_clearance).items():
             self.min_clearance = min(self.min_clearance, gap)
             if gap < 0:
                 contact.add((rid, "obstacle"))

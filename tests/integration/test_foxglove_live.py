@@ -190,7 +190,9 @@ def test_in_process_run_serves_what_it_logs(tmp_path):
     client = None
     try:
         client = FoxgloveClient.connect(port, alive=lambda: proc.poll() is None)
-        subscribe_when_advertised(client, POSES)
+        # a channel is advertised on its first message: subscribing once the poses'
+        # were there missed the error channels on a loaded machine
+        subscribe_when_advertised(client, POSES + ERRORS)
         client.pump(lambda: proc.poll() is not None, 60)  # until the run ends its server
         proc.communicate(timeout=60)
     finally:
@@ -203,7 +205,7 @@ def test_in_process_run_serves_what_it_logs(tmp_path):
     assert served and all(m.payload in logged[(m.topic, m.log_time_ns)] for m in served)
     # every channel served (a client that reads slowly on a loaded machine is sent
     # fewer: the server drops the oldest for it, by design, so no count is promised)
-    assert all(count(client, t) >= 1 for t in POSES + ERRORS)
+    assert all(count(client, t) >= 1 for t in POSES + ERRORS), dict(client.counts)
     assert_poses_are_the_bus_poses(client, out / "run.mcap")
 
 

@@ -36,6 +36,9 @@ CASES = {
                    "leader: gains violate eq. 15: k_beta must be < 0"),
     "start_in_obstacle": (GOOD.replace("start = [1.5, 5.5, 0.0]", "start = [5.5, 5.6, 0.0]"),
                           "leader.start: [5.5, 5.6] is inside an obstacle"),
+    "overlapping_starts": (GOOD + "[[followers]]\nstart = [-3.45, 7.5, 0.0]\nd = 2.5\n"
+                           "phi = -0.5236\n",
+                           "followers[1].start: robot overlaps followers[0].start at the start"),
     "unreachable_goal": (GOOD.replace("[[5.5, 5.5], [5.5, 6.5]]",
                                       "[[9.5, 5.5], [9.5, 6.5], [9.5, 7.5], [10.5, 5.5], "
                                       "[11.5, 5.5], [11.5, 6.5], [11.5, 7.5], [10.5, 7.5]]"),

@@ -31,6 +31,39 @@ def test_contacts_and_min_separation_equal_all_pairs(points, radius):
     assert grid[1] == plain[1]
 
 
+
+@settings(max_examples=200, deadline=None)
+@given(swarms, st.floats(0.05, 1.0), st.floats(0.0, 40.0))
+def test_a_running_minimum_below_which_to_look_keeps_the_minimum_exact(points, radius, below):
+    """World keeps min(running, this tick's): with the running minimum as the bound,
+    that min and the contacts equal all pairs' whatever the spacing."""
+    poses = as_poses(points)
+    grid = pairs_within(poses, 2 * radius, max(2 * radius, CONTACT_CELL_M), below)
+    plain = robot_contacts_all_pairs(poses, radius)
+    assert sorted(grid[0]) == sorted(plain[0])
+    assert min(below, grid[1]) == min(below, plain[1])
+    assert grid[1] == plain[1] or grid[1] >= below
+
+
+def test_a_sparse_large_swarm_is_not_searched_by_all_pairs():
+    """1,000 robots 1.5 m apart: the second look uses the running minimum as its cell."""
+    import random
+
+    rng = random.Random(5)
+    pts = [(1.5 * (i % 40) + rng.uniform(0, 0.01), 1.5 * (i // 40), 0.0) for i in range(1000)]
+    poses = as_poses(pts)
+    want = robot_contacts_all_pairs(poses, 0.15)[1]
+    calls = []
+    import swarm.model.neighbours as nb
+
+    real = nb._close_pairs
+    nb._close_pairs = lambda p, c: calls.append(c) or real(p, c)
+    try:
+        got = pairs_within(poses, 0.3, CONTACT_CELL_M, below_m=1.6)
+    finally:
+        nb._close_pairs = real
+    assert got[1] == want and calls[0] == CONTACT_CELL_M and CONTACT_CELL_M < calls[1] <= 1.6
+
 @settings(max_examples=200, deadline=None)
 @given(swarms, st.integers(0, 79))
 def test_repulsion_from_neighbours_equals_repulsion_from_all(points, k):
@@ -64,3 +97,22 @@ def test_a_large_swarm_goes_through_the_grid_and_agrees():
                       for _ in range(GRID_FROM_ROBOTS * 3)])
     got, want = robot_contacts(poses, 0.15), robot_contacts_all_pairs(poses, 0.15)
     assert sorted(got[0]) == sorted(want[0]) and got[1] == want[1]
+
+
+cells = st.lists(st.tuples(st.integers(-12, 12), st.integers(-12, 12)), max_size=30)
+
+
+@settings(max_examples=200, deadline=None)
+@given(swarms, cells, st.floats(0.05, 1.0), st.floats(-1.0, 10.0))
+def test_obstacle_gaps_below_a_running_minimum_are_the_full_gaps(points, occupied, radius,
+                                                                  below):
+    """Every gap a contact or a new minimum needs is there, with the full search's value."""
+    from swarm.model.collision import obstacle_gaps
+
+    poses = as_poses(points)
+    index = ObstacleIndex([(i + 0.5, j + 0.5) for i, j in occupied])
+    full = obstacle_gaps(poses, index, radius)
+    bounded = obstacle_gaps(poses, index, radius, below)
+    needed = {r: g for r, g in full.items() if g < max(below, 0.0)}
+    assert {r: bounded[r] for r in needed if r in bounded} == needed
+    assert all(bounded[r] == full[r] for r in bounded)
