@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 import socket
 from collections.abc import Sequence
+from pathlib import Path
 
 import zenoh
 
@@ -15,6 +17,8 @@ import zenoh
 #: running two sweeps side by side, starved processes missed keep-alives and
 #: healthy nodes were declared gone.
 LEASE_MS = 3000
+#: Longest Unix socket path, with its terminating NUL (Linux ``sun_path``).
+UNIX_PATH_MAX = 108
 
 
 def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zenoh.Config:
@@ -37,6 +41,16 @@ def open_session(mode: str, listen: Sequence[str] = (), connect: Sequence[str] =
     """A zenoh session opened with :func:`make_config`; close it, or use it as a context
     manager."""
     return zenoh.open(make_config(mode, listen, connect))
+
+
+def unix_socket_endpoint(folder: Path) -> str | None:
+    """A ``unixsock-stream`` endpoint in ``folder`` (which should be private to the
+    user: a process that can open the socket is on the bus), or None when its path
+    is too long for a Unix socket address (108 bytes)."""
+    path = folder / "bus.sock"
+    if len(os.fsencode(path)) >= UNIX_PATH_MAX:
+        return None
+    return f"unixsock-stream/{path}"
 
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:

@@ -34,6 +34,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="use this zenoh router (e.g. tcp/HOST:7447) instead of an embedded one")
     p.add_argument("--listen", metavar="ENDPOINT",
                    help="endpoint of the embedded router (default tcp/127.0.0.1:<free port>)")
+    p.add_argument("--local-transport", choices=("unix", "tcp"), default="unix",
+                   help="how the processes started here reach the embedded router: a Unix "
+                        "socket private to the user (default) or its TCP endpoint")
     p.add_argument("--no-record", action="store_true", help="do not write run.mcap")
     p.add_argument("--wait-for-joins", type=float, default=0.0, metavar="S",
                    help="keep the run open until simulated time S, for swarm join")
@@ -74,7 +77,8 @@ def options(args: argparse.Namespace) -> UpOptions:
                      hold_open_s=parse_hold_open(args.wait_for_joins),
                      restart=parse_restart(args.restart), force=args.force,
                      secure=args.secure, insecure=args.insecure,
-                     foxglove=None if args.foxglove is None else parse_foxglove(args.foxglove))
+                     foxglove=None if args.foxglove is None else parse_foxglove(args.foxglove),
+                     local_transport=args.local_transport)
 
 
 def run(args: argparse.Namespace, console: Console) -> int:

@@ -89,31 +89,40 @@ def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: f
     pts = [(poses[r][0], poses[r][1]) for r in ids]
     contact: list[tuple[str, str]] = []
     best = math.inf
-    for a, b, d in _close_pairs(pts, cell_m):
-        best = min(best, d)
-        if d < limit_m:
-            contact.append((ids[a], ids[b]))
+    hypot = math.hypot
+    for a, near in _cell_neighbours(pts, cell_m):
+        ax, ay = pts[a]
+        for b in near:
+            d = hypot(pts[b][0] - ax, pts[b][1] - ay)
+            if d < best:
+                best = d
+            if d < limit_m:
+                contact.append((ids[a], ids[b]))
     if best > cell_m and len(ids) > 1:  # the closest pair may be farther apart: look
         bound = min(below_m, math.hypot(pts[1][0] - pts[0][0], pts[1][1] - pts[0][1]))
         if bound > cell_m:  # (a bound of a pair's distance: nothing closer is missed)
-            best = min([bound, *(d for _, _, d in _close_pairs(pts, bound))])
+            for a, near in _cell_neighbours(pts, bound):
+                ax, ay = pts[a]
+                for b in near:
+                    bound = min(bound, hypot(pts[b][0] - ax, pts[b][1] - ay))
+            best = bound
     return contact, best
 
 
-def _close_pairs(pts: Sequence[tuple[float, float]], cell_m: float
-                 ) -> list[tuple[int, int, float]]:
-    """Every pair (a < b) in the 3 × 3 cells of side ``cell_m`` round a, with its
-    distance (m): all pairs closer than ``cell_m``, and some farther ones."""
+def _cell_neighbours(pts: Sequence[tuple[float, float]], cell_m: float
+                     ) -> list[tuple[int, list[int]]]:
+    """For each point a, the points b > a in the 3 × 3 cells of side ``cell_m`` round
+    it: every pair closer than ``cell_m`` is among them, with some farther ones."""
     cells: dict[Cell, list[int]] = {}
+    floor = math.floor
     for i, (x, y) in enumerate(pts):
-        cells.setdefault((math.floor(x / cell_m), math.floor(y / cell_m)), []).append(i)
-    found: list[tuple[int, int, float]] = []
+        cells.setdefault((floor(x / cell_m), floor(y / cell_m)), []).append(i)
+    out: list[tuple[int, list[int]]] = []
     for (cx, cy), members in cells.items():
+        block: list[int] = []
+        for i in range(cx - 1, cx + 2):
+            for j in range(cy - 1, cy + 2):
+                block += cells.get((i, j), ())
         for a in members:
-            ax, ay = pts[a]
-            for i in range(cx - 1, cx + 2):
-                for j in range(cy - 1, cy + 2):
-                    for b in cells.get((i, j), ()):
-                        if b > a:
-                            found.append((a, b, math.hypot(pts[b][0] - ax, pts[b][1] - ay)))
-    return found
+            out.append((a, [b for b in block if b > a]))
+    return out

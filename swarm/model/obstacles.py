@@ -82,12 +82,15 @@ class ObstacleIndex:
         ax, ay, bx, by = a[0], a[1], b[0], b[1]
         dx, dy = bx - ax, by - ay
         m = clearance
-        for i in range(math.floor(min(ax, bx) - m) - 1, math.floor(max(ax, bx) + m) + 1):
-            for j in range(math.floor(min(ay, by) - m) - 1, math.floor(max(ay, by) + m) + 1):
-                if (i, j) in self.cells and _segment_hits_box(
-                        ax, ay, dx, dy, i - m, j - m, i + 1.0 + m, j + 1.0 + m):
-                    return False
-        return True
+        i0, i1 = math.floor(min(ax, bx) - m) - 1, math.floor(max(ax, bx) + m) + 1
+        j0, j1 = math.floor(min(ay, by) - m) - 1, math.floor(max(ay, by) + m) + 1
+        if (i1 - i0) * (j1 - j0) > len(self.cells):  # fewer cells than the box holds
+            candidates = [(i, j) for i, j in self.cells if i0 <= i < i1 and j0 <= j < j1]
+        else:
+            candidates = [(i, j) for i in range(i0, i1) for j in range(j0, j1)
+                          if (i, j) in self.cells]
+        return not any(_segment_hits_box(ax, ay, dx, dy, i - m, j - m, i + 1.0 + m, j + 1.0 + m)
+                       for i, j in candidates)
 
 
 def _segment_hits_box(ax: float, ay: float, dx: float, dy: float,

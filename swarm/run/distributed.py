@@ -19,6 +19,7 @@ import os
 import queue
 import shutil
 import signal
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +32,7 @@ from rich.live import Live
 from swarm.bus.keys import Keys
 from swarm.bus.messages import Rejected, decode_clock, decode_event, decode_rejected
 from swarm.bus.security import make_identities, run_roles, write_configs
-from swarm.bus.session import free_tcp_port, open_session
+from swarm.bus.session import free_tcp_port, open_session, unix_socket_endpoint
 from swarm.config import config_toml
 from swarm.files import write_json_atomic, write_text_atomic
 from swarm.process import deadline
@@ -59,17 +60,46 @@ def _terminate_as_interrupt(_signum: int, _frame: Any) -> None:
     raise KeyboardInterrupt
 
 
-def open_router(opts: UpOptions, ctx: RunContext) -> tuple[zenoh.Session, str, Path | None]:
-    """The launcher's session: a client of ``--connect``, else the embedded router (with
-    ``--secure``: on ``tls/``, behind the run's ACL); the endpoint; the secrets folder."""
+@dataclass
+class Bus:
+    """The launcher's session and how the others reach it: ``endpoint`` (what
+    ``run.json`` gives, for ``--connect``, ``swarm join`` and ``swarm view``),
+    ``local`` (what the processes the launcher starts connect to), the secrets folder."""
+
+    session: zenoh.Session
+    endpoint: str
+    local: str
+    secrets: Path | None = None
+    socket_dir: Path | None = None
+
+    def close(self) -> None:
+        """Close the session, remove the Unix socket's folder."""
+        self.session.close()
+        if self.socket_dir is not None:
+            shutil.rmtree(self.socket_dir, ignore_errors=True)
+
+
+def open_router(opts: UpOptions, ctx: RunContext) -> Bus:
+    """A client of ``--connect``, else the embedded router (with ``--secure``: on
+    ``tls/`` only, behind the run's ACL; without, on TCP and, for the processes it
+    starts, on a Unix socket in a folder private to the user)."""
     if opts.connect:
-        return open_session("client", connect=[opts.connect]), opts.connect, None
-    if not opts.secure:
-        endpoint = opts.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
-        return open_session("router", listen=[endpoint]), endpoint, None
-    endpoint = opts.listen or f"tls/127.0.0.1:{free_tcp_port()}"
-    secrets = prepare_secrets(ctx, endpoint, opts.force)
-    return zenoh.open(zenoh.Config.from_file(str(secrets / "router.json5"))), endpoint, secrets
+        return Bus(open_session("client", connect=[opts.connect]), opts.connect, opts.connect)
+    if opts.secure:
+        endpoint = opts.listen or f"tls/127.0.0.1:{free_tcp_port()}"
+        secrets = prepare_secrets(ctx, endpoint, opts.force)
+        session = zenoh.open(zenoh.Config.from_file(str(secrets / "router.json5")))
+        return Bus(session, endpoint, endpoint, secrets)
+    endpoint = opts.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
+    socket_dir = Path(tempfile.mkdtemp(prefix="swarm-")) if opts.local_transport == "unix" \
+        else None
+    local = unix_socket_endpoint(socket_dir) if socket_dir is not None else None
+    if local is None:
+        if socket_dir is not None:
+            socket_dir.rmdir()
+        return Bus(open_session("router", listen=[endpoint]), endpoint, endpoint)
+    return Bus(open_session("router", listen=[endpoint, local]), endpoint, local,
+               socket_dir=socket_dir)
 
 
 def prepare_secrets(ctx: RunContext, endpoint: str, force: bool) -> Path:
@@ -234,14 +264,16 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     ctx.out_dir.mkdir(parents=True, exist_ok=True)
     for stale in [ctx.out_dir / OUTCOME_FILE, *(ctx.out_dir / "logs").glob("*.rejected.json")]:
         stale.unlink(missing_ok=True)  # an earlier run's (--force): never this one's
-    session, endpoint, secrets = open_router(opts, ctx)
+    bus = open_router(opts, ctx)
+    session, endpoint, secrets = bus.session, bus.endpoint, bus.secrets
     keys = Keys(ctx.run_id)
     effective = ctx.out_dir / "config.toml"
     write_text_atomic(effective, config_toml(ctx.cfg))
     write_json_atomic(ctx.out_dir / "run.json", {"run_id": ctx.run_id, "endpoint": endpoint,
+                                                 "local_endpoint": bus.local,
                                                  "launcher": os.getpid(),
                                                  "secure": secrets is not None})
-    swarm = Swarm(ctx.run_id, endpoint, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
+    swarm = Swarm(ctx.run_id, bus.local, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
                   opts.hold_open_s, secrets=secrets)
     launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id,
                                                            ctx.cfg.preset))
@@ -272,7 +304,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
         with deadline(CLOSE_DEADLINE_S, code, "closing the router"):
             for s in subs:
                 s.undeclare()
-            session.close()
+            bus.close()
     return code
 
 

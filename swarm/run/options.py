@@ -19,7 +19,9 @@ class UpOptions:
     on ``listen`` (default: a free port on 127.0.0.1); ``hold_open_s``: the run
     does not end before this simulated time (for joins); ``restart``: restart a
     controller or the planner that dies (at most MAX_RESTARTS times each);
-    ``foxglove``: (host, port) of a Foxglove WebSocket server fed live from the run.
+    ``foxglove``: (host, port) of a Foxglove WebSocket server fed live from the run;
+    ``local_transport``: how the processes the launcher starts reach its embedded
+    router (``unix``: a Unix socket of the run, ``tcp``: the endpoint others use).
     """
 
     config_path: str
@@ -35,6 +37,7 @@ class UpOptions:
     secure: bool = False
     insecure: bool = False
     foxglove: tuple[str, int] | None = None
+    local_transport: str = "unix"
 
 
 def parse_rate(text: str) -> float | None:

@@ -1,6 +1,6 @@
 import math
 
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarm.model.apf import ApfParams, apf_command, apf_force
@@ -105,3 +105,27 @@ def test_segment_clear():
     assert idx.segment_clear((0.0, 1.3), (3.0, 1.3), 0.1)
     assert not idx.segment_clear((0.0, 1.05), (3.0, 1.05), 0.1)
     assert not idx.segment_clear((0.0, 2.0), (2.0, 0.0), 0.1)  # through the corner
+
+
+def _segment_clear_by_box(idx, a, b, m):
+    """The reference: every cell of the segment's bounding box, looked up."""
+    from swarm.model.obstacles import _segment_hits_box
+
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    for i in range(math.floor(min(a[0], b[0]) - m) - 1, math.floor(max(a[0], b[0]) + m) + 1):
+        for j in range(math.floor(min(a[1], b[1]) - m) - 1,
+                       math.floor(max(a[1], b[1]) + m) + 1):
+            if (i, j) in idx.cells and _segment_hits_box(a[0], a[1], dx, dy, i - m, j - m,
+                                                         i + 1.0 + m, j + 1.0 + m):
+                return False
+    return True
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(st.integers(-8, 8), st.integers(-8, 8)), min_size=1, max_size=40),
+       st.tuples(st.floats(-10, 10), st.floats(-10, 10)),
+       st.tuples(st.floats(-10, 10), st.floats(-10, 10)), st.floats(0.0, 1.0))
+def test_segment_clear_scanning_the_cells_equals_the_box(occupied, a, b, m):
+    """A long segment past few cells looks at the cells, not the box: same answer."""
+    idx = ObstacleIndex([(i + 0.5, j + 0.5) for i, j in occupied])
+    assert idx.segment_clear(a, b, m) == _segment_clear_by_box(idx, a, b, m)

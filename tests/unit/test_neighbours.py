@@ -56,12 +56,12 @@ def test_a_sparse_large_swarm_is_not_searched_by_all_pairs():
     calls = []
     import swarm.model.neighbours as nb
 
-    real = nb._close_pairs
-    nb._close_pairs = lambda p, c: calls.append(c) or real(p, c)
+    real = nb._cell_neighbours
+    nb._cell_neighbours = lambda p, c: calls.append(c) or real(p, c)
     try:
         got = pairs_within(poses, 0.3, CONTACT_CELL_M, below_m=1.6)
     finally:
-        nb._close_pairs = real
+        nb._cell_neighbours = real
     assert got[1] == want and calls[0] == CONTACT_CELL_M and CONTACT_CELL_M < calls[1] <= 1.6
 
 @settings(max_examples=200, deadline=None)
