@@ -8,10 +8,13 @@ processes, world, planner; no recorder, since the raw script has none) for a
 fixed number of ticks, and (b) tools/bench/raw_lockstep.py: a minimal zenoh
 script with the same message pattern (per tick N + 1 pose messages and a clock
 carrying every pose; one command back from each of the N + 1 controllers), no
-framework. It prints lockstep ticks/s of both and the cost-per-tick ratio
-framework / raw. It also measures exp7 end to end at --rate max (start-up
-included; real-time factor = simulated s / wall s, with and without the
-recorder) and the resident memory of one follower process.
+framework. Both run twice: with the processes on a Unix socket (the default of
+``swarm up``) and on TCP loopback (``--local-transport tcp``). It prints lockstep
+ticks/s of each and the cost-per-tick ratios framework / raw on the same
+transport, and what the Unix socket gains the framework. It also measures exp7
+end to end at --rate max (start-up included; real-time factor = simulated s /
+wall s, with and without the recorder) and the resident memory of one follower
+process.
 """
 
 from __future__ import annotations
@@ -39,23 +42,25 @@ PY = sys.executable
 RAW = str(ROOT / "tools" / "bench" / "raw_lockstep.py")
 
 
-def framework_rate(n: int, ticks: int, work: Path) -> float:
+def framework_rate(n: int, ticks: int, work: Path, transport: str) -> float:
     doc = column_scenario(n)
     doc["sim"] = {"max_time_s": ticks * 0.05, "dt": 0.05}
     doc["leader"]["goal"] = [60.5, 0.5, 0.0]  # far: the run ends on time, after `ticks`
     cfg = work / f"column{n}.toml"
     cfg.write_text(tomli_w.dumps(doc))
-    out = work / f"out{n}"
+    out = work / f"out{n}-{transport}"
     proc = subprocess.run([PY, "-m", "swarm.cli", "up", str(cfg), "--no-record", "--out",
-                           str(out)], capture_output=True, text=True, cwd=ROOT, timeout=900)
+                           str(out), "--local-transport", transport],
+                          capture_output=True, text=True, cwd=ROOT, timeout=900)
     result = json.loads((out / "result.json").read_text())
     if result["ticks"] != ticks:
         raise RuntimeError(f"framework run ended at tick {result['ticks']}: {proc.stdout[-500:]}")
     return float(result["lockstep_ticks_per_s"])
 
 
-def raw_rate(n: int, ticks: int) -> float:
-    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+def raw_rate(n: int, ticks: int, transport: str, work: Path) -> float:
+    endpoint = (f"tcp/127.0.0.1:{free_tcp_port()}" if transport == "tcp"
+                else f"unixsock-stream/{work}/raw{n}.sock")
     router = open_session("router", listen=[endpoint])
     try:
         ctrls = [subprocess.Popen([PY, RAW, "ctrl", endpoint, f"r{i}"]) for i in range(n + 1)]
@@ -107,18 +112,22 @@ def main() -> None:
     args = parser.parse_args()
     console = Console()
     table = Table(title=f"lockstep, {args.ticks} ticks, every controller its own process")
-    for col in ("followers", "framework ticks/s", "raw zenoh ticks/s",
-                "cost per tick framework / raw"):
+    for col in ("followers", "framework unix", "raw unix", "framework / raw (unix)",
+                "framework tcp", "raw tcp", "framework / raw (tcp)", "unix gain"):
         table.add_column(col, justify="right")
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         with console.status("measuring") as status:
             for n in (int(x) for x in args.followers.split(",")):
-                status.update(f"{n} followers: framework")
-                fw = framework_rate(n, args.ticks, work)
-                status.update(f"{n} followers: raw")
-                raw = raw_rate(n, args.ticks)
-                table.add_row(str(n), f"{fw:,.0f}", f"{raw:,.0f}", f"{raw / fw:.2f}×")
+                rates = {}
+                for transport in ("unix", "tcp"):
+                    status.update(f"{n} followers: framework, {transport}")
+                    fw = framework_rate(n, args.ticks, work, transport)
+                    status.update(f"{n} followers: raw, {transport}")
+                    rates[transport] = (fw, raw_rate(n, args.ticks, transport, work))
+                (fu, ru), (ft, rt) = rates["unix"], rates["tcp"]
+                table.add_row(str(n), f"{fu:,.0f}", f"{ru:,.0f}", f"{ru / fu:.2f}×",
+                              f"{ft:,.0f}", f"{rt:,.0f}", f"{rt / ft:.2f}×", f"{fu / ft:.2f}×")
             status.update("exp7 end to end")
             rtf_rec, wall_rec = exp7_end_to_end(work, True)
             rtf_norec, wall_norec = exp7_end_to_end(work, False)
