@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
 import tempfile
 import time
@@ -65,7 +66,9 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--followers", default="16,64,256,1000")
     ap.add_argument("--sim-s", type=float, default=5.0)
+    ap.add_argument("--json", type=Path, help="also write the figures here (for the plot)")
     args = ap.parse_args()
+    rows = []
     table = Table(title=f"in-process, grid scenario, {args.sim_s:g} s simulated "
                         "(both ways in the same run)")
     for col in ("followers", "ticks/s no log", "RTF no log", "ticks/s with MCAP",
@@ -78,10 +81,14 @@ def main() -> None:
             mcap = Path(tmp) / f"grid{n}.mcap"
             wall_b, _ = recorded(sc, text, mcap)
             sim = ticks * sc.dt_s
+            rows.append({"n": n, "ticks": ticks, "wall_s": wall_a, "wall_recorded_s": wall_b,
+                         "mcap_bytes": mcap.stat().st_size})
             table.add_row(str(n), f"{ticks / wall_a:.1f}", f"{sim / wall_a:.2f}",
                           f"{ticks / wall_b:.1f}", f"{sim / wall_b:.2f}",
                           f"{wall_b / wall_a:.2f}×", f"{mcap.stat().st_size / ticks / 1e3:.1f}")
     Console().print(table)
+    if args.json is not None:
+        args.json.write_text(json.dumps({"sim_s": args.sim_s, "runs": rows}, indent=1))
 
 
 if __name__ == "__main__":

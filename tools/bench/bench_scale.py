@@ -8,13 +8,17 @@ follower its own process. Prints start-up to tick 0 (s), the real-time factor
 (simulated s / wall s, start-up included) and lockstep ticks/s from result.json,
 and, sampled mid-run from /proc/<pid>/smaps_rollup of every follower process, its
 RSS, PSS (shared pages divided among the sharers) and USS (private pages only:
-what one more follower costs), median over the followers, in MB.
+what one more follower costs), median over the followers, in MB. And where the
+CPU goes: each process's user + system time (last sample of /proc/<pid>/stat
+before it ended), summed by role (world; the controllers, leader and followers;
+the recorder; the launcher, which holds the router) and given per tick.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -44,6 +48,24 @@ def memory_mb(pid: int) -> tuple[float, float, float] | None:
     return kb.get("Rss", 0) / 1024, kb.get("Pss", 0) / 1024, uss / 1024
 
 
+TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
+
+
+def cpu_s(pid: int) -> float | None:
+    """User + system CPU time of a process so far (s; None if it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) * TICK_S
+
+
+def role(name: str) -> str:
+    if name in ("leader",) or name.startswith("f"):
+        return "controllers"
+    return name
+
+
 def one(n: int, sim_s: float, record: bool, tmp: Path) -> dict:
     doc = column_scenario(n, obstacles=False)
     doc["sim"]["max_time_s"] = sim_s
@@ -54,22 +76,29 @@ def one(n: int, sim_s: float, record: bool, tmp: Path) -> dict:
     proc = subprocess.Popen(cmd + ([] if record else ["--no-record"]), cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     samples: list[tuple[float, float, float]] = []
+    pids: dict[str, int] = {}
+    cpu: dict[str, float] = {}
     while proc.poll() is None:
-        time.sleep(0.5)
+        time.sleep(0.25)
         pids_file = out / "pids.json"
-        if samples or not pids_file.exists():
-            continue
-        pids = json.loads(pids_file.read_text())
-        time.sleep(1.0)  # let every follower reach its loop
-        samples = [m for name, pid in pids.items() if name.startswith("f")
-                   if (m := memory_mb(pid)) is not None]
+        if not pids and pids_file.exists():
+            pids = json.loads(pids_file.read_text())
+            time.sleep(1.0)  # let every follower reach its loop
+            samples = [m for name, pid in pids.items() if name.startswith("f")
+                       if (m := memory_mb(pid)) is not None]
+        for name, pid in pids.items():
+            if (c := cpu_s(pid)) is not None:
+                cpu[name] = c
     proc.wait()
     result = json.loads((out / "result.json").read_text())
+    by_role: dict[str, float] = {}
+    for name, c in cpu.items():
+        by_role[role(name)] = by_role.get(role(name), 0.0) + c
     med = [statistics.median(s[i] for s in samples) for i in range(3)] if samples else \
         [float("nan")] * 3
     return {"n": n, "startup_s": result["startup_s"], "rtf": result["real_time_factor"],
             "ticks_per_s": result["lockstep_ticks_per_s"], "rss": med[0], "pss": med[1],
-            "uss": med[2]}
+            "uss": med[2], "ticks": result["ticks"], "cpu": by_role}
 
 
 def main() -> None:
@@ -77,19 +106,33 @@ def main() -> None:
     ap.add_argument("--followers", default="16,64,128")
     ap.add_argument("--sim-s", type=float, default=20.0)
     ap.add_argument("--record", action="store_true", help="with the recorder")
+    ap.add_argument("--json", type=Path, help="also write the figures here (for the plot)")
     args = ap.parse_args()
+    rows = []
     table = Table(title=f"distributed, column scenario, --rate max, "
                         f"{'with' if args.record else 'without'} the recorder")
     for col in ("followers", "processes", "start-up s", "RTF", "ticks/s", "RSS MB",
                 "PSS MB", "USS MB"):
         table.add_column(col, justify="right")
+    cpu_table = Table(title="CPU per tick by role (ms; user + system, whole run)")
+    roles = ("world", "controllers", "recorder", "launcher", "planner")
+    for col in ("followers", *roles, "total", "wall"):
+        cpu_table.add_column(col, justify="right")
     with tempfile.TemporaryDirectory() as tmp:
         for n in (int(v) for v in args.followers.split(",")):
             r = one(n, args.sim_s, args.record, Path(tmp))
+            rows.append(r)
             table.add_row(str(n), str(n + 3 + args.record), f"{r['startup_s']:.2f}",
                           f"{r['rtf']:.2f}", f"{r['ticks_per_s']:.1f}", f"{r['rss']:.1f}",
                           f"{r['pss']:.1f}", f"{r['uss']:.1f}")
+            per_tick = {k: 1e3 * v / max(r["ticks"], 1) for k, v in r["cpu"].items()}
+            cpu_table.add_row(str(n), *(f"{per_tick.get(k, 0.0):.2f}" for k in roles),
+                              f"{sum(per_tick.values()):.2f}",
+                              f"{1e3 / r['ticks_per_s']:.2f}")
     Console().print(table)
+    Console().print(cpu_table)
+    if args.json is not None:
+        args.json.write_text(json.dumps({"record": args.record, "runs": rows}, indent=1))
 
 
 if __name__ == "__main__":

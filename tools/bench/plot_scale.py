@@ -1,0 +1,61 @@
+"""The figure of cost per tick against the number of followers, from the benches' JSON.
+
+    python tools/bench/bench_scale.py --record --json scale.json
+    python tools/bench/bench_inprocess.py --json inprocess.json
+    python tools/bench/plot_scale.py scale.json inprocess.json -o docs/figures/cost-per-tick.png
+
+Wall milliseconds per tick (log-log): distributed (every follower its own
+process, with the recorder), in-process without and with the MCAP log; the
+lines of real time (dt = 50 ms) and of twice real time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+DT_MS = 50.0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("scale", type=Path, help="bench_scale.py --json output")
+    ap.add_argument("inprocess", type=Path, help="bench_inprocess.py --json output")
+    ap.add_argument("-o", "--out", type=Path, default=Path("cost-per-tick.png"))
+    args = ap.parse_args()
+    scale = json.loads(args.scale.read_text())
+    inproc = json.loads(args.inprocess.read_text())
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    runs = scale["runs"]
+    ax.plot([r["n"] for r in runs], [1e3 / r["ticks_per_s"] for r in runs], "o-",
+            label="distributed, a process per follower"
+                  + (", with recorder" if scale["record"] else ""))
+    rows = inproc["runs"]
+    ax.plot([r["n"] for r in rows], [1e3 * r["wall_s"] / r["ticks"] for r in rows], "s-",
+            label="in-process, no log")
+    ax.plot([r["n"] for r in rows], [1e3 * r["wall_recorded_s"] / r["ticks"] for r in rows],
+            "s--", label="in-process, full MCAP log")
+    ax.axhline(DT_MS, color="grey", lw=0.8, ls=":")
+    ax.text(1.05, DT_MS * 1.08, "real time (dt = 50 ms)", color="grey", fontsize=8)
+    ax.axhline(DT_MS / 2, color="grey", lw=0.8, ls="-.")
+    ax.text(1.05, DT_MS / 2 * 0.78, "2 × real time", color="grey", fontsize=8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("followers")
+    ax.set_ylabel("wall time per tick (ms)")
+    ax.set_title("Cost of a tick against the swarm's size (2 cores)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(args.out, dpi=120)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
