@@ -99,8 +99,11 @@ def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: f
             if d < limit_m:
                 contact.append((ids[a], ids[b]))
     if best > cell_m and len(ids) > 1:  # the closest pair may be farther apart: look
-        bound = min(below_m, math.hypot(pts[1][0] - pts[0][0], pts[1][1] - pts[0][1]))
-        if bound > cell_m:  # (a bound of a pair's distance: nothing closer is missed)
+        # (a bound of the closest pair's distance: the closest pair seen, else any)
+        seen = best if best < math.inf else \
+            math.hypot(pts[1][0] - pts[0][0], pts[1][1] - pts[0][1])
+        bound = min(below_m, seen)
+        if bound > cell_m:  # a grid of cells of the bound misses no pair closer than it
             for a, near in _cell_neighbours(pts, bound):
                 ax, ay = pts[a]
                 for b in near:
