@@ -22,8 +22,15 @@ from swarm.model.faults import Burst, FaultPlan, LinkOverride, LinkSpec
 from swarm.model.gotopose import GoToPoseGains, eq15_violations
 from swarm.model.kinematics import Pose as Pose3
 from swarm.model.noise import DiffDrive, NoiseSpec
+from swarm.model.scenario import (
+    RESERVED_IDS,
+    FollowerSpec,
+    MapSpec,
+    Scenario,
+    ScheduledJoin,
+    Slot,
+)
 from swarm.model.scenario import ROBOT_ID_PATTERN as ID_PATTERN
-from swarm.model.scenario import FollowerSpec, MapSpec, Scenario, ScheduledJoin, Slot
 
 Num = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 Pos = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
@@ -350,8 +357,9 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     from swarm.model.obstacles import ObstacleIndex
 
     ids = cfg.follower_ids + cfg.scheduled_join_ids
-    if len(set(ids)) != len(ids) or "leader" in ids or "followers" in ids or "world" in ids:
-        return "followers", f"follower ids must be unique and not a role name (got {ids})"
+    if len(set(ids)) != len(ids) or any(i in RESERVED_IDS for i in ids):
+        return "followers", (f"follower ids must be unique and none of "
+                             f"{', '.join(RESERVED_IDS)} (got {ids})")
     ends = {"leader", "followers", *ids}
     for link in cfg.faults.links:
         src, arrow, dst = link.partition("->")

@@ -39,6 +39,8 @@ CASES = {
     "overlapping_starts": (GOOD + "[[followers]]\nstart = [-3.45, 7.5, 0.0]\nd = 2.5\n"
                            "phi = -0.5236\n",
                            "followers[1].start: robot overlaps followers[0].start at the start"),
+    "reserved_id": (GOOD.replace("d = 2.5", 'id = "recorder"\nd = 2.5'),
+                    "followers: follower ids must be unique and none of leader"),
     "unreachable_goal": (GOOD.replace("[[5.5, 5.5], [5.5, 6.5]]",
                                       "[[9.5, 5.5], [9.5, 6.5], [9.5, 7.5], [10.5, 5.5], "
                                       "[11.5, 5.5], [11.5, 6.5], [11.5, 7.5], [10.5, 7.5]]"),
