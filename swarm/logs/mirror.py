@@ -44,8 +44,7 @@ class FoxgloveMirror:
         self.obstacles = [list(o) for o in cfg.world.obstacles]
         self.radius = cfg.world.robot_radius
         self.goal = sc.leader_goal
-        self.slots: dict[str, tuple[float, float]] = {
-            f.id: (f.slot.d, f.slot.phi) for f in sc.followers}
+        self.slots: dict[str, tuple[float, float]] = sc.slot_map(joins=False)
         self.scene_every = scene_every
 
     @classmethod

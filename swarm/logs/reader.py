@@ -221,7 +221,7 @@ class RunLog:
 
     def slots(self, cfg: Config) -> dict[str, tuple[float, float]]:
         """Every follower's (d, φ): the config's, then those of robots that joined."""
-        slots = {f.id: (f.slot.d, f.slot.phi) for f in to_scenario(cfg).followers}
+        slots = to_scenario(cfg).slot_map(joins=False)
         join = self.topic("event/join")
         for m in self.messages([join] if join else []):
             slots[m.msg["robot"]] = (float(m.msg["d"]), float(m.msg["phi"]))

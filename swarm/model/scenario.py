@@ -8,6 +8,7 @@ in radians, every time in seconds of simulated time.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 from swarm.model.apf import ApfParams
 from swarm.model.faults import FaultPlan
@@ -113,7 +114,18 @@ class Scenario:
 
     def slot_of(self, robot: str) -> Slot | None:
         """The slot of a follower of the config or of a scheduled join (None: neither)."""
+        return self._slots.get(robot)
+
+    def slot_map(self, joins: bool = True) -> dict[str, tuple[float, float]]:
+        """Every follower's (d m, φ rad): the config's, and the scheduled joiners' if
+        ``joins``."""
+        specs = [*self.followers, *(j.follower for j in self.joins)] if joins \
+            else list(self.followers)
+        return {f.id: (f.slot.d, f.slot.phi) for f in specs}
+
+    @cached_property
+    def _slots(self) -> dict[str, Slot]:
+        slots: dict[str, Slot] = {}
         for f in (*self.followers, *(j.follower for j in self.joins)):
-            if f.id == robot:
-                return f.slot
-        return None
+            slots.setdefault(f.id, f.slot)  # the first of an id, as a search in order
+        return slots

@@ -49,18 +49,12 @@ def resolve_run_dir(out: str | None, name: str) -> Path:
     return Path(out) if out else default_run_dir(name)
 
 
-def scenario_slots(sc: Scenario, joins: bool = True) -> dict[str, tuple[float, float]]:
-    """Every follower's (d m, φ rad) of the scenario (with scheduled joins, if asked)."""
-    specs = [*sc.followers, *(j.follower for j in sc.joins)] if joins else list(sc.followers)
-    return {f.id: (f.slot.d, f.slot.phi) for f in specs}
-
-
 def errors_of(sc: Scenario, poses: dict[str, Pose],
               slots: dict[str, tuple[float, float]] | None = None
               ) -> dict[str, tuple[float, float]]:
     """The paper's error metrics of every robot in ``poses``; a follower's slot from
     ``slots`` (world's, which knows joiners) or the scenario."""
-    return robot_errors(sc.leader_goal, poses, {**scenario_slots(sc), **(slots or {})})
+    return robot_errors(sc.leader_goal, poses, {**sc.slot_map(), **(slots or {})})
 
 
 def _finite(x: float) -> float | None:

@@ -23,7 +23,6 @@ from swarm.config import load_config, to_scenario
 from swarm.logs.foxglove import stamp
 from swarm.logs.reader import iter_messages
 from swarm.model.formation import robot_errors
-from swarm.run.outputs import scenario_slots
 from tests.conftest import CONFIGS
 from tests.integration.foxglove_client import FoxgloveClient
 from tests.integration.helpers import (
@@ -103,7 +102,7 @@ def assert_poses_are_the_bus_poses(client: FoxgloveClient, mcap: Path) -> None:
                                                        "w": math.cos(theta / 2)}}}
         elif m.topic in ERRORS and m.log_time_ns in clocks:
             pose_map = {r: tuple(p) for r, p in clocks[m.log_time_ns].items()}
-            d, a = robot_errors(sc.leader_goal, pose_map, scenario_slots(sc))[m.json["robot"]]
+            d, a = robot_errors(sc.leader_goal, pose_map, sc.slot_map())[m.json["robot"]]
             assert (m.json["distance_error_m"], m.json["angle_error_rad"]) == (d, a)
     assert total >= 100 and matched >= 0.9 * total, (matched, total)
 

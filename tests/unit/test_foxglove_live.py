@@ -14,7 +14,6 @@ from swarm.model.formation import robot_errors
 from swarm.nodes.main import ROLES
 from swarm.nodes.world import ROLES as WORLD_ROLES
 from swarm.run.options import parse_foxglove
-from swarm.run.outputs import scenario_slots
 from swarm.run.supervisor import Swarm
 from tests.conftest import CONFIGS
 
@@ -60,7 +59,7 @@ def test_errors_channel_is_the_papers_metric_and_matches_its_schema():
              "f3": (0.0, 0.0, 0.0), "f4": (5.0, 1.0, 3.0)}
     msg = decode(clock_msg(60, 3.0, poses))
     out = mirror.errors(["clock"], 3.0, msg)
-    want = robot_errors(sc.leader_goal, poses, scenario_slots(sc))
+    want = robot_errors(sc.leader_goal, poses, sc.slot_map())
     assert [topic for topic, _, _ in out] == [f"/swarm/errors/{r}" for r in want]
     schema = fg.SCHEMAS["swarm.RobotErrors"]
     assert schema["title"] == "swarm.RobotErrors"
