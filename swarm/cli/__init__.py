@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -79,7 +80,13 @@ def entry() -> None:
     left at interpreter exit are native threads of zenoh and the Foxglove server,
     which can keep a finished process alive (eclipse-zenoh/zenoh-python#434). A
     command that has said everything exits at once, with its code.
+
+    SIGINT stops every command, however it was started: a job that a script puts in
+    the background (``swarm up … &``) is started with SIGINT ignored, and Python then
+    keeps it ignored, so ``kill -INT`` (or a supervisor's Ctrl-C) could not stop a
+    launcher or a log server (seen: test runs launched that way hung on it).
     """
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     code = main()
     sys.stdout.flush()
     sys.stderr.flush()

@@ -100,7 +100,7 @@ class _Stats:
                 f"{MAX_HZ:g} Hz), {feed.fed} shown "
                 f"({feed.server.sent} Foxglove messages), {feed.skipped} not converted "
                 f"(no client subscribed); {self.clocks} of {span} ticks' clocks read "
-                f"({span - self.clocks} lost to a full ring); "
+                f"({span - self.clocks} lost to a full ring), last tick {self.last_tick}; "
                 f"CPU {cpu.user + cpu.system:.2f} s")
 
 

@@ -5,12 +5,15 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 from mcap.reader import make_reader
 
 from tests.conftest import CONFIGS
-from tests.integration.helpers import pid_alive, start_swarm, still_alive_after
+from tests.integration.helpers import pid_alive, start_swarm, still_alive_after, swarm_cmd
 
 
 def wait_for(path, timeout=30.0):
@@ -53,6 +56,32 @@ def test_sigint_mid_run_stops_everything_within_5s(tmp_path):
     assert any(t.endswith("/clock") for t in topics)
     assert not (out / "result.json").exists()
 
+
+
+def test_sigint_stops_a_launcher_started_with_sigint_ignored(tmp_path):
+    """A script's background job (``swarm up … &``) starts with SIGINT ignored; the
+    launcher takes it back, so SIGINT still stops the run (exit 130, nobody left)."""
+    out = tmp_path / "run"
+    ignoring = [sys.executable, "-c", "import os, signal, sys; "
+                "signal.signal(signal.SIGINT, signal.SIG_IGN); os.execv(sys.argv[1], sys.argv[1:])",
+                *swarm_cmd("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(out))]
+    proc = subprocess.Popen(ignoring, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        wait_for(out / "pids.json")
+        wait_for_ticks(out / "run.mcap")
+        pids = json.loads((out / "pids.json").read_text())
+        ignored = int(Path(f"/proc/{proc.pid}/status").read_text().split("SigIgn:")[1].split()[0],
+                      16)
+        assert not ignored & (1 << (signal.SIGINT - 1))  # it is handled, not ignored
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert [n for n, pid in pids.items() if n != "launcher" and pid_alive(pid)] == []
 
 def test_killed_launcher_leaves_no_orphans_and_takes_the_forkserver_too(tmp_path):
     """The router lives in the launcher: every node must notice and exit, none hang."""
