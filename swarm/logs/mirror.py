@@ -3,7 +3,8 @@
 :class:`FoxgloveMirror` turns one validated bus message of a run into the
 Foxglove messages derived from it, as ``(topic, schema name, JSON bytes)``:
 
-- ``pose/<robot>`` -> ``/foxglove/pose/<robot>`` (``foxglove.PoseInFrame``)
+- ``pose/<robot>`` -> ``/foxglove/pose/<robot>`` (``foxglove.PoseInFrame``; in a run
+  of at most :data:`PER_ROBOT_CHANNELS_MAX` robots)
 - ``path/<robot>`` -> ``/foxglove/path`` (``foxglove.PosesInFrame``)
 - ``clock`` of every ``scene_every``-th tick -> ``/foxglove/scene``
   (``foxglove.SceneUpdate``: obstacles, robots, formation slots)
@@ -33,6 +34,11 @@ Fox = tuple[str, str, bytes]
 #: Events shown as warnings in Foxglove's Log panel (the others as info).
 WARNING_EVENTS = ("collision", "leave", "leader_lost", "stale", "stalled", "refused")
 ERRORS_TOPIC = "/swarm/errors/"
+#: Up to how many robots a run gets a channel per robot (``/foxglove/pose/<robot>``,
+#: ``/swarm/errors/<robot>``); a larger swarm is seen in the scene, which carries
+#: every robot. At 1,000 robots the per-robot channels were about 40 % of the log's
+#: bytes (docs/benchmarks.md) and no one plots a thousand curves.
+PER_ROBOT_CHANNELS_MAX = 64
 
 
 class FoxgloveMirror:
@@ -46,6 +52,7 @@ class FoxgloveMirror:
         self.goal = sc.leader_goal
         self.slots: dict[str, tuple[float, float]] = sc.slot_map(joins=False)
         self.scene_every = scene_every
+        self.per_robot = 1 + len(sc.followers) + len(sc.joins) <= PER_ROBOT_CHANNELS_MAX
 
     @classmethod
     def from_text(cls, config_text: str, scene_every: int = 10) -> FoxgloveMirror:
@@ -63,6 +70,8 @@ class FoxgloveMirror:
     def _convert(self, leaf: Sequence[str], t: float, msg: dict[str, Any]) -> list[Fox]:
         kind = leaf[0]
         if kind == "pose":
+            if not self.per_robot:
+                return []
             return [(f"/foxglove/pose/{leaf[1]}", "foxglove.PoseInFrame",
                      fg.dumps(fg.pose_in_frame(t, msg["x"], msg["y"], msg["theta"])))]
         if kind == "path":
@@ -98,7 +107,7 @@ class FoxgloveMirror:
     def errors(self, leaf: Sequence[str], t: float, msg: dict[str, Any]) -> list[Fox]:
         """From a clock: every robot's (distance m, angle rad) error, one message per
         robot on ``/swarm/errors/<robot>`` (a non-finite value is left out: JSON has none)."""
-        if len(leaf) != 1 or leaf[0] != "clock":
+        if len(leaf) != 1 or leaf[0] != "clock" or not self.per_robot:
             return []
         try:
             poses = {r: (p[0], p[1], p[2]) for r, p in msg["poses"].items()}

@@ -70,3 +70,25 @@ def test_errors_channel_is_the_papers_metric_and_matches_its_schema():
         assert (body["distance_error_m"], body["angle_error_rad"]) == want[body["robot"]]
     assert mirror.errors(["pose", "f1"], 3.0, msg) == []
     assert mirror.convert(["clock"], 3.0, msg)[0][0] == "/foxglove/scene"  # tick 60
+
+
+@pytest.mark.parametrize(("followers", "per_robot"), [(63, True), (64, False)])
+def test_per_robot_channels_only_up_to_64_robots(followers, per_robot):
+    """Up to 64 robots a pose and an errors channel per robot; beyond, the scene only."""
+    import tomli_w
+
+    from swarm.logs.mirror import PER_ROBOT_CHANNELS_MAX
+    from swarm.run.scenarios import grid_scenario
+
+    mirror = FoxgloveMirror.from_text(tomli_w.dumps(grid_scenario(followers)), scene_every=1)
+    assert (1 + followers <= PER_ROBOT_CHANNELS_MAX) == per_robot
+    cfg_poses = {"leader": (0.0, 0.0, 0.0), **{f"f{i + 1}": (-1.0 - i, 0.0, 0.0)
+                                                for i in range(followers)}}
+    clock = decode(clock_msg(0, 0.0, cfg_poses))
+    pose = mirror.convert(["pose", "f1"], 0.0, {"x": 1.0, "y": 2.0, "theta": 0.0})
+    errors = mirror.errors(["clock"], 0.0, clock)
+    scene = mirror.convert(["clock"], 0.0, clock)
+    assert bool(pose) == per_robot and bool(errors) == per_robot
+    assert [topic for topic, _, _ in scene] == ["/foxglove/scene"]  # the robots are there
+    robots = next(e for e in json.loads(scene[0][2])["entities"] if e["id"] == "robots")
+    assert len(robots["cylinders"]) == 1 + followers
