@@ -34,7 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="use this zenoh router (e.g. tcp/HOST:7447) instead of an embedded one")
     p.add_argument("--listen", metavar="ENDPOINT",
                    help="endpoint of the embedded router (default tcp/127.0.0.1:<free port>)")
-    p.add_argument("--local-transport", choices=("unix", "tcp"), default="unix",
+    p.add_argument("--local-transport", choices=("unix", "tcp"), default="tcp",
                    help="how the processes started here reach the embedded router: a Unix "
                         "socket private to the user (default) or its TCP endpoint")
     p.add_argument("--no-record", action="store_true", help="do not write run.mcap")

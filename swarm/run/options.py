@@ -37,7 +37,7 @@ class UpOptions:
     secure: bool = False
     insecure: bool = False
     foxglove: tuple[str, int] | None = None
-    local_transport: str = "unix"
+    local_transport: str = "tcp"
 
 
 def parse_rate(text: str) -> float | None:
