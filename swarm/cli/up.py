@@ -35,8 +35,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--listen", metavar="ENDPOINT",
                    help="endpoint of the embedded router (default tcp/127.0.0.1:<free port>)")
     p.add_argument("--local-transport", choices=("unix", "tcp"), default="tcp",
-                   help="how the processes started here reach the embedded router: a Unix "
-                        "socket private to the user (default) or its TCP endpoint")
+                   help="how the processes started here reach the embedded router: its TCP "
+                        "endpoint (default) or a Unix socket private to the user")
     p.add_argument("--no-record", action="store_true", help="do not write run.mcap")
     p.add_argument("--wait-for-joins", type=float, default=0.0, metavar="S",
                    help="keep the run open until simulated time S, for swarm join")

@@ -1,5 +1,6 @@
-"""The processes a launcher starts reach its router over a private Unix socket, while
-the run stays reachable over TCP; the pose stream is the same either way."""
+"""With --local-transport unix the processes a launcher starts reach its router over a
+private Unix socket, while the run stays reachable over TCP; the pose stream is the
+same either way."""
 
 from __future__ import annotations
 
@@ -26,7 +27,8 @@ def unix_sockets_named(path: str) -> int:
 
 def test_children_use_the_unix_socket_and_tcp_stays_open(tmp_path):
     out = tmp_path / "run"
-    proc = start_swarm("up", str(EXP7), "--rate", "2", "--out", str(out))
+    proc = start_swarm("up", str(EXP7), "--rate", "2", "--local-transport", "unix",
+                       "--out", str(out))
     try:
         deadline = time.monotonic() + 30
         while not (out / "pids.json").exists():
@@ -64,9 +66,9 @@ def test_children_use_the_unix_socket_and_tcp_stays_open(tmp_path):
     assert_poses_equal_in_process(out / "run.mcap", EXP7)
 
 
-def test_tcp_for_the_children_too_gives_the_same_run(tmp_path):
+def test_tcp_for_the_children_by_default(tmp_path):
     out = tmp_path / "run"
-    r = run_swarm("up", str(EXP7), "--local-transport", "tcp", "--out", str(out))
+    r = run_swarm("up", str(EXP7), "--out", str(out))
     assert r.returncode == 0, r.stderr
     run = json.loads((out / "run.json").read_text())
     assert run["local_endpoint"] == run["endpoint"]
