@@ -62,6 +62,7 @@ def watch_world(node: Node) -> None:
     World's token going means world is gone only if it stays gone: WORLD_GONE_S
     while this node has its router, RECONNECT_S if it lost the router itself (a
     frozen process whose lease ran out, a cut link: every token seems to go then).
+    When world's token is back, the loop is told (``Local("reconnected")``).
     """
     seen, present, epoch = [False], [False], [0]  # epoch: changes of world's token
 
@@ -73,6 +74,8 @@ def watch_world(node: Node) -> None:
     def on_world(_key: str, alive: bool) -> None:
         epoch[0] += 1
         if alive:
+            if seen[0] and not present[0]:
+                node.wake(Local("reconnected"))
             seen[0] = present[0] = True
             return
         present[0] = False
@@ -112,12 +115,13 @@ def control_loop(node: Node, controller: ObservingController,
     node.announce()
     if before_loop is not None:
         before_loop()
-    # The first clock may be any tick, each later one any later tick: world's clocks
-    # come in order and, in a healthy run, one after the other; after a freeze or a
-    # lost session the loop first works off what was queued and then takes up the
-    # newest (demanding the next tick there left a thawed follower refusing every
-    # clock for good). A replayed or repeated clock is refused.
-    window = (0, MAX_TICK)
+    # The first clock may be any tick; then each must be the next one (a forged clock
+    # far ahead cannot make the loop ignore world's), except while catching up: once
+    # world's token has come back after this node lost it, world went on without us,
+    # and any later tick is taken until one beyond the next is (the newest). Until
+    # then the loop may still be working off clocks queued before the loss (a thawed
+    # process): widening for one clock only left it refusing every clock for good.
+    window, catching_up = (0, MAX_TICK), False
     last, end = -1, MAX_TICK + 1  # the last clock handled; the run's final tick, once known
     while True:
         if last >= end:
@@ -127,6 +131,8 @@ def control_loop(node: Node, controller: ObservingController,
         if isinstance(item, Local):
             if item.kind == "done":
                 end = item.body
+            elif item.kind == "reconnected":
+                catching_up, window = True, (last + 1, MAX_TICK)
             continue
         try:
             clock = decode_clock(item.data, tick_window=window)
@@ -136,7 +142,8 @@ def control_loop(node: Node, controller: ObservingController,
         if "leader" not in clock.poses:  # world's always holds it; the laws need it
             node.reject(Rejected("clock", "poses", "no pose of the leader"))
             continue
-        window = (clock.tick + 1, MAX_TICK)
+        catching_up = catching_up and clock.tick == last + 1
+        window = (clock.tick + 1, MAX_TICK if catching_up else clock.tick + 1)
         last, node.sim_t = clock.tick, clock.t
         while hangs and clock.t >= hangs[0][0]:
             time.sleep(hangs[0][1])  # the fault: this loop hangs, the session stays up
