@@ -42,16 +42,19 @@ def main() -> None:
     ax.plot([r["n"] for r in rows], [1e3 * r["wall_recorded_s"] / r["ticks"] for r in rows],
             "s--", label="in-process, full MCAP log")
     ax.axhline(DT_MS, color="grey", lw=0.8, ls=":")
-    ax.text(1.05, DT_MS * 1.08, "real time (dt = 50 ms)", color="grey", fontsize=8)
+    on_axis = ax.get_yaxis_transform()  # x in axes fraction, y in data
+    ax.text(0.01, DT_MS * 1.08, "real time (dt = 50 ms)", color="grey", fontsize=8,
+            transform=on_axis)
     ax.axhline(DT_MS / 2, color="grey", lw=0.8, ls="-.")
-    ax.text(1.05, DT_MS / 2 * 0.78, "2 × real time", color="grey", fontsize=8)
+    ax.text(0.01, DT_MS / 2 * 0.78, "2 × real time", color="grey", fontsize=8,
+            transform=on_axis)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("followers")
     ax.set_ylabel("wall time per tick (ms)")
     ax.set_title("Cost of a tick against the swarm's size (2 cores)")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(args.out, dpi=120)
     print(f"wrote {args.out}")
