@@ -10,6 +10,7 @@ the code it would have had. What had to be written was written before.
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import threading
 from collections.abc import Iterator
@@ -31,3 +32,13 @@ def deadline(seconds: float, exit_code: int, what: str) -> Iterator[None]:
         yield
     finally:
         guard.cancel()
+
+
+def interrupt_on_sigterm() -> None:
+    """Treat SIGTERM (a supervisor's stop) as Ctrl-C: KeyboardInterrupt in the main
+    thread, so the same clean-up runs (logs finalised, exit code 130)."""
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+
+
+def _raise_interrupt(_signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt

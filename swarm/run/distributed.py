@@ -18,7 +18,6 @@ import json
 import os
 import queue
 import shutil
-import signal
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -35,7 +34,7 @@ from swarm.bus.security import make_identities, run_roles, write_configs
 from swarm.bus.session import free_tcp_port, open_session, unix_socket_endpoint
 from swarm.config import config_toml
 from swarm.files import write_json_atomic, write_text_atomic
-from swarm.process import deadline
+from swarm.process import deadline, interrupt_on_sigterm
 from swarm.run.liveview import LiveView
 from swarm.run.options import UpOptions, endpoint_host
 from swarm.run.outputs import RunContext, finish_run
@@ -54,10 +53,6 @@ REDRAW_S = 0.25
 
 class WorldExited(Exception):
     """World ended before it reported the end of the run."""
-
-
-def _terminate_as_interrupt(_signum: int, _frame: Any) -> None:
-    raise KeyboardInterrupt
 
 
 @dataclass
@@ -260,7 +255,7 @@ class Launcher:
 
 def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     """Run the scenario as a swarm of processes; the exit code."""
-    signal.signal(signal.SIGTERM, _terminate_as_interrupt)
+    interrupt_on_sigterm()
     ctx.out_dir.mkdir(parents=True, exist_ok=True)
     for stale in [ctx.out_dir / OUTCOME_FILE, *(ctx.out_dir / "logs").glob("*.rejected.json")]:
         stale.unlink(missing_ok=True)  # an earlier run's (--force): never this one's

@@ -20,7 +20,7 @@ from swarm.logs.live import FoxgloveServer, LiveFeed
 from swarm.logs.mirror import FoxgloveMirror
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.model.world import World
-from swarm.process import deadline
+from swarm.process import deadline, interrupt_on_sigterm
 from swarm.run.inprocess import RunOutcome, Sink, run_in_process
 from swarm.run.outputs import RunContext, finish_run
 
@@ -33,6 +33,7 @@ def up_in_process(ctx: RunContext, record: bool, console: Console,
     """Run the scenario here, writing ``config.toml``, ``run.mcap`` (unless not
     ``record``) and ``result.json``, serving it live on ``foxglove`` (host, port) if
     given; the exit code."""
+    interrupt_on_sigterm()
     config_text = config_toml(ctx.cfg)
     write_text_atomic(ctx.out_dir / "config.toml", config_text)
     if foxglove is None:

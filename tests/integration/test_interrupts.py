@@ -118,3 +118,23 @@ def _cmdline(pid: int) -> str:
             return fh.read().decode(errors="replace")
     except OSError:
         return ""
+
+
+def test_sigterm_stops_an_in_process_run_and_its_log_is_finished(tmp_path):
+    """SIGTERM is Ctrl-C for the in-process run too: exit 130, run.mcap finalised,
+    no result.json."""
+    out = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "swarm128.toml"), "--in-process", "--out", str(out))
+    try:
+        wait_for_ticks(out / "run.mcap", minimum_bytes=1_000_000, timeout=60.0)
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130
+    with open(out / "run.mcap", "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None and summary.statistics.message_count > 1000
+    assert not (out / "result.json").exists()
