@@ -119,13 +119,10 @@ class Scenario:
     def slot_map(self, joins: bool = True) -> dict[str, tuple[float, float]]:
         """Every follower's (d m, φ rad): the config's, and the scheduled joiners' if
         ``joins``."""
-        specs = [*self.followers, *(j.follower for j in self.joins)] if joins \
-            else list(self.followers)
-        return {f.id: (f.slot.d, f.slot.phi) for f in specs}
+        slots = self._slots if joins else {f.id: f.slot for f in self.followers}
+        return {robot: (slot.d, slot.phi) for robot, slot in slots.items()}
 
     @cached_property
     def _slots(self) -> dict[str, Slot]:
-        slots: dict[str, Slot] = {}
-        for f in (*self.followers, *(j.follower for j in self.joins)):
-            slots.setdefault(f.id, f.slot)  # the first of an id, as a search in order
-        return slots
+        """The slot of every follower and scheduled joiner, by id (ids are unique)."""
+        return {f.id: f.slot for f in (*self.followers, *(j.follower for j in self.joins))}

@@ -76,8 +76,9 @@ class Bus:
 
 def open_router(opts: UpOptions, ctx: RunContext) -> Bus:
     """A client of ``--connect``, else the embedded router (with ``--secure``: on
-    ``tls/`` only, behind the run's ACL; without, on TCP and, for the processes it
-    starts, on a Unix socket in a folder private to the user)."""
+    ``tls/`` only, behind the run's ACL; without, on TCP and, with
+    ``--local-transport unix``, also on a Unix socket in a folder private to the
+    user, for the processes it starts)."""
     if opts.connect:
         return Bus(open_session("client", connect=[opts.connect]), opts.connect, opts.connect)
     if opts.secure:
@@ -86,15 +87,14 @@ def open_router(opts: UpOptions, ctx: RunContext) -> Bus:
         session = zenoh.open(zenoh.Config.from_file(str(secrets / "router.json5")))
         return Bus(session, endpoint, endpoint, secrets)
     endpoint = opts.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
-    socket_dir = Path(tempfile.mkdtemp(prefix="swarm-")) if opts.local_transport == "unix" \
-        else None
-    local = unix_socket_endpoint(socket_dir) if socket_dir is not None else None
-    if local is None:
-        if socket_dir is not None:
-            socket_dir.rmdir()
-        return Bus(open_session("router", listen=[endpoint]), endpoint, endpoint)
-    return Bus(open_session("router", listen=[endpoint, local]), endpoint, local,
-               socket_dir=socket_dir)
+    if opts.local_transport == "unix":
+        socket_dir = Path(tempfile.mkdtemp(prefix="swarm-"))
+        local = unix_socket_endpoint(socket_dir)
+        if local is not None:
+            return Bus(open_session("router", listen=[endpoint, local]), endpoint, local,
+                       socket_dir=socket_dir)
+        socket_dir.rmdir()  # its path is too long for a socket: TCP for everyone
+    return Bus(open_session("router", listen=[endpoint]), endpoint, endpoint)
 
 
 def prepare_secrets(ctx: RunContext, endpoint: str, force: bool) -> Path:

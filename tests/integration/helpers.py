@@ -25,6 +25,14 @@ def start_swarm(*args: str) -> subprocess.Popen:
                             text=True, cwd=ROOT, env={**os.environ, "COLUMNS": "120"})
 
 
+def kill_if_running(proc: subprocess.Popen) -> None:
+    """SIGKILL a process a test is leaving still running, and reap it (reading its
+    pipes, so nothing is left behind or blocked on them)."""
+    if proc.poll() is None:
+        proc.kill()
+        proc.communicate()
+
+
 def load_result(out: Path) -> dict:
     return json.loads((out / "result.json").read_text())
 

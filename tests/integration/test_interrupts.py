@@ -13,7 +13,13 @@ from pathlib import Path
 from mcap.reader import make_reader
 
 from tests.conftest import CONFIGS
-from tests.integration.helpers import pid_alive, start_swarm, still_alive_after, swarm_cmd
+from tests.integration.helpers import (
+    kill_if_running,
+    pid_alive,
+    start_swarm,
+    still_alive_after,
+    swarm_cmd,
+)
 
 
 def wait_for(path, timeout=30.0):
@@ -77,9 +83,7 @@ def test_sigint_stops_a_launcher_started_with_sigint_ignored(tmp_path):
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=10)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
+        kill_if_running(proc)
     assert proc.returncode == 130, err
     assert [n for n, pid in pids.items() if n != "launcher" and pid_alive(pid)] == []
 
@@ -130,9 +134,7 @@ def test_sigterm_stops_an_in_process_run_and_its_log_is_finished(tmp_path):
         proc.send_signal(signal.SIGTERM)
         proc.communicate(timeout=30)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
+        kill_if_running(proc)
     assert proc.returncode == 130
     with open(out / "run.mcap", "rb") as fh:
         summary = make_reader(fh).get_summary()

@@ -13,7 +13,12 @@ from pathlib import Path
 from swarm.bus.keys import Keys
 from swarm.bus.session import open_session
 from tests.conftest import CONFIGS
-from tests.integration.helpers import assert_poses_equal_in_process, run_swarm, start_swarm
+from tests.integration.helpers import (
+    assert_poses_equal_in_process,
+    kill_if_running,
+    run_swarm,
+    start_swarm,
+)
 
 EXP7 = CONFIGS / "exp7.toml"
 
@@ -58,9 +63,7 @@ def test_children_use_the_unix_socket_and_tcp_stays_open(tmp_path):
             sub.undeclare()
         proc.communicate(timeout=120)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
+        kill_if_running(proc)
     assert proc.returncode == 0
     assert not os.path.exists(os.path.dirname(sock))  # removed with the router
     assert_poses_equal_in_process(out / "run.mcap", EXP7)
