@@ -15,7 +15,7 @@ from swarm.model.gotopose import LeaderController
 from swarm.model.grid import OccupancyGrid, plan_path
 from swarm.model.guidance import LineOfSightGuide
 from swarm.model.kinematics import Pose
-from swarm.model.neighbours import GRID_FROM_ROBOTS, grid_of
+from swarm.model.neighbours import GRID_FROM_ROBOTS, others_near
 from swarm.model.obstacles import ObstacleIndex
 from swarm.model.scenario import MapSpec, Scenario, Slot
 
@@ -72,8 +72,7 @@ class FollowerController:
         # the robots that can repel it: within ε0 (and a few beyond), in poses' order;
         # for a few robots a grid costs more than it saves (the forces are the same)
         if len(poses) > GRID_FROM_ROBOTS:
-            others = grid_of(poses, self.params.eps0_robot).others_near(self.robot_id,
-                                                                         me[0], me[1])
+            others = others_near(poses, self.robot_id, me[0], me[1], self.params.eps0_robot)
         else:
             others = [p for rid, p in poses.items() if rid != self.robot_id]
         leader = poses["leader"]

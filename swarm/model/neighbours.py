@@ -62,6 +62,8 @@ class NeighbourGrid:
 #: The grid last built, and the poses it was built from: every controller that is
 #: handed the same poses object in a tick (the in-process run) shares one grid.
 _last: tuple[object, float, NeighbourGrid] | None = None
+#: The poses object last scanned without a grid (see :func:`others_near`).
+_scanned: object = None
 
 
 def grid_of(poses: Mapping[str, Pose], cell_m: float) -> NeighbourGrid:
@@ -72,6 +74,29 @@ def grid_of(poses: Mapping[str, Pose], cell_m: float) -> NeighbourGrid:
     grid = NeighbourGrid(poses, cell_m)
     _last = (poses, cell_m, grid)
     return grid
+
+
+def others_near(poses: Mapping[str, Pose], robot: str, x: float, y: float,
+                radius_m: float) -> list[Pose]:
+    """The poses but ``robot``'s whose |dx| and |dy| from (x, y) are ≤ ``radius_m``, or
+    those :meth:`NeighbourGrid.others_near` finds: both hold every robot within
+    ``radius_m`` (hypot(dx, dy) ≥ |dx|), **in the order given**, so a sum over them
+    (eq. 20) is the same bit for bit.
+
+    A grid pays only when it is asked many times: the first query on a poses
+    object scans them (a process that runs one controller asks once a tick:
+    building a grid of 128 robots for one query cost 4× the scan), a second
+    query on the same object builds the grid, and every later one shares it
+    (the in-process run hands one poses object to every controller of the tick).
+    """
+    global _scanned
+    if (_last is not None and _last[0] is poses and _last[1] == radius_m) or \
+            _scanned is poses:
+        return grid_of(poses, radius_m).others_near(robot, x, y)
+    _scanned = poses
+    return [p for r, p in poses.items()
+            if -radius_m <= p[0] - x <= radius_m and -radius_m <= p[1] - y <= radius_m
+            and r != robot]
 
 
 def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: float,

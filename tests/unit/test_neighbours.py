@@ -7,6 +7,7 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import swarm.model.neighbours as nb
 from swarm.model.apf import ApfParams, apf_force
 from swarm.model.collision import CONTACT_CELL_M, robot_contacts_all_pairs
 from swarm.model.neighbours import NeighbourGrid, grid_of, pairs_within
@@ -54,7 +55,6 @@ def test_a_sparse_large_swarm_is_not_searched_by_all_pairs():
     poses = as_poses(pts)
     want = robot_contacts_all_pairs(poses, 0.15)[1]
     calls = []
-    import swarm.model.neighbours as nb
 
     real = nb._cell_neighbours
     nb._cell_neighbours = lambda p, c: calls.append(c) or real(p, c)
@@ -78,6 +78,28 @@ def test_repulsion_from_neighbours_equals_repulsion_from_all(points, k):
                                                                   PARAMS)
     within = [p for p in everyone if math.hypot(p[0] - me[0], p[1] - me[1]) <= 0.8]
     assert all(p in near for p in within)
+
+
+@settings(max_examples=200, deadline=None)
+@given(swarms, st.integers(0, 79))
+def test_the_first_query_scans_a_later_one_shares_the_grid_and_both_repel_alike(points, k):
+    """One query on a poses object (a controller process) scans them; a second on the
+    same object (the in-process run) builds the grid: the forces are equal bit for bit."""
+    poses = as_poses(points)
+    me_id = f"r{k % len(points)}"
+    me = poses[me_id]
+    everyone = [p for r, p in poses.items() if r != me_id]
+    scanned = nb.others_near(poses, me_id, me[0], me[1], PARAMS.eps0_robot)
+    assert nb._last is None or nb._last[0] is not poses  # no grid for one query
+    shared = nb.others_near(poses, me_id, me[0], me[1], PARAMS.eps0_robot)
+    assert nb._last is not None and nb._last[0] is poses  # the second built it
+    slot = (me[0] + 1.0, me[1] - 0.5)
+    empty = ObstacleIndex([])
+    want = apf_force(me, slot, empty, everyone, PARAMS)
+    assert apf_force(me, slot, empty, scanned, PARAMS) == want
+    assert apf_force(me, slot, empty, shared, PARAMS) == want
+    within = [p for p in everyone if math.hypot(p[0] - me[0], p[1] - me[1]) <= 0.8]
+    assert all(p in scanned for p in within)
 
 
 def test_the_grid_is_shared_by_everyone_handed_the_same_poses():
