@@ -7,6 +7,7 @@ timestamps (those are the router's hybrid logical clock).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import msgpack
@@ -44,6 +45,23 @@ def pose_msg(tick: int, t: float, pose: tuple[float, float, float],
     network did to it (``cmd_tick``, ``cmd_rx``, ``stale``)."""
     return encode({"tick": tick, "t": t, "x": pose[0], "y": pose[1], "theta": pose[2],
                    **(note or {})})
+
+
+def poses_msg(tick: int, t: float, poses: Mapping[str, tuple[float, float, float]],
+              notes: Mapping[str, dict[str, Any]]) -> bytes:
+    """Every robot's pose of tick k with its note, in one message (``poses``): each
+    entry of ``robots`` is what :func:`pose_msg` puts in ``pose/<robot>``, but
+    ``tick`` and ``t``. One message a tick instead of one per robot; the recorder
+    writes each robot's ``pose/<robot>`` from it (:func:`pose_msg_of_body`)."""
+    return encode({"tick": tick, "t": t,
+                   "robots": {r: {"x": p[0], "y": p[1], "theta": p[2], **(notes.get(r) or {})}
+                              for r, p in poses.items()}})
+
+
+def pose_msg_of_body(tick: int, t: float, body: Mapping[str, Any]) -> bytes:
+    """``pose/<robot>`` from its entry in a ``poses`` message: the bytes :func:`pose_msg`
+    gives for the same pose and note."""
+    return encode({"tick": tick, "t": t, **body})
 
 
 def cmd_msg(tick: int, t: float, v: float, omega: float,

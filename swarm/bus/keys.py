@@ -41,8 +41,14 @@ class Keys:
         return f"{self.prefix}/clock"
 
     def pose(self, robot: str = "*") -> str:
-        """A robot's pose (x m, y m, θ rad) per tick, from world; ``*`` for all robots."""
+        """A robot's pose (x m, y m, θ rad) per tick: a channel of the log, which the
+        recorder writes from world's ``poses``; ``*`` for all robots."""
         return f"{self.prefix}/pose/{robot}"
+
+    @property
+    def poses(self) -> str:
+        """Every robot's pose of the tick with its notes, one message a tick (world)."""
+        return f"{self.prefix}/poses"
 
     def cmd(self, robot: str = "*") -> str:
         """A robot's command (v m/s, ω rad/s) for tick k, from its controller; ``*`` for all."""

@@ -155,6 +155,17 @@ class PoseMsg:
 
 
 @dataclass(frozen=True, slots=True)
+class PosesMsg:
+    """``poses``: every robot's pose of tick k with its notes (one message a tick);
+    ``bodies``: each robot's entry as it came (its ``pose/<robot>`` body)."""
+
+    tick: int
+    t: float
+    robots: Mapping[str, PoseMsg]
+    bodies: Mapping[str, Mapping[str, Any]]
+
+
+@dataclass(frozen=True, slots=True)
 class CmdMsg:
     """``cmd/<robot>``: (v_lin m/s, omega rad/s) computed for tick k.
 
@@ -528,21 +539,53 @@ _POSE_FIELDS = frozenset({"_v", "tick", "t", "x", "y", "theta", "cmd_tick", "cmd
 
 def decode_pose(data: bytes, robot: str, tick_window: tuple[int, int] | None = None
                 ) -> PoseMsg:
-    """``pose/<robot>`` (``robot``: the key's last chunk)."""
+    """``pose/<robot>`` (``robot``: the key's last chunk): a channel of the log."""
     key = _key("pose", robot)
     m = _unpack(data, key)
     tick = _tick(_get(m, key, "tick"), key, "tick", tick_window)
     t = _time(_get(m, key, "t"), key, "t")
-    x, y, theta = (_num(_get(m, key, f), key, f) for f in ("x", "y", "theta"))
+    return _pose_body(m, key, "", tick, t)
+
+
+def _pose_body(m: Mapping[Any, Any], key: str, prefix: str, tick: int, t: float,
+               depth: int = 1) -> PoseMsg:
+    """A pose's own fields (x, y, theta and the notes) from map ``m``, of tick ``tick``."""
+    x, y, theta = (_num(_get(m, key, f, prefix), key, prefix + f) for f in ("x", "y", "theta"))
     cmd_tick = m.get("cmd_tick", _MISSING)
     cmd_rx = m.get("cmd_rx", _MISSING)
     msg = PoseMsg(tick, t, x, y, theta,
-                  None if cmd_tick is _MISSING else _prior_tick(cmd_tick, key, "cmd_tick", tick),
-                  None if cmd_rx is _MISSING else _rx(cmd_rx, key, "cmd_rx"),
-                  _bool(m.get("stale", False), key, "stale"),
-                  _bool(m.get("parked", False), key, "parked"))
-    _extras(m, _POSE_FIELDS, key)
+                  None if cmd_tick is _MISSING else
+                  _prior_tick(cmd_tick, key, prefix + "cmd_tick", tick),
+                  None if cmd_rx is _MISSING else _rx(cmd_rx, key, prefix + "cmd_rx"),
+                  _bool(m.get("stale", False), key, prefix + "stale"),
+                  _bool(m.get("parked", False), key, prefix + "parked"))
+    _extras(m, _POSE_FIELDS, key, depth)
     return msg
+
+
+_POSES_FIELDS = frozenset({"_v", "tick", "t", "robots"})
+
+
+def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> PosesMsg:
+    """``poses``: every robot's ``pose/<robot>`` body of one tick, in one message.
+
+    ``robots`` maps each id to what its ``pose/<robot>`` message holds but ``_v``,
+    ``tick`` and ``t`` (x, y, theta and the notes), checked field by field as
+    :func:`decode_pose` checks them; ``bodies`` keeps each entry's map as it came,
+    so the recorder writes the very bytes world's per-robot message had.
+    """
+    m = _unpack(data, "poses")
+    tick = _tick(_get(m, "poses", "tick"), "poses", "tick", tick_window)
+    t = _time(_get(m, "poses", "t"), "poses", "t")
+    bodies = _robot_map(_get(m, "poses", "robots"), "poses", "robots")
+    robots: dict[str, PoseMsg] = {}
+    for r, body in bodies.items():
+        _robot(r, "poses", "robots")
+        if type(body) is not dict:
+            raise Rejected("poses", f"robots.{r}", f"expected a map, got {_kind_of(body)}")
+        robots[r] = _pose_body(body, "poses", f"robots.{r}.", tick, t, depth=3)
+    _extras(m, _POSES_FIELDS, "poses")
+    return PosesMsg(tick, t, robots, bodies)
 
 
 _CMD_FIELDS = frozenset({"_v", "tick", "t", "v_lin", "omega", "obs_tick", "rx"})
@@ -846,6 +889,8 @@ def decode_for_key(leaf: list[str], data: bytes) -> object:
             return decode_clock(data)
         case ["pose", robot]:
             return decode_pose(data, robot)
+        case ["poses"]:
+            return decode_poses(data)
         case ["cmd", robot]:
             return decode_cmd(data, robot, math.inf, math.inf)
         case ["path", robot]:

@@ -6,6 +6,13 @@ lower CPU priority so that on a loaded machine the controllers and world go
 first, and catches up from the channel's backlog. It logs every payload that its key
 kind's decoder accepts, and skips and counts the others (a log is read by
 tools that trust it).
+
+World puts every robot's pose of a tick in one ``poses`` message (one message a
+tick on the bus, not one per robot); the recorder writes it as the log's
+``pose/<robot>`` channels, each message the bytes world's per-robot message had
+(:func:`~swarm.bus.codec.pose_msg_of_body`), so a log reads as before and equals
+the in-process run's. ``pose/<robot>`` itself is not a key of the bus: a payload
+put there is refused.
 """
 
 from __future__ import annotations
@@ -16,7 +23,8 @@ import threading
 import time
 from pathlib import Path
 
-from swarm.bus.messages import Rejected, decode_for_key
+from swarm.bus.codec import pose_msg_of_body
+from swarm.bus.messages import PosesMsg, Rejected, decode_for_key
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.nodes.base import Node, NodeStopped
 
@@ -56,15 +64,28 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
             quiet_since = time.monotonic()
             key, data = str(sample.key_expr), sample.payload.to_bytes()
             try:
-                decode_for_key(node.keys.leaf(key), data)
+                decoded = decode_from_bus(node.keys.leaf(key), data)
             except Rejected as exc:  # logged only once checked: a bad payload is skipped
                 node.reject(exc)
+                continue
+            if isinstance(decoded, PosesMsg):
+                for robot, body in decoded.bodies.items():
+                    recording.record(node.keys.pose(robot),
+                                     pose_msg_of_body(decoded.tick, decoded.t, body))
                 continue
             recording.record(key, data)
             if done_at is None and key.endswith("/event/done"):
                 done_at = quiet_since
     finally:
         writer.finish()
+
+
+def decode_from_bus(leaf: list[str], data: bytes) -> object:
+    """:func:`~swarm.bus.messages.decode_for_key`, but ``pose/<robot>`` is refused: world
+    never puts it (it is the log's channel, written from ``poses``)."""
+    if leaf and leaf[0] == "pose":
+        raise Rejected("/".join(leaf)[:60], "key", "not a key of the bus (world sends poses)")
+    return decode_for_key(leaf, data)
 
 
 def world_gone(node: Node) -> threading.Event:

@@ -1,7 +1,8 @@
 """The world node: owns the true poses and the clock; the lockstep's pacemaker.
 
-Tick k: add the robots joining now, check collisions, publish ``pose/<robot>``
-for every robot, then ``clock`` (k, t_k and all poses of tick k); stop with
+Tick k: add the robots joining now, check collisions, publish ``clock`` (k, t_k
+and all poses of tick k), then ``poses`` (every robot's pose and note: the
+recorder writes each robot's ``pose/<robot>`` from it); stop with
 ``event/done`` when the run is over (:meth:`Lockstep.ending`); otherwise wait
 until a command for tick k has arrived from every controller that is required
 (live, and live since before clock k went out), apply what the simulated
@@ -23,7 +24,7 @@ from typing import Any
 
 import zenoh
 
-from swarm.bus.codec import clock_msg, encode, event_msg, pose_msg
+from swarm.bus.codec import clock_msg, encode, event_msg, poses_msg
 from swarm.bus.messages import Rejected, decode_cmd, decode_spawn_request
 from swarm.bus.session import publisher
 from swarm.config import Config, config_toml, to_scenario
@@ -66,8 +67,8 @@ class WorldNode:
         self.required_from: dict[str, int] = {}  # robot -> first tick its command is due
         self.cmds: dict[str, tuple[int, float, float]] = {}
         keys = node.keys
-        self.pose_pubs: dict[str, Any] = {}
         self.clock_pub = publisher(node.session, keys.clock)
+        self.poses_pub = publisher(node.session, keys.poses)
         node.listen_hot(keys.cmd("*"))
         node.on_liveliness(keys.alive_all, lambda token, alive: node.wake(
             Local("live", (keys.leaf(token)[1:], alive))))
@@ -222,15 +223,12 @@ class WorldNode:
         self._event(kind, body)
 
     def publish(self, lockstep: Lockstep) -> None:
+        """The clock first (the controllers wait for it), then one ``poses`` message
+        (every robot's pose and note of the tick, for the recorder)."""
         w = self.world
         t = w.time
-        for robot, pose in w.poses.items():
-            pub = self.pose_pubs.get(robot)
-            if pub is None:
-                pub = self.pose_pubs[robot] = publisher(self.node.session,
-                                                        self.node.keys.pose(robot))
-            pub.put(pose_msg(w.tick, t, pose, lockstep.notes.get(robot)))
         self.clock_pub.put(clock_msg(w.tick, t, w.poses))
+        self.poses_pub.put(poses_msg(w.tick, t, w.poses, lockstep.notes))
         self.node.sim_t = t
 
     def collect(self, tick: int) -> dict[str, tuple[float, float]]:

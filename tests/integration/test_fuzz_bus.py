@@ -30,6 +30,7 @@ ROBOTS = ["leader", "f1", "f2", "f3", "f4"]
 SHAPES = {
     "clock": {"tick": 5, "t": 0.25, "poses": {"leader": [1.0, 2.0, 0.0]}},
     "pose": {"tick": 5, "t": 0.25, "x": 1.0, "y": 2.0, "theta": 0.0},
+    "poses": {"tick": 5, "t": 0.25, "robots": {"leader": {"x": 1.0, "y": 2.0, "theta": 0.0}}},
     "cmd": {"tick": 5, "t": 0.25, "v_lin": 0.1, "omega": 0.0},
     "path": {"t": 0.0, "robot": "leader", "points": [[1.0, 2.0], [3.0, 4.0]]},
     "event": {"t": 0.25, "tick": 5},
@@ -108,7 +109,7 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
     wait_for_ticks(run_dir)
     info = json.loads((run_dir / "run.json").read_text())
     prefix = f"swarm/{info['run_id']}"
-    keys = {"clock": ["clock"], "pose": [f"pose/{r}" for r in ROBOTS],
+    keys = {"clock": ["clock"], "poses": ["poses"], "pose": [f"pose/{r}" for r in ROBOTS],
             "cmd": [f"cmd/{r}" for r in ROBOTS], "path": ["path/leader"],
             "event": [f"event/{k}" for k in ("start", "done", "collision", "join", "leave")],
             "rejected": [f"rejected/{n}" for n in ("world", "f1", "recorder")]}
@@ -143,7 +144,7 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
 
     # every refusal counted where it happened, and nothing else
     n, rejected = PER_KEY, result["rejected"]
-    every_key = {leaf.split("/")[0] if leaf != "clock" else "clock" for leaf in sent}
+    every_key = {leaf.split("/")[0] for leaf in sent}
     assert every_key == set(keys)
     for robot in ROBOTS:
         assert rejected[robot] == {"clock": n, "event/done": n}, (robot, rejected[robot])

@@ -92,6 +92,37 @@ def test_pose_roundtrip(robot, tick_note, t, pose):
     assert (msg.stale, msg.parked) == (note.get("stale", False), note.get("parked", False))
 
 
+@given(ticks.flatmap(lambda k: st.tuples(
+           st.just(k), st.dictionaries(ids, st.tuples(poses3, pose_notes(k)), max_size=6))),
+       times)
+def test_poses_roundtrip_gives_each_robot_the_bytes_of_its_pose_message(tick_robots, t):
+    """One ``poses`` message a tick: each entry, written back as ``pose/<robot>``, is the
+    very message world sent per robot before (the log reads as it did)."""
+    tick, robots = tick_robots
+    data = codec.poses_msg(tick, t, {r: p for r, (p, _n) in robots.items()},
+                           {r: n for r, (_p, n) in robots.items() if n})
+    msg = m.decode_poses(data)
+    assert (msg.tick, msg.t) == (tick, t) and list(msg.robots) == list(robots)
+    for r, (pose, note) in robots.items():
+        assert codec.pose_msg_of_body(tick, t, msg.bodies[r]) == pose_msg(tick, t, pose, note)
+        one = decode_pose(pose_msg(tick, t, pose, note), r)
+        assert msg.robots[r] == one
+
+
+@pytest.mark.parametrize(("robots", "reason"), [
+    ({"f1": {"x": 1.0, "y": 2.0}}, "poses: robots.f1.theta: missing"),
+    ({"f1": {"x": 1.0, "y": math.nan, "theta": 0.0}}, "poses: robots.f1.y: not a finite"),
+    ({"f1": [1.0, 2.0, 0.0]}, "poses: robots.f1: expected a map"),
+    ({"f1": {"x": 1.0, "y": 2.0, "theta": 0.0, "cmd_tick": 6}}, "poses: robots.f1.cmd_tick"),
+    ({"f 1": {"x": 1.0, "y": 2.0, "theta": 0.0}}, "poses: robots:"),
+])
+def test_a_bad_entry_refuses_the_whole_poses_message(robots, reason):
+    data = msgpack.packb({"_v": 1, "tick": 5, "t": 0.25, "robots": robots})
+    with pytest.raises(Rejected) as exc:
+        m.decode_poses(data)
+    assert str(exc.value).startswith(reason), str(exc.value)
+
+
 @given(ids, ticks, times, st.floats(-0.6, 0.6), st.floats(-2.0, 2.0), st.data())
 def test_cmd_roundtrip(robot, tick, t, v, w, data):
     info = data.draw(st.fixed_dictionaries({}, optional={"obs_tick": st.integers(-1, tick),
@@ -440,7 +471,8 @@ def test_an_overflowing_sum_of_finite_poses_is_no_rejection():
 @given(st.binary(max_size=64))
 def test_garbage_is_rejected_or_decoded(data):
     for decoder in (decode_clock, cmd_f1, decode_spawn_request, decode_snapshot,
-                    lambda d: decode_event(d, "done"), lambda d: decode_pose(d, "f1")):
+                    lambda d: decode_event(d, "done"), lambda d: decode_pose(d, "f1"),
+                    m.decode_poses):
         try:
             decoder(data)
         except Rejected as exc:
@@ -453,7 +485,7 @@ msgpack_values = st.recursive(
     lambda inner: st.lists(inner, max_size=4)
     | st.dictionaries(st.text(max_size=3) | st.binary(max_size=3), inner, max_size=4),
     max_leaves=20)
-FIELDS = st.sampled_from(["_v", "tick", "t", "poses", "v_lin", "omega", "x", "y", "theta",
+FIELDS = st.sampled_from(["_v", "tick", "t", "poses", "robots", "v_lin", "omega", "x", "y", "theta",
                           "id", "start", "d", "phi", "ok", "points", "robot", "rx", "obs_tick"])
 
 
@@ -462,7 +494,7 @@ FIELDS = st.sampled_from(["_v", "tick", "t", "poses", "v_lin", "omega", "x", "y"
 def test_wrong_shapes_raise_only_rejected(fields, versioned):
     data = msgpack.packb({**fields, **({"_v": 1} if versioned else {})}, use_bin_type=True)
     for decoder in (decode_clock, cmd_f1, decode_spawn_request, decode_spawn_reply,
-                    decode_plan_reply, lambda d: decode_pose(d, "f1"),
+                    decode_plan_reply, lambda d: decode_pose(d, "f1"), m.decode_poses,
                     lambda d: decode_event(d, "stale")):
         with contextlib.suppress(Rejected):
             decoder(data)
