@@ -59,6 +59,12 @@ class FoxgloveMirror:
         """From the run's effective config (TOML)."""
         return cls(parse_config(tomllib.loads(config_text), "the run's config"), scene_every)
 
+    def shows(self, leaf: Sequence[str]) -> bool:
+        """Whether a message of this key (after the run prefix) may give a Foxglove
+        message (:meth:`convert`) or a live error (:meth:`errors`)."""
+        kind = leaf[0] if leaf else ""
+        return kind in ("path", "clock", "event") or (kind == "pose" and self.per_robot)
+
     def convert(self, leaf: Sequence[str], t: float, msg: dict[str, Any]) -> list[Fox]:
         """The log's Foxglove messages of one bus message (``leaf``: its key after the
         run prefix, e.g. ``['pose', 'f1']``); none for a shape it does not know."""

@@ -107,8 +107,19 @@ class Recording:
         self.mirror = FoxgloveMirror.from_text(config_text, scene_every)
         self.live = live
 
-    def record(self, topic: str, data: bytes) -> dict[str, Any] | None:
-        """Write one bus message (and what Foxglove should see of it); returns it decoded."""
+    def record(self, topic: str, data: bytes, t: float | None = None
+               ) -> dict[str, Any] | None:
+        """Write one bus message (and what Foxglove should see of it); returns it decoded.
+
+        A caller that knows the payload is valid and its time ``t`` (s) passes it:
+        a message no Foxglove channel is made from (a command; a pose in a run of
+        more than :data:`~swarm.logs.mirror.PER_ROBOT_CHANNELS_MAX` robots) is then
+        written as it is, not decoded again (then None is returned).
+        """
+        leaf = topic.split("/")[2:]
+        if t is not None and not self.mirror.shows(leaf):
+            self.writer.write(topic, round(t * 1e9), data)
+            return None
         try:
             msg = decode(data)
         except CodecError:
@@ -116,7 +127,6 @@ class Recording:
         t = float(msg.get("t", 0.0))
         t_ns = round(t * 1e9)
         self.writer.write(topic, t_ns, data)
-        leaf = topic.split("/")[2:]
         fox = self.mirror.convert(leaf, t, msg)
         for fox_topic, schema, body in fox:
             self.writer.write(fox_topic, t_ns, body, "json", schema)

@@ -71,9 +71,9 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
             if isinstance(decoded, PosesMsg):
                 for robot, body in decoded.bodies.items():
                     recording.record(node.keys.pose(robot),
-                                     pose_msg_of_body(decoded.tick, decoded.t, body))
+                                     pose_msg_of_body(decoded.tick, decoded.t, body), decoded.t)
                 continue
-            recording.record(key, data)
+            recording.record(key, data, getattr(decoded, "t", None))
             if done_at is None and key.endswith("/event/done"):
                 done_at = quiet_since
     finally:

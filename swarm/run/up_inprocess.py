@@ -99,6 +99,6 @@ def _run_recorded(ctx: RunContext, config_text: str, show: Callable[[World], Non
         prefix = f"swarm/{ctx.run_id}/"
         return run_in_process(
             ctx.scenario, ctx.seed, progress=show, keep_trajectory=False,
-            sink=lambda leaf, _t, data: recording.record(prefix + leaf, data))
+            sink=lambda leaf, t, data: recording.record(prefix + leaf, data, t))
     finally:
         log.finish()

@@ -55,8 +55,8 @@ def recorded(sc: Scenario, text: str, path: Path) -> tuple[float, int]:
     try:
         recording = Recording(log, text)
         out = run_in_process(sc, 0, keep_trajectory=False,
-                             sink=lambda leaf, _t, data: recording.record("swarm/bench/" + leaf,
-                                                                          data))
+                             sink=lambda leaf, t, data: recording.record("swarm/bench/" + leaf,
+                                                                          data, t))
     finally:
         log.finish()
     return time.perf_counter() - t0, out.ticks
