@@ -24,6 +24,10 @@ class ObstacleIndex:
     def __init__(self, centres: Iterable[Sequence[float]]) -> None:
         self.centres = [(float(c[0]), float(c[1])) for c in centres]
         self.cells = {(math.floor(x), math.floor(y)) for x, y in self.centres}
+        # the occupied cells' bounding box (cell indices): a point whose radius does
+        # not reach it is near no cell, found without looking at the cells round it
+        xs, ys = [i for i, _ in self.cells], [j for _, j in self.cells]
+        self._box = (min(xs), max(xs), min(ys), max(ys)) if self.cells else (0, -1, 0, -1)
 
     def __len__(self) -> int:
         return len(self.cells)
@@ -31,13 +35,16 @@ class ObstacleIndex:
     def near(self, x: float, y: float, radius: float) -> list[NearPoint]:
         """Nearest point and distance of every cell whose square is within ``radius``."""
         out: list[NearPoint] = []
-        if not self.cells:
-            return out
+        i0, i1, j0, j1 = self._box
+        lo_i, hi_i = max(math.floor(x - radius), i0), min(math.floor(x + radius), i1)
+        lo_j, hi_j = max(math.floor(y - radius), j0), min(math.floor(y + radius), j1)
+        if lo_i > hi_i or lo_j > hi_j:
+            return out  # the cells round the point are all outside the box (or none)
         cells = self.cells
-        for i in range(math.floor(x - radius), math.floor(x + radius) + 1):
+        for i in range(lo_i, hi_i + 1):
             px = min(max(x, i), i + 1.0)
             dx = x - px
-            for j in range(math.floor(y - radius), math.floor(y + radius) + 1):
+            for j in range(lo_j, hi_j + 1):
                 if (i, j) not in cells:
                     continue
                 py = min(max(y, j), j + 1.0)

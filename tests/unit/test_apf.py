@@ -129,3 +129,25 @@ def test_segment_clear_scanning_the_cells_equals_the_box(occupied, a, b, m):
     """A long segment past few cells looks at the cells, not the box: same answer."""
     idx = ObstacleIndex([(i + 0.5, j + 0.5) for i, j in occupied])
     assert idx.segment_clear(a, b, m) == _segment_clear_by_box(idx, a, b, m)
+
+
+def _near_by_every_cell_round(idx, x, y, radius):
+    """ObstacleIndex.near as it was before the bounding box: every cell round the point."""
+    out = []
+    for i in range(math.floor(x - radius), math.floor(x + radius) + 1):
+        px = min(max(x, i), i + 1.0)
+        for j in range(math.floor(y - radius), math.floor(y + radius) + 1):
+            if (i, j) in idx.cells:
+                py = min(max(y, j), j + 1.0)
+                d = math.hypot(x - px, y - py)
+                if d <= radius:
+                    out.append((px, py, d))
+    return out
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(st.integers(-6, 6), st.integers(-6, 6)), max_size=12),
+       st.floats(-12, 12), st.floats(-12, 12), st.floats(0.0, 4.0))
+def test_near_skips_only_cells_outside_the_box_of_the_occupied_ones(cells, x, y, radius):
+    idx = ObstacleIndex([(i + 0.5, j + 0.5) for i, j in cells])
+    assert idx.near(x, y, radius) == _near_by_every_cell_round(idx, x, y, radius)
