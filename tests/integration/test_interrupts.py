@@ -48,8 +48,7 @@ def test_sigint_mid_run_stops_everything_within_5s(tmp_path):
         proc.wait(timeout=10)
         elapsed = time.monotonic() - t0
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        kill_if_running(proc)
     assert elapsed < 5.0, f"took {elapsed:.1f} s to stop"
     assert proc.returncode == 130
     assert [n for n, pid in pids.items() if n != "launcher" and pid_alive(pid)] == []
@@ -103,8 +102,7 @@ def test_killed_launcher_leaves_no_orphans_and_takes_the_forkserver_too(tmp_path
         proc.wait(timeout=5)
         left = still_alive_after(pids, 5.0)
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        kill_if_running(proc)
     assert left == [], f"orphans left: {left}"
 
 

@@ -16,7 +16,7 @@ from swarm.logs.plot import plot_run
 from swarm.logs.reader import RunLog, iter_messages, scan
 from swarm.logs.writer import FLUSH_EVERY_S
 from tests.conftest import CONFIGS, EXPERIMENTS
-from tests.integration.helpers import load_result, run_swarm, start_swarm
+from tests.integration.helpers import kill_if_running, load_result, run_swarm, start_swarm
 from tests.unit.test_foxglove import to_sdk
 
 
@@ -148,8 +148,7 @@ def test_killed_recorder_loses_at_most_the_last_chunk_and_recover_repairs(tmp_pa
         os.kill(pids["recorder"], signal.SIGKILL)
         out, err = proc.communicate(timeout=120)
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        kill_if_running(proc)
     assert proc.returncode == 0, out + err  # the run goes on without its recorder
     result = load_result(run_dir)
     exit_event = [e for e in result["events"] if e["kind"] == "process_exit"]

@@ -15,6 +15,7 @@ from swarm.logs.compare import first_difference
 from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
+    kill_if_running,
     load_result,
     run_swarm,
     start_swarm,
@@ -75,8 +76,7 @@ def finish(proc: subprocess.Popen, timeout: float = 120.0) -> tuple[int, str]:
     try:
         out, err = proc.communicate(timeout=timeout)
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        kill_if_running(proc)
     return proc.returncode, out + err
 
 

@@ -11,7 +11,8 @@ RSS, PSS (shared pages divided among the sharers) and USS (private pages only:
 what one more follower costs), median over the followers, in MB. And where the
 CPU goes: each process's user + system time (last sample of /proc/<pid>/stat
 before it ended), summed by role (world; the controllers, leader and followers;
-the recorder; the launcher, which holds the router) and given per tick.
+the recorder; the launcher, which holds the router) and given per tick: over the
+whole run, and inside the lockstep only (start-up and shutdown left out).
 """
 
 from __future__ import annotations
@@ -75,9 +76,11 @@ def one(n: int, sim_s: float, record: bool, tmp: Path) -> dict:
     cmd = [sys.executable, "-m", "swarm.cli", "up", str(cfg), "--out", str(out), "--force"]
     proc = subprocess.Popen(cmd + ([] if record else ["--no-record"]), cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    launched = time.monotonic()
     samples: list[tuple[float, float, float]] = []
     pids: dict[str, int] = {}
     cpu: dict[str, float] = {}
+    series: list[tuple[float, dict[str, float]]] = []  # (wall s since launch, cpu by name)
     while proc.poll() is None:
         time.sleep(0.25)
         pids_file = out / "pids.json"
@@ -89,16 +92,40 @@ def one(n: int, sim_s: float, record: bool, tmp: Path) -> dict:
         for name, pid in pids.items():
             if (c := cpu_s(pid)) is not None:
                 cpu[name] = c
+        series.append((time.monotonic() - launched, dict(cpu)))
     proc.wait()
     result = json.loads((out / "result.json").read_text())
-    by_role: dict[str, float] = {}
-    for name, c in cpu.items():
-        by_role[role(name)] = by_role.get(role(name), 0.0) + c
+    by_role = _by_role(cpu)
+    steady = steady_cpu_per_tick(series, result)
     med = [statistics.median(s[i] for s in samples) for i in range(3)] if samples else \
         [float("nan")] * 3
     return {"n": n, "startup_s": result["startup_s"], "rtf": result["real_time_factor"],
             "ticks_per_s": result["lockstep_ticks_per_s"], "rss": med[0], "pss": med[1],
-            "uss": med[2], "ticks": result["ticks"], "cpu": by_role}
+            "uss": med[2], "ticks": result["ticks"], "cpu": by_role, "steady_cpu": steady}
+
+
+def _by_role(cpu: dict[str, float]) -> dict[str, float]:
+    by_role: dict[str, float] = {}
+    for name, c in cpu.items():
+        by_role[role(name)] = by_role.get(role(name), 0.0) + c
+    return by_role
+
+
+def steady_cpu_per_tick(series: list[tuple[float, dict[str, float]]], result: dict
+                        ) -> dict[str, float]:
+    """CPU per tick by role (ms) inside the lockstep only: from half a second after
+    tick 0 to half a second before the last tick (start-up and shutdown left out),
+    the ticks in that window taken from the lockstep's ticks/s. Empty if the run
+    was too short for a window."""
+    start = result["startup_s"] + 0.5
+    end = result["startup_s"] + result["ticks"] / result["lockstep_ticks_per_s"] - 0.5
+    inside = [(t, c) for t, c in series if start <= t <= end]
+    if len(inside) < 2 or inside[-1][0] - inside[0][0] < 1.0:
+        return {}
+    (t0, c0), (t1, c1) = inside[0], inside[-1]
+    ticks = (t1 - t0) * result["lockstep_ticks_per_s"]
+    a, b = _by_role(c0), _by_role(c1)
+    return {k: 1e3 * (b[k] - a.get(k, 0.0)) / ticks for k in b}
 
 
 def main() -> None:
@@ -115,9 +142,12 @@ def main() -> None:
                 "PSS MB", "USS MB"):
         table.add_column(col, justify="right")
     cpu_table = Table(title="CPU per tick by role (ms; user + system, whole run)")
+    steady_table = Table(title="CPU per tick by role inside the lockstep (ms; start-up "
+                               "and shutdown left out)")
     roles = ("world", "controllers", "recorder", "launcher", "planner")
     for col in ("followers", *roles, "total", "wall"):
         cpu_table.add_column(col, justify="right")
+        steady_table.add_column(col, justify="right")
     with tempfile.TemporaryDirectory() as tmp:
         for n in (int(v) for v in args.followers.split(",")):
             r = one(n, args.sim_s, args.record, Path(tmp))
@@ -129,8 +159,12 @@ def main() -> None:
             cpu_table.add_row(str(n), *(f"{per_tick.get(k, 0.0):.2f}" for k in roles),
                               f"{sum(per_tick.values()):.2f}",
                               f"{1e3 / r['ticks_per_s']:.2f}")
+            st = r["steady_cpu"]
+            steady_table.add_row(str(n), *(f"{st.get(k, 0.0):.2f}" for k in roles),
+                                 f"{sum(st.values()):.2f}", f"{1e3 / r['ticks_per_s']:.2f}")
     Console().print(table)
     Console().print(cpu_table)
+    Console().print(steady_table)
     if args.json is not None:
         args.json.write_text(json.dumps({"record": args.record, "runs": rows}, indent=1))
 
