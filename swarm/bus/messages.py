@@ -564,6 +564,9 @@ def _pose_body(m: Mapping[Any, Any], key: str, prefix: str, tick: int, t: float,
 
 
 _POSES_FIELDS = frozenset({"_v", "tick", "t", "robots"})
+#: The fields of a message that an entry of ``poses`` may not carry: the recorder
+#: writes an entry as ``{_v, tick, t, **entry}``, so they would overwrite them.
+_MESSAGE_FIELDS = frozenset({"_v", "tick", "t"})
 
 
 def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> PosesMsg:
@@ -571,7 +574,9 @@ def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> Pos
 
     ``robots`` maps each id to what its ``pose/<robot>`` message holds but ``_v``,
     ``tick`` and ``t`` (x, y, theta and the notes), checked field by field as
-    :func:`decode_pose` checks them; ``bodies`` keeps each entry's map as it came,
+    :func:`decode_pose` checks them (an entry holding ``_v``, ``tick`` or ``t`` is
+    refused: written back, it would overwrite the message's); ``bodies`` keeps each
+    entry's map as it came,
     so the recorder writes the very bytes world's per-robot message had.
     """
     m = _unpack(data, "poses")
@@ -583,6 +588,9 @@ def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> Pos
         _robot(r, "poses", "robots")
         if type(body) is not dict:
             raise Rejected("poses", f"robots.{r}", f"expected a map, got {_kind_of(body)}")
+        for own in _MESSAGE_FIELDS.intersection(body):  # they would stand for the message's
+            raise Rejected("poses", f"robots.{r}.{own}", "not a field of an entry (the "
+                           "message's own)")
         robots[r] = _pose_body(body, "poses", f"robots.{r}.", tick, t, depth=3)
     _extras(m, _POSES_FIELDS, "poses")
     return PosesMsg(tick, t, robots, bodies)

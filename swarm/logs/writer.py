@@ -1,6 +1,8 @@
 """The run log: every bus message in one MCAP file, one channel per key.
 
-Bus messages keep their msgpack bytes as they travelled (message encoding
+Bus messages keep their msgpack bytes as they travelled (world's ``poses``
+becomes the ``pose/<robot>`` channels, each message the bytes of a per-robot
+pose message: the recorder writes it so; message encoding
 ``msgpack``, no schema); log and publish time are the simulated time the
 payload carries, in integer nanoseconds. Beside them, :class:`Recording` adds
 channels that Foxglove decodes (``/foxglove/...``, JSON, see

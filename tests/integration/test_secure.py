@@ -18,7 +18,7 @@ import msgpack
 import pytest
 import zenoh
 
-from swarm.bus.codec import clock_msg, cmd_msg, encode
+from swarm.bus.codec import clock_msg, cmd_msg, encode, poses_msg
 from swarm.bus.security import (
     SecureConnectError,
     make_identities,
@@ -93,6 +93,7 @@ def attack(run_dir, info, base) -> dict[str, str]:
             "sim_time_s": 1.0, "poses": {}, "slots": {}, "parked": [], "collisions": [],
             "min_separation_m": 1.0, "min_obstacle_clearance_m": 1.0}))
         session.put(f"{prefix}/pose/f2", b"\xc1")
+        session.put(f"{prefix}/poses", poses_msg(20, 1.0, {"f2": (9.0, 9.0, 0.0)}, {}))
         replies = list(session.get(f"{prefix}/spawn", payload=msgpack.packb(
             {"_v": 1, "id": "f9", "start": [0.5, 2.5, 0.0], "d": 2.0, "phi": 0.0}),
             timeout=2.0))

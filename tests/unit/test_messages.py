@@ -115,6 +115,9 @@ def test_poses_roundtrip_gives_each_robot_the_bytes_of_its_pose_message(tick_rob
     ({"f1": [1.0, 2.0, 0.0]}, "poses: robots.f1: expected a map"),
     ({"f1": {"x": 1.0, "y": 2.0, "theta": 0.0, "cmd_tick": 6}}, "poses: robots.f1.cmd_tick"),
     ({"f 1": {"x": 1.0, "y": 2.0, "theta": 0.0}}, "poses: robots:"),
+    ({"f1": {"x": 1.0, "y": 2.0, "theta": 0.0, "tick": "evil"}}, "poses: robots.f1.tick: not"),
+    ({"f1": {"x": 1.0, "y": 2.0, "theta": 0.0, "t": -5.0}}, "poses: robots.f1.t: not"),
+    ({"f1": {"x": 1.0, "y": 2.0, "theta": 0.0, "_v": 99}}, "poses: robots.f1._v: not"),
 ])
 def test_a_bad_entry_refuses_the_whole_poses_message(robots, reason):
     data = msgpack.packb({"_v": 1, "tick": 5, "t": 0.25, "robots": robots})

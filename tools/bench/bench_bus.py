@@ -6,10 +6,10 @@ For each follower count N it runs, in the same session and on the same
 machine, (a) ``swarm up`` on the column scenario (leader + N follower
 processes, world, planner; no recorder, since the raw script has none) for a
 fixed number of ticks, and (b) tools/bench/raw_lockstep.py: a minimal zenoh
-script with the same message pattern (per tick N + 1 pose messages and a clock
-carrying every pose; one command back from each of the N + 1 controllers), no
-framework. Both run twice: with the processes on a Unix socket (the default of
-``swarm up``) and on TCP loopback (``--local-transport tcp``). It prints lockstep
+script with the same message pattern (per tick a clock carrying every pose, then one
+poses message; one command back from each of the N + 1 controllers), no
+framework. Both run twice: with the processes on a Unix socket
+(``--local-transport unix``) and on TCP loopback (the default). It prints lockstep
 ticks/s of each and the cost-per-tick ratios framework / raw on the same
 transport, and what the Unix socket gains the framework. It also measures exp7
 end to end at --rate max (start-up included; real-time factor = simulated s /

@@ -61,7 +61,9 @@ def main() -> None:
         plain = best_us(lambda data=data: decode(data))
         today = best_us(lambda data=data: read_today(data))
         checked = best_us(lambda data=data: decode_clock(data))
-        step = best_us(lambda poses=poses, follower=follower: follower.command(poses))
+        # a fresh poses object each time, as a follower process gets one a tick (the
+        # same object again would measure the grid the in-process run shares)
+        step = best_us(lambda poses=poses, follower=follower: follower.command(dict(poses)))
         share = (checked - today) / (checked + step)
         print(f"{n:>6} {plain:>8.1f}µ {today:>11.1f}µ {checked:>12.1f}µ "
               f"{checked / today:>6.2f} {step:>8.1f}µ {share:>18.1%}")

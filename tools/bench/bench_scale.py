@@ -76,7 +76,7 @@ def one(n: int, sim_s: float, record: bool, tmp: Path) -> dict:
     cmd = [sys.executable, "-m", "swarm.cli", "up", str(cfg), "--out", str(out), "--force"]
     proc = subprocess.Popen(cmd + ([] if record else ["--no-record"]), cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    launched = time.monotonic()
+    launched = spawned = time.monotonic()
     samples: list[tuple[float, float, float]] = []
     pids: dict[str, int] = {}
     cpu: dict[str, float] = {}
@@ -86,6 +86,7 @@ def one(n: int, sim_s: float, record: bool, tmp: Path) -> dict:
         pids_file = out / "pids.json"
         if not pids and pids_file.exists():
             pids = json.loads(pids_file.read_text())
+            spawned = time.monotonic() - launched  # after the launcher's clock started
             time.sleep(1.0)  # let every follower reach its loop
             samples = [m for name, pid in pids.items() if name.startswith("f")
                        if (m := memory_mb(pid)) is not None]
@@ -96,7 +97,7 @@ def one(n: int, sim_s: float, record: bool, tmp: Path) -> dict:
     proc.wait()
     result = json.loads((out / "result.json").read_text())
     by_role = _by_role(cpu)
-    steady = steady_cpu_per_tick(series, result)
+    steady = steady_cpu_per_tick(series, result, spawned)
     med = [statistics.median(s[i] for s in samples) for i in range(3)] if samples else \
         [float("nan")] * 3
     return {"n": n, "startup_s": result["startup_s"], "rtf": result["real_time_factor"],
@@ -111,21 +112,34 @@ def _by_role(cpu: dict[str, float]) -> dict[str, float]:
     return by_role
 
 
-def steady_cpu_per_tick(series: list[tuple[float, dict[str, float]]], result: dict
-                        ) -> dict[str, float]:
-    """CPU per tick by role (ms) inside the lockstep only: from half a second after
-    tick 0 to half a second before the last tick (start-up and shutdown left out),
-    the ticks in that window taken from the lockstep's ticks/s. Empty if the run
-    was too short for a window."""
-    start = result["startup_s"] + 0.5
-    end = result["startup_s"] + result["ticks"] / result["lockstep_ticks_per_s"] - 0.5
+def steady_cpu_per_tick(series: list[tuple[float, dict[str, float]]], result: dict,
+                        spawned: float) -> dict[str, float]:
+    """CPU per tick by role (ms) inside the lockstep only, start-up and shutdown left out.
+
+    ``series``: (s since launch, CPU by process); ``spawned``: when pids.json was seen
+    (s since launch). The launcher's clock, from which ``startup_s`` counts, starts
+    before it spawns the nodes and writes pids.json, so tick 0 came at most
+    ``spawned + startup_s``: the window starts half a second after that and ends
+    SPAWN_MARGIN_S before the last tick could have come, the ticks in it taken
+    from the lockstep's ticks/s. Only processes seen at both ends are counted;
+    empty if the run was too short for a window."""
+    tick0 = spawned + result["startup_s"]
+    start = tick0 + 0.5
+    end = tick0 + result["ticks"] / result["lockstep_ticks_per_s"] - SPAWN_MARGIN_S
     inside = [(t, c) for t, c in series if start <= t <= end]
     if len(inside) < 2 or inside[-1][0] - inside[0][0] < 1.0:
         return {}
     (t0, c0), (t1, c1) = inside[0], inside[-1]
     ticks = (t1 - t0) * result["lockstep_ticks_per_s"]
-    a, b = _by_role(c0), _by_role(c1)
+    both = c0.keys() & c1.keys()
+    a = _by_role({k: c0[k] for k in both})
+    b = _by_role({k: c1[k] for k in both})
     return {k: 1e3 * (b[k] - a.get(k, 0.0)) / ticks for k in b}
+
+
+#: How long before pids.json the launcher's clock may have started (s): the
+#: window's end keeps this far from the last tick.
+SPAWN_MARGIN_S = 1.5
 
 
 def main() -> None:

@@ -3,9 +3,10 @@
     python raw_lockstep.py world ENDPOINT N TICKS   # prints ticks/s
     python raw_lockstep.py ctrl ENDPOINT ID
 
-The same message pattern as a swarm run: per tick the world publishes one
-pose message per robot and a clock message carrying every pose (msgpack), and
-waits for one command from each of N controllers, which answer every clock.
+The same message pattern as a swarm run: per tick the world publishes a clock
+message carrying every pose, then one poses message with every robot's pose
+(msgpack), and waits for one command from each of N controllers, which answer
+every clock.
 Plain zenoh: default FIFO-channel subscribers, blocking recv, no framework.
 """
 
@@ -36,19 +37,18 @@ def world(endpoint: str, n: int, ticks: int) -> None:
         robots = ["leader"] + [f"f{i + 1}" for i in range(n - 1)]
         cmd_sub = s.declare_subscriber("raw/cmd/*")
         alive = s.liveliness().declare_subscriber("raw/alive/*", history=True)
-        pose_pubs = {r: pub(s, f"raw/pose/{r}") for r in robots}
         clock = pub(s, "raw/clock")
+        poses_pub = pub(s, "raw/poses")
         seen = set()
         while len(seen) < n:
             seen.add(str(alive.recv().key_expr))
         poses = {r: [0.1 * i, 0.2 * i, 0.3] for i, r in enumerate(robots)}
         t0 = time.perf_counter()
         for k in range(ticks + 1):
-            for r, p in poses.items():
-                pose_pubs[r].put(msgpack.packb({"_v": 1, "tick": k, "t": k * 0.05, "x": p[0],
-                                                "y": p[1], "theta": p[2]}))
             clock.put(msgpack.packb({"_v": 1, "tick": k if k < ticks else -1, "t": k * 0.05,
                                      "poses": poses}))
+            poses_pub.put(msgpack.packb({"_v": 1, "tick": k, "t": k * 0.05, "robots": {
+                r: {"x": p[0], "y": p[1], "theta": p[2]} for r, p in poses.items()}}))
             if k == ticks:
                 break
             for _ in range(n):
