@@ -32,6 +32,7 @@ from swarm.files import write_json_atomic
 from swarm.model.lockstep import Lockstep, run_lockstep
 from swarm.model.scenario import Slot
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Local, Node, NodeStopped
+from swarm.pacing import Pacer
 
 #: After "done", how long world waits for the controllers to leave (s).
 DRAIN_S = 3.0
@@ -52,10 +53,9 @@ class WorldNode:
         self.node = node
         self.outcome = outcome
         self.cfg = cfg
-        self.rate = rate
+        self.pace = Pacer(rate)
         self.expect = expect  # tokens ("role/robot") that must be up before tick 0
         self.lockstep = Lockstep(to_scenario(cfg), seed, hold_open_s=hold_open_s)
-        self.wall0 = time.monotonic()
         self.ended = False  # "done" is out: processes that leave now end with the run
         self.deadline_s = cfg.sim.tick_deadline_s
         # (tick, wall time its wait for commands began) while world waits, else None:
@@ -204,7 +204,7 @@ class WorldNode:
             self._receive()
         timer.cancel()
         self.required_from = {r: 0 for r in self.required_from}
-        self.wall0 = time.monotonic()
+        self.pace.restart()
         threading.Thread(target=self._watch_deadline, name="deadline", daemon=True).start()
         run_lockstep(self.lockstep, self)
         self.ended = True
@@ -235,10 +235,7 @@ class WorldNode:
         return self._collect_commands(tick)
 
     def after_step(self, lockstep: Lockstep) -> None:
-        if self.rate:
-            ahead = self.world.time / self.rate - (time.monotonic() - self.wall0)
-            if ahead > 0:
-                time.sleep(ahead)
+        self.pace(self.world.time)
 
     def _collect_commands(self, tick: int) -> dict[str, tuple[float, float]]:
         robots = list(self.world.poses)

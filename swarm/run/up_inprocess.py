@@ -8,7 +8,6 @@ without it the in-process run ignores ``--rate``.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 
 from rich.console import Console
@@ -20,6 +19,7 @@ from swarm.logs.live import FoxgloveServer, LiveFeed
 from swarm.logs.mirror import FoxgloveMirror
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.model.world import World
+from swarm.pacing import Pacer
 from swarm.process import deadline, interrupt_on_sigterm
 from swarm.run.inprocess import RunOutcome, Sink, run_in_process
 from swarm.run.outputs import RunContext, finish_run
@@ -51,7 +51,7 @@ def up_in_process(ctx: RunContext, record: bool, console: Console,
 
 def _up(ctx: RunContext, record: bool, console: Console, config_text: str,
         server: FoxgloveServer | None, rate: float | None) -> int:
-    pace = _pacer(rate)
+    pace = Pacer(rate)
     live = None if server is None else LiveFeed(FoxgloveMirror.from_text(config_text), server)
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("sim {task.fields[t]:.1f} s"), TimeElapsedColumn(),
@@ -72,18 +72,6 @@ def _up(ctx: RunContext, record: bool, console: Console, config_text: str,
                                      sink=None if live is None else _feeder(live))
     extra = {"path": [list(p) for p in outcome.path], "mcap": "run.mcap" if record else None}
     return finish_run(ctx, outcome.done, outcome.wall_time_s, outcome.events, extra, console)
-
-
-def _pacer(rate: float | None) -> Callable[[float], None]:
-    """Sleeps so that simulated time runs at ``rate`` x wall time (None: no pacing)."""
-    wall0 = time.monotonic()
-
-    def pace(sim_t: float) -> None:
-        if rate is not None:
-            ahead = wall0 + sim_t / rate - time.monotonic()
-            if ahead > 0:
-                time.sleep(ahead)
-    return pace
 
 
 def _feeder(live: LiveFeed) -> Sink:

@@ -21,13 +21,14 @@ ALLOWED = {
     "model": {"model"},
     "files": {"files"},
     "process": {"process"},
+    "pacing": {"pacing"},
     "config": {"config", "model"},
     "bus": {"bus", "model"},
     "logs": {"logs", "bus", "config", "model", "files", "process", ""},
-    "nodes": {"nodes", "logs", "bus", "config", "model", "files", "process"},
-    "run": {"run", "nodes", "logs", "bus", "config", "model", "files", "process"},
+    "nodes": {"nodes", "logs", "bus", "config", "model", "files", "process", "pacing"},
+    "run": {"run", "nodes", "logs", "bus", "config", "model", "files", "process", "pacing"},
     "cli": {"cli", "run", "nodes", "logs", "bus", "config", "model", "files", "process",
-            ""},
+            "pacing", ""},
 }
 #: third-party packages the model may use
 MODEL_THIRD_PARTY = {"numpy"}
