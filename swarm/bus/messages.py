@@ -576,8 +576,8 @@ def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> Pos
     ``tick`` and ``t`` (x, y, theta and the notes), checked field by field as
     :func:`decode_pose` checks them (an entry holding ``_v``, ``tick`` or ``t`` is
     refused: written back, it would overwrite the message's); ``bodies`` keeps each
-    entry's map as it came,
-    so the recorder writes the very bytes world's per-robot message had.
+    entry's map as it came, so the recorder writes the very bytes world's per-robot
+    message had.
     """
     m = _unpack(data, "poses")
     tick = _tick(_get(m, "poses", "tick"), "poses", "tick", tick_window)
@@ -588,8 +588,9 @@ def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> Pos
         _robot(r, "poses", "robots")
         if type(body) is not dict:
             raise Rejected("poses", f"robots.{r}", f"expected a map, got {_kind_of(body)}")
-        for own in _MESSAGE_FIELDS.intersection(body):  # they would stand for the message's
-            raise Rejected("poses", f"robots.{r}.{own}", "not a field of an entry (the "
+        own = sorted(_MESSAGE_FIELDS.intersection(body))  # they would stand for the message's
+        if own:
+            raise Rejected("poses", f"robots.{r}.{own[0]}", "not a field of an entry (the "
                            "message's own)")
         robots[r] = _pose_body(body, "poses", f"robots.{r}.", tick, t, depth=3)
     _extras(m, _POSES_FIELDS, "poses")
@@ -890,13 +891,16 @@ def decode_rejected(data: bytes, node: str) -> RejectedReport:
 
 
 def decode_for_key(leaf: list[str], data: bytes) -> object:
-    """Decode a payload by the parts of its key after the run prefix (``["pose", "f1"]``):
-    what the recorder checks before it logs. Commands are checked for finiteness only."""
+    """Decode a payload by the parts of its key after the run prefix (``["cmd", "f1"]``):
+    what the recorder and the viewer check before they use a payload of the bus.
+    Commands are checked for finiteness only. ``pose/<robot>`` is refused: world never
+    puts it (it is a channel of the log, which the recorder writes from ``poses``)."""
     match leaf:
         case ["clock"]:
             return decode_clock(data)
-        case ["pose", robot]:
-            return decode_pose(data, robot)
+        case ["pose", _]:
+            raise Rejected(_one_line("/".join(leaf), 60), "key",
+                           "not a key of the bus (world sends poses)")
         case ["poses"]:
             return decode_poses(data)
         case ["cmd", robot]:

@@ -90,8 +90,7 @@ def others_near(poses: Mapping[str, Pose], robot: str, x: float, y: float,
     (the in-process run hands one poses object to every controller of the tick).
     """
     global _scanned
-    if (_last is not None and _last[0] is poses and _last[1] == radius_m) or \
-            _scanned is poses:
+    if _scanned is poses:  # asked again: the grid (built once, then shared)
         return grid_of(poses, radius_m).others_near(robot, x, y)
     _scanned = poses
     return [p for r, p in poses.items()

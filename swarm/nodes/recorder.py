@@ -12,7 +12,7 @@ tick on the bus, not one per robot); the recorder writes it as the log's
 ``pose/<robot>`` channels, each message the bytes world's per-robot message had
 (:func:`~swarm.bus.codec.pose_msg_of_body`), so a log reads as before and equals
 the in-process run's. ``pose/<robot>`` itself is not a key of the bus: a payload
-put there is refused.
+put there is refused (:func:`~swarm.bus.messages.decode_for_key`).
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
             quiet_since = time.monotonic()
             key, data = str(sample.key_expr), sample.payload.to_bytes()
             try:
-                decoded = decode_from_bus(node.keys.leaf(key), data)
+                decoded = decode_for_key(node.keys.leaf(key), data)
             except Rejected as exc:  # logged only once checked: a bad payload is skipped
                 node.reject(exc)
                 continue
@@ -78,14 +78,6 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
                 done_at = quiet_since
     finally:
         writer.finish()
-
-
-def decode_from_bus(leaf: list[str], data: bytes) -> object:
-    """:func:`~swarm.bus.messages.decode_for_key`, but ``pose/<robot>`` is refused: world
-    never puts it (it is the log's channel, written from ``poses``)."""
-    if leaf and leaf[0] == "pose":
-        raise Rejected("/".join(leaf)[:60], "key", "not a key of the bus (world sends poses)")
-    return decode_for_key(leaf, data)
 
 
 def world_gone(node: Node) -> threading.Event:

@@ -546,3 +546,15 @@ def test_reject_counter_folds_a_flood_of_pairs():
         counter.count(Rejected(f"cmd/r{i}", "tick", "missing"))
     assert counter.totals == {("cmd/r0", ""): 1, ("cmd/r1", ""): 1, ("*", "*"): 3}
     assert [r[:3] for r in reports] == [("cmd/r0", "", 1), ("cmd/r1", "", 1), ("*", "*", 1)]
+
+
+def test_a_valid_pose_message_on_the_bus_is_refused_but_reads_in_a_log():
+    """World never puts ``pose/<robot>``: the bus readers refuse even a well-formed one
+    (a forged pose would reach the log), while a log's pose decodes."""
+    data = pose_msg(5, 0.25, (1.0, 2.0, 0.0), {"cmd_tick": 4})
+    with pytest.raises(Rejected) as exc:
+        m.decode_for_key(["pose", "f1"], data)
+    assert str(exc.value) == "pose/f1: key: not a key of the bus (world sends poses)"
+    assert decode_pose(data, "f1").x == 1.0
+    poses = codec.poses_msg(5, 0.25, {"f1": (1.0, 2.0, 0.0)}, {"f1": {"cmd_tick": 4}})
+    assert m.decode_for_key(["poses"], poses).robots["f1"] == decode_pose(data, "f1")

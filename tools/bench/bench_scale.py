@@ -112,6 +112,11 @@ def _by_role(cpu: dict[str, float]) -> dict[str, float]:
     return by_role
 
 
+#: How long before pids.json the launcher's clock may have started (s): the
+#: window's end keeps this far from the last tick.
+SPAWN_MARGIN_S = 1.5
+
+
 def steady_cpu_per_tick(series: list[tuple[float, dict[str, float]]], result: dict,
                         spawned: float) -> dict[str, float]:
     """CPU per tick by role (ms) inside the lockstep only, start-up and shutdown left out.
@@ -135,11 +140,6 @@ def steady_cpu_per_tick(series: list[tuple[float, dict[str, float]]], result: di
     a = _by_role({k: c0[k] for k in both})
     b = _by_role({k: c1[k] for k in both})
     return {k: 1e3 * (b[k] - a.get(k, 0.0)) / ticks for k in b}
-
-
-#: How long before pids.json the launcher's clock may have started (s): the
-#: window's end keeps this far from the last tick.
-SPAWN_MARGIN_S = 1.5
 
 
 def main() -> None:
