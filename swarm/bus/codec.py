@@ -7,10 +7,13 @@ timestamps (those are the router's hybrid logical clock).
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Mapping
 from typing import Any
 
 import msgpack
+
+from swarm.model.kinematics import Pose
 
 SCHEMA_VERSION = 1
 
@@ -28,7 +31,14 @@ def encode(payload: dict[str, Any]) -> bytes:
 
 
 def decode(data: bytes) -> dict[str, Any]:
-    """The map in ``data`` (``_v`` included); :class:`CodecError` if it is not one of ours."""
+    """The map in ``data`` (``_v`` included); :class:`CodecError` if it is not one of ours.
+
+    A clock's packed poses (``ids``, ``xyt``) come back as the ``poses`` map
+    id → [x, y, θ] that clocks held before they were packed: the one readable form
+    of a clock for the log tools, the Foxglove mirror and ``swarm log cat``, which
+    read old logs and new ones alike. (The nodes decode the bus with
+    :mod:`swarm.bus.messages`, which checks everything and keeps the pack.)
+    """
     try:
         msg = msgpack.unpackb(data, raw=False, strict_map_key=False)
     except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError) as exc:
@@ -36,6 +46,13 @@ def decode(data: bytes) -> dict[str, Any]:
     if not isinstance(msg, dict) or msg.get("_v") != SCHEMA_VERSION:
         version = msg.get("_v") if isinstance(msg, dict) else "?"
         raise CodecError(f"unsupported payload (schema {version})")
+    if "xyt" in msg:
+        try:
+            ids, xyt = msg.pop("ids"), msg.pop("xyt")
+            values = struct.unpack(f"<{3 * len(ids)}d", xyt)
+            msg["poses"] = {r: list(values[3 * i:3 * i + 3]) for i, r in enumerate(ids)}
+        except (KeyError, TypeError, ValueError, struct.error) as exc:
+            raise CodecError(f"a clock whose poses do not unpack: {exc}") from None
     return msg
 
 
@@ -71,9 +88,19 @@ def cmd_msg(tick: int, t: float, v: float, omega: float,
     return encode({"tick": tick, "t": t, "v_lin": v, "omega": omega, **(info or {})})
 
 
-def clock_msg(tick: int, t: float, poses: dict[str, tuple[float, float, float]]) -> bytes:
-    """Tick k, t_k and every robot's pose of tick k: one message per controller per tick."""
-    return encode({"tick": tick, "t": t, "poses": {r: list(p) for r, p in poses.items()}})
+def clock_msg(tick: int, t: float, poses: Mapping[str, Pose]) -> bytes:
+    """Tick k, t_k and every robot's pose of tick k: one message per controller per tick.
+
+    The poses travel packed: ``ids`` (the robots, in order) and ``xyt``, their
+    (x, y, θ) as little-endian float64 bytes, 24 per robot (read as a
+    :class:`~swarm.model.posetable.PoseTable`); every controller decodes the clock
+    each tick, and a map of N three-element arrays cost it 4N Python objects.
+    (struct, not numpy: this module is imported before a node blocks its signals,
+    and numpy starts a thread when imported.)
+    """
+    ids = list(poses)
+    xyt = struct.pack(f"<{3 * len(ids)}d", *(v for r in ids for v in poses[r]))
+    return encode({"tick": tick, "t": t, "ids": ids, "xyt": xyt})
 
 
 def event_msg(t: float, tick: int, body: dict[str, Any]) -> bytes:

@@ -20,15 +20,16 @@ matching :data:`ID_PATTERN`, container arity and the robot cap.
 **Unknown fields are ignored** (forward compatibility: a newer sender may add
 one without a schema bump), but they must still be *plain* values: nil,
 bool, int, finite float, str, or arrays and string-keyed maps of those,
-nested at most :data:`MAX_DEPTH` deep (no bin: nothing sends it). Event
+nested at most :data:`MAX_DEPTH` deep (no bin: only the clock's ``xyt`` is bin). Event
 bodies obey the same rule; it is what :data:`Plain` means.
 
 Arrays decode as tuples (``use_list=False``) and the results' containers are
 typed read-only (``Mapping``, ``tuple``); the mappings are fresh dicts owned
 by the caller. The clock decoder runs once per tick in every controller with
-every robot's pose, so its loop only looks at what msgpack built (a valid map
-is returned as it came) and the precise, slower checks run only to say why a
-payload is refused (``tools/bench/bench_messages.py`` measures it).
+every robot's pose, so the poses come packed (one bin of float64, checked
+finite by numpy at once) and the ids are one set lookup when seen before; the
+precise, slower checks run only to say why a payload is refused
+(``tools/bench/bench_messages.py`` measures it).
 """
 
 from __future__ import annotations
@@ -39,11 +40,14 @@ import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, NoReturn, TypeAlias
+from typing import TYPE_CHECKING, Any, NoReturn, TypeAlias
 
 import msgpack
 
 from swarm.model.scenario import ROBOT_ID_PATTERN
+
+if TYPE_CHECKING:
+    from swarm.model.posetable import PoseTable
 
 #: The ``_v`` these decoders accept. It is codec.SCHEMA_VERSION (a test pins the
 #: two together); not imported from there so that ``mypy --strict`` of this
@@ -130,7 +134,7 @@ class ClockMsg:
 
     tick: int
     t: float
-    poses: Mapping[str, Pose]
+    poses: PoseTable
 
 
 @dataclass(frozen=True, slots=True)
@@ -459,7 +463,7 @@ def _robot_map(value: Any, key: str, field: str) -> dict[str, Any]:
 
 
 def _poses(value: Any, key: str, field: str) -> dict[str, Pose]:
-    """robot -> [x, y, theta]: the clock's hot loop.
+    """robot -> [x, y, theta] (done's and the snapshot's poses).
 
     The fast path only looks: msgpack made every array a tuple, so a pose
     that unpacks into three floats already is the tuple to return, and the
@@ -519,18 +523,53 @@ _RX_FIELDS = frozenset({"dropped", "delay"})
 
 
 # -- the decoders ----------------------------------------------------------------
-_CLOCK_FIELDS = frozenset({"_v", "tick", "t", "poses"})
+_CLOCK_FIELDS = frozenset({"_v", "tick", "t", "ids", "xyt"})
+_BYTES_PER_POSE = 24  # x, y, θ as float64
 
 
 def decode_clock(data: bytes, tick_window: tuple[int, int] | None = None) -> ClockMsg:
-    """``clock``; ``tick_window=(lo, hi)`` refuses a tick outside lo..hi (inclusive)."""
+    """``clock``; ``tick_window=(lo, hi)`` refuses a tick outside lo..hi (inclusive).
+
+    Its poses come as ``ids`` (distinct robot ids) and ``xyt`` (24 bytes of
+    little-endian float64 x, y, θ per id, all finite) and are returned as a
+    :class:`~swarm.model.posetable.PoseTable` over those bytes.
+    """
+    # numpy is imported with the first clock, not with this module: importing it
+    # starts a thread, and a node blocks its signals after importing this module
+    from swarm.model.posetable import PoseTable
+
     m = _unpack(data, "clock")
     tick = _tick(_get(m, "clock", "tick"), "clock", "tick", tick_window)
     t = _time(_get(m, "clock", "t"), "clock", "t")
-    poses = _poses(_get(m, "clock", "poses"), "clock", "poses")
-    if len(m) != 4:
+    ids = _clock_ids(_get(m, "clock", "ids"))
+    xyt = _get(m, "clock", "xyt")
+    if type(xyt) is not bytes:
+        raise Rejected("clock", "xyt", f"expected bin, got {_kind_of(xyt)}")
+    if len(xyt) != _BYTES_PER_POSE * len(ids):
+        raise Rejected("clock", "xyt", f"{len(xyt)} bytes, expected "
+                       f"{_BYTES_PER_POSE * len(ids)} ({_BYTES_PER_POSE} per robot of ids)")
+    index = dict(zip(ids, range(len(ids)), strict=True))
+    if len(index) != len(ids):
+        twice = next(r for i, r in enumerate(ids) if index[r] != i)
+        raise Rejected("clock", "ids", f"{twice} is listed twice")
+    poses = PoseTable.from_bytes(ids, xyt, index)
+    bad = poses.first_non_finite()
+    if bad is not None:
+        raise Rejected("clock", f"xyt.{ids[bad[0]]}[{bad[1]}]", "not a finite number")
+    if len(m) != 5:
         _extras(m, _CLOCK_FIELDS, "clock")
     return ClockMsg(tick, t, poses)
+
+
+def _clock_ids(value: Any) -> tuple[str, ...]:
+    """The clock's ``ids``: ids seen valid before are one set lookup (the hot loop)."""
+    try:
+        if (type(value) is tuple and len(value) <= MAX_ROBOTS
+                and _KNOWN_IDS.issuperset(value)):
+            return value
+    except TypeError:  # an unhashable element: the precise checks say what it is
+        pass
+    return _ids(value, "clock", "ids")
 
 
 _POSE_FIELDS = frozenset({"_v", "tick", "t", "x", "y", "theta", "cmd_tick", "cmd_rx", "stale",

@@ -15,7 +15,7 @@ from swarm.model.gotopose import LeaderController
 from swarm.model.grid import OccupancyGrid, plan_path
 from swarm.model.guidance import LineOfSightGuide
 from swarm.model.kinematics import Pose
-from swarm.model.neighbours import GRID_FROM_ROBOTS, others_near
+from swarm.model.neighbours import GRID_FROM_ROBOTS, all_others, others_near
 from swarm.model.obstacles import ObstacleIndex
 from swarm.model.scenario import MapSpec, Scenario, Slot
 
@@ -74,7 +74,7 @@ class FollowerController:
         if len(poses) > GRID_FROM_ROBOTS:
             others = others_near(poses, self.robot_id, me[0], me[1], self.params.eps0_robot)
         else:
-            others = [p for rid, p in poses.items() if rid != self.robot_id]
+            others = all_others(poses, self.robot_id)
         leader = poses["leader"]
         slot = self.slot(leader)
         if self.guide is not None and math.hypot(slot[0] - me[0], slot[1] - me[1]) > \

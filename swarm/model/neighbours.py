@@ -19,6 +19,7 @@ import math
 from collections.abc import Mapping, Sequence
 
 from swarm.model.kinematics import Pose
+from swarm.model.posetable import PoseTable
 
 Cell = tuple[int, int]
 
@@ -88,14 +89,25 @@ def others_near(poses: Mapping[str, Pose], robot: str, x: float, y: float,
     building a grid of 128 robots for one query cost 4× the scan), a second
     query on the same object builds the grid, and every later one shares it
     (the in-process run hands one poses object to every controller of the tick).
+    A :class:`~swarm.model.posetable.PoseTable` (a decoded clock) answers with its
+    vectorised box test: the same robots in the same order.
     """
     global _scanned
+    if type(poses) is PoseTable:
+        return poses.others_near(robot, x, y, radius_m)
     if _scanned is poses:  # asked again: the grid (built once, then shared)
         return grid_of(poses, radius_m).others_near(robot, x, y)
     _scanned = poses
     return [p for r, p in poses.items()
             if -radius_m <= p[0] - x <= radius_m and -radius_m <= p[1] - y <= radius_m
             and r != robot]
+
+
+def all_others(poses: Mapping[str, Pose], robot: str) -> list[Pose]:
+    """Every pose but ``robot``'s, in the order given."""
+    if type(poses) is PoseTable:
+        return poses.others(robot)
+    return [p for r, p in poses.items() if r != robot]
 
 
 def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: float,

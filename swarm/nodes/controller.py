@@ -150,7 +150,7 @@ def control_loop(node: Node, controller: ObservingController,
             hangs = hangs[1:]
         if node.robot not in clock.poses:
             continue  # not in the world yet (a join takes effect from a later tick)
-        (v, w), info = controller.step(clock.tick, clock.t, dict(clock.poses))
+        (v, w), info = controller.step(clock.tick, clock.t, clock.poses)
         pub.put(cmd_msg(clock.tick, clock.t, v, w, info))
 
 

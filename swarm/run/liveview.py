@@ -40,7 +40,7 @@ class LiveView:
         self.tick, self.t = clock.tick, clock.t
         if self.first_tick_wall is None:
             self.first_tick_wall = time.monotonic()
-        self.world.poses.update(clock.poses)
+        self.world.poses.update(clock.poses.as_dict())
 
     def on_event(self, kind: str, msg: dict[str, Any]) -> None:
         """An event of world: robots' status and a notice line."""

@@ -7,6 +7,11 @@ and payload bytes, in order), of the pose stream alone (``pose/*`` and
 ``clock``), and of every message but ``event/done`` (whose payload gained the
 transient metrics, issue 11; the other digests were unchanged by it).
 Regenerate deliberately with ``python -m tests.unit.streams``.
+
+A clock is digested in the layout it had when the fixture was recorded (its
+poses as a map id → [x, y, θ], re-encoded from what the packed clock holds:
+:func:`clock_as_recorded`), so the fixture pins the poses and ticks a clock
+carries, bit for bit, not the layout that carries them.
 """
 
 from __future__ import annotations
@@ -33,6 +38,17 @@ CASES: list[tuple[str, str, dict[str, float], str]] = [
 ]
 
 
+def clock_as_recorded(data: bytes) -> bytes:
+    """A clock's bytes in the layout of the fixture's recording: ``codec.decode``
+    gives its poses as that map, and msgpack packs it as ``codec.encode`` did."""
+    import msgpack
+
+    from swarm.bus.codec import decode
+
+    packed: bytes = msgpack.packb(decode(data), use_bin_type=True)
+    return packed
+
+
 def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[str, object]:
     """Run one case in-process and digest what it would put on the bus."""
     import tomllib
@@ -50,6 +66,8 @@ def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[s
     def sink(leaf: str, _t: float, data: bytes) -> None:
         count[0] += 1
         hashes = [everything]
+        if leaf == "clock":
+            data = clock_as_recorded(data)
         if leaf == "clock" or leaf.startswith("pose/"):
             hashes.append(poses)
         if leaf != "event/done":

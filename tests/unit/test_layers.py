@@ -96,3 +96,14 @@ def test_the_checker_sees_a_wrong_import(tmp_path):
     bad.write_text("def f():\n    from swarm.config import Config\n")
     assert "swarm.config" in imports_of(bad)
     assert layer_of("swarm.config") not in ALLOWED["model"]
+
+
+def test_the_cli_imports_no_numpy_before_a_node_blocks_its_signals():
+    """numpy starts a thread when imported; a thread started before a node blocks
+    SIGINT/SIGTERM takes them, and `swarm view`/`swarm join` (nodes in the CLI process)
+    then died of KeyboardInterrupt instead of stopping cleanly (seen: exit 130)."""
+    code = ("import sys; from swarm.cli import build_parser; build_parser(); "
+            "print('numpy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=SWARM.parent, check=True)
+    assert out.stdout.strip() == "False"

@@ -274,7 +274,8 @@ def cmd_f1(data: bytes) -> object:
 EXT = msgpack.packb({"_v": 1, "tick": msgpack.ExtType(5, b"x"), "t": 0.0, "poses": {}})
 STAMP = msgpack.packb({"_v": 1, "tick": 1, "t": msgpack.Timestamp(1, 0), "poses": {}},
                       datetime=False)
-POSES = {"leader": [0.0, 0.0, 0.0]}
+POSES = {"ids": ["leader"], "xyt": bits((0.0, 0.0, 0.0))}  # a clock's packed poses
+NO_POSES = {"ids": [], "xyt": b""}
 
 REJECTIONS = [
     # the envelope
@@ -295,14 +296,15 @@ REJECTIONS = [
     (decode_clock, raw(_v=True, tick=1), "clock: _v: schema True, expected 1"),
     (decode_clock, raw(_v="1"), "clock: _v: schema '1', expected 1"),
     # ticks and numbers
-    (decode_clock, raw(tick=2**63, t=0.0, poses={}),
+    (decode_clock, raw(tick=2**63, t=0.0, **NO_POSES),
      "clock: tick: 9223372036854775808 is outside 0..9007199254740992"),
-    (decode_clock, raw(tick=-1, t=0.0, poses={}), "clock: tick: -1 is outside 0..9007199254740992"),
-    (decode_clock, raw(tick=True, t=0.0, poses={}), "clock: tick: expected an integer, got bool"),
-    (decode_clock, raw(tick=1.0, t=0.0, poses={}), "clock: tick: expected an integer, got float"),
-    (decode_clock, raw(t=0.0, poses={}), "clock: tick: missing"),
-    (decode_clock, raw(tick=1, t=-0.05, poses={}), "clock: t: -0.05 s is negative"),
-    (decode_clock, raw(tick=1, t=math.inf, poses={}), "clock: t: not a finite number"),
+    (decode_clock, raw(tick=-1, t=0.0, **NO_POSES),
+     "clock: tick: -1 is outside 0..9007199254740992"),
+    (decode_clock, raw(tick=True, t=0.0, **NO_POSES), "clock: tick: expected an integer, got bool"),
+    (decode_clock, raw(tick=1.0, t=0.0, **NO_POSES), "clock: tick: expected an integer, got float"),
+    (decode_clock, raw(t=0.0, **NO_POSES), "clock: tick: missing"),
+    (decode_clock, raw(tick=1, t=-0.05, **NO_POSES), "clock: t: -0.05 s is negative"),
+    (decode_clock, raw(tick=1, t=math.inf, **NO_POSES), "clock: t: not a finite number"),
     (cmd_f1, raw(tick=1, t=0.0, v_lin=math.nan, omega=0.0), "cmd/f1: v_lin: not a finite number"),
     (cmd_f1, raw(tick=1, t=0.0, v_lin=0.0, omega=-math.inf), "cmd/f1: omega: not a finite number"),
     (cmd_f1, raw(tick=1, t=0.0, v_lin=False, omega=0.0),
@@ -321,28 +323,39 @@ REJECTIONS = [
     (cmd_f1, raw(tick=10, t=0.5, v_lin=0.0, omega=0.0, rx={"dropped": True}),
      "cmd/f1: rx.delay: missing"),
     # containers, ids, arity, caps
-    (decode_clock, raw(tick=1, t=0.0, poses={"f 1": [0.0, 0.0, 0.0]}),
-     "clock: poses: not a robot id: 'f 1' (want ^[A-Za-z0-9_]{1,64}$)"),
-    (decode_clock, raw(tick=1, t=0.0, poses={"f1\n": [0.0, 0.0, 0.0]}),
-     "clock: poses: not a robot id: 'f1\\n' (want ^[A-Za-z0-9_]{1,64}$)"),
-    (decode_clock, raw(tick=1, t=0.0, poses={"x" * 65: [0.0, 0.0, 0.0]}),
-     "clock: poses: not a robot id: '" + "x" * 38 + "… (want ^[A-Za-z0-9_]{1,64}$)"),
-    (decode_clock, raw(tick=1, t=0.0, poses={b"f1": [0.0, 0.0, 0.0]}),
-     "clock: poses: expected a robot id, got bin"),
-    (decode_clock, raw(tick=1, t=0.0, poses={"f1": [0.0, 0.0]}),
-     "clock: poses.f1: expected [x, y, theta], got 2 elements"),
-    (decode_clock, raw(tick=1, t=0.0, poses={"f1": [0.0, 0.0, 0.0, 0.0]}),
-     "clock: poses.f1: expected [x, y, theta], got 4 elements"),
-    (decode_clock, raw(tick=1, t=0.0, poses={"f1": "abc"}),
-     "clock: poses.f1: expected [x, y, theta], got string"),
-    (decode_clock, raw(tick=1, t=0.0, poses={"f1": [0.0, True, 0.0]}),
-     "clock: poses.f1[1]: expected a number, got bool"),
-    (decode_clock, raw(tick=1, t=0.0, poses={"f1": [0.0, 0.0, math.nan]}),
-     "clock: poses.f1[2]: not a finite number"),
-    (decode_clock, raw(tick=1, t=0.0, poses=[[0.0, 0.0, 0.0]]),
-     "clock: poses: expected a map of robot id to value, got array"),
-    (decode_clock, raw(tick=1, t=0.0, poses={f"r{i}": [0, 0, 0] for i in range(MAX_ROBOTS + 1)}),
-     "clock: poses: 10001 robots, over the cap of 10000"),
+    (decode_clock, raw(tick=1, t=0.0, ids=["f 1"], xyt=bits((0.0, 0.0, 0.0))),
+     "clock: ids[0]: not a robot id: 'f 1' (want ^[A-Za-z0-9_]{1,64}$)"),
+    (decode_clock, raw(tick=1, t=0.0, ids=["f1", "f1\n"], xyt=bits((0.0,) * 6)),
+     "clock: ids[1]: not a robot id: 'f1\\n' (want ^[A-Za-z0-9_]{1,64}$)"),
+    (decode_clock, raw(tick=1, t=0.0, ids=["x" * 65], xyt=bits((0.0, 0.0, 0.0))),
+     "clock: ids[0]: not a robot id: '" + "x" * 38 + "… (want ^[A-Za-z0-9_]{1,64}$)"),
+    (decode_clock, raw(tick=1, t=0.0, ids=[b"f1"], xyt=bits((0.0, 0.0, 0.0))),
+     "clock: ids[0]: expected a robot id, got bin"),
+    (decode_clock, raw(tick=1, t=0.0, ids=[{"f1": 1}], xyt=bits((0.0, 0.0, 0.0))),
+     "clock: ids[0]: expected a robot id, got map"),
+    (decode_clock, raw(tick=1, t=0.0, ids={"f1": 1}, xyt=bits((0.0, 0.0, 0.0))),
+     "clock: ids: expected an array of robot ids, got map"),
+    (decode_clock, raw(tick=1, t=0.0, ids=["f1", "f2", "f1"], xyt=bits((0.0,) * 9)),
+     "clock: ids: f1 is listed twice"),
+    (decode_clock, raw(tick=1, t=0.0, ids=["f1"], xyt=bits((0.0, 0.0))),
+     "clock: xyt: 16 bytes, expected 24 (24 per robot of ids)"),
+    (decode_clock, raw(tick=1, t=0.0, ids=["f1"], xyt=bits((0.0,) * 4)),
+     "clock: xyt: 32 bytes, expected 24 (24 per robot of ids)"),
+    (decode_clock, raw(tick=1, t=0.0, ids=["f1"], xyt="abc"),
+     "clock: xyt: expected bin, got string"),
+    (decode_clock, raw(tick=1, t=0.0, ids=["f1"], xyt=[0.0, 0.0, 0.0]),
+     "clock: xyt: expected bin, got array"),
+    (decode_clock, raw(tick=1, t=0.0, ids=["f1"]), "clock: xyt: missing"),
+    (decode_clock, raw(tick=1, t=0.0, poses={"f1": [0.0, 0.0, 0.0]}),
+     "clock: ids: missing"),  # the layout before the poses were packed
+    (decode_clock, raw(tick=1, t=0.0, ids=["f1", "f2"], xyt=bits((0.0, 0.0, 0.0, 1.0, 2.0,
+                                                                  math.nan))),
+     "clock: xyt.f2[2]: not a finite number"),
+    (decode_clock, raw(tick=1, t=0.0, ids=["f1"], xyt=bits((-math.inf, 0.0, 0.0))),
+     "clock: xyt.f1[0]: not a finite number"),
+    (decode_clock, raw(tick=1, t=0.0, ids=[f"r{i}" for i in range(MAX_ROBOTS + 1)],
+                       xyt=bits((0.0,) * 3 * (MAX_ROBOTS + 1))),
+     "clock: ids: 10001 robots, over the cap of 10000"),
     (decode_spawn_request, raw(id="j1", start=[1.0, 2.0], d=1.0, phi=0.0),
      "spawn: start: expected [x, y, theta], got 2 elements"),
     (decode_spawn_request, raw(id="", start=[1.0, 2.0, 0.0], d=1.0, phi=0.0),
@@ -378,18 +391,18 @@ REJECTIONS = [
     (lambda d: decode_event(d, "done"), encode({"t": 1.0, "tick": 20, **done_body(ticks="x")}),
      "event/done: ticks: expected an integer, got string"),
     # unknown fields: ignored, but plain
-    (decode_clock, raw(tick=1, t=0.0, poses=POSES, note=math.nan),
+    (decode_clock, raw(tick=1, t=0.0, **POSES, note=math.nan),
      "clock: note: not a finite number"),
-    (decode_clock, raw(tick=1, t=0.0, poses=POSES, note=b"\x00"),
+    (decode_clock, raw(tick=1, t=0.0, **POSES, note=b"\x00"),
      "clock: note: bin is not a plain msgpack value"),
-    (decode_clock, msgpack.packb({"_v": 1, "tick": 1, "t": 0.0, "poses": POSES,
+    (decode_clock, msgpack.packb({"_v": 1, "tick": 1, "t": 0.0, **POSES,
                                   "when": msgpack.Timestamp(1, 0)}, datetime=False),
      "clock: when: Timestamp (ext -1) is not a plain msgpack value"),
-    (decode_clock, raw(tick=1, t=0.0, poses=POSES, **{"x\ny": 1}),
+    (decode_clock, raw(tick=1, t=0.0, **POSES, **{"x\ny": 1}),
      None),  # accepted: an unknown field's name may be any string
-    (decode_clock, raw(tick=1, t=0.0, poses=POSES, **{"x\ny": math.inf}),
+    (decode_clock, raw(tick=1, t=0.0, **POSES, **{"x\ny": math.inf}),
      "clock: x\\ny: not a finite number"),  # and a rejection naming it stays one line
-    (decode_clock, msgpack.packb({"_v": 1, "tick": 1, "t": 0.0, "poses": POSES, b"tick": 1}),
+    (decode_clock, msgpack.packb({"_v": 1, "tick": 1, "t": 0.0, **POSES, b"tick": 1}),
      "clock: payload: map key b'tick' is not a string"),
     (lambda d: decode_event(d, "collision"), raw(t=1.0, tick=2, a={1.5: 0}),
      "event/collision: payload: a map key is a float, not a string"),
@@ -443,7 +456,7 @@ def test_depth_limit_counts_the_payload_map_as_level_one():
 def test_unknown_fields_are_ignored():
     data = raw(tick=4, t=0.2, v_lin=0.1, omega=0.0, obs_tick=3, hint={"why": ["x", 1]})
     assert cmd_f1(data) == m.CmdMsg(4, 0.2, 0.1, 0.0, 3, None)
-    assert decode_clock(raw(tick=1, t=0.0, poses=POSES, future=1)).poses == {
+    assert decode_clock(raw(tick=1, t=0.0, **POSES, future=1)).poses == {
         "leader": (0.0, 0.0, 0.0)}
 
 

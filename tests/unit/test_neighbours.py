@@ -138,3 +138,39 @@ def test_obstacle_gaps_below_a_running_minimum_are_the_full_gaps(points, occupie
     needed = {r: g for r, g in full.items() if g < max(below, 0.0)}
     assert {r: bounded[r] for r in needed if r in bounded} == needed
     assert all(bounded[r] == full[r] for r in bounded)
+
+
+edgy = st.one_of(coord, st.sampled_from([0.0, 0.8, -0.8, 0.4, 1.6, 0.1 + 0.7]))
+edgy_swarms = st.lists(st.tuples(edgy, edgy, st.floats(-3.1, 3.1)), min_size=1, max_size=80)
+
+
+@settings(max_examples=300, deadline=None)
+@given(edgy_swarms, st.integers(0, 79), st.sampled_from([0.8, 0.5, 1e-9]))
+def test_a_decoded_clock_finds_the_neighbours_the_dict_does_bit_for_bit(points, k, radius):
+    """A controller process reads its poses from the clock (a PoseTable); the in-process
+    run hands the controllers a dict: the neighbours, their order and their bits agree,
+    on the box's edge too (coordinates at ±ε0 from each other)."""
+    import struct
+
+    from swarm.bus.codec import clock_msg
+    from swarm.bus.messages import decode_clock
+    from swarm.model.posetable import PoseTable
+
+    poses = as_poses(points)
+    table = decode_clock(clock_msg(1, 0.05, poses)).poses
+    assert isinstance(table, PoseTable) and table == poses and list(table) == list(poses)
+    me_id = f"r{k % len(points)}"
+    me = poses[me_id]
+    assert table[me_id] == me and "nobody" not in table and me_id in table
+    nb._scanned = None
+    want = nb.others_near(poses, me_id, me[0], me[1], radius)  # the dict's scan
+    got = nb.others_near(table, me_id, me[0], me[1], radius)
+
+    def bits(ps):
+        return [struct.pack("<3d", *p) for p in ps]
+
+    assert bits(got) == bits(want)
+    assert bits(nb.all_others(table, me_id)) == bits(nb.all_others(poses, me_id))
+    slot = (me[0] + 1.0, me[1] - 0.5)
+    empty = ObstacleIndex([])
+    assert apf_force(me, slot, empty, got, PARAMS) == apf_force(me, slot, empty, want, PARAMS)

@@ -1,19 +1,18 @@
-"""What validating the clock costs: ``decode_clock`` against the plain ``decode``.
+"""What a controller pays for a clock: the packed layout against the map of before.
 
     python tools/bench/bench_messages.py
 
 For 10, 100 and 1000 robots (ids ``leader``, ``f1``..; random finite poses),
-best of 7 over enough loops for ≈0.1 s each, prints µs per clock for:
+best of 7 over enough loops for ≈0.1 s each, µs per clock, both layouts in the
+same run:
 
-- ``decode``: the plain ``swarm.bus.codec.decode`` (msgpack + version check);
-- ``decode+read``: that plus what a controller does with it today (the poses
-  as tuples, ``int(tick)``, ``float(t)``), the fair baseline;
-- ``decode_clock``: the validating decoder, which returns the same values;
-- ``step``: one follower's ``FollowerController.command`` over those poses
-  (exp7's follower f1), the least CPU a controller spends on a clock;
-
-and the extra cost over ``decode+read`` as a share of ``decode_clock + step`` (a
-harsh proxy: a real lockstep round also pays zenoh, world and the fault layer).
+- ``map``: a clock whose poses are a map id → [x, y, θ] (the layout before the
+  poses were packed), decoded with the same checks ``decode_clock`` made of it
+  then (``messages._poses``: every value a float, the sum finite, the ids known);
+- ``packed``: ``decode_clock`` of today's clock (ids and one bin of float64);
+- ``step``: one follower's ``FollowerController.command`` (exp7's f1) over a
+  fresh dict of the poses (what the map gave) and over the decoded PoseTable;
+- ``clock+step``: the two together, the Python a controller spends a tick.
 """
 
 from __future__ import annotations
@@ -27,7 +26,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from swarm.bus.codec import clock_msg, decode  # noqa: E402
+from swarm.bus import messages  # noqa: E402
+from swarm.bus.codec import clock_msg, encode  # noqa: E402
 from swarm.bus.messages import decode_clock  # noqa: E402
 from swarm.config import parse_config, to_scenario  # noqa: E402
 from swarm.model.controllers import FollowerController  # noqa: E402
@@ -40,33 +40,41 @@ def best_us(fn: object, repeat: int = 7) -> float:
     return min(timer.repeat(repeat, loops)) / loops * 1e6
 
 
-def read_today(data: bytes) -> tuple[int, float, dict[str, tuple[float, float, float]]]:
-    m = decode(data)
-    poses = {r: (p[0], p[1], p[2]) for r, p in m["poses"].items()}
-    return int(m["tick"]), float(m["t"]), poses
+def map_clock(tick: int, t: float, poses: dict[str, tuple[float, float, float]]) -> bytes:
+    """The clock of before: poses as a map of three-element arrays."""
+    return encode({"tick": tick, "t": t, "poses": {r: list(p) for r, p in poses.items()}})
+
+
+def decode_map_clock(data: bytes) -> tuple[int, float, dict[str, tuple[float, float, float]]]:
+    """What decode_clock checked of a map clock (its fast path)."""
+    m = messages._unpack(data, "clock")
+    tick = messages._tick(m["tick"], "clock", "tick", None)
+    t = messages._time(m["t"], "clock", "t")
+    return tick, t, messages._poses(m["poses"], "clock", "poses")
 
 
 def main() -> None:
     rng = random.Random(1)
     cfg = parse_config(tomllib.loads((ROOT / "configs" / "exp7.toml").read_text()), "exp7")
-    print(f"{'robots':>6} {'decode':>9} {'decode+read':>12} {'decode_clock':>13} "
-          f"{'ratio':>6} {'step':>9} {'extra/(clock+step)':>19}")
+    print(f"{'robots':>6} {'map':>8} {'packed':>8} {'ratio':>6} {'step map':>9} "
+          f"{'step packed':>12} {'ratio':>6} {'clock+step':>11}")
     for n in (10, 100, 1000):
         ids = ["leader"] + [f"f{i}" for i in range(1, n)]
         poses = {r: (rng.uniform(-20, 20), rng.uniform(-20, 20), rng.uniform(-3, 3))
                  for r in ids}
-        data = clock_msg(1234, 61.7, poses)
-        assert dict(decode_clock(data).poses) == read_today(data)[2]
+        old, new = map_clock(1234, 61.7, poses), clock_msg(1234, 61.7, poses)
+        table = decode_clock(new).poses
+        assert table == decode_map_clock(old)[2] == poses
         follower = FollowerController.for_robot(to_scenario(cfg), "f1")
-        plain = best_us(lambda data=data: decode(data))
-        today = best_us(lambda data=data: read_today(data))
-        checked = best_us(lambda data=data: decode_clock(data))
+        t_map = best_us(lambda data=old: decode_map_clock(data))
+        t_packed = best_us(lambda data=new: decode_clock(data))
         # a fresh poses object each time, as a follower process gets one a tick (the
-        # same object again would measure the grid the in-process run shares)
-        step = best_us(lambda poses=poses, follower=follower: follower.command(dict(poses)))
-        share = (checked - today) / (checked + step)
-        print(f"{n:>6} {plain:>8.1f}µ {today:>11.1f}µ {checked:>12.1f}µ "
-              f"{checked / today:>6.2f} {step:>8.1f}µ {share:>18.1%}")
+        # same dict again would measure the grid the in-process run shares)
+        s_map = best_us(lambda poses=poses, follower=follower: follower.command(dict(poses)))
+        s_packed = best_us(lambda table=table, follower=follower: follower.command(table))
+        print(f"{n:>6} {t_map:>7.1f}µ {t_packed:>7.1f}µ {t_map / t_packed:>5.2f}× "
+              f"{s_map:>8.1f}µ {s_packed:>11.1f}µ {s_map / s_packed:>5.2f}× "
+              f"{(t_map + s_map) / (t_packed + s_packed):>10.2f}×")
 
 
 if __name__ == "__main__":

@@ -4,15 +4,16 @@
     python raw_lockstep.py ctrl ENDPOINT ID
 
 The same message pattern as a swarm run: per tick the world publishes a clock
-message carrying every pose, then one poses message with every robot's pose
-(msgpack), and waits for one command from each of N controllers, which answer
-every clock.
+message carrying every pose (packed: the ids and one bin of float64 x, y, θ),
+then one poses message with every robot's pose (msgpack), and waits for one
+command from each of N controllers, which answer every clock.
 Plain zenoh: default FIFO-channel subscribers, blocking recv, no framework.
 """
 
 from __future__ import annotations
 
 import json
+import struct
 import sys
 import time
 
@@ -43,10 +44,11 @@ def world(endpoint: str, n: int, ticks: int) -> None:
         while len(seen) < n:
             seen.add(str(alive.recv().key_expr))
         poses = {r: [0.1 * i, 0.2 * i, 0.3] for i, r in enumerate(robots)}
+        xyt = struct.pack(f"<{3 * n}d", *(v for p in poses.values() for v in p))
         t0 = time.perf_counter()
         for k in range(ticks + 1):
             clock.put(msgpack.packb({"_v": 1, "tick": k if k < ticks else -1, "t": k * 0.05,
-                                     "poses": poses}))
+                                     "ids": robots, "xyt": xyt}, use_bin_type=True))
             poses_pub.put(msgpack.packb({"_v": 1, "tick": k, "t": k * 0.05, "robots": {
                 r: {"x": p[0], "y": p[1], "theta": p[2]} for r, p in poses.items()}}))
             if k == ticks:
