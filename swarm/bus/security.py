@@ -61,7 +61,7 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from swarm.bus.keys import Keys
-from swarm.bus.session import LEASE_MS
+from swarm.bus.session import LEASE_MS, SHARED_MEMORY
 
 #: The router's identity; no process may take this name.
 ROUTER = "router"
@@ -231,13 +231,14 @@ def _write_private(path: Path, data: bytes) -> None:
 # -- configs --------------------------------------------------------------------
 def _common(mode: str) -> dict[str, Any]:
     """What every secure config shares: the mode, no scouting of any kind (a peer that
-    finds another one directly would bypass the router's ACL), session.py's lease,
-    TLS links only."""
+    finds another one directly would bypass the router's ACL), session.py's lease and
+    shared-memory setting, TLS links only."""
     return {
         "mode": mode,
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
         "transport": {"link": {"protocols": ["tls"],
-                               "tx": {"lease": LEASE_MS, "keep_alive": 4}}},
+                               "tx": {"lease": LEASE_MS, "keep_alive": 4}},
+                      "shared_memory": {"enabled": SHARED_MEMORY}},
     }
 
 

@@ -17,18 +17,26 @@ import zenoh
 #: running two sweeps side by side, starved processes missed keep-alives and
 #: healthy nodes were declared gone.
 LEASE_MS = 3000
+#: zenoh's shared memory, on by default in zenoh 1.x: a put of ≥ 3 KB is copied
+#: into a 16 MB shared pool and every process runs a watchdog thread for it. Off:
+#: at 128 followers the clock (≈ 3.7 KB) took that path, and the lockstep ran 12–16 %
+#: faster without it (5 alternated pairs, docs/benchmarks.md); the processes reach
+#: each other through the router's TCP (or Unix socket) links either way.
+SHARED_MEMORY = False
 #: Longest Unix socket path, with its terminating NUL (Linux ``sun_path``).
 UNIX_PATH_MAX = 108
 
 
 def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zenoh.Config:
     """A zenoh config: ``mode`` (router, peer or client), the ``listen`` and ``connect``
-    endpoints (e.g. ``tcp/127.0.0.1:7447``), multicast scouting off, lease :data:`LEASE_MS`."""
+    endpoints (e.g. ``tcp/127.0.0.1:7447``), multicast scouting off, lease :data:`LEASE_MS`,
+    shared memory :data:`SHARED_MEMORY`."""
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
     conf.insert_json5("transport/link/tx/keep_alive", "4")
+    conf.insert_json5("transport/shared_memory/enabled", json.dumps(SHARED_MEMORY))
     if listen:
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if connect:

@@ -7,7 +7,9 @@ The same message pattern as a swarm run: per tick the world publishes a clock
 message carrying every pose (packed: the ids and one bin of float64 x, y, θ),
 then one poses message with every robot's pose (msgpack), and waits for one
 command from each of N controllers, which answer every clock.
-Plain zenoh: default FIFO-channel subscribers, blocking recv, no framework.
+Plain zenoh: default FIFO-channel subscribers, blocking recv, no framework; the
+session settings that change the transport are swarm's (no multicast scouting,
+shared memory off: a clock of 128 followers passes zenoh's 3 KB threshold).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ def session(endpoint: str) -> zenoh.Session:
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("transport/shared_memory/enabled", "false")  # as swarm's sessions
     conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
     return zenoh.open(conf)
 
