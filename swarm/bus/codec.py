@@ -14,6 +14,7 @@ from typing import Any
 import msgpack
 
 from swarm.model.kinematics import Pose
+from swarm.model.posetable import PoseTable
 
 SCHEMA_VERSION = 1
 
@@ -48,9 +49,8 @@ def decode(data: bytes) -> dict[str, Any]:
         raise CodecError(f"unsupported payload (schema {version})")
     if "xyt" in msg:
         try:
-            ids, xyt = msg.pop("ids"), msg.pop("xyt")
-            values = struct.unpack(f"<{3 * len(ids)}d", xyt)
-            msg["poses"] = {r: list(values[3 * i:3 * i + 3]) for i, r in enumerate(ids)}
+            table = PoseTable.from_bytes(tuple(msg.pop("ids")), msg.pop("xyt"))
+            msg["poses"] = {r: list(p) for r, p in table.as_dict().items()}
         except (KeyError, TypeError, ValueError, struct.error) as exc:
             raise CodecError(f"a clock whose poses do not unpack: {exc}") from None
     return msg
@@ -95,12 +95,8 @@ def clock_msg(tick: int, t: float, poses: Mapping[str, Pose]) -> bytes:
     (x, y, θ) as little-endian float64 bytes, 24 per robot (read as a
     :class:`~swarm.model.posetable.PoseTable`); every controller decodes the clock
     each tick, and a map of N three-element arrays cost it 4N Python objects.
-    (struct, not numpy: this module is imported before a node blocks its signals,
-    and numpy starts a thread when imported.)
     """
-    ids = list(poses)
-    xyt = struct.pack(f"<{3 * len(ids)}d", *(v for r in ids for v in poses[r]))
-    return encode({"tick": tick, "t": t, "ids": ids, "xyt": xyt})
+    return encode({"tick": tick, "t": t, "ids": list(poses), "xyt": PoseTable.pack(poses)})
 
 
 def event_msg(t: float, tick: int, body: dict[str, Any]) -> bytes:

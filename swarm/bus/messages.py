@@ -40,14 +40,12 @@ import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, NoReturn, TypeAlias
+from typing import Any, NoReturn, TypeAlias
 
 import msgpack
 
+from swarm.model.posetable import BYTES_PER_POSE, PoseTable
 from swarm.model.scenario import ROBOT_ID_PATTERN
-
-if TYPE_CHECKING:
-    from swarm.model.posetable import PoseTable
 
 #: The ``_v`` these decoders accept. It is codec.SCHEMA_VERSION (a test pins the
 #: two together); not imported from there so that ``mypy --strict`` of this
@@ -524,7 +522,7 @@ _RX_FIELDS = frozenset({"dropped", "delay"})
 
 # -- the decoders ----------------------------------------------------------------
 _CLOCK_FIELDS = frozenset({"_v", "tick", "t", "ids", "xyt"})
-_BYTES_PER_POSE = 24  # x, y, θ as float64
+_BYTES_PER_POSE = BYTES_PER_POSE
 
 
 def decode_clock(data: bytes, tick_window: tuple[int, int] | None = None) -> ClockMsg:
@@ -534,10 +532,6 @@ def decode_clock(data: bytes, tick_window: tuple[int, int] | None = None) -> Clo
     little-endian float64 x, y, θ per id, all finite) and are returned as a
     :class:`~swarm.model.posetable.PoseTable` over those bytes.
     """
-    # numpy is imported with the first clock, not with this module: importing it
-    # starts a thread, and a node blocks its signals after importing this module
-    from swarm.model.posetable import PoseTable
-
     m = _unpack(data, "clock")
     tick = _tick(_get(m, "clock", "tick"), "clock", "tick", tick_window)
     t = _time(_get(m, "clock", "t"), "clock", "t")

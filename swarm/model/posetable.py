@@ -1,78 +1,77 @@
-"""Every robot's pose of a tick as one array: what a controller reads from a clock.
+"""Every robot's pose of a tick as one flat run of floats: what a controller reads
+from a clock.
 
 A clock carries the poses of all N robots, and every controller process decodes
 it once a tick. As a map of N ids to N three-element arrays, msgpack built 4N
-Python objects a tick in each of them, which at 128 followers was most of a
-follower's decode cost. :class:`PoseTable` keeps the ids as a tuple and the poses
-as one read-only (N, 3) float64 array (the clock's ``xyt`` bytes, not copied): a
-controller looks up its own pose and the leader's, and asks
-:meth:`PoseTable.others_near` for the robots near it, which one vectorised test
-answers.
+Python objects a tick in each of them, most of a follower's decode cost at 128
+followers. The clock now carries the poses as one bin of little-endian float64
+(x, y, θ per robot); :class:`PoseTable` keeps the ids as a tuple and the poses as
+the flat tuple of floats ``struct`` unpacks from it (one C call). A controller
+looks up its own pose and the leader's (a slice) and asks
+:meth:`PoseTable.others_near` for the robots near it.
 
 It is a ``Mapping[str, Pose]`` like the dict the in-process run hands its
 controllers, and every answer is the dict's bit for bit: a pose is the same
 three float64 values, :meth:`others_near` keeps the robots the box test
 ``-r <= x_j - x <= r and -r <= y_j - y <= r`` of
-:func:`swarm.model.neighbours.others_near` keeps (the subtraction and the
-comparisons are the same IEEE operations in numpy), in the same order.
+:func:`swarm.model.neighbours.others_near` keeps, in the same order.
+(numpy was tried first: its per-call cost made a clock of 10 robots 2.3× dearer
+to read, and in a follower process of a 128-robot swarm, with cold caches, its
+box test cost more than this loop; ``tools/bench/bench_messages.py``.)
 """
 
 from __future__ import annotations
 
+import math
+import struct
 from collections.abc import Iterator, Mapping
-
-import numpy as np
-import numpy.typing as npt
 
 from swarm.model.kinematics import Pose
 
-#: The array layout of a table's bytes: little-endian float64, x, y, θ per robot.
-DTYPE = np.dtype("<f8")
+#: Bytes per robot in a clock's ``xyt``: x, y, θ as little-endian float64.
+BYTES_PER_POSE = 24
 
 
 class PoseTable(Mapping[str, Pose]):
-    """Robot ``ids[i]`` is at ``xyt[i] = (x m, y m, θ rad)``; read-only."""
+    """Robot ``ids[i]`` is at ``flat[3i:3i + 3] = (x m, y m, θ rad)``; read-only."""
 
-    __slots__ = ("_index", "ids", "xyt")
+    __slots__ = ("_index", "flat", "ids")
 
-    def __init__(self, ids: tuple[str, ...], xyt: npt.NDArray[np.float64],
+    def __init__(self, ids: tuple[str, ...], flat: tuple[float, ...],
                  index: dict[str, int] | None = None) -> None:
-        """``xyt``: shape (len(ids), 3); ``index``: id -> row, if the caller has it
-        (ids must be distinct)."""
+        """``flat``: 3 values per id; ``index``: id -> position in ``ids``, if the caller
+        has it (ids must be distinct)."""
         self.ids = ids
-        self.xyt = xyt
+        self.flat = flat
         self._index = index if index is not None else {r: i for i, r in enumerate(ids)}
-
-    @classmethod
-    def of(cls, poses: Mapping[str, Pose]) -> PoseTable:
-        """The table of a map of poses, in its order."""
-        ids = tuple(poses)
-        xyt = np.array([poses[r] for r in ids], dtype=DTYPE).reshape(len(ids), 3)
-        xyt.flags.writeable = False
-        return cls(ids, xyt)
 
     @classmethod
     def from_bytes(cls, ids: tuple[str, ...], data: bytes,
                    index: dict[str, int] | None = None) -> PoseTable:
-        """The table of ``data`` (24 bytes per id, :data:`DTYPE`), without copying it
-        (so read-only); ``index`` as in the constructor."""
-        return cls(ids, np.frombuffer(data, dtype=DTYPE).reshape(len(ids), 3), index)
+        """The table of ``data`` (:data:`BYTES_PER_POSE` per id); ``struct.error``
+        unless it holds exactly that many bytes."""
+        return cls(ids, struct.unpack(f"<{3 * len(ids)}d", data), index)
 
-    def to_bytes(self) -> bytes:
-        """The poses as :data:`DTYPE` bytes, robot after robot."""
-        return self.xyt.astype(DTYPE, copy=False).tobytes()
+    @staticmethod
+    def pack(poses: Mapping[str, Pose]) -> bytes:
+        """The ``xyt`` bytes of ``poses``, in their order."""
+        return struct.pack(f"<{3 * len(poses)}d", *(v for p in poses.values() for v in p))
 
     def first_non_finite(self) -> tuple[int, int] | None:
-        """(row, column) of the first NaN or ±inf, None if every value is finite."""
-        finite = np.isfinite(self.xyt)
-        if finite.all():
-            return None
-        row, col = (int(i) for i in np.argwhere(~finite)[0])
-        return row, col
+        """(robot position, 0 x / 1 y / 2 θ) of the first NaN or ±inf, None if every
+        value is finite."""
+        total = sum(self.flat)
+        if total - total == 0.0:  # False for inf and NaN (a finite sum may overflow:
+            return None           # then the values are looked at one by one)
+        for k, v in enumerate(self.flat):
+            if not math.isfinite(v):
+                return divmod(k, 3)
+        return None
 
     def __getitem__(self, robot: str) -> Pose:
-        x, y, theta = self.xyt[self._index[robot]].tolist()
-        return (x, y, theta)
+        k = 3 * self._index[robot]
+        v = self.flat
+        return (v[k], v[k + 1], v[k + 2])
 
     def __contains__(self, robot: object) -> bool:
         return robot in self._index
@@ -85,19 +84,19 @@ class PoseTable(Mapping[str, Pose]):
 
     def as_dict(self) -> dict[str, Pose]:
         """The poses as a plain dict, in order."""
-        return {r: (p[0], p[1], p[2]) for r, p in zip(self.ids, self.xyt.tolist(), strict=True)}
+        v = self.flat
+        return {r: (v[3 * i], v[3 * i + 1], v[3 * i + 2]) for i, r in enumerate(self.ids)}
 
     def others(self, robot: str) -> list[Pose]:
         """Every pose but ``robot``'s, in order."""
-        return [(p[0], p[1], p[2]) for r, p in zip(self.ids, self.xyt.tolist(), strict=True)
-                if r != robot]
+        me = 3 * self._index.get(robot, -1)
+        v = self.flat
+        return [(v[k], v[k + 1], v[k + 2]) for k in range(0, len(v), 3) if k != me]
 
     def others_near(self, robot: str, x: float, y: float, radius_m: float) -> list[Pose]:
         """The poses but ``robot``'s whose |x_j − x| and |y_j − y| are ≤ ``radius_m``,
         in order (the box of :func:`swarm.model.neighbours.others_near`)."""
-        off = np.abs(self.xyt[:, :2] - (x, y))
-        inside = (off[:, 0] <= radius_m) & (off[:, 1] <= radius_m)
-        me = self._index.get(robot)
-        if me is not None:
-            inside[me] = False
-        return [(p[0], p[1], p[2]) for p in self.xyt[inside].tolist()]
+        me = 3 * self._index.get(robot, -1)
+        v, r = self.flat, radius_m
+        return [(v[k], v[k + 1], v[k + 2]) for k in range(0, len(v), 3)
+                if -r <= v[k] - x <= r and -r <= v[k + 1] - y <= r and k != me]
