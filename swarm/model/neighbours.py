@@ -89,8 +89,8 @@ def others_near(poses: Mapping[str, Pose], robot: str, x: float, y: float,
     building a grid of 128 robots for one query cost 4× the scan), a second
     query on the same object builds the grid, and every later one shares it
     (the in-process run hands one poses object to every controller of the tick).
-    A :class:`~swarm.model.posetable.PoseTable` (a decoded clock) answers with its
-    vectorised box test: the same robots in the same order.
+    A :class:`~swarm.model.posetable.PoseTable` (a decoded clock) answers with the
+    same box test over its flat floats: the same robots in the same order.
     """
     global _scanned
     if type(poses) is PoseTable:
