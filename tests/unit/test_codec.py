@@ -39,6 +39,22 @@ def test_clock_roundtrip_keeps_every_pose_bit_for_bit(tick, t, poses):
                                                                                 strict=True))
 
 
+@given(st.integers(0, 2**40), floats, st.dictionaries(ids, st.tuples(floats, floats, floats),
+                                                      max_size=20))
+def test_a_packed_clock_reads_as_the_clock_of_before_and_an_old_log_still_reads(tick, t, poses):
+    """The log tools read clocks with decode: a packed one gives the map of the layout
+    before, and a clock of that layout (an old log's) is read as it is."""
+    old = encode({"tick": tick, "t": t, "poses": {r: list(p) for r, p in poses.items()}})
+    assert decode(clock_msg(tick, t, poses)) == decode(old)
+    assert msgpack.packb(decode(clock_msg(tick, t, poses)), use_bin_type=True) == old
+
+
+def test_a_packed_clock_whose_poses_do_not_unpack_is_a_codec_error():
+    bad = encode({"tick": 1, "t": 0.0, "ids": ["leader", "f1"], "xyt": b"\x00" * 24})
+    with pytest.raises(CodecError, match="a clock whose poses do not unpack"):
+        decode(bad)
+
+
 @given(st.binary(max_size=64))
 def test_garbage_is_a_codec_error_or_a_versioned_map(data):
     try:
