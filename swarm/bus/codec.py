@@ -49,8 +49,10 @@ def decode(data: bytes) -> dict[str, Any]:
         raise CodecError(f"unsupported payload (schema {version})")
     if "xyt" in msg:
         try:
-            table = PoseTable.from_bytes(tuple(msg.pop("ids")), msg.pop("xyt"))
-            msg["poses"] = {r: list(p) for r, p in table.as_dict().items()}
+            ids, xyt = msg.pop("ids"), msg.pop("xyt")
+            flat = iter(struct.unpack(f"<{3 * len(ids)}d", xyt))
+            msg["poses"] = dict(zip(ids, map(list, zip(flat, flat, flat, strict=True)),
+                                    strict=True))
         except (KeyError, TypeError, ValueError, struct.error) as exc:
             raise CodecError(f"a clock whose poses do not unpack: {exc}") from None
     return msg

@@ -27,8 +27,9 @@ Arrays decode as tuples (``use_list=False``) and the results' containers are
 typed read-only (``Mapping``, ``tuple``); the mappings are fresh dicts owned
 by the caller. The clock decoder runs once per tick in every controller with
 every robot's pose, so the poses come packed (one bin of float64, unpacked
-by one ``struct`` call and checked finite by one sum) and the ids are one set lookup when seen before; the
-precise, slower checks run only to say why a payload is refused
+by one ``struct`` call and checked finite by one sum) and the ids are one set
+lookup when seen before; the precise, slower checks run only to say why a
+payload is refused
 (``tools/bench/bench_messages.py`` measures it).
 """
 
