@@ -47,7 +47,7 @@ def decode(data: bytes) -> dict[str, Any]:
     if not isinstance(msg, dict) or msg.get("_v") != SCHEMA_VERSION:
         version = msg.get("_v") if isinstance(msg, dict) else "?"
         raise CodecError(f"unsupported payload (schema {version})")
-    if "xyt" in msg:
+    if type(msg.get("xyt")) is bytes and "ids" in msg:  # a clock: no other field is bin
         try:
             ids, xyt = msg.pop("ids"), msg.pop("xyt")
             flat = iter(struct.unpack(f"<{3 * len(ids)}d", xyt))

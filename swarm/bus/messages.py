@@ -61,9 +61,9 @@ SCHEMA_VERSION = 1
 MAX_PAYLOAD_BYTES = 1 << 20
 #: Most robots a clock, snapshot or done event may list: 10× the design point.
 #: It bounds the per-tick work a controller can be made to do (its laws are
-#: O(N) in the robots it sees). World's float64 poses cost ≥ 30 bytes each, so
-#: an honest clock of more than ≈35,000 never fits in MAX_PAYLOAD_BYTES; poses
-#: of small ints cost 6, which without the cap would let ≈170,000 in.
+#: O(N) in the robots it sees). A clock's pose costs 24 bytes plus its id (≥ 2),
+#: so no clock of more than ≈40,000 robots fits in MAX_PAYLOAD_BYTES; the maps of
+#: done and the snapshot, with poses of small ints, would let ≈170,000 in.
 MAX_ROBOTS = 10_000
 #: Deepest nesting of plain values, the payload map counting as level 1. Far
 #: more than any message needs (done's collisions are 3); it keeps code that

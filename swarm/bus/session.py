@@ -36,11 +36,18 @@ def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = 
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
     conf.insert_json5("transport/link/tx/keep_alive", "4")
-    conf.insert_json5("transport/shared_memory/enabled", json.dumps(SHARED_MEMORY))
+    with_shared_memory_setting(conf)
     if listen:
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if connect:
         conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    return conf
+
+
+def with_shared_memory_setting(conf: zenoh.Config) -> zenoh.Config:
+    """``conf`` with zenoh's shared memory set to :data:`SHARED_MEMORY` (also for a
+    config read from a file: ``--secure`` secrets made before the setting existed)."""
+    conf.insert_json5("transport/shared_memory/enabled", json.dumps(SHARED_MEMORY))
     return conf
 
 

@@ -44,7 +44,7 @@ from swarm.bus.codec import encode
 from swarm.bus.keys import Keys
 from swarm.bus.messages import RejectCounter, Rejected
 from swarm.bus.security import open_checked
-from swarm.bus.session import open_session
+from swarm.bus.session import open_session, with_shared_memory_setting
 
 #: How long a node waits for the others to appear before it gives up (s).
 STARTUP_TIMEOUT_S = 60.0
@@ -140,7 +140,7 @@ class Node:
         """
         block_signals()
         if zenoh_config is not None:
-            conf = zenoh.Config.from_file(zenoh_config)
+            conf = with_shared_memory_setting(zenoh.Config.from_file(zenoh_config))
             endpoints = json.loads(conf.get_json("connect/endpoints")) or ["(none)"]
             session = open_checked(conf, str(endpoints[0]))
         else:

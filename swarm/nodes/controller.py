@@ -140,7 +140,7 @@ def control_loop(node: Node, controller: ObservingController,
             node.reject(exc)
             continue
         if "leader" not in clock.poses:  # world's always holds it; the laws need it
-            node.reject(Rejected("clock", "poses", "no pose of the leader"))
+            node.reject(Rejected("clock", "ids", "no leader among them"))
             continue
         catching_up = catching_up and clock.tick == last + 1
         window = (clock.tick + 1, MAX_TICK if catching_up else clock.tick + 1)

@@ -31,7 +31,12 @@ from rich.live import Live
 from swarm.bus.keys import Keys
 from swarm.bus.messages import Rejected, decode_clock, decode_event, decode_rejected
 from swarm.bus.security import make_identities, run_roles, write_configs
-from swarm.bus.session import free_tcp_port, open_session, unix_socket_endpoint
+from swarm.bus.session import (
+    free_tcp_port,
+    open_session,
+    unix_socket_endpoint,
+    with_shared_memory_setting,
+)
 from swarm.config import config_toml
 from swarm.files import write_json_atomic, write_text_atomic
 from swarm.process import deadline, interrupt_on_sigterm
@@ -84,7 +89,8 @@ def open_router(opts: UpOptions, ctx: RunContext) -> Bus:
     if opts.secure:
         endpoint = opts.listen or f"tls/127.0.0.1:{free_tcp_port()}"
         secrets = prepare_secrets(ctx, endpoint, opts.force)
-        session = zenoh.open(zenoh.Config.from_file(str(secrets / "router.json5")))
+        session = zenoh.open(with_shared_memory_setting(
+            zenoh.Config.from_file(str(secrets / "router.json5"))))
         return Bus(session, endpoint, endpoint, secrets)
     endpoint = opts.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
     if opts.local_transport == "unix":

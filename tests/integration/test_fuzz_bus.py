@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import struct
 import time
 
 import msgpack
@@ -28,7 +29,7 @@ from tests.integration.test_resilience import finish, wait_for_ticks
 ROBOTS = ["leader", "f1", "f2", "f3", "f4"]
 #: The fields every message kind needs, with values of the right type.
 SHAPES = {
-    "clock": {"tick": 5, "t": 0.25, "poses": {"leader": [1.0, 2.0, 0.0]}},
+    "clock": {"tick": 5, "t": 0.25, "ids": ["leader"], "xyt": struct.pack("<3d", 1.0, 2.0, 0.0)},
     "pose": {"tick": 5, "t": 0.25, "x": 1.0, "y": 2.0, "theta": 0.0},
     "poses": {"tick": 5, "t": 0.25, "robots": {"leader": {"x": 1.0, "y": 2.0, "theta": 0.0}}},
     "cmd": {"tick": 5, "t": 0.25, "v_lin": 0.1, "omega": 0.0},
@@ -72,8 +73,11 @@ def invalid_payload(draw, kind: str) -> bytes:
     elif defect == "huge_tick" and "tick" in m:
         m["tick"] = 2**63
     elif defect == "arity" and kind in ("clock", "spawn"):
-        if kind == "clock":
-            m["poses"] = {"leader": [1.0, 2.0]}
+        if kind == "clock":  # a bin too short, an id twice, a NaN inside the bin
+            m.update(draw(st.sampled_from([
+                {"xyt": struct.pack("<2d", 1.0, 2.0)},
+                {"ids": ["leader", "leader"], "xyt": struct.pack("<6d", *[0.0] * 6)},
+                {"xyt": struct.pack("<3d", 1.0, math.nan, 0.0)}])))
         else:
             m["start"] = [0.5, 2.5]
     else:  # a value of the wrong type or not finite, in a field that needs a number

@@ -49,6 +49,14 @@ def test_a_packed_clock_reads_as_the_clock_of_before_and_an_old_log_still_reads(
     assert msgpack.packb(decode(clock_msg(tick, t, poses)), use_bin_type=True) == old
 
 
+def test_an_unknown_field_named_xyt_of_another_message_is_left_as_it_is():
+    """Only a clock's bin ``xyt`` (with its ``ids``) is unpacked: an event or command
+    may carry any plain unknown field, and the log must keep it."""
+    for body in ({"t": 1.0, "tick": 2, "xyt": 1}, {"t": 1.0, "tick": 2, "xyt": [1.0]},
+                 {"t": 1.0, "tick": 2, "ids": ["a"], "xyt": "text"}):
+        assert decode(encode(body)) == {"_v": SCHEMA_VERSION, **body}
+
+
 def test_a_packed_clock_whose_poses_do_not_unpack_is_a_codec_error():
     bad = encode({"tick": 1, "t": 0.0, "ids": ["leader", "f1"], "xyt": b"\x00" * 24})
     with pytest.raises(CodecError, match="a clock whose poses do not unpack"):
