@@ -14,7 +14,7 @@ from typing import Any
 import msgpack
 
 from swarm.model.kinematics import Pose
-from swarm.model.posetable import PoseTable
+from swarm.model.posetable import PoseTable, unpack_xyt
 
 SCHEMA_VERSION = 1
 
@@ -50,7 +50,7 @@ def decode(data: bytes) -> dict[str, Any]:
     if type(msg.get("xyt")) is bytes and "ids" in msg:  # a clock: no other field is bin
         try:
             ids, xyt = msg.pop("ids"), msg.pop("xyt")
-            flat = iter(struct.unpack(f"<{3 * len(ids)}d", xyt))
+            flat = iter(unpack_xyt(len(ids), xyt))
             msg["poses"] = dict(zip(ids, map(list, zip(flat, flat, flat, strict=True)),
                                     strict=True))
         except (KeyError, TypeError, ValueError, struct.error) as exc:

@@ -29,8 +29,7 @@ by the caller. The clock decoder runs once per tick in every controller with
 every robot's pose, so the poses come packed (one bin of float64, unpacked
 by one ``struct`` call and checked finite by one sum) and the ids are one set
 lookup when seen before; the precise, slower checks run only to say why a
-payload is refused
-(``tools/bench/bench_messages.py`` measures it).
+payload is refused (``tools/bench/bench_messages.py`` measures it).
 """
 
 from __future__ import annotations
@@ -523,7 +522,6 @@ _RX_FIELDS = frozenset({"dropped", "delay"})
 
 # -- the decoders ----------------------------------------------------------------
 _CLOCK_FIELDS = frozenset({"_v", "tick", "t", "ids", "xyt"})
-_BYTES_PER_POSE = BYTES_PER_POSE
 
 
 def decode_clock(data: bytes, tick_window: tuple[int, int] | None = None) -> ClockMsg:
@@ -540,9 +538,9 @@ def decode_clock(data: bytes, tick_window: tuple[int, int] | None = None) -> Clo
     xyt = _get(m, "clock", "xyt")
     if type(xyt) is not bytes:
         raise Rejected("clock", "xyt", f"expected bin, got {_kind_of(xyt)}")
-    if len(xyt) != _BYTES_PER_POSE * len(ids):
+    if len(xyt) != BYTES_PER_POSE * len(ids):
         raise Rejected("clock", "xyt", f"{len(xyt)} bytes, expected "
-                       f"{_BYTES_PER_POSE * len(ids)} ({_BYTES_PER_POSE} per robot of ids)")
+                       f"{BYTES_PER_POSE * len(ids)} ({BYTES_PER_POSE} per robot of ids)")
     index = dict(zip(ids, range(len(ids)), strict=True))
     if len(index) != len(ids):
         twice = next(r for i, r in enumerate(ids) if index[r] != i)

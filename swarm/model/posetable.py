@@ -32,6 +32,12 @@ from swarm.model.kinematics import Pose
 BYTES_PER_POSE = 24
 
 
+def unpack_xyt(count: int, data: bytes) -> tuple[float, ...]:
+    """The 3 × ``count`` floats of a clock's ``xyt``; ``struct.error`` unless ``data``
+    holds exactly :data:`BYTES_PER_POSE` × ``count`` bytes."""
+    return struct.unpack(f"<{3 * count}d", data)
+
+
 class PoseTable(Mapping[str, Pose]):
     """Robot ``ids[i]`` is at ``flat[3i:3i + 3] = (x m, y m, θ rad)``; read-only."""
 
@@ -50,7 +56,7 @@ class PoseTable(Mapping[str, Pose]):
                    index: dict[str, int] | None = None) -> PoseTable:
         """The table of ``data`` (:data:`BYTES_PER_POSE` per id); ``struct.error``
         unless it holds exactly that many bytes."""
-        return cls(ids, struct.unpack(f"<{3 * len(ids)}d", data), index)
+        return cls(ids, unpack_xyt(len(ids), data), index)
 
     @staticmethod
     def pack(poses: Mapping[str, Pose]) -> bytes:
