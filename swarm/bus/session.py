@@ -23,6 +23,10 @@ LEASE_MS = 3000
 #: faster without it (5 alternated pairs, docs/benchmarks.md); the processes reach
 #: each other through the router's TCP (or Unix socket) links either way.
 SHARED_MEMORY = False
+#: How often a peer tries again an endpoint it could not reach yet (ms: first, most):
+#: a controller is started right after world and links to world's endpoint as soon
+#: as world listens (until then its traffic goes through the router).
+PEER_RETRY_MS = (50, 500)
 #: Longest Unix socket path, with its terminating NUL (Linux ``sun_path``).
 UNIX_PATH_MAX = 108
 
@@ -30,14 +34,30 @@ UNIX_PATH_MAX = 108
 def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zenoh.Config:
     """A zenoh config: ``mode`` (router, peer or client), the ``listen`` and ``connect``
     endpoints (e.g. ``tcp/127.0.0.1:7447``), multicast scouting off, lease :data:`LEASE_MS`,
-    shared memory :data:`SHARED_MEMORY`."""
+    shared memory :data:`SHARED_MEMORY`.
+
+    A peer links to exactly the endpoints given, and listens on exactly those given
+    (none by default, not zenoh's ``tcp/[::]:0``): gossip is off, so peers never find
+    and link to each other on their own (at 130 processes that full mesh was a
+    discovery storm that never reached tick 0). Opening does not wait, neither for
+    scouting nor for an endpoint not up yet: that one is tried again every
+    :data:`PEER_RETRY_MS`."""
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
     conf.insert_json5("transport/link/tx/keep_alive", "4")
     with_shared_memory_setting(conf)
-    if listen:
+    if mode == "peer":
+        first_ms, most_ms = PEER_RETRY_MS
+        conf.insert_json5("scouting/gossip/enabled", "false")
+        conf.insert_json5("scouting/delay", "0")
+        conf.insert_json5("connect/timeout_ms", "-1")
+        conf.insert_json5("connect/retry", json.dumps(
+            {"period_init_ms": first_ms, "period_max_ms": most_ms,
+             "period_increase_factor": 2}))
+        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    elif listen:
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if connect:
         conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
@@ -58,11 +78,11 @@ def open_session(mode: str, listen: Sequence[str] = (), connect: Sequence[str] =
     return zenoh.open(make_config(mode, listen, connect))
 
 
-def unix_socket_endpoint(folder: Path) -> str | None:
-    """A ``unixsock-stream`` endpoint in ``folder`` (which should be private to the
-    user: a process that can open the socket is on the bus), or None when its path
+def unix_socket_endpoint(folder: Path, name: str = "bus.sock") -> str | None:
+    """A ``unixsock-stream`` endpoint ``name`` in ``folder`` (which should be private to
+    the user: a process that can open the socket is on the bus), or None when its path
     is too long for a Unix socket address (108 bytes)."""
-    path = folder / "bus.sock"
+    path = folder / name
     if len(os.fsencode(path)) >= UNIX_PATH_MAX:
         return None
     return f"unixsock-stream/{path}"

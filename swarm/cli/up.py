@@ -37,6 +37,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--local-transport", choices=("unix", "tcp"), default="tcp",
                    help="how the processes started here reach the embedded router: its TCP "
                         "endpoint (default) or a Unix socket private to the user")
+    p.add_argument("--topology", choices=("direct", "star"), default="direct",
+                   help="direct (default): world and the controllers started here link to "
+                        "each other, so each tick's clock and commands skip the router; "
+                        "star: everything goes through the router (--secure and --connect "
+                        "runs always are)")
     p.add_argument("--no-record", action="store_true", help="do not write run.mcap")
     p.add_argument("--wait-for-joins", type=float, default=0.0, metavar="S",
                    help="keep the run open until simulated time S, for swarm join")
@@ -78,7 +83,7 @@ def options(args: argparse.Namespace) -> UpOptions:
                      restart=parse_restart(args.restart), force=args.force,
                      secure=args.secure, insecure=args.insecure,
                      foxglove=None if args.foxglove is None else parse_foxglove(args.foxglove),
-                     local_transport=args.local_transport)
+                     local_transport=args.local_transport, topology=args.topology)
 
 
 def run(args: argparse.Namespace, console: Console) -> int:

@@ -71,6 +71,7 @@ class Bus:
     local: str
     secrets: Path | None = None
     socket_dir: Path | None = None
+    world_link: str | None = None  # world's endpoint for direct links, if any
 
     def close(self) -> None:
         """Close the session, remove the Unix socket's folder."""
@@ -83,7 +84,11 @@ def open_router(opts: UpOptions, ctx: RunContext) -> Bus:
     """A client of ``--connect``, else the embedded router (with ``--secure``: on
     ``tls/`` only, behind the run's ACL; without, on TCP and, with
     ``--local-transport unix``, also on a Unix socket in a folder private to the
-    user, for the processes it starts)."""
+    user, for the processes it starts).
+
+    With the embedded router of a plain run and ``--topology direct`` (the
+    default), world gets an endpoint of its own on the same local transport, for
+    the direct links of the lockstep (:attr:`Bus.world_link`)."""
     if opts.connect:
         return Bus(open_session("client", connect=[opts.connect]), opts.connect, opts.connect)
     if opts.secure:
@@ -93,14 +98,18 @@ def open_router(opts: UpOptions, ctx: RunContext) -> Bus:
             zenoh.Config.from_file(str(secrets / "router.json5"))))
         return Bus(session, endpoint, endpoint, secrets)
     endpoint = opts.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
+    direct = opts.topology == "direct"
     if opts.local_transport == "unix":
         socket_dir = Path(tempfile.mkdtemp(prefix="swarm-"))
         local = unix_socket_endpoint(socket_dir)
-        if local is not None:
+        world = unix_socket_endpoint(socket_dir, "world.sock")
+        if local is not None and world is not None:
             return Bus(open_session("router", listen=[endpoint, local]), endpoint, local,
-                       socket_dir=socket_dir)
+                       socket_dir=socket_dir, world_link=world if direct else None)
         socket_dir.rmdir()  # its path is too long for a socket: TCP for everyone
-    return Bus(open_session("router", listen=[endpoint]), endpoint, endpoint)
+    world_tcp = f"tcp/127.0.0.1:{free_tcp_port()}" if direct else None
+    return Bus(open_session("router", listen=[endpoint]), endpoint, endpoint,
+               world_link=world_tcp)
 
 
 def prepare_secrets(ctx: RunContext, endpoint: str, force: bool) -> Path:
@@ -272,10 +281,11 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     write_text_atomic(effective, config_toml(ctx.cfg))
     write_json_atomic(ctx.out_dir / "run.json", {"run_id": ctx.run_id, "endpoint": endpoint,
                                                  "local_endpoint": bus.local,
+                                                 "world_link": bus.world_link,
                                                  "launcher": os.getpid(),
                                                  "secure": secrets is not None})
     swarm = Swarm(ctx.run_id, bus.local, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
-                  opts.hold_open_s, secrets=secrets)
+                  opts.hold_open_s, secrets=secrets, world_link=bus.world_link)
     launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id,
                                                            ctx.cfg.preset))
     subs = [session.declare_subscriber(key, launcher.on_sample)

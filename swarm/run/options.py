@@ -21,7 +21,10 @@ class UpOptions:
     controller or the planner that dies (at most MAX_RESTARTS times each);
     ``foxglove``: (host, port) of a Foxglove WebSocket server fed live from the run;
     ``local_transport``: how the processes the launcher starts reach its embedded
-    router (``unix``: a Unix socket of the run, ``tcp``: the endpoint others use).
+    router (``unix``: a Unix socket of the run, ``tcp``: the endpoint others use);
+    ``topology``: ``direct``, world and the controllers it starts also link to each
+    other, so the lockstep's clock and commands skip the router (a plain run with the
+    embedded router only); ``star``, every message goes through the router.
     """
 
     config_path: str
@@ -38,6 +41,7 @@ class UpOptions:
     insecure: bool = False
     foxglove: tuple[str, int] | None = None
     local_transport: str = "tcp"
+    topology: str = "direct"
 
 
 def parse_rate(text: str) -> float | None:

@@ -95,6 +95,9 @@ class Swarm:
     rate: float | None
     hold_open_s: float = 0.0
     secrets: Path | None = None  # --secure: every node's zenoh config is in here
+    #: world's own endpoint for direct links (``--topology direct``): world listens on
+    #: it, the controllers link to it besides the router (None: all through the router)
+    world_link: str | None = None
     children: list[Child] = field(default_factory=list)
     options: dict[str, NodeOptions] = field(default_factory=dict)
 
@@ -105,7 +108,19 @@ class Swarm:
         base = NodeOptions(role, str(self.config_path), self.run, robot=robot,
                            connect=(self.endpoint,), seed=self.seed, with_parent=True,
                            zenoh_config=conf)
-        return dataclasses.replace(base, **extra)  # type: ignore[arg-type]
+        return dataclasses.replace(base, **{**self._links(role), **extra})  # type: ignore[arg-type]
+
+    def _links(self, role: str) -> dict[str, object]:
+        """With :attr:`world_link`: world and the controllers are peers, and the
+        lockstep's clock and commands go straight between them, not through the
+        router (the others still get them from the router)."""
+        if self.world_link is None:
+            return {}
+        if role == "world":
+            return {"mode": "peer", "listen": (self.world_link,), "connect": (self.endpoint,)}
+        if role in ("leader", "follower"):
+            return {"mode": "peer", "connect": (self.endpoint, self.world_link)}
+        return {}
 
     def spawn(self, name: str, opts: NodeOptions) -> Child:
         """Fork node ``name``; a child of that name already there is replaced."""

@@ -1,6 +1,7 @@
 """With --local-transport unix the processes a launcher starts reach its router over a
-private Unix socket, while the run stays reachable over TCP; the pose stream is the
-same either way."""
+private Unix socket, while the run stays reachable over TCP; with --topology direct
+(the default) world and the controllers also link to each other; the pose stream is
+the same every way."""
 
 from __future__ import annotations
 
@@ -21,6 +22,33 @@ from tests.integration.helpers import (
 )
 
 EXP7 = CONFIGS / "exp7.toml"
+#: exp7's controllers: the leader and four followers.
+EXP7_CONTROLLERS = 5
+
+
+def tcp_links_accepted_on(port: int) -> int:
+    """Established TCP connections on 127.0.0.1 whose local end is ``port`` (the
+    listener's side of each accepted link)."""
+    lines = Path("/proc/net/tcp").read_text().splitlines()[1:]
+    fields = [line.split() for line in lines]
+    return sum(1 for f in fields if f[3] == "01" and int(f[1].split(":")[1], 16) == port)
+
+
+def wait_for_run(out: Path, proc) -> dict:
+    """run.json, once the launcher has started every child (pids.json is written)."""
+    deadline = time.monotonic() + 30
+    while not (out / "pids.json").exists():
+        assert time.monotonic() < deadline and proc.poll() is None, "the run never started"
+        time.sleep(0.05)
+    return json.loads((out / "run.json").read_text())
+
+
+def wait_until(count, expected: int, what: str, seconds: float = 20) -> None:
+    """Wait until ``count()`` is ``expected`` (it only grows while the run starts)."""
+    deadline = time.monotonic() + seconds
+    while count() != expected:
+        assert time.monotonic() < deadline, (what, count(), expected)
+        time.sleep(0.1)
 
 
 def unix_sockets_named(path: str) -> int:
@@ -35,11 +63,7 @@ def test_children_use_the_unix_socket_and_tcp_stays_open(tmp_path):
     proc = start_swarm("up", str(EXP7), "--rate", "2", "--local-transport", "unix",
                        "--out", str(out))
     try:
-        deadline = time.monotonic() + 30
-        while not (out / "pids.json").exists():
-            assert time.monotonic() < deadline and proc.poll() is None, "the run never started"
-            time.sleep(0.05)
-        run = json.loads((out / "run.json").read_text())
+        run = wait_for_run(out, proc)
         assert run["endpoint"].startswith("tcp/127.0.0.1:")
         local = run["local_endpoint"]
         assert local.startswith("unixsock-stream/")
@@ -47,10 +71,12 @@ def test_children_use_the_unix_socket_and_tcp_stays_open(tmp_path):
         mode = os.stat(os.path.dirname(sock)).st_mode
         assert stat.S_IMODE(mode) == 0o700  # only this user can reach the socket
         children = len(json.loads((out / "pids.json").read_text())) - 1
-        deadline = time.monotonic() + 20
-        while unix_sockets_named(sock) < 1 + children:  # the listener and one per child
-            assert time.monotonic() < deadline, (unix_sockets_named(sock), children)
-            time.sleep(0.1)
+        # the listener and one link per child
+        wait_until(lambda: unix_sockets_named(sock), 1 + children, "bus.sock")
+        world_sock = run["world_link"].removeprefix("unixsock-stream/")
+        assert os.path.dirname(world_sock) == os.path.dirname(sock)
+        # world's own listener and one link per controller, none from anyone else
+        wait_until(lambda: unix_sockets_named(world_sock), 1 + EXP7_CONTROLLERS, "world.sock")
         # another process reaches the same run over TCP and hears world's clock
         heard = []
         with open_session("client", connect=[run["endpoint"]]) as session:
@@ -69,10 +95,26 @@ def test_children_use_the_unix_socket_and_tcp_stays_open(tmp_path):
     assert_poses_equal_in_process(out / "run.mcap", EXP7)
 
 
-def test_tcp_for_the_children_by_default(tmp_path):
+def test_tcp_for_the_children_by_default_and_controllers_linked_to_world(tmp_path):
     out = tmp_path / "run"
-    r = run_swarm("up", str(EXP7), "--out", str(out))
+    proc = start_swarm("up", str(EXP7), "--rate", "4", "--out", str(out))
+    try:
+        run = wait_for_run(out, proc)
+        assert run["local_endpoint"] == run["endpoint"]
+        world = run["world_link"]
+        assert world.startswith("tcp/127.0.0.1:") and world != run["endpoint"]
+        port = int(world.rsplit(":", 1)[1])
+        wait_until(lambda: tcp_links_accepted_on(port), EXP7_CONTROLLERS, "links to world")
+        proc.communicate(timeout=120)
+    finally:
+        kill_if_running(proc)
+    assert proc.returncode == 0
+    assert_poses_equal_in_process(out / "run.mcap", EXP7)
+
+
+def test_star_topology_puts_everything_through_the_router(tmp_path):
+    out = tmp_path / "run"
+    r = run_swarm("up", str(EXP7), "--topology", "star", "--out", str(out))
     assert r.returncode == 0, r.stderr
-    run = json.loads((out / "run.json").read_text())
-    assert run["local_endpoint"] == run["endpoint"]
+    assert json.loads((out / "run.json").read_text())["world_link"] is None
     assert_poses_equal_in_process(out / "run.mcap", EXP7)

@@ -129,6 +129,13 @@ def test_f1s_credentials_move_nobody_stop_nobody_and_fake_nothing(secure_run):
                                   info["run_id"])
 
 
+def test_no_direct_link_bypasses_the_acl(secure_run):
+    """A secure run puts everything through the router, where the ACL is enforced:
+    world has no endpoint of its own for direct links."""
+    _run_dir, info, _outcome = secure_run
+    assert info["secure"] and info["world_link"] is None
+
+
 def test_the_secrets_are_private_and_loadable(secure_run):
     run_dir, _info, _outcome = secure_run
     secrets = run_dir / "secrets"

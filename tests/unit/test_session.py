@@ -1,11 +1,19 @@
-"""The zenoh session every process opens: shared memory stays off."""
+"""The zenoh session every process opens: shared memory stays off; peers link only
+where they are told."""
 
 from __future__ import annotations
 
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
+
+import zenoh
+
+from swarm.bus.session import free_tcp_port, open_session
+
+BLOCK = zenoh.CongestionControl.BLOCK
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -47,3 +55,49 @@ def test_a_large_put_goes_over_the_link_not_zenohs_shared_memory():
     probe = json.loads(out.stdout.strip().splitlines()[-1])
     assert probe["intact"]
     assert not [name for name in probe["threads"] if name.startswith("Watchdog")]
+
+
+def test_peers_link_only_to_the_endpoints_given_and_deliver_once():
+    """The direct links of ``--topology direct``: world a peer listening on its own
+    endpoint, two controllers peers that connect to the router and to world. A
+    controller links to world but not to the other controller (gossip on, they mesh:
+    checked), and every message arrives once and in order, directly and at a client
+    of the router alike."""
+    router = f"tcp/127.0.0.1:{free_tcp_port()}"
+    world_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+    n = 50
+    with open_session("router", listen=[router]), \
+            open_session("peer", listen=[world_ep], connect=[router]) as world, \
+            open_session("peer", connect=[router, world_ep]) as c1, \
+            open_session("peer", connect=[router, world_ep]) as c2, \
+            open_session("client", connect=[router]) as logger:
+        got: dict[str, list[bytes]] = {"c1": [], "world": [], "logger": []}
+        subs = [c1.declare_subscriber("t/clock", lambda s: got["c1"].append(s.payload.to_bytes())),
+                world.declare_subscriber("t/cmd/*",
+                                         lambda s: got["world"].append(s.payload.to_bytes())),
+                logger.declare_subscriber("t/**",
+                                          lambda s: got["logger"].append(s.payload.to_bytes()))]
+        world_id = str(world.info.zid())
+        deadline = time.monotonic() + 10
+        while world_id not in map(str, c1.info.peers_zid()):
+            assert time.monotonic() < deadline, "the controller never linked to world"
+            time.sleep(0.02)
+        time.sleep(1.0)  # time for a mesh to form, if anything would make one
+        assert [str(z) for z in c1.info.peers_zid()] == [world_id]
+        assert sorted(map(str, world.info.peers_zid())) == sorted(
+            [str(c1.info.zid()), str(c2.info.zid())])
+        clock = world.declare_publisher("t/clock", congestion_control=BLOCK)
+        cmd = c1.declare_publisher("t/cmd/c1", congestion_control=BLOCK)
+        for k in range(n):
+            clock.put(b"clock %d" % k)
+            cmd.put(b"cmd %d" % k)
+        deadline = time.monotonic() + 10
+        while min(len(got["c1"]), len(got["world"]), len(got["logger"]) // 2) < n:
+            assert time.monotonic() < deadline, {k: len(v) for k, v in got.items()}
+            time.sleep(0.02)
+        time.sleep(0.3)  # a duplicate would arrive now
+        for sub in subs:
+            sub.undeclare()
+    assert got["c1"] == [b"clock %d" % k for k in range(n)]
+    assert got["world"] == [b"cmd %d" % k for k in range(n)]
+    assert sorted(got["logger"]) == sorted(got["c1"] + got["world"])

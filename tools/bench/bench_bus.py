@@ -1,6 +1,6 @@
 """Bus benchmark: the lockstep with real processes, framework against raw zenoh.
 
-    python tools/bench/bench_bus.py [--followers 1,4,16,64] [--ticks 300]
+    python tools/bench/bench_bus.py [--followers 1,4,16,64] [--ticks 300] [--transport tcp]
 
 For each follower count N it runs, in the same session and on the same
 machine, (a) ``swarm up`` on the column scenario (leader + N follower
@@ -8,14 +8,15 @@ processes, world, planner; no recorder, since the raw script has none) for a
 fixed number of ticks, and (b) tools/bench/raw_lockstep.py: a minimal zenoh
 script with the same message pattern (per tick a clock carrying every pose, then one
 poses message; one command back from each of the N + 1 controllers), no
-framework. Both run twice: with the processes on a Unix socket
-(``--local-transport unix``) and on TCP loopback (the default). It prints lockstep
-ticks/s of each and the cost-per-tick ratios framework / raw on the same
-transport, and what the Unix socket gains the framework. It also measures exp7
+framework. Both run twice: everything through the router (``--topology star``)
+and with world and the controllers linked directly (``--topology direct``, the
+default of ``swarm up``; the raw script's world then listens on an endpoint of
+its own the same way), on TCP loopback or (``--transport unix``) Unix sockets.
+It prints lockstep ticks/s of each, the cost-per-tick ratios framework / raw of
+the same topology, and what the direct links gain each. It also measures exp7
 end to end at --rate max (start-up included; real-time factor = simulated s /
 wall s, with and without the recorder) and the resident memory of one follower
-process.
-"""
+process."""
 
 from __future__ import annotations
 
@@ -42,15 +43,15 @@ PY = sys.executable
 RAW = str(ROOT / "tools" / "bench" / "raw_lockstep.py")
 
 
-def framework_rate(n: int, ticks: int, work: Path, transport: str) -> float:
+def framework_rate(n: int, ticks: int, work: Path, transport: str, topology: str) -> float:
     doc = column_scenario(n)
     doc["sim"] = {"max_time_s": ticks * 0.05, "dt": 0.05}
     doc["leader"]["goal"] = [60.5, 0.5, 0.0]  # far: the run ends on time, after `ticks`
     cfg = work / f"column{n}.toml"
     cfg.write_text(tomli_w.dumps(doc))
-    out = work / f"out{n}-{transport}"
+    out = work / f"out{n}-{transport}-{topology}"
     proc = subprocess.run([PY, "-m", "swarm.cli", "up", str(cfg), "--no-record", "--out",
-                           str(out), "--local-transport", transport],
+                           str(out), "--local-transport", transport, "--topology", topology],
                           capture_output=True, text=True, cwd=ROOT, timeout=900)
     result = json.loads((out / "result.json").read_text())
     if result["ticks"] != ticks:
@@ -58,13 +59,22 @@ def framework_rate(n: int, ticks: int, work: Path, transport: str) -> float:
     return float(result["lockstep_ticks_per_s"])
 
 
-def raw_rate(n: int, ticks: int, transport: str, work: Path) -> float:
-    endpoint = (f"tcp/127.0.0.1:{free_tcp_port()}" if transport == "tcp"
-                else f"unixsock-stream/{work}/raw{n}.sock")
+def local_endpoint(transport: str, work: Path, name: str) -> str:
+    """A fresh endpoint on ``transport`` (a free TCP port, or a socket in ``work``)."""
+    return (f"tcp/127.0.0.1:{free_tcp_port()}" if transport == "tcp"
+            else f"unixsock-stream/{work}/{name}.sock")
+
+
+def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path) -> float:
+    endpoint = local_endpoint(transport, work, f"raw{n}-{topology}")
+    world_link = ([local_endpoint(transport, work, f"raw{n}-world")]
+                  if topology == "direct" else [])
     router = open_session("router", listen=[endpoint])
     try:
-        ctrls = [subprocess.Popen([PY, RAW, "ctrl", endpoint, f"r{i}"]) for i in range(n + 1)]
-        world = subprocess.run([PY, RAW, "world", endpoint, str(n + 1), str(ticks)],
+        ctrls = [subprocess.Popen([PY, RAW, "ctrl", endpoint, f"r{i}", *world_link])
+                 for i in range(n + 1)]
+        world = subprocess.run([PY, RAW, "world", endpoint, str(n + 1), str(ticks),
+                                *world_link],
                                capture_output=True, text=True, timeout=900)
         for c in ctrls:
             c.wait(30)
@@ -109,25 +119,31 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--followers", default="1,4,16,64")
     parser.add_argument("--ticks", type=int, default=300)
+    parser.add_argument("--transport", choices=("tcp", "unix"), default="tcp",
+                        help="how the processes reach the router (and world, direct)")
     args = parser.parse_args()
     console = Console()
-    table = Table(title=f"lockstep, {args.ticks} ticks, every controller its own process")
-    for col in ("followers", "framework unix", "raw unix", "framework / raw (unix)",
-                "framework tcp", "raw tcp", "framework / raw (tcp)", "unix gain"):
+    table = Table(title=f"lockstep ticks/s, {args.ticks} ticks, every controller its own "
+                        f"process, {args.transport}")
+    for col in ("followers", "framework star", "raw star", "framework / raw (star)",
+                "framework direct", "raw direct", "framework / raw (direct)",
+                "direct gain framework", "direct gain raw"):
         table.add_column(col, justify="right")
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         with console.status("measuring") as status:
             for n in (int(x) for x in args.followers.split(",")):
                 rates = {}
-                for transport in ("unix", "tcp"):
-                    status.update(f"{n} followers: framework, {transport}")
-                    fw = framework_rate(n, args.ticks, work, transport)
-                    status.update(f"{n} followers: raw, {transport}")
-                    rates[transport] = (fw, raw_rate(n, args.ticks, transport, work))
-                (fu, ru), (ft, rt) = rates["unix"], rates["tcp"]
-                table.add_row(str(n), f"{fu:,.0f}", f"{ru:,.0f}", f"{ru / fu:.2f}×",
-                              f"{ft:,.0f}", f"{rt:,.0f}", f"{rt / ft:.2f}×", f"{fu / ft:.2f}×")
+                for topology in ("star", "direct"):
+                    status.update(f"{n} followers: framework, {topology}")
+                    fw = framework_rate(n, args.ticks, work, args.transport, topology)
+                    status.update(f"{n} followers: raw, {topology}")
+                    rates[topology] = (fw, raw_rate(n, args.ticks, args.transport, topology,
+                                                    work))
+                (fs, rs), (fd, rd) = rates["star"], rates["direct"]
+                table.add_row(str(n), f"{fs:,.0f}", f"{rs:,.0f}", f"{rs / fs:.2f}×",
+                              f"{fd:,.0f}", f"{rd:,.0f}", f"{rd / fd:.2f}×", f"{fd / fs:.2f}×",
+                              f"{rd / rs:.2f}×")
             status.update("exp7 end to end")
             rtf_rec, wall_rec = exp7_end_to_end(work, True)
             rtf_norec, wall_norec = exp7_end_to_end(work, False)

@@ -1,7 +1,7 @@
 """Raw zenoh lockstep, no framework: the baseline of bench_bus.py.
 
-    python raw_lockstep.py world ENDPOINT N TICKS   # prints ticks/s
-    python raw_lockstep.py ctrl ENDPOINT ID
+    python raw_lockstep.py world ENDPOINT N TICKS [WORLD_ENDPOINT]   # prints ticks/s
+    python raw_lockstep.py ctrl ENDPOINT ID [WORLD_ENDPOINT]
 
 The same message pattern as a swarm run: per tick the world publishes a clock
 message carrying every pose (packed: the ids and one bin of float64 x, y, θ),
@@ -9,7 +9,10 @@ then one poses message with every robot's pose (msgpack), and waits for one
 command from each of N controllers, which answer every clock.
 Plain zenoh: default FIFO-channel subscribers, blocking recv, no framework; the
 session settings that change the transport are swarm's (no multicast scouting,
-shared memory off: a clock of 128 followers passes zenoh's 3 KB threshold).
+shared memory off: a clock of 128 followers passes zenoh's 3 KB threshold). With
+WORLD_ENDPOINT, the direct links of ``swarm up --topology direct``: world and the
+controllers are peers (gossip off), world listens on WORLD_ENDPOINT and each
+controller links to it besides the router.
 """
 
 from __future__ import annotations
@@ -23,12 +26,21 @@ import msgpack
 import zenoh
 
 
-def session(endpoint: str) -> zenoh.Session:
+def session(connect: list[str], listen: list[str] | None = None) -> zenoh.Session:
+    """A client of ``connect``; with ``listen`` (a list, maybe empty) a peer that links
+    to exactly ``connect`` and listens on exactly ``listen``."""
     conf = zenoh.Config()
-    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("mode", '"client"' if listen is None else '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("transport/shared_memory/enabled", "false")  # as swarm's sessions
-    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    conf.insert_json5("connect/endpoints", json.dumps(connect))
+    if listen is not None:
+        conf.insert_json5("listen/endpoints", json.dumps(listen))
+        conf.insert_json5("scouting/gossip/enabled", "false")
+        conf.insert_json5("scouting/delay", "0")
+        conf.insert_json5("connect/timeout_ms", "-1")
+        conf.insert_json5("connect/retry", json.dumps(
+            {"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 2}))
     return zenoh.open(conf)
 
 
@@ -36,8 +48,8 @@ def pub(s: zenoh.Session, key: str) -> zenoh.Publisher:
     return s.declare_publisher(key, express=True, congestion_control=zenoh.CongestionControl.BLOCK)
 
 
-def world(endpoint: str, n: int, ticks: int) -> None:
-    with session(endpoint) as s:
+def world(endpoint: str, n: int, ticks: int, world_endpoint: str | None) -> None:
+    with session([endpoint], None if world_endpoint is None else [world_endpoint]) as s:
         robots = ["leader"] + [f"f{i + 1}" for i in range(n - 1)]
         cmd_sub = s.declare_subscriber("raw/cmd/*")
         alive = s.liveliness().declare_subscriber("raw/alive/*", history=True)
@@ -61,8 +73,9 @@ def world(endpoint: str, n: int, ticks: int) -> None:
         print(ticks / (time.perf_counter() - t0))
 
 
-def ctrl(endpoint: str, rid: str) -> None:
-    with session(endpoint) as s:
+def ctrl(endpoint: str, rid: str, world_endpoint: str | None) -> None:
+    with session([endpoint] if world_endpoint is None else [endpoint, world_endpoint],
+                 None if world_endpoint is None else []) as s:
         sub = s.declare_subscriber("raw/clock")
         out = pub(s, f"raw/cmd/{rid}")
         token = s.liveliness().declare_token(f"raw/alive/{rid}")
@@ -77,6 +90,7 @@ def ctrl(endpoint: str, rid: str) -> None:
 
 if __name__ == "__main__":
     if sys.argv[1] == "world":
-        world(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]))
+        world(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]),
+              sys.argv[5] if len(sys.argv) > 5 else None)
     else:
-        ctrl(sys.argv[2], sys.argv[3])
+        ctrl(sys.argv[2], sys.argv[3], sys.argv[4] if len(sys.argv) > 4 else None)
