@@ -61,7 +61,7 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from swarm.bus.keys import Keys
-from swarm.bus.session import LEASE_MS, SHARED_MEMORY
+from swarm.bus.session import LEASE_MS, SCOUTING_DELAY_MS, SHARED_MEMORY
 
 #: The router's identity; no process may take this name.
 ROUTER = "router"
@@ -231,11 +231,12 @@ def _write_private(path: Path, data: bytes) -> None:
 # -- configs --------------------------------------------------------------------
 def _common(mode: str) -> dict[str, Any]:
     """What every secure config shares: the mode, no scouting of any kind (a peer that
-    finds another one directly would bypass the router's ACL), session.py's lease and
-    shared-memory setting, TLS links only."""
+    finds another one directly would bypass the router's ACL) and none waited for,
+    session.py's lease and shared-memory setting, TLS links only."""
     return {
         "mode": mode,
-        "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
+        "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False},
+                     "delay": SCOUTING_DELAY_MS},
         "transport": {"link": {"protocols": ["tls"],
                                "tx": {"lease": LEASE_MS, "keep_alive": 4}},
                       "shared_memory": {"enabled": SHARED_MEMORY}},

@@ -27,31 +27,34 @@ SHARED_MEMORY = False
 #: a controller is started right after world and links to world's endpoint as soon
 #: as world listens (until then its traffic goes through the router).
 PEER_RETRY_MS = (50, 500)
+#: How long a session's open waits for scouting (ms). zenoh's default, 500 ms, made
+#: the launcher's router take half a second to open, with no scouting to wait for
+#: (multicast is off, and a router or peer links to the endpoints it is given).
+SCOUTING_DELAY_MS = 0
 #: Longest Unix socket path, with its terminating NUL (Linux ``sun_path``).
 UNIX_PATH_MAX = 108
 
 
 def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zenoh.Config:
     """A zenoh config: ``mode`` (router, peer or client), the ``listen`` and ``connect``
-    endpoints (e.g. ``tcp/127.0.0.1:7447``), multicast scouting off, lease :data:`LEASE_MS`,
-    shared memory :data:`SHARED_MEMORY`.
+    endpoints (e.g. ``tcp/127.0.0.1:7447``), multicast scouting off and not waited for
+    (:data:`SCOUTING_DELAY_MS`), lease :data:`LEASE_MS`, shared memory :data:`SHARED_MEMORY`.
 
     A peer links to exactly the endpoints given, and listens on exactly those given
     (none by default, not zenoh's ``tcp/[::]:0``): gossip is off, so peers never find
     and link to each other on their own (at 130 processes that full mesh was a
-    discovery storm that never reached tick 0). Opening does not wait, neither for
-    scouting nor for an endpoint not up yet: that one is tried again every
-    :data:`PEER_RETRY_MS`."""
+    discovery storm that never reached tick 0). Opening does not wait for an
+    endpoint not up yet: that one is tried again every :data:`PEER_RETRY_MS`."""
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/delay", str(SCOUTING_DELAY_MS))
     conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
     conf.insert_json5("transport/link/tx/keep_alive", "4")
     with_shared_memory_setting(conf)
     if mode == "peer":
         first_ms, most_ms = PEER_RETRY_MS
         conf.insert_json5("scouting/gossip/enabled", "false")
-        conf.insert_json5("scouting/delay", "0")
         conf.insert_json5("connect/timeout_ms", "-1")
         conf.insert_json5("connect/retry", json.dumps(
             {"period_init_ms": first_ms, "period_max_ms": most_ms,

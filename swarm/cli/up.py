@@ -88,6 +88,9 @@ def options(args: argparse.Namespace) -> UpOptions:
 
 def run(args: argparse.Namespace, console: Console) -> int:
     opts = options(args)
+    if not opts.in_process:
+        from swarm.run.nodeserver import start_node_server
+        start_node_server()  # started already by the swarm command itself, if run by it
     check_exposure(opts.listen, opts.secure, opts.insecure)
     check_secure(opts)
     if opts.foxglove is not None:

@@ -86,13 +86,6 @@ def node_entry(opts: NodeOptions, log_path: str) -> None:
     sys.exit(code)
 
 
-#: What the forkserver imports once, so that every node it forks starts warm.
-PRELOAD = ["swarm.nodes.forkserver_guard", "swarm.nodes.main", "swarm.nodes.world",
-           "swarm.nodes.controller",
-           "swarm.nodes.planner", "swarm.nodes.recorder", "swarm.model.controllers",
-           "swarm.config"]
-
-
 def run_node(opts: NodeOptions) -> int:
     """Run the node until the run ends or it is stopped; its exit code."""
     block_signals()

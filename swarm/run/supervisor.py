@@ -1,9 +1,8 @@
 """The processes of a distributed run: start, watch, restart, stop.
 
 Nodes are forked by a forkserver that has imported the node code once, so a
-node starts in milliseconds. The forkserver is exec'ed (it shares nothing with
-the launcher, which holds a zenoh session and must not fork) and forks each
-node before any session exists in it; every node opens its own session.
+node starts in milliseconds (:mod:`swarm.run.nodeserver`); every node opens its
+own session.
 """
 
 from __future__ import annotations
@@ -21,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from swarm.nodes.main import NodeOptions
+from swarm.run.nodeserver import node_context
 
 #: World writes the run's outcome here (in the run folder) before announcing it.
 OUTCOME_FILE = "outcome.json"
@@ -67,20 +67,6 @@ class Child:
     name: str
     proc: ForkedProcess
     log: Path
-
-
-_forkserver: multiprocessing.context.BaseContext | None = None
-
-
-def node_context() -> multiprocessing.context.BaseContext:
-    """The forkserver context, its node code preloaded (made once per launcher)."""
-    global _forkserver
-    if _forkserver is None:
-        from swarm.nodes.main import PRELOAD
-        ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(PRELOAD)
-        _forkserver = ctx
-    return _forkserver
 
 
 @dataclass

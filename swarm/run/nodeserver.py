@@ -1,0 +1,40 @@
+"""The forkserver that forks every node of a distributed run.
+
+It is exec'ed (it shares nothing with the launcher, which holds a zenoh session
+and must not fork), imports the node code once (:data:`PRELOAD`), and forks each
+node before any session exists in it, so a node starts in milliseconds. This
+module imports nothing of swarm's, so that ``swarm up`` can start the forkserver
+first of all and its imports overlap the launcher's own.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import multiprocessing.context
+import multiprocessing.forkserver
+
+#: What the forkserver imports once, so that every node it forks starts warm.
+PRELOAD = ["swarm.nodes.forkserver_guard", "swarm.nodes.main", "swarm.nodes.world",
+           "swarm.nodes.controller",
+           "swarm.nodes.planner", "swarm.nodes.recorder", "swarm.model.controllers",
+           "swarm.config"]
+
+_context: multiprocessing.context.BaseContext | None = None
+
+
+def node_context() -> multiprocessing.context.BaseContext:
+    """The forkserver context, its node code preloaded (made once per launcher)."""
+    global _context
+    if _context is None:
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(PRELOAD)
+        _context = ctx
+    return _context
+
+
+def start_node_server() -> None:
+    """Start the forkserver now, without waiting for it: it imports the node code
+    (≈ 0.4 s of CPU) on the other core while the launcher imports its own, reads the
+    config and opens its router; the first node forked waits only for what is left."""
+    node_context()
+    multiprocessing.forkserver.ensure_running()
