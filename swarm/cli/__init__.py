@@ -86,15 +86,21 @@ def entry() -> None:
     keeps it ignored, so ``kill -INT`` (or a supervisor's Ctrl-C) could not stop a
     launcher or a log server (seen: test runs launched that way hung on it).
 
-    ``swarm up`` (distributed) starts the forkserver of its nodes first of all: its
-    imports then overlap this process's own (0.5 s off exp7's start-up; an error
-    before the run leaves nothing behind, the forkserver ends with this process).
+    ``swarm up`` (distributed) starts the forkserver of its nodes first of all
+    (:mod:`swarm.command`, the console script, before even this package is
+    imported; here for ``python -m swarm.cli``): its imports then overlap this
+    process's own. An error before the run leaves nothing behind: the forkserver
+    ends with this process.
     """
     signal.signal(signal.SIGINT, signal.default_int_handler)
     if sys.argv[1:2] == ["up"] and "--in-process" not in sys.argv:
         from swarm.run.nodeserver import start_node_server
         start_node_server()  # it imports the node code while this one builds its parser
-    code = main()
+    try:
+        code = main()
+    finally:
+        from swarm.run.nodeserver import remove_node_server_files
+        remove_node_server_files()
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

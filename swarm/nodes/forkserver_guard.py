@@ -3,8 +3,15 @@
 Linux's parent-death signal makes the forkserver get SIGTERM when the
 launcher dies, even by SIGKILL; each node it forked has the same arrangement
 with the forkserver (``exit_with_parent``), so no node outlives the launcher.
+A launcher that is gone already (one that refused its input while its forkserver
+was still importing) leaves nothing to serve: the forkserver ends, silently.
 """
 
-from swarm.nodes.base import exit_with_parent
+import os
 
-exit_with_parent()
+from swarm.nodes.base import NodeStopped, exit_with_parent
+
+try:
+    exit_with_parent()
+except NodeStopped:
+    os._exit(0)

@@ -12,6 +12,8 @@ from __future__ import annotations
 import multiprocessing
 import multiprocessing.context
 import multiprocessing.forkserver
+import multiprocessing.util
+import shutil
 
 #: What the forkserver imports once, so that every node it forks starts warm.
 PRELOAD = ["swarm.nodes.forkserver_guard", "swarm.nodes.main", "swarm.nodes.world",
@@ -38,3 +40,11 @@ def start_node_server() -> None:
     config and opens its router; the first node forked waits only for what is left."""
     node_context()
     multiprocessing.forkserver.ensure_running()
+
+
+def remove_node_server_files() -> None:
+    """Remove multiprocessing's temporary folder of this process (the forkserver's
+    socket), if a forkserver was started: its own clean-up runs at interpreter exit,
+    which ``swarm`` skips (``os._exit``), and every run left a ``pymp-*`` folder."""
+    if _context is not None:
+        shutil.rmtree(multiprocessing.util.get_temp_dir(), ignore_errors=True)

@@ -138,3 +138,29 @@ def test_sigterm_stops_an_in_process_run_and_its_log_is_finished(tmp_path):
         summary = make_reader(fh).get_summary()
     assert summary is not None and summary.statistics.message_count > 1000
     assert not (out / "result.json").exists()
+
+
+#: The ``swarm`` console script (``swarm.command:main``), run from this interpreter.
+CONSOLE_SCRIPT = [sys.executable, "-c", "from swarm.command import main; main()"]
+
+
+def test_the_console_script_leaves_no_temporary_files(tmp_path):
+    """``swarm up`` starts its forkserver before anything else; the forkserver's
+    folder (multiprocessing's ``pymp-*``, with its socket) goes when the run ends,
+    and a refused command says its one line and nothing else (the forkserver,
+    still importing when the launcher had gone, ends silently)."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {**os.environ, "TMPDIR": str(tmp), "COLUMNS": "120"}
+    ok = subprocess.run([*CONSOLE_SCRIPT, "up", str(CONFIGS / "exp7.toml"), "--out",
+                         str(tmp_path / "run")], capture_output=True, text=True, env=env,
+                        timeout=120)
+    assert ok.returncode == 0, ok.stderr
+    assert (tmp_path / "run" / "result.json").exists()
+    bad = subprocess.run([*CONSOLE_SCRIPT, "up", str(CONFIGS / "exp7.toml"), "--rate", "fast",
+                          "--out", str(tmp_path / "bad")], capture_output=True, text=True,
+                         env=env, timeout=60)
+    assert bad.returncode == 2
+    assert bad.stderr.strip() == "swarm: error: --rate: must be 'max' or a number > 0 " \
+                                 "(got 'fast')"
+    assert sorted(p.name for p in tmp.iterdir()) == []

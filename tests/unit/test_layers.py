@@ -1,6 +1,6 @@
 """The layers of ``swarm``: an import only points down (docs/architecture.md).
 
-cli → run → nodes → logs → bus, config → model. The model is pure: the standard
+command → cli → run → nodes → logs → bus, config → model. The model is pure: the standard
 library and numpy, nothing of ours above it, no pydantic, zenoh or file formats.
 Every import statement counts, those inside functions too.
 """
@@ -29,6 +29,7 @@ ALLOWED = {
     "run": {"run", "nodes", "logs", "bus", "config", "model", "files", "process", "pacing"},
     "cli": {"cli", "run", "nodes", "logs", "bus", "config", "model", "files", "process",
             "pacing", ""},
+    "command": {"command", "cli", "run"},  # the console script, above the command line
 }
 #: third-party packages the model may use
 MODEL_THIRD_PARTY = {"numpy"}
