@@ -14,8 +14,8 @@ import sys
 def main() -> None:
     """Start the nodes' forkserver if this is a distributed ``swarm up``, then run
     :func:`swarm.cli.entry` (which never returns)."""
-    if sys.argv[1:2] == ["up"] and "--in-process" not in sys.argv:
-        from swarm.run.nodeserver import start_node_server
+    from swarm.run.nodeserver import start_node_server, wanted
+    if wanted(sys.argv[1:]):
         start_node_server()
     from swarm.cli import entry
     entry()

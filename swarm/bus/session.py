@@ -25,7 +25,9 @@ LEASE_MS = 3000
 SHARED_MEMORY = False
 #: How often a peer tries again an endpoint it could not reach yet (ms: first, most):
 #: a controller is started right after world and links to world's endpoint as soon
-#: as world listens (until then its traffic goes through the router).
+#: as world listens. Until then nothing passes between the two: with gossip off the
+#: router does not relay between peers (it relays between a peer and its clients),
+#: and world, which waits for every controller's token before tick 0, waits for it.
 PEER_RETRY_MS = (50, 500)
 #: How long a session's open waits for scouting (ms). zenoh's default, 500 ms, made
 #: the launcher's router take half a second to open, with no scouting to wait for

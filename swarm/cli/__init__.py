@@ -93,8 +93,8 @@ def entry() -> None:
     ends with this process.
     """
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    if sys.argv[1:2] == ["up"] and "--in-process" not in sys.argv:
-        from swarm.run.nodeserver import start_node_server
+    from swarm.run.nodeserver import start_node_server, wanted
+    if wanted(sys.argv[1:]):
         start_node_server()  # it imports the node code while this one builds its parser
     try:
         code = main()

@@ -20,7 +20,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                    help="zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
-    p.add_argument("--mode", choices=("client", "peer", "router"), default="client")
+    p.add_argument("--mode", choices=("client", "peer", "router"), default="client",
+                   help="client (default) of --connect; peer: links to the --connect "
+                        "endpoints only and listens on the --listen ones only (gossip off)")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--rate", type=float, default=None, help="world: real-time factor")
     p.add_argument("--expect", action="append", default=[], metavar="ROLE/ROBOT",

@@ -29,8 +29,11 @@ from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.nodes.base import Node, NodeStopped
 
 #: After ``event/done``, the recorder ends once world's token is gone (world leaves
-#: after every controller has: their last messages are in) and the bus has then
-#: been quiet this long (s); if world never leaves, WORLD_GONE_S after ``done``.
+#: after every controller has) and the bus has then been quiet this long (s); if
+#: world never leaves, WORLD_GONE_S after ``done``. The quiet time is a margin, not
+#: an order: a controller's last command reaches the recorder through the router,
+#: while world may hear of that controller leaving over their direct link, and zenoh
+#: orders messages per link only.
 QUIET_S = 0.3
 WORLD_GONE_S = 10.0
 #: Niceness increment of the recorder process (0 to keep the priority).

@@ -102,10 +102,10 @@ def open_router(opts: UpOptions, ctx: RunContext) -> Bus:
     if opts.local_transport == "unix":
         socket_dir = Path(tempfile.mkdtemp(prefix="swarm-"))
         local = unix_socket_endpoint(socket_dir)
-        world = unix_socket_endpoint(socket_dir, "world.sock")
-        if local is not None and world is not None:
+        world = unix_socket_endpoint(socket_dir, "world.sock") if direct else None
+        if local is not None and (world is not None or not direct):
             return Bus(open_session("router", listen=[endpoint, local]), endpoint, local,
-                       socket_dir=socket_dir, world_link=world if direct else None)
+                       socket_dir=socket_dir, world_link=world)
         socket_dir.rmdir()  # its path is too long for a socket: TCP for everyone
     world_tcp = f"tcp/127.0.0.1:{free_tcp_port()}" if direct else None
     return Bus(open_session("router", listen=[endpoint]), endpoint, endpoint,

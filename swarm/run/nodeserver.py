@@ -14,6 +14,7 @@ import multiprocessing.context
 import multiprocessing.forkserver
 import multiprocessing.util
 import shutil
+from collections.abc import Sequence
 
 #: What the forkserver imports once, so that every node it forks starts warm.
 PRELOAD = ["swarm.nodes.forkserver_guard", "swarm.nodes.main", "swarm.nodes.world",
@@ -32,6 +33,14 @@ def node_context() -> multiprocessing.context.BaseContext:
         ctx.set_forkserver_preload(PRELOAD)
         _context = ctx
     return _context
+
+
+def wanted(argv: Sequence[str]) -> bool:
+    """Whether the command line ``argv`` (without the program) is a distributed
+    ``swarm up``, whose nodes the forkserver forks (``--in-process`` or any prefix
+    of it that argparse would take: none)."""
+    return argv[:1] == ["up"] and not any(
+        len(arg) > 2 and "--in-process".startswith(arg) for arg in argv[1:])
 
 
 def start_node_server() -> None:

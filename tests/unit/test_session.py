@@ -11,7 +11,7 @@ from pathlib import Path
 
 import zenoh
 
-from swarm.bus.session import free_tcp_port, open_session
+from swarm.bus.session import free_tcp_port, make_config, open_session
 
 BLOCK = zenoh.CongestionControl.BLOCK
 
@@ -23,7 +23,9 @@ ROOT = Path(__file__).resolve().parents[2]
 PROBE = """
 import json, os, time
 import zenoh
-from swarm.bus.session import free_tcp_port, open_session
+import pytest
+
+from swarm.bus.session import free_tcp_port, make_config, open_session
 endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
 got = []
 with open_session("router", listen=[endpoint]), \\
@@ -59,16 +61,17 @@ def test_a_large_put_goes_over_the_link_not_zenohs_shared_memory():
 
 def test_peers_link_only_to_the_endpoints_given_and_deliver_once():
     """The direct links of ``--topology direct``: world a peer listening on its own
-    endpoint, two controllers peers that connect to the router and to world. A
-    controller links to world but not to the other controller (gossip on, they mesh:
-    checked), and every message arrives once and in order, directly and at a client
-    of the router alike."""
+    endpoint, two controllers peers that connect to the router and to world (one of
+    them opened before world listens). A controller links to world but not to the
+    other controller (gossip on, they mesh: checked), and every message arrives once
+    and in order, directly and at a client of the router alike."""
     router = f"tcp/127.0.0.1:{free_tcp_port()}"
     world_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
     n = 50
+    # c1 opens before world listens: it links to world once world is up
     with open_session("router", listen=[router]), \
-            open_session("peer", listen=[world_ep], connect=[router]) as world, \
             open_session("peer", connect=[router, world_ep]) as c1, \
+            open_session("peer", listen=[world_ep], connect=[router]) as world, \
             open_session("peer", connect=[router, world_ep]) as c2, \
             open_session("client", connect=[router]) as logger:
         got: dict[str, list[bytes]] = {"c1": [], "world": [], "logger": []}
@@ -101,3 +104,12 @@ def test_peers_link_only_to_the_endpoints_given_and_deliver_once():
     assert got["c1"] == [b"clock %d" % k for k in range(n)]
     assert got["world"] == [b"cmd %d" % k for k in range(n)]
     assert sorted(got["logger"]) == sorted(got["c1"] + got["world"])
+
+
+def test_a_peer_listens_only_where_told_and_gossips_with_nobody():
+    """zenoh's own peer listens on ``tcp/[::]:0`` (every interface) and gossips."""
+    conf = make_config("peer", connect=["tcp/127.0.0.1:7447"])
+    assert json.loads(conf.get_json("listen/endpoints")) == []
+    assert json.loads(conf.get_json("scouting/gossip/enabled")) is False
+    conf = make_config("peer", listen=["tcp/127.0.0.1:7450"])
+    assert json.loads(conf.get_json("listen/endpoints")) == ["tcp/127.0.0.1:7450"]
