@@ -83,11 +83,11 @@ def open_session(mode: str, listen: Sequence[str] = (), connect: Sequence[str] =
     return zenoh.open(make_config(mode, listen, connect))
 
 
-def unix_socket_endpoint(folder: Path, name: str = "bus.sock") -> str | None:
-    """A ``unixsock-stream`` endpoint ``name`` in ``folder`` (which should be private to
-    the user: a process that can open the socket is on the bus), or None when its path
+def unix_socket_endpoint(folder: Path) -> str | None:
+    """A ``unixsock-stream`` endpoint in ``folder`` (which should be private to the
+    user: a process that can open the socket is on the bus), or None when its path
     is too long for a Unix socket address (108 bytes)."""
-    path = folder / name
+    path = folder / "bus.sock"
     if len(os.fsencode(path)) >= UNIX_PATH_MAX:
         return None
     return f"unixsock-stream/{path}"

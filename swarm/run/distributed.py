@@ -87,8 +87,8 @@ def open_router(opts: UpOptions, ctx: RunContext) -> Bus:
     user, for the processes it starts).
 
     With the embedded router of a plain run and ``--topology direct`` (the
-    default), world gets an endpoint of its own on the same local transport, for
-    the direct links of the lockstep (:attr:`Bus.world_link`)."""
+    default), world gets an endpoint of its own on TCP loopback, for the direct
+    links of the lockstep (:attr:`Bus.world_link`)."""
     if opts.connect:
         return Bus(open_session("client", connect=[opts.connect]), opts.connect, opts.connect)
     if opts.secure:
@@ -98,18 +98,18 @@ def open_router(opts: UpOptions, ctx: RunContext) -> Bus:
             zenoh.Config.from_file(str(secrets / "router.json5"))))
         return Bus(session, endpoint, endpoint, secrets)
     endpoint = opts.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
-    direct = opts.topology == "direct"
+    # world's own endpoint is TCP on loopback on either local transport: a frozen
+    # controller's Unix socket fills within seconds and would hold world's puts up
+    world = f"tcp/127.0.0.1:{free_tcp_port()}" if opts.topology == "direct" else None
     if opts.local_transport == "unix":
         socket_dir = Path(tempfile.mkdtemp(prefix="swarm-"))
         local = unix_socket_endpoint(socket_dir)
-        world = unix_socket_endpoint(socket_dir, "world.sock") if direct else None
-        if local is not None and (world is not None or not direct):
+        if local is not None:
             return Bus(open_session("router", listen=[endpoint, local]), endpoint, local,
                        socket_dir=socket_dir, world_link=world)
         socket_dir.rmdir()  # its path is too long for a socket: TCP for everyone
-    world_tcp = f"tcp/127.0.0.1:{free_tcp_port()}" if direct else None
     return Bus(open_session("router", listen=[endpoint]), endpoint, endpoint,
-               world_link=world_tcp)
+               world_link=world)
 
 
 def prepare_secrets(ctx: RunContext, endpoint: str, force: bool) -> Path:

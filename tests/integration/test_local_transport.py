@@ -73,10 +73,10 @@ def test_children_use_the_unix_socket_and_tcp_stays_open(tmp_path):
         children = len(json.loads((out / "pids.json").read_text())) - 1
         # the listener and one link per child
         wait_until(lambda: unix_sockets_named(sock), 1 + children, "bus.sock")
-        world_sock = run["world_link"].removeprefix("unixsock-stream/")
-        assert os.path.dirname(world_sock) == os.path.dirname(sock)
-        # world's own listener and one link per controller, none from anyone else
-        wait_until(lambda: unix_sockets_named(world_sock), 1 + EXP7_CONTROLLERS, "world.sock")
+        # world's own endpoint stays TCP: one link per controller, none from anyone else
+        assert run["world_link"].startswith("tcp/127.0.0.1:")
+        port = int(run["world_link"].rsplit(":", 1)[1])
+        wait_until(lambda: tcp_links_accepted_on(port), EXP7_CONTROLLERS, "links to world")
         # another process reaches the same run over TCP and hears world's clock
         heard = []
         with open_session("client", connect=[run["endpoint"]]) as session:
