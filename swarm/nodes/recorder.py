@@ -21,19 +21,25 @@ import contextlib
 import os
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from swarm.bus.codec import pose_msg_of_body
-from swarm.bus.messages import PosesMsg, Rejected, decode_for_key
+from swarm.bus.messages import CmdMsg, Event, PosesMsg, Rejected, decode_for_key
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.nodes.base import Node, NodeStopped
 
-#: After ``event/done``, the recorder ends once world's token is gone (world leaves
-#: after every controller has) and the bus has then been quiet this long (s); if
-#: world never leaves, WORLD_GONE_S after ``done``. The quiet time is a margin, not
-#: an order: a controller's last command reaches the recorder through the router,
-#: while world may hear of that controller leaving over their direct link, and zenoh
-#: orders messages per link only.
+#: After ``event/done`` (which names the final tick) and once world's token is gone,
+#: the recorder ends as soon as every controller that was there at ``done`` has had
+#: its answer to the final clock logged: those answers are what every run logs last,
+#: and they are waited for by content, not by time. A controller that left without
+#: one (its robot parked, its process gone) is waited for by a quiet bus instead:
+#: QUIET_S (s) without a message. zenoh orders messages per link only, and a
+#: controller's last command reaches the recorder through the router while world
+#: may hear of that controller leaving over their direct link, so a token gone is
+#: no proof that its messages are in. If world never leaves: WORLD_GONE_S after
+#: ``done``. What can still come after the final answers is only a node's last
+#: count of refused payloads (result.json takes those from files).
 QUIET_S = 0.3
 WORLD_GONE_S = 10.0
 #: Niceness increment of the recorder process (0 to keep the priority).
@@ -49,25 +55,25 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
         write_run_metadata(writer, node.keys.run, config_path, seed, config_text)
         recording = Recording(writer, config_text)
         sub = node.channel(node.keys.all)
-        world = world_gone(node)
+        present = watch_presence(node)
         node.announce()
-        done_at: float | None = None
+        end: RunEnd | None = None
+        last_cmd: dict[str, int] = {}  # robot -> the newest tick of its logged commands
         quiet_since = time.monotonic()
         while True:
             if node.stop_reason is not None:
                 raise NodeStopped(node.stop_reason, ok=True)
             sample = sub.try_recv()
             if sample is None:
-                now = time.monotonic()
-                if done_at is not None and now - quiet_since > QUIET_S and (
-                        world.is_set() or now - done_at > WORLD_GONE_S):
+                if end is not None and end.complete(present, last_cmd, quiet_since):
                     return
                 time.sleep(_IDLE_S)
                 continue
             quiet_since = time.monotonic()
             key, data = str(sample.key_expr), sample.payload.to_bytes()
+            leaf = node.keys.leaf(key)
             try:
-                decoded = decode_for_key(node.keys.leaf(key), data)
+                decoded = decode_for_key(leaf, data)
             except Rejected as exc:  # logged only once checked: a bad payload is skipped
                 node.reject(exc)
                 continue
@@ -77,21 +83,77 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
                                      pose_msg_of_body(decoded.tick, decoded.t, body), decoded.t)
                 continue
             recording.record(key, data, getattr(decoded, "t", None))
-            if done_at is None and key.endswith("/event/done"):
-                done_at = quiet_since
+            if isinstance(decoded, CmdMsg):
+                last_cmd[leaf[1]] = max(decoded.tick, last_cmd.get(leaf[1], -1))
+            elif end is None and isinstance(decoded, Event) and decoded.kind == "done":
+                end = RunEnd(decoded.tick, quiet_since, present.controllers())
     finally:
         writer.finish()
 
 
-def world_gone(node: Node) -> threading.Event:
-    """Set once world's liveliness token, seen before, is gone."""
-    gone, seen = threading.Event(), threading.Event()
+class Presence:
+    """Who is there, from the run's liveliness tokens: the controllers now, and
+    whether world, seen before, is gone (updated from zenoh's thread)."""
 
-    def on_world(_key: str, alive: bool) -> None:
-        if alive:
-            seen.set()
-        elif seen.is_set():
-            gone.set()
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._controllers: set[str] = set()
+        self._world_seen = False
+        self._world_gone = False
 
-    node.on_liveliness(node.keys.alive("world", "*"), on_world)
-    return gone
+    def update(self, role: str, robot: str, alive: bool) -> None:
+        with self._lock:
+            if role in ("leader", "follower"):
+                if alive:
+                    self._controllers.add(robot)
+                else:
+                    self._controllers.discard(robot)
+            elif role == "world":
+                if alive:
+                    self._world_seen = True
+                elif self._world_seen:
+                    self._world_gone = True
+
+    def controllers(self) -> frozenset[str]:
+        """The robots whose controllers' tokens are up now."""
+        with self._lock:
+            return frozenset(self._controllers)
+
+    @property
+    def world_gone(self) -> bool:
+        with self._lock:
+            return self._world_gone
+
+
+def watch_presence(node: Node) -> Presence:
+    """A :class:`Presence` kept up to date from ``alive/<role>/<robot>`` tokens."""
+    present = Presence()
+
+    def on_token(key: str, alive: bool) -> None:
+        parts = node.keys.leaf(key)
+        if len(parts) == 3:
+            present.update(parts[1], parts[2], alive)
+
+    node.on_liveliness(node.keys.alive_all, on_token)
+    return present
+
+
+@dataclass(frozen=True)
+class RunEnd:
+    """What the recorder waits for after ``done``: ``final_tick``'s answers of the
+    controllers that were there (``answering``), world gone."""
+
+    final_tick: int
+    done_at: float  # monotonic s
+    answering: frozenset[str]
+
+    def complete(self, present: Presence, last_cmd: dict[str, int], quiet_since: float
+                 ) -> bool:
+        """Whether the log holds the whole run (see QUIET_S)."""
+        now = time.monotonic()
+        if now - self.done_at > WORLD_GONE_S:
+            return True
+        if not present.world_gone:
+            return False
+        unanswered = [r for r in self.answering if last_cmd.get(r, -1) < self.final_tick]
+        return not unanswered or now - quiet_since > QUIET_S
