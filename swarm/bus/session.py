@@ -61,8 +61,7 @@ def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = 
         conf.insert_json5("connect/retry", json.dumps(
             {"period_init_ms": first_ms, "period_max_ms": most_ms,
              "period_increase_factor": 2}))
-        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
-    elif listen:
+    if listen or mode == "peer":  # a peer's own default would be tcp/[::]:0
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if connect:
         conf.insert_json5("connect/endpoints", json.dumps(list(connect)))

@@ -92,14 +92,13 @@ def entry() -> None:
     process's own. An error before the run leaves nothing behind: the forkserver
     ends with this process.
     """
+    from swarm.run.nodeserver import remove_node_server_files, start_node_server, wanted
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    from swarm.run.nodeserver import start_node_server, wanted
     if wanted(sys.argv[1:]):
         start_node_server()  # it imports the node code while this one builds its parser
     try:
         code = main()
     finally:
-        from swarm.run.nodeserver import remove_node_server_files
         remove_node_server_files()
     sys.stdout.flush()
     sys.stderr.flush()
