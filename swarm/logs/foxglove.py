@@ -102,6 +102,24 @@ def pose_in_frame(t: float, x: float, y: float, theta: float) -> dict[str, Any]:
     return {"timestamp": stamp(t), "frame_id": FRAME, "pose": pose(x, y, theta)}
 
 
+_POSE_IN_FRAME_JSON = (
+    '{"timestamp":{"sec":%d,"nsec":%d},"frame_id":"' + FRAME + '","pose":{"position":'
+    '{"x":%r,"y":%r,"z":0.0},"orientation":{"x":0.0,"y":0.0,"z":%r,"w":%r}}}')
+
+
+def pose_in_frame_json(t: float, x: float, y: float, theta: float) -> bytes:
+    """``dumps(pose_in_frame(t, x, y, theta))``, byte for byte, at a third of the cost:
+    the recorder writes one a robot a tick. A float's ``repr`` is what :mod:`json`
+    writes for it; anything else (an int, a non-finite value) takes :func:`dumps`."""
+    qz, qw = math.sin(theta / 2), math.cos(theta / 2)
+    if (type(x) is float and type(y) is float and type(qz) is float
+            and math.isfinite(x + y + qz + qw)):
+        ns = max(0, round(t * 1e9))
+        return (_POSE_IN_FRAME_JSON % (ns // 1_000_000_000, ns % 1_000_000_000, x, y, qz, qw)
+                ).encode()
+    return dumps(pose_in_frame(t, x, y, theta))
+
+
 def poses_in_frame(t: float, points: list[list[float]]) -> dict[str, Any]:
     return {"timestamp": stamp(t), "frame_id": FRAME,
             "poses": [pose(p[0], p[1]) for p in points]}

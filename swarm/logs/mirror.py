@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from swarm.config import Config, parse_config, to_scenario
@@ -65,7 +65,7 @@ class FoxgloveMirror:
         kind = leaf[0] if leaf else ""
         return kind in ("path", "clock", "event") or (kind == "pose" and self.per_robot)
 
-    def convert(self, leaf: Sequence[str], t: float, msg: dict[str, Any]) -> list[Fox]:
+    def convert(self, leaf: Sequence[str], t: float, msg: Mapping[str, Any]) -> list[Fox]:
         """The log's Foxglove messages of one bus message (``leaf``: its key after the
         run prefix, e.g. ``['pose', 'f1']``); none for a shape it does not know."""
         try:
@@ -73,13 +73,13 @@ class FoxgloveMirror:
         except (KeyError, TypeError, ValueError, IndexError):
             return []
 
-    def _convert(self, leaf: Sequence[str], t: float, msg: dict[str, Any]) -> list[Fox]:
+    def _convert(self, leaf: Sequence[str], t: float, msg: Mapping[str, Any]) -> list[Fox]:
         kind = leaf[0]
         if kind == "pose":
             if not self.per_robot:
                 return []
             return [(f"/foxglove/pose/{leaf[1]}", "foxglove.PoseInFrame",
-                     fg.dumps(fg.pose_in_frame(t, msg["x"], msg["y"], msg["theta"])))]
+                     fg.pose_in_frame_json(t, msg["x"], msg["y"], msg["theta"]))]
         if kind == "path":
             return [("/foxglove/path", "foxglove.PosesInFrame",
                      fg.dumps(fg.poses_in_frame(t, msg["points"])))]
@@ -110,7 +110,7 @@ class FoxgloveMirror:
         except (KeyError, TypeError, ValueError, IndexError, AttributeError):
             return []
 
-    def errors(self, leaf: Sequence[str], t: float, msg: dict[str, Any]) -> list[Fox]:
+    def errors(self, leaf: Sequence[str], t: float, msg: Mapping[str, Any]) -> list[Fox]:
         """From a clock: every robot's (distance m, angle rad) error, one message per
         robot on ``/swarm/errors/<robot>`` (a non-finite value is left out: JSON has none)."""
         if len(leaf) != 1 or leaf[0] != "clock" or not self.per_robot:

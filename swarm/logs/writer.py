@@ -18,7 +18,7 @@ rewrites such a file into a valid one.
 from __future__ import annotations
 
 import platform
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -109,29 +109,33 @@ class Recording:
         self.mirror = FoxgloveMirror.from_text(config_text, scene_every)
         self.live = live
 
-    def record(self, topic: str, data: bytes, t: float | None = None
-               ) -> dict[str, Any] | None:
+    def record(self, topic: str, data: bytes, t: float | None = None,
+               fields: Mapping[str, Any] | None = None) -> Mapping[str, Any] | None:
         """Write one bus message (and what Foxglove should see of it); returns it decoded.
 
         A caller that knows the payload is valid and its time ``t`` (s) passes it:
         a message no Foxglove channel is made from (a command; a pose in a run of
         more than :data:`~swarm.logs.mirror.PER_ROBOT_CHANNELS_MAX` robots) is then
-        written as it is, not decoded again (then None is returned).
+        written as it is, not decoded again (then None is returned). One that has it
+        decoded already passes ``fields`` too (what :func:`~swarm.bus.codec.decode`
+        would give, or the part the mirror reads: a pose's ``x``, ``y``, ``theta``; a
+        clock's ``tick`` and ``poses``), and it is not decoded again either.
         """
         leaf = topic.split("/")[2:]
         if t is not None and not self.mirror.shows(leaf):
             self.writer.write(topic, round(t * 1e9), data)
             return None
-        try:
-            msg = decode(data)
-        except CodecError:
-            return None
-        t = float(msg.get("t", 0.0))
+        if fields is None or t is None:
+            try:
+                fields = decode(data)
+            except CodecError:
+                return None
+            t = float(fields.get("t", 0.0))
         t_ns = round(t * 1e9)
         self.writer.write(topic, t_ns, data)
-        fox = self.mirror.convert(leaf, t, msg)
+        fox = self.mirror.convert(leaf, t, fields)
         for fox_topic, schema, body in fox:
             self.writer.write(fox_topic, t_ns, body, "json", schema)
         if self.live is not None:
-            self.live(t_ns, fox + self.mirror.errors(leaf, t, msg))
-        return msg
+            self.live(t_ns, fox + self.mirror.errors(leaf, t, fields))
+        return fields

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from swarm.bus.codec import pose_msg_of_body
-from swarm.bus.messages import CmdMsg, Event, PosesMsg, Rejected, decode_for_key
+from swarm.bus.messages import ClockMsg, CmdMsg, Event, PosesMsg, Rejected, decode_for_key
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.nodes.base import Node, NodeStopped
 
@@ -77,10 +77,15 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
             except Rejected as exc:  # logged only once checked: a bad payload is skipped
                 node.reject(exc)
                 continue
-            if isinstance(decoded, PosesMsg):
+            if isinstance(decoded, PosesMsg):  # checked: the mirror reads x, y, theta
                 for robot, body in decoded.bodies.items():
                     recording.record(node.keys.pose(robot),
-                                     pose_msg_of_body(decoded.tick, decoded.t, body), decoded.t)
+                                     pose_msg_of_body(decoded.tick, decoded.t, body),
+                                     decoded.t, body)
+                continue
+            if isinstance(decoded, ClockMsg):
+                recording.record(key, data, decoded.t,
+                                 {"tick": decoded.tick, "poses": decoded.poses})
                 continue
             recording.record(key, data, getattr(decoded, "t", None))
             if isinstance(decoded, CmdMsg):

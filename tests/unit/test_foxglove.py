@@ -5,6 +5,8 @@ import math
 import foxglove.messages as fm
 import jsonschema
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from swarm.logs import foxglove as fg
 
@@ -77,3 +79,11 @@ def test_no_rotation_is_w_one_and_timestamps_split():
     q = fg.pose(0, 0, math.pi)["orientation"]
     assert math.isclose(q["z"], 1.0) and math.isclose(q["w"], 0.0, abs_tol=1e-12)
     assert fg.stamp(12.345) == {"sec": 12, "nsec": 345000000}
+
+
+@settings(max_examples=300, deadline=None)
+@given(t=st.floats(-1.0, 1e6), x=st.one_of(st.floats(), st.integers(-10**6, 10**6)),
+       y=st.floats(), theta=st.floats(-1e6, 1e6))
+def test_the_fast_pose_json_is_dumps_byte_for_byte(t, x, y, theta):
+    # the recorder's one-a-robot-a-tick message: any value, finite or not, int or float
+    assert fg.pose_in_frame_json(t, x, y, theta) == fg.dumps(fg.pose_in_frame(t, x, y, theta))
