@@ -8,7 +8,7 @@ timestamps (those are the router's hybrid logical clock).
 from __future__ import annotations
 
 import struct
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import msgpack
@@ -88,6 +88,14 @@ def cmd_msg(tick: int, t: float, v: float, omega: float,
     """A command; ``info`` tells which poses it was computed from (``obs_tick``)
     and what the network did to them (``rx``)."""
     return encode({"tick": tick, "t": t, "v_lin": v, "omega": omega, **(info or {})})
+
+
+def cmds_msg(tick: int, t: float, cmds: Sequence[tuple[str, bytes]]) -> bytes:
+    """The commands world took in since its last ``cmds`` (``(robot, cmd/<robot>
+    payload)``, in the order they came), put on at tick ``tick`` (sim time ``t`` s):
+    the recorder logs each as the ``cmd/<robot>`` message it was, so the controllers'
+    commands cross the bus once, to world, and not also to the recorder."""
+    return encode({"tick": tick, "t": t, "cmds": [[r, data] for r, data in cmds]})
 
 
 def clock_msg(tick: int, t: float, poses: Mapping[str, Pose]) -> bytes:

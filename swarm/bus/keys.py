@@ -3,7 +3,9 @@
 - ``clock``: tick k, sim time t_k and every robot's pose of tick k (world);
   a controller needs this one message per tick
 - ``pose/<robot>``: the same pose, per robot, for loggers and tools (world)
-- ``cmd/<robot>``: (v, ω) for tick k (the robot's controller)
+- ``cmd/<robot>``: (v, ω) for tick k (the robot's controller), to world
+- ``cmds``: the commands world took in, relayed in one message a tick for the
+  recorder, which logs them as ``cmd/<robot>`` (world)
 - ``path/<robot>``: the planned path (planner)
 - ``event/<kind>``: collision, done, ...
 - ``plan``: queryable, the planner answers path requests
@@ -53,6 +55,11 @@ class Keys:
     def cmd(self, robot: str = "*") -> str:
         """A robot's command (v m/s, ω rad/s) for tick k, from its controller; ``*`` for all."""
         return f"{self.prefix}/cmd/{robot}"
+
+    @property
+    def cmds(self) -> str:
+        """The commands world took in since its last ``cmds``, for the recorder (world)."""
+        return f"{self.prefix}/cmds"
 
     def path(self, robot: str = "leader") -> str:
         """A robot's planned path, waypoints in m (planner); the leader's by default."""

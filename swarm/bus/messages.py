@@ -184,6 +184,17 @@ class CmdMsg:
 
 
 @dataclass(frozen=True, slots=True)
+class CmdsMsg:
+    """``cmds``: the commands world took in since its last ``cmds``, each as
+    (robot, the ``cmd/<robot>`` payload as it came), in the order they came (tick
+    ``tick``, sim time ``t`` s: when world put them on)."""
+
+    tick: int
+    t: float
+    cmds: tuple[tuple[str, bytes], ...]
+
+
+@dataclass(frozen=True, slots=True)
 class PathMsg:
     """``path/<robot>`` and the ``plan`` reply: waypoints (m) for ``robot``."""
 
@@ -659,6 +670,36 @@ def decode_cmd(data: bytes, robot: str, v_bound_mps: float, omega_bound_radps: f
     return msg
 
 
+_CMDS_FIELDS = frozenset({"_v", "tick", "t", "cmds"})
+
+
+def decode_cmds(data: bytes, tick_window: tuple[int, int] | None = None) -> CmdsMsg:
+    """``cmds``: ``[[robot, bin], ...]``, at most :data:`MAX_ROBOTS` of them. Each
+    ``bin`` is only carried here: the reader checks it as the ``cmd/<robot>``
+    payload it is (:func:`decode_cmd`), one by one, so one bad command costs only
+    itself."""
+    m = _unpack(data, "cmds")
+    tick = _tick(_get(m, "cmds", "tick"), "cmds", "tick", tick_window)
+    t = _time(_get(m, "cmds", "t"), "cmds", "t")
+    raw = _get(m, "cmds", "cmds")
+    if type(raw) is not tuple:
+        raise Rejected("cmds", "cmds", f"expected an array of [robot, bin], got "
+                       f"{_kind_of(raw)}")
+    if len(raw) > MAX_ROBOTS:
+        raise Rejected("cmds", "cmds", f"{len(raw)} commands, over the cap of {MAX_ROBOTS}")
+    cmds = []
+    for i, entry in enumerate(raw):
+        if type(entry) is not tuple or len(entry) != 2:
+            raise Rejected("cmds", f"cmds[{i}]", f"expected [robot, bin], got {_arity(entry)}")
+        robot = _robot(entry[0], "cmds", f"cmds[{i}][0]")
+        if type(entry[1]) is not bytes:
+            raise Rejected("cmds", f"cmds[{i}][1]", f"expected bin, got {_kind_of(entry[1])}")
+        cmds.append((robot, entry[1]))
+    if len(m) != 4:
+        _extras(m, _CMDS_FIELDS, "cmds")
+    return CmdsMsg(tick, t, tuple(cmds))
+
+
 def _key(kind: str, robot: str) -> str:
     """``kind/robot`` for a valid id; a bad id is itself the rejection."""
     return f"{kind}/{_robot(robot, kind, 'key')}"
@@ -937,6 +978,8 @@ def decode_for_key(leaf: list[str], data: bytes) -> object:
             return decode_poses(data)
         case ["cmd", robot]:
             return decode_cmd(data, robot, math.inf, math.inf)
+        case ["cmds"]:
+            return decode_cmds(data)
         case ["path", robot]:
             return decode_path(data, robot)
         case ["event", kind]:

@@ -363,7 +363,7 @@ def _own_grants(role: str, name: str, keys: Keys) -> Grants:
 
 def _world_grants(name: str, keys: Keys) -> Grants:
     mine = keys.rejected(name)
-    return {("ingress", "put"): [keys.clock, keys.poses, keys.event("*"), mine],
+    return {("ingress", "put"): [keys.clock, keys.poses, keys.cmds, keys.event("*"), mine],
             ("ingress", "declare_subscriber"): [keys.cmd("*")],
             ("ingress", "declare_queryable"): [keys.snapshot, keys.spawn],
             ("ingress", "reply"): [keys.snapshot, keys.spawn],

@@ -202,6 +202,16 @@ class Node:
             if data != self._doorbell:
                 return Inbound(str(sample.key_expr), data)
 
+    def pending_hot(self) -> list[Inbound]:
+        """The hot channel's payloads that are in already, without waiting (doorbells
+        left out): what a node reads last, once it has stopped waiting."""
+        out: list[Inbound] = []
+        while self._hot is not None and (sample := self._hot.try_recv()) is not None:
+            data = sample.payload.to_bytes()
+            if data != self._doorbell:
+                out.append(Inbound(str(sample.key_expr), data))
+        return out
+
     # -- rejections ----------------------------------------------------------
     def reject(self, exc: Rejected) -> None:
         """Count a refused payload (its report goes out rate-limited)."""

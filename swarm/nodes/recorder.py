@@ -1,7 +1,7 @@
-"""The recorder node: every message of the run's key space into ``run.mcap``.
+"""The recorder node: every message of the run into ``run.mcap``.
 
-The recorder is off the lockstep's critical path: it reads its subscription's
-FIFO channel from its own loop (no callback thread, no extra queue), runs at a
+The recorder is off the lockstep's critical path: it reads its subscriptions'
+FIFO channels from its own loop (no callback thread, no extra queue), runs at a
 lower CPU priority so that on a loaded machine the controllers and world go
 first, and catches up from the channel's backlog. It logs every payload that its key
 kind's decoder accepts, and skips and counts the others (a log is read by
@@ -12,20 +12,36 @@ tick on the bus, not one per robot); the recorder writes it as the log's
 ``pose/<robot>`` channels, each message the bytes world's per-robot message had
 (:func:`~swarm.bus.codec.pose_msg_of_body`), so a log reads as before and equals
 the in-process run's. ``pose/<robot>`` itself is not a key of the bus: a payload
-put there is refused (:func:`~swarm.bus.messages.decode_for_key`).
+put there is refused (:func:`~swarm.bus.messages.decode_for_key`). In the same
+way world relays the commands it takes in, one ``cmds`` message a tick, and the
+recorder writes each as the ``cmd/<robot>`` message it was: a controller's command
+crosses the bus once, to world (at 128 followers the router had relayed 128
+commands a tick to the recorder, each controller sent each command twice). A
+command world refused is counted there, and not logged.
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from swarm.bus.codec import pose_msg_of_body
-from swarm.bus.messages import ClockMsg, CmdMsg, Event, PosesMsg, Rejected, decode_for_key
+from swarm.bus.keys import Keys
+from swarm.bus.messages import (
+    ClockMsg,
+    CmdsMsg,
+    Event,
+    PosesMsg,
+    Rejected,
+    decode_cmd,
+    decode_for_key,
+)
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.nodes.base import Node, NodeStopped
 
@@ -54,7 +70,7 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
     try:
         write_run_metadata(writer, node.keys.run, config_path, seed, config_text)
         recording = Recording(writer, config_text)
-        sub = node.channel(node.keys.all)
+        subs = [node.channel(key) for key in logged_keys(node.keys)]
         present = watch_presence(node)
         node.announce()
         end: RunEnd | None = None
@@ -63,7 +79,7 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
         while True:
             if node.stop_reason is not None:
                 raise NodeStopped(node.stop_reason, ok=True)
-            sample = sub.try_recv()
+            sample = next((s for s in map(_try_recv, subs) if s is not None), None)
             if sample is None:
                 if end is not None and end.complete(present, last_cmd, quiet_since):
                     return
@@ -82,18 +98,37 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
                     recording.record(node.keys.pose(robot),
                                      pose_msg_of_body(decoded.tick, decoded.t, body),
                                      decoded.t, body)
-                continue
-            if isinstance(decoded, ClockMsg):
+            elif isinstance(decoded, CmdsMsg):
+                for robot, cmd_data in decoded.cmds:
+                    try:
+                        cmd = decode_cmd(cmd_data, robot, math.inf, math.inf)
+                    except Rejected as exc:  # world's relay of a payload it took in
+                        node.reject(exc)
+                        continue
+                    recording.record(node.keys.cmd(robot), cmd_data, cmd.t)
+                    last_cmd[robot] = max(cmd.tick, last_cmd.get(robot, -1))
+            elif isinstance(decoded, ClockMsg):
                 recording.record(key, data, decoded.t,
                                  {"tick": decoded.tick, "poses": decoded.poses})
-                continue
-            recording.record(key, data, getattr(decoded, "t", None))
-            if isinstance(decoded, CmdMsg):
-                last_cmd[leaf[1]] = max(decoded.tick, last_cmd.get(leaf[1], -1))
-            elif end is None and isinstance(decoded, Event) and decoded.kind == "done":
-                end = RunEnd(decoded.tick, quiet_since, present.controllers())
+            else:
+                recording.record(key, data, getattr(decoded, "t", None))
+                if end is None and isinstance(decoded, Event) and decoded.kind == "done":
+                    end = RunEnd(decoded.tick, quiet_since, present.controllers())
     finally:
         writer.finish()
+
+
+def logged_keys(keys: Keys) -> tuple[str, ...]:
+    """What the recorder subscribes to: the run's one-chunk keys (``clock``, ``poses``,
+    ``cmds``; a payload on another, e.g. a query's key, is refused and counted) and
+    ``path/*``, ``event/*``, ``rejected/*``. Not ``cmd/*``: world relays the commands
+    it takes in (``cmds``), so that a controller's command crosses the bus once (a
+    subscription of ``<run>/**`` would have the router ask every controller for them)."""
+    return (f"{keys.prefix}/*", keys.path("*"), keys.event("*"), keys.rejected("*"))
+
+
+def _try_recv(sub: Any) -> Any:
+    return sub.try_recv()
 
 
 class Presence:

@@ -24,14 +24,14 @@ from typing import Any
 
 import zenoh
 
-from swarm.bus.codec import clock_msg, encode, event_msg, poses_msg
+from swarm.bus.codec import clock_msg, cmds_msg, encode, event_msg, poses_msg
 from swarm.bus.messages import Rejected, decode_cmd, decode_spawn_request
 from swarm.bus.session import publisher
 from swarm.config import Config, config_toml, to_scenario
 from swarm.files import write_json_atomic
 from swarm.model.lockstep import Lockstep, run_lockstep
 from swarm.model.scenario import Slot
-from swarm.nodes.base import STARTUP_TIMEOUT_S, Local, Node, NodeStopped
+from swarm.nodes.base import STARTUP_TIMEOUT_S, Inbound, Local, Node, NodeStopped
 from swarm.pacing import Pacer
 
 #: After "done", how long world waits for the controllers to leave (s).
@@ -66,9 +66,12 @@ class WorldNode:
         self.live: set[str] = set()  # "role/robot" tokens alive now
         self.required_from: dict[str, int] = {}  # robot -> first tick its command is due
         self.cmds: dict[str, tuple[int, float, float]] = {}
+        # the commands taken in since the last ``cmds`` put, as they came, for the log
+        self.relayed: list[tuple[str, bytes]] = []
         keys = node.keys
         self.clock_pub = publisher(node.session, keys.clock)
         self.poses_pub = publisher(node.session, keys.poses)
+        self.cmds_pub = publisher(node.session, keys.cmds)
         node.listen_hot(keys.cmd("*"))
         node.on_liveliness(keys.alive_all, lambda token, alive: node.wake(
             Local("live", (keys.leaf(token)[1:], alive))))
@@ -140,6 +143,10 @@ class WorldNode:
                 finally:
                     item.body.drop()
             return None
+        return self._take_command(item)
+
+    def _take_command(self, item: Inbound) -> str | None:
+        """Check one payload of ``cmd/<robot>`` and keep it; its robot, if taken."""
         robot = self.node.keys.leaf(item.key)[1]
         if robot not in self.world.poses:
             return None  # a key of no robot of this run: nobody reads it
@@ -151,6 +158,7 @@ class WorldNode:
             self.node.reject(exc)
             return None
         self.cmds[robot] = (cmd.tick, cmd.v_lin, cmd.omega)
+        self.relayed.append((robot, item.data))
         if robot in self.stalled and not self.ended:
             self._unstall(robot)
         return robot
@@ -213,9 +221,15 @@ class WorldNode:
         self.node.stop_after(DRAIN_S, "drained", ok=True)
         try:
             while any(tok.split("/")[0] in ("leader", "follower") for tok in self.live):
-                self._receive()
+                if self._receive() is not None:
+                    self._relay()  # the answers to the final clock: the log's last
         except NodeStopped:
-            return
+            pass
+        # A controller's last command is in before its token goes (one link, in order),
+        # but the token's going may be read first: what is in is still relayed.
+        for item in self.node.pending_hot():
+            self._take_command(item)
+        self._relay()
 
     def event(self, kind: str, body: dict[str, Any]) -> None:
         if kind == "done" and self.outcome:
@@ -224,12 +238,22 @@ class WorldNode:
 
     def publish(self, lockstep: Lockstep) -> None:
         """The clock first (the controllers wait for it), then one ``poses`` message
-        (every robot's pose and note of the tick, for the recorder)."""
+        (every robot's pose and note of the tick, for the recorder) and the commands
+        taken in since the last clock (:meth:`_relay`)."""
         w = self.world
         t = w.time
         self.clock_pub.put(clock_msg(w.tick, t, w.poses))
         self.poses_pub.put(poses_msg(w.tick, t, w.poses, lockstep.notes))
         self.node.sim_t = t
+        self._relay()
+
+    def _relay(self) -> None:
+        """Put the commands taken in since the last ``cmds`` (if any) on ``cmds``, as
+        they came: the recorder logs them as the ``cmd/<robot>`` messages they were.
+        A command world refused is not among them (it is counted as refused)."""
+        if self.relayed:
+            self.cmds_pub.put(cmds_msg(self.world.tick, self.world.time, self.relayed))
+            self.relayed = []
 
     def collect(self, tick: int) -> dict[str, tuple[float, float]]:
         return self._collect_commands(tick)

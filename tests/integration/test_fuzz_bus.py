@@ -33,6 +33,8 @@ SHAPES = {
     "pose": {"tick": 5, "t": 0.25, "x": 1.0, "y": 2.0, "theta": 0.0},
     "poses": {"tick": 5, "t": 0.25, "robots": {"leader": {"x": 1.0, "y": 2.0, "theta": 0.0}}},
     "cmd": {"tick": 5, "t": 0.25, "v_lin": 0.1, "omega": 0.0},
+    "cmds": {"tick": 5, "t": 0.25, "cmds": [["f1", msgpack.packb(
+        {"_v": 1, "tick": 5, "t": 0.25, "v_lin": 0.1, "omega": 0.0})]]},
     "path": {"t": 0.0, "robot": "leader", "points": [[1.0, 2.0], [3.0, 4.0]]},
     "event": {"t": 0.25, "tick": 5},
     "rejected": {"t": 0.25, "node": "world", "totals": {}, "reason": ""},
@@ -72,8 +74,11 @@ def invalid_payload(draw, kind: str) -> bytes:
         del m[field]
     elif defect == "huge_tick" and "tick" in m:
         m["tick"] = 2**63
-    elif defect == "arity" and kind in ("clock", "spawn"):
-        if kind == "clock":  # a bin too short, an id twice, a NaN inside the bin
+    elif defect == "arity" and kind in ("clock", "spawn", "cmds"):
+        if kind == "cmds":  # an entry not [robot, bin]
+            m["cmds"] = draw(st.sampled_from([[["f1"]], [["f1", "not bin"]], [[7, b"\x80"]],
+                                              {"f1": b"\x80"}]))
+        elif kind == "clock":  # a bin too short, an id twice, a NaN inside the bin
             m.update(draw(st.sampled_from([
                 {"xyt": struct.pack("<2d", 1.0, 2.0)},
                 {"ids": ["leader", "leader"], "xyt": struct.pack("<6d", *[0.0] * 6)},
@@ -114,7 +119,7 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
     info = json.loads((run_dir / "run.json").read_text())
     prefix = f"swarm/{info['run_id']}"
     keys = {"clock": ["clock"], "poses": ["poses"], "pose": [f"pose/{r}" for r in ROBOTS],
-            "cmd": [f"cmd/{r}" for r in ROBOTS], "path": ["path/leader"],
+            "cmd": [f"cmd/{r}" for r in ROBOTS], "cmds": ["cmds"], "path": ["path/leader"],
             "event": [f"event/{k}" for k in ("start", "done", "collision", "join", "leave")],
             "rejected": [f"rejected/{n}" for n in ("world", "f1", "recorder")]}
     sent: dict[str, int] = {}
@@ -154,7 +159,10 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
         assert rejected[robot] == {"clock": n, "event/done": n}, (robot, rejected[robot])
     assert rejected["world"] == {**{f"cmd/{r}": n for r in ROBOTS}, "spawn": n}
     assert rejected["planner"] == {"event/start": n, "event/done": n}
-    assert rejected["recorder"] == {leaf: n for leaf in sent}
+    # the recorder hears commands only from world (cmds), which refused the bad ones;
+    # pose/<robot> is no key of the bus: nobody listens there
+    assert rejected["recorder"] == {leaf: n for leaf in sent
+                                    if leaf.split("/")[0] not in ("cmd", "pose")}
     assert rejected["launcher"] == {leaf: n for leaf in sent
                                     if leaf == "clock" or leaf.split("/")[0] in
                                     ("event", "rejected")}

@@ -18,13 +18,14 @@ import msgpack
 import pytest
 import zenoh
 
-from swarm.bus.codec import clock_msg, cmd_msg, encode, poses_msg
+from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, encode, poses_msg
 from swarm.bus.security import (
     SecureConnectError,
     make_identities,
     open_checked,
     process_config,
 )
+from swarm.logs.compare import lockstep_streams
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
     assert_poses_equal_in_process,
@@ -94,6 +95,7 @@ def attack(run_dir, info, base) -> dict[str, str]:
             "min_separation_m": 1.0, "min_obstacle_clearance_m": 1.0}))
         session.put(f"{prefix}/pose/f2", b"\xc1")
         session.put(f"{prefix}/poses", poses_msg(20, 1.0, {"f2": (9.0, 9.0, 0.0)}, {}))
+        session.put(f"{prefix}/cmds", cmds_msg(20, 1.0, [("f2", cmd_msg(20, 1.0, 0.6, 2.0))]))
         replies = list(session.get(f"{prefix}/spawn", payload=msgpack.packb(
             {"_v": 1, "id": "f9", "start": [0.5, 2.5, 0.0], "d": 2.0, "phi": 0.0}),
             timeout=2.0))
@@ -127,6 +129,8 @@ def test_f1s_credentials_move_nobody_stop_nobody_and_fake_nothing(secure_run):
         assert_in_bar(robot)
     assert_poses_equal_in_process(run_dir / "run.mcap", CONFIGS / "exp7.toml",
                                   info["run_id"])
+    streams = lockstep_streams(run_dir / "run.mcap")  # no forged command in the log
+    assert len(streams["cmd/f2"]) == len(streams["clock"]) == result["ticks"] + 1
 
 
 def test_no_direct_link_bypasses_the_acl(secure_run):

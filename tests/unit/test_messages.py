@@ -136,6 +136,35 @@ def test_cmd_roundtrip(robot, tick, t, v, w, data):
     assert msg.rx == (m.LinkRx(**info["rx"]) if "rx" in info else None)
 
 
+@given(ticks, times, st.lists(st.tuples(ids, st.binary(max_size=64)), max_size=20))
+def test_cmds_roundtrip_keeps_each_command_as_it_came(tick, t, cmds):
+    """World's relay of the commands it took in: robot and bytes, in their order."""
+    msg = m.decode_cmds(codec.cmds_msg(tick, t, cmds))
+    assert (msg.tick, msg.t, msg.cmds) == (tick, t, tuple(cmds))
+    assert m.decode_for_key(["cmds"], codec.cmds_msg(tick, t, cmds)) == msg
+
+
+@pytest.mark.parametrize(("cmds", "reason"), [
+    ({"f1": b"x"}, "cmds: cmds: expected an array of [robot, bin], got map"),
+    ([["f1"]], "cmds: cmds[0]: expected [robot, bin], got 1 element"),
+    ([["f1", b"x", 3]], "cmds: cmds[0]: expected [robot, bin], got 3 elements"),
+    ([["f1", b"x"], ["f 1", b"x"]], "cmds: cmds[1][0]: not a robot id: 'f 1'"),
+    ([[7, b"x"]], "cmds: cmds[0][0]: expected a robot id, got int"),
+    ([["f1", "x"]], "cmds: cmds[0][1]: expected bin, got string"),
+])
+def test_a_bad_entry_refuses_the_whole_cmds_message(cmds, reason):
+    data = encode({"tick": 1, "t": 0.05, "cmds": cmds})
+    with pytest.raises(Rejected) as exc:
+        m.decode_cmds(data)
+    assert str(exc.value).startswith(reason), str(exc.value)
+
+
+def test_cmds_caps_how_many_commands_it_carries():
+    data = encode({"tick": 1, "t": 0.05, "cmds": [["f1", b""]] * (MAX_ROBOTS + 1)})
+    with pytest.raises(Rejected, match="over the cap"):
+        m.decode_cmds(data)
+
+
 @given(ids, times, st.lists(st.tuples(floats, floats), min_size=1, max_size=30))
 def test_path_and_plan_reply_roundtrip(robot, t, points):
     data = encode({"t": t, "robot": robot, "points": [list(p) for p in points]})
