@@ -542,20 +542,27 @@ def decode_clock(data: bytes, tick_window: tuple[int, int] | None = None) -> Clo
     little-endian float64 x, y, θ per id, all finite) and are returned as a
     :class:`~swarm.model.posetable.PoseTable` over those bytes.
     """
+    global _last_clock_ids
     m = _unpack(data, "clock")
     tick = _tick(_get(m, "clock", "tick"), "clock", "tick", tick_window)
     t = _time(_get(m, "clock", "t"), "clock", "t")
-    ids = _clock_ids(_get(m, "clock", "ids"))
+    raw_ids = _get(m, "clock", "ids")
+    known_ids, index = _last_clock_ids
+    if raw_ids == known_ids and type(raw_ids) is tuple:  # the ids of the last clock
+        ids = known_ids
+    else:
+        ids = _clock_ids(raw_ids)
+        index = dict(zip(ids, range(len(ids)), strict=True))
+        if len(index) != len(ids):
+            twice = next(r for i, r in enumerate(ids) if index[r] != i)
+            raise Rejected("clock", "ids", f"{twice} is listed twice")
+        _last_clock_ids = (ids, index)
     xyt = _get(m, "clock", "xyt")
     if type(xyt) is not bytes:
         raise Rejected("clock", "xyt", f"expected bin, got {_kind_of(xyt)}")
     if len(xyt) != BYTES_PER_POSE * len(ids):
         raise Rejected("clock", "xyt", f"{len(xyt)} bytes, expected "
                        f"{BYTES_PER_POSE * len(ids)} ({BYTES_PER_POSE} per robot of ids)")
-    index = dict(zip(ids, range(len(ids)), strict=True))
-    if len(index) != len(ids):
-        twice = next(r for i, r in enumerate(ids) if index[r] != i)
-        raise Rejected("clock", "ids", f"{twice} is listed twice")
     poses = PoseTable.from_bytes(ids, xyt, index)
     bad = poses.first_non_finite()
     if bad is not None:
@@ -563,6 +570,12 @@ def decode_clock(data: bytes, tick_window: tuple[int, int] | None = None) -> Clo
     if len(m) != 5:
         _extras(m, _CLOCK_FIELDS, "clock")
     return ClockMsg(tick, t, poses)
+
+
+#: The ids of the last clock that passed, and their index (id -> position): a clock
+#: holds the same ids tick after tick, and a tuple compare costs a fifth of checking
+#: them and building the index again (at 129 robots). One value, swapped whole.
+_last_clock_ids: tuple[tuple[str, ...], dict[str, int]] = ((), {})
 
 
 def _clock_ids(value: Any) -> tuple[str, ...]:

@@ -67,6 +67,20 @@ def test_clock_roundtrip_is_bit_for_bit(tick, t, poses):
     assert all(bits(msg.poses[r]) == bits(p) for r, p in poses.items())
 
 
+def test_a_clock_after_one_with_the_same_ids_decodes_the_same_and_checks_the_rest():
+    a = {"leader": (0.0, 1.0, 0.0), "f1": (2.0, 3.0, 0.5)}
+    first, again = decode_clock(clock_msg(1, 0.05, a)), decode_clock(clock_msg(2, 0.1, a))
+    assert again.poses.as_dict() == first.poses.as_dict() == a
+    swapped = decode_clock(clock_msg(3, 0.15, {"f1": a["f1"], "leader": a["leader"]}))
+    assert list(swapped.poses) == ["f1", "leader"] and swapped.poses["f1"] == a["f1"]
+    decode_clock(clock_msg(4, 0.2, a))
+    with pytest.raises(Rejected, match="xyt: not a finite number|xyt.f1"):
+        decode_clock(clock_msg(5, 0.25, {**a, "f1": (math.nan, 0.0, 0.0)}))
+    twice = raw(tick=6, t=0.3, ids=["leader", "leader"], xyt=bits((0.0,) * 6))
+    with pytest.raises(Rejected, match="listed twice"):
+        decode_clock(twice)
+
+
 @given(st.dictionaries(ids, st.tuples(nums, nums, nums), min_size=1, max_size=10))
 def test_clock_takes_ints_as_floats(poses):
     msg = decode_clock(clock_msg(3, 0.15, poses))
