@@ -90,12 +90,15 @@ def cmd_msg(tick: int, t: float, v: float, omega: float,
     return encode({"tick": tick, "t": t, "v_lin": v, "omega": omega, **(info or {})})
 
 
-def cmds_msg(tick: int, t: float, cmds: Sequence[tuple[str, bytes]]) -> bytes:
+def cmds_msg(tick: int, t: float, cmds: Sequence[tuple[str, bytes]], last: bool = False
+             ) -> bytes:
     """The commands world took in since its last ``cmds`` (``(robot, cmd/<robot>
     payload)``, in the order they came), put on at tick ``tick`` (sim time ``t`` s):
     the recorder logs each as the ``cmd/<robot>`` message it was, so the controllers'
-    commands cross the bus once, to world, and not also to the recorder."""
-    return encode({"tick": tick, "t": t, "cmds": [[r, data] for r, data in cmds]})
+    commands cross the bus once, to world, and not also to the recorder. ``last``:
+    world's last of the run, put after its drain (the recorder's end)."""
+    return encode({"tick": tick, "t": t, "cmds": [[r, data] for r, data in cmds],
+                   **({"last": True} if last else {})})
 
 
 def clock_msg(tick: int, t: float, poses: Mapping[str, Pose]) -> bytes:

@@ -187,11 +187,13 @@ class CmdMsg:
 class CmdsMsg:
     """``cmds``: the commands world took in since its last ``cmds``, each as
     (robot, the ``cmd/<robot>`` payload as it came), in the order they came (tick
-    ``tick``, sim time ``t`` s: when world put them on)."""
+    ``tick``, sim time ``t`` s: when world put them on); ``last``: world's last
+    ``cmds`` of the run (after its drain: nothing of world's comes after it)."""
 
     tick: int
     t: float
     cmds: tuple[tuple[str, bytes], ...]
+    last: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -683,14 +685,14 @@ def decode_cmd(data: bytes, robot: str, v_bound_mps: float, omega_bound_radps: f
     return msg
 
 
-_CMDS_FIELDS = frozenset({"_v", "tick", "t", "cmds"})
+_CMDS_FIELDS = frozenset({"_v", "tick", "t", "cmds", "last"})
 
 
 def decode_cmds(data: bytes, tick_window: tuple[int, int] | None = None) -> CmdsMsg:
-    """``cmds``: ``[[robot, bin], ...]``, at most :data:`MAX_ROBOTS` of them. Each
-    ``bin`` is only carried here: the reader checks it as the ``cmd/<robot>``
-    payload it is (:func:`decode_cmd`), one by one, so one bad command costs only
-    itself."""
+    """``cmds``: ``[[robot, bin], ...]``, at most :data:`MAX_ROBOTS` of them, and
+    ``last`` (bool, optional: world's last of the run). Each ``bin`` is only carried
+    here: the reader checks it as the ``cmd/<robot>`` payload it is
+    (:func:`decode_cmd`), one by one, so one bad command costs only itself."""
     m = _unpack(data, "cmds")
     tick = _tick(_get(m, "cmds", "tick"), "cmds", "tick", tick_window)
     t = _time(_get(m, "cmds", "t"), "cmds", "t")
@@ -708,9 +710,10 @@ def decode_cmds(data: bytes, tick_window: tuple[int, int] | None = None) -> Cmds
         if type(entry[1]) is not bytes:
             raise Rejected("cmds", f"cmds[{i}][1]", f"expected bin, got {_kind_of(entry[1])}")
         cmds.append((robot, entry[1]))
-    if len(m) != 4:
+    last = _bool(m.get("last", False), "cmds", "last")
+    if len(m) != 4 + ("last" in m):
         _extras(m, _CMDS_FIELDS, "cmds")
-    return CmdsMsg(tick, t, tuple(cmds))
+    return CmdsMsg(tick, t, tuple(cmds), last)
 
 
 def _key(kind: str, robot: str) -> str:

@@ -1,11 +1,11 @@
 """The recorder node: every message of the run into ``run.mcap``.
 
-The recorder is off the lockstep's critical path: it reads its subscriptions'
-FIFO channels from its own loop (no callback thread, no extra queue), runs at a
-lower CPU priority so that on a loaded machine the controllers and world go
-first, and catches up from the channel's backlog. It logs every payload that its key
-kind's decoder accepts, and skips and counts the others (a log is read by
-tools that trust it).
+The recorder is off the lockstep's critical path: its subscriptions feed one
+bounded queue (:class:`Inbox`, in the order zenoh delivers them), which it reads
+from its own loop; it runs at a lower CPU priority so that on a loaded machine
+the controllers and world go first, and catches up from the queue's backlog. It
+logs every payload that its key kind's decoder accepts, and skips and counts the
+others (a log is read by tools that trust it).
 
 World puts every robot's pose of a tick in one ``poses`` message (one message a
 tick on the bus, not one per robot); the recorder writes it as the log's
@@ -25,11 +25,11 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import queue
 import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from swarm.bus.codec import pose_msg_of_body
 from swarm.bus.keys import Keys
@@ -45,48 +45,46 @@ from swarm.bus.messages import (
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.nodes.base import Node, NodeStopped
 
-#: After ``event/done`` (which names the final tick) and once world's token is gone,
-#: the recorder ends as soon as every controller that was there at ``done`` has had
-#: its answer to the final clock logged: those answers are what every run logs last,
-#: and they are waited for by content, not by time. A controller that left without
-#: one (its robot parked, its process gone) is waited for by a quiet bus instead:
-#: QUIET_S (s) without a message. zenoh orders messages per link only, and a
-#: controller's last command reaches the recorder through the router while world
-#: may hear of that controller leaving over their direct link, so a token gone is
-#: no proof that its messages are in. If world never leaves: WORLD_GONE_S after
-#: ``done``. What can still come after the final answers is only a node's last
-#: count of refused payloads (result.json takes those from files).
+#: After ``event/done``, the recorder ends on world's last ``cmds`` (world puts it
+#: after its drain, once the answers to the final clock are relayed: nothing of
+#: world's comes after it, and every command of the log comes through world). If
+#: world goes without it (killed), on a quiet bus: QUIET_S (s) without a message
+#: once world's token is gone; if world never leaves, WORLD_GONE_S after ``done``.
+#: What can still come after is only a node's last count of refused payloads
+#: (result.json takes those from files).
 QUIET_S = 0.3
 WORLD_GONE_S = 10.0
 #: Niceness increment of the recorder process (0 to keep the priority).
 NICE = 5
 _IDLE_S = 0.002
+#: Messages the recorder's inbox holds before it holds zenoh's thread up.
+INBOX_CAPACITY = 4096
 
 
 def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed: int) -> None:
     with contextlib.suppress(OSError):
         os.nice(NICE)
     writer = RunLogWriter(out)
+    inbox = Inbox()
     try:
         write_run_metadata(writer, node.keys.run, config_path, seed, config_text)
         recording = Recording(writer, config_text)
-        subs = [node.channel(key) for key in logged_keys(node.keys)]
+        for key in logged_keys(node.keys):
+            node.on_message(key, inbox.put, in_order=True)
         present = watch_presence(node)
         node.announce()
         end: RunEnd | None = None
-        last_cmd: dict[str, int] = {}  # robot -> the newest tick of its logged commands
         quiet_since = time.monotonic()
         while True:
             if node.stop_reason is not None:
                 raise NodeStopped(node.stop_reason, ok=True)
-            sample = next((s for s in map(_try_recv, subs) if s is not None), None)
-            if sample is None:
-                if end is not None and end.complete(present, last_cmd, quiet_since):
+            item = inbox.get(_IDLE_S)
+            if item is None:
+                if end is not None and end.complete(present, quiet_since):
                     return
-                time.sleep(_IDLE_S)
                 continue
             quiet_since = time.monotonic()
-            key, data = str(sample.key_expr), sample.payload.to_bytes()
+            key, data = item
             leaf = node.keys.leaf(key)
             try:
                 decoded = decode_for_key(leaf, data)
@@ -106,15 +104,17 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
                         node.reject(exc)
                         continue
                     recording.record(node.keys.cmd(robot), cmd_data, cmd.t)
-                    last_cmd[robot] = max(cmd.tick, last_cmd.get(robot, -1))
+                if decoded.last and end is not None:
+                    return  # world's last: the log is whole
             elif isinstance(decoded, ClockMsg):
                 recording.record(key, data, decoded.t,
                                  {"tick": decoded.tick, "poses": decoded.poses})
             else:
                 recording.record(key, data, getattr(decoded, "t", None))
                 if end is None and isinstance(decoded, Event) and decoded.kind == "done":
-                    end = RunEnd(decoded.tick, quiet_since, present.controllers())
+                    end = RunEnd(time.monotonic())
     finally:
+        inbox.close()
         writer.finish()
 
 
@@ -127,8 +127,37 @@ def logged_keys(keys: Keys) -> tuple[str, ...]:
     return (f"{keys.prefix}/*", keys.path("*"), keys.event("*"), keys.rejected("*"))
 
 
-def _try_recv(sub: Any) -> Any:
-    return sub.try_recv()
+class Inbox:
+    """Every subscription of the recorder in one queue, in the order zenoh received
+    them (``Node.on_message(in_order=True)``: an ``event/join`` before the clock
+    world put after it, so the scene of that clock shows the joiner's slot, as in
+    the in-process run; with a thread per subscriber the clock came first). Bounded:
+    when it is full, zenoh's thread waits (back-pressure, as a FIFO channel of
+    zenoh's does), until the recorder has ended."""
+
+    def __init__(self, capacity: int = INBOX_CAPACITY) -> None:
+        self._queue: queue.Queue[tuple[str, bytes]] = queue.Queue(capacity)
+        self._closed = False
+
+    def put(self, key: str, data: bytes) -> None:
+        """From zenoh's thread: one message."""
+        while not self._closed:
+            try:
+                self._queue.put((key, data), timeout=0.1)
+                return
+            except queue.Full:
+                continue
+
+    def get(self, timeout: float) -> tuple[str, bytes] | None:
+        """The next message, waiting up to ``timeout`` s; None if none came."""
+        try:
+            return self._queue.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def close(self) -> None:
+        """Nobody reads any more: a thread waiting to put gives up."""
+        self._closed = True
 
 
 class Presence:
@@ -180,20 +209,15 @@ def watch_presence(node: Node) -> Presence:
 
 @dataclass(frozen=True)
 class RunEnd:
-    """What the recorder waits for after ``done``: ``final_tick``'s answers of the
-    controllers that were there (``answering``), world gone."""
+    """What the recorder waits for after ``done`` (seen at ``done_at``, monotonic s)
+    when world's last ``cmds`` does not come: see QUIET_S."""
 
-    final_tick: int
-    done_at: float  # monotonic s
-    answering: frozenset[str]
+    done_at: float
 
-    def complete(self, present: Presence, last_cmd: dict[str, int], quiet_since: float
-                 ) -> bool:
-        """Whether the log holds the whole run (see QUIET_S)."""
+    def complete(self, present: Presence, quiet_since: float) -> bool:
+        """Whether to end without world's last ``cmds``: world gone and a quiet bus,
+        or WORLD_GONE_S since ``done``."""
         now = time.monotonic()
         if now - self.done_at > WORLD_GONE_S:
             return True
-        if not present.world_gone:
-            return False
-        unanswered = [r for r in self.answering if last_cmd.get(r, -1) < self.final_tick]
-        return not unanswered or now - quiet_since > QUIET_S
+        return present.world_gone and now - quiet_since > QUIET_S

@@ -17,6 +17,7 @@ request (``swarm join``), answered from this loop at a tick boundary.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from pathlib import Path
@@ -25,7 +26,13 @@ from typing import Any
 import zenoh
 
 from swarm.bus.codec import clock_msg, cmds_msg, encode, event_msg, poses_msg
-from swarm.bus.messages import Rejected, decode_cmd, decode_spawn_request
+from swarm.bus.messages import (
+    MAX_PAYLOAD_BYTES,
+    MAX_ROBOTS,
+    Rejected,
+    decode_cmd,
+    decode_spawn_request,
+)
 from swarm.bus.session import publisher
 from swarm.config import Config, config_toml, to_scenario
 from swarm.files import write_json_atomic
@@ -36,11 +43,41 @@ from swarm.pacing import Pacer
 
 #: After "done", how long world waits for the controllers to leave (s).
 DRAIN_S = 3.0
+#: Once the last controller's token is gone, how long world still waits for a final
+#: answer that has not come (s): zenoh may send a token's end before a command put
+#: just before it (declarations go first), and world relays the log's commands.
+FINAL_ANSWER_S = 0.5
+#: The largest command payload world takes (bytes): a controller's is ≈ 100 bytes;
+#: a bigger one is refused (it would crowd every other command out of a ``cmds``).
+MAX_CMD_BYTES = 4096
+#: The bytes of entries one ``cmds`` message carries at most (half the payload
+#: limit), an entry counted as its payload, its robot id and RELAY_ENTRY_BYTES.
+RELAY_BYTES = MAX_PAYLOAD_BYTES // 2
+RELAY_ENTRY_BYTES = 8
 #: A command faster than this many times its robot's limits is no command of a
 #: controller of this run (they saturate at the limits): refused, not clamped.
 PHYSICAL_FACTOR = 10.0
 #: Roles whose liveliness tokens world knows.
 ROLES = ("world", "planner", "leader", "follower", "recorder")
+
+
+def relay_batches(entries: list[tuple[str, bytes]]) -> list[list[tuple[str, bytes]]]:
+    """``entries`` (robot, command payload) in order, cut into the ``cmds`` messages
+    that carry them: at most :data:`RELAY_BYTES` of entries and MAX_ROBOTS entries
+    each, so that every message stays under the payload limit."""
+    batches: list[list[tuple[str, bytes]]] = []
+    batch: list[tuple[str, bytes]] = []
+    size = 0
+    for robot, data in entries:
+        cost = len(data) + len(robot) + RELAY_ENTRY_BYTES
+        if batch and (size + cost > RELAY_BYTES or len(batch) >= MAX_ROBOTS):
+            batches.append(batch)
+            batch, size = [], 0
+        batch.append((robot, data))
+        size += cost
+    if batch:
+        batches.append(batch)
+    return batches
 
 
 def role_of(robot: str) -> str:
@@ -66,8 +103,10 @@ class WorldNode:
         self.live: set[str] = set()  # "role/robot" tokens alive now
         self.required_from: dict[str, int] = {}  # robot -> first tick its command is due
         self.cmds: dict[str, tuple[int, float, float]] = {}
-        # the commands taken in since the last ``cmds`` put, as they came, for the log
+        # the commands taken in since the last ``cmds`` put, as they came, for the log,
+        # and their bytes
         self.relayed: list[tuple[str, bytes]] = []
+        self.relayed_bytes = 0
         keys = node.keys
         self.clock_pub = publisher(node.session, keys.clock)
         self.poses_pub = publisher(node.session, keys.poses)
@@ -152,6 +191,9 @@ class WorldNode:
             return None  # a key of no robot of this run: nobody reads it
         v_max, w_max = self.world.limits(robot)
         try:
+            if len(item.data) > MAX_CMD_BYTES:
+                raise Rejected(f"cmd/{robot}", "payload", f"{len(item.data)} bytes, over "
+                               f"the {MAX_CMD_BYTES}-byte limit of a command")
             cmd = decode_cmd(item.data, robot, PHYSICAL_FACTOR * v_max, PHYSICAL_FACTOR * w_max,
                              tick_window=(0, self.world.tick))
         except Rejected as exc:
@@ -159,6 +201,9 @@ class WorldNode:
             return None
         self.cmds[robot] = (cmd.tick, cmd.v_lin, cmd.omega)
         self.relayed.append((robot, item.data))
+        self.relayed_bytes += len(item.data) + len(robot) + RELAY_ENTRY_BYTES
+        if self.relayed_bytes > RELAY_BYTES or len(self.relayed) >= MAX_ROBOTS:
+            self._relay()  # a flood before tick 0, or a tick of very many robots
         if robot in self.stalled and not self.ended:
             self._unstall(robot)
         return robot
@@ -214,22 +259,42 @@ class WorldNode:
         self.required_from = {r: 0 for r in self.required_from}
         self.pace.restart()
         threading.Thread(target=self._watch_deadline, name="deadline", daemon=True).start()
-        run_lockstep(self.lockstep, self)
-        self.ended = True
-        # Let the controllers see "done" and leave before world's own token goes,
-        # so none of them mistakes the end of the run for a lost world.
-        self.node.stop_after(DRAIN_S, "drained", ok=True)
         try:
-            while any(tok.split("/")[0] in ("leader", "follower") for tok in self.live):
-                if self._receive() is not None:
-                    self._relay()  # the answers to the final clock: the log's last
+            run_lockstep(self.lockstep, self)
+        finally:  # stopped or not: the commands it took in go to the log
+            with contextlib.suppress(zenoh.ZError):
+                self._relay()
+        self.ended = True
+        self._drain()
+
+    def _drain(self) -> None:
+        """After ``done``: relay the answers to the final clock as they come, until the
+        controllers have left and every answer due is in (:data:`FINAL_ANSWER_S` at
+        most after the last has left, :data:`DRAIN_S` in all), then world's last
+        ``cmds``. The controllers see ``done`` and leave before world's own token
+        goes, so none of them mistakes the end of the run for a lost world."""
+        final = self.world.tick
+        owed = {r for r in self.world.poses
+                if self._required(r, final) and self.cmds.get(r, (-1,))[0] != final}
+        self.node.stop_after(DRAIN_S, "drained", ok=True)
+        grace: threading.Timer | None = None
+        try:
+            while True:
+                if not any(tok.split("/")[0] in ("leader", "follower") for tok in self.live):
+                    if not owed:
+                        break
+                    if grace is None:
+                        grace = self.node.stop_after(FINAL_ANSWER_S, "drained", ok=True)
+                robot = self._receive()
+                if robot is not None:
+                    if self.cmds[robot][0] == final:
+                        owed.discard(robot)
+                    self._relay()
         except NodeStopped:
             pass
-        # A controller's last command is in before its token goes (one link, in order),
-        # but the token's going may be read first: what is in is still relayed.
-        for item in self.node.pending_hot():
+        for item in self.node.pending_hot():  # what is in, read or not
             self._take_command(item)
-        self._relay()
+        self._relay(last=True)
 
     def event(self, kind: str, body: dict[str, Any]) -> None:
         if kind == "done" and self.outcome:
@@ -247,13 +312,19 @@ class WorldNode:
         self.node.sim_t = t
         self._relay()
 
-    def _relay(self) -> None:
-        """Put the commands taken in since the last ``cmds`` (if any) on ``cmds``, as
-        they came: the recorder logs them as the ``cmd/<robot>`` messages they were.
-        A command world refused is not among them (it is counted as refused)."""
-        if self.relayed:
-            self.cmds_pub.put(cmds_msg(self.world.tick, self.world.time, self.relayed))
-            self.relayed = []
+    def _relay(self, last: bool = False) -> None:
+        """Put the commands taken in since the last ``cmds`` (if any, or if ``last``)
+        on ``cmds``, as they came, at most :data:`RELAY_BYTES` of them a message: the
+        recorder logs them as the ``cmd/<robot>`` messages they were. A command world
+        refused is not among them (it is counted as refused). ``last``: the run's
+        last, which ends the recorder's log."""
+        tick, t = self.world.tick, self.world.time
+        batches = relay_batches(self.relayed)
+        self.relayed, self.relayed_bytes = [], 0
+        for k, batch in enumerate(batches):
+            self.cmds_pub.put(cmds_msg(tick, t, batch, last and k == len(batches) - 1))
+        if last and not batches:
+            self.cmds_pub.put(cmds_msg(tick, t, [], True))
 
     def collect(self, tick: int) -> dict[str, tuple[float, float]]:
         return self._collect_commands(tick)

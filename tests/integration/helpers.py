@@ -81,3 +81,13 @@ def assert_poses_equal_in_process(mcap: Path, config: Path, run_id: str | None =
     streamed = np.array([[c["poses"][r] for r in reference.robot_ids] for c in clocks])
     assert streamed.shape == reference.as_array().shape
     assert (streamed == reference.as_array()).all()  # same code, float64 on the wire
+
+
+def foxglove_view(mcap: Path) -> dict[str, list[bytes]]:
+    """The Foxglove channels that come from the lockstep (poses, the scene), in order."""
+    from swarm.logs.reader import iter_messages
+    out: dict[str, list[bytes]] = {}
+    for m in iter_messages(mcap):
+        if m.topic.startswith(("/foxglove/pose/", "/foxglove/scene")):
+            out.setdefault(m.topic, []).append(m.data)
+    return out

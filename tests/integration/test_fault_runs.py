@@ -10,7 +10,7 @@ from swarm.logs.compare import first_difference, lockstep_streams
 from swarm.logs.reader import iter_messages
 from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
-from tests.integration.helpers import load_result, run_swarm
+from tests.integration.helpers import foxglove_view, load_result, run_swarm
 
 FAULTS = ("--latency", "0.1", "--dropout", "0.2", "--jitter", "0.02", "--seed", "11")
 
@@ -49,22 +49,13 @@ def test_same_seed_same_faults_same_log_distributed_and_in_process(faulty_runs):
     assert first_difference(base / "a" / "run.mcap", base / "other_seed" / "run.mcap")
 
 
-def _foxglove_view(mcap):
-    """The Foxglove channels that come from the lockstep (poses, the scene), in order."""
-    out: dict[str, list[bytes]] = {}
-    for m in iter_messages(mcap):
-        if m.topic.startswith(("/foxglove/pose/", "/foxglove/scene")):
-            out.setdefault(m.topic, []).append(m.data)
-    return out
-
-
 def test_the_foxglove_channels_equal_the_in_process_runs(faulty_runs):
     # the recorder makes them from what it decoded of the bus (no second decode), the
     # in-process run from the bytes: the same JSON either way
     base, _ = faulty_runs
-    distributed = _foxglove_view(base / "a" / "run.mcap")
+    distributed = foxglove_view(base / "a" / "run.mcap")
     assert len(distributed) == 6 and len(distributed["/foxglove/scene"]) > 100
-    assert distributed == _foxglove_view(base / "inproc" / "run.mcap")
+    assert distributed == foxglove_view(base / "inproc" / "run.mcap")
 
 
 def test_the_log_shows_what_the_network_did(faulty_runs):

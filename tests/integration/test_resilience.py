@@ -15,6 +15,7 @@ from swarm.logs.compare import first_difference
 from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
+    foxglove_view,
     kill_if_running,
     load_result,
     run_swarm,
@@ -219,6 +220,12 @@ def test_a_join_scheduled_in_the_config_is_deterministic(scheduled):
         assert r.returncode == 0, (name, r.stdout + r.stderr)
     assert first_difference(base / "a" / "run.mcap", base / "b" / "run.mcap") is None
     assert first_difference(base / "a" / "run.mcap", base / "inproc" / "run.mcap") is None
+    # the scene of the join's tick (240, a scene tick) shows the joiner's slot in both
+    scenes = foxglove_view(base / "a" / "run.mcap")
+    assert scenes == foxglove_view(base / "inproc" / "run.mcap")
+    slots = [len(next(e for e in json.loads(scenes["/foxglove/scene"][k])["entities"]
+                      if e["id"] == "slots")["spheres"]) for k in (23, 24)]
+    assert slots == [2, 3]  # ticks 230 and 240
     result = load_result(base / "a")
     join = [e for e in result["events"] if e["kind"] == "join"]
     assert [(e["robot"], e["tick"]) for e in join] == [("late", 240)]

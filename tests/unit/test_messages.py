@@ -74,7 +74,7 @@ def test_a_clock_after_one_with_the_same_ids_decodes_the_same_and_checks_the_res
     swapped = decode_clock(clock_msg(3, 0.15, {"f1": a["f1"], "leader": a["leader"]}))
     assert list(swapped.poses) == ["f1", "leader"] and swapped.poses["f1"] == a["f1"]
     decode_clock(clock_msg(4, 0.2, a))
-    with pytest.raises(Rejected, match="xyt: not a finite number|xyt.f1"):
+    with pytest.raises(Rejected, match=r"xyt\.f1\[0\]: not a finite number"):
         decode_clock(clock_msg(5, 0.25, {**a, "f1": (math.nan, 0.0, 0.0)}))
     twice = raw(tick=6, t=0.3, ids=["leader", "leader"], xyt=bits((0.0,) * 6))
     with pytest.raises(Rejected, match="listed twice"):
@@ -150,12 +150,13 @@ def test_cmd_roundtrip(robot, tick, t, v, w, data):
     assert msg.rx == (m.LinkRx(**info["rx"]) if "rx" in info else None)
 
 
-@given(ticks, times, st.lists(st.tuples(ids, st.binary(max_size=64)), max_size=20))
-def test_cmds_roundtrip_keeps_each_command_as_it_came(tick, t, cmds):
+@given(ticks, times, st.lists(st.tuples(ids, st.binary(max_size=64)), max_size=20),
+       st.booleans())
+def test_cmds_roundtrip_keeps_each_command_as_it_came(tick, t, cmds, last):
     """World's relay of the commands it took in: robot and bytes, in their order."""
-    msg = m.decode_cmds(codec.cmds_msg(tick, t, cmds))
-    assert (msg.tick, msg.t, msg.cmds) == (tick, t, tuple(cmds))
-    assert m.decode_for_key(["cmds"], codec.cmds_msg(tick, t, cmds)) == msg
+    msg = m.decode_cmds(codec.cmds_msg(tick, t, cmds, last))
+    assert (msg.tick, msg.t, msg.cmds, msg.last) == (tick, t, tuple(cmds), last)
+    assert m.decode_for_key(["cmds"], codec.cmds_msg(tick, t, cmds, last)) == msg
 
 
 @pytest.mark.parametrize(("cmds", "reason"), [
@@ -171,6 +172,11 @@ def test_a_bad_entry_refuses_the_whole_cmds_message(cmds, reason):
     with pytest.raises(Rejected) as exc:
         m.decode_cmds(data)
     assert str(exc.value).startswith(reason), str(exc.value)
+
+
+def test_cmds_last_must_be_a_bool():
+    with pytest.raises(Rejected, match="cmds: last: expected true or false"):
+        m.decode_cmds(encode({"tick": 1, "t": 0.05, "cmds": [], "last": 1}))
 
 
 def test_cmds_caps_how_many_commands_it_carries():

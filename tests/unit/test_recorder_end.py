@@ -1,11 +1,13 @@
-"""When the recorder has the whole run: after ``done``, world gone and the final
-clock answered by every controller that was there, else a quiet bus."""
+"""When the recorder has the whole run: on world's last ``cmds`` (the integration
+runs end so), else, world gone, a quiet bus; and what its inbox keeps."""
 
 from __future__ import annotations
 
+import threading
 import time
 
-from swarm.nodes.recorder import QUIET_S, WORLD_GONE_S, Presence, RunEnd
+from swarm.bus.keys import Keys
+from swarm.nodes.recorder import QUIET_S, WORLD_GONE_S, Inbox, Presence, RunEnd, logged_keys
 
 
 def presence(*controllers: str, world: str = "gone") -> Presence:
@@ -19,30 +21,19 @@ def presence(*controllers: str, world: str = "gone") -> Presence:
     return p
 
 
-def test_world_gone_and_every_final_answer_logged_ends_at_once():
+def test_without_worlds_last_relay_world_gone_and_a_quiet_bus_end_it():
     now = time.monotonic()
-    end = RunEnd(100, now, frozenset({"leader", "f1"}))
-    answers = {"leader": 100, "f1": 100}
-    assert end.complete(presence(world="gone"), answers, quiet_since=now)
-    assert not end.complete(presence(world="up"), answers, quiet_since=now)
-
-
-def test_a_missing_final_answer_waits_for_a_quiet_bus():
-    now = time.monotonic()
-    end = RunEnd(100, now, frozenset({"leader", "f1"}))
-    answers = {"leader": 100, "f1": 99}  # f1 has not answered the final clock
-    assert not end.complete(presence(world="gone"), answers, quiet_since=now)
-    assert end.complete(presence(world="gone"), answers, quiet_since=now - 2 * QUIET_S)
+    end = RunEnd(now)
+    assert not end.complete(presence(world="gone"), quiet_since=now)
+    assert end.complete(presence(world="gone"), quiet_since=now - 2 * QUIET_S)
+    assert not end.complete(presence(world="up"), quiet_since=now - 2 * QUIET_S)
 
 
 def test_a_world_token_never_seen_does_not_count_as_gone_but_the_cap_ends_it():
     now = time.monotonic()
-    answers = {"leader": 5}
     assert not presence(world="never").world_gone
-    assert not RunEnd(5, now, frozenset({"leader"})).complete(
-        presence(world="never"), answers, quiet_since=now - 2 * QUIET_S)
-    assert RunEnd(5, now - WORLD_GONE_S - 1, frozenset({"leader"})).complete(
-        presence(world="never"), answers, quiet_since=now)
+    assert not RunEnd(now).complete(presence(world="never"), quiet_since=now - 2 * QUIET_S)
+    assert RunEnd(now - WORLD_GONE_S - 1).complete(presence(world="never"), quiet_since=now)
 
 
 def test_presence_tracks_controllers_only():
@@ -50,3 +41,31 @@ def test_presence_tracks_controllers_only():
     p.update("recorder", "recorder", True)
     p.update("follower", "f1", False)
     assert p.controllers() == {"leader"}
+
+
+def test_the_inbox_keeps_the_order_and_a_full_one_holds_the_sender_until_closed():
+    inbox = Inbox(capacity=2)
+    inbox.put("a", b"1")
+    inbox.put("b", b"2")
+    sender = threading.Thread(target=inbox.put, args=("c", b"3"))
+    sender.start()
+    sender.join(0.3)
+    assert sender.is_alive()  # full: the sender waits (back-pressure), nothing dropped
+    assert inbox.get(0.1) == ("a", b"1")
+    sender.join(2.0)
+    assert not sender.is_alive()
+    assert [inbox.get(0.1), inbox.get(0.1), inbox.get(0.01)] == [("b", b"2"), ("c", b"3"), None]
+    inbox.put("d", b"4")
+    inbox.put("e", b"5")
+    late = threading.Thread(target=inbox.put, args=("f", b"6"))
+    late.start()
+    inbox.close()  # the recorder has ended: a waiting sender gives up
+    late.join(2.0)
+    assert not late.is_alive()
+
+
+def test_the_recorder_hears_no_controllers_commands():
+    keys = Keys("r")
+    subscribed = logged_keys(keys)
+    assert "swarm/r/*" in subscribed and keys.event("*") in subscribed
+    assert not any(k in (keys.all, keys.cmd("*")) for k in subscribed)
