@@ -246,22 +246,14 @@ class Node:
         self._declared.append(
             self.session.liveliness().declare_subscriber(key, on_token, history=True))
 
-    def on_message(self, key: str, callback: Callable[[str, bytes], None],
-                   in_order: bool = False) -> None:
+    def on_message(self, key: str, callback: Callable[[str, bytes], None]) -> None:
         """Call ``callback(key, payload bytes)`` from zenoh's thread; it must not block,
-        and it decodes (and :meth:`reject`-s) the payload itself.
-
-        zenoh-python calls each subscriber's callback from a Python thread of its
-        own, so two subscribers' messages may come out of the order they came in;
-        ``in_order`` calls it on zenoh's own receiving thread instead (zenoh's
-        ``indirect=False``): messages of one link, of every such subscriber, in the
-        order they arrived. It then holds that thread up while it runs."""
+        and it decodes (and :meth:`reject`-s) the payload itself. (zenoh-python runs
+        each subscriber's callback on a Python thread of its own: two subscribers'
+        messages may come out of the order they came in.)"""
         def on_sample(sample: zenoh.Sample) -> None:
             callback(str(sample.key_expr), sample.payload.to_bytes())
-        handler: Any = on_sample
-        if in_order:
-            handler = zenoh.handlers.Callback(on_sample, indirect=False)
-        self._declared.append(self.session.declare_subscriber(key, handler))
+        self._declared.append(self.session.declare_subscriber(key, on_sample))
 
     def queryable(self, key: str, callback: Any) -> None:
         """Answer queries on ``key`` from zenoh's thread (undeclared on close)."""

@@ -1,9 +1,9 @@
 """The recorder node: every message of the run into ``run.mcap``.
 
-The recorder is off the lockstep's critical path: its subscriptions feed one
-bounded queue (:class:`Inbox`, in the order zenoh delivers them), which it reads
-from its own loop; it runs at a lower CPU priority so that on a loaded machine
-the controllers and world go first, and catches up from the queue's backlog. It
+The recorder is off the lockstep's critical path: it reads its subscriptions'
+FIFO channels from its own loop (no callback thread, no extra queue;
+:class:`Streams`), runs at a lower CPU priority so that on a loaded machine the
+controllers and world go first, and catches up from the channels' backlog. It
 logs every payload that its key kind's decoder accepts, and skips and counts the
 others (a log is read by tools that trust it).
 
@@ -25,14 +25,13 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import queue
 import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from swarm.bus.codec import pose_msg_of_body
-from swarm.bus.keys import Keys
 from swarm.bus.messages import (
     ClockMsg,
     CmdsMsg,
@@ -57,20 +56,16 @@ WORLD_GONE_S = 10.0
 #: Niceness increment of the recorder process (0 to keep the priority).
 NICE = 5
 _IDLE_S = 0.002
-#: Messages the recorder's inbox holds before it holds zenoh's thread up.
-INBOX_CAPACITY = 4096
 
 
 def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed: int) -> None:
     with contextlib.suppress(OSError):
         os.nice(NICE)
     writer = RunLogWriter(out)
-    inbox = Inbox()
     try:
         write_run_metadata(writer, node.keys.run, config_path, seed, config_text)
         recording = Recording(writer, config_text)
-        for key in logged_keys(node.keys):
-            node.on_message(key, inbox.put, in_order=True)
+        streams = Streams(node)
         present = watch_presence(node)
         node.announce()
         end: RunEnd | None = None
@@ -78,19 +73,14 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
         while True:
             if node.stop_reason is not None:
                 raise NodeStopped(node.stop_reason, ok=True)
-            item = inbox.get(_IDLE_S)
+            item = streams.next()
             if item is None:
                 if end is not None and end.complete(present, quiet_since):
                     return
+                time.sleep(_IDLE_S)
                 continue
             quiet_since = time.monotonic()
-            key, data = item
-            leaf = node.keys.leaf(key)
-            try:
-                decoded = decode_for_key(leaf, data)
-            except Rejected as exc:  # logged only once checked: a bad payload is skipped
-                node.reject(exc)
-                continue
+            key, data, decoded = item
             if isinstance(decoded, PosesMsg):  # checked: the mirror reads x, y, theta
                 for robot, body in decoded.bodies.items():
                     recording.record(node.keys.pose(robot),
@@ -114,50 +104,75 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
                 if end is None and isinstance(decoded, Event) and decoded.kind == "done":
                     end = RunEnd(time.monotonic())
     finally:
-        inbox.close()
         writer.finish()
 
 
-def logged_keys(keys: Keys) -> tuple[str, ...]:
-    """What the recorder subscribes to: the run's one-chunk keys (``clock``, ``poses``,
-    ``cmds``; a payload on another, e.g. a query's key, is refused and counted) and
-    ``path/*``, ``event/*``, ``rejected/*``. Not ``cmd/*``: world relays the commands
-    it takes in (``cmds``), so that a controller's command crosses the bus once (a
-    subscription of ``<run>/**`` would have the router ask every controller for them)."""
-    return (f"{keys.prefix}/*", keys.path("*"), keys.event("*"), keys.rejected("*"))
+#: A checked message: its key, its payload and what it decoded to.
+Checked = tuple[str, bytes, object]
 
 
-class Inbox:
-    """Every subscription of the recorder in one queue, in the order zenoh received
-    them (``Node.on_message(in_order=True)``: an ``event/join`` before the clock
-    world put after it, so the scene of that clock shows the joiner's slot, as in
-    the in-process run; with a thread per subscriber the clock came first). Bounded:
-    when it is full, zenoh's thread waits (back-pressure, as a FIFO channel of
-    zenoh's does), until the recorder has ended."""
+class Streams:
+    """The recorder's subscriptions, each a FIFO channel of zenoh's (filled on
+    zenoh's receiving thread, no Python there), read in the order world put them.
 
-    def __init__(self, capacity: int = INBOX_CAPACITY) -> None:
-        self._queue: queue.Queue[tuple[str, bytes]] = queue.Queue(capacity)
-        self._closed = False
+    ``<run>/*`` (``clock``, ``poses``, ``cmds``; a payload on another one-chunk key,
+    e.g. a query's, is refused and counted), ``event/*``, and ``path/*`` and
+    ``rejected/*``, which nothing depends on the order of. Not ``cmd/*``: world
+    relays the commands it takes in (``cmds``), so that a controller's command
+    crosses the bus once (a subscription of ``<run>/**`` would have the router ask
+    every controller for them).
 
-    def put(self, key: str, data: bytes) -> None:
-        """From zenoh's thread: one message."""
-        while not self._closed:
+    The order that matters is an event's against the lockstep's messages (a
+    ``join`` before the clock world put after it: the scene of that clock shows
+    the joiner's slot, as in the in-process run). zenoh fills the channels in the
+    order messages arrive, so an event world put before a lockstep message is in
+    its channel by the time that message is in its own; and world stamps an event
+    with the tick it is at, so it comes first when its tick is at most the
+    lockstep message's (world puts the events of tick k, a ``join`` or a
+    collision, before the clock of tick k, after everything of tick k − 1). Each
+    channel's next message is checked as it is looked at, a bad one refused,
+    counted and skipped.
+    """
+
+    def __init__(self, node: Node) -> None:
+        keys = node.keys
+        self._node = node
+        self._lockstep = node.channel(f"{keys.prefix}/*")
+        self._events = node.channel(keys.event("*"))
+        self._others = [node.channel(keys.path("*")), node.channel(keys.rejected("*"))]
+        self._lockstep_next: Checked | None = None
+        self._event_next: Checked | None = None
+
+    def next(self) -> Checked | None:
+        """The next message to log, None when none is in."""
+        for channel in self._others:
+            item = self._take(channel)
+            if item is not None:
+                return item
+        if self._lockstep_next is None:
+            self._lockstep_next = self._take(self._lockstep)
+        if self._event_next is None:
+            self._event_next = self._take(self._events)
+        step, event = self._lockstep_next, self._event_next
+        if event is not None and (step is None or _tick(event) <= _tick(step)):
+            self._event_next = None
+            return event
+        self._lockstep_next = None
+        return step
+
+    def _take(self, channel: Any) -> Checked | None:
+        while (sample := channel.try_recv()) is not None:
+            key, data = str(sample.key_expr), sample.payload.to_bytes()
             try:
-                self._queue.put((key, data), timeout=0.1)
-                return
-            except queue.Full:
-                continue
+                return key, data, decode_for_key(self._node.keys.leaf(key), data)
+            except Rejected as exc:  # logged only once checked: a bad payload is skipped
+                self._node.reject(exc)
+        return None
 
-    def get(self, timeout: float) -> tuple[str, bytes] | None:
-        """The next message, waiting up to ``timeout`` s; None if none came."""
-        try:
-            return self._queue.get(timeout=timeout)
-        except queue.Empty:
-            return None
 
-    def close(self) -> None:
-        """Nobody reads any more: a thread waiting to put gives up."""
-        self._closed = True
+def _tick(item: Checked) -> int:
+    tick = getattr(item[2], "tick", 0)
+    return tick if type(tick) is int else 0
 
 
 class Presence:

@@ -1,13 +1,14 @@
 """When the recorder has the whole run: on world's last ``cmds`` (the integration
-runs end so), else, world gone, a quiet bus; and what its inbox keeps."""
+runs end so), else, world gone, a quiet bus; and the order it reads its channels in."""
 
 from __future__ import annotations
 
-import threading
 import time
+from types import SimpleNamespace
 
+from swarm.bus.codec import clock_msg, event_msg
 from swarm.bus.keys import Keys
-from swarm.nodes.recorder import QUIET_S, WORLD_GONE_S, Inbox, Presence, RunEnd, logged_keys
+from swarm.nodes.recorder import QUIET_S, WORLD_GONE_S, Presence, RunEnd, Streams
 
 
 def presence(*controllers: str, world: str = "gone") -> Presence:
@@ -43,29 +44,58 @@ def test_presence_tracks_controllers_only():
     assert p.controllers() == {"leader"}
 
 
-def test_the_inbox_keeps_the_order_and_a_full_one_holds_the_sender_until_closed():
-    inbox = Inbox(capacity=2)
-    inbox.put("a", b"1")
-    inbox.put("b", b"2")
-    sender = threading.Thread(target=inbox.put, args=("c", b"3"))
-    sender.start()
-    sender.join(0.3)
-    assert sender.is_alive()  # full: the sender waits (back-pressure), nothing dropped
-    assert inbox.get(0.1) == ("a", b"1")
-    sender.join(2.0)
-    assert not sender.is_alive()
-    assert [inbox.get(0.1), inbox.get(0.1), inbox.get(0.01)] == [("b", b"2"), ("c", b"3"), None]
-    inbox.put("d", b"4")
-    inbox.put("e", b"5")
-    late = threading.Thread(target=inbox.put, args=("f", b"6"))
-    late.start()
-    inbox.close()  # the recorder has ended: a waiting sender gives up
-    late.join(2.0)
-    assert not late.is_alive()
+class Channel:
+    """A FIFO channel of zenoh's, as the recorder reads it."""
+
+    def __init__(self, *payloads: tuple[str, bytes]) -> None:
+        self.items = list(payloads)
+
+    def try_recv(self):
+        if not self.items:
+            return None
+        key, data = self.items.pop(0)
+        return SimpleNamespace(key_expr=key, payload=SimpleNamespace(to_bytes=lambda: data))
 
 
-def test_the_recorder_hears_no_controllers_commands():
-    keys = Keys("r")
-    subscribed = logged_keys(keys)
-    assert "swarm/r/*" in subscribed and keys.event("*") in subscribed
-    assert not any(k in (keys.all, keys.cmd("*")) for k in subscribed)
+class FakeNode:
+    def __init__(self) -> None:
+        self.keys = Keys("r")
+        self.rejected: list[str] = []
+        self.channels: dict[str, Channel] = {}
+
+    def channel(self, key: str) -> Channel:
+        return self.channels.setdefault(key, Channel())
+
+    def reject(self, exc) -> None:
+        self.rejected.append(str(exc))
+
+
+def clock(tick: int) -> tuple[str, bytes]:
+    return "swarm/r/clock", clock_msg(tick, tick * 0.05, {"leader": (0.0, 0.0, 0.0)})
+
+
+def event(kind: str, tick: int) -> tuple[str, bytes]:
+    return f"swarm/r/event/{kind}", event_msg(tick * 0.05, tick, {"robot": "j1", "d": 1.0,
+                                                                  "phi": 0.0})
+
+
+def test_an_event_comes_before_the_lockstep_message_of_its_tick_and_not_before_earlier():
+    node = FakeNode()
+    streams = Streams(node)
+    node.channels["swarm/r/*"].items += [clock(9), clock(10), ("swarm/r/poses", b"\xc1"),
+                                         clock(11)]
+    node.channels["swarm/r/event/*"].items += [event("join", 10), event("collision", 11)]
+    order = []
+    while (item := streams.next()) is not None:
+        order.append((item[0].rsplit("/", 1)[-1], item[2].tick))
+    assert order == [("clock", 9), ("join", 10), ("clock", 10), ("collision", 11),
+                     ("clock", 11)]
+    assert node.rejected and node.rejected[0].startswith("poses: payload")  # counted, skipped
+
+
+def test_an_event_with_nothing_of_the_lockstep_in_comes_at_once():
+    node = FakeNode()
+    streams = Streams(node)
+    node.channels["swarm/r/event/*"].items.append(event("leave", 50))
+    assert streams.next()[2].kind == "leave"
+    assert streams.next() is None
