@@ -66,7 +66,7 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
         write_run_metadata(writer, node.keys.run, config_path, seed, config_text)
         recording = Recording(writer, config_text)
         streams = Streams(node)
-        present = watch_presence(node)
+        world = world_gone(node)
         node.announce()
         end: RunEnd | None = None
         quiet_since = time.monotonic()
@@ -75,7 +75,7 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
                 raise NodeStopped(node.stop_reason, ok=True)
             item = streams.next()
             if item is None:
-                if end is not None and end.complete(present, quiet_since):
+                if end is not None and end.complete(world.is_set(), quiet_since):
                     return
                 time.sleep(_IDLE_S)
                 continue
@@ -175,51 +175,18 @@ def _tick(item: Checked) -> int:
     return tick if type(tick) is int else 0
 
 
-class Presence:
-    """Who is there, from the run's liveliness tokens: the controllers now, and
-    whether world, seen before, is gone (updated from zenoh's thread)."""
+def world_gone(node: Node) -> threading.Event:
+    """Set once world's liveliness token, seen before, is gone."""
+    gone, seen = threading.Event(), threading.Event()
 
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._controllers: set[str] = set()
-        self._world_seen = False
-        self._world_gone = False
+    def on_world(_key: str, alive: bool) -> None:
+        if alive:
+            seen.set()
+        elif seen.is_set():
+            gone.set()
 
-    def update(self, role: str, robot: str, alive: bool) -> None:
-        with self._lock:
-            if role in ("leader", "follower"):
-                if alive:
-                    self._controllers.add(robot)
-                else:
-                    self._controllers.discard(robot)
-            elif role == "world":
-                if alive:
-                    self._world_seen = True
-                elif self._world_seen:
-                    self._world_gone = True
-
-    def controllers(self) -> frozenset[str]:
-        """The robots whose controllers' tokens are up now."""
-        with self._lock:
-            return frozenset(self._controllers)
-
-    @property
-    def world_gone(self) -> bool:
-        with self._lock:
-            return self._world_gone
-
-
-def watch_presence(node: Node) -> Presence:
-    """A :class:`Presence` kept up to date from ``alive/<role>/<robot>`` tokens."""
-    present = Presence()
-
-    def on_token(key: str, alive: bool) -> None:
-        parts = node.keys.leaf(key)
-        if len(parts) == 3:
-            present.update(parts[1], parts[2], alive)
-
-    node.on_liveliness(node.keys.alive_all, on_token)
-    return present
+    node.on_liveliness(node.keys.alive("world", "*"), on_world)
+    return gone
 
 
 @dataclass(frozen=True)
@@ -229,10 +196,10 @@ class RunEnd:
 
     done_at: float
 
-    def complete(self, present: Presence, quiet_since: float) -> bool:
+    def complete(self, world_gone: bool, quiet_since: float) -> bool:
         """Whether to end without world's last ``cmds``: world gone and a quiet bus,
         or WORLD_GONE_S since ``done``."""
         now = time.monotonic()
         if now - self.done_at > WORLD_GONE_S:
             return True
-        return present.world_gone and now - quiet_since > QUIET_S
+        return world_gone and now - quiet_since > QUIET_S

@@ -30,7 +30,7 @@ from swarm.bus.messages import ClockMsg, Rejected, decode_for_key
 from swarm.logs.live import FoxgloveServer, LiveFeed
 from swarm.logs.mirror import FoxgloveMirror
 from swarm.nodes.base import Node, NodeStopped
-from swarm.nodes.recorder import QUIET_S, WORLD_GONE_S, watch_presence
+from swarm.nodes.recorder import QUIET_S, WORLD_GONE_S, world_gone
 from swarm.process import deadline
 
 #: Niceness increment of the viewer process (the recorder's is 5).
@@ -124,7 +124,7 @@ def _fetch_path(node: Node, feed: LiveFeed, stats: _Stats) -> bool:
 
 def _loop(node: Node, feed: LiveFeed, stats: _Stats) -> None:
     subs = _subscribe(node)
-    present = watch_presence(node)
+    world = world_gone(node)
     done_at: float | None = None
     quiet_since = time.monotonic()
     path_asked, path_shown = -math.inf, False
@@ -150,7 +150,7 @@ def _loop(node: Node, feed: LiveFeed, stats: _Stats) -> None:
             path_asked, path_shown = now, _fetch_path(node, feed, stats)
         feed.server.resend_latched()
         if done_at is not None and now - quiet_since > QUIET_S and (
-                present.world_gone or now - done_at > WORLD_GONE_S):
+                world.is_set() or now - done_at > WORLD_GONE_S):
             return
         time.sleep(_IDLE_S)
 

@@ -69,7 +69,7 @@ def relay_batches(entries: list[tuple[str, bytes]]) -> list[list[tuple[str, byte
     batch: list[tuple[str, bytes]] = []
     size = 0
     for robot, data in entries:
-        cost = len(data) + len(robot) + RELAY_ENTRY_BYTES
+        cost = relay_cost(robot, data)
         if batch and (size + cost > RELAY_BYTES or len(batch) >= MAX_ROBOTS):
             batches.append(batch)
             batch, size = [], 0
@@ -78,6 +78,11 @@ def relay_batches(entries: list[tuple[str, bytes]]) -> list[list[tuple[str, byte
     if batch:
         batches.append(batch)
     return batches
+
+
+def relay_cost(robot: str, data: bytes) -> int:
+    """What one relayed command counts against :data:`RELAY_BYTES`."""
+    return len(data) + len(robot) + RELAY_ENTRY_BYTES
 
 
 def role_of(robot: str) -> str:
@@ -201,7 +206,7 @@ class WorldNode:
             return None
         self.cmds[robot] = (cmd.tick, cmd.v_lin, cmd.omega)
         self.relayed.append((robot, item.data))
-        self.relayed_bytes += len(item.data) + len(robot) + RELAY_ENTRY_BYTES
+        self.relayed_bytes += relay_cost(robot, item.data)
         if self.relayed_bytes > RELAY_BYTES or len(self.relayed) >= MAX_ROBOTS:
             self._relay()  # a flood before tick 0, or a tick of very many robots
         if robot in self.stalled and not self.ended:
@@ -274,8 +279,7 @@ class WorldNode:
         ``cmds``. The controllers see ``done`` and leave before world's own token
         goes, so none of them mistakes the end of the run for a lost world."""
         final = self.world.tick
-        owed = {r for r in self.world.poses
-                if self._required(r, final) and self.cmds.get(r, (-1,))[0] != final}
+        owed = self._unanswered(final)
         self.node.stop_after(DRAIN_S, "drained", ok=True)
         grace: threading.Timer | None = None
         try:
@@ -319,12 +323,10 @@ class WorldNode:
         refused is not among them (it is counted as refused). ``last``: the run's
         last, which ends the recorder's log."""
         tick, t = self.world.tick, self.world.time
-        batches = relay_batches(self.relayed)
+        batches = relay_batches(self.relayed) or ([[]] if last else [])
         self.relayed, self.relayed_bytes = [], 0
         for k, batch in enumerate(batches):
             self.cmds_pub.put(cmds_msg(tick, t, batch, last and k == len(batches) - 1))
-        if last and not batches:
-            self.cmds_pub.put(cmds_msg(tick, t, [], True))
 
     def collect(self, tick: int) -> dict[str, tuple[float, float]]:
         return self._collect_commands(tick)
@@ -332,19 +334,18 @@ class WorldNode:
     def after_step(self, lockstep: Lockstep) -> None:
         self.pace(self.world.time)
 
+    def _unanswered(self, tick: int) -> set[str]:
+        """The robots whose command of ``tick`` is due and not in yet."""
+        return {r for r in self.world.poses
+                if self._required(r, tick) and self.cmds.get(r, (-1,))[0] != tick}
+
     def _collect_commands(self, tick: int) -> dict[str, tuple[float, float]]:
-        robots = list(self.world.poses)
-
-        def pending() -> set[str]:
-            return {r for r in robots
-                    if self._required(r, tick) and self.cmds.get(r, (-1,))[0] != tick}
-
-        waiting = pending()
+        waiting = self._unanswered(tick)
         self.collecting = (tick, time.monotonic())
         while waiting:
             robot = self._receive()
             if robot is None:  # who is required may have changed
-                waiting = pending()
+                waiting = self._unanswered(tick)
             elif self.cmds[robot][0] == tick:
                 waiting.discard(robot)
         self.collecting = None

@@ -8,40 +8,27 @@ from types import SimpleNamespace
 
 from swarm.bus.codec import clock_msg, event_msg
 from swarm.bus.keys import Keys
-from swarm.nodes.recorder import QUIET_S, WORLD_GONE_S, Presence, RunEnd, Streams
-
-
-def presence(*controllers: str, world: str = "gone") -> Presence:
-    p = Presence()
-    for robot in controllers:
-        p.update("leader" if robot == "leader" else "follower", robot, True)
-    if world in ("up", "gone"):
-        p.update("world", "world", True)
-    if world == "gone":
-        p.update("world", "world", False)
-    return p
+from swarm.nodes.recorder import QUIET_S, WORLD_GONE_S, RunEnd, Streams, world_gone
 
 
 def test_without_worlds_last_relay_world_gone_and_a_quiet_bus_end_it():
     now = time.monotonic()
     end = RunEnd(now)
-    assert not end.complete(presence(world="gone"), quiet_since=now)
-    assert end.complete(presence(world="gone"), quiet_since=now - 2 * QUIET_S)
-    assert not end.complete(presence(world="up"), quiet_since=now - 2 * QUIET_S)
+    assert not end.complete(True, quiet_since=now)
+    assert end.complete(True, quiet_since=now - 2 * QUIET_S)
+    assert not end.complete(False, quiet_since=now - 2 * QUIET_S)
+    assert RunEnd(now - WORLD_GONE_S - 1).complete(False, quiet_since=now)
 
 
-def test_a_world_token_never_seen_does_not_count_as_gone_but_the_cap_ends_it():
-    now = time.monotonic()
-    assert not presence(world="never").world_gone
-    assert not RunEnd(now).complete(presence(world="never"), quiet_since=now - 2 * QUIET_S)
-    assert RunEnd(now - WORLD_GONE_S - 1).complete(presence(world="never"), quiet_since=now)
-
-
-def test_presence_tracks_controllers_only():
-    p = presence("leader", "f1", world="up")
-    p.update("recorder", "recorder", True)
-    p.update("follower", "f1", False)
-    assert p.controllers() == {"leader"}
+def test_a_world_token_never_seen_does_not_count_as_gone():
+    node = FakeNode()
+    gone = world_gone(node)
+    node.tokens("swarm/r/alive/world/world", False)
+    assert not gone.is_set()
+    node.tokens("swarm/r/alive/world/world", True)
+    assert not gone.is_set()
+    node.tokens("swarm/r/alive/world/world", False)
+    assert gone.is_set()
 
 
 class Channel:
@@ -68,6 +55,9 @@ class FakeNode:
 
     def reject(self, exc) -> None:
         self.rejected.append(str(exc))
+
+    def on_liveliness(self, key: str, callback) -> None:
+        self.tokens = callback
 
 
 def clock(tick: int) -> tuple[str, bytes]:
