@@ -86,10 +86,14 @@ def _repulsion(x: float, y: float, near: Sequence[NearPoint], eps0: float, k_rep
 
 
 def choose_swirl_sign(pose: Pose, slot: tuple[float, float], obstacles: ObstacleIndex,
-                      p: ApfParams) -> float | None:
-    """The way round (+1 ccw, −1 cw) the attraction leans to; None if no cell is near."""
+                      p: ApfParams, near: Sequence[NearPoint] | None = None) -> float | None:
+    """The way round (+1 ccw, −1 cw) the attraction leans to; None if no cell is near.
+
+    ``near``: the cells within ε0 of the robot (``obstacles.near``), if looked up already.
+    """
     x, y = pose[0], pose[1]
-    near = obstacles.near(x, y, p.eps0_obstacle)
+    if near is None:
+        near = obstacles.near(x, y, p.eps0_obstacle)
     if not near:
         return None
     rx, ry = _repulsion(x, y, near, p.eps0_obstacle, p.k_rep)
@@ -98,13 +102,15 @@ def choose_swirl_sign(pose: Pose, slot: tuple[float, float], obstacles: Obstacle
 
 
 def apf_force(pose: Pose, slot: tuple[float, float], obstacles: ObstacleIndex,
-              others: Sequence[Sequence[float]], p: ApfParams, swirl_sign: float = 1.0
-              ) -> tuple[float, float]:
-    """F_tot = F_att + F_rep (eq. 21) at the robot's position."""
+              others: Sequence[Sequence[float]], p: ApfParams, swirl_sign: float = 1.0,
+              near: Sequence[NearPoint] | None = None) -> tuple[float, float]:
+    """F_tot = F_att + F_rep (eq. 21) at the robot's position (``near``: as for
+    :func:`choose_swirl_sign`)."""
     x, y = pose[0], pose[1]
     fx = p.k_att * (slot[0] - x)
     fy = p.k_att * (slot[1] - y)
-    near = obstacles.near(x, y, p.eps0_obstacle)
+    if near is None:
+        near = obstacles.near(x, y, p.eps0_obstacle)
     if near:
         rx, ry = _repulsion(x, y, near, p.eps0_obstacle, p.k_rep, p.swirl * swirl_sign)
         fx, fy = fx + rx, fy + ry
@@ -119,15 +125,17 @@ def _saturate(omega: float, limit: float) -> float:
 
 def apf_command(pose: Pose, slot: tuple[float, float], obstacles: ObstacleIndex,
                 others: Sequence[Sequence[float]], p: ApfParams, leader_heading: float = 0.0,
-                swirl_sign: float = 1.0) -> tuple[float, float]:
-    """Algorithm 1: the (v, ω) command of one follower for one tick."""
+                swirl_sign: float = 1.0, near: Sequence[NearPoint] | None = None
+                ) -> tuple[float, float]:
+    """Algorithm 1: the (v, ω) command of one follower for one tick (``near``: as for
+    :func:`choose_swirl_sign`)."""
     if math.hypot(slot[0] - pose[0], slot[1] - pose[1]) <= p.stop_tolerance:
         if p.align_heading:
             err = wrap_angle(leader_heading - pose[2])
             if abs(err) > p.align_tolerance_rad:
                 return 0.0, _saturate(p.heading_gain * err, p.omega_max)
         return 0.0, 0.0
-    fx, fy = apf_force(pose, slot, obstacles, others, p, swirl_sign)
+    fx, fy = apf_force(pose, slot, obstacles, others, p, swirl_sign, near)
     heading_error = wrap_angle(math.atan2(fy, fx) - pose[2])
     v = min(math.hypot(fx, fy), p.v_max)
     if p.speed_alignment == "cosine":

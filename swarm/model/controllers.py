@@ -80,10 +80,11 @@ class FollowerController:
         if self.guide is not None and math.hypot(slot[0] - me[0], slot[1] - me[1]) > \
                 self.params.stop_tolerance:
             slot = self.guide.target((me[0], me[1]), slot)
-        lean = choose_swirl_sign(me, slot, self.obstacles, self.params)
+        near = self.obstacles.near(me[0], me[1], self.params.eps0_obstacle)  # once a tick
+        lean = choose_swirl_sign(me, slot, self.obstacles, self.params, near)
         if lean is None:
             self.swirl_sign = None
         elif self.swirl_sign is None:
             self.swirl_sign = lean
         return apf_command(me, slot, self.obstacles, others, self.params, leader[2],
-                           self.swirl_sign or 1.0)
+                           self.swirl_sign or 1.0, near)

@@ -164,6 +164,10 @@ class FaultyLink:
     _queue: deque[Delivery] = field(default_factory=deque)
     dropped: int = 0
     delivered: int = 0
+    perfect: bool = field(init=False)  # the spec neither delays nor loses a message
+
+    def __post_init__(self) -> None:
+        self.perfect = self.spec.is_perfect
 
     def draw(self, seq: int) -> tuple[bool, float]:
         """(dropped, delay s) for message ``seq``; advances the burst state."""
@@ -228,7 +232,28 @@ class NewestValue:
 
     def update(self, now: float) -> Delivery | None:
         """Take in what arrived by sim time ``now`` (s); the newest message, or None yet."""
+        if not self.link._queue:  # nothing under way
+            return self.latest
         for d in self.link.arrived(now):
             if self.latest is None or d.seq > self.latest.seq:
                 self.latest = d
         return self.latest
+
+    def send_and_update(self, seq: int, sent_t: float, payload: Any, now: float
+                        ) -> tuple[bool, float, Delivery | None]:
+        """:meth:`FaultyLink.send` then :meth:`update`: (dropped, delay s, newest).
+
+        On a perfect link with nothing under way, a message sent by ``now`` arrives
+        as it is sent, so it is taken in without going through the link's queue
+        (at 1,000 robots the queue cost two links' worth of Python a robot a tick);
+        what it returns and the link's state after are the same either way.
+        """
+        link = self.link
+        if link.perfect and not link._queue and link._last_deliver_t <= sent_t <= now:
+            link._last_deliver_t = sent_t
+            link.delivered += 1
+            if self.latest is None or seq > self.latest.seq:
+                self.latest = Delivery(seq, sent_t, sent_t, payload)
+            return False, 0.0, self.latest
+        dropped, delay = link.send(seq, sent_t, payload)
+        return dropped, delay, self.update(now)

@@ -39,19 +39,28 @@ class NeighbourGrid:
         self.cells: dict[Cell, list[int]] = {}
         for i, p in enumerate(self.poses):
             self.cells.setdefault(self._cell(p[0], p[1]), []).append(i)
+        self._blocks: dict[Cell, list[int]] = {}  # near()'s answer, per cell asked
 
     def _cell(self, x: float, y: float) -> Cell:
         return math.floor(x / self.cell_m), math.floor(y / self.cell_m)
 
     def near(self, x: float, y: float) -> list[int]:
         """Indices (in the order given) of every robot within ``cell_m`` of (x, y), and
-        maybe some a little farther; never one that is closer and missing."""
-        cx, cy = self._cell(x, y)
-        found: list[int] = []
-        for i in range(cx - 1, cx + 2):
-            for j in range(cy - 1, cy + 2):
-                found += self.cells.get((i, j), ())
-        found.sort()
+        maybe some a little farther; never one that is closer and missing.
+
+        The answer is that of the 3 × 3 cells round (x, y)'s cell, so it is built once
+        per cell and shared by every point in it (do not change the list).
+        """
+        cell = self._cell(x, y)
+        found = self._blocks.get(cell)
+        if found is None:
+            cx, cy = cell
+            found = []
+            for i in range(cx - 1, cx + 2):
+                for j in range(cy - 1, cy + 2):
+                    found += self.cells.get((i, j), ())
+            found.sort()
+            self._blocks[cell] = found
         return found
 
     def others_near(self, robot: str, x: float, y: float) -> list[Pose]:

@@ -89,8 +89,14 @@ class ObstacleIndex:
         ax, ay, bx, by = a[0], a[1], b[0], b[1]
         dx, dy = bx - ax, by - ay
         m = clearance
-        i0, i1 = math.floor(min(ax, bx) - m) - 1, math.floor(max(ax, bx) + m) + 1
-        j0, j1 = math.floor(min(ay, by) - m) - 1, math.floor(max(ay, by) + m) + 1
+        # the cells [i0, i1) × [j0, j1) round the segment, cut to the occupied ones' box
+        bi0, bi1, bj0, bj1 = self._box
+        i0 = max(math.floor(min(ax, bx) - m) - 1, bi0)
+        i1 = min(math.floor(max(ax, bx) + m) + 1, bi1 + 1)
+        j0 = max(math.floor(min(ay, by) - m) - 1, bj0)
+        j1 = min(math.floor(max(ay, by) + m) + 1, bj1 + 1)
+        if i0 >= i1 or j0 >= j1:
+            return True  # no occupied cell round it
         if (i1 - i0) * (j1 - j0) > len(self.cells):  # fewer cells than the box holds
             candidates = [(i, j) for i, j in self.cells if i0 <= i < i1 and j0 <= j < j1]
         else:

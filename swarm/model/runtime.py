@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from swarm.model.controllers import Command, FollowerController, make_leader
-from swarm.model.faults import FaultPlan, FaultyLink, NewestValue
+from swarm.model.faults import Delivery, FaultPlan, FaultyLink, NewestValue
 from swarm.model.kinematics import Pose
 from swarm.model.noise import NoiseSpec, observe
 from swarm.model.scenario import Scenario, Slot
@@ -64,8 +64,7 @@ class ObservingController:
     def step(self, tick: int, t: float, poses: Mapping[str, Pose]
              ) -> tuple[Command, dict[str, Any]]:
         """The command of tick k, and what the network did (for the log)."""
-        dropped, delay = self.inbox.link.send(tick, t, poses)
-        latest = self.inbox.update(t)
+        dropped, delay, latest = self.inbox.send_and_update(tick, t, poses, t)
         info: dict[str, Any] = {"obs_tick": -1 if latest is None else latest.seq}
         if dropped or delay:
             info["rx"] = {"dropped": dropped, "delay": delay}
@@ -95,14 +94,17 @@ class CommandInbox:
         self.inbox = NewestValue(link_for(plan, f"{robot}->world", seed))
         self.stale = False
 
-    def offer(self, tick: int, t: float, command: Command) -> tuple[bool, float]:
-        """Send the command of tick ``tick`` (at sim time ``t`` s) over the link;
-        returns (dropped, delay s)."""
-        return self.inbox.link.send(tick, t, command)
+    def offer(self, tick: int, t: float, command: Command) -> tuple[bool, float, Applied]:
+        """Send the command of tick ``tick`` over the link at sim time ``t`` (s), then
+        take what is to be applied at ``t``: (dropped, delay s, applied)."""
+        dropped, delay, latest = self.inbox.send_and_update(tick, t, command, t)
+        return dropped, delay, self._applied(latest, t)
 
     def applied(self, now: float) -> Applied:
         """The command to apply at sim time ``now`` (s): the newest arrived, unless stale."""
-        latest = self.inbox.update(now)
+        return self._applied(self.inbox.update(now), now)
+
+    def _applied(self, latest: Delivery | None, now: float) -> Applied:
         if latest is None:
             return Applied((0.0, 0.0), -1, False)
         stale = now - latest.sent_t > self.staleness + 1e-9
@@ -138,10 +140,11 @@ class WorldInput:
                 notes[robot] = {"parked": True}
                 continue
             if robot in received:
-                dropped, delay = inbox.offer(tick, t, received[robot])
+                dropped, delay, applied = inbox.offer(tick, t, received[robot])
                 if dropped or delay:
                     note["cmd_rx"] = {"dropped": dropped, "delay": delay}
-            applied = inbox.applied(t)
+            else:
+                applied = inbox.applied(t)
             commands[robot] = applied.command
             note["cmd_tick"] = applied.cmd_tick
             if applied.stale:

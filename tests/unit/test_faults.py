@@ -88,6 +88,41 @@ def cfg_with(faults):
     return parse_config(doc, "test.toml")
 
 
+SPECS = st.just(LinkSpec()) | st.just(LinkSpec(reorder=True)) | st.builds(
+    LinkSpec, latency_s=st.sampled_from([0.0, 0.05, 0.12]),
+    jitter_s=st.sampled_from([0.0, 0.03]), dropout=st.sampled_from([0.0, 0.3]),
+    reorder=st.booleans(), after_s=st.sampled_from([0.0, 0.4]),
+    until_s=st.sampled_from([math.inf, 1.0]))
+
+
+@given(SPECS, st.integers(0, 100), st.lists(st.tuples(st.booleans(), st.sampled_from(
+    [0.0, 0.05, 0.1]), st.sampled_from([0.0, 0.0, 0.02])), max_size=40))
+def test_send_and_update_is_send_then_update(spec, seed, steps):
+    """The shortcut of a perfect link gives what the queue gives, message for message
+    (its time may also stand still, a message skip a tick, or be read before it is sent)."""
+    short, full = (NewestValue(FaultyLink("world->f1", spec, seed)) for _ in range(2))
+    t = 0.0
+    for k, (sends, step, early) in enumerate(steps):
+        t += step
+        if sends:
+            got = short.send_and_update(k, t, k, t - early)
+            dropped, delay = full.link.send(k, t, k)
+            assert got == (dropped, delay, full.update(t - early))
+        else:
+            assert short.update(t) == full.update(t)
+        assert (short.link.delivered, short.link.dropped, short.link._last_deliver_t) == \
+            (full.link.delivered, full.link.dropped, full.link._last_deliver_t)
+
+
+def test_a_perfect_link_takes_the_shortcut_and_a_faulty_one_does_not():
+    perfect = NewestValue(FaultyLink("world->f1", LinkSpec(), 0))
+    perfect.send_and_update(0, 0.0, "a", 0.0)
+    assert not perfect.link._queue and perfect.latest.payload == "a"
+    late = NewestValue(FaultyLink("world->f1", LinkSpec(latency_s=0.1), 0))
+    assert late.send_and_update(0, 0.0, "a", 0.0)[2] is None
+    assert len(late.link._queue) == 1
+
+
 def test_command_goes_stale_and_the_robot_stops():
     cfg = cfg_with({"staleness_s": 0.5, "links": {"f1->world": {"dropout": 1.0,
                                                                  "after_s": 1.0}}})
@@ -95,8 +130,9 @@ def test_command_goes_stale_and_the_robot_stops():
     applied = []
     for k in range(40):
         t = k * 0.05
-        inbox.offer(k, t, (0.3, 0.1))
-        applied.append(inbox.applied(t))
+        _dropped, _delay, taken = inbox.offer(k, t, (0.3, 0.1))
+        assert taken == inbox.applied(t)  # what offer hands back is what applies
+        applied.append(taken)
     assert applied[19].command == (0.3, 0.1) and applied[19].cmd_tick == 19
     assert applied[25].command == (0.3, 0.1) and applied[25].cmd_tick == 19  # held
     assert applied[30].stale and applied[30].command == (0.0, 0.0)  # 1.5 − 0.95 > 0.5
