@@ -5,12 +5,18 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
-from swarm.model.neighbours import GRID_FROM_ROBOTS, pairs_within
+import numpy as np
+
+from swarm.model.neighbours import GRID_FROM_ROBOTS, HYPOT_ULPS, pairs_within
 from swarm.model.obstacles import ObstacleIndex
 
 #: Cell of the contact check's neighbour grid (m): pairs closer than this are found
 #: by the grid, the rare run whose robots are all farther apart by a plain loop.
 CONTACT_CELL_M = 1.0
+#: Up to this many occupied cells, world measures every robot against every cell at
+#: once with numpy to find the few it must measure exactly (8 MB of floats at 1,000
+#: robots); on a bigger map, each robot round its own position.
+VECTOR_CELLS_MAX = 128
 
 
 def robot_contacts(poses: Mapping[str, Sequence[float]], radius: float,
@@ -58,8 +64,15 @@ def obstacle_gaps(poses: Mapping[str, Sequence[float]], obstacles: ObstacleIndex
     if not len(obstacles):
         return {}
     limit = max(below_m, 0.0) + radius
+    robots: Sequence[str] = list(poses)
+    if len(robots) > GRID_FROM_ROBOTS and len(obstacles) <= VECTOR_CELLS_MAX:
+        # numpy finds those that may be below the limit, math.hypot measures them
+        xy = np.array([(p[0], p[1]) for p in poses.values()], dtype=float)
+        close = np.flatnonzero(obstacles.distances(xy) < limit * HYPOT_ULPS)
+        robots = [robots[k] for k in close.tolist()]
     gaps: dict[str, float] = {}
-    for r, p in poses.items():
+    for r in robots:
+        p = poses[r]
         d = obstacles.distance_below(p[0], p[1], limit)
         if d < limit:
             gaps[r] = d - radius

@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
+import numpy as np
+
 from swarm.model.kinematics import Pose
 from swarm.model.posetable import PoseTable
 
@@ -135,14 +137,18 @@ def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: f
     contact: list[tuple[str, str]] = []
     best = math.inf
     hypot = math.hypot
-    for a, near in _cell_neighbours(pts, cell_m):
-        ax, ay = pts[a]
-        for b in near:
-            d = hypot(pts[b][0] - ax, pts[b][1] - ay)
-            if d < best:
-                best = d
-            if d < limit_m:
-                contact.append((ids[a], ids[b]))
+    if len(pts) > 1:
+        a_idx, b_idx, dist = _adjacent_pairs(pts, cell_m)
+        # numpy's hypot may differ from math.hypot in the last bit: numpy picks the
+        # pairs near the minimum and the limit, math.hypot gives their exact distance
+        if len(dist):
+            near_min = dist <= dist.min() * HYPOT_ULPS
+            for i, j in zip(a_idx[near_min].tolist(), b_idx[near_min].tolist(), strict=True):
+                best = min(best, hypot(pts[j][0] - pts[i][0], pts[j][1] - pts[i][1]))
+        near_limit = dist < limit_m * HYPOT_ULPS
+        for i, j in zip(a_idx[near_limit].tolist(), b_idx[near_limit].tolist(), strict=True):
+            if hypot(pts[j][0] - pts[i][0], pts[j][1] - pts[i][1]) < limit_m:
+                contact.append((ids[i], ids[j]))
     if best > cell_m and len(ids) > 1:  # the closest pair may be farther apart: look
         # (a bound of the closest pair's distance: the closest pair seen, else any)
         seen = best if best < math.inf else \
@@ -155,6 +161,49 @@ def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: f
                     bound = min(bound, hypot(pts[b][0] - ax, pts[b][1] - ay))
             best = bound
     return contact, best
+
+
+#: A relative margin wider than numpy's and math's hypot can differ by (≤ 1 ulp each).
+HYPOT_ULPS = 1.0 + 1e-12
+#: (dx, dy) of the cells after a cell: with it, each pair of adjacent cells once.
+_HALF_NEIGHBOURHOOD = ((0, 1), (1, -1), (1, 0), (1, 1))
+
+
+def _adjacent_pairs(pts: Sequence[tuple[float, float]], cell_m: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every pair (a, b), a < b, of points in the same or adjacent cells of side
+    ``cell_m`` (the pairs :func:`_cell_neighbours` gives, and so every pair closer
+    than ``cell_m``), sorted, with numpy's centre distance of each.
+
+    Vectorised over the pairs: at 1,000 robots the loop over each one's 3 × 3 cells
+    was the costliest step of world's tick.
+    """
+    xy = np.array(pts, dtype=float)
+    n = len(xy)
+    cx = np.floor(xy[:, 0] / cell_m).astype(np.int64)  # the cells math.floor gives
+    cy = np.floor(xy[:, 1] / cell_m).astype(np.int64)
+    width = int(cy.max() - cy.min()) + 3  # a column of cells, and one either side
+    key = (cx - cx.min()) * width + (cy - cy.min() + 1)
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    here = np.arange(n)
+    starts = [here + 1]  # the points after it in its own cell
+    ends = [np.searchsorted(sorted_key, sorted_key, "right")]
+    for dx, dy in _HALF_NEIGHBOURHOOD:
+        other = sorted_key + (dx * width + dy)
+        starts.append(np.searchsorted(sorted_key, other, "left"))
+        ends.append(np.searchsorted(sorted_key, other, "right"))
+    lo, hi = np.concatenate(starts), np.concatenate(ends)
+    counts = np.maximum(hi - lo, 0)
+    total = int(counts.sum())
+    first = np.repeat(np.tile(here, len(starts)), counts)
+    offset = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
+    p, q = order[first], order[np.repeat(lo, counts) + offset]
+    a, b = np.minimum(p, q), np.maximum(p, q)
+    by_pair = np.lexsort((b, a))
+    a, b = a[by_pair], b[by_pair]
+    dist = np.hypot(xy[b, 0] - xy[a, 0], xy[b, 1] - xy[a, 1])
+    return a, b, dist
 
 
 def _cell_neighbours(pts: Sequence[tuple[float, float]], cell_m: float

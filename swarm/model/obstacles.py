@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 
+import numpy as np
+
 NearPoint = tuple[float, float, float]  # (x, y) of the nearest point of a cell, distance
 #: A cell measured in a scan of every cell costs about this many look-ups of a cell
 #: round the point (timeit, 4-64 cells: ≈ 3 µs a scanned cell, ≈ 0.6 µs a look-up).
@@ -68,6 +70,18 @@ class ObstacleIndex:
             return self._scan(x, y)
         near = self.near(x, y, limit)
         return min(d for _, _, d in near) if near else math.inf
+
+    def distances(self, xy: np.ndarray) -> np.ndarray:
+        """For each point of ``xy`` (N × 2, m), the distance to the nearest cell, as
+        :meth:`_scan` measures it but with numpy's hypot (which may differ from
+        ``math.hypot`` in the last bit); N × cells floats at once, for few cells."""
+        if not self.cells:
+            return np.full(len(xy), math.inf)
+        corner = np.array(sorted(self.cells), dtype=float)  # (i, j): lower-left corners
+        x, y = xy[:, :1], xy[:, 1:2]
+        px = np.minimum(np.maximum(x, corner[:, 0]), corner[:, 0] + 1.0)
+        py = np.minimum(np.maximum(y, corner[:, 1]), corner[:, 1] + 1.0)
+        return np.hypot(x - px, y - py).min(axis=1)
 
     def _scan(self, x: float, y: float) -> float:
         """Distance to the nearest of every cell (each measured as :meth:`near` does)."""

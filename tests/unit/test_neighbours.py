@@ -46,6 +46,18 @@ def test_a_running_minimum_below_which_to_look_keeps_the_minimum_exact(points, r
     assert grid[1] == plain[1] or grid[1] >= below
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from([-2.0, -1.0, -0.5, 0.0, 0.3, 1.0, 2.5]), st.floats(
+    -3, 3)), min_size=2, max_size=40), st.sampled_from([0.5, 1.0, 1.7]))
+def test_the_vectorised_pairs_are_the_cell_loops_pairs(points, cell):
+    """Points on cell edges too: the pairs found by numpy are the loop's, each once."""
+    a, b, dist = nb._adjacent_pairs(points, cell)
+    loop = sorted((i, j) for i, near in nb._cell_neighbours(points, cell) for j in near)
+    assert list(zip(a.tolist(), b.tolist(), strict=True)) == loop
+    assert all(abs(d - math.dist(points[i], points[j])) <= 1e-12 * (1 + d)
+               for i, j, d in zip(a.tolist(), b.tolist(), dist.tolist(), strict=True))
+
+
 def test_a_sparse_large_swarm_is_not_searched_by_all_pairs():
     """1,000 robots 1.5 m apart: the second look uses the running minimum as its cell."""
     import random
@@ -56,13 +68,15 @@ def test_a_sparse_large_swarm_is_not_searched_by_all_pairs():
     want = robot_contacts_all_pairs(poses, 0.15)[1]
     calls = []
 
-    real = nb._cell_neighbours
-    nb._cell_neighbours = lambda p, c: calls.append(c) or real(p, c)
+    real, real_first = nb._cell_neighbours, nb._adjacent_pairs
+    nb._cell_neighbours = lambda p, c: calls.append(("second", c)) or real(p, c)
+    nb._adjacent_pairs = lambda p, c: calls.append(("first", c)) or real_first(p, c)
     try:
         got = pairs_within(poses, 0.3, CONTACT_CELL_M, below_m=1.6)
     finally:
-        nb._cell_neighbours = real
-    assert got[1] == want and calls[0] == CONTACT_CELL_M and CONTACT_CELL_M < calls[1] <= 1.6
+        nb._cell_neighbours, nb._adjacent_pairs = real, real_first
+    assert got[1] == want and calls[0] == ("first", CONTACT_CELL_M)
+    assert calls[1][0] == "second" and CONTACT_CELL_M < calls[1][1] <= 1.6
 
 @settings(max_examples=200, deadline=None)
 @given(swarms, st.integers(0, 79))
@@ -138,6 +152,22 @@ def test_obstacle_gaps_below_a_running_minimum_are_the_full_gaps(points, occupie
     needed = {r: g for r, g in full.items() if g < max(below, 0.0)}
     assert {r: bounded[r] for r in needed if r in bounded} == needed
     assert all(bounded[r] == full[r] for r in bounded)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(coord, coord, st.just(0.0)), min_size=41, max_size=90), cells,
+       st.floats(0.05, 1.0), st.one_of(st.floats(-1.0, 10.0), st.just(math.inf)))
+def test_a_large_swarms_obstacle_gaps_are_the_per_robot_loops(points, occupied, radius,
+                                                               below):
+    """Over 40 robots numpy picks whom to measure: the gaps are the loop's, exactly."""
+    from swarm.model.collision import obstacle_gaps
+
+    poses = as_poses(points)
+    index = ObstacleIndex([(i + 0.5, j + 0.5) for i, j in occupied])
+    limit = max(below, 0.0) + radius
+    loop = {r: d - radius for r, p in poses.items()
+            if (d := index.distance_below(p[0], p[1], limit)) < limit} if occupied else {}
+    assert obstacle_gaps(poses, index, radius, below) == loop
 
 
 edgy = st.one_of(coord, st.sampled_from([0.0, 0.8, -0.8, 0.4, 1.6, 0.1 + 0.7]))
