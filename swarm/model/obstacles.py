@@ -81,7 +81,8 @@ class ObstacleIndex:
         x, y = xy[:, :1], xy[:, 1:2]
         px = np.minimum(np.maximum(x, corner[:, 0]), corner[:, 0] + 1.0)
         py = np.minimum(np.maximum(y, corner[:, 1]), corner[:, 1] + 1.0)
-        return np.hypot(x - px, y - py).min(axis=1)
+        nearest: np.ndarray = np.hypot(x - px, y - py).min(axis=1)
+        return nearest
 
     def _scan(self, x: float, y: float) -> float:
         """Distance to the nearest of every cell (each measured as :meth:`near` does)."""
