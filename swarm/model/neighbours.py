@@ -2,9 +2,9 @@
 
 The robot–robot terms of Algorithm 1 (repulsion inside ε0) and the contact check
 (discs closer than 2r) only concern robots near each other, but a plain loop
-looks at every pair: O(N²) per tick. :class:`NeighbourGrid` buckets the robots by
-square cells of side ``cell_m`` ≥ the radius asked for, so the robots within that
-radius of a point are among the 3 × 3 cells round it.
+looks at every pair: O(N²) per tick. The robots are bucketed by square cells of
+side ≥ the radius asked for, so the robots within that radius of a point are among
+the 3 × 3 cells round it; numpy pairs them up for every robot at once.
 
 Results are returned **in the order the robots were given**, so a sum over them
 (the repulsion of eq. 20) adds the same terms in the same order as the loop over
@@ -32,43 +32,40 @@ GRID_FROM_ROBOTS = 40
 
 
 class NeighbourGrid:
-    """The robots of ``poses`` bucketed by cells of ``cell_m`` (m)."""
+    """For each robot of ``poses``, the others whose |dx| and |dy| from it are both
+    ≤ ``cell_m`` (m), in the order given: what :func:`others_near`'s scan finds for
+    it, found for every robot at once (numpy, on a grid of cells a hair wider than
+    ``cell_m``, so that rounding never puts such a pair two cells apart).
+
+    At 1,000 robots, building each robot's list from its 3 × 3 cells in Python cost
+    more than anything else a follower does in a tick.
+    """
 
     def __init__(self, poses: Mapping[str, Pose], cell_m: float) -> None:
         self.cell_m = cell_m
         self.ids = list(poses)
         self.poses = [poses[r] for r in self.ids]
-        self.cells: dict[Cell, list[int]] = {}
-        for i, p in enumerate(self.poses):
-            self.cells.setdefault(self._cell(p[0], p[1]), []).append(i)
-        self._blocks: dict[Cell, list[int]] = {}  # near()'s answer, per cell asked
-
-    def _cell(self, x: float, y: float) -> Cell:
-        return math.floor(x / self.cell_m), math.floor(y / self.cell_m)
-
-    def near(self, x: float, y: float) -> list[int]:
-        """Indices (in the order given) of every robot within ``cell_m`` of (x, y), and
-        maybe some a little farther; never one that is closer and missing.
-
-        The answer is that of the 3 × 3 cells round (x, y)'s cell, so it is built once
-        per cell and shared by every point in it (do not change the list).
-        """
-        cell = self._cell(x, y)
-        found = self._blocks.get(cell)
-        if found is None:
-            cx, cy = cell
-            found = []
-            for i in range(cx - 1, cx + 2):
-                for j in range(cy - 1, cy + 2):
-                    found += self.cells.get((i, j), ())
-            found.sort()
-            self._blocks[cell] = found
-        return found
+        self.index = {r: k for k, r in enumerate(self.ids)}
+        n = len(self.ids)
+        xy = np.array([(p[0], p[1]) for p in self.poses], dtype=float).reshape(n, 2)
+        me, other = _candidate_pairs(xy, cell_m * _CELL_MARGIN, both_ways=True)
+        gap = xy[other] - xy[me]  # the scan's p - (x, y), the same IEEE subtractions
+        keep = (me != other) & (np.abs(gap) <= cell_m).all(axis=1)
+        me, other = me[keep], other[keep]
+        by_pair = np.lexsort((other, me))
+        self._partners: list[int] = other[by_pair].tolist()
+        self._bounds: list[int] = np.searchsorted(me[by_pair], np.arange(n + 1)).tolist()
 
     def others_near(self, robot: str, x: float, y: float) -> list[Pose]:
-        """The poses of the robots but ``robot`` that :meth:`near` finds, in order."""
-        ids, poses = self.ids, self.poses
-        return [poses[i] for i in self.near(x, y) if ids[i] != robot]
+        """The poses but ``robot``'s whose |dx| and |dy| from (x, y) are ≤ ``cell_m``,
+        in order (looked up if (x, y) is ``robot``'s position, else scanned)."""
+        k = self.index.get(robot)
+        poses = self.poses
+        if k is not None and poses[k][0] == x and poses[k][1] == y:
+            return [poses[m] for m in self._partners[self._bounds[k]:self._bounds[k + 1]]]
+        r = self.cell_m
+        return [p for q, p in zip(self.ids, poses, strict=True)
+                if -r <= p[0] - x <= r and -r <= p[1] - y <= r and q != robot]
 
 
 #: The grid last built, and the poses it was built from: every controller that is
@@ -90,18 +87,18 @@ def grid_of(poses: Mapping[str, Pose], cell_m: float) -> NeighbourGrid:
 
 def others_near(poses: Mapping[str, Pose], robot: str, x: float, y: float,
                 radius_m: float) -> list[Pose]:
-    """The poses but ``robot``'s whose |dx| and |dy| from (x, y) are ≤ ``radius_m``, or
-    those :meth:`NeighbourGrid.others_near` finds: both hold every robot within
-    ``radius_m`` (hypot(dx, dy) ≥ |dx|), **in the order given**, so a sum over them
-    (eq. 20) is the same bit for bit.
+    """The poses but ``robot``'s whose |dx| and |dy| from (x, y) are ≤ ``radius_m``:
+    every robot within ``radius_m`` (hypot(dx, dy) ≥ |dx|), **in the order given**, so
+    a sum over them (eq. 20) is the same bit for bit as over all robots.
 
     A grid pays only when it is asked many times: the first query on a poses
     object scans them (a process that runs one controller asks once a tick:
     building a grid of 128 robots for one query cost 4× the scan), a second
     query on the same object builds the grid, and every later one shares it
-    (the in-process run hands one poses object to every controller of the tick).
-    A :class:`~swarm.model.posetable.PoseTable` (a decoded clock) answers with the
-    same box test over its flat floats: the same robots in the same order.
+    (the in-process run hands one poses object to every controller of the tick);
+    the grid finds what the scan does. A :class:`~swarm.model.posetable.PoseTable`
+    (a decoded clock) answers with the same box test over its flat floats: the same
+    robots in the same order.
     """
     global _scanned
     if type(poses) is PoseTable:
@@ -163,6 +160,8 @@ def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: f
     return contact, best
 
 
+#: The neighbour grid's cells are this much wider than the box asked for.
+_CELL_MARGIN = 1.0 + 1e-9
 #: A relative margin wider than numpy's and math's hypot can differ by (≤ 1 ulp each).
 HYPOT_ULPS = 1.0 + 1e-12
 #: (dx, dy) of the cells after a cell: with it, each pair of adjacent cells once.
@@ -179,17 +178,37 @@ def _adjacent_pairs(pts: Sequence[tuple[float, float]], cell_m: float
     was the costliest step of world's tick.
     """
     xy = np.array(pts, dtype=float)
+    p, q = _candidate_pairs(xy, cell_m, both_ways=False)
+    a, b = np.minimum(p, q), np.maximum(p, q)
+    by_pair = np.lexsort((b, a))
+    a, b = a[by_pair], b[by_pair]
+    dist = np.hypot(xy[b, 0] - xy[a, 0], xy[b, 1] - xy[a, 1])
+    return a, b, dist
+
+
+def _candidate_pairs(xy: np.ndarray, cell_m: float, both_ways: bool
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (p, q) of the points ``xy`` (N × 2) in the same or adjacent cells of
+    side ``cell_m`` (cell ``floor(x / cell_m)``, as :func:`_cell_neighbours` puts
+    them): each unordered pair of distinct points once, or with ``both_ways`` each
+    ordered pair and every (p, p). In no particular order."""
     n = len(xy)
-    cx = np.floor(xy[:, 0] / cell_m).astype(np.int64)  # the cells math.floor gives
+    if n == 0:
+        return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
+    cx = np.floor(xy[:, 0] / cell_m).astype(np.int64)
     cy = np.floor(xy[:, 1] / cell_m).astype(np.int64)
     width = int(cy.max() - cy.min()) + 3  # a column of cells, and one either side
     key = (cx - cx.min()) * width + (cy - cy.min() + 1)
     order = np.argsort(key, kind="stable")
     sorted_key = key[order]
     here = np.arange(n)
-    starts = [here + 1]  # the points after it in its own cell
-    ends = [np.searchsorted(sorted_key, sorted_key, "right")]
-    for dx, dy in _HALF_NEIGHBOURHOOD:
+    if both_ways:
+        offsets = [(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)]
+        starts, ends = [], []
+    else:  # its own cell after it, then the cells after its cell
+        offsets = list(_HALF_NEIGHBOURHOOD)
+        starts, ends = [here + 1], [np.searchsorted(sorted_key, sorted_key, "right")]
+    for dx, dy in offsets:
         other = sorted_key + (dx * width + dy)
         starts.append(np.searchsorted(sorted_key, other, "left"))
         ends.append(np.searchsorted(sorted_key, other, "right"))
@@ -198,12 +217,7 @@ def _adjacent_pairs(pts: Sequence[tuple[float, float]], cell_m: float
     total = int(counts.sum())
     first = np.repeat(np.tile(here, len(starts)), counts)
     offset = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
-    p, q = order[first], order[np.repeat(lo, counts) + offset]
-    a, b = np.minimum(p, q), np.maximum(p, q)
-    by_pair = np.lexsort((b, a))
-    a, b = a[by_pair], b[by_pair]
-    dist = np.hypot(xy[b, 0] - xy[a, 0], xy[b, 1] - xy[a, 1])
-    return a, b, dist
+    return order[first], order[np.repeat(lo, counts) + offset]
 
 
 def _cell_neighbours(pts: Sequence[tuple[float, float]], cell_m: float

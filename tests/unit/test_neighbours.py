@@ -116,6 +116,26 @@ def test_the_first_query_scans_a_later_one_shares_the_grid_and_both_repel_alike(
     assert all(p in scanned for p in within)
 
 
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from([-1.6, -0.8, 0.0, 0.8, 0.8 + 1e-16, 1.6, 2.4]) |
+                          coord, st.sampled_from([0.0, 0.8, -0.8, 1.6]) | coord,
+                          st.just(0.0)), min_size=1, max_size=60),
+       st.sampled_from([0.8, 0.5, 1.0]))
+def test_the_grid_finds_for_each_robot_what_the_scan_does(points, radius):
+    """Every robot's list, in order, with robots on cell edges and exactly ``radius``
+    apart; a point that is no robot's position is scanned."""
+    poses = as_poses(points)
+    grid = NeighbourGrid(poses, radius)
+
+    def scan(robot, x, y):
+        return [p for r, p in poses.items()
+                if -radius <= p[0] - x <= radius and -radius <= p[1] - y <= radius
+                and r != robot]
+    for robot, p in poses.items():
+        assert grid.others_near(robot, p[0], p[1]) == scan(robot, p[0], p[1])
+    assert grid.others_near("r0", 0.3, -0.2) == scan("r0", 0.3, -0.2)
+
+
 def test_the_grid_is_shared_by_everyone_handed_the_same_poses():
     poses = as_poses([(0.0, 0.0, 0.0), (0.5, 0.0, 0.0)])
     assert grid_of(poses, 0.8) is grid_of(poses, 0.8)
