@@ -141,7 +141,7 @@ def uniforms(seed: int, link: str, seq: int) -> tuple[float, float, float, float
     return a * _SCALE, b * _SCALE, c * _SCALE, d * _SCALE
 
 
-@dataclass
+@dataclass(slots=True)
 class Delivery:
     """A message on its way: ``seq`` on its link, ``sent_t`` and ``deliver_t``
     (simulated s), and the ``payload`` as sent."""

@@ -54,7 +54,7 @@ class NeighbourGrid:
         me, other = me[keep], other[keep]
         by_pair = np.lexsort((other, me))
         self._partners: list[int] = other[by_pair].tolist()
-        self._bounds: list[int] = np.searchsorted(me[by_pair], np.arange(n + 1)).tolist()
+        self._bounds: list[int] = me[by_pair].searchsorted(np.arange(n + 1)).tolist()
 
     def others_near(self, robot: str, x: float, y: float) -> list[Pose]:
         """The poses but ``robot``'s whose |dx| and |dy| from (x, y) are ≤ ``cell_m``,
@@ -199,7 +199,7 @@ def _candidate_pairs(xy: np.ndarray, cell_m: float, both_ways: bool
     cy = np.floor(xy[:, 1] / cell_m).astype(np.int64)
     width = int(cy.max() - cy.min()) + 3  # a column of cells, and one either side
     key = (cx - cx.min()) * width + (cy - cy.min() + 1)
-    order = np.argsort(key, kind="stable")
+    order = key.argsort(kind="stable")  # (methods: numpy's functions wrap them)
     sorted_key = key[order]
     here = np.arange(n)
     if both_ways:
@@ -207,17 +207,17 @@ def _candidate_pairs(xy: np.ndarray, cell_m: float, both_ways: bool
         starts, ends = [], []
     else:  # its own cell after it, then the cells after its cell
         offsets = list(_HALF_NEIGHBOURHOOD)
-        starts, ends = [here + 1], [np.searchsorted(sorted_key, sorted_key, "right")]
+        starts, ends = [here + 1], [sorted_key.searchsorted(sorted_key, "right")]
     for dx, dy in offsets:
         other = sorted_key + (dx * width + dy)
-        starts.append(np.searchsorted(sorted_key, other, "left"))
-        ends.append(np.searchsorted(sorted_key, other, "right"))
+        starts.append(sorted_key.searchsorted(other, "left"))
+        ends.append(sorted_key.searchsorted(other, "right"))
     lo, hi = np.concatenate(starts), np.concatenate(ends)
     counts = np.maximum(hi - lo, 0)
     total = int(counts.sum())
-    first = np.repeat(np.tile(here, len(starts)), counts)
-    offset = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
-    return order[first], order[np.repeat(lo, counts) + offset]
+    first = np.tile(here, len(starts)).repeat(counts)
+    offset = np.arange(total) - (counts.cumsum() - counts).repeat(counts)
+    return order[first], order[lo.repeat(counts) + offset]
 
 
 def _cell_neighbours(pts: Sequence[tuple[float, float]], cell_m: float

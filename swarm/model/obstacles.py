@@ -106,10 +106,12 @@ class ObstacleIndex:
         m = clearance
         # the cells [i0, i1) × [j0, j1) round the segment, cut to the occupied ones' box
         bi0, bi1, bj0, bj1 = self._box
-        i0 = max(math.floor(min(ax, bx) - m) - 1, bi0)
-        i1 = min(math.floor(max(ax, bx) + m) + 1, bi1 + 1)
-        j0 = max(math.floor(min(ay, by) - m) - 1, bj0)
-        j1 = min(math.floor(max(ay, by) + m) + 1, bj1 + 1)
+        lo_x, hi_x = (ax - m, bx + m) if ax <= bx else (bx - m, ax + m)
+        lo_y, hi_y = (ay - m, by + m) if ay <= by else (by - m, ay + m)
+        if hi_x < bi0 or lo_x >= bi1 + 2 or hi_y < bj0 or lo_y >= bj1 + 2:
+            return True  # the box is empty: i1 <= bi0 or i0 > bi1 (or j likewise)
+        i0, i1 = max(math.floor(lo_x) - 1, bi0), min(math.floor(hi_x) + 1, bi1 + 1)
+        j0, j1 = max(math.floor(lo_y) - 1, bj0), min(math.floor(hi_y) + 1, bj1 + 1)
         if i0 >= i1 or j0 >= j1:
             return True  # no occupied cell round it
         if (i1 - i0) * (j1 - j0) > len(self.cells):  # fewer cells than the box holds
