@@ -51,10 +51,9 @@ class NeighbourGrid:
         me, other = _candidate_pairs(xy, cell_m * _CELL_MARGIN, both_ways=True)
         gap = xy[other] - xy[me]  # the scan's p - (x, y), the same IEEE subtractions
         keep = (me != other) & (np.abs(gap) <= cell_m).all(axis=1)
-        me, other = me[keep], other[keep]
-        by_pair = np.lexsort((other, me))
-        self._partners: list[int] = other[by_pair].tolist()
-        self._bounds: list[int] = me[by_pair].searchsorted(np.arange(n + 1)).tolist()
+        me, other = _sorted_pairs(me[keep], other[keep], n)
+        self._partners: list[int] = other.tolist()
+        self._bounds: list[int] = me.searchsorted(np.arange(n + 1)).tolist()
 
     def others_near(self, robot: str, x: float, y: float) -> list[Pose]:
         """The poses but ``robot``'s whose |dx| and |dy| from (x, y) are ≤ ``cell_m``,
@@ -164,8 +163,6 @@ def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: f
 _CELL_MARGIN = 1.0 + 1e-9
 #: A relative margin wider than numpy's and math's hypot can differ by (≤ 1 ulp each).
 HYPOT_ULPS = 1.0 + 1e-12
-#: (dx, dy) of the cells after a cell: with it, each pair of adjacent cells once.
-_HALF_NEIGHBOURHOOD = ((0, 1), (1, -1), (1, 0), (1, 1))
 
 
 def _adjacent_pairs(pts: Sequence[tuple[float, float]], cell_m: float
@@ -179,9 +176,7 @@ def _adjacent_pairs(pts: Sequence[tuple[float, float]], cell_m: float
     """
     xy = np.array(pts, dtype=float)
     p, q = _candidate_pairs(xy, cell_m, both_ways=False)
-    a, b = np.minimum(p, q), np.maximum(p, q)
-    by_pair = np.lexsort((b, a))
-    a, b = a[by_pair], b[by_pair]
+    a, b = _sorted_pairs(np.minimum(p, q), np.maximum(p, q), len(xy))
     dist = np.hypot(xy[b, 0] - xy[a, 0], xy[b, 1] - xy[a, 1])
     return a, b, dist
 
@@ -202,22 +197,30 @@ def _candidate_pairs(xy: np.ndarray, cell_m: float, both_ways: bool
     order = key.argsort(kind="stable")  # (methods: numpy's functions wrap them)
     sorted_key = key[order]
     here = np.arange(n)
+    # the cells (cx + dx, cy - 1 … cy + 1) are one run of keys: a range per column
     if both_ways:
-        offsets = [(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)]
+        columns = [(dx, -1, 1) for dx in (-1, 0, 1)]
         starts, ends = [], []
-    else:  # its own cell after it, then the cells after its cell
-        offsets = list(_HALF_NEIGHBOURHOOD)
+    else:  # its own cell after it, the cell above, then the column after
+        columns = [(0, 1, 1), (1, -1, 1)]
         starts, ends = [here + 1], [sorted_key.searchsorted(sorted_key, "right")]
-    for dx, dy in offsets:
-        other = sorted_key + (dx * width + dy)
-        starts.append(sorted_key.searchsorted(other, "left"))
-        ends.append(sorted_key.searchsorted(other, "right"))
+    for dx, dy_lo, dy_hi in columns:
+        base = sorted_key + dx * width
+        starts.append(sorted_key.searchsorted(base + dy_lo, "left"))
+        ends.append(sorted_key.searchsorted(base + dy_hi, "right"))
     lo, hi = np.concatenate(starts), np.concatenate(ends)
     counts = np.maximum(hi - lo, 0)
     total = int(counts.sum())
     first = np.tile(here, len(starts)).repeat(counts)
     offset = np.arange(total) - (counts.cumsum() - counts).repeat(counts)
     return order[first], order[lo.repeat(counts) + offset]
+
+
+def _sorted_pairs(a: np.ndarray, b: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs (a, b) of indices below ``n``, sorted by a, then b (one int sort)."""
+    code = a * n + b
+    code.sort()
+    return code // n, code % n
 
 
 def _cell_neighbours(pts: Sequence[tuple[float, float]], cell_m: float
