@@ -209,6 +209,19 @@ class MetricsSection(_Section):
     band_rad: Pos = 0.05
 
 
+class LogSection(_Section):
+    """How the run log is laid out (swarm/logs/writer.py, docs/protocol.md).
+
+    A run of at most ``per_robot_max`` robots (the leader, the followers and the
+    scheduled joins) is logged per robot: ``pose/<robot>`` and ``cmd/<robot>``
+    channels, and Foxglove channels per robot. A larger one is logged per tick:
+    world's ``poses`` message as it crossed the bus, and one ``cmds`` message of
+    the tick's commands, two records a tick instead of two per robot.
+    """
+
+    per_robot_max: Annotated[int, Field(strict=True, ge=0)] = 64
+
+
 class PaperSection(_Section):
     final_leader: Pose | None = None
     final_followers: list[Pose] = []
@@ -247,6 +260,7 @@ class Config(_Section):
     faults: FaultsSection = FaultsSection()
     events: list[EventSection] = []
     metrics: MetricsSection = MetricsSection()
+    log: LogSection = LogSection()
     noise: NoiseSection = NoiseSection()
     robot: RobotSection = RobotSection()
     paper: PaperSection | None = None

@@ -13,6 +13,7 @@ import csv
 import io
 from pathlib import Path
 
+from swarm.bus.codec import decode
 from swarm.files import write_text_atomic
 from swarm.logs.reader import RunLog, leader_goal
 from swarm.model.formation import robot_errors
@@ -35,6 +36,11 @@ def export_csv(path: Path, out: Path | None = None) -> tuple[Path, int]:
                 robot = c.topic.rsplit("/", 1)[1]
                 for m in log.messages([c.topic]):
                     commands[(robot, int(m.msg["tick"]))] = (m.msg["v_lin"], m.msg["omega"])
+        batched = log.topic("cmds")  # a run logged per tick: a tick's commands at once
+        for m in log.messages([batched] if batched else []):
+            for robot, data in m.msg["cmds"]:
+                cmd = decode(data)
+                commands[(robot, int(cmd["tick"]))] = (cmd["v_lin"], cmd["omega"])
         text, rows = io.StringIO(), 0
         writer = csv.writer(text, lineterminator="\n")
         writer.writerow(COLUMNS)

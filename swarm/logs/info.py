@@ -37,15 +37,17 @@ def log_info(path: str | Path) -> LogInfo:
         for c in sorted(log.channels(), key=lambda c: c.topic):
             rate = c.count / duration if duration > 0 else 0.0
             rows.append((c.topic, c.encoding, c.schema, c.count, rate))
-        robots = sorted({c.topic.rsplit("/", 1)[1] for c in log.channels()
-                         if c.topic.startswith("swarm/") and "/pose/" in c.topic},
-                        key=lambda r: (r != "leader", r))
+        robots = {c.topic.rsplit("/", 1)[1] for c in log.channels()
+                  if c.topic.startswith("swarm/") and "/pose/" in c.topic}
+        if not robots and (last_clock := log.last("clock")) is not None:
+            robots = set(last_clock.msg.get("poses", {}))  # a run logged per tick
+        ordered = sorted(robots, key=lambda r: (r != "leader", r))
         done = log.last("event/done")
         outcome = None if done is None else {k: v for k, v in done.msg.items()
                                              if k in ("completed", "reason", "ticks",
                                                       "sim_time_s", "parked", "collisions")}
         return LogInfo(path, log.indexed, path.stat().st_size, duration, start / 1e9,
-                       end / 1e9, log.message_count(), rows, log.metadata(), robots, outcome)
+                       end / 1e9, log.message_count(), rows, log.metadata(), ordered, outcome)
 
 
 def render_info(info: LogInfo) -> Group:

@@ -34,11 +34,18 @@ Fox = tuple[str, str, bytes]
 #: Events shown as warnings in Foxglove's Log panel (the others as info).
 WARNING_EVENTS = ("collision", "leave", "leader_lost", "stale", "stalled", "refused")
 ERRORS_TOPIC = "/swarm/errors/"
-#: Up to how many robots a run gets a channel per robot (``/foxglove/pose/<robot>``,
-#: ``/swarm/errors/<robot>``); a larger swarm is seen in the scene, which carries
-#: every robot. At 1,000 robots the per-robot channels were about 40 % of the log's
-#: bytes (docs/benchmarks.md) and no one plots a thousand curves.
+#: The default of ``[log] per_robot_max``: up to how many robots a run gets a
+#: channel per robot (``/foxglove/pose/<robot>``, ``/swarm/errors/<robot>``, and
+#: the log's ``pose/<robot>``, ``cmd/<robot>``); a larger swarm is seen in the
+#: scene, which carries every robot. At 1,000 robots the per-robot Foxglove
+#: channels were about 40 % of the log's bytes (docs/benchmarks.md) and no one
+#: plots a thousand curves.
 PER_ROBOT_CHANNELS_MAX = 64
+
+
+def logged_per_robot(cfg: Config) -> bool:
+    """Whether a run of ``cfg`` is logged per robot (else per tick: ``[log]``)."""
+    return 1 + len(cfg.followers) + len(cfg.events) <= cfg.log.per_robot_max
 
 
 class FoxgloveMirror:
@@ -52,7 +59,7 @@ class FoxgloveMirror:
         self.goal = sc.leader_goal
         self.slots: dict[str, tuple[float, float]] = sc.slot_map(joins=False)
         self.scene_every = scene_every
-        self.per_robot = 1 + len(sc.followers) + len(sc.joins) <= PER_ROBOT_CHANNELS_MAX
+        self.per_robot = logged_per_robot(cfg)
 
     @classmethod
     def from_text(cls, config_text: str, scene_every: int = 10) -> FoxgloveMirror:

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:  # numpy is imported where it is used: the CLI imports this module
+    import numpy as np  # before a node blocks its signals (numpy starts a thread)
 
 NearPoint = tuple[float, float, float]  # (x, y) of the nearest point of a cell, distance
 #: A cell measured in a scan of every cell costs about this many look-ups of a cell
@@ -75,6 +77,8 @@ class ObstacleIndex:
         """For each point of ``xy`` (N × 2, m), the distance to the nearest cell, as
         :meth:`_scan` measures it but with numpy's hypot (which may differ from
         ``math.hypot`` in the last bit); N × cells floats at once, for few cells."""
+        import numpy as np
+
         if not self.cells:
             return np.full(len(xy), math.inf)
         corner = np.array(sorted(self.cells), dtype=float)  # (i, j): lower-left corners

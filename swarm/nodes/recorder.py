@@ -41,6 +41,7 @@ from swarm.bus.messages import (
     decode_cmd,
     decode_for_key,
 )
+from swarm.logs.batches import Batch, CommandBatches
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.nodes.base import Node, NodeStopped
 
@@ -62,9 +63,12 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
     with contextlib.suppress(OSError):
         os.nice(NICE)
     writer = RunLogWriter(out)
+    batches: CommandBatches | None = None
     try:
         write_run_metadata(writer, node.keys.run, config_path, seed, config_text)
         recording = Recording(writer, config_text)
+        # a run of more than [log] per_robot_max robots: poses and cmds per tick
+        batches = None if recording.mirror.per_robot else CommandBatches()
         streams = Streams(node)
         world = world_gone(node)
         node.announce()
@@ -82,6 +86,9 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
             quiet_since = time.monotonic()
             key, data, decoded = item
             if isinstance(decoded, PosesMsg):  # checked: the mirror reads x, y, theta
+                if batches is not None:  # logged per tick: as it crossed the bus
+                    recording.record(key, data, decoded.t)
+                    continue
                 for robot, body in decoded.bodies.items():
                     recording.record(node.keys.pose(robot),
                                      pose_msg_of_body(decoded.tick, decoded.t, body),
@@ -93,18 +100,32 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
                     except Rejected as exc:  # world's relay of a payload it took in
                         node.reject(exc)
                         continue
-                    recording.record(node.keys.cmd(robot), cmd_data, cmd.t)
+                    if batches is not None:
+                        batches.add(robot, cmd.tick, cmd.t, cmd_data)
+                    else:
+                        recording.record(node.keys.cmd(robot), cmd_data, cmd.t)
                 if decoded.last and end is not None:
                     return  # world's last: the log is whole
             elif isinstance(decoded, ClockMsg):
                 recording.record(key, data, decoded.t,
                                  {"tick": decoded.tick, "poses": decoded.poses})
+                if batches is not None:
+                    write_batches(recording, node, batches.clock(decoded.tick,
+                                                                 list(decoded.poses)))
             else:
                 recording.record(key, data, getattr(decoded, "t", None))
                 if end is None and isinstance(decoded, Event) and decoded.kind == "done":
                     end = RunEnd(time.monotonic())
     finally:
+        if batches is not None:
+            write_batches(recording, node, batches.rest())
         writer.finish()
+
+
+def write_batches(recording: Recording, node: Node, due: list[Batch]) -> None:
+    """Log the per-tick ``cmds`` messages that are due (:mod:`swarm.logs.batches`)."""
+    for _tick, t, payload in due:
+        recording.record(node.keys.cmds, payload, t)
 
 
 #: A checked message: its key, its payload and what it decoded to.

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm.bus.codec import clock_msg, cmd_msg, event_msg, path_msg, pose_msg
+from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, event_msg, path_msg, pose_msg, poses_msg
 from swarm.model.controllers import Command, plan_for
 from swarm.model.lockstep import Lockstep, run_lockstep
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
@@ -66,7 +66,8 @@ class DirectIO:
 
     def __init__(self, lockstep: Lockstep, controllers: list[ObservingController],
                  path: list[tuple[float, float]], sink: Sink | None,
-                 progress: Callable[[World], None] | None, keep_trajectory: bool) -> None:
+                 progress: Callable[[World], None] | None, keep_trajectory: bool,
+                 per_tick: bool = False) -> None:
         self.world = lockstep.world
         self.controllers = controllers
         self.path = path
@@ -74,6 +75,7 @@ class DirectIO:
         self.progress = progress
         self.trajectory = Trajectory(list(self.world.poses), lockstep.scenario.dt_s)
         self.keep_trajectory = keep_trajectory
+        self.per_tick = per_tick
         self.events: list[dict[str, Any]] = []
         self.done: dict[str, Any] = {}
         self.received: dict[str, Command] = {}
@@ -91,25 +93,37 @@ class DirectIO:
 
     def publish(self, lockstep: Lockstep) -> None:
         """Poses and clock out, then every controller answers the clock (the last one
-        too, as on the bus)."""
-        w, sink = self.world, self.sink
+        too, as on the bus). ``per_tick``: the sink gets the log of a run logged per
+        tick (``[log]``): world's ``poses`` message, and one ``cmds`` message of the
+        tick's commands in the clock's order, instead of a message per robot."""
+        w, sink, per_tick = self.world, self.sink, self.per_tick
         t = w.time
         if sink is not None:
-            for r, pose in w.poses.items():
-                sink(f"pose/{r}", t, pose_msg(w.tick, t, pose, lockstep.notes.get(r)))
+            if per_tick:
+                sink("poses", t, poses_msg(w.tick, t, w.poses, lockstep.notes))
+            else:
+                for r, pose in w.poses.items():
+                    sink(f"pose/{r}", t, pose_msg(w.tick, t, pose, lockstep.notes.get(r)))
             sink("clock", t, clock_msg(w.tick, t, w.poses))
         traj = self.trajectory
         if self.keep_trajectory and len(w.poses) == len(traj.robot_ids):
             traj.poses.append(np.array([w.poses[r] for r in traj.robot_ids]))
         self.received = {}
         seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
+        sent: dict[str, bytes] = {}
         for c in self.controllers:
             if c.robot not in w.poses:
                 continue
             (v, omega), info = c.step(w.tick, t, seen)
             self.received[c.robot] = (v, omega)
             if sink is not None:
-                sink(f"cmd/{c.robot}", t, cmd_msg(w.tick, t, v, omega, info))
+                data = cmd_msg(w.tick, t, v, omega, info)
+                if per_tick:
+                    sent[c.robot] = data
+                else:
+                    sink(f"cmd/{c.robot}", t, data)
+        if sink is not None and per_tick:
+            sink("cmds", t, cmds_msg(w.tick, t, [(r, sent[r]) for r in w.poses if r in sent]))
 
     def collect(self, tick: int) -> Mapping[str, Command]:
         return self.received
@@ -120,14 +134,16 @@ class DirectIO:
 
 
 def run_in_process(sc: Scenario, seed: int, progress: Callable[[World], None] | None = None,
-                   keep_trajectory: bool = True, sink: Sink | None = None) -> RunOutcome:
+                   keep_trajectory: bool = True, sink: Sink | None = None,
+                   per_tick: bool = False) -> RunOutcome:
     """Run the whole scenario in this process and return its outcome (with every
-    tick's poses in ``trajectory`` if ``keep_trajectory``)."""
+    tick's poses in ``trajectory`` if ``keep_trajectory``; ``per_tick``: see
+    :meth:`DirectIO.publish`)."""
     wall0 = time.perf_counter()
     path = plan_for(sc)
     lockstep = Lockstep(sc, seed)
     io = DirectIO(lockstep, make_controllers(sc, path, seed), path, sink, progress,
-                  keep_trajectory)
+                  keep_trajectory, per_tick)
     ending = run_lockstep(lockstep, io)
     w = lockstep.world
     return RunOutcome(ending.completed, w.tick, w.time, time.perf_counter() - wall0, w, path,

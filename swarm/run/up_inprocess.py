@@ -87,6 +87,7 @@ def _run_recorded(ctx: RunContext, config_text: str, show: Callable[[World], Non
         prefix = f"swarm/{ctx.run_id}/"
         return run_in_process(
             ctx.scenario, ctx.seed, progress=show, keep_trajectory=False,
-            sink=lambda leaf, t, data: recording.record(prefix + leaf, data, t))
+            sink=lambda leaf, t, data: recording.record(prefix + leaf, data, t),
+            per_tick=not recording.mirror.per_robot)
     finally:
         log.finish()

@@ -110,3 +110,32 @@ def test_a_dead_command_link_stops_that_robot_the_others_complete(tmp_path):
     before = {(p["x"], p["y"]) for p in f2 if 10.0 <= p["t"] <= 10.5}
     assert len(before) > 1  # zero-order hold: it kept driving on its last command
     json.dumps(result)
+
+
+def test_a_run_logged_per_tick_is_the_in_process_log_byte_for_byte(tmp_path):
+    """[log] per_robot_max below the swarm's size: poses and cmds a tick, the recorder
+    regrouping world's relay by tick (faults and a scheduled join included)."""
+    import tomllib
+
+    import tomli_w
+
+    from swarm.logs.export import export_csv
+
+    doc = tomllib.loads((CONFIGS / "exp7.toml").read_text())
+    doc.setdefault("sim", {})["max_time_s"] = 20.0
+    doc["events"] = [{"at": 6.0, "join": {"id": "late", "start": [-2.5, 3.5, 0.0],
+                                          "d": 2.5, "phi": -0.5236}}]
+    doc["log"] = {"per_robot_max": 2}
+    cfg = tmp_path / "per_tick.toml"
+    cfg.write_text(tomli_w.dumps(doc))
+    for name, extra in (("a", ()), ("inproc", ("--in-process",))):
+        run_swarm("up", str(cfg), *FAULTS, *extra, "--out", str(tmp_path / name))
+        assert (tmp_path / name / "result.json").exists()
+    a, inproc = tmp_path / "a" / "run.mcap", tmp_path / "inproc" / "run.mcap"
+    streams = lockstep_streams(a)
+    assert sorted(streams) == ["clock", "cmds", "poses"]
+    assert len(streams["cmds"]) == len(streams["clock"]) == 401
+    assert first_difference(a, inproc) is None
+    _, rows = export_csv(a, tmp_path / "a.csv")  # the commands are read from the batches
+    lines = (tmp_path / "a.csv").read_text().splitlines()[1:]
+    assert rows == len(lines) and all(line.split(",")[6] for line in lines)
