@@ -153,6 +153,65 @@ def scene_update(t: float, obstacles: list[list[float]], robots: dict[str, list[
                                           _entity(t, "slots", spheres=spheres)]}
 
 
+def _pose_json(x: float, y: float, theta: float, z: float) -> str | None:
+    """``pose(x, y, theta, z)`` as :func:`dumps` writes it, or None if a value is not a
+    finite float (then :func:`dumps` it)."""
+    qz, qw = math.sin(theta / 2), math.cos(theta / 2)
+    if type(x) is float and type(y) is float and math.isfinite(x + y + qz + qw):
+        return _POSE_JSON % (x, y, z, qz, qw)
+    return None
+
+
+_POSE_JSON = ('{"position":{"x":%r,"y":%r,"z":%r},'
+              '"orientation":{"x":0.0,"y":0.0,"z":%r,"w":%r}}')
+
+
+def _shapes_json(shapes: list[tuple[tuple[float, float, float, float], str]]) -> str:
+    """A list of shapes, each ``(x, y, theta, z)`` and the JSON of the rest of it (after
+    its pose), as :func:`dumps` writes ``[{"pose": pose(...), ...}, ...]``."""
+    out = []
+    for (x, y, theta, z), rest in shapes:
+        body = _pose_json(x, y, theta, z)
+        if body is None:
+            body = json.dumps(pose(x, y, theta, z), separators=(",", ":"))
+        out.append('{"pose":' + body + rest)
+    return "[" + ",".join(out) + "]"
+
+
+def _rest_json(shape: dict[str, Any]) -> str:
+    """The JSON of a shape without its (leading) pose: ``,"size":…}``."""
+    return "," + dumps(shape).decode()[1:]
+
+
+def scene_update_json(t: float, obstacles: list[list[float]], robots: dict[str, list[float]],
+                      slots: dict[str, tuple[float, float]], radius: float) -> bytes:
+    """``dumps(scene_update(...))``, byte for byte, without building a dict per shape:
+    at 1,000 robots the scene was an eighth of a logged tick. Each shape's JSON is
+    its pose's (a float's ``repr`` is what :mod:`json` writes; anything else goes
+    through :func:`dumps`) and the same constant rest."""
+    cube = _rest_json({"size": {"x": 1.0, "y": 1.0, "z": 0.5},
+                       "color": _color(0.45, 0.45, 0.45)})
+    size = {"x": 2 * radius, "y": 2 * radius, "z": 0.2}
+    leader, follower = (_rest_json({"size": size, "bottom_scale": 1.0, "top_scale": 1.0,
+                                    "color": _color(*rgb)})
+                        for rgb in ((0.85, 0.1, 0.1), (0.95, 0.8, 0.1)))
+    sphere = _rest_json({"size": {"x": 0.15, "y": 0.15, "z": 0.15},
+                         "color": _color(0.2, 0.6, 1.0, 0.6)})
+    lists = {
+        "cubes": _shapes_json([((o[0], o[1], 0.0, 0.25), cube) for o in obstacles]),
+        "cylinders": _shapes_json([((p[0], p[1], p[2], 0.1), leader if r == "leader"
+                                    else follower) for r, p in robots.items()]),
+        "spheres": _shapes_json([((x, y, 0.0, 0.05), sphere) for x, y in slots.values()]),
+    }
+    skeleton = {"deletions": [], "entities": [
+        _entity(t, "obstacles", cubes=["cubes"]), _entity(t, "robots", cylinders=["cylinders"]),
+        _entity(t, "slots", spheres=["spheres"])]}
+    text = dumps(skeleton).decode()
+    for name, body in lists.items():  # each placeholder is there once, as ["name"]
+        text = text.replace(f'"{name}":["{name}"]', f'"{name}":{body}', 1)
+    return text.encode()
+
+
 def log(t: float, level: int, message: str, name: str = "world") -> dict[str, Any]:
     return {"timestamp": stamp(t), "level": level, "message": message, "name": name,
             "file": "", "line": 0}

@@ -96,7 +96,7 @@ class FoxgloveMirror:
             slots = {r: formation_slot(tuple(leader), d, phi)
                      for r, (d, phi) in self.slots.items() if leader is not None}
             return [("/foxglove/scene", "foxglove.SceneUpdate",
-                     fg.dumps(fg.scene_update(t, self.obstacles, poses, slots, self.radius)))]
+                     fg.scene_update_json(t, self.obstacles, poses, slots, self.radius))]
         if kind == "event":
             if leaf[1] == "join":
                 self.slots[msg["robot"]] = (float(msg["d"]), float(msg["phi"]))

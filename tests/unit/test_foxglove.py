@@ -87,3 +87,19 @@ def test_no_rotation_is_w_one_and_timestamps_split():
 def test_the_fast_pose_json_is_dumps_byte_for_byte(t, x, y, theta):
     # the recorder's one-a-robot-a-tick message: any value, finite or not, int or float
     assert fg.pose_in_frame_json(t, x, y, theta) == fg.dumps(fg.pose_in_frame(t, x, y, theta))
+
+
+value = st.one_of(st.floats(), st.integers(-10**6, 10**6))
+point = st.tuples(value, value)
+
+
+@settings(max_examples=300, deadline=None)
+@given(t=st.floats(-1.0, 1e6), obstacles=st.lists(point.map(list), max_size=4),
+       robots=st.dictionaries(st.sampled_from(["leader", "f1", "f2", "late"]),
+                              st.tuples(value, value, st.floats(-1e6, 1e6)).map(list)),
+       slots=st.dictionaries(st.sampled_from(["f1", "f2", "x"]), point),
+       radius=st.one_of(st.floats(0.01, 2.0), st.integers(1, 2)))
+def test_the_fast_scene_json_is_dumps_byte_for_byte(t, obstacles, robots, slots, radius):
+    # the scene of every tenth clock, at 1,000 robots 2,000 shapes: any value, any kind
+    want = fg.dumps(fg.scene_update(t, obstacles, robots, slots, radius))
+    assert fg.scene_update_json(t, obstacles, robots, slots, radius) == want
