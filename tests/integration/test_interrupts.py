@@ -136,7 +136,10 @@ def test_sigterm_stops_an_in_process_run_and_its_log_is_finished(tmp_path):
     assert proc.returncode == 130
     with open(out / "run.mcap", "rb") as fh:
         summary = make_reader(fh).get_summary()
-    assert summary is not None and summary.statistics.message_count > 1000
+    assert summary is not None
+    counts = {summary.channels[c].topic.split("/")[-1]: n
+              for c, n in summary.statistics.channel_message_counts.items()}
+    assert counts["clock"] > 20 and counts["poses"] >= counts["clock"] - 1  # 1 MB of ticks
     assert not (out / "result.json").exists()
 
 
