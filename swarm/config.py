@@ -209,6 +209,10 @@ class MetricsSection(_Section):
     band_rad: Pos = 0.05
 
 
+#: The default of ``[log] per_robot_max`` (``swarm.logs.mirror`` says why 64).
+PER_ROBOT_LOG_MAX = 64
+
+
 class LogSection(_Section):
     """How the run log is laid out (swarm/logs/writer.py, docs/protocol.md).
 
@@ -219,7 +223,7 @@ class LogSection(_Section):
     the tick's commands, two records a tick instead of two per robot.
     """
 
-    per_robot_max: Annotated[int, Field(strict=True, ge=0)] = 64
+    per_robot_max: Annotated[int, Field(strict=True, ge=0)] = PER_ROBOT_LOG_MAX
 
 
 class PaperSection(_Section):

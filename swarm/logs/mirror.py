@@ -25,7 +25,7 @@ import tomllib
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from swarm.config import Config, parse_config, to_scenario
+from swarm.config import PER_ROBOT_LOG_MAX, Config, parse_config, to_scenario
 from swarm.logs import foxglove as fg
 from swarm.model.formation import formation_slot, robot_errors
 
@@ -40,7 +40,7 @@ ERRORS_TOPIC = "/swarm/errors/"
 #: scene, which carries every robot. At 1,000 robots the per-robot Foxglove
 #: channels were about 40 % of the log's bytes (docs/benchmarks.md) and no one
 #: plots a thousand curves.
-PER_ROBOT_CHANNELS_MAX = 64
+PER_ROBOT_CHANNELS_MAX = PER_ROBOT_LOG_MAX
 
 
 def logged_per_robot(cfg: Config) -> bool:

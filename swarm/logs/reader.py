@@ -47,10 +47,25 @@ class LogMessage:
 
 
 def decode_payload(encoding: str, data: bytes) -> Any:
+    """A log message for people and JSON (``swarm log cat``, the viewer's inspector):
+    a bin field (the commands of a per-tick ``cmds`` message) as what it holds."""
     try:
-        return json.loads(data) if encoding == "json" else decode(data)
+        return _readable(json.loads(data) if encoding == "json" else decode(data))
     except (CodecError, ValueError):
         return {"_undecodable": data.hex()[:64]}
+
+
+def _readable(value: Any) -> Any:
+    if isinstance(value, bytes):
+        try:
+            return _readable(decode(value))
+        except CodecError:
+            return {"_undecodable": value.hex()[:64]}
+    if isinstance(value, list):
+        return [_readable(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _readable(v) for k, v in value.items()}
+    return value
 
 
 @dataclass

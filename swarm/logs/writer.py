@@ -114,8 +114,9 @@ class Recording:
         """Write one bus message (and what Foxglove should see of it); returns it decoded.
 
         A caller that knows the payload is valid and its time ``t`` (s) passes it:
-        a message no Foxglove channel is made from (a command; a pose in a run of
-        more than :data:`~swarm.logs.mirror.PER_ROBOT_CHANNELS_MAX` robots) is then
+        a message no Foxglove channel is made from (a command; a run's ``poses`` or
+        per-tick ``cmds``; a pose in a run of more than ``[log] per_robot_max``
+        robots) is then
         written as it is, not decoded again (then None is returned). One that has it
         decoded already passes ``fields`` too (what :func:`~swarm.bus.codec.decode`
         would give, or the part the mirror reads: a pose's ``x``, ``y``, ``theta``; a

@@ -114,9 +114,25 @@ def apf_force(pose: Pose, slot: tuple[float, float], obstacles: ObstacleIndex,
     if near:
         rx, ry = _repulsion(x, y, near, p.eps0_obstacle, p.k_rep, p.swirl * swirl_sign)
         fx, fy = fx + rx, fy + ry
-    robots = [(o[0], o[1], math.hypot(o[0] - x, o[1] - y)) for o in others]
-    rx, ry = _repulsion(x, y, robots, p.eps0_robot, p.k_rep)
+    rx, ry = _robot_repulsion(x, y, others, p.eps0_robot, p.k_rep)
     return fx + rx, fy + ry
+
+
+def _robot_repulsion(x: float, y: float, others: Sequence[Sequence[float]], eps0: float,
+                     k_rep: float) -> tuple[float, float]:
+    """:func:`_repulsion` of the other robots, ε their centre distance: the same terms
+    in the same order, in one pass (a follower runs it every tick)."""
+    fx = fy = 0.0
+    hypot = math.hypot
+    for o in others:
+        dx, dy = o[0] - x, o[1] - y
+        eps = hypot(dx, dy)
+        if eps <= 1e-9 or eps > eps0:
+            continue
+        scale = k_rep / eps**3 * (1.0 / eps0 - 1.0 / eps)  # ≤ 0 inside ε0
+        fx += scale * dx
+        fy += scale * dy
+    return fx, fy
 
 
 def _saturate(omega: float, limit: float) -> float:

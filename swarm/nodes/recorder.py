@@ -17,7 +17,10 @@ way world relays the commands it takes in, one ``cmds`` message a tick, and the
 recorder writes each as the ``cmd/<robot>`` message it was: a controller's command
 crosses the bus once, to world (at 128 followers the router had relayed 128
 commands a tick to the recorder, each controller sent each command twice). A
-command world refused is counted there, and not logged.
+command world refused is counted there, and not logged. A run of more than
+``[log] per_robot_max`` robots is logged per tick instead: ``poses`` as it came,
+and the relayed commands regrouped into one ``cmds`` message a tick
+(:mod:`swarm.logs.batches`), as the in-process run writes them.
 """
 
 from __future__ import annotations
@@ -117,9 +120,11 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
                 if end is None and isinstance(decoded, Event) and decoded.kind == "done":
                     end = RunEnd(time.monotonic())
     finally:
-        if batches is not None:
-            write_batches(recording, node, batches.rest())
-        writer.finish()
+        try:
+            if batches is not None:
+                write_batches(recording, node, batches.rest())
+        finally:
+            writer.finish()  # whatever happened, the log gets its summary
 
 
 def write_batches(recording: Recording, node: Node, due: list[Batch]) -> None:

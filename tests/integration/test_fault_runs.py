@@ -139,3 +139,7 @@ def test_a_run_logged_per_tick_is_the_in_process_log_byte_for_byte(tmp_path):
     _, rows = export_csv(a, tmp_path / "a.csv")  # the commands are read from the batches
     lines = (tmp_path / "a.csv").read_text().splitlines()[1:]
     assert rows == len(lines) and all(line.split(",")[6] for line in lines)
+    cat = run_swarm("log", "cat", str(a), "--format", "ndjson")  # bin fields as JSON
+    assert cat.returncode == 0, cat.stderr
+    batch = next(json.loads(line) for line in cat.stdout.splitlines() if '"cmds"' in line)
+    assert {"v_lin", "omega"} <= set(batch["message"]["cmds"][0][1])

@@ -139,7 +139,9 @@ def test_sigterm_stops_an_in_process_run_and_its_log_is_finished(tmp_path):
     assert summary is not None
     counts = {summary.channels[c].topic.split("/")[-1]: n
               for c, n in summary.statistics.channel_message_counts.items()}
-    assert counts["clock"] > 20 and counts["poses"] >= counts["clock"] - 1  # 1 MB of ticks
+    assert counts["clock"] > 20  # 1 MB of ticks: poses, clock, cmds each
+    assert counts["poses"] - counts["clock"] in (0, 1)  # stopped between the two
+    assert counts["clock"] - counts["cmds"] in (0, 1)  # or before the tick's commands
     assert not (out / "result.json").exists()
 
 

@@ -151,3 +151,16 @@ def _near_by_every_cell_round(idx, x, y, radius):
 def test_near_skips_only_cells_outside_the_box_of_the_occupied_ones(cells, x, y, radius):
     idx = ObstacleIndex([(i + 0.5, j + 0.5) for i, j in cells])
     assert idx.near(x, y, radius) == _near_by_every_cell_round(idx, x, y, radius)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.tuples(st.floats(-5, 5), st.floats(-5, 5)),
+       st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(-3, 3)), max_size=30),
+       st.sampled_from([0.8, 0.5, 2.0]))
+def test_the_one_pass_robot_repulsion_is_the_general_ones_bit_for_bit(me, others, eps0):
+    """Each robot at its centre distance through the general sum (as apf_force did)."""
+    from swarm.model.apf import _repulsion, _robot_repulsion
+
+    x, y = me
+    points = [(o[0], o[1], math.hypot(o[0] - x, o[1] - y)) for o in others]
+    assert _robot_repulsion(x, y, others, eps0, 0.05) == _repulsion(x, y, points, eps0, 0.05)
