@@ -116,11 +116,11 @@ class Recording:
         A caller that knows the payload is valid and its time ``t`` (s) passes it:
         a message no Foxglove channel is made from (a command; a run's ``poses`` or
         per-tick ``cmds``; a pose in a run of more than ``[log] per_robot_max``
-        robots) is then
-        written as it is, not decoded again (then None is returned). One that has it
-        decoded already passes ``fields`` too (what :func:`~swarm.bus.codec.decode`
-        would give, or the part the mirror reads: a pose's ``x``, ``y``, ``theta``; a
-        clock's ``tick`` and ``poses``), and it is not decoded again either.
+        robots) is then written as it is, not decoded again (then None is returned).
+        One that has it decoded already passes ``fields`` too (what
+        :func:`~swarm.bus.codec.decode` would give, or the part the mirror reads: a
+        pose's ``x``, ``y``, ``theta``; a clock's ``tick`` and ``poses``), and it is
+        not decoded again either.
         """
         leaf = topic.split("/")[2:]
         if t is not None and not self.mirror.shows(leaf):

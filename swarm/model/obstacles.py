@@ -32,6 +32,7 @@ class ObstacleIndex:
         # not reach it is near no cell, found without looking at the cells round it
         xs, ys = [i for i, _ in self.cells], [j for _, j in self.cells]
         self._box = (min(xs), max(xs), min(ys), max(ys)) if self.cells else (0, -1, 0, -1)
+        self._corners: np.ndarray | None = None  # the cells as an array, for distances()
 
     def __len__(self) -> int:
         return len(self.cells)
@@ -81,7 +82,9 @@ class ObstacleIndex:
 
         if not self.cells:
             return np.full(len(xy), math.inf)
-        corner = np.array(sorted(self.cells), dtype=float)  # (i, j): lower-left corners
+        if self._corners is None:  # the cells do not change: one array, made once
+            self._corners = np.array(sorted(self.cells), dtype=float)  # lower-left (i, j)
+        corner = self._corners
         x, y = xy[:, :1], xy[:, 1:2]
         px = np.minimum(np.maximum(x, corner[:, 0]), corner[:, 0] + 1.0)
         py = np.minimum(np.maximum(y, corner[:, 1]), corner[:, 1] + 1.0)
