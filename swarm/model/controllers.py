@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from functools import lru_cache
 
 from swarm.model.apf import apf_command, choose_swirl_sign
 from swarm.model.formation import formation_slot
@@ -26,6 +27,14 @@ Command = tuple[float, float]
 def occupancy_grid(m: MapSpec) -> OccupancyGrid:
     """The planner's grid of a map: its bounds, cells inflated by ``inflation_m``."""
     return OccupancyGrid.from_bounds(m.bounds, m.obstacles, m.inflation_m)
+
+
+@lru_cache(maxsize=4)
+def map_indexes(m: MapSpec) -> tuple[ObstacleIndex, OccupancyGrid]:
+    """The obstacle index and planner's grid of a map, built once for every follower
+    of a process: both are read-only once built, and a run of 1,000 followers in one
+    process spent a tenth of a 5 s run building 1,000 copies of them."""
+    return ObstacleIndex(m.obstacles), occupancy_grid(m)
 
 
 def plan_for(sc: Scenario) -> list[tuple[float, float]]:
@@ -47,12 +56,11 @@ class FollowerController:
         self.d = slot.d
         self.phi = slot.phi
         self.params = sc.apf
-        self.obstacles = ObstacleIndex(sc.map.obstacles)
+        self.obstacles, grid = map_indexes(sc.map)
         self.swirl_sign: float | None = None  # kept while any obstacle is within ε0
         self.guide: LineOfSightGuide | None = None
         if sc.apf.guidance == "line_of_sight" and len(self.obstacles):
-            self.guide = LineOfSightGuide(occupancy_grid(sc.map), self.obstacles,
-                                          sc.map.robot_radius_m)
+            self.guide = LineOfSightGuide(grid, self.obstacles, sc.map.robot_radius_m)
 
     @classmethod
     def for_robot(cls, sc: Scenario, robot: str) -> FollowerController:

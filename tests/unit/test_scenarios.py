@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 
@@ -9,6 +10,7 @@ import pytest
 
 from swarm.cli import main
 from swarm.config import parse_config, to_scenario
+from swarm.model.controllers import FollowerController
 from swarm.run.scenarios import START_GAP_M, grid_scenario, grid_slots
 from tests.conftest import CONFIGS
 
@@ -42,3 +44,14 @@ def test_the_shipped_scale_configs_are_the_generators(tmp_path):
 def test_a_bad_size_is_a_one_line_error(capsys):
     assert main(["scenario", "grid", "--followers", "0", "-o", "/nonexistent/x.toml"]) == 2
     assert "--followers: want at least 1" in capsys.readouterr().err
+
+
+def test_the_followers_of_a_process_share_their_maps_indexes():
+    sc = to_scenario(parse_config(grid_scenario(3), "grid3"))
+    a, b = (FollowerController.for_robot(sc, f.id) for f in sc.followers[:2])
+    assert a.obstacles is b.obstacles and a.guide is not None and b.guide is not None
+    assert a.guide.grid is b.guide.grid and a.guide is not b.guide  # a guide keeps its own state
+    moved = dataclasses.replace(sc, map=dataclasses.replace(
+        sc.map, obstacles=sc.map.obstacles[1:]))
+    c = FollowerController.for_robot(moved, sc.followers[0].id)
+    assert c.obstacles is not a.obstacles and len(c.obstacles) == len(a.obstacles) - 1
