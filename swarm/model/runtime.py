@@ -105,10 +105,15 @@ class CommandInbox:
         return self._applied(self.inbox.update(now), now)
 
     def _applied(self, latest: Delivery | None, now: float) -> Applied:
+        return Applied(*self.hold(latest, now))
+
+    def hold(self, latest: Delivery | None, now: float) -> tuple[Command, int, bool]:
+        """The zero-order hold at sim time ``now`` (s) of the newest command arrived:
+        (command, the tick it was computed for or −1, whether it is stale)."""
         if latest is None:
-            return Applied((0.0, 0.0), -1, False)
+            return (0.0, 0.0), -1, False
         stale = now - latest.sent_t > self.staleness + 1e-9
-        return Applied((0.0, 0.0) if stale else latest.payload, latest.seq, stale)
+        return (0.0, 0.0) if stale else latest.payload, latest.seq, stale
 
 
 class WorldInput:
@@ -134,24 +139,24 @@ class WorldInput:
         notes: dict[str, dict[str, Any]] = {}
         events: list[dict[str, Any]] = []
         for robot, inbox in self.inboxes.items():
-            note: dict[str, Any] = {}
             if robot in parked:
                 commands[robot] = (0.0, 0.0)
                 notes[robot] = {"parked": True}
                 continue
-            if robot in received:
-                dropped, delay, applied = inbox.offer(tick, t, received[robot])
-                if dropped or delay:
-                    note["cmd_rx"] = {"dropped": dropped, "delay": delay}
+            command = received.get(robot)
+            if command is not None:
+                dropped, delay, latest = inbox.inbox.send_and_update(tick, t, command, t)
+                note: dict[str, Any] = ({"cmd_rx": {"dropped": dropped, "delay": delay}}
+                                        if dropped or delay else {})
             else:
-                applied = inbox.applied(t)
-            commands[robot] = applied.command
-            note["cmd_tick"] = applied.cmd_tick
-            if applied.stale:
+                latest, note = inbox.inbox.update(t), {}
+            # what offer() and applied() give, without their object (1,000 robots a tick)
+            commands[robot], cmd_tick, stale = inbox.hold(latest, t)
+            note["cmd_tick"] = cmd_tick
+            if stale:
                 note["stale"] = True
-            if applied.stale != inbox.stale:
-                inbox.stale = applied.stale
-                events.append({"robot": robot, "stale": applied.stale,
-                               "cmd_tick": applied.cmd_tick})
+            if stale != inbox.stale:
+                inbox.stale = stale
+                events.append({"robot": robot, "stale": stale, "cmd_tick": cmd_tick})
             notes[robot] = note
         return commands, notes, events
