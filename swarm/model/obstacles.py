@@ -41,6 +41,10 @@ class ObstacleIndex:
         """Nearest point and distance of every cell whose square is within ``radius``."""
         out: list[NearPoint] = []
         i0, i1, j0, j1 = self._box
+        # floor(x + r) < i0 is x + r < i0 for an integer i0, and so on: most robots of a
+        # swarm are far from every cell, and are answered with four float comparisons
+        if x + radius < i0 or x - radius >= i1 + 1 or y + radius < j0 or y - radius >= j1 + 1:
+            return out
         lo_i, hi_i = max(math.floor(x - radius), i0), min(math.floor(x + radius), i1)
         lo_j, hi_j = max(math.floor(y - radius), j0), min(math.floor(y + radius), j1)
         if lo_i > hi_i or lo_j > hi_j:

@@ -1,6 +1,6 @@
 import math
 
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from swarm.model.apf import ApfParams, apf_command, apf_force
@@ -148,6 +148,13 @@ def _near_by_every_cell_round(idx, x, y, radius):
 @settings(max_examples=300, deadline=None)
 @given(st.lists(st.tuples(st.integers(-6, 6), st.integers(-6, 6)), max_size=12),
        st.floats(-12, 12), st.floats(-12, 12), st.floats(0.0, 4.0))
+@example([(0, 0)], 2.0, 0.5, 1.0)  # x − r on the box's far edge: the cell ends there
+@example([(0, 0)], 1.5, 0.5, 0.5)
+@example([(0, 0)], -1.0, 0.5, 1.0)  # x + r on the box's near edge
+@example([(0, 0)], -1.0 - 1e-16, 0.5, 1.0)
+@example([(0, 0), (3, 3)], 0.5, 5.0, 1.0)  # y − r on the far edge
+@example([(0, 0), (3, 3)], 0.5, -1.0, 1.0)
+@example([], 0.0, 0.0, 1.0)  # no cells: the point inside the empty box's bounds
 def test_near_skips_only_cells_outside_the_box_of_the_occupied_ones(cells, x, y, radius):
     idx = ObstacleIndex([(i + 0.5, j + 0.5) for i, j in cells])
     assert idx.near(x, y, radius) == _near_by_every_cell_round(idx, x, y, radius)

@@ -1,6 +1,6 @@
 import math
 
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarm.model.kinematics import step_unicycle, wrap_angle
@@ -51,3 +51,26 @@ def test_full_circle_returns_to_start():
     assert math.isclose(pose[0], 1.0, abs_tol=1e-9)
     assert math.isclose(pose[1], 2.0, abs_tol=1e-9)
     assert math.isclose(wrap_angle(pose[2] - 0.3), 0.0, abs_tol=1e-9)
+
+
+_any_float = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                       st.sampled_from([0.0, -0.0, 0.5, -0.5, 0.3, -0.3, 1.2, -1.2]))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.tuples(_any_float, _any_float), st.tuples(_any_float, _any_float))
+def test_world_clamps_each_command_as_max_of_min_does(leader_cmd, follower_cmd):
+    """World.step's spelt-out clamp is max(-limit, min(limit, value)), NaN and -0.0 alike."""
+    from swarm.config import load_config, to_scenario
+    from swarm.model.world import World
+    from tests.conftest import CONFIGS
+
+    world = World.from_scenario(to_scenario(load_config(CONFIGS / "exp1.toml")))
+    assert world.noise is None and world.drive is None  # what step applies is the clamp
+    follower = next(r for r in world.poses if r != "leader")
+    commands = {"leader": leader_cmd, follower: follower_cmd}
+    applied = world.step(commands)
+    for robot, (v, w) in commands.items():
+        v_max, w_max = world.limits(robot)
+        want = (max(-v_max, min(v_max, v)), max(-w_max, min(w_max, w)))
+        assert repr(applied[robot]) == repr(want)  # repr tells -0.0 from 0.0, shows nan
