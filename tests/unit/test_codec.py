@@ -78,3 +78,22 @@ def test_other_schema_versions_are_refused():
     with pytest.raises(CodecError):
         decode(msgpack.packb([1, 2, 3]))
     assert decode(encode({"t": 1.5}))["t"] == 1.5
+
+
+_plain_values = st.recursive(
+    st.none() | st.booleans() | st.integers(-2**63, 2**64 - 1) | floats | st.text(max_size=8)
+    | st.binary(max_size=8),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=4), inner,
+                                                                   max_size=4),
+    max_leaves=12)
+
+
+@given(st.dictionaries(st.text(max_size=6), _plain_values, max_size=6))
+def test_encode_gives_the_bytes_packb_gives_even_after_a_failed_encode(payload):
+    """The kept per-thread packer starts every message afresh: what it gives is
+    ``msgpack.packb``'s, also right after a payload it could not pack."""
+    with pytest.raises(TypeError):
+        encode({"tick": 1, "half": [1.0, object()]})  # packs "_v", "tick", then fails
+    assert encode(payload) == msgpack.packb({"_v": SCHEMA_VERSION, **payload},
+                                            use_bin_type=True)
+
