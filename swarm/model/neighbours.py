@@ -23,8 +23,6 @@ import numpy as np
 from swarm.model.kinematics import Pose
 from swarm.model.posetable import PoseTable
 
-Cell = tuple[int, int]
-
 #: From how many robots on the grid pays (measured: tools/bench/bench_neighbours.py;
 #: at 16 followers it costs 1.6x the plain loop, at 64 it saves 1.4x). Below it the
 #: callers loop over everyone; the results are equal either way.
@@ -135,12 +133,7 @@ def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: f
     hypot = math.hypot
     if len(pts) > 1:
         a_idx, b_idx, dist = _adjacent_pairs(pts, cell_m)
-        # numpy's hypot may differ from math.hypot in the last bit: numpy picks the
-        # pairs near the minimum and the limit, math.hypot gives their exact distance
-        if len(dist):
-            near_min = dist <= dist.min() * HYPOT_ULPS
-            for i, j in zip(a_idx[near_min].tolist(), b_idx[near_min].tolist(), strict=True):
-                best = min(best, hypot(pts[j][0] - pts[i][0], pts[j][1] - pts[i][1]))
+        best = _closest(pts, a_idx, b_idx, dist)
         near_limit = dist < limit_m * HYPOT_ULPS
         for i, j in zip(a_idx[near_limit].tolist(), b_idx[near_limit].tolist(), strict=True):
             if hypot(pts[j][0] - pts[i][0], pts[j][1] - pts[i][1]) < limit_m:
@@ -151,12 +144,24 @@ def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: f
             math.hypot(pts[1][0] - pts[0][0], pts[1][1] - pts[0][1])
         bound = min(below_m, seen)
         if bound > cell_m:  # a grid of cells of the bound misses no pair closer than it
-            for a, near in _cell_neighbours(pts, bound):
-                ax, ay = pts[a]
-                for b in near:
-                    bound = min(bound, hypot(pts[b][0] - ax, pts[b][1] - ay))
-            best = bound
+            # (a swarm spread wider than cell_m, as a column of 128 is, comes here every
+            # tick: in a Python loop this was a fifth of world's tick)
+            best = min(bound, _closest(pts, *_adjacent_pairs(pts, bound)))
     return contact, best
+
+
+def _closest(pts: Sequence[tuple[float, float]], a_idx: np.ndarray, b_idx: np.ndarray,
+             dist: np.ndarray) -> float:
+    """The smallest ``math.hypot`` distance of the pairs (a, b) (inf if none), given
+    numpy's distance of each: numpy's hypot may differ from math.hypot in the last
+    bit, so numpy picks the pairs near its minimum and math.hypot measures them."""
+    best = math.inf
+    if len(dist):
+        hypot = math.hypot
+        near_min = dist <= dist.min() * HYPOT_ULPS
+        for i, j in zip(a_idx[near_min].tolist(), b_idx[near_min].tolist(), strict=True):
+            best = min(best, hypot(pts[j][0] - pts[i][0], pts[j][1] - pts[i][1]))
+    return best
 
 
 #: The neighbour grid's cells are this much wider than the box asked for.
@@ -168,8 +173,8 @@ HYPOT_ULPS = 1.0 + 1e-12
 def _adjacent_pairs(pts: Sequence[tuple[float, float]], cell_m: float
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every pair (a, b), a < b, of points in the same or adjacent cells of side
-    ``cell_m`` (the pairs :func:`_cell_neighbours` gives, and so every pair closer
-    than ``cell_m``), sorted, with numpy's centre distance of each.
+    ``cell_m`` (the pairs a loop over each point's 3 × 3 cells gives, and so every
+    pair closer than ``cell_m``), sorted, with numpy's centre distance of each.
 
     Vectorised over the pairs: at 1,000 robots the loop over each one's 3 × 3 cells
     was the costliest step of world's tick.
@@ -184,9 +189,9 @@ def _adjacent_pairs(pts: Sequence[tuple[float, float]], cell_m: float
 def _candidate_pairs(xy: np.ndarray, cell_m: float, both_ways: bool
                      ) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs (p, q) of the points ``xy`` (N × 2) in the same or adjacent cells of
-    side ``cell_m`` (cell ``floor(x / cell_m)``, as :func:`_cell_neighbours` puts
-    them): each unordered pair of distinct points once, or with ``both_ways`` each
-    ordered pair and every (p, p). In no particular order."""
+    side ``cell_m`` (cell ``floor(x / cell_m)``, as that loop puts them): each
+    unordered pair of distinct points once, or with ``both_ways`` each ordered pair
+    and every (p, p). In no particular order."""
     n = len(xy)
     if n == 0:
         return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
@@ -221,22 +226,3 @@ def _sorted_pairs(a: np.ndarray, b: np.ndarray, n: int) -> tuple[np.ndarray, np.
     code = a * n + b
     code.sort()
     return code // n, code % n
-
-
-def _cell_neighbours(pts: Sequence[tuple[float, float]], cell_m: float
-                     ) -> list[tuple[int, list[int]]]:
-    """For each point a, the points b > a in the 3 × 3 cells of side ``cell_m`` round
-    it: every pair closer than ``cell_m`` is among them, with some farther ones."""
-    cells: dict[Cell, list[int]] = {}
-    floor = math.floor
-    for i, (x, y) in enumerate(pts):
-        cells.setdefault((floor(x / cell_m), floor(y / cell_m)), []).append(i)
-    out: list[tuple[int, list[int]]] = []
-    for (cx, cy), members in cells.items():
-        block: list[int] = []
-        for i in range(cx - 1, cx + 2):
-            for j in range(cy - 1, cy + 2):
-                block += cells.get((i, j), ())
-        for a in members:
-            out.append((a, [b for b in block if b > a]))
-    return out

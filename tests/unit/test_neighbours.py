@@ -22,6 +22,20 @@ def as_poses(points):
     return {f"r{i}": p for i, p in enumerate(points)}
 
 
+def cell_neighbours(pts, cell_m):
+    """The reference: for each point a, the points b > a in the 3 × 3 cells of side
+    ``cell_m`` round it (every pair closer than ``cell_m`` is among them)."""
+    cells = {}
+    for i, (x, y) in enumerate(pts):
+        cells.setdefault((math.floor(x / cell_m), math.floor(y / cell_m)), []).append(i)
+    out = []
+    for (cx, cy), members in cells.items():
+        block = [b for i in range(cx - 1, cx + 2) for j in range(cy - 1, cy + 2)
+                 for b in cells.get((i, j), ())]
+        out += [(a, [b for b in block if b > a]) for a in members]
+    return out
+
+
 @settings(max_examples=200, deadline=None)
 @given(swarms, st.floats(0.05, 1.0))
 def test_contacts_and_min_separation_equal_all_pairs(points, radius):
@@ -52,7 +66,7 @@ def test_a_running_minimum_below_which_to_look_keeps_the_minimum_exact(points, r
 def test_the_vectorised_pairs_are_the_cell_loops_pairs(points, cell):
     """Points on cell edges too: the pairs found by numpy are the loop's, each once."""
     a, b, dist = nb._adjacent_pairs(points, cell)
-    loop = sorted((i, j) for i, near in nb._cell_neighbours(points, cell) for j in near)
+    loop = sorted((i, j) for i, near in cell_neighbours(points, cell) for j in near)
     assert list(zip(a.tolist(), b.tolist(), strict=True)) == loop
     assert all(abs(d - math.dist(points[i], points[j])) <= 1e-12 * (1 + d)
                for i, j, d in zip(a.tolist(), b.tolist(), dist.tolist(), strict=True))
@@ -68,15 +82,15 @@ def test_a_sparse_large_swarm_is_not_searched_by_all_pairs():
     want = robot_contacts_all_pairs(poses, 0.15)[1]
     calls = []
 
-    real, real_first = nb._cell_neighbours, nb._adjacent_pairs
-    nb._cell_neighbours = lambda p, c: calls.append(("second", c)) or real(p, c)
-    nb._adjacent_pairs = lambda p, c: calls.append(("first", c)) or real_first(p, c)
+    real = nb._adjacent_pairs
+    nb._adjacent_pairs = lambda p, c: calls.append(c) or real(p, c)
     try:
         got = pairs_within(poses, 0.3, CONTACT_CELL_M, below_m=1.6)
     finally:
-        nb._cell_neighbours, nb._adjacent_pairs = real, real_first
-    assert got[1] == want and calls[0] == ("first", CONTACT_CELL_M)
-    assert calls[1][0] == "second" and CONTACT_CELL_M < calls[1][1] <= 1.6
+        nb._adjacent_pairs = real
+    assert got[1] == want and calls[0] == CONTACT_CELL_M
+    assert len(calls) == 2 and CONTACT_CELL_M < calls[1] <= 1.6  # the second look
+
 
 @settings(max_examples=200, deadline=None)
 @given(swarms, st.integers(0, 79))
