@@ -32,8 +32,9 @@ def occupancy_grid(m: MapSpec) -> OccupancyGrid:
 @lru_cache(maxsize=4)
 def map_indexes(m: MapSpec) -> tuple[ObstacleIndex, OccupancyGrid]:
     """The obstacle index and planner's grid of a map, built once for every follower
-    of a process: both are read-only once built, and a run of 1,000 followers in one
-    process spent a tenth of a 5 s run building 1,000 copies of them."""
+    of a process: neither changes once built (the index's array of its cells, made
+    when first asked for, is the same whoever asks), and a run of 1,000 followers in
+    one process spent a tenth of a 5 s run building 1,000 copies of them."""
     return ObstacleIndex(m.obstacles), occupancy_grid(m)
 
 

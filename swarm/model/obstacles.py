@@ -38,7 +38,9 @@ class ObstacleIndex:
         return len(self.cells)
 
     def near(self, x: float, y: float, radius: float) -> list[NearPoint]:
-        """Nearest point and distance of every cell whose square is within ``radius``."""
+        """Nearest point and distance of every cell whose square is within ``radius``
+        (none for a point with an infinite coordinate; poses are checked finite
+        before they get here)."""
         out: list[NearPoint] = []
         i0, i1, j0, j1 = self._box
         # floor(x + r) < i0 is x + r < i0 for an integer i0, and so on: most robots of a

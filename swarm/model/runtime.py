@@ -15,7 +15,6 @@ both see the same network, message for message.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from typing import Any
 
 from swarm.model.controllers import Command, FollowerController, make_leader
@@ -76,15 +75,6 @@ class ObservingController:
         return self.policy(latest.payload), info
 
 
-@dataclass
-class Applied:
-    """The command world applies to a robot this tick, and where it came from."""
-
-    command: Command
-    cmd_tick: int  # tick the applied command was computed for (−1: none)
-    stale: bool
-
-
 class CommandInbox:
     """World's side of one ``<robot>->world`` link, with the zero-order hold."""
 
@@ -94,22 +84,10 @@ class CommandInbox:
         self.inbox = NewestValue(link_for(plan, f"{robot}->world", seed))
         self.stale = False
 
-    def offer(self, tick: int, t: float, command: Command) -> tuple[bool, float, Applied]:
-        """Send the command of tick ``tick`` over the link at sim time ``t`` (s), then
-        take what is to be applied at ``t``: (dropped, delay s, applied)."""
-        dropped, delay, latest = self.inbox.send_and_update(tick, t, command, t)
-        return dropped, delay, self._applied(latest, t)
-
-    def applied(self, now: float) -> Applied:
-        """The command to apply at sim time ``now`` (s): the newest arrived, unless stale."""
-        return self._applied(self.inbox.update(now), now)
-
-    def _applied(self, latest: Delivery | None, now: float) -> Applied:
-        return Applied(*self.hold(latest, now))
-
     def hold(self, latest: Delivery | None, now: float) -> tuple[Command, int, bool]:
-        """The zero-order hold at sim time ``now`` (s) of the newest command arrived:
-        (command, the tick it was computed for or −1, whether it is stale)."""
+        """The zero-order hold at sim time ``now`` (s) of ``latest``, the newest command
+        arrived: (command, the tick it was computed for or −1, whether it is stale:
+        sent more than ``staleness_s`` ago, and then the robot stops)."""
         if latest is None:
             return (0.0, 0.0), -1, False
         stale = now - latest.sent_t > self.staleness + 1e-9
@@ -150,7 +128,6 @@ class WorldInput:
                                         if dropped or delay else {})
             else:
                 latest, note = inbox.inbox.update(t), {}
-            # what offer() and applied() give, without their object (1,000 robots a tick)
             commands[robot], cmd_tick, stale = inbox.hold(latest, t)
             note["cmd_tick"] = cmd_tick
             if stale:

@@ -142,6 +142,7 @@ class World:
         applied: dict[str, tuple[float, float]] = {}
         for rid, (v, w) in commands.items():
             if rid in self.poses:
+                # limits(rid), inline (1,000 robots a tick)
                 v_max, w_max = self.leader_limits if rid == "leader" else self.follower_limits
                 # max(-v_max, min(v_max, v)) spelt out (NaN and -0.0 alike; a third faster)
                 v = v if v < v_max else v_max

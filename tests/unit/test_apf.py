@@ -151,7 +151,7 @@ def _near_by_every_cell_round(idx, x, y, radius):
 @example([(0, 0)], 2.0, 0.5, 1.0)  # x − r on the box's far edge: the cell ends there
 @example([(0, 0)], 1.5, 0.5, 0.5)
 @example([(0, 0)], -1.0, 0.5, 1.0)  # x + r on the box's near edge
-@example([(0, 0)], -1.0 - 1e-16, 0.5, 1.0)
+@example([(0, 0)], math.nextafter(-1.0, -math.inf), 0.5, 1.0)  # and just past it
 @example([(0, 0), (3, 3)], 0.5, 5.0, 1.0)  # y − r on the far edge
 @example([(0, 0), (3, 3)], 0.5, -1.0, 1.0)
 @example([], 0.0, 0.0, 1.0)  # no cells: the point inside the empty box's bounds

@@ -96,4 +96,3 @@ def test_encode_gives_the_bytes_packb_gives_even_after_a_failed_encode(payload):
         encode({"tick": 1, "half": [1.0, object()]})  # packs "_v", "tick", then fails
     assert encode(payload) == msgpack.packb({"_v": SCHEMA_VERSION, **payload},
                                             use_bin_type=True)
-

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from swarm.config import ConfigError, fault_plan, parse_config
 from swarm.model.faults import Burst, FaultyLink, LinkSpec, NewestValue, uniforms
-from swarm.model.runtime import CommandInbox
+from swarm.model.runtime import WorldInput
 from tests.conftest import CONFIGS
 
 
@@ -124,18 +124,35 @@ def test_a_perfect_link_takes_the_shortcut_and_a_faulty_one_does_not():
 
 
 def test_command_goes_stale_and_the_robot_stops():
-    cfg = cfg_with({"staleness_s": 0.5, "links": {"f1->world": {"dropout": 1.0,
-                                                                 "after_s": 1.0}}})
-    inbox = CommandInbox(fault_plan(cfg.faults), "f1", 0)
-    applied = []
+    """World's input over 40 ticks: f1's link drops everything from 1 s (its command
+    is held, then stale), f2 is perfect (parked at tick 12), f3 sends once, at tick
+    5, over a link of 0.1 s: its command arrives while it is silent."""
+    cfg = cfg_with({"staleness_s": 0.5, "links": {
+        "f1->world": {"dropout": 1.0, "after_s": 1.0}, "f3->world": {"latency_s": 0.1}}})
+    world_input = WorldInput(fault_plan(cfg.faults), ["f1", "f2", "f3"], 0)
+    ticks, events = [], []
     for k in range(40):
-        t = k * 0.05
-        _dropped, _delay, taken = inbox.offer(k, t, (0.3, 0.1))
-        assert taken == inbox.applied(t)  # what offer hands back is what applies
-        applied.append(taken)
-    assert applied[19].command == (0.3, 0.1) and applied[19].cmd_tick == 19
-    assert applied[25].command == (0.3, 0.1) and applied[25].cmd_tick == 19  # held
-    assert applied[30].stale and applied[30].command == (0.0, 0.0)  # 1.5 − 0.95 > 0.5
+        received = {"f1": (0.3, 0.1), "f2": (0.2, -0.1)}
+        if k == 5:
+            received["f3"] = (0.1, 0.0)
+        commands, notes, stale = world_input.apply(k, k * 0.05, received,
+                                                   frozenset({"f2"}) if k == 12 else frozenset())
+        ticks.append((commands, notes))
+        events += [(k, e) for e in stale]
+    assert ticks[19][0]["f1"] == (0.3, 0.1) and ticks[19][1]["f1"] == {"cmd_tick": 19}
+    held_cmds, held_notes = ticks[25]
+    assert held_cmds["f1"] == (0.3, 0.1) and held_notes["f1"]["cmd_tick"] == 19  # held
+    assert held_notes["f1"]["cmd_rx"]["dropped"] is True and "stale" not in held_notes["f1"]
+    assert ticks[29][0]["f1"] == (0.3, 0.1)  # 1.45 − 0.95 is not over 0.5
+    assert ticks[30][0]["f1"] == (0.0, 0.0) and ticks[30][1]["f1"]["stale"] is True
+    assert events == [(16, {"robot": "f3", "stale": True, "cmd_tick": 5}),  # 0.8 − 0.25
+                      (30, {"robot": "f1", "stale": True, "cmd_tick": 19})]
+    assert [c["f2"] for c, _ in ticks[11:14]] == [(0.2, -0.1), (0.0, 0.0), (0.2, -0.1)]
+    assert ticks[12][1]["f2"] == {"parked": True} and ticks[13][1]["f2"] == {"cmd_tick": 13}
+    assert [c["f3"] for c, _ in ticks[4:8]] == [(0.0, 0.0)] * 3 + [(0.1, 0.0)]
+    assert ticks[5][1]["f3"] == {"cmd_rx": {"dropped": False, "delay": pytest.approx(0.1)},
+                                 "cmd_tick": -1}
+    assert ticks[7][1]["f3"] == {"cmd_tick": 5}  # arrived at 0.35 s, while f3 was silent
 
 
 def test_link_spec_precedence_and_bad_link_names():
