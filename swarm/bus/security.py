@@ -1,9 +1,8 @@
 """Who may say what on a run's bus: a CA per run, mTLS, and the router's ACL.
 
 Every process of a run gets a key and a certificate of its own, signed by a CA
-made for this run alone (its key is never written down, so nobody can issue
-another identity afterwards), common name = the process name (``world``,
-``f1``, ...). The router (the launcher's embedded one) listens on ``tls/``
+made for this run alone (:mod:`swarm.bus.identities`), common name = the
+process name (``world``, ``f1``, ...). The router (the launcher's embedded one) listens on ``tls/``
 only, requires a client certificate of that CA (mTLS) and matches each
 connection to an ACL subject by the certificate's common name; the ACL denies
 by default and allows each identity exactly the keys of its role
@@ -40,12 +39,9 @@ What zenoh 1.10 does here (measured; tests/unit/test_security.py):
 
 from __future__ import annotations
 
-import datetime
-import ipaddress
 import json
 import os
 import re
-import shutil
 import socket
 import tempfile
 import time
@@ -55,10 +51,6 @@ from pathlib import Path
 from typing import Any
 
 import zenoh
-from cryptography import x509
-from cryptography.hazmat.primitives import hashes, serialization
-from cryptography.hazmat.primitives.asymmetric import ec
-from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from swarm.bus.keys import Keys
 from swarm.bus.session import LEASE_MS, SCOUTING_DELAY_MS, SHARED_MEMORY
@@ -70,13 +62,8 @@ CA_FILE = "ca.pem"
 #: Roles an identity can have in :func:`router_config` (a joiner is a follower that
 #: may also ask for world's snapshot and a spawn).
 ROLES = ("world", "planner", "recorder", "leader", "follower", "joiner", "viewer")
-#: Certificates are valid this long by default (days): longer than any run or sweep;
-#: the CA is thrown away with its run anyway.
-DAYS = 7
 #: Spare identities a run makes for followers that join by hand (j1, j2, ...).
 JOINERS = 8
-#: Allowed clock skew between the processes: certificates start this early (s).
-SKEW_S = 300
 #: How often :func:`open_checked` looks for a router (s).
 POLL_S = 0.01
 #: At most this much of :func:`open_checked`'s timeout is kept for telling why (s).
@@ -103,43 +90,9 @@ def identity(secrets_dir: Path, name: str) -> Identity:
     return Identity(name, secrets_dir / f"{name}.key", secrets_dir / f"{name}.pem")
 
 
-# -- identities -----------------------------------------------------------------
-def make_identities(secrets_dir: Path, names: Sequence[str],
-                    hosts: Sequence[str] = ("127.0.0.1", "localhost"),
-                    days: int = DAYS) -> dict[str, Identity]:
-    """Make the run's CA and one identity per name plus the router's; write them.
-
-    ``secrets_dir`` must not exist (or be empty): it is filled in a temporary
-    folder beside it (mode 0700, every file 0600) and renamed into place at the
-    end, so a failure leaves nothing behind. ``hosts`` go into every
-    certificate's subject alternative names (IP addresses as IP, the rest as
-    DNS names); a client checks the router's against its endpoint's host.
-    The CA key stays in memory only. Returns the identities by name, the
-    router's (:data:`ROUTER`) included.
-    """
-    secrets_dir = Path(secrets_dir)
-    _check_names(names)
-    if secrets_dir.exists() and any(secrets_dir.iterdir()):
-        raise FileExistsError(f"{secrets_dir}: not empty; identities are made once per run")
-    secrets_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=secrets_dir.parent, prefix=f".{secrets_dir.name}."))
-    try:
-        ca_key, ca_cert = _make_ca(days)
-        _write_private(tmp / CA_FILE, ca_cert.public_bytes(serialization.Encoding.PEM))
-        for name in [ROUTER, *names]:
-            key, cert = _make_leaf(name, ca_key, ca_cert, hosts, days, server=name == ROUTER)
-            _write_private(tmp / f"{name}.key", key)
-            _write_private(tmp / f"{name}.pem", cert)
-        if secrets_dir.exists():
-            secrets_dir.rmdir()
-        os.rename(tmp, secrets_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return {n: identity(secrets_dir, n) for n in [ROUTER, *names]}
-
-
-def _check_names(names: Sequence[str]) -> None:
+# -- files ----------------------------------------------------------------------
+def check_names(names: Sequence[str]) -> None:
+    """Refuse (ValueError) a name that is no robot id, the router's, or given twice."""
     for name in names:
         if not _NAME.match(name):
             raise ValueError(f"identity {name!r}: not a robot id (want {_NAME.pattern})")
@@ -149,71 +102,7 @@ def _check_names(names: Sequence[str]) -> None:
         raise ValueError(f"identities: a name appears twice in {list(names)}")
 
 
-def _validity(days: int) -> tuple[datetime.datetime, datetime.datetime]:
-    now = datetime.datetime.now(datetime.UTC)
-    return now - datetime.timedelta(seconds=SKEW_S), now + datetime.timedelta(days=days)
-
-
-def _make_ca(days: int) -> tuple[ec.EllipticCurvePrivateKey, x509.Certificate]:
-    key = ec.generate_private_key(ec.SECP256R1())
-    name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME,
-                                         f"swarm run CA {os.urandom(4).hex()}")])
-    start, end = _validity(days)
-    ski = x509.SubjectKeyIdentifier.from_public_key(key.public_key())
-    cert = (x509.CertificateBuilder().subject_name(name).issuer_name(name)
-            .public_key(key.public_key()).serial_number(x509.random_serial_number())
-            .not_valid_before(start).not_valid_after(end)
-            .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
-            .add_extension(x509.KeyUsage(digital_signature=False, content_commitment=False,
-                                         key_encipherment=False, data_encipherment=False,
-                                         key_agreement=False, key_cert_sign=True,
-                                         crl_sign=True, encipher_only=False,
-                                         decipher_only=False), critical=True)
-            .add_extension(ski, critical=False)
-            .sign(key, hashes.SHA256()))
-    return key, cert
-
-
-def _san(hosts: Sequence[str]) -> x509.SubjectAlternativeName:
-    entries: list[x509.GeneralName] = []
-    for host in hosts:
-        try:
-            entries.append(x509.IPAddress(ipaddress.ip_address(host)))
-        except ValueError:
-            entries.append(x509.DNSName(host))
-    return x509.SubjectAlternativeName(entries)
-
-
-def _make_leaf(name: str, ca_key: ec.EllipticCurvePrivateKey, ca_cert: x509.Certificate,
-               hosts: Sequence[str], days: int, server: bool) -> tuple[bytes, bytes]:
-    """A key (PKCS#8 PEM) and a certificate (PEM): the router's for TLS servers only,
-    a process's for TLS clients only, so no process can pose as the router."""
-    key = ec.generate_private_key(ec.SECP256R1())
-    start, end = _validity(days)
-    usage = ExtendedKeyUsageOID.SERVER_AUTH if server else ExtendedKeyUsageOID.CLIENT_AUTH
-    ca_ski = ca_cert.extensions.get_extension_for_class(x509.SubjectKeyIdentifier).value
-    cert = (x509.CertificateBuilder()
-            .subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, name)]))
-            .issuer_name(ca_cert.subject).public_key(key.public_key())
-            .serial_number(x509.random_serial_number())
-            .not_valid_before(start).not_valid_after(end)
-            .add_extension(_san(hosts), critical=False)
-            .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
-            .add_extension(x509.KeyUsage(digital_signature=True, content_commitment=False,
-                                         key_encipherment=False, data_encipherment=False,
-                                         key_agreement=False, key_cert_sign=False,
-                                         crl_sign=False, encipher_only=False,
-                                         decipher_only=False), critical=True)
-            .add_extension(x509.ExtendedKeyUsage([usage]), critical=False)
-            .add_extension(x509.AuthorityKeyIdentifier.from_issuer_subject_key_identifier(
-                ca_ski), critical=False)
-            .sign(ca_key, hashes.SHA256()))
-    key_pem = key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
-                                serialization.NoEncryption())
-    return key_pem, cert.public_bytes(serialization.Encoding.PEM)
-
-
-def _write_private(path: Path, data: bytes) -> None:
+def write_private(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` (mode 0600) via a temporary file and a rename."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -301,7 +190,7 @@ def write_configs(secrets_dir: Path, endpoint: str, roles: Mapping[str, str],
     confs[ROUTER] = router_config(secrets_dir, endpoint, roles, run)
     for name, conf in confs.items():
         path = secrets_dir / f"{name}.json5"
-        _write_private(path, (json.dumps(conf, indent=2) + "\n").encode())
+        write_private(path, (json.dumps(conf, indent=2) + "\n").encode())
         written[name] = path
     return written
 
@@ -404,7 +293,7 @@ def access_control(roles: Mapping[str, str], keys: Keys) -> dict[str, Any]:
     subjects: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
     for name, role in roles.items():
-        _check_names([name])
+        check_names([name])
         ids = []
         for (flow, message), key_exprs in role_grants(role, name, keys).items():
             rule_id = f"{name}:{flow}:{message}"

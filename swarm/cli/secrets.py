@@ -15,7 +15,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from swarm.bus.security import make_identities, run_roles, write_configs
+from swarm.bus.security import run_roles, write_configs
 from swarm.config import ConfigError, load_config, to_scenario
 from swarm.files import write_text_atomic
 
@@ -33,6 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
+    from swarm.bus.identities import make_identities  # cryptography: only this command's
     out = Path(args.out)
     if out.exists() and any(out.iterdir()):
         raise ConfigError(f"{out}: not empty; identities are made once per run")

@@ -30,7 +30,7 @@ from rich.live import Live
 
 from swarm.bus.keys import Keys
 from swarm.bus.messages import Rejected, decode_clock, decode_event, decode_rejected
-from swarm.bus.security import make_identities, run_roles, write_configs
+from swarm.bus.security import run_roles, write_configs
 from swarm.bus.session import (
     free_tcp_port,
     open_session,
@@ -120,6 +120,7 @@ def prepare_secrets(ctx: RunContext, endpoint: str, force: bool) -> Path:
     if force and secrets.exists():
         shutil.rmtree(secrets)  # an earlier run's: its CA is of no use to this one
     hosts = sorted({endpoint_host(endpoint), "127.0.0.1", "localhost"})
+    from swarm.bus.identities import make_identities  # only --secure pays for cryptography
     make_identities(secrets, list(roles), hosts=hosts)
     write_configs(secrets, endpoint, roles, ctx.run_id)
     return secrets

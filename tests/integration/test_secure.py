@@ -19,9 +19,9 @@ import pytest
 import zenoh
 
 from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, encode, poses_msg
+from swarm.bus.identities import make_identities
 from swarm.bus.security import (
     SecureConnectError,
-    make_identities,
     open_checked,
     process_config,
 )

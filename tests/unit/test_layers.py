@@ -108,3 +108,15 @@ def test_the_cli_imports_no_numpy_before_a_node_blocks_its_signals():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=SWARM.parent, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_only_making_identities_imports_cryptography():
+    """``cryptography`` (≈ 60 ms of imports) is for ``--secure`` and ``swarm secrets``:
+    the command line, a distributed run's launcher and the nodes' code do without it."""
+    code = ("import sys; from swarm.cli import build_parser; build_parser(); "
+            "import swarm.run.distributed, swarm.nodes.main; "
+            "print('cryptography' in sys.modules); "
+            "import swarm.bus.identities; print('cryptography' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=SWARM.parent, check=True)
+    assert out.stdout.split() == ["False", "True"]

@@ -23,13 +23,13 @@ import zenoh
 from cryptography import x509
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from swarm.bus import security
+from swarm.bus import identities
+from swarm.bus.identities import make_identities
 from swarm.bus.keys import Keys
 from swarm.bus.security import (
     CA_FILE,
     ROUTER,
     SecureConnectError,
-    make_identities,
     open_checked,
     process_config,
     router_config,
@@ -148,8 +148,8 @@ def test_a_failure_leaves_nothing_behind(tmp_path, monkeypatch):
         made.append(args[0])
         return real(*args, **kwargs)
 
-    real = security._make_leaf
-    monkeypatch.setattr(security, "_make_leaf", fail_on_second)
+    real = identities._make_leaf
+    monkeypatch.setattr(identities, "_make_leaf", fail_on_second)
     with pytest.raises(RuntimeError, match="disk full"):
         make_identities(tmp_path / "secrets", ["world", "f1"])
     assert list(tmp_path.iterdir()) == []
