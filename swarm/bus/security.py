@@ -2,10 +2,10 @@
 
 Every process of a run gets a key and a certificate of its own, signed by a CA
 made for this run alone (:mod:`swarm.bus.identities`), common name = the
-process name (``world``, ``f1``, ...). The router (the launcher's embedded one) listens on ``tls/``
-only, requires a client certificate of that CA (mTLS) and matches each
-connection to an ACL subject by the certificate's common name; the ACL denies
-by default and allows each identity exactly the keys of its role
+process name (``world``, ``f1``, ...). The router (the launcher's embedded one)
+listens on ``tls/`` only, requires a client certificate of that CA (mTLS) and
+matches each connection to an ACL subject by the certificate's common name; the
+ACL denies by default and allows each identity exactly the keys of its role
 (docs/protocol.md), on both sides of the router: *ingress* is what it may send
 or declare, *egress* what the router delivers to it (samples, queries, replies,
 liveliness tokens, and which subscriptions exist). A process runs in client
@@ -90,7 +90,7 @@ def identity(secrets_dir: Path, name: str) -> Identity:
     return Identity(name, secrets_dir / f"{name}.key", secrets_dir / f"{name}.pem")
 
 
-# -- files ----------------------------------------------------------------------
+# -- names and private files ----------------------------------------------------
 def check_names(names: Sequence[str]) -> None:
     """Refuse (ValueError) a name that is no robot id, the router's, or given twice."""
     for name in names:

@@ -112,9 +112,11 @@ def test_the_cli_imports_no_numpy_before_a_node_blocks_its_signals():
 
 def test_only_making_identities_imports_cryptography():
     """``cryptography`` (≈ 60 ms of imports) is for ``--secure`` and ``swarm secrets``:
-    the command line, a distributed run's launcher and the nodes' code do without it."""
-    code = ("import sys; from swarm.cli import build_parser; build_parser(); "
-            "import swarm.run.distributed, swarm.nodes.main; "
+    the command line, a distributed run's launcher and what the nodes' forkserver
+    preloads do without it."""
+    code = ("import importlib, sys; from swarm.cli import build_parser; build_parser(); "
+            "import swarm.run.distributed; from swarm.run.nodeserver import PRELOAD; "
+            "[importlib.import_module(m) for m in PRELOAD if not m.endswith('_guard')]; "
             "print('cryptography' in sys.modules); "
             "import swarm.bus.identities; print('cryptography' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
