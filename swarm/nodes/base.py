@@ -91,7 +91,7 @@ class Inbound:
 
     The key is made a string only when asked for: a controller, which listens to one
     key, never asks, and in a process of a 128-follower swarm (its caches emptied by
-    the others since its last tick) making it cost 18 us a tick.
+    the others since its last tick) making the string costs 18 µs a tick.
     """
 
     __slots__ = ("_key", "data")
