@@ -31,8 +31,8 @@ def occupancy_grid(m: MapSpec) -> OccupancyGrid:
 
 @lru_cache(maxsize=4)
 def map_indexes(m: MapSpec) -> tuple[ObstacleIndex, OccupancyGrid]:
-    """The obstacle index and planner's grid of a map, built once for every follower
-    of a process: neither changes once built (the index's array of its cells, made
+    """The obstacle index and planner's grid of a map, built once for the planner and
+    every follower of a process: neither changes once built (the index's array of its cells, made
     when first asked for, is the same whoever asks), and a run of 1,000 followers in
     one process spent a tenth of a 5 s run building 1,000 copies of them."""
     return ObstacleIndex(m.obstacles), occupancy_grid(m)
@@ -40,7 +40,7 @@ def map_indexes(m: MapSpec) -> tuple[ObstacleIndex, OccupancyGrid]:
 
 def plan_for(sc: Scenario) -> list[tuple[float, float]]:
     """The A* waypoints (m) from the leader's start to its goal (the planner's job)."""
-    return plan_path(occupancy_grid(sc.map), sc.leader_start[:2], sc.leader_goal[:2],
+    return plan_path(map_indexes(sc.map)[1], sc.leader_start[:2], sc.leader_goal[:2],
                      sc.map.connectivity)
 
 
