@@ -144,7 +144,7 @@ class World:
             if rid in self.poses:
                 # limits(rid), inline (1,000 robots a tick)
                 v_max, w_max = self.leader_limits if rid == "leader" else self.follower_limits
-                # max(-v_max, min(v_max, v)) spelt out (NaN and -0.0 alike; a third faster)
+                # max(-v_max, min(v_max, v)) spelt out, NaN and -0.0 alike: no calls
                 v = v if v < v_max else v_max
                 v = v if v > -v_max else -v_max
                 w = w if w < w_max else w_max
