@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
+from swarm.bus.session import ReservedPort
+
 #: Property tests: the suite (``ci``, the default) is derandomized, so it gives
 #: the same verdict on every run and a machine; ``explore`` searches afresh with
 #: 10x the examples (``HYPOTHESIS_PROFILE=explore python -m pytest tests/unit``).
@@ -34,3 +36,19 @@ EXPERIMENTS = [f"exp{i}" for i in range(1, 8)]
 def paper_experiments() -> dict:
     with open(ROOT / "docs" / "reference" / "experiments.toml", "rb") as fh:
         return tomllib.load(fh)
+
+
+@pytest.fixture
+def reserved_port():
+    """``take()``: a TCP port on 127.0.0.1 for a process the test starts, held
+    (:class:`ReservedPort`) until the test ends, so that nothing else on the machine
+    takes it before that process listens on it."""
+    held: list[ReservedPort] = []
+
+    def take() -> int:
+        held.append(ReservedPort())
+        return held[-1].port
+
+    yield take
+    for port in held:
+        port.close()

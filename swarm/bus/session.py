@@ -93,11 +93,45 @@ def unix_socket_endpoint(folder: Path) -> str | None:
 
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:
-    """A port that was free a moment ago (the OS picks it)."""
+    """A port that was free a moment ago (the OS picks it). Another process may take
+    it before it is bound: hold a :class:`ReservedPort` instead where that matters."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind((host, 0))
         port: int = s.getsockname()[1]
         return port
+
+
+class ReservedPort:
+    """A TCP port on ``host`` kept from everyone else until :meth:`close`: a socket
+    bound to it with ``SO_REUSEADDR`` that never listens.
+
+    Linux lets a second socket with ``SO_REUSEADDR`` bind a port whose holder does
+    not listen, and zenoh's TCP and TLS listeners set it: the zenoh session (in this
+    process or in one started later, e.g. world's) listens on the reserved port, while
+    the OS gives it to no ``bind(host, 0)`` and to no outgoing connection in between.
+    A port from :func:`free_tcp_port` is free only until someone else takes it; on a
+    busy machine (tests side by side, 130 processes opening links) one may."""
+
+    def __init__(self, host: str = "127.0.0.1") -> None:
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self._sock.bind((host, 0))
+        self.host = host
+        self.port: int = self._sock.getsockname()[1]
+
+    def endpoint(self, protocol: str = "tcp") -> str:
+        """A zenoh endpoint on the port, e.g. ``tcp/127.0.0.1:40123``."""
+        return f"{protocol}/{self.host}:{self.port}"
+
+    def close(self) -> None:
+        """Give the port back (a listener already on it stays)."""
+        self._sock.close()
+
+    def __enter__(self) -> ReservedPort:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 def publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:

@@ -32,7 +32,7 @@ from swarm.bus.keys import Keys
 from swarm.bus.messages import Rejected, decode_clock, decode_event, decode_rejected
 from swarm.bus.security import run_roles, write_configs
 from swarm.bus.session import (
-    free_tcp_port,
+    ReservedPort,
     open_session,
     unix_socket_endpoint,
     with_shared_memory_setting,
@@ -72,10 +72,14 @@ class Bus:
     secrets: Path | None = None
     socket_dir: Path | None = None
     world_link: str | None = None  # world's endpoint for direct links, if any
+    #: The ports chosen here, held until the run ends (world binds its own later)
+    reserved: list[ReservedPort] = field(default_factory=list)
 
     def close(self) -> None:
-        """Close the session, remove the Unix socket's folder."""
+        """Close the session, give the ports back, remove the Unix socket's folder."""
         self.session.close()
+        for port in self.reserved:
+            port.close()
         if self.socket_dir is not None:
             shutil.rmtree(self.socket_dir, ignore_errors=True)
 
@@ -91,25 +95,43 @@ def open_router(opts: UpOptions, ctx: RunContext) -> Bus:
     links of the lockstep (:attr:`Bus.world_link`)."""
     if opts.connect:
         return Bus(open_session("client", connect=[opts.connect]), opts.connect, opts.connect)
+    reserved: list[ReservedPort] = []
+    try:
+        return _open_embedded_router(opts, ctx, reserved)
+    except BaseException:
+        for port in reserved:
+            port.close()
+        raise
+
+
+def _open_embedded_router(opts: UpOptions, ctx: RunContext,
+                          reserved: list[ReservedPort]) -> Bus:
+    """:func:`open_router` without ``--connect``; the ports it picks are added to
+    ``reserved`` as it picks them (:class:`ReservedPort`: no other process can take
+    one before its listener is up, world's included, which binds only once forked)."""
+    def pick(protocol: str) -> str:
+        reserved.append(ReservedPort())
+        return reserved[-1].endpoint(protocol)
+
     if opts.secure:
-        endpoint = opts.listen or f"tls/127.0.0.1:{free_tcp_port()}"
+        endpoint = opts.listen or pick("tls")
         secrets = prepare_secrets(ctx, endpoint, opts.force)
         session = zenoh.open(with_shared_memory_setting(
             zenoh.Config.from_file(str(secrets / "router.json5"))))
-        return Bus(session, endpoint, endpoint, secrets)
-    endpoint = opts.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
+        return Bus(session, endpoint, endpoint, secrets, reserved=reserved)
+    endpoint = opts.listen or pick("tcp")
     # world's own endpoint is TCP on loopback on either local transport: a frozen
     # controller's Unix socket fills within seconds and would hold world's puts up
-    world = f"tcp/127.0.0.1:{free_tcp_port()}" if opts.topology == "direct" else None
+    world = pick("tcp") if opts.topology == "direct" else None
     if opts.local_transport == "unix":
         socket_dir = Path(tempfile.mkdtemp(prefix="swarm-"))
         local = unix_socket_endpoint(socket_dir)
         if local is not None:
             return Bus(open_session("router", listen=[endpoint, local]), endpoint, local,
-                       socket_dir=socket_dir, world_link=world)
+                       socket_dir=socket_dir, world_link=world, reserved=reserved)
         socket_dir.rmdir()  # its path is too long for a socket: TCP for everyone
     return Bus(open_session("router", listen=[endpoint]), endpoint, endpoint,
-               world_link=world)
+               world_link=world, reserved=reserved)
 
 
 def prepare_secrets(ctx: RunContext, endpoint: str, force: bool) -> Path:

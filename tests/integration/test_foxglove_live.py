@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from swarm.bus.codec import decode
-from swarm.bus.session import free_tcp_port
+from swarm.bus.session import ReservedPort
 from swarm.config import load_config, to_scenario
 from swarm.logs.foxglove import stamp
 from swarm.logs.reader import iter_messages
@@ -112,7 +112,8 @@ def live_run(tmp_path_factory):
     """exp7 at --rate 1 with --foxglove, and `swarm view` of it from "another terminal":
     one client on each server, until every pose and error channel had 20 messages."""
     out = tmp_path_factory.mktemp("live") / "run"
-    up_port, view_port = free_tcp_port(), free_tcp_port()
+    held = [ReservedPort(), ReservedPort()]  # until the servers listen (and after)
+    up_port, view_port = (p.port for p in held)
     up = start_swarm("up", EXP7, "--rate", "1", "--foxglove", f"127.0.0.1:{up_port}",
                      "--out", str(out))
     view, clients = None, []
@@ -131,6 +132,8 @@ def live_run(tmp_path_factory):
         for c in clients:
             c.close()
         view_rc, up_rc = stop(view), stop(up)
+        for p in held:
+            p.close()
     return {"out": out, "up": clients[0], "view": clients[1], "up_rc": up_rc,
             "view_rc": view_rc}
 
@@ -152,14 +155,15 @@ def test_swarm_view_serves_a_running_swarm(live_run):
     assert_poses_are_the_bus_poses(live_run["view"], live_run["out"] / "run.mcap")
 
 
-def test_the_viewer_changes_no_pose_and_a_client_that_never_reads_stalls_nothing(tmp_path):
+def test_the_viewer_changes_no_pose_and_a_client_that_never_reads_stalls_nothing(
+        tmp_path, reserved_port):
     """The pose stream with a viewer equals the in-process run's bit for bit, and a
     client that subscribes to everything and then never reads (a 4 KiB socket buffer,
     a queue of one frame) does not hold the run up: it completes while the viewer keeps
     reading the bus to the run's last tick. (What the viewer costs in wall time is a
     benchmark's claim, tools/bench/bench_viewer.py --stalled: a wall-time bound here
     failed on a loaded machine.)"""
-    port = free_tcp_port()
+    port = reserved_port()
     proc = start_swarm("up", EXP7, "--foxglove", str(port), "--out", str(tmp_path / "viewed"))
     client = None
     try:
@@ -182,8 +186,8 @@ def test_the_viewer_changes_no_pose_and_a_client_that_never_reads_stalls_nothing
     assert last == viewed["ticks"], log  # and the viewer read on to the end regardless
 
 
-def test_in_process_run_serves_what_it_logs(tmp_path):
-    port = free_tcp_port()
+def test_in_process_run_serves_what_it_logs(tmp_path, reserved_port):
+    port = reserved_port()
     out = tmp_path / "run"
     proc = start_swarm("up", EXP7, "--in-process", "--foxglove", str(port), "--rate", "10",
                        "--out", str(out))
@@ -209,12 +213,12 @@ def test_in_process_run_serves_what_it_logs(tmp_path):
     assert_poses_are_the_bus_poses(client, out / "run.mcap")
 
 
-def test_log_serve_plays_the_file_and_seeks(tmp_path):
+def test_log_serve_plays_the_file_and_seeks(tmp_path, reserved_port):
     out = tmp_path / "run"
     r = run_swarm("up", EXP7, "--in-process", "--out", str(out))
     assert r.returncode == 0, r.stderr
     mcap = out / "run.mcap"
-    port = free_tcp_port()
+    port = reserved_port()
     proc = start_swarm("log", "serve", str(mcap), "--rate", "10", "--port", str(port))
     client = None
     seek_ns = 50_000_000_000

@@ -3,15 +3,18 @@ where they are told."""
 
 from __future__ import annotations
 
+import errno
 import json
+import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import pytest
 import zenoh
 
-from swarm.bus.session import free_tcp_port, make_config, open_session
+from swarm.bus.session import ReservedPort, free_tcp_port, make_config, open_session
 
 BLOCK = zenoh.CongestionControl.BLOCK
 
@@ -22,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[2]
 #: what arrived and the names of the process's threads.
 PROBE = """
 import json, os, time
+import pytest
 import zenoh
 import pytest
 
@@ -113,3 +117,16 @@ def test_a_peer_listens_only_where_told_and_gossips_with_nobody():
     assert json.loads(conf.get_json("scouting/gossip/enabled")) is False
     conf = make_config("peer", listen=["tcp/127.0.0.1:7450"])
     assert json.loads(conf.get_json("listen/endpoints")) == ["tcp/127.0.0.1:7450"]
+
+
+def test_a_reserved_port_is_kept_from_others_but_left_to_zenoh():
+    """Held, the port is refused to a plain bind (and never handed out by the OS)
+    while a zenoh listener may take it; closed, it is free once zenoh is gone."""
+    with ReservedPort() as port:
+        with socket.socket() as other, pytest.raises(OSError) as refused:
+            other.bind(("127.0.0.1", port.port))
+        assert refused.value.errno == errno.EADDRINUSE
+        with open_session("peer", listen=[port.endpoint()]):
+            socket.create_connection(("127.0.0.1", port.port), timeout=5).close()
+    with socket.socket() as other:
+        other.bind(("127.0.0.1", port.port))

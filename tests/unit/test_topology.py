@@ -1,12 +1,18 @@
 """Which node links where: with world's endpoint for direct links, world and the
-controllers are peers, everyone else a client of the router; without it, all clients."""
+controllers are peers, everyone else a client of the router; without it, all clients.
+The ports the launcher picks stay its own until the run ends."""
 
 from __future__ import annotations
 
+import errno
+import socket
 from pathlib import Path
 
 import pytest
 
+from swarm.bus.session import open_session
+from swarm.run.distributed import open_router
+from swarm.run.options import UpOptions
 from swarm.run.supervisor import Swarm
 
 ROUTER = "tcp/127.0.0.1:7447"
@@ -40,3 +46,36 @@ def test_direct_links_make_world_and_the_controllers_peers(spawned):
 def test_without_direct_links_everyone_is_a_client_of_the_router(spawned):
     for name, opts in spawned(None).items():
         assert (opts.mode, opts.listen, opts.connect) == ("client", (), (ROUTER,)), name
+
+
+def _port_of(endpoint: str) -> int:
+    return int(endpoint.rsplit(":", 1)[1])
+
+
+def _bind_fails(port: int) -> bool:
+    with socket.socket() as other:
+        try:
+            other.bind(("127.0.0.1", port))
+        except OSError as exc:
+            assert exc.errno == errno.EADDRINUSE
+            return True
+        return False
+
+
+@pytest.mark.parametrize("local_transport", ["tcp", "unix"])
+def test_the_launcher_holds_the_ports_it_picked_until_the_run_ends(local_transport):
+    """World binds its endpoint only once forked, long after the launcher picked it:
+    until then no other process may take the port (nor the router's), and after the
+    run both are free again."""
+    bus = open_router(UpOptions("c.toml", local_transport=local_transport), ctx=None)
+    try:
+        assert bus.world_link is not None
+        world, router = _port_of(bus.world_link), _port_of(bus.endpoint)
+        assert _bind_fails(world)
+        assert _bind_fails(router)  # the router listens there, on the reservation
+        with open_session("peer", listen=[bus.world_link]):
+            socket.create_connection(("127.0.0.1", world), timeout=5).close()
+    finally:
+        bus.close()
+    assert not _bind_fails(world)
+    assert not _bind_fails(router)
