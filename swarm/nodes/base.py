@@ -63,8 +63,19 @@ class NodeStopped(Exception):
         self.ok = ok
 
 
-def exit_with_parent() -> None:
-    """Linux: get SIGTERM when the launching process dies, so no orphan survives it."""
+#: In the nodes' forkserver and every node forked from it: the forkserver's pid, the
+#: parent such a node must not outlive (set by :mod:`swarm.nodes.forkserver_guard`).
+forkserver_pid: int | None = None
+
+
+def exit_with_parent(parent: int | None = None) -> None:
+    """Linux: get SIGTERM when the parent process dies, so no orphan survives it.
+
+    The signal is asked for only now: a parent that died before is caught by its pid,
+    ``parent`` (the parent this process was started by), which is no longer
+    ``getppid()`` once the process has been adopted, by init or by a subreaper (a
+    service manager, a container's init); without ``parent``, only an adoption by
+    init (pid 1) is seen. Raises :class:`NodeStopped` then."""
     if not sys.platform.startswith("linux"):
         return
     try:
@@ -72,7 +83,7 @@ def exit_with_parent() -> None:
         libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except OSError:
         return
-    if os.getppid() == 1:  # the parent is already gone
+    if os.getppid() != parent if parent is not None else os.getppid() == 1:
         raise NodeStopped("launcher is gone")
 
 

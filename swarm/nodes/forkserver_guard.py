@@ -9,9 +9,14 @@ was still importing) leaves nothing to serve: the forkserver ends, silently.
 
 import os
 
-from swarm.nodes.base import NodeStopped, exit_with_parent
+from swarm.nodes import base
+
+#: The launcher's pid, which it puts in the forkserver's environment.
+LAUNCHER_PID_ENV = "SWARM_LAUNCHER_PID"
 
 try:
-    exit_with_parent()
-except NodeStopped:
+    launcher = os.environ.get(LAUNCHER_PID_ENV, "")
+    base.exit_with_parent(int(launcher) if launcher.isdigit() else None)
+except base.NodeStopped:
     os._exit(0)
+base.forkserver_pid = os.getpid()  # what each node forked from here checks its parent against

@@ -18,6 +18,7 @@ from swarm.bus.security import SecureConnectError
 from swarm.config import Config, ConfigError, load_config, to_scenario
 from swarm.files import write_json_atomic
 from swarm.model.scenario import Scenario
+from swarm.nodes import base
 from swarm.nodes.base import Node, NodeStopped, block_signals, exit_with_parent
 
 #: Every role; world waits for none of "viewer" (it declares no token).
@@ -101,7 +102,7 @@ def run_node(opts: NodeOptions) -> int:
     node = None
     try:
         if opts.with_parent:
-            exit_with_parent()
+            exit_with_parent(base.forkserver_pid)
         try:
             node = Node.open(opts.role, robot, opts.run, opts.mode, list(opts.connect),
                              list(opts.listen), opts.zenoh_config)

@@ -13,6 +13,7 @@ import multiprocessing
 import multiprocessing.context
 import multiprocessing.forkserver
 import multiprocessing.util
+import os
 import shutil
 from collections.abc import Sequence
 
@@ -22,6 +23,11 @@ PRELOAD = ["swarm.nodes.forkserver_guard", "swarm.nodes.main", "swarm.nodes.worl
            "swarm.nodes.planner", "swarm.nodes.recorder", "swarm.model.controllers",
            "swarm.config"]
 
+#: Where the forkserver finds the launcher's pid, the parent it must not outlive
+#: (``swarm.nodes.forkserver_guard.LAUNCHER_PID_ENV``; not imported from there, which
+#: would run the guard here).
+LAUNCHER_PID_ENV = "SWARM_LAUNCHER_PID"
+
 _context: multiprocessing.context.BaseContext | None = None
 
 
@@ -29,6 +35,7 @@ def node_context() -> multiprocessing.context.BaseContext:
     """The forkserver context, its node code preloaded (made once per launcher)."""
     global _context
     if _context is None:
+        os.environ[LAUNCHER_PID_ENV] = str(os.getpid())  # the forkserver inherits it
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(PRELOAD)
         _context = ctx

@@ -3,6 +3,9 @@ distributed ``swarm up``."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import pytest
 
 from swarm.run.nodeserver import wanted
@@ -19,3 +22,53 @@ from swarm.run.nodeserver import wanted
 ])
 def test_the_forkserver_is_started_early_only_for_a_distributed_up(argv, expected):
     assert wanted(argv) is expected
+
+
+#: A process that adopts its orphans (a subreaper, as a service manager or a
+#: container's init is) starts a middle process that forks a node and exits at once.
+#: The node, adopted by the subreaper rather than by init, checks for its parent:
+#: prints what ``exit_with_parent`` made of it, with the middle pid, with none, and
+#: with the parent it has now.
+ADOPTED = """
+import ctypes, os, sys, time
+from swarm.nodes.base import NodeStopped, exit_with_parent
+ctypes.CDLL("libc.so.6", use_errno=True).prctl(36, 1)  # PR_SET_CHILD_SUBREAPER
+r, w = os.pipe()
+if os.fork() == 0:
+    middle = os.getpid()
+    if os.fork() == 0:
+        while os.getppid() == middle:
+            time.sleep(0.01)
+        said = []
+        for parent in (middle, None, os.getppid()):
+            try:
+                exit_with_parent(parent)
+                said.append("running")
+            except NodeStopped:
+                said.append("stopped")
+        os.write(w, " ".join(said).encode())
+        os._exit(0)
+    os._exit(0)
+os.close(w)
+print(os.read(r, 100).decode())
+while True:
+    try:
+        os.wait()
+    except ChildProcessError:
+        break
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux's prctl")
+def test_a_node_whose_parent_died_before_it_asked_for_the_signal_stops_under_a_subreaper():
+    out = subprocess.run([sys.executable, "-c", ADOPTED], capture_output=True, text=True,
+                         timeout=60, check=True).stdout.split()
+    # by pid the death is seen; by "adopted by init" it is not, under a subreaper
+    assert out == ["stopped", "running", "running"]
+
+
+def test_the_forkserver_reads_the_launchers_pid_where_the_launcher_puts_it():
+    """(In a process of its own: importing the guard arms the parent-death signal.)"""
+    check = ("import swarm.nodes.forkserver_guard as g, swarm.run.nodeserver as n; "
+             "assert g.LAUNCHER_PID_ENV == n.LAUNCHER_PID_ENV")
+    subprocess.run([sys.executable, "-c", check], check=True, timeout=60)
