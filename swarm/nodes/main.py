@@ -39,7 +39,9 @@ class NodeOptions:
     ``zenoh_config``: the node's own zenoh config (JSON5; ``--secure`` runs write
     one per process); ``with_parent``: exit when the launcher dies;
     ``foxglove_host``/``foxglove_port``: where the viewer serves Foxglove's WebSocket
-    protocol.
+    protocol; ``parsed``: ``config`` as the launcher read and checked it, so that a
+    node it forks need not read it again (at 128 followers parsing the file took
+    20 ms in each of the 131 processes, most of their start-up).
     """
 
     role: str
@@ -60,6 +62,7 @@ class NodeOptions:
     with_parent: bool = False
     foxglove_host: str = "127.0.0.1"
     foxglove_port: int = 8765
+    parsed: Config | None = field(default=None, compare=False, repr=False)
 
     @property
     def robot_id(self) -> str:
@@ -90,7 +93,7 @@ def node_entry(opts: NodeOptions, log_path: str) -> None:
 def run_node(opts: NodeOptions) -> int:
     """Run the node until the run ends or it is stopped; its exit code."""
     block_signals()
-    cfg = load_config(opts.config)
+    cfg = opts.parsed if opts.parsed is not None else load_config(opts.config)
     sc = to_scenario(cfg)
     seed = cfg.sim.seed if opts.seed is None else opts.seed
     robot = opts.robot_id

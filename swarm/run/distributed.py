@@ -308,7 +308,8 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                                                  "launcher": os.getpid(),
                                                  "secure": secrets is not None})
     swarm = Swarm(ctx.run_id, bus.local, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
-                  opts.hold_open_s, secrets=secrets, world_link=bus.world_link)
+                  opts.hold_open_s, secrets=secrets, world_link=bus.world_link,
+                  parsed=ctx.cfg)  # what config.toml reads back as (tests/unit/test_config_errors)
     launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id,
                                                            ctx.cfg.preset))
     subs = [session.declare_subscriber(key, launcher.on_sample)

@@ -19,6 +19,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from swarm.config import Config
 from swarm.nodes.main import NodeOptions
 from swarm.run.nodeserver import node_context
 
@@ -84,6 +85,9 @@ class Swarm:
     #: world's own endpoint for direct links (``--topology direct``): world listens on
     #: it, the controllers link to it besides the router (None: all through the router)
     world_link: str | None = None
+    #: the config at ``config_path`` as the launcher read it, handed to every node it
+    #: forks (:attr:`NodeOptions.parsed`)
+    parsed: Config | None = None
     children: list[Child] = field(default_factory=list)
     options: dict[str, NodeOptions] = field(default_factory=dict)
 
@@ -93,7 +97,7 @@ class Swarm:
         conf = None if self.secrets is None else str(self.secrets / f"{name}.json5")
         base = NodeOptions(role, str(self.config_path), self.run, robot=robot,
                            connect=(self.endpoint,), seed=self.seed, with_parent=True,
-                           zenoh_config=conf)
+                           zenoh_config=conf, parsed=self.parsed)
         return dataclasses.replace(base, **{**self._links(role), **extra})  # type: ignore[arg-type]
 
     def _links(self, role: str) -> dict[str, object]:

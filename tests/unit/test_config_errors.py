@@ -91,6 +91,23 @@ def test_shipped_configs_are_valid():
         load_config(path)
 
 
+def test_the_effective_config_reads_back_as_the_config(tmp_path):
+    """The nodes ``swarm up`` forks are handed the launcher's own config instead of
+    reading ``config.toml`` again (as a node started by hand does): the two must be
+    one config, field for field, for every shipped config, with the command line's
+    overrides too, and for a generated one."""
+    from swarm.config import config_toml, load_config, parse_config, with_fault_overrides
+    from swarm.run.scenarios import grid_scenario
+    configs = [load_config(path) for path in sorted(CONFIGS.glob("*.toml"))]
+    configs += [with_fault_overrides(configs[0], latency=0.1, jitter=0.02, dropout=0.2,
+                                     seed=7, preset="paper", pose_noise=0.01),
+                parse_config(grid_scenario(40))]
+    for k, cfg in enumerate(configs):
+        written = tmp_path / f"{k}.toml"
+        written.write_text(config_toml(cfg), encoding="utf-8")
+        assert load_config(written) == cfg, cfg.name
+
+
 BAD_NAMES = ["../../x", "/abs", "a/b", "with space", "hash#", "what?", "dollar$", "star*",
              ".hidden", "-dash-first", "x" * 65, ""]
 
