@@ -24,7 +24,7 @@ from swarm.model.controllers import Command
 from swarm.model.kinematics import Pose
 from swarm.model.metrics import Metrics
 from swarm.model.runtime import WorldInput
-from swarm.model.scenario import FollowerSpec, Scenario, Slot
+from swarm.model.scenario import RESERVED_IDS, FollowerSpec, Scenario, Slot
 from swarm.model.world import World
 
 #: An event of the run: its kind (``join``, ``collision``, ...) and its body.
@@ -94,6 +94,8 @@ class Lockstep:
         w = self.world
         if robot in w.poses or any(p[0] == robot for p in self._pending):
             return f"a robot named {robot!r} is already in the run"
+        if robot in RESERVED_IDS:
+            return f"{robot!r} is a reserved name ({', '.join(RESERVED_IDS)})"
         if not all(math.isfinite(v) for v in pose):
             return "the start pose must be finite"
         m = self.scenario.map

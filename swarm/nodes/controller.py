@@ -104,17 +104,19 @@ def watch_world(node: Node) -> None:
 def control_loop(node: Node, controller: ObservingController,
                  before_loop: Callable[[], None] | None = None,
                  hangs: Sequence[tuple[float, float]] = ()) -> None:
-    """Answer every clock that holds this robot; ``before_loop`` runs once subscribed
-    and announced (a joiner asks world to spawn its robot there); ``hangs``: (at sim
-    s, for wall s) when the loop blocks, an injected fault (``[[faults.hangs]]``)."""
+    """Answer every clock that holds this robot; ``before_loop`` runs once subscribed,
+    before the node announces itself (a joiner asks world to spawn its robot there:
+    a joiner world refuses must never have shown the token of a robot that is
+    driven, whose leaving would park that robot); ``hangs``: (at sim s, for wall s)
+    when the loop blocks, an injected fault (``[[faults.hangs]]``)."""
     hangs = sorted(hangs)
     keys = node.keys
     node.listen_hot(keys.clock)
     watch_world(node)
     pub = publisher(node.session, keys.cmd(node.robot))
-    node.announce()
     if before_loop is not None:
         before_loop()
+    node.announce()
     # The first clock may be any tick; then each must be the next one (a forged clock
     # far ahead cannot make the loop ignore world's), except while catching up: once
     # world's token has come back after this node lost it, world went on without us,

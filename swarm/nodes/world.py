@@ -219,6 +219,10 @@ class WorldNode:
                                       f"{'/'.join(parts)[:60]!r}"))
             return
         role, robot = parts
+        if role in ("leader", "follower") and role != role_of(robot):
+            # e.g. follower/leader: it would park (or drive) a robot of another role
+            self.node.reject(Rejected("alive", "key", f"a {role} token for {robot!r}"))
+            return
         token = f"{role}/{robot}"
         if alive:
             self.live.add(token)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import sys
 import tomllib
 from dataclasses import dataclass
@@ -29,7 +30,7 @@ from swarm.bus.keys import Keys
 from swarm.bus.messages import Rejected, Snapshot, decode_snapshot, decode_spawn_reply
 from swarm.bus.security import SecureConnectError
 from swarm.config import ConfigError, parse_config, to_scenario
-from swarm.model.scenario import Slot
+from swarm.model.scenario import RESERVED_IDS, ROBOT_ID_PATTERN, Slot
 from swarm.nodes.base import Node, NodeStopped, block_signals
 
 AUTO_SPACING_M = 1.2
@@ -189,6 +190,10 @@ def _join(args: JoinOptions) -> None:
     """Connect, fetch the snapshot, choose the slot, and drive the robot until the end."""
     if not args.auto_slot and (args.d is None or args.phi is None) and args.robot is None:
         raise JoinError("give --d and --phi, or --slot auto")
+    if args.robot is not None and (re.fullmatch(ROBOT_ID_PATTERN, args.robot) is None
+                                   or args.robot in RESERVED_IDS):
+        raise JoinError(f"--id: {args.robot!r} is no follower id (1-64 letters, digits or _, "
+                        f"none of {', '.join(RESERVED_IDS)})")
     endpoint, run = resolve_target(args.target, args.run)
     for conf in identities(args):
         node = _connect(args, conf, endpoint, run)

@@ -130,6 +130,42 @@ def test_a_join_onto_another_robot_is_refused_with_the_reason(tmp_path):
     assert "is inside an obstacle" in in_wall.stderr
 
 
+def test_a_join_or_token_under_a_driven_robots_name_parks_nothing(tmp_path):
+    """A joiner world refuses because its id is taken never showed that robot's token,
+    so its leaving parks nobody; a token of the wrong role (``follower/leader``) is
+    refused by world, and its leaving does not lose the leader; a reserved id is
+    refused before the joiner connects."""
+    from swarm.bus.session import open_session
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(run_dir))
+    try:
+        wait_for_ticks(run_dir)
+        taken = run_swarm("join", str(run_dir), "--start", "0.5,9.5,0", "--d", "1",
+                          "--phi", "0", "--id", "f1")
+        reserved = run_swarm("join", str(run_dir), "--start", "0.5,9.5,0", "--d", "1",
+                             "--phi", "0", "--id", "world")
+        info = json.loads((run_dir / "run.json").read_text())
+        with open_session("client", connect=[info["endpoint"]]) as forger:
+            token = forger.liveliness().declare_token(
+                f"swarm/{info['run_id']}/alive/follower/leader")
+            time.sleep(0.5)
+            token.undeclare()
+        time.sleep(1.5)  # world has seen both leave by now (it sees a leave within 1 s)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        finish(proc)
+    assert taken.returncode == 2, taken.stderr
+    assert "a robot named 'f1' is already in the run" in taken.stderr
+    assert reserved.returncode == 2 and "--id: 'world' is no follower id" in reserved.stderr
+    from swarm.logs.reader import iter_messages
+    kinds = [m.topic.rsplit("/", 1)[1] for m in iter_messages(run_dir / "run.mcap")
+             if "/event/" in m.topic]
+    assert "refused" in kinds  # world did refuse the join of f1
+    assert not {"leave", "leader_lost", "stalled"} & set(kinds), kinds
+    rejected = json.loads((run_dir / "logs" / "world.rejected.json").read_text())
+    assert rejected.get("alive", 0) >= 1, rejected
+
+
 def test_killed_follower_is_detected_parked_and_the_others_complete(tmp_path):
     run_dir = tmp_path / "run"
     proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--out", str(run_dir))
