@@ -4,21 +4,33 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
+import secrets
 from pathlib import Path
 from typing import Any
 
+#: The mode a new file is asked for; the user's umask takes its bits off (022: 0644),
+#: as for any file a program opens for writing. (``tempfile.mkstemp`` would make
+#: every result 0600, unreadable to the user's group whatever their umask.)
+NEW_FILE_MODE = 0o666
+
 
 def write_text_atomic(path: Path, text: str) -> None:
-    """Write via a temporary file and rename, so no half-written file is seen."""
+    """Write via a temporary file and rename, so no half-written file is seen; the
+    file gets the user's usual permissions."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    while True:
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, NEW_FILE_MODE)
+        except FileExistsError:
+            continue  # another writer's temporary name: draw again
+        break
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
 
 
