@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import socket
 from collections.abc import Sequence
 from pathlib import Path
@@ -80,6 +81,17 @@ def open_session(mode: str, listen: Sequence[str] = (), connect: Sequence[str] =
     """A zenoh session opened with :func:`make_config`; close it, or use it as a context
     manager."""
     return zenoh.open(make_config(mode, listen, connect))
+
+
+def zenoh_reason(exc: BaseException) -> str:
+    """A zenoh error as one line for a person: its message, without the Rust source
+    locations and the JSON5 wrapping zenoh adds (``invalid port value``)."""
+    text = str(exc)
+    inner = re.search(r'msg: "((?:[^"\\]|\\.)*)"', text)
+    if inner:
+        text = inner.group(1)
+    text = re.sub(r"\s*at /\S+?\.rs:\d+\.?", "", text)
+    return " ".join(text.split()).rstrip(".! ") or type(exc).__name__
 
 
 def unix_socket_endpoint(folder: Path) -> str | None:

@@ -14,6 +14,7 @@ import importlib
 import os
 import signal
 import sys
+import traceback
 from collections.abc import Sequence
 
 from rich.console import Console
@@ -68,9 +69,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         err.print(f"swarm: error: {exc}", markup=False, highlight=False, soft_wrap=True)
         return EXIT_USAGE
+    except OSError as exc:  # a path the command was given that cannot be used
+        err.print(f"swarm: error: {os_error_line(exc)}", markup=False, highlight=False,
+                  soft_wrap=True)
+        return EXIT_USAGE
     except KeyboardInterrupt:
         err.print("swarm: interrupted", markup=False)
         return EXIT_INTERRUPTED
+
+
+def os_error_line(exc: OSError) -> str:
+    """``exc`` as one line: the file or files it names and the system's reason."""
+    names = [str(n) for n in (exc.filename, exc.filename2) if n is not None]
+    return f"{' -> '.join(names)}: {exc.strerror or exc}" if names else str(exc)
 
 
 def entry() -> None:
@@ -98,6 +109,13 @@ def entry() -> None:
         start_node_server()  # it imports the node code while this one builds its parser
     try:
         code = main()
+    except SystemExit as exc:  # argparse's usage errors (2) and --help (0)
+        code = exc.code if isinstance(exc.code, int) else EXIT_RUN_FAILED
+        if isinstance(exc.code, str):
+            print(exc.code, file=sys.stderr)
+    except BaseException:  # a defect: its traceback, then the same exit as any other
+        traceback.print_exc()
+        code = EXIT_RUN_FAILED
     finally:
         remove_node_server_files()
     sys.stdout.flush()

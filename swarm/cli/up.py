@@ -13,6 +13,7 @@ from swarm.run.options import (
     check_out_dir,
     check_port_free,
     check_secure,
+    clear_earlier_run,
     parse_foxglove,
     parse_hold_open,
     parse_rate,
@@ -102,6 +103,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
     check_out_dir(out_dir, opts.force)
     ctx = RunContext(cfg, to_scenario(cfg), opts.config_path, out_dir, cfg.sim.seed,
                      new_run_id(cfg.name), "in-process" if opts.in_process else "distributed")
+    if opts.force:
+        clear_earlier_run(out_dir)
     if opts.in_process:
         from swarm.run.up_inprocess import up_in_process
         return up_in_process(ctx, opts.record, console, opts.foxglove, opts.rate)

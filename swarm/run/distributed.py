@@ -36,8 +36,9 @@ from swarm.bus.session import (
     open_session,
     unix_socket_endpoint,
     with_shared_memory_setting,
+    zenoh_reason,
 )
-from swarm.config import config_toml
+from swarm.config import ConfigError, config_toml
 from swarm.files import write_json_atomic, write_text_atomic
 from swarm.process import deadline, interrupt_on_sigterm
 from swarm.run.liveview import LiveView
@@ -132,6 +133,15 @@ def _open_embedded_router(opts: UpOptions, ctx: RunContext,
         socket_dir.rmdir()  # its path is too long for a socket: TCP for everyone
     return Bus(open_session("router", listen=[endpoint]), endpoint, endpoint,
                world_link=world, reserved=reserved)
+
+
+def router_error(opts: UpOptions, exc: zenoh.ZError) -> str:
+    """Why the run's bus could not be opened, as the flag that chose its endpoint."""
+    if opts.connect:
+        return f"--connect: cannot reach a zenoh router at {opts.connect}: {zenoh_reason(exc)}"
+    if opts.listen:
+        return f"--listen: cannot listen on {opts.listen}: {zenoh_reason(exc)}"
+    return f"cannot open the run's zenoh router: {zenoh_reason(exc)}"
 
 
 def prepare_secrets(ctx: RunContext, endpoint: str, force: bool) -> Path:
@@ -294,10 +304,17 @@ class Launcher:
 def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     """Run the scenario as a swarm of processes; the exit code."""
     interrupt_on_sigterm()
+    made = next((d for d in reversed([ctx.out_dir, *ctx.out_dir.parents]) if not d.exists()),
+                None)  # the first folder this run makes, if it makes any
     ctx.out_dir.mkdir(parents=True, exist_ok=True)
     for stale in [ctx.out_dir / OUTCOME_FILE, *(ctx.out_dir / "logs").glob("*.rejected.json")]:
         stale.unlink(missing_ok=True)  # an earlier run's (--force): never this one's
-    bus = open_router(opts, ctx)
+    try:
+        bus = open_router(opts, ctx)
+    except zenoh.ZError as exc:
+        if made is not None:  # a bus that cannot open leaves no run folder behind
+            shutil.rmtree(made, ignore_errors=True)
+        raise ConfigError(router_error(opts, exc)) from None
     session, endpoint, secrets = bus.session, bus.endpoint, bus.secrets
     keys = Keys(ctx.run_id)
     effective = ctx.out_dir / "config.toml"

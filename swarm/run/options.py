@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import ipaddress
 import math
+import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,12 +70,37 @@ def parse_restart(text: str) -> bool:
 RUN_FILES = ("result.json", "run.mcap", "config.toml", "run.json")
 
 
+#: Everything else a run may leave in its folder (a distributed one, a secure one):
+#: with ``--force`` all of it goes, so no earlier run's file is left beside the new
+#: run's (an in-process run over a distributed one kept its logs/ and pids.json).
+RUN_LEFTOVERS = ("pids.json", "outcome.json", "logs", "secrets")
+
+
 def check_out_dir(out: Path, force: bool) -> None:
-    """``--out`` onto an earlier run is refused unless ``--force``."""
+    """``--out`` must be a folder that can be made, and onto an earlier run is refused
+    unless ``--force``. Nothing is written here (see :func:`clear_earlier_run`)."""
+    for folder in (out, *out.parents):
+        if folder.exists() or folder.is_symlink():
+            if not folder.is_dir():
+                what = "is" if folder == out else f"is under {folder}, which is"
+                raise ConfigError(f"--out: {out} {what} not a folder")
+            if not os.access(folder, os.W_OK | os.X_OK):
+                raise ConfigError(f"--out: cannot write in {folder}")
+            break
     found = [f for f in RUN_FILES if (out / f).exists()]
     if found and not force:
         raise ConfigError(f"--out: {out} holds an earlier run ({', '.join(found)}); "
                           "give --force to overwrite it, or another folder")
+
+
+def clear_earlier_run(out: Path) -> None:
+    """Remove what an earlier run left in ``out`` (``--force``; other files stay)."""
+    for name in (*RUN_FILES, *RUN_LEFTOVERS):
+        path = out / name
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        else:
+            path.unlink(missing_ok=True)
 
 
 def endpoint_host(endpoint: str) -> str:

@@ -166,3 +166,67 @@ def test_loopback_listen_is_fine():
     assert is_loopback("tcp/127.0.0.1:7447") and is_loopback("tcp/127.3.2.1:1")
     assert is_loopback("tcp/[::1]:7447") and is_loopback("tcp/localhost:7447")
     assert not is_loopback("tcp/0.0.0.0:7447") and not is_loopback("tls/192.168.1.2:7447")
+
+
+def one_error_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("swarm: error: "), err
+    return lines[0]
+
+
+def test_a_config_that_is_not_utf8_is_one_line(tmp_path, capsys):
+    cfg = tmp_path / "latin.toml"
+    cfg.write_bytes(GOOD.encode().replace(b"[world]", b"# caf\xe9\n[world]"))
+    rc = main(["up", str(cfg), "--in-process", "--out", str(tmp_path / "out")])
+    line = one_error_line(capsys.readouterr().err)
+    assert rc == 2 and line.startswith(f"swarm: error: {cfg}: not UTF-8 text"), line
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(("out", "expected"), [
+    ("afile", "is not a folder"),
+    ("afile/sub", "is under"),
+])
+def test_an_out_that_cannot_be_a_folder_is_one_line(out, expected, tmp_path, capsys):
+    (tmp_path / "afile").write_text("mine")
+    rc = main(["up", str(CONFIGS / "exp7.toml"), "--in-process", "--out", str(tmp_path / out)])
+    line = one_error_line(capsys.readouterr().err)
+    assert rc == 2 and line.startswith("swarm: error: --out: ") and expected in line, line
+    assert (tmp_path / "afile").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+@pytest.mark.parametrize("flags", [
+    ["--listen", "tcp/127.0.0.1:99999"],
+    ["--listen", "garbage", "--insecure"],
+    ["--connect", "tcp/127.0.0.1:1"],
+    ["--listen", "tcp/127.0.0.1:{busy}"],
+], ids=["bad-port", "no-endpoint", "nobody-there", "port-taken"])
+def test_a_bus_that_cannot_open_is_one_line_and_leaves_no_folder(flags, tmp_path):
+    import socket
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        flags = [f.format(busy=busy.getsockname()[1]) for f in flags]
+        proc = subprocess.run([sys.executable, "-m", "swarm.cli", "up", str(CONFIGS / "exp7.toml"),
+                               *flags, "--out", str(tmp_path / "runs" / "x")],
+                              capture_output=True, text=True, timeout=60)
+    line = one_error_line(proc.stderr)
+    assert proc.returncode == 2
+    assert line.startswith(f"swarm: error: {flags[0]}: "), line
+    assert " at /" not in line  # no Rust source location
+    assert not (tmp_path / "runs").exists()
+
+
+def test_force_clears_what_an_earlier_run_left_and_nothing_else(tmp_path):
+    """An in-process run with --force onto a distributed run's folder: no pids.json,
+    run.json, outcome.json or logs/ of the old run stay beside the new result."""
+    out = tmp_path / "run"
+    (out / "logs").mkdir(parents=True)
+    for name in ("run.json", "pids.json", "outcome.json", "result.json", "logs/world.log"):
+        (out / name).write_text("{}")
+    (out / "notes.txt").write_text("mine")
+    assert main(["up", str(CONFIGS / "exp7.toml"), "--in-process", "--no-record", "--force",
+                 "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["config.toml", "notes.txt", "result.json"]
