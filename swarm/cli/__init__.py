@@ -113,6 +113,8 @@ def entry() -> None:
         code = exc.code if isinstance(exc.code, int) else EXIT_RUN_FAILED
         if isinstance(exc.code, str):
             print(exc.code, file=sys.stderr)
+    except KeyboardInterrupt:  # before a command's own handling took over
+        code = EXIT_INTERRUPTED
     except BaseException:  # a defect: its traceback, then the same exit as any other
         traceback.print_exc()
         code = EXIT_RUN_FAILED
