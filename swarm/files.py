@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import secrets
@@ -17,7 +18,7 @@ NEW_FILE_MODE = 0o666
 def write_text_atomic(path: Path, text: str) -> None:
     """Write via a temporary file and rename, so no half-written file is seen; the
     file gets the user's usual permissions."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_parent_folder(path)
     while True:
         tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
         try:
@@ -32,6 +33,20 @@ def write_text_atomic(path: Path, text: str) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def make_parent_folder(path: Path) -> None:
+    """Make the folder ``path`` goes into; for a path that is a folder already, or
+    under a file, an :class:`OSError` that names it (not mkdir's "File exists" for a
+    file met on the way)."""
+    if path.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "is a folder, not a file", str(path))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        in_way = next(p for p in reversed(path.parents) if p.exists() and not p.is_dir())
+        raise NotADirectoryError(errno.ENOTDIR, "is a file, not a folder",
+                                 str(in_way)) from None
 
 
 def write_json_atomic(path: Path, data: Any) -> None:

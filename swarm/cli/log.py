@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import math
+import struct
 from pathlib import Path
 
 from rich.console import Console
@@ -48,6 +50,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 def _check_file(path: str) -> Path:
     p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"{path}: is a folder, not a log file")
     if not p.is_file():
         raise ConfigError(f"{path}: no such file")
     with open(p, "rb") as fh:
@@ -56,13 +60,39 @@ def _check_file(path: str) -> Path:
     return p
 
 
+def _damage() -> tuple[type[BaseException], ...]:
+    """What reading a damaged MCAP file raises: the mcap library's errors, and what a
+    torn or garbled record makes of a seek, a length or a decompression."""
+    from mcap.exceptions import McapError
+    return (McapError, OSError, OverflowError, EOFError, struct.error, MemoryError,
+            UnicodeDecodeError)
+
+
 def run(args: argparse.Namespace, console: Console) -> int:
     path = _check_file(args.file)
+    try:
+        return _run(path, args, console)
+    except _damage() as exc:
+        if isinstance(exc, OSError) and (exc.filename not in (None, str(path), path)
+                                         or exc.errno not in (None, errno.EINVAL)):
+            raise  # another file (an output), or no sign of damage: reported as such
+        reason = (exc.strerror if isinstance(exc, OSError) and exc.strerror else
+                  str(exc) or type(exc).__name__)
+        raise ConfigError(f"{path}: cannot be read as an MCAP log ({reason}); "
+                          "if its writer was killed, swarm log recover rewrites it") from None
+
+
+def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
     if args.log_command == "info":
         from swarm.logs.info import print_info
         return print_info(path, console)
     if args.log_command == "cat":
         from swarm.logs.cat import cat
+        for flag, value in (("--start", args.start), ("--end", args.end)):
+            if value is not None and not (math.isfinite(value) and value >= 0):
+                raise ConfigError(f"{flag}: must be a time >= 0 s (got {value})")
+        if args.start is not None and args.end is not None and args.end < args.start:
+            raise ConfigError(f"--end: {args.end} is before --start {args.start}")
         return cat(path, args.topic, args.start, args.end, args.format)
     if args.log_command == "plot":
         from swarm.logs.plot import plot_run

@@ -25,6 +25,8 @@ COLUMNS = ("t", "tick", "robot", "x", "y", "theta", "v", "omega", "distance_erro
 def export_csv(path: Path, out: Path | None = None) -> tuple[Path, int]:
     """Write the CSV (atomically) next to the log, or to ``out``; (its path, rows)."""
     out = out or path.with_suffix(".csv")
+    if out.resolve() == path.resolve():
+        raise ValueError(f"-o: {out} is the log itself; give another file")
     with RunLog(path) as log:
         cfg = log.config()
         if cfg is None:

@@ -71,6 +71,10 @@ def plot_run(path: str | Path, out: str | Path | None = None) -> tuple[Path, lis
 
     path = Path(path)
     out = Path(out) if out else path.with_suffix(".png")
+    if out.is_dir():
+        raise ValueError(f"-o: {out} is a folder; give a file name")
+    if not out.suffix:
+        out = out.with_suffix(".png")  # what matplotlib would write (and we report)
     with RunLog(path) as log:
         cfg, series = load_series(log)
     robots = sorted(series.poses, key=lambda r: (r != "leader", r))

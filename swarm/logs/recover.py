@@ -14,7 +14,8 @@ from pathlib import Path
 
 from mcap.writer import CompressionType, Writer
 
-from swarm.logs.reader import scan
+from swarm.files import make_parent_folder
+from swarm.logs.reader import ScanResult, scan
 
 
 @dataclass
@@ -34,8 +35,23 @@ def recover(path: str | Path, out: str | Path | None = None) -> Recovered:
     out = Path(out) if out else path.with_suffix(".recovered.mcap")
     if out.resolve() == path.resolve():
         raise ValueError("the output must be another file than the input")
+    make_parent_folder(out)
     sc = scan(path)
     tmp = out.with_name(out.name + ".part")
+    try:
+        _write(tmp, path, sc)
+        tmp.replace(out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # nothing half-written is left
+        raise
+    last = max((m.log_time for m in sc.messages), default=0) / 1e9
+    kept = sum(1 for m in sc.messages if m.channel_id in sc.channels)
+    return Recovered(out, kept, len(Counter(m.channel_id for m in sc.messages)), last,
+                     path.stat().st_size, sc.bytes_read, sc.complete, sc.error)
+
+
+def _write(tmp: Path, path: Path, sc: ScanResult) -> None:
+    """The recovered log of ``path`` (scanned: ``sc``) into ``tmp``."""
     with open(tmp, "wb") as fh:
         w = Writer(fh, compression=CompressionType.NONE)
         w.start(profile="", library="swarm log recover")
@@ -55,7 +71,3 @@ def recover(path: str | Path, out: str | Path | None = None) -> Recovered:
         w.add_metadata("recovered", {"from": str(path), "messages": str(kept),
                                      "error": sc.error or "none"})
         w.finish()
-    tmp.replace(out)
-    last = max((m.log_time for m in sc.messages), default=0) / 1e9
-    return Recovered(out, kept, len(Counter(m.channel_id for m in sc.messages)), last,
-                     path.stat().st_size, sc.bytes_read, sc.complete, sc.error)

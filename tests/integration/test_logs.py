@@ -196,3 +196,67 @@ def test_export_csv_has_a_row_per_robot_per_tick_and_the_final_errors(logs, tmp_
         assert float(row["angle_error_rad"]) == robot["angle_error_rad"]
     first = [row for row in rows if row["tick"] == "0"]
     assert all(row["v"] != "" for row in first)  # every controller answered tick 0
+
+
+def _damaged_copies(src, folder):
+    """Three broken logs: the magic alone, the first 100 bytes, and 200 bytes garbled in
+    the middle."""
+    data = bytearray(src.read_bytes())
+    (folder / "magic.mcap").write_bytes(data[:8])
+    (folder / "head.mcap").write_bytes(data[:100])
+    mid = len(data) // 2
+    data[mid:mid + 200] = bytes(b ^ 0xFF for b in data[mid:mid + 200])
+    (folder / "garbled.mcap").write_bytes(data)
+    return ["magic.mcap", "head.mcap", "garbled.mcap"]
+
+
+@pytest.mark.parametrize("command", [["info"], ["cat"], ["plot", "-o", "{tmp}/p.png"],
+                                     ["export", "-o", "{tmp}/e.csv"]])
+def test_a_damaged_log_is_one_line_naming_it(logs, tmp_path, capsys, command):
+    from swarm.cli import main
+    for name in _damaged_copies(logs["exp3"] / "run.mcap", tmp_path):
+        argv = ["log", command[0], str(tmp_path / name),
+                *(a.format(tmp=tmp_path) for a in command[1:])]
+        rc = main(argv)
+        err = capsys.readouterr().err.strip()
+        if rc == 0:  # what the readable part holds (info of a head, a summary intact)
+            continue
+        assert rc == 2, (argv, err)
+        assert err.splitlines()[-1].startswith(f"swarm: error: {tmp_path / name}: "), err
+        assert len(err.splitlines()) == 1, err
+    assert main(["log", "info", str(tmp_path / "magic.mcap")]) == 2  # never a silent pass
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    (["log", "export", "{log}", "-o", "{log}"], "-o: {log} is the log itself"),
+    (["log", "plot", "{log}", "-o", "{tmp}/adir"], "-o: {tmp}/adir is a folder"),
+    (["log", "recover", "{log}", "-o", "{tmp}/adir"], "{tmp}/adir: is a folder, not a file"),
+    (["log", "recover", "{log}", "-o", "{tmp}/afile/x.mcap"], "{tmp}/afile: is a file"),
+    (["log", "cat", "{log}", "--start", "10", "--end", "5"], "--end: 5.0 is before --start"),
+    (["log", "cat", "{log}", "--start", "nan"], "--start: must be a time >= 0 s"),
+    (["log", "info", "{tmp}/adir"], "{tmp}/adir: is a folder, not a log file"),
+    (["scenario", "grid", "--followers", "4", "-o", "{tmp}/adir"], "{tmp}/adir: is a folder"),
+    (["scenario", "grid", "--followers", "4", "-o", "{tmp}/afile/x.toml"],
+     "{tmp}/afile: is a file"),
+])
+def test_an_output_or_range_that_cannot_be_is_one_line_and_nothing_changes(
+        logs, tmp_path, capsys, argv, expected):
+    from swarm.cli import main
+    log = tmp_path / "run.mcap"
+    log.write_bytes((logs["exp3"] / "run.mcap").read_bytes())
+    (tmp_path / "adir").mkdir()
+    (tmp_path / "afile").write_text("mine")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    rc = main([a.format(log=log, tmp=tmp_path) for a in argv])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith("swarm: error: " + expected.format(log=log, tmp=tmp_path)), err
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
+    assert list((tmp_path / "adir").iterdir()) == []
+
+
+def test_plot_without_a_suffix_says_the_file_it_wrote(logs, tmp_path, capsys):
+    from swarm.cli import main
+    assert main(["log", "plot", str(logs["exp3"] / "run.mcap"), "-o", str(tmp_path / "fig")]) == 0
+    assert f"wrote {tmp_path / 'fig.png'} " in capsys.readouterr().out
+    assert (tmp_path / "fig.png").is_file()
