@@ -373,6 +373,10 @@ def _extra(ctx: RunContext, opts: UpOptions, endpoint: str, launcher: Launcher,
             "rejected": rejected,
             "rejected_total": sum(sum(t.values()) for t in rejected.values()),
             "mcap": "run.mcap" if opts.record else None,
+            # the recorder died before the end: the log stops where it did
+            "mcap_complete": opts.record and not any(
+                e["kind"] == "process_exit" and e["process"] == "recorder"
+                for e in launcher.events),
             "real_time_factor": float(done.get("sim_time_s", 0.0)) / wall,
             "startup_s": first - wall0,
             "lockstep_ticks_per_s": int(done.get("ticks", 0)) / lockstep_s}

@@ -125,6 +125,13 @@ def finish_run(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
     write_json_atomic(ctx.out_dir / "result.json", result)
     print_summary(console, ctx.cfg, ctx.scenario, result)
     mcap = result.get("mcap")
-    console.print(f"wrote {ctx.out_dir / 'result.json'}"
-                  + (f" and {ctx.out_dir / mcap}" if mcap else ""))
+    if mcap and result.get("mcap_complete") is False:
+        lost = next(e for e in events if e["kind"] == "process_exit"
+                    and e["process"] == "recorder")
+        console.print(f"wrote {ctx.out_dir / 'result.json'}; [yellow]{ctx.out_dir / mcap} is "
+                      f"incomplete[/]: the recorder exited ({lost['exit_code']}) at t = "
+                      f"{lost['t']:.2f} s (swarm log recover rewrites what it holds)")
+    else:
+        console.print(f"wrote {ctx.out_dir / 'result.json'}"
+                      + (f" and {ctx.out_dir / mcap}" if mcap else ""))
     return 0 if run_succeeded(result) else 1

@@ -150,7 +150,9 @@ def test_killed_recorder_loses_at_most_the_last_chunk_and_recover_repairs(tmp_pa
     finally:
         kill_if_running(proc)
     assert proc.returncode == 0, out + err  # the run goes on without its recorder
+    assert "run.mcap is incomplete: the recorder exited (-9)" in " ".join(out.split()), out
     result = load_result(run_dir)
+    assert result["mcap_complete"] is False
     exit_event = [e for e in result["events"] if e["kind"] == "process_exit"]
     assert [(e["process"], e["exit_code"]) for e in exit_event] == [("recorder", -9)]
     killed_at = exit_event[0]["t"]  # the launcher's clock when it noticed
