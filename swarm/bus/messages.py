@@ -77,6 +77,11 @@ RUN_PATTERN = r"^[^/*$?#\x00-\x1f\x7f]{1,256}$"
 
 _ID = re.compile(ID_PATTERN[1:-1])  # used with fullmatch: "$" would let a final "\n" in
 _RUN = re.compile(RUN_PATTERN[1:-1])
+
+
+def is_run_id(text: str) -> bool:
+    """Whether ``text`` can be a run id (:data:`RUN_PATTERN`)."""
+    return _RUN.fullmatch(text) is not None
 _MISSING: Any = object()
 #: Ids that matched ID_PATTERN before (only speed depends on it, never a result).
 _KNOWN_IDS: set[str] = set()

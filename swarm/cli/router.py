@@ -16,7 +16,7 @@ import threading
 import zenoh
 from rich.console import Console
 
-from swarm.bus.session import make_config
+from swarm.bus.session import make_config, zenoh_reason
 from swarm.config import ConfigError
 from swarm.run.options import is_loopback
 
@@ -33,7 +33,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 def run(args: argparse.Namespace, console: Console) -> int:
     if args.config:
-        conf = zenoh.Config.from_file(args.config)
+        try:
+            conf = zenoh.Config.from_file(args.config)
+        except zenoh.ZError as exc:
+            raise ConfigError(f"-c: {args.config}: {zenoh_reason(exc)}") from None
     else:
         if not args.listen:
             raise ConfigError("--listen: give at least one endpoint (or -c FILE)")
@@ -42,14 +45,17 @@ def run(args: argparse.Namespace, console: Console) -> int:
             raise ConfigError(f"--listen: {exposed[0]} is reachable from other hosts without "
                               "TLS; add --insecure to accept that, or use -c with a secure "
                               "router config")
-        conf = make_config("router", listen=args.listen, connect=args.connect)
+        try:
+            conf = make_config("router", listen=args.listen, connect=args.connect)
+        except zenoh.ZError as exc:
+            raise ConfigError(f"--listen/--connect: {zenoh_reason(exc)}") from None
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
     try:
         session = zenoh.open(conf)
     except zenoh.ZError as exc:
-        raise ConfigError(f"cannot start the router: {exc}") from None
+        raise ConfigError(f"cannot start the router: {zenoh_reason(exc)}") from None
     try:
         console.print(f"swarm router {session.zid()}: listening on "
                       f"{', '.join(args.listen) or '(config)'}"

@@ -22,13 +22,21 @@ import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import zenoh
 
 from swarm.bus.codec import encode
 from swarm.bus.keys import Keys
-from swarm.bus.messages import Rejected, Snapshot, decode_snapshot, decode_spawn_reply
+from swarm.bus.messages import (
+    Rejected,
+    Snapshot,
+    decode_snapshot,
+    decode_spawn_reply,
+    is_run_id,
+)
 from swarm.bus.security import SecureConnectError
+from swarm.bus.session import zenoh_reason
 from swarm.config import ConfigError, parse_config, to_scenario
 from swarm.model.scenario import RESERVED_IDS, ROBOT_ID_PATTERN, Slot
 from swarm.nodes.base import Node, NodeStopped, block_signals
@@ -82,14 +90,31 @@ def parse_start(text: str) -> tuple[float, float, float]:
 
 def resolve_target(target: str, run: str | None) -> tuple[str, str | None]:
     """(endpoint, run id or None) from a run folder or an endpoint."""
+    if run is not None and not is_run_id(run):
+        raise JoinError(f"--run: {run!r} is no run id (1-256 characters, none of / * $ ? # "
+                        "and no control character)")
     folder = Path(target)
     if (folder / "run.json").exists():
-        info = json.loads((folder / "run.json").read_text())
+        info = read_run_info(folder)
         return info["endpoint"], run or info["run_id"]
-    if "/" in target and not folder.exists():
+    if re.fullmatch(r"[a-z][a-z0-9-]*/[^/].*:\d+", target) and not folder.exists():
         return target, run
     raise JoinError(f"{target}: neither a running swarm's folder (no run.json) "
                     "nor an endpoint like tcp/127.0.0.1:7447")
+
+
+def read_run_info(folder: Path) -> dict[str, Any]:
+    """The ``run.json`` a launcher wrote in ``folder``: at least its endpoint and run id."""
+    path = folder / "run.json"
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) else str(exc)
+        raise JoinError(f"{path}: not a run's run.json ({reason})") from None
+    if not isinstance(info, dict) or not all(
+            isinstance(info.get(k), str) for k in ("endpoint", "run_id")):
+        raise JoinError(f"{path}: not a run's run.json (no endpoint and run_id)")
+    return info
 
 
 def fetch_snapshot(node_session: zenoh.Session, run: str | None) -> Snapshot:
@@ -159,8 +184,7 @@ def identities(args: JoinOptions) -> list[str | None]:
             raise JoinError("--zenoh-config: give --id too (the identity's name)")
         return [args.zenoh_config]
     folder = Path(args.target)
-    if not (folder / "run.json").exists() or \
-            not json.loads((folder / "run.json").read_text()).get("secure"):
+    if not (folder / "run.json").exists() or not read_run_info(folder).get("secure"):
         return [None]
     secrets = folder / "secrets"
     if args.robot is not None:
@@ -177,6 +201,11 @@ def identities(args: JoinOptions) -> list[str | None]:
 
 
 def _connect(args: JoinOptions, conf: str | None, endpoint: str, run: str | None) -> Node:
+    if conf is not None:
+        try:
+            zenoh.Config.from_file(conf)  # a config that cannot be read is no lost swarm
+        except zenoh.ZError as exc:
+            raise JoinError(f"--zenoh-config: {conf}: {zenoh_reason(exc)}") from None
     try:
         return Node.open("follower", "", run or "_", "client", [endpoint], [], conf)
     except SecureConnectError as exc:

@@ -1,0 +1,40 @@
+"""Bad input to the commands beside ``swarm up``: one line naming the flag or file and
+the reason, exit 2, no traceback (``test_config_errors`` has ``swarm up``'s)."""
+
+from __future__ import annotations
+
+import pytest
+
+from swarm.cli import main
+from tests.conftest import CONFIGS
+
+JOIN = ["--start", "0,0,0", "--d", "1", "--phi", "0"]
+
+
+@pytest.mark.parametrize(("run_json", "argv", "expected"), [
+    (b"{", ["join", "{run}", *JOIN], "swarm join: error: {run}/run.json: not a run's run.json"),
+    (b"{}", ["join", "{run}", *JOIN], "swarm join: error: {run}/run.json: not a run's run.json"),
+    (b"\xff", ["join", "{run}", *JOIN], "swarm join: error: {run}/run.json: not a run's run.json"),
+    (None, ["join", "/nonexistent/run", *JOIN], "swarm join: error: /nonexistent/run: neither"),
+    (None, ["join", "tcp/127.0.0.1:1", "--run", "a/b*", *JOIN], "swarm join: error: --run: "),
+    (None, ["join", "tcp/127.0.0.1:1", "--zenoh-config", "{tmp}/none.json5", "--id", "f9",
+            *JOIN], "swarm join: error: --zenoh-config: {tmp}/none.json5: "),
+    (None, ["join", "tcp/127.0.0.1:1", "--id", "a/b", *JOIN], "swarm join: error: --id: "),
+    (None, ["node", "follower", str(CONFIGS / "exp7.toml"), "--run", "a/b*", "--robot", "f1"],
+     "swarm: error: --run: 'a/b*' is no run id"),
+    (None, ["router", "-l", "tcp/127.0.0.1:7499", "-e", "garbage"],
+     "swarm: error: --listen/--connect: Endpoints must be of the form"),
+    (None, ["router", "-c", "{tmp}/none.json5"], "swarm: error: -c: {tmp}/none.json5: "),
+], ids=["json-torn", "json-empty", "json-bytes", "no-folder", "bad-run", "no-zenoh-config",
+        "bad-id", "node-bad-run", "router-bad-endpoint", "router-no-config"])
+def test_bad_input_is_one_line_and_exit_2(run_json, argv, expected, tmp_path, capsys):
+    run = tmp_path / "run"
+    if run_json is not None:
+        run.mkdir()
+        (run / "run.json").write_bytes(run_json)
+    rc = main([a.format(run=run, tmp=tmp_path) for a in argv])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2, err
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith(expected.format(run=run, tmp=tmp_path)), err
+    assert " at /" not in err  # no Rust source location
