@@ -368,16 +368,35 @@ def _format_loc(loc: tuple[Any, ...]) -> str:
     return out or "(top level)"
 
 
+#: Most ticks a run may have (``sim.max_time_s / sim.dt``): 10 million is 139 hours at
+#: 20 Hz, or 600 s at a 60 µs step; a step of 1 ns was taken, and logged 436 MB in 2 min.
+MAX_TICKS = 10_000_000
+
+
 def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     """Checks that need more than one key; returns (key, reason) or None."""
+    from swarm.model.formation import formation_slot
     from swarm.model.grid import OccupancyGrid, PlanningError, plan_path
     from swarm.model.neighbours import pairs_within
     from swarm.model.obstacles import ObstacleIndex
 
+    ticks = cfg.sim.max_time_s / cfg.sim.dt
+    if ticks > MAX_TICKS:
+        return "sim.dt", (f"{cfg.sim.max_time_s:g} s in steps of {cfg.sim.dt:g} s is "
+                          f"{ticks:.3g} ticks; at most {MAX_TICKS:,} (a longer step, or a "
+                          "shorter sim.max_time_s)")
+    for i, e in enumerate(cfg.events):
+        if e.at > cfg.sim.max_time_s:
+            return f"events[{i}].at", (f"{e.at:g} s is after the run's end "
+                                       f"(sim.max_time_s = {cfg.sim.max_time_s:g} s)")
     ids = cfg.follower_ids + cfg.scheduled_join_ids
     if len(set(ids)) != len(ids) or any(i in RESERVED_IDS for i in ids):
         return "followers", (f"follower ids must be unique and none of "
                              f"{', '.join(RESERVED_IDS)} (got {ids})")
+    for i, h in enumerate(cfg.faults.hangs):
+        if h.robot != "leader" and h.robot not in ids:
+            return f"faults.hangs[{i}].robot", (f"{h.robot!r} is no robot of this run "
+                                                f"(leader, {', '.join(ids) or 'no follower'})")
     ends = {"leader", "followers", *ids}
     for link in cfg.faults.links:
         src, arrow, dst = link.partition("->")
@@ -396,6 +415,16 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
             return key, f"{p[:2]} is outside world.bounds {cfg.bounds}"
         if index.distance(p[0], p[1]) < r:
             return key, f"{p[:2]} is inside an obstacle (closer than robot_radius {r} m to a cell)"
+    goal = (cfg.leader.goal[0], cfg.leader.goal[1], cfg.leader.goal[2])
+    slots = [(f"followers[{i}]", f.d, f.phi) for i, f in enumerate(cfg.followers)] + [
+        (f"events[{i}].join", e.join.d, e.join.phi) for i, e in enumerate(cfg.events)]
+    for key, d, phi in slots:  # where the formation must settle: a slot it can reach
+        x, y = formation_slot(goal, d, phi)
+        where = f"its slot at the leader's goal, ({x:.3g}, {y:.3g}),"
+        if not (xmin <= x <= xmax and ymin <= y <= ymax):
+            return key, f"{where} is outside world.bounds {cfg.bounds}"
+        if index.distance(x, y) < r:
+            return key, f"{where} is inside an obstacle (closer than robot_radius {r} m)"
     overlaps, _ = pairs_within({str(i): p for i, (_, p) in enumerate(starts)}, 2 * r, 2 * r)
     if overlaps:
         a, b = min((int(a), int(b)) for a, b in overlaps)

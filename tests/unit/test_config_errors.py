@@ -49,6 +49,20 @@ CASES = {
                     "followers[0].speed: unknown key"),
     "unknown_section": (GOOD + "\n[wrld]\nx = 1\n", "wrld: unknown key"),
     "bool_as_number": (GOOD.replace("d = 2.5", "d = true"), "followers[0].d: Input should be"),
+    # the goal (10.5, 6.5, 0.767) puts this slot (d 2.5, phi 0.5236) at (8.07, 5.90), by a
+    # corner of the cell (7.5, 6.5)
+    "slot_in_obstacle": (GOOD.replace("[[5.5, 5.5], [5.5, 6.5]]", "[[5.5, 5.5], [7.5, 6.5]]"),
+                         "followers[0]: its slot at the leader's goal, (8.07, 5.9), is "
+                         "inside an obstacle"),
+    "slot_off_the_map": (GOOD.replace("d = 2.5", "d = 250.0"),
+                         "followers[0]: its slot at the leader's goal"),
+    "tiny_step": ("[sim]\ndt = 1e-9\n" + GOOD, "sim.dt: 600 s in steps of 1e-09 s is 6e+11 "
+                  "ticks; at most 10,000,000"),
+    "event_after_the_end": (GOOD + "[[events]]\nat = 1e308\n[events.join]\nid = \"f9\"\n"
+                            "start = [-3.5, 3.5, 0.0]\nd = 1.0\nphi = 0.0\n",
+                            "events[0].at: 1e+308 s is after the run's end"),
+    "hang_of_nobody": (GOOD + "[[faults.hangs]]\nrobot = \"nosuch\"\nat_s = 1.0\n"
+                       "wall_s = 1.0\n", "faults.hangs[0].robot: 'nosuch' is no robot"),
 }
 
 
