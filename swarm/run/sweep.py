@@ -9,6 +9,7 @@ per grid point, over the seeds), a rich table and ``sweep.png``.
 from __future__ import annotations
 
 import csv
+import io
 import itertools
 import json
 import math
@@ -23,7 +24,8 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from swarm.config import ConfigError, load_config
+from swarm.config import ConfigError, load_config, with_fault_overrides
+from swarm.files import write_text_atomic
 
 
 def parse_list(flag: str, text: str, lo: float, hi: float) -> list[float]:
@@ -31,7 +33,7 @@ def parse_list(flag: str, text: str, lo: float, hi: float) -> list[float]:
         values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise ConfigError(f"{flag}: expected comma-separated numbers (got {text!r})") from None
-    if not values or any(not (lo <= v <= hi) or math.isnan(v) for v in values):
+    if not values or any(not (lo <= v <= hi and math.isfinite(v)) for v in values):
         raise ConfigError(f"{flag}: every value must be in [{lo}, {hi}] (got {text!r})")
     return values
 
@@ -96,11 +98,16 @@ def run_sweep(opts: SweepOptions, console: Console) -> int:
     """Run the grid, write the CSVs and figure, print the table; exit code 1 if a run
     crashed."""
     config, jobs, out_dir, in_process = opts.config, opts.jobs, opts.out_dir, opts.in_process
-    out_dir.mkdir(parents=True, exist_ok=True)
     noises: tuple[float | None, ...] = opts.pose_noises or (None,)
-    own_noise = load_config(config).noise.pose_sigma_m  # what a run without the axis has
+    base = load_config(config)
+    own_noise = base.noise.pose_sigma_m  # what a run without the axis has
+    for latency, dropout, noise in itertools.product(opts.latencies, opts.dropouts, noises):
+        with_fault_overrides(base, latency=latency, dropout=dropout, pose_noise=noise,
+                             preset=opts.preset)  # a value every run would refuse: now
+    out_dir.mkdir(parents=True, exist_ok=True)
     grid = list(itertools.product(opts.latencies, opts.dropouts, noises, range(opts.seeds)))
     rows: list[RunRow] = []
+    why: dict[tuple[float, float, float, int], str] = {}  # a crashed run's last words
 
     def one(latency: float, dropout: float, noise: float | None, seed: int) -> RunRow:
         tag = "" if noise is None else f"-noise{noise:g}"
@@ -117,8 +124,13 @@ def run_sweep(opts: SweepOptions, console: Console) -> int:
         except subprocess.TimeoutExpired:  # killed; its nodes die with it (no orphan)
             return _row(latency, dropout, own_noise if noise is None else noise, seed,
                         TIMED_OUT, run_dir)
-        return _row(latency, dropout, own_noise if noise is None else noise, seed,
-                    proc.returncode, run_dir)
+        row = _row(latency, dropout, own_noise if noise is None else noise, seed,
+                   proc.returncode, run_dir)
+        if proc.returncode not in (0, 1):
+            lines = proc.stderr.strip().splitlines()
+            why[(row.latency_s, row.dropout, row.pose_noise_m, seed)] = \
+                lines[-1] if lines else "(nothing on stderr)"
+        return row
 
     with Progress(TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("{task.fields[last]}"), TimeElapsedColumn(),
@@ -143,8 +155,10 @@ def run_sweep(opts: SweepOptions, console: Console) -> int:
                   f"{out_dir / 'sweep.png'}")
     crashed = [r for r in rows if r.exit_code not in (0, 1)]
     for r in crashed:
+        said = why.get((r.latency_s, r.dropout, r.pose_noise_m, r.seed))
         what = (f"hit the wall-clock limit of {opts.run_timeout_s:g} s"
-                if r.exit_code == TIMED_OUT else f"crashed (exit {r.exit_code})")
+                if r.exit_code == TIMED_OUT else f"crashed (exit {r.exit_code})"
+                + (f": {said}" if said else ""))
         console.print(f"[red]run latency {r.latency_s} dropout {r.dropout} seed {r.seed} "
                       f"{what}[/]")
     return 1 if crashed else 0
@@ -173,10 +187,12 @@ def summarise(rows: list[RunRow]) -> list[dict]:
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
-    with open(path, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    """``rows`` as CSV, written atomically."""
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text_atomic(path, text.getvalue())
 
 
 def summary_table(summary: list[dict]) -> Table:

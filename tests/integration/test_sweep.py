@@ -65,3 +65,25 @@ def test_a_sweep_will_not_overwrite_an_earlier_one(tmp_path):
     assert proc.stderr.strip() == (f"swarm: error: --out: {out} holds an earlier sweep "
                                    "(sweep.csv); give --force to overwrite it, or another "
                                    "folder")
+
+
+def test_sweep_refuses_a_value_no_run_would_take_before_it_starts(tmp_path):
+    proc = run_swarm("sweep", str(CONFIGS / "exp1.toml"), "--latency", "0,inf",
+                     "--out", str(tmp_path / "s"))
+    assert proc.returncode == 2
+    assert proc.stderr.strip().startswith("swarm: error: --latency: every value must be in")
+    assert not (tmp_path / "s").exists()
+
+
+def test_a_crashed_run_is_reported_with_what_it_said(tmp_path):
+    """Each run's own one-line error is kept and printed beside its crash (here: a file
+    where the runs' folder should be, so every run refuses its --out)."""
+    out = tmp_path / "sweep"
+    out.mkdir()
+    (out / "runs").write_text("in the way")
+    proc = run_swarm("sweep", str(CONFIGS / "exp1.toml"), "--latency", "0", "--dropout", "0",
+                     "--seeds", "1", "--out", str(out), timeout=120)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    said = " ".join(proc.stdout.split())
+    assert "seed 0 crashed (exit 2): swarm: error: --out:" in said, said
+    assert "which is not a folder" in said, said
