@@ -23,6 +23,7 @@ from swarm.model.gotopose import GoToPoseGains, eq15_violations
 from swarm.model.kinematics import Pose as Pose3
 from swarm.model.noise import DiffDrive, NoiseSpec
 from swarm.model.scenario import (
+    MAX_ROBOTS,
     RESERVED_IDS,
     FollowerSpec,
     MapSpec,
@@ -390,6 +391,9 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
             return f"events[{i}].at", (f"{e.at:g} s is after the run's end "
                                        f"(sim.max_time_s = {cfg.sim.max_time_s:g} s)")
     ids = cfg.follower_ids + cfg.scheduled_join_ids
+    if len(ids) + 1 > MAX_ROBOTS:
+        return "followers", (f"{len(ids):,} followers and joins; one run may have "
+                             f"{MAX_ROBOTS:,} robots, the leader included")
     if len(set(ids)) != len(ids) or any(i in RESERVED_IDS for i in ids):
         return "followers", (f"follower ids must be unique and none of "
                              f"{', '.join(RESERVED_IDS)} (got {ids})")

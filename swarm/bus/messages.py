@@ -45,6 +45,7 @@ from typing import Any, NoReturn, TypeAlias
 import msgpack
 
 from swarm.model.posetable import BYTES_PER_POSE, PoseTable
+from swarm.model.scenario import MAX_ROBOTS as SCENARIO_MAX_ROBOTS
 from swarm.model.scenario import ROBOT_ID_PATTERN
 
 #: The ``_v`` these decoders accept. It is codec.SCHEMA_VERSION (a test pins the
@@ -58,12 +59,13 @@ SCHEMA_VERSION = 1
 #: there, a snapshot with its config text ≈160 kB, so 1 MiB leaves ≥ 6×
 #: headroom while a flood of maximal messages stays cheap to refuse.
 MAX_PAYLOAD_BYTES = 1 << 20
-#: Most robots a clock, snapshot or done event may list: 10× the design point.
-#: It bounds the per-tick work a controller can be made to do (its laws are
-#: O(N) in the robots it sees). A clock's pose costs 24 bytes plus its id (≥ 2),
-#: so no clock of more than ≈40,000 robots fits in MAX_PAYLOAD_BYTES; the maps of
-#: done and the snapshot, with poses of small ints, would let ≈170,000 in.
-MAX_ROBOTS = 10_000
+#: Most robots a clock, snapshot or done event may list (the model's
+#: :data:`~swarm.model.scenario.MAX_ROBOTS`, which a config and a join are held to:
+#: 10× the design point). It bounds the per-tick work a controller can be made to do
+#: (its laws are O(N) in the robots it sees). A clock's pose costs 24 bytes plus its
+#: id (≥ 2), so no clock of more than ≈40,000 robots fits in MAX_PAYLOAD_BYTES; the
+#: maps of done and the snapshot, with poses of small ints, would let ≈170,000 in.
+MAX_ROBOTS = SCENARIO_MAX_ROBOTS
 #: Deepest nesting of plain values, the payload map counting as level 1. Far
 #: more than any message needs (done's collisions are 3); it keeps code that
 #: walks a body recursively (JSON dumps, the TUI) away from Python's limit.

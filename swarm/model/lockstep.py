@@ -24,7 +24,7 @@ from swarm.model.controllers import Command
 from swarm.model.kinematics import Pose
 from swarm.model.metrics import Metrics
 from swarm.model.runtime import WorldInput
-from swarm.model.scenario import RESERVED_IDS, FollowerSpec, Scenario, Slot
+from swarm.model.scenario import MAX_ROBOTS, RESERVED_IDS, FollowerSpec, Scenario, Slot
 from swarm.model.world import World
 
 #: An event of the run: its kind (``join``, ``collision``, ...) and its body.
@@ -96,6 +96,8 @@ class Lockstep:
             return f"a robot named {robot!r} is already in the run"
         if robot in RESERVED_IDS:
             return f"{robot!r} is a reserved name ({', '.join(RESERVED_IDS)})"
+        if len(w.poses) + len(self._pending) >= MAX_ROBOTS:
+            return f"the run has {MAX_ROBOTS:,} robots, the most one run may have"
         if not all(math.isfinite(v) for v in pose):
             return "the start pose must be finite"
         m = self.scenario.map

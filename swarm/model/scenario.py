@@ -20,6 +20,9 @@ Point = tuple[float, float]
 
 #: A robot id: what a config, a join and the bus accept (it is a key-expression chunk).
 ROBOT_ID_PATTERN = r"^[A-Za-z0-9_]{1,64}$"
+#: Most robots in one run, the leader and every follower (joins too): what the bus's
+#: messages may list (``swarm.bus.messages.MAX_ROBOTS``), 10× the design point.
+MAX_ROBOTS = 10_000
 #: Names a follower may not take: the run's other processes and identities, and the
 #: ``followers`` group of the fault links.
 RESERVED_IDS = ("leader", "followers", "world", "planner", "recorder", "viewer", "launcher",

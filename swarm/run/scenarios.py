@@ -13,6 +13,8 @@ import math
 import random
 from typing import Any
 
+from swarm.model.scenario import MAX_ROBOTS
+
 #: Spacing of the grid formation, across and between ranks (m): above the 1.0 m that
 #: keeps every slot outside its neighbours' 0.8 m repulsion (configs/README.md).
 SPACING_M = 1.2
@@ -35,6 +37,30 @@ def grid_slots(n: int) -> list[tuple[float, float]]:
         lateral = (file - (width - 1) / 2) * SPACING_M
         slots.append((math.hypot(back, lateral), math.atan2(lateral, back)))
     return slots
+
+
+class StartCells:
+    """The starts placed so far, by square cell of START_GAP_M: a new start is checked
+    against the 3 × 3 cells round it, not every start (the same answer: a start closer
+    than the gap is at most one cell away in x and in y), so 10,000 starts take
+    seconds, not minutes."""
+
+    def __init__(self) -> None:
+        self._cells: dict[tuple[int, int], list[tuple[float, float]]] = {}
+
+    @staticmethod
+    def _cell(p: tuple[float, float]) -> tuple[int, int]:
+        return math.floor(p[0] / START_GAP_M), math.floor(p[1] / START_GAP_M)
+
+    def add(self, p: tuple[float, float]) -> None:
+        self._cells.setdefault(self._cell(p), []).append(p)
+
+    def clear_of(self, p: tuple[float, float]) -> bool:
+        """Whether ``p`` is at least START_GAP_M from every start placed."""
+        cx, cy = self._cell(p)
+        return all(math.dist(p, q) >= START_GAP_M
+                   for dx in (-1, 0, 1) for dy in (-1, 0, 1)
+                   for q in self._cells.get((cx + dx, cy + dy), ()))
 
 
 def assign(starts: list[tuple[float, float]], slots: list[tuple[float, float]]
@@ -60,8 +86,9 @@ def assign(starts: list[tuple[float, float]], slots: list[tuple[float, float]]
 
 def grid_scenario(n: int, seed: int = 0) -> dict[str, Any]:
     """The config document (see the module docstring)."""
-    if n < 1:
-        raise ValueError(f"--followers: want at least 1 (got {n})")
+    if not 1 <= n < MAX_ROBOTS:
+        raise ValueError(f"--followers: want 1 to {MAX_ROBOTS - 1:,} (one run may have "
+                         f"{MAX_ROBOTS:,} robots, the leader included; got {n:,})")
     width = grid_width(n)
     ranks = math.ceil(n / width)
     half_width = (width - 1) / 2 * SPACING_M
@@ -75,10 +102,13 @@ def grid_scenario(n: int, seed: int = 0) -> dict[str, Any]:
     starts: list[tuple[float, float]] = []
     field_x = (0.5, x_start - 1.5)
     field_y = (y0 - half_width - 2.0, y0 + half_width + 2.0)
+    taken = StartCells()
+    taken.add((x_start, y0))  # the leader's
     while len(starts) < n:
         p = (round(rng.uniform(*field_x), 2), round(rng.uniform(*field_y), 2))
-        if all(math.dist(p, q) >= START_GAP_M for q in [*starts, (x_start, y0)]):
+        if taken.clear_of(p):
             starts.append(p)
+            taken.add(p)
     followers = [{"start": [x, y, 0.0], "d": round(d, 6), "phi": round(phi, 6)}
                  for (x, y), (d, phi) in assign(starts, grid_slots(n))]
     return {

@@ -32,3 +32,17 @@ def test_parse_start():
     for bad in ("1,2", "a,b,c", "1,2,nan"):
         with pytest.raises(JoinError, match="--start"):
             parse_start(bad)
+
+
+def test_world_refuses_a_join_under_a_reserved_name_or_beyond_the_most_robots(monkeypatch):
+    from swarm.config import load_config, to_scenario
+    from swarm.model import lockstep as lockstep_module
+    from tests.conftest import CONFIGS
+    lockstep = lockstep_module.Lockstep(to_scenario(load_config(CONFIGS / "exp7.toml")), 0)
+    free = (0.5, 9.5, 0.0)
+    assert lockstep.spawn_refusal("f9", free) is None
+    assert lockstep.spawn_refusal("world", free).startswith("'world' is a reserved name")
+    assert lockstep.spawn_refusal("f1", free) == "a robot named 'f1' is already in the run"
+    monkeypatch.setattr(lockstep_module, "MAX_ROBOTS", 5)  # exp7 has 5
+    assert lockstep.spawn_refusal("f9", free) == \
+        "the run has 5 robots, the most one run may have"

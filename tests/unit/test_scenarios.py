@@ -7,11 +7,13 @@ import math
 import tomllib
 
 import pytest
+from hypothesis import example, given
+from hypothesis import strategies as st
 
 from swarm.cli import main
-from swarm.config import parse_config, to_scenario
+from swarm.config import ConfigError, parse_config, to_scenario
 from swarm.model.controllers import FollowerController
-from swarm.run.scenarios import START_GAP_M, grid_scenario, grid_slots
+from swarm.run.scenarios import START_GAP_M, StartCells, grid_scenario, grid_slots
 from tests.conftest import CONFIGS
 
 
@@ -41,9 +43,34 @@ def test_the_shipped_scale_configs_are_the_generators(tmp_path):
         assert tomllib.loads(out.read_text()) == shipped
 
 
-def test_a_bad_size_is_a_one_line_error(capsys):
-    assert main(["scenario", "grid", "--followers", "0", "-o", "/nonexistent/x.toml"]) == 2
-    assert "--followers: want at least 1" in capsys.readouterr().err
+@pytest.mark.parametrize("n", ["0", "-1", "10000"])
+def test_a_bad_size_is_a_one_line_error(n, capsys):
+    assert main(["scenario", "grid", "--followers", n, "-o", "/nonexistent/x.toml"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("swarm: error: --followers: want 1 to 9,999 (one run may have "
+                          "10,000 robots"), err
+    assert len(err.splitlines()) == 1
+
+
+@given(st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), max_size=40),
+       st.tuples(st.floats(-5, 5), st.floats(-5, 5)))
+@example([(0.0, 0.0)], (START_GAP_M, 0.0))  # exactly the gap away: clear
+@example([(0.0, 0.0)], (math.nextafter(START_GAP_M, 0), 0.0))  # just inside: not
+@example([(0.79, 0.0)], (0.81, 0.0))  # in the next cell, and too close
+def test_the_start_cells_answer_as_every_start_would(placed, p):
+    cells = StartCells()
+    for q in placed:
+        cells.add(q)
+    assert cells.clear_of(p) == all(math.dist(p, q) >= START_GAP_M for q in placed)
+
+
+def test_the_largest_grid_is_a_valid_config_and_one_more_robot_is_refused():
+    doc = grid_scenario(9_999)
+    assert len(parse_config(doc, "grid9999").followers) == 9_999
+    doc["followers"].append({"start": [0.5, 0.5, 0.0], "d": 300.0, "phi": 0.0})
+    with pytest.raises(ConfigError, match="followers: 10,000 followers and joins; one run "
+                                          "may have 10,000 robots, the leader included"):
+        parse_config(doc, "grid10000")
 
 
 def test_the_followers_of_a_process_share_their_maps_indexes():
