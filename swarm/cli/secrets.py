@@ -11,10 +11,12 @@ the configs are ``--mount DIR`` (where the files will be seen, e.g. compose's
 from __future__ import annotations
 
 import argparse
+import re
 from pathlib import Path
 
 from rich.console import Console
 
+from swarm.bus.messages import is_run_id
 from swarm.bus.security import run_roles, write_configs
 from swarm.config import ConfigError, load_config, to_scenario
 from swarm.files import write_text_atomic
@@ -35,6 +37,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 def run(args: argparse.Namespace, console: Console) -> int:
     from swarm.bus.identities import make_identities  # cryptography: only this command's
     out = Path(args.out)
+    if not is_run_id(args.run):
+        raise ConfigError(f"--run: {args.run!r} is no run id (1-256 characters, none of "
+                          "/ * $ ? # and no control character)")
+    if not re.fullmatch(r"[A-Za-z0-9]([A-Za-z0-9.-]*[A-Za-z0-9])?|[0-9a-fA-F:]+", args.host):
+        raise ConfigError(f"--host: {args.host!r} is no host name or address")
+    if not 0 < args.port < 65536:
+        raise ConfigError(f"--port: want 1..65535 (got {args.port})")
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{out}: is a file, not a folder")
     if out.exists() and any(out.iterdir()):
         raise ConfigError(f"{out}: not empty; identities are made once per run")
     sc = to_scenario(load_config(args.config))

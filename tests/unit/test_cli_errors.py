@@ -25,8 +25,13 @@ JOIN = ["--start", "0,0,0", "--d", "1", "--phi", "0"]
     (None, ["router", "-l", "tcp/127.0.0.1:7499", "-e", "garbage"],
      "swarm: error: --listen/--connect: Endpoints must be of the form"),
     (None, ["router", "-c", "{tmp}/none.json5"], "swarm: error: -c: {tmp}/none.json5: "),
+    (None, ["secrets", "{tmp}/s", str(CONFIGS / "exp7.toml"), "--run", "a/b*"],
+     "swarm: error: --run: 'a/b*' is no run id"),
+    (None, ["secrets", "{tmp}/s", str(CONFIGS / "exp7.toml"), "--run", "r", "--host",
+            "bad host!"], "swarm: error: --host: 'bad host!' is no host name or address"),
 ], ids=["json-torn", "json-empty", "json-bytes", "no-folder", "bad-run", "no-zenoh-config",
-        "bad-id", "node-bad-run", "router-bad-endpoint", "router-no-config"])
+        "bad-id", "node-bad-run", "router-bad-endpoint", "router-no-config",
+        "secrets-bad-run", "secrets-bad-host"])
 def test_bad_input_is_one_line_and_exit_2(run_json, argv, expected, tmp_path, capsys):
     run = tmp_path / "run"
     if run_json is not None:
