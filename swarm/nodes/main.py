@@ -8,6 +8,7 @@ both end in :func:`run_node`.
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -77,6 +78,7 @@ def node_entry(opts: NodeOptions, log_path: str) -> None:
     which stops the nodes), sends its output to ``log_path`` and runs the node;
     its exit code is the node's.
     """
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the forkserver's (forkserver_guard)
     os.setsid()
     fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
     os.dup2(fd, 1)

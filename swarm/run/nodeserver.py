@@ -27,6 +27,9 @@ PRELOAD = ["swarm.nodes.forkserver_guard", "swarm.nodes.main", "swarm.nodes.worl
 #: (``swarm.nodes.forkserver_guard.LAUNCHER_PID_ENV``; not imported from there, which
 #: would run the guard here).
 LAUNCHER_PID_ENV = "SWARM_LAUNCHER_PID"
+#: Where the forkserver finds its own folder, to remove it if the launcher is killed
+#: (``swarm.nodes.forkserver_guard.FOLDER_ENV``).
+FOLDER_ENV = "SWARM_FORKSERVER_DIR"
 
 _context: multiprocessing.context.BaseContext | None = None
 
@@ -36,6 +39,7 @@ def node_context() -> multiprocessing.context.BaseContext:
     global _context
     if _context is None:
         os.environ[LAUNCHER_PID_ENV] = str(os.getpid())  # the forkserver inherits it
+        os.environ[FOLDER_ENV] = multiprocessing.util.get_temp_dir()  # its socket's folder
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(PRELOAD)
         _context = ctx

@@ -87,9 +87,15 @@ def test_sigint_stops_a_launcher_started_with_sigint_ignored(tmp_path):
     assert [n for n, pid in pids.items() if n != "launcher" and pid_alive(pid)] == []
 
 def test_killed_launcher_leaves_no_orphans_and_takes_the_forkserver_too(tmp_path):
-    """The router lives in the launcher: every node must notice and exit, none hang."""
+    """The router lives in the launcher: every node must notice and exit, none hang;
+    the forkserver's folder (``pymp-*``) goes with the forkserver."""
     out = tmp_path / "run"
-    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(out))
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    proc = subprocess.Popen(swarm_cmd("up", str(CONFIGS / "exp7.toml"), "--rate", "2",
+                                      "--out", str(out)),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "TMPDIR": str(tmp), "COLUMNS": "120"})
     try:
         wait_for(out / "pids.json")
         time.sleep(1.0)
@@ -98,12 +104,14 @@ def test_killed_launcher_leaves_no_orphans_and_takes_the_forkserver_too(tmp_path
         pids.update({f"forkserver {p}": int(p) for p in os.listdir("/proc") if p.isdigit()
                      and _parent(int(p)) == proc.pid and "forkserver" in _cmdline(int(p))})
         assert any(name.startswith("forkserver") for name in pids)
+        assert [p.name[:5] for p in tmp.iterdir()] == ["pymp-"]
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=5)
         left = still_alive_after(pids, 5.0)
     finally:
         kill_if_running(proc)
     assert left == [], f"orphans left: {left}"
+    assert list(tmp.iterdir()) == []
 
 
 def _parent(pid: int) -> int:

@@ -67,8 +67,8 @@ def test_a_node_whose_parent_died_before_it_asked_for_the_signal_stops_under_a_s
     assert out == ["stopped", "running", "running"]
 
 
-def test_the_forkserver_reads_the_launchers_pid_where_the_launcher_puts_it():
+def test_the_forkserver_reads_the_launchers_pid_and_its_folder_where_they_are_put():
     """(In a process of its own: importing the guard arms the parent-death signal.)"""
     check = ("import swarm.nodes.forkserver_guard as g, swarm.run.nodeserver as n; "
-             "assert g.LAUNCHER_PID_ENV == n.LAUNCHER_PID_ENV")
+             "assert g.LAUNCHER_PID_ENV == n.LAUNCHER_PID_ENV and g.FOLDER_ENV == n.FOLDER_ENV")
     subprocess.run([sys.executable, "-c", check], check=True, timeout=60)
