@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from swarm.model.controllers import Command
+from swarm.model.formation import formation_slot
 from swarm.model.kinematics import Pose
 from swarm.model.metrics import Metrics
 from swarm.model.runtime import WorldInput
@@ -89,8 +90,10 @@ class Lockstep:
         self.metrics.errors(self.tick, self.world.poses, self.world.errors())
         return events
 
-    def spawn_refusal(self, robot: str, pose: Pose) -> str | None:
-        """Why a robot may not be spawned at ``pose`` now (None: it may)."""
+    def spawn_refusal(self, robot: str, pose: Pose, slot: Slot | None = None) -> str | None:
+        """Why a robot may not be spawned at ``pose`` now, to hold ``slot`` (None: it
+        may). A slot must be one the formation can settle in: at the leader's goal, on
+        the map and clear of every obstacle (as a config's are)."""
         w = self.world
         if robot in w.poses or any(p[0] == robot for p in self._pending):
             return f"a robot named {robot!r} is already in the run"
@@ -109,6 +112,13 @@ class Lockstep:
         for other, p in w.poses.items():
             if math.hypot(p[0] - pose[0], p[1] - pose[1]) < 2 * w.radius:
                 return f"start ({pose[0]:g}, {pose[1]:g}) collides with {other}"
+        if slot is not None:
+            x, y = formation_slot(self.scenario.leader_goal, slot.d, slot.phi)
+            where = f"its slot at the leader's goal, ({x:.3g}, {y:.3g}),"
+            if not (math.isfinite(x) and math.isfinite(y) and m.contains(x, y)):
+                return f"{where} is outside the map {list(m.bounds)}"
+            if w.obstacles.distance(x, y) < w.radius:
+                return f"{where} is inside an obstacle"
         return None
 
     def spawn(self, robot: str, pose: Pose, slot: Slot) -> None:

@@ -160,7 +160,7 @@ class WorldNode:
             query.reply(query.key_expr, encode({"ok": True, "rejoin": True,
                                                 "tick": self.world.tick + 1}))
             return
-        refusal = self.lockstep.spawn_refusal(robot, pose)
+        refusal = self.lockstep.spawn_refusal(robot, pose, Slot(req.d, req.phi))
         if refusal is not None:
             query.reply(query.key_expr, encode({"ok": False, "reason": refusal}))
             self._event("refused", {"robot": robot, "reason": refusal})

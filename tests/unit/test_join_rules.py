@@ -46,3 +46,17 @@ def test_world_refuses_a_join_under_a_reserved_name_or_beyond_the_most_robots(mo
     monkeypatch.setattr(lockstep_module, "MAX_ROBOTS", 5)  # exp7 has 5
     assert lockstep.spawn_refusal("f9", free) == \
         "the run has 5 robots, the most one run may have"
+
+
+def test_world_refuses_a_slot_the_formation_could_never_settle_in():
+    from swarm.config import load_config, to_scenario
+    from swarm.model.lockstep import Lockstep
+    from swarm.model.scenario import Slot
+    from tests.conftest import CONFIGS
+    lockstep = Lockstep(to_scenario(load_config(CONFIGS / "exp7.toml")), 0)
+    free = (0.5, 9.5, 0.0)
+    assert lockstep.spawn_refusal("f9", free, Slot(1.0, 0.0)) is None
+    assert "is outside the map" in lockstep.spawn_refusal("f9", free, Slot(1e308, 0.0))
+    # the slot whose place at the goal (10.5, 6.5, 0.767) is the wall's cell (5.5, 5.5)
+    d, phi = math.hypot(5.0, 1.0), 0.767 - math.atan2(1.0, 5.0)
+    assert "is inside an obstacle" in lockstep.spawn_refusal("f9", free, Slot(d, phi))
