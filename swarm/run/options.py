@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import ipaddress
 import math
 import os
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,9 +71,13 @@ RUN_FILES = ("result.json", "run.mcap", "config.toml", "run.json")
 
 
 #: Everything else a run may leave in its folder (a distributed one, a secure one):
-#: with ``--force`` all of it goes, so no earlier run's file is left beside the new
-#: run's (an in-process run over a distributed one kept its logs/ and pids.json).
-RUN_LEFTOVERS = ("pids.json", "outcome.json", "logs", "secrets")
+#: with ``--force`` onto an earlier run it goes, so no earlier run's file is left
+#: beside the new run's (an in-process run over a distributed one kept its logs/ and
+#: pids.json). Only files a run writes are removed, never a folder whole.
+RUN_LEFTOVERS = ("pids.json", "outcome.json")
+#: (folder, the files a run writes in it): emptied of those, removed if then empty.
+RUN_FOLDERS = (("logs", ("*.log", "*.rejected.json")),
+               ("secrets", ("*.pem", "*.key", "*.json5")))
 
 
 def check_out_dir(out: Path, force: bool) -> None:
@@ -94,13 +98,25 @@ def check_out_dir(out: Path, force: bool) -> None:
 
 
 def clear_earlier_run(out: Path) -> None:
-    """Remove what an earlier run left in ``out`` (``--force``; other files stay)."""
+    """Remove what an earlier run left in ``out`` (``--force``), if ``out`` holds one
+    (:data:`RUN_FILES`): its files, and its folders once emptied of its files. A
+    folder that holds no run is left as it is, and so is any file of someone else's."""
+    if not any((out / f).exists() for f in RUN_FILES):
+        return
     for name in (*RUN_FILES, *RUN_LEFTOVERS):
         path = out / name
-        if path.is_dir() and not path.is_symlink():
-            shutil.rmtree(path)
-        else:
-            path.unlink(missing_ok=True)
+        if path.is_file() or path.is_symlink():
+            path.unlink()
+    for name, patterns in RUN_FOLDERS:
+        folder = out / name
+        if not folder.is_dir() or folder.is_symlink():
+            continue
+        for pattern in patterns:
+            for path in folder.glob(pattern):
+                if path.is_file() or path.is_symlink():
+                    path.unlink()
+        with contextlib.suppress(OSError):
+            folder.rmdir()  # only if nothing else is in it
 
 
 def endpoint_host(endpoint: str) -> str:

@@ -241,6 +241,23 @@ def test_force_clears_what_an_earlier_run_left_and_nothing_else(tmp_path):
     for name in ("run.json", "pids.json", "outcome.json", "result.json", "logs/world.log"):
         (out / name).write_text("{}")
     (out / "notes.txt").write_text("mine")
+    (out / "secrets").mkdir()
+    (out / "secrets" / "f1.key").write_text("old")
+    (out / "secrets" / "README").write_text("mine")
     assert main(["up", str(CONFIGS / "exp7.toml"), "--in-process", "--no-record", "--force",
                  "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["config.toml", "notes.txt", "result.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["config.toml", "notes.txt", "result.json",
+                                                     "secrets"]
+    assert [p.name for p in (out / "secrets").iterdir()] == ["README"]
+
+
+def test_force_onto_a_folder_that_holds_no_run_removes_nothing(tmp_path):
+    """``--out . --force`` in a project of one's own: its logs/ are not a run's."""
+    out = tmp_path / "project"
+    (out / "logs").mkdir(parents=True)
+    (out / "logs" / "build.log").write_text("mine")
+    (out / "pids.json").write_text("mine")
+    assert main(["up", str(CONFIGS / "exp7.toml"), "--in-process", "--no-record", "--force",
+                 "--out", str(out)]) == 0
+    assert (out / "logs" / "build.log").read_text() == "mine"
+    assert (out / "pids.json").read_text() == "mine"
