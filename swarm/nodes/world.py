@@ -167,6 +167,7 @@ class WorldNode:
             return
         self.lockstep.spawn(robot, pose, Slot(req.d, req.phi))
         self.required_from[robot] = self.world.tick + 1
+        self._expect_announce(robot)
         query.reply(query.key_expr, encode({"ok": True, "rejoin": False,
                                             "tick": self.world.tick + 1}))
 
@@ -181,6 +182,8 @@ class WorldNode:
                 self._answer_spawn(item.body)
             elif item.kind == "deadline":
                 self._stall(item.body)
+            elif item.kind == "unannounced":
+                self._unannounced(item.body)
             elif item.kind == "snapshot":
                 try:
                     item.body.reply(item.body.key_expr, self._snapshot())
@@ -383,6 +386,26 @@ class WorldNode:
                 self.stalled.add(robot)
                 self._event("stalled", {"robot": robot, "waited_s": waited,
                                         "deadline_s": self.deadline_s, "wall": time.time()})
+
+    def _expect_announce(self, robot: str) -> None:
+        """A joiner world said yes to announces itself next (its token); one whose token
+        has not come within ``sim.tick_deadline_s`` (the reply lost, the joiner gone)
+        is parked, so that its robot is not left undriven and a ``swarm join --id`` can
+        drive it again."""
+        timer = threading.Timer(self.deadline_s, self.node.wake,
+                                args=(Local("unannounced", robot),))
+        timer.daemon = True
+        timer.start()
+
+    def _unannounced(self, robot: str) -> None:
+        if self.ended or f"{role_of(robot)}/{robot}" in self.live:
+            return
+        if robot not in self.world.poses:
+            self._expect_announce(robot)  # not in the world yet: no tick since; wait on
+            return
+        if self.lockstep.park(robot):
+            self._event("leave", {"robot": robot, "reason": "never announced itself",
+                                  "wall": time.time()})
 
     def _unstall(self, robot: str) -> None:
         """A stalled controller answered again: drive its robot from the next tick."""

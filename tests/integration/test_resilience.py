@@ -57,8 +57,8 @@ def wait_for_ticks(run_dir: Path, timeout: float = 30.0) -> dict:
     raise AssertionError("the run never got going")
 
 
-def parked_position(run_dir: Path, robot: str) -> tuple[float, float]:
-    """Where world holds a parked robot, from world's snapshot."""
+def world_snapshot(run_dir: Path) -> dict:
+    """World's snapshot of the run now (its tick, poses, parked robots, live tokens)."""
     from swarm.bus.codec import decode
     from swarm.bus.session import open_session
 
@@ -66,9 +66,14 @@ def parked_position(run_dir: Path, robot: str) -> tuple[float, float]:
     session = open_session("client", connect=[info["endpoint"]])
     try:
         replies = list(session.get(f"swarm/{info['run_id']}/snapshot", timeout=5.0))
-        snap = decode(replies[0].ok.payload.to_bytes())
+        return decode(replies[0].ok.payload.to_bytes())
     finally:
         session.close()
+
+
+def parked_position(run_dir: Path, robot: str) -> tuple[float, float]:
+    """Where world holds a parked robot, from world's snapshot."""
+    snap = world_snapshot(run_dir)
     assert robot in snap["parked"], snap["parked"]
     return snap["poses"][robot][0], snap["poses"][robot][1]
 
@@ -148,9 +153,16 @@ def test_a_join_or_token_under_a_driven_robots_name_parks_nothing(tmp_path):
         with open_session("client", connect=[info["endpoint"]]) as forger:
             token = forger.liveliness().declare_token(
                 f"swarm/{info['run_id']}/alive/follower/leader")
-            time.sleep(0.5)
+            first = world_snapshot(run_dir)["tick"]
+            while world_snapshot(run_dir)["tick"] < first + 5:
+                time.sleep(0.05)  # world has taken the token in by now, ticks later
             token.undeclare()
-        time.sleep(1.5)  # world has seen both leave by now (it sees a leave within 1 s)
+            # 40 ticks on, world has long had the token's end (and the joiners'): by
+            # ticks, not by wall time, so a slow machine only makes the wait longer
+            gone = world_snapshot(run_dir)["tick"]
+            while (snap := world_snapshot(run_dir))["tick"] < gone + 40:
+                assert snap["parked"] == [], snap["parked"]
+                time.sleep(0.05)
     finally:
         proc.send_signal(signal.SIGINT)
         finish(proc)
@@ -164,6 +176,37 @@ def test_a_join_or_token_under_a_driven_robots_name_parks_nothing(tmp_path):
     assert not {"leave", "leader_lost", "stalled"} & set(kinds), kinds
     rejected = json.loads((run_dir / "logs" / "world.rejected.json").read_text())
     assert rejected.get("alive", 0) >= 1, rejected
+
+
+def test_a_joiner_that_never_announces_itself_has_its_robot_parked(tmp_path):
+    """World said yes to a spawn, and no token came (the joiner died, or its reply was
+    lost): within tick_deadline_s the robot is parked (a leave event), so the run is
+    not left with a robot nobody drives, and a join under its id could drive it."""
+    from swarm.bus.codec import encode
+    from swarm.bus.session import open_session
+    cfg = tmp_path / "exp7-deadline.toml"
+    cfg.write_text((CONFIGS / "exp7.toml").read_text().replace(
+        'name = "exp7"', 'name = "exp7d"', 1) + "\n[sim]\ntick_deadline_s = 2.0\n")
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", str(cfg), "--rate", "2", "--out", str(run_dir))
+    try:
+        wait_for_ticks(run_dir)
+        info = json.loads((run_dir / "run.json").read_text())
+        with open_session("client", connect=[info["endpoint"]]) as silent:
+            request = encode({"id": "j9", "start": [0.5, 9.5, 0.0], "d": 1.0, "phi": 0.0})
+            replies = list(silent.get(f"swarm/{info['run_id']}/spawn", payload=request,
+                                      timeout=5.0))
+            assert replies and replies[0].ok is not None
+            deadline = time.monotonic() + 60
+            while "j9" not in world_snapshot(run_dir)["parked"]:
+                assert time.monotonic() < deadline, "j9 never parked"
+                time.sleep(0.1)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        finish(proc)
+    from swarm.logs.reader import iter_messages
+    leaves = [m.msg for m in iter_messages(run_dir / "run.mcap") if m.topic.endswith("/leave")]
+    assert [(e["robot"], e["reason"]) for e in leaves] == [("j9", "never announced itself")]
 
 
 def test_killed_follower_is_detected_parked_and_the_others_complete(tmp_path):
