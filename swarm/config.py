@@ -376,7 +376,7 @@ MAX_TICKS = 10_000_000
 
 def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     """Checks that need more than one key; returns (key, reason) or None."""
-    from swarm.model.formation import formation_slot
+    from swarm.model.formation import slot_refusal
     from swarm.model.grid import OccupancyGrid, PlanningError, plan_path
     from swarm.model.neighbours import pairs_within
     from swarm.model.obstacles import ObstacleIndex
@@ -423,12 +423,9 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     slots = [(f"followers[{i}]", f.d, f.phi) for i, f in enumerate(cfg.followers)] + [
         (f"events[{i}].join", e.join.d, e.join.phi) for i, e in enumerate(cfg.events)]
     for key, d, phi in slots:  # where the formation must settle: a slot it can reach
-        x, y = formation_slot(goal, d, phi)
-        where = f"its slot at the leader's goal, ({x:.3g}, {y:.3g}),"
-        if not (xmin <= x <= xmax and ymin <= y <= ymax):
-            return key, f"{where} is outside world.bounds {cfg.bounds}"
-        if index.distance(x, y) < r:
-            return key, f"{where} is inside an obstacle (closer than robot_radius {r} m)"
+        refusal = slot_refusal(goal, d, phi, (xmin, ymin, xmax, ymax), index, r)
+        if refusal is not None:
+            return key, refusal
     overlaps, _ = pairs_within({str(i): p for i, (_, p) in enumerate(starts)}, 2 * r, 2 * r)
     if overlaps:
         a, b = min((int(a), int(b)) for a, b in overlaps)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import Protocol
 
 from swarm.model.kinematics import Pose, wrap_angle
 
@@ -22,6 +23,27 @@ def formation_slot(leader: Pose, d: float, phi: float) -> tuple[float, float]:
     """The slot (x m, y m) of a follower ``d`` m and ``phi`` rad behind the leader."""
     angle = leader[2] - phi
     return leader[0] - d * math.cos(angle), leader[1] - d * math.sin(angle)
+
+
+class _Clearance(Protocol):
+    def distance(self, x: float, y: float) -> float: ...
+
+
+def slot_refusal(goal: Pose, d: float, phi: float, bounds: tuple[float, float, float, float],
+                 obstacles: _Clearance, radius: float) -> str | None:
+    """Why a follower may not hold the slot (``d``, ``phi``): where the formation must
+    settle, at the leader's ``goal``, the slot is off the map (``bounds``: xmin, ymin,
+    xmax, ymax) or closer than ``radius`` to an obstacle cell; None if it may. The
+    config's followers, a join world takes and ``swarm join --slot auto`` are held to
+    it alike."""
+    x, y = formation_slot(goal, d, phi)
+    where = f"its slot at the leader's goal, ({x:.3g}, {y:.3g}),"
+    xmin, ymin, xmax, ymax = bounds
+    if not (xmin <= x <= xmax and ymin <= y <= ymax):  # NaN or inf is never inside
+        return f"{where} is outside the map {list(bounds)}"
+    if obstacles.distance(x, y) < radius:
+        return f"{where} is inside an obstacle (closer than the robot radius {radius:g} m)"
+    return None
 
 
 def follower_errors(leader: Pose, follower: Pose, d: float, phi: float) -> tuple[float, float]:

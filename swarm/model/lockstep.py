@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from swarm.model.controllers import Command
-from swarm.model.formation import formation_slot
+from swarm.model.formation import slot_refusal
 from swarm.model.kinematics import Pose
 from swarm.model.metrics import Metrics
 from swarm.model.runtime import WorldInput
@@ -113,12 +113,8 @@ class Lockstep:
             if math.hypot(p[0] - pose[0], p[1] - pose[1]) < 2 * w.radius:
                 return f"start ({pose[0]:g}, {pose[1]:g}) collides with {other}"
         if slot is not None:
-            x, y = formation_slot(self.scenario.leader_goal, slot.d, slot.phi)
-            where = f"its slot at the leader's goal, ({x:.3g}, {y:.3g}),"
-            if not (math.isfinite(x) and math.isfinite(y) and m.contains(x, y)):
-                return f"{where} is outside the map {list(m.bounds)}"
-            if w.obstacles.distance(x, y) < w.radius:
-                return f"{where} is inside an obstacle"
+            return slot_refusal(self.scenario.leader_goal, slot.d, slot.phi, m.bounds,
+                                w.obstacles, w.radius)
         return None
 
     def spawn(self, robot: str, pose: Pose, slot: Slot) -> None:

@@ -20,6 +20,7 @@ import math
 import re
 import sys
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,7 +39,9 @@ from swarm.bus.messages import (
 from swarm.bus.security import SecureConnectError
 from swarm.bus.session import zenoh_reason
 from swarm.config import ConfigError, parse_config, to_scenario
-from swarm.model.scenario import RESERVED_IDS, ROBOT_ID_PATTERN, Slot
+from swarm.model.controllers import map_indexes
+from swarm.model.formation import slot_refusal
+from swarm.model.scenario import RESERVED_IDS, ROBOT_ID_PATTERN, Scenario, Slot
 from swarm.nodes.base import Node, NodeStopped, block_signals
 
 AUTO_SPACING_M = 1.2
@@ -65,8 +68,11 @@ class JoinOptions:
     zenoh_config: str | None = None
 
 
-def auto_slot(slots: dict[str, list[float]]) -> tuple[float, float]:
-    """The first free slot of the wedge (see the module docstring)."""
+def auto_slot(slots: dict[str, list[float]],
+              usable: Callable[[float, float], bool] = lambda _d, _phi: True
+              ) -> tuple[float, float]:
+    """The first free slot of the wedge (see the module docstring) that is ``usable``
+    (d, phi): one world would take, clear of the map's edge and obstacles at the goal."""
     taken = [(-d * math.cos(phi), d * math.sin(phi)) for d, phi in slots.values()]
     taken.append((0.0, 0.0))  # the leader itself
     for rank in range(1, 50):
@@ -74,7 +80,9 @@ def auto_slot(slots: dict[str, list[float]]) -> tuple[float, float]:
         for k in (0, 1, -1, 2, -2):
             x, y = -back, k * AUTO_SPACING_M
             if all(math.hypot(x - a, y - b) >= AUTO_MIN_GAP_M for a, b in taken):
-                return math.hypot(x, y), math.atan2(y, -x)
+                d, phi = math.hypot(x, y), math.atan2(y, -x)
+                if usable(d, phi):
+                    return d, phi
     raise JoinError("no free slot in 50 ranks")
 
 
@@ -139,13 +147,16 @@ def fetch_snapshot(node_session: zenoh.Session, run: str | None) -> Snapshot:
     return replies[0]
 
 
-def choose_slot(args: JoinOptions, snap: Snapshot, robot: str) -> Slot:
-    """A parked robot's own slot, the first free one (``--slot auto``) or ``--d/--phi``."""
+def choose_slot(args: JoinOptions, snap: Snapshot, robot: str, sc: Scenario) -> Slot:
+    """A parked robot's own slot, the first free one (``--slot auto``: one that world
+    would take, of scenario ``sc``) or ``--d/--phi``."""
     slots = snap.slots
     if robot in slots and robot in snap.parked:
         d, phi = slots[robot]
     elif args.auto_slot:
-        d, phi = auto_slot(dict(slots))
+        obstacles, _grid = map_indexes(sc.map)
+        d, phi = auto_slot(dict(slots), lambda d, phi: slot_refusal(
+            sc.leader_goal, d, phi, sc.map.bounds, obstacles, sc.map.robot_radius_m) is None)
     elif args.d is None or args.phi is None:
         raise JoinError(f"{robot!r} is not a parked robot of this run: give --d and "
                         "--phi, or --slot auto")
@@ -245,10 +256,11 @@ def _join(args: JoinOptions) -> None:
             raise JoinError(str(exc)) from None
         node.robot = name or next(f"j{n}" for n in range(1, 10_000)
                                   if f"j{n}" not in snap.poses)
-        slot = choose_slot(args, snap, node.robot)
+        sc = to_scenario(cfg)
+        slot = choose_slot(args, snap, node.robot, sc)
         seed = cfg.sim.seed if args.seed is None else args.seed
         from swarm.nodes.controller import run_follower
-        run_follower(node, to_scenario(cfg), seed, slot=slot,
+        run_follower(node, sc, seed, slot=slot,
                      before_loop=lambda: ask_to_spawn(node, args.start, slot, snap.run))
     finally:
         node.close()

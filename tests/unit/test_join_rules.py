@@ -60,3 +60,25 @@ def test_world_refuses_a_slot_the_formation_could_never_settle_in():
     # the slot whose place at the goal (10.5, 6.5, 0.767) is the wall's cell (5.5, 5.5)
     d, phi = math.hypot(5.0, 1.0), 0.767 - math.atan2(1.0, 5.0)
     assert "is inside an obstacle" in lockstep.spawn_refusal("f9", free, Slot(d, phi))
+
+
+@pytest.mark.parametrize("name", ["exp1", "exp6"])
+def test_auto_slots_are_ones_world_would_take(name):
+    """A dozen ``--slot auto`` joins in a row each get a slot clear of the map's edge
+    and obstacles at the goal (without the map the 8th of exp1 and the 11th of exp6
+    landed in an obstacle, and world refused them)."""
+    from swarm.config import load_config, to_scenario
+    from swarm.model.controllers import map_indexes
+    from swarm.model.formation import slot_refusal
+    from swarm.run.join import JoinOptions, choose_slot
+    from tests.conftest import CONFIGS
+    sc = to_scenario(load_config(CONFIGS / f"{name}.toml"))
+    obstacles, _grid = map_indexes(sc.map)
+    slots = {f.id: [f.slot.d, f.slot.phi] for f in sc.followers}
+    for n in range(12):
+        snap = type("Snap", (), {"slots": dict(slots), "parked": ()})()
+        slot = choose_slot(JoinOptions("run", (0.0, 0.0, 0.0), auto_slot=True), snap,
+                           f"j{n}", sc)
+        assert slot_refusal(sc.leader_goal, slot.d, slot.phi, sc.map.bounds, obstacles,
+                            sc.map.robot_radius_m) is None, (n, slot)
+        slots[f"j{n}"] = [slot.d, slot.phi]
