@@ -44,7 +44,8 @@ def make_parent_folder(path: Path) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except (FileExistsError, NotADirectoryError):
-        in_way = next(p for p in reversed(path.parents) if p.exists() and not p.is_dir())
+        in_way = next((p for p in reversed(path.parents) if p.exists() and not p.is_dir()),
+                      path.parent)  # else a dangling link on the way
         raise NotADirectoryError(errno.ENOTDIR, "is a file, not a folder",
                                  str(in_way)) from None
 

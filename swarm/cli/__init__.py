@@ -23,6 +23,10 @@ from swarm import __version__
 from swarm.config import ConfigError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: What a path given on the command line can make an operation raise: bad input, one
+#: line and exit 2 (any other OSError, a full disk say, keeps its traceback).
+PATH_ERRORS = (FileNotFoundError, FileExistsError, NotADirectoryError, IsADirectoryError,
+               PermissionError)
 #: Subcommand -> the module of this package that defines it.
 COMMANDS = {"up": "up", "sweep": "sweep", "join": "join", "view": "view", "log": "log",
             "node": "node", "secrets": "secrets", "scenario": "scenario",
@@ -69,7 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         err.print(f"swarm: error: {exc}", markup=False, highlight=False, soft_wrap=True)
         return EXIT_USAGE
-    except OSError as exc:  # a path the command was given that cannot be used
+    except PATH_ERRORS as exc:  # a path the command was given that cannot be used
         err.print(f"swarm: error: {os_error_line(exc)}", markup=False, highlight=False,
                   soft_wrap=True)
         return EXIT_USAGE
@@ -110,7 +114,8 @@ def entry() -> None:
     try:
         code = main()
     except SystemExit as exc:  # argparse's usage errors (2) and --help (0)
-        code = exc.code if isinstance(exc.code, int) else EXIT_RUN_FAILED
+        code = exc.code if isinstance(exc.code, int) else \
+            EXIT_OK if exc.code is None else EXIT_RUN_FAILED
         if isinstance(exc.code, str):
             print(exc.code, file=sys.stderr)
     except KeyboardInterrupt:  # before a command's own handling took over

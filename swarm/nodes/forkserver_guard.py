@@ -36,7 +36,7 @@ def _end(signum: int, _frame: FrameType | None) -> None:
 try:
     launcher = os.environ.get(LAUNCHER_PID_ENV, "")
     base.exit_with_parent(int(launcher) if launcher.isdigit() else None)
-except base.NodeStopped:
+except base.NodeStopped:  # its launcher removes the folder as it exits (if not killed)
     os._exit(0)
 base.forkserver_pid = os.getpid()  # what each node forked from here checks its parent against
 signal.signal(signal.SIGTERM, _end)

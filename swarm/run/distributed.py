@@ -128,11 +128,31 @@ def _open_embedded_router(opts: UpOptions, ctx: RunContext,
         socket_dir = Path(tempfile.mkdtemp(prefix="swarm-"))
         local = unix_socket_endpoint(socket_dir)
         if local is not None:
-            return Bus(open_session("router", listen=[endpoint, local]), endpoint, local,
-                       socket_dir=socket_dir, world_link=world, reserved=reserved)
+            try:
+                session = open_session("router", listen=[endpoint, local])
+            except BaseException:
+                shutil.rmtree(socket_dir, ignore_errors=True)
+                raise
+            return Bus(session, endpoint, local, socket_dir=socket_dir, world_link=world,
+                       reserved=reserved)
         socket_dir.rmdir()  # its path is too long for a socket: TCP for everyone
     return Bus(open_session("router", listen=[endpoint]), endpoint, endpoint,
                world_link=world, reserved=reserved)
+
+
+def remove_made_folders(out_dir: Path, first_made: Path) -> None:
+    """Remove ``out_dir`` and the folders above it up to ``first_made``, those this run
+    made, each only if empty (another run may have made one of them its own since)."""
+    shutil.rmtree(out_dir, ignore_errors=True)
+    if out_dir == first_made:
+        return
+    for folder in out_dir.parents:
+        try:
+            folder.rmdir()
+        except OSError:
+            return  # not empty: someone else's now
+        if folder == first_made:
+            return
 
 
 def router_error(opts: UpOptions, exc: zenoh.ZError) -> str:
@@ -313,7 +333,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
         bus = open_router(opts, ctx)
     except zenoh.ZError as exc:
         if made is not None:  # a bus that cannot open leaves no run folder behind
-            shutil.rmtree(made, ignore_errors=True)
+            remove_made_folders(ctx.out_dir, made)
         raise ConfigError(router_error(opts, exc)) from None
     session, endpoint, secrets = bus.session, bus.endpoint, bus.secrets
     keys = Keys(ctx.run_id)
@@ -374,7 +394,7 @@ def _extra(ctx: RunContext, opts: UpOptions, endpoint: str, launcher: Launcher,
             "rejected_total": sum(sum(t.values()) for t in rejected.values()),
             "mcap": "run.mcap" if opts.record else None,
             # the recorder died before the end: the log stops where it did
-            "mcap_complete": opts.record and not any(
+            "mcap_complete": None if not opts.record else not any(
                 e["kind"] == "process_exit" and e["process"] == "recorder"
                 for e in launcher.events),
             "real_time_factor": float(done.get("sim_time_s", 0.0)) / wall,

@@ -216,21 +216,37 @@ def test_an_out_that_cannot_be_a_folder_is_one_line(out, expected, tmp_path, cap
     ["--listen", "garbage", "--insecure"],
     ["--connect", "tcp/127.0.0.1:1"],
     ["--listen", "tcp/127.0.0.1:{busy}"],
-], ids=["bad-port", "no-endpoint", "nobody-there", "port-taken"])
+    ["--listen", "tcp/127.0.0.1:{busy}", "--local-transport", "unix"],
+], ids=["bad-port", "no-endpoint", "nobody-there", "port-taken", "port-taken-unix"])
 def test_a_bus_that_cannot_open_is_one_line_and_leaves_no_folder(flags, tmp_path):
+    import os
     import socket
+    tmp = tmp_path / "tmp"  # the run's temporary folders (a Unix socket's, pymp-*)
+    tmp.mkdir()
     with socket.socket() as busy:
         busy.bind(("127.0.0.1", 0))
         busy.listen()
         flags = [f.format(busy=busy.getsockname()[1]) for f in flags]
         proc = subprocess.run([sys.executable, "-m", "swarm.cli", "up", str(CONFIGS / "exp7.toml"),
                                *flags, "--out", str(tmp_path / "runs" / "x")],
-                              capture_output=True, text=True, timeout=60)
+                              capture_output=True, text=True, timeout=60,
+                              env={**os.environ, "TMPDIR": str(tmp)})
     line = one_error_line(proc.stderr)
     assert proc.returncode == 2
     assert line.startswith(f"swarm: error: {flags[0]}: "), line
     assert " at /" not in line  # no Rust source location
     assert not (tmp_path / "runs").exists()
+    assert list(tmp.iterdir()) == []
+
+
+def test_a_failed_run_removes_only_the_folders_it_made_and_only_empty(tmp_path):
+    from swarm.run.distributed import remove_made_folders
+    out = tmp_path / "runs" / "a" / "x"
+    out.mkdir(parents=True)
+    (out / "run.json").write_text("{}")
+    (tmp_path / "runs" / "other").mkdir()  # another run's, made since
+    remove_made_folders(out, tmp_path / "runs")
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["other"]
 
 
 def test_force_clears_what_an_earlier_run_left_and_nothing_else(tmp_path):
