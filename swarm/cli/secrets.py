@@ -11,6 +11,7 @@ the configs are ``--mount DIR`` (where the files will be seen, e.g. compose's
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import re
 from pathlib import Path
 
@@ -40,7 +41,13 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if not is_run_id(args.run):
         raise ConfigError(f"--run: {args.run!r} is no run id (1-256 characters, none of "
                           "/ * $ ? # and no control character)")
-    if not re.fullmatch(r"[A-Za-z0-9]([A-Za-z0-9.-]*[A-Za-z0-9])?|[0-9a-fA-F:]+", args.host):
+    host = args.host[1:-1] if args.host.startswith("[") and args.host.endswith("]") \
+        else args.host
+    try:
+        ip: ipaddress.IPv4Address | ipaddress.IPv6Address | None = ipaddress.ip_address(host)
+    except ValueError:
+        ip = None
+    if ip is None and not re.fullmatch(r"[A-Za-z0-9_]([A-Za-z0-9._-]*[A-Za-z0-9_])?", host):
         raise ConfigError(f"--host: {args.host!r} is no host name or address")
     if not 0 < args.port < 65536:
         raise ConfigError(f"--port: want 1..65535 (got {args.port})")
@@ -50,8 +57,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
         raise ConfigError(f"{out}: not empty; identities are made once per run")
     sc = to_scenario(load_config(args.config))
     roles = run_roles([*sc.follower_ids, *sc.scheduled_join_ids])
-    endpoint = f"tls/{args.host}:{args.port}"
-    make_identities(out, list(roles), hosts=sorted({args.host, "127.0.0.1", "localhost"}))
+    endpoint = f"tls/{f'[{host}]' if ip is not None and ip.version == 6 else host}:{args.port}"
+    make_identities(out, list(roles), hosts=sorted({host, "127.0.0.1", "localhost"}))
     written = write_configs(out, endpoint, roles, args.run)
     if args.mount:
         local = str(out.resolve())

@@ -43,3 +43,16 @@ def test_bad_input_is_one_line_and_exit_2(run_json, argv, expected, tmp_path, ca
     assert len(err.splitlines()) == 1, err
     assert err.startswith(expected.format(run=run, tmp=tmp_path)), err
     assert " at /" not in err  # no Rust source location
+
+
+@pytest.mark.parametrize(("host", "endpoint"), [
+    ("swarm_router", "tls/swarm_router:7447"),  # a compose service name
+    ("[::1]", "tls/[::1]:7447"),
+    ("::1", "tls/[::1]:7447"),
+    ("10.0.0.2", "tls/10.0.0.2:7447"),
+])
+def test_secrets_takes_a_host_name_or_an_address(host, endpoint, tmp_path):
+    out = tmp_path / "secrets"
+    assert main(["secrets", str(out), str(CONFIGS / "exp7.toml"), "--run", "r1",
+                 "--host", host]) == 0
+    assert endpoint in (out / "router.json5").read_text()
