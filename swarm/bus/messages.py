@@ -81,8 +81,12 @@ _ID = re.compile(ID_PATTERN[1:-1])  # used with fullmatch: "$" would let a final
 _RUN = re.compile(RUN_PATTERN[1:-1])
 
 
+#: :data:`RUN_PATTERN` for a person.
+RUN_ID_RULE = "1-256 characters, none of / * $ ? # and no control character"
+
+
 def is_run_id(text: str) -> bool:
-    """Whether ``text`` can be a run id (:data:`RUN_PATTERN`)."""
+    """Whether ``text`` can be a run id (:data:`RUN_PATTERN`, :data:`RUN_ID_RULE`)."""
     return _RUN.fullmatch(text) is not None
 _MISSING: Any = object()
 #: Ids that matched ID_PATTERN before (only speed depends on it, never a result).

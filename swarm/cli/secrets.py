@@ -17,7 +17,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from swarm.bus.messages import is_run_id
+from swarm.bus.messages import RUN_ID_RULE, is_run_id
 from swarm.bus.security import run_roles, write_configs
 from swarm.config import ConfigError, load_config, to_scenario
 from swarm.files import write_text_atomic
@@ -39,8 +39,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     from swarm.bus.identities import make_identities  # cryptography: only this command's
     out = Path(args.out)
     if not is_run_id(args.run):
-        raise ConfigError(f"--run: {args.run!r} is no run id (1-256 characters, none of "
-                          "/ * $ ? # and no control character)")
+        raise ConfigError(f"--run: {args.run!r} is no run id ({RUN_ID_RULE})")
     host = args.host[1:-1] if args.host.startswith("[") and args.host.endswith("]") \
         else args.host
     try:

@@ -50,6 +50,12 @@ from swarm.bus.session import open_session, with_shared_memory_setting
 STARTUP_TIMEOUT_S = 60.0
 #: How long closing the session may take before the process exits regardless (s).
 CLOSE_DEADLINE_S = 2.0
+#: How long a node asked to stop waits for its own loop to end once its parent is gone
+#: (the launcher killed, the parent-death signal received) before it exits anyway:
+#: a loop that hangs (a fault, or a real one) must not keep an orphan alive. The
+#: recorder finishes its file well within it; one cut short loses at most its last
+#: chunk and summary (``swarm log recover``).
+ORPHAN_GRACE_S = 3.0
 #: At most one rejection report per key kind and source this often (wall s).
 REJECT_REPORT_S = 1.0
 _SIGNALS = {signal.SIGINT, signal.SIGTERM}
@@ -179,9 +185,15 @@ class Node:
         return node
 
     def _wait_for_signal(self) -> None:
+        parent = os.getppid()
         signum = signal.sigwait(_SIGNALS)
         self.stop(f"signal {signal.Signals(signum).name}", ok=True)
-        signal.sigwait(_SIGNALS)  # a second signal: no more waiting
+        # no more waiting on a second signal, or once the parent is gone (nobody is
+        # left to send one: a loop that hangs would make this process an orphan) and
+        # the loop has had ORPHAN_GRACE_S to end
+        while signal.sigtimedwait(_SIGNALS, ORPHAN_GRACE_S) is None and \
+                os.getppid() == parent:
+            pass
         os._exit(128 + signum)
 
     # -- the hot channel -----------------------------------------------------

@@ -30,6 +30,7 @@ import zenoh
 from swarm.bus.codec import encode
 from swarm.bus.keys import Keys
 from swarm.bus.messages import (
+    RUN_ID_RULE,
     Rejected,
     Snapshot,
     decode_snapshot,
@@ -99,8 +100,7 @@ def parse_start(text: str) -> tuple[float, float, float]:
 def resolve_target(target: str, run: str | None) -> tuple[str, str | None]:
     """(endpoint, run id or None) from a run folder or an endpoint."""
     if run is not None and not is_run_id(run):
-        raise JoinError(f"--run: {run!r} is no run id (1-256 characters, none of / * $ ? # "
-                        "and no control character)")
+        raise JoinError(f"--run: {run!r} is no run id ({RUN_ID_RULE})")
     folder = Path(target)
     if (folder / "run.json").exists():
         info = read_run_info(folder)

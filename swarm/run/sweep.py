@@ -24,7 +24,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from swarm.config import ConfigError, load_config, with_fault_overrides
+from swarm.config import ConfigError, load_config
 from swarm.files import write_text_atomic
 
 
@@ -99,11 +99,7 @@ def run_sweep(opts: SweepOptions, console: Console) -> int:
     crashed."""
     config, jobs, out_dir, in_process = opts.config, opts.jobs, opts.out_dir, opts.in_process
     noises: tuple[float | None, ...] = opts.pose_noises or (None,)
-    base = load_config(config)
-    own_noise = base.noise.pose_sigma_m  # what a run without the axis has
-    for latency, dropout, noise in itertools.product(opts.latencies, opts.dropouts, noises):
-        with_fault_overrides(base, latency=latency, dropout=dropout, pose_noise=noise,
-                             preset=opts.preset)  # a value every run would refuse: now
+    own_noise = load_config(config).noise.pose_sigma_m  # what a run without the axis has
     out_dir.mkdir(parents=True, exist_ok=True)
     grid = list(itertools.product(opts.latencies, opts.dropouts, noises, range(opts.seeds)))
     rows: list[RunRow] = []

@@ -43,7 +43,14 @@ def test_a_run_that_hits_the_wall_clock_limit_is_reported_and_leaves_nothing(tmp
     from tests.integration.helpers import still_alive_after
 
     out = tmp_path / "sweep"
-    proc = run_swarm("sweep", str(CONFIGS / "exp1.toml"), "--latency", "0", "--dropout", "0",
+    # a controller that hangs 60 s of wall at t = 0.5 s: the run cannot end before the
+    # watchdog's 5 s deadline parks it, however fast the machine (plain exp1 once ended
+    # inside the 1.5 s limit)
+    slow = tmp_path / "exp1-hang.toml"
+    slow.write_text((CONFIGS / "exp1.toml").read_text().replace('name = "exp1"',
+                                                                'name = "exp1h"', 1)
+                    + '\n[[faults.hangs]]\nrobot = "f1"\nat_s = 0.5\nwall_s = 60.0\n')
+    proc = run_swarm("sweep", str(slow), "--latency", "0", "--dropout", "0",
                      "--seeds", "1", "--run-timeout", "1.5", "--out", str(out), timeout=120)
     assert proc.returncode == 1, proc.stdout + proc.stderr
     assert "run latency 0.0 dropout 0.0 seed 0 hit the wall-clock limit of 1.5 s" in \

@@ -128,5 +128,12 @@ def test_a_reserved_port_is_kept_from_others_but_left_to_zenoh():
         assert refused.value.errno == errno.EADDRINUSE
         with open_session("peer", listen=[port.endpoint()]):
             socket.create_connection(("127.0.0.1", port.port), timeout=5).close()
-    with socket.socket() as other:
-        other.bind(("127.0.0.1", port.port))
+    deadline = time.monotonic() + 10  # zenoh's closed listener may let go a moment later
+    while True:
+        with socket.socket() as other:
+            try:
+                other.bind(("127.0.0.1", port.port))
+                break
+            except OSError:
+                assert time.monotonic() < deadline, "the port was never free again"
+        time.sleep(0.05)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import errno
 import socket
+import time
 from pathlib import Path
 
 import pytest
@@ -62,6 +63,16 @@ def _bind_fails(port: int) -> bool:
         return False
 
 
+def _bind_succeeds_soon(port: int) -> bool:
+    """Free again once zenoh's listener, closed, has let go (it may take a moment)."""
+    deadline = time.monotonic() + 10
+    while _bind_fails(port):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+    return True
+
+
 @pytest.mark.parametrize("local_transport", ["tcp", "unix"])
 def test_the_launcher_holds_the_ports_it_picked_until_the_run_ends(local_transport):
     """World binds its endpoint only once forked, long after the launcher picked it:
@@ -77,5 +88,5 @@ def test_the_launcher_holds_the_ports_it_picked_until_the_run_ends(local_transpo
             socket.create_connection(("127.0.0.1", world), timeout=5).close()
     finally:
         bus.close()
-    assert not _bind_fails(world)
-    assert not _bind_fails(router)
+    assert _bind_succeeds_soon(world)
+    assert _bind_succeeds_soon(router)
