@@ -114,8 +114,10 @@ def free_tcp_port(host: str = "127.0.0.1") -> int:
 
 
 class ReservedPort:
-    """A TCP port on ``host`` kept from everyone else until :meth:`close`: a socket
-    bound to it with ``SO_REUSEADDR`` that never listens.
+    """A TCP port on ``host`` that the OS hands to nobody else until :meth:`close`: a
+    socket bound to it with ``SO_REUSEADDR`` that never listens. (A process that
+    names this very port and sets ``SO_REUSEADDR`` itself can still listen on it, as
+    zenoh is meant to; none that asks for any free port, or connects out, gets it.)
 
     Linux lets a second socket with ``SO_REUSEADDR`` bind a port whose holder does
     not listen, and zenoh's TCP and TLS listeners set it: the zenoh session (in this
