@@ -40,8 +40,6 @@ from swarm.bus.messages import (
 from swarm.bus.security import SecureConnectError
 from swarm.bus.session import zenoh_reason
 from swarm.config import ConfigError, parse_config, to_scenario
-from swarm.model.controllers import map_indexes
-from swarm.model.formation import slot_refusal
 from swarm.model.scenario import RESERVED_IDS, ROBOT_ID_PATTERN, Scenario, Slot
 from swarm.nodes.base import Node, NodeStopped, block_signals
 
@@ -154,6 +152,10 @@ def choose_slot(args: JoinOptions, snap: Snapshot, robot: str, sc: Scenario) -> 
     if robot in slots and robot in snap.parked:
         d, phi = slots[robot]
     elif args.auto_slot:
+        # here, not at the top: numpy (of the map's index) starts a thread, and this
+        # module is imported before a joiner blocks its signals (tests/unit/test_layers)
+        from swarm.model.controllers import map_indexes
+        from swarm.model.formation import slot_refusal
         obstacles, _grid = map_indexes(sc.map)
         d, phi = auto_slot(dict(slots), lambda d, phi: slot_refusal(
             sc.leader_goal, d, phi, sc.map.bounds, obstacles, sc.map.robot_radius_m) is None)
