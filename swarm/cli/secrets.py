@@ -18,9 +18,8 @@ from pathlib import Path
 from rich.console import Console
 
 from swarm.bus.messages import RUN_ID_RULE, is_run_id
-from swarm.bus.security import run_roles, write_configs
+from swarm.bus.security import run_roles, write_configs, write_private
 from swarm.config import ConfigError, load_config, to_scenario
-from swarm.files import write_text_atomic
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -61,9 +60,9 @@ def run(args: argparse.Namespace, console: Console) -> int:
     written = write_configs(out, endpoint, roles, args.run)
     if args.mount:
         local = str(out.resolve())
-        for path in written.values():
-            write_text_atomic(path, path.read_text().replace(local, args.mount.rstrip("/")))
-            path.chmod(0o600)
+        for path in written.values():  # private from the first byte, as they were
+            write_private(path, path.read_text().replace(local, args.mount.rstrip("/"))
+                          .encode())
     console.print(f"wrote {len(written)} configs and identities for run {args.run!r} "
                   f"({endpoint}) to {out}")
     return 0

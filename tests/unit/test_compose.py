@@ -77,6 +77,7 @@ def test_swarm_secrets_makes_what_the_secure_compose_file_mounts(tmp_path):
         name = "router" if service == "router" else service
         assert mine == {"ca.pem", f"{name}.key", f"{name}.pem", f"{name}.json5"}, service
         conf = json.loads((out / f"{name}.json5").read_text())
+        assert (out / f"{name}.json5").stat().st_mode & 0o777 == 0o600  # private as made
         tls = conf["transport"]["link"]["tls"]
         assert all(v.startswith("/run/secrets/") for k, v in tls.items()
                    if isinstance(v, str) and k.endswith(("certificate", "private_key"))), tls
