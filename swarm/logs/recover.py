@@ -39,19 +39,18 @@ def recover(path: str | Path, out: str | Path | None = None) -> Recovered:
     sc = scan(path)
     tmp = out.with_name(out.name + ".part")
     try:
-        _write(tmp, path, sc)
+        kept = _write(tmp, path, sc)
         tmp.replace(out)
     except BaseException:
         tmp.unlink(missing_ok=True)  # nothing half-written is left
         raise
     last = max((m.log_time for m in sc.messages), default=0) / 1e9
-    kept = sum(1 for m in sc.messages if m.channel_id in sc.channels)
     return Recovered(out, kept, len(Counter(m.channel_id for m in sc.messages)), last,
                      path.stat().st_size, sc.bytes_read, sc.complete, sc.error)
 
 
-def _write(tmp: Path, path: Path, sc: ScanResult) -> None:
-    """The recovered log of ``path`` (scanned: ``sc``) into ``tmp``."""
+def _write(tmp: Path, path: Path, sc: ScanResult) -> int:
+    """The recovered log of ``path`` (scanned: ``sc``) into ``tmp``; the messages kept."""
     with open(tmp, "wb") as fh:
         w = Writer(fh, compression=CompressionType.NONE)
         w.start(profile="", library="swarm log recover")
@@ -71,3 +70,4 @@ def _write(tmp: Path, path: Path, sc: ScanResult) -> None:
         w.add_metadata("recovered", {"from": str(path), "messages": str(kept),
                                      "error": sc.error or "none"})
         w.finish()
+    return kept

@@ -43,7 +43,7 @@ from swarm.files import write_json_atomic, write_text_atomic
 from swarm.process import deadline, interrupt_on_sigterm
 from swarm.run.liveview import LiveView
 from swarm.run.options import UpOptions, endpoint_host
-from swarm.run.outputs import RunContext, finish_run
+from swarm.run.outputs import RunContext, finish_run, recorder_exit
 from swarm.run.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Swarm
 
 #: Restarts a child may get under --restart on-failure.
@@ -393,10 +393,7 @@ def _extra(ctx: RunContext, opts: UpOptions, endpoint: str, launcher: Launcher,
             "rejected": rejected,
             "rejected_total": sum(sum(t.values()) for t in rejected.values()),
             "mcap": "run.mcap" if opts.record else None,
-            # the recorder died before the end: the log stops where it did
-            "mcap_complete": None if not opts.record else not any(
-                e["kind"] == "process_exit" and e["process"] == "recorder"
-                for e in launcher.events),
+            "mcap_complete": None if not opts.record else recorder_exit(launcher.events) is None,
             "real_time_factor": float(done.get("sim_time_s", 0.0)) / wall,
             "startup_s": first - wall0,
             "lockstep_ticks_per_s": int(done.get("ticks", 0)) / lockstep_s}

@@ -116,6 +116,13 @@ def run_succeeded(result: dict[str, Any]) -> bool:
     return bool(result["completed"]) and not result["collisions"] and not result["parked"]
 
 
+def recorder_exit(events: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """The ``process_exit`` event of a recorder that died before the run ended, if any:
+    the run's log stops where it did."""
+    return next((e for e in events if e["kind"] == "process_exit"
+                 and e["process"] == "recorder"), None)
+
+
 def finish_run(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
                events: list[dict[str, Any]], extra: dict[str, Any], console: Console) -> int:
     """Write ``result.json``, print the result beside the paper's; the exit code."""
@@ -125,9 +132,8 @@ def finish_run(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
     write_json_atomic(ctx.out_dir / "result.json", result)
     print_summary(console, ctx.cfg, ctx.scenario, result)
     mcap = result.get("mcap")
-    if mcap and result.get("mcap_complete") is False:
-        lost = next(e for e in events if e["kind"] == "process_exit"
-                    and e["process"] == "recorder")
+    lost = recorder_exit(events)
+    if mcap and result.get("mcap_complete") is False and lost is not None:
         console.print(f"wrote {ctx.out_dir / 'result.json'}; [yellow]{ctx.out_dir / mcap} is "
                       f"incomplete[/]: the recorder exited ({lost['exit_code']}) at t = "
                       f"{lost['t']:.2f} s (swarm log recover rewrites what it holds)")
