@@ -34,6 +34,17 @@ PEER_RETRY_MS = (50, 500)
 #: the launcher's router take half a second to open, with no scouting to wait for
 #: (multicast is off, and a router or peer links to the endpoints it is given).
 SCOUTING_DELAY_MS = 0
+#: zenoh's async runtimes in a node's process (``ZENOH_RUNTIME``, zenoh's RON syntax):
+#: one worker thread runs them all, where zenoh's default is six (app, acc, tx, net
+#: and two rx). A node's traffic is one message in and one out a tick; each hop
+#: between zenoh's threads is a wake-up, and 130 processes of six threads each
+#: share 2 cores. Measured (alternated, 2,000-tick column runs, no recorder): the
+#: lockstep ran 9-25 % faster at 16 followers and 11-24 % at 64. The launcher's
+#: router keeps zenoh's default: it carries every process's traffic, and its
+#: Python callback for the live view would stall a lone worker while it waits
+#: for the interpreter's lock.
+NODE_RUNTIME = ("(app: (worker_threads: 1), acc: (handover: app), rx: (handover: app), "
+                "tx: (handover: app), net: (handover: app))")
 #: Longest Unix socket path, with its terminating NUL (Linux ``sun_path``).
 UNIX_PATH_MAX = 108
 
@@ -81,6 +92,13 @@ def open_session(mode: str, listen: Sequence[str] = (), connect: Sequence[str] =
     """A zenoh session opened with :func:`make_config`; close it, or use it as a context
     manager."""
     return zenoh.open(make_config(mode, listen, connect))
+
+
+def use_node_runtime() -> None:
+    """Run this process's zenoh on one worker thread (:data:`NODE_RUNTIME`), unless
+    ``ZENOH_RUNTIME`` says otherwise. Call it in a process that is one node, before
+    its first session: zenoh reads the variable once, when it starts its runtimes."""
+    os.environ.setdefault("ZENOH_RUNTIME", NODE_RUNTIME)
 
 
 def zenoh_reason(exc: BaseException) -> str:

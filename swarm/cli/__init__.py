@@ -109,6 +109,9 @@ def entry() -> None:
     """
     from swarm.run.nodeserver import remove_node_server_files, start_node_server, wanted
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    if sys.argv[1:2] in (["node"], ["join"]):  # this process is one node
+        from swarm.bus.session import use_node_runtime
+        use_node_runtime()
     if wanted(sys.argv[1:]):
         start_node_server()  # it imports the node code while this one builds its parser
     try:

@@ -16,6 +16,7 @@ from pathlib import Path
 import zenoh
 
 from swarm.bus.security import SecureConnectError
+from swarm.bus.session import use_node_runtime
 from swarm.config import Config, ConfigError, load_config, to_scenario
 from swarm.files import write_json_atomic
 from swarm.model.scenario import Scenario
@@ -79,6 +80,7 @@ def node_entry(opts: NodeOptions, log_path: str) -> None:
     its exit code is the node's.
     """
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the forkserver's (forkserver_guard)
+    use_node_runtime()  # before this process's first session
     os.setsid()
     fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
     os.dup2(fd, 1)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import errno
 import json
+import os
 import socket
 import subprocess
 import sys
@@ -14,7 +15,14 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from swarm.bus.session import ReservedPort, free_tcp_port, make_config, open_session
+from swarm.bus.session import (
+    NODE_RUNTIME,
+    ReservedPort,
+    free_tcp_port,
+    make_config,
+    open_session,
+    use_node_runtime,
+)
 
 BLOCK = zenoh.CongestionControl.BLOCK
 
@@ -61,6 +69,29 @@ def test_a_large_put_goes_over_the_link_not_zenohs_shared_memory():
     probe = json.loads(out.stdout.strip().splitlines()[-1])
     assert probe["intact"]
     assert not [name for name in probe["threads"] if name.startswith("Watchdog")]
+
+
+def test_a_process_on_the_node_runtime_runs_zenoh_on_one_worker_and_delivers(monkeypatch):
+    """NODE_RUNTIME is RON that this zenoh takes (a typo makes zenoh panic): a router and
+    two clients in one process pass every message, and zenoh has threads of one
+    runtime only, ``app`` (its default: app, acc, rx, tx and net)."""
+    monkeypatch.setenv("ZENOH_RUNTIME", NODE_RUNTIME)
+    out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True,
+                         cwd=ROOT, timeout=60, check=True)
+    probe = json.loads(out.stdout.strip().splitlines()[-1])
+    assert probe["intact"]
+    runtimes = {name.split("-")[0] for name in probe["threads"]} & \
+        {"app", "acc", "rx", "tx", "net"}
+    assert runtimes == {"app"}
+
+
+def test_the_node_runtime_gives_way_to_the_users_own(monkeypatch):
+    monkeypatch.setenv("ZENOH_RUNTIME", "(rx: (worker_threads: 3))")
+    use_node_runtime()
+    assert os.environ["ZENOH_RUNTIME"] == "(rx: (worker_threads: 3))"
+    monkeypatch.delenv("ZENOH_RUNTIME")
+    use_node_runtime()
+    assert os.environ["ZENOH_RUNTIME"] == NODE_RUNTIME
 
 
 def test_peers_link_only_to_the_endpoints_given_and_deliver_once():

@@ -174,8 +174,14 @@ def main() -> None:
                               f"{sum(per_tick.values()):.2f}",
                               f"{1e3 / r['ticks_per_s']:.2f}")
             st = r["steady_cpu"]
-            steady_table.add_row(str(n), *(f"{st.get(k, 0.0):.2f}" for k in roles),
-                                 f"{sum(st.values()):.2f}", f"{1e3 / r['ticks_per_s']:.2f}")
+            if st:
+                steady_table.add_row(str(n), *(f"{st.get(k, 0.0):.2f}" for k in roles),
+                                     f"{sum(st.values()):.2f}",
+                                     f"{1e3 / r['ticks_per_s']:.2f}")
+            else:  # a run too short for a window inside its lockstep: nothing measured
+                steady_table.add_row(str(n), *("run too short" if k == "world" else "–"
+                                               for k in roles), "–",
+                                     f"{1e3 / r['ticks_per_s']:.2f}")
     Console().print(table)
     Console().print(cpu_table)
     Console().print(steady_table)
