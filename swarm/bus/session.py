@@ -35,16 +35,18 @@ PEER_RETRY_MS = (50, 500)
 #: (multicast is off, and a router or peer links to the endpoints it is given).
 SCOUTING_DELAY_MS = 0
 #: zenoh's async runtimes in a node's process (``ZENOH_RUNTIME``, zenoh's RON syntax):
-#: one worker thread runs them all, where zenoh's default is six (app, acc, tx, net
-#: and two rx). A node's traffic is one message in and one out a tick; each hop
-#: between zenoh's threads is a wake-up, and 130 processes of six threads each
-#: share 2 cores. Measured (alternated, 2,000-tick column runs, no recorder): the
-#: lockstep ran 9-25 % faster at 16 followers and 11-24 % at 64. The launcher's
-#: router keeps zenoh's default: it carries every process's traffic, and its
-#: Python callback for the live view would stall a lone worker while it waits
-#: for the interpreter's lock.
+#: two worker threads, where zenoh's default is six (app, acc, net, tx and two rx).
+#: A node's traffic is one message in and one out a tick; each hop between zenoh's
+#: threads is a wake-up, and 130 processes of six threads each share 2 cores.
+#: Measured (alternated, 2,000-tick column runs, no recorder): the lockstep ran
+#: 10-21 % faster at 16 followers and 14-23 % at 64. The sending side (tx) keeps
+#: a thread of its own: with every runtime on one thread, a node whose loop hangs
+#: stopped sending keep-alives once its channel was full (zenoh's callback then
+#: waits on the only worker), lost its session after the lease, and never drove
+#: again (``test_watchdog``, one run in four). The launcher's router keeps zenoh's
+#: default: it carries every process's traffic.
 NODE_RUNTIME = ("(app: (worker_threads: 1), acc: (handover: app), rx: (handover: app), "
-                "tx: (handover: app), net: (handover: app))")
+                "net: (handover: app))")
 #: Longest Unix socket path, with its terminating NUL (Linux ``sun_path``).
 UNIX_PATH_MAX = 108
 
@@ -95,7 +97,7 @@ def open_session(mode: str, listen: Sequence[str] = (), connect: Sequence[str] =
 
 
 def use_node_runtime() -> None:
-    """Run this process's zenoh on one worker thread (:data:`NODE_RUNTIME`), unless
+    """Run this process's zenoh on two worker threads (:data:`NODE_RUNTIME`), unless
     ``ZENOH_RUNTIME`` says otherwise. Call it in a process that is one node, before
     its first session: zenoh reads the variable once, when it starts its runtimes."""
     os.environ.setdefault("ZENOH_RUNTIME", NODE_RUNTIME)

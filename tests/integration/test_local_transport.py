@@ -112,10 +112,10 @@ def test_tcp_for_the_children_by_default_and_controllers_linked_to_world(tmp_pat
         assert world.startswith("tcp/127.0.0.1:") and world != run["endpoint"]
         port = int(world.rsplit(":", 1)[1])
         wait_until(lambda: tcp_links_accepted_on(port), EXP7_CONTROLLERS, "links to world")
-        # every node runs zenoh on its one worker (NODE_RUNTIME); the router, zenoh's own
+        # every node runs zenoh on two workers (NODE_RUNTIME); the router, zenoh's own
         pids = json.loads((out / "pids.json").read_text())
         assert {name: zenoh_runtimes(pid) for name, pid in pids.items()} == \
-            {name: {"app"} if name != "launcher" else {"app", "acc", "rx", "tx", "net"}
+            {name: {"app", "tx"} if name != "launcher" else {"app", "acc", "rx", "tx", "net"}
              for name in pids}
         proc.communicate(timeout=120)
     finally:

@@ -71,10 +71,10 @@ def test_a_large_put_goes_over_the_link_not_zenohs_shared_memory():
     assert not [name for name in probe["threads"] if name.startswith("Watchdog")]
 
 
-def test_a_process_on_the_node_runtime_runs_zenoh_on_one_worker_and_delivers(monkeypatch):
+def test_a_process_on_the_node_runtime_runs_zenoh_on_two_workers_and_delivers(monkeypatch):
     """NODE_RUNTIME is RON that this zenoh takes (a typo makes zenoh panic): a router and
-    two clients in one process pass every message, and zenoh has threads of one
-    runtime only, ``app`` (its default: app, acc, rx, tx and net)."""
+    two clients in one process pass every message, and zenoh has threads of two
+    runtimes only, ``app`` and ``tx`` (its default: app, acc, rx, tx and net)."""
     monkeypatch.setenv("ZENOH_RUNTIME", NODE_RUNTIME)
     out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True,
                          cwd=ROOT, timeout=60, check=True)
@@ -82,7 +82,7 @@ def test_a_process_on_the_node_runtime_runs_zenoh_on_one_worker_and_delivers(mon
     assert probe["intact"]
     runtimes = {name.split("-")[0] for name in probe["threads"]} & \
         {"app", "acc", "rx", "tx", "net"}
-    assert runtimes == {"app"}
+    assert runtimes == {"app", "tx"}
 
 
 def test_the_node_runtime_gives_way_to_the_users_own(monkeypatch):
