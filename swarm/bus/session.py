@@ -39,7 +39,7 @@ SCOUTING_DELAY_MS = 0
 #: A node's traffic is one message in and one out a tick; each hop between zenoh's
 #: threads is a wake-up, and 130 processes of six threads each share 2 cores.
 #: Measured (alternated, 2,000-tick column runs, no recorder): the lockstep ran
-#: 10-21 % faster at 16 followers and 14-23 % at 64. The sending side (tx) keeps
+#: 14-19 % faster at 16 followers and 14-24 % at 64. The sending side (tx) keeps
 #: a thread of its own: with every runtime on one thread, a node whose loop hangs
 #: stopped sending keep-alives once its channel was full (zenoh's callback then
 #: waits on the only worker), lost its session after the lease, and never drove
