@@ -36,10 +36,11 @@ PEER_RETRY_MS = (50, 500)
 SCOUTING_DELAY_MS = 0
 #: zenoh's async runtimes in a node's process (``ZENOH_RUNTIME``, zenoh's RON syntax):
 #: two worker threads, where zenoh's default is six (app, acc, net, tx and two rx).
-#: A node's traffic is one message in and one out a tick; each hop between zenoh's
-#: threads is a wake-up, and 130 processes of six threads each share 2 cores.
-#: Measured (alternated, 2,000-tick column runs, no recorder): the lockstep ran
-#: 14-19 % faster at 16 followers and 14-24 % at 64. The sending side (tx) keeps
+#: A controller's traffic is one message in and one out a tick; each hop between
+#: zenoh's threads is a wake-up, and 130 processes of six threads each share 2 cores.
+#: Measured against the code before (alternated, no recorder): the lockstep ran
+#: 5-36 % faster at 16 followers, 8-15 % at 64, and 9 % at 128 with the recorder
+#: (docs/benchmarks.md). The sending side (tx) keeps
 #: a thread of its own: with every runtime on one thread, a node whose loop hangs
 #: stopped sending keep-alives once its channel was full (zenoh's callback then
 #: waits on the only worker), lost its session after the lease, and never drove

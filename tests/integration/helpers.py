@@ -15,14 +15,39 @@ def swarm_cmd(*args: str) -> list[str]:
     return [sys.executable, "-m", "swarm.cli", *args]
 
 
+def swarm_env() -> dict[str, str]:
+    """The environment of a ``swarm`` command a test starts: this one's, with a fixed
+    terminal width and zenoh's runtimes as swarm sets them (none of the caller's
+    ``ZENOH_RUNTIME``)."""
+    return {**{k: v for k, v in os.environ.items() if k != "ZENOH_RUNTIME"}, "COLUMNS": "120"}
+
+
 def run_swarm(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
     return subprocess.run(swarm_cmd(*args), capture_output=True, text=True, timeout=timeout,
-                          cwd=ROOT, env={**os.environ, "COLUMNS": "120"})
+                          cwd=ROOT, env=swarm_env())
 
 
 def start_swarm(*args: str) -> subprocess.Popen:
     return subprocess.Popen(swarm_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=ROOT, env={**os.environ, "COLUMNS": "120"})
+                            text=True, cwd=ROOT, env=swarm_env())
+
+
+#: The names of zenoh's runtimes, as its threads are named (``rx-0``, ...).
+ZENOH_RUNTIMES = ("app", "acc", "rx", "tx", "net")
+
+
+def zenoh_runtimes(pid: int) -> set[str]:
+    """The zenoh runtimes process ``pid`` has threads of now (a thread may end while
+    it is being read: it is left out)."""
+    found = set()
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            name = (task / "comm").read_text().strip()
+        except OSError:
+            continue
+        if name.split("-")[0] in ZENOH_RUNTIMES:
+            found.add(name.split("-")[0])
+    return found
 
 
 def kill_if_running(proc: subprocess.Popen) -> None:

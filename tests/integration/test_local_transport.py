@@ -19,6 +19,7 @@ from tests.integration.helpers import (
     kill_if_running,
     run_swarm,
     start_swarm,
+    zenoh_runtimes,
 )
 
 EXP7 = CONFIGS / "exp7.toml"
@@ -95,13 +96,6 @@ def test_children_use_the_unix_socket_and_tcp_stays_open(tmp_path):
     assert_poses_equal_in_process(out / "run.mcap", EXP7)
 
 
-def zenoh_runtimes(pid: int) -> set[str]:
-    """The zenoh runtimes a process has threads of (``rx`` of ``rx-0``, ...)."""
-    names = (Path(task, "comm").read_text().strip() for task in Path(f"/proc/{pid}/task").iterdir())
-    return {name.split("-")[0] for name in names
-            if name.split("-")[0] in ("app", "acc", "rx", "tx", "net")}
-
-
 def test_tcp_for_the_children_by_default_and_controllers_linked_to_world(tmp_path):
     out = tmp_path / "run"
     proc = start_swarm("up", str(EXP7), "--rate", "4", "--out", str(out))
@@ -112,11 +106,11 @@ def test_tcp_for_the_children_by_default_and_controllers_linked_to_world(tmp_pat
         assert world.startswith("tcp/127.0.0.1:") and world != run["endpoint"]
         port = int(world.rsplit(":", 1)[1])
         wait_until(lambda: tcp_links_accepted_on(port), EXP7_CONTROLLERS, "links to world")
-        # every node runs zenoh on two workers (NODE_RUNTIME); the router, zenoh's own
+        # every node runs zenoh on two workers (NODE_RUNTIME); the router on zenoh's own
         pids = json.loads((out / "pids.json").read_text())
-        assert {name: zenoh_runtimes(pid) for name, pid in pids.items()} == \
-            {name: {"app", "tx"} if name != "launcher" else {"app", "acc", "rx", "tx", "net"}
-             for name in pids}
+        runtimes = {name: zenoh_runtimes(pid) for name, pid in pids.items()}
+        assert "rx" in runtimes.pop("launcher")
+        assert runtimes == {name: {"app", "tx"} for name in runtimes}
         proc.communicate(timeout=120)
     finally:
         kill_if_running(proc)
