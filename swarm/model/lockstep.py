@@ -99,8 +99,13 @@ class Lockstep:
             return f"a robot named {robot!r} is already in the run"
         if robot in RESERVED_IDS:
             return f"{robot!r} is a reserved name ({', '.join(RESERVED_IDS)})"
-        if len(w.poses) + len(self._pending) >= MAX_ROBOTS:
-            return f"the run has {MAX_ROBOTS:,} robots, the most one run may have"
+        to_come = {f.id: tick for tick, specs in self.schedule.items() for f in specs}
+        if robot in to_come:
+            return (f"{robot!r} is a scheduled join of this run (at t = "
+                    f"{to_come[robot] * self.scenario.dt_s:g} s)")
+        if len(w.poses) + len(self._pending) + len(to_come) >= MAX_ROBOTS:
+            return (f"the run has {MAX_ROBOTS:,} robots with those still to join, the most "
+                    "one run may have")
         if not all(math.isfinite(v) for v in pose):
             return "the start pose must be finite"
         m = self.scenario.map

@@ -45,7 +45,28 @@ def test_world_refuses_a_join_under_a_reserved_name_or_beyond_the_most_robots(mo
     assert lockstep.spawn_refusal("f1", free) == "a robot named 'f1' is already in the run"
     monkeypatch.setattr(lockstep_module, "MAX_ROBOTS", 5)  # exp7 has 5
     assert lockstep.spawn_refusal("f9", free) == \
-        "the run has 5 robots, the most one run may have"
+        "the run has 5 robots with those still to join, the most one run may have"
+
+
+def test_world_counts_the_joins_still_to_come_and_keeps_their_names(monkeypatch, tmp_path):
+    """A scheduled join has a name and a place in the run before its tick: a hand join
+    may take neither (world would add the same robot twice, or pass the most robots)."""
+    from swarm.config import load_config, to_scenario
+    from swarm.model import lockstep as lockstep_module
+    from tests.conftest import CONFIGS
+    text = (CONFIGS / "exp7.toml").read_text() + \
+        '\n[[events]]\nat = 10.0\njoin = { id = "f5", start = [0.5, 9.5, 0.0], d = 3.0, ' \
+        'phi = 0.0 }\n'
+    path = tmp_path / "exp7-join.toml"
+    path.write_text(text)
+    lockstep = lockstep_module.Lockstep(to_scenario(load_config(path)), 0)
+    free = (0.5, 8.5, 0.0)
+    assert lockstep.spawn_refusal("f5", free) == \
+        "'f5' is a scheduled join of this run (at t = 10 s)"
+    assert lockstep.spawn_refusal("f9", free) is None
+    monkeypatch.setattr(lockstep_module, "MAX_ROBOTS", 6)  # exp7's 5 and f5 to come
+    assert lockstep.spawn_refusal("f9", free) == \
+        "the run has 6 robots with those still to join, the most one run may have"
 
 
 def test_world_refuses_a_slot_the_formation_could_never_settle_in():
