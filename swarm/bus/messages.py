@@ -88,6 +88,11 @@ RUN_ID_RULE = "1-256 characters, none of / * $ ? # and no control character"
 def is_run_id(text: str) -> bool:
     """Whether ``text`` can be a run id (:data:`RUN_PATTERN`, :data:`RUN_ID_RULE`)."""
     return _RUN.fullmatch(text) is not None
+
+
+def run_flag_refusal(text: str) -> str | None:
+    """Why ``--run TEXT`` names no run id, in one line (None: it can be one)."""
+    return None if is_run_id(text) else f"--run: {text!r} is no run id ({RUN_ID_RULE})"
 _MISSING: Any = object()
 #: Ids that matched ID_PATTERN before (only speed depends on it, never a result).
 _KNOWN_IDS: set[str] = set()

@@ -6,7 +6,7 @@ import argparse
 
 from rich.console import Console
 
-from swarm.bus.messages import RUN_ID_RULE, is_run_id
+from swarm.bus.messages import run_flag_refusal
 from swarm.config import ConfigError
 from swarm.nodes.main import ROLES, NodeOptions, run_node
 from swarm.run.options import parse_foxglove
@@ -42,8 +42,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
-    if not is_run_id(args.run):
-        raise ConfigError(f"--run: {args.run!r} is no run id ({RUN_ID_RULE})")
+    if (refusal := run_flag_refusal(args.run)) is not None:
+        raise ConfigError(refusal)
     host, port = parse_foxglove(args.foxglove)
     return run_node(NodeOptions(
         args.role, args.config, args.run, robot=args.robot or "",

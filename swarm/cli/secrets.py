@@ -17,7 +17,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from swarm.bus.messages import RUN_ID_RULE, is_run_id
+from swarm.bus.messages import run_flag_refusal
 from swarm.bus.security import run_roles, write_configs, write_private
 from swarm.config import ConfigError, load_config, to_scenario
 
@@ -37,8 +37,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
 def run(args: argparse.Namespace, console: Console) -> int:
     from swarm.bus.identities import make_identities  # cryptography: only this command's
     out = Path(args.out)
-    if not is_run_id(args.run):
-        raise ConfigError(f"--run: {args.run!r} is no run id ({RUN_ID_RULE})")
+    if (refusal := run_flag_refusal(args.run)) is not None:
+        raise ConfigError(refusal)
     host = args.host[1:-1] if args.host.startswith("[") and args.host.endswith("]") \
         else args.host
     try:

@@ -30,12 +30,11 @@ import zenoh
 from swarm.bus.codec import encode
 from swarm.bus.keys import Keys
 from swarm.bus.messages import (
-    RUN_ID_RULE,
     Rejected,
     Snapshot,
     decode_snapshot,
     decode_spawn_reply,
-    is_run_id,
+    run_flag_refusal,
 )
 from swarm.bus.security import SecureConnectError
 from swarm.bus.session import zenoh_reason
@@ -97,8 +96,8 @@ def parse_start(text: str) -> tuple[float, float, float]:
 
 def resolve_target(target: str, run: str | None) -> tuple[str, str | None]:
     """(endpoint, run id or None) from a run folder or an endpoint."""
-    if run is not None and not is_run_id(run):
-        raise JoinError(f"--run: {run!r} is no run id ({RUN_ID_RULE})")
+    if run is not None and (refusal := run_flag_refusal(run)) is not None:
+        raise JoinError(refusal)
     folder = Path(target)
     if (folder / "run.json").exists():
         info = read_run_info(folder)
