@@ -15,12 +15,13 @@ inside 0.8 m).
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import re
 import sys
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -227,6 +228,13 @@ def _connect(args: JoinOptions, conf: str | None, endpoint: str, run: str | None
             from None
 
 
+def default_joiner_id(in_run: Iterable[str], scheduled: Iterable[str]) -> str:
+    """The first free ``j1``, ``j2``, ...: no robot of the run's, and none a scheduled
+    join of the config will take (world refuses those)."""
+    taken = {*in_run, *scheduled}
+    return next(f"j{n}" for n in itertools.count(1) if f"j{n}" not in taken)
+
+
 def _join(args: JoinOptions) -> None:
     """Connect, fetch the snapshot, choose the slot, and drive the robot until the end."""
     if not args.auto_slot and (args.d is None or args.phi is None) and args.robot is None:
@@ -255,9 +263,8 @@ def _join(args: JoinOptions) -> None:
             cfg = parse_config(tomllib.loads(snap.config), "world's snapshot")
         except (ConfigError, tomllib.TOMLDecodeError) as exc:
             raise JoinError(str(exc)) from None
-        node.robot = name or next(f"j{n}" for n in range(1, 10_000)
-                                  if f"j{n}" not in snap.poses)
         sc = to_scenario(cfg)
+        node.robot = name or default_joiner_id(snap.poses, sc.scheduled_join_ids)
         slot = choose_slot(args, snap, node.robot, sc)
         seed = cfg.sim.seed if args.seed is None else args.seed
         from swarm.nodes.controller import run_follower

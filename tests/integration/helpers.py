@@ -38,9 +38,13 @@ ZENOH_RUNTIMES = ("app", "acc", "rx", "tx", "net")
 
 def zenoh_runtimes(pid: int) -> set[str]:
     """The zenoh runtimes process ``pid`` has threads of now (a thread may end while
-    it is being read: it is left out)."""
-    found = set()
-    for task in Path(f"/proc/{pid}/task").iterdir():
+    it is being read: it is left out; a process that is gone has none)."""
+    found: set[str] = set()
+    try:
+        tasks = list(Path(f"/proc/{pid}/task").iterdir())
+    except OSError:
+        return found
+    for task in tasks:
         try:
             name = (task / "comm").read_text().strip()
         except OSError:

@@ -106,11 +106,13 @@ def test_tcp_for_the_children_by_default_and_controllers_linked_to_world(tmp_pat
         assert world.startswith("tcp/127.0.0.1:") and world != run["endpoint"]
         port = int(world.rsplit(":", 1)[1])
         wait_until(lambda: tcp_links_accepted_on(port), EXP7_CONTROLLERS, "links to world")
-        # every node runs zenoh on two workers (NODE_RUNTIME); the router on zenoh's own
+        # every node runs zenoh on two workers (NODE_RUNTIME); the router on zenoh's own.
+        # A node's threads start with its session (the planner and the recorder are not
+        # waited for above); zenoh's default would have rx threads from then on
         pids = json.loads((out / "pids.json").read_text())
-        runtimes = {name: zenoh_runtimes(pid) for name, pid in pids.items()}
-        assert "rx" in runtimes.pop("launcher")
-        assert runtimes == {name: {"app", "tx"} for name in runtimes}
+        assert "rx" in zenoh_runtimes(pids.pop("launcher"))
+        wait_until(lambda: sum(zenoh_runtimes(pid) == {"app", "tx"} for pid in pids.values()),
+                   len(pids), "nodes on two zenoh workers")
         proc.communicate(timeout=120)
     finally:
         kill_if_running(proc)

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from swarm.run.join import AUTO_MIN_GAP_M, JoinError, auto_slot, parse_start
+from swarm.run.join import AUTO_MIN_GAP_M, JoinError, auto_slot, default_joiner_id, parse_start
 
 
 def slot_xy(d, phi):
@@ -103,3 +103,8 @@ def test_auto_slots_are_ones_world_would_take(name):
         assert slot_refusal(sc.leader_goal, slot.d, slot.phi, sc.map.bounds, obstacles,
                             sc.map.robot_radius_m) is None, (n, slot)
         slots[f"j{n}"] = [slot.d, slot.phi]
+
+
+def test_a_joiner_without_an_id_takes_no_name_of_the_run_nor_of_a_join_to_come():
+    assert default_joiner_id(["leader", "f1"], []) == "j1"
+    assert default_joiner_id(["leader", "j1"], ["j2"]) == "j3"
