@@ -93,6 +93,8 @@ def is_run_id(text: str) -> bool:
 def run_flag_refusal(text: str) -> str | None:
     """Why ``--run TEXT`` names no run id, in one line (None: it can be one)."""
     return None if is_run_id(text) else f"--run: {text!r} is no run id ({RUN_ID_RULE})"
+
+
 _MISSING: Any = object()
 #: Ids that matched ID_PATTERN before (only speed depends on it, never a result).
 _KNOWN_IDS: set[str] = set()

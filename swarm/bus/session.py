@@ -40,12 +40,12 @@ SCOUTING_DELAY_MS = 0
 #: zenoh's threads is a wake-up, and 130 processes of six threads each share 2 cores.
 #: Measured against the code before (alternated, no recorder): the lockstep ran
 #: 5-36 % faster at 16 followers, 8-15 % at 64, and 9 % at 128 with the recorder
-#: (docs/benchmarks.md). The sending side (tx) keeps
-#: a thread of its own: with every runtime on one thread, a node whose loop hangs
-#: stopped sending keep-alives once its channel was full (zenoh's callback then
-#: waits on the only worker), lost its session after the lease, and never drove
-#: again (``test_watchdog``, one run in four). The launcher's router keeps zenoh's
-#: default: it carries every process's traffic.
+#: (docs/benchmarks.md). The sending side (tx) keeps a thread of its own: with
+#: every runtime on one thread, a node whose loop hangs stopped sending keep-alives
+#: once its channel was full (zenoh's receive task then waits on the only worker),
+#: lost its session after the lease, and never drove again (``test_watchdog``, one
+#: run in four). The launcher's router keeps zenoh's default: it carries every
+#: process's traffic.
 NODE_RUNTIME = ("(app: (worker_threads: 1), acc: (handover: app), rx: (handover: app), "
                 "net: (handover: app))")
 #: Longest Unix socket path, with its terminating NUL (Linux ``sun_path``).
