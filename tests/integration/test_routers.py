@@ -19,7 +19,12 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import CONFIGS
-from tests.integration.helpers import ROOT, assert_poses_equal_in_process
+from tests.integration.helpers import (
+    ROOT,
+    assert_poses_equal_in_process,
+    swarm_env,
+    zenoh_runtimes,
+)
 from tests.integration.test_multihost import sh
 
 LOCAL = "tcp/127.0.0.1:7447"
@@ -66,7 +71,7 @@ def test_three_hosts_with_a_router_each_equal_the_in_process_run(three_hosts, tm
     def start(host: str, *args: str) -> subprocess.Popen:
         log = open(tmp_path / f"{host}-{len(procs)}.log", "w")  # noqa: SIM115
         p = subprocess.Popen(["ip", "netns", "exec", host, *swarm, *args], cwd=ROOT,
-                             stdout=log, stderr=subprocess.STDOUT)
+                             stdout=log, stderr=subprocess.STDOUT, env=swarm_env())
         procs.append(p)
         return p
 
@@ -86,7 +91,16 @@ def test_three_hosts_with_a_router_each_equal_the_in_process_run(three_hosts, tm
         start(a, node[0], "leader", cfg, *node[1:], "--robot", "leader")
         for host, robots in ((b, ("f1", "f2")), (c, ("f3", "f4"))):
             for robot in robots:
-                start(host, node[0], "follower", cfg, *node[1:], "--robot", robot)
+                follower = start(host, node[0], "follower", cfg, *node[1:], "--robot", robot)
+        # a swarm node runs zenoh on two workers (NODE_RUNTIME): once it sends (tx), its
+        # session is open, and zenoh's default would have started rx threads by then; a
+        # swarm router keeps zenoh's default
+        deadline = time.monotonic() + 30
+        while not {"app", "tx"} <= zenoh_runtimes(follower.pid):
+            assert time.monotonic() < deadline and follower.poll() is None, "no session"
+            time.sleep(0.05)
+        assert zenoh_runtimes(follower.pid) == {"app", "tx"}
+        assert "rx" in zenoh_runtimes(procs[0].pid)
         assert world.wait(timeout=120) == 0, (tmp_path / f"{a}-4.log").read_text()
         assert recorder.wait(timeout=30) == 0
     finally:
