@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -46,12 +47,23 @@ def zenoh_runtimes(pid: int) -> set[str]:
         return found
     for task in tasks:
         try:
-            name = (task / "comm").read_text().strip()
+            runtime = (task / "comm").read_text().strip().split("-")[0]
         except OSError:
             continue
-        if name.split("-")[0] in ZENOH_RUNTIMES:
-            found.add(name.split("-")[0])
+        if runtime in ZENOH_RUNTIMES:
+            found.add(runtime)
     return found
+
+
+def zenoh_runtimes_once_sending(proc: subprocess.Popen, seconds: float = 30.0) -> set[str]:
+    """The zenoh runtimes of ``proc`` once it has threads of ``app`` and ``tx``: it has
+    sent, so its session is open, and zenoh's default runtimes (rx, ...) would have
+    started by then too."""
+    deadline = time.monotonic() + seconds
+    while not {"app", "tx"} <= zenoh_runtimes(proc.pid):
+        assert time.monotonic() < deadline and proc.poll() is None, "no session"
+        time.sleep(0.05)
+    return zenoh_runtimes(proc.pid)
 
 
 def kill_if_running(proc: subprocess.Popen) -> None:

@@ -23,7 +23,7 @@ from tests.integration.helpers import (
     still_alive_after,
     swarm_cmd,
     swarm_env,
-    zenoh_runtimes,
+    zenoh_runtimes_once_sending,
 )
 
 #: The documented bound on noticing a killed controller (docs/resilience.md).
@@ -105,13 +105,8 @@ def test_two_followers_join_mid_run_and_all_four_end_in_formation(tmp_path):
                               env=swarm_env())
              for rid, start, d, phi in (("f3", "0.5,2.5,0", "2.0", "0.0"),
                                         ("f4", "-2.5,3.5,0", "2.5", "-0.5236"))]
-    # a joiner is a node: zenoh on two workers (NODE_RUNTIME). Once it sends (tx), its
-    # session is open, and zenoh's default would have started its rx threads by then
-    deadline = time.monotonic() + 30
-    while not {"app", "tx"} <= zenoh_runtimes(joins[0].pid):
-        assert time.monotonic() < deadline and joins[0].poll() is None, "no session"
-        time.sleep(0.05)
-    assert zenoh_runtimes(joins[0].pid) == {"app", "tx"}
+    # a joiner is a node: zenoh on two workers (NODE_RUNTIME)
+    assert zenoh_runtimes_once_sending(joins[0]) == {"app", "tx"}
     code, out = finish(proc)
     join_out = [j.communicate(timeout=30) for j in joins]
     assert code == 0, out

@@ -24,6 +24,7 @@ from tests.integration.helpers import (
     assert_poses_equal_in_process,
     swarm_env,
     zenoh_runtimes,
+    zenoh_runtimes_once_sending,
 )
 from tests.integration.test_multihost import sh
 
@@ -92,14 +93,9 @@ def test_three_hosts_with_a_router_each_equal_the_in_process_run(three_hosts, tm
         for host, robots in ((b, ("f1", "f2")), (c, ("f3", "f4"))):
             for robot in robots:
                 follower = start(host, node[0], "follower", cfg, *node[1:], "--robot", robot)
-        # a swarm node runs zenoh on two workers (NODE_RUNTIME): once it sends (tx), its
-        # session is open, and zenoh's default would have started rx threads by then; a
-        # swarm router keeps zenoh's default
-        deadline = time.monotonic() + 30
-        while not {"app", "tx"} <= zenoh_runtimes(follower.pid):
-            assert time.monotonic() < deadline and follower.poll() is None, "no session"
-            time.sleep(0.05)
-        assert zenoh_runtimes(follower.pid) == {"app", "tx"}
+        # a swarm node runs zenoh on two workers (NODE_RUNTIME), a swarm router on
+        # zenoh's default
+        assert zenoh_runtimes_once_sending(follower) == {"app", "tx"}
         assert "rx" in zenoh_runtimes(procs[0].pid)
         assert world.wait(timeout=120) == 0, (tmp_path / f"{a}-4.log").read_text()
         assert recorder.wait(timeout=30) == 0

@@ -23,6 +23,7 @@ from swarm.bus.session import (
     open_session,
     use_node_runtime,
 )
+from tests.integration.helpers import ZENOH_RUNTIMES
 
 BLOCK = zenoh.CongestionControl.BLOCK
 
@@ -80,8 +81,7 @@ def test_a_process_on_the_node_runtime_runs_zenoh_on_two_workers_and_delivers(mo
                          cwd=ROOT, timeout=60, check=True)
     probe = json.loads(out.stdout.strip().splitlines()[-1])
     assert probe["intact"]
-    runtimes = {name.split("-")[0] for name in probe["threads"]} & \
-        {"app", "acc", "rx", "tx", "net"}
+    runtimes = {name.split("-")[0] for name in probe["threads"]} & set(ZENOH_RUNTIMES)
     assert runtimes == {"app", "tx"}
 
 
