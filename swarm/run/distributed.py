@@ -55,6 +55,10 @@ NOT_RESTARTED = ("world", "recorder", "viewer")
 CLOSE_DEADLINE_S = 3.0
 #: How often the live view is redrawn (s).
 REDRAW_S = 0.25
+#: How often the launcher looks for children that ended (s). Each look polls every
+#: child; after every message it cost the launcher more CPU than anything else it
+#: did (0.69 against 0.42 ms a tick at 16 followers, docs/benchmarks.md).
+JUDGE_S = 0.1
 
 
 class WorldExited(Exception):
@@ -155,6 +159,19 @@ def remove_made_folders(out_dir: Path, first_made: Path) -> None:
             return
 
 
+def read_newest_clock(ring: Any, view: LiveView, rejects: dict[str, int]) -> None:
+    """Show the clock waiting in ``ring`` (a subscriber's ring channel), if any; a
+    clock that fails its checks is counted in ``rejects`` and not shown. Clocks the
+    ring overwrote were never read, so never used: nothing to count."""
+    sample = ring.try_recv()
+    if sample is None:
+        return
+    try:
+        view.on_clock(decode_clock(sample.payload.to_bytes()))
+    except Rejected as exc:
+        rejects[exc.key] = rejects.get(exc.key, 0) + 1
+
+
 def router_error(opts: UpOptions, exc: zenoh.ZError) -> str:
     """Why the run's bus could not be opened, as the flag that chose its endpoint."""
     if opts.connect:
@@ -187,6 +204,9 @@ class Launcher:
     swarm: Swarm
     view: LiveView
     inbox: queue.Queue[tuple[str, bytes]] = field(default_factory=queue.Queue)
+    #: world's clock as a ring of one: the newest, read when the view is drawn (a
+    #: clock a tick through a Python callback was most of the launcher's work).
+    clock: Any = None
     events: list[dict[str, Any]] = field(default_factory=list)
     restarts: dict[str, int] = field(default_factory=dict)
     judged: set[tuple[str, int]] = field(default_factory=set)
@@ -204,13 +224,16 @@ class Launcher:
         """zenoh's callback: queue the raw payload (never block or decode here)."""
         self.inbox.put((str(sample.key_expr), sample.payload.to_bytes()))
 
+    def read_clock(self) -> None:
+        """Update the view from world's newest clock, if one came since the last read."""
+        if self.clock is not None:
+            read_newest_clock(self.clock, self.view, self.own_rejects)
+
     def handle(self, key: str, data: bytes) -> None:
-        """One payload of the run's clock, events or rejection reports."""
+        """One payload of the run's events or rejection reports."""
         parts = Keys(self.ctx.run_id).leaf(key)
         try:
-            if parts == ["clock"]:
-                self.view.on_clock(decode_clock(data))
-            elif parts[0] == "rejected" and len(parts) == 2:
+            if parts[0] == "rejected" and len(parts) == 2:
                 report = decode_rejected(data, parts[1])
                 self.rejected[report.node] = dict(report.totals)
             elif parts[0] == "event" and len(parts) == 2 and self.done is None:
@@ -254,6 +277,7 @@ class Launcher:
 
     def draw(self, live: Live) -> None:
         """Redraw the view."""
+        self.read_clock()
         self.view.rejected = sum(sum(t.values()) for t in self.rejected.values()) + \
             sum(self.own_rejects.values())
         live.update(self.view.render())
@@ -278,6 +302,7 @@ class Launcher:
             if self.done is not None:
                 return  # the run is over: whoever ends now ends with it
             self.judged.add((child.name, child.proc.pid))
+            self.read_clock()  # the sim time of its notice
             code = child.proc.returncode
             if child.name == "world":
                 raise WorldExited(f"world exited ({code}) before the run ended; "
@@ -310,11 +335,12 @@ class Launcher:
         """Run until world reports the end; world's ``done`` payload."""
         with Live(self.view.render(), console=console, refresh_per_second=4,
                   transient=True) as live:
-            last = 0.0
+            last = judged = 0.0
             while self.done is None:
-                self.drain(0.1)
-                if self.done is None:
+                self.drain(JUDGE_S)
+                if self.done is None and time.monotonic() - judged >= JUDGE_S:
                     self.judge_exits()
+                    judged = time.monotonic()
                 if time.monotonic() - last > REDRAW_S:
                     self.draw(live)
                     last = time.monotonic()
@@ -350,7 +376,9 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id,
                                                            ctx.cfg.preset))
     subs = [session.declare_subscriber(key, launcher.on_sample)
-            for key in (keys.event("*"), keys.clock, keys.rejected("*"))]
+            for key in (keys.event("*"), keys.rejected("*"))]
+    launcher.clock = session.declare_subscriber(keys.clock, zenoh.handlers.RingChannel(1))
+    subs.append(launcher.clock)
     wall0 = time.monotonic()
     code = 1
     try:

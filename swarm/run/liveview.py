@@ -38,14 +38,21 @@ class LiveView:
     def on_clock(self, clock: ClockMsg) -> None:
         """A clock of world: its tick, time and every robot's pose."""
         self.tick, self.t = clock.tick, clock.t
+        self.started()
+        self.world.poses.update(clock.poses.as_dict())
+
+    def started(self) -> None:
+        """The lockstep has begun (world's ``start``, which comes just before its first
+        clock): from now on, the wall time counts as the lockstep's."""
         if self.first_tick_wall is None:
             self.first_tick_wall = time.monotonic()
-        self.world.poses.update(clock.poses.as_dict())
 
     def on_event(self, kind: str, msg: dict[str, Any]) -> None:
         """An event of world: robots' status and a notice line."""
         robot = msg.get("robot", "")
-        if kind == "join":
+        if kind == "start":
+            self.started()
+        elif kind == "join":
             self.world.slots[robot] = Slot(float(msg["d"]), float(msg["phi"]))
             self.status[robot] = "joined"
         elif kind in ("leave", "leader_lost") and robot:

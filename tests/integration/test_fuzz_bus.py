@@ -163,7 +163,9 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
     # pose/<robot> is no key of the bus: nobody listens there
     assert rejected["recorder"] == {leaf: n for leaf in sent
                                     if leaf.split("/")[0] not in ("cmd", "pose")}
-    assert rejected["launcher"] == {leaf: n for leaf in sent
-                                    if leaf == "clock" or leaf.split("/")[0] in
-                                    ("event", "rejected")}
+    # the launcher shows only the newest clock (a ring of one, read as it redraws):
+    # it counts the bad clocks it read, at most all of them (tests/unit/test_launcher_clock)
+    launcher = dict(rejected["launcher"])
+    assert launcher.pop("clock", 0) <= n
+    assert launcher == {leaf: n for leaf in sent if leaf.split("/")[0] in ("event", "rejected")}
     assert result["rejected_total"] == sum(sum(v.values()) for v in rejected.values())
