@@ -6,6 +6,8 @@ import json
 import os
 import re
 import socket
+import subprocess
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -100,11 +102,44 @@ def open_session(mode: str, listen: Sequence[str] = (), connect: Sequence[str] =
 def use_node_runtime() -> None:
     """Run this process's zenoh on two worker threads (:data:`NODE_RUNTIME`), unless
     ``ZENOH_RUNTIME`` says otherwise. Call it in a process that is one node, before
-    its first session: zenoh reads the variable once, when it starts its runtimes."""
-    os.environ.setdefault("ZENOH_RUNTIME", NODE_RUNTIME)
+    its first session: zenoh reads the variable once, when it starts its runtimes.
+    An empty ``ZENOH_RUNTIME`` counts as unset (zenoh itself would panic on it)."""
+    if not os.environ.get("ZENOH_RUNTIME", "").strip():
+        os.environ["ZENOH_RUNTIME"] = NODE_RUNTIME
 
 
-def zenoh_reason(exc: BaseException) -> str:
+#: Opens one session, so that zenoh starts its runtimes from ``ZENOH_RUNTIME``.
+_RUNTIME_PROBE = ("import zenoh; c = zenoh.Config(); "
+                  "c.insert_json5('scouting/multicast/enabled', 'false'); zenoh.open(c).close()")
+
+
+def zenoh_runtime_refusal() -> str | None:
+    """Why the ``ZENOH_RUNTIME`` in the environment cannot be used (None: unset, or
+    zenoh reads it), as one line. An empty one is taken as unset (and removed).
+
+    zenoh reads the variable when a process opens its first session and panics on
+    one it cannot parse, with a Rust backtrace and its runtime poisoned; so a value
+    the user set is tried first in a process of its own (only then: ≈ 0.3 s)."""
+    value = os.environ.get("ZENOH_RUNTIME")
+    if value is None:
+        return None
+    if not value.strip():
+        del os.environ["ZENOH_RUNTIME"]
+        return None
+    probe = subprocess.run([sys.executable, "-c", _RUNTIME_PROBE], capture_output=True,
+                           text=True, env={**os.environ, "RUST_BACKTRACE": "0"}, timeout=60)
+    if probe.returncode == 0:
+        return None
+    found = re.search(r"code: (.*?), span: Span \{ start: Position \{ line: (\d+), "
+                      r"col: (\d+)", probe.stderr)
+    reason = (f"{found.group(1)} at line {found.group(2)}, column {found.group(3)}" if found
+              else zenoh_reason(probe.stderr.strip().splitlines()[-1]
+                                if probe.stderr.strip() else "it exits with no message"))
+    return (f"ZENOH_RUNTIME: zenoh cannot read {value[:60]!r}: {reason} (zenoh's RON "
+            "syntax, e.g. \"(app: (worker_threads: 2))\"; unset it for zenoh's default)")
+
+
+def zenoh_reason(exc: BaseException | str) -> str:
     """A zenoh error as one line for a person: its message, without the Rust source
     locations and the JSON5 wrapping zenoh adds (``invalid port value``)."""
     text = str(exc)

@@ -109,6 +109,11 @@ def entry() -> None:
     """
     from swarm.run.nodeserver import remove_node_server_files, start_node_server, wanted
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    from swarm.bus.session import zenoh_runtime_refusal
+    refusal = zenoh_runtime_refusal()  # the user's; before use_node_runtime sets ours
+    if refusal is not None:
+        print(f"swarm: error: {refusal}", file=sys.stderr)
+        os._exit(EXIT_USAGE)
     if sys.argv[1:2] in (["node"], ["join"]):  # this process is one node
         from swarm.bus.session import use_node_runtime
         use_node_runtime()

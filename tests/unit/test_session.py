@@ -22,6 +22,7 @@ from swarm.bus.session import (
     make_config,
     open_session,
     use_node_runtime,
+    zenoh_runtime_refusal,
 )
 from tests.integration.helpers import ZENOH_RUNTIMES
 
@@ -92,6 +93,41 @@ def test_the_node_runtime_gives_way_to_the_users_own(monkeypatch):
     monkeypatch.delenv("ZENOH_RUNTIME")
     use_node_runtime()
     assert os.environ["ZENOH_RUNTIME"] == NODE_RUNTIME
+    monkeypatch.setenv("ZENOH_RUNTIME", " ")  # as unset: zenoh would panic on it
+    use_node_runtime()
+    assert os.environ["ZENOH_RUNTIME"] == NODE_RUNTIME
+
+
+@pytest.mark.parametrize(("value", "reason"), [
+    ("garbage", "'garbage': ExpectedDifferentStructName"),
+    ("(app: (worker_threads: x))", "ExpectedInteger at line 1, column 23"),
+])
+def test_a_zenoh_runtime_zenoh_cannot_read_is_refused_in_one_line(value, reason,
+                                                                  monkeypatch):
+    monkeypatch.setenv("ZENOH_RUNTIME", value)
+    refusal = zenoh_runtime_refusal()
+    assert refusal is not None and refusal.startswith("ZENOH_RUNTIME: zenoh cannot read ")
+    assert reason in refusal and "\n" not in refusal and " at /" not in refusal
+
+
+def test_a_zenoh_runtime_zenoh_reads_or_none_at_all_is_taken(monkeypatch):
+    monkeypatch.setenv("ZENOH_RUNTIME", NODE_RUNTIME)
+    assert zenoh_runtime_refusal() is None
+    monkeypatch.setenv("ZENOH_RUNTIME", "")
+    assert zenoh_runtime_refusal() is None and "ZENOH_RUNTIME" not in os.environ
+    assert zenoh_runtime_refusal() is None
+
+
+def test_swarm_up_refuses_a_bad_zenoh_runtime_before_it_makes_anything(tmp_path):
+    out = tmp_path / "run"
+    env = {**os.environ, "ZENOH_RUNTIME": "garbage"}
+    proc = subprocess.run([sys.executable, "-m", "swarm.cli", "up",
+                           str(ROOT / "configs" / "exp7.toml"), "--out", str(out)],
+                          capture_output=True, text=True, env=env, cwd=ROOT, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.startswith("swarm: error: ZENOH_RUNTIME: zenoh cannot read 'garbage'")
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert not out.exists()
 
 
 def test_peers_link_only_to_the_endpoints_given_and_deliver_once():
