@@ -310,6 +310,10 @@ class WorldNode:
     def event(self, kind: str, body: dict[str, Any]) -> None:
         if kind == "done" and self.outcome:
             write_json_atomic(Path(self.outcome), body)  # before anyone hears of it
+        if kind == "join" and f"{role_of(body['robot'])}/{body['robot']}" not in self.live:
+            # a join of the config whose process is gone by its tick (or a hand join
+            # not announced yet): parked after the deadline, not left undriven
+            self._expect_announce(body["robot"])
         self._event(kind, body)
 
     def publish(self, lockstep: Lockstep) -> None:

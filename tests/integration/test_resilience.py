@@ -214,6 +214,41 @@ def test_a_joiner_that_never_announces_itself_has_its_robot_parked(tmp_path):
     assert [(e["robot"], e["reason"]) for e in leaves] == [("j9", "never announced itself")]
 
 
+def test_a_scheduled_joiner_gone_before_its_tick_is_parked_and_a_join_drives_it(tmp_path):
+    """The process of a join of the config dies before its tick: at the tick world
+    adds the robot, and since no token is there it parks it within tick_deadline_s
+    (a leave event), instead of leaving a robot nobody drives, so that the run could
+    never converge; ``swarm join --id`` then drives it, and the run completes."""
+    cfg = tmp_path / "late.toml"
+    cfg.write_text(TWO_FOLLOWERS.replace('"exp7-two"', '"exp7-gone"') +
+                   SCHEDULED.replace("[sim]", "[sim]\ntick_deadline_s = 2.0"))
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", str(cfg), "--rate", "4", "--out", str(run_dir))
+    joiner = None
+    try:
+        pids = wait_for_ticks(run_dir)
+        assert world_snapshot(run_dir)["tick"] < 200  # the join is at tick 240
+        os.kill(pids["late"], signal.SIGKILL)
+        deadline = time.monotonic() + 60
+        while "late" not in world_snapshot(run_dir)["parked"]:
+            assert time.monotonic() < deadline, "late never parked"
+            time.sleep(0.1)
+        joiner = start_swarm("join", str(run_dir), "--id", "late", "--start", "-2.5,3.5,0",
+                             "--d", "2.5", "--phi", "-0.5236")
+        code, out = finish(proc)
+    finally:
+        kill_if_running(proc)
+        if joiner is not None:
+            finish(joiner)
+    assert code == 0, out
+    result = load_result(run_dir)
+    assert result["completed"] and result["parked"] == [] and result["collisions"] == []
+    kinds = [(e["kind"], e.get("robot"), e.get("reason")) for e in result["events"]
+             if e.get("robot") == "late"]
+    assert kinds[:3] == [("join", "late", None), ("leave", "late", "never announced itself"),
+                         ("rejoin", "late", None)], kinds
+
+
 def test_killed_follower_is_detected_parked_and_the_others_complete(tmp_path):
     run_dir = tmp_path / "run"
     proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--out", str(run_dir))
