@@ -114,7 +114,10 @@ class Lockstep:
         gap = w.obstacles.distance(pose[0], pose[1]) - w.radius
         if gap < 0:
             return f"start ({pose[0]:g}, {pose[1]:g}) is inside an obstacle"
-        for other, p in w.poses.items():
+        # the robots there now and those added with it at the next tick's start
+        arriving = [(r, p) for r, p, _ in self._pending] + \
+            [(f.id, f.start) for f in self.schedule.get(self.tick + 1, [])]
+        for other, p in [*w.poses.items(), *arriving]:
             if math.hypot(p[0] - pose[0], p[1] - pose[1]) < 2 * w.radius:
                 return f"start ({pose[0]:g}, {pose[1]:g}) collides with {other}"
         if slot is not None:
