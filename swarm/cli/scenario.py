@@ -19,6 +19,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--followers", type=int, required=True, metavar="N")
     p.add_argument("--seed", type=int, default=0, help="where the followers start")
     p.add_argument("-o", "--out", metavar="TOML", help="default: swarmN.toml here")
+    p.add_argument("--force", action="store_true", help="replace the file if it exists")
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
@@ -27,6 +28,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     out = Path(args.out or f"swarm{args.followers}.toml")
+    if out.exists() and not args.force:
+        raise ConfigError(f"{out}: exists already (--force replaces it)")
     parse_config(doc, str(out))  # what is written must be a valid config
     write_text_atomic(out, f"# generated: swarm scenario grid --followers {args.followers} "
                            f"--seed {args.seed}\n" + tomli_w.dumps(doc))

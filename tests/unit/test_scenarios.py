@@ -43,6 +43,17 @@ def test_the_shipped_scale_configs_are_the_generators(tmp_path):
         assert tomllib.loads(out.read_text()) == shipped
 
 
+def test_a_config_there_already_is_replaced_only_with_force(tmp_path, capsys):
+    out = tmp_path / "mine.toml"
+    out.write_text("# a config of my own\n")
+    assert main(["scenario", "grid", "--followers", "4", "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"swarm: error: {out}: exists already (--force replaces it)", err
+    assert out.read_text() == "# a config of my own\n"
+    assert main(["scenario", "grid", "--followers", "4", "-o", str(out), "--force"]) == 0
+    assert out.read_text().startswith("# generated: swarm scenario grid --followers 4")
+
+
 @pytest.mark.parametrize("n", ["0", "-1", "10000"])
 def test_a_bad_size_is_a_one_line_error(n, capsys):
     assert main(["scenario", "grid", "--followers", n, "-o", "/nonexistent/x.toml"]) == 2
