@@ -1,6 +1,7 @@
 """Bus benchmark: the lockstep with real processes, framework against raw zenoh.
 
     python tools/bench/bench_bus.py [--followers 1,4,16,64] [--ticks 300] [--transport tcp]
+                                    [--json bus.json] [--no-exp7]
 
 For each follower count N it runs, in the same session and on the same
 machine, (a) ``swarm up`` on the column scenario (leader + N follower
@@ -16,7 +17,8 @@ It prints lockstep ticks/s of each, the cost-per-tick ratios framework / raw of
 the same topology, and what the direct links gain each. It also measures exp7
 end to end at --rate max (start-up included; real-time factor = simulated s /
 wall s, with and without the recorder) and the resident memory of one follower
-process."""
+process. ``--json`` also writes the rows (for ``plot_scale.py --bus``); ``--no-exp7``
+leaves out exp7 and the memory figure."""
 
 from __future__ import annotations
 
@@ -121,7 +123,11 @@ def main() -> None:
     parser.add_argument("--ticks", type=int, default=300)
     parser.add_argument("--transport", choices=("tcp", "unix"), default="tcp",
                         help="how the processes reach the router (and world, direct)")
+    parser.add_argument("--json", type=Path, help="also write the rows here")
+    parser.add_argument("--no-exp7", action="store_true",
+                        help="only the lockstep rows: no exp7 end to end, no memory figure")
     args = parser.parse_args()
+    rows: list[dict[str, float]] = []
     console = Console()
     table = Table(title=f"lockstep ticks/s, {args.ticks} ticks, every controller its own "
                         f"process, {args.transport}")
@@ -141,15 +147,23 @@ def main() -> None:
                     rates[topology] = (fw, raw_rate(n, args.ticks, args.transport, topology,
                                                     work))
                 (fs, rs), (fd, rd) = rates["star"], rates["direct"]
+                rows.append({"n": n, "framework_star": fs, "raw_star": rs,
+                             "framework_direct": fd, "raw_direct": rd})
                 table.add_row(str(n), f"{fs:,.0f}", f"{rs:,.0f}", f"{rs / fs:.2f}×",
                               f"{fd:,.0f}", f"{rd:,.0f}", f"{rd / fd:.2f}×", f"{fd / fs:.2f}×",
                               f"{rd / rs:.2f}×")
-            status.update("exp7 end to end")
-            rtf_rec, wall_rec = exp7_end_to_end(work, True)
-            rtf_norec, wall_norec = exp7_end_to_end(work, False)
-            status.update("follower memory")
-            rss = follower_rss_mb(work)
+            if not args.no_exp7:
+                status.update("exp7 end to end")
+                rtf_rec, wall_rec = exp7_end_to_end(work, True)
+                rtf_norec, wall_norec = exp7_end_to_end(work, False)
+                status.update("follower memory")
+                rss = follower_rss_mb(work)
         console.print(table)
+        if args.json is not None:
+            args.json.write_text(json.dumps({"ticks": args.ticks, "transport": args.transport,
+                                             "runs": rows}, indent=1))
+        if args.no_exp7:
+            return
         t2 = Table(title="exp7 at --rate max, start-up included; one follower's memory")
         t2.add_column("figure")
         t2.add_column("value", justify="right")

@@ -170,9 +170,14 @@ def main() -> None:
                           f"{r['rtf']:.2f}", f"{r['ticks_per_s']:.1f}", f"{r['rss']:.1f}",
                           f"{r['pss']:.1f}", f"{r['uss']:.1f}")
             per_tick = {k: 1e3 * v / max(r["ticks"], 1) for k, v in r["cpu"].items()}
-            cpu_table.add_row(str(n), *(f"{per_tick.get(k, 0.0):.2f}" for k in roles),
-                              f"{sum(per_tick.values()):.2f}",
-                              f"{1e3 / r['ticks_per_s']:.2f}")
+            if {"world", "controllers"} <= per_tick.keys():
+                cpu_table.add_row(str(n), *(f"{per_tick.get(k, 0.0):.2f}" for k in roles),
+                                  f"{sum(per_tick.values()):.2f}",
+                                  f"{1e3 / r['ticks_per_s']:.2f}")
+            else:  # the nodes ended before the bench first read their CPU
+                cpu_table.add_row(str(n), *("run too short" if k == "world" else "–"
+                                            for k in roles), "–",
+                                  f"{1e3 / r['ticks_per_s']:.2f}")
             st = r["steady_cpu"]
             if st:
                 steady_table.add_row(str(n), *(f"{st.get(k, 0.0):.2f}" for k in roles),
