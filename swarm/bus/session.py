@@ -108,9 +108,15 @@ def use_node_runtime() -> None:
         os.environ["ZENOH_RUNTIME"] = NODE_RUNTIME
 
 
-#: Opens one session, so that zenoh starts its runtimes from ``ZENOH_RUNTIME``.
+#: Opens one session (listening nowhere), so that zenoh starts its runtimes from
+#: ``ZENOH_RUNTIME``.
 _RUNTIME_PROBE = ("import zenoh; c = zenoh.Config(); "
-                  "c.insert_json5('scouting/multicast/enabled', 'false'); zenoh.open(c).close()")
+                  "c.insert_json5('scouting/multicast/enabled', 'false'); "
+                  "c.insert_json5('listen/endpoints', '[]'); zenoh.open(c).close()")
+#: How long the probe may take (s); one that takes longer is not waited for.
+RUNTIME_PROBE_S = 10.0
+#: Where zenoh's runtimes panic on a ``ZENOH_RUNTIME`` they cannot use.
+_RUNTIME_PANIC = "zenoh-runtime/src/"
 
 
 def zenoh_runtime_refusal() -> str | None:
@@ -118,24 +124,33 @@ def zenoh_runtime_refusal() -> str | None:
     zenoh reads it), as one line. An empty one is taken as unset (and removed).
 
     zenoh reads the variable when a process opens its first session and panics on
-    one it cannot parse, with a Rust backtrace and its runtime poisoned; so a value
-    the user set is tried first in a process of its own (only then: ≈ 0.3 s)."""
+    one it cannot use, with a Rust backtrace and its runtime poisoned; so a value
+    the user set is tried first in a process of its own (only then: ≈ 0.1–0.3 s).
+    Only a panic of zenoh's runtimes refuses it: a probe that fails otherwise, or
+    takes over RUNTIME_PROBE_S, lets the command go on and report its own error."""
     value = os.environ.get("ZENOH_RUNTIME")
     if value is None:
         return None
     if not value.strip():
         del os.environ["ZENOH_RUNTIME"]
         return None
-    probe = subprocess.run([sys.executable, "-c", _RUNTIME_PROBE], capture_output=True,
-                           text=True, env={**os.environ, "RUST_BACKTRACE": "0"}, timeout=60)
-    if probe.returncode == 0:
+    try:
+        probe = subprocess.run([sys.executable, "-c", _RUNTIME_PROBE], capture_output=True,
+                               text=True, env={**os.environ, "RUST_BACKTRACE": "0"},
+                               timeout=RUNTIME_PROBE_S)
+    except subprocess.TimeoutExpired:
+        return None
+    if probe.returncode == 0 or _RUNTIME_PANIC not in probe.stderr:
         return None
     found = re.search(r"code: (.*?), span: Span \{ start: Position \{ line: (\d+), "
                       r"col: (\d+)", probe.stderr)
-    reason = (f"{found.group(1)} at line {found.group(2)}, column {found.group(3)}" if found
-              else zenoh_reason(probe.stderr.strip().splitlines()[-1]
-                                if probe.stderr.strip() else "it exits with no message"))
-    return (f"ZENOH_RUNTIME: zenoh cannot read {value[:60]!r}: {reason} (zenoh's RON "
+    if found:
+        reason = f"{found.group(1)} at line {found.group(2)}, column {found.group(3)}"
+    else:  # the line after "thread ... panicked at <where>:" is the panic's message
+        lines = probe.stderr.splitlines()
+        at = next(i for i, line in enumerate(lines) if _RUNTIME_PANIC in line)
+        reason = zenoh_reason(lines[at + 1] if at + 1 < len(lines) else "zenoh panicked")
+    return (f"ZENOH_RUNTIME: zenoh cannot use {value[:60]!r}: {reason} (zenoh's RON "
             "syntax, e.g. \"(app: (worker_threads: 2))\"; unset it for zenoh's default)")
 
 

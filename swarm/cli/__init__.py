@@ -110,10 +110,17 @@ def entry() -> None:
     from swarm.run.nodeserver import remove_node_server_files, start_node_server, wanted
     signal.signal(signal.SIGINT, signal.default_int_handler)
     from swarm.bus.session import zenoh_runtime_refusal
-    refusal = zenoh_runtime_refusal()  # the user's; before use_node_runtime sets ours
+    try:
+        refusal = zenoh_runtime_refusal()  # the user's; before use_node_runtime sets ours
+    except KeyboardInterrupt:
+        refusal, code = "interrupted", EXIT_INTERRUPTED
+    else:
+        code = EXIT_USAGE
     if refusal is not None:
-        print(f"swarm: error: {refusal}", file=sys.stderr)
-        os._exit(EXIT_USAGE)
+        remove_node_server_files()  # swarm.command may have started the forkserver
+        print(f"swarm: {'' if code == EXIT_INTERRUPTED else 'error: '}{refusal}",
+              file=sys.stderr)
+        os._exit(code)
     if sys.argv[1:2] in (["node"], ["join"]):  # this process is one node
         from swarm.bus.session import use_node_runtime
         use_node_runtime()

@@ -28,7 +28,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     out = Path(args.out or f"swarm{args.followers}.toml")
-    if out.exists() and not args.force:
+    if out.exists() and not out.is_dir() and not args.force:  # a folder: write_text says so
         raise ConfigError(f"{out}: exists already (--force replaces it)")
     parse_config(doc, str(out))  # what is written must be a valid config
     write_text_atomic(out, f"# generated: swarm scenario grid --followers {args.followers} "

@@ -114,9 +114,11 @@ class Lockstep:
         gap = w.obstacles.distance(pose[0], pose[1]) - w.radius
         if gap < 0:
             return f"start ({pose[0]:g}, {pose[1]:g}) is inside an obstacle"
-        # the robots there now and those added with it at the next tick's start
+        # the robots there now and those added with it when the next tick begins: the
+        # current one's, before tick 0 has begun (later, its joins are out of schedule)
         arriving = [(r, p) for r, p, _ in self._pending] + \
-            [(f.id, f.start) for f in self.schedule.get(self.tick + 1, [])]
+            [(f.id, f.start) for k in (self.tick, self.tick + 1)
+             for f in self.schedule.get(k, [])]
         for other, p in [*w.poses.items(), *arriving]:
             if math.hypot(p[0] - pose[0], p[1] - pose[1]) < 2 * w.radius:
                 return f"start ({pose[0]:g}, {pose[1]:g}) collides with {other}"

@@ -55,10 +55,13 @@ NOT_RESTARTED = ("world", "recorder", "viewer")
 CLOSE_DEADLINE_S = 3.0
 #: How often the live view is redrawn (s).
 REDRAW_S = 0.25
-#: How often the launcher looks for children that ended (s). Each look polls every
-#: child; after every message it cost the launcher more CPU than anything else it
-#: did (0.69 against 0.42 ms a tick at 16 followers, docs/benchmarks.md).
+#: How often the launcher looks for children that ended (s), and at once when world
+#: reports a token gone. Each look polls every child; after every message it cost
+#: the launcher more CPU than anything else it did (0.69 against 0.42 ms a tick at
+#: 16 followers, docs/benchmarks.md).
 JUDGE_S = 0.1
+#: World's events that say a process may have ended: the launcher looks at once.
+GONE_KINDS = ("leave", "leader_lost")
 
 
 class WorldExited(Exception):
@@ -210,6 +213,7 @@ class Launcher:
     events: list[dict[str, Any]] = field(default_factory=list)
     restarts: dict[str, int] = field(default_factory=dict)
     judged: set[tuple[str, int]] = field(default_factory=set)
+    looked_at: float = 0.0  # when the launcher last looked for children that ended
     done: dict[str, Any] | None = None
     done_wall: float | None = None
     own_rejects: dict[str, int] = field(default_factory=dict)
@@ -249,6 +253,8 @@ class Launcher:
             return
         body = {"kind": kind, "t": event.t, "tick": event.tick, **event.body}
         self.events.append(body)
+        if kind in GONE_KINDS:
+            self.looked_at = -JUDGE_S  # look for whoever ended now, not at the next look
         try:
             self.view.on_event(kind, body)
         except (KeyError, TypeError, ValueError):  # a plain body of another shape
@@ -335,12 +341,12 @@ class Launcher:
         """Run until world reports the end; world's ``done`` payload."""
         with Live(self.view.render(), console=console, refresh_per_second=4,
                   transient=True) as live:
-            last = judged = 0.0
+            last = 0.0
             while self.done is None:
-                self.drain(JUDGE_S)
-                if self.done is None and time.monotonic() - judged >= JUDGE_S:
+                self.drain(max(0.0, self.looked_at + JUDGE_S - time.monotonic()))
+                if self.done is None and time.monotonic() - self.looked_at >= JUDGE_S:
                     self.judge_exits()
-                    judged = time.monotonic()
+                    self.looked_at = time.monotonic()
                 if time.monotonic() - last > REDRAW_S:
                     self.draw(live)
                     last = time.monotonic()

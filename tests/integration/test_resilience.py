@@ -220,14 +220,14 @@ def test_a_scheduled_joiner_gone_before_its_tick_is_parked_and_a_join_drives_it(
     (a leave event), instead of leaving a robot nobody drives, so that the run could
     never converge; ``swarm join --id`` then drives it, and the run completes."""
     cfg = tmp_path / "late.toml"
-    cfg.write_text(TWO_FOLLOWERS.replace('"exp7-two"', '"exp7-gone"') +
-                   SCHEDULED.replace("[sim]", "[sim]\ntick_deadline_s = 2.0"))
+    cfg.write_text(TWO_FOLLOWERS.replace('"exp7-two"', '"exp7-gone"') + SCHEDULED.replace(
+        "[sim]", "[sim]\ntick_deadline_s = 2.0").replace("at = 12.0", "at = 30.0"))
     run_dir = tmp_path / "run"
     proc = start_swarm("up", str(cfg), "--rate", "4", "--out", str(run_dir))
     joiner = None
     try:
         pids = wait_for_ticks(run_dir)
-        assert world_snapshot(run_dir)["tick"] < 200  # the join is at tick 240
+        assert world_snapshot(run_dir)["tick"] < 400  # the join is at tick 600
         os.kill(pids["late"], signal.SIGKILL)
         deadline = time.monotonic() + 60
         while "late" not in world_snapshot(run_dir)["parked"]:

@@ -1,5 +1,6 @@
 """The launcher's view reads world's clock from a ring of one: the newest clock is
-shown, a bad one is counted and not shown, and nothing is read twice."""
+shown, one it overwrote is never read, a bad one it reads is counted and not shown,
+and nothing is read twice."""
 
 from __future__ import annotations
 
@@ -8,18 +9,20 @@ import time
 import zenoh
 
 from swarm.bus.codec import clock_msg
-from swarm.bus.session import free_tcp_port, open_session
+from swarm.bus.session import open_session
 from swarm.config import load_config, to_scenario
 from swarm.run.distributed import read_newest_clock
 from swarm.run.liveview import LiveView
 from tests.conftest import CONFIGS
 
 KEY = "swarm/test/clock"
+BAD = b"\x93not a clock"
 
 
 def read_until(ring: object, view: LiveView, rejects: dict[str, int], done: object) -> None:
-    """Read the ring until ``done()`` holds (a put reaches a subscriber of the same
-    session on zenoh's own schedule); fails after 5 s."""
+    """Read the ring until ``done()`` holds; fails after 5 s. (zenoh hands a put to
+    a subscriber of the same session before the put returns, but the test does not
+    lean on it to see the newest.)"""
     deadline = time.monotonic() + 5.0
     while not done():  # type: ignore[operator]
         assert time.monotonic() < deadline, "the clock never reached the ring"
@@ -27,25 +30,25 @@ def read_until(ring: object, view: LiveView, rejects: dict[str, int], done: obje
         time.sleep(0.005)
 
 
-def test_the_view_shows_the_newest_clock_and_counts_a_bad_one() -> None:
+def test_the_view_shows_the_newest_clock_and_counts_a_bad_one_it_reads() -> None:
     sc = to_scenario(load_config(CONFIGS / "exp7.toml"))
     view = LiveView("exp7", sc, "test")
     poses = dict(view.world.poses)
+    moved = {r: (p[0] + 1.0, p[1], p[2]) for r, p in poses.items()}
     rejects: dict[str, int] = {}
-    with open_session("router", listen=[f"tcp/127.0.0.1:{free_tcp_port()}"]) as session:
+    with open_session("peer", listen=[]) as session:  # no link: this session only
         ring = session.declare_subscriber(KEY, zenoh.handlers.RingChannel(1))
-        session.put(KEY, b"\x93not a clock")
-        read_until(ring, view, rejects, lambda: rejects)
-        assert rejects == {"clock": 1}
-        assert view.tick == 0 and view.first_tick_wall is None  # nothing shown
-
-        moved = {r: (p[0] + 1.0, p[1], p[2]) for r, p in poses.items()}
-        session.put(KEY, clock_msg(3, 0.15, poses))
-        session.put(KEY, clock_msg(4, 0.20, moved))
+        session.put(KEY, BAD)
+        session.put(KEY, clock_msg(4, 0.20, moved))  # overwrites the bad one
         read_until(ring, view, rejects, lambda: view.tick == 4)
         assert view.t == 0.20 and view.first_tick_wall is not None
         assert view.world.poses["leader"][0] == moved["leader"][0]
-        assert rejects == {"clock": 1}  # the clock of tick 3, overwritten, was not read
+        assert rejects == {}  # the bad clock was overwritten before anyone read it
+
+        session.put(KEY, BAD)
+        read_until(ring, view, rejects, lambda: rejects)
+        assert rejects == {"clock": 1}
+        assert view.tick == 4 and view.world.poses["leader"][0] == moved["leader"][0]
 
         read_newest_clock(ring, view, rejects)  # nothing new: nothing changes
         assert view.tick == 4 and rejects == {"clock": 1}

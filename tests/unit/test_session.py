@@ -101,12 +101,14 @@ def test_the_node_runtime_gives_way_to_the_users_own(monkeypatch):
 @pytest.mark.parametrize(("value", "reason"), [
     ("garbage", "'garbage': ExpectedDifferentStructName"),
     ("(app: (worker_threads: x))", "ExpectedInteger at line 1, column 23"),
+    ("(app: (worker_threads: 0))", "'(app: (worker_threads: 0))': Worker threads cannot be "
+                                   "set to 0 (zenoh's RON"),
 ])
 def test_a_zenoh_runtime_zenoh_cannot_read_is_refused_in_one_line(value, reason,
                                                                   monkeypatch):
     monkeypatch.setenv("ZENOH_RUNTIME", value)
     refusal = zenoh_runtime_refusal()
-    assert refusal is not None and refusal.startswith("ZENOH_RUNTIME: zenoh cannot read ")
+    assert refusal is not None and refusal.startswith("ZENOH_RUNTIME: zenoh cannot use ")
     assert reason in refusal and "\n" not in refusal and " at /" not in refusal
 
 
@@ -118,16 +120,22 @@ def test_a_zenoh_runtime_zenoh_reads_or_none_at_all_is_taken(monkeypatch):
     assert zenoh_runtime_refusal() is None
 
 
-def test_swarm_up_refuses_a_bad_zenoh_runtime_before_it_makes_anything(tmp_path):
-    out = tmp_path / "run"
-    env = {**os.environ, "ZENOH_RUNTIME": "garbage"}
-    proc = subprocess.run([sys.executable, "-m", "swarm.cli", "up",
-                           str(ROOT / "configs" / "exp7.toml"), "--out", str(out)],
+@pytest.mark.parametrize("command", [
+    ["-m", "swarm.cli"],
+    ["-c", "from swarm.command import main; main()"],  # the console script: its forkserver
+], ids=["module", "console-script"])                   # starts before the check
+def test_swarm_up_refuses_a_bad_zenoh_runtime_before_it_makes_anything(command, tmp_path):
+    out, tmp = tmp_path / "run", tmp_path / "tmp"
+    tmp.mkdir()
+    env = {**os.environ, "ZENOH_RUNTIME": "garbage", "TMPDIR": str(tmp)}
+    proc = subprocess.run([sys.executable, *command, "up", str(ROOT / "configs" / "exp7.toml"),
+                           "--out", str(out)],
                           capture_output=True, text=True, env=env, cwd=ROOT, timeout=120)
     assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.startswith("swarm: error: ZENOH_RUNTIME: zenoh cannot read 'garbage'")
+    assert proc.stderr.startswith("swarm: error: ZENOH_RUNTIME: zenoh cannot use 'garbage'")
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert not out.exists()
+    assert list(tmp.iterdir()) == []  # no pymp-* folder of the forkserver left
 
 
 def test_peers_link_only_to_the_endpoints_given_and_deliver_once():

@@ -49,7 +49,7 @@ def main() -> None:
     if args.bus is not None:
         bus = json.loads(args.bus.read_text())["runs"]
         ax.plot([r["n"] for r in bus], [1e3 / r["framework_direct"] for r in bus], "^-",
-                label="distributed, no recorder (bench_bus)")
+                label="distributed, no recorder (bench_bus: obstacles, 300 ticks)")
         ax.plot([r["n"] for r in bus], [1e3 / r["raw_direct"] for r in bus], "v:",
                 label="raw zenoh script, same N and message pattern (bench_bus)")
     ax.axhline(DT_MS, color="grey", lw=0.8, ls=":")
