@@ -115,8 +115,9 @@ _RUNTIME_PROBE = ("import zenoh; c = zenoh.Config(); "
                   "c.insert_json5('listen/endpoints', '[]'); zenoh.open(c).close()")
 #: How long the probe may take (s); one that takes longer is not waited for.
 RUNTIME_PROBE_S = 10.0
-#: Where zenoh's runtimes panic on a ``ZENOH_RUNTIME`` they cannot use.
-_RUNTIME_PANIC = "zenoh-runtime/src/"
+#: Where zenoh's runtimes panic on a ``ZENOH_RUNTIME`` they cannot use (its source
+#: path, as a git checkout or a crates.io build names it).
+_RUNTIME_PANIC = re.compile(r"zenoh-runtime[^/\\\s]*[/\\]src[/\\]")
 
 
 def zenoh_runtime_refusal() -> str | None:
@@ -136,11 +137,11 @@ def zenoh_runtime_refusal() -> str | None:
         return None
     try:
         probe = subprocess.run([sys.executable, "-c", _RUNTIME_PROBE], capture_output=True,
-                               text=True, env={**os.environ, "RUST_BACKTRACE": "0"},
-                               timeout=RUNTIME_PROBE_S)
-    except subprocess.TimeoutExpired:
+                               text=True, errors="replace", timeout=RUNTIME_PROBE_S,
+                               env={**os.environ, "RUST_BACKTRACE": "0"})
+    except (subprocess.TimeoutExpired, OSError):
         return None
-    if probe.returncode == 0 or _RUNTIME_PANIC not in probe.stderr:
+    if probe.returncode == 0 or not _RUNTIME_PANIC.search(probe.stderr):
         return None
     found = re.search(r"code: (.*?), span: Span \{ start: Position \{ line: (\d+), "
                       r"col: (\d+)", probe.stderr)
@@ -148,8 +149,9 @@ def zenoh_runtime_refusal() -> str | None:
         reason = f"{found.group(1)} at line {found.group(2)}, column {found.group(3)}"
     else:  # the line after "thread ... panicked at <where>:" is the panic's message
         lines = probe.stderr.splitlines()
-        at = next(i for i, line in enumerate(lines) if _RUNTIME_PANIC in line)
-        reason = zenoh_reason(lines[at + 1] if at + 1 < len(lines) else "zenoh panicked")
+        at = next(i for i, line in enumerate(lines) if _RUNTIME_PANIC.search(line))
+        reason = (zenoh_reason(lines[at + 1]) if at + 1 < len(lines) and lines[at + 1].strip()
+                  else "zenoh's runtimes panicked")
     return (f"ZENOH_RUNTIME: zenoh cannot use {value[:60]!r}: {reason} (zenoh's RON "
             "syntax, e.g. \"(app: (worker_threads: 2))\"; unset it for zenoh's default)")
 

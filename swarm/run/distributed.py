@@ -55,13 +55,15 @@ NOT_RESTARTED = ("world", "recorder", "viewer")
 CLOSE_DEADLINE_S = 3.0
 #: How often the live view is redrawn (s).
 REDRAW_S = 0.25
-#: How often the launcher looks for children that ended (s), and at once when world
-#: reports a token gone. Each look polls every child; after every message it cost
-#: the launcher more CPU than anything else it did (0.69 against 0.42 ms a tick at
-#: 16 followers, docs/benchmarks.md).
+#: How often the launcher looks for children that ended (s). Each look polls every
+#: child; after every message it cost the launcher more CPU than anything else it
+#: did (0.69 against 0.42 ms a tick at 16 followers, docs/benchmarks.md).
 JUDGE_S = 0.1
-#: World's events that say a process may have ended: the launcher looks at once.
+#: World's events that say a process may have ended, and how the launcher looks then:
+#: every EAGER_S for EAGER_FOR_S (a child's exit status comes through the forkserver,
+#: which may tell it after world's event has come).
 GONE_KINDS = ("leave", "leader_lost")
+EAGER_S, EAGER_FOR_S = 0.01, 0.5
 
 
 class WorldExited(Exception):
@@ -214,6 +216,7 @@ class Launcher:
     restarts: dict[str, int] = field(default_factory=dict)
     judged: set[tuple[str, int]] = field(default_factory=set)
     looked_at: float = 0.0  # when the launcher last looked for children that ended
+    eager_until: float = 0.0  # until when it looks every EAGER_S (a token went)
     done: dict[str, Any] | None = None
     done_wall: float | None = None
     own_rejects: dict[str, int] = field(default_factory=dict)
@@ -254,7 +257,7 @@ class Launcher:
         body = {"kind": kind, "t": event.t, "tick": event.tick, **event.body}
         self.events.append(body)
         if kind in GONE_KINDS:
-            self.looked_at = -JUDGE_S  # look for whoever ended now, not at the next look
+            self.eager_until = time.monotonic() + EAGER_FOR_S
         try:
             self.view.on_event(kind, body)
         except (KeyError, TypeError, ValueError):  # a plain body of another shape
@@ -337,14 +340,19 @@ class Launcher:
         write_json_atomic(self.ctx.out_dir / "pids.json",
                           {"launcher": os.getpid(), **self.swarm.pids})
 
+    def next_look(self) -> float:
+        """When the launcher looks for ended children next (time.monotonic())."""
+        eager = time.monotonic() < self.eager_until
+        return self.looked_at + (EAGER_S if eager else JUDGE_S)
+
     def pump(self, console: Console) -> dict[str, Any]:
         """Run until world reports the end; world's ``done`` payload."""
         with Live(self.view.render(), console=console, refresh_per_second=4,
                   transient=True) as live:
             last = 0.0
             while self.done is None:
-                self.drain(max(0.0, self.looked_at + JUDGE_S - time.monotonic()))
-                if self.done is None and time.monotonic() - self.looked_at >= JUDGE_S:
+                self.drain(max(0.0, self.next_look() - time.monotonic()))
+                if self.done is None and time.monotonic() >= self.next_look():
                     self.judge_exits()
                     self.looked_at = time.monotonic()
                 if time.monotonic() - last > REDRAW_S:

@@ -223,7 +223,9 @@ def test_a_scheduled_joiner_gone_before_its_tick_is_parked_and_a_join_drives_it(
     cfg.write_text(TWO_FOLLOWERS.replace('"exp7-two"', '"exp7-gone"') + SCHEDULED.replace(
         "[sim]", "[sim]\ntick_deadline_s = 2.0").replace("at = 12.0", "at = 30.0"))
     run_dir = tmp_path / "run"
-    proc = start_swarm("up", str(cfg), "--rate", "4", "--out", str(run_dir))
+    # the others converge near t = 52 s: the run is kept open to 70 s for the joiner
+    proc = start_swarm("up", str(cfg), "--rate", "4", "--wait-for-joins", "70",
+                       "--out", str(run_dir))
     joiner = None
     try:
         pids = wait_for_ticks(run_dir)

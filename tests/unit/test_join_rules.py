@@ -69,8 +69,9 @@ def test_world_counts_the_joins_still_to_come_and_keeps_their_names(monkeypatch,
         "the run has 6 robots with those still to join, the most one run may have"
 
 
-@pytest.mark.parametrize("at", [0.0, 0.05])  # before tick 0 has begun, and in tick 0
-def test_world_refuses_a_start_where_a_robot_is_added_at_the_same_tick(at, tmp_path):
+@pytest.mark.parametrize(("at", "begun"), [(0.0, False), (0.05, True)])  # before tick 0
+def test_world_refuses_a_start_where_a_robot_is_added_at_the_same_tick(at, begun, tmp_path):
+    # has begun (f5 is added with tick 0), and in tick 0 (f5 is added with tick 1)
     """Two joins that reach world within one tick are added together: the second may
     not start on the first, nor on a join of the config due when they are added."""
     from swarm.config import load_config, to_scenario
@@ -80,7 +81,9 @@ def test_world_refuses_a_start_where_a_robot_is_added_at_the_same_tick(at, tmp_p
     path = tmp_path / "exp7-join.toml"
     path.write_text((CONFIGS / "exp7.toml").read_text() + f'\n[[events]]\nat = {at}\n'
                     'join = { id = "f5", start = [0.5, 7.5, 0.0], d = 3.0, phi = 0.0 }\n')
-    lockstep = Lockstep(to_scenario(load_config(path)), 0)  # tick 0, not begun
+    lockstep = Lockstep(to_scenario(load_config(path)), 0)
+    if begun:
+        lockstep.begin_tick()
     free = (0.5, 9.5, 0.0)
     lockstep.spawn("f9", free, Slot(1.0, 0.0))
     assert lockstep.spawn_refusal("f8", free) == "start (0.5, 9.5) collides with f9"

@@ -20,9 +20,7 @@ BAD = b"\x93not a clock"
 
 
 def read_until(ring: object, view: LiveView, rejects: dict[str, int], done: object) -> None:
-    """Read the ring until ``done()`` holds; fails after 5 s. (zenoh hands a put to
-    a subscriber of the same session before the put returns, but the test does not
-    lean on it to see the newest.)"""
+    """Read the ring until ``done()`` holds; fails after 5 s."""
     deadline = time.monotonic() + 5.0
     while not done():  # type: ignore[operator]
         assert time.monotonic() < deadline, "the clock never reached the ring"
@@ -38,8 +36,11 @@ def test_the_view_shows_the_newest_clock_and_counts_a_bad_one_it_reads() -> None
     rejects: dict[str, int] = {}
     with open_session("peer", listen=[]) as session:  # no link: this session only
         ring = session.declare_subscriber(KEY, zenoh.handlers.RingChannel(1))
+        # zenoh 1.x hands a put to a subscriber of the same session before the put
+        # returns (2,000 puts of 2,000 were in the ring at once): both are in before
+        # the first read, so the bad one is overwritten, never read
         session.put(KEY, BAD)
-        session.put(KEY, clock_msg(4, 0.20, moved))  # overwrites the bad one
+        session.put(KEY, clock_msg(4, 0.20, moved))
         read_until(ring, view, rejects, lambda: view.tick == 4)
         assert view.t == 0.20 and view.first_tick_wall is not None
         assert view.world.poses["leader"][0] == moved["leader"][0]
