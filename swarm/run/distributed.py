@@ -64,6 +64,8 @@ JUDGE_S = 0.1
 #: which may tell it after world's event has come).
 GONE_KINDS = ("leave", "leader_lost")
 EAGER_S, EAGER_FOR_S = 0.01, 0.5
+#: The most messages the launcher handles between two looks at its children.
+DRAIN_MAX = 1000
 
 
 class WorldExited(Exception):
@@ -292,10 +294,12 @@ class Launcher:
         live.update(self.view.render())
 
     def drain(self, timeout_s: float) -> None:
-        """Handle every message queued now (waiting up to ``timeout_s`` for the first)."""
+        """Handle the messages queued now, at most DRAIN_MAX of them (waiting up to
+        ``timeout_s`` for the first): a flood on the bus cannot keep the launcher
+        from looking at its children and redrawing."""
         try:
             self.handle(*self.inbox.get(timeout=timeout_s))
-            while True:
+            for _ in range(DRAIN_MAX):
                 self.handle(*self.inbox.get_nowait())
         except queue.Empty:
             return
