@@ -1,17 +1,20 @@
 """The launcher's view reads world's clock from a ring of one: the newest clock is
 shown, one it overwrote is never read, a bad one it reads is counted and not shown,
-and nothing is read twice."""
+and nothing is read twice. How often the launcher looks for ended children, and how
+much it reads between two looks."""
 
 from __future__ import annotations
 
 import time
+from types import SimpleNamespace
 
+import pytest
 import zenoh
 
-from swarm.bus.codec import clock_msg
+from swarm.bus.codec import clock_msg, event_msg
 from swarm.bus.session import open_session
 from swarm.config import load_config, to_scenario
-from swarm.run.distributed import read_newest_clock
+from swarm.run.distributed import DRAIN_MAX, EAGER_S, JUDGE_S, Launcher, read_newest_clock
 from swarm.run.liveview import LiveView
 from tests.conftest import CONFIGS
 
@@ -53,3 +56,34 @@ def test_the_view_shows_the_newest_clock_and_counts_a_bad_one_it_reads() -> None
 
         read_newest_clock(ring, view, rejects)  # nothing new: nothing changes
         assert view.tick == 4 and rejects == {"clock": 1}
+
+
+def launcher_of(view: LiveView) -> Launcher:
+    """A launcher with what its pump needs to read messages and time its looks (no
+    run, bus or children)."""
+    return Launcher(SimpleNamespace(run_id="r1"), None, None, view)  # type: ignore[arg-type]
+
+
+def test_the_launcher_looks_for_ended_children_sooner_once_a_token_goes() -> None:
+    launcher = launcher_of(LiveView("exp7", to_scenario(load_config(CONFIGS / "exp7.toml")),
+                                    "r1"))
+    launcher.looked_at = time.monotonic()
+    assert launcher.next_look() - launcher.looked_at == pytest.approx(JUDGE_S)
+    launcher.handle("swarm/r1/event/collision", event_msg(1.0, 20, {"a": "f1", "b": "f2"}))
+    assert launcher.next_look() - launcher.looked_at == pytest.approx(JUDGE_S)  # nobody went
+    launcher.handle("swarm/r1/event/leave", event_msg(1.0, 20, {"robot": "f2"}))
+    assert launcher.next_look() - launcher.looked_at == pytest.approx(EAGER_S)
+    launcher.eager_until = time.monotonic()  # EAGER_FOR_S later
+    assert launcher.next_look() - launcher.looked_at == pytest.approx(JUDGE_S)
+
+
+def test_a_flood_of_messages_is_read_at_most_drain_max_at_a_time() -> None:
+    launcher = launcher_of(LiveView("exp7", to_scenario(load_config(CONFIGS / "exp7.toml")),
+                                    "r1"))
+    for _ in range(2 * DRAIN_MAX + 500):
+        launcher.inbox.put(("swarm/r1/nothing", b""))
+    launcher.drain(0.0)
+    assert launcher.inbox.qsize() == DRAIN_MAX + 499  # the first, then DRAIN_MAX more
+    launcher.drain(0.0)
+    launcher.drain(0.0)
+    assert launcher.inbox.empty()
