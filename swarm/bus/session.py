@@ -141,15 +141,15 @@ def zenoh_runtime_refusal() -> str | None:
                                env={**os.environ, "RUST_BACKTRACE": "0"})
     except (subprocess.TimeoutExpired, OSError):
         return None
-    if probe.returncode == 0 or not _RUNTIME_PANIC.search(probe.stderr):
+    lines = probe.stderr.splitlines()
+    at = next((i for i, line in enumerate(lines) if _RUNTIME_PANIC.search(line)), None)
+    if probe.returncode == 0 or at is None:
         return None
     found = re.search(r"code: (.*?), span: Span \{ start: Position \{ line: (\d+), "
                       r"col: (\d+)", probe.stderr)
     if found:
         reason = f"{found.group(1)} at line {found.group(2)}, column {found.group(3)}"
     else:  # the line after "thread ... panicked at <where>:" is the panic's message
-        lines = probe.stderr.splitlines()
-        at = next(i for i, line in enumerate(lines) if _RUNTIME_PANIC.search(line))
         reason = (zenoh_reason(lines[at + 1]) if at + 1 < len(lines) and lines[at + 1].strip()
                   else "zenoh's runtimes panicked")
     return (f"ZENOH_RUNTIME: zenoh cannot use {value[:60]!r}: {reason} (zenoh's RON "

@@ -48,18 +48,21 @@ def test_world_refuses_a_join_under_a_reserved_name_or_beyond_the_most_robots(mo
         "the run has 5 robots with those still to join, the most one run may have"
 
 
+def exp7_with_f5(tmp_path, at, start):
+    """exp7's scenario with a join of the config: f5 at ``at`` s, at ``start``."""
+    from swarm.config import load_config, to_scenario
+    from tests.conftest import CONFIGS
+    path = tmp_path / "exp7-join.toml"
+    path.write_text((CONFIGS / "exp7.toml").read_text() + f'\n[[events]]\nat = {at}\n'
+                    f'join = {{ id = "f5", start = {list(start)}, d = 3.0, phi = 0.0 }}\n')
+    return to_scenario(load_config(path))
+
+
 def test_world_counts_the_joins_still_to_come_and_keeps_their_names(monkeypatch, tmp_path):
     """A scheduled join has a name and a place in the run before its tick: a hand join
     may take neither (world would add the same robot twice, or pass the most robots)."""
-    from swarm.config import load_config, to_scenario
     from swarm.model import lockstep as lockstep_module
-    from tests.conftest import CONFIGS
-    text = (CONFIGS / "exp7.toml").read_text() + \
-        '\n[[events]]\nat = 10.0\njoin = { id = "f5", start = [0.5, 9.5, 0.0], d = 3.0, ' \
-        'phi = 0.0 }\n'
-    path = tmp_path / "exp7-join.toml"
-    path.write_text(text)
-    lockstep = lockstep_module.Lockstep(to_scenario(load_config(path)), 0)
+    lockstep = lockstep_module.Lockstep(exp7_with_f5(tmp_path, 10.0, (0.5, 9.5, 0.0)), 0)
     free = (0.5, 8.5, 0.0)
     assert lockstep.spawn_refusal("f5", free) == \
         "'f5' is a scheduled join of this run (at t = 10 s)"
@@ -69,19 +72,14 @@ def test_world_counts_the_joins_still_to_come_and_keeps_their_names(monkeypatch,
         "the run has 6 robots with those still to join, the most one run may have"
 
 
-@pytest.mark.parametrize(("at", "begun"), [(0.0, False), (0.05, True)])  # before tick 0
+# before tick 0 has begun (f5 is added with tick 0), and in tick 0 (f5 comes with tick 1)
+@pytest.mark.parametrize(("at", "begun"), [(0.0, False), (0.05, True)])
 def test_world_refuses_a_start_where_a_robot_is_added_at_the_same_tick(at, begun, tmp_path):
-    # has begun (f5 is added with tick 0), and in tick 0 (f5 is added with tick 1)
     """Two joins that reach world within one tick are added together: the second may
     not start on the first, nor on a join of the config due when they are added."""
-    from swarm.config import load_config, to_scenario
     from swarm.model.lockstep import Lockstep
     from swarm.model.scenario import Slot
-    from tests.conftest import CONFIGS
-    path = tmp_path / "exp7-join.toml"
-    path.write_text((CONFIGS / "exp7.toml").read_text() + f'\n[[events]]\nat = {at}\n'
-                    'join = { id = "f5", start = [0.5, 7.5, 0.0], d = 3.0, phi = 0.0 }\n')
-    lockstep = Lockstep(to_scenario(load_config(path)), 0)
+    lockstep = Lockstep(exp7_with_f5(tmp_path, at, (0.5, 7.5, 0.0)), 0)
     if begun:
         lockstep.begin_tick()
     free = (0.5, 9.5, 0.0)

@@ -31,9 +31,12 @@ def read_until(ring: object, view: LiveView, rejects: dict[str, int], done: obje
         time.sleep(0.005)
 
 
+def exp7_view() -> LiveView:
+    return LiveView("exp7", to_scenario(load_config(CONFIGS / "exp7.toml")), "r1")
+
+
 def test_the_view_shows_the_newest_clock_and_counts_a_bad_one_it_reads() -> None:
-    sc = to_scenario(load_config(CONFIGS / "exp7.toml"))
-    view = LiveView("exp7", sc, "test")
+    view = exp7_view()
     poses = dict(view.world.poses)
     moved = {r: (p[0] + 1.0, p[1], p[2]) for r, p in poses.items()}
     rejects: dict[str, int] = {}
@@ -58,15 +61,14 @@ def test_the_view_shows_the_newest_clock_and_counts_a_bad_one_it_reads() -> None
         assert view.tick == 4 and rejects == {"clock": 1}
 
 
-def launcher_of(view: LiveView) -> Launcher:
+def exp7_launcher() -> Launcher:
     """A launcher with what its pump needs to read messages and time its looks (no
     run, bus or children)."""
-    return Launcher(SimpleNamespace(run_id="r1"), None, None, view)  # type: ignore[arg-type]
+    return Launcher(SimpleNamespace(run_id="r1"), None, None, exp7_view())  # type: ignore[arg-type]
 
 
 def test_the_launcher_looks_for_ended_children_sooner_once_a_token_goes() -> None:
-    launcher = launcher_of(LiveView("exp7", to_scenario(load_config(CONFIGS / "exp7.toml")),
-                                    "r1"))
+    launcher = exp7_launcher()
     launcher.looked_at = time.monotonic()
     assert launcher.next_look() - launcher.looked_at == pytest.approx(JUDGE_S)
     launcher.handle("swarm/r1/event/collision", event_msg(1.0, 20, {"a": "f1", "b": "f2"}))
@@ -78,8 +80,7 @@ def test_the_launcher_looks_for_ended_children_sooner_once_a_token_goes() -> Non
 
 
 def test_a_flood_of_messages_is_read_at_most_drain_max_at_a_time() -> None:
-    launcher = launcher_of(LiveView("exp7", to_scenario(load_config(CONFIGS / "exp7.toml")),
-                                    "r1"))
+    launcher = exp7_launcher()
     for _ in range(2 * DRAIN_MAX + 500):
         launcher.inbox.put(("swarm/r1/nothing", b""))
     launcher.drain(0.0)
