@@ -41,7 +41,8 @@ def point_to_cells_distance(x: float, y: float, centres: np.ndarray) -> np.ndarr
         return np.empty(0)
     dx = np.maximum(np.abs(x - centres[:, 0]) - 0.5, 0.0)
     dy = np.maximum(np.abs(y - centres[:, 1]) - 0.5, 0.0)
-    return np.hypot(dx, dy)
+    distance: np.ndarray = np.hypot(dx, dy)
+    return distance
 
 
 @dataclass(frozen=True)

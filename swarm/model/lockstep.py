@@ -7,8 +7,9 @@ joins scheduled in the scenario, and the rule for when a run is over.
 
 :func:`run_lockstep` is the one tick sequence. Tick k: add the robots joining
 now and check collisions (events), publish the poses and the clock of tick k,
-end the run if it is over, else collect the commands for tick k, apply what the
-simulated network delivered and integrate eq. (1) to k + 1. How poses go out
+measure the paper's errors of tick k, end the run if it is over, else collect the
+commands for tick k, apply what the simulated network delivered and integrate
+eq. (1) to k + 1. How poses go out
 and commands come in is the caller's (:class:`TickIO`): the bus for the world
 node, direct calls for the in-process run.
 """
@@ -87,8 +88,12 @@ class Lockstep:
         self._pending.clear()
         for c in self.world.check_collisions():
             events.append(("collision", c))
-        self.metrics.errors(self.tick, self.world.poses, self.world.errors())
         return events
+
+    def measure(self) -> None:
+        """The paper's errors of this tick, into the run's metrics: once the clock is
+        out (nobody waits for them; world's controllers wait for the clock)."""
+        self.metrics.errors(self.tick, self.world.poses, self.world.errors())
 
     def spawn_refusal(self, robot: str, pose: Pose, slot: Slot | None = None) -> str | None:
         """Why a robot may not be spawned at ``pose`` now, to hold ``slot`` (None: it
@@ -210,6 +215,7 @@ def run_lockstep(lockstep: Lockstep, io: TickIO) -> Ending:
         for kind, body in lockstep.begin_tick():
             io.event(kind, body)
         io.publish(lockstep)
+        lockstep.measure()
         ending = lockstep.ending()
         if ending is not None:
             break

@@ -46,7 +46,7 @@ class NeighbourGrid:
         self.index = {r: k for k, r in enumerate(self.ids)}
         n = len(self.ids)
         xy = np.array([(p[0], p[1]) for p in self.poses], dtype=float).reshape(n, 2)
-        me, other = _candidate_pairs(xy, cell_m * _CELL_MARGIN, both_ways=True)
+        me, other = _candidate_pairs(xy, cell_m * CELL_MARGIN, both_ways=True)
         gap = xy[other] - xy[me]  # the scan's p - (x, y), the same IEEE subtractions
         keep = (me != other) & (np.abs(gap) <= cell_m).all(axis=1)
         me, other = _sorted_pairs(me[keep], other[keep], n)
@@ -131,9 +131,10 @@ def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: f
     contact: list[tuple[str, str]] = []
     best = math.inf
     hypot = math.hypot
+    xy = np.array(pts, dtype=float).reshape(-1, 2)
     if len(pts) > 1:
-        a_idx, b_idx, dist = _adjacent_pairs(pts, cell_m)
-        best = _closest(pts, a_idx, b_idx, dist)
+        a_idx, b_idx, dist = adjacent_pairs(xy, cell_m)
+        best = closest_distance(xy, a_idx, b_idx, dist)
         near_limit = dist < limit_m * HYPOT_ULPS
         for i, j in zip(a_idx[near_limit].tolist(), b_idx[near_limit].tolist(), strict=True):
             if hypot(pts[j][0] - pts[i][0], pts[j][1] - pts[i][1]) < limit_m:
@@ -146,40 +147,41 @@ def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: f
         if bound > cell_m:  # a grid of cells of the bound misses no pair closer than it
             # (a swarm spread wider than cell_m, as a column of 128 is, comes here every
             # tick: in a Python loop this was a fifth of world's tick)
-            best = min(bound, _closest(pts, *_adjacent_pairs(pts, bound)))
+            best = min(bound, closest_distance(xy, *adjacent_pairs(xy, bound)))
     return contact, best
 
 
-def _closest(pts: Sequence[tuple[float, float]], a_idx: np.ndarray, b_idx: np.ndarray,
-             dist: np.ndarray) -> float:
-    """The smallest ``math.hypot`` distance of the pairs (a, b) (inf if none), given
-    numpy's distance of each: numpy's hypot may differ from math.hypot in the last
-    bit, so numpy picks the pairs near its minimum and math.hypot measures them."""
-    best = math.inf
-    if len(dist):
-        hypot = math.hypot
-        near_min = dist <= dist.min() * HYPOT_ULPS
-        for i, j in zip(a_idx[near_min].tolist(), b_idx[near_min].tolist(), strict=True):
-            best = min(best, hypot(pts[j][0] - pts[i][0], pts[j][1] - pts[i][1]))
-    return best
+def closest_distance(xy: np.ndarray, a_idx: np.ndarray, b_idx: np.ndarray,
+                     dist: np.ndarray) -> float:
+    """The smallest ``math.hypot`` distance of the pairs (a, b) of the points ``xy``
+    (N × 2; inf if no pair), given numpy's distance of each: numpy's hypot may differ
+    from math.hypot in the last bit, so numpy picks the pairs near its minimum and
+    math.hypot measures them (of numpy's differences, the same IEEE subtractions as
+    Python's: a column of robots in their slots has hundreds of pairs tied there)."""
+    if not len(dist):
+        return math.inf
+    near_min = dist <= dist.min() * HYPOT_ULPS
+    a, b = a_idx[near_min], b_idx[near_min]
+    return min(map(math.hypot, (xy[b, 0] - xy[a, 0]).tolist(),
+                   (xy[b, 1] - xy[a, 1]).tolist()))
 
 
 #: The neighbour grid's cells are this much wider than the box asked for.
-_CELL_MARGIN = 1.0 + 1e-9
+CELL_MARGIN = 1.0 + 1e-9
 #: A relative margin wider than numpy's and math's hypot can differ by (≤ 1 ulp each).
 HYPOT_ULPS = 1.0 + 1e-12
 
 
-def _adjacent_pairs(pts: Sequence[tuple[float, float]], cell_m: float
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every pair (a, b), a < b, of points in the same or adjacent cells of side
+def adjacent_pairs(pts: Sequence[tuple[float, float]] | np.ndarray, cell_m: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every pair (a, b), a < b, of points (N × 2) in the same or adjacent cells of side
     ``cell_m`` (the pairs a loop over each point's 3 × 3 cells gives, and so every
     pair closer than ``cell_m``), sorted, with numpy's centre distance of each.
 
     Vectorised over the pairs: at 1,000 robots the loop over each one's 3 × 3 cells
     was the costliest step of world's tick.
     """
-    xy = np.array(pts, dtype=float)
+    xy = np.asarray(pts, dtype=float).reshape(-1, 2)
     p, q = _candidate_pairs(xy, cell_m, both_ways=False)
     a, b = _sorted_pairs(np.minimum(p, q), np.maximum(p, q), len(xy))
     dist = np.hypot(xy[b, 0] - xy[a, 0], xy[b, 1] - xy[a, 1])

@@ -11,7 +11,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from swarm.model.collision import obstacle_gaps, robot_contacts
+from swarm.model.collision import obstacle_gaps
+from swarm.model.contact_list import ContactList
 from swarm.model.formation import formation_slot, leader_errors, robot_errors
 from swarm.model.kinematics import Pose, step_unicycle, wrap_angle
 from swarm.model.noise import DiffDrive, NoiseSpec, actuate
@@ -55,6 +56,7 @@ class World:
     min_separation: float = math.inf
     min_clearance: float = math.inf
     _in_contact: set[tuple[str, str]] = field(default_factory=set)
+    _contact_list: ContactList = field(default_factory=ContactList)
 
     @classmethod
     def from_scenario(cls, sc: Scenario) -> World:
@@ -85,7 +87,8 @@ class World:
 
     def check_collisions(self) -> list[dict[str, Any]]:
         """Record new contacts at the current tick; returns the new ones."""
-        pairs, min_sep = robot_contacts(self.poses, self.radius, self.min_separation)
+        pairs, min_sep = self._contact_list.contacts(self.poses, self.radius,
+                                                     self.min_separation)
         self.min_separation = min(self.min_separation, min_sep)
         contact = set(pairs)
         for rid, gap in obstacle_gaps(self.poses, self.obstacles, self.radius,

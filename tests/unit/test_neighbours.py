@@ -65,7 +65,7 @@ def test_a_running_minimum_below_which_to_look_keeps_the_minimum_exact(points, r
     -3, 3)), min_size=2, max_size=40), st.sampled_from([0.5, 1.0, 1.7]))
 def test_the_vectorised_pairs_are_the_cell_loops_pairs(points, cell):
     """Points on cell edges too: the pairs found by numpy are the loop's, each once."""
-    a, b, dist = nb._adjacent_pairs(points, cell)
+    a, b, dist = nb.adjacent_pairs(points, cell)
     loop = sorted((i, j) for i, near in cell_neighbours(points, cell) for j in near)
     assert list(zip(a.tolist(), b.tolist(), strict=True)) == loop
     assert all(abs(d - math.dist(points[i], points[j])) <= 1e-12 * (1 + d)
@@ -82,12 +82,12 @@ def test_a_sparse_large_swarm_is_not_searched_by_all_pairs():
     want = robot_contacts_all_pairs(poses, 0.15)[1]
     calls = []
 
-    real = nb._adjacent_pairs
-    nb._adjacent_pairs = lambda p, c: calls.append(c) or real(p, c)
+    real = nb.adjacent_pairs
+    nb.adjacent_pairs = lambda p, c: calls.append(c) or real(p, c)
     try:
         got = pairs_within(poses, 0.3, CONTACT_CELL_M, below_m=1.6)
     finally:
-        nb._adjacent_pairs = real
+        nb.adjacent_pairs = real
     assert got[1] == want and calls[0] == CONTACT_CELL_M
     assert len(calls) == 2 and CONTACT_CELL_M < calls[1] <= 1.6  # the second look
 

@@ -1,0 +1,94 @@
+"""World's contact check kept from tick to tick: a Verlet neighbour list.
+
+Each tick world needs the robot pairs whose discs overlap (centre distance < 2r)
+and the smallest centre distance if it is below the run's minimum so far (the
+bound :func:`~swarm.model.collision.robot_contacts` takes). Only pairs closer
+than ``reach = max(2r, bound)`` matter. Robots move a little per tick, so the
+pairs within ``reach + skin`` are listed once (the neighbour grid finds them)
+and only those are measured, tick after tick, until some robot has moved
+``skin / 2`` since the list was made, or a robot has joined: a pair left out was
+``reach + skin`` apart then, and two robots that each moved less than ``skin / 2``
+are still farther apart than ``reach`` (the triangle inequality); the bound only
+falls, so ``reach`` does too. What it returns is therefore what a search of all
+pairs returns (contacts, and the minimum whenever it is below the bound), bit for
+bit: each listed pair is measured with ``math.hypot`` as the all-pairs loop does.
+
+At a column of 65 robots the grid search cost world 0.38 ms a tick, at 1,000
+robots 2.6 ms; the list costs a fraction of it (``tools/bench/bench_model.py``).
+Below :data:`~swarm.model.neighbours.GRID_FROM_ROBOTS` robots, and on the first
+tick (no bound yet), the plain search runs instead.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from swarm.model.collision import robot_contacts
+from swarm.model.neighbours import (
+    CELL_MARGIN,
+    GRID_FROM_ROBOTS,
+    HYPOT_ULPS,
+    adjacent_pairs,
+    closest_distance,
+)
+
+#: How much farther than ``reach`` the list looks (m). A performance setting only:
+#: the results are the same whatever its value. Robots of the paper's limits move
+#: ≤ 0.03 m a tick, so two closing in on each other outdate a 0.5 m list after ≥ 8
+#: ticks; a wider skin lists more pairs.
+SKIN_M = 0.5
+#: Slack for rounding in the moves measured (m): far above the error of a float64
+#: difference of map coordinates, far below any distance that matters.
+MOVE_SLACK_M = 1e-9
+
+
+class ContactList:
+    """The pairs that may come within ``reach`` before the list must be made again."""
+
+    def __init__(self, skin_m: float = SKIN_M) -> None:
+        self.skin_m = skin_m
+        self.rebuilds = 0  # how often the list was made (for tests and benchmarks)
+        self._ids: list[str] | None = None
+        self._reach = 0.0  # the list holds every pair that may come closer than this
+        self._origin = np.empty((0, 2))  # where the robots were when it was made
+        self._a = np.empty(0, dtype=np.int64)
+        self._b = np.empty(0, dtype=np.int64)
+
+    def contacts(self, poses: Mapping[str, Sequence[float]], radius: float,
+                 below_m: float) -> tuple[list[tuple[str, str]], float]:
+        """:func:`~swarm.model.collision.robot_contacts` of ``poses`` (same contacts,
+        same minimum when it is below ``below_m``), from the list when it still holds."""
+        if len(poses) <= GRID_FROM_ROBOTS or not math.isfinite(below_m):
+            self._ids = None
+            return robot_contacts(poses, radius, below_m)
+        ids = list(poses)
+        pts = [(p[0], p[1]) for p in poses.values()]
+        xy = np.array(pts, dtype=float)
+        reach = max(2.0 * radius, below_m)
+        if ids != self._ids or reach > self._reach or not self._holds(xy):
+            self._make(ids, xy, reach)
+        a, b = self._a, self._b
+        dist = np.hypot(xy[b, 0] - xy[a, 0], xy[b, 1] - xy[a, 1])
+        limit = 2.0 * radius
+        near_limit = dist < limit * HYPOT_ULPS
+        hypot = math.hypot
+        contact = [(ids[i], ids[j])
+                   for i, j in zip(a[near_limit].tolist(), b[near_limit].tolist(), strict=True)
+                   if hypot(pts[j][0] - pts[i][0], pts[j][1] - pts[i][1]) < limit]
+        return contact, closest_distance(xy, a, b, dist)
+
+    def _holds(self, xy: np.ndarray) -> bool:
+        """No two robots can have closed in by ``skin`` since the list was made."""
+        moved = np.hypot(xy[:, 0] - self._origin[:, 0], xy[:, 1] - self._origin[:, 1])
+        return 2.0 * float(moved.max()) + MOVE_SLACK_M < self.skin_m
+
+    def _make(self, ids: list[str], xy: np.ndarray, reach: float) -> None:
+        look = reach + self.skin_m
+        a, b, dist = adjacent_pairs(xy, look * CELL_MARGIN)
+        keep = dist < look * HYPOT_ULPS  # one left out is ≥ look apart (hypot's ulp)
+        self._ids, self._origin, self._reach = ids, xy, reach
+        self._a, self._b = a[keep], b[keep]
+        self.rebuilds += 1

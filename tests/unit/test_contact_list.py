@@ -1,0 +1,85 @@
+"""World's contact list equals looking at all pairs, tick after tick (property tests)."""
+
+from __future__ import annotations
+
+import math
+import random
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from swarm.model.collision import robot_contacts_all_pairs
+from swarm.model.contact_list import SKIN_M, ContactList
+from swarm.model.neighbours import GRID_FROM_ROBOTS
+
+
+def lattice_or_scatter(rng, n, lattice):
+    """``n`` robots on a 1.2 m lattice (hundreds of pairs tied at the minimum, as a
+    column in its slots) or scattered over a square that crowds them."""
+    if lattice:
+        return [(1.2 * (i % 8), 1.2 * (i // 8)) for i in range(n)]
+    side = math.sqrt(n) * 0.9
+    return [(rng.uniform(0, side), rng.uniform(0, side)) for _ in range(n)]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32), st.integers(GRID_FROM_ROBOTS + 1, 90),
+       st.booleans(), st.sampled_from([0.0, 0.01, 0.05, 0.2, 0.6, 3.0]),
+       st.floats(0.05, 0.5), st.integers(5, 40))
+def test_every_tick_equals_all_pairs_as_the_robots_move_and_join(seed, n, lattice, step,
+                                                                radius, ticks):
+    """What world keeps (the contacts, and the running minimum separation) is all pairs'
+    bit for bit, whatever the robots do: stand still, creep, or move farther than
+    the skin in one tick, and with robots joining."""
+    rng = random.Random(seed)
+    pts = lattice_or_scatter(rng, n, lattice)
+    poses = {f"r{i}": (x, y, 0.0) for i, (x, y) in enumerate(pts)}
+    contacts, running = ContactList(), math.inf
+    for tick in range(ticks):
+        got = contacts.contacts(poses, radius, running)
+        want = robot_contacts_all_pairs(poses, radius)
+        assert sorted(got[0]) == sorted(want[0]), f"tick {tick}"
+        assert min(running, got[1]) == min(running, want[1]), f"tick {tick}"
+        running = min(running, want[1])
+        moved = {}
+        for r, (x, y, th) in poses.items():
+            if rng.random() < 0.5:  # some stand still; one far mover is enough
+                moved[r] = (x + rng.uniform(-step, step), y + rng.uniform(-step, step), th)
+            else:
+                moved[r] = (x, y, th)
+        if rng.random() < 0.1:
+            x, y, _ = rng.choice(list(moved.values()))
+            moved[f"j{tick}"] = (x + radius, y, 0.0)  # a join, on top of someone
+        poses = moved
+
+
+def test_the_list_is_kept_while_the_robots_creep_and_made_again_once_they_move():
+    """Not rebuilt every tick (else it saves nothing), and rebuilt once two robots may
+    have closed in by the skin: a test of the list, not of the search behind it."""
+    poses = {f"r{i}": (1.2 * (i % 8), 1.2 * (i // 8), 0.0) for i in range(64)}
+    contacts, running = ContactList(), math.inf
+    for _ in range(20):
+        running = min(running, contacts.contacts(poses, 0.15, running)[1])
+        poses = {r: (x + 0.005, y, th) for r, (x, y, th) in poses.items()}
+    assert contacts.rebuilds == 1  # 19 ticks of 5 mm: 0.1 m, within the skin
+    poses = {r: (x + (SKIN_M / 2 if r == "r0" else 0.0), y, th)
+             for r, (x, y, th) in poses.items()}
+    contacts.contacts(poses, 0.15, running)
+    assert contacts.rebuilds == 2
+
+
+def test_below_the_grids_size_or_before_a_bound_the_plain_search_answers():
+    few = {f"r{i}": (float(i), 0.0, 0.0) for i in range(GRID_FROM_ROBOTS)}
+    many = {f"r{i}": (float(i), 0.0, 0.0) for i in range(GRID_FROM_ROBOTS + 1)}
+    contacts = ContactList()
+    assert contacts.contacts(few, 0.6, 1.0) == robot_contacts_all_pairs(few, 0.6)
+    assert contacts.contacts(many, 0.6, math.inf)[0] == robot_contacts_all_pairs(many, 0.6)[0]
+    assert contacts.rebuilds == 0
+
+
+def test_a_wider_bound_than_the_list_was_made_for_makes_it_again():
+    """World's bound only falls; a caller whose bound grows still gets the minimum."""
+    poses = {f"r{i}": (3.0 * i, 0.0, 0.0) for i in range(GRID_FROM_ROBOTS + 1)}
+    contacts = ContactList()
+    assert contacts.contacts(poses, 0.15, 1.0)[1] >= 1.0  # nobody within 1 m
+    assert contacts.contacts(poses, 0.15, 5.0)[1] == 3.0
