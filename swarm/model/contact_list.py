@@ -13,8 +13,9 @@ falls, so ``reach`` does too. What it returns is therefore what a search of all
 pairs returns (contacts, and the minimum whenever it is below the bound), bit for
 bit: each listed pair is measured with ``math.hypot`` as the all-pairs loop does.
 
-At a column of 65 robots the grid search cost world 0.38 ms a tick, at 1,000
-robots 2.6 ms; the list costs a fraction of it (``tools/bench/bench_model.py``).
+At a column of 65 robots in their slots, searching the grid every tick cost world
+0.38 ms a tick, at 1,000 robots 2.6 ms (timeit); the list's figures are in
+``docs/benchmarks.md`` (``tools/bench/bench_contacts.py``).
 Below :data:`~swarm.model.neighbours.GRID_FROM_ROBOTS` robots, and on the first
 tick (no bound yet), the plain search runs instead.
 """

@@ -33,7 +33,8 @@ class World:
     actuator part, drawn with ``seed``) and the differential ``drive``'s wheel limits
     act on it.
     ``min_separation`` (m, centre to centre) and ``min_clearance`` (m, robot
-    edge to cell) are the run's minima so far.
+    edge to cell) are the run's minima so far; ``contact_list`` finds the pairs the
+    contact check measures (kept from tick to tick; what it finds is all pairs').
     """
 
     dt: float
@@ -56,7 +57,7 @@ class World:
     min_separation: float = math.inf
     min_clearance: float = math.inf
     _in_contact: set[tuple[str, str]] = field(default_factory=set)
-    _contact_list: ContactList = field(default_factory=ContactList)
+    contact_list: ContactList = field(default_factory=ContactList, repr=False, compare=False)
 
     @classmethod
     def from_scenario(cls, sc: Scenario) -> World:
@@ -87,7 +88,7 @@ class World:
 
     def check_collisions(self) -> list[dict[str, Any]]:
         """Record new contacts at the current tick; returns the new ones."""
-        pairs, min_sep = self._contact_list.contacts(self.poses, self.radius,
+        pairs, min_sep = self.contact_list.contacts(self.poses, self.radius,
                                                      self.min_separation)
         self.min_separation = min(self.min_separation, min_sep)
         contact = set(pairs)

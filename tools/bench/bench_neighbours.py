@@ -4,10 +4,10 @@
 
 For each N, the column scenario (leader + N followers in their slots): ``ticks``
 ticks of the lockstep's work, the leader's and every follower's command and
-world's collision check and step, once with the project's neighbour grid
-(``FollowerController``, ``robot_contacts``) and once with every pair (the same
-Algorithm 1 over all other robots, ``robot_contacts_all_pairs``), in the same
-run; ticks/s of both and the ratio.
+world's collision check and step, once as the project runs them
+(``FollowerController`` on its neighbour grid, world's contact list) and once
+with every pair (the same Algorithm 1 over all other robots,
+``robot_contacts_all_pairs``), in the same run; ticks/s of both and the ratio.
 """
 
 from __future__ import annotations
@@ -25,11 +25,18 @@ from rich.table import Table  # noqa: E402
 
 from swarm.config import parse_config, to_scenario  # noqa: E402
 from swarm.model import collision  # noqa: E402
-from swarm.model import world as world_module  # noqa: E402
 from swarm.model.apf import apf_command  # noqa: E402
 from swarm.model.controllers import FollowerController, make_leader, plan_for  # noqa: E402
 from swarm.model.world import World  # noqa: E402
 from tools.bench.scenarios import column_scenario  # noqa: E402
+
+
+class AllPairs:
+    """World's contact check by looking at every pair, every tick."""
+
+    def contacts(self, poses: dict[str, tuple[float, ...]], radius: float,
+                 below_m: float) -> tuple[list[tuple[str, str]], float]:
+        return collision.robot_contacts_all_pairs(poses, radius)
 
 
 def ticks_per_s(n: int, ticks: int, all_pairs: bool) -> float:
@@ -37,8 +44,8 @@ def ticks_per_s(n: int, ticks: int, all_pairs: bool) -> float:
     leader = make_leader(sc, plan_for(sc))
     followers = [FollowerController.for_robot(sc, f) for f in sc.follower_ids]
     world = World.from_scenario(sc)
-    world_module.robot_contacts = (collision.robot_contacts_all_pairs if all_pairs
-                                   else collision.robot_contacts)
+    if all_pairs:
+        world.contact_list = AllPairs()  # type: ignore[assignment]
     t0 = time.perf_counter()
     for _ in range(ticks):
         world.check_collisions()
@@ -54,7 +61,6 @@ def ticks_per_s(n: int, ticks: int, all_pairs: bool) -> float:
                 cmds[f.robot_id] = f.command(poses)
         world.step(cmds)
     elapsed = time.perf_counter() - t0
-    world_module.robot_contacts = collision.robot_contacts
     return ticks / elapsed
 
 
