@@ -23,11 +23,13 @@ tick (no bound yet), the plain search runs instead.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
+from itertools import chain
 
 import numpy as np
 
 from swarm.model.collision import robot_contacts
+from swarm.model.kinematics import Pose
 from swarm.model.neighbours import (
     CELL_MARGIN,
     GRID_FROM_ROBOTS,
@@ -58,27 +60,27 @@ class ContactList:
         self._a = np.empty(0, dtype=np.int64)
         self._b = np.empty(0, dtype=np.int64)
 
-    def contacts(self, poses: Mapping[str, Sequence[float]], radius: float,
+    def contacts(self, poses: Mapping[str, Pose], radius: float,
                  below_m: float) -> tuple[list[tuple[str, str]], float]:
         """:func:`~swarm.model.collision.robot_contacts` of ``poses`` (same contacts,
         same minimum when it is below ``below_m``), from the list when it still holds."""
-        if len(poses) <= GRID_FROM_ROBOTS or not math.isfinite(below_m):
+        n = len(poses)
+        if n <= GRID_FROM_ROBOTS or not math.isfinite(below_m):
             self._ids = None
             return robot_contacts(poses, radius, below_m)
         ids = list(poses)
-        pts = [(p[0], p[1]) for p in poses.values()]
-        xy = np.array(pts, dtype=float)
+        xy = np.fromiter(chain.from_iterable(poses.values()), float, 3 * n).reshape(n, 3)[:, :2]
         reach = max(2.0 * radius, below_m)
         if ids != self._ids or reach > self._reach or not self._holds(xy):
             self._make(ids, xy, reach)
         a, b = self._a, self._b
-        dist = np.hypot(xy[b, 0] - xy[a, 0], xy[b, 1] - xy[a, 1])
+        dx, dy = xy[b, 0] - xy[a, 0], xy[b, 1] - xy[a, 1]  # Python's IEEE subtractions
+        dist = np.hypot(dx, dy)
         limit = 2.0 * radius
-        near_limit = dist < limit * HYPOT_ULPS
-        hypot = math.hypot
-        contact = [(ids[i], ids[j])
-                   for i, j in zip(a[near_limit].tolist(), b[near_limit].tolist(), strict=True)
-                   if hypot(pts[j][0] - pts[i][0], pts[j][1] - pts[i][1]) < limit]
+        near = dist < limit * HYPOT_ULPS
+        contact = [(ids[i], ids[j]) for i, j, d in zip(
+            a[near].tolist(), b[near].tolist(),
+            map(math.hypot, dx[near].tolist(), dy[near].tolist()), strict=True) if d < limit]
         return contact, closest_distance(xy, a, b, dist)
 
     def _holds(self, xy: np.ndarray) -> bool:
