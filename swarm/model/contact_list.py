@@ -1,4 +1,4 @@
-"""World's contact check kept from tick to tick: a Verlet neighbour list.
+"""World's contact check kept from tick to tick: Verlet lists of pairs and of clearances.
 
 Each tick world needs the robot pairs whose discs overlap (centre distance < 2r)
 and the smallest centre distance if it is below the run's minimum so far (the
@@ -18,6 +18,12 @@ At a column of 65 robots in their slots, searching the grid every tick cost worl
 ``docs/benchmarks.md`` (``tools/bench/bench_contacts.py``).
 Below :data:`~swarm.model.neighbours.GRID_FROM_ROBOTS` robots, and on the first
 tick (no bound yet), the plain search runs instead.
+
+:class:`ClearanceList` does the same for the obstacle cells: a robot's distance to
+the nearest cell falls by at most what the robot moved since it was measured, so
+a robot measured far from every cell is measured again only once it may have come
+within the bound (at 17 robots, measuring each against the cells every tick was
+the costliest part of world's check).
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ from swarm.model.neighbours import (
     adjacent_pairs,
     closest_distance,
 )
+from swarm.model.obstacles import ObstacleIndex
 
 #: How much farther than ``reach`` the list looks (m). A performance setting only:
 #: the results are the same whatever its value. Robots of the paper's limits move
@@ -95,3 +102,34 @@ class ContactList:
         self._ids, self._origin, self._reach = ids, xy, reach
         self._a, self._b = a[keep], b[keep]
         self.rebuilds += 1
+
+
+class ClearanceList:
+    """Per robot, a lower bound of its distance to the nearest obstacle cell, and where."""
+
+    def __init__(self) -> None:
+        self.measured = 0  # robots measured against the cells so far (tests, benchmarks)
+        self._bound: dict[str, tuple[float, float, float]] = {}  # robot -> (x, y, bound)
+
+    def gaps(self, poses: Mapping[str, Pose], obstacles: ObstacleIndex, radius: float,
+             below_m: float) -> dict[str, float]:
+        """:func:`~swarm.model.collision.obstacle_gaps`: the gap (m) between each robot's
+        disc and the nearest cell, for exactly the robots whose gap is below
+        ``max(below_m, 0)``, each measured as that function measures it."""
+        if not len(obstacles):
+            return {}
+        limit = max(below_m, 0.0) + radius
+        far = limit + MOVE_SLACK_M
+        bound, hypot = self._bound, math.hypot
+        gaps: dict[str, float] = {}
+        for robot, pose in poses.items():
+            x, y = pose[0], pose[1]
+            known = bound.get(robot)
+            if known is not None and known[2] - hypot(x - known[0], y - known[1]) >= far:
+                continue  # farther than the limit from every cell still
+            d = obstacles.distance_below(x, y, limit)  # exact below the limit, else ≥ it
+            self.measured += 1
+            if d < limit:
+                gaps[robot] = d - radius
+            bound[robot] = (x, y, d if d < math.inf else limit)
+        return gaps

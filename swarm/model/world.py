@@ -11,8 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from swarm.model.collision import obstacle_gaps
-from swarm.model.contact_list import ContactList
+from swarm.model.contact_list import ClearanceList, ContactList
 from swarm.model.formation import formation_slot, leader_errors, robot_errors
 from swarm.model.kinematics import Pose, step_unicycle, wrap_angle
 from swarm.model.noise import DiffDrive, NoiseSpec, actuate
@@ -33,8 +32,9 @@ class World:
     actuator part, drawn with ``seed``) and the differential ``drive``'s wheel limits
     act on it.
     ``min_separation`` (m, centre to centre) and ``min_clearance`` (m, robot
-    edge to cell) are the run's minima so far; ``contact_list`` finds the pairs the
-    contact check measures (kept from tick to tick; what it finds is all pairs').
+    edge to cell) are the run's minima so far; ``contact_list`` and ``clearance_list``
+    find the pairs and robots the contact check measures (kept from tick to tick;
+    what they find is what measuring everything finds).
     """
 
     dt: float
@@ -58,6 +58,8 @@ class World:
     min_clearance: float = math.inf
     _in_contact: set[tuple[str, str]] = field(default_factory=set)
     contact_list: ContactList = field(default_factory=ContactList, repr=False, compare=False)
+    clearance_list: ClearanceList = field(default_factory=ClearanceList, repr=False,
+                                          compare=False)
 
     @classmethod
     def from_scenario(cls, sc: Scenario) -> World:
@@ -92,8 +94,8 @@ class World:
                                                      self.min_separation)
         self.min_separation = min(self.min_separation, min_sep)
         contact = set(pairs)
-        for rid, gap in obstacle_gaps(self.poses, self.obstacles, self.radius,
-                                       self.min_clearance).items():
+        for rid, gap in self.clearance_list.gaps(self.poses, self.obstacles, self.radius,
+                                                 self.min_clearance).items():
             self.min_clearance = min(self.min_clearance, gap)
             if gap < 0:
                 contact.add((rid, "obstacle"))

@@ -9,8 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarm.model.collision import robot_contacts_all_pairs
-from swarm.model.contact_list import SKIN_M, ContactList
+from swarm.model.contact_list import SKIN_M, ClearanceList, ContactList
 from swarm.model.neighbours import GRID_FROM_ROBOTS
+from swarm.model.obstacles import ObstacleIndex
 
 
 def lattice_or_scatter(rng, n, lattice):
@@ -83,3 +84,49 @@ def test_a_wider_bound_than_the_list_was_made_for_makes_it_again():
     contacts = ContactList()
     assert contacts.contacts(poses, 0.15, 1.0)[1] >= 1.0  # nobody within 1 m
     assert contacts.contacts(poses, 0.15, 5.0)[1] == 3.0
+
+
+def gaps_of_every_robot(poses, index, radius, below):
+    """The reference: every robot measured against the cells, every tick."""
+    limit = max(below, 0.0) + radius
+    if not len(index):
+        return {}
+    return {r: d - radius for r, p in poses.items()
+            if (d := index.distance_below(p[0], p[1], limit)) < limit}
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2**32), st.integers(1, 60),
+       st.lists(st.tuples(st.integers(-6, 6), st.integers(-6, 6)), max_size=12),
+       st.sampled_from([0.0, 0.01, 0.05, 0.3, 2.0]), st.floats(0.05, 0.5),
+       st.integers(5, 40))
+def test_the_clearances_kept_are_every_robots_measured_tick_after_tick(seed, n, occupied,
+                                                                     step, radius, ticks):
+    """The gaps world gets (contacts, and every gap below the running minimum) are those
+    of measuring every robot each tick, exactly, as robots move, stand and join."""
+    rng = random.Random(seed)
+    index = ObstacleIndex([(i + 0.5, j + 0.5) for i, j in occupied])
+    poses = {f"r{i}": (rng.uniform(-8, 8), rng.uniform(-8, 8), 0.0) for i in range(n)}
+    clearances, running = ClearanceList(), math.inf
+    for tick in range(ticks):
+        want = gaps_of_every_robot(poses, index, radius, running)
+        assert clearances.gaps(poses, index, radius, running) == want, f"tick {tick}"
+        running = min([running, *want.values()])
+        poses = {r: (x + rng.uniform(-step, step), y + rng.uniform(-step, step), th)
+                 if rng.random() < 0.5 else (x, y, th) for r, (x, y, th) in poses.items()}
+        if rng.random() < 0.1:
+            poses[f"j{tick}"] = (rng.uniform(-8, 8), rng.uniform(-8, 8), 0.0)
+
+
+def test_a_robot_far_from_every_cell_is_not_measured_again_until_it_may_be_near():
+    index = ObstacleIndex([(10.5, 0.5)])
+    clearances = ClearanceList()
+    poses = {"a": (0.0, 0.0, 0.0), "b": (9.0, 0.0, 0.0)}
+    assert clearances.gaps(poses, index, 0.2, 2.0) == {"b": 1.0 - 0.2}
+    for k in range(1, 6):  # a creeps 0.1 m a tick: still 9.5 m from the cell
+        assert clearances.gaps({"a": (0.1 * k, 0.0, 0.0), "b": (9.0, 0.0, 0.0)}, index,
+                               0.2, 0.9) == {"b": 1.0 - 0.2}
+    assert clearances.measured == 2 + 5  # b each tick (it is near), a once
+    assert clearances.gaps({"a": (9.5, 0.0, 0.0), "b": (9.0, 0.0, 0.0)}, index, 0.2,
+                           0.9) == {"a": 0.5 - 0.2, "b": 1.0 - 0.2}
+    assert clearances.measured == 2 + 5 + 2  # a jumped near the cell: measured again
