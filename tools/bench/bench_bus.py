@@ -1,7 +1,7 @@
 """Bus benchmark: the lockstep with real processes, framework against raw zenoh.
 
     python tools/bench/bench_bus.py [--followers 1,4,16,64] [--ticks 300] [--transport tcp]
-                                    [--json bus.json] [--no-exp7]
+                                    [--repeat 1] [--cpu] [--json bus.json] [--no-exp7]
 
 For each follower count N it runs, in the same session and on the same
 machine, (a) ``swarm up`` on the column scenario (leader + N follower
@@ -14,7 +14,11 @@ and with world and the controllers linked directly (``--topology direct``, the
 default of ``swarm up``; the raw script's world then listens on an endpoint of
 its own the same way), on TCP loopback or (``--transport unix``) Unix sockets.
 It prints lockstep ticks/s of each, the cost-per-tick ratios framework / raw of
-the same topology, and what the direct links gain each. It also measures exp7
+the same topology, and what the direct links gain each; with ``--cpu``, also the
+CPU per tick of each role inside the lockstep (direct links), framework beside
+raw: where the framework's extra cost goes. This machine's speed can change by
+2× within seconds: ``--repeat R`` measures R rounds (framework and raw back to
+back in each) and prints medians, and the range of the per-round ratios. It also measures exp7
 end to end at --rate max (start-up included; real-time factor = simulated s /
 wall s, with and without the recorder) and the resident memory of one follower
 process. ``--json`` also writes the rows (for ``plot_scale.py --bus``); ``--no-exp7``
@@ -24,12 +28,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
@@ -39,26 +46,54 @@ from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
 from swarm.bus.session import free_tcp_port, open_session  # noqa: E402
+from tools.bench.bench_scale import cpu_s, steady_cpu_per_tick  # noqa: E402
 from tools.bench.scenarios import column_scenario  # noqa: E402
 
 PY = sys.executable
 RAW = str(ROOT / "tools" / "bench" / "raw_lockstep.py")
 
 
-def framework_rate(n: int, ticks: int, work: Path, transport: str, topology: str) -> float:
+#: How often --cpu reads the processes' CPU times (s).
+SAMPLE_S = 0.1
+
+
+def framework_rate(n: int, ticks: int, work: Path, transport: str, topology: str,
+                   cpu: bool = False) -> tuple[float, dict[str, float]]:
+    """Lockstep ticks/s of ``swarm up``, and (``cpu``) its CPU per tick by role inside
+    the lockstep (ms; bench_scale's window; empty for a run too short for one)."""
     doc = column_scenario(n)
     doc["sim"] = {"max_time_s": ticks * 0.05, "dt": 0.05}
-    doc["leader"]["goal"] = [60.5, 0.5, 0.0]  # far: the run ends on time, after `ticks`
+    # far: the run ends on time, after `ticks` (the leader drives under 0.5 m/s)
+    doc["leader"]["goal"] = [max(60.5, 10.5 + 0.5 * ticks * 0.05), 0.5, 0.0]
     cfg = work / f"column{n}.toml"
     cfg.write_text(tomli_w.dumps(doc))
     out = work / f"out{n}-{transport}-{topology}"
-    proc = subprocess.run([PY, "-m", "swarm.cli", "up", str(cfg), "--no-record", "--out",
-                           str(out), "--local-transport", transport, "--topology", topology],
-                          capture_output=True, text=True, cwd=ROOT, timeout=900)
+    shutil.rmtree(out, ignore_errors=True)  # the last round's
+    proc = subprocess.Popen([PY, "-m", "swarm.cli", "up", str(cfg), "--no-record", "--out",
+                             str(out), "--local-transport", transport, "--topology", topology],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                            cwd=ROOT)
+    launched = spawned = time.monotonic()
+    pids: dict[str, int] = {}
+    series: list[tuple[float, dict[str, float]]] = []
+    while cpu and proc.poll() is None:
+        time.sleep(SAMPLE_S)
+        if not pids and (out / "pids.json").exists():
+            pids = json.loads((out / "pids.json").read_text())
+            pids["launcher"] = proc.pid  # the launcher and its embedded router
+            spawned = time.monotonic() - launched
+        series.append((time.monotonic() - launched, cpu_now(pids)))
+    stdout, _ = proc.communicate(timeout=900)
     result = json.loads((out / "result.json").read_text())
     if result["ticks"] != ticks:
-        raise RuntimeError(f"framework run ended at tick {result['ticks']}: {proc.stdout[-500:]}")
-    return float(result["lockstep_ticks_per_s"])
+        raise RuntimeError(f"framework run ended at tick {result['ticks']}: {stdout[-500:]}")
+    steady = steady_cpu_per_tick(series, result, spawned) if cpu else {}
+    return float(result["lockstep_ticks_per_s"]), steady
+
+
+def cpu_now(pids: dict[str, int]) -> dict[str, float]:
+    """CPU time so far (s) of each process still there."""
+    return {name: c for name, pid in pids.items() if (c := cpu_s(pid)) is not None}
 
 
 def local_endpoint(transport: str, work: Path, name: str) -> str:
@@ -67,7 +102,10 @@ def local_endpoint(transport: str, work: Path, name: str) -> str:
             else f"unixsock-stream/{work}/{name}.sock")
 
 
-def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path) -> float:
+def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path,
+             cpu: bool = False) -> tuple[float, dict[str, float]]:
+    """Ticks/s of the raw script, and (``cpu``) its CPU per tick inside the lockstep
+    (ms; ``world`` and all ``controllers``; this process's router is idle there)."""
     endpoint = local_endpoint(transport, work, f"raw{n}-{topology}")
     world_link = ([local_endpoint(transport, work, f"raw{n}-world")]
                   if topology == "direct" else [])
@@ -75,12 +113,23 @@ def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path) -> f
     try:
         ctrls = [subprocess.Popen([PY, RAW, "ctrl", endpoint, f"r{i}", *world_link])
                  for i in range(n + 1)]
-        world = subprocess.run([PY, RAW, "world", endpoint, str(n + 1), str(ticks),
-                                *world_link],
-                               capture_output=True, text=True, timeout=900)
+        world = subprocess.Popen([PY, RAW, "world", endpoint, str(n + 1), str(ticks),
+                                  *world_link], stdout=subprocess.PIPE, text=True)
+        assert world.stdout is not None
+        world.stdout.readline()  # "start": every controller is there
+        pids = {"world": world.pid, **{f"f{i}": c.pid for i, c in enumerate(ctrls)}}
+        start = time.monotonic()
+        series: list[tuple[float, dict[str, float]]] = []
+        while cpu and world.poll() is None:
+            series.append((time.monotonic() - start, cpu_now(pids)))
+            time.sleep(SAMPLE_S)
+        rate = float(world.communicate(timeout=900)[0].strip())
         for c in ctrls:
             c.wait(30)
-        return float(world.stdout.strip())
+        # the window: from 0.3 s after "start" to 0.3 s before the last tick
+        run = {"startup_s": 0.0, "ticks": ticks, "lockstep_ticks_per_s": rate}
+        steady = steady_cpu_per_tick(series, run, 0.0, lead_s=0.3, margin_s=0.3) if cpu else {}
+        return rate, steady
     finally:
         router.close()
 
@@ -117,6 +166,36 @@ def follower_rss_mb(work: Path) -> float:
         proc.wait(30)
 
 
+def medians(rounds: list[tuple[float, float]]) -> tuple[float, float, str]:
+    """Median framework and raw ticks/s of the rounds, and the ratio's cell: the median
+    of each round's framework / raw cost per tick (raw ticks/s over framework's, the
+    two measured back to back) and, over several rounds, their range."""
+    ratios = sorted(raw / fw for fw, raw in rounds)
+    cell = f"{statistics.median(ratios):.2f}×"
+    if len(ratios) > 1:
+        cell += f" ({ratios[0]:.2f}–{ratios[-1]:.2f})"
+    return (statistics.median(fw for fw, _ in rounds),
+            statistics.median(raw for _, raw in rounds), cell)
+
+
+def cpu_cells(n: int, rounds: list[tuple[dict[str, float], dict[str, float]]]) -> list[str]:
+    """The CPU table's cells after the follower count: framework / raw, ms per tick,
+    each the median over the rounds that had a window."""
+    if not rounds:
+        return ["run too short", "–", "–", "–", "–"]
+    def med(side: int, role: str) -> float:
+        return statistics.median(r[side].get(role, 0.0) for r in rounds)
+    framework = {k: med(0, k) for k in ("world", "controllers", "launcher")}
+    raw = {k: med(1, k) for k in ("world", "controllers")}
+    def pair(a: float, b: float) -> str:
+        return f"{a:.2f} / {b:.2f}"
+    fc, rc = framework.get("controllers", 0.0), raw.get("controllers", 0.0)
+    return [pair(framework.get("world", 0.0), raw.get("world", 0.0)),
+            pair(fc / (n + 1), rc / (n + 1)), pair(fc, rc),
+            f"{framework.get('launcher', 0.0):.2f} / –",
+            pair(sum(framework.values()), sum(raw.values()))]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--followers", default="1,4,16,64")
@@ -126,32 +205,60 @@ def main() -> None:
     parser.add_argument("--json", type=Path, help="also write the rows here")
     parser.add_argument("--no-exp7", action="store_true",
                         help="only the lockstep rows: no exp7 end to end, no memory figure")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="rounds per follower count, framework and raw back to back in "
+                             "each: medians, and the range of the ratios")
+    parser.add_argument("--cpu", action="store_true",
+                        help="also where the CPU goes inside the lockstep, direct links: "
+                             "ms per tick by role, framework and raw (runs must be long "
+                             "enough for a window: a few seconds of lockstep each)")
     args = parser.parse_args()
-    rows: list[dict[str, float]] = []
+    rows: list[dict[str, Any]] = []
     console = Console()
+    if not console.is_terminal:  # a file or a pipe: room for the tables' columns
+        console = Console(width=150)
     table = Table(title=f"lockstep ticks/s, {args.ticks} ticks, every controller its own "
-                        f"process, {args.transport}")
+                        f"process, {args.transport}"
+                        + (f"; medians of {args.repeat} rounds" if args.repeat > 1 else ""))
     for col in ("followers", "framework star", "raw star", "framework / raw (star)",
                 "framework direct", "raw direct", "framework / raw (direct)",
                 "direct gain framework", "direct gain raw"):
         table.add_column(col, justify="right")
+    cpu_table = Table(title="CPU per tick inside the lockstep, direct links (ms; user + "
+                            "system): framework / raw")
+    for col in ("followers", "world", "one controller", "all controllers",
+                "launcher + router", "total", "wall per tick"):
+        cpu_table.add_column(col, justify="right")
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         with console.status("measuring") as status:
             for n in (int(x) for x in args.followers.split(",")):
-                rates = {}
-                for topology in ("star", "direct"):
-                    status.update(f"{n} followers: framework, {topology}")
-                    fw = framework_rate(n, args.ticks, work, args.transport, topology)
-                    status.update(f"{n} followers: raw, {topology}")
-                    rates[topology] = (fw, raw_rate(n, args.ticks, args.transport, topology,
-                                                    work))
-                (fs, rs), (fd, rd) = rates["star"], rates["direct"]
+                runs: dict[str, list[tuple[float, float]]] = {"star": [], "direct": []}
+                cpus: list[tuple[dict[str, float], dict[str, float]]] = []
+                for k in range(args.repeat):
+                    for topology in ("star", "direct"):
+                        sample = args.cpu and topology == "direct"
+                        status.update(f"{n} followers, round {k + 1}/{args.repeat}: "
+                                      f"framework, {topology}")
+                        fw, fw_cpu = framework_rate(n, args.ticks, work, args.transport,
+                                                    topology, sample)
+                        status.update(f"{n} followers, round {k + 1}/{args.repeat}: "
+                                      f"raw, {topology}")
+                        raw, raw_cpu = raw_rate(n, args.ticks, args.transport, topology,
+                                                work, sample)
+                        runs[topology].append((fw, raw))
+                        if fw_cpu and raw_cpu:
+                            cpus.append((fw_cpu, raw_cpu))
+                fs, rs, star = medians(runs["star"])
+                fd, rd, direct = medians(runs["direct"])
                 rows.append({"n": n, "framework_star": fs, "raw_star": rs,
-                             "framework_direct": fd, "raw_direct": rd})
-                table.add_row(str(n), f"{fs:,.0f}", f"{rs:,.0f}", f"{rs / fs:.2f}×",
-                              f"{fd:,.0f}", f"{rd:,.0f}", f"{rd / fd:.2f}×", f"{fd / fs:.2f}×",
-                              f"{rd / rs:.2f}×")
+                             "framework_direct": fd, "raw_direct": rd,
+                             "rounds": {t: [list(r) for r in v] for t, v in runs.items()}})
+                table.add_row(str(n), f"{fs:,.0f}", f"{rs:,.0f}", star, f"{fd:,.0f}",
+                              f"{rd:,.0f}", direct, f"{fd / fs:.2f}×", f"{rd / rs:.2f}×")
+                if args.cpu:
+                    cpu_table.add_row(str(n), *cpu_cells(n, cpus), f"{1e3 / fd:.2f} / "
+                                      f"{1e3 / rd:.2f}")
             if not args.no_exp7:
                 status.update("exp7 end to end")
                 rtf_rec, wall_rec = exp7_end_to_end(work, True)
@@ -159,6 +266,8 @@ def main() -> None:
                 status.update("follower memory")
                 rss = follower_rss_mb(work)
         console.print(table)
+        if args.cpu:
+            console.print(cpu_table)
         if args.json is not None:
             args.json.write_text(json.dumps({"ticks": args.ticks, "transport": args.transport,
                                              "runs": rows}, indent=1))

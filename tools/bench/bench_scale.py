@@ -118,19 +118,20 @@ SPAWN_MARGIN_S = 1.5
 
 
 def steady_cpu_per_tick(series: list[tuple[float, dict[str, float]]], result: dict,
-                        spawned: float) -> dict[str, float]:
+                        spawned: float, lead_s: float = 0.5,
+                        margin_s: float = SPAWN_MARGIN_S) -> dict[str, float]:
     """CPU per tick by role (ms) inside the lockstep only, start-up and shutdown left out.
 
     ``series``: (s since launch, CPU by process); ``spawned``: when pids.json was seen
     (s since launch). The launcher's clock, from which ``startup_s`` counts, starts
     before it spawns the nodes and writes pids.json, so tick 0 came at most
-    ``spawned + startup_s``: the window starts half a second after that and ends
-    SPAWN_MARGIN_S before the last tick could have come, the ticks in it taken
+    ``spawned + startup_s``: the window starts ``lead_s`` after that and ends
+    ``margin_s`` before the last tick could have come, the ticks in it taken
     from the lockstep's ticks/s. Only processes seen at both ends are counted;
     empty if the run was too short for a window."""
     tick0 = spawned + result["startup_s"]
-    start = tick0 + 0.5
-    end = tick0 + result["ticks"] / result["lockstep_ticks_per_s"] - SPAWN_MARGIN_S
+    start = tick0 + lead_s
+    end = tick0 + result["ticks"] / result["lockstep_ticks_per_s"] - margin_s
     inside = [(t, c) for t, c in series if start <= t <= end]
     if len(inside) < 2 or inside[-1][0] - inside[0][0] < 1.0:
         return {}

@@ -1,6 +1,6 @@
 """Raw zenoh lockstep, no framework: the baseline of bench_bus.py.
 
-    python raw_lockstep.py world ENDPOINT N TICKS [WORLD_ENDPOINT]   # prints ticks/s
+    python raw_lockstep.py world ENDPOINT N TICKS [WORLD_ENDPOINT]   # prints start, ticks/s
     python raw_lockstep.py ctrl ENDPOINT ID [WORLD_ENDPOINT]
 
 The same message pattern as a swarm run: per tick the world publishes a clock
@@ -60,6 +60,7 @@ def world(endpoint: str, n: int, ticks: int, world_endpoint: str | None) -> None
             seen.add(str(alive.recv().key_expr))
         poses = {r: [0.1 * i, 0.2 * i, 0.3] for i, r in enumerate(robots)}
         xyt = struct.pack(f"<{3 * n}d", *(v for p in poses.values() for v in p))
+        print("start", flush=True)  # the lockstep begins (bench_bus --cpu samples from here)
         t0 = time.perf_counter()
         for k in range(ticks + 1):
             clock.put(msgpack.packb({"_v": 1, "tick": k if k < ticks else -1, "t": k * 0.05,
