@@ -13,9 +13,9 @@ from swarm.model.obstacles import ObstacleIndex
 #: Cell of the contact check's neighbour grid (m): pairs closer than this are found
 #: by the grid, the rare run whose robots are all farther apart by a plain loop.
 CONTACT_CELL_M = 1.0
-#: Up to this many occupied cells, world measures every robot against every cell at
-#: once with numpy to find the few it must measure exactly (8 MB of floats at 1,000
-#: robots); on a bigger map, each robot round its own position.
+#: Up to this many occupied cells, :func:`obstacle_gaps` measures every robot against
+#: every cell at once with numpy to find the few it must measure exactly (8 MB of
+#: floats at 1,000 robots); on a bigger map, each robot round its own position.
 VECTOR_CELLS_MAX = 128
 
 
@@ -55,11 +55,13 @@ def obstacle_gaps(poses: Mapping[str, Sequence[float]], obstacles: ObstacleIndex
     contact), for every robot whose gap is below ``max(below_m, 0)``; others may be
     left out.
 
-    World passes its running minimum clearance: a robot farther from every cell
-    than that is neither a contact nor a new minimum, so only the cells within it
-    are looked at (or every cell, if they are fewer). Without the bound, each robot
-    looked at the 7 × 7 cells round it, and at every cell when none of those was
-    occupied: at 1,000 robots the costliest step of a tick.
+    The caller passes its running minimum clearance: a robot farther from every
+    cell than that is neither a contact nor a new minimum, so only the cells within
+    it are looked at (or every cell, if they are fewer). Without the bound, each
+    robot looked at the 7 × 7 cells round it, and at every cell when none of those
+    was occupied: at 1,000 robots the costliest step of a tick. World no longer
+    measures every robot each tick (:class:`~swarm.model.contact_list.ClearanceList`,
+    whose reference and benchmark baseline this is).
     """
     if not len(obstacles):
         return {}

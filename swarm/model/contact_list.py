@@ -6,17 +6,21 @@ bound :func:`~swarm.model.collision.robot_contacts` takes). Only pairs closer
 than ``reach = max(2r, bound)`` matter. Robots move a little per tick, so the
 pairs within ``reach + skin`` are listed once (the neighbour grid finds them)
 and only those are measured, tick after tick, until some robot has moved
-``skin / 2`` since the list was made, or a robot has joined: a pair left out was
-``reach + skin`` apart then, and two robots that each moved less than ``skin / 2``
-are still farther apart than ``reach`` (the triangle inequality); the bound only
-falls, so ``reach`` does too. What it returns is therefore what a search of all
-pairs returns (contacts, and the minimum whenever it is below the bound), bit for
-bit: each listed pair is measured with ``math.hypot`` as the all-pairs loop does.
+``skin / 2`` since the list was made (less the mean move of all: a formation that
+moves as one keeps its gaps), or a robot has joined: a pair left out was
+``reach + skin`` apart then, and two robots whose moves ``Δa``, ``Δb`` each differ
+from a common ``c`` by less than ``skin / 2`` changed their gap by at most
+``|Δa − Δb| ≤ |Δa − c| + |Δb − c| < skin`` (the triangle inequality), so they are
+still farther apart than ``reach``; world's bound only falls, so ``reach`` does
+too (a wider one makes the list again).
+What it returns is therefore what a search of all pairs returns (contacts, and
+the minimum whenever it is below the bound), bit for bit: each listed pair is
+measured with ``math.hypot`` as the all-pairs loop does.
 
 At a column of 65 robots in their slots, searching the grid every tick cost world
 0.38 ms a tick, at 1,000 robots 2.6 ms (timeit); the list's figures are in
 ``docs/benchmarks.md`` (``tools/bench/bench_contacts.py``).
-Below :data:`~swarm.model.neighbours.GRID_FROM_ROBOTS` robots, and on the first
+Up to :data:`~swarm.model.neighbours.GRID_FROM_ROBOTS` robots, and on the first
 tick (no bound yet), the plain search runs instead.
 
 :class:`ClearanceList` does the same for the obstacle cells: a robot's distance to
@@ -47,8 +51,10 @@ from swarm.model.obstacles import ObstacleIndex
 
 #: How much farther than ``reach`` the list looks (m). A performance setting only:
 #: the results are the same whatever its value. Robots of the paper's limits move
-#: ≤ 0.03 m a tick, so two closing in on each other outdate a 0.5 m list after ≥ 8
-#: ticks; a wider skin lists more pairs.
+#: ≤ 0.03 m a tick; the list holds while every robot's move, less the swarm's mean
+#: move, stays under half the skin: ≥ 8 ticks of two robots closing in at full
+#: speed, indefinitely for a formation that moves as one. A wider skin lists more
+#: pairs.
 SKIN_M = 0.5
 #: Slack for rounding in the moves measured (m): far above the error of a float64
 #: difference of map coordinates, far below any distance that matters.
@@ -76,7 +82,8 @@ class ContactList:
             self._ids = None
             return robot_contacts(poses, radius, below_m)
         ids = list(poses)
-        xy = np.fromiter(chain.from_iterable(poses.values()), float, 3 * n).reshape(n, 3)[:, :2]
+        # (x, y, θ) each: a pose of another length makes the reshape fail, not misalign
+        xy = np.fromiter(chain.from_iterable(poses.values()), float).reshape(n, 3)[:, :2]
         reach = max(2.0 * radius, below_m)
         if ids != self._ids or reach > self._reach or not self._holds(xy):
             self._make(ids, xy, reach)
@@ -91,9 +98,11 @@ class ContactList:
         return contact, closest_distance(xy, a, b, dist)
 
     def _holds(self, xy: np.ndarray) -> bool:
-        """No two robots can have closed in by ``skin`` since the list was made."""
-        moved = np.hypot(xy[:, 0] - self._origin[:, 0], xy[:, 1] - self._origin[:, 1])
-        return 2.0 * float(moved.max()) + MOVE_SLACK_M < self.skin_m
+        """No two robots can have closed in by ``skin`` since the list was made: every
+        move differs from the mean move by less than half of it."""
+        move = xy - self._origin
+        off = move - move.mean(axis=0)  # any common move serves; the mean is close to all
+        return 2.0 * float(np.hypot(off[:, 0], off[:, 1]).max()) + MOVE_SLACK_M < self.skin_m
 
     def _make(self, ids: list[str], xy: np.ndarray, reach: float) -> None:
         look = reach + self.skin_m

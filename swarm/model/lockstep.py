@@ -9,9 +9,8 @@ joins scheduled in the scenario, and the rule for when a run is over.
 now and check collisions (events), publish the poses and the clock of tick k,
 measure the paper's errors of tick k, end the run if it is over, else collect the
 commands for tick k, apply what the simulated network delivered and integrate
-eq. (1) to k + 1. How poses go out
-and commands come in is the caller's (:class:`TickIO`): the bus for the world
-node, direct calls for the in-process run.
+eq. (1) to k + 1. How poses go out and commands come in is the caller's
+(:class:`TickIO`): the bus for the world node, direct calls for the in-process run.
 """
 
 from __future__ import annotations

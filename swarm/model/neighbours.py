@@ -145,8 +145,9 @@ def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: f
             math.hypot(pts[1][0] - pts[0][0], pts[1][1] - pts[0][1])
         bound = min(below_m, seen)
         if bound > cell_m:  # a grid of cells of the bound misses no pair closer than it
-            # (a swarm spread wider than cell_m, as a column of 128 is, comes here every
-            # tick: in a Python loop this was a fifth of world's tick)
+            # (a swarm spread wider than cell_m, as a column of 128 is, comes here:
+            # world each time its contact list is made, which in a Python loop was a
+            # fifth of world's tick when it came every tick)
             best = min(bound, closest_distance(xy, *adjacent_pairs(xy, bound)))
     return contact, best
 
@@ -163,7 +164,7 @@ def closest_distance(xy: np.ndarray, a_idx: np.ndarray, b_idx: np.ndarray,
     near_min = dist <= dist.min() * HYPOT_ULPS
     a, b = a_idx[near_min], b_idx[near_min]
     return min(map(math.hypot, (xy[b, 0] - xy[a, 0]).tolist(),
-                   (xy[b, 1] - xy[a, 1]).tolist()))
+                   (xy[b, 1] - xy[a, 1]).tolist()), default=math.inf)  # (NaN: none near)
 
 
 #: The neighbour grid's cells are this much wider than the box asked for.

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import select
 import shutil
 import signal
 import statistics
@@ -55,6 +56,8 @@ RAW = str(ROOT / "tools" / "bench" / "raw_lockstep.py")
 
 #: How often --cpu reads the processes' CPU times (s).
 SAMPLE_S = 0.1
+#: The longest one run of either side may take (s).
+RUN_TIMEOUT_S = 900.0
 
 
 def framework_rate(n: int, ticks: int, work: Path, transport: str, topology: str,
@@ -69,24 +72,34 @@ def framework_rate(n: int, ticks: int, work: Path, transport: str, topology: str
     cfg.write_text(tomli_w.dumps(doc))
     out = work / f"out{n}-{transport}-{topology}"
     shutil.rmtree(out, ignore_errors=True)  # the last round's
-    proc = subprocess.Popen([PY, "-m", "swarm.cli", "up", str(cfg), "--no-record", "--out",
-                             str(out), "--local-transport", transport, "--topology", topology],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-                            cwd=ROOT)
-    launched = spawned = time.monotonic()
-    pids: dict[str, int] = {}
+    printed = work / f"out{n}-{transport}-{topology}.txt"
+    with printed.open("w") as sink:
+        proc = subprocess.Popen([PY, "-m", "swarm.cli", "up", str(cfg), "--no-record",
+                                 "--out", str(out), "--local-transport", transport,
+                                 "--topology", topology],
+                                stdout=sink, stderr=subprocess.DEVNULL, cwd=ROOT)
+    launched = time.monotonic()
+    spawned = 0.0  # when pids.json was seen (s since launch)
+    pids: dict[str, int] = {}  # (the launcher's own pid is in it: it holds the router)
     series: list[tuple[float, dict[str, float]]] = []
-    while cpu and proc.poll() is None:
-        time.sleep(SAMPLE_S)
-        if not pids and (out / "pids.json").exists():
-            pids = json.loads((out / "pids.json").read_text())
-            pids["launcher"] = proc.pid  # the launcher and its embedded router
-            spawned = time.monotonic() - launched
-        series.append((time.monotonic() - launched, cpu_now(pids)))
-    stdout, _ = proc.communicate(timeout=900)
+    try:
+        while proc.poll() is None:
+            if time.monotonic() - launched > RUN_TIMEOUT_S:
+                raise RuntimeError(f"framework run not over after {RUN_TIMEOUT_S:g} s")
+            time.sleep(SAMPLE_S)
+            if cpu and not pids and (out / "pids.json").exists():
+                pids = json.loads((out / "pids.json").read_text())
+                spawned = time.monotonic() - launched
+            if cpu:
+                series.append((time.monotonic() - launched, cpu_now(pids)))
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
     result = json.loads((out / "result.json").read_text())
     if result["ticks"] != ticks:
-        raise RuntimeError(f"framework run ended at tick {result['ticks']}: {stdout[-500:]}")
+        raise RuntimeError(f"framework run ended at tick {result['ticks']}: "
+                           f"{printed.read_text()[-500:]}")
     steady = steady_cpu_per_tick(series, result, spawned) if cpu else {}
     return float(result["lockstep_ticks_per_s"]), steady
 
@@ -105,32 +118,41 @@ def local_endpoint(transport: str, work: Path, name: str) -> str:
 def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path,
              cpu: bool = False) -> tuple[float, dict[str, float]]:
     """Ticks/s of the raw script, and (``cpu``) its CPU per tick inside the lockstep
-    (ms; ``world`` and all ``controllers``; this process's router is idle there)."""
+    (ms; ``world`` and all ``controllers``; the router, in this process beside the
+    sampling, is not counted)."""
     endpoint = local_endpoint(transport, work, f"raw{n}-{topology}")
     world_link = ([local_endpoint(transport, work, f"raw{n}-world")]
                   if topology == "direct" else [])
     router = open_session("router", listen=[endpoint])
+    procs: list[subprocess.Popen[str]] = []
     try:
-        ctrls = [subprocess.Popen([PY, RAW, "ctrl", endpoint, f"r{i}", *world_link])
-                 for i in range(n + 1)]
+        procs += [subprocess.Popen([PY, RAW, "ctrl", endpoint, f"r{i}", *world_link],
+                                   text=True) for i in range(n + 1)]
         world = subprocess.Popen([PY, RAW, "world", endpoint, str(n + 1), str(ticks),
                                   *world_link], stdout=subprocess.PIPE, text=True)
+        procs.append(world)
         assert world.stdout is not None
+        if not select.select([world.stdout], [], [], RUN_TIMEOUT_S)[0]:
+            raise RuntimeError(f"the raw script did not start in {RUN_TIMEOUT_S:g} s")
         world.stdout.readline()  # "start": every controller is there
-        pids = {"world": world.pid, **{f"f{i}": c.pid for i, c in enumerate(ctrls)}}
+        pids = {"world": world.pid, **{f"f{i}": c.pid for i, c in enumerate(procs[:-1])}}
         start = time.monotonic()
         series: list[tuple[float, dict[str, float]]] = []
-        while cpu and world.poll() is None:
+        while cpu and world.poll() is None and time.monotonic() - start < RUN_TIMEOUT_S:
             series.append((time.monotonic() - start, cpu_now(pids)))
             time.sleep(SAMPLE_S)
-        rate = float(world.communicate(timeout=900)[0].strip())
-        for c in ctrls:
+        rate = float(world.communicate(timeout=RUN_TIMEOUT_S)[0].strip())
+        for c in procs:
             c.wait(30)
         # the window: from 0.3 s after "start" to 0.3 s before the last tick
         run = {"startup_s": 0.0, "ticks": ticks, "lockstep_ticks_per_s": rate}
         steady = steady_cpu_per_tick(series, run, 0.0, lead_s=0.3, margin_s=0.3) if cpu else {}
         return rate, steady
     finally:
+        for c in procs:
+            if c.poll() is None:
+                c.kill()
+                c.wait()
         router.close()
 
 
@@ -183,10 +205,12 @@ def cpu_cells(n: int, rounds: list[tuple[dict[str, float], dict[str, float]]]) -
     each the median over the rounds that had a window."""
     if not rounds:
         return ["run too short", "–", "–", "–", "–"]
+
     def med(side: int, role: str) -> float:
         return statistics.median(r[side].get(role, 0.0) for r in rounds)
     framework = {k: med(0, k) for k in ("world", "controllers", "launcher")}
     raw = {k: med(1, k) for k in ("world", "controllers")}
+
     def pair(a: float, b: float) -> str:
         return f"{a:.2f} / {b:.2f}"
     fc, rc = framework.get("controllers", 0.0), raw.get("controllers", 0.0)
@@ -211,7 +235,9 @@ def main() -> None:
     parser.add_argument("--cpu", action="store_true",
                         help="also where the CPU goes inside the lockstep, direct links: "
                              "ms per tick by role, framework and raw (runs must be long "
-                             "enough for a window: a few seconds of lockstep each)")
+                             "enough for a window: a few seconds of lockstep each; only "
+                             "the direct runs are sampled; the planner, idle, and the raw "
+                             "side's router, in this process, are not counted)")
     args = parser.parse_args()
     rows: list[dict[str, Any]] = []
     console = Console()
@@ -225,7 +251,8 @@ def main() -> None:
                 "direct gain framework", "direct gain raw"):
         table.add_column(col, justify="right")
     cpu_table = Table(title="CPU per tick inside the lockstep, direct links (ms; user + "
-                            "system): framework / raw")
+                            "system): framework / raw (the raw side's router, in the bench "
+                            "process, not counted)")
     for col in ("followers", "world", "one controller", "all controllers",
                 "launcher + router", "total", "wall per tick"):
         cpu_table.add_column(col, justify="right")

@@ -11,7 +11,8 @@ the same ticks in the same run: robot–robot, world's
 tick); robot–obstacle, world's :class:`~swarm.model.contact_list.ClearanceList`
 against :func:`~swarm.model.collision.obstacle_gaps` (every robot measured every
 tick). Prints µs per tick of each (pairs: grid search, list; cells: every robot,
-list), the gains, and that both ways found the same.
+list), the gains, how often the pair list was made, and that both ways found the
+same.
 """
 
 from __future__ import annotations
@@ -78,7 +79,8 @@ def compare(ticks: list[Tick], cells: Any) -> list[str]:
     gaps, t_gaps = timed(lambda t: listed.gaps(t[0], cells, t[1], t[3]), ticks)
     same = all(sorted(g[0]) == sorted(k[0]) and min(t[2], g[1]) == min(t[2], k[1])
                for g, k, t in zip(grid, kept, ticks, strict=True)) and every == gaps
-    return [f"{t_grid:,.0f}", f"{t_kept:,.0f}", f"{t_grid / t_kept:.2f}×", f"{t_every:,.0f}",
+    return [f"{t_grid:,.0f}", f"{t_kept:,.0f}", f"{t_grid / t_kept:.2f}×", str(pairs.rebuilds),
+            f"{t_every:,.0f}",
             f"{t_gaps:,.0f}", f"{t_every / t_gaps:.2f}×", "yes" if same else "NO"]
 
 
@@ -89,8 +91,8 @@ def main() -> None:
     args = ap.parse_args()
     table = Table(title=f"world's contact check, grid scenario, {args.sim_s:g} s simulated "
                         "(the same ticks both ways; µs per tick)")
-    for col in ("followers", "ticks", "pairs, grid", "pairs, list", "gain", "cells, all",
-                "cells, list", "gain ", "same"):
+    for col in ("followers", "ticks", "pairs, grid", "pairs, list", "gain", "lists made",
+                "cells, all", "cells, list", "gain ", "same"):
         table.add_column(col, justify="right")
     console = Console()
     for n in (int(v) for v in args.followers.split(",")):

@@ -47,9 +47,11 @@ def main() -> None:
     ax.plot([r["n"] for r in rows], [1e3 * r["wall_recorded_s"] / r["ticks"] for r in rows],
             "s--", label="in-process, full MCAP log")
     if args.bus is not None:
-        bus = json.loads(args.bus.read_text())["runs"]
+        bus_doc = json.loads(args.bus.read_text())
+        bus = bus_doc["runs"]
         ax.plot([r["n"] for r in bus], [1e3 / r["framework_direct"] for r in bus], "^-",
-                label="distributed, no recorder (bench_bus: obstacles, 300 ticks)")
+                label="distributed, no recorder (bench_bus: obstacles, "
+                      f"{bus_doc['ticks']} ticks)")
         ax.plot([r["n"] for r in bus], [1e3 / r["raw_direct"] for r in bus], "v:",
                 label="raw zenoh script, same N and message pattern (bench_bus)")
     ax.axhline(DT_MS, color="grey", lw=0.8, ls=":")
