@@ -114,7 +114,8 @@ class ContactList:
 
 
 class ClearanceList:
-    """Per robot, a lower bound of its distance to the nearest obstacle cell, and where."""
+    """Per robot, a lower bound of its distance to the nearest obstacle cell, and where
+    it was measured: for one map (world's cells never change)."""
 
     def __init__(self) -> None:
         self.measured = 0  # robots measured against the cells so far (tests, benchmarks)

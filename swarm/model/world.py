@@ -57,9 +57,11 @@ class World:
     min_separation: float = math.inf
     min_clearance: float = math.inf
     _in_contact: set[tuple[str, str]] = field(default_factory=set)
-    contact_list: ContactList = field(default_factory=ContactList, repr=False, compare=False)
-    clearance_list: ClearanceList = field(default_factory=ClearanceList, repr=False,
-                                          compare=False)
+    # caches of the contact check, one per world (not arguments: a copy gets its own)
+    contact_list: ContactList = field(default_factory=ContactList, init=False, repr=False,
+                                      compare=False)
+    clearance_list: ClearanceList = field(default_factory=ClearanceList, init=False,
+                                          repr=False, compare=False)
 
     @classmethod
     def from_scenario(cls, sc: Scenario) -> World:
