@@ -46,6 +46,7 @@ from swarm.model.neighbours import (
     HYPOT_ULPS,
     adjacent_pairs,
     closest_distance,
+    pairs_closer_than,
 )
 from swarm.model.obstacles import ObstacleIndex
 
@@ -88,13 +89,9 @@ class ContactList:
         if ids != self._ids or reach > self._reach or not self._holds(xy):
             self._make(ids, xy, reach)
         a, b = self._a, self._b
-        dx, dy = xy[b, 0] - xy[a, 0], xy[b, 1] - xy[a, 1]  # Python's IEEE subtractions
-        dist = np.hypot(dx, dy)
-        limit = 2.0 * radius
-        near = dist < limit * HYPOT_ULPS
-        contact = [(ids[i], ids[j]) for i, j, d in zip(
-            a[near].tolist(), b[near].tolist(),
-            map(math.hypot, dx[near].tolist(), dy[near].tolist()), strict=True) if d < limit]
+        dist = np.hypot(xy[b, 0] - xy[a, 0], xy[b, 1] - xy[a, 1])
+        contact = [(ids[i], ids[j])
+                   for i, j in pairs_closer_than(xy, a, b, dist, 2.0 * radius)]
         return contact, closest_distance(xy, a, b, dist)
 
     def _holds(self, xy: np.ndarray) -> bool:

@@ -130,15 +130,12 @@ def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: f
     pts = [(poses[r][0], poses[r][1]) for r in ids]
     contact: list[tuple[str, str]] = []
     best = math.inf
-    hypot = math.hypot
     xy = np.array(pts, dtype=float).reshape(-1, 2)
     if len(pts) > 1:
         a_idx, b_idx, dist = adjacent_pairs(xy, cell_m)
         best = closest_distance(xy, a_idx, b_idx, dist)
-        near_limit = dist < limit_m * HYPOT_ULPS
-        for i, j in zip(a_idx[near_limit].tolist(), b_idx[near_limit].tolist(), strict=True):
-            if hypot(pts[j][0] - pts[i][0], pts[j][1] - pts[i][1]) < limit_m:
-                contact.append((ids[i], ids[j]))
+        contact = [(ids[i], ids[j])
+                   for i, j in pairs_closer_than(xy, a_idx, b_idx, dist, limit_m)]
     if best > cell_m and len(ids) > 1:  # the closest pair may be farther apart: look
         # (a bound of the closest pair's distance: the closest pair seen, else any)
         seen = best if best < math.inf else \
@@ -165,6 +162,19 @@ def closest_distance(xy: np.ndarray, a_idx: np.ndarray, b_idx: np.ndarray,
     a, b = a_idx[near_min], b_idx[near_min]
     return min(map(math.hypot, (xy[b, 0] - xy[a, 0]).tolist(),
                    (xy[b, 1] - xy[a, 1]).tolist()), default=math.inf)  # (NaN: none near)
+
+
+def pairs_closer_than(xy: np.ndarray, a_idx: np.ndarray, b_idx: np.ndarray,
+                      dist: np.ndarray, limit_m: float) -> list[tuple[int, int]]:
+    """The pairs (a, b) of the points ``xy`` whose ``math.hypot`` distance is below
+    ``limit_m``, in their order, given numpy's distance of each: numpy picks those
+    near the limit, math.hypot measures them (as :func:`closest_distance` does)."""
+    near = dist < limit_m * HYPOT_ULPS
+    a, b = a_idx[near], b_idx[near]
+    return [(i, j) for i, j, d in zip(
+        a.tolist(), b.tolist(), map(math.hypot, (xy[b, 0] - xy[a, 0]).tolist(),
+                                    (xy[b, 1] - xy[a, 1]).tolist()), strict=True)
+            if d < limit_m]
 
 
 #: The neighbour grid's cells are this much wider than the box asked for.
