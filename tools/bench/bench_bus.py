@@ -1,7 +1,8 @@
 """Bus benchmark: the lockstep with real processes, framework against raw zenoh.
 
     python tools/bench/bench_bus.py [--followers 1,4,16,64] [--ticks 300] [--transport tcp]
-                                    [--repeat 1] [--cpu] [--json bus.json] [--no-exp7]
+                                    [--repeat 1] [--cpu] [--method] [--json bus.json]
+                                    [--no-exp7]
 
 For each follower count N it runs, in the same session and on the same
 machine, (a) ``swarm up`` on the column scenario (leader + N follower
@@ -16,13 +17,17 @@ its own the same way), on TCP loopback or (``--transport unix``) Unix sockets.
 It prints lockstep ticks/s of each, the cost-per-tick ratios framework / raw of
 the same topology, and what the direct links gain each; with ``--cpu``, also the
 CPU per tick of each role inside the lockstep (direct links), framework beside
-raw: where the framework's extra cost goes. This machine's speed can change by
-2× within seconds: ``--repeat R`` measures R rounds (framework and raw back to
-back in each) and prints medians, and the range of the per-round ratios. It also measures exp7
-end to end at --rate max (start-up included; real-time factor = simulated s /
-wall s, with and without the recorder) and the resident memory of one follower
-process. ``--json`` also writes the rows (for ``plot_scale.py --bus``); ``--no-exp7``
-leaves out exp7 and the memory figure."""
+raw: where the framework's extra cost goes; with ``--method``, also the raw script
+running the paper's method itself (swarm's model layer: the control laws, eq. (1),
+the contact check; none of the bus, nodes or launcher), whose final poses must be
+``swarm up``'s bit for bit: what the framework's own layers cost, beside the
+method's. This machine's speed can change by 2× within seconds: ``--repeat R``
+measures R rounds (framework and raw back to back in each) and prints medians, and
+the range of the per-round ratios. It also measures exp7 end to end at --rate max
+(start-up included; real-time factor = simulated s / wall s, with and without the
+recorder) and the resident memory of one follower process. ``--json`` also writes
+the rows (for ``plot_scale.py --bus``); ``--no-exp7`` leaves out exp7 and the memory
+figure."""
 
 from __future__ import annotations
 
@@ -60,16 +65,23 @@ SAMPLE_S = 0.1
 RUN_TIMEOUT_S = 900.0
 
 
-def framework_rate(n: int, ticks: int, work: Path, transport: str, topology: str,
-                   cpu: bool = False) -> tuple[float, dict[str, float]]:
-    """Lockstep ticks/s of ``swarm up``, and (``cpu``) its CPU per tick by role inside
-    the lockstep (ms; bench_scale's window; empty for a run too short for one)."""
+def column_config(n: int, ticks: int, work: Path) -> Path:
+    """The column of ``n`` followers as a config file in ``work``, ending after ``ticks``."""
     doc = column_scenario(n)
     doc["sim"] = {"max_time_s": ticks * 0.05, "dt": 0.05}
     # far: the run ends on time, after `ticks` (the leader drives under 0.5 m/s)
     doc["leader"]["goal"] = [max(60.5, 10.5 + 0.5 * ticks * 0.05), 0.5, 0.0]
     cfg = work / f"column{n}.toml"
     cfg.write_text(tomli_w.dumps(doc))
+    return cfg
+
+
+def framework_rate(n: int, ticks: int, work: Path, transport: str, topology: str,
+                   cpu: bool = False) -> tuple[float, dict[str, float], dict[str, Any]]:
+    """Lockstep ticks/s of ``swarm up``, (``cpu``) its CPU per tick by role inside the
+    lockstep (ms; bench_scale's window; empty for a run too short for one), and its
+    final poses."""
+    cfg = column_config(n, ticks, work)
     out = work / f"out{n}-{transport}-{topology}"
     shutil.rmtree(out, ignore_errors=True)  # the last round's
     printed = work / f"out{n}-{transport}-{topology}.txt"
@@ -101,7 +113,8 @@ def framework_rate(n: int, ticks: int, work: Path, transport: str, topology: str
         raise RuntimeError(f"framework run ended at tick {result['ticks']}: "
                            f"{printed.read_text()[-500:]}")
     steady = steady_cpu_per_tick(series, result, spawned) if cpu else {}
-    return float(result["lockstep_ticks_per_s"]), steady
+    poses = {r["id"]: r["final_pose"] for r in result["robots"]}
+    return float(result["lockstep_ticks_per_s"]), steady, poses
 
 
 def cpu_now(pids: dict[str, int]) -> dict[str, float]:
@@ -116,20 +129,29 @@ def local_endpoint(transport: str, work: Path, name: str) -> str:
 
 
 def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path,
-             cpu: bool = False) -> tuple[float, dict[str, float]]:
-    """Ticks/s of the raw script, and (``cpu``) its CPU per tick inside the lockstep
-    (ms; ``world`` and all ``controllers``; the router, in this process beside the
-    sampling, is not counted)."""
+             cpu: bool = False, method: Path | None = None
+             ) -> tuple[float, dict[str, float], dict[str, Any] | None]:
+    """Ticks/s of the raw script, (``cpu``) its CPU per tick inside the lockstep (ms;
+    ``world`` and all ``controllers``; the router, in this process beside the
+    sampling, is not counted), and with ``method`` (the run's config) the raw script
+    running the paper's method of that config, whose final poses it also returns."""
     endpoint = local_endpoint(transport, work, f"raw{n}-{topology}")
     world_link = ([local_endpoint(transport, work, f"raw{n}-world")]
                   if topology == "direct" else [])
     router = open_session("router", listen=[endpoint])
     procs: list[subprocess.Popen[str]] = []
+    if method is None:
+        ctrl_args = [["ctrl", endpoint, f"r{i}"] for i in range(n + 1)]
+        world_args = ["world", endpoint, str(n + 1), str(ticks)]
+    else:
+        robots = ["leader"] + [f"f{i + 1}" for i in range(n)]
+        ctrl_args = [["method-ctrl", str(method), endpoint, r] for r in robots]
+        world_args = ["method-world", str(method), endpoint, str(ticks)]
     try:
-        procs += [subprocess.Popen([PY, RAW, "ctrl", endpoint, f"r{i}", *world_link],
-                                   text=True) for i in range(n + 1)]
-        world = subprocess.Popen([PY, RAW, "world", endpoint, str(n + 1), str(ticks),
-                                  *world_link], stdout=subprocess.PIPE, text=True)
+        procs += [subprocess.Popen([PY, RAW, *args, *world_link], text=True)
+                  for args in ctrl_args]
+        world = subprocess.Popen([PY, RAW, *world_args, *world_link],
+                                 stdout=subprocess.PIPE, text=True)
         procs.append(world)
         assert world.stdout is not None
         if not select.select([world.stdout], [], [], RUN_TIMEOUT_S)[0]:
@@ -141,13 +163,14 @@ def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path,
         while cpu and world.poll() is None and time.monotonic() - start < RUN_TIMEOUT_S:
             series.append((time.monotonic() - start, cpu_now(pids)))
             time.sleep(SAMPLE_S)
-        rate = float(world.communicate(timeout=RUN_TIMEOUT_S)[0].strip())
+        printed = world.communicate(timeout=RUN_TIMEOUT_S)[0].splitlines()
+        rate = float(printed[0])
         for c in procs:
             c.wait(30)
         # the window: from 0.3 s after "start" to 0.3 s before the last tick
         run = {"startup_s": 0.0, "ticks": ticks, "lockstep_ticks_per_s": rate}
         steady = steady_cpu_per_tick(series, run, 0.0, lead_s=0.3, margin_s=0.3) if cpu else {}
-        return rate, steady
+        return rate, steady, json.loads(printed[1]) if method is not None else None
     finally:
         for c in procs:
             if c.poll() is None:
@@ -238,6 +261,11 @@ def main() -> None:
                              "enough for a window: a few seconds of lockstep each; only "
                              "the direct runs are sampled; the planner, idle, and the raw "
                              "side's router, in this process, are not counted)")
+    parser.add_argument("--method", action="store_true",
+                        help="also the raw script running the paper's method with swarm's "
+                             "model layer (direct links): what the framework's own layers "
+                             "cost beside the method itself; its final poses must be "
+                             "swarm up's, bit for bit")
     args = parser.parse_args()
     rows: list[dict[str, Any]] = []
     console = Console()
@@ -256,26 +284,42 @@ def main() -> None:
     for col in ("followers", "world", "one controller", "all controllers",
                 "launcher + router", "total", "wall per tick"):
         cpu_table.add_column(col, justify="right")
+    method_table = Table(title="the framework against raw zenoh running the same method "
+                               "(direct links; ticks/s" + (f", medians of {args.repeat} "
+                               "rounds" if args.repeat > 1 else "") + ")")
+    for col in ("followers", "framework", "raw", "raw + method", "framework / raw",
+                "framework / raw + method", "raw + method / raw"):
+        method_table.add_column(col, justify="right")
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         with console.status("measuring") as status:
             for n in (int(x) for x in args.followers.split(",")):
                 runs: dict[str, list[tuple[float, float]]] = {"star": [], "direct": []}
                 cpus: list[tuple[dict[str, float], dict[str, float]]] = []
+                methods: list[tuple[float, float]] = []  # (framework, raw + method)
                 for k in range(args.repeat):
                     for topology in ("star", "direct"):
                         sample = args.cpu and topology == "direct"
                         status.update(f"{n} followers, round {k + 1}/{args.repeat}: "
                                       f"framework, {topology}")
-                        fw, fw_cpu = framework_rate(n, args.ticks, work, args.transport,
+                        fw, fw_cpu, fw_poses = framework_rate(n, args.ticks, work, args.transport,
                                                     topology, sample)
                         status.update(f"{n} followers, round {k + 1}/{args.repeat}: "
                                       f"raw, {topology}")
-                        raw, raw_cpu = raw_rate(n, args.ticks, args.transport, topology,
-                                                work, sample)
+                        raw, raw_cpu, _ = raw_rate(n, args.ticks, args.transport, topology,
+                                                   work, sample)
                         runs[topology].append((fw, raw))
                         if fw_cpu and raw_cpu:
                             cpus.append((fw_cpu, raw_cpu))
+                        if args.method and topology == "direct":
+                            status.update(f"{n} followers, round {k + 1}/{args.repeat}: "
+                                          "raw + method, direct")
+                            meth, _, poses = raw_rate(n, args.ticks, args.transport, topology,
+                                                      work, method=work / f"column{n}.toml")
+                            if poses != fw_poses:
+                                raise RuntimeError(f"the raw script's method at {n} "
+                                                   "followers ended elsewhere than swarm up")
+                            methods.append((fw, meth))
                 fs, rs, star = medians(runs["star"])
                 fd, rd, direct = medians(runs["direct"])
                 rows.append({"n": n, "framework_star": fs, "raw_star": rs,
@@ -283,6 +327,14 @@ def main() -> None:
                              "rounds": {t: [list(r) for r in v] for t, v in runs.items()}})
                 table.add_row(str(n), f"{fs:,.0f}", f"{rs:,.0f}", star, f"{fd:,.0f}",
                               f"{rd:,.0f}", direct, f"{fd / fs:.2f}×", f"{rd / rs:.2f}×")
+                if args.method:
+                    _, rm, fw_meth = medians(methods)
+                    rows[-1]["method_direct"] = rm
+                    rows[-1]["rounds"]["method"] = [list(r) for r in methods]
+                    _, _, meth_raw = medians([(rm_, rd_) for (_, rd_), (_, rm_)
+                                              in zip(runs["direct"], methods, strict=True)])
+                    method_table.add_row(str(n), f"{fd:,.0f}", f"{rd:,.0f}", f"{rm:,.0f}",
+                                         direct, fw_meth, meth_raw)
                 if args.cpu:
                     cpu_table.add_row(str(n), *cpu_cells(n, cpus), f"{1e3 / fd:.2f} / "
                                       f"{1e3 / rd:.2f}")
@@ -295,6 +347,8 @@ def main() -> None:
         console.print(table)
         if args.cpu:
             console.print(cpu_table)
+        if args.method:
+            console.print(method_table)
         if args.json is not None:
             args.json.write_text(json.dumps({"ticks": args.ticks, "transport": args.transport,
                                              "runs": rows}, indent=1))

@@ -2,6 +2,8 @@
 
     python raw_lockstep.py world ENDPOINT N TICKS [WORLD_ENDPOINT]   # prints start, ticks/s
     python raw_lockstep.py ctrl ENDPOINT ID [WORLD_ENDPOINT]
+    python raw_lockstep.py method-world CONFIG ENDPOINT TICKS [WORLD_ENDPOINT]
+    python raw_lockstep.py method-ctrl CONFIG ENDPOINT ROBOT [WORLD_ENDPOINT]
 
 The same message pattern as a swarm run: per tick the world publishes a clock
 message carrying every pose (packed: the ids and one bin of float64 x, y, θ),
@@ -13,6 +15,16 @@ shared memory off: a clock of 128 followers passes zenoh's 3 KB threshold). With
 WORLD_ENDPOINT, the direct links of ``swarm up --topology direct``: world and the
 controllers are peers (gossip off), world listens on WORLD_ENDPOINT and each
 controller links to it besides the router.
+
+``method-world`` / ``method-ctrl``: the same plain zenoh rounds, running the paper's
+method of CONFIG with swarm's model layer (nothing of its bus, nodes or launcher):
+each controller computes its robot's command from the clock's poses (the leader's
+go-to-pose law along its A* path, a follower's Algorithm 1), and world integrates
+eq. (1) and checks contacts (``World.step``, ``World.check_collisions``). What it
+leaves out is the framework's own work: checking every payload, the fault layer,
+the paper's errors, relaying the commands for the log, liveliness and the watchdog.
+World prints, after its ticks/s, the final poses as JSON: with no faults they are
+``swarm up``'s, bit for bit (bench_bus checks it), so both sides did the same work.
 """
 
 from __future__ import annotations
@@ -21,6 +33,7 @@ import json
 import struct
 import sys
 import time
+from pathlib import Path
 
 import msgpack
 import zenoh
@@ -89,8 +102,77 @@ def ctrl(endpoint: str, rid: str, world_endpoint: str | None) -> None:
         token.undeclare()
 
 
+def method_world(config: str, endpoint: str, ticks: int, world_endpoint: str | None) -> None:
+    from swarm.config import load_config, to_scenario
+    from swarm.model.posetable import PoseTable
+    from swarm.model.world import World
+
+    w = World.from_scenario(to_scenario(load_config(config)))
+    robots = list(w.poses)
+    with session([endpoint], None if world_endpoint is None else [world_endpoint]) as s:
+        cmd_sub = s.declare_subscriber("raw/cmd/*")
+        alive = s.liveliness().declare_subscriber("raw/alive/*", history=True)
+        clock = pub(s, "raw/clock")
+        poses_pub = pub(s, "raw/poses")
+        seen = set()
+        while len(seen) < len(robots):
+            seen.add(str(alive.recv().key_expr))
+        print("start", flush=True)
+        t0 = time.perf_counter()
+        for k in range(ticks + 1):
+            w.check_collisions()
+            clock.put(msgpack.packb({"_v": 1, "tick": k if k < ticks else -1, "t": w.time,
+                                     "ids": robots, "xyt": PoseTable.pack(w.poses)},
+                                    use_bin_type=True))
+            poses_pub.put(msgpack.packb({"_v": 1, "tick": k, "t": w.time, "robots": {
+                r: {"x": p[0], "y": p[1], "theta": p[2]} for r, p in w.poses.items()}}))
+            if k == ticks:
+                break
+            commands = {}
+            for _ in robots:
+                sample = cmd_sub.recv()
+                m = msgpack.unpackb(sample.payload.to_bytes())
+                commands[str(sample.key_expr).rsplit("/", 1)[1]] = (m["v_lin"], m["omega"])
+            w.step(commands)
+        print(ticks / (time.perf_counter() - t0))
+        print(json.dumps({r: list(p) for r, p in w.poses.items()}))
+
+
+def method_ctrl(config: str, endpoint: str, robot: str, world_endpoint: str | None) -> None:
+    from swarm.config import load_config, to_scenario
+    from swarm.model.controllers import FollowerController, make_leader, plan_for
+    from swarm.model.posetable import PoseTable
+
+    sc = to_scenario(load_config(config))
+    if robot == "leader":
+        leader = make_leader(sc, plan_for(sc))
+        def policy(poses: PoseTable) -> tuple[float, float]:
+            return leader.command(poses["leader"])
+    else:
+        policy = FollowerController.for_robot(sc, robot).command
+    with session([endpoint] if world_endpoint is None else [endpoint, world_endpoint],
+                 None if world_endpoint is None else []) as s:
+        sub = s.declare_subscriber("raw/clock")
+        out = pub(s, f"raw/cmd/{robot}")
+        token = s.liveliness().declare_token(f"raw/alive/{robot}")
+        for sample in sub:
+            m = msgpack.unpackb(sample.payload.to_bytes())
+            if m["tick"] < 0:
+                break
+            ids = tuple(m["ids"])
+            v, w = policy(PoseTable.from_bytes(ids, m["xyt"]))
+            out.put(msgpack.packb({"_v": 1, "tick": m["tick"], "t": m["t"], "v_lin": v,
+                                   "omega": w}))
+        token.undeclare()
+
+
 if __name__ == "__main__":
-    if sys.argv[1] == "world":
+    if sys.argv[1] in ("method-world", "method-ctrl"):
+        sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # swarm's model layer
+        run = method_world if sys.argv[1] == "method-world" else method_ctrl
+        run(sys.argv[2], sys.argv[3], int(sys.argv[4]) if run is method_world else sys.argv[4],
+            sys.argv[5] if len(sys.argv) > 5 else None)
+    elif sys.argv[1] == "world":
         world(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]),
               sys.argv[5] if len(sys.argv) > 5 else None)
     else:
