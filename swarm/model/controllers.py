@@ -16,7 +16,7 @@ from swarm.model.gotopose import LeaderController
 from swarm.model.grid import OccupancyGrid, plan_path
 from swarm.model.guidance import LineOfSightGuide
 from swarm.model.kinematics import Pose
-from swarm.model.neighbours import GRID_FROM_ROBOTS, all_others, others_near
+from swarm.model.neighbours import repellers
 from swarm.model.obstacles import ObstacleIndex
 from swarm.model.scenario import MapSpec, Scenario, Slot
 
@@ -78,12 +78,8 @@ class FollowerController:
     def command(self, poses: Mapping[str, Pose]) -> Command:
         """The (v, ω) of this tick from every robot's pose (Algorithm 1)."""
         me = poses[self.robot_id]
-        # the robots that can repel it: within ε0 (and a few beyond), in poses' order;
-        # for a few robots a grid costs more than it saves (the forces are the same)
-        if len(poses) > GRID_FROM_ROBOTS:
-            others = others_near(poses, self.robot_id, me[0], me[1], self.params.eps0_robot)
-        else:
-            others = all_others(poses, self.robot_id)
+        # the robots that can repel it: within ε0 (and a few beyond), in poses' order
+        others = repellers(poses, self.robot_id, me[0], me[1], self.params.eps0_robot)
         leader = poses["leader"]
         slot = self.slot(leader)
         if self.guide is not None and math.hypot(slot[0] - me[0], slot[1] - me[1]) > \

@@ -115,6 +115,19 @@ def all_others(poses: Mapping[str, Pose], robot: str) -> list[Pose]:
     return [p for r, p in poses.items() if r != robot]
 
 
+def repellers(poses: Mapping[str, Pose], robot: str, x: float, y: float,
+              radius_m: float) -> list[Pose]:
+    """The poses that may repel ``robot`` at (x, y) (eq. 20): every other robot within
+    ``radius_m``, and perhaps some beyond (they add nothing), in the order given, by
+    whichever look costs least: a decoded clock's box test (one pass over its flat
+    floats, cheaper than handing every robot to the force's loop), :func:`others_near`
+    from :data:`GRID_FROM_ROBOTS` robots on, else everyone. The forces are equal bit
+    for bit whichever it is."""
+    if type(poses) is PoseTable or len(poses) > GRID_FROM_ROBOTS:
+        return others_near(poses, robot, x, y, radius_m)
+    return all_others(poses, robot)
+
+
 def pairs_within(poses: Mapping[str, Sequence[float]], limit_m: float, cell_m: float,
                  below_m: float = math.inf) -> tuple[list[tuple[str, str]], float]:
     """Pairs closer than ``limit_m`` (≤ ``cell_m``), in the order (a, b) with a given

@@ -238,3 +238,29 @@ def test_a_decoded_clock_finds_the_neighbours_the_dict_does_bit_for_bit(points, 
     slot = (me[0] + 1.0, me[1] - 0.5)
     empty = ObstacleIndex([])
     assert apf_force(me, slot, empty, got, PARAMS) == apf_force(me, slot, empty, want, PARAMS)
+
+
+@settings(max_examples=300, deadline=None)
+@given(edgy_swarms, st.integers(0, 79))
+def test_a_controller_is_repelled_by_the_robots_within_eps0_of_a_clock_of_any_size(points, k):
+    """A decoded clock of a few robots is not handed whole to the force's loop: its box
+    test leaves out the far robots (none of which adds a term), and the force is
+    everyone's, bit for bit; a dict of as few goes whole (a grid would cost more)."""
+    from swarm.bus.codec import clock_msg
+    from swarm.bus.messages import decode_clock
+
+    poses = as_poses(points)
+    table = decode_clock(clock_msg(1, 0.05, poses)).poses
+    me_id = f"r{k % len(points)}"
+    me = poses[me_id]
+    everyone = [p for r, p in poses.items() if r != me_id]
+    r = PARAMS.eps0_robot
+    got = nb.repellers(table, me_id, me[0], me[1], r)
+    box = [p for p in everyone if abs(p[0] - me[0]) <= r and abs(p[1] - me[1]) <= r]
+    assert got == box  # the far ones left out, the near ones in order
+    if len(poses) <= nb.GRID_FROM_ROBOTS:
+        assert nb.repellers(poses, me_id, me[0], me[1], r) == everyone
+    slot = (me[0] + 1.0, me[1] - 0.5)
+    empty = ObstacleIndex([])
+    assert apf_force(me, slot, empty, got, PARAMS) == apf_force(me, slot, empty, everyone,
+                                                                 PARAMS)
