@@ -78,7 +78,7 @@ class FollowerController:
     def command(self, poses: Mapping[str, Pose]) -> Command:
         """The (v, ω) of this tick from every robot's pose (Algorithm 1)."""
         me = poses[self.robot_id]
-        # the robots that can repel it: within ε0 (and a few beyond), in poses' order
+        # the robots that can repel it: those within ε0, perhaps more, in poses' order
         others = repellers(poses, self.robot_id, me[0], me[1], self.params.eps0_robot)
         leader = poses["leader"]
         slot = self.slot(leader)

@@ -24,8 +24,8 @@ from swarm.model.kinematics import Pose
 from swarm.model.posetable import PoseTable
 
 #: From how many robots on the grid pays (measured: tools/bench/bench_neighbours.py;
-#: at 16 followers it costs 1.6x the plain loop, at 64 it saves 1.4x). Below it the
-#: callers loop over everyone; the results are equal either way.
+#: at 16 followers it costs 1.6x the plain loop, at 64 it saves 1.4x). Up to it, a
+#: dict's callers loop over everyone; the results are equal either way.
 GRID_FROM_ROBOTS = 40
 
 
@@ -110,20 +110,21 @@ def others_near(poses: Mapping[str, Pose], robot: str, x: float, y: float,
 
 def all_others(poses: Mapping[str, Pose], robot: str) -> list[Pose]:
     """Every pose but ``robot``'s, in the order given."""
-    if type(poses) is PoseTable:
-        return poses.others(robot)
     return [p for r, p in poses.items() if r != robot]
 
 
 def repellers(poses: Mapping[str, Pose], robot: str, x: float, y: float,
               radius_m: float) -> list[Pose]:
-    """The poses that may repel ``robot`` at (x, y) (eq. 20): every other robot within
-    ``radius_m``, and perhaps some beyond (they add nothing), in the order given, by
-    whichever look costs least: a decoded clock's box test (one pass over its flat
-    floats, cheaper than handing every robot to the force's loop), :func:`others_near`
-    from :data:`GRID_FROM_ROBOTS` robots on, else everyone. The forces are equal bit
-    for bit whichever it is."""
-    if type(poses) is PoseTable or len(poses) > GRID_FROM_ROBOTS:
+    """The poses that may repel ``robot`` at (x, y) (eq. 20, ``radius_m`` its ε0):
+    every other robot within ``radius_m``, and perhaps some beyond, in the order
+    given, by whichever look costs least: a decoded clock's box test (one pass over
+    its flat floats, cheaper than handing every robot to the force's loop), else
+    :func:`others_near` above :data:`GRID_FROM_ROBOTS` robots, else everyone. Robots
+    beyond ε0 add no term to the force (poses are finite), so it is the same bit for
+    bit whichever look it was."""
+    if type(poses) is PoseTable:
+        return poses.others_near(robot, x, y, radius_m)
+    if len(poses) > GRID_FROM_ROBOTS:
         return others_near(poses, robot, x, y, radius_m)
     return all_others(poses, robot)
 

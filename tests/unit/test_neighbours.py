@@ -264,3 +264,30 @@ def test_a_controller_is_repelled_by_the_robots_within_eps0_of_a_clock_of_any_si
     empty = ObstacleIndex([])
     assert apf_force(me, slot, empty, got, PARAMS) == apf_force(me, slot, empty, everyone,
                                                                  PARAMS)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 60), st.data())
+def test_a_follower_commands_the_same_from_a_clock_as_from_the_in_process_dict(n, data):
+    """End to end: a follower process (its poses a decoded clock, repelled by the box's
+    robots) and the in-process run (a dict: everyone up to 40 robots, the grid above)
+    give the same command, bit for bit, tick after tick."""
+    from swarm.bus.codec import clock_msg
+    from swarm.bus.messages import decode_clock
+    from swarm.config import parse_config, to_scenario
+    from swarm.model.controllers import FollowerController
+    from swarm.run.scenarios import grid_scenario
+
+    sc = to_scenario(parse_config(grid_scenario(n)))
+    ids = ["leader", *sc.follower_ids]
+    near = st.floats(-2.5, 2.5) | st.sampled_from([0.0, 0.8, -0.8, 1.6])
+    pose = st.tuples(near, near, st.floats(-3.1, 3.1))
+    poses = dict(zip(ids, data.draw(st.lists(pose, min_size=len(ids), max_size=len(ids))),
+                     strict=True))
+    robot = ids[data.draw(st.integers(1, len(ids) - 1))]
+    in_process, process = (FollowerController.for_robot(sc, robot) for _ in range(2))
+    for tick in range(3):  # a swirl sign, once chosen, is kept from tick to tick
+        nb._scanned = None
+        table = decode_clock(clock_msg(tick, 0.05 * tick, poses)).poses
+        assert process.command(table) == in_process.command(poses)
+        poses = {r: (x + 0.01, y - 0.02, th) for r, (x, y, th) in poses.items()}

@@ -52,6 +52,7 @@ from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
 from swarm.bus.session import free_tcp_port, open_session  # noqa: E402
+from swarm.config import load_config, to_scenario  # noqa: E402
 from tools.bench.bench_scale import cpu_s, steady_cpu_per_tick  # noqa: E402
 from tools.bench.scenarios import column_scenario  # noqa: E402
 
@@ -117,6 +118,17 @@ def framework_rate(n: int, ticks: int, work: Path, transport: str, topology: str
     return float(result["lockstep_ticks_per_s"]), steady, poses
 
 
+def check_same_poses(n: int, framework: dict[str, Any], raw: dict[str, Any] | None) -> None:
+    """The raw script's method ended where ``swarm up`` did, bit for bit (else it did
+    other work, and the ratio would mean nothing)."""
+    assert raw is not None
+    for robot in framework.keys() | raw.keys():
+        if framework.get(robot) != raw.get(robot):
+            raise RuntimeError(f"the raw script's method at {n} followers ended elsewhere "
+                               f"than swarm up: {robot} at {raw.get(robot)}, not "
+                               f"{framework.get(robot)}")
+
+
 def cpu_now(pids: dict[str, int]) -> dict[str, float]:
     """CPU time so far (s) of each process still there."""
     return {name: c for name, pid in pids.items() if (c := cpu_s(pid)) is not None}
@@ -144,7 +156,7 @@ def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path,
         ctrl_args = [["ctrl", endpoint, f"r{i}"] for i in range(n + 1)]
         world_args = ["world", endpoint, str(n + 1), str(ticks)]
     else:
-        robots = ["leader"] + [f"f{i + 1}" for i in range(n)]
+        robots = ["leader", *to_scenario(load_config(method)).follower_ids]
         ctrl_args = [["method-ctrl", str(method), endpoint, r] for r in robots]
         world_args = ["method-world", str(method), endpoint, str(ticks)]
     try:
@@ -154,8 +166,13 @@ def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path,
                                  stdout=subprocess.PIPE, text=True)
         procs.append(world)
         assert world.stdout is not None
-        if not select.select([world.stdout], [], [], RUN_TIMEOUT_S)[0]:
-            raise RuntimeError(f"the raw script did not start in {RUN_TIMEOUT_S:g} s")
+        waited = time.monotonic()
+        while not select.select([world.stdout], [], [], 1.0)[0]:  # until "start"
+            gone = [c.args for c in procs if c.poll() is not None]
+            if gone:
+                raise RuntimeError(f"the raw script ended before it started: {gone[0]}")
+            if time.monotonic() - waited > RUN_TIMEOUT_S:
+                raise RuntimeError(f"the raw script did not start in {RUN_TIMEOUT_S:g} s")
         world.stdout.readline()  # "start": every controller is there
         pids = {"world": world.pid, **{f"f{i}": c.pid for i, c in enumerate(procs[:-1])}}
         start = time.monotonic()
@@ -300,26 +317,27 @@ def main() -> None:
                 for k in range(args.repeat):
                     for topology in ("star", "direct"):
                         sample = args.cpu and topology == "direct"
-                        status.update(f"{n} followers, round {k + 1}/{args.repeat}: "
-                                      f"framework, {topology}")
-                        fw, fw_cpu, fw_poses = framework_rate(n, args.ticks, work, args.transport,
-                                                    topology, sample)
-                        status.update(f"{n} followers, round {k + 1}/{args.repeat}: "
-                                      f"raw, {topology}")
-                        raw, raw_cpu, _ = raw_rate(n, args.ticks, args.transport, topology,
-                                                   work, sample)
+                        step = f"{n} followers, round {k + 1}/{args.repeat}: "
+                        status.update(step + f"framework, {topology}")
+                        fw, fw_cpu, fw_poses = framework_rate(n, args.ticks, work,
+                                                              args.transport, topology, sample)
+                        # the raw sides, in turns first after the framework (speed drifts)
+                        sides = ["raw"] + (["method"] if args.method and topology == "direct"
+                                           else [])
+                        for side in sides if k % 2 == 0 else sides[::-1]:
+                            status.update(step + f"{side}, {topology}")
+                            if side == "raw":
+                                raw, raw_cpu, _ = raw_rate(n, args.ticks, args.transport,
+                                                           topology, work, sample)
+                                continue
+                            meth, _, poses = raw_rate(n, args.ticks, args.transport, topology,
+                                                      work, method=column_config(n, args.ticks,
+                                                                                 work))
+                            check_same_poses(n, fw_poses, poses)
+                            methods.append((fw, meth))
                         runs[topology].append((fw, raw))
                         if fw_cpu and raw_cpu:
                             cpus.append((fw_cpu, raw_cpu))
-                        if args.method and topology == "direct":
-                            status.update(f"{n} followers, round {k + 1}/{args.repeat}: "
-                                          "raw + method, direct")
-                            meth, _, poses = raw_rate(n, args.ticks, args.transport, topology,
-                                                      work, method=work / f"column{n}.toml")
-                            if poses != fw_poses:
-                                raise RuntimeError(f"the raw script's method at {n} "
-                                                   "followers ended elsewhere than swarm up")
-                            methods.append((fw, meth))
                 fs, rs, star = medians(runs["star"])
                 fd, rd, direct = medians(runs["direct"])
                 rows.append({"n": n, "framework_star": fs, "raw_star": rs,
@@ -331,7 +349,7 @@ def main() -> None:
                     _, rm, fw_meth = medians(methods)
                     rows[-1]["method_direct"] = rm
                     rows[-1]["rounds"]["method"] = [list(r) for r in methods]
-                    _, _, meth_raw = medians([(rm_, rd_) for (_, rd_), (_, rm_)
+                    _, _, meth_raw = medians([(meth, raw) for (_, raw), (_, meth)
                                               in zip(runs["direct"], methods, strict=True)])
                     method_table.add_row(str(n), f"{fd:,.0f}", f"{rd:,.0f}", f"{rm:,.0f}",
                                          direct, fw_meth, meth_raw)

@@ -34,9 +34,13 @@ import struct
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import msgpack
 import zenoh
+
+if TYPE_CHECKING:
+    from swarm.model.scenario import Scenario
 
 
 def session(connect: list[str], listen: list[str] | None = None) -> zenoh.Session:
@@ -102,12 +106,28 @@ def ctrl(endpoint: str, rid: str, world_endpoint: str | None) -> None:
         token.undeclare()
 
 
-def method_world(config: str, endpoint: str, ticks: int, world_endpoint: str | None) -> None:
+def method_scenario(config: str) -> Scenario:
+    """The scenario of CONFIG, if the method runs it as ``swarm up`` does: no scheduled
+    joins, no network faults, no noise (the raw rounds have none of those layers)."""
     from swarm.config import load_config, to_scenario
+    from swarm.model.faults import FaultPlan
+
+    sc = to_scenario(load_config(config))
+    if sc.joins or sc.noise.observes or sc.noise.actuates or \
+            sc.faults != FaultPlan(staleness_s=sc.faults.staleness_s):
+        sys.exit(f"raw_lockstep: {config}: the method's raw rounds take no joins, "
+                 "faults or noise")
+    return sc
+
+
+def method_world(config: str, endpoint: str, ticks: int, world_endpoint: str | None) -> None:
     from swarm.model.posetable import PoseTable
     from swarm.model.world import World
 
-    w = World.from_scenario(to_scenario(load_config(config)))
+    sc = method_scenario(config)
+    if ticks != sc.max_ticks:
+        sys.exit(f"raw_lockstep: {config} ends after {sc.max_ticks} ticks, not {ticks}")
+    w = World.from_scenario(sc)
     robots = list(w.poses)
     with session([endpoint], None if world_endpoint is None else [world_endpoint]) as s:
         cmd_sub = s.declare_subscriber("raw/cmd/*")
@@ -139,17 +159,18 @@ def method_world(config: str, endpoint: str, ticks: int, world_endpoint: str | N
 
 
 def method_ctrl(config: str, endpoint: str, robot: str, world_endpoint: str | None) -> None:
-    from swarm.config import load_config, to_scenario
     from swarm.model.controllers import FollowerController, make_leader, plan_for
     from swarm.model.posetable import PoseTable
+    from swarm.model.runtime import Policy
 
-    sc = to_scenario(load_config(config))
+    sc = method_scenario(config)
+    policy: Policy
     if robot == "leader":
         leader = make_leader(sc, plan_for(sc))
-        def policy(poses: PoseTable) -> tuple[float, float]:
-            return leader.command(poses["leader"])
+        policy = lambda poses: leader.command(poses["leader"])  # noqa: E731 (as runtime's)
     else:
         policy = FollowerController.for_robot(sc, robot).command
+    known: tuple[list[str], tuple[str, ...], dict[str, int]] = ([], (), {})
     with session([endpoint] if world_endpoint is None else [endpoint, world_endpoint],
                  None if world_endpoint is None else []) as s:
         sub = s.declare_subscriber("raw/clock")
@@ -159,8 +180,10 @@ def method_ctrl(config: str, endpoint: str, robot: str, world_endpoint: str | No
             m = msgpack.unpackb(sample.payload.to_bytes())
             if m["tick"] < 0:
                 break
-            ids = tuple(m["ids"])
-            v, w = policy(PoseTable.from_bytes(ids, m["xyt"]))
+            if m["ids"] != known[0]:  # the ids of the last clock: kept, as swarm's decoder does
+                ids = tuple(m["ids"])
+                known = (m["ids"], ids, {r: i for i, r in enumerate(ids)})
+            v, w = policy(PoseTable.from_bytes(known[1], m["xyt"], known[2]))
             out.put(msgpack.packb({"_v": 1, "tick": m["tick"], "t": m["t"], "v_lin": v,
                                    "omega": w}))
         token.undeclare()
