@@ -14,20 +14,20 @@ framework. Both run twice: everything through the router (``--topology star``)
 and with world and the controllers linked directly (``--topology direct``, the
 default of ``swarm up``; the raw script's world then listens on an endpoint of
 its own the same way), on TCP loopback or (``--transport unix``) Unix sockets.
-It prints lockstep ticks/s of each, the cost-per-tick ratios framework / raw of
-the same topology, and what the direct links gain each; with ``--cpu``, also the
-CPU per tick of each role inside the lockstep (direct links), framework beside
-raw: where the framework's extra cost goes; with ``--method``, also the raw script
-running the paper's method itself (swarm's model layer: the control laws, eq. (1),
-the contact check; none of the bus, nodes or launcher), whose final poses must be
-``swarm up``'s bit for bit: what the framework's own layers cost, beside the
-method's. This machine's speed can change by 2× within seconds: ``--repeat R``
-measures R rounds (framework and raw back to back in each) and prints medians, and
-the range of the per-round ratios. It also measures exp7 end to end at --rate max
-(start-up included; real-time factor = simulated s / wall s, with and without the
-recorder) and the resident memory of one follower process. ``--json`` also writes
-the rows (for ``plot_scale.py --bus``); ``--no-exp7`` leaves out exp7 and the memory
-figure."""
+It prints lockstep ticks/s of each, the cost-per-tick ratios framework / raw of the
+same topology, and what the direct links gain each; with ``--cpu``, also the CPU per
+tick of each role inside the lockstep (direct links), framework beside raw: where
+the framework's extra cost goes; with ``--method``, also the raw script running the
+paper's method itself (swarm's model layer: the control laws, eq. (1), the contact
+check; none of the bus, nodes or launcher), whose final poses must be ``swarm up``'s
+bit for bit: what the framework's own layers cost, beside the method's (with
+``--cpu`` too, by role). This machine's speed can change by 2× within seconds:
+``--repeat R`` measures R rounds (framework and raw back to back in each) and prints
+medians, and the range of the per-round ratios. It also measures exp7 end to end at
+--rate max (start-up included; real-time factor = simulated s / wall s, with and
+without the recorder) and the resident memory of one follower process. ``--json``
+also writes the rows (for ``plot_scale.py --bus``); ``--no-exp7`` leaves out exp7
+and the memory figure."""
 
 from __future__ import annotations
 
@@ -241,8 +241,8 @@ def medians(rounds: list[tuple[float, float]]) -> tuple[float, float, str]:
 
 
 def cpu_cells(n: int, rounds: list[tuple[dict[str, float], dict[str, float]]]) -> list[str]:
-    """The CPU table's cells after the follower count: framework / raw, ms per tick,
-    each the median over the rounds that had a window."""
+    """The CPU table's cells after the follower count: framework / the raw side, ms
+    per tick, each the median over the rounds that had a window."""
     if not rounds:
         return ["run too short", "–", "–", "–", "–"]
 
@@ -258,6 +258,17 @@ def cpu_cells(n: int, rounds: list[tuple[dict[str, float], dict[str, float]]]) -
             pair(fc / (n + 1), rc / (n + 1)), pair(fc, rc),
             f"{framework.get('launcher', 0.0):.2f} / –",
             pair(sum(framework.values()), sum(raw.values()))]
+
+
+def cpu_table_of(baseline: str) -> Table:
+    """The CPU table of the framework against ``baseline`` (its rows: :func:`cpu_cells`)."""
+    table = Table(title="CPU per tick inside the lockstep, direct links (ms; user + system): "
+                        f"framework / {baseline} (the raw side's router, in the bench "
+                        "process, not counted)")
+    for col in ("followers", "world", "one controller", "all controllers",
+                "launcher + router", "total", "wall per tick"):
+        table.add_column(col, justify="right")
+    return table
 
 
 def main() -> None:
@@ -282,7 +293,8 @@ def main() -> None:
                         help="also the raw script running the paper's method with swarm's "
                              "model layer (direct links): what the framework's own layers "
                              "cost beside the method itself; its final poses must be "
-                             "swarm up's, bit for bit")
+                             "swarm up's, bit for bit; with --cpu, its CPU per tick by "
+                             "role beside the framework's too")
     args = parser.parse_args()
     rows: list[dict[str, Any]] = []
     console = Console()
@@ -295,12 +307,8 @@ def main() -> None:
                 "framework direct", "raw direct", "framework / raw (direct)",
                 "direct gain framework", "direct gain raw"):
         table.add_column(col, justify="right")
-    cpu_table = Table(title="CPU per tick inside the lockstep, direct links (ms; user + "
-                            "system): framework / raw (the raw side's router, in the bench "
-                            "process, not counted)")
-    for col in ("followers", "world", "one controller", "all controllers",
-                "launcher + router", "total", "wall per tick"):
-        cpu_table.add_column(col, justify="right")
+    cpu_table = cpu_table_of("raw")
+    method_cpu_table = cpu_table_of("raw + method")
     method_table = Table(title="the framework against raw zenoh running the same method "
                                "(direct links; ticks/s" + (f", medians of {args.repeat} "
                                "rounds" if args.repeat > 1 else "") + ")")
@@ -314,6 +322,7 @@ def main() -> None:
                 runs: dict[str, list[tuple[float, float]]] = {"star": [], "direct": []}
                 cpus: list[tuple[dict[str, float], dict[str, float]]] = []
                 methods: list[tuple[float, float]] = []  # (framework, raw + method)
+                method_cpus: list[tuple[dict[str, float], dict[str, float]]] = []
                 for k in range(args.repeat):
                     for topology in ("star", "direct"):
                         sample = args.cpu and topology == "direct"
@@ -330,11 +339,13 @@ def main() -> None:
                                 raw, raw_cpu, _ = raw_rate(n, args.ticks, args.transport,
                                                            topology, work, sample)
                                 continue
-                            meth, _, poses = raw_rate(n, args.ticks, args.transport, topology,
-                                                      work, method=column_config(n, args.ticks,
-                                                                                 work))
+                            meth, meth_cpu, poses = raw_rate(
+                                n, args.ticks, args.transport, topology, work, sample,
+                                method=column_config(n, args.ticks, work))
                             check_same_poses(n, fw_poses, poses)
                             methods.append((fw, meth))
+                            if fw_cpu and meth_cpu:
+                                method_cpus.append((fw_cpu, meth_cpu))
                         runs[topology].append((fw, raw))
                         if fw_cpu and raw_cpu:
                             cpus.append((fw_cpu, raw_cpu))
@@ -353,6 +364,9 @@ def main() -> None:
                                               in zip(runs["direct"], methods, strict=True)])
                     method_table.add_row(str(n), f"{fd:,.0f}", f"{rd:,.0f}", f"{rm:,.0f}",
                                          direct, fw_meth, meth_raw)
+                    if args.cpu:
+                        method_cpu_table.add_row(str(n), *cpu_cells(n, method_cpus),
+                                                 f"{1e3 / fd:.2f} / {1e3 / rm:.2f}")
                 if args.cpu:
                     cpu_table.add_row(str(n), *cpu_cells(n, cpus), f"{1e3 / fd:.2f} / "
                                       f"{1e3 / rd:.2f}")
@@ -367,6 +381,8 @@ def main() -> None:
             console.print(cpu_table)
         if args.method:
             console.print(method_table)
+            if args.cpu:
+                console.print(method_cpu_table)
         if args.json is not None:
             args.json.write_text(json.dumps({"ticks": args.ticks, "transport": args.transport,
                                              "runs": rows}, indent=1))
