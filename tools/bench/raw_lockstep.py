@@ -33,8 +33,10 @@ import json
 import struct
 import sys
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import msgpack
 import zenoh
@@ -65,9 +67,12 @@ def pub(s: zenoh.Session, key: str) -> zenoh.Publisher:
     return s.declare_publisher(key, express=True, congestion_control=zenoh.CongestionControl.BLOCK)
 
 
-def world(endpoint: str, n: int, ticks: int, world_endpoint: str | None) -> None:
+@contextmanager
+def world_links(endpoint: str, world_endpoint: str | None, n: int
+                ) -> Iterator[tuple[zenoh.Subscriber, zenoh.Publisher, zenoh.Publisher]]:
+    """World's session once all ``n`` controllers are there: (the commands'
+    subscriber, the clock's publisher, the poses' publisher)."""
     with session([endpoint], None if world_endpoint is None else [world_endpoint]) as s:
-        robots = ["leader"] + [f"f{i + 1}" for i in range(n - 1)]
         cmd_sub = s.declare_subscriber("raw/cmd/*")
         alive = s.liveliness().declare_subscriber("raw/alive/*", history=True)
         clock = pub(s, "raw/clock")
@@ -75,9 +80,33 @@ def world(endpoint: str, n: int, ticks: int, world_endpoint: str | None) -> None
         seen = set()
         while len(seen) < n:
             seen.add(str(alive.recv().key_expr))
-        poses = {r: [0.1 * i, 0.2 * i, 0.3] for i, r in enumerate(robots)}
-        xyt = struct.pack(f"<{3 * n}d", *(v for p in poses.values() for v in p))
         print("start", flush=True)  # the lockstep begins (bench_bus --cpu samples from here)
+        yield cmd_sub, clock, poses_pub
+
+
+def answer_clocks(endpoint: str, robot: str, world_endpoint: str | None,
+                  command: Callable[[dict[str, Any]], tuple[float, float]]) -> None:
+    """A controller: answer every clock ``m`` with ``command(m)`` (v, ω) until the last."""
+    with session([endpoint] if world_endpoint is None else [endpoint, world_endpoint],
+                 None if world_endpoint is None else []) as s:
+        sub = s.declare_subscriber("raw/clock")
+        out = pub(s, f"raw/cmd/{robot}")
+        token = s.liveliness().declare_token(f"raw/alive/{robot}")
+        for sample in sub:
+            m = msgpack.unpackb(sample.payload.to_bytes())
+            if m["tick"] < 0:
+                break
+            v, w = command(m)
+            out.put(msgpack.packb({"_v": 1, "tick": m["tick"], "t": m["t"], "v_lin": v,
+                                   "omega": w}))
+        token.undeclare()
+
+
+def world(endpoint: str, n: int, ticks: int, world_endpoint: str | None) -> None:
+    robots = ["leader"] + [f"f{i + 1}" for i in range(n - 1)]
+    poses = {r: [0.1 * i, 0.2 * i, 0.3] for i, r in enumerate(robots)}
+    xyt = struct.pack(f"<{3 * n}d", *(v for p in poses.values() for v in p))
+    with world_links(endpoint, world_endpoint, n) as (cmd_sub, clock, poses_pub):
         t0 = time.perf_counter()
         for k in range(ticks + 1):
             clock.put(msgpack.packb({"_v": 1, "tick": k if k < ticks else -1, "t": k * 0.05,
@@ -92,18 +121,7 @@ def world(endpoint: str, n: int, ticks: int, world_endpoint: str | None) -> None
 
 
 def ctrl(endpoint: str, rid: str, world_endpoint: str | None) -> None:
-    with session([endpoint] if world_endpoint is None else [endpoint, world_endpoint],
-                 None if world_endpoint is None else []) as s:
-        sub = s.declare_subscriber("raw/clock")
-        out = pub(s, f"raw/cmd/{rid}")
-        token = s.liveliness().declare_token(f"raw/alive/{rid}")
-        for sample in sub:
-            m = msgpack.unpackb(sample.payload.to_bytes())
-            if m["tick"] < 0:
-                break
-            out.put(msgpack.packb({"_v": 1, "tick": m["tick"], "t": m["t"], "v_lin": 0.1,
-                                   "omega": 0.0}))
-        token.undeclare()
+    answer_clocks(endpoint, rid, world_endpoint, lambda _m: (0.1, 0.0))
 
 
 def method_scenario(config: str) -> Scenario:
@@ -129,15 +147,7 @@ def method_world(config: str, endpoint: str, ticks: int, world_endpoint: str | N
         sys.exit(f"raw_lockstep: {config} ends after {sc.max_ticks} ticks, not {ticks}")
     w = World.from_scenario(sc)
     robots = list(w.poses)
-    with session([endpoint], None if world_endpoint is None else [world_endpoint]) as s:
-        cmd_sub = s.declare_subscriber("raw/cmd/*")
-        alive = s.liveliness().declare_subscriber("raw/alive/*", history=True)
-        clock = pub(s, "raw/clock")
-        poses_pub = pub(s, "raw/poses")
-        seen = set()
-        while len(seen) < len(robots):
-            seen.add(str(alive.recv().key_expr))
-        print("start", flush=True)
+    with world_links(endpoint, world_endpoint, len(robots)) as (cmd_sub, clock, poses_pub):
         t0 = time.perf_counter()
         for k in range(ticks + 1):
             w.check_collisions()
@@ -171,22 +181,15 @@ def method_ctrl(config: str, endpoint: str, robot: str, world_endpoint: str | No
     else:
         policy = FollowerController.for_robot(sc, robot).command
     known: tuple[list[str], tuple[str, ...], dict[str, int]] = ([], (), {})
-    with session([endpoint] if world_endpoint is None else [endpoint, world_endpoint],
-                 None if world_endpoint is None else []) as s:
-        sub = s.declare_subscriber("raw/clock")
-        out = pub(s, f"raw/cmd/{robot}")
-        token = s.liveliness().declare_token(f"raw/alive/{robot}")
-        for sample in sub:
-            m = msgpack.unpackb(sample.payload.to_bytes())
-            if m["tick"] < 0:
-                break
-            if m["ids"] != known[0]:  # the ids of the last clock: kept, as swarm's decoder does
-                ids = tuple(m["ids"])
-                known = (m["ids"], ids, {r: i for i, r in enumerate(ids)})
-            v, w = policy(PoseTable.from_bytes(known[1], m["xyt"], known[2]))
-            out.put(msgpack.packb({"_v": 1, "tick": m["tick"], "t": m["t"], "v_lin": v,
-                                   "omega": w}))
-        token.undeclare()
+
+    def command(m: dict[str, Any]) -> tuple[float, float]:
+        nonlocal known
+        if m["ids"] != known[0]:  # the ids of the last clock: kept, as swarm's decoder does
+            ids = tuple(m["ids"])
+            known = (m["ids"], ids, {r: i for i, r in enumerate(ids)})
+        return policy(PoseTable.from_bytes(known[1], m["xyt"], known[2]))
+
+    answer_clocks(endpoint, robot, world_endpoint, command)
 
 
 if __name__ == "__main__":
