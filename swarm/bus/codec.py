@@ -123,6 +123,25 @@ def clock_msg(tick: int, t: float, poses: Mapping[str, Pose]) -> bytes:
     return encode({"tick": tick, "t": t, "ids": list(poses), "xyt": PoseTable.pack(poses)})
 
 
+#: A tick no run reaches (2**53, messages.MAX_TICK): its msgpack is the longest.
+_LONGEST_TICK = 2**53
+
+
+def largest_clock_bytes(ids: Sequence[str]) -> int:
+    """How long a clock of the robots ``ids`` can be, whatever its tick, time and poses
+    (a float is 9 bytes in msgpack, an int up to 2**53 at most 9)."""
+    return len(clock_msg(_LONGEST_TICK, 0.0, dict.fromkeys(ids, (0.0, 0.0, 0.0))))
+
+
+def end_msg(t: float, tick: int) -> bytes:
+    """``lockstep/end``: the run is over and ``tick`` was its last (sim time ``t`` s).
+    The controllers stop on it once they have answered that tick's clock; they do not
+    listen for ``event/done``, whose size grows with the run (its collisions
+    unbounded), since a low-latency link carries no message beyond
+    ``swarm.bus.session.LOW_LATENCY_MESSAGE_MAX``."""
+    return encode({"t": t, "tick": tick})
+
+
 def event_msg(t: float, tick: int, body: dict[str, Any]) -> bytes:
     """An event of tick ``tick`` (sim time ``t`` s): ``event/<kind>``."""
     return encode({"t": t, "tick": tick, **body})

@@ -8,6 +8,7 @@
   recorder, which logs them as ``cmd/<robot>`` (world)
 - ``path/<robot>``: the planned path (planner)
 - ``event/<kind>``: collision, done, ...
+- ``lockstep/end``: the run's last tick, once it is over, for the controllers (world)
 - ``plan``: queryable, the planner answers path requests
 - ``snapshot``, ``spawn``: queryables of world, for late joiners
 - liveliness ``alive/<role>/<robot>``: who is there
@@ -64,6 +65,11 @@ class Keys:
     def path(self, robot: str = "leader") -> str:
         """A robot's planned path, waypoints in m (planner); the leader's by default."""
         return f"{self.prefix}/path/{robot}"
+
+    @property
+    def end(self) -> str:
+        """The run's last tick, once it is over, for the controllers (world)."""
+        return f"{self.prefix}/lockstep/end"
 
     def event(self, kind: str = "*") -> str:
         """Events of ``kind`` (collision, done, ...); ``*`` for every kind."""

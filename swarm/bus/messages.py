@@ -785,6 +785,17 @@ def decode_event(data: bytes, kind: str, tick_window: tuple[int, int] | None = N
 _EVENT_FIELDS = frozenset({"_v", "t", "tick"})
 
 
+def decode_end(data: bytes, tick_window: tuple[int, int] | None = None) -> Event:
+    """``lockstep/end``: ``t`` and ``tick`` (the run's last), nothing else; an
+    :class:`Event` of kind ``end`` with an empty body."""
+    key = "lockstep/end"
+    m = _unpack(data, key)
+    t = _time(_get(m, key, "t"), key, "t")
+    tick = _tick(_get(m, key, "tick"), key, "tick", tick_window)
+    _extras(m, _EVENT_FIELDS, key)
+    return Event("end", t, tick, {})
+
+
 def decode_done(data: bytes, tick_window: tuple[int, int] | None = None) -> DoneEvent:
     """``event/done``, typed."""
     key = "event/done"
@@ -1018,6 +1029,8 @@ def decode_for_key(leaf: list[str], data: bytes) -> object:
             return decode_path(data, robot)
         case ["event", kind]:
             return decode_event(data, kind)
+        case ["lockstep", "end"]:
+            return decode_end(data)
         case ["rejected", node]:
             return decode_rejected(data, node)
     raise Rejected(_one_line("/".join(leaf), 60), "key", "not a key of the run")

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import zenoh
 
+from swarm.bus.codec import largest_clock_bytes
+
 #: Transport lease (ms). A process that exits or is killed closes its TCP link,
 #: and its liveliness tokens vanish for the others at once; the lease bounds how
 #: long a process that is frozen or cut off by the network is still believed
@@ -26,6 +28,25 @@ LEASE_MS = 3000
 #: faster without it (5 alternated pairs, docs/benchmarks.md); the processes reach
 #: each other through the router's TCP (or Unix socket) links either way.
 SHARED_MEMORY = False
+#: zenoh's low-latency transport on the lockstep's direct links (world and the
+#: controllers the launcher starts, when the run's clock fits, see
+#: :data:`LOW_LATENCY_MESSAGE_MAX`): the sending thread writes each message to its
+#: link itself, where zenoh's default hands it to the link's sending task through a
+#: queue (a wake-up of zenoh's tx thread per message: 130 processes share 2 cores).
+#: A link is low-latency only when both of its ends ask for it, so a lockstep peer's
+#: link to the router (which keeps zenoh's defaults) is not: everything else, the
+#: plan and world's ``done`` among it, crosses that. zenoh's QoS (priorities, none
+#: used here) cannot go with it and is off on those peers. Measured against the
+#: code before (alternated ``swarm up`` runs of the column, no recorder):
+#: docs/benchmarks.md.
+LOW_LATENCY = True
+#: Largest payload swarm sends over a low-latency link (bytes). Such a link carries
+#: a message in one piece, never fragmented: one of ≈ 50 kB or more broke the link
+#: (zenoh 1.10, measured), and every message after it was lost. Only the clock grows
+#: with the run (≈ 30 bytes a robot), so the launcher asks for these links only when
+#: the clock of every robot the config names fits, and world then refuses a hand join
+#: that would make it larger (about a thousand robots with short ids).
+LOW_LATENCY_MESSAGE_MAX = 32_768
 #: How often a peer tries again an endpoint it could not reach yet (ms: first, most):
 #: a controller is started right after world and links to world's endpoint as soon
 #: as world listens. Until then nothing passes between the two: with gossip off the
@@ -54,10 +75,14 @@ NODE_RUNTIME = ("(app: (worker_threads: 1), acc: (handover: app), rx: (handover:
 UNIX_PATH_MAX = 108
 
 
-def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zenoh.Config:
+def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = (),
+                low_latency: bool = False) -> zenoh.Config:
     """A zenoh config: ``mode`` (router, peer or client), the ``listen`` and ``connect``
     endpoints (e.g. ``tcp/127.0.0.1:7447``), multicast scouting off and not waited for
-    (:data:`SCOUTING_DELAY_MS`), lease :data:`LEASE_MS`, shared memory :data:`SHARED_MEMORY`.
+    (:data:`SCOUTING_DELAY_MS`), lease :data:`LEASE_MS`, shared memory :data:`SHARED_MEMORY`;
+    ``low_latency``: zenoh's low-latency transport on the links whose other end asks
+    for it too (:data:`LOW_LATENCY`; the caller keeps every payload within
+    :data:`LOW_LATENCY_MESSAGE_MAX`).
 
     A peer links to exactly the endpoints given, and listens on exactly those given
     (none by default, not zenoh's ``tcp/[::]:0``): gossip is off, so peers never find
@@ -82,7 +107,16 @@ def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = 
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if connect:
         conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    if low_latency and LOW_LATENCY:
+        conf.insert_json5("transport/unicast/lowlatency", "true")
+        conf.insert_json5("transport/unicast/qos/enabled", "false")
     return conf
+
+
+def clock_fits_low_latency(ids: Sequence[str]) -> bool:
+    """Whether every clock of the robots ``ids`` fits a low-latency link
+    (:data:`LOW_LATENCY_MESSAGE_MAX`)."""
+    return largest_clock_bytes(ids) <= LOW_LATENCY_MESSAGE_MAX
 
 
 def with_shared_memory_setting(conf: zenoh.Config) -> zenoh.Config:
@@ -92,11 +126,11 @@ def with_shared_memory_setting(conf: zenoh.Config) -> zenoh.Config:
     return conf
 
 
-def open_session(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = ()
-                 ) -> zenoh.Session:
+def open_session(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = (),
+                 low_latency: bool = False) -> zenoh.Session:
     """A zenoh session opened with :func:`make_config`; close it, or use it as a context
     manager."""
-    return zenoh.open(make_config(mode, listen, connect))
+    return zenoh.open(make_config(mode, listen, connect, low_latency))
 
 
 def use_node_runtime() -> None:

@@ -94,6 +94,12 @@ class Lockstep:
         out (nobody waits for them; world's controllers wait for the clock)."""
         self.metrics.errors(self.tick, self.world.poses, self.world.errors())
 
+    def ids_to_come(self) -> list[str]:
+        """The robots not in the world yet that will be: those spawned for the next
+        tick, then the config's joins still due."""
+        return [r for r, _, _ in self._pending] + \
+            [f.id for specs in self.schedule.values() for f in specs]
+
     def spawn_refusal(self, robot: str, pose: Pose, slot: Slot | None = None) -> str | None:
         """Why a robot may not be spawned at ``pose`` now, to hold ``slot`` (None: it
         may). A slot must be one the formation can settle in: at the leader's goal, on

@@ -145,6 +145,9 @@ class Node:
     robot: str
     keys: Keys
     session: zenoh.Session
+    #: its links to the other lockstep peers are low-latency ones: no payload it sends
+    #: there may pass ``swarm.bus.session.LOW_LATENCY_MESSAGE_MAX``
+    low_latency: bool = False
     stop_reason: str | None = None
     sim_t: float = 0.0  # the newest simulated time this node knows (s), for its reports
     _stop_ok: bool = False
@@ -166,7 +169,8 @@ class Node:
 
     @classmethod
     def open(cls, role: str, robot: str, run: str, mode: str, connect: list[str],
-             listen: list[str], zenoh_config: str | None = None) -> Node:
+             listen: list[str], zenoh_config: str | None = None,
+             low_latency: bool = False) -> Node:
         """Open the session (after blocking signals) and start the signal thread.
 
         With ``zenoh_config`` (a JSON5 file, e.g. ``RUN_DIR/secrets/f1.json5``) the
@@ -179,8 +183,9 @@ class Node:
             endpoints = json.loads(conf.get_json("connect/endpoints")) or ["(none)"]
             session = open_checked(conf, str(endpoints[0]))
         else:
-            session = open_session(mode, listen=listen, connect=connect)
-        node = cls(role, robot, Keys(run), session)
+            session = open_session(mode, listen=listen, connect=connect,
+                                   low_latency=low_latency)
+        node = cls(role, robot, Keys(run), session, low_latency and zenoh_config is None)
         threading.Thread(target=node._wait_for_signal, name="signals", daemon=True).start()
         return node
 

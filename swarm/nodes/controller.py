@@ -2,9 +2,11 @@
 
 On ``clock`` k (which carries every robot's pose of tick k) a controller
 computes its command with the model layer and publishes ``cmd/<robot>`` for k.
-It exits once it has handled the clock of the tick that ``event/done`` names
+It exits once it has handled the clock of the tick that ``lockstep/end`` names
 (so every run logs the same messages, however the two subscriptions' deliveries
-interleave), or when world's liveliness token disappears. Every payload is
+interleave), or when world's liveliness token disappears. It listens for that
+small message, not for ``event/done``: the lockstep's direct links may be
+low-latency ones, which carry no message beyond a size the done event can pass. Every payload is
 decoded by :mod:`swarm.bus.messages`; a refused one is counted and dropped. After
 the first clock, a clock is taken only if it is the next tick: a forged clock far
 ahead cannot make the controller ignore world's.
@@ -22,7 +24,7 @@ from swarm.bus.messages import (
     MAX_TICK,
     Rejected,
     decode_clock,
-    decode_done,
+    decode_end,
     decode_plan_reply,
 )
 from swarm.bus.session import publisher
@@ -57,7 +59,7 @@ WORLD_GONE_S = 1.0
 
 def watch_world(node: Node) -> None:
     """Stop the node when world's token goes (it was seen) and stays gone; tell the
-    loop the tick the run ended at when world announces ``done``.
+    loop the tick the run ended at when world announces it (``lockstep/end``).
 
     World's token going means world is gone only if it stays gone: WORLD_GONE_S
     while this node has its router, RECONNECT_S if it lost the router itself (a
@@ -89,16 +91,16 @@ def watch_world(node: Node) -> None:
         timer.daemon = True
         timer.start()
 
-    def on_done(_key: str, data: bytes) -> None:
+    def on_end(_key: str, data: bytes) -> None:
         try:
-            done = decode_done(data)
+            end = decode_end(data)
         except Rejected as exc:
             node.reject(exc)
             return
-        node.wake(Local("done", done.tick))
+        node.wake(Local("done", end.tick))
 
     node.on_liveliness(node.keys.alive("world", "*"), on_world)
-    node.on_message(node.keys.event("done"), on_done)
+    node.on_message(node.keys.end, on_end)
 
 
 def control_loop(node: Node, controller: ObservingController,

@@ -53,6 +53,7 @@ class NodeOptions:
     connect: tuple[str, ...] = ()
     listen: tuple[str, ...] = ()
     mode: str = "client"
+    low_latency: bool = False
     seed: int | None = None
     rate: float | None = None
     expect: tuple[str, ...] = field(default_factory=tuple)
@@ -112,7 +113,7 @@ def run_node(opts: NodeOptions) -> int:
             exit_with_parent(base.forkserver_pid)
         try:
             node = Node.open(opts.role, robot, opts.run, opts.mode, list(opts.connect),
-                             list(opts.listen), opts.zenoh_config)
+                             list(opts.listen), opts.zenoh_config, opts.low_latency)
         except SecureConnectError as exc:
             print(f"swarm node {opts.role}: error: {exc}", file=sys.stderr)
             return 2

@@ -25,7 +25,15 @@ from typing import Any
 
 import zenoh
 
-from swarm.bus.codec import clock_msg, cmds_msg, encode, event_msg, poses_msg
+from swarm.bus.codec import (
+    clock_msg,
+    cmds_msg,
+    encode,
+    end_msg,
+    event_msg,
+    largest_clock_bytes,
+    poses_msg,
+)
 from swarm.bus.messages import (
     MAX_PAYLOAD_BYTES,
     MAX_ROBOTS,
@@ -33,7 +41,7 @@ from swarm.bus.messages import (
     decode_cmd,
     decode_spawn_request,
 )
-from swarm.bus.session import publisher
+from swarm.bus.session import LOW_LATENCY_MESSAGE_MAX, publisher
 from swarm.config import Config, config_toml, to_scenario
 from swarm.files import write_json_atomic
 from swarm.model.lockstep import Lockstep, run_lockstep
@@ -160,7 +168,8 @@ class WorldNode:
             query.reply(query.key_expr, encode({"ok": True, "rejoin": True,
                                                 "tick": self.world.tick + 1}))
             return
-        refusal = self.lockstep.spawn_refusal(robot, pose, Slot(req.d, req.phi))
+        refusal = self._clock_refusal(robot) or \
+            self.lockstep.spawn_refusal(robot, pose, Slot(req.d, req.phi))
         if refusal is not None:
             query.reply(query.key_expr, encode({"ok": False, "reason": refusal}))
             self._event("refused", {"robot": robot, "reason": refusal})
@@ -170,6 +179,13 @@ class WorldNode:
         self._expect_announce(robot)
         query.reply(query.key_expr, encode({"ok": True, "rejoin": False,
                                             "tick": self.world.tick + 1}))
+
+    def _clock_refusal(self, robot: str) -> str | None:
+        """Why ``robot`` may not join now, if its clock crosses low-latency links."""
+        if not self.node.low_latency:
+            return None
+        return low_latency_clock_refusal([*self.world.poses, *self.lockstep.ids_to_come(),
+                                          robot])
 
     # -- inbox ---------------------------------------------------------------
     def _receive(self) -> str | None:
@@ -315,6 +331,10 @@ class WorldNode:
             # not announced yet): parked after the deadline, not left undriven
             self._expect_announce(body["robot"])
         self._event(kind, body)
+        if kind == "done":  # the controllers' (small: it may cross low-latency links)
+            self.node.session.put(self.node.keys.end,
+                                  end_msg(self.world.time, self.world.tick), express=True,
+                                  congestion_control=zenoh.CongestionControl.BLOCK)
 
     def publish(self, lockstep: Lockstep) -> None:
         """The clock first (the controllers wait for it), then one ``poses`` message
@@ -417,6 +437,17 @@ class WorldNode:
         self.lockstep.unpark(robot)
         self.required_from[robot] = self.world.tick + 1
         self._event("rejoin", {"robot": robot, "after": "stalled", "wall": time.time()})
+
+
+def low_latency_clock_refusal(ids: list[str]) -> str | None:
+    """Why a run whose clock crosses low-latency links may not have the robots ``ids``:
+    their clock would be larger than such a link carries (None: it may)."""
+    size = largest_clock_bytes(ids)
+    if size <= LOW_LATENCY_MESSAGE_MAX:
+        return None
+    return (f"the clock of {len(ids):,} robots would be {size:,} bytes, more than this "
+            f"run's low-latency links carry ({LOW_LATENCY_MESSAGE_MAX:,}); start the run "
+            "with --topology star for more robots")
 
 
 def run_world(node: Node, cfg: Config, rate: float | None, expect: list[str],

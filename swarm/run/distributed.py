@@ -33,6 +33,7 @@ from swarm.bus.messages import Rejected, decode_clock, decode_event, decode_reje
 from swarm.bus.security import run_roles, write_configs
 from swarm.bus.session import (
     ReservedPort,
+    clock_fits_low_latency,
     open_session,
     unix_socket_endpoint,
     with_shared_memory_setting,
@@ -388,8 +389,11 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                                                  "world_link": bus.world_link,
                                                  "launcher": os.getpid(),
                                                  "secure": secrets is not None})
+    sc = ctx.scenario
     swarm = Swarm(ctx.run_id, bus.local, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
                   opts.hold_open_s, secrets=secrets, world_link=bus.world_link,
+                  low_latency=bus.world_link is not None and clock_fits_low_latency(
+                      ["leader", *sc.follower_ids, *sc.scheduled_join_ids]),
                   parsed=ctx.cfg)  # what config.toml reads back as (tests/unit/test_config_errors)
     launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id,
                                                            ctx.cfg.preset))
@@ -400,7 +404,6 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     wall0 = time.monotonic()
     code = 1
     try:
-        sc = ctx.scenario
         swarm.start_all(["leader", *sc.follower_ids, *sc.scheduled_join_ids], opts.record,
                         opts.foxglove)
         if opts.foxglove is not None:

@@ -85,6 +85,8 @@ class Swarm:
     #: world's own endpoint for direct links (``--topology direct``): world listens on
     #: it, the controllers link to it besides the router (None: all through the router)
     world_link: str | None = None
+    #: the direct links are low-latency ones (``swarm.bus.session.LOW_LATENCY``)
+    low_latency: bool = False
     #: the config at ``config_path`` as the launcher read it, handed to every node it
     #: forks (:attr:`NodeOptions.parsed`)
     parsed: Config | None = None
@@ -107,9 +109,11 @@ class Swarm:
         if self.world_link is None:
             return {}
         if role == "world":
-            return {"mode": "peer", "listen": (self.world_link,), "connect": (self.endpoint,)}
+            return {"mode": "peer", "listen": (self.world_link,), "connect": (self.endpoint,),
+                    "low_latency": self.low_latency}
         if role in ("leader", "follower"):
-            return {"mode": "peer", "connect": (self.endpoint, self.world_link)}
+            return {"mode": "peer", "connect": (self.endpoint, self.world_link),
+                    "low_latency": self.low_latency}
         return {}
 
     def spawn(self, name: str, opts: NodeOptions) -> Child:

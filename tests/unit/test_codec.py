@@ -5,7 +5,16 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from swarm.bus.codec import SCHEMA_VERSION, CodecError, clock_msg, cmd_msg, decode, encode, pose_msg
+from swarm.bus.codec import (
+    SCHEMA_VERSION,
+    CodecError,
+    clock_msg,
+    cmd_msg,
+    decode,
+    encode,
+    largest_clock_bytes,
+    pose_msg,
+)
 
 floats = st.floats(allow_nan=False, allow_infinity=False, width=64)
 ids = st.text(alphabet="abcdefghij0123456789_", min_size=1, max_size=8)
@@ -37,6 +46,15 @@ def test_clock_roundtrip_keeps_every_pose_bit_for_bit(tick, t, poses):
     for r, p in poses.items():
         assert all(math.copysign(1, a) == math.copysign(1, b) for a, b in zip(m["poses"][r], p,
                                                                                 strict=True))
+
+
+@given(st.integers(0, 2**53), floats, st.dictionaries(
+    st.text(alphabet="abcdefghij0123456789_", min_size=1, max_size=64),
+    st.tuples(floats, floats, floats), max_size=40))
+def test_no_clock_of_a_set_of_robots_is_longer_than_its_largest(tick, t, poses):
+    """What the launcher and world hold a low-latency link's clock to: any tick up to
+    messages.MAX_TICK, any time, any poses (fails if the bound takes a short tick)."""
+    assert len(clock_msg(tick, t, poses)) <= largest_clock_bytes(list(poses))
 
 
 @given(st.integers(0, 2**40), floats, st.dictionaries(ids, st.tuples(floats, floats, floats),

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from swarm.bus import codec
 from swarm.bus import messages as m
-from swarm.bus.codec import clock_msg, cmd_msg, encode, pose_msg
+from swarm.bus.codec import clock_msg, cmd_msg, encode, end_msg, pose_msg
 from swarm.bus.messages import (
     MAX_DEPTH,
     MAX_PAYLOAD_BYTES,
@@ -27,6 +27,7 @@ from swarm.bus.messages import (
     decode_clock,
     decode_cmd,
     decode_done,
+    decode_end,
     decode_event,
     decode_path,
     decode_plan_reply,
@@ -214,6 +215,13 @@ def test_event_roundtrip_keeps_a_plain_body(kind, t, tick, body):
     msg = decode_event(encode({"t": t, "tick": tick, **body}), kind)
     assert (msg.kind, msg.t, msg.tick) == (kind, t, tick)
     assert msg.body == as_tuples(body)
+
+
+@given(times, ticks)
+def test_end_roundtrip(t, tick):
+    """``lockstep/end``, what the controllers stop on: its tick and time, no body."""
+    assert decode_end(end_msg(t, tick)) == m.Event("end", t, tick, {})
+    assert m.decode_for_key(["lockstep", "end"], end_msg(t, tick)) == m.Event("end", t, tick, {})
 
 
 def done_body(**changes: object) -> dict[str, object]:
@@ -439,6 +447,9 @@ REJECTIONS = [
      "event/done: collisions[0].time_s: missing"),
     (lambda d: decode_event(d, "done"), encode({"t": 1.0, "tick": 20, **done_body(ticks="x")}),
      "event/done: ticks: expected an integer, got string"),
+    (decode_end, raw(t=1.0), "lockstep/end: tick: missing"),
+    (decode_end, raw(t=1.0, tick=-3), "lockstep/end: tick: -3 is outside 0..9007199254740992"),
+    (decode_end, raw(t=1.0, tick=3, poses=math.nan), "lockstep/end: poses: not a finite number"),
     # unknown fields: ignored, but plain
     (decode_clock, raw(tick=1, t=0.0, **POSES, note=math.nan),
      "clock: note: not a finite number"),

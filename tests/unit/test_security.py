@@ -183,7 +183,7 @@ def test_f1_commands_only_its_own_robot(bus):
     at_world, at_f2, at_router = Seen(), Seen(), Seen()
     bus.keep(world.declare_subscriber(K.cmd("*"), at_world))
     bus.keep(f2.declare_subscriber(K.clock, at_f2))
-    bus.keep(f2.declare_subscriber(K.event("done"), at_f2))
+    bus.keep(f2.declare_subscriber(K.end, at_f2))
     bus.keep(bus.router.declare_subscriber(K.all, at_router))  # sees all the router lets in
     # Declared publishers, as the nodes have: a client's publisher sends only what a
     # subscription it has been told of matches, so these also check that world and
@@ -191,7 +191,7 @@ def test_f1_commands_only_its_own_robot(bus):
     clock = bus.keep(publisher(world, K.clock))
     own = bus.keep(publisher(f1, K.cmd("f1")))
     forged = [bus.keep(publisher(f1, key))
-              for key in (K.cmd("f2"), K.clock, K.event("done"), K.rejected("world"))]
+              for key in (K.cmd("f2"), K.clock, K.end, K.event("done"), K.rejected("world"))]
     time.sleep(0.2)
     for pub in forged:
         pub.put(b"forged")

@@ -16,11 +16,14 @@ import pytest
 import zenoh
 
 from swarm.bus.session import (
+    LOW_LATENCY_MESSAGE_MAX,
     NODE_RUNTIME,
     ReservedPort,
+    clock_fits_low_latency,
     free_tcp_port,
     make_config,
     open_session,
+    publisher,
     use_node_runtime,
     zenoh_runtime_refusal,
 )
@@ -212,3 +215,70 @@ def test_a_reserved_port_is_kept_from_others_but_left_to_zenoh():
             except OSError:
                 assert time.monotonic() < deadline, "the port was never free again"
         time.sleep(0.05)
+
+
+def test_low_latency_is_asked_for_only_when_wanted():
+    conf = make_config("peer", connect=["tcp/127.0.0.1:7447"], low_latency=True)
+    assert json.loads(conf.get_json("transport/unicast/lowlatency")) is True
+    assert json.loads(conf.get_json("transport/unicast/qos/enabled")) is False  # zenoh's rule
+    for mode in ("peer", "client", "router"):
+        assert json.loads(make_config(mode).get_json("transport/unicast/lowlatency")) is False
+
+
+def _linked(a: zenoh.Session, b: zenoh.Session) -> None:
+    deadline = time.monotonic() + 10
+    while str(b.info.zid()) not in map(str, a.info.peers_zid()):
+        assert time.monotonic() < deadline, "the peers never linked"
+        time.sleep(0.02)
+
+
+def _received(sink: list[bytes], count: int, wait_s: float = 10.0) -> list[bytes]:
+    deadline = time.monotonic() + wait_s
+    while len(sink) < count and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return sink
+
+
+def test_a_low_latency_link_carries_the_largest_clock_and_the_router_link_anything():
+    """The direct link of world and a controller, both asking for low latency, carries
+    a payload of LOW_LATENCY_MESSAGE_MAX bytes and the next one; world's put of 200 kB
+    (the done event of a large run) reaches a client of the router over world's
+    default link to it. And the direct link is a low-latency one: a payload of 100 kB,
+    which zenoh's default link would cut into fragments, never comes over it (zenoh
+    1.10: it broke the link). Checked to fail with the budget at 64 KiB."""
+    router = f"tcp/127.0.0.1:{free_tcp_port()}"
+    world_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with open_session("router", listen=[router]), \
+            open_session("peer", listen=[world_ep], connect=[router], low_latency=True) as world, \
+            open_session("peer", connect=[router, world_ep], low_latency=True) as ctrl, \
+            open_session("client", connect=[router]) as logger:
+        _linked(ctrl, world)
+        at_ctrl: list[bytes] = []
+        at_logger: list[bytes] = []
+        subs = [ctrl.declare_subscriber("t/clock", lambda s: at_ctrl.append(s.payload.to_bytes())),
+                logger.declare_subscriber("t/done",
+                                          lambda s: at_logger.append(s.payload.to_bytes()))]
+        time.sleep(0.5)
+        clock = publisher(world, "t/clock")
+        largest, done = os.urandom(LOW_LATENCY_MESSAGE_MAX), os.urandom(200_000)
+        clock.put(largest)
+        clock.put(b"next")
+        world.put("t/done", done, congestion_control=BLOCK)
+        assert _received(at_ctrl, 2) == [largest, b"next"]
+        assert _received(at_logger, 1) == [done]
+        clock.put(os.urandom(100_000))
+        assert _received(at_ctrl, 3, wait_s=1.0) == [largest, b"next"]
+        for sub in subs:
+            sub.undeclare()
+
+
+def test_the_clock_of_a_thousand_robots_fits_a_low_latency_link_and_of_two_thousand_not():
+    from swarm.nodes.world import low_latency_clock_refusal
+
+    def robots(n: int) -> list[str]:
+        return ["leader", *(f"f{i}" for i in range(1, n))]
+    assert clock_fits_low_latency(robots(1000))
+    assert low_latency_clock_refusal(robots(1000)) is None
+    assert not clock_fits_low_latency(robots(2000))
+    refusal = low_latency_clock_refusal(robots(2000))
+    assert refusal is not None and "2,000 robots" in refusal and "--topology star" in refusal

@@ -22,8 +22,9 @@ WORLD = "tcp/127.0.0.1:7450"
 
 @pytest.fixture
 def spawned(tmp_path, monkeypatch):
-    def start(world_link):
-        swarm = Swarm("r", ROUTER, Path("c.toml"), tmp_path, 1, None, world_link=world_link)
+    def start(world_link, low_latency=False):
+        swarm = Swarm("r", ROUTER, Path("c.toml"), tmp_path, 1, None, world_link=world_link,
+                      low_latency=low_latency)
         got = {}
         monkeypatch.setattr(swarm, "spawn", lambda name, opts: got.__setitem__(name, opts))
         swarm.start_all(["leader", "f1", "f2"], True)
@@ -42,6 +43,16 @@ def test_direct_links_make_world_and_the_controllers_peers(spawned):
         assert (got[name].mode, got[name].connect) == ("client", (ROUTER,))
     assert got["world"].expect  # the options of the role are kept
     assert got["recorder"].out is not None
+
+
+def test_low_latency_links_are_asked_for_by_world_and_the_controllers_only(spawned):
+    """A link is low-latency only if both ends ask (docs/protocol.md): the router,
+    recorder and planner keep zenoh's default, so the plan and ``event/done`` never
+    cross such a link."""
+    got = spawned(WORLD, low_latency=True)
+    assert {name for name, opts in got.items() if opts.low_latency} == \
+        {"world", "leader", "f1", "f2"}
+    assert not any(opts.low_latency for opts in spawned(WORLD).values())
 
 
 def test_without_direct_links_everyone_is_a_client_of_the_router(spawned):
