@@ -37,6 +37,7 @@ SHAPES = {
         {"_v": 1, "tick": 5, "t": 0.25, "v_lin": 0.1, "omega": 0.0})]]},
     "path": {"t": 0.0, "robot": "leader", "points": [[1.0, 2.0], [3.0, 4.0]]},
     "event": {"t": 0.25, "tick": 5},
+    "lockstep": {"t": 0.25, "tick": 5},  # lockstep/end
     "rejected": {"t": 0.25, "node": "world", "totals": {}, "reason": ""},
     "spawn": {"id": "j9", "start": [0.5, 2.5, 0.0], "d": 2.0, "phi": 0.0},
 }
@@ -121,6 +122,7 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
     keys = {"clock": ["clock"], "poses": ["poses"], "pose": [f"pose/{r}" for r in ROBOTS],
             "cmd": [f"cmd/{r}" for r in ROBOTS], "cmds": ["cmds"], "path": ["path/leader"],
             "event": [f"event/{k}" for k in ("start", "done", "collision", "join", "leave")],
+            "lockstep": ["lockstep/end"],
             "rejected": [f"rejected/{n}" for n in ("world", "f1", "recorder")]}
     sent: dict[str, int] = {}
     session = open_session("client", connect=[info["endpoint"]])
@@ -156,13 +158,14 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
     every_key = {leaf.split("/")[0] for leaf in sent}
     assert every_key == set(keys)
     for robot in ROBOTS:
-        assert rejected[robot] == {"clock": n, "event/done": n}, (robot, rejected[robot])
+        assert rejected[robot] == {"clock": n, "lockstep/end": n}, (robot, rejected[robot])
     assert rejected["world"] == {**{f"cmd/{r}": n for r in ROBOTS}, "spawn": n}
     assert rejected["planner"] == {"event/start": n, "event/done": n}
     # the recorder hears commands only from world (cmds), which refused the bad ones;
-    # pose/<robot> is no key of the bus: nobody listens there
+    # pose/<robot> is no key of the bus: nobody listens there; lockstep/end is for the
+    # controllers only
     assert rejected["recorder"] == {leaf: n for leaf in sent
-                                    if leaf.split("/")[0] not in ("cmd", "pose")}
+                                    if leaf.split("/")[0] not in ("cmd", "pose", "lockstep")}
     # the launcher shows only the newest clock (a ring of one, read as it redraws):
     # it counts the bad clocks it read, at most all of them (tests/unit/test_launcher_clock)
     launcher = dict(rejected["launcher"])
