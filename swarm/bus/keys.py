@@ -9,6 +9,8 @@
 - ``path/<robot>``: the planned path (planner)
 - ``event/<kind>``: collision, done, ...
 - ``lockstep/end``: the run's last tick, once it is over, for the controllers (world)
+- ``lockstep/view``: a clock now and then (wall time), for the launcher's live view
+  (world)
 - ``plan``: queryable, the planner answers path requests
 - ``snapshot``, ``spawn``: queryables of world, for late joiners
 - liveliness ``alive/<role>/<robot>``: who is there
@@ -70,6 +72,12 @@ class Keys:
     def end(self) -> str:
         """The run's last tick, once it is over, for the controllers (world)."""
         return f"{self.prefix}/lockstep/end"
+
+    @property
+    def view(self) -> str:
+        """World's clock at most every ``swarm.nodes.world.VIEW_EVERY_S`` of wall time,
+        for the launcher's live view (world)."""
+        return f"{self.prefix}/lockstep/view"
 
     def event(self, kind: str = "*") -> str:
         """Events of ``kind`` (collision, done, ...); ``*`` for every kind."""

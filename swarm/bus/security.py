@@ -253,7 +253,7 @@ def _own_grants(role: str, name: str, keys: Keys) -> Grants:
 def _world_grants(name: str, keys: Keys) -> Grants:
     mine = keys.rejected(name)
     return {("ingress", "put"): [keys.clock, keys.poses, keys.cmds, keys.event("*"), keys.end,
-                                 mine],
+                                 keys.view, mine],
             ("ingress", "declare_subscriber"): [keys.cmd("*")],
             ("ingress", "declare_queryable"): [keys.snapshot, keys.spawn],
             ("ingress", "reply"): [keys.snapshot, keys.spawn],

@@ -49,6 +49,12 @@ from swarm.model.scenario import Slot
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Inbound, Local, Node, NodeStopped
 from swarm.pacing import Pacer
 
+#: How often world copies its clock to ``lockstep/view``, for the launcher's live view
+#: (s of wall time, at most). The launcher used to take every clock from the router:
+#: in a run without a recorder that was the one message a tick through the router,
+#: and the lockstep ran about 10 % faster without it (docs/benchmarks.md). 20 a second:
+#: the view redraws at 4, and the sim time of a process-exit notice stays as close.
+VIEW_EVERY_S = 0.05
 #: After "done", how long world waits for the controllers to leave (s).
 DRAIN_S = 3.0
 #: Once the last controller's token is gone, how long world still waits for a final
@@ -122,6 +128,8 @@ class WorldNode:
         self.relayed_bytes = 0
         keys = node.keys
         self.clock_pub = publisher(node.session, keys.clock)
+        self.view_pub = publisher(node.session, keys.view)
+        self.viewed = -VIEW_EVERY_S  # when the last view copy went (time.monotonic())
         self.poses_pub = publisher(node.session, keys.poses)
         self.cmds_pub = publisher(node.session, keys.cmds)
         node.listen_hot(keys.cmd("*"))
@@ -337,12 +345,17 @@ class WorldNode:
                                   congestion_control=zenoh.CongestionControl.BLOCK)
 
     def publish(self, lockstep: Lockstep) -> None:
-        """The clock first (the controllers wait for it), then one ``poses`` message
-        (every robot's pose and note of the tick, for the recorder) and the commands
-        taken in since the last clock (:meth:`_relay`)."""
+        """The clock first (the controllers wait for it), its copy on ``lockstep/view``
+        if :data:`VIEW_EVERY_S` has passed, then one ``poses`` message (every robot's
+        pose and note of the tick, for the recorder) and the commands taken in since
+        the last clock (:meth:`_relay`)."""
         w = self.world
         t = w.time
-        self.clock_pub.put(clock_msg(w.tick, t, w.poses))
+        clock = clock_msg(w.tick, t, w.poses)
+        self.clock_pub.put(clock)
+        if (now := time.monotonic()) - self.viewed >= VIEW_EVERY_S:
+            self.view_pub.put(clock)
+            self.viewed = now
         self.poses_pub.put(poses_msg(w.tick, t, w.poses, lockstep.notes))
         self.node.sim_t = t
         self._relay()

@@ -212,8 +212,9 @@ class Launcher:
     swarm: Swarm
     view: LiveView
     inbox: queue.Queue[tuple[str, bytes]] = field(default_factory=queue.Queue)
-    #: world's clock as a ring of one: the newest, read when the view is drawn (a
-    #: clock a tick through a Python callback was most of the launcher's work).
+    #: world's ``lockstep/view`` (a clock now and then) as a ring of one: the newest,
+    #: read when the view is drawn (a clock a tick through a Python callback was most
+    #: of the launcher's work; a clock a tick through the router cost the lockstep).
     clock: Any = None
     events: list[dict[str, Any]] = field(default_factory=list)
     restarts: dict[str, int] = field(default_factory=dict)
@@ -399,7 +400,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                                                            ctx.cfg.preset))
     subs = [session.declare_subscriber(key, launcher.on_sample)
             for key in (keys.event("*"), keys.rejected("*"))]
-    launcher.clock = session.declare_subscriber(keys.clock, zenoh.handlers.RingChannel(1))
+    launcher.clock = session.declare_subscriber(keys.view, zenoh.handlers.RingChannel(1))
     subs.append(launcher.clock)
     wall0 = time.monotonic()
     code = 1

@@ -22,6 +22,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from swarm.bus.session import open_session
+from swarm.nodes.world import VIEW_EVERY_S
 from tests.conftest import CONFIGS
 from tests.integration.helpers import assert_poses_equal_in_process, load_result, start_swarm
 from tests.integration.test_resilience import finish, wait_for_ticks
@@ -37,7 +38,7 @@ SHAPES = {
         {"_v": 1, "tick": 5, "t": 0.25, "v_lin": 0.1, "omega": 0.0})]]},
     "path": {"t": 0.0, "robot": "leader", "points": [[1.0, 2.0], [3.0, 4.0]]},
     "event": {"t": 0.25, "tick": 5},
-    "lockstep": {"t": 0.25, "tick": 5},  # lockstep/end
+    "lockstep": {"t": 0.25, "tick": 5},  # lockstep/end; lockstep/view takes a clock
     "rejected": {"t": 0.25, "node": "world", "totals": {}, "reason": ""},
     "spawn": {"id": "j9", "start": [0.5, 2.5, 0.0], "d": 2.0, "phi": 0.0},
 }
@@ -122,11 +123,21 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
     keys = {"clock": ["clock"], "poses": ["poses"], "pose": [f"pose/{r}" for r in ROBOTS],
             "cmd": [f"cmd/{r}" for r in ROBOTS], "cmds": ["cmds"], "path": ["path/leader"],
             "event": [f"event/{k}" for k in ("start", "done", "collision", "join", "leave")],
-            "lockstep": ["lockstep/end"],
+            "lockstep": ["lockstep/end", "lockstep/view"],
             "rejected": [f"rejected/{n}" for n in ("world", "f1", "recorder")]}
     sent: dict[str, int] = {}
     session = open_session("client", connect=[info["endpoint"]])
+    views: list[int] = []  # world's, before the flood
     try:
+        listening = session.declare_subscriber(f"{prefix}/lockstep/view",
+                                               lambda _sample: views.append(1))
+        began = time.monotonic()
+        time.sleep(1.0)
+        listening.undeclare()
+        # world copies its clock to the launcher's view at most every VIEW_EVERY_S of
+        # wall time (20 a second), not every tick (--rate 3: 60 a second)
+        most = (time.monotonic() - began) / VIEW_EVERY_S + 2
+        assert 0 < len(views) <= most, (len(views), most)
         for kind, leaves in keys.items():
             for leaf in leaves:
                 for data in payloads(kind, PER_KEY):
@@ -162,12 +173,13 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
     assert rejected["world"] == {**{f"cmd/{r}": n for r in ROBOTS}, "spawn": n}
     assert rejected["planner"] == {"event/start": n, "event/done": n}
     # the recorder hears commands only from world (cmds), which refused the bad ones;
-    # pose/<robot> is no key of the bus: nobody listens there; lockstep/end is for the
-    # controllers only
+    # pose/<robot> is no key of the bus: nobody listens there; lockstep/ is for the
+    # controllers and the launcher only
     assert rejected["recorder"] == {leaf: n for leaf in sent
                                     if leaf.split("/")[0] not in ("cmd", "pose", "lockstep")}
-    # the launcher shows only the newest clock (a ring of one, read as it redraws):
-    # it counts the bad clocks it read, at most all of them (tests/unit/test_launcher_clock)
+    # the launcher shows only the newest clock of lockstep/view (a ring of one, read as
+    # it redraws): it counts the bad ones it read, at most all of them, as clocks
+    # (tests/unit/test_launcher_clock); the controllers refuse those on lockstep/end
     launcher = dict(rejected["launcher"])
     assert launcher.pop("clock", 0) <= n
     assert launcher == {leaf: n for leaf in sent if leaf.split("/")[0] in ("event", "rejected")}
