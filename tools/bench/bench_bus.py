@@ -2,7 +2,7 @@
 
     python tools/bench/bench_bus.py [--followers 1,4,16,64] [--ticks 300] [--transport tcp]
                                     [--repeat 1] [--cpu] [--method] [--json bus.json]
-                                    [--no-exp7]
+                                    [--no-exp7] [--raw-low-latency]
 
 For each follower count N it runs, in the same session and on the same
 machine, (a) ``swarm up`` on the column scenario (leader + N follower
@@ -27,12 +27,15 @@ medians, and the range of the per-round ratios. It also measures exp7 end to end
 --rate max (start-up included; real-time factor = simulated s / wall s, with and
 without the recorder) and the resident memory of one follower process. ``--json``
 also writes the rows (for ``plot_scale.py --bus``); ``--no-exp7`` leaves out exp7
-and the memory figure."""
+and the memory figure. swarm's direct links are low-latency ones
+(``swarm.bus.session.LOW_LATENCY``); the raw script's are zenoh's default, plain
+zenoh as a user would write it, unless ``--raw-low-latency``."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import select
 import shutil
 import signal
@@ -295,13 +298,20 @@ def main() -> None:
                              "cost beside the method itself; its final poses must be "
                              "swarm up's, bit for bit; with --cpu, its CPU per tick by "
                              "role beside the framework's too")
+    parser.add_argument("--raw-low-latency", action="store_true",
+                        help="the raw script's direct links on zenoh's low-latency "
+                             "transport too, as swarm's are (the default is zenoh's own "
+                             "transport: plain zenoh as a user would write it)")
     args = parser.parse_args()
+    if args.raw_low_latency:
+        os.environ["RAW_LOW_LATENCY"] = "1"  # the raw script's processes read it
     rows: list[dict[str, Any]] = []
     console = Console()
     if not console.is_terminal:  # a file or a pipe: room for the tables' columns
         console = Console(width=150)
     table = Table(title=f"lockstep ticks/s, {args.ticks} ticks, every controller its own "
                         f"process, {args.transport}"
+                        + ("; raw direct links low-latency" if args.raw_low_latency else "")
                         + (f"; medians of {args.repeat} rounds" if args.repeat > 1 else ""))
     for col in ("followers", "framework star", "raw star", "framework / raw (star)",
                 "framework direct", "raw direct", "framework / raw (direct)",

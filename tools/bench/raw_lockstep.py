@@ -14,7 +14,9 @@ session settings that change the transport are swarm's (no multicast scouting,
 shared memory off: a clock of 128 followers passes zenoh's 3 KB threshold). With
 WORLD_ENDPOINT, the direct links of ``swarm up --topology direct``: world and the
 controllers are peers (gossip off), world listens on WORLD_ENDPOINT and each
-controller links to it besides the router.
+controller links to it besides the router. With RAW_LOW_LATENCY=1 in the
+environment those peers ask for zenoh's low-latency transport as swarm's lockstep
+peers do (``swarm.bus.session.LOW_LATENCY``): what plain zenoh gains from it.
 
 ``method-world`` / ``method-ctrl``: the same plain zenoh rounds, running the paper's
 method of CONFIG with swarm's model layer (nothing of its bus, nodes or launcher):
@@ -30,6 +32,7 @@ World prints, after its ticks/s, the final poses as JSON: with no faults they ar
 from __future__ import annotations
 
 import json
+import os
 import struct
 import sys
 import time
@@ -52,6 +55,9 @@ def session(connect: list[str], listen: list[str] | None = None) -> zenoh.Sessio
     conf.insert_json5("mode", '"client"' if listen is None else '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("transport/shared_memory/enabled", "false")  # as swarm's sessions
+    if listen is not None and os.environ.get("RAW_LOW_LATENCY") == "1":
+        conf.insert_json5("transport/unicast/lowlatency", "true")
+        conf.insert_json5("transport/unicast/qos/enabled", "false")
     conf.insert_json5("connect/endpoints", json.dumps(connect))
     if listen is not None:
         conf.insert_json5("listen/endpoints", json.dumps(listen))
