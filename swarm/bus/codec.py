@@ -127,10 +127,22 @@ def clock_msg(tick: int, t: float, poses: Mapping[str, Pose]) -> bytes:
 _LONGEST_TICK = 2**53
 
 
-def largest_clock_bytes(ids: Sequence[str]) -> int:
-    """How long a clock of the robots ``ids`` can be, whatever its tick, time and poses
-    (a float is 9 bytes in msgpack, an int up to 2**53 at most 9)."""
-    return len(clock_msg(_LONGEST_TICK, 0.0, dict.fromkeys(ids, (0.0, 0.0, 0.0))))
+#: A pose's note with every field there, each at its longest (``poses``).
+_LONGEST_NOTE = {"cmd_tick": _LONGEST_TICK, "cmd_rx": {"dropped": True, "delay": 0.0},
+                 "stale": True, "parked": True}
+
+
+def largest_tick_bytes(ids: Sequence[str]) -> int:
+    """How long the largest message world puts in a tick can be, for the robots ``ids``:
+    the clock, ``poses`` (every note full) or ``cmds`` (a command of each robot, every
+    field a controller of this version sends there), whatever their ticks, times and
+    values (a float is 9 bytes in msgpack, an int up to 2**53 at most 9)."""
+    poses = dict.fromkeys(ids, (0.0, 0.0, 0.0))
+    cmd = cmd_msg(_LONGEST_TICK, 0.0, 0.0, 0.0,
+                  {"obs_tick": _LONGEST_TICK, "rx": {"dropped": True, "delay": 0.0}})
+    return max(len(clock_msg(_LONGEST_TICK, 0.0, poses)),
+               len(poses_msg(_LONGEST_TICK, 0.0, poses, dict.fromkeys(ids, _LONGEST_NOTE))),
+               len(cmds_msg(_LONGEST_TICK, 0.0, [(r, cmd) for r in ids], last=True)))
 
 
 def end_msg(t: float, tick: int) -> bytes:

@@ -1031,6 +1031,8 @@ def decode_for_key(leaf: list[str], data: bytes) -> object:
             return decode_event(data, kind)
         case ["lockstep", "end"]:
             return decode_end(data)
+        case ["lockstep", "view"]:
+            return decode_clock(data)
         case ["rejected", node]:
             return decode_rejected(data, node)
     raise Rejected(_one_line("/".join(leaf), 60), "key", "not a key of the run")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import zenoh
 
-from swarm.bus.codec import largest_clock_bytes
+from swarm.bus.codec import largest_tick_bytes
 
 #: Transport lease (ms). A process that exits or is killed closes its TCP link,
 #: and its liveliness tokens vanish for the others at once; the lease bounds how
@@ -40,12 +40,17 @@ SHARED_MEMORY = False
 #: code before (alternated ``swarm up`` runs of the column, no recorder):
 #: docs/benchmarks.md.
 LOW_LATENCY = True
-#: Largest payload swarm sends over a low-latency link (bytes). Such a link carries
-#: a message in one piece, never fragmented: one of ≈ 50 kB or more broke the link
-#: (zenoh 1.10, measured), and every message after it was lost. Only the clock grows
-#: with the run (≈ 30 bytes a robot), so the launcher asks for these links only when
-#: the clock of every robot the config names fits, and world then refuses a hand join
-#: that would make it larger (about a thousand robots with short ids).
+#: Largest payload swarm sends over a low-latency link (bytes; the key and zenoh's
+#: headers, a few hundred bytes at most, fit in the margin). Such a link carries a
+#: message in one piece, never fragmented: one of ≈ 50 kB or more broke the link
+#: (zenoh 1.10, measured), and every message after it was lost. Of what crosses the
+#: direct links in a run, only the clock grows with it (≈ 30 bytes a robot); but a
+#: peer that has just linked (a restarted or reconnected controller) may be sent
+#: everything world puts until zenoh has its subscriptions, so every message world
+#: puts in a tick must fit: ``poses`` and ``cmds``, ≈ 130 bytes a robot, the largest.
+#: The launcher asks for these links only when those of every robot the config names
+#: fit (about 250 robots with short ids), and world then refuses a hand join that
+#: would make them larger (:func:`low_latency_refusal`).
 LOW_LATENCY_MESSAGE_MAX = 32_768
 #: How often a peer tries again an endpoint it could not reach yet (ms: first, most):
 #: a controller is started right after world and links to world's endpoint as soon
@@ -113,10 +118,15 @@ def make_config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = 
     return conf
 
 
-def clock_fits_low_latency(ids: Sequence[str]) -> bool:
-    """Whether every clock of the robots ``ids`` fits a low-latency link
-    (:data:`LOW_LATENCY_MESSAGE_MAX`)."""
-    return largest_clock_bytes(ids) <= LOW_LATENCY_MESSAGE_MAX
+def low_latency_refusal(ids: Sequence[str]) -> str | None:
+    """Why a run on low-latency direct links may not have the robots ``ids``: a message
+    world puts in a tick could be larger than such a link carries (None: it may)."""
+    size = largest_tick_bytes(ids)
+    if size <= LOW_LATENCY_MESSAGE_MAX:
+        return None
+    return (f"a tick's messages for {len(ids):,} robots could be {size:,} bytes, more "
+            f"than this run's low-latency links carry ({LOW_LATENCY_MESSAGE_MAX:,}); "
+            "start the run with --topology star for more robots")
 
 
 def with_shared_memory_setting(conf: zenoh.Config) -> zenoh.Config:

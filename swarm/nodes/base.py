@@ -44,7 +44,7 @@ from swarm.bus.codec import encode
 from swarm.bus.keys import Keys
 from swarm.bus.messages import RejectCounter, Rejected
 from swarm.bus.security import open_checked
-from swarm.bus.session import open_session, with_shared_memory_setting
+from swarm.bus.session import LOW_LATENCY, open_session, with_shared_memory_setting
 
 #: How long a node waits for the others to appear before it gives up (s).
 STARTUP_TIMEOUT_S = 60.0
@@ -185,7 +185,8 @@ class Node:
         else:
             session = open_session(mode, listen=listen, connect=connect,
                                    low_latency=low_latency)
-        node = cls(role, robot, Keys(run), session, low_latency and zenoh_config is None)
+        node = cls(role, robot, Keys(run), session,
+                   low_latency and LOW_LATENCY and zenoh_config is None)
         threading.Thread(target=node._wait_for_signal, name="signals", daemon=True).start()
         return node
 

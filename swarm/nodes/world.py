@@ -31,7 +31,6 @@ from swarm.bus.codec import (
     encode,
     end_msg,
     event_msg,
-    largest_clock_bytes,
     poses_msg,
 )
 from swarm.bus.messages import (
@@ -41,7 +40,7 @@ from swarm.bus.messages import (
     decode_cmd,
     decode_spawn_request,
 )
-from swarm.bus.session import LOW_LATENCY_MESSAGE_MAX, publisher
+from swarm.bus.session import low_latency_refusal, publisher
 from swarm.config import Config, config_toml, to_scenario
 from swarm.files import write_json_atomic
 from swarm.model.lockstep import Lockstep, run_lockstep
@@ -130,6 +129,7 @@ class WorldNode:
         self.clock_pub = publisher(node.session, keys.clock)
         self.view_pub = publisher(node.session, keys.view)
         self.viewed = -VIEW_EVERY_S  # when the last view copy went (time.monotonic())
+        self.unviewed: bytes | None = None  # the newest clock, if it has no copy yet
         self.poses_pub = publisher(node.session, keys.poses)
         self.cmds_pub = publisher(node.session, keys.cmds)
         node.listen_hot(keys.cmd("*"))
@@ -176,8 +176,8 @@ class WorldNode:
             query.reply(query.key_expr, encode({"ok": True, "rejoin": True,
                                                 "tick": self.world.tick + 1}))
             return
-        refusal = self._clock_refusal(robot) or \
-            self.lockstep.spawn_refusal(robot, pose, Slot(req.d, req.phi))
+        refusal = self.lockstep.spawn_refusal(robot, pose, Slot(req.d, req.phi)) or \
+            self._link_refusal(robot)
         if refusal is not None:
             query.reply(query.key_expr, encode({"ok": False, "reason": refusal}))
             self._event("refused", {"robot": robot, "reason": refusal})
@@ -188,12 +188,12 @@ class WorldNode:
         query.reply(query.key_expr, encode({"ok": True, "rejoin": False,
                                             "tick": self.world.tick + 1}))
 
-    def _clock_refusal(self, robot: str) -> str | None:
-        """Why ``robot`` may not join now, if its clock crosses low-latency links."""
+    def _link_refusal(self, robot: str) -> str | None:
+        """Why ``robot`` may not join now, if the run's direct links are low-latency
+        ones: with it, a tick's messages could be larger than they carry."""
         if not self.node.low_latency:
             return None
-        return low_latency_clock_refusal([*self.world.poses, *self.lockstep.ids_to_come(),
-                                          robot])
+        return low_latency_refusal([*self.world.poses, *self.lockstep.ids_to_come(), robot])
 
     # -- inbox ---------------------------------------------------------------
     def _receive(self) -> str | None:
@@ -307,7 +307,7 @@ class WorldNode:
         """After ``done``: relay the answers to the final clock as they come, until the
         controllers have left and every answer due is in (:data:`FINAL_ANSWER_S` at
         most after the last has left, :data:`DRAIN_S` in all), then world's last
-        ``cmds``. The controllers see ``done`` and leave before world's own token
+        ``cmds``. The controllers see ``lockstep/end`` and leave before world's own token
         goes, so none of them mistakes the end of the run for a lost world."""
         final = self.world.tick
         owed = self._unanswered(final)
@@ -339,7 +339,8 @@ class WorldNode:
             # not announced yet): parked after the deadline, not left undriven
             self._expect_announce(body["robot"])
         self._event(kind, body)
-        if kind == "done":  # the controllers' (small: it may cross low-latency links)
+        if kind == "done":  # the view's final clock; the controllers' end (small: it
+            self._copy_to_view()  # may cross low-latency links)
             self.node.session.put(self.node.keys.end,
                                   end_msg(self.world.time, self.world.tick), express=True,
                                   congestion_control=zenoh.CongestionControl.BLOCK)
@@ -353,12 +354,19 @@ class WorldNode:
         t = w.time
         clock = clock_msg(w.tick, t, w.poses)
         self.clock_pub.put(clock)
+        self.unviewed = clock
         if (now := time.monotonic()) - self.viewed >= VIEW_EVERY_S:
-            self.view_pub.put(clock)
+            self._copy_to_view()
             self.viewed = now
         self.poses_pub.put(poses_msg(w.tick, t, w.poses, lockstep.notes))
         self.node.sim_t = t
         self._relay()
+
+    def _copy_to_view(self) -> None:
+        """The newest clock to ``lockstep/view``, unless it went there already."""
+        if self.unviewed is not None:
+            self.view_pub.put(self.unviewed)
+            self.unviewed = None
 
     def _relay(self, last: bool = False) -> None:
         """Put the commands taken in since the last ``cmds`` (if any, or if ``last``)
@@ -450,17 +458,6 @@ class WorldNode:
         self.lockstep.unpark(robot)
         self.required_from[robot] = self.world.tick + 1
         self._event("rejoin", {"robot": robot, "after": "stalled", "wall": time.time()})
-
-
-def low_latency_clock_refusal(ids: list[str]) -> str | None:
-    """Why a run whose clock crosses low-latency links may not have the robots ``ids``:
-    their clock would be larger than such a link carries (None: it may)."""
-    size = largest_clock_bytes(ids)
-    if size <= LOW_LATENCY_MESSAGE_MAX:
-        return None
-    return (f"the clock of {len(ids):,} robots would be {size:,} bytes, more than this "
-            f"run's low-latency links carry ({LOW_LATENCY_MESSAGE_MAX:,}); start the run "
-            "with --topology star for more robots")
 
 
 def run_world(node: Node, cfg: Config, rate: float | None, expect: list[str],

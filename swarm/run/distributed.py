@@ -33,7 +33,7 @@ from swarm.bus.messages import Rejected, decode_clock, decode_event, decode_reje
 from swarm.bus.security import run_roles, write_configs
 from swarm.bus.session import (
     ReservedPort,
-    clock_fits_low_latency,
+    low_latency_refusal,
     open_session,
     unix_socket_endpoint,
     with_shared_memory_setting,
@@ -167,17 +167,18 @@ def remove_made_folders(out_dir: Path, first_made: Path) -> None:
             return
 
 
-def read_newest_clock(ring: Any, view: LiveView, rejects: dict[str, int]) -> None:
-    """Show the clock waiting in ``ring`` (a subscriber's ring channel), if any; a
-    clock that fails its checks is counted in ``rejects`` and not shown. Clocks the
-    ring overwrote were never read, so never used: nothing to count."""
+def read_newest_clock(ring: Any, view: LiveView, rejects: dict[str, int],
+                      key: str = "lockstep/view") -> None:
+    """Show the clock waiting in ``ring`` (a subscriber's ring channel of ``key``), if
+    any; a clock that fails its checks is counted in ``rejects`` under ``key`` and not
+    shown. Clocks the ring overwrote were never read, so never used: nothing to count."""
     sample = ring.try_recv()
     if sample is None:
         return
     try:
         view.on_clock(decode_clock(sample.payload.to_bytes()))
-    except Rejected as exc:
-        rejects[exc.key] = rejects.get(exc.key, 0) + 1
+    except Rejected:
+        rejects[key] = rejects.get(key, 0) + 1
 
 
 def router_error(opts: UpOptions, exc: zenoh.ZError) -> str:
@@ -391,10 +392,11 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                                                  "launcher": os.getpid(),
                                                  "secure": secrets is not None})
     sc = ctx.scenario
+    controllers = ["leader", *sc.follower_ids, *sc.scheduled_join_ids]
     swarm = Swarm(ctx.run_id, bus.local, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
                   opts.hold_open_s, secrets=secrets, world_link=bus.world_link,
-                  low_latency=bus.world_link is not None and clock_fits_low_latency(
-                      ["leader", *sc.follower_ids, *sc.scheduled_join_ids]),
+                  low_latency=bus.world_link is not None and
+                  low_latency_refusal(controllers) is None,
                   parsed=ctx.cfg)  # what config.toml reads back as (tests/unit/test_config_errors)
     launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id,
                                                            ctx.cfg.preset))
@@ -405,8 +407,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     wall0 = time.monotonic()
     code = 1
     try:
-        swarm.start_all(["leader", *sc.follower_ids, *sc.scheduled_join_ids], opts.record,
-                        opts.foxglove)
+        swarm.start_all(controllers, opts.record, opts.foxglove)
         if opts.foxglove is not None:
             console.print(f"swarm: Foxglove: open ws://{opts.foxglove[0]}:{opts.foxglove[1]}")
         launcher.write_pids()

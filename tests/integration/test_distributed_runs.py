@@ -94,8 +94,12 @@ LOSS_EVENTS = {"leave", "leader_lost", "process_exit", "restart", "rejoin", "sta
 @pytest.mark.parametrize("name", EXPERIMENTS)
 def test_a_clean_run_ends_without_loss_events(name, distributed):
     """Processes that end with the run are no losses (issue 13): the log holds the
-    start and done events only, result.json the start event only."""
+    start and done events only, result.json the start event only. Every controller
+    stopped on world's ``lockstep/end``: none stopped for a world gone (what one that
+    missed it does, after world's drain)."""
     run_dir = distributed[name][3]
+    for log in sorted((run_dir / "logs").glob("*.log")):
+        assert "stopped:" not in log.read_text(), (log.name, log.read_text()[-300:])
     result = load_result(run_dir)
     assert [e["kind"] for e in result["events"]] == ["start"]
     logged = [m.topic.rsplit("/", 1)[1] for m in iter_messages(run_dir / "run.mcap")

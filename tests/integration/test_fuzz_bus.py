@@ -38,7 +38,7 @@ SHAPES = {
         {"_v": 1, "tick": 5, "t": 0.25, "v_lin": 0.1, "omega": 0.0})]]},
     "path": {"t": 0.0, "robot": "leader", "points": [[1.0, 2.0], [3.0, 4.0]]},
     "event": {"t": 0.25, "tick": 5},
-    "lockstep": {"t": 0.25, "tick": 5},  # lockstep/end; lockstep/view takes a clock
+    "lockstep": {"t": 0.25, "tick": 5},  # lockstep/end; lockstep/view gets clock-shaped ones
     "rejected": {"t": 0.25, "node": "world", "totals": {}, "reason": ""},
     "spawn": {"id": "j9", "start": [0.5, 2.5, 0.0], "d": 2.0, "phi": 0.0},
 }
@@ -140,7 +140,8 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
         assert 0 < len(views) <= most, (len(views), most)
         for kind, leaves in keys.items():
             for leaf in leaves:
-                for data in payloads(kind, PER_KEY):
+                shape = "clock" if leaf == "lockstep/view" else kind
+                for data in payloads(shape, PER_KEY):
                     # BLOCK: the router must not drop them on a loaded machine
                     session.put(f"{prefix}/{leaf}", data,
                                 congestion_control=zenoh.CongestionControl.BLOCK)
@@ -181,6 +182,6 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
     # it redraws): it counts the bad ones it read, at most all of them, as clocks
     # (tests/unit/test_launcher_clock); the controllers refuse those on lockstep/end
     launcher = dict(rejected["launcher"])
-    assert launcher.pop("clock", 0) <= n
+    assert launcher.pop("lockstep/view", 0) <= n
     assert launcher == {leaf: n for leaf in sent if leaf.split("/")[0] in ("event", "rejected")}
     assert result["rejected_total"] == sum(sum(v.values()) for v in rejected.values())

@@ -18,7 +18,7 @@ import msgpack
 import pytest
 import zenoh
 
-from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, encode, poses_msg
+from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, encode, end_msg, poses_msg
 from swarm.bus.identities import make_identities
 from swarm.bus.security import (
     SecureConnectError,
@@ -89,6 +89,7 @@ def attack(run_dir, info, base) -> dict[str, str]:
         for k in range(50):
             session.put(f"{prefix}/cmd/f2", cmd_msg(k, k * 0.05, 0.6, 2.0))
             session.put(f"{prefix}/clock", clock_msg(10_000 + k, 500.0, {"f2": (0, 0, 0)}))
+        session.put(f"{prefix}/lockstep/end", end_msg(1.0, 20))
         session.put(f"{prefix}/event/done", encode({
             "t": 1.0, "tick": 20, "completed": True, "reason": "converged", "ticks": 20,
             "sim_time_s": 1.0, "poses": {}, "slots": {}, "parked": [], "collisions": [],

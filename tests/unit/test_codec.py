@@ -10,10 +10,12 @@ from swarm.bus.codec import (
     CodecError,
     clock_msg,
     cmd_msg,
+    cmds_msg,
     decode,
     encode,
-    largest_clock_bytes,
+    largest_tick_bytes,
     pose_msg,
+    poses_msg,
 )
 
 floats = st.floats(allow_nan=False, allow_infinity=False, width=64)
@@ -48,13 +50,28 @@ def test_clock_roundtrip_keeps_every_pose_bit_for_bit(tick, t, poses):
                                                                                 strict=True))
 
 
+notes = st.fixed_dictionaries({}, optional={
+    "cmd_tick": st.integers(-1, 2**53), "stale": st.booleans(), "parked": st.booleans(),
+    "cmd_rx": st.fixed_dictionaries({"dropped": st.booleans(), "delay": floats})})
+cmd_infos = st.fixed_dictionaries({}, optional={
+    "obs_tick": st.integers(-1, 2**53),
+    "rx": st.fixed_dictionaries({"dropped": st.booleans(), "delay": floats})})
+
+
 @given(st.integers(0, 2**53), floats, st.dictionaries(
     st.text(alphabet="abcdefghij0123456789_", min_size=1, max_size=64),
-    st.tuples(floats, floats, floats), max_size=40))
-def test_no_clock_of_a_set_of_robots_is_longer_than_its_largest(tick, t, poses):
-    """What the launcher and world hold a low-latency link's clock to: any tick up to
-    messages.MAX_TICK, any time, any poses (fails if the bound takes a short tick)."""
-    assert len(clock_msg(tick, t, poses)) <= largest_clock_bytes(list(poses))
+    st.tuples(st.tuples(floats, floats, floats), notes, floats, floats, cmd_infos),
+    max_size=30), st.booleans())
+def test_no_message_world_puts_in_a_tick_is_longer_than_the_bound(tick, t, robots, last):
+    """What the launcher and world hold a low-latency link's messages to: the clock,
+    ``poses`` and ``cmds`` of any tick up to messages.MAX_TICK, any time, poses, notes
+    and commands (fails if the bound takes a short tick or leaves a note's field out)."""
+    poses = {r: p for r, (p, *_rest) in robots.items()}
+    cmds = [(r, cmd_msg(tick, t, v, w, info)) for r, (_p, _n, v, w, info) in robots.items()]
+    bound = largest_tick_bytes(list(robots))
+    assert len(clock_msg(tick, t, poses)) <= bound
+    assert len(poses_msg(tick, t, poses, {r: n for r, (_p, n, *_) in robots.items()})) <= bound
+    assert len(cmds_msg(tick, t, cmds, last)) <= bound
 
 
 @given(st.integers(0, 2**40), floats, st.dictionaries(ids, st.tuples(floats, floats, floats),

@@ -54,11 +54,11 @@ def test_the_view_shows_the_newest_clock_and_counts_a_bad_one_it_reads() -> None
 
         session.put(KEY, BAD)
         read_until(ring, view, rejects, lambda: rejects)
-        assert rejects == {"clock": 1}
+        assert rejects == {"lockstep/view": 1}
         assert view.tick == 4 and view.world.poses["leader"][0] == moved["leader"][0]
 
         read_newest_clock(ring, view, rejects)  # nothing new: nothing changes
-        assert view.tick == 4 and rejects == {"clock": 1}
+        assert view.tick == 4 and rejects == {"lockstep/view": 1}
 
 
 def exp7_launcher() -> Launcher:

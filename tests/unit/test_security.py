@@ -189,6 +189,7 @@ def test_f1_commands_only_its_own_robot(bus):
     # subscription it has been told of matches, so these also check that world and
     # f1 learn of the subscriptions (else even the allowed puts would stay home).
     clock = bus.keep(publisher(world, K.clock))
+    end = bus.keep(publisher(world, K.end))
     own = bus.keep(publisher(f1, K.cmd("f1")))
     forged = [bus.keep(publisher(f1, key))
               for key in (K.cmd("f2"), K.clock, K.end, K.event("done"), K.rejected("world"))]
@@ -198,12 +199,15 @@ def test_f1_commands_only_its_own_robot(bus):
     own.put(b"marker")
     assert wait_for(lambda: at_world.has(K.cmd("f1"), b"marker")
                     and at_router.has(K.cmd("f1"), b"marker"))
-    clock.put(b"tick")  # the allowed route to f2 works: f2 is listening
-    assert wait_for(lambda: at_f2.has(K.clock, b"tick"))
+    clock.put(b"tick")  # the allowed routes to f2 work: f2 is listening
+    end.put(b"end")
+    assert wait_for(lambda: at_f2.has(K.clock, b"tick") and at_f2.has(K.end, b"end"))
     time.sleep(0.1)
     assert at_world.key_list() == [K.cmd("f1")]
-    assert at_router.key_list() == [K.cmd("f1"), K.clock]  # world's tick, not f1's forgery
-    assert at_f2.items == [(K.clock, b"tick")]
+    # world's tick and end (two publishers: either may come first), not f1's forgeries
+    assert at_router.key_list()[0] == K.cmd("f1")
+    assert sorted(at_router.key_list()[1:]) == sorted([K.clock, K.end])
+    assert sorted(at_f2.items) == sorted([(K.clock, b"tick"), (K.end, b"end")])
 
 
 def test_f1_cannot_declare_another_robots_token(bus):

@@ -19,8 +19,8 @@ from swarm.bus.session import (
     LOW_LATENCY_MESSAGE_MAX,
     NODE_RUNTIME,
     ReservedPort,
-    clock_fits_low_latency,
     free_tcp_port,
+    low_latency_refusal,
     make_config,
     open_session,
     publisher,
@@ -232,6 +232,18 @@ def _linked(a: zenoh.Session, b: zenoh.Session) -> None:
         time.sleep(0.02)
 
 
+def _heard(put: object, sink: list[bytes]) -> None:
+    """Put (``put()``) until ``sink`` has heard one, then forget what it heard: the
+    subscription is known where the puts start."""
+    deadline = time.monotonic() + 10
+    while not sink:
+        assert time.monotonic() < deadline, "the subscription never reached the publisher"
+        put()  # type: ignore[operator]
+        time.sleep(0.05)
+    time.sleep(0.1)  # probes still on their way
+    sink.clear()
+
+
 def _received(sink: list[bytes], count: int, wait_s: float = 10.0) -> list[bytes]:
     deadline = time.monotonic() + wait_s
     while len(sink) < count and time.monotonic() < deadline:
@@ -258,8 +270,9 @@ def test_a_low_latency_link_carries_the_largest_clock_and_the_router_link_anythi
         subs = [ctrl.declare_subscriber("t/clock", lambda s: at_ctrl.append(s.payload.to_bytes())),
                 logger.declare_subscriber("t/done",
                                           lambda s: at_logger.append(s.payload.to_bytes()))]
-        time.sleep(0.5)
         clock = publisher(world, "t/clock")
+        _heard(lambda: clock.put(b"probe"), at_ctrl)  # world knows of both subscriptions
+        _heard(lambda: world.put("t/done", b"probe"), at_logger)
         largest, done = os.urandom(LOW_LATENCY_MESSAGE_MAX), os.urandom(200_000)
         clock.put(largest)
         clock.put(b"next")
@@ -272,13 +285,9 @@ def test_a_low_latency_link_carries_the_largest_clock_and_the_router_link_anythi
             sub.undeclare()
 
 
-def test_the_clock_of_a_thousand_robots_fits_a_low_latency_link_and_of_two_thousand_not():
-    from swarm.nodes.world import low_latency_clock_refusal
-
+def test_a_tick_of_200_robots_fits_a_low_latency_link_and_of_400_not():
     def robots(n: int) -> list[str]:
         return ["leader", *(f"f{i}" for i in range(1, n))]
-    assert clock_fits_low_latency(robots(1000))
-    assert low_latency_clock_refusal(robots(1000)) is None
-    assert not clock_fits_low_latency(robots(2000))
-    refusal = low_latency_clock_refusal(robots(2000))
-    assert refusal is not None and "2,000 robots" in refusal and "--topology star" in refusal
+    assert low_latency_refusal(robots(200)) is None
+    refusal = low_latency_refusal(robots(400))
+    assert refusal is not None and "400 robots" in refusal and "--topology star" in refusal
