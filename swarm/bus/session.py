@@ -29,7 +29,7 @@ LEASE_MS = 3000
 #: each other through the router's TCP (or Unix socket) links either way.
 SHARED_MEMORY = False
 #: zenoh's low-latency transport on the lockstep's direct links (world and the
-#: controllers the launcher starts, when the run's clock fits, see
+#: controllers the launcher starts, when a tick's messages fit, see
 #: :data:`LOW_LATENCY_MESSAGE_MAX`): the sending thread writes each message to its
 #: link itself, where zenoh's default hands it to the link's sending task through a
 #: queue (a wake-up of zenoh's tx thread per message: 130 processes share 2 cores).

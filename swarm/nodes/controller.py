@@ -6,8 +6,8 @@ It exits once it has handled the clock of the tick that ``lockstep/end`` names
 (so every run logs the same messages, however the two subscriptions' deliveries
 interleave), or when world's liveliness token disappears. It listens for that
 small message, not for ``event/done``: the lockstep's direct links may be
-low-latency ones, which carry no message beyond a size the done event can pass. Every payload is
-decoded by :mod:`swarm.bus.messages`; a refused one is counted and dropped. After
+low-latency ones, which carry no message beyond a size the done event can pass.
+Every payload is decoded by :mod:`swarm.bus.messages`; a refused one is counted and dropped. After
 the first clock, a clock is taken only if it is the next tick: a forged clock far
 ahead cannot make the controller ignore world's.
 """

@@ -31,6 +31,8 @@ ROLES = ("world", "planner", "leader", "follower", "recorder", "viewer")
 class NodeOptions:
     """One node: its role, config, run id, zenoh endpoints and role-specific options.
 
+    ``low_latency``: ask for zenoh's low-latency transport (world and the controllers
+    of the launcher's direct links, ``swarm.bus.session.LOW_LATENCY``);
     ``rate``: world's real-time factor (None: as fast as the lockstep allows);
     ``expect``: the ``role/robot`` tokens world waits for before tick 0;
     ``hold_open_s``: world does not end the run before this simulated time;
