@@ -57,6 +57,13 @@ from swarm.nodes.base import Node, NodeStopped
 #: (result.json takes those from files).
 QUIET_S = 0.3
 WORLD_GONE_S = 10.0
+#: When asked to stop (SIGTERM, Ctrl-C), the recorder goes on logging what comes
+#: until its channels have been empty for STOP_QUIET_S, for STOP_DRAIN_S at most (s):
+#: one behind the run (it runs niced) had dropped the messages it held or that were
+#: on their way, a world's last events among them (test_resilience's parked joiner,
+#: once in 17 loaded runs of the suite). Well within the launcher's TERM_GRACE_S, so
+#: the file is always finished.
+STOP_QUIET_S, STOP_DRAIN_S = 0.1, 1.0
 #: Niceness increment of the recorder process (0 to keep the priority).
 NICE = 5
 _IDLE_S = 0.002
@@ -77,10 +84,13 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
         node.announce()
         end: RunEnd | None = None
         quiet_since = time.monotonic()
+        asked_at: float | None = None  # when asked to stop: it logs what comes first
         while True:
-            if node.stop_reason is not None:
-                raise NodeStopped(node.stop_reason, ok=True)
+            if asked_at is None and node.stop_reason is not None:
+                asked_at = quiet_since = time.monotonic()
             item = streams.next()
+            if asked_at is not None and stopped_logging(item is None, asked_at, quiet_since):
+                raise NodeStopped(node.stop_reason or "stopped", ok=True)
             if item is None:
                 if end is not None and end.complete(world.is_set(), quiet_since):
                     return
@@ -125,6 +135,14 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
                 write_batches(recording, node, batches.rest())
         finally:
             writer.finish()  # whatever happened, the log gets its summary
+
+
+def stopped_logging(idle: bool, asked_at: float, quiet_since: float) -> bool:
+    """Whether a recorder asked to stop at ``asked_at`` is done logging: its channels
+    empty (``idle``) since ``quiet_since`` for STOP_QUIET_S, or STOP_DRAIN_S gone by
+    (time.monotonic() s)."""
+    now = time.monotonic()
+    return now - asked_at > STOP_DRAIN_S or (idle and now - quiet_since > STOP_QUIET_S)
 
 
 def write_batches(recording: Recording, node: Node, due: list[Batch]) -> None:

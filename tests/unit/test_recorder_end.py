@@ -8,7 +8,16 @@ from types import SimpleNamespace
 
 from swarm.bus.codec import clock_msg, event_msg
 from swarm.bus.keys import Keys
-from swarm.nodes.recorder import QUIET_S, WORLD_GONE_S, RunEnd, Streams, world_gone
+from swarm.nodes.recorder import (
+    QUIET_S,
+    STOP_DRAIN_S,
+    STOP_QUIET_S,
+    WORLD_GONE_S,
+    RunEnd,
+    Streams,
+    stopped_logging,
+    world_gone,
+)
 
 
 def test_without_worlds_last_relay_world_gone_and_a_quiet_bus_end_it():
@@ -18,6 +27,16 @@ def test_without_worlds_last_relay_world_gone_and_a_quiet_bus_end_it():
     assert end.complete(True, quiet_since=now - 2 * QUIET_S)
     assert not end.complete(False, quiet_since=now - 2 * QUIET_S)
     assert RunEnd(now - WORLD_GONE_S - 1).complete(False, quiet_since=now)
+
+
+def test_asked_to_stop_it_logs_what_comes_until_quiet_or_its_time_is_up():
+    """A recorder behind the run logs what it holds and what is on its way before it
+    stops (the parked joiner's leave event had been lost so)."""
+    now = time.monotonic()
+    assert not stopped_logging(True, asked_at=now, quiet_since=now)  # not quiet long
+    assert not stopped_logging(False, asked_at=now, quiet_since=now - 2 * STOP_QUIET_S)
+    assert stopped_logging(True, asked_at=now, quiet_since=now - 2 * STOP_QUIET_S)
+    assert stopped_logging(False, asked_at=now - STOP_DRAIN_S - 0.1, quiet_since=now)
 
 
 def test_a_world_token_never_seen_does_not_count_as_gone():
