@@ -49,7 +49,7 @@ LOW_LATENCY = True
 #: everything world puts until zenoh has its subscriptions, so every message world
 #: puts in a tick must fit: ``poses`` and ``cmds``, ≈ 130 bytes a robot, the largest.
 #: The launcher asks for these links only when those of every robot the config names
-#: fit (about 250 robots with short ids), and world then refuses a hand join that
+#: fit (about 280 robots with short ids), and world then refuses a hand join that
 #: would make them larger (:func:`low_latency_refusal`).
 LOW_LATENCY_MESSAGE_MAX = 32_768
 #: How often a peer tries again an endpoint it could not reach yet (ms: first, most):
