@@ -280,9 +280,14 @@ class WorldNode:
                 and robot not in self.lockstep.parked)
 
     def _event(self, kind: str, body: dict[str, Any]) -> None:
-        self.node.session.put(self.node.keys.event(kind),
-                              event_msg(self.world.time, self.world.tick, body),
-                              express=True, congestion_control=zenoh.CongestionControl.BLOCK)
+        self._put_once(self.node.keys.event(kind),
+                       event_msg(self.world.time, self.world.tick, body))
+
+    def _put_once(self, key: str, payload: bytes) -> None:
+        """A put on a key without a publisher of its own, as the lockstep's are put:
+        express, blocking on congestion."""
+        self.node.session.put(key, payload, express=True,
+                              congestion_control=zenoh.CongestionControl.BLOCK)
 
     # -- lockstep (the tick sequence is the model's: run_lockstep) ----------
     def run(self) -> None:
@@ -341,9 +346,7 @@ class WorldNode:
         self._event(kind, body)
         if kind == "done":  # the view's final clock; the controllers' end (small: it
             self._copy_to_view()  # may cross low-latency links)
-            self.node.session.put(self.node.keys.end,
-                                  end_msg(self.world.time, self.world.tick), express=True,
-                                  congestion_control=zenoh.CongestionControl.BLOCK)
+            self._put_once(self.node.keys.end, end_msg(self.world.time, self.world.tick))
 
     def publish(self, lockstep: Lockstep) -> None:
         """The clock first (the controllers wait for it), its copy on ``lockstep/view``
