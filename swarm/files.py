@@ -1,4 +1,5 @@
-"""Files written so that nobody ever sees them half-written (temporary file, then rename)."""
+"""Files written so that nobody ever sees them half-written (temporary file, then rename),
+and the run folders, which are the user's alone."""
 
 from __future__ import annotations
 
@@ -9,10 +10,36 @@ import secrets
 from pathlib import Path
 from typing import Any
 
-#: The mode a new file is asked for; the user's umask takes its bits off (022: 0644),
-#: as for any file a program opens for writing. (``tempfile.mkstemp`` would make
-#: every result 0600, unreadable to the user's group whatever their umask.)
+#: The mode a new file is asked for; the process's umask takes its bits off (022: 0644),
+#: as for any file a program opens for writing. A run's processes write under
+#: :data:`RUN_UMASK`, so what they write is 0600 (:func:`private_run_files`).
 NEW_FILE_MODE = 0o666
+#: The umask of ``swarm up`` and of every node it starts: a run folder (0700) and each
+#: of its files (0600) are the user's alone, whatever the user's own umask. A run's
+#: files hold its endpoints (``run.json``), its log and, with ``--secure``, keys:
+#: docs/security.md.
+RUN_UMASK = 0o077
+RUN_FOLDER_MODE = 0o700
+
+
+def private_run_files() -> int:
+    """From now on this process makes what it writes private (:data:`RUN_UMASK`): the
+    mode of every file and folder it makes, whoever opens it (the MCAP writer, a node's
+    log, :func:`write_text_atomic`), loses its group and other bits. Returns the umask
+    it had (to give back with ``os.umask``)."""
+    return os.umask(RUN_UMASK)
+
+
+def make_run_folder(path: Path) -> None:
+    """Make the run folder ``path`` (and the folders above it that are missing), mode
+    0700 whatever the umask; a folder that is there already (``--force``, an empty
+    one of the user's) is made 0700 too."""
+    old = os.umask(RUN_UMASK)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    finally:
+        os.umask(old)
+    os.chmod(path, RUN_FOLDER_MODE)
 
 
 def write_text_atomic(path: Path, text: str) -> None:

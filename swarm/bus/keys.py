@@ -12,7 +12,7 @@
 - ``lockstep/view``: a clock now and then (wall time), for the launcher's live view
   (world)
 - ``plan``: queryable, the planner answers path requests
-- ``snapshot``, ``spawn``: queryables of world, for late joiners
+- ``snapshot``, ``spawn/<robot>``: queryables of world, for late joiners
 - liveliness ``alive/<role>/<robot>``: who is there
 """
 
@@ -93,10 +93,11 @@ class Keys:
         """Queryable (world): map, formation, current poses, tick, effective config."""
         return f"{self.prefix}/snapshot"
 
-    @property
-    def spawn(self) -> str:
-        """Queryable (world): add a robot; answers ok or a refusal with its reason."""
-        return f"{self.prefix}/spawn"
+    def spawn(self, robot: str = "*") -> str:
+        """Queryable (world): add robot ``robot`` (``*``: world's queryable for all);
+        answers ok or a refusal with its reason. The robot is the key's, so that the
+        ACL can grant each identity the spawn of its own robot only."""
+        return f"{self.prefix}/spawn/{robot}"
 
     def alive(self, role: str = "*", robot: str = "*") -> str:
         """Liveliness token of ``robot`` in ``role``: who is there; ``*`` for any."""

@@ -90,6 +90,11 @@ def is_run_id(text: str) -> bool:
     return _RUN.fullmatch(text) is not None
 
 
+def is_robot_id(text: str) -> bool:
+    """Whether ``text`` is a robot id (:data:`ID_PATTERN`)."""
+    return _ID.fullmatch(text) is not None
+
+
 def run_flag_refusal(text: str) -> str | None:
     """Why ``--run TEXT`` names no run id, in one line (None: it can be one)."""
     return None if is_run_id(text) else f"--run: {text!r} is no run id ({RUN_ID_RULE})"
@@ -266,6 +271,9 @@ class DoneEvent:
     min_separation_m: float
     min_obstacle_clearance_m: float
     lockstep_wall_s: float | None = None
+    #: robots a spawn request added whose joiner never announced itself: parked, not
+    #: of the configured swarm (they fail no run; absent from the payload when none)
+    parked_joiners: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -288,12 +296,15 @@ class Snapshot:
 
 @dataclass(frozen=True, slots=True)
 class SpawnRequest:
-    """The ``spawn`` query: add robot ``id`` at ``start`` (m, m, rad), slot (d m, phi rad)."""
+    """The ``spawn/<id>`` query: add robot ``id`` (the key's) at ``start`` (m, m, rad),
+    slot (d m, phi rad); ``session``: the asking session's zenoh id as it says it, or
+    "" (a plain run's one-robot-per-session rule, docs/security.md)."""
 
     id: str
     start: Pose
     d: float
     phi: float
+    session: str = ""
 
 
 @dataclass(frozen=True, slots=True)
@@ -809,7 +820,7 @@ def decode_done(data: bytes, tick_window: tuple[int, int] | None = None) -> Done
 
 _DONE_FIELDS = frozenset({"_v", "t", "tick", "completed", "reason", "ticks", "sim_time_s",
                           "poses", "slots", "parked", "collisions", "min_separation_m",
-                          "min_obstacle_clearance_m", "lockstep_wall_s"})
+                          "min_obstacle_clearance_m", "lockstep_wall_s", "parked_joiners"})
 
 
 def _done(m: Mapping[str, Any], key: str, t: float, tick: int) -> DoneEvent:
@@ -817,6 +828,7 @@ def _done(m: Mapping[str, Any], key: str, t: float, tick: int) -> DoneEvent:
         return _get(m, key, field)
 
     wall = m.get("lockstep_wall_s")
+    joiners = m.get("parked_joiners")
     return DoneEvent(
         t, tick, _bool(get("completed"), key, "completed"), _str(get("reason"), key, "reason"),
         _int(get("ticks"), key, "ticks", 0, MAX_TICK), _time(get("sim_time_s"), key, "sim_time_s"),
@@ -824,7 +836,8 @@ def _done(m: Mapping[str, Any], key: str, t: float, tick: int) -> DoneEvent:
         _ids(get("parked"), key, "parked"), _collisions(get("collisions"), key),
         _distance(get("min_separation_m"), key, "min_separation_m"),
         _distance(get("min_obstacle_clearance_m"), key, "min_obstacle_clearance_m"),
-        None if wall is None else _time(wall, key, "lockstep_wall_s"))
+        None if wall is None else _time(wall, key, "lockstep_wall_s"),
+        () if joiners is None else _ids(joiners, key, "parked_joiners"))
 
 
 def _distance(value: Any, key: str, field: str) -> float:
@@ -886,19 +899,31 @@ def _token(value: Any, key: str, field: str) -> str:
     return value  # type: ignore[no-any-return]
 
 
-_SPAWN_FIELDS = frozenset({"_v", "id", "start", "d", "phi"})
+_SPAWN_FIELDS = frozenset({"_v", "id", "start", "d", "phi", "session"})
 
 
-def decode_spawn_request(data: bytes) -> SpawnRequest:
-    """The ``spawn`` query's payload."""
+def decode_spawn_request(data: bytes, robot: str) -> SpawnRequest:
+    """The payload of a ``spawn/<robot>`` query: its ``id`` must be the key's ``robot``
+    (world reads whom to add from the key, which the ACL grants each identity for its
+    own id only). Refusals count under the key kind ``spawn``, whatever the robot."""
     key = "spawn"
     m = _unpack(data, key)
-    req = SpawnRequest(_robot(_get(m, key, "id"), key, "id"),
-                       _pose(_get(m, key, "start"), key, "start"),
+    asked = _robot(_get(m, key, "id"), key, "id")
+    if asked != robot:
+        raise Rejected(key, "id", f"{_show(asked)} asked on the key of "
+                                  f"{_show(_robot(robot, key, 'key'))}")
+    session = m.get("session", "")
+    if type(session) is not str or _SESSION.fullmatch(session) is None:
+        raise Rejected(key, "session", f"not a zenoh id: {_show(session)} (want 0-32 "
+                                       "hex digits)")
+    req = SpawnRequest(asked, _pose(_get(m, key, "start"), key, "start"),
                        _positive(_get(m, key, "d"), key, "d"),
-                       _num(_get(m, key, "phi"), key, "phi"))
+                       _num(_get(m, key, "phi"), key, "phi"), session)
     _extras(m, _SPAWN_FIELDS, key)
     return req
+
+
+_SESSION = re.compile(r"[0-9a-f]{0,32}")
 
 
 _SPAWN_REPLY_FIELDS = frozenset({"_v", "ok", "rejoin", "tick", "reason"})
@@ -990,9 +1015,22 @@ class RejectedReport:
 _REJECTED_FIELDS = frozenset({"_v", "t", "node", "totals", "reason"})
 
 
+#: Largest ``rejected/<node>`` report (bytes): a node's counts of at most 1,025 key
+#: kinds (≈ 85 kB, :class:`RejectCounter`) and a reason of one line (≤ 602 characters
+#: from a :class:`Rejected`). A report is counts, not a carrier: 1 MB reports grew a
+#: run's log by 100 MB/s and the launcher's inbox without bound.
+MAX_REJECTED_BYTES = 128 * 1024
+#: Longest ``reason`` of a report (characters): one refusal, one line.
+MAX_REASON_CHARS = 1000
+
+
 def decode_rejected(data: bytes, node: str) -> RejectedReport:
-    """``rejected/<node>`` (``node``: the key's last chunk)."""
+    """``rejected/<node>`` (``node``: the key's last chunk), at most
+    :data:`MAX_REJECTED_BYTES`, its ``reason`` at most :data:`MAX_REASON_CHARS`."""
     key = _key("rejected", node)
+    if len(data) > MAX_REJECTED_BYTES:
+        raise Rejected(key, "payload", f"{len(data)} bytes, over the {MAX_REJECTED_BYTES}-"
+                                       "byte limit of a report")
     m = _unpack(data, key)
     t = _time(_get(m, key, "t"), key, "t")
     sender = _robot(_get(m, key, "node"), key, "node")
@@ -1003,7 +1041,11 @@ def decode_rejected(data: bytes, node: str) -> RejectedReport:
         raise Rejected(key, "totals", f"expected a map of at most 1024 keys, got {_arity(raw)}")
     totals = {_str(k, key, "totals"): _int(v, key, f"totals[{_show(k)}]", 0, MAX_TICK)
               for k, v in raw.items()}
-    report = RejectedReport(t, sender, totals, _str(_get(m, key, "reason"), key, "reason"))
+    reason = _str(_get(m, key, "reason"), key, "reason")
+    if len(reason) > MAX_REASON_CHARS or "\n" in reason:
+        raise Rejected(key, "reason", f"not one line of at most {MAX_REASON_CHARS} "
+                                      "characters")
+    report = RejectedReport(t, sender, totals, reason)
     _extras(m, _REJECTED_FIELDS, key)
     return report
 

@@ -64,6 +64,10 @@ CA_FILE = "ca.pem"
 ROLES = ("world", "planner", "recorder", "leader", "follower", "joiner", "viewer")
 #: Spare identities a run makes for followers that join by hand (j1, j2, ...).
 JOINERS = 8
+#: In a secrets folder: the names of its spare joiner identities (JSON, a list) ...
+SPARE_FILE = "joiners.json"
+#: ... and the folder holding a mark per spare identity handed out (:func:`hand_out`).
+ISSUED_DIR = "issued"
 #: How often :func:`open_checked` looks for a router (s).
 POLL_S = 0.01
 #: At most this much of :func:`open_checked`'s timeout is kept for telling why (s).
@@ -192,7 +196,45 @@ def write_configs(secrets_dir: Path, endpoint: str, roles: Mapping[str, str],
         path = secrets_dir / f"{name}.json5"
         write_private(path, (json.dumps(conf, indent=2) + "\n").encode())
         written[name] = path
+    spare = [name for name, role in roles.items() if role == "joiner"]
+    write_private(secrets_dir / SPARE_FILE, (json.dumps(spare) + "\n").encode())
     return written
+
+
+# -- handing out the spare identities -------------------------------------------
+def spare_identities(secrets_dir: Path) -> list[str]:
+    """The spare joiner identities of a secrets folder, in the order they are handed out
+    (none for one without :data:`SPARE_FILE`)."""
+    try:
+        names = json.loads((Path(secrets_dir) / SPARE_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []
+    return [n for n in names if isinstance(n, str) and _NAME.match(n)] \
+        if isinstance(names, list) else []
+
+
+def hand_out(secrets_dir: Path, name: str | None = None) -> str | None:
+    """Bind a spare identity to the caller: ``name``, or the first one nobody has been
+    given; mark it handed out (``issued/<name>``, made atomically: two joins at once
+    never get the same one) and return its name, or None when ``name`` (or every one) is
+    handed out already. World takes a spawn only from an identity handed out, and gives
+    one back when its robot is parked because its joiner never announced itself."""
+    issued = Path(secrets_dir) / ISSUED_DIR
+    issued.mkdir(mode=0o700, exist_ok=True)
+    for spare in [name] if name is not None else spare_identities(secrets_dir):
+        try:
+            fd = os.open(issued / spare, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        except FileExistsError:
+            continue
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"{os.getpid()} {time.time():.3f}\n")
+        return spare
+    return None
+
+
+def give_back(secrets_dir: Path, name: str) -> None:
+    """Unmark ``name`` (:func:`hand_out`): a join that added no robot under it."""
+    (Path(secrets_dir) / ISSUED_DIR / name).unlink(missing_ok=True)
 
 
 # -- the ACL --------------------------------------------------------------------
@@ -214,8 +256,9 @@ def role_grants(role: str, name: str, keys: Keys) -> Grants:
     grants = _own_grants(role, name, keys)
     grants[("egress", "declare_subscriber")] = [keys.all]
     queries = grants.get(("ingress", "query"), [])
-    if queries:
-        grants[("egress", "declare_queryable")] = list(queries)
+    if queries:  # world's queryable is spawn/*: a joiner may ask spawn/<its id> of it
+        grants[("egress", "declare_queryable")] = [keys.spawn() if q == keys.spawn(name)
+                                                   else q for q in queries]
     return grants
 
 
@@ -255,13 +298,13 @@ def _world_grants(name: str, keys: Keys) -> Grants:
     return {("ingress", "put"): [keys.clock, keys.poses, keys.cmds, keys.event("*"), keys.end,
                                  keys.view, mine],
             ("ingress", "declare_subscriber"): [keys.cmd("*")],
-            ("ingress", "declare_queryable"): [keys.snapshot, keys.spawn],
-            ("ingress", "reply"): [keys.snapshot, keys.spawn],
+            ("ingress", "declare_queryable"): [keys.snapshot, keys.spawn()],
+            ("ingress", "reply"): [keys.snapshot, keys.spawn()],
             ("ingress", "liveliness_token"): [keys.alive("world", name)],
             ("ingress", "declare_liveliness_subscriber"): [keys.alive_all],
             ("ingress", "liveliness_query"): [keys.alive_all],
             ("egress", "put"): [keys.cmd("*")],
-            ("egress", "query"): [keys.snapshot, keys.spawn],
+            ("egress", "query"): [keys.snapshot, keys.spawn()],
             ("egress", "liveliness_token"): [keys.alive_all]}
 
 
@@ -281,9 +324,9 @@ def _controller_grants(role: str, robot: str, keys: Keys, joiner: bool) -> Grant
         **_watch_world(keys),
         ("egress", "put"): [keys.clock, keys.end],
         ("egress", "reply"): [keys.plan]}
-    if joiner:
-        grants[("ingress", "query")] += [keys.snapshot, keys.spawn]
-        grants[("egress", "reply")] += [keys.snapshot, keys.spawn]
+    if joiner:  # the spawn of its own robot only: world reads the robot from the key
+        grants[("ingress", "query")] += [keys.snapshot, keys.spawn(robot)]
+        grants[("egress", "reply")] += [keys.snapshot, keys.spawn(robot)]
     return grants
 
 

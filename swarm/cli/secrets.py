@@ -18,8 +18,11 @@ from pathlib import Path
 from rich.console import Console
 
 from swarm.bus.messages import run_flag_refusal
-from swarm.bus.security import run_roles, write_configs, write_private
+from swarm.bus.security import JOINERS, run_roles, write_configs, write_private
 from swarm.config import ConfigError, load_config, to_scenario
+
+#: Most spare identities ``--joiners`` makes (each is a key and a rule set in the ACL).
+MAX_JOINERS = 1000
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -32,6 +35,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--port", type=int, default=7447)
     p.add_argument("--mount", metavar="DIR",
                    help="where the processes will find these files (default: OUT itself)")
+    p.add_argument("--joiners", type=int, default=JOINERS, metavar="N",
+                   help=f"spare identities for joins by hand, j1..jN ({JOINERS}); each is "
+                        "handed out with its files: give each one to one person")
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
@@ -53,8 +59,10 @@ def run(args: argparse.Namespace, console: Console) -> int:
         raise ConfigError(f"{out}: is a file, not a folder")
     if out.exists() and any(out.iterdir()):
         raise ConfigError(f"{out}: not empty; identities are made once per run")
+    if not 0 <= args.joiners <= MAX_JOINERS:
+        raise ConfigError(f"--joiners: want 0..{MAX_JOINERS} (got {args.joiners})")
     sc = to_scenario(load_config(args.config))
-    roles = run_roles([*sc.follower_ids, *sc.scheduled_join_ids])
+    roles = run_roles([*sc.follower_ids, *sc.scheduled_join_ids], args.joiners)
     endpoint = f"tls/{f'[{host}]' if ip is not None and ip.version == 6 else host}:{args.port}"
     make_identities(out, list(roles), hosts=sorted({host, "127.0.0.1", "localhost"}))
     written = write_configs(out, endpoint, roles, args.run)

@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 from rich.console import Console
 
 from swarm.config import load_config, to_scenario, with_fault_overrides
+from swarm.files import private_run_files
 from swarm.run.options import (
     UpOptions,
     check_exposure,
     check_out_dir,
     check_port_free,
     check_secure,
+    check_viewer_exposure,
     clear_earlier_run,
     parse_foxglove,
     parse_hold_open,
@@ -55,13 +58,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                    help="mTLS identities and an access-control list for this run "
                         "(docs/security.md)")
     p.add_argument("--insecure", action="store_true",
-                   help="allow --listen on an address other hosts can reach without --secure")
+                   help="allow --listen on an address other hosts can reach without --secure, "
+                        "and --foxglove on one at all (the viewer has no authentication)")
     p.add_argument("--restart", default="no", metavar="POLICY",
                    help="'on-failure': restart a controller or the planner that dies "
                         "(3 times at most)")
     p.add_argument("--foxglove", nargs="?", const="8765", metavar="[HOST:]PORT",
                    help="serve the run live to Foxglove (WebSocket, default 127.0.0.1:8765): "
-                        "open ws://HOST:PORT in Foxglove's 'Open connection'")
+                        "open ws://HOST:PORT in Foxglove's 'Open connection'; a HOST other "
+                        "hosts can reach needs --insecure (no authentication)")
     add_fault_flags(p)
 
 
@@ -88,6 +93,14 @@ def options(args: argparse.Namespace) -> UpOptions:
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
+    umask = private_run_files()  # the run folder and what it holds: docs/security.md
+    try:
+        return _run(args, console)
+    finally:
+        os.umask(umask)  # a caller of main() in this process keeps its own
+
+
+def _run(args: argparse.Namespace, console: Console) -> int:
     opts = options(args)
     if not opts.in_process:
         from swarm.run.nodeserver import start_node_server
@@ -95,6 +108,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     check_exposure(opts.listen, opts.secure, opts.insecure)
     check_secure(opts)
     if opts.foxglove is not None:
+        check_viewer_exposure(opts.foxglove[0], opts.insecure, "--foxglove")
         check_port_free(*opts.foxglove)
     cfg = with_fault_overrides(load_config(opts.config_path), latency=args.latency,
                                jitter=args.jitter, dropout=args.dropout, seed=args.seed,

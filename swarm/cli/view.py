@@ -16,8 +16,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--host", default=DEFAULT_HOST, help=f"address to listen on ({DEFAULT_HOST})")
     p.add_argument("--port", type=int, default=DEFAULT_PORT,
                    help=f"port to listen on ({DEFAULT_PORT}); open ws://HOST:PORT in Foxglove")
+    p.add_argument("--insecure", action="store_true",
+                   help="allow a --host other hosts can reach (the viewer has no "
+                        "authentication: anyone there sees every pose)")
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
     from swarm.run.view import view_run
-    return view_run(Path(args.run_dir), args.host, args.port)
+    return view_run(Path(args.run_dir), args.host, args.port, args.insecure)

@@ -46,6 +46,32 @@ def slot_refusal(goal: Pose, d: float, phi: float, bounds: tuple[float, float, f
     return None
 
 
+def slot_point(d: float, phi: float) -> tuple[float, float]:
+    """Where the slot (``d`` m, ``phi`` rad) lies in the leader's frame (x ahead, y to
+    the left; m): :func:`formation_slot` of a leader at the origin heading along x."""
+    return -d * math.cos(phi), d * math.sin(phi)
+
+
+def slot_clash(d: float, phi: float, taken: Mapping[str, tuple[float, float]],
+               separation_m: float) -> str | None:
+    """Why a follower may not hold the slot (``d``, ``phi``) beside the slots ``taken``
+    (robot -> (d m, phi rad)): it lies closer than ``separation_m`` to the leader or to
+    one of them (the first such robot is named); None if it may. Two robots closer than
+    the followers' repulsion range push each other away (eq. 20), so two such slots
+    cannot both be held: the formation would have no rest."""
+    x, y = slot_point(d, phi)
+    mine = f"its slot (d = {d:g} m, phi = {phi:g} rad)"
+    if math.hypot(x, y) < separation_m:
+        return f"{mine} is closer than {separation_m:g} m to the leader"
+    for robot, (other_d, other_phi) in taken.items():
+        ox, oy = slot_point(other_d, other_phi)
+        gap = math.hypot(x - ox, y - oy)
+        if gap < separation_m:
+            return (f"{mine} is {gap:.2f} m from {robot}'s slot (d = {other_d:g} m, phi = "
+                    f"{other_phi:g} rad); slots must be {separation_m:g} m apart")
+    return None
+
+
 def follower_errors(leader: Pose, follower: Pose, d: float, phi: float) -> tuple[float, float]:
     """(distance error m, angle error rad) of a follower, the paper's metric."""
     dx, dy = leader[0] - follower[0], leader[1] - follower[1]

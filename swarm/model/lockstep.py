@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from swarm.model.controllers import Command
-from swarm.model.formation import slot_refusal
+from swarm.model.formation import slot_clash, slot_refusal
 from swarm.model.kinematics import Pose
 from swarm.model.metrics import Metrics
 from swarm.model.runtime import WorldInput
@@ -53,6 +53,9 @@ class Lockstep:
     world: World = field(init=False)
     input: WorldInput = field(init=False)
     parked: set[str] = field(default_factory=set)
+    #: parked robots a spawn request added whose joiner never announced itself: not of
+    #: the configured swarm, so they fail no run (:meth:`park_joiner`)
+    unannounced: set[str] = field(default_factory=set)
     leader_lost_at: float | None = None
     hold_open_s: float = 0.0
     notes: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -132,10 +135,22 @@ class Lockstep:
         for other, p in [*w.poses.items(), *arriving]:
             if math.hypot(p[0] - pose[0], p[1] - pose[1]) < 2 * w.radius:
                 return f"start ({pose[0]:g}, {pose[1]:g}) collides with {other}"
-        if slot is not None:
-            return slot_refusal(self.scenario.leader_goal, slot.d, slot.phi, m.bounds,
-                                w.obstacles, w.radius)
-        return None
+        if slot is None:
+            return None
+        return slot_refusal(self.scenario.leader_goal, slot.d, slot.phi, m.bounds,
+                            w.obstacles, w.radius) or \
+            slot_clash(slot.d, slot.phi, self.slots_held(), self.scenario.apf.eps0_robot)
+
+    def slots_held(self) -> dict[str, tuple[float, float]]:
+        """Every follower's slot (d m, phi rad), now or to come: the robots in the world
+        (parked ones too: a parked robot keeps its slot), those spawned for the next
+        tick, and the config's joins still due. A new robot's slot must keep clear of
+        them all (:func:`~swarm.model.formation.slot_clash`)."""
+        held = {r: (s.d, s.phi) for r, s in self.world.slots.items()}
+        held.update((r, (s.d, s.phi)) for r, _, s in self._pending)
+        held.update((f.id, (f.slot.d, f.slot.phi))
+                    for specs in self.schedule.values() for f in specs)
+        return held
 
     def spawn(self, robot: str, pose: Pose, slot: Slot) -> None:
         """Add a follower at the start of the next tick (check :meth:`spawn_refusal` first)."""
@@ -150,9 +165,19 @@ class Lockstep:
             self.leader_lost_at = self.world.time
         return True
 
+    def park_joiner(self, robot: str) -> bool:
+        """Park a robot that a spawn request added and whose joiner never announced
+        itself: it is held still like any parked robot, but it is no robot of the
+        configured swarm and fails no run (``parked_joiners`` of ``done``)."""
+        if not self.park(robot):
+            return False
+        self.unannounced.add(robot)
+        return True
+
     def unpark(self, robot: str) -> None:
         """The robot's controller is back: drive it again (a leader is no longer lost)."""
         self.parked.discard(robot)
+        self.unannounced.discard(robot)
         if robot == "leader":
             self.leader_lost_at = None
 
@@ -168,21 +193,24 @@ class Lockstep:
                                      "followers holding their slots")
             return self._timeout()
         if w.done(active):
-            if self.parked:
-                return Ending(False, "converged, but parked: " + ", ".join(sorted(self.parked)))
+            if lost := self.parked - self.unannounced:
+                return Ending(False, "converged, but parked: " + ", ".join(sorted(lost)))
             return Ending(True, "converged")
         return self._timeout()
 
     def done_payload(self, ending: Ending) -> dict[str, Any]:
         """What ``event/done`` says of the run (the launcher builds result.json from it)."""
         w = self.world
-        return {"completed": ending.completed, "reason": ending.reason, "ticks": w.tick,
+        done = {"completed": ending.completed, "reason": ending.reason, "ticks": w.tick,
                 "sim_time_s": w.time, "poses": {r: list(p) for r, p in w.poses.items()},
                 "slots": {r: [s.d, s.phi] for r, s in w.slots.items()},
-                "parked": sorted(self.parked), "collisions": w.collisions,
+                "parked": sorted(self.parked - self.unannounced), "collisions": w.collisions,
                 "min_separation_m": w.min_separation,
                 "min_obstacle_clearance_m": w.min_clearance,
                 "metrics": self.metrics.summary(w.tick)}
+        if self.unannounced:  # only then: a run without one says what it always said
+            done["parked_joiners"] = sorted(self.unannounced)
+        return done
 
     def _timeout(self) -> Ending | None:
         if self.tick >= self.max_ticks:

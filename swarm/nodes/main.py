@@ -18,7 +18,7 @@ import zenoh
 from swarm.bus.security import SecureConnectError
 from swarm.bus.session import use_node_runtime
 from swarm.config import Config, ConfigError, load_config, to_scenario
-from swarm.files import write_json_atomic
+from swarm.files import private_run_files, write_json_atomic
 from swarm.model.scenario import Scenario
 from swarm.nodes import base
 from swarm.nodes.base import Node, NodeStopped, block_signals, exit_with_parent
@@ -38,7 +38,9 @@ class NodeOptions:
     ``hold_open_s``: world does not end the run before this simulated time;
     ``out``: the recorder's MCAP file; ``outcome``: where world writes the run's
     outcome (its ``done`` payload, JSON) before it announces it, so the launcher
-    takes it from world and not from the bus; ``rejected_file``: where the node
+    takes it from world and not from the bus; ``issued``: the folder of the spare
+    identities handed out (``swarm up --secure``), so that world takes a spawn only from
+    one of them (docs/security.md); ``rejected_file``: where the node
     writes its final count of refused payloads per key kind (JSON) when it ends;
     ``zenoh_config``: the node's own zenoh config (JSON5; ``--secure`` runs write
     one per process); ``with_parent``: exit when the launcher dies;
@@ -62,6 +64,7 @@ class NodeOptions:
     hold_open_s: float = 0.0
     out: str | None = None
     outcome: str | None = None
+    issued: str | None = None
     rejected_file: str | None = None
     zenoh_config: str | None = None
     with_parent: bool = False
@@ -84,8 +87,9 @@ def node_entry(opts: NodeOptions, log_path: str) -> None:
     """
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the forkserver's (forkserver_guard)
     use_node_runtime()  # before this process's first session
+    private_run_files()  # the forkserver has the user's umask; the run's files do not
     os.setsid()
-    fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o600)
     os.dup2(fd, 1)
     os.dup2(fd, 2)
     os.close(fd)
@@ -141,7 +145,7 @@ def _run_role(node: Node, opts: NodeOptions, cfg: Config, sc: Scenario, seed: in
     if opts.role == "world":
         from swarm.nodes.world import run_world
         run_world(node, cfg, opts.rate, list(opts.expect), seed, opts.hold_open_s,
-                  opts.outcome)
+                  opts.outcome, opts.issued)
     elif opts.role == "planner":
         from swarm.nodes.planner import run_planner
         run_planner(node, sc)

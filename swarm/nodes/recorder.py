@@ -47,6 +47,7 @@ from swarm.bus.messages import (
 from swarm.logs.batches import Batch, CommandBatches
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.nodes.base import Node, NodeStopped
+from swarm.nodes.reports import LatestReports
 
 #: After ``event/done``, the recorder ends on world's last ``cmds`` (world puts it
 #: after its drain, once the answers to the final clock are relayed: nothing of
@@ -64,6 +65,10 @@ WORLD_GONE_S = 10.0
 #: once in 17 loaded runs of the suite). Well within the launcher's TERM_GRACE_S, so
 #: the file is always finished.
 STOP_QUIET_S, STOP_DRAIN_S = 0.1, 1.0
+#: A node's ``rejected/<node>`` reports are logged at most this often (wall s); in
+#: between only its newest is kept (each supersedes the last), logged when due or as
+#: the log ends (swarm.nodes.reports).
+REPORT_EVERY_S = 1.0
 #: Niceness increment of the recorder process (0 to keep the priority).
 NICE = 5
 _IDLE_S = 0.002
@@ -74,6 +79,7 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
         os.nice(NICE)
     writer = RunLogWriter(out)
     batches: CommandBatches | None = None
+    streams: Streams | None = None
     try:
         write_run_metadata(writer, node.keys.run, config_path, seed, config_text)
         recording = Recording(writer, config_text)
@@ -133,6 +139,8 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
         try:
             if batches is not None:
                 write_batches(recording, node, batches.rest())
+            for key, data, decoded in [] if streams is None else streams.rest():
+                recording.record(key, data, getattr(decoded, "t", None))
         finally:
             writer.finish()  # whatever happened, the log gets its summary
 
@@ -183,12 +191,31 @@ class Streams:
         self._node = node
         self._lockstep = node.channel(f"{keys.prefix}/*")
         self._events = node.channel(keys.event("*"))
-        self._others = [node.channel(keys.path("*")), node.channel(keys.rejected("*"))]
+        self._others = [node.channel(keys.path("*"))]
+        # rejected/*: the newest report of each node, logged at most every REPORT_EVERY_S
+        self._reports = LatestReports(REPORT_EVERY_S)
+        self._ready: list[Checked] = []
+        node.on_message(keys.rejected("*"), self._on_report)
         self._lockstep_next: Checked | None = None
         self._event_next: Checked | None = None
 
+    def _on_report(self, key: str, data: bytes) -> None:
+        """zenoh's thread: keep the newest report of its node (checked when logged)."""
+        if not self._reports.put(key.rsplit("/", 1)[-1], key, data):
+            self._check(key, data)  # over the size limit: refused and counted now
+
+    def rest(self) -> list[Checked]:
+        """The reports held back, checked: logged as the log ends."""
+        return [c for key, data in self._reports.take_all()
+                if (c := self._check(key, data)) is not None]
+
     def next(self) -> Checked | None:
         """The next message to log, None when none is in."""
+        if not self._ready:
+            self._ready = [c for key, data in self._reports.take_due()
+                           if (c := self._check(key, data)) is not None]
+        if self._ready:
+            return self._ready.pop()
         for channel in self._others:
             item = self._take(channel)
             if item is not None:
@@ -206,12 +233,19 @@ class Streams:
 
     def _take(self, channel: Any) -> Checked | None:
         while (sample := channel.try_recv()) is not None:
-            key, data = str(sample.key_expr), sample.payload.to_bytes()
-            try:
-                return key, data, decode_for_key(self._node.keys.leaf(key), data)
-            except Rejected as exc:  # logged only once checked: a bad payload is skipped
-                self._node.reject(exc)
+            item = self._check(str(sample.key_expr), sample.payload.to_bytes())
+            if item is not None:
+                return item
         return None
+
+    def _check(self, key: str, data: bytes) -> Checked | None:
+        """The payload decoded for its key, or None (refused and counted): a message is
+        logged only once checked."""
+        try:
+            return key, data, decode_for_key(self._node.keys.leaf(key), data)
+        except Rejected as exc:
+            self._node.reject(exc)
+            return None
 
 
 def _tick(item: Checked) -> int:

@@ -39,12 +39,14 @@ from swarm.bus.messages import (
     Rejected,
     decode_cmd,
     decode_spawn_request,
+    is_robot_id,
 )
 from swarm.bus.session import low_latency_refusal, publisher
 from swarm.config import Config, config_toml, to_scenario
 from swarm.files import write_json_atomic
 from swarm.model.lockstep import Lockstep, run_lockstep
 from swarm.model.scenario import Slot
+from swarm.nodes.admission import Admission, session_of
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Inbound, Local, Node, NodeStopped
 from swarm.pacing import Pacer
 
@@ -104,9 +106,11 @@ def role_of(robot: str) -> str:
 
 class WorldNode:
     def __init__(self, node: Node, cfg: Config, rate: float | None, expect: list[str],
-                 seed: int, hold_open_s: float = 0.0, outcome: str | None = None) -> None:
+                 seed: int, hold_open_s: float = 0.0, outcome: str | None = None,
+                 issued: str | None = None) -> None:
         self.node = node
         self.outcome = outcome
+        self.admission = Admission(None if issued is None else Path(issued))
         self.cfg = cfg
         self.pace = Pacer(rate)
         self.expect = expect  # tokens ("role/robot") that must be up before tick 0
@@ -143,7 +147,7 @@ class WorldNode:
         def on_snapshot(query: zenoh.Query) -> None:
             node.wake(Local("snapshot", query))  # answered from the loop: a consistent tick
 
-        node.queryable(keys.spawn, on_spawn)
+        node.queryable(keys.spawn(), on_spawn)
         node.queryable(keys.snapshot, on_snapshot)
 
     # -- what a late joiner fetches -----------------------------------------
@@ -164,29 +168,58 @@ class WorldNode:
             query.drop()  # the query is over now, not when Python frees it
 
     def _reply_to_spawn(self, query: zenoh.Query) -> None:
+        """A ``spawn/<robot>`` request: the robot is the key's (:mod:`admission`)."""
+        robot = self.node.keys.leaf(str(query.key_expr))[-1]
+        if not is_robot_id(robot):
+            self.node.reject(Rejected("spawn", "key", f"not a robot id: {robot[:60]!r}"))
+            query.reply(query.key_expr, encode({"ok": False, "reason": "bad request: the "
+                                                "key's last chunk is no robot id"}))
+            return
+        if (busy := self.admission.too_often(robot)) is not None:
+            self._refuse(query, robot, busy)
+            return
         try:
-            req = decode_spawn_request(query.payload.to_bytes() if query.payload else b"")
+            req = decode_spawn_request(query.payload.to_bytes() if query.payload else b"",
+                                       robot)
         except Rejected as exc:
             self.node.reject(exc)
             query.reply(query.key_expr, encode({"ok": False, "reason": f"bad request: {exc}"}))
             return
-        robot, pose = req.id, req.start
-        if robot in self.world.slots and robot in self.lockstep.parked:
+        session = session_of(req.session)
+        refusal = self.admission.too_often(robot, session) or \
+            self.admission.refusal(robot, session)
+        if refusal is None and robot in self.world.slots and robot in self.lockstep.parked:
             # a restarted follower: its robot is still there; drive it again
+            self.admission.admitted(robot, session)
             query.reply(query.key_expr, encode({"ok": True, "rejoin": True,
                                                 "tick": self.world.tick + 1}))
             return
-        refusal = self.lockstep.spawn_refusal(robot, pose, Slot(req.d, req.phi)) or \
-            self._link_refusal(robot)
+        refusal = refusal or self.lockstep.spawn_refusal(robot, req.start, Slot(req.d, req.phi)) \
+            or self._link_refusal(robot)
         if refusal is not None:
-            query.reply(query.key_expr, encode({"ok": False, "reason": refusal}))
-            self._event("refused", {"robot": robot, "reason": refusal})
+            self._refuse(query, robot, refusal)
             return
-        self.lockstep.spawn(robot, pose, Slot(req.d, req.phi))
+        self.lockstep.spawn(robot, req.start, Slot(req.d, req.phi))
+        self.admission.admitted(robot, session)
         self.required_from[robot] = self.world.tick + 1
         self._expect_announce(robot)
         query.reply(query.key_expr, encode({"ok": True, "rejoin": False,
                                             "tick": self.world.tick + 1}))
+
+    def _refuse(self, query: zenoh.Query, robot: str, reason: str) -> None:
+        """Answer a refusal; its event goes out unless one of the same robot key has
+        just gone (:class:`~swarm.nodes.admission.Coalescer`)."""
+        query.reply(query.key_expr, encode({"ok": False, "reason": reason}))
+        self._refused_event(robot, reason, self.admission.events.offer(robot, reason))
+
+    def _refused_event(self, robot: str, reason: str, offered: tuple[str, int] | None) -> None:
+        if offered is None:
+            return  # counted: the next event of this robot key stands for it too
+        _source, count = offered  # "*": robots beyond the first MAX_KEYS, counted together
+        body: dict[str, Any] = {"robot": robot, "reason": reason}
+        if count > 1:
+            body["repeated"] = count
+        self._event("refused", body)
 
     def _link_refusal(self, robot: str) -> str | None:
         """Why ``robot`` may not join now, if the run's direct links are low-latency
@@ -337,6 +370,9 @@ class WorldNode:
         self._relay(last=True)
 
     def event(self, kind: str, body: dict[str, Any]) -> None:
+        if kind == "done":
+            for robot, reason, count in self.admission.events.flush():  # held back
+                self._refused_event(robot, reason, (robot, count))
         if kind == "done" and self.outcome:
             write_json_atomic(Path(self.outcome), body)  # before anyone hears of it
         if kind == "join" and f"{role_of(body['robot'])}/{body['robot']}" not in self.live:
@@ -451,7 +487,10 @@ class WorldNode:
         if robot not in self.world.poses:
             self._expect_announce(robot)  # not in the world yet: no tick since; wait on
             return
-        if self.lockstep.park(robot):
+        joiner = robot in self.admission.hand_joined  # not a robot of the config
+        if self.lockstep.park_joiner(robot) if joiner else self.lockstep.park(robot):
+            if joiner:  # its session may add another, its identity be handed out again
+                self.admission.free(robot)
             self._event("leave", {"robot": robot, "reason": "never announced itself",
                                   "wall": time.time()})
 
@@ -464,7 +503,8 @@ class WorldNode:
 
 
 def run_world(node: Node, cfg: Config, rate: float | None, expect: list[str],
-              seed: int, hold_open_s: float = 0.0, outcome: str | None = None) -> None:
-    """Run world until the run is over (``outcome``: see NodeOptions)."""
+              seed: int, hold_open_s: float = 0.0, outcome: str | None = None,
+              issued: str | None = None) -> None:
+    """Run world until the run is over (``outcome``, ``issued``: see NodeOptions)."""
     node.announce()
-    WorldNode(node, cfg, rate, expect, seed, hold_open_s, outcome).run()
+    WorldNode(node, cfg, rate, expect, seed, hold_open_s, outcome, issued).run()

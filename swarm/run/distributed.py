@@ -29,7 +29,13 @@ from rich.console import Console
 from rich.live import Live
 
 from swarm.bus.keys import Keys
-from swarm.bus.messages import Rejected, decode_clock, decode_event, decode_rejected
+from swarm.bus.messages import (
+    Rejected,
+    decode_clock,
+    decode_event,
+    decode_rejected,
+    is_robot_id,
+)
 from swarm.bus.security import run_roles, write_configs
 from swarm.bus.session import (
     ReservedPort,
@@ -40,8 +46,10 @@ from swarm.bus.session import (
     zenoh_reason,
 )
 from swarm.config import ConfigError, config_toml
-from swarm.files import write_json_atomic, write_text_atomic
+from swarm.files import make_run_folder, write_json_atomic, write_text_atomic
+from swarm.nodes.reports import LatestReports
 from swarm.process import deadline, interrupt_on_sigterm
+from swarm.run.inbox import Inbox
 from swarm.run.liveview import LiveView
 from swarm.run.options import UpOptions, endpoint_host
 from swarm.run.outputs import RunContext, finish_run, recorder_exit
@@ -67,6 +75,14 @@ GONE_KINDS = ("leave", "leader_lost")
 EAGER_S, EAGER_FOR_S = 0.01, 0.5
 #: The most messages the launcher handles between two looks at its children.
 DRAIN_MAX = 1000
+#: An event larger than this is no event of world's (bytes; ``done`` aside, whose
+#: outcome the launcher reads from world's file): refused and counted.
+EVENT_MAX_BYTES = 16 * 1024
+#: Events of one kind from one source kept for result.json; the rest are counted
+#: (a "coalesced" event names each such source once). At most MAX_EVENT_SOURCES
+#: (kind, source) pairs are told apart; the others count together as ("*", "*").
+EVENTS_PER_SOURCE = 100
+MAX_EVENT_SOURCES = 1024
 
 
 class WorldExited(Exception):
@@ -132,7 +148,6 @@ def _open_embedded_router(opts: UpOptions, ctx: RunContext,
         session = zenoh.open(with_shared_memory_setting(
             zenoh.Config.from_file(str(secrets / "router.json5"))))
         return Bus(session, endpoint, endpoint, secrets, reserved=reserved)
-    endpoint = opts.listen or pick("tcp")
     # world's own endpoint is TCP on loopback on either local transport: a frozen
     # controller's Unix socket fills within seconds and would hold world's puts up
     world = pick("tcp") if opts.topology == "direct" else None
@@ -140,14 +155,20 @@ def _open_embedded_router(opts: UpOptions, ctx: RunContext,
         socket_dir = Path(tempfile.mkdtemp(prefix="swarm-"))
         local = unix_socket_endpoint(socket_dir)
         if local is not None:
+            # no TCP listener of the router unless --listen asks for one: the user's
+            # own swarm join, swarm view and --connect reach the run on the socket,
+            # which no other user can open (docs/security.md)
+            endpoint = opts.listen or local
             try:
-                session = open_session("router", listen=[endpoint, local])
+                session = open_session("router", listen=list(dict.fromkeys([endpoint,
+                                                                            local])))
             except BaseException:
                 shutil.rmtree(socket_dir, ignore_errors=True)
                 raise
             return Bus(session, endpoint, local, socket_dir=socket_dir, world_link=world,
                        reserved=reserved)
         socket_dir.rmdir()  # its path is too long for a socket: TCP for everyone
+    endpoint = opts.listen or pick("tcp")
     return Bus(open_session("router", listen=[endpoint]), endpoint, endpoint,
                world_link=world, reserved=reserved)
 
@@ -212,7 +233,9 @@ class Launcher:
     opts: UpOptions
     swarm: Swarm
     view: LiveView
-    inbox: queue.Queue[tuple[str, bytes]] = field(default_factory=queue.Queue)
+    inbox: Inbox = field(default_factory=Inbox)
+    #: the newest rejected/<node> report of each node, decoded as the view is drawn
+    reports: LatestReports = field(default_factory=LatestReports)
     #: world's ``lockstep/view`` (a clock now and then) as a ring of one: the newest,
     #: read when the view is drawn (a clock a tick through a Python callback was most
     #: of the launcher's work; a clock a tick through the router cost the lockstep).
@@ -226,6 +249,9 @@ class Launcher:
     done_wall: float | None = None
     own_rejects: dict[str, int] = field(default_factory=dict)
     rejected: dict[str, dict[str, int]] = field(default_factory=dict)
+    #: (kind, source) -> events of it taken so far; those beyond EVENTS_PER_SOURCE are
+    #: counted here only, and named once in result.json (a "coalesced" event)
+    event_counts: dict[tuple[str, str], int] = field(default_factory=dict)
 
     @property
     def outcome_path(self) -> Path:
@@ -233,8 +259,24 @@ class Launcher:
         return self.ctx.out_dir / OUTCOME_FILE
 
     def on_sample(self, sample: zenoh.Sample) -> None:
-        """zenoh's callback: queue the raw payload (never block or decode here)."""
-        self.inbox.put((str(sample.key_expr), sample.payload.to_bytes()))
+        """zenoh's callback for events: queue the raw payload (never block or decode here)."""
+        self.inbox.put(str(sample.key_expr), sample.payload.to_bytes())
+
+    def on_report(self, sample: zenoh.Sample) -> None:
+        """zenoh's callback for ``rejected/<node>``: keep the newest of each node."""
+        key = str(sample.key_expr)
+        node = key.rsplit("/", 1)[-1]
+        if not self.reports.put(node, key, sample.payload.to_bytes()):
+            self.count_own(f"rejected/{node}" if is_robot_id(node) else "rejected")
+
+    def count_own(self, key: str) -> None:
+        """A payload the launcher itself refused (or dropped), under ``key``."""
+        self.own_rejects[key] = self.own_rejects.get(key, 0) + 1
+
+    def read_reports(self, everything: bool = False) -> None:
+        """Decode the newest report of each node that came since the last read."""
+        for key, data in self.reports.take_all() if everything else self.reports.take_due():
+            self.handle(key, data)
 
     def read_clock(self) -> None:
         """Update the view from world's newest clock, if one came since the last read."""
@@ -249,9 +291,13 @@ class Launcher:
                 report = decode_rejected(data, parts[1])
                 self.rejected[report.node] = dict(report.totals)
             elif parts[0] == "event" and len(parts) == 2 and self.done is None:
+                if parts[1] != "done" and len(data) > EVENT_MAX_BYTES:
+                    raise Rejected(f"event/{parts[1]}" if is_robot_id(parts[1]) else "event",
+                                   "payload", f"{len(data)} bytes, over the "
+                                   f"{EVENT_MAX_BYTES}-byte limit of an event")
                 self.on_event(parts[1], data)
         except Rejected as exc:
-            self.own_rejects[exc.key] = self.own_rejects.get(exc.key, 0) + 1
+            self.count_own(exc.key)
 
     def on_event(self, kind: str, data: bytes) -> None:
         """An event of world; ``done`` only says that world's outcome may be written."""
@@ -260,6 +306,8 @@ class Launcher:
             self.take_outcome()
             return
         body = {"kind": kind, "t": event.t, "tick": event.tick, **event.body}
+        if not self.keep_event(kind, body):
+            return
         self.events.append(body)
         if kind in GONE_KINDS:
             self.eager_until = time.monotonic() + EAGER_FOR_S
@@ -267,6 +315,24 @@ class Launcher:
             self.view.on_event(kind, body)
         except (KeyError, TypeError, ValueError):  # a plain body of another shape
             self.own_rejects[f"event/{kind}"] = self.own_rejects.get(f"event/{kind}", 0) + 1
+
+    def keep_event(self, kind: str, body: dict[str, Any]) -> bool:
+        """Whether to keep an event for result.json: at most EVENTS_PER_SOURCE of one
+        kind from one source (its robot, or the first robot of a collision); the rest
+        are counted, and named once at the end (:meth:`coalesced`)."""
+        source = body.get("robot", body.get("a", ""))
+        pair = (kind, source if isinstance(source, str) else "")
+        if pair not in self.event_counts and len(self.event_counts) >= MAX_EVENT_SOURCES:
+            pair = ("*", "*")
+        self.event_counts[pair] = self.event_counts.get(pair, 0) + 1
+        return self.event_counts[pair] <= EVENTS_PER_SOURCE
+
+    def coalesced(self) -> list[dict[str, Any]]:
+        """One event per (kind, source) that had more than EVENTS_PER_SOURCE: how many
+        of it were not kept."""
+        return [{"kind": "coalesced", "event": kind, "source": source,
+                 "count": n - EVENTS_PER_SOURCE, "t": self.view.t}
+                for (kind, source), n in self.event_counts.items() if n > EVENTS_PER_SOURCE]
 
     def take_outcome(self) -> None:
         """The run's outcome as world wrote it (nothing yet if it has not: a ``done``
@@ -292,8 +358,10 @@ class Launcher:
     def draw(self, live: Live) -> None:
         """Redraw the view."""
         self.read_clock()
-        self.view.rejected = sum(sum(t.values()) for t in self.rejected.values()) + \
-            sum(self.own_rejects.values())
+        self.read_reports()
+        mine = {*self.swarm.pids, *self.view.world.poses}  # the run's processes, so far
+        self.view.rejected = sum(sum(t.values()) for n, t in self.rejected.items()
+                                 if n in mine) + sum(self.own_rejects.values())
         live.update(self.view.render())
 
     def drain(self, timeout_s: float) -> None:
@@ -301,11 +369,29 @@ class Launcher:
         ``timeout_s`` for the first): a flood on the bus cannot keep the launcher
         from looking at its children and redrawing."""
         try:
-            self.handle(*self.inbox.get(timeout=timeout_s))
+            self.handle(*self.inbox.get(timeout_s))
             for _ in range(DRAIN_MAX):
-                self.handle(*self.inbox.get_nowait())
+                self.handle(*self.inbox.get())
         except queue.Empty:
             return
+
+    def run_rejections(self) -> tuple[dict[str, dict[str, int]], list[str]]:
+        """The refusals counted by processes of the run (its children, the launcher, and
+        the robots of world's outcome but the joiners that never announced themselves),
+        and the names of the other nodes that reported on ``rejected/*`` (each once):
+        their numbers are theirs to say, not the run's."""
+        self.read_reports(everything=True)
+        done = self.done or {}
+        ours = {*self.swarm.pids, *done.get("poses", {})} - set(done.get("parked_joiners", []))
+        if self.inbox.dropped:
+            self.own_rejects["inbox"] = self.inbox.dropped
+        if self.reports.dropped:
+            self.own_rejects["rejected"] = self.own_rejects.get("rejected", 0) + \
+                self.reports.dropped
+        rejected = {n: t for n, t in self.rejected.items() if n in ours}
+        if self.own_rejects:
+            rejected["launcher"] = dict(self.own_rejects)
+        return rejected, sorted(set(self.rejected) - ours)
 
     def judge_exits(self) -> None:
         """Log and act on children that ended before the run did."""
@@ -373,7 +459,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     interrupt_on_sigterm()
     made = next((d for d in reversed([ctx.out_dir, *ctx.out_dir.parents]) if not d.exists()),
                 None)  # the first folder this run makes, if it makes any
-    ctx.out_dir.mkdir(parents=True, exist_ok=True)
+    make_run_folder(ctx.out_dir)
     for stale in [ctx.out_dir / OUTCOME_FILE, *(ctx.out_dir / "logs").glob("*.rejected.json")]:
         stale.unlink(missing_ok=True)  # an earlier run's (--force): never this one's
     try:
@@ -400,8 +486,8 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                   parsed=ctx.cfg)  # what config.toml reads back as (tests/unit/test_config_errors)
     launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id,
                                                            ctx.cfg.preset))
-    subs = [session.declare_subscriber(key, launcher.on_sample)
-            for key in (keys.event("*"), keys.rejected("*"))]
+    subs = [session.declare_subscriber(keys.event("*"), launcher.on_sample),
+            session.declare_subscriber(keys.rejected("*"), launcher.on_report)]
     launcher.clock = session.declare_subscriber(keys.view, zenoh.handlers.RingChannel(1))
     subs.append(launcher.clock)
     wall0 = time.monotonic()
@@ -414,7 +500,8 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
         done = launcher.pump(console)
         swarm.wait_all(EXIT_GRACE_S)
         launcher.read_final_counts()
-        code = finish_run(ctx, done, time.monotonic() - wall0, launcher.events,
+        code = finish_run(ctx, done, time.monotonic() - wall0,
+                          launcher.events + launcher.coalesced(),
                           _extra(ctx, opts, endpoint, launcher, wall0), console)
     except WorldExited as exc:
         console.print(f"[red]swarm: {exc}[/]")
@@ -438,11 +525,11 @@ def _extra(ctx: RunContext, opts: UpOptions, endpoint: str, launcher: Launcher,
     wall = time.monotonic() - wall0
     first = view.first_tick_wall or wall0
     lockstep_s = max((launcher.done_wall or time.monotonic()) - first, 1e-9)
-    rejected = {**launcher.rejected, **({"launcher": launcher.own_rejects}
-                                        if launcher.own_rejects else {})}
+    rejected, unknown = launcher.run_rejections()
     return {"endpoint": endpoint, "rate": "max" if opts.rate is None else opts.rate,
             "rejected": rejected,
             "rejected_total": sum(sum(t.values()) for t in rejected.values()),
+            "unknown_reporters": unknown,
             "mcap": "run.mcap" if opts.record else None,
             "mcap_complete": None if not opts.record else recorder_exit(launcher.events) is None,
             "real_time_factor": float(done.get("sim_time_s", 0.0)) / wall,

@@ -21,7 +21,7 @@ import math
 import re
 import sys
 import tomllib
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,7 +37,7 @@ from swarm.bus.messages import (
     decode_spawn_reply,
     run_flag_refusal,
 )
-from swarm.bus.security import SecureConnectError
+from swarm.bus.security import SecureConnectError, give_back, hand_out, spare_identities
 from swarm.bus.session import zenoh_reason
 from swarm.config import ConfigError, parse_config, to_scenario
 from swarm.model.scenario import RESERVED_IDS, ROBOT_ID_PATTERN, Scenario, Slot
@@ -67,18 +67,20 @@ class JoinOptions:
     zenoh_config: str | None = None
 
 
-def auto_slot(slots: dict[str, list[float]],
-              usable: Callable[[float, float], bool] = lambda _d, _phi: True
-              ) -> tuple[float, float]:
-    """The first free slot of the wedge (see the module docstring) that is ``usable``
-    (d, phi): one world would take, clear of the map's edge and obstacles at the goal."""
+def auto_slot(slots: Mapping[str, Sequence[float]],
+              usable: Callable[[float, float], bool] = lambda _d, _phi: True,
+              gap_m: float = AUTO_MIN_GAP_M) -> tuple[float, float]:
+    """The first free slot of the wedge (see the module docstring), at least ``gap_m``
+    from every slot of ``slots`` (robot -> (d, phi)) and from the leader, that is
+    ``usable`` (d, phi): one world would take, clear of the map's edge and obstacles at
+    the goal."""
     taken = [(-d * math.cos(phi), d * math.sin(phi)) for d, phi in slots.values()]
     taken.append((0.0, 0.0))  # the leader itself
     for rank in range(1, 50):
         back = AUTO_SPACING_M * rank
         for k in (0, 1, -1, 2, -2):
             x, y = -back, k * AUTO_SPACING_M
-            if all(math.hypot(x - a, y - b) >= AUTO_MIN_GAP_M for a, b in taken):
+            if all(math.hypot(x - a, y - b) >= gap_m for a, b in taken):
                 d, phi = math.hypot(x, y), math.atan2(y, -x)
                 if usable(d, phi):
                     return d, phi
@@ -157,8 +159,10 @@ def choose_slot(args: JoinOptions, snap: Snapshot, robot: str, sc: Scenario) -> 
         from swarm.model.controllers import map_indexes
         from swarm.model.formation import slot_refusal
         obstacles, _grid = map_indexes(sc.map)
-        d, phi = auto_slot(dict(slots), lambda d, phi: slot_refusal(
-            sc.leader_goal, d, phi, sc.map.bounds, obstacles, sc.map.robot_radius_m) is None)
+        # the config's slots too: a scheduled join still to come holds its own already
+        d, phi = auto_slot({**sc.slot_map(), **slots}, lambda d, phi: slot_refusal(
+            sc.leader_goal, d, phi, sc.map.bounds, obstacles, sc.map.robot_radius_m) is None,
+            gap_m=max(AUTO_MIN_GAP_M, sc.apf.eps0_robot))
     elif args.d is None or args.phi is None:
         raise JoinError(f"{robot!r} is not a parked robot of this run: give --d and "
                         "--phi, or --slot auto")
@@ -170,10 +174,13 @@ def choose_slot(args: JoinOptions, snap: Snapshot, robot: str, sc: Scenario) -> 
 
 
 def ask_to_spawn(node: Node, start: tuple[float, float, float], slot: Slot, run: str) -> None:
-    """Ask world to add ``node.robot`` at ``start``; raises JoinError on a refusal."""
-    request = encode({"id": node.robot, "start": list(start), "d": slot.d, "phi": slot.phi})
+    """Ask world to add ``node.robot`` at ``start`` (on ``spawn/<robot>``, saying which
+    session asks); raises JoinError on a refusal."""
+    request = encode({"id": node.robot, "start": list(start), "d": slot.d, "phi": slot.phi,
+                      "session": str(node.session.info.zid())})
     replies = [r.ok.payload.to_bytes()
-               for r in node.session.get(node.keys.spawn, payload=request, timeout=5.0)
+               for r in node.session.get(node.keys.spawn(node.robot), payload=request,
+                                         timeout=5.0)
                if r.ok is not None]
     if not replies:
         raise JoinError("world did not answer the spawn request")
@@ -188,29 +195,43 @@ def ask_to_spawn(node: Node, start: tuple[float, float, float], slot: Slot, run:
           f"from tick {answer.tick} of run {run}", flush=True)
 
 
-def identities(args: JoinOptions) -> list[str | None]:
-    """The zenoh configs to try, in order (None: a plain session): ``--zenoh-config``;
-    for a ``--secure`` run's folder its spare joiner identities ``jN`` (or the one of
-    ``--id``, e.g. a parked robot's own, to drive it again); else none."""
+@dataclass(frozen=True)
+class JoinIdentity:
+    """Who a join is on the bus: its zenoh config (None: a plain session), its name
+    (None: the next free ``jN``), and the secrets folder if this join handed the spare
+    identity out itself (it gives it back if no robot is added under it)."""
+
+    conf: str | None
+    name: str | None
+    handed_out: Path | None = None
+
+
+def identity(args: JoinOptions) -> JoinIdentity:
+    """``--zenoh-config`` (with ``--id``); for a ``--secure`` run's folder, one of its
+    spare joiner identities ``jN`` handed out to this join (or the one of ``--id``:
+    one handed out to you, or a parked robot's own, to drive it again); else none."""
     if args.zenoh_config:
         if args.robot is None:
             raise JoinError("--zenoh-config: give --id too (the identity's name)")
-        return [args.zenoh_config]
+        return JoinIdentity(args.zenoh_config, args.robot)
     folder = Path(args.target)
     if not (folder / "run.json").exists() or not read_run_info(folder).get("secure"):
-        return [None]
+        return JoinIdentity(None, args.robot)
     secrets = folder / "secrets"
+    spare = spare_identities(secrets)
     if args.robot is not None:
         conf = secrets / f"{args.robot}.json5"
         if not conf.exists():
             raise JoinError(f"--id: this secure run has no identity {args.robot!r} "
                             f"(no {conf})")
-        return [str(conf)]
-    spare = sorted((p for p in secrets.glob("j*.json5") if p.stem[1:].isdigit()),
-                   key=lambda p: int(p.stem[1:]))
-    if not spare:
-        raise JoinError(f"{secrets}: no joiner identity left in this secure run")
-    return [str(p) for p in spare]
+        mine = args.robot in spare and hand_out(secrets, args.robot) is not None
+        return JoinIdentity(str(conf), args.robot, secrets if mine else None)
+    name = hand_out(secrets)
+    if name is None:
+        raise JoinError(f"every spare joiner identity of this secure run has been handed "
+                        f"out ({len(spare)}: {', '.join(spare) or 'none made'}); --id jN "
+                        "uses one you were given")
+    return JoinIdentity(str(secrets / f"{name}.json5"), name, secrets)
 
 
 def _connect(args: JoinOptions, conf: str | None, endpoint: str, run: str | None) -> Node:
@@ -244,34 +265,34 @@ def _join(args: JoinOptions) -> None:
         raise JoinError(f"--id: {args.robot!r} is no follower id (1-64 letters, digits or _, "
                         f"none of {', '.join(RESERVED_IDS)})")
     endpoint, run = resolve_target(args.target, args.run)
-    for conf in identities(args):
-        node = _connect(args, conf, endpoint, run)
+    ident = identity(args)
+    added = False  # a robot under ident's name: the identity is the joiner's now
+
+    def spawn() -> None:
+        nonlocal added
+        ask_to_spawn(node, args.start, slot, snap.run)
+        added = True
+
+    try:
+        node = _connect(args, ident.conf, endpoint, run)
         try:
             snap = fetch_snapshot(node.session, run)
-        except BaseException:
+            node.keys = Keys(snap.run)  # now we know which run we are joining
+            try:
+                cfg = parse_config(tomllib.loads(snap.config), "world's snapshot")
+            except (ConfigError, tomllib.TOMLDecodeError) as exc:
+                raise JoinError(str(exc)) from None
+            sc = to_scenario(cfg)
+            node.robot = ident.name or default_joiner_id(snap.poses, sc.scheduled_join_ids)
+            slot = choose_slot(args, snap, node.robot, sc)
+            seed = cfg.sim.seed if args.seed is None else args.seed
+            from swarm.nodes.controller import run_follower
+            run_follower(node, sc, seed, slot=slot, before_loop=spawn)
+        finally:
             node.close()
-            raise
-        name = Path(conf).stem if conf is not None and args.robot is None else args.robot
-        if name is None or args.robot is not None or name not in snap.poses:
-            break
-        node.close()  # that spare identity is taken: the next one
-    else:
-        raise JoinError("every spare joiner identity of this secure run is taken")
-    try:
-        node.keys = Keys(snap.run)  # now we know which run we are joining
-        try:
-            cfg = parse_config(tomllib.loads(snap.config), "world's snapshot")
-        except (ConfigError, tomllib.TOMLDecodeError) as exc:
-            raise JoinError(str(exc)) from None
-        sc = to_scenario(cfg)
-        node.robot = name or default_joiner_id(snap.poses, sc.scheduled_join_ids)
-        slot = choose_slot(args, snap, node.robot, sc)
-        seed = cfg.sim.seed if args.seed is None else args.seed
-        from swarm.nodes.controller import run_follower
-        run_follower(node, sc, seed, slot=slot,
-                     before_loop=lambda: ask_to_spawn(node, args.start, slot, snap.run))
     finally:
-        node.close()
+        if ident.handed_out is not None and ident.name is not None and not added:
+            give_back(ident.handed_out, ident.name)  # no robot of it: the next join's
 
 
 def run_join(args: JoinOptions) -> int:

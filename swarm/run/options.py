@@ -77,7 +77,8 @@ RUN_FILES = ("result.json", "run.mcap", "config.toml", "run.json")
 RUN_LEFTOVERS = ("pids.json", "outcome.json")
 #: (folder, the files a run writes in it): emptied of those, removed if then empty.
 RUN_FOLDERS = (("logs", ("*.log", "*.rejected.json")),
-               ("secrets", ("*.pem", "*.key", "*.json5")))
+               ("secrets/issued", ("*",)),
+               ("secrets", ("*.pem", "*.key", "*.json5", "joiners.json")))
 
 
 def check_out_dir(out: Path, force: bool) -> None:
@@ -128,7 +129,11 @@ def endpoint_host(endpoint: str) -> str:
 
 def is_loopback(endpoint: str) -> bool:
     """Whether only this host can reach ``endpoint`` (127.0.0.0/8, ::1, localhost)."""
-    host = endpoint_host(endpoint)
+    return is_loopback_host(endpoint_host(endpoint))
+
+
+def is_loopback_host(host: str) -> bool:
+    """Whether ``host`` (an address or ``localhost``) is reachable from this host only."""
     if host == "localhost":
         return True
     try:
@@ -156,6 +161,17 @@ def check_exposure(listen: str | None, secure: bool, insecure: bool) -> None:
         raise ConfigError(f"--listen: {listen} is reachable from other hosts, and without "
                           "--secure anyone there can drive the robots: add --secure (or "
                           "--insecure to accept that)")
+
+
+def check_viewer_exposure(host: str, insecure: bool, flag: str) -> None:
+    """A Foxglove server on an address other hosts can reach needs ``--insecure``: the
+    viewer has no authentication, so anyone who reaches it sees every pose of the run
+    (``--secure`` protects the bus, not the viewer's WebSocket)."""
+    if not is_loopback_host(host) and not insecure:
+        raise ConfigError(f"{flag}: {host} is reachable from other hosts, and the Foxglove "
+                          "viewer has no authentication: anyone there would see every pose "
+                          "of the run. Serve it on 127.0.0.1 (and tunnel, e.g. ssh -L), or "
+                          "add --insecure to accept that")
 
 
 def parse_hold_open(value: float) -> float:

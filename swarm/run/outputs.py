@@ -95,6 +95,8 @@ def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
         "seed": ctx.seed,
         "dt": cfg.sim.dt, "completed": bool(done["completed"]),
         "reason": str(done.get("reason", "")), "parked": list(done.get("parked", [])),
+        # joined by hand, never announced: not of the configured swarm (docs/resilience.md)
+        "parked_joiners": list(done.get("parked_joiners", [])),
         "sim_time_s": float(done["sim_time_s"]), "wall_time_s": wall_time_s,
         "ticks": int(done["ticks"]), "collisions": done["collisions"],
         "min_separation_m": _finite(float(done["min_separation_m"])),

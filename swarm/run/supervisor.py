@@ -19,6 +19,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from swarm.bus.security import ISSUED_DIR
 from swarm.config import Config
 from swarm.nodes.main import NodeOptions
 from swarm.run.nodeserver import node_context
@@ -149,9 +150,11 @@ class Swarm:
             self.spawn("viewer", self.node("viewer", foxglove_host=viewer[0],
                                            foxglove_port=viewer[1]))
         self.spawn("planner", self.node("planner"))
+        issued = None if self.secrets is None else str(self.secrets / ISSUED_DIR)
         self.spawn("world", self.node("world", expect=tuple(expect), rate=self.rate,
                                       hold_open_s=self.hold_open_s,
-                                      outcome=str(self.out_dir / OUTCOME_FILE)))
+                                      outcome=str(self.out_dir / OUTCOME_FILE),
+                                      issued=issued))
         for robot in controllers:
             role = "leader" if robot == "leader" else "follower"
             self.spawn(robot, self.node(role, robot))

@@ -14,7 +14,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from swarm.config import config_toml
-from swarm.files import write_text_atomic
+from swarm.files import make_run_folder, write_text_atomic
 from swarm.logs.live import FoxgloveServer, LiveFeed
 from swarm.logs.mirror import FoxgloveMirror
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
@@ -35,6 +35,7 @@ def up_in_process(ctx: RunContext, record: bool, console: Console,
     given; the exit code."""
     interrupt_on_sigterm()
     config_text = config_toml(ctx.cfg)
+    make_run_folder(ctx.out_dir)
     write_text_atomic(ctx.out_dir / "config.toml", config_text)
     if foxglove is None:
         return _up(ctx, record, console, config_text, None, None)

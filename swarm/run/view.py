@@ -13,7 +13,7 @@ from pathlib import Path
 
 from swarm.config import ConfigError
 from swarm.nodes.main import NodeOptions, run_node
-from swarm.run.options import check_port_free
+from swarm.run.options import check_port_free, check_viewer_exposure
 
 
 def view_options(run_dir: Path, host: str, port: int) -> NodeOptions:
@@ -37,8 +37,10 @@ def view_options(run_dir: Path, host: str, port: int) -> NodeOptions:
                        zenoh_config=str(secure) if info.get("secure") else None)
 
 
-def view_run(run_dir: Path, host: str, port: int) -> int:
-    """Serve the run until it ends; the viewer's exit code."""
+def view_run(run_dir: Path, host: str, port: int, insecure: bool = False) -> int:
+    """Serve the run until it ends; the viewer's exit code (``insecure``: a ``host``
+    other hosts can reach is allowed)."""
+    check_viewer_exposure(host, insecure, "--host")
     if not 0 < port < 65536:
         raise ConfigError(f"--port: want 1..65535 (got {port})")
     opts = view_options(run_dir, host, port)

@@ -37,3 +37,30 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
         write_text_atomic(path, "\udcff")
     assert path.read_text() == '{\n  "a": 1\n}\n'
     assert [p.name for p in tmp_path.iterdir()] == ["result.json"]
+
+
+def test_a_run_folder_and_what_it_holds_are_private_whatever_the_umask(tmp_path):
+    """Run folders had been 0755 and their files 0644 under the usual umask (022),
+    though docs/security.md said they were the user's."""
+    from swarm.files import make_run_folder, private_run_files
+    old = os.umask(0o022)
+    try:
+        (tmp_path / "runs").mkdir()
+        (tmp_path / "runs" / "old").mkdir()  # an earlier run's (--force): 0755
+        make_run_folder(tmp_path / "runs" / "old")
+        make_run_folder(tmp_path / "runs" / "new" / "deeper")
+        assert os.umask(0o022) == 0o022  # making them leaves the umask as it was
+        mine = private_run_files()
+        try:
+            write_text_atomic(tmp_path / "runs" / "new" / "result.json", "{}")
+            with open(tmp_path / "runs" / "new" / "run.mcap", "wb"):
+                pass
+        finally:
+            os.umask(mine)
+    finally:
+        os.umask(old)
+    mode = lambda p: stat.S_IMODE(p.stat().st_mode)  # noqa: E731
+    runs = tmp_path / "runs"
+    assert mode(runs / "old") == mode(runs / "new") == mode(runs / "new" / "deeper") == 0o700
+    assert mode(runs / "new" / "result.json") == mode(runs / "new" / "run.mcap") == 0o600
+    assert mode(runs) == 0o755  # a folder of the user's, not the run's, is left as it is

@@ -97,7 +97,7 @@ def test_world_refuses_a_slot_the_formation_could_never_settle_in():
     from tests.conftest import CONFIGS
     lockstep = Lockstep(to_scenario(load_config(CONFIGS / "exp7.toml")), 0)
     free = (0.5, 9.5, 0.0)
-    assert lockstep.spawn_refusal("f9", free, Slot(1.0, 0.0)) is None
+    assert lockstep.spawn_refusal("f9", free, Slot(3.5, 0.0)) is None
     assert "is outside the map" in lockstep.spawn_refusal("f9", free, Slot(1e308, 0.0))
     # the slot whose place at the goal (10.5, 6.5, 0.767) is the wall's cell (5.5, 5.5)
     d, phi = math.hypot(5.0, 1.0), 0.767 - math.atan2(1.0, 5.0)
@@ -129,3 +129,44 @@ def test_auto_slots_are_ones_world_would_take(name):
 def test_a_joiner_without_an_id_takes_no_name_of_the_run_nor_of_a_join_to_come():
     assert default_joiner_id(["leader", "f1"], []) == "j1"
     assert default_joiner_id(["leader", "j1"], ["j2"]) == "j3"
+
+
+def test_world_refuses_a_slot_within_the_repulsion_range_of_anothers(tmp_path):
+    """Slots are exclusive: a join onto (or near) the slot of a follower of the config,
+    of a join still to come, of one spawned for the next tick, of a parked robot, or the
+    leader's place, is refused with a reason naming the robot (an attacker's join onto
+    f2's slot was taken: the two fought, 0.38 m apart, and the run never converged)."""
+    from swarm.model.lockstep import Lockstep
+    from swarm.model.scenario import Slot
+    lockstep = Lockstep(exp7_with_f5(tmp_path, 30.0, (0.5, 9.5, 0.0)), 0)
+    free = (0.5, 8.5, 0.0)
+    assert lockstep.spawn_refusal("j1", free, Slot(1.0, 0.0)) == (
+        "its slot (d = 1 m, phi = 0 rad) is 0.00 m from f2's slot (d = 1 m, phi = 0 rad); "
+        "slots must be 0.8 m apart")
+    assert lockstep.spawn_refusal("j1", free, Slot(0.5, 0.0)) == \
+        "its slot (d = 0.5 m, phi = 0 rad) is closer than 0.8 m to the leader"
+    assert "from f5's slot" in lockstep.spawn_refusal("j1", free, Slot(3.3, 0.1))
+    assert lockstep.spawn_refusal("j1", free, Slot(4.0, 0.0)) is None  # 1.0 m from f5's
+    lockstep.spawn("j1", free, Slot(4.0, 0.0))
+    assert "from j1's slot" in lockstep.spawn_refusal("j2", (0.5, 7.5, 0.0), Slot(4.2, 0.0))
+    lockstep.park("f3")  # a parked robot keeps its slot
+    assert "from f3's slot" in lockstep.spawn_refusal("j2", (0.5, 7.5, 0.0), Slot(2.0, 0.1))
+
+
+def test_auto_slots_keep_clear_of_every_slot_world_holds(tmp_path):
+    """``--slot auto`` picks only slots world takes: clear of the config's followers and
+    of its joins still to come (which are not in world's snapshot yet)."""
+    from swarm.model.lockstep import Lockstep
+    from swarm.model.scenario import Slot
+    from swarm.run.join import JoinOptions, choose_slot
+    sc = exp7_with_f5(tmp_path, 30.0, (0.5, 9.5, 0.0))
+    lockstep = Lockstep(sc, 0)
+    slots = {f.id: [f.slot.d, f.slot.phi] for f in sc.followers}  # no f5: it is to come
+    for n in range(12):
+        snap = type("Snap", (), {"slots": dict(slots), "parked": ()})()
+        slot = choose_slot(JoinOptions("run", (0.0, 0.0, 0.0), auto_slot=True), snap,
+                           f"j{n}", sc)
+        start = (0.5 + n % 6, 0.5 + n // 6, 0.0)
+        assert lockstep.spawn_refusal(f"j{n}", start, slot) is None, (n, slot)
+        lockstep.spawn(f"j{n}", start, Slot(slot.d, slot.phi))
+        slots[f"j{n}"] = [slot.d, slot.phi]

@@ -5,6 +5,7 @@ much it reads between two looks."""
 
 from __future__ import annotations
 
+import queue
 import time
 from types import SimpleNamespace
 
@@ -82,9 +83,68 @@ def test_the_launcher_looks_for_ended_children_sooner_once_a_token_goes() -> Non
 def test_a_flood_of_messages_is_read_at_most_drain_max_at_a_time() -> None:
     launcher = exp7_launcher()
     for _ in range(2 * DRAIN_MAX + 500):
-        launcher.inbox.put(("swarm/r1/nothing", b""))
+        launcher.inbox.put("swarm/r1/nothing", b"")
     launcher.drain(0.0)
-    assert launcher.inbox.qsize() == DRAIN_MAX + 499  # the first, then DRAIN_MAX more
+    assert len(launcher.inbox) == DRAIN_MAX + 499  # the first, then DRAIN_MAX more
     launcher.drain(0.0)
     launcher.drain(0.0)
-    assert launcher.inbox.empty()
+    assert len(launcher.inbox) == 0
+
+
+def test_the_inbox_is_bounded_and_drops_the_oldest() -> None:
+    """A flood of events grew the launcher's unbounded inbox from 88 to 674 MB: it now
+    holds INBOX_ITEMS events and INBOX_BYTES of payload at most, the oldest dropped and
+    counted."""
+    from swarm.run.inbox import Inbox
+    inbox = Inbox(max_items=3, max_bytes=10)
+    for n in range(5):
+        inbox.put(f"k{n}", b"x")
+    assert inbox.dropped == 2 and [inbox.get()[0] for _ in range(3)] == ["k2", "k3", "k4"]
+    inbox.put("a", b"12345")
+    inbox.put("b", b"123456")  # 11 bytes held: the oldest goes
+    assert inbox.dropped == 3 and inbox.get() == ("b", b"123456")
+    inbox.put("big", b"x" * 100)  # one over the bytes alone is kept: never starve
+    assert inbox.get() == ("big", b"x" * 100)
+    with pytest.raises(queue.Empty):
+        inbox.get(0.01)
+
+
+def test_events_of_one_kind_and_source_are_kept_up_to_a_limit_then_counted() -> None:
+    from swarm.run.distributed import EVENTS_PER_SOURCE
+    launcher = exp7_launcher()
+    for _ in range(EVENTS_PER_SOURCE + 40):
+        launcher.handle("swarm/r1/event/refused",
+                        event_msg(1.0, 20, {"robot": "j1", "reason": "no"}))
+    launcher.handle("swarm/r1/event/refused", event_msg(1.0, 20, {"robot": "j2", "reason": ""}))
+    launcher.handle("swarm/r1/event/leave", event_msg(1.0, 20, {"robot": "x" * 20_000}))
+    kept = [(e["kind"], e["robot"]) for e in launcher.events]
+    assert kept == [("refused", "j1")] * EVENTS_PER_SOURCE + [("refused", "j2")]
+    assert [(c["event"], c["source"], c["count"]) for c in launcher.coalesced()] == \
+        [("refused", "j1", 40)]
+    assert launcher.own_rejects == {"event/leave": 1}  # over EVENT_MAX_BYTES
+
+
+def test_only_the_runs_processes_are_summed_and_the_others_named_once() -> None:
+    """A joiner identity that never announced itself reported 1 MB reports and
+    2^63 refusals: they went into result.json as the run's. Now only the processes of
+    the run count; another reporter is named, once; a report over the size limit is
+    refused on arrival, and only the newest report of a node is read."""
+    from swarm.bus.codec import encode
+    launcher = exp7_launcher()
+    launcher.swarm = SimpleNamespace(pids={"world": 1, "f1": 2})  # type: ignore[assignment]
+    launcher.done = {"poses": {"leader": [0, 0, 0], "f1": [0, 0, 0], "j1": [0, 0, 0]},
+                     "parked_joiners": ["j1"]}
+
+    def report(node: str, n: int, pad: int = 0) -> SimpleNamespace:
+        data = encode({"t": 1.0, "node": node, "totals": {"clock": n}, "reason": "x" * pad})
+        return SimpleNamespace(key_expr=f"swarm/r1/rejected/{node}",
+                               payload=SimpleNamespace(to_bytes=lambda: data))
+
+    for n in range(1, 4):
+        launcher.on_report(report("world", n))
+    launcher.on_report(report("j1", 2**53))
+    launcher.on_report(report("j9", 5))
+    launcher.on_report(report("f1", 1, pad=200_000))  # 200 kB: refused as it comes
+    rejected, unknown = launcher.run_rejections()
+    assert rejected == {"world": {"clock": 3}, "launcher": {"rejected/f1": 1}}
+    assert unknown == ["j1", "j9"]

@@ -272,8 +272,22 @@ def test_snapshot_roundtrip():
 
 @given(ids, poses3, st.floats(min_value=1e-9, allow_infinity=False), floats)
 def test_spawn_request_roundtrip(robot, start, d, phi):
-    req = decode_spawn_request(encode({"id": robot, "start": list(start), "d": d, "phi": phi}))
-    assert (req.id, req.start, req.d, req.phi) == (robot, start, d, phi)
+    req = decode_spawn_request(encode({"id": robot, "start": list(start), "d": d, "phi": phi}),
+                               robot)
+    assert (req.id, req.start, req.d, req.phi, req.session) == (robot, start, d, phi, "")
+
+
+def test_a_spawn_request_is_for_the_robot_of_its_key_and_may_say_its_session():
+    """World reads the robot from the key (``spawn/<id>``, which the ACL grants each
+    identity for its own id): a payload naming another robot is refused."""
+    body = {"id": "j2", "start": [1.0, 2.0, 0.0], "d": 1.0, "phi": 0.0}
+    with pytest.raises(Rejected, match=r"^spawn: id: 'j2' asked on the key of 'j1'$"):
+        decode_spawn_request(encode(body), "j1")
+    zid = "0123456789abcdef0123456789abcdef"
+    assert decode_spawn_request(encode({**body, "session": zid}), "j2").session == zid
+    for bad in ("XYZ", "0" * 33, 7):
+        with pytest.raises(Rejected, match=r"^spawn: session: not a zenoh id"):
+            decode_spawn_request(encode({**body, "session": bad}), "j2")
 
 
 def test_spawn_replies():
@@ -326,6 +340,10 @@ def test_every_message_of_an_in_process_run_decodes(config, join, faults):
 # -- rejections ----------------------------------------------------------------
 def cmd_f1(data: bytes) -> object:
     return decode_cmd(data, "f1", 0.6, 2.0)
+
+
+def spawn_j1(data: bytes) -> object:
+    return decode_spawn_request(data, "j1")
 
 
 EXT = msgpack.packb({"_v": 1, "tick": msgpack.ExtType(5, b"x"), "t": 0.0, "poses": {}})
@@ -413,15 +431,15 @@ REJECTIONS = [
     (decode_clock, raw(tick=1, t=0.0, ids=[f"r{i}" for i in range(MAX_ROBOTS + 1)],
                        xyt=bits((0.0,) * 3 * (MAX_ROBOTS + 1))),
      "clock: ids: 10001 robots, over the cap of 10000"),
-    (decode_spawn_request, raw(id="j1", start=[1.0, 2.0], d=1.0, phi=0.0),
+    (spawn_j1, raw(id="j1", start=[1.0, 2.0], d=1.0, phi=0.0),
      "spawn: start: expected [x, y, theta], got 2 elements"),
-    (decode_spawn_request, raw(id="", start=[1.0, 2.0, 0.0], d=1.0, phi=0.0),
+    (spawn_j1, raw(id="", start=[1.0, 2.0, 0.0], d=1.0, phi=0.0),
      "spawn: id: not a robot id: '' (want ^[A-Za-z0-9_]{1,64}$)"),
-    (decode_spawn_request, raw(id=7, start=[1.0, 2.0, 0.0], d=1.0, phi=0.0),
+    (spawn_j1, raw(id=7, start=[1.0, 2.0, 0.0], d=1.0, phi=0.0),
      "spawn: id: expected a robot id, got integer"),
-    (decode_spawn_request, raw(id="j1", start=[1.0, 2.0, 0.0], d=0, phi=0.0),
+    (spawn_j1, raw(id="j1", start=[1.0, 2.0, 0.0], d=0, phi=0.0),
      "spawn: d: must be > 0 (got 0.0)"),
-    (decode_spawn_request, raw(id="j1", start=[1.0, 2.0, 0.0], d=1.0, phi=math.inf),
+    (spawn_j1, raw(id="j1", start=[1.0, 2.0, 0.0], d=1.0, phi=math.inf),
      "spawn: phi: not a finite number"),
     (decode_spawn_reply, raw(ok=True, rejoin=False), "spawn reply: tick: missing"),
     (decode_spawn_reply, raw(ok=False), "spawn reply: reason: missing"),
@@ -546,7 +564,7 @@ def test_an_overflowing_sum_of_finite_poses_is_no_rejection():
 @settings(max_examples=300)
 @given(st.binary(max_size=64))
 def test_garbage_is_rejected_or_decoded(data):
-    for decoder in (decode_clock, cmd_f1, decode_spawn_request, decode_snapshot,
+    for decoder in (decode_clock, cmd_f1, spawn_j1, decode_snapshot,
                     lambda d: decode_event(d, "done"), lambda d: decode_pose(d, "f1"),
                     m.decode_poses):
         try:
@@ -569,7 +587,7 @@ FIELDS = st.sampled_from(["_v", "tick", "t", "poses", "robots", "v_lin", "omega"
 @given(st.dictionaries(FIELDS, msgpack_values, max_size=8), st.booleans())
 def test_wrong_shapes_raise_only_rejected(fields, versioned):
     data = msgpack.packb({**fields, **({"_v": 1} if versioned else {})}, use_bin_type=True)
-    for decoder in (decode_clock, cmd_f1, decode_spawn_request, decode_spawn_reply,
+    for decoder in (decode_clock, cmd_f1, spawn_j1, decode_spawn_reply,
                     decode_plan_reply, lambda d: decode_pose(d, "f1"), m.decode_poses,
                     lambda d: decode_event(d, "stale")):
         with contextlib.suppress(Rejected):

@@ -78,6 +78,9 @@ class FakeNode:
     def on_liveliness(self, key: str, callback) -> None:
         self.tokens = callback
 
+    def on_message(self, key: str, callback) -> None:
+        self.messages = callback
+
 
 def clock(tick: int) -> tuple[str, bytes]:
     return "swarm/r/clock", clock_msg(tick, tick * 0.05, {"leader": (0.0, 0.0, 0.0)})

@@ -162,6 +162,25 @@ def test_a_failure_leaves_nothing_behind(tmp_path, monkeypatch):
         make_identities(tmp_path / "bad", [ROUTER])
 
 
+def test_spare_identities_are_handed_out_once_each(tmp_path):
+    """``swarm join`` takes a spare identity by marking it handed out (atomically: two
+    joins at once never get the same), not by trying each until one is free: a joiner
+    that squatted every spare robot name had left the next join nothing ("every spare
+    joiner identity ... is taken")."""
+    from swarm.bus.security import ISSUED_DIR, give_back, hand_out, run_roles, spare_identities
+    secrets = tmp_path / "secrets"
+    roles = run_roles(["f1", "j2"], joiners=3)  # a follower of the config named j2
+    make_identities(secrets, list(roles))
+    write_configs(secrets, "tls/127.0.0.1:7447", roles, RUN)
+    assert spare_identities(secrets) == ["j1", "j3", "j4"]
+    assert [hand_out(secrets) for _ in range(4)] == ["j1", "j3", "j4", None]
+    assert stat.S_IMODE((secrets / ISSUED_DIR).stat().st_mode) == 0o700
+    assert stat.S_IMODE((secrets / ISSUED_DIR / "j3").stat().st_mode) == 0o600
+    give_back(secrets, "j3")
+    assert hand_out(secrets) == "j3" and hand_out(secrets, "j3") is None
+    assert spare_identities(tmp_path) == []  # no spare list: none
+
+
 def test_configs_are_clients_behind_a_deny_by_default_router(tmp_path):
     secrets = tmp_path / "s"
     proc = process_config(secrets, "f1", "tls/127.0.0.1:7447")
@@ -240,6 +259,49 @@ def test_world_snapshot_answers_a_joiner_only(bus):
     assert ask("f1", K.snapshot) == []  # a plain follower may not ask
     # A query wider than the grant is refused whole: a joiner must name its run.
     assert ask("j1", "swarm/*/snapshot") == []
+
+
+def test_a_joiner_may_ask_the_spawn_of_its_own_robot_only(bus):
+    """World's queryable is ``spawn/*``; the ACL lets j1 ask ``spawn/j1`` alone, so world,
+    which takes the robot from the key, can add no robot but j1's for j1's identity
+    (j1's identity once spawned 47 robots under other ids, the id taken from the
+    payload). A follower's identity may ask none."""
+    world = bus.sessions["world"]
+    asked: list[str] = []
+
+    def answer(query: zenoh.Query) -> None:
+        asked.append(str(query.key_expr))
+        query.reply(query.key_expr, b"yes")
+
+    bus.keep(world.declare_queryable(K.spawn(), answer))
+    time.sleep(0.1)
+
+    def ask(name: str, key: str) -> list[bytes]:
+        return [r.ok.payload.to_bytes() for r in bus.sessions[name].get(key, timeout=1.0)
+                if r.ok is not None]
+
+    assert ask("j1", K.spawn("f2")) == [] and ask("j1", K.spawn("j2")) == []
+    assert ask("j1", K.spawn()) == []  # wider than the grant: refused whole
+    assert ask("f1", K.spawn("f1")) == []
+    assert ask("j1", K.spawn("j1")) == [b"yes"]
+    assert asked == [K.spawn("j1")]
+
+
+def test_zenoh_has_no_limit_of_sessions_per_certificate(bus):
+    """What the docs say (docs/security.md, "Not protected"): zenoh 1.10 bounds the
+    router's sessions in all (``transport/unicast/max_sessions``, 1,000 by default) and
+    matches the ACL per message, not per session, so one identity may open many. The
+    router's own session sees each link's certificate name (``auth_identifier``): that
+    is what the launcher counts (swarm.run.sessions). If this fails, zenoh has learnt
+    a limit: use it."""
+    extra = [open_checked(zenoh.Config.from_file(str(bus.secrets / "j1.json5")),
+                          bus.endpoint) for _ in range(5)]
+    try:
+        names = [link.auth_identifier for link in bus.router.info.links()]
+        assert names.count("j1") == 6, names  # the module's j1 and five more
+    finally:
+        for session in extra:
+            session.close()
 
 
 # -- sessions that must not get in ------------------------------------------------

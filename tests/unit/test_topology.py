@@ -88,16 +88,20 @@ def _bind_succeeds_soon(port: int) -> bool:
 def test_the_launcher_holds_the_ports_it_picked_until_the_run_ends(local_transport):
     """World binds its endpoint only once forked, long after the launcher picked it:
     until then no other process may take the port (nor the router's), and after the
-    run both are free again."""
+    run both are free again. With the Unix socket the router has no TCP port at all
+    (docs/security.md: another user can open no socket of the run's)."""
     bus = open_router(UpOptions("c.toml", local_transport=local_transport), ctx=None)
     try:
         assert bus.world_link is not None
-        world, router = _port_of(bus.world_link), _port_of(bus.endpoint)
-        assert _bind_fails(world)
-        assert _bind_fails(router)  # the router listens there, on the reservation
+        world = _port_of(bus.world_link)
+        if local_transport == "unix":
+            assert bus.endpoint == bus.local and bus.endpoint.startswith("unixsock-stream/")
+            ports = [world]
+        else:
+            ports = [world, _port_of(bus.endpoint)]
+        assert all(_bind_fails(port) for port in ports)  # the router's: on the reservation
         with open_session("peer", listen=[bus.world_link]):
             socket.create_connection(("127.0.0.1", world), timeout=5).close()
     finally:
         bus.close()
-    assert _bind_succeeds_soon(world)
-    assert _bind_succeeds_soon(router)
+    assert all(_bind_succeeds_soon(port) for port in ports)

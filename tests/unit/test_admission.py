@@ -1,0 +1,111 @@
+"""World's rules for joins by hand (swarm.nodes.admission) and what a joiner that never
+announced itself does to the run's outcome (swarm.model.lockstep)."""
+
+from __future__ import annotations
+
+from swarm.config import load_config, to_scenario
+from swarm.model.formation import formation_slot
+from swarm.model.lockstep import Ending, Lockstep
+from swarm.model.scenario import Slot
+from swarm.nodes.admission import (
+    ANONYMOUS,
+    EVENTS_FIRST,
+    MAX_KEYS,
+    SPAWN_BURST,
+    Admission,
+    Buckets,
+    Coalescer,
+    session_of,
+)
+from tests.conftest import CONFIGS
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_a_bucket_gives_a_burst_then_one_a_refill_and_keys_beyond_the_cap_share_one():
+    clock = Clock()
+    buckets = Buckets(3, 1.0, clock)
+    assert [buckets.take("a") for _ in range(4)] == [True, True, True, False]
+    assert buckets.take("b")  # a bucket of its own
+    clock.now += 1.0
+    assert buckets.take("a") and not buckets.take("a")
+    crowded = Buckets(3, 1.0, clock)
+    for n in range(MAX_KEYS):
+        crowded.take(f"k{n}")
+    assert [crowded.take(f"new{n}") for n in range(4)] == [True, True, True, False]
+
+
+def test_refused_events_of_one_robot_are_coalesced_after_the_first_few():
+    """5,703 refused spawn requests had made 5,703 events: after EVENTS_FIRST of one
+    robot key, one a second goes out, standing for those held back."""
+    clock = Clock()
+    events = Coalescer(clock=clock)
+    out = [events.offer("j1", "no") for _ in range(EVENTS_FIRST + 10)]
+    assert out[:EVENTS_FIRST] == [("j1", 1)] * EVENTS_FIRST
+    assert out[EVENTS_FIRST:] == [None] * 10
+    assert events.offer("j2", "no") == ("j2", 1)  # another robot is told apart
+    clock.now += 1.0
+    assert events.offer("j1", "late") == ("j1", 11)
+    events.offer("j1", "again")
+    assert events.flush() == [("j1", "again", 1)] and events.flush() == []
+
+
+def test_one_robot_per_session_and_only_an_identity_handed_out(tmp_path):
+    admission = Admission()
+    me, other = session_of("ab12"), session_of("cd34")
+    assert admission.refusal("j1", me) is None
+    admission.admitted("j1", me)
+    assert admission.refusal("j2", me) == "this session added j1 already: one robot per session"
+    assert admission.refusal("j1", me) is None  # its own robot again (a rejoin)
+    assert admission.refusal("j2", other) is None
+    assert session_of("") == ANONYMOUS  # requests that say nothing share one session
+    admission.free("j1")  # never announced: its session may add another
+    assert admission.refusal("j2", me) is None
+    issued = tmp_path / "issued"
+    issued.mkdir()
+    (issued / "j3").write_text("")
+    strict = Admission(issued)
+    assert strict.refusal("j3", me) is None
+    assert strict.refusal("j4", me).startswith("identity 'j4' was not handed out")
+    strict.admitted("j3", me)
+    strict.free("j3")  # its identity may be handed out again
+    assert not (issued / "j3").exists()
+
+
+def test_too_many_requests_for_a_robot_or_from_a_session_are_refused_unread():
+    admission = Admission(buckets=Buckets(SPAWN_BURST, 1.0, Clock()))
+    assert all(admission.too_often("j1") is None for _ in range(SPAWN_BURST))
+    assert admission.too_often("j1").startswith("too many spawn requests for j1")
+    assert all(admission.too_often(f"x{n}", "session s") is None for n in range(SPAWN_BURST))
+    assert admission.too_often("x99", "session s").startswith(
+        "too many spawn requests from this session")
+
+
+def test_an_unannounced_joiner_is_parked_apart_and_fails_no_run():
+    """The configured swarm converged, but a joiner that never announced itself (an
+    attacker's squat) had made the run "converged, but parked: j1", exit 1. Now it is
+    listed apart (parked_joiners) and the outcome is the configured swarm's; a robot
+    of the config that is parked still fails the run."""
+    sc = to_scenario(load_config(CONFIGS / "exp1.toml"))
+    lockstep = Lockstep(sc, 0)
+    lockstep.spawn("j1", (0.5, 0.5, 0.0), Slot(3.0, 0.0))
+    lockstep.begin_tick()
+    goal = sc.leader_goal
+    lockstep.world.poses["leader"] = goal
+    for f in sc.followers:  # every follower of the config in its slot: converged
+        lockstep.world.poses[f.id] = (*formation_slot(goal, f.slot.d, f.slot.phi), goal[2])
+    assert lockstep.park_joiner("j1")
+    assert lockstep.ending() == Ending(True, "converged")
+    done = lockstep.done_payload(Ending(True, "converged"))
+    assert done["parked"] == [] and done["parked_joiners"] == ["j1"]
+    lockstep.unpark("j1")  # it announced itself after all: a robot of the run now
+    assert "parked_joiners" not in lockstep.done_payload(Ending(True, "converged"))
+    lockstep.park_joiner("j1")
+    lockstep.park("f1")
+    assert lockstep.ending() == Ending(False, "converged, but parked: f1")
