@@ -19,7 +19,8 @@ asks the :class:`Admission` here (docs/security.md, "Joiners"):
   every :data:`SPAWN_REFILL_S`: a request beyond that is refused unread;
 - refusals become events, but of one robot key only the first :data:`EVENTS_FIRST`,
   then one every :data:`EVENTS_EVERY_S` with ``repeated``: how many it stands for
-  (5,703 refused requests had made 5,703 events, a 1 MB ``result.json``).
+  (5,703 refused requests had made 5,703 events, a 1 MB ``result.json``); past
+  :data:`MAX_EVENT_SOURCES` robot keys, the others share one budget.
 
 Every table here is bounded (:data:`MAX_KEYS`): keys beyond it share one entry.
 """
@@ -34,12 +35,15 @@ from pathlib import Path
 
 #: Spawn requests each robot key and each session may make at once, and how often one
 #: more comes back (s of wall time): a person's join asks once.
-SPAWN_BURST, SPAWN_REFILL_S = 8, 1.0
+SPAWN_BURST, SPAWN_REFILL_S = 16, 1.0
 #: Refused-spawn events of one robot key put as they come, then at most one this often
 #: (s of wall time), each carrying how many refusals it stands for.
 EVENTS_FIRST, EVENTS_EVERY_S = 4, 1.0
 #: Most keys (robots, sessions) a table keeps apart; the others share the key "*".
 MAX_KEYS = 256
+#: Most robot keys whose refused events are told apart: a flood under many names shares
+#: one budget once past them (a person's joins are refused under a few at most).
+MAX_EVENT_SOURCES = 16
 #: The session of a request that names none.
 ANONYMOUS = "anonymous"
 
@@ -86,7 +90,7 @@ class Coalescer:
     def offer(self, source: str, reason: str) -> tuple[str, int] | None:
         """One more event of ``source``: (the source it goes out as, how many events it
         stands for), or None when it is held back (counted)."""
-        if source not in self._sent and len(self._sent) >= MAX_KEYS:
+        if source not in self._sent and len(self._sent) >= MAX_EVENT_SOURCES:
             source = "*"
         now = self.clock()
         sent, last = self._sent.get(source, (0, -self.every_s))

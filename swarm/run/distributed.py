@@ -53,6 +53,7 @@ from swarm.run.inbox import Inbox
 from swarm.run.liveview import LiveView
 from swarm.run.options import UpOptions, endpoint_host
 from swarm.run.outputs import RunContext, finish_run, recorder_exit
+from swarm.run.sessions import SESSIONS_PER_IDENTITY, SessionWatch
 from swarm.run.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Swarm
 
 #: Restarts a child may get under --restart on-failure.
@@ -240,6 +241,8 @@ class Launcher:
     #: read when the view is drawn (a clock a tick through a Python callback was most
     #: of the launcher's work; a clock a tick through the router cost the lockstep).
     clock: Any = None
+    #: a --secure run's sessions per identity (swarm.run.sessions), else None
+    sessions: SessionWatch | None = None
     events: list[dict[str, Any]] = field(default_factory=list)
     restarts: dict[str, int] = field(default_factory=dict)
     judged: set[tuple[str, int]] = field(default_factory=set)
@@ -359,10 +362,27 @@ class Launcher:
         """Redraw the view."""
         self.read_clock()
         self.read_reports()
+        self.note_session_floods()
         mine = {*self.swarm.pids, *self.view.world.poses}  # the run's processes, so far
         self.view.rejected = sum(sum(t.values()) for n, t in self.rejected.items()
                                  if n in mine) + sum(self.own_rejects.values())
         live.update(self.view.render())
+
+    def note_session_floods(self) -> None:
+        """An identity that holds more sessions than SESSIONS_PER_IDENTITY: one
+        ``session_flood`` event names it (its ``sessions``: the most it held, kept up to
+        date), and a notice. Only named: zenoh gives no way to close them."""
+        if self.sessions is None:
+            return
+        for name in self.sessions.newly_over():
+            self.events.append({"kind": "session_flood", "identity": name,
+                                "limit": SESSIONS_PER_IDENTITY, "t": self.view.t,
+                                "wall": time.time()})
+            self.view.notice(f"t = {self.view.t:6.2f} s  identity {name} holds more than "
+                             f"{SESSIONS_PER_IDENTITY} sessions")
+        for event in self.events:
+            if event["kind"] == "session_flood":
+                event["sessions"] = self.sessions.peak.get(event["identity"], 0)
 
     def drain(self, timeout_s: float) -> None:
         """Handle the messages queued now, at most DRAIN_MAX of them (waiting up to
@@ -486,10 +506,13 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                   parsed=ctx.cfg)  # what config.toml reads back as (tests/unit/test_config_errors)
     launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id,
                                                            ctx.cfg.preset))
-    subs = [session.declare_subscriber(keys.event("*"), launcher.on_sample),
+    subs: list[Any] = [session.declare_subscriber(keys.event("*"), launcher.on_sample),
             session.declare_subscriber(keys.rejected("*"), launcher.on_report)]
     launcher.clock = session.declare_subscriber(keys.view, zenoh.handlers.RingChannel(1))
     subs.append(launcher.clock)
+    if secrets is not None:
+        launcher.sessions = SessionWatch(session)
+        subs.append(launcher.sessions)
     wall0 = time.monotonic()
     code = 1
     try:
@@ -500,6 +523,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
         done = launcher.pump(console)
         swarm.wait_all(EXIT_GRACE_S)
         launcher.read_final_counts()
+        launcher.note_session_floods()
         code = finish_run(ctx, done, time.monotonic() - wall0,
                           launcher.events + launcher.coalesced(),
                           _extra(ctx, opts, endpoint, launcher, wall0), console)
@@ -513,7 +537,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
         swarm.stop_all()
         with deadline(CLOSE_DEADLINE_S, code, "closing the router"):
             for s in subs:
-                s.undeclare()
+                s.close() if isinstance(s, SessionWatch) else s.undeclare()
             bus.close()
     return code
 

@@ -37,7 +37,14 @@ from swarm.bus.messages import (
     decode_spawn_reply,
     run_flag_refusal,
 )
-from swarm.bus.security import SecureConnectError, give_back, hand_out, spare_identities
+from swarm.bus.security import (
+    CA_FILE,
+    SecureConnectError,
+    give_back,
+    hand_out,
+    spare_identities,
+    write_private,
+)
 from swarm.bus.session import zenoh_reason
 from swarm.config import ConfigError, parse_config, to_scenario
 from swarm.model.scenario import RESERVED_IDS, ROBOT_ID_PATTERN, Scenario, Slot
@@ -232,6 +239,34 @@ def identity(args: JoinOptions) -> JoinIdentity:
                         f"out ({len(spare)}: {', '.join(spare) or 'none made'}); --id jN "
                         "uses one you were given")
     return JoinIdentity(str(secrets / f"{name}.json5"), name, secrets)
+
+
+def hand_out_folder(run_dir: Path, out: Path) -> str:
+    """Hand out the next spare identity of the ``--secure`` run in ``run_dir`` to someone
+    on another host: mark it handed out, and write what they need into the new folder
+    ``out`` (0700): ``ca.pem``, ``jN.key``, ``jN.pem`` and ``jN.json5`` (0600), the config's
+    paths pointing into ``out``. Returns its name. They join with ``swarm join ENDPOINT
+    --run RUN --zenoh-config out/jN.json5 --id jN`` (docs/security.md)."""
+    if not (run_dir / "run.json").exists() or not read_run_info(run_dir).get("secure"):
+        raise JoinError(f"--hand-out: {run_dir} is no --secure run's folder (its run.json)")
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise JoinError(f"--hand-out: {out} exists and is not an empty folder")
+    secrets = run_dir / "secrets"
+    name = hand_out(secrets)
+    if name is None:
+        raise JoinError("--hand-out: every spare joiner identity of this run has been handed "
+                        "out")
+    try:
+        out.mkdir(mode=0o700, parents=True, exist_ok=True)
+        for file in (CA_FILE, f"{name}.key", f"{name}.pem"):
+            write_private(out / file, (secrets / file).read_bytes())
+        conf = (secrets / f"{name}.json5").read_text(encoding="utf-8")
+        write_private(out / f"{name}.json5",
+                      conf.replace(str(secrets.resolve()), str(out.resolve())).encode())
+    except OSError as exc:
+        give_back(secrets, name)
+        raise JoinError(f"--hand-out: {out}: {exc.strerror}") from None
+    return name
 
 
 def _connect(args: JoinOptions, conf: str | None, endpoint: str, run: str | None) -> Node:

@@ -22,6 +22,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from swarm.bus.session import open_session
+from swarm.nodes.admission import SPAWN_BURST
 from swarm.nodes.world import VIEW_EVERY_S
 from tests.conftest import CONFIGS
 from tests.integration.helpers import assert_poses_equal_in_process, load_result, start_swarm
@@ -40,7 +41,7 @@ SHAPES = {
     "event": {"t": 0.25, "tick": 5},
     "lockstep": {"t": 0.25, "tick": 5},  # lockstep/end; lockstep/view gets clock-shaped ones
     "rejected": {"t": 0.25, "node": "world", "totals": {}, "reason": ""},
-    "spawn": {"id": "j9", "start": [0.5, 2.5, 0.0], "d": 2.0, "phi": 0.0},
+    "spawn": {"id": "j9", "start": [0.5, 2.5, 0.0], "d": 3.5, "phi": 0.0},
 }
 
 
@@ -146,8 +147,9 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
                     session.put(f"{prefix}/{leaf}", data,
                                 congestion_control=zenoh.CongestionControl.BLOCK)
                     sent[leaf] = sent.get(leaf, 0) + 1
+        assert PER_KEY <= SPAWN_BURST  # all read: none is refused unread as too many
         for data in payloads("spawn", PER_KEY):
-            replies = list(session.get(f"{prefix}/spawn", payload=data, timeout=5.0))
+            replies = list(session.get(f"{prefix}/spawn/j9", payload=data, timeout=5.0))
             assert replies and replies[0].ok is not None
             assert msgpack.unpackb(replies[0].ok.payload.to_bytes())["ok"] is False
         for query in ("plan", "snapshot"):
@@ -175,13 +177,21 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
     assert rejected["planner"] == {"event/start": n, "event/done": n}
     # the recorder hears commands only from world (cmds), which refused the bad ones;
     # pose/<robot> is no key of the bus: nobody listens there; lockstep/ is for the
-    # controllers and the launcher only
-    assert rejected["recorder"] == {leaf: n for leaf in sent
-                                    if leaf.split("/")[0] not in ("cmd", "pose", "lockstep")}
+    # controllers and the launcher only. Of rejected/<node> it reads a node's newest
+    # report only (each supersedes the last, swarm.nodes.reports): one at least, at
+    # most all of them
+    recorder = dict(rejected["recorder"])
+    reports = {leaf: recorder.pop(leaf, 0) for leaf in sent if leaf.startswith("rejected/")}
+    assert all(1 <= count <= n for count in reports.values()), reports
+    assert recorder == {leaf: n for leaf in sent
+                        if leaf.split("/")[0] not in ("cmd", "pose", "lockstep", "rejected")}
     # the launcher shows only the newest clock of lockstep/view (a ring of one, read as
     # it redraws): it counts the bad ones it read, at most all of them, as clocks
-    # (tests/unit/test_launcher_clock); the controllers refuse those on lockstep/end
+    # (tests/unit/test_launcher_clock); the controllers refuse those on lockstep/end;
+    # of the reports it reads the newest of each node too
     launcher = dict(rejected["launcher"])
     assert launcher.pop("lockstep/view", 0) <= n
-    assert launcher == {leaf: n for leaf in sent if leaf.split("/")[0] in ("event", "rejected")}
+    reports = {leaf: launcher.pop(leaf, 0) for leaf in sent if leaf.startswith("rejected/")}
+    assert all(1 <= count <= n for count in reports.values()), reports
+    assert launcher == {leaf: n for leaf in sent if leaf.split("/")[0] == "event"}
     assert result["rejected_total"] == sum(sum(v.values()) for v in rejected.values())

@@ -1,7 +1,7 @@
 """With --local-transport unix the processes a launcher starts reach its router over a
-private Unix socket, while the run stays reachable over TCP; with --topology direct
-(the default) world and the controllers also link to each other; the pose stream is
-the same every way."""
+private Unix socket, and so do the user's others (the router has no TCP listener);
+with --topology direct (the default) world and the controllers also link to each
+other; the pose stream is the same every way."""
 
 from __future__ import annotations
 
@@ -35,6 +35,25 @@ def tcp_links_accepted_on(port: int) -> int:
     return sum(1 for f in fields if f[3] == "01" and int(f[1].split(":")[1], 16) == port)
 
 
+def tcp_listeners_of(pid: int) -> list[int]:
+    """The TCP ports process ``pid`` listens on (its sockets in state LISTEN)."""
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    ports = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        for line in Path(table).read_text().splitlines()[1:]:
+            f = line.split()
+            if f[3] == "0A" and f[9] in inodes:
+                ports.append(int(f[1].rsplit(":", 1)[1], 16))
+    return ports
+
+
 def wait_for_run(out: Path, proc) -> dict:
     """run.json, once the launcher has started every child (pids.json is written)."""
     deadline = time.monotonic() + 30
@@ -59,15 +78,17 @@ def unix_sockets_named(path: str) -> int:
     return sum(1 for line in lines if line.split()[-1] == path)
 
 
-def test_children_use_the_unix_socket_and_tcp_stays_open(tmp_path):
+def test_children_use_the_unix_socket_and_the_router_has_no_tcp_listener(tmp_path):
+    """The run's own processes, and this user's others (swarm join, swarm view), reach
+    the router on a socket no other user can open: it listens on no TCP port (world's
+    own endpoint for the direct links stays TCP, docs/security.md)."""
     out = tmp_path / "run"
     proc = start_swarm("up", str(EXP7), "--rate", "2", "--local-transport", "unix",
                        "--out", str(out))
     try:
         run = wait_for_run(out, proc)
-        assert run["endpoint"].startswith("tcp/127.0.0.1:")
         local = run["local_endpoint"]
-        assert local.startswith("unixsock-stream/")
+        assert run["endpoint"] == local and local.startswith("unixsock-stream/")
         sock = local.removeprefix("unixsock-stream/")
         mode = os.stat(os.path.dirname(sock)).st_mode
         assert stat.S_IMODE(mode) == 0o700  # only this user can reach the socket
@@ -78,14 +99,15 @@ def test_children_use_the_unix_socket_and_tcp_stays_open(tmp_path):
         assert run["world_link"].startswith("tcp/127.0.0.1:")
         port = int(run["world_link"].rsplit(":", 1)[1])
         wait_until(lambda: tcp_links_accepted_on(port), EXP7_CONTROLLERS, "links to world")
-        # another process reaches the same run over TCP and hears world's clock
+        assert tcp_listeners_of(proc.pid) == []  # the launcher's router: none
+        # another process of this user reaches the same run on the socket, hears the clock
         heard = []
         with open_session("client", connect=[run["endpoint"]]) as session:
             sub = session.declare_subscriber(Keys(run["run_id"]).clock,
                                              lambda sample: heard.append(sample))
             deadline = time.monotonic() + 20
             while not heard:
-                assert time.monotonic() < deadline, "no clock over TCP"
+                assert time.monotonic() < deadline, "no clock on the socket"
                 time.sleep(0.05)
             sub.undeclare()
         proc.communicate(timeout=120)

@@ -198,8 +198,8 @@ def test_a_joiner_that_never_announces_itself_has_its_robot_parked(tmp_path):
         wait_for_ticks(run_dir)
         info = json.loads((run_dir / "run.json").read_text())
         with open_session("client", connect=[info["endpoint"]]) as silent:
-            request = encode({"id": "j9", "start": [0.5, 9.5, 0.0], "d": 1.0, "phi": 0.0})
-            replies = list(silent.get(f"swarm/{info['run_id']}/spawn", payload=request,
+            request = encode({"id": "j9", "start": [0.5, 9.5, 0.0], "d": 3.5, "phi": 0.0})
+            replies = list(silent.get(f"swarm/{info['run_id']}/spawn/j9", payload=request,
                                       timeout=5.0))
             assert replies and replies[0].ok is not None
             deadline = time.monotonic() + 60

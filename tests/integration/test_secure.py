@@ -97,8 +97,8 @@ def attack(run_dir, info, base) -> dict[str, str]:
         session.put(f"{prefix}/pose/f2", b"\xc1")
         session.put(f"{prefix}/poses", poses_msg(20, 1.0, {"f2": (9.0, 9.0, 0.0)}, {}))
         session.put(f"{prefix}/cmds", cmds_msg(20, 1.0, [("f2", cmd_msg(20, 1.0, 0.6, 2.0))]))
-        replies = list(session.get(f"{prefix}/spawn", payload=msgpack.packb(
-            {"_v": 1, "id": "f9", "start": [0.5, 2.5, 0.0], "d": 2.0, "phi": 0.0}),
+        replies = list(session.get(f"{prefix}/spawn/f9", payload=msgpack.packb(
+            {"_v": 1, "id": "f9", "start": [0.5, 2.5, 0.0], "d": 3.5, "phi": 0.0}),
             timeout=2.0))
         attempts["f1 asks world to spawn"] = f"{len([r for r in replies if r.ok])} replies"
         token = session.liveliness().declare_token(f"{prefix}/alive/follower/f2")

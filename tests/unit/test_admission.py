@@ -10,6 +10,7 @@ from swarm.model.scenario import Slot
 from swarm.nodes.admission import (
     ANONYMOUS,
     EVENTS_FIRST,
+    MAX_EVENT_SOURCES,
     MAX_KEYS,
     SPAWN_BURST,
     Admission,
@@ -54,6 +55,9 @@ def test_refused_events_of_one_robot_are_coalesced_after_the_first_few():
     assert events.offer("j1", "late") == ("j1", 11)
     events.offer("j1", "again")
     assert events.flush() == [("j1", "again", 1)] and events.flush() == []
+    crowd = Coalescer(clock=clock)  # a flood under many names shares one budget
+    out = [crowd.offer(f"x{n}", "no") for n in range(MAX_EVENT_SOURCES + 10)]
+    assert sum(o is not None for o in out) == MAX_EVENT_SOURCES + EVENTS_FIRST
 
 
 def test_one_robot_per_session_and_only_an_identity_handed_out(tmp_path):

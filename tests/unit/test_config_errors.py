@@ -277,3 +277,30 @@ def test_force_onto_a_folder_that_holds_no_run_removes_nothing(tmp_path):
                  "--out", str(out)]) == 0
     assert (out / "logs" / "build.log").read_text() == "mine"
     assert (out / "pids.json").read_text() == "mine"
+
+
+@pytest.mark.parametrize("extra", [[], ["--secure"], ["--in-process"]])
+def test_a_viewer_beyond_loopback_needs_insecure(extra, tmp_path, capsys):
+    """``swarm up --secure --foxglove 0.0.0.0:P`` had been accepted without a word and
+    served every pose to any client on the network: the viewer has no authentication."""
+    cfg = tmp_path / "good.toml"
+    cfg.write_text(GOOD)
+    rc = main(["up", str(cfg), *extra, "--foxglove", "0.0.0.0:8799", "--out",
+               str(tmp_path / "o")])
+    line = one_error_line(capsys.readouterr().err)
+    assert rc == 2 and line.startswith("swarm: error: --foxglove: 0.0.0.0 is reachable from "
+                                       "other hosts, and the Foxglove viewer has no "
+                                       "authentication"), line
+    assert not (tmp_path / "o").exists()
+
+
+def test_swarm_view_beyond_loopback_needs_insecure(tmp_path, capsys):
+    rc = main(["view", str(tmp_path), "--host", "0.0.0.0"])
+    line = one_error_line(capsys.readouterr().err)
+    assert rc == 2 and line.startswith("swarm: error: --host: 0.0.0.0 is reachable"), line
+    from swarm.run.options import check_viewer_exposure
+    check_viewer_exposure("0.0.0.0", True, "--host")  # --insecure: accepted
+    check_viewer_exposure("::1", False, "--host")  # loopback: no flag needed
+    # with --insecure the next check is the run folder's, as before
+    assert main(["view", str(tmp_path), "--host", "0.0.0.0", "--insecure"]) == 2
+    assert "not the folder of a distributed run" in capsys.readouterr().err

@@ -170,3 +170,41 @@ def test_auto_slots_keep_clear_of_every_slot_world_holds(tmp_path):
         assert lockstep.spawn_refusal(f"j{n}", start, slot) is None, (n, slot)
         lockstep.spawn(f"j{n}", start, Slot(slot.d, slot.phi))
         slots[f"j{n}"] = [slot.d, slot.phi]
+
+
+def test_a_spare_identity_is_handed_out_to_another_host_as_a_folder_of_its_own(tmp_path,
+                                                                                capsys):
+    """What one person on another host needs, and nothing else; the identity is marked
+    handed out in the run's folder, where world looks (it takes a spawn only from one
+    handed out); a join with --zenoh-config uses it."""
+    import json
+    import stat
+
+    import zenoh
+
+    from swarm.bus.identities import make_identities
+    from swarm.bus.security import ISSUED_DIR, run_roles, write_configs
+    from swarm.cli import main
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.json").write_text(json.dumps({"run_id": "r1", "secure": True,
+                                              "endpoint": "tls/127.0.0.1:7447"}))
+    roles = run_roles(["f1"], joiners=2)
+    make_identities(run / "secrets", list(roles))
+    write_configs(run / "secrets", "tls/127.0.0.1:7447", roles, "r1")
+    out = tmp_path / "for-ada"
+    assert main(["join", str(run), "--hand-out", str(out)]) == 0
+    assert "handed out j1 into" in capsys.readouterr().out
+    assert sorted(p.name for p in out.iterdir()) == ["ca.pem", "j1.json5", "j1.key", "j1.pem"]
+    assert stat.S_IMODE(out.stat().st_mode) == 0o700
+    assert all(stat.S_IMODE(p.stat().st_mode) == 0o600 for p in out.iterdir())
+    conf = json.loads((out / "j1.json5").read_text())["transport"]["link"]["tls"]
+    assert conf["connect_certificate"] == str((out / "j1.pem").resolve())
+    zenoh.Config.from_file(str(out / "j1.json5"))
+    assert (run / "secrets" / ISSUED_DIR / "j1").exists()
+    assert main(["join", str(run), "--hand-out", str(out)]) == 2  # not an empty folder
+    assert not (run / "secrets" / ISSUED_DIR / "j2").exists()  # nothing handed out then
+    assert main(["join", str(run), "--hand-out", str(tmp_path / "b")]) == 0
+    assert main(["join", str(run), "--hand-out", str(tmp_path / "c")]) == 2
+    assert "every spare joiner identity of this run has been handed out" in \
+        capsys.readouterr().err

@@ -294,14 +294,23 @@ def test_zenoh_has_no_limit_of_sessions_per_certificate(bus):
     router's own session sees each link's certificate name (``auth_identifier``): that
     is what the launcher counts (swarm.run.sessions). If this fails, zenoh has learnt
     a limit: use it."""
+    from swarm.run.sessions import SESSIONS_PER_IDENTITY, SessionWatch
+    watch = SessionWatch(bus.router)
     extra = [open_checked(zenoh.Config.from_file(str(bus.secrets / "j1.json5")),
                           bus.endpoint) for _ in range(5)]
     try:
         names = [link.auth_identifier for link in bus.router.info.links()]
         assert names.count("j1") == 6, names  # the module's j1 and five more
+        assert wait_for(lambda: watch.peak.get("j1") == 6)
+        assert watch.newly_over() == ["j1"] and watch.newly_over() == []
+        assert watch.open["world"] == 1 and len(extra) + 1 > SESSIONS_PER_IDENTITY
+        for session in extra:
+            session.close()
+        assert wait_for(lambda: watch.open.get("j1") == 1)  # closed: counted down
     finally:
         for session in extra:
             session.close()
+        watch.close()
 
 
 # -- sessions that must not get in ------------------------------------------------
