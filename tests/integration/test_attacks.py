@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import stat
 import subprocess
 import time
@@ -34,7 +35,6 @@ from tests.conftest import CONFIGS
 from tests.integration.helpers import (
     assert_poses_equal_in_process,
     load_result,
-    run_swarm,
     start_swarm,
     swarm_cmd,
     swarm_env,
@@ -47,6 +47,8 @@ EXP7 = CONFIGS / "exp7.toml"
 CORNER = [13.0, 10.0, 0.0]
 FAR_SLOT = {"d": 3.5, "phi": 0.0}  # clear of exp7's four slots and the leader
 ONE_MB = 1 << 20
+#: A refused join ends within seconds (connect, snapshot, one query).
+JOIN_WAIT_S = 30.0
 
 
 def spawn(session: zenoh.Session, run: str, robot: str, start: list[float], *,
@@ -76,8 +78,19 @@ def secure_attack(tmp_path_factory):
         assert hand_out(run_dir / "secrets", "j1") == "j1"  # the attacker's, as given
         seen = attack_as_j1(run_dir, info)
     finally:
-        code, out = finish(proc)
+        code, out = finish_or_stop(proc)
     return run_dir, info, seen, code, out
+
+
+def finish_or_stop(proc: subprocess.Popen, timeout_s: float = 120.0) -> tuple[int, str]:
+    """The run's exit code and output; one that has not ended by ``timeout_s`` (an attack
+    that worked: a formation that cannot settle) is stopped, exit 130, no result.json."""
+    try:
+        out, err = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGINT)
+        return finish(proc, timeout=30)
+    return proc.returncode, out + err
 
 
 def attack_as_j1(run_dir: Path, info: dict) -> dict:
@@ -94,16 +107,30 @@ def attack_as_j1(run_dir: Path, info: dict) -> dict:
         seen["squat"] = spawn(j1, run, "j1", CORNER, sid="aa")
         seen["squat again"] = spawn(j1, run, "j1", [12.0, 10.0, 0.0], sid="bb")
         # the next person's join gets the next identity (refused for its start only)
-        seen["next join"] = run_swarm("join", str(run_dir), "--start", "5.5,5.5,0",
-                                      "--slot", "auto", timeout=60)
+        seen["next join"] = try_join(run_dir, "--start", "5.5,5.5,0", "--slot", "auto")
         # and a join onto f2's slot is refused, naming f2
-        seen["slot theft"] = run_swarm("join", str(run_dir), "--start", "-6,0,0",
-                                       "--d", "1.0", "--phi", "0.0", timeout=60)
+        seen["slot theft"] = try_join(run_dir, "--start", "-6,0,0", "--d", "1.0",
+                                      "--phi", "0.0")
         flood_reports(j1, run)
         seen["sessions"] = hold_sessions(conf, endpoint, SESSIONS_PER_IDENTITY + 2)
     finally:
         j1.close()
     return seen
+
+
+def try_join(run_dir: Path, *args: str) -> subprocess.CompletedProcess:
+    """``swarm join RUN_DIR ARGS``: a refused one ends within seconds; one still running
+    after JOIN_WAIT_S was let in (the attack worked): it is stopped, its return code
+    None."""
+    proc = start_swarm("join", str(run_dir), *args)
+    try:
+        out, err = proc.communicate(timeout=JOIN_WAIT_S)
+        code = proc.returncode
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+        code = None
+    return subprocess.CompletedProcess(proc.args, code, out, err)
 
 
 def flood_reports(session: zenoh.Session, run: str, seconds: float = 1.5) -> None:
@@ -221,7 +248,7 @@ def plain_attack(tmp_path_factory):
             seen["flood"] = [spawn(session, run, f"x{n}", [5.5, 5.5, 0.0], sid="cd")
                              for n in range(300)]
     finally:
-        code, out = finish(proc)
+        code, out = finish_or_stop(proc)
     return run_dir, info, seen, code, out
 
 
