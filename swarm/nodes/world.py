@@ -12,7 +12,8 @@ A controller whose liveliness token goes is not waited for: its robot is
 parked (held still, still an obstacle for the others) and the event logged.
 If its token comes back (a restarted process with the same id) the robot is
 driven again from the next clock on. A robot can also be added by a spawn
-request (``swarm join``), answered from this loop at a tick boundary.
+request (``swarm join``, on ``spawn/<robot>``), answered from this loop at a tick
+boundary, under the rules of :mod:`swarm.nodes.admission` and the model's own.
 """
 
 from __future__ import annotations

@@ -1,16 +1,19 @@
 """``swarm join``: a follower process started by hand against a running swarm.
 
-It connects to the run's router, fetches world's snapshot (effective config,
-map, formation, current poses and tick), subscribes and announces itself, asks
-world to spawn its robot, and is in the lockstep from the next tick. A request
-world refuses (a robot there, an obstacle, outside the map, a taken id) ends
-with one line giving world's reason and exit code 2.
+It connects to the run's router (a ``--secure`` run's folder: with a spare
+identity it hands out to itself, :func:`identity`), fetches world's snapshot
+(effective config, map, formation, current poses and tick), subscribes, asks world
+to spawn its robot (on ``spawn/<robot>``), announces itself, and is in the lockstep
+from the next tick. A request world refuses (a robot there, an obstacle, outside
+the map, a taken id, a taken slot) ends with one line giving world's reason and exit
+code 2.
 
 ``--slot auto`` picks the first free slot of a wedge behind the leader: ranks
 1.2 m apart, in each rank the offsets 0, +1.2, −1.2, +2.4, −2.4 m across; a
-slot is free when it is at least 1.0 m from every other follower's slot and
-from the leader (the formation must stay a force equilibrium: robots repel
-inside 0.8 m).
+slot is free when it is at least 1.0 m (or the followers' repulsion range, if
+larger) from every other follower's slot, the config's joins still to come
+included, and from the leader (the formation must stay a force equilibrium: robots
+repel inside 0.8 m, and world refuses a slot that close to another).
 """
 
 from __future__ import annotations
