@@ -139,11 +139,13 @@ class Admission:
             return f"this session added {added} already: one robot per session"
         return None
 
-    def admitted(self, robot: str, session: str) -> None:
-        """``session`` has added ``robot`` (or drives it again)."""
+    def admitted(self, robot: str, session: str, added: bool = True) -> None:
+        """``session`` has added ``robot`` (``added``) or drives it, parked, again (a
+        robot of the config may be one: it stays one)."""
         if session in self.bound or len(self.bound) < MAX_KEYS:
             self.bound[session] = robot
-        self.hand_joined.add(robot)
+        if added:
+            self.hand_joined.add(robot)
 
     def free(self, robot: str) -> None:
         """``robot``'s joiner never announced itself: its session may add another and its

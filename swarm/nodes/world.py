@@ -191,7 +191,7 @@ class WorldNode:
             self.admission.refusal(robot, session)
         if refusal is None and robot in self.world.slots and robot in self.lockstep.parked:
             # a restarted follower: its robot is still there; drive it again
-            self.admission.admitted(robot, session)
+            self.admission.admitted(robot, session, added=False)
             query.reply(query.key_expr, encode({"ok": True, "rejoin": True,
                                                 "tick": self.world.tick + 1}))
             return

@@ -20,6 +20,10 @@ JOIN = ["--start", "0,0,0", "--d", "1", "--phi", "0"]
     (None, ["join", "tcp/127.0.0.1:1", "--zenoh-config", "{tmp}/none.json5", "--id", "f9",
             *JOIN], "swarm join: error: --zenoh-config: {tmp}/none.json5: "),
     (None, ["join", "tcp/127.0.0.1:1", "--id", "a/b", *JOIN], "swarm join: error: --id: "),
+    (None, ["join", "tcp/127.0.0.1:1", "--slot", "auto"], "swarm join: error: --start: required"),
+    (b'{"run_id": "r", "endpoint": "tcp/127.0.0.1:1"}', ["join", "{run}", "--hand-out",
+                                                       "{tmp}/out"],
+     "swarm join: error: --hand-out: {run} is no --secure run's folder"),
     (None, ["node", "follower", str(CONFIGS / "exp7.toml"), "--run", "a/b*", "--robot", "f1"],
      "swarm: error: --run: 'a/b*' is no run id"),
     (None, ["router", "-l", "tcp/127.0.0.1:7499", "-e", "garbage"],
@@ -30,8 +34,8 @@ JOIN = ["--start", "0,0,0", "--d", "1", "--phi", "0"]
     (None, ["secrets", "{tmp}/s", str(CONFIGS / "exp7.toml"), "--run", "r", "--host",
             "bad host!"], "swarm: error: --host: 'bad host!' is no host name or address"),
 ], ids=["json-torn", "json-empty", "json-bytes", "no-folder", "bad-run", "no-zenoh-config",
-        "bad-id", "node-bad-run", "router-bad-endpoint", "router-no-config",
-        "secrets-bad-run", "secrets-bad-host"])
+        "bad-id", "no-start", "hand-out-plain", "node-bad-run", "router-bad-endpoint",
+        "router-no-config", "secrets-bad-run", "secrets-bad-host"])
 def test_bad_input_is_one_line_and_exit_2(run_json, argv, expected, tmp_path, capsys):
     run = tmp_path / "run"
     if run_json is not None:
