@@ -11,6 +11,7 @@ import pytest
 from hypothesis import settings
 
 from swarm.bus.session import ReservedPort
+from tests.tiers import forbid_the_outside, is_integration, mark_by_folder
 
 #: Property tests: the suite (``ci``, the default) is derandomized, so it gives
 #: the same verdict on every run and a machine; ``explore`` searches afresh with
@@ -26,6 +27,24 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 #: reset to the default in a child).
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    mark_by_folder(items)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
+    """A fast-tier test (and the fixtures it sets up) may not reach outside the process
+    (tests/tiers.py)."""
+    if is_integration(item):
+        yield
+        return
+    with pytest.MonkeyPatch.context() as patch:
+        forbid_the_outside(patch)
+        yield
+
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"

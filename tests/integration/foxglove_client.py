@@ -24,6 +24,8 @@ from typing import Any
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import ClientConnection, connect
 
+from tests.tiers import liveness_s
+
 SUBPROTOCOLS = ["foxglove.websocket.v1", "foxglove.sdk.v1"]
 
 
@@ -54,7 +56,7 @@ class FoxgloveClient:
                 rcvbuf: int | None = None) -> FoxgloveClient:
         """Connect once the server listens (retrying until ``timeout_s``, or until
         ``alive()`` is false); ``rcvbuf``: the socket's receive buffer (bytes)."""
-        deadline = time.monotonic() + timeout_s
+        deadline = time.monotonic() + liveness_s(timeout_s)
         while True:
             sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
             try:
@@ -77,7 +79,7 @@ class FoxgloveClient:
 
     def pump(self, until: Callable[[], bool], timeout_s: float) -> bool:
         """Read frames until ``until()`` holds (True) or ``timeout_s`` passes (False)."""
-        deadline = time.monotonic() + timeout_s
+        deadline = time.monotonic() + liveness_s(timeout_s)
         while not until():
             left = deadline - time.monotonic()
             if left <= 0:

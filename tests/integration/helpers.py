@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+from tests.tiers import liveness_s
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -24,7 +26,8 @@ def swarm_env() -> dict[str, str]:
 
 
 def run_swarm(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    return subprocess.run(swarm_cmd(*args), capture_output=True, text=True, timeout=timeout,
+    return subprocess.run(swarm_cmd(*args), capture_output=True, text=True,
+                          timeout=liveness_s(timeout),
                           cwd=ROOT, env=swarm_env())
 
 
@@ -59,7 +62,7 @@ def zenoh_runtimes_once_sending(proc: subprocess.Popen, seconds: float = 30.0) -
     """The zenoh runtimes of ``proc`` once it has threads of ``app`` and ``tx``: it has
     sent, so its session is open, and zenoh's default runtimes (rx, ...) would have
     started by then too."""
-    deadline = time.monotonic() + seconds
+    deadline = time.monotonic() + liveness_s(seconds)
     while not {"app", "tx"} <= zenoh_runtimes(proc.pid):
         assert time.monotonic() < deadline and proc.poll() is None, "no session"
         time.sleep(0.05)
@@ -95,7 +98,7 @@ def still_alive_after(pids: dict[str, int], seconds: float) -> list[str]:
     """Wait up to ``seconds`` for every process to be gone; the names of those left."""
     import time
 
-    deadline = time.monotonic() + seconds
+    deadline = time.monotonic() + liveness_s(seconds)
     while True:
         alive = [name for name, pid in pids.items() if pid_alive(pid)]
         if not alive or time.monotonic() > deadline:

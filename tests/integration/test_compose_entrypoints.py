@@ -15,6 +15,7 @@ from mcap.reader import make_reader
 
 from swarm.bus.session import free_tcp_port, open_session
 from tests.integration.helpers import ROOT
+from tests.tiers import liveness_s
 
 
 def test_compose_services_run_exp7_with_the_same_entry_points(tmp_path):
@@ -34,7 +35,7 @@ def test_compose_services_run_exp7_with_the_same_entry_points(tmp_path):
             procs[name] = subprocess.Popen([sys.executable, "-m", "swarm.cli", *args],
                                            cwd=ROOT, stdout=subprocess.PIPE,
                                            stderr=subprocess.STDOUT, text=True)
-        outputs = {name: p.communicate(timeout=120)[0] for name, p in procs.items()}
+        outputs = {name: p.communicate(timeout=liveness_s(120))[0] for name, p in procs.items()}
     finally:
         for p in procs.values():
             if p.poll() is None:

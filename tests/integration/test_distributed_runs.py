@@ -18,6 +18,7 @@ from tests.integration.helpers import (
     run_swarm,
     start_swarm,
 )
+from tests.tiers import liveness_s
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +32,7 @@ def distributed(tmp_path_factory):
         procs = {n: start_swarm("up", str(CONFIGS / f"{n}.toml"), "--out", str(base / n))
                  for n in batch}
         for name, proc in procs.items():
-            out, err = proc.communicate(timeout=180)
+            out, err = proc.communicate(timeout=liveness_s(180))
             results[name] = (proc.returncode, out, err, base / name)
     return results
 

@@ -31,6 +31,7 @@ from tests.integration.helpers import (
     run_swarm,
     start_swarm,
 )
+from tests.tiers import liveness_s
 
 EXP7 = str(CONFIGS / "exp7.toml")
 ROBOTS = ["leader", "f1", "f2", "f3", "f4"]
@@ -45,10 +46,10 @@ def stop(proc: subprocess.Popen | None, timeout_s: float = 30.0) -> int | None:
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
     try:
-        proc.communicate(timeout=timeout_s)
+        proc.communicate(timeout=liveness_s(timeout_s))
     except subprocess.TimeoutExpired:
         proc.kill()
-        proc.communicate(timeout=5)
+        proc.communicate(timeout=liveness_s(5))
     return proc.returncode
 
 
@@ -118,7 +119,7 @@ def live_run(tmp_path_factory):
                      "--out", str(out))
     view, clients = None, []
     try:
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + liveness_s(30)
         while not (out / "run.json").exists() and time.monotonic() < deadline:
             time.sleep(0.1)
         view = start_swarm("view", str(out), "--port", str(view_port))
@@ -170,7 +171,7 @@ def test_the_viewer_changes_no_pose_and_a_client_that_never_reads_stalls_nothing
         client = FoxgloveClient.connect(port, max_queue=1, rcvbuf=4096,
                                         alive=lambda: proc.poll() is None)
         subscribe_when_advertised(client, POSES)
-        proc.communicate(timeout=120)  # and never read again
+        proc.communicate(timeout=liveness_s(120))  # and never read again
     finally:
         if client is not None:
             client.close()
@@ -198,7 +199,7 @@ def test_in_process_run_serves_what_it_logs(tmp_path, reserved_port):
         # were there missed the error channels on a loaded machine
         subscribe_when_advertised(client, POSES + ERRORS)
         client.pump(lambda: proc.poll() is not None, 60)  # until the run ends its server
-        proc.communicate(timeout=60)
+        proc.communicate(timeout=liveness_s(60))
     finally:
         if client is not None:
             client.close()

@@ -26,6 +26,7 @@ from swarm.nodes.world import VIEW_EVERY_S
 from tests.conftest import CONFIGS
 from tests.integration.helpers import assert_poses_equal_in_process, load_result, start_swarm
 from tests.integration.test_resilience import finish, wait_for_ticks
+from tests.tiers import liveness_s
 
 ROBOTS = ["leader", "f1", "f2", "f3", "f4"]
 #: The fields every message kind needs, with values of the right type.
@@ -147,12 +148,12 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
                                 congestion_control=zenoh.CongestionControl.BLOCK)
                     sent[leaf] = sent.get(leaf, 0) + 1
         for data in payloads("spawn", PER_KEY):
-            replies = list(session.get(f"{prefix}/spawn", payload=data, timeout=5.0))
+            replies = list(session.get(f"{prefix}/spawn", payload=data, timeout=liveness_s(5.0)))
             assert replies and replies[0].ok is not None
             assert msgpack.unpackb(replies[0].ok.payload.to_bytes())["ok"] is False
         for query in ("plan", "snapshot"):
             for data in payloads("spawn", 3):  # an unexpected payload is ignored
-                assert list(session.get(f"{prefix}/{query}", payload=data, timeout=5.0))
+                assert list(session.get(f"{prefix}/{query}", payload=data, timeout=liveness_s(5.0)))
         time.sleep(0.5)
     finally:
         session.close()

@@ -20,17 +20,18 @@ from tests.integration.helpers import (
     still_alive_after,
     swarm_cmd,
 )
+from tests.tiers import liveness_s
 
 
 def wait_for(path, timeout=30.0):
-    deadline = time.monotonic() + timeout
+    deadline = time.monotonic() + liveness_s(timeout)
     while not path.exists():
         assert time.monotonic() < deadline, f"{path} never appeared"
         time.sleep(0.05)
 
 
 def wait_for_ticks(mcap_path, minimum_bytes=300_000, timeout=30.0):
-    deadline = time.monotonic() + timeout
+    deadline = time.monotonic() + liveness_s(timeout)
     while not (mcap_path.exists() and mcap_path.stat().st_size > minimum_bytes):
         assert time.monotonic() < deadline, "the run never got going"
         time.sleep(0.1)
@@ -45,7 +46,7 @@ def test_sigint_mid_run_stops_everything_within_5s(tmp_path):
         pids = json.loads((out / "pids.json").read_text())
         t0 = time.monotonic()
         proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=10)
+        proc.wait(timeout=liveness_s(10))
         elapsed = time.monotonic() - t0
     finally:
         kill_if_running(proc)
@@ -80,7 +81,7 @@ def test_sigint_stops_a_launcher_started_with_sigint_ignored(tmp_path):
                       16)
         assert not ignored & (1 << (signal.SIGINT - 1))  # it is handled, not ignored
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=10)
+        _, err = proc.communicate(timeout=liveness_s(10))
     finally:
         kill_if_running(proc)
     assert proc.returncode == 130, err
@@ -106,7 +107,7 @@ def test_killed_launcher_leaves_no_orphans_and_takes_the_forkserver_too(tmp_path
         assert any(name.startswith("forkserver") for name in pids)
         assert [p.name[:5] for p in tmp.iterdir()] == ["pymp-"]
         os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=5)
+        proc.wait(timeout=liveness_s(5))
         left = still_alive_after(pids, 5.0)
     finally:
         kill_if_running(proc)
@@ -138,7 +139,7 @@ def test_sigterm_stops_an_in_process_run_and_its_log_is_finished(tmp_path):
     try:
         wait_for_ticks(out / "run.mcap", minimum_bytes=1_000_000, timeout=60.0)
         proc.send_signal(signal.SIGTERM)
-        proc.communicate(timeout=30)
+        proc.communicate(timeout=liveness_s(30))
     finally:
         kill_if_running(proc)
     assert proc.returncode == 130
@@ -167,12 +168,12 @@ def test_the_console_script_leaves_no_temporary_files(tmp_path):
     env = {**os.environ, "TMPDIR": str(tmp), "COLUMNS": "120"}
     ok = subprocess.run([*CONSOLE_SCRIPT, "up", str(CONFIGS / "exp7.toml"), "--out",
                          str(tmp_path / "run")], capture_output=True, text=True, env=env,
-                        timeout=120)
+                        timeout=liveness_s(120))
     assert ok.returncode == 0, ok.stderr
     assert (tmp_path / "run" / "result.json").exists()
     bad = subprocess.run([*CONSOLE_SCRIPT, "up", str(CONFIGS / "exp7.toml"), "--rate", "fast",
                           "--out", str(tmp_path / "bad")], capture_output=True, text=True,
-                         env=env, timeout=60)
+                         env=env, timeout=liveness_s(60))
     assert bad.returncode == 2
     assert bad.stderr.strip() == "swarm: error: --rate: must be 'max' or a number > 0 " \
                                  "(got 'fast')"

@@ -21,6 +21,7 @@ from tests.integration.helpers import (
     start_swarm,
     zenoh_runtimes,
 )
+from tests.tiers import liveness_s
 
 EXP7 = CONFIGS / "exp7.toml"
 #: exp7's controllers: the leader and four followers.
@@ -37,7 +38,7 @@ def tcp_links_accepted_on(port: int) -> int:
 
 def wait_for_run(out: Path, proc) -> dict:
     """run.json, once the launcher has started every child (pids.json is written)."""
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + liveness_s(30)
     while not (out / "pids.json").exists():
         assert time.monotonic() < deadline and proc.poll() is None, "the run never started"
         time.sleep(0.05)
@@ -46,7 +47,7 @@ def wait_for_run(out: Path, proc) -> dict:
 
 def wait_until(count, expected: int, what: str, seconds: float = 20) -> None:
     """Wait until ``count()`` is ``expected`` (it only grows while the run starts)."""
-    deadline = time.monotonic() + seconds
+    deadline = time.monotonic() + liveness_s(seconds)
     while count() != expected:
         assert time.monotonic() < deadline, (what, count(), expected)
         time.sleep(0.1)
@@ -83,12 +84,12 @@ def test_children_use_the_unix_socket_and_tcp_stays_open(tmp_path):
         with open_session("client", connect=[run["endpoint"]]) as session:
             sub = session.declare_subscriber(Keys(run["run_id"]).clock,
                                              lambda sample: heard.append(sample))
-            deadline = time.monotonic() + 20
+            deadline = time.monotonic() + liveness_s(20)
             while not heard:
                 assert time.monotonic() < deadline, "no clock over TCP"
                 time.sleep(0.05)
             sub.undeclare()
-        proc.communicate(timeout=120)
+        proc.communicate(timeout=liveness_s(120))
     finally:
         kill_if_running(proc)
     assert proc.returncode == 0
@@ -113,7 +114,7 @@ def test_tcp_for_the_children_by_default_and_controllers_linked_to_world(tmp_pat
         assert "rx" in zenoh_runtimes(pids.pop("launcher"))
         wait_until(lambda: sum(zenoh_runtimes(pid) == {"app", "tx"} for pid in pids.values()),
                    len(pids), "nodes on two zenoh workers")
-        proc.communicate(timeout=120)
+        proc.communicate(timeout=liveness_s(120))
     finally:
         kill_if_running(proc)
     assert proc.returncode == 0

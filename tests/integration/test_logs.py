@@ -17,6 +17,7 @@ from swarm.logs.reader import RunLog, iter_messages, scan
 from swarm.logs.writer import FLUSH_EVERY_S
 from tests.conftest import CONFIGS, EXPERIMENTS
 from tests.integration.helpers import kill_if_running, load_result, run_swarm, start_swarm
+from tests.tiers import liveness_s
 from tests.unit.test_foxglove import to_sdk
 
 
@@ -139,14 +140,14 @@ def test_killed_recorder_loses_at_most_the_last_chunk_and_recover_repairs(tmp_pa
     run_dir = tmp_path / "run"
     proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--out", str(run_dir))
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + liveness_s(60)
         while not (run_dir / "run.mcap").exists() or \
                 (run_dir / "run.mcap").stat().st_size < 600_000:
             assert time.monotonic() < deadline
             time.sleep(0.05)
         pids = json.loads((run_dir / "pids.json").read_text())
         os.kill(pids["recorder"], signal.SIGKILL)
-        out, err = proc.communicate(timeout=120)
+        out, err = proc.communicate(timeout=liveness_s(120))
     finally:
         kill_if_running(proc)
     assert proc.returncode == 0, out + err  # the run goes on without its recorder

@@ -17,6 +17,7 @@ import pytest
 
 from tests.integration.helpers import ROOT, load_result
 from tests.integration.test_resilience import TWO_FOLLOWERS, finish, wait_for_ticks
+from tests.tiers import liveness_s
 
 
 def sh(*args: str) -> subprocess.CompletedProcess:
@@ -69,7 +70,7 @@ def test_a_follower_on_another_host_joins_over_the_network(two_hosts, tmp_path):
     wait_for_ticks(run_dir)
     join = subprocess.run(["ip", "netns", "exec", host_b, *swarm, "join", str(run_dir),
                            "--start", "0.5,2.5,0", "--d", "2.0", "--phi", "0.0"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+                          cwd=ROOT, capture_output=True, text=True, timeout=liveness_s(120))
     code, out = finish(up)
     assert join.returncode == 0, join.stdout + join.stderr
     assert "joined as j1" in join.stdout  # the run's first spare identity

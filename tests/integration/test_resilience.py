@@ -25,6 +25,7 @@ from tests.integration.helpers import (
     swarm_env,
     zenoh_runtimes_once_sending,
 )
+from tests.tiers import liveness_s
 
 #: The documented bound on noticing a killed controller (docs/resilience.md).
 DETECTION_BOUND_S = 1.0
@@ -48,7 +49,7 @@ phi = 0.0
 
 
 def wait_for_ticks(run_dir: Path, timeout: float = 30.0) -> dict:
-    deadline = time.monotonic() + timeout
+    deadline = time.monotonic() + liveness_s(timeout)
     while time.monotonic() < deadline:
         if (run_dir / "pids.json").exists() and (run_dir / "run.json").exists():
             mcap = run_dir / "run.mcap"
@@ -67,7 +68,7 @@ def world_snapshot(run_dir: Path) -> dict:
     info = json.loads((run_dir / "run.json").read_text())
     session = open_session("client", connect=[info["endpoint"]])
     try:
-        replies = list(session.get(f"swarm/{info['run_id']}/snapshot", timeout=5.0))
+        replies = list(session.get(f"swarm/{info['run_id']}/snapshot", timeout=liveness_s(5.0)))
         return decode(replies[0].ok.payload.to_bytes())
     finally:
         session.close()
@@ -82,7 +83,7 @@ def parked_position(run_dir: Path, robot: str) -> tuple[float, float]:
 
 def finish(proc: subprocess.Popen, timeout: float = 120.0) -> tuple[int, str]:
     try:
-        out, err = proc.communicate(timeout=timeout)
+        out, err = proc.communicate(timeout=liveness_s(timeout))
     finally:
         kill_if_running(proc)
     return proc.returncode, out + err
@@ -108,7 +109,7 @@ def test_two_followers_join_mid_run_and_all_four_end_in_formation(tmp_path):
     # a joiner is a node: zenoh on two workers (NODE_RUNTIME)
     assert zenoh_runtimes_once_sending(joins[0]) == {"app", "tx"}
     code, out = finish(proc)
-    join_out = [j.communicate(timeout=30) for j in joins]
+    join_out = [j.communicate(timeout=liveness_s(30)) for j in joins]
     assert code == 0, out
     assert all(j.returncode == 0 for j in joins), join_out
     assert "joined as f3" in join_out[0][0] and "joined as f4" in join_out[1][0]
@@ -200,9 +201,9 @@ def test_a_joiner_that_never_announces_itself_has_its_robot_parked(tmp_path):
         with open_session("client", connect=[info["endpoint"]]) as silent:
             request = encode({"id": "j9", "start": [0.5, 9.5, 0.0], "d": 1.0, "phi": 0.0})
             replies = list(silent.get(f"swarm/{info['run_id']}/spawn", payload=request,
-                                      timeout=5.0))
+                                      timeout=liveness_s(5.0)))
             assert replies and replies[0].ok is not None
-            deadline = time.monotonic() + 60
+            deadline = time.monotonic() + liveness_s(60)
             while "j9" not in world_snapshot(run_dir)["parked"]:
                 assert time.monotonic() < deadline, "j9 never parked"
                 time.sleep(0.1)
@@ -231,7 +232,7 @@ def test_a_scheduled_joiner_gone_before_its_tick_is_parked_and_a_join_drives_it(
         pids = wait_for_ticks(run_dir)
         assert world_snapshot(run_dir)["tick"] < 400  # the join is at tick 600
         os.kill(pids["late"], signal.SIGKILL)
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + liveness_s(60)
         while "late" not in world_snapshot(run_dir)["parked"]:
             assert time.monotonic() < deadline, "late never parked"
             time.sleep(0.1)

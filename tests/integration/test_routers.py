@@ -27,6 +27,7 @@ from tests.integration.helpers import (
     zenoh_runtimes_once_sending,
 )
 from tests.integration.test_multihost import sh
+from tests.tiers import liveness_s
 
 LOCAL = "tcp/127.0.0.1:7447"
 
@@ -97,15 +98,15 @@ def test_three_hosts_with_a_router_each_equal_the_in_process_run(three_hosts, tm
         # zenoh's default
         assert zenoh_runtimes_once_sending(follower) == {"app", "tx"}
         assert "rx" in zenoh_runtimes(procs[0].pid)
-        assert world.wait(timeout=120) == 0, (tmp_path / f"{a}-4.log").read_text()
-        assert recorder.wait(timeout=30) == 0
+        assert world.wait(timeout=liveness_s(120)) == 0, (tmp_path / f"{a}-4.log").read_text()
+        assert recorder.wait(timeout=liveness_s(30)) == 0
     finally:
         for p in procs:
             if p.poll() is None:
                 p.terminate()
         for p in procs:
             try:
-                p.wait(timeout=10)
+                p.wait(timeout=liveness_s(10))
             except subprocess.TimeoutExpired:
                 p.kill()
     assert_poses_equal_in_process(tmp_path / "run.mcap", Path(cfg), run)

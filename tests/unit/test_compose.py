@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[2]
 COMPOSE_FILES = sorted(ROOT.glob("docker-compose*.yml"))
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("path", COMPOSE_FILES, ids=[p.name for p in COMPOSE_FILES])
 def test_compose_file_validates_against_the_compose_spec(path):
     exe = shutil.which("check-jsonschema", path=str(Path(sys.executable).parent))
@@ -27,6 +28,7 @@ def test_compose_file_validates_against_the_compose_spec(path):
     assert out.returncode == 0, out.stdout + out.stderr
 
 
+@pytest.mark.integration
 def test_the_validator_refuses_a_broken_compose_file(tmp_path):
     bad = tmp_path / "docker-compose.yml"
     bad.write_text("services:\n  router:\n    image: 3\n    ports: 7447\n")

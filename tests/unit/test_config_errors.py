@@ -7,6 +7,7 @@ import pytest
 
 from swarm.cli import main
 from tests.conftest import CONFIGS
+from tests.tiers import liveness_s
 
 GOOD = """
 [world]
@@ -88,12 +89,13 @@ def test_missing_file_is_one_line(tmp_path, capsys):
     assert rc == 2 and "nope.toml: cannot read" in err and len(err.splitlines()) == 1
 
 
+@pytest.mark.integration
 def test_real_process_prints_no_traceback(tmp_path):
     cfg = tmp_path / "bad.toml"
     cfg.write_text(CASES["eq15_gains"][0])
     proc = subprocess.run([sys.executable, "-m", "swarm.cli", "up", str(cfg), "--in-process",
                            "--out", str(tmp_path / "o")], capture_output=True, text=True,
-                          timeout=60)
+                          timeout=liveness_s(60))
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.count("\n") == 1
@@ -211,6 +213,7 @@ def test_an_out_that_cannot_be_a_folder_is_one_line(out, expected, tmp_path, cap
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("flags", [
     ["--listen", "tcp/127.0.0.1:99999"],
     ["--listen", "garbage", "--insecure"],
@@ -229,7 +232,7 @@ def test_a_bus_that_cannot_open_is_one_line_and_leaves_no_folder(flags, tmp_path
         flags = [f.format(busy=busy.getsockname()[1]) for f in flags]
         proc = subprocess.run([sys.executable, "-m", "swarm.cli", "up", str(CONFIGS / "exp7.toml"),
                                *flags, "--out", str(tmp_path / "runs" / "x")],
-                              capture_output=True, text=True, timeout=60,
+                              capture_output=True, text=True, timeout=liveness_s(60),
                               env={**os.environ, "TMPDIR": str(tmp)})
     line = one_error_line(proc.stderr)
     assert proc.returncode == 2

@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[2]
 STRICT = ["swarm/model", "swarm/bus"]
 
 
+@pytest.mark.integration
 def test_model_and_bus_are_mypy_strict_clean():
     out = subprocess.run([sys.executable, "-m", "mypy", "--strict", "--no-incremental",
                           *STRICT], capture_output=True, text=True, cwd=ROOT)

@@ -17,6 +17,7 @@ from swarm.config import load_config, to_scenario
 from swarm.run.distributed import DRAIN_MAX, EAGER_S, JUDGE_S, Launcher, read_newest_clock
 from swarm.run.liveview import LiveView
 from tests.conftest import CONFIGS
+from tests.tiers import liveness_s
 
 KEY = "swarm/test/clock"
 BAD = b"\x93not a clock"
@@ -24,7 +25,7 @@ BAD = b"\x93not a clock"
 
 def read_until(ring: object, view: LiveView, rejects: dict[str, int], done: object) -> None:
     """Read the ring until ``done()`` holds; fails after 5 s."""
-    deadline = time.monotonic() + 5.0
+    deadline = time.monotonic() + liveness_s(5.0)
     while not done():  # type: ignore[operator]
         assert time.monotonic() < deadline, "the clock never reached the ring"
         read_newest_clock(ring, view, rejects)
@@ -35,6 +36,7 @@ def exp7_view() -> LiveView:
     return LiveView("exp7", to_scenario(load_config(CONFIGS / "exp7.toml")), "r1")
 
 
+@pytest.mark.integration
 def test_the_view_shows_the_newest_clock_and_counts_a_bad_one_it_reads() -> None:
     view = exp7_view()
     poses = dict(view.world.poses)

@@ -82,6 +82,7 @@ def test_the_model_uses_the_standard_library_and_numpy_only():
         assert foreign <= MODEL_THIRD_PARTY, f"{module} imports {sorted(foreign)}"
 
 
+@pytest.mark.integration
 def test_importing_the_model_loads_no_config_bus_or_pydantic():
     code = ("import sys, swarm.model.lockstep, swarm.model.controllers, swarm.model.runtime\n"
             "bad = [m for m in sys.modules if m.split('.')[0] in ('pydantic', 'zenoh', "
@@ -99,6 +100,7 @@ def test_the_checker_sees_a_wrong_import(tmp_path):
     assert layer_of("swarm.config") not in ALLOWED["model"]
 
 
+@pytest.mark.integration
 def test_the_cli_imports_no_numpy_before_a_node_blocks_its_signals():
     """numpy starts a thread when imported; a thread started before a node blocks
     SIGINT/SIGTERM takes them, and `swarm view`/`swarm join` (nodes in the CLI process)
@@ -110,6 +112,7 @@ def test_the_cli_imports_no_numpy_before_a_node_blocks_its_signals():
     assert out.stdout.strip() == "False"
 
 
+@pytest.mark.integration
 def test_only_making_identities_imports_cryptography():
     """``cryptography`` (≈ 60 ms of imports) is for ``--secure`` and ``swarm secrets``:
     the command line, a distributed run's launcher and what the nodes' forkserver

@@ -9,6 +9,7 @@ import sys
 import pytest
 
 from swarm.run.nodeserver import wanted
+from tests.tiers import liveness_s
 
 
 @pytest.mark.parametrize(("argv", "expected"), [
@@ -59,16 +60,18 @@ while True:
 """
 
 
+@pytest.mark.integration
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux's prctl")
 def test_a_node_whose_parent_died_before_it_asked_for_the_signal_stops_under_a_subreaper():
     out = subprocess.run([sys.executable, "-c", ADOPTED], capture_output=True, text=True,
-                         timeout=60, check=True).stdout.split()
+                         timeout=liveness_s(60), check=True).stdout.split()
     # by pid the death is seen; by "adopted by init" it is not, under a subreaper
     assert out == ["stopped", "running", "running"]
 
 
+@pytest.mark.integration
 def test_the_forkserver_reads_the_launchers_pid_and_its_folder_where_they_are_put():
     """(In a process of its own: importing the guard arms the parent-death signal.)"""
     check = ("import swarm.nodes.forkserver_guard as g, swarm.run.nodeserver as n; "
              "assert g.LAUNCHER_PID_ENV == n.LAUNCHER_PID_ENV and g.FOLDER_ENV == n.FOLDER_ENV")
-    subprocess.run([sys.executable, "-c", check], check=True, timeout=60)
+    subprocess.run([sys.executable, "-c", check], check=True, timeout=liveness_s(60))

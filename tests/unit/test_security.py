@@ -36,6 +36,7 @@ from swarm.bus.security import (
     write_configs,
 )
 from swarm.bus.session import free_tcp_port, publisher
+from tests.tiers import liveness_s
 
 RUN = "secure-1-abcdef"
 K = Keys(RUN)
@@ -47,7 +48,7 @@ WAIT_S = 3.0
 
 
 def wait_for(predicate, timeout_s: float = WAIT_S) -> bool:
-    deadline = time.monotonic() + timeout_s
+    deadline = time.monotonic() + liveness_s(timeout_s)
     while time.monotonic() < deadline:
         if predicate():
             return True
@@ -178,6 +179,7 @@ def test_configs_are_clients_behind_a_deny_by_default_router(tmp_path):
 
 
 # -- the ACL on a live bus ------------------------------------------------------
+@pytest.mark.integration
 def test_f1_commands_only_its_own_robot(bus):
     world, f1, f2 = bus.sessions["world"], bus.sessions["f1"], bus.sessions["f2"]
     at_world, at_f2, at_router = Seen(), Seen(), Seen()
@@ -210,6 +212,7 @@ def test_f1_commands_only_its_own_robot(bus):
     assert sorted(at_f2.items) == sorted([(K.clock, b"tick"), (K.end, b"end")])
 
 
+@pytest.mark.integration
 def test_f1_cannot_declare_another_robots_token(bus):
     """The deny-all-let-tokens-through bug (eclipse-zenoh/zenoh#1562) must not be back."""
     world, f1 = bus.sessions["world"], bus.sessions["f1"]
@@ -222,18 +225,21 @@ def test_f1_cannot_declare_another_robots_token(bus):
     assert wait_for(lambda: K.alive("follower", "f1") in seen.key_list())
     time.sleep(0.2)
     assert seen.key_list() == [K.alive("follower", "f1")]
-    at_router = [str(r.ok.key_expr) for r in bus.router.liveliness().get(K.alive_all, timeout=1.0)
+    at_router = [str(r.ok.key_expr)
+                 for r in bus.router.liveliness().get(K.alive_all, timeout=liveness_s(1.0))
                  if r.ok is not None]
     assert at_router == [K.alive("follower", "f1")]
 
 
+@pytest.mark.integration
 def test_world_snapshot_answers_a_joiner_only(bus):
     world = bus.sessions["world"]
     bus.keep(world.declare_queryable(K.snapshot, lambda q: q.reply(K.snapshot, b"snap")))
     time.sleep(0.1)
 
     def ask(name: str, key: str) -> list[bytes]:
-        return [r.ok.payload.to_bytes() for r in bus.sessions[name].get(key, timeout=1.0)
+        return [r.ok.payload.to_bytes()
+                for r in bus.sessions[name].get(key, timeout=liveness_s(1.0))
                 if r.ok is not None]
 
     assert ask("j1", K.snapshot) == [b"snap"]
@@ -267,6 +273,7 @@ def _fails_fast(config: zenoh.Config, endpoint: str, reason: str) -> None:
     assert reason in message and endpoint in message and "\n" not in message
 
 
+@pytest.mark.integration
 def test_plain_tcp_to_the_tls_router_fails(bus):
     tcp = bus.endpoint.replace("tls/", "tcp/")
     conf = zenoh.Config.from_json5(json.dumps(
@@ -275,6 +282,7 @@ def test_plain_tcp_to_the_tls_router_fails(bus):
     _fails_fast(conf, tcp, "tls/ only")
 
 
+@pytest.mark.integration
 def test_tls_without_a_client_certificate_fails(bus):
     conf = process_config(bus.secrets, "f1", bus.endpoint)
     tls = conf["transport"]["link"]["tls"]
@@ -283,6 +291,7 @@ def test_tls_without_a_client_certificate_fails(bus):
     _fails_fast(zenoh.Config.from_json5(json.dumps(conf)), bus.endpoint, "no client certificate")
 
 
+@pytest.mark.integration
 def test_a_certificate_of_another_ca_fails_even_where_zenoh_would_retry(bus, tmp_path):
     make_identities(tmp_path / "other", ["f1"])
     conf = zenoh.Config.from_json5(json.dumps(process_config(tmp_path / "other", "f1",
@@ -299,6 +308,7 @@ def test_a_certificate_of_another_ca_fails_even_where_zenoh_would_retry(bus, tmp
     _fails_fast(peer, bus.endpoint, "another CA")
 
 
+@pytest.mark.integration
 def test_a_process_certificate_cannot_pose_as_the_router(bus):
     """Process certificates are for TLS clients only: a node cannot run a fake router."""
     fake = router_config(bus.secrets, f"tls/127.0.0.1:{free_tcp_port()}", {}, RUN)

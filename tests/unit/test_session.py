@@ -28,6 +28,7 @@ from swarm.bus.session import (
     zenoh_runtime_refusal,
 )
 from tests.integration.helpers import ZENOH_RUNTIMES
+from tests.tiers import liveness_s
 
 BLOCK = zenoh.CongestionControl.BLOCK
 
@@ -43,6 +44,7 @@ import zenoh
 import pytest
 
 from swarm.bus.session import free_tcp_port, make_config, open_session
+from tests.tiers import liveness_s
 endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
 got = []
 with open_session("router", listen=[endpoint]), \\
@@ -54,7 +56,7 @@ with open_session("router", listen=[endpoint]), \\
     for _ in range(20):  # zenoh sets its pool up lazily, after a first large put
         a.put("test/shm", payload, congestion_control=zenoh.CongestionControl.BLOCK)
         time.sleep(0.05)
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + liveness_s(10)
     while len(got) < 20 and time.monotonic() < deadline:
         time.sleep(0.05)
     names = [open(f"/proc/self/task/{t}/comm").read().strip()
@@ -64,25 +66,27 @@ print(json.dumps({"intact": got == [payload] * 20, "threads": names}))
 """
 
 
+@pytest.mark.integration
 def test_a_large_put_goes_over_the_link_not_zenohs_shared_memory():
     """zenoh 1.x puts a payload of ≥ 3 KB (a clock of 128 followers) into a shared pool
     and starts watchdog threads for it; with SHARED_MEMORY off neither happens (the
     lockstep at 128 followers was 12–16 % faster without it). Checked to fail with
     SHARED_MEMORY on."""
     out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True,
-                         cwd=ROOT, timeout=60, check=True)
+                         cwd=ROOT, timeout=liveness_s(60), check=True)
     probe = json.loads(out.stdout.strip().splitlines()[-1])
     assert probe["intact"]
     assert not [name for name in probe["threads"] if name.startswith("Watchdog")]
 
 
+@pytest.mark.integration
 def test_a_process_on_the_node_runtime_runs_zenoh_on_two_workers_and_delivers(monkeypatch):
     """NODE_RUNTIME is RON that this zenoh takes (a typo makes zenoh panic): a router and
     two clients in one process pass every message, and zenoh has threads of two
     runtimes only, ``app`` and ``tx`` (its default: app, acc, rx, tx and net)."""
     monkeypatch.setenv("ZENOH_RUNTIME", NODE_RUNTIME)
     out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True,
-                         cwd=ROOT, timeout=60, check=True)
+                         cwd=ROOT, timeout=liveness_s(60), check=True)
     probe = json.loads(out.stdout.strip().splitlines()[-1])
     assert probe["intact"]
     runtimes = {name.split("-")[0] for name in probe["threads"]} & set(ZENOH_RUNTIMES)
@@ -101,6 +105,7 @@ def test_the_node_runtime_gives_way_to_the_users_own(monkeypatch):
     assert os.environ["ZENOH_RUNTIME"] == NODE_RUNTIME
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize(("value", "reason"), [
     ("garbage", "'garbage': ExpectedDifferentStructName"),
     ("(app: (worker_threads: x))", "ExpectedInteger at line 1, column 23"),
@@ -115,6 +120,7 @@ def test_a_zenoh_runtime_zenoh_cannot_read_is_refused_in_one_line(value, reason,
     assert reason in refusal and "\n" not in refusal and " at /" not in refusal
 
 
+@pytest.mark.integration
 def test_a_zenoh_runtime_zenoh_reads_or_none_at_all_is_taken(monkeypatch):
     monkeypatch.setenv("ZENOH_RUNTIME", NODE_RUNTIME)
     assert zenoh_runtime_refusal() is None
@@ -123,6 +129,7 @@ def test_a_zenoh_runtime_zenoh_reads_or_none_at_all_is_taken(monkeypatch):
     assert zenoh_runtime_refusal() is None
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("command", [
     ["-m", "swarm.cli"],
     ["-c", "from swarm.command import main; main()"],  # the console script: its forkserver
@@ -133,7 +140,8 @@ def test_swarm_up_refuses_a_bad_zenoh_runtime_before_it_makes_anything(command, 
     env = {**os.environ, "ZENOH_RUNTIME": "garbage", "TMPDIR": str(tmp)}
     proc = subprocess.run([sys.executable, *command, "up", str(ROOT / "configs" / "exp7.toml"),
                            "--out", str(out)],
-                          capture_output=True, text=True, env=env, cwd=ROOT, timeout=120)
+                          capture_output=True, text=True, env=env, cwd=ROOT,
+                          timeout=liveness_s(120))
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.startswith("swarm: error: ZENOH_RUNTIME: zenoh cannot use 'garbage'")
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
@@ -141,6 +149,7 @@ def test_swarm_up_refuses_a_bad_zenoh_runtime_before_it_makes_anything(command, 
     assert list(tmp.iterdir()) == []  # no pymp-* folder of the forkserver left
 
 
+@pytest.mark.integration
 def test_peers_link_only_to_the_endpoints_given_and_deliver_once():
     """The direct links of ``--topology direct``: world a peer listening on its own
     endpoint, two controllers peers that connect to the router and to world (one of
@@ -163,7 +172,7 @@ def test_peers_link_only_to_the_endpoints_given_and_deliver_once():
                 logger.declare_subscriber("t/**",
                                           lambda s: got["logger"].append(s.payload.to_bytes()))]
         world_id = str(world.info.zid())
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + liveness_s(10)
         while world_id not in map(str, c1.info.peers_zid()):
             assert time.monotonic() < deadline, "the controller never linked to world"
             time.sleep(0.02)
@@ -176,7 +185,7 @@ def test_peers_link_only_to_the_endpoints_given_and_deliver_once():
         for k in range(n):
             clock.put(b"clock %d" % k)
             cmd.put(b"cmd %d" % k)
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + liveness_s(10)
         while min(len(got["c1"]), len(got["world"]), len(got["logger"]) // 2) < n:
             assert time.monotonic() < deadline, {k: len(v) for k, v in got.items()}
             time.sleep(0.02)
@@ -197,6 +206,7 @@ def test_a_peer_listens_only_where_told_and_gossips_with_nobody():
     assert json.loads(conf.get_json("listen/endpoints")) == ["tcp/127.0.0.1:7450"]
 
 
+@pytest.mark.integration
 def test_a_reserved_port_is_kept_from_others_but_left_to_zenoh():
     """Held, the port is refused to a plain bind (and never handed out by the OS)
     while a zenoh listener may take it; closed, it is free once zenoh is gone."""
@@ -206,7 +216,8 @@ def test_a_reserved_port_is_kept_from_others_but_left_to_zenoh():
         assert refused.value.errno == errno.EADDRINUSE
         with open_session("peer", listen=[port.endpoint()]):
             socket.create_connection(("127.0.0.1", port.port), timeout=5).close()
-    deadline = time.monotonic() + 10  # zenoh's closed listener may let go a moment later
+    # zenoh's closed listener may let go a moment later
+    deadline = time.monotonic() + liveness_s(10)
     while True:
         with socket.socket() as other:
             try:
@@ -226,7 +237,7 @@ def test_low_latency_is_asked_for_only_when_wanted():
 
 
 def _linked(a: zenoh.Session, b: zenoh.Session) -> None:
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + liveness_s(10)
     while str(b.info.zid()) not in map(str, a.info.peers_zid()):
         assert time.monotonic() < deadline, "the peers never linked"
         time.sleep(0.02)
@@ -235,7 +246,7 @@ def _linked(a: zenoh.Session, b: zenoh.Session) -> None:
 def _heard(put: object, sink: list[bytes]) -> None:
     """Put (``put()``) until ``sink`` has heard one, then forget what it heard: the
     subscription is known where the puts start."""
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + liveness_s(10)
     while not sink:
         assert time.monotonic() < deadline, "the subscription never reached the publisher"
         put()  # type: ignore[operator]
@@ -245,12 +256,13 @@ def _heard(put: object, sink: list[bytes]) -> None:
 
 
 def _received(sink: list[bytes], count: int, wait_s: float = 10.0) -> list[bytes]:
-    deadline = time.monotonic() + wait_s
+    deadline = time.monotonic() + liveness_s(wait_s)
     while len(sink) < count and time.monotonic() < deadline:
         time.sleep(0.02)
     return sink
 
 
+@pytest.mark.integration
 def test_a_low_latency_link_carries_the_largest_clock_and_the_router_link_anything():
     """The direct link of world and a controller, both asking for low latency, carries
     a payload of LOW_LATENCY_MESSAGE_MAX bytes and the next one; world's put of 200 kB

@@ -15,6 +15,7 @@ from swarm.bus.session import open_session
 from swarm.run.distributed import open_router
 from swarm.run.options import UpOptions
 from swarm.run.supervisor import Swarm
+from tests.tiers import liveness_s
 
 ROUTER = "tcp/127.0.0.1:7447"
 WORLD = "tcp/127.0.0.1:7450"
@@ -76,7 +77,7 @@ def _bind_fails(port: int) -> bool:
 
 def _bind_succeeds_soon(port: int) -> bool:
     """Free again once zenoh's listener, closed, has let go (it may take a moment)."""
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + liveness_s(10)
     while _bind_fails(port):
         if time.monotonic() > deadline:
             return False
@@ -84,6 +85,7 @@ def _bind_succeeds_soon(port: int) -> bool:
     return True
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("local_transport", ["tcp", "unix"])
 def test_the_launcher_holds_the_ports_it_picked_until_the_run_ends(local_transport):
     """World binds its endpoint only once forked, long after the launcher picked it:
