@@ -411,7 +411,7 @@ def _num(value: Any, key: str, field: str) -> float:
     kind = type(value)
     if kind is float:
         if value - value == 0.0:  # False for inf and NaN
-            return value  # type: ignore[no-any-return]
+            return value  # type: ignore[no-any-return]  # type(value) is float: mypy narrows isinstance only
         raise Rejected(key, field, "not a finite number")
     if kind is int:
         return float(value)
@@ -883,7 +883,7 @@ def _token(value: Any, key: str, field: str) -> str:
         raise Rejected(key, field, f"expected role/robot, got {_show(value)}")
     _robot(role, key, field)
     _robot(robot, key, field)
-    return value  # type: ignore[no-any-return]
+    return value  # type: ignore[no-any-return]  # _str above has checked it is a str
 
 
 _SPAWN_FIELDS = frozenset({"_v", "id", "start", "d", "phi"})

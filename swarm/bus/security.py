@@ -329,7 +329,7 @@ def open_checked(config: zenoh.Config, endpoint: str, timeout_s: float = 5.0) ->
         raise SecureConnectError(_failure(config, endpoint, probe_s)) from None
     while not session.info.routers_zid():
         if time.monotonic() >= deadline:
-            session.close()  # type: ignore[no-untyped-call]
+            session.close()
             raise SecureConnectError(_failure(config, endpoint, probe_s))
         time.sleep(POLL_S)
     return session

@@ -15,6 +15,7 @@ import os
 import signal
 import sys
 import traceback
+import types
 from collections.abc import Sequence
 
 from rich.console import Console
@@ -35,7 +36,7 @@ COMMANDS = {"up": "up", "sweep": "sweep", "join": "join", "view": "view", "log":
 NEGATIVE_VALUE_FLAGS = ("--start",)
 
 
-def _command(name: str):  # type: ignore[no-untyped-def]
+def _command(name: str) -> types.ModuleType:
     return importlib.import_module(f"swarm.cli.{COMMANDS[name]}")
 
 

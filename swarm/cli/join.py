@@ -10,7 +10,7 @@ from rich.console import Console
 from swarm.run.join import JoinError, JoinOptions, parse_start, run_join
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("join", help="add a follower process to a running swarm")
     p.add_argument("target", help="the run folder of a running `swarm up`, or a zenoh "
                                   "endpoint such as tcp/127.0.0.1:7447")

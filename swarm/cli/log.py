@@ -13,7 +13,7 @@ from rich.console import Console
 from swarm.config import ConfigError
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("log", help="inspect a run log (MCAP)")
     logs = p.add_subparsers(dest="log_command", required=True)
     i = logs.add_parser("info", help="duration, counts and rates per channel, metadata, outcome")

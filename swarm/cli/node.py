@@ -12,7 +12,7 @@ from swarm.nodes.main import ROLES, NodeOptions, run_node
 from swarm.run.options import parse_foxglove
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("node", help="run one role (world, planner, leader, follower, "
                                     "recorder, viewer)")
     p.add_argument("role", choices=ROLES)

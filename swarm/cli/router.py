@@ -21,7 +21,7 @@ from swarm.config import ConfigError
 from swarm.run.options import is_loopback
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("router", help="a zenoh router for this host (zenohd's conventions)")
     p.add_argument("-l", "--listen", action="append", default=[], metavar="ENDPOINT")
     p.add_argument("-e", "--connect", action="append", default=[], metavar="ENDPOINT",

@@ -13,7 +13,7 @@ from swarm.files import write_text_atomic
 from swarm.run.scenarios import grid_scenario
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("scenario", help="write a generated config (e.g. a grid of N)")
     p.add_argument("kind", choices=("grid",))
     p.add_argument("--followers", type=int, required=True, metavar="N")

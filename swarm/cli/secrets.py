@@ -22,7 +22,7 @@ from swarm.bus.security import run_roles, write_configs, write_private
 from swarm.config import ConfigError, load_config, to_scenario
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("secrets", help="make a run's identities and zenoh configs ahead "
                                        "(docker-compose, several hosts)")
     p.add_argument("out", help="a new folder for them")

@@ -12,7 +12,7 @@ from swarm.run.outputs import resolve_run_dir
 from swarm.run.sweep import SweepOptions, parse_list, run_sweep
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("sweep", help="run a grid of latency × dropout × seeds")
     p.add_argument("config")
     p.add_argument("--latency", default="0,0.05,0.1,0.2,0.4", help="comma-separated, s")

@@ -22,7 +22,7 @@ from swarm.run.options import (
 from swarm.run.outputs import RunContext, new_run_id, resolve_run_dir
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("up", help="run an experiment (every role its own process, or --in-process)")
     p.add_argument("config", help="path to a TOML config, e.g. configs/exp7.toml")
     p.add_argument("--in-process", action="store_true",

@@ -10,7 +10,7 @@ from rich.console import Console
 from swarm.logs.live import DEFAULT_HOST, DEFAULT_PORT
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("view", help="serve a running swarm to Foxglove (WebSocket)")
     p.add_argument("run_dir", metavar="RUN_DIR", help="the --out folder of a running swarm up")
     p.add_argument("--host", default=DEFAULT_HOST, help=f"address to listen on ({DEFAULT_HOST})")

@@ -129,7 +129,7 @@ def _color(r: float, g: float, b: float, a: float = 1.0) -> dict[str, float]:
     return {"r": r, "g": g, "b": b, "a": a}
 
 
-def _entity(t: float, eid: str, **shapes: list) -> dict[str, Any]:
+def _entity(t: float, eid: str, **shapes: list[Any]) -> dict[str, Any]:
     return {"timestamp": stamp(t), "frame_id": FRAME, "id": eid, "frame_locked": False,
             "cubes": shapes.get("cubes", []), "spheres": shapes.get("spheres", []),
             "cylinders": shapes.get("cylinders", [])}

@@ -54,7 +54,7 @@ def load_series(log: RunLog) -> tuple[Config, RunSeries]:
     return cfg, series
 
 
-def _colour(robot: str, index: int, n: int):
+def _colour(robot: str, index: int, n: int) -> tuple[float, float, float]:
     if robot == "leader":
         return (0.85, 0.1, 0.1)
     shade = index / max(n - 1, 1)

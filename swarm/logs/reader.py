@@ -20,8 +20,9 @@ from typing import Any
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Metadata, Schema
+from mcap.records import Channel, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader
+from mcap.summary import Summary
 
 from swarm.bus.codec import CodecError, decode
 from swarm.config import Config, parse_config, to_scenario
@@ -37,9 +38,10 @@ class LogMessage:
 
     @property
     def msg(self) -> dict[str, Any]:
-        if self.encoding == "json":
-            return json.loads(self.data)
-        return decode(self.data)
+        value = json.loads(self.data) if self.encoding == "json" else decode(self.data)
+        if not isinstance(value, dict):
+            raise CodecError(f"{self.topic}: the payload is no map")
+        return value
 
     @property
     def t(self) -> float:
@@ -96,9 +98,9 @@ def scan(path: str | Path, keep_messages: bool = True) -> ScanResult:
                     if keep_messages:
                         out.messages.append(record)
                     else:
-                        out.messages.append(Message(record.channel_id, record.sequence,
-                                                    record.log_time, record.publish_time,
-                                                    b""))
+                        out.messages.append(Message(
+                            channel_id=record.channel_id, log_time=record.log_time, data=b"",
+                            publish_time=record.publish_time, sequence=record.sequence))
                 elif isinstance(record, Metadata):
                     out.metadata.append(record)
                 elif type(record).__name__ == "Footer":
@@ -147,6 +149,12 @@ class RunLog:
     def indexed(self) -> bool:
         return self.summary is not None and self.summary.statistics is not None
 
+    def _indexed_summary(self) -> tuple[Summary, Statistics]:
+        """The summary and its statistics (only where :attr:`indexed`)."""
+        s = self.summary
+        assert s is not None and s.statistics is not None, "an unindexed file has no summary"
+        return s, s.statistics
+
     def _scanned(self) -> ScanResult:
         if self._scan is None:
             self._scan = scan(self.path)
@@ -155,8 +163,7 @@ class RunLog:
     # -- overview -------------------------------------------------------------
     def channels(self) -> list[ChannelInfo]:
         if self.indexed:
-            s = self.summary
-            stats = s.statistics
+            s, stats = self._indexed_summary()
             out = []
             for cid, ch in s.channels.items():
                 schema = s.schemas.get(ch.schema_id)
@@ -178,14 +185,14 @@ class RunLog:
 
     def time_range_ns(self) -> tuple[int, int]:
         if self.indexed:
-            st = self.summary.statistics
+            st = self._indexed_summary()[1]
             return st.message_start_time, st.message_end_time
         times = [m.log_time for m in self._scanned().messages]
         return (min(times), max(times)) if times else (0, 0)
 
     def message_count(self) -> int:
         if self.indexed:
-            return self.summary.statistics.message_count
+            return self._indexed_summary()[1].message_count
         return len(self._scanned().messages)
 
     def metadata(self) -> dict[str, dict[str, str]]:
@@ -212,13 +219,14 @@ class RunLog:
         sc = self._scanned()
         seq = reversed(sc.messages) if reverse else sc.messages
         for m in seq:
-            ch = sc.channels.get(m.channel_id)
-            if ch is None or (wanted is not None and ch.topic not in wanted):
+            channel = sc.channels.get(m.channel_id)
+            if channel is None or (wanted is not None and channel.topic not in wanted):
                 continue
             if (start_ns is not None and m.log_time < start_ns) or \
                     (end_ns is not None and m.log_time > end_ns):
                 continue
-            yield LogMessage(ch.topic, m.log_time, m.sequence, m.data, ch.message_encoding)
+            yield LogMessage(channel.topic, m.log_time, m.sequence, m.data,
+                             channel.message_encoding)
 
     def topic(self, suffix: str) -> str | None:
         """The full topic ending in ``/suffix`` (e.g. ``event/done``), if any."""

@@ -59,8 +59,8 @@ def _write(tmp: Path, path: Path, sc: ScanResult) -> int:
         channel_ids = {cid: w.register_channel(c.topic, c.message_encoding,
                                                schema_ids.get(c.schema_id, 0), c.metadata)
                        for cid, c in sc.channels.items()}
-        for m in sc.metadata:
-            w.add_metadata(m.name, dict(m.metadata))
+        for meta in sc.metadata:
+            w.add_metadata(meta.name, dict(meta.metadata))
         kept = 0
         for m in sc.messages:
             if m.channel_id in channel_ids:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from rich.text import Text
 from textual import work
@@ -51,22 +51,22 @@ class SizedView(Static):
     """A view drawn to its own size: drawn again whenever layout gives it a new one
     (a first draw can come before layout, at size 0)."""
 
-    def __init__(self, redraw: str, **kwargs: object) -> None:
-        super().__init__(**kwargs)  # type: ignore[arg-type]
+    def __init__(self, redraw: str, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
         self._redraw = redraw
 
     def on_resize(self) -> None:
         getattr(self.app, self._redraw)()
 
 
-class LogViewer(App):
+class LogViewer(App[None]):
     CSS = """
     #channels { width: 46; }
     #map { height: 1fr; border: round $accent; }
     #errors { height: auto; border: round $accent; }
     #inspector { height: 12; border: round $accent; overflow-y: auto; }
     """
-    BINDINGS: ClassVar[list[Binding]] = [
+    BINDINGS: ClassVar[list[Binding | tuple[str, str] | tuple[str, str, str]]] = [
         Binding("left", "step(-0.5)", "−0.5 s", priority=True),
         Binding("right", "step(0.5)", "+0.5 s", priority=True),
         Binding("shift+left", "step(-5)", "−5 s", priority=True),

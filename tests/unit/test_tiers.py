@@ -19,9 +19,9 @@ def test_a_fast_test_cannot_start_a_process_open_a_socket_or_a_session():
         forbid_the_outside(patch)
         with pytest.raises(OutsideTheFastTier, match="started a process"):
             subprocess.run([sys.executable, "-c", "pass"], check=False)
-        with socket.socket() as s, pytest.raises(OutsideTheFastTier, match="socket.bind"):
+        with socket.socket() as s, pytest.raises(OutsideTheFastTier, match=r"socket\.bind"):
             s.bind(("127.0.0.1", 0))
-        with socket.socket() as s, pytest.raises(OutsideTheFastTier, match="socket.connect"):
+        with socket.socket() as s, pytest.raises(OutsideTheFastTier, match=r"socket\.connect"):
             s.connect(("127.0.0.1", 9))
         with pytest.raises(OutsideTheFastTier, match="zenoh session"):
             zenoh.open(zenoh.Config())
