@@ -158,22 +158,26 @@ class LeaderController:
         last = self.index == len(self.targets) - 1
         if g.printed:
             return self._printed(pose, last)
-        if last:
-            dist, heading_err = self.goal_errors(pose)
-            if self.arrived:
-                return 0.0, 0.0  # latched: a pose it senses with noise does not undo it
-            if dist <= g.goal_tolerance_m or self.holding:
-                # position reached: from now on only turn in place onto the goal heading
-                # (with noisy sensing, the distance flickers round the tolerance, and the
-                # full law at ρ ≈ 0 would spin the leader and its formation with it)
-                self.holding = True
-                if heading_err <= g.goal_tolerance_rad:
-                    self.arrived = True
-                    return 0.0, 0.0
-                return 0.0, _saturate(g.k_alpha * wrap_angle(self.target[2] - pose[2]),
-                                      g.omega_max)
         if not last:
             return go_to_point(pose, self.target, g)
+        return self._to_goal(pose)
+
+    def _to_goal(self, pose: Pose) -> tuple[float, float]:
+        """The command on the way to the goal pose, the last target (eqs. 4, 12)."""
+        g = self.gains
+        dist, heading_err = self.goal_errors(pose)
+        if self.arrived:
+            return 0.0, 0.0  # latched: a pose it senses with noise does not undo it
+        if dist <= g.goal_tolerance_m or self.holding:
+            # position reached: from now on only turn in place onto the goal heading
+            # (with noisy sensing, the distance flickers round the tolerance, and the
+            # full law at ρ ≈ 0 would spin the leader and its formation with it)
+            self.holding = True
+            if heading_err <= g.goal_tolerance_rad:
+                self.arrived = True
+                return 0.0, 0.0
+            return 0.0, _saturate(g.k_alpha * wrap_angle(self.target[2] - pose[2]),
+                                  g.omega_max)
         if self.reverse is None:
             alpha = wrap_angle(math.atan2(self.target[1] - pose[1], self.target[0] - pose[0])
                                - pose[2])

@@ -15,7 +15,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -113,6 +113,43 @@ class OccupancyGrid:
         return self.inside(cell) and not self.blocked[cell]
 
 
+def _check_ends(grid: OccupancyGrid, start: Cell, goal: Cell) -> None:
+    """:class:`PlanningError` if start or goal is outside the grid or blocked."""
+    for name, cell in (("start", start), ("goal", goal)):
+        if not grid.inside(cell):
+            raise PlanningError(f"{name} {grid.centre_of(cell)} is outside the map")
+        if grid.blocked[cell]:
+            raise PlanningError(f"{name} {grid.centre_of(cell)} is inside an obstacle")
+
+
+def _moves(connectivity: int, goal: Cell
+           ) -> tuple[Callable[[int, int], float], list[tuple[int, int, float]]]:
+    """A*'s heuristic towards ``goal`` and its steps (di, dj, length) for the
+    connectivity: octile distance and 8 steps, or Manhattan distance and 4."""
+    gi, gj = goal
+    if connectivity == 8:
+        def octile(i: int, j: int) -> float:
+            dx, dy = abs(i - gi), abs(j - gj)
+            return (dx + dy) + (_SQRT2 - 2.0) * min(dx, dy)
+        return octile, [(1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0),
+                        (1, 1, _SQRT2), (1, -1, _SQRT2), (-1, 1, _SQRT2), (-1, -1, _SQRT2)]
+
+    def manhattan(i: int, j: int) -> float:
+        return float(abs(i - gi) + abs(j - gj))
+    return manhattan, [(1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0)]
+
+
+def _walk_back(parent: dict[int, int], goal_idx: int, height: int) -> list[Cell]:
+    """The cells from the start to the goal, by the parents A* recorded."""
+    path: list[Cell] = []
+    idx = goal_idx
+    while idx != -1:
+        path.append(divmod(idx, height))
+        idx = parent[idx]
+    path.reverse()
+    return path
+
+
 def astar_cells(grid: OccupancyGrid, start: Cell, goal: Cell, connectivity: int = 8) -> list[Cell]:
     """A* over grid cells: F(x) = g(x) + h(x) (eq. 16), heapq open set.
 
@@ -125,29 +162,13 @@ def astar_cells(grid: OccupancyGrid, start: Cell, goal: Cell, connectivity: int 
     """
     if connectivity not in (4, 8):
         raise ValueError(f"connectivity must be 4 or 8, got {connectivity}")
-    for name, cell in (("start", start), ("goal", goal)):
-        if not grid.inside(cell):
-            raise PlanningError(f"{name} {grid.centre_of(cell)} is outside the map")
-        if grid.blocked[cell]:
-            raise PlanningError(f"{name} {grid.centre_of(cell)} is inside an obstacle")
-
+    _check_ends(grid, start, goal)
     width, height = grid.width, grid.height
     blocked = grid.blocked.ravel().tolist()  # index = i * height + j
-    gi, gj = goal
-
-    if connectivity == 8:
-        def heuristic(i: int, j: int) -> float:
-            dx, dy = abs(i - gi), abs(j - gj)
-            return (dx + dy) + (_SQRT2 - 2.0) * min(dx, dy)
-        steps = [(1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0),
-                 (1, 1, _SQRT2), (1, -1, _SQRT2), (-1, 1, _SQRT2), (-1, -1, _SQRT2)]
-    else:
-        def heuristic(i: int, j: int) -> float:
-            return float(abs(i - gi) + abs(j - gj))
-        steps = [(1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0)]
+    heuristic, steps = _moves(connectivity, goal)
 
     start_idx = start[0] * height + start[1]
-    goal_idx = gi * height + gj
+    goal_idx = goal[0] * height + goal[1]
     g_cost = {start_idx: 0.0}
     parent: dict[int, int] = {start_idx: -1}
     closed = bytearray(width * height)
@@ -160,7 +181,7 @@ def astar_cells(grid: OccupancyGrid, start: Cell, goal: Cell, connectivity: int 
         if closed[idx]:
             continue
         if idx == goal_idx:
-            break
+            return _walk_back(parent, goal_idx, height)
         closed[idx] = 1
         i, j = divmod(idx, height)
         g_here = g_cost[idx]
@@ -180,18 +201,8 @@ def astar_cells(grid: OccupancyGrid, start: Cell, goal: Cell, connectivity: int 
                 h = heuristic(ni, nj)
                 counter += 1
                 heapq.heappush(open_heap, (g_new + h, h, counter, nidx))
-    else:
-        raise PlanningError(
-            f"goal {grid.centre_of(goal)} is unreachable from {grid.centre_of(start)}"
-        )
-
-    path: list[Cell] = []
-    idx = goal_idx
-    while idx != -1:
-        path.append(divmod(idx, height))
-        idx = parent[idx]
-    path.reverse()
-    return path
+    raise PlanningError(
+        f"goal {grid.centre_of(goal)} is unreachable from {grid.centre_of(start)}")
 
 
 def corner_points(cells: Sequence[Cell]) -> list[Cell]:
