@@ -144,11 +144,15 @@ def kind_problems(block: Block) -> list[str]:
 
 
 def runs_in_unit_tier(block: Block) -> bool:
-    return (block.language in RUNNABLE and block.marker == "" and block.run_elsewhere is None)
+    """An unmarked block of a language that runs (a block the kind check refuses,
+    one that would install or run the suite say, is never run)."""
+    return (block.language in RUNNABLE and block.marker == "" and block.run_elsewhere is None
+            and not kind_problems(block))
 
 
 def runs_in_integration_tier(block: Block) -> bool:
-    return block.language in RUNNABLE and block.marker == "integration"
+    return (block.language in RUNNABLE and block.marker == "integration"
+            and not kind_problems(block))
 
 
 # --- the commands of a shell block, checked against their parsers -----------------

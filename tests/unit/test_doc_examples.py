@@ -98,6 +98,7 @@ def test_a_block_that_would_install_or_run_the_suite_is_refused(tmp_path):
                             "```sh\n.venv/bin/python -m pytest tests/unit\n```\n")
     assert all("cannot install packages or run themselves" in kind_problems(b)[0]
                for b in blocks)
+    assert not any(runs_in_unit_tier(b) for b in blocks)
 
 
 def test_blocks_are_read_with_their_section_line_and_indentation(tmp_path):
