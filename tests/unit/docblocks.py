@@ -3,8 +3,9 @@
 The pages are ``README.md``, ``configs/README.md`` and ``docs/*.md``. A block's
 info string is its language, then at most one marker::
 
-    ```sh                 run by the unit tier (tests/unit/test_doc_examples.py):
-                          it must be cheap (a second or two) and offline
+    ```sh                 run by tests/unit/test_doc_examples.py (in the integration
+                          tier: a block is a process of its own): it must be
+                          cheap (a second or two) and offline
     ```sh integration     run by tests/integration/test_doc_examples.py: it needs a
                           real run (seconds, on loopback)
     ```sh illustrative    never run: long runs, benchmarks, containers, several

@@ -55,6 +55,7 @@ def test_the_toml_blocks_parse():
                 pytest.fail(f"{b.where}: {exc}")
 
 
+@pytest.mark.integration  # a block is run by a shell or Python of its own
 @pytest.mark.parametrize("page", UNIT_PAGES)
 def test_the_unmarked_blocks_of_a_page_run(page, tmp_path):
     cwd = workdir(tmp_path)
@@ -150,6 +151,7 @@ def test_a_script_is_checked_against_its_own_flags(tmp_path):
         "docs/page.md:1: tools/bench/no_such.py: no such script"]
 
 
+@pytest.mark.integration
 def test_a_failing_block_fails(tmp_path):
     blocks = page(tmp_path, "```sh\necho before\nfalse\necho after\n```\n"
                             "```python\nraise SystemExit(3)\n```\n")
