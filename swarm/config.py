@@ -12,6 +12,7 @@ import dataclasses
 import math
 import re
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -247,9 +248,9 @@ def is_run_name(text: str) -> bool:
 
 #: What ``preset = "paper"`` switches off: every refinement of ours, so that the
 #: followers run Algorithm 1 and the leader the law of eq. (12) as printed.
-PAPER_APF = {"guidance": "none", "swirl": 0.0, "speed_alignment": "none",
-             "heading_gain": 1.0, "align_heading": False}
-PAPER_LEADER = {"printed": True, "allow_reverse": False}
+PAPER_APF: dict[str, Any] = {"guidance": "none", "swirl": 0.0, "speed_alignment": "none",
+                             "heading_gain": 1.0, "align_heading": False}
+PAPER_LEADER: dict[str, Any] = {"printed": True, "allow_reverse": False}
 
 
 class Config(_Section):
@@ -374,13 +375,12 @@ def _format_loc(loc: tuple[Any, ...]) -> str:
 MAX_TICKS = 10_000_000
 
 
-def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
-    """Checks that need more than one key; returns (key, reason) or None."""
-    from swarm.model.formation import slot_refusal
-    from swarm.model.grid import OccupancyGrid, PlanningError, plan_path
-    from swarm.model.neighbours import pairs_within
-    from swarm.model.obstacles import ObstacleIndex
+#: A check that needs more than one key: (key, reason) of the first problem, or None.
+Problem = tuple[str, str] | None
 
+
+def _check_length(cfg: Config) -> Problem:
+    """A run of at most MAX_TICKS ticks, every scheduled event within it."""
     ticks = cfg.sim.max_time_s / cfg.sim.dt
     if ticks > MAX_TICKS:
         return "sim.dt", (f"{cfg.sim.max_time_s:g} s in steps of {cfg.sim.dt:g} s is "
@@ -390,6 +390,11 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
         if e.at > cfg.sim.max_time_s:
             return f"events[{i}].at", (f"{e.at:g} s is after the run's end "
                                        f"(sim.max_time_s = {cfg.sim.max_time_s:g} s)")
+    return None
+
+
+def _check_ids(cfg: Config) -> Problem:
+    """At most MAX_ROBOTS robots, their ids unique and none reserved."""
     ids = cfg.follower_ids + cfg.scheduled_join_ids
     if len(ids) + 1 > MAX_ROBOTS:
         return "followers", (f"{len(ids):,} followers and joins; one run may have "
@@ -397,6 +402,12 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     if len(set(ids)) != len(ids) or any(i in RESERVED_IDS for i in ids):
         return "followers", (f"follower ids must be unique and none of "
                              f"{', '.join(RESERVED_IDS)} (got {ids})")
+    return None
+
+
+def _check_fault_targets(cfg: Config) -> Problem:
+    """Every hang names a robot of the run; every per-link fault a link of it."""
+    ids = cfg.follower_ids + cfg.scheduled_join_ids
     for i, h in enumerate(cfg.faults.hangs):
         if h.robot != "leader" and h.robot not in ids:
             return f"faults.hangs[{i}].robot", (f"{h.robot!r} is no robot of this run "
@@ -408,10 +419,25 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
             return f"faults.links.{link}", (
                 "not a link: use world->leader, leader->world, world->followers, "
                 "followers->world, world->ID or ID->world for a follower ID")
+    return None
+
+
+def _starts(cfg: Config) -> list[tuple[str, list[float]]]:
+    """(key, start pose) of the leader and every follower of the config."""
+    return [("leader.start", cfg.leader.start)] + [
+        (f"followers[{i}].start", f.start) for i, f in enumerate(cfg.followers)]
+
+
+def _check_places(cfg: Config) -> Problem:
+    """Every start and the goal on the map and clear of the obstacles; every slot one
+    the formation can settle in; no two starts overlapping."""
+    from swarm.model.formation import slot_refusal
+    from swarm.model.neighbours import pairs_within
+    from swarm.model.obstacles import ObstacleIndex
+
     index = ObstacleIndex(cfg.world.obstacles)
     r = cfg.world.robot_radius
-    starts = [("leader.start", cfg.leader.start)] + [
-        (f"followers[{i}].start", f.start) for i, f in enumerate(cfg.followers)]
+    starts = _starts(cfg)
     joins = [(f"events[{i}].join.start", e.join.start) for i, e in enumerate(cfg.events)]
     xmin, ymin, xmax, ymax = cfg.bounds
     for key, p in [*starts, *joins, ("leader.goal", cfg.leader.goal)]:
@@ -430,15 +456,44 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     if overlaps:
         a, b = min((int(a), int(b)) for a, b in overlaps)
         return starts[b][0], f"robot overlaps {starts[a][0]} at the start"
+    return None
+
+
+def _check_plan(cfg: Config) -> Problem:
+    """A* finds the leader a path from its start to its goal."""
+    from swarm.model.grid import OccupancyGrid, PlanningError, plan_path
+
     grid = OccupancyGrid.from_bounds(cfg.bounds, cfg.world.obstacles, cfg.inflation)
+    start, goal = cfg.leader.start, cfg.leader.goal
     try:
-        plan_path(grid, cfg.leader.start[:2], cfg.leader.goal[:2], cfg.planner.connectivity)
+        plan_path(grid, (start[0], start[1]), (goal[0], goal[1]), cfg.planner.connectivity)
     except PlanningError as exc:
         return "leader.goal", str(exc)
+    return None
+
+
+def _check_paper(cfg: Config) -> Problem:
+    """The paper's final follower poses, if given, one per follower."""
     if cfg.paper is not None and cfg.paper.final_followers and \
             len(cfg.paper.final_followers) != len(cfg.followers):
         return "paper.final_followers", (
             f"has {len(cfg.paper.final_followers)} poses for {len(cfg.followers)} followers")
+    return None
+
+
+#: The checks that need more than one key, in the order they run: the first problem
+#: found is the one reported (cheap ones first; planning the path last but one).
+SEMANTIC_CHECKS: tuple[Callable[[Config], Problem], ...] = (
+    _check_length, _check_ids, _check_fault_targets, _check_places, _check_plan,
+    _check_paper)
+
+
+def _semantic_checks(cfg: Config) -> Problem:
+    """The first problem :data:`SEMANTIC_CHECKS` find, as (key, reason), or None."""
+    for check in SEMANTIC_CHECKS:
+        problem = check(cfg)
+        if problem is not None:
+            return problem
     return None
 
 
