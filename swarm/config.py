@@ -26,6 +26,7 @@ from swarm.model.scenario import (
     MAX_ROBOTS,
     RESERVED_IDS,
     FollowerSpec,
+    LawSpec,
     MapSpec,
     Scenario,
     ScheduledJoin,
@@ -114,11 +115,31 @@ class ApfSection(_Section):
     guidance: Literal["line_of_sight", "none"] = "line_of_sight"
 
 
+#: A law's name: a built-in, an entry point of ``swarm.laws`` or ``module:attr``.
+LawName = Annotated[str, Field(strict=True, min_length=1, max_length=200,
+                               pattern=r"^[A-Za-z0-9_.:\-]+$")]
+
+
 class FollowerSection(_Section):
     id: Annotated[str, Field(pattern=ID_PATTERN)] | None = None
     start: Pose
     d: Pos
     phi: Num
+    #: the robot it keeps formation on: the leader (default) or a follower's id
+    reference: Annotated[str, Field(pattern=ID_PATTERN)] | None = None
+    law: LawName | None = None  # default: [laws] default
+    law_params: dict[str, Any] | None = None  # over [laws.params] of its law
+
+
+class LawsSection(_Section):
+    """The followers' laws (docs/laws.md): ``default``, the law of every follower that
+    names none; ``params``, law name -> its parameters for every follower that runs it
+    (a follower's own ``law_params`` on top); ``sensing_radius_m``, how far a law sees
+    other robots (default: 3 m, or the apf's ε0 if larger)."""
+
+    default: LawName = "apf"
+    params: dict[str, dict[str, Any]] = {}
+    sensing_radius_m: Pos | None = None
 
 
 Prob = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1)]
@@ -261,6 +282,7 @@ class Config(_Section):
     planner: PlannerSection = PlannerSection()
     leader: LeaderSection
     apf: ApfSection = ApfSection()
+    laws: LawsSection = LawsSection()
     followers: list[FollowerSection] = []
     faults: FaultsSection = FaultsSection()
     events: list[EventSection] = []
@@ -328,6 +350,23 @@ def fault_plan(f: FaultsSection) -> FaultPlan:
     return FaultPlan(base, overrides, f.staleness_s)
 
 
+#: The sensing radius of a config that gives none (m); at least the apf's ε0 of robots,
+#: so that the apf law sees every robot that repels it.
+SENSING_RADIUS_M = 3.0
+
+
+def law_spec(cfg: Config, law: str | None, own: dict[str, Any]) -> LawSpec:
+    """A follower's law: its own name or ``[laws] default``, with ``[laws.params]`` of
+    that law and its own ``law_params`` on top."""
+    name = law or cfg.laws.default
+    return LawSpec(name, {**cfg.laws.params.get(name, {}), **own})
+
+
+def _follower_spec(cfg: Config, rid: str, f: FollowerSection) -> FollowerSpec:
+    return FollowerSpec(rid, _pose(f.start), Slot(f.d, f.phi, f.reference or "leader"),
+                        law_spec(cfg, f.law, f.law_params or {}))
+
+
 def to_scenario(cfg: Config) -> Scenario:
     """The model's view of a validated config: every value it needs, nothing else."""
     ld, a, w = cfg.leader, cfg.apf, cfg.world
@@ -343,11 +382,9 @@ def to_scenario(cfg: Config) -> Scenario:
     b = cfg.bounds
     world_map = MapSpec(tuple((o[0], o[1]) for o in w.obstacles), (b[0], b[1], b[2], b[3]),
                         w.robot_radius, cfg.inflation, cfg.planner.connectivity)
-    followers = tuple(FollowerSpec(rid, _pose(f.start), Slot(f.d, f.phi))
+    followers = tuple(_follower_spec(cfg, rid, f)
                       for rid, f in zip(cfg.follower_ids, cfg.followers, strict=True))
-    joins = tuple(ScheduledJoin(round(e.at / cfg.sim.dt),
-                                FollowerSpec(e.join.id, _pose(e.join.start),
-                                             Slot(e.join.d, e.join.phi)))
+    joins = tuple(ScheduledJoin(round(e.at / cfg.sim.dt), _follower_spec(cfg, e.join.id, e.join))
                   for e in cfg.events)
     n, r = cfg.noise, cfg.robot
     drive = None if r.wheel_base_m is None or r.max_wheel_speed_mps is None else \
@@ -356,7 +393,15 @@ def to_scenario(cfg: Config) -> Scenario:
                     gains, apf, followers, joins, fault_plan(cfg.faults),
                     cfg.metrics.band_m, cfg.metrics.band_rad,
                     NoiseSpec(n.pose_sigma_m, n.heading_sigma_rad, n.v_sigma_mps,
-                              n.omega_sigma_radps), drive)
+                              n.omega_sigma_radps), drive, law_spec(cfg, None, {}),
+                    sensing_radius(cfg), cfg.sim.tick_deadline_s)
+
+
+def sensing_radius(cfg: Config) -> float:
+    """``[laws] sensing_radius_m``, else :data:`SENSING_RADIUS_M` or the apf's ε0 of
+    robots if that is larger."""
+    given = cfg.laws.sensing_radius_m
+    return given if given is not None else max(SENSING_RADIUS_M, cfg.apf.eps0_robot_m)
 
 
 def _format_loc(loc: tuple[Any, ...]) -> str:
@@ -435,10 +480,67 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
         plan_path(grid, cfg.leader.start[:2], cfg.leader.goal[:2], cfg.planner.connectivity)
     except PlanningError as exc:
         return "leader.goal", str(exc)
+    problem = _reference_checks(cfg)
+    if problem is not None:
+        return problem
     if cfg.paper is not None and cfg.paper.final_followers and \
             len(cfg.paper.final_followers) != len(cfg.followers):
         return "paper.final_followers", (
             f"has {len(cfg.paper.final_followers)} poses for {len(cfg.followers)} followers")
+    return None
+
+
+def _reference_checks(cfg: Config) -> tuple[str, str] | None:
+    """Each follower's reference is the leader or a follower of ``[[followers]]`` (a
+    scheduled join's too: those are there from tick 0), not itself, and no chain of
+    references closes on itself."""
+    from swarm.model.formation import reference_cycle
+
+    ids = cfg.follower_ids
+    entries = [(f"followers[{i}]", rid, f) for i, (rid, f) in
+               enumerate(zip(ids, cfg.followers, strict=True))] + \
+        [(f"events[{i}].join", e.join.id, e.join) for i, e in enumerate(cfg.events)]
+    refs: dict[str, str] = {}
+    for key, rid, f in entries:
+        ref = f.reference
+        if ref is None or ref == "leader":
+            continue
+        if ref == rid:
+            return f"{key}.reference", f"{rid!r} cannot keep formation on itself"
+        if ref not in ids:
+            return f"{key}.reference", (f"{ref!r} is no robot of [[followers]] (leader, "
+                                        f"{', '.join(ids) or 'no follower'})")
+        refs[rid] = ref
+    cycle = reference_cycle(refs)
+    if cycle is not None:
+        key = next(k for k, rid, _ in entries if rid == cycle[0])
+        return f"{key}.reference", ("the references go round in a cycle: "
+                                    + " -> ".join([*cycle, cycle[0]]))
+    return None
+
+
+def _law_checks(cfg: Config) -> tuple[str, str] | None:
+    """Every follower's law is built once, for its slot: an unknown name, an import
+    that fails or params the law refuses are this config's problem, before any run."""
+    from swarm.model.laws.contract import LawError
+    from swarm.model.runtime import follower_driver
+
+    sc = to_scenario(cfg)
+    keys = [f"followers[{i}]" for i in range(len(cfg.followers))] + \
+        [f"events[{i}].join" for i in range(len(cfg.events))]
+    own = [f.law for f in cfg.followers] + [e.join.law for e in cfg.events]
+    for key, spec, law in zip(keys, (*sc.followers, *(j.follower for j in sc.joins)), own,
+                              strict=True):
+        try:
+            follower_driver(sc, spec.id)
+        except LawError as exc:
+            return (f"{key}.law" if law is not None else "laws.default"), str(exc)
+    if not cfg.followers and not cfg.events:  # the default is a joiner's: check it too
+        from swarm.model.laws.registry import resolve
+        try:
+            resolve(cfg.laws.default)
+        except LawError as exc:
+            return "laws.default", str(exc)
     return None
 
 
@@ -458,7 +560,7 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
             msg = "unknown key"
         more = f" (and {len(exc.errors()) - 1} more problem(s))" if len(exc.errors()) > 1 else ""
         raise ConfigError(f"{source}: {_format_loc(loc)}: {msg}{more}") from None
-    problem = _semantic_checks(cfg)
+    problem = _semantic_checks(cfg) or _law_checks(cfg)
     if problem is not None:
         raise ConfigError(f"{source}: {problem[0]}: {problem[1]}")
     return cfg
@@ -501,6 +603,23 @@ def with_fault_overrides(cfg: Config, *, latency: float | None = None,
     if pose_noise is not None:
         doc.setdefault("noise", {})["pose_sigma_m"] = float(pose_noise)
     return parse_config(doc, "command line")
+
+
+def with_law(cfg: Config, law: str | None, flag: str = "--law") -> Config:
+    """``--law NAME``: every follower's (and scheduled joiner's) law is ``NAME``, with
+    ``[laws.params]`` of it; their own ``law``/``law_params`` go."""
+    if law is None:
+        return cfg
+    doc = config_document(cfg)
+    doc.setdefault("laws", {})["default"] = law
+    for f in [*doc.get("followers", []), *(e["join"] for e in doc.get("events", []))]:
+        f.pop("law", None)
+        f.pop("law_params", None)
+    try:
+        return parse_config(doc, flag)
+    except ConfigError as exc:
+        raise ConfigError(str(exc).replace(f"{flag}: laws.default: ", f"{flag}: ", 1)) \
+            from None
 
 
 def load_config(path: str | Path) -> Config:

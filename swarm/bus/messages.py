@@ -145,6 +145,14 @@ class LinkRx:
 
 
 @dataclass(frozen=True, slots=True)
+class LawFault:
+    """A follower's law is at fault (docs/laws.md): its name and why, one line each."""
+
+    law: str
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
 class ClockMsg:
     """``clock``: tick k, t_k (s) and every robot's pose (m, m, rad) of tick k."""
 
@@ -190,7 +198,8 @@ class CmdMsg:
     """``cmd/<robot>``: (v_lin m/s, omega rad/s) computed for tick k.
 
     ``obs_tick``: the tick of the poses it was computed from (−1: none had
-    arrived; None: not said); ``rx``: what the network did to those poses.
+    arrived; None: not said); ``rx``: what the network did to those poses;
+    ``law_fault``: the follower's law is at fault (its robot is to be parked).
     """
 
     tick: int
@@ -199,6 +208,7 @@ class CmdMsg:
     omega: float
     obs_tick: int | None = None
     rx: LinkRx | None = None
+    law_fault: LawFault | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -673,7 +683,24 @@ def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> Pos
     return PosesMsg(tick, t, robots, bodies)
 
 
-_CMD_FIELDS = frozenset({"_v", "tick", "t", "v_lin", "omega", "obs_tick", "rx"})
+_CMD_FIELDS = frozenset({"_v", "tick", "t", "v_lin", "omega", "obs_tick", "rx", "law_fault"})
+_LAW_FAULT_FIELDS = frozenset({"law", "reason"})
+#: The longest law name and fault reason a command may carry (characters).
+MAX_LAW_NAME, MAX_LAW_REASON = 200, 400
+
+
+def _law_fault(value: Any, key: str, field: str) -> LawFault:
+    if type(value) is not dict:
+        raise Rejected(key, field, f"expected a map, got {_kind_of(value)}")
+    law = _str(_get(value, key, "law", f"{field}."), key, f"{field}.law")
+    reason = _str(_get(value, key, "reason", f"{field}."), key, f"{field}.reason")
+    for name, text, most in (("law", law, MAX_LAW_NAME), ("reason", reason, MAX_LAW_REASON)):
+        if not text or len(text) > most or not text.isprintable():
+            raise Rejected(key, f"{field}.{name}", f"want 1 to {most} printable characters "
+                           f"(got {len(text)})")
+    if len(value) != 2:
+        _extras(value, _LAW_FAULT_FIELDS, key, depth=2)
+    return LawFault(law, reason)
 
 
 def decode_cmd(data: bytes, robot: str, v_bound_mps: float, omega_bound_radps: float,
@@ -695,10 +722,13 @@ def decode_cmd(data: bytes, robot: str, v_bound_mps: float, omega_bound_radps: f
     if abs(omega) > omega_bound_radps:
         raise Rejected(key, "omega", f"{omega!r} rad/s is beyond ±{omega_bound_radps!r}")
     obs_tick, rx = m.get("obs_tick", _MISSING), m.get("rx", _MISSING)
+    fault = m.get("law_fault", _MISSING)
     msg = CmdMsg(tick, t, v, omega,
                  None if obs_tick is _MISSING else _prior_tick(obs_tick, key, "obs_tick", tick),
-                 None if rx is _MISSING else _rx(rx, key, "rx"))
-    if len(m) != 5 + (obs_tick is not _MISSING) + (rx is not _MISSING):
+                 None if rx is _MISSING else _rx(rx, key, "rx"),
+                 None if fault is _MISSING else _law_fault(fault, key, "law_fault"))
+    if len(m) != 5 + (obs_tick is not _MISSING) + (rx is not _MISSING) + \
+            (fault is not _MISSING):
         _extras(m, _CMD_FIELDS, key)
     return msg
 

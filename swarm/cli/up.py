@@ -6,7 +6,7 @@ import argparse
 
 from rich.console import Console
 
-from swarm.config import load_config, to_scenario, with_fault_overrides
+from swarm.config import load_config, to_scenario, with_fault_overrides, with_law
 from swarm.run.options import (
     UpOptions,
     check_exposure,
@@ -49,6 +49,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--preset", choices=("swarm", "paper"),
                    help="'paper': Algorithm 1 and the leader law exactly as printed, every "
                         "refinement of ours off (default: the config's preset, 'swarm')")
+    p.add_argument("--law", metavar="NAME",
+                   help="every follower's law: apf (the paper's, default), lphi, consensus, "
+                        "an entry point of group swarm.laws or module:attr (docs/laws.md)")
     p.add_argument("--force", action="store_true",
                    help="allow --out onto the folder of an earlier run (its files are replaced)")
     p.add_argument("--secure", action="store_true",
@@ -99,6 +102,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     cfg = with_fault_overrides(load_config(opts.config_path), latency=args.latency,
                                jitter=args.jitter, dropout=args.dropout, seed=args.seed,
                                preset=args.preset, pose_noise=args.pose_noise)
+    cfg = with_law(cfg, args.law)
     out_dir = resolve_run_dir(opts.out, cfg.name)
     check_out_dir(out_dir, opts.force)
     ctx = RunContext(cfg, to_scenario(cfg), opts.config_path, out_dir, cfg.sim.seed,

@@ -50,12 +50,17 @@ def make_leader(sc: Scenario, waypoints: Sequence[Sequence[float]]) -> LeaderCon
 
 
 class FollowerController:
-    """Algorithm 1 for one follower with slot ``slot``, given everybody's poses of the tick."""
+    """Algorithm 1 for one follower with slot ``slot``, given everybody's poses of the tick.
+
+    The run drives its followers through the law contract (:mod:`swarm.model.laws`,
+    whose ``apf`` law gives this controller's commands bit for bit); this is the
+    contract-free original, kept as that equality's reference and for benchmarks."""
 
     def __init__(self, sc: Scenario, robot_id: str, slot: Slot) -> None:
         self.robot_id = robot_id
         self.d = slot.d
         self.phi = slot.phi
+        self.reference = slot.reference
         self.params = sc.apf
         self.obstacles, grid = map_indexes(sc.map)
         self.swirl_sign: float | None = None  # kept while any obstacle is within ε0
@@ -72,7 +77,7 @@ class FollowerController:
         return cls(sc, robot, slot)
 
     def slot(self, leader: Pose) -> tuple[float, float]:
-        """Where this follower should be (x m, y m) for the leader's pose."""
+        """Where this follower should be (x m, y m) for its reference's pose."""
         return formation_slot(leader, self.d, self.phi)
 
     def command(self, poses: Mapping[str, Pose]) -> Command:
@@ -80,7 +85,7 @@ class FollowerController:
         me = poses[self.robot_id]
         # the robots that can repel it: those within ε0, perhaps more, in poses' order
         others = repellers(poses, self.robot_id, me[0], me[1], self.params.eps0_robot)
-        leader = poses["leader"]
+        leader = poses[self.reference]
         slot = self.slot(leader)
         if self.guide is not None and math.hypot(slot[0] - me[0], slot[1] - me[1]) > \
                 self.params.stop_tolerance:

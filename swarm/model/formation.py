@@ -8,6 +8,10 @@ so φ = 0 is straight behind the leader and, for θ_L = 0, a positive φ puts th
 slot at +y. Errors (paper §III-H): the leader's distance and wrapped heading
 error to its goal pose; a follower's |‖p_L − p_i‖ − d_i| and the wrapped
 difference between θ_L − atan2(y_L − y_i, x_L − x_i) and φ_i.
+
+Beyond the paper, a follower may keep formation on another follower (a chain,
+``reference`` in its config): then p_L, θ_L above are its reference's pose, in
+the slot and in its errors alike.
 """
 
 from __future__ import annotations
@@ -61,13 +65,37 @@ def leader_errors(leader: Pose, goal: Pose) -> tuple[float, float]:
 
 
 def robot_errors(goal: Pose, poses: Mapping[str, Pose],
-                 slots: Mapping[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
+                 slots: Mapping[str, tuple[float, float]],
+                 references: Mapping[str, str] | None = None
+                 ) -> dict[str, tuple[float, float]]:
     """The paper's (distance m, angle rad) errors of the leader and of every
-    follower of ``poses`` that has a slot (d m, φ rad) in ``slots``."""
+    follower of ``poses`` that has a slot (d m, φ rad) in ``slots``, measured against
+    its reference of ``references`` (the leader if it has none there; a follower
+    whose reference is not in ``poses`` has no error)."""
     leader = poses["leader"]
     out = {"leader": leader_errors(leader, goal)}
     for rid, pose in poses.items():
         slot = slots.get(rid)
         if rid != "leader" and slot is not None:
-            out[rid] = follower_errors(leader, pose, slot[0], slot[1])
+            ref = leader if references is None else poses.get(references.get(rid, "leader"))
+            if ref is not None:
+                out[rid] = follower_errors(ref, pose, slot[0], slot[1])
     return out
+
+
+def reference_cycle(references: Mapping[str, str]) -> list[str] | None:
+    """A cycle of followers each keeping formation on the next (``references``: id ->
+    its reference), as the list of its ids from the first found, or None."""
+    done: set[str] = set()
+    for start in references:
+        path: list[str] = []
+        on_path: set[str] = set()
+        robot: str | None = start
+        while robot is not None and robot in references and robot not in done:
+            if robot in on_path:
+                return path[path.index(robot):]
+            path.append(robot)
+            on_path.add(robot)
+            robot = references[robot]
+        done |= on_path
+    return None

@@ -56,6 +56,8 @@ class Lockstep:
     leader_lost_at: float | None = None
     hold_open_s: float = 0.0
     notes: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: robot -> {"law", "reason"}: parked for good, its law at fault (driver.py)
+    law_faults: dict[str, dict[str, str]] = field(default_factory=dict)
     _pending: list[tuple[str, Pose, Slot]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -151,7 +153,10 @@ class Lockstep:
         return True
 
     def unpark(self, robot: str) -> None:
-        """The robot's controller is back: drive it again (a leader is no longer lost)."""
+        """The robot's controller is back: drive it again (a leader is no longer lost);
+        not a robot whose law was at fault: that one stays parked."""
+        if robot in self.law_faults:
+            return
         self.parked.discard(robot)
         if robot == "leader":
             self.leader_lost_at = None
@@ -169,9 +174,18 @@ class Lockstep:
             return self._timeout()
         if w.done(active):
             if self.parked:
-                return Ending(False, "converged, but parked: " + ", ".join(sorted(self.parked)))
+                return Ending(False, "converged, but parked: " + self._parked_list())
             return Ending(True, "converged")
         return self._timeout()
+
+    def _parked_list(self) -> str:
+        """The parked robots, each with its law's fault if that is why."""
+        out = []
+        for robot in sorted(self.parked):
+            fault = self.law_faults.get(robot)
+            out.append(robot if fault is None else
+                       f"{robot} (law fault: {fault['law']} {fault['reason']})")
+        return ", ".join(out)
 
     def done_payload(self, ending: Ending) -> dict[str, Any]:
         """What ``event/done`` says of the run (the launcher builds result.json from it)."""
@@ -186,15 +200,33 @@ class Lockstep:
 
     def _timeout(self) -> Ending | None:
         if self.tick >= self.max_ticks:
-            return Ending(False, f"not converged after {self.scenario.max_time_s:g} s")
+            why = f"not converged after {self.scenario.max_time_s:g} s"
+            if self.law_faults:
+                why += "; parked: " + self._parked_list()
+            return Ending(False, why)
         return None
 
-    def step(self, received: Mapping[str, Command]) -> list[Event]:
-        """Apply the commands that reached world and integrate to the next tick."""
+    def take_law_faults(self, faults: Mapping[str, Mapping[str, str]]) -> list[Event]:
+        """Park each robot whose controller reports its law at fault (for good: a
+        ``law_fault`` event, once); ``faults``: robot -> {"law", "reason"}."""
+        events: list[Event] = []
+        for robot, fault in faults.items():
+            if robot in self.law_faults or robot not in self.world.poses:
+                continue
+            self.law_faults[robot] = {"law": str(fault["law"]), "reason": str(fault["reason"])}
+            self.park(robot)
+            events.append(("law_fault", {"robot": robot, **self.law_faults[robot]}))
+        return events
+
+    def step(self, received: Mapping[str, Command],
+             law_faults: Mapping[str, Mapping[str, str]] | None = None) -> list[Event]:
+        """Park the robots whose law is at fault (``law_faults``, reported with the
+        commands), apply the commands that reached world and integrate to the next tick."""
+        events = self.take_law_faults(law_faults) if law_faults else []
         commands, self.notes, stale = self.input.apply(self.tick, self.world.time, received,
                                                        self.parked)
         self.metrics.applied(self.world.step(commands))
-        return [("stale", e) for e in stale]
+        return events + [("stale", e) for e in stale]
 
 
 class TickIO(Protocol):
@@ -208,6 +240,10 @@ class TickIO(Protocol):
 
     def collect(self, tick: int) -> Mapping[str, Command]:
         """The commands for ``tick`` that reached world, by robot."""
+
+    def law_faults(self) -> Mapping[str, Mapping[str, str]]:
+        """The law faults (robot -> {"law", "reason"}) the controllers reported with the
+        commands collected since the last call."""
 
     def after_step(self, lockstep: Lockstep) -> None:
         """The world has moved to the next tick (pacing, progress)."""
@@ -224,7 +260,8 @@ def run_lockstep(lockstep: Lockstep, io: TickIO) -> Ending:
         ending = lockstep.ending()
         if ending is not None:
             break
-        for kind, body in lockstep.step(io.collect(lockstep.tick)):
+        received = io.collect(lockstep.tick)
+        for kind, body in lockstep.step(received, io.law_faults()):
             io.event(kind, body)
         io.after_step(lockstep)
     io.event("done", lockstep.done_payload(ending))

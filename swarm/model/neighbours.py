@@ -53,6 +53,17 @@ class NeighbourGrid:
         self._partners: list[int] = other.tolist()
         self._bounds: list[int] = me.searchsorted(np.arange(n + 1)).tolist()
 
+    def ids_near(self, robot: str, x: float, y: float) -> list[str]:
+        """The ids of :meth:`others_near`'s poses, in order."""
+        k = self.index.get(robot)
+        poses = self.poses
+        if k is not None and poses[k][0] == x and poses[k][1] == y:
+            ids = self.ids
+            return [ids[m] for m in self._partners[self._bounds[k]:self._bounds[k + 1]]]
+        r = self.cell_m
+        return [q for q, p in zip(self.ids, poses, strict=True)
+                if -r <= p[0] - x <= r and -r <= p[1] - y <= r and q != robot]
+
     def others_near(self, robot: str, x: float, y: float) -> list[Pose]:
         """The poses but ``robot``'s whose |dx| and |dy| from (x, y) are ≤ ``cell_m``,
         in order (looked up if (x, y) is ``robot``'s position, else scanned)."""
@@ -106,6 +117,32 @@ def others_near(poses: Mapping[str, Pose], robot: str, x: float, y: float,
     return [p for r, p in poses.items()
             if -radius_m <= p[0] - x <= radius_m and -radius_m <= p[1] - y <= radius_m
             and r != robot]
+
+
+#: The poses object last asked for neighbours without a grid (see :func:`neighbours_within`).
+_sensed: object = None
+
+
+def neighbours_within(poses: Mapping[str, Pose], robot: str, x: float, y: float,
+                      radius_m: float) -> dict[str, Pose]:
+    """Every robot but ``robot`` whose centre is within ``radius_m`` of (x, y)
+    (``math.hypot`` ≤ radius), id -> pose, **in the order given**: what a law's
+    observation calls its neighbours. The box of :func:`others_near` first (a decoded
+    clock's, or a grid shared by the controllers of a tick above
+    :data:`GRID_FROM_ROBOTS` robots, asked again on one poses object), then the
+    distance."""
+    global _sensed
+    hypot = math.hypot
+    if type(poses) is PoseTable:
+        found = poses.near_items(robot, x, y, radius_m)
+    elif len(poses) > GRID_FROM_ROBOTS and _sensed is poses:
+        ids = grid_of(poses, radius_m).ids_near(robot, x, y)
+        found = [(r, poses[r]) for r in ids]
+    else:
+        _sensed = poses
+        return {r: p for r, p in poses.items()
+                if r != robot and hypot(p[0] - x, p[1] - y) <= radius_m}
+    return {r: p for r, p in found if hypot(p[0] - x, p[1] - y) <= radius_m}
 
 
 def all_others(poses: Mapping[str, Pose], robot: str) -> list[Pose]:

@@ -93,6 +93,14 @@ class PoseTable(Mapping[str, Pose]):
         v = self.flat
         return {r: (v[3 * i], v[3 * i + 1], v[3 * i + 2]) for i, r in enumerate(self.ids)}
 
+    def near_items(self, robot: str, x: float, y: float, radius_m: float
+                   ) -> list[tuple[str, Pose]]:
+        """(id, pose) of :meth:`others_near`'s robots, in order."""
+        me = 3 * self._index.get(robot, -1)
+        v, r, ids = self.flat, radius_m, self.ids
+        return [(ids[k // 3], (v[k], v[k + 1], v[k + 2])) for k in range(0, len(v), 3)
+                if -r <= v[k] - x <= r and -r <= v[k + 1] - y <= r and k != me]
+
     def others_near(self, robot: str, x: float, y: float, radius_m: float) -> list[Pose]:
         """The poses but ``robot``'s whose |x_j − x| and |y_j − y| are ≤ ``radius_m``,
         in order (the box of :func:`swarm.model.neighbours.others_near`)."""

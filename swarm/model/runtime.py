@@ -17,14 +17,18 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from swarm.model.controllers import Command, FollowerController, make_leader
+from swarm.model.controllers import Command, make_leader
 from swarm.model.faults import Delivery, FaultPlan, FaultyLink, NewestValue
 from swarm.model.kinematics import Pose
+from swarm.model.laws.contract import LawContext
+from swarm.model.laws.driver import LawDriver
+from swarm.model.laws.registry import build_law
 from swarm.model.noise import NoiseSpec, observe
-from swarm.model.scenario import Scenario, Slot
+from swarm.model.scenario import LawSpec, Scenario, Slot
 
-#: A controller's law: every robot's pose of the tick -> (v m/s, ω rad/s).
-Policy = Callable[[Mapping[str, Pose]], Command]
+#: A controller's law: (tick, its time s, the tick of the poses, every robot's pose
+#: seen) -> (v m/s, ω rad/s).
+Policy = Callable[[int, float, int, Mapping[str, Pose]], Command]
 
 
 def leader_observer(sc: Scenario, path: list[tuple[float, float]], seed: int
@@ -32,16 +36,39 @@ def leader_observer(sc: Scenario, path: list[tuple[float, float]], seed: int
     """The leader's go-to-pose controller behind its simulated link."""
     leader = make_leader(sc, path)
     return ObservingController(sc.faults, "leader",
-                               lambda poses: leader.command(poses["leader"]), seed, sc.noise)
+                               lambda _k, _t, _seen, poses: leader.command(poses["leader"]),
+                               seed, sc.noise)
 
 
-def follower_observer(sc: Scenario, robot: str, seed: int,
-                      slot: Slot | None = None) -> ObservingController:
-    """A follower's APF controller behind its simulated link; ``slot`` for one that
-    joins by hand, else the scenario's (or a scheduled join's) slot."""
-    follower = (FollowerController.for_robot(sc, robot) if slot is None
-                else FollowerController(sc, robot, slot))
-    return ObservingController(sc.faults, robot, follower.command, seed, sc.noise)
+def law_context(sc: Scenario, robot: str, slot: Slot) -> LawContext:
+    """What follower ``robot`` of scenario ``sc``, holding ``slot``, knows before the run."""
+    a = sc.apf
+    return LawContext(robot, sc.dt_s, sc.map.robot_radius_m, sc.map, slot,
+                      {**sc.formation, robot: slot}, sc.sensing_radius_m,
+                      (a.v_max, a.omega_max), a.stop_tolerance,
+                      a.align_tolerance_rad if a.align_heading else None, a)
+
+
+def follower_driver(sc: Scenario, robot: str, slot: Slot | None = None,
+                    law: LawSpec | None = None) -> LawDriver:
+    """The law of follower ``robot`` (``law``, else the scenario's for it), built for its
+    slot (``slot``, else the scenario's); a ``LawError`` if it cannot be had."""
+    if slot is None:
+        slot = sc.slot_of(robot)
+        if slot is None:
+            raise KeyError(f"{robot!r} is no follower of this scenario")
+    spec = sc.law_of(robot) if law is None else law
+    context = law_context(sc, robot, slot)
+    return LawDriver(build_law(spec.name, robot, spec.params, context), spec.name, context,
+                     sc.tick_deadline_s)
+
+
+def follower_observer(sc: Scenario, robot: str, seed: int, slot: Slot | None = None,
+                      law: LawSpec | None = None) -> ObservingController:
+    """A follower's law behind its simulated link; ``slot`` (and ``law``) for one that
+    joins by hand, else the scenario's (or a scheduled join's)."""
+    driver = follower_driver(sc, robot, slot, law)
+    return ObservingController(sc.faults, robot, driver, seed, sc.noise, driver)
 
 
 def link_for(plan: FaultPlan, name: str, seed: int) -> FaultyLink:
@@ -53,9 +80,10 @@ class ObservingController:
     """A controller behind its ``world-><robot>`` link: it acts on what arrived."""
 
     def __init__(self, plan: FaultPlan, robot: str, policy: Policy, seed: int,
-                 noise: NoiseSpec | None = None) -> None:
+                 noise: NoiseSpec | None = None, law: LawDriver | None = None) -> None:
         self.robot = robot
         self.policy = policy
+        self.law = law  # a follower's: its fault goes into every command from then on
         self.seed = seed
         self.noise = noise if noise is not None and noise.observes else None
         self.inbox = NewestValue(link_for(plan, f"world->{robot}", seed))
@@ -69,10 +97,13 @@ class ObservingController:
             info["rx"] = {"dropped": dropped, "delay": delay}
         if latest is None:
             return (0.0, 0.0), info
+        poses = latest.payload
         if self.noise is not None:  # what its sensors give it, not the truth
-            return self.policy(observe(latest.payload, self.robot, latest.seq, self.seed,
-                                       self.noise)), info
-        return self.policy(latest.payload), info
+            poses = observe(poses, self.robot, latest.seq, self.seed, self.noise)
+        command = self.policy(tick, t, latest.seq, poses)
+        if self.law is not None and self.law.fault is not None:
+            info["law_fault"] = self.law.fault
+        return command, info
 
 
 class CommandInbox:

@@ -7,8 +7,11 @@ in radians, every time in seconds of simulated time.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
+from types import MappingProxyType
+from typing import Any
 
 from swarm.model.apf import ApfParams
 from swarm.model.faults import FaultPlan
@@ -51,22 +54,46 @@ class MapSpec:
         return xmin <= x <= xmax and ymin <= y <= ymax
 
 
+#: The robot a follower keeps formation on unless its config says otherwise.
+LEADER = "leader"
+
+
 @dataclass(frozen=True)
 class Slot:
-    """A follower's formation slot: distance ``d`` (m) and angle
-    ``phi`` (rad) behind the leader."""
+    """A follower's formation slot: distance ``d`` (m) and angle ``phi`` (rad) behind
+    its ``reference``, the robot it keeps formation on (the leader, or another follower:
+    a chain)."""
 
     d: float
     phi: float
+    reference: str = LEADER
+
+
+def _frozen(params: Mapping[str, Any]) -> Mapping[str, Any]:
+    return MappingProxyType(dict(params))
+
+
+@dataclass(frozen=True)
+class LawSpec:
+    """A follower law by name (a built-in, an entry point of ``swarm.laws`` or
+    ``"module:attr"``, :mod:`swarm.model.laws.registry`) and its own parameter table
+    (read-only)."""
+
+    name: str = "apf"
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "params", _frozen(self.params))
 
 
 @dataclass(frozen=True)
 class FollowerSpec:
-    """A follower: its id, start pose (x m, y m, θ rad) and formation slot."""
+    """A follower: its id, start pose (x m, y m, θ rad), formation slot and law."""
 
     id: str
     start: Pose
     slot: Slot
+    law: LawSpec = field(default_factory=LawSpec)
 
 
 @dataclass(frozen=True)
@@ -80,7 +107,7 @@ class ScheduledJoin:
 @dataclass(frozen=True)
 class Scenario:
     """One run: map, leader (start, goal, eq. 4/12/15 gains), followers
-    (Algorithm 1 parameters), scheduled joins, network faults, time step ``dt_s``,
+    (Algorithm 1 parameters, each its law), scheduled joins, network faults, time step ``dt_s``,
     the time limit ``max_time_s`` (s of simulated time), and the band (m, rad) within
     which a robot counts as settled (:mod:`swarm.model.metrics`), the robots' sensing
     and actuation noise and their differential drive (:mod:`swarm.model.noise`)."""
@@ -99,6 +126,12 @@ class Scenario:
     settle_band_rad: float = 0.05
     noise: NoiseSpec = field(default_factory=NoiseSpec)
     drive: DiffDrive | None = None
+    #: the law of a follower that joins by hand (``[laws] default`` and its params)
+    default_law: LawSpec = field(default_factory=LawSpec)
+    #: what a law sees of the others: the robots within this distance (m, centres)
+    sensing_radius_m: float = 3.0
+    #: a law call that takes longer (s of wall time) is a fault (``sim.tick_deadline_s``)
+    tick_deadline_s: float = 5.0
 
     @property
     def follower_ids(self) -> list[str]:
@@ -124,6 +157,25 @@ class Scenario:
         ``joins``."""
         slots = self._slots if joins else {f.id: f.slot for f in self.followers}
         return {robot: (slot.d, slot.phi) for robot, slot in slots.items()}
+
+    @property
+    def formation(self) -> Mapping[str, Slot]:
+        """Every follower's and scheduled joiner's slot, by id (read-only)."""
+        return MappingProxyType(self._slots)
+
+    def law_of(self, robot: str) -> LawSpec:
+        """The law of a follower of the config or of a scheduled join, else the default
+        (a follower that joins by hand)."""
+        spec = self._specs.get(robot)
+        return self.default_law if spec is None else spec.law
+
+    def reference_map(self) -> dict[str, str]:
+        """Every follower's and scheduled joiner's reference, by id."""
+        return {robot: slot.reference for robot, slot in self._slots.items()}
+
+    @cached_property
+    def _specs(self) -> dict[str, FollowerSpec]:
+        return {f.id: f for f in (*self.followers, *(j.follower for j in self.joins))}
 
     @cached_property
     def _slots(self) -> dict[str, Slot]:

@@ -115,21 +115,26 @@ class World:
         return dist <= self.goal_tol_m and dth <= self.goal_tol_rad
 
     def distance_to_target(self, robot_id: str) -> float:
-        """The leader's distance to its goal, a follower's to its formation slot."""
+        """The leader's distance to its goal, a follower's to its formation slot (behind
+        its reference; inf while its reference is not in the world)."""
         x, y, _ = self.poses[robot_id]
         if robot_id == "leader":
             return math.hypot(self.goal[0] - x, self.goal[1] - y)
         s = self.slots[robot_id]
-        sx, sy = formation_slot(self.poses["leader"], s.d, s.phi)
+        ref = self.poses.get(s.reference)
+        if ref is None:
+            return math.inf
+        sx, sy = formation_slot(ref, s.d, s.phi)
         return math.hypot(sx - x, sy - y)
 
     def follower_settled(self, robot_id: str) -> bool:
-        """Within δ of its slot (and, when aligning, on the leader's heading)."""
+        """Within δ of its slot (and, when aligning, on its reference's heading)."""
         if self.distance_to_target(robot_id) > self.follower_tol_m:
             return False
         if self.align_tol_rad is None:
             return True
-        err = wrap_angle(self.poses["leader"][2] - self.poses[robot_id][2])
+        err = wrap_angle(self.poses[self.slots[robot_id].reference][2] -
+                         self.poses[robot_id][2])
         return abs(err) <= self.align_tol_rad
 
     def done(self, active: set[str] | None = None) -> bool:
@@ -169,4 +174,5 @@ class World:
     def errors(self) -> dict[str, tuple[float, float]]:
         """The paper's (distance m, angle rad) error of every robot with a target now."""
         slots = {r: (s.d, s.phi) for r, s in self.slots.items()}
-        return robot_errors(self.goal, self.poses, slots)
+        return robot_errors(self.goal, self.poses, slots,
+                            {r: s.reference for r, s in self.slots.items()})

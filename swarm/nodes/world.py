@@ -121,6 +121,7 @@ class WorldNode:
         self.live: set[str] = set()  # "role/robot" tokens alive now
         self.required_from: dict[str, int] = {}  # robot -> first tick its command is due
         self.cmds: dict[str, tuple[int, float, float]] = {}
+        self.faults: dict[str, dict[str, str]] = {}  # law faults reported since collected
         # the commands taken in since the last ``cmds`` put, as they came, for the log,
         # and their bytes
         self.relayed: list[tuple[str, bytes]] = []
@@ -236,7 +237,11 @@ class WorldNode:
         self.relayed_bytes += relay_cost(robot, item.data)
         if self.relayed_bytes > RELAY_BYTES or len(self.relayed) >= MAX_ROBOTS:
             self._relay()  # a flood before tick 0, or a tick of very many robots
-        if robot in self.stalled and not self.ended:
+        if cmd.law_fault is not None and robot != "leader":
+            # parked by the lockstep for good; a stalled one (its law was slow) stays so
+            self.faults.setdefault(robot, {"law": cmd.law_fault.law,
+                                           "reason": cmd.law_fault.reason})
+        elif robot in self.stalled and not self.ended:
             self._unstall(robot)
         return robot
 
@@ -386,6 +391,10 @@ class WorldNode:
     def collect(self, tick: int) -> dict[str, tuple[float, float]]:
         return self._collect_commands(tick)
 
+    def law_faults(self) -> dict[str, dict[str, str]]:
+        faults, self.faults = self.faults, {}
+        return faults
+
     def after_step(self, lockstep: Lockstep) -> None:
         self.pace(self.world.time)
 
@@ -432,8 +441,11 @@ class WorldNode:
             if self._required(robot, tick) and self.cmds.get(robot, (-1,))[0] != tick and \
                     self.lockstep.park(robot):
                 self.stalled.add(robot)
+                law = {} if robot == "leader" else {"law": self.lockstep.scenario.law_of(
+                    robot).name}
                 self._event("stalled", {"robot": robot, "waited_s": waited,
-                                        "deadline_s": self.deadline_s, "wall": time.time()})
+                                        "deadline_s": self.deadline_s, **law,
+                                        "wall": time.time()})
 
     def _expect_announce(self, robot: str) -> None:
         """A joiner world said yes to announces itself next (its token); one whose token

@@ -79,6 +79,7 @@ class DirectIO:
         self.events: list[dict[str, Any]] = []
         self.done: dict[str, Any] = {}
         self.received: dict[str, Command] = {}
+        self.faults: dict[str, dict[str, str]] = {}
 
     def event(self, kind: str, body: dict[str, Any]) -> None:
         w = self.world
@@ -108,7 +109,7 @@ class DirectIO:
         traj = self.trajectory
         if self.keep_trajectory and len(w.poses) == len(traj.robot_ids):
             traj.poses.append(np.array([w.poses[r] for r in traj.robot_ids]))
-        self.received = {}
+        self.received, self.faults = {}, {}
         seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
         sent: dict[str, bytes] = {}
         for c in self.controllers:
@@ -116,6 +117,8 @@ class DirectIO:
                 continue
             (v, omega), info = c.step(w.tick, t, seen)
             self.received[c.robot] = (v, omega)
+            if "law_fault" in info:
+                self.faults[c.robot] = info["law_fault"]
             if sink is not None:
                 data = cmd_msg(w.tick, t, v, omega, info)
                 if per_tick:
@@ -127,6 +130,9 @@ class DirectIO:
 
     def collect(self, tick: int) -> Mapping[str, Command]:
         return self.received
+
+    def law_faults(self) -> Mapping[str, Mapping[str, str]]:
+        return self.faults
 
     def after_step(self, lockstep: Lockstep) -> None:
         if self.progress is not None:

@@ -1,0 +1,88 @@
+"""``apf``: the paper's follower law (Algorithm 1, eqs. 18–21) as a plug-in, the default.
+
+The field and its refinements are :mod:`swarm.model.apf`'s; this is the law the
+run has always had, through the contract: attraction to ``obs.slot`` (the slot
+behind its reference, eq. 18), repulsion from the map's cells within ε0 and from
+``obs.neighbours`` within ε0 (eqs. 19–20), line-of-sight guidance round walls, the
+swirl that keeps it off local minima, and, within the stop tolerance, the turn
+onto its reference's heading. Its commands are :class:`FollowerController`'s bit
+for bit: the neighbours are every robot within the sensing radius (≥ ε0 of the
+robots) in the clock's order, so the repulsion adds the same terms in the same
+order (a property test holds it).
+
+Parameters: any key of the ``[apf]`` table (``k_att``, ``eps0_robot_m``, ...) over
+the run's ``[apf]`` values.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from swarm.model.apf import ApfParams, apf_command, choose_swirl_sign
+from swarm.model.guidance import LineOfSightGuide
+from swarm.model.laws.contract import Command, LawContext, LawError, Observation, check_params
+
+#: ``[apf]`` table key -> :class:`ApfParams` field (the others are spelt alike).
+CONFIG_KEYS = {"eps0_obstacle_m": "eps0_obstacle", "eps0_robot_m": "eps0_robot",
+               "stop_tolerance_m": "stop_tolerance"}
+_CHOICES = {"speed_alignment": ("cosine", "none"), "guidance": ("line_of_sight", "none")}
+
+
+def apf_params(base: ApfParams, params: Mapping[str, Any]) -> ApfParams:
+    """``base`` (the run's ``[apf]``) with the law's ``params`` (``[apf]`` keys) on top."""
+    fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)}
+    known = {key: fields[CONFIG_KEYS.get(key, key)]
+             for key in (*(k for k in fields if k not in CONFIG_KEYS.values()), *CONFIG_KEYS)}
+    merged = check_params("apf", params, known)
+    for key, value in merged.items():
+        if key in _CHOICES and value not in _CHOICES[key]:
+            raise LawError(f"apf: parameter {key!r} must be one of {_CHOICES[key]} "
+                           f"(got {value!r})")
+        if isinstance(value, float) and not (math.isfinite(value) and value >= 0.0):
+            raise LawError(f"apf: parameter {key!r} must be finite and >= 0 (got {value!r})")
+    return ApfParams(**{CONFIG_KEYS.get(k, k): v for k, v in merged.items()})
+
+
+class ApfLaw:
+    """Algorithm 1 for one follower, given what it observes this tick."""
+
+    def __init__(self, *, robot_id: str, params: Mapping[str, Any],
+                 context: LawContext) -> None:
+        self.robot_id = robot_id
+        self.params = apf_params(context.apf, params) if params else context.apf
+        self.obstacles = context.obstacle_index
+        self.swirl_sign: float | None = None  # kept while any obstacle is within ε0
+        self.guide: LineOfSightGuide | None = None
+        if self.params.guidance == "line_of_sight" and len(self.obstacles):
+            from swarm.model.controllers import map_indexes
+
+            self.guide = LineOfSightGuide(map_indexes(context.map)[1], self.obstacles,
+                                          context.robot_radius_m)
+
+    def command(self, obs: Observation) -> Command:
+        """The (v, ω) of this tick (Algorithm 1)."""
+        me, p = obs.me, self.params
+        others = list(obs.neighbours.values())
+        slot = obs.slot
+        if self.guide is not None and math.hypot(slot[0] - me[0], slot[1] - me[1]) > \
+                p.stop_tolerance:
+            slot = self.guide.target((me[0], me[1]), slot)
+        near = self.obstacles.near(me[0], me[1], p.eps0_obstacle)  # once a tick
+        lean = choose_swirl_sign(me, slot, self.obstacles, p, near)
+        if lean is None:
+            self.swirl_sign = None
+        elif self.swirl_sign is None:
+            self.swirl_sign = lean
+        return apf_command(me, slot, self.obstacles, others, p, obs.reference[2],
+                           self.swirl_sign or 1.0, near)
+
+    def state(self) -> dict[str, Any]:
+        """What it carries from tick to tick (the optional snapshot hook)."""
+        return {"swirl_sign": self.swirl_sign}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        """Take up :meth:`state`'s value again."""
+        self.swirl_sign = state.get("swirl_sign")
