@@ -40,7 +40,7 @@ from swarm.model.laws.pointahead import (
     check_positive,
     defaults,
     dock,
-    slot_speed,
+    docking,
     unicycle,
 )
 
@@ -85,8 +85,7 @@ class ConsensusLaw:
         p, me, ref = self.p, obs.me, obs.reference
         rate = self.rate.update(obs) if p["feedforward"] else (0.0, 0.0, 0.0)
         slot = obs.slot
-        if math.hypot(slot[0] - me[0], slot[1] - me[1]) <= p["dock_radius_m"] and \
-                slot_speed(rate, obs) <= p["dock_speed_mps"]:
+        if docking(obs, rate, p["point_ahead_m"], p["dock_radius_m"], p["dock_speed_mps"]):
             return dock(obs, self.context, p["k_dock"], p["heading_gain"])
         b, k_ref = p["point_ahead_m"], p["k_ref"]
         q = (me[0] + b * math.cos(me[2]), me[1] + b * math.sin(me[2]))
@@ -99,5 +98,4 @@ class ConsensusLaw:
             uy = rate[1] + rate[2] * ox + k_ref * (ref[1] - xi[1]) + p["k_c"] * cy
         else:
             ux, uy = k_ref * (sub[0] - q[0]), k_ref * (sub[1] - q[1])
-        fx, fy = self.avoid.push(obs, sub or slot)
-        return unicycle(ux + fx, uy + fy, me[2], b, obs.limits)
+        return unicycle((ux, uy), self.avoid.push(obs, sub or slot), me[2], b, obs.limits)

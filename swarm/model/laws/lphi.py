@@ -42,7 +42,7 @@ from swarm.model.laws.pointahead import (
     check_positive,
     defaults,
     dock,
-    slot_speed,
+    docking,
     unicycle,
 )
 
@@ -87,8 +87,7 @@ class LPhiLaw:
         p, me, ref = self.p, obs.me, obs.reference
         rate = self.rate.update(obs) if p["feedforward"] else (0.0, 0.0, 0.0)
         slot = obs.slot
-        if math.hypot(slot[0] - me[0], slot[1] - me[1]) <= p["dock_radius_m"] and \
-                slot_speed(rate, obs) <= p["dock_speed_mps"]:
+        if docking(obs, rate, p["point_ahead_m"], p["dock_radius_m"], p["dock_speed_mps"]):
             return dock(obs, self.context, p["k_dock"], p["heading_gain"])
         b = p["point_ahead_m"]
         q = (me[0] + b * math.cos(me[2]), me[1] + b * math.sin(me[2]))
@@ -97,5 +96,4 @@ class LPhiLaw:
             ux, uy = lphi_velocity(q, ref, self.l_d, self.psi_d, p["k1"], p["k2"], rate)
         else:
             ux, uy = p["k1"] * (sub[0] - q[0]), p["k1"] * (sub[1] - q[1])
-        fx, fy = self.avoid.push(obs, sub or slot)
-        return unicycle(ux + fx, uy + fy, me[2], b, obs.limits)
+        return unicycle((ux, uy), self.avoid.push(obs, sub or slot), me[2], b, obs.limits)

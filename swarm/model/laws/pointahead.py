@@ -45,7 +45,7 @@ from swarm.model.laws.contract import Command, LawContext, LawError, Observation
 
 #: The parameters both laws take, and their defaults ("apf": the run's [apf] value).
 COMMON: dict[str, Any] = {
-    "point_ahead_m": 0.15, "feedforward": True, "dock_radius_m": 0.3,
+    "point_ahead_m": 0.3, "feedforward": True, "dock_radius_m": 0.3,
     "dock_speed_mps": 0.05, "k_dock": 1.0, "heading_gain": 2.0,
     "k_rep": "apf", "eps0_obstacle_m": "apf", "eps0_robot_m": "apf", "swirl": "apf",
     "guidance": True,
@@ -73,12 +73,19 @@ def check_positive(law: str, params: Mapping[str, Any], names: tuple[str, ...]) 
                            f"(got {value!r})")
 
 
-def unicycle(ux: float, uy: float, theta: float, b: float,
-             limits: tuple[float, float]) -> Command:
-    """(v, ω) that moves the point b ahead at velocity u (≤ v_max in norm), ω ≤ ω_max."""
+def capped(ux: float, uy: float, top: float) -> tuple[float, float]:
+    """u scaled down to a norm of at most ``top`` (m/s)."""
     speed = math.hypot(ux, uy)
-    if speed > limits[0]:
-        ux, uy = ux * limits[0] / speed, uy * limits[0] / speed
+    return (ux * top / speed, uy * top / speed) if speed > top else (ux, uy)
+
+
+def unicycle(u: tuple[float, float], push: tuple[float, float], theta: float, b: float,
+             limits: tuple[float, float]) -> Command:
+    """(v, ω) that moves the point b ahead at velocity u + push (the law's velocity
+    and the repulsion), capped at v_max in norm; ω ≤ ω_max. (Capping u before the
+    repulsion was tried: it lets the repulsion win near a cell, and a follower then
+    dithered at a wall's corner in exp6.)"""
+    ux, uy = capped(u[0] + push[0], u[1] + push[1], limits[0])
     c, s = math.cos(theta), math.sin(theta)
     omega = (-ux * s + uy * c) / b
     return ux * c + uy * s, math.copysign(min(abs(omega), limits[1]), omega)
@@ -172,6 +179,21 @@ def dock(obs: Observation, context: LawContext, k_dock: float, heading_gain: flo
     v = max(-obs.limits[0], min(obs.limits[0], k_dock * rho * math.cos(e)))
     omega = heading_gain * facing
     return v, math.copysign(min(abs(omega), w_max), omega)
+
+
+def docking(obs: Observation, rate: tuple[float, float, float], b: float,
+            radius_m: float, speed_mps: float) -> bool:
+    """Whether to dock: the slot slower than ``speed_mps`` and the centre within
+    ``radius_m`` of it, or the point within that of its target (a point on its target
+    leaves the centre up to 2b off the slot, and the point-ahead law still)."""
+    if slot_speed(rate, obs) > speed_mps:
+        return False
+    me, slot, theta_ref = obs.me, obs.slot, obs.reference[2]
+    if math.hypot(slot[0] - me[0], slot[1] - me[1]) <= radius_m:
+        return True
+    qx = me[0] + b * math.cos(me[2]) - slot[0] - b * math.cos(theta_ref)
+    qy = me[1] + b * math.sin(me[2]) - slot[1] - b * math.sin(theta_ref)
+    return math.hypot(qx, qy) <= radius_m
 
 
 def slot_speed(rate: tuple[float, float, float], obs: Observation) -> float:
