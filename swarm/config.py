@@ -544,8 +544,10 @@ def _law_checks(cfg: Config) -> tuple[str, str] | None:
     return None
 
 
-def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
-    """Validate a parsed TOML document; raises :class:`ConfigError`."""
+def parse_config(data: dict[str, Any], source: str = "<config>", laws: bool = True) -> Config:
+    """Validate a parsed TOML document; raises :class:`ConfigError`. ``laws``: build every
+    follower's law to check it (a run's config must; a log's, read back by the log
+    tools, need not: they run no law, and its module may not be importable there)."""
     try:
         cfg = Config.model_validate(data)
     except ValidationError as exc:
@@ -560,7 +562,7 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
             msg = "unknown key"
         more = f" (and {len(exc.errors()) - 1} more problem(s))" if len(exc.errors()) > 1 else ""
         raise ConfigError(f"{source}: {_format_loc(loc)}: {msg}{more}") from None
-    problem = _semantic_checks(cfg) or _law_checks(cfg)
+    problem = _semantic_checks(cfg) or (_law_checks(cfg) if laws else None)
     if problem is not None:
         raise ConfigError(f"{source}: {problem[0]}: {problem[1]}")
     return cfg
@@ -622,8 +624,9 @@ def with_law(cfg: Config, law: str | None, flag: str = "--law") -> Config:
             from None
 
 
-def load_config(path: str | Path) -> Config:
-    """Read and validate a TOML config file; raises :class:`ConfigError`."""
+def load_config(path: str | Path, laws: bool = True) -> Config:
+    """Read and validate a TOML config file; raises :class:`ConfigError` (``laws``: see
+    :func:`parse_config`)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -636,7 +639,7 @@ def load_config(path: str | Path) -> Config:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: TOML syntax: {exc}") from None
-    cfg = parse_config(data, str(path))
+    cfg = parse_config(data, str(path), laws)
     if cfg.name == "run" and "name" not in data:
         if not is_run_name(path.stem):
             raise ConfigError(f"{path}: name: the file's name {path.stem!r} is no run name "

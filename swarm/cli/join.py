@@ -22,6 +22,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--id", help="robot id (default: the next free jN); an id whose "
                                 "process died rejoins and drives its robot again")
     p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--law", metavar="NAME",
+                   help="this follower's law (default: the run's [laws] default; "
+                        "docs/laws.md)")
     p.add_argument("--zenoh-config", metavar="FILE",
                    help="this joiner's zenoh config (JSON5, with --id its identity's name); "
                         "a --secure run's folder gives one of its spare identities itself")
@@ -35,4 +38,5 @@ def run(args: argparse.Namespace, console: Console) -> int:
         return 2
     return run_join(JoinOptions(args.target, start, run=args.run, d=args.d, phi=args.phi,
                                 auto_slot=args.slot == "auto", robot=args.id,
-                                seed=args.seed, zenoh_config=args.zenoh_config))
+                                seed=args.seed, zenoh_config=args.zenoh_config,
+                                law=args.law))

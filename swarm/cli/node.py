@@ -37,6 +37,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
                         "a --secure run; replaces --mode/--connect/--listen")
     p.add_argument("--foxglove", metavar="[HOST:]PORT", default="127.0.0.1:8765",
                    help="viewer: where to serve Foxglove's WebSocket protocol")
+    p.add_argument("--law", metavar="NAME",
+                   help="follower: its law instead of the config's (docs/laws.md)")
     p.add_argument("--with-parent", action="store_true",
                    help="exit when the launching process dies")
 
@@ -50,4 +52,5 @@ def run(args: argparse.Namespace, console: Console) -> int:
         connect=tuple(args.connect), listen=tuple(args.listen), mode=args.mode,
         seed=args.seed, rate=args.rate, expect=tuple(args.expect),
         hold_open_s=args.hold_open, out=args.out, zenoh_config=args.zenoh_config,
-        with_parent=args.with_parent, foxglove_host=host, foxglove_port=port))
+        with_parent=args.with_parent, foxglove_host=host, foxglove_port=port,
+        law=args.law))

@@ -32,6 +32,7 @@ def export_csv(path: Path, out: Path | None = None) -> tuple[Path, int]:
         if cfg is None:
             raise ValueError(f"{path}: the log has no config in its metadata")
         slots, goal = log.slots(cfg), leader_goal(cfg)
+        refs = log.references(cfg)
         commands: dict[tuple[str, int], tuple[float, float]] = {}
         for c in log.channels():
             if c.topic.startswith("swarm/") and "/cmd/" in c.topic:
@@ -50,7 +51,7 @@ def export_csv(path: Path, out: Path | None = None) -> tuple[Path, int]:
         for m in log.messages([clock] if clock else []):
             tick, t = int(m.msg["tick"]), float(m.msg["t"])
             poses = {r: (p[0], p[1], p[2]) for r, p in m.msg["poses"].items()}
-            errors = robot_errors(goal, poses, slots) if "leader" in poses else {}
+            errors = robot_errors(goal, poses, slots, refs) if "leader" in poses else {}
             for robot, (x, y, theta) in poses.items():
                 v, omega = commands.get((robot, tick), ("", ""))
                 dist, ang = errors.get(robot, ("", ""))

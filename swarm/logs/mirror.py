@@ -58,13 +58,15 @@ class FoxgloveMirror:
         self.radius = cfg.world.robot_radius
         self.goal = sc.leader_goal
         self.slots: dict[str, tuple[float, float]] = sc.slot_map(joins=False)
+        self.references = sc.reference_map()  # a joiner's by hand: the leader
         self.scene_every = scene_every
         self.per_robot = logged_per_robot(cfg)
 
     @classmethod
     def from_text(cls, config_text: str, scene_every: int = 10) -> FoxgloveMirror:
         """From the run's effective config (TOML)."""
-        return cls(parse_config(tomllib.loads(config_text), "the run's config"), scene_every)
+        return cls(parse_config(tomllib.loads(config_text), "the run's config",
+                    laws=False), scene_every)
 
     def shows(self, leaf: Sequence[str]) -> bool:
         """Whether a message of this key (after the run prefix) may give a Foxglove
@@ -92,9 +94,9 @@ class FoxgloveMirror:
                      fg.dumps(fg.poses_in_frame(t, msg["points"])))]
         if kind == "clock" and int(msg["tick"]) % self.scene_every == 0:
             poses = msg["poses"]
-            leader = poses.get("leader")
-            slots = {r: formation_slot(tuple(leader), d, phi)
-                     for r, (d, phi) in self.slots.items() if leader is not None}
+            refs = {r: poses.get(self.references.get(r, "leader")) for r in self.slots}
+            slots = {r: formation_slot(tuple(refs[r]), d, phi)
+                     for r, (d, phi) in self.slots.items() if refs[r] is not None}
             return [("/foxglove/scene", "foxglove.SceneUpdate",
                      fg.scene_update_json(t, self.obstacles, poses, slots, self.radius))]
         if kind == "event":
@@ -126,7 +128,7 @@ class FoxgloveMirror:
             poses = {r: (p[0], p[1], p[2]) for r, p in msg["poses"].items()}
             if "leader" not in poses:
                 return []
-            errs = robot_errors(self.goal, poses, self.slots)
+            errs = robot_errors(self.goal, poses, self.slots, self.references)
         except (KeyError, TypeError, ValueError, IndexError):
             return []
         return [(ERRORS_TOPIC + r, "swarm.RobotErrors", fg.dumps(fg.robot_errors(t, r, d, a)))

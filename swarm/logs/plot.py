@@ -36,13 +36,14 @@ def load_series(log: RunLog) -> tuple[Config, RunSeries]:
         raise ValueError(f"{log.path}: no config in the log's metadata")
     series = RunSeries(cfg.name)
     slots, goal = log.slots(cfg), leader_goal(cfg)
+    refs = log.references(cfg)
     clock = log.topic("clock")
     for m in log.messages([clock] if clock else []):
         t = float(m.msg["t"])
         poses = {r: (p[0], p[1], p[2]) for r, p in m.msg["poses"].items()}
         for r, p in poses.items():
             series.poses.setdefault(r, []).append((t, *p))
-        for r, (d, a) in robot_errors(goal, poses, slots).items():
+        for r, (d, a) in robot_errors(goal, poses, slots, refs).items():
             series.errors.setdefault(r, []).append((t, d, a))
     path = log.last("path/leader")
     if path is not None:

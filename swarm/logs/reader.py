@@ -232,7 +232,8 @@ class RunLog:
         meta = self.metadata()
         if "config" not in meta:
             return None
-        return parse_config(tomllib.loads(meta["config"]["toml"]), f"{self.path} (metadata)")
+        return parse_config(tomllib.loads(meta["config"]["toml"]), f"{self.path} (metadata)",
+                            laws=False)
 
     def slots(self, cfg: Config) -> dict[str, tuple[float, float]]:
         """Every follower's (d, φ): the config's, then those of robots that joined."""
@@ -241,6 +242,12 @@ class RunLog:
         for m in self.messages([join] if join else []):
             slots[m.msg["robot"]] = (float(m.msg["d"]), float(m.msg["phi"]))
         return slots
+
+    @staticmethod
+    def references(cfg: Config) -> dict[str, str]:
+        """Every follower's reference (the leader, or a follower: a chain) of the config;
+        one that joined by hand keeps formation on the leader."""
+        return to_scenario(cfg).reference_map()
 
     def last(self, suffix: str) -> LogMessage | None:
         topic = self.topic(suffix)

@@ -240,13 +240,14 @@ class LogViewer(App):
         curves: dict[str, list[float]] = {}
         with RunLog(self.path) as log:
             slots, goal = log.slots(self.cfg), leader_goal(self.cfg)
+            refs = log.references(self.cfg)
             for k in range(samples):
                 ns = self.start_ns + (self.end_ns - self.start_ns) * k // max(samples - 1, 1)
                 m = log.at(self.clock_topic, ns)
                 poses = {} if m is None else {r: tuple(p) for r, p in m.msg["poses"].items()}
                 if "leader" not in poses:
                     continue
-                for robot, (dist, _angle) in robot_errors(goal, poses, slots).items():
+                for robot, (dist, _angle) in robot_errors(goal, poses, slots, refs).items():
                     curves.setdefault(robot, []).append(dist)
         self.call_from_thread(self._curves_ready, curves)
 

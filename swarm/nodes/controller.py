@@ -29,7 +29,7 @@ from swarm.bus.messages import (
 )
 from swarm.bus.session import publisher
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
-from swarm.model.scenario import Scenario, Slot
+from swarm.model.scenario import LawSpec, Scenario, Slot
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Local, Node, NodeStopped
 
 
@@ -166,6 +166,8 @@ def run_leader(node: Node, sc: Scenario, seed: int,
 
 def run_follower(node: Node, sc: Scenario, seed: int, slot: Slot | None = None,
                  before_loop: Callable[[], None] | None = None,
-                 hangs: Sequence[tuple[float, float]] = ()) -> None:
-    """A follower of the scenario, of a scheduled join, or (``slot``) one joining by hand."""
-    control_loop(node, follower_observer(sc, node.robot, seed, slot), before_loop, hangs)
+                 hangs: Sequence[tuple[float, float]] = (), law: LawSpec | None = None
+                 ) -> None:
+    """A follower of the scenario, of a scheduled join, or (``slot``) one joining by hand;
+    ``law`` instead of the scenario's for it."""
+    control_loop(node, follower_observer(sc, node.robot, seed, slot, law), before_loop, hangs)

@@ -17,7 +17,7 @@ import zenoh
 
 from swarm.bus.security import SecureConnectError
 from swarm.bus.session import use_node_runtime
-from swarm.config import Config, ConfigError, load_config, to_scenario
+from swarm.config import Config, ConfigError, law_spec, load_config, to_scenario
 from swarm.files import write_json_atomic
 from swarm.model.scenario import Scenario
 from swarm.nodes import base
@@ -43,7 +43,8 @@ class NodeOptions:
     ``zenoh_config``: the node's own zenoh config (JSON5; ``--secure`` runs write
     one per process); ``with_parent``: exit when the launcher dies;
     ``foxglove_host``/``foxglove_port``: where the viewer serves Foxglove's WebSocket
-    protocol; ``parsed``: ``config`` as the launcher read and checked it, so that a
+    protocol; ``law``: a follower's law instead of the config's (``--law``);
+    ``parsed``: ``config`` as the launcher read and checked it, so that a
     node it forks need not read it again (at 128 followers parsing the file took
     20 ms in each of the 131 processes, most of their start-up).
     """
@@ -67,6 +68,7 @@ class NodeOptions:
     with_parent: bool = False
     foxglove_host: str = "127.0.0.1"
     foxglove_port: int = 8765
+    law: str | None = None
     parsed: Config | None = field(default=None, compare=False, repr=False)
 
     @property
@@ -100,7 +102,9 @@ def node_entry(opts: NodeOptions, log_path: str) -> None:
 def run_node(opts: NodeOptions) -> int:
     """Run the node until the run ends or it is stopped; its exit code."""
     block_signals()
-    cfg = opts.parsed if opts.parsed is not None else load_config(opts.config)
+    # only a follower runs a law: the other roles need not import its module
+    cfg = opts.parsed if opts.parsed is not None else \
+        load_config(opts.config, laws=opts.role == "follower")
     sc = to_scenario(cfg)
     seed = cfg.sim.seed if opts.seed is None else opts.seed
     robot = opts.robot_id
@@ -109,6 +113,14 @@ def run_node(opts: NodeOptions) -> int:
         print(f"swarm node: error: --robot: {robot!r} is not a follower of {opts.config} "
               f"({', '.join(known)}); use swarm join for a new one", file=sys.stderr)
         return 2
+    if opts.role == "follower" and opts.law is not None:
+        from swarm.model.laws.contract import LawError
+        from swarm.model.runtime import follower_driver
+        try:  # before any session: a law that cannot be had is a bad flag
+            follower_driver(sc, robot, law=law_spec(cfg, opts.law, {}))
+        except LawError as exc:
+            print(f"swarm node: error: --law: {exc}", file=sys.stderr)
+            return 2
     node = None
     try:
         if opts.with_parent:
@@ -150,7 +162,8 @@ def _run_role(node: Node, opts: NodeOptions, cfg: Config, sc: Scenario, seed: in
         run_leader(node, sc, seed, _hangs(cfg, opts.robot_id))
     elif opts.role == "follower":
         from swarm.nodes.controller import run_follower
-        run_follower(node, sc, seed, hangs=_hangs(cfg, opts.robot_id))
+        law = None if opts.law is None else law_spec(cfg, opts.law, {})
+        run_follower(node, sc, seed, hangs=_hangs(cfg, opts.robot_id), law=law)
     elif opts.role == "viewer":
         from swarm.nodes.viewer import run_viewer
         run_viewer(node, Path(opts.config).read_text(encoding="utf-8"), opts.foxglove_host,

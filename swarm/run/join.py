@@ -39,7 +39,7 @@ from swarm.bus.messages import (
 )
 from swarm.bus.security import SecureConnectError
 from swarm.bus.session import zenoh_reason
-from swarm.config import ConfigError, parse_config, to_scenario
+from swarm.config import ConfigError, law_spec, parse_config, to_scenario
 from swarm.model.scenario import RESERVED_IDS, ROBOT_ID_PATTERN, Scenario, Slot
 from swarm.nodes.base import Node, NodeStopped, block_signals
 
@@ -65,6 +65,7 @@ class JoinOptions:
     robot: str | None = None
     seed: int | None = None
     zenoh_config: str | None = None
+    law: str | None = None  # the run's [laws] default if None
 
 
 def auto_slot(slots: dict[str, list[float]],
@@ -267,9 +268,16 @@ def _join(args: JoinOptions) -> None:
         node.robot = name or default_joiner_id(snap.poses, sc.scheduled_join_ids)
         slot = choose_slot(args, snap, node.robot, sc)
         seed = cfg.sim.seed if args.seed is None else args.seed
-        from swarm.nodes.controller import run_follower
-        run_follower(node, sc, seed, slot=slot,
-                     before_loop=lambda: ask_to_spawn(node, args.start, slot, snap.run))
+        from swarm.model.laws.contract import LawError
+        from swarm.model.runtime import follower_observer
+        try:  # built before the spawn request: a law that cannot be had joins nothing
+            controller = follower_observer(sc, node.robot, seed, slot,
+                                           law_spec(cfg, args.law, {}))
+        except LawError as exc:
+            raise JoinError(f"--law: {exc}") from None
+        from swarm.nodes.controller import control_loop
+        control_loop(node, controller,
+                     lambda: ask_to_spawn(node, args.start, slot, snap.run))
     finally:
         node.close()
 

@@ -53,8 +53,10 @@ def errors_of(sc: Scenario, poses: dict[str, Pose],
               slots: dict[str, tuple[float, float]] | None = None
               ) -> dict[str, tuple[float, float]]:
     """The paper's error metrics of every robot in ``poses``; a follower's slot from
-    ``slots`` (world's, which knows joiners) or the scenario."""
-    return robot_errors(sc.leader_goal, poses, {**sc.slot_map(), **(slots or {})})
+    ``slots`` (world's, which knows joiners) or the scenario, measured against its
+    reference (the scenario's; a joiner's by hand is the leader)."""
+    return robot_errors(sc.leader_goal, poses, {**sc.slot_map(), **(slots or {})},
+                        sc.reference_map())
 
 
 def _finite(x: float) -> float | None:
@@ -83,9 +85,13 @@ def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
     metrics = done.get("metrics") or {}
     transient = metrics.get("robots", {})
     robots = []
+    references = ctx.scenario.reference_map()
     for rid, pose in poses.items():
         dist, ang = errors.get(rid, (math.nan, math.nan))
-        robots.append({"id": rid, "role": "leader" if rid == "leader" else "follower",
+        role = "leader" if rid == "leader" else "follower"
+        robots.append({"id": rid, "role": role,
+                       **({} if role == "leader" else
+                          {"reference": references.get(rid, "leader")}),
                        "final_pose": [float(v) for v in pose],
                        "distance_error_m": _finite(dist), "angle_error_rad": _finite(ang),
                        **transient.get(rid, {})})

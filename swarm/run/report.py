@@ -46,7 +46,8 @@ def result_table(cfg: Config, sc: Scenario, result: dict[str, Any]) -> Table:
         title += f" (paper {cfg.paper.duration_s:.1f} s)"
     table = Table(title=title, box=box.SIMPLE_HEAD, padding=(0, 1), caption=(
         f"errors, the paper's metrics: leader to its goal pose; followers "
-        f"|‖p_L−p_i‖−d| and φ error. Bar ≤ {ACCURACY_M} m, ≤ {ACCURACY_RAD} rad."))
+        f"|‖p_L−p_i‖−d| and φ error (L: its reference, f1 for f2→f1). "
+        f"Bar ≤ {ACCURACY_M} m, ≤ {ACCURACY_RAD} rad."))
     for col, width in (("robot", 6), ("final x y θ", 15), ("err m", 6), ("rad", 6),
                        ("paper x y θ", 15), ("err m", 5), ("rad", 5)):
         table.add_column(col, justify="left" if col == "robot" else "right",
@@ -57,7 +58,8 @@ def result_table(cfg: Config, sc: Scenario, result: dict[str, Any]) -> Table:
         ok = (r["distance_error_m"] is not None and r["distance_error_m"] <= ACCURACY_M
               and r["angle_error_rad"] is not None and r["angle_error_rad"] <= ACCURACY_RAD)
         style = "green" if ok else "red"
-        table.add_row(rid, _pose(r["final_pose"]),
+        ref = r.get("reference", "leader")  # a chain's follower: errors against its reference
+        table.add_row(rid if ref == "leader" else f"{rid}→{ref}", _pose(r["final_pose"]),
                       f"[{style}]{_fmt(r['distance_error_m'], 4)}[/]",
                       f"[{style}]{_fmt(r['angle_error_rad'], 4)}[/]",
                       _pose(paper_poses.get(rid)), _fmt(pd), _fmt(pa))

@@ -89,16 +89,16 @@ class Observation:
     distance, m) are computed when first read.
     """
 
-    def __init__(self, tick: int, t: float, dt: float, obs_tick: int, robot_id: str, me: Pose,
-                 reference_id: str, reference: Pose, slot: tuple[float, float],
+    def __init__(self, tick: int, t: float, dt: float, obs_tick: int, robot_id: str,
+                 me: Pose, reference_id: str, reference: Pose, slot: tuple[float, float],
                  d: float, phi: float, limits: tuple[float, float],
                  formation: Mapping[str, Slot], sensing_radius_m: float,
                  poses: Mapping[str, Pose], obstacles: ObstacleIndex) -> None:
         # one dict update, not a setattr per field: it is built every tick
         self.__dict__.update(
-            tick=tick, t=t, dt=dt, obs_tick=obs_tick, robot_id=robot_id, me=me, reference_id=reference_id,
-            reference=reference, slot=slot, d=d, phi=phi, limits=limits,
-            formation=formation, sensing_radius_m=sensing_radius_m, _poses=poses,
+            tick=tick, t=t, dt=dt, obs_tick=obs_tick, robot_id=robot_id, me=me,
+            reference_id=reference_id, reference=reference, slot=slot, d=d, phi=phi,
+            limits=limits, formation=formation, sensing_radius_m=sensing_radius_m, _poses=poses,
             _index=obstacles)
 
     tick: int

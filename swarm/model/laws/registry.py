@@ -94,7 +94,7 @@ def takes_context(factory: Callable[..., Any]) -> bool:
         params = inspect.signature(factory).parameters.values()
     except (TypeError, ValueError):
         return False
-    return any(p.name == "context" and p.kind is not p.POSITIONAL_ONLY
+    return any((p.name == "context" and p.kind is not p.POSITIONAL_ONLY)
                or p.kind is p.VAR_KEYWORD for p in params)
 
 
