@@ -528,13 +528,15 @@ def _law_checks(cfg: Config) -> tuple[str, str] | None:
     sc = to_scenario(cfg)
     keys = [f"followers[{i}]" for i in range(len(cfg.followers))] + \
         [f"events[{i}].join" for i in range(len(cfg.events))]
-    own = [f.law for f in cfg.followers] + [e.join.law for e in cfg.events]
-    for key, spec, law in zip(keys, (*sc.followers, *(j.follower for j in sc.joins)), own,
-                              strict=True):
+    own = [*cfg.followers, *(e.join for e in cfg.events)]
+    for key, spec, f in zip(keys, (*sc.followers, *(j.follower for j in sc.joins)), own,
+                            strict=True):
         try:
             follower_driver(sc, spec.id)
         except LawError as exc:
-            return (f"{key}.law" if law is not None else "laws.default"), str(exc)
+            # the key that chose the law or its params: its own, else the run's default
+            where = ".law" if f.law is not None else ".law_params" if f.law_params else None
+            return (key + where if where else "laws.default"), str(exc)
     if not cfg.followers and not cfg.events:  # the default is a joiner's: check it too
         from swarm.model.laws.registry import resolve
         try:

@@ -22,7 +22,7 @@ def test_config_transcribes_the_paper(name, paper_experiments):
 def test_defaults_file_documents_the_schema_defaults():
     """configs/defaults.toml spells out every default; it must not drift from the code."""
     cfg = load_config(CONFIGS / "defaults.toml")
-    for section in ("sim", "world", "planner", "apf", "faults", "metrics", "log"):
+    for section in ("sim", "world", "planner", "apf", "laws", "faults", "metrics", "log"):
         documented = getattr(cfg, section).model_dump()
         schema = type(getattr(cfg, section))().model_dump()
         if section == "world":

@@ -166,7 +166,7 @@ def check_params(law: str, params: Mapping[str, Any], known: Mapping[str, Any]
             ok = type(value) is type(default)
         else:
             ok = type(value) in (int, float)
-            value = float(value)
+            value = float(value) if ok else value
         if not ok:
             raise LawError(f"{law}: parameter {name!r} must be a {type(default).__name__} "
                            f"(got {value!r})")
