@@ -117,7 +117,7 @@ def test_a_bad_law_flag_is_one_line_exit_2_nothing_written(tmp_path, args, words
 
 def test_a_reference_cycle_in_a_file_is_one_line_exit_2(tmp_path):
     text = (CONFIGS / "chain.toml").read_text().replace(
-        'id = "f1"\nstart = [0.0, 5.5, 0.0]', 'id = "f1"\nreference = "f3"\nstart = [0.0, 5.5, 0.0]')
+        'id = "f1"\n', 'id = "f1"\nreference = "f3"\n')
     config = tmp_path / "cyc.toml"
     config.write_text(text)
     done = swarm("up", str(config), "--in-process", "--out", str(tmp_path / "run"))

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from swarm.config import ConfigError, load_config, parse_config, to_scenario
 from swarm.model.controllers import FollowerController
 from swarm.model.laws import registry
-from swarm.model.laws.contract import LawError, Observation
+from swarm.model.laws.contract import Observation
 from swarm.model.laws.driver import command_refusal
 from swarm.model.laws.lphi import lphi_velocity
 from swarm.model.obstacles import ObstacleIndex
