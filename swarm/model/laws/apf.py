@@ -6,8 +6,8 @@ behind its reference, eq. 18), repulsion from the map's cells within ε0 and fro
 ``obs.neighbours`` within ε0 (eqs. 19–20), line-of-sight guidance round walls, the
 swirl that keeps it off local minima, and, within the stop tolerance, the turn
 onto its reference's heading. Its commands are :class:`FollowerController`'s bit
-for bit: the neighbours are every robot within the sensing radius (≥ ε0 of the
-robots) in the clock's order, so the repulsion adds the same terms in the same
+for bit: it asks for the robots within ε0 (``obs.near_poses``, at most the sensing
+radius), in the clock's order, so the repulsion adds the same terms in the same
 order (a property test holds it).
 
 Parameters: any key of the ``[apf]`` table (``k_att``, ``eps0_robot_m``, ...) over
@@ -65,7 +65,7 @@ class ApfLaw:
     def command(self, obs: Observation) -> Command:
         """The (v, ω) of this tick (Algorithm 1)."""
         me, p = obs.me, self.params
-        others = list(obs.neighbours.values())
+        others = obs.near_poses(p.eps0_robot)  # beyond ε0 no term: a superset will do
         slot = obs.slot
         if self.guide is not None and math.hypot(slot[0] - me[0], slot[1] - me[1]) > \
                 p.stop_tolerance:

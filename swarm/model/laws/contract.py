@@ -23,16 +23,20 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 from swarm.model.apf import ApfParams
 from swarm.model.kinematics import Pose
-from swarm.model.neighbours import neighbours_within
+from swarm.model.neighbours import neighbours_within, repellers
 from swarm.model.obstacles import NearPoint, ObstacleIndex
 from swarm.model.scenario import MapSpec, Slot
 
 #: (v m/s, ω rad/s)
 Command = tuple[float, float]
+
+
+#: Where the poses an observation was made from sit in its tuple (the map's index next).
+_POSES = 14
 
 
 class LawError(Exception):
@@ -75,32 +79,7 @@ class LawContext:
         return map_indexes(self.map)[0]
 
 
-class Observation:
-    """What a follower's law sees at one tick (read-only).
-
-    ``tick``, ``t`` (s), ``dt`` (s): the tick its command is for; ``obs_tick`` the tick
-    of the poses it sees (older than ``tick`` under latency); ``robot_id``;
-    ``me`` its pose (x m, y m, θ rad); ``reference_id`` and ``reference`` the robot it
-    keeps formation on and its pose; ``d`` (m), ``phi`` (rad) its slot and ``slot``
-    where that is this tick, p_ref − d [cos(θ_ref − φ), sin(θ_ref − φ)];
-    ``limits`` (v_max, ω_max); ``formation`` every follower's slot by id;
-    ``neighbours`` (id -> pose, the others within ``sensing_radius_m``, in the
-    clock's order) and ``obstacles`` (the cells within it: nearest point x, y and
-    distance, m) are computed when first read.
-    """
-
-    def __init__(self, tick: int, t: float, dt: float, obs_tick: int, robot_id: str,
-                 me: Pose, reference_id: str, reference: Pose, slot: tuple[float, float],
-                 d: float, phi: float, limits: tuple[float, float],
-                 formation: Mapping[str, Slot], sensing_radius_m: float,
-                 poses: Mapping[str, Pose], obstacles: ObstacleIndex) -> None:
-        # one dict update, not a setattr per field: it is built every tick
-        self.__dict__.update(
-            tick=tick, t=t, dt=dt, obs_tick=obs_tick, robot_id=robot_id, me=me,
-            reference_id=reference_id, reference=reference, slot=slot, d=d, phi=phi,
-            limits=limits, formation=formation, sensing_radius_m=sensing_radius_m, _poses=poses,
-            _index=obstacles)
-
+class _Fields(NamedTuple):
     tick: int
     t: float
     dt: float
@@ -116,22 +95,59 @@ class Observation:
     formation: Mapping[str, Slot]
     sensing_radius_m: float
 
-    def __setattr__(self, name: str, value: object) -> None:
-        raise AttributeError(f"an observation is read-only ({name!r})")
+
+class Observation(_Fields):
+    """What a follower's law sees at one tick (read-only).
+
+    ``tick``, ``t`` (s), ``dt`` (s): the tick its command is for; ``obs_tick`` the tick
+    of the poses it sees (older than ``tick`` under latency); ``robot_id``;
+    ``me`` its pose (x m, y m, θ rad); ``reference_id`` and ``reference`` the robot it
+    keeps formation on and its pose; ``d`` (m), ``phi`` (rad) its slot and ``slot``
+    where that is this tick, p_ref − d [cos(θ_ref − φ), sin(θ_ref − φ)];
+    ``limits`` (v_max, ω_max); ``formation`` every follower's slot by id;
+    ``neighbours`` (id -> pose, the others within ``sensing_radius_m``, in the
+    clock's order) and ``obstacles`` (the cells within it: nearest point x, y and
+    distance, m) are computed when first read.
+
+    A tuple underneath (built every tick, for every follower: a tuple is the cheapest
+    object to make); the poses it was made from and the map's index follow the named
+    fields, for :attr:`neighbours` and :attr:`obstacles`.
+    """
+
+    def __new__(cls, tick: int, t: float, dt: float, obs_tick: int, robot_id: str,
+                me: Pose, reference_id: str, reference: Pose, slot: tuple[float, float],
+                d: float, phi: float, limits: tuple[float, float],
+                formation: Mapping[str, Slot], sensing_radius_m: float,
+                poses: Mapping[str, Pose], obstacles: ObstacleIndex) -> Observation:
+        return tuple.__new__(cls, (tick, t, dt, obs_tick, robot_id, me, reference_id,
+                                   reference, slot, d, phi, limits, formation,
+                                   sensing_radius_m, poses, obstacles))
 
     @cached_property
     def neighbours(self) -> dict[str, Pose]:
         """The other robots whose centre is within ``sensing_radius_m``, id -> pose."""
         me = self.me
-        return neighbours_within(self.__dict__["_poses"], self.robot_id, me[0], me[1],
+        return neighbours_within(self[_POSES], self.robot_id, me[0], me[1],
                                  self.sensing_radius_m)
+
+    def near_poses(self, radius_m: float) -> list[Pose]:
+        """The poses of the other robots that may be within ``radius_m`` of it, in the
+        clock's order: every one within it, **and perhaps some beyond** (whichever look
+        costs least), so the law must ignore those beyond ``radius_m`` itself, as a
+        force with a cut-off distance does. Cheaper than :attr:`neighbours` for such a
+        law (the apf law's repulsion); beyond ``sensing_radius_m`` it is
+        :attr:`neighbours`' poses."""
+        if radius_m > self.sensing_radius_m:
+            return list(self.neighbours.values())
+        me = self.me
+        return repellers(self[_POSES], self.robot_id, me[0], me[1], radius_m)
 
     @cached_property
     def obstacles(self) -> list[NearPoint]:
         """The map's cells within ``sensing_radius_m``: (x m, y m) of each one's nearest
         point and its distance (m)."""
         me = self.me
-        index: ObstacleIndex = self.__dict__["_index"]
+        index: ObstacleIndex = self[_POSES + 1]
         return index.near(me[0], me[1], self.sensing_radius_m)
 
 

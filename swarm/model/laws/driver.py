@@ -21,6 +21,8 @@ from swarm.model.formation import formation_slot
 from swarm.model.kinematics import Pose
 from swarm.model.laws.contract import Command, Law, LawContext, Observation
 
+#: Observation's fields in order, without its __new__'s call (built every tick)
+_make = tuple.__new__
 #: A fault's reason is cut to this many characters (it travels in every command).
 MAX_REASON = 300
 
@@ -72,10 +74,10 @@ class LawDriver:
         ref = poses.get(self.reference)
         if ref is None:  # its reference is not in the world (yet): hold still
             return 0.0, 0.0
-        obs = Observation(tick, t, ctx.dt_s, obs_tick, robot, poses[robot], self.reference,
-                          ref, formation_slot(ref, self.d, self.phi), self.d, self.phi,
-                          ctx.limits, ctx.formation, ctx.sensing_radius_m, poses,
-                          self.obstacles)
+        obs = _make(Observation, (tick, t, ctx.dt_s, obs_tick, robot, poses[robot],
+                                  self.reference, ref, formation_slot(ref, self.d, self.phi),
+                                  self.d, self.phi, ctx.limits, ctx.formation,
+                                  ctx.sensing_radius_m, poses, self.obstacles))
         start = time.perf_counter()
         try:
             out = self.law.command(obs)
