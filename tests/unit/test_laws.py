@@ -255,3 +255,16 @@ def test_an_observation_is_read_only_and_computes_neighbours_when_read():
     assert [round(p[2], 6) for p in obs.obstacles] == [1.0]
     with pytest.raises(AttributeError):
         obs.me = (1.0, 1.0, 1.0)
+
+
+def test_a_chain_followers_target_and_errors_are_against_its_reference():
+    from swarm.model.world import World
+
+    sc = to_scenario(load_config(CONFIGS / "chain.toml"))
+    w = World.from_scenario(sc)
+    w.poses.update({"leader": (0.0, 0.0, 0.0), "f1": (-1.5, 0.0, 0.4),
+                    "f2": (-1.5 - 1.5 * math.cos(0.4), -1.5 * math.sin(0.4), 0.4)})
+    assert w.distance_to_target("f2") == pytest.approx(0.0, abs=1e-12)  # behind f1, not L
+    assert w.follower_settled("f2") and not w.follower_settled("f1")  # f1 faces 0.4 ≠ 0
+    dist, angle = w.errors()["f2"]
+    assert (dist, angle) == pytest.approx((0.0, 0.0), abs=1e-12)

@@ -23,7 +23,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, NamedTuple, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, cast, runtime_checkable
 
 from swarm.model.apf import ApfParams
 from swarm.model.kinematics import Pose
@@ -127,8 +127,12 @@ class Observation(_Fields):
     def neighbours(self) -> dict[str, Pose]:
         """The other robots whose centre is within ``sensing_radius_m``, id -> pose."""
         me = self.me
-        return neighbours_within(self[_POSES], self.robot_id, me[0], me[1],
+        return neighbours_within(self._seen(), self.robot_id, me[0], me[1],
                                  self.sensing_radius_m)
+
+    def _seen(self) -> Mapping[str, Pose]:
+        """The poses it was made from (the hidden item after the named fields)."""
+        return cast("Mapping[str, Pose]", tuple.__getitem__(self, _POSES))
 
     def near_poses(self, radius_m: float) -> list[Pose]:
         """The poses of the other robots that may be within ``radius_m`` of it, in the
@@ -140,14 +144,14 @@ class Observation(_Fields):
         if radius_m > self.sensing_radius_m:
             return list(self.neighbours.values())
         me = self.me
-        return repellers(self[_POSES], self.robot_id, me[0], me[1], radius_m)
+        return repellers(self._seen(), self.robot_id, me[0], me[1], radius_m)
 
     @cached_property
     def obstacles(self) -> list[NearPoint]:
         """The map's cells within ``sensing_radius_m``: (x m, y m) of each one's nearest
         point and its distance (m)."""
         me = self.me
-        index: ObstacleIndex = self[_POSES + 1]
+        index = cast(ObstacleIndex, tuple.__getitem__(self, _POSES + 1))
         return index.near(me[0], me[1], self.sensing_radius_m)
 
 
