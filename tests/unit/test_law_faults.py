@@ -18,6 +18,7 @@ from swarm.bus.messages import Rejected, decode_cmd
 from swarm.config import parse_config, to_scenario
 from swarm.run.inprocess import run_in_process
 from tests.conftest import CONFIGS, ROOT
+from tests.tiers import liveness_s
 
 FIXTURES = ROOT / "tests" / "fixtures" / "laws"
 
@@ -81,9 +82,10 @@ def test_a_fault_rides_on_every_command_and_world_reads_it():
 
 def swarm(*args: str, cwd=ROOT, env=None) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "swarm.cli", *args], capture_output=True,
-                          text=True, cwd=cwd, env=env, timeout=120)
+                          text=True, cwd=cwd, env=env, timeout=liveness_s(120))
 
 
+@pytest.mark.integration  # the swarm command, a process of its own
 def test_the_cli_ends_non_zero_saying_so_with_result_json_written(tmp_path):
     doc = exp2_doc()
     doc["followers"].append({"id": "bad", "start": [0.0, 3.0, 0.0], "d": 2.0, "phi": -0.6,
@@ -101,6 +103,7 @@ def test_the_cli_ends_non_zero_saying_so_with_result_json_written(tmp_path):
     assert [e["robot"] for e in result["events"] if e["kind"] == "law_fault"] == ["bad"]
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize(("args", "words"), [
     (["--law", "nope"], "--law: unknown law 'nope'"),
     (["--law", "no_such_module_here:Law"], "--law: law 'no_such_module_here:Law': cannot "
@@ -115,6 +118,7 @@ def test_a_bad_law_flag_is_one_line_exit_2_nothing_written(tmp_path, args, words
     assert not out.exists()
 
 
+@pytest.mark.integration
 def test_a_reference_cycle_in_a_file_is_one_line_exit_2(tmp_path):
     text = (CONFIGS / "chain.toml").read_text().replace(
         'id = "f1"\n', 'id = "f1"\nreference = "f3"\n')
