@@ -19,6 +19,7 @@ from swarm.config import load_config, to_scenario
 from swarm.run.inprocess import run_in_process
 from tests.conftest import CONFIGS
 from tests.integration.helpers import ROOT, assert_poses_equal_in_process, swarm_cmd, swarm_env
+from tests.tiers import liveness_s
 
 LAW = textwrap.dedent("""
     import math
@@ -69,7 +70,7 @@ def write_config(tmp_path, extra_follower: dict | None = None):
 def run_distributed(config, out, folder):
     env = {**swarm_env(), "PYTHONPATH": os.pathsep.join([str(folder), str(ROOT)])}
     return subprocess.run(swarm_cmd("up", str(config), "--out", str(out)), capture_output=True,
-                          text=True, cwd=ROOT, env=env, timeout=300)
+                          text=True, cwd=ROOT, env=env, timeout=liveness_s(300))
 
 
 def test_an_outside_law_on_a_chain_equals_in_process_bit_for_bit(tmp_path, outside):
