@@ -6,6 +6,8 @@ import errno
 import json
 import os
 import secrets
+import shutil
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +43,10 @@ def make_parent_folder(path: Path) -> None:
     file met on the way)."""
     if path.is_dir():
         raise IsADirectoryError(errno.EISDIR, "is a folder, not a file", str(path))
+    _make_folder_of(path)
+
+
+def _make_folder_of(path: Path) -> None:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except (FileExistsError, NotADirectoryError):
@@ -53,3 +59,40 @@ def make_parent_folder(path: Path) -> None:
 def write_json_atomic(path: Path, data: Any) -> None:
     """:func:`write_text_atomic` of ``data`` as indented JSON."""
     write_text_atomic(path, json.dumps(data, indent=2) + "\n")
+
+
+def write_file_atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """``write(tmp)`` writes the file at a temporary sibling of ``path``, which is then
+    renamed to ``path``: for a writer that takes a path (a Parquet library), as
+    :func:`write_text_atomic` is for text. A failed write leaves nothing behind."""
+    make_parent_folder(path)
+    tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_folder_atomic(path: Path, write: Callable[[Path], None],
+                        replace: bool = False) -> None:
+    """``write(folder)`` makes the folder ``folder`` (which does not exist yet) inside a
+    temporary sibling of ``path``; it is renamed to ``path`` once complete, so no
+    half-written folder is ever seen at ``path``. An existing ``path`` is replaced
+    only if ``replace`` (the caller has checked it may go), else FileExistsError.
+    The folder keeps the name ``path`` has, for writers that name files after it."""
+    _make_folder_of(path)
+    if path.exists() and not path.is_dir():
+        raise NotADirectoryError(errno.ENOTDIR, "is a file, not a folder", str(path))
+    if path.exists() and not replace:
+        raise FileExistsError(errno.EEXIST, "exists", str(path))
+    work = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
+    work.mkdir()
+    try:
+        write(work / path.name)
+        if path.exists():
+            os.rename(path, work / ".old")
+        os.rename(work / path.name, path)
+    finally:
+        shutil.rmtree(work)

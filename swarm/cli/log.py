@@ -29,11 +29,18 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     pl.add_argument("-o", "--out", metavar="PNG", help="default: FILE with .png")
     v = logs.add_parser("view", help="terminal UI: channels, time cursor, map, errors")
     v.add_argument("file")
-    e = logs.add_parser("export", help="one row per robot per tick (CSV): poses, commands, "
-                                       "errors")
+    e = logs.add_parser("export", help="one row per robot per tick (CSV, Parquet): poses, "
+                                       "commands, errors; or a ROS 2 bag")
     e.add_argument("file")
-    e.add_argument("--format", choices=("csv",), default="csv")
-    e.add_argument("-o", "--out", metavar="CSV", help="default: FILE with .csv")
+    # not choices=: an unknown format is then one line, as every other bad input
+    e.add_argument("--format", default="csv", metavar="FORMAT",
+                   help="csv (default), parquet (pip install 'swarm[parquet]'), ros2 "
+                        "(a rosbag2 folder, MCAP storage; pip install 'swarm[ros2]')")
+    e.add_argument("-o", "--out", metavar="OUT",
+                   help="default: FILE with .csv or .parquet; for ros2 the folder "
+                        "FILE's name + _ros2")
+    e.add_argument("--force", action="store_true",
+                   help="replace an existing ros2 bag folder (a file is replaced anyway)")
     s = logs.add_parser("serve", help="play the log's Foxglove channels to Foxglove "
                                       "(WebSocket), with seek")
     s.add_argument("file")
@@ -103,12 +110,13 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
         console.print(f"wrote {out} ({', '.join(robots)})")
         return 0
     if args.log_command == "export":
-        from swarm.logs.export import export_csv
+        from swarm.logs.export import export
         try:
-            out, rows = export_csv(path, Path(args.out) if args.out else None)
+            out, count, what = export(path, args.format, Path(args.out) if args.out else None,
+                                      args.force)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
-        console.print(f"wrote {out} ({rows:,} rows)")
+        console.print(f"wrote {out} ({count:,} {what})")
         return 0
     if args.log_command == "serve":
         return _serve(path, args)
