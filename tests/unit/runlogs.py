@@ -1,0 +1,108 @@
+"""Run logs made in this process for the log tools' tests: an in-process run writing
+``run.mcap`` through swarm's own writer, as ``swarm up --in-process`` does (metadata,
+Foxglove channels and both layouts included), without a process or a socket."""
+
+from __future__ import annotations
+
+import struct
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import msgpack
+from mcap.reader import make_reader
+from mcap.writer import Writer
+
+from swarm.config import config_toml, parse_config, to_scenario
+from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
+from swarm.run.inprocess import run_in_process
+from tests.conftest import CONFIGS
+
+#: A joiner at 1 s, so that a log has a robot that is not there from tick 0.
+JOIN = {"at": 1.0, "join": {"id": "late", "start": [-2.5, 3.5, 0.0], "d": 2.5,
+                             "phi": -0.5236}}
+
+
+def exp7_doc(max_time_s: float = 3.0, per_tick: bool = False, **faults: Any) -> dict[str, Any]:
+    """exp7 cut to ``max_time_s``, with a joiner; logged per tick if ``per_tick``
+    (``[log] per_robot_max = 0``); ``faults``: ``[faults]`` keys."""
+    doc = tomllib.loads((CONFIGS / "exp7.toml").read_text())
+    doc.setdefault("sim", {})["max_time_s"] = max_time_s
+    doc["events"] = [JOIN]
+    if per_tick:
+        doc["log"] = {"per_robot_max": 0}
+    if faults:
+        doc["faults"] = {**doc.get("faults", {}), **faults}
+    return doc
+
+
+def write_log(path: Path, doc: dict[str, Any], seed: int = 0,
+              drop: Callable[[str, float], bool] | None = None) -> Path:
+    """Run ``doc`` in process and log it at ``path``; ``drop(leaf, t)`` True leaves that
+    bus message out of the log (a log with holes, as a lost controller leaves)."""
+    cfg = parse_config(doc, "test")
+    text = config_toml(cfg)
+    writer = RunLogWriter(path)
+    try:
+        write_run_metadata(writer, "test-1-abcdef", "test.toml", seed, text)
+        recording = Recording(writer, text)
+
+        def sink(leaf: str, t: float, data: bytes) -> None:
+            if drop is None or not drop(leaf, t):
+                recording.record("swarm/test-1-abcdef/" + leaf, data, t)
+
+        run_in_process(to_scenario(cfg), seed, keep_trajectory=False, sink=sink,
+                       per_tick=not recording.mirror.per_robot)
+    finally:
+        writer.finish()
+    return path
+
+
+def rewrite_schema(src: Path, dst: Path, version: int) -> Path:
+    """A copy of the log whose msgpack payloads say schema ``version`` (``_v``): a log
+    as a newer swarm would write it."""
+    with open(src, "rb") as fh, open(dst, "wb") as out:
+        reader, writer = make_reader(fh), Writer(out)
+        writer.start()
+        for m in reader.iter_metadata():
+            writer.add_metadata(m.name, m.metadata)
+        channels: dict[int, int] = {}
+        for schema, ch, m in reader.iter_messages(log_time_order=False):
+            if ch.id not in channels:
+                sid = writer.register_schema(schema.name, schema.encoding, schema.data) \
+                    if schema else 0
+                channels[ch.id] = writer.register_channel(ch.topic, ch.message_encoding, sid)
+            data = m.data
+            if ch.message_encoding == "msgpack":
+                msg = msgpack.unpackb(data, raw=False)
+                data = msgpack.packb({**msg, "_v": version}, use_bin_type=True)
+            writer.add_message(channels[ch.id], m.log_time, data, m.publish_time, m.sequence)
+        writer.finish()
+    return dst
+
+
+def source_rows(path: Path) -> tuple[list[tuple[int, float, dict[str, tuple[float, ...]]]],
+                                     dict[tuple[str, int], tuple[float, float]]]:
+    """What a log holds, read with the plain ``mcap`` and ``msgpack`` libraries (none of
+    swarm's reader or codec), to check an export against: every clock's (tick, t,
+    poses) in log order, and every logged command's (robot, tick) -> (v, ω)."""
+    clocks: list[tuple[int, float, dict[str, tuple[float, ...]]]] = []
+    commands: dict[tuple[str, int], tuple[float, float]] = {}
+    with open(path, "rb") as fh:
+        for _schema, ch, m in make_reader(fh).iter_messages():
+            leaf = ch.topic.split("/", 2)[-1]
+            if ch.message_encoding != "msgpack":
+                continue
+            msg = msgpack.unpackb(m.data, raw=False)
+            if leaf == "clock":
+                xyt = struct.unpack(f"<{3 * len(msg['ids'])}d", msg["xyt"])
+                clocks.append((msg["tick"], msg["t"], {
+                    r: xyt[3 * i:3 * i + 3] for i, r in enumerate(msg["ids"])}))
+            elif leaf.startswith("cmd/"):
+                commands[(leaf[4:], msg["tick"])] = (msg["v_lin"], msg["omega"])
+            elif leaf == "cmds":
+                for robot, data in msg["cmds"]:
+                    cmd = msgpack.unpackb(data, raw=False)
+                    commands[(robot, cmd["tick"])] = (cmd["v_lin"], cmd["omega"])
+    return clocks, commands

@@ -1,0 +1,46 @@
+"""The optional extras stay optional: the core install pulls none of their packages, and
+each extra the code names (in its one-line error) is one pyproject defines."""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from pathlib import Path
+
+from swarm.logs.export import FORMATS
+
+PYPROJECT = Path(__file__).resolve().parents[2] / "pyproject.toml"
+#: Packages of an optional extra (or of a later one: the RL environment's).
+OPTIONAL = {"pyarrow", "pandas", "rosbags", "mcap-ros2-support", "pettingzoo", "gymnasium"}
+
+
+def name_of(requirement: str) -> str:
+    """``"pyarrow>=16"`` -> ``pyarrow`` (PEP 503 normalised)."""
+    name = re.match(r"[A-Za-z0-9][A-Za-z0-9._-]*", requirement.strip())
+    assert name, requirement
+    return re.sub(r"[-_.]+", "-", name.group(0)).lower()
+
+
+def project() -> dict:
+    return tomllib.loads(PYPROJECT.read_text())["project"]
+
+
+def test_the_core_dependencies_have_no_optional_package():
+    core = {name_of(r) for r in project()["dependencies"]}
+    assert core and not core & OPTIONAL, core & OPTIONAL
+
+
+def test_every_format_names_an_extra_that_exists_and_the_suite_installs():
+    extras = project()["optional-dependencies"]
+    for fmt in FORMATS.values():
+        if not fmt.needs:
+            continue
+        packages = {name_of(r) for r in extras[fmt.extra]}
+        assert {m.split(".")[0] for m in fmt.needs} <= packages, fmt
+    test = " ".join(extras["test"])
+    assert "swarm[parquet,ros2]" in test
+
+
+def test_the_name_check_sees_a_requirement_with_a_version_and_an_extra():
+    assert name_of("mcap_ros2.support[x]>=0.5 ; python_version>'3'") == "mcap-ros2-support"
+    assert name_of("PyArrow>=16") == "pyarrow"
