@@ -201,6 +201,58 @@ def test_export_csv_has_a_row_per_robot_per_tick_and_the_final_errors(logs, tmp_
     assert all(row["v"] != "" for row in first)  # every controller answered tick 0
 
 
+def test_export_parquet_is_the_csvs_table_typed(logs, tmp_path):
+    import csv
+
+    import pandas as pd
+
+    log = logs["exp3"] / "run.mcap"
+    out, out_csv = tmp_path / "exp3.parquet", tmp_path / "exp3.csv"
+    r = run_swarm("log", "export", str(log), "--format", "parquet", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    assert run_swarm("log", "export", str(log), "-o", str(out_csv)).returncode == 0
+    frame = pd.read_parquet(out)
+    rows = list(csv.DictReader(out_csv.read_text().splitlines()))
+    result = load_result(logs["exp3"])
+    assert len(frame) == len(rows) == (result["ticks"] + 1) * len(result["robots"])
+    assert str(frame["robot"].dtype) == "category" and str(frame["tick"].dtype) == "int64"
+    for name in frame.columns:  # every value as the CSV writes it (repr reads back exactly)
+        column = frame[name].tolist()
+        assert [str(v) for v in column] == [row[name] for row in rows], name
+
+
+def test_export_ros2_is_a_bag_of_the_run(logs, tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    run_dir = logs["exp3"]
+    result = load_result(run_dir)
+    bag = tmp_path / "exp3_bag"
+    r = run_swarm("log", "export", str(run_dir / "run.mcap"), "--format", "ros2", "-o",
+                  str(bag))
+    assert r.returncode == 0, r.stderr
+    robots = [x["id"] for x in result["robots"]]
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
+        last = {}
+        for conn, _t, raw in reader.messages([c for c in reader.connections
+                                              if c.topic.endswith("/pose")]):
+            last[conn.topic] = reader.deserialize(raw, conn.msgtype)
+    ticks = result["ticks"] + 1
+    assert counts["/tf"] == ("tf2_msgs/msg/TFMessage", ticks)
+    assert counts["/leader/plan"] == ("nav_msgs/msg/Path", 1)
+    assert counts["/obstacles"] == ("visualization_msgs/msg/MarkerArray", 1)
+    for robot in result["robots"]:
+        assert counts[f"/{robot['id']}/pose"] == ("geometry_msgs/msg/PoseStamped", ticks)
+        assert counts[f"/{robot['id']}/cmd_vel"] == ("geometry_msgs/msg/Twist", ticks)
+        pose = last[f"/{robot['id']}/pose"].pose
+        assert [pose.position.x, pose.position.y] == robot["final_pose"][:2]
+    assert len(counts) == 3 + 2 * len(robots)
+    again = run_swarm("log", "export", str(run_dir / "run.mcap"), "--format", "ros2", "-o",
+                      str(bag))
+    assert again.returncode == 2 and again.stderr.strip() == \
+        f"swarm: error: -o: {bag} exists; --force replaces it"
+
+
 def _damaged_copies(src, folder):
     """Three broken logs: the magic alone, the first 100 bytes, and 200 bytes garbled in
     the middle."""
@@ -263,3 +315,32 @@ def test_plot_without_a_suffix_says_the_file_it_wrote(logs, tmp_path, capsys):
     assert main(["log", "plot", str(logs["exp3"] / "run.mcap"), "-o", str(tmp_path / "fig")]) == 0
     assert f"wrote {tmp_path / 'fig.png'} " in capsys.readouterr().out
     assert (tmp_path / "fig.png").is_file()
+
+
+def test_the_integrations_pages_examples_run(tmp_path):
+    """docs/integrations.md: its shell and Python blocks, in order, in one folder (the
+    doc-example tests of every page will take this over: their convention, an
+    ``integration`` marker in the info string, is the one used here)."""
+    import re
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    text = (root / "docs" / "integrations.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"^```(\w+)([^\n]*)\n(.*?)^```$", text, flags=re.S | re.M)
+    shutil.copytree(root / "configs", tmp_path / "configs")
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}"}
+    ran = 0
+    for language, marker, body in blocks:
+        if marker.strip() == "illustrative":
+            continue
+        assert language in ("sh", "python") and marker.strip() == "integration", language
+        argv = ["bash", "-e", "-o", "pipefail", "-c", body] if language == "sh" else \
+            [sys.executable, "-c", body]
+        done = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True,
+                              timeout=liveness_s(120))
+        assert done.returncode == 0, body + done.stdout + done.stderr
+        ran += 1
+    assert ran == 5
