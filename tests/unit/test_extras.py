@@ -44,3 +44,21 @@ def test_every_format_names_an_extra_that_exists_and_the_suite_installs():
 def test_the_name_check_sees_a_requirement_with_a_version_and_an_extra():
     assert name_of("mcap_ros2.support[x]>=0.5 ; python_version>'3'") == "mcap-ros2-support"
     assert name_of("PyArrow>=16") == "pyarrow"
+
+
+#: The only modules of ours that may import an extra's package, each its own extra's.
+EXTRA_MODULES = {"swarm/logs/export/parquet.py": {"pyarrow", "pandas"},
+                 "swarm/logs/export/ros2.py": {"rosbags"}}
+
+
+def test_only_a_formats_own_module_imports_its_extra():
+    """Every other module, the export package's included, imports without the extras
+    (the missing one is then the one-line error of ``--format``, not an ImportError)."""
+    from tests.unit.test_layers import imports_of
+
+    root = PYPROJECT.parent
+    for path in sorted((root / "swarm").rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        used = {m.split(".")[0].replace("_", "-") for m in imports_of(path)} & \
+            (OPTIONAL | {"mcap-ros2"})  # mcap-ros2-support's module
+        assert used <= EXTRA_MODULES.get(rel, set()), f"{rel} imports {sorted(used)}"
