@@ -42,9 +42,10 @@ from swarm.bus.session import (
 from swarm.config import ConfigError, config_toml
 from swarm.files import write_json_atomic, write_text_atomic
 from swarm.process import deadline, interrupt_on_sigterm
+from swarm.run.finish import finish_run
 from swarm.run.liveview import LiveView
 from swarm.run.options import UpOptions, endpoint_host
-from swarm.run.outputs import RunContext, finish_run, recorder_exit
+from swarm.run.outputs import RunContext, recorder_exit
 from swarm.run.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Swarm
 
 #: Restarts a child may get under --restart on-failure.
@@ -259,7 +260,9 @@ class Launcher:
         if kind == "done":
             self.take_outcome()
             return
-        body = {"kind": kind, "t": event.t, "tick": event.tick, **event.body}
+        # the key names the kind: a body's own "kind" (anyone's, on an open bus) does not
+        body = {"kind": kind, "t": event.t, "tick": event.tick,
+                **{k: v for k, v in event.body.items() if k != "kind"}}
         self.events.append(body)
         if kind in GONE_KINDS:
             self.eager_until = time.monotonic() + EAGER_FOR_S

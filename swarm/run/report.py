@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Sequence
 
 from rich import box
 from rich.console import Console
@@ -11,7 +11,8 @@ from rich.table import Table
 from swarm.config import Config
 from swarm.model.kinematics import Pose
 from swarm.model.scenario import Scenario
-from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD, errors_of, run_succeeded
+from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD, errors_of
+from swarm.run.result import Result
 
 
 def paper_errors(cfg: Config, sc: Scenario) -> dict[str, tuple[float, float]] | None:
@@ -30,18 +31,18 @@ def _fmt(x: float | None, digits: int = 3) -> str:
     return "—" if x is None else f"{x:.{digits}f}"
 
 
-def _pose(p: list[float] | None) -> str:
+def _pose(p: Sequence[float] | None) -> str:
     return "—" if p is None else f"{p[0]:.2f} {p[1]:.2f} {p[2]:.2f}"
 
 
-def result_table(cfg: Config, sc: Scenario, result: dict[str, Any]) -> Table:
+def result_table(cfg: Config, sc: Scenario, result: Result) -> Table:
     """The run's final poses and errors beside the paper's (a rich table)."""
     paper = paper_errors(cfg, sc) or {}
-    paper_poses: dict[str, list[float]] = {}
+    paper_poses: dict[str, Sequence[float]] = {}
     if cfg.paper is not None and cfg.paper.final_leader is not None:
         paper_poses["leader"] = list(cfg.paper.final_leader)
         paper_poses.update(zip(cfg.follower_ids, cfg.paper.final_followers, strict=False))
-    title = f"{cfg.name}: sim {result['sim_time_s']:.1f} s"
+    title = f"{cfg.name}: sim {result.sim_time_s:.1f} s"
     if cfg.paper is not None and cfg.paper.duration_s:
         title += f" (paper {cfg.paper.duration_s:.1f} s)"
     table = Table(title=title, box=box.SIMPLE_HEAD, padding=(0, 1), caption=(
@@ -52,53 +53,51 @@ def result_table(cfg: Config, sc: Scenario, result: dict[str, Any]) -> Table:
                        ("paper x y θ", 15), ("err m", 5), ("rad", 5)):
         table.add_column(col, justify="left" if col == "robot" else "right",
                          min_width=width, no_wrap=True)
-    for r in result["robots"]:
-        rid = r["id"]
-        pd, pa = paper.get(rid, (None, None))
-        ok = (r["distance_error_m"] is not None and r["distance_error_m"] <= ACCURACY_M
-              and r["angle_error_rad"] is not None and r["angle_error_rad"] <= ACCURACY_RAD)
+    for r in result.robots:
+        pd, pa = paper.get(r.id, (None, None))
+        ok = (r.distance_error_m is not None and r.distance_error_m <= ACCURACY_M
+              and r.angle_error_rad is not None and r.angle_error_rad <= ACCURACY_RAD)
         style = "green" if ok else "red"
-        ref = r.get("reference", "leader")  # a chain's follower: errors against its reference
-        table.add_row(rid if ref == "leader" else f"{rid}→{ref}", _pose(r["final_pose"]),
-                      f"[{style}]{_fmt(r['distance_error_m'], 4)}[/]",
-                      f"[{style}]{_fmt(r['angle_error_rad'], 4)}[/]",
-                      _pose(paper_poses.get(rid)), _fmt(pd), _fmt(pa))
+        ref = r.reference or "leader"  # a chain's follower: errors against its reference
+        table.add_row(r.id if ref == "leader" else f"{r.id}→{ref}", _pose(r.final_pose),
+                      f"[{style}]{_fmt(r.distance_error_m, 4)}[/]",
+                      f"[{style}]{_fmt(r.angle_error_rad, 4)}[/]",
+                      _pose(paper_poses.get(r.id)), _fmt(pd), _fmt(pa))
     return table
 
 
-def transient_table(result: dict[str, Any]) -> Table:
+def transient_table(result: Result) -> Table:
     """How each robot got there: settling time, IAE, path length, control effort."""
-    band = result.get("settling_band") or {}
-    formation = result.get("time_to_formation_s")
-    table = Table(title=f"transient: time to formation {_fmt(formation, 1)} s",
+    band = result.settling_band
+    table = Table(title=f"transient: time to formation {_fmt(result.time_to_formation_s, 1)} s",
                   box=box.SIMPLE_HEAD, padding=(0, 1), caption=(
-                      f"settled: error within {band.get('m')} m and {band.get('rad')} rad "
+                      f"settled: error within {band.m} m and {band.rad} rad "
                       "from then on; IAE ∫|e| dt; effort ∫ v² + ω² dt"))
     for col in ("robot", "settled s", "IAE m·s", "IAE rad·s", "peak after m", "path m",
                 "effort"):
         table.add_column(col, justify="left" if col == "robot" else "right", no_wrap=True)
-    for r in result["robots"]:
-        table.add_row(r["id"], _fmt(r.get("settling_time_s"), 1),
-                      _fmt(r.get("iae_distance_m_s"), 2), _fmt(r.get("iae_angle_rad_s"), 2),
-                      _fmt(r.get("peak_error_after_settling_m"), 3),
-                      _fmt(r.get("path_length_m"), 1), _fmt(r.get("control_effort"), 2))
+    for r in result.robots:
+        table.add_row(r.id, _fmt(r.settling_time_s, 1),
+                      _fmt(r.iae_distance_m_s, 2), _fmt(r.iae_angle_rad_s, 2),
+                      _fmt(r.peak_error_after_settling_m, 3),
+                      _fmt(r.path_length_m, 1), _fmt(r.control_effort, 2))
     return table
 
 
-def print_summary(console: Console, cfg: Config, sc: Scenario, result: dict[str, Any]) -> None:
+def print_summary(console: Console, cfg: Config, sc: Scenario, result: Result) -> None:
     """The result tables, then one line of outcome, and every collision."""
     console.print(result_table(cfg, sc, result))
-    if any("settling_time_s" in r for r in result["robots"]):
+    if any(r.has_transient for r in result.robots):
         console.print(transient_table(result))
-    if run_succeeded(result):
+    if result.succeeded:
         status = "[green]converged, no collision[/]"
-    elif result["collisions"]:
+    elif result.collisions:
         status = "[red]collision[/]"
     else:
-        status = f"[red]{result.get('reason') or 'did not converge'}[/]"
+        status = f"[red]{result.reason or 'did not converge'}[/]"
     console.print(
-        f"{status} · ticks {result['ticks']} · wall {result['wall_time_s']:.2f} s · "
-        f"min separation {_fmt(result['min_separation_m'], 2)} m · "
-        f"min obstacle clearance {_fmt(result['min_obstacle_clearance_m'], 2)} m")
-    for c in result["collisions"]:
-        console.print(f"[red]collision[/] {c['a']} – {c['b']} at t = {c['time_s']:.2f} s")
+        f"{status} · ticks {result.ticks} · wall {result.wall_time_s:.2f} s · "
+        f"min separation {_fmt(result.min_separation_m, 2)} m · "
+        f"min obstacle clearance {_fmt(result.min_obstacle_clearance_m, 2)} m")
+    for c in result.collisions:
+        console.print(f"[red]collision[/] {c.a} – {c.b} at t = {c.time_s:.2f} s")

@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import io
 import itertools
-import json
 import math
 import subprocess
 import sys
@@ -26,6 +25,7 @@ from rich.table import Table
 
 from swarm.config import ConfigError, load_config
 from swarm.files import write_text_atomic
+from swarm.run.result import read_result
 
 
 def parse_list(flag: str, text: str, lo: float, hi: float) -> list[float]:
@@ -64,6 +64,11 @@ class SweepOptions:
 
 @dataclass
 class RunRow:
+    """One run of the grid, from its exit code and ``result.json``. The worst follower
+    errors are inf where a follower's error is not finite (null in the file), and
+    ``min_separation_m`` is inf where the run never had two robots (null); every figure
+    is nan where the run left no readable result."""
+
     latency_s: float
     dropout: float
     pose_noise_m: float
@@ -78,20 +83,24 @@ class RunRow:
     time_to_formation_s: float
 
 
+def _or(value: float | None, instead: float) -> float:
+    """``value``, or ``instead`` where the file says null (0.0 is a value)."""
+    return instead if value is None else value
+
+
 def _row(latency: float, dropout: float, noise: float, seed: int, code: int, out: Path
          ) -> RunRow:
     try:
-        r = json.loads((out / "result.json").read_text())
+        r = read_result(out / "result.json")
     except (OSError, ValueError):
         return RunRow(latency, dropout, noise, seed, code, False, math.nan, math.nan, math.nan,
                       0, math.nan, math.nan)
-    followers = [x for x in r["robots"] if x["role"] == "follower"]
-    dist = max((x["distance_error_m"] or math.inf for x in followers), default=0.0)
-    ang = max((x["angle_error_rad"] or math.inf for x in followers), default=0.0)
-    formation = r.get("time_to_formation_s")
-    return RunRow(latency, dropout, noise, seed, code, bool(r["completed"]), r["sim_time_s"],
-                  dist, ang, len(r["collisions"]), r["min_separation_m"] or math.nan,
-                  math.nan if formation is None else formation)
+    followers = r.followers
+    dist = max((_or(x.distance_error_m, math.inf) for x in followers), default=0.0)
+    ang = max((_or(x.angle_error_rad, math.inf) for x in followers), default=0.0)
+    return RunRow(latency, dropout, noise, seed, code, r.completed, r.sim_time_s,
+                  dist, ang, len(r.collisions), _or(r.min_separation_m, math.inf),
+                  _or(r.time_to_formation_s, math.nan))
 
 
 def run_sweep(opts: SweepOptions, console: Console) -> int:

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from tests.results import load_result  # noqa: F401  (every test reading a result checks it)
 from tests.tiers import liveness_s
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -75,10 +75,6 @@ def kill_if_running(proc: subprocess.Popen) -> None:
     if proc.poll() is None:
         proc.kill()
         proc.communicate()
-
-
-def load_result(out: Path) -> dict:
-    return json.loads((out / "result.json").read_text())
 
 
 def pid_alive(pid: int) -> bool:

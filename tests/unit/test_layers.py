@@ -2,12 +2,14 @@
 
 command → cli → run → nodes → logs → bus, config → model. The model is pure: the standard
 library and numpy, nothing of ours above it, no pydantic, zenoh or file formats.
-Every import statement counts, those inside functions too.
+Every import statement counts, those inside functions too. Within a layer, no two
+modules import each other, however far round (no import cycle).
 """
 
 from __future__ import annotations
 
 import ast
+import graphlib
 import subprocess
 import sys
 from pathlib import Path
@@ -125,3 +127,76 @@ def test_only_making_identities_imports_cryptography():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=SWARM.parent, check=True)
     assert out.stdout.split() == ["False", "True"]
+
+
+def module_paths(root: Path) -> dict[str, Path]:
+    """Every module under the package folder ``root`` by its name (a package by its own
+    name, not ``…__init__``)."""
+    out: dict[str, Path] = {}
+    for path in sorted(root.rglob("*.py")):
+        parts = (root.name, *path.relative_to(root).with_suffix("").parts)
+        out[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    return out
+
+
+def imported_modules(module: str, path: Path, known: set[str]) -> set[str]:
+    """The modules of ``known`` that ``module`` imports: every import statement, those
+    inside functions too; ``from a import b`` counts as ``a.b`` where that is a module,
+    else as ``a``; ``from .x import y`` is resolved. (``importlib.import_module`` of a
+    computed name is not seen: the command line's dispatch to its subcommands.)"""
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package.split(".")[:len(package.split(".")) - node.level + 1]
+                base = ".".join([*up, *([base] if base else [])])
+            names |= {f"{base}.{a.name}" if f"{base}.{a.name}" in known else base
+                      for a in node.names}
+    found = set()
+    for name in names:
+        while name and name not in known:  # a name inside a module: the module
+            name = name.rpartition(".")[0]
+        if name and name != module:
+            found.add(name)
+    return found
+
+
+def import_graph(root: Path) -> dict[str, set[str]]:
+    """module -> the modules of the package at ``root`` it imports."""
+    paths = module_paths(root)
+    return {m: imported_modules(m, p, set(paths)) for m, p in paths.items()}
+
+
+def import_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import cycle of ``graph`` (its first module again at its end), or None."""
+    try:
+        graphlib.TopologicalSorter(graph).prepare()
+    except graphlib.CycleError as exc:
+        return list(exc.args[1])
+    return None
+
+
+def test_no_module_of_swarm_imports_itself_round_a_cycle():
+    cycle = import_cycle(import_graph(SWARM))
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_the_cycle_checker_sees_a_cycle_through_a_lazy_import(tmp_path):
+    pkg = tmp_path / "pkg"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "sub" / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from pkg.sub import b\n")
+    (pkg / "sub" / "b.py").write_text("from . import c\n")
+    (pkg / "sub" / "c.py").write_text("def f():\n    from pkg.a import f\n")
+    graph = import_graph(pkg)
+    assert graph["pkg.a"] == {"pkg.sub.b"} and graph["pkg.sub.b"] == {"pkg.sub.c"}
+    cycle = import_cycle(graph)
+    assert cycle is not None and cycle[0] == cycle[-1]
+    assert set(cycle) == {"pkg.a", "pkg.sub.b", "pkg.sub.c"}
+    (pkg / "sub" / "c.py").write_text("def f():\n    from pkg import sub\n")
+    assert import_cycle(import_graph(pkg)) is None

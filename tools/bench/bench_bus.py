@@ -56,6 +56,7 @@ from rich.table import Table  # noqa: E402
 
 from swarm.bus.session import free_tcp_port, open_session  # noqa: E402
 from swarm.config import load_config, to_scenario  # noqa: E402
+from swarm.run.result import read_result  # noqa: E402
 from tools.bench.bench_scale import cpu_s, steady_cpu_per_tick  # noqa: E402
 from tools.bench.scenarios import column_scenario  # noqa: E402
 
@@ -112,13 +113,14 @@ def framework_rate(n: int, ticks: int, work: Path, transport: str, topology: str
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    result = json.loads((out / "result.json").read_text())
-    if result["ticks"] != ticks:
-        raise RuntimeError(f"framework run ended at tick {result['ticks']}: "
+    result = read_result(out / "result.json")
+    if result.ticks != ticks:
+        raise RuntimeError(f"framework run ended at tick {result.ticks}: "
                            f"{printed.read_text()[-500:]}")
     steady = steady_cpu_per_tick(series, result, spawned) if cpu else {}
-    poses = {r["id"]: r["final_pose"] for r in result["robots"]}
-    return float(result["lockstep_ticks_per_s"]), steady, poses
+    poses = {r.id: list(r.final_pose) for r in result.robots}
+    assert result.lockstep_ticks_per_s is not None, "a distributed run's result has it"
+    return result.lockstep_ticks_per_s, steady, poses
 
 
 def check_same_poses(n: int, framework: dict[str, Any], raw: dict[str, Any] | None) -> None:
@@ -207,8 +209,7 @@ def exp7_end_to_end(work: Path, record: bool) -> tuple[float, float]:
     t0 = time.monotonic()
     subprocess.run(args, capture_output=True, cwd=ROOT, timeout=300, check=True)
     wall = time.monotonic() - t0
-    result = json.loads((out / "result.json").read_text())
-    return result["sim_time_s"] / wall, wall
+    return read_result(out / "result.json").sim_time_s / wall, wall
 
 
 def follower_rss_mb(work: Path) -> float:

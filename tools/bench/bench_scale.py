@@ -34,6 +34,7 @@ import tomli_w  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
+from swarm.run.result import Result, read_result  # noqa: E402
 from tools.bench.scenarios import column_scenario  # noqa: E402
 
 
@@ -95,14 +96,14 @@ def one(n: int, sim_s: float, record: bool, tmp: Path) -> dict:
                 cpu[name] = c
         series.append((time.monotonic() - launched, dict(cpu)))
     proc.wait()
-    result = json.loads((out / "result.json").read_text())
+    result = read_result(out / "result.json")
     by_role = _by_role(cpu)
     steady = steady_cpu_per_tick(series, result, spawned)
     med = [statistics.median(s[i] for s in samples) for i in range(3)] if samples else \
         [float("nan")] * 3
-    return {"n": n, "startup_s": result["startup_s"], "rtf": result["real_time_factor"],
-            "ticks_per_s": result["lockstep_ticks_per_s"], "rss": med[0], "pss": med[1],
-            "uss": med[2], "ticks": result["ticks"], "cpu": by_role, "steady_cpu": steady}
+    return {"n": n, "startup_s": result.startup_s, "rtf": result.real_time_factor,
+            "ticks_per_s": result.lockstep_ticks_per_s, "rss": med[0], "pss": med[1],
+            "uss": med[2], "ticks": result.ticks, "cpu": by_role, "steady_cpu": steady}
 
 
 def _by_role(cpu: dict[str, float]) -> dict[str, float]:
@@ -117,7 +118,7 @@ def _by_role(cpu: dict[str, float]) -> dict[str, float]:
 SPAWN_MARGIN_S = 1.5
 
 
-def steady_cpu_per_tick(series: list[tuple[float, dict[str, float]]], result: dict,
+def steady_cpu_per_tick(series: list[tuple[float, dict[str, float]]], result: Result,
                         spawned: float, lead_s: float = 0.5,
                         margin_s: float = SPAWN_MARGIN_S) -> dict[str, float]:
     """CPU per tick by role (ms) inside the lockstep only, start-up and shutdown left out.
@@ -129,14 +130,17 @@ def steady_cpu_per_tick(series: list[tuple[float, dict[str, float]]], result: di
     ``margin_s`` before the last tick could have come, the ticks in it taken
     from the lockstep's ticks/s. Only processes seen at both ends are counted;
     empty if the run was too short for a window."""
-    tick0 = spawned + result["startup_s"]
+    startup_s, ticks_per_s = result.startup_s, result.lockstep_ticks_per_s
+    if startup_s is None or ticks_per_s is None:
+        raise ValueError(f"{result.run_id}: not a distributed run's result")
+    tick0 = spawned + startup_s
     start = tick0 + lead_s
-    end = tick0 + result["ticks"] / result["lockstep_ticks_per_s"] - margin_s
+    end = tick0 + result.ticks / ticks_per_s - margin_s
     inside = [(t, c) for t, c in series if start <= t <= end]
     if len(inside) < 2 or inside[-1][0] - inside[0][0] < 1.0:
         return {}
     (t0, c0), (t1, c1) = inside[0], inside[-1]
-    ticks = (t1 - t0) * result["lockstep_ticks_per_s"]
+    ticks = (t1 - t0) * ticks_per_s
     both = c0.keys() & c1.keys()
     a = _by_role({k: c0[k] for k in both})
     b = _by_role({k: c1[k] for k in both})

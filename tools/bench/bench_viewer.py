@@ -31,6 +31,9 @@ from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+from swarm.run.result import Result, read_result  # noqa: E402
 
 
 def free_port() -> int:
@@ -82,7 +85,7 @@ def reading_client(port: int, stop: threading.Event, got: list[int],
 
 
 def one_run(config: str, out: Path, viewed: bool, stalled: bool = False
-            ) -> tuple[dict, int, str]:
+            ) -> tuple[Result, int, str]:
     cmd = [sys.executable, "-m", "swarm.cli", "up", config, "--out", str(out)]
     stop, got = threading.Event(), [0]
     client = None
@@ -103,7 +106,7 @@ def one_run(config: str, out: Path, viewed: bool, stalled: bool = False
     if proc.returncode != 0:
         raise SystemExit(f"exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}")
     log = (out / "logs" / "viewer.log").read_text() if viewed else ""
-    return json.loads((out / "result.json").read_text()), got[0], log
+    return read_result(out / "result.json"), got[0], log
 
 
 def main() -> None:
@@ -122,9 +125,9 @@ def main() -> None:
             for name in ("plain", "viewed"):
                 result, got, log = one_run(args.config, Path(tmp) / f"{name}{k}",
                                            name == "viewed", args.stalled)
-                rtf[name].append(result["real_time_factor"])
-                startup[name].append(result["startup_s"])
-                tps[name].append(result["lockstep_ticks_per_s"])
+                rtf[name].append(result.real_time_factor)
+                startup[name].append(result.startup_s)
+                tps[name].append(result.lockstep_ticks_per_s)
                 if name == "viewed":
                     received.append(got)
                     m = re.search(r"(\d+) of (\d+) ticks' clocks read", log)
