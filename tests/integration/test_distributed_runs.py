@@ -115,6 +115,7 @@ def test_in_process_and_distributed_logs_hold_the_same_events(distributed, tmp_p
     r = run_swarm("up", str(CONFIGS / "exp7.toml"), "--in-process", "--out",
                   str(tmp_path / "inproc"))
     assert r.returncode == 0, r.stdout + r.stderr
+    assert load_result(tmp_path / "inproc")["mode"] == "in-process"
 
     def bus(path):
         return sorted((m.topic.split("/", 2)[2], m.data) for m in iter_messages(path)

@@ -41,8 +41,9 @@ def test_exp7_with_latency_and_dropout_completes_without_collision(faulty_runs):
 
 def test_same_seed_same_faults_same_log_distributed_and_in_process(faulty_runs):
     base, runs = faulty_runs
-    for r in runs.values():
+    for name, r in runs.items():
         assert r.returncode == 0, r.stdout + r.stderr
+        load_result(base / name)  # distributed and in-process, held to the schema
     assert first_difference(base / "a" / "run.mcap", base / "b" / "run.mcap") is None
     assert first_difference(base / "a" / "run.mcap", base / "inproc" / "run.mcap") is None
     # and the seed matters: another seed, another fault pattern
@@ -79,6 +80,8 @@ def test_faults_off_changes_nothing(tmp_path):
     a = run_swarm("up", cfg, "--in-process", "--out", str(tmp_path / "plain"))
     b = run_swarm("up", cfg, "--latency", "0", "--dropout", "0", "--out", str(tmp_path / "zero"))
     assert a.returncode == 0 and b.returncode == 0
+    assert load_result(tmp_path / "plain")["mode"] == "in-process"
+    assert load_result(tmp_path / "zero")["mode"] == "distributed"
     assert first_difference(tmp_path / "plain" / "run.mcap", tmp_path / "zero" / "run.mcap") \
         is None
 
@@ -130,7 +133,7 @@ def test_a_run_logged_per_tick_is_the_in_process_log_byte_for_byte(tmp_path):
     cfg.write_text(tomli_w.dumps(doc))
     for name, extra in (("a", ()), ("inproc", ("--in-process",))):
         run_swarm("up", str(cfg), *FAULTS, *extra, "--out", str(tmp_path / name))
-        assert (tmp_path / name / "result.json").exists()
+        load_result(tmp_path / name)  # there, and held to the schema
     a, inproc = tmp_path / "a" / "run.mcap", tmp_path / "inproc" / "run.mcap"
     streams = lockstep_streams(a)
     assert sorted(streams) == ["clock", "cmds", "poses"]

@@ -15,6 +15,7 @@ from mcap.reader import make_reader
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
     kill_if_running,
+    load_result,
     pid_alive,
     start_swarm,
     still_alive_after,
@@ -170,7 +171,7 @@ def test_the_console_script_leaves_no_temporary_files(tmp_path):
                          str(tmp_path / "run")], capture_output=True, text=True, env=env,
                         timeout=liveness_s(120))
     assert ok.returncode == 0, ok.stderr
-    assert (tmp_path / "run" / "result.json").exists()
+    load_result(tmp_path / "run")  # there, and held to the schema
     bad = subprocess.run([*CONSOLE_SCRIPT, "up", str(CONFIGS / "exp7.toml"), "--rate", "fast",
                           "--out", str(tmp_path / "bad")], capture_output=True, text=True,
                          env=env, timeout=liveness_s(60))

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
-
 from swarm.cli import main
 from swarm.config import PAPER_APF, load_config, to_scenario, with_fault_overrides
 from swarm.model.gotopose import LeaderController, go_to_pose
 from tests.conftest import CONFIGS
+from tests.results import load_result
 
 
 def test_every_switch_is_off_under_the_paper_preset():
@@ -37,10 +36,10 @@ def test_the_paper_preset_runs_and_reports_honestly(tmp_path):
     out = tmp_path / "paper"
     code = main(["up", str(CONFIGS / "exp7.toml"), "--in-process", "--preset", "paper",
                  "--out", str(out)])
-    result = json.loads((out / "result.json").read_text())
+    result = load_result(out)
     assert result["preset"] == "paper"
     ok = result["completed"] and not result["collisions"] and not result["parked"]
     assert code == (0 if ok else 1)
     ours = tmp_path / "ours"
     assert main(["up", str(CONFIGS / "exp7.toml"), "--in-process", "--out", str(ours)]) == 0
-    assert json.loads((ours / "result.json").read_text())["preset"] == "swarm"
+    assert load_result(ours)["preset"] == "swarm"

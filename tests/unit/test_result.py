@@ -186,9 +186,12 @@ def test_a_defect_is_refused_by_the_schema_and_the_reader(tmp_path, defect):
 def test_every_field_is_in_docs_result_md():
     doc = (ROOT / "docs" / "result.md").read_text(encoding="utf-8")
     schema = result_schema()
-    fields = set(schema["properties"]).union(
-        *(sub["properties"] for sub in schema["$defs"].values()))
-    missing = sorted(f for f in fields if f"`{f}`" not in doc)
+    rows = set(schema["properties"]).union(  # a row of a table each
+        *(schema["$defs"][part]["properties"] for part in ("Robot", "Collision", "Event")))
+    named = set().union(*(schema["$defs"][part]["properties"]  # named in their row
+                          for part in ("SettlingBand", "Paper")))
+    missing = sorted({f for f in rows if f"\n| `{f}` |" not in doc}
+                     | {f for f in named if f"`{f}`" not in doc})
     assert not missing, f"docs/result.md does not describe {missing}"
 
 
