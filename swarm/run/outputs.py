@@ -60,6 +60,10 @@ def _finite(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
+def _xyt(pose: list[float] | None) -> tuple[float, float, float] | None:
+    return None if pose is None else (pose[0], pose[1], pose[2])
+
+
 @dataclass(frozen=True)
 class RunContext:
     """What every run knows of itself before it starts."""
@@ -94,9 +98,9 @@ def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
                             distance_error_m=_finite(dist), angle_error_rad=_finite(ang),
                             **transient.get(rid, {})))
     cfg = ctx.cfg
-    paper = {} if cfg.paper is None else {"paper": Paper(
-        duration_s=cfg.paper.duration_s, final_leader=cfg.paper.final_leader,
-        final_followers=list(cfg.paper.final_followers))}
+    paper: dict[str, Any] = {} if cfg.paper is None else {"paper": Paper(
+        duration_s=cfg.paper.duration_s, final_leader=_xyt(cfg.paper.final_leader),
+        final_followers=[(p[0], p[1], p[2]) for p in cfg.paper.final_followers])}
     return Result(
         result_version=RESULT_VERSION,
         config=ctx.config_path, name=cfg.name, preset=cfg.preset, mode=ctx.mode,

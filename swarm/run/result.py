@@ -40,7 +40,7 @@ from pydantic.json_schema import SkipJsonSchema
 from swarm.files import write_json_atomic
 
 #: The version of the file's layout this code writes and reads (rule: module docstring).
-RESULT_VERSION = 1
+RESULT_VERSION: Literal[1] = 1
 #: The JSON Schema dialect of :func:`result_schema`.
 SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
