@@ -18,6 +18,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from statistics import mean
+from typing import Any
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -169,7 +170,7 @@ def run_sweep(opts: SweepOptions, console: Console) -> int:
     return 1 if crashed else 0
 
 
-def summarise(rows: list[RunRow]) -> list[dict]:
+def summarise(rows: list[RunRow]) -> list[dict[str, Any]]:
     out = []
     key = lambda r: (r.latency_s, r.dropout, r.pose_noise_m)  # noqa: E731
     for (lat, drop, noise), group in itertools.groupby(sorted(rows, key=key), key=key):
@@ -191,7 +192,7 @@ def summarise(rows: list[RunRow]) -> list[dict]:
     return out
 
 
-def write_csv(path: Path, rows: list[dict]) -> None:
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     """``rows`` as CSV, written atomically."""
     text = io.StringIO()
     writer = csv.DictWriter(text, fieldnames=list(rows[0]), lineterminator="\n")
@@ -200,7 +201,7 @@ def write_csv(path: Path, rows: list[dict]) -> None:
     write_text_atomic(path, text.getvalue())
 
 
-def summary_table(summary: list[dict]) -> Table:
+def summary_table(summary: list[dict[str, Any]]) -> Table:
     t = Table(title="sweep: worst follower error over seeds")
     for col in ("latency s", "dropout", "noise m", "completed", "collisions",
                 "max dist err m", "max angle err rad", "mean time s", "min sep m"):
@@ -215,7 +216,7 @@ def summary_table(summary: list[dict]) -> Table:
     return t
 
 
-def plot_sweep(summary: list[dict], path: Path, name: str) -> None:
+def plot_sweep(summary: list[dict[str, Any]], path: Path, name: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")

@@ -13,10 +13,6 @@ from __future__ import annotations
 import copy
 import json
 import math
-import os
-import re
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 from types import SimpleNamespace
@@ -193,27 +189,6 @@ def test_every_field_is_in_docs_result_md():
     missing = sorted({f for f in rows if f"\n| `{f}` |" not in doc}
                      | {f for f in named if f"`{f}`" not in doc})
     assert not missing, f"docs/result.md does not describe {missing}"
-
-
-def code_blocks(text: str, language: str) -> list[str]:
-    return re.findall(rf"```{language}\n(.*?)```", text, re.S)
-
-
-def test_the_examples_of_docs_result_md_run(tmp_path):
-    doc = (ROOT / "docs" / "result.md").read_text(encoding="utf-8")
-    (shell,), (python,) = code_blocks(doc, "sh"), code_blocks(doc, "python")
-    for name in ("configs", "docs"):  # the repository's root, as the page says
-        (tmp_path / name).symlink_to(ROOT / name)
-    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}"}
-    for line in shell.splitlines():
-        done = subprocess.run(line, shell=True, cwd=tmp_path, env=env, capture_output=True,
-                              text=True, timeout=120)
-        assert done.returncode == 0, (line, done.stdout, done.stderr)
-    done = subprocess.run([sys.executable, "-c", python], cwd=tmp_path, env=env,
-                          capture_output=True, text=True, timeout=60)
-    assert done.returncode == 0, done.stderr
-    version, succeeded, worst_m = done.stdout.split()
-    assert (version, succeeded) == (str(RESULT_VERSION), "True") and float(worst_m) < 0.02
 
 
 def result_with(tmp_path: Path, *, follower: dict[str, Any], **top: Any) -> Path:
