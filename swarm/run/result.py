@@ -100,7 +100,7 @@ class Robot(_Strict):
         "leader: wrapped heading error to its goal; follower: wrapped φ error. null: as "
         "distance_error_m"))
     settling_time_s: float | None = Field(default=None, description=(
-        "when it entered the settling band for good; null: it never settled"))
+        "when it entered the settling band for good; null: out of it at the last tick"))
     iae_distance_m_s: float | Absent = _absent("Σ |e_d| dt over the ticks it was in the run")
     iae_angle_rad_s: float | Absent = _absent("Σ |e_a| dt over the ticks it was in the run")
     peak_error_after_settling_m: float | None = Field(default=None, description=(
@@ -133,7 +133,7 @@ class Event(_Model):
     model_config = ConfigDict(extra="allow", frozen=True)
 
     kind: str
-    t: float = Field(description="simulated s")
+    t: float = Field(description="simulated s (the launcher's own: the newest it had seen)")
     tick: int | Absent = _absent("the tick (absent from the launcher's own events)")
 
 
@@ -164,7 +164,7 @@ class Result(_Strict):
     mode: Literal["distributed", "in-process"]
     seed: int
     dt: float = Field(description="s, one tick")
-    completed: bool = Field(description="every robot converged")
+    completed: bool = Field(description="every robot converged, nothing parked")
     reason: str
     parked: list[str] = Field(description="robots held still because their process went")
     sim_time_s: float
@@ -174,7 +174,8 @@ class Result(_Strict):
     min_separation_m: float | None = Field(description=(
         "smallest centre-to-centre distance of two robots; null: never two robots"))
     min_obstacle_clearance_m: float | None = Field(description=(
-        "smallest gap from a robot's edge to an obstacle cell; null: no obstacle"))
+        "smallest gap from a robot's edge to an obstacle cell, negative in contact; "
+        "null: no obstacle"))
     robots: list[Robot]
     events: list[Event]
     run_id: str
@@ -195,11 +196,12 @@ class Result(_Strict):
         "distributed only: false when the recorder died before the end; null: not "
         "recorded"))
     real_time_factor: float | Absent = _absent(
-        "distributed only: simulated s / wall s, start-up included")
+        "distributed only: simulated s / wall s, start-up and shutdown included")
     startup_s: float | Absent = _absent(
-        "distributed only: wall s from the launch to tick 0")
+        "distributed only: wall s from starting the processes to the first clock the "
+        "launcher saw")
     lockstep_ticks_per_s: float | Absent = _absent(
-        "distributed only: ticks / wall s from tick 0 to done")
+        "distributed only: ticks / wall s from that first clock to done")
 
     @property
     def succeeded(self) -> bool:
