@@ -90,7 +90,7 @@ def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
     references = ctx.scenario.reference_map()
     for rid, pose in poses.items():
         dist, ang = errors.get(rid, (math.nan, math.nan))
-        role = "leader" if rid == "leader" else "follower"
+        role: Literal["leader", "follower"] = "leader" if rid == "leader" else "follower"
         reference: dict[str, Any] = {} if role == "leader" else {
             "reference": references.get(rid, "leader")}
         robots.append(Robot(id=rid, role=role, **reference,

@@ -76,12 +76,14 @@ JOIN = [{"at": 6.0, "join": {"id": "late", "start": [2.0, 4.5, 0.0], "d": 1.0,
 @pytest.fixture(scope="module")
 def in_process_runs(tmp_path_factory) -> dict[str, tuple[int, Path]]:
     """Exit code and folder of in-process runs of several kinds: converged and
-    recorded; unrecorded, no [paper], a scheduled join; a collision, not converged."""
+    recorded; unrecorded, no [paper], a scheduled join; a collision, not converged;
+    followers in a chain."""
     tmp = tmp_path_factory.mktemp("runs")
     runs = {"converged": (CONFIGS / "exp1.toml", []),
             "joined": (config_file(tmp, "joined", paper=None, events=JOIN), ["--no-record"]),
             "collided": (config_file(tmp, "collided", "exp2", apf=SWIRL,
-                                     sim={"max_time_s": 25.0}), ["--no-record"])}
+                                     sim={"max_time_s": 25.0}), ["--no-record"]),
+            "chained": (CONFIGS / "chain.toml", ["--no-record"])}
     out = {}
     for kind, (config, flags) in runs.items():
         folder = tmp / kind
@@ -104,6 +106,7 @@ def test_the_kinds_differ_where_the_schema_says_they_may(in_process_runs):
     converged = load_result(in_process_runs["converged"][1])
     joined = load_result(in_process_runs["joined"][1])
     collided = load_result(in_process_runs["collided"][1])
+    chained = load_result(in_process_runs["chained"][1])
     assert converged["mcap"] == "run.mcap" and "paper" in converged
     assert joined["mcap"] is None and "paper" not in joined
     assert [e["kind"] for e in joined["events"]] == ["start", "join"]
@@ -111,7 +114,9 @@ def test_the_kinds_differ_where_the_schema_says_they_may(in_process_runs):
     assert not collided["completed"] and collided["reason"] == "not converged after 25 s"
     assert collided["collisions"][0]["b"] == "obstacle"
     assert "collision" in [e["kind"] for e in collided["events"]]
-    for data in (converged, joined, collided):  # what only a distributed run has
+    assert [r.get("reference") for r in chained["robots"]] == [None, "leader", "f1", "f2",
+                                                               "f3"]
+    for data in (converged, joined, collided, chained):  # what only a distributed run has
         assert not {"endpoint", "rejected", "mcap_complete", "startup_s"} & set(data)
         assert data["path"]  # and what only an in-process one has
 
