@@ -12,7 +12,7 @@ import dataclasses
 import math
 import re
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -676,6 +676,60 @@ def with_law(cfg: Config, law: str | None, flag: str = "--law") -> Config:
     except ConfigError as exc:
         raise ConfigError(str(exc).replace(f"{flag}: laws.default: ", f"{flag}: ", 1)) \
             from None
+
+
+def parse_assignment(text: str, flag: str = "--set") -> tuple[str, Any]:
+    """``KEY=VALUE`` of ``--set``: the dotted key and the value, read as a TOML value
+    (``0.9``, ``true``, ``[1, 2]``, ``"text"``), or as a string if it is none (``lphi``)."""
+    key, sep, value = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"{flag}: expected KEY=VALUE, e.g. apf.k_att=0.9 (got {text!r})")
+    try:
+        return key, tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        return key, value.strip()
+
+
+def _set_dotted(doc: dict[str, Any], key: str, value: Any, flag: str) -> None:
+    """``doc[a][b]... = value`` for the key ``a.b...``; a number indexes a list
+    (``followers.0.d``); a table on the way that is not there yet is made."""
+    parts = key.split(".")
+    if not all(parts):
+        raise ConfigError(f"{flag}: {key!r} is no dotted key (e.g. apf.k_att)")
+    node: Any = doc
+    for depth, part in enumerate(parts):
+        last = depth == len(parts) - 1
+        where = ".".join(parts[:depth]) or "(top level)"
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ConfigError(f"{flag}: {key}: {where} has {len(node)} entries, "
+                                  f"indexed 0..{len(node) - 1} (got {part!r})")
+            index = int(part)
+            if last:
+                node[index] = value
+            else:
+                node = node[index]
+        elif isinstance(node, dict):
+            if last:
+                node[part] = value
+            else:
+                node = node.setdefault(part, {})
+        else:
+            raise ConfigError(f"{flag}: {key}: {where} is a value, not a table")
+
+
+def with_overrides(cfg: Config, overrides: Mapping[str, Any] | None,
+                   flag: str = "--set") -> Config:
+    """The config with each dotted key of ``overrides`` set to its value
+    (``{"apf.k_att": 0.9, "followers.0.d": 1.5}``), validated again as a whole: an
+    unknown key or a bad value is a :class:`ConfigError` naming it."""
+    if not overrides:
+        return cfg
+    doc = config_document(cfg)
+    for key, value in overrides.items():
+        _set_dotted(doc, key, value, flag)
+    return parse_config(doc, flag)
 
 
 def load_config(path: str | Path, laws: bool = True) -> Config:

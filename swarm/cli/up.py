@@ -6,7 +6,14 @@ import argparse
 
 from rich.console import Console
 
-from swarm.config import load_config, to_scenario, with_fault_overrides, with_law
+from swarm.config import (
+    load_config,
+    parse_assignment,
+    to_scenario,
+    with_fault_overrides,
+    with_law,
+    with_overrides,
+)
 from swarm.run.options import (
     UpOptions,
     check_exposure,
@@ -52,6 +59,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--law", metavar="NAME",
                    help="every follower's law: apf (the paper's, default), lphi, consensus, "
                         "an entry point of group swarm.laws or module:attr (docs/laws.md)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="assign",
+                   help="change one key of the config, by its dotted name (apf.k_att=0.9, "
+                        "followers.0.d=1.5; repeatable; applied after the other flags)")
     p.add_argument("--force", action="store_true",
                    help="allow --out onto the folder of an earlier run (its files are replaced)")
     p.add_argument("--secure", action="store_true",
@@ -103,6 +113,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
                                jitter=args.jitter, dropout=args.dropout, seed=args.seed,
                                preset=args.preset, pose_noise=args.pose_noise)
     cfg = with_law(cfg, args.law)
+    cfg = with_overrides(cfg, dict(parse_assignment(a) for a in args.assign))
     out_dir = resolve_run_dir(opts.out, cfg.name)
     check_out_dir(out_dir, opts.force)
     ctx = RunContext(cfg, to_scenario(cfg), opts.config_path, out_dir, cfg.sim.seed,

@@ -21,6 +21,7 @@ from swarm.model.controllers import Command, plan_for
 from swarm.model.lockstep import Lockstep, run_lockstep
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
 from swarm.model.scenario import Scenario
+from swarm.model.trajectory import TrajectoryRecorder
 from swarm.model.world import World
 
 #: sink(key leaf, sim time s, payload bytes), e.g. ("pose/f1", 1.25, b"...")
@@ -29,14 +30,19 @@ Sink = Callable[[str, float, bytes], None]
 
 @dataclass
 class Trajectory:
-    """Per-tick record of a run: poses[k, i] = (x, y, θ) of robot_ids[i] at tick k."""
+    """Per-tick record of a run: ``as_array()[k, i]`` = (x, y, θ) of ``robot_ids[i]`` at
+    tick k, NaN before a robot joined (:class:`~swarm.model.trajectory.TrajectoryRecorder`)."""
 
-    robot_ids: list[str]
     dt: float
-    poses: list[np.ndarray] = field(default_factory=list)
+    recorder: TrajectoryRecorder = field(default_factory=TrajectoryRecorder)
+
+    @property
+    def robot_ids(self) -> list[str]:
+        """Every robot that was in the run, in the order they came."""
+        return self.recorder.robot_ids
 
     def as_array(self) -> np.ndarray:
-        return np.array(self.poses)
+        return self.recorder.array()
 
 
 @dataclass
@@ -73,7 +79,7 @@ class DirectIO:
         self.path = path
         self.sink = sink
         self.progress = progress
-        self.trajectory = Trajectory(list(self.world.poses), lockstep.scenario.dt_s)
+        self.trajectory = Trajectory(lockstep.scenario.dt_s)
         self.keep_trajectory = keep_trajectory
         self.per_tick = per_tick
         self.events: list[dict[str, Any]] = []
@@ -106,9 +112,8 @@ class DirectIO:
                 for r, pose in w.poses.items():
                     sink(f"pose/{r}", t, pose_msg(w.tick, t, pose, lockstep.notes.get(r)))
             sink("clock", t, clock_msg(w.tick, t, w.poses))
-        traj = self.trajectory
-        if self.keep_trajectory and len(w.poses) == len(traj.robot_ids):
-            traj.poses.append(np.array([w.poses[r] for r in traj.robot_ids]))
+        if self.keep_trajectory:
+            self.trajectory.recorder.record(w.tick, w.poses)
         self.received, self.faults = {}, {}
         seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
         sent: dict[str, bytes] = {}

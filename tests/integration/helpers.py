@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -117,10 +118,15 @@ def assert_poses_equal_in_process(mcap: Path, config: Path, run_id: str | None =
                                ).trajectory
     clocks = [m.msg for m in iter_messages(mcap) if m.topic.endswith("/clock") and
               (run_id is None or m.topic == f"swarm/{run_id}/clock")]
-    assert [c["tick"] for c in clocks] == list(range(len(reference.poses)))
-    streamed = np.array([[c["poses"][r] for r in reference.robot_ids] for c in clocks])
-    assert streamed.shape == reference.as_array().shape
-    assert (streamed == reference.as_array()).all()  # same code, float64 on the wire
+    expected = reference.as_array()  # NaN where a joiner was not there yet
+    assert [c["tick"] for c in clocks] == list(range(len(expected)))
+    assert all(set(c["poses"]) <= set(reference.robot_ids) for c in clocks)
+    nan = [math.nan] * 3
+    streamed = np.array([[c["poses"].get(r, nan) for r in reference.robot_ids]
+                         for c in clocks])
+    assert streamed.shape == expected.shape
+    # same code, float64 on the wire; a robot in a clock is in the reference's tick too
+    assert np.array_equal(streamed, expected, equal_nan=True)
 
 
 def foxglove_view(mcap: Path) -> dict[str, list[bytes]]:
