@@ -5,7 +5,6 @@ parked at the same tick in both, the run ending non-zero with result.json writte
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -18,7 +17,13 @@ import tomli_w
 from swarm.config import load_config, to_scenario
 from swarm.run.inprocess import run_in_process
 from tests.conftest import CONFIGS
-from tests.integration.helpers import ROOT, assert_poses_equal_in_process, swarm_cmd, swarm_env
+from tests.integration.helpers import (
+    ROOT,
+    assert_poses_equal_in_process,
+    load_result,
+    swarm_cmd,
+    swarm_env,
+)
 from tests.tiers import liveness_s
 
 LAW = textwrap.dedent("""
@@ -77,7 +82,7 @@ def test_an_outside_law_on_a_chain_equals_in_process_bit_for_bit(tmp_path, outsi
     config = write_config(tmp_path)
     done = run_distributed(config, tmp_path / "run", outside)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
-    result = json.loads((tmp_path / "run" / "result.json").read_text())
+    result = load_result(tmp_path / "run")
     refs = {r["id"]: r.get("reference") for r in result["robots"]}
     assert refs == {"leader": None, "f1": "leader", "f2": "f1", "f3": "f2", "f4": "f3"}
     assert_poses_equal_in_process(tmp_path / "run" / "run.mcap", config)
@@ -88,7 +93,7 @@ def test_a_law_that_raises_is_parked_at_the_same_tick_distributed(tmp_path, outs
                                      "phi": -0.8, "law_params": {"k": 0.6, "raise_at": 60}})
     done = run_distributed(config, tmp_path / "run", outside)
     assert done.returncode == 1, done.stdout[-2000:] + done.stderr[-2000:]
-    result = json.loads((tmp_path / "run" / "result.json").read_text())
+    result = load_result(tmp_path / "run")
     faults = [e for e in result["events"] if e["kind"] == "law_fault"]
     cfg = load_config(config)
     local = run_in_process(to_scenario(cfg), cfg.sim.seed, keep_trajectory=False)
