@@ -123,6 +123,12 @@ class Observation(_Fields):
                                    reference, slot, d, phi, limits, formation,
                                    sensing_radius_m, poses, obstacles))
 
+    def __repr__(self) -> str:
+        """The named fields (namedtuple's own repr fails on the hidden items)."""
+        named = ", ".join(f"{name}={value!r}" for name, value in
+                          zip(self._fields, tuple.__iter__(self), strict=False))
+        return f"Observation({named})"
+
     @cached_property
     def neighbours(self) -> dict[str, Pose]:
         """The other robots whose centre is within ``sensing_radius_m``, id -> pose."""

@@ -88,6 +88,16 @@ def resolve(name: str) -> Callable[..., Any]:
                    f"entry point of group {GROUP} is named so, and not module:attr")
 
 
+def installed_laws() -> list[tuple[str, str, str]]:
+    """The entry points of group ``swarm.laws``: (name, ``module:attr``, the
+    distribution that declares it, or ""), by name; none is loaded."""
+    found = []
+    for ep in entry_points(group=GROUP):
+        dist = getattr(ep, "dist", None)
+        found.append((ep.name, ep.value, str(getattr(dist, "name", "") or "")))
+    return sorted(found)
+
+
 def takes_context(factory: Callable[..., Any]) -> bool:
     """Whether ``factory``'s signature takes a ``context`` keyword."""
     try:
