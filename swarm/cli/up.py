@@ -14,6 +14,8 @@ from swarm.run.options import (
     check_port_free,
     check_secure,
     clear_earlier_run,
+    check_external,
+    parse_external,
     parse_foxglove,
     parse_hold_open,
     parse_rate,
@@ -52,6 +54,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--law", metavar="NAME",
                    help="every follower's law: apf (the paper's, default), lphi, consensus, "
                         "an entry point of group swarm.laws or module:attr (docs/laws.md)")
+    p.add_argument("--external", action="append", metavar="ID",
+                   help="start no process for follower ID (repeat, or ID,ID): a controller "
+                        "of your own drives it (docs/protocol.md); the run waits for it")
     p.add_argument("--force", action="store_true",
                    help="allow --out onto the folder of an earlier run (its files are replaced)")
     p.add_argument("--secure", action="store_true",
@@ -87,7 +92,8 @@ def options(args: argparse.Namespace) -> UpOptions:
                      restart=parse_restart(args.restart), force=args.force,
                      secure=args.secure, insecure=args.insecure,
                      foxglove=None if args.foxglove is None else parse_foxglove(args.foxglove),
-                     local_transport=args.local_transport, topology=args.topology)
+                     local_transport=args.local_transport, topology=args.topology,
+                     external=parse_external(args.external))
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
@@ -103,9 +109,11 @@ def run(args: argparse.Namespace, console: Console) -> int:
                                jitter=args.jitter, dropout=args.dropout, seed=args.seed,
                                preset=args.preset, pose_noise=args.pose_noise)
     cfg = with_law(cfg, args.law)
+    sc = to_scenario(cfg)
+    check_external(opts.external, sc.follower_ids + sc.scheduled_join_ids, opts.in_process)
     out_dir = resolve_run_dir(opts.out, cfg.name)
     check_out_dir(out_dir, opts.force)
-    ctx = RunContext(cfg, to_scenario(cfg), opts.config_path, out_dir, cfg.sim.seed,
+    ctx = RunContext(cfg, sc, opts.config_path, out_dir, cfg.sim.seed,
                      new_run_id(cfg.name), "in-process" if opts.in_process else "distributed")
     if opts.force:
         clear_earlier_run(out_dir)

@@ -41,6 +41,7 @@ from swarm.bus.session import (
 )
 from swarm.config import ConfigError, config_toml
 from swarm.files import write_json_atomic, write_text_atomic
+from swarm.nodes.base import STARTUP_TIMEOUT_S
 from swarm.process import deadline, interrupt_on_sigterm
 from swarm.run.liveview import LiveView
 from swarm.run.options import UpOptions, endpoint_host
@@ -407,9 +408,12 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     wall0 = time.monotonic()
     code = 1
     try:
-        swarm.start_all(controllers, opts.record, opts.foxglove)
+        swarm.start_all(controllers, opts.record, opts.foxglove, opts.external)
         if opts.foxglove is not None:
             console.print(f"swarm: Foxglove: open ws://{opts.foxglove[0]}:{opts.foxglove[1]}")
+        for robot in opts.external:
+            console.print(external_notice(ctx, endpoint, keys, robot, secrets), markup=False,
+                          highlight=False, soft_wrap=True)
         launcher.write_pids()
         done = launcher.pump(console)
         swarm.wait_all(EXIT_GRACE_S)
@@ -429,6 +433,18 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                 s.undeclare()
             bus.close()
     return code
+
+
+def external_notice(ctx: RunContext, endpoint: str, keys: Keys, robot: str,
+                    secrets: Path | None) -> str:
+    """What the user of ``--external ROBOT`` needs to drive it (docs/protocol.md)."""
+    how = f" with the zenoh config {secrets / f'{robot}.json5'}" if secrets else ""
+    return (f"swarm: {robot} is yours to drive: connect to {endpoint}{how} (run "
+            f"{ctx.run_id}, {ctx.out_dir / 'run.json'}), subscribe {keys.clock} and "
+            f"{keys.end}, declare the token {keys.alive('follower', robot)}, put "
+            f"{keys.cmd(robot)} each tick (docs/protocol.md; e.g. python "
+            f"examples/foreign_follower.py {ctx.out_dir} {robot}); world waits "
+            f"{STARTUP_TIMEOUT_S:.0f} s for it")
 
 
 def _extra(ctx: RunContext, opts: UpOptions, endpoint: str, launcher: Launcher,

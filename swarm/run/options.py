@@ -26,7 +26,9 @@ class UpOptions:
     router (``unix``: a Unix socket of the run, ``tcp``: the endpoint others use);
     ``topology``: ``direct``, world and the controllers it starts also link to each
     other, so the lockstep's clock and commands skip the router (a plain run with the
-    embedded router only); ``star``, every message goes through the router.
+    embedded router only); ``star``, every message goes through the router;
+    ``external``: followers whose controller the launcher does not start (someone
+    else's process drives each: world waits for its token as for the others').
     """
 
     config_path: str
@@ -44,6 +46,7 @@ class UpOptions:
     foxglove: tuple[str, int] | None = None
     local_transport: str = "tcp"
     topology: str = "direct"
+    external: tuple[str, ...] = ()
 
 
 def parse_rate(text: str) -> float | None:
@@ -57,6 +60,31 @@ def parse_rate(text: str) -> float | None:
     if not rate > 0 or not math.isfinite(rate):
         raise ConfigError(f"--rate: must be 'max' or a number > 0 (got {text!r})")
     return rate
+
+
+def parse_external(values: list[str] | None) -> tuple[str, ...]:
+    """``--external ID`` (repeated, or ``ID,ID``): the followers, each once, in order."""
+    out: list[str] = []
+    for value in values or ():
+        for robot in value.split(","):
+            robot = robot.strip()
+            if not robot:
+                raise ConfigError(f"--external: an empty robot id (got {value!r})")
+            if robot not in out:
+                out.append(robot)
+    return tuple(out)
+
+
+def check_external(external: tuple[str, ...], followers: list[str], in_process: bool) -> None:
+    """Each ``--external`` robot is a follower of the config (or of a scheduled join),
+    and the run is distributed."""
+    for robot in external:
+        if robot not in followers:
+            raise ConfigError(f"--external: {robot!r} is no follower of the config (it "
+                              f"has: {', '.join(followers) or 'none'})")
+    if external and in_process:
+        raise ConfigError("--external: a distributed run's flag (its follower is a process "
+                          "of someone else's), not --in-process")
 
 
 def parse_restart(text: str) -> bool:

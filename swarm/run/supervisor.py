@@ -138,9 +138,11 @@ class Swarm:
         return self.spawn(name, self.options[name])
 
     def start_all(self, controllers: list[str], record: bool,
-                  viewer: tuple[str, int] | None = None) -> None:
+                  viewer: tuple[str, int] | None = None, external: tuple[str, ...] = ()
+                  ) -> None:
         """Recorder (if ``record``), the viewer (if ``viewer``: its Foxglove host and
-        port; world does not wait for it), planner, world, then every controller."""
+        port; world does not wait for it), planner, world, then every controller but
+        those of ``external`` (world waits for their tokens all the same)."""
         expect = [f"{'leader' if r == 'leader' else 'follower'}/{r}" for r in controllers]
         if record:
             expect.append("recorder/recorder")
@@ -152,7 +154,7 @@ class Swarm:
         self.spawn("world", self.node("world", expect=tuple(expect), rate=self.rate,
                                       hold_open_s=self.hold_open_s,
                                       outcome=str(self.out_dir / OUTCOME_FILE)))
-        for robot in controllers:
+        for robot in (r for r in controllers if r not in external):
             role = "leader" if robot == "leader" else "follower"
             self.spawn(robot, self.node(role, robot))
 

@@ -29,9 +29,13 @@ JOIN = ["--start", "0,0,0", "--d", "1", "--phi", "0"]
      "swarm: error: --run: 'a/b*' is no run id"),
     (None, ["secrets", "{tmp}/s", str(CONFIGS / "exp7.toml"), "--run", "r", "--host",
             "bad host!"], "swarm: error: --host: 'bad host!' is no host name or address"),
+    (None, ["up", str(CONFIGS / "exp7.toml"), "--in-process", "--external", "f2,f9"],
+     "swarm: error: --external: 'f9' is no follower of the config (it has: f1, f2, f3, f4)"),
+    (None, ["up", str(CONFIGS / "exp7.toml"), "--in-process", "--external", "f2"],
+     "swarm: error: --external: a distributed run's flag"),
 ], ids=["json-torn", "json-empty", "json-bytes", "no-folder", "bad-run", "no-zenoh-config",
         "bad-id", "node-bad-run", "router-bad-endpoint", "router-no-config",
-        "secrets-bad-run", "secrets-bad-host"])
+        "secrets-bad-run", "secrets-bad-host", "external-no-follower", "external-in-process"])
 def test_bad_input_is_one_line_and_exit_2(run_json, argv, expected, tmp_path, capsys):
     run = tmp_path / "run"
     if run_json is not None:
