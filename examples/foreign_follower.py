@@ -5,10 +5,11 @@ Run it against a run started with that follower left to you:
     swarm up configs/exp7.toml --external f2 --out runs/ext
     python examples/foreign_follower.py runs/ext f2
 
-It reads the run's endpoint and id from RUN_DIR/run.json, asks world's snapshot for
-its slot (d, φ behind the leader) and the config's speed limits, subscribes to the
-clock and to lockstep/end, declares its liveliness token, and answers every clock
-with a command for that tick until the tick lockstep/end names. Its law is
+It reads the run's endpoint and id from RUN_DIR/run.json and its slot (d, φ behind
+the leader) and speed limits from RUN_DIR/config.toml (the run's effective config,
+which every node of the run reads), subscribes to the clock, to lockstep/end and to
+world's token, declares its own, and answers every clock with a command for that
+tick until the tick lockstep/end names. Its law is
 examples/my_law.py's (drive at the slot, slowing as the heading error grows; in
 the slot, turn onto the leader's heading), written again in plain Python: a run
 with it equals, bit for bit, the in-process run with that law on the robot
@@ -24,7 +25,6 @@ import math
 import queue
 import struct
 import sys
-import time
 import tomllib
 from pathlib import Path
 
@@ -33,7 +33,7 @@ import zenoh
 
 GAIN_PER_S = 0.5  # examples/my_law.py's k
 IN_SLOT_M = 0.005
-STARTUP_S = 60.0  # how long to wait for world (its snapshot), and between two clocks
+WAIT_S = 90.0  # the longest wait for a clock: world's start-up wait is 60 s
 
 
 def session_config(run_dir: Path, run: dict, robot: str) -> zenoh.Config:
@@ -47,15 +47,16 @@ def session_config(run_dir: Path, run: dict, robot: str) -> zenoh.Config:
     return conf
 
 
-def snapshot(session: zenoh.Session, prefix: str) -> dict:
-    """World's snapshot reply, asked until world answers."""
-    deadline = time.monotonic() + STARTUP_S
-    while time.monotonic() < deadline:
-        for reply in session.get(f"{prefix}/snapshot", timeout=2.0):
-            if reply.ok is not None:
-                return msgpack.unpackb(reply.ok.payload.to_bytes(), raw=False)
-        time.sleep(0.2)
-    sys.exit(f"foreign_follower: no answer from world on {prefix}/snapshot")
+def slot_and_limits(config: dict, robot: str) -> tuple[float, float, float, float]:
+    """(d m, φ rad, v_max m/s, ω_max rad/s) of follower ``robot`` of the config."""
+    for i, f in enumerate(config.get("followers", [])):
+        if (f.get("id") or f"f{i + 1}") == robot:
+            if f.get("reference", "leader") != "leader":
+                sys.exit(f"foreign_follower: {robot} keeps formation on {f['reference']}; "
+                         "this one keeps it on the leader only")
+            apf = config.get("apf", {})
+            return f["d"], f["phi"], apf.get("v_max", 0.6), apf.get("omega_max", 2.0)
+    sys.exit(f"foreign_follower: {robot} is no follower of the run's config")
 
 
 def decode_clock(data: bytes) -> tuple[int, float, dict]:
@@ -86,11 +87,9 @@ def clamp(value: float, limit: float) -> float:
     return value if value > -limit else -limit
 
 
-def drive(session: zenoh.Session, prefix: str, robot: str) -> int:
-    snap = snapshot(session, prefix)
-    d, phi = snap["slots"][robot]
-    apf = tomllib.loads(snap["config"]).get("apf", {})
-    v_max, omega_max = apf.get("v_max", 0.6), apf.get("omega_max", 2.0)
+def drive(session: zenoh.Session, prefix: str, robot: str, config: dict) -> int:
+    """Answer every clock that holds ``robot`` until the run's last tick; the exit code."""
+    d, phi, v_max, omega_max = slot_and_limits(config, robot)
     inbox: queue.Queue = queue.Queue()
     subs = [session.declare_subscriber(f"{prefix}/clock",
                                        lambda s: inbox.put(("clock", s.payload.to_bytes()))),
@@ -106,9 +105,9 @@ def drive(session: zenoh.Session, prefix: str, robot: str) -> int:
     try:
         while end is None or last < end:
             try:
-                kind, body = inbox.get(timeout=STARTUP_S)
+                kind, body = inbox.get(timeout=WAIT_S)
             except queue.Empty:
-                print(f"foreign_follower: no clock for {STARTUP_S:g} s", file=sys.stderr)
+                print(f"foreign_follower: no clock for {WAIT_S:g} s", file=sys.stderr)
                 return 1
             if kind == "world" and body:
                 print("foreign_follower: world is gone", file=sys.stderr)
@@ -139,8 +138,9 @@ def main() -> int:
         sys.exit("usage: foreign_follower.py RUN_DIR ROBOT")
     run_dir, robot = Path(sys.argv[1]), sys.argv[2]
     run = json.loads((run_dir / "run.json").read_text())
+    config = tomllib.loads((run_dir / "config.toml").read_text())
     with zenoh.open(session_config(run_dir, run, robot)) as session:
-        return drive(session, f"swarm/{run['run_id']}", robot)
+        return drive(session, f"swarm/{run['run_id']}", robot, config)
 
 
 if __name__ == "__main__":

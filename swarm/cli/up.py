@@ -10,11 +10,11 @@ from swarm.config import load_config, to_scenario, with_fault_overrides, with_la
 from swarm.run.options import (
     UpOptions,
     check_exposure,
+    check_external,
     check_out_dir,
     check_port_free,
     check_secure,
     clear_earlier_run,
-    check_external,
     parse_external,
     parse_foxglove,
     parse_hold_open,
