@@ -6,3 +6,16 @@ Power Veh. Technol. 12 (2021) 57-67.
 """
 
 __version__ = "0.1.0"
+
+#: The Python API (swarm/api.py, docs/api.md), imported when first used: ``import
+#: swarm`` stays cheap for the command line, which reads only ``__version__``.
+_API = ("ConfigError", "Result", "load_config", "run", "sweep")
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name: str) -> object:
+    if name in _API:
+        from swarm import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'swarm' has no attribute {name!r}")

@@ -22,15 +22,19 @@ from swarm.model.kinematics import Pose
 
 
 class TrajectoryRecorder:
-    """The poses of every tick recorded, by robot in the order they came."""
+    """The poses of every tick recorded, by robot in the order they came, and (if
+    given) the command each robot's controller sent for that tick."""
 
     def __init__(self) -> None:
         self.robot_ids: list[str] = []
         self.ticks: list[int] = []
+        self.times_s: list[float] = []
         self._rows: list[np.ndarray] = []
+        self._commands: list[np.ndarray] = []
 
-    def record(self, tick: int, poses: Mapping[str, Pose]) -> None:
-        """The poses of ``tick`` (every robot of the run then, in world's order)."""
+    def record(self, tick: int, t: float, poses: Mapping[str, Pose]) -> None:
+        """The poses of ``tick`` at sim time ``t`` (s) (every robot of the run then, in
+        world's order)."""
         ids = self.robot_ids
         if len(poses) != len(ids):
             known = set(ids)
@@ -40,15 +44,34 @@ class TrajectoryRecorder:
                              "joined since, in the order world holds them")
         n = len(poses)
         self.ticks.append(tick)
+        self.times_s.append(t)
         self._rows.append(np.fromiter(itertools.chain.from_iterable(poses.values()),
                                       dtype=np.float64, count=3 * n))
+
+    def record_commands(self, commands: Mapping[str, tuple[float, float]]) -> None:
+        """The commands (v m/s, ω rad/s) sent for the tick recorded last, by robot (a
+        robot without one: NaN)."""
+        nan = (np.nan, np.nan)
+        n = len(self._rows[-1]) // 3
+        row = np.fromiter(itertools.chain.from_iterable(
+            commands.get(r, nan) for r in self.robot_ids[:n]), dtype=np.float64, count=2 * n)
+        self._commands.extend([np.full(0, np.nan)] * (len(self._rows) - 1 - len(self._commands)))
+        self._commands.append(row)
 
     def __len__(self) -> int:
         return len(self._rows)
 
     def array(self) -> np.ndarray:
         """ticks × robots × 3 (x m, y m, θ rad); NaN where a robot was not there yet."""
-        out = np.full((len(self._rows), len(self.robot_ids), 3), np.nan)
-        for k, row in enumerate(self._rows):
-            out[k, : len(row) // 3] = row.reshape(-1, 3)
+        return self._padded(self._rows, 3)
+
+    def commands(self) -> np.ndarray:
+        """ticks × robots × 2 (v m/s, ω rad/s) sent for each tick; NaN where none was."""
+        rows = self._commands + [np.full(0, np.nan)] * (len(self._rows) - len(self._commands))
+        return self._padded(rows, 2)
+
+    def _padded(self, rows: list[np.ndarray], width: int) -> np.ndarray:
+        out = np.full((len(rows), len(self.robot_ids), width), np.nan)
+        for k, row in enumerate(rows):
+            out[k, : len(row) // width] = row.reshape(-1, width)
         return out

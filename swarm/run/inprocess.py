@@ -113,7 +113,7 @@ class DirectIO:
                     sink(f"pose/{r}", t, pose_msg(w.tick, t, pose, lockstep.notes.get(r)))
             sink("clock", t, clock_msg(w.tick, t, w.poses))
         if self.keep_trajectory:
-            self.trajectory.recorder.record(w.tick, w.poses)
+            self.trajectory.recorder.record(w.tick, t, w.poses)
         self.received, self.faults = {}, {}
         seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
         sent: dict[str, bytes] = {}
@@ -132,6 +132,8 @@ class DirectIO:
                     sink(f"cmd/{c.robot}", t, data)
         if sink is not None and per_tick:
             sink("cmds", t, cmds_msg(w.tick, t, [(r, sent[r]) for r in w.poses if r in sent]))
+        if self.keep_trajectory:
+            self.trajectory.recorder.record_commands(self.received)
 
     def collect(self, tick: int) -> Mapping[str, Command]:
         return self.received

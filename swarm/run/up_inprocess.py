@@ -66,7 +66,7 @@ def _up(ctx: RunContext, record: bool, console: Console, config_text: str,
             pace(world.time)
 
         if record:
-            outcome = _run_recorded(ctx, config_text, show, live)
+            outcome = run_recorded(ctx, config_text, show, live)
         else:
             outcome = run_in_process(ctx.scenario, ctx.seed, progress=show,
                                      keep_trajectory=False,
@@ -79,15 +79,17 @@ def _feeder(live: LiveFeed) -> Sink:
     return lambda leaf, _t, data: live.feed(leaf.split("/"), data)
 
 
-def _run_recorded(ctx: RunContext, config_text: str, show: Callable[[World], None],
-                  live: LiveFeed | None) -> RunOutcome:
+def run_recorded(ctx: RunContext, config_text: str, show: Callable[[World], None] | None,
+                 live: LiveFeed | None, keep_trajectory: bool = False) -> RunOutcome:
+    """The in-process run of ``ctx``, every bus message into ``run.mcap`` of its folder
+    (``show``: called after each tick; ``live``: a Foxglove feed of what is logged)."""
     log = RunLogWriter(ctx.out_dir / "run.mcap")
     try:
         write_run_metadata(log, ctx.run_id, ctx.config_path, ctx.seed, config_text)
         recording = Recording(log, config_text, live=None if live is None else live.send)
         prefix = f"swarm/{ctx.run_id}/"
         return run_in_process(
-            ctx.scenario, ctx.seed, progress=show, keep_trajectory=False,
+            ctx.scenario, ctx.seed, progress=show, keep_trajectory=keep_trajectory,
             sink=lambda leaf, t, data: recording.record(prefix + leaf, data, t),
             per_tick=not recording.mirror.per_robot)
     finally:

@@ -32,6 +32,9 @@ ALLOWED = {
     "cli": {"cli", "run", "nodes", "logs", "bus", "config", "model", "files", "process",
             "pacing", ""},
     "command": {"command", "cli", "run"},  # the console script, above the command line
+    # the Python API, beside the command line: it runs what swarm up runs
+    "api": {"api", "run", "nodes", "logs", "bus", "config", "model", "files", "process",
+            "pacing"},
 }
 #: third-party packages the model may use
 MODEL_THIRD_PARTY = {"numpy"}

@@ -14,7 +14,7 @@ mask, never an object per row.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,6 +25,7 @@ import numpy.typing as npt
 from swarm.bus.codec import SCHEMA_VERSION, CodecError, decode
 from swarm.logs.reader import LogMessage, RunLog, leader_goal
 from swarm.model.formation import robot_errors
+from swarm.model.scenario import Scenario
 
 #: The table's columns, in order, with their units (the CSV's header, Parquet's fields).
 COLUMNS: tuple[tuple[str, str], ...] = (
@@ -104,6 +105,29 @@ def run_table(path: Path) -> RunTable:
         except (CodecError, KeyError, TypeError, IndexError) as exc:
             raise ValueError(f"{path}: a message that is not of a run log ({exc})") from None
         return builder.table(log.metadata())
+
+
+def trajectory_table(scenario: Scenario, robot_ids: Sequence[str], ticks: Sequence[int],
+                     times_s: Sequence[float], poses: Floats, commands: Floats,
+                     metadata: dict[str, dict[str, str]] | None = None) -> RunTable:
+    """The table of a run held in memory (the Python API's ``Result.to_frame()``): the
+    same rows, columns and errors as :func:`run_table` of its log. ``poses`` is
+    ticks × robots × 3 and ``commands`` ticks × robots × 2 over ``robot_ids``, NaN
+    where a robot was not in the run yet (no row) or sent no command."""
+    slots, refs = scenario.slot_map(), scenario.reference_map()
+    builder = _Builder()
+    for k, (tick, t) in enumerate(zip(ticks, times_s, strict=True)):
+        here = [i for i, p in enumerate(poses[k]) if not np.isnan(p[0])]
+        tick_poses = {robot_ids[i]: (float(poses[k, i, 0]), float(poses[k, i, 1]),
+                                     float(poses[k, i, 2])) for i in here}
+        errors = (robot_errors(scenario.leader_goal, tick_poses, slots, refs)
+                  if "leader" in tick_poses else {})
+        for i in here:
+            robot = robot_ids[i]
+            v, omega = commands[k, i]
+            cmd = None if np.isnan(v) else (float(v), float(omega))
+            builder.add(float(t), int(tick), robot, tick_poses[robot], cmd, errors.get(robot))
+    return builder.table(metadata or {})
 
 
 def run_metadata(table: RunTable) -> dict[str, str]:

@@ -1,0 +1,247 @@
+"""The Python API (``docs/api.md``): load a config, run it, read what it did.
+
+``import swarm`` gives :func:`load_config`, :func:`run` and :class:`Result` (re-exported
+lazily by ``swarm/__init__.py``: importing the package stays cheap for the command
+line). A run is the command line's run: :func:`run` in this process is ``swarm up
+--in-process`` (the reference run, the same code and bus messages), ``distributed=True``
+is ``swarm up`` itself, every role its own process on a Zenoh bus on 127.0.0.1, started
+as a child of this one and waited for.
+
+This is a public surface: the names here, their parameters and the fields of
+:class:`Result` are documented in ``docs/api.md`` (every block there runs in the test
+suite) and versioned with the package; a change to one is a change to that page.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from swarm.config import Config, ConfigError, config_toml, with_fault_overrides, with_law
+from swarm.config import load_config as _load_config
+from swarm.config import with_overrides as _with_overrides
+from swarm.logs.export.table import RunTable, run_table, trajectory_table
+from swarm.run.result import Result as RunSummary
+from swarm.run.result import Robot, read_result
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = ["ConfigError", "Result", "load_config", "run"]
+
+#: What a config may be given as: a TOML file's path, or one already loaded.
+ConfigLike = str | Path | Config
+
+
+def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Config:
+    """The validated config of the TOML file at ``path``, with ``overrides`` (dotted keys,
+    ``{"apf.k_att": 0.9, "followers.0.d": 1.5}``) applied and validated again; a
+    :class:`ConfigError` (one line: file or ``overrides``, key, reason) otherwise."""
+    return _with_overrides(_load_config(path), overrides, "overrides")
+
+
+@dataclass(frozen=True)
+class Result:
+    """What one run did: its ``result.json`` (:attr:`summary`) and every tick's poses.
+
+    ``robot_ids`` are every robot that was in the run, in the order they came (the
+    leader first, then the followers, then joiners as they joined); ``trajectory`` is
+    ticks × robots × (x m, y m, θ rad) over them, NaN for a robot before it joined;
+    ``commands`` the same × (v m/s, ω rad/s), what each controller sent for each tick
+    (NaN: none). ``out_dir`` is the run's folder (None: nothing was written).
+    """
+
+    summary: RunSummary
+    table: RunTable = field(repr=False)
+    out_dir: Path | None = None
+
+    # -- the outcome ----------------------------------------------------------------
+    @property
+    def succeeded(self) -> bool:
+        """Converged (every robot on target, the stop rule), no collision, none parked."""
+        return self.summary.succeeded
+
+    @property
+    def completed(self) -> bool:
+        """Every robot met the stop rule before ``sim.max_time_s``."""
+        return self.summary.completed
+
+    @property
+    def reason(self) -> str:
+        """Why the run ended (``converged``, ``not converged after 600 s``, ...)."""
+        return self.summary.reason
+
+    @property
+    def sim_time_s(self) -> float:
+        """Simulated seconds the run lasted."""
+        return self.summary.sim_time_s
+
+    @property
+    def robots(self) -> dict[str, Robot]:
+        """Each robot's final pose and metrics (the paper's errors, settling time, IAE,
+        path length, control effort), by id."""
+        return {r.id: r for r in self.summary.robots}
+
+    # -- the trajectory -------------------------------------------------------------
+    @cached_property
+    def robot_ids(self) -> tuple[str, ...]:
+        """Every robot that was in the run, in the order they came."""
+        return self.table.robots
+
+    @cached_property
+    def ticks(self) -> npt.NDArray[np.int64]:
+        """The ticks of :attr:`trajectory`'s rows."""
+        return np.unique(self.table.tick)
+
+    @cached_property
+    def times_s(self) -> npt.NDArray[np.float64]:
+        """The simulated time (s) of each row of :attr:`trajectory`."""
+        first = np.unique(self.table.tick, return_index=True)[1]
+        return self.table.t[first]
+
+    @cached_property
+    def trajectory(self) -> npt.NDArray[np.float64]:
+        """ticks × robots × (x m, y m, θ rad); NaN where a robot had not joined yet."""
+        return self._grid(("x", "y", "theta"))
+
+    @cached_property
+    def commands(self) -> npt.NDArray[np.float64]:
+        """ticks × robots × (v m/s, ω rad/s) sent for each tick; NaN where none was."""
+        return self._grid(("v", "omega"))
+
+    def _grid(self, names: tuple[str, ...]) -> npt.NDArray[np.float64]:
+        t = self.table
+        out = np.full((len(self.ticks), len(t.robots), len(names)), np.nan)
+        rows = np.searchsorted(self.ticks, t.tick)
+        for j, name in enumerate(names):
+            out[rows, t.robot_code, j] = getattr(t, name)
+        return out
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per robot per tick (``swarm log export --format parquet``'s table):
+        t, tick, robot, x, y, theta, v, omega, distance_error_m, angle_error_rad.
+        Needs pandas (``pip install 'swarm[parquet]'``)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Result.to_frame needs pandas: pip install 'swarm[parquet]'"
+                              ) from None
+        columns = self.table.columns()
+        frame = pd.DataFrame(columns)
+        frame["robot"] = pd.Categorical(frame["robot"], categories=list(self.table.robots))
+        return frame
+
+
+def run(config: ConfigLike, *, seed: int | None = None, law: str | None = None,
+        overrides: Mapping[str, Any] | None = None, distributed: bool = False,
+        record: bool = False, out: str | Path | None = None) -> Result:
+    """Run ``config`` (a path or a loaded :class:`Config`) and return its :class:`Result`.
+
+    ``seed``: the run seed (default ``sim.seed``); ``law``: every follower's law (as
+    ``swarm up --law``); ``overrides``: dotted keys set before the run (as ``--set``);
+    ``distributed``: every role its own process on a Zenoh bus (``swarm up``) instead of
+    this process (``swarm up --in-process``); ``record``: write ``run.mcap``; ``out``: the
+    run's folder (``config.toml``, ``result.json``, ``run.mcap`` if recorded; default
+    with ``record``: ``runs/<name>-<time>/``, without: nothing is written).
+    A bad config or argument is a :class:`ConfigError`; a run that does not converge
+    is a :class:`Result` with ``succeeded`` False, not an error.
+    """
+    cfg, source = _config_of(config, seed, law, overrides)
+    if distributed:
+        return _run_distributed(cfg, config, seed, law, overrides, record, out)
+    return _run_here(cfg, source, record, out)
+
+
+def _config_of(config: ConfigLike, seed: int | None, law: str | None,
+               overrides: Mapping[str, Any] | None) -> tuple[Config, str]:
+    """The config to run, and what ``result.json`` calls it (the file, or ``<python>``)."""
+    if isinstance(config, Config):
+        cfg, source = config, "<python>"
+    else:
+        cfg, source = _load_config(config), str(config)
+    cfg = with_fault_overrides(cfg, seed=seed)
+    cfg = with_law(cfg, law, "law")
+    return _with_overrides(cfg, overrides, "overrides"), source
+
+
+def _run_here(cfg: Config, source: str, record: bool, out: str | Path | None) -> Result:
+    """The in-process run (``swarm up --in-process``), files only if asked for."""
+    from swarm.config import to_scenario
+    from swarm.files import write_text_atomic
+    from swarm.run.inprocess import run_in_process
+    from swarm.run.options import check_out_dir
+    from swarm.run.outputs import RunContext, build_result, new_run_id, resolve_run_dir
+    from swarm.run.result import write_result
+    from swarm.run.up_inprocess import run_recorded
+
+    out_dir = resolve_run_dir(str(out), cfg.name) if out is not None or record else None
+    if out_dir is not None:
+        check_out_dir(out_dir, force=False)
+    sc = to_scenario(cfg)
+    ctx = RunContext(cfg, sc, source, out_dir or Path(), cfg.sim.seed, new_run_id(cfg.name),
+                     "in-process")
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(out_dir / "config.toml", config_toml(cfg))
+    if record:
+        outcome = run_recorded(ctx, config_toml(cfg), None, None, keep_trajectory=True)
+    else:
+        outcome = run_in_process(sc, ctx.seed, keep_trajectory=True)
+    summary = build_result(ctx, outcome.done, outcome.wall_time_s, outcome.events,
+                           {"path": [list(p) for p in outcome.path],
+                            "mcap": "run.mcap" if record else None})
+    if out_dir is not None:
+        write_result(out_dir / "result.json", summary)
+    rec = outcome.trajectory.recorder
+    table = trajectory_table(sc, rec.robot_ids, rec.ticks, rec.times_s, rec.array(),
+                             rec.commands())
+    return Result(summary, table, out_dir)
+
+
+def _run_distributed(cfg: Config, config: ConfigLike, seed: int | None,
+                     law: str | None, overrides: Mapping[str, Any] | None, record: bool,
+                     out: str | Path | None) -> Result:
+    """``swarm up`` as a child process; the trajectory from its log (a log is always
+    written: into a temporary folder, gone after, when neither ``record`` nor ``out``)."""
+    with tempfile.TemporaryDirectory(prefix="swarm-api-") as tmp:
+        if isinstance(config, Config) or not Path(config).is_file():
+            path = Path(tmp) / f"{cfg.name}.toml"
+            path.write_text(config_toml(cfg), encoding="utf-8")
+            args = [str(path)]
+        else:
+            args = [str(config), *_flags(seed, law, overrides)]
+        out_dir = Path(out) if out is not None else Path(tmp) / "run"
+        if out is None and record:
+            from swarm.run.outputs import resolve_run_dir
+            out_dir = resolve_run_dir(None, cfg.name)
+        done = subprocess.run([sys.executable, "-m", "swarm.cli", "up", *args, "--out",
+                               str(out_dir)], capture_output=True, text=True, check=False)
+        if done.returncode not in (0, 1):
+            last = done.stderr.strip().splitlines()
+            raise ConfigError(last[-1] if last else f"swarm up exited {done.returncode}")
+        summary = read_result(out_dir / "result.json")
+        table = run_table(out_dir / "run.mcap")
+        kept = out is not None or record
+    return Result(summary, table, out_dir if kept else None)
+
+
+def _flags(seed: int | None, law: str | None, overrides: Mapping[str, Any] | None
+           ) -> list[str]:
+    """The ``swarm up`` flags of :func:`run`'s arguments."""
+    import tomli_w
+
+    flags = [] if seed is None else ["--seed", str(seed)]
+    flags += [] if law is None else ["--law", law]
+    for key, value in (overrides or {}).items():
+        text = tomli_w.dumps({"v": value}).strip().removeprefix("v = ")
+        flags += ["--set", f"{key}={text}"]
+    return flags
