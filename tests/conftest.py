@@ -11,7 +11,7 @@ import pytest
 from hypothesis import settings
 
 from swarm.bus.session import ReservedPort
-from tests.tiers import forbid_the_outside, is_integration, mark_by_folder
+from tests.tiers import forbid_the_outside, mark_by_folder, tier_of
 
 #: Property tests: the suite (``ci``, the default) is derandomized, so it gives
 #: the same verdict on every run and a machine; ``explore`` searches afresh with
@@ -38,7 +38,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
     """A fast-tier test (and the fixtures it sets up) may not reach outside the process
     (tests/tiers.py)."""
-    if is_integration(item):
+    if tier_of(item) != "fast":
         yield
         return
     with pytest.MonkeyPatch.context() as patch:

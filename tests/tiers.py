@@ -1,6 +1,7 @@
-"""The suite's two tiers, and the one factor its liveness deadlines are scaled by.
+"""The suite's three tiers, and the one factor its liveness deadlines are scaled by.
 
-- The **fast tier** (``python -m pytest -m "not integration"``): algorithms, codecs,
+- The **fast tier** (``python -m pytest -m "not integration and not containers"``):
+  algorithms, codecs,
   config, the model, in-process runs. No real processes, no network, no external
   tools: :func:`forbid_the_outside` makes a fast test that starts a process, opens a
   zenoh session or an IP socket fail, naming what it did, so the tier stays what it
@@ -9,6 +10,9 @@
   ``tests/integration/`` (marked by folder, :func:`mark_by_folder`) and every test
   elsewhere marked ``@pytest.mark.integration``: real processes on a real zenoh bus
   on 127.0.0.1, external tools (mypy, check-jsonschema).
+- The **containers tier** (``-m containers``): every test under ``tests/containers/``,
+  the compose files run for real under podman, the image built offline. It skips,
+  with the reason, where podman cannot run (``tests/containers/podman.py``).
 
 Wall-clock waits inside tests are deadlines for liveness only ("it has happened by
 now, or it never will"), never measurements. :func:`liveness_s` scales them by
@@ -32,9 +36,12 @@ if not SLOWDOWN >= 1.0:
 
 #: pytest-timeout's limit for one test of each tier (s, before the slowdown): a hang
 #: fails with the test's name instead of eating the CI's time.
-TIMEOUT_S = {"fast": 60.0, "integration": 300.0}
+TIMEOUT_S = {"fast": 60.0, "integration": 300.0, "containers": 1200.0}
 
 INTEGRATION_DIR = Path(__file__).resolve().parent / "integration"
+CONTAINERS_DIR = Path(__file__).resolve().parent / "containers"
+#: The tiers that a folder gives its tests; the rest are fast unless marked.
+TIER_DIRS = {"integration": INTEGRATION_DIR, "containers": CONTAINERS_DIR}
 
 
 def liveness_s(seconds: float) -> float:
@@ -42,19 +49,24 @@ def liveness_s(seconds: float) -> float:
     return seconds * SLOWDOWN
 
 
-def is_integration(item: pytest.Item) -> bool:
-    return item.get_closest_marker("integration") is not None
+def tier_of(item: pytest.Item) -> str:
+    """The tier of a collected test, by its markers: containers, integration or fast."""
+    for tier in ("containers", "integration"):
+        if item.get_closest_marker(tier) is not None:
+            return tier
+    return "fast"
 
 
 def mark_by_folder(items: list[pytest.Item]) -> None:
-    """Every test under tests/integration/ is of the integration tier; every test
-    gets its tier's timeout unless it sets one of its own."""
+    """Every test under tests/integration/ (tests/containers/) is of the integration
+    (containers) tier; every test gets its tier's timeout unless it sets one of its own."""
     for item in items:
-        if INTEGRATION_DIR in Path(str(item.path)).parents:
-            item.add_marker(pytest.mark.integration)
+        parents = Path(str(item.path)).parents
+        for tier, folder in TIER_DIRS.items():
+            if folder in parents:
+                item.add_marker(getattr(pytest.mark, tier))
         if item.get_closest_marker("timeout") is None:
-            tier = "integration" if is_integration(item) else "fast"
-            item.add_marker(pytest.mark.timeout(liveness_s(TIMEOUT_S[tier])))
+            item.add_marker(pytest.mark.timeout(liveness_s(TIMEOUT_S[tier_of(item)])))
 
 
 class OutsideTheFastTier(AssertionError):

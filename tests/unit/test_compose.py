@@ -88,3 +88,20 @@ def test_swarm_secrets_makes_what_the_secure_compose_file_mounts(tmp_path):
             assert conf["connect"]["endpoints"] == ["tls/router:7447"]
     assert main(["secrets", str(out), str(ROOT / "configs" / "exp7.toml"),
                  "--run", "exp7"]) == 2  # made once
+
+
+def test_swarm_router_takes_what_each_compose_router_asks_zenohd_for():
+    """The containers tier runs the router service as ``swarm router`` with the same
+    endpoints or config (tests/containers/compose.py); an option it cannot map fails."""
+    from tests.containers.compose import swarm_router_command
+
+    commands = {p.name: yaml.safe_load(p.read_text())["services"]["router"]["command"]
+                for p in COMPOSE_FILES}
+    assert swarm_router_command(commands["docker-compose.yml"]) == [
+        "router", "-l", "tcp/0.0.0.0:7447", "--insecure"]
+    assert swarm_router_command(commands["docker-compose.secure.yml"]) == [
+        "router", "-c", "/run/secrets/router.json5"]
+    assert swarm_router_command(["-l", "tls/0.0.0.0:7447"]) == ["router", "-l",
+                                                                "tls/0.0.0.0:7447"]
+    with pytest.raises(ValueError, match="--rest-http-port"):
+        swarm_router_command(["-l", "tcp/0.0.0.0:7447", "--rest-http-port", "8000"])

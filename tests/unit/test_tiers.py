@@ -1,8 +1,9 @@
 """The suite's tiers hold (tests/tiers.py): the fast tier cannot reach outside the
-process, every integration test is marked, every test has a timeout."""
+process, every integration and containers test is marked, every test has a timeout."""
 
 from __future__ import annotations
 
+import re
 import socket
 import subprocess
 import sys
@@ -11,7 +12,17 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from tests.tiers import INTEGRATION_DIR, OutsideTheFastTier, forbid_the_outside
+from tests.tiers import (
+    CONTAINERS_DIR,
+    INTEGRATION_DIR,
+    TIMEOUT_S,
+    OutsideTheFastTier,
+    forbid_the_outside,
+    liveness_s,
+    tier_of,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_a_fast_test_cannot_start_a_process_open_a_socket_or_a_session():
@@ -44,7 +55,31 @@ def test_every_collected_test_has_its_tier_and_a_timeout(request):
         under_integration = INTEGRATION_DIR in Path(str(item.path)).parents
         if under_integration:
             assert item.get_closest_marker("integration") is not None, item.nodeid
+        if CONTAINERS_DIR in Path(str(item.path)).parents:
+            assert tier_of(item) == "containers", item.nodeid
         assert item.get_closest_marker("timeout") is not None, item.nodeid
+
+
+@pytest.mark.integration
+def test_ci_selections_put_each_test_in_one_tier():
+    """.ci/run's three selections: the containers tests only in the last one, with the
+    containers tier's timeout; the three together are the whole suite once."""
+    ci = (ROOT / ".ci" / "run").read_text()
+    exprs = re.findall(r'^tier \w+ "([^"]+)"', ci, flags=re.M)
+    assert len(exprs) == 3, exprs
+
+    def collect(expr: str) -> list[str]:
+        out = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
+                              "-p", "no:cacheprovider", "-m", expr], cwd=ROOT,
+                             capture_output=True, text=True, timeout=liveness_s(120))
+        return [line for line in out.stdout.splitlines() if "::" in line]
+
+    fast, integration, containers = (collect(e) for e in exprs)
+    every = fast + integration + containers
+    assert len(every) == len(set(every)) == len(collect("")), "a test in two tiers or none"
+    assert containers and all(t.startswith("tests/containers/") for t in containers)
+    assert not [t for t in fast + integration if t.startswith("tests/containers/")]
+    assert TIMEOUT_S["containers"] >= TIMEOUT_S["integration"]
 
 
 def test_markers_are_strict(pytestconfig):
