@@ -99,6 +99,9 @@ def build_image(podman: Podman, base: str, wheels: Path) -> str:
                "--build-arg", "PIP_OPTIONS=--no-index --find-links /wheels",
                "--volume", f"{wheels}:/wheels:ro", "--tag", IMAGE,
                "--file", str(ROOT / "Dockerfile"), str(ROOT), timeout_s=900)
+    # the images an earlier build left untagged (a few hundred MB each); the layers
+    # of this one stay, as the next build's cache
+    podman.run("image", "prune", "--force", timeout_s=300)
     return IMAGE
 
 
