@@ -25,6 +25,7 @@ from tests.containers.podman import (
     Podman,
     base_tarball,
     run_checked,
+    system_exe,
 )
 
 #: apt-get in the chroot: no recommends, no cache left in the image.
@@ -41,8 +42,9 @@ def make_base_tarball(tar: Path) -> Path:
     shutil.rmtree(rootfs, ignore_errors=True)
     mirror = [os.environ["SWARM_DEBIAN_MIRROR"]] if os.environ.get("SWARM_DEBIAN_MIRROR") else []
     try:
-        run_checked(["debootstrap", "--variant=minbase", SUITE, str(rootfs), *mirror], 1200)
-        run_checked(["chroot", str(rootfs), "/usr/bin/env", "-i",
+        run_checked([str(system_exe("debootstrap")), "--variant=minbase", SUITE, str(rootfs),
+                     *mirror], 1200)
+        run_checked([str(system_exe("chroot")), str(rootfs), "/usr/bin/env", "-i",
                      "PATH=/usr/sbin:/usr/bin:/sbin:/bin",
                      "DEBIAN_FRONTEND=noninteractive", "sh", "-c", _CHROOT_APT], 900)
         partial = tar.with_suffix(".partial")

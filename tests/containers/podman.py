@@ -121,6 +121,13 @@ def podman_env(cache: Path = CACHE, runtime: Path = RUNTIME) -> dict[str, str]:
             "CONTAINERS_STORAGE_CONF": str(storage_conf)}
 
 
+def system_exe(name: str) -> str | None:
+    """``name`` on the PATH or in the sbin folders (debootstrap and chroot live there,
+    and a PATH need not name them)."""
+    return shutil.which(name, path=os.pathsep.join(
+        [os.environ.get("PATH", ""), "/usr/sbin", "/sbin"]))
+
+
 def base_tarball(cache: Path = CACHE) -> Path:
     return cache / f"base-debian-{SUITE}-{platform.machine()}-r{RECIPE}.tar"
 
@@ -139,7 +146,7 @@ def why_not(cache: Path = CACHE) -> str | None:
         return (f"the wheelhouse is built by this Python ({platform.python_version()}) for "
                 f"the base image's (Debian {SUITE}: 3.11)")
     if not base_tarball(cache).exists():
-        if shutil.which("debootstrap") is None:
+        if system_exe("debootstrap") is None or system_exe("chroot") is None:
             return ("debootstrap not installed (it makes the base image; apt-get install "
                     "debootstrap)")
         if _UID != 0:
