@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import io
 import itertools
-import json
 import math
 import subprocess
 import sys
@@ -19,6 +18,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from statistics import mean
+from typing import Any
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -26,6 +26,7 @@ from rich.table import Table
 
 from swarm.config import ConfigError, load_config
 from swarm.files import write_text_atomic
+from swarm.run.result import read_result
 
 
 def parse_list(flag: str, text: str, lo: float, hi: float) -> list[float]:
@@ -64,6 +65,11 @@ class SweepOptions:
 
 @dataclass
 class RunRow:
+    """One run of the grid, from its exit code and ``result.json``. The worst follower
+    errors are inf where a follower's error is not finite (null in the file), and
+    ``min_separation_m`` is inf where the run never had two robots (null); every figure
+    is nan where the run left no readable result."""
+
     latency_s: float
     dropout: float
     pose_noise_m: float
@@ -78,20 +84,24 @@ class RunRow:
     time_to_formation_s: float
 
 
+def _or(value: float | None, instead: float) -> float:
+    """``value``, or ``instead`` where the file says null (0.0 is a value)."""
+    return instead if value is None else value
+
+
 def _row(latency: float, dropout: float, noise: float, seed: int, code: int, out: Path
          ) -> RunRow:
     try:
-        r = json.loads((out / "result.json").read_text())
+        r = read_result(out / "result.json")
     except (OSError, ValueError):
         return RunRow(latency, dropout, noise, seed, code, False, math.nan, math.nan, math.nan,
                       0, math.nan, math.nan)
-    followers = [x for x in r["robots"] if x["role"] == "follower"]
-    dist = max((x["distance_error_m"] or math.inf for x in followers), default=0.0)
-    ang = max((x["angle_error_rad"] or math.inf for x in followers), default=0.0)
-    formation = r.get("time_to_formation_s")
-    return RunRow(latency, dropout, noise, seed, code, bool(r["completed"]), r["sim_time_s"],
-                  dist, ang, len(r["collisions"]), r["min_separation_m"] or math.nan,
-                  math.nan if formation is None else formation)
+    followers = r.followers
+    dist = max((_or(x.distance_error_m, math.inf) for x in followers), default=0.0)
+    ang = max((_or(x.angle_error_rad, math.inf) for x in followers), default=0.0)
+    return RunRow(latency, dropout, noise, seed, code, r.completed, r.sim_time_s,
+                  dist, ang, len(r.collisions), _or(r.min_separation_m, math.inf),
+                  _or(r.time_to_formation_s, math.nan))
 
 
 def run_sweep(opts: SweepOptions, console: Console) -> int:
@@ -160,7 +170,7 @@ def run_sweep(opts: SweepOptions, console: Console) -> int:
     return 1 if crashed else 0
 
 
-def summarise(rows: list[RunRow]) -> list[dict]:
+def summarise(rows: list[RunRow]) -> list[dict[str, Any]]:
     out = []
     key = lambda r: (r.latency_s, r.dropout, r.pose_noise_m)  # noqa: E731
     for (lat, drop, noise), group in itertools.groupby(sorted(rows, key=key), key=key):
@@ -182,7 +192,7 @@ def summarise(rows: list[RunRow]) -> list[dict]:
     return out
 
 
-def write_csv(path: Path, rows: list[dict]) -> None:
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     """``rows`` as CSV, written atomically."""
     text = io.StringIO()
     writer = csv.DictWriter(text, fieldnames=list(rows[0]), lineterminator="\n")
@@ -191,7 +201,7 @@ def write_csv(path: Path, rows: list[dict]) -> None:
     write_text_atomic(path, text.getvalue())
 
 
-def summary_table(summary: list[dict]) -> Table:
+def summary_table(summary: list[dict[str, Any]]) -> Table:
     t = Table(title="sweep: worst follower error over seeds")
     for col in ("latency s", "dropout", "noise m", "completed", "collisions",
                 "max dist err m", "max angle err rad", "mean time s", "min sep m"):
@@ -206,7 +216,7 @@ def summary_table(summary: list[dict]) -> Table:
     return t
 
 
-def plot_sweep(summary: list[dict], path: Path, name: str) -> None:
+def plot_sweep(summary: list[dict[str, Any]], path: Path, name: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
