@@ -36,12 +36,12 @@ class TrajectoryRecorder:
         """The poses of ``tick`` at sim time ``t`` (s) (every robot of the run then, in
         world's order)."""
         ids = self.robot_ids
-        if len(poses) != len(ids):
+        if len(poses) != len(ids):  # robots joined (checked then: no cost a tick)
             known = set(ids)
             ids.extend(r for r in poses if r not in known)
-        if len(ids) != len(poses) or (ids and next(reversed(poses)) != ids[-1]):
-            raise ValueError("a tick's robots must be the last tick's and those that "
-                             "joined since, in the order world holds them")
+            if list(poses) != ids:
+                raise ValueError("a tick's robots must be the last tick's and those that "
+                                 "joined since, in the order world holds them")
         n = len(poses)
         self.ticks.append(tick)
         self.times_s.append(t)

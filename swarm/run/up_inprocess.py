@@ -76,7 +76,9 @@ def _up(ctx: RunContext, record: bool, console: Console, config_text: str,
 
 
 def _feeder(live: LiveFeed) -> Sink:
-    return lambda leaf, _t, data: live.feed(leaf.split("/"), data)
+    def feed(leaf: str, _t: float, data: bytes) -> None:
+        live.feed(leaf.split("/"), data)
+    return feed
 
 
 def run_recorded(ctx: RunContext, config_text: str, show: Callable[[World], None] | None,
@@ -88,9 +90,11 @@ def run_recorded(ctx: RunContext, config_text: str, show: Callable[[World], None
         write_run_metadata(log, ctx.run_id, ctx.config_path, ctx.seed, config_text)
         recording = Recording(log, config_text, live=None if live is None else live.send)
         prefix = f"swarm/{ctx.run_id}/"
-        return run_in_process(
-            ctx.scenario, ctx.seed, progress=show, keep_trajectory=keep_trajectory,
-            sink=lambda leaf, t, data: recording.record(prefix + leaf, data, t),
-            per_tick=not recording.mirror.per_robot)
+
+        def sink(leaf: str, t: float, data: bytes) -> None:
+            recording.record(prefix + leaf, data, t)
+        return run_in_process(ctx.scenario, ctx.seed, progress=show,
+                              keep_trajectory=keep_trajectory, sink=sink,
+                              per_tick=not recording.mirror.per_robot)
     finally:
         log.finish()
