@@ -10,7 +10,7 @@ from typing import Any
 
 from jsonschema import Draft202012Validator
 
-from swarm.run.result import parse_result
+from swarm.runner.result import parse_result
 from tests.conftest import ROOT
 
 SCHEMA_PATH = ROOT / "docs" / "result.schema.json"
@@ -19,7 +19,7 @@ VALIDATOR = Draft202012Validator(json.loads(SCHEMA_PATH.read_text(encoding="utf-
 
 def checked_result(data: Any) -> dict[str, Any]:
     """``data`` (a decoded ``result.json``), after it passed the schema and read back
-    through :func:`swarm.run.result.parse_result` unchanged."""
+    through :func:`swarm.runner.result.parse_result` unchanged."""
     VALIDATOR.validate(data)
     assert parse_result(data).to_json_dict() == data
     return data

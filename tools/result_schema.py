@@ -1,4 +1,4 @@
-"""Regenerate docs/result.schema.json from the models in swarm/run/result.py.
+"""Regenerate docs/result.schema.json from the models in swarm/runner/result.py.
 
     python tools/result_schema.py
 
@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from swarm.files import write_text_atomic  # noqa: E402
-from swarm.run.result import result_schema_text  # noqa: E402
+from swarm.runner.result import result_schema_text  # noqa: E402
 
 SCHEMA_PATH = ROOT / "docs" / "result.schema.json"
 

@@ -19,9 +19,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from swarm.config import load_config, to_scenario  # noqa: E402
-from swarm.run.inprocess import run_in_process  # noqa: E402
-from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD, errors_of  # noqa: E402
-from swarm.run.report import paper_errors  # noqa: E402
+from swarm.runner.inprocess import run_in_process  # noqa: E402
+from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD, errors_of  # noqa: E402
+from swarm.runner.report import paper_errors  # noqa: E402
 
 
 def figures() -> list[str]:

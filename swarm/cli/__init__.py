@@ -108,7 +108,7 @@ def entry() -> None:
     process's own. An error before the run leaves nothing behind: the forkserver
     ends with this process.
     """
-    from swarm.run.nodeserver import remove_node_server_files, start_node_server, wanted
+    from swarm.runner.nodeserver import remove_node_server_files, start_node_server, wanted
     signal.signal(signal.SIGINT, signal.default_int_handler)
     from swarm.bus.session import zenoh_runtime_refusal
     try:

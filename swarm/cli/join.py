@@ -7,7 +7,7 @@ import sys
 
 from rich.console import Console
 
-from swarm.run.join import JoinError, JoinOptions, parse_start, run_join
+from swarm.runner.join import JoinError, JoinOptions, parse_start, run_join
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -29,7 +29,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 def run(args: argparse.Namespace, console: Console) -> int:
     if args.law_command == "list":
         return _list(console)
-    from swarm.run.lawcheck import DEFAULT_SECONDS, check
+    from swarm.runner.lawcheck import DEFAULT_SECONDS, check
     report = check(args.name, args.config, args.robot,
                    DEFAULT_SECONDS if args.seconds is None else args.seconds)
     console.print(f"law {report.law} on {report.robot} of {report.config}: fed the "
@@ -53,7 +53,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
 
 
 def _list(console: Console) -> int:
-    from swarm.run.lawcheck import known_laws
+    from swarm.runner.lawcheck import known_laws
     table = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
     for column in ("name", "from", "module:attr", "what"):
         table.add_column(column, overflow="fold")

@@ -138,7 +138,7 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
 
 def _serve(path: Path, args: argparse.Namespace) -> int:
     from swarm.logs.serve import serve_log
-    from swarm.run.options import check_port_free
+    from swarm.runner.options import check_port_free
 
     if not (args.rate > 0 and math.isfinite(args.rate)):
         raise ConfigError(f"--rate: must be a number > 0 (got {args.rate})")

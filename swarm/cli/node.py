@@ -9,7 +9,7 @@ from rich.console import Console
 from swarm.bus.messages import run_flag_refusal
 from swarm.config import ConfigError
 from swarm.nodes.main import ROLES, NodeOptions, run_node
-from swarm.run.options import parse_foxglove
+from swarm.runner.options import parse_foxglove
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -18,7 +18,7 @@ from rich.console import Console
 
 from swarm.bus.session import make_config, zenoh_reason
 from swarm.config import ConfigError
-from swarm.run.options import is_loopback
+from swarm.runner.options import is_loopback
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

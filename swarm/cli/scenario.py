@@ -10,7 +10,7 @@ from rich.console import Console
 
 from swarm.config import ConfigError, parse_config
 from swarm.files import write_text_atomic
-from swarm.run.scenarios import grid_scenario
+from swarm.runner.scenarios import grid_scenario
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

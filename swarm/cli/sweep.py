@@ -8,8 +8,8 @@ import math
 from rich.console import Console
 
 from swarm.config import ConfigError, load_config
-from swarm.run.outputs import resolve_run_dir
-from swarm.run.sweep import SweepOptions, parse_list, run_sweep
+from swarm.runner.outputs import resolve_run_dir
+from swarm.runner.sweep import SweepOptions, parse_list, run_sweep
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

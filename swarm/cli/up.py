@@ -7,7 +7,7 @@ import argparse
 from rich.console import Console
 
 from swarm.config import load_config, to_scenario, with_fault_overrides, with_law
-from swarm.run.options import (
+from swarm.runner.options import (
     UpOptions,
     check_exposure,
     check_external,
@@ -21,7 +21,7 @@ from swarm.run.options import (
     parse_rate,
     parse_restart,
 )
-from swarm.run.outputs import RunContext, new_run_id, resolve_run_dir
+from swarm.runner.outputs import RunContext, new_run_id, resolve_run_dir
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -99,7 +99,7 @@ def options(args: argparse.Namespace) -> UpOptions:
 def run(args: argparse.Namespace, console: Console) -> int:
     opts = options(args)
     if not opts.in_process:
-        from swarm.run.nodeserver import start_node_server
+        from swarm.runner.nodeserver import start_node_server
         start_node_server()  # started already by the swarm command itself, if run by it
     check_exposure(opts.listen, opts.secure, opts.insecure)
     check_secure(opts)
@@ -118,7 +118,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if opts.force:
         clear_earlier_run(out_dir)
     if opts.in_process:
-        from swarm.run.up_inprocess import up_in_process
+        from swarm.runner.up_inprocess import up_in_process
         return up_in_process(ctx, opts.record, console, opts.foxglove, opts.rate)
-    from swarm.run.distributed import up_distributed
+    from swarm.runner.distributed import up_distributed
     return up_distributed(ctx, opts, console)

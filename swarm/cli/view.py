@@ -19,5 +19,5 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
-    from swarm.run.view import view_run
+    from swarm.runner.view import view_run
     return view_run(Path(args.run_dir), args.host, args.port)

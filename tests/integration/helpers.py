@@ -110,7 +110,7 @@ def assert_poses_equal_in_process(mcap: Path, config: Path, run_id: str | None =
 
     from swarm.config import load_config, to_scenario
     from swarm.logs.reader import iter_messages
-    from swarm.run.inprocess import run_in_process
+    from swarm.runner.inprocess import run_in_process
 
     cfg = load_config(config)
     reference = run_in_process(to_scenario(cfg), cfg.sim.seed if seed is None else seed

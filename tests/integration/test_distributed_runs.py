@@ -9,7 +9,7 @@ import pytest
 
 from swarm.config import load_config
 from swarm.logs.reader import iter_messages, read_metadata
-from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD
+from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS, EXPERIMENTS
 from tests.integration.helpers import (
     assert_poses_equal_in_process,

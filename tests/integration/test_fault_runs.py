@@ -8,7 +8,7 @@ import pytest
 
 from swarm.logs.compare import first_difference, lockstep_streams
 from swarm.logs.reader import iter_messages
-from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD
+from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
 from tests.integration.helpers import foxglove_view, load_result, run_swarm
 

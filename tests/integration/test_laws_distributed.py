@@ -15,7 +15,7 @@ import pytest
 import tomli_w
 
 from swarm.config import load_config, to_scenario
-from swarm.run.inprocess import run_in_process
+from swarm.runner.inprocess import run_in_process
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
     ROOT,

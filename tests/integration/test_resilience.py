@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from swarm.logs.compare import first_difference
-from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD
+from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
     foxglove_view,

@@ -16,7 +16,7 @@ from mcap.writer import Writer
 
 from swarm.config import config_toml, parse_config, to_scenario
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
-from swarm.run.inprocess import run_in_process
+from swarm.runner.inprocess import run_in_process
 from tests.conftest import CONFIGS
 
 #: A joiner at 1 s, so that a log has a robot that is not there from tick 0.

@@ -54,7 +54,7 @@ def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[s
     import tomllib
 
     from swarm.config import parse_config, to_scenario, with_fault_overrides
-    from swarm.run.inprocess import run_in_process
+    from swarm.runner.inprocess import run_in_process
 
     path = ROOT / "configs" / f"{config}.toml"
     cfg = parse_config(tomllib.loads(path.read_text() + extra), str(path))

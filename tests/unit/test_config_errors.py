@@ -113,7 +113,7 @@ def test_the_effective_config_reads_back_as_the_config(tmp_path):
     one config, field for field, for every shipped config, with the command line's
     overrides too, and for a generated one."""
     from swarm.config import config_toml, load_config, parse_config, with_fault_overrides
-    from swarm.run.scenarios import grid_scenario
+    from swarm.runner.scenarios import grid_scenario
     configs = [load_config(path) for path in sorted(CONFIGS.glob("*.toml"))]
     configs += [with_fault_overrides(configs[0], latency=0.1, jitter=0.02, dropout=0.2,
                                      seed=7, preset="paper", pose_noise=0.01),
@@ -178,7 +178,7 @@ def test_listen_beyond_loopback_needs_secure_or_insecure(endpoint, tmp_path, cap
 
 
 def test_loopback_listen_is_fine():
-    from swarm.run.options import is_loopback
+    from swarm.runner.options import is_loopback
     assert is_loopback("tcp/127.0.0.1:7447") and is_loopback("tcp/127.3.2.1:1")
     assert is_loopback("tcp/[::1]:7447") and is_loopback("tcp/localhost:7447")
     assert not is_loopback("tcp/0.0.0.0:7447") and not is_loopback("tls/192.168.1.2:7447")
@@ -243,7 +243,7 @@ def test_a_bus_that_cannot_open_is_one_line_and_leaves_no_folder(flags, tmp_path
 
 
 def test_a_failed_run_removes_only_the_folders_it_made_and_only_empty(tmp_path):
-    from swarm.run.distributed import remove_made_folders
+    from swarm.runner.distributed import remove_made_folders
     out = tmp_path / "runs" / "a" / "x"
     out.mkdir(parents=True)
     (out / "run.json").write_text("{}")

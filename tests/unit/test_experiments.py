@@ -3,8 +3,8 @@
 import pytest
 
 from swarm.config import load_config, to_scenario
-from swarm.run.inprocess import run_in_process
-from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD, errors_of
+from swarm.runner.inprocess import run_in_process
+from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD, errors_of
 from tests.conftest import CONFIGS, EXPERIMENTS
 
 

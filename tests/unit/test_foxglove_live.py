@@ -13,8 +13,8 @@ from swarm.logs.mirror import FoxgloveMirror
 from swarm.model.formation import robot_errors
 from swarm.nodes.main import ROLES
 from swarm.nodes.world import ROLES as WORLD_ROLES
-from swarm.run.options import parse_foxglove
-from swarm.run.supervisor import Swarm
+from swarm.runner.options import parse_foxglove
+from swarm.runner.supervisor import Swarm
 from tests.conftest import CONFIGS
 
 
@@ -78,7 +78,7 @@ def test_per_robot_channels_only_up_to_64_robots(followers, per_robot):
     import tomli_w
 
     from swarm.logs.mirror import PER_ROBOT_CHANNELS_MAX
-    from swarm.run.scenarios import grid_scenario
+    from swarm.runner.scenarios import grid_scenario
 
     mirror = FoxgloveMirror.from_text(tomli_w.dumps(grid_scenario(followers)), scene_every=1)
     assert (1 + followers <= PER_ROBOT_CHANNELS_MAX) == per_robot

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from swarm.run.join import AUTO_MIN_GAP_M, JoinError, auto_slot, default_joiner_id, parse_start
+from swarm.runner.join import AUTO_MIN_GAP_M, JoinError, auto_slot, default_joiner_id, parse_start
 
 
 def slot_xy(d, phi):
@@ -112,7 +112,7 @@ def test_auto_slots_are_ones_world_would_take(name):
     from swarm.config import load_config, to_scenario
     from swarm.model.controllers import map_indexes
     from swarm.model.formation import slot_refusal
-    from swarm.run.join import JoinOptions, choose_slot
+    from swarm.runner.join import JoinOptions, choose_slot
     from tests.conftest import CONFIGS
     sc = to_scenario(load_config(CONFIGS / f"{name}.toml"))
     obstacles, _grid = map_indexes(sc.map)

@@ -14,8 +14,8 @@ import zenoh
 from swarm.bus.codec import clock_msg, event_msg
 from swarm.bus.session import open_session
 from swarm.config import load_config, to_scenario
-from swarm.run.distributed import DRAIN_MAX, EAGER_S, JUDGE_S, Launcher, read_newest_clock
-from swarm.run.liveview import LiveView
+from swarm.runner.distributed import DRAIN_MAX, EAGER_S, JUDGE_S, Launcher, read_newest_clock
+from swarm.runner.liveview import LiveView
 from tests.conftest import CONFIGS
 from tests.tiers import liveness_s
 

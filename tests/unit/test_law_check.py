@@ -16,7 +16,7 @@ from swarm.config import load_config, to_scenario, with_law
 from swarm.model.laws.check import CHECKS, all_pass, check_law
 from swarm.model.laws.registry import BUILTINS
 from swarm.model.scenario import LawSpec
-from swarm.run.lawcheck import record_observations
+from swarm.runner.lawcheck import record_observations
 from tests.conftest import CONFIGS, ROOT
 
 FIXTURES = ROOT / "tests" / "fixtures" / "laws"

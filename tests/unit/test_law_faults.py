@@ -16,7 +16,7 @@ import pytest
 from swarm.bus.codec import cmd_msg
 from swarm.bus.messages import Rejected, decode_cmd
 from swarm.config import parse_config, to_scenario
-from swarm.run.inprocess import run_in_process
+from swarm.runner.inprocess import run_in_process
 from tests.conftest import CONFIGS, ROOT
 from tests.tiers import liveness_s
 

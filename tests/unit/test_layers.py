@@ -1,6 +1,6 @@
 """The layers of ``swarm``: an import only points down (docs/architecture.md).
 
-command → cli → run → nodes → logs → bus, config → model. The model is pure: the standard
+command → cli → runner → nodes → logs → bus, config → model. The model is pure: the standard
 library and numpy, nothing of ours above it, no pydantic, zenoh or file formats.
 Every import statement counts, those inside functions too. Within a layer, no two
 modules import each other, however far round (no import cycle).
@@ -28,10 +28,10 @@ ALLOWED = {
     "bus": {"bus", "model"},
     "logs": {"logs", "bus", "config", "model", "files", "process", ""},
     "nodes": {"nodes", "logs", "bus", "config", "model", "files", "process", "pacing"},
-    "run": {"run", "nodes", "logs", "bus", "config", "model", "files", "process", "pacing"},
-    "cli": {"cli", "run", "nodes", "logs", "bus", "config", "model", "files", "process",
+    "runner": {"runner", "nodes", "logs", "bus", "config", "model", "files", "process", "pacing"},
+    "cli": {"cli", "runner", "nodes", "logs", "bus", "config", "model", "files", "process",
             "pacing", ""},
-    "command": {"command", "cli", "run"},  # the console script, above the command line
+    "command": {"command", "cli", "runner"},  # the console script, above the command line
 }
 #: third-party packages the model may use
 MODEL_THIRD_PARTY = {"numpy"}
@@ -120,7 +120,7 @@ def test_only_making_identities_imports_cryptography():
     the command line, a distributed run's launcher and what the nodes' forkserver
     preloads do without it."""
     code = ("import importlib, sys; from swarm.cli import build_parser; build_parser(); "
-            "import swarm.run.distributed; from swarm.run.nodeserver import PRELOAD; "
+            "import swarm.runner.distributed; from swarm.runner.nodeserver import PRELOAD; "
             "[importlib.import_module(m) for m in PRELOAD if not m.endswith('_guard')]; "
             "print('cryptography' in sys.modules); "
             "import swarm.bus.identities; print('cryptography' in sys.modules)")

@@ -291,7 +291,7 @@ CASES = [("exp1", "", {}), ("exp3", "scheduled join", {}),
 def test_every_message_of_an_in_process_run_decodes(config, join, faults):
     """What the project puts on the bus today passes, with the configured speed bounds."""
     from swarm.config import parse_config, to_scenario, with_fault_overrides
-    from swarm.run.inprocess import run_in_process
+    from swarm.runner.inprocess import run_in_process
     from tests.unit.streams import ROOT, SCHEDULED_JOIN
 
     path = ROOT / "configs" / f"{config}.toml"

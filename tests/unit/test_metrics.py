@@ -70,7 +70,7 @@ def test_time_to_formation_is_the_latest_settling():
 
 def test_exp7_metrics_are_in_the_outcome_and_consistent():
     from swarm.config import load_config, to_scenario
-    from swarm.run.inprocess import run_in_process
+    from swarm.runner.inprocess import run_in_process
     from tests.conftest import CONFIGS
 
     cfg = load_config(CONFIGS / "exp7.toml")

@@ -276,7 +276,7 @@ def test_a_follower_commands_the_same_from_a_clock_as_from_the_in_process_dict(n
     from swarm.bus.messages import decode_clock
     from swarm.config import parse_config, to_scenario
     from swarm.model.controllers import FollowerController
-    from swarm.run.scenarios import grid_scenario
+    from swarm.runner.scenarios import grid_scenario
 
     sc = to_scenario(parse_config(grid_scenario(n)))
     ids = ["leader", *sc.follower_ids]

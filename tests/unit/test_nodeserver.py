@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from swarm.run.nodeserver import wanted
+from swarm.runner.nodeserver import wanted
 from tests.tiers import liveness_s
 
 
@@ -72,6 +72,6 @@ def test_a_node_whose_parent_died_before_it_asked_for_the_signal_stops_under_a_s
 @pytest.mark.integration
 def test_the_forkserver_reads_the_launchers_pid_and_its_folder_where_they_are_put():
     """(In a process of its own: importing the guard arms the parent-death signal.)"""
-    check = ("import swarm.nodes.forkserver_guard as g, swarm.run.nodeserver as n; "
+    check = ("import swarm.nodes.forkserver_guard as g, swarm.runner.nodeserver as n; "
              "assert g.LAUNCHER_PID_ENV == n.LAUNCHER_PID_ENV and g.FOLDER_ENV == n.FOLDER_ENV")
     subprocess.run([sys.executable, "-c", check], check=True, timeout=liveness_s(60))

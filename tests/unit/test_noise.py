@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from swarm.config import load_config, to_scenario, with_fault_overrides
 from swarm.model.noise import DiffDrive, NoiseSpec, actuate, normals, observe
-from swarm.run.inprocess import run_in_process
+from swarm.runner.inprocess import run_in_process
 from tests.conftest import CONFIGS
 
 

@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 from swarm.config import ConfigError, parse_config, to_scenario
 from swarm.model.formation import formation_slot
 from swarm.model.grid import point_to_cells_distance
-from swarm.run.inprocess import run_in_process
-from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD, errors_of
+from swarm.runner.inprocess import run_in_process
+from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD, errors_of
 
 
 @st.composite

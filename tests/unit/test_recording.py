@@ -12,8 +12,8 @@ from mcap.reader import make_reader
 
 from swarm.config import parse_config, to_scenario
 from swarm.logs.writer import Recording, RunLogWriter
-from swarm.run.inprocess import run_in_process
-from swarm.run.scenarios import grid_scenario
+from swarm.runner.inprocess import run_in_process
+from swarm.runner.scenarios import grid_scenario
 from tests.conftest import CONFIGS
 
 

@@ -1,4 +1,4 @@
-"""``result.json``: one definition (``swarm/run/result.py``) for the typed value, the
+"""``result.json``: one definition (``swarm/runner/result.py``) for the typed value, the
 file and ``docs/result.schema.json``; every kind of run's file passes the schema and
 reads back unchanged; the sweep reads an error of 0.0 as 0.0.
 
@@ -26,11 +26,11 @@ from pydantic import ValidationError
 from swarm.bus.codec import event_msg
 from swarm.cli import main
 from swarm.config import load_config, to_scenario
-from swarm.run.distributed import Launcher
-from swarm.run.inprocess import run_in_process
-from swarm.run.liveview import LiveView
-from swarm.run.outputs import RunContext, build_result
-from swarm.run.result import (
+from swarm.runner.distributed import Launcher
+from swarm.runner.inprocess import run_in_process
+from swarm.runner.liveview import LiveView
+from swarm.runner.outputs import RunContext, build_result
+from swarm.runner.result import (
     RESULT_VERSION,
     parse_result,
     read_result,
@@ -38,7 +38,7 @@ from swarm.run.result import (
     result_schema_text,
     write_result,
 )
-from swarm.run.sweep import _row
+from swarm.runner.sweep import _row
 from tests.conftest import CONFIGS, ROOT
 from tests.results import SCHEMA_PATH, VALIDATOR, checked_result, load_result
 

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from swarm.cli import main
 from swarm.config import ConfigError, parse_config, to_scenario
 from swarm.model.controllers import FollowerController
-from swarm.run.scenarios import START_GAP_M, StartCells, grid_scenario, grid_slots
+from swarm.runner.scenarios import START_GAP_M, StartCells, grid_scenario, grid_slots
 from tests.conftest import CONFIGS
 
 

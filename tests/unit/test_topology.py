@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 
 from swarm.bus.session import open_session
-from swarm.run.distributed import open_router
-from swarm.run.options import UpOptions
-from swarm.run.supervisor import Swarm
+from swarm.runner.distributed import open_router
+from swarm.runner.options import UpOptions
+from swarm.runner.supervisor import Swarm
 from tests.tiers import liveness_s
 
 ROUTER = "tcp/127.0.0.1:7447"

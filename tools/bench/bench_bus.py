@@ -56,7 +56,7 @@ from rich.table import Table  # noqa: E402
 
 from swarm.bus.session import free_tcp_port, open_session  # noqa: E402
 from swarm.config import load_config, to_scenario  # noqa: E402
-from swarm.run.result import read_result  # noqa: E402
+from swarm.runner.result import read_result  # noqa: E402
 from tools.bench.bench_scale import cpu_s, steady_cpu_per_tick  # noqa: E402
 from tools.bench.scenarios import column_scenario  # noqa: E402
 

@@ -35,8 +35,8 @@ from swarm.config import parse_config, to_scenario  # noqa: E402
 from swarm.model.collision import obstacle_gaps, robot_contacts  # noqa: E402
 from swarm.model.contact_list import ClearanceList, ContactList  # noqa: E402
 from swarm.model.world import World  # noqa: E402
-from swarm.run.inprocess import run_in_process  # noqa: E402
-from swarm.run.scenarios import grid_scenario  # noqa: E402
+from swarm.runner.inprocess import run_in_process  # noqa: E402
+from swarm.runner.scenarios import grid_scenario  # noqa: E402
 
 #: What world's check is handed in a tick: poses, radius, the two running minima.
 Tick = tuple[dict[str, Any], float, float, float]

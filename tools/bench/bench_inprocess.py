@@ -31,8 +31,8 @@ from rich.table import Table  # noqa: E402
 from swarm.config import parse_config, to_scenario  # noqa: E402
 from swarm.logs.writer import Recording, RunLogWriter  # noqa: E402
 from swarm.model.scenario import Scenario  # noqa: E402
-from swarm.run.inprocess import run_in_process  # noqa: E402
-from swarm.run.scenarios import grid_scenario  # noqa: E402
+from swarm.runner.inprocess import run_in_process  # noqa: E402
+from swarm.runner.scenarios import grid_scenario  # noqa: E402
 
 
 def scenario(n: int, sim_s: float) -> tuple[Scenario, str]:

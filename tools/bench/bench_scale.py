@@ -34,7 +34,7 @@ import tomli_w  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from swarm.run.result import Result, read_result  # noqa: E402
+from swarm.runner.result import Result, read_result  # noqa: E402
 from tools.bench.scenarios import column_scenario  # noqa: E402
 
 

@@ -33,7 +33,7 @@ from websockets.sync.client import connect
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from swarm.run.result import Result, read_result  # noqa: E402
+from swarm.runner.result import Result, read_result  # noqa: E402
 
 
 def free_port() -> int:

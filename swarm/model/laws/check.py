@@ -15,7 +15,7 @@ until its first fault, after which a run never calls it again. Why two instances
 side by side and a third after: in an in-process run every follower's instance
 lives in one process, in a distributed one each in its own; a law whose answers
 depend on that is not deterministic across the two. The observations come from the
-caller (``swarm.run.lawcheck`` records them from an in-process run).
+caller (``swarm.runner.lawcheck`` records them from an in-process run).
 """
 
 from __future__ import annotations

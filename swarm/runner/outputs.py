@@ -1,7 +1,7 @@
 """What a run leaves behind: its id, its folder and its ``result.json``.
 
-:func:`build_result` makes the typed result (:mod:`swarm.run.result`) of world's
-``done`` payload; :func:`swarm.run.finish.finish_run` writes and reports it.
+:func:`build_result` makes the typed result (:mod:`swarm.runner.result`) of world's
+``done`` payload; :func:`swarm.runner.finish.finish_run` writes and reports it.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from swarm.config import Config
 from swarm.model.formation import robot_errors
 from swarm.model.kinematics import Pose
 from swarm.model.scenario import Scenario
-from swarm.run.result import RESULT_VERSION, Collision, Event, Paper, Result, Robot, SettlingBand
+from swarm.runner.result import RESULT_VERSION, Collision, Event, Paper, Result, Robot, SettlingBand
 
 #: What the model issue holds every robot to (the paper claims 0.1 / 0.1).
 ACCURACY_M = 0.02

@@ -21,9 +21,9 @@ from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.model.world import World
 from swarm.pacing import Pacer
 from swarm.process import deadline, interrupt_on_sigterm
-from swarm.run.finish import finish_run
-from swarm.run.inprocess import RunOutcome, Sink, run_in_process
-from swarm.run.outputs import RunContext
+from swarm.runner.finish import finish_run
+from swarm.runner.inprocess import RunOutcome, Sink, run_in_process
+from swarm.runner.outputs import RunContext
 
 #: Progress is redrawn every this many ticks.
 PROGRESS_EVERY = 50

@@ -26,7 +26,7 @@ from rich.table import Table
 
 from swarm.config import ConfigError, load_config
 from swarm.files import write_text_atomic
-from swarm.run.result import read_result
+from swarm.runner.result import read_result
 
 
 def parse_list(flag: str, text: str, lo: float, hi: float) -> list[float]:

@@ -1,8 +1,8 @@
 """The end of every run: ``result.json`` written, the result printed, the exit code.
 
 Both the distributed launch and the in-process run end in :func:`finish_run`. It
-sits above :mod:`swarm.run.outputs` (which builds the result) and
-:mod:`swarm.run.report` (which draws it), so neither imports the other's caller.
+sits above :mod:`swarm.runner.outputs` (which builds the result) and
+:mod:`swarm.runner.report` (which draws it), so neither imports the other's caller.
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ from typing import Any
 
 from rich.console import Console
 
-from swarm.run.outputs import RunContext, build_result, recorder_exit
-from swarm.run.report import print_summary
-from swarm.run.result import write_result
+from swarm.runner.outputs import RunContext, build_result, recorder_exit
+from swarm.runner.report import print_summary
+from swarm.runner.result import write_result
 
 
 def finish_run(ctx: RunContext, done: dict[str, Any], wall_time_s: float,

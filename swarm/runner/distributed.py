@@ -2,7 +2,7 @@
 
 Embeds a Zenoh router in this process (or connects to ``--connect``), starts
 world, planner, leader, one process per follower and the recorder as separate
-OS processes (:mod:`swarm.run.supervisor`), shows a live view, ends them all on
+OS processes (:mod:`swarm.runner.supervisor`), shows a live view, ends them all on
 finish or Ctrl-C, and writes ``result.json`` beside ``run.mcap``.
 
 The outcome is world's: the launcher reads ``event/done`` only from world's
@@ -43,11 +43,11 @@ from swarm.config import ConfigError, config_toml
 from swarm.files import write_json_atomic, write_text_atomic
 from swarm.nodes.base import STARTUP_TIMEOUT_S
 from swarm.process import deadline, interrupt_on_sigterm
-from swarm.run.finish import finish_run
-from swarm.run.liveview import LiveView
-from swarm.run.options import UpOptions, endpoint_host
-from swarm.run.outputs import RunContext, recorder_exit
-from swarm.run.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Swarm
+from swarm.runner.finish import finish_run
+from swarm.runner.liveview import LiveView
+from swarm.runner.options import UpOptions, endpoint_host
+from swarm.runner.outputs import RunContext, recorder_exit
+from swarm.runner.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Swarm
 
 #: Restarts a child may get under --restart on-failure.
 MAX_RESTARTS = 3

@@ -11,8 +11,8 @@ from rich.table import Table
 from swarm.config import Config
 from swarm.model.kinematics import Pose
 from swarm.model.scenario import Scenario
-from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD, errors_of
-from swarm.run.result import Result
+from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD, errors_of
+from swarm.runner.result import Result
 
 
 def paper_errors(cfg: Config, sc: Scenario) -> dict[str, tuple[float, float]] | None:

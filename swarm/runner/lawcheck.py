@@ -23,7 +23,7 @@ from swarm.model.laws.contract import Command, Law, Observation
 from swarm.model.laws.registry import BUILTINS, installed_laws
 from swarm.model.lockstep import Lockstep, run_lockstep
 from swarm.model.scenario import Scenario
-from swarm.run.inprocess import DirectIO, make_controllers
+from swarm.runner.inprocess import DirectIO, make_controllers
 
 #: The config a check runs when given none: here, else beside the package (a checkout).
 DEFAULT_CONFIG = Path("configs") / "exp7.toml"

@@ -1,7 +1,7 @@
 """The processes of a distributed run: start, watch, restart, stop.
 
 Nodes are forked by a forkserver that has imported the node code once, so a
-node starts in milliseconds (:mod:`swarm.run.nodeserver`); every node opens its
+node starts in milliseconds (:mod:`swarm.runner.nodeserver`); every node opens its
 own session.
 """
 
@@ -21,7 +21,7 @@ from pathlib import Path
 
 from swarm.config import Config
 from swarm.nodes.main import NodeOptions
-from swarm.run.nodeserver import node_context
+from swarm.runner.nodeserver import node_context
 
 #: World writes the run's outcome here (in the run folder) before announcing it.
 OUTCOME_FILE = "outcome.json"

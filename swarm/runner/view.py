@@ -13,7 +13,7 @@ from pathlib import Path
 
 from swarm.config import ConfigError
 from swarm.nodes.main import NodeOptions, run_node
-from swarm.run.options import check_port_free
+from swarm.runner.options import check_port_free
 
 
 def view_options(run_dir: Path, host: str, port: int) -> NodeOptions:
