@@ -30,8 +30,8 @@ from swarm.config import Config, ConfigError, config_toml, with_fault_overrides,
 from swarm.config import load_config as _load_config
 from swarm.config import with_overrides as _with_overrides
 from swarm.logs.export.table import RunTable, run_table, trajectory_table
-from swarm.run.result import Result as RunSummary
-from swarm.run.result import Robot, read_result
+from swarm.runner.result import Result as RunSummary
+from swarm.runner.result import Robot, read_result
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -177,11 +177,11 @@ def _run_here(cfg: Config, source: str, record: bool, out: str | Path | None) ->
     """The in-process run (``swarm up --in-process``), files only if asked for."""
     from swarm.config import to_scenario
     from swarm.files import write_text_atomic
-    from swarm.run.inprocess import run_in_process
-    from swarm.run.options import check_out_dir
-    from swarm.run.outputs import RunContext, build_result, new_run_id, resolve_run_dir
-    from swarm.run.result import write_result
-    from swarm.run.up_inprocess import run_recorded
+    from swarm.runner.inprocess import run_in_process
+    from swarm.runner.options import check_out_dir
+    from swarm.runner.outputs import RunContext, build_result, new_run_id, resolve_run_dir
+    from swarm.runner.result import write_result
+    from swarm.runner.up_inprocess import run_recorded
 
     out_dir = resolve_run_dir(str(out), cfg.name) if out is not None or record else None
     if out_dir is not None:
@@ -221,7 +221,7 @@ def _run_distributed(cfg: Config, config: ConfigLike, seed: int | None,
             args = [str(config), *_flags(seed, law, overrides)]
         out_dir = Path(out) if out is not None else Path(tmp) / "run"
         if out is None and record:
-            from swarm.run.outputs import resolve_run_dir
+            from swarm.runner.outputs import resolve_run_dir
             out_dir = resolve_run_dir(None, cfg.name)
         done = subprocess.run([sys.executable, "-m", "swarm.cli", "up", *args, "--out",
                                str(out_dir)], capture_output=True, text=True, check=False)
