@@ -184,7 +184,13 @@ def import_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 
 def test_no_module_of_swarm_imports_itself_round_a_cycle():
-    cycle = import_cycle(import_graph(SWARM))
+    graph = import_graph(SWARM)
+    # The package's facade: ``swarm.run`` & co. are imported from swarm.api by the
+    # package's __getattr__, when a user first asks for one (every module that reads
+    # ``swarm.__version__`` is loaded by then): no module's import goes round it.
+    assert graph["swarm"] == {"swarm.api"}
+    graph["swarm"] = set()
+    cycle = import_cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
 
 
