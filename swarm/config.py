@@ -12,6 +12,7 @@ import dataclasses
 import math
 import re
 import tomllib
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -26,6 +27,7 @@ from swarm.model.scenario import (
     MAX_ROBOTS,
     RESERVED_IDS,
     FollowerSpec,
+    LawSpec,
     MapSpec,
     Scenario,
     ScheduledJoin,
@@ -114,11 +116,31 @@ class ApfSection(_Section):
     guidance: Literal["line_of_sight", "none"] = "line_of_sight"
 
 
+#: A law's name: a built-in, an entry point of ``swarm.laws`` or ``module:attr``.
+LawName = Annotated[str, Field(strict=True, min_length=1, max_length=200,
+                               pattern=r"^[A-Za-z0-9_.:\-]+$")]
+
+
 class FollowerSection(_Section):
     id: Annotated[str, Field(pattern=ID_PATTERN)] | None = None
     start: Pose
     d: Pos
     phi: Num
+    #: the robot it keeps formation on: the leader (default) or a follower's id
+    reference: Annotated[str, Field(pattern=ID_PATTERN)] | None = None
+    law: LawName | None = None  # default: [laws] default
+    law_params: dict[str, Any] | None = None  # over [laws.params] of its law
+
+
+class LawsSection(_Section):
+    """The followers' laws (docs/laws.md): ``default``, the law of every follower that
+    names none; ``params``, law name -> its parameters for every follower that runs it
+    (a follower's own ``law_params`` on top); ``sensing_radius_m``, how far a law sees
+    other robots (default: 3 m, or the apf's ε0 if larger)."""
+
+    default: LawName = "apf"
+    params: dict[str, dict[str, Any]] = {}
+    sensing_radius_m: Pos | None = None
 
 
 Prob = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1)]
@@ -247,9 +269,9 @@ def is_run_name(text: str) -> bool:
 
 #: What ``preset = "paper"`` switches off: every refinement of ours, so that the
 #: followers run Algorithm 1 and the leader the law of eq. (12) as printed.
-PAPER_APF = {"guidance": "none", "swirl": 0.0, "speed_alignment": "none",
-             "heading_gain": 1.0, "align_heading": False}
-PAPER_LEADER = {"printed": True, "allow_reverse": False}
+PAPER_APF: dict[str, Any] = {"guidance": "none", "swirl": 0.0, "speed_alignment": "none",
+                             "heading_gain": 1.0, "align_heading": False}
+PAPER_LEADER: dict[str, Any] = {"printed": True, "allow_reverse": False}
 
 
 class Config(_Section):
@@ -261,6 +283,7 @@ class Config(_Section):
     planner: PlannerSection = PlannerSection()
     leader: LeaderSection
     apf: ApfSection = ApfSection()
+    laws: LawsSection = LawsSection()
     followers: list[FollowerSection] = []
     faults: FaultsSection = FaultsSection()
     events: list[EventSection] = []
@@ -328,6 +351,23 @@ def fault_plan(f: FaultsSection) -> FaultPlan:
     return FaultPlan(base, overrides, f.staleness_s)
 
 
+#: The sensing radius of a config that gives none (m); at least the apf's ε0 of robots,
+#: so that the apf law sees every robot that repels it.
+SENSING_RADIUS_M = 3.0
+
+
+def law_spec(cfg: Config, law: str | None, own: dict[str, Any]) -> LawSpec:
+    """A follower's law: its own name or ``[laws] default``, with ``[laws.params]`` of
+    that law and its own ``law_params`` on top."""
+    name = law or cfg.laws.default
+    return LawSpec(name, {**cfg.laws.params.get(name, {}), **own})
+
+
+def _follower_spec(cfg: Config, rid: str, f: FollowerSection) -> FollowerSpec:
+    return FollowerSpec(rid, _pose(f.start), Slot(f.d, f.phi, f.reference or "leader"),
+                        law_spec(cfg, f.law, f.law_params or {}))
+
+
 def to_scenario(cfg: Config) -> Scenario:
     """The model's view of a validated config: every value it needs, nothing else."""
     ld, a, w = cfg.leader, cfg.apf, cfg.world
@@ -343,11 +383,9 @@ def to_scenario(cfg: Config) -> Scenario:
     b = cfg.bounds
     world_map = MapSpec(tuple((o[0], o[1]) for o in w.obstacles), (b[0], b[1], b[2], b[3]),
                         w.robot_radius, cfg.inflation, cfg.planner.connectivity)
-    followers = tuple(FollowerSpec(rid, _pose(f.start), Slot(f.d, f.phi))
+    followers = tuple(_follower_spec(cfg, rid, f)
                       for rid, f in zip(cfg.follower_ids, cfg.followers, strict=True))
-    joins = tuple(ScheduledJoin(round(e.at / cfg.sim.dt),
-                                FollowerSpec(e.join.id, _pose(e.join.start),
-                                             Slot(e.join.d, e.join.phi)))
+    joins = tuple(ScheduledJoin(round(e.at / cfg.sim.dt), _follower_spec(cfg, e.join.id, e.join))
                   for e in cfg.events)
     n, r = cfg.noise, cfg.robot
     drive = None if r.wheel_base_m is None or r.max_wheel_speed_mps is None else \
@@ -356,7 +394,15 @@ def to_scenario(cfg: Config) -> Scenario:
                     gains, apf, followers, joins, fault_plan(cfg.faults),
                     cfg.metrics.band_m, cfg.metrics.band_rad,
                     NoiseSpec(n.pose_sigma_m, n.heading_sigma_rad, n.v_sigma_mps,
-                              n.omega_sigma_radps), drive)
+                              n.omega_sigma_radps), drive, law_spec(cfg, None, {}),
+                    sensing_radius(cfg), cfg.sim.tick_deadline_s)
+
+
+def sensing_radius(cfg: Config) -> float:
+    """``[laws] sensing_radius_m``, else :data:`SENSING_RADIUS_M` or the apf's ε0 of
+    robots if that is larger."""
+    given = cfg.laws.sensing_radius_m
+    return given if given is not None else max(SENSING_RADIUS_M, cfg.apf.eps0_robot_m)
 
 
 def _format_loc(loc: tuple[Any, ...]) -> str:
@@ -374,13 +420,12 @@ def _format_loc(loc: tuple[Any, ...]) -> str:
 MAX_TICKS = 10_000_000
 
 
-def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
-    """Checks that need more than one key; returns (key, reason) or None."""
-    from swarm.model.formation import slot_refusal
-    from swarm.model.grid import OccupancyGrid, PlanningError, plan_path
-    from swarm.model.neighbours import pairs_within
-    from swarm.model.obstacles import ObstacleIndex
+#: A check that needs more than one key: (key, reason) of the first problem, or None.
+Problem = tuple[str, str] | None
 
+
+def _check_length(cfg: Config) -> Problem:
+    """A run of at most MAX_TICKS ticks, every scheduled event within it."""
     ticks = cfg.sim.max_time_s / cfg.sim.dt
     if ticks > MAX_TICKS:
         return "sim.dt", (f"{cfg.sim.max_time_s:g} s in steps of {cfg.sim.dt:g} s is "
@@ -390,6 +435,11 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
         if e.at > cfg.sim.max_time_s:
             return f"events[{i}].at", (f"{e.at:g} s is after the run's end "
                                        f"(sim.max_time_s = {cfg.sim.max_time_s:g} s)")
+    return None
+
+
+def _check_ids(cfg: Config) -> Problem:
+    """At most MAX_ROBOTS robots, their ids unique and none reserved."""
     ids = cfg.follower_ids + cfg.scheduled_join_ids
     if len(ids) + 1 > MAX_ROBOTS:
         return "followers", (f"{len(ids):,} followers and joins; one run may have "
@@ -397,6 +447,12 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     if len(set(ids)) != len(ids) or any(i in RESERVED_IDS for i in ids):
         return "followers", (f"follower ids must be unique and none of "
                              f"{', '.join(RESERVED_IDS)} (got {ids})")
+    return None
+
+
+def _check_fault_targets(cfg: Config) -> Problem:
+    """Every hang names a robot of the run; every per-link fault a link of it."""
+    ids = cfg.follower_ids + cfg.scheduled_join_ids
     for i, h in enumerate(cfg.faults.hangs):
         if h.robot != "leader" and h.robot not in ids:
             return f"faults.hangs[{i}].robot", (f"{h.robot!r} is no robot of this run "
@@ -408,10 +464,25 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
             return f"faults.links.{link}", (
                 "not a link: use world->leader, leader->world, world->followers, "
                 "followers->world, world->ID or ID->world for a follower ID")
+    return None
+
+
+def _starts(cfg: Config) -> list[tuple[str, list[float]]]:
+    """(key, start pose) of the leader and every follower of the config."""
+    return [("leader.start", cfg.leader.start)] + [
+        (f"followers[{i}].start", f.start) for i, f in enumerate(cfg.followers)]
+
+
+def _check_places(cfg: Config) -> Problem:
+    """Every start and the goal on the map and clear of the obstacles; every slot one
+    the formation can settle in; no two starts overlapping."""
+    from swarm.model.formation import slot_refusal
+    from swarm.model.neighbours import pairs_within
+    from swarm.model.obstacles import ObstacleIndex
+
     index = ObstacleIndex(cfg.world.obstacles)
     r = cfg.world.robot_radius
-    starts = [("leader.start", cfg.leader.start)] + [
-        (f"followers[{i}].start", f.start) for i, f in enumerate(cfg.followers)]
+    starts = _starts(cfg)
     joins = [(f"events[{i}].join.start", e.join.start) for i, e in enumerate(cfg.events)]
     xmin, ymin, xmax, ymax = cfg.bounds
     for key, p in [*starts, *joins, ("leader.goal", cfg.leader.goal)]:
@@ -430,11 +501,24 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     if overlaps:
         a, b = min((int(a), int(b)) for a, b in overlaps)
         return starts[b][0], f"robot overlaps {starts[a][0]} at the start"
+    return None
+
+
+def _check_plan(cfg: Config) -> Problem:
+    """A* finds the leader a path from its start to its goal."""
+    from swarm.model.grid import OccupancyGrid, PlanningError, plan_path
+
     grid = OccupancyGrid.from_bounds(cfg.bounds, cfg.world.obstacles, cfg.inflation)
+    start, goal = cfg.leader.start, cfg.leader.goal
     try:
-        plan_path(grid, cfg.leader.start[:2], cfg.leader.goal[:2], cfg.planner.connectivity)
+        plan_path(grid, (start[0], start[1]), (goal[0], goal[1]), cfg.planner.connectivity)
     except PlanningError as exc:
         return "leader.goal", str(exc)
+    return None
+
+
+def _check_paper(cfg: Config) -> Problem:
+    """The paper's final follower poses, if given, one per follower."""
     if cfg.paper is not None and cfg.paper.final_followers and \
             len(cfg.paper.final_followers) != len(cfg.followers):
         return "paper.final_followers", (
@@ -442,8 +526,82 @@ def _semantic_checks(cfg: Config) -> tuple[str, str] | None:
     return None
 
 
-def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
-    """Validate a parsed TOML document; raises :class:`ConfigError`."""
+def _check_references(cfg: Config) -> Problem:
+    """Each follower's reference is the leader or a follower of ``[[followers]]`` (a
+    scheduled join's too: those are there from tick 0), not itself, and no chain of
+    references closes on itself."""
+    from swarm.model.formation import reference_cycle
+
+    ids = cfg.follower_ids
+    entries = [(f"followers[{i}]", rid, f) for i, (rid, f) in
+               enumerate(zip(ids, cfg.followers, strict=True))] + \
+        [(f"events[{i}].join", e.join.id, e.join) for i, e in enumerate(cfg.events)]
+    refs: dict[str, str] = {}
+    for key, rid, f in entries:
+        ref = f.reference
+        if ref is None or ref == "leader":
+            continue
+        if ref == rid:
+            return f"{key}.reference", f"{rid!r} cannot keep formation on itself"
+        if ref not in ids:
+            return f"{key}.reference", (f"{ref!r} is no robot of [[followers]] (leader, "
+                                        f"{', '.join(ids) or 'no follower'})")
+        refs[rid] = ref
+    cycle = reference_cycle(refs)
+    if cycle is not None:
+        key = next(k for k, rid, _ in entries if rid == cycle[0])
+        return f"{key}.reference", ("the references go round in a cycle: "
+                                    + " -> ".join([*cycle, cycle[0]]))
+    return None
+
+
+def _check_laws(cfg: Config) -> Problem:
+    """Every follower's law is built once, for its slot: an unknown name, an import
+    that fails or params the law refuses are this config's problem, before any run."""
+    from swarm.model.laws.contract import LawError
+    from swarm.model.runtime import follower_driver
+
+    sc = to_scenario(cfg)
+    keys = [f"followers[{i}]" for i in range(len(cfg.followers))] + \
+        [f"events[{i}].join" for i in range(len(cfg.events))]
+    own = [*cfg.followers, *(e.join for e in cfg.events)]
+    for key, spec, f in zip(keys, (*sc.followers, *(j.follower for j in sc.joins)), own,
+                            strict=True):
+        try:
+            follower_driver(sc, spec.id)
+        except LawError as exc:
+            # the key that chose the law or its params: its own, else the run's default
+            where = ".law" if f.law is not None else ".law_params" if f.law_params else None
+            return (key + where if where else "laws.default"), str(exc)
+    if not cfg.followers and not cfg.events:  # the default is a joiner's: check it too
+        from swarm.model.laws.registry import resolve
+        try:
+            resolve(cfg.laws.default)
+        except LawError as exc:
+            return "laws.default", str(exc)
+    return None
+
+
+#: The checks that need more than one key, in the order they run: the first problem
+#: found is the one reported (cheap ones first; planning the path last but one).
+SEMANTIC_CHECKS: tuple[Callable[[Config], Problem], ...] = (
+    _check_length, _check_ids, _check_fault_targets, _check_places, _check_plan,
+    _check_references, _check_paper)
+
+
+def _semantic_checks(cfg: Config) -> Problem:
+    """The first problem :data:`SEMANTIC_CHECKS` find, as (key, reason), or None."""
+    for check in SEMANTIC_CHECKS:
+        problem = check(cfg)
+        if problem is not None:
+            return problem
+    return None
+
+
+def parse_config(data: dict[str, Any], source: str = "<config>", laws: bool = True) -> Config:
+    """Validate a parsed TOML document; raises :class:`ConfigError`. ``laws``: build every
+    follower's law to check it (a run's config must; a log's, read back by the log
+    tools, need not: they run no law, and its module may not be importable there)."""
     try:
         cfg = Config.model_validate(data)
     except ValidationError as exc:
@@ -458,7 +616,7 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
             msg = "unknown key"
         more = f" (and {len(exc.errors()) - 1} more problem(s))" if len(exc.errors()) > 1 else ""
         raise ConfigError(f"{source}: {_format_loc(loc)}: {msg}{more}") from None
-    problem = _semantic_checks(cfg)
+    problem = _semantic_checks(cfg) or (_check_laws(cfg) if laws else None)
     if problem is not None:
         raise ConfigError(f"{source}: {problem[0]}: {problem[1]}")
     return cfg
@@ -503,8 +661,80 @@ def with_fault_overrides(cfg: Config, *, latency: float | None = None,
     return parse_config(doc, "command line")
 
 
-def load_config(path: str | Path) -> Config:
-    """Read and validate a TOML config file; raises :class:`ConfigError`."""
+def with_law(cfg: Config, law: str | None, flag: str = "--law") -> Config:
+    """``--law NAME``: every follower's (and scheduled joiner's) law is ``NAME``, with
+    ``[laws.params]`` of it; their own ``law``/``law_params`` go."""
+    if law is None:
+        return cfg
+    doc = config_document(cfg)
+    doc.setdefault("laws", {})["default"] = law
+    for f in [*doc.get("followers", []), *(e["join"] for e in doc.get("events", []))]:
+        f.pop("law", None)
+        f.pop("law_params", None)
+    try:
+        return parse_config(doc, flag)
+    except ConfigError as exc:
+        raise ConfigError(str(exc).replace(f"{flag}: laws.default: ", f"{flag}: ", 1)) \
+            from None
+
+
+def parse_assignment(text: str, flag: str = "--set") -> tuple[str, Any]:
+    """``KEY=VALUE`` of ``--set``: the dotted key and the value, read as a TOML value
+    (``0.9``, ``true``, ``[1, 2]``, ``"text"``), or as a string if it is none (``lphi``)."""
+    key, sep, value = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"{flag}: expected KEY=VALUE, e.g. apf.k_att=0.9 (got {text!r})")
+    try:
+        return key, tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        return key, value.strip()
+
+
+def _set_dotted(doc: dict[str, Any], key: str, value: Any, flag: str) -> None:
+    """``doc[a][b]... = value`` for the key ``a.b...``; a number indexes a list
+    (``followers.0.d``); a table on the way that is not there yet is made."""
+    parts = key.split(".")
+    if not all(parts):
+        raise ConfigError(f"{flag}: {key!r} is no dotted key (e.g. apf.k_att)")
+    node: Any = doc
+    for depth, part in enumerate(parts):
+        last = depth == len(parts) - 1
+        where = ".".join(parts[:depth]) or "(top level)"
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ConfigError(f"{flag}: {key}: {where} has {len(node)} entries, "
+                                  f"indexed 0..{len(node) - 1} (got {part!r})")
+            index = int(part)
+            if last:
+                node[index] = value
+            else:
+                node = node[index]
+        elif isinstance(node, dict):
+            if last:
+                node[part] = value
+            else:
+                node = node.setdefault(part, {})
+        else:
+            raise ConfigError(f"{flag}: {key}: {where} is a value, not a table")
+
+
+def with_overrides(cfg: Config, overrides: Mapping[str, Any] | None,
+                   flag: str = "--set") -> Config:
+    """The config with each dotted key of ``overrides`` set to its value
+    (``{"apf.k_att": 0.9, "followers.0.d": 1.5}``), validated again as a whole: an
+    unknown key or a bad value is a :class:`ConfigError` naming it."""
+    if not overrides:
+        return cfg
+    doc = config_document(cfg)
+    for key, value in overrides.items():
+        _set_dotted(doc, key, value, flag)
+    return parse_config(doc, flag)
+
+
+def load_config(path: str | Path, laws: bool = True) -> Config:
+    """Read and validate a TOML config file; raises :class:`ConfigError` (``laws``: see
+    :func:`parse_config`)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -517,7 +747,7 @@ def load_config(path: str | Path) -> Config:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: TOML syntax: {exc}") from None
-    cfg = parse_config(data, str(path))
+    cfg = parse_config(data, str(path), laws)
     if cfg.name == "run" and "name" not in data:
         if not is_run_name(path.stem):
             raise ConfigError(f"{path}: name: the file's name {path.stem!r} is no run name "

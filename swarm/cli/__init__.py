@@ -15,6 +15,7 @@ import os
 import signal
 import sys
 import traceback
+import types
 from collections.abc import Sequence
 
 from rich.console import Console
@@ -30,12 +31,12 @@ PATH_ERRORS = (FileNotFoundError, FileExistsError, NotADirectoryError, IsADirect
 #: Subcommand -> the module of this package that defines it.
 COMMANDS = {"up": "up", "sweep": "sweep", "join": "join", "view": "view", "log": "log",
             "node": "node", "secrets": "secrets", "scenario": "scenario",
-            "router": "router"}
+            "router": "router", "law": "law"}
 #: Flags whose value may start with "-" (a negative coordinate).
 NEGATIVE_VALUE_FLAGS = ("--start",)
 
 
-def _command(name: str):  # type: ignore[no-untyped-def]
+def _command(name: str) -> types.ModuleType:
     return importlib.import_module(f"swarm.cli.{COMMANDS[name]}")
 
 
@@ -107,7 +108,7 @@ def entry() -> None:
     process's own. An error before the run leaves nothing behind: the forkserver
     ends with this process.
     """
-    from swarm.run.nodeserver import remove_node_server_files, start_node_server, wanted
+    from swarm.runner.nodeserver import remove_node_server_files, start_node_server, wanted
     signal.signal(signal.SIGINT, signal.default_int_handler)
     from swarm.bus.session import zenoh_runtime_refusal
     try:

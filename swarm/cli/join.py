@@ -8,10 +8,10 @@ from pathlib import Path
 
 from rich.console import Console
 
-from swarm.run.join import JoinError, JoinOptions, hand_out_folder, parse_start, run_join
+from swarm.runner.join import JoinError, JoinOptions, hand_out_folder, parse_start, run_join
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("join", help="add a follower process to a running swarm")
     p.add_argument("target", help="the run folder of a running `swarm up`, or a zenoh "
                                   "endpoint such as tcp/127.0.0.1:7447")
@@ -23,6 +23,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--id", help="robot id (default: the next free jN); an id whose "
                                 "process died rejoins and drives its robot again")
     p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--law", metavar="NAME",
+                   help="this follower's law (default: the run's [laws] default; "
+                        "docs/laws.md)")
     p.add_argument("--zenoh-config", metavar="FILE",
                    help="this joiner's zenoh config (JSON5, with --id its identity's name); "
                         "a --secure run's folder gives one of its spare identities itself")
@@ -47,4 +50,5 @@ def run(args: argparse.Namespace, console: Console) -> int:
         return 2
     return run_join(JoinOptions(args.target, start, run=args.run, d=args.d, phi=args.phi,
                                 auto_slot=args.slot == "auto", robot=args.id,
-                                seed=args.seed, zenoh_config=args.zenoh_config))
+                                seed=args.seed, zenoh_config=args.zenoh_config,
+                                law=args.law))

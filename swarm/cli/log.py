@@ -13,7 +13,7 @@ from rich.console import Console
 from swarm.config import ConfigError
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("log", help="inspect a run log (MCAP)")
     logs = p.add_subparsers(dest="log_command", required=True)
     i = logs.add_parser("info", help="duration, counts and rates per channel, metadata, outcome")
@@ -29,11 +29,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     pl.add_argument("-o", "--out", metavar="PNG", help="default: FILE with .png")
     v = logs.add_parser("view", help="terminal UI: channels, time cursor, map, errors")
     v.add_argument("file")
-    e = logs.add_parser("export", help="one row per robot per tick (CSV): poses, commands, "
-                                       "errors")
+    e = logs.add_parser("export", help="one row per robot per tick (CSV, Parquet): poses, "
+                                       "commands, errors; or a ROS 2 bag")
     e.add_argument("file")
-    e.add_argument("--format", choices=("csv",), default="csv")
-    e.add_argument("-o", "--out", metavar="CSV", help="default: FILE with .csv")
+    # not choices=: an unknown format is then one line, as every other bad input
+    e.add_argument("--format", default="csv", metavar="FORMAT",
+                   help="csv (default), parquet (pip install 'swarm[parquet]'), ros2 "
+                        "(a rosbag2 folder, MCAP storage; pip install 'swarm[ros2]')")
+    e.add_argument("-o", "--out", metavar="OUT",
+                   help="default: FILE with .csv or .parquet; for ros2 the folder "
+                        "FILE's name + _ros2")
+    e.add_argument("--force", action="store_true",
+                   help="replace an existing ros2 bag folder (a file is replaced anyway)")
     s = logs.add_parser("serve", help="play the log's Foxglove channels to Foxglove "
                                       "(WebSocket), with seek")
     s.add_argument("file")
@@ -103,12 +110,13 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
         console.print(f"wrote {out} ({', '.join(robots)})")
         return 0
     if args.log_command == "export":
-        from swarm.logs.export import export_csv
+        from swarm.logs.export import export
         try:
-            out, rows = export_csv(path, Path(args.out) if args.out else None)
+            out, count, what = export(path, args.format, Path(args.out) if args.out else None,
+                                      args.force)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
-        console.print(f"wrote {out} ({rows:,} rows)")
+        console.print(f"wrote {out} ({count:,} {what})")
         return 0
     if args.log_command == "serve":
         return _serve(path, args)
@@ -130,7 +138,7 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
 
 def _serve(path: Path, args: argparse.Namespace) -> int:
     from swarm.logs.serve import serve_log
-    from swarm.run.options import check_port_free
+    from swarm.runner.options import check_port_free
 
     if not (args.rate > 0 and math.isfinite(args.rate)):
         raise ConfigError(f"--rate: must be a number > 0 (got {args.rate})")

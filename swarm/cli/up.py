@@ -7,25 +7,34 @@ import os
 
 from rich.console import Console
 
-from swarm.config import load_config, to_scenario, with_fault_overrides
+from swarm.config import (
+    load_config,
+    parse_assignment,
+    to_scenario,
+    with_fault_overrides,
+    with_law,
+    with_overrides,
+)
 from swarm.files import private_run_files
-from swarm.run.options import (
+from swarm.runner.options import (
     UpOptions,
     check_exposure,
+    check_external,
     check_out_dir,
     check_port_free,
     check_secure,
     check_viewer_exposure,
     clear_earlier_run,
+    parse_external,
     parse_foxglove,
     parse_hold_open,
     parse_rate,
     parse_restart,
 )
-from swarm.run.outputs import RunContext, new_run_id, resolve_run_dir
+from swarm.runner.outputs import RunContext, new_run_id, resolve_run_dir
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("up", help="run an experiment (every role its own process, or --in-process)")
     p.add_argument("config", help="path to a TOML config, e.g. configs/exp7.toml")
     p.add_argument("--in-process", action="store_true",
@@ -52,6 +61,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--preset", choices=("swarm", "paper"),
                    help="'paper': Algorithm 1 and the leader law exactly as printed, every "
                         "refinement of ours off (default: the config's preset, 'swarm')")
+    p.add_argument("--law", metavar="NAME",
+                   help="every follower's law: apf (the paper's, default), lphi, consensus, "
+                        "an entry point of group swarm.laws or module:attr (docs/laws.md)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="assign",
+                   help="change one key of the config, by its dotted name (apf.k_att=0.9, "
+                        "followers.0.d=1.5; repeatable; applied after the other flags)")
+    p.add_argument("--external", action="append", metavar="ID",
+                   help="start no process for follower ID (repeat, or ID,ID): a controller "
+                        "of your own drives it (docs/protocol.md); the run waits for it")
     p.add_argument("--force", action="store_true",
                    help="allow --out onto the folder of an earlier run (its files are replaced)")
     p.add_argument("--secure", action="store_true",
@@ -89,7 +107,8 @@ def options(args: argparse.Namespace) -> UpOptions:
                      restart=parse_restart(args.restart), force=args.force,
                      secure=args.secure, insecure=args.insecure,
                      foxglove=None if args.foxglove is None else parse_foxglove(args.foxglove),
-                     local_transport=args.local_transport, topology=args.topology)
+                     local_transport=args.local_transport, topology=args.topology,
+                     external=parse_external(args.external))
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
@@ -103,7 +122,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
 def _run(args: argparse.Namespace, console: Console) -> int:
     opts = options(args)
     if not opts.in_process:
-        from swarm.run.nodeserver import start_node_server
+        from swarm.runner.nodeserver import start_node_server
         start_node_server()  # started already by the swarm command itself, if run by it
     check_exposure(opts.listen, opts.secure, opts.insecure)
     check_secure(opts)
@@ -113,14 +132,18 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     cfg = with_fault_overrides(load_config(opts.config_path), latency=args.latency,
                                jitter=args.jitter, dropout=args.dropout, seed=args.seed,
                                preset=args.preset, pose_noise=args.pose_noise)
+    cfg = with_law(cfg, args.law)
+    cfg = with_overrides(cfg, dict(parse_assignment(a) for a in args.assign))
+    sc = to_scenario(cfg)
+    check_external(opts.external, sc.follower_ids + sc.scheduled_join_ids, opts.in_process)
     out_dir = resolve_run_dir(opts.out, cfg.name)
     check_out_dir(out_dir, opts.force)
-    ctx = RunContext(cfg, to_scenario(cfg), opts.config_path, out_dir, cfg.sim.seed,
+    ctx = RunContext(cfg, sc, opts.config_path, out_dir, cfg.sim.seed,
                      new_run_id(cfg.name), "in-process" if opts.in_process else "distributed")
     if opts.force:
         clear_earlier_run(out_dir)
     if opts.in_process:
-        from swarm.run.up_inprocess import up_in_process
+        from swarm.runner.up_inprocess import up_in_process
         return up_in_process(ctx, opts.record, console, opts.foxglove, opts.rate)
-    from swarm.run.distributed import up_distributed
+    from swarm.runner.distributed import up_distributed
     return up_distributed(ctx, opts, console)

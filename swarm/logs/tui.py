@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from rich.text import Text
 from textual import work
@@ -51,22 +51,22 @@ class SizedView(Static):
     """A view drawn to its own size: drawn again whenever layout gives it a new one
     (a first draw can come before layout, at size 0)."""
 
-    def __init__(self, redraw: str, **kwargs: object) -> None:
-        super().__init__(**kwargs)  # type: ignore[arg-type]
+    def __init__(self, redraw: str, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
         self._redraw = redraw
 
     def on_resize(self) -> None:
         getattr(self.app, self._redraw)()
 
 
-class LogViewer(App):
+class LogViewer(App[None]):
     CSS = """
     #channels { width: 46; }
     #map { height: 1fr; border: round $accent; }
     #errors { height: auto; border: round $accent; }
     #inspector { height: 12; border: round $accent; overflow-y: auto; }
     """
-    BINDINGS: ClassVar[list[Binding]] = [
+    BINDINGS: ClassVar[list[Binding | tuple[str, str] | tuple[str, str, str]]] = [
         Binding("left", "step(-0.5)", "−0.5 s", priority=True),
         Binding("right", "step(0.5)", "+0.5 s", priority=True),
         Binding("shift+left", "step(-5)", "−5 s", priority=True),
@@ -240,13 +240,14 @@ class LogViewer(App):
         curves: dict[str, list[float]] = {}
         with RunLog(self.path) as log:
             slots, goal = log.slots(self.cfg), leader_goal(self.cfg)
+            refs = log.references(self.cfg)
             for k in range(samples):
                 ns = self.start_ns + (self.end_ns - self.start_ns) * k // max(samples - 1, 1)
                 m = log.at(self.clock_topic, ns)
                 poses = {} if m is None else {r: tuple(p) for r, p in m.msg["poses"].items()}
                 if "leader" not in poses:
                     continue
-                for robot, (dist, _angle) in robot_errors(goal, poses, slots).items():
+                for robot, (dist, _angle) in robot_errors(goal, poses, slots, refs).items():
                     curves.setdefault(robot, []).append(dist)
         self.call_from_thread(self._curves_ready, curves)
 

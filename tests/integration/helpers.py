@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-import json
+import math
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from tests.results import load_result  # noqa: F401  (every test reading a result checks it)
+from tests.tiers import liveness_s
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -24,7 +27,8 @@ def swarm_env() -> dict[str, str]:
 
 
 def run_swarm(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    return subprocess.run(swarm_cmd(*args), capture_output=True, text=True, timeout=timeout,
+    return subprocess.run(swarm_cmd(*args), capture_output=True, text=True,
+                          timeout=liveness_s(timeout),
                           cwd=ROOT, env=swarm_env())
 
 
@@ -59,7 +63,7 @@ def zenoh_runtimes_once_sending(proc: subprocess.Popen, seconds: float = 30.0) -
     """The zenoh runtimes of ``proc`` once it has threads of ``app`` and ``tx``: it has
     sent, so its session is open, and zenoh's default runtimes (rx, ...) would have
     started by then too."""
-    deadline = time.monotonic() + seconds
+    deadline = time.monotonic() + liveness_s(seconds)
     while not {"app", "tx"} <= zenoh_runtimes(proc.pid):
         assert time.monotonic() < deadline and proc.poll() is None, "no session"
         time.sleep(0.05)
@@ -72,10 +76,6 @@ def kill_if_running(proc: subprocess.Popen) -> None:
     if proc.poll() is None:
         proc.kill()
         proc.communicate()
-
-
-def load_result(out: Path) -> dict:
-    return json.loads((out / "result.json").read_text())
 
 
 def pid_alive(pid: int) -> bool:
@@ -95,7 +95,7 @@ def still_alive_after(pids: dict[str, int], seconds: float) -> list[str]:
     """Wait up to ``seconds`` for every process to be gone; the names of those left."""
     import time
 
-    deadline = time.monotonic() + seconds
+    deadline = time.monotonic() + liveness_s(seconds)
     while True:
         alive = [name for name, pid in pids.items() if pid_alive(pid)]
         if not alive or time.monotonic() > deadline:
@@ -111,17 +111,22 @@ def assert_poses_equal_in_process(mcap: Path, config: Path, run_id: str | None =
 
     from swarm.config import load_config, to_scenario
     from swarm.logs.reader import iter_messages
-    from swarm.run.inprocess import run_in_process
+    from swarm.runner.inprocess import run_in_process
 
     cfg = load_config(config)
     reference = run_in_process(to_scenario(cfg), cfg.sim.seed if seed is None else seed
                                ).trajectory
     clocks = [m.msg for m in iter_messages(mcap) if m.topic.endswith("/clock") and
               (run_id is None or m.topic == f"swarm/{run_id}/clock")]
-    assert [c["tick"] for c in clocks] == list(range(len(reference.poses)))
-    streamed = np.array([[c["poses"][r] for r in reference.robot_ids] for c in clocks])
-    assert streamed.shape == reference.as_array().shape
-    assert (streamed == reference.as_array()).all()  # same code, float64 on the wire
+    expected = reference.as_array()  # NaN where a joiner was not there yet
+    assert [c["tick"] for c in clocks] == list(range(len(expected)))
+    assert all(set(c["poses"]) <= set(reference.robot_ids) for c in clocks)
+    nan = [math.nan] * 3
+    streamed = np.array([[c["poses"].get(r, nan) for r in reference.robot_ids]
+                         for c in clocks])
+    assert streamed.shape == expected.shape
+    # same code, float64 on the wire; a robot in a clock is in the reference's tick too
+    assert np.array_equal(streamed, expected, equal_nan=True)
 
 
 def foxglove_view(mcap: Path) -> dict[str, list[bytes]]:

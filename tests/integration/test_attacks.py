@@ -30,7 +30,7 @@ from swarm.bus.codec import encode
 from swarm.bus.security import hand_out, open_checked
 from swarm.bus.session import open_session
 from swarm.logs.reader import iter_messages
-from swarm.run.sessions import SESSIONS_PER_IDENTITY
+from swarm.runner.sessions import SESSIONS_PER_IDENTITY
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
     assert_poses_equal_in_process,

@@ -9,7 +9,7 @@ import pytest
 
 from swarm.config import load_config
 from swarm.logs.reader import iter_messages, read_metadata
-from swarm.run.outputs import ACCURACY_M, ACCURACY_RAD
+from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS, EXPERIMENTS
 from tests.integration.helpers import (
     assert_poses_equal_in_process,
@@ -18,6 +18,7 @@ from tests.integration.helpers import (
     run_swarm,
     start_swarm,
 )
+from tests.tiers import liveness_s
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +32,7 @@ def distributed(tmp_path_factory):
         procs = {n: start_swarm("up", str(CONFIGS / f"{n}.toml"), "--out", str(base / n))
                  for n in batch}
         for name, proc in procs.items():
-            out, err = proc.communicate(timeout=180)
+            out, err = proc.communicate(timeout=liveness_s(180))
             results[name] = (proc.returncode, out, err, base / name)
     return results
 
@@ -114,6 +115,7 @@ def test_in_process_and_distributed_logs_hold_the_same_events(distributed, tmp_p
     r = run_swarm("up", str(CONFIGS / "exp7.toml"), "--in-process", "--out",
                   str(tmp_path / "inproc"))
     assert r.returncode == 0, r.stdout + r.stderr
+    assert load_result(tmp_path / "inproc")["mode"] == "in-process"
 
     def bus(path):
         return sorted((m.topic.split("/", 2)[2], m.data) for m in iter_messages(path)

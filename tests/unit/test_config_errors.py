@@ -7,6 +7,7 @@ import pytest
 
 from swarm.cli import main
 from tests.conftest import CONFIGS
+from tests.tiers import liveness_s
 
 GOOD = """
 [world]
@@ -88,12 +89,13 @@ def test_missing_file_is_one_line(tmp_path, capsys):
     assert rc == 2 and "nope.toml: cannot read" in err and len(err.splitlines()) == 1
 
 
+@pytest.mark.integration
 def test_real_process_prints_no_traceback(tmp_path):
     cfg = tmp_path / "bad.toml"
     cfg.write_text(CASES["eq15_gains"][0])
     proc = subprocess.run([sys.executable, "-m", "swarm.cli", "up", str(cfg), "--in-process",
                            "--out", str(tmp_path / "o")], capture_output=True, text=True,
-                          timeout=60)
+                          timeout=liveness_s(60))
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.count("\n") == 1
@@ -111,7 +113,7 @@ def test_the_effective_config_reads_back_as_the_config(tmp_path):
     one config, field for field, for every shipped config, with the command line's
     overrides too, and for a generated one."""
     from swarm.config import config_toml, load_config, parse_config, with_fault_overrides
-    from swarm.run.scenarios import grid_scenario
+    from swarm.runner.scenarios import grid_scenario
     configs = [load_config(path) for path in sorted(CONFIGS.glob("*.toml"))]
     configs += [with_fault_overrides(configs[0], latency=0.1, jitter=0.02, dropout=0.2,
                                      seed=7, preset="paper", pose_noise=0.01),
@@ -176,7 +178,7 @@ def test_listen_beyond_loopback_needs_secure_or_insecure(endpoint, tmp_path, cap
 
 
 def test_loopback_listen_is_fine():
-    from swarm.run.options import is_loopback
+    from swarm.runner.options import is_loopback
     assert is_loopback("tcp/127.0.0.1:7447") and is_loopback("tcp/127.3.2.1:1")
     assert is_loopback("tcp/[::1]:7447") and is_loopback("tcp/localhost:7447")
     assert not is_loopback("tcp/0.0.0.0:7447") and not is_loopback("tls/192.168.1.2:7447")
@@ -211,6 +213,7 @@ def test_an_out_that_cannot_be_a_folder_is_one_line(out, expected, tmp_path, cap
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("flags", [
     ["--listen", "tcp/127.0.0.1:99999"],
     ["--listen", "garbage", "--insecure"],
@@ -229,7 +232,7 @@ def test_a_bus_that_cannot_open_is_one_line_and_leaves_no_folder(flags, tmp_path
         flags = [f.format(busy=busy.getsockname()[1]) for f in flags]
         proc = subprocess.run([sys.executable, "-m", "swarm.cli", "up", str(CONFIGS / "exp7.toml"),
                                *flags, "--out", str(tmp_path / "runs" / "x")],
-                              capture_output=True, text=True, timeout=60,
+                              capture_output=True, text=True, timeout=liveness_s(60),
                               env={**os.environ, "TMPDIR": str(tmp)})
     line = one_error_line(proc.stderr)
     assert proc.returncode == 2
@@ -240,7 +243,7 @@ def test_a_bus_that_cannot_open_is_one_line_and_leaves_no_folder(flags, tmp_path
 
 
 def test_a_failed_run_removes_only_the_folders_it_made_and_only_empty(tmp_path):
-    from swarm.run.distributed import remove_made_folders
+    from swarm.runner.distributed import remove_made_folders
     out = tmp_path / "runs" / "a" / "x"
     out.mkdir(parents=True)
     (out / "run.json").write_text("{}")
@@ -298,7 +301,7 @@ def test_swarm_view_beyond_loopback_needs_insecure(tmp_path, capsys):
     rc = main(["view", str(tmp_path), "--host", "0.0.0.0"])
     line = one_error_line(capsys.readouterr().err)
     assert rc == 2 and line.startswith("swarm: error: --host: 0.0.0.0 is reachable"), line
-    from swarm.run.options import check_viewer_exposure
+    from swarm.runner.options import check_viewer_exposure
     check_viewer_exposure("0.0.0.0", True, "--host")  # --insecure: accepted
     check_viewer_exposure("::1", False, "--host")  # loopback: no flag needed
     # with --insecure the next check is the run folder's, as before

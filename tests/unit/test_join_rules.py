@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from swarm.run.join import AUTO_MIN_GAP_M, JoinError, auto_slot, default_joiner_id, parse_start
+from swarm.runner.join import AUTO_MIN_GAP_M, JoinError, auto_slot, default_joiner_id, parse_start
 
 
 def slot_xy(d, phi):
@@ -112,7 +112,7 @@ def test_auto_slots_are_ones_world_would_take(name):
     from swarm.config import load_config, to_scenario
     from swarm.model.controllers import map_indexes
     from swarm.model.formation import slot_refusal
-    from swarm.run.join import JoinOptions, choose_slot
+    from swarm.runner.join import JoinOptions, choose_slot
     from tests.conftest import CONFIGS
     sc = to_scenario(load_config(CONFIGS / f"{name}.toml"))
     obstacles, _grid = map_indexes(sc.map)
@@ -158,7 +158,7 @@ def test_auto_slots_keep_clear_of_every_slot_world_holds(tmp_path):
     of its joins still to come (which are not in world's snapshot yet)."""
     from swarm.model.lockstep import Lockstep
     from swarm.model.scenario import Slot
-    from swarm.run.join import JoinOptions, choose_slot
+    from swarm.runner.join import JoinOptions, choose_slot
     sc = exp7_with_f5(tmp_path, 30.0, (0.5, 9.5, 0.0))
     lockstep = Lockstep(sc, 0)
     slots = {f.id: [f.slot.d, f.slot.phi] for f in sc.followers}  # no f5: it is to come

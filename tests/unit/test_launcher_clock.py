@@ -15,9 +15,10 @@ import zenoh
 from swarm.bus.codec import clock_msg, event_msg
 from swarm.bus.session import open_session
 from swarm.config import load_config, to_scenario
-from swarm.run.distributed import DRAIN_MAX, EAGER_S, JUDGE_S, Launcher, read_newest_clock
-from swarm.run.liveview import LiveView
+from swarm.runner.distributed import DRAIN_MAX, EAGER_S, JUDGE_S, Launcher, read_newest_clock
+from swarm.runner.liveview import LiveView
 from tests.conftest import CONFIGS
+from tests.tiers import liveness_s
 
 KEY = "swarm/test/clock"
 BAD = b"\x93not a clock"
@@ -25,7 +26,7 @@ BAD = b"\x93not a clock"
 
 def read_until(ring: object, view: LiveView, rejects: dict[str, int], done: object) -> None:
     """Read the ring until ``done()`` holds; fails after 5 s."""
-    deadline = time.monotonic() + 5.0
+    deadline = time.monotonic() + liveness_s(5.0)
     while not done():  # type: ignore[operator]
         assert time.monotonic() < deadline, "the clock never reached the ring"
         read_newest_clock(ring, view, rejects)
@@ -36,6 +37,7 @@ def exp7_view() -> LiveView:
     return LiveView("exp7", to_scenario(load_config(CONFIGS / "exp7.toml")), "r1")
 
 
+@pytest.mark.integration
 def test_the_view_shows_the_newest_clock_and_counts_a_bad_one_it_reads() -> None:
     view = exp7_view()
     poses = dict(view.world.poses)
@@ -95,7 +97,7 @@ def test_the_inbox_is_bounded_and_drops_the_oldest() -> None:
     """A flood of events grew the launcher's unbounded inbox from 88 to 674 MB: it now
     holds INBOX_ITEMS events and INBOX_BYTES of payload at most, the oldest dropped and
     counted."""
-    from swarm.run.inbox import Inbox
+    from swarm.runner.inbox import Inbox
     inbox = Inbox(max_items=3, max_bytes=10)
     for n in range(5):
         inbox.put(f"k{n}", b"x")
@@ -110,7 +112,7 @@ def test_the_inbox_is_bounded_and_drops_the_oldest() -> None:
 
 
 def test_events_of_one_kind_and_source_are_kept_up_to_a_limit_then_counted() -> None:
-    from swarm.run.distributed import EVENTS_PER_SOURCE
+    from swarm.runner.distributed import EVENTS_PER_SOURCE
     launcher = exp7_launcher()
     for _ in range(EVENTS_PER_SOURCE + 40):
         launcher.handle("swarm/r1/event/refused",

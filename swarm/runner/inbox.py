@@ -1,7 +1,7 @@
 """The launcher's inbox: world's events as zenoh's threads hand them over, bounded.
 
 zenoh's callbacks must not block, and the launcher's loop reads in bursts
-(:data:`swarm.run.distributed.DRAIN_MAX` at a time): in between, events wait here.
+(:data:`swarm.runner.distributed.DRAIN_MAX` at a time): in between, events wait here.
 A flood (anyone can put on ``event/*`` of a plain run) must not grow it without
 bound: it holds at most :data:`INBOX_ITEMS` events and :data:`INBOX_BYTES` of
 payload, and drops the oldest to take a new one, counting it (:attr:`Inbox.dropped`).

@@ -2,7 +2,7 @@
 
 Embeds a Zenoh router in this process (or connects to ``--connect``), starts
 world, planner, leader, one process per follower and the recorder as separate
-OS processes (:mod:`swarm.run.supervisor`), shows a live view, ends them all on
+OS processes (:mod:`swarm.runner.supervisor`), shows a live view, ends them all on
 finish or Ctrl-C, and writes ``result.json`` beside ``run.mcap``.
 
 The outcome is world's: the launcher reads ``event/done`` only from world's
@@ -47,14 +47,16 @@ from swarm.bus.session import (
 )
 from swarm.config import ConfigError, config_toml
 from swarm.files import make_run_folder, write_json_atomic, write_text_atomic
+from swarm.nodes.base import STARTUP_TIMEOUT_S
 from swarm.nodes.reports import LatestReports
 from swarm.process import deadline, interrupt_on_sigterm
-from swarm.run.inbox import Inbox
-from swarm.run.liveview import LiveView
-from swarm.run.options import UpOptions, endpoint_host
-from swarm.run.outputs import RunContext, finish_run, recorder_exit
-from swarm.run.sessions import SESSIONS_PER_IDENTITY, SessionWatch
-from swarm.run.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Swarm
+from swarm.runner.finish import finish_run
+from swarm.runner.inbox import Inbox
+from swarm.runner.liveview import LiveView
+from swarm.runner.options import UpOptions, endpoint_host
+from swarm.runner.outputs import RunContext, recorder_exit
+from swarm.runner.sessions import SESSIONS_PER_IDENTITY, SessionWatch
+from swarm.runner.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Swarm
 
 #: Restarts a child may get under --restart on-failure.
 MAX_RESTARTS = 3
@@ -308,7 +310,9 @@ class Launcher:
         if kind == "done":
             self.take_outcome()
             return
-        body = {"kind": kind, "t": event.t, "tick": event.tick, **event.body}
+        # the key names the kind: a body's own "kind" (anyone's, on an open bus) does not
+        body = {"kind": kind, "t": event.t, "tick": event.tick,
+                **{k: v for k, v in event.body.items() if k != "kind"}}
         if not self.keep_event(kind, body):
             return
         self.events.append(body)
@@ -507,7 +511,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     launcher = Launcher(ctx, opts, swarm, LiveView(ctx.cfg.name, ctx.scenario, ctx.run_id,
                                                            ctx.cfg.preset))
     subs: list[Any] = [session.declare_subscriber(keys.event("*"), launcher.on_sample),
-            session.declare_subscriber(keys.rejected("*"), launcher.on_report)]
+                       session.declare_subscriber(keys.rejected("*"), launcher.on_report)]
     launcher.clock = session.declare_subscriber(keys.view, zenoh.handlers.RingChannel(1))
     subs.append(launcher.clock)
     if secrets is not None:
@@ -516,9 +520,12 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     wall0 = time.monotonic()
     code = 1
     try:
-        swarm.start_all(controllers, opts.record, opts.foxglove)
+        swarm.start_all(controllers, opts.record, opts.foxglove, opts.external)
         if opts.foxglove is not None:
             console.print(f"swarm: Foxglove: open ws://{opts.foxglove[0]}:{opts.foxglove[1]}")
+        for robot in opts.external:
+            console.print(external_notice(ctx, endpoint, keys, robot, secrets), markup=False,
+                          highlight=False, soft_wrap=True)
         launcher.write_pids()
         done = launcher.pump(console)
         swarm.wait_all(EXIT_GRACE_S)
@@ -540,6 +547,18 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                 s.close() if isinstance(s, SessionWatch) else s.undeclare()
             bus.close()
     return code
+
+
+def external_notice(ctx: RunContext, endpoint: str, keys: Keys, robot: str,
+                    secrets: Path | None) -> str:
+    """What the user of ``--external ROBOT`` needs to drive it (docs/protocol.md)."""
+    how = f" with the zenoh config {secrets / f'{robot}.json5'}" if secrets else ""
+    return (f"swarm: {robot} is yours to drive: connect to {endpoint}{how} (run "
+            f"{ctx.run_id}, {ctx.out_dir / 'run.json'}), subscribe {keys.clock} and "
+            f"{keys.end}, declare the token {keys.alive('follower', robot)}, put "
+            f"{keys.cmd(robot)} each tick (docs/protocol.md; e.g. python "
+            f"examples/foreign_follower.py {ctx.out_dir} {robot}); world waits "
+            f"{STARTUP_TIMEOUT_S:.0f} s for it")
 
 
 def _extra(ctx: RunContext, opts: UpOptions, endpoint: str, launcher: Launcher,

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from swarm.config import ConfigError
 from swarm.nodes.main import NodeOptions, run_node
-from swarm.run.options import check_port_free, check_viewer_exposure
+from swarm.runner.options import check_port_free, check_viewer_exposure
 
 
 def view_options(run_dir: Path, host: str, port: int) -> NodeOptions:

@@ -21,8 +21,9 @@ from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.model.world import World
 from swarm.pacing import Pacer
 from swarm.process import deadline, interrupt_on_sigterm
-from swarm.run.inprocess import RunOutcome, Sink, run_in_process
-from swarm.run.outputs import RunContext, finish_run
+from swarm.runner.finish import finish_run
+from swarm.runner.inprocess import RunOutcome, Sink, run_in_process
+from swarm.runner.outputs import RunContext
 
 #: Progress is redrawn every this many ticks.
 PROGRESS_EVERY = 50
@@ -66,7 +67,7 @@ def _up(ctx: RunContext, record: bool, console: Console, config_text: str,
             pace(world.time)
 
         if record:
-            outcome = _run_recorded(ctx, config_text, show, live)
+            outcome = run_recorded(ctx, config_text, show, live)
         else:
             outcome = run_in_process(ctx.scenario, ctx.seed, progress=show,
                                      keep_trajectory=False,
@@ -76,19 +77,25 @@ def _up(ctx: RunContext, record: bool, console: Console, config_text: str,
 
 
 def _feeder(live: LiveFeed) -> Sink:
-    return lambda leaf, _t, data: live.feed(leaf.split("/"), data)
+    def feed(leaf: str, _t: float, data: bytes) -> None:
+        live.feed(leaf.split("/"), data)
+    return feed
 
 
-def _run_recorded(ctx: RunContext, config_text: str, show: Callable[[World], None],
-                  live: LiveFeed | None) -> RunOutcome:
+def run_recorded(ctx: RunContext, config_text: str, show: Callable[[World], None] | None,
+                 live: LiveFeed | None, keep_trajectory: bool = False) -> RunOutcome:
+    """The in-process run of ``ctx``, every bus message into ``run.mcap`` of its folder
+    (``show``: called after each tick; ``live``: a Foxglove feed of what is logged)."""
     log = RunLogWriter(ctx.out_dir / "run.mcap")
     try:
         write_run_metadata(log, ctx.run_id, ctx.config_path, ctx.seed, config_text)
         recording = Recording(log, config_text, live=None if live is None else live.send)
         prefix = f"swarm/{ctx.run_id}/"
-        return run_in_process(
-            ctx.scenario, ctx.seed, progress=show, keep_trajectory=False,
-            sink=lambda leaf, t, data: recording.record(prefix + leaf, data, t),
-            per_tick=not recording.mirror.per_robot)
+
+        def sink(leaf: str, t: float, data: bytes) -> None:
+            recording.record(prefix + leaf, data, t)
+        return run_in_process(ctx.scenario, ctx.seed, progress=show,
+                              keep_trajectory=keep_trajectory, sink=sink,
+                              per_tick=not recording.mirror.per_robot)
     finally:
         log.finish()

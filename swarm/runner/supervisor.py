@@ -1,7 +1,7 @@
 """The processes of a distributed run: start, watch, restart, stop.
 
 Nodes are forked by a forkserver that has imported the node code once, so a
-node starts in milliseconds (:mod:`swarm.run.nodeserver`); every node opens its
+node starts in milliseconds (:mod:`swarm.runner.nodeserver`); every node opens its
 own session.
 """
 
@@ -22,7 +22,7 @@ from pathlib import Path
 from swarm.bus.security import ISSUED_DIR
 from swarm.config import Config
 from swarm.nodes.main import NodeOptions
-from swarm.run.nodeserver import node_context
+from swarm.runner.nodeserver import node_context
 
 #: World writes the run's outcome here (in the run folder) before announcing it.
 OUTCOME_FILE = "outcome.json"
@@ -139,9 +139,11 @@ class Swarm:
         return self.spawn(name, self.options[name])
 
     def start_all(self, controllers: list[str], record: bool,
-                  viewer: tuple[str, int] | None = None) -> None:
+                  viewer: tuple[str, int] | None = None, external: tuple[str, ...] = ()
+                  ) -> None:
         """Recorder (if ``record``), the viewer (if ``viewer``: its Foxglove host and
-        port; world does not wait for it), planner, world, then every controller."""
+        port; world does not wait for it), planner, world, then every controller but
+        those of ``external`` (world waits for their tokens all the same)."""
         expect = [f"{'leader' if r == 'leader' else 'follower'}/{r}" for r in controllers]
         if record:
             expect.append("recorder/recorder")
@@ -155,7 +157,7 @@ class Swarm:
                                       hold_open_s=self.hold_open_s,
                                       outcome=str(self.out_dir / OUTCOME_FILE),
                                       issued=issued))
-        for robot in controllers:
+        for robot in (r for r in controllers if r not in external):
             role = "leader" if robot == "leader" else "follower"
             self.spawn(robot, self.node(role, robot))
 
