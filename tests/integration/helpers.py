@@ -104,9 +104,12 @@ def still_alive_after(pids: dict[str, int], seconds: float) -> list[str]:
 
 
 def assert_poses_equal_in_process(mcap: Path, config: Path, run_id: str | None = None,
-                                  seed: int | None = None) -> None:
+                                  seed: int | None = None, besides: tuple[str, ...] = ()
+                                  ) -> None:
     """The clocks in ``mcap`` (of run ``run_id``; any run if None) hold, tick by tick,
-    exactly the poses of the in-process run of ``config``: bit for bit, no tolerance."""
+    exactly the poses of the in-process run of ``config``: bit for bit, no tolerance.
+    ``besides``: robots the run had that the config has not (an attacker's, parked where
+    it changes nobody's path), left out of the comparison."""
     import numpy as np
 
     from swarm.config import load_config, to_scenario
@@ -120,7 +123,7 @@ def assert_poses_equal_in_process(mcap: Path, config: Path, run_id: str | None =
               (run_id is None or m.topic == f"swarm/{run_id}/clock")]
     expected = reference.as_array()  # NaN where a joiner was not there yet
     assert [c["tick"] for c in clocks] == list(range(len(expected)))
-    assert all(set(c["poses"]) <= set(reference.robot_ids) for c in clocks)
+    assert all(set(c["poses"]) - set(besides) <= set(reference.robot_ids) for c in clocks)
     nan = [math.nan] * 3
     streamed = np.array([[c["poses"].get(r, nan) for r in reference.robot_ids]
                          for c in clocks])

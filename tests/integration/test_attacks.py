@@ -184,7 +184,7 @@ def test_a_squatting_joiner_leaves_the_next_join_an_identity_and_fails_no_run(se
     result = load_result(run_dir)
     assert result["completed"] and result["reason"] == "converged"
     assert result["parked"] == [] and result["parked_joiners"] == ["j1"]
-    assert_poses_equal_in_process(run_dir / "run.mcap", EXP7, info["run_id"])
+    assert_poses_equal_in_process(run_dir / "run.mcap", EXP7, info["run_id"], besides=("j1",))
     leaves = [(e["robot"], e["reason"]) for e in events_of(run_dir / "run.mcap", "leave")]
     assert leaves == [("j1", "never announced itself")]
     assert not (run_dir / "secrets" / "issued" / "j1").exists()  # given back to the run
@@ -270,7 +270,7 @@ def test_a_session_adds_one_robot_and_refusals_are_few_events(plain_attack):
     assert 1 < len(refused) <= 80, len(refused)
     assert sum(e.get("repeated", 1) for e in refused) == 301  # every refusal counted
     assert len(json.dumps(result)) < 100_000
-    assert_poses_equal_in_process(run_dir / "run.mcap", EXP7, info["run_id"])
+    assert_poses_equal_in_process(run_dir / "run.mcap", EXP7, info["run_id"], besides=("j5",))
 
 
 def test_a_run_folder_is_the_users_alone_whatever_the_umask(plain_attack):
