@@ -14,8 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarm.config import ConfigError, load_config, parse_config, to_scenario
+from swarm.model import plugins
 from swarm.model.controllers import FollowerController
-from swarm.model.laws import registry
 from swarm.model.laws.contract import Observation
 from swarm.model.laws.driver import command_refusal
 from swarm.model.laws.lphi import lphi_velocity
@@ -90,7 +90,7 @@ def test_module_attr_builds_a_class_and_a_factory_with_context(plugin):
 def test_an_entry_point_of_the_group_is_found(plugin, monkeypatch):
     point = SimpleNamespace(name="still", value="plugin_laws:Still",
                             load=lambda: __import__("plugin_laws").Still)
-    monkeypatch.setattr(registry, "entry_points",
+    monkeypatch.setattr(plugins, "entry_points",
                         lambda group: [point] if group == "swarm.laws" else [])
     assert type(follower_driver(scenario(law="still"), "f1").law).__name__ == "Still"
 

@@ -10,15 +10,13 @@ message is one line and carries the law's own words.
 
 from __future__ import annotations
 
-import importlib
 import inspect
-import os
-import sys
 from collections.abc import Callable, Mapping
-from importlib.metadata import entry_points
 from typing import Any
 
+from swarm.model import plugins
 from swarm.model.laws.contract import Law, LawContext, LawError
+from swarm.model.plugins import one_line
 
 #: The laws that ship with swarm: name -> "module:attr".
 BUILTINS: dict[str, str] = {
@@ -30,58 +28,21 @@ BUILTINS: dict[str, str] = {
 GROUP = "swarm.laws"
 
 
-def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split()) or type(exc).__name__
-    return text if len(text) <= 300 else text[:297] + "..."
 
-
-def _import(module: str) -> Any:
-    try:
-        return importlib.import_module(module)
-    except ModuleNotFoundError as exc:
-        if exc.name != module.split(".")[0] and exc.name != module:
-            raise  # a module it imports is missing: its own error
-        here = os.getcwd()
-        if here in sys.path:
-            raise
-        sys.path.append(here)
-        try:
-            return importlib.import_module(module)
-        finally:
-            sys.path.remove(here)
 
 
 def load_target(target: str, name: str) -> Callable[..., Any]:
     """The object ``module:attr`` names (``name``: the law's name, for messages)."""
-    module, _, attr = target.partition(":")
-    if not module or not attr:
-        raise LawError(f"law {name!r}: want module:attr (got {target!r})")
-    try:
-        obj = _import(module)
-    except Exception as exc:  # any import error of the law's module is the law's
-        raise LawError(f"law {name!r}: cannot import {module}: "
-                       f"{type(exc).__name__}: {_one_line(exc)}") from None
-    for part in attr.split("."):
-        try:
-            obj = getattr(obj, part)
-        except AttributeError:
-            raise LawError(f"law {name!r}: {module} has no {attr}") from None
-    if not callable(obj):
-        raise LawError(f"law {name!r}: {target} is not a class or function")
-    return obj  # type: ignore[no-any-return]
+    return plugins.load_target(target, f"law {name!r}", LawError)
 
 
 def resolve(name: str) -> Callable[..., Any]:
     """The factory a law name stands for (see the module docstring)."""
     if name in BUILTINS:
         return load_target(BUILTINS[name], name)
-    found = [ep for ep in entry_points(group=GROUP) if ep.name == name]
-    if found:
-        try:
-            return found[0].load()  # type: ignore[no-any-return]
-        except Exception as exc:
-            raise LawError(f"law {name!r}: entry point {found[0].value} cannot be loaded: "
-                           f"{type(exc).__name__}: {_one_line(exc)}") from None
+    found = plugins.load_entry_point(GROUP, name, f"law {name!r}", LawError)
+    if found is not None:
+        return found
     if ":" in name:
         return load_target(name, name)
     raise LawError(f"unknown law {name!r}: not a built-in ({', '.join(BUILTINS)}), no "
@@ -91,11 +52,7 @@ def resolve(name: str) -> Callable[..., Any]:
 def installed_laws() -> list[tuple[str, str, str]]:
     """The entry points of group ``swarm.laws``: (name, ``module:attr``, the
     distribution that declares it, or ""), by name; none is loaded."""
-    found = []
-    for ep in entry_points(group=GROUP):
-        dist = getattr(ep, "dist", None)
-        found.append((ep.name, ep.value, str(getattr(dist, "name", "") or "")))
-    return sorted(found)
+    return plugins.installed(GROUP)
 
 
 def takes_context(factory: Callable[..., Any]) -> bool:
@@ -122,7 +79,7 @@ def build_law(name: str, robot_id: str, params: Mapping[str, Any],
         raise
     except Exception as exc:
         raise LawError(f"law {name!r} refused to be built: {type(exc).__name__}: "
-                       f"{_one_line(exc)}") from None
+                       f"{one_line(exc)}") from None
     if not callable(getattr(law, "command", None)):
         raise LawError(f"law {name!r}: its factory gave {type(law).__name__}, which has no "
                        "command(obs) method")
