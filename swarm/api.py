@@ -86,6 +86,12 @@ class Result:
         return self.summary.sim_time_s
 
     @property
+    def metrics(self) -> dict[str, float | None]:
+        """The config's own metrics (``[metrics] plugins``, docs/metrics.md) by name; a
+        plug-in that failed is in ``summary.metric_errors`` instead."""
+        return dict(self.summary.metrics or {})
+
+    @property
     def robots(self) -> dict[str, Robot]:
         """Each robot's final pose and metrics (the paper's errors, settling time, IAE,
         path length, control effort), by id."""

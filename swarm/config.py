@@ -226,10 +226,13 @@ class RobotSection(_Section):
 
 
 class MetricsSection(_Section):
-    """The band within which a robot counts as settled (swarm/model/metrics.py)."""
+    """The band within which a robot counts as settled (swarm/model/metrics.py), and
+    the run's own metrics: ``plugins``, names of metric plug-ins (docs/metrics.md)."""
 
     band_m: Pos = 0.05
     band_rad: Pos = 0.05
+    plugins: Annotated[list[Annotated[str, Field(min_length=1, max_length=200)]],
+                       Field(max_length=16)] = []
 
 
 #: The default of ``[log] per_robot_max`` (``swarm.logs.mirror`` says why 64).
@@ -395,7 +398,7 @@ def to_scenario(cfg: Config) -> Scenario:
                     cfg.metrics.band_m, cfg.metrics.band_rad,
                     NoiseSpec(n.pose_sigma_m, n.heading_sigma_rad, n.v_sigma_mps,
                               n.omega_sigma_radps), drive, law_spec(cfg, None, {}),
-                    sensing_radius(cfg), cfg.sim.tick_deadline_s)
+                    sensing_radius(cfg), cfg.sim.tick_deadline_s, tuple(cfg.metrics.plugins))
 
 
 def sensing_radius(cfg: Config) -> float:
@@ -555,6 +558,20 @@ def _check_references(cfg: Config) -> Problem:
     return None
 
 
+def _check_metrics(cfg: Config) -> Problem:
+    """Every metric plug-in can be had (built-in, entry point or module:attr)."""
+    from swarm.model.metric_plugins import MetricError, resolve_metric
+
+    for i, name in enumerate(cfg.metrics.plugins):
+        try:
+            resolve_metric(name)
+        except MetricError as exc:
+            return f"metrics.plugins[{i}]", str(exc)
+    if len(set(cfg.metrics.plugins)) != len(cfg.metrics.plugins):
+        return "metrics.plugins", "a metric is named twice"
+    return None
+
+
 def _check_laws(cfg: Config) -> Problem:
     """Every follower's law is built once, for its slot: an unknown name, an import
     that fails or params the law refuses are this config's problem, before any run."""
@@ -616,7 +633,8 @@ def parse_config(data: dict[str, Any], source: str = "<config>", laws: bool = Tr
             msg = "unknown key"
         more = f" (and {len(exc.errors()) - 1} more problem(s))" if len(exc.errors()) > 1 else ""
         raise ConfigError(f"{source}: {_format_loc(loc)}: {msg}{more}") from None
-    problem = _semantic_checks(cfg) or (_check_laws(cfg) if laws else None)
+    problem = _semantic_checks(cfg) or (
+        (_check_laws(cfg) or _check_metrics(cfg)) if laws else None)
     if problem is not None:
         raise ConfigError(f"{source}: {problem[0]}: {problem[1]}")
     return cfg

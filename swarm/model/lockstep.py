@@ -20,12 +20,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+import numpy as np
+
 from swarm.model.controllers import Command
 from swarm.model.formation import slot_refusal
 from swarm.model.kinematics import Pose
+from swarm.model.metric_plugins import RunTrajectory, compute_metrics
 from swarm.model.metrics import Metrics
 from swarm.model.runtime import WorldInput
 from swarm.model.scenario import MAX_ROBOTS, RESERVED_IDS, FollowerSpec, Scenario, Slot
+from swarm.model.trajectory import TrajectoryRecorder
 from swarm.model.world import World
 
 #: An event of the run: its kind (``join``, ``collision``, ...) and its body.
@@ -67,6 +71,8 @@ class Lockstep:
         self.input = WorldInput(sc.faults, list(self.world.poses), self.seed)
         self.max_ticks = sc.max_ticks
         self.metrics = Metrics(sc.dt_s, sc.settle_band_m, sc.settle_band_rad)
+        # every tick's poses, only for a run with metrics of its own (they need them)
+        self.trajectory = TrajectoryRecorder() if sc.metric_plugins else None
         self.schedule: dict[int, list[FollowerSpec]] = {}
         for j in sc.joins:
             self.schedule.setdefault(j.tick, []).append(j.follower)
@@ -93,8 +99,11 @@ class Lockstep:
 
     def measure(self) -> None:
         """The paper's errors of this tick, into the run's metrics: once the clock is
-        out (nobody waits for them; world's controllers wait for the clock)."""
+        out (nobody waits for them; world's controllers wait for the clock); the tick's
+        poses kept for the run's own metrics, if it has any."""
         self.metrics.errors(self.tick, self.world.poses, self.world.errors())
+        if self.trajectory is not None:
+            self.trajectory.record(self.tick, self.world.time, self.world.poses)
 
     def ids_to_come(self) -> list[str]:
         """The robots not in the world yet that will be: those spawned for the next
@@ -196,7 +205,19 @@ class Lockstep:
                 "parked": sorted(self.parked), "collisions": w.collisions,
                 "min_separation_m": w.min_separation,
                 "min_obstacle_clearance_m": w.min_clearance,
-                "metrics": self.metrics.summary(w.tick)}
+                "metrics": self.metrics.summary(w.tick), **self._own_metrics()}
+
+    def _own_metrics(self) -> dict[str, Any]:
+        """The run's own metrics (``custom_metrics``) and their plug-ins' errors
+        (``metric_errors``), for a scenario that has any; nothing otherwise."""
+        names = self.scenario.metric_plugins
+        if not names or self.trajectory is None:
+            return {}
+        rec = self.trajectory
+        run = RunTrajectory(tuple(rec.robot_ids), np.array(rec.ticks, dtype=np.int64),
+                            np.array(rec.times_s), rec.array(), self.scenario.dt_s)
+        values, errors = compute_metrics(names, run, self.scenario)
+        return {"custom_metrics": values, "metric_errors": errors}
 
     def _timeout(self) -> Ending | None:
         if self.tick >= self.max_ticks:

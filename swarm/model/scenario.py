@@ -132,6 +132,8 @@ class Scenario:
     sensing_radius_m: float = 3.0
     #: a law call that takes longer (s of wall time) is a fault (``sim.tick_deadline_s``)
     tick_deadline_s: float = 5.0
+    #: the run's own metrics (:mod:`swarm.model.metric_plugins`), by name
+    metric_plugins: tuple[str, ...] = ()
 
     @property
     def follower_ids(self) -> list[str]:

@@ -114,7 +114,15 @@ def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
         robots=robots, events=[Event.model_validate(e) for e in events], run_id=ctx.run_id,
         time_to_formation_s=metrics.get("time_to_formation_s"),
         settling_band=SettlingBand(m=metrics.get("band_m"), rad=metrics.get("band_rad")),
-        **paper, **extra)
+        **paper, **_own_metrics(done), **extra)
+
+
+def _own_metrics(done: dict[str, Any]) -> dict[str, Any]:
+    """``metrics`` and ``metric_errors`` of a run whose config has metric plug-ins."""
+    if "custom_metrics" not in done:
+        return {}
+    return {"metrics": dict(done["custom_metrics"]),
+            "metric_errors": dict(done.get("metric_errors") or {})}
 
 
 def recorder_exit(events: list[dict[str, Any]]) -> dict[str, Any] | None:

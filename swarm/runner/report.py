@@ -84,11 +84,26 @@ def transient_table(result: Result) -> Table:
     return table
 
 
+def own_metrics_table(result: Result) -> Table:
+    """The config's own metrics ([metrics] plugins), and the plug-ins that failed."""
+    table = Table(title="metrics of the config ([metrics] plugins)", box=box.SIMPLE_HEAD,
+                  padding=(0, 1))
+    table.add_column("metric", no_wrap=True)
+    table.add_column("value", justify="right")
+    for name, value in (result.metrics or {}).items():
+        table.add_row(name, "—" if value is None else f"{value:.6g}")
+    for plugin, error in (result.metric_errors or {}).items():
+        table.add_row(f"[red]{plugin}[/]", f"[red]{error}[/]")
+    return table
+
+
 def print_summary(console: Console, cfg: Config, sc: Scenario, result: Result) -> None:
     """The result tables, then one line of outcome, and every collision."""
     console.print(result_table(cfg, sc, result))
     if any(r.has_transient for r in result.robots):
         console.print(transient_table(result))
+    if result.metrics is not None:
+        console.print(own_metrics_table(result))
     if result.succeeded:
         status = "[green]converged, no collision[/]"
     elif result.collisions:

@@ -202,6 +202,12 @@ class Result(_Strict):
         "launcher saw")
     lockstep_ticks_per_s: float | Absent = _absent(
         "distributed only: ticks / wall s from that first clock to done")
+    metrics: dict[str, float | None] | Absent = _absent(
+        "the config's own metrics ([metrics] plugins), by name; null: not measured "
+        "(the plug-in gave NaN). Absent when the config names none")
+    metric_errors: dict[str, str] | Absent = _absent(
+        "a metric plug-in that failed: its name -> what went wrong (its values are "
+        "missing from metrics). Absent when the config names none")
 
     @property
     def succeeded(self) -> bool:

@@ -32,3 +32,15 @@ def test_a_distributed_run_of_a_loaded_config_keeps_its_folder(tmp_path):
     assert not result.completed and result.reason == "not converged after 10 s"
     assert result.summary.config.endswith("exp1.toml")  # the effective config, written
     assert swarm.load_config(out / "config.toml").sim.max_time_s == 10.0
+
+
+def test_a_distributed_runs_own_metrics_are_the_in_process_ones(monkeypatch):
+    from tests.conftest import ROOT
+
+    monkeypatch.chdir(ROOT)  # world imports examples.my_metric from the current folder
+    own = {"metrics.plugins": ["formation_rms", "examples.my_metric:closest_followers"]}
+    here = swarm.run(CONFIGS / "exp7.toml", overrides=own)
+    there = swarm.run(CONFIGS / "exp7.toml", overrides=own, distributed=True)
+    assert there.summary.metric_errors == {} and set(there.metrics) == {
+        "formation_rms_m", "closest_followers_m", "closest_followers_t_s"}
+    assert there.metrics == here.metrics  # world computed them from the same poses
