@@ -48,7 +48,8 @@ def test_the_name_check_sees_a_requirement_with_a_version_and_an_extra():
 
 #: The only modules of ours that may import an extra's package, each its own extra's.
 EXTRA_MODULES = {"swarm/logs/export/parquet.py": {"pyarrow", "pandas"},
-                 "swarm/logs/export/ros2.py": {"rosbags"}}
+                 "swarm/logs/export/ros2.py": {"rosbags"},
+                 "swarm/api.py": {"pandas"}}  # Result.to_frame, imported when called
 
 
 def test_only_a_formats_own_module_imports_its_extra():
