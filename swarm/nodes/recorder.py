@@ -30,6 +30,7 @@ import math
 import os
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -75,74 +76,109 @@ _IDLE_S = 0.002
 
 
 def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed: int) -> None:
+    """Log the run ``node`` is of into ``out`` until it is over, or the node is asked
+    to stop (then what comes in the next moment too); the file is always finished."""
     with contextlib.suppress(OSError):
         os.nice(NICE)
     writer = RunLogWriter(out)
-    batches: CommandBatches | None = None
-    streams: Streams | None = None
+    recorder: Recorder | None = None
     try:
         write_run_metadata(writer, node.keys.run, config_path, seed, config_text)
-        recording = Recording(writer, config_text)
+        recorder = Recorder(node, Recording(writer, config_text))
+        recorder.run()
+    finally:
+        try:
+            if recorder is not None:
+                recorder.flush()
+        finally:
+            writer.finish()  # whatever happened, the log gets its summary
+
+
+class Recorder:
+    """The recorder's loop: each checked message goes to the handler of its kind
+    (:meth:`on_poses`, :meth:`on_cmds`, :meth:`on_clock`, :meth:`on_other`), in the
+    order :class:`Streams` gives them."""
+
+    def __init__(self, node: Node, recording: Recording) -> None:
+        self.node = node
+        self.recording = recording
         # a run of more than [log] per_robot_max robots: poses and cmds per tick
-        batches = None if recording.mirror.per_robot else CommandBatches()
-        streams = Streams(node)
-        world = world_gone(node)
+        self.batches = None if recording.mirror.per_robot else CommandBatches()
+        self.streams = Streams(node)
+        self.end: RunEnd | None = None  # once world's done is logged
+        self._handlers: dict[type, Callable[[str, bytes, Any], bool]] = {
+            PosesMsg: self.on_poses, CmdsMsg: self.on_cmds, ClockMsg: self.on_clock}
+
+    def run(self) -> None:
+        """Log until the log is whole (world's last ``cmds``, or :class:`RunEnd`'s rule),
+        or until asked to stop and the channels are quiet (:func:`stopped_logging`)."""
+        node, world = self.node, world_gone(self.node)
         node.announce()
-        end: RunEnd | None = None
         quiet_since = time.monotonic()
         asked_at: float | None = None  # when asked to stop: it logs what comes first
         while True:
             if asked_at is None and node.stop_reason is not None:
                 asked_at = quiet_since = time.monotonic()
-            item = streams.next()
+            item = self.streams.next()
             if asked_at is not None and stopped_logging(item is None, asked_at, quiet_since):
                 raise NodeStopped(node.stop_reason or "stopped", ok=True)
             if item is None:
-                if end is not None and end.complete(world.is_set(), quiet_since):
+                if self.end is not None and self.end.complete(world.is_set(), quiet_since):
                     return
                 time.sleep(_IDLE_S)
                 continue
             quiet_since = time.monotonic()
             key, data, decoded = item
-            if isinstance(decoded, PosesMsg):  # checked: the mirror reads x, y, theta
-                if batches is not None:  # logged per tick: as it crossed the bus
-                    recording.record(key, data, decoded.t)
-                    continue
-                for robot, body in decoded.bodies.items():
-                    recording.record(node.keys.pose(robot),
-                                     pose_msg_of_body(decoded.tick, decoded.t, body),
-                                     decoded.t, body)
-            elif isinstance(decoded, CmdsMsg):
-                for robot, cmd_data in decoded.cmds:
-                    try:
-                        cmd = decode_cmd(cmd_data, robot, math.inf, math.inf)
-                    except Rejected as exc:  # world's relay of a payload it took in
-                        node.reject(exc)
-                        continue
-                    if batches is not None:
-                        batches.add(robot, cmd.tick, cmd.t, cmd_data)
-                    else:
-                        recording.record(node.keys.cmd(robot), cmd_data, cmd.t)
-                if decoded.last and end is not None:
-                    return  # world's last: the log is whole
-            elif isinstance(decoded, ClockMsg):
-                recording.record(key, data, decoded.t,
-                                 {"tick": decoded.tick, "poses": decoded.poses})
-                if batches is not None:
-                    write_batches(recording, node, batches.clock(decoded.tick,
-                                                                 list(decoded.poses)))
+            if self._handlers.get(type(decoded), self.on_other)(key, data, decoded):
+                return
+
+    def on_poses(self, key: str, data: bytes, poses: PosesMsg) -> bool:
+        """World's ``poses``: as it crossed the bus (a run logged per tick), or as the
+        ``pose/<robot>`` messages world's per-robot puts were, byte for byte."""
+        if self.batches is not None:
+            self.recording.record(key, data, poses.t)
+            return False
+        for robot, body in poses.bodies.items():  # checked: the mirror reads x, y, theta
+            self.recording.record(self.node.keys.pose(robot),
+                                  pose_msg_of_body(poses.tick, poses.t, body), poses.t, body)
+        return False
+
+    def on_cmds(self, key: str, data: bytes, cmds: CmdsMsg) -> bool:
+        """World's relay of the commands it took in: each as the ``cmd/<robot>`` message
+        it was (or batched by tick); True when it is world's last (the log is whole)."""
+        for robot, cmd_data in cmds.cmds:
+            try:
+                cmd = decode_cmd(cmd_data, robot, math.inf, math.inf)
+            except Rejected as exc:  # world's relay of a payload it took in
+                self.node.reject(exc)
+                continue
+            if self.batches is not None:
+                self.batches.add(robot, cmd.tick, cmd.t, cmd_data)
             else:
-                recording.record(key, data, getattr(decoded, "t", None))
-                if end is None and isinstance(decoded, Event) and decoded.kind == "done":
-                    end = RunEnd(time.monotonic())
-    finally:
-        try:
-            if batches is not None:
-                write_batches(recording, node, batches.rest())
-            for key, data, decoded in [] if streams is None else streams.rest():
-                recording.record(key, data, getattr(decoded, "t", None))
-        finally:
-            writer.finish()  # whatever happened, the log gets its summary
+                self.recording.record(self.node.keys.cmd(robot), cmd_data, cmd.t)
+        return cmds.last and self.end is not None
+
+    def on_clock(self, key: str, data: bytes, clock: ClockMsg) -> bool:
+        """The clock, and the per-tick ``cmds`` batches it makes due."""
+        self.recording.record(key, data, clock.t, {"tick": clock.tick, "poses": clock.poses})
+        if self.batches is not None:
+            write_batches(self.recording, self.node,
+                          self.batches.clock(clock.tick, list(clock.poses)))
+        return False
+
+    def on_other(self, key: str, data: bytes, decoded: object) -> bool:
+        """Events, the path, reports: as they came; ``done`` starts the end's wait."""
+        self.recording.record(key, data, getattr(decoded, "t", None))
+        if self.end is None and isinstance(decoded, Event) and decoded.kind == "done":
+            self.end = RunEnd(time.monotonic())
+        return False
+
+    def flush(self) -> None:
+        """What is held back as the log ends: the batches not yet due, the reports."""
+        if self.batches is not None:
+            write_batches(self.recording, self.node, self.batches.rest())
+        for key, data, decoded in self.streams.rest():
+            self.recording.record(key, data, getattr(decoded, "t", None))
 
 
 def stopped_logging(idle: bool, asked_at: float, quiet_since: float) -> bool:
