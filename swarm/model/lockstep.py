@@ -1,16 +1,18 @@
-"""The lockstep, shared by the world node and the in-process run.
+"""The lockstep, shared by the world node, the in-process run and the RL environment.
 
 :class:`Lockstep` holds world's truth (:class:`World`), world's side of the
 command links (:class:`WorldInput`), the robots that are parked (their
 controller is gone: they hold still and stay obstacles for the others), the
 joins scheduled in the scenario, and the rule for when a run is over.
 
-:func:`run_lockstep` is the one tick sequence. Tick k: add the robots joining
-now and check collisions (events), publish the poses and the clock of tick k,
-measure the paper's errors of tick k, end the run if it is over, else collect the
-commands for tick k, apply what the simulated network delivered and integrate
-eq. (1) to k + 1. How poses go out and commands come in is the caller's
-(:class:`TickIO`): the bus for the world node, direct calls for the in-process run.
+:func:`run_lockstep` is the one tick sequence. Tick k, first half
+(:func:`open_tick`): add the robots joining now and check collisions (events),
+publish the poses and the clock of tick k, measure the paper's errors of tick k,
+end the run if it is over; second half (:func:`close_tick`): collect the commands
+for tick k, apply what the simulated network delivered and integrate eq. (1) to
+k + 1. How poses go out and commands come in is the caller's (:class:`TickIO`):
+the bus for the world node, direct calls for the in-process run, an agent's
+action for the RL environment (``swarm.env``), which calls the two halves itself.
 """
 
 from __future__ import annotations
@@ -249,20 +251,32 @@ class TickIO(Protocol):
         """The world has moved to the next tick (pacing, progress)."""
 
 
+def open_tick(lockstep: Lockstep, io: TickIO) -> Ending | None:
+    """The first half of the current tick k: its events, its poses and clock out, its
+    errors measured; how the run ends if it ends at k (None: it goes on)."""
+    for kind, body in lockstep.begin_tick():
+        io.event(kind, body)
+    io.publish(lockstep)
+    lockstep.measure()
+    return lockstep.ending()
+
+
+def close_tick(lockstep: Lockstep, io: TickIO) -> None:
+    """The second half of tick k: the commands for k collected, applied, and the world
+    integrated to k + 1."""
+    received = io.collect(lockstep.tick)
+    for kind, body in lockstep.step(received, io.law_faults()):
+        io.event(kind, body)
+    io.after_step(lockstep)
+
+
 def run_lockstep(lockstep: Lockstep, io: TickIO) -> Ending:
-    """The tick sequence (see the module docstring), from ``start`` to ``done``."""
+    """The tick sequence (see the module docstring), from ``start`` to ``done``: every
+    tick :func:`open_tick` then :func:`close_tick`, until one opens on the run's end.
+    A caller that steps on its own (an RL environment: the commands come in between)
+    calls the same two, with ``start`` and ``done`` as here."""
     io.event("start", {"robots": list(lockstep.world.poses)})
-    while True:
-        for kind, body in lockstep.begin_tick():
-            io.event(kind, body)
-        io.publish(lockstep)
-        lockstep.measure()
-        ending = lockstep.ending()
-        if ending is not None:
-            break
-        received = io.collect(lockstep.tick)
-        for kind, body in lockstep.step(received, io.law_faults()):
-            io.event(kind, body)
-        io.after_step(lockstep)
+    while (ending := open_tick(lockstep, io)) is None:
+        close_tick(lockstep, io)
     io.event("done", lockstep.done_payload(ending))
     return ending

@@ -64,20 +64,25 @@ class LawDriver:
         self.fault = {"law": self.name, "reason": reason}
         return 0.0, 0.0
 
-    def __call__(self, tick: int, t: float, obs_tick: int, poses: Mapping[str, Pose]
-                 ) -> Command:
-        """The checked command of tick ``tick`` from the poses of ``obs_tick``."""
-        if self.fault is not None:
-            return 0.0, 0.0
+    def observe(self, tick: int, t: float, obs_tick: int, poses: Mapping[str, Pose]
+                ) -> Observation | None:
+        """The observation of tick ``tick`` from the poses of ``obs_tick`` (None: its
+        reference is not in the world, yet)."""
         ctx = self.context
         robot = ctx.robot_id
         ref = poses.get(self.reference)
-        if ref is None:  # its reference is not in the world (yet): hold still
+        if ref is None:
+            return None
+        obs: Observation = _make(Observation, (
+            tick, t, ctx.dt_s, obs_tick, robot, poses[robot], self.reference, ref,
+            formation_slot(ref, self.d, self.phi), self.d, self.phi, ctx.limits,
+            ctx.formation, ctx.sensing_radius_m, poses, self.obstacles))
+        return obs
+
+    def act(self, obs: Observation) -> Command:
+        """The law's command for ``obs``, checked (at fault: (0, 0), for good)."""
+        if self.fault is not None:
             return 0.0, 0.0
-        obs = _make(Observation, (tick, t, ctx.dt_s, obs_tick, robot, poses[robot],
-                                  self.reference, ref, formation_slot(ref, self.d, self.phi),
-                                  self.d, self.phi, ctx.limits, ctx.formation,
-                                  ctx.sensing_radius_m, poses, self.obstacles))
         start = time.perf_counter()
         try:
             out = self.law.command(obs)
@@ -96,3 +101,12 @@ class LawDriver:
         if refusal is not None:
             return self._fail(refusal)
         return float(out[0]), float(out[1])
+
+    def __call__(self, tick: int, t: float, obs_tick: int, poses: Mapping[str, Pose]
+                 ) -> Command:
+        """The checked command of tick ``tick`` from the poses of ``obs_tick``: (0, 0)
+        while its reference is not in the world (it holds still)."""
+        if self.fault is not None:
+            return 0.0, 0.0
+        obs = self.observe(tick, t, obs_tick, poses)
+        return (0.0, 0.0) if obs is None else self.act(obs)
