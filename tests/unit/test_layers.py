@@ -1,7 +1,8 @@
 """The layers of ``swarm``: an import only points down (docs/architecture.md).
 
-command → cli → run → nodes → logs → bus, config → model. The model is pure: the standard
-library and numpy, nothing of ours above it, no pydantic, zenoh or file formats.
+command → cli → run → nodes → logs → bus, config → model; env (the RL environment) →
+config, model. The model is pure: the standard library and numpy, nothing of ours above
+it, no pydantic, zenoh or file formats.
 Every import statement counts, those inside functions too.
 """
 
@@ -30,6 +31,8 @@ ALLOWED = {
     "cli": {"cli", "run", "nodes", "logs", "bus", "config", "model", "files", "process",
             "pacing", ""},
     "command": {"command", "cli", "run"},  # the console script, above the command line
+    # the RL environment (an optional extra): the lockstep and the laws, a config read
+    "env": {"env", "config", "model"},
 }
 #: third-party packages the model may use
 MODEL_THIRD_PARTY = {"numpy"}
