@@ -35,7 +35,7 @@ def push(vector, rows, reach_m, gain):
     for at in rows:
         if vector[at] == 0.0:  # rows are nearest first: the rest are empty
             break
-        x, y = float(vector[at + 1]), float(vector[at + 2])
+        x, y = vector[at + 1], vector[at + 2]
         r = math.hypot(x, y)
         if 1e-6 < r < reach_m:
             k = gain * (1.0 / r - 1.0 / reach_m) / r
@@ -45,9 +45,10 @@ def push(vector, rows, reach_m, gain):
 
 def steer(vector):
     """The policy: observation vector -> (v m/s, ω rad/s)."""
+    vector = vector.tolist()  # Python floats: cheaper to index than a numpy array
     if vector[AT["seen"]] == 0.0:
         return 0.0, 0.0
-    sx, sy = float(vector[AT["slot_x"]]), float(vector[AT["slot_y"]])
+    sx, sy = vector[AT["slot_x"]], vector[AT["slot_y"]]
     rho = math.hypot(sx, sy)
     if rho < 0.005:  # in the slot: face the way its reference faces
         return 0.0, 2.0 * math.atan2(vector[AT["ref_sin"]], vector[AT["ref_cos"]])

@@ -88,16 +88,17 @@ class ObsLayout:
         return low, high
 
 
-def observation_vector(obs: Observation | None, layout: ObsLayout,
-                       out: np.ndarray | None = None) -> np.ndarray:
+def observation_vector(obs: Observation | None, layout: ObsLayout) -> np.ndarray:
     """The observation vector (float32, ``layout.size``) of ``obs`` (None: nothing
-    seen, all zeros); written into ``out`` if given (a row of the environment's
-    array), else into a new array."""
-    if out is None:
-        out = np.zeros(layout.size, dtype=np.float32)
+    seen, all zeros)."""
+    return np.array(observation_values(obs, layout), dtype=np.float32)
+
+
+def observation_values(obs: Observation | None, layout: ObsLayout) -> list[float]:
+    """:func:`observation_vector`'s entries as Python floats (the environment makes one
+    array of every agent's)."""
     if obs is None:
-        out[:] = 0.0
-        return out
+        return [0.0] * layout.size
     x, y, theta = obs.me
     c, s = math.cos(theta), math.sin(theta)
     rx, ry, rth = obs.reference
@@ -119,5 +120,4 @@ def observation_vector(obs: Observation | None, layout: ObsLayout,
         for qx, qy, dist in cells:
             values += (1.0, c * (qx - x) + s * (qy - y), c * (qy - y) - s * (qx - x), dist)
         values += [0.0] * (len(OBSTACLE) * (m - len(cells)))
-    out[:] = values
-    return out
+    return values

@@ -65,7 +65,7 @@ def env_options(given: Mapping[str, Any], where: str = "parallel_env") -> EnvOpt
         problem = _problem(name, value)
         if problem is not None:
             raise ConfigError(f"{where}: {name}: {problem} (got {value!r})")
-    values = {k: float(v) if k in _WEIGHTS or k == "max_time_s" and v is not None else v
+    values = {k: float(v) if k in _WEIGHTS or (k == "max_time_s" and v is not None) else v
               for k, v in given.items()}
     return EnvOptions(**values)
 
@@ -76,7 +76,7 @@ def _problem(name: str, value: Any) -> str | None:
         ok = type(value) is int and 0 <= value <= MAX_ROWS
         return None if ok else f"must be an integer from 0 to {MAX_ROWS}"
     if name == "max_time_s":
-        if value is None or number and math.isfinite(value) and value > 0:
+        if value is None or (number and math.isfinite(value) and value > 0):
             return None
         return "must be a number of seconds > 0, or None (the config's)"
     if number and math.isfinite(value) and value >= 0:

@@ -23,7 +23,7 @@ import dataclasses
 import math
 import os
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
@@ -31,7 +31,7 @@ from pettingzoo import ParallelEnv
 
 from swarm.config import Config, ConfigError, load_config, to_scenario
 from swarm.env.episode import Episode
-from swarm.env.observation import observation_vector
+from swarm.env.observation import observation_values
 from swarm.env.options import EnvOptions, env_options
 from swarm.model.controllers import plan_for
 from swarm.model.kinematics import wrap_angle
@@ -42,7 +42,7 @@ class SwarmParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
     """The formation of ``config`` (a TOML path or a :class:`Config`) as a
     PettingZoo parallel environment, with ``options`` (:class:`EnvOptions`)."""
 
-    metadata: dict[str, Any] = {"name": "swarm_formation_v0", "render_modes": []}
+    metadata: ClassVar[dict[str, Any]] = {"name": "swarm_formation_v0", "render_modes": []}
 
     def __init__(self, config: Config, options: EnvOptions) -> None:
         sc = to_scenario(config)
@@ -89,7 +89,9 @@ class SwarmParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
                                     self.possible_agents)
         self.agents = [] if ep.ending is not None else \
             [a for a in self.possible_agents if a in ep.observed]
-        return self._observations(self.agents), {a: self._info(a) for a in self.agents}
+        w = ep.lockstep.world
+        infos = {a: self._info(a, *_formation_error(w, a)) for a in self.agents}
+        return self._observations(self.agents), infos
 
     def step(self, actions: Mapping[str, Any]) -> tuple[
             dict[str, np.ndarray], dict[str, float], dict[str, bool], dict[str, bool],
@@ -102,19 +104,28 @@ class SwarmParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         before = self.agents
         ending = ep.advance(commands)
         hit, faulted = self._hits(ep)
-        live = before + [a for a in self.possible_agents
-                         if a in ep.observed and a not in before]
-        rewards = {a: self._reward(a, commands.get(a), a in hit) for a in live}
+        had = set(before)
+        live = before + [a for a in self.possible_agents if a in ep.observed and a not in had]
         over = ending is not None
         timeout = over and ep.lockstep.tick >= ep.lockstep.max_ticks and \
             not ending.completed  # type: ignore[union-attr]
-        terminations = {a: (over and not timeout) or a in hit or a in faulted for a in live}
-        truncations = dict.fromkeys(live, timeout)
+        o, w = self.options, ep.lockstep.world
+        rewards: dict[str, float] = {}
+        terminations: dict[str, bool] = {}
+        infos: dict[str, dict[str, Any]] = {}
         for a in live:
+            rho, heading = _formation_error(w, a)
+            contact, fault = hit.get(a), faulted.get(a)
+            rewards[a] = -(o.formation_weight * rho + o.heading_weight * heading +
+                           o.control_weight * self._control_cost(commands.get(a)) +
+                           (o.collision_penalty if contact is not None else 0.0))
+            terminations[a] = (over and not timeout) or contact is not None or \
+                fault is not None
             if terminations[a] and not over:
                 ep.finish(a)
-        infos = {a: self._info(a, hit.get(a), faulted.get(a), ending) for a in live}
-        self.agents = [a for a in live if not (terminations[a] or truncations[a])]
+            infos[a] = self._info(a, rho, heading, contact, fault, ending)
+        truncations = dict.fromkeys(live, timeout)
+        self.agents = [a for a in live if not (terminations[a] or timeout)]
         return self._observations(live), rewards, terminations, truncations, infos
 
     # -- helpers -------------------------------------------------------------------
@@ -125,7 +136,7 @@ class SwarmParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
             if agent not in live:
                 raise ValueError(f"step: actions: {agent!r} is not a live agent "
                                  f"(live: {', '.join(self.agents)})")
-            if np.shape(action) != (2,):
+            if not (type(action) is tuple and len(action) == 2) and np.shape(action) != (2,):
                 raise ValueError(f"step: actions[{agent!r}]: want (v, omega), got shape "
                                  f"{np.shape(action)}")
             out[agent] = (float(action[0]), float(action[1]))
@@ -145,28 +156,23 @@ class SwarmParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
                 faulted[body["robot"]] = body
         return hit, faulted
 
-    def _reward(self, agent: str, action: tuple[float, float] | None, hit: bool) -> float:
-        o = self.options
-        w = self.episode.lockstep.world  # type: ignore[union-attr]
-        rho, heading = _formation_error(w, agent)
-        cost = 0.0
-        if action is not None:
-            v_max, w_max = self.limits
-            v = max(-v_max, min(v_max, action[0])) / v_max
-            om = max(-w_max, min(w_max, action[1])) / w_max
-            cost = v * v + om * om if math.isfinite(v + om) else 2.0
-        return -(o.formation_weight * rho + o.heading_weight * heading +
-                 o.control_weight * cost + (o.collision_penalty if hit else 0.0))
+    def _control_cost(self, action: tuple[float, float] | None) -> float:
+        """(v / v_max)² + (ω / ω_max)² of the action clipped to the action space (0:
+        none given; 2 for a NaN, whose law fault ends the agent)."""
+        if action is None:
+            return 0.0
+        v_max, w_max = self.limits
+        v = max(-v_max, min(v_max, action[0])) / v_max
+        om = max(-w_max, min(w_max, action[1])) / w_max
+        return v * v + om * om if math.isfinite(v + om) else 2.0
 
-    def _info(self, agent: str, hit: dict[str, Any] | None = None,
-              fault: dict[str, Any] | None = None, ending: Ending | None = None
-              ) -> dict[str, Any]:
+    def _info(self, agent: str, rho: float, heading: float,
+              hit: dict[str, Any] | None = None, fault: dict[str, Any] | None = None,
+              ending: Ending | None = None) -> dict[str, Any]:
         ep = self.episode
         assert ep is not None
-        w = ep.lockstep.world
-        rho, heading = _formation_error(w, agent)
         obs = ep.observed.get(agent)
-        info: dict[str, Any] = {"tick": w.tick, "formation_error_m": rho,
+        info: dict[str, Any] = {"tick": ep.lockstep.tick, "formation_error_m": rho,
                                 "heading_error_rad": heading,
                                 "obs_tick": -1 if obs is None else obs.obs_tick}
         if hit is not None:
@@ -178,11 +184,12 @@ class SwarmParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         return info
 
     def _observations(self, agents: list[str]) -> dict[str, np.ndarray]:
-        ep = self.episode
-        assert ep is not None
-        rows = np.zeros((len(agents), self.layout.size), dtype=np.float32)
-        for row, agent in zip(rows, agents, strict=True):
-            observation_vector(ep.observed.get(agent), self.layout, row)
+        """Every agent's vector: a row of one new array (one conversion a step)."""
+        observed = self.episode.observed  # type: ignore[union-attr]
+        flat: list[float] = []
+        for agent in agents:
+            flat += observation_values(observed.get(agent), self.layout)
+        rows = np.array(flat, dtype=np.float32).reshape(len(agents), self.layout.size)
         return dict(zip(agents, rows, strict=True))
 
     def close(self) -> None:

@@ -124,17 +124,21 @@ def test_the_example_reaches_the_formation_and_prints_the_returns(capsys):
 
 # -- spaces, reward, ends ---------------------------------------------------------------
 
-def test_every_observation_is_in_its_space_and_an_action_space_is_the_limits():
+def test_every_observation_is_its_laws_vector_in_its_space_and_actions_in_the_limits():
     env = parallel_env(faulty(5.0))
     obs, _ = env.reset(seed=0)
     space = env.observation_space("f1")
     assert space is env.observation_space("f1") and space.shape == (env.layout.size,)
-    assert env.action_space("f2").high.tolist() == pytest.approx([0.6, 2.0])  # [apf] v_max, omega_max
+    # [apf] v_max, omega_max
+    assert env.action_space("f2").high.tolist() == pytest.approx([0.6, 2.0])
     rng = np.random.default_rng(0)
     steps = 0
     while env.agents:
         for agent, vector in obs.items():
             assert vector.dtype == np.float32 and space.contains(vector), (agent, vector)
+            # what a PolicyLaw builds from the Observation its law gets
+            seen = env.episode.observed[agent]
+            assert (vector == observation_vector(seen, env.layout)).all()
         obs, *_ = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
         steps += 1
     assert steps > 50
@@ -175,11 +179,11 @@ def test_max_time_s_truncates_every_agent():
 
 def test_a_collision_terminates_the_agent_with_the_penalty_and_parks_its_robot():
     env = parallel_env(EXP7, collision_penalty=7.0, max_time_s=60.0)
-    obs, _ = env.reset(seed=0)
+    env.reset(seed=0)
     hit = None
     while env.agents and hit is None:  # full speed ahead: f3 drives into the wall
         before = {a: env.episode.lockstep.world.poses[a] for a in env.agents}
-        obs, rewards, terms, _, infos = env.step({a: (0.6, 0.0) for a in env.agents})
+        _, rewards, terms, _, infos = env.step({a: (0.6, 0.0) for a in env.agents})
         hit = next((a for a in terms if terms[a]), None)
     assert hit is not None and "collision" in infos[hit]
     assert hit not in env.agents and env.agents  # the others go on
@@ -275,10 +279,8 @@ def test_the_vector_is_in_the_agents_frame_nearest_first_masked_and_padded():
 
 def test_nothing_seen_is_zeros():
     layout = ObsLayout()
-    assert not observation_vector(None, layout).any()
-    row = np.ones(layout.size, dtype=np.float32)
-    observation_vector(None, layout, row)
-    assert not row.any()
+    vec = observation_vector(None, layout)
+    assert vec.shape == (layout.size,) and vec.dtype == np.float32 and not vec.any()
 
 
 # -- a policy as a law ------------------------------------------------------------------
@@ -287,7 +289,7 @@ def test_a_policy_law_takes_the_layout_as_params_and_refuses_others():
     sc = to_scenario(load_config(EXP7))
     ctx = law_context(sc, "f1", sc.slot_of("f1"))
     seen = []
-    Law = policy_law(lambda v: seen.append(v.shape) or (0.25, -0.5), "Seen")  # noqa: N806
+    Law = policy_law(lambda v: seen.append(v.shape) or (0.25, -0.5), "Seen")
     law = Law(robot_id="f1", params={"max_neighbours": 2, "max_obstacles": 0}, context=ctx)
     obs = observation((0.0, 0.0, 0.0), {"leader": (1.0, 0.0, 0.0)})
     assert law.command(obs) == (0.25, -0.5) and seen == [(14 + 10,)]
