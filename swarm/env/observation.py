@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import itemgetter
 
 import numpy as np
 
@@ -41,6 +42,7 @@ HEAD = ("seen", "age_s", "x", "y", "cos", "sin", "ref_x", "ref_y", "ref_cos", "r
         "slot_x", "slot_y", "d", "phi")
 NEIGHBOUR = ("mask", "x", "y", "cos", "sin")
 OBSTACLE = ("mask", "x", "y", "dist")
+_first, _third = itemgetter(0), itemgetter(2)
 #: Most rows of either kind (a vector of 64 + 64 rows is 590 numbers).
 MAX_ROWS = 64
 
@@ -109,14 +111,19 @@ def observation_values(obs: Observation | None, layout: ObsLayout) -> list[float
               c * (sx - x) + s * (sy - y), c * (sy - y) - s * (sx - x), obs.d, obs.phi]
     k, m = layout.max_neighbours, layout.max_obstacles
     if k:
-        near = sorted(obs.neighbours.values(),
-                      key=lambda p: (p[0] - x) ** 2 + (p[1] - y) ** 2)[:k]
-        for px, py, pth in near:
+        reach, hypot = obs.sensing_radius_m, math.hypot
+        # the robots of obs.neighbours (centre within the sensing radius, hypot <= r, in
+        # the clock's order), without making its dict: near_poses may give more
+        near = [(d, p) for p in obs.near_poses(reach)
+                if (d := hypot(p[0] - x, p[1] - y)) <= reach]
+        if len(near) > 1:
+            near.sort(key=_first)  # stable: ties stay in the clock's order
+        for _, (px, py, pth) in near[:k]:
             values += (1.0, c * (px - x) + s * (py - y), c * (py - y) - s * (px - x),
                        math.cos(pth - theta), math.sin(pth - theta))
-        values += [0.0] * (len(NEIGHBOUR) * (k - len(near)))
+        values += [0.0] * (len(NEIGHBOUR) * max(0, k - len(near)))
     if m:
-        cells = sorted(obs.obstacles, key=lambda q: q[2])[:m]
+        cells = sorted(obs.obstacles, key=_third)[:m]
         for qx, qy, dist in cells:
             values += (1.0, c * (qx - x) + s * (qy - y), c * (qy - y) - s * (qx - x), dist)
         values += [0.0] * (len(OBSTACLE) * (m - len(cells)))
