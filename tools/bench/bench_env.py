@@ -105,7 +105,7 @@ def main() -> None:
         med = [statistics.median(r[i] for r in rounds) for i in range(4)]
         table.add_row(str(n), *(f"{v:,.0f}" for v in med),
                       spread([r[1] / r[2] for r in rounds]), str(min(r[4] for r in rounds)))
-    Console().print(table)
+    Console(width=130).print(table)
 
 
 if __name__ == "__main__":
