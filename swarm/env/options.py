@@ -65,8 +65,9 @@ def env_options(given: Mapping[str, Any], where: str = "parallel_env") -> EnvOpt
         problem = _problem(name, value)
         if problem is not None:
             raise ConfigError(f"{where}: {name}: {problem} (got {value!r})")
-    values = {k: float(v) if k in _WEIGHTS or (k == "max_time_s" and v is not None) else v
-              for k, v in given.items()}
+    values: dict[str, Any] = {
+        k: float(v) if k in _WEIGHTS or (k == "max_time_s" and v is not None) else v
+        for k, v in given.items()}
     return EnvOptions(**values)
 
 

@@ -27,7 +27,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
+from pettingzoo import ParallelEnv  # type: ignore[import-untyped]
 
 from swarm.config import Config, ConfigError, load_config, to_scenario
 from swarm.env.episode import Episode
@@ -38,7 +38,7 @@ from swarm.model.kinematics import wrap_angle
 from swarm.model.lockstep import Ending
 
 
-class SwarmParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
+class SwarmParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):  # type: ignore[misc]
     """The formation of ``config`` (a TOML path or a :class:`Config`) as a
     PettingZoo parallel environment, with ``options`` (:class:`EnvOptions`)."""
 
@@ -213,5 +213,5 @@ def parallel_env(config: str | os.PathLike[str] | Config = "configs/exp7.toml",
     ``options`` (:class:`EnvOptions`' fields); a one-line :class:`ConfigError` for a
     bad config or option."""
     opts = env_options(options)
-    cfg = config if isinstance(config, Config) else load_config(config)
+    cfg = config if isinstance(config, Config) else load_config(os.fspath(config))
     return SwarmParallelEnv(cfg, opts)

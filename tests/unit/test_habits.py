@@ -1,6 +1,7 @@
 """House habits that a reviewer would otherwise have to remember.
 
-- ``mypy --strict`` on the pure layers (``swarm/model``, ``swarm/bus``);
+- ``mypy --strict`` on the pure layers (``swarm/model``, ``swarm/bus``) and the RL
+  environment (``swarm/env``, a public surface);
 - every public function, method and class of those layers has a docstring
   (the house rule: with its units).
 """
@@ -15,7 +16,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-STRICT = ["swarm/model", "swarm/bus"]
+STRICT = ["swarm/model", "swarm/bus", "swarm/env"]
 
 
 @pytest.mark.integration
