@@ -122,6 +122,30 @@ def test_the_example_reaches_the_formation_and_prints_the_returns(capsys):
     assert f"{run.ticks} steps, converged" in out  # the env's episode is the run
 
 
+def test_a_scheduled_join_is_an_agent_from_its_tick_on():
+    from examples.rl_policy import steer
+
+    doc = tomllib.loads(EXP7.read_text())
+    doc.pop("paper")
+    doc["followers"].pop()
+    doc["events"] = [{"at": 3.0, "join": {"id": "late", "start": [-2.5, 3.5, 0.0],
+                                          "d": 2.5, "phi": -0.5236}}]
+    cfg = parse_config(doc, "join")
+    env = parallel_env(cfg)
+    obs, _ = env.reset(seed=0)
+    assert env.possible_agents == ["f1", "f2", "f3", "late"] and "late" not in env.agents
+    joined = steps = 0
+    while env.agents:
+        obs, rewards, *_ = env.step({a: steer(obs[a]) for a in env.agents})
+        steps += 1
+        if not joined and "late" in env.agents:
+            joined = steps
+            assert "late" in obs and "late" in rewards  # from the step it is in the world
+    assert joined == 60  # 3 s of 0.05 s ticks
+    run = run_in_process(to_scenario(with_law(cfg, "examples.rl_policy:Policy")), 0)
+    assert env.episode.lockstep.world.poses == run.world.poses and run.ticks == steps
+
+
 # -- spaces, reward, ends ---------------------------------------------------------------
 
 def test_every_observation_is_its_laws_vector_in_its_space_and_actions_in_the_limits():
@@ -181,11 +205,11 @@ def test_a_collision_terminates_the_agent_with_the_penalty_and_parks_its_robot()
     env = parallel_env(EXP7, collision_penalty=7.0, max_time_s=60.0)
     env.reset(seed=0)
     hit = None
-    while env.agents and hit is None:  # full speed ahead: f3 drives into the wall
+    while env.agents and hit is None:  # full speed ahead: f2 drives into the wall
         before = {a: env.episode.lockstep.world.poses[a] for a in env.agents}
         _, rewards, terms, _, infos = env.step({a: (0.6, 0.0) for a in env.agents})
         hit = next((a for a in terms if terms[a]), None)
-    assert hit is not None and "collision" in infos[hit]
+    assert hit == "f2" and infos[hit]["collision"] == {"with": "obstacle"}
     assert hit not in env.agents and env.agents  # the others go on
     assert rewards[hit] < -7.0
     w = env.episode.lockstep.world
