@@ -107,8 +107,8 @@ class SwarmParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):  # type: ignor
         had = set(before)
         live = before + [a for a in self.possible_agents if a in ep.observed and a not in had]
         over = ending is not None
-        timeout = over and ep.lockstep.tick >= ep.lockstep.max_ticks and \
-            not ending.completed  # type: ignore[union-attr]
+        timeout = ending is not None and not ending.completed and \
+            ep.lockstep.tick >= ep.lockstep.max_ticks
         o, w = self.options, ep.lockstep.world
         rewards: dict[str, float] = {}
         terminations: dict[str, bool] = {}
