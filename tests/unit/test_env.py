@@ -5,7 +5,6 @@ optional."""
 
 from __future__ import annotations
 
-import ast
 import math
 import sys
 import tomllib
@@ -24,7 +23,7 @@ from swarm.model.obstacles import ObstacleIndex
 from swarm.model.runtime import law_context
 from swarm.model.scenario import Slot
 from swarm.run.inprocess import run_in_process
-from tests.conftest import CONFIGS, ROOT
+from tests.conftest import CONFIGS
 
 EXP7 = CONFIGS / "exp7.toml"
 
@@ -324,28 +323,7 @@ def test_a_policy_law_takes_the_layout_as_params_and_refuses_others():
         build_law("examples.rl_policy:Policy", "f1", {"max_obstacles": 2.5}, ctx)
 
 
-# -- the extra stays optional -----------------------------------------------------------
-
-def test_the_core_install_does_not_pull_the_rl_extra():
-    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    names = [d.split(">")[0].split("<")[0].split("=")[0].strip()
-             for d in project["dependencies"]]
-    assert not {"pettingzoo", "gymnasium"} & set(names)
-    assert {d.split(">")[0] for d in project["optional-dependencies"]["rl"]} == \
-        {"pettingzoo", "gymnasium"}
-    assert "swarm[rl]" in project["optional-dependencies"]["test"]
-
-
-def test_only_the_environment_module_imports_the_extra():
-    for path in sorted((ROOT / "swarm").rglob("*.py")):
-        tree = ast.parse(path.read_text(encoding="utf-8"))
-        names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
-        names |= {n.module for n in ast.walk(tree)
-                  if isinstance(n, ast.ImportFrom) and n.module and n.level == 0}
-        extra = {m for m in names if m.split(".")[0] in ("pettingzoo", "gymnasium")}
-        if path.relative_to(ROOT).as_posix() != "swarm/env/parallel.py":
-            assert not extra, f"{path}: imports {sorted(extra)}"
-
+# -- the extra stays optional (the pyproject side: tests/unit/test_extras.py) ----------
 
 def test_a_missing_extra_is_one_line_naming_it(monkeypatch):
     import swarm.env
