@@ -343,4 +343,4 @@ def test_the_integrations_pages_examples_run(tmp_path):
                               timeout=liveness_s(120))
         assert done.returncode == 0, body + done.stdout + done.stderr
         ran += 1
-    assert ran == 5
+    assert ran == 6  # the RL environment's block too
