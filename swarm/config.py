@@ -12,7 +12,7 @@ import dataclasses
 import math
 import re
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -226,10 +226,13 @@ class RobotSection(_Section):
 
 
 class MetricsSection(_Section):
-    """The band within which a robot counts as settled (swarm/model/metrics.py)."""
+    """The band within which a robot counts as settled (swarm/model/metrics.py), and
+    the run's own metrics: ``plugins``, names of metric plug-ins (docs/metrics.md)."""
 
     band_m: Pos = 0.05
     band_rad: Pos = 0.05
+    plugins: Annotated[list[Annotated[str, Field(min_length=1, max_length=200)]],
+                       Field(max_length=16)] = []
 
 
 #: The default of ``[log] per_robot_max`` (``swarm.logs.mirror`` says why 64).
@@ -395,7 +398,7 @@ def to_scenario(cfg: Config) -> Scenario:
                     cfg.metrics.band_m, cfg.metrics.band_rad,
                     NoiseSpec(n.pose_sigma_m, n.heading_sigma_rad, n.v_sigma_mps,
                               n.omega_sigma_radps), drive, law_spec(cfg, None, {}),
-                    sensing_radius(cfg), cfg.sim.tick_deadline_s)
+                    sensing_radius(cfg), cfg.sim.tick_deadline_s, tuple(cfg.metrics.plugins))
 
 
 def sensing_radius(cfg: Config) -> float:
@@ -555,6 +558,20 @@ def _check_references(cfg: Config) -> Problem:
     return None
 
 
+def _check_metrics(cfg: Config) -> Problem:
+    """Every metric plug-in can be had (built-in, entry point or module:attr)."""
+    from swarm.model.metric_plugins import MetricError, resolve_metric
+
+    for i, name in enumerate(cfg.metrics.plugins):
+        try:
+            resolve_metric(name)
+        except MetricError as exc:
+            return f"metrics.plugins[{i}]", str(exc)
+    if len(set(cfg.metrics.plugins)) != len(cfg.metrics.plugins):
+        return "metrics.plugins", "a metric is named twice"
+    return None
+
+
 def _check_laws(cfg: Config) -> Problem:
     """Every follower's law is built once, for its slot: an unknown name, an import
     that fails or params the law refuses are this config's problem, before any run."""
@@ -616,7 +633,8 @@ def parse_config(data: dict[str, Any], source: str = "<config>", laws: bool = Tr
             msg = "unknown key"
         more = f" (and {len(exc.errors()) - 1} more problem(s))" if len(exc.errors()) > 1 else ""
         raise ConfigError(f"{source}: {_format_loc(loc)}: {msg}{more}") from None
-    problem = _semantic_checks(cfg) or (_check_laws(cfg) if laws else None)
+    problem = _semantic_checks(cfg) or (
+        (_check_laws(cfg) or _check_metrics(cfg)) if laws else None)
     if problem is not None:
         raise ConfigError(f"{source}: {problem[0]}: {problem[1]}")
     return cfg
@@ -676,6 +694,60 @@ def with_law(cfg: Config, law: str | None, flag: str = "--law") -> Config:
     except ConfigError as exc:
         raise ConfigError(str(exc).replace(f"{flag}: laws.default: ", f"{flag}: ", 1)) \
             from None
+
+
+def parse_assignment(text: str, flag: str = "--set") -> tuple[str, Any]:
+    """``KEY=VALUE`` of ``--set``: the dotted key and the value, read as a TOML value
+    (``0.9``, ``true``, ``[1, 2]``, ``"text"``), or as a string if it is none (``lphi``)."""
+    key, sep, value = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"{flag}: expected KEY=VALUE, e.g. apf.k_att=0.9 (got {text!r})")
+    try:
+        return key, tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        return key, value.strip()
+
+
+def _set_dotted(doc: dict[str, Any], key: str, value: Any, flag: str) -> None:
+    """``doc[a][b]... = value`` for the key ``a.b...``; a number indexes a list
+    (``followers.0.d``); a table on the way that is not there yet is made."""
+    parts = key.split(".")
+    if not all(parts):
+        raise ConfigError(f"{flag}: {key!r} is no dotted key (e.g. apf.k_att)")
+    node: Any = doc
+    for depth, part in enumerate(parts):
+        last = depth == len(parts) - 1
+        where = ".".join(parts[:depth]) or "(top level)"
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ConfigError(f"{flag}: {key}: {where} has {len(node)} entries, "
+                                  f"indexed 0..{len(node) - 1} (got {part!r})")
+            index = int(part)
+            if last:
+                node[index] = value
+            else:
+                node = node[index]
+        elif isinstance(node, dict):
+            if last:
+                node[part] = value
+            else:
+                node = node.setdefault(part, {})
+        else:
+            raise ConfigError(f"{flag}: {key}: {where} is a value, not a table")
+
+
+def with_overrides(cfg: Config, overrides: Mapping[str, Any] | None,
+                   flag: str = "--set") -> Config:
+    """The config with each dotted key of ``overrides`` set to its value
+    (``{"apf.k_att": 0.9, "followers.0.d": 1.5}``), validated again as a whole: an
+    unknown key or a bad value is a :class:`ConfigError` naming it."""
+    if not overrides:
+        return cfg
+    doc = config_document(cfg)
+    for key, value in overrides.items():
+        _set_dotted(doc, key, value, flag)
+    return parse_config(doc, flag)
 
 
 def load_config(path: str | Path, laws: bool = True) -> Config:

@@ -6,8 +6,15 @@ import argparse
 
 from rich.console import Console
 
-from swarm.config import load_config, to_scenario, with_fault_overrides, with_law
-from swarm.run.options import (
+from swarm.config import (
+    load_config,
+    parse_assignment,
+    to_scenario,
+    with_fault_overrides,
+    with_law,
+    with_overrides,
+)
+from swarm.runner.options import (
     UpOptions,
     check_exposure,
     check_external,
@@ -21,7 +28,7 @@ from swarm.run.options import (
     parse_rate,
     parse_restart,
 )
-from swarm.run.outputs import RunContext, new_run_id, resolve_run_dir
+from swarm.runner.outputs import RunContext, new_run_id, resolve_run_dir
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -54,6 +61,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--law", metavar="NAME",
                    help="every follower's law: apf (the paper's, default), lphi, consensus, "
                         "an entry point of group swarm.laws or module:attr (docs/laws.md)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="assign",
+                   help="change one key of the config, by its dotted name (apf.k_att=0.9, "
+                        "followers.0.d=1.5; repeatable; applied after the other flags)")
     p.add_argument("--external", action="append", metavar="ID",
                    help="start no process for follower ID (repeat, or ID,ID): a controller "
                         "of your own drives it (docs/protocol.md); the run waits for it")
@@ -99,7 +109,7 @@ def options(args: argparse.Namespace) -> UpOptions:
 def run(args: argparse.Namespace, console: Console) -> int:
     opts = options(args)
     if not opts.in_process:
-        from swarm.run.nodeserver import start_node_server
+        from swarm.runner.nodeserver import start_node_server
         start_node_server()  # started already by the swarm command itself, if run by it
     check_exposure(opts.listen, opts.secure, opts.insecure)
     check_secure(opts)
@@ -109,6 +119,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
                                jitter=args.jitter, dropout=args.dropout, seed=args.seed,
                                preset=args.preset, pose_noise=args.pose_noise)
     cfg = with_law(cfg, args.law)
+    cfg = with_overrides(cfg, dict(parse_assignment(a) for a in args.assign))
     sc = to_scenario(cfg)
     check_external(opts.external, sc.follower_ids + sc.scheduled_join_ids, opts.in_process)
     out_dir = resolve_run_dir(opts.out, cfg.name)
@@ -118,7 +129,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if opts.force:
         clear_earlier_run(out_dir)
     if opts.in_process:
-        from swarm.run.up_inprocess import up_in_process
+        from swarm.runner.up_inprocess import up_in_process
         return up_in_process(ctx, opts.record, console, opts.foxglove, opts.rate)
-    from swarm.run.distributed import up_distributed
+    from swarm.runner.distributed import up_distributed
     return up_distributed(ctx, opts, console)

@@ -1,6 +1,6 @@
 """One episode: the run's lockstep, with every follower's law an agent's action.
 
-An :class:`Episode` is the in-process run (:mod:`swarm.run.inprocess`) cut at the
+An :class:`Episode` is the in-process run (:mod:`swarm.runner.inprocess`) cut at the
 point where the followers' commands are due: it calls the lockstep's two halves
 (:func:`~swarm.model.lockstep.open_tick`, :func:`~swarm.model.lockstep.close_tick`)
 itself, as :func:`~swarm.model.lockstep.run_lockstep` does, and between them

@@ -22,7 +22,7 @@ from swarm.model.laws.registry import build_law
 from swarm.model.obstacles import ObstacleIndex
 from swarm.model.runtime import law_context
 from swarm.model.scenario import Slot
-from swarm.run.inprocess import run_in_process
+from swarm.runner.inprocess import run_in_process
 from tests.conftest import CONFIGS
 
 EXP7 = CONFIGS / "exp7.toml"

@@ -1,6 +1,6 @@
 """The layers of ``swarm``: an import only points down (docs/architecture.md).
 
-command → cli → run → nodes → logs → bus, config → model; env (the RL environment) →
+command → cli → runner → nodes → logs → bus, config → model; env (the RL environment) →
 config, model. The model is pure: the standard library and numpy, nothing of ours above
 it, no pydantic, zenoh or file formats. Every import statement counts, those inside
 functions too. Within a layer, no two modules import each other, however far round (no
@@ -29,10 +29,13 @@ ALLOWED = {
     "bus": {"bus", "model"},
     "logs": {"logs", "bus", "config", "model", "files", "process", ""},
     "nodes": {"nodes", "logs", "bus", "config", "model", "files", "process", "pacing"},
-    "run": {"run", "nodes", "logs", "bus", "config", "model", "files", "process", "pacing"},
-    "cli": {"cli", "run", "nodes", "logs", "bus", "config", "model", "files", "process",
+    "runner": {"runner", "nodes", "logs", "bus", "config", "model", "files", "process", "pacing"},
+    "cli": {"cli", "runner", "nodes", "logs", "bus", "config", "model", "files", "process",
             "pacing", ""},
-    "command": {"command", "cli", "run"},  # the console script, above the command line
+    "command": {"command", "cli", "runner"},  # the console script, above the command line
+    # the Python API, beside the command line: it runs what swarm up runs
+    "api": {"api", "runner", "nodes", "logs", "bus", "config", "model", "files", "process",
+            "pacing"},
     # the RL environment (an optional extra): the lockstep and the laws, a config read
     "env": {"env", "config", "model"},
 }
@@ -123,7 +126,7 @@ def test_only_making_identities_imports_cryptography():
     the command line, a distributed run's launcher and what the nodes' forkserver
     preloads do without it."""
     code = ("import importlib, sys; from swarm.cli import build_parser; build_parser(); "
-            "import swarm.run.distributed; from swarm.run.nodeserver import PRELOAD; "
+            "import swarm.runner.distributed; from swarm.runner.nodeserver import PRELOAD; "
             "[importlib.import_module(m) for m in PRELOAD if not m.endswith('_guard')]; "
             "print('cryptography' in sys.modules); "
             "import swarm.bus.identities; print('cryptography' in sys.modules)")
@@ -184,7 +187,13 @@ def import_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 
 def test_no_module_of_swarm_imports_itself_round_a_cycle():
-    cycle = import_cycle(import_graph(SWARM))
+    graph = import_graph(SWARM)
+    # The package's facade: ``swarm.run`` & co. are imported from swarm.api by the
+    # package's __getattr__, when a user first asks for one (every module that reads
+    # ``swarm.__version__`` is loaded by then): no module's import goes round it.
+    assert graph["swarm"] == {"swarm.api"}
+    graph["swarm"] = set()
+    cycle = import_cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
 
 

@@ -39,8 +39,8 @@ from rich.table import Table  # noqa: E402
 from examples.rl_policy import steer  # noqa: E402
 from swarm.config import Config, load_config, parse_config, to_scenario, with_law  # noqa: E402
 from swarm.env import parallel_env  # noqa: E402
-from swarm.run.inprocess import run_in_process  # noqa: E402
-from swarm.run.scenarios import grid_scenario  # noqa: E402
+from swarm.runner.inprocess import run_in_process  # noqa: E402
+from swarm.runner.scenarios import grid_scenario  # noqa: E402
 
 POLICY = "examples.rl_policy:Policy"
 

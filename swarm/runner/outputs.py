@@ -1,7 +1,7 @@
 """What a run leaves behind: its id, its folder and its ``result.json``.
 
-:func:`build_result` makes the typed result (:mod:`swarm.run.result`) of world's
-``done`` payload; :func:`swarm.run.finish.finish_run` writes and reports it.
+:func:`build_result` makes the typed result (:mod:`swarm.runner.result`) of world's
+``done`` payload; :func:`swarm.runner.finish.finish_run` writes and reports it.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from swarm.config import Config
 from swarm.model.formation import robot_errors
 from swarm.model.kinematics import Pose
 from swarm.model.scenario import Scenario
-from swarm.run.result import RESULT_VERSION, Collision, Event, Paper, Result, Robot, SettlingBand
+from swarm.runner.result import RESULT_VERSION, Collision, Event, Paper, Result, Robot, SettlingBand
 
 #: What the model issue holds every robot to (the paper claims 0.1 / 0.1).
 ACCURACY_M = 0.02
@@ -114,7 +114,15 @@ def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
         robots=robots, events=[Event.model_validate(e) for e in events], run_id=ctx.run_id,
         time_to_formation_s=metrics.get("time_to_formation_s"),
         settling_band=SettlingBand(m=metrics.get("band_m"), rad=metrics.get("band_rad")),
-        **paper, **extra)
+        **paper, **_own_metrics(done), **extra)
+
+
+def _own_metrics(done: dict[str, Any]) -> dict[str, Any]:
+    """``metrics`` and ``metric_errors`` of a run whose config has metric plug-ins."""
+    if "custom_metrics" not in done:
+        return {}
+    return {"metrics": dict(done["custom_metrics"]),
+            "metric_errors": dict(done.get("metric_errors") or {})}
 
 
 def recorder_exit(events: list[dict[str, Any]]) -> dict[str, Any] | None:
