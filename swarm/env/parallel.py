@@ -27,7 +27,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
-from pettingzoo import ParallelEnv  # type: ignore[import-untyped]
+from pettingzoo import ParallelEnv  # type: ignore[import-untyped]  # ships no py.typed
 
 from swarm.config import Config, ConfigError, load_config, to_scenario
 from swarm.env.episode import Episode
@@ -38,7 +38,7 @@ from swarm.model.kinematics import wrap_angle
 from swarm.model.lockstep import Ending
 
 
-class SwarmParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):  # type: ignore[misc]
+class SwarmParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):  # type: ignore[misc]  # its base is Any
     """The formation of ``config`` (a TOML path or a :class:`Config`) as a
     PettingZoo parallel environment, with ``options`` (:class:`EnvOptions`)."""
 
@@ -185,7 +185,7 @@ class SwarmParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):  # type: ignor
 
     def _observations(self, agents: list[str]) -> dict[str, np.ndarray]:
         """Every agent's vector: a row of one new array (one conversion a step)."""
-        observed = self.episode.observed  # type: ignore[union-attr]
+        observed = self.episode.observed  # type: ignore[union-attr]  # reset() made it
         flat: list[float] = []
         for agent in agents:
             flat += observation_values(observed.get(agent), self.layout)

@@ -31,10 +31,10 @@ LAUNCHER_PID_ENV = "SWARM_LAUNCHER_PID"
 #: (``swarm.nodes.forkserver_guard.FOLDER_ENV``).
 FOLDER_ENV = "SWARM_FORKSERVER_DIR"
 
-_context: multiprocessing.context.BaseContext | None = None
+_context: multiprocessing.context.ForkServerContext | None = None
 
 
-def node_context() -> multiprocessing.context.BaseContext:
+def node_context() -> multiprocessing.context.ForkServerContext:
     """The forkserver context, its node code preloaded (made once per launcher)."""
     global _context
     if _context is None:

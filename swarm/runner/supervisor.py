@@ -101,7 +101,8 @@ class Swarm:
         base = NodeOptions(role, str(self.config_path), self.run, robot=robot,
                            connect=(self.endpoint,), seed=self.seed, with_parent=True,
                            zenoh_config=conf, parsed=self.parsed)
-        return dataclasses.replace(base, **{**self._links(role), **extra})  # type: ignore[arg-type]
+        changes = {**self._links(role), **extra}  # NodeOptions fields, checked by replace
+        return dataclasses.replace(base, **changes)  # type: ignore[arg-type]  # values: object
 
     def _links(self, role: str) -> dict[str, object]:
         """With :attr:`world_link`: world and the controllers are peers, and the

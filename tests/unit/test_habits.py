@@ -1,14 +1,17 @@
 """House habits that a reviewer would otherwise have to remember.
 
-- ``mypy --strict`` on the pure layers (``swarm/model``, ``swarm/bus``) and the RL
-  environment (``swarm/env``, a public surface);
-- every public function, method and class of those layers has a docstring
-  (the house rule: with its units).
+- ``mypy --strict`` on all of ``swarm/`` (pyproject's ``[tool.mypy]``: strict, and
+  the untyped calls into mcap and zenoh excused), and no ``type: ignore`` without
+  its reason on its line;
+- every public function, method and class of the pure layers (``swarm/model``,
+  ``swarm/bus``) and of the RL environment (``swarm/env``, a public surface) has a
+  docstring (the house rule: with its units).
 """
 
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -20,10 +23,33 @@ STRICT = ["swarm/model", "swarm/bus", "swarm/env"]
 
 
 @pytest.mark.integration
-def test_model_and_bus_are_mypy_strict_clean():
+def test_swarm_is_mypy_strict_clean():
     out = subprocess.run([sys.executable, "-m", "mypy", "--strict", "--no-incremental",
-                          *STRICT], capture_output=True, text=True, cwd=ROOT)
+                          "swarm"], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+#: ``# type: ignore[code]`` and what follows it on the line.
+IGNORE = re.compile(r"#\s*type:\s*ignore(\[[^\]]*\])?(?P<rest>.*)$")
+
+
+def unexplained_ignores(text: str) -> list[int]:
+    """The lines of ``text`` whose ``type: ignore`` gives no reason after it (a
+    ``# comment`` on the same line)."""
+    return [n for n, line in enumerate(text.splitlines(), 1)
+            if (m := IGNORE.search(line)) and not re.match(r"\s*(#|-|—|:)\s*\S",
+                                                             m.group("rest"))]
+
+
+def test_every_type_ignore_says_why():
+    found = {str(p.relative_to(ROOT)): lines for p in sorted((ROOT / "swarm").rglob("*.py"))
+             if (lines := unexplained_ignores(p.read_text(encoding="utf-8")))}
+    assert not found, f"type: ignore without a reason: {found}"
+
+
+def test_the_ignore_check_sees_one_without_a_reason():
+    assert unexplained_ignores("x = f()  # type: ignore[arg-type]\n"
+                               "y = g()  # type: ignore[misc]  # g is untyped\n") == [1]
 
 
 def public_definitions(path: Path) -> list[tuple[str, ast.AST]]:

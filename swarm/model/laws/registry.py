@@ -83,4 +83,4 @@ def build_law(name: str, robot_id: str, params: Mapping[str, Any],
     if not callable(getattr(law, "command", None)):
         raise LawError(f"law {name!r}: its factory gave {type(law).__name__}, which has no "
                        "command(obs) method")
-    return law  # type: ignore[no-any-return]
+    return law  # type: ignore[no-any-return]  # a factory's result is Any; checked above
