@@ -50,6 +50,19 @@ def pack(obj: object) -> bytes:
     return msgpack.packb(obj, use_bin_type=True)
 
 
+def _wrong_arity(draw, kind: str) -> dict:
+    """A field of ``kind`` with the wrong number or shape of parts."""
+    if kind == "cmds":  # an entry not [robot, bin]
+        return {"cmds": draw(st.sampled_from([[["f1"]], [["f1", "not bin"]], [[7, b"\x80"]],
+                                              {"f1": b"\x80"}]))}
+    if kind == "clock":  # a bin too short, an id twice, a NaN inside the bin
+        return draw(st.sampled_from([
+            {"xyt": struct.pack("<2d", 1.0, 2.0)},
+            {"ids": ["leader", "leader"], "xyt": struct.pack("<6d", *[0.0] * 6)},
+            {"xyt": struct.pack("<3d", 1.0, math.nan, 0.0)}]))
+    return {"start": [0.5, 2.5]}
+
+
 @st.composite
 def invalid_payload(draw, kind: str) -> bytes:
     """A payload for ``kind`` that every decoder of it must refuse (one defect each)."""
@@ -79,16 +92,7 @@ def invalid_payload(draw, kind: str) -> bytes:
     elif defect == "huge_tick" and "tick" in m:
         m["tick"] = 2**63
     elif defect == "arity" and kind in ("clock", "spawn", "cmds"):
-        if kind == "cmds":  # an entry not [robot, bin]
-            m["cmds"] = draw(st.sampled_from([[["f1"]], [["f1", "not bin"]], [[7, b"\x80"]],
-                                              {"f1": b"\x80"}]))
-        elif kind == "clock":  # a bin too short, an id twice, a NaN inside the bin
-            m.update(draw(st.sampled_from([
-                {"xyt": struct.pack("<2d", 1.0, 2.0)},
-                {"ids": ["leader", "leader"], "xyt": struct.pack("<6d", *[0.0] * 6)},
-                {"xyt": struct.pack("<3d", 1.0, math.nan, 0.0)}])))
-        else:
-            m["start"] = [0.5, 2.5]
+        m.update(_wrong_arity(draw, kind))
     else:  # a value of the wrong type or not finite, in a field that needs a number
         numeric = [k for k, v in SHAPES[kind].items() if isinstance(v, float)] or ["t"]
         target = draw(st.sampled_from(numeric))

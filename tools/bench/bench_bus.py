@@ -44,6 +44,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -275,7 +276,7 @@ def cpu_table_of(baseline: str) -> Table:
     return table
 
 
-def main() -> None:
+def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--followers", default="1,4,16,64")
     parser.add_argument("--ticks", type=int, default=300)
@@ -303,109 +304,149 @@ def main() -> None:
                         help="the raw script's direct links on zenoh's low-latency "
                              "transport too, as swarm's are (the default is zenoh's own "
                              "transport: plain zenoh as a user would write it)")
-    args = parser.parse_args()
-    if args.raw_low_latency:
-        os.environ["RAW_LOW_LATENCY"] = "1"  # the raw script's processes read it
-    rows: list[dict[str, Any]] = []
-    console = Console()
-    if not console.is_terminal:  # a file or a pipe: room for the tables' columns
-        console = Console(width=150)
+    return parser.parse_args()
+
+
+@dataclass
+class Tables:
+    """The tables the rounds fill: ticks/s, CPU by role, the method's."""
+
+    ticks: Table
+    cpu: Table
+    method: Table
+    method_cpu: Table
+
+
+def make_tables(args: argparse.Namespace) -> Tables:
+    rounds = f"; medians of {args.repeat} rounds" if args.repeat > 1 else ""
     table = Table(title=f"lockstep ticks/s, {args.ticks} ticks, every controller its own "
                         f"process, {args.transport}"
                         + ("; raw direct links low-latency" if args.raw_low_latency else "")
-                        + (f"; medians of {args.repeat} rounds" if args.repeat > 1 else ""))
+                        + rounds)
     for col in ("followers", "framework star", "raw star", "framework / raw (star)",
                 "framework direct", "raw direct", "framework / raw (direct)",
                 "direct gain framework", "direct gain raw"):
         table.add_column(col, justify="right")
-    cpu_table = cpu_table_of("raw")
-    method_cpu_table = cpu_table_of("raw + method")
     method_table = Table(title="the framework against raw zenoh running the same method "
                                "(direct links; ticks/s" + (f", medians of {args.repeat} "
                                "rounds" if args.repeat > 1 else "") + ")")
     for col in ("followers", "framework", "raw", "raw + method", "framework / raw",
                 "framework / raw + method", "raw + method / raw"):
         method_table.add_column(col, justify="right")
+    return Tables(table, cpu_table_of("raw"), method_table, cpu_table_of("raw + method"))
+
+
+@dataclass
+class Rounds:
+    """What the rounds at one follower count measured."""
+
+    runs: dict[str, list[tuple[float, float]]] = field(
+        default_factory=lambda: {"star": [], "direct": []})  # (framework, raw) ticks/s
+    cpus: list[tuple[dict[str, float], dict[str, float]]] = field(default_factory=list)
+    methods: list[tuple[float, float]] = field(default_factory=list)  # (fw, raw + method)
+    method_cpus: list[tuple[dict[str, float], dict[str, float]]] = field(
+        default_factory=list)
+
+
+def measure(n: int, args: argparse.Namespace, work: Path, status: Any) -> Rounds:
+    """Every round at ``n`` followers: framework, then the raw sides in turns."""
+    got = Rounds()
+    for k in range(args.repeat):
+        for topology in ("star", "direct"):
+            sample = args.cpu and topology == "direct"
+            step = f"{n} followers, round {k + 1}/{args.repeat}: "
+            status.update(step + f"framework, {topology}")
+            fw, fw_cpu, fw_poses = framework_rate(n, args.ticks, work, args.transport,
+                                                  topology, sample)
+            # the raw sides, in turns first after the framework (speed drifts)
+            sides = ["raw"] + (["method"] if args.method and topology == "direct" else [])
+            raw, raw_cpu = 0.0, None
+            for side in sides if k % 2 == 0 else sides[::-1]:
+                status.update(step + f"{side}, {topology}")
+                if side == "raw":
+                    raw, raw_cpu, _ = raw_rate(n, args.ticks, args.transport, topology, work,
+                                               sample)
+                    continue
+                meth, meth_cpu, poses = raw_rate(n, args.ticks, args.transport, topology,
+                                                 work, sample,
+                                                 method=column_config(n, args.ticks, work))
+                check_same_poses(n, fw_poses, poses)
+                got.methods.append((fw, meth))
+                if fw_cpu and meth_cpu:
+                    got.method_cpus.append((fw_cpu, meth_cpu))
+            got.runs[topology].append((fw, raw))
+            if fw_cpu and raw_cpu:
+                got.cpus.append((fw_cpu, raw_cpu))
+    return got
+
+
+def add_rows(n: int, got: Rounds, args: argparse.Namespace, tables: Tables) -> dict[str, Any]:
+    """The rows of ``n`` followers in every table; the JSON row."""
+    fs, rs, star = medians(got.runs["star"])
+    fd, rd, direct = medians(got.runs["direct"])
+    row: dict[str, Any] = {"n": n, "framework_star": fs, "raw_star": rs,
+                           "framework_direct": fd, "raw_direct": rd,
+                           "rounds": {t: [list(r) for r in v] for t, v in got.runs.items()}}
+    tables.ticks.add_row(str(n), f"{fs:,.0f}", f"{rs:,.0f}", star, f"{fd:,.0f}",
+                         f"{rd:,.0f}", direct, f"{fd / fs:.2f}×", f"{rd / rs:.2f}×")
+    if args.method:
+        _, rm, fw_meth = medians(got.methods)
+        row["method_direct"] = rm
+        row["rounds"]["method"] = [list(r) for r in got.methods]
+        _, _, meth_raw = medians([(meth, raw) for (_, raw), (_, meth)
+                                  in zip(got.runs["direct"], got.methods, strict=True)])
+        tables.method.add_row(str(n), f"{fd:,.0f}", f"{rd:,.0f}", f"{rm:,.0f}", direct,
+                              fw_meth, meth_raw)
+        if args.cpu:
+            tables.method_cpu.add_row(str(n), *cpu_cells(n, got.method_cpus),
+                                      f"{1e3 / fd:.2f} / {1e3 / rm:.2f}")
+    if args.cpu:
+        tables.cpu.add_row(str(n), *cpu_cells(n, got.cpus), f"{1e3 / fd:.2f} / {1e3 / rd:.2f}")
+    return row
+
+
+def print_exp7(console: Console, work: Path, status: Any) -> None:
+    status.update("exp7 end to end")
+    rtf_rec, wall_rec = exp7_end_to_end(work, True)
+    rtf_norec, wall_norec = exp7_end_to_end(work, False)
+    status.update("follower memory")
+    rss = follower_rss_mb(work)
+    t2 = Table(title="exp7 at --rate max, start-up included; one follower's memory")
+    t2.add_column("figure")
+    t2.add_column("value", justify="right")
+    t2.add_row("real-time factor, with recorder", f"{rtf_rec:.1f} ({wall_rec:.2f} s wall)")
+    t2.add_row("real-time factor, --no-record", f"{rtf_norec:.1f} ({wall_norec:.2f} s wall)")
+    t2.add_row("follower peak resident memory (VmHWM)", f"{rss:.1f} MB")
+    console.print(t2)
+
+
+def main() -> None:
+    args = parse_args()
+    if args.raw_low_latency:
+        os.environ["RAW_LOW_LATENCY"] = "1"  # the raw script's processes read it
+    rows: list[dict[str, Any]] = []
+    console = Console()
+    if not console.is_terminal:  # a file or a pipe: room for the tables' columns
+        console = Console(width=150)
+    tables = make_tables(args)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         with console.status("measuring") as status:
             for n in (int(x) for x in args.followers.split(",")):
-                runs: dict[str, list[tuple[float, float]]] = {"star": [], "direct": []}
-                cpus: list[tuple[dict[str, float], dict[str, float]]] = []
-                methods: list[tuple[float, float]] = []  # (framework, raw + method)
-                method_cpus: list[tuple[dict[str, float], dict[str, float]]] = []
-                for k in range(args.repeat):
-                    for topology in ("star", "direct"):
-                        sample = args.cpu and topology == "direct"
-                        step = f"{n} followers, round {k + 1}/{args.repeat}: "
-                        status.update(step + f"framework, {topology}")
-                        fw, fw_cpu, fw_poses = framework_rate(n, args.ticks, work,
-                                                              args.transport, topology, sample)
-                        # the raw sides, in turns first after the framework (speed drifts)
-                        sides = ["raw"] + (["method"] if args.method and topology == "direct"
-                                           else [])
-                        for side in sides if k % 2 == 0 else sides[::-1]:
-                            status.update(step + f"{side}, {topology}")
-                            if side == "raw":
-                                raw, raw_cpu, _ = raw_rate(n, args.ticks, args.transport,
-                                                           topology, work, sample)
-                                continue
-                            meth, meth_cpu, poses = raw_rate(
-                                n, args.ticks, args.transport, topology, work, sample,
-                                method=column_config(n, args.ticks, work))
-                            check_same_poses(n, fw_poses, poses)
-                            methods.append((fw, meth))
-                            if fw_cpu and meth_cpu:
-                                method_cpus.append((fw_cpu, meth_cpu))
-                        runs[topology].append((fw, raw))
-                        if fw_cpu and raw_cpu:
-                            cpus.append((fw_cpu, raw_cpu))
-                fs, rs, star = medians(runs["star"])
-                fd, rd, direct = medians(runs["direct"])
-                rows.append({"n": n, "framework_star": fs, "raw_star": rs,
-                             "framework_direct": fd, "raw_direct": rd,
-                             "rounds": {t: [list(r) for r in v] for t, v in runs.items()}})
-                table.add_row(str(n), f"{fs:,.0f}", f"{rs:,.0f}", star, f"{fd:,.0f}",
-                              f"{rd:,.0f}", direct, f"{fd / fs:.2f}×", f"{rd / rs:.2f}×")
-                if args.method:
-                    _, rm, fw_meth = medians(methods)
-                    rows[-1]["method_direct"] = rm
-                    rows[-1]["rounds"]["method"] = [list(r) for r in methods]
-                    _, _, meth_raw = medians([(meth, raw) for (_, raw), (_, meth)
-                                              in zip(runs["direct"], methods, strict=True)])
-                    method_table.add_row(str(n), f"{fd:,.0f}", f"{rd:,.0f}", f"{rm:,.0f}",
-                                         direct, fw_meth, meth_raw)
-                    if args.cpu:
-                        method_cpu_table.add_row(str(n), *cpu_cells(n, method_cpus),
-                                                 f"{1e3 / fd:.2f} / {1e3 / rm:.2f}")
-                if args.cpu:
-                    cpu_table.add_row(str(n), *cpu_cells(n, cpus), f"{1e3 / fd:.2f} / "
-                                      f"{1e3 / rd:.2f}")
-            if not args.no_exp7:
-                status.update("exp7 end to end")
-                rtf_rec, wall_rec = exp7_end_to_end(work, True)
-                rtf_norec, wall_norec = exp7_end_to_end(work, False)
-                status.update("follower memory")
-                rss = follower_rss_mb(work)
-        console.print(table)
-        if args.cpu:
-            console.print(cpu_table)
-        if args.method:
-            console.print(method_table)
+                rows.append(add_rows(n, measure(n, args, work, status), args, tables))
+            console.print(tables.ticks)
             if args.cpu:
-                console.print(method_cpu_table)
-        if args.json is not None:
-            args.json.write_text(json.dumps({"ticks": args.ticks, "transport": args.transport,
-                                             "runs": rows}, indent=1))
-        if args.no_exp7:
-            return
-        t2 = Table(title="exp7 at --rate max, start-up included; one follower's memory")
-        t2.add_column("figure")
-        t2.add_column("value", justify="right")
-        t2.add_row("real-time factor, with recorder", f"{rtf_rec:.1f} ({wall_rec:.2f} s wall)")
-        t2.add_row("real-time factor, --no-record", f"{rtf_norec:.1f} ({wall_norec:.2f} s wall)")
-        t2.add_row("follower peak resident memory (VmHWM)", f"{rss:.1f} MB")
-        console.print(t2)
+                console.print(tables.cpu)
+            if args.method:
+                console.print(tables.method)
+                if args.cpu:
+                    console.print(tables.method_cpu)
+            if args.json is not None:
+                args.json.write_text(json.dumps({"ticks": args.ticks,
+                                                 "transport": args.transport,
+                                                 "runs": rows}, indent=1))
+            if not args.no_exp7:
+                print_exp7(console, work, status)
 
 
 if __name__ == "__main__":
