@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from swarm.bus.session import open_session
-from swarm.runner.distributed import open_router
 from swarm.runner.options import UpOptions
+from swarm.runner.router import open_router
 from swarm.runner.supervisor import Swarm
 from tests.tiers import liveness_s
 
