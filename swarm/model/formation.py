@@ -18,9 +18,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from itertools import chain
 from typing import Protocol
 
 from swarm.model.kinematics import Pose, wrap_angle
+
+#: From how many robots :func:`robot_errors` measures the followers all at once (numpy;
+#: the same errors, bit for bit): below, a loop costs less.
+VECTOR_FROM_ROBOTS = 40
 
 
 def formation_slot(leader: Pose, d: float, phi: float) -> tuple[float, float]:
@@ -74,6 +79,9 @@ def robot_errors(goal: Pose, poses: Mapping[str, Pose],
     whose reference is not in ``poses`` has no error)."""
     leader = poses["leader"]
     out = {"leader": leader_errors(leader, goal)}
+    if len(poses) > VECTOR_FROM_ROBOTS:
+        out.update(_follower_errors_all(poses, slots, references))
+        return out
     for rid, pose in poses.items():
         slot = slots.get(rid)
         if rid != "leader" and slot is not None:
@@ -81,6 +89,37 @@ def robot_errors(goal: Pose, poses: Mapping[str, Pose],
             if ref is not None:
                 out[rid] = follower_errors(ref, pose, slot[0], slot[1])
     return out
+
+
+def _follower_errors_all(poses: Mapping[str, Pose], slots: Mapping[str, tuple[float, float]],
+                         references: Mapping[str, str] | None
+                         ) -> dict[str, tuple[float, float]]:
+    """:func:`follower_errors` of every follower of :func:`robot_errors` at once (numpy:
+    the same operations, ``math`` per element where not exactly rounded)."""
+    import numpy as np
+
+    from swarm.model import vecmath as vm
+
+    rows, refs, d, phi = [], [], [], []
+    for rid in poses:
+        slot = slots.get(rid)
+        if rid != "leader" and slot is not None:
+            held = poses["leader"] if references is None else \
+                poses.get(references.get(rid, "leader"))
+            if held is not None:
+                rows.append(rid)
+                refs.append(held)
+                d.append(slot[0])
+                phi.append(slot[1])
+    n = len(rows)
+    me = np.fromiter(chain.from_iterable(poses[r] for r in rows), np.float64, 3 * n)
+    ref = np.fromiter(chain.from_iterable(refs), np.float64, 3 * n)
+    dx, dy = ref[0::3] - me[0::3], ref[1::3] - me[1::3]
+    distance_error = np.abs(vm.hypot(dx, dy) - np.array(d, dtype=np.float64))
+    measured_phi = ref[2::3] - vm.atan2(dy, dx)
+    angle_error = np.abs(vm.wrap_angle(measured_phi - np.array(phi, dtype=np.float64)))
+    return dict(zip(rows, zip(distance_error.tolist(), angle_error.tolist(), strict=True),
+                    strict=True))
 
 
 def reference_cycle(references: Mapping[str, str]) -> list[str] | None:

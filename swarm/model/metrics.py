@@ -19,88 +19,121 @@ never settled). Everything is accumulated tick by tick in O(1) per robot.
 
 from __future__ import annotations
 
-import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from itertools import chain
 from typing import Any
 
+import numpy as np
+
+from swarm.model import vecmath as vm
 from swarm.model.kinematics import Pose
 
-
-@dataclass
-class RobotMetrics:
-    """One robot's running sums (see the module docstring for the definitions)."""
-
-    first_tick: int
-    ticks: int = 0
-    last_out_tick: int | None = None  # the last tick it was outside the band
-    peak_since_out_m: float = 0.0
-    iae_distance_m_s: float = 0.0
-    iae_angle_rad_s: float = 0.0
-    path_length_m: float = 0.0
-    control_effort: float = 0.0
-    last_pose: Pose | None = None
+#: The running sums of every robot, one array each (robot k: the k-th robot seen).
+_SUMS = ("peak_since_out_m", "iae_distance_m_s", "iae_angle_rad_s", "path_length_m",
+         "control_effort", "last_x", "last_y")
 
 
 @dataclass
 class Metrics:
     """The run's transient metrics: feed :meth:`errors` each tick, :meth:`applied` each
-    step; ``band_m`` (m) and ``band_rad`` (rad) define settling; ``dt_s`` the tick."""
+    step; ``band_m`` (m) and ``band_rad`` (rad) define settling; ``dt_s`` the tick.
+
+    Structure of arrays, one slot per robot in the order they were first measured (at
+    10,000 robots, an object per robot updated in a loop cost a tenth of a tick): each
+    sum is the one a loop over the robots adds, term by term (``math.hypot`` for the
+    path, per element)."""
 
     dt_s: float
     band_m: float = 0.05
     band_rad: float = 0.05
-    robots: dict[str, RobotMetrics] = field(default_factory=dict)
+    ids: list[str] = field(default_factory=list)
+    _index: dict[str, int] = field(default_factory=dict)
+    _first_tick: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))
+    _ticks: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))
+    _last_out_tick: np.ndarray = field(default_factory=lambda: np.empty(0, np.int64))
+    _sums: dict[str, np.ndarray] = field(
+        default_factory=lambda: {k: np.empty(0) for k in _SUMS})
+    _rows_of: tuple[list[str], np.ndarray] | None = None  # the last ids asked, their rows
 
-    def errors(self, tick: int, poses: dict[str, Pose],
-               errors: dict[str, tuple[float, float]]) -> None:
+    def _rows(self, tick: int, robots: list[str]) -> np.ndarray:
+        """The slots of ``robots``, new ones added (first measured at ``tick``)."""
+        cached = self._rows_of
+        if cached is not None and cached[0] == robots:
+            return cached[1]
+        new = [r for r in robots if r not in self._index]
+        if new:
+            for r in new:
+                self._index[r] = len(self.ids)
+                self.ids.append(r)
+            grow = len(new)
+            self._first_tick = np.append(self._first_tick, np.full(grow, tick))
+            self._ticks = np.append(self._ticks, np.zeros(grow, np.int64))
+            self._last_out_tick = np.append(self._last_out_tick, np.full(grow, -1))
+            for k in _SUMS:
+                fill = np.nan if k.startswith("last_") else 0.0
+                self._sums[k] = np.append(self._sums[k], np.full(grow, fill))
+        rows = np.array([self._index[r] for r in robots], dtype=np.int64)
+        self._rows_of = (list(robots), rows)
+        return rows
+
+    def errors(self, tick: int, poses: Mapping[str, Pose],
+               errors: Mapping[str, tuple[float, float]]) -> None:
         """The true poses and the paper's errors (m, rad) of every robot at ``tick``."""
-        dt = self.dt_s
-        for robot, (e_d, e_a) in errors.items():
-            m = self.robots.get(robot)
-            if m is None:
-                m = self.robots[robot] = RobotMetrics(tick)
-            m.ticks += 1
-            m.iae_distance_m_s += abs(e_d) * dt
-            m.iae_angle_rad_s += abs(e_a) * dt
-            if e_d > self.band_m or e_a > self.band_rad:
-                m.last_out_tick, m.peak_since_out_m = tick, 0.0
-            else:
-                m.peak_since_out_m = max(m.peak_since_out_m, e_d)
-            pose = poses[robot]
-            if m.last_pose is not None:
-                m.path_length_m += math.hypot(pose[0] - m.last_pose[0],
-                                              pose[1] - m.last_pose[1])
-            m.last_pose = pose
+        robots = list(errors)
+        n = len(robots)
+        k = self._rows(tick, robots)
+        e = np.fromiter(chain.from_iterable(errors.values()), np.float64, 2 * n)
+        e_d, e_a = e[0::2], e[1::2]
+        xy = np.fromiter(chain.from_iterable(poses[r][:2] for r in robots), np.float64, 2 * n)
+        x, y = xy[0::2], xy[1::2]
+        s, dt = self._sums, self.dt_s
+        self._ticks[k] += 1
+        s["iae_distance_m_s"][k] += np.abs(e_d) * dt
+        s["iae_angle_rad_s"][k] += np.abs(e_a) * dt
+        out = (e_d > self.band_m) | (e_a > self.band_rad)
+        self._last_out_tick[k[out]] = tick
+        peak = s["peak_since_out_m"][k]
+        s["peak_since_out_m"][k] = np.where(out, 0.0, np.where(e_d > peak, e_d, peak))
+        lx, ly = s["last_x"][k], s["last_y"][k]
+        moved = ~np.isnan(lx)  # (a pose is finite: NaN is "none yet")
+        if moved.any():
+            s["path_length_m"][k[moved]] += vm.hypot(x[moved] - lx[moved], y[moved] - ly[moved])
+        s["last_x"][k], s["last_y"][k] = x, y
 
-    def applied(self, commands: dict[str, tuple[float, float]]) -> None:
+    def applied(self, commands: Mapping[str, tuple[float, float]]) -> None:
         """The (v m/s, ω rad/s) world applies over the next dt."""
-        for robot, (v, omega) in commands.items():
-            m = self.robots.get(robot)
-            if m is not None:
-                m.control_effort += (v * v + omega * omega) * self.dt_s
+        robots = [r for r in commands if r in self._index]
+        n = len(robots)
+        k = np.array([self._index[r] for r in robots], dtype=np.int64)
+        vw = np.fromiter(chain.from_iterable(commands[r] for r in robots), np.float64, 2 * n)
+        v, w = vw[0::2], vw[1::2]
+        self._sums["control_effort"][k] += (v * v + w * w) * self.dt_s
 
     def settling_time_s(self, robot: str, last_tick: int) -> float | None:
         """When ``robot`` entered the band for good (None if it was out at ``last_tick``)."""
-        m = self.robots[robot]
-        if m.last_out_tick is None:
-            return m.first_tick * self.dt_s
-        if m.last_out_tick >= last_tick:
+        k = self._index[robot]
+        out = int(self._last_out_tick[k])
+        if out < 0:
+            return int(self._first_tick[k]) * self.dt_s
+        if out >= last_tick:
             return None
-        return (m.last_out_tick + 1) * self.dt_s
+        return (out + 1) * self.dt_s
 
     def summary(self, last_tick: int) -> dict[str, Any]:
         """Per-robot figures and the run's time to formation (plain values, for JSON)."""
         per_robot: dict[str, dict[str, float | None]] = {}
-        for robot, m in self.robots.items():
+        sums = {name: self._sums[name].tolist() for name in _SUMS}
+        for k, robot in enumerate(self.ids):
             settled = self.settling_time_s(robot, last_tick)
             per_robot[robot] = {
                 "settling_time_s": settled,
-                "iae_distance_m_s": m.iae_distance_m_s,
-                "iae_angle_rad_s": m.iae_angle_rad_s,
+                "iae_distance_m_s": sums["iae_distance_m_s"][k],
+                "iae_angle_rad_s": sums["iae_angle_rad_s"][k],
                 "peak_error_after_settling_m": None if settled is None else
-                m.peak_since_out_m,
-                "path_length_m": m.path_length_m,
-                "control_effort": m.control_effort,
+                sums["peak_since_out_m"][k],
+                "path_length_m": sums["path_length_m"][k],
+                "control_effort": sums["control_effort"][k],
             }
         times = [r["settling_time_s"] for r in per_robot.values()]
         formation = None if not times or None in times else max(

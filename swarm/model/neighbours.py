@@ -46,10 +46,7 @@ class NeighbourGrid:
         self.index = {r: k for k, r in enumerate(self.ids)}
         n = len(self.ids)
         xy = np.array([(p[0], p[1]) for p in self.poses], dtype=float).reshape(n, 2)
-        me, other = _candidate_pairs(xy, cell_m * CELL_MARGIN, both_ways=True)
-        gap = xy[other] - xy[me]  # the scan's p - (x, y), the same IEEE subtractions
-        keep = (me != other) & (np.abs(gap) <= cell_m).all(axis=1)
-        me, other = _sorted_pairs(me[keep], other[keep], n)
+        me, other = box_pairs(xy, cell_m)
         self._partners: list[int] = other.tolist()
         self._bounds: list[int] = me.searchsorted(np.arange(n + 1)).tolist()
 
@@ -74,6 +71,18 @@ class NeighbourGrid:
         r = self.cell_m
         return [p for q, p in zip(self.ids, poses, strict=True)
                 if -r <= p[0] - x <= r and -r <= p[1] - y <= r and q != robot]
+
+
+def box_pairs(xy: np.ndarray, box_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every ordered pair (a, b), a ≠ b, of the points ``xy`` (N × ≥ 2) whose |dx| and |dy|
+    are both ≤ ``box_m`` (m), sorted by a, then b: for each point, the others that
+    :func:`others_near`'s scan finds round it, in their order (on a grid of cells a hair
+    wider than ``box_m``, so that rounding never puts such a pair two cells apart)."""
+    xy = xy[:, :2]
+    me, other = _candidate_pairs(xy, box_m * CELL_MARGIN, both_ways=True)
+    gap = xy[other] - xy[me]  # the scan's p - (x, y), the same IEEE subtractions
+    keep = (me != other) & (np.abs(gap) <= box_m).all(axis=1)
+    return _sorted_pairs(me[keep], other[keep], len(xy))
 
 
 #: The grid last built, and the poses it was built from: every controller that is

@@ -24,8 +24,12 @@ import math
 import struct
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from swarm.model.kinematics import Pose, wrap_angle
+
+if TYPE_CHECKING:  # numpy is imported where it is used (the CLI imports this module)
+    import numpy as np
 
 _SCALE = 1.0 / 2**64
 
@@ -63,6 +67,18 @@ class DiffDrive:
         half, top = omega * self.wheel_base_m / 2, self.max_wheel_speed_mps
         left = max(-top, min(top, v - half))
         right = max(-top, min(top, v + half))
+        return (left + right) / 2, (right - left) / self.wheel_base_m
+
+    def limit_each(self, v: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`limit` of every row (arrays), each bit for bit as alone."""
+        import numpy as np
+
+        half, top = omega * self.wheel_base_m / 2, self.max_wheel_speed_mps
+        left, right = v - half, v + half
+        left = np.where(left < top, left, top)  # min(top, ·), then max(-top, ·)
+        left = np.where(left > -top, left, -top)
+        right = np.where(right < top, right, top)
+        right = np.where(right > -top, right, -top)
         return (left + right) / 2, (right - left) / self.wheel_base_m
 
 

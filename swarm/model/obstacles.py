@@ -64,6 +64,36 @@ class ObstacleIndex:
                     out.append((px, py, d))
         return out
 
+    def maybe_near(self, x: np.ndarray, y: np.ndarray, radius: float) -> np.ndarray:
+        """For each point (``x``, ``y``: arrays, m), whether :meth:`near` may find a cell
+        (False: it finds none), by its first test, the occupied cells' bounding box."""
+        import numpy as np
+
+        i0, i1, j0, j1 = self._box
+        if not self.cells:
+            return np.zeros(len(x), dtype=bool)
+        out: np.ndarray = ~((x + radius < i0) | (x - radius >= i1 + 1) |
+                            (y + radius < j0) | (y - radius >= j1 + 1))
+        return out
+
+    def segments_surely_clear(self, ax: np.ndarray, ay: np.ndarray, bx: np.ndarray,
+                              by: np.ndarray, clearance: float) -> np.ndarray:
+        """For each segment a→b (arrays, m), True where :meth:`segment_clear` is True by its
+        first test (the segment's box, grown by ``clearance``, misses the occupied cells'
+        bounding box); False: it may or may not be clear."""
+        import numpy as np
+
+        if not self.cells:
+            return np.ones(len(ax), dtype=bool)
+        m = clearance
+        bi0, bi1, bj0, bj1 = self._box
+        forward_x, forward_y = ax <= bx, ay <= by
+        lo_x, hi_x = np.where(forward_x, ax - m, bx - m), np.where(forward_x, bx + m, ax + m)
+        lo_y, hi_y = np.where(forward_y, ay - m, by - m), np.where(forward_y, by + m, ay + m)
+        out: np.ndarray = ((hi_x < bi0) | (lo_x >= bi1 + 2) | (hi_y < bj0) |
+                           (lo_y >= bj1 + 2))
+        return out
+
     def distance(self, x: float, y: float, horizon: float = 3.0) -> float:
         """Distance from (x, y) to the nearest cell (inf when there is none)."""
         near = self.near(x, y, horizon)

@@ -88,19 +88,30 @@ class ObservingController:
         self.noise = noise if noise is not None and noise.observes else None
         self.inbox = NewestValue(link_for(plan, f"world->{robot}", seed))
 
-    def step(self, tick: int, t: float, poses: Mapping[str, Pose]
-             ) -> tuple[Command, dict[str, Any]]:
-        """The command of tick k, and what the network did (for the log)."""
+    def sense(self, tick: int, t: float, poses: Mapping[str, Pose]
+              ) -> tuple[int, Mapping[str, Pose] | None, dict[str, Any]]:
+        """World's poses of tick k sent over the link: (the tick of the newest poses
+        arrived, or −1; those poses as its sensors give them, or None: none yet; what
+        the network did, for the log)."""
         dropped, delay, latest = self.inbox.send_and_update(tick, t, poses, t)
         info: dict[str, Any] = {"obs_tick": -1 if latest is None else latest.seq}
         if dropped or delay:
             info["rx"] = {"dropped": dropped, "delay": delay}
         if latest is None:
-            return (0.0, 0.0), info
+            return -1, None, info
         poses = latest.payload
         if self.noise is not None:  # what its sensors give it, not the truth
             poses = observe(poses, self.robot, latest.seq, self.seed, self.noise)
-        command = self.policy(tick, t, latest.seq, poses)
+        return latest.seq, poses, info
+
+    def step(self, tick: int, t: float, poses: Mapping[str, Pose]
+             ) -> tuple[Command, dict[str, Any]]:
+        """The command of tick k (none arrived yet: (0, 0)), and what the network did
+        (for the log)."""
+        obs_tick, seen, info = self.sense(tick, t, poses)
+        if seen is None:
+            return (0.0, 0.0), info
+        command = self.policy(tick, t, obs_tick, seen)
         if self.law is not None and self.law.fault is not None:
             info["law_fault"] = self.law.fault
         return command, info
@@ -114,6 +125,7 @@ class CommandInbox:
         self.staleness = plan.staleness_s
         self.inbox = NewestValue(link_for(plan, f"{robot}->world", seed))
         self.stale = False
+        self.perfect = self.inbox.link.perfect
 
     def hold(self, latest: Delivery | None, now: float) -> tuple[Command, int, bool]:
         """The zero-order hold at sim time ``now`` (s) of ``latest``, the newest command
@@ -147,12 +159,21 @@ class WorldInput:
         commands: dict[str, Command] = {}
         notes: dict[str, dict[str, Any]] = {}
         events: list[dict[str, Any]] = []
+        fresh = {"cmd_tick": tick}  # the note of a command of this tick held now (shared)
         for robot, inbox in self.inboxes.items():
             if robot in parked:
                 commands[robot] = (0.0, 0.0)
                 notes[robot] = {"parked": True}
                 continue
             command = received.get(robot)
+            if command is not None and inbox.perfect and not inbox.stale:
+                # what the link's fast path and the hold give, without their calls (at
+                # 10,000 robots they were a fifth of a tick): sent now, taken in now
+                newest = inbox.inbox.latest
+                if newest is None or tick > newest.seq:
+                    inbox.inbox.latest = Delivery(tick, t, t, command)
+                    commands[robot], notes[robot] = command, fresh
+                    continue
             if command is not None:
                 dropped, delay, latest = inbox.inbox.send_and_update(tick, t, command, t)
                 note: dict[str, Any] = ({"cmd_rx": {"dropped": dropped, "delay": delay}}

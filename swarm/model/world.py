@@ -9,14 +9,21 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from itertools import chain
 from typing import Any
+
+import numpy as np
 
 from swarm.model.contact_list import ClearanceList, ContactList
 from swarm.model.formation import formation_slot, leader_errors, robot_errors
-from swarm.model.kinematics import Pose, step_unicycle, wrap_angle
+from swarm.model.kinematics import Pose, step_unicycle, step_unicycles, wrap_angle
 from swarm.model.noise import DiffDrive, NoiseSpec, actuate
 from swarm.model.obstacles import ObstacleIndex
 from swarm.model.scenario import Scenario, Slot
+
+#: From how many robots world steps them all at once (numpy): below, its fixed cost
+#: is more than a loop's (the results are the same either way).
+VECTOR_FROM_ROBOTS = 40
 
 
 @dataclass
@@ -151,7 +158,12 @@ class World:
     def step(self, commands: Mapping[str, tuple[float, float]]
              ) -> dict[str, tuple[float, float]]:
         """Integrate eq. (1) over dt, each command clamped to its robot's limits; a
-        robot with no command holds still. Returns what was applied (m/s, rad/s)."""
+        robot with no command holds still. Returns what was applied (m/s, rad/s).
+
+        Above :data:`VECTOR_FROM_ROBOTS` robots every robot at once, by the same
+        operations (:meth:`_step_all`), else robot by robot: the same poses either way."""
+        if len(commands) > VECTOR_FROM_ROBOTS:
+            return self._step_all(commands)
         applied: dict[str, tuple[float, float]] = {}
         for rid, (v, w) in commands.items():
             if rid in self.poses:
@@ -170,6 +182,33 @@ class World:
                 applied[rid] = (v, w)
         self.tick += 1
         return applied
+
+    def _step_all(self, commands: Mapping[str, tuple[float, float]]
+                  ) -> dict[str, tuple[float, float]]:
+        """:meth:`step` of every robot at once (numpy, :mod:`swarm.model.vecmath`)."""
+        ids = [r for r in commands if r in self.poses]
+        n = len(ids)
+        vw = np.fromiter(chain.from_iterable(commands[r] for r in ids), np.float64, 2 * n)
+        v, w = vw[0::2], vw[1::2]
+        lead = np.array([r == "leader" for r in ids])
+        v_max = np.where(lead, self.leader_limits[0], self.follower_limits[0])
+        w_max = np.where(lead, self.leader_limits[1], self.follower_limits[1])
+        v = np.where(v < v_max, v, v_max)  # the loop's clamp, NaN and -0.0 alike
+        v = np.where(v > -v_max, v, -v_max)
+        w = np.where(w < w_max, w, w_max)
+        w = np.where(w > -w_max, w, -w_max)
+        if self.noise is not None:  # (0, 0): held still, motors off
+            for k in np.flatnonzero((v != 0.0) | (w != 0.0)).tolist():
+                v[k], w[k] = actuate(ids[k], self.tick, float(v[k]), float(w[k]), self.seed,
+                                     self.noise)
+        if self.drive is not None:
+            v, w = self.drive.limit_each(v, w)
+        xyt = np.fromiter(chain.from_iterable(self.poses[r] for r in ids), np.float64, 3 * n)
+        x, y, theta = step_unicycles(xyt[0::3], xyt[1::3], xyt[2::3], v, w, self.dt)
+        self.poses.update(zip(ids, zip(x.tolist(), y.tolist(), theta.tolist(), strict=True),
+                              strict=True))
+        self.tick += 1
+        return dict(zip(ids, zip(v.tolist(), w.tolist(), strict=True), strict=True))
 
     def errors(self) -> dict[str, tuple[float, float]]:
         """The paper's (distance m, angle rad) error of every robot with a target now."""

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, event_msg, path_msg, pose_msg, poses_msg
+from swarm.model.batchstep import BatchStepper
 from swarm.model.controllers import Command, plan_for
 from swarm.model.lockstep import Lockstep, run_lockstep
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
@@ -73,9 +74,10 @@ class DirectIO:
     def __init__(self, lockstep: Lockstep, controllers: list[ObservingController],
                  path: list[tuple[float, float]], sink: Sink | None,
                  progress: Callable[[World], None] | None, keep_trajectory: bool,
-                 per_tick: bool = False) -> None:
+                 per_tick: bool = False, batch: bool = True) -> None:
         self.world = lockstep.world
         self.controllers = controllers
+        self.stepper = BatchStepper(controllers, batch)  # a batch law's followers at once
         self.path = path
         self.sink = sink
         self.progress = progress
@@ -117,19 +119,16 @@ class DirectIO:
         self.received, self.faults = {}, {}
         seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
         sent: dict[str, bytes] = {}
-        for c in self.controllers:
-            if c.robot not in w.poses:
-                continue
-            (v, omega), info = c.step(w.tick, t, seen)
-            self.received[c.robot] = (v, omega)
+        for robot, (v, omega), info in self.stepper.step(w.tick, t, seen):
+            self.received[robot] = (v, omega)
             if "law_fault" in info:
-                self.faults[c.robot] = info["law_fault"]
+                self.faults[robot] = info["law_fault"]
             if sink is not None:
                 data = cmd_msg(w.tick, t, v, omega, info)
                 if per_tick:
-                    sent[c.robot] = data
+                    sent[robot] = data
                 else:
-                    sink(f"cmd/{c.robot}", t, data)
+                    sink(f"cmd/{robot}", t, data)
         if sink is not None and per_tick:
             sink("cmds", t, cmds_msg(w.tick, t, [(r, sent[r]) for r in w.poses if r in sent]))
         if self.keep_trajectory:
@@ -148,15 +147,16 @@ class DirectIO:
 
 def run_in_process(sc: Scenario, seed: int, progress: Callable[[World], None] | None = None,
                    keep_trajectory: bool = True, sink: Sink | None = None,
-                   per_tick: bool = False) -> RunOutcome:
+                   per_tick: bool = False, batch: bool = True) -> RunOutcome:
     """Run the whole scenario in this process and return its outcome (with every
     tick's poses in ``trajectory`` if ``keep_trajectory``; ``per_tick``: see
-    :meth:`DirectIO.publish`)."""
+    :meth:`DirectIO.publish`; ``batch``: False steps every follower alone, as a
+    distributed run does, instead of a batch law's all at once: the same run)."""
     wall0 = time.perf_counter()
     path = plan_for(sc)
     lockstep = Lockstep(sc, seed)
     io = DirectIO(lockstep, make_controllers(sc, path, seed), path, sink, progress,
-                  keep_trajectory, per_tick)
+                  keep_trajectory, per_tick, batch)
     ending = run_lockstep(lockstep, io)
     w = lockstep.world
     return RunOutcome(ending.completed, w.tick, w.time, time.perf_counter() - wall0, w, path,

@@ -18,12 +18,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 from swarm.model.apf import ApfParams, apf_command, choose_swirl_sign
+from swarm.model.apf_batch import apf_commands
 from swarm.model.guidance import LineOfSightGuide
-from swarm.model.laws.contract import Command, LawContext, LawError, Observation, check_params
+from swarm.model.laws.contract import (
+    Command,
+    LawContext,
+    LawError,
+    Observation,
+    ObservationBatch,
+    check_params,
+)
 
 #: ``[apf]`` table key -> :class:`ApfParams` field (the others are spelt alike).
 CONFIG_KEYS = {"eps0_obstacle_m": "eps0_obstacle", "eps0_robot_m": "eps0_robot",
@@ -78,6 +88,30 @@ class ApfLaw:
             self.swirl_sign = lean
         return apf_command(me, slot, self.obstacles, others, p, obs.reference[2],
                            self.swirl_sign or 1.0, near)
+
+    @classmethod
+    def command_batch(cls, laws: Sequence[ApfLaw], batch: ObservationBatch
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """Every row's :meth:`command` at once (:func:`swarm.model.apf_batch.apf_commands`);
+        rows whose laws have other parameters are stepped apart, each group at once."""
+        n = len(batch)
+        v, w = np.zeros(n), np.zeros(n)
+        groups: dict[tuple[int, int], list[int]] = {}  # (rows of one params and map)
+        for k, law in enumerate(laws):
+            groups.setdefault((id(law.params), id(law.obstacles)), []).append(k)
+        for rows in groups.values():
+            p = laws[rows[0]].params
+            part = batch if len(rows) == n else batch.take(rows)
+            members = laws if len(rows) == n else [laws[k] for k in rows]
+            pair_rows, pair_xyt = part.near(p.eps0_robot)
+            swirl = [law.swirl_sign for law in members]
+            gv, gw = apf_commands(part.me, part.slot, part.reference[:, 2], pair_rows,
+                                  pair_xyt, p, members[0].obstacles,
+                                  [law.guide for law in members], swirl)
+            for law, sign in zip(members, swirl, strict=True):
+                law.swirl_sign = sign
+            v[rows], w[rows] = gv, gw
+        return v, w
 
     def state(self) -> dict[str, Any]:
         """What it carries from tick to tick (the optional snapshot hook)."""

@@ -20,14 +20,18 @@ robots of one law at once (a vectorised kernel).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from itertools import chain
 from typing import Any, NamedTuple, Protocol, cast, runtime_checkable
+
+import numpy as np
 
 from swarm.model.apf import ApfParams
 from swarm.model.kinematics import Pose
-from swarm.model.neighbours import neighbours_within, repellers
+from swarm.model.neighbours import box_pairs, neighbours_within, repellers
 from swarm.model.obstacles import NearPoint, ObstacleIndex
 from swarm.model.scenario import MapSpec, Slot
 
@@ -161,6 +165,180 @@ class Observation(_Fields):
         return index.near(me[0], me[1], self.sensing_radius_m)
 
 
+class PoseView:
+    """The poses a row saw (a mapping id -> pose) as arrays, made once per mapping a tick:
+    ``ids`` in its order, ``xyt`` (N × 3: x m, y m, θ rad, the mapping's floats) and
+    ``index`` (id -> its row of ``xyt``)."""
+
+    __slots__ = ("ids", "index", "poses", "xyt")
+
+    def __init__(self, poses: Mapping[str, Pose], xyt: np.ndarray | None = None,
+                 index: Mapping[str, int] | None = None) -> None:
+        self.poses = poses
+        self.ids = list(poses)
+        n = len(self.ids)
+        self.xyt = xyt if xyt is not None else np.fromiter(
+            chain.from_iterable(poses.values()), np.float64, 3 * n).reshape(n, 3)
+        self.index = index if index is not None else {r: k for k, r in enumerate(self.ids)}
+
+
+class ObservationBatch:
+    """What the followers of one law see at one tick, a row each (structure of arrays):
+    row k is :meth:`row` (k), the :class:`Observation` ``robot_ids[k]``'s law would be
+    handed alone, field for field and bit for bit.
+
+    ``tick``, ``t`` (s), ``dt`` (s) as in :class:`Observation` (one tick for every row);
+    per row: ``robot_ids``, ``obs_tick`` (int64), ``me`` (n × 3), ``reference_ids``,
+    ``reference`` (n × 3), ``slot`` (n × 2), ``d``, ``phi`` (n), ``limits`` (n × 2:
+    v_max, ω_max), ``formation`` (a mapping each), ``sensing_radius_m`` (n). The arrays
+    are read-only. :meth:`near` and :meth:`neighbours` are the rows' ``near_poses`` and
+    ``neighbours``, every row at once.
+
+    ``views``: the poses each row was made from (rows that saw the same poses share
+    one mapping, and its :class:`PoseView` in ``pose_views`` if the caller has it);
+    ``at``: each row's robot's place in its view's order.
+    """
+
+    def __init__(self, tick: int, t: float, dt: float, robot_ids: Sequence[str],
+                 obs_tick: np.ndarray, me: np.ndarray, reference_ids: Sequence[str],
+                 reference: np.ndarray, slot: np.ndarray, d: np.ndarray, phi: np.ndarray,
+                 limits: np.ndarray, formation: Sequence[Mapping[str, Slot]],
+                 sensing_radius_m: np.ndarray, views: Sequence[Mapping[str, Pose]],
+                 at: np.ndarray, obstacles: ObstacleIndex,
+                 pose_views: Mapping[int, PoseView] | None = None) -> None:
+        self.tick, self.t, self.dt = tick, t, dt
+        self.robot_ids, self.reference_ids = tuple(robot_ids), tuple(reference_ids)
+        self.formation = tuple(formation)
+        self.obs_tick, self.me, self.reference, self.slot = obs_tick, me, reference, slot
+        self.d, self.phi, self.limits, self.sensing_radius_m = d, phi, limits, sensing_radius_m
+        for a in (obs_tick, me, reference, slot, d, phi, limits, sensing_radius_m):
+            a.setflags(write=False)
+        self._views, self._at, self._obstacles = tuple(views), at, obstacles
+        self._pose_views: dict[int, PoseView] = dict(pose_views or {})
+
+    @classmethod
+    def of(cls, observations: Sequence[Observation]) -> ObservationBatch:
+        """The batch whose rows are ``observations`` (of one tick, one map)."""
+        obs = observations
+        views = [o._seen() for o in obs]
+        at = np.array([_place(v, o.robot_id) for v, o in zip(views, obs, strict=True)],
+                      dtype=np.int64)
+        first = obs[0] if obs else Observation(0, 0.0, 0.0, 0, "", (0.0, 0.0, 0.0), "",
+                                               (0.0, 0.0, 0.0), (0.0, 0.0), 0.0, 0.0,
+                                               (0.0, 0.0), {}, 0.0, {}, ObstacleIndex([]))
+        return cls(first.tick, first.t, first.dt, [o.robot_id for o in obs],
+                   np.array([o.obs_tick for o in obs], dtype=np.int64),
+                   _rows([o.me for o in obs], 3), [o.reference_id for o in obs],
+                   _rows([o.reference for o in obs], 3), _rows([o.slot for o in obs], 2),
+                   np.array([o.d for o in obs], dtype=np.float64),
+                   np.array([o.phi for o in obs], dtype=np.float64),
+                   _rows([o.limits for o in obs], 2), [o.formation for o in obs],
+                   np.array([o.sensing_radius_m for o in obs], dtype=np.float64), views, at,
+                   cast(ObstacleIndex, tuple.__getitem__(first, _POSES + 1)))
+
+    def __len__(self) -> int:
+        return len(self.robot_ids)
+
+    def row(self, k: int) -> Observation:
+        """Row ``k`` as the :class:`Observation` its law would be handed alone."""
+        lim = self.limits[k].tolist()
+        return Observation(self.tick, self.t, self.dt, int(self.obs_tick[k]),
+                           self.robot_ids[k], _pose(self.me[k]), self.reference_ids[k],
+                           _pose(self.reference[k]), (float(self.slot[k, 0]),
+                                                      float(self.slot[k, 1])),
+                           float(self.d[k]), float(self.phi[k]), (lim[0], lim[1]),
+                           self.formation[k], float(self.sensing_radius_m[k]),
+                           self._views[k], self._obstacles)
+
+    def take(self, rows: Sequence[int]) -> ObservationBatch:
+        """The batch of ``rows`` of this one, in that order."""
+        k = np.asarray(rows, dtype=np.int64)
+        return ObservationBatch(
+            self.tick, self.t, self.dt, [self.robot_ids[j] for j in rows], self.obs_tick[k],
+            self.me[k], [self.reference_ids[j] for j in rows], self.reference[k],
+            self.slot[k], self.d[k], self.phi[k], self.limits[k],
+            [self.formation[j] for j in rows], self.sensing_radius_m[k],
+            [self._views[j] for j in rows], self._at[k], self._obstacles, self._pose_views)
+
+    def near(self, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """Every row's :meth:`Observation.near_poses` (``radius_m``) at once: (rows (m,
+        int64), poses (m × 3)), grouped by row in row order, each row's in the clock's
+        order: every other robot within ``radius_m`` of the row's robot, **and perhaps
+        some beyond** (the law ignores those beyond ``radius_m``)."""
+        rows, _ids, poses = self._pairs(radius_m, exact=False)
+        return rows, poses
+
+    def neighbours(self) -> tuple[np.ndarray, list[str], np.ndarray]:
+        """Every row's :attr:`Observation.neighbours` at once: (rows, their ids, poses
+        (m × 3)), grouped by row in row order, each row's in the clock's order."""
+        return self._pairs(math.inf, exact=True)
+
+    def _pairs(self, radius_m: float, exact: bool
+               ) -> tuple[np.ndarray, list[str], np.ndarray]:
+        """The robots round each row within ``radius_m`` and perhaps more (at most its
+        sensing radius), or (``exact``) its neighbours, with their ids (else none)."""
+        rows_parts: list[np.ndarray] = []
+        pose_parts: list[np.ndarray] = []
+        ids: list[str] = []
+        for rows in self._by_view().values():
+            boxed = [] if exact else [k for k in rows
+                                      if radius_m <= self.sensing_radius_m[k]]
+            if len(boxed) > 1:  # one grid for the rows that saw these poses
+                pv = self._pose_view(self._views[rows[0]])
+                me, other = box_pairs(pv.xyt, radius_m)
+                at = self._at[boxed]
+                if (at < 0).any():  # where the caller did not say: look it up
+                    at = np.array([pv.index[self.robot_ids[k]] for k in boxed])
+                row_of = np.full(len(pv.ids), -1, dtype=np.int64)
+                row_of[at] = boxed
+                mine = row_of[me]
+                keep = mine >= 0
+                rows_parts.append(mine[keep])
+                pose_parts.append(pv.xyt[other[keep]])
+                rows = [k for k in rows if radius_m > self.sensing_radius_m[k]]
+            for k in rows:  # alone on its poses (noise, latency), or beyond its radius
+                obs = self.row(k)
+                found = list(obs.neighbours.items()) if exact else \
+                    [("", p) for p in obs.near_poses(radius_m)]
+                rows_parts.append(np.full(len(found), k, dtype=np.int64))
+                pose_parts.append(_rows([p for _, p in found], 3))
+                ids += [r for r, _ in found]
+        if not rows_parts:
+            return np.empty(0, dtype=np.int64), [], np.empty((0, 3))
+        rows_all = np.concatenate(rows_parts)
+        order = np.argsort(rows_all, kind="stable")
+        return rows_all[order], [ids[j] for j in order.tolist()] if exact else [], \
+            np.concatenate(pose_parts)[order]
+
+    def _by_view(self) -> dict[int, list[int]]:
+        groups: dict[int, list[int]] = {}
+        for k, view in enumerate(self._views):
+            groups.setdefault(id(view), []).append(k)
+        return groups
+
+    def _pose_view(self, view: Mapping[str, Pose]) -> PoseView:
+        pv = self._pose_views.get(id(view))
+        if pv is None or pv.poses is not view:
+            pv = self._pose_views[id(view)] = PoseView(view)
+        return pv
+
+
+def _place(view: Mapping[str, Pose], robot: str) -> int:
+    for k, r in enumerate(view):
+        if r == robot:
+            return k
+    return -1
+
+
+def _pose(row: np.ndarray) -> Pose:
+    x, y, theta = row.tolist()
+    return (x, y, theta)
+
+
+def _rows(values: Sequence[Sequence[float]], width: int) -> np.ndarray:
+    return np.array(values, dtype=np.float64).reshape(len(values), width)
+
+
 @runtime_checkable
 class Law(Protocol):
     """A follower law: ``command(obs)`` -> (v m/s, ω rad/s), two finite floats."""
@@ -168,6 +346,26 @@ class Law(Protocol):
     def command(self, obs: Observation) -> Command:
         """The command of this tick."""
         ...
+
+
+class BatchLaw(Law, Protocol):
+    """A law whose class also steps many of its robots at once (optional, docs/laws.md).
+
+    ``command_batch(laws, batch)``, a classmethod: ``laws[k]`` (of this class) is the law
+    of ``batch``'s row k; it returns (v m/s, ω rad/s) as two float64 arrays of
+    ``len(batch)``, row k's command bit for bit what ``laws[k].command(batch.row(k))``
+    returns, with the same effect on ``laws[k]``'s state, whatever the other rows."""
+
+    @classmethod
+    def command_batch(cls, laws: Sequence[Law], batch: ObservationBatch
+                      ) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+def batch_method(law: object) -> Callable[[Sequence[Law], ObservationBatch],
+                                          tuple[np.ndarray, np.ndarray]] | None:
+    """The ``command_batch`` of ``law``'s class, if it offers one."""
+    method = getattr(type(law), "command_batch", None)
+    return method if callable(method) else None
 
 
 class LawFactory(Protocol):

@@ -17,9 +17,18 @@ import math
 import time
 from collections.abc import Mapping
 
+import numpy as np
+
 from swarm.model.formation import formation_slot
 from swarm.model.kinematics import Pose
-from swarm.model.laws.contract import Command, Law, LawContext, Observation
+from swarm.model.laws.contract import (
+    Command,
+    Law,
+    LawContext,
+    Observation,
+    ObservationBatch,
+    batch_method,
+)
 
 #: Observation's fields in order, without its __new__'s call (built every tick)
 _make = tuple.__new__
@@ -64,20 +73,25 @@ class LawDriver:
         self.fault = {"law": self.name, "reason": reason}
         return 0.0, 0.0
 
-    def __call__(self, tick: int, t: float, obs_tick: int, poses: Mapping[str, Pose]
-                 ) -> Command:
-        """The checked command of tick ``tick`` from the poses of ``obs_tick``."""
-        if self.fault is not None:
-            return 0.0, 0.0
+    def observe(self, tick: int, t: float, obs_tick: int, poses: Mapping[str, Pose]
+                ) -> Observation | None:
+        """The observation of tick ``tick`` from the poses of ``obs_tick`` (None: its
+        reference is not in the world, yet)."""
         ctx = self.context
         robot = ctx.robot_id
         ref = poses.get(self.reference)
-        if ref is None:  # its reference is not in the world (yet): hold still
+        if ref is None:
+            return None
+        obs: Observation = _make(Observation, (
+            tick, t, ctx.dt_s, obs_tick, robot, poses[robot], self.reference, ref,
+            formation_slot(ref, self.d, self.phi), self.d, self.phi, ctx.limits,
+            ctx.formation, ctx.sensing_radius_m, poses, self.obstacles))
+        return obs
+
+    def act(self, obs: Observation) -> Command:
+        """The law's command for ``obs``, checked (at fault: (0, 0), for good)."""
+        if self.fault is not None:
             return 0.0, 0.0
-        obs = _make(Observation, (tick, t, ctx.dt_s, obs_tick, robot, poses[robot],
-                                  self.reference, ref, formation_slot(ref, self.d, self.phi),
-                                  self.d, self.phi, ctx.limits, ctx.formation,
-                                  ctx.sensing_radius_m, poses, self.obstacles))
         start = time.perf_counter()
         try:
             out = self.law.command(obs)
@@ -96,3 +110,67 @@ class LawDriver:
         if refusal is not None:
             return self._fail(refusal)
         return float(out[0]), float(out[1])
+
+    def __call__(self, tick: int, t: float, obs_tick: int, poses: Mapping[str, Pose]
+                 ) -> Command:
+        """The checked command of tick ``tick`` from the poses of ``obs_tick``: (0, 0)
+        while its reference is not in the world (it holds still)."""
+        if self.fault is not None:
+            return 0.0, 0.0
+        obs = self.observe(tick, t, obs_tick, poses)
+        return (0.0, 0.0) if obs is None else self.act(obs)
+
+
+def batch_refusal(out: object, rows: int) -> str | None:
+    """Why ``out`` is no batch of ``rows`` commands (None: two float64 arrays of that
+    length)."""
+    if not isinstance(out, (tuple, list)) or len(out) != 2:
+        return f"command_batch returned {_shown(out)}, not (v, omega)"
+    for name, value in zip(("v", "omega"), out, strict=True):
+        if not isinstance(value, np.ndarray) or value.dtype != np.float64 or \
+                value.shape != (rows,):
+            what = (f"an array of {value.dtype} and shape {value.shape}"
+                    if isinstance(value, np.ndarray) else _shown(value))
+            return (f"command_batch returned {name} = {what}, not {rows} float64 values")
+    return None
+
+
+def act_batch(drivers: list[LawDriver], batch: ObservationBatch
+              ) -> tuple[list[float], list[float]]:
+    """Every row's checked command: ``drivers[k]``'s law (all of one class, none at
+    fault) for row k, all at once by the class's ``command_batch``.
+
+    A batch that raises, or returns anything but two float64 arrays of its length,
+    puts every law of it at fault; one that takes longer than the tick deadline *per
+    row* too (a batch of 10,000 is not judged as one call); a row that is not finite
+    puts its own law at fault. A row at fault commands (0, 0)."""
+    rows = len(batch)
+    method = batch_method(drivers[0].law)
+    if method is None:
+        raise TypeError(f"{type(drivers[0].law).__name__} offers no command_batch")
+    start = time.perf_counter()
+    try:
+        out = method([d.law for d in drivers], batch)
+    except Exception as exc:  # the law's fault, not the run's
+        return _fail_all(drivers, f"command_batch raised {type(exc).__name__}: {exc}")
+    took = time.perf_counter() - start
+    refusal = batch_refusal(out, rows)
+    if refusal is not None:
+        return _fail_all(drivers, refusal)
+    deadline = min(d.deadline_s for d in drivers)
+    if rows and took / rows > deadline:
+        return _fail_all(drivers, f"took {took / rows:.3g} s a robot in command_batch, over "
+                                  f"the tick deadline (sim.tick_deadline_s = {deadline:g} s)")
+    v, w = out
+    finite = np.isfinite(v) & np.isfinite(w)
+    if not finite.all():
+        v, w = np.where(finite, v, 0.0), np.where(finite, w, 0.0)
+        for k in np.flatnonzero(~finite).tolist():
+            drivers[k]._fail(command_refusal((float(out[0][k]), float(out[1][k]))) or "")
+    return v.tolist(), w.tolist()
+
+
+def _fail_all(drivers: list[LawDriver], reason: str) -> tuple[list[float], list[float]]:
+    for d in drivers:
+        d._fail(reason)
+    return [0.0] * len(drivers), [0.0] * len(drivers)
