@@ -1,16 +1,19 @@
 """``swarm join``: a follower process started by hand against a running swarm.
 
-It connects to the run's router, fetches world's snapshot (effective config,
-map, formation, current poses and tick), subscribes and announces itself, asks
-world to spawn its robot, and is in the lockstep from the next tick. A request
-world refuses (a robot there, an obstacle, outside the map, a taken id) ends
-with one line giving world's reason and exit code 2.
+It connects to the run's router (a ``--secure`` run's folder: with a spare
+identity it hands out to itself, :func:`identity`), fetches world's snapshot
+(effective config, map, formation, current poses and tick), subscribes, asks world
+to spawn its robot (on ``spawn/<robot>``), announces itself, and is in the lockstep
+from the next tick. A request world refuses (a robot there, an obstacle, outside
+the map, a taken id, a taken slot) ends with one line giving world's reason and exit
+code 2.
 
 ``--slot auto`` picks the first free slot of a wedge behind the leader: ranks
 1.2 m apart, in each rank the offsets 0, +1.2, −1.2, +2.4, −2.4 m across; a
-slot is free when it is at least 1.0 m from every other follower's slot and
-from the leader (the formation must stay a force equilibrium: robots repel
-inside 0.8 m).
+slot is free when it is at least 1.0 m (or the followers' repulsion range, if
+larger) from every other follower's slot, the config's joins still to come
+included, and from the leader (the formation must stay a force equilibrium: robots
+repel inside 0.8 m, and world refuses a slot that close to another).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import math
 import re
 import sys
 import tomllib
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,7 +40,14 @@ from swarm.bus.messages import (
     decode_spawn_reply,
     run_flag_refusal,
 )
-from swarm.bus.security import SecureConnectError
+from swarm.bus.security import (
+    CA_FILE,
+    SecureConnectError,
+    give_back,
+    hand_out,
+    spare_identities,
+    write_private,
+)
 from swarm.bus.session import zenoh_reason
 from swarm.config import ConfigError, law_spec, parse_config, to_scenario
 from swarm.model.scenario import RESERVED_IDS, ROBOT_ID_PATTERN, Scenario, Slot
@@ -68,18 +78,20 @@ class JoinOptions:
     law: str | None = None  # the run's [laws] default if None
 
 
-def auto_slot(slots: dict[str, list[float]],
-              usable: Callable[[float, float], bool] = lambda _d, _phi: True
-              ) -> tuple[float, float]:
-    """The first free slot of the wedge (see the module docstring) that is ``usable``
-    (d, phi): one world would take, clear of the map's edge and obstacles at the goal."""
+def auto_slot(slots: Mapping[str, Sequence[float]],
+              usable: Callable[[float, float], bool] = lambda _d, _phi: True,
+              gap_m: float = AUTO_MIN_GAP_M) -> tuple[float, float]:
+    """The first free slot of the wedge (see the module docstring), at least ``gap_m``
+    from every slot of ``slots`` (robot -> (d, phi)) and from the leader, that is
+    ``usable`` (d, phi): one world would take, clear of the map's edge and obstacles at
+    the goal."""
     taken = [(-d * math.cos(phi), d * math.sin(phi)) for d, phi in slots.values()]
     taken.append((0.0, 0.0))  # the leader itself
     for rank in range(1, 50):
         back = AUTO_SPACING_M * rank
         for k in (0, 1, -1, 2, -2):
             x, y = -back, k * AUTO_SPACING_M
-            if all(math.hypot(x - a, y - b) >= AUTO_MIN_GAP_M for a, b in taken):
+            if all(math.hypot(x - a, y - b) >= gap_m for a, b in taken):
                 d, phi = math.hypot(x, y), math.atan2(y, -x)
                 if usable(d, phi):
                     return d, phi
@@ -158,8 +170,10 @@ def choose_slot(args: JoinOptions, snap: Snapshot, robot: str, sc: Scenario) -> 
         from swarm.model.controllers import map_indexes
         from swarm.model.formation import slot_refusal
         obstacles, _grid = map_indexes(sc.map)
-        d, phi = auto_slot(dict(slots), lambda d, phi: slot_refusal(
-            sc.leader_goal, d, phi, sc.map.bounds, obstacles, sc.map.robot_radius_m) is None)
+        # the config's slots too: a scheduled join still to come holds its own already
+        d, phi = auto_slot({**sc.slot_map(), **slots}, lambda d, phi: slot_refusal(
+            sc.leader_goal, d, phi, sc.map.bounds, obstacles, sc.map.robot_radius_m) is None,
+            gap_m=max(AUTO_MIN_GAP_M, sc.apf.eps0_robot))
     elif args.d is None or args.phi is None:
         raise JoinError(f"{robot!r} is not a parked robot of this run: give --d and "
                         "--phi, or --slot auto")
@@ -171,10 +185,13 @@ def choose_slot(args: JoinOptions, snap: Snapshot, robot: str, sc: Scenario) -> 
 
 
 def ask_to_spawn(node: Node, start: tuple[float, float, float], slot: Slot, run: str) -> None:
-    """Ask world to add ``node.robot`` at ``start``; raises JoinError on a refusal."""
-    request = encode({"id": node.robot, "start": list(start), "d": slot.d, "phi": slot.phi})
+    """Ask world to add ``node.robot`` at ``start`` (on ``spawn/<robot>``, saying which
+    session asks); raises JoinError on a refusal."""
+    request = encode({"id": node.robot, "start": list(start), "d": slot.d, "phi": slot.phi,
+                      "session": str(node.session.info.zid())})
     replies = [r.ok.payload.to_bytes()
-               for r in node.session.get(node.keys.spawn, payload=request, timeout=5.0)
+               for r in node.session.get(node.keys.spawn(node.robot), payload=request,
+                                         timeout=5.0)
                if r.ok is not None]
     if not replies:
         raise JoinError("world did not answer the spawn request")
@@ -189,29 +206,71 @@ def ask_to_spawn(node: Node, start: tuple[float, float, float], slot: Slot, run:
           f"from tick {answer.tick} of run {run}", flush=True)
 
 
-def identities(args: JoinOptions) -> list[str | None]:
-    """The zenoh configs to try, in order (None: a plain session): ``--zenoh-config``;
-    for a ``--secure`` run's folder its spare joiner identities ``jN`` (or the one of
-    ``--id``, e.g. a parked robot's own, to drive it again); else none."""
+@dataclass(frozen=True)
+class JoinIdentity:
+    """Who a join is on the bus: its zenoh config (None: a plain session), its name
+    (None: the next free ``jN``), and the secrets folder if this join handed the spare
+    identity out itself (it gives it back if no robot is added under it)."""
+
+    conf: str | None
+    name: str | None
+    handed_out: Path | None = None
+
+
+def identity(args: JoinOptions) -> JoinIdentity:
+    """``--zenoh-config`` (with ``--id``); for a ``--secure`` run's folder, one of its
+    spare joiner identities ``jN`` handed out to this join (or the one of ``--id``:
+    one handed out to you, or a parked robot's own, to drive it again); else none."""
     if args.zenoh_config:
         if args.robot is None:
             raise JoinError("--zenoh-config: give --id too (the identity's name)")
-        return [args.zenoh_config]
+        return JoinIdentity(args.zenoh_config, args.robot)
     folder = Path(args.target)
     if not (folder / "run.json").exists() or not read_run_info(folder).get("secure"):
-        return [None]
+        return JoinIdentity(None, args.robot)
     secrets = folder / "secrets"
+    spare = spare_identities(secrets)
     if args.robot is not None:
         conf = secrets / f"{args.robot}.json5"
         if not conf.exists():
             raise JoinError(f"--id: this secure run has no identity {args.robot!r} "
                             f"(no {conf})")
-        return [str(conf)]
-    spare = sorted((p for p in secrets.glob("j*.json5") if p.stem[1:].isdigit()),
-                   key=lambda p: int(p.stem[1:]))
-    if not spare:
-        raise JoinError(f"{secrets}: no joiner identity left in this secure run")
-    return [str(p) for p in spare]
+        mine = args.robot in spare and hand_out(secrets, args.robot) is not None
+        return JoinIdentity(str(conf), args.robot, secrets if mine else None)
+    name = hand_out(secrets)
+    if name is None:
+        raise JoinError(f"every spare joiner identity of this secure run has been handed "
+                        f"out ({len(spare)}: {', '.join(spare) or 'none made'}); --id jN "
+                        "uses one you were given")
+    return JoinIdentity(str(secrets / f"{name}.json5"), name, secrets)
+
+
+def hand_out_folder(run_dir: Path, out: Path) -> str:
+    """Hand out the next spare identity of the ``--secure`` run in ``run_dir`` to someone
+    on another host: mark it handed out, and write what they need into the new folder
+    ``out`` (0700): ``ca.pem``, ``jN.key``, ``jN.pem`` and ``jN.json5`` (0600), the config's
+    paths pointing into ``out``. Returns its name. They join with ``swarm join ENDPOINT
+    --run RUN --zenoh-config out/jN.json5 --id jN`` (docs/security.md)."""
+    if not (run_dir / "run.json").exists() or not read_run_info(run_dir).get("secure"):
+        raise JoinError(f"--hand-out: {run_dir} is no --secure run's folder (its run.json)")
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise JoinError(f"--hand-out: {out} exists and is not an empty folder")
+    secrets = run_dir / "secrets"
+    name = hand_out(secrets)
+    if name is None:
+        raise JoinError("--hand-out: every spare joiner identity of this run has been handed "
+                        "out")
+    try:
+        out.mkdir(mode=0o700, parents=True, exist_ok=True)
+        for file in (CA_FILE, f"{name}.key", f"{name}.pem"):
+            write_private(out / file, (secrets / file).read_bytes())
+        conf = (secrets / f"{name}.json5").read_text(encoding="utf-8")
+        write_private(out / f"{name}.json5",
+                      conf.replace(str(secrets.resolve()), str(out.resolve())).encode())
+    except OSError as exc:
+        give_back(secrets, name)
+        raise JoinError(f"--hand-out: {out}: {exc.strerror}") from None
+    return name
 
 
 def _connect(args: JoinOptions, conf: str | None, endpoint: str, run: str | None) -> Node:
@@ -245,41 +304,41 @@ def _join(args: JoinOptions) -> None:
         raise JoinError(f"--id: {args.robot!r} is no follower id (1-64 letters, digits or _, "
                         f"none of {', '.join(RESERVED_IDS)})")
     endpoint, run = resolve_target(args.target, args.run)
-    for conf in identities(args):
-        node = _connect(args, conf, endpoint, run)
+    ident = identity(args)
+    added = False  # a robot under ident's name: the identity is the joiner's now
+
+    def spawn() -> None:
+        nonlocal added
+        ask_to_spawn(node, args.start, slot, snap.run)
+        added = True
+
+    try:
+        node = _connect(args, ident.conf, endpoint, run)
         try:
             snap = fetch_snapshot(node.session, run)
-        except BaseException:
+            node.keys = Keys(snap.run)  # now we know which run we are joining
+            try:
+                cfg = parse_config(tomllib.loads(snap.config), "world's snapshot")
+            except (ConfigError, tomllib.TOMLDecodeError) as exc:
+                raise JoinError(str(exc)) from None
+            sc = to_scenario(cfg)
+            node.robot = ident.name or default_joiner_id(snap.poses, sc.scheduled_join_ids)
+            slot = choose_slot(args, snap, node.robot, sc)
+            seed = cfg.sim.seed if args.seed is None else args.seed
+            from swarm.model.laws.contract import LawError
+            from swarm.model.runtime import follower_observer
+            try:  # built before the spawn request: a law that cannot be had joins nothing
+                controller = follower_observer(sc, node.robot, seed, slot,
+                                               law_spec(cfg, args.law, {}))
+            except LawError as exc:
+                raise JoinError(f"--law: {exc}") from None
+            from swarm.nodes.controller import control_loop
+            control_loop(node, controller, spawn)
+        finally:
             node.close()
-            raise
-        name = Path(conf).stem if conf is not None and args.robot is None else args.robot
-        if name is None or args.robot is not None or name not in snap.poses:
-            break
-        node.close()  # that spare identity is taken: the next one
-    else:
-        raise JoinError("every spare joiner identity of this secure run is taken")
-    try:
-        node.keys = Keys(snap.run)  # now we know which run we are joining
-        try:
-            cfg = parse_config(tomllib.loads(snap.config), "world's snapshot")
-        except (ConfigError, tomllib.TOMLDecodeError) as exc:
-            raise JoinError(str(exc)) from None
-        sc = to_scenario(cfg)
-        node.robot = name or default_joiner_id(snap.poses, sc.scheduled_join_ids)
-        slot = choose_slot(args, snap, node.robot, sc)
-        seed = cfg.sim.seed if args.seed is None else args.seed
-        from swarm.model.laws.contract import LawError
-        from swarm.model.runtime import follower_observer
-        try:  # built before the spawn request: a law that cannot be had joins nothing
-            controller = follower_observer(sc, node.robot, seed, slot,
-                                           law_spec(cfg, args.law, {}))
-        except LawError as exc:
-            raise JoinError(f"--law: {exc}") from None
-        from swarm.nodes.controller import control_loop
-        control_loop(node, controller,
-                     lambda: ask_to_spawn(node, args.start, slot, snap.run))
     finally:
-        node.close()
+        if ident.handed_out is not None and ident.name is not None and not added:
+            give_back(ident.handed_out, ident.name)  # no robot of it: the next join's
 
 
 def run_join(args: JoinOptions) -> int:

@@ -106,6 +106,8 @@ def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
         config=ctx.config_path, name=cfg.name, preset=cfg.preset, mode=ctx.mode,
         seed=ctx.seed, dt=cfg.sim.dt, completed=bool(done["completed"]),
         reason=str(done.get("reason", "")), parked=list(done.get("parked", [])),
+        # joined by hand, never announced: not of the configured swarm (docs/resilience.md)
+        parked_joiners=list(done.get("parked_joiners", [])),
         sim_time_s=float(done["sim_time_s"]), wall_time_s=wall_time_s,
         ticks=int(done["ticks"]),
         collisions=[Collision.model_validate(c) for c in done["collisions"]],

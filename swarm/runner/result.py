@@ -167,6 +167,9 @@ class Result(_Strict):
     completed: bool = Field(description="every robot converged, nothing parked")
     reason: str
     parked: list[str] = Field(description="robots held still because their process went")
+    parked_joiners: list[str] = Field(default_factory=list, description=(
+        "robots a spawn request added whose joiner never announced itself: parked too, "
+        "but not of the configured swarm, so they fail no run"))
     sim_time_s: float
     wall_time_s: float
     ticks: int
@@ -191,6 +194,9 @@ class Result(_Strict):
     rejected: dict[str, dict[str, int]] | Absent = _absent(
         "distributed only: payloads each process refused, by key")
     rejected_total: int | Absent = _absent("distributed only: the sum of rejected")
+    unknown_reporters: list[str] | Absent = _absent(
+        "distributed only: nodes that reported on rejected/* but are no process of the "
+        "run (their numbers are not in rejected), each named once")
     mcap: str | None = Field(description="the log's file name; null: not recorded")
     mcap_complete: bool | None = Field(default=None, description=(
         "distributed only: false when the recorder died before the end; null: not "
