@@ -125,6 +125,7 @@ class CommandInbox:
         self.staleness = plan.staleness_s
         self.inbox = NewestValue(link_for(plan, f"{robot}->world", seed))
         self.stale = False
+        self.perfect = self.inbox.link.perfect
 
     def hold(self, latest: Delivery | None, now: float) -> tuple[Command, int, bool]:
         """The zero-order hold at sim time ``now`` (s) of ``latest``, the newest command
@@ -158,12 +159,21 @@ class WorldInput:
         commands: dict[str, Command] = {}
         notes: dict[str, dict[str, Any]] = {}
         events: list[dict[str, Any]] = []
+        fresh = {"cmd_tick": tick}  # the note of a command of this tick held now (shared)
         for robot, inbox in self.inboxes.items():
             if robot in parked:
                 commands[robot] = (0.0, 0.0)
                 notes[robot] = {"parked": True}
                 continue
             command = received.get(robot)
+            if command is not None and inbox.perfect and not inbox.stale:
+                # what the link's fast path and the hold give, without their calls (at
+                # 10,000 robots they were a fifth of a tick): sent now, taken in now
+                newest = inbox.inbox.latest
+                if newest is None or tick > newest.seq:
+                    inbox.inbox.latest = Delivery(tick, t, t, command)
+                    commands[robot], notes[robot] = command, fresh
+                    continue
             if command is not None:
                 dropped, delay, latest = inbox.inbox.send_and_update(tick, t, command, t)
                 note: dict[str, Any] = ({"cmd_rx": {"dropped": dropped, "delay": delay}}
