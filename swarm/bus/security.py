@@ -61,7 +61,9 @@ ROUTER = "router"
 CA_FILE = "ca.pem"
 #: Roles an identity can have in :func:`router_config` (a joiner is a follower that
 #: may also ask for world's snapshot and a spawn).
-ROLES = ("world", "planner", "recorder", "leader", "follower", "joiner", "viewer")
+ROLES = ("world", "planner", "recorder", "leader", "follower", "joiner", "viewer", "pool")
+#: What a pool's robots are: identity name -> the followers it speaks for.
+Pools = Mapping[str, Sequence[str]]
 #: Spare identities a run makes for followers that join by hand (j1, j2, ...).
 JOINERS = 8
 #: In a secrets folder: the names of its spare joiner identities (JSON, a list) ...
@@ -155,11 +157,12 @@ def process_config(secrets_dir: Path, name: str, connect_endpoint: str) -> dict[
 
 
 def router_config(secrets_dir: Path, listen_endpoint: str, roles: Mapping[str, str],
-                  run: str) -> dict[str, Any]:
+                  run: str, pools: Pools | None = None) -> dict[str, Any]:
     """The zenoh config (as a dict) of the run's router: it listens on
     ``listen_endpoint`` (``tls/host:port``), requires a client certificate of the run's
     CA, and lets each identity of ``roles`` (name -> one of :data:`ROLES`) do what its
-    role does on run ``run``'s keys; everything else is denied."""
+    role does on run ``run``'s keys (a pool's for its robots in ``pools``); everything
+    else is denied."""
     ident = identity(secrets_dir, ROUTER)
     conf = _common("router")
     conf["listen"] = {"endpoints": [listen_endpoint]}
@@ -170,28 +173,31 @@ def router_config(secrets_dir: Path, listen_endpoint: str, roles: Mapping[str, s
         "listen_certificate": str(ident.certificate),
         "enable_mtls": True,
     }
-    conf["access_control"] = access_control(roles, Keys(run))
+    conf["access_control"] = access_control(roles, Keys(run), pools)
     return conf
 
 
-def run_roles(followers: Sequence[str], joiners: int = JOINERS) -> dict[str, str]:
+def run_roles(followers: Sequence[str], joiners: int = JOINERS,
+              pools: Pools | None = None) -> dict[str, str]:
     """Every identity of a run: its processes (``followers`` of the config and of its
-    scheduled joins included) and ``joiners`` spare joiner identities ``jN``."""
+    scheduled joins included, each its own, and the ``pools`` of followers that share a
+    process), and ``joiners`` spare joiner identities ``jN``."""
     roles = {"world": "world", "planner": "planner", "recorder": "recorder",
-             "viewer": "viewer", "leader": "leader", **dict.fromkeys(followers, "follower")}
+             "viewer": "viewer", "leader": "leader", **dict.fromkeys(followers, "follower"),
+             **dict.fromkeys(pools or {}, "pool")}
     spare = [f"j{n}" for n in range(1, 10_000) if f"j{n}" not in roles][:joiners]
     return roles | dict.fromkeys(spare, "joiner")
 
 
 def write_configs(secrets_dir: Path, endpoint: str, roles: Mapping[str, str],
-                  run: str) -> dict[str, Path]:
+                  run: str, pools: Pools | None = None) -> dict[str, Path]:
     """Write ``<name>.json5`` for every process of ``roles`` (a client of ``endpoint``)
     and ``router.json5`` (listening on ``endpoint``) into ``secrets_dir``, each mode 0600
     and loadable with ``zenoh.Config.from_file``; returns the paths by name."""
     secrets_dir = Path(secrets_dir)
     written: dict[str, Path] = {}
     confs = {name: process_config(secrets_dir, name, endpoint) for name in roles}
-    confs[ROUTER] = router_config(secrets_dir, endpoint, roles, run)
+    confs[ROUTER] = router_config(secrets_dir, endpoint, roles, run, pools)
     for name, conf in confs.items():
         path = secrets_dir / f"{name}.json5"
         write_private(path, (json.dumps(conf, indent=2) + "\n").encode())
@@ -242,9 +248,10 @@ def give_back(secrets_dir: Path, name: str) -> None:
 Grants = dict[tuple[str, str], list[str]]
 
 
-def role_grants(role: str, name: str, keys: Keys) -> Grants:
+def role_grants(role: str, name: str, keys: Keys, robots: Sequence[str] = ()) -> Grants:
     """What identity ``name`` in ``role`` may send (``ingress`` at the router) and be
-    sent (``egress``), per zenoh ACL message, on ``keys`` (docs/protocol.md).
+    sent (``egress``), per zenoh ACL message, on ``keys`` (docs/protocol.md); a pool
+    speaks for ``robots``, a follower's each, and no other.
 
     Besides its role's own, every identity is told which subscriptions of the run
     exist (egress ``declare_subscriber`` on ``<prefix>/**``) and where the queryables
@@ -253,7 +260,8 @@ def role_grants(role: str, name: str, keys: Keys) -> Grants:
     subscriber's own key (the recorder's ``<prefix>/**``); without them, world's
     clock never leaves world. A subscription's key says nothing its payloads do.
     """
-    grants = _own_grants(role, name, keys)
+    grants = _pool_grants(name, robots, keys) if role == "pool" else \
+        _own_grants(role, name, keys)
     grants[("egress", "declare_subscriber")] = [keys.all]
     queries = grants.get(("ingress", "query"), [])
     if queries:  # world's queryable is spawn/*: a joiner may ask spawn/<its id> of it
@@ -308,6 +316,19 @@ def _world_grants(name: str, keys: Keys) -> Grants:
             ("egress", "liveliness_token"): [keys.alive_all]}
 
 
+def _pool_grants(name: str, robots: Sequence[str], keys: Keys) -> Grants:
+    """A pool's: what each of its followers' own identity may (its command, its token,
+    the clock and the run's end), for exactly ``robots``, and its own reports."""
+    if not robots:
+        raise ValueError(f"identity {name!r}: a pool of no robots")
+    check_names(robots)
+    return {("ingress", "put"): [*(keys.cmd(r) for r in robots), keys.rejected(name)],
+            ("ingress", "declare_subscriber"): [keys.clock, keys.end],
+            ("ingress", "liveliness_token"): [keys.alive("follower", r) for r in robots],
+            **_watch_world(keys),
+            ("egress", "put"): [keys.clock, keys.end]}
+
+
 def _watch_world(keys: Keys) -> Grants:
     """Watching world's token come and go (the tokens there now, then the changes)."""
     return {("ingress", "declare_liveliness_subscriber"): [keys.alive("world", "*")],
@@ -330,16 +351,19 @@ def _controller_grants(role: str, robot: str, keys: Keys, joiner: bool) -> Grant
     return grants
 
 
-def access_control(roles: Mapping[str, str], keys: Keys) -> dict[str, Any]:
+def access_control(roles: Mapping[str, str], keys: Keys, pools: Pools | None = None
+                   ) -> dict[str, Any]:
     """The router's ``access_control`` section: deny by default; per identity a subject
-    matched by its certificate's common name, and one allow rule per (flow, message)."""
+    matched by its certificate's common name, and one allow rule per (flow, message);
+    a pool's robots are its entry of ``pools``."""
     rules: list[dict[str, Any]] = []
     subjects: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
     for name, role in roles.items():
         check_names([name])
         ids = []
-        for (flow, message), key_exprs in role_grants(role, name, keys).items():
+        robots = (pools or {}).get(name, ())
+        for (flow, message), key_exprs in role_grants(role, name, keys, robots).items():
             rule_id = f"{name}:{flow}:{message}"
             rules.append({"id": rule_id, "messages": [message], "flows": [flow],
                           "permission": "allow", "key_exprs": key_exprs})

@@ -6,7 +6,7 @@ import argparse
 
 from rich.console import Console
 
-from swarm.bus.messages import run_flag_refusal
+from swarm.bus.messages import ID_PATTERN, is_robot_id, run_flag_refusal
 from swarm.config import ConfigError
 from swarm.nodes.main import ROLES, NodeOptions, run_node
 from swarm.runner.options import parse_foxglove
@@ -14,11 +14,15 @@ from swarm.runner.options import parse_foxglove
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("node", help="run one role (world, planner, leader, follower, "
-                                    "recorder, viewer)")
+                                    "pool, recorder, viewer)")
     p.add_argument("role", choices=ROLES)
     p.add_argument("config")
     p.add_argument("--run", required=True, help="run id: the key prefix swarm/<run>/")
     p.add_argument("--robot", help="robot id (follower: f1, f2, ...)")
+    p.add_argument("--robots", metavar="ID,ID,...",
+                   help="pool: the followers it drives, one session for them all")
+    p.add_argument("--name", metavar="NAME",
+                   help="pool: its name, of its reports and --secure identity (default pool)")
     p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                    help="zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
@@ -47,8 +51,18 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if (refusal := run_flag_refusal(args.run)) is not None:
         raise ConfigError(refusal)
     host, port = parse_foxglove(args.foxglove)
+    robots = tuple(r.strip() for r in args.robots.split(",")) if args.robots else ()
+    if args.role == "pool" and args.robot:
+        raise ConfigError("--robot: a pool drives --robots (and is called --name)")
+    if args.role != "pool" and (args.robots or args.name):
+        raise ConfigError(f"--{'robots' if args.robots else 'name'}: a pool's flag, not "
+                          f"a {args.role}'s")
+    if args.name is not None and not is_robot_id(args.name):
+        raise ConfigError(f"--name: not a name of the bus: {args.name!r} (want "
+                          f"{ID_PATTERN})")
     return run_node(NodeOptions(
-        args.role, args.config, args.run, robot=args.robot or "",
+        args.role, args.config, args.run, robot=args.robot or args.name or "",
+        robots=robots,
         connect=tuple(args.connect), listen=tuple(args.listen), mode=args.mode,
         seed=args.seed, rate=args.rate, expect=tuple(args.expect),
         hold_open_s=args.hold_open, out=args.out, zenoh_config=args.zenoh_config,

@@ -32,6 +32,7 @@ from swarm.runner.options import (
     parse_restart,
 )
 from swarm.runner.outputs import RunContext, new_run_id, resolve_run_dir
+from swarm.runner.pools import check_robots_per_process, parse_robots_per_process
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -70,6 +71,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--external", action="append", metavar="ID",
                    help="start no process for follower ID (repeat, or ID,ID): a controller "
                         "of your own drives it (docs/protocol.md); the run waits for it")
+    p.add_argument("--robots-per-process", default="1", metavar="K",
+                   help="run the followers as pools of K robots a process, one session "
+                        "each (default 1: every follower its own process)")
     p.add_argument("--force", action="store_true",
                    help="allow --out onto the folder of an earlier run (its files are replaced)")
     p.add_argument("--secure", action="store_true",
@@ -108,7 +112,8 @@ def options(args: argparse.Namespace) -> UpOptions:
                      secure=args.secure, insecure=args.insecure,
                      foxglove=None if args.foxglove is None else parse_foxglove(args.foxglove),
                      local_transport=args.local_transport, topology=args.topology,
-                     external=parse_external(args.external))
+                     external=parse_external(args.external),
+                     robots_per_process=parse_robots_per_process(args.robots_per_process))
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
@@ -136,6 +141,7 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     cfg = with_overrides(cfg, dict(parse_assignment(a) for a in args.assign))
     sc = to_scenario(cfg)
     check_external(opts.external, sc.follower_ids + sc.scheduled_join_ids, opts.in_process)
+    check_robots_per_process(opts.robots_per_process, opts.in_process)
     out_dir = resolve_run_dir(opts.out, cfg.name)
     check_out_dir(out_dir, opts.force)
     ctx = RunContext(cfg, sc, opts.config_path, out_dir, cfg.sim.seed,

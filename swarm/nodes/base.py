@@ -319,8 +319,14 @@ class Node:
 
     def announce(self) -> None:
         """Declare this node's liveliness token ``alive/<role>/<robot>``."""
+        self.announce_as(self.role, self.robot)
+
+    def announce_as(self, role: str, robot: str) -> None:
+        """Declare the token ``alive/<role>/<robot>`` from this node's session: a pool
+        declares one for each robot it drives, so that world waits for, and parks,
+        every robot as it would one of a process of its own."""
         self._declared.append(
-            self.session.liveliness().declare_token(self.keys.alive(self.role, self.robot)))
+            self.session.liveliness().declare_token(self.keys.alive(role, robot)))
 
     def close(self) -> None:
         """Undeclare everything and close the session, within CLOSE_DEADLINE_S.

@@ -22,6 +22,7 @@ from collections.abc import Callable, Sequence
 from swarm.bus.codec import cmd_msg
 from swarm.bus.messages import (
     MAX_TICK,
+    ClockMsg,
     Rejected,
     decode_clock,
     decode_end,
@@ -103,6 +104,11 @@ def watch_world(node: Node) -> None:
     node.on_message(node.keys.end, on_end)
 
 
+#: What a controller loop does with each clock it takes (a decoded ``clock``): compute
+#: its robots' commands and put them.
+Answer = Callable[[ClockMsg], None]
+
+
 def control_loop(node: Node, controller: ObservingController,
                  before_loop: Callable[[], None] | None = None,
                  hangs: Sequence[tuple[float, float]] = ()) -> None:
@@ -111,14 +117,38 @@ def control_loop(node: Node, controller: ObservingController,
     a joiner world refuses must never have shown the token of a robot that is
     driven, whose leaving would park that robot); ``hangs``: (at sim s, for wall s)
     when the loop blocks, an injected fault (``[[faults.hangs]]``)."""
+    def answer_with() -> Answer:
+        pub = publisher(node.session, node.keys.cmd(node.robot))
+        robot, step = node.robot, controller.step
+
+        def answer(clock: ClockMsg) -> None:
+            if robot not in clock.poses:
+                return  # not in the world yet (a join takes effect from a later tick)
+            (v, w), info = step(clock.tick, clock.t, clock.poses)
+            pub.put(cmd_msg(clock.tick, clock.t, v, w, info))
+        return answer
+
+    clock_loop(node, [(node.role, node.robot)], answer_with, before_loop, hangs)
+
+
+def clock_loop(node: Node, tokens: Sequence[tuple[str, str]],
+               answer_with: Callable[[], Answer],
+               before_loop: Callable[[], None] | None = None,
+               hangs: Sequence[tuple[float, float]] = ()) -> None:
+    """The loop of a controller process: subscribe to the clock and world's end, make
+    the answer (``answer_with``: its publishers are declared there, once subscribed),
+    run ``before_loop``, declare ``tokens`` (``(role, robot)``: the robots it drives),
+    then hand every clock it takes to the answer until the run ends; ``hangs`` as in
+    :func:`control_loop` (the whole loop blocks)."""
     hangs = sorted(hangs)
     keys = node.keys
     node.listen_hot(keys.clock)
     watch_world(node)
-    pub = publisher(node.session, keys.cmd(node.robot))
+    answer = answer_with()
     if before_loop is not None:
         before_loop()
-    node.announce()
+    for role, robot in tokens:
+        node.announce_as(role, robot)
     # The first clock may be any tick; then each must be the next one (a forged clock
     # far ahead cannot make the loop ignore world's), except while catching up: once
     # world's token has come back after this node lost it, world went on without us,
@@ -152,10 +182,7 @@ def control_loop(node: Node, controller: ObservingController,
         while hangs and clock.t >= hangs[0][0]:
             time.sleep(hangs[0][1])  # the fault: this loop hangs, the session stays up
             hangs = hangs[1:]
-        if node.robot not in clock.poses:
-            continue  # not in the world yet (a join takes effect from a later tick)
-        (v, w), info = controller.step(clock.tick, clock.t, clock.poses)
-        pub.put(cmd_msg(clock.tick, clock.t, v, w, info))
+        answer(clock)
 
 
 def run_leader(node: Node, sc: Scenario, seed: int,

@@ -23,8 +23,11 @@ from swarm.model.scenario import Scenario
 from swarm.nodes import base
 from swarm.nodes.base import Node, NodeStopped, block_signals, exit_with_parent
 
-#: Every role; world waits for none of "viewer" (it declares no token).
-ROLES = ("world", "planner", "leader", "follower", "recorder", "viewer")
+#: Every role; world waits for none of "viewer" (it declares no token) and for a pool's
+#: robots, not the pool (it declares a follower token per robot, none of its own).
+ROLES = ("world", "planner", "leader", "follower", "pool", "recorder", "viewer")
+#: The roles that run followers' laws.
+LAW_ROLES = ("follower", "pool")
 
 
 @dataclass(frozen=True)
@@ -48,7 +51,9 @@ class NodeOptions:
     protocol; ``law``: a follower's law instead of the config's (``--law``);
     ``parsed``: ``config`` as the launcher read and checked it, so that a
     node it forks need not read it again (at 128 followers parsing the file took
-    20 ms in each of the 131 processes, most of their start-up).
+    20 ms in each of the 131 processes, most of their start-up);
+    ``robots``: a pool's followers (``robot`` is then the pool's own name, that of
+    its reports and, under ``--secure``, of its identity: :mod:`swarm.nodes.pool`).
     """
 
     role: str
@@ -72,6 +77,7 @@ class NodeOptions:
     foxglove_host: str = "127.0.0.1"
     foxglove_port: int = 8765
     law: str | None = None
+    robots: tuple[str, ...] = ()
     parsed: Config | None = field(default=None, compare=False, repr=False)
 
     @property
@@ -108,20 +114,19 @@ def run_node(opts: NodeOptions) -> int:
     block_signals()
     # only a follower runs a law: the other roles need not import its module
     cfg = opts.parsed if opts.parsed is not None else \
-        load_config(opts.config, laws=opts.role == "follower")
+        load_config(opts.config, laws=opts.role in LAW_ROLES)
     sc = to_scenario(cfg)
     seed = cfg.sim.seed if opts.seed is None else opts.seed
     robot = opts.robot_id
-    if opts.role == "follower" and sc.slot_of(robot) is None:
-        known = sc.follower_ids + sc.scheduled_join_ids
-        print(f"swarm node: error: --robot: {robot!r} is not a follower of {opts.config} "
-              f"({', '.join(known)}); use swarm join for a new one", file=sys.stderr)
+    if (refusal := _robots_refusal(opts, sc)) is not None:
+        print(f"swarm node: error: {refusal}", file=sys.stderr)
         return 2
-    if opts.role == "follower" and opts.law is not None:
+    if opts.role in LAW_ROLES and opts.law is not None:
         from swarm.model.laws.contract import LawError
         from swarm.model.runtime import follower_driver
         try:  # before any session: a law that cannot be had is a bad flag
-            follower_driver(sc, robot, law=law_spec(cfg, opts.law, {}))
+            for follower in opts.robots or (robot,):
+                follower_driver(sc, follower, law=law_spec(cfg, opts.law, {}))
         except LawError as exc:
             print(f"swarm node: error: --law: {exc}", file=sys.stderr)
             return 2
@@ -153,6 +158,25 @@ def run_node(opts: NodeOptions) -> int:
     return 0
 
 
+def _robots_refusal(opts: NodeOptions, sc: Scenario) -> str | None:
+    """Why the robots of a follower or pool node are not the config's, if they are not."""
+    if opts.role not in LAW_ROLES:
+        return None
+    if opts.role == "pool" and not opts.robots:
+        return "--robots: a pool drives at least one follower (--robots f1,f2,...)"
+    if opts.role == "follower" and opts.robots:
+        return "--robots: a follower drives one robot (--robot); a pool drives several"
+    if len(set(opts.robots)) != len(opts.robots):
+        return f"--robots: a robot appears twice in {','.join(opts.robots)}"
+    for robot in opts.robots or (opts.robot_id,):
+        if sc.slot_of(robot) is None:
+            known = sc.follower_ids + sc.scheduled_join_ids
+            flag = "--robots" if opts.robots else "--robot"
+            return (f"{flag}: {robot!r} is not a follower of {opts.config} "
+                    f"({', '.join(known)}); use swarm join for a new one")
+    return None
+
+
 def _run_role(node: Node, opts: NodeOptions, cfg: Config, sc: Scenario, seed: int) -> None:
     if opts.role == "world":
         from swarm.nodes.world import run_world
@@ -168,6 +192,11 @@ def _run_role(node: Node, opts: NodeOptions, cfg: Config, sc: Scenario, seed: in
         from swarm.nodes.controller import run_follower
         law = None if opts.law is None else law_spec(cfg, opts.law, {})
         run_follower(node, sc, seed, hangs=_hangs(cfg, opts.robot_id), law=law)
+    elif opts.role == "pool":
+        from swarm.nodes.pool import run_pool
+        law = None if opts.law is None else law_spec(cfg, opts.law, {})
+        hangs = [h for robot in opts.robots for h in _hangs(cfg, robot)]
+        run_pool(node, sc, seed, opts.robots, hangs, law)
     elif opts.role == "viewer":
         from swarm.nodes.viewer import run_viewer
         run_viewer(node, Path(opts.config).read_text(encoding="utf-8"), opts.foxglove_host,

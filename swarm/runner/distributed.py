@@ -1,8 +1,9 @@
 """``swarm up CONFIG``: the distributed run.
 
 Embeds a Zenoh router in this process (or connects to ``--connect``), starts
-world, planner, leader, one process per follower and the recorder as separate
-OS processes (:mod:`swarm.runner.supervisor`), shows a live view, ends them all on
+world, planner, leader, one process per follower (or per pool of
+``--robots-per-process`` followers, :mod:`swarm.runner.pools`) and the recorder as
+separate OS processes (:mod:`swarm.runner.supervisor`), shows a live view, ends them all on
 finish or Ctrl-C, and writes ``result.json`` beside ``run.mcap``.
 
 The outcome is world's: the launcher reads ``event/done`` only from world's
@@ -48,6 +49,7 @@ from swarm.runner.inbox import Inbox
 from swarm.runner.liveview import LiveView
 from swarm.runner.options import UpOptions
 from swarm.runner.outputs import RunContext, recorder_exit
+from swarm.runner.pools import plan_pools
 from swarm.runner.router import open_router, router_error
 from swarm.runner.sessions import SESSIONS_PER_IDENTITY, SessionWatch
 from swarm.runner.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Swarm
@@ -373,8 +375,12 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     make_run_folder(ctx.out_dir)
     for stale in [ctx.out_dir / OUTCOME_FILE, *(ctx.out_dir / "logs").glob("*.rejected.json")]:
         stale.unlink(missing_ok=True)  # an earlier run's (--force): never this one's
+    sc = ctx.scenario
+    controllers = ["leader", *sc.follower_ids, *sc.scheduled_join_ids]
+    pools = plan_pools([r for r in controllers[1:] if r not in opts.external],
+                       opts.robots_per_process, controllers)
     try:
-        bus = open_router(opts, ctx)
+        bus = open_router(opts, ctx, pools)
     except zenoh.ZError as exc:
         if made is not None:  # a bus that cannot open leaves no run folder behind
             remove_made_folders(ctx.out_dir, made)
@@ -388,8 +394,6 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                                                  "world_link": bus.world_link,
                                                  "launcher": os.getpid(),
                                                  "secure": secrets is not None})
-    sc = ctx.scenario
-    controllers = ["leader", *sc.follower_ids, *sc.scheduled_join_ids]
     swarm = Swarm(ctx.run_id, bus.local, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
                   opts.hold_open_s, secrets=secrets, world_link=bus.world_link,
                   low_latency=bus.world_link is not None and
@@ -407,7 +411,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     wall0 = time.monotonic()
     code = 1
     try:
-        swarm.start_all(controllers, opts.record, opts.foxglove, opts.external)
+        swarm.start_all(controllers, opts.record, opts.foxglove, opts.external, pools)
         if opts.foxglove is not None:
             console.print(f"swarm: Foxglove: open ws://{opts.foxglove[0]}:{opts.foxglove[1]}")
         for robot in opts.external:

@@ -28,7 +28,9 @@ class UpOptions:
     other, so the lockstep's clock and commands skip the router (a plain run with the
     embedded router only); ``star``, every message goes through the router;
     ``external``: followers whose controller the launcher does not start (someone
-    else's process drives each: world waits for its token as for the others').
+    else's process drives each: world waits for its token as for the others');
+    ``robots_per_process``: followers per process (``swarm.runner.pools``; 1: each its
+    own).
     """
 
     config_path: str
@@ -47,6 +49,7 @@ class UpOptions:
     local_transport: str = "tcp"
     topology: str = "direct"
     external: tuple[str, ...] = ()
+    robots_per_process: int = 1
 
 
 def parse_rate(text: str) -> float | None:

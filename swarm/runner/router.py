@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -53,7 +54,8 @@ class Bus:
             shutil.rmtree(self.socket_dir, ignore_errors=True)
 
 
-def open_router(opts: UpOptions, ctx: RunContext) -> Bus:
+def open_router(opts: UpOptions, ctx: RunContext,
+                pools: Mapping[str, tuple[str, ...]] | None = None) -> Bus:
     """A client of ``--connect``, else the embedded router (with ``--secure``: on
     ``tls/`` only, behind the run's ACL; without, on TCP and, with
     ``--local-transport unix``, also on a Unix socket in a folder private to the
@@ -61,20 +63,21 @@ def open_router(opts: UpOptions, ctx: RunContext) -> Bus:
 
     With the embedded router of a plain run and ``--topology direct`` (the
     default), world gets an endpoint of its own on TCP loopback, for the direct
-    links of the lockstep (:attr:`Bus.world_link`)."""
+    links of the lockstep (:attr:`Bus.world_link`). ``pools``: the run's pools of
+    followers (name -> robots), each an identity of a ``--secure`` run."""
     if opts.connect:
         return Bus(open_session("client", connect=[opts.connect]), opts.connect, opts.connect)
     reserved: list[ReservedPort] = []
     try:
-        return _open_embedded_router(opts, ctx, reserved)
+        return _open_embedded_router(opts, ctx, reserved, pools or {})
     except BaseException:
         for port in reserved:
             port.close()
         raise
 
 
-def _open_embedded_router(opts: UpOptions, ctx: RunContext,
-                          reserved: list[ReservedPort]) -> Bus:
+def _open_embedded_router(opts: UpOptions, ctx: RunContext, reserved: list[ReservedPort],
+                          pools: Mapping[str, tuple[str, ...]]) -> Bus:
     """:func:`open_router` without ``--connect``; the ports it picks are added to
     ``reserved`` as it picks them (:class:`ReservedPort`: no other process can take
     one before its listener is up, world's included, which binds only once forked)."""
@@ -84,7 +87,7 @@ def _open_embedded_router(opts: UpOptions, ctx: RunContext,
 
     if opts.secure:
         endpoint = opts.listen or pick("tls")
-        secrets = prepare_secrets(ctx, endpoint, opts.force)
+        secrets = prepare_secrets(ctx, endpoint, opts.force, pools)
         session = zenoh.open(with_shared_memory_setting(
             zenoh.Config.from_file(str(secrets / "router.json5"))))
         return Bus(session, endpoint, endpoint, secrets, reserved=reserved)
@@ -122,15 +125,18 @@ def router_error(opts: UpOptions, exc: zenoh.ZError) -> str:
     return f"cannot open the run's zenoh router: {zenoh_reason(exc)}"
 
 
-def prepare_secrets(ctx: RunContext, endpoint: str, force: bool) -> Path:
+def prepare_secrets(ctx: RunContext, endpoint: str, force: bool,
+                    pools: Mapping[str, tuple[str, ...]] | None = None) -> Path:
     """``RUN_DIR/secrets``: the run's CA, an identity and a zenoh config per process
-    (and JOINERS spare joiner identities ``jN``), the router's config with the ACL."""
-    roles = run_roles([*ctx.scenario.follower_ids, *ctx.scenario.scheduled_join_ids])
+    (every follower's, each pool's of ``pools``, and JOINERS spare joiner identities
+    ``jN``), the router's config with the ACL."""
+    roles = run_roles([*ctx.scenario.follower_ids, *ctx.scenario.scheduled_join_ids],
+                      pools=pools)
     secrets = ctx.out_dir / "secrets"
     if force and secrets.exists():
         shutil.rmtree(secrets)  # an earlier run's: its CA is of no use to this one
     hosts = sorted({endpoint_host(endpoint), "127.0.0.1", "localhost"})
     from swarm.bus.identities import make_identities  # only --secure pays for cryptography
     make_identities(secrets, list(roles), hosts=hosts)
-    write_configs(secrets, endpoint, roles, ctx.run_id)
+    write_configs(secrets, endpoint, roles, ctx.run_id, pools)
     return secrets

@@ -16,6 +16,7 @@ import os
 import signal
 import subprocess
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -113,7 +114,7 @@ class Swarm:
         if role == "world":
             return {"mode": "peer", "listen": (self.world_link,), "connect": (self.endpoint,),
                     "low_latency": self.low_latency}
-        if role in ("leader", "follower"):
+        if role in ("leader", "follower", "pool"):
             return {"mode": "peer", "connect": (self.endpoint, self.world_link),
                     "low_latency": self.low_latency}
         return {}
@@ -140,11 +141,13 @@ class Swarm:
         return self.spawn(name, self.options[name])
 
     def start_all(self, controllers: list[str], record: bool,
-                  viewer: tuple[str, int] | None = None, external: tuple[str, ...] = ()
-                  ) -> None:
+                  viewer: tuple[str, int] | None = None, external: tuple[str, ...] = (),
+                  pools: Mapping[str, tuple[str, ...]] | None = None) -> None:
         """Recorder (if ``record``), the viewer (if ``viewer``: its Foxglove host and
         port; world does not wait for it), planner, world, then every controller but
-        those of ``external`` (world waits for their tokens all the same)."""
+        those of ``external`` (world waits for their tokens all the same); the robots
+        of ``pools`` (name -> followers, :mod:`swarm.runner.pools`) as one process a
+        pool, the others each as its own."""
         expect = [f"{'leader' if r == 'leader' else 'follower'}/{r}" for r in controllers]
         if record:
             expect.append("recorder/recorder")
@@ -158,9 +161,12 @@ class Swarm:
                                       hold_open_s=self.hold_open_s,
                                       outcome=str(self.out_dir / OUTCOME_FILE),
                                       issued=issued))
-        for robot in (r for r in controllers if r not in external):
+        pooled = {r for robots in (pools or {}).values() for r in robots}
+        for robot in (r for r in controllers if r not in external and r not in pooled):
             role = "leader" if robot == "leader" else "follower"
             self.spawn(robot, self.node(role, robot))
+        for name, robots in (pools or {}).items():
+            self.spawn(name, self.node("pool", name, robots=robots))
 
     def exited(self) -> list[Child]:
         """Children that have ended (with any exit code)."""

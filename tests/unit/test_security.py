@@ -41,7 +41,9 @@ from tests.tiers import liveness_s
 RUN = "secure-1-abcdef"
 K = Keys(RUN)
 ROLES = {"world": "world", "planner": "planner", "recorder": "recorder", "leader": "leader",
-         "f1": "follower", "f2": "follower", "j1": "joiner"}
+         "f1": "follower", "f2": "follower", "j1": "joiner", "p1": "pool"}
+#: The pool's robots: f2 has an identity of its own too, f3 none (a pool's only).
+POOLS = {"p1": ("f2", "f3")}
 #: open_checked's timeout in the failure tests (s); a failure must come before it (+ slack).
 FAIL_TIMEOUT_S = 2.0
 WAIT_S = 3.0
@@ -94,12 +96,12 @@ def bus(tmp_path_factory) -> Iterator[Bus]:
     secrets = tmp_path_factory.mktemp("run") / "secrets"
     make_identities(secrets, list(ROLES))
     endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
-    paths = write_configs(secrets, endpoint, ROLES, RUN)
+    paths = write_configs(secrets, endpoint, ROLES, RUN, POOLS)
     router = zenoh.open(zenoh.Config.from_file(paths[ROUTER]))
     sessions: dict[str, zenoh.Session] = {}
     b = Bus(secrets, endpoint, router, sessions)
     try:
-        for name in ("world", "f1", "f2", "j1"):
+        for name in ("world", "f1", "f2", "j1", "p1"):
             sessions[name] = open_checked(zenoh.Config.from_file(paths[name]), endpoint)
         yield b
     finally:
@@ -292,6 +294,55 @@ def test_a_joiner_may_ask_the_spawn_of_its_own_robot_only(bus):
     assert ask("f1", K.spawn("f1")) == []
     assert ask("j1", K.spawn("j1")) == [b"yes"]
     assert asked == [K.spawn("j1")]
+
+
+@pytest.mark.integration
+def test_a_pool_speaks_for_its_robots_only(bus):
+    """A pool's identity (``swarm up --secure --robots-per-process K``) may put the
+    commands and hold the tokens of its robots, f2 and f3, and its own reports; not
+    another robot's command or token, nor world's keys. Tokens and commands of the
+    denied kinds are sent first, an allowed marker last (module docstring)."""
+    world, pool = bus.sessions["world"], bus.sessions["p1"]
+    at_world, at_router, tokens = Seen(), Seen(), Seen()
+    bus.keep(world.declare_subscriber(K.cmd("*"), at_world))
+    bus.keep(bus.router.declare_subscriber(K.all, at_router))  # all the router lets in
+    watch = bus.keep(world.liveliness().declare_subscriber(K.alive_all, tokens, history=True))
+    time.sleep(0.2)
+    forged = [bus.keep(publisher(pool, key)) for key in (K.cmd("f1"), K.cmd("leader"),
+                                                          K.clock, K.rejected("f2"))]
+    own = [bus.keep(publisher(pool, key)) for key in (K.cmd("f2"), K.rejected("p1"),
+                                                       K.cmd("f3"))]
+    # (f1's own token may be up from an earlier test: a robot's that nobody holds)
+    declared = [pool.liveliness().declare_token(K.alive(role, r)) for role, r in (
+        ("follower", "f4"), ("leader", "leader"), ("follower", "f2"), ("follower", "f3"))]
+    try:
+        time.sleep(0.2)
+        for pub in forged:
+            pub.put(b"forged")
+        for pub in own:
+            pub.put(b"marker")
+        assert wait_for(lambda: at_world.has(K.cmd("f3"), b"marker"))
+        assert wait_for(lambda: {K.alive("follower", "f2"), K.alive("follower", "f3")}
+                        <= set(tokens.key_list()))
+        time.sleep(0.2)
+        assert at_world.key_list() == [K.cmd("f2"), K.cmd("f3")]
+        assert at_router.key_list() == [K.cmd("f2"), K.rejected("p1"), K.cmd("f3")]
+        assert {k for k in tokens.key_list() if k.rsplit("/", 1)[-1] in ("f4", "leader")} \
+            == set()
+    finally:
+        for token in declared:
+            token.undeclare()
+        watch.undeclare()
+        bus.declared.remove(watch)
+
+
+def test_a_pool_identity_needs_its_robots(tmp_path):
+    with pytest.raises(ValueError, match="a pool of no robots"):
+        router_config(tmp_path, "tls/127.0.0.1:7447", {"p1": "pool"}, RUN)
+    acl = router_config(tmp_path, "tls/127.0.0.1:7447", {"p1": "pool"}, RUN,
+                        {"p1": ["f1", "f2"]})["access_control"]
+    rule = next(r for r in acl["rules"] if r["id"] == "p1:ingress:liveliness_token")
+    assert rule["key_exprs"] == [K.alive("follower", "f1"), K.alive("follower", "f2")]
 
 
 @pytest.mark.integration
