@@ -1,0 +1,160 @@
+"""Robot pools (``swarm up --robots-per-process K``): several followers a process, one
+session, each robot's own command key, token, link and noise. The run is the one of a
+process per follower, so the in-process run's: its log's bus messages byte for byte.
+A pool that dies takes its robots' tokens with it, and world parks them together."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+from pathlib import Path
+
+import msgpack
+import pytest
+import tomli_w
+
+from swarm.logs.reader import iter_messages
+from swarm.runner.scenarios import grid_scenario
+from tests.conftest import CONFIGS
+from tests.integration.helpers import load_result, run_swarm, start_swarm
+from tests.integration.test_resilience import assert_in_bar, finish, wait_for_ticks
+from tests.tiers import liveness_s
+
+#: The network and sensors of every robot faulty and noisy: each robot's draws are its
+#: own link's and its own sensors', wherever they are computed.
+FAULTS = {"latency_s": 0.1, "jitter_s": 0.04, "dropout": 0.15}
+NOISE = {"pose_sigma_m": 0.02, "heading_sigma_rad": 0.01, "v_sigma_mps": 0.01,
+         "omega_sigma_radps": 0.01}
+
+
+def bus(mcap: Path) -> list[tuple[str, bytes]]:
+    """Every bus message of a log, by key (the run id left out) and bytes, sorted."""
+    return sorted((m.topic.split("/", 2)[2], m.data) for m in iter_messages(mcap)
+                  if m.topic.startswith("swarm/"))
+
+
+def processes(run_dir: Path) -> set[str]:
+    return set(json.loads((run_dir / "pids.json").read_text())) - {"launcher"}
+
+
+def in_process(config: Path, out: Path) -> list[tuple[str, bytes]]:
+    r = run_swarm("up", str(config), "--in-process", "--out", str(out))
+    assert r.returncode in (0, 1), r.stdout + r.stderr
+    return bus(out / "run.mcap")
+
+
+@pytest.mark.parametrize("extra", [(), ("--secure",)], ids=["plain", "secure"])
+def test_pools_of_two_are_the_in_process_run_byte_for_byte(tmp_path, extra):
+    """exp7's four followers in two pools (robot by robot: below the batch size); under
+    --secure each pool presents an identity of its own, which speaks for its robots."""
+    run_dir = tmp_path / "pools"
+    r = run_swarm("up", str(CONFIGS / "exp7.toml"), "--robots-per-process", "2", *extra,
+                  "--out", str(run_dir))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert processes(run_dir) == {"world", "planner", "recorder", "leader", "pool1", "pool2"}
+    result = load_result(run_dir)
+    assert result["completed"] and result["rejected_total"] == 0
+    assert bus(run_dir / "run.mcap") == in_process(CONFIGS / "exp7.toml", tmp_path / "inproc")
+    if extra:
+        assert (run_dir / "secrets" / "pool1.json5").exists()
+
+
+def test_33_followers_in_pools_of_8_with_faults_and_noise_byte_for_byte(tmp_path):
+    """Five pools (8, 8, 8, 8, 1 robots; the batch kernel in the four of 8), every link
+    faulty and every sensor noisy: each command carries its own robot's network record,
+    and the log is the in-process run's, byte for byte."""
+    doc = grid_scenario(33, seed=33)
+    doc["sim"] = {**doc.get("sim", {}), "max_time_s": 5.0, "seed": 7}
+    doc.update(faults=FAULTS, noise=NOISE)
+    config = tmp_path / "grid33.toml"
+    config.write_text(tomli_w.dumps(doc))
+    run_dir = tmp_path / "pools"
+    r = run_swarm("up", str(config), "--robots-per-process", "8", "--out", str(run_dir),
+                  timeout=liveness_s(240))
+    assert r.returncode in (0, 1), r.stdout + r.stderr  # 5 s: not converged, no matter
+    pools = {p for p in processes(run_dir) if p.startswith("pool")}
+    assert pools == {f"pool{n}" for n in range(1, 6)}
+    logged = bus(run_dir / "run.mcap")
+    assert logged == in_process(config, tmp_path / "inproc")
+    ticks: dict[int, dict[str, dict]] = {}
+    for key, data in logged:
+        if key.startswith("cmd/") and key != "cmd/leader":
+            cmd = msgpack.unpackb(data)
+            ticks.setdefault(cmd["tick"], {})[key[4:]] = cmd
+    assert len(ticks[20]) == 33
+    # robot by robot: one pool's robots drew their own delays and losses
+    delays = {c["rx"]["delay"] for c in ticks[20].values() if "rx" in c}
+    assert len(delays) > 10
+    assert {c["obs_tick"] for c in ticks[20].values()} != {20}
+
+
+def test_a_killed_pool_parks_its_robots_together(tmp_path):
+    """SIGKILL to the pool of f3 and f4: both tokens go with its session, world parks
+    both (a leave event each, at the same tick) and the others complete."""
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4",
+                       "--robots-per-process", "2", "--out", str(run_dir))
+    pids = wait_for_ticks(run_dir)
+    os.kill(pids["pool2"], signal.SIGKILL)
+    code, out = finish(proc)
+    assert code == 1, out  # robots were lost: not a clean run
+    result = load_result(run_dir)
+    assert result["parked"] == ["f3", "f4"] and result["collisions"] == []
+    leaves = {e["robot"]: e["tick"] for e in result["events"] if e["kind"] == "leave"}
+    assert set(leaves) == {"f3", "f4"}
+    assert leaves["f3"] == leaves["f4"]
+    exits = [(e["process"], e["exit_code"]) for e in result["events"]
+             if e["kind"] == "process_exit"]
+    assert exits == [("pool2", -9)]
+    for robot in result["robots"]:
+        if robot["id"] in ("leader", "f1", "f2"):
+            assert_in_bar(robot)
+
+
+def test_a_pool_restarted_on_failure_drives_its_robots_again(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--restart",
+                       "on-failure", "--robots-per-process", "2", "--out", str(run_dir))
+    pids = wait_for_ticks(run_dir)
+    os.kill(pids["pool1"], signal.SIGKILL)
+    code, out = finish(proc)
+    assert code == 0, out
+    result = load_result(run_dir)
+    kinds = [(e["kind"], e.get("robot") or e.get("process")) for e in result["events"]]
+    for robot in ("f1", "f2"):
+        assert ("leave", robot) in kinds and ("rejoin", robot) in kinds
+    assert ("restart", "pool1") in kinds
+    assert result["parked"] == [] and result["completed"]
+    for robot in result["robots"]:
+        assert_in_bar(robot)
+
+
+@pytest.mark.parametrize(("args", "line"), [
+    (("--robots-per-process", "0"),
+     "swarm: error: --robots-per-process: must be a whole number >= 1 (got '0')"),
+    (("--robots-per-process", "-3"),
+     "swarm: error: --robots-per-process: must be a whole number >= 1 (got '-3')"),
+    (("--robots-per-process", "two"),
+     "swarm: error: --robots-per-process: must be a whole number >= 1 (got 'two')"),
+    (("--robots-per-process", "2", "--in-process"),
+     "swarm: error: --robots-per-process: a distributed run's flag (it says how many "
+     "followers share a process), not --in-process"),
+], ids=["zero", "negative", "word", "in-process"])
+def test_a_bad_pool_size_is_one_line(tmp_path, args, line):
+    r = run_swarm("up", str(CONFIGS / "exp7.toml"), *args, "--out", str(tmp_path / "o"))
+    assert r.returncode == 2
+    assert r.stderr.strip() == line
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(("args", "line"), [
+    ((), "swarm node: error: --robots: a pool drives at least one follower "
+         "(--robots f1,f2,...)"),
+    (("--robots", "f1,f9"), "swarm node: error: --robots: 'f9' is not a follower of "),
+    (("--robots", "f1,f1"), "swarm node: error: --robots: a robot appears twice in f1,f1"),
+], ids=["none", "unknown", "twice"])
+def test_a_pool_of_robots_not_the_configs_is_one_line(args, line):
+    r = run_swarm("node", "pool", str(CONFIGS / "exp7.toml"), "--run", "r1", *args)
+    assert r.returncode == 2
+    assert r.stderr.strip().startswith(line) and len(r.stderr.strip().splitlines()) == 1
