@@ -73,13 +73,16 @@ class NeighbourGrid:
                 if -r <= p[0] - x <= r and -r <= p[1] - y <= r and q != robot]
 
 
-def box_pairs(xy: np.ndarray, box_m: float) -> tuple[np.ndarray, np.ndarray]:
+def box_pairs(xy: np.ndarray, box_m: float, of: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
     """Every ordered pair (a, b), a ≠ b, of the points ``xy`` (N × ≥ 2) whose |dx| and |dy|
     are both ≤ ``box_m`` (m), sorted by a, then b: for each point, the others that
     :func:`others_near`'s scan finds round it, in their order (on a grid of cells a hair
-    wider than ``box_m``, so that rounding never puts such a pair two cells apart)."""
+    wider than ``box_m``, so that rounding never puts such a pair two cells apart).
+    ``of``: only the pairs whose a is one of these points (indices; distinct), the
+    same pairs as of all points, the others left out."""
     xy = xy[:, :2]
-    me, other = _candidate_pairs(xy, box_m * CELL_MARGIN, both_ways=True)
+    me, other = _candidate_pairs(xy, box_m * CELL_MARGIN, both_ways=True, of=of)
     gap = xy[other] - xy[me]  # the scan's p - (x, y), the same IEEE subtractions
     keep = (me != other) & (np.abs(gap) <= box_m).all(axis=1)
     return _sorted_pairs(me[keep], other[keep], len(xy))
@@ -259,12 +262,13 @@ def adjacent_pairs(pts: Sequence[tuple[float, float]] | np.ndarray, cell_m: floa
     return a, b, dist
 
 
-def _candidate_pairs(xy: np.ndarray, cell_m: float, both_ways: bool
-                     ) -> tuple[np.ndarray, np.ndarray]:
+def _candidate_pairs(xy: np.ndarray, cell_m: float, both_ways: bool,
+                     of: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs (p, q) of the points ``xy`` (N × 2) in the same or adjacent cells of
     side ``cell_m`` (cell ``floor(x / cell_m)``, as that loop puts them): each
     unordered pair of distinct points once, or with ``both_ways`` each ordered pair
-    and every (p, p). In no particular order."""
+    and every (p, p), or (``of``, with ``both_ways``) those whose p is one of ``of``.
+    In no particular order."""
     n = len(xy)
     if n == 0:
         return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
@@ -274,6 +278,8 @@ def _candidate_pairs(xy: np.ndarray, cell_m: float, both_ways: bool
     key = (cx - cx.min()) * width + (cy - cy.min() + 1)
     order = key.argsort(kind="stable")  # (methods: numpy's functions wrap them)
     sorted_key = key[order]
+    if of is not None:  # looked up by their keys, not their places in the order
+        return _candidate_pairs_of(of, key[of], order, sorted_key, width)
     here = np.arange(n)
     # the cells (cx + dx, cy - 1 … cy + 1) are one run of keys: a range per column
     if both_ways:
@@ -292,6 +298,23 @@ def _candidate_pairs(xy: np.ndarray, cell_m: float, both_ways: bool
     first = np.tile(here, len(starts)).repeat(counts)
     offset = np.arange(total) - (counts.cumsum() - counts).repeat(counts)
     return order[first], order[lo.repeat(counts) + offset]
+
+
+def _candidate_pairs_of(of: np.ndarray, of_key: np.ndarray, order: np.ndarray,
+                        sorted_key: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_candidate_pairs` (``both_ways``) of the points ``of`` (keys ``of_key``)
+    only: the same three runs of keys a point, searched in every point's keys."""
+    starts, ends = [], []
+    for dx in (-1, 0, 1):
+        base = of_key + dx * width
+        starts.append(sorted_key.searchsorted(base - 1, "left"))
+        ends.append(sorted_key.searchsorted(base + 1, "right"))
+    lo, hi = np.concatenate(starts), np.concatenate(ends)
+    counts = np.maximum(hi - lo, 0)
+    total = int(counts.sum())
+    first = np.tile(of, 3).repeat(counts)
+    offset = np.arange(total) - (counts.cumsum() - counts).repeat(counts)
+    return first, order[lo.repeat(counts) + offset]
 
 
 def _sorted_pairs(a: np.ndarray, b: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:

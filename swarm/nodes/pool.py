@@ -20,42 +20,62 @@ computer).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 from swarm.bus.codec import cmd_msg
 from swarm.bus.messages import ClockMsg
 from swarm.bus.session import publisher
-from swarm.model.batchstep import BatchStepper
-from swarm.model.runtime import follower_observer
+from swarm.model.batchstep import BatchStepper, Step
+from swarm.model.kinematics import Pose
+from swarm.model.runtime import ObservingController, follower_observer
 from swarm.model.scenario import LawSpec, Scenario
 from swarm.nodes.base import Node
 from swarm.nodes.controller import Answer, clock_loop
 
-#: A pool of fewer robots steps them robot by robot: the batch kernel's fixed cost
-#: per call (its arrays, the neighbour grid over the whole clock) is more than what it
-#: saves on a few rows (measured: docs/benchmarks.md, bench_pool). The commands are
-#: the same either way, bit for bit.
-BATCH_FROM_ROBOTS = 8
+#: What stepping a follower alone costs, about (µs): a part of its own and a part per
+#: robot of the clock (its scan of them); and one call of the batch kernel besides its
+#: rows (its arrays, the cell keys of the whole clock). Measured by
+#: tools/bench/bench_pool.py (docs/benchmarks.md): alone 10-25 µs a robot at 32 robots,
+#: 70-160 at 1,000; the kernel 0.5-1.0 ms a call. The commands are the same either way,
+#: bit for bit; only the cost differs.
+ALONE_US, ALONE_US_PER_ROBOT, BATCH_US = 10.0, 0.1, 700.0
+
+
+def batch_pays(robots: int, clock_robots: int) -> bool:
+    """Whether ``robots`` followers of a batch law cost less in one kernel call than
+    each alone, on a clock of ``clock_robots``."""
+    return robots * (ALONE_US + ALONE_US_PER_ROBOT * clock_robots) > BATCH_US
 
 
 def run_pool(node: Node, sc: Scenario, seed: int, robots: Sequence[str],
-             hangs: Sequence[tuple[float, float]] = (), law: LawSpec | None = None,
-             batch: bool | None = None) -> None:
+             hangs: Sequence[tuple[float, float]] = (), law: LawSpec | None = None) -> None:
     """Drive ``robots`` (followers of ``sc`` or of its scheduled joins; each with
     ``law`` instead of its own if given) until the run ends; ``hangs``: the pool's
-    (at sim s, for wall s); ``batch``: step a batch law's robots at once (None: when
-    the pool has at least :data:`BATCH_FROM_ROBOTS`)."""
-    controllers = [follower_observer(sc, robot, seed, law=law) for robot in robots]
-    batch = len(robots) >= BATCH_FROM_ROBOTS if batch is None else batch
-    stepper = BatchStepper(controllers, batch)
+    (at sim s, for wall s)."""
+    step = pool_step([follower_observer(sc, robot, seed, law=law) for robot in robots])
 
     def answer_with() -> Answer:
         pubs = {robot: publisher(node.session, node.keys.cmd(robot)) for robot in robots}
 
         def answer(clock: ClockMsg) -> None:
             tick, t = clock.tick, clock.t
-            for robot, (v, w), info in stepper.step(tick, t, clock.poses):
+            for robot, (v, w), info in step(tick, t, clock.poses):
                 pubs[robot].put(cmd_msg(tick, t, v, w, info))
         return answer
 
     clock_loop(node, [("follower", robot) for robot in robots], answer_with, hangs=hangs)
+
+
+def pool_step(controllers: Sequence[ObservingController]
+              ) -> Callable[[int, float, Mapping[str, Pose]], list[Step]]:
+    """``step(tick, t, poses)``: every command of the tick from world's ``poses`` (the
+    controllers' robots that are in them, in the controllers' order), a batch law's
+    robots in one call when that pays on a clock of that many robots
+    (:func:`batch_pays`), else each alone."""
+    batched, alone = BatchStepper(controllers, True), BatchStepper(controllers, False)
+    count = len(controllers)
+
+    def step(tick: int, t: float, poses: Mapping[str, Pose]) -> list[Step]:
+        stepper = batched if batch_pays(count, len(poses)) else alone
+        return stepper.step(tick, t, poses)
+    return step

@@ -291,3 +291,20 @@ def test_a_follower_commands_the_same_from_a_clock_as_from_the_in_process_dict(n
         table = decode_clock(clock_msg(tick, 0.05 * tick, poses)).poses
         assert process.command(table) == in_process.command(poses)
         poses = {r: (x + 0.01, y - 0.02, th) for r, (x, y, th) in poses.items()}
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from([-2.0, -1.0, -0.5, 0.0, 0.3, 1.0, 2.5]) | coord,
+                          coord, st.just(0.0)), min_size=1, max_size=60),
+       st.sampled_from([0.5, 0.8, 1.7, 6.0]), st.data())
+def test_the_box_pairs_of_some_points_are_theirs_among_all(points, box, data):
+    """A pool asks for the pairs of its own robots only: those are, in order, what the
+    pairs of every point give for them."""
+    import numpy as np
+    xy = np.array(points, dtype=np.float64)
+    of = sorted(data.draw(st.sets(st.integers(0, len(points) - 1), min_size=1)))
+    me, other = nb.box_pairs(xy, box)
+    mine = np.isin(me, of)
+    some_me, some_other = nb.box_pairs(xy, box, np.array(of, dtype=np.int64))
+    assert some_me.tolist() == me[mine].tolist()
+    assert some_other.tolist() == other[mine].tolist()

@@ -1,24 +1,27 @@
 """Distributed at scale: start-up, real-time factor and memory per follower process.
 
-    python tools/bench/bench_scale.py [--followers 16,64,128] [--sim-s 20] [--record]
+    python tools/bench/bench_scale.py [--followers 16,64,128,1000:64] [--sim-s 20] [--record]
 
-For each N, the column scenario (leader + N followers already in their slots; the
-run ends at ``--sim-s`` simulated seconds), run as ``swarm up --rate max``: every
-follower its own process. Prints start-up to tick 0 (s), the real-time factor
-(simulated s / wall s, start-up included) and lockstep ticks/s from result.json,
-and, sampled mid-run from /proc/<pid>/smaps_rollup of every follower process, its
-RSS, PSS (shared pages divided among the sharers) and USS (private pages only:
-what one more follower costs), median over the followers, in MB. And where the
-CPU goes: each process's user + system time (last sample of /proc/<pid>/stat
-before it ended), summed by role (world; the controllers, leader and followers;
-the recorder; the launcher, which holds the router) and given per tick: over the
-whole run, and inside the lockstep only (start-up and shutdown left out).
+For each N (``N:K``: the followers in pools of K, ``swarm up --robots-per-process
+K``), the column scenario (leader + N followers already in their slots; the run
+ends at ``--sim-s`` simulated seconds), run as ``swarm up --rate max``: every
+follower its own process, or every pool. Prints start-up to tick 0 (s), the
+real-time factor (simulated s / wall s, start-up included) and lockstep ticks/s
+from result.json, and, sampled mid-run from /proc/<pid>/smaps_rollup of every
+follower (or pool) process, its RSS, PSS (shared pages divided among the sharers)
+and USS (private pages only: what one more follower, or pool, costs), median over
+those processes, in MB. And where the CPU goes: each process's user + system time
+(last sample of /proc/<pid>/stat before it ended), summed by role (world; the
+controllers, leader and followers or pools; the recorder; the launcher, which
+holds the router) and given per tick: over the whole run, and inside the lockstep
+only (start-up and shutdown left out).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -63,18 +66,33 @@ def cpu_s(pid: int) -> float | None:
 
 
 def role(name: str) -> str:
-    if name in ("leader",) or name.startswith("f"):
+    if name in ("leader",) or is_follower_process(name):
         return "controllers"
     return name
 
 
-def one(n: int, sim_s: float, record: bool, tmp: Path) -> dict:
+def is_follower_process(name: str) -> bool:
+    """A follower's process (``f1``, ...) or a pool's (``pool1``, ...)."""
+    return name.startswith(("f", "pool"))
+
+
+def parse_sizes(text: str) -> list[tuple[int, int]]:
+    """``--followers``: ``N`` or ``N:K`` (N followers in pools of K), comma-separated."""
+    sizes = []
+    for item in text.split(","):
+        n, _, k = item.partition(":")
+        sizes.append((int(n), int(k or 1)))
+    return sizes
+
+
+def one(n: int, sim_s: float, record: bool, tmp: Path, per_process: int = 1) -> dict:
     doc = column_scenario(n, obstacles=False)
     doc["sim"]["max_time_s"] = sim_s
     cfg = tmp / f"column{n}.toml"
     cfg.write_text(tomli_w.dumps(doc))
-    out = tmp / f"run{n}"
-    cmd = [sys.executable, "-m", "swarm.cli", "up", str(cfg), "--out", str(out), "--force"]
+    out = tmp / f"run{n}-{per_process}"
+    cmd = [sys.executable, "-m", "swarm.cli", "up", str(cfg), "--out", str(out), "--force",
+           "--robots-per-process", str(per_process)]
     proc = subprocess.Popen(cmd + ([] if record else ["--no-record"]), cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     launched = spawned = time.monotonic()
@@ -89,7 +107,7 @@ def one(n: int, sim_s: float, record: bool, tmp: Path) -> dict:
             pids = json.loads(pids_file.read_text())
             spawned = time.monotonic() - launched  # after the launcher's clock started
             time.sleep(1.0)  # let every follower reach its loop
-            samples = [m for name, pid in pids.items() if name.startswith("f")
+            samples = [m for name, pid in pids.items() if is_follower_process(name)
                        if (m := memory_mb(pid)) is not None]
         for name, pid in pids.items():
             if (c := cpu_s(pid)) is not None:
@@ -101,7 +119,8 @@ def one(n: int, sim_s: float, record: bool, tmp: Path) -> dict:
     steady = steady_cpu_per_tick(series, result, spawned)
     med = [statistics.median(s[i] for s in samples) for i in range(3)] if samples else \
         [float("nan")] * 3
-    return {"n": n, "startup_s": result.startup_s, "rtf": result.real_time_factor,
+    return {"n": n, "per_process": per_process, "startup_s": result.startup_s,
+            "rtf": result.real_time_factor,
             "ticks_per_s": result.lockstep_ticks_per_s, "rss": med[0], "pss": med[1],
             "uss": med[2], "ticks": result.ticks, "cpu": by_role, "steady_cpu": steady}
 
@@ -149,7 +168,9 @@ def steady_cpu_per_tick(series: list[tuple[float, dict[str, float]]], result: Re
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--followers", default="16,64,128")
+    ap.add_argument("--followers", default="16,64,128",
+                    help="sizes, comma-separated: N (every follower its own process) or "
+                         "N:K (in pools of K: --robots-per-process K)")
     ap.add_argument("--sim-s", type=float, default=20.0)
     ap.add_argument("--record", action="store_true", help="with the recorder")
     ap.add_argument("--json", type=Path, help="also write the figures here (for the plot)")
@@ -157,8 +178,8 @@ def main() -> None:
     rows = []
     table = Table(title=f"distributed, column scenario, --rate max, "
                         f"{'with' if args.record else 'without'} the recorder")
-    for col in ("followers", "processes", "start-up s", "RTF", "ticks/s", "RSS MB",
-                "PSS MB", "USS MB"):
+    for col in ("followers", "per process", "processes", "start-up s", "RTF", "ticks/s",
+                "RSS MB", "PSS MB", "USS MB"):
         table.add_column(col, justify="right")
     cpu_table = Table(title="CPU per tick by role (ms; user + system, whole run)")
     steady_table = Table(title="CPU per tick by role inside the lockstep (ms; start-up "
@@ -168,28 +189,31 @@ def main() -> None:
         cpu_table.add_column(col, justify="right")
         steady_table.add_column(col, justify="right")
     with tempfile.TemporaryDirectory() as tmp:
-        for n in (int(v) for v in args.followers.split(",")):
-            r = one(n, args.sim_s, args.record, Path(tmp))
+        for n, per_process in parse_sizes(args.followers):
+            r = one(n, args.sim_s, args.record, Path(tmp), per_process)
             rows.append(r)
-            table.add_row(str(n), str(n + 3 + args.record), f"{r['startup_s']:.2f}",
+            table.add_row(str(n), str(per_process),
+                          str(math.ceil(n / per_process) + 3 + args.record),
+                          f"{r['startup_s']:.2f}",
                           f"{r['rtf']:.2f}", f"{r['ticks_per_s']:.1f}", f"{r['rss']:.1f}",
                           f"{r['pss']:.1f}", f"{r['uss']:.1f}")
-            per_tick = {k: 1e3 * v / max(r["ticks"], 1) for k, v in r["cpu"].items()}
+            label = str(n) if per_process == 1 else f"{n} ({per_process}/process)"
+            per_tick = {c: 1e3 * v / max(r["ticks"], 1) for c, v in r["cpu"].items()}
             if {"world", "controllers"} <= per_tick.keys():
-                cpu_table.add_row(str(n), *(f"{per_tick.get(k, 0.0):.2f}" for k in roles),
+                cpu_table.add_row(label, *(f"{per_tick.get(k, 0.0):.2f}" for k in roles),
                                   f"{sum(per_tick.values()):.2f}",
                                   f"{1e3 / r['ticks_per_s']:.2f}")
             else:  # the nodes ended before the bench first read their CPU
-                cpu_table.add_row(str(n), *("run too short" if k == "world" else "–"
+                cpu_table.add_row(label, *("run too short" if k == "world" else "–"
                                             for k in roles), "–",
                                   f"{1e3 / r['ticks_per_s']:.2f}")
             st = r["steady_cpu"]
             if st:
-                steady_table.add_row(str(n), *(f"{st.get(k, 0.0):.2f}" for k in roles),
+                steady_table.add_row(label, *(f"{st.get(k, 0.0):.2f}" for k in roles),
                                      f"{sum(st.values()):.2f}",
                                      f"{1e3 / r['ticks_per_s']:.2f}")
             else:  # a run too short for a window inside its lockstep: nothing measured
-                steady_table.add_row(str(n), *("run too short" if k == "world" else "–"
+                steady_table.add_row(label, *("run too short" if k == "world" else "–"
                                                for k in roles), "–",
                                      f"{1e3 / r['ticks_per_s']:.2f}")
     Console().print(table)

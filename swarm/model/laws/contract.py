@@ -33,6 +33,7 @@ from swarm.model.apf import ApfParams
 from swarm.model.kinematics import Pose
 from swarm.model.neighbours import box_pairs, neighbours_within, repellers
 from swarm.model.obstacles import NearPoint, ObstacleIndex
+from swarm.model.posetable import PoseTable
 from swarm.model.scenario import MapSpec, Slot
 
 #: (v m/s, ω rad/s)
@@ -177,8 +178,10 @@ class PoseView:
         self.poses = poses
         self.ids = list(poses)
         n = len(self.ids)
-        self.xyt = xyt if xyt is not None else np.fromiter(
-            chain.from_iterable(poses.values()), np.float64, 3 * n).reshape(n, 3)
+        # a decoded clock holds its floats in a row already: a pool's view of a
+        # 1,000-robot clock was 1,000 tuples made and iterated a tick, most of its step
+        flat = poses.flat if type(poses) is PoseTable else chain.from_iterable(poses.values())
+        self.xyt = xyt if xyt is not None else np.fromiter(flat, np.float64, 3 * n).reshape(n, 3)
         self.index = index if index is not None else {r: k for k, r in enumerate(self.ids)}
 
 
@@ -285,10 +288,11 @@ class ObservationBatch:
                                       if radius_m <= self.sensing_radius_m[k]]
             if len(boxed) > 1:  # one grid for the rows that saw these poses
                 pv = self._pose_view(self._views[rows[0]])
-                me, other = box_pairs(pv.xyt, radius_m)
                 at = self._at[boxed]
                 if (at < 0).any():  # where the caller did not say: look it up
                     at = np.array([pv.index[self.robot_ids[k]] for k in boxed])
+                # the pairs of these rows' robots only (a pool's 64 of a 1,000-robot clock)
+                me, other = box_pairs(pv.xyt, radius_m, at)
                 row_of = np.full(len(pv.ids), -1, dtype=np.int64)
                 row_of[at] = boxed
                 mine = row_of[me]
