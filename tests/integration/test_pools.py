@@ -14,6 +14,7 @@ import msgpack
 import pytest
 import tomli_w
 
+from swarm.bus.messages import decode_cmds
 from swarm.logs.reader import iter_messages
 from swarm.runner.scenarios import grid_scenario
 from tests.conftest import CONFIGS
@@ -60,33 +61,50 @@ def test_pools_of_two_are_the_in_process_run_byte_for_byte(tmp_path, extra):
         assert (run_dir / "secrets" / "pool1.json5").exists()
 
 
-def test_33_followers_in_pools_of_8_with_faults_and_noise_byte_for_byte(tmp_path):
-    """Five pools (8, 8, 8, 8, 1 robots; the batch kernel in the four of 8), every link
-    faulty and every sensor noisy: each command carries its own robot's network record,
-    and the log is the in-process run's, byte for byte."""
-    doc = grid_scenario(33, seed=33)
-    doc["sim"] = {**doc.get("sim", {}), "max_time_s": 5.0, "seed": 7}
+def grid_config(tmp_path: Path, n: int, sim_s: float) -> Path:
+    """A grid of ``n`` followers for ``sim_s`` simulated seconds, every link faulty and
+    every sensor noisy."""
+    doc = grid_scenario(n, seed=n)
+    doc["sim"] = {**doc.get("sim", {}), "max_time_s": sim_s, "seed": 7}
     doc.update(faults=FAULTS, noise=NOISE)
-    config = tmp_path / "grid33.toml"
+    config = tmp_path / f"grid{n}.toml"
     config.write_text(tomli_w.dumps(doc))
+    return config
+
+
+def assert_own_network_records(logged: list[tuple[str, bytes]], tick: int, n: int) -> None:
+    """At ``tick`` every follower's command carries its own robot's network record: the
+    robots of one pool drew their own delays and losses."""
+    payloads = [data for key, data in logged if key.startswith("cmd/f")]
+    for key, data in logged:  # a large run logs world's cmds as they are
+        if key == "cmds":
+            payloads += [cmd for robot, cmd in decode_cmds(data).cmds if robot != "leader"]
+    cmds = [c for c in map(msgpack.unpackb, payloads) if c["tick"] == tick]
+    assert len(cmds) == n
+    assert len({c["rx"]["delay"] for c in cmds if "rx" in c}) > n // 3
+    assert {c["obs_tick"] for c in cmds} != {tick}
+
+
+@pytest.mark.parametrize(("n", "per_process", "sim_s", "pools"), [
+    (33, 8, 5.0, 5),  # 8, 8, 8, 8 and 1 robots, each stepped alone (batch_pays: no)
+    (128, 64, 2.0, 2),  # two of 64, a batch law's robots at once (batch_pays: yes)
+], ids=["33-in-8s", "128-in-64s"])
+def test_pools_with_faults_and_noise_are_the_in_process_run_byte_for_byte(
+        tmp_path, n, per_process, sim_s, pools):
+    """Every link faulty and every sensor noisy: each command carries its own robot's
+    network record, and the log is the in-process run's, byte for byte."""
+    from swarm.nodes.pool import batch_pays
+    assert batch_pays(per_process, n + 1) == (per_process == 64)
+    config = grid_config(tmp_path, n, sim_s)
     run_dir = tmp_path / "pools"
-    r = run_swarm("up", str(config), "--robots-per-process", "8", "--out", str(run_dir),
-                  timeout=liveness_s(240))
-    assert r.returncode in (0, 1), r.stdout + r.stderr  # 5 s: not converged, no matter
-    pools = {p for p in processes(run_dir) if p.startswith("pool")}
-    assert pools == {f"pool{n}" for n in range(1, 6)}
+    r = run_swarm("up", str(config), "--robots-per-process", str(per_process), "--out",
+                  str(run_dir), timeout=liveness_s(240))
+    assert r.returncode in (0, 1), r.stdout + r.stderr  # short: not converged, no matter
+    assert {p for p in processes(run_dir) if p.startswith("pool")} == \
+        {f"pool{k}" for k in range(1, pools + 1)}
     logged = bus(run_dir / "run.mcap")
     assert logged == in_process(config, tmp_path / "inproc")
-    ticks: dict[int, dict[str, dict]] = {}
-    for key, data in logged:
-        if key.startswith("cmd/") and key != "cmd/leader":
-            cmd = msgpack.unpackb(data)
-            ticks.setdefault(cmd["tick"], {})[key[4:]] = cmd
-    assert len(ticks[20]) == 33
-    # robot by robot: one pool's robots drew their own delays and losses
-    delays = {c["rx"]["delay"] for c in ticks[20].values() if "rx" in c}
-    assert len(delays) > 10
-    assert {c["obs_tick"] for c in ticks[20].values()} != {20}
+    assert_own_network_records(logged, 20, n)
 
 
 def test_a_killed_pool_parks_its_robots_together(tmp_path):
