@@ -32,19 +32,21 @@ from swarm.model.scenario import LawSpec, Scenario
 from swarm.nodes.base import Node
 from swarm.nodes.controller import Answer, clock_loop
 
-#: What stepping a follower alone costs, about (µs): a part of its own and a part per
-#: robot of the clock (its scan of them); and one call of the batch kernel besides its
-#: rows (its arrays, the cell keys of the whole clock). Measured by
-#: tools/bench/bench_pool.py (docs/benchmarks.md): alone 10-25 µs a robot at 32 robots,
-#: 70-160 at 1,000; the kernel 0.5-1.0 ms a call. The commands are the same either way,
-#: bit for bit; only the cost differs.
-ALONE_US, ALONE_US_PER_ROBOT, BATCH_US = 10.0, 0.1, 700.0
+#: What stepping a follower alone costs, about (µs of CPU): a part of its own and a part
+#: per robot of the clock (its scan of them); and what one call of the batch kernel
+#: costs, a part per call (its arrays, the cell keys of the whole clock) and per row.
+#: From tools/bench/bench_pool.py (docs/benchmarks.md): alone 8-12 µs a robot on a
+#: clock of 33 robots, 67-99 µs on one of 1,001; the kernel 0.3-0.6 ms a call. The
+#: commands are the same either way, bit for bit; only the cost differs.
+ALONE_US, ALONE_US_PER_ROBOT = 7.0, 0.06
+BATCH_US, BATCH_US_PER_ROW = 300.0, 4.0
 
 
 def batch_pays(robots: int, clock_robots: int) -> bool:
     """Whether ``robots`` followers of a batch law cost less in one kernel call than
     each alone, on a clock of ``clock_robots``."""
-    return robots * (ALONE_US + ALONE_US_PER_ROBOT * clock_robots) > BATCH_US
+    alone = robots * (ALONE_US + ALONE_US_PER_ROBOT * clock_robots)
+    return alone > BATCH_US + BATCH_US_PER_ROW * robots
 
 
 def run_pool(node: Node, sc: Scenario, seed: int, robots: Sequence[str],
