@@ -269,3 +269,20 @@ def publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
     """Lockstep traffic: express (no batching delay), reliable, blocking on congestion."""
     return session.declare_publisher(key, express=True,
                                      congestion_control=zenoh.CongestionControl.BLOCK)
+
+
+def burst_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
+    """Lockstep traffic put in a burst (a pool's commands, one a robot): reliable and
+    blocking as :func:`publisher`'s, but batched, so that zenoh packs the burst into
+    few frames; the burst's last message must go out express (:func:`put_express`),
+    which sends the batch at once. On a link of zenoh's default transport each express
+    message was a frame of its own: at 1,000 followers in pools of 64, world's receiving
+    thread spent 13-16 ms a tick on them, 9 ms batched, and the lockstep ran 1.4× faster
+    (docs/benchmarks.md). A low-latency link (docs/protocol.md) batches nothing anyway."""
+    return session.declare_publisher(key, express=False,
+                                     congestion_control=zenoh.CongestionControl.BLOCK)
+
+
+def put_express(session: zenoh.Session, key: str, payload: bytes) -> None:
+    """A put as :func:`publisher`'s, without one: the end of a burst (:func:`burst_publisher`)."""
+    session.put(key, payload, express=True, congestion_control=zenoh.CongestionControl.BLOCK)

@@ -9,6 +9,8 @@ steps them together (:class:`~swarm.model.batchstep.BatchStepper`: a batch law's
 robots in one call, the others robot by robot; every row what the robot would
 command alone, bit for bit) and puts each robot's command on its own
 ``cmd/<robot>``, so world and the log see the messages K processes would have put.
+Its commands of a tick go out as one burst, batched by zenoh, the last one express
+(:func:`~swarm.bus.session.burst_publisher`): the same messages in fewer frames.
 It declares one token ``alive/follower/<robot>`` per robot and none of its own:
 world waits for and parks each robot by its token as before, and when the pool
 dies its session's tokens all go, so its robots are parked together.
@@ -24,7 +26,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 from swarm.bus.codec import cmd_msg
 from swarm.bus.messages import ClockMsg
-from swarm.bus.session import publisher
+from swarm.bus.session import burst_publisher, put_express
 from swarm.model.batchstep import BatchStepper, Step
 from swarm.model.kinematics import Pose
 from swarm.model.runtime import ObservingController, follower_observer
@@ -57,12 +59,17 @@ def run_pool(node: Node, sc: Scenario, seed: int, robots: Sequence[str],
     step = pool_step([follower_observer(sc, robot, seed, law=law) for robot in robots])
 
     def answer_with() -> Answer:
-        pubs = {robot: publisher(node.session, node.keys.cmd(robot)) for robot in robots}
+        pubs = {robot: burst_publisher(node.session, node.keys.cmd(robot)) for robot in robots}
+        keys = {robot: node.keys.cmd(robot) for robot in robots}
 
         def answer(clock: ClockMsg) -> None:
             tick, t = clock.tick, clock.t
-            for robot, (v, w), info in step(tick, t, clock.poses):
+            steps = step(tick, t, clock.poses)
+            for robot, (v, w), info in steps[:-1]:
                 pubs[robot].put(cmd_msg(tick, t, v, w, info))
+            if steps:  # the last one express: it sends the batch of them all at once
+                robot, (v, w), info = steps[-1]
+                put_express(node.session, keys[robot], cmd_msg(tick, t, v, w, info))
         return answer
 
     clock_loop(node, [("follower", robot) for robot in robots], answer_with, hangs=hangs)
