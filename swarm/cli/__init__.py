@@ -31,7 +31,7 @@ PATH_ERRORS = (FileNotFoundError, FileExistsError, NotADirectoryError, IsADirect
 #: Subcommand -> the module of this package that defines it.
 COMMANDS = {"up": "up", "sweep": "sweep", "join": "join", "view": "view", "log": "log",
             "node": "node", "secrets": "secrets", "scenario": "scenario",
-            "router": "router", "law": "law"}
+            "router": "router", "law": "law", "replay": "replay"}
 #: Flags whose value may start with "-" (a negative coordinate).
 NEGATIVE_VALUE_FLAGS = ("--start",)
 

@@ -6,11 +6,15 @@ import argparse
 import errno
 import math
 import struct
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 from rich.console import Console
 
 from swarm.config import ConfigError
+
+T = TypeVar("T")
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -53,6 +57,12 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     r = logs.add_parser("recover", help="rewrite a truncated log into a valid one")
     r.add_argument("file")
     r.add_argument("-o", "--out", metavar="OUT", help="default: FILE, .mcap -> .recovered.mcap")
+    d = logs.add_parser("diff", help="where two runs part (the first differing message) "
+                                     "and each robot's distance between them over time")
+    d.add_argument("file", metavar="A", help="a run's log")
+    d.add_argument("other", metavar="B", help="another run's log")
+    d.add_argument("-o", "--out", metavar="FIGURE",
+                   help="also draw the distances against time (PNG unless FIGURE says)")
 
 
 def _check_file(path: str) -> Path:
@@ -77,8 +87,14 @@ def _damage() -> tuple[type[BaseException], ...]:
 
 def run(args: argparse.Namespace, console: Console) -> int:
     path = _check_file(args.file)
+    return reading(path, lambda: _run(path, args, console))
+
+
+def reading(path: Path, read: Callable[[], T]) -> T:
+    """``read()`` of the log at ``path``; what a damaged file makes it raise becomes one
+    line naming ``path`` (a ConfigError)."""
     try:
-        return _run(path, args, console)
+        return read()
     except _damage() as exc:
         if isinstance(exc, OSError) and (exc.filename not in (None, str(path), path)
                                          or exc.errno not in (None, errno.EINVAL)):
@@ -120,6 +136,8 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
         return 0
     if args.log_command == "serve":
         return _serve(path, args)
+    if args.log_command == "diff":
+        return _diff(path, args, console)
     if args.log_command == "recover":
         from swarm.logs.recover import recover
         try:
@@ -149,3 +167,22 @@ def _serve(path: Path, args: argparse.Namespace) -> int:
         return serve_log(path, args.rate, args.host, args.port, args.loop)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
+
+
+def _diff(path: Path, args: argparse.Namespace, console: Console) -> int:
+    """``swarm log diff``: exit 0 identical, 1 they differ."""
+    from swarm.logs.diff import diff_runs, load_run, plot_diff, render_diff
+    from swarm.logs.figure import figure_path
+
+    other = _check_file(args.other)
+    try:
+        figure = None if args.out is None else figure_path(args.out, "-o")
+        a = load_run(path)  # a damaged A: run's own guard names it
+        b = reading(other, lambda: load_run(other))
+        found = diff_runs(a, b)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    console.print(render_diff(found))
+    if figure is not None:
+        console.print(f"wrote {plot_diff(found, figure)}")
+    return 0 if found.identical else 1

@@ -295,3 +295,12 @@ def leader_goal(cfg: Config) -> tuple[float, float, float]:
 def short_topic(topic: str) -> str:
     """A bus channel without its run prefix (``swarm/<run>/cmd/f1`` -> ``cmd/f1``)."""
     return topic.split("/", 2)[-1] if topic.startswith("swarm/") else topic
+
+
+def require_summary(log: RunLog) -> None:
+    """ValueError (one line) for a log without its summary: one whose writer was killed,
+    which a tool that must read every tick of the run refuses rather than half-read."""
+    if not log.indexed:
+        raise ValueError(f"{log.path}: the log was not finished (no summary: was its "
+                         f"recorder killed?); swarm log recover {log.path} writes a "
+                         "readable copy of what it holds")

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import shlex
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -27,7 +28,7 @@ from swarm.logs.reader import RunLog, decode_payload, leader_goal, short_topic
 from swarm.model.formation import robot_errors
 
 HELP = ("←/→ 0.5 s · shift+←/→ 5 s · home/end · space play/pause · +/− speed · "
-        "↑/↓ channel · q quit")
+        "↑/↓ channel · f the command that forks the run here · q quit")
 SPARK = " ▁▂▃▄▅▆▇█"
 TRAIL_S = 10.0
 
@@ -45,6 +46,13 @@ def sparkline(values: list[float], width: int, cursor: float | None) -> Text:
             "red" if v > 0.1 else "green")
         text.append(SPARK[level], style=style)
     return text
+
+
+def fork_command(path: Path, t_s: float) -> str:
+    """``swarm up --from FILE --at T``: the run of the log at ``path`` forked at sim time
+    ``t_s`` (to the microsecond: a tick's time, without float noise)."""
+    at = f"{t_s:.6f}".rstrip("0").rstrip(".")
+    return f"swarm up --from {shlex.quote(str(path))} --at {at}"
 
 
 class SizedView(Static):
@@ -76,6 +84,7 @@ class LogViewer(App[None]):
         Binding("space", "play", "play/pause", priority=True),
         Binding("plus", "speed(2)", "faster"),
         Binding("minus", "speed(0.5)", "slower"),
+        Binding("f", "fork", "fork here"),
         Binding("question_mark", "help", "help"),
         Binding("q", "quit", "quit"),
     ]
@@ -92,6 +101,7 @@ class LogViewer(App[None]):
         self.cfg = self.log_file.config()
         self.clock_topic = self.log_file.topic("clock")
         self.curves: dict[str, list[float]] = {}
+        self.fork_shown = ""  # the last fork command shown (key f)
         self.title = f"swarm log view · {self.path.name}"
         self.sub_title = (f"{(self.end_ns - self.start_ns) / 1e9:.1f} s simulated · "
                           f"{self.log_file.message_count():,} messages")
@@ -136,6 +146,15 @@ class LogViewer(App[None]):
     def action_speed(self, factor: float) -> None:
         self.speed = min(64.0, max(0.125, self.speed * factor))
         self.notify(f"playback ×{self.speed:g}")
+
+    def action_fork(self) -> None:
+        """Show (and copy, where the terminal lets it) the command that starts a run from
+        this log's state at the cursor's tick: ``swarm up --from FILE --at T``."""
+        at = self.log_file.at(self.clock_topic, self.cursor_ns) if self.clock_topic else None
+        t = float(at.msg["t"]) if at is not None else self.cursor_ns / 1e9
+        self.fork_shown = fork_command(self.path, t)
+        self.copy_to_clipboard(self.fork_shown)
+        self.notify(self.fork_shown, title="fork the run here", timeout=20)
 
     def action_help(self) -> None:
         self.notify(HELP, title="keys", timeout=8)
