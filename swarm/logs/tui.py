@@ -84,7 +84,7 @@ class LogViewer(App[None]):
         Binding("space", "play", "play/pause", priority=True),
         Binding("plus", "speed(2)", "faster"),
         Binding("minus", "speed(0.5)", "slower"),
-        Binding("f", "fork", "fork here"),
+        Binding("f", "fork", "fork"),
         Binding("question_mark", "help", "help"),
         Binding("q", "quit", "quit"),
     ]
@@ -115,7 +115,7 @@ class LogViewer(App[None]):
                 yield SizedView("refresh_map", id="map")
                 yield SizedView("refresh_errors", id="errors")
                 yield Static(id="inspector")
-        yield Footer()
+        yield Footer(compact=True)
 
     def on_mount(self) -> None:
         table = self.query_one("#channels", DataTable)

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
-from swarm.logs.tui import LogViewer
+from swarm.logs.tui import LogViewer, fork_command
 from tests.conftest import CONFIGS
 from tests.integration.helpers import run_swarm
 
@@ -70,3 +72,19 @@ def test_snapshot_of_the_end(exp3_log, snap_compare):
         await pilot.pause(0.2)
 
     assert snap_compare(LogViewer(exp3_log), terminal_size=(130, 42), run_before=at_end)
+
+
+async def test_f_shows_the_command_that_forks_the_run_at_the_cursor(exp3_log):
+    app = LogViewer(exp3_log)
+    async with app.run_test(size=(130, 42)) as pilot:
+        await pilot.press("shift+right", "shift+right", "right", "f")
+        assert app.fork_shown == f"swarm up --from {exp3_log} --at 10.5"
+        await pilot.press("end", "f")
+        last = app.log_file.last("clock")
+        assert app.fork_shown.endswith(f" --at {last.msg['t']:g}")
+
+
+def test_the_fork_command_is_quoted_and_at_a_ticks_time():
+    assert fork_command(Path("runs/a b/run.mcap"), 0.1 + 0.2) == \
+        "swarm up --from 'runs/a b/run.mcap' --at 0.3"
+    assert fork_command(Path("run.mcap"), 12.0) == "swarm up --from run.mcap --at 12"
