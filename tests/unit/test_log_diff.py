@@ -20,7 +20,7 @@ PERTURBED_AT = 23
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory):
     base = tmp_path_factory.mktemp("diff")
-    (base / "perturbed_law.py").write_text(
+    (base / "diff_perturbed_law.py").write_text(
         "from swarm.model.laws.apf import ApfLaw\n\n\n"
         "class Perturbed(ApfLaw):\n"
         "    def command(self, obs):\n"
@@ -30,7 +30,7 @@ def logs(tmp_path_factory):
     patch.syspath_prepend(str(base))
     try:
         perturbed = exp7_doc(3.0, latency_s=0.05)
-        perturbed["followers"][2]["law"] = "perturbed_law:Perturbed"
+        perturbed["followers"][2]["law"] = "diff_perturbed_law:Perturbed"
         out = {
             "a": write_log(base / "a.mcap", exp7_doc(3.0, latency_s=0.05)),
             "again": write_log(base / "again.mcap", exp7_doc(3.0, latency_s=0.05)),

@@ -93,14 +93,14 @@ def test_another_law_differs_from_the_first_tick_it_commands_otherwise(logs, cap
 @pytest.fixture
 def perturbed_law(tmp_path, monkeypatch):
     """A law module on sys.path: apf, but 1e-12 m/s faster at tick PERTURBED_AT."""
-    (tmp_path / "perturbed_law.py").write_text(
+    (tmp_path / "replay_perturbed_law.py").write_text(
         "from swarm.model.laws.apf import ApfLaw\n\n\n"
         "class Perturbed(ApfLaw):\n"
         "    def command(self, obs):\n"
         "        v, omega = super().command(obs)\n"
         f"        return (v + 1e-12, omega) if obs.tick == {PERTURBED_AT} else (v, omega)\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    return "perturbed_law:Perturbed"
+    return "replay_perturbed_law:Perturbed"
 
 
 @pytest.mark.parametrize("log", ["clean", "per_tick"])
