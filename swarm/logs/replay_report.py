@@ -61,8 +61,8 @@ def render_replay(r: Replayed) -> RenderableType:
         head.add_row("ticks", f"{r.first_tick} … {r.last_tick} (t = {t0:.2f} … {t1:.2f} s): "
                               f"{c.compared:,} logged commands compared")
     if c.identical:
-        head.add_row("result", Text("identical: every command as logged, to the bit "
-                                    f"({', '.join(FIELDS)})", style="bold green"))
+        head.add_row("result", Text(f"identical: all {c.compared:,} commands as logged, "
+                                    "to the bit", style="bold green"))
     elif c.compared == 0:
         head.add_row("result", Text(f"nothing to compare: the log holds no command of "
                                     f"{r.robot} on a tick it was in", style="bold red"))
