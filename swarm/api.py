@@ -1,6 +1,7 @@
 """The Python API (``docs/api.md``): load a config, run it, read what it did.
 
-``import swarm`` gives :func:`load_config`, :func:`run` and :class:`Result` (re-exported
+``import swarm`` gives :func:`load_config`, :func:`run`, :class:`Result`, :func:`sweep` and
+:class:`SweepTable` (re-exported
 lazily by ``swarm/__init__.py``: importing the package stays cheap for the command
 line). A run is the command line's run: :func:`run` in this process is ``swarm up
 --in-process`` (the reference run, the same code and bus messages), ``distributed=True``
@@ -17,7 +18,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -36,7 +37,7 @@ from swarm.runner.result import Robot, read_result
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["ConfigError", "Result", "load_config", "run"]
+__all__ = ["ConfigError", "Result", "SweepTable", "load_config", "run", "sweep"]
 
 #: What a config may be given as: a TOML file's path, or one already loaded.
 ConfigLike = str | Path | Config
@@ -245,3 +246,74 @@ def _flags(seed: int | None, law: str | None, overrides: Mapping[str, Any] | Non
         text = tomli_w.dumps({"v": value}).strip().removeprefix("v = ")
         flags += ["--set", f"{key}={text}"]
     return flags
+
+
+# -- sweeps ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SweepTable:
+    """What a sweep did. ``rows``: one dict per run, in the grid's order (seeds inner):
+    the value each run had of ``latency_s``, ``jitter_s``, ``dropout``, ``pose_noise_m``,
+    ``law`` and ``preset``, one column per config key of the axes, then ``seed``,
+    ``exit_code``, ``succeeded``, ``completed``, ``sim_time_s``, ``max_distance_error_m``
+    and ``max_angle_error_rad`` (the worst follower's final error), ``follower_iae_m_s``
+    (the mean over the followers of their IAE), ``collisions``, ``min_separation_m``,
+    ``time_to_formation_s`` and ``reason`` (``swarm sweep``'s ``sweep.csv``).
+    ``summary``: one dict per grid point, over its seeds (``summary.csv``). ``axes``:
+    the columns the sweep varied. ``out_dir``: its folder (None: nothing was kept)."""
+
+    rows: list[dict[str, Any]]
+    summary: list[dict[str, Any]] = field(repr=False)
+    axes: tuple[str, ...]
+    out_dir: Path | None = None
+
+    def to_frame(self) -> pd.DataFrame:
+        """The rows as a pandas DataFrame (``pip install 'swarm[parquet]'``)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("SweepTable.to_frame needs pandas: pip install 'swarm[parquet]'"
+                              ) from None
+        return pd.DataFrame(self.rows)
+
+    def to_csv(self, path: str | Path) -> None:
+        """The rows as CSV (``sweep.csv``'s columns), written atomically."""
+        from swarm.runner.sweep.table import write_csv
+
+        write_csv(Path(path), self.rows)
+
+
+def sweep(config: ConfigLike, axes: Mapping[str | tuple[str, ...], Sequence[Any]], *,
+          seeds: int = 1, jobs: int = 1, distributed: bool = False,
+          out: str | Path | None = None, run_timeout_s: float = 600.0,
+          x: str | None = None) -> SweepTable:
+    """Run ``config`` at every point of the grid the ``axes`` span, ``seeds`` seeds each
+    (0..seeds-1), and return the :class:`SweepTable` (``swarm sweep``'s code path).
+
+    ``axes``: name -> its values; a name is a built-in (``latency``, ``jitter``,
+    ``dropout``, ``pose_noise``: numbers; ``law``, ``preset``: names) or a dotted config
+    key (``"apf.k_att": [0.3, 0.9]``); a tuple of names -> tuples of their values, which
+    move together. ``jobs``: runs at a time (in-process runs above one go to spawned
+    worker processes: a script that asks for them needs ``if __name__ ==
+    "__main__":``); ``distributed``: each run is ``swarm up``; ``out``: the folder for
+    ``sweep.csv``, ``summary.csv``, ``sweep.png`` and every run's ``result.json`` (None:
+    nothing is written); ``run_timeout_s``: the wall-clock limit of one run, a run past
+    it is stopped and its row says so (``exit_code`` -1000); ``x``: the figure's x axis.
+    Every point's config is checked before the first run: a bad axis, value, seeds or
+    jobs is a :class:`ConfigError`.
+    """
+    from swarm.runner.sweep.axes import api_axes
+    from swarm.runner.sweep.engine import SweepSpec, run_sweep
+    from swarm.runner.sweep.grid import PYTHON_LABELS, axis_columns
+
+    if isinstance(config, Config):
+        cfg, source, file = config, "<python>", None
+    else:
+        cfg, source, file = _load_config(config), str(config), Path(config)
+    spec = SweepSpec(cfg, source, tuple(api_axes(axes)), seeds=seeds, jobs=jobs,
+                     in_process=not distributed, run_timeout_s=run_timeout_s,
+                     out_dir=None if out is None else Path(out), config_file=file, x=x,
+                     labels=PYTHON_LABELS)
+    done = run_sweep(spec)
+    return SweepTable([r.as_dict() for r in done.rows], done.summary,
+                      tuple(axis_columns(done.axes)), done.out_dir)
