@@ -257,7 +257,8 @@ class SweepTable:
     ``law`` and ``preset``, one column per config key of the axes, then ``seed``,
     ``exit_code``, ``succeeded``, ``completed``, ``sim_time_s``, ``max_distance_error_m``
     and ``max_angle_error_rad`` (the worst follower's final error), ``follower_iae_m_s``
-    (the mean over the followers of their IAE), ``collisions``, ``min_separation_m``,
+    (the mean over the followers of their IAE), ``collisions``, ``parked`` (robots held
+    still: their process went or their law faulted), ``min_separation_m``,
     ``time_to_formation_s`` and ``reason`` (``swarm sweep``'s ``sweep.csv``).
     ``summary``: one dict per grid point, over its seeds (``summary.csv``). ``axes``:
     the columns the sweep varied. ``out_dir``: its folder (None: nothing was kept)."""

@@ -5,6 +5,8 @@
 Three tables: ours against the paper's reported final poses; the method as the
 paper prints it (``preset = "paper"``) beside ours, with what goes wrong where;
 and an ablation, each refinement of ours alone on top of the printed followers.
+The section between ``tools/compare_laws.py``'s markers (the laws compared) is
+that script's: it is kept as it is, at the end of the page.
 """
 
 from __future__ import annotations
@@ -22,6 +24,9 @@ from swarm.config import load_config, to_scenario  # noqa: E402
 from swarm.runner.inprocess import run_in_process  # noqa: E402
 from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD, errors_of  # noqa: E402
 from swarm.runner.report import paper_errors  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "tools"))
+from compare_laws import block_of, splice  # noqa: E402  (the laws' section, kept)
 
 
 def figures() -> list[str]:
@@ -148,7 +153,10 @@ def main() -> int:
               "edge and an obstacle cell.", ""]
     lines += method_tables()
     lines += figures()
-    (ROOT / "docs" / "results.md").write_text("\n".join(lines))
+    page = ROOT / "docs" / "results.md"
+    kept = block_of(page.read_text(encoding="utf-8")) if page.exists() else None
+    text = "\n".join(lines)
+    page.write_text(text if kept is None else splice(text, kept))
     Console().print(f"wrote {ROOT / 'docs' / 'results.md'}")
     return 0
 

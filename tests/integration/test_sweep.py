@@ -94,3 +94,62 @@ def test_a_crashed_run_is_reported_with_what_it_said(tmp_path):
     said = " ".join(proc.stdout.split())
     assert "seed 0 crashed (exit 2): swarm: error: --out:" in said, said
     assert "which is not a folder" in said, said
+
+
+def test_a_sweep_over_a_key_and_the_law_writes_their_columns_and_the_figure(tmp_path):
+    out = tmp_path / "sweep"
+    proc = run_swarm("sweep", str(CONFIGS / "exp1.toml"), "--set", "sim.max_time_s=60",
+                     "--law", "apf,lphi", "--set", "apf.k_att=0.5,0.9", "--seeds", "1",
+                     "--jobs", "2", "--in-process", "--out", str(out), timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    rows = list(csv.DictReader((out / "sweep.csv").read_text().splitlines()))
+    assert list(rows[0])[:9] == ["latency_s", "jitter_s", "dropout", "pose_noise_m", "law",
+                                 "preset", "sim.max_time_s", "apf.k_att", "seed"]
+    assert [(r["law"], r["apf.k_att"], r["sim.max_time_s"]) for r in rows] == [
+        ("apf", "0.5", "60"), ("apf", "0.9", "60"), ("lphi", "0.5", "60"),
+        ("lphi", "0.9", "60")]
+    assert all(r["succeeded"] == "True" and r["exit_code"] == "0" for r in rows)
+    assert rows[0]["sim_time_s"] != rows[1]["sim_time_s"]  # the gain is the apf's
+    assert rows[2]["sim_time_s"] == rows[3]["sim_time_s"]  # and not lphi's
+    summary = list(csv.DictReader((out / "summary.csv").read_text().splitlines()))
+    assert [(s["law"], s["apf.k_att"], s["runs"]) for s in summary] == [
+        ("apf", "0.5", "1"), ("apf", "0.9", "1"), ("lphi", "0.5", "1"), ("lphi", "0.9", "1")]
+    png = (out / "sweep.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    table = " ".join(proc.stdout.split())
+    assert "sweep: worst follower error" in table and "lphi" in table
+
+
+def test_a_sweep_refuses_a_value_at_any_point_before_it_runs(tmp_path):
+    proc = run_swarm("sweep", str(CONFIGS / "exp1.toml"), "--law", "apf,nope",
+                     "--set", "apf.k_att=0.5", "--in-process", "--out", str(tmp_path / "s"))
+    assert proc.returncode == 2
+    assert proc.stderr.strip().startswith("swarm: error: --law: unknown law 'nope'")
+    assert proc.stderr.strip().endswith("(at the grid point law=nope, apf.k_att=0.5)")
+    assert proc.stdout == "" and not (tmp_path / "s").exists()
+    proc = run_swarm("sweep", str(CONFIGS / "exp1.toml"), "--jobs", "0")
+    assert (proc.returncode, proc.stderr.strip()) == (
+        2, "swarm: error: --jobs: must be an integer >= 1 (got 0)")
+
+
+def test_the_worker_pool_gives_the_rows_this_process_gives():
+    import swarm
+
+    axes = {("latency", "jitter"): [(0.0, 0.0), (0.1, 0.02)], "dropout": [0.0, 0.2],
+            "sim.max_time_s": [60.0]}
+    here = swarm.sweep(CONFIGS / "exp1.toml", axes, seeds=2)
+    pool = swarm.sweep(CONFIGS / "exp1.toml", axes, seeds=2, jobs=2)
+    assert pool.rows == here.rows
+    # the seed draws the jitter and the losses: it changes a faulty run, not a clean one
+    assert here.rows[0]["sim_time_s"] == here.rows[1]["sim_time_s"]
+    assert here.rows[-2]["sim_time_s"] != here.rows[-1]["sim_time_s"]
+
+
+def test_a_distributed_sweep_runs_the_config_the_in_process_one_checked():
+    import swarm
+
+    axes = {"law": ["lphi"], "apf.v_max": [0.5], "latency": [0.05], "sim.max_time_s": [60.0]}
+    here = swarm.sweep(CONFIGS / "exp1.toml", axes)
+    there = swarm.sweep(CONFIGS / "exp1.toml", axes, distributed=True)
+    assert there.rows == here.rows
+    assert here.rows[0]["succeeded"] and there.out_dir is None

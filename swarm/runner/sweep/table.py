@@ -29,8 +29,10 @@ class Measures:
     """What one run did, from its ``result.json``. The worst follower errors are inf
     where a follower's error is not finite (null in the file), ``min_separation_m`` is
     inf where the run never had two robots (null), ``follower_iae_m_s`` is the mean over
-    the followers of their ``iae_distance_m_s``; every figure is nan where the run left
-    no result."""
+    the followers of their ``iae_distance_m_s``, ``parked`` how many robots were held
+    still (their process went, or their law faulted), ``first_collision`` the first
+    contact (``f2–obstacle at 26.1 s``; empty: none); every figure is nan where the run
+    left no result."""
 
     succeeded: bool
     completed: bool
@@ -39,13 +41,15 @@ class Measures:
     max_angle_error_rad: float
     follower_iae_m_s: float
     collisions: int
+    first_collision: str
+    parked: int
     min_separation_m: float
     time_to_formation_s: float
     reason: str
 
 
-NO_RESULT = Measures(False, False, math.nan, math.nan, math.nan, math.nan, 0, math.nan,
-                     math.nan, "no result")
+NO_RESULT = Measures(False, False, math.nan, math.nan, math.nan, math.nan, 0, "", 0,
+                     math.nan, math.nan, "no result")
 
 
 def _or(value: float | None, instead: float) -> float:
@@ -61,8 +65,10 @@ def measure(r: Result | None) -> Measures:
     dist = max((_or(x.distance_error_m, math.inf) for x in followers), default=0.0)
     ang = max((_or(x.angle_error_rad, math.inf) for x in followers), default=0.0)
     iae = [x.iae_distance_m_s for x in followers if x.iae_distance_m_s is not None]
+    first = min(r.collisions, key=lambda c: c.tick, default=None)
+    said = "" if first is None else f"{first.a}–{first.b} at {first.time_s:.1f} s"
     return Measures(r.succeeded, r.completed, r.sim_time_s, dist, ang,
-                    mean(iae) if iae else math.nan, len(r.collisions),
+                    mean(iae) if iae else math.nan, len(r.collisions), said, len(r.parked),
                     _or(r.min_separation_m, math.inf), _or(r.time_to_formation_s, math.nan),
                     r.reason)
 
@@ -106,6 +112,7 @@ def summarise(rows: Sequence[RunRow]) -> list[dict[str, Any]]:
             "succeeded": sum(x.succeeded for x in m),
             "completed": sum(x.completed for x in m),
             "collisions": sum(x.collisions for x in m),
+            "parked": sum(x.parked for x in m),
             "max_distance_error_m": max(x.max_distance_error_m for x in m),
             "max_angle_error_rad": max(x.max_angle_error_rad for x in m),
             "mean_sim_time_s": mean(x.sim_time_s for x in m),
