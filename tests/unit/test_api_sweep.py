@@ -116,6 +116,18 @@ def test_a_run_that_cannot_write_its_folder_is_a_row_not_an_end(tmp_path):
     assert (out / "sweep.csv").is_file()
 
 
+def test_a_row_holds_the_worst_followers_error_and_the_mean_of_their_iae():
+    config = swarm.load_config(CONFIGS / "exp3.toml", {"sim.max_time_s": 10.0})
+    (row,) = swarm.sweep(config, {}).rows
+    followers = [r for r in swarm.run(config).summary.robots if r.role == "follower"]
+    assert len(followers) == 2
+    errors = [f.distance_error_m for f in followers]
+    iae = [f.iae_distance_m_s for f in followers]
+    assert errors[0] != errors[1] and iae[0] != iae[1]
+    assert row["max_distance_error_m"] == max(errors)
+    assert row["follower_iae_m_s"] == pytest.approx((iae[0] + iae[1]) / 2, rel=1e-15)
+
+
 def test_a_loaded_config_sweeps_too():
     cfg = swarm.load_config(EXP1, {"sim.max_time_s": 3.0})
     t = swarm.sweep(cfg, {("latency", "jitter"): [(0.0, 0.0), (0.1, 0.02)]})

@@ -153,7 +153,8 @@ def test_a_point_config_is_what_swarm_up_makes_of_its_flags():
 
 
 @pytest.mark.parametrize("value", [0.3, 2, True, "lphi", 'a "quoted", one', [0, 0, 12, 12],
-                                   {"k": 1.5, "mode": "x"}, [[1, 2], []], math.inf, 1e-7])
+                                   {"k": 1.5, "mode": "x"}, [[1, 2], []], [True, "x"],
+                                   math.inf, 1e-7])
 def test_a_value_goes_to_the_command_line_and_back_unchanged(value):
     assert parse_assignment(f"key={toml_value(value)}")[1] == value
 
