@@ -45,7 +45,38 @@ EXPERIMENTS = tuple(f"exp{i}" for i in range(1, 8))
 
 #: What the full table shows, written from the run its section names (a slice gets the
 #: counted lines only). Rerun, read and rewrite this when a law changes.
-READING: tuple[str, ...] = ()
+READING: tuple[str, ...] = (
+    "**Read from the table** (the run named above: 5 seeds a cell; a cell's first "
+    "contact is that of its first run that had one):",
+    "",
+    "- **apf (ours) is the only law that succeeds everywhere**: 140 runs of 140. Under "
+    "1 cm of pose noise it forms in every run, as fast as clean (within 1 s), its worst "
+    "final error 0.9–1.3 cm, of the order of σ, and it never meets the 1 cm stop rule "
+    "(0 of 35), as docs/noise.md found on exp7. Latency costs it separation, not "
+    "success: on exp7 its closest two robots come to 0.52 m instead of 0.80 m.",
+    "- **As printed**, the method holds clean, and under dropout but for exp5 (a "
+    "collision in every seed, the first f1–f3 at 31.5 s). Late information breaks it: "
+    "under latency ± jitter it collides in exp4 and exp6 in every seed (the first a "
+    "follower into a cell at 26.5 s), in exp3 in 4 of 5 and in exp7 in 2 of 5. "
+    "Under pose noise it fails every run of every experiment: in exp2–exp7 with "
+    "contacts from ≈ 30 s on (leader–follower among them), in exp1 (one follower) "
+    "without one, but it never forms; the printed leader turns on noise near its goal "
+    "and swings the slots round (docs/noise.md).",
+    "- **l–φ and consensus** carry far less distance error on the way than the apf "
+    "(clean follower IAE 3–19 m·s against 15–25) and form as soon, clean and under "
+    "dropout. Under latency ± jitter consensus collides in every seed of exp3 (the "
+    "first f1–f2 at 6.2 s; it still converges) and of exp7 (the first f4 into a cell at "
+    "27.5 s; it never forms, worst final error 3.6 m), l–φ in exp6 in 1 seed of 5 "
+    "(f3–f4 at 3.9 s). **Under pose noise neither ever forms** (0 of 70, worst final "
+    "errors 0.24–0.38 m, no collision): both differentiate the reference's observed "
+    "pose for their feedforward, 1 cm of noise over one 0.05 s tick is ≈ 0.3 m/s of "
+    "noise on that velocity, so the slot never looks slower than `dock_speed_mps` "
+    "(0.05 m/s) and the follower never docks. With `feedforward = false` they form "
+    "under the same noise (`swarm up configs/exp7.toml --in-process --law lphi "
+    "--pose-noise 0.01 --set laws.params.lphi.feedforward=false`: formed at 42.8 s, "
+    "worst final error 2.6 mm; exp1 at 40.2 s; consensus the same), one seed each, "
+    "outside the table: the laws' defaults are left as they are.",
+)
 
 
 @dataclass(frozen=True)
@@ -81,8 +112,10 @@ def cell_of(rows: Sequence[dict[str, Any]]) -> Cell:
 
 
 def measure(experiments: Sequence[str], conditions: Sequence[tuple[str, str, tuple]],
-            seeds: int, jobs: int) -> dict[tuple[str, str, str], Cell]:
-    """(experiment, law label, condition name) -> its cell: one sweep per experiment."""
+            seeds: int, jobs: int, runs: list[dict[str, Any]] | None = None
+            ) -> dict[tuple[str, str, str], Cell]:
+    """(experiment, law label, condition name) -> its cell: one sweep per experiment
+    (every run's row into ``runs``, if given)."""
     cells = {}
     for exp in experiments:
         t0 = time.perf_counter()
@@ -90,6 +123,8 @@ def measure(experiments: Sequence[str], conditions: Sequence[tuple[str, str, tup
             ("law", "preset"): [(law, preset) for _label, law, preset in VARIANTS],
             ("latency", "jitter", "dropout", "pose_noise"): [c[2] for c in conditions],
         }, seeds=seeds, jobs=jobs)
+        if runs is not None:
+            runs += [{"experiment": exp, **r} for r in table.rows]
         for label, law, preset in VARIANTS:
             for name, _text, values in conditions:
                 rows = [r for r in table.rows if (r["law"], r["preset"]) == (law, preset)
@@ -125,19 +160,24 @@ def command(experiments: Sequence[str], conditions: Sequence[tuple[str, str, tup
     return cmd
 
 
-def section(cells: dict[tuple[str, str, str], Cell], experiments: Sequence[str],
-            conditions: Sequence[tuple[str, str, tuple]], seeds: int, jobs: int,
-            wall_s: float) -> list[str]:
-    """The section's Markdown lines (between the markers)."""
+def source_state() -> str:
+    """The commit the runs are made at, and whether the code differs from it."""
     commit = _git("rev-parse", "--short", "HEAD")
     dirty = " (with uncommitted changes)" if _git(
         "status", "--porcelain", "--", "swarm", "tools/compare_laws.py") else ""
+    return f"`{commit}`{dirty}"
+
+
+def section(cells: dict[tuple[str, str, str], Cell], experiments: Sequence[str],
+            conditions: Sequence[tuple[str, str, tuple]], seeds: int, jobs: int,
+            wall_s: float, state: str) -> list[str]:
+    """The section's Markdown lines (between the markers); ``state``: the commit."""
     today = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d")
     runs = len(experiments) * len(conditions) * len(VARIANTS) * seeds
     lines = [
         BEGIN, "", "## The followers' laws compared", "",
         f"Generated by `{command(experiments, conditions, seeds, jobs)}` on "
-        f"{today} at commit `{commit}`{dirty}: {runs} in-process runs "
+        f"{today} at commit {state}: {runs} in-process runs "
         f"(`swarm.sweep`, {seeds} seed{'s' if seeds != 1 else ''} a cell), "
         f"{_duration(wall_s)} of wall time on 2 cores (shared).", "",
         "Every follower runs the law of its row (`swarm up CONFIG --law NAME`; docs/laws.md); "
@@ -163,8 +203,9 @@ def section(cells: dict[tuple[str, str, str], Cell], experiments: Sequence[str],
             lines.append(f"| {label} | {text} | " + " | ".join(
                 overview_cell(cells[(e, label, name)]) for e in experiments) + " |")
     lines += ["", "Each cell: ✓ and the time to formation (the latest settling time, "
-              "simulated s), or **✗** and why (collisions begun, over the seeds; *not "
-              "formed*: some robot outside the band at the end).", ""]
+              "simulated s, the mean over the seeds), or **✗** and why: the first contact "
+              "(of the first run that had one), or *not formed* (some robot outside the "
+              "band at the end). With several seeds, k/N: the runs that succeeded.", ""]
     lines += long_table(cells, experiments, conditions)
     lines += ["", "![the laws compared](figures/laws.png)", "",
               "The figure: each panel one condition, the mean follower IAE (Σ |e_d| dt, "
@@ -293,6 +334,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="the page whose section is written (default docs/results.md)")
     ap.add_argument("--figure", type=Path, default=ROOT / "docs" / "figures" / "laws.png",
                     help="default docs/figures/laws.png")
+    ap.add_argument("--runs", type=Path, metavar="CSV",
+                    help="also write every run's row (sweep.csv's columns and the "
+                         "experiment) to this file")
     args = ap.parse_args(argv)
     experiments = [e.strip() for e in args.experiments.split(",")]
     named = {c[0]: c for c in CONDITIONS}
@@ -301,11 +345,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error(f"--conditions: one of {', '.join(named)}" if wrong
                  else f"--experiments: of {', '.join(EXPERIMENTS)}")
     conditions = [named[c.strip()] for c in args.conditions.split(",")]
-    t0 = time.perf_counter()
-    cells = measure(experiments, conditions, args.seeds, args.jobs)
+    t0, state = time.perf_counter(), source_state()
+    runs: list[dict[str, Any]] = []
+    cells = measure(experiments, conditions, args.seeds, args.jobs, runs)
+    if args.runs is not None:
+        from swarm.runner.sweep.table import write_csv
+        write_csv(args.runs, runs)
     wall_s = time.perf_counter() - t0
     figure(cells, experiments, conditions, args.figure)
-    block = "\n".join(section(cells, experiments, conditions, args.seeds, args.jobs, wall_s))
+    block = "\n".join(section(cells, experiments, conditions, args.seeds, args.jobs, wall_s,
+                               state))
     doc = args.doc.read_text(encoding="utf-8") if args.doc.exists() else ""
     args.doc.write_text(splice(doc, block), encoding="utf-8")
     print(f"wrote {args.doc} and {args.figure}")
