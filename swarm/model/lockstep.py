@@ -1,16 +1,18 @@
-"""The lockstep, shared by the world node and the in-process run.
+"""The lockstep, shared by the world node, the in-process run and the RL environment.
 
 :class:`Lockstep` holds world's truth (:class:`World`), world's side of the
 command links (:class:`WorldInput`), the robots that are parked (their
 controller is gone: they hold still and stay obstacles for the others), the
 joins scheduled in the scenario, and the rule for when a run is over.
 
-:func:`run_lockstep` is the one tick sequence. Tick k: add the robots joining
-now and check collisions (events), publish the poses and the clock of tick k,
-measure the paper's errors of tick k, end the run if it is over, else collect the
-commands for tick k, apply what the simulated network delivered and integrate
-eq. (1) to k + 1. How poses go out and commands come in is the caller's
-(:class:`TickIO`): the bus for the world node, direct calls for the in-process run.
+:func:`run_lockstep` is the one tick sequence. Tick k, first half
+(:func:`open_tick`): add the robots joining now and check collisions (events),
+publish the poses and the clock of tick k, measure the paper's errors of tick k,
+end the run if it is over; second half (:func:`close_tick`): collect the commands
+for tick k, apply what the simulated network delivered and integrate eq. (1) to
+k + 1. How poses go out and commands come in is the caller's (:class:`TickIO`):
+the bus for the world node, direct calls for the in-process run, an agent's
+action for the RL environment (``swarm.env``), which calls the two halves itself.
 """
 
 from __future__ import annotations
@@ -20,12 +22,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+import numpy as np
+
 from swarm.model.controllers import Command
-from swarm.model.formation import slot_refusal
+from swarm.model.formation import slot_clash, slot_refusal
 from swarm.model.kinematics import Pose
+from swarm.model.metric_plugins import RunTrajectory, compute_metrics
 from swarm.model.metrics import Metrics
 from swarm.model.runtime import WorldInput
 from swarm.model.scenario import MAX_ROBOTS, RESERVED_IDS, FollowerSpec, Scenario, Slot
+from swarm.model.trajectory import TrajectoryRecorder
 from swarm.model.world import World
 
 #: An event of the run: its kind (``join``, ``collision``, ...) and its body.
@@ -53,6 +59,9 @@ class Lockstep:
     world: World = field(init=False)
     input: WorldInput = field(init=False)
     parked: set[str] = field(default_factory=set)
+    #: parked robots a spawn request added whose joiner never announced itself: not of
+    #: the configured swarm, so they fail no run (:meth:`park_joiner`)
+    unannounced: set[str] = field(default_factory=set)
     leader_lost_at: float | None = None
     hold_open_s: float = 0.0
     notes: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -67,6 +76,8 @@ class Lockstep:
         self.input = WorldInput(sc.faults, list(self.world.poses), self.seed)
         self.max_ticks = sc.max_ticks
         self.metrics = Metrics(sc.dt_s, sc.settle_band_m, sc.settle_band_rad)
+        # every tick's poses, only for a run with metrics of its own (they need them)
+        self.trajectory = TrajectoryRecorder() if sc.metric_plugins else None
         self.schedule: dict[int, list[FollowerSpec]] = {}
         for j in sc.joins:
             self.schedule.setdefault(j.tick, []).append(j.follower)
@@ -93,8 +104,11 @@ class Lockstep:
 
     def measure(self) -> None:
         """The paper's errors of this tick, into the run's metrics: once the clock is
-        out (nobody waits for them; world's controllers wait for the clock)."""
+        out (nobody waits for them; world's controllers wait for the clock); the tick's
+        poses kept for the run's own metrics, if it has any."""
         self.metrics.errors(self.tick, self.world.poses, self.world.errors())
+        if self.trajectory is not None:
+            self.trajectory.record(self.tick, self.world.time, self.world.poses)
 
     def ids_to_come(self) -> list[str]:
         """The robots not in the world yet that will be: those spawned for the next
@@ -134,10 +148,22 @@ class Lockstep:
         for other, p in [*w.poses.items(), *arriving]:
             if math.hypot(p[0] - pose[0], p[1] - pose[1]) < 2 * w.radius:
                 return f"start ({pose[0]:g}, {pose[1]:g}) collides with {other}"
-        if slot is not None:
-            return slot_refusal(self.scenario.leader_goal, slot.d, slot.phi, m.bounds,
-                                w.obstacles, w.radius)
-        return None
+        if slot is None:
+            return None
+        return slot_refusal(self.scenario.leader_goal, slot.d, slot.phi, m.bounds,
+                            w.obstacles, w.radius) or \
+            slot_clash(slot.d, slot.phi, self.slots_held(), self.scenario.apf.eps0_robot)
+
+    def slots_held(self) -> dict[str, tuple[float, float]]:
+        """Every follower's slot (d m, phi rad), now or to come: the robots in the world
+        (parked ones too: a parked robot keeps its slot), those spawned for the next
+        tick, and the config's joins still due. A new robot's slot must keep clear of
+        them all (:func:`~swarm.model.formation.slot_clash`)."""
+        held = {r: (s.d, s.phi) for r, s in self.world.slots.items()}
+        held.update((r, (s.d, s.phi)) for r, _, s in self._pending)
+        held.update((f.id, (f.slot.d, f.slot.phi))
+                    for specs in self.schedule.values() for f in specs)
+        return held
 
     def spawn(self, robot: str, pose: Pose, slot: Slot) -> None:
         """Add a follower at the start of the next tick (check :meth:`spawn_refusal` first)."""
@@ -152,12 +178,22 @@ class Lockstep:
             self.leader_lost_at = self.world.time
         return True
 
+    def park_joiner(self, robot: str) -> bool:
+        """Park a robot that a spawn request added and whose joiner never announced
+        itself: it is held still like any parked robot, but it is no robot of the
+        configured swarm and fails no run (``parked_joiners`` of ``done``)."""
+        if not self.park(robot):
+            return False
+        self.unannounced.add(robot)
+        return True
+
     def unpark(self, robot: str) -> None:
         """The robot's controller is back: drive it again (a leader is no longer lost);
         not a robot whose law was at fault: that one stays parked."""
         if robot in self.law_faults:
             return
         self.parked.discard(robot)
+        self.unannounced.discard(robot)
         if robot == "leader":
             self.leader_lost_at = None
 
@@ -173,7 +209,7 @@ class Lockstep:
                                      "followers holding their slots")
             return self._timeout()
         if w.done(active):
-            if self.parked:
+            if self.parked - self.unannounced:
                 return Ending(False, "converged, but parked: " + self._parked_list())
             return Ending(True, "converged")
         return self._timeout()
@@ -181,7 +217,7 @@ class Lockstep:
     def _parked_list(self) -> str:
         """The parked robots, each with its law's fault if that is why."""
         out = []
-        for robot in sorted(self.parked):
+        for robot in sorted(self.parked - self.unannounced):  # a joiner of none: not lost
             fault = self.law_faults.get(robot)
             out.append(robot if fault is None else
                        f"{robot} (law fault: {fault['law']} {fault['reason']})")
@@ -190,13 +226,28 @@ class Lockstep:
     def done_payload(self, ending: Ending) -> dict[str, Any]:
         """What ``event/done`` says of the run (the launcher builds result.json from it)."""
         w = self.world
-        return {"completed": ending.completed, "reason": ending.reason, "ticks": w.tick,
+        done = {"completed": ending.completed, "reason": ending.reason, "ticks": w.tick,
                 "sim_time_s": w.time, "poses": {r: list(p) for r, p in w.poses.items()},
                 "slots": {r: [s.d, s.phi] for r, s in w.slots.items()},
-                "parked": sorted(self.parked), "collisions": w.collisions,
+                "parked": sorted(self.parked - self.unannounced), "collisions": w.collisions,
                 "min_separation_m": w.min_separation,
                 "min_obstacle_clearance_m": w.min_clearance,
-                "metrics": self.metrics.summary(w.tick)}
+                "metrics": self.metrics.summary(w.tick), **self._own_metrics()}
+        if self.unannounced:  # only then: a run without one says what it always said
+            done["parked_joiners"] = sorted(self.unannounced)
+        return done
+
+    def _own_metrics(self) -> dict[str, Any]:
+        """The run's own metrics (``custom_metrics``) and their plug-ins' errors
+        (``metric_errors``), for a scenario that has any; nothing otherwise."""
+        names = self.scenario.metric_plugins
+        if not names or self.trajectory is None:
+            return {}
+        rec = self.trajectory
+        run = RunTrajectory(tuple(rec.robot_ids), np.array(rec.ticks, dtype=np.int64),
+                            np.array(rec.times_s), rec.array(), self.scenario.dt_s)
+        values, errors = compute_metrics(names, run, self.scenario)
+        return {"custom_metrics": values, "metric_errors": errors}
 
     def _timeout(self) -> Ending | None:
         if self.tick >= self.max_ticks:
@@ -249,20 +300,32 @@ class TickIO(Protocol):
         """The world has moved to the next tick (pacing, progress)."""
 
 
+def open_tick(lockstep: Lockstep, io: TickIO) -> Ending | None:
+    """The first half of the current tick k: its events, its poses and clock out, its
+    errors measured; how the run ends if it ends at k (None: it goes on)."""
+    for kind, body in lockstep.begin_tick():
+        io.event(kind, body)
+    io.publish(lockstep)
+    lockstep.measure()
+    return lockstep.ending()
+
+
+def close_tick(lockstep: Lockstep, io: TickIO) -> None:
+    """The second half of tick k: the commands for k collected, applied, and the world
+    integrated to k + 1."""
+    received = io.collect(lockstep.tick)
+    for kind, body in lockstep.step(received, io.law_faults()):
+        io.event(kind, body)
+    io.after_step(lockstep)
+
+
 def run_lockstep(lockstep: Lockstep, io: TickIO) -> Ending:
-    """The tick sequence (see the module docstring), from ``start`` to ``done``."""
+    """The tick sequence (see the module docstring), from ``start`` to ``done``: every
+    tick :func:`open_tick` then :func:`close_tick`, until one opens on the run's end.
+    A caller that steps on its own (an RL environment: the commands come in between)
+    calls the same two, with ``start`` and ``done`` as here."""
     io.event("start", {"robots": list(lockstep.world.poses)})
-    while True:
-        for kind, body in lockstep.begin_tick():
-            io.event(kind, body)
-        io.publish(lockstep)
-        lockstep.measure()
-        ending = lockstep.ending()
-        if ending is not None:
-            break
-        received = io.collect(lockstep.tick)
-        for kind, body in lockstep.step(received, io.law_faults()):
-            io.event(kind, body)
-        io.after_step(lockstep)
+    while (ending := open_tick(lockstep, io)) is None:
+        close_tick(lockstep, io)
     io.event("done", lockstep.done_payload(ending))
     return ending

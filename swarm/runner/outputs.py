@@ -106,6 +106,8 @@ def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
         config=ctx.config_path, name=cfg.name, preset=cfg.preset, mode=ctx.mode,
         seed=ctx.seed, dt=cfg.sim.dt, completed=bool(done["completed"]),
         reason=str(done.get("reason", "")), parked=list(done.get("parked", [])),
+        # joined by hand, never announced: not of the configured swarm (docs/resilience.md)
+        parked_joiners=list(done.get("parked_joiners", [])),
         sim_time_s=float(done["sim_time_s"]), wall_time_s=wall_time_s,
         ticks=int(done["ticks"]),
         collisions=[Collision.model_validate(c) for c in done["collisions"]],
@@ -114,7 +116,15 @@ def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
         robots=robots, events=[Event.model_validate(e) for e in events], run_id=ctx.run_id,
         time_to_formation_s=metrics.get("time_to_formation_s"),
         settling_band=SettlingBand(m=metrics.get("band_m"), rad=metrics.get("band_rad")),
-        **paper, **extra)
+        **paper, **_own_metrics(done), **extra)
+
+
+def _own_metrics(done: dict[str, Any]) -> dict[str, Any]:
+    """``metrics`` and ``metric_errors`` of a run whose config has metric plug-ins."""
+    if "custom_metrics" not in done:
+        return {}
+    return {"metrics": dict(done["custom_metrics"]),
+            "metric_errors": dict(done.get("metric_errors") or {})}
 
 
 def recorder_exit(events: list[dict[str, Any]]) -> dict[str, Any] | None:

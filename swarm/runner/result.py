@@ -167,6 +167,9 @@ class Result(_Strict):
     completed: bool = Field(description="every robot converged, nothing parked")
     reason: str
     parked: list[str] = Field(description="robots held still because their process went")
+    parked_joiners: list[str] = Field(default_factory=list, description=(
+        "robots a spawn request added whose joiner never announced itself: parked too, "
+        "but not of the configured swarm, so they fail no run"))
     sim_time_s: float
     wall_time_s: float
     ticks: int
@@ -191,6 +194,9 @@ class Result(_Strict):
     rejected: dict[str, dict[str, int]] | Absent = _absent(
         "distributed only: payloads each process refused, by key")
     rejected_total: int | Absent = _absent("distributed only: the sum of rejected")
+    unknown_reporters: list[str] | Absent = _absent(
+        "distributed only: nodes that reported on rejected/* but are no process of the "
+        "run (their numbers are not in rejected), each named once")
     mcap: str | None = Field(description="the log's file name; null: not recorded")
     mcap_complete: bool | None = Field(default=None, description=(
         "distributed only: false when the recorder died before the end; null: not "
@@ -202,6 +208,12 @@ class Result(_Strict):
         "launcher saw")
     lockstep_ticks_per_s: float | Absent = _absent(
         "distributed only: ticks / wall s from that first clock to done")
+    metrics: dict[str, float | None] | Absent = _absent(
+        "the config's own metrics ([metrics] plugins), by name; null: not measured "
+        "(the plug-in gave NaN). Absent when the config names none")
+    metric_errors: dict[str, str] | Absent = _absent(
+        "a metric plug-in that failed: its name -> what went wrong (its values are "
+        "missing from metrics). Absent when the config names none")
 
     @property
     def succeeded(self) -> bool:
