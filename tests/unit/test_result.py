@@ -38,7 +38,7 @@ from swarm.runner.result import (
     result_schema_text,
     write_result,
 )
-from swarm.runner.sweep import _row
+from swarm.runner.sweep.execute import read_measures
 from tests.conftest import CONFIGS, ROOT
 from tests.results import SCHEMA_PATH, VALIDATOR, checked_result, load_result
 
@@ -209,7 +209,7 @@ def result_with(tmp_path: Path, *, follower: dict[str, Any], **top: Any) -> Path
 def test_the_sweep_reads_an_error_of_zero_as_zero(tmp_path):
     out = result_with(tmp_path, follower={"distance_error_m": 0.0, "angle_error_rad": 0.0},
                       min_separation_m=0.0, time_to_formation_s=0.0)
-    row = _row(0.0, 0.0, 0.0, 0, 1, out)
+    row = read_measures(out)
     assert (row.max_distance_error_m, row.max_angle_error_rad) == (0.0, 0.0)
     assert (row.min_separation_m, row.time_to_formation_s) == (0.0, 0.0)
 
@@ -217,14 +217,14 @@ def test_the_sweep_reads_an_error_of_zero_as_zero(tmp_path):
 def test_the_sweep_reads_null_as_not_finite(tmp_path):
     out = result_with(tmp_path, follower={"distance_error_m": None, "angle_error_rad": None},
                       min_separation_m=None, time_to_formation_s=None)
-    row = _row(0.0, 0.0, 0.0, 0, 1, out)
+    row = read_measures(out)
     assert row.max_distance_error_m == row.max_angle_error_rad == math.inf
     assert row.min_separation_m == math.inf  # never two robots
     assert math.isnan(row.time_to_formation_s)  # never formed
 
 
 def test_the_sweep_reads_a_missing_result_as_unknown(tmp_path):
-    row = _row(0.0, 0.0, 0.0, 0, -1000, tmp_path)
+    row = read_measures(tmp_path)
     assert not row.completed and math.isnan(row.max_distance_error_m)
     (tmp_path / "result.json").write_text(json.dumps({"ticks": 3}))
-    assert math.isnan(_row(0.0, 0.0, 0.0, 0, 1, tmp_path).sim_time_s)
+    assert math.isnan(read_measures(tmp_path).sim_time_s)

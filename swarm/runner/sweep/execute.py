@@ -145,15 +145,16 @@ def run_child(task: Task, plan: Plan) -> Done:
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False,
                               timeout=plan.run_timeout_s)
     except subprocess.TimeoutExpired:  # killed; its nodes die with it (no orphan)
-        return _done(task, TIMED_OUT, _read(task.run_dir))
+        return _done(task, TIMED_OUT, read_measures(task.run_dir))
     said = None
     if proc.returncode not in (0, 1):
         lines = proc.stderr.strip().splitlines()
         said = lines[-1] if lines else "(nothing on stderr)"
-    return _done(task, proc.returncode, _read(task.run_dir), said)
+    return _done(task, proc.returncode, read_measures(task.run_dir), said)
 
 
-def _read(run_dir: Path) -> Measures:
+def read_measures(run_dir: Path) -> Measures:
+    """The measures of the run whose folder is ``run_dir`` (none: no readable result)."""
     result: Result | None
     try:
         result = read_result(run_dir / "result.json")
