@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from swarm.config import load_config, to_scenario, with_fault_overrides
+from swarm.config import load_config, to_scenario, with_fault_overrides, with_overrides
 from swarm.model.noise import DiffDrive, NoiseSpec, actuate, normals, observe
 from swarm.runner.inprocess import run_in_process
 from tests.conftest import CONFIGS
@@ -64,7 +64,9 @@ def test_noise_is_reproducible_in_process_and_another_seed_differs():
     cfg = load_config(CONFIGS / "exp7.toml")
 
     def run(seed: int):
-        c = with_fault_overrides(cfg, pose_noise=0.01, seed=seed)
+        # 30 s of it: a noisy run never meets the stop rule, and would go on to 600 s
+        c = with_overrides(with_fault_overrides(cfg, pose_noise=0.01, seed=seed),
+                           {"sim.max_time_s": 30.0})
         return run_in_process(to_scenario(c), c.sim.seed).trajectory.as_array()
 
     a, b, other = run(4), run(4), run(5)

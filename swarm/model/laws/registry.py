@@ -10,6 +10,7 @@ message is one line and carries the law's own words.
 
 from __future__ import annotations
 
+import functools
 import inspect
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -55,6 +56,7 @@ def installed_laws() -> list[tuple[str, str, str]]:
     return plugins.installed(GROUP)
 
 
+@functools.lru_cache(maxsize=256)  # a run asks once per follower, of few factories
 def takes_context(factory: Callable[..., Any]) -> bool:
     """Whether ``factory``'s signature takes a ``context`` keyword."""
     try:
