@@ -110,13 +110,7 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
         from swarm.logs.info import print_info
         return print_info(path, console)
     if args.log_command == "cat":
-        from swarm.logs.cat import cat
-        for flag, value in (("--start", args.start), ("--end", args.end)):
-            if value is not None and not (math.isfinite(value) and value >= 0):
-                raise ConfigError(f"{flag}: must be a time >= 0 s (got {value})")
-        if args.start is not None and args.end is not None and args.end < args.start:
-            raise ConfigError(f"--end: {args.end} is before --start {args.start}")
-        return cat(path, args.topic, args.start, args.end, args.format)
+        return _cat(path, args)
     if args.log_command == "plot":
         from swarm.logs.plot import plot_run
         try:
@@ -152,6 +146,17 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
     from swarm.logs.tui import LogViewer
     LogViewer(path).run()
     return 0
+
+
+def _cat(path: Path, args: argparse.Namespace) -> int:
+    from swarm.logs.cat import cat
+
+    for flag, value in (("--start", args.start), ("--end", args.end)):
+        if value is not None and not (math.isfinite(value) and value >= 0):
+            raise ConfigError(f"{flag}: must be a time >= 0 s (got {value})")
+    if args.start is not None and args.end is not None and args.end < args.start:
+        raise ConfigError(f"--end: {args.end} is before --start {args.start}")
+    return cat(path, args.topic, args.start, args.end, args.format)
 
 
 def _serve(path: Path, args: argparse.Namespace) -> int:

@@ -150,10 +150,9 @@ def _fields_table(p: Divergence) -> Table:
 
 def _distance_table(d: RunDiff) -> Table:
     table = Table(title="distance between the runs' positions (m)", title_justify="left")
-    for column, justify in (("robot", "left"), ("apart from t (s)", "right"),
-                            ("largest", "right"), ("at t (s)", "right"),
-                            ("at the end", "right")):
-        table.add_column(column, justify=justify, no_wrap=True)  # type: ignore[arg-type]
+    table.add_column("robot", no_wrap=True)
+    for column in ("apart from t (s)", "largest", "at t (s)", "at the end"):
+        table.add_column(column, justify="right", no_wrap=True)
     for robot, values in d.distance_m.items():
         known = [(v, t) for v, t in zip(values, d.t_s, strict=True) if not math.isnan(v)]
         if not known:

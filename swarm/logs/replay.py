@@ -136,11 +136,17 @@ def _join_body(log: RunLog, data: bytes) -> tuple[str, float, float]:
         robot, d, phi = body["robot"], body["d"], body["phi"]
     except (Rejected, KeyError) as exc:
         raise ValueError(f"{log.path}: an event/join that is no join's ({exc})") from None
-    if not isinstance(robot, str) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-            for v in (d, phi)):
+    d_m, phi_rad = _finite(d), _finite(phi)
+    if not isinstance(robot, str) or d_m is None or phi_rad is None:
         raise ValueError(f"{log.path}: an event/join without a robot, d and phi")
-    return robot, float(d), float(phi)  # type: ignore[arg-type]
+    return robot, d_m, phi_rad
+
+
+def _finite(value: object) -> float | None:
+    """``value`` as a finite float, if it is a finite number (not a bool)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    return float(value) if math.isfinite(value) else None
 
 
 def _seed(log: RunLog, cfg: Config) -> int:

@@ -15,6 +15,7 @@ both see the same network, message for message.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from types import MappingProxyType
 from typing import Any
 
 from swarm.model.controllers import Command, make_leader
@@ -43,8 +44,13 @@ def leader_observer(sc: Scenario, path: list[tuple[float, float]], seed: int
 def law_context(sc: Scenario, robot: str, slot: Slot) -> LawContext:
     """What follower ``robot`` of scenario ``sc``, holding ``slot``, knows before the run."""
     a = sc.apf
+    formation = sc.formation
+    if formation.get(robot) != slot:  # a follower joining by hand: its slot added
+        formation = MappingProxyType({**formation, robot: slot})
+    # else the scenario's own mapping, shared: a copy per follower was O(N²) at start-up
+    # (22 s of the 30 s a 9,999-follower config took to check)
     return LawContext(robot, sc.dt_s, sc.map.robot_radius_m, sc.map, slot,
-                      {**sc.formation, robot: slot}, sc.sensing_radius_m,
+                      formation, sc.sensing_radius_m,
                       (a.v_max, a.omega_max), a.stop_tolerance,
                       a.align_tolerance_rad if a.align_heading else None, a)
 
@@ -88,19 +94,30 @@ class ObservingController:
         self.noise = noise if noise is not None and noise.observes else None
         self.inbox = NewestValue(link_for(plan, f"world->{robot}", seed))
 
-    def step(self, tick: int, t: float, poses: Mapping[str, Pose]
-             ) -> tuple[Command, dict[str, Any]]:
-        """The command of tick k, and what the network did (for the log)."""
+    def sense(self, tick: int, t: float, poses: Mapping[str, Pose]
+              ) -> tuple[int, Mapping[str, Pose] | None, dict[str, Any]]:
+        """World's poses of tick k sent over the link: (the tick of the newest poses
+        arrived, or −1; those poses as its sensors give them, or None: none yet; what
+        the network did, for the log)."""
         dropped, delay, latest = self.inbox.send_and_update(tick, t, poses, t)
         info: dict[str, Any] = {"obs_tick": -1 if latest is None else latest.seq}
         if dropped or delay:
             info["rx"] = {"dropped": dropped, "delay": delay}
         if latest is None:
-            return (0.0, 0.0), info
+            return -1, None, info
         poses = latest.payload
         if self.noise is not None:  # what its sensors give it, not the truth
             poses = observe(poses, self.robot, latest.seq, self.seed, self.noise)
-        command = self.policy(tick, t, latest.seq, poses)
+        return latest.seq, poses, info
+
+    def step(self, tick: int, t: float, poses: Mapping[str, Pose]
+             ) -> tuple[Command, dict[str, Any]]:
+        """The command of tick k (none arrived yet: (0, 0)), and what the network did
+        (for the log)."""
+        obs_tick, seen, info = self.sense(tick, t, poses)
+        if seen is None:
+            return (0.0, 0.0), info
+        command = self.policy(tick, t, obs_tick, seen)
         if self.law is not None and self.law.fault is not None:
             info["law_fault"] = self.law.fault
         return command, info

@@ -1,9 +1,10 @@
 """The layers of ``swarm``: an import only points down (docs/architecture.md).
 
-command → cli → runner → nodes → logs → bus, config → model. The model is pure: the standard
-library and numpy, nothing of ours above it, no pydantic, zenoh or file formats.
-Every import statement counts, those inside functions too. Within a layer, no two
-modules import each other, however far round (no import cycle).
+command → cli → runner → nodes → logs → bus, config → model; env (the RL environment) →
+config, model. The model is pure: the standard library and numpy, nothing of ours above
+it, no pydantic, zenoh or file formats. Every import statement counts, those inside
+functions too. Within a layer, no two modules import each other, however far round (no
+import cycle).
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ ALLOWED = {
     # the Python API, beside the command line: it runs what swarm up runs
     "api": {"api", "runner", "nodes", "logs", "bus", "config", "model", "files", "process",
             "pacing"},
+    # the RL environment (an optional extra): the lockstep and the laws, a config read
+    "env": {"env", "config", "model"},
 }
 #: third-party packages the model may use
 MODEL_THIRD_PARTY = {"numpy"}

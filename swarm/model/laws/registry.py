@@ -10,6 +10,7 @@ message is one line and carries the law's own words.
 
 from __future__ import annotations
 
+import functools
 import inspect
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -55,6 +56,7 @@ def installed_laws() -> list[tuple[str, str, str]]:
     return plugins.installed(GROUP)
 
 
+@functools.lru_cache(maxsize=256)  # a run asks once per follower, of few factories
 def takes_context(factory: Callable[..., Any]) -> bool:
     """Whether ``factory``'s signature takes a ``context`` keyword."""
     try:
@@ -83,4 +85,4 @@ def build_law(name: str, robot_id: str, params: Mapping[str, Any],
     if not callable(getattr(law, "command", None)):
         raise LawError(f"law {name!r}: its factory gave {type(law).__name__}, which has no "
                        "command(obs) method")
-    return law  # type: ignore[no-any-return]
+    return law  # type: ignore[no-any-return]  # a factory's result is Any; checked above
