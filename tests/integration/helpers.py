@@ -7,12 +7,42 @@ import os
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
+from typing import Any
+
+import tomli_w
 
 from tests.results import load_result  # noqa: F401  (every test reading a result checks it)
 from tests.tiers import liveness_s
 
 ROOT = Path(__file__).resolve().parents[2]
+
+#: exp7 with the leader's goal 1 m before the wall instead of beyond it: the same
+#: robots, starts, formation and obstacles, converged at t = 19.45 s instead of
+#: 52.55 s, for a test that needs a paced run to act in but not the paper's whole
+#: experiment (``config_variant(folder, "exp7", NEAR_GOAL)``).
+NEAR_GOAL: dict[str, Any] = {"leader.goal": [4.5, 5.5, 0.0]}
+
+
+def config_variant(folder: Path, base: str | Path, changes: dict[str, Any],
+                   name: str | None = None) -> Path:
+    """Config ``base`` (a name under configs/, or a path) with ``changes`` made, by
+    dotted key (``{"sim.max_time_s": 60.0}``), written to ``folder``; its path.
+    ``name`` renames the run (the file is named after it)."""
+    path = ROOT / "configs" / f"{base}.toml" if isinstance(base, str) else base
+    doc = tomllib.loads(path.read_text())
+    for dotted, value in changes.items():
+        *tables, key = dotted.split(".")
+        table = doc
+        for t in tables:
+            table = table.setdefault(t, {})
+        table[key] = value
+    if name is not None:
+        doc["name"] = name
+    out = folder / f"{doc['name']}.toml"
+    out.write_text(tomli_w.dumps(doc))
+    return out
 
 
 def swarm_cmd(*args: str) -> list[str]:
