@@ -15,6 +15,8 @@ from swarm.logs.compare import first_difference
 from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
+    NEAR_GOAL,
+    config_variant,
     foxglove_view,
     kill_if_running,
     load_result,
@@ -46,6 +48,10 @@ start = [-1.5, 5.0, 0.0]
 d = 1.0
 phi = 0.0
 """
+#: TWO_FOLLOWERS with exp7's NEAR_GOAL: converged at t = 19.45 s instead of 52.55 s.
+TWO_FOLLOWERS_NEAR = TWO_FOLLOWERS.replace("goal  = [10.5, 6.5, 0.767]",
+                                           f"goal  = {NEAR_GOAL['leader.goal']}")
+assert TWO_FOLLOWERS_NEAR != TWO_FOLLOWERS
 
 
 def wait_for_ticks(run_dir: Path, timeout: float = 30.0) -> dict:
@@ -96,9 +102,12 @@ def assert_in_bar(robot: dict) -> None:
 
 def test_two_followers_join_mid_run_and_all_four_end_in_formation(tmp_path):
     cfg = tmp_path / "two.toml"
-    cfg.write_text(TWO_FOLLOWERS)
+    cfg.write_text(TWO_FOLLOWERS_NEAR)
     run_dir = tmp_path / "run"
-    proc = start_swarm("up", str(cfg), "--rate", "4", "--out", str(run_dir))
+    # the two converge near t = 19 s: the run is kept open to 40 s (10 s of wall time)
+    # for the joiners to connect
+    proc = start_swarm("up", str(cfg), "--rate", "4", "--wait-for-joins", "40",
+                       "--out", str(run_dir))
     wait_for_ticks(run_dir)
     joins = [subprocess.Popen(swarm_cmd("join", str(run_dir), "--start", start, "--d", d,
                                         "--phi", phi, "--id", rid),
@@ -221,16 +230,18 @@ def test_a_scheduled_joiner_gone_before_its_tick_is_parked_and_a_join_drives_it(
     (a leave event), instead of leaving a robot nobody drives, so that the run could
     never converge; ``swarm join --id`` then drives it, and the run completes."""
     cfg = tmp_path / "late.toml"
-    cfg.write_text(TWO_FOLLOWERS.replace('"exp7-two"', '"exp7-gone"') + SCHEDULED.replace(
-        "[sim]", "[sim]\ntick_deadline_s = 2.0").replace("at = 12.0", "at = 30.0"))
+    cfg.write_text(TWO_FOLLOWERS_NEAR.replace('"exp7-two"', '"exp7-gone"') + SCHEDULED.replace(
+        "[sim]", "[sim]\ntick_deadline_s = 2.0").replace("at = 12.0", "at = 24.0"))
     run_dir = tmp_path / "run"
-    # the others converge near t = 52 s: the run is kept open to 70 s for the joiner
-    proc = start_swarm("up", str(cfg), "--rate", "4", "--wait-for-joins", "70",
+    # the others converge near t = 19 s, "late" is parked near t = 32 s (2 s of wall
+    # time after its tick): the run is kept open to 56 s (6 s of wall time more) for
+    # the joiner to connect
+    proc = start_swarm("up", str(cfg), "--rate", "4", "--wait-for-joins", "56",
                        "--out", str(run_dir))
     joiner = None
     try:
         pids = wait_for_ticks(run_dir)
-        assert world_snapshot(run_dir)["tick"] < 400  # the join is at tick 600
+        assert world_snapshot(run_dir)["tick"] < 280  # the join is at tick 480
         os.kill(pids["late"], signal.SIGKILL)
         deadline = time.monotonic() + liveness_s(60)
         while "late" not in world_snapshot(run_dir)["parked"]:
@@ -253,31 +264,35 @@ def test_a_scheduled_joiner_gone_before_its_tick_is_parked_and_a_join_drives_it(
 
 
 def test_killed_follower_is_detected_parked_and_the_others_complete(tmp_path):
+    """exp7 with NEAR_GOAL: f4 is killed (a parked f2 could hold f3 off its slot there,
+    which is no robot's fault)."""
     run_dir = tmp_path / "run"
-    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--out", str(run_dir))
+    proc = start_swarm("up", str(config_variant(tmp_path, "exp7", NEAR_GOAL)), "--rate", "4",
+                       "--out", str(run_dir))
     pids = wait_for_ticks(run_dir)
     killed_at = time.time()
-    os.kill(pids["f2"], signal.SIGKILL)
+    os.kill(pids["f4"], signal.SIGKILL)
     code, out = finish(proc)
     assert code == 1, out  # a robot was lost: not a clean run
     result = load_result(run_dir)
-    assert result["parked"] == ["f2"] and result["collisions"] == []
-    assert result["reason"] == "converged, but parked: f2"
-    leave = [e for e in result["events"] if e["kind"] == "leave" and e.get("robot") == "f2"]
+    assert result["parked"] == ["f4"] and result["collisions"] == []
+    assert result["reason"] == "converged, but parked: f4"
+    leave = [e for e in result["events"] if e["kind"] == "leave" and e.get("robot") == "f4"]
     assert len(leave) == 1
     delay = leave[0]["wall"] - killed_at
     assert 0 <= delay < DETECTION_BOUND_S, f"detected after {delay:.3f} s"
     for robot in result["robots"]:
-        if robot["id"] != "f2":
+        if robot["id"] != "f4":
             assert_in_bar(robot)
     exits = [e for e in result["events"] if e["kind"] == "process_exit"]
-    assert [(e["process"], e["exit_code"]) for e in exits] == [("f2", -9)]
+    assert [(e["process"], e["exit_code"]) for e in exits] == [("f4", -9)]
 
 
 def test_killed_follower_restarted_on_failure_rejoins_and_reaches_its_slot(tmp_path):
+    # the others converge near t = 19 s: 10 s of wall time for f2's restart
     run_dir = tmp_path / "run"
-    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--restart",
-                       "on-failure", "--out", str(run_dir))
+    proc = start_swarm("up", str(config_variant(tmp_path, "exp7", NEAR_GOAL)), "--rate", "2",
+                       "--restart", "on-failure", "--out", str(run_dir))
     pids = wait_for_ticks(run_dir)
     os.kill(pids["f2"], signal.SIGKILL)
     code, out = finish(proc)
@@ -331,7 +346,7 @@ join = { id = "late", start = [-2.5, 3.5, 0.0], d = 2.5, phi = -0.5236 }
 def scheduled(tmp_path_factory):
     base = tmp_path_factory.mktemp("scheduled")
     cfg = base / "scheduled.toml"
-    cfg.write_text(TWO_FOLLOWERS.replace('"exp7-two"', '"exp7-late"') + SCHEDULED)
+    cfg.write_text(TWO_FOLLOWERS_NEAR.replace('"exp7-two"', '"exp7-late"') + SCHEDULED)
     return cfg, {name: run_swarm("up", str(cfg), *extra, "--out", str(base / name))
                  for name, extra in (("a", ()), ("b", ()), ("inproc", ("--in-process",)))}, base
 
