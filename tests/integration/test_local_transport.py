@@ -11,11 +11,14 @@ import stat
 import time
 from pathlib import Path
 
+import pytest
+
 from swarm.bus.keys import Keys
 from swarm.bus.session import open_session
-from tests.conftest import CONFIGS
 from tests.integration.helpers import (
+    NEAR_GOAL,
     assert_poses_equal_in_process,
+    config_variant,
     kill_if_running,
     run_swarm,
     start_swarm,
@@ -23,9 +26,15 @@ from tests.integration.helpers import (
 )
 from tests.tiers import liveness_s
 
-EXP7 = CONFIGS / "exp7.toml"
 #: exp7's controllers: the leader and four followers.
 EXP7_CONTROLLERS = 5
+
+
+@pytest.fixture
+def exp7(tmp_path) -> Path:
+    """exp7 with NEAR_GOAL: converged at t = 19.45 s, 10 s of wall time at --rate 2 for
+    a test to look at the running swarm's links."""
+    return config_variant(tmp_path, "exp7", NEAR_GOAL)
 
 
 def tcp_links_accepted_on(port: int) -> int:
@@ -79,12 +88,12 @@ def unix_sockets_named(path: str) -> int:
     return sum(1 for line in lines if line.split()[-1] == path)
 
 
-def test_children_use_the_unix_socket_and_the_router_has_no_tcp_listener(tmp_path):
+def test_children_use_the_unix_socket_and_the_router_has_no_tcp_listener(tmp_path, exp7):
     """The run's own processes, and this user's others (swarm join, swarm view), reach
     the router on a socket no other user can open: it listens on no TCP port (world's
     own endpoint for the direct links stays TCP, docs/security.md)."""
     out = tmp_path / "run"
-    proc = start_swarm("up", str(EXP7), "--rate", "2", "--local-transport", "unix",
+    proc = start_swarm("up", str(exp7), "--rate", "2", "--local-transport", "unix",
                        "--out", str(out))
     try:
         run = wait_for_run(out, proc)
@@ -116,12 +125,12 @@ def test_children_use_the_unix_socket_and_the_router_has_no_tcp_listener(tmp_pat
         kill_if_running(proc)
     assert proc.returncode == 0
     assert not os.path.exists(os.path.dirname(sock))  # removed with the router
-    assert_poses_equal_in_process(out / "run.mcap", EXP7)
+    assert_poses_equal_in_process(out / "run.mcap", exp7)
 
 
-def test_tcp_for_the_children_by_default_and_controllers_linked_to_world(tmp_path):
+def test_tcp_for_the_children_by_default_and_controllers_linked_to_world(tmp_path, exp7):
     out = tmp_path / "run"
-    proc = start_swarm("up", str(EXP7), "--rate", "4", "--out", str(out))
+    proc = start_swarm("up", str(exp7), "--rate", "2", "--out", str(out))
     try:
         run = wait_for_run(out, proc)
         assert run["local_endpoint"] == run["endpoint"]
@@ -140,12 +149,12 @@ def test_tcp_for_the_children_by_default_and_controllers_linked_to_world(tmp_pat
     finally:
         kill_if_running(proc)
     assert proc.returncode == 0
-    assert_poses_equal_in_process(out / "run.mcap", EXP7)
+    assert_poses_equal_in_process(out / "run.mcap", exp7)
 
 
-def test_star_topology_puts_everything_through_the_router(tmp_path):
+def test_star_topology_puts_everything_through_the_router(tmp_path, exp7):
     out = tmp_path / "run"
-    r = run_swarm("up", str(EXP7), "--topology", "star", "--out", str(out))
+    r = run_swarm("up", str(exp7), "--topology", "star", "--out", str(out))
     assert r.returncode == 0, r.stderr
     assert json.loads((out / "run.json").read_text())["world_link"] is None
-    assert_poses_equal_in_process(out / "run.mcap", EXP7)
+    assert_poses_equal_in_process(out / "run.mcap", exp7)
