@@ -6,27 +6,29 @@ import os
 import signal
 import time
 
-from tests.conftest import CONFIGS
-from tests.integration.helpers import load_result, start_swarm
+from tests.integration.helpers import NEAR_GOAL, config_variant, load_result, start_swarm
 from tests.integration.test_resilience import assert_in_bar, finish, wait_for_ticks
 
 #: exp7 with a short deadline, so the test is quick; the default is 5 s.
 DEADLINE_S = 1.5
+#: exp7 with NEAR_GOAL converges near t = 19 s; kept open to 36 s (9 s of wall time at
+#: --rate 4), the run gives a robot held up for 4.5 s of wall time early on 3 s of wall
+#: time or more to answer again before it could end without it.
+OPEN_UNTIL_S = "36"
 
 
-def exp7_with(tmp_path, extra: str) -> str:
-    text = (CONFIGS / "exp7.toml").read_text().replace('name = "exp7"', 'name = "exp7-dog"')
-    cfg = tmp_path / "exp7-dog.toml"
-    cfg.write_text(f"{text}\n[sim]\ntick_deadline_s = {DEADLINE_S}\n{extra}")
-    return str(cfg)
+def exp7_with(tmp_path, changes: dict) -> str:
+    return str(config_variant(tmp_path, "exp7", {
+        **NEAR_GOAL, "sim.tick_deadline_s": DEADLINE_S, **changes}, name="exp7-dog"))
 
 
 def test_a_hung_follower_is_stalled_within_the_deadline_and_rejoins(tmp_path):
     """f2's loop blocks for 4 s at t = 8 s (its session stays up): world parks it after
     the deadline, the others go on, and it drives again once it answers."""
-    cfg = exp7_with(tmp_path, "[[faults.hangs]]\nrobot = \"f2\"\nat_s = 8.0\nwall_s = 4.0\n")
+    cfg = exp7_with(tmp_path, {"faults.hangs": [{"robot": "f2", "at_s": 8.0, "wall_s": 4.0}]})
     run_dir = tmp_path / "run"
-    code, out = finish(start_swarm("up", cfg, "--rate", "4", "--out", str(run_dir)))
+    code, out = finish(start_swarm("up", cfg, "--rate", "4", "--wait-for-joins", OPEN_UNTIL_S,
+                                   "--out", str(run_dir)))
     assert code == 0, out
     result = load_result(run_dir)
     kinds = [(e["kind"], e.get("robot")) for e in result["events"]]
@@ -42,7 +44,8 @@ def test_a_hung_follower_is_stalled_within_the_deadline_and_rejoins(tmp_path):
 
 def test_a_follower_frozen_by_sigstop_is_detected_and_recovers_on_sigcont(tmp_path):
     run_dir = tmp_path / "run"
-    proc = start_swarm("up", exp7_with(tmp_path, ""), "--rate", "4", "--out", str(run_dir))
+    proc = start_swarm("up", exp7_with(tmp_path, {}), "--rate", "4", "--wait-for-joins",
+                       OPEN_UNTIL_S, "--out", str(run_dir))
     pids = wait_for_ticks(run_dir)
     os.kill(pids["f3"], signal.SIGSTOP)
     time.sleep(DEADLINE_S + 3.0)  # longer than the 3 s lease: world sees it gone, too
