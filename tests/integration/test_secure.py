@@ -28,7 +28,9 @@ from swarm.bus.security import (
 from swarm.logs.compare import lockstep_streams
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
+    NEAR_GOAL,
     assert_poses_equal_in_process,
+    config_variant,
     load_result,
     run_swarm,
     start_swarm,
@@ -47,14 +49,18 @@ def plain_config(endpoint: str) -> zenoh.Config:
 
 @pytest.fixture(scope="module")
 def secure_run(tmp_path_factory):
+    """exp7 with NEAR_GOAL at --rate 2: 10 s of wall time for an attack of about 4."""
     base = tmp_path_factory.mktemp("secure")
+    cfg = config_variant(base, "exp7", NEAR_GOAL)
     run_dir = base / "run"
-    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--secure", "--rate", "2", "--out",
-                       str(run_dir))
+    proc = start_swarm("up", str(cfg), "--secure", "--rate", "2", "--out", str(run_dir))
     wait_for_ticks(run_dir)
     info = json.loads((run_dir / "run.json").read_text())
     outcome = {"attempts": attack(run_dir, info, base)}
+    # what the attack could not do, it could not do to a running swarm
+    assert proc.poll() is None, "the run ended before the attack did"
     outcome["code"], outcome["out"] = finish(proc)
+    outcome["config"] = cfg
     return run_dir, info, outcome
 
 
@@ -128,8 +134,7 @@ def test_f1s_credentials_move_nobody_stop_nobody_and_fake_nothing(secure_run):
     assert result["rejected_total"] == 0  # the ACL stopped it all before any decoder
     for robot in result["robots"]:
         assert_in_bar(robot)
-    assert_poses_equal_in_process(run_dir / "run.mcap", CONFIGS / "exp7.toml",
-                                  info["run_id"])
+    assert_poses_equal_in_process(run_dir / "run.mcap", outcome["config"], info["run_id"])
     streams = lockstep_streams(run_dir / "run.mcap")  # no forged command in the log
     assert len(streams["cmd/f2"]) == len(streams["clock"]) == result["ticks"] + 1
 
