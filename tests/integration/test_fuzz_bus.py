@@ -24,8 +24,13 @@ from hypothesis import strategies as st
 from swarm.bus.session import open_session
 from swarm.nodes.admission import SPAWN_BURST
 from swarm.nodes.world import VIEW_EVERY_S
-from tests.conftest import CONFIGS
-from tests.integration.helpers import assert_poses_equal_in_process, load_result, start_swarm
+from tests.integration.helpers import (
+    NEAR_GOAL,
+    assert_poses_equal_in_process,
+    config_variant,
+    load_result,
+    start_swarm,
+)
 from tests.integration.test_resilience import finish, wait_for_ticks
 from tests.tiers import liveness_s
 
@@ -121,8 +126,10 @@ PER_KEY = 12
 
 
 def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
+    # exp7 with NEAR_GOAL at --rate 2: 10 s of wall time for a flood of about 3
+    cfg = config_variant(tmp_path, "exp7", NEAR_GOAL)
     run_dir = tmp_path / "run"
-    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "3", "--out", str(run_dir))
+    proc = start_swarm("up", str(cfg), "--rate", "2", "--out", str(run_dir))
     wait_for_ticks(run_dir)
     info = json.loads((run_dir / "run.json").read_text())
     prefix = f"swarm/{info['run_id']}"
@@ -141,7 +148,7 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
         time.sleep(1.0)
         listening.undeclare()
         # world copies its clock to the launcher's view at most every VIEW_EVERY_S of
-        # wall time (20 a second), not every tick (--rate 3: 60 a second)
+        # wall time (20 a second), not every tick (--rate 2: 40 a second)
         most = (time.monotonic() - began) / VIEW_EVERY_S + 2
         assert 0 < len(views) <= most, (len(views), most)
         for kind, leaves in keys.items():
@@ -170,8 +177,7 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
     assert result["completed"] and not result["collisions"] and result["parked"] == []
 
     # the run is the one nobody disturbed
-    assert_poses_equal_in_process(run_dir / "run.mcap", CONFIGS / "exp7.toml",
-                                  info["run_id"])
+    assert_poses_equal_in_process(run_dir / "run.mcap", cfg, info["run_id"])
 
     # every refusal counted where it happened, and nothing else
     n, rejected = PER_KEY, result["rejected"]
