@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import signal
@@ -16,20 +18,32 @@ from swarm.logs.plot import plot_run
 from swarm.logs.reader import RunLog, iter_messages, scan
 from swarm.logs.writer import FLUSH_EVERY_S
 from tests.conftest import CONFIGS, EXPERIMENTS
-from tests.integration.helpers import kill_if_running, load_result, run_swarm, start_swarm
+from tests.integration.helpers import (
+    NEAR_GOAL,
+    config_variant,
+    kill_if_running,
+    load_result,
+    run_swarm,
+    start_swarm,
+)
 from tests.tiers import liveness_s
 from tests.unit.test_foxglove import to_sdk
 
 
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory):
-    """In-process logs of all seven experiments (same bytes as distributed ones)."""
+    """In-process logs of all seven experiments (same bytes as distributed ones), made
+    by ``swarm up --in-process`` in this process: a process of its own each cost more
+    than their runs."""
+    from swarm.cli import main
     base = tmp_path_factory.mktemp("logs")
     out = {}
     for name in EXPERIMENTS:
-        r = run_swarm("up", str(CONFIGS / f"{name}.toml"), "--in-process", "--out",
-                      str(base / name))
-        assert r.returncode == 0, r.stdout + r.stderr
+        said = io.StringIO()
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            rc = main(["up", str(CONFIGS / f"{name}.toml"), "--in-process", "--out",
+                       str(base / name)])
+        assert rc == 0, said.getvalue()
         out[name] = base / name
     return out
 
@@ -137,8 +151,10 @@ def test_bad_log_file_is_one_line(tmp_path):
 
 
 def test_killed_recorder_loses_at_most_the_last_chunk_and_recover_repairs(tmp_path):
+    # exp7 with NEAR_GOAL: converged at t = 19.45 s; the log has 600 kB near t = 10 s
     run_dir = tmp_path / "run"
-    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--out", str(run_dir))
+    proc = start_swarm("up", str(config_variant(tmp_path, "exp7", NEAR_GOAL)), "--rate", "4",
+                       "--out", str(run_dir))
     try:
         deadline = time.monotonic() + liveness_s(60)
         while not (run_dir / "run.mcap").exists() or \
