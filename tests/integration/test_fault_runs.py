@@ -89,7 +89,7 @@ def test_faults_off_changes_nothing(tmp_path):
 def test_a_dead_command_link_stops_that_robot_the_others_complete(tmp_path):
     doc = (CONFIGS / "exp7.toml").read_text()
     doc = doc.replace('name = "exp7"', 'name = "exp7-deadlink"')
-    doc += ("\n[sim]\nmax_time_s = 90.0\n"
+    doc += ("\n[sim]\nmax_time_s = 60.0\n"  # the others converge near t = 52.55 s
             "[faults]\nstaleness_s = 0.5\n"
             '[faults.links."f2->world"]\ndropout = 1.0\nafter_s = 10.0\n')
     cfg = tmp_path / "deadlink.toml"
