@@ -18,10 +18,11 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import CONFIGS
 from tests.integration.helpers import (
+    NEAR_GOAL,
     ROOT,
     assert_poses_equal_in_process,
+    config_variant,
     swarm_env,
     zenoh_runtimes,
     zenoh_runtimes_once_sending,
@@ -67,7 +68,7 @@ def three_hosts():
 def test_three_hosts_with_a_router_each_equal_the_in_process_run(three_hosts, tmp_path):
     (a, b, c), (to_b, to_c) = three_hosts
     swarm = [sys.executable, "-m", "swarm.cli"]
-    cfg, run = str(CONFIGS / "exp7.toml"), "exp7-routers"
+    cfg, run = str(config_variant(tmp_path, "exp7", NEAR_GOAL)), "exp7-routers"
     procs: list[subprocess.Popen] = []
 
     def start(host: str, *args: str) -> subprocess.Popen:
