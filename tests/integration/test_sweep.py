@@ -5,12 +5,14 @@ from __future__ import annotations
 import csv
 
 from tests.conftest import CONFIGS
-from tests.integration.helpers import run_swarm
+from tests.integration.helpers import config_variant, run_swarm
 
 
 def test_small_sweep_writes_table_csv_and_figure(tmp_path):
     out = tmp_path / "sweep"
-    proc = run_swarm("sweep", str(CONFIGS / "exp1.toml"), "--latency", "0,0.1",
+    # exp1 with its leader's goal before the wall: converged near t = 19 s, not 49 s
+    cfg = config_variant(tmp_path, "exp1", {"leader.goal": [5.0, 6.5, 0.0]})
+    proc = run_swarm("sweep", str(cfg), "--latency", "0,0.1",
                      "--dropout", "0", "--seeds", "2", "--jobs", "2", "--out", str(out),
                      timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
