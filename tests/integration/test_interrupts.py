@@ -14,6 +14,8 @@ from mcap.reader import make_reader
 
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
+    NEAR_GOAL,
+    config_variant,
     kill_if_running,
     load_result,
     pid_alive,
@@ -167,7 +169,8 @@ def test_the_console_script_leaves_no_temporary_files(tmp_path):
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     env = {**os.environ, "TMPDIR": str(tmp), "COLUMNS": "120"}
-    ok = subprocess.run([*CONSOLE_SCRIPT, "up", str(CONFIGS / "exp7.toml"), "--out",
+    cfg = config_variant(tmp_path, "exp7", NEAR_GOAL)
+    ok = subprocess.run([*CONSOLE_SCRIPT, "up", str(cfg), "--out",
                          str(tmp_path / "run")], capture_output=True, text=True, env=env,
                         timeout=liveness_s(120))
     assert ok.returncode == 0, ok.stderr
