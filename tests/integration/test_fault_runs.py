@@ -10,7 +10,13 @@ from swarm.logs.compare import first_difference, lockstep_streams
 from swarm.logs.reader import iter_messages
 from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
-from tests.integration.helpers import foxglove_view, load_result, run_swarm
+from tests.integration.helpers import (
+    NEAR_GOAL,
+    config_variant,
+    foxglove_view,
+    load_result,
+    run_swarm,
+)
 
 FAULTS = ("--latency", "0.1", "--dropout", "0.2", "--jitter", "0.02", "--seed", "11")
 
@@ -76,7 +82,7 @@ def test_the_log_shows_what_the_network_did(faulty_runs):
 
 def test_faults_off_changes_nothing(tmp_path):
     """Zero faults given explicitly: the log equals a run without a [faults] table."""
-    cfg = str(CONFIGS / "exp3.toml")
+    cfg = str(config_variant(tmp_path, "exp3", NEAR_GOAL))  # converged at 19.85 s, not 50.8
     a = run_swarm("up", cfg, "--in-process", "--out", str(tmp_path / "plain"))
     b = run_swarm("up", cfg, "--latency", "0", "--dropout", "0", "--out", str(tmp_path / "zero"))
     assert a.returncode == 0 and b.returncode == 0
