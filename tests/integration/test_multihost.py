@@ -16,7 +16,7 @@ import sys
 import pytest
 
 from tests.integration.helpers import ROOT, load_result
-from tests.integration.test_resilience import TWO_FOLLOWERS, finish, wait_for_ticks
+from tests.integration.test_resilience import TWO_FOLLOWERS_NEAR, finish, wait_for_ticks
 from tests.tiers import liveness_s
 
 
@@ -60,12 +60,13 @@ def two_hosts():
 def test_a_follower_on_another_host_joins_over_the_network(two_hosts, tmp_path):
     host_a, host_b, address = two_hosts
     cfg = tmp_path / "two.toml"
-    cfg.write_text(TWO_FOLLOWERS)
+    cfg.write_text(TWO_FOLLOWERS_NEAR)
     run_dir = tmp_path / "run"
     swarm = [sys.executable, "-m", "swarm.cli"]
+    # the two converge near t = 19 s: kept open to 30 s (7.5 s of wall time) for the join
     up = subprocess.Popen(["ip", "netns", "exec", host_a, *swarm, "up", str(cfg), "--rate", "4",
-                           "--secure", "--listen", f"tls/{address}:7447", "--out",
-                           str(run_dir)],
+                           "--wait-for-joins", "30", "--secure", "--listen",
+                           f"tls/{address}:7447", "--out", str(run_dir)],
                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for_ticks(run_dir)
     join = subprocess.run(["ip", "netns", "exec", host_b, *swarm, "join", str(run_dir),

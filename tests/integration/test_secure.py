@@ -35,7 +35,12 @@ from tests.integration.helpers import (
     run_swarm,
     start_swarm,
 )
-from tests.integration.test_resilience import TWO_FOLLOWERS, assert_in_bar, finish, wait_for_ticks
+from tests.integration.test_resilience import (
+    TWO_FOLLOWERS_NEAR,
+    assert_in_bar,
+    finish,
+    wait_for_ticks,
+)
 
 
 def config_from(d: dict) -> zenoh.Config:
@@ -161,9 +166,10 @@ def test_the_secrets_are_private_and_loadable(secure_run):
 
 def test_a_joiner_gets_a_spare_identity_and_converges(tmp_path):
     cfg = tmp_path / "two.toml"
-    cfg.write_text(TWO_FOLLOWERS.replace('"exp7-two"', '"exp7-sec"'))
+    cfg.write_text(TWO_FOLLOWERS_NEAR.replace('"exp7-two"', '"exp7-sec"'))
     run_dir = tmp_path / "run"
-    proc = start_swarm("up", str(cfg), "--secure", "--rate", "4", "--wait-for-joins", "20",
+    # the two converge near t = 19 s: kept open to 30 s (7.5 s of wall time) for the join
+    proc = start_swarm("up", str(cfg), "--secure", "--rate", "4", "--wait-for-joins", "30",
                        "--out", str(run_dir))
     wait_for_ticks(run_dir)
     join = run_swarm("join", str(run_dir), "--start", "0.5,2.5,0", "--slot", "auto")
