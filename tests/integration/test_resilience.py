@@ -55,12 +55,13 @@ assert TWO_FOLLOWERS_NEAR != TWO_FOLLOWERS
 
 
 def wait_for_ticks(run_dir: Path, timeout: float = 30.0) -> dict:
+    """pids.json, once the run is ticking: its log holds the first second of simulated
+    time (the recorder's file stays empty until its first chunk, FLUSH_EVERY_S)."""
     deadline = time.monotonic() + liveness_s(timeout)
     while time.monotonic() < deadline:
         if (run_dir / "pids.json").exists() and (run_dir / "run.json").exists():
             mcap = run_dir / "run.mcap"
             if mcap.exists() and mcap.stat().st_size > 0:
-                time.sleep(1.0)
                 return json.loads((run_dir / "pids.json").read_text())
         time.sleep(0.05)
     raise AssertionError("the run never got going")
