@@ -1,8 +1,8 @@
 """Robot-level noise in real distributed runs: as reproducible as the network faults.
 
 A noisy run never meets the 0.01 m stop rule, so it runs to ``sim.max_time_s``: the
-runs here stop at 60 s (exp7 converges at 52.55 s without noise), not the 600 s of
-the default, which showed the same thing ten times over.
+runs here stop at 30 s (600 ticks, the noise drawn from the first), not the 600 s of
+the default, which showed the same thing twenty times over.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ NOISE = ("--pose-noise", "0.01", "--seed", "4")
 @pytest.fixture(scope="module")
 def noisy_runs(tmp_path_factory):
     base = tmp_path_factory.mktemp("noisy")
-    cfg = str(config_variant(base, "exp7", {"sim.max_time_s": 60.0}))
+    cfg = str(config_variant(base, "exp7", {"sim.max_time_s": 30.0}))
     runs = {name: run_swarm("up", cfg, *args, "--out", str(base / name)) for name, args in (
         ("a", NOISE), ("b", NOISE), ("inproc", (*NOISE, "--in-process")),
         ("other_seed", ("--pose-noise", "0.01", "--seed", "5", "--in-process")),
