@@ -42,7 +42,7 @@ def wait_for_ticks(mcap_path, minimum_bytes=300_000, timeout=30.0):
 
 def test_sigint_mid_run_stops_everything_within_5s(tmp_path):
     out = tmp_path / "run"
-    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(out))
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--out", str(out))
     try:
         wait_for(out / "pids.json")
         wait_for_ticks(out / "run.mcap")  # a few seconds of the run are on disk
@@ -73,7 +73,7 @@ def test_sigint_stops_a_launcher_started_with_sigint_ignored(tmp_path):
     out = tmp_path / "run"
     ignoring = [sys.executable, "-c", "import os, signal, sys; "
                 "signal.signal(signal.SIGINT, signal.SIG_IGN); os.execv(sys.argv[1], sys.argv[1:])",
-                *swarm_cmd("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(out))]
+                *swarm_cmd("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--out", str(out))]
     proc = subprocess.Popen(ignoring, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True)
     try:
