@@ -318,8 +318,10 @@ def test_killed_world_leaves_no_process_after_5s(tmp_path):
 
 
 def test_killed_leader_followers_hold_no_collision_clear_reason(tmp_path):
+    # world waits for a lost leader's command until it knows it lost, so the pace only
+    # has to leave the kill early in the run
     run_dir = tmp_path / "run"
-    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--out", str(run_dir))
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "8", "--out", str(run_dir))
     pids = wait_for_ticks(run_dir)
     os.kill(pids["leader"], signal.SIGKILL)
     code, out = finish(proc)
