@@ -18,10 +18,11 @@ from tests.tiers import liveness_s
 
 ROOT = Path(__file__).resolve().parents[2]
 
-#: exp7 with the leader's goal 1 m before the wall instead of beyond it: the same
-#: robots, starts, formation and obstacles, converged at t = 19.45 s instead of
-#: 52.55 s, for a test that needs a paced run to act in but not the paper's whole
-#: experiment (``config_variant(folder, "exp7", NEAR_GOAL)``).
+#: exp7 with the leader's goal in front of the wall (x = 4.5 m, the wall's cells at
+#: 5.5) instead of beyond it: the same robots, starts, formation and obstacles,
+#: converged at t = 19.45 s instead of 52.55 s, for a test that needs a paced run to
+#: act in but not the paper's whole experiment (``config_variant(folder, "exp7",
+#: NEAR_GOAL)``; exp3 starts as exp7 does and converges at 19.85 s with it).
 NEAR_GOAL: dict[str, Any] = {"leader.goal": [4.5, 5.5, 0.0]}
 
 
