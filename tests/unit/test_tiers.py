@@ -68,15 +68,23 @@ def test_ci_selections_put_each_test_in_one_tier():
     exprs = re.findall(r'^tier \w+ "([^"]+)"', ci, flags=re.M)
     assert len(exprs) == 3, exprs
 
-    def collect(expr: str) -> list[str]:
+    def collect(expr: str) -> tuple[list[str], int]:
+        """The tests ``-m expr`` selects, and how many there are in all (pytest's
+        ``selected/collected tests collected``: no collection of its own for the whole)."""
         out = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
                               "-p", "no:cacheprovider", "-m", expr], cwd=ROOT,
                              capture_output=True, text=True, timeout=liveness_s(120))
-        return [line for line in out.stdout.splitlines() if "::" in line]
+        counts = re.search(r"^(\d+)/(\d+) tests collected", out.stdout, flags=re.M)
+        assert counts, out.stdout[-500:] + out.stderr[-500:]
+        selected = [line for line in out.stdout.splitlines() if "::" in line]
+        assert len(selected) == int(counts[1]), (expr, counts[0])
+        return selected, int(counts[2])
 
-    fast, integration, containers = (collect(e) for e in exprs)
+    (fast, n_fast), (integration, n_integration), (containers, n_containers) = (
+        collect(e) for e in exprs)
     every = fast + integration + containers
-    assert len(every) == len(set(every)) == len(collect("")), "a test in two tiers or none"
+    assert n_fast == n_integration == n_containers, (n_fast, n_integration, n_containers)
+    assert len(every) == len(set(every)) == n_fast, "a test in two tiers or none"
     assert containers and all(t.startswith("tests/containers/") for t in containers)
     assert not [t for t in fast + integration if t.startswith("tests/containers/")]
     assert TIMEOUT_S["containers"] >= TIMEOUT_S["integration"]
