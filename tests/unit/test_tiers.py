@@ -18,7 +18,6 @@ from tests.tiers import (
     TIMEOUT_S,
     OutsideTheFastTier,
     forbid_the_outside,
-    liveness_s,
     tier_of,
 )
 
@@ -60,34 +59,36 @@ def test_every_collected_test_has_its_tier_and_a_timeout(request):
         assert item.get_closest_marker("timeout") is not None, item.nodeid
 
 
-@pytest.mark.integration
-def test_ci_selections_put_each_test_in_one_tier():
-    """.ci/run's three selections: the containers tests only in the last one, with the
-    containers tier's timeout; the three together are the whole suite once."""
+def has_marker(names: set[str]):
+    """The matcher ``-m`` gives an expression: whether a test has marker ``name``."""
+    return lambda name, /, **_kwargs: name in names
+
+
+def test_ci_selections_put_each_test_in_one_tier(request):
+    """.ci/run's three selections, evaluated as pytest's ``-m`` evaluates them on every
+    test this session collected (the whole suite in a whole run): each test in exactly
+    one, the containers tests only in the last one, with the containers tier's timeout.
+    (It collected the suite three times in subprocesses, a minute of the suite's time.)"""
+    from _pytest.mark.expression import Expression
+
     ci = (ROOT / ".ci" / "run").read_text()
     exprs = re.findall(r'^tier \w+ "([^"]+)"', ci, flags=re.M)
     assert len(exprs) == 3, exprs
-
-    def collect(expr: str) -> tuple[list[str], int]:
-        """The tests ``-m expr`` selects, and how many there are in all (pytest's
-        ``selected/collected tests collected``: no collection of its own for the whole)."""
-        out = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
-                              "-p", "no:cacheprovider", "-m", expr], cwd=ROOT,
-                             capture_output=True, text=True, timeout=liveness_s(120))
-        counts = re.search(r"^(\d+)/(\d+) tests collected", out.stdout, flags=re.M)
-        assert counts, out.stdout[-500:] + out.stderr[-500:]
-        selected = [line for line in out.stdout.splitlines() if "::" in line]
-        assert len(selected) == int(counts[1]), (expr, counts[0])
-        return selected, int(counts[2])
-
-    (fast, n_fast), (integration, n_integration), (containers, n_containers) = (
-        collect(e) for e in exprs)
-    every = fast + integration + containers
-    assert n_fast == n_integration == n_containers, (n_fast, n_integration, n_containers)
-    assert len(every) == len(set(every)) == n_fast, "a test in two tiers or none"
-    assert containers and all(t.startswith("tests/containers/") for t in containers)
-    assert not [t for t in fast + integration if t.startswith("tests/containers/")]
+    selections = [Expression.compile(e) for e in exprs]
+    for item in request.session.items:
+        marked = has_marker({m.name for m in item.iter_markers()})
+        chosen = [i for i, sel in enumerate(selections) if sel.evaluate(marked)]
+        assert len(chosen) == 1, (item.nodeid, [exprs[i] for i in chosen])
+        in_containers = "tests/containers/" in item.nodeid
+        assert (chosen[0] == 2) == in_containers, (item.nodeid, exprs[chosen[0]])
     assert TIMEOUT_S["containers"] >= TIMEOUT_S["integration"]
+
+
+def test_the_selection_check_sees_a_test_in_two_tiers():
+    from _pytest.mark.expression import Expression
+
+    both = [Expression.compile("not containers"), Expression.compile("integration")]
+    assert sum(sel.evaluate(has_marker({"integration"})) for sel in both) == 2
 
 
 def test_markers_are_strict(pytestconfig):
