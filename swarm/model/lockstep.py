@@ -32,7 +32,7 @@ from swarm.model.metrics import Metrics
 from swarm.model.runtime import WorldInput
 from swarm.model.scenario import MAX_ROBOTS, RESERVED_IDS, FollowerSpec, Scenario, Slot
 from swarm.model.trajectory import TrajectoryRecorder
-from swarm.model.world import World
+from swarm.model.world import VECTOR_FROM_ROBOTS, World
 
 #: An event of the run: its kind (``join``, ``collision``, ...) and its body.
 Event = tuple[str, dict[str, Any]]
@@ -106,7 +106,12 @@ class Lockstep:
         """The paper's errors of this tick, into the run's metrics: once the clock is
         out (nobody waits for them; world's controllers wait for the clock); the tick's
         poses kept for the run's own metrics, if it has any."""
-        self.metrics.errors(self.tick, self.world.poses, self.world.errors())
+        w = self.world
+        if len(w.poses) > VECTOR_FROM_ROBOTS:  # every robot at once: the same sums
+            robots, e_d, e_a, xy = w.error_arrays()
+            self.metrics.errors_of(self.tick, robots, e_d, e_a, xy[:, 0], xy[:, 1])
+        else:
+            self.metrics.errors(self.tick, w.poses, w.errors())
         if self.trajectory is not None:
             self.trajectory.record(self.tick, self.world.time, self.world.poses)
 

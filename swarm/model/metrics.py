@@ -82,11 +82,14 @@ class Metrics:
         """The true poses and the paper's errors (m, rad) of every robot at ``tick``."""
         robots = list(errors)
         n = len(robots)
-        k = self._rows(tick, robots)
         e = np.fromiter(chain.from_iterable(errors.values()), np.float64, 2 * n)
-        e_d, e_a = e[0::2], e[1::2]
         xy = np.fromiter(chain.from_iterable(poses[r][:2] for r in robots), np.float64, 2 * n)
-        x, y = xy[0::2], xy[1::2]
+        self.errors_of(tick, robots, e[0::2], e[1::2], xy[0::2], xy[1::2])
+
+    def errors_of(self, tick: int, robots: list[str], e_d: np.ndarray, e_a: np.ndarray,
+                  x: np.ndarray, y: np.ndarray) -> None:
+        """:meth:`errors` as arrays: the robots, their errors (m, rad) and positions (m)."""
+        k = self._rows(tick, robots)
         s, dt = self._sums, self.dt_s
         self._ticks[k] += 1
         s["iae_distance_m_s"][k] += np.abs(e_d) * dt

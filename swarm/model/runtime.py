@@ -15,6 +15,7 @@ both see the same network, message for message.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from types import MappingProxyType
 from typing import Any
 
 from swarm.model.controllers import Command, make_leader
@@ -43,8 +44,11 @@ def leader_observer(sc: Scenario, path: list[tuple[float, float]], seed: int
 def law_context(sc: Scenario, robot: str, slot: Slot) -> LawContext:
     """What follower ``robot`` of scenario ``sc``, holding ``slot``, knows before the run."""
     a = sc.apf
+    formation = sc.formation  # shared, read-only: a copy each was O(N²) at start-up
+    if formation.get(robot) != slot:  # one that joins by hand, with a slot of its own
+        formation = MappingProxyType({**formation, robot: slot})
     return LawContext(robot, sc.dt_s, sc.map.robot_radius_m, sc.map, slot,
-                      {**sc.formation, robot: slot}, sc.sensing_radius_m,
+                      formation, sc.sensing_radius_m,
                       (a.v_max, a.omega_max), a.stop_tolerance,
                       a.align_tolerance_rad if a.align_heading else None, a)
 

@@ -14,11 +14,13 @@ from typing import Any
 
 import numpy as np
 
+from swarm.model import vecmath as vm
 from swarm.model.contact_list import ClearanceList, ContactList
 from swarm.model.formation import formation_slot, leader_errors, robot_errors
 from swarm.model.kinematics import Pose, step_unicycle, step_unicycles, wrap_angle
 from swarm.model.noise import DiffDrive, NoiseSpec, actuate
 from swarm.model.obstacles import ObstacleIndex
+from swarm.model.posetable import PoseDict, pose_arrays
 from swarm.model.scenario import Scenario, Slot
 
 #: From how many robots world steps them all at once (numpy): below, its fixed cost
@@ -69,11 +71,13 @@ class World:
                                       compare=False)
     clearance_list: ClearanceList = field(default_factory=ClearanceList, init=False,
                                           repr=False, compare=False)
+    _errors_plan: tuple[Any, ...] | None = field(default=None, init=False, repr=False,
+                                                 compare=False)
 
     @classmethod
     def from_scenario(cls, sc: Scenario) -> World:
         """The world at tick 0: the leader and the config's followers at their starts."""
-        poses: dict[str, Pose] = {"leader": sc.leader_start}
+        poses: dict[str, Pose] = PoseDict(leader=sc.leader_start)
         slots: dict[str, Slot] = {}
         for f in sc.followers:
             poses[f.id] = f.start
@@ -96,6 +100,7 @@ class World:
         self.poses[robot_id] = pose
         if slot is not None:
             self.slots[robot_id] = slot
+        self._errors_plan = None
 
     def check_collisions(self) -> list[dict[str, Any]]:
         """Record new contacts at the current tick; returns the new ones."""
@@ -203,15 +208,55 @@ class World:
                                      self.noise)
         if self.drive is not None:
             v, w = self.drive.limit_each(v, w)
-        xyt = np.fromiter(chain.from_iterable(self.poses[r] for r in ids), np.float64, 3 * n)
-        x, y, theta = step_unicycles(xyt[0::3], xyt[1::3], xyt[2::3], v, w, self.dt)
-        self.poses.update(zip(ids, zip(x.tolist(), y.tolist(), theta.tolist(), strict=True),
-                              strict=True))
+        all_ids, all_xyt = pose_arrays(self.poses)
+        xyt = all_xyt if all_ids == ids else np.fromiter(
+            chain.from_iterable(self.poses[r] for r in ids), np.float64, 3 * n).reshape(n, 3)
+        x, y, theta = step_unicycles(xyt[:, 0], xyt[:, 1], xyt[:, 2], v, w, self.dt)
+        new = np.stack((x, y, theta), axis=1)
+        if isinstance(self.poses, PoseDict):
+            self.poses.set_all(ids, new)
+        else:
+            self.poses.update(zip(ids, map(tuple, new.tolist()), strict=True))
         self.tick += 1
         return dict(zip(ids, zip(v.tolist(), w.tolist(), strict=True), strict=True))
 
     def errors(self) -> dict[str, tuple[float, float]]:
         """The paper's (distance m, angle rad) error of every robot with a target now."""
+        if len(self.poses) > VECTOR_FROM_ROBOTS:
+            ids, e_d, e_a, _ = self.error_arrays()
+            return dict(zip(ids, zip(e_d.tolist(), e_a.tolist(), strict=True), strict=True))
         slots = {r: (s.d, s.phi) for r, s in self.slots.items()}
         return robot_errors(self.goal, self.poses, slots,
                             {r: s.reference for r, s in self.slots.items()})
+
+    def error_arrays(self) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`errors` as (the robots, their distance errors m, angle errors rad, their
+        positions: n × 2, m), the leader first, the followers in world's order: every
+        follower at once (numpy, :func:`swarm.model.formation.follower_errors`'
+        operations)."""
+        ids, xyt = pose_arrays(self.poses)
+        plan = self._errors_plan
+        if plan is None or plan[0] != ids or plan[1] != len(self.slots):
+            plan = self._errors_plan = (list(ids), len(self.slots), *self._error_rows(ids))
+        _, _, robots, rows, refs, d, phi = plan
+        me, ref = xyt[rows], xyt[refs]
+        dx, dy = ref[:, 0] - me[:, 0], ref[:, 1] - me[:, 1]
+        e_d = np.abs(vm.hypot(dx, dy) - d)
+        e_a = np.abs(vm.wrap_angle(ref[:, 2] - vm.atan2(dy, dx) - phi))
+        lead = leader_errors(self.poses["leader"], self.goal)
+        xy = np.vstack((self.poses["leader"][:2], me[:, :2]))
+        return robots, np.append(lead[0], e_d), np.append(lead[1], e_a), xy
+
+    def _error_rows(self, ids: list[str]) -> tuple[list[str], np.ndarray, np.ndarray,
+                                                   np.ndarray, np.ndarray]:
+        """The followers with an error (a slot, their reference in the world), their rows
+        and their references' rows of the pose arrays, and their slots' d and φ."""
+        index = {r: k for k, r in enumerate(ids)}
+        found = [(r, index[r], index[s.reference], s.d, s.phi)
+                 for r in ids if r != "leader" and (s := self.slots.get(r)) is not None
+                 and s.reference in index]
+        return (["leader", *(f[0] for f in found)],
+                np.array([f[1] for f in found], dtype=np.int64),
+                np.array([f[2] for f in found], dtype=np.int64),
+                np.array([f[3] for f in found], dtype=np.float64),
+                np.array([f[4] for f in found], dtype=np.float64))

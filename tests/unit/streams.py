@@ -30,11 +30,32 @@ at = 12.0
 join = { id = "late", start = [-2.5, 3.5, 0.0], d = 2.5, phi = -0.5236 }
 """
 
-#: (case name, config file, fault overrides, extra TOML appended)
+#: Actuator noise and a differential drive (for a swarm large enough for world to step
+#: every robot at once: above 40).
+NOISY_DRIVE = """
+[noise]
+v_sigma_mps = 0.01
+omega_sigma_radps = 0.02
+
+[robot]
+wheel_base_m = 0.3
+max_wheel_speed_mps = 0.5
+"""
+
+#: (case name, config file, fault overrides and ``sim_s``, the run's length if not the
+#: config's, extra TOML appended)
 CASES: list[tuple[str, str, dict[str, float], str]] = [
     *[(f"exp{i}", f"exp{i}", {}, "") for i in range(1, 8)],
     ("exp7-faults", "exp7", {"latency": 0.1, "jitter": 0.02, "dropout": 0.2, "seed": 3}, ""),
     ("exp3-scheduled-join", "exp3", {}, SCHEDULED_JOIN),
+    # recorded from main before the vectorised step (issue 34): 129 robots, stepped as
+    # arrays in-process, their first 20 s; and 8 s with faults, actuator noise and a
+    # drive (the pose noise of 128 followers, each seeing 129 noisy poses, would take
+    # half a minute)
+    ("swarm128-20s", "swarm128", {"sim_s": 20.0}, ""),
+    ("swarm128-faults-noise-drive", "swarm128", {"latency": 0.1, "jitter": 0.02,
+                                                 "dropout": 0.2, "seed": 3, "sim_s": 8.0},
+     NOISY_DRIVE),
 ]
 
 
@@ -59,7 +80,11 @@ def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[s
     path = ROOT / "configs" / f"{config}.toml"
     cfg = parse_config(tomllib.loads(path.read_text() + extra), str(path))
     cfg = cfg.model_copy(update={"name": config})
+    overrides = dict(overrides)
+    sim_s = overrides.pop("sim_s", None)
     cfg = with_fault_overrides(cfg, **overrides)  # type: ignore[arg-type]
+    if sim_s is not None:
+        cfg = cfg.model_copy(update={"sim": cfg.sim.model_copy(update={"max_time_s": sim_s})})
     everything, poses, but_done = hashlib.sha256(), hashlib.sha256(), hashlib.sha256()
     count = [0]
 

@@ -10,6 +10,7 @@ message is one line and carries the law's own words.
 
 from __future__ import annotations
 
+import functools
 import inspect
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -56,7 +57,16 @@ def installed_laws() -> list[tuple[str, str, str]]:
 
 
 def takes_context(factory: Callable[..., Any]) -> bool:
-    """Whether ``factory``'s signature takes a ``context`` keyword."""
+    """Whether ``factory``'s signature takes a ``context`` keyword (asked once a factory:
+    ``inspect.signature`` for each of 10,000 followers took a second)."""
+    try:
+        return _takes_context(factory)
+    except TypeError:  # an unhashable factory: asked each time
+        return _takes_context.__wrapped__(factory)
+
+
+@functools.lru_cache(maxsize=64)
+def _takes_context(factory: Callable[..., Any]) -> bool:
     try:
         params = inspect.signature(factory).parameters.values()
     except (TypeError, ValueError):
