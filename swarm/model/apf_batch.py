@@ -21,6 +21,8 @@ rank (the first neighbour of every row, then the second, ...).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import compress, repeat
+from operator import is_not
 
 import numpy as np
 
@@ -71,7 +73,7 @@ def guided_slots(x: np.ndarray, y: np.ndarray, sx: np.ndarray, sy: np.ndarray,
                  ) -> np.ndarray:
     """Line-of-sight guidance of the rows farther than δ from their slot (``dist``):
     each row's target replaces (``sx``, ``sy``) in place; the rows whose target moved."""
-    guide = next((g for g in guides if g is not None), None)
+    guide = guides[0] if len(guides) else None  # (one parameter set: all have one, or none)
     if guide is None:
         return np.zeros(len(x), dtype=bool)
     look = (dist > p.stop_tolerance) & ~guide.obstacles.segments_surely_clear(
@@ -103,14 +105,18 @@ def obstacles_near(x: np.ndarray, y: np.ndarray, obstacles: ObstacleIndex, radiu
 def apf_commands(me: np.ndarray, slot: np.ndarray, reference_heading: np.ndarray,
                  pair_rows: np.ndarray, pair_xy: np.ndarray, p: ApfParams,
                  obstacles: ObstacleIndex, guides: Sequence[LineOfSightGuide | None],
-                 swirl: list[float | None]) -> tuple[np.ndarray, np.ndarray]:
-    """Algorithm 1's (v, ω) of every row (see the module docstring).
+                 swirl: list[float | None]) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """Algorithm 1's (v, ω) of every row (see the module docstring), and the rows whose
+    swirl sign changed.
 
     ``me`` (n × 3), ``slot`` (n × 2: where the slot is, before guidance),
     ``reference_heading`` (n); ``pair_rows``/``pair_xy`` (m, m × ≥ 2): the robots that
     may repel each row (those within ε0 and perhaps more), grouped by row, each row's in
-    the clock's order; ``guides``: each row's guide (None: none); ``swirl``: each
-    row's swirl sign, updated in place as the per-robot law updates its own."""
+    the clock's order; ``guides``: each row's guide (None: none; rows of one parameter
+    set: all have one or none has); ``swirl``: each
+    row's swirl sign, updated in place as the per-robot law updates its own. A guide
+    per row, since each law has its own (the first row's finds which rows may need a
+    look: every row's guide is of the run's map)."""
     n = len(me)
     x, y, th = me[:, 0], me[:, 1], me[:, 2]
     sx, sy = slot[:, 0].copy(), slot[:, 1].copy()
@@ -119,7 +125,7 @@ def apf_commands(me: np.ndarray, slot: np.ndarray, reference_heading: np.ndarray
     if moved.any():
         dist[moved] = vm.hypot(sx[moved] - x[moved], sy[moved] - y[moved])
     near = obstacles_near(x, y, obstacles, p.eps0_obstacle)
-    _update_swirl(swirl, near, x, y, sx, sy, obstacles, p)
+    changed = _update_swirl(swirl, near, x, y, sx, sy, obstacles, p)
     v, w = np.zeros(n), np.zeros(n)
     stop = dist <= p.stop_tolerance
     go = np.flatnonzero(~stop)
@@ -129,21 +135,24 @@ def apf_commands(me: np.ndarray, slot: np.ndarray, reference_heading: np.ndarray
         err = vm.wrap_angle(reference_heading[stop] - th[stop])
         w[stop] = np.where(np.abs(err) > p.align_tolerance_rad,
                            vm.saturate(p.heading_gain * err, p.omega_max), 0.0)
-    return v, w
+    return v, w, changed
 
 
 def _update_swirl(swirl: list[float | None], near: dict[int, list[NearPoint]],
                   x: np.ndarray, y: np.ndarray, sx: np.ndarray, sy: np.ndarray,
-                  obstacles: ObstacleIndex, p: ApfParams) -> None:
+                  obstacles: ObstacleIndex, p: ApfParams) -> list[int]:
     """The per-robot law's swirl rule: chosen on entering a cell's ε0, kept while any
-    cell is within it, forgotten once none is."""
-    for k, sign in enumerate(swirl):
-        if sign is not None and k not in near:
-            swirl[k] = None
+    cell is within it, forgotten once none is; the rows whose sign changed."""
+    signed = compress(range(len(swirl)), map(is_not, swirl, repeat(None)))
+    changed = [k for k in signed if k not in near]
+    for k in changed:
+        swirl[k] = None
     for k, cells in near.items():
         if swirl[k] is None:  # (the sign's choice reads the position, not the heading)
             swirl[k] = choose_swirl_sign((float(x[k]), float(y[k]), 0.0),
                                          (float(sx[k]), float(sy[k])), obstacles, p, cells)
+            changed.append(k)
+    return changed
 
 
 def _drive(go: np.ndarray, x: np.ndarray, y: np.ndarray, th: np.ndarray, sx: np.ndarray,

@@ -30,15 +30,12 @@ from typing import Any
 import numpy as np
 
 from swarm.model import vecmath as vm
-from swarm.model.controllers import Command
 from swarm.model.kinematics import Pose
-from swarm.model.laws.contract import ObservationBatch, PoseView, batch_method
+from swarm.model.laws.contract import Law, ObservationBatch, PoseView, batch_method
 from swarm.model.laws.driver import LawDriver, act_batch
 from swarm.model.runtime import ObservingController
 from swarm.model.scenario import Slot
-
-#: (robot, its command, what the network did and its law's fault, for the log)
-Step = tuple[str, Command, dict[str, Any]]
+from swarm.model.tables import CommandDict
 
 
 @dataclass
@@ -64,6 +61,8 @@ class _Group:
     robot_ids: list[str]
     reference_ids: list[str]
     formation: list[Mapping[str, Slot]]
+    #: the batch's fixed parts when every member is direct (the common case), made once
+    fixed: _Fixed | None = None
 
     @classmethod
     def of(cls, places: list[int], drivers: list[LawDriver], direct: list[bool],
@@ -83,6 +82,37 @@ class _Group:
                    [c.robot_id for c in ctx], [d.reference for d in drivers],
                    [c.formation for c in ctx])
 
+    def fixed_of(self, members: list[int]) -> _Fixed:
+        """The parts of a batch of ``members`` that do not change from tick to tick (kept
+        for the direct members)."""
+        if self.fixed is not None and self.fixed.members == members:
+            return self.fixed
+        k = np.array(members, dtype=np.int64)
+        drivers = [self.drivers[m] for m in members]
+        fixed = _Fixed(members, drivers, [d.law for d in drivers],
+                       tuple(self.robot_ids[m] for m in members),
+                       tuple(self.reference_ids[m] for m in members),
+                       tuple(self.formation[m] for m in members), self.d[k], self.phi[k],
+                       self.limits[k], self.sensing[k], np.array(self.places)[k])
+        if members == self.direct.tolist():
+            self.fixed = fixed
+        return fixed
+
+
+@dataclass
+class _Fixed:
+    members: list[int]
+    drivers: list[LawDriver]
+    laws: list[Law]
+    robot_ids: tuple[str, ...]
+    reference_ids: tuple[str, ...]
+    formation: tuple[Mapping[str, Slot], ...]
+    d: np.ndarray
+    phi: np.ndarray
+    limits: np.ndarray
+    sensing: np.ndarray
+    places: np.ndarray  # among the controllers
+
 
 @dataclass
 class _Plan:
@@ -95,6 +125,23 @@ class _Plan:
     alone: list[int]
     groups: list[_Group]
 
+    @property
+    def robots(self) -> list[str]:
+        return [c.robot for c in self.present]
+
+
+@dataclass
+class Steps:
+    """The commands of one tick, in the controllers' order: ``robots``, ``commands``
+    (by robot, v m/s, ω rad/s, with their arrays), ``infos`` (what the network did, a
+    law's fault: for the log; the members of a batch that saw the poses at once share
+    one), ``faults`` (robot -> its law's fault, for those at fault)."""
+
+    robots: list[str]
+    commands: CommandDict
+    infos: list[dict[str, Any]]
+    faults: dict[str, dict[str, str]]
+
 
 class BatchStepper:
     """The controllers of one process, stepped a tick at a time (module docstring)."""
@@ -105,24 +152,32 @@ class BatchStepper:
         self.controllers = list(controllers)
         self.batch = batch
         self._plan: _Plan | None = None
+        self._robots: list[str] = []
 
-    def step(self, tick: int, t: float, poses: Mapping[str, Pose]) -> list[Step]:
-        """Every command of tick ``tick`` (sim time ``t``) from world's ``poses``, in the
-        controllers' order, for the robots in ``poses``."""
+    def step(self, tick: int, t: float, poses: Mapping[str, Pose],
+             xyt: np.ndarray | None = None) -> Steps:
+        """Every command of tick ``tick`` (sim time ``t``) from world's ``poses`` (and
+        their x, y, θ as an N × 3 array, if the caller has it), in the controllers'
+        order, for the robots in ``poses``."""
         plan = self._plan
         if plan is None or len(plan.ids) != len(poses) or plan.ids != list(poses):
             plan = self._plan = self._make_plan(poses)
-        out: list[Step | None] = [None] * len(plan.present)
+            self._robots = plan.robots
+        n = len(plan.present)
+        v, w = np.zeros(n), np.zeros(n)
+        base: dict[str, Any] = {"obs_tick": tick}  # what a direct member's link did
+        infos: list[dict[str, Any]] = [base] * n
+        faults: dict[str, dict[str, str]] = {}
         for k in plan.alone:
             c = plan.present[k]
-            command, info = c.step(tick, t, poses)
-            out[k] = (c.robot, command, info)
-        view = PoseView(poses, index=plan.index)
+            (v[k], w[k]), infos[k] = c.step(tick, t, poses)
+            if "law_fault" in infos[k]:
+                faults[c.robot] = infos[k]["law_fault"]
+        view = PoseView(poses, xyt, plan.index)
         for group in plan.groups:
-            _step_group(group, plan, tick, t, view, out)
-            if any(d.fault is not None for d in group.drivers):
+            if _step_group(group, plan, tick, t, view, (v, w, infos, faults)):
                 self._plan = None  # its faulted laws step alone from the next tick
-        return [s for s in out if s is not None]
+        return Steps(self._robots, CommandDict(self._robots, v, w), infos, faults)
 
     def _make_plan(self, poses: Mapping[str, Pose]) -> _Plan:
         ids = list(poses)
@@ -144,43 +199,49 @@ class BatchStepper:
                      [_Group.of(*m, index) for m in members.values()])
 
 
+_Out = tuple[np.ndarray, np.ndarray, list[dict[str, Any]], dict[str, dict[str, str]]]
+
+
 def _step_group(group: _Group, plan: _Plan, tick: int, t: float, view: PoseView,
-                out: list[Step | None]) -> None:
-    """Sense, observe and command every member of ``group``; into ``out``."""
-    base: dict[str, Any] = {"obs_tick": tick}  # what a direct member's link did
-    for m in group.held:
-        out[group.places[m]] = (group.robot_ids[m], (0.0, 0.0), base)
+                out: _Out) -> bool:
+    """Sense, observe and command every member of ``group``, into ``out`` (v, ω, infos,
+    faults by controller): a member that holds still keeps its (0, 0). Whether a law
+    of it fell at fault."""
+    v, w, infos, faults = out
     members = group.direct.tolist()
-    infos = [base] * len(members)
     seen: list[tuple[int, Mapping[str, Pose], Pose, Pose]] = []
     for m in group.sensed:
-        c = plan.present[group.places[m]]
-        obs_tick, poses, info = c.sense(tick, t, view.poses)
+        k = group.places[m]
+        obs_tick, poses, info = plan.present[k].sense(tick, t, view.poses)
+        infos[k] = info
         ref = None if poses is None else poses.get(group.reference_ids[m])
-        if poses is None or ref is None:
-            out[group.places[m]] = (c.robot, (0.0, 0.0), info)
-            continue
-        members.append(m)
-        infos.append(info)
-        seen.append((obs_tick, poses, poses[c.robot], ref))
+        if poses is not None and ref is not None:
+            members.append(m)
+            seen.append((obs_tick, poses, poses[group.robot_ids[m]], ref))
     if not members:
-        return
-    drivers = [group.drivers[m] for m in members]
-    v, w = act_batch(drivers, _batch(group, members, seen, tick, t, view))
-    for m, driver, vk, wk, info in zip(members, drivers, v, w, infos, strict=True):
-        if driver.fault is not None:
-            info = {**info, "law_fault": driver.fault}
-        out[group.places[m]] = (group.robot_ids[m], (vk, wk), info)
+        return False
+    fixed = group.fixed_of(members)
+    gv, gw, fell = act_batch(fixed.drivers, _batch(group, fixed, seen, tick, t, view),
+                             fixed.laws)
+    v[fixed.places], w[fixed.places] = gv, gw
+    if fell:
+        for k, robot, driver in zip(fixed.places.tolist(), fixed.robot_ids, fixed.drivers,
+                                    strict=True):
+            if driver.fault is not None:
+                infos[k] = {**infos[k], "law_fault": driver.fault}
+                faults[robot] = driver.fault
+    return fell
 
 
-def _batch(group: _Group, members: list[int], seen: list[tuple[int, Mapping[str, Pose],
-                                                               Pose, Pose]],
+def _batch(group: _Group, fixed: _Fixed, seen: list[tuple[int, Mapping[str, Pose], Pose,
+                                                         Pose]],
            tick: int, t: float, view: PoseView) -> ObservationBatch:
-    """The batch of ``members``: the direct ones first (rows from ``view``, the tick's
-    poses as arrays), then those with ``seen`` (obs tick, poses, own pose, reference's)."""
+    """The batch of ``fixed.members``: the direct ones first (rows from ``view``, the
+    tick's poses as arrays), then those with ``seen`` (obs tick, poses, own pose,
+    reference's)."""
     n_direct = len(group.direct)
     me, ref = view.xyt[group.at], view.xyt[group.ref_at]
-    obs_tick = np.full(len(members), tick, dtype=np.int64)
+    obs_tick = np.full(len(fixed.members), tick, dtype=np.int64)
     at = np.append(group.at, np.full(len(seen), -1, dtype=np.int64))
     views: list[Mapping[str, Pose]] = [view.poses] * n_direct
     if seen:
@@ -188,13 +249,10 @@ def _batch(group: _Group, members: list[int], seen: list[tuple[int, Mapping[str,
         ref = np.vstack((ref, np.array([s[3] for s in seen], dtype=np.float64)))
         obs_tick[n_direct:] = [s[0] for s in seen]
         views += [s[1] for s in seen]
-    k = np.array(members, dtype=np.int64)
-    d, phi = group.d[k], group.phi[k]
     return ObservationBatch(
-        tick, t, group.drivers[0].context.dt_s, [group.robot_ids[m] for m in members],
-        obs_tick, me, [group.reference_ids[m] for m in members], ref,
-        formation_slots(ref, d, phi), d, phi, group.limits[k],
-        [group.formation[m] for m in members], group.sensing[k], views, at,
+        tick, t, group.drivers[0].context.dt_s, fixed.robot_ids, obs_tick, me,
+        fixed.reference_ids, ref, formation_slots(ref, fixed.d, fixed.phi), fixed.d,
+        fixed.phi, fixed.limits, fixed.formation, fixed.sensing, views, at,
         group.drivers[0].obstacles, {id(view.poses): view})
 
 

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from itertools import chain
 
 import numpy as np
 
@@ -49,6 +48,7 @@ from swarm.model.neighbours import (
     pairs_closer_than,
 )
 from swarm.model.obstacles import ObstacleIndex
+from swarm.model.tables import pose_arrays
 
 #: How much farther than ``reach`` the list looks (m). A performance setting only:
 #: the results are the same whatever its value. Robots of the paper's limits move
@@ -82,9 +82,9 @@ class ContactList:
         if n <= GRID_FROM_ROBOTS or not math.isfinite(below_m):
             self._ids = None
             return robot_contacts(poses, radius, below_m)
-        ids = list(poses)
         # (x, y, θ) each: a pose of another length makes the reshape fail, not misalign
-        xy = np.fromiter(chain.from_iterable(poses.values()), float).reshape(n, 3)[:, :2]
+        ids, xyt = pose_arrays(poses)
+        xy = xyt[:, :2]
         reach = max(2.0 * radius, below_m)
         if ids != self._ids or reach > self._reach or not self._holds(xy):
             self._make(ids, xy, reach)
@@ -117,6 +117,10 @@ class ClearanceList:
     def __init__(self) -> None:
         self.measured = 0  # robots measured against the cells so far (tests, benchmarks)
         self._bound: dict[str, tuple[float, float, float]] = {}  # robot -> (x, y, bound)
+        # above GRID_FROM_ROBOTS robots, the same as arrays in the robots' order (NaN:
+        # not measured yet)
+        self._ids: list[str] = []
+        self._bounds = np.empty((0, 3))
 
     def gaps(self, poses: Mapping[str, Pose], obstacles: ObstacleIndex, radius: float,
              below_m: float) -> dict[str, float]:
@@ -127,6 +131,8 @@ class ClearanceList:
             return {}
         limit = max(below_m, 0.0) + radius
         far = limit + MOVE_SLACK_M
+        if len(poses) > GRID_FROM_ROBOTS:
+            return self._gaps_all(poses, obstacles, radius, limit, far)
         bound, hypot = self._bound, math.hypot
         gaps: dict[str, float] = {}
         for robot, pose in poses.items():
@@ -139,4 +145,29 @@ class ClearanceList:
             if d < limit:
                 gaps[robot] = d - radius
             bound[robot] = (x, y, d if d < math.inf else limit)
+        return gaps
+
+    def _gaps_all(self, poses: Mapping[str, Pose], obstacles: ObstacleIndex, radius: float,
+                  limit: float, far: float) -> dict[str, float]:
+        """:meth:`gaps` with the bounds as arrays: numpy finds the robots that may have
+        come within the limit (numpy's hypot, with a margin wider than the ulp it may be
+        off by), and those are measured as robot by robot."""
+        ids, xyt = pose_arrays(poses)
+        if ids != self._ids:  # robots joined: keep the bounds of those known
+            known = dict(zip(self._ids, self._bounds.tolist(), strict=True))
+            nan = [math.nan] * 3
+            self._bounds = np.array([known.get(r, nan) for r in ids],
+                                    dtype=np.float64).reshape(len(ids), 3)
+            self._ids = list(ids)
+        b = self._bounds
+        moved = np.hypot(xyt[:, 0] - b[:, 0], xyt[:, 1] - b[:, 1])
+        still_far = b[:, 2] - moved >= far + MOVE_SLACK_M  # False where NaN: not measured
+        gaps: dict[str, float] = {}
+        for k in np.flatnonzero(~still_far).tolist():
+            x, y = float(xyt[k, 0]), float(xyt[k, 1])
+            d = obstacles.distance_below(x, y, limit)  # exact below the limit, else ≥ it
+            self.measured += 1
+            if d < limit:
+                gaps[ids[k]] = d - radius
+            b[k] = (x, y, d if d < math.inf else limit)
         return gaps

@@ -205,11 +205,12 @@ class Lockstep:
     def ending(self) -> Ending | None:
         """Whether the run is over at this tick, and how."""
         w = self.world
-        active = {r for r in w.slots if r not in self.parked}
         if w.time < self.hold_open_s:
             return None
+        # (every follower while none is parked: no set of 10,000 made a tick)
+        active = {r for r in w.slots if r not in self.parked} if self.parked else None
         if self.leader_lost_at is not None:
-            if all(w.follower_settled(r) for r in active):
+            if all(w.follower_settled(r) for r in (w.slots if active is None else active)):
                 return Ending(False, f"leader lost at t = {self.leader_lost_at:.2f} s; "
                                      "followers holding their slots")
             return self._timeout()

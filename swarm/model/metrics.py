@@ -28,6 +28,7 @@ import numpy as np
 
 from swarm.model import vecmath as vm
 from swarm.model.kinematics import Pose
+from swarm.model.tables import CommandDict
 
 #: The running sums of every robot, one array each (robot k: the k-th robot seen).
 _SUMS = ("peak_since_out_m", "iae_distance_m_s", "iae_angle_rad_s", "path_length_m",
@@ -55,6 +56,7 @@ class Metrics:
     _sums: dict[str, np.ndarray] = field(
         default_factory=lambda: {k: np.empty(0) for k in _SUMS})
     _rows_of: tuple[list[str], np.ndarray] | None = None  # the last ids asked, their rows
+    _applied_of: tuple[list[str], np.ndarray] | None = None  # the same for applied()
 
     def _rows(self, tick: int, robots: list[str]) -> np.ndarray:
         """The slots of ``robots``, new ones added (first measured at ``tick``)."""
@@ -106,11 +108,20 @@ class Metrics:
 
     def applied(self, commands: Mapping[str, tuple[float, float]]) -> None:
         """The (v m/s, ω rad/s) world applies over the next dt."""
-        robots = [r for r in commands if r in self._index]
-        n = len(robots)
-        k = np.array([self._index[r] for r in robots], dtype=np.int64)
-        vw = np.fromiter(chain.from_iterable(commands[r] for r in robots), np.float64, 2 * n)
-        v, w = vw[0::2], vw[1::2]
+        kept = (commands.ids, commands.v, commands.w) if isinstance(commands, CommandDict) \
+            else None
+        if kept is not None and self._applied_of is not None and \
+                self._applied_of[0] is kept[0]:  # the robots of the last step, measured
+            k, v, w = self._applied_of[1], kept[1], kept[2]
+        else:
+            robots = [r for r in commands if r in self._index]
+            n = len(robots)
+            k = np.array([self._index[r] for r in robots], dtype=np.int64)
+            vw = np.fromiter(chain.from_iterable(commands[r] for r in robots), np.float64,
+                             2 * n)
+            v, w = vw[0::2], vw[1::2]
+            if kept is not None and len(robots) == len(kept[0]):
+                self._applied_of = (kept[0], k)
         self._sums["control_effort"][k] += (v * v + w * w) * self.dt_s
 
     def settling_time_s(self, robot: str, last_tick: int) -> float | None:

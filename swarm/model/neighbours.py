@@ -79,10 +79,11 @@ def box_pairs(xy: np.ndarray, box_m: float) -> tuple[np.ndarray, np.ndarray]:
     :func:`others_near`'s scan finds round it, in their order (on a grid of cells a hair
     wider than ``box_m``, so that rounding never puts such a pair two cells apart)."""
     xy = xy[:, :2]
-    me, other = _candidate_pairs(xy, box_m * CELL_MARGIN, both_ways=True)
-    gap = xy[other] - xy[me]  # the scan's p - (x, y), the same IEEE subtractions
-    keep = (me != other) & (np.abs(gap) <= box_m).all(axis=1)
-    return _sorted_pairs(me[keep], other[keep], len(xy))
+    a, b = _candidate_pairs(xy, box_m * CELL_MARGIN, both_ways=False)  # each pair once
+    gap = xy[b] - xy[a]  # the scan's p - (x, y), the same IEEE subtractions (and a - b
+    keep = (np.abs(gap) <= box_m).all(axis=1)  # is -(b - a) exactly: the box is symmetric)
+    a, b = a[keep], b[keep]
+    return _sorted_pairs(np.concatenate((a, b)), np.concatenate((b, a)), len(xy))
 
 
 #: The grid last built, and the poses it was built from: every controller that is

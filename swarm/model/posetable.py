@@ -25,13 +25,8 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Iterator, Mapping
-from itertools import chain
-from typing import TYPE_CHECKING, Any
 
 from swarm.model.kinematics import Pose
-
-if TYPE_CHECKING:  # numpy is imported where it is used: a controller's decode needs none
-    import numpy as np
 
 #: Bytes per robot in a clock's ``xyt``: x, y, θ as little-endian float64.
 BYTES_PER_POSE = 24
@@ -114,73 +109,3 @@ class PoseTable(Mapping[str, Pose]):
         return [(v[k], v[k + 1], v[k + 2]) for k in range(0, len(v), 3)
                 if -r <= v[k] - x <= r and -r <= v[k + 1] - y <= r and k != me]
 
-
-class PoseDict(dict[str, Pose]):
-    """World's poses, id -> (x, y, θ), which keep their arrays once made (:func:`
-    pose_arrays`) until they change: at 10,000 robots, building them from the dict cost
-    a few milliseconds each of the half dozen times a tick they were needed. Any change
-    through the mapping's methods forgets them; :meth:`set_all` sets every pose and
-    its arrays at once (world's step)."""
-
-    __slots__ = ("_arrays",)
-
-    def __init__(self, *args: Any, **kwargs: Pose) -> None:
-        super().__init__(*args, **kwargs)
-        self._arrays: tuple[list[str], np.ndarray] | None = None
-
-    def __setitem__(self, key: str, value: Pose) -> None:
-        self._arrays = None
-        super().__setitem__(key, value)
-
-    def __delitem__(self, key: str) -> None:
-        self._arrays = None
-        super().__delitem__(key)
-
-    def update(self, *args: Any, **kwargs: Pose) -> None:
-        self._arrays = None
-        super().update(*args, **kwargs)
-
-    def pop(self, *args: Any) -> Any:
-        self._arrays = None
-        return super().pop(*args)
-
-    def popitem(self) -> tuple[str, Pose]:
-        self._arrays = None
-        return super().popitem()
-
-    def setdefault(self, key: str, default: Pose = (0.0, 0.0, 0.0)) -> Pose:
-        self._arrays = None
-        return super().setdefault(key, default)
-
-    def clear(self) -> None:
-        self._arrays = None
-        super().clear()
-
-    def __ior__(self, other: Any) -> PoseDict:  # type: ignore[override,misc]
-        self.update(other)
-        return self
-
-    def set_all(self, ids: list[str], xyt: np.ndarray) -> None:
-        """Every pose of ``ids`` from the rows of ``xyt`` (N × 3); the arrays kept when
-        ``ids`` are all its robots, in its order."""
-        super().update(zip(ids, map(tuple, xyt.tolist()), strict=True))
-        xyt.setflags(write=False)
-        self._arrays = (ids, xyt) if len(ids) == len(self) and ids == list(self) else None
-
-
-def pose_arrays(poses: Mapping[str, Pose]) -> tuple[list[str], np.ndarray]:
-    """(the ids in order, N × 3 of their x, y, θ) of ``poses``: a :class:`PoseDict`'s
-    kept arrays, else made (read-only: they may be shared)."""
-    if type(poses) is PoseDict:
-        kept = poses._arrays
-        if kept is not None:
-            return kept
-    import numpy as np
-
-    n = len(poses)
-    xyt = np.fromiter(chain.from_iterable(poses.values()), np.float64, 3 * n).reshape(n, 3)
-    xyt.setflags(write=False)
-    ids = list(poses)
-    if type(poses) is PoseDict:
-        poses._arrays = (ids, xyt)
-    return ids, xyt

@@ -26,6 +26,7 @@ from swarm.model.laws.driver import LawDriver
 from swarm.model.laws.registry import build_law
 from swarm.model.noise import NoiseSpec, observe
 from swarm.model.scenario import LawSpec, Scenario, Slot
+from swarm.model.tables import CommandDict
 
 #: A controller's law: (tick, its time s, the tick of the poses, every robot's pose
 #: seen) -> (v m/s, ω rad/s).
@@ -144,22 +145,73 @@ class CommandInbox:
 class WorldInput:
     """World's side of every ``<robot>->world`` link."""
 
-    def __init__(self, plan: FaultPlan, robots: list[str], seed: int) -> None:
+    def __init__(self, plan: FaultPlan, robots: list[str], seed: int,
+                 at_once: bool = True) -> None:
+        """``at_once``: False takes every command in through its link and the hold, even
+        a perfect link's (the reference of :meth:`apply`'s shortcuts, for tests)."""
         self.plan = plan
         self.seed = seed
-        self.inboxes = {r: CommandInbox(plan, r, seed) for r in robots}
+        self.at_once = at_once
+        self.inboxes: dict[str, CommandInbox] = {}
+        self._perfect = at_once
+        self._last_tick = -1  # the tick applied last
+        #: the tick, time and commands of the last tick taken in at once, not yet held
+        #: by each robot's inbox (until a tick needs them robot by robot)
+        self._pending: tuple[int, float, Mapping[str, Command]] | None = None
+        self._stale: set[str] = set()  # the robots whose command is stale now
+        self._ids: list[str] = []
+        for r in robots:
+            self.add(r)
 
     def add(self, robot: str) -> None:
         """Open the command link of a robot that joined."""
-        self.inboxes.setdefault(robot, CommandInbox(self.plan, robot, self.seed))
+        self._settle()
+        inbox = self.inboxes.setdefault(robot, CommandInbox(self.plan, robot, self.seed))
+        inbox.perfect = inbox.perfect and self.at_once
+        self._perfect = self._perfect and inbox.perfect
+        self._ids = list(self.inboxes)
 
     def apply(self, tick: int, t: float, received: Mapping[str, Command],
               parked: set[str] | frozenset[str] = frozenset()
-              ) -> tuple[dict[str, Command], dict[str, dict[str, Any]], list[dict[str, Any]]]:
+              ) -> tuple[Mapping[str, Command], dict[str, dict[str, Any]],
+                         list[dict[str, Any]]]:
         """Commands to integrate at tick k, the per-robot log annotations, stale events.
 
         A parked robot (its controller is gone) gets (0, 0) whatever it sent last.
+
+        When every link is perfect, none is stale or parked and every robot's command of
+        this tick came, each robot holds its command, noted ``cmd_tick`` k: taken in at
+        once (at 10,000 robots, robot by robot was a fifth of a tick), what the links and
+        the hold give. Otherwise robot by robot.
         """
+        last, self._last_tick = self._last_tick, tick
+        if self._perfect and not parked and not self._stale and tick > last and \
+                self.inboxes.keys() <= received.keys():
+            commands = received if isinstance(received, CommandDict) and \
+                received.arrays_for(self._ids) is not None else \
+                {r: received[r] for r in self.inboxes}  # (the run's own: as it is)
+            self._pending = (tick, t, commands)
+            fresh = {"cmd_tick": tick}  # (one note, shared)
+            return commands, dict.fromkeys(self.inboxes, fresh), []
+        self._settle()
+        return self._apply_each(tick, t, received, parked)
+
+    def _settle(self) -> None:
+        """Each inbox takes in the commands taken in at once last (as its link would)."""
+        if self._pending is None:
+            return
+        tick, t, received = self._pending
+        self._pending = None
+        for robot, inbox in self.inboxes.items():
+            newest = inbox.inbox.latest
+            if robot in received and (newest is None or tick > newest.seq):
+                inbox.inbox.latest = Delivery(tick, t, t, received[robot])
+
+    def _apply_each(self, tick: int, t: float, received: Mapping[str, Command],
+                    parked: set[str] | frozenset[str]
+                    ) -> tuple[dict[str, Command], dict[str, dict[str, Any]],
+                               list[dict[str, Any]]]:
+        """:meth:`apply`, robot by robot."""
         commands: dict[str, Command] = {}
         notes: dict[str, dict[str, Any]] = {}
         events: list[dict[str, Any]] = []
@@ -190,6 +242,7 @@ class WorldInput:
                 note["stale"] = True
             if stale != inbox.stale:
                 inbox.stale = stale
+                (self._stale.add if stale else self._stale.discard)(robot)
                 events.append({"robot": robot, "stale": stale, "cmd_tick": cmd_tick})
             notes[robot] = note
         return commands, notes, events

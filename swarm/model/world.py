@@ -20,8 +20,8 @@ from swarm.model.formation import formation_slot, leader_errors, robot_errors
 from swarm.model.kinematics import Pose, step_unicycle, step_unicycles, wrap_angle
 from swarm.model.noise import DiffDrive, NoiseSpec, actuate
 from swarm.model.obstacles import ObstacleIndex
-from swarm.model.posetable import PoseDict, pose_arrays
 from swarm.model.scenario import Scenario, Slot
+from swarm.model.tables import CommandDict, PoseDict, pose_arrays
 
 #: From how many robots world steps them all at once (numpy): below, its fixed cost
 #: is more than a loop's (the results are the same either way).
@@ -161,7 +161,7 @@ class World:
         return self.leader_limits if robot == "leader" else self.follower_limits
 
     def step(self, commands: Mapping[str, tuple[float, float]]
-             ) -> dict[str, tuple[float, float]]:
+             ) -> Mapping[str, tuple[float, float]]:
         """Integrate eq. (1) over dt, each command clamped to its robot's limits; a
         robot with no command holds still. Returns what was applied (m/s, rad/s).
 
@@ -189,13 +189,21 @@ class World:
         return applied
 
     def _step_all(self, commands: Mapping[str, tuple[float, float]]
-                  ) -> dict[str, tuple[float, float]]:
+                  ) -> Mapping[str, tuple[float, float]]:
         """:meth:`step` of every robot at once (numpy, :mod:`swarm.model.vecmath`)."""
-        ids = [r for r in commands if r in self.poses]
+        all_ids, all_xyt = pose_arrays(self.poses)
+        given = commands.arrays_for(all_ids) if isinstance(commands, CommandDict) else None
+        if given is not None:  # every robot's, in world's order (the in-process run's)
+            ids, (v, w) = all_ids, given
+        else:
+            ids = [r for r in commands if r in self.poses]
+            vw = np.fromiter(chain.from_iterable(commands[r] for r in ids), np.float64,
+                             2 * len(ids))
+            v, w = vw[0::2], vw[1::2]
         n = len(ids)
-        vw = np.fromiter(chain.from_iterable(commands[r] for r in ids), np.float64, 2 * n)
-        v, w = vw[0::2], vw[1::2]
-        lead = np.array([r == "leader" for r in ids])
+        lead = np.zeros(n, dtype=bool)
+        if "leader" in commands and "leader" in self.poses:
+            lead[ids.index("leader")] = True  # (first, in world's order)
         v_max = np.where(lead, self.leader_limits[0], self.follower_limits[0])
         w_max = np.where(lead, self.leader_limits[1], self.follower_limits[1])
         v = np.where(v < v_max, v, v_max)  # the loop's clamp, NaN and -0.0 alike
@@ -208,8 +216,7 @@ class World:
                                      self.noise)
         if self.drive is not None:
             v, w = self.drive.limit_each(v, w)
-        all_ids, all_xyt = pose_arrays(self.poses)
-        xyt = all_xyt if all_ids == ids else np.fromiter(
+        xyt = all_xyt if ids is all_ids or all_ids == ids else np.fromiter(
             chain.from_iterable(self.poses[r] for r in ids), np.float64, 3 * n).reshape(n, 3)
         x, y, theta = step_unicycles(xyt[:, 0], xyt[:, 1], xyt[:, 2], v, w, self.dt)
         new = np.stack((x, y, theta), axis=1)
@@ -218,7 +225,7 @@ class World:
         else:
             self.poses.update(zip(ids, map(tuple, new.tolist()), strict=True))
         self.tick += 1
-        return dict(zip(ids, zip(v.tolist(), w.tolist(), strict=True), strict=True))
+        return CommandDict(ids, v, w)
 
     def errors(self) -> dict[str, tuple[float, float]]:
         """The paper's (distance m, angle rad) error of every robot with a target now."""

@@ -9,6 +9,7 @@ be logged and compared.
 
 from __future__ import annotations
 
+import gc
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -19,9 +20,10 @@ import numpy as np
 from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, event_msg, path_msg, pose_msg, poses_msg
 from swarm.model.batchstep import BatchStepper
 from swarm.model.controllers import Command, plan_for
-from swarm.model.lockstep import Lockstep, run_lockstep
+from swarm.model.lockstep import Ending, Lockstep, run_lockstep
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
 from swarm.model.scenario import Scenario
+from swarm.model.tables import pose_arrays
 from swarm.model.trajectory import TrajectoryRecorder
 from swarm.model.world import World
 
@@ -86,7 +88,7 @@ class DirectIO:
         self.per_tick = per_tick
         self.events: list[dict[str, Any]] = []
         self.done: dict[str, Any] = {}
-        self.received: dict[str, Command] = {}
+        self.received: Mapping[str, Command] = {}
         self.faults: dict[str, dict[str, str]] = {}
 
     def event(self, kind: str, body: dict[str, Any]) -> None:
@@ -116,14 +118,13 @@ class DirectIO:
             sink("clock", t, clock_msg(w.tick, t, w.poses))
         if self.keep_trajectory:
             self.trajectory.recorder.record(w.tick, t, w.poses)
-        self.received, self.faults = {}, {}
         seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
+        steps = self.stepper.step(w.tick, t, seen, pose_arrays(w.poses)[1])
+        self.received, self.faults = steps.commands, steps.faults
         sent: dict[str, bytes] = {}
-        for robot, (v, omega), info in self.stepper.step(w.tick, t, seen):
-            self.received[robot] = (v, omega)
-            if "law_fault" in info:
-                self.faults[robot] = info["law_fault"]
-            if sink is not None:
+        if sink is not None:
+            for (robot, (v, omega)), info in zip(steps.commands.items(), steps.infos,
+                                                 strict=True):
                 data = cmd_msg(w.tick, t, v, omega, info)
                 if per_tick:
                     sent[robot] = data
@@ -157,7 +158,24 @@ def run_in_process(sc: Scenario, seed: int, progress: Callable[[World], None] | 
     lockstep = Lockstep(sc, seed)
     io = DirectIO(lockstep, make_controllers(sc, path, seed), path, sink, progress,
                   keep_trajectory, per_tick, batch)
-    ending = run_lockstep(lockstep, io)
+    ending = _without_rescanning(lambda: run_lockstep(lockstep, io))
     w = lockstep.world
     return RunOutcome(ending.completed, w.tick, w.time, time.perf_counter() - wall0, w, path,
                       io.trajectory, io.events, ending.reason, io.done)
+
+
+def _without_rescanning(run: Callable[[], Ending]) -> Ending:
+    """``run()`` with the objects made so far (the controllers, laws and links of every
+    robot) kept out of the garbage collector's full collections (``gc.freeze``) until it
+    returns: they live through the run, and at 10,000 robots the collections that
+    looked at them again and again were a fifth of the run's time (measured: 0.89 s of
+    4.0 s for 30 ticks; 0.13 s frozen). Not when the caller has frozen objects itself
+    (unfreezing would thaw those too)."""
+    freeze = gc.get_freeze_count() == 0
+    if freeze:
+        gc.freeze()
+    try:
+        return run()
+    finally:
+        if freeze:
+            gc.unfreeze()

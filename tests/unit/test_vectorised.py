@@ -267,12 +267,8 @@ def test_a_perfect_links_shortcut_holds_what_its_link_and_hold_give(script):
     """World's input of perfect command links, taken in without the link's calls, against
     the same links through them: the same commands, notes and stale events, tick after
     tick, as robots fall silent (stale after 0.5 s: 10 ticks), come back and are parked."""
-    def world_input():
-        return WorldInput(FaultPlan(staleness_s=0.5), ROBOTS, 0)
-
-    quick, slow = world_input(), world_input()
-    for inbox in slow.inboxes.values():
-        inbox.perfect = False  # through the link and the hold, as any other link
+    quick = WorldInput(FaultPlan(staleness_s=0.5), ROBOTS, 0)
+    slow = WorldInput(FaultPlan(staleness_s=0.5), ROBOTS, 0, at_once=False)
     events = []
     for k in range(70):
         received = {r: (0.1 * k, -0.01 * k)

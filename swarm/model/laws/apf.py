@@ -19,7 +19,8 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from operator import attrgetter
+from typing import Any, overload
 
 import numpy as np
 
@@ -95,22 +96,29 @@ class ApfLaw:
         """Every row's :meth:`command` at once (:func:`swarm.model.apf_batch.apf_commands`);
         rows whose laws have other parameters are stepped apart, each group at once."""
         n = len(batch)
+        params = list(map(_PARAMS, laws))
+        maps = list(map(_OBSTACLES, laws))
+        if n and params.count(params[0]) == n and maps.count(maps[0]) == n:  # (identity
+            return cls._group(laws, batch)  # first: the run's [apf] for every follower)
         v, w = np.zeros(n), np.zeros(n)
         groups: dict[tuple[int, int], list[int]] = {}  # (rows of one params and map)
         for k, law in enumerate(laws):
             groups.setdefault((id(law.params), id(law.obstacles)), []).append(k)
         for rows in groups.values():
-            p = laws[rows[0]].params
-            part = batch if len(rows) == n else batch.take(rows)
-            members = laws if len(rows) == n else [laws[k] for k in rows]
-            pair_rows, pair_xyt = part.near(p.eps0_robot)
-            swirl = [law.swirl_sign for law in members]
-            gv, gw = apf_commands(part.me, part.slot, part.reference[:, 2], pair_rows,
-                                  pair_xyt, p, members[0].obstacles,
-                                  [law.guide for law in members], swirl)
-            for law, sign in zip(members, swirl, strict=True):
-                law.swirl_sign = sign
-            v[rows], w[rows] = gv, gw
+            v[rows], w[rows] = cls._group([laws[k] for k in rows], batch.take(rows))
+        return v, w
+
+    @staticmethod
+    def _group(laws: Sequence[ApfLaw], batch: ObservationBatch
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`command_batch` of laws of one parameter set and map."""
+        p = laws[0].params
+        pair_rows, pair_xyt = batch.near(p.eps0_robot)
+        swirl = list(map(_SWIRL, laws))
+        v, w, changed = apf_commands(batch.me, batch.slot, batch.reference[:, 2], pair_rows,
+                                     pair_xyt, p, laws[0].obstacles, _Guides(laws), swirl)
+        for k in changed:
+            laws[k].swirl_sign = swirl[k]
         return v, w
 
     def state(self) -> dict[str, Any]:
@@ -120,3 +128,26 @@ class ApfLaw:
     def restore(self, state: Mapping[str, Any]) -> None:
         """Take up :meth:`state`'s value again."""
         self.swirl_sign = state.get("swirl_sign")
+
+
+_PARAMS, _OBSTACLES, _SWIRL = (attrgetter(a) for a in ("params", "obstacles", "swirl_sign"))
+
+
+class _Guides(Sequence[LineOfSightGuide | None]):
+    """Each law's guide, looked up when the kernel asks (it asks of few rows)."""
+
+    def __init__(self, laws: Sequence[ApfLaw]) -> None:
+        self.laws = laws
+
+    @overload
+    def __getitem__(self, k: int) -> LineOfSightGuide | None: ...
+    @overload
+    def __getitem__(self, k: slice) -> Sequence[LineOfSightGuide | None]: ...
+
+    def __getitem__(self, k: int | slice) -> Any:
+        if isinstance(k, slice):
+            return [law.guide for law in self.laws[k]]
+        return self.laws[k].guide
+
+    def __len__(self) -> int:
+        return len(self.laws)

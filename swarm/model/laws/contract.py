@@ -281,8 +281,8 @@ class ObservationBatch:
         pose_parts: list[np.ndarray] = []
         ids: list[str] = []
         for rows in self._by_view().values():
-            boxed = [] if exact else [k for k in rows
-                                      if radius_m <= self.sensing_radius_m[k]]
+            within = radius_m <= self.sensing_radius_m[rows]
+            boxed = [] if exact else np.asarray(rows)[within].tolist()
             if len(boxed) > 1:  # one grid for the rows that saw these poses
                 pv = self._pose_view(self._views[rows[0]])
                 me, other = box_pairs(pv.xyt, radius_m)
@@ -295,7 +295,7 @@ class ObservationBatch:
                 keep = mine >= 0
                 rows_parts.append(mine[keep])
                 pose_parts.append(pv.xyt[other[keep]])
-                rows = [k for k in rows if radius_m > self.sensing_radius_m[k]]
+                rows = np.asarray(rows)[~within].tolist()
             for k in rows:  # alone on its poses (noise, latency), or beyond its radius
                 obs = self.row(k)
                 found = list(obs.neighbours.items()) if exact else \
@@ -311,6 +311,9 @@ class ObservationBatch:
             np.concatenate(pose_parts)[order]
 
     def _by_view(self) -> dict[int, list[int]]:
+        views = self._views
+        if views and views.count(views[0]) == len(views):  # (identity first: a C loop)
+            return {id(views[0]): list(range(len(views)))}
         groups: dict[int, list[int]] = {}
         for k, view in enumerate(self._views):
             groups.setdefault(id(view), []).append(k)

@@ -135,10 +135,11 @@ def batch_refusal(out: object, rows: int) -> str | None:
     return None
 
 
-def act_batch(drivers: list[LawDriver], batch: ObservationBatch
-              ) -> tuple[list[float], list[float]]:
+def act_batch(drivers: list[LawDriver], batch: ObservationBatch,
+              laws: list[Law] | None = None) -> tuple[np.ndarray, np.ndarray, bool]:
     """Every row's checked command: ``drivers[k]``'s law (all of one class, none at
-    fault) for row k, all at once by the class's ``command_batch``.
+    fault; ``laws``: theirs, if the caller has the list) for row k, all at once by the
+    class's ``command_batch``; and whether any law fell at fault.
 
     A batch that raises, or returns anything but two float64 arrays of its length,
     puts every law of it at fault; one that takes longer than the tick deadline *per
@@ -150,27 +151,27 @@ def act_batch(drivers: list[LawDriver], batch: ObservationBatch
         raise TypeError(f"{type(drivers[0].law).__name__} offers no command_batch")
     start = time.perf_counter()
     try:
-        out = method([d.law for d in drivers], batch)
+        out = method([d.law for d in drivers] if laws is None else laws, batch)
     except Exception as exc:  # the law's fault, not the run's
         return _fail_all(drivers, f"command_batch raised {type(exc).__name__}: {exc}")
     took = time.perf_counter() - start
     refusal = batch_refusal(out, rows)
     if refusal is not None:
         return _fail_all(drivers, refusal)
-    deadline = min(d.deadline_s for d in drivers)
+    deadline = drivers[0].deadline_s  # the run's (sim.tick_deadline_s), the same for all
     if rows and took / rows > deadline:
         return _fail_all(drivers, f"took {took / rows:.3g} s a robot in command_batch, over "
                                   f"the tick deadline (sim.tick_deadline_s = {deadline:g} s)")
     v, w = out
     finite = np.isfinite(v) & np.isfinite(w)
-    if not finite.all():
-        v, w = np.where(finite, v, 0.0), np.where(finite, w, 0.0)
-        for k in np.flatnonzero(~finite).tolist():
-            drivers[k]._fail(command_refusal((float(out[0][k]), float(out[1][k]))) or "")
-    return v.tolist(), w.tolist()
+    if finite.all():
+        return v, w, False
+    for k in np.flatnonzero(~finite).tolist():
+        drivers[k]._fail(command_refusal((float(v[k]), float(w[k]))) or "")
+    return np.where(finite, v, 0.0), np.where(finite, w, 0.0), True
 
 
-def _fail_all(drivers: list[LawDriver], reason: str) -> tuple[list[float], list[float]]:
+def _fail_all(drivers: list[LawDriver], reason: str) -> tuple[np.ndarray, np.ndarray, bool]:
     for d in drivers:
         d._fail(reason)
-    return [0.0] * len(drivers), [0.0] * len(drivers)
+    return np.zeros(len(drivers)), np.zeros(len(drivers)), True
