@@ -35,7 +35,7 @@ from swarm.model.laws.contract import Law, ObservationBatch, PoseView, batch_met
 from swarm.model.laws.driver import LawDriver, act_batch
 from swarm.model.runtime import ObservingController
 from swarm.model.scenario import Slot
-from swarm.model.tables import CommandDict
+from swarm.model.tables import Command, CommandDict, pose_arrays
 
 
 @dataclass
@@ -138,9 +138,14 @@ class Steps:
     one), ``faults`` (robot -> its law's fault, for those at fault)."""
 
     robots: list[str]
-    commands: CommandDict
+    commands: Mapping[str, Command]
     infos: list[dict[str, Any]]
     faults: dict[str, dict[str, str]]
+
+
+#: From how many followers of one law class a batch pays (its fixed cost is numpy's
+#: cost per call; measured: bench_batch in docs/benchmarks.md). Below, alone.
+BATCH_FROM_FOLLOWERS = 40
 
 
 class BatchStepper:
@@ -155,14 +160,16 @@ class BatchStepper:
         self._robots: list[str] = []
 
     def step(self, tick: int, t: float, poses: Mapping[str, Pose],
-             xyt: np.ndarray | None = None) -> Steps:
-        """Every command of tick ``tick`` (sim time ``t``) from world's ``poses`` (and
-        their x, y, θ as an N × 3 array, if the caller has it), in the controllers'
-        order, for the robots in ``poses``."""
+             truth: Mapping[str, Pose] | None = None) -> Steps:
+        """Every command of tick ``tick`` (sim time ``t``) from world's ``poses`` (a copy
+        of ``truth``, world's own, whose arrays a batch takes if given), in the
+        controllers' order, for the robots in ``poses``."""
         plan = self._plan
         if plan is None or len(plan.ids) != len(poses) or plan.ids != list(poses):
             plan = self._plan = self._make_plan(poses)
             self._robots = plan.robots
+        if not plan.groups:  # every controller alone: no array made
+            return self._step_alone(plan, tick, t, poses)
         n = len(plan.present)
         v, w = np.zeros(n), np.zeros(n)
         base: dict[str, Any] = {"obs_tick": tick}  # what a direct member's link did
@@ -173,11 +180,23 @@ class BatchStepper:
             (v[k], w[k]), infos[k] = c.step(tick, t, poses)
             if "law_fault" in infos[k]:
                 faults[c.robot] = infos[k]["law_fault"]
-        view = PoseView(poses, xyt, plan.index)
+        view = PoseView(poses, pose_arrays(poses if truth is None else truth)[1], plan.index)
         for group in plan.groups:
             if _step_group(group, plan, tick, t, view, (v, w, infos, faults)):
                 self._plan = None  # its faulted laws step alone from the next tick
         return Steps(self._robots, CommandDict(self._robots, v, w), infos, faults)
+
+    def _step_alone(self, plan: _Plan, tick: int, t: float, poses: Mapping[str, Pose]
+                    ) -> Steps:
+        commands: dict[str, Command] = {}
+        infos: list[dict[str, Any]] = []
+        faults: dict[str, dict[str, str]] = {}
+        for c in plan.present:
+            commands[c.robot], info = c.step(tick, t, poses)
+            infos.append(info)
+            if "law_fault" in info:
+                faults[c.robot] = info["law_fault"]
+        return Steps(self._robots, commands, infos, faults)
 
     def _make_plan(self, poses: Mapping[str, Pose]) -> _Plan:
         ids = list(poses)
@@ -195,8 +214,13 @@ class BatchStepper:
             places.append(k)
             drivers.append(law)
             direct.append(c.noise is None and c.inbox.link.perfect)
-        return _Plan(ids, index, present, alone,
-                     [_Group.of(*m, index) for m in members.values()])
+        groups = []
+        for places, drivers, direct in members.values():
+            if len(places) >= BATCH_FROM_FOLLOWERS:
+                groups.append(_Group.of(places, drivers, direct, index))
+            else:  # too few for a batch to pay: alone
+                alone += places
+        return _Plan(ids, index, present, sorted(alone), groups)
 
 
 _Out = tuple[np.ndarray, np.ndarray, list[dict[str, Any]], dict[str, dict[str, str]]]

@@ -28,7 +28,7 @@ from swarm.model.controllers import Command
 from swarm.model.formation import slot_clash, slot_refusal
 from swarm.model.kinematics import Pose
 from swarm.model.metric_plugins import RunTrajectory, compute_metrics
-from swarm.model.metrics import Metrics
+from swarm.model.metrics import ArrayMetrics, Metrics
 from swarm.model.runtime import WorldInput
 from swarm.model.scenario import MAX_ROBOTS, RESERVED_IDS, FollowerSpec, Scenario, Slot
 from swarm.model.trajectory import TrajectoryRecorder
@@ -75,7 +75,10 @@ class Lockstep:
         self.world.seed = self.seed
         self.input = WorldInput(sc.faults, list(self.world.poses), self.seed)
         self.max_ticks = sc.max_ticks
-        self.metrics = Metrics(sc.dt_s, sc.settle_band_m, sc.settle_band_rad)
+        # as arrays for a large swarm (the same figures; below, a loop costs less)
+        large = 1 + len(sc.followers) + len(sc.joins) > VECTOR_FROM_ROBOTS
+        self.metrics: Metrics | ArrayMetrics = (ArrayMetrics if large else Metrics)(
+            sc.dt_s, sc.settle_band_m, sc.settle_band_rad)
         # every tick's poses, only for a run with metrics of its own (they need them)
         self.trajectory = TrajectoryRecorder() if sc.metric_plugins else None
         self.schedule: dict[int, list[FollowerSpec]] = {}
@@ -107,8 +110,8 @@ class Lockstep:
         out (nobody waits for them; world's controllers wait for the clock); the tick's
         poses kept for the run's own metrics, if it has any."""
         w = self.world
-        if len(w.poses) > VECTOR_FROM_ROBOTS:  # every robot at once: the same sums
-            robots, e_d, e_a, xy = w.error_arrays()
+        if isinstance(self.metrics, ArrayMetrics) and len(w.poses) > VECTOR_FROM_ROBOTS:
+            robots, e_d, e_a, xy = w.error_arrays()  # every robot at once: the same sums
             self.metrics.errors_of(self.tick, robots, e_d, e_a, xy[:, 0], xy[:, 1])
         else:
             self.metrics.errors(self.tick, w.poses, w.errors())

@@ -19,6 +19,7 @@ never settled). Everything is accumulated tick by tick in O(1) per robot.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from itertools import chain
@@ -30,20 +31,109 @@ from swarm.model import vecmath as vm
 from swarm.model.kinematics import Pose
 from swarm.model.tables import CommandDict
 
+
+@dataclass
+class RobotMetrics:
+    """One robot's running sums (see the module docstring for the definitions)."""
+
+    first_tick: int
+    ticks: int = 0
+    last_out_tick: int | None = None  # the last tick it was outside the band
+    peak_since_out_m: float = 0.0
+    iae_distance_m_s: float = 0.0
+    iae_angle_rad_s: float = 0.0
+    path_length_m: float = 0.0
+    control_effort: float = 0.0
+    last_pose: Pose | None = None
+
+
+@dataclass
+class Metrics:
+    """The run's transient metrics: feed :meth:`errors` each tick, :meth:`applied` each
+    step; ``band_m`` (m) and ``band_rad`` (rad) define settling; ``dt_s`` the tick."""
+
+    dt_s: float
+    band_m: float = 0.05
+    band_rad: float = 0.05
+    robots: dict[str, RobotMetrics] = field(default_factory=dict)
+
+    def errors(self, tick: int, poses: Mapping[str, Pose],
+               errors: Mapping[str, tuple[float, float]]) -> None:
+        """The true poses and the paper's errors (m, rad) of every robot at ``tick``."""
+        dt = self.dt_s
+        for robot, (e_d, e_a) in errors.items():
+            m = self.robots.get(robot)
+            if m is None:
+                m = self.robots[robot] = RobotMetrics(tick)
+            m.ticks += 1
+            m.iae_distance_m_s += abs(e_d) * dt
+            m.iae_angle_rad_s += abs(e_a) * dt
+            if e_d > self.band_m or e_a > self.band_rad:
+                m.last_out_tick, m.peak_since_out_m = tick, 0.0
+            else:
+                m.peak_since_out_m = max(m.peak_since_out_m, e_d)
+            pose = poses[robot]
+            if m.last_pose is not None:
+                m.path_length_m += math.hypot(pose[0] - m.last_pose[0],
+                                              pose[1] - m.last_pose[1])
+            m.last_pose = pose
+
+    def applied(self, commands: Mapping[str, tuple[float, float]]) -> None:
+        """The (v m/s, ω rad/s) world applies over the next dt."""
+        for robot, (v, omega) in commands.items():
+            m = self.robots.get(robot)
+            if m is not None:
+                m.control_effort += (v * v + omega * omega) * self.dt_s
+
+    def settling_time_s(self, robot: str, last_tick: int) -> float | None:
+        """When ``robot`` entered the band for good (None if it was out at ``last_tick``)."""
+        m = self.robots[robot]
+        if m.last_out_tick is None:
+            return m.first_tick * self.dt_s
+        if m.last_out_tick >= last_tick:
+            return None
+        return (m.last_out_tick + 1) * self.dt_s
+
+    def summary(self, last_tick: int) -> dict[str, Any]:
+        """Per-robot figures and the run's time to formation (plain values, for JSON)."""
+        per_robot: dict[str, dict[str, float | None]] = {}
+        for robot, m in self.robots.items():
+            settled = self.settling_time_s(robot, last_tick)
+            per_robot[robot] = {
+                "settling_time_s": settled,
+                "iae_distance_m_s": m.iae_distance_m_s,
+                "iae_angle_rad_s": m.iae_angle_rad_s,
+                "peak_error_after_settling_m": None if settled is None else
+                m.peak_since_out_m,
+                "path_length_m": m.path_length_m,
+                "control_effort": m.control_effort,
+            }
+        return _summary(self.band_m, self.band_rad, per_robot)
+
+
+def _summary(band_m: float, band_rad: float, per_robot: dict[str, dict[str, float | None]]
+             ) -> dict[str, Any]:
+    """The summary of per-robot figures: and the run's time to formation, the latest
+    settling time (None if any robot never settled)."""
+    times = [r["settling_time_s"] for r in per_robot.values()]
+    formation = None if not times or None in times else max(
+        t for t in times if t is not None)
+    return {"band_m": band_m, "band_rad": band_rad, "robots": per_robot,
+            "time_to_formation_s": formation}
+
+
 #: The running sums of every robot, one array each (robot k: the k-th robot seen).
 _SUMS = ("peak_since_out_m", "iae_distance_m_s", "iae_angle_rad_s", "path_length_m",
          "control_effort", "last_x", "last_y")
 
 
 @dataclass
-class Metrics:
-    """The run's transient metrics: feed :meth:`errors` each tick, :meth:`applied` each
-    step; ``band_m`` (m) and ``band_rad`` (rad) define settling; ``dt_s`` the tick.
-
-    Structure of arrays, one slot per robot in the order they were first measured (at
-    10,000 robots, an object per robot updated in a loop cost a tenth of a tick): each
-    sum is the one a loop over the robots adds, term by term (``math.hypot`` for the
-    path, per element)."""
+class ArrayMetrics:
+    """:class:`Metrics` as a structure of arrays, for a large swarm: one slot per robot in
+    the order they were first measured (at 10,000 robots, an object per robot updated
+    in a loop cost a tenth of a tick; below about 40, numpy's cost per call is more than
+    the loop's). Each sum is the one :class:`Metrics` adds, term by term (``math.hypot``
+    for the path, per element): the same figures, bit for bit."""
 
     dt_s: float
     band_m: float = 0.05
@@ -149,8 +239,4 @@ class Metrics:
                 "path_length_m": sums["path_length_m"][k],
                 "control_effort": sums["control_effort"][k],
             }
-        times = [r["settling_time_s"] for r in per_robot.values()]
-        formation = None if not times or None in times else max(
-            t for t in times if t is not None)
-        return {"band_m": self.band_m, "band_rad": self.band_rad, "robots": per_robot,
-                "time_to_formation_s": formation}
+        return _summary(self.band_m, self.band_rad, per_robot)

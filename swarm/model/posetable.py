@@ -27,6 +27,7 @@ import struct
 from collections.abc import Iterator, Mapping
 
 from swarm.model.kinematics import Pose
+from swarm.model.tables import PoseDict, pose_arrays
 
 #: Bytes per robot in a clock's ``xyt``: x, y, θ as little-endian float64.
 BYTES_PER_POSE = 24
@@ -60,7 +61,9 @@ class PoseTable(Mapping[str, Pose]):
 
     @staticmethod
     def pack(poses: Mapping[str, Pose]) -> bytes:
-        """The ``xyt`` bytes of ``poses``, in their order."""
+        """The ``xyt`` bytes of ``poses``, in their order (world's: from their array)."""
+        if type(poses) is PoseDict:
+            return pose_arrays(poses)[1].astype("<f8").tobytes()
         return struct.pack(f"<{3 * len(poses)}d", *(v for p in poses.values() for v in p))
 
     def first_non_finite(self) -> tuple[int, int] | None:

@@ -185,16 +185,23 @@ class WorldInput:
         the hold give. Otherwise robot by robot.
         """
         last, self._last_tick = self._last_tick, tick
-        if self._perfect and not parked and not self._stale and tick > last and \
-                self.inboxes.keys() <= received.keys():
-            commands = received if isinstance(received, CommandDict) and \
-                received.arrays_for(self._ids) is not None else \
-                {r: received[r] for r in self.inboxes}  # (the run's own: as it is)
-            self._pending = (tick, t, commands)
-            fresh = {"cmd_tick": tick}  # (one note, shared)
-            return commands, dict.fromkeys(self.inboxes, fresh), []
+        if self._perfect and not parked and not self._stale and tick > last:
+            commands = self._every_command(received)
+            if commands is not None:
+                self._pending = (tick, t, commands)
+                fresh = {"cmd_tick": tick}  # (one note, shared)
+                return commands, dict.fromkeys(self.inboxes, fresh), []
         self._settle()
         return self._apply_each(tick, t, received, parked)
+
+    def _every_command(self, received: Mapping[str, Command]) -> Mapping[str, Command] | None:
+        """Every robot's command of ``received``, in world's order (None: some robot's
+        is missing); the in-process run's own, as it is (it holds exactly those)."""
+        if isinstance(received, CommandDict) and received.arrays_for(self._ids) is not None:
+            return received
+        if self.inboxes.keys() <= received.keys():
+            return {r: received[r] for r in self.inboxes}
+        return None
 
     def _settle(self) -> None:
         """Each inbox takes in the commands taken in at once last (as its link would)."""

@@ -23,7 +23,6 @@ from swarm.model.controllers import Command, plan_for
 from swarm.model.lockstep import Ending, Lockstep, run_lockstep
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
 from swarm.model.scenario import Scenario
-from swarm.model.tables import pose_arrays
 from swarm.model.trajectory import TrajectoryRecorder
 from swarm.model.world import World
 
@@ -119,7 +118,7 @@ class DirectIO:
         if self.keep_trajectory:
             self.trajectory.recorder.record(w.tick, t, w.poses)
         seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
-        steps = self.stepper.step(w.tick, t, seen, pose_arrays(w.poses)[1])
+        steps = self.stepper.step(w.tick, t, seen, w.poses)
         self.received, self.faults = steps.commands, steps.faults
         sent: dict[str, bytes] = {}
         if sink is not None:

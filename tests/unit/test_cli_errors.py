@@ -65,3 +65,14 @@ def test_secrets_takes_a_host_name_or_an_address(host, endpoint, tmp_path):
     assert main(["secrets", str(out), str(CONFIGS / "exp7.toml"), "--run", "r1",
                  "--host", host]) == 0
     assert endpoint in (out / "router.json5").read_text()
+
+
+@pytest.mark.parametrize("followers", ["10000", "0"])
+def test_a_grid_a_run_cannot_hold_is_one_line_and_writes_nothing(followers, tmp_path, capsys):
+    out = tmp_path / "grid.toml"
+    rc = main(["scenario", "grid", "--followers", followers, "-o", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith("swarm: error: --followers: want 1 to 9,999 (one run may have "
+                          "10,000 robots, the leader included"), err
+    assert not out.exists()

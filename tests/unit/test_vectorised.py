@@ -20,6 +20,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarm.config import load_config, parse_config, to_scenario
+from swarm.model import batchstep
 from swarm.model import vecmath as vm
 from swarm.model.apf_batch import ordered_sums
 from swarm.model.faults import FaultPlan
@@ -27,7 +28,7 @@ from swarm.model.formation import robot_errors
 from swarm.model.kinematics import step_unicycle, step_unicycles
 from swarm.model.laws.apf import ApfLaw
 from swarm.model.laws.contract import ObservationBatch
-from swarm.model.metrics import Metrics
+from swarm.model.metrics import ArrayMetrics, Metrics
 from swarm.model.noise import DiffDrive, NoiseSpec, observe
 from swarm.model.obstacles import ObstacleIndex
 from swarm.model.runtime import WorldInput, follower_driver
@@ -133,7 +134,9 @@ def grid_run(n: int, sim_s: float, batch: bool, **sections):
     (33, 3.0, {"noise": {"pose_sigma_m": 0.02}}),
 ], ids=["1-faults-noise", "4-faults-noise", "33-faults-noise", "128-faults-noise",
         "33-clean", "128-command-faults", "33-sensing-noise"])
-def test_a_run_stepped_in_batches_is_the_run_stepped_robot_by_robot(n, sim_s, sections):
+def test_a_run_stepped_in_batches_is_the_run_stepped_robot_by_robot(n, sim_s, sections,
+                                                                    monkeypatch):
+    monkeypatch.setattr(batchstep, "BATCH_FROM_FOLLOWERS", 1)  # a batch of any size
     one, many = grid_run(n, sim_s, False, **sections), grid_run(n, sim_s, True, **sections)
     assert one.ticks == many.ticks > 10
     a, b = one.trajectory.as_array(), many.trajectory.as_array()
@@ -281,42 +284,15 @@ def test_a_perfect_links_shortcut_holds_what_its_link_and_hold_give(script):
     if any(length > 11 for _, length, _ in script):
         assert any(e["stale"] for e in events) and any(not e["stale"] for e in events)
 
-
-class LoopMetrics:
-    """The metrics as they were computed before they were vectorised: one object a
-    robot, updated in a loop (the reference)."""
-
-    def __init__(self, dt, band):
-        self.dt, self.band, self.robots = dt, band, {}
-
-    def errors(self, tick, poses, errors):
-        for robot, (e_d, e_a) in errors.items():
-            m = self.robots.setdefault(robot, {"first": tick, "out": None, "peak": 0.0,
-                                               "iae_d": 0.0, "iae_a": 0.0, "path": 0.0,
-                                               "effort": 0.0, "last": None})
-            m["iae_d"] += abs(e_d) * self.dt
-            m["iae_a"] += abs(e_a) * self.dt
-            if e_d > self.band or e_a > self.band:
-                m["out"], m["peak"] = tick, 0.0
-            else:
-                m["peak"] = max(m["peak"], e_d)
-            if m["last"] is not None:
-                m["path"] += math.hypot(poses[robot][0] - m["last"][0],
-                                        poses[robot][1] - m["last"][1])
-            m["last"] = poses[robot]
-
-    def applied(self, commands):
-        for robot, (v, w) in commands.items():
-            if robot in self.robots:
-                self.robots[robot]["effort"] += (v * v + w * w) * self.dt
-
-
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 2**32), st.integers(1, 40), st.integers(1, 40))
 def test_the_vectorised_metrics_are_the_loops(seed, robots, ticks):
+    """ArrayMetrics (a large swarm's) against Metrics (the loop), robots joining one a
+    tick, the summaries compared every tick: a sum's first terms show a last bit that a
+    longer sum may hide."""
     rng = random.Random(seed)
     ids = [f"r{k}" for k in range(robots)]
-    new, old = Metrics(0.05, 0.05, 0.05), LoopMetrics(0.05, 0.05)
+    new, old = ArrayMetrics(0.05, 0.05, 0.05), Metrics(0.05, 0.05, 0.05)
     poses = {r: (rng.uniform(-5, 5), rng.uniform(-5, 5), 0.0) for r in ids}
     for tick in range(ticks):
         here = [r for k, r in enumerate(ids) if k <= tick]  # one more joins every tick
@@ -328,14 +304,10 @@ def test_the_vectorised_metrics_are_the_loops(seed, robots, ticks):
         commands = {r: (rng.uniform(-1, 1), rng.uniform(-2, 2)) for r in ids}
         new.applied(commands)
         old.applied(commands)
-        summary = new.summary(tick)["robots"]  # every tick: a sum's first terms show
-        assert list(summary) == list(old.robots)  # a last bit that a longer sum may hide
-        for robot, m in old.robots.items():
-            s = summary[robot]
-            assert bits([s["iae_distance_m_s"], s["iae_angle_rad_s"], s["path_length_m"],
-                         s["control_effort"]]) == bits([m["iae_d"], m["iae_a"], m["path"],
-                                                        m["effort"]])
-            settled = s["settling_time_s"]
-            assert (s["peak_error_after_settling_m"] is None) == (settled is None)
-            if settled is not None:
-                assert s["peak_error_after_settling_m"] == m["peak"]
+        got, want = new.summary(tick), old.summary(tick)
+        assert got["time_to_formation_s"] == want["time_to_formation_s"]
+        assert list(got["robots"]) == list(want["robots"])
+        for robot, figures in want["robots"].items():
+            assert list(got["robots"][robot]) == list(figures)
+            assert [None if v is None else bits([v]) for v in got["robots"][robot].values()] \
+                == [None if v is None else bits([v]) for v in figures.values()]

@@ -12,10 +12,12 @@ over the link and the wheel limits act on it. The framework builds the
 observation; what it costs beyond that (``neighbours``, ``obstacles``) is
 computed only if the law reads it.
 
-Optional hooks, for later work (nothing calls them yet): ``state() -> dict``
-and ``restore(state)`` (snapshots: a law with state that wants a run forked
-from a snapshot to go on as it would have), and a batch method stepping many
-robots of one law at once (a vectorised kernel).
+Optional hooks: ``state() -> dict`` and ``restore(state)`` (snapshots, for later
+work: nothing calls them yet; a law with state that wants a run forked from a
+snapshot to go on as it would have), and ``command_batch(laws, batch)`` on the
+law's class (:class:`BatchLaw`): every robot of the class at once, row k of an
+:class:`ObservationBatch` for ``laws[k]``, each row bit for bit its ``command``
+(the in-process run steps its followers so; docs/laws.md).
 """
 
 from __future__ import annotations
