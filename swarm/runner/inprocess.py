@@ -9,6 +9,7 @@ be logged and compared.
 
 from __future__ import annotations
 
+import gc
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -17,8 +18,9 @@ from typing import Any
 import numpy as np
 
 from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, event_msg, path_msg, pose_msg, poses_msg
+from swarm.model.batchstep import BatchStepper
 from swarm.model.controllers import Command, plan_for
-from swarm.model.lockstep import Lockstep, run_lockstep
+from swarm.model.lockstep import Ending, Lockstep, run_lockstep
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
 from swarm.model.scenario import Scenario
 from swarm.model.trajectory import TrajectoryRecorder
@@ -73,9 +75,10 @@ class DirectIO:
     def __init__(self, lockstep: Lockstep, controllers: list[ObservingController],
                  path: list[tuple[float, float]], sink: Sink | None,
                  progress: Callable[[World], None] | None, keep_trajectory: bool,
-                 per_tick: bool = False) -> None:
+                 per_tick: bool = False, batch: bool = True) -> None:
         self.world = lockstep.world
         self.controllers = controllers
+        self.stepper = BatchStepper(controllers, batch)  # a batch law's followers at once
         self.path = path
         self.sink = sink
         self.progress = progress
@@ -84,7 +87,7 @@ class DirectIO:
         self.per_tick = per_tick
         self.events: list[dict[str, Any]] = []
         self.done: dict[str, Any] = {}
-        self.received: dict[str, Command] = {}
+        self.received: Mapping[str, Command] = {}
         self.faults: dict[str, dict[str, str]] = {}
 
     def event(self, kind: str, body: dict[str, Any]) -> None:
@@ -114,22 +117,18 @@ class DirectIO:
             sink("clock", t, clock_msg(w.tick, t, w.poses))
         if self.keep_trajectory:
             self.trajectory.recorder.record(w.tick, t, w.poses)
-        self.received, self.faults = {}, {}
         seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
+        steps = self.stepper.step(w.tick, t, seen, w.poses)
+        self.received, self.faults = steps.commands, steps.faults
         sent: dict[str, bytes] = {}
-        for c in self.controllers:
-            if c.robot not in w.poses:
-                continue
-            (v, omega), info = c.step(w.tick, t, seen)
-            self.received[c.robot] = (v, omega)
-            if "law_fault" in info:
-                self.faults[c.robot] = info["law_fault"]
-            if sink is not None:
+        if sink is not None:
+            for (robot, (v, omega)), info in zip(steps.commands.items(), steps.infos,
+                                                 strict=True):
                 data = cmd_msg(w.tick, t, v, omega, info)
                 if per_tick:
-                    sent[c.robot] = data
+                    sent[robot] = data
                 else:
-                    sink(f"cmd/{c.robot}", t, data)
+                    sink(f"cmd/{robot}", t, data)
         if sink is not None and per_tick:
             sink("cmds", t, cmds_msg(w.tick, t, [(r, sent[r]) for r in w.poses if r in sent]))
         if self.keep_trajectory:
@@ -148,16 +147,34 @@ class DirectIO:
 
 def run_in_process(sc: Scenario, seed: int, progress: Callable[[World], None] | None = None,
                    keep_trajectory: bool = True, sink: Sink | None = None,
-                   per_tick: bool = False) -> RunOutcome:
+                   per_tick: bool = False, batch: bool = True) -> RunOutcome:
     """Run the whole scenario in this process and return its outcome (with every
     tick's poses in ``trajectory`` if ``keep_trajectory``; ``per_tick``: see
-    :meth:`DirectIO.publish`)."""
+    :meth:`DirectIO.publish`; ``batch``: False steps every follower alone, as a
+    distributed run does, instead of a batch law's all at once: the same run)."""
     wall0 = time.perf_counter()
     path = plan_for(sc)
     lockstep = Lockstep(sc, seed)
     io = DirectIO(lockstep, make_controllers(sc, path, seed), path, sink, progress,
-                  keep_trajectory, per_tick)
-    ending = run_lockstep(lockstep, io)
+                  keep_trajectory, per_tick, batch)
+    ending = _without_rescanning(lambda: run_lockstep(lockstep, io))
     w = lockstep.world
     return RunOutcome(ending.completed, w.tick, w.time, time.perf_counter() - wall0, w, path,
                       io.trajectory, io.events, ending.reason, io.done)
+
+
+def _without_rescanning(run: Callable[[], Ending]) -> Ending:
+    """``run()`` with the objects made so far (the controllers, laws and links of every
+    robot) kept out of the garbage collector's full collections (``gc.freeze``) until it
+    returns: they live through the run, and at 10,000 robots the collections that
+    looked at them again and again were a fifth of the run's time (measured: 0.89 s of
+    4.0 s for 30 ticks; 0.13 s frozen). Not when the caller has frozen objects itself
+    (unfreezing would thaw those too)."""
+    freeze = gc.get_freeze_count() == 0
+    if freeze:
+        gc.freeze()
+    try:
+        return run()
+    finally:
+        if freeze:
+            gc.unfreeze()

@@ -56,9 +56,17 @@ def installed_laws() -> list[tuple[str, str, str]]:
     return plugins.installed(GROUP)
 
 
-@functools.lru_cache(maxsize=256)  # a run asks once per follower, of few factories
 def takes_context(factory: Callable[..., Any]) -> bool:
-    """Whether ``factory``'s signature takes a ``context`` keyword."""
+    """Whether ``factory``'s signature takes a ``context`` keyword (asked once a factory:
+    ``inspect.signature`` for each of 10,000 followers took a second)."""
+    try:
+        return _takes_context(factory)
+    except TypeError:  # an unhashable factory: asked each time
+        return _takes_context.__wrapped__(factory)
+
+
+@functools.lru_cache(maxsize=256)  # a run asks once per follower, of few factories
+def _takes_context(factory: Callable[..., Any]) -> bool:
     try:
         params = inspect.signature(factory).parameters.values()
     except (TypeError, ValueError):
