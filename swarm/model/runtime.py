@@ -15,6 +15,7 @@ both see the same network, message for message.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from types import MappingProxyType
 from typing import Any
 
 from swarm.model.controllers import Command, make_leader
@@ -25,6 +26,7 @@ from swarm.model.laws.driver import LawDriver
 from swarm.model.laws.registry import build_law
 from swarm.model.noise import NoiseSpec, observe
 from swarm.model.scenario import LawSpec, Scenario, Slot
+from swarm.model.tables import CommandDict
 
 #: A controller's law: (tick, its time s, the tick of the poses, every robot's pose
 #: seen) -> (v m/s, ω rad/s).
@@ -43,8 +45,13 @@ def leader_observer(sc: Scenario, path: list[tuple[float, float]], seed: int
 def law_context(sc: Scenario, robot: str, slot: Slot) -> LawContext:
     """What follower ``robot`` of scenario ``sc``, holding ``slot``, knows before the run."""
     a = sc.apf
+    formation = sc.formation
+    if formation.get(robot) != slot:  # a follower joining by hand: its slot added
+        formation = MappingProxyType({**formation, robot: slot})
+    # else the scenario's own mapping, shared: a copy per follower was O(N²) at start-up
+    # (22 s of the 30 s a 9,999-follower config took to check)
     return LawContext(robot, sc.dt_s, sc.map.robot_radius_m, sc.map, slot,
-                      {**sc.formation, robot: slot}, sc.sensing_radius_m,
+                      formation, sc.sensing_radius_m,
                       (a.v_max, a.omega_max), a.stop_tolerance,
                       a.align_tolerance_rad if a.align_heading else None, a)
 
@@ -140,22 +147,80 @@ class CommandInbox:
 class WorldInput:
     """World's side of every ``<robot>->world`` link."""
 
-    def __init__(self, plan: FaultPlan, robots: list[str], seed: int) -> None:
+    def __init__(self, plan: FaultPlan, robots: list[str], seed: int,
+                 at_once: bool = True) -> None:
+        """``at_once``: False takes every command in through its link and the hold, even
+        a perfect link's (the reference of :meth:`apply`'s shortcuts, for tests)."""
         self.plan = plan
         self.seed = seed
-        self.inboxes = {r: CommandInbox(plan, r, seed) for r in robots}
+        self.at_once = at_once
+        self.inboxes: dict[str, CommandInbox] = {}
+        self._perfect = at_once
+        self._last_tick = -1  # the tick applied last
+        #: the tick, time and commands of the last tick taken in at once, not yet held
+        #: by each robot's inbox (until a tick needs them robot by robot)
+        self._pending: tuple[int, float, Mapping[str, Command]] | None = None
+        self._stale: set[str] = set()  # the robots whose command is stale now
+        self._ids: list[str] = []
+        for r in robots:
+            self.add(r)
 
     def add(self, robot: str) -> None:
         """Open the command link of a robot that joined."""
-        self.inboxes.setdefault(robot, CommandInbox(self.plan, robot, self.seed))
+        self._settle()
+        inbox = self.inboxes.setdefault(robot, CommandInbox(self.plan, robot, self.seed))
+        inbox.perfect = inbox.perfect and self.at_once
+        self._perfect = self._perfect and inbox.perfect
+        self._ids = list(self.inboxes)
 
     def apply(self, tick: int, t: float, received: Mapping[str, Command],
               parked: set[str] | frozenset[str] = frozenset()
-              ) -> tuple[dict[str, Command], dict[str, dict[str, Any]], list[dict[str, Any]]]:
+              ) -> tuple[Mapping[str, Command], dict[str, dict[str, Any]],
+                         list[dict[str, Any]]]:
         """Commands to integrate at tick k, the per-robot log annotations, stale events.
 
         A parked robot (its controller is gone) gets (0, 0) whatever it sent last.
+
+        When every link is perfect, none is stale or parked and every robot's command of
+        this tick came, each robot holds its command, noted ``cmd_tick`` k: taken in at
+        once (at 10,000 robots, robot by robot was a fifth of a tick), what the links and
+        the hold give. Otherwise robot by robot.
         """
+        last, self._last_tick = self._last_tick, tick
+        if self._perfect and not parked and not self._stale and tick > last:
+            commands = self._every_command(received)
+            if commands is not None:
+                self._pending = (tick, t, commands)
+                fresh = {"cmd_tick": tick}  # (one note, shared)
+                return commands, dict.fromkeys(self.inboxes, fresh), []
+        self._settle()
+        return self._apply_each(tick, t, received, parked)
+
+    def _every_command(self, received: Mapping[str, Command]) -> Mapping[str, Command] | None:
+        """Every robot's command of ``received``, in world's order (None: some robot's
+        is missing); the in-process run's own, as it is (it holds exactly those)."""
+        if isinstance(received, CommandDict) and received.arrays_for(self._ids) is not None:
+            return received
+        if self.inboxes.keys() <= received.keys():
+            return {r: received[r] for r in self.inboxes}
+        return None
+
+    def _settle(self) -> None:
+        """Each inbox takes in the commands taken in at once last (as its link would)."""
+        if self._pending is None:
+            return
+        tick, t, received = self._pending
+        self._pending = None
+        for robot, inbox in self.inboxes.items():
+            newest = inbox.inbox.latest
+            if robot in received and (newest is None or tick > newest.seq):
+                inbox.inbox.latest = Delivery(tick, t, t, received[robot])
+
+    def _apply_each(self, tick: int, t: float, received: Mapping[str, Command],
+                    parked: set[str] | frozenset[str]
+                    ) -> tuple[dict[str, Command], dict[str, dict[str, Any]],
+                               list[dict[str, Any]]]:
+        """:meth:`apply`, robot by robot."""
         commands: dict[str, Command] = {}
         notes: dict[str, dict[str, Any]] = {}
         events: list[dict[str, Any]] = []
@@ -186,6 +251,7 @@ class WorldInput:
                 note["stale"] = True
             if stale != inbox.stale:
                 inbox.stale = stale
+                (self._stale.add if stale else self._stale.discard)(robot)
                 events.append({"robot": robot, "stale": stale, "cmd_tick": cmd_tick})
             notes[robot] = note
         return commands, notes, events

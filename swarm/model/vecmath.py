@@ -30,7 +30,7 @@ TWO_PI = 2.0 * math.pi
 
 def _each(fn: object, *arrays: np.ndarray) -> np.ndarray:
     n = len(arrays[0])
-    return np.fromiter(map(fn, *(a.tolist() for a in arrays)), np.float64, n)  # type: ignore[call-overload]
+    return np.fromiter(map(fn, *(a.tolist() for a in arrays)), np.float64, n)  # type: ignore[call-overload]  # numpy's stubs do not take a map of floats
 
 
 def sin(a: np.ndarray) -> np.ndarray:

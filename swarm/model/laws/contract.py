@@ -12,10 +12,12 @@ over the link and the wheel limits act on it. The framework builds the
 observation; what it costs beyond that (``neighbours``, ``obstacles``) is
 computed only if the law reads it.
 
-Optional hooks, for later work (nothing calls them yet): ``state() -> dict``
-and ``restore(state)`` (snapshots: a law with state that wants a run forked
-from a snapshot to go on as it would have), and a batch method stepping many
-robots of one law at once (a vectorised kernel).
+Optional hooks: ``state() -> dict`` and ``restore(state)`` (snapshots, for later
+work: nothing calls them yet; a law with state that wants a run forked from a
+snapshot to go on as it would have), and ``command_batch(laws, batch)`` on the
+law's class (:class:`BatchLaw`): every robot of the class at once, row k of an
+:class:`ObservationBatch` for ``laws[k]``, each row bit for bit its ``command``
+(the in-process run steps its followers so; docs/laws.md).
 """
 
 from __future__ import annotations
@@ -284,8 +286,8 @@ class ObservationBatch:
         pose_parts: list[np.ndarray] = []
         ids: list[str] = []
         for rows in self._by_view().values():
-            boxed = [] if exact else [k for k in rows
-                                      if radius_m <= self.sensing_radius_m[k]]
+            within = radius_m <= self.sensing_radius_m[rows]
+            boxed = [] if exact else np.asarray(rows)[within].tolist()
             if len(boxed) > 1:  # one grid for the rows that saw these poses
                 pv = self._pose_view(self._views[rows[0]])
                 at = self._at[boxed]
@@ -299,7 +301,7 @@ class ObservationBatch:
                 keep = mine >= 0
                 rows_parts.append(mine[keep])
                 pose_parts.append(pv.xyt[other[keep]])
-                rows = [k for k in rows if radius_m > self.sensing_radius_m[k]]
+                rows = np.asarray(rows)[~within].tolist()
             for k in rows:  # alone on its poses (noise, latency), or beyond its radius
                 obs = self.row(k)
                 found = list(obs.neighbours.items()) if exact else \
@@ -315,6 +317,9 @@ class ObservationBatch:
             np.concatenate(pose_parts)[order]
 
     def _by_view(self) -> dict[int, list[int]]:
+        views = self._views
+        if views and views.count(views[0]) == len(views):  # (identity first: a C loop)
+            return {id(views[0]): list(range(len(views)))}
         groups: dict[int, list[int]] = {}
         for k, view in enumerate(self._views):
             groups.setdefault(id(view), []).append(k)
