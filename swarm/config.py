@@ -237,6 +237,8 @@ class MetricsSection(_Section):
 
 #: The default of ``[log] per_robot_max`` (``swarm.logs.mirror`` says why 64).
 PER_ROBOT_LOG_MAX = 64
+#: The default of ``[log] snapshot_every_s`` (docs/replay.md gives its cost).
+SNAPSHOT_EVERY_S = 5.0
 
 
 class LogSection(_Section):
@@ -250,6 +252,11 @@ class LogSection(_Section):
     """
 
     per_robot_max: Annotated[int, Field(strict=True, ge=0)] = PER_ROBOT_LOG_MAX
+    #: World and every controller put a snapshot of their state every this many
+    #: simulated seconds (rounded to whole ticks, one at least), at the ticks that are
+    #: multiples of it, tick 0 too: a fork starts from one (``swarm up --from``,
+    #: docs/replay.md). 0: none.
+    snapshot_every_s: NonNeg = SNAPSHOT_EVERY_S
 
 
 class PaperSection(_Section):
@@ -398,7 +405,14 @@ def to_scenario(cfg: Config) -> Scenario:
                     cfg.metrics.band_m, cfg.metrics.band_rad,
                     NoiseSpec(n.pose_sigma_m, n.heading_sigma_rad, n.v_sigma_mps,
                               n.omega_sigma_radps), drive, law_spec(cfg, None, {}),
-                    sensing_radius(cfg), cfg.sim.tick_deadline_s, tuple(cfg.metrics.plugins))
+                    sensing_radius(cfg), cfg.sim.tick_deadline_s, tuple(cfg.metrics.plugins),
+                    snapshot_ticks(cfg))
+
+
+def snapshot_ticks(cfg: Config) -> int:
+    """``[log] snapshot_every_s`` in ticks: rounded, one at least (0: no snapshots)."""
+    every = cfg.log.snapshot_every_s
+    return 0 if every == 0 else max(1, round(every / cfg.sim.dt))
 
 
 def sensing_radius(cfg: Config) -> float:

@@ -145,6 +145,23 @@ def largest_tick_bytes(ids: Sequence[str]) -> int:
                len(cmds_msg(_LONGEST_TICK, 0.0, [(r, cmd) for r in ids], last=True)))
 
 
+#: The most bytes of a snapshot one ``state/<owner>`` message carries: a snapshot is
+#: cut into parts of this size, so that every message world or a controller puts in
+#: a tick stays far within what a low-latency link carries (32 KiB, docs/protocol.md).
+#: Pinned to ``messages.MAX_STATE_PART_BYTES`` by a test.
+STATE_PART_BYTES = 16 * 1024
+
+
+def state_msgs(tick: int, t: float, state: dict[str, Any]) -> list[bytes]:
+    """``state/<owner>``: the snapshot ``state`` (a plain map, :mod:`swarm.model.snapshot`)
+    of tick ``tick`` (sim time ``t`` s) as msgpack, cut into the parts that carry it
+    (``part`` of ``parts``, each with a piece of the bytes, in order)."""
+    whole = encode(state)
+    pieces = [whole[i:i + STATE_PART_BYTES] for i in range(0, len(whole), STATE_PART_BYTES)]
+    return [encode({"tick": tick, "t": t, "part": k, "parts": len(pieces), "data": piece})
+            for k, piece in enumerate(pieces)]
+
+
 def end_msg(t: float, tick: int) -> bytes:
     """``lockstep/end``: the run is over and ``tick`` was its last (sim time ``t`` s).
     The controllers stop on it once they have answered that tick's clock; they do not

@@ -8,6 +8,8 @@
   recorder, which logs them as ``cmd/<robot>`` (world)
 - ``path/<robot>``: the planned path (planner)
 - ``event/<kind>``: collision, done, ...
+- ``state/<owner>``: a snapshot of world's (``state/world``) or a controller's state,
+  at the snapshot ticks, for the log (world, each controller)
 - ``lockstep/end``: the run's last tick, once it is over, for the controllers (world)
 - ``lockstep/view``: a clock now and then (wall time), for the launcher's live view
   (world)
@@ -82,6 +84,11 @@ class Keys:
     def event(self, kind: str = "*") -> str:
         """Events of ``kind`` (collision, done, ...); ``*`` for every kind."""
         return f"{self.prefix}/event/{kind}"
+
+    def state(self, owner: str = "*") -> str:
+        """A snapshot of ``owner``'s state (``world``, or a controller's robot), in parts,
+        at the snapshot ticks; ``*`` for every owner."""
+        return f"{self.prefix}/state/{owner}"
 
     @property
     def plan(self) -> str:

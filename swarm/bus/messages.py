@@ -230,6 +230,32 @@ class CmdsMsg:
 
 
 @dataclass(frozen=True, slots=True)
+class StatePart:
+    """``state/<owner>``: part ``part`` of ``parts`` of a snapshot of ``owner``'s state
+    (``world``, or a controller's robot) at tick ``tick`` (sim time ``t`` s): ``data``,
+    a piece of the snapshot's msgpack bytes (:func:`join_state` puts them together)."""
+
+    owner: str
+    tick: int
+    t: float
+    part: int
+    parts: int
+    data: bytes
+
+
+@dataclass(frozen=True, slots=True)
+class StateMsg:
+    """A snapshot put together from its parts: ``owner``'s state at ``tick`` (sim time
+    ``t`` s), a plain map (``state``) that the model's ``restore`` checks field by field
+    (:mod:`swarm.model.snapshot`)."""
+
+    owner: str
+    tick: int
+    t: float
+    state: Mapping[str, Any]
+
+
+@dataclass(frozen=True, slots=True)
 class PathMsg:
     """``path/<robot>`` and the ``plan`` reply: waypoints (m) for ``robot``."""
 
@@ -284,6 +310,9 @@ class DoneEvent:
     #: robots a spawn request added whose joiner never announced itself: parked, not
     #: of the configured swarm (they fail no run; absent from the payload when none)
     parked_joiners: tuple[str, ...] = ()
+    #: how many messages world put on each key of the log, ``done`` included (None:
+    #: a world of a release before the counts)
+    counts: Mapping[str, int] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -850,7 +879,8 @@ def decode_done(data: bytes, tick_window: tuple[int, int] | None = None) -> Done
 
 _DONE_FIELDS = frozenset({"_v", "t", "tick", "completed", "reason", "ticks", "sim_time_s",
                           "poses", "slots", "parked", "collisions", "min_separation_m",
-                          "min_obstacle_clearance_m", "lockstep_wall_s", "parked_joiners"})
+                          "min_obstacle_clearance_m", "lockstep_wall_s", "parked_joiners",
+                          "counts"})
 
 
 def _done(m: Mapping[str, Any], key: str, t: float, tick: int) -> DoneEvent:
@@ -859,6 +889,7 @@ def _done(m: Mapping[str, Any], key: str, t: float, tick: int) -> DoneEvent:
 
     wall = m.get("lockstep_wall_s")
     joiners = m.get("parked_joiners")
+    counts = m.get("counts")
     return DoneEvent(
         t, tick, _bool(get("completed"), key, "completed"), _str(get("reason"), key, "reason"),
         _int(get("ticks"), key, "ticks", 0, MAX_TICK), _time(get("sim_time_s"), key, "sim_time_s"),
@@ -867,7 +898,8 @@ def _done(m: Mapping[str, Any], key: str, t: float, tick: int) -> DoneEvent:
         _distance(get("min_separation_m"), key, "min_separation_m"),
         _distance(get("min_obstacle_clearance_m"), key, "min_obstacle_clearance_m"),
         None if wall is None else _time(wall, key, "lockstep_wall_s"),
-        () if joiners is None else _ids(joiners, key, "parked_joiners"))
+        () if joiners is None else _ids(joiners, key, "parked_joiners"),
+        None if counts is None else _counts(counts, key))
 
 
 def _distance(value: Any, key: str, field: str) -> float:
@@ -895,6 +927,101 @@ def _collisions(value: Any, key: str) -> tuple[Collision, ...]:
 
 
 _COLLISION_FIELDS = frozenset({"tick", "time_s", "a", "b"})
+
+
+def _counts(value: Any, key: str) -> Mapping[str, int]:
+    """``done``'s ``counts``: a key of the log -> how many messages world put on it."""
+    if type(value) is not dict or len(value) > 4 * MAX_ROBOTS:
+        raise Rejected(key, "counts", f"expected a map of at most {4 * MAX_ROBOTS} keys, "
+                                      f"got {_arity(value)}")
+    out = {}
+    for name, n in value.items():
+        if type(name) is not str or not 0 < len(name) <= 200:
+            raise Rejected(key, "counts", f"a key is not a key of the log: {_show(name)}")
+        out[name] = _int(n, key, f"counts[{_show(name)}]", 0, MAX_TICK)
+    return out
+
+
+#: The most bytes of a snapshot one ``state/<owner>`` message carries (its ``data``):
+#: codec.STATE_PART_BYTES (a test pins the two together).
+MAX_STATE_PART_BYTES = 16 * 1024
+#: The most parts one snapshot may have: 64 MiB, far above a 10,000-robot world's.
+MAX_STATE_PARTS = 4096
+#: Deepest nesting of a snapshot's map (a delivery's command under a link's queue is 9;
+#: a law's own state may add :data:`swarm.model.snapshot.MAX_LAW_STATE_DEPTH`).
+MAX_STATE_DEPTH = 24
+_STATE_PART_FIELDS = frozenset({"_v", "tick", "t", "part", "parts", "data"})
+
+
+def decode_state_part(data: bytes, owner: str,
+                      tick_window: tuple[int, int] | None = None) -> StatePart:
+    """``state/<owner>`` (``owner``: the key's last chunk, ``world`` or a robot id)."""
+    key = _key("state", owner)
+    m = _unpack(data, key)
+    tick = _tick(_get(m, key, "tick"), key, "tick", tick_window)
+    t = _time(_get(m, key, "t"), key, "t")
+    parts = _int(_get(m, key, "parts"), key, "parts", 1, MAX_STATE_PARTS)
+    part = _int(_get(m, key, "part"), key, "part", 0, parts - 1)
+    piece = _get(m, key, "data")
+    if type(piece) is not bytes or not 0 < len(piece) <= MAX_STATE_PART_BYTES:
+        raise Rejected(key, "data", f"expected bin of 1..{MAX_STATE_PART_BYTES} bytes, got "
+                                    f"{_kind_of(piece)}")
+    _extras(m, _STATE_PART_FIELDS, key)
+    return StatePart(owner, tick, t, part, parts, piece)
+
+
+def join_state(parts: list[StatePart]) -> StateMsg:
+    """One snapshot from its parts (all of one owner and tick, ``0 .. parts − 1`` in
+    order): its bytes are a msgpack map of the schema version, of plain values
+    (numbers may be ±inf: a minimum not yet measured), nested at most
+    :data:`MAX_STATE_DEPTH` deep."""
+    first = parts[0] if parts else None
+    key = f"state/{first.owner if first else '?'}"  # an owner its parts' decoder took
+    if first is None or len(parts) != first.parts:
+        raise Rejected(key, "parts", f"{len(parts)} of {first.parts if first else '?'} "
+                                     "parts came")
+    for k, p in enumerate(parts):
+        if (p.owner, p.tick, p.parts, p.part) != (first.owner, first.tick, first.parts, k):
+            raise Rejected(key, "part", f"part {p.part} of tick {p.tick} where part {k} of "
+                                        f"tick {first.tick} was due")
+    whole = b"".join(p.data for p in parts)
+    try:
+        m = msgpack.unpackb(whole, raw=False, strict_map_key=True, use_list=False,
+                            ext_hook=_no_ext)
+    except _ExtFound as exc:
+        raise Rejected(key, "payload", f"ExtType {exc.code} is not allowed") from None
+    except (ValueError, TypeError) as exc:
+        raise Rejected(key, "payload", _unpack_failure(exc)) from None
+    if type(m) is not dict or m.get("_v") != SCHEMA_VERSION:
+        got = _show(m.get("_v")) if type(m) is dict else _kind_of(m)
+        raise Rejected(key, "_v", f"not a snapshot map of schema {SCHEMA_VERSION}: {got}")
+    for name, value in m.items():
+        _state_value(value, key, name, 2)
+    return StateMsg(first.owner, first.tick, first.t,
+                    {k: v for k, v in m.items() if k != "_v"})
+
+
+def _state_value(value: Any, key: str, field: str, depth: int) -> None:
+    """Like :func:`_plain`, ±inf taken (never NaN), :data:`MAX_STATE_DEPTH` deep."""
+    kind = type(value)
+    if value is None or kind is str or kind is int or kind is bool:
+        return
+    if kind is float:
+        if math.isnan(value):
+            raise Rejected(key, field, "NaN is no value of a snapshot")
+        return
+    if kind is not tuple and kind is not dict:
+        raise Rejected(key, field, f"{_kind_of(value)} is not a plain msgpack value")
+    if depth > MAX_STATE_DEPTH:
+        raise Rejected(key, field, f"nested deeper than {MAX_STATE_DEPTH} levels")
+    items = enumerate(value) if kind is tuple else value.items()
+    for name, item in items:
+        if type(name) is not str and kind is dict:
+            raise Rejected(key, field, f"map key {_show(name)} is not a string")
+        _state_value(item, key, f"{field}[{name}]" if kind is tuple else f"{field}.{name}",
+                     depth + 1)
+
+
 _SNAPSHOT_FIELDS = frozenset({"_v", "t", "tick", "run", "config", "poses", "slots", "parked",
                               "live"})
 
@@ -1107,4 +1234,6 @@ def decode_for_key(leaf: list[str], data: bytes) -> object:
             return decode_clock(data)
         case ["rejected", node]:
             return decode_rejected(data, node)
+        case ["state", owner]:
+            return decode_state_part(data, owner)
     raise Rejected(_one_line("/".join(leaf), 60), "key", "not a key of the run")

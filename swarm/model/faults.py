@@ -27,9 +27,11 @@ import hashlib
 import math
 import struct
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
+
+from swarm.model.snapshot import Fields, SnapshotError, array, integer, number
 
 _SCALE = 1.0 / 2**64
 
@@ -151,6 +153,24 @@ class Delivery:
     deliver_t: float
     payload: Any
 
+    def snapshot(self, pack: Pack) -> list[Any]:
+        """``[seq, sent_t, deliver_t, pack(seq, payload)]``."""
+        return [self.seq, self.sent_t, self.deliver_t, pack(self.seq, self.payload)]
+
+    @classmethod
+    def restored(cls, row: Any, field: str, unpack: Unpack) -> Delivery:
+        """A delivery from :meth:`snapshot`'s row (``field``: its place, for errors)."""
+        seq, sent_t, deliver_t, payload = array(row, field, 4)
+        seq = integer(seq, f"{field}[0]")
+        return cls(seq, number(sent_t, f"{field}[1]"), number(deliver_t, f"{field}[2]"),
+                   unpack(seq, payload, f"{field}[3]"))
+
+
+#: How a snapshot writes a message's payload: (seq, payload) -> a plain value.
+Pack = Callable[[int, Any], Any]
+#: How it reads one back: (seq, that value, its place in the snapshot) -> the payload.
+Unpack = Callable[[int, Any, str], Any]
+
 
 @dataclass
 class FaultyLink:
@@ -209,6 +229,23 @@ class FaultyLink:
         self.delivered += 1
         return False, deliver_t - sent_t
 
+    def snapshot(self, pack: Pack) -> dict[str, Any]:
+        """What the link holds (the messages under way, a burst's state, its counts)."""
+        return {"bad": self._bad, "last_deliver_t": self._last_deliver_t,
+                "dropped": self.dropped, "delivered": self.delivered,
+                "queue": [d.snapshot(pack) for d in self._queue]}
+
+    def restore(self, state: Fields, unpack: Unpack) -> None:
+        """Take up :meth:`snapshot`'s state again (the spec stays this link's own)."""
+        self._bad = state.bool("bad")
+        self._last_deliver_t = state.num("last_deliver_t", infinite=True)
+        if self._last_deliver_t == math.inf:
+            raise SnapshotError(f"{state.at}.last_deliver_t", "+inf is no delivery time")
+        self.dropped = state.int("dropped")
+        self.delivered = state.int("delivered")
+        self._queue = deque(Delivery.restored(row, state.place("queue", i), unpack)
+                            for i, row in enumerate(state.list("queue")))
+
     def arrived(self, now: float, eps: float = 1e-9) -> list[Delivery]:
         """Every message delivered by sim time ``now``, in delivery order; removes them."""
         if self.spec.reorder:
@@ -229,6 +266,18 @@ class NewestValue:
     def __init__(self, link: FaultyLink) -> None:
         self.link = link
         self.latest: Delivery | None = None
+
+    def snapshot(self, pack: Pack) -> dict[str, Any]:
+        """The link's state and the newest message taken in (None: none yet)."""
+        return {"link": self.link.snapshot(pack),
+                "latest": None if self.latest is None else self.latest.snapshot(pack)}
+
+    def restore(self, state: Fields, unpack: Unpack) -> None:
+        """Take up :meth:`snapshot`'s state again."""
+        self.link.restore(state.map("link"), unpack)
+        latest = state.get("latest")
+        self.latest = None if latest is None else \
+            Delivery.restored(latest, f"{state.at}.latest", unpack)
 
     def update(self, now: float) -> Delivery | None:
         """Take in what arrived by sim time ``now`` (s); the newest message, or None yet."""

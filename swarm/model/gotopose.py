@@ -33,8 +33,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from swarm.model.kinematics import Pose, wrap_angle
+from swarm.model.snapshot import Fields, SnapshotError, array, number
 
 
 @dataclass(frozen=True)
@@ -119,6 +121,19 @@ class LeaderController:
         if len(waypoints) < 1:
             raise ValueError("the leader needs at least one waypoint")
         pts = [(float(p[0]), float(p[1])) for p in waypoints]
+        self.waypoints = pts
+        self.goal_heading = goal_heading
+        self.targets = self._targets(pts, goal_heading)
+        self.gains = gains
+        self.index = 0
+        self.reverse: bool | None = None
+        self.arrived = False
+        self.holding = False  # on the goal position: turning in place only
+
+    @staticmethod
+    def _targets(pts: list[tuple[float, float]], goal_heading: float) -> list[Pose]:
+        """The poses it heads for: each waypoint after the first, headed along the
+        path, and the goal pose last."""
         targets: list[Pose] = []
         for k in range(1, len(pts)):
             if k == len(pts) - 1:
@@ -129,12 +144,31 @@ class LeaderController:
             targets.append((pts[k][0], pts[k][1], heading))
         if not targets:  # start == goal cell: only the final pose
             targets.append((pts[0][0], pts[0][1], goal_heading))
-        self.targets = targets
-        self.gains = gains
-        self.index = 0
-        self.reverse: bool | None = None
-        self.arrived = False
-        self.holding = False  # on the goal position: turning in place only
+        return targets
+
+    def snapshot(self) -> dict[str, Any]:
+        """What it carries from tick to tick: the A* path it follows (the planner's),
+        the waypoint it heads for, which way it drives, whether it holds or has
+        arrived."""
+        return {"waypoints": [list(p) for p in self.waypoints], "index": self.index,
+                "reverse": self.reverse, "holding": self.holding, "arrived": self.arrived}
+
+    def restore(self, state: Fields) -> None:
+        """Take up :meth:`snapshot`'s state again (the goal heading is this one's)."""
+        rows = state.list("waypoints")
+        if not rows:
+            raise SnapshotError(f"{state.at}.waypoints", "empty: the leader needs one")
+        pts = []
+        for i, row in enumerate(rows):
+            at = state.place("waypoints", i)
+            xy = array(row, at, 2)
+            pts.append((number(xy[0], f"{at}[0]"), number(xy[1], f"{at}[1]")))
+        targets = self._targets(pts, self.goal_heading)
+        index = state.int("index", 0, len(targets) - 1)
+        self.waypoints, self.targets, self.index = pts, targets, index
+        self.reverse = state.opt_bool("reverse")
+        self.holding = state.bool("holding")
+        self.arrived = state.bool("arrived")
 
     @property
     def target(self) -> Pose:

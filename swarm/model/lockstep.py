@@ -11,6 +11,13 @@ measure the paper's errors of tick k, end the run if it is over, else collect th
 commands for tick k, apply what the simulated network delivered and integrate
 eq. (1) to k + 1. How poses go out and commands come in is the caller's
 (:class:`TickIO`): the bus for the world node, direct calls for the in-process run.
+
+At a snapshot tick (a multiple of the scenario's ``snapshot_every_ticks``) the tick
+begins with world's snapshot: its state at the start of the tick, before anything
+of the tick happened (:meth:`Lockstep.snapshot`). A lockstep restored from one
+(:meth:`Lockstep.restored`) goes on from that tick as the run it was taken from did:
+its messages from there on are that run's, byte for byte. World counts what it puts
+on each key of the log (:attr:`Lockstep.counts`, in ``done``: ``swarm log verify``).
 """
 
 from __future__ import annotations
@@ -29,6 +36,17 @@ from swarm.model.metric_plugins import RunTrajectory, compute_metrics
 from swarm.model.metrics import Metrics
 from swarm.model.runtime import WorldInput
 from swarm.model.scenario import MAX_ROBOTS, RESERVED_IDS, FollowerSpec, Scenario, Slot
+from swarm.model.snapshot import (
+    SNAPSHOT_VERSION,
+    Fields,
+    SnapshotError,
+    check_version,
+    integer,
+    number,
+    plain,
+    pose,
+    string,
+)
 from swarm.model.trajectory import TrajectoryRecorder
 from swarm.model.world import World
 
@@ -65,6 +83,11 @@ class Lockstep:
     notes: dict[str, dict[str, Any]] = field(default_factory=dict)
     #: robot -> {"law", "reason"}: parked for good, its law at fault (driver.py)
     law_faults: dict[str, dict[str, str]] = field(default_factory=dict)
+    #: key of the log -> how many messages world has put on it (``clock``, ``poses``,
+    #: ``cmd/<robot>`` taken in, ``event/<kind>``, ``state/world``): the caller counts
+    counts: dict[str, int] = field(default_factory=dict)
+    #: the tick of the snapshot this lockstep was restored from (None: it began at 0)
+    restored_at: int | None = None
     _pending: list[tuple[str, Pose, Slot]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -85,15 +108,78 @@ class Lockstep:
         """The current tick."""
         return self.world.tick
 
+    def count(self, key: str, n: int = 1) -> None:
+        """World has put ``n`` more messages on ``key`` of the log."""
+        self.counts[key] = self.counts.get(key, 0) + n
+
+    def snapshot_due(self) -> bool:
+        """Whether this tick begins with a snapshot."""
+        every = self.scenario.snapshot_every_ticks
+        return every > 0 and self.tick % every == 0
+
+    def snapshot(self) -> dict[str, Any]:
+        """World's state at the start of this tick, before its joins, its events and its
+        clock: everything the run needs to go on from here (module docstring)."""
+        return {"version": SNAPSHOT_VERSION, "tick": self.tick, "seed": self.seed,
+                "world": self.world.snapshot(), "links": self.input.snapshot(),
+                "metrics": self.metrics.snapshot(), "parked": sorted(self.parked),
+                "unannounced": sorted(self.unannounced), "leader_lost_at": self.leader_lost_at,
+                "notes": [[r, note] for r, note in self.notes.items()],
+                "law_faults": [[r, f["law"], f["reason"]] for r, f in self.law_faults.items()],
+                "pending": [[r, *p, s.d, s.phi, s.reference] for r, p, s in self._pending],
+                "counts": [[k, n] for k, n in sorted(self.counts.items())]}
+
+    @classmethod
+    def restored(cls, scenario: Scenario, seed: int, state: Mapping[str, Any],
+                 hold_open_s: float = 0.0) -> Lockstep:
+        """The lockstep of :meth:`snapshot`'s ``state`` for ``scenario`` (the run's, or
+        one with changes) and ``seed``; a :class:`SnapshotError` names the first field of
+        ``state`` that is wrong. The joins of the scenario still to come are those at or
+        after the snapshot's tick."""
+        check_version(state, "world")
+        f = Fields(state, "world")
+        out = cls(scenario, seed, hold_open_s=hold_open_s)
+        out.world.restore(f.map("world"))
+        if f.int("tick") != out.world.tick:
+            raise SnapshotError("world.tick", f"{f.int('tick')}, but its world is at "
+                                f"tick {out.world.tick}")
+        out.restored_at = out.world.tick
+        out.input.restore(f, "links")
+        out.metrics.restore(f, "metrics")
+        out._restore_sets(f)
+        out.schedule = {k: v for k, v in out.schedule.items() if k >= out.tick}
+        return out
+
+    def _restore_sets(self, f: Fields) -> None:
+        """The parked robots, notes, law faults, spawns and counts of a snapshot."""
+        self.parked = {string(r, f.place("parked", i)) for i, r in enumerate(f.list("parked"))}
+        self.unannounced = {string(r, f.place("unannounced", i))
+                            for i, r in enumerate(f.list("unannounced"))}
+        self.leader_lost_at = f.opt_num("leader_lost_at")
+        self.notes = {r: plain(Fields(row[1], f.place("notes", i, 1)).data,
+                               f.place("notes", i, 1))
+                      for i, (r, row) in enumerate(f.rows("notes", 2))}
+        self.law_faults = {r: {"law": string(row[1], f.place("law_faults", i, 1)),
+                               "reason": string(row[2], f.place("law_faults", i, 2))}
+                           for i, (r, row) in enumerate(f.rows("law_faults", 3))}
+        self._pending = []
+        for i, (r, row) in enumerate(f.rows("pending", 7)):
+            at = f.place("pending", i)
+            self._pending.append((r, pose(row[1:4], at), Slot(
+                number(row[4], f"{at}[4]"), number(row[5], f"{at}[5]"),
+                string(row[6], f"{at}[6]"))))
+        self.counts = {key: integer(row[1], f.place("counts", i, 1))
+                       for i, (key, row) in enumerate(f.rows("counts", 2))}
+
     def begin_tick(self) -> list[Event]:
         """Robots joining now, then new collisions: the events of this tick."""
         events: list[Event] = []
         joins = [(f.id, f.start, f.slot) for f in self.schedule.pop(self.tick, [])]
-        for robot, pose, slot in joins + self._pending:
-            self.world.add_robot(robot, pose, slot)
+        for robot, start, slot in joins + self._pending:
+            self.world.add_robot(robot, start, slot)
             self.input.add(robot)
             self.parked.discard(robot)
-            events.append(("join", {"robot": robot, "pose": list(pose), "d": slot.d,
+            events.append(("join", {"robot": robot, "pose": list(start), "d": slot.d,
                                     "phi": slot.phi}))
         self._pending.clear()
         for c in self.world.check_collisions():
@@ -233,7 +319,15 @@ class Lockstep:
                 "metrics": self.metrics.summary(w.tick), **self._own_metrics()}
         if self.unannounced:  # only then: a run without one says what it always said
             done["parked_joiners"] = sorted(self.unannounced)
+        done["counts"] = self.done_counts()
         return done
+
+    def done_counts(self) -> dict[str, int]:
+        """What world has put on each key of the log, by key, ``done`` itself counted:
+        ``event/done``'s ``counts``."""
+        counts = dict(self.counts)
+        counts["event/done"] = counts.get("event/done", 0) + 1
+        return dict(sorted(counts.items()))
 
     def _own_metrics(self) -> dict[str, Any]:
         """The run's own metrics (``custom_metrics``) and their plug-ins' errors
@@ -297,11 +391,18 @@ class TickIO(Protocol):
     def after_step(self, lockstep: Lockstep) -> None:
         """The world has moved to the next tick (pacing, progress)."""
 
+    def snapshot(self, lockstep: Lockstep) -> None:
+        """Put world's snapshot of the tick beginning now (:meth:`Lockstep.snapshot`)."""
+
 
 def run_lockstep(lockstep: Lockstep, io: TickIO) -> Ending:
-    """The tick sequence (see the module docstring), from ``start`` to ``done``."""
-    io.event("start", {"robots": list(lockstep.world.poses)})
+    """The tick sequence (see the module docstring), from ``start`` to ``done``; a
+    restored lockstep goes on from its tick, without a ``start``."""
+    if lockstep.restored_at is None:
+        io.event("start", {"robots": list(lockstep.world.poses)})
     while True:
+        if lockstep.snapshot_due():
+            io.snapshot(lockstep)
         for kind, body in lockstep.begin_tick():
             io.event(kind, body)
         io.publish(lockstep)

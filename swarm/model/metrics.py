@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from swarm.model.kinematics import Pose
+from swarm.model.snapshot import Fields, integer, number, pose
 
 
 @dataclass
@@ -71,6 +72,26 @@ class Metrics:
                 m.path_length_m += math.hypot(pose[0] - m.last_pose[0],
                                               pose[1] - m.last_pose[1])
             m.last_pose = pose
+
+    def snapshot(self) -> list[list[Any]]:
+        """Every robot's running sums, in the order they came: ``[robot, first_tick,
+        ticks, last_out_tick, peak_since_out_m, iae_distance_m_s, iae_angle_rad_s,
+        path_length_m, control_effort, last_pose]``."""
+        return [[r, m.first_tick, m.ticks, m.last_out_tick, m.peak_since_out_m,
+                 m.iae_distance_m_s, m.iae_angle_rad_s, m.path_length_m, m.control_effort,
+                 None if m.last_pose is None else list(m.last_pose)]
+                for r, m in self.robots.items()]
+
+    def restore(self, rows: Fields, name: str) -> None:
+        """Take up :meth:`snapshot`'s sums again (array ``name`` of ``rows``)."""
+        self.robots = {}
+        for i, (robot, row) in enumerate(rows.rows(name, 10)):
+            at = rows.place(name, i)
+            nums = [number(row[k], f"{at}[{k}]") for k in range(4, 9)]
+            self.robots[robot] = RobotMetrics(
+                integer(row[1], f"{at}[1]"), integer(row[2], f"{at}[2]"),
+                None if row[3] is None else integer(row[3], f"{at}[3]"), *nums,
+                None if row[9] is None else pose(row[9], f"{at}[9]"))
 
     def applied(self, commands: dict[str, tuple[float, float]]) -> None:
         """The (v m/s, ω rad/s) world applies over the next dt."""

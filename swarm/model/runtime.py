@@ -15,7 +15,7 @@ both see the same network, message for message.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, Protocol
 
 from swarm.model.controllers import Command, make_leader
 from swarm.model.faults import Delivery, FaultPlan, FaultyLink, NewestValue
@@ -25,6 +25,10 @@ from swarm.model.laws.driver import LawDriver
 from swarm.model.laws.registry import build_law
 from swarm.model.noise import NoiseSpec, observe
 from swarm.model.scenario import LawSpec, Scenario, Slot
+from swarm.model.snapshot import SNAPSHOT_VERSION, Fields, SnapshotError, check_version, number
+
+#: Poses a snapshot refers to by their clock's tick: tick -> every robot's pose then.
+PosesOf = Callable[[int], Mapping[str, Pose]]
 
 #: A controller's law: (tick, its time s, the tick of the poses, every robot's pose
 #: seen) -> (v m/s, ω rad/s).
@@ -37,7 +41,7 @@ def leader_observer(sc: Scenario, path: list[tuple[float, float]], seed: int
     leader = make_leader(sc, path)
     return ObservingController(sc.faults, "leader",
                                lambda _k, _t, _seen, poses: leader.command(poses["leader"]),
-                               seed, sc.noise)
+                               seed, sc.noise, keeps=leader)
 
 
 def law_context(sc: Scenario, robot: str, slot: Slot) -> LawContext:
@@ -76,17 +80,67 @@ def link_for(plan: FaultPlan, name: str, seed: int) -> FaultyLink:
     return FaultyLink(name, plan.link(name), seed)
 
 
+class Stateful(Protocol):
+    """What carries a controller's own state from tick to tick (its law, the leader's
+    go-to-pose controller): a plain snapshot and its restore."""
+
+    def snapshot(self) -> dict[str, Any]: ...
+
+    def restore(self, state: Fields) -> None: ...
+
+
+def _poses_ref(_seq: int, _payload: Any) -> None:
+    """A controller's inbox holds clocks' poses: a snapshot names them by their tick
+    (the log holds every clock), not by value (a clock of every robot, per message)."""
+    return None
+
+
 class ObservingController:
-    """A controller behind its ``world-><robot>`` link: it acts on what arrived."""
+    """A controller behind its ``world-><robot>`` link: it acts on what arrived.
+
+    ``keeps``: what holds the policy's state across ticks (:meth:`snapshot`); a
+    follower's is its ``law`` (a :class:`LawDriver`)."""
 
     def __init__(self, plan: FaultPlan, robot: str, policy: Policy, seed: int,
-                 noise: NoiseSpec | None = None, law: LawDriver | None = None) -> None:
+                 noise: NoiseSpec | None = None, law: LawDriver | None = None,
+                 keeps: Stateful | None = None) -> None:
         self.robot = robot
         self.policy = policy
         self.law = law  # a follower's: its fault goes into every command from then on
+        self.keeps: Stateful | None = keeps if keeps is not None else law
         self.seed = seed
         self.noise = noise if noise is not None and noise.observes else None
         self.inbox = NewestValue(link_for(plan, f"world->{robot}", seed))
+
+    def snapshot(self) -> dict[str, Any]:
+        """Its state before it handles its next clock: the link's (the clocks under way
+        named by their tick), and its policy's."""
+        return {"version": SNAPSHOT_VERSION, "robot": self.robot,
+                "inbox": self.inbox.snapshot(_poses_ref),
+                "policy": None if self.keeps is None else self.keeps.snapshot()}
+
+    def restore(self, state: Mapping[str, Any], poses_of: PosesOf) -> None:
+        """Take up :meth:`snapshot`'s state again; ``poses_of(tick)``: the poses of the
+        clock of that tick (the clocks its link held). A :class:`SnapshotError` names
+        the first field that is wrong."""
+        check_version(state, "state")
+        f = Fields(state, "state")
+        if f.str("robot") != self.robot:
+            raise SnapshotError("state.robot", f"{f.str('robot')!r}, not {self.robot!r}")
+
+        def unpack(seq: int, value: Any, field: str) -> Mapping[str, Pose]:
+            if value is not None:
+                raise SnapshotError(field, "a clock's poses are named by its tick, not given")
+            try:
+                return poses_of(seq)
+            except KeyError:
+                raise SnapshotError(field, f"refers to the clock of tick {seq}, which is "
+                                    "not at hand") from None
+
+        self.inbox.restore(f.map("inbox"), unpack)
+        policy = f.get("policy")
+        if self.keeps is not None and policy is not None:
+            self.keeps.restore(f.map("policy"))
 
     def step(self, tick: int, t: float, poses: Mapping[str, Pose]
              ) -> tuple[Command, dict[str, Any]]:
@@ -124,6 +178,19 @@ class CommandInbox:
         stale = now - latest.sent_t > self.staleness + 1e-9
         return (0.0, 0.0) if stale else latest.payload, latest.seq, stale
 
+    def snapshot(self) -> dict[str, Any]:
+        return {"stale": self.stale,
+                "inbox": self.inbox.snapshot(lambda _seq, cmd: [cmd[0], cmd[1]])}
+
+    def restore(self, state: Fields) -> None:
+        def unpack(_seq: int, value: Any, field: str) -> Command:
+            if type(value) not in (list, tuple) or len(value) != 2:
+                raise SnapshotError(field, "expected a command [v, omega]")
+            return number(value[0], f"{field}[0]"), number(value[1], f"{field}[1]")
+
+        self.stale = state.bool("stale")
+        self.inbox.restore(state.map("inbox"), unpack)
+
 
 class WorldInput:
     """World's side of every ``<robot>->world`` link."""
@@ -136,6 +203,18 @@ class WorldInput:
     def add(self, robot: str) -> None:
         """Open the command link of a robot that joined."""
         self.inboxes.setdefault(robot, CommandInbox(self.plan, robot, self.seed))
+
+    def snapshot(self) -> list[list[Any]]:
+        """Every link, in world's order: ``[robot, its state]``."""
+        return [[robot, inbox.snapshot()] for robot, inbox in self.inboxes.items()]
+
+    def restore(self, rows: Fields, name: str) -> None:
+        """The links of :meth:`snapshot` (array ``name`` of ``rows``), in their order."""
+        self.inboxes = {}
+        for i, (robot, row) in enumerate(rows.rows(name, 2)):
+            inbox = CommandInbox(self.plan, robot, self.seed)
+            inbox.restore(Fields(row[1], rows.place(name, i, 1)))
+            self.inboxes[robot] = inbox
 
     def apply(self, tick: int, t: float, received: Mapping[str, Command],
               parked: set[str] | frozenset[str] = frozenset()

@@ -134,6 +134,9 @@ class Scenario:
     tick_deadline_s: float = 5.0
     #: the run's own metrics (:mod:`swarm.model.metric_plugins`), by name
     metric_plugins: tuple[str, ...] = ()
+    #: a snapshot of the run's state every this many ticks (0: none), at the ticks
+    #: that are multiples of it (:mod:`swarm.model.snapshot`, ``[log] snapshot_every_s``)
+    snapshot_every_ticks: int = 0
 
     @property
     def follower_ids(self) -> list[str]:

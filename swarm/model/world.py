@@ -17,6 +17,7 @@ from swarm.model.kinematics import Pose, step_unicycle, wrap_angle
 from swarm.model.noise import DiffDrive, NoiseSpec, actuate
 from swarm.model.obstacles import ObstacleIndex
 from swarm.model.scenario import Scenario, Slot
+from swarm.model.snapshot import Fields, SnapshotError, array, number, pose, string
 
 
 @dataclass
@@ -83,6 +84,44 @@ class World:
     def time(self) -> float:
         """Simulated time of the current tick (s)."""
         return self.tick * self.dt
+
+    def snapshot(self) -> dict[str, Any]:
+        """The truth at this tick and what the run has seen so far (the contact check's
+        lists are left out: they change no result, and are made again)."""
+        return {"tick": self.tick,
+                "poses": [[r, *p] for r, p in self.poses.items()],
+                "slots": [[r, s.d, s.phi, s.reference] for r, s in self.slots.items()],
+                "collisions": [dict(c) for c in self.collisions],
+                "in_contact": [list(pair) for pair in sorted(self._in_contact)],
+                "min_separation_m": self.min_separation,
+                "min_clearance_m": self.min_clearance}
+
+    def restore(self, state: Fields) -> None:
+        """Take up :meth:`snapshot`'s state again (this world's map, limits and noise)."""
+        self.tick = state.int("tick")
+        self.poses = {r: pose(row[1:], state.place("poses", i))
+                      for i, (r, row) in enumerate(state.rows("poses", 4))}
+        self.slots = {}
+        for i, (r, row) in enumerate(state.rows("slots", 4)):
+            at = state.place("slots", i)
+            self.slots[r] = Slot(number(row[1], f"{at}[1]"), number(row[2], f"{at}[2]"),
+                                 string(row[3], f"{at}[3]"))
+        self.collisions = []
+        for i, c in enumerate(state.list("collisions")):
+            f = Fields(c, state.place("collisions", i))
+            self.collisions.append({"tick": f.int("tick"), "time_s": f.num("time_s"),
+                                    "a": f.str("a"), "b": f.str("b")})
+        self._in_contact = set()
+        for i, pair in enumerate(state.list("in_contact")):
+            at = state.place("in_contact", i)
+            a, b = array(pair, at, 2)
+            self._in_contact.add((string(a, f"{at}[0]"), string(b, f"{at}[1]")))
+        self.min_separation = state.num("min_separation_m", infinite=True)
+        self.min_clearance = state.num("min_clearance_m", infinite=True)
+        if "leader" not in self.poses:
+            raise SnapshotError(f"{state.at}.poses", "no leader among them")
+        self.contact_list = ContactList()
+        self.clearance_list = ClearanceList()
 
     def add_robot(self, robot_id: str, pose: Pose, slot: Slot | None) -> None:
         """Put a robot into the world at ``pose`` (a follower with its ``slot``)."""

@@ -16,7 +16,16 @@ from typing import Any
 
 import numpy as np
 
-from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, event_msg, path_msg, pose_msg, poses_msg
+from swarm.bus.codec import (
+    clock_msg,
+    cmd_msg,
+    cmds_msg,
+    event_msg,
+    path_msg,
+    pose_msg,
+    poses_msg,
+    state_msgs,
+)
 from swarm.model.controllers import Command, plan_for
 from swarm.model.lockstep import Lockstep, run_lockstep
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
@@ -74,6 +83,7 @@ class DirectIO:
                  path: list[tuple[float, float]], sink: Sink | None,
                  progress: Callable[[World], None] | None, keep_trajectory: bool,
                  per_tick: bool = False) -> None:
+        self.lockstep = lockstep
         self.world = lockstep.world
         self.controllers = controllers
         self.path = path
@@ -93,6 +103,7 @@ class DirectIO:
             self.done = body
         else:
             self.events.append({"kind": kind, "t": w.time, "tick": w.tick, **body})
+        self.lockstep.count(f"event/{kind}")
         if self.sink is not None:
             self.sink(f"event/{kind}", w.time, event_msg(w.time, w.tick, body))
             if kind == "start":  # the planner's path goes out when the run starts
@@ -105,6 +116,8 @@ class DirectIO:
         tick's commands in the clock's order, instead of a message per robot."""
         w, sink, per_tick = self.world, self.sink, self.per_tick
         t = w.time
+        lockstep.count("clock")
+        lockstep.count("poses")
         if sink is not None:
             if per_tick:
                 sink("poses", t, poses_msg(w.tick, t, w.poses, lockstep.notes))
@@ -117,9 +130,13 @@ class DirectIO:
         self.received, self.faults = {}, {}
         seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
         sent: dict[str, bytes] = {}
+        states = sink is not None and lockstep.snapshot_due()
         for c in self.controllers:
             if c.robot not in w.poses:
                 continue
+            if states:  # its state before it handles this clock, as a node puts it
+                for data in state_msgs(w.tick, t, c.snapshot()):
+                    sink(f"state/{c.robot}", t, data)  # type: ignore[misc]  # not None
             (v, omega), info = c.step(w.tick, t, seen)
             self.received[c.robot] = (v, omega)
             if "law_fault" in info:
@@ -136,7 +153,19 @@ class DirectIO:
             self.trajectory.recorder.record_commands(self.received)
 
     def collect(self, tick: int) -> Mapping[str, Command]:
+        for robot in self.received:  # taken in: what world relays to the log, counted
+            self.lockstep.count(f"cmd/{robot}")
         return self.received
+
+    def snapshot(self, lockstep: Lockstep) -> None:
+        """World's snapshot to the sink; counted with or without one (world's node puts
+        it whether or not anyone logs it, and ``done`` says so alike)."""
+        w = self.world
+        parts = state_msgs(w.tick, w.time, lockstep.snapshot())
+        if self.sink is not None:
+            for data in parts:
+                self.sink("state/world", w.time, data)
+        lockstep.count("state/world", len(parts))
 
     def law_faults(self) -> Mapping[str, Mapping[str, str]]:
         return self.faults

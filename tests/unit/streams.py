@@ -4,9 +4,12 @@
 refactor (issue 13) and must not change unless behaviour is meant to change:
 for each case, the SHA-256 of every message the run puts on the bus (key leaf
 and payload bytes, in order), of the pose stream alone (``pose/*`` and
-``clock``), and of every message but ``event/done`` (whose payload gained the
-transient metrics, issue 11; the other digests were unchanged by it).
-Regenerate deliberately with ``python -m tests.unit.streams``.
+``clock``), and of every message but ``event/done`` and the snapshots
+(``state/*``). ``event/done`` gained the transient metrics (issue 11) and the
+counts of what world put on each key (issue 32), and the snapshots came with
+issue 32: neither changed the other digests. The snapshots have a digest of their
+own, and ``done`` one without its counts (``done_but_counts_sha256``, which the
+counts left as it was). Regenerate deliberately with ``python -m tests.unit.streams``.
 
 A clock is digested in the layout it had when the fixture was recorded (its
 poses as a map id → [x, y, θ], re-encoded from what the packed clock holds:
@@ -61,6 +64,7 @@ def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[s
     cfg = cfg.model_copy(update={"name": config})
     cfg = with_fault_overrides(cfg, **overrides)  # type: ignore[arg-type]
     everything, poses, but_done = hashlib.sha256(), hashlib.sha256(), hashlib.sha256()
+    states, done = hashlib.sha256(), hashlib.sha256()
     count = [0]
 
     def sink(leaf: str, _t: float, data: bytes) -> None:
@@ -70,15 +74,36 @@ def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[s
             data = clock_as_recorded(data)
         if leaf == "clock" or leaf.startswith("pose/"):
             hashes.append(poses)
-        if leaf != "event/done":
+        if leaf.startswith("state/"):
+            hashes.append(states)
+        elif leaf == "event/done":
+            digest(done, leaf, done_but_counts(data))
+        else:
             hashes.append(but_done)
         for h in hashes:
-            h.update(leaf.encode() + b"\0" + len(data).to_bytes(4, "little") + data)
+            digest(h, leaf, data)
 
     outcome = run_in_process(to_scenario(cfg), cfg.sim.seed, keep_trajectory=False, sink=sink)
     return {"ticks": outcome.ticks, "messages": count[0], "completed": outcome.completed,
             "all_sha256": everything.hexdigest(), "poses_sha256": poses.hexdigest(),
-            "all_but_done_sha256": but_done.hexdigest()}
+            "all_but_done_sha256": but_done.hexdigest(),
+            "done_but_counts_sha256": done.hexdigest(), "states_sha256": states.hexdigest()}
+
+
+def digest(h: hashlib._Hash, leaf: str, data: bytes) -> None:
+    h.update(leaf.encode() + b"\0" + len(data).to_bytes(4, "little") + data)
+
+
+def done_but_counts(data: bytes) -> bytes:
+    """``event/done``'s bytes without its ``counts``, as the codec packs the rest."""
+    import msgpack
+
+    from swarm.bus.codec import decode
+
+    body = decode(data)
+    body.pop("counts", None)
+    packed: bytes = msgpack.packb(body, use_bin_type=True)
+    return packed
 
 
 def record() -> None:

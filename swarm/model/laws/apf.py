@@ -85,4 +85,5 @@ class ApfLaw:
 
     def restore(self, state: Mapping[str, Any]) -> None:
         """Take up :meth:`state`'s value again."""
-        self.swirl_sign = state.get("swirl_sign")
+        sign = state.get("swirl_sign")
+        self.swirl_sign = None if sign is None else float(sign)

@@ -16,10 +16,12 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
+from typing import Any
 
 from swarm.model.formation import formation_slot
 from swarm.model.kinematics import Pose
 from swarm.model.laws.contract import Command, Law, LawContext, Observation
+from swarm.model.snapshot import Fields, SnapshotError, plain
 
 #: Observation's fields in order, without its __new__'s call (built every tick)
 _make = tuple.__new__
@@ -56,6 +58,35 @@ class LawDriver:
         slot = context.slot
         self.reference, self.d, self.phi = slot.reference, slot.d, slot.phi
         self.obstacles = context.obstacle_index
+
+    def snapshot(self) -> dict[str, Any]:
+        """Its fault (None: none) and its law's own state, if the law offers one
+        (``state()``, docs/laws.md), by the law's name."""
+        state = getattr(self.law, "state", None)
+        return {"law": self.name, "fault": self.fault,
+                "state": plain(state(), "state") if callable(state) else None}
+
+    def restore(self, state: Fields) -> None:
+        """Take up :meth:`snapshot`'s state again. The law's own state goes to its
+        ``restore(state)`` only if it is a state of the same law (a fork that changes
+        the law starts the new one afresh)."""
+        fault = state.get("fault")
+        if fault is None:
+            self.fault = None
+        else:
+            f = state.map("fault")
+            self.fault = {"law": f.str("law"), "reason": f.str("reason")}
+        own = state.get("state")
+        restore = getattr(self.law, "restore", None)
+        if own is None or state.str("law") != self.name or not callable(restore):
+            return
+        try:
+            restore(plain(own, f"{state.at}.state"))
+        except SnapshotError:
+            raise
+        except Exception as exc:  # the law's fault: its restore refused its own state
+            raise SnapshotError(f"{state.at}.state", f"law {self.name}'s restore raised "
+                                f"{type(exc).__name__}: {exc}") from None
 
     def _fail(self, reason: str) -> Command:
         reason = " ".join(reason.split())

@@ -97,3 +97,14 @@ class LPhiLaw:
         else:
             ux, uy = p["k1"] * (sub[0] - q[0]), p["k1"] * (sub[1] - q[1])
         return unicycle((ux, uy), self.avoid.push(obs, sub or slot), me[2], b, obs.limits)
+
+    def state(self) -> dict[str, Any]:
+        """What it carries from tick to tick (the snapshot hook): the reference's
+        rate estimate and the swirl's sign."""
+        return {"rate": self.rate.state(), "swirl_sign": self.avoid.swirl_sign}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        """Take up :meth:`state`'s values again."""
+        self.rate.restore(state["rate"])
+        sign = state["swirl_sign"]
+        self.avoid.swirl_sign = None if sign is None else float(sign)

@@ -111,6 +111,22 @@ class ReferenceRate:
             self.last = (seen, ref)
         return self.rate
 
+    def state(self) -> dict[str, Any]:
+        """The last observation it differenced against and the rate it gave."""
+        return {"last": None if self.last is None else [self.last[0], list(self.last[1])],
+                "rate": list(self.rate)}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        """Take up :meth:`state`'s values again."""
+        last = state["last"]
+        self.last = None if last is None else (int(last[0]), _triple(last[1]))
+        self.rate = _triple(state["rate"])
+
+
+def _triple(values: Any) -> tuple[float, float, float]:
+    x, y, z = values
+    return float(x), float(y), float(z)
+
 
 @dataclass
 class Avoidance:
