@@ -165,7 +165,7 @@ class Lockstep:
         self._pending = []
         for i, (r, row) in enumerate(f.rows("pending", 7)):
             at = f.place("pending", i)
-            self._pending.append((r, pose(row[1:4], at), Slot(
+            self._pending.append((r, pose(row, at, 1), Slot(
                 number(row[4], f"{at}[4]"), number(row[5], f"{at}[5]"),
                 string(row[6], f"{at}[6]"))))
         self.counts = {key: integer(row[1], f.place("counts", i, 1))

@@ -165,11 +165,18 @@ def array(value: Any, field: str, width: int | None = None) -> Sequence[Any]:
     return value  # type: ignore[no-any-return]  # a list or a tuple
 
 
-def pose(values: Sequence[Any], field: str) -> Pose:
-    """Three numbers (x m, y m, θ rad) from ``values``, as the model's tuple."""
-    xs = array(values, field, 3)
-    return (number(xs[0], f"{field}[0]"), number(xs[1], f"{field}[1]"),
-            number(xs[2], f"{field}[2]"))
+def pose(values: Sequence[Any], field: str, offset: int = 0) -> Pose:
+    """Three numbers (x m, y m, θ rad) from ``values`` (items ``offset`` .. ``offset`` + 2
+    of the array at ``field``, for its name), as the model's tuple."""
+    xs = values[offset:offset + 3] if offset else values
+    if offset:
+        array(values, field)
+        if len(xs) != 3:
+            raise SnapshotError(field, f"expected a pose at [{offset}..{offset + 2}]")
+    else:
+        xs = array(values, field, 3)
+    return (number(xs[0], f"{field}[{offset}]"), number(xs[1], f"{field}[{offset + 1}]"),
+            number(xs[2], f"{field}[{offset + 2}]"))
 
 
 def plain(value: Any, field: str, depth: int = 1) -> Any:

@@ -99,7 +99,7 @@ class World:
     def restore(self, state: Fields) -> None:
         """Take up :meth:`snapshot`'s state again (this world's map, limits and noise)."""
         self.tick = state.int("tick")
-        self.poses = {r: pose(row[1:], state.place("poses", i))
+        self.poses = {r: pose(row, state.place("poses", i), 1)
                       for i, (r, row) in enumerate(state.rows("poses", 4))}
         self.slots = {}
         for i, (r, row) in enumerate(state.rows("slots", 4)):

@@ -1,0 +1,172 @@
+"""Snapshots: run to tick k, snapshot, restore into fresh objects, run on: the same run.
+
+A run with faults (latency, jitter, loss, a burst), pose and actuator noise and a
+scheduled join is run once in process with a snapshot at every tick; for a tick k
+drawn by hypothesis, a lockstep and controllers restored from the messages of tick k
+(through msgpack, as the bus and the log carry them) run on, and every message they
+put from tick k on is the uninterrupted run's, byte for byte, ``done`` included.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import msgpack
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from swarm.bus.codec import decode, state_msgs
+from swarm.bus.messages import Rejected, decode_clock, decode_state_part, join_state
+from swarm.config import load_config, to_scenario, with_law, with_overrides
+from swarm.logs.snapshots import RunSnapshot
+from swarm.model.lockstep import Lockstep
+from swarm.model.snapshot import SNAPSHOT_VERSION, SnapshotError
+from swarm.runner.fork import fork_in_process
+from swarm.runner.inprocess import run_in_process
+from tests.conftest import CONFIGS
+
+JOIN = {"at": 4.0, "join": {"id": "late", "start": [-2.5, 3.5, 0.0], "d": 2.5, "phi": -0.5236}}
+LAWS = ("apf", "lphi", "consensus")
+
+
+def scenario(law: str, every_s: float = 0.05):
+    """exp7 for 12 s with every fault and noise there is, a join, a snapshot each tick."""
+    cfg = load_config(CONFIGS / "exp7.toml")
+    cfg = with_law(cfg, None if law == "apf" else law)
+    cfg = with_overrides(cfg, {
+        "sim.max_time_s": 12.0, "sim.seed": 7, "log.snapshot_every_s": every_s,
+        "faults.latency_s": 0.1, "faults.jitter_s": 0.04, "faults.dropout": 0.1,
+        "faults.links.leader->world.burst": {"p": 0.05, "r": 0.3},
+        "noise.pose_sigma_m": 0.01, "noise.heading_sigma_rad": 0.01,
+        "noise.v_sigma_mps": 0.01, "noise.omega_sigma_radps": 0.01,
+        "events": [JOIN]})
+    return to_scenario(cfg), cfg.sim.seed
+
+
+@functools.cache
+def original(law: str) -> tuple[list[tuple[str, bytes]], object]:
+    """Every message of the uninterrupted run, in order, and its scenario and seed."""
+    sc, seed = scenario(law)
+    out: list[tuple[str, bytes]] = []
+    run_in_process(sc, seed, keep_trajectory=False, sink=lambda k, _t, d: out.append((k, d)))
+    return out, (sc, seed)
+
+
+def tick_of(leaf: str, data: bytes) -> int | None:
+    return None if leaf.startswith("path/") else decode(data).get("tick")
+
+
+def snapshot_at(messages: list[tuple[str, bytes]], tick: int) -> RunSnapshot:
+    """What a log's reader makes of the snapshot of ``tick`` (swarm.logs.snapshots)."""
+    parts: dict[str, list] = {}
+    clocks = {}
+    path = path_payload = None
+    for leaf, data in messages:
+        if leaf.startswith("state/"):
+            part = decode_state_part(data, leaf.split("/")[1])
+            if part.tick == tick:
+                parts.setdefault(part.owner, []).append(part)
+        elif leaf == "clock":
+            clock = decode_clock(data)
+            clocks[clock.tick] = clock.poses
+        elif leaf == "path/leader":
+            path_payload = data
+            path = [tuple(p) for p in decode(data)["points"]]
+    states = {owner: join_state(p).state for owner, p in parts.items()}
+    world = states.pop("world")
+    return RunSnapshot("r", tick, 0.0, world, states, clocks, {}, {}, path, path_payload,
+                       -1, ["world", *states])
+
+
+def from_tick(messages, tick):
+    return sorted((leaf, data) for leaf, data in messages
+                  if leaf == "event/done" or (tick_of(leaf, data) or 0) >= tick
+                  and leaf != "event/start")
+
+
+@pytest.mark.parametrize("law", LAWS)
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(fraction=st.floats(0.0, 1.0))
+def test_a_restored_run_goes_on_as_the_run_did(law, fraction):
+    messages, (sc, seed) = original(law)
+    last = max(tick_of(k, d) or 0 for k, d in messages if k == "clock")
+    tick = round(fraction * last)
+    snap = snapshot_at(messages, tick)
+    forked: list[tuple[str, bytes]] = []
+    fork_in_process(sc, seed, snap, sink=lambda k, _t, d: forked.append((k, d)))
+    assert from_tick(forked, tick) == from_tick(messages, tick)
+
+
+def test_the_fork_puts_the_same_snapshot_it_was_restored_from():
+    messages, (sc, seed) = original("apf")
+    snap = snapshot_at(messages, 100)
+    forked: list[tuple[str, bytes]] = []
+    fork_in_process(sc, seed, snap, sink=lambda k, _t, d: forked.append((k, d)))
+    first = [d for k, d in forked if k == "state/world"][0]
+    assert first in [d for k, d in messages if k == "state/world"]
+    assert not [k for k, _ in forked if k == "event/start"]
+
+
+def world_state(tick: int = 60) -> dict:
+    messages, _ = original("apf")
+    return msgpack.unpackb(msgpack.packb(snapshot_at(messages, tick).world))
+
+
+def test_a_newer_snapshot_is_refused_by_its_number():
+    sc, seed = scenario("apf")
+    state = world_state()
+    state["version"] = SNAPSHOT_VERSION + 1
+    with pytest.raises(SnapshotError, match="newer than this release reads"):
+        Lockstep.restored(sc, seed, state)
+
+
+@pytest.mark.parametrize(("path", "value", "field"), [
+    (("world", "poses", 0, 1), "x", "world.world.poses[0][1]"),
+    (("world", "min_separation_m"), float("nan"), "world.world.min_separation_m"),
+    (("links", 0, 1, "inbox", "link", "queue"), [[1, 0.0, 0.0, "cmd"]],
+     "world.links[0][1].inbox.link.queue[0][3]"),
+    (("metrics", 0), ["leader", 0], "world.metrics[0]"),
+    (("counts",), [["clock", -1]], "world.counts[0][1]"),
+    (("tick",), 3, "world.tick"),
+])
+def test_a_broken_field_is_named(path, value, field):
+    sc, seed = scenario("apf")
+    state = world_state()
+    node = state
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value
+    with pytest.raises(SnapshotError) as err:
+        Lockstep.restored(sc, seed, state)
+    assert err.value.field == field
+
+
+def test_a_controller_refuses_another_robots_state_and_a_clock_not_at_hand():
+    messages, (sc, seed) = original("apf")
+    snap = snapshot_at(messages, 60)
+    from swarm.model.runtime import follower_observer
+    f1 = follower_observer(sc, "f1", seed)
+    with pytest.raises(SnapshotError, match="'f2', not 'f1'"):
+        f1.restore(snap.controllers["f2"], snap.clocks.__getitem__)
+    with pytest.raises(SnapshotError, match="not at hand"):
+        f1.restore(snap.controllers["f1"], {}.__getitem__)
+
+
+def test_a_snapshot_is_cut_into_parts_that_join_again():
+    state = {"version": 1, "blob": "x" * 40_000, "inf": -math.inf}
+    parts = [decode_state_part(p, "world") for p in state_msgs(5, 0.25, state)]
+    assert [p.part for p in parts] == [0, 1, 2] and {p.parts for p in parts} == {3}
+    assert all(len(p.data) <= 16 * 1024 for p in parts)
+    assert dict(join_state(parts).state) == state
+    with pytest.raises(Rejected, match="2 of 3 parts came"):
+        join_state(parts[:2])
+    with pytest.raises(Rejected, match="part 2 of tick 5 where part 1"):
+        join_state([parts[0], parts[2], parts[1]])
+
+
+def test_nan_in_a_snapshot_is_refused():
+    parts = [decode_state_part(p, "f1") for p in state_msgs(0, 0.0, {"x": float("nan")})]
+    with pytest.raises(Rejected, match="state/f1: x: NaN"):
+        join_state(parts)
