@@ -162,6 +162,12 @@ def state_msgs(tick: int, t: float, state: dict[str, Any]) -> list[bytes]:
             for k, piece in enumerate(pieces)]
 
 
+def restore_msg(owner: str, parts: Sequence[bytes], clocks: Sequence[bytes]) -> bytes:
+    """What one process of a fork starts from (a file the launcher writes): ``owner``'s
+    snapshot as its logged ``state/<owner>`` parts, and the clocks it names."""
+    return encode({"owner": owner, "parts": list(parts), "clocks": list(clocks)})
+
+
 def end_msg(t: float, tick: int) -> bytes:
     """``lockstep/end``: the run is over and ``tick`` was its last (sim time ``t`` s).
     The controllers stop on it once they have answered that tick's clock; they do not

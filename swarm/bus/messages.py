@@ -367,11 +367,10 @@ def _no_ext(code: int, _data: bytes) -> NoReturn:
     raise _ExtFound(code)
 
 
-def _unpack(data: bytes, key: str) -> dict[str, Any]:
-    """The payload's top-level map, of this schema version."""
-    if len(data) > MAX_PAYLOAD_BYTES:
-        raise Rejected(key, "payload",
-                       f"{len(data)} bytes, over the {MAX_PAYLOAD_BYTES}-byte limit")
+def _unpack(data: bytes, key: str, limit: int = MAX_PAYLOAD_BYTES) -> dict[str, Any]:
+    """The payload's top-level map, of this schema version (at most ``limit`` bytes)."""
+    if len(data) > limit:
+        raise Rejected(key, "payload", f"{len(data)} bytes, over the {limit}-byte limit")
     try:
         msg = msgpack.unpackb(data, raw=False, strict_map_key=True, use_list=False,
                               ext_hook=_no_ext)
@@ -1020,6 +1019,38 @@ def _state_value(value: Any, key: str, field: str, depth: int) -> None:
             raise Rejected(key, field, f"map key {_show(name)} is not a string")
         _state_value(item, key, f"{field}[{name}]" if kind is tuple else f"{field}.{name}",
                      depth + 1)
+
+
+@dataclass(frozen=True, slots=True)
+class Restore:
+    """What a process of a fork starts from (``swarm up --from``: the launcher's file of
+    it): its snapshot, and the clocks (by tick) a controller's snapshot names."""
+
+    state: StateMsg
+    clocks: Mapping[int, PoseTable]
+
+
+_RESTORE_FIELDS = frozenset({"_v", "owner", "parts", "clocks"})
+#: The largest restore file (bytes): a snapshot of the most parts, and clocks beside.
+MAX_RESTORE_BYTES = MAX_STATE_PARTS * (MAX_STATE_PART_BYTES + 256) + 64 * MAX_PAYLOAD_BYTES
+
+
+def decode_restore(data: bytes, owner: str) -> Restore:
+    """A restore file of ``owner`` (``world`` or a robot): ``owner``, ``parts`` (the
+    snapshot's ``state/<owner>`` payloads, as logged) and ``clocks`` (clock payloads),
+    each checked by its own decoder."""
+    key = _key("restore", owner)
+    m = _unpack(data, key, MAX_RESTORE_BYTES)
+    if _robot(_get(m, key, "owner"), key, "owner") != owner:
+        raise Rejected(key, "owner", f"a snapshot of {_show(m['owner'])}, not of {owner}")
+    raw_parts, raw_clocks = _get(m, key, "parts"), _get(m, key, "clocks")
+    for name, raw in (("parts", raw_parts), ("clocks", raw_clocks)):
+        if type(raw) is not tuple or not all(type(x) is bytes for x in raw):
+            raise Rejected(key, name, f"expected an array of bin, got {_arity(raw)}")
+    state = join_state([decode_state_part(p, owner) for p in raw_parts])
+    clocks = {c.tick: c.poses for c in map(decode_clock, raw_clocks)}
+    _extras(m, _RESTORE_FIELDS, key)
+    return Restore(state, clocks)
 
 
 _SNAPSHOT_FIELDS = frozenset({"_v", "t", "tick", "run", "config", "poses", "slots", "parked",

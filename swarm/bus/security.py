@@ -296,7 +296,7 @@ def _own_grants(role: str, name: str, keys: Keys) -> Grants:
 def _world_grants(name: str, keys: Keys) -> Grants:
     mine = keys.rejected(name)
     return {("ingress", "put"): [keys.clock, keys.poses, keys.cmds, keys.event("*"), keys.end,
-                                 keys.view, mine],
+                                 keys.view, keys.state("world"), mine],
             ("ingress", "declare_subscriber"): [keys.cmd("*")],
             ("ingress", "declare_queryable"): [keys.snapshot, keys.spawn()],
             ("ingress", "reply"): [keys.snapshot, keys.spawn()],
@@ -317,7 +317,7 @@ def _watch_world(keys: Keys) -> Grants:
 
 def _controller_grants(role: str, robot: str, keys: Keys, joiner: bool) -> Grants:
     grants: Grants = {
-        ("ingress", "put"): [keys.cmd(robot), keys.rejected(robot)],
+        ("ingress", "put"): [keys.cmd(robot), keys.state(robot), keys.rejected(robot)],
         ("ingress", "declare_subscriber"): [keys.clock, keys.end],
         ("ingress", "liveliness_token"): [keys.alive(role, robot)],
         ("ingress", "query"): [keys.plan],

@@ -86,11 +86,14 @@ class RunLogWriter:
 
 
 def write_run_metadata(writer: RunLogWriter, run: str, config_path: str, seed: int,
-                       config_text: str) -> None:
-    """The run's identity and its effective config, as MCAP metadata records."""
+                       config_text: str, fork: Mapping[str, str] | None = None) -> None:
+    """The run's identity and its effective config, as MCAP metadata records; ``fork``:
+    a fork's parent (``parent_run``, ``parent_file``, ``tick``: the log starts there)."""
     writer.add_metadata("swarm", {"config_path": config_path, "seed": str(seed), "run": run,
                                   "version": __version__, "host": platform.node()})
     writer.add_metadata("config", {"toml": config_text})
+    if fork:
+        writer.add_metadata("fork", dict(fork))
 
 
 class Recording:

@@ -237,14 +237,14 @@ class FaultyLink:
 
     def restore(self, state: Fields, unpack: Unpack) -> None:
         """Take up :meth:`snapshot`'s state again (the spec stays this link's own)."""
-        self._bad = state.bool("bad")
-        self._last_deliver_t = state.num("last_deliver_t", infinite=True)
+        self._bad = state.flag("bad")
+        self._last_deliver_t = state.number("last_deliver_t", infinite=True)
         if self._last_deliver_t == math.inf:
             raise SnapshotError(f"{state.at}.last_deliver_t", "+inf is no delivery time")
-        self.dropped = state.int("dropped")
-        self.delivered = state.int("delivered")
+        self.dropped = state.integer("dropped")
+        self.delivered = state.integer("delivered")
         self._queue = deque(Delivery.restored(row, state.place("queue", i), unpack)
-                            for i, row in enumerate(state.list("queue")))
+                            for i, row in enumerate(state.seq("queue")))
 
     def arrived(self, now: float, eps: float = 1e-9) -> list[Delivery]:
         """Every message delivered by sim time ``now``, in delivery order; removes them."""
@@ -274,7 +274,7 @@ class NewestValue:
 
     def restore(self, state: Fields, unpack: Unpack) -> None:
         """Take up :meth:`snapshot`'s state again."""
-        self.link.restore(state.map("link"), unpack)
+        self.link.restore(state.sub("link"), unpack)
         latest = state.get("latest")
         self.latest = None if latest is None else \
             Delivery.restored(latest, f"{state.at}.latest", unpack)

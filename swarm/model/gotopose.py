@@ -155,7 +155,7 @@ class LeaderController:
 
     def restore(self, state: Fields) -> None:
         """Take up :meth:`snapshot`'s state again (the goal heading is this one's)."""
-        rows = state.list("waypoints")
+        rows = state.seq("waypoints")
         if not rows:
             raise SnapshotError(f"{state.at}.waypoints", "empty: the leader needs one")
         pts = []
@@ -164,11 +164,11 @@ class LeaderController:
             xy = array(row, at, 2)
             pts.append((number(xy[0], f"{at}[0]"), number(xy[1], f"{at}[1]")))
         targets = self._targets(pts, self.goal_heading)
-        index = state.int("index", 0, len(targets) - 1)
+        index = state.integer("index", 0, len(targets) - 1)
         self.waypoints, self.targets, self.index = pts, targets, index
-        self.reverse = state.opt_bool("reverse")
-        self.holding = state.bool("holding")
-        self.arrived = state.bool("arrived")
+        self.reverse = state.opt_flag("reverse")
+        self.holding = state.flag("holding")
+        self.arrived = state.flag("arrived")
 
     @property
     def target(self) -> Pose:

@@ -139,9 +139,9 @@ class Lockstep:
         check_version(state, "world")
         f = Fields(state, "world")
         out = cls(scenario, seed, hold_open_s=hold_open_s)
-        out.world.restore(f.map("world"))
-        if f.int("tick") != out.world.tick:
-            raise SnapshotError("world.tick", f"{f.int('tick')}, but its world is at "
+        out.world.restore(f.sub("world"))
+        if f.integer("tick") != out.world.tick:
+            raise SnapshotError("world.tick", f"{f.integer('tick')}, but its world is at "
                                 f"tick {out.world.tick}")
         out.restored_at = out.world.tick
         out.input.restore(f, "links")
@@ -152,10 +152,10 @@ class Lockstep:
 
     def _restore_sets(self, f: Fields) -> None:
         """The parked robots, notes, law faults, spawns and counts of a snapshot."""
-        self.parked = {string(r, f.place("parked", i)) for i, r in enumerate(f.list("parked"))}
+        self.parked = {string(r, f.place("parked", i)) for i, r in enumerate(f.seq("parked"))}
         self.unannounced = {string(r, f.place("unannounced", i))
-                            for i, r in enumerate(f.list("unannounced"))}
-        self.leader_lost_at = f.opt_num("leader_lost_at")
+                            for i, r in enumerate(f.seq("unannounced"))}
+        self.leader_lost_at = f.opt_number("leader_lost_at")
         self.notes = {r: plain(Fields(row[1], f.place("notes", i, 1)).data,
                                f.place("notes", i, 1))
                       for i, (r, row) in enumerate(f.rows("notes", 2))}

@@ -87,11 +87,12 @@ class Metrics:
         self.robots = {}
         for i, (robot, row) in enumerate(rows.rows(name, 10)):
             at = rows.place(name, i)
-            nums = [number(row[k], f"{at}[{k}]") for k in range(4, 9)]
+            peak, iae_d, iae_a, length, effort = (number(row[k], f"{at}[{k}]")
+                                                  for k in range(4, 9))
             self.robots[robot] = RobotMetrics(
                 integer(row[1], f"{at}[1]"), integer(row[2], f"{at}[2]"),
-                None if row[3] is None else integer(row[3], f"{at}[3]"), *nums,
-                None if row[9] is None else pose(row[9], f"{at}[9]"))
+                None if row[3] is None else integer(row[3], f"{at}[3]"), peak, iae_d, iae_a,
+                length, effort, None if row[9] is None else pose(row[9], f"{at}[9]"))
 
     def applied(self, commands: dict[str, tuple[float, float]]) -> None:
         """The (v m/s, ω rad/s) world applies over the next dt."""

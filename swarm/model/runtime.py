@@ -125,8 +125,8 @@ class ObservingController:
         the first field that is wrong."""
         check_version(state, "state")
         f = Fields(state, "state")
-        if f.str("robot") != self.robot:
-            raise SnapshotError("state.robot", f"{f.str('robot')!r}, not {self.robot!r}")
+        if f.text("robot") != self.robot:
+            raise SnapshotError("state.robot", f"{f.text('robot')!r}, not {self.robot!r}")
 
         def unpack(seq: int, value: Any, field: str) -> Mapping[str, Pose]:
             if value is not None:
@@ -137,10 +137,10 @@ class ObservingController:
                 raise SnapshotError(field, f"refers to the clock of tick {seq}, which is "
                                     "not at hand") from None
 
-        self.inbox.restore(f.map("inbox"), unpack)
+        self.inbox.restore(f.sub("inbox"), unpack)
         policy = f.get("policy")
         if self.keeps is not None and policy is not None:
-            self.keeps.restore(f.map("policy"))
+            self.keeps.restore(f.sub("policy"))
 
     def step(self, tick: int, t: float, poses: Mapping[str, Pose]
              ) -> tuple[Command, dict[str, Any]]:
@@ -188,8 +188,8 @@ class CommandInbox:
                 raise SnapshotError(field, "expected a command [v, omega]")
             return number(value[0], f"{field}[0]"), number(value[1], f"{field}[1]")
 
-        self.stale = state.bool("stale")
-        self.inbox.restore(state.map("inbox"), unpack)
+        self.stale = state.flag("stale")
+        self.inbox.restore(state.sub("inbox"), unpack)
 
 
 class WorldInput:

@@ -82,46 +82,48 @@ class Fields:
             raise SnapshotError(self._name(name), "missing")
         return self.data[name]
 
-    def map(self, name: str) -> Fields:
+    def sub(self, name: str) -> Fields:
         return Fields(self.get(name), self._name(name))
 
-    def int(self, name: str, lo: int = 0, hi: int = 2**53) -> int:
+    def integer(self, name: str, lo: int = 0, hi: int = 2**53) -> int:
         return integer(self.get(name), self._name(name), lo, hi)
 
-    def opt_int(self, name: str, lo: int = 0, hi: int = 2**53) -> int | None:
+    def opt_integer(self, name: str, lo: int = 0, hi: int = 2**53) -> int | None:
         value = self.get(name)
         return None if value is None else integer(value, self._name(name), lo, hi)
 
-    def num(self, name: str, infinite: bool = False) -> float:
+    def number(self, name: str, infinite: bool = False) -> float:
         return number(self.get(name), self._name(name), infinite)
 
-    def opt_num(self, name: str) -> float | None:
+    def opt_number(self, name: str) -> float | None:
         value = self.get(name)
         return None if value is None else number(value, self._name(name))
 
-    def bool(self, name: str) -> bool:
+    def flag(self, name: str) -> bool:
         return boolean(self.get(name), self._name(name))
 
-    def opt_bool(self, name: str) -> bool | None:
+    def opt_flag(self, name: str) -> bool | None:
         value = self.get(name)
         return None if value is None else boolean(value, self._name(name))
 
-    def str(self, name: str) -> str:
+    def text(self, name: str) -> str:
         return string(self.get(name), self._name(name))
 
-    def list(self, name: str) -> Sequence[Any]:
+    def seq(self, name: str) -> Sequence[Any]:
         return array(self.get(name), self._name(name))
 
-    def rows(self, name: str, width: int) -> list[tuple[str, Sequence[Any]]]:
+    def rows(self, name: str, width: int
+             ) -> list[tuple[str, Sequence[Any]]]:
         """An array of rows ``[id, ...]`` of ``width`` items each: (id, row, its place)."""
         out = []
-        for i, row in enumerate(self.list(name)):
+        for i, row in enumerate(self.seq(name)):
             at = f"{self._name(name)}[{i}]"
             items = array(row, at, width)
             out.append((string(items[0], f"{at}[0]"), items))
         return out
 
-    def place(self, name: str, i: int, j: int | None = None) -> str:
+    def place(self, name: str, i: int,
+              j: int | None = None) -> str:
         """The dotted place of item ``i`` (item ``j`` of it) of array ``name``."""
         return f"{self._name(name)}[{i}]" + ("" if j is None else f"[{j}]")
 
@@ -142,19 +144,19 @@ def number(value: Any, field: str, infinite: bool = False) -> float:
         raise SnapshotError(field, f"expected a number, got {_kind(value)}")
     if math.isnan(value) or (not infinite and math.isinf(value)):
         raise SnapshotError(field, "not a finite number")
-    return value  # type: ignore[no-any-return]  # type(value) is float
+    return float(value)
 
 
 def boolean(value: Any, field: str) -> bool:
     if type(value) is not bool:
         raise SnapshotError(field, f"expected true or false, got {_kind(value)}")
-    return value  # type: ignore[no-any-return]  # type(value) is bool
+    return bool(value)
 
 
 def string(value: Any, field: str) -> str:
     if type(value) is not str:
         raise SnapshotError(field, f"expected a string, got {_kind(value)}")
-    return value  # type: ignore[no-any-return]  # type(value) is str
+    return str(value)
 
 
 def array(value: Any, field: str, width: int | None = None) -> Sequence[Any]:

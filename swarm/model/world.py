@@ -98,7 +98,7 @@ class World:
 
     def restore(self, state: Fields) -> None:
         """Take up :meth:`snapshot`'s state again (this world's map, limits and noise)."""
-        self.tick = state.int("tick")
+        self.tick = state.integer("tick")
         self.poses = {r: pose(row, state.place("poses", i), 1)
                       for i, (r, row) in enumerate(state.rows("poses", 4))}
         self.slots = {}
@@ -107,17 +107,17 @@ class World:
             self.slots[r] = Slot(number(row[1], f"{at}[1]"), number(row[2], f"{at}[2]"),
                                  string(row[3], f"{at}[3]"))
         self.collisions = []
-        for i, c in enumerate(state.list("collisions")):
+        for i, c in enumerate(state.seq("collisions")):
             f = Fields(c, state.place("collisions", i))
-            self.collisions.append({"tick": f.int("tick"), "time_s": f.num("time_s"),
-                                    "a": f.str("a"), "b": f.str("b")})
+            self.collisions.append({"tick": f.integer("tick"), "time_s": f.number("time_s"),
+                                    "a": f.text("a"), "b": f.text("b")})
         self._in_contact = set()
-        for i, pair in enumerate(state.list("in_contact")):
+        for i, pair in enumerate(state.seq("in_contact")):
             at = state.place("in_contact", i)
             a, b = array(pair, at, 2)
             self._in_contact.add((string(a, f"{at}[0]"), string(b, f"{at}[1]")))
-        self.min_separation = state.num("min_separation_m", infinite=True)
-        self.min_clearance = state.num("min_clearance_m", infinite=True)
+        self.min_separation = state.number("min_separation_m", infinite=True)
+        self.min_clearance = state.number("min_clearance_m", infinite=True)
         if "leader" not in self.poses:
             raise SnapshotError(f"{state.at}.poses", "no leader among them")
         self.contact_list = ContactList()

@@ -18,18 +18,22 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
-from swarm.bus.codec import cmd_msg
+from swarm.bus.codec import cmd_msg, state_msgs
 from swarm.bus.messages import (
     MAX_TICK,
     Rejected,
+    Restore,
     decode_clock,
     decode_end,
     decode_plan_reply,
+    decode_restore,
 )
 from swarm.bus.session import publisher
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
 from swarm.model.scenario import LawSpec, Scenario, Slot
+from swarm.model.snapshot import SnapshotError
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Local, Node, NodeStopped
 
 
@@ -105,17 +109,20 @@ def watch_world(node: Node) -> None:
 
 def control_loop(node: Node, controller: ObservingController,
                  before_loop: Callable[[], None] | None = None,
-                 hangs: Sequence[tuple[float, float]] = ()) -> None:
+                 hangs: Sequence[tuple[float, float]] = (), snapshot_every: int = 0) -> None:
     """Answer every clock that holds this robot; ``before_loop`` runs once subscribed,
     before the node announces itself (a joiner asks world to spawn its robot there:
     a joiner world refuses must never have shown the token of a robot that is
     driven, whose leaving would park that robot); ``hangs``: (at sim s, for wall s)
-    when the loop blocks, an injected fault (``[[faults.hangs]]``)."""
+    when the loop blocks, an injected fault (``[[faults.hangs]]``). On a clock whose
+    tick is a multiple of ``snapshot_every`` (0: none) its state before it handles
+    that clock goes out on ``state/<robot>`` first (the log's snapshot)."""
     hangs = sorted(hangs)
     keys = node.keys
     node.listen_hot(keys.clock)
     watch_world(node)
     pub = publisher(node.session, keys.cmd(node.robot))
+    state_pub = publisher(node.session, keys.state(node.robot)) if snapshot_every else None
     if before_loop is not None:
         before_loop()
     node.announce()
@@ -154,20 +161,60 @@ def control_loop(node: Node, controller: ObservingController,
             hangs = hangs[1:]
         if node.robot not in clock.poses:
             continue  # not in the world yet (a join takes effect from a later tick)
+        if state_pub is not None and clock.tick % snapshot_every == 0:
+            for data in state_msgs(clock.tick, clock.t, controller.snapshot()):
+                state_pub.put(data)
         (v, w), info = controller.step(clock.tick, clock.t, clock.poses)
         pub.put(cmd_msg(clock.tick, clock.t, v, w, info))
 
 
+def read_restore(path: str, robot: str) -> Restore:
+    """This controller's part of a fork's snapshot (the launcher's file); a
+    :class:`NodeStopped` naming the file if it cannot be read."""
+    try:
+        return decode_restore(Path(path).read_bytes(), robot)
+    except (OSError, Rejected) as exc:
+        raise NodeStopped(f"{path}: {exc}") from None
+
+
+def restored(controller: ObservingController, snapshot: Restore, path: str
+             ) -> ObservingController:
+    """``controller`` restored from ``snapshot`` (read from ``path``)."""
+    try:
+        controller.restore(snapshot.state.state, snapshot.clocks.__getitem__)
+    except SnapshotError as exc:
+        raise NodeStopped(f"{path}: {exc}") from None
+    return controller
+
+
 def run_leader(node: Node, sc: Scenario, seed: int,
-               hangs: Sequence[tuple[float, float]] = ()) -> None:
-    """The leader: fetch the plan, then answer every clock."""
-    control_loop(node, leader_observer(sc, fetch_plan(node), seed), hangs=hangs)
+               hangs: Sequence[tuple[float, float]] = (), restore: str | None = None) -> None:
+    """The leader: fetch the plan, then answer every clock (a fork's leader: restored
+    from its snapshot, which holds the path it follows)."""
+    if restore is None:
+        control_loop(node, leader_observer(sc, fetch_plan(node), seed), hangs=hangs,
+                     snapshot_every=sc.snapshot_every_ticks)
+        return
+    snapshot = read_restore(restore, "leader")
+    policy = snapshot.state.state.get("policy")
+    waypoints = policy.get("waypoints") if isinstance(policy, dict) else None
+    if not isinstance(waypoints, tuple) or not waypoints:
+        raise NodeStopped(f"{restore}: state.policy.waypoints: missing")
+    try:  # the restore checks each one (it raises on a bad one)
+        path = [(float(p[0]), float(p[1])) for p in waypoints]
+    except (TypeError, ValueError, IndexError):
+        raise NodeStopped(f"{restore}: state.policy.waypoints: not [x, y] pairs") from None
+    leader = restored(leader_observer(sc, path, seed), snapshot, restore)
+    control_loop(node, leader, hangs=hangs, snapshot_every=sc.snapshot_every_ticks)
 
 
 def run_follower(node: Node, sc: Scenario, seed: int, slot: Slot | None = None,
                  before_loop: Callable[[], None] | None = None,
-                 hangs: Sequence[tuple[float, float]] = (), law: LawSpec | None = None
-                 ) -> None:
+                 hangs: Sequence[tuple[float, float]] = (), law: LawSpec | None = None,
+                 restore: str | None = None) -> None:
     """A follower of the scenario, of a scheduled join, or (``slot``) one joining by hand;
-    ``law`` instead of the scenario's for it."""
-    control_loop(node, follower_observer(sc, node.robot, seed, slot, law), before_loop, hangs)
+    ``law`` instead of the scenario's for it; ``restore``: a fork's, from its snapshot."""
+    controller = follower_observer(sc, node.robot, seed, slot, law)
+    if restore is not None:
+        controller = restored(controller, read_restore(restore, node.robot), restore)
+    control_loop(node, controller, before_loop, hangs, sc.snapshot_every_ticks)

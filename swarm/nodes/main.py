@@ -48,7 +48,11 @@ class NodeOptions:
     protocol; ``law``: a follower's law instead of the config's (``--law``);
     ``parsed``: ``config`` as the launcher read and checked it, so that a
     node it forks need not read it again (at 128 followers parsing the file took
-    20 ms in each of the 131 processes, most of their start-up).
+    20 ms in each of the 131 processes, most of their start-up);
+    ``restore``: a fork's world or controller starts from its part of the snapshot
+    in this file (``swarm.runner.fork``: ``codec.restore_msg``); ``fork``: the
+    recorder of a fork writes it as the log's ``fork`` metadata (parent run, file,
+    tick), and ``prelude`` (key leaf, payload) first (the parent's path).
     """
 
     role: str
@@ -72,6 +76,9 @@ class NodeOptions:
     foxglove_host: str = "127.0.0.1"
     foxglove_port: int = 8765
     law: str | None = None
+    restore: str | None = None
+    fork: tuple[tuple[str, str], ...] = ()
+    prelude: tuple[tuple[str, bytes], ...] = ()
     parsed: Config | None = field(default=None, compare=False, repr=False)
 
     @property
@@ -157,17 +164,18 @@ def _run_role(node: Node, opts: NodeOptions, cfg: Config, sc: Scenario, seed: in
     if opts.role == "world":
         from swarm.nodes.world import run_world
         run_world(node, cfg, opts.rate, list(opts.expect), seed, opts.hold_open_s,
-                  opts.outcome, opts.issued)
+                  opts.outcome, opts.issued, opts.restore)
     elif opts.role == "planner":
         from swarm.nodes.planner import run_planner
         run_planner(node, sc)
     elif opts.role == "leader":
         from swarm.nodes.controller import run_leader
-        run_leader(node, sc, seed, _hangs(cfg, opts.robot_id))
+        run_leader(node, sc, seed, _hangs(cfg, opts.robot_id), opts.restore)
     elif opts.role == "follower":
         from swarm.nodes.controller import run_follower
         law = None if opts.law is None else law_spec(cfg, opts.law, {})
-        run_follower(node, sc, seed, hangs=_hangs(cfg, opts.robot_id), law=law)
+        run_follower(node, sc, seed, hangs=_hangs(cfg, opts.robot_id), law=law,
+                     restore=opts.restore)
     elif opts.role == "viewer":
         from swarm.nodes.viewer import run_viewer
         run_viewer(node, Path(opts.config).read_text(encoding="utf-8"), opts.foxglove_host,
@@ -176,7 +184,7 @@ def _run_role(node: Node, opts: NodeOptions, cfg: Config, sc: Scenario, seed: in
         from swarm.nodes.recorder import run_recorder
         out = Path(opts.out or "run.mcap")
         run_recorder(node, out, Path(opts.config).read_text(encoding="utf-8"),
-                     opts.config, seed)
+                     opts.config, seed, dict(opts.fork), opts.prelude)
 
 
 def _hangs(cfg: Config, robot: str) -> list[tuple[float, float]]:

@@ -30,6 +30,7 @@ import math
 import os
 import threading
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,8 +42,10 @@ from swarm.bus.messages import (
     Event,
     PosesMsg,
     Rejected,
+    StatePart,
     decode_cmd,
     decode_for_key,
+    join_state,
 )
 from swarm.logs.batches import Batch, CommandBatches
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
@@ -74,15 +77,21 @@ NICE = 5
 _IDLE_S = 0.002
 
 
-def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed: int) -> None:
+def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed: int,
+                 fork: Mapping[str, str] | None = None,
+                 prelude: Sequence[tuple[str, bytes]] = ()) -> None:
+    """Log the run into ``out``; a fork's log gets ``fork`` as its metadata and the
+    messages of ``prelude`` (key leaf, payload: the parent's path) first."""
     with contextlib.suppress(OSError):
         os.nice(NICE)
     writer = RunLogWriter(out)
     batches: CommandBatches | None = None
     streams: Streams | None = None
     try:
-        write_run_metadata(writer, node.keys.run, config_path, seed, config_text)
+        write_run_metadata(writer, node.keys.run, config_path, seed, config_text, fork)
         recording = Recording(writer, config_text)
+        for leaf, data in prelude:
+            recording.record(f"{node.keys.prefix}/{leaf}", data)
         # a run of more than [log] per_robot_max robots: poses and cmds per tick
         batches = None if recording.mirror.per_robot else CommandBatches()
         streams = Streams(node)
@@ -174,6 +183,10 @@ class Streams:
     crosses the bus once (a subscription of ``<run>/**`` would have the router ask
     every controller for them).
 
+    ``state/*``: the snapshots, in parts; the parts of a snapshot are held until its
+    last is in, then checked whole (:func:`~swarm.bus.messages.join_state`) and logged
+    (:class:`StateParts`).
+
     The order that matters is an event's against the lockstep's messages (a
     ``join`` before the clock world put after it: the scene of that clock shows
     the joiner's slot, as in the in-process run). zenoh fills the channels in the
@@ -192,6 +205,8 @@ class Streams:
         self._lockstep = node.channel(f"{keys.prefix}/*")
         self._events = node.channel(keys.event("*"))
         self._others = [node.channel(keys.path("*"))]
+        self._states = node.channel(keys.state("*"))
+        self._parts = StateParts()
         # rejected/*: the newest report of each node, logged at most every REPORT_EVERY_S
         self._reports = LatestReports(REPORT_EVERY_S)
         self._ready: list[Checked] = []
@@ -205,15 +220,27 @@ class Streams:
             self._check(key, data)  # over the size limit: refused and counted now
 
     def rest(self) -> list[Checked]:
-        """The reports held back, checked: logged as the log ends."""
+        """The reports held back, checked, and the snapshots whose parts are in: logged
+        as the log ends."""
         return [c for key, data in self._reports.take_all()
-                if (c := self._check(key, data)) is not None]
+                if (c := self._check(key, data)) is not None] + self._take_states()
+
+    def _take_states(self) -> list[Checked]:
+        """The snapshots whose every part is in, their parts in order."""
+        out: list[Checked] = []
+        while (sample := self._states.try_recv()) is not None:
+            item = self._check(str(sample.key_expr), sample.payload.to_bytes())
+            if item is not None and isinstance(item[2], StatePart):
+                out += self._parts.add(item, self._node.reject)
+        return out
 
     def next(self) -> Checked | None:
         """The next message to log, None when none is in."""
         if not self._ready:
             self._ready = [c for key, data in self._reports.take_due()
                            if (c := self._check(key, data)) is not None]
+        if not self._ready:
+            self._ready = self._take_states()[::-1]
         if self._ready:
             return self._ready.pop()
         for channel in self._others:
@@ -246,6 +273,42 @@ class Streams:
         except Rejected as exc:
             self._node.reject(exc)
             return None
+
+
+class StateParts:
+    """The parts of each owner's snapshot, held until the last one is in."""
+
+    def __init__(self) -> None:
+        self._held: dict[str, list[Checked]] = {}
+
+    def add(self, item: Checked, reject: Callable[[Rejected], None]) -> list[Checked]:
+        """Take one checked part; the snapshot's parts once it is whole and checked,
+        else none. A part out of turn, or a snapshot that does not check whole, is
+        refused (``reject``) and what was held of it dropped; a part 0 starts afresh."""
+        part = item[2]
+        assert isinstance(part, StatePart)
+        held = self._held.pop(part.owner, [])
+        key = f"state/{part.owner}"
+        if part.part == 0:
+            if held:
+                reject(Rejected(key, "parts", f"{len(held)} parts of a snapshot came, "
+                                              "then another began"))
+            held = []
+        elif not held or part.part != len(held) or \
+                getattr(held[0][2], "tick", None) != part.tick:
+            reject(Rejected(key, "part", f"part {part.part} of tick {part.tick} came "
+                                         f"where part {len(held)} was due"))
+            return []
+        held.append(item)
+        if len(held) < part.parts:
+            self._held[part.owner] = held
+            return []
+        try:
+            join_state([h[2] for h in held if isinstance(h[2], StatePart)])
+        except Rejected as exc:
+            reject(exc)
+            return []
+        return held
 
 
 def _tick(item: Checked) -> int:

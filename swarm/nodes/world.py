@@ -33,12 +33,14 @@ from swarm.bus.codec import (
     end_msg,
     event_msg,
     poses_msg,
+    state_msgs,
 )
 from swarm.bus.messages import (
     MAX_PAYLOAD_BYTES,
     MAX_ROBOTS,
     Rejected,
     decode_cmd,
+    decode_restore,
     decode_spawn_request,
     is_robot_id,
 )
@@ -47,6 +49,7 @@ from swarm.config import Config, config_toml, to_scenario
 from swarm.files import write_json_atomic
 from swarm.model.lockstep import Lockstep, run_lockstep
 from swarm.model.scenario import Slot
+from swarm.model.snapshot import SnapshotError
 from swarm.nodes.admission import Admission, session_of
 from swarm.nodes.base import STARTUP_TIMEOUT_S, Inbound, Local, Node, NodeStopped
 from swarm.pacing import Pacer
@@ -105,17 +108,29 @@ def role_of(robot: str) -> str:
     return "leader" if robot == "leader" else "follower"
 
 
+def restored_lockstep(cfg: Config, seed: int, hold_open_s: float, restore: str) -> Lockstep:
+    """World's lockstep from its part of a fork's snapshot (the file the launcher wrote,
+    ``swarm.runner.fork``); a :class:`NodeStopped` naming the file if it cannot be."""
+    try:
+        data = Path(restore).read_bytes()
+        snapshot = decode_restore(data, "world")
+        return Lockstep.restored(to_scenario(cfg), seed, snapshot.state.state, hold_open_s)
+    except (OSError, Rejected, SnapshotError) as exc:
+        raise NodeStopped(f"{restore}: {exc}") from None
+
+
 class WorldNode:
     def __init__(self, node: Node, cfg: Config, rate: float | None, expect: list[str],
                  seed: int, hold_open_s: float = 0.0, outcome: str | None = None,
-                 issued: str | None = None) -> None:
+                 issued: str | None = None, restored: Lockstep | None = None) -> None:
         self.node = node
         self.outcome = outcome
         self.admission = Admission(None if issued is None else Path(issued))
         self.cfg = cfg
         self.pace = Pacer(rate)
         self.expect = expect  # tokens ("role/robot") that must be up before tick 0
-        self.lockstep = Lockstep(to_scenario(cfg), seed, hold_open_s=hold_open_s)
+        self.lockstep = Lockstep(to_scenario(cfg), seed, hold_open_s=hold_open_s) \
+            if restored is None else restored  # a fork's (restored_lockstep)
         self.ended = False  # "done" is out: processes that leave now end with the run
         self.deadline_s = cfg.sim.tick_deadline_s
         # (tick, wall time its wait for commands began) while world waits, else None:
@@ -138,6 +153,7 @@ class WorldNode:
         self.unviewed: bytes | None = None  # the newest clock, if it has no copy yet
         self.poses_pub = publisher(node.session, keys.poses)
         self.cmds_pub = publisher(node.session, keys.cmds)
+        self.state_pub = publisher(node.session, keys.state("world"))
         node.listen_hot(keys.cmd("*"))
         node.on_liveliness(keys.alive_all, lambda token, alive: node.wake(
             Local("live", (keys.leaf(token)[1:], alive))))
@@ -267,6 +283,7 @@ class WorldNode:
             self.node.reject(exc)
             return None
         self.cmds[robot] = (cmd.tick, cmd.v_lin, cmd.omega)
+        self.lockstep.count(f"cmd/{robot}")  # taken in: what the log gets from world
         self.relayed.append((robot, item.data))
         self.relayed_bytes += relay_cost(robot, item.data)
         if self.relayed_bytes > RELAY_BYTES or len(self.relayed) >= MAX_ROBOTS:
@@ -319,6 +336,7 @@ class WorldNode:
                 and robot not in self.lockstep.parked)
 
     def _event(self, kind: str, body: dict[str, Any]) -> None:
+        self.lockstep.count(f"event/{kind}")
         self._put_once(self.node.keys.event(kind),
                        event_msg(self.world.time, self.world.tick, body))
 
@@ -379,6 +397,7 @@ class WorldNode:
         if kind == "done":
             for robot, reason, count in self.admission.events.flush():  # held back
                 self._refused_event(robot, reason, (robot, count))
+            body["counts"] = self.lockstep.done_counts()  # those refusals counted too
         if kind == "done" and self.outcome:
             write_json_atomic(Path(self.outcome), body)  # before anyone hears of it
         if kind == "join" and f"{role_of(body['robot'])}/{body['robot']}" not in self.live:
@@ -399,11 +418,13 @@ class WorldNode:
         t = w.time
         clock = clock_msg(w.tick, t, w.poses)
         self.clock_pub.put(clock)
+        lockstep.count("clock")
         self.unviewed = clock
         if (now := time.monotonic()) - self.viewed >= VIEW_EVERY_S:
             self._copy_to_view()
             self.viewed = now
         self.poses_pub.put(poses_msg(w.tick, t, w.poses, lockstep.notes))
+        lockstep.count("poses")
         self.node.sim_t = t
         self._relay()
 
@@ -427,6 +448,14 @@ class WorldNode:
 
     def collect(self, tick: int) -> dict[str, tuple[float, float]]:
         return self._collect_commands(tick)
+
+    def snapshot(self, lockstep: Lockstep) -> None:
+        """World's snapshot of the tick beginning now, in parts on ``state/world`` (each
+        small enough for a low-latency link), before anything else of the tick."""
+        parts = state_msgs(lockstep.tick, self.world.time, lockstep.snapshot())
+        for data in parts:
+            self.state_pub.put(data)
+        lockstep.count("state/world", len(parts))
 
     def law_faults(self) -> dict[str, dict[str, str]]:
         faults, self.faults = self.faults, {}
@@ -517,7 +546,9 @@ class WorldNode:
 
 def run_world(node: Node, cfg: Config, rate: float | None, expect: list[str],
               seed: int, hold_open_s: float = 0.0, outcome: str | None = None,
-              issued: str | None = None) -> None:
-    """Run world until the run is over (``outcome``, ``issued``: see NodeOptions)."""
+              issued: str | None = None, restore: str | None = None) -> None:
+    """Run world until the run is over (``outcome``, ``issued``, ``restore``: see
+    NodeOptions)."""
+    restored = None if restore is None else restored_lockstep(cfg, seed, hold_open_s, restore)
     node.announce()
-    WorldNode(node, cfg, rate, expect, seed, hold_open_s, outcome, issued).run()
+    WorldNode(node, cfg, rate, expect, seed, hold_open_s, outcome, issued, restored).run()

@@ -170,3 +170,21 @@ def test_nan_in_a_snapshot_is_refused():
     parts = [decode_state_part(p, "f1") for p in state_msgs(0, 0.0, {"x": float("nan")})]
     with pytest.raises(Rejected, match="state/f1: x: NaN"):
         join_state(parts)
+
+
+def test_a_large_swarm_logged_per_tick_forks_alike():
+    """128 followers: world's contact check keeps its Verlet lists (more than
+    GRID_FROM_ROBOTS robots), which a restore makes again, world's snapshot takes
+    several parts, and the log is per tick: the fork is still the run."""
+    cfg = with_overrides(load_config(CONFIGS / "swarm128.toml"),
+                         {"sim.max_time_s": 3.0, "log.snapshot_every_s": 1.0})
+    sc = to_scenario(cfg)
+    messages: list[tuple[str, bytes]] = []
+    run_in_process(sc, 0, keep_trajectory=False, per_tick=True,
+                   sink=lambda k, _t, d: messages.append((k, d)))
+    assert len([1 for k, d in messages if k == "state/world"
+                if decode_state_part(d, "world").tick == 20]) > 1
+    forked: list[tuple[str, bytes]] = []
+    fork_in_process(sc, 0, snapshot_at(messages, 20), per_tick=True,
+                    sink=lambda k, _t, d: forked.append((k, d)))
+    assert from_tick(forked, 20) == from_tick(messages, 20)

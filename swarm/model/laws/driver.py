@@ -74,11 +74,11 @@ class LawDriver:
         if fault is None:
             self.fault = None
         else:
-            f = state.map("fault")
-            self.fault = {"law": f.str("law"), "reason": f.str("reason")}
+            f = state.sub("fault")
+            self.fault = {"law": f.text("law"), "reason": f.text("reason")}
         own = state.get("state")
         restore = getattr(self.law, "restore", None)
-        if own is None or state.str("law") != self.name or not callable(restore):
+        if own is None or state.text("law") != self.name or not callable(restore):
             return
         try:
             restore(plain(own, f"{state.at}.state"))
