@@ -1,4 +1,4 @@
-"""``swarm log info|cat|plot|view|export|serve|recover``."""
+"""``swarm log info|cat|plot|view|export|serve|recover|verify``."""
 
 from __future__ import annotations
 
@@ -53,6 +53,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     r = logs.add_parser("recover", help="rewrite a truncated log into a valid one")
     r.add_argument("file")
     r.add_argument("-o", "--out", metavar="OUT", help="default: FILE, .mcap -> .recovered.mcap")
+    vf = logs.add_parser("verify", help="check the log holds every message world put "
+                                        "(done's counts): exit 0, or 1 naming the first missing")
+    vf.add_argument("file")
 
 
 def _check_file(path: str) -> Path:
@@ -131,6 +134,15 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
                       f"up to t = {r.last_time_s:.2f} s; read {r.bytes_scanned:,} of "
                       f"{r.bytes_in:,} bytes; wrote {r.out}")
         return 0
+    if args.log_command == "verify":
+        from swarm.logs.verify import Unverifiable, verdict_line, verify
+        try:
+            verdict = verify(path)
+        except Unverifiable as exc:
+            raise ConfigError(f"{path}: {exc}") from None
+        console.print(verdict_line(path, verdict), markup=False, highlight=False,
+                      soft_wrap=True)
+        return 0 if verdict.missing is None else 1
     from swarm.logs.tui import LogViewer
     LogViewer(path).run()
     return 0

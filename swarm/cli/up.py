@@ -8,6 +8,7 @@ import os
 from rich.console import Console
 
 from swarm.config import (
+    ConfigError,
     load_config,
     parse_assignment,
     to_scenario,
@@ -36,7 +37,13 @@ from swarm.runner.outputs import RunContext, new_run_id, resolve_run_dir
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("up", help="run an experiment (every role its own process, or --in-process)")
-    p.add_argument("config", help="path to a TOML config, e.g. configs/exp7.toml")
+    p.add_argument("config", nargs="?",
+                   help="path to a TOML config, e.g. configs/exp7.toml (not with --from)")
+    p.add_argument("--from", dest="from_log", metavar="FILE",
+                   help="fork the run of this log (run.mcap) at its snapshot at or before "
+                        "--at: its config, with --set/--law as changes (docs/replay.md)")
+    p.add_argument("--at", type=float, metavar="T",
+                   help="with --from: the simulated time (s) to fork at")
     p.add_argument("--in-process", action="store_true",
                    help="run every role inside this process (the reference run)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<name>-<time>/)")
@@ -98,9 +105,9 @@ def add_fault_flags(p: argparse.ArgumentParser) -> None:
                    help="σ (m) of the noise on the positions the controllers see ([noise])")
 
 
-def options(args: argparse.Namespace) -> UpOptions:
-    """The typed options of ``swarm up``'s arguments."""
-    return UpOptions(args.config, in_process=args.in_process, out=args.out,
+def options(args: argparse.Namespace, config_path: str | None = None) -> UpOptions:
+    """The typed options of ``swarm up``'s arguments (``config_path``: a fork's log)."""
+    return UpOptions(config_path or args.config, in_process=args.in_process, out=args.out,
                      rate=parse_rate(args.rate), connect=args.connect, listen=args.listen,
                      record=not args.no_record,
                      hold_open_s=parse_hold_open(args.wait_for_joins),
@@ -120,6 +127,10 @@ def run(args: argparse.Namespace, console: Console) -> int:
 
 
 def _run(args: argparse.Namespace, console: Console) -> int:
+    if args.from_log is not None or args.at is not None:
+        return _fork(args, console)
+    if args.config is None:
+        raise ConfigError("up: a CONFIG to run, or --from FILE --at T to fork a run's log")
     opts = options(args)
     if not opts.in_process:
         from swarm.runner.nodeserver import start_node_server
@@ -140,8 +151,46 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     check_out_dir(out_dir, opts.force)
     ctx = RunContext(cfg, sc, opts.config_path, out_dir, cfg.sim.seed,
                      new_run_id(cfg.name), "in-process" if opts.in_process else "distributed")
+    return _launch(ctx, opts, console)
+
+
+def _fork(args: argparse.Namespace, console: Console) -> int:
+    """``--from FILE --at T``: a fork of a run's log (swarm.runner.fork)."""
+    from swarm.runner.fork import plan_fork
+
+    if args.from_log is None or args.at is None:
+        raise ConfigError("--from: needs --at T (and --at needs --from FILE)")
+    if args.config is not None:
+        raise ConfigError(f"--from: forks the config of its log; no CONFIG ({args.config})")
+    if args.external:
+        raise ConfigError("--external: a fork restores every controller of its parent")
+    cfg, fork = plan_fork(args.from_log, args.at, args.law, args.assign, {
+        "latency": args.latency, "jitter": args.jitter, "dropout": args.dropout,
+        "seed": args.seed, "preset": args.preset, "pose_noise": args.pose_noise})
+    opts = options(args, config_path=args.from_log)
+    check_exposure(opts.listen, opts.secure, opts.insecure)
+    check_secure(opts)
+    if opts.foxglove is not None:
+        check_viewer_exposure(opts.foxglove[0], opts.insecure, "--foxglove")
+        check_port_free(*opts.foxglove)
+    out_dir = resolve_run_dir(opts.out, cfg.name)
+    check_out_dir(out_dir, opts.force)
+    ctx = RunContext(cfg, to_scenario(cfg), args.from_log, out_dir, cfg.sim.seed,
+                     new_run_id(cfg.name), "in-process" if opts.in_process else "distributed",
+                     fork)
+    if not opts.in_process:
+        from swarm.runner.nodeserver import start_node_server
+        start_node_server()
+    console.print(f"swarm: forking {fork.parent_run} at tick {fork.tick} "
+                  f"(t = {fork.snapshot.t:g} s)" +
+                  (f" with {', '.join(fork.changes)}" if fork.changes else ""),
+                  markup=False, highlight=False)
+    return _launch(ctx, opts, console)
+
+
+def _launch(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     if opts.force:
-        clear_earlier_run(out_dir)
+        clear_earlier_run(ctx.out_dir)
     if opts.in_process:
         from swarm.runner.up_inprocess import up_in_process
         return up_in_process(ctx, opts.record, console, opts.foxglove, opts.rate)

@@ -129,21 +129,21 @@ def _tick_time_ns(log: RunLog, prefix: str, tick: int) -> int:
 
 
 def _read_at(log: RunLog, prefix: str, tick: int, last_tick: int) -> RunSnapshot:
-    parts: dict[str, list[StatePart]] = {}
-    payloads: dict[str, list[bytes]] = {}
+    parts: dict[str, list[tuple[StatePart, bytes]]] = {}
     for owner, m in _state_messages(log, prefix, tick):
         try:
             p = decode_state_part(m.data, owner)
         except Rejected as exc:
             raise SnapshotRefused(f"a broken snapshot part at tick {tick}: {exc}") from None
         if p.tick == tick:
-            parts.setdefault(owner, []).append(p)
-            payloads.setdefault(owner, []).append(m.data)
+            parts.setdefault(owner, []).append((p, m.data))
     states: dict[str, Mapping[str, Any]] = {}
+    payloads: dict[str, list[bytes]] = {}
     for owner, got in parts.items():
-        got.sort(key=lambda p: p.part)
+        got.sort(key=lambda item: item[0].part)
+        payloads[owner] = [data for _p, data in got]
         try:
-            states[owner] = join_state(got).state
+            states[owner] = join_state([p for p, _data in got]).state
         except Rejected as exc:
             raise SnapshotRefused(f"the snapshot of {owner} at tick {tick}: {exc}") from None
     world = states.pop("world", None)
@@ -151,7 +151,7 @@ def _read_at(log: RunLog, prefix: str, tick: int, last_tick: int) -> RunSnapshot
         raise SnapshotRefused(f"no snapshot of world at tick {tick}")
     clocks, clock_payloads = _clocks(log, prefix, tick, states)
     path, path_payload = _path(log, prefix)
-    return RunSnapshot(prefix.split("/", 1)[1], tick, parts["world"][0].t, world, states, clocks,
+    return RunSnapshot(prefix.split("/", 1)[1], tick, parts["world"][0][0].t, world, states, clocks,
                        clock_payloads, payloads, path, path_payload, last_tick,
                        ["world", *states])
 

@@ -503,6 +503,11 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                                                  "secure": secrets is not None})
     sc = ctx.scenario
     controllers = ["leader", *sc.follower_ids, *sc.scheduled_join_ids]
+    fork = None
+    if ctx.fork is not None:
+        from swarm.runner.fork import fork_controllers, write_restore_files
+        controllers = fork_controllers(sc, ctx.fork.snapshot)
+        fork = write_restore_files(ctx.fork, ctx.out_dir, controllers)
     swarm = Swarm(ctx.run_id, bus.local, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
                   opts.hold_open_s, secrets=secrets, world_link=bus.world_link,
                   low_latency=bus.world_link is not None and
@@ -520,7 +525,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     wall0 = time.monotonic()
     code = 1
     try:
-        swarm.start_all(controllers, opts.record, opts.foxglove, opts.external)
+        swarm.start_all(controllers, opts.record, opts.foxglove, opts.external, fork)
         if opts.foxglove is not None:
             console.print(f"swarm: Foxglove: open ws://{opts.foxglove[0]}:{opts.foxglove[1]}")
         for robot in opts.external:

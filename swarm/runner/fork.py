@@ -14,18 +14,35 @@ log reads alone); it holds no ``event/start`` (the run started in its parent).
 
 Which controllers a fork has: one per robot whose controller put a snapshot at that
 tick (a robot whose controller was gone then stays parked, as it was), and one per
-scheduled join still to come. A follower that joined the parent by hand is driven by
-a follower of the fork's own, on its slot.
+scheduled join still to come. A fork of a parent with a follower that joined by hand
+(``swarm join``), or one driven by a controller of someone else's (``--external``,
+which puts no snapshot), is refused: neither is a robot the fork can restore.
 """
 
 from __future__ import annotations
 
+import struct
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+import tomllib
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
-from swarm.logs.snapshots import RunSnapshot
+from swarm.bus.codec import restore_msg
+from swarm.config import (
+    Config,
+    ConfigError,
+    parse_assignment,
+    parse_config,
+    snapshot_ticks,
+    to_scenario,
+    with_fault_overrides,
+    with_law,
+    with_overrides,
+)
+from swarm.files import write_file_atomic
+from swarm.logs.reader import RunLog
+from swarm.logs.snapshots import RunSnapshot, SnapshotRefused, read_snapshot, referenced_ticks
 from swarm.model.controllers import plan_for
 from swarm.model.kinematics import Pose
 from swarm.model.lockstep import Lockstep, run_lockstep
@@ -34,21 +51,130 @@ from swarm.model.scenario import Scenario
 from swarm.model.snapshot import SnapshotError
 from swarm.model.world import World
 from swarm.runner.inprocess import DirectIO, RunOutcome, Sink
+from swarm.runner.outputs import ForkSpec
+from swarm.runner.supervisor import Fork
+
+#: The flags of ``swarm up`` a fork takes as changes: (flag, keyword of
+#: :func:`swarm.config.with_fault_overrides`).
+FAULT_FLAGS = (("--latency", "latency"), ("--jitter", "jitter"), ("--dropout", "dropout"),
+               ("--seed", "seed"), ("--preset", "preset"), ("--pose-noise", "pose_noise"))
 
 
-@dataclass(frozen=True)
-class ForkSpec:
-    """What a fork is: the parent's log (``file``), its run id and the snapshot's tick,
-    and the changes made (``--set`` and ``--law`` as given, in order)."""
+def plan_fork(file: str, at_s: float, law: str | None = None, assigns: Sequence[str] = (),
+              flags: Mapping[str, Any] | None = None) -> tuple[Config, ForkSpec]:
+    """The config of a fork of the log ``file`` at its snapshot at or before ``at_s``
+    (sim s), with ``--law`` ``law``, the ``--set`` ``assigns`` and the fault flags
+    ``flags`` (keyword of :data:`FAULT_FLAGS` -> value, None: not given) applied, and
+    what it is a fork of; a :class:`ConfigError` of one line if it cannot be one."""
+    if not at_s >= 0 or at_s != at_s or at_s == float("inf"):
+        raise ConfigError(f"--at: must be a time >= 0 s (got {at_s})")
+    parent = _parent_config(file)
+    try:
+        snap = read_snapshot(Path(file), at_s)
+    except SnapshotRefused as exc:
+        raise ConfigError(f"{file}: {exc}") from None
+    except (OSError, ValueError, EOFError, struct.error, KeyError) as exc:
+        raise ConfigError(f"{file}: cannot be read as an MCAP log ({exc}); if its writer was "
+                          "killed, swarm log recover rewrites it") from None
+    changes: list[str] = []
+    given = {k: v for k, v in (flags or {}).items() if v is not None}
+    cfg = with_fault_overrides(parent, **given)
+    changes += [f"{flag} {given[key]}" for flag, key in FAULT_FLAGS if key in given]
+    cfg = with_law(cfg, law)
+    changes += [] if law is None else [f"--law {law}"]
+    cfg = with_overrides(cfg, dict(parse_assignment(a) for a in assigns))
+    changes += [f"--set {a}" for a in assigns]
+    if cfg.sim.dt != parent.sim.dt or snapshot_ticks(cfg) != snapshot_ticks(parent):
+        raise ConfigError("--set: a fork keeps its parent's sim.dt and log.snapshot_every_s "
+                          "(its ticks and snapshots are its parent's)")
+    spec = ForkSpec(file, snap.run, snap.tick, tuple(changes), snap)
+    check_fork(cfg, spec)
+    return cfg, spec
 
-    file: str
-    parent_run: str
-    tick: int
-    changes: tuple[str, ...] = ()
 
-    def parent(self) -> dict[str, Any]:
-        """``result.json``'s ``parent``."""
-        return {"run_id": self.parent_run, "file": self.file, "tick": self.tick}
+def _parent_config(file: str) -> Config:
+    """The effective config of the log ``file`` (its metadata), laws built."""
+    path = Path(file)
+    if path.is_dir():
+        raise ConfigError(f"--from: {file}: is a folder, not a log file")
+    if not path.is_file():
+        raise ConfigError(f"--from: {file}: no such file")
+    with open(path, "rb") as fh:
+        if fh.read(8) != b"\x89MCAP0\r\n":
+            raise ConfigError(f"{file}: not an MCAP file")
+    try:
+        with RunLog(path) as log:
+            text = log.metadata().get("config", {}).get("toml")
+    except (OSError, ValueError, EOFError, struct.error, KeyError) as exc:
+        raise ConfigError(f"{file}: cannot be read as an MCAP log ({exc}); if its writer was "
+                          "killed, swarm log recover rewrites it") from None
+    if text is None:
+        raise ConfigError(f"{file}: no config in its metadata: not a run log of swarm")
+    try:
+        return parse_config(tomllib.loads(text), f"{file} (metadata)")
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{file} (metadata): the config is no TOML: {exc}") from None
+
+
+def check_fork(cfg: Config, spec: ForkSpec) -> None:
+    """The fork can be: every robot of its config is in the snapshot's world (or still to
+    join), every robot driven then has a controller's snapshot of ours, and world and
+    every controller restore from it (a dry run of the restore); else one line."""
+    snap: RunSnapshot = spec.snapshot
+    sc = to_scenario(cfg)
+    where = f"{spec.file}: the snapshot of tick {spec.tick}"
+    try:
+        lockstep = Lockstep.restored(sc, cfg.sim.seed, snap.world)
+    except SnapshotError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    world = lockstep.world
+    for robot in sc.follower_ids:
+        if robot not in world.poses:
+            raise ConfigError(f"--set: {robot} is not in the log's world at tick {spec.tick}: "
+                              "a fork cannot add a robot (swarm join can)")
+    ours = {"leader", *sc.follower_ids, *sc.scheduled_join_ids}
+    for robot in world.poses:
+        if robot in snap.controllers and robot not in ours:
+            raise ConfigError(f"{where}: {robot} joined by hand (swarm join): a fork restores "
+                              "the config's robots and its scheduled joins only")
+        if robot not in snap.controllers and robot not in lockstep.parked:
+            raise ConfigError(f"{where}: holds no state of {robot}, which world drove then "
+                              "(a controller of someone else's, --external?): a fork cannot "
+                              "restore it")
+    try:
+        restore_controllers(sc, cfg.sim.seed, lockstep, snap, leader_path(snap, sc))
+    except SnapshotError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def fork_controllers(sc: Scenario, snap: RunSnapshot) -> list[str]:
+    """The controllers a fork starts (module docstring), in the launcher's order."""
+    world_robots = {row[0] for row in snap.world["world"]["poses"]}
+    return [r for r in ["leader", *sc.follower_ids, *sc.scheduled_join_ids]
+            if r in snap.controllers or (r != "leader" and r not in world_robots)]
+
+
+#: The folder of a distributed fork's run folder that holds each process's file of the
+#: snapshot it starts from.
+RESTORE_DIR = "restore"
+
+
+def write_restore_files(spec: ForkSpec, out_dir: Path, controllers: Sequence[str]) -> Fork:
+    """``RUN_DIR/restore/<process>.msgpack`` for world and each of ``controllers``: its
+    snapshot's parts as logged, and a controller's the clocks it names
+    (:func:`swarm.bus.codec.restore_msg`); what the fork's processes start with."""
+    snap: RunSnapshot = spec.snapshot
+    folder = out_dir / RESTORE_DIR
+    files: dict[str, str] = {}
+    for owner in ["world", *(r for r in controllers if r in snap.controllers)]:
+        state = snap.controllers.get(owner, {})
+        clocks = [snap.clock_payloads[k] for k in sorted(referenced_ticks(state))]
+        path = folder / f"{owner}.msgpack"
+        data = restore_msg(owner, snap.parts[owner], clocks)
+        write_file_atomic(path, lambda tmp, data=data: tmp.write_bytes(data))  # type: ignore[misc]
+        files[owner] = str(path)
+    prelude = () if snap.path_payload is None else (("path/leader", snap.path_payload),)
+    return Fork(files, spec.metadata(), prelude)
 
 
 def leader_path(snap: RunSnapshot, sc: Scenario) -> list[tuple[float, float]]:
@@ -82,10 +208,9 @@ def restore_controllers(sc: Scenario, seed: int, lockstep: Lockstep, snap: RunSn
             out.append(follower_observer(sc, robot, seed))
     known = {c.robot for c in out}
     for robot in snap.controllers:
-        if robot not in known:  # joined the parent by hand: its slot is world's
-            if robot not in world.slots:
-                raise SnapshotError(f"state/{robot}", "a controller of no robot of world's")
-            out.append(follower_observer(sc, robot, seed, slot=world.slots[robot]))
+        if robot not in known:
+            raise SnapshotError(f"state/{robot}", "a controller of no robot of the config "
+                                "(joined by hand?)")
     get = poses_of(snap)
     for c in out:
         state = snap.controllers.get(c.robot)

@@ -10,7 +10,7 @@ import math
 import os
 import secrets
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -18,7 +18,16 @@ from swarm.config import Config
 from swarm.model.formation import robot_errors
 from swarm.model.kinematics import Pose
 from swarm.model.scenario import Scenario
-from swarm.runner.result import RESULT_VERSION, Collision, Event, Paper, Result, Robot, SettlingBand
+from swarm.runner.result import (
+    RESULT_VERSION,
+    Collision,
+    Event,
+    Paper,
+    Parent,
+    Result,
+    Robot,
+    SettlingBand,
+)
 
 #: What the model issue holds every robot to (the paper claims 0.1 / 0.1).
 ACCURACY_M = 0.02
@@ -65,8 +74,28 @@ def _xyt(pose: list[float] | None) -> tuple[float, float, float] | None:
 
 
 @dataclass(frozen=True)
+class ForkSpec:
+    """A fork (``swarm up --from FILE --at T``): the parent's log ``file``, its run id,
+    the snapshot it starts from (its ``tick``; ``snapshot``: a
+    :class:`swarm.logs.snapshots.RunSnapshot`) and the changes made, as given
+    (``--law lphi``, ``--set apf.k_att=0.9``, ...), in the order applied."""
+
+    file: str
+    parent_run: str
+    tick: int
+    changes: tuple[str, ...] = ()
+    snapshot: Any = field(default=None, compare=False, repr=False)
+
+    def metadata(self) -> dict[str, str]:
+        """The fork's log's ``fork`` metadata record."""
+        return {"parent_run": self.parent_run, "parent_file": self.file,
+                "tick": str(self.tick), "changes": "\n".join(self.changes)}
+
+
+@dataclass(frozen=True)
 class RunContext:
-    """What every run knows of itself before it starts."""
+    """What every run knows of itself before it starts (``fork``: what it was forked
+    from, if it is a fork)."""
 
     cfg: Config
     scenario: Scenario
@@ -75,6 +104,7 @@ class RunContext:
     seed: int
     run_id: str
     mode: Literal["distributed", "in-process"]
+    fork: ForkSpec | None = None
 
 
 def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
@@ -116,7 +146,22 @@ def build_result(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
         robots=robots, events=[Event.model_validate(e) for e in events], run_id=ctx.run_id,
         time_to_formation_s=metrics.get("time_to_formation_s"),
         settling_band=SettlingBand(m=metrics.get("band_m"), rad=metrics.get("band_rad")),
-        **paper, **_own_metrics(done), **extra)
+        **paper, **_own_metrics(done), **_fork(ctx.fork), **_counts(done), **extra)
+
+
+def _fork(fork: ForkSpec | None) -> dict[str, Any]:
+    """``parent`` and ``changes`` of a fork's result."""
+    if fork is None:
+        return {}
+    return {"parent": Parent(run_id=fork.parent_run, file=fork.file, tick=fork.tick),
+            "changes": list(fork.changes)}
+
+
+def _counts(done: dict[str, Any]) -> dict[str, Any]:
+    """``counts``: what world put on each key of the log (done's; absent from a world of
+    a release before them)."""
+    counts = done.get("counts")
+    return {} if counts is None else {"counts": {str(k): int(v) for k, v in counts.items()}}
 
 
 def _own_metrics(done: dict[str, Any]) -> dict[str, Any]:

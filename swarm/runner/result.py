@@ -152,6 +152,15 @@ class Paper(_Strict):
     final_followers: list[PoseXYT]
 
 
+class Parent(_Strict):
+    """The run a fork started from (``swarm up --from FILE --at T``)."""
+
+    run_id: str = Field(description="the parent's run id")
+    file: str = Field(description="the parent's log, as given to --from")
+    tick: int = Field(description="the tick of the snapshot the fork started from (its "
+                                  "log's first)")
+
+
 class Result(_Strict):
     """``result.json``: a run's outcome (``docs/result.md``)."""
 
@@ -214,6 +223,15 @@ class Result(_Strict):
     metric_errors: dict[str, str] | Absent = _absent(
         "a metric plug-in that failed: its name -> what went wrong (its values are "
         "missing from metrics). Absent when the config names none")
+    counts: dict[str, int] | Absent = _absent(
+        "how many messages world put on each key of the log (event/done's counts: "
+        "clock, poses, cmd/<robot> taken in, event/<kind>, state/world), what swarm log "
+        "verify checks the log against; a fork's include its parent's before the fork")
+    parent: Parent | Absent = _absent(
+        "a fork only (swarm up --from): the run it started from and the tick")
+    changes: list[str] | Absent = _absent(
+        "a fork only: the changes it made to its parent's config, as given (--law, "
+        "--set, ...); empty: none, the parent's run from the tick on")
 
     @property
     def succeeded(self) -> bool:

@@ -62,6 +62,16 @@ class ForkedProcess:
         self.send_signal(signal.SIGKILL)
 
 
+@dataclass(frozen=True)
+class Fork:
+    """What a fork's processes start from: ``restore``, process -> its file of the
+    snapshot; the recorder's ``metadata`` and ``prelude`` (key leaf, payload)."""
+
+    restore: dict[str, str]
+    metadata: dict[str, str]
+    prelude: tuple[tuple[str, bytes], ...] = ()
+
+
 @dataclass
 class Child:
     """One node process: its name (``world``, ``f1``, ...), process and log file."""
@@ -135,19 +145,27 @@ class Swarm:
         return child
 
     def respawn(self, name: str) -> Child:
-        """Start node ``name`` again with the options it had."""
-        return self.spawn(name, self.options[name])
+        """Start node ``name`` again with the options it had (a fork's controller as a
+        new one: its snapshot is of the fork's first tick, long gone)."""
+        return self.spawn(name, dataclasses.replace(self.options[name], restore=None))
 
     def start_all(self, controllers: list[str], record: bool,
-                  viewer: tuple[str, int] | None = None, external: tuple[str, ...] = ()
-                  ) -> None:
+                  viewer: tuple[str, int] | None = None, external: tuple[str, ...] = (),
+                  fork: Fork | None = None) -> None:
         """Recorder (if ``record``), the viewer (if ``viewer``: its Foxglove host and
         port; world does not wait for it), planner, world, then every controller but
-        those of ``external`` (world waits for their tokens all the same)."""
+        those of ``external`` (world waits for their tokens all the same); ``fork``:
+        world and the controllers start from their files of the snapshot, the recorder
+        writes the fork's metadata and prelude."""
         expect = [f"{'leader' if r == 'leader' else 'follower'}/{r}" for r in controllers]
+        restore = {} if fork is None else dict(fork.restore)
         if record:
             expect.append("recorder/recorder")
-            self.spawn("recorder", self.node("recorder", out=str(self.out_dir / "run.mcap")))
+            recorder = self.node("recorder", out=str(self.out_dir / "run.mcap"))
+            if fork is not None:
+                recorder = dataclasses.replace(recorder, fork=tuple(fork.metadata.items()),
+                                               prelude=fork.prelude)
+            self.spawn("recorder", recorder)
         if viewer is not None:
             self.spawn("viewer", self.node("viewer", foxglove_host=viewer[0],
                                            foxglove_port=viewer[1]))
@@ -156,10 +174,10 @@ class Swarm:
         self.spawn("world", self.node("world", expect=tuple(expect), rate=self.rate,
                                       hold_open_s=self.hold_open_s,
                                       outcome=str(self.out_dir / OUTCOME_FILE),
-                                      issued=issued))
+                                      issued=issued, restore=restore.get("world")))
         for robot in (r for r in controllers if r not in external):
             role = "leader" if robot == "leader" else "follower"
-            self.spawn(robot, self.node(role, robot))
+            self.spawn(robot, self.node(role, robot, restore=restore.get(robot)))
 
     def exited(self) -> list[Child]:
         """Children that have ended (with any exit code)."""

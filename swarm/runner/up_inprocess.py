@@ -69,11 +69,20 @@ def _up(ctx: RunContext, record: bool, console: Console, config_text: str,
         if record:
             outcome = run_recorded(ctx, config_text, show, live)
         else:
-            outcome = run_in_process(ctx.scenario, ctx.seed, progress=show,
-                                     keep_trajectory=False,
-                                     sink=None if live is None else _feeder(live))
+            outcome = _run(ctx, show, None if live is None else _feeder(live), False)
     extra = {"path": [list(p) for p in outcome.path], "mcap": "run.mcap" if record else None}
     return finish_run(ctx, outcome.done, outcome.wall_time_s, outcome.events, extra, console)
+
+
+def _run(ctx: RunContext, show: Callable[[World], None] | None, sink: Sink | None,
+         per_tick: bool, keep_trajectory: bool = False) -> RunOutcome:
+    """The run of ``ctx`` in this process: from tick 0, or a fork's from its snapshot."""
+    if ctx.fork is None:
+        return run_in_process(ctx.scenario, ctx.seed, progress=show,
+                              keep_trajectory=keep_trajectory, sink=sink, per_tick=per_tick)
+    from swarm.runner.fork import fork_in_process
+    return fork_in_process(ctx.scenario, ctx.seed, ctx.fork.snapshot, progress=show, sink=sink,
+                           per_tick=per_tick, keep_trajectory=keep_trajectory)
 
 
 def _feeder(live: LiveFeed) -> Sink:
@@ -88,14 +97,13 @@ def run_recorded(ctx: RunContext, config_text: str, show: Callable[[World], None
     (``show``: called after each tick; ``live``: a Foxglove feed of what is logged)."""
     log = RunLogWriter(ctx.out_dir / "run.mcap")
     try:
-        write_run_metadata(log, ctx.run_id, ctx.config_path, ctx.seed, config_text)
+        write_run_metadata(log, ctx.run_id, ctx.config_path, ctx.seed, config_text,
+                           None if ctx.fork is None else ctx.fork.metadata())
         recording = Recording(log, config_text, live=None if live is None else live.send)
         prefix = f"swarm/{ctx.run_id}/"
 
         def sink(leaf: str, t: float, data: bytes) -> None:
             recording.record(prefix + leaf, data, t)
-        return run_in_process(ctx.scenario, ctx.seed, progress=show,
-                              keep_trajectory=keep_trajectory, sink=sink,
-                              per_tick=not recording.mirror.per_robot)
+        return _run(ctx, show, sink, not recording.mirror.per_robot, keep_trajectory)
     finally:
         log.finish()
