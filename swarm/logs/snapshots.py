@@ -88,8 +88,9 @@ def snapshot_ticks(log: RunLog) -> list[int]:
     return sorted(k for k, got in seen.items() if len(got) == parts[k])
 
 
-def read_snapshot(path: Path, at_s: float) -> RunSnapshot:
-    """The last snapshot of the log at ``path`` at or before ``at_s`` (sim s)."""
+def read_snapshot(path: Path, at_s: float, history: bool = False) -> RunSnapshot:
+    """The last snapshot of the log at ``path`` at or before ``at_s`` (sim s);
+    ``history``: with every clock before it too (a run with metrics of its own)."""
     with RunLog(path) as log:
         prefix = _prefix(log)
         last = log.last("clock")
@@ -108,7 +109,7 @@ def read_snapshot(path: Path, at_s: float) -> RunSnapshot:
         if not chosen:
             raise SnapshotRefused(f"no snapshot at or before t = {at_s:g} s (the first "
                                   f"is at tick {ticks[0]})")
-        return _read_at(log, prefix, chosen[-1], last_clock.tick)
+        return _read_at(log, prefix, chosen[-1], last_clock.tick, history)
 
 
 def _state_messages(log: RunLog, prefix: str, tick: int) -> Iterator[tuple[str, LogMessage]]:
@@ -128,7 +129,8 @@ def _tick_time_ns(log: RunLog, prefix: str, tick: int) -> int:
     raise SnapshotRefused(f"no snapshot of world at tick {tick}")
 
 
-def _read_at(log: RunLog, prefix: str, tick: int, last_tick: int) -> RunSnapshot:
+def _read_at(log: RunLog, prefix: str, tick: int, last_tick: int, history: bool
+             ) -> RunSnapshot:
     parts: dict[str, list[tuple[StatePart, bytes]]] = {}
     for owner, m in _state_messages(log, prefix, tick):
         try:
@@ -149,7 +151,7 @@ def _read_at(log: RunLog, prefix: str, tick: int, last_tick: int) -> RunSnapshot
     world = states.pop("world", None)
     if world is None:
         raise SnapshotRefused(f"no snapshot of world at tick {tick}")
-    clocks, clock_payloads = _clocks(log, prefix, tick, states)
+    clocks, clock_payloads = _clocks(log, prefix, tick, states, history)
     path, path_payload = _path(log, prefix)
     return RunSnapshot(prefix.split("/", 1)[1], tick, parts["world"][0][0].t, world, states, clocks,
                        clock_payloads, payloads, path, path_payload, last_tick,
@@ -173,10 +175,11 @@ def referenced_ticks(state: Mapping[str, Any]) -> set[int]:
     return out
 
 
-def _clocks(log: RunLog, prefix: str, tick: int, states: Mapping[str, Mapping[str, Any]]
-            ) -> tuple[dict[int, Mapping[str, Pose]], dict[int, bytes]]:
-    """The clocks the controllers' snapshots name, read from the log."""
-    wanted: set[int] = set()
+def _clocks(log: RunLog, prefix: str, tick: int, states: Mapping[str, Mapping[str, Any]],
+            history: bool) -> tuple[dict[int, Mapping[str, Pose]], dict[int, bytes]]:
+    """The clocks the controllers' snapshots name (every one before ``tick`` if
+    ``history``), read from the log."""
+    wanted: set[int] = set(range(tick)) if history else set()
     for state in states.values():
         wanted |= referenced_ticks(state)
     poses: dict[int, Mapping[str, Pose]] = {}

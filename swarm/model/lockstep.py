@@ -150,6 +150,19 @@ class Lockstep:
         out.schedule = {k: v for k, v in out.schedule.items() if k >= out.tick}
         return out
 
+    def take_history(self, clocks: Mapping[int, Mapping[str, Pose]]) -> None:
+        """The poses of the ticks before a restored lockstep's (``clocks``: tick ->
+        every robot's pose then), for the run's own metrics, which see every tick of the
+        run (nothing to do for a run without them). A :class:`SnapshotError` if one is
+        missing."""
+        if self.trajectory is None or self.restored_at is None or len(self.trajectory):
+            return
+        for tick in range(self.restored_at):
+            if tick not in clocks:
+                raise SnapshotError("clocks", f"the clock of tick {tick} is not at hand (the "
+                                    "run's own metrics need every tick's poses)")
+            self.trajectory.record(tick, tick * self.scenario.dt_s, clocks[tick])
+
     def _restore_sets(self, f: Fields) -> None:
         """The parked robots, notes, law faults, spawns and counts of a snapshot."""
         self.parked = {string(r, f.place("parked", i)) for i, r in enumerate(f.seq("parked"))}

@@ -114,7 +114,9 @@ def restored_lockstep(cfg: Config, seed: int, hold_open_s: float, restore: str) 
     try:
         data = Path(restore).read_bytes()
         snapshot = decode_restore(data, "world")
-        return Lockstep.restored(to_scenario(cfg), seed, snapshot.state.state, hold_open_s)
+        lockstep = Lockstep.restored(to_scenario(cfg), seed, snapshot.state.state, hold_open_s)
+        lockstep.take_history(snapshot.clocks)
+        return lockstep
     except (OSError, Rejected, SnapshotError) as exc:
         raise NodeStopped(f"{restore}: {exc}") from None
 

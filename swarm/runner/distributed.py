@@ -507,7 +507,8 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     if ctx.fork is not None:
         from swarm.runner.fork import fork_controllers, write_restore_files
         controllers = fork_controllers(sc, ctx.fork.snapshot)
-        fork = write_restore_files(ctx.fork, ctx.out_dir, controllers)
+        fork = write_restore_files(ctx.fork, ctx.out_dir, controllers,
+                                   history=bool(sc.metric_plugins))
     swarm = Swarm(ctx.run_id, bus.local, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
                   opts.hold_open_s, secrets=secrets, world_link=bus.world_link,
                   low_latency=bus.world_link is not None and

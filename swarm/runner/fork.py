@@ -69,13 +69,6 @@ def plan_fork(file: str, at_s: float, law: str | None = None, assigns: Sequence[
     if not at_s >= 0 or at_s != at_s or at_s == float("inf"):
         raise ConfigError(f"--at: must be a time >= 0 s (got {at_s})")
     parent = _parent_config(file)
-    try:
-        snap = read_snapshot(Path(file), at_s)
-    except SnapshotRefused as exc:
-        raise ConfigError(f"{file}: {exc}") from None
-    except (OSError, ValueError, EOFError, struct.error, KeyError) as exc:
-        raise ConfigError(f"{file}: cannot be read as an MCAP log ({exc}); if its writer was "
-                          "killed, swarm log recover rewrites it") from None
     changes: list[str] = []
     given = {k: v for k, v in (flags or {}).items() if v is not None}
     cfg = with_fault_overrides(parent, **given)
@@ -87,6 +80,13 @@ def plan_fork(file: str, at_s: float, law: str | None = None, assigns: Sequence[
     if cfg.sim.dt != parent.sim.dt or snapshot_ticks(cfg) != snapshot_ticks(parent):
         raise ConfigError("--set: a fork keeps its parent's sim.dt and log.snapshot_every_s "
                           "(its ticks and snapshots are its parent's)")
+    try:
+        snap = read_snapshot(Path(file), at_s, history=bool(cfg.metrics.plugins))
+    except SnapshotRefused as exc:
+        raise ConfigError(f"{file}: {exc}") from None
+    except (OSError, ValueError, EOFError, struct.error, KeyError) as exc:
+        raise ConfigError(f"{file}: cannot be read as an MCAP log ({exc}); if its writer was "
+                          "killed, swarm log recover rewrites it") from None
     spec = ForkSpec(file, snap.run, snap.tick, tuple(changes), snap)
     check_fork(cfg, spec)
     return cfg, spec
@@ -125,6 +125,7 @@ def check_fork(cfg: Config, spec: ForkSpec) -> None:
     where = f"{spec.file}: the snapshot of tick {spec.tick}"
     try:
         lockstep = Lockstep.restored(sc, cfg.sim.seed, snap.world)
+        lockstep.take_history(snap.clocks)
     except SnapshotError as exc:
         raise ConfigError(f"{where}: {exc}") from None
     world = lockstep.world
@@ -159,16 +160,21 @@ def fork_controllers(sc: Scenario, snap: RunSnapshot) -> list[str]:
 RESTORE_DIR = "restore"
 
 
-def write_restore_files(spec: ForkSpec, out_dir: Path, controllers: Sequence[str]) -> Fork:
+def write_restore_files(spec: ForkSpec, out_dir: Path, controllers: Sequence[str],
+                        history: bool = False) -> Fork:
     """``RUN_DIR/restore/<process>.msgpack`` for world and each of ``controllers``: its
-    snapshot's parts as logged, and a controller's the clocks it names
+    snapshot's parts as logged, and a controller's the clocks it names (world's: every
+    clock before the tick if ``history``, for the run's own metrics)
     (:func:`swarm.bus.codec.restore_msg`); what the fork's processes start with."""
     snap: RunSnapshot = spec.snapshot
     folder = out_dir / RESTORE_DIR
     files: dict[str, str] = {}
     for owner in ["world", *(r for r in controllers if r in snap.controllers)]:
-        state = snap.controllers.get(owner, {})
-        clocks = [snap.clock_payloads[k] for k in sorted(referenced_ticks(state))]
+        state = snap.controllers.get(owner)
+        # world's: every clock before the tick, if it was read (the run's own metrics)
+        ticks = referenced_ticks(state) if state is not None else \
+            set(range(snap.tick)) if history else set()
+        clocks = [snap.clock_payloads[k] for k in sorted(ticks)]
         path = folder / f"{owner}.msgpack"
         data = restore_msg(owner, snap.parts[owner], clocks)
         write_file_atomic(path, lambda tmp, data=data: tmp.write_bytes(data))  # type: ignore[misc]
@@ -227,6 +233,7 @@ def fork_in_process(sc: Scenario, seed: int, snap: RunSnapshot,
     :class:`SnapshotError` if it cannot be restored into ``sc``); its outcome."""
     wall0 = time.perf_counter()
     lockstep = Lockstep.restored(sc, seed, snap.world)
+    lockstep.take_history(snap.clocks)
     path = leader_path(snap, sc)
     controllers = restore_controllers(sc, seed, lockstep, snap, path)
     if sink is not None and snap.path_payload is not None:
