@@ -245,7 +245,7 @@ class _Check:
                 if (after, robot) in h.parked or (tick, robot) in h.rejoins:
                     continue
                 if not h.cmds[(robot, tick)]:
-                    return f"cmd/{robot} of tick {tick}: missing (world drove {robot} then)"
+                    return f"cmd/{robot} of tick {tick}: missing"
         before: Counter[str] = Counter(r for (r, t) in h.cmds if t < self.last)
         robots = sorted({r for r, _t in h.cmds} | {k[4:] for k in self._count_keys("cmd/")})
         for robot in robots:
