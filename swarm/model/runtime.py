@@ -84,9 +84,13 @@ class Stateful(Protocol):
     """What carries a controller's own state from tick to tick (its law, the leader's
     go-to-pose controller): a plain snapshot and its restore."""
 
-    def snapshot(self) -> dict[str, Any]: ...
+    def snapshot(self) -> dict[str, Any]:
+        """Its state, plain values only."""
+        ...
 
-    def restore(self, state: Fields) -> None: ...
+    def restore(self, state: Fields) -> None:
+        """Take up :meth:`snapshot`'s state again (each field checked)."""
+        ...
 
 
 def _poses_ref(_seq: int, _payload: Any) -> None:
@@ -179,10 +183,12 @@ class CommandInbox:
         return (0.0, 0.0) if stale else latest.payload, latest.seq, stale
 
     def snapshot(self) -> dict[str, Any]:
+        """The link's state (commands under way as ``[v, omega]``) and the stale flag."""
         return {"stale": self.stale,
                 "inbox": self.inbox.snapshot(lambda _seq, cmd: [cmd[0], cmd[1]])}
 
     def restore(self, state: Fields) -> None:
+        """Take up :meth:`snapshot`'s state again."""
         def unpack(_seq: int, value: Any, field: str) -> Command:
             if type(value) not in (list, tuple) or len(value) != 2:
                 raise SnapshotError(field, "expected a command [v, omega]")

@@ -78,38 +78,48 @@ class Fields:
         return f"{self.at}.{name}" if self.at else name
 
     def get(self, name: str) -> Any:
+        """Field ``name`` as it is (a :class:`SnapshotError` if it is missing)."""
         if name not in self.data:
             raise SnapshotError(self._name(name), "missing")
         return self.data[name]
 
     def sub(self, name: str) -> Fields:
+        """Field ``name``, a map, to read in turn."""
         return Fields(self.get(name), self._name(name))
 
     def integer(self, name: str, lo: int = 0, hi: int = 2**53) -> int:
+        """Field ``name``, an integer in ``lo .. hi``."""
         return integer(self.get(name), self._name(name), lo, hi)
 
     def opt_integer(self, name: str, lo: int = 0, hi: int = 2**53) -> int | None:
+        """Field ``name``, an integer in ``lo .. hi`` or nil."""
         value = self.get(name)
         return None if value is None else integer(value, self._name(name), lo, hi)
 
     def number(self, name: str, infinite: bool = False) -> float:
+        """Field ``name``, a number (finite unless ``infinite``)."""
         return number(self.get(name), self._name(name), infinite)
 
     def opt_number(self, name: str) -> float | None:
+        """Field ``name``, a finite number or nil."""
         value = self.get(name)
         return None if value is None else number(value, self._name(name))
 
     def flag(self, name: str) -> bool:
+        """Field ``name``, true or false."""
         return boolean(self.get(name), self._name(name))
 
     def opt_flag(self, name: str) -> bool | None:
+        """Field ``name``, true, false or nil."""
         value = self.get(name)
         return None if value is None else boolean(value, self._name(name))
 
     def text(self, name: str) -> str:
+        """Field ``name``, a string."""
         return string(self.get(name), self._name(name))
 
     def seq(self, name: str) -> Sequence[Any]:
+        """Field ``name``, an array."""
         return array(self.get(name), self._name(name))
 
     def rows(self, name: str, width: int
@@ -129,6 +139,7 @@ class Fields:
 
 
 def integer(value: Any, field: str, lo: int = 0, hi: int = 2**53) -> int:
+    """``value`` (at ``field``), an integer in ``lo .. hi``."""
     if type(value) is not int:
         raise SnapshotError(field, f"expected an integer, got {_kind(value)}")
     if not lo <= value <= hi:
@@ -148,18 +159,21 @@ def number(value: Any, field: str, infinite: bool = False) -> float:
 
 
 def boolean(value: Any, field: str) -> bool:
+    """``value`` (at ``field``), true or false."""
     if type(value) is not bool:
         raise SnapshotError(field, f"expected true or false, got {_kind(value)}")
     return bool(value)
 
 
 def string(value: Any, field: str) -> str:
+    """``value`` (at ``field``), a string."""
     if type(value) is not str:
         raise SnapshotError(field, f"expected a string, got {_kind(value)}")
     return str(value)
 
 
 def array(value: Any, field: str, width: int | None = None) -> Sequence[Any]:
+    """``value`` (at ``field``), an array (of ``width`` items, if given)."""
     if type(value) not in (list, tuple):
         raise SnapshotError(field, f"expected an array, got {_kind(value)}")
     if width is not None and len(value) != width:

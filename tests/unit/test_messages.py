@@ -35,6 +35,8 @@ from swarm.bus.messages import (
     decode_snapshot,
     decode_spawn_reply,
     decode_spawn_request,
+    decode_state_part,
+    join_state,
 )
 
 ids = st.from_regex(r"[A-Za-z0-9_]{1,64}", fullmatch=True)
@@ -57,6 +59,14 @@ def bits(values: tuple[float, ...]) -> bytes:
 
 def test_schema_version_is_the_codecs():
     assert m.SCHEMA_VERSION == codec.SCHEMA_VERSION
+
+
+def test_a_snapshot_part_is_as_large_as_the_codec_cuts_them():
+    assert m.MAX_STATE_PART_BYTES == codec.STATE_PART_BYTES
+
+
+def state_world(data: bytes) -> object:
+    return decode_state_part(data, "world")
 
 
 # -- round trips ---------------------------------------------------------------
@@ -316,6 +326,7 @@ def test_every_message_of_an_in_process_run_decodes(config, join, faults):
     run_in_process(to_scenario(cfg), cfg.sim.seed, keep_trajectory=False,
                    sink=lambda leaf, _t, data: sent.append((leaf, data)))
     seen: set[str] = set()
+    parts: dict[tuple[str, int], list] = {}
     for leaf, data in sent:
         kind, _, rest = leaf.partition("/")
         seen.add(kind)
@@ -330,11 +341,17 @@ def test_every_message_of_an_in_process_run_decodes(config, join, faults):
             assert decode_cmd(data, rest, lim.v_max, lim.omega_max).v_lin == plain_msg["v_lin"]
         elif kind == "path":
             assert len(decode_path(data, rest).points) == len(plain_msg["points"])
+        elif kind == "state":
+            parts.setdefault((rest, plain_msg["tick"]), []).append(decode_state_part(data, rest))
         else:
             assert decode_event(data, rest).tick == plain_msg["tick"]
             if rest == "done":
-                assert decode_done(data).ticks == plain_msg["ticks"]
-    assert seen == {"clock", "pose", "cmd", "path", "event"}
+                done = decode_done(data)
+                assert done.ticks == plain_msg["ticks"] and done.counts == plain_msg["counts"]
+    assert seen == {"clock", "pose", "cmd", "path", "event", "state"}
+    for (owner, tick), got in parts.items():  # every snapshot whole, of a plain map
+        assert join_state(got).tick == tick and owner in ("world", *cfg.follower_ids,
+                                                          "leader", "late")
 
 
 # -- rejections ----------------------------------------------------------------
@@ -490,6 +507,32 @@ REJECTIONS = [
      "event: key: not a robot id: 'a b' (want ^[A-Za-z0-9_]{1,64}$)"),
     (lambda d: decode_cmd(d, "a/b", 1.0, 1.0), raw(tick=1, t=0.0, v_lin=0.0, omega=0.0),
      "cmd: key: not a robot id: 'a/b' (want ^[A-Za-z0-9_]{1,64}$)"),
+    # snapshots: a part's envelope; what it carries is checked whole (join_state)
+    (state_world, raw(tick=1, t=0.0, part=0, parts=1), "state/world: data: missing"),
+    (state_world, raw(tick=1, t=0.0, part=0, parts=1, data="x"),
+     "state/world: data: expected bin of 1..16384 bytes, got string"),
+    (state_world, raw(tick=1, t=0.0, part=0, parts=1, data=b"x" * 16385),
+     "state/world: data: expected bin of 1..16384 bytes, got bin"),
+    (state_world, raw(tick=1, t=0.0, part=1, parts=1, data=b"x"),
+     "state/world: part: 1 is outside 0..0"),
+    (state_world, raw(tick=1, t=0.0, part=0, parts=0, data=b"x"),
+     "state/world: parts: 0 is outside 1..4096"),
+    (lambda d: decode_state_part(d, "a*"), raw(tick=1, t=0.0, part=0, parts=1, data=b"x"),
+     "state: key: not a robot id: 'a*' (want ^[A-Za-z0-9_]{1,64}$)"),
+    (lambda d: join_state([decode_state_part(d, "f1")]),
+     raw(tick=1, t=0.0, part=0, parts=1, data=b"\xc1"),
+     "state/f1: payload: not msgpack: FormatError"),
+    (lambda d: join_state([decode_state_part(d, "f1")]),
+     raw(tick=1, t=0.0, part=0, parts=1, data=msgpack.packb({"_v": 2})),
+     "state/f1: _v: not a snapshot map of schema 1: 2"),
+    (lambda d: join_state([decode_state_part(d, "f1")]),
+     raw(tick=1, t=0.0, part=0, parts=1, data=msgpack.packb({"_v": 1, "x": b"bin"})),
+     "state/f1: x: bin is not a plain msgpack value"),
+    (lambda d: decode_done(d), raw(t=1.0, tick=2, completed=True, reason="", ticks=2,
+                                   sim_time_s=0.1, poses={}, slots={}, parked=[],
+                                   collisions=[], min_separation_m=1.0,
+                                   min_obstacle_clearance_m=1.0, counts={"clock": -1}),
+     "event/done: counts['clock']: -1 is outside 0..9007199254740992"),
 ]
 
 

@@ -82,8 +82,8 @@ def snapshot_at(messages: list[tuple[str, bytes]], tick: int) -> RunSnapshot:
 
 def from_tick(messages, tick):
     return sorted((leaf, data) for leaf, data in messages
-                  if leaf == "event/done" or (tick_of(leaf, data) or 0) >= tick
-                  and leaf != "event/start")
+                  if leaf == "event/done" or ((tick_of(leaf, data) or 0) >= tick
+                                              and leaf != "event/start"))
 
 
 @pytest.mark.parametrize("law", LAWS)
@@ -104,7 +104,7 @@ def test_the_fork_puts_the_same_snapshot_it_was_restored_from():
     snap = snapshot_at(messages, 100)
     forked: list[tuple[str, bytes]] = []
     fork_in_process(sc, seed, snap, sink=lambda k, _t, d: forked.append((k, d)))
-    first = [d for k, d in forked if k == "state/world"][0]
+    first = next(d for k, d in forked if k == "state/world")
     assert first in [d for k, d in messages if k == "state/world"]
     assert not [k for k, _ in forked if k == "event/start"]
 
