@@ -81,6 +81,8 @@ def _damage() -> tuple[type[BaseException], ...]:
 def run(args: argparse.Namespace, console: Console) -> int:
     path = _check_file(args.file)
     try:
+        if args.log_command == "verify":
+            return _verify(path, console)
         return _run(path, args, console)
     except _damage() as exc:
         if isinstance(exc, OSError) and (exc.filename not in (None, str(path), path)
@@ -134,18 +136,21 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
                       f"up to t = {r.last_time_s:.2f} s; read {r.bytes_scanned:,} of "
                       f"{r.bytes_in:,} bytes; wrote {r.out}")
         return 0
-    if args.log_command == "verify":
-        from swarm.logs.verify import Unverifiable, verdict_line, verify
-        try:
-            verdict = verify(path)
-        except Unverifiable as exc:
-            raise ConfigError(f"{path}: {exc}") from None
-        console.print(verdict_line(path, verdict), markup=False, highlight=False,
-                      soft_wrap=True)
-        return 0 if verdict.missing is None else 1
     from swarm.logs.tui import LogViewer
     LogViewer(path).run()
     return 0
+
+
+def _verify(path: Path, console: Console) -> int:
+    """``swarm log verify``: 0 if the log holds every message world put, 1 naming the
+    first one missing."""
+    from swarm.logs.verify import Unverifiable, verdict_line, verify
+    try:
+        verdict = verify(path)
+    except Unverifiable as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    console.print(verdict_line(path, verdict), markup=False, highlight=False, soft_wrap=True)
+    return 0 if verdict.missing is None else 1
 
 
 def _serve(path: Path, args: argparse.Namespace) -> int:

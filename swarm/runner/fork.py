@@ -176,11 +176,17 @@ def write_restore_files(spec: ForkSpec, out_dir: Path, controllers: Sequence[str
             set(range(snap.tick)) if history else set()
         clocks = [snap.clock_payloads[k] for k in sorted(ticks)]
         path = folder / f"{owner}.msgpack"
-        data = restore_msg(owner, snap.parts[owner], clocks)
-        write_file_atomic(path, lambda tmp, data=data: tmp.write_bytes(data))  # type: ignore[misc]
+        write_file_atomic(path, _writer(restore_msg(owner, snap.parts[owner], clocks)))
         files[owner] = str(path)
     prelude = () if snap.path_payload is None else (("path/leader", snap.path_payload),)
     return Fork(files, spec.metadata(), prelude)
+
+
+def _writer(data: bytes) -> Callable[[Path], None]:
+    """What writes ``data`` into the file at a path (:func:`write_file_atomic`'s)."""
+    def write(path: Path) -> None:
+        path.write_bytes(data)
+    return write
 
 
 def leader_path(snap: RunSnapshot, sc: Scenario) -> list[tuple[float, float]]:

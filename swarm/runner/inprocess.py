@@ -127,16 +127,27 @@ class DirectIO:
             sink("clock", t, clock_msg(w.tick, t, w.poses))
         if self.keep_trajectory:
             self.trajectory.recorder.record(w.tick, t, w.poses)
+        sent = self._answer(lockstep.snapshot_due())
+        if sink is not None and per_tick:
+            sink("cmds", t, cmds_msg(w.tick, t, [(r, sent[r]) for r in w.poses if r in sent]))
+        if self.keep_trajectory:
+            self.trajectory.recorder.record_commands(self.received)
+
+    def _answer(self, states: bool) -> dict[str, bytes]:
+        """Every controller in the world answers the clock of the tick (its state first,
+        at a snapshot tick, if ``states``, as a node puts it); the commands' payloads,
+        kept for a run logged per tick."""
+        w, sink, per_tick = self.world, self.sink, self.per_tick
+        t = w.time
         self.received, self.faults = {}, {}
         seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
         sent: dict[str, bytes] = {}
-        states = sink is not None and lockstep.snapshot_due()
         for c in self.controllers:
             if c.robot not in w.poses:
                 continue
-            if states:  # its state before it handles this clock, as a node puts it
+            if states and sink is not None:
                 for data in state_msgs(w.tick, t, c.snapshot()):
-                    sink(f"state/{c.robot}", t, data)  # type: ignore[misc]  # not None
+                    sink(f"state/{c.robot}", t, data)
             (v, omega), info = c.step(w.tick, t, seen)
             self.received[c.robot] = (v, omega)
             if "law_fault" in info:
@@ -147,10 +158,7 @@ class DirectIO:
                     sent[c.robot] = data
                 else:
                     sink(f"cmd/{c.robot}", t, data)
-        if sink is not None and per_tick:
-            sink("cmds", t, cmds_msg(w.tick, t, [(r, sent[r]) for r in w.poses if r in sent]))
-        if self.keep_trajectory:
-            self.trajectory.recorder.record_commands(self.received)
+        return sent
 
     def collect(self, tick: int) -> Mapping[str, Command]:
         for robot in self.received:  # taken in: what world relays to the log, counted

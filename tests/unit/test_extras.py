@@ -41,6 +41,14 @@ def test_every_format_names_an_extra_that_exists_and_the_suite_installs():
     assert "swarm[parquet,ros2]" in test
 
 
+def test_the_rl_extra_is_the_environments_and_the_suite_installs_it():
+    import swarm.env
+
+    extras = project()["optional-dependencies"]
+    assert {name_of(r) for r in extras[swarm.env.EXTRA]} == {"pettingzoo", "gymnasium"}
+    assert f"swarm[{swarm.env.EXTRA}]" in extras["test"]
+
+
 def test_the_name_check_sees_a_requirement_with_a_version_and_an_extra():
     assert name_of("mcap_ros2.support[x]>=0.5 ; python_version>'3'") == "mcap-ros2-support"
     assert name_of("PyArrow>=16") == "pyarrow"
@@ -49,6 +57,7 @@ def test_the_name_check_sees_a_requirement_with_a_version_and_an_extra():
 #: The only modules of ours that may import an extra's package, each its own extra's.
 EXTRA_MODULES = {"swarm/logs/export/parquet.py": {"pyarrow", "pandas"},
                  "swarm/logs/export/ros2.py": {"rosbags"},
+                 "swarm/env/parallel.py": {"pettingzoo", "gymnasium"},
                  "swarm/api.py": {"pandas"}}  # Result.to_frame, imported when called
 
 
