@@ -212,22 +212,26 @@ def test_f1_commands_only_its_own_robot(bus):
     clock = bus.keep(publisher(world, K.clock))
     end = bus.keep(publisher(world, K.end))
     own = bus.keep(publisher(f1, K.cmd("f1")))
+    own_state = bus.keep(publisher(f1, K.state("f1")))  # its snapshots, for the log
     forged = [bus.keep(publisher(f1, key))
-              for key in (K.cmd("f2"), K.clock, K.end, K.event("done"), K.rejected("world"))]
+              for key in (K.cmd("f2"), K.clock, K.end, K.event("done"), K.rejected("world"),
+                          K.state("f2"), K.state("world"))]
     time.sleep(0.2)
     for pub in forged:
         pub.put(b"forged")
     own.put(b"marker")
+    own_state.put(b"state")
     assert wait_for(lambda: at_world.has(K.cmd("f1"), b"marker")
-                    and at_router.has(K.cmd("f1"), b"marker"))
+                    and at_router.has(K.cmd("f1"), b"marker")
+                    and at_router.has(K.state("f1"), b"state"))
     clock.put(b"tick")  # the allowed routes to f2 work: f2 is listening
     end.put(b"end")
     assert wait_for(lambda: at_f2.has(K.clock, b"tick") and at_f2.has(K.end, b"end"))
     time.sleep(0.1)
     assert at_world.key_list() == [K.cmd("f1")]
     # world's tick and end (two publishers: either may come first), not f1's forgeries
-    assert at_router.key_list()[0] == K.cmd("f1")
-    assert sorted(at_router.key_list()[1:]) == sorted([K.clock, K.end])
+    assert at_router.key_list()[:2] == [K.cmd("f1"), K.state("f1")]
+    assert sorted(at_router.key_list()[2:]) == sorted([K.clock, K.end])
     assert sorted(at_f2.items) == sorted([(K.clock, b"tick"), (K.end, b"end")])
 
 
