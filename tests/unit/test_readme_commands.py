@@ -79,7 +79,7 @@ def test_the_walk_finds_every_command_and_log_s_own():
     assert {("up",), ("join",), ("sweep",), ("node",), ("secrets",), ("scenario",),
             ("router",), ("view",)} <= commands
     assert {c[1] for c in commands if c[0] == "log"} == \
-        {"info", "cat", "plot", "view", "serve", "recover", "export"}
+        {"info", "cat", "plot", "view", "serve", "recover", "export", "verify"}
 
 
 def test_a_row_left_out_or_made_up_is_named():

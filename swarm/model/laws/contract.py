@@ -12,10 +12,12 @@ over the link and the wheel limits act on it. The framework builds the
 observation; what it costs beyond that (``neighbours``, ``obstacles``) is
 computed only if the law reads it.
 
-Optional hooks, for later work (nothing calls them yet): ``state() -> dict``
-and ``restore(state)`` (snapshots: a law with state that wants a run forked
-from a snapshot to go on as it would have), and a batch method stepping many
-robots of one law at once (a vectorised kernel).
+Optional hooks: ``state() -> dict`` and ``restore(state)``, the law's memory as
+plain values: a run's snapshots carry it and a fork of the run hands it back
+(:class:`~swarm.model.laws.driver.LawDriver`'s ``snapshot``/``restore``,
+docs/replay.md), so a law with memory forked from a snapshot goes on as it would
+have; and a batch method stepping many robots of one law at once (a vectorised
+kernel; nothing calls it yet).
 """
 
 from __future__ import annotations
