@@ -357,7 +357,7 @@ class WorldNode:
             self._receive()
         timer.cancel()
         self.required_from = {r: 0 for r in self.required_from}
-        self.pace.restart()
+        self.pace.restart(self.world.time)  # a fork's first tick is its start
         threading.Thread(target=self._watch_deadline, name="deadline", daemon=True).start()
         try:
             run_lockstep(self.lockstep, self)

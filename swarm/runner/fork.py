@@ -136,7 +136,8 @@ def check_fork(cfg: Config, spec: ForkSpec) -> None:
     ours = {"leader", *sc.follower_ids, *sc.scheduled_join_ids}
     for robot in world.poses:
         if robot in snap.controllers and robot not in ours:
-            raise ConfigError(f"{where}: {robot} joined by hand (swarm join): a fork restores "
+            raise ConfigError(f"{where}: {robot} is no robot of the fork's config (it joined "
+                              "by hand, swarm join, or a change took it out): a fork restores "
                               "the config's robots and its scheduled joins only")
         if robot not in snap.controllers and robot not in lockstep.parked:
             raise ConfigError(f"{where}: holds no state of {robot}, which world drove then "

@@ -53,7 +53,7 @@ def up_in_process(ctx: RunContext, record: bool, console: Console,
 
 def _up(ctx: RunContext, record: bool, console: Console, config_text: str,
         server: FoxgloveServer | None, rate: float | None) -> int:
-    pace = Pacer(rate)
+    pace = Pacer(rate, 0.0 if ctx.fork is None else ctx.fork.snapshot.t)
     live = None if server is None else LiveFeed(FoxgloveMirror.from_text(config_text), server)
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("sim {task.fields[t]:.1f} s"), TimeElapsedColumn(),

@@ -88,6 +88,13 @@ def without(tmp_path, parent, robot):
     return write_log(tmp_path / "nof2.mcap", d, drop=lambda k, _t: k == f"state/{robot}")
 
 
+def joined(tmp_path):
+    """A log with a robot ``late`` that joined at 1 s (a scheduled join)."""
+    d = exp7_doc(3.0)
+    d["log"] = {"snapshot_every_s": 1.0}
+    return write_log(tmp_path / "joined.mcap", d)
+
+
 @pytest.mark.parametrize(("argv", "expected"), [
     (["--from", "{none}", "--at", "1"], "{none}: the log holds no snapshot"),
     (["--from", "{parent}", "--at", "99"], "{parent}: --at 99 s is past the log's end"),
@@ -100,18 +107,21 @@ def without(tmp_path, parent, robot):
     (["--from", "{garbage}", "--at", "3"], "{garbage}: not an MCAP file"),
     (["--from", "{nof2}", "--at", "1"], "{nof2}: the snapshot of tick 20: holds no state of "
                                         "f2, which world drove then"),
+    (["--from", "{joined}", "--at", "2", "--set", "events=[]"],
+     "{joined}: the snapshot of tick 40: late is no robot of the fork's config"),
     (["--from", "{parent}", "--at", "3", "--set", "sim.dt=0.1"],
      "--set: a fork keeps its parent's sim.dt"),
     (["--from", "{parent}", "--at", "3", "--set", "apf.nothing=1"], "--set: apf.nothing"),
     ([], "up: a CONFIG to run, or --from FILE --at T"),
 ], ids=["no-snapshots", "past-the-end", "negative", "no-at", "no-from", "both", "no-file",
-        "folder", "garbage", "no-state", "dt-changed", "unknown-key", "nothing"])
+        "folder", "garbage", "no-state", "not-of-the-config", "dt-changed", "unknown-key",
+        "nothing"])
 def test_bad_input_is_one_line_and_exit_2(argv, expected, parent, tmp_path, capsys):
     garbage = tmp_path / "garbage.mcap"
     garbage.write_bytes(b"\x00" * 100)
     names = {"parent": parent, "tmp": tmp_path, "config": CONFIGS / "exp7.toml",
              "none": no_snapshots(tmp_path), "garbage": garbage,
-             "nof2": without(tmp_path, parent, "f2")}
+             "nof2": without(tmp_path, parent, "f2"), "joined": joined(tmp_path)}
     out = tmp_path / "out"
     rc = up(*[a.format(**names) for a in argv], "--in-process", "--out", str(out))
     err = capsys.readouterr().err.strip()

@@ -51,3 +51,14 @@ def test_restart_counts_wall_time_from_then(clock):
     pace.restart()
     pace(0.5)
     assert clock.slept == [pytest.approx(0.5)]
+
+
+def test_a_fork_is_paced_from_its_first_tick(clock):
+    """A run forked at 25 s does not sleep 25 s at its first tick (rate 1)."""
+    pace = pacing.Pacer(1.0, sim_t0=25.0)
+    clock.now += 0.01
+    pace(25.05)
+    assert clock.slept == [pytest.approx(0.04)]
+    pace.restart(40.0)
+    pace(40.5)
+    assert clock.slept[-1] == pytest.approx(0.5)
