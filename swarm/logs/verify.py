@@ -16,8 +16,9 @@ message missing (or logged twice) is named:
    (every controller answers the last clock), once each; and at least as many
    of each robot's commands before the last tick as world took in;
 5. at every snapshot tick, world's snapshot whole (every part once) and the
-   snapshot of every controller that answered that clock, and as many parts of
-   world's as it put.
+   snapshot of every controller that answered that clock (of those that put
+   snapshots at all: a controller of someone else's may put none), and as many
+   parts of world's as it put.
 
 A fork's log starts at its tick (its ``fork`` metadata); what world had put before
 it is in its first snapshot's ``counts``, and is taken off ``done``'s.
@@ -261,11 +262,15 @@ class _Check:
 
     def snapshots(self) -> str | None:
         h = self.held
+        # a controller of someone else's may put none (docs/protocol.md): one that puts
+        # snapshots puts one at every snapshot tick it answers
+        snapshotting = {owner for owner, _tick in h.parts}
         if self.every:
             for tick in range(self.first, self.last + 1):
                 if tick % self.every:
                     continue
-                owners = ["world", *(r for r in h.ids.get(tick, ()) if h.cmds[(r, tick)])]
+                owners = ["world", *(r for r in h.ids.get(tick, ())
+                                     if h.cmds[(r, tick)] and r in snapshotting)]
                 for owner in owners:
                     missing = _whole(owner, tick, h.parts.get((owner, tick), []))
                     if missing is not None:

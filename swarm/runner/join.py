@@ -333,7 +333,7 @@ def _join(args: JoinOptions) -> None:
             except LawError as exc:
                 raise JoinError(f"--law: {exc}") from None
             from swarm.nodes.controller import control_loop
-            control_loop(node, controller, spawn)
+            control_loop(node, controller, spawn, snapshot_every=sc.snapshot_every_ticks)
         finally:
             node.close()
     finally:

@@ -9,6 +9,7 @@ import pytest
 
 from swarm.config import load_config
 from swarm.logs.reader import iter_messages, read_metadata
+from swarm.logs.verify import verify
 from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS, EXPERIMENTS
 from tests.integration.helpers import (
@@ -85,6 +86,8 @@ def test_mcap_is_complete_and_consistent(name, distributed):
         assert math.isclose(last["t"], result["sim_time_s"])
     meta = read_metadata(run_dir / "run.mcap")
     assert meta["swarm"]["seed"] == "0" and meta["swarm"]["run"] == run
+    assert verify(run_dir / "run.mcap").missing is None  # done's counts, every tick
+    assert result["counts"]["clock"] == ticks + 1
     assert "[leader]" in meta["config"]["toml"]
 
 

@@ -8,6 +8,7 @@ import pytest
 
 from swarm.logs.compare import first_difference, lockstep_streams
 from swarm.logs.reader import iter_messages
+from swarm.logs.verify import verify
 from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
 from tests.integration.helpers import foxglove_view, load_result, run_swarm
@@ -46,6 +47,7 @@ def test_same_seed_same_faults_same_log_distributed_and_in_process(faulty_runs):
         load_result(base / name)  # distributed and in-process, held to the schema
     assert first_difference(base / "a" / "run.mcap", base / "b" / "run.mcap") is None
     assert first_difference(base / "a" / "run.mcap", base / "inproc" / "run.mcap") is None
+    assert verify(base / "a" / "run.mcap").missing is None  # a lossy network loses no log
     # and the seed matters: another seed, another fault pattern
     assert first_difference(base / "a" / "run.mcap", base / "other_seed" / "run.mcap")
 
@@ -139,6 +141,7 @@ def test_a_run_logged_per_tick_is_the_in_process_log_byte_for_byte(tmp_path):
     assert sorted(streams) == ["clock", "cmds", "poses"]
     assert len(streams["cmds"]) == len(streams["clock"]) == 401
     assert first_difference(a, inproc) is None
+    assert verify(a).missing is None  # world's relay regrouped by tick, the joiner's too
     _, rows = export_csv(a, tmp_path / "a.csv")  # the commands are read from the batches
     lines = (tmp_path / "a.csv").read_text().splitlines()[1:]
     assert rows == len(lines) and all(line.split(",")[6] for line in lines)

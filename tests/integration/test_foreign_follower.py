@@ -22,6 +22,7 @@ from tests.integration.helpers import (
     ROOT,
     assert_poses_equal_in_process,
     kill_if_running,
+    run_swarm,
     start_swarm,
     swarm_env,
 )
@@ -81,3 +82,9 @@ def test_a_foreign_follower_drives_its_robot_to_convergence(tmp_path):
     same = tmp_path / "exp7_f2_my_law.toml"
     same.write_text(tomli_w.dumps(doc))
     assert_poses_equal_in_process(out / "run.mcap", same)
+    # its controller puts no snapshots: the log is whole all the same, but no fork
+    from swarm.logs.verify import verify
+    assert verify(out / "run.mcap").missing is None
+    r = run_swarm("up", "--from", str(out / "run.mcap"), "--at", "10", "--in-process",
+                  "--out", str(tmp_path / "fork"))
+    assert r.returncode == 2 and "holds no state of f2" in r.stderr, r.stderr

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from swarm.logs.compare import first_difference
+from swarm.logs.verify import verify
 from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
@@ -26,6 +27,7 @@ from tests.integration.helpers import (
     zenoh_runtimes_once_sending,
 )
 from tests.tiers import liveness_s
+from tests.unit.test_fork import bus_from
 
 #: The documented bound on noticing a killed controller (docs/resilience.md).
 DETECTION_BOUND_S = 1.0
@@ -118,6 +120,7 @@ def test_two_followers_join_mid_run_and_all_four_end_in_formation(tmp_path):
     for robot in result["robots"]:
         assert_in_bar(robot)
     assert sorted(e["robot"] for e in result["events"] if e["kind"] == "join") == ["f3", "f4"]
+    assert verify(run_dir / "run.mcap").missing is None  # the joiners' commands, snapshots
 
 
 def test_a_join_onto_another_robot_is_refused_with_the_reason(tmp_path):
@@ -272,6 +275,18 @@ def test_killed_follower_is_detected_parked_and_the_others_complete(tmp_path):
             assert_in_bar(robot)
     exits = [e for e in result["events"] if e["kind"] == "process_exit"]
     assert [(e["process"], e["exit_code"]) for e in exits] == [("f2", -9)]
+    assert verify(run_dir / "run.mcap").missing is None  # the leave is in the log
+    # a fork after the loss: f2 stays parked (no controller put its state), the rest is
+    # the run from the fork's tick on, byte for byte
+    fork = tmp_path / "fork"
+    r = run_swarm("up", "--from", str(run_dir / "run.mcap"), "--at", str(leave[0]["t"] + 5),
+                  "--in-process", "--out", str(fork))
+    assert r.returncode == 1, r.stdout + r.stderr
+    forked = load_result(fork)
+    assert forked["parked"] == ["f2"] and forked["counts"] == result["counts"]
+    tick = forked["parent"]["tick"]
+    assert bus_from(fork / "run.mcap", tick) == \
+        [m for m in bus_from(run_dir / "run.mcap", tick) if m[0] != "event/start"]
 
 
 def test_killed_follower_restarted_on_failure_rejoins_and_reaches_its_slot(tmp_path):
@@ -288,6 +303,7 @@ def test_killed_follower_restarted_on_failure_rejoins_and_reaches_its_slot(tmp_p
     assert result["parked"] == [] and result["completed"]
     for robot in result["robots"]:
         assert_in_bar(robot)
+    assert verify(run_dir / "run.mcap").missing is None  # leave, rejoin, the new f2's
 
 
 def test_killed_world_leaves_no_process_after_5s(tmp_path):

@@ -60,7 +60,7 @@ def test_a_run_logged_per_tick_holds_every_robots_pose_and_command_once_a_tick(t
                        sink=lambda leaf, _t, data, o=out: o.setdefault(leaf, []).append(data))
     assert per_tick["clock"] == per_robot["clock"]
     states = {k for k in per_robot if k.startswith("state/")}  # the snapshot at tick 0
-    assert states == {"state/world"} | {f"state/{r}" for r in sc.follower_ids + ["leader"]}
+    assert states == {"state/world"} | {f"state/{r}" for r in [*sc.follower_ids, "leader"]}
     assert set(per_tick) == {"clock", "poses", "cmds", "path/leader", "event/start",
                              "event/done"} | {k for k in per_robot if k.startswith("event/")} \
         | states
