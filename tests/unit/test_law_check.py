@@ -69,6 +69,7 @@ def test_the_builtins_pass_every_check(exp7, name):
     ("Unseeded", "agrees", "tick 40: the first said ("),
     ("GlobalTick", "fresh", "tick 40: it said (0, 0) where the first said ("),
     ("Float32", "returns", "returned v = np.float32("),
+    ("ForgetfulState", "restores", "restored from state() at tick 50 it said ("),
 ])
 def test_each_bad_law_fails_the_check_that_names_its_fault(exp7, on_path, law, check, words):
     sc, seen = exp7
@@ -83,7 +84,8 @@ def test_only_the_fault_fails():
     disagrees with itself fails too: it cannot agree with a third either)."""
     expected = {"Raises": {"raises"}, "NaN": {"finite"}, "WrongType": {"returns"},
                 "ReadsMissing": {"fields"}, "Unseeded": {"agrees", "fresh"},
-                "GlobalTick": {"fresh"}, "Float32": {"returns"}}
+                "GlobalTick": {"fresh"}, "Float32": {"returns"},
+                "ForgetfulState": {"restores"}}
     sc = to_scenario(with_law(load_config(CONFIGS / "exp7.toml"), "apf"))
     seen = record_observations(sc, 0, "f1", 2.5)
     sys.path.insert(0, str(FIXTURES))
@@ -139,7 +141,7 @@ def test_a_law_that_passes_exits_0_with_a_line_per_check(capsys, monkeypatch):
     assert f"law lphi on f1 of {CONFIGS / 'exp1.toml'}: fed the 41 observations" in out
     for name in CHECKS:
         assert re.search(rf"^PASS\s+{name}\s", out, re.M), out
-    assert out.rstrip().endswith("all 8 checks pass")
+    assert out.rstrip().endswith("all 9 checks pass")
 
 
 def test_a_law_that_fails_exits_1_naming_the_checks(capsys, monkeypatch, on_path):
@@ -147,7 +149,7 @@ def test_a_law_that_fails_exits_1_naming_the_checks(capsys, monkeypatch, on_path
                              str(CONFIGS / "exp1.toml"), "--robot", "f1")
     assert code == 1, out
     assert re.search(r"^FAIL\s+agrees\s+tick 40: the first said", out, re.M), out
-    assert out.rstrip().endswith("2 of 8 checks fail: agrees, fresh")
+    assert out.rstrip().endswith("2 of 9 checks fail: agrees, fresh")
 
 
 @pytest.mark.parametrize(("argv", "words"), [

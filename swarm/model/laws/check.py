@@ -6,8 +6,10 @@ observations one follower had in a short run and says what breaks the contract
 an exception, a return that is no (v, ω), a command that is not finite, two
 instances fed the same observations that answer differently (hidden randomness, or
 state shared between instances), a third one built after those ran that answers
-otherwise (state that outlives an instance), and what a call costs against the tick
-and ``sim.tick_deadline_s``.
+otherwise (state that outlives an instance), a fourth one restored from the first's
+``state()`` halfway that answers otherwise (the snapshot hooks miss some of its
+memory: a fork of a run of it would go on otherwise than the run), and what a call
+costs against the tick and ``sim.tick_deadline_s``.
 
 The instances are built as a run builds them (:func:`~swarm.model.runtime.follower_driver`:
 the same robot id, params and context) and fed as the driver feeds them: each one
@@ -31,6 +33,7 @@ from swarm.model.laws.contract import Law, LawError, Observation
 from swarm.model.laws.driver import command_refusal
 from swarm.model.runtime import follower_driver
 from swarm.model.scenario import LawSpec, Scenario
+from swarm.model.snapshot import plain
 
 #: The checks, in the order they are reported: name -> what each asks of the law.
 CHECKS: dict[str, str] = {
@@ -41,6 +44,7 @@ CHECKS: dict[str, str] = {
     "finite": "its commands are finite",
     "agrees": "two instances, same observations: same commands",
     "fresh": "a third, built after they ran: same commands",
+    "restores": "a fourth, restored from the first's state() halfway: same commands after",
     "cost": "wall time per call",
 }
 #: An observation's fields and methods, for a finding that names one it has not.
@@ -137,10 +141,14 @@ def check_law(sc: Scenario, robot: str, spec: LawSpec, observations: Sequence[Ob
     second = _Instance(follower_driver(sc, robot, law=spec).law, sc.tick_deadline_s)
     spent = 0.0
     fed = 0
-    for obs in observations:
+    half = len(observations) // 2
+    state: object = _NO_STATE
+    for k, obs in enumerate(observations):
         if spent > budget_s or (first.faulted and second.faulted):
             break
         fed += 1
+        if k == half and not first.faulted:
+            state = _state_of(first.law)  # before the call: what a snapshot takes
         for inst in (first, second):
             if not inst.faulted:
                 spent += inst.call(obs)
@@ -163,10 +171,65 @@ def check_law(sc: Scenario, robot: str, spec: LawSpec, observations: Sequence[Ob
     found.append(_agree(first.calls, second.calls))
     found.append(Finding("fresh", False, f"a third instance could not be built after two "
                          f"ran: {third_error}") if third is None else _fresh_agrees(first, third))
+    found.append(_restores(sc, robot, spec, first, state, observations[half:fed], half))
     found.append(_cost([c for i in (first, second, third) if i for c in i.calls],
                        sc.dt_s, sc.tick_deadline_s, fed, len(observations),
                        budget_s if spent > budget_s else None))
     return found
+
+
+#: No ``state()`` was taken (the law had faulted, or fewer observations were fed).
+_NO_STATE = object()
+
+
+def _state_of(law: Law) -> object:
+    """``law.state()`` as a snapshot carries it (plain values), None if it has no hooks,
+    or the :class:`SnapshotError` / exception that taking it raised."""
+    take = getattr(law, "state", None)
+    if not callable(take) or not callable(getattr(law, "restore", None)):
+        return None
+    try:
+        return plain(take(), "state()")
+    except Exception as exc:  # the law's, reported
+        return exc
+
+
+def _restores(sc: Scenario, robot: str, spec: LawSpec, first: _Instance, state: object,
+              rest: Sequence[Observation], half: int) -> Finding:
+    """``restores``: a fourth instance, restored from the first's ``state()`` taken
+    before tick ``half`` (or, for a law without the hooks, built afresh), fed the
+    observations from there: the first's commands? (module docstring)."""
+    if state is _NO_STATE or not rest:
+        return Finding("restores", None, f"no state() taken: the first faulted before tick "
+                       f"{half}, or the check's time ran out")
+    if isinstance(state, Exception):
+        return Finding("restores", False, f"tick {half}: state() gave no snapshot: "
+                       f"{type(state).__name__}: {state}")
+    fourth = _Instance(follower_driver(sc, robot, law=spec).law, sc.tick_deadline_s)
+    if state is not None:
+        try:
+            fourth.law.restore(state)  # type: ignore[attr-defined]  # _state_of checked it
+        except Exception as exc:  # the law's, reported
+            return Finding("restores", False, f"tick {half}: restore(state()) raised "
+                           f"{type(exc).__name__}: {exc}{_where(exc)}")
+    for obs in rest:
+        if fourth.faulted:
+            break
+        fourth.call(obs)
+    differ = _first_difference(first.calls[half:], fourth.calls)
+    if state is None:
+        return Finding("restores", True, "no state()/restore(): " + (
+            f"none needed, fed from tick {half} afresh it answers as the first" if differ is
+            None else f"fed from tick {half} afresh it answers otherwise (tick "
+            f"{differ[0].tick}): it has memory, so a fork of a run of it goes on otherwise "
+            "than the run (give it the hooks, docs/laws.md)"))
+    if differ is None:
+        return Finding("restores", True, f"restored from state() at tick {half}: the first's "
+                       f"commands at all {len(fourth.calls)} ticks after")
+    x, z = differ
+    return Finding("restores", False, f"tick {x.tick}: restored from state() at tick {half} it "
+                   f"said {_said(z)} where the first said {_said(x)}: state() misses some of "
+                   "what it carries, so a fork of a run of it goes on otherwise")
 
 
 def _reads_missing(exc: BaseException | None) -> bool:
