@@ -229,6 +229,13 @@ class FaultyLink:
         self.delivered += 1
         return False, deliver_t - sent_t
 
+    def took_at_once(self, count: int, last_sent_t: float) -> None:
+        """A perfect link's state after ``count`` messages went straight through it, the
+        last sent at ``last_sent_t`` (what :meth:`CommandInbox`'s shortcut would have left:
+        world's, which takes a tick's commands in at once, settles its links so)."""
+        self.delivered += count
+        self._last_deliver_t = max(self._last_deliver_t, last_sent_t)
+
     def snapshot(self, pack: Pack) -> dict[str, Any]:
         """What the link holds (the messages under way, a burst's state, its counts)."""
         return {"bad": self._bad, "last_deliver_t": self._last_deliver_t,

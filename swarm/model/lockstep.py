@@ -35,7 +35,7 @@ from swarm.model.controllers import Command
 from swarm.model.formation import slot_clash, slot_refusal
 from swarm.model.kinematics import Pose
 from swarm.model.metric_plugins import RunTrajectory, compute_metrics
-from swarm.model.metrics import Metrics
+from swarm.model.metrics import ArrayMetrics, Metrics
 from swarm.model.runtime import WorldInput
 from swarm.model.scenario import MAX_ROBOTS, RESERVED_IDS, FollowerSpec, Scenario, Slot
 from swarm.model.snapshot import (
@@ -50,7 +50,7 @@ from swarm.model.snapshot import (
     string,
 )
 from swarm.model.trajectory import TrajectoryRecorder
-from swarm.model.world import World
+from swarm.model.world import VECTOR_FROM_ROBOTS, World
 
 #: An event of the run: its kind (``join``, ``collision``, ...) and its body.
 Event = tuple[str, dict[str, Any]]
@@ -98,7 +98,10 @@ class Lockstep:
         self.world.seed = self.seed
         self.input = WorldInput(sc.faults, list(self.world.poses), self.seed)
         self.max_ticks = sc.max_ticks
-        self.metrics = Metrics(sc.dt_s, sc.settle_band_m, sc.settle_band_rad)
+        # as arrays for a large swarm (the same figures; below, a loop costs less)
+        large = 1 + len(sc.followers) + len(sc.joins) > VECTOR_FROM_ROBOTS
+        self.metrics: Metrics | ArrayMetrics = (ArrayMetrics if large else Metrics)(
+            sc.dt_s, sc.settle_band_m, sc.settle_band_rad)
         # every tick's poses, only for a run with metrics of its own (they need them)
         self.trajectory = TrajectoryRecorder() if sc.metric_plugins else None
         self.schedule: dict[int, list[FollowerSpec]] = {}
@@ -205,7 +208,12 @@ class Lockstep:
         """The paper's errors of this tick, into the run's metrics: once the clock is
         out (nobody waits for them; world's controllers wait for the clock); the tick's
         poses kept for the run's own metrics, if it has any."""
-        self.metrics.errors(self.tick, self.world.poses, self.world.errors())
+        w = self.world
+        if isinstance(self.metrics, ArrayMetrics) and len(w.poses) > VECTOR_FROM_ROBOTS:
+            robots, e_d, e_a, xy = w.error_arrays()  # every robot at once: the same sums
+            self.metrics.errors_of(self.tick, robots, e_d, e_a, xy[:, 0], xy[:, 1])
+        else:
+            self.metrics.errors(self.tick, w.poses, w.errors())
         if self.trajectory is not None:
             self.trajectory.record(self.tick, self.world.time, self.world.poses)
 
@@ -299,11 +307,12 @@ class Lockstep:
     def ending(self) -> Ending | None:
         """Whether the run is over at this tick, and how."""
         w = self.world
-        active = {r for r in w.slots if r not in self.parked}
         if w.time < self.hold_open_s:
             return None
+        # (every follower while none is parked: no set of 10,000 made a tick)
+        active = {r for r in w.slots if r not in self.parked} if self.parked else None
         if self.leader_lost_at is not None:
-            if all(w.follower_settled(r) for r in active):
+            if all(w.follower_settled(r) for r in (w.slots if active is None else active)):
                 return Ending(False, f"leader lost at t = {self.leader_lost_at:.2f} s; "
                                      "followers holding their slots")
             return self._timeout()

@@ -27,6 +27,7 @@ from swarm.model.laws.registry import build_law
 from swarm.model.noise import NoiseSpec, observe
 from swarm.model.scenario import LawSpec, Scenario, Slot
 from swarm.model.snapshot import SNAPSHOT_VERSION, Fields, SnapshotError, check_version, number
+from swarm.model.tables import CommandDict
 
 #: Poses a snapshot refers to by their clock's tick: tick -> every robot's pose then.
 PosesOf = Callable[[int], Mapping[str, Pose]]
@@ -189,6 +190,7 @@ class CommandInbox:
         self.staleness = plan.staleness_s
         self.inbox = NewestValue(link_for(plan, f"{robot}->world", seed))
         self.stale = False
+        self.perfect = self.inbox.link.perfect
 
     def hold(self, latest: Delivery | None, now: float) -> tuple[Command, int, bool]:
         """The zero-order hold at sim time ``now`` (s) of ``latest``, the newest command
@@ -218,43 +220,120 @@ class CommandInbox:
 class WorldInput:
     """World's side of every ``<robot>->world`` link."""
 
-    def __init__(self, plan: FaultPlan, robots: list[str], seed: int) -> None:
+    def __init__(self, plan: FaultPlan, robots: list[str], seed: int,
+                 at_once: bool = True) -> None:
+        """``at_once``: False takes every command in through its link and the hold, even
+        a perfect link's (the reference of :meth:`apply`'s shortcuts, for tests)."""
         self.plan = plan
         self.seed = seed
-        self.inboxes = {r: CommandInbox(plan, r, seed) for r in robots}
+        self.at_once = at_once
+        self.inboxes: dict[str, CommandInbox] = {}
+        self._perfect = at_once
+        self._last_tick = -1  # the tick applied last
+        #: the tick, time and commands of the last tick taken in at once, not yet held
+        #: by each robot's inbox (until a tick needs them robot by robot)
+        self._pending: tuple[int, float, Mapping[str, Command]] | None = None
+        self._pending_ticks = 0  # the ticks taken in at once since the inboxes settled
+        self._stale: set[str] = set()  # the robots whose command is stale now
+        self._ids: list[str] = []
+        for r in robots:
+            self.add(r)
 
     def add(self, robot: str) -> None:
         """Open the command link of a robot that joined."""
-        self.inboxes.setdefault(robot, CommandInbox(self.plan, robot, self.seed))
+        self._settle()
+        inbox = self.inboxes.setdefault(robot, CommandInbox(self.plan, robot, self.seed))
+        inbox.perfect = inbox.perfect and self.at_once
+        self._perfect = self._perfect and inbox.perfect
+        self._ids = list(self.inboxes)
 
     def snapshot(self) -> list[list[Any]]:
-        """Every link, in world's order: ``[robot, its state]``."""
+        """Every link, in world's order: ``[robot, its state]`` (the commands taken in at
+        once settled first: each inbox holds what its link would)."""
+        self._settle()
         return [[robot, inbox.snapshot()] for robot, inbox in self.inboxes.items()]
 
     def restore(self, rows: Fields, name: str) -> None:
         """The links of :meth:`snapshot` (array ``name`` of ``rows``), in their order."""
         self.inboxes = {}
+        self._pending, self._pending_ticks = None, 0
         for i, (robot, row) in enumerate(rows.rows(name, 2)):
             inbox = CommandInbox(self.plan, robot, self.seed)
             inbox.restore(Fields(row[1], rows.place(name, i, 1)))
+            inbox.perfect = inbox.perfect and self.at_once
             self.inboxes[robot] = inbox
+        self._perfect = self.at_once and all(i.perfect for i in self.inboxes.values())
+        self._stale = {r for r, i in self.inboxes.items() if i.stale}
+        self._ids = list(self.inboxes)
 
     def apply(self, tick: int, t: float, received: Mapping[str, Command],
               parked: set[str] | frozenset[str] = frozenset()
-              ) -> tuple[dict[str, Command], dict[str, dict[str, Any]], list[dict[str, Any]]]:
+              ) -> tuple[Mapping[str, Command], dict[str, dict[str, Any]],
+                         list[dict[str, Any]]]:
         """Commands to integrate at tick k, the per-robot log annotations, stale events.
 
         A parked robot (its controller is gone) gets (0, 0) whatever it sent last.
+
+        When every link is perfect, none is stale or parked and every robot's command of
+        this tick came, each robot holds its command, noted ``cmd_tick`` k: taken in at
+        once (at 10,000 robots, robot by robot was a fifth of a tick), what the links and
+        the hold give. Otherwise robot by robot.
         """
+        last, self._last_tick = self._last_tick, tick
+        if self._perfect and not parked and not self._stale and tick > last:
+            commands = self._every_command(received)
+            if commands is not None:
+                self._pending = (tick, t, commands)
+                self._pending_ticks += 1
+                fresh = {"cmd_tick": tick}  # (one note, shared)
+                return commands, dict.fromkeys(self.inboxes, fresh), []
+        self._settle()
+        return self._apply_each(tick, t, received, parked)
+
+    def _every_command(self, received: Mapping[str, Command]) -> Mapping[str, Command] | None:
+        """Every robot's command of ``received``, in world's order (None: some robot's
+        is missing); the in-process run's own, as it is (it holds exactly those)."""
+        if isinstance(received, CommandDict) and received.arrays_for(self._ids) is not None:
+            return received
+        if self.inboxes.keys() <= received.keys():
+            return {r: received[r] for r in self.inboxes}
+        return None
+
+    def _settle(self) -> None:
+        """Each inbox takes in the commands taken in at once last (as its link would)."""
+        if self._pending is None:
+            return
+        tick, t, received = self._pending
+        count, self._pending, self._pending_ticks = self._pending_ticks, None, 0
+        for robot, inbox in self.inboxes.items():
+            newest = inbox.inbox.latest
+            if robot in received and (newest is None or tick > newest.seq):
+                inbox.inbox.latest = Delivery(tick, t, t, received[robot])
+                inbox.inbox.link.took_at_once(count, t)  # every tick's went through it
+
+    def _apply_each(self, tick: int, t: float, received: Mapping[str, Command],
+                    parked: set[str] | frozenset[str]
+                    ) -> tuple[dict[str, Command], dict[str, dict[str, Any]],
+                               list[dict[str, Any]]]:
+        """:meth:`apply`, robot by robot."""
         commands: dict[str, Command] = {}
         notes: dict[str, dict[str, Any]] = {}
         events: list[dict[str, Any]] = []
+        fresh = {"cmd_tick": tick}  # the note of a command of this tick held now (shared)
         for robot, inbox in self.inboxes.items():
             if robot in parked:
                 commands[robot] = (0.0, 0.0)
                 notes[robot] = {"parked": True}
                 continue
             command = received.get(robot)
+            if command is not None and inbox.perfect and not inbox.stale:
+                # what the link's fast path and the hold give, without their calls (at
+                # 10,000 robots they were a fifth of a tick): sent now, taken in now
+                newest = inbox.inbox.latest
+                if newest is None or tick > newest.seq:
+                    inbox.inbox.latest = Delivery(tick, t, t, command)
+                    commands[robot], notes[robot] = command, fresh
+                    continue
             if command is not None:
                 dropped, delay, latest = inbox.inbox.send_and_update(tick, t, command, t)
                 note: dict[str, Any] = ({"cmd_rx": {"dropped": dropped, "delay": delay}}
@@ -267,6 +346,7 @@ class WorldInput:
                 note["stale"] = True
             if stale != inbox.stale:
                 inbox.stale = stale
+                (self._stale.add if stale else self._stale.discard)(robot)
                 events.append({"robot": robot, "stale": stale, "cmd_tick": cmd_tick})
             notes[robot] = note
         return commands, notes, events

@@ -28,12 +28,19 @@ from swarm.bus.security import (
 from swarm.logs.compare import lockstep_streams
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
+    NEAR_GOAL,
     assert_poses_equal_in_process,
+    config_variant,
     load_result,
     run_swarm,
     start_swarm,
 )
-from tests.integration.test_resilience import TWO_FOLLOWERS, assert_in_bar, finish, wait_for_ticks
+from tests.integration.test_resilience import (
+    TWO_FOLLOWERS_NEAR,
+    assert_in_bar,
+    finish,
+    wait_for_ticks,
+)
 
 
 def config_from(d: dict) -> zenoh.Config:
@@ -47,14 +54,18 @@ def plain_config(endpoint: str) -> zenoh.Config:
 
 @pytest.fixture(scope="module")
 def secure_run(tmp_path_factory):
+    """exp7 with NEAR_GOAL at --rate 2: 10 s of wall time for an attack of about 4."""
     base = tmp_path_factory.mktemp("secure")
+    cfg = config_variant(base, "exp7", NEAR_GOAL)
     run_dir = base / "run"
-    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--secure", "--rate", "2", "--out",
-                       str(run_dir))
+    proc = start_swarm("up", str(cfg), "--secure", "--rate", "2", "--out", str(run_dir))
     wait_for_ticks(run_dir)
     info = json.loads((run_dir / "run.json").read_text())
     outcome = {"attempts": attack(run_dir, info, base)}
+    # what the attack could not do, it could not do to a running swarm
+    assert proc.poll() is None, "the run ended before the attack did"
     outcome["code"], outcome["out"] = finish(proc)
+    outcome["config"] = cfg
     return run_dir, info, outcome
 
 
@@ -128,8 +139,7 @@ def test_f1s_credentials_move_nobody_stop_nobody_and_fake_nothing(secure_run):
     assert result["rejected_total"] == 0  # the ACL stopped it all before any decoder
     for robot in result["robots"]:
         assert_in_bar(robot)
-    assert_poses_equal_in_process(run_dir / "run.mcap", CONFIGS / "exp7.toml",
-                                  info["run_id"])
+    assert_poses_equal_in_process(run_dir / "run.mcap", outcome["config"], info["run_id"])
     streams = lockstep_streams(run_dir / "run.mcap")  # no forged command in the log
     assert len(streams["cmd/f2"]) == len(streams["clock"]) == result["ticks"] + 1
 
@@ -156,9 +166,10 @@ def test_the_secrets_are_private_and_loadable(secure_run):
 
 def test_a_joiner_gets_a_spare_identity_and_converges(tmp_path):
     cfg = tmp_path / "two.toml"
-    cfg.write_text(TWO_FOLLOWERS.replace('"exp7-two"', '"exp7-sec"'))
+    cfg.write_text(TWO_FOLLOWERS_NEAR.replace('"exp7-two"', '"exp7-sec"'))
     run_dir = tmp_path / "run"
-    proc = start_swarm("up", str(cfg), "--secure", "--rate", "4", "--wait-for-joins", "20",
+    # the two converge near t = 19 s: kept open to 30 s (7.5 s of wall time) for the join
+    proc = start_swarm("up", str(cfg), "--secure", "--rate", "4", "--wait-for-joins", "30",
                        "--out", str(run_dir))
     wait_for_ticks(run_dir)
     join = run_swarm("join", str(run_dir), "--start", "0.5,2.5,0", "--slot", "auto")

@@ -18,12 +18,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Mapping, Sequence
+from operator import attrgetter
+from typing import Any, overload
+
+import numpy as np
 
 from swarm.model.apf import ApfParams, apf_command, choose_swirl_sign
+from swarm.model.apf_batch import apf_commands
 from swarm.model.guidance import LineOfSightGuide
-from swarm.model.laws.contract import Command, LawContext, LawError, Observation, check_params
+from swarm.model.laws.contract import (
+    Command,
+    LawContext,
+    LawError,
+    Observation,
+    ObservationBatch,
+    check_params,
+)
 
 #: ``[apf]`` table key -> :class:`ApfParams` field (the others are spelt alike).
 CONFIG_KEYS = {"eps0_obstacle_m": "eps0_obstacle", "eps0_robot_m": "eps0_robot",
@@ -79,6 +90,37 @@ class ApfLaw:
         return apf_command(me, slot, self.obstacles, others, p, obs.reference[2],
                            self.swirl_sign or 1.0, near)
 
+    @classmethod
+    def command_batch(cls, laws: Sequence[ApfLaw], batch: ObservationBatch
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """Every row's :meth:`command` at once (:func:`swarm.model.apf_batch.apf_commands`);
+        rows whose laws have other parameters are stepped apart, each group at once."""
+        n = len(batch)
+        params = list(map(_PARAMS, laws))
+        maps = list(map(_OBSTACLES, laws))
+        if n and params.count(params[0]) == n and maps.count(maps[0]) == n:  # (identity
+            return cls._group(laws, batch)  # first: the run's [apf] for every follower)
+        v, w = np.zeros(n), np.zeros(n)
+        groups: dict[tuple[int, int], list[int]] = {}  # (rows of one params and map)
+        for k, law in enumerate(laws):
+            groups.setdefault((id(law.params), id(law.obstacles)), []).append(k)
+        for rows in groups.values():
+            v[rows], w[rows] = cls._group([laws[k] for k in rows], batch.take(rows))
+        return v, w
+
+    @staticmethod
+    def _group(laws: Sequence[ApfLaw], batch: ObservationBatch
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`command_batch` of laws of one parameter set and map."""
+        p = laws[0].params
+        pair_rows, pair_xyt = batch.near(p.eps0_robot)
+        swirl = list(map(_SWIRL, laws))
+        v, w, changed = apf_commands(batch.me, batch.slot, batch.reference[:, 2], pair_rows,
+                                     pair_xyt, p, laws[0].obstacles, _Guides(laws), swirl)
+        for k in changed:
+            laws[k].swirl_sign = swirl[k]
+        return v, w
+
     def state(self) -> dict[str, Any]:
         """What it carries from tick to tick (the optional snapshot hook)."""
         return {"swirl_sign": self.swirl_sign}
@@ -87,3 +129,26 @@ class ApfLaw:
         """Take up :meth:`state`'s value again."""
         sign = state.get("swirl_sign")
         self.swirl_sign = None if sign is None else float(sign)
+
+
+_PARAMS, _OBSTACLES, _SWIRL = (attrgetter(a) for a in ("params", "obstacles", "swirl_sign"))
+
+
+class _Guides(Sequence[LineOfSightGuide | None]):
+    """Each law's guide, looked up when the kernel asks (it asks of few rows)."""
+
+    def __init__(self, laws: Sequence[ApfLaw]) -> None:
+        self.laws = laws
+
+    @overload
+    def __getitem__(self, k: int) -> LineOfSightGuide | None: ...
+    @overload
+    def __getitem__(self, k: slice) -> Sequence[LineOfSightGuide | None]: ...
+
+    def __getitem__(self, k: int | slice) -> Any:
+        if isinstance(k, slice):
+            return [law.guide for law in self.laws[k]]
+        return self.laws[k].guide
+
+    def __len__(self) -> int:
+        return len(self.laws)
