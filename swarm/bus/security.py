@@ -304,7 +304,7 @@ def _own_grants(role: str, name: str, keys: Keys) -> Grants:
 def _world_grants(name: str, keys: Keys) -> Grants:
     mine = keys.rejected(name)
     return {("ingress", "put"): [keys.clock, keys.poses, keys.cmds, keys.event("*"), keys.end,
-                                 keys.view, mine],
+                                 keys.view, keys.state("world"), mine],
             ("ingress", "declare_subscriber"): [keys.cmd("*")],
             ("ingress", "declare_queryable"): [keys.snapshot, keys.spawn()],
             ("ingress", "reply"): [keys.snapshot, keys.spawn()],
@@ -317,12 +317,14 @@ def _world_grants(name: str, keys: Keys) -> Grants:
 
 
 def _pool_grants(name: str, robots: Sequence[str], keys: Keys) -> Grants:
-    """A pool's: what each of its followers' own identity may (its command, its token,
-    the clock and the run's end), for exactly ``robots``, and its own reports."""
+    """A pool's: what each of its followers' own identity may (its command, its
+    snapshots, its token, the clock and the run's end), for exactly ``robots``, and its
+    own reports."""
     if not robots:
         raise ValueError(f"identity {name!r}: a pool of no robots")
     check_names(robots)
-    return {("ingress", "put"): [*(keys.cmd(r) for r in robots), keys.rejected(name)],
+    return {("ingress", "put"): [*(keys.cmd(r) for r in robots),
+                                 *(keys.state(r) for r in robots), keys.rejected(name)],
             ("ingress", "declare_subscriber"): [keys.clock, keys.end],
             ("ingress", "liveliness_token"): [keys.alive("follower", r) for r in robots],
             **_watch_world(keys),
@@ -338,7 +340,7 @@ def _watch_world(keys: Keys) -> Grants:
 
 def _controller_grants(role: str, robot: str, keys: Keys, joiner: bool) -> Grants:
     grants: Grants = {
-        ("ingress", "put"): [keys.cmd(robot), keys.rejected(robot)],
+        ("ingress", "put"): [keys.cmd(robot), keys.state(robot), keys.rejected(robot)],
         ("ingress", "declare_subscriber"): [keys.clock, keys.end],
         ("ingress", "liveliness_token"): [keys.alive(role, robot)],
         ("ingress", "query"): [keys.plan],

@@ -1,4 +1,4 @@
-"""``swarm log info|cat|plot|view|export|serve|recover``."""
+"""``swarm log info|cat|plot|view|export|serve|recover|verify``."""
 
 from __future__ import annotations
 
@@ -57,6 +57,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     r = logs.add_parser("recover", help="rewrite a truncated log into a valid one")
     r.add_argument("file")
     r.add_argument("-o", "--out", metavar="OUT", help="default: FILE, .mcap -> .recovered.mcap")
+    vf = logs.add_parser("verify", help="check the log holds every message world put "
+                                        "(done's counts): exit 0, or 1 naming the first missing")
+    vf.add_argument("file")
     d = logs.add_parser("diff", help="where two runs part (the first differing message) "
                                      "and each robot's distance between them over time")
     d.add_argument("file", metavar="A", help="a run's log")
@@ -87,6 +90,8 @@ def _damage() -> tuple[type[BaseException], ...]:
 
 def run(args: argparse.Namespace, console: Console) -> int:
     path = _check_file(args.file)
+    if args.log_command == "verify":
+        return reading(path, lambda: _verify(path, console))
     return reading(path, lambda: _run(path, args, console))
 
 
@@ -146,6 +151,18 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
     from swarm.logs.tui import LogViewer
     LogViewer(path).run()
     return 0
+
+
+def _verify(path: Path, console: Console) -> int:
+    """``swarm log verify``: 0 if the log holds every message world put, 1 naming the
+    first one missing."""
+    from swarm.logs.verify import Unverifiable, verdict_line, verify
+    try:
+        verdict = verify(path)
+    except Unverifiable as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    console.print(verdict_line(path, verdict), markup=False, highlight=False, soft_wrap=True)
+    return 0 if verdict.missing is None else 1
 
 
 def _cat(path: Path, args: argparse.Namespace) -> int:

@@ -29,6 +29,7 @@ import numpy as np
 
 from swarm.model import vecmath as vm
 from swarm.model.kinematics import Pose
+from swarm.model.snapshot import Fields, integer, number, pose
 from swarm.model.tables import CommandDict
 
 
@@ -77,6 +78,27 @@ class Metrics:
                 m.path_length_m += math.hypot(pose[0] - m.last_pose[0],
                                               pose[1] - m.last_pose[1])
             m.last_pose = pose
+
+    def snapshot(self) -> list[list[Any]]:
+        """Every robot's running sums, in the order they came: ``[robot, first_tick,
+        ticks, last_out_tick, peak_since_out_m, iae_distance_m_s, iae_angle_rad_s,
+        path_length_m, control_effort, last_pose]``."""
+        return [[r, m.first_tick, m.ticks, m.last_out_tick, m.peak_since_out_m,
+                 m.iae_distance_m_s, m.iae_angle_rad_s, m.path_length_m, m.control_effort,
+                 None if m.last_pose is None else list(m.last_pose)]
+                for r, m in self.robots.items()]
+
+    def restore(self, rows: Fields, name: str) -> None:
+        """Take up :meth:`snapshot`'s sums again (array ``name`` of ``rows``)."""
+        self.robots = {}
+        for i, (robot, row) in enumerate(rows.rows(name, 10)):
+            at = rows.place(name, i)
+            peak, iae_d, iae_a, length, effort = (number(row[k], f"{at}[{k}]")
+                                                  for k in range(4, 9))
+            self.robots[robot] = RobotMetrics(
+                integer(row[1], f"{at}[1]"), integer(row[2], f"{at}[2]"),
+                None if row[3] is None else integer(row[3], f"{at}[3]"), peak, iae_d, iae_a,
+                length, effort, None if row[9] is None else pose(row[9], f"{at}[9]"))
 
     def applied(self, commands: Mapping[str, tuple[float, float]]) -> None:
         """The (v m/s, ω rad/s) world applies over the next dt."""
@@ -213,6 +235,43 @@ class ArrayMetrics:
             if kept is not None and len(robots) == len(kept[0]):
                 self._applied_of = (kept[0], k)
         self._sums["control_effort"][k] += (v * v + w * w) * self.dt_s
+
+    def snapshot(self) -> list[list[Any]]:
+        """:meth:`Metrics.snapshot`'s rows, from the arrays (``last_pose`` as [x, y, 0.0]:
+        the path needs only the position, and these arrays keep no heading)."""
+        sums = {name: self._sums[name].tolist() for name in _SUMS}
+        first, ticks, out = (a.tolist() for a in (self._first_tick, self._ticks,
+                                                  self._last_out_tick))
+        return [[r, first[k], ticks[k], None if out[k] < 0 else out[k],
+                 sums["peak_since_out_m"][k], sums["iae_distance_m_s"][k],
+                 sums["iae_angle_rad_s"][k], sums["path_length_m"][k],
+                 sums["control_effort"][k],
+                 None if math.isnan(sums["last_x"][k]) else
+                 [sums["last_x"][k], sums["last_y"][k], 0.0]]
+                for k, r in enumerate(self.ids)]
+
+    def restore(self, rows: Fields, name: str) -> None:
+        """Take up :meth:`snapshot`'s (or :meth:`Metrics.snapshot`'s) sums again."""
+        loop = Metrics(self.dt_s, self.band_m, self.band_rad)
+        loop.restore(rows, name)  # each row checked as the loop checks it
+        ms = list(loop.robots.values())
+        self.ids = list(loop.robots)
+        self._index = {r: k for k, r in enumerate(self.ids)}
+        self._first_tick = np.array([m.first_tick for m in ms], np.int64)
+        self._ticks = np.array([m.ticks for m in ms], np.int64)
+        self._last_out_tick = np.array(
+            [-1 if m.last_out_tick is None else m.last_out_tick for m in ms], np.int64)
+        last = [(math.nan, math.nan) if m.last_pose is None else m.last_pose[:2] for m in ms]
+        self._sums = {
+            "peak_since_out_m": np.array([m.peak_since_out_m for m in ms], np.float64),
+            "iae_distance_m_s": np.array([m.iae_distance_m_s for m in ms], np.float64),
+            "iae_angle_rad_s": np.array([m.iae_angle_rad_s for m in ms], np.float64),
+            "path_length_m": np.array([m.path_length_m for m in ms], np.float64),
+            "control_effort": np.array([m.control_effort for m in ms], np.float64),
+            "last_x": np.array([p[0] for p in last], np.float64),
+            "last_y": np.array([p[1] for p in last], np.float64),
+        }
+        self._rows_of = self._applied_of = None
 
     def settling_time_s(self, robot: str, last_tick: int) -> float | None:
         """When ``robot`` entered the band for good (None if it was out at ``last_tick``)."""

@@ -21,6 +21,7 @@ from swarm.model.kinematics import Pose, step_unicycle, step_unicycles, wrap_ang
 from swarm.model.noise import DiffDrive, NoiseSpec, actuate
 from swarm.model.obstacles import ObstacleIndex
 from swarm.model.scenario import Scenario, Slot
+from swarm.model.snapshot import Fields, SnapshotError, array, number, pose, string
 from swarm.model.tables import CommandDict, PoseDict, pose_arrays
 
 #: From how many robots world steps them all at once (numpy): below, its fixed cost
@@ -94,6 +95,44 @@ class World:
     def time(self) -> float:
         """Simulated time of the current tick (s)."""
         return self.tick * self.dt
+
+    def snapshot(self) -> dict[str, Any]:
+        """The truth at this tick and what the run has seen so far (the contact check's
+        lists are left out: they change no result, and are made again)."""
+        return {"tick": self.tick,
+                "poses": [[r, *p] for r, p in self.poses.items()],
+                "slots": [[r, s.d, s.phi, s.reference] for r, s in self.slots.items()],
+                "collisions": [dict(c) for c in self.collisions],
+                "in_contact": [list(pair) for pair in sorted(self._in_contact)],
+                "min_separation_m": self.min_separation,
+                "min_clearance_m": self.min_clearance}
+
+    def restore(self, state: Fields) -> None:
+        """Take up :meth:`snapshot`'s state again (this world's map, limits and noise)."""
+        self.tick = state.integer("tick")
+        self.poses = PoseDict((r, pose(row, state.place("poses", i), 1))
+                              for i, (r, row) in enumerate(state.rows("poses", 4)))
+        self.slots = {}
+        for i, (r, row) in enumerate(state.rows("slots", 4)):
+            at = state.place("slots", i)
+            self.slots[r] = Slot(number(row[1], f"{at}[1]"), number(row[2], f"{at}[2]"),
+                                 string(row[3], f"{at}[3]"))
+        self.collisions = []
+        for i, c in enumerate(state.seq("collisions")):
+            f = Fields(c, state.place("collisions", i))
+            self.collisions.append({"tick": f.integer("tick"), "time_s": f.number("time_s"),
+                                    "a": f.text("a"), "b": f.text("b")})
+        self._in_contact = set()
+        for i, pair in enumerate(state.seq("in_contact")):
+            at = state.place("in_contact", i)
+            a, b = array(pair, at, 2)
+            self._in_contact.add((string(a, f"{at}[0]"), string(b, f"{at}[1]")))
+        self.min_separation = state.number("min_separation_m", infinite=True)
+        self.min_clearance = state.number("min_clearance_m", infinite=True)
+        if "leader" not in self.poses:
+            raise SnapshotError(f"{state.at}.poses", "no leader among them")
+        self.contact_list = ContactList()
+        self.clearance_list = ClearanceList()
 
     def add_robot(self, robot_id: str, pose: Pose, slot: Slot | None) -> None:
         """Put a robot into the world at ``pose`` (a follower with its ``slot``)."""

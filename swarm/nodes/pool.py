@@ -23,11 +23,13 @@ computer).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
-from swarm.bus.codec import cmd_msg
+from swarm.bus.codec import cmd_msg, state_msgs
 from swarm.bus.messages import ClockMsg
-from swarm.bus.session import burst_publisher, put_express
-from swarm.model.batchstep import BatchStepper, Step
+from swarm.bus.session import burst_publisher, publisher, put_express
+from swarm.model.batchstep import BatchStepper
+from swarm.model.controllers import Command
 from swarm.model.kinematics import Pose
 from swarm.model.runtime import ObservingController, follower_observer
 from swarm.model.scenario import LawSpec, Scenario
@@ -43,6 +45,9 @@ from swarm.nodes.controller import Answer, clock_loop
 ALONE_US, ALONE_US_PER_ROBOT = 7.0, 0.06
 BATCH_US, BATCH_US_PER_ROW = 300.0, 4.0
 
+#: One robot's command of a tick and what its link and law did (for the log).
+Step = tuple[str, Command, dict[str, Any]]
+
 
 def batch_pays(robots: int, clock_robots: int) -> bool:
     """Whether ``robots`` followers of a batch law cost less in one kernel call than
@@ -56,14 +61,23 @@ def run_pool(node: Node, sc: Scenario, seed: int, robots: Sequence[str],
     """Drive ``robots`` (followers of ``sc`` or of its scheduled joins; each with
     ``law`` instead of its own if given) until the run ends; ``hangs``: the pool's
     (at sim s, for wall s)."""
-    step = pool_step([follower_observer(sc, robot, seed, law=law) for robot in robots])
+    controllers = [follower_observer(sc, robot, seed, law=law) for robot in robots]
+    step = pool_step(controllers)
+    every = sc.snapshot_every_ticks
 
     def answer_with() -> Answer:
         pubs = {robot: burst_publisher(node.session, node.keys.cmd(robot)) for robot in robots}
         keys = {robot: node.keys.cmd(robot) for robot in robots}
+        states = {robot: publisher(node.session, node.keys.state(robot))
+                  for robot in robots} if every else {}
 
         def answer(clock: ClockMsg) -> None:
             tick, t = clock.tick, clock.t
+            if states and tick % every == 0:  # each robot's state before the tick's step
+                for c in controllers:
+                    if c.robot in clock.poses:
+                        for data in state_msgs(tick, t, c.snapshot()):
+                            states[c.robot].put(data)
             steps = step(tick, t, clock.poses)
             for robot, (v, w), info in steps[:-1]:
                 pubs[robot].put(cmd_msg(tick, t, v, w, info))
@@ -86,5 +100,7 @@ def pool_step(controllers: Sequence[ObservingController]
 
     def step(tick: int, t: float, poses: Mapping[str, Pose]) -> list[Step]:
         stepper = batched if batch_pays(count, len(poses)) else alone
-        return stepper.step(tick, t, poses)
+        steps = stepper.step(tick, t, poses)
+        return [(robot, steps.commands[robot], info)
+                for robot, info in zip(steps.robots, steps.infos, strict=True)]
     return step

@@ -17,7 +17,16 @@ from typing import Any
 
 import numpy as np
 
-from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, event_msg, path_msg, pose_msg, poses_msg
+from swarm.bus.codec import (
+    clock_msg,
+    cmd_msg,
+    cmds_msg,
+    event_msg,
+    path_msg,
+    pose_msg,
+    poses_msg,
+    state_msgs,
+)
 from swarm.model.batchstep import BatchStepper
 from swarm.model.controllers import Command, plan_for
 from swarm.model.lockstep import Ending, Lockstep, run_lockstep
@@ -76,6 +85,7 @@ class DirectIO:
                  path: list[tuple[float, float]], sink: Sink | None,
                  progress: Callable[[World], None] | None, keep_trajectory: bool,
                  per_tick: bool = False, batch: bool = True) -> None:
+        self.lockstep = lockstep
         self.world = lockstep.world
         self.controllers = controllers
         self.stepper = BatchStepper(controllers, batch)  # a batch law's followers at once
@@ -96,6 +106,7 @@ class DirectIO:
             self.done = body
         else:
             self.events.append({"kind": kind, "t": w.time, "tick": w.tick, **body})
+        self.lockstep.count(f"event/{kind}")
         if self.sink is not None:
             self.sink(f"event/{kind}", w.time, event_msg(w.time, w.tick, body))
             if kind == "start":  # the planner's path goes out when the run starts
@@ -108,6 +119,8 @@ class DirectIO:
         tick's commands in the clock's order, instead of a message per robot."""
         w, sink, per_tick = self.world, self.sink, self.per_tick
         t = w.time
+        lockstep.count("clock")
+        lockstep.count("poses")
         if sink is not None:
             if per_tick:
                 sink("poses", t, poses_msg(w.tick, t, w.poses, lockstep.notes))
@@ -117,6 +130,21 @@ class DirectIO:
             sink("clock", t, clock_msg(w.tick, t, w.poses))
         if self.keep_trajectory:
             self.trajectory.recorder.record(w.tick, t, w.poses)
+        sent = self._answer(lockstep.snapshot_due())
+        if sink is not None and per_tick:
+            sink("cmds", t, cmds_msg(w.tick, t, [(r, sent[r]) for r in w.poses if r in sent]))
+        if self.keep_trajectory:
+            self.trajectory.recorder.record_commands(self.received)
+
+    def _answer(self, states: bool) -> dict[str, bytes]:
+        """Every controller in the world answers the clock of the tick (its state first,
+        at a snapshot tick, if ``states``, as a node puts it: taken before any law of the
+        tick ran, logged just before its command); the commands' payloads, kept for a run
+        logged per tick."""
+        w, sink, per_tick = self.world, self.sink, self.per_tick
+        t = w.time
+        snapshots = {c.robot: state_msgs(w.tick, t, c.snapshot()) for c in self.controllers
+                     if c.robot in w.poses} if states and sink is not None else {}
         seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
         steps = self.stepper.step(w.tick, t, seen, w.poses)
         self.received, self.faults = steps.commands, steps.faults
@@ -124,18 +152,29 @@ class DirectIO:
         if sink is not None:
             for (robot, (v, omega)), info in zip(steps.commands.items(), steps.infos,
                                                  strict=True):
+                for part in snapshots.get(robot, ()):
+                    sink(f"state/{robot}", t, part)
                 data = cmd_msg(w.tick, t, v, omega, info)
                 if per_tick:
                     sent[robot] = data
                 else:
                     sink(f"cmd/{robot}", t, data)
-        if sink is not None and per_tick:
-            sink("cmds", t, cmds_msg(w.tick, t, [(r, sent[r]) for r in w.poses if r in sent]))
-        if self.keep_trajectory:
-            self.trajectory.recorder.record_commands(self.received)
+        return sent
 
     def collect(self, tick: int) -> Mapping[str, Command]:
+        for robot in self.received:  # taken in: what world relays to the log, counted
+            self.lockstep.count(f"cmd/{robot}")
         return self.received
+
+    def snapshot(self, lockstep: Lockstep) -> None:
+        """World's snapshot to the sink; counted with or without one (world's node puts
+        it whether or not anyone logs it, and ``done`` says so alike)."""
+        w = self.world
+        parts = state_msgs(w.tick, w.time, lockstep.snapshot())
+        if self.sink is not None:
+            for data in parts:
+                self.sink("state/world", w.time, data)
+        lockstep.count("state/world", len(parts))
 
     def law_faults(self) -> Mapping[str, Mapping[str, str]]:
         return self.faults

@@ -16,6 +16,7 @@ import tomli_w
 
 from swarm.bus.messages import decode_cmds
 from swarm.logs.reader import iter_messages
+from swarm.logs.verify import verify
 from swarm.runner.scenarios import grid_scenario
 from tests.conftest import CONFIGS
 from tests.integration.helpers import load_result, run_swarm, start_swarm
@@ -56,7 +57,11 @@ def test_pools_of_two_are_the_in_process_run_byte_for_byte(tmp_path, extra):
     assert processes(run_dir) == {"world", "planner", "recorder", "leader", "pool1", "pool2"}
     result = load_result(run_dir)
     assert result["completed"] and result["rejected_total"] == 0
-    assert bus(run_dir / "run.mcap") == in_process(CONFIGS / "exp7.toml", tmp_path / "inproc")
+    logged = bus(run_dir / "run.mcap")
+    assert logged == in_process(CONFIGS / "exp7.toml", tmp_path / "inproc")
+    assert {k for k, _ in logged if k.startswith("state/")} == \
+        {"state/world", "state/leader", "state/f1", "state/f2", "state/f3", "state/f4"}
+    assert verify(run_dir / "run.mcap").missing is None  # the pools' snapshots too
     if extra:
         assert (run_dir / "secrets" / "pool1.json5").exists()
 

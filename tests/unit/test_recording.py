@@ -59,8 +59,11 @@ def test_a_run_logged_per_tick_holds_every_robots_pose_and_command_once_a_tick(t
         run_in_process(sc, 0, keep_trajectory=False, per_tick=flag,
                        sink=lambda leaf, _t, data, o=out: o.setdefault(leaf, []).append(data))
     assert per_tick["clock"] == per_robot["clock"]
+    states = {k for k in per_robot if k.startswith("state/")}  # the snapshot at tick 0
+    assert states == {"state/world"} | {f"state/{r}" for r in [*sc.follower_ids, "leader"]}
     assert set(per_tick) == {"clock", "poses", "cmds", "path/leader", "event/start",
-                             "event/done"} | {k for k in per_robot if k.startswith("event/")}
+                             "event/done"} | {k for k in per_robot if k.startswith("event/")} \
+        | states
     ticks = len(per_tick["clock"])
     assert len(per_tick["poses"]) == len(per_tick["cmds"]) == ticks == 21
     for k in range(ticks):
