@@ -83,7 +83,7 @@ def test_info_at_80_columns_names_every_channel_apart(logs):
         run = log.metadata()["swarm"]["run"]
     listed = [line.split("│")[1].strip() for line in lines if line.count("│") > 2]
     expected = sorted(t.split("/", 2)[-1] if t.startswith("swarm/") else t for t in topics)
-    assert listed == expected and len(set(listed)) == len(topics) == 22
+    assert listed == expected and len(set(listed)) == len(topics) == 28  # 6 of snapshots
     assert r.stdout.count(run) == 1
 
 
