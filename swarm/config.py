@@ -240,13 +240,14 @@ PER_ROBOT_LOG_MAX = 64
 
 
 class LogSection(_Section):
-    """How the run log is laid out (swarm/logs/writer.py, docs/protocol.md).
+    """What the run log holds per robot (swarm/logs/mirror.py, docs/protocol.md).
 
-    A run of at most ``per_robot_max`` robots (the leader, the followers and the
-    scheduled joins) is logged per robot: ``pose/<robot>`` and ``cmd/<robot>``
-    channels, and Foxglove channels per robot. A larger one is logged per tick:
-    world's ``poses`` message as it crossed the bus, and one ``cmds`` message of
-    the tick's commands, two records a tick instead of two per robot.
+    Every run is logged per tick (the clock, ``notes`` and ``cmds``: one record a
+    tick each, swarm/logs/layout.py). A run of at most ``per_robot_max`` robots
+    (the leader, the followers and the scheduled joins) also gets Foxglove
+    channels per robot (``/foxglove/pose/<robot>``, the live view's
+    ``/swarm/errors/<robot>``) and its scene every 10 ticks; a larger one is seen
+    in the scene only, every 20 ticks.
     """
 
     per_robot_max: Annotated[int, Field(strict=True, ge=0)] = PER_ROBOT_LOG_MAX

@@ -2,10 +2,12 @@
 
 - ``clock``: tick k, sim time t_k and every robot's pose of tick k (world);
   a controller needs this one message per tick
-- ``pose/<robot>``: the same pose, per robot, for loggers and tools (world)
+- ``poses``: every robot's pose of tick k with its notes, one message a tick for
+  the recorder (world); the log keeps its notes as ``notes`` (a channel of the
+  log only), the clock holding the positions
 - ``cmd/<robot>``: (v, ω) for tick k (the robot's controller), to world
 - ``cmds``: the commands world took in, relayed in one message a tick for the
-  recorder, which logs them as ``cmd/<robot>`` (world)
+  recorder, which logs every command of tick k in one ``cmds`` record (world)
 - ``path/<robot>``: the planned path (planner)
 - ``event/<kind>``: collision, done, ...
 - ``lockstep/end``: the run's last tick, once it is over, for the controllers (world)
@@ -46,9 +48,16 @@ class Keys:
         return f"{self.prefix}/clock"
 
     def pose(self, robot: str = "*") -> str:
-        """A robot's pose (x m, y m, θ rad) per tick: a channel of the log, which the
-        recorder writes from world's ``poses``; ``*`` for all robots."""
+        """A robot's pose (x m, y m, θ rad) per tick: a channel of logs of layout 1 (the
+        recorder wrote it from world's ``poses``), on the bus of none; ``*`` for all."""
         return f"{self.prefix}/pose/{robot}"
+
+    @property
+    def notes(self) -> str:
+        """What world noted of each robot's pose of the tick, one record a tick: a
+        channel of the log (the recorder writes it from world's ``poses``), not of the
+        bus (swarm.logs.layout)."""
+        return f"{self.prefix}/notes"
 
     @property
     def poses(self) -> str:

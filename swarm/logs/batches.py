@@ -1,8 +1,8 @@
-"""The ``cmds`` channel of a run logged per tick (``[log] per_robot_max``).
+"""The log's ``cmds`` channel: every command of a tick in one record (swarm.logs.layout).
 
-A run of more robots than ``per_robot_max`` logs one ``cmds`` message per tick k:
-``cmds_msg(k, t_k, [(robot, its cmd/<robot> payload), ...])``, the commands
-computed for tick k in the order of tick k's clock. The in-process run writes it
+A run logs one ``cmds`` message per tick k: ``cmds_msg(k, t_k, [(robot, its
+cmd/<robot> payload), ...])``, the commands computed for tick k in the order of
+tick k's clock. The in-process run writes it
 as it goes (it has every command of the tick at once). The recorder of a
 distributed run receives the commands in world's relay, in the order they came
 and grouped by when they came; :class:`CommandBatches` puts them back into that

@@ -7,9 +7,9 @@ from pathlib import Path
 
 from swarm.logs.reader import iter_messages
 
-#: Channels that carry the lockstep's data (events may interleave differently):
-#: per robot, or per tick in a run logged so (``[log] per_robot_max``).
-LOCKSTEP = ("clock", "pose", "cmd", "poses", "cmds")
+#: Channels that carry the lockstep's data (events may interleave differently): one
+#: record a tick each (swarm.logs.layout), or, in logs of layout 1, per robot.
+LOCKSTEP = ("clock", "notes", "cmds", "pose", "cmd", "poses")
 
 
 def lockstep_streams(path: str | Path) -> dict[str, list[bytes]]:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 FRAME = "world"
@@ -183,7 +184,8 @@ def _rest_json(shape: dict[str, Any]) -> str:
     return "," + dumps(shape).decode()[1:]
 
 
-def scene_update_json(t: float, obstacles: list[list[float]], robots: dict[str, list[float]],
+def scene_update_json(t: float, obstacles: list[list[float]],
+                      robots: Mapping[str, Sequence[float]],
                       slots: dict[str, tuple[float, float]], radius: float) -> bytes:
     """``dumps(scene_update(...))``, byte for byte, without building a dict per shape:
     at 1,000 robots the scene was an eighth of a logged tick. Each shape's JSON is

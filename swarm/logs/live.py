@@ -166,25 +166,25 @@ class FoxgloveServer:
 class LiveFeed:
     """Bus messages of a run (already validated) into a :class:`FoxgloveServer`.
 
-    A clock gives the scene (every ``scene_every`` ticks), the errors and, with
-    ``poses_from_clock``, every robot's pose too (then the ``pose/*`` messages are
-    not needed). While no client is subscribed, a clock or pose is converted only
-    the first time its key appears (so that its channels are advertised); events
-    always are (a ``join`` changes the formation).
+    A clock gives every robot's pose, the scene (:class:`FoxgloveMirror`) and the
+    errors; a message of a key the mirror does not show (``notes``, ``cmds``) is not
+    decoded. While no client is subscribed, a clock is converted only the first
+    time (so that its channels are advertised); events always are (a ``join``
+    changes the formation).
     """
 
-    def __init__(self, mirror: FoxgloveMirror, server: FoxgloveServer,
-                 poses_from_clock: bool = False) -> None:
+    def __init__(self, mirror: FoxgloveMirror, server: FoxgloveServer) -> None:
         self.mirror = mirror
         self.server = server
-        self.poses_from_clock = poses_from_clock
         self._seen: set[str] = set()
         self.fed = 0
         self.skipped = 0
 
     def feed(self, leaf: Sequence[str], data: bytes) -> None:
+        if not self.mirror.shows(leaf):
+            return
         key = "/".join(leaf)
-        if not self.server.watching and leaf[0] in ("pose", "clock") and key in self._seen:
+        if not self.server.watching and leaf[0] == "clock" and key in self._seen:
             self.skipped += 1
             return
         self._seen.add(key)
@@ -194,8 +194,6 @@ class LiveFeed:
             return
         t = float(msg.get("t", 0.0))
         out = self.mirror.convert(leaf, t, msg) + self.mirror.errors(leaf, t, msg)
-        if self.poses_from_clock and list(leaf) == ["clock"]:
-            out = self.mirror.poses_of_clock(t, msg) + out
         self.send(round(t * 1e9), out)
         self.fed += 1
 

@@ -12,10 +12,11 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-from mcap.writer import CompressionType, Writer
+from mcap.writer import Writer
 
 from swarm.files import make_parent_folder
 from swarm.logs.reader import ScanResult, scan
+from swarm.logs.writer import CHUNK_SIZE, COMPRESSION
 
 
 @dataclass
@@ -52,7 +53,7 @@ def recover(path: str | Path, out: str | Path | None = None) -> Recovered:
 def _write(tmp: Path, path: Path, sc: ScanResult) -> int:
     """The recovered log of ``path`` (scanned: ``sc``) into ``tmp``; the messages kept."""
     with open(tmp, "wb") as fh:
-        w = Writer(fh, compression=CompressionType.NONE)
+        w = Writer(fh, chunk_size=CHUNK_SIZE, compression=COMPRESSION)
         w.start(profile="", library="swarm log recover")
         schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data)
                       for sid, s in sc.schemas.items()}

@@ -1,18 +1,22 @@
-"""The run log: every bus message in one MCAP file, one channel per key.
+"""The run log: the run's bus messages in one MCAP file, one channel per key.
 
-Bus messages keep their msgpack bytes as they travelled (world's ``poses``
-becomes the ``pose/<robot>`` channels, each message the bytes of a per-robot
-pose message: the recorder writes it so; message encoding
-``msgpack``, no schema); log and publish time are the simulated time the
-payload carries, in integer nanoseconds. Beside them, :class:`Recording` adds
-channels that Foxglove decodes (``/foxglove/...``, JSON, see
-:mod:`swarm.logs.foxglove`). The effective config, the seed, the software
-version and the host are MCAP metadata.
+Bus messages keep their msgpack bytes as they travelled (message encoding
+``msgpack``, no schema), but for the lockstep's, which are one record a tick
+each (:mod:`swarm.logs.layout`: the clock as it came, world's notes of the
+poses, the tick's commands, each as its controller sent it); log and publish
+time are the simulated time the payload carries, in integer nanoseconds.
+Beside them, :class:`Recording` adds channels that Foxglove decodes
+(``/foxglove/...``, JSON, see :mod:`swarm.logs.foxglove`). The effective
+config, the seed, the software version, the host and the log's layout are MCAP
+metadata.
 
-Chunks are bounded twice: by ``chunk_size`` bytes and by ``flush_every_s`` of
-simulated time (the writer closes the chunk and flushes the file), so a
-killed recorder loses at most the chunk it was filling; ``swarm log recover``
-rewrites such a file into a valid one.
+Chunks are compressed with zstd (:data:`COMPRESSION`; measured against lz4 and
+none in ``tools/bench/bench_logs.py``: a third smaller than lz4 at 1,000
+robots, for a tenth of a millisecond a tick more) and bounded twice: by
+``chunk_size`` bytes before compression and by ``flush_every_s`` of simulated
+time (the writer closes the chunk and flushes the file), so a killed recorder
+loses at most the chunk it was filling; ``swarm log recover`` rewrites such a
+file into a valid one.
 """
 
 from __future__ import annotations
@@ -27,19 +31,23 @@ from mcap.writer import CompressionType, Writer
 from swarm import __version__
 from swarm.bus.codec import CodecError, decode
 from swarm.logs import foxglove as fg
+from swarm.logs.layout import LOG_LAYOUT
 from swarm.logs.mirror import Fox, FoxgloveMirror
 
 CHUNK_SIZE = 256 * 1024
 FLUSH_EVERY_S = 1.0
+#: How chunks are compressed (reading needs the ``zstandard`` package, a core
+#: dependency of swarm's, as of mcap's).
+COMPRESSION = CompressionType.ZSTD
 
 
 class RunLogWriter:
     def __init__(self, path: Path, chunk_size: int = CHUNK_SIZE,
-                 flush_every_s: float = FLUSH_EVERY_S) -> None:
+                 flush_every_s: float = FLUSH_EVERY_S,
+                 compression: CompressionType = COMPRESSION) -> None:
         self.path = path
         self._fh: BinaryIO = open(path, "wb")  # noqa: SIM115 - closed in finish()
-        self._writer = Writer(self._fh, chunk_size=chunk_size,
-                              compression=CompressionType.NONE)
+        self._writer = Writer(self._fh, chunk_size=chunk_size, compression=compression)
         self._writer.start(profile="", library=f"swarm {__version__}")
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
@@ -87,24 +95,26 @@ class RunLogWriter:
 
 def write_run_metadata(writer: RunLogWriter, run: str, config_path: str, seed: int,
                        config_text: str) -> None:
-    """The run's identity and its effective config, as MCAP metadata records."""
+    """The run's identity, the log's layout and the effective config, as MCAP metadata."""
     writer.add_metadata("swarm", {"config_path": config_path, "seed": str(seed), "run": run,
-                                  "version": __version__, "host": platform.node()})
+                                  "version": __version__, "host": platform.node(),
+                                  "log_layout": str(LOG_LAYOUT)})
     writer.add_metadata("config", {"toml": config_text})
 
 
 class Recording:
     """Writes bus messages and the Foxglove channels derived from them
     (:class:`~swarm.logs.mirror.FoxgloveMirror`: ``/foxglove/pose/<robot>``,
-    ``/foxglove/path``, ``/foxglove/scene`` every ``scene_every`` ticks,
-    ``/foxglove/log``).
+    ``/foxglove/path``, ``/foxglove/scene``, ``/foxglove/log``).
 
     ``live(log time ns, messages)``, if given, gets the same Foxglove messages
-    and the live-only errors (a live server, fed by the in-process run).
+    and the live-only errors (a live server, fed by the in-process run);
+    ``scene_every``: the scene's interval in ticks, if not the mirror's own.
     """
 
-    def __init__(self, writer: RunLogWriter, config_text: str, scene_every: int = 10,
-                 live: Callable[[int, list[Fox]], None] | None = None) -> None:
+    def __init__(self, writer: RunLogWriter, config_text: str,
+                 live: Callable[[int, list[Fox]], None] | None = None,
+                 scene_every: int | None = None) -> None:
         self.writer = writer
         self.mirror = FoxgloveMirror.from_text(config_text, scene_every)
         self.live = live
@@ -114,13 +124,11 @@ class Recording:
         """Write one bus message (and what Foxglove should see of it); returns it decoded.
 
         A caller that knows the payload is valid and its time ``t`` (s) passes it:
-        a message no Foxglove channel is made from (a command; a run's ``poses`` or
-        per-tick ``cmds``; a pose in a run of more than ``[log] per_robot_max``
-        robots) is then written as it is, not decoded again (then None is returned).
-        One that has it decoded already passes ``fields`` too (what
-        :func:`~swarm.bus.codec.decode` would give, or the part the mirror reads: a
-        pose's ``x``, ``y``, ``theta``; a clock's ``tick`` and ``poses``), and it is
-        not decoded again either.
+        a message no Foxglove channel is made from (``notes``, ``cmds``) is then
+        written as it is, not decoded again (then None is returned). One that has it
+        decoded already passes ``fields`` too (what :func:`~swarm.bus.codec.decode`
+        would give, or the part the mirror reads: a clock's ``tick`` and ``poses``),
+        and it is not decoded again either.
         """
         leaf = topic.split("/")[2:]
         if t is not None and not self.mirror.shows(leaf):

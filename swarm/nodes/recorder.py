@@ -7,20 +7,16 @@ controllers and world go first, and catches up from the channels' backlog. It
 logs every payload that its key kind's decoder accepts, and skips and counts the
 others (a log is read by tools that trust it).
 
-World puts every robot's pose of a tick in one ``poses`` message (one message a
-tick on the bus, not one per robot); the recorder writes it as the log's
-``pose/<robot>`` channels, each message the bytes world's per-robot message had
-(:func:`~swarm.bus.codec.pose_msg_of_body`), so a log reads as before and equals
-the in-process run's. ``pose/<robot>`` itself is not a key of the bus: a payload
-put there is refused (:func:`~swarm.bus.messages.decode_for_key`). In the same
-way world relays the commands it takes in, one ``cmds`` message a tick, and the
-recorder writes each as the ``cmd/<robot>`` message it was: a controller's command
-crosses the bus once, to world (at 128 followers the router had relayed 128
-commands a tick to the recorder, each controller sent each command twice). A
-command world refused is counted there, and not logged. A run of more than
-``[log] per_robot_max`` robots is logged per tick instead: ``poses`` as it came,
-and the relayed commands regrouped into one ``cmds`` message a tick
-(:mod:`swarm.logs.batches`), as the in-process run writes them.
+The log holds one record a tick of each lockstep message, whatever the run's
+size (:mod:`swarm.logs.layout`), the same bytes as the in-process run's log: the
+clock as it came; world's ``poses`` (every robot's pose and note of the tick, one
+message) as its ``notes`` record, the positions being the clock's (a ``poses``
+whose positions are not its clock's is refused and counted); and the commands
+world relays (``cmds``: a controller's command crosses the bus once, to world; at
+128 followers the router had relayed 128 commands a tick to the recorder, each
+controller sent each command twice) regrouped into one ``cmds`` record a tick
+(:mod:`swarm.logs.batches`). A command world refused is counted there, and not
+logged.
 """
 
 from __future__ import annotations
@@ -35,7 +31,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from swarm.bus.codec import pose_msg_of_body
 from swarm.bus.messages import (
     ClockMsg,
     CmdsMsg,
@@ -46,6 +41,7 @@ from swarm.bus.messages import (
     decode_for_key,
 )
 from swarm.logs.batches import Batch, CommandBatches
+from swarm.logs.layout import agrees, notes_of_poses
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.nodes.base import Node, NodeStopped
 from swarm.nodes.reports import LatestReports
@@ -102,8 +98,8 @@ class Recorder:
     def __init__(self, node: Node, recording: Recording) -> None:
         self.node = node
         self.recording = recording
-        # a run of more than [log] per_robot_max robots: poses and cmds per tick
-        self.batches = None if recording.mirror.per_robot else CommandBatches()
+        self.batches = CommandBatches()
+        self.clock: ClockMsg | None = None  # the latest, for its tick's poses
         self.streams = Streams(node)
         self.end: RunEnd | None = None  # once world's done is logged
         self._handlers: dict[type, Callable[[str, bytes, Any], bool]] = {
@@ -133,37 +129,35 @@ class Recorder:
                 return
 
     def on_poses(self, key: str, data: bytes, poses: PosesMsg) -> bool:
-        """World's ``poses``: as it crossed the bus (a run logged per tick), or as the
-        ``pose/<robot>`` messages world's per-robot puts were, byte for byte."""
-        if self.batches is not None:
-            self.recording.record(key, data, poses.t)
+        """World's ``poses``: its notes as the tick's ``notes`` record, once its positions
+        are its clock's (if that clock was logged: world puts the same poses in both)."""
+        clock = self.clock
+        if clock is not None and clock.tick == poses.tick and not agrees(clock, poses):
+            self.node.reject(Rejected("poses", "robots",
+                                      f"not the robots and poses of the clock of tick "
+                                      f"{poses.tick}"))
             return False
-        for robot, body in poses.bodies.items():  # checked: the mirror reads x, y, theta
-            self.recording.record(self.node.keys.pose(robot),
-                                  pose_msg_of_body(poses.tick, poses.t, body), poses.t, body)
+        self.recording.record(self.node.keys.notes, notes_of_poses(poses), poses.t)
         return False
 
     def on_cmds(self, key: str, data: bytes, cmds: CmdsMsg) -> bool:
-        """World's relay of the commands it took in: each as the ``cmd/<robot>`` message
-        it was (or batched by tick); True when it is world's last (the log is whole)."""
+        """World's relay of the commands it took in, batched by tick; True when it is
+        world's last (the log is whole)."""
         for robot, cmd_data in cmds.cmds:
             try:
                 cmd = decode_cmd(cmd_data, robot, math.inf, math.inf)
             except Rejected as exc:  # world's relay of a payload it took in
                 self.node.reject(exc)
                 continue
-            if self.batches is not None:
-                self.batches.add(robot, cmd.tick, cmd.t, cmd_data)
-            else:
-                self.recording.record(self.node.keys.cmd(robot), cmd_data, cmd.t)
+            self.batches.add(robot, cmd.tick, cmd.t, cmd_data)
         return cmds.last and self.end is not None
 
     def on_clock(self, key: str, data: bytes, clock: ClockMsg) -> bool:
         """The clock, and the per-tick ``cmds`` batches it makes due."""
+        self.clock = clock
         self.recording.record(key, data, clock.t, {"tick": clock.tick, "poses": clock.poses})
-        if self.batches is not None:
-            write_batches(self.recording, self.node,
-                          self.batches.clock(clock.tick, list(clock.poses)))
+        write_batches(self.recording, self.node,
+                      self.batches.clock(clock.tick, clock.poses.ids))
         return False
 
     def on_other(self, key: str, data: bytes, decoded: object) -> bool:
@@ -175,8 +169,7 @@ class Recorder:
 
     def flush(self) -> None:
         """What is held back as the log ends: the batches not yet due, the reports."""
-        if self.batches is not None:
-            write_batches(self.recording, self.node, self.batches.rest())
+        write_batches(self.recording, self.node, self.batches.rest())
         for key, data, decoded in self.streams.rest():
             self.recording.record(key, data, getattr(decoded, "t", None))
 

@@ -10,8 +10,8 @@ the oldest samples are overwritten, so a slow viewer loses frames instead of
 holding up its session and, through the router's blocking congestion control,
 the publishers. It runs at a lower CPU priority than the recorder. Every payload
 passes its key kind's decoder before it is shown; the conversion is the
-recorder's (:class:`~swarm.logs.mirror.FoxgloveMirror`; a robot's pose from the
-clock gives the same bytes as from its ``pose/<robot>``). A clock is shown at
+recorder's (:class:`~swarm.logs.mirror.FoxgloveMirror`: every robot's pose and
+the scene from the clock, as the log has them). A clock is shown at
 most MAX_HZ times a second (wall time), the others only counted, which keeps a
 view of a ``--rate max`` run cheap. At the end it prints what it read, left out
 and served, how many ticks the ring lost, and its CPU time.
@@ -58,7 +58,7 @@ def run_viewer(node: Node, config_text: str, host: str, port: int) -> None:
     except RuntimeError as exc:
         raise NodeStopped(f"cannot serve Foxglove on {host}:{port}: {exc}") from None
     print(f"swarm viewer: serving {node.keys.run} on {server.url}", file=sys.stderr, flush=True)
-    feed = LiveFeed(mirror, server, poses_from_clock=True)
+    feed = LiveFeed(mirror, server)
     stats = _Stats()
     try:
         _loop(node, feed, stats)

@@ -2,9 +2,10 @@
 
 The tick sequence and the fault layer are the distributed run's
 (:func:`swarm.model.lockstep.run_lockstep`); here the controllers are called
-directly, in the order the bus would deliver to them. ``sink`` receives the
-messages the distributed run would put on the bus, byte for byte, so both can
-be logged and compared.
+directly, in the order the bus would deliver to them. ``sink`` receives what
+the distributed run's log holds, byte for byte (:mod:`swarm.logs.layout`: the
+clock, the tick's ``notes`` and ``cmds`` records, the path, the events), so both
+can be logged and compared.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, event_msg, path_msg, pose_msg, poses_msg
+from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, event_msg, path_msg
+from swarm.logs.layout import notes_msg
 from swarm.model.controllers import Command, plan_for
 from swarm.model.lockstep import Lockstep, run_lockstep
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
@@ -24,7 +26,7 @@ from swarm.model.scenario import Scenario
 from swarm.model.trajectory import TrajectoryRecorder
 from swarm.model.world import World
 
-#: sink(key leaf, sim time s, payload bytes), e.g. ("pose/f1", 1.25, b"...")
+#: sink(key leaf, sim time s, payload bytes), e.g. ("clock", 1.25, b"...")
 Sink = Callable[[str, float, bytes], None]
 
 
@@ -72,8 +74,7 @@ class DirectIO:
 
     def __init__(self, lockstep: Lockstep, controllers: list[ObservingController],
                  path: list[tuple[float, float]], sink: Sink | None,
-                 progress: Callable[[World], None] | None, keep_trajectory: bool,
-                 per_tick: bool = False) -> None:
+                 progress: Callable[[World], None] | None, keep_trajectory: bool) -> None:
         self.world = lockstep.world
         self.controllers = controllers
         self.path = path
@@ -81,7 +82,6 @@ class DirectIO:
         self.progress = progress
         self.trajectory = Trajectory(lockstep.scenario.dt_s)
         self.keep_trajectory = keep_trajectory
-        self.per_tick = per_tick
         self.events: list[dict[str, Any]] = []
         self.done: dict[str, Any] = {}
         self.received: dict[str, Command] = {}
@@ -99,19 +99,16 @@ class DirectIO:
                 self.sink("path/leader", 0.0, path_msg("leader", self.path))
 
     def publish(self, lockstep: Lockstep) -> None:
-        """Poses and clock out, then every controller answers the clock (the last one
-        too, as on the bus). ``per_tick``: the sink gets the log of a run logged per
-        tick (``[log]``): world's ``poses`` message, and one ``cmds`` message of the
-        tick's commands in the clock's order, instead of a message per robot."""
-        w, sink, per_tick = self.world, self.sink, self.per_tick
+        """Clock and notes out, then every controller answers the clock (the last one
+        too, as on the bus), and the tick's commands go out in one ``cmds`` record, in
+        the clock's order: the log's records of the tick."""
+        w, sink = self.world, self.sink
         t = w.time
         if sink is not None:
-            if per_tick:
-                sink("poses", t, poses_msg(w.tick, t, w.poses, lockstep.notes))
-            else:
-                for r, pose in w.poses.items():
-                    sink(f"pose/{r}", t, pose_msg(w.tick, t, pose, lockstep.notes.get(r)))
             sink("clock", t, clock_msg(w.tick, t, w.poses))
+            notes = lockstep.notes
+            sink("notes", t, notes_msg(w.tick, t, {r: n for r in w.poses
+                                                   if (n := notes.get(r))}))
         if self.keep_trajectory:
             self.trajectory.recorder.record(w.tick, t, w.poses)
         self.received, self.faults = {}, {}
@@ -125,12 +122,8 @@ class DirectIO:
             if "law_fault" in info:
                 self.faults[c.robot] = info["law_fault"]
             if sink is not None:
-                data = cmd_msg(w.tick, t, v, omega, info)
-                if per_tick:
-                    sent[c.robot] = data
-                else:
-                    sink(f"cmd/{c.robot}", t, data)
-        if sink is not None and per_tick:
+                sent[c.robot] = cmd_msg(w.tick, t, v, omega, info)
+        if sink is not None:
             sink("cmds", t, cmds_msg(w.tick, t, [(r, sent[r]) for r in w.poses if r in sent]))
         if self.keep_trajectory:
             self.trajectory.recorder.record_commands(self.received)
@@ -147,16 +140,15 @@ class DirectIO:
 
 
 def run_in_process(sc: Scenario, seed: int, progress: Callable[[World], None] | None = None,
-                   keep_trajectory: bool = True, sink: Sink | None = None,
-                   per_tick: bool = False) -> RunOutcome:
+                   keep_trajectory: bool = True, sink: Sink | None = None) -> RunOutcome:
     """Run the whole scenario in this process and return its outcome (with every
-    tick's poses in ``trajectory`` if ``keep_trajectory``; ``per_tick``: see
-    :meth:`DirectIO.publish`)."""
+    tick's poses in ``trajectory`` if ``keep_trajectory``; ``sink``: what the log
+    holds, see :meth:`DirectIO.publish`)."""
     wall0 = time.perf_counter()
     path = plan_for(sc)
     lockstep = Lockstep(sc, seed)
     io = DirectIO(lockstep, make_controllers(sc, path, seed), path, sink, progress,
-                  keep_trajectory, per_tick)
+                  keep_trajectory)
     ending = run_lockstep(lockstep, io)
     w = lockstep.world
     return RunOutcome(ending.completed, w.tick, w.time, time.perf_counter() - wall0, w, path,

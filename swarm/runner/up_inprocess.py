@@ -95,7 +95,6 @@ def run_recorded(ctx: RunContext, config_text: str, show: Callable[[World], None
         def sink(leaf: str, t: float, data: bytes) -> None:
             recording.record(prefix + leaf, data, t)
         return run_in_process(ctx.scenario, ctx.seed, progress=show,
-                              keep_trajectory=keep_trajectory, sink=sink,
-                              per_tick=not recording.mirror.per_robot)
+                              keep_trajectory=keep_trajectory, sink=sink)
     finally:
         log.finish()

@@ -8,7 +8,8 @@ from collections import defaultdict
 import pytest
 
 from swarm.config import load_config
-from swarm.logs.reader import iter_messages, read_metadata
+from swarm.logs.perrobot import per_robot_messages
+from swarm.logs.reader import RunLog, iter_messages, read_metadata
 from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS, EXPERIMENTS
 from tests.integration.helpers import (
@@ -66,25 +67,31 @@ def test_mcap_is_complete_and_consistent(name, distributed):
         by_topic[m.topic].append(m)
     run = result["run_id"]
     ids = [r["id"] for r in result["robots"]]
-    expected = {f"swarm/{run}/clock", f"swarm/{run}/path/leader", f"swarm/{run}/event/done"}
-    expected |= {f"swarm/{run}/pose/{r}" for r in ids} | {f"swarm/{run}/cmd/{r}" for r in ids}
+    expected = {f"swarm/{run}/{leaf}" for leaf in ("clock", "notes", "cmds", "path/leader",
+                                                   "event/done")}
     assert expected <= set(by_topic), sorted(set(by_topic))
-    # what world published: ticks + 1 clocks and poses per robot; every controller answered
-    # every clock (the last one too, which world no longer needs)
-    assert len(by_topic[f"swarm/{run}/clock"]) == ticks + 1
-    for r in ids:
-        assert len(by_topic[f"swarm/{run}/pose/{r}"]) == ticks + 1
-        assert len(by_topic[f"swarm/{run}/cmd/{r}"]) == ticks + 1
+    assert not [t for t in by_topic if t.startswith(f"swarm/{run}/pose")]
+    # what world published: ticks + 1 clocks and poses; every controller answered every
+    # clock (the last one too, which world no longer needs), one cmds record a tick
+    for leaf in ("clock", "notes", "cmds"):
+        assert len(by_topic[f"swarm/{run}/{leaf}"]) == ticks + 1, leaf
+    for k, m in enumerate(by_topic[f"swarm/{run}/cmds"]):
+        assert m.msg["tick"] == k and [r for r, _ in m.msg["cmds"]] == ids
     for topic, msgs in by_topic.items():
         times = [m.log_time_ns for m in msgs]
         assert times == sorted(times), topic
         assert [m.sequence for m in msgs] == list(range(len(msgs))), topic
-    for robot in result["robots"]:
-        last = by_topic[f"swarm/{run}/pose/{robot['id']}"][-1].msg
-        assert [last["x"], last["y"], last["theta"]] == robot["final_pose"]
-        assert math.isclose(last["t"], result["sim_time_s"])
+    with RunLog(run_dir / "run.mcap") as log:
+        assert {c.compression for c in log.summary.chunk_indexes} == {"zstd"}
+        for robot in result["robots"]:
+            poses = list(per_robot_messages(log, f"*/pose/{robot['id']}"))
+            assert len(poses) == ticks + 1
+            last = poses[-1].msg
+            assert [last["x"], last["y"], last["theta"]] == robot["final_pose"]
+            assert math.isclose(last["t"], result["sim_time_s"])
     meta = read_metadata(run_dir / "run.mcap")
     assert meta["swarm"]["seed"] == "0" and meta["swarm"]["run"] == run
+    assert meta["swarm"]["log_layout"] == "2"
     assert "[leader]" in meta["config"]["toml"]
 
 

@@ -7,7 +7,8 @@ import json
 import pytest
 
 from swarm.logs.compare import first_difference, lockstep_streams
-from swarm.logs.reader import iter_messages
+from swarm.logs.perrobot import per_robot_messages
+from swarm.logs.reader import RunLog
 from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
 from tests.integration.helpers import foxglove_view, load_result, run_swarm
@@ -59,12 +60,16 @@ def test_the_foxglove_channels_equal_the_in_process_runs(faulty_runs):
     assert distributed == foxglove_view(base / "inproc" / "run.mcap")
 
 
+def robot_messages(path, pattern):
+    """A robot's ``pose/<robot>`` or ``cmd/<robot>`` messages, from the per-tick log."""
+    with RunLog(path) as log:
+        return [m.msg for m in per_robot_messages(log, pattern)]
+
+
 def test_the_log_shows_what_the_network_did(faulty_runs):
     base, _ = faulty_runs
-    streams = lockstep_streams(base / "a" / "run.mcap")
-    import msgpack
-    cmds = [msgpack.unpackb(b) for b in streams["cmd/f1"]]
-    poses = [msgpack.unpackb(b) for b in streams["pose/f1"]]
+    cmds = robot_messages(base / "a" / "run.mcap", "*/cmd/f1")
+    poses = robot_messages(base / "a" / "run.mcap", "*/pose/f1")
     dropped = sum(1 for c in cmds if c.get("rx", {}).get("dropped"))
     assert 0.1 < dropped / len(cmds) < 0.3  # 20 % dropout on world->f1
     lags = [c["tick"] - c["obs_tick"] for c in cmds if c["obs_tick"] >= 0]
@@ -106,8 +111,7 @@ def test_a_dead_command_link_stops_that_robot_the_others_complete(tmp_path):
     assert [(e["robot"], e["stale"]) for e in stale] == [("f2", True)]
     # last command sent before 10 s is tick 199; stale once older than 0.5 s
     assert stale[0]["cmd_tick"] == 199 and abs(stale[0]["t"] - 10.5) < 0.051
-    f2 = [m.msg for m in iter_messages(tmp_path / "run" / "run.mcap")
-          if m.topic.startswith("swarm/") and m.topic.endswith("/pose/f2")]
+    f2 = robot_messages(tmp_path / "run" / "run.mcap", "*/pose/f2")
     after = {(p["x"], p["y"], p["theta"]) for p in f2 if p["t"] > 10.6}
     assert len(after) == 1  # parked
     before = {(p["x"], p["y"]) for p in f2 if 10.0 <= p["t"] <= 10.5}
@@ -115,9 +119,10 @@ def test_a_dead_command_link_stops_that_robot_the_others_complete(tmp_path):
     json.dumps(result)
 
 
-def test_a_run_logged_per_tick_is_the_in_process_log_byte_for_byte(tmp_path):
-    """[log] per_robot_max below the swarm's size: poses and cmds a tick, the recorder
-    regrouping world's relay by tick (faults and a scheduled join included)."""
+def test_a_run_with_a_join_and_faults_is_the_in_process_log_byte_for_byte(tmp_path):
+    """The clock, notes and cmds a tick, the recorder regrouping world's relay by tick
+    (faults and a scheduled join included; ``[log] per_robot_max`` below the swarm's
+    size: no Foxglove channel per robot)."""
     import tomllib
 
     import tomli_w
@@ -136,8 +141,8 @@ def test_a_run_logged_per_tick_is_the_in_process_log_byte_for_byte(tmp_path):
         load_result(tmp_path / name)  # there, and held to the schema
     a, inproc = tmp_path / "a" / "run.mcap", tmp_path / "inproc" / "run.mcap"
     streams = lockstep_streams(a)
-    assert sorted(streams) == ["clock", "cmds", "poses"]
-    assert len(streams["cmds"]) == len(streams["clock"]) == 401
+    assert sorted(streams) == ["clock", "cmds", "notes"]
+    assert len(streams["cmds"]) == len(streams["clock"]) == len(streams["notes"]) == 401
     assert first_difference(a, inproc) is None
     _, rows = export_csv(a, tmp_path / "a.csv")  # the commands are read from the batches
     lines = (tmp_path / "a.csv").read_text().splitlines()[1:]

@@ -16,7 +16,8 @@ import tomllib
 
 import tomli_w
 
-from swarm.logs.reader import iter_messages
+from swarm.logs.perrobot import per_robot_messages
+from swarm.logs.reader import RunLog
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
     ROOT,
@@ -73,7 +74,8 @@ def test_a_foreign_follower_drives_its_robot_to_convergence(tmp_path):
     assert not (out / "logs" / "f2.log").exists()
     ticks = result["ticks"]
     assert f"f2 answered {ticks + 1} clocks, up to tick {ticks}" in follower.stdout
-    cmds = [m.msg for m in iter_messages(out / "run.mcap") if m.topic.endswith("/cmd/f2")]
+    with RunLog(out / "run.mcap") as log:
+        cmds = [m.msg for m in per_robot_messages(log, "*/cmd/f2")]
     assert [c["tick"] for c in cmds] == list(range(ticks + 1))
     assert {c["by"] for c in cmds} == {"examples/foreign_follower.py"}
     doc = tomllib.loads((CONFIGS / "exp7.toml").read_text())

@@ -21,7 +21,8 @@ from swarm.bus.codec import decode
 from swarm.bus.session import ReservedPort
 from swarm.config import load_config, to_scenario
 from swarm.logs.foxglove import stamp
-from swarm.logs.reader import iter_messages
+from swarm.logs.perrobot import per_robot_messages
+from swarm.logs.reader import RunLog, iter_messages
 from swarm.model.formation import robot_errors
 from tests.conftest import CONFIGS
 from tests.integration.foxglove_client import FoxgloveClient
@@ -65,11 +66,12 @@ def subscribe_when_advertised(client: FoxgloveClient, topics: list[str]) -> None
 def bus_log(mcap: Path) -> tuple[dict, dict]:
     """The run's poses {(robot, log time ns): pose} and clocks {log time ns: poses}."""
     poses, clocks = {}, {}
-    for m in iter_messages(mcap):
-        if m.topic.startswith("swarm/") and "/pose/" in m.topic:
+    with RunLog(mcap) as log:
+        for m in per_robot_messages(log, "swarm/*/pose/*"):
             msg = decode(m.data)
             poses[(m.topic.rsplit("/", 1)[1], m.log_time_ns)] = (msg["x"], msg["y"], msg["theta"])
-        elif m.topic.startswith("swarm/") and m.topic.endswith("/clock"):
+    for m in iter_messages(mcap):
+        if m.topic.startswith("swarm/") and m.topic.endswith("/clock"):
             clocks[m.log_time_ns] = decode(m.data)["poses"]
     return poses, clocks
 

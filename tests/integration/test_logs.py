@@ -40,7 +40,7 @@ def test_info_reports_known_counts(logs):
     r = run_swarm("log", "info", str(run_dir / "run.mcap"))
     assert r.returncode == 0, r.stderr
     text = r.stdout
-    assert f"{ticks + 1:,}" in text  # every pose channel: one message per tick
+    assert f"{ticks + 1:,}" in text  # clock, notes, cmds: one record a tick
     assert "leader, f1, f2, f3, f4" in text
     assert "converged" in text and f"ticks {ticks}" in text
     assert "52.55 s simulated" in text
@@ -48,7 +48,9 @@ def test_info_reports_known_counts(logs):
     with RunLog(run_dir / "run.mcap") as log:
         counts = {c.topic.split("/", 2)[-1] if c.topic.startswith("swarm/") else c.topic:
                   c.count for c in log.channels()}
-    assert counts["pose/f3"] == counts["clock"] == counts["/foxglove/pose/f3"] == ticks + 1
+    assert counts["notes"] == counts["cmds"] == counts["clock"] == ticks + 1
+    assert counts["/foxglove/pose/f3"] == ticks + 1
+    assert not [c for c in counts if c.startswith(("pose/", "cmd/", "poses"))]
 
 
 def test_info_at_80_columns_names_every_channel_apart(logs):
@@ -69,7 +71,7 @@ def test_info_at_80_columns_names_every_channel_apart(logs):
         run = log.metadata()["swarm"]["run"]
     listed = [line.split("│")[1].strip() for line in lines if line.count("│") > 2]
     expected = sorted(t.split("/", 2)[-1] if t.startswith("swarm/") else t for t in topics)
-    assert listed == expected and len(set(listed)) == len(topics) == 22
+    assert listed == expected and len(set(listed)) == len(topics) == 14
     assert r.stdout.count(run) == 1
 
 
@@ -97,6 +99,7 @@ def test_foxglove_channels_validate_against_their_schemas(logs):
 
 
 def test_cat_filters_by_topic_and_time(logs):
+    """A glob of ``pose/<robot>`` reads the per-tick log as that robot's channel."""
     r = run_swarm("log", "cat", str(logs["exp1"] / "run.mcap"), "--topic", "swarm/*/pose/f1",
                   "--start", "5", "--end", "6", "--format", "ndjson")
     assert r.returncode == 0, r.stderr
@@ -142,7 +145,7 @@ def test_killed_recorder_loses_at_most_the_last_chunk_and_recover_repairs(tmp_pa
     try:
         deadline = time.monotonic() + liveness_s(60)
         while not (run_dir / "run.mcap").exists() or \
-                (run_dir / "run.mcap").stat().st_size < 600_000:
+                (run_dir / "run.mcap").stat().st_size < 140_000:  # about 10 s of the run
             assert time.monotonic() < deadline
             time.sleep(0.05)
         pids = json.loads((run_dir / "pids.json").read_text())

@@ -188,9 +188,9 @@ class _Capture:
         self.sent.extend([log_time_ns, t, s, b.hex()] for t, s, b in messages)
 
 
-def serve_answers(path: Path) -> dict[str, Any]:
-    """``swarm log serve``'s player: the channels it plays and every message it sends,
-    played through to the end at a speed that leaves no wait."""
+def serve_sent(path: Path) -> tuple[Any, list[Any]]:
+    """``swarm log serve``'s player on ``path`` played through to the end at a speed
+    that leaves no wait: (the player, closed; every message it sent, in order)."""
     from swarm.logs.serve import Player
 
     player = Player(path, rate=1e12)
@@ -202,11 +202,17 @@ def serve_answers(path: Path) -> dict[str, Any]:
             if state is not None:
                 break
             assert wait < 0.1
-        return {"range_ns": list(player.range_ns), "topics": player.topics,
-                "errors_robots": None if player.mirror is None else sorted(player.mirror.slots),
-                "sent": digest(capture.sent), "sent_n": len(capture.sent)}
+        return player, capture.sent
     finally:
         player.close()
+
+
+def serve_answers(path: Path) -> dict[str, Any]:
+    """``swarm log serve``'s player: the channels it plays and every message it sends."""
+    player, sent = serve_sent(path)
+    return {"range_ns": list(player.range_ns), "topics": player.topics,
+            "errors_robots": None if player.mirror is None else sorted(player.mirror.slots),
+            "sent": digest(sent), "sent_n": len(sent)}
 
 
 def compare_answers(path: Path) -> dict[str, Any]:

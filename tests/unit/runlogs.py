@@ -1,6 +1,8 @@
 """Run logs made in this process for the log tools' tests: an in-process run writing
-``run.mcap`` through swarm's own writer, as ``swarm up --in-process`` does (metadata,
-Foxglove channels and both layouts included), without a process or a socket."""
+``run.mcap`` through swarm's own writer, as ``swarm up --in-process`` does (metadata
+and Foxglove channels included), without a process or a socket; in today's layout, or
+in either of layout 1's as the release before layout 2 wrote it (the real thing, as
+that release wrote it, is tests/fixtures/logs/)."""
 
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ from swarm.config import config_toml, parse_config, to_scenario
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.runner.inprocess import run_in_process
 from tests.conftest import CONFIGS
+from tests.unit.layout1 import Layout1
 
 #: A joiner at 1 s, so that a log has a robot that is not there from tick 0.
 JOIN = {"at": 1.0, "join": {"id": "late", "start": [-2.5, 3.5, 0.0], "d": 2.5,
@@ -37,23 +40,31 @@ def exp7_doc(max_time_s: float = 3.0, per_tick: bool = False, **faults: Any) -> 
     return doc
 
 
+#: The layouts :func:`write_log` writes: today's, and layout 1's two.
+LAYOUTS = ("layout2", "per_robot", "per_tick")
+
+
 def write_log(path: Path, doc: dict[str, Any], seed: int = 0,
-              drop: Callable[[str, float], bool] | None = None) -> Path:
-    """Run ``doc`` in process and log it at ``path``; ``drop(leaf, t)`` True leaves that
-    bus message out of the log (a log with holes, as a lost controller leaves)."""
+              drop: Callable[[str, float], bool] | None = None,
+              layout: str = "layout2") -> Path:
+    """Run ``doc`` in process and log it at ``path`` in ``layout`` (:data:`LAYOUTS`);
+    ``drop(leaf, t)`` True leaves that record out of the log (a log with holes, as a
+    lost controller leaves): ``cmd/f1`` per robot, ``cmds`` per tick."""
     cfg = parse_config(doc, "test")
     text = config_toml(cfg)
     writer = RunLogWriter(path)
+    as_layout = Layout1(layout == "per_robot") if layout != "layout2" else None
     try:
         write_run_metadata(writer, "test-1-abcdef", "test.toml", seed, text)
         recording = Recording(writer, text)
 
         def sink(leaf: str, t: float, data: bytes) -> None:
-            if drop is None or not drop(leaf, t):
-                recording.record("swarm/test-1-abcdef/" + leaf, data, t)
+            records = [(leaf, t, data)] if as_layout is None else as_layout(leaf, t, data)
+            for key, at, payload in records:
+                if drop is None or not drop(key, at):
+                    recording.record("swarm/test-1-abcdef/" + key, payload, at)
 
-        run_in_process(to_scenario(cfg), seed, keep_trajectory=False, sink=sink,
-                       per_tick=not recording.mirror.per_robot)
+        run_in_process(to_scenario(cfg), seed, keep_trajectory=False, sink=sink)
     finally:
         writer.finish()
     return path

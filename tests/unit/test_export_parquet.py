@@ -17,9 +17,11 @@ from tests.unit.runlogs import exp7_doc, write_log
 
 @pytest.fixture(scope="module")
 def log(tmp_path_factory):
-    """exp7 for 3 s, a joiner at 1 s, f1's commands of 0.5 ≤ t < 1 s left out."""
+    """exp7 for 3 s, a joiner at 1 s, f1's commands of 0.5 ≤ t < 1 s left out (a log of
+    layout 1, per robot: today's would leave every robot's out)."""
     return write_log(tmp_path_factory.mktemp("parquet") / "run.mcap", exp7_doc(3.0),
-                     drop=lambda leaf, t: leaf == "cmd/f1" and 0.5 <= t < 1.0)
+                     drop=lambda leaf, t: leaf == "cmd/f1" and 0.5 <= t < 1.0,
+                     layout="per_robot")
 
 
 def test_pandas_reads_the_table_typed_with_nulls_where_no_command(log, tmp_path, capsys):

@@ -23,7 +23,7 @@ from rosbags.highlevel import AnyReader
 from swarm.cli import main
 from swarm.config import parse_config
 from swarm.logs.export import ros2
-from tests.unit.runlogs import exp7_doc, source_rows, write_log
+from tests.unit.runlogs import LAYOUTS, exp7_doc, source_rows, write_log
 
 TYPES = {"/tf": "tf2_msgs/msg/TFMessage", "/obstacles": "visualization_msgs/msg/MarkerArray",
          "/leader/plan": "nav_msgs/msg/Path"}
@@ -36,13 +36,13 @@ def _holes(leaf: str, t: float) -> bool:
 
 @pytest.fixture(scope="module")
 def bags(tmp_path_factory):
-    """exp7 for 3 s (a joiner at 1 s, some commands left out), logged per robot and per
-    tick, and each log's bag: {layout: (log, bag folder)}."""
+    """exp7 for 3 s (a joiner at 1 s, some commands left out), logged in every layout,
+    and each log's bag: {layout: (log, bag folder)}."""
     base = tmp_path_factory.mktemp("ros2")
     out = {}
-    for layout in ("per_robot", "per_tick"):
+    for layout in LAYOUTS:
         doc = exp7_doc(3.0, per_tick=layout == "per_tick", dropout=0.2, latency_s=0.1)
-        log = write_log(base / f"{layout}.mcap", doc, drop=_holes)
+        log = write_log(base / f"{layout}.mcap", doc, drop=_holes, layout=layout)
         bag = base / f"{layout}_bag"
         assert main(["log", "export", str(log), "--format", "ros2", "-o", str(bag)]) == 0
         out[layout] = (log, bag)
@@ -82,7 +82,7 @@ def ns(t_s: float) -> int:
     return round(t_s * 1e9)
 
 
-@pytest.mark.parametrize("layout", ["per_robot", "per_tick"])
+@pytest.mark.parametrize("layout", LAYOUTS)
 def test_rosbags_reads_every_pose_command_and_frame_of_the_log(bags, layout):
     log, bag = bags[layout]
     clocks, commands = source_rows(log)
@@ -110,13 +110,13 @@ def test_rosbags_reads_every_pose_command_and_frame_of_the_log(bags, layout):
         sent = [(ns(t), commands[(robot, tick)]) for tick, t, poses in clocks
                 if robot in poses and (robot, tick) in commands]
         assert [(t, (m.linear.x, m.angular.z)) for t, m in msgs[f"/{robot}/cmd_vel"]] == sent
-    holes = {"per_robot": 10, "per_tick": 50}[layout]  # f1's / everyone's, 0.5 ≤ t < 1 s
+    holes = 10 if layout == "per_robot" else 50  # f1's / everyone's, 0.5 ≤ t < 1 s
     cmd_count = sum(len(msgs[f"/{r}/cmd_vel"]) for r in ROBOTS)
     assert cmd_count == sum(len(p) for _, _, p in clocks) - holes
 
 
 def test_the_plan_and_the_obstacles_come_once_at_the_start_latched(bags):
-    log, bag = bags["per_robot"]
+    log, bag = bags["layout2"]
     _, msgs = read_any(bag)
     with open(log, "rb") as fh:
         (path_msg,) = [msgpack.unpackb(m.data) for _, ch, m in make_reader(fh).iter_messages()
@@ -159,7 +159,7 @@ def test_metadata_yaml_is_a_rosbag2_folders_with_the_runs_identity(bags):
     assert "per_robot_max = 0" in custom["swarm.config"]
 
 
-@pytest.mark.parametrize("layout", ["per_robot", "per_tick"])
+@pytest.mark.parametrize("layout", LAYOUTS)
 def test_the_storage_file_is_plain_mcap_of_ros2_types_and_decodes_alike(bags, layout):
     log, bag = bags[layout]
     clocks, commands = source_rows(log)
@@ -182,7 +182,7 @@ def test_the_storage_file_is_plain_mcap_of_ros2_types_and_decodes_alike(bags, la
 
 def test_an_existing_folder_is_replaced_only_with_force_and_only_if_a_bag(
         bags, tmp_path, capsys):
-    log = bags["per_robot"][0]
+    log = bags["layout2"][0]
     out = tmp_path / "bag"
     out.mkdir()
     (out / "metadata.yaml").write_text("old")
@@ -214,7 +214,7 @@ def test_an_existing_folder_is_replaced_only_with_force_and_only_if_a_bag(
 def test_an_output_that_cannot_be_is_one_line_and_nothing_changes(
         bags, tmp_path, capsys, where, expected):
     log = tmp_path / "run.mcap"
-    log.write_bytes(bags["per_robot"][0].read_bytes())
+    log.write_bytes(bags["layout2"][0].read_bytes())
     (tmp_path / "afile").write_text("mine")
     before = sorted(tmp_path.iterdir())
     out = where.format(log=log, tmp=tmp_path)
@@ -231,14 +231,14 @@ def test_a_failed_write_leaves_no_folder(bags, tmp_path, monkeypatch):
 
     monkeypatch.setattr(ros2._BagWriter, "write_all", broken)
     with pytest.raises(OSError, match="No space"):
-        main(["log", "export", str(bags["per_robot"][0]), "--format", "ros2", "-o",
+        main(["log", "export", str(bags["layout2"][0]), "--format", "ros2", "-o",
               str(tmp_path / "bag")])
     assert list(tmp_path.iterdir()) == []
 
 
 def test_the_default_folder_is_beside_the_log(bags, tmp_path):
     log = tmp_path / "run.mcap"
-    log.write_bytes(bags["per_robot"][0].read_bytes())
+    log.write_bytes(bags["layout2"][0].read_bytes())
     assert main(["log", "export", str(log), "--format", "ros2"]) == 0
     assert (tmp_path / "run_ros2" / "metadata.yaml").is_file()
     assert (tmp_path / "run_ros2" / "run_ros2.mcap").is_file()
@@ -247,7 +247,7 @@ def test_the_default_folder_is_beside_the_log(bags, tmp_path):
 def test_without_rosbags_it_is_one_line_naming_the_extra(bags, tmp_path, capsys,
                                                         monkeypatch):
     monkeypatch.setitem(sys.modules, "rosbags", None)
-    rc = main(["log", "export", str(bags["per_robot"][0]), "--format", "ros2", "-o",
+    rc = main(["log", "export", str(bags["layout2"][0]), "--format", "ros2", "-o",
                str(tmp_path / "b")])
     assert rc == 2 and capsys.readouterr().err.strip() == (
         "swarm: error: --format: ros2 needs rosbags: pip install 'swarm[ros2]'")

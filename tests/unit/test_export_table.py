@@ -1,6 +1,7 @@
 """The export table (swarm/logs/export/table.py): a row per robot per tick, the same from
-either log layout, checked against the log read with plain mcap and msgpack; the CSV
-made from it is the CSV of the code before it, byte for byte."""
+every log layout (today's, and layout 1 per robot and per tick), checked against the log
+read with plain mcap and msgpack; the CSV made from it is the CSV of the code before it,
+byte for byte."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from swarm.config import to_scenario
 from swarm.logs.export.csv import csv_text, export_csv
 from swarm.logs.export.table import COLUMNS, run_table
 from swarm.model.formation import robot_errors
-from tests.unit.runlogs import exp7_doc, rewrite_schema, source_rows, write_log
+from tests.unit.runlogs import LAYOUTS, exp7_doc, rewrite_schema, source_rows, write_log
 
 
 def _holes(leaf: str, t: float) -> bool:
@@ -25,19 +26,21 @@ def _holes(leaf: str, t: float) -> bool:
 
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory):
-    """exp7 for 3 s with faults and a joiner at 1 s, logged per robot and per tick, each
-    with and without holes."""
+    """exp7 for 3 s with faults and a joiner at 1 s, logged in every layout, each with
+    and without holes."""
     base = tmp_path_factory.mktemp("table")
     out = {}
-    for layout in ("per_robot", "per_tick"):
+    for layout in LAYOUTS:
         doc = exp7_doc(3.0, per_tick=layout == "per_tick", dropout=0.2, latency_s=0.1)
-        out[layout] = write_log(base / f"{layout}.mcap", doc)
-        out[layout + "_holes"] = write_log(base / f"{layout}_holes.mcap", doc, drop=_holes)
+        out[layout] = write_log(base / f"{layout}.mcap", doc, layout=layout)
+        out[layout + "_holes"] = write_log(base / f"{layout}_holes.mcap", doc, drop=_holes,
+                                           layout=layout)
     return out
 
 
-def test_both_layouts_give_the_same_table(logs):
-    a, b = run_table(logs["per_robot"]), run_table(logs["per_tick"])
+@pytest.mark.parametrize("layout", LAYOUTS[1:])
+def test_every_layout_gives_the_same_table(logs, layout):
+    a, b = run_table(logs["layout2"]), run_table(logs[layout])
     assert a.robots == b.robots == ("leader", "f1", "f2", "f3", "f4", "late")
     for name, _unit in COLUMNS:
         x, y = a.columns()[name], b.columns()[name]
@@ -45,8 +48,7 @@ def test_both_layouts_give_the_same_table(logs):
     assert np.array_equal(a.has_cmd, b.has_cmd) and np.array_equal(a.has_error, b.has_error)
 
 
-@pytest.mark.parametrize("layout", ["per_robot", "per_tick", "per_robot_holes",
-                                    "per_tick_holes"])
+@pytest.mark.parametrize("layout", [*LAYOUTS, *(f"{lay}_holes" for lay in LAYOUTS)])
 def test_the_table_is_every_clocks_poses_with_the_logged_commands(logs, layout):
     clocks, commands = source_rows(logs[layout])
     table = run_table(logs[layout])
@@ -64,7 +66,8 @@ def test_the_table_is_every_clocks_poses_with_the_logged_commands(logs, layout):
         else:
             assert (table.v[i], table.omega[i]) == cmd
     missing = int((~table.has_cmd).sum())
-    assert missing == {"per_robot_holes": 10, "per_tick_holes": 50}.get(layout, 0)
+    assert missing == {"per_robot_holes": 10, "per_tick_holes": 50,
+                       "layout2_holes": 50}.get(layout, 0)
 
 
 def test_the_errors_are_the_papers_metrics_of_each_tick(logs):
@@ -85,10 +88,12 @@ def test_the_errors_are_the_papers_metrics_of_each_tick(logs):
     assert table.has_error.all()
 
 
-#: SHA-256 of the CSV that main's export_csv (before the table) wrote for these logs.
+#: SHA-256 of the CSV that main's export_csv (before the table) wrote for these logs
+#: (layout 2's holes are layout 1's per tick: every command of 0.5 ≤ t < 1 s).
 CSV_DIGESTS = {
     "per_robot_holes": "c751c74fa4e95abcc0848f35098d2d2a9071595d0b3a9f391169435302ad01c2",
-    "per_tick_holes": "0c6e3fad706f04f552a30fc648564f8e2c0fb2d5d2baec3ff2f8a1cc63c58058"}
+    "per_tick_holes": "0c6e3fad706f04f552a30fc648564f8e2c0fb2d5d2baec3ff2f8a1cc63c58058",
+    "layout2_holes": "0c6e3fad706f04f552a30fc648564f8e2c0fb2d5d2baec3ff2f8a1cc63c58058"}
 
 
 @pytest.mark.parametrize("layout", sorted(CSV_DIGESTS))

@@ -68,27 +68,37 @@ def test_errors_channel_is_the_papers_metric_and_matches_its_schema():
         jsonschema.validate(body, schema)
         assert name == "swarm.RobotErrors" and topic.endswith(body["robot"])
         assert (body["distance_error_m"], body["angle_error_rad"]) == want[body["robot"]]
-    assert mirror.errors(["pose", "f1"], 3.0, msg) == []
-    assert mirror.convert(["clock"], 3.0, msg)[0][0] == "/foxglove/scene"  # tick 60
+    assert mirror.errors(["notes"], 3.0, msg) == []
+    topics = [topic for topic, _, _ in mirror.convert(["clock"], 3.0, msg)]
+    assert topics == [f"/foxglove/pose/{r}" for r in poses] + ["/foxglove/scene"]  # tick 60
 
 
 @pytest.mark.parametrize(("followers", "per_robot"), [(63, True), (64, False)])
 def test_per_robot_channels_only_up_to_64_robots(followers, per_robot):
-    """Up to 64 robots a pose and an errors channel per robot; beyond, the scene only."""
+    """Up to 64 robots a pose and an errors channel per robot and the scene every 10
+    ticks; beyond, the scene only, every 20 ticks (it carries every robot)."""
     import tomli_w
 
     from swarm.logs.mirror import PER_ROBOT_CHANNELS_MAX
     from swarm.runner.scenarios import grid_scenario
 
-    mirror = FoxgloveMirror.from_text(tomli_w.dumps(grid_scenario(followers)), scene_every=1)
+    mirror = FoxgloveMirror.from_text(tomli_w.dumps(grid_scenario(followers)))
     assert (1 + followers <= PER_ROBOT_CHANNELS_MAX) == per_robot
+    assert mirror.scene_every == (10 if per_robot else 20)
     cfg_poses = {"leader": (0.0, 0.0, 0.0), **{f"f{i + 1}": (-1.0 - i, 0.0, 0.0)
                                                 for i in range(followers)}}
     clock = decode(clock_msg(0, 0.0, cfg_poses))
-    pose = mirror.convert(["pose", "f1"], 0.0, {"x": 1.0, "y": 2.0, "theta": 0.0})
     errors = mirror.errors(["clock"], 0.0, clock)
-    scene = mirror.convert(["clock"], 0.0, clock)
-    assert bool(pose) == per_robot and bool(errors) == per_robot
-    assert [topic for topic, _, _ in scene] == ["/foxglove/scene"]  # the robots are there
-    robots = next(e for e in json.loads(scene[0][2])["entities"] if e["id"] == "robots")
-    assert len(robots["cylinders"]) == 1 + followers
+    out = mirror.convert(["clock"], 0.0, clock)
+    assert bool(errors) == per_robot
+    poses = [data for topic, _, data in out if topic.startswith("/foxglove/pose/")]
+    assert len(poses) == (1 + followers if per_robot else 0)
+    if per_robot:
+        assert json.loads(poses[1])["pose"]["position"] == {"x": -1.0, "y": 0.0, "z": 0.0}
+    scene = [data for topic, _, data in out if topic == "/foxglove/scene"]
+    robots = next(e for e in json.loads(scene[0])["entities"] if e["id"] == "robots")
+    assert len(robots["cylinders"]) == 1 + followers  # the robots are there
+    tick = mirror.scene_every - 1
+    later = decode(clock_msg(tick, 0.05 * tick, cfg_poses))
+    assert "/foxglove/scene" not in [topic for topic, _, _ in mirror.convert(["clock"],
+                                                                           later["t"], later)]

@@ -26,16 +26,19 @@ from swarm.bus.messages import (
     Rejected,
     decode_clock,
     decode_cmd,
+    decode_cmds,
     decode_done,
     decode_end,
     decode_event,
     decode_path,
     decode_plan_reply,
     decode_pose,
+    decode_poses,
     decode_snapshot,
     decode_spawn_reply,
     decode_spawn_request,
 )
+from swarm.logs.layout import notes_of_poses
 
 ids = st.from_regex(r"[A-Za-z0-9_]{1,64}", fullmatch=True)
 floats = st.floats(allow_nan=False, allow_infinity=False)
@@ -303,7 +306,8 @@ CASES = [("exp1", "", {}), ("exp3", "scheduled join", {}),
 
 @pytest.mark.parametrize(("config", "join", "faults"), CASES)
 def test_every_message_of_an_in_process_run_decodes(config, join, faults):
-    """What the project puts on the bus today passes, with the configured speed bounds."""
+    """What the project logs passes, with the configured speed bounds: the bus messages
+    (the clock, the tick's commands) and the log's own ``notes``."""
     from swarm.config import parse_config, to_scenario, with_fault_overrides
     from swarm.runner.inprocess import run_in_process
     from tests.unit.streams import ROOT, SCHEDULED_JOIN
@@ -323,18 +327,22 @@ def test_every_message_of_an_in_process_run_decodes(config, join, faults):
         if kind == "clock":
             msg = decode_clock(data, tick_window=(plain_msg["tick"], plain_msg["tick"]))
             assert msg.poses == {r: tuple(p) for r, p in plain_msg["poses"].items()}
-        elif kind == "pose":
-            assert decode_pose(data, rest).x == plain_msg["x"]
-        elif kind == "cmd":
-            lim = cfg.leader if rest == "leader" else cfg.apf
-            assert decode_cmd(data, rest, lim.v_max, lim.omega_max).v_lin == plain_msg["v_lin"]
+            clock = msg
+        elif kind == "notes":  # with its clock's positions, what world's poses message was
+            poses = codec.poses_msg(plain_msg["tick"], plain_msg["t"], clock.poses,
+                                    plain_msg["notes"])
+            assert notes_of_poses(decode_poses(poses)) == data
+        elif kind == "cmds":
+            for robot, cmd in decode_cmds(data).cmds:
+                lim = cfg.leader if robot == "leader" else cfg.apf
+                assert decode_cmd(cmd, robot, lim.v_max, lim.omega_max).tick == plain_msg["tick"]
         elif kind == "path":
             assert len(decode_path(data, rest).points) == len(plain_msg["points"])
         else:
             assert decode_event(data, rest).tick == plain_msg["tick"]
             if rest == "done":
                 assert decode_done(data).ticks == plain_msg["ticks"]
-    assert seen == {"clock", "pose", "cmd", "path", "event"}
+    assert seen == {"clock", "notes", "cmds", "path", "event"}
 
 
 # -- rejections ----------------------------------------------------------------

@@ -34,41 +34,44 @@ def test_a_log_written_with_known_times_is_the_log_written_by_decoding(tmp_path,
         path = tmp_path / f"{known}.mcap"
         writer = RunLogWriter(path)
         recording = Recording(writer, text)
-        run_in_process(sc, 0, keep_trajectory=False, per_tick=not recording.mirror.per_robot,
+        run_in_process(sc, 0, keep_trajectory=False,
                        sink=lambda leaf, t, data, r=recording, k=known:
                        r.record("swarm/x/" + leaf, data, t if k else None))
         writer.finish()
         logs[known] = records(path)
     assert logs[True] == logs[False]
-    topics = {topic for topic, *_ in logs[True]}
-    per_robot = which == "exp7"  # ≤ 64 robots: per robot; 71: per tick
-    assert ("swarm/x/pose/f1" in topics and "swarm/x/cmd/f1" in topics) == per_robot
-    assert ("swarm/x/poses" in topics and "swarm/x/cmds" in topics) != per_robot
+    topics = [topic for topic, *_ in logs[True]]
+    per_robot = which == "exp7"  # ≤ 64 robots: Foxglove channels per robot; 71: not
+    assert {"swarm/x/clock", "swarm/x/notes", "swarm/x/cmds"} <= set(topics)
+    assert not [t for t in topics if t.startswith(("swarm/x/pose", "swarm/x/cmd/"))]
     assert ("/foxglove/pose/f1" in topics) == per_robot
+    assert topics.count("swarm/x/clock") == topics.count("swarm/x/notes") == 21
+    assert topics.count("/foxglove/scene") == (3 if per_robot else 2)  # every 10th, 20th tick
 
 
-def test_a_run_logged_per_tick_holds_every_robots_pose_and_command_once_a_tick(tmp_path):
-    """71 robots: two records a tick (poses, cmds) hold what 142 per-robot ones did."""
+def test_every_tick_is_one_clock_one_notes_and_one_cmds_record_of_every_robot(tmp_path):
+    """71 robots: three records a tick hold what 142 per-robot ones did: the clock every
+    robot's pose, ``notes`` its note, ``cmds`` its command, in the clock's order."""
     from swarm.bus import codec
 
     doc = grid_scenario(70)
     sc = dataclasses.replace(to_scenario(parse_config(doc)), max_time_s=1.0)
-    per_robot: dict[str, list[bytes]] = {}
-    per_tick: dict[str, list[bytes]] = {}
-    for out, flag in ((per_robot, False), (per_tick, True)):
-        run_in_process(sc, 0, keep_trajectory=False, per_tick=flag,
-                       sink=lambda leaf, _t, data, o=out: o.setdefault(leaf, []).append(data))
-    assert per_tick["clock"] == per_robot["clock"]
-    assert set(per_tick) == {"clock", "poses", "cmds", "path/leader", "event/start",
-                             "event/done"} | {k for k in per_robot if k.startswith("event/")}
-    ticks = len(per_tick["clock"])
-    assert len(per_tick["poses"]) == len(per_tick["cmds"]) == ticks == 21
+    out: dict[str, list[bytes]] = {}
+    run_in_process(sc, 0, keep_trajectory=False,
+                   sink=lambda leaf, _t, data: out.setdefault(leaf, []).append(data))
+    assert set(out) == {"clock", "notes", "cmds", "path/leader"} | {
+        k for k in out if k.startswith("event/")}
+    ticks = len(out["clock"])
+    assert len(out["notes"]) == len(out["cmds"]) == ticks == 21
     for k in range(ticks):
-        clock = codec.decode(per_tick["clock"][k])
-        poses, cmds = codec.decode(per_tick["poses"][k]), codec.decode(per_tick["cmds"][k])
-        assert poses["tick"] == cmds["tick"] == k
-        assert [r for r, _ in cmds["cmds"]] == list(clock["poses"]) == list(poses["robots"])
-        for robot, data in cmds["cmds"]:  # the very bytes of the per-robot channels
-            assert data == per_robot[f"cmd/{robot}"][k]
-        for robot, body in poses["robots"].items():
-            assert codec.pose_msg_of_body(k, poses["t"], body) == per_robot[f"pose/{robot}"][k]
+        clock = codec.decode(out["clock"][k])
+        notes, cmds = codec.decode(out["notes"][k]), codec.decode(out["cmds"][k])
+        assert clock["tick"] == notes["tick"] == cmds["tick"] == k
+        assert clock["t"] == notes["t"] == cmds["t"]
+        assert [r for r, _ in cmds["cmds"]] == list(clock["poses"])
+        # from tick 1 on every robot has a note: the tick of the command that moved it
+        assert list(notes["notes"]) == (list(clock["poses"]) if k else [])
+        for _robot, data in cmds["cmds"]:
+            cmd = codec.decode(data)
+            assert (cmd["tick"], cmd["t"]) == (k, clock["t"])
+        assert all(n["cmd_tick"] == k - 1 for n in notes["notes"].values())

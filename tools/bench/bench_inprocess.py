@@ -56,8 +56,7 @@ def recorded(sc: Scenario, text: str, path: Path) -> tuple[float, int]:
         recording = Recording(log, text)
         out = run_in_process(sc, 0, keep_trajectory=False,
                              sink=lambda leaf, t, data: recording.record("swarm/bench/" + leaf,
-                                                                          data, t),
-                             per_tick=not recording.mirror.per_robot)
+                                                                          data, t))
     finally:
         log.finish()
     return time.perf_counter() - t0, out.ticks

@@ -1,6 +1,7 @@
-"""Log benchmark: recorder write throughput and `swarm log info` on a 1 GB log.
+"""Log benchmark: write throughput, `swarm log info` on a 1 GB log, the TUI, a tick's bytes.
 
-    python tools/bench/bench_logs.py [--gigabytes 1.0]
+    python tools/bench/bench_logs.py [--gigabytes 1.0] [--robots 16,128,1000] [--sim-s 10]
+                                     [--only writers,info,tui,ticks]
 
 (1) Writes the same 300,000 pose messages (msgpack, as on the bus) three ways:
 the mcap library's Writer alone (the baseline), swarm's RunLogWriter (channel
@@ -15,26 +16,48 @@ textual's test pilot), against reading that file's summary (the baseline).
 messages on 21 channels, 256 KiB chunks), then times `swarm log info` (the
 whole command, a new process, best of 3) against reading the same file's
 summary with the mcap library in a new process (the baseline).
+(4) For each size in --robots, the grid scenario (the leader and N - 1 followers)
+run in process for --sim-s simulated seconds; its log's records written again
+the release before's way (layout 1: per robot up to [log] per_robot_max robots,
+else per tick, uncompressed, the scene every 10 ticks; tests/unit/layout1.py)
+and today's, uncompressed, with lz4 and with zstd (the writer's): KB a tick and
+the CPU of writing them; and world's bus messages of that run (clock, poses,
+relayed commands) through the recorder's checks and handlers, against the CPU
+of the run itself without a log (the baseline): above 1 the recorder would be
+the slower, on its own core.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+import tomli_w  # noqa: E402
 from mcap.writer import CompressionType, Writer  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from swarm.bus.codec import pose_msg  # noqa: E402
+from swarm.bus.codec import cmds_msg, decode, pose_msg  # noqa: E402
+from swarm.bus.keys import Keys  # noqa: E402
+from swarm.bus.messages import ClockMsg, CmdsMsg, PosesMsg, decode_for_key  # noqa: E402
+from swarm.config import PER_ROBOT_LOG_MAX, parse_config, to_scenario  # noqa: E402
+from swarm.logs.mirror import SCENE_EVERY  # noqa: E402
 from swarm.logs.writer import Recording, RunLogWriter  # noqa: E402
+from swarm.model.scenario import Scenario  # noqa: E402
+from swarm.nodes.recorder import Recorder  # noqa: E402
+from swarm.runner.inprocess import run_in_process  # noqa: E402
+from swarm.runner.scenarios import grid_scenario  # noqa: E402
+from tests.unit.layout1 import Layout1, Record  # noqa: E402
 
 N = 300_000
 ROBOTS = ["leader", "f1", "f2", "f3", "f4"]
@@ -161,58 +184,246 @@ def time_tui(path: Path) -> tuple[float, float, int]:
     return opened, step, count
 
 
+# -- (4) a tick's bytes and CPU at N robots -------------------------------------------
+#: The compressions a log is measured with (the writer's is zstd).
+COMPRESSIONS = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4,
+                "zstd": CompressionType.ZSTD}
+
+
+@dataclass
+class Tick:
+    """One size's figures: ticks; KB a tick by what was written; CPU ms a tick."""
+
+    robots: int
+    ticks: int
+    run_ms: float = 0.0  # the in-process run without a log, CPU a tick
+    kb: dict[str, float] = field(default_factory=dict)
+    ms: dict[str, float] = field(default_factory=dict)
+
+
+def grid_run(robots: int, sim_s: float) -> tuple[Scenario, str]:
+    doc = grid_scenario(robots - 1)  # the leader and robots - 1 followers
+    sc = dataclasses.replace(to_scenario(parse_config(doc)), max_time_s=sim_s)
+    return sc, tomli_w.dumps(doc)
+
+
+def cpu_of(work: Callable[[], object]) -> float:
+    """CPU seconds of ``work()`` in this process."""
+    t0 = time.process_time()
+    work()
+    return time.process_time() - t0
+
+
+def write_records(path: Path, text: str, records: list[Record], compression: CompressionType,
+                  scene_every: int | None = None) -> None:
+    """The records into a log as the in-process run writes it (Foxglove channels too)."""
+    writer = RunLogWriter(path, compression=compression)
+    recording = Recording(writer, text, scene_every=scene_every)
+    for leaf, t, data in records:
+        recording.record("swarm/bench-1-x/" + leaf, data, t)
+    writer.finish()
+
+
+def world_messages(records: list[Record]) -> list[tuple[str, bytes]]:
+    """What world puts on the bus for the recorder, from the log's records: each tick's
+    clock, its ``poses``, and after the next clock the commands of the tick before
+    (``cmds``, one relay; the last one after the end)."""
+    out: list[tuple[str, bytes]] = []
+    to_poses = Layout1(per_robot=False)
+    held: list[tuple[str, bytes]] = []
+    tick, t = 0, 0.0
+    for leaf, t, data in records:
+        if leaf == "clock":
+            out.append((leaf, data))
+            to_poses(leaf, t, data)  # the positions of the tick's poses
+            tick = decode(data)["tick"]
+            if held:
+                out.append(("cmds", cmds_msg(tick, t, held)))
+                held = []
+        elif leaf == "notes":
+            out += [(key, poses) for key, _, poses in to_poses(leaf, t, data)]
+        elif leaf == "cmds":
+            held = [(r, cmd) for r, cmd in decode(data)["cmds"]]
+        else:
+            out.append((leaf, data))
+    out.append(("cmds", cmds_msg(tick, t, held, last=True)))
+    return out
+
+
+class _BenchNode:
+    """What the recorder asks of its node in its handlers: the run's keys, a count of
+    refused payloads (and the subscriptions, never read here)."""
+
+    keys = Keys("bench-1-x")
+    rejected = 0
+
+    def channel(self, _key: str) -> None:
+        return None
+
+    def on_message(self, _key: str, _callback: object) -> None:
+        return None
+
+    def reject(self, _exc: object) -> None:
+        self.rejected += 1
+
+
+def record_as_the_recorder(path: Path, text: str, bus: list[tuple[str, bytes]]) -> None:
+    """World's messages through the recorder's loop body (check, then the handler of the
+    message's kind: swarm.nodes.recorder.Recorder) into a log: a recorder that
+    never waits for the bus."""
+    node = _BenchNode()
+    writer = RunLogWriter(path)
+    recorder = Recorder(node, Recording(writer, text))  # type: ignore[arg-type]
+    handlers = {ClockMsg: recorder.on_clock, PosesMsg: recorder.on_poses,
+                CmdsMsg: recorder.on_cmds}
+    prefix = node.keys.prefix + "/"
+    for leaf, data in bus:
+        decoded = decode_for_key(leaf.split("/"), data)
+        handlers.get(type(decoded), recorder.on_other)(prefix + leaf, data, decoded)
+    recorder.flush()
+    writer.finish()
+    assert node.rejected == 0
+
+
+def measure_ticks(work: Path, robots: int, sim_s: float) -> Tick:
+    sc, text = grid_run(robots, sim_s)
+    records: list[Record] = []
+    plain = cpu_of(lambda: run_in_process(sc, 0, keep_trajectory=False))
+    outcome = run_in_process(sc, 0, keep_trajectory=False,
+                             sink=lambda leaf, t, data: records.append((leaf, t, data)))
+    ticks = outcome.ticks + 1
+    row = Tick(robots, ticks, 1e3 * plain / ticks)
+    path = work / f"t{robots}.mcap"
+
+    def kb() -> float:
+        return path.stat().st_size / ticks / 1e3
+
+    layout1 = Layout1(per_robot=robots <= PER_ROBOT_LOG_MAX)
+    before = [r for record in records for r in layout1(*record)]
+    row.ms["before"] = 1e3 * cpu_of(lambda: write_records(
+        path, text, before, CompressionType.NONE, SCENE_EVERY)) / ticks
+    row.kb["before"] = kb()
+    for name, compression in COMPRESSIONS.items():
+        row.ms[name] = 1e3 * cpu_of(lambda c=compression: write_records(  # type: ignore[misc]
+            path, text, records, c)) / ticks
+        row.kb[name] = kb()
+    bus = world_messages(records)
+    row.ms["recorder"] = 1e3 * cpu_of(lambda: record_as_the_recorder(path, text, bus)) / ticks
+    row.kb["recorder"] = kb()
+    return row
+
+
+def tick_tables(rows: list[Tick], sim_s: float) -> tuple[Table, Table]:
+    """KB a tick by how the records were written; CPU ms a tick of writing them."""
+    size = Table(title=f"KB a logged tick, grid scenario, {sim_s:g} s simulated (the same "
+                       "run's records each way)")
+    cpu = Table(title="CPU ms a tick: writing the log in process, the recorder's checks and "
+                      "handlers, against the run itself (no log), in this run")
+    for col in ("robots", "ticks", "release before", "layout 2, none", "lz4", "zstd",
+                "zstd / before"):
+        size.add_column(col, justify="right")
+    for col in ("robots", "none", "lz4", "zstd", "recorder (zstd)", "run, no log",
+                "recorder / run"):
+        cpu.add_column(col, justify="right")
+    for r in rows:
+        size.add_row(f"{r.robots:,}", f"{r.ticks:,}", f"{r.kb['before']:.1f}",
+                     f"{r.kb['none']:.1f}", f"{r.kb['lz4']:.1f}", f"{r.kb['zstd']:.1f}",
+                     f"{r.kb['zstd'] / r.kb['before']:.2f}")
+        cpu.add_row(f"{r.robots:,}", f"{r.ms['none']:.2f}", f"{r.ms['lz4']:.2f}",
+                    f"{r.ms['zstd']:.2f}", f"{r.ms['recorder']:.2f}", f"{r.run_ms:.2f}",
+                    f"{r.ms['recorder'] / r.run_ms:.2f}")
+    return size, cpu
+
+
+def part_writers(console: Console, work: Path) -> None:
+    with console.status("writing 300,000 messages three ways"):
+        rows = bench_writers(work)
+    table = Table(title="recorder write throughput (same messages)")
+    for col in ("writer", "messages", "s", "messages/s", "ratio to baseline"):
+        table.add_column(col, justify="right")
+    base = rows[0][2] / rows[0][1]
+    for name, secs, count in rows:
+        table.add_row(name, f"{count:,}", f"{secs:.2f}", f"{count / secs:,.0f}",
+                      f"{count / secs / base:.2f}")
+    console.print(table)
+
+
+def part_info(console: Console, work: Path, gigabytes: float) -> None:
+    big = work / "big.mcap"
+    with console.status(f"generating a {gigabytes:g} GB log"):
+        count = generate(big, gigabytes)
+    with console.status("timing swarm log info"):
+        ours = best_of([sys.executable, "-m", "swarm.cli", "log", "info", str(big)])
+        raw = best_of([sys.executable, "-c", "import sys; from mcap.reader import "
+                       "make_reader; make_reader(open(sys.argv[1], 'rb')).get_summary()",
+                       str(big)])
+    t2 = Table(title=f"log info on {big.stat().st_size / 1e9:.2f} GB, {count:,} messages "
+                     "(whole command, new process, best of 3)")
+    for col in ("command", "s"):
+        t2.add_column(col, justify="right")
+    t2.add_row("swarm log info", f"{ours:.3f}")
+    t2.add_row("mcap summary read alone (baseline)", f"{raw:.3f}")
+    t2.add_row("ratio", f"{ours / raw:.2f}")
+    console.print(t2)
+
+
+def part_tui(console: Console, work: Path) -> None:
+    from mcap.reader import make_reader
+
+    with console.status("recording a long run"):
+        long_log = million_message_log(work)
+    with console.status("timing the terminal UI"):
+        opened, step, count = time_tui(long_log)
+        t0 = time.perf_counter()
+        with open(long_log, "rb") as fh:
+            make_reader(fh).get_summary()
+        summary_s = time.perf_counter() - t0
+    t3 = Table(title=f"swarm log view on {count:,} messages "
+                     f"({long_log.stat().st_size / 1e6:.0f} MB), headless")
+    for col in ("figure", "s"):
+        t3.add_column(col, justify="right")
+    t3.add_row("open to first render", f"{opened:.3f}")
+    t3.add_row("one scrub step (→), mean of 20", f"{step:.4f}")
+    t3.add_row("summary read alone (baseline)", f"{summary_s:.3f}")
+    console.print(t3)
+
+
+def part_ticks(console: Console, work: Path, robots: list[int], sim_s: float) -> None:
+    rows = []
+    for n in robots:
+        with console.status(f"a tick's bytes and CPU at {n:,} robots"):
+            rows.append(measure_ticks(work, n, sim_s))
+    for table in tick_tables(rows, sim_s):
+        console.print(table)
+
+
+PARTS = ("writers", "info", "tui", "ticks")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--gigabytes", type=float, default=1.0)
+    parser.add_argument("--robots", default="16,128,1000",
+                        help="sizes of the tick measure (robots, the leader included)")
+    parser.add_argument("--sim-s", type=float, default=10.0,
+                        help="simulated seconds of each run of the tick measure")
+    parser.add_argument("--only", default=",".join(PARTS),
+                        help=f"which measures, of {','.join(PARTS)}")
     args = parser.parse_args()
+    only = args.only.split(",")
+    if not set(only) <= set(PARTS):
+        parser.error(f"--only: want some of {','.join(PARTS)}")
     console = Console()
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        with console.status("writing 300,000 messages three ways"):
-            rows = bench_writers(work)
-        table = Table(title="recorder write throughput (same messages)")
-        for col in ("writer", "messages", "s", "messages/s", "ratio to baseline"):
-            table.add_column(col, justify="right")
-        base = rows[0][2] / rows[0][1]
-        for name, secs, count in rows:
-            table.add_row(name, f"{count:,}", f"{secs:.2f}", f"{count / secs:,.0f}",
-                          f"{count / secs / base:.2f}")
-        console.print(table)
-
-        big = work / "big.mcap"
-        with console.status(f"generating a {args.gigabytes:g} GB log"):
-            count = generate(big, args.gigabytes)
-        with console.status("timing swarm log info"):
-            ours = best_of([sys.executable, "-m", "swarm.cli", "log", "info", str(big)])
-            raw = best_of([sys.executable, "-c", "import sys; from mcap.reader import "
-                           "make_reader; make_reader(open(sys.argv[1], 'rb')).get_summary()",
-                           str(big)])
-        t2 = Table(title=f"log info on {big.stat().st_size / 1e9:.2f} GB, {count:,} messages "
-                         "(whole command, new process, best of 3)")
-        for col in ("command", "s"):
-            t2.add_column(col, justify="right")
-        t2.add_row("swarm log info", f"{ours:.3f}")
-        t2.add_row("mcap summary read alone (baseline)", f"{raw:.3f}")
-        t2.add_row("ratio", f"{ours / raw:.2f}")
-        console.print(t2)
-
-        with console.status("recording a run of over a million messages"):
-            long_log = million_message_log(work)
-        with console.status("timing the terminal UI"):
-            opened, step, count = time_tui(long_log)
-            t0 = time.perf_counter()
-            from mcap.reader import make_reader
-            with open(long_log, "rb") as fh:
-                make_reader(fh).get_summary()
-            summary_s = time.perf_counter() - t0
-        t3 = Table(title=f"swarm log view on {count:,} messages "
-                         f"({long_log.stat().st_size / 1e6:.0f} MB), headless")
-        for col in ("figure", "s"):
-            t3.add_column(col, justify="right")
-        t3.add_row("open to first render", f"{opened:.3f}")
-        t3.add_row("one scrub step (→), mean of 20", f"{step:.4f}")
-        t3.add_row("summary read alone (baseline)", f"{summary_s:.3f}")
-        console.print(t3)
+        if "writers" in only:
+            part_writers(console, work)
+        if "info" in only:
+            part_info(console, work, args.gigabytes)
+        if "tui" in only:
+            part_tui(console, work)
+        if "ticks" in only:
+            part_ticks(console, work, [int(v) for v in args.robots.split(",")], args.sim_s)
 
 
 if __name__ == "__main__":

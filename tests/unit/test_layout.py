@@ -1,0 +1,80 @@
+"""The log's per-tick records (swarm/logs/layout.py): the recorder's ``notes`` from world's
+``poses`` are the in-process run's, byte for byte; a ``poses`` whose positions are not its
+clock's is refused and counted, not logged."""
+
+from __future__ import annotations
+
+import math
+import struct
+
+from hypothesis import given
+from hypothesis import strategies as st
+from mcap.reader import make_reader
+
+from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, poses_msg
+from swarm.bus.messages import decode_clock, decode_cmds, decode_poses
+from swarm.logs.layout import agrees, notes_msg, notes_of_poses
+from swarm.logs.writer import Recording, RunLogWriter
+from swarm.nodes.recorder import Recorder
+from tests.conftest import CONFIGS
+from tests.unit.test_recorder_end import FakeNode
+
+ROBOTS = ["leader", "f1", "f2", "late"]
+coordinate = st.floats(-1e3, 1e3, allow_nan=False)
+note = st.fixed_dictionaries({}, optional={
+    "cmd_tick": st.integers(-1, 10**6),
+    "cmd_rx": st.fixed_dictionaries({"dropped": st.booleans(),
+                                     "delay": st.floats(0, 10, allow_nan=False)}),
+    "stale": st.just(True), "parked": st.just(True)})
+tick_of = st.tuples(st.integers(0, 10**6), st.dictionaries(
+    st.sampled_from(ROBOTS), st.tuples(coordinate, coordinate, st.floats(-math.pi, math.pi)),
+    min_size=1), st.dictionaries(st.sampled_from(ROBOTS), note))
+
+
+@given(tick_of)
+def test_the_recorders_notes_of_worlds_poses_are_the_in_process_records(case):
+    tick, poses, notes = case
+    t = tick * 0.05
+    world = decode_poses(poses_msg(tick, t, poses, notes))
+    in_process = notes_msg(tick, t, {r: n for r in poses if (n := notes.get(r))})
+    assert notes_of_poses(world) == in_process
+    assert agrees(decode_clock(clock_msg(tick, t, poses)), world)
+
+
+def test_poses_agree_with_their_clock_only_for_the_same_robots_order_and_bits():
+    poses = {"leader": (1.0, 2.0, 0.5), "f1": (-1.0, 0.25, 3.0)}
+    clock = decode_clock(clock_msg(3, 0.15, poses))
+    assert agrees(clock, decode_poses(poses_msg(3, 0.15, poses, {})))
+    (bits,) = struct.unpack("<q", struct.pack("<d", 0.25))
+    (next_up,) = struct.unpack("<d", struct.pack("<q", bits + 1))
+    for other in ({"leader": (1.0, 2.0, 0.5), "f1": (-1.0, next_up, 3.0)},  # one ulp
+                  {"f1": (-1.0, 0.25, 3.0), "leader": (1.0, 2.0, 0.5)},  # the order
+                  {"leader": (1.0, 2.0, 0.5)}):  # a robot fewer
+        assert not agrees(clock, decode_poses(poses_msg(3, 0.15, other, {})))
+
+
+def test_the_recorder_logs_notes_of_poses_that_agree_and_refuses_the_others(tmp_path):
+    node, path = FakeNode(), tmp_path / "run.mcap"
+    writer = RunLogWriter(path)
+    recorder = Recorder(node, Recording(writer, (CONFIGS / "exp7.toml").read_text()))
+    poses = {"leader": (1.0, 2.0, 0.5), "f1": (-1.0, 0.25, 3.0)}
+    moved = {**poses, "f1": (-1.0, 0.26, 3.0)}
+    note = {"leader": {"cmd_tick": 4}, "f1": {"cmd_tick": 4, "stale": True}}
+    for tick, sent in ((5, poses), (6, moved)):
+        clock = clock_msg(tick, tick * 0.05, poses)
+        recorder.on_clock("swarm/r/clock", clock, decode_clock(clock))
+        data = poses_msg(tick, tick * 0.05, sent, note)
+        recorder.on_poses("swarm/r/poses", data, decode_poses(data))
+    relay = cmds_msg(6, 0.3, [(r, cmd_msg(5, 0.25, 0.1, 0.0)) for r in poses])
+    recorder.on_cmds("swarm/r/cmds", relay, decode_cmds(relay))
+    recorder.flush()
+    writer.finish()
+    assert node.rejected == ["poses: robots: not the robots and poses of the clock of tick 6"]
+    with open(path, "rb") as fh:
+        logged = [(ch.topic, m.data) for _s, ch, m in make_reader(fh).iter_messages()
+                  if ch.topic.startswith("swarm/")]
+    assert [topic for topic, _ in logged] == ["swarm/r/clock", "swarm/r/notes",
+                                              "swarm/r/cmds", "swarm/r/clock"]  # by time
+    assert logged[1][1] == notes_msg(5, 0.25, note)
+    assert logged[2][1] == cmds_msg(5, 0.25, [(r, cmd_msg(5, 0.25, 0.1, 0.0)) for r in poses])
+

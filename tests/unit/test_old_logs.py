@@ -1,0 +1,116 @@
+"""Logs written by the release before layout 2 still open, and every tool reads them as
+it did (tests/unit/oldlogs.py: the fixtures and what that release answered); a log of
+layout 2 of the same run reads the same through every tool."""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+import tomllib
+
+import pytest
+
+from swarm.logs.cat import cat
+from swarm.logs.reader import RunLog
+from tests.unit.oldlogs import ANSWERS, FIXTURES, LOGS, TOOLS, digest, serve_sent
+from tests.unit.runlogs import write_log
+
+PINNED = json.loads(ANSWERS.read_text())
+#: What changed on purpose: ``cat`` of a glob naming ``pose/`` or ``cmd/`` shows a log
+#: laid out per tick as per-robot channels (test below); before, it showed nothing.
+CHANGED = {("exp7-per-tick", "cat"): ("pose_f1", "cmd_f1")}
+
+
+def as_json(value):
+    return json.loads(json.dumps(value, sort_keys=True, default=lambda v: v.hex()))
+
+
+@pytest.mark.parametrize("tool", list(TOOLS))
+@pytest.mark.parametrize("name", FIXTURES)
+def test_every_tool_answers_as_the_release_that_wrote_the_log(name, tool):
+    got, want = as_json(TOOLS[tool](LOGS / f"{name}.mcap")), dict(PINNED[name][tool])
+    for key in CHANGED.get((name, tool), ()):
+        assert got.pop(key) != want.pop(key)
+    assert got == want
+
+
+def cat_lines(path, pattern, start=None, end=None, fmt="ndjson"):
+    """``swarm log cat``'s lines, the run's id in every topic made ``RUN``."""
+    buf = io.StringIO()
+    assert cat(path, pattern, start, end, fmt, buf) == 0
+    return [re.sub(r"swarm/[^/\s]+/", "swarm/RUN/", line) for line in buf.getvalue().splitlines()]
+
+
+@pytest.mark.parametrize(("pattern", "start", "end"), [
+    ("swarm/*/pose/f1", 1.0, 2.0), ("swarm/*/pose/*", None, None), ("*/cmd/*", None, None),
+    ("swarm/*/pose/late", 0.9, 1.3), ("swarm/*/cmd/f3", 0.5, 1.2)])
+def test_cat_shows_a_log_laid_out_per_tick_as_the_per_robot_log_of_the_same_run(
+        pattern, start, end):
+    per_robot = cat_lines(LOGS / "exp7-per-robot.mcap", pattern, start, end)
+    assert per_robot  # the glob names something
+    assert cat_lines(LOGS / "exp7-per-tick.mcap", pattern, start, end) == per_robot
+
+
+@pytest.fixture(scope="module")
+def new_log(tmp_path_factory):
+    """The run of the exp7 fixtures, logged by this swarm (layout 2)."""
+    doc = tomllib.loads((LOGS / "exp7-join-faults.toml").read_text())
+    return write_log(tmp_path_factory.mktemp("layout2") / "run.mcap", doc)
+
+
+def test_a_log_of_layout_2_is_three_records_a_tick_and_compressed(new_log):
+    with RunLog(new_log) as log:
+        assert log.metadata()["swarm"]["log_layout"] == "2"
+        counts = {c.topic.split("/", 2)[-1]: c.count for c in log.channels()
+                  if c.topic.startswith("swarm/")}
+        ticks = counts["clock"]
+        assert counts["notes"] == counts["cmds"] == ticks == 61
+        assert not [c for c in counts if c.startswith(("pose/", "cmd/", "poses"))]
+        chunks = log.summary.chunk_indexes if log.summary else []
+        assert chunks and {c.compression for c in chunks} == {"zstd"}
+    assert new_log.stat().st_size < (LOGS / "exp7-per-robot.mcap").stat().st_size / 3
+
+
+#: What every tool gives on the same run whatever the layout: (tool, answer) pairs
+#: that hold no channel list, count of messages, run id or metadata.
+SAME_RUN = [("plot", "poses"), ("plot", "errors"), ("plot", "path"), ("plot", "drawn"),
+            ("export", "csv"), ("export", "rows"), ("export", "robots"),
+            ("tui", "curves"), ("tui", "range_ns"), ("tui", "shown"),
+            ("serve", "sent_n"), ("serve", "range_ns"), ("serve", "errors_robots"),
+            ("reader", "done"), ("reader", "clock_at_mid"), ("reader", "slots"),
+            ("info", "robots"), ("info", "outcome"), ("info", "duration_s")]
+
+
+def test_a_log_of_layout_2_reads_as_the_per_robot_log_of_the_same_run(new_log):
+    tools = {tool for tool, _ in SAME_RUN}
+    got = {tool: as_json(TOOLS[tool](new_log)) for tool in tools}
+    old = PINNED["exp7-per-robot"]
+    for tool, answer in SAME_RUN:
+        assert got[tool][answer] == old[tool][answer], (tool, answer)
+    assert got["export"]["parquet"][1] == old["export"]["parquet"][1]  # the table itself
+    # the same Foxglove messages at the same times (a clock's before or after the poses
+    # derived from it: the order within a tick is not the log's contract)
+    assert sorted(serve_sent(new_log)[1]) == sorted(serve_sent(LOGS / "exp7-per-robot.mcap")[1])
+    for pattern in ("swarm/*/pose/*", "*/cmd/*", "*/pose/f1", "/foxglove/*"):
+        assert cat_lines(new_log, pattern) == cat_lines(LOGS / "exp7-per-robot.mcap", pattern)
+
+
+@pytest.mark.parametrize("layout", ["per_robot", "per_tick"])
+def test_layout_1_as_the_tests_write_it_is_what_that_release_wrote(tmp_path, layout):
+    """tests/unit/layout1.py, which the log tools' tests write old logs with, against the
+    logs that release wrote: every lockstep message the same, byte for byte."""
+    from swarm.logs.compare import first_difference
+
+    doc = tomllib.loads((LOGS / "exp7-join-faults.toml").read_text())
+    if layout == "per_tick":
+        doc["log"] = {"per_robot_max": 0}
+    ours = write_log(tmp_path / "run.mcap", doc, layout=layout)
+    assert first_difference(ours, LOGS / f"exp7-{layout.replace('_', '-')}.mcap") is None
+
+
+def test_the_answers_are_pinned_for_every_fixture_and_tool():
+    assert sorted(PINNED) == sorted(FIXTURES)
+    assert all(sorted(PINNED[name]) == sorted(TOOLS) for name in FIXTURES)
+    assert len({PINNED[name]["reader"]["messages"] for name in FIXTURES}) == len(FIXTURES)
+    assert digest([]) == digest([])  # canonical: the same value, the same digest
