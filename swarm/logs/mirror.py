@@ -42,7 +42,7 @@ PER_ROBOT_CHANNELS_MAX = PER_ROBOT_LOG_MAX
 #: Every how many ticks the scene comes: in a run with channels per robot, and in a
 #: larger one, whose scene (a cylinder and a slot a robot) is then the largest
 #: Foxglove message: at 1,000 robots 490 KB of JSON, 6 KB of a compressed tick at
-#: every 10th tick, 3 KB at every 20th (tools/bench/bench_logs.py).
+#: every 10th tick, 3 KB at every 20th (zstd, the grid scenario).
 SCENE_EVERY, SCENE_EVERY_LARGE = 10, 20
 
 

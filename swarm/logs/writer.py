@@ -11,8 +11,8 @@ config, the seed, the software version, the host and the log's layout are MCAP
 metadata.
 
 Chunks are compressed with zstd (:data:`COMPRESSION`; measured against lz4 and
-none in ``tools/bench/bench_logs.py``: a third smaller than lz4 at 1,000
-robots, for a tenth of a millisecond a tick more) and bounded twice: by
+none in ``tools/bench/bench_logs.py``: a quarter fewer bytes than lz4, for
+≈ 0.2 ms a tick more at 1,000 robots) and bounded twice: by
 ``chunk_size`` bytes before compression and by ``flush_every_s`` of simulated
 time (the writer closes the chunk and flushes the file), so a killed recorder
 loses at most the chunk it was filling; ``swarm log recover`` rewrites such a

@@ -21,17 +21,24 @@ from tests.unit.test_recorder_end import FakeNode
 
 ROBOTS = ["leader", "f1", "f2", "late"]
 coordinate = st.floats(-1e3, 1e3, allow_nan=False)
-note = st.fixed_dictionaries({}, optional={
-    "cmd_tick": st.integers(-1, 10**6),
-    "cmd_rx": st.fixed_dictionaries({"dropped": st.booleans(),
-                                     "delay": st.floats(0, 10, allow_nan=False)}),
-    "stale": st.just(True), "parked": st.just(True)})
-tick_of = st.tuples(st.integers(0, 10**6), st.dictionaries(
-    st.sampled_from(ROBOTS), st.tuples(coordinate, coordinate, st.floats(-math.pi, math.pi)),
-    min_size=1), st.dictionaries(st.sampled_from(ROBOTS), note))
 
 
-@given(tick_of)
+@st.composite
+def tick_of(draw):
+    """A tick, every robot's pose of it, and the notes world had (a ``cmd_tick`` up to
+    the tick, as the decoder wants)."""
+    tick = draw(st.integers(0, 10**6))
+    note = st.fixed_dictionaries({}, optional={
+        "cmd_tick": st.integers(-1, tick),
+        "cmd_rx": st.fixed_dictionaries({"dropped": st.booleans(),
+                                         "delay": st.floats(0, 10, allow_nan=False)}),
+        "stale": st.just(True), "parked": st.just(True)})
+    poses = draw(st.dictionaries(st.sampled_from(ROBOTS), st.tuples(
+        coordinate, coordinate, st.floats(-math.pi, math.pi)), min_size=1))
+    return tick, poses, draw(st.dictionaries(st.sampled_from(ROBOTS), note))
+
+
+@given(tick_of())
 def test_the_recorders_notes_of_worlds_poses_are_the_in_process_records(case):
     tick, poses, notes = case
     t = tick * 0.05

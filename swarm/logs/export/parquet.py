@@ -5,8 +5,9 @@ One row per robot per tick with typed columns: ``t`` float64 (s), ``tick`` int64
 ``v``, ``omega``, ``distance_error_m``, ``angle_error_rad`` float64, null where the
 CSV leaves a field empty; each field's unit in its field metadata (``unit``). The
 file's key-value metadata holds the run's: ``swarm.run``, ``swarm.seed``,
-``swarm.version``, ``swarm.host``, ``swarm.config_path`` (the log's ``swarm``
-record), ``swarm.config`` (the effective config, TOML) and ``swarm.table_version``.
+``swarm.version``, ``swarm.host``, ``swarm.config_path``, ``swarm.log_layout`` (the
+log's ``swarm`` record), ``swarm.config`` (the effective config, TOML) and
+``swarm.table_version``.
 
 Needs the ``parquet`` extra (pyarrow).
 """

@@ -2,9 +2,9 @@
 
 Every exporter (CSV, Parquet, ROS 2) and ``Result.to_frame()`` build on
 :func:`run_table`, so they agree row for row. Poses come from each tick's
-clock, which both log layouts hold; commands from the ``cmd/<robot>`` channels
-of a run logged per robot or the per-tick ``cmds`` batches of one logged per
-tick (``[log] per_robot_max``, docs/protocol.md); the errors are the paper's
+clock, which every log layout holds; commands from the per-tick ``cmds``
+records (or the ``cmd/<robot>`` channels of a log of layout 1 per robot,
+docs/protocol.md "The log"); the errors are the paper's
 metrics (leader: to its goal pose; follower: to its formation slot, eq. (6)-(7)
 as :func:`swarm.model.formation.robot_errors` computes them).
 
@@ -46,7 +46,7 @@ class RunTable:
     tick, NaN where none was logged (``has_cmd`` False); the errors (m, rad) are NaN
     where unknown (``has_error`` False: no leader in that tick, or a robot without a
     slot). ``metadata``: the log's MCAP metadata records (``swarm``: run, seed,
-    version, host, config_path; ``config``: ``toml``).
+    version, host, config_path, log_layout from layout 2 on; ``config``: ``toml``).
     """
 
     t: Floats
@@ -133,7 +133,7 @@ def trajectory_table(scenario: Scenario, robot_ids: Sequence[str], ticks: Sequen
 def run_metadata(table: RunTable) -> dict[str, str]:
     """The run's metadata as flat strings (a Parquet file's key-value metadata, a bag's
     ``custom_data``): the log's ``swarm`` record as ``swarm.<key>`` (run, seed, version,
-    host, config_path), the effective config's TOML as ``swarm.config``, and
+    host, config_path, log_layout), the effective config's TOML as ``swarm.config``, and
     ``swarm.table_version``."""
     meta = {f"swarm.{k}": v for k, v in table.metadata.get("swarm", {}).items()}
     if "toml" in table.metadata.get("config", {}):
