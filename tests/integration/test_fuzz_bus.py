@@ -35,6 +35,7 @@ SHAPES = {
     "clock": {"tick": 5, "t": 0.25, "ids": ["leader"], "xyt": struct.pack("<3d", 1.0, 2.0, 0.0)},
     "pose": {"tick": 5, "t": 0.25, "x": 1.0, "y": 2.0, "theta": 0.0},
     "poses": {"tick": 5, "t": 0.25, "robots": {"leader": {"x": 1.0, "y": 2.0, "theta": 0.0}}},
+    "notes": {"tick": 5, "t": 0.25, "notes": {"leader": {"cmd_tick": 4}}},  # the log's only
     "cmd": {"tick": 5, "t": 0.25, "v_lin": 0.1, "omega": 0.0},
     "cmds": {"tick": 5, "t": 0.25, "cmds": [["f1", msgpack.packb(
         {"_v": 1, "tick": 5, "t": 0.25, "v_lin": 0.1, "omega": 0.0})]]},
@@ -126,7 +127,8 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
     wait_for_ticks(run_dir)
     info = json.loads((run_dir / "run.json").read_text())
     prefix = f"swarm/{info['run_id']}"
-    keys = {"clock": ["clock"], "poses": ["poses"], "pose": [f"pose/{r}" for r in ROBOTS],
+    keys = {"clock": ["clock"], "poses": ["poses"], "notes": ["notes"],
+            "pose": [f"pose/{r}" for r in ROBOTS],
             "cmd": [f"cmd/{r}" for r in ROBOTS], "cmds": ["cmds"], "path": ["path/leader"],
             "event": [f"event/{k}" for k in ("start", "done", "collision", "join", "leave")],
             "lockstep": ["lockstep/end", "lockstep/view"],
@@ -182,7 +184,8 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
     assert rejected["world"] == {**{f"cmd/{r}": n for r in ROBOTS}, "spawn": n}
     assert rejected["planner"] == {"event/start": n, "event/done": n}
     # the recorder hears commands only from world (cmds), which refused the bad ones;
-    # pose/<robot> is no key of the bus: nobody listens there; lockstep/ is for the
+    # pose/<robot> is no key of the bus: nobody listens there; notes, a channel of the
+    # log only, is refused by the recorder (its <run>/*); lockstep/ is for the
     # controllers and the launcher only. Of rejected/<node> it reads a node's newest
     # report only (each supersedes the last, swarm.nodes.reports): one at least, at
     # most all of them

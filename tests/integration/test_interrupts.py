@@ -31,7 +31,8 @@ def wait_for(path, timeout=30.0):
         time.sleep(0.05)
 
 
-def wait_for_ticks(mcap_path, minimum_bytes=300_000, timeout=30.0):
+def wait_for_ticks(mcap_path, minimum_bytes=100_000, timeout=30.0):
+    """Until the log holds ``minimum_bytes`` (100 kB: about 7 s of exp7)."""
     deadline = time.monotonic() + liveness_s(timeout)
     while not (mcap_path.exists() and mcap_path.stat().st_size > minimum_bytes):
         assert time.monotonic() < deadline, "the run never got going"
@@ -58,7 +59,7 @@ def test_sigint_mid_run_stops_everything_within_5s(tmp_path):
         reader = make_reader(fh)
         summary = reader.get_summary()  # only a finished file has one
         assert summary is not None
-        assert summary.statistics.message_count > 1000
+        assert summary.statistics.message_count > 500
         topics = {c.topic for c in summary.channels.values()}
     assert any(t.endswith("/clock") for t in topics)
     assert not (out / "result.json").exists()
@@ -138,7 +139,7 @@ def test_sigterm_stops_an_in_process_run_and_its_log_is_finished(tmp_path):
     out = tmp_path / "run"
     proc = start_swarm("up", str(CONFIGS / "swarm128.toml"), "--in-process", "--out", str(out))
     try:
-        wait_for_ticks(out / "run.mcap", minimum_bytes=1_000_000, timeout=60.0)
+        wait_for_ticks(out / "run.mcap", minimum_bytes=250_000, timeout=60.0)
         proc.send_signal(signal.SIGTERM)
         proc.communicate(timeout=liveness_s(30))
     finally:
@@ -149,9 +150,10 @@ def test_sigterm_stops_an_in_process_run_and_its_log_is_finished(tmp_path):
     assert summary is not None
     counts = {summary.channels[c].topic.split("/")[-1]: n
               for c, n in summary.statistics.channel_message_counts.items()}
-    assert counts["clock"] > 20  # 1 MB of ticks: poses, clock, cmds each
-    assert counts["poses"] - counts["clock"] in (0, 1)  # stopped between the two
-    assert counts["clock"] - counts["cmds"] in (0, 1)  # or before the tick's commands
+    assert counts["clock"] > 20  # 250 kB of ticks: clock, notes, cmds each
+    assert counts["clock"] - counts["notes"] in (0, 1)  # stopped between the two
+    assert counts["notes"] - counts["cmds"] in (0, 1)  # or before the tick's commands
+    assert counts["clock"] - counts["cmds"] in (0, 1)
     assert not (out / "result.json").exists()
 
 

@@ -26,6 +26,8 @@ from swarm.bus.security import (
     process_config,
 )
 from swarm.logs.compare import lockstep_streams
+from swarm.logs.perrobot import per_robot_messages
+from swarm.logs.reader import RunLog
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
     assert_poses_equal_in_process,
@@ -131,7 +133,10 @@ def test_f1s_credentials_move_nobody_stop_nobody_and_fake_nothing(secure_run):
     assert_poses_equal_in_process(run_dir / "run.mcap", CONFIGS / "exp7.toml",
                                   info["run_id"])
     streams = lockstep_streams(run_dir / "run.mcap")  # no forged command in the log
-    assert len(streams["cmd/f2"]) == len(streams["clock"]) == result["ticks"] + 1
+    assert len(streams["cmds"]) == len(streams["clock"]) == result["ticks"] + 1
+    with RunLog(run_dir / "run.mcap") as log:
+        f2 = [m.msg for m in per_robot_messages(log, "*/cmd/f2")]
+    assert [c["tick"] for c in f2] == list(range(result["ticks"] + 1))
 
 
 def test_no_direct_link_bypasses_the_acl(secure_run):
