@@ -1,4 +1,4 @@
-"""``swarm log info|cat|plot|view|export|serve|recover``."""
+"""``swarm log info|cat|plot|view|export|serve|recover|verify``."""
 
 from __future__ import annotations
 
@@ -6,11 +6,15 @@ import argparse
 import errno
 import math
 import struct
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 from rich.console import Console
 
 from swarm.config import ConfigError
+
+T = TypeVar("T")
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -53,6 +57,15 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     r = logs.add_parser("recover", help="rewrite a truncated log into a valid one")
     r.add_argument("file")
     r.add_argument("-o", "--out", metavar="OUT", help="default: FILE, .mcap -> .recovered.mcap")
+    vf = logs.add_parser("verify", help="check the log holds every message world put "
+                                        "(done's counts): exit 0, or 1 naming the first missing")
+    vf.add_argument("file")
+    d = logs.add_parser("diff", help="where two runs part (the first differing message) "
+                                     "and each robot's distance between them over time")
+    d.add_argument("file", metavar="A", help="a run's log")
+    d.add_argument("other", metavar="B", help="another run's log")
+    d.add_argument("-o", "--out", metavar="FIGURE",
+                   help="also draw the distances against time (PNG unless FIGURE says)")
 
 
 def _check_file(path: str) -> Path:
@@ -77,8 +90,16 @@ def _damage() -> tuple[type[BaseException], ...]:
 
 def run(args: argparse.Namespace, console: Console) -> int:
     path = _check_file(args.file)
+    if args.log_command == "verify":
+        return reading(path, lambda: _verify(path, console))
+    return reading(path, lambda: _run(path, args, console))
+
+
+def reading(path: Path, read: Callable[[], T]) -> T:
+    """``read()`` of the log at ``path``; what a damaged file makes it raise becomes one
+    line naming ``path`` (a ConfigError)."""
     try:
-        return _run(path, args, console)
+        return read()
     except _damage() as exc:
         if isinstance(exc, OSError) and (exc.filename not in (None, str(path), path)
                                          or exc.errno not in (None, errno.EINVAL)):
@@ -94,13 +115,7 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
         from swarm.logs.info import print_info
         return print_info(path, console)
     if args.log_command == "cat":
-        from swarm.logs.cat import cat
-        for flag, value in (("--start", args.start), ("--end", args.end)):
-            if value is not None and not (math.isfinite(value) and value >= 0):
-                raise ConfigError(f"{flag}: must be a time >= 0 s (got {value})")
-        if args.start is not None and args.end is not None and args.end < args.start:
-            raise ConfigError(f"--end: {args.end} is before --start {args.start}")
-        return cat(path, args.topic, args.start, args.end, args.format)
+        return _cat(path, args)
     if args.log_command == "plot":
         from swarm.logs.plot import plot_run
         try:
@@ -120,6 +135,8 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
         return 0
     if args.log_command == "serve":
         return _serve(path, args)
+    if args.log_command == "diff":
+        return _diff(path, args, console)
     if args.log_command == "recover":
         from swarm.logs.recover import recover
         try:
@@ -136,6 +153,29 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
+def _verify(path: Path, console: Console) -> int:
+    """``swarm log verify``: 0 if the log holds every message world put, 1 naming the
+    first one missing."""
+    from swarm.logs.verify import Unverifiable, verdict_line, verify
+    try:
+        verdict = verify(path)
+    except Unverifiable as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    console.print(verdict_line(path, verdict), markup=False, highlight=False, soft_wrap=True)
+    return 0 if verdict.missing is None else 1
+
+
+def _cat(path: Path, args: argparse.Namespace) -> int:
+    from swarm.logs.cat import cat
+
+    for flag, value in (("--start", args.start), ("--end", args.end)):
+        if value is not None and not (math.isfinite(value) and value >= 0):
+            raise ConfigError(f"{flag}: must be a time >= 0 s (got {value})")
+    if args.start is not None and args.end is not None and args.end < args.start:
+        raise ConfigError(f"--end: {args.end} is before --start {args.start}")
+    return cat(path, args.topic, args.start, args.end, args.format)
+
+
 def _serve(path: Path, args: argparse.Namespace) -> int:
     from swarm.logs.serve import serve_log
     from swarm.runner.options import check_port_free
@@ -149,3 +189,22 @@ def _serve(path: Path, args: argparse.Namespace) -> int:
         return serve_log(path, args.rate, args.host, args.port, args.loop)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
+
+
+def _diff(path: Path, args: argparse.Namespace, console: Console) -> int:
+    """``swarm log diff``: exit 0 identical, 1 they differ."""
+    from swarm.logs.diff import diff_runs, load_run, plot_diff, render_diff
+    from swarm.logs.figure import figure_path
+
+    other = _check_file(args.other)
+    try:
+        figure = None if args.out is None else figure_path(args.out, "-o")
+        a = load_run(path)  # a damaged A: run's own guard names it
+        b = reading(other, lambda: load_run(other))
+        found = diff_runs(a, b)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    console.print(render_diff(found))
+    if figure is not None:
+        console.print(f"wrote {plot_diff(found, figure)}")
+    return 0 if found.identical else 1

@@ -111,6 +111,9 @@ class Episode:
     def after_step(self, lockstep: Lockstep) -> None:
         """Nothing: an episode is not paced."""
 
+    def snapshot(self, lockstep: Lockstep) -> None:
+        """Nothing: an episode keeps no log (its snapshots would be for a fork of one)."""
+
     # -- stepping ------------------------------------------------------------------
     def _open(self) -> Ending | None:
         ending = open_tick(self.lockstep, self)

@@ -34,6 +34,14 @@ LOG_LAYOUT = 2
 POSITION_FIELDS = ("x", "y", "theta")
 
 
+def log_layout(metadata: Mapping[str, Mapping[str, str]]) -> int:
+    """The layout of a log from its metadata records (1: a log without ``log_layout``)."""
+    try:
+        return int(metadata.get("swarm", {}).get("log_layout", "1"))
+    except ValueError:
+        return 1
+
+
 def notes_msg(tick: int, t: float, notes: Mapping[str, Mapping[str, Any]]) -> bytes:
     """The ``notes`` record of tick ``tick`` (sim time ``t`` s): each robot's note
     (only robots that have one, in the clock's order)."""
@@ -49,6 +57,16 @@ def notes_of_poses(poses: PosesMsg) -> bytes:
         if note:
             notes[robot] = note
     return notes_msg(poses.tick, poses.t, notes)
+
+
+def pose_entries(clock: Mapping[str, Any], notes: Mapping[str, Any]
+                 ) -> list[tuple[str, dict[str, Any]]]:
+    """Every robot's entry of world's ``poses`` of a tick, from the decoded clock and
+    ``notes`` record of that tick: its position (the clock's) and its note, in the
+    clock's order."""
+    own = notes["notes"]
+    return [(r, {"x": p[0], "y": p[1], "theta": p[2], **own.get(r, {})})
+            for r, p in clock["poses"].items()]
 
 
 def agrees(clock: ClockMsg, poses: PosesMsg) -> bool:

@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from swarm.bus.codec import decode, pose_msg_of_body
+from swarm.logs.layout import pose_entries
 from swarm.logs.reader import LogMessage, RunLog
 
 #: How many ticks a clock waits for its ``notes`` (or the other way round) at most.
@@ -91,6 +92,4 @@ class _PoseJoin:
                 del mine[old]
             return {}, []
         clock, notes = (msg, other.pop(tick)) if leaf == "clock" else (other.pop(tick), msg)
-        own = notes["notes"]
-        return notes, [(r, {"x": p[0], "y": p[1], "theta": p[2], **own.get(r, {})})
-                       for r, p in clock["poses"].items()]
+        return notes, pose_entries(clock, notes)

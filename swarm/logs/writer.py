@@ -94,12 +94,16 @@ class RunLogWriter:
 
 
 def write_run_metadata(writer: RunLogWriter, run: str, config_path: str, seed: int,
-                       config_text: str) -> None:
-    """The run's identity, the log's layout and the effective config, as MCAP metadata."""
+                       config_text: str, fork: Mapping[str, str] | None = None) -> None:
+    """The run's identity, the log's layout and the effective config, as MCAP metadata
+    records; ``fork``: a fork's parent (``parent_run``, ``parent_file``, ``tick``: the
+    log starts there)."""
     writer.add_metadata("swarm", {"config_path": config_path, "seed": str(seed), "run": run,
                                   "version": __version__, "host": platform.node(),
                                   "log_layout": str(LOG_LAYOUT)})
     writer.add_metadata("config", {"toml": config_text})
+    if fork:
+        writer.add_metadata("fork", dict(fork))
 
 
 class Recording:

@@ -1,8 +1,9 @@
 """``swarm up CONFIG``: the distributed run.
 
 Embeds a Zenoh router in this process (or connects to ``--connect``), starts
-world, planner, leader, one process per follower and the recorder as separate
-OS processes (:mod:`swarm.runner.supervisor`), shows a live view, ends them all on
+world, planner, leader, one process per follower (or per pool of
+``--robots-per-process`` followers, :mod:`swarm.runner.pools`) and the recorder as
+separate OS processes (:mod:`swarm.runner.supervisor`), shows a live view, ends them all on
 finish or Ctrl-C, and writes ``result.json`` beside ``run.mcap``.
 
 The outcome is world's: the launcher reads ``event/done`` only from world's
@@ -48,9 +49,10 @@ from swarm.runner.inbox import Inbox
 from swarm.runner.liveview import LiveView
 from swarm.runner.options import UpOptions
 from swarm.runner.outputs import RunContext, recorder_exit
+from swarm.runner.pools import plan_pools
 from swarm.runner.router import open_router, router_error
 from swarm.runner.sessions import SESSIONS_PER_IDENTITY, SessionWatch
-from swarm.runner.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Swarm
+from swarm.runner.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Fork, Swarm
 
 #: Restarts a child may get under --restart on-failure.
 MAX_RESTARTS = 3
@@ -373,8 +375,11 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     make_run_folder(ctx.out_dir)
     for stale in [ctx.out_dir / OUTCOME_FILE, *(ctx.out_dir / "logs").glob("*.rejected.json")]:
         stale.unlink(missing_ok=True)  # an earlier run's (--force): never this one's
+    controllers, fork = run_controllers(ctx)
+    pools = plan_pools([r for r in controllers[1:] if r not in opts.external],
+                       opts.robots_per_process, controllers)
     try:
-        bus = open_router(opts, ctx)
+        bus = open_router(opts, ctx, pools)
     except zenoh.ZError as exc:
         if made is not None:  # a bus that cannot open leaves no run folder behind
             remove_made_folders(ctx.out_dir, made)
@@ -388,8 +393,6 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                                                  "world_link": bus.world_link,
                                                  "launcher": os.getpid(),
                                                  "secure": secrets is not None})
-    sc = ctx.scenario
-    controllers = ["leader", *sc.follower_ids, *sc.scheduled_join_ids]
     swarm = Swarm(ctx.run_id, bus.local, effective.resolve(), ctx.out_dir, ctx.seed, opts.rate,
                   opts.hold_open_s, secrets=secrets, world_link=bus.world_link,
                   low_latency=bus.world_link is not None and
@@ -407,7 +410,8 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     wall0 = time.monotonic()
     code = 1
     try:
-        swarm.start_all(controllers, opts.record, opts.foxglove, opts.external)
+        swarm.start_all(controllers, opts.record, opts.foxglove, opts.external, pools,
+                        fork)
         if opts.foxglove is not None:
             console.print(f"swarm: Foxglove: open ws://{opts.foxglove[0]}:{opts.foxglove[1]}")
         for robot in opts.external:
@@ -434,6 +438,19 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                 s.close() if isinstance(s, SessionWatch) else s.undeclare()
             bus.close()
     return code
+
+
+def run_controllers(ctx: RunContext) -> tuple[list[str], Fork | None]:
+    """The controllers the launcher starts (the leader, the followers, the scheduled
+    joins; a fork's: those its snapshot restores, ``swarm.runner.fork``) and, for a fork,
+    what they and world start from (their files, written now)."""
+    sc = ctx.scenario
+    if ctx.fork is None:
+        return ["leader", *sc.follower_ids, *sc.scheduled_join_ids], None
+    from swarm.runner.fork import fork_controllers, write_restore_files
+    controllers = fork_controllers(sc, ctx.fork.snapshot)
+    return controllers, write_restore_files(ctx.fork, ctx.out_dir, controllers,
+                                            history=bool(sc.metric_plugins))
 
 
 def external_notice(ctx: RunContext, endpoint: str, keys: Keys, robot: str,

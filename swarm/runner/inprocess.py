@@ -10,6 +10,7 @@ can be logged and compared.
 
 from __future__ import annotations
 
+import gc
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -17,10 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, event_msg, path_msg
+from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, event_msg, path_msg, state_msgs
 from swarm.logs.layout import notes_msg
+from swarm.model.batchstep import BatchStepper
 from swarm.model.controllers import Command, plan_for
-from swarm.model.lockstep import Lockstep, run_lockstep
+from swarm.model.lockstep import Ending, Lockstep, run_lockstep
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
 from swarm.model.scenario import Scenario
 from swarm.model.trajectory import TrajectoryRecorder
@@ -74,9 +76,12 @@ class DirectIO:
 
     def __init__(self, lockstep: Lockstep, controllers: list[ObservingController],
                  path: list[tuple[float, float]], sink: Sink | None,
-                 progress: Callable[[World], None] | None, keep_trajectory: bool) -> None:
+                 progress: Callable[[World], None] | None, keep_trajectory: bool,
+                 batch: bool = True) -> None:
+        self.lockstep = lockstep
         self.world = lockstep.world
         self.controllers = controllers
+        self.stepper = BatchStepper(controllers, batch)  # a batch law's followers at once
         self.path = path
         self.sink = sink
         self.progress = progress
@@ -84,7 +89,7 @@ class DirectIO:
         self.keep_trajectory = keep_trajectory
         self.events: list[dict[str, Any]] = []
         self.done: dict[str, Any] = {}
-        self.received: dict[str, Command] = {}
+        self.received: Mapping[str, Command] = {}
         self.faults: dict[str, dict[str, str]] = {}
 
     def event(self, kind: str, body: dict[str, Any]) -> None:
@@ -93,6 +98,7 @@ class DirectIO:
             self.done = body
         else:
             self.events.append({"kind": kind, "t": w.time, "tick": w.tick, **body})
+        self.lockstep.count(f"event/{kind}")
         if self.sink is not None:
             self.sink(f"event/{kind}", w.time, event_msg(w.time, w.tick, body))
             if kind == "start":  # the planner's path goes out when the run starts
@@ -100,10 +106,13 @@ class DirectIO:
 
     def publish(self, lockstep: Lockstep) -> None:
         """Clock and notes out, then every controller answers the clock (the last one
-        too, as on the bus), and the tick's commands go out in one ``cmds`` record, in
-        the clock's order: the log's records of the tick."""
+        too, as on the bus; at a snapshot tick each one's ``state/<robot>`` parts first),
+        and the tick's commands go out in one ``cmds`` record, in the clock's order: the
+        log's records of the tick."""
         w, sink = self.world, self.sink
         t = w.time
+        lockstep.count("clock")
+        lockstep.count("poses")
         if sink is not None:
             sink("clock", t, clock_msg(w.tick, t, w.poses))
             notes = lockstep.notes
@@ -111,25 +120,47 @@ class DirectIO:
                                                    if (n := notes.get(r))}))
         if self.keep_trajectory:
             self.trajectory.recorder.record(w.tick, t, w.poses)
-        self.received, self.faults = {}, {}
-        seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
-        sent: dict[str, bytes] = {}
-        for c in self.controllers:
-            if c.robot not in w.poses:
-                continue
-            (v, omega), info = c.step(w.tick, t, seen)
-            self.received[c.robot] = (v, omega)
-            if "law_fault" in info:
-                self.faults[c.robot] = info["law_fault"]
-            if sink is not None:
-                sent[c.robot] = cmd_msg(w.tick, t, v, omega, info)
+        sent = self._answer(lockstep.snapshot_due())
         if sink is not None:
             sink("cmds", t, cmds_msg(w.tick, t, [(r, sent[r]) for r in w.poses if r in sent]))
         if self.keep_trajectory:
             self.trajectory.recorder.record_commands(self.received)
 
+    def _answer(self, states: bool) -> dict[str, bytes]:
+        """Every controller in the world answers the clock of the tick (its state first,
+        at a snapshot tick, if ``states``, as a node puts it: taken before any law of the
+        tick ran, logged before the tick's ``cmds``, in the order a node puts it); the
+        commands' payloads, for the tick's ``cmds`` record."""
+        w, sink = self.world, self.sink
+        t = w.time
+        snapshots = {c.robot: state_msgs(w.tick, t, c.snapshot()) for c in self.controllers
+                     if c.robot in w.poses} if states and sink is not None else {}
+        seen = dict(w.poses)  # one copy a tick, as one clock is one message for them all
+        steps = self.stepper.step(w.tick, t, seen, w.poses)
+        self.received, self.faults = steps.commands, steps.faults
+        sent: dict[str, bytes] = {}
+        if sink is not None:
+            for (robot, (v, omega)), info in zip(steps.commands.items(), steps.infos,
+                                                 strict=True):
+                for part in snapshots.get(robot, ()):
+                    sink(f"state/{robot}", t, part)
+                sent[robot] = cmd_msg(w.tick, t, v, omega, info)
+        return sent
+
     def collect(self, tick: int) -> Mapping[str, Command]:
+        for robot in self.received:  # taken in: what world relays to the log, counted
+            self.lockstep.count(f"cmd/{robot}")
         return self.received
+
+    def snapshot(self, lockstep: Lockstep) -> None:
+        """World's snapshot to the sink; counted with or without one (world's node puts
+        it whether or not anyone logs it, and ``done`` says so alike)."""
+        w = self.world
+        parts = state_msgs(w.tick, w.time, lockstep.snapshot())
+        if self.sink is not None:
+            for data in parts:
+                self.sink("state/world", w.time, data)
+        lockstep.count("state/world", len(parts))
 
     def law_faults(self) -> Mapping[str, Mapping[str, str]]:
         return self.faults
@@ -140,16 +171,35 @@ class DirectIO:
 
 
 def run_in_process(sc: Scenario, seed: int, progress: Callable[[World], None] | None = None,
-                   keep_trajectory: bool = True, sink: Sink | None = None) -> RunOutcome:
+                   keep_trajectory: bool = True, sink: Sink | None = None,
+                   batch: bool = True) -> RunOutcome:
     """Run the whole scenario in this process and return its outcome (with every
     tick's poses in ``trajectory`` if ``keep_trajectory``; ``sink``: what the log
-    holds, see :meth:`DirectIO.publish`)."""
+    holds, see :meth:`DirectIO.publish`; ``batch``: False steps every follower alone, as a
+    distributed run does, instead of a batch law's all at once: the same run)."""
     wall0 = time.perf_counter()
     path = plan_for(sc)
     lockstep = Lockstep(sc, seed)
     io = DirectIO(lockstep, make_controllers(sc, path, seed), path, sink, progress,
-                  keep_trajectory)
-    ending = run_lockstep(lockstep, io)
+                  keep_trajectory, batch)
+    ending = _without_rescanning(lambda: run_lockstep(lockstep, io))
     w = lockstep.world
     return RunOutcome(ending.completed, w.tick, w.time, time.perf_counter() - wall0, w, path,
                       io.trajectory, io.events, ending.reason, io.done)
+
+
+def _without_rescanning(run: Callable[[], Ending]) -> Ending:
+    """``run()`` with the objects made so far (the controllers, laws and links of every
+    robot) kept out of the garbage collector's full collections (``gc.freeze``) until it
+    returns: they live through the run, and at 10,000 robots the collections that
+    looked at them again and again were a fifth of the run's time (measured: 0.89 s of
+    4.0 s for 30 ticks; 0.13 s frozen). Not when the caller has frozen objects itself
+    (unfreezing would thaw those too)."""
+    freeze = gc.get_freeze_count() == 0
+    if freeze:
+        gc.freeze()
+    try:
+        return run()
+    finally:
+        if freeze:
+            gc.unfreeze()

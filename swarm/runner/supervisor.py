@@ -16,6 +16,7 @@ import os
 import signal
 import subprocess
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -60,6 +61,16 @@ class ForkedProcess:
 
     def kill(self) -> None:
         self.send_signal(signal.SIGKILL)
+
+
+@dataclass(frozen=True)
+class Fork:
+    """What a fork's processes start from: ``restore``, process -> its file of the
+    snapshot; the recorder's ``metadata`` and ``prelude`` (key leaf, payload)."""
+
+    restore: dict[str, str]
+    metadata: dict[str, str]
+    prelude: tuple[tuple[str, bytes], ...] = ()
 
 
 @dataclass
@@ -113,7 +124,7 @@ class Swarm:
         if role == "world":
             return {"mode": "peer", "listen": (self.world_link,), "connect": (self.endpoint,),
                     "low_latency": self.low_latency}
-        if role in ("leader", "follower"):
+        if role in ("leader", "follower", "pool"):
             return {"mode": "peer", "connect": (self.endpoint, self.world_link),
                     "low_latency": self.low_latency}
         return {}
@@ -136,19 +147,30 @@ class Swarm:
         return child
 
     def respawn(self, name: str) -> Child:
-        """Start node ``name`` again with the options it had."""
-        return self.spawn(name, self.options[name])
+        """Start node ``name`` again with the options it had (a fork's controller as a
+        new one: its snapshot is of the fork's first tick, long gone)."""
+        return self.spawn(name, dataclasses.replace(self.options[name], restore=None))
 
     def start_all(self, controllers: list[str], record: bool,
-                  viewer: tuple[str, int] | None = None, external: tuple[str, ...] = ()
-                  ) -> None:
+                  viewer: tuple[str, int] | None = None, external: tuple[str, ...] = (),
+                  pools: Mapping[str, tuple[str, ...]] | None = None,
+                  fork: Fork | None = None) -> None:
         """Recorder (if ``record``), the viewer (if ``viewer``: its Foxglove host and
         port; world does not wait for it), planner, world, then every controller but
-        those of ``external`` (world waits for their tokens all the same)."""
+        those of ``external`` (world waits for their tokens all the same); the robots
+        of ``pools`` (name -> followers, :mod:`swarm.runner.pools`) as one process a
+        pool, the others each as its own; ``fork``: world and the controllers start
+        from their files of the snapshot, the recorder writes the fork's metadata and
+        prelude (a fork runs no pools: ``swarm up`` refuses both at once)."""
         expect = [f"{'leader' if r == 'leader' else 'follower'}/{r}" for r in controllers]
+        restore = {} if fork is None else dict(fork.restore)
         if record:
             expect.append("recorder/recorder")
-            self.spawn("recorder", self.node("recorder", out=str(self.out_dir / "run.mcap")))
+            recorder = self.node("recorder", out=str(self.out_dir / "run.mcap"))
+            if fork is not None:
+                recorder = dataclasses.replace(recorder, fork=tuple(fork.metadata.items()),
+                                               prelude=fork.prelude)
+            self.spawn("recorder", recorder)
         if viewer is not None:
             self.spawn("viewer", self.node("viewer", foxglove_host=viewer[0],
                                            foxglove_port=viewer[1]))
@@ -157,10 +179,13 @@ class Swarm:
         self.spawn("world", self.node("world", expect=tuple(expect), rate=self.rate,
                                       hold_open_s=self.hold_open_s,
                                       outcome=str(self.out_dir / OUTCOME_FILE),
-                                      issued=issued))
-        for robot in (r for r in controllers if r not in external):
+                                      issued=issued, restore=restore.get("world")))
+        pooled = {r for robots in (pools or {}).values() for r in robots}
+        for robot in (r for r in controllers if r not in external and r not in pooled):
             role = "leader" if robot == "leader" else "follower"
-            self.spawn(robot, self.node(role, robot))
+            self.spawn(robot, self.node(role, robot, restore=restore.get(robot)))
+        for name, robots in (pools or {}).items():
+            self.spawn(name, self.node("pool", name, robots=robots))
 
     def exited(self) -> list[Child]:
         """Children that have ended (with any exit code)."""

@@ -9,9 +9,16 @@ import pytest
 from swarm.logs.compare import first_difference, lockstep_streams
 from swarm.logs.perrobot import per_robot_messages
 from swarm.logs.reader import RunLog
+from swarm.logs.verify import verify
 from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
-from tests.integration.helpers import foxglove_view, load_result, run_swarm
+from tests.integration.helpers import (
+    NEAR_GOAL,
+    config_variant,
+    foxglove_view,
+    load_result,
+    run_swarm,
+)
 
 FAULTS = ("--latency", "0.1", "--dropout", "0.2", "--jitter", "0.02", "--seed", "11")
 
@@ -47,6 +54,7 @@ def test_same_seed_same_faults_same_log_distributed_and_in_process(faulty_runs):
         load_result(base / name)  # distributed and in-process, held to the schema
     assert first_difference(base / "a" / "run.mcap", base / "b" / "run.mcap") is None
     assert first_difference(base / "a" / "run.mcap", base / "inproc" / "run.mcap") is None
+    assert verify(base / "a" / "run.mcap").missing is None  # a lossy network loses no log
     # and the seed matters: another seed, another fault pattern
     assert first_difference(base / "a" / "run.mcap", base / "other_seed" / "run.mcap")
 
@@ -81,7 +89,7 @@ def test_the_log_shows_what_the_network_did(faulty_runs):
 
 def test_faults_off_changes_nothing(tmp_path):
     """Zero faults given explicitly: the log equals a run without a [faults] table."""
-    cfg = str(CONFIGS / "exp3.toml")
+    cfg = str(config_variant(tmp_path, "exp3", NEAR_GOAL))  # converged at 19.85 s, not 50.8
     a = run_swarm("up", cfg, "--in-process", "--out", str(tmp_path / "plain"))
     b = run_swarm("up", cfg, "--latency", "0", "--dropout", "0", "--out", str(tmp_path / "zero"))
     assert a.returncode == 0 and b.returncode == 0
@@ -94,7 +102,7 @@ def test_faults_off_changes_nothing(tmp_path):
 def test_a_dead_command_link_stops_that_robot_the_others_complete(tmp_path):
     doc = (CONFIGS / "exp7.toml").read_text()
     doc = doc.replace('name = "exp7"', 'name = "exp7-deadlink"')
-    doc += ("\n[sim]\nmax_time_s = 90.0\n"
+    doc += ("\n[sim]\nmax_time_s = 60.0\n"  # the others converge near t = 52.55 s
             "[faults]\nstaleness_s = 0.5\n"
             '[faults.links."f2->world"]\ndropout = 1.0\nafter_s = 10.0\n')
     cfg = tmp_path / "deadlink.toml"
@@ -144,6 +152,7 @@ def test_a_run_with_a_join_and_faults_is_the_in_process_log_byte_for_byte(tmp_pa
     assert sorted(streams) == ["clock", "cmds", "notes"]
     assert len(streams["cmds"]) == len(streams["clock"]) == len(streams["notes"]) == 401
     assert first_difference(a, inproc) is None
+    assert verify(a).missing is None  # world's relay regrouped by tick, the joiner's too
     _, rows = export_csv(a, tmp_path / "a.csv")  # the commands are read from the batches
     lines = (tmp_path / "a.csv").read_text().splitlines()[1:]
     assert rows == len(lines) and all(line.split(",")[6] for line in lines)

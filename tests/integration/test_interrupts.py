@@ -14,6 +14,8 @@ from mcap.reader import make_reader
 
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
+    NEAR_GOAL,
+    config_variant,
     kill_if_running,
     load_result,
     pid_alive,
@@ -41,7 +43,7 @@ def wait_for_ticks(mcap_path, minimum_bytes=100_000, timeout=30.0):
 
 def test_sigint_mid_run_stops_everything_within_5s(tmp_path):
     out = tmp_path / "run"
-    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(out))
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--out", str(out))
     try:
         wait_for(out / "pids.json")
         wait_for_ticks(out / "run.mcap")  # a few seconds of the run are on disk
@@ -72,7 +74,7 @@ def test_sigint_stops_a_launcher_started_with_sigint_ignored(tmp_path):
     out = tmp_path / "run"
     ignoring = [sys.executable, "-c", "import os, signal, sys; "
                 "signal.signal(signal.SIGINT, signal.SIG_IGN); os.execv(sys.argv[1], sys.argv[1:])",
-                *swarm_cmd("up", str(CONFIGS / "exp7.toml"), "--rate", "2", "--out", str(out))]
+                *swarm_cmd("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--out", str(out))]
     proc = subprocess.Popen(ignoring, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True)
     try:
@@ -169,7 +171,8 @@ def test_the_console_script_leaves_no_temporary_files(tmp_path):
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     env = {**os.environ, "TMPDIR": str(tmp), "COLUMNS": "120"}
-    ok = subprocess.run([*CONSOLE_SCRIPT, "up", str(CONFIGS / "exp7.toml"), "--out",
+    cfg = config_variant(tmp_path, "exp7", NEAR_GOAL)
+    ok = subprocess.run([*CONSOLE_SCRIPT, "up", str(cfg), "--out",
                          str(tmp_path / "run")], capture_output=True, text=True, env=env,
                         timeout=liveness_s(120))
     assert ok.returncode == 0, ok.stderr

@@ -55,7 +55,13 @@ def write_log(path: Path, doc: dict[str, Any], seed: int = 0,
     writer = RunLogWriter(path)
     as_layout = Layout1(layout == "per_robot") if layout != "layout2" else None
     try:
-        write_run_metadata(writer, "test-1-abcdef", "test.toml", seed, text)
+        if as_layout is None:
+            write_run_metadata(writer, "test-1-abcdef", "test.toml", seed, text)
+        else:  # that release's metadata: no log_layout
+            writer.add_metadata("swarm", {"config_path": "test.toml", "seed": str(seed),
+                                          "run": "test-1-abcdef", "version": "0.1.0",
+                                          "host": "test"})
+            writer.add_metadata("config", {"toml": text})
         recording = Recording(writer, text)
 
         def sink(leaf: str, t: float, data: bytes) -> None:

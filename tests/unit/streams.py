@@ -3,14 +3,21 @@
 ``tests/fixtures/streams.json`` was recorded from main before the layering
 refactor (issue 13) and must not change unless behaviour is meant to change:
 for each case, the SHA-256 of every message the run logs (key leaf and payload
-bytes, in order), of the pose stream alone (``clock`` and ``notes``), and of
-every message but ``event/done`` (whose payload gained the transient metrics,
-issue 11; the other digests were unchanged by it). Regenerate deliberately with
-``python -m tests.unit.streams``. It was recorded again once for the log's
-layout 2 (one ``notes`` and one ``cmds`` record a tick instead of a message per
-robot, swarm/logs/layout.py); :class:`PoseRecords` digests every robot's pose of
-every tick whatever the layout, and the test holds it to what main gave before
-that change, so the poses themselves did not move a bit.
+bytes, in order), of the pose stream alone, and of every message but
+``event/done`` and the snapshots (``state/*``). ``event/done`` gained the
+transient metrics (issue 11) and the counts of what world put on each key (issue
+32), and the snapshots came with issue 32: neither changed the other digests. The
+snapshots have a digest of their own, and ``done`` one without its counts
+(``done_but_counts_sha256``, which the counts left as it was). Regenerate
+deliberately with ``python -m tests.unit.streams``.
+
+The log's layout 2 (the clock, one ``notes`` and one ``cmds`` record a tick
+instead of a message per robot, swarm/logs/layout.py) changed ``messages``,
+``all_sha256`` and ``all_but_done_sha256``, and nothing else: the pose stream is
+digested as the per-robot log of layout 1 held it (each tick's ``pose/<robot>``
+in the clock's order, then the clock: :class:`PoseStream` rebuilds them from the
+clock and ``notes``, byte for byte), so ``poses_sha256`` is the value it had
+before layout 2, bit for bit.
 
 A clock is digested in the layout it had when the fixture was recorded (its
 poses as a map id → [x, y, θ], re-encoded from what the packed clock holds:
@@ -34,11 +41,32 @@ at = 12.0
 join = { id = "late", start = [-2.5, 3.5, 0.0], d = 2.5, phi = -0.5236 }
 """
 
-#: (case name, config file, fault overrides, extra TOML appended)
+#: Actuator noise and a differential drive (for a swarm large enough for world to step
+#: every robot at once: above 40).
+NOISY_DRIVE = """
+[noise]
+v_sigma_mps = 0.01
+omega_sigma_radps = 0.02
+
+[robot]
+wheel_base_m = 0.3
+max_wheel_speed_mps = 0.5
+"""
+
+#: (case name, config file, fault overrides and ``sim_s``, the run's length if not the
+#: config's, extra TOML appended)
 CASES: list[tuple[str, str, dict[str, float], str]] = [
     *[(f"exp{i}", f"exp{i}", {}, "") for i in range(1, 8)],
     ("exp7-faults", "exp7", {"latency": 0.1, "jitter": 0.02, "dropout": 0.2, "seed": 3}, ""),
     ("exp3-scheduled-join", "exp3", {}, SCHEDULED_JOIN),
+    # recorded from main before the vectorised step (issue 34): 129 robots, stepped as
+    # arrays in-process, their first 20 s; and 8 s with faults, actuator noise and a
+    # drive (the pose noise of 128 followers, each seeing 129 noisy poses, would take
+    # half a minute)
+    ("swarm128-20s", "swarm128", {"sim_s": 20.0}, ""),
+    ("swarm128-faults-noise-drive", "swarm128", {"latency": 0.1, "jitter": 0.02,
+                                                 "dropout": 0.2, "seed": 3, "sim_s": 8.0},
+     NOISY_DRIVE),
 ]
 
 
@@ -53,48 +81,8 @@ def clock_as_recorded(data: bytes) -> bytes:
     return packed
 
 
-class PoseRecords:
-    """Every robot's pose record of every tick, digested whatever the log's layout:
-    (tick, t, robot, x, y, θ, its notes sorted) from ``pose/<robot>`` (layout 1, per
-    robot), ``poses`` (layout 1, per tick) or the clock and ``notes`` (layout 2)."""
-
-    def __init__(self) -> None:
-        self.sha = hashlib.sha256()
-        self.count = 0
-        self._clock: dict[str, object] = {}
-
-    def feed(self, leaf: str, data: bytes) -> None:
-        from swarm.bus.codec import decode
-
-        if leaf == "clock":
-            self._clock = decode(data)
-        elif leaf.startswith("pose/"):
-            msg = decode(data)
-            self._add(msg["tick"], msg["t"], leaf[5:], msg)
-        elif leaf == "poses":
-            msg = decode(data)
-            for robot, body in msg["robots"].items():
-                self._add(msg["tick"], msg["t"], robot, body)
-        elif leaf == "notes":
-            msg, clock = decode(data), self._clock
-            assert clock["tick"] == msg["tick"], "a notes record without its clock"
-            for robot, (x, y, theta) in clock["poses"].items():  # type: ignore[attr-defined]
-                self._add(msg["tick"], msg["t"], robot,
-                          {"x": x, "y": y, "theta": theta, **msg["notes"].get(robot, {})})
-
-    def _add(self, tick: int, t: float, robot: str, body: dict[str, object]) -> None:
-        import msgpack
-
-        notes = sorted((k, v) for k, v in body.items() if k not in ("_v", "tick", "t", "x",
-                                                                     "y", "theta"))
-        self.sha.update(msgpack.packb([tick, t, robot, body["x"], body["y"], body["theta"],
-                                       notes], use_bin_type=True))
-        self.count += 1
-
-
 def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[str, object]:
-    """Run one case in-process and digest what it logs (``pose_records`` aside: the
-    count and digest of :class:`PoseRecords`)."""
+    """Run one case in-process and digest what it would put on the bus."""
     import tomllib
 
     from swarm.config import parse_config, to_scenario, with_fault_overrides
@@ -103,36 +91,81 @@ def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[s
     path = ROOT / "configs" / f"{config}.toml"
     cfg = parse_config(tomllib.loads(path.read_text() + extra), str(path))
     cfg = cfg.model_copy(update={"name": config})
+    overrides = dict(overrides)
+    sim_s = overrides.pop("sim_s", None)
     cfg = with_fault_overrides(cfg, **overrides)  # type: ignore[arg-type]
+    if sim_s is not None:
+        cfg = cfg.model_copy(update={"sim": cfg.sim.model_copy(update={"max_time_s": sim_s})})
     everything, poses, but_done = hashlib.sha256(), hashlib.sha256(), hashlib.sha256()
+    states, done = hashlib.sha256(), hashlib.sha256()
     count = [0]
-    records = PoseRecords()
+    pose_stream = PoseStream(poses)
 
     def sink(leaf: str, _t: float, data: bytes) -> None:
         count[0] += 1
         hashes = [everything]
-        records.feed(leaf, data)
+        pose_stream.feed(leaf, data)
         if leaf == "clock":
             data = clock_as_recorded(data)
-        if leaf in ("clock", "notes"):
-            hashes.append(poses)
-        if leaf != "event/done":
+        if leaf.startswith("state/"):
+            hashes.append(states)
+        elif leaf == "event/done":
+            digest(done, leaf, done_but_counts(data))
+        else:
             hashes.append(but_done)
         for h in hashes:
-            h.update(leaf.encode() + b"\0" + len(data).to_bytes(4, "little") + data)
+            digest(h, leaf, data)
 
     outcome = run_in_process(to_scenario(cfg), cfg.sim.seed, keep_trajectory=False, sink=sink)
     return {"ticks": outcome.ticks, "messages": count[0], "completed": outcome.completed,
             "all_sha256": everything.hexdigest(), "poses_sha256": poses.hexdigest(),
             "all_but_done_sha256": but_done.hexdigest(),
-            "pose_records": [records.count, records.sha.hexdigest()]}
+            "done_but_counts_sha256": done.hexdigest(), "states_sha256": states.hexdigest()}
+
+
+class PoseStream:
+    """The pose stream of a log of layout 2 digested as that of layout 1 per robot: at
+    each tick's ``notes``, every robot's ``pose/<robot>`` message (its position from
+    the tick's clock, its note from ``notes``: :func:`~swarm.bus.codec.pose_msg_of_body`)
+    in the clock's order, then the clock as recorded."""
+
+    def __init__(self, h: hashlib._Hash) -> None:
+        self.h = h
+        self._clock = b""
+
+    def feed(self, leaf: str, data: bytes) -> None:
+        from swarm.bus.codec import decode, pose_msg_of_body
+        from swarm.logs.layout import pose_entries
+
+        if leaf == "clock":
+            self._clock = data
+        elif leaf == "notes":
+            clock, notes = decode(self._clock), decode(data)
+            assert clock["tick"] == notes["tick"], "a notes record without its clock"
+            for robot, body in pose_entries(clock, notes):
+                digest(self.h, f"pose/{robot}", pose_msg_of_body(notes["tick"], notes["t"],
+                                                                 body))
+            digest(self.h, "clock", clock_as_recorded(self._clock))
+
+
+def digest(h: hashlib._Hash, leaf: str, data: bytes) -> None:
+    h.update(leaf.encode() + b"\0" + len(data).to_bytes(4, "little") + data)
+
+
+def done_but_counts(data: bytes) -> bytes:
+    """``event/done``'s bytes without its ``counts``, as the codec packs the rest."""
+    import msgpack
+
+    from swarm.bus.codec import decode
+
+    body = decode(data)
+    body.pop("counts", None)
+    packed: bytes = msgpack.packb(body, use_bin_type=True)
+    return packed
 
 
 def record() -> None:
-    data = {}
-    for name, cfg, ov, extra in CASES:
-        data[name] = case_streams(cfg, ov, extra)
-        data[name].pop("pose_records")  # held by the test to main's, not recorded
+    data = {name: case_streams(cfg, ov, extra) for name, cfg, ov, extra in CASES}
     FIXTURE.write_text(json.dumps(data, indent=2) + "\n")
 
 

@@ -86,14 +86,25 @@ def test_a_log_of_layout_2_reads_as_the_per_robot_log_of_the_same_run(new_log):
     tools = {tool for tool, _ in SAME_RUN}
     got = {tool: as_json(TOOLS[tool](new_log)) for tool in tools}
     old = PINNED["exp7-per-robot"]
+    got["reader"]["done"].pop("counts")  # done's counts came after those logs (issue 32)
     for tool, answer in SAME_RUN:
         assert got[tool][answer] == old[tool][answer], (tool, answer)
     assert got["export"]["parquet"][1] == old["export"]["parquet"][1]  # the table itself
     # the same Foxglove messages at the same times (a clock's before or after the poses
     # derived from it: the order within a tick is not the log's contract)
-    assert sorted(serve_sent(new_log)[1]) == sorted(serve_sent(LOGS / "exp7-per-robot.mcap")[1])
+    # (but done's line, which gained its counts)
+    assert but_done(serve_sent(new_log)[1]) == \
+        but_done(serve_sent(LOGS / "exp7-per-robot.mcap")[1])
     for pattern in ("swarm/*/pose/*", "*/cmd/*", "*/pose/f1", "/foxglove/*"):
-        assert cat_lines(new_log, pattern) == cat_lines(LOGS / "exp7-per-robot.mcap", pattern)
+        assert [x for x in cat_lines(new_log, pattern) if '"message":"done ' not in x] == \
+            [x for x in cat_lines(LOGS / "exp7-per-robot.mcap", pattern)
+             if '"message":"done ' not in x]
+
+
+def but_done(sent):
+    """The served messages sorted, but the Foxglove log line of ``done``."""
+    return sorted(m for m in sent if not (m[1] == "/foxglove/log" and
+                                          b'"message":"done ' in bytes.fromhex(m[-1])))
 
 
 @pytest.mark.parametrize("layout", ["per_robot", "per_tick"])

@@ -59,8 +59,10 @@ def test_every_tick_is_one_clock_one_notes_and_one_cmds_record_of_every_robot(tm
     out: dict[str, list[bytes]] = {}
     run_in_process(sc, 0, keep_trajectory=False,
                    sink=lambda leaf, _t, data: out.setdefault(leaf, []).append(data))
-    assert set(out) == {"clock", "notes", "cmds", "path/leader"} | {
-        k for k in out if k.startswith("event/")}
+    states = {k for k in out if k.startswith("state/")}  # the snapshot at tick 0
+    assert states == {"state/world"} | {f"state/{r}" for r in [*sc.follower_ids, "leader"]}
+    assert set(out) == {"clock", "notes", "cmds", "path/leader", "event/start",
+                        "event/done"} | {k for k in out if k.startswith("event/")} | states
     ticks = len(out["clock"])
     assert len(out["notes"]) == len(out["cmds"]) == ticks == 21
     for k in range(ticks):
