@@ -85,7 +85,7 @@ def test_info_at_80_columns_names_every_channel_apart(logs):
         run = log.metadata()["swarm"]["run"]
     listed = [line.split("│")[1].strip() for line in lines if line.count("│") > 2]
     expected = sorted(t.split("/", 2)[-1] if t.startswith("swarm/") else t for t in topics)
-    assert listed == expected and len(set(listed)) == len(topics) == 14
+    assert listed == expected and len(set(listed)) == len(topics) == 20  # 6 of snapshots
     assert r.stdout.count(run) == 1
 
 
