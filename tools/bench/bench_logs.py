@@ -250,15 +250,23 @@ def world_messages(records: list[Record]) -> list[tuple[str, bytes]]:
     return out
 
 
+class _NoSamples:
+    """A subscription that holds nothing (the recorder's snapshot channel, read as it
+    finishes: the bench hands it every message itself)."""
+
+    def try_recv(self) -> None:
+        return None
+
+
 class _BenchNode:
     """What the recorder asks of its node in its handlers: the run's keys, a count of
-    refused payloads (and the subscriptions, never read here)."""
+    refused payloads (and the subscriptions, empty here)."""
 
     keys = Keys("bench-1-x")
     rejected = 0
 
-    def channel(self, _key: str) -> None:
-        return None
+    def channel(self, _key: str) -> _NoSamples:
+        return _NoSamples()
 
     def on_message(self, _key: str, _callback: object) -> None:
         return None
