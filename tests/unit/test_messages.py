@@ -155,6 +155,40 @@ def test_a_bad_entry_refuses_the_whole_poses_message(robots, reason):
     assert str(exc.value).startswith(reason), str(exc.value)
 
 
+@given(ticks.flatmap(lambda k: st.tuples(
+           st.just(k), st.dictionaries(ids, st.tuples(poses3, pose_notes(k)), max_size=6))),
+       times)
+def test_a_notes_record_decodes_as_the_notes_of_its_poses(tick_robots, t):
+    """The log's ``notes`` (layout 2) of a ``poses`` message: each robot's notes as the
+    poses message's entry has them, its position left to the clock."""
+    tick, robots = tick_robots
+    poses = m.decode_poses(codec.poses_msg(tick, t, {r: p for r, (p, _n) in robots.items()},
+                                           {r: n for r, (_p, n) in robots.items() if n}))
+    notes = decode_notes(notes_of_poses(poses))
+    assert (notes.tick, notes.t) == (tick, t)
+    assert list(notes.notes) == [r for r, (_p, n) in robots.items() if n]
+    for r, note in notes.notes.items():
+        full = poses.robots[r]
+        assert (note.cmd_tick, note.cmd_rx, note.stale, note.parked) == \
+            (full.cmd_tick, full.cmd_rx, full.stale, full.parked)
+
+
+@pytest.mark.parametrize(("notes", "reason"), [
+    ({"f1": {"x": 1.0}}, "notes: notes.f1.x: not a field of a note"),
+    ({"f1": {"tick": 3}}, "notes: notes.f1.tick: not a field of a note"),
+    ({"f1": [1, 2]}, "notes: notes.f1: expected a map"),
+    ({"f1": {"cmd_tick": 6}}, "notes: notes.f1.cmd_tick"),
+    ({"f1": {"parked": "yes"}}, "notes: notes.f1.parked"),
+    ({"f 1": {}}, "notes: notes:"),
+    ([], "notes: notes: expected a map"),
+])
+def test_a_bad_note_refuses_the_whole_notes_record(notes, reason):
+    data = msgpack.packb({"_v": 1, "tick": 5, "t": 0.25, "notes": notes})
+    with pytest.raises(Rejected) as exc:
+        decode_notes(data)
+    assert str(exc.value).startswith(reason), str(exc.value)
+
+
 @given(ids, ticks, times, st.floats(-0.6, 0.6), st.floats(-2.0, 2.0), st.data())
 def test_cmd_roundtrip(robot, tick, t, v, w, data):
     info = data.draw(st.fixed_dictionaries({}, optional={"obs_tick": st.integers(-1, tick),
