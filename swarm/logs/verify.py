@@ -110,7 +110,8 @@ def verify(path: Path) -> Verdict:
                        "stopped, or a recorder killed)", first, last, 0, count)
     if held.done.counts is None:
         raise Unverifiable("its event/done has no counts (a log of a swarm before them)")
-    check = _Check(held, first, held.done.tick, every, _base(held, first), log_layout(meta))
+    layout = max(log_layout(meta), 2 if held.notes else 1)  # notes: layout 2's alone
+    check = _Check(held, first, held.done.tick, every, _base(held, first), layout)
     missing = held.broken or check.run()
     robots = {r for ids in held.ids.values() for r in ids}
     return Verdict(missing, first, held.done.tick, len(robots), count)
