@@ -722,6 +722,42 @@ def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> Pos
     return PosesMsg(tick, t, robots, bodies)
 
 
+@dataclass(frozen=True, slots=True)
+class NotesMsg:
+    """``notes``: a record of the log (layout 2, :mod:`swarm.logs.layout`), not of the
+    bus: what world noted of each robot's pose of tick k (``notes``: robot -> its entry
+    of world's ``poses`` without ``x``, ``y``, ``theta``, which are the clock's)."""
+
+    tick: int
+    t: float
+    notes: Mapping[str, PoseMsg]  # each at the origin: its position is the clock's
+
+
+_NOTES_FIELDS = frozenset({"_v", "tick", "t", "notes"})
+#: The fields a note may not carry: the message's own and the position (the clock's).
+_NOT_NOTES = frozenset({"_v", "tick", "t", "x", "y", "theta"})
+
+
+def decode_notes(data: bytes) -> NotesMsg:
+    """``notes`` of a log: each robot's note checked as :func:`decode_poses` checks an
+    entry's notes (one carrying a position or a message's field is refused)."""
+    m = _unpack(data, "notes")
+    tick = _tick(_get(m, "notes", "tick"), "notes", "tick", None)
+    t = _time(_get(m, "notes", "t"), "notes", "t")
+    notes: dict[str, PoseMsg] = {}
+    for r, body in _robot_map(_get(m, "notes", "notes"), "notes", "notes").items():
+        _robot(r, "notes", "notes")
+        if type(body) is not dict:
+            raise Rejected("notes", f"notes.{r}", f"expected a map, got {_kind_of(body)}")
+        own = sorted(_NOT_NOTES.intersection(body))
+        if own:
+            raise Rejected("notes", f"notes.{r}.{own[0]}", "not a field of a note")
+        notes[r] = _pose_body({**body, "x": 0.0, "y": 0.0, "theta": 0.0}, "notes",
+                              f"notes.{r}.", tick, t, depth=3)
+    _extras(m, _NOTES_FIELDS, "notes")
+    return NotesMsg(tick, t, notes)
+
+
 _CMD_FIELDS = frozenset({"_v", "tick", "t", "v_lin", "omega", "obs_tick", "rx", "law_fault"})
 _LAW_FAULT_FIELDS = frozenset({"law", "reason"})
 #: The longest law name and fault reason a command may carry (characters).

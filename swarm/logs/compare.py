@@ -2,9 +2,10 @@
 
 :func:`lockstep_streams` gives a log's lockstep messages as they are, channel by
 channel. :func:`divergence` says where two logs part: every message keyed by its
-tick and its robot (a run logged per tick has its ``poses`` and ``cmds`` batches
-split into what the ``pose/<robot>`` and ``cmd/<robot>`` channels of a run logged
-per robot would hold, so either layout compares with either), the keys taken in
+tick and its robot (a log's per-tick records, the clock and ``notes`` of layout 2
+or ``poses`` of layout 1, and ``cmds``, split into what the ``pose/<robot>`` and
+``cmd/<robot>`` channels of a log of layout 1 per robot held, so any layout
+compares with any: :mod:`swarm.logs.layout`), the keys taken in
 the lockstep's order (tick k's clock, then its poses, then the commands computed
 for it), and the first key whose messages differ is decoded to name the robot and
 the fields. :func:`first_difference` is the strict check of the determinism tests:
@@ -21,11 +22,13 @@ from pathlib import Path
 from typing import Any
 
 from swarm.bus.codec import CodecError, decode, pose_msg_of_body
+from swarm.logs.layout import pose_entries
 from swarm.logs.reader import iter_messages
 
-#: Channels that carry the lockstep's data (events may interleave differently):
-#: per robot, or per tick in a run logged so (``[log] per_robot_max``).
-LOCKSTEP = ("clock", "pose", "cmd", "poses", "cmds")
+#: Channels that carry the lockstep's data (events may interleave differently): one
+#: record a tick each (swarm.logs.layout), or, in logs of layout 1, per robot or per
+#: tick (``[log] per_robot_max``).
+LOCKSTEP = ("clock", "notes", "cmds", "pose", "cmd", "poses")
 #: A tick's messages in the lockstep's order: its clock, its poses, the commands of it.
 RANK = {"clock": 0, "pose": 1, "cmd": 2}
 #: (tick, rank, channel leaf): where a message sits in the lockstep.
@@ -90,13 +93,17 @@ def keyed(streams: Mapping[str, list[bytes]]) -> dict[Key, list[bytes]]:
     module docstring); ValueError for a message that is no lockstep message."""
     out: dict[Key, list[bytes]] = defaultdict(list)
     try:
+        clocks = {int(m["tick"]): m for m in map(decode, streams.get("clock", ()))} \
+            if "notes" in streams else {}
         for leaf, payloads in streams.items():
             kind = leaf.split("/")[0]
             for data in payloads:
                 msg = decode(data)
                 tick = int(msg["tick"])
-                if kind == "poses":
-                    for robot, body in msg["robots"].items():
+                if kind in ("poses", "notes"):
+                    bodies = msg["robots"].items() if kind == "poses" else \
+                        pose_entries(clocks[tick], msg) if tick in clocks else []
+                    for robot, body in bodies:
                         out[(tick, 1, f"pose/{robot}")].append(
                             pose_msg_of_body(tick, msg["t"], body))
                 elif kind == "cmds":

@@ -8,8 +8,10 @@ message missing (or logged twice) is named:
 
 1. a clock for every tick from the log's first (0, or a fork's tick) to ``done``'s,
    once each, as many as world put;
-2. every robot of a tick's clock has its pose of that tick (``pose/<robot>``, or its
-   entry of the tick's ``poses`` in a log kept per tick), once;
+2. every robot of a tick's clock has its pose of that tick, once: in a log of layout
+   2 (:mod:`swarm.logs.layout`) the tick's ``notes`` record, once (the positions are
+   the clock's); in one of layout 1 its ``pose/<robot>``, or its entry of the tick's
+   ``poses`` in a log kept per tick;
 3. every event, as many of each kind as world put;
 4. every command world waited for: that of each robot it drove at tick k (its pose
    of k + 1 not parked, no ``rejoin`` of it at k), for every tick, the last one too
@@ -40,12 +42,14 @@ from swarm.bus.messages import (
     decode_cmds,
     decode_done,
     decode_event,
+    decode_notes,
     decode_pose,
     decode_poses,
     decode_state_part,
     join_state,
 )
 from swarm.config import to_scenario
+from swarm.logs.layout import log_layout
 from swarm.logs.reader import RunLog
 
 
@@ -62,6 +66,7 @@ class Held:
     poses: Counter[tuple[int, str]] = field(default_factory=Counter)
     parked: set[tuple[int, str]] = field(default_factory=set)  # (tick, robot): note parked
     pose_messages: Counter[int] = field(default_factory=Counter)  # tick -> world's poses
+    notes: Counter[int] = field(default_factory=Counter)  # tick -> its notes (layout 2)
     cmds: Counter[tuple[str, int]] = field(default_factory=Counter)
     events: Counter[str] = field(default_factory=Counter)
     rejoins: set[tuple[int, str]] = field(default_factory=set)
@@ -105,7 +110,8 @@ def verify(path: Path) -> Verdict:
                        "stopped, or a recorder killed)", first, last, 0, count)
     if held.done.counts is None:
         raise Unverifiable("its event/done has no counts (a log of a swarm before them)")
-    check = _Check(held, first, held.done.tick, every, _base(held, first))
+    layout = max(log_layout(meta), 2 if held.notes else 1)  # notes: layout 2's alone
+    check = _Check(held, first, held.done.tick, every, _base(held, first), layout)
     missing = held.broken or check.run()
     robots = {r for ids in held.ids.values() for r in ids}
     return Verdict(missing, first, held.done.tick, len(robots), count)
@@ -122,6 +128,10 @@ def _take(held: Held, leaf: str, data: bytes) -> None:
         elif kind == "pose":
             pose = decode_pose(data, rest)
             _pose(held, pose.tick, rest, pose.parked)
+        elif leaf == "notes":
+            notes = decode_notes(data)
+            held.notes[notes.tick] += 1
+            held.parked.update((notes.tick, r) for r, n in notes.notes.items() if n.parked)
         elif leaf == "poses":
             poses = decode_poses(data)
             held.pose_messages[poses.tick] += 1
@@ -187,6 +197,7 @@ class _Check:
     last: int
     every: int
     base: dict[str, int]
+    layout: int = 1  # the log's layout (swarm.logs.layout)
 
     def expected(self, key: str) -> int:
         counts = self.held.done.counts if self.held.done else None
@@ -212,6 +223,8 @@ class _Check:
 
     def poses(self) -> str | None:
         h = self.held
+        if self.layout >= 2:
+            return self.notes()
         for tick in range(self.first, self.last + 1):
             for robot in h.ids.get(tick, ()):
                 n = h.poses[(tick, robot)]
@@ -222,6 +235,19 @@ class _Check:
             return _compare("poses", sum(h.pose_messages.values()), self.expected("poses"))
         ticks = len({t for t, _r in h.poses})
         return _compare("poses", ticks, self.expected("poses"))
+
+    def notes(self) -> str | None:
+        """A log of layout 2: every tick's ``notes`` record once (the clock of the tick
+        holds every robot's position, each robot's note is in its ``notes``)."""
+        got = self.held.notes
+        for tick in range(self.first, self.last + 1):
+            if got[tick] != 1:
+                return f"notes of tick {tick}: " + ("missing" if not got[tick] else
+                                                    f"logged {got[tick]} times")
+        extra = sorted(k for k in got if not self.first <= k <= self.last)
+        if extra:
+            return f"notes of tick {extra[0]}: outside the run's ticks {self.first}..{self.last}"
+        return _compare("poses", sum(got.values()), self.expected("poses"))
 
     def events(self) -> str | None:
         counts = self.held.done.counts if self.held.done else None

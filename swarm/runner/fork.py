@@ -234,8 +234,7 @@ def restore_controllers(sc: Scenario, seed: int, lockstep: Lockstep, snap: RunSn
 
 def fork_in_process(sc: Scenario, seed: int, snap: RunSnapshot,
                     progress: Callable[[World], None] | None = None,
-                    sink: Sink | None = None, per_tick: bool = False,
-                    keep_trajectory: bool = False) -> RunOutcome:
+                    sink: Sink | None = None, keep_trajectory: bool = False) -> RunOutcome:
     """Run ``sc`` in this process from the snapshot ``snap`` on (a
     :class:`SnapshotError` if it cannot be restored into ``sc``); its outcome."""
     wall0 = time.perf_counter()
@@ -245,7 +244,7 @@ def fork_in_process(sc: Scenario, seed: int, snap: RunSnapshot,
     controllers = restore_controllers(sc, seed, lockstep, snap, path)
     if sink is not None and snap.path_payload is not None:
         sink("path/leader", 0.0, snap.path_payload)  # the log reads alone
-    io = DirectIO(lockstep, controllers, path, sink, progress, keep_trajectory, per_tick)
+    io = DirectIO(lockstep, controllers, path, sink, progress, keep_trajectory)
     ending = run_lockstep(lockstep, io)
     w = lockstep.world
     return RunOutcome(ending.completed, w.tick, w.time, time.perf_counter() - wall0, w, path,

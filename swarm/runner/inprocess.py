@@ -2,9 +2,10 @@
 
 The tick sequence and the fault layer are the distributed run's
 (:func:`swarm.model.lockstep.run_lockstep`); here the controllers are called
-directly, in the order the bus would deliver to them. ``sink`` receives the
-messages the distributed run would put on the bus, byte for byte, so both can
-be logged and compared.
+directly, in the order the bus would deliver to them. ``sink`` receives what
+the distributed run's log holds, byte for byte (:mod:`swarm.logs.layout`: the
+clock, the tick's ``notes`` and ``cmds`` records, the path, the events), so both
+can be logged and compared.
 """
 
 from __future__ import annotations
@@ -17,16 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from swarm.bus.codec import (
-    clock_msg,
-    cmd_msg,
-    cmds_msg,
-    event_msg,
-    path_msg,
-    pose_msg,
-    poses_msg,
-    state_msgs,
-)
+from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, event_msg, path_msg, state_msgs
+from swarm.logs.layout import notes_msg
 from swarm.model.batchstep import BatchStepper
 from swarm.model.controllers import Command, plan_for
 from swarm.model.lockstep import Ending, Lockstep, run_lockstep
@@ -35,7 +28,7 @@ from swarm.model.scenario import Scenario
 from swarm.model.trajectory import TrajectoryRecorder
 from swarm.model.world import World
 
-#: sink(key leaf, sim time s, payload bytes), e.g. ("pose/f1", 1.25, b"...")
+#: sink(key leaf, sim time s, payload bytes), e.g. ("clock", 1.25, b"...")
 Sink = Callable[[str, float, bytes], None]
 
 
@@ -84,7 +77,7 @@ class DirectIO:
     def __init__(self, lockstep: Lockstep, controllers: list[ObservingController],
                  path: list[tuple[float, float]], sink: Sink | None,
                  progress: Callable[[World], None] | None, keep_trajectory: bool,
-                 per_tick: bool = False, batch: bool = True) -> None:
+                 batch: bool = True) -> None:
         self.lockstep = lockstep
         self.world = lockstep.world
         self.controllers = controllers
@@ -94,7 +87,6 @@ class DirectIO:
         self.progress = progress
         self.trajectory = Trajectory(lockstep.scenario.dt_s)
         self.keep_trajectory = keep_trajectory
-        self.per_tick = per_tick
         self.events: list[dict[str, Any]] = []
         self.done: dict[str, Any] = {}
         self.received: Mapping[str, Command] = {}
@@ -113,25 +105,23 @@ class DirectIO:
                 self.sink("path/leader", 0.0, path_msg("leader", self.path))
 
     def publish(self, lockstep: Lockstep) -> None:
-        """Poses and clock out, then every controller answers the clock (the last one
-        too, as on the bus). ``per_tick``: the sink gets the log of a run logged per
-        tick (``[log]``): world's ``poses`` message, and one ``cmds`` message of the
-        tick's commands in the clock's order, instead of a message per robot."""
-        w, sink, per_tick = self.world, self.sink, self.per_tick
+        """Clock and notes out, then every controller answers the clock (the last one
+        too, as on the bus; at a snapshot tick each one's ``state/<robot>`` parts first),
+        and the tick's commands go out in one ``cmds`` record, in the clock's order: the
+        log's records of the tick."""
+        w, sink = self.world, self.sink
         t = w.time
         lockstep.count("clock")
         lockstep.count("poses")
         if sink is not None:
-            if per_tick:
-                sink("poses", t, poses_msg(w.tick, t, w.poses, lockstep.notes))
-            else:
-                for r, pose in w.poses.items():
-                    sink(f"pose/{r}", t, pose_msg(w.tick, t, pose, lockstep.notes.get(r)))
             sink("clock", t, clock_msg(w.tick, t, w.poses))
+            notes = lockstep.notes
+            sink("notes", t, notes_msg(w.tick, t, {r: n for r in w.poses
+                                                   if (n := notes.get(r))}))
         if self.keep_trajectory:
             self.trajectory.recorder.record(w.tick, t, w.poses)
         sent = self._answer(lockstep.snapshot_due())
-        if sink is not None and per_tick:
+        if sink is not None:
             sink("cmds", t, cmds_msg(w.tick, t, [(r, sent[r]) for r in w.poses if r in sent]))
         if self.keep_trajectory:
             self.trajectory.recorder.record_commands(self.received)
@@ -139,9 +129,9 @@ class DirectIO:
     def _answer(self, states: bool) -> dict[str, bytes]:
         """Every controller in the world answers the clock of the tick (its state first,
         at a snapshot tick, if ``states``, as a node puts it: taken before any law of the
-        tick ran, logged just before its command); the commands' payloads, kept for a run
-        logged per tick."""
-        w, sink, per_tick = self.world, self.sink, self.per_tick
+        tick ran, logged before the tick's ``cmds``, in the order a node puts it); the
+        commands' payloads, for the tick's ``cmds`` record."""
+        w, sink = self.world, self.sink
         t = w.time
         snapshots = {c.robot: state_msgs(w.tick, t, c.snapshot()) for c in self.controllers
                      if c.robot in w.poses} if states and sink is not None else {}
@@ -154,11 +144,7 @@ class DirectIO:
                                                  strict=True):
                 for part in snapshots.get(robot, ()):
                     sink(f"state/{robot}", t, part)
-                data = cmd_msg(w.tick, t, v, omega, info)
-                if per_tick:
-                    sent[robot] = data
-                else:
-                    sink(f"cmd/{robot}", t, data)
+                sent[robot] = cmd_msg(w.tick, t, v, omega, info)
         return sent
 
     def collect(self, tick: int) -> Mapping[str, Command]:
@@ -186,16 +172,16 @@ class DirectIO:
 
 def run_in_process(sc: Scenario, seed: int, progress: Callable[[World], None] | None = None,
                    keep_trajectory: bool = True, sink: Sink | None = None,
-                   per_tick: bool = False, batch: bool = True) -> RunOutcome:
+                   batch: bool = True) -> RunOutcome:
     """Run the whole scenario in this process and return its outcome (with every
-    tick's poses in ``trajectory`` if ``keep_trajectory``; ``per_tick``: see
-    :meth:`DirectIO.publish`; ``batch``: False steps every follower alone, as a
+    tick's poses in ``trajectory`` if ``keep_trajectory``; ``sink``: what the log
+    holds, see :meth:`DirectIO.publish`; ``batch``: False steps every follower alone, as a
     distributed run does, instead of a batch law's all at once: the same run)."""
     wall0 = time.perf_counter()
     path = plan_for(sc)
     lockstep = Lockstep(sc, seed)
     io = DirectIO(lockstep, make_controllers(sc, path, seed), path, sink, progress,
-                  keep_trajectory, per_tick, batch)
+                  keep_trajectory, batch)
     ending = _without_rescanning(lambda: run_lockstep(lockstep, io))
     w = lockstep.world
     return RunOutcome(ending.completed, w.tick, w.time, time.perf_counter() - wall0, w, path,

@@ -69,20 +69,20 @@ def _up(ctx: RunContext, record: bool, console: Console, config_text: str,
         if record:
             outcome = run_recorded(ctx, config_text, show, live)
         else:
-            outcome = _run(ctx, show, None if live is None else _feeder(live), False)
+            outcome = _run(ctx, show, None if live is None else _feeder(live))
     extra = {"path": [list(p) for p in outcome.path], "mcap": "run.mcap" if record else None}
     return finish_run(ctx, outcome.done, outcome.wall_time_s, outcome.events, extra, console)
 
 
 def _run(ctx: RunContext, show: Callable[[World], None] | None, sink: Sink | None,
-         per_tick: bool, keep_trajectory: bool = False) -> RunOutcome:
+         keep_trajectory: bool = False) -> RunOutcome:
     """The run of ``ctx`` in this process: from tick 0, or a fork's from its snapshot."""
     if ctx.fork is None:
         return run_in_process(ctx.scenario, ctx.seed, progress=show,
-                              keep_trajectory=keep_trajectory, sink=sink, per_tick=per_tick)
+                              keep_trajectory=keep_trajectory, sink=sink)
     from swarm.runner.fork import fork_in_process
     return fork_in_process(ctx.scenario, ctx.seed, ctx.fork.snapshot, progress=show, sink=sink,
-                           per_tick=per_tick, keep_trajectory=keep_trajectory)
+                           keep_trajectory=keep_trajectory)
 
 
 def _feeder(live: LiveFeed) -> Sink:
@@ -104,6 +104,6 @@ def run_recorded(ctx: RunContext, config_text: str, show: Callable[[World], None
 
         def sink(leaf: str, t: float, data: bytes) -> None:
             recording.record(prefix + leaf, data, t)
-        return _run(ctx, show, sink, not recording.mirror.per_robot, keep_trajectory)
+        return _run(ctx, show, sink, keep_trajectory)
     finally:
         log.finish()

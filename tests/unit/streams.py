@@ -2,14 +2,22 @@
 
 ``tests/fixtures/streams.json`` was recorded from main before the layering
 refactor (issue 13) and must not change unless behaviour is meant to change:
-for each case, the SHA-256 of every message the run puts on the bus (key leaf
-and payload bytes, in order), of the pose stream alone (``pose/*`` and
-``clock``), and of every message but ``event/done`` and the snapshots
-(``state/*``). ``event/done`` gained the transient metrics (issue 11) and the
-counts of what world put on each key (issue 32), and the snapshots came with
-issue 32: neither changed the other digests. The snapshots have a digest of their
-own, and ``done`` one without its counts (``done_but_counts_sha256``, which the
-counts left as it was). Regenerate deliberately with ``python -m tests.unit.streams``.
+for each case, the SHA-256 of every message the run logs (key leaf and payload
+bytes, in order), of the pose stream alone, and of every message but
+``event/done`` and the snapshots (``state/*``). ``event/done`` gained the
+transient metrics (issue 11) and the counts of what world put on each key (issue
+32), and the snapshots came with issue 32: neither changed the other digests. The
+snapshots have a digest of their own, and ``done`` one without its counts
+(``done_but_counts_sha256``, which the counts left as it was). Regenerate
+deliberately with ``python -m tests.unit.streams``.
+
+The log's layout 2 (the clock, one ``notes`` and one ``cmds`` record a tick
+instead of a message per robot, swarm/logs/layout.py) changed ``messages``,
+``all_sha256`` and ``all_but_done_sha256``, and nothing else: the pose stream is
+digested as the per-robot log of layout 1 held it (each tick's ``pose/<robot>``
+in the clock's order, then the clock: :class:`PoseStream` rebuilds them from the
+clock and ``notes``, byte for byte), so ``poses_sha256`` is the value it had
+before layout 2, bit for bit.
 
 A clock is digested in the layout it had when the fixture was recorded (its
 poses as a map id → [x, y, θ], re-encoded from what the packed clock holds:
@@ -91,14 +99,14 @@ def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[s
     everything, poses, but_done = hashlib.sha256(), hashlib.sha256(), hashlib.sha256()
     states, done = hashlib.sha256(), hashlib.sha256()
     count = [0]
+    pose_stream = PoseStream(poses)
 
     def sink(leaf: str, _t: float, data: bytes) -> None:
         count[0] += 1
         hashes = [everything]
+        pose_stream.feed(leaf, data)
         if leaf == "clock":
             data = clock_as_recorded(data)
-        if leaf == "clock" or leaf.startswith("pose/"):
-            hashes.append(poses)
         if leaf.startswith("state/"):
             hashes.append(states)
         elif leaf == "event/done":
@@ -113,6 +121,31 @@ def case_streams(config: str, overrides: dict[str, float], extra: str) -> dict[s
             "all_sha256": everything.hexdigest(), "poses_sha256": poses.hexdigest(),
             "all_but_done_sha256": but_done.hexdigest(),
             "done_but_counts_sha256": done.hexdigest(), "states_sha256": states.hexdigest()}
+
+
+class PoseStream:
+    """The pose stream of a log of layout 2 digested as that of layout 1 per robot: at
+    each tick's ``notes``, every robot's ``pose/<robot>`` message (its position from
+    the tick's clock, its note from ``notes``: :func:`~swarm.bus.codec.pose_msg_of_body`)
+    in the clock's order, then the clock as recorded."""
+
+    def __init__(self, h: hashlib._Hash) -> None:
+        self.h = h
+        self._clock = b""
+
+    def feed(self, leaf: str, data: bytes) -> None:
+        from swarm.bus.codec import decode, pose_msg_of_body
+        from swarm.logs.layout import pose_entries
+
+        if leaf == "clock":
+            self._clock = data
+        elif leaf == "notes":
+            clock, notes = decode(self._clock), decode(data)
+            assert clock["tick"] == notes["tick"], "a notes record without its clock"
+            for robot, body in pose_entries(clock, notes):
+                digest(self.h, f"pose/{robot}", pose_msg_of_body(notes["tick"], notes["t"],
+                                                                 body))
+            digest(self.h, "clock", clock_as_recorded(self._clock))
 
 
 def digest(h: hashlib._Hash, leaf: str, data: bytes) -> None:

@@ -152,3 +152,22 @@ def test_a_truncated_log_forks_or_is_one_line(fraction, recovered, parent, tmp_p
         assert rc in (0, 1) and "Traceback" not in err, err
         assert verify(out / "run.mcap").missing is None
     shutil.rmtree(out, ignore_errors=True)
+
+
+@pytest.mark.parametrize("layout", ["layout2", "per_robot", "per_tick"])
+def test_a_log_of_either_layout_forks_into_its_run(layout, tmp_path, capsys):
+    """A log of today's layout or of the release before layout 2 (its snapshots and
+    clocks as then): the fork, logged in layout 2, is its parent from the snapshot's
+    tick on."""
+    from swarm.logs.compare import divergence
+
+    doc = exp7_doc(3.0, latency_s=0.1, dropout=0.2)
+    doc["log"] = {"snapshot_every_s": 1.0}
+    old = write_log(tmp_path / "old.mcap", doc, layout=layout)  # the config's seed
+    assert up("--from", str(old), "--at", "1.5", "--in-process", "--out",
+              str(tmp_path / "f")) in (0, 1)
+    assert "forking" in capsys.readouterr().out
+    fork = tmp_path / "f" / "run.mcap"
+    assert verify(old).missing is None
+    assert verify(fork).missing is None and verify(fork).first_tick == 20
+    assert divergence(old, fork, from_tick=20) is None

@@ -34,8 +34,10 @@ def logs(tmp_path_factory):
         out = {
             "a": write_log(base / "a.mcap", exp7_doc(3.0, latency_s=0.05)),
             "again": write_log(base / "again.mcap", exp7_doc(3.0, latency_s=0.05)),
-            "per_tick": write_log(base / "per_tick.mcap",
-                                  exp7_doc(3.0, per_tick=True, latency_s=0.05)),
+            "per_tick": write_log(base / "per_tick.mcap", exp7_doc(3.0, latency_s=0.05),
+                                  layout="per_tick"),
+            "per_robot": write_log(base / "per_robot.mcap", exp7_doc(3.0, latency_s=0.05),
+                                   layout="per_robot"),
             "perturbed": write_log(base / "perturbed.mcap", perturbed),
             "longer": write_log(base / "longer.mcap", exp7_doc(3.5, latency_s=0.05)),
             # a log that begins at tick 20, as a fork of the run at t = 1 s does
@@ -54,9 +56,11 @@ def test_a_run_and_its_rerun_are_identical(logs, capsys):
     assert rc == 0 and "identical" in out
 
 
-def test_the_layout_does_not_part_two_runs_but_the_strict_check_sees_it(logs):
-    assert divergence(logs["a"], logs["per_tick"]) is None
-    assert first_difference(logs["a"], logs["per_tick"]).startswith("channels differ")
+@pytest.mark.parametrize(("a", "b"), [("a", "per_tick"), ("a", "per_robot"),
+                                      ("per_tick", "per_robot")])
+def test_the_layout_does_not_part_two_runs_but_the_strict_check_sees_it(logs, a, b):
+    assert divergence(logs[a], logs[b]) is None
+    assert first_difference(logs[a], logs[b]).startswith("channels differ")
 
 
 def test_a_law_off_by_a_hair_parts_the_runs_at_its_tick(logs, capsys, tmp_path):

@@ -26,18 +26,22 @@ from swarm.bus.messages import (
     Rejected,
     decode_clock,
     decode_cmd,
+    decode_cmds,
     decode_done,
     decode_end,
     decode_event,
+    decode_notes,
     decode_path,
     decode_plan_reply,
     decode_pose,
+    decode_poses,
     decode_snapshot,
     decode_spawn_reply,
     decode_spawn_request,
     decode_state_part,
     join_state,
 )
+from swarm.logs.layout import notes_of_poses
 
 ids = st.from_regex(r"[A-Za-z0-9_]{1,64}", fullmatch=True)
 floats = st.floats(allow_nan=False, allow_infinity=False)
@@ -148,6 +152,40 @@ def test_a_bad_entry_refuses_the_whole_poses_message(robots, reason):
     data = msgpack.packb({"_v": 1, "tick": 5, "t": 0.25, "robots": robots})
     with pytest.raises(Rejected) as exc:
         m.decode_poses(data)
+    assert str(exc.value).startswith(reason), str(exc.value)
+
+
+@given(ticks.flatmap(lambda k: st.tuples(
+           st.just(k), st.dictionaries(ids, st.tuples(poses3, pose_notes(k)), max_size=6))),
+       times)
+def test_a_notes_record_decodes_as_the_notes_of_its_poses(tick_robots, t):
+    """The log's ``notes`` (layout 2) of a ``poses`` message: each robot's notes as the
+    poses message's entry has them, its position left to the clock."""
+    tick, robots = tick_robots
+    poses = m.decode_poses(codec.poses_msg(tick, t, {r: p for r, (p, _n) in robots.items()},
+                                           {r: n for r, (_p, n) in robots.items() if n}))
+    notes = decode_notes(notes_of_poses(poses))
+    assert (notes.tick, notes.t) == (tick, t)
+    assert list(notes.notes) == [r for r, (_p, n) in robots.items() if n]
+    for r, note in notes.notes.items():
+        full = poses.robots[r]
+        assert (note.cmd_tick, note.cmd_rx, note.stale, note.parked) == \
+            (full.cmd_tick, full.cmd_rx, full.stale, full.parked)
+
+
+@pytest.mark.parametrize(("notes", "reason"), [
+    ({"f1": {"x": 1.0}}, "notes: notes.f1.x: not a field of a note"),
+    ({"f1": {"tick": 3}}, "notes: notes.f1.tick: not a field of a note"),
+    ({"f1": [1, 2]}, "notes: notes.f1: expected a map"),
+    ({"f1": {"cmd_tick": 6}}, "notes: notes.f1.cmd_tick"),
+    ({"f1": {"parked": "yes"}}, "notes: notes.f1.parked"),
+    ({"f 1": {}}, "notes: notes:"),
+    ([], "notes: notes: expected a map"),
+])
+def test_a_bad_note_refuses_the_whole_notes_record(notes, reason):
+    data = msgpack.packb({"_v": 1, "tick": 5, "t": 0.25, "notes": notes})
+    with pytest.raises(Rejected) as exc:
+        decode_notes(data)
     assert str(exc.value).startswith(reason), str(exc.value)
 
 
@@ -313,7 +351,8 @@ CASES = [("exp1", "", {}), ("exp3", "scheduled join", {}),
 
 @pytest.mark.parametrize(("config", "join", "faults"), CASES)
 def test_every_message_of_an_in_process_run_decodes(config, join, faults):
-    """What the project puts on the bus today passes, with the configured speed bounds."""
+    """What the project logs passes, with the configured speed bounds: the bus messages
+    (the clock, the tick's commands) and the log's own ``notes``."""
     from swarm.config import parse_config, to_scenario, with_fault_overrides
     from swarm.runner.inprocess import run_in_process
     from tests.unit.streams import ROOT, SCHEDULED_JOIN
@@ -334,11 +373,16 @@ def test_every_message_of_an_in_process_run_decodes(config, join, faults):
         if kind == "clock":
             msg = decode_clock(data, tick_window=(plain_msg["tick"], plain_msg["tick"]))
             assert msg.poses == {r: tuple(p) for r, p in plain_msg["poses"].items()}
-        elif kind == "pose":
-            assert decode_pose(data, rest).x == plain_msg["x"]
-        elif kind == "cmd":
-            lim = cfg.leader if rest == "leader" else cfg.apf
-            assert decode_cmd(data, rest, lim.v_max, lim.omega_max).v_lin == plain_msg["v_lin"]
+            clock = msg
+        elif kind == "notes":  # with its clock's positions, what world's poses message was
+            poses = codec.poses_msg(plain_msg["tick"], plain_msg["t"], clock.poses,
+                                    plain_msg["notes"])
+            assert notes_of_poses(decode_poses(poses)) == data
+            assert decode_notes(data).notes.keys() == plain_msg["notes"].keys()
+        elif kind == "cmds":
+            for robot, cmd in decode_cmds(data).cmds:
+                lim = cfg.leader if robot == "leader" else cfg.apf
+                assert decode_cmd(cmd, robot, lim.v_max, lim.omega_max).tick == plain_msg["tick"]
         elif kind == "path":
             assert len(decode_path(data, rest).points) == len(plain_msg["points"])
         elif kind == "state":
@@ -348,7 +392,7 @@ def test_every_message_of_an_in_process_run_decodes(config, join, faults):
             if rest == "done":
                 done = decode_done(data)
                 assert done.ticks == plain_msg["ticks"] and done.counts == plain_msg["counts"]
-    assert seen == {"clock", "pose", "cmd", "path", "event", "state"}
+    assert seen == {"clock", "notes", "cmds", "path", "event", "state"}
     for (owner, tick), got in parts.items():  # every snapshot whole, of a plain map
         assert join_state(got).tick == tick and owner in ("world", *cfg.follower_ids,
                                                           "leader", "late")

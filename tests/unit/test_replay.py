@@ -23,7 +23,7 @@ from swarm.model.replay import Sent, compare
 from swarm.model.runtime import follower_observer
 from swarm.model.scenario import Slot
 from swarm.runner.inprocess import DirectIO, make_controllers
-from tests.unit.runlogs import exp7_doc, write_log
+from tests.unit.runlogs import LAYOUTS, exp7_doc, write_log
 
 ROBOTS = ("leader", "f1", "f2", "f3", "f4", "late")
 #: The tick at which the perturbed law of :func:`perturbed_law` is off by 1e-12 m/s.
@@ -42,13 +42,13 @@ def faulty_doc(per_tick: bool) -> dict:
 def logs(tmp_path_factory):
     base = tmp_path_factory.mktemp("replay")
     out = {"clean": write_log(base / "clean.mcap", exp7_doc(4.0))}
-    for layout in ("per_robot", "per_tick"):
+    for layout in LAYOUTS:  # today's, and layout 1 per robot and per tick
         out[layout] = write_log(base / f"{layout}.mcap", faulty_doc(layout == "per_tick"),
-                                seed=3)
+                                seed=3, layout=layout)
     return out
 
 
-@pytest.mark.parametrize("log", ["clean", "per_robot", "per_tick"])
+@pytest.mark.parametrize("log", ["clean", *LAYOUTS])
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_every_robot_replays_identical(logs, log, robot):
     r = replay_log(logs[log], robot)
@@ -103,7 +103,7 @@ def perturbed_law(tmp_path, monkeypatch):
     return "replay_perturbed_law:Perturbed"
 
 
-@pytest.mark.parametrize("log", ["clean", "per_tick"])
+@pytest.mark.parametrize("log", ["clean", "layout2", "per_tick"])
 def test_a_law_off_by_a_hair_is_caught_at_its_tick(logs, perturbed_law, log):
     c = replay_log(logs[log], "f3", perturbed_law).comparison
     assert c.first is not None and c.differing == 1

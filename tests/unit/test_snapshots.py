@@ -180,11 +180,11 @@ def test_a_large_swarm_logged_per_tick_forks_alike():
                          {"sim.max_time_s": 3.0, "log.snapshot_every_s": 1.0})
     sc = to_scenario(cfg)
     messages: list[tuple[str, bytes]] = []
-    run_in_process(sc, 0, keep_trajectory=False, per_tick=True,
+    run_in_process(sc, 0, keep_trajectory=False,
                    sink=lambda k, _t, d: messages.append((k, d)))
     assert len([1 for k, d in messages if k == "state/world"
                 if decode_state_part(d, "world").tick == 20]) > 1
     forked: list[tuple[str, bytes]] = []
-    fork_in_process(sc, 0, snapshot_at(messages, 20), per_tick=True,
+    fork_in_process(sc, 0, snapshot_at(messages, 20),
                     sink=lambda k, _t, d: forked.append((k, d)))
     assert from_tick(forked, 20) == from_tick(messages, 20)

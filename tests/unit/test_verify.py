@@ -1,5 +1,6 @@
-"""``swarm log verify``: a whole log passes; a log with one message missing or logged
-twice fails naming it; a log that cannot be checked is one line, exit 2."""
+"""``swarm log verify``: a whole log passes (of layout 2, and of layout 1 per robot and
+per tick); a log with one message missing or logged twice fails naming it; a log
+that cannot be checked is one line, exit 2."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from swarm.cli import main
 from swarm.config import parse_config
 from swarm.logs.verify import verify
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
-from tests.unit.runlogs import exp7_doc, write_log
+from tests.unit.runlogs import LAYOUTS, exp7_doc, write_log
 
 DT = 0.05
 
@@ -29,25 +30,32 @@ def at(tick: int) -> float:
     return tick * DT
 
 
-@pytest.mark.parametrize("per_tick", [False, True])
-def test_a_whole_log_passes(per_tick, tmp_path, capsys):
-    path = write_log(tmp_path / "run.mcap", doc(per_robot_max=0) if per_tick else doc())
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_a_whole_log_passes(layout, tmp_path, capsys):
+    path = write_log(tmp_path / "run.mcap", doc(), layout=layout)
     assert main(["log", "verify", str(path)]) == 0
     out = capsys.readouterr().out
     assert "complete: ticks 0-80, 6 robots" in out, out
 
 
-@pytest.mark.parametrize(("leaf", "tick", "named"), [
-    ("clock", 31, "clock of tick 31: missing"),
-    ("pose/f2", 12, "pose/f2 of tick 12: missing"),
-    ("cmd/f2", 33, "cmd/f2 of tick 33: missing"),
-    ("cmd/late", 80, "cmd/late of tick 80: missing"),  # the last clock's answer
-    ("event/join", 20, "event/join: 1 missing (0 in the log, world put 1)"),
-    ("state/world", 40, "state/world of tick 40: missing"),
-    ("state/f3", 60, "state/f3 of tick 60: missing"),
+@pytest.mark.parametrize(("layout", "leaf", "tick", "named"), [
+    ("layout2", "clock", 31, "clock of tick 31: missing"),
+    ("layout2", "notes", 12, "notes of tick 12: missing"),
+    ("layout2", "cmds", 33, "cmd/leader of tick 33: missing"),
+    ("layout2", "cmds", 80, "cmd/leader of tick 80: missing"),  # the last clock's answers
+    ("layout2", "event/join", 20, "event/join: 1 missing (0 in the log, world put 1)"),
+    ("layout2", "state/world", 40, "state/world of tick 40: missing"),
+    ("layout2", "state/f3", 60, "state/f3 of tick 60: missing"),
+    ("per_robot", "clock", 31, "clock of tick 31: missing"),
+    ("per_robot", "pose/f2", 12, "pose/f2 of tick 12: missing"),
+    ("per_robot", "cmd/f2", 33, "cmd/f2 of tick 33: missing"),
+    ("per_robot", "cmd/late", 80, "cmd/late of tick 80: missing"),  # the last clock's answer
+    ("per_robot", "state/f3", 60, "state/f3 of tick 60: missing"),
+    ("per_tick", "poses", 12, "pose/leader of tick 12: missing"),
+    ("per_tick", "cmds", 33, "cmd/leader of tick 33: missing"),
 ])
-def test_a_missing_message_is_named(leaf, tick, named, tmp_path, capsys):
-    path = write_log(tmp_path / "run.mcap", doc(),
+def test_a_missing_message_is_named(layout, leaf, tick, named, tmp_path, capsys):
+    path = write_log(tmp_path / "run.mcap", doc(), layout=layout,
                      drop=lambda k, t: k == leaf and abs(t - at(tick)) < 1e-9)
     assert main(["log", "verify", str(path)]) == 1
     assert capsys.readouterr().out.strip() == f"{path}: {named}"
@@ -75,7 +83,8 @@ def twice_log(path, leaf, tick):
 
 @pytest.mark.parametrize(("leaf", "tick", "named"), [
     ("clock", 7, "clock of tick 7: logged 2 times"),
-    ("cmd/f1", 9, "cmd/f1 of tick 9: logged 2 times"),
+    ("notes", 8, "notes of tick 8: logged 2 times"),
+    ("cmds", 9, "cmd/f1 of tick 9: logged 2 times"),
     ("event/start", 0, "event/start: 1 more in the log than world put (2 against 1)"),
 ])
 def test_a_message_logged_twice_is_named(leaf, tick, named, tmp_path):

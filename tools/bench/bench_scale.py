@@ -184,8 +184,7 @@ def child(cfg: Path, out: Path, record: bool) -> None:
             recording = Recording(log, cfg.read_text())
             outcome = run_in_process(
                 sc, config.sim.seed, progress=progress, keep_trajectory=False,
-                sink=lambda leaf, t, data: recording.record("swarm/bench/" + leaf, data, t),
-                per_tick=not recording.mirror.per_robot)
+                sink=lambda leaf, t, data: recording.record("swarm/bench/" + leaf, data, t))
         finally:
             log.finish()
     else:
