@@ -120,6 +120,8 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
         from swarm.logs.plot import plot_run
         try:
             out, robots = plot_run(path, args.out)
+        except UnicodeDecodeError:
+            raise  # a garbled record (a ValueError too): reading() names the file
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
         console.print(f"wrote {out} ({', '.join(robots)})")
@@ -129,6 +131,8 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
         try:
             out, count, what = export(path, args.format, Path(args.out) if args.out else None,
                                       args.force)
+        except UnicodeDecodeError:
+            raise  # a garbled record (a ValueError too): reading() names the file
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
         console.print(f"wrote {out} ({count:,} {what})")

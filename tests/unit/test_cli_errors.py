@@ -76,3 +76,25 @@ def test_a_grid_a_run_cannot_hold_is_one_line_and_writes_nothing(followers, tmp_
     assert err.startswith("swarm: error: --followers: want 1 to 9,999 (one run may have "
                           "10,000 robots, the leader included"), err
     assert not out.exists()
+
+
+@pytest.mark.parametrize(("command", "module", "function"), [
+    (["plot", "-o", "p.png"], "swarm.logs.plot", "plot_run"),
+    (["export", "-o", "e.csv"], "swarm.logs.export", "export"),
+])
+def test_a_garbled_record_in_plot_or_export_names_the_file(command, module, function,
+                                                           tmp_path, capsys, monkeypatch):
+    """A garbled record can surface as a UnicodeDecodeError, which is a ValueError: the
+    one line must still name the log (it had said only the codec's complaint)."""
+    import importlib
+
+    def garbled(*_args, **_kwargs):
+        raise UnicodeDecodeError("utf-8", b"\xd2", 0, 1, "invalid continuation byte")
+
+    monkeypatch.setattr(importlib.import_module(module), function, garbled)
+    log = tmp_path / "run.mcap"
+    log.write_bytes(b"\x89MCAP0\r\n")
+    assert main(["log", command[0], str(log), *command[1:]]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"swarm: error: {log}: cannot be "
+                                                         "read as an MCAP log"), err
