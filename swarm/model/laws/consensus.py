@@ -36,6 +36,7 @@ from typing import Any
 from swarm.model.laws.contract import Command, LawContext, Observation, check_params
 from swarm.model.laws.pointahead import (
     Avoidance,
+    RateAndSwirlState,
     ReferenceRate,
     check_positive,
     defaults,
@@ -54,7 +55,7 @@ def offset(d: float, phi: float, theta_ref: float, b: float) -> tuple[float, flo
             -d * math.sin(theta_ref - phi) + b * math.sin(theta_ref))
 
 
-class ConsensusLaw:
+class ConsensusLaw(RateAndSwirlState):
     """The consensus law for one follower (module docstring)."""
 
     def __init__(self, *, robot_id: str, params: Mapping[str, Any],
@@ -99,14 +100,3 @@ class ConsensusLaw:
         else:
             ux, uy = k_ref * (sub[0] - q[0]), k_ref * (sub[1] - q[1])
         return unicycle((ux, uy), self.avoid.push(obs, sub or slot), me[2], b, obs.limits)
-
-    def state(self) -> dict[str, Any]:
-        """What it carries from tick to tick (the snapshot hook): the reference's
-        rate estimate and the swirl's sign."""
-        return {"rate": self.rate.state(), "swirl_sign": self.avoid.swirl_sign}
-
-    def restore(self, state: Mapping[str, Any]) -> None:
-        """Take up :meth:`state`'s values again."""
-        self.rate.restore(state["rate"])
-        sign = state["swirl_sign"]
-        self.avoid.swirl_sign = None if sign is None else float(sign)

@@ -38,6 +38,7 @@ from swarm.model.kinematics import wrap_angle
 from swarm.model.laws.contract import Command, LawContext, Observation, check_params
 from swarm.model.laws.pointahead import (
     Avoidance,
+    RateAndSwirlState,
     ReferenceRate,
     check_positive,
     defaults,
@@ -67,7 +68,7 @@ def lphi_velocity(q: tuple[float, float], ref: tuple[float, float, float], l_d: 
             rate[1] + sep_rate * el[1] + turn * epsi[1])
 
 
-class LPhiLaw:
+class LPhiLaw(RateAndSwirlState):
     """The l–ψ law for one follower (module docstring)."""
 
     def __init__(self, *, robot_id: str, params: Mapping[str, Any],
@@ -97,14 +98,3 @@ class LPhiLaw:
         else:
             ux, uy = p["k1"] * (sub[0] - q[0]), p["k1"] * (sub[1] - q[1])
         return unicycle((ux, uy), self.avoid.push(obs, sub or slot), me[2], b, obs.limits)
-
-    def state(self) -> dict[str, Any]:
-        """What it carries from tick to tick (the snapshot hook): the reference's
-        rate estimate and the swirl's sign."""
-        return {"rate": self.rate.state(), "swirl_sign": self.avoid.swirl_sign}
-
-    def restore(self, state: Mapping[str, Any]) -> None:
-        """Take up :meth:`state`'s values again."""
-        self.rate.restore(state["rate"])
-        sign = state["swirl_sign"]
-        self.avoid.swirl_sign = None if sign is None else float(sign)

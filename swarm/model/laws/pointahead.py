@@ -216,3 +216,23 @@ def slot_speed(rate: tuple[float, float, float], obs: Observation) -> float:
     """How fast the slot moves (m/s): ṗ_ref + ω_ref × (s − p_ref)."""
     rx, ry = obs.slot[0] - obs.reference[0], obs.slot[1] - obs.reference[1]
     return math.hypot(rate[0] - rate[2] * ry, rate[1] + rate[2] * rx)
+
+
+class RateAndSwirlState:
+    """The snapshot hooks (docs/laws.md) of a point-ahead law whose memory is its
+    reference's rate estimate (``self.rate``, a :class:`ReferenceRate`) and its
+    avoidance's swirl sign (``self.avoid``, an :class:`Avoidance`): ``lphi`` and
+    ``consensus``."""
+
+    rate: ReferenceRate
+    avoid: Avoidance
+
+    def state(self) -> dict[str, Any]:
+        """What it carries from tick to tick: the rate estimate and the swirl's sign."""
+        return {"rate": self.rate.state(), "swirl_sign": self.avoid.swirl_sign}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        """Take up :meth:`state`'s values again."""
+        self.rate.restore(state["rate"])
+        sign = state["swirl_sign"]
+        self.avoid.swirl_sign = None if sign is None else float(sign)
