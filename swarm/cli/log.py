@@ -68,18 +68,6 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
                    help="also draw the distances against time (PNG unless FIGURE says)")
 
 
-def _check_file(path: str) -> Path:
-    p = Path(path)
-    if p.is_dir():
-        raise ConfigError(f"{path}: is a folder, not a log file")
-    if not p.is_file():
-        raise ConfigError(f"{path}: no such file")
-    with open(p, "rb") as fh:
-        if fh.read(8) != b"\x89MCAP0\r\n":
-            raise ConfigError(f"{path}: not an MCAP file")
-    return p
-
-
 def _damage() -> tuple[type[BaseException], ...]:
     """What reading a damaged MCAP file raises: the mcap library's errors, and what a
     torn or garbled record makes of a seek, a length or a decompression."""
@@ -89,7 +77,9 @@ def _damage() -> tuple[type[BaseException], ...]:
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
-    path = _check_file(args.file)
+    from swarm.logs.reader import check_log_file  # (not at the parser's import)
+
+    path = check_log_file(args.file)
     if args.log_command == "verify":
         return reading(path, lambda: _verify(path, console))
     return reading(path, lambda: _run(path, args, console))
@@ -199,8 +189,9 @@ def _diff(path: Path, args: argparse.Namespace, console: Console) -> int:
     """``swarm log diff``: exit 0 identical, 1 they differ."""
     from swarm.logs.diff import diff_runs, load_run, plot_diff, render_diff
     from swarm.logs.figure import figure_path
+    from swarm.logs.reader import check_log_file
 
-    other = _check_file(args.other)
+    other = check_log_file(args.other)
     try:
         figure = None if args.out is None else figure_path(args.out, "-o")
         a = load_run(path)  # a damaged A: run's own guard names it

@@ -25,9 +25,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
-    from swarm.cli.log import _check_file, reading
+    from swarm.cli.log import reading
+    from swarm.logs.reader import check_log_file
 
-    path = _check_file(args.file)
+    path = check_log_file(args.file)
     figure = None
     if args.plot is not None:
         from swarm.logs.figure import figure_path

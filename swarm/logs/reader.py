@@ -25,7 +25,7 @@ from mcap.stream_reader import StreamReader
 from mcap.summary import Summary
 
 from swarm.bus.codec import CodecError, decode
-from swarm.config import Config, parse_config, to_scenario
+from swarm.config import Config, ConfigError, parse_config, to_scenario
 
 
 @dataclass(frozen=True)
@@ -304,3 +304,22 @@ def require_summary(log: RunLog) -> None:
         raise ValueError(f"{log.path}: the log was not finished (no summary: was its "
                          f"recorder killed?); swarm log recover {log.path} writes a "
                          "readable copy of what it holds")
+
+
+#: The first bytes of every MCAP file.
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def check_log_file(path: str, flag: str | None = None) -> Path:
+    """``path`` as a log file to read: a ConfigError (one line, naming ``flag`` if the
+    path came with one) for a folder, a missing file or a file that is no MCAP."""
+    named = path if flag is None else f"{flag}: {path}"
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"{named}: is a folder, not a log file")
+    if not p.is_file():
+        raise ConfigError(f"{named}: no such file")
+    with open(p, "rb") as fh:
+        if fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise ConfigError(f"{path}: not an MCAP file")
+    return p

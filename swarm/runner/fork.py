@@ -41,7 +41,7 @@ from swarm.config import (
     with_overrides,
 )
 from swarm.files import write_file_atomic
-from swarm.logs.reader import RunLog
+from swarm.logs.reader import RunLog, check_log_file
 from swarm.logs.snapshots import RunSnapshot, SnapshotRefused, read_snapshot, referenced_ticks
 from swarm.model.controllers import plan_for
 from swarm.model.kinematics import Pose
@@ -94,14 +94,7 @@ def plan_fork(file: str, at_s: float, law: str | None = None, assigns: Sequence[
 
 def _parent_config(file: str) -> Config:
     """The effective config of the log ``file`` (its metadata), laws built."""
-    path = Path(file)
-    if path.is_dir():
-        raise ConfigError(f"--from: {file}: is a folder, not a log file")
-    if not path.is_file():
-        raise ConfigError(f"--from: {file}: no such file")
-    with open(path, "rb") as fh:
-        if fh.read(8) != b"\x89MCAP0\r\n":
-            raise ConfigError(f"{file}: not an MCAP file")
+    path = check_log_file(file, "--from")
     try:
         with RunLog(path) as log:
             text = log.metadata().get("config", {}).get("toml")
