@@ -367,17 +367,23 @@ def _no_ext(code: int, _data: bytes) -> NoReturn:
     raise _ExtFound(code)
 
 
-def _unpack(data: bytes, key: str, limit: int = MAX_PAYLOAD_BYTES) -> dict[str, Any]:
-    """The payload's top-level map, of this schema version (at most ``limit`` bytes)."""
-    if len(data) > limit:
-        raise Rejected(key, "payload", f"{len(data)} bytes, over the {limit}-byte limit")
+def _unpack_any(data: bytes, key: str) -> Any:
+    """msgpack ``data`` as the bus takes it (string map keys, tuples, no ext types); a
+    :class:`Rejected` on ``key``'s payload otherwise."""
     try:
-        msg = msgpack.unpackb(data, raw=False, strict_map_key=True, use_list=False,
-                              ext_hook=_no_ext)
+        return msgpack.unpackb(data, raw=False, strict_map_key=True, use_list=False,
+                               ext_hook=_no_ext)
     except _ExtFound as exc:
         raise Rejected(key, "payload", f"ExtType {exc.code} is not allowed") from None
     except (ValueError, TypeError) as exc:
         raise Rejected(key, "payload", _unpack_failure(exc)) from None
+
+
+def _unpack(data: bytes, key: str, limit: int = MAX_PAYLOAD_BYTES) -> dict[str, Any]:
+    """The payload's top-level map, of this schema version (at most ``limit`` bytes)."""
+    if len(data) > limit:
+        raise Rejected(key, "payload", f"{len(data)} bytes, over the {limit}-byte limit")
+    msg = _unpack_any(data, key)
     if type(msg) is not dict:
         raise Rejected(key, "payload", f"not a map but {_kind_of(msg)}")
     version = msg.get("_v", _MISSING)
@@ -1019,14 +1025,7 @@ def join_state(parts: list[StatePart]) -> StateMsg:
         if (p.owner, p.tick, p.parts, p.part) != (first.owner, first.tick, first.parts, k):
             raise Rejected(key, "part", f"part {p.part} of tick {p.tick} where part {k} of "
                                         f"tick {first.tick} was due")
-    whole = b"".join(p.data for p in parts)
-    try:
-        m = msgpack.unpackb(whole, raw=False, strict_map_key=True, use_list=False,
-                            ext_hook=_no_ext)
-    except _ExtFound as exc:
-        raise Rejected(key, "payload", f"ExtType {exc.code} is not allowed") from None
-    except (ValueError, TypeError) as exc:
-        raise Rejected(key, "payload", _unpack_failure(exc)) from None
+    m = _unpack_any(b"".join(p.data for p in parts), key)
     if type(m) is not dict or m.get("_v") != SCHEMA_VERSION:
         got = _show(m.get("_v")) if type(m) is dict else _kind_of(m)
         raise Rejected(key, "_v", f"not a snapshot map of schema {SCHEMA_VERSION}: {got}")
