@@ -76,27 +76,42 @@ def write_log(path: Path, doc: dict[str, Any], seed: int = 0,
     return path
 
 
-def rewrite_schema(src: Path, dst: Path, version: int) -> Path:
-    """A copy of the log whose msgpack payloads say schema ``version`` (``_v``): a log
-    as a newer swarm would write it."""
+def rewrite_log(src: Path, dst: Path,
+                metadata: Callable[[str, dict[str, str]], dict[str, str] | None],
+                payload: Callable[[str, bytes], bytes] = lambda _encoding, data: data
+                ) -> Path:
+    """A copy of the log ``src`` at ``dst`` made with the plain ``mcap`` library: each
+    metadata record as ``metadata(name, its map)`` gives it (None: left out), each
+    message's bytes as ``payload(its channel's encoding, bytes)`` gives them."""
     with open(src, "rb") as fh, open(dst, "wb") as out:
         reader, writer = make_reader(fh), Writer(out)
         writer.start()
         for m in reader.iter_metadata():
-            writer.add_metadata(m.name, m.metadata)
+            meta = metadata(m.name, dict(m.metadata))
+            if meta is not None:
+                writer.add_metadata(m.name, meta)
         channels: dict[int, int] = {}
         for schema, ch, m in reader.iter_messages(log_time_order=False):
             if ch.id not in channels:
                 sid = writer.register_schema(schema.name, schema.encoding, schema.data) \
                     if schema else 0
                 channels[ch.id] = writer.register_channel(ch.topic, ch.message_encoding, sid)
-            data = m.data
-            if ch.message_encoding == "msgpack":
-                msg = msgpack.unpackb(data, raw=False)
-                data = msgpack.packb({**msg, "_v": version}, use_bin_type=True)
-            writer.add_message(channels[ch.id], m.log_time, data, m.publish_time, m.sequence)
+            writer.add_message(channels[ch.id], m.log_time,
+                               payload(ch.message_encoding, m.data), m.publish_time,
+                               m.sequence)
         writer.finish()
     return dst
+
+
+def rewrite_schema(src: Path, dst: Path, version: int) -> Path:
+    """A copy of the log whose msgpack payloads say schema ``version`` (``_v``): a log
+    as a newer swarm would write it."""
+    def payload(encoding: str, data: bytes) -> bytes:
+        if encoding != "msgpack":
+            return data
+        return msgpack.packb({**msgpack.unpackb(data, raw=False), "_v": version},
+                             use_bin_type=True)
+    return rewrite_log(src, dst, lambda _name, meta: meta, payload)
 
 
 def source_rows(path: Path) -> tuple[list[tuple[int, float, dict[str, tuple[float, ...]]]],

@@ -9,8 +9,6 @@ import tomllib
 from pathlib import Path
 
 import pytest
-from mcap.reader import make_reader
-from mcap.writer import Writer
 
 from swarm.cli import main
 from swarm.config import config_toml, parse_config, to_scenario
@@ -23,7 +21,7 @@ from swarm.model.replay import Sent, compare
 from swarm.model.runtime import follower_observer
 from swarm.model.scenario import Slot
 from swarm.runner.inprocess import DirectIO, make_controllers
-from tests.unit.runlogs import LAYOUTS, exp7_doc, write_log
+from tests.unit.runlogs import LAYOUTS, exp7_doc, rewrite_log, write_log
 
 ROBOTS = ("leader", "f1", "f2", "f3", "f4", "late")
 #: The tick at which the perturbed law of :func:`perturbed_law` is off by 1e-12 m/s.
@@ -182,27 +180,15 @@ def copy_log(src: Path, dst: Path, keep_config: bool = True, seed: str | None = 
              config: str | None = None) -> Path:
     """A copy of a log, without its config metadata unless ``keep_config``, or saying
     another ``seed`` or ``config`` (TOML)."""
-    with open(src, "rb") as fh, open(dst, "wb") as out:
-        reader, writer = make_reader(fh), Writer(out)
-        writer.start()
-        for m in reader.iter_metadata():
-            if m.name == "config" and not keep_config:
-                continue
-            meta = dict(m.metadata)
-            if m.name == "swarm" and seed is not None:
-                meta["seed"] = seed
-            if m.name == "config" and config is not None:
-                meta["toml"] = config
-            writer.add_metadata(m.name, meta)
-        channels: dict[int, int] = {}
-        for schema, ch, m in reader.iter_messages(log_time_order=False):
-            if ch.id not in channels:
-                sid = writer.register_schema(schema.name, schema.encoding, schema.data) \
-                    if schema else 0
-                channels[ch.id] = writer.register_channel(ch.topic, ch.message_encoding, sid)
-            writer.add_message(channels[ch.id], m.log_time, m.data, m.publish_time, m.sequence)
-        writer.finish()
-    return dst
+    def metadata(name: str, meta: dict[str, str]) -> dict[str, str] | None:
+        if name == "config" and not keep_config:
+            return None
+        if name == "swarm" and seed is not None:
+            meta["seed"] = seed
+        if name == "config" and config is not None:
+            meta["toml"] = config
+        return meta
+    return rewrite_log(src, dst, metadata)
 
 
 @pytest.mark.parametrize(("make", "argv", "expected"), [
