@@ -21,6 +21,29 @@ settings.register_profile("ci", derandomize=True, print_blob=True)
 settings.register_profile("explore", derandomize=False, max_examples=600)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
+#: Modules not imported here: a command's entry point (it runs it) and the forkserver's
+#: guard (it arms the parent-death signal of the process that imports it).
+NOT_IMPORTED = {"swarm.cli.__main__", "swarm.nodes.forkserver_guard"}
+
+
+def import_every_swarm_module() -> None:
+    """Import all of ``swarm`` before any test runs. Hypothesis draws some values from
+    the constants of the local modules loaded when it draws (``sys.modules``), so the
+    examples a property test tries depended on what the tests before it had imported:
+    on which tests ran, in which order, in which pytest-xdist worker (one found a
+    counterexample only in the whole fast tier). With every module loaded first, a
+    derandomized property test tries the same examples however the suite is cut."""
+    import importlib
+    import pkgutil
+
+    import swarm
+    for module in pkgutil.walk_packages(swarm.__path__, "swarm."):
+        if module.name not in NOT_IMPORTED:
+            importlib.import_module(module.name)
+
+
+import_every_swarm_module()
+
 #: The tests stop processes with SIGINT, as Ctrl-C does. A suite started as a
 #: background job of a script (``nohup … &``) inherits SIGINT ignored, and so would
 #: every process it starts if this one kept it so: take it back (a handled signal is
@@ -71,3 +94,15 @@ def reserved_port():
     yield take
     for port in held:
         port.close()
+
+
+@pytest.fixture
+def short_tmp():
+    """A private, empty folder with a short path (under ``/tmp``), removed after the
+    test: a ``TMPDIR`` whose forkserver socket fits in a Unix socket's path, wherever
+    pytest's own ``tmp_path`` is (under pytest-xdist it is ≈ 80 bytes long already)."""
+    import shutil
+    import tempfile
+    folder = Path(tempfile.mkdtemp(prefix="swt-", dir="/tmp"))
+    yield folder
+    shutil.rmtree(folder, ignore_errors=True)

@@ -70,7 +70,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.argv[1:] if argv is None else argv)))
     err = Console(stderr=True)
     try:
-        return int(_command(args.command).run(args, Console()))
+        # soft_wrap: a printed line stays one line (the terminal wraps it), so that a path
+        # in it can be copied whole; tables still fit the terminal's width
+        return int(_command(args.command).run(args, Console(soft_wrap=True)))
     except ConfigError as exc:
         err.print(f"swarm: error: {exc}", markup=False, highlight=False, soft_wrap=True)
         return EXIT_USAGE

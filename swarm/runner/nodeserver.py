@@ -15,6 +15,8 @@ import multiprocessing.forkserver
 import multiprocessing.util
 import os
 import shutil
+import sys
+import tempfile
 from collections.abc import Sequence
 
 #: What the forkserver imports once, so that every node it forks starts warm.
@@ -31,7 +33,49 @@ LAUNCHER_PID_ENV = "SWARM_LAUNCHER_PID"
 #: (``swarm.nodes.forkserver_guard.FOLDER_ENV``).
 FOLDER_ENV = "SWARM_FORKSERVER_DIR"
 
+#: ``swarm.cli``'s exit for bad input (not imported: this module imports nothing of swarm's).
+EXIT_USAGE = 2
+#: The longest path a Unix socket may have (Linux's ``sun_path``, its NUL excluded).
+UNIX_PATH_MAX = 107
+#: What multiprocessing adds to the temporary folder for the forkserver's socket
+#: (``/pymp-XXXXXXXX/listener-XXXXXXXX``), with room to spare.
+SOCKET_NAME_BYTES = 40
+#: Where the socket goes when ``TMPDIR`` is too long for one.
+SHORT_TEMP_DIR = "/tmp"
+
 _context: multiprocessing.context.ForkServerContext | None = None
+
+
+class TempDirTooLong(RuntimeError):
+    """``TMPDIR`` (and the fallback) cannot hold the forkserver's socket: one line."""
+
+
+def socket_temp_dir(temp_dir: str, fallback: str = SHORT_TEMP_DIR) -> str:
+    """The folder for multiprocessing's temporary folder (the forkserver's socket in
+    it): ``temp_dir`` (``tempfile.gettempdir()``) if a socket path fits under it, else
+    ``fallback`` if that is a writable folder; else :class:`TempDirTooLong`."""
+    def fits(folder: str) -> bool:
+        return len(os.fsencode(folder)) + SOCKET_NAME_BYTES <= UNIX_PATH_MAX
+    if fits(temp_dir):
+        return temp_dir
+    if fits(fallback) and os.path.isdir(fallback) and os.access(fallback, os.W_OK | os.X_OK):
+        return fallback
+    raise TempDirTooLong(
+        f"TMPDIR: {temp_dir!r} is too long for the forkserver's Unix socket "
+        f"({len(os.fsencode(temp_dir))} bytes; at most "
+        f"{UNIX_PATH_MAX - SOCKET_NAME_BYTES}), and {fallback} is not writable: "
+        "set TMPDIR to a shorter folder")
+
+
+def _private_temp_dir() -> str:
+    """multiprocessing's temporary folder of this process, made under a folder a Unix
+    socket path fits in (:func:`socket_temp_dir`); made once, then cached by it."""
+    saved = tempfile.tempdir
+    tempfile.tempdir = socket_temp_dir(tempfile.gettempdir())
+    try:
+        return multiprocessing.util.get_temp_dir()
+    finally:
+        tempfile.tempdir = saved
 
 
 def node_context() -> multiprocessing.context.ForkServerContext:
@@ -39,7 +83,7 @@ def node_context() -> multiprocessing.context.ForkServerContext:
     global _context
     if _context is None:
         os.environ[LAUNCHER_PID_ENV] = str(os.getpid())  # the forkserver inherits it
-        os.environ[FOLDER_ENV] = multiprocessing.util.get_temp_dir()  # its socket's folder
+        os.environ[FOLDER_ENV] = _private_temp_dir()  # its socket's folder
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(PRELOAD)
         _context = ctx
@@ -57,8 +101,16 @@ def wanted(argv: Sequence[str]) -> bool:
 def start_node_server() -> None:
     """Start the forkserver now, without waiting for it: it imports the node code
     (≈ 0.4 s of CPU) on the other core while the launcher imports its own, reads the
-    config and opens its router; the first node forked waits only for what is left."""
-    node_context()
+    config and opens its router; the first node forked waits only for what is left.
+
+    A ``TMPDIR`` too long for its socket (and no writable ``/tmp``) ends this process
+    here, before anything was made: one line, exit 2 (``swarm.cli``'s usage exit)."""
+    try:
+        node_context()
+    except TempDirTooLong as exc:
+        sys.stderr.write(f"swarm: error: {exc}\n")
+        sys.stderr.flush()
+        os._exit(EXIT_USAGE)
     multiprocessing.forkserver.ensure_running()
 
 

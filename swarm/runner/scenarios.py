@@ -5,6 +5,13 @@
 which must pass two pillars beside its path on a straight run; the followers
 start scattered over a field behind the start (seeded, at least 0.8 m apart,
 none in its slot). ``swarm scenario grid --followers N`` writes one.
+
+The run's ``sim.max_time_s`` grows with the formation: the leader's straight run is
+twice the formation's depth (so that its rear rank passes the pillars too), and it
+takes at least that run over the leader's ``v_max`` (the config default) to drive
+it; the time allowed is :data:`TIME_ALLOWANCE` times that, and never below the
+default's 600 s. At 10,000 robots the run is 242 m, 808 s at 0.3 m/s: a fixed
+600 s ended every such run "not converged" by construction.
 """
 
 from __future__ import annotations
@@ -13,6 +20,7 @@ import math
 import random
 from typing import Any
 
+from swarm.config import LeaderSection, SimSection
 from swarm.model.scenario import MAX_ROBOTS
 
 #: Spacing of the grid formation, across and between ranks (m): above the 1.0 m that
@@ -20,6 +28,16 @@ from swarm.model.scenario import MAX_ROBOTS
 SPACING_M = 1.2
 #: Closest two scattered starts may be (m): the robot–robot influence distance.
 START_GAP_M = 0.8
+#: The time a grid run is allowed, as a multiple of its leader's run at full speed:
+#: the 1,000-follower grid converges 1.03 times its leader's 264 s (273 s).
+TIME_ALLOWANCE = 2.0
+
+
+def time_allowed_s(run_m: float) -> float:
+    """``sim.max_time_s`` for a leader's straight run of ``run_m`` (see the module)."""
+    leader_v_max = float(LeaderSection.model_fields["v_max"].default)
+    default_s = float(SimSection.model_fields["max_time_s"].default)
+    return max(default_s, 100.0 * math.ceil(TIME_ALLOWANCE * run_m / leader_v_max / 100.0))
 
 
 def grid_width(n: int) -> int:
@@ -115,7 +133,7 @@ def grid_scenario(n: int, seed: int = 0) -> dict[str, Any]:
         "name": f"swarm{n}",
         "description": f"{n} followers in a {width}-wide grid formation, scattered starts, "
                        "two pillars beside the path (swarm scenario grid)",
-        "sim": {"max_time_s": 600.0},
+        "sim": {"max_time_s": time_allowed_s(run)},
         "world": {"obstacles": obstacles},
         "leader": {"start": [x_start, y0, 0.0], "goal": [x_start + run, y0, 0.0]},
         "followers": followers,

@@ -91,12 +91,11 @@ def test_sigint_stops_a_launcher_started_with_sigint_ignored(tmp_path):
     assert proc.returncode == 130, err
     assert [n for n, pid in pids.items() if n != "launcher" and pid_alive(pid)] == []
 
-def test_killed_launcher_leaves_no_orphans_and_takes_the_forkserver_too(tmp_path):
+def test_killed_launcher_leaves_no_orphans_and_takes_the_forkserver_too(tmp_path, short_tmp):
     """The router lives in the launcher: every node must notice and exit, none hang;
     the forkserver's folder (``pymp-*``) goes with the forkserver."""
     out = tmp_path / "run"
-    tmp = tmp_path / "tmp"
-    tmp.mkdir()
+    tmp = short_tmp
     proc = subprocess.Popen(swarm_cmd("up", str(CONFIGS / "exp7.toml"), "--rate", "2",
                                       "--out", str(out)),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -163,13 +162,12 @@ def test_sigterm_stops_an_in_process_run_and_its_log_is_finished(tmp_path):
 CONSOLE_SCRIPT = [sys.executable, "-c", "from swarm.command import main; main()"]
 
 
-def test_the_console_script_leaves_no_temporary_files(tmp_path):
+def test_the_console_script_leaves_no_temporary_files(tmp_path, short_tmp):
     """``swarm up`` starts its forkserver before anything else; the forkserver's
     folder (multiprocessing's ``pymp-*``, with its socket) goes when the run ends,
     and a refused command says its one line and nothing else (the forkserver,
     still importing when the launcher had gone, ends silently)."""
-    tmp = tmp_path / "tmp"
-    tmp.mkdir()
+    tmp = short_tmp
     env = {**os.environ, "TMPDIR": str(tmp), "COLUMNS": "120"}
     cfg = config_variant(tmp_path, "exp7", NEAR_GOAL)
     ok = subprocess.run([*CONSOLE_SCRIPT, "up", str(cfg), "--out",
@@ -184,3 +182,21 @@ def test_the_console_script_leaves_no_temporary_files(tmp_path):
     assert bad.stderr.strip() == "swarm: error: --rate: must be 'max' or a number > 0 " \
                                  "(got 'fast')"
     assert sorted(p.name for p in tmp.iterdir()) == []
+
+
+def test_a_tmpdir_too_long_for_a_unix_socket_still_runs_and_leaves_nothing(tmp_path):
+    """The forkserver's socket lives in multiprocessing's folder under ``TMPDIR``; one
+    longer than a Unix socket's path can hold (seen: pytest-xdist's temporary folders)
+    was a traceback ("AF_UNIX path too long"). The socket goes under /tmp then, the
+    run completes, and nothing is left in ``TMPDIR`` (the folder under /tmp is removed
+    by the same code as in the tests above, which can tell it from other runs')."""
+    tmp = tmp_path / ("t" * 90)
+    tmp.mkdir()
+    assert len(os.fsencode(tmp)) > 107
+    env = {**os.environ, "TMPDIR": str(tmp), "COLUMNS": "120"}
+    cfg = config_variant(tmp_path, "exp7", NEAR_GOAL)
+    ok = subprocess.run([*CONSOLE_SCRIPT, "up", str(cfg), "--out", str(tmp_path / "run")],
+                        capture_output=True, text=True, env=env, timeout=liveness_s(120))
+    assert ok.returncode == 0, ok.stderr
+    load_result(tmp_path / "run")
+    assert list(tmp.iterdir()) == []

@@ -75,3 +75,28 @@ def test_the_forkserver_reads_the_launchers_pid_and_its_folder_where_they_are_pu
     check = ("import swarm.nodes.forkserver_guard as g, swarm.runner.nodeserver as n; "
              "assert g.LAUNCHER_PID_ENV == n.LAUNCHER_PID_ENV and g.FOLDER_ENV == n.FOLDER_ENV")
     subprocess.run([sys.executable, "-c", check], check=True, timeout=liveness_s(60))
+
+
+def test_a_socket_folder_is_tmpdir_while_a_socket_path_fits_under_it(short_tmp):
+    from swarm.runner import nodeserver
+    assert nodeserver.socket_temp_dir(str(short_tmp)) == str(short_tmp)
+    long = "/" + "t" * (nodeserver.UNIX_PATH_MAX - nodeserver.SOCKET_NAME_BYTES)
+    assert nodeserver.socket_temp_dir(long, fallback=str(short_tmp)) == str(short_tmp)
+
+
+def test_a_tmpdir_too_long_with_no_writable_fallback_is_one_line_naming_both(tmp_path):
+    from swarm.runner import nodeserver
+    long = "/" + "t" * 100
+    with pytest.raises(nodeserver.TempDirTooLong) as err:
+        nodeserver.socket_temp_dir(long, fallback=str(tmp_path / "absent"))
+    assert str(err.value) == (
+        f"TMPDIR: '{long}' is too long for the forkserver's Unix socket (101 bytes; at "
+        f"most 67), and {tmp_path / 'absent'} is not writable: set TMPDIR to a shorter "
+        "folder")
+    assert "\n" not in str(err.value)
+
+
+def test_the_forkservers_usage_exit_is_the_command_lines():
+    from swarm import cli
+    from swarm.runner import nodeserver
+    assert nodeserver.EXIT_USAGE == cli.EXIT_USAGE
