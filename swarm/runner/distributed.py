@@ -52,7 +52,7 @@ from swarm.runner.outputs import RunContext, recorder_exit
 from swarm.runner.pools import plan_pools
 from swarm.runner.router import open_router, router_error
 from swarm.runner.sessions import SESSIONS_PER_IDENTITY, SessionWatch
-from swarm.runner.supervisor import EXIT_GRACE_S, OUTCOME_FILE, Child, Fork, Swarm
+from swarm.runner.supervisor import EXIT_GRACE_S, OUTCOME_FILE, RECORDER, Child, Fork, Swarm
 
 #: Restarts a child may get under --restart on-failure.
 MAX_RESTARTS = 3
@@ -419,7 +419,8 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                           highlight=False, soft_wrap=True)
         launcher.write_pids()
         done = launcher.pump(console)
-        swarm.wait_all(EXIT_GRACE_S)
+        swarm.wait_all(EXIT_GRACE_S, besides=(RECORDER,))
+        wait_for_the_log(swarm, launcher, time.monotonic() - wall0)
         launcher.read_final_counts()
         launcher.note_session_floods()
         code = finish_run(ctx, done, time.monotonic() - wall0,
@@ -438,6 +439,17 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                 s.close() if isinstance(s, SessionWatch) else s.undeclare()
             bus.close()
     return code
+
+
+def wait_for_the_log(swarm: Swarm, launcher: Launcher, run_wall_s: float) -> None:
+    """Give a recorder still logging after the run (niced, it can be behind on a busy
+    machine) as long again as the run took, EXIT_GRACE_S at least, to make its log
+    whole; one still at it then is stopped with the others, and the launcher says so
+    (a ``recorder_stopped`` event: ``result.json``'s ``mcap_complete`` is false)."""
+    waited = max(EXIT_GRACE_S, run_wall_s)
+    if not swarm.wait_recorder(waited):
+        launcher.events.append({"kind": "recorder_stopped", "t": launcher.view.t,
+                                "wall": time.time(), "waited_s": waited})
 
 
 def run_controllers(ctx: RunContext) -> tuple[list[str], Fork | None]:

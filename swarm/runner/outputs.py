@@ -173,7 +173,9 @@ def _own_metrics(done: dict[str, Any]) -> dict[str, Any]:
 
 
 def recorder_exit(events: list[dict[str, Any]]) -> dict[str, Any] | None:
-    """The ``process_exit`` event of a recorder that died before the run ended, if any:
-    the run's log stops where it did."""
-    return next((e for e in events if e["kind"] == "process_exit"
-                 and e["process"] == "recorder"), None)
+    """The event of a recorder whose log stops before the run's end, if any: its
+    ``process_exit`` (it died before the run ended), or ``recorder_stopped`` (it was
+    still logging when the launcher's wait for it ran out, and was stopped)."""
+    return next((e for e in events if (e["kind"] == "process_exit"
+                                       and e["process"] == "recorder")
+                 or e["kind"] == "recorder_stopped"), None)

@@ -30,6 +30,10 @@ OUTCOME_FILE = "outcome.json"
 #: How long children get to exit on their own after the run, and after SIGTERM (s).
 EXIT_GRACE_S = 10.0
 TERM_GRACE_S = 3.0
+#: The child that may take longer to end than EXIT_GRACE_S: the recorder, niced, may
+#: be behind the run on a busy machine, and ends once its log is whole
+#: (:meth:`Swarm.wait_recorder`).
+RECORDER = "recorder"
 
 
 class ForkedProcess:
@@ -191,9 +195,17 @@ class Swarm:
         """Children that have ended (with any exit code)."""
         return [c for c in self.children if c.proc.poll() is not None]
 
-    def wait_all(self, timeout: float) -> bool:
-        """Wait up to ``timeout`` s for every child to end; whether they all did."""
-        return _wait(self.children, timeout)
+    def wait_all(self, timeout: float, besides: tuple[str, ...] = ()) -> bool:
+        """Wait up to ``timeout`` s for every child (but those named in ``besides``) to
+        end; whether they all did."""
+        return _wait([c for c in self.children if c.name not in besides], timeout)
+
+    def wait_recorder(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` s for the recorder (if any) to end; whether it did (or
+        there is none). A recorder behind the run (seen: 195 ticks behind at the run's
+        end on a machine running four test workers) had been stopped EXIT_GRACE_S
+        after the run, its log cut short, and ``result.json`` had called it whole."""
+        return _wait([c for c in self.children if c.name == RECORDER], timeout)
 
     def stop_all(self) -> None:
         """SIGTERM every child still running at once, SIGKILL what outlives TERM_GRACE_S.
