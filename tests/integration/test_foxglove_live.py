@@ -127,8 +127,11 @@ def live_run(tmp_path_factory):
         view = start_swarm("view", str(out), "--port", str(view_port))
         for port, proc in ((up_port, up), (view_port, view)):
             clients.append(FoxgloveClient.connect(port, alive=lambda p=proc: p.poll() is None))
-        for c in clients:
-            subscribe_when_advertised(c, POSES + ERRORS)
+        # the path's channel too on swarm up's server: the viewer advertises it once it
+        # has the path, which on a loaded machine came after the poses' channels, and a
+        # client that had subscribed to what was advertised then never had it
+        for c, extra in zip(clients, (["/foxglove/path"], []), strict=True):
+            subscribe_when_advertised(c, POSES + ERRORS + extra)
         for c in clients:
             assert c.pump(lambda c=c: all(count(c, t) >= 20 for t in POSES + ERRORS), 30)
     finally:
