@@ -58,7 +58,7 @@ from rich.table import Table  # noqa: E402
 from swarm.bus.session import free_tcp_port, open_session  # noqa: E402
 from swarm.config import load_config, to_scenario  # noqa: E402
 from swarm.runner.result import read_result  # noqa: E402
-from tools.bench.bench_scale import cpu_s, steady_cpu_per_tick  # noqa: E402
+from tools.bench.bench_scale import cpu_s, steady_cpu_of_run, steady_cpu_per_tick  # noqa: E402
 from tools.bench.scenarios import column_scenario  # noqa: E402
 
 PY = sys.executable
@@ -118,7 +118,7 @@ def framework_rate(n: int, ticks: int, work: Path, transport: str, topology: str
     if result.ticks != ticks:
         raise RuntimeError(f"framework run ended at tick {result.ticks}: "
                            f"{printed.read_text()[-500:]}")
-    steady = steady_cpu_per_tick(series, result, spawned) if cpu else {}
+    steady = steady_cpu_of_run(series, result, spawned) if cpu else {}
     poses = {r.id: list(r.final_pose) for r in result.robots}
     assert result.lockstep_ticks_per_s is not None, "a distributed run's result has it"
     return result.lockstep_ticks_per_s, steady, poses
@@ -191,8 +191,8 @@ def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path,
         for c in procs:
             c.wait(30)
         # the window: from 0.3 s after "start" to 0.3 s before the last tick
-        run = {"startup_s": 0.0, "ticks": ticks, "lockstep_ticks_per_s": rate}
-        steady = steady_cpu_per_tick(series, run, 0.0, lead_s=0.3, margin_s=0.3) if cpu else {}
+        steady = steady_cpu_per_tick(series, 0.0, 0.0, ticks, rate, lead_s=0.3,
+                                     margin_s=0.3) if cpu else {}
         return rate, steady, json.loads(printed[1]) if method is not None else None
     finally:
         for c in procs:

@@ -137,7 +137,7 @@ def distributed(cfg: Path, record: bool, out: Path, per_process: int = 1) -> dic
             "memory_mb": sum(m[1] for m in samples.values()) if samples else math.nan,
             "log_bytes": mcap.stat().st_size if record and mcap.exists() else None,
             "rss": med[0], "pss": med[1], "uss": med[2], "cpu": _by_role(cpu),
-            "steady_cpu": steady_cpu_per_tick(series, result, spawned),
+            "steady_cpu": steady_cpu_of_run(series, result, spawned),
             "processes": len(pids) + 1, "completed": result.completed,
             "collisions": len(result.collisions)}
 
@@ -210,8 +210,18 @@ def _by_role(cpu: dict[str, float]) -> dict[str, float]:
 SPAWN_MARGIN_S = 1.5
 
 
-def steady_cpu_per_tick(series: list[tuple[float, dict[str, float]]], result: Result,
-                        spawned: float, lead_s: float = 0.5,
+def steady_cpu_of_run(series: list[tuple[float, dict[str, float]]], result: Result,
+                      spawned: float) -> dict[str, float]:
+    """:func:`steady_cpu_per_tick` of a distributed run, from its ``result.json``."""
+    startup_s, ticks_per_s = result.startup_s, result.lockstep_ticks_per_s
+    if startup_s is None or ticks_per_s is None:
+        raise ValueError(f"{result.run_id}: not a distributed run's result")
+    return steady_cpu_per_tick(series, spawned, startup_s, result.ticks, ticks_per_s)
+
+
+def steady_cpu_per_tick(series: list[tuple[float, dict[str, float]]], spawned: float,
+                        startup_s: float, ticks: int, ticks_per_s: float,
+                        lead_s: float = 0.5,
                         margin_s: float = SPAWN_MARGIN_S) -> dict[str, float]:
     """CPU per tick by role (ms) inside the lockstep only, start-up and shutdown left out.
 
@@ -222,12 +232,9 @@ def steady_cpu_per_tick(series: list[tuple[float, dict[str, float]]], result: Re
     ``margin_s`` before the last tick could have come, the ticks in it taken
     from the lockstep's ticks/s. Only processes seen at both ends are counted;
     empty if the run was too short for a window."""
-    startup_s, ticks_per_s = result.startup_s, result.lockstep_ticks_per_s
-    if startup_s is None or ticks_per_s is None:
-        raise ValueError(f"{result.run_id}: not a distributed run's result")
     tick0 = spawned + startup_s
     start = tick0 + lead_s
-    end = tick0 + result.ticks / ticks_per_s - margin_s
+    end = tick0 + ticks / ticks_per_s - margin_s
     inside = [(t, c) for t, c in series if start <= t <= end]
     if len(inside) < 2 or inside[-1][0] - inside[0][0] < 1.0:
         return {}
