@@ -312,9 +312,10 @@ def main() -> None:
     for note in outcome_notes(runs, sizes):
         print(note)
     console = Console()
-    if args.cpu and "distributed" in runs:
-        for table in cpu_tables(runs["distributed"], args.record):
-            console.print(table)
+    for mode in ("distributed", "pools"):
+        if args.cpu and mode in runs:
+            for table in cpu_tables(runs[mode], args.record, TITLES[mode]):
+                console.print(table)
     if args.json is not None:
         dist = [{"n": n, **r} for n, r in runs.get("distributed", {}).items() if r]
         args.json.write_text(json.dumps({"record": args.record, "runs": dist, "table": {
@@ -352,14 +353,16 @@ def outcome_notes(runs: dict[str, dict[int, dict[str, Any] | None]], sizes: list
     return notes
 
 
-def cpu_tables(runs: dict[int, dict[str, Any] | None], record: bool) -> list[Table]:
-    """The distributed runs' followers' memory and CPU per tick by role."""
-    memory = Table(title="distributed: a follower's memory (median, MB)")
+def cpu_tables(runs: dict[int, dict[str, Any] | None], record: bool,
+               title: str = TITLES["distributed"]) -> list[Table]:
+    """The distributed runs' (``title``: which) followers' memory (a pool's, for pools)
+    and CPU per tick by role."""
+    memory = Table(title=f"{title}: a follower process's memory (median, MB)")
     for col in ("followers", "processes", "ticks/s", "RSS", "PSS", "USS"):
         memory.add_column(col, justify="right")
-    cpu_table = Table(title="CPU per tick by role (ms; user + system, whole run)")
-    steady_table = Table(title="CPU per tick by role inside the lockstep (ms; start-up "
-                               "and shutdown left out)")
+    cpu_table = Table(title=f"{title}: CPU per tick by role (ms; user + system, whole run)")
+    steady_table = Table(title=f"{title}: CPU per tick by role inside the lockstep (ms; "
+                               "start-up and shutdown left out)")
     roles = ("world", "controllers", "recorder", "launcher", "planner")
     for col in ("followers", *roles, "total", "wall"):
         cpu_table.add_column(col, justify="right")
