@@ -8,6 +8,7 @@ import re
 import socket
 import subprocess
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -269,6 +270,31 @@ def publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
     """Lockstep traffic: express (no batching delay), reliable, blocking on congestion."""
     return session.declare_publisher(key, express=True,
                                      congestion_control=zenoh.CongestionControl.BLOCK)
+
+
+#: How long a controller waits for the recorder's subscription before it announces
+#: itself (s; the recorder is up by then in all but a broken run, where it goes on).
+SUBSCRIBER_WAIT_S = 10.0
+
+
+def wait_for_subscriber(pub: zenoh.Publisher, timeout_s: float = SUBSCRIBER_WAIT_S) -> bool:
+    """Wait until ``pub`` has a matching subscriber (zenoh's matching status), for
+    ``timeout_s`` at most; whether it has one. A put before the recorder's subscription
+    has reached this session is dropped: a fork's controller, whose first snapshot is
+    put at its first clock, lost it so (a loaded machine: world's clock came over the
+    direct link before the router had told the controller of the recorder)."""
+    deadline = time.monotonic() + timeout_s
+    while not _matching(pub):
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.005)
+    return True
+
+
+def _matching(pub: zenoh.Publisher) -> bool:
+    """``pub``'s matching status (a ``MatchingStatus`` at run time, whose stub says bool)."""
+    status: object = pub.matching_status
+    return bool(getattr(status, "matching", status))
 
 
 def burst_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:

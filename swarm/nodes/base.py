@@ -148,6 +148,10 @@ class Node:
     #: its links to the other lockstep peers are low-latency ones: no payload it sends
     #: there may pass ``swarm.bus.session.LOW_LATENCY_MESSAGE_MAX``
     low_latency: bool = False
+    #: the run has a recorder: the snapshots this node puts go to it, and it waits for
+    #: the recorder's subscription before announcing itself
+    #: (``swarm.bus.session.wait_for_subscriber``)
+    recorded: bool = False
     stop_reason: str | None = None
     sim_t: float = 0.0  # the newest simulated time this node knows (s), for its reports
     _stop_ok: bool = False

@@ -31,7 +31,7 @@ from swarm.bus.messages import (
     decode_plan_reply,
     decode_restore,
 )
-from swarm.bus.session import publisher
+from swarm.bus.session import publisher, wait_for_subscriber
 from swarm.model.runtime import ObservingController, follower_observer, leader_observer
 from swarm.model.scenario import LawSpec, Scenario, Slot
 from swarm.model.snapshot import SnapshotError
@@ -127,6 +127,8 @@ def control_loop(node: Node, controller: ObservingController,
         pub = publisher(node.session, node.keys.cmd(node.robot))
         state_pub = publisher(node.session, node.keys.state(node.robot)) \
             if snapshot_every else None
+        if state_pub is not None and node.recorded:  # before the token: world waits for it
+            wait_for_subscriber(state_pub)
         robot, step = node.robot, controller.step
 
         def answer(clock: ClockMsg) -> None:

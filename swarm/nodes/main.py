@@ -36,6 +36,9 @@ class NodeOptions:
 
     ``low_latency``: ask for zenoh's low-latency transport (world and the controllers
     of the launcher's direct links, ``swarm.bus.session.LOW_LATENCY``);
+    ``recorded``: the run has a recorder (a controller's or a pool's snapshots go to it:
+    it waits for the recorder's subscription before it announces itself, so that
+    its first snapshot is not put before the recorder is known to it);
     ``rate``: world's real-time factor (None: as fast as the lockstep allows);
     ``expect``: the ``role/robot`` tokens world waits for before tick 0;
     ``hold_open_s``: world does not end the run before this simulated time;
@@ -68,6 +71,7 @@ class NodeOptions:
     listen: tuple[str, ...] = ()
     mode: str = "client"
     low_latency: bool = False
+    recorded: bool = False
     seed: int | None = None
     rate: float | None = None
     expect: tuple[str, ...] = field(default_factory=tuple)
@@ -144,6 +148,7 @@ def run_node(opts: NodeOptions) -> int:
         try:
             node = Node.open(opts.role, robot, opts.run, opts.mode, list(opts.connect),
                              list(opts.listen), opts.zenoh_config, opts.low_latency)
+            node.recorded = opts.recorded
         except SecureConnectError as exc:
             print(f"swarm node {opts.role}: error: {exc}", file=sys.stderr)
             return 2

@@ -27,7 +27,7 @@ from typing import Any
 
 from swarm.bus.codec import cmd_msg, state_msgs
 from swarm.bus.messages import ClockMsg
-from swarm.bus.session import burst_publisher, publisher, put_express
+from swarm.bus.session import burst_publisher, publisher, put_express, wait_for_subscriber
 from swarm.model.batchstep import BatchStepper
 from swarm.model.controllers import Command
 from swarm.model.kinematics import Pose
@@ -70,6 +70,9 @@ def run_pool(node: Node, sc: Scenario, seed: int, robots: Sequence[str],
         keys = {robot: node.keys.cmd(robot) for robot in robots}
         states = {robot: publisher(node.session, node.keys.state(robot))
                   for robot in robots} if every else {}
+        if node.recorded:  # before the tokens: world waits for them
+            for state_pub in states.values():
+                wait_for_subscriber(state_pub)
 
         def answer(clock: ClockMsg) -> None:
             tick, t = clock.tick, clock.t

@@ -53,7 +53,9 @@ from swarm.nodes.reports import LatestReports
 #: world's comes after it, and every command of the log comes through world). If
 #: world goes without it (killed), on a quiet bus: QUIET_S (s) without a message
 #: once world's token is gone; if world never leaves, WORLD_GONE_S after ``done``.
-#: What can still come after is only a node's last count of refused payloads
+#: After that cmds it waits, WORLD_GONE_S at most, for the controllers' snapshots of the
+#: last snapshot tick (:class:`SnapshotWatch`: they come by the router, not through
+#: world). What can still come after is only a node's last count of refused payloads
 #: (result.json takes those from files).
 QUIET_S = 0.3
 WORLD_GONE_S = 10.0
@@ -111,6 +113,7 @@ class Recorder:
         self.clock: ClockMsg | None = None  # the latest, for its tick's poses
         self.streams = Streams(node)
         self.end: RunEnd | None = None  # once world's done is logged
+        self.snapshots = SnapshotWatch()
         self._handlers: dict[type, Callable[[str, bytes, Any], bool]] = {
             PosesMsg: self.on_poses, CmdsMsg: self.on_cmds, ClockMsg: self.on_clock}
 
@@ -135,7 +138,24 @@ class Recorder:
             quiet_since = time.monotonic()
             key, data, decoded = item
             if self._handlers.get(type(decoded), self.on_other)(key, data, decoded):
+                self._await_snapshots()
                 return
+
+    def _await_snapshots(self) -> None:
+        """World's last ``cmds`` is in, but a controller's snapshot comes another way
+        (controller, router, recorder: not through world), and one of the last
+        snapshot tick could still be on its way (seen: state/leader of a run's last
+        tick, lost once in a loaded suite). Log what comes until none the log must
+        hold is missing (:class:`SnapshotWatch`), WORLD_GONE_S at most, or a stop."""
+        deadline = time.monotonic() + WORLD_GONE_S
+        while self.snapshots.missing() and time.monotonic() < deadline \
+                and self.node.stop_reason is None:
+            item = self.streams.next()
+            if item is None:
+                time.sleep(_IDLE_S)
+                continue
+            key, data, decoded = item
+            self._handlers.get(type(decoded), self.on_other)(key, data, decoded)
 
     def on_poses(self, key: str, data: bytes, poses: PosesMsg) -> bool:
         """World's ``poses``: its notes as the tick's ``notes`` record, once its positions
@@ -159,6 +179,7 @@ class Recorder:
                 self.node.reject(exc)
                 continue
             self.batches.add(robot, cmd.tick, cmd.t, cmd_data)
+            self.snapshots.answered(robot, cmd.tick)
         return cmds.last and self.end is not None
 
     def on_clock(self, key: str, data: bytes, clock: ClockMsg) -> bool:
@@ -172,6 +193,8 @@ class Recorder:
     def on_other(self, key: str, data: bytes, decoded: object) -> bool:
         """Events, the path, reports: as they came; ``done`` starts the end's wait."""
         self.recording.record(key, data, getattr(decoded, "t", None))
+        if isinstance(decoded, StatePart):
+            self.snapshots.logged(decoded)
         if self.end is None and isinstance(decoded, Event) and decoded.kind == "done":
             self.end = RunEnd(time.monotonic())
         return False
@@ -357,6 +380,40 @@ def world_gone(node: Node) -> threading.Event:
 
     node.on_liveliness(node.keys.alive("world", "*"), on_world)
     return gone
+
+
+class SnapshotWatch:
+    """The controllers' snapshots of the latest snapshot tick that the log still lacks,
+    by ``swarm log verify``'s rule: a controller that has put a snapshot puts one at
+    every snapshot tick it answers (a tick of world's own snapshot at which world took
+    its command). Only the latest such tick is kept: the race is the run's end."""
+
+    def __init__(self) -> None:
+        self.snapshotting: set[str] = set()  # controllers that have put a snapshot
+        self.tick: int | None = None  # the latest tick of world's snapshot logged
+        self.expected: set[str] = set()  # controllers that answered it
+        self.whole: set[str] = set()  # ... whose snapshot of it is logged whole
+
+    def logged(self, part: StatePart) -> None:
+        """A snapshot's part, logged (parts come in order, once all are in)."""
+        if part.part != part.parts - 1:
+            return
+        if part.owner == "world":
+            if self.tick is None or part.tick > self.tick:
+                self.tick, self.expected, self.whole = part.tick, set(), set()
+            return
+        self.snapshotting.add(part.owner)
+        if part.tick == self.tick:
+            self.whole.add(part.owner)
+
+    def answered(self, robot: str, tick: int) -> None:
+        """World took ``robot``'s command of ``tick`` (its relay)."""
+        if tick == self.tick:
+            self.expected.add(robot)
+
+    def missing(self) -> set[str]:
+        """The controllers whose snapshot of the latest snapshot tick is not logged."""
+        return (self.expected & self.snapshotting) - self.whole
 
 
 @dataclass(frozen=True)

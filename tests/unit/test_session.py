@@ -303,3 +303,33 @@ def test_a_tick_of_200_robots_fits_a_low_latency_link_and_of_400_not():
     assert low_latency_refusal(robots(200)) is None
     refusal = low_latency_refusal(robots(400))
     assert refusal is not None and "400 robots" in refusal and "--topology star" in refusal
+
+
+@pytest.mark.integration
+def test_a_publisher_waits_for_a_subscriber_that_comes_and_not_for_one_that_does_not():
+    """The wait of a controller whose run records (``wait_for_subscriber``): a put
+    before the recorder's subscription reached the controller's session was dropped
+    (a fork's first snapshot of f4, once in a loaded suite). It returns once a client
+    of the router subscribes, and gives up, saying so, when nobody does."""
+    import threading
+
+    from swarm.bus.session import publisher, wait_for_subscriber
+    router = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with open_session("router", listen=[router]), \
+            open_session("peer", connect=[router]) as controller, \
+            open_session("client", connect=[router]) as recorder:
+        alone = publisher(controller, "t/state/nobody")
+        assert wait_for_subscriber(alone, timeout_s=0.3) is False
+        pub = publisher(controller, "t/state/f1")
+        got: list[bytes] = []
+        later = threading.Timer(0.2, lambda: subs.append(recorder.declare_subscriber(
+            "t/state/*", lambda s: got.append(s.payload.to_bytes()))))
+        subs: list = []
+        later.start()
+        assert wait_for_subscriber(pub, timeout_s=liveness_s(10)) is True
+        pub.put(b"first")
+        deadline = time.monotonic() + liveness_s(5)
+        while not got and time.monotonic() < deadline:
+            time.sleep(0.01)
+        later.join()
+        assert got == [b"first"]
