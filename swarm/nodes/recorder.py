@@ -386,25 +386,27 @@ class SnapshotWatch:
     """The controllers' snapshots of the latest snapshot tick that the log still lacks,
     by ``swarm log verify``'s rule: a controller that has put a snapshot puts one at
     every snapshot tick it answers (a tick of world's own snapshot at which world took
-    its command). Only the latest such tick is kept: the race is the run's end."""
+    its command). Only the latest such tick is awaited: the race is the run's end. A
+    controller's snapshot of a tick may be logged before world's of it (they come by
+    different links): whole ones are kept by tick until world's passes them."""
 
     def __init__(self) -> None:
         self.snapshotting: set[str] = set()  # controllers that have put a snapshot
         self.tick: int | None = None  # the latest tick of world's snapshot logged
         self.expected: set[str] = set()  # controllers that answered it
-        self.whole: set[str] = set()  # ... whose snapshot of it is logged whole
+        self.whole: dict[int, set[str]] = {}  # tick -> controllers logged whole at it
 
     def logged(self, part: StatePart) -> None:
         """A snapshot's part, logged (parts come in order, once all are in)."""
         if part.part != part.parts - 1:
             return
-        if part.owner == "world":
-            if self.tick is None or part.tick > self.tick:
-                self.tick, self.expected, self.whole = part.tick, set(), set()
-            return
-        self.snapshotting.add(part.owner)
-        if part.tick == self.tick:
-            self.whole.add(part.owner)
+        if part.owner != "world":
+            self.snapshotting.add(part.owner)
+            if self.tick is None or part.tick >= self.tick:
+                self.whole.setdefault(part.tick, set()).add(part.owner)
+        elif self.tick is None or part.tick > self.tick:
+            self.tick, self.expected = part.tick, set()
+            self.whole = {t: owners for t, owners in self.whole.items() if t >= part.tick}
 
     def answered(self, robot: str, tick: int) -> None:
         """World took ``robot``'s command of ``tick`` (its relay)."""
@@ -413,7 +415,9 @@ class SnapshotWatch:
 
     def missing(self) -> set[str]:
         """The controllers whose snapshot of the latest snapshot tick is not logged."""
-        return (self.expected & self.snapshotting) - self.whole
+        if self.tick is None:
+            return set()
+        return (self.expected & self.snapshotting) - self.whole.get(self.tick, set())
 
 
 @dataclass(frozen=True)

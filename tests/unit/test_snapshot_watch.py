@@ -37,3 +37,15 @@ def test_only_the_latest_snapshot_tick_counts_and_a_parked_robot_is_not_awaited(
     assert w.missing() == {"f1"}
     w.logged(part("world", 40))  # a newer tick: the older one is no longer waited for
     assert w.missing() == set()
+
+
+def test_a_controllers_snapshot_logged_before_worlds_of_the_same_tick_counts():
+    """They come by different links: f1's of tick 40 may be logged before world's (a
+    suite run: the recorder then waited 10 s for a snapshot it had, and was stopped)."""
+    w = SnapshotWatch()
+    w.logged(part("world", 20))
+    w.logged(part("f1", 20))
+    w.logged(part("f1", 40))  # before world's of 40
+    w.logged(part("world", 40))
+    w.answered("f1", 40)
+    assert w.missing() == set()
