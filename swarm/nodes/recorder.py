@@ -136,10 +136,15 @@ class Recorder:
                 time.sleep(_IDLE_S)
                 continue
             quiet_since = time.monotonic()
-            key, data, decoded = item
-            if self._handlers.get(type(decoded), self.on_other)(key, data, decoded):
+            if self._handle(item):
                 self._await_snapshots()
                 return
+
+    def _handle(self, item: Checked) -> bool:
+        """Hand a checked message to the handler of its kind; True when the log is whole
+        (world's last ``cmds``)."""
+        key, data, decoded = item
+        return self._handlers.get(type(decoded), self.on_other)(key, data, decoded)
 
     def _await_snapshots(self) -> None:
         """World's last ``cmds`` is in, but a controller's snapshot comes another way
@@ -154,8 +159,7 @@ class Recorder:
             if item is None:
                 time.sleep(_IDLE_S)
                 continue
-            key, data, decoded = item
-            self._handlers.get(type(decoded), self.on_other)(key, data, decoded)
+            self._handle(item)
 
     def on_poses(self, key: str, data: bytes, poses: PosesMsg) -> bool:
         """World's ``poses``: its notes as the tick's ``notes`` record, once its positions

@@ -103,9 +103,6 @@ class Swarm:
     world_link: str | None = None
     #: the direct links are low-latency ones (``swarm.bus.session.LOW_LATENCY``)
     low_latency: bool = False
-    #: the run has a recorder: its controllers and pools wait for its subscription
-    #: before announcing themselves (:attr:`NodeOptions.recorded`); set by start_all
-    recorded: bool = False
     #: the config at ``config_path`` as the launcher read it, handed to every node it
     #: forks (:attr:`NodeOptions.parsed`)
     parsed: Config | None = None
@@ -120,8 +117,6 @@ class Swarm:
                            connect=(self.endpoint,), seed=self.seed, with_parent=True,
                            zenoh_config=conf, parsed=self.parsed)
         changes = {**self._links(role), **extra}  # NodeOptions fields, checked by replace
-        if role in ("leader", "follower", "pool") and self.recorded:
-            changes.setdefault("recorded", True)
         return dataclasses.replace(base, **changes)  # type: ignore[arg-type]  # values: object
 
     def _links(self, role: str) -> dict[str, object]:
@@ -173,7 +168,6 @@ class Swarm:
         prelude (a fork runs no pools: ``swarm up`` refuses both at once)."""
         expect = [f"{'leader' if r == 'leader' else 'follower'}/{r}" for r in controllers]
         restore = {} if fork is None else dict(fork.restore)
-        self.recorded = record
         if record:
             expect.append("recorder/recorder")
             recorder = self.node("recorder", out=str(self.out_dir / "run.mcap"))
@@ -193,9 +187,10 @@ class Swarm:
         pooled = {r for robots in (pools or {}).values() for r in robots}
         for robot in (r for r in controllers if r not in external and r not in pooled):
             role = "leader" if robot == "leader" else "follower"
-            self.spawn(robot, self.node(role, robot, restore=restore.get(robot)))
+            self.spawn(robot, self.node(role, robot, restore=restore.get(robot),
+                                        recorded=record))
         for name, robots in (pools or {}).items():
-            self.spawn(name, self.node("pool", name, robots=robots))
+            self.spawn(name, self.node("pool", name, robots=robots, recorded=record))
 
     def exited(self) -> list[Child]:
         """Children that have ended (with any exit code)."""
