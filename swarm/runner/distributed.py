@@ -52,7 +52,16 @@ from swarm.runner.outputs import RunContext, recorder_exit
 from swarm.runner.pools import plan_pools
 from swarm.runner.router import open_router, router_error
 from swarm.runner.sessions import SESSIONS_PER_IDENTITY, SessionWatch
-from swarm.runner.supervisor import EXIT_GRACE_S, OUTCOME_FILE, RECORDER, Child, Fork, Swarm
+from swarm.runner.supervisor import (
+    EXIT_GRACE_S,
+    OUTCOME_FILE,
+    PLANNER,
+    RECORDER,
+    RECORDER_WAIT_FACTOR,
+    Child,
+    Fork,
+    Swarm,
+)
 
 #: Restarts a child may get under --restart on-failure.
 MAX_RESTARTS = 3
@@ -419,8 +428,9 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
                           highlight=False, soft_wrap=True)
         launcher.write_pids()
         done = launcher.pump(console)
-        swarm.wait_all(EXIT_GRACE_S, besides=(RECORDER,))
-        wait_for_the_log(swarm, launcher, time.monotonic() - wall0)
+        swarm.wait_all(EXIT_GRACE_S, besides=(RECORDER, PLANNER))
+        wait_for_the_log(swarm, launcher, time.monotonic() - wall0, ctx.out_dir / "run.mcap")
+        swarm.wait_all(EXIT_GRACE_S)  # the planner: world's done reaches it after the log's
         launcher.read_final_counts()
         launcher.note_session_floods()
         code = finish_run(ctx, done, time.monotonic() - wall0,
@@ -441,15 +451,18 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
     return code
 
 
-def wait_for_the_log(swarm: Swarm, launcher: Launcher, run_wall_s: float) -> None:
+def wait_for_the_log(swarm: Swarm, launcher: Launcher, run_wall_s: float, log: Path) -> None:
     """Give a recorder still logging after the run (niced, it can be behind on a busy
-    machine) as long again as the run took, EXIT_GRACE_S at least, to make its log
-    whole; one still at it then is stopped with the others, and the launcher says so
+    machine) the time it needs to make its log whole, as long as the log grows
+    (:meth:`Swarm.wait_recorder`: LOG_STALL_S without growing, or RECORDER_WAIT_FACTOR
+    times the run's wall time, EXIT_GRACE_S at least); one stopped still at it is named
     (a ``recorder_stopped`` event: ``result.json``'s ``mcap_complete`` is false)."""
-    waited = max(EXIT_GRACE_S, run_wall_s)
-    if not swarm.wait_recorder(waited):
+    start = time.monotonic()
+    cap_s = RECORDER_WAIT_FACTOR * max(EXIT_GRACE_S, run_wall_s)
+    if not swarm.wait_recorder(log, cap_s):
         launcher.events.append({"kind": "recorder_stopped", "t": launcher.view.t,
-                                "wall": time.time(), "waited_s": waited})
+                                "wall": time.time(),
+                                "waited_s": time.monotonic() - start})
 
 
 def run_controllers(ctx: RunContext) -> tuple[list[str], Fork | None]:

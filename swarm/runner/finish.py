@@ -27,8 +27,8 @@ def finish_run(ctx: RunContext, done: dict[str, Any], wall_time_s: float,
     if result.mcap and result.mcap_complete is False and lost is not None:
         why = (f"exited ({lost['exit_code']}) at t = {lost['t']:.2f} s"
                if lost["kind"] == "process_exit" else
-               f"was still logging {lost['waited_s']:.0f} s after the run ended and was "
-               "stopped")
+               f"was still running {lost['waited_s']:.0f} s after the run ended, its log "
+               "no longer growing, and was stopped")
         console.print(f"wrote {path}; [yellow]{ctx.out_dir / result.mcap} is "
                       f"incomplete[/]: the recorder {why} (swarm log recover rewrites what "
                       "it holds)")

@@ -16,7 +16,7 @@ import os
 import signal
 import subprocess
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,6 +34,19 @@ TERM_GRACE_S = 3.0
 #: be behind the run on a busy machine, and ends once its log is whole
 #: (:meth:`Swarm.wait_recorder`).
 RECORDER = "recorder"
+#: The child behind the router with the recorder: the router forwards world's messages
+#: to both in one stream, blocking on congestion, so a recorder behind holds up world's
+#: ``done`` to the planner too (seen: a planner stopped 10 s after the run on a machine
+#: loaded to 9, its ``done`` queued behind the recorder's backlog).
+PLANNER = "planner"
+#: A recorder at work closes a chunk of its log every simulated second
+#: (:data:`swarm.logs.writer.FLUSH_EVERY_S`): the launcher waits for it while its log
+#: grows, and stops it once the log has not grown for LOG_STALL_S, longer than the
+#: recorder's own wait at the end (:data:`swarm.nodes.recorder.WORLD_GONE_S`, for the
+#: last snapshots), or once RECORDER_WAIT_FACTOR times the run's wall time (EXIT_GRACE_S
+#: at least) has gone by.
+LOG_STALL_S = 20.0
+RECORDER_WAIT_FACTOR = 10.0
 
 
 class ForkedProcess:
@@ -201,12 +214,26 @@ class Swarm:
         end; whether they all did."""
         return _wait([c for c in self.children if c.name not in besides], timeout)
 
-    def wait_recorder(self, timeout: float) -> bool:
-        """Wait up to ``timeout`` s for the recorder (if any) to end; whether it did (or
-        there is none). A recorder behind the run (seen: 195 ticks behind at the run's
-        end on a machine running four test workers) had been stopped EXIT_GRACE_S
-        after the run, its log cut short, and ``result.json`` had called it whole."""
-        return _wait([c for c in self.children if c.name == RECORDER], timeout)
+    def wait_recorder(self, log: Path, cap_s: float, stall_s: float = LOG_STALL_S) -> bool:
+        """Wait for the recorder (if any) to end while its ``log`` grows: ``stall_s`` s
+        without the log growing, or ``cap_s`` s in all, and it is left to stop; whether
+        it ended (or there is none). A recorder behind the run (seen: 195 ticks behind at
+        the run's end on a machine running four test workers; 142 ticks, at a third of
+        the run's pace, on one loaded to 9) had been stopped while it was still logging,
+        after a fixed wait, its log cut short."""
+        recorder = next((c for c in self.children if c.name == RECORDER), None)
+        if recorder is None:
+            return True
+        proc = recorder.proc
+
+        def ended_within(timeout: float) -> bool:
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                return False
+            return True
+
+        return wait_while_growing(ended_within, lambda: file_size(log), stall_s, cap_s)
 
     def stop_all(self) -> None:
         """SIGTERM every child still running at once, SIGKILL what outlives TERM_GRACE_S.
@@ -228,6 +255,30 @@ class Swarm:
     def pids(self) -> dict[str, int]:
         """Every child's pid, by name."""
         return {c.name: c.proc.pid for c in self.children}
+
+
+def file_size(path: Path) -> int:
+    """``path``'s size in bytes; -1 while it does not exist."""
+    try:
+        return path.stat().st_size
+    except OSError:
+        return -1
+
+
+def wait_while_growing(ended_within: Callable[[float], bool], size: Callable[[], int],
+                       stall_s: float, cap_s: float, poll_s: float = 0.25,
+                       clock: Callable[[], float] = time.monotonic) -> bool:
+    """Whether a process ended (``ended_within(s)``: it did within ``s`` s) before its
+    output (``size()``) went ``stall_s`` s without changing, or ``cap_s`` s in all."""
+    start = changed = clock()
+    seen = size()
+    while not ended_within(poll_s):
+        now = clock()
+        if (current := size()) != seen:
+            seen, changed = current, now
+        if now - changed >= stall_s or now - start >= cap_s:
+            return False
+    return True
 
 
 def _wait(children: list[Child], timeout: float) -> bool:
