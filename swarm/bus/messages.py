@@ -44,6 +44,7 @@ from typing import Any, NoReturn, TypeAlias
 
 import msgpack
 
+from swarm.bus.layouts import command_fields
 from swarm.model.posetable import BYTES_PER_POSE, PoseTable
 from swarm.model.scenario import MAX_ROBOTS as SCENARIO_MAX_ROBOTS
 from swarm.model.scenario import ROBOT_ID_PATTERN
@@ -791,7 +792,31 @@ def decode_cmd(data: bytes, robot: str, v_bound_mps: float, omega_bound_radps: f
     The decoder never clamps: it returns what was sent or refuses it. The
     controllers saturate at their configured v_max/ω_max, so those are the
     natural bounds; pass looser ones (or ``math.inf``) to clamp in the model.
+
+    A command in the layout a controller of this version puts (:mod:`swarm.bus.
+    layouts`) whose values pass is read without a general decode; every other
+    payload, and one of that layout whose values would not pass, goes through
+    :func:`decode_cmd_fully`, which says why it is refused: the result is the same.
     """
+    fields = command_fields(data)
+    if fields is not None and robot in _KNOWN_IDS:
+        tick, t, v, omega, obs_tick, rx = fields
+        if (tick <= MAX_TICK and (tick_window is None
+                                  or tick_window[0] <= tick <= tick_window[1])
+                and obs_tick <= tick and t - t == 0.0 and t >= 0.0
+                and v - v == 0.0 and abs(v) <= v_bound_mps
+                and omega - omega == 0.0 and abs(omega) <= omega_bound_radps):
+            if rx is None:
+                return CmdMsg(tick, t, v, omega, obs_tick)
+            if rx[1] - rx[1] == 0.0 and rx[1] >= 0.0:
+                return CmdMsg(tick, t, v, omega, obs_tick, LinkRx(*rx))
+    return decode_cmd_fully(data, robot, v_bound_mps, omega_bound_radps, tick_window)
+
+
+def decode_cmd_fully(data: bytes, robot: str, v_bound_mps: float, omega_bound_radps: float,
+                     tick_window: tuple[int, int] | None = None) -> CmdMsg:
+    """:func:`decode_cmd` by the general path only: msgpack into a map, then each field
+    checked (what decides every payload that is not of a controller's layout)."""
     key = _key("cmd", robot)
     m = _unpack(data, key)
     tick = _tick(_get(m, key, "tick"), key, "tick", tick_window)
