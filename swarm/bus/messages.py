@@ -715,6 +715,36 @@ def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> Pos
     tick = _tick(_get(m, "poses", "tick"), "poses", "tick", tick_window)
     t = _time(_get(m, "poses", "t"), "poses", "t")
     bodies = _robot_map(_get(m, "poses", "robots"), "poses", "robots")
+    robots = _plain_entries(bodies, tick, t)
+    if robots is None:
+        robots = _entries(bodies, tick, t)
+    _extras(m, _POSES_FIELDS, "poses")
+    return PosesMsg(tick, t, robots, bodies)
+
+
+def _plain_entries(bodies: Mapping[Any, Any], tick: int, t: float) -> dict[str, PoseMsg] | None:
+    """``poses``' entries if every one is as world puts it for a robot driven over a
+    perfect link (``x``, ``y``, ``theta`` as floats, ``cmd_tick`` of at most ``tick``,
+    nothing else), its id seen valid before and every position finite (their sum is
+    finite unless one is not, or it overflows: then :func:`_entries` decides); None
+    otherwise, so that :func:`_entries` finds the first refusal, as it would have."""
+    known, total = _KNOWN_IDS, 0.0
+    robots: dict[str, PoseMsg] = {}
+    for r, body in bodies.items():
+        if r not in known or type(body) is not dict or len(body) != 4:
+            return None
+        x, y, theta, cmd_tick = (body.get("x"), body.get("y"), body.get("theta"),
+                                 body.get("cmd_tick"))
+        if (type(x) is not float or type(y) is not float or type(theta) is not float
+                or type(cmd_tick) is not int or not -1 <= cmd_tick <= tick):
+            return None
+        total += x + y + theta
+        robots[r] = PoseMsg(tick, t, x, y, theta, cmd_tick)
+    return robots if total - total == 0.0 else None
+
+
+def _entries(bodies: Mapping[Any, Any], tick: int, t: float) -> dict[str, PoseMsg]:
+    """``poses``' entries, each checked field by field (:func:`_pose_body`)."""
     robots: dict[str, PoseMsg] = {}
     for r, body in bodies.items():
         _robot(r, "poses", "robots")
@@ -725,8 +755,7 @@ def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> Pos
             raise Rejected("poses", f"robots.{r}.{own[0]}", "not a field of an entry (the "
                            "message's own)")
         robots[r] = _pose_body(body, "poses", f"robots.{r}.", tick, t, depth=3)
-    _extras(m, _POSES_FIELDS, "poses")
-    return PosesMsg(tick, t, robots, bodies)
+    return robots
 
 
 @dataclass(frozen=True, slots=True)

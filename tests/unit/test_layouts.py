@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import struct
+from collections.abc import Mapping
 from typing import Any
 
 import msgpack
@@ -15,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarm.bus import messages as m
-from swarm.bus.codec import cmd_msg
+from swarm.bus.codec import cmd_msg, poses_msg
 from swarm.bus.layouts import command_fields
 from swarm.bus.messages import MAX_TICK, Rejected
 
@@ -34,6 +35,10 @@ def _bits(value: Any) -> Any:
     """A decoded value with every float as its bits (-0.0 and 0.0 differ)."""
     if isinstance(value, float):
         return struct.pack(">d", value)
+    if isinstance(value, Mapping):
+        return (type(value).__name__, [(k, _bits(v)) for k, v in value.items()])
+    if isinstance(value, tuple):
+        return tuple(_bits(v) for v in value)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return (type(value).__name__,
                 tuple(_bits(getattr(value, f.name)) for f in dataclasses.fields(value)))
@@ -171,3 +176,93 @@ def test_a_number_out_of_range_is_refused_as_the_full_decoder_refuses_it(
     if value != -1.0 or field in ("t", "delay"):
         assert outcome(m.decode_cmd_fully, *args)[0] == "refused"
     same_as_full(*args)
+
+
+def decode_poses_fully(data: bytes, window: tuple[int, int] | None) -> m.PosesMsg:
+    """decode_poses by the general path only (its entries checked field by field)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(m, "_plain_entries", lambda *_args: None)
+        return m.decode_poses(data, window)
+
+
+pose_values = st.floats(-1e300, 1e300) | any_floats | st.integers(-3, 3)
+#: notes of an entry that world does not put for a robot driven over a perfect link
+odd_notes = st.sampled_from([{}, {"parked": True}, {"stale": True, "cmd_tick": 3},
+                             {"cmd_rx": {"dropped": True, "delay": 0.1}, "cmd_tick": 2},
+                             {"tick": 2}, {"cmd_tick": True}, {"cmd_tick": 1.0},
+                             {"cmd_tick": 2, "t": 1.0}, {"cmd_tick": 2, "stale": 1},
+                             {"cmd_tick": 2, "extra": math.nan}, {"extra": [1, 2]}])
+pose_ids = st.sampled_from(["leader", "f1", "f2", "f3"]) | ids
+
+
+@st.composite
+def poses_payloads(draw: st.DrawFn) -> bytes:
+    """World's ``poses`` of a few robots (any positions and notes, the bad ones too;
+    most notes a perfect link's), now and then with a byte changed or cut short."""
+    tick = draw(ticks.filter(lambda k: 0 <= k < 2**64))
+    poses, notes = {}, {}
+    for robot in draw(st.lists(pose_ids, max_size=6, unique=True)):
+        poses[robot] = draw(st.tuples(pose_values, pose_values, pose_values)
+                            | st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3),
+                                        st.floats(-4, 4)))
+        if draw(st.integers(0, 3)):
+            notes[robot] = {"cmd_tick": draw(st.integers(-2, tick + 1))}
+        elif draw(st.booleans()):
+            notes[robot] = draw(odd_notes)
+    data = poses_msg(tick, draw(any_floats), poses, notes)
+    if draw(st.integers(0, 4)) == 0 and data:
+        cut = bytearray(data)
+        at = draw(st.integers(0, len(cut) - 1))
+        cut[at] = draw(st.integers(0, 255))
+        data = bytes(cut[:draw(st.integers(at, len(cut)))])
+    return data
+
+
+@settings(max_examples=1500)
+@given(poses_payloads() | st.binary(max_size=90), windows)
+def test_poses_decode_as_the_full_decoder_decodes_them(data: bytes,
+                                                       window: tuple[int, int] | None
+                                                       ) -> None:
+    for robot in ("leader", "f1", "f2"):
+        m.decode_cmd_fully(cmd_msg(0, 0.0, 0.0, 0.0), robot, 1.0, 1.0)  # known ids
+    assert outcome(m.decode_poses, data, window) == outcome(decode_poses_fully, data, window)
+
+
+@pytest.mark.parametrize("value", [math.inf, -math.inf, math.nan, 1e308])
+def test_a_position_not_finite_is_refused_as_the_full_decoder_refuses_it(value: float
+                                                                         ) -> None:
+    """The sum of the positions overflows, or one is not finite: the full decoder
+    decides (1e308 twice sums to inf and is taken)."""
+    poses = {"leader": (1e308, 0.0, 0.0), "f1": (value, 0.0, 0.0), "f2": (0.0, 0.0, 0.0)}
+    data = poses_msg(5, 0.25, poses, {r: {"cmd_tick": 4} for r in poses})
+    m.decode_poses(poses_msg(5, 0.25, {}, {}))
+    assert outcome(m.decode_poses, data, None) == outcome(decode_poses_fully, data, None)
+    assert outcome(m.decode_poses, data, None)[0] == ("taken" if value == 1e308
+                                                      else "refused")
+
+
+def test_worlds_poses_take_the_fast_path() -> None:
+    """World's ``poses`` of robots driven over perfect links is read without checking
+    each entry field by field (which would fail here)."""
+    poses = {r: (1.5, -2.0, 0.25) for r in ("leader", "f1", "f2")}
+    data = poses_msg(300, 15.0, poses, {r: {"cmd_tick": 299} for r in poses})
+    expected = _bits(decode_poses_fully(data, None))
+
+    def general(*_args: object) -> None:
+        raise AssertionError("the entries were checked one by one")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(m, "_entries", general)
+        assert _bits(m.decode_poses(data)) == expected
+
+
+@pytest.mark.parametrize("entry", [[1.0, 2.0, 3.0, 4], "abcd", b"abcd", 4, None,
+                                   {"x": 1.0, "y": 2.0, "theta": 3.0, "cmd_tick": 1,
+                                    "stale": False}])
+def test_an_entry_not_of_worlds_layout_is_judged_by_the_full_decoder(entry: Any) -> None:
+    good = {"x": 1.0, "y": 2.0, "theta": 0.5, "cmd_tick": 2}
+    data = msgpack.packb({"_v": 1, "tick": 3, "t": 0.15,
+                          "robots": {"leader": good, "f1": entry, "f2": good}},
+                         use_bin_type=True)
+    m.decode_poses(msgpack.packb({"_v": 1, "tick": 3, "t": 0.15, "robots": {"f1": good,
+                                  "f2": good, "leader": good}}))  # known ids
+    assert outcome(m.decode_poses, data, None) == outcome(decode_poses_fully, data, None)
