@@ -217,6 +217,28 @@ class CmdMsg:
     law_fault: LawFault | None = None
 
 
+_new = object.__new__
+_cmd_slots = tuple(getattr(CmdMsg, name).__set__ for name in
+                   ("tick", "t", "v_lin", "omega", "obs_tick", "rx", "law_fault"))
+
+
+def _cmd_of(tick: int, t: float, v_lin: float, omega: float, obs_tick: int,
+            rx: LinkRx | None) -> CmdMsg:
+    """``CmdMsg(tick, t, v_lin, omega, obs_tick, rx)``, its slots set directly: the same
+    value for half what its frozen ``__init__`` costs (an ``object.__setattr__`` call a
+    field), which world and the recorder paid a command each (the fast path's)."""
+    cmd = _new(CmdMsg)
+    s_tick, s_t, s_v, s_omega, s_obs, s_rx, s_fault = _cmd_slots
+    s_tick(cmd, tick)
+    s_t(cmd, t)
+    s_v(cmd, v_lin)
+    s_omega(cmd, omega)
+    s_obs(cmd, obs_tick)
+    s_rx(cmd, rx)
+    s_fault(cmd, None)
+    return cmd
+
+
 @dataclass(frozen=True, slots=True)
 class CmdsMsg:
     """``cmds``: the commands world took in since its last ``cmds``, each as
@@ -836,9 +858,9 @@ def decode_cmd(data: bytes, robot: str, v_bound_mps: float, omega_bound_radps: f
                 and v - v == 0.0 and abs(v) <= v_bound_mps
                 and omega - omega == 0.0 and abs(omega) <= omega_bound_radps):
             if rx is None:
-                return CmdMsg(tick, t, v, omega, obs_tick)
+                return _cmd_of(tick, t, v, omega, obs_tick, None)
             if rx[1] - rx[1] == 0.0 and rx[1] >= 0.0:
-                return CmdMsg(tick, t, v, omega, obs_tick, LinkRx(*rx))
+                return _cmd_of(tick, t, v, omega, obs_tick, LinkRx(*rx))
     return decode_cmd_fully(data, robot, v_bound_mps, omega_bound_radps, tick_window)
 
 

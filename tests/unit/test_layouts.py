@@ -152,14 +152,18 @@ def test_a_controllers_command_takes_the_fast_path(tick: int, t: float, v: float
         info["rx"] = {"dropped": data.draw(st.booleans()), "delay": data.draw(
             st.floats(0, 10))}
     payload = cmd_msg(tick, t, v, omega, info)
-    m.decode_cmd_fully(payload, "f1", 0.6, 2.0)  # the id is known valid now
-    expected = _bits(m.decode_cmd_fully(payload, "f1", 0.6, 2.0, (0, tick)))
+    full = m.decode_cmd_fully(payload, "f1", 0.6, 2.0, (0, tick))  # the id known valid now
 
     def general(*_args: object) -> None:
         raise AssertionError("the general decoder was used")
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(m, "decode_cmd_fully", general)
-        assert _bits(m.decode_cmd(payload, "f1", 0.6, 2.0, (0, tick))) == expected
+        fast = m.decode_cmd(payload, "f1", 0.6, 2.0, (0, tick))
+    assert _bits(fast) == _bits(full)
+    assert type(fast) is m.CmdMsg and fast == full and hash(fast) == hash(full)
+    assert repr(fast) == repr(full)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fast.tick = 0  # type: ignore[misc]  # it is frozen: that is the point
 
 
 @pytest.mark.parametrize("field", ["t", "v", "omega", "delay"])
