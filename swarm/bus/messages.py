@@ -744,6 +744,28 @@ def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> Pos
     return PosesMsg(tick, t, robots, bodies)
 
 
+_pose_slots = tuple(getattr(PoseMsg, name).__set__ for name in
+                    ("tick", "t", "x", "y", "theta", "cmd_tick", "cmd_rx", "stale", "parked"))
+
+
+def _pose_of(tick: int, t: float, x: float, y: float, theta: float, cmd_tick: int
+             ) -> PoseMsg:
+    """``PoseMsg(tick, t, x, y, theta, cmd_tick)``, its slots set directly (as
+    :func:`_cmd_of` makes a command): the recorder made one a robot a tick."""
+    pose = _new(PoseMsg)
+    s_tick, s_t, s_x, s_y, s_theta, s_cmd_tick, s_rx, s_stale, s_parked = _pose_slots
+    s_tick(pose, tick)
+    s_t(pose, t)
+    s_x(pose, x)
+    s_y(pose, y)
+    s_theta(pose, theta)
+    s_cmd_tick(pose, cmd_tick)
+    s_rx(pose, None)
+    s_stale(pose, False)
+    s_parked(pose, False)
+    return pose
+
+
 def _plain_entries(bodies: Mapping[Any, Any], tick: int, t: float) -> dict[str, PoseMsg] | None:
     """``poses``' entries if every one is as world puts it for a robot driven over a
     perfect link (``x``, ``y``, ``theta`` as floats, ``cmd_tick`` of at most ``tick``,
@@ -761,7 +783,7 @@ def _plain_entries(bodies: Mapping[Any, Any], tick: int, t: float) -> dict[str, 
                 or type(cmd_tick) is not int or not -1 <= cmd_tick <= tick):
             return None
         total += x + y + theta
-        robots[r] = PoseMsg(tick, t, x, y, theta, cmd_tick)
+        robots[r] = _pose_of(tick, t, x, y, theta, cmd_tick)
     return robots if total - total == 0.0 else None
 
 

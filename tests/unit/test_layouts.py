@@ -256,7 +256,14 @@ def test_worlds_poses_take_the_fast_path() -> None:
         raise AssertionError("the entries were checked one by one")
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(m, "_entries", general)
-        assert _bits(m.decode_poses(data)) == expected
+        fast = m.decode_poses(data)
+    assert _bits(fast) == expected
+    full = decode_poses_fully(data, None)
+    for robot, pose in fast.robots.items():
+        assert type(pose) is m.PoseMsg and pose == full.robots[robot]
+        assert hash(pose) == hash(full.robots[robot]) and repr(pose) == repr(full.robots[robot])
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            pose.x = 0.0  # type: ignore[misc]  # it is frozen: that is the point
 
 
 @pytest.mark.parametrize("entry", [[1.0, 2.0, 3.0, 4], "abcd", b"abcd", 4, None,
