@@ -19,6 +19,7 @@ boundary, under the rules of :mod:`swarm.nodes.admission` and the model's own.
 from __future__ import annotations
 
 import contextlib
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -61,12 +62,15 @@ from swarm.pacing import Pacer
 #: and the lockstep ran about 10 % faster without it (docs/benchmarks.md). 20 a second:
 #: the view redraws at 4, and the sim time of a process-exit notice stays as close.
 VIEW_EVERY_S = 0.05
-#: After "done", how long world waits for the controllers to leave (s).
+#: After "done", how long world waits for the controllers to leave and for every
+#: answer to the final clock that is due (s). A controller's token gone is no sign that
+#: its answer will not come: zenoh may deliver a token's end before a command put just
+#: before it (the token's end can come by the router, the command by the direct link).
+#: World had waited 0.5 s more once the last token was gone, and a loaded machine
+#: (four test workers) lost three pools' final answers so: the log's last ``cmds``
+#: missed 20 of 34 robots. Only an answer that never comes (its controller killed at
+#: the run's last tick) costs the whole wait.
 DRAIN_S = 3.0
-#: Once the last controller's token is gone, how long world still waits for a final
-#: answer that has not come (s): zenoh may send a token's end before a command put
-#: just before it (declarations go first), and world relays the log's commands.
-FINAL_ANSWER_S = 0.5
 #: The largest command payload world takes (bytes): a controller's is ≈ 100 bytes;
 #: a bigger one is refused (it would crowd every other command out of a ``cmds``).
 MAX_CMD_BYTES = 4096
@@ -401,21 +405,16 @@ class WorldNode:
 
     def _drain(self) -> None:
         """After ``done``: relay the answers to the final clock as they come, until the
-        controllers have left and every answer due is in (:data:`FINAL_ANSWER_S` at
-        most after the last has left, :data:`DRAIN_S` in all), then world's last
-        ``cmds``. The controllers see ``lockstep/end`` and leave before world's own token
-        goes, so none of them mistakes the end of the run for a lost world."""
+        controllers have left and every answer due is in (:data:`DRAIN_S` at most), then
+        world's last ``cmds``. The controllers see ``lockstep/end`` and leave before
+        world's own token goes, so none of them mistakes the end of the run for a lost
+        world."""
         final = self.world.tick
         owed = self._unanswered(final)
         self.node.stop_after(DRAIN_S, "drained", ok=True)
-        grace: threading.Timer | None = None
         try:
-            while True:
-                if not any(tok.split("/")[0] in ("leader", "follower") for tok in self.live):
-                    if not owed:
-                        break
-                    if grace is None:
-                        grace = self.node.stop_after(FINAL_ANSWER_S, "drained", ok=True)
+            while owed or any(tok.split("/")[0] in ("leader", "follower")
+                              for tok in self.live):
                 robot = self._receive()
                 if robot is not None:
                     if self.cmds[robot][0] == final:
@@ -424,8 +423,13 @@ class WorldNode:
         except NodeStopped:
             pass
         for item in self.node.pending_hot():  # what is in, read or not
-            self._take_command(item)
+            if (robot := self._take_command(item)) is not None and self.cmds[robot][0] == final:
+                owed.discard(robot)
         self._relay(last=True)
+        if owed:  # the log's last cmds lacks them (their controllers died, or worse)
+            print(f"swarm node world: no answer to the final clock (tick {final}) from "
+                  f"{', '.join(sorted(owed))} within {DRAIN_S:.0f} s", file=sys.stderr,
+                  flush=True)
 
     def event(self, kind: str, body: dict[str, Any]) -> None:
         if kind == "done":
