@@ -11,7 +11,7 @@ import pytest
 from hypothesis import settings
 
 from swarm.bus.session import ReservedPort
-from tests.tiers import auto_workers, forbid_the_outside, mark_by_folder, tier_of
+from tests.tiers import forbid_the_outside, mark_by_folder, tier_of
 
 #: Property tests: the suite (``ci``, the default) is derandomized, so it gives
 #: the same verdict on every run and a machine; ``explore`` searches afresh with
@@ -51,11 +51,6 @@ import_every_swarm_module()
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
-
-
-@pytest.hookimpl(tryfirst=True)
-def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
-    return auto_workers(config)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -44,28 +44,6 @@ CONTAINERS_DIR = Path(__file__).resolve().parent / "containers"
 TIER_DIRS = {"integration": INTEGRATION_DIR, "containers": CONTAINERS_DIR}
 
 
-#: Test workers per core when a run includes tests of real processes (``-n auto``):
-#: those spend most of their wall time waiting (runs paced by their rate, kills,
-#: watchdog deadlines, processes ending): with two workers the integration tier used
-#: about 36 % of the 2 cores (316 s wall, 230 s CPU), with four it takes 266 s, green,
-#: on a machine loaded to 9. The fast tier is CPU-bound: it runs one worker per core
-#: (at four it was slower: 95-126 s against 82-90 s).
-WORKERS_PER_CORE_WAITING = 2
-
-
-def auto_workers(config: pytest.Config) -> int | None:
-    """pytest-xdist's ``-n auto``: one worker per core for the fast tier alone (a mark
-    expression that leaves out ``integration``), two per core for anything with the
-    integration or containers tier; ``PYTEST_XDIST_AUTO_NUM_WORKERS`` still decides
-    where set (None: xdist's own count)."""
-    if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
-        return None
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    cores = cores or 1
-    fast_alone = "not integration" in (config.getoption("markexpr", "") or "")
-    return cores if fast_alone else WORKERS_PER_CORE_WAITING * cores
-
-
 def liveness_s(seconds: float) -> float:
     """A liveness deadline of ``seconds`` on an idle machine, scaled for this one."""
     return seconds * SLOWDOWN

@@ -3,7 +3,6 @@ process, every integration and containers test is marked, every test has a timeo
 
 from __future__ import annotations
 
-import os
 import re
 import socket
 import subprocess
@@ -18,7 +17,6 @@ from tests.tiers import (
     INTEGRATION_DIR,
     TIMEOUT_S,
     OutsideTheFastTier,
-    auto_workers,
     forbid_the_outside,
     tier_of,
 )
@@ -96,32 +94,3 @@ def test_the_selection_check_sees_a_test_in_two_tiers():
 def test_markers_are_strict(pytestconfig):
     assert pytestconfig.getini("addopts") and "--strict-markers" in pytestconfig.getini(
         "addopts")
-
-
-class _Options:
-    """What :func:`auto_workers` reads of a pytest config: the ``-m`` expression."""
-
-    def __init__(self, markexpr: str) -> None:
-        self.markexpr = markexpr
-
-    def getoption(self, name: str, default: object = None) -> object:
-        return self.markexpr if name == "markexpr" else default
-
-
-@pytest.mark.parametrize(("markexpr", "per_core"), [
-    ("not integration and not containers", 1),  # the fast tier: CPU-bound
-    ("not integration", 1),
-    ("integration and not containers", 2),  # tests that wait on processes
-    ("containers", 2),
-    ("", 2),  # the README's one command: everything
-])
-def test_waiting_tiers_get_two_workers_a_core_and_the_fast_tier_one(monkeypatch, markexpr,
-                                                                   per_core):
-    monkeypatch.delenv("PYTEST_XDIST_AUTO_NUM_WORKERS", raising=False)
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1, 2}, raising=False)
-    assert auto_workers(_Options(markexpr)) == 3 * per_core
-
-
-def test_the_workers_variable_still_decides(monkeypatch):
-    monkeypatch.setenv("PYTEST_XDIST_AUTO_NUM_WORKERS", "5")
-    assert auto_workers(_Options("integration")) is None  # xdist reads the variable
