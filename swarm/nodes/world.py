@@ -410,7 +410,7 @@ class WorldNode:
         world's own token goes, so none of them mistakes the end of the run for a lost
         world."""
         final = self.world.tick
-        owed = self._unanswered(final)
+        owed = self._owed_at_end(final)
         self.node.stop_after(DRAIN_S, "drained", ok=True)
         try:
             while owed or any(tok.split("/")[0] in ("leader", "follower")
@@ -501,6 +501,15 @@ class WorldNode:
 
     def after_step(self, lockstep: Lockstep) -> None:
         self.pace(self.world.time)
+
+    def _owed_at_end(self, final: int) -> set[str]:
+        """The robots whose answer to the final clock is due and not in yet, their
+        tokens there or not: a controller that answered and left at once (a pool, quick)
+        can be gone before world drains, its token's end in before its commands (by the
+        router, they by the direct link); a robot world had parked owes nothing."""
+        return {r for r in self.world.poses
+                if self.required_from.get(r, 0) <= final and r not in self.lockstep.parked
+                and self.cmds.get(r, (-1,))[0] != final}
 
     def _unanswered(self, tick: int) -> set[str]:
         """The robots whose command of ``tick`` is due and not in yet."""
