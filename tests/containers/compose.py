@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import json
 import shutil
+import subprocess
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,8 +76,14 @@ class ComposeProject:
         names = self.containers()
         missing = sorted(set(services) - set(names))
         assert not missing, f"no container for {missing}: {names}"
-        codes = self.podman.run("wait", *(names[s] for s in services),
-                                timeout_s=timeout_s).stdout.split()
+        try:
+            codes = self.podman.run("wait", *(names[s] for s in services),
+                                    timeout_s=timeout_s).stdout.split()
+        except subprocess.TimeoutExpired:  # which node is stuck, and what it said
+            running = self.podman.run("ps", "--filter", f"label={PROJECT_LABEL}={self.name}",
+                                      "--format", "{{.Names}}", check=False).stdout.split()
+            raise AssertionError(f"not all of {list(services)} ended within {timeout_s:.0f} s; "
+                                 f"still running: {running}\n{self.logs(40)}") from None
         return dict(zip(services, (int(c) for c in codes), strict=True))
 
     def logs(self, lines: int = 15) -> str:
