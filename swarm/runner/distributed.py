@@ -453,13 +453,13 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
 
 def wait_for_the_log(swarm: Swarm, launcher: Launcher, run_wall_s: float, log: Path) -> None:
     """Give a recorder still logging after the run (niced, it can be behind on a busy
-    machine) the time it needs to make its log whole, as long as the log grows
-    (:meth:`Swarm.wait_recorder`: LOG_STALL_S without growing, or RECORDER_WAIT_FACTOR
-    times the run's wall time, EXIT_GRACE_S at least); one stopped still at it is named
+    machine) as long again as the run took (EXIT_GRACE_S at least), and on while its
+    log grows (:meth:`Swarm.wait_recorder`: LOG_STALL_S without growing, or
+    RECORDER_WAIT_FACTOR times that in all); one stopped still at it is named
     (a ``recorder_stopped`` event: ``result.json``'s ``mcap_complete`` is false)."""
     start = time.monotonic()
-    cap_s = RECORDER_WAIT_FACTOR * max(EXIT_GRACE_S, run_wall_s)
-    if not swarm.wait_recorder(log, cap_s):
+    floor_s = max(EXIT_GRACE_S, run_wall_s)
+    if not swarm.wait_recorder(log, floor_s, RECORDER_WAIT_FACTOR * floor_s):
         launcher.events.append({"kind": "recorder_stopped", "t": launcher.view.t,
                                 "wall": time.time(),
                                 "waited_s": time.monotonic() - start})

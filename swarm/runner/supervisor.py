@@ -41,10 +41,10 @@ RECORDER = "recorder"
 PLANNER = "planner"
 #: A recorder at work closes a chunk of its log every simulated second
 #: (:data:`swarm.logs.writer.FLUSH_EVERY_S`): the launcher waits for it while its log
-#: grows, and stops it once the log has not grown for LOG_STALL_S, longer than the
-#: recorder's own wait at the end (:data:`swarm.nodes.recorder.WORLD_GONE_S`, for the
-#: last snapshots), or once RECORDER_WAIT_FACTOR times the run's wall time (EXIT_GRACE_S
-#: at least) has gone by.
+#: grows: it stops it once as long again as the run took (EXIT_GRACE_S at least) has
+#: gone by and the log has not grown for LOG_STALL_S, longer than the recorder's own
+#: wait at the end (:data:`swarm.nodes.recorder.WORLD_GONE_S`, for the last snapshots),
+#: or once RECORDER_WAIT_FACTOR times that has gone by.
 LOG_STALL_S = 20.0
 RECORDER_WAIT_FACTOR = 10.0
 
@@ -214,13 +214,14 @@ class Swarm:
         end; whether they all did."""
         return _wait([c for c in self.children if c.name not in besides], timeout)
 
-    def wait_recorder(self, log: Path, cap_s: float, stall_s: float = LOG_STALL_S) -> bool:
-        """Wait for the recorder (if any) to end while its ``log`` grows: ``stall_s`` s
-        without the log growing, or ``cap_s`` s in all, and it is left to stop; whether
-        it ended (or there is none). A recorder behind the run (seen: 195 ticks behind at
-        the run's end on a machine running four test workers; 142 ticks, at a third of
-        the run's pace, on one loaded to 9) had been stopped while it was still logging,
-        after a fixed wait, its log cut short."""
+    def wait_recorder(self, log: Path, floor_s: float, cap_s: float,
+                      stall_s: float = LOG_STALL_S) -> bool:
+        """Wait for the recorder (if any) to end: ``floor_s`` s at least, and on while
+        its ``log`` grows (``stall_s`` s without the log growing, or ``cap_s`` s in all,
+        and it is left to stop); whether it ended (or there is none). A recorder behind
+        the run (seen: 195 ticks behind at the run's end on a machine running four test
+        workers; 142 ticks, at a third of the run's pace, on one loaded to 9) had been
+        stopped while it was still logging, after a fixed wait, its log cut short."""
         recorder = next((c for c in self.children if c.name == RECORDER), None)
         if recorder is None:
             return True
@@ -233,7 +234,7 @@ class Swarm:
                 return False
             return True
 
-        return wait_while_growing(ended_within, lambda: file_size(log), stall_s, cap_s)
+        return wait_while_growing(ended_within, lambda: file_size(log), stall_s, cap_s, floor_s)
 
     def stop_all(self) -> None:
         """SIGTERM every child still running at once, SIGKILL what outlives TERM_GRACE_S.
@@ -266,17 +267,19 @@ def file_size(path: Path) -> int:
 
 
 def wait_while_growing(ended_within: Callable[[float], bool], size: Callable[[], int],
-                       stall_s: float, cap_s: float, poll_s: float = 0.25,
-                       clock: Callable[[], float] = time.monotonic) -> bool:
-    """Whether a process ended (``ended_within(s)``: it did within ``s`` s) before its
-    output (``size()``) went ``stall_s`` s without changing, or ``cap_s`` s in all."""
+                       stall_s: float, cap_s: float, floor_s: float = 0.0,
+                       poll_s: float = 0.25, clock: Callable[[], float] = time.monotonic
+                       ) -> bool:
+    """Whether a process ended (``ended_within(s)``: it did within ``s`` s) before
+    ``floor_s`` had passed and its output (``size()``) had gone ``stall_s`` s without
+    changing, or ``cap_s`` s in all."""
     start = changed = clock()
     seen = size()
     while not ended_within(poll_s):
         now = clock()
         if (current := size()) != seen:
             seen, changed = current, now
-        if now - changed >= stall_s or now - start >= cap_s:
+        if (now - start >= floor_s and now - changed >= stall_s) or now - start >= cap_s:
             return False
     return True
 

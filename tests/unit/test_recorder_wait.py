@@ -1,8 +1,8 @@
-"""A recorder still logging when the run is over: the launcher waits for it while its
-log grows (a recorder at work closes a chunk every simulated second) and, if it must
-stop it (its log still for LOG_STALL_S, or RECORDER_WAIT_FACTOR times the run's wall
-time gone by), says the log is incomplete (``recorder_stopped``; ``mcap_complete``
-false) instead of calling it whole."""
+"""A recorder still logging when the run is over: the launcher waits for it as long
+again as the run took, and on while its log grows (a recorder at work closes a chunk
+every simulated second) and, if it must stop it (its log still for LOG_STALL_S past
+that, or RECORDER_WAIT_FACTOR times it gone by), says the log is incomplete
+(``recorder_stopped``; ``mcap_complete`` false) instead of calling it whole."""
 
 from __future__ import annotations
 
@@ -39,8 +39,9 @@ class Process:
     def size(self) -> int:
         return sum(t <= self.now for t in self.grows_at)
 
-    def wait(self, stall_s: float = LOG_STALL_S, cap_s: float = 1_000.0) -> bool:
-        return wait_while_growing(self.ended_within, self.size, stall_s, cap_s,
+    def wait(self, stall_s: float = LOG_STALL_S, cap_s: float = 1_000.0,
+             floor_s: float = 0.0) -> bool:
+        return wait_while_growing(self.ended_within, self.size, stall_s, cap_s, floor_s,
                                   clock=self.clock)
 
 
@@ -62,6 +63,16 @@ def test_a_recorder_whose_log_stopped_growing_is_stopped_after_the_stall_time():
     assert 5.0 + LOG_STALL_S <= p.now < 5.0 + LOG_STALL_S + 0.5
 
 
+def test_a_recorder_is_never_stopped_before_the_floor_however_still_its_log():
+    """As long again as the run took, as before the log's growth was watched: a recorder
+    whose log was still for 25 s (it had nothing in) and then went on ends whole."""
+    p = Process(ends_at=40.0, grows_at=[30.0])
+    assert p.wait(floor_s=35.0) and p.now == 40.0
+    q = Process(ends_at=None, grows_at=[])
+    assert not q.wait(floor_s=35.0)
+    assert 35.0 <= q.now < 35.5  # still past the floor, and LOG_STALL_S still: stopped
+
+
 def test_a_recorder_that_logs_on_and_on_is_stopped_at_the_cap():
     p = Process(ends_at=None, grows_at=[float(t) for t in range(1, 500)])
     assert not p.wait(cap_s=120.0)
@@ -73,10 +84,10 @@ class Recorder:
 
     def __init__(self, ends: bool) -> None:
         self.ends = ends
-        self.caps: list[float] = []
+        self.caps: list[tuple[float, float]] = []
 
-    def wait_recorder(self, log, cap_s: float) -> bool:
-        self.caps.append(cap_s)
+    def wait_recorder(self, log, floor_s: float, cap_s: float) -> bool:
+        self.caps.append((floor_s, cap_s))
         return self.ends
 
 
@@ -87,14 +98,14 @@ def launcher() -> SimpleNamespace:
 def test_a_recorder_that_ends_leaves_no_event():
     swarm, run = Recorder(ends=True), launcher()
     wait_for_the_log(swarm, run, run_wall_s=2.0, log=None)
-    assert swarm.caps == [RECORDER_WAIT_FACTOR * EXIT_GRACE_S]
+    assert swarm.caps == [(EXIT_GRACE_S, RECORDER_WAIT_FACTOR * EXIT_GRACE_S)]
     assert run.events == [] and recorder_exit(run.events) is None
 
 
 def test_a_long_run_caps_its_recorder_by_its_own_wall_time():
     swarm, run = Recorder(ends=True), launcher()
     wait_for_the_log(swarm, run, run_wall_s=60.0, log=None)
-    assert swarm.caps == [RECORDER_WAIT_FACTOR * 60.0] and run.events == []
+    assert swarm.caps == [(60.0, RECORDER_WAIT_FACTOR * 60.0)] and run.events == []
 
 
 def test_a_recorder_stopped_still_logging_is_named_and_the_log_is_not_whole():
