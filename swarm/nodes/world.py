@@ -394,10 +394,26 @@ class WorldNode:
             if (robot := self._take_command(item)) is not None and self.cmds[robot][0] == final:
                 owed.discard(robot)
         self._relay(last=True)
+        self._await_the_recorder()
         if owed:  # the log's last cmds lacks them (their controllers died, or worse)
             print(f"swarm node world: no answer to the final clock (tick {final}) from "
                   f"{', '.join(sorted(owed))} within {DRAIN_S:.0f} s", file=sys.stderr,
                   flush=True)
+
+    def _await_the_recorder(self) -> None:
+        """After world's last ``cmds``, stay until the recorder has left (it leaves once
+        it has logged that ``cmds``), within what is left of :data:`DRAIN_S`: world's
+        token gone can reach the recorder before world's last messages do (by the
+        router, declarations first), and a recorder that has everything else ends on a
+        quiet bus 0.3 s later (recorder.QUIET_S), without them. Inferred, not seen: a
+        pooled run's final ``cmds`` record lacked half its robots (the leader among
+        them) while world named none as missing. A drain that ran out of time waits for
+        nothing more."""
+        try:
+            while any(tok.startswith("recorder/") for tok in self.live):
+                self._receive()
+        except NodeStopped:
+            pass
 
     def event(self, kind: str, body: dict[str, Any]) -> None:
         if kind == "done":
