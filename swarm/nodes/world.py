@@ -337,9 +337,11 @@ class WorldNode:
             self._event("leave", {"token": token, "wall": time.time()})
 
     def _required(self, robot: str, tick: int) -> bool:
-        return (f"{role_of(robot)}/{robot}" in self.live
-                and self.required_from.get(robot, 0) <= tick
-                and robot not in self.lockstep.parked)
+        return f"{role_of(robot)}/{robot}" in self.live and self._driven(robot, tick)
+
+    def _driven(self, robot: str, tick: int) -> bool:
+        """Whether world drives ``robot`` at ``tick``: due from then, and not parked."""
+        return self.required_from.get(robot, 0) <= tick and robot not in self.lockstep.parked
 
     def _event(self, kind: str, body: dict[str, Any]) -> None:
         self.lockstep.count(f"event/{kind}")
@@ -492,8 +494,7 @@ class WorldNode:
         can be gone before world drains, its token's end in before its commands (by the
         router, they by the direct link); a robot world had parked owes nothing."""
         return {r for r in self.world.poses
-                if self.required_from.get(r, 0) <= final and r not in self.lockstep.parked
-                and self.cmds.get(r, (-1,))[0] != final}
+                if self._driven(r, final) and self.cmds.get(r, (-1,))[0] != final}
 
     def _unanswered(self, tick: int) -> set[str]:
         """The robots whose command of ``tick`` is due and not in yet."""

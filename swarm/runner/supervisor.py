@@ -222,19 +222,10 @@ class Swarm:
         the run (seen: 195 ticks behind at the run's end on a machine running four test
         workers; 142 ticks, at a third of the run's pace, on one loaded to 9) had been
         stopped while it was still logging, after a fixed wait, its log cut short."""
-        recorder = next((c for c in self.children if c.name == RECORDER), None)
-        if recorder is None:
-            return True
-        proc = recorder.proc
-
-        def ended_within(timeout: float) -> bool:
-            try:
-                proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                return False
-            return True
-
-        return wait_while_growing(ended_within, lambda: file_size(log), stall_s, cap_s, floor_s)
+        recorder = [c for c in self.children if c.name == RECORDER]
+        return not recorder or wait_while_growing(lambda s: _wait(recorder, s),
+                                                  lambda: file_size(log), stall_s, cap_s,
+                                                  floor_s)
 
     def stop_all(self) -> None:
         """SIGTERM every child still running at once, SIGKILL what outlives TERM_GRACE_S.

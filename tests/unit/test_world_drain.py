@@ -6,6 +6,7 @@ token as owing, and a loaded suite's log lost a pool's final commands so."""
 
 from __future__ import annotations
 
+import types
 from types import SimpleNamespace
 
 from swarm.nodes.world import WorldNode
@@ -17,11 +18,13 @@ def world(live: set[str], cmds: dict[str, int], parked: set[str] = frozenset(),
           required_from: dict[str, int] | None = None) -> SimpleNamespace:
     """The part of a WorldNode its end's bookkeeping reads: robots f1..f4 and the leader."""
     robots = ["leader", "f1", "f2", "f3", "f4"]
-    return SimpleNamespace(
+    node = SimpleNamespace(
         world=SimpleNamespace(poses={r: (0.0, 0.0, 0.0) for r in robots}),
         live=live, tokens={}, required_from=required_from or {},
         lockstep=SimpleNamespace(parked=set(parked)),
         cmds={r: (tick, 0.0, 0.0) for r, tick in cmds.items()})
+    node._driven = types.MethodType(WorldNode._driven, node)
+    return node
 
 
 def test_a_robot_whose_token_went_before_its_final_answer_still_owes_it():
