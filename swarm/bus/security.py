@@ -45,7 +45,7 @@ import re
 import socket
 import tempfile
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -72,6 +72,8 @@ SPARE_FILE = "joiners.json"
 ISSUED_DIR = "issued"
 #: How often :func:`open_checked` looks for a router (s).
 POLL_S = 0.01
+#: How often :func:`open_checked` tries again while nothing listens at its endpoint (s).
+RETRY_S = 0.25
 #: At most this much of :func:`open_checked`'s timeout is kept for telling why (s).
 PROBE_S = 0.25
 _NAME = re.compile(r"^[A-Za-z0-9_]{1,64}$")
@@ -377,25 +379,38 @@ def access_control(roles: Mapping[str, str], keys: Keys, pools: Pools | None = N
 
 
 # -- opening a session ----------------------------------------------------------
-def open_checked(config: zenoh.Config, endpoint: str, timeout_s: float = 5.0) -> zenoh.Session:
+def open_checked(config: zenoh.Config, endpoint: str, timeout_s: float = 5.0,
+                 on_wait: Callable[[], None] | None = None) -> zenoh.Session:
     """Open a session with ``config`` and return it once it has a router; else close it
     and raise :class:`SecureConnectError` within ``timeout_s`` (wall s).
 
-    A client whose handshake fails makes ``zenoh.open`` raise at once, but with
-    a retrying ``connect`` config it blocks forever, and a peer's ``open``
-    returns with no router at all (eclipse-zenoh/zenoh#2720). So zenoh's own
-    connect wait is bounded by ``timeout_s`` (``connect/timeout_ms`` of
-    ``config`` is lowered to it if it is longer or unbounded) and the session
-    must show a router (``info.routers_zid()``) before the deadline.
-    ``endpoint`` (the one the config connects to) names the failure.
+    While nothing accepts connections at ``endpoint`` (a router not up yet: the
+    containers of a compose file start in any order) the open is tried again every
+    :data:`RETRY_S` until the deadline, ``on_wait`` called once before the first
+    wait; something that listens but refuses the handshake (a plain router, another
+    CA) fails at once, since waiting cannot mend it. A client whose handshake fails
+    makes ``zenoh.open`` raise at once, but with a retrying ``connect`` config it
+    blocks forever, and a peer's ``open`` returns with no router at all
+    (eclipse-zenoh/zenoh#2720). So zenoh's own connect wait is bounded by
+    ``timeout_s`` (``connect/timeout_ms`` of ``config`` is lowered to it if it is
+    longer or unbounded) and the session must show a router
+    (``info.routers_zid()``) before the deadline. ``endpoint`` (the one the config
+    connects to) names the failure.
     """
     probe_s = min(PROBE_S, timeout_s / 5)  # kept for the diagnosis at the end
     deadline = time.monotonic() + timeout_s - probe_s
     _bound_connect_wait(config, timeout_s - probe_s)
-    try:
-        session = zenoh.open(config)
-    except zenoh.ZError:
-        raise SecureConnectError(_failure(config, endpoint, probe_s)) from None
+    while True:
+        try:
+            session = zenoh.open(config)
+            break
+        except zenoh.ZError:
+            if time.monotonic() + RETRY_S >= deadline or _listening(endpoint, probe_s):
+                raise SecureConnectError(_failure(config, endpoint, probe_s)) from None
+            if on_wait is not None:
+                on_wait()
+                on_wait = None
+            time.sleep(RETRY_S)
     while not session.info.routers_zid():
         if time.monotonic() >= deadline:
             session.close()
@@ -416,17 +431,31 @@ def _bound_connect_wait(config: zenoh.Config, timeout_s: float) -> None:
         config.insert_json5("connect/timeout_ms", str(limit_ms))
 
 
+def _split(endpoint: str) -> tuple[str, str, str]:
+    """An endpoint's protocol, ``host:port`` and host (``tls/[::1]:7447#x`` ->
+    ``tls``, ``[::1]:7447``, ``::1``)."""
+    proto, _, address = endpoint.partition("/")
+    address = address.split("#")[0].split("?")[0]
+    return proto, address, address.rpartition(":")[0].strip("[]")
+
+
+def _listening(endpoint: str, probe_s: float) -> bool:
+    """Whether something accepts a plain TCP connection at ``endpoint`` within
+    ``probe_s``."""
+    _proto, address, host = _split(endpoint)
+    try:
+        with socket.create_connection((host, int(address.rpartition(":")[2])),
+                                      timeout=max(probe_s, 0.01)):
+            return True
+    except (OSError, ValueError):
+        return False
+
+
 def _failure(config: zenoh.Config, endpoint: str, probe_s: float) -> str:
     """One line: where the session could not get to, and the likely reason (a plain
     TCP connection, at most ``probe_s``, tells a dead endpoint from a refused one)."""
-    proto, _, address = endpoint.partition("/")
-    address = address.split("#")[0].split("?")[0]
-    host, _, port = address.rpartition(":")
-    host = host.strip("[]")
-    try:
-        with socket.create_connection((host, int(port)), timeout=max(probe_s, 0.01)):
-            pass
-    except (OSError, ValueError):
+    proto, address, host = _split(endpoint)
+    if not _listening(endpoint, probe_s):
         return f"{endpoint}: no router: nothing accepts connections at {address}"
     if proto != "tls":
         return (f"{endpoint}: no router: something listens at {address} but the zenoh "

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from rich.console import Console
 
 from swarm.bus.messages import ID_PATTERN, is_robot_id, run_flag_refusal
 from swarm.config import ConfigError
+from swarm.nodes.base import ROUTER_WAIT_S
 from swarm.nodes.main import ROLES, NodeOptions, run_node
 from swarm.runner.options import parse_foxglove
 
@@ -43,6 +45,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
                    help="viewer: where to serve Foxglove's WebSocket protocol")
     p.add_argument("--law", metavar="NAME",
                    help="follower: its law instead of the config's (docs/laws.md)")
+    p.add_argument("--router-wait", type=float, default=ROUTER_WAIT_S, metavar="S",
+                   help="a client (--connect) or --zenoh-config node: how long to wait for "
+                        f"a router not up yet, e.g. a container (default {ROUTER_WAIT_S:g})")
     p.add_argument("--with-parent", action="store_true",
                    help="exit when the launching process dies")
 
@@ -57,6 +62,9 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if args.role != "pool" and (args.robots or args.name):
         raise ConfigError(f"--{'robots' if args.robots else 'name'}: a pool's flag, not "
                           f"a {args.role}'s")
+    if not 0 < args.router_wait < math.inf:
+        raise ConfigError(f"--router-wait: must be a positive number of seconds, not "
+                          f"{args.router_wait:g}")
     if args.name is not None and not is_robot_id(args.name):
         raise ConfigError(f"--name: not a name of the bus: {args.name!r} (want "
                           f"{ID_PATTERN})")
@@ -67,4 +75,4 @@ def run(args: argparse.Namespace, console: Console) -> int:
         seed=args.seed, rate=args.rate, expect=tuple(args.expect),
         hold_open_s=args.hold_open, out=args.out, zenoh_config=args.zenoh_config,
         with_parent=args.with_parent, foxglove_host=host, foxglove_port=port,
-        law=args.law))
+        law=args.law, router_wait_s=args.router_wait))

@@ -44,10 +44,18 @@ from swarm.bus.codec import encode
 from swarm.bus.keys import Keys
 from swarm.bus.messages import RejectCounter, Rejected
 from swarm.bus.security import open_checked
-from swarm.bus.session import LOW_LATENCY, open_session, with_shared_memory_setting
+from swarm.bus.session import (
+    LOW_LATENCY,
+    make_config,
+    open_session,
+    with_shared_memory_setting,
+)
 
 #: How long a node waits for the others to appear before it gives up (s).
 STARTUP_TIMEOUT_S = 60.0
+#: How long a node of ``--connect`` (a client) or ``--zenoh-config`` waits for a router
+#: that is not up yet before it fails with one line (s; ``swarm node --router-wait``).
+ROUTER_WAIT_S = 30.0
 #: How long closing the session may take before the process exits regardless (s).
 CLOSE_DEADLINE_S = 2.0
 #: How long a node asked to stop waits for its own loop to end once its parent is gone
@@ -174,18 +182,32 @@ class Node:
     @classmethod
     def open(cls, role: str, robot: str, run: str, mode: str, connect: list[str],
              listen: list[str], zenoh_config: str | None = None,
-             low_latency: bool = False) -> Node:
+             low_latency: bool = False, router_wait_s: float = ROUTER_WAIT_S) -> Node:
         """Open the session (after blocking signals) and start the signal thread.
 
         With ``zenoh_config`` (a JSON5 file, e.g. ``RUN_DIR/secrets/f1.json5``) the
-        session is that config's, and opening fails with
-        :class:`~swarm.bus.security.SecureConnectError` unless a router accepts it.
+        session is that config's. That one, and a client of ``connect``, waits up to
+        ``router_wait_s`` for a router to accept it (a router not up yet: containers
+        start in any order), then fails with
+        :class:`~swarm.bus.security.SecureConnectError` (:func:`open_checked`).
         """
         block_signals()
         if zenoh_config is not None:
             conf = with_shared_memory_setting(zenoh.Config.from_file(zenoh_config))
             endpoints = json.loads(conf.get_json("connect/endpoints")) or ["(none)"]
-            session = open_checked(conf, str(endpoints[0]))
+        elif mode == "client" and connect:
+            conf = make_config(mode, listen=listen, connect=connect,
+                               low_latency=low_latency)
+            endpoints = list(connect)
+        else:
+            conf = None
+        if conf is not None:
+            name = robot or role
+            session = open_checked(
+                conf, str(endpoints[0]), router_wait_s,
+                on_wait=lambda: print(f"swarm node {name}: waiting up to "
+                                      f"{router_wait_s:g} s for a router at "
+                                      f"{endpoints[0]}", file=sys.stderr, flush=True))
         else:
             session = open_session(mode, listen=listen, connect=connect,
                                    low_latency=low_latency)

@@ -21,7 +21,7 @@ from swarm.config import Config, ConfigError, law_spec, load_config, to_scenario
 from swarm.files import private_run_files, write_json_atomic
 from swarm.model.scenario import Scenario
 from swarm.nodes import base
-from swarm.nodes.base import Node, NodeStopped, block_signals, exit_with_parent
+from swarm.nodes.base import ROUTER_WAIT_S, Node, NodeStopped, block_signals, exit_with_parent
 
 #: Every role; world waits for none of "viewer" (it declares no token) and for a pool's
 #: robots, not the pool (it declares a follower token per robot, none of its own).
@@ -55,6 +55,8 @@ class NodeOptions:
     ``parsed``: ``config`` as the launcher read and checked it, so that a
     node it forks need not read it again (at 128 followers parsing the file took
     20 ms in each of the 131 processes, most of their start-up);
+    ``router_wait_s``: how long a client or ``zenoh_config`` node waits for a router
+    not up yet (:data:`~swarm.nodes.base.ROUTER_WAIT_S`);
     ``robots``: a pool's followers (``robot`` is then the pool's own name, that of
     its reports and, under ``--secure``, of its identity: :mod:`swarm.nodes.pool`).
     ``restore``: a fork's world or controller starts from its part of the snapshot
@@ -89,6 +91,7 @@ class NodeOptions:
     restore: str | None = None
     fork: tuple[tuple[str, str], ...] = ()
     prelude: tuple[tuple[str, bytes], ...] = ()
+    router_wait_s: float = ROUTER_WAIT_S
     parsed: Config | None = field(default=None, compare=False, repr=False)
 
     @property
@@ -147,7 +150,8 @@ def run_node(opts: NodeOptions) -> int:
             exit_with_parent(base.forkserver_pid)
         try:
             node = Node.open(opts.role, robot, opts.run, opts.mode, list(opts.connect),
-                             list(opts.listen), opts.zenoh_config, opts.low_latency)
+                             list(opts.listen), opts.zenoh_config, opts.low_latency,
+                             opts.router_wait_s)
             node.recorded = opts.recorded
         except SecureConnectError as exc:
             print(f"swarm node {opts.role}: error: {exc}", file=sys.stderr)

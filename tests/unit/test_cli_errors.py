@@ -26,6 +26,12 @@ JOIN = ["--start", "0,0,0", "--d", "1", "--phi", "0"]
      "swarm join: error: --hand-out: {run} is no --secure run's folder"),
     (None, ["node", "follower", str(CONFIGS / "exp7.toml"), "--run", "a/b*", "--robot", "f1"],
      "swarm: error: --run: 'a/b*' is no run id"),
+    (None, ["node", "follower", str(CONFIGS / "exp7.toml"), "--run", "r", "--robot", "f1",
+            "--router-wait", "0"],
+     "swarm: error: --router-wait: must be a positive number of seconds, not 0"),
+    (None, ["node", "follower", str(CONFIGS / "exp7.toml"), "--run", "r", "--robot", "f1",
+            "--router-wait", "inf"],
+     "swarm: error: --router-wait: must be a positive number of seconds, not inf"),
     (None, ["router", "-l", "tcp/127.0.0.1:7499", "-e", "garbage"],
      "swarm: error: --listen/--connect: Endpoints must be of the form"),
     (None, ["router", "-c", "{tmp}/none.json5"], "swarm: error: -c: {tmp}/none.json5: "),
@@ -38,7 +44,8 @@ JOIN = ["--start", "0,0,0", "--d", "1", "--phi", "0"]
     (None, ["up", str(CONFIGS / "exp7.toml"), "--in-process", "--external", "f2"],
      "swarm: error: --external: a distributed run's flag"),
 ], ids=["json-torn", "json-empty", "json-bytes", "no-folder", "bad-run", "no-zenoh-config",
-        "bad-id", "no-start", "hand-out-plain", "node-bad-run", "router-bad-endpoint",
+        "bad-id", "no-start", "hand-out-plain", "node-bad-run", "node-router-wait-0",
+        "node-router-wait-inf", "router-bad-endpoint",
         "router-no-config", "secrets-bad-run", "secrets-bad-host", "external-no-follower",
         "external-in-process"])
 def test_bad_input_is_one_line_and_exit_2(run_json, argv, expected, tmp_path, capsys):

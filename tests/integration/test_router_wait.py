@@ -1,0 +1,100 @@
+"""A node started before its router waits for it (the containers of a compose file
+start in any order), and one whose router never comes fails with one line at the
+deadline; a handshake that can never succeed still fails at once
+(``tests/unit/test_security.py``). ``swarm.bus.security.open_checked``,
+``swarm node --router-wait``."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import zenoh
+
+from swarm.bus.identities import make_identities
+from swarm.bus.security import ROUTER, SecureConnectError, open_checked, write_configs
+from swarm.bus.session import ReservedPort, make_config
+from tests.conftest import CONFIGS
+from tests.integration.helpers import run_swarm
+from tests.tiers import liveness_s
+
+RUN = "wait-1-abcdef"
+
+
+def _open_in_a_thread(config: zenoh.Config, endpoint: str, timeout_s: float):
+    """open_checked on a thread: (the thread, its outcome list, an event set when it
+    starts waiting for the router)."""
+    outcome: list[BaseException | zenoh.Session] = []
+    waiting = threading.Event()
+
+    def attempt() -> None:
+        try:
+            outcome.append(open_checked(config, endpoint, timeout_s, on_wait=waiting.set))
+        except BaseException as exc:
+            outcome.append(exc)
+
+    worker = threading.Thread(target=attempt, daemon=True)
+    worker.start()
+    return worker, outcome, waiting
+
+
+def _gets_in_once_the_router_is_up(config: zenoh.Config, endpoint: str,
+                                   router_config: zenoh.Config) -> None:
+    worker, outcome, waiting = _open_in_a_thread(config, endpoint, liveness_s(30))
+    assert waiting.wait(liveness_s(10)), f"open_checked never waited: {outcome}"
+    assert not outcome, outcome  # still waiting: nothing listens yet
+    router = zenoh.open(router_config)
+    try:
+        worker.join(liveness_s(30))
+        assert outcome, "open_checked did not return after the router came up"
+        session = outcome[0]
+        assert isinstance(session, zenoh.Session), repr(session)
+        assert session.info.routers_zid()
+        session.close()
+    finally:
+        router.close()
+
+
+def test_a_client_started_before_its_router_gets_in_once_it_is_up():
+    with ReservedPort() as port:
+        endpoint = f"tcp/127.0.0.1:{port.port}"
+        _gets_in_once_the_router_is_up(make_config("client", connect=[endpoint]), endpoint,
+                                       make_config("router", listen=[endpoint]))
+
+
+def test_a_secure_node_started_before_its_router_gets_in_once_it_is_up(tmp_path):
+    secrets = tmp_path / "secrets"
+    roles = {"world": "world", "f1": "follower"}
+    make_identities(secrets, list(roles))
+    with ReservedPort() as port:
+        endpoint = f"tls/127.0.0.1:{port.port}"
+        paths = write_configs(secrets, endpoint, roles, RUN)
+        _gets_in_once_the_router_is_up(zenoh.Config.from_file(paths["f1"]), endpoint,
+                                       zenoh.Config.from_file(paths[ROUTER]))
+
+
+def test_a_router_that_never_comes_is_one_line_at_the_deadline():
+    with ReservedPort() as port:
+        endpoint = f"tcp/127.0.0.1:{port.port}"
+        start = time.monotonic()
+        worker, outcome, waiting = _open_in_a_thread(
+            make_config("client", connect=[endpoint]), endpoint, 1.5)
+        worker.join(liveness_s(10))
+        assert waiting.is_set()
+        assert time.monotonic() - start >= 1.0  # it kept trying, not once
+        assert outcome and isinstance(outcome[0], SecureConnectError), outcome
+        assert str(outcome[0]) == (f"{endpoint}: no router: nothing accepts connections "
+                                   f"at 127.0.0.1:{port.port}")
+
+
+def test_a_node_whose_router_never_comes_says_so_and_exits_2():
+    with ReservedPort() as port:
+        endpoint = f"tcp/127.0.0.1:{port.port}"
+        r = run_swarm("node", "follower", str(CONFIGS / "exp7.toml"), "--run", RUN,
+                      "--robot", "f1", "--connect", endpoint, "--router-wait", "1",
+                      timeout=30)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.splitlines() == [
+        f"swarm node f1: waiting up to 1 s for a router at {endpoint}",
+        f"swarm node follower: error: {endpoint}: no router: nothing accepts connections "
+        f"at 127.0.0.1:{port.port}"], r.stderr
