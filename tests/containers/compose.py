@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import shlex
 import shutil
 import subprocess
 from collections.abc import Iterator, Sequence
@@ -44,11 +45,20 @@ def swarm_router_command(zenohd: Sequence[str]) -> list[str]:
     return out
 
 
-def router_override(compose_file: Path, image: str) -> str:
-    """The second compose file: the router service as ``swarm router`` in ``image``."""
+#: How long the test's router waits in its container before it listens (s): the
+#: nodes then start before it for sure, as they may in any compose run (``depends_on``
+#: orders starts, not readiness), and must wait for it (``swarm node --router-wait``).
+ROUTER_DELAY_S = 3
+
+
+def router_override(compose_file: Path, image: str, delay_s: int = ROUTER_DELAY_S) -> str:
+    """The second compose file: the router service as ``swarm router`` in ``image``,
+    started ``delay_s`` after its container."""
     router = yaml.safe_load(compose_file.read_text())["services"]["router"]
+    command = " ".join(shlex.quote(a) for a in swarm_router_command(router["command"]))
     return yaml.safe_dump({"services": {"router": {
-        "image": image, "command": swarm_router_command(router["command"])}}})
+        "image": image, "entrypoint": ["sh", "-c", f"sleep {delay_s}; exec swarm {command}"],
+        "command": []}}})
 
 
 @dataclass

@@ -1,6 +1,7 @@
 """docker-compose.yml and docker-compose.secure.yml, run for real under podman-compose:
 ten containers on the compose file's bridge network, service names resolved by it, the
-router being ``swarm router`` (tests/containers/compose.py). exp7 must converge and the
+router being ``swarm router`` (tests/containers/compose.py), started a few seconds late
+so that the nodes must wait for it. exp7 must converge and the
 recorder's log hold the in-process run's poses bit for bit.
 """
 
@@ -38,5 +39,8 @@ def test_the_compose_file_under_podman_logs_the_in_process_poses(compose_name, p
     with compose_up(podman, compose_file, router_override(compose_file, image), tmp_path,
                     project) as run:
         codes = run.wait(nodes, timeout_s=300)
-        assert codes == dict.fromkeys(nodes, 0), run.logs()
+        logs = run.logs()
+        assert codes == dict.fromkeys(nodes, 0), logs
+        # the router listened ROUTER_DELAY_S after its container started: nodes waited
+        assert "s for a router at" in logs, logs
     assert_poses_equal_in_process(tmp_path / "runs" / os.path.basename(log), config, run_id)
