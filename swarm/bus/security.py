@@ -74,6 +74,9 @@ ISSUED_DIR = "issued"
 POLL_S = 0.01
 #: How often :func:`open_checked` tries again while nothing listens at its endpoint (s).
 RETRY_S = 0.25
+#: How long :func:`open_checked` goes on trying an endpoint that listens but refuses
+#: the handshake (s): a router just started, before it is the refusal's to name.
+REFUSED_GRACE_S = 1.0
 #: At most this much of :func:`open_checked`'s timeout is kept for telling why (s).
 PROBE_S = 0.25
 _NAME = re.compile(r"^[A-Za-z0-9_]{1,64}$")
@@ -384,13 +387,16 @@ def open_checked(config: zenoh.Config, endpoint: str, timeout_s: float = 5.0,
     """Open a session with ``config`` and return it once it has a router; else close it
     and raise :class:`SecureConnectError` within ``timeout_s`` (wall s).
 
-    While nothing accepts connections at ``endpoint`` (a router not up yet: the
-    containers of a compose file start in any order) the open is tried again every
-    :data:`RETRY_S` until the deadline, ``on_wait`` called once before the first
-    wait; something that listens but refuses the handshake (a plain router, another
-    CA) fails at once, since waiting cannot mend it. A client whose handshake fails
-    makes ``zenoh.open`` raise at once, but with a retrying ``connect`` config it
-    blocks forever, and a peer's ``open`` returns with no router at all
+    While nothing accepts a TCP connection at ``endpoint`` (tcp/ or tls/; a router
+    not up yet: the containers of a compose file start in any order) it is probed
+    again every :data:`RETRY_S` until the deadline, ``on_wait`` called once before
+    the first wait; zenoh is asked to open only once a probe is accepted (its own
+    TCP connect is unbounded). Something that listens but refuses the handshake for
+    :data:`REFUSED_GRACE_S` (a plain router, another CA) fails then: waiting longer
+    cannot mend it (a router that has just begun to listen may not take a handshake
+    for a moment). A client whose handshake fails makes ``zenoh.open`` raise at
+    once, but with a retrying ``connect`` config it blocks forever, and a peer's
+    ``open`` returns with no router at all
     (eclipse-zenoh/zenoh#2720). So zenoh's own connect wait is bounded by
     ``timeout_s`` (``connect/timeout_ms`` of ``config`` is lowered to it if it is
     longer or unbounded) and the session must show a router
@@ -400,17 +406,28 @@ def open_checked(config: zenoh.Config, endpoint: str, timeout_s: float = 5.0,
     probe_s = min(PROBE_S, timeout_s / 5)  # kept for the diagnosis at the end
     deadline = time.monotonic() + timeout_s - probe_s
     _bound_connect_wait(config, timeout_s - probe_s)
+    refused_since: float | None = None  # when a listening endpoint first refused it
     while True:
-        try:
-            session = zenoh.open(config)
-            break
-        except zenoh.ZError:
-            if time.monotonic() + RETRY_S >= deadline or _listening(endpoint, probe_s):
-                raise SecureConnectError(_failure(config, endpoint, probe_s)) from None
-            if on_wait is not None:
+        now = time.monotonic()
+        # zenoh's own TCP connect is not bounded: a SYN lost while the network comes
+        # up (a container's) is sent again 1, 3, 7, 15, 31 s later, all inside
+        # zenoh.open. So it is called only once something accepts a connection.
+        if _probeable(endpoint) and not _listening(endpoint, probe_s):
+            if on_wait is not None:  # nothing listens: waiting for a router
                 on_wait()
                 on_wait = None
-            time.sleep(RETRY_S)
+        else:
+            try:
+                session = zenoh.open(config)
+                break
+            except zenoh.ZError:
+                # a router that has just begun to listen may not handshake yet
+                refused_since = now if refused_since is None else refused_since
+                if now - refused_since >= REFUSED_GRACE_S:
+                    raise SecureConnectError(_failure(config, endpoint, probe_s)) from None
+        if time.monotonic() + RETRY_S >= deadline:
+            raise SecureConnectError(_failure(config, endpoint, probe_s)) from None
+        time.sleep(RETRY_S)
     while not session.info.routers_zid():
         if time.monotonic() >= deadline:
             session.close()
@@ -437,6 +454,11 @@ def _split(endpoint: str) -> tuple[str, str, str]:
     proto, _, address = endpoint.partition("/")
     address = address.split("#")[0].split("?")[0]
     return proto, address, address.rpartition(":")[0].strip("[]")
+
+
+def _probeable(endpoint: str) -> bool:
+    """Whether ``endpoint`` is one a plain TCP connection can probe (tcp/, tls/)."""
+    return endpoint.partition("/")[0] in ("tcp", "tls")
 
 
 def _listening(endpoint: str, probe_s: float) -> bool:

@@ -51,14 +51,29 @@ def swarm_router_command(zenohd: Sequence[str]) -> list[str]:
 ROUTER_DELAY_S = 3
 
 
-def router_override(compose_file: Path, image: str, delay_s: int = ROUTER_DELAY_S) -> str:
+def router_override(compose_file: Path, image: str, subnet: int,
+                    delay_s: int = ROUTER_DELAY_S) -> str:
     """The second compose file: the router service as ``swarm router`` in ``image``,
-    started ``delay_s`` after its container."""
-    router = yaml.safe_load(compose_file.read_text())["services"]["router"]
+    started ``delay_s`` after its container, at a fixed address of the project's
+    network ``10.213.<subnet>.0/24`` that every node has in its ``/etc/hosts`` as
+    ``router``.
+
+    The fixed address is podman's, not the project's, need: aardvark-dns (podman's
+    name server for compose networks) starts again as each container starts, and a
+    lookup of ``router`` made meanwhile took 25 s and then failed ("Name or service
+    not known"; Debian's podman 4.3), where Docker's embedded DNS does not restart.
+    The compose files themselves keep the service name (``tcp/router:7447``)."""
+    services = yaml.safe_load(compose_file.read_text())["services"]
+    router = services["router"]
     command = " ".join(shlex.quote(a) for a in swarm_router_command(router["command"]))
-    return yaml.safe_dump({"services": {"router": {
-        "image": image, "entrypoint": ["sh", "-c", f"sleep {delay_s}; exec swarm {command}"],
-        "command": []}}})
+    address = f"10.213.{subnet}.250"
+    nodes = {name: {"extra_hosts": [f"router:{address}"]} for name in services
+             if name != "router"}
+    return yaml.safe_dump({
+        "networks": {"default": {"ipam": {"config": [{"subnet": f"10.213.{subnet}.0/24"}]}}},
+        "services": {**nodes, "router": {
+            "image": image, "entrypoint": ["sh", "-c", f"sleep {delay_s}; exec swarm {command}"],
+            "command": [], "networks": {"default": {"ipv4_address": address}}}}})
 
 
 @dataclass

@@ -36,8 +36,9 @@ def test_the_compose_file_under_podman_logs_the_in_process_poses(compose_name, p
     (tmp_path / "runs").mkdir()
     nodes = [name for name in services if name != "router"]
     project = f"swarmtest{os.getpid()}{'secure' if 'secure' in compose_name else 'plain'}"
-    with compose_up(podman, compose_file, router_override(compose_file, image), tmp_path,
-                    project) as run:
+    subnet = (os.getpid() * 2 + ("secure" in compose_name)) % 250  # two projects at once
+    with compose_up(podman, compose_file, router_override(compose_file, image, subnet),
+                    tmp_path, project) as run:
         codes = run.wait(nodes, timeout_s=300)
         logs = run.logs()
         assert codes == dict.fromkeys(nodes, 0), logs

@@ -8,6 +8,8 @@ import subprocess
 import sys
 import time
 import tomllib
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +46,20 @@ def config_variant(folder: Path, base: str | Path, changes: dict[str, Any],
     out = folder / f"{doc['name']}.toml"
     out.write_text(tomli_w.dumps(doc))
     return out
+
+
+def at_once(**scenarios: Callable[[], Any]) -> dict[str, Future[Any]]:
+    """Run independent scenarios of one test file each on a thread of its own, all at
+    once, and return when every one has ended: name -> its future (``.result()`` gives
+    what it returned, or raises what it raised, in the test that reads it).
+
+    For paced runs (``--rate``) that mostly wait on the wall clock: two such runs of
+    exp7 side by side take the wall time of one, where the suite ran them one after
+    the other. Each scenario must own everything it touches (its run folder, its
+    ports, its processes): only the wall clock is shared."""
+    with ThreadPoolExecutor(max_workers=len(scenarios), thread_name_prefix="scenario") as pool:
+        futures = {name: pool.submit(scenario) for name, scenario in scenarios.items()}
+    return futures
 
 
 def swarm_cmd(*args: str) -> list[str]:

@@ -15,7 +15,6 @@ config must end exactly as in the in-process run, and the outcome must be theirs
 from __future__ import annotations
 
 import json
-import os
 import signal
 import stat
 import subprocess
@@ -34,6 +33,7 @@ from swarm.runner.sessions import SESSIONS_PER_IDENTITY
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
     assert_poses_equal_in_process,
+    at_once,
     load_result,
     start_swarm,
     swarm_cmd,
@@ -67,10 +67,22 @@ def events_of(mcap: Path, kind: str) -> list[dict]:
     return [m.msg for m in iter_messages(mcap) if m.topic.endswith(f"/event/{kind}")]
 
 
+# -- the two attacked runs, side by side (paced runs: they mostly wait) -----------------
+@pytest.fixture(scope="module")
+def attacks(tmp_path_factory):
+    """The secure run and the plain run below, attacked at once (``at_once``)."""
+    return at_once(secure=lambda: attack_the_secure_run(tmp_path_factory.mktemp("attacked")),
+                   plain=lambda: attack_the_plain_run(tmp_path_factory.mktemp("plain")))
+
+
 # -- a --secure run, attacked with one spare identity -----------------------------
 @pytest.fixture(scope="module")
-def secure_attack(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("attacked") / "run"
+def secure_attack(attacks):
+    return attacks["secure"].result()
+
+
+def attack_the_secure_run(folder: Path):
+    run_dir = folder / "run"
     proc = start_swarm("up", str(EXP7), "--secure", "--rate", "2", "--out", str(run_dir))
     try:
         wait_for_ticks(run_dir)
@@ -232,11 +244,15 @@ def test_an_identity_holding_too_many_sessions_is_named(secure_attack):
 
 # -- a plain run, under the usual umask -----------------------------------------------
 @pytest.fixture(scope="module")
-def plain_attack(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("plain") / "runs" / "run"
+def plain_attack(attacks):
+    return attacks["plain"].result()
+
+
+def attack_the_plain_run(folder: Path):
+    run_dir = folder / "runs" / "run"
     proc = subprocess.Popen(swarm_cmd("up", str(EXP7), "--rate", "2", "--out", str(run_dir)),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=swarm_env(), preexec_fn=lambda: os.umask(0o022))
+                            env=swarm_env(), umask=0o022)
     seen: dict = {}
     try:
         wait_for_ticks(run_dir)

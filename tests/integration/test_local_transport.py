@@ -18,6 +18,7 @@ from swarm.bus.session import open_session
 from tests.integration.helpers import (
     NEAR_GOAL,
     assert_poses_equal_in_process,
+    at_once,
     config_variant,
     kill_if_running,
     run_swarm,
@@ -88,10 +89,28 @@ def unix_sockets_named(path: str) -> int:
     return sum(1 for line in lines if line.split()[-1] == path)
 
 
-def test_children_use_the_unix_socket_and_the_router_has_no_tcp_listener(tmp_path, exp7):
+@pytest.fixture(scope="module")
+def paced_runs(tmp_path_factory):
+    """The two paced runs below, side by side (``at_once``): they mostly wait."""
+    def near(name: str) -> tuple[Path, Path]:
+        folder = tmp_path_factory.mktemp(name)
+        return config_variant(folder, "exp7", NEAR_GOAL), folder
+    return at_once(unix=lambda: unix_socket_run(*near("unix")),
+                   tcp=lambda: tcp_run(*near("tcp")))
+
+
+def test_children_use_the_unix_socket_and_the_router_has_no_tcp_listener(paced_runs):
     """The run's own processes, and this user's others (swarm join, swarm view), reach
     the router on a socket no other user can open: it listens on no TCP port (world's
     own endpoint for the direct links stays TCP, docs/security.md)."""
+    paced_runs["unix"].result()
+
+
+def test_tcp_for_the_children_by_default_and_controllers_linked_to_world(paced_runs):
+    paced_runs["tcp"].result()
+
+
+def unix_socket_run(exp7: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = start_swarm("up", str(exp7), "--rate", "2", "--local-transport", "unix",
                        "--out", str(out))
@@ -128,7 +147,7 @@ def test_children_use_the_unix_socket_and_the_router_has_no_tcp_listener(tmp_pat
     assert_poses_equal_in_process(out / "run.mcap", exp7)
 
 
-def test_tcp_for_the_children_by_default_and_controllers_linked_to_world(tmp_path, exp7):
+def tcp_run(exp7: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = start_swarm("up", str(exp7), "--rate", "2", "--out", str(out))
     try:

@@ -19,7 +19,7 @@ from swarm.logs.reader import iter_messages
 from swarm.logs.verify import verify
 from swarm.runner.scenarios import grid_scenario
 from tests.conftest import CONFIGS
-from tests.integration.helpers import load_result, run_swarm, start_swarm
+from tests.integration.helpers import at_once, load_result, run_swarm, start_swarm
 from tests.integration.test_resilience import assert_in_bar, finish, wait_for_ticks
 from tests.tiers import liveness_s
 
@@ -112,15 +112,31 @@ def test_pools_with_faults_and_noise_are_the_in_process_run_byte_for_byte(
     assert_own_network_records(logged, 20, n)
 
 
-def test_a_killed_pool_parks_its_robots_together(tmp_path):
-    """SIGKILL to the pool of f3 and f4: both tokens go with its session, world parks
-    both (a leave event each, at the same tick) and the others complete."""
-    run_dir = tmp_path / "run"
-    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4",
+def kill_a_pool(folder: Path, pool: str, *restart: str) -> tuple[Path, int, str]:
+    """exp7 in pools of two at --rate 4, ``pool`` killed once it ticks: the run folder,
+    the launcher's exit code and output."""
+    run_dir = folder / "run"
+    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", *restart,
                        "--robots-per-process", "2", "--out", str(run_dir))
     pids = wait_for_ticks(run_dir)
-    os.kill(pids["pool2"], signal.SIGKILL)
+    os.kill(pids[pool], signal.SIGKILL)
     code, out = finish(proc)
+    return run_dir, code, out
+
+
+@pytest.fixture(scope="module")
+def killed_pools(tmp_path_factory):
+    """The two runs below, side by side (``at_once``): paced, they mostly wait."""
+    return at_once(
+        parked=lambda: kill_a_pool(tmp_path_factory.mktemp("parked"), "pool2"),
+        restarted=lambda: kill_a_pool(tmp_path_factory.mktemp("restarted"), "pool1",
+                                      "--restart", "on-failure"))
+
+
+def test_a_killed_pool_parks_its_robots_together(killed_pools):
+    """SIGKILL to the pool of f3 and f4: both tokens go with its session, world parks
+    both (a leave event each, at the same tick) and the others complete."""
+    run_dir, code, out = killed_pools["parked"].result()
     assert code == 1, out  # robots were lost: not a clean run
     result = load_result(run_dir)
     assert result["parked"] == ["f3", "f4"] and result["collisions"] == []
@@ -135,13 +151,8 @@ def test_a_killed_pool_parks_its_robots_together(tmp_path):
             assert_in_bar(robot)
 
 
-def test_a_pool_restarted_on_failure_drives_its_robots_again(tmp_path):
-    run_dir = tmp_path / "run"
-    proc = start_swarm("up", str(CONFIGS / "exp7.toml"), "--rate", "4", "--restart",
-                       "on-failure", "--robots-per-process", "2", "--out", str(run_dir))
-    pids = wait_for_ticks(run_dir)
-    os.kill(pids["pool1"], signal.SIGKILL)
-    code, out = finish(proc)
+def test_a_pool_restarted_on_failure_drives_its_robots_again(killed_pools):
+    run_dir, code, out = killed_pools["restarted"].result()
     assert code == 0, out
     result = load_result(run_dir)
     kinds = [(e["kind"], e.get("robot") or e.get("process")) for e in result["events"]]

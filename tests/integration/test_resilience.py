@@ -17,6 +17,7 @@ from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
     NEAR_GOAL,
+    at_once,
     config_variant,
     foxglove_view,
     kill_if_running,
@@ -103,7 +104,29 @@ def assert_in_bar(robot: dict) -> None:
     assert robot["angle_error_rad"] <= ACCURACY_RAD, robot
 
 
-def test_two_followers_join_mid_run_and_all_four_end_in_formation(tmp_path):
+@pytest.fixture(scope="module")
+def living(tmp_path_factory):
+    """Three paced runs of the tests below, side by side (``at_once``): they mostly
+    wait on the wall clock, for joiners and restarts."""
+    return at_once(
+        two_joins=lambda: two_followers_join_mid_run(tmp_path_factory.mktemp("two")),
+        gone=lambda: a_scheduled_joiner_gone_before_its_tick(tmp_path_factory.mktemp("gone")),
+        restarted=lambda: a_killed_follower_restarted(tmp_path_factory.mktemp("restart")))
+
+
+def test_two_followers_join_mid_run_and_all_four_end_in_formation(living):
+    living["two_joins"].result()
+
+
+def test_a_scheduled_joiner_gone_before_its_tick_is_parked_and_a_join_drives_it(living):
+    living["gone"].result()
+
+
+def test_killed_follower_restarted_on_failure_rejoins_and_reaches_its_slot(living):
+    living["restarted"].result()
+
+
+def two_followers_join_mid_run(tmp_path: Path) -> None:
     cfg = tmp_path / "two.toml"
     cfg.write_text(TWO_FOLLOWERS_NEAR)
     run_dir = tmp_path / "run"
@@ -228,7 +251,7 @@ def test_a_joiner_that_never_announces_itself_has_its_robot_parked(tmp_path):
     assert [(e["robot"], e["reason"]) for e in leaves] == [("j9", "never announced itself")]
 
 
-def test_a_scheduled_joiner_gone_before_its_tick_is_parked_and_a_join_drives_it(tmp_path):
+def a_scheduled_joiner_gone_before_its_tick(tmp_path: Path) -> None:
     """The process of a join of the config dies before its tick: at the tick world
     adds the robot, and since no token is there it parks it within tick_deadline_s
     (a leave event), instead of leaving a robot nobody drives, so that the run could
@@ -304,7 +327,7 @@ def test_killed_follower_is_detected_parked_and_the_others_complete(tmp_path):
         [m for m in bus_from(run_dir / "run.mcap", tick) if m[0] != "event/start"]
 
 
-def test_killed_follower_restarted_on_failure_rejoins_and_reaches_its_slot(tmp_path):
+def a_killed_follower_restarted(tmp_path: Path) -> None:
     # the others converge near t = 19 s: 10 s of wall time for f2's restart
     run_dir = tmp_path / "run"
     proc = start_swarm("up", str(config_variant(tmp_path, "exp7", NEAR_GOAL)), "--rate", "2",

@@ -6,6 +6,8 @@ deadline; a handshake that can never succeed still fails at once
 
 from __future__ import annotations
 
+import contextlib
+import socket
 import threading
 import time
 
@@ -71,6 +73,33 @@ def test_a_secure_node_started_before_its_router_gets_in_once_it_is_up(tmp_path)
         paths = write_configs(secrets, endpoint, roles, RUN)
         _gets_in_once_the_router_is_up(zenoh.Config.from_file(paths["f1"]), endpoint,
                                        zenoh.Config.from_file(paths[ROUTER]))
+
+
+def test_a_router_that_listens_before_it_handshakes_is_waited_for():
+    """Something accepts connections at the endpoint and closes them (a router that
+    has just bound its port), then the router proper takes the port: the open waits
+    it out (REFUSED_GRACE_S) instead of naming a failed handshake."""
+    with ReservedPort() as port:
+        endpoint = f"tcp/127.0.0.1:{port.port}"
+        early = socket.socket()
+        early.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        early.bind(("127.0.0.1", port.port))
+        early.listen()
+        early.settimeout(0.05)
+        worker, outcome, _waiting = _open_in_a_thread(
+            make_config("client", connect=[endpoint]), endpoint, liveness_s(30))
+        refused_until = time.monotonic() + 0.5
+        while time.monotonic() < refused_until:
+            with contextlib.suppress(TimeoutError):
+                early.accept()[0].close()
+        early.close()
+        router = zenoh.open(make_config("router", listen=[endpoint]))
+        try:
+            worker.join(liveness_s(30))
+            assert outcome and isinstance(outcome[0], zenoh.Session), outcome
+            outcome[0].close()
+        finally:
+            router.close()
 
 
 def test_a_router_that_never_comes_is_one_line_at_the_deadline():
