@@ -153,7 +153,10 @@ def compose_up(podman: Podman, compose_file: Path, override: str, workdir: Path,
         yield project
         failed = False
     finally:
-        down = project.compose("down", "--timeout", "10", check=False)
+        # every node has ended by now (or the test failed): only the router is left, and
+        # the secure one took the whole 10 s grace of before to stop under podman (then
+        # SIGKILL); the log it relayed is complete, so 3 s is grace enough
+        down = project.compose("down", "--timeout", "3", check=False)
         left = project.leftovers()
         if left:
             project.remove_by_force()

@@ -65,22 +65,23 @@ def has_marker(names: set[str]):
 
 
 def test_ci_selections_put_each_test_in_one_tier(request):
-    """.ci/run's three selections, evaluated as pytest's ``-m`` evaluates them on every
+    """.ci/run's two selections, evaluated as pytest's ``-m`` evaluates them on every
     test this session collected (the whole suite in a whole run): each test in exactly
-    one, the containers tests only in the last one, with the containers tier's timeout.
-    (It collected the suite three times in subprocesses, a minute of the suite's time.)"""
+    one, the fast tier's tests alone in the first (it runs first and stops CI if it
+    fails), the integration and containers tiers' in the second; the containers tier
+    with its own timeout. (It collected the suite in subprocesses, a minute of the
+    suite's time.)"""
     from _pytest.mark.expression import Expression
 
     ci = (ROOT / ".ci" / "run").read_text()
-    exprs = re.findall(r'^tier \w+ "([^"]+)"', ci, flags=re.M)
-    assert len(exprs) == 3, exprs
+    exprs = re.findall(r'^tier \S+ "([^"]+)"', ci, flags=re.M)
+    assert len(exprs) == 2, exprs
     selections = [Expression.compile(e) for e in exprs]
     for item in request.session.items:
         marked = has_marker({m.name for m in item.iter_markers()})
         chosen = [i for i, sel in enumerate(selections) if sel.evaluate(marked)]
         assert len(chosen) == 1, (item.nodeid, [exprs[i] for i in chosen])
-        in_containers = "tests/containers/" in item.nodeid
-        assert (chosen[0] == 2) == in_containers, (item.nodeid, exprs[chosen[0]])
+        assert (chosen[0] == 0) == (tier_of(item) == "fast"), (item.nodeid, exprs[chosen[0]])
     assert TIMEOUT_S["containers"] >= TIMEOUT_S["integration"]
 
 
