@@ -390,13 +390,13 @@ def open_checked(config: zenoh.Config, endpoint: str, timeout_s: float = 5.0,
     While nothing accepts a TCP connection at ``endpoint`` (tcp/ or tls/; a router
     not up yet: the containers of a compose file start in any order) it is probed
     again every :data:`RETRY_S` until the deadline, ``on_wait`` called once before
-    the first wait; zenoh is asked to open only once a probe is accepted (its own
-    TCP connect is unbounded). Something that listens but refuses the handshake for
-    :data:`REFUSED_GRACE_S` (a plain router, another CA) fails then: waiting longer
-    cannot mend it (a router that has just begun to listen may not take a handshake
-    for a moment). A client whose handshake fails makes ``zenoh.open`` raise at
-    once, but with a retrying ``connect`` config it blocks forever, and a peer's
-    ``open`` returns with no router at all
+    the first wait; zenoh is asked to open only once a probe is accepted (zenoh.open
+    itself was seen blocking for tens of seconds there). Something that listens but
+    refuses the handshake for :data:`REFUSED_GRACE_S` (a plain router, another CA)
+    fails then: waiting longer cannot mend it (a router that has just begun to
+    listen may not take a handshake for a moment). A client whose handshake fails
+    makes ``zenoh.open`` raise at once, but with a retrying ``connect`` config it
+    blocks forever, and a peer's ``open`` returns with no router at all
     (eclipse-zenoh/zenoh#2720). So zenoh's own connect wait is bounded by
     ``timeout_s`` (``connect/timeout_ms`` of ``config`` is lowered to it if it is
     longer or unbounded) and the session must show a router
@@ -409,9 +409,9 @@ def open_checked(config: zenoh.Config, endpoint: str, timeout_s: float = 5.0,
     refused_since: float | None = None  # when a listening endpoint first refused it
     while True:
         now = time.monotonic()
-        # zenoh's own TCP connect is not bounded: a SYN lost while the network comes
-        # up (a container's) is sent again 1, 3, 7, 15, 31 s later, all inside
-        # zenoh.open. So it is called only once something accepts a connection.
+        # zenoh.open was seen blocking for tens of seconds while a container's network
+        # came up (the probes then showed a name lookup hanging 25-40 s); each probe
+        # is bounded but for its lookup, so zenoh is asked only once one is accepted.
         if _probeable(endpoint) and not _listening(endpoint, probe_s):
             if on_wait is not None:  # nothing listens: waiting for a router
                 on_wait()
