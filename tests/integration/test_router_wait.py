@@ -59,7 +59,7 @@ def _gets_in_once_the_router_is_up(config: zenoh.Config, endpoint: str,
 
 def test_a_client_started_before_its_router_gets_in_once_it_is_up():
     with ReservedPort() as port:
-        endpoint = f"tcp/127.0.0.1:{port.port}"
+        endpoint = port.endpoint()
         _gets_in_once_the_router_is_up(make_config("client", connect=[endpoint]), endpoint,
                                        make_config("router", listen=[endpoint]))
 
@@ -69,7 +69,7 @@ def test_a_secure_node_started_before_its_router_gets_in_once_it_is_up(tmp_path)
     roles = {"world": "world", "f1": "follower"}
     make_identities(secrets, list(roles))
     with ReservedPort() as port:
-        endpoint = f"tls/127.0.0.1:{port.port}"
+        endpoint = port.endpoint("tls")
         paths = write_configs(secrets, endpoint, roles, RUN)
         _gets_in_once_the_router_is_up(zenoh.Config.from_file(paths["f1"]), endpoint,
                                        zenoh.Config.from_file(paths[ROUTER]))
@@ -80,7 +80,7 @@ def test_a_router_that_listens_before_it_handshakes_is_waited_for():
     has just bound its port), then the router proper takes the port: the open waits
     it out (REFUSED_GRACE_S) instead of naming a failed handshake."""
     with ReservedPort() as port:
-        endpoint = f"tcp/127.0.0.1:{port.port}"
+        endpoint = port.endpoint()
         early = socket.socket()
         early.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         early.bind(("127.0.0.1", port.port))
@@ -104,7 +104,7 @@ def test_a_router_that_listens_before_it_handshakes_is_waited_for():
 
 def test_a_router_that_never_comes_is_one_line_at_the_deadline():
     with ReservedPort() as port:
-        endpoint = f"tcp/127.0.0.1:{port.port}"
+        endpoint = port.endpoint()
         start = time.monotonic()
         worker, outcome, waiting = _open_in_a_thread(
             make_config("client", connect=[endpoint]), endpoint, 1.5)
@@ -118,7 +118,7 @@ def test_a_router_that_never_comes_is_one_line_at_the_deadline():
 
 def test_a_node_whose_router_never_comes_says_so_and_exits_2():
     with ReservedPort() as port:
-        endpoint = f"tcp/127.0.0.1:{port.port}"
+        endpoint = port.endpoint()
         r = run_swarm("node", "follower", str(CONFIGS / "exp7.toml"), "--run", RUN,
                       "--robot", "f1", "--connect", endpoint, "--router-wait", "1",
                       timeout=30)
