@@ -448,26 +448,26 @@ def _bound_connect_wait(config: zenoh.Config, timeout_s: float) -> None:
         config.insert_json5("connect/timeout_ms", str(limit_ms))
 
 
-def _split(endpoint: str) -> tuple[str, str, str]:
-    """An endpoint's protocol, ``host:port`` and host (``tls/[::1]:7447#x`` ->
-    ``tls``, ``[::1]:7447``, ``::1``)."""
+def _split(endpoint: str) -> tuple[str, str, str, str]:
+    """An endpoint's protocol, ``host:port``, host and port (``tls/[::1]:7447#x`` ->
+    ``tls``, ``[::1]:7447``, ``::1``, ``7447``)."""
     proto, _, address = endpoint.partition("/")
     address = address.split("#")[0].split("?")[0]
-    return proto, address, address.rpartition(":")[0].strip("[]")
+    host, _, port = address.rpartition(":")
+    return proto, address, host.strip("[]"), port
 
 
 def _probeable(endpoint: str) -> bool:
     """Whether ``endpoint`` is one a plain TCP connection can probe (tcp/, tls/)."""
-    return endpoint.partition("/")[0] in ("tcp", "tls")
+    return _split(endpoint)[0] in ("tcp", "tls")
 
 
 def _listening(endpoint: str, probe_s: float) -> bool:
     """Whether something accepts a plain TCP connection at ``endpoint`` within
     ``probe_s``."""
-    _proto, address, host = _split(endpoint)
+    _proto, _address, host, port = _split(endpoint)
     try:
-        with socket.create_connection((host, int(address.rpartition(":")[2])),
-                                      timeout=max(probe_s, 0.01)):
+        with socket.create_connection((host, int(port)), timeout=max(probe_s, 0.01)):
             return True
     except (OSError, ValueError):
         return False
@@ -476,7 +476,7 @@ def _listening(endpoint: str, probe_s: float) -> bool:
 def _failure(config: zenoh.Config, endpoint: str, probe_s: float) -> str:
     """One line: where the session could not get to, and the likely reason (a plain
     TCP connection, at most ``probe_s``, tells a dead endpoint from a refused one)."""
-    proto, address, host = _split(endpoint)
+    proto, address, host, _port = _split(endpoint)
     if not _listening(endpoint, probe_s):
         return f"{endpoint}: no router: nothing accepts connections at {address}"
     if proto != "tls":
