@@ -1,15 +1,17 @@
 """Logs written by an earlier release, and what every log tool answered on them then.
 
-``tests/fixtures/logs/`` holds three small run logs written by swarm at `5bf577c`
-(the release before the log was laid out per tick at every size and its chunks
-compressed): ``exp1-per-robot.mcap`` (``swarm up configs/exp1.toml --in-process
+``tests/fixtures/logs/`` holds four small run logs. Three were written by swarm at
+`5bf577c` (the release before the log was laid out per tick at every size and its
+chunks compressed): ``exp1-per-robot.mcap`` (``swarm up configs/exp1.toml --in-process
 --set sim.max_time_s=3``), and the run of ``exp7-join-faults.toml`` (a joiner, a
 lossy network) logged per robot (``exp7-per-robot.mcap``) and per tick
-(``exp7-per-tick.mcap``, ``--set log.per_robot_max=0``), uncompressed.
-``answers.json`` is what :func:`answers` gave on each with that release's code;
-``tests/unit/test_old_logs.py`` holds today's tools to it, so a log written before
-still opens and reads the same. Do not record them again: they pin the past
-(``python -m tests.unit.oldlogs`` wrote them once, on `5bf577c`).
+(``exp7-per-tick.mcap``, ``--set log.per_robot_max=0``), uncompressed. The fourth,
+``exp7-layout2.mcap``, is the same run written at `8390fc8` (log layout 2, the release
+before layout 3's byte planes). ``answers.json`` is what :func:`answers` gave on each
+with the code that wrote it; ``tests/unit/test_old_logs.py`` holds today's tools to
+it, so a log written before still opens and reads the same. Do not record them
+again: they pin the past (``python -m tests.unit.oldlogs NAME...`` wrote each once,
+on its commit).
 
 Every answer is a plain JSON value, bulky ones as a SHA-256 of their canonical
 JSON, so that only what a tool gives is compared, never how.
@@ -29,7 +31,8 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[2]
 LOGS = ROOT / "tests" / "fixtures" / "logs"
-FIXTURES = ("exp1-per-robot", "exp7-per-robot", "exp7-per-tick")
+#: The fixtures, each with the commit whose code wrote it and its answers.
+FIXTURES = ("exp1-per-robot", "exp7-per-robot", "exp7-per-tick", "exp7-layout2")
 ANSWERS = LOGS / "answers.json"
 
 
@@ -236,11 +239,13 @@ def answers(path: Path) -> dict[str, Any]:
     return {name: tool(path) for name, tool in TOOLS.items()}
 
 
-def record() -> None:
-    data = {name: answers(LOGS / f"{name}.mcap") for name in FIXTURES}
+def record(names: list[str]) -> None:
+    """Record the answers of the fixtures ``names`` (those of every other stay)."""
+    data = json.loads(ANSWERS.read_text()) if ANSWERS.exists() else {}
+    data.update({name: answers(LOGS / f"{name}.mcap") for name in names})
     ANSWERS.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
 if __name__ == "__main__":
-    record()
+    record(sys.argv[1:])
     sys.stdout.write(f"wrote {ANSWERS}\n")
