@@ -69,11 +69,19 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def _damage() -> tuple[type[BaseException], ...]:
-    """What reading a damaged MCAP file raises: the mcap library's errors, and what a
-    torn or garbled record makes of a seek, a length or a decompression."""
+    """What reading a damaged MCAP file raises: the mcap library's errors (a chunk's CRC
+    too: the reader checks them, swarm.logs.reader), and what a torn or garbled record
+    makes of a seek, a length or a decompression."""
     from mcap.exceptions import McapError
-    return (McapError, OSError, OverflowError, EOFError, struct.error, MemoryError,
-            UnicodeDecodeError)
+    from mcap.stream_reader import CRCValidationError
+    return (McapError, CRCValidationError, OSError, OverflowError, EOFError, struct.error,
+            MemoryError, UnicodeDecodeError)
+
+
+def _garbled() -> tuple[type[ValueError], ...]:
+    """The ValueErrors of :func:`_damage`: a garbled record, not a bad argument."""
+    from mcap.stream_reader import CRCValidationError
+    return (UnicodeDecodeError, CRCValidationError)
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
@@ -110,7 +118,7 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
         from swarm.logs.plot import plot_run
         try:
             out, robots = plot_run(path, args.out)
-        except UnicodeDecodeError:
+        except _garbled():
             raise  # a garbled record (a ValueError too): reading() names the file
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
@@ -121,7 +129,7 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
         try:
             out, count, what = export(path, args.format, Path(args.out) if args.out else None,
                                       args.force)
-        except UnicodeDecodeError:
+        except _garbled():
             raise  # a garbled record (a ValueError too): reading() names the file
         except ValueError as exc:
             raise ConfigError(str(exc)) from None

@@ -17,19 +17,32 @@ part of a compressed tick at 1,000 robots (docs/benchmarks.md, bench_logs).
 Logs of layout 1 (per robot up to ``[log] per_robot_max``, else ``poses`` and
 ``cmds``) are read as before (:mod:`swarm.logs.perrobot` shows either as
 per-robot records).
+
+Layout 3 (this one) writes the ``clock`` and ``cmds`` records as byte planes
+(:func:`log_record`): the same bytes, but the k-th byte of every pose (of every
+command of a size) side by side, so that zstd meets a float's sign and exponent
+bytes together, which differ little from robot to robot, and its low mantissa
+bytes apart from them (docs/benchmarks.md, bench_logs: 22 % fewer bytes a tick
+at 1,000 robots). The planes are a rearrangement and nothing else: the reader gives
+back the bus payload byte for byte (:func:`bus_payload`), and a payload that would
+not come back so is written as it came. A log of layout 2 holds only such records.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
+
+import msgpack
+import numpy as np
 
 from swarm.bus.codec import encode
 from swarm.bus.messages import ClockMsg, PosesMsg
+from swarm.model.posetable import BYTES_PER_POSE
 
 #: The version of the log's layout, in the ``swarm`` metadata record (``log_layout``);
 #: a log without it is of layout 1.
-LOG_LAYOUT = 2
+LOG_LAYOUT = 3
 #: The fields of a ``poses`` entry that the clock carries (the rest are its notes).
 POSITION_FIELDS = ("x", "y", "theta")
 
@@ -78,3 +91,120 @@ def agrees(clock: ClockMsg, poses: PosesMsg) -> bool:
     flat = table.flat
     return all((p.x, p.y, p.theta) == (flat[3 * i], flat[3 * i + 1], flat[3 * i + 2])
                for i, p in enumerate(poses.robots.values()))
+
+
+# -- layout 3: the clock's and the commands' bytes as planes ------------------------
+#: The fields of a bus clock, in the order world's clock_msg puts them.
+_CLOCK_KEYS = ["_v", "tick", "t", "ids", "xyt"]
+#: The fields of a bus ``cmds``, in the order cmds_msg puts them (``last`` may follow).
+_CMDS_KEYS = ["_v", "tick", "t", "cmds"]
+#: The leaves whose records :func:`log_record` lays out as planes, and the layout since.
+PLANED_LEAVES = ("clock", "cmds")
+PLANES_SINCE = 3
+
+
+def _planes(rows: bytes, width: int) -> bytes:
+    """``rows`` (rows of ``width`` bytes, one after the other) as planes: every row's
+    first byte, then every row's second byte, …"""
+    return np.frombuffer(rows, np.uint8).reshape(-1, width).T.tobytes()
+
+
+def _rows(planes: bytes, width: int) -> bytes:
+    """The rows that :func:`_planes` made ``planes`` of."""
+    return np.frombuffer(planes, np.uint8).reshape(width, -1).T.tobytes()
+
+
+def _pack(value: Mapping[str, Any]) -> bytes:
+    data: bytes = msgpack.packb(value, use_bin_type=True)
+    return data
+
+
+def _clock_record(m: Mapping[str, Any]) -> bytes | None:
+    xyt, ids = m.get("xyt"), m.get("ids")
+    if list(m) != _CLOCK_KEYS or type(xyt) is not bytes or type(ids) is not list \
+            or not ids or len(xyt) != BYTES_PER_POSE * len(ids):
+        return None
+    return _pack({"_v": m["_v"], "tick": m["tick"], "t": m["t"], "ids": ids,
+                  "xyt_planes": _planes(xyt, BYTES_PER_POSE)})
+
+
+def _cmds_record(m: Mapping[str, Any]) -> bytes | None:
+    keys, cmds = list(m), m.get("cmds")
+    if keys not in (_CMDS_KEYS, [*_CMDS_KEYS, "last"]) or type(cmds) is not list or not all(
+            type(c) is list and len(c) == 2 and type(c[1]) is bytes and c[1] for c in cmds):
+        return None
+    payloads = [c[1] for c in cmds]
+    sizes = [len(p) for p in payloads]
+    planes = b"".join(_planes(b"".join(p for p in payloads if len(p) == size), size)
+                      for size in sorted(set(sizes)))
+    last = {"last": m["last"]} if "last" in m else {}
+    return _pack({"_v": m["_v"], "tick": m["tick"], "t": m["t"], "ids": [c[0] for c in cmds],
+                  "sizes": sizes, "cmd_planes": planes, **last})
+
+
+def _cmd_payloads(sizes: Sequence[int], planes: bytes) -> list[bytes]:
+    """The commands' payloads that :func:`_cmds_record` laid out as ``planes``."""
+    rows: dict[int, list[bytes]] = {}
+    at = 0
+    for size in sorted(set(sizes)):
+        n = sizes.count(size)
+        flat = _rows(planes[at:at + size * n], size)
+        at += size * n
+        rows[size] = [flat[i * size:(i + 1) * size] for i in range(n - 1, -1, -1)]
+    if at != len(planes):
+        raise ValueError("planes of another length")
+    return [rows[size].pop() for size in sizes]
+
+
+def log_record(leaf: str, data: bytes) -> bytes:
+    """What the log holds for the bus payload ``data`` of key ``leaf`` (layout 3): a
+    clock with its poses (``xyt``) as ``xyt_planes``, a ``cmds`` with its commands as
+    ``ids``, ``sizes`` and ``cmd_planes`` (the payloads of each size, smallest first, as
+    planes); any other payload, and one that would not come back byte for byte from
+    its record (:func:`bus_payload`), as it came."""
+    if leaf not in PLANED_LEAVES:
+        return data
+    try:
+        m = msgpack.unpackb(data, raw=False)
+    except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError):
+        return data
+    if not isinstance(m, dict):
+        return data
+    record = _clock_record(m) if leaf == "clock" else _cmds_record(m)
+    if record is None or bus_payload(record) != data:
+        return data
+    return record
+
+
+def bus_payload(record: bytes) -> bytes:
+    """The bus payload a ``clock`` or ``cmds`` record of the log holds (the inverse of
+    :func:`log_record`); a record of no planes (layout 2, or one written as it came) is
+    its payload, and so is one whose planes do not unpack (the tools then refuse it as
+    any bad payload)."""
+    try:
+        m = msgpack.unpackb(record, raw=False)
+        if not isinstance(m, dict):
+            return record
+        planes = m.get("xyt_planes")
+        if type(planes) is bytes and list(m) == ["_v", "tick", "t", "ids", "xyt_planes"]:
+            return _pack({"_v": m["_v"], "tick": m["tick"], "t": m["t"], "ids": m["ids"],
+                          "xyt": _rows(planes, BYTES_PER_POSE)})
+        planes, ids, sizes = m.get("cmd_planes"), m.get("ids"), m.get("sizes")
+        if type(planes) is bytes and type(ids) is list and type(sizes) is list \
+                and len(ids) == len(sizes) and all(type(n) is int and n > 0 for n in sizes):
+            cmds = [[r, p] for r, p in zip(ids, _cmd_payloads(sizes, planes), strict=True)]
+            last = {"last": m["last"]} if "last" in m else {}
+            return _pack({"_v": m["_v"], "tick": m["tick"], "t": m["t"], "cmds": cmds, **last})
+    except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError,
+            KeyError, TypeError):
+        pass
+    return record
+
+
+def bus_payload_of(topic: str, data: bytes) -> bytes:
+    """The bus payload of a log message of ``topic``: :func:`bus_payload` for a run's
+    ``clock`` and ``cmds``, any other as it is."""
+    if topic.startswith("swarm/") and topic.rsplit("/", 1)[-1] in PLANED_LEAVES \
+            and topic.count("/") == 2:
+        return bus_payload(data)
+    return data

@@ -26,10 +26,14 @@ from mcap.summary import Summary
 
 from swarm.bus.codec import CodecError, decode
 from swarm.config import Config, ConfigError, parse_config, to_scenario
+from swarm.logs.layout import bus_payload_of
 
 
 @dataclass(frozen=True)
 class LogMessage:
+    """A message of the log; ``data`` the payload as it crossed the bus (a clock's and a
+    ``cmds``' rebuilt from their planes: swarm.logs.layout)."""
+
     topic: str
     log_time_ns: int
     sequence: int
@@ -129,7 +133,7 @@ class RunLog:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._fh = open(self.path, "rb")  # noqa: SIM115 - closed in close()
-        self._reader = make_reader(self._fh)
+        self._reader = make_reader(self._fh, validate_crcs=True)
         try:
             self.summary = self._reader.get_summary()
         except (McapError, ValueError, EOFError):
@@ -213,8 +217,8 @@ class RunLog:
             for _schema, ch, m in self._reader.iter_messages(
                     topics=sorted(wanted) if wanted is not None else None,
                     starting_at=start_ns, ending_at=end_ns, reverse=reverse):
-                yield LogMessage(ch.topic, m.log_time, m.sequence, m.data,
-                                 ch.message_encoding)
+                yield LogMessage(ch.topic, m.log_time, m.sequence,
+                                 bus_payload_of(ch.topic, m.data), ch.message_encoding)
             return
         sc = self._scanned()
         seq = reversed(sc.messages) if reverse else sc.messages
@@ -225,8 +229,8 @@ class RunLog:
             if (start_ns is not None and m.log_time < start_ns) or \
                     (end_ns is not None and m.log_time > end_ns):
                 continue
-            yield LogMessage(channel.topic, m.log_time, m.sequence, m.data,
-                             channel.message_encoding)
+            yield LogMessage(channel.topic, m.log_time, m.sequence,
+                             bus_payload_of(channel.topic, m.data), channel.message_encoding)
 
     def topic(self, suffix: str) -> str | None:
         """The full topic ending in ``/suffix`` (e.g. ``event/done``), if any."""
@@ -274,10 +278,10 @@ def iter_messages(path: str | Path) -> Iterator[LogMessage]:
     with RunLog(path) as log:
         if log.indexed:
             with open(path, "rb") as fh:
-                reader = make_reader(fh)
+                reader = make_reader(fh, validate_crcs=True)
                 for _s, ch, m in reader.iter_messages(log_time_order=False):
-                    yield LogMessage(ch.topic, m.log_time, m.sequence, m.data,
-                                     ch.message_encoding)
+                    yield LogMessage(ch.topic, m.log_time, m.sequence,
+                                     bus_payload_of(ch.topic, m.data), ch.message_encoding)
             return
         yield from log.messages()
 

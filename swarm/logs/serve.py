@@ -26,6 +26,7 @@ from typing import Any
 from mcap.reader import make_reader
 
 from swarm.bus.codec import CodecError, decode
+from swarm.logs.layout import bus_payload_of
 from swarm.logs.live import DEFAULT_HOST, DEFAULT_PORT, FoxgloveServer
 from swarm.logs.mirror import ERRORS_TOPIC, FoxgloveMirror
 from swarm.logs.reader import RunLog
@@ -158,7 +159,7 @@ class Player:
                                 channel.message_encoding, message.data)
         elif self.mirror is not None:
             try:
-                msg = decode(message.data)
+                msg = decode(bus_payload_of(channel.topic, message.data))
             except CodecError:
                 return 0.0, None
             t = float(msg.get("t", 0.0))

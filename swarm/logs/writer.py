@@ -2,8 +2,9 @@
 
 Bus messages keep their msgpack bytes as they travelled (message encoding
 ``msgpack``, no schema), but for the lockstep's, which are one record a tick
-each (:mod:`swarm.logs.layout`: the clock as it came, world's notes of the
-poses, the tick's commands, each as its controller sent it); log and publish
+each (:mod:`swarm.logs.layout`: the clock, world's notes of the poses, the
+tick's commands, each as its controller sent it; the clock's and the commands'
+bytes laid out as planes, which the reader gives back as they were); log and publish
 time are the simulated time the payload carries, in integer nanoseconds.
 Beside them, :class:`Recording` adds channels that Foxglove decodes
 (``/foxglove/...``, JSON, see :mod:`swarm.logs.foxglove`). The effective
@@ -31,10 +32,10 @@ from mcap.writer import CompressionType, Writer
 from swarm import __version__
 from swarm.bus.codec import CodecError, decode
 from swarm.logs import foxglove as fg
-from swarm.logs.layout import LOG_LAYOUT
+from swarm.logs.layout import LOG_LAYOUT, PLANED_LEAVES, PLANES_SINCE, log_record
 from swarm.logs.mirror import Fox, FoxgloveMirror
 
-CHUNK_SIZE = 256 * 1024
+CHUNK_SIZE = 1024 * 1024
 FLUSH_EVERY_S = 1.0
 #: How chunks are compressed (reading needs the ``zstandard`` package, a core
 #: dependency of swarm's, as of mcap's).
@@ -42,10 +43,15 @@ COMPRESSION = CompressionType.ZSTD
 
 
 class RunLogWriter:
+    """The MCAP file of a run; ``layout``: the log layout it is written in (today's,
+    :data:`~swarm.logs.layout.LOG_LAYOUT`; 2 writes the clock and the commands as they
+    came, as the release before did: the tests' logs of that release)."""
+
     def __init__(self, path: Path, chunk_size: int = CHUNK_SIZE,
                  flush_every_s: float = FLUSH_EVERY_S,
-                 compression: CompressionType = COMPRESSION) -> None:
+                 compression: CompressionType = COMPRESSION, layout: int = LOG_LAYOUT) -> None:
         self.path = path
+        self.layout = layout
         self._fh: BinaryIO = open(path, "wb")  # noqa: SIM115 - closed in finish()
         self._writer = Writer(self._fh, chunk_size=chunk_size, compression=compression)
         self._writer.start(profile="", library=f"swarm {__version__}")
@@ -100,7 +106,7 @@ def write_run_metadata(writer: RunLogWriter, run: str, config_path: str, seed: i
     log starts there)."""
     writer.add_metadata("swarm", {"config_path": config_path, "seed": str(seed), "run": run,
                                   "version": __version__, "host": platform.node(),
-                                  "log_layout": str(LOG_LAYOUT)})
+                                  "log_layout": str(writer.layout)})
     writer.add_metadata("config", {"toml": config_text})
     if fork:
         writer.add_metadata("fork", dict(fork))
@@ -135,8 +141,10 @@ class Recording:
         and it is not decoded again either.
         """
         leaf = topic.split("/")[2:]
+        logged = log_record(leaf[0], data) if len(leaf) == 1 and leaf[0] in PLANED_LEAVES \
+            and self.writer.layout >= PLANES_SINCE else data
         if t is not None and not self.mirror.shows(leaf):
-            self.writer.write(topic, round(t * 1e9), data)
+            self.writer.write(topic, round(t * 1e9), logged)
             return None
         if fields is None or t is None:
             try:
@@ -145,7 +153,7 @@ class Recording:
                 return None
             t = float(fields.get("t", 0.0))
         t_ns = round(t * 1e9)
-        self.writer.write(topic, t_ns, data)
+        self.writer.write(topic, t_ns, logged)
         fox = self.mirror.convert(leaf, t, fields)
         for fox_topic, schema, body in fox:
             self.writer.write(fox_topic, t_ns, body, "json", schema)

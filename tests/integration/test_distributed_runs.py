@@ -5,7 +5,9 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 
+import msgpack
 import pytest
+from mcap.reader import make_reader
 
 from swarm.config import load_config
 from swarm.logs.perrobot import per_robot_messages
@@ -92,7 +94,11 @@ def test_mcap_is_complete_and_consistent(name, distributed):
             assert math.isclose(last["t"], result["sim_time_s"])
     meta = read_metadata(run_dir / "run.mcap")
     assert meta["swarm"]["seed"] == "0" and meta["swarm"]["run"] == run
-    assert meta["swarm"]["log_layout"] == "2"
+    assert meta["swarm"]["log_layout"] == "3"
+    with open(run_dir / "run.mcap", "rb") as fh:  # the recorder wrote the clocks as planes
+        held = [set(msgpack.unpackb(m.data)) for _s, ch, m in make_reader(fh).iter_messages()
+                if ch.topic == f"swarm/{run}/clock"]
+    assert len(held) == ticks + 1 and all("xyt_planes" in m for m in held)
     assert verify(run_dir / "run.mcap").missing is None  # done's counts, every tick
     assert result["counts"]["clock"] == ticks + 1
     assert "[leader]" in meta["config"]["toml"]

@@ -1,8 +1,9 @@
 """Run logs made in this process for the log tools' tests: an in-process run writing
 ``run.mcap`` through swarm's own writer, as ``swarm up --in-process`` does (metadata
-and Foxglove channels included), without a process or a socket; in today's layout, or
-in either of layout 1's as the release before layout 2 wrote it (the real thing, as
-that release wrote it, is tests/fixtures/logs/)."""
+and Foxglove channels included), without a process or a socket; in today's layout, in
+layout 2 (the records as they came) or in either of layout 1's as the release before
+layout 2 wrote it (the real things, as those releases wrote them, are
+tests/fixtures/logs/)."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 
 from swarm.config import config_toml, parse_config, to_scenario
+from swarm.logs.layout import LOG_LAYOUT
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.runner.inprocess import run_in_process
 from tests.conftest import CONFIGS
@@ -40,20 +42,22 @@ def exp7_doc(max_time_s: float = 3.0, per_tick: bool = False, **faults: Any) -> 
     return doc
 
 
-#: The layouts :func:`write_log` writes: today's, and layout 1's two.
-LAYOUTS = ("layout2", "per_robot", "per_tick")
+#: The layouts :func:`write_log` writes: today's (first), layout 2 (the clock and the
+#: commands as they came) and layout 1's two.
+LAYOUTS = ("layout3", "layout2", "per_robot", "per_tick")
 
 
 def write_log(path: Path, doc: dict[str, Any], seed: int = 0,
               drop: Callable[[str, float], bool] | None = None,
-              layout: str = "layout2") -> Path:
+              layout: str = "layout3") -> Path:
     """Run ``doc`` in process and log it at ``path`` in ``layout`` (:data:`LAYOUTS`);
     ``drop(leaf, t)`` True leaves that record out of the log (a log with holes, as a
     lost controller leaves): ``cmd/f1`` per robot, ``cmds`` per tick."""
     cfg = parse_config(doc, "test")
     text = config_toml(cfg)
-    writer = RunLogWriter(path)
-    as_layout = Layout1(layout == "per_robot") if layout != "layout2" else None
+    # every layout before 3 wrote the clock and the commands as they came
+    writer = RunLogWriter(path, layout=LOG_LAYOUT if layout == "layout3" else 2)
+    as_layout = Layout1(layout == "per_robot") if layout in ("per_robot", "per_tick") else None
     try:
         if as_layout is None:
             write_run_metadata(writer, "test-1-abcdef", "test.toml", seed, text)
@@ -128,13 +132,33 @@ def source_rows(path: Path) -> tuple[list[tuple[int, float, dict[str, tuple[floa
                 continue
             msg = msgpack.unpackb(m.data, raw=False)
             if leaf == "clock":
-                xyt = struct.unpack(f"<{3 * len(msg['ids'])}d", msg["xyt"])
+                n = len(msg["ids"])
+                if "xyt_planes" in msg:  # layout 3: byte k of every pose, k = 0 … 23
+                    planes = msg["xyt_planes"]
+                    msg["xyt"] = bytes(planes[k * n + i] for i in range(n) for k in range(24))
+                xyt = struct.unpack(f"<{3 * n}d", msg["xyt"])
                 clocks.append((msg["tick"], msg["t"], {
                     r: xyt[3 * i:3 * i + 3] for i, r in enumerate(msg["ids"])}))
             elif leaf.startswith("cmd/"):
                 commands[(leaf[4:], msg["tick"])] = (msg["v_lin"], msg["omega"])
             elif leaf == "cmds":
-                for robot, data in msg["cmds"]:
+                pairs = msg["cmds"] if "cmds" in msg else unplaned_cmds(msg)
+                for robot, data in pairs:
                     cmd = msgpack.unpackb(data, raw=False)
                     commands[(robot, cmd["tick"])] = (cmd["v_lin"], cmd["omega"])
     return clocks, commands
+
+
+def unplaned_cmds(msg: dict[str, Any]) -> list[tuple[str, bytes]]:
+    """A ``cmds`` record of layout 3 as its (robot, payload) pairs, as docs/protocol.md
+    describes it: for each payload size, smallest first, byte k of each payload of that
+    size in turn."""
+    sizes, planes, at = msg["sizes"], msg["cmd_planes"], 0
+    payloads: dict[int, list[bytes]] = {}
+    for size in sorted(set(sizes)):
+        n = sizes.count(size)
+        block = planes[at:at + size * n]
+        at += size * n
+        payloads[size] = [bytes(block[k * n + i] for k in range(size)) for i in range(n)]
+    assert at == len(planes)
+    return [(robot, payloads[size].pop(0)) for robot, size in zip(msg["ids"], sizes, strict=True)]

@@ -116,7 +116,7 @@ def test_rosbags_reads_every_pose_command_and_frame_of_the_log(bags, layout):
 
 
 def test_the_plan_and_the_obstacles_come_once_at_the_start_latched(bags):
-    log, bag = bags["layout2"]
+    log, bag = bags["layout3"]
     _, msgs = read_any(bag)
     with open(log, "rb") as fh:
         (path_msg,) = [msgpack.unpackb(m.data) for _, ch, m in make_reader(fh).iter_messages()
@@ -182,7 +182,7 @@ def test_the_storage_file_is_plain_mcap_of_ros2_types_and_decodes_alike(bags, la
 
 def test_an_existing_folder_is_replaced_only_with_force_and_only_if_a_bag(
         bags, tmp_path, capsys):
-    log = bags["layout2"][0]
+    log = bags["layout3"][0]
     out = tmp_path / "bag"
     out.mkdir()
     (out / "metadata.yaml").write_text("old")
@@ -214,7 +214,7 @@ def test_an_existing_folder_is_replaced_only_with_force_and_only_if_a_bag(
 def test_an_output_that_cannot_be_is_one_line_and_nothing_changes(
         bags, tmp_path, capsys, where, expected):
     log = tmp_path / "run.mcap"
-    log.write_bytes(bags["layout2"][0].read_bytes())
+    log.write_bytes(bags["layout3"][0].read_bytes())
     (tmp_path / "afile").write_text("mine")
     before = sorted(tmp_path.iterdir())
     out = where.format(log=log, tmp=tmp_path)
@@ -231,14 +231,14 @@ def test_a_failed_write_leaves_no_folder(bags, tmp_path, monkeypatch):
 
     monkeypatch.setattr(ros2._BagWriter, "write_all", broken)
     with pytest.raises(OSError, match="No space"):
-        main(["log", "export", str(bags["layout2"][0]), "--format", "ros2", "-o",
+        main(["log", "export", str(bags["layout3"][0]), "--format", "ros2", "-o",
               str(tmp_path / "bag")])
     assert list(tmp_path.iterdir()) == []
 
 
 def test_the_default_folder_is_beside_the_log(bags, tmp_path):
     log = tmp_path / "run.mcap"
-    log.write_bytes(bags["layout2"][0].read_bytes())
+    log.write_bytes(bags["layout3"][0].read_bytes())
     assert main(["log", "export", str(log), "--format", "ros2"]) == 0
     assert (tmp_path / "run_ros2" / "metadata.yaml").is_file()
     assert (tmp_path / "run_ros2" / "run_ros2.mcap").is_file()
@@ -247,7 +247,7 @@ def test_the_default_folder_is_beside_the_log(bags, tmp_path):
 def test_without_rosbags_it_is_one_line_naming_the_extra(bags, tmp_path, capsys,
                                                         monkeypatch):
     monkeypatch.setitem(sys.modules, "rosbags", None)
-    rc = main(["log", "export", str(bags["layout2"][0]), "--format", "ros2", "-o",
+    rc = main(["log", "export", str(bags["layout3"][0]), "--format", "ros2", "-o",
                str(tmp_path / "b")])
     assert rc == 2 and capsys.readouterr().err.strip() == (
         "swarm: error: --format: ros2 needs rosbags: pip install 'swarm[ros2]'")

@@ -40,7 +40,7 @@ def logs(tmp_path_factory):
 
 @pytest.mark.parametrize("layout", LAYOUTS[1:])
 def test_every_layout_gives_the_same_table(logs, layout):
-    a, b = run_table(logs["layout2"]), run_table(logs[layout])
+    a, b = run_table(logs["layout3"]), run_table(logs[layout])
     assert a.robots == b.robots == ("leader", "f1", "f2", "f3", "f4", "late")
     for name, _unit in COLUMNS:
         x, y = a.columns()[name], b.columns()[name]
@@ -66,8 +66,8 @@ def test_the_table_is_every_clocks_poses_with_the_logged_commands(logs, layout):
         else:
             assert (table.v[i], table.omega[i]) == cmd
     missing = int((~table.has_cmd).sum())
-    assert missing == {"per_robot_holes": 10, "per_tick_holes": 50,
-                       "layout2_holes": 50}.get(layout, 0)
+    assert missing == {"per_robot_holes": 10, "per_tick_holes": 50, "layout2_holes": 50,
+                       "layout3_holes": 50}.get(layout, 0)
 
 
 def test_the_errors_are_the_papers_metrics_of_each_tick(logs):
@@ -93,7 +93,8 @@ def test_the_errors_are_the_papers_metrics_of_each_tick(logs):
 CSV_DIGESTS = {
     "per_robot_holes": "c751c74fa4e95abcc0848f35098d2d2a9071595d0b3a9f391169435302ad01c2",
     "per_tick_holes": "0c6e3fad706f04f552a30fc648564f8e2c0fb2d5d2baec3ff2f8a1cc63c58058",
-    "layout2_holes": "0c6e3fad706f04f552a30fc648564f8e2c0fb2d5d2baec3ff2f8a1cc63c58058"}
+    "layout2_holes": "0c6e3fad706f04f552a30fc648564f8e2c0fb2d5d2baec3ff2f8a1cc63c58058",
+    "layout3_holes": "0c6e3fad706f04f552a30fc648564f8e2c0fb2d5d2baec3ff2f8a1cc63c58058"}
 
 
 @pytest.mark.parametrize("layout", sorted(CSV_DIGESTS))

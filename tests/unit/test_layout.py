@@ -7,13 +7,14 @@ from __future__ import annotations
 import math
 import struct
 
+import msgpack
 from hypothesis import given
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, poses_msg
 from swarm.bus.messages import decode_clock, decode_cmds, decode_poses
-from swarm.logs.layout import agrees, notes_msg, notes_of_poses
+from swarm.logs.layout import agrees, bus_payload, log_record, notes_msg, notes_of_poses
 from swarm.logs.writer import Recording, RunLogWriter
 from swarm.nodes.recorder import Recorder
 from tests.conftest import CONFIGS
@@ -83,5 +84,67 @@ def test_the_recorder_logs_notes_of_poses_that_agree_and_refuses_the_others(tmp_
     assert [topic for topic, _ in logged] == ["swarm/r/clock", "swarm/r/notes",
                                               "swarm/r/cmds", "swarm/r/clock"]  # by time
     assert logged[1][1] == notes_msg(5, 0.25, note)
-    assert logged[2][1] == cmds_msg(5, 0.25, [(r, cmd_msg(5, 0.25, 0.1, 0.0)) for r in poses])
+    relayed = cmds_msg(5, 0.25, [(r, cmd_msg(5, 0.25, 0.1, 0.0)) for r in poses])
+    assert logged[2][1] == log_record("cmds", relayed) != relayed  # as planes (layout 3)
+    assert bus_payload(logged[2][1]) == relayed
+    assert [bus_payload(data) for _, data in logged[::3]] == [clock_msg(k, k * 0.05, poses)
+                                                              for k in (5, 6)]
 
+
+
+# -- layout 3: the clock's and the commands' bytes as planes -----------------------
+def plain_rows(planes: bytes, width: int) -> bytes:
+    """Byte planes back to rows, as docs/protocol.md says (no numpy)."""
+    n = len(planes) // width
+    return bytes(planes[k * n + i] for i in range(n) for k in range(width))
+
+
+@given(tick_of(), st.floats(0, 1e6, allow_nan=False))
+def test_a_clock_is_logged_as_planes_and_read_back_byte_for_byte(case, t):
+    tick, poses, _notes = case
+    clock = clock_msg(tick, t, poses)
+    record = log_record("clock", clock)
+    assert record != clock and bus_payload(record) == clock
+    logged = msgpack.unpackb(record)
+    assert list(logged) == ["_v", "tick", "t", "ids", "xyt_planes"]
+    assert plain_rows(logged["xyt_planes"], 24) == msgpack.unpackb(clock)["xyt"]
+
+
+command = st.builds(cmd_msg, st.integers(0, 10**9), st.floats(0, 1e6, allow_nan=False),
+                    st.floats(-2, 2), st.floats(-5, 5),
+                    st.fixed_dictionaries({}, optional={
+                        "obs_tick": st.integers(-1, 10**9),
+                        "rx": st.fixed_dictionaries({"dropped": st.booleans()})}))
+
+
+@given(st.lists(st.tuples(st.sampled_from(ROBOTS + [f"f{i}" for i in range(9)]), command),
+                min_size=1, max_size=40), st.booleans())
+def test_commands_of_every_size_are_logged_as_planes_and_read_back_byte_for_byte(cmds, last):
+    relay = cmds_msg(7, 0.35, cmds, last=last)
+    record = log_record("cmds", relay)
+    assert record != relay and bus_payload(record) == relay
+    assert list(msgpack.unpackb(record)) == ["_v", "tick", "t", "ids", "sizes", "cmd_planes",
+                                             *(["last"] if last else [])]
+
+
+@given(st.sampled_from(["clock", "cmds", "notes", "event/done"]), st.binary(max_size=300))
+def test_any_payload_is_logged_so_that_it_reads_back_as_it_came(leaf, data):
+    assert bus_payload(log_record(leaf, data)) == data
+
+
+@given(st.binary(max_size=300))
+def test_a_broken_record_of_planes_reads_as_it_is_and_never_raises(data):
+    for planes in ({"xyt_planes": data}, {"ids": ["f1", "f2"], "sizes": [3, 5],
+                                          "cmd_planes": data}):
+        record = msgpack.packb({"_v": 1, "tick": 1, "t": 0.05, **planes})
+        out = bus_payload(record)  # planes of a length that fits are rows of that length
+        assert out == record or {"xyt", "cmds"} & set(msgpack.unpackb(out))
+
+
+def test_a_payload_that_would_not_come_back_as_it_came_is_logged_as_it_came():
+    clock = clock_msg(3, 0.15, {"leader": (1.0, 2.0, 0.5)})
+    single = clock.replace(b"\xcb" + struct.pack(">d", 0.15), b"\xca" + struct.pack(">f", 0.15))
+    assert single != clock and log_record("clock", single) == single  # t as float32
+    other_order = msgpack.packb({"_v": 1, "t": 0.15, "tick": 3, **{
+        k: v for k, v in msgpack.unpackb(clock).items() if k in ("ids", "xyt")}})
+    assert log_record("clock", other_order) == other_order

@@ -1,6 +1,6 @@
-"""Logs written by the release before layout 2 still open, and every tool reads them as
-it did (tests/unit/oldlogs.py: the fixtures and what that release answered); a log of
-layout 2 of the same run reads the same through every tool."""
+"""Logs written by the releases before layout 2 and before layout 3 still open, and every
+tool reads them as it did (tests/unit/oldlogs.py: the fixtures and what those releases
+answered); a log of layout 3 of the same run reads the same through every tool."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ import json
 import re
 import tomllib
 
+import msgpack
 import pytest
+from mcap.reader import make_reader
 
 from swarm.logs.cat import cat
 from swarm.logs.reader import RunLog
@@ -54,14 +56,14 @@ def test_cat_shows_a_log_laid_out_per_tick_as_the_per_robot_log_of_the_same_run(
 
 @pytest.fixture(scope="module")
 def new_log(tmp_path_factory):
-    """The run of the exp7 fixtures, logged by this swarm (layout 2)."""
+    """The run of the exp7 fixtures, logged by this swarm (layout 3)."""
     doc = tomllib.loads((LOGS / "exp7-join-faults.toml").read_text())
-    return write_log(tmp_path_factory.mktemp("layout2") / "run.mcap", doc)
+    return write_log(tmp_path_factory.mktemp("layout3") / "run.mcap", doc)
 
 
-def test_a_log_of_layout_2_is_three_records_a_tick_and_compressed(new_log):
+def test_a_log_of_layout_3_is_three_records_a_tick_as_planes_and_compressed(new_log):
     with RunLog(new_log) as log:
-        assert log.metadata()["swarm"]["log_layout"] == "2"
+        assert log.metadata()["swarm"]["log_layout"] == "3"
         counts = {c.topic.split("/", 2)[-1]: c.count for c in log.channels()
                   if c.topic.startswith("swarm/")}
         ticks = counts["clock"]
@@ -70,6 +72,25 @@ def test_a_log_of_layout_2_is_three_records_a_tick_and_compressed(new_log):
         chunks = log.summary.chunk_indexes if log.summary else []
         assert chunks and {c.compression for c in chunks} == {"zstd"}
     assert new_log.stat().st_size < (LOGS / "exp7-per-robot.mcap").stat().st_size / 3
+    with open(new_log, "rb") as fh:  # as the file holds them, not as the reader gives them
+        held = {ch.topic.rsplit("/", 1)[-1]: set(msgpack.unpackb(m.data))
+                for _s, ch, m in make_reader(fh).iter_messages() if ch.topic.startswith("swarm/")}
+    assert "xyt_planes" in held["clock"] and "xyt" not in held["clock"]
+    assert "cmd_planes" in held["cmds"] and "cmds" not in held["cmds"]
+
+
+def test_a_log_of_layout_3_reads_as_the_log_of_layout_2_of_the_same_run(new_log):
+    """The fixture of layout 2 was written by the release before layout 3 (8390fc8):
+    the same messages byte for byte, and every tool's answers the same."""
+    from swarm.logs.compare import first_difference
+
+    layout2 = LOGS / "exp7-layout2.mcap"
+    assert first_difference(new_log, layout2) is None
+    tools = {tool for tool, _ in SAME_RUN}
+    got = {tool: as_json(TOOLS[tool](new_log)) for tool in tools}
+    for tool, answer in SAME_RUN:
+        assert got[tool][answer] == PINNED["exp7-layout2"][tool][answer], (tool, answer)
+    assert serve_sent(new_log)[1] == serve_sent(layout2)[1]
 
 
 #: What every tool gives on the same run whatever the layout: (tool, answer) pairs
@@ -82,7 +103,7 @@ SAME_RUN = [("plot", "poses"), ("plot", "errors"), ("plot", "path"), ("plot", "d
             ("info", "robots"), ("info", "outcome"), ("info", "duration_s")]
 
 
-def test_a_log_of_layout_2_reads_as_the_per_robot_log_of_the_same_run(new_log):
+def test_a_log_of_layout_3_reads_as_the_per_robot_log_of_the_same_run(new_log):
     tools = {tool for tool, _ in SAME_RUN}
     got = {tool: as_json(TOOLS[tool](new_log)) for tool in tools}
     old = PINNED["exp7-per-robot"]

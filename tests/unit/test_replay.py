@@ -101,7 +101,7 @@ def perturbed_law(tmp_path, monkeypatch):
     return "replay_perturbed_law:Perturbed"
 
 
-@pytest.mark.parametrize("log", ["clean", "layout2", "per_tick"])
+@pytest.mark.parametrize("log", ["clean", "layout3", "per_tick"])
 def test_a_law_off_by_a_hair_is_caught_at_its_tick(logs, perturbed_law, log):
     c = replay_log(logs[log], "f3", perturbed_law).comparison
     assert c.first is not None and c.differing == 1

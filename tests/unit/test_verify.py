@@ -39,13 +39,13 @@ def test_a_whole_log_passes(layout, tmp_path, capsys):
 
 
 @pytest.mark.parametrize(("layout", "leaf", "tick", "named"), [
-    ("layout2", "clock", 31, "clock of tick 31: missing"),
-    ("layout2", "notes", 12, "notes of tick 12: missing"),
-    ("layout2", "cmds", 33, "cmd/leader of tick 33: missing"),
-    ("layout2", "cmds", 80, "cmd/leader of tick 80: missing"),  # the last clock's answers
-    ("layout2", "event/join", 20, "event/join: 1 missing (0 in the log, world put 1)"),
-    ("layout2", "state/world", 40, "state/world of tick 40: missing"),
-    ("layout2", "state/f3", 60, "state/f3 of tick 60: missing"),
+    ("layout3", "clock", 31, "clock of tick 31: missing"),
+    ("layout3", "notes", 12, "notes of tick 12: missing"),
+    ("layout3", "cmds", 33, "cmd/leader of tick 33: missing"),
+    ("layout3", "cmds", 80, "cmd/leader of tick 80: missing"),  # the last clock's answers
+    ("layout3", "event/join", 20, "event/join: 1 missing (0 in the log, world put 1)"),
+    ("layout3", "state/world", 40, "state/world of tick 40: missing"),
+    ("layout3", "state/f3", 60, "state/f3 of tick 60: missing"),
     ("per_robot", "clock", 31, "clock of tick 31: missing"),
     ("per_robot", "pose/f2", 12, "pose/f2 of tick 12: missing"),
     ("per_robot", "cmd/f2", 33, "cmd/f2 of tick 33: missing"),
