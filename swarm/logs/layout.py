@@ -135,8 +135,12 @@ def _cmds_record(m: Mapping[str, Any]) -> bytes | None:
         return None
     payloads = [c[1] for c in cmds]
     sizes = [len(p) for p in payloads]
-    planes = b"".join(_planes(b"".join(p for p in payloads if len(p) == size), size)
-                      for size in sorted(set(sizes)))
+    lengths = sorted(set(sizes))
+    if len(lengths) == 1:  # the usual tick: every command of one size
+        planes = _planes(b"".join(payloads), lengths[0])
+    else:
+        planes = b"".join(_planes(b"".join(p for p in payloads if len(p) == size), size)
+                          for size in lengths)
     last = {"last": m["last"]} if "last" in m else {}
     return _pack({"_v": m["_v"], "tick": m["tick"], "t": m["t"], "ids": [c[0] for c in cmds],
                   "sizes": sizes, "cmd_planes": planes, **last})
@@ -160,20 +164,19 @@ def log_record(leaf: str, data: bytes) -> bytes:
     """What the log holds for the bus payload ``data`` of key ``leaf`` (layout 3): a
     clock with its poses (``xyt``) as ``xyt_planes``, a ``cmds`` with its commands as
     ``ids``, ``sizes`` and ``cmd_planes`` (the payloads of each size, smallest first, as
-    planes); any other payload, and one that would not come back byte for byte from
-    its record (:func:`bus_payload`), as it came."""
+    planes); any other payload as it came, and so one that msgpack would not encode
+    again byte for byte (a float32, a longer int form than needed, a key twice: only
+    the canonical form comes back from the record, :func:`bus_payload`)."""
     if leaf not in PLANED_LEAVES:
         return data
     try:
         m = msgpack.unpackb(data, raw=False)
     except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError):
         return data
-    if not isinstance(m, dict):
-        return data
+    if not isinstance(m, dict) or _pack(m) != data:
+        return data  # not as swarm's encoder writes it: the planes would not give it back
     record = _clock_record(m) if leaf == "clock" else _cmds_record(m)
-    if record is None or bus_payload(record) != data:
-        return data
-    return record
+    return data if record is None else record
 
 
 def bus_payload(record: bytes) -> bytes:

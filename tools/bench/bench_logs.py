@@ -18,9 +18,10 @@ whole command, a new process, best of 3) against reading the same file's
 summary with the mcap library in a new process (the baseline).
 (4) For each size in --robots, the grid scenario (the leader and N - 1 followers)
 run in process for --sim-s simulated seconds; its log's records written again
-the release before's way (layout 1: per robot up to [log] per_robot_max robots,
-else per tick, uncompressed, the scene every 10 ticks; tests/unit/layout1.py)
-and today's, uncompressed, with lz4 and with zstd (the writer's): KB a tick and
+layout 1's way (per robot up to [log] per_robot_max robots, else per tick,
+uncompressed, the scene every 10 ticks; tests/unit/layout1.py), layout 2's (the
+records as they came, zstd, 256 KiB chunks) and today's (layout 3: byte planes,
+1 MiB chunks), uncompressed, with lz4 and with zstd (the writer's): KB a tick and
 the CPU of writing them; and world's bus messages of that run (clock, poses,
 relayed commands) through the recorder's checks and handlers, against the CPU
 of the run itself without a log (the baseline): above 1 the recorder would be
@@ -51,8 +52,9 @@ from swarm.bus.codec import cmds_msg, decode, pose_msg  # noqa: E402
 from swarm.bus.keys import Keys  # noqa: E402
 from swarm.bus.messages import ClockMsg, CmdsMsg, PosesMsg, decode_for_key  # noqa: E402
 from swarm.config import PER_ROBOT_LOG_MAX, parse_config, to_scenario  # noqa: E402
+from swarm.logs.layout import LOG_LAYOUT  # noqa: E402
 from swarm.logs.mirror import SCENE_EVERY  # noqa: E402
-from swarm.logs.writer import Recording, RunLogWriter  # noqa: E402
+from swarm.logs.writer import CHUNK_SIZE, Recording, RunLogWriter  # noqa: E402
 from swarm.model.scenario import Scenario  # noqa: E402
 from swarm.nodes.recorder import Recorder  # noqa: E402
 from swarm.runner.inprocess import run_in_process  # noqa: E402
@@ -60,6 +62,8 @@ from swarm.runner.scenarios import grid_scenario  # noqa: E402
 from tests.unit.layout1 import Layout1, Record  # noqa: E402
 
 N = 300_000
+#: The chunk size of the release before layout 3 (its layout-2 logs).
+LAYOUT2_CHUNK_SIZE = 256 * 1024
 ROBOTS = ["leader", "f1", "f2", "f3", "f4"]
 CONFIG = (ROOT / "configs" / "exp7.toml").read_text()
 
@@ -215,9 +219,11 @@ def cpu_of(work: Callable[[], object]) -> float:
 
 
 def write_records(path: Path, text: str, records: list[Record], compression: CompressionType,
-                  scene_every: int | None = None) -> None:
-    """The records into a log as the in-process run writes it (Foxglove channels too)."""
-    writer = RunLogWriter(path, compression=compression)
+                  scene_every: int | None = None, layout: int = LOG_LAYOUT,
+                  chunk_size: int = CHUNK_SIZE) -> None:
+    """The records into a log as the in-process run writes it (Foxglove channels too), in
+    log layout ``layout`` (2: the clock and the commands as they came)."""
+    writer = RunLogWriter(path, compression=compression, layout=layout, chunk_size=chunk_size)
     recording = Recording(writer, text, scene_every=scene_every)
     for leaf, t, data in records:
         recording.record("swarm/bench-1-x/" + leaf, data, t)
@@ -311,6 +317,10 @@ def measure_ticks(work: Path, robots: int, sim_s: float) -> Tick:
     row.ms["before"] = 1e3 * cpu_of(lambda: write_records(
         path, text, before, CompressionType.NONE, SCENE_EVERY)) / ticks
     row.kb["before"] = kb()
+    row.ms["layout2"] = 1e3 * cpu_of(lambda: write_records(
+        path, text, records, CompressionType.ZSTD, layout=2,
+        chunk_size=LAYOUT2_CHUNK_SIZE)) / ticks
+    row.kb["layout2"] = kb()
     for name, compression in COMPRESSIONS.items():
         row.ms[name] = 1e3 * cpu_of(lambda c=compression: write_records(  # type: ignore[misc]
             path, text, records, c)) / ticks
@@ -327,17 +337,18 @@ def tick_tables(rows: list[Tick], sim_s: float) -> tuple[Table, Table]:
                        "run's records each way)")
     cpu = Table(title="CPU ms a tick: writing the log in process, the recorder's checks and "
                       "handlers, against the run itself (no log), in this run")
-    for col in ("robots", "ticks", "release before", "layout 2, none", "lz4", "zstd",
-                "zstd / before"):
+    for col in ("robots", "ticks", "layout 1", "layout 2 (zstd)", "layout 3, none", "lz4",
+                "zstd", "zstd / layout 2"):
         size.add_column(col, justify="right")
-    for col in ("robots", "none", "lz4", "zstd", "recorder (zstd)", "run, no log",
-                "recorder / run"):
+    for col in ("robots", "layout 2 (zstd)", "none", "lz4", "zstd", "recorder (zstd)",
+                "run, no log", "recorder / run"):
         cpu.add_column(col, justify="right")
     for r in rows:
         size.add_row(f"{r.robots:,}", f"{r.ticks:,}", f"{r.kb['before']:.1f}",
-                     f"{r.kb['none']:.1f}", f"{r.kb['lz4']:.1f}", f"{r.kb['zstd']:.1f}",
-                     f"{r.kb['zstd'] / r.kb['before']:.2f}")
-        cpu.add_row(f"{r.robots:,}", f"{r.ms['none']:.2f}", f"{r.ms['lz4']:.2f}",
+                     f"{r.kb['layout2']:.1f}", f"{r.kb['none']:.1f}", f"{r.kb['lz4']:.1f}",
+                     f"{r.kb['zstd']:.1f}", f"{r.kb['zstd'] / r.kb['layout2']:.2f}")
+        cpu.add_row(f"{r.robots:,}", f"{r.ms['layout2']:.2f}", f"{r.ms['none']:.2f}",
+                    f"{r.ms['lz4']:.2f}",
                     f"{r.ms['zstd']:.2f}", f"{r.ms['recorder']:.2f}", f"{r.run_ms:.2f}",
                     f"{r.ms['recorder'] / r.run_ms:.2f}")
     return size, cpu
