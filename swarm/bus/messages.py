@@ -730,7 +730,7 @@ def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> Pos
 
 @dataclass(frozen=True, slots=True)
 class NotesMsg:
-    """``notes``: a record of the log (layout 2, :mod:`swarm.logs.layout`), not of the
+    """``notes``: a record of the log (layout 2 on, :mod:`swarm.logs.layout`), not of the
     bus: what world noted of each robot's pose of tick k (``notes``: robot -> its entry
     of world's ``poses`` without ``x``, ``y``, ``theta``, which are the clock's)."""
 

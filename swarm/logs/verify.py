@@ -237,7 +237,7 @@ class _Check:
         return _compare("poses", ticks, self.expected("poses"))
 
     def notes(self) -> str | None:
-        """A log of layout 2: every tick's ``notes`` record once (the clock of the tick
+        """A log of layout 2 or 3: every tick's ``notes`` record once (the clock of the tick
         holds every robot's position, each robot's note is in its ``notes``)."""
         got = self.held.notes
         for tick in range(self.first, self.last + 1):
