@@ -205,6 +205,8 @@ def _diff(path: Path, args: argparse.Namespace, console: Console) -> int:
         a = load_run(path)  # a damaged A: run's own guard names it
         b = reading(other, lambda: load_run(other))
         found = diff_runs(a, b)
+    except _garbled():
+        raise  # a garbled record of A (a ValueError too): reading() names the file
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     console.print(render_diff(found))

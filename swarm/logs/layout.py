@@ -1,4 +1,4 @@
-"""The log's lockstep records, one of each a tick (log layout 2, docs/protocol.md "The log").
+"""The log's lockstep records, one of each a tick (log layout 3, docs/protocol.md "The log").
 
 Every run is logged per tick, whatever its size:
 
@@ -30,6 +30,7 @@ not come back so is written as it came. A log of layout 2 holds only such record
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -37,7 +38,7 @@ import msgpack
 import numpy as np
 
 from swarm.bus.codec import encode
-from swarm.bus.messages import ClockMsg, PosesMsg
+from swarm.bus.messages import MAX_ROBOTS, ClockMsg, PosesMsg
 from swarm.model.posetable import BYTES_PER_POSE
 
 #: The version of the log's layout, in the ``swarm`` metadata record (``log_layout``);
@@ -147,67 +148,107 @@ def _cmds_record(m: Mapping[str, Any]) -> bytes | None:
 
 
 def _cmd_payloads(sizes: Sequence[int], planes: bytes) -> list[bytes]:
-    """The commands' payloads that :func:`_cmds_record` laid out as ``planes``."""
+    """The commands' payloads that :func:`_cmds_record` laid out as ``planes``
+    (ValueError if ``sizes`` do not add up to them)."""
+    if sum(sizes) != len(planes):
+        raise ValueError("planes of another length")
     rows: dict[int, list[bytes]] = {}
     at = 0
-    for size in sorted(set(sizes)):
-        n = sizes.count(size)
+    for size, n in sorted(Counter(sizes).items()):
         flat = _rows(planes[at:at + size * n], size)
         at += size * n
         rows[size] = [flat[i * size:(i + 1) * size] for i in range(n - 1, -1, -1)]
-    if at != len(planes):
-        raise ValueError("planes of another length")
     return [rows[size].pop() for size in sizes]
 
 
+#: The one field of a record that holds a payload as it came which would otherwise
+#: read as planes (no bus payload has it alone: see :func:`log_record`).
+AS_IT_CAME = "as_it_came"
+
+
 def log_record(leaf: str, data: bytes) -> bytes:
-    """What the log holds for the bus payload ``data`` of key ``leaf`` (layout 3): a
-    clock with its poses (``xyt``) as ``xyt_planes``, a ``cmds`` with its commands as
-    ``ids``, ``sizes`` and ``cmd_planes`` (the payloads of each size, smallest first, as
-    planes); any other payload as it came, and so one that msgpack would not encode
-    again byte for byte (a float32, a longer int form than needed, a key twice: only
-    the canonical form comes back from the record, :func:`bus_payload`)."""
+    """What the log holds for the bus payload ``data`` of key ``leaf`` (layout 3).
+
+    A clock with its poses (``xyt``) as ``xyt_planes``, a ``cmds`` with its commands
+    as ``ids``, ``sizes`` and ``cmd_planes`` (the payloads of each size, smallest
+    first, as planes), when msgpack encodes the payload again byte for byte (a float32,
+    a longer int form than needed or a key twice would not come back from planes).
+    Any other payload as it came, unless :func:`bus_payload` would read it as another
+    (one shaped like a record of planes, which no bus decoder takes): that one inside
+    a map of :data:`AS_IT_CAME` alone. So ``bus_payload(leaf, log_record(leaf, data))``
+    is ``data`` for any bytes.
+    """
     if leaf not in PLANED_LEAVES:
         return data
+    record = _planed(leaf, data)
+    if record is not None:
+        return record
+    if bus_payload(leaf, data) == data:
+        return data
+    return _pack({AS_IT_CAME: data})
+
+
+def _planed(leaf: str, data: bytes) -> bytes | None:
+    """The record of planes of a canonical clock or ``cmds`` (None for any other)."""
     try:
         m = msgpack.unpackb(data, raw=False)
     except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError):
-        return data
+        return None
     if not isinstance(m, dict) or _pack(m) != data:
-        return data  # not as swarm's encoder writes it: the planes would not give it back
-    record = _clock_record(m) if leaf == "clock" else _cmds_record(m)
-    return data if record is None else record
+        return None
+    return _clock_record(m) if leaf == "clock" else _cmds_record(m)
 
 
-def bus_payload(record: bytes) -> bytes:
-    """The bus payload a ``clock`` or ``cmds`` record of the log holds (the inverse of
-    :func:`log_record`); a record of no planes (layout 2, or one written as it came) is
-    its payload, and so is one whose planes do not unpack (the tools then refuse it as
-    any bad payload)."""
+_CLOCK_RECORD_KEYS = ["_v", "tick", "t", "ids", "xyt_planes"]
+_CMDS_RECORD_KEYS = ["_v", "tick", "t", "ids", "sizes", "cmd_planes"]
+
+
+def bus_payload(leaf: str, record: bytes) -> bytes:
+    """The bus payload that the log's ``record`` of key ``leaf`` holds (the inverse of
+    :func:`log_record`): a clock's or a ``cmds``' planes undone (only the form of that
+    leaf, with exactly its fields), a record of :data:`AS_IT_CAME` unwrapped; any other
+    record (layout 2, one written as it came, one whose planes do not unpack: the
+    tools then refuse it as any bad payload) is its payload. Never raises."""
+    if leaf not in PLANED_LEAVES:
+        return record
     try:
         m = msgpack.unpackb(record, raw=False)
         if not isinstance(m, dict):
             return record
-        planes = m.get("xyt_planes")
-        if type(planes) is bytes and list(m) == ["_v", "tick", "t", "ids", "xyt_planes"]:
+        keys, inner = list(m), m.get(AS_IT_CAME)
+        if keys == [AS_IT_CAME] and isinstance(inner, bytes):
+            return inner
+        if leaf == "clock" and keys == _CLOCK_RECORD_KEYS \
+                and type(m["xyt_planes"]) is bytes:
             return _pack({"_v": m["_v"], "tick": m["tick"], "t": m["t"], "ids": m["ids"],
-                          "xyt": _rows(planes, BYTES_PER_POSE)})
-        planes, ids, sizes = m.get("cmd_planes"), m.get("ids"), m.get("sizes")
-        if type(planes) is bytes and type(ids) is list and type(sizes) is list \
-                and len(ids) == len(sizes) and all(type(n) is int and n > 0 for n in sizes):
-            cmds = [[r, p] for r, p in zip(ids, _cmd_payloads(sizes, planes), strict=True)]
-            last = {"last": m["last"]} if "last" in m else {}
-            return _pack({"_v": m["_v"], "tick": m["tick"], "t": m["t"], "cmds": cmds, **last})
+                          "xyt": _rows(m["xyt_planes"], BYTES_PER_POSE)})
+        if leaf == "cmds" and keys in (_CMDS_RECORD_KEYS, [*_CMDS_RECORD_KEYS, "last"]):
+            planes, ids, sizes = m["cmd_planes"], m["ids"], m["sizes"]
+            if type(planes) is bytes and type(ids) is list and type(sizes) is list \
+                    and len(ids) == len(sizes) <= MAX_ROBOTS \
+                    and all(type(n) is int and n > 0 for n in sizes):
+                cmds = [[r, p] for r, p in zip(ids, _cmd_payloads(sizes, planes),
+                                               strict=True)]
+                last = {"last": m["last"]} if "last" in m else {}
+                return _pack({"_v": m["_v"], "tick": m["tick"], "t": m["t"], "cmds": cmds,
+                              **last})
     except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError,
             KeyError, TypeError):
         pass
     return record
 
 
+def planed_leaf(topic: str) -> str | None:
+    """The leaf (``clock``, ``cmds``) of a run's topic whose records are laid out as
+    planes, None for any other topic (the writer and the reader ask the same)."""
+    parts = topic.split("/")
+    if len(parts) == 3 and parts[0] == "swarm" and parts[2] in PLANED_LEAVES:
+        return parts[2]
+    return None
+
+
 def bus_payload_of(topic: str, data: bytes) -> bytes:
     """The bus payload of a log message of ``topic``: :func:`bus_payload` for a run's
     ``clock`` and ``cmds``, any other as it is."""
-    if topic.startswith("swarm/") and topic.rsplit("/", 1)[-1] in PLANED_LEAVES \
-            and topic.count("/") == 2:
-        return bus_payload(data)
-    return data
+    leaf = planed_leaf(topic)
+    return data if leaf is None else bus_payload(leaf, data)

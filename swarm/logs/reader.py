@@ -91,7 +91,7 @@ def scan(path: str | Path, keep_messages: bool = True) -> ScanResult:
     """Read records in file order until the end or the first broken record."""
     out = ScanResult()
     with open(path, "rb") as fh:
-        reader = StreamReader(fh, emit_chunks=False)
+        reader = StreamReader(fh, emit_chunks=False, validate_crcs=True)
         try:
             for record in reader.records:
                 if isinstance(record, Schema):

@@ -32,7 +32,7 @@ from mcap.writer import CompressionType, Writer
 from swarm import __version__
 from swarm.bus.codec import CodecError, decode
 from swarm.logs import foxglove as fg
-from swarm.logs.layout import LOG_LAYOUT, PLANED_LEAVES, PLANES_SINCE, log_record
+from swarm.logs.layout import LOG_LAYOUT, PLANES_SINCE, log_record, planed_leaf
 from swarm.logs.mirror import Fox, FoxgloveMirror
 
 CHUNK_SIZE = 1024 * 1024
@@ -141,8 +141,8 @@ class Recording:
         and it is not decoded again either.
         """
         leaf = topic.split("/")[2:]
-        logged = log_record(leaf[0], data) if len(leaf) == 1 and leaf[0] in PLANED_LEAVES \
-            and self.writer.layout >= PLANES_SINCE else data
+        planed = planed_leaf(topic) if self.writer.layout >= PLANES_SINCE else None
+        logged = data if planed is None else log_record(planed, data)
         if t is not None and not self.mirror.shows(leaf):
             self.writer.write(topic, round(t * 1e9), logged)
             return None

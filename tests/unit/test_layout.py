@@ -8,6 +8,7 @@ import math
 import struct
 
 import msgpack
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from mcap.reader import make_reader
@@ -86,8 +87,8 @@ def test_the_recorder_logs_notes_of_poses_that_agree_and_refuses_the_others(tmp_
     assert logged[1][1] == notes_msg(5, 0.25, note)
     relayed = cmds_msg(5, 0.25, [(r, cmd_msg(5, 0.25, 0.1, 0.0)) for r in poses])
     assert logged[2][1] == log_record("cmds", relayed) != relayed  # as planes (layout 3)
-    assert bus_payload(logged[2][1]) == relayed
-    assert [bus_payload(data) for _, data in logged[::3]] == [clock_msg(k, k * 0.05, poses)
+    assert bus_payload("cmds", logged[2][1]) == relayed
+    assert [bus_payload("clock", data) for _, data in logged[::3]] == [clock_msg(k, k * 0.05, poses)
                                                               for k in (5, 6)]
 
 
@@ -104,7 +105,7 @@ def test_a_clock_is_logged_as_planes_and_read_back_byte_for_byte(case, t):
     tick, poses, _notes = case
     clock = clock_msg(tick, t, poses)
     record = log_record("clock", clock)
-    assert record != clock and bus_payload(record) == clock
+    assert record != clock and bus_payload("clock", record) == clock
     logged = msgpack.unpackb(record)
     assert list(logged) == ["_v", "tick", "t", "ids", "xyt_planes"]
     assert plain_rows(logged["xyt_planes"], 24) == msgpack.unpackb(clock)["xyt"]
@@ -122,23 +123,58 @@ command = st.builds(cmd_msg, st.integers(0, 10**9), st.floats(0, 1e6, allow_nan=
 def test_commands_of_every_size_are_logged_as_planes_and_read_back_byte_for_byte(cmds, last):
     relay = cmds_msg(7, 0.35, cmds, last=last)
     record = log_record("cmds", relay)
-    assert record != relay and bus_payload(record) == relay
+    assert record != relay and bus_payload("cmds", record) == relay
     assert list(msgpack.unpackb(record)) == ["_v", "tick", "t", "ids", "sizes", "cmd_planes",
                                              *(["last"] if last else [])]
 
 
-@given(st.sampled_from(["clock", "cmds", "notes", "event/done"]), st.binary(max_size=300))
+LEAVES = st.sampled_from(["clock", "cmds", "notes", "event/done"])
+#: Maps shaped like the records of planes, of either leaf, and like the wrapper.
+RECORD_SHAPED = st.one_of(
+    st.builds(lambda planes: {"_v": 1, "tick": 1, "t": 0.05, "ids": ["f1", "f2"],
+                              "xyt_planes": planes}, st.binary(max_size=60)),
+    st.builds(lambda planes, sizes, last: {
+        "_v": 1, "tick": 1, "t": 0.05, "ids": [f"f{i}" for i in range(len(sizes))],
+        "sizes": sizes, "cmd_planes": planes, **({"last": True} if last else {})},
+        st.binary(max_size=60), st.lists(st.integers(-2, 40), max_size=4), st.booleans()),
+    st.builds(lambda inner: {"as_it_came": inner}, st.binary(max_size=60)))
+
+
+@given(LEAVES, st.one_of(st.binary(max_size=300), RECORD_SHAPED.map(msgpack.packb)))
 def test_any_payload_is_logged_so_that_it_reads_back_as_it_came(leaf, data):
-    assert bus_payload(log_record(leaf, data)) == data
+    assert bus_payload(leaf, log_record(leaf, data)) == data
 
 
-@given(st.binary(max_size=300))
-def test_a_broken_record_of_planes_reads_as_it_is_and_never_raises(data):
-    for planes in ({"xyt_planes": data}, {"ids": ["f1", "f2"], "sizes": [3, 5],
-                                          "cmd_planes": data}):
-        record = msgpack.packb({"_v": 1, "tick": 1, "t": 0.05, **planes})
-        out = bus_payload(record)  # planes of a length that fits are rows of that length
-        assert out == record or {"xyt", "cmds"} & set(msgpack.unpackb(out))
+@pytest.mark.parametrize(("leaf", "shape"), [
+    ("clock", {"_v": 1, "tick": 1, "t": 0.05, "ids": ["f1"], "sizes": [2],
+               "cmd_planes": b"ab"}),  # a cmds record's shape on the clock's channel
+    ("cmds", {"_v": 1, "tick": 1, "t": 0.05, "ids": ["f1"], "xyt_planes": bytes(24)}),
+    ("clock", {"_v": 1, "tick": 1, "t": 0.05, "ids": ["f1"], "xyt_planes": bytes(24)}),
+    ("cmds", {"_v": 1, "tick": 1, "t": 0.05, "ids": ["f1"], "sizes": [2],
+              "cmd_planes": b"ab"}),
+    ("cmds", {"as_it_came": b"x"})])
+def test_a_payload_shaped_like_a_record_reads_back_as_it_came(leaf, shape):
+    """No bus decoder takes these, but the log still gives them back as they came: a
+    shape of the other leaf is left as it is, one of the leaf's own is wrapped."""
+    data = msgpack.packb(shape)
+    assert bus_payload(leaf, log_record(leaf, data)) == data
+
+
+@given(RECORD_SHAPED.map(msgpack.packb), LEAVES)
+def test_a_broken_record_of_planes_reads_as_it_is_and_never_raises(record, leaf):
+    out = bus_payload(leaf, record)  # planes of a length that fits are rows of that length
+    if msgpack.unpackb(record) == {"as_it_came": out}:
+        return  # the wrapper of a payload as it came
+    assert out == record or {"xyt", "cmds"} & set(msgpack.unpackb(out))
+
+
+def test_a_record_of_many_sizes_is_refused_at_once():
+    """Sizes that do not add up to the planes: the record is given back as it is (the
+    sums are compared before any size is unpacked)."""
+    sizes = list(range(1, 8_001))
+    record = msgpack.packb({"_v": 1, "tick": 1, "t": 0.05, "ids": ["f"] * len(sizes),
+                            "sizes": sizes, "cmd_planes": b"ab"})
+    assert bus_payload("cmds", record) == record
 
 
 def test_a_payload_that_would_not_come_back_as_it_came_is_logged_as_it_came():
