@@ -111,7 +111,8 @@ def verify(path: Path) -> Verdict:
     if held.done.counts is None:
         raise Unverifiable("its event/done has no counts (a log of a swarm before them)")
     layout = max(log_layout(meta), 2 if held.notes else 1)  # notes: layout 2's alone
-    check = _Check(held, first, held.done.tick, every, _base(held, first), layout)
+    check = _Check(held, first, held.done.tick, every, _base(held, first, "tick" in fork),
+                   layout)
     missing = held.broken or check.run()
     robots = {r for ids in held.ids.values() for r in ids}
     return Verdict(missing, first, held.done.tick, len(robots), count)
@@ -174,10 +175,11 @@ def _event(held: Held, kind: str, data: bytes) -> None:
         held.rejoins.add((event.tick, robot))
 
 
-def _base(held: Held, first: int) -> dict[str, int]:
+def _base(held: Held, first: int, forked: bool) -> dict[str, int]:
     """What world had put before the log's first tick: a fork's first snapshot's counts
-    (nothing for a log that starts at tick 0)."""
-    if first == 0:
+    (a fork at tick 0 too: its parent put ``event/start``); nothing for a log that is
+    no fork."""
+    if not forked:
         return {}
     parts = held.parts.get(("world", first))
     if not parts:

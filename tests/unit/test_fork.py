@@ -16,7 +16,7 @@ from swarm.logs.reader import iter_messages
 from swarm.logs.recover import recover
 from swarm.logs.verify import verify
 from tests.conftest import CONFIGS
-from tests.unit.runlogs import exp7_doc, write_log
+from tests.unit.runlogs import LAYOUTS, exp7_doc, write_log
 
 #: exp7 for 12 s with faults and noise, a snapshot every second.
 SETS = ["sim.max_time_s=12.0", "log.snapshot_every_s=1.0", "faults.latency_s=0.1",
@@ -154,11 +154,11 @@ def test_a_truncated_log_forks_or_is_one_line(fraction, recovered, parent, tmp_p
     shutil.rmtree(out, ignore_errors=True)
 
 
-@pytest.mark.parametrize("layout", ["layout2", "per_robot", "per_tick"])
-def test_a_log_of_either_layout_forks_into_its_run(layout, tmp_path, capsys):
-    """A log of today's layout or of the release before layout 2 (its snapshots and
-    clocks as then): the fork, logged in layout 2, is its parent from the snapshot's
-    tick on."""
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_a_log_of_any_layout_forks_into_its_run(layout, tmp_path, capsys):
+    """A log of today's layout, of layout 2 or of the release before layout 2 (its
+    snapshots and clocks as then): the fork, logged in today's, is its parent from the
+    snapshot's tick on."""
     from swarm.logs.compare import divergence
 
     doc = exp7_doc(3.0, latency_s=0.1, dropout=0.2)
@@ -171,3 +171,15 @@ def test_a_log_of_either_layout_forks_into_its_run(layout, tmp_path, capsys):
     assert verify(old).missing is None
     assert verify(fork).missing is None and verify(fork).first_tick == 20
     assert divergence(old, fork, from_tick=20) is None
+
+
+def test_a_fork_at_tick_0_verifies_against_its_first_snapshot(parent, tmp_path):
+    """A fork at tick 0 has no ``event/start`` either (its parent put it): verify takes
+    what world had put before from the fork's first snapshot at tick 0 too (it took
+    none there, and found ``event/start`` missing)."""
+    assert up("--from", str(parent), "--at", "0", "--in-process", "--out",
+              str(tmp_path / "f")) in (0, 1)
+    fork = tmp_path / "f" / "run.mcap"
+    assert bus_from(fork, 0) == [m for m in bus_from(parent, 0) if m[0] != "event/start"]
+    found = verify(fork)
+    assert found.missing is None and found.first_tick == 0
