@@ -71,11 +71,13 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 def _damage() -> tuple[type[BaseException], ...]:
     """What reading a damaged MCAP file raises: the mcap library's errors (a chunk's CRC
     too: the reader checks them, swarm.logs.reader), and what a torn or garbled record
-    makes of a seek, a length or a decompression."""
+    makes of a seek, a length or a decompression (zstd's own error for a garbled
+    chunk)."""
     from mcap.exceptions import McapError
     from mcap.stream_reader import CRCValidationError
-    return (McapError, CRCValidationError, OSError, OverflowError, EOFError, struct.error,
-            MemoryError, UnicodeDecodeError)
+    from zstandard import ZstdError
+    return (McapError, CRCValidationError, ZstdError, OSError, OverflowError, EOFError,
+            struct.error, MemoryError, UnicodeDecodeError)
 
 
 def _garbled() -> tuple[type[ValueError], ...]:
@@ -189,6 +191,8 @@ def _serve(path: Path, args: argparse.Namespace) -> int:
     check_port_free(args.host, args.port, "--port")
     try:
         return serve_log(path, args.rate, args.host, args.port, args.loop)
+    except _garbled():
+        raise  # a garbled record (a ValueError too): reading() names the file
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
 

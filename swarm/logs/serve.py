@@ -64,7 +64,7 @@ class Player:
         self._status = PlaybackStatus
         self.lock = threading.Lock()
         self._fh = open(path, "rb")  # noqa: SIM115 - closed in close()
-        self._reader = make_reader(self._fh)
+        self._reader = make_reader(self._fh, validate_crcs=True)  # a garbled chunk stops it
         summary = self._reader.get_summary()
         if summary is None or summary.statistics is None:
             self._fh.close()

@@ -273,15 +273,23 @@ def test_export_ros2_is_a_bag_of_the_run(logs, tmp_path):
 
 
 def _damaged_copies(src, folder):
-    """Three broken logs: the magic alone, the first 100 bytes, and 200 bytes garbled in
-    the middle."""
+    """Four broken logs: the magic alone, the first 100 bytes, 200 bytes garbled in
+    the middle, and 50 garbled in the middle of the first chunk (its compressed
+    records: zstd or the chunk's CRC finds it)."""
     data = bytearray(src.read_bytes())
     (folder / "magic.mcap").write_bytes(data[:8])
     (folder / "head.mcap").write_bytes(data[:100])
+    with open(src, "rb") as fh:
+        first = min(make_reader(fh).get_summary().chunk_indexes,
+                    key=lambda c: c.chunk_start_offset)
+    at = first.chunk_start_offset + first.chunk_length // 2
+    chunk = bytearray(data)
+    chunk[at:at + 50] = bytes(b ^ 0xFF for b in chunk[at:at + 50])
+    (folder / "chunk.mcap").write_bytes(chunk)
     mid = len(data) // 2
     data[mid:mid + 200] = bytes(b ^ 0xFF for b in data[mid:mid + 200])
     (folder / "garbled.mcap").write_bytes(data)
-    return ["magic.mcap", "head.mcap", "garbled.mcap"]
+    return ["magic.mcap", "head.mcap", "garbled.mcap", "chunk.mcap"]
 
 
 @pytest.mark.parametrize("command", [["info"], ["cat"], ["plot", "-o", "{tmp}/p.png"],
@@ -293,7 +301,9 @@ def test_a_damaged_log_is_one_line_naming_it(logs, tmp_path, capsys, command):
                 *(a.format(tmp=tmp_path) for a in command[1:])]
         rc = main(argv)
         err = capsys.readouterr().err.strip()
-        if rc == 0:  # what the readable part holds (info of a head, a summary intact)
+        if rc == 0 and name != "chunk.mcap":  # what the readable part holds (info of a
+            continue  # head, a summary intact); a garbled chunk is read by all but info
+        if rc == 0 and command == ["info"]:  # info reads the summary alone
             continue
         assert rc == 2, (argv, err)
         assert err.splitlines()[-1].startswith(f"swarm: error: {tmp_path / name}: "), err

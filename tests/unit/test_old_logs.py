@@ -146,3 +146,19 @@ def test_the_answers_are_pinned_for_every_fixture_and_tool():
     assert all(sorted(PINNED[name]) == sorted(TOOLS) for name in FIXTURES)
     assert len({PINNED[name]["reader"]["messages"] for name in FIXTURES}) == len(FIXTURES)
     assert digest([]) == digest([])  # canonical: the same value, the same digest
+
+
+def test_swarm_log_serve_stops_at_a_garbled_chunk_rather_than_play_it(new_log, tmp_path):
+    from mcap.stream_reader import CRCValidationError
+    from zstandard import ZstdError
+
+    data = bytearray(new_log.read_bytes())
+    with open(new_log, "rb") as fh:
+        chunks = sorted(make_reader(fh).get_summary().chunk_indexes,
+                        key=lambda c: c.chunk_start_offset)
+    at = chunks[0].chunk_start_offset + chunks[0].chunk_length // 2
+    data[at:at + 50] = bytes(b ^ 0xFF for b in data[at:at + 50])
+    garbled = tmp_path / "garbled.mcap"
+    garbled.write_bytes(data)
+    with pytest.raises((CRCValidationError, ZstdError)):
+        serve_sent(garbled)
