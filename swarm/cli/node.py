@@ -9,7 +9,7 @@ from rich.console import Console
 
 from swarm.bus.messages import ID_PATTERN, is_robot_id, run_flag_refusal
 from swarm.config import ConfigError
-from swarm.nodes.base import ROUTER_WAIT_S
+from swarm.nodes.base import ROUTER_WAIT_S, STARTUP_TIMEOUT_S
 from swarm.nodes.main import ROLES, NodeOptions, run_node
 from swarm.runner.options import parse_foxglove
 
@@ -48,6 +48,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--router-wait", type=float, default=ROUTER_WAIT_S, metavar="S",
                    help="a client (--connect) or --zenoh-config node: how long to wait for "
                         f"a router not up yet, e.g. a container (default {ROUTER_WAIT_S:g})")
+    p.add_argument("--world-wait", type=float, default=STARTUP_TIMEOUT_S, metavar="S",
+                   help="a leader, follower or pool: how long to wait for world before it "
+                        f"gives up, exit 1 (default {STARTUP_TIMEOUT_S:g})")
     p.add_argument("--with-parent", action="store_true",
                    help="exit when the launching process dies")
 
@@ -62,9 +65,11 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if args.role != "pool" and (args.robots or args.name):
         raise ConfigError(f"--{'robots' if args.robots else 'name'}: a pool's flag, not "
                           f"a {args.role}'s")
-    if not 0 < args.router_wait < math.inf:
-        raise ConfigError(f"--router-wait: must be a positive number of seconds, not "
-                          f"{args.router_wait:g}")
+    for flag, value in (("--router-wait", args.router_wait),
+                        ("--world-wait", args.world_wait)):
+        if not 0 < value < math.inf:
+            raise ConfigError(f"{flag}: must be a positive number of seconds, not "
+                              f"{value:g}")
     if args.name is not None and not is_robot_id(args.name):
         raise ConfigError(f"--name: not a name of the bus: {args.name!r} (want "
                           f"{ID_PATTERN})")
@@ -75,4 +80,4 @@ def run(args: argparse.Namespace, console: Console) -> int:
         seed=args.seed, rate=args.rate, expect=tuple(args.expect),
         hold_open_s=args.hold_open, out=args.out, zenoh_config=args.zenoh_config,
         with_parent=args.with_parent, foxglove_host=host, foxglove_port=port,
-        law=args.law, router_wait_s=args.router_wait))
+        law=args.law, router_wait_s=args.router_wait, world_wait_s=args.world_wait))

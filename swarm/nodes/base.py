@@ -160,6 +160,9 @@ class Node:
     #: the recorder's subscription before announcing itself
     #: (``swarm.bus.session.wait_for_subscriber``)
     recorded: bool = False
+    #: how long a controller waits for world's token before it gives up (s; ``swarm node
+    #: --world-wait``): world died at start, say, where no launcher stops the run
+    world_wait_s: float = STARTUP_TIMEOUT_S
     stop_reason: str | None = None
     sim_t: float = 0.0  # the newest simulated time this node knows (s), for its reports
     _stop_ok: bool = False

@@ -21,7 +21,14 @@ from swarm.config import Config, ConfigError, law_spec, load_config, to_scenario
 from swarm.files import private_run_files, write_json_atomic
 from swarm.model.scenario import Scenario
 from swarm.nodes import base
-from swarm.nodes.base import ROUTER_WAIT_S, Node, NodeStopped, block_signals, exit_with_parent
+from swarm.nodes.base import (
+    ROUTER_WAIT_S,
+    STARTUP_TIMEOUT_S,
+    Node,
+    NodeStopped,
+    block_signals,
+    exit_with_parent,
+)
 
 #: Every role; world waits for none of "viewer" (it declares no token) and for a pool's
 #: robots, not the pool (it declares a follower token per robot, none of its own).
@@ -56,7 +63,8 @@ class NodeOptions:
     node it forks need not read it again (at 128 followers parsing the file took
     20 ms in each of the 131 processes, most of their start-up);
     ``router_wait_s``: how long a client or ``zenoh_config`` node waits for a router
-    not up yet (:data:`~swarm.nodes.base.ROUTER_WAIT_S`);
+    not up yet (:data:`~swarm.nodes.base.ROUTER_WAIT_S`); ``world_wait_s``: how long a
+    controller waits for world's token (:data:`~swarm.nodes.base.STARTUP_TIMEOUT_S`);
     ``robots``: a pool's followers (``robot`` is then the pool's own name, that of
     its reports and, under ``--secure``, of its identity: :mod:`swarm.nodes.pool`).
     ``restore``: a fork's world or controller starts from its part of the snapshot
@@ -92,6 +100,7 @@ class NodeOptions:
     fork: tuple[tuple[str, str], ...] = ()
     prelude: tuple[tuple[str, bytes], ...] = ()
     router_wait_s: float = ROUTER_WAIT_S
+    world_wait_s: float = STARTUP_TIMEOUT_S
     parsed: Config | None = field(default=None, compare=False, repr=False)
 
     @property
@@ -152,7 +161,7 @@ def run_node(opts: NodeOptions) -> int:
             node = Node.open(opts.role, robot, opts.run, opts.mode, list(opts.connect),
                              list(opts.listen), opts.zenoh_config, opts.low_latency,
                              opts.router_wait_s)
-            node.recorded = opts.recorded
+            node.recorded, node.world_wait_s = opts.recorded, opts.world_wait_s
         except SecureConnectError as exc:
             print(f"swarm node {opts.role}: error: {exc}", file=sys.stderr)
             return 2

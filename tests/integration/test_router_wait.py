@@ -2,7 +2,8 @@
 start in any order), and one whose router never comes fails with one line at the
 deadline; a handshake that can never succeed still fails at once
 (``tests/unit/test_security.py``). ``swarm.bus.security.open_checked``,
-``swarm node --router-wait``."""
+``swarm node --router-wait``. A controller whose world never comes (world died at
+start, where no launcher watches) gives up at ``--world-wait``."""
 
 from __future__ import annotations
 
@@ -127,3 +128,21 @@ def test_a_node_whose_router_never_comes_says_so_and_exits_2():
         f"swarm node f1: waiting up to 1 s for a router at {endpoint}",
         f"swarm node follower: error: {endpoint}: no router: nothing accepts connections "
         f"at 127.0.0.1:{port.port}"], r.stderr
+
+
+def test_a_follower_whose_world_never_comes_gives_up_at_the_deadline():
+    with ReservedPort() as port:
+        endpoint = port.endpoint()
+        router = zenoh.open(make_config("router", listen=[endpoint]))
+        try:
+            start = time.monotonic()
+            r = run_swarm("node", "follower", str(CONFIGS / "exp7.toml"), "--run", RUN,
+                          "--robot", "f1", "--connect", endpoint, "--world-wait", "1",
+                          timeout=30)
+            took = time.monotonic() - start
+        finally:
+            router.close()
+    assert r.returncode == 1, r.stderr
+    assert r.stderr.splitlines()[-1] == ("swarm node follower f1: stopped: timed out after "
+                                         "1 s waiting for world (its token never came)")
+    assert took >= 1.0  # it waited, not gave up at once

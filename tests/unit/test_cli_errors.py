@@ -32,6 +32,9 @@ JOIN = ["--start", "0,0,0", "--d", "1", "--phi", "0"]
     (None, ["node", "follower", str(CONFIGS / "exp7.toml"), "--run", "r", "--robot", "f1",
             "--router-wait", "inf"],
      "swarm: error: --router-wait: must be a positive number of seconds, not inf"),
+    (None, ["node", "follower", str(CONFIGS / "exp7.toml"), "--run", "r", "--robot", "f1",
+            "--world-wait", "-1"],
+     "swarm: error: --world-wait: must be a positive number of seconds, not -1"),
     (None, ["router", "-l", "tcp/127.0.0.1:7499", "-e", "garbage"],
      "swarm: error: --listen/--connect: Endpoints must be of the form"),
     (None, ["router", "-c", "{tmp}/none.json5"], "swarm: error: -c: {tmp}/none.json5: "),
@@ -45,7 +48,7 @@ JOIN = ["--start", "0,0,0", "--d", "1", "--phi", "0"]
      "swarm: error: --external: a distributed run's flag"),
 ], ids=["json-torn", "json-empty", "json-bytes", "no-folder", "bad-run", "no-zenoh-config",
         "bad-id", "no-start", "hand-out-plain", "node-bad-run", "node-router-wait-0",
-        "node-router-wait-inf", "router-bad-endpoint",
+        "node-router-wait-inf", "node-world-wait-negative", "router-bad-endpoint",
         "router-no-config", "secrets-bad-run", "secrets-bad-host", "external-no-follower",
         "external-in-process"])
 def test_bad_input_is_one_line_and_exit_2(run_json, argv, expected, tmp_path, capsys):
