@@ -49,8 +49,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
                    help="a client (--connect) or --zenoh-config node: how long to wait for "
                         f"a router not up yet, e.g. a container (default {ROUTER_WAIT_S:g})")
     p.add_argument("--world-wait", type=float, default=STARTUP_TIMEOUT_S, metavar="S",
-                   help="a leader, follower or pool: how long to wait for world before it "
-                        f"gives up, exit 1 (default {STARTUP_TIMEOUT_S:g})")
+                   help="a controller or the recorder: how long to wait for world before "
+                        f"it gives up, exit 1 (default {STARTUP_TIMEOUT_S:g})")
     p.add_argument("--with-parent", action="store_true",
                    help="exit when the launching process dies")
 

@@ -160,8 +160,8 @@ class Node:
     #: the recorder's subscription before announcing itself
     #: (``swarm.bus.session.wait_for_subscriber``)
     recorded: bool = False
-    #: how long a controller waits for world's token before it gives up (s; ``swarm node
-    #: --world-wait``): world died at start, say, where no launcher stops the run
+    #: how long a node waits for world's token before it gives up (s; ``swarm node
+    #: --world-wait``, :meth:`give_up_without_world`)
     world_wait_s: float = STARTUP_TIMEOUT_S
     stop_reason: str | None = None
     sim_t: float = 0.0  # the newest simulated time this node knows (s), for its reports
@@ -255,6 +255,11 @@ class Node:
             self.stop_reason, self._stop_ok = reason, ok
         self.wake()
 
+    @property
+    def stop_ok(self) -> bool:
+        """Whether the stop asked for (:attr:`stop_reason`) is no failure."""
+        return self._stop_ok
+
     def stop_after(self, seconds: float, reason: str, ok: bool = False) -> threading.Timer:
         """:meth:`stop` in ``seconds`` (wall), unless the returned timer is cancelled."""
         timer = threading.Timer(seconds, self.stop, args=(reason, ok))
@@ -319,6 +324,28 @@ class Node:
             callback(str(sample.key_expr), sample.kind != zenoh.SampleKind.DELETE)
         self._declared.append(
             self.session.liveliness().declare_subscriber(key, on_token, history=True))
+
+    def give_up_without_world(self) -> None:
+        """Stop (exit 1) if world's token has not come :attr:`world_wait_s` from now: a
+        world that died at start, where no launcher ends the run (compose). The
+        controllers and the recorder call it as they begin to wait (the planner, whose
+        ACL does not let it watch world's token, does not)."""
+        seen = threading.Event()
+
+        def on_world(_key: str, alive: bool) -> None:
+            if alive:
+                seen.set()
+
+        def no_world() -> None:
+            if not seen.is_set():
+                self.stop(f"timed out after {self.world_wait_s:g} s waiting for world "
+                          "(its token never came)", ok=False)
+
+        self.on_liveliness(self.keys.alive("world", "*"), on_world)
+        timer = threading.Timer(self.world_wait_s, no_world)
+        timer.daemon = True
+        timer.start()
+        self._timers.append(timer)
 
     def on_message(self, key: str, callback: Callable[[str, bytes], None]) -> None:
         """Call ``callback(key, payload bytes)`` from zenoh's thread; it must not block,

@@ -70,15 +70,9 @@ def watch_world(node: Node) -> None:
     while this node has its router, RECONNECT_S if it lost the router itself (a
     frozen process whose lease ran out, a cut link: every token seems to go then).
     When world's token is back, the loop is told (``Local("reconnected")``). A node
-    that has not seen world's token ``node.world_wait_s`` after it began to watch stops
-    (exit 1): world died at start, say, in a deployment no launcher watches (compose).
+    that never sees world's token gives up (:meth:`Node.give_up_without_world`).
     """
     seen, present, epoch = [False], [False], [0]  # epoch: changes of world's token
-
-    def no_world() -> None:
-        if not seen[0]:
-            node.stop(f"timed out after {node.world_wait_s:g} s waiting for world "
-                      "(its token never came)", ok=False)
 
     def decide(went: int) -> None:
         if epoch[0] == went:  # no change since it went
@@ -113,9 +107,7 @@ def watch_world(node: Node) -> None:
 
     node.on_liveliness(node.keys.alive("world", "*"), on_world)
     node.on_message(node.keys.end, on_end)
-    waiting = threading.Timer(node.world_wait_s, no_world)
-    waiting.daemon = True
-    waiting.start()
+    node.give_up_without_world()
 
 
 #: What a controller loop does with each clock it takes (a decoded ``clock``): compute

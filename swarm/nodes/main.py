@@ -64,7 +64,7 @@ class NodeOptions:
     20 ms in each of the 131 processes, most of their start-up);
     ``router_wait_s``: how long a client or ``zenoh_config`` node waits for a router
     not up yet (:data:`~swarm.nodes.base.ROUTER_WAIT_S`); ``world_wait_s``: how long a
-    controller waits for world's token (:data:`~swarm.nodes.base.STARTUP_TIMEOUT_S`);
+    node waits for world's token (:data:`~swarm.nodes.base.STARTUP_TIMEOUT_S`);
     ``robots``: a pool's followers (``robot`` is then the pool's own name, that of
     its reports and, under ``--secure``, of its identity: :mod:`swarm.nodes.pool`).
     ``restore``: a fork's world or controller starts from its part of the snapshot

@@ -92,6 +92,7 @@ def run_recorder(node: Node, out: Path, config_text: str, config_path: str, seed
         for leaf, data in prelude:
             recording.record(f"{node.keys.prefix}/{leaf}", data)
         recorder = Recorder(node, recording)
+        node.give_up_without_world()
         recorder.run()
     finally:
         try:
@@ -129,7 +130,8 @@ class Recorder:
                 asked_at = quiet_since = time.monotonic()
             item = self.streams.next()
             if asked_at is not None and stopped_logging(item is None, asked_at, quiet_since):
-                raise NodeStopped(node.stop_reason or "stopped", ok=True)
+                # a signal's stop is no failure; giving up on a world that never came is
+                raise NodeStopped(node.stop_reason or "stopped", ok=node.stop_ok)
             if item is None:
                 if self.end is not None and self.end.complete(world.is_set(), quiet_since):
                     return

@@ -146,3 +146,24 @@ def test_a_follower_whose_world_never_comes_gives_up_at_the_deadline():
     assert r.stderr.splitlines()[-1] == ("swarm node follower f1: stopped: timed out after "
                                          "1 s waiting for world (its token never came)")
     assert took >= 1.0  # it waited, not gave up at once
+
+
+def test_a_recorder_whose_world_never_comes_gives_up_and_finishes_its_log(tmp_path):
+    from swarm.logs.reader import RunLog
+
+    log = tmp_path / "run.mcap"
+    with ReservedPort() as port:
+        endpoint = port.endpoint()
+        router = zenoh.open(make_config("router", listen=[endpoint]))
+        try:
+            r = run_swarm("node", "recorder", str(CONFIGS / "exp7.toml"), "--run", RUN,
+                          "--connect", endpoint, "--out", str(log), "--world-wait", "1",
+                          timeout=30)
+        finally:
+            router.close()
+    assert r.returncode == 1, r.stderr
+    assert r.stderr.splitlines()[-1].endswith(
+        "stopped: timed out after 1 s waiting for world (its token never came)"), r.stderr
+    with RunLog(log) as opened:  # finished: a summary, the run's metadata, no message
+        assert opened.indexed and opened.metadata()["swarm"]["run"] == RUN
+        assert opened.message_count() == 0
