@@ -325,23 +325,28 @@ class Node:
         self._declared.append(
             self.session.liveliness().declare_subscriber(key, on_token, history=True))
 
-    def give_up_without_world(self) -> None:
+    def give_up_without_world(self, seen: Callable[[], bool] | None = None) -> None:
         """Stop (exit 1) if world's token has not come :attr:`world_wait_s` from now: a
         world that died at start, where no launcher ends the run (compose). The
         controllers and the recorder call it as they begin to wait (the planner, whose
-        ACL does not let it watch world's token, does not)."""
-        seen = threading.Event()
+        ACL does not let it watch world's token, does not). ``seen``: whether world's
+        token has come, from a watch of it the caller has already (else one of its own).
+        """
+        if seen is None:
+            came = threading.Event()
+            seen = came.is_set
 
-        def on_world(_key: str, alive: bool) -> None:
-            if alive:
-                seen.set()
+            def on_world(_key: str, alive: bool) -> None:
+                if alive:
+                    came.set()
+
+            self.on_liveliness(self.keys.alive("world", "*"), on_world)
 
         def no_world() -> None:
-            if not seen.is_set():
+            if not seen():
                 self.stop(f"timed out after {self.world_wait_s:g} s waiting for world "
                           "(its token never came)", ok=False)
 
-        self.on_liveliness(self.keys.alive("world", "*"), on_world)
         timer = threading.Timer(self.world_wait_s, no_world)
         timer.daemon = True
         timer.start()

@@ -107,7 +107,7 @@ def watch_world(node: Node) -> None:
 
     node.on_liveliness(node.keys.alive("world", "*"), on_world)
     node.on_message(node.keys.end, on_end)
-    node.give_up_without_world()
+    node.give_up_without_world(lambda: seen[0])
 
 
 #: What a controller loop does with each clock it takes (a decoded ``clock``): compute
