@@ -4,6 +4,7 @@ answered); a log of layout 3 of the same run reads the same through every tool."
 
 from __future__ import annotations
 
+import copy
 import io
 import json
 import re
@@ -79,18 +80,18 @@ def test_a_log_of_layout_3_is_three_records_a_tick_as_planes_and_compressed(new_
     assert "cmd_planes" in held["cmds"] and "cmds" not in held["cmds"]
 
 
-def test_a_log_of_layout_3_reads_as_the_log_of_layout_2_of_the_same_run(new_log):
+def test_a_log_of_layout_3_reads_as_the_log_of_layout_2_of_the_same_run(new_log,
+                                                                          new_answers):
     """The fixture of layout 2 was written by the release before layout 3 (8390fc8):
     the same messages byte for byte, and every tool's answers the same."""
     from swarm.logs.compare import first_difference
 
     layout2 = LOGS / "exp7-layout2.mcap"
     assert first_difference(new_log, layout2) is None
-    tools = {tool for tool, _ in SAME_RUN}
-    got = {tool: as_json(TOOLS[tool](new_log)) for tool in tools}
+    got, sent = new_answers
     for tool, answer in SAME_RUN:
         assert got[tool][answer] == PINNED["exp7-layout2"][tool][answer], (tool, answer)
-    assert serve_sent(new_log)[1] == serve_sent(layout2)[1]
+    assert sent == serve_sent(layout2)[1]
 
 
 #: What every tool gives on the same run whatever the layout: (tool, answer) pairs
@@ -103,9 +104,16 @@ SAME_RUN = [("plot", "poses"), ("plot", "errors"), ("plot", "path"), ("plot", "d
             ("info", "robots"), ("info", "outcome"), ("info", "duration_s")]
 
 
-def test_a_log_of_layout_3_reads_as_the_per_robot_log_of_the_same_run(new_log):
-    tools = {tool for tool, _ in SAME_RUN}
-    got = {tool: as_json(TOOLS[tool](new_log)) for tool in tools}
+@pytest.fixture(scope="module")
+def new_answers(new_log):
+    """The tools' answers of :data:`SAME_RUN` on the log of layout 3, and what ``swarm
+    log serve`` sends of it (both comparisons below read them)."""
+    return ({tool: as_json(TOOLS[tool](new_log)) for tool in {t for t, _ in SAME_RUN}},
+            serve_sent(new_log)[1])
+
+
+def test_a_log_of_layout_3_reads_as_the_per_robot_log_of_the_same_run(new_log, new_answers):
+    got, sent = copy.deepcopy(new_answers[0]), new_answers[1]
     old = PINNED["exp7-per-robot"]
     got["reader"]["done"].pop("counts")  # done's counts came after those logs (issue 32)
     for tool, answer in SAME_RUN:
@@ -114,8 +122,7 @@ def test_a_log_of_layout_3_reads_as_the_per_robot_log_of_the_same_run(new_log):
     # the same Foxglove messages at the same times (a clock's before or after the poses
     # derived from it: the order within a tick is not the log's contract)
     # (but done's line, which gained its counts)
-    assert but_done(serve_sent(new_log)[1]) == \
-        but_done(serve_sent(LOGS / "exp7-per-robot.mcap")[1])
+    assert but_done(sent) == but_done(serve_sent(LOGS / "exp7-per-robot.mcap")[1])
     for pattern in ("swarm/*/pose/*", "*/cmd/*", "*/pose/f1", "/foxglove/*"):
         assert [x for x in cat_lines(new_log, pattern) if '"message":"done ' not in x] == \
             [x for x in cat_lines(LOGS / "exp7-per-robot.mcap", pattern)
