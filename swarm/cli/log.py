@@ -6,7 +6,8 @@ import argparse
 import errno
 import math
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TypeVar
 
@@ -74,16 +75,28 @@ def _damage() -> tuple[type[BaseException], ...]:
     makes of a seek, a length or a decompression (zstd's own error for a garbled
     chunk)."""
     from mcap.exceptions import McapError
-    from mcap.stream_reader import CRCValidationError
     from zstandard import ZstdError
-    return (McapError, CRCValidationError, ZstdError, OSError, OverflowError, EOFError,
-            struct.error, MemoryError, UnicodeDecodeError)
+    return (McapError, ZstdError, OSError, OverflowError, EOFError, struct.error,
+            MemoryError, *_garbled())
 
 
 def _garbled() -> tuple[type[ValueError], ...]:
     """The ValueErrors of :func:`_damage`: a garbled record, not a bad argument."""
     from mcap.stream_reader import CRCValidationError
     return (UnicodeDecodeError, CRCValidationError)
+
+
+@contextmanager
+def _value_errors_are_arguments() -> Iterator[None]:
+    """A ValueError of a command's own work is one line (a ConfigError: a bad
+    argument); a garbled record's, a ValueError too, goes on to :func:`reading`,
+    which names the file."""
+    try:
+        yield
+    except _garbled():
+        raise
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
@@ -118,23 +131,15 @@ def _run(path: Path, args: argparse.Namespace, console: Console) -> int:
         return _cat(path, args)
     if args.log_command == "plot":
         from swarm.logs.plot import plot_run
-        try:
+        with _value_errors_are_arguments():
             out, robots = plot_run(path, args.out)
-        except _garbled():
-            raise  # a garbled record (a ValueError too): reading() names the file
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
         console.print(f"wrote {out} ({', '.join(robots)})")
         return 0
     if args.log_command == "export":
         from swarm.logs.export import export
-        try:
+        with _value_errors_are_arguments():
             out, count, what = export(path, args.format, Path(args.out) if args.out else None,
                                       args.force)
-        except _garbled():
-            raise  # a garbled record (a ValueError too): reading() names the file
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
         console.print(f"wrote {out} ({count:,} {what})")
         return 0
     if args.log_command == "serve":
@@ -189,12 +194,8 @@ def _serve(path: Path, args: argparse.Namespace) -> int:
     if not 0 < args.port < 65536:
         raise ConfigError(f"--port: want 1..65535 (got {args.port})")
     check_port_free(args.host, args.port, "--port")
-    try:
+    with _value_errors_are_arguments():
         return serve_log(path, args.rate, args.host, args.port, args.loop)
-    except _garbled():
-        raise  # a garbled record (a ValueError too): reading() names the file
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
 
 
 def _diff(path: Path, args: argparse.Namespace, console: Console) -> int:
@@ -204,15 +205,11 @@ def _diff(path: Path, args: argparse.Namespace, console: Console) -> int:
     from swarm.logs.reader import check_log_file
 
     other = check_log_file(args.other)
-    try:
+    with _value_errors_are_arguments():
         figure = None if args.out is None else figure_path(args.out, "-o")
         a = load_run(path)  # a damaged A: run's own guard names it
         b = reading(other, lambda: load_run(other))
         found = diff_runs(a, b)
-    except _garbled():
-        raise  # a garbled record of A (a ValueError too): reading() names the file
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
     console.print(render_diff(found))
     if figure is not None:
         console.print(f"wrote {plot_diff(found, figure)}")
