@@ -136,12 +136,8 @@ def _cmds_record(m: Mapping[str, Any]) -> bytes | None:
         return None
     payloads = [c[1] for c in cmds]
     sizes = [len(p) for p in payloads]
-    lengths = sorted(set(sizes))
-    if len(lengths) == 1:  # the usual tick: every command of one size
-        planes = _planes(b"".join(payloads), lengths[0])
-    else:
-        planes = b"".join(_planes(b"".join(p for p in payloads if len(p) == size), size)
-                          for size in lengths)
+    planes = b"".join(_planes(b"".join(p for p in payloads if len(p) == size), size)
+                      for size in sorted(set(sizes)))
     last = {"last": m["last"]} if "last" in m else {}
     return _pack({"_v": m["_v"], "tick": m["tick"], "t": m["t"], "ids": [c[0] for c in cmds],
                   "sizes": sizes, "cmd_planes": planes, **last})
