@@ -62,7 +62,7 @@ from swarm.runner.scenarios import grid_scenario  # noqa: E402
 from tests.unit.layout1 import Layout1, Record  # noqa: E402
 
 N = 300_000
-#: The chunk size of the release before layout 3 (its layout-2 logs).
+#: The chunk size of the releases before layout 3 (their logs of layouts 1 and 2).
 LAYOUT2_CHUNK_SIZE = 256 * 1024
 ROBOTS = ["leader", "f1", "f2", "f3", "f4"]
 CONFIG = (ROOT / "configs" / "exp7.toml").read_text()
@@ -314,8 +314,9 @@ def measure_ticks(work: Path, robots: int, sim_s: float) -> Tick:
 
     layout1 = Layout1(per_robot=robots <= PER_ROBOT_LOG_MAX)
     before = [r for record in records for r in layout1(*record)]
-    row.ms["before"] = 1e3 * cpu_of(lambda: write_records(
-        path, text, before, CompressionType.NONE, SCENE_EVERY)) / ticks
+    row.ms["before"] = 1e3 * cpu_of(lambda: write_records(  # as it came, as layout 2 did
+        path, text, before, CompressionType.NONE, SCENE_EVERY, layout=2,
+        chunk_size=LAYOUT2_CHUNK_SIZE)) / ticks
     row.kb["before"] = kb()
     row.ms["layout2"] = 1e3 * cpu_of(lambda: write_records(
         path, text, records, CompressionType.ZSTD, layout=2,
