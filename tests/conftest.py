@@ -53,6 +53,23 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 
 
 
+#: Workers ``-n auto`` starts beyond one per core: the integration tier mostly waits
+#: (runs paced by ``--rate``, processes starting, deadlines), and with a worker per core
+#: the 2 cores were busy about half its time; one more kept them busy (91 %) and took
+#: its wall time from 285 s to 239 s on 2 cores (README, "Set up and run the whole test
+#: suite").
+EXTRA_WORKERS = 1
+
+
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
+    """``-n auto`` (pyproject's addopts): one worker per core this process may run on,
+    plus :data:`EXTRA_WORKERS`; ``PYTEST_XDIST_AUTO_NUM_WORKERS`` still decides where it
+    is set (pytest-xdist reads it when this returns None)."""
+    if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
+        return None
+    return len(os.sched_getaffinity(0)) + EXTRA_WORKERS
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     mark_by_folder(items)
 

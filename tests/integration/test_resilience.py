@@ -247,8 +247,12 @@ def test_a_joiner_that_never_announces_itself_has_its_robot_parked(tmp_path):
         proc.send_signal(signal.SIGINT)
         finish(proc)
     from swarm.logs.reader import iter_messages
-    leaves = [m.msg for m in iter_messages(run_dir / "run.mcap") if m.topic.endswith("/leave")]
-    assert [(e["robot"], e["reason"]) for e in leaves] == [("j9", "never announced itself")]
+    leaves = [(m.msg.get("robot"), m.msg.get("reason"))
+              for m in iter_messages(run_dir / "run.mcap") if m.topic.endswith("/leave")]
+    # j9's leave is the first; what follows it may be the stop's (the Ctrl-C above
+    # stops every process at once, and world, still up, can log the planner's token or
+    # a follower leaving: seen under load, the planner's token at the next tick)
+    assert leaves[:1] == [("j9", "never announced itself")], leaves
 
 
 def a_scheduled_joiner_gone_before_its_tick(tmp_path: Path) -> None:
