@@ -40,15 +40,26 @@ def _command(name: str) -> types.ModuleType:
     return importlib.import_module(f"swarm.cli.{COMMANDS[name]}")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The parser of every subcommand."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand, or (``only``) of that one alone: a command's
+    line needs no other's module, and importing all of them (the sweep's engine, the
+    log tools…) cost ≈ 90 ms before ``swarm up`` could start (docs/benchmarks.md,
+    "exp7's default run")."""
     parser = argparse.ArgumentParser(
         prog="swarm", description="Leader-follower robot formations on a Zenoh bus.")
     parser.add_argument("--version", action="version", version=f"swarm {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
-        _command(name).add_parser(sub)
+        if only is None or name == only:
+            _command(name).add_parser(sub)
     return parser
+
+
+def parser_for(argv: Sequence[str]) -> argparse.ArgumentParser:
+    """The parser of ``argv``: of its subcommand alone when it begins with one (the
+    top-level parser has no option that takes a value), else of every one (``swarm
+    --help`` lists them all; a name that is none is refused among them all)."""
+    return build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
 
 
 def glue_negative_values(argv: list[str]) -> list[str]:
@@ -66,8 +77,8 @@ def glue_negative_values(argv: list[str]) -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Parse, dispatch, and map errors to exit codes."""
-    args = build_parser().parse_args(glue_negative_values(list(
-        sys.argv[1:] if argv is None else argv)))
+    line = glue_negative_values(list(sys.argv[1:] if argv is None else argv))
+    args = parser_for(line).parse_args(line)
     err = Console(stderr=True)
     try:
         # soft_wrap: a printed line stays one line (the terminal wraps it), so that a path

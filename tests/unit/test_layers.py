@@ -121,6 +121,20 @@ def test_the_cli_imports_no_numpy_before_a_node_blocks_its_signals():
 
 
 @pytest.mark.integration
+def test_a_commands_line_imports_no_other_commands_module():
+    """``swarm up …`` is parsed without the other commands' modules (``parser_for``):
+    importing all of them, the sweep's engine and the log tools among them, had cost
+    ≈ 90 ms before a run could start."""
+    code = ("import sys; from swarm.cli import parser_for; "
+            "parser_for(['up', 'x.toml']).parse_args(['up', 'x.toml']); "
+            "print(sorted(m for m in sys.modules if m.startswith('swarm.cli.')), "
+            "'swarm.runner.sweep.engine' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=SWARM.parent, check=True)
+    assert out.stdout.strip() == "['swarm.cli.up'] False"
+
+
+@pytest.mark.integration
 def test_only_making_identities_imports_cryptography():
     """``cryptography`` (≈ 60 ms of imports) is for ``--secure`` and ``swarm secrets``:
     the command line, a distributed run's launcher and what the nodes' forkserver

@@ -94,3 +94,26 @@ def test_a_row_left_out_or_made_up_is_named():
                 "swarm scenario ring --followers N: swarm scenario: 'ring' is not one of"]
     said = bad_rows(planted)
     assert [s[:len(e)] for s, e in zip(said, expected, strict=True)] == expected
+
+
+def test_a_commands_own_parser_reads_its_line_as_the_whole_parser_does():
+    """``swarm CMD …`` is parsed by CMD's parser alone (``parser_for``: the other
+    commands' modules are not imported for it); it reads every command's line as the
+    parser of all the commands does, and a line that names no command gets that one."""
+    from swarm.cli import COMMANDS, build_parser, parser_for
+    whole = build_parser()
+    lines = {"up": ["up", "configs/exp7.toml", "--rate", "2", "--set", "sim.dt=0.1"],
+             "sweep": ["sweep", "c.toml", "--set", "sim.dt=0.05,0.1", "--seeds", "3"],
+             "join": ["join", "runs/r1", "--start", "-2.5,3.5,0", "--d", "1.5"],
+             "log": ["log", "info", "run.mcap"],
+             "node": ["node", "world", "c.toml", "--run", "r1", "--rate", "4"],
+             "scenario": ["scenario", "grid", "--followers", "8", "-o", "g.toml"],
+             "law": ["law", "list"], "replay": ["replay", "run.mcap", "--robot", "f1"]}
+    assert set(lines) <= set(COMMANDS)
+    from swarm.cli import glue_negative_values
+    for name, line in lines.items():
+        line = glue_negative_values(line)
+        assert vars(parser_for(line).parse_args(line)) == vars(whole.parse_args(line)), name
+    for line in (["--version"], [], ["bogus"]):
+        assert subcommands(parser_for(line)).keys() == subcommands(whole).keys()
+    assert list(subcommands(parser_for(["up", "x.toml"]))) == ["up"]
