@@ -55,6 +55,9 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     s.add_argument("--port", type=int, default=8765,
                    help="port to listen on (8765); open ws://HOST:PORT in Foxglove")
     s.add_argument("--loop", action="store_true", help="start over at the end")
+    s.add_argument("--insecure", action="store_true",
+                   help="allow a --host other hosts can reach (the server has no "
+                        "authentication: anyone there sees every pose of the log)")
     r = logs.add_parser("recover", help="rewrite a truncated log into a valid one")
     r.add_argument("file")
     r.add_argument("-o", "--out", metavar="OUT", help="default: FILE, .mcap -> .recovered.mcap")
@@ -187,8 +190,9 @@ def _cat(path: Path, args: argparse.Namespace) -> int:
 
 def _serve(path: Path, args: argparse.Namespace) -> int:
     from swarm.logs.serve import serve_log
-    from swarm.runner.options import check_port_free
+    from swarm.runner.options import check_port_free, check_viewer_exposure
 
+    check_viewer_exposure(args.host, args.insecure, "--host")
     if not (args.rate > 0 and math.isfinite(args.rate)):
         raise ConfigError(f"--rate: must be a number > 0 (got {args.rate})")
     if not 0 < args.port < 65536:

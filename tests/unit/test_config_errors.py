@@ -307,3 +307,16 @@ def test_swarm_view_beyond_loopback_needs_insecure(tmp_path, capsys):
     # with --insecure the next check is the run folder's, as before
     assert main(["view", str(tmp_path), "--host", "0.0.0.0", "--insecure"]) == 2
     assert "not the folder of a distributed run" in capsys.readouterr().err
+
+
+def test_swarm_log_serve_beyond_loopback_needs_insecure(capsys):
+    """``swarm log serve FILE --host 0.0.0.0`` had served the log's every pose to any
+    client on the network, where ``swarm view`` and ``--foxglove`` refuse that host."""
+    log = str(CONFIGS.parent / "tests" / "fixtures" / "logs" / "exp7-layout2.mcap")
+    rc = main(["log", "serve", log, "--host", "0.0.0.0", "--rate", "0"])
+    line = one_error_line(capsys.readouterr().err)
+    assert rc == 2 and line.startswith("swarm: error: --host: 0.0.0.0 is reachable from "
+                                       "other hosts"), line
+    # --insecure accepts the host: the next check (the rate's) is the one that refuses
+    assert main(["log", "serve", log, "--host", "0.0.0.0", "--rate", "0", "--insecure"]) == 2
+    assert "--rate: must be a number > 0" in capsys.readouterr().err
