@@ -45,7 +45,8 @@ class NodeOptions:
     of the launcher's direct links, ``swarm.bus.session.LOW_LATENCY``);
     ``recorded``: the run has a recorder (a controller's or a pool's snapshots go to it:
     it waits for the recorder's subscription before it announces itself, so that
-    its first snapshot is not put before the recorder is known to it);
+    its first snapshot is not put before the recorder is known to it; the planner,
+    whose path goes to it, waits so before it answers plans);
     ``rate``: world's real-time factor (None: as fast as the lockstep allows);
     ``expect``: the ``role/robot`` tokens world waits for before tick 0;
     ``hold_open_s``: world does not end the run before this simulated time;

@@ -1,7 +1,13 @@
 """The planner node: answers plan requests with the A* path and publishes it.
 
 The path is published on ``path/leader`` when world announces ``event/start``
-(every node is up by then, the recorder included, so the log holds it).
+(every node is up by then, the recorder included, so the log holds it). In a
+recorded run the planner first waits until its session knows of the recorder's
+subscription (``wait_for_subscriber``), and only then answers plans: a put that no
+subscription known to the session matches is dropped, and the planner is the one
+node world does not wait for (seen: a loaded clean clone's exp1 log without its
+``path/leader``). The leader announces itself once it has the plan, and world starts
+once it has the leader's token, so the path cannot go out before the recorder is known.
 """
 
 from __future__ import annotations
@@ -10,6 +16,7 @@ import zenoh
 
 from swarm.bus.codec import path_msg
 from swarm.bus.messages import Rejected, decode_event
+from swarm.bus.session import publisher, wait_for_subscriber
 from swarm.model.controllers import plan_for
 from swarm.model.scenario import Scenario
 from swarm.nodes.base import Inbound, Node
@@ -18,6 +25,9 @@ from swarm.nodes.base import Inbound, Node
 def run_planner(node: Node, sc: Scenario) -> None:
     """Answer plan requests; publish the path when the run starts; end with it."""
     reply = path_msg("leader", plan_for(sc))
+    path_pub = publisher(node.session, node.keys.path("leader"))
+    if node.recorded:  # before the plan can be had (see the module's docstring)
+        wait_for_subscriber(path_pub)
 
     def on_query(query: zenoh.Query) -> None:
         query.reply(query.key_expr, reply)
@@ -38,6 +48,6 @@ def run_planner(node: Node, sc: Scenario) -> None:
             node.reject(exc)
             continue
         if kind == "start":
-            node.session.put(node.keys.path("leader"), reply)
+            path_pub.put(reply)
         else:
             return

@@ -191,7 +191,7 @@ class Swarm:
         if viewer is not None:
             self.spawn("viewer", self.node("viewer", foxglove_host=viewer[0],
                                            foxglove_port=viewer[1]))
-        self.spawn("planner", self.node("planner"))
+        self.spawn("planner", self.node("planner", recorded=record))
         issued = None if self.secrets is None else str(self.secrets / ISSUED_DIR)
         self.spawn("world", self.node("world", expect=tuple(expect), rate=self.rate,
                                       hold_open_s=self.hold_open_s,
