@@ -8,6 +8,7 @@ subscription known to the session matches is dropped, and the planner is the one
 node world does not wait for (seen: a loaded clean clone's exp1 log without its
 ``path/leader``). The leader announces itself once it has the plan, and world starts
 once it has the leader's token, so the path cannot go out before the recorder is known.
+For the same reason the planner subscribes to the events before it answers plans.
 """
 
 from __future__ import annotations
@@ -32,8 +33,10 @@ def run_planner(node: Node, sc: Scenario) -> None:
     def on_query(query: zenoh.Query) -> None:
         query.reply(query.key_expr, reply)
 
-    node.queryable(node.keys.plan, on_query)
+    # the events first: a leader that has the plan may be the last token world waits
+    # for, and world's event/start must find the planner's subscription at the router
     node.listen_hot(node.keys.event("*"))
+    node.queryable(node.keys.plan, on_query)
     node.announce()
     while True:
         item = node.recv()
