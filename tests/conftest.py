@@ -62,12 +62,15 @@ EXTRA_WORKERS = 1
 
 
 def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
-    """``-n auto`` (pyproject's addopts): one worker per core this process may run on,
-    plus :data:`EXTRA_WORKERS`; ``PYTEST_XDIST_AUTO_NUM_WORKERS`` still decides where it
-    is set (pytest-xdist reads it when this returns None)."""
+    """``-n auto`` (pyproject's addopts): pytest-xdist's own count of the cores (its
+    hook, which reads them on every platform) plus :data:`EXTRA_WORKERS`;
+    ``PYTEST_XDIST_AUTO_NUM_WORKERS`` still decides where it is set (pytest-xdist
+    reads it when this returns None)."""
+    from xdist.plugin import pytest_xdist_auto_num_workers as per_core
+
     if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
         return None
-    return len(os.sched_getaffinity(0)) + EXTRA_WORKERS
+    return per_core(config) + EXTRA_WORKERS
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -100,7 +100,7 @@ def test_a_commands_own_parser_reads_its_line_as_the_whole_parser_does():
     """``swarm CMD …`` is parsed by CMD's parser alone (``parser_for``: the other
     commands' modules are not imported for it); it reads every command's line as the
     parser of all the commands does, and a line that names no command gets that one."""
-    from swarm.cli import COMMANDS, build_parser, parser_for
+    from swarm.cli import COMMANDS, build_parser, glue_negative_values, parser_for
     whole = build_parser()
     lines = {"up": ["up", "configs/exp7.toml", "--rate", "2", "--set", "sim.dt=0.1"],
              "sweep": ["sweep", "c.toml", "--set", "sim.dt=0.05,0.1", "--seeds", "3"],
@@ -110,7 +110,6 @@ def test_a_commands_own_parser_reads_its_line_as_the_whole_parser_does():
              "scenario": ["scenario", "grid", "--followers", "8", "-o", "g.toml"],
              "law": ["law", "list"], "replay": ["replay", "run.mcap", "--robot", "f1"]}
     assert set(lines) <= set(COMMANDS)
-    from swarm.cli import glue_negative_values
     for name, line in lines.items():
         line = glue_negative_values(line)
         assert vars(parser_for(line).parse_args(line)) == vars(whole.parse_args(line)), name
