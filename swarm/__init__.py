@@ -9,7 +9,7 @@ __version__ = "0.1.0"
 
 #: The Python API (swarm/api.py, docs/api.md), imported when first used: ``import
 #: swarm`` stays cheap for the command line, which reads only ``__version__``.
-_API = ("ConfigError", "Result", "SweepTable", "load_config", "run", "sweep")
+_API = ("ConfigError", "Result", "RunTimeout", "SweepTable", "load_config", "run", "sweep")
 __all__ = ["__version__", *_API]
 
 

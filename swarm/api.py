@@ -15,10 +15,12 @@ suite) and versioned with the package; a change to one is a change to that page.
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import tempfile
-from collections.abc import Mapping, Sequence
+import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -37,7 +39,12 @@ from swarm.runner.result import Robot, read_result
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["ConfigError", "Result", "SweepTable", "load_config", "run", "sweep"]
+__all__ = ["ConfigError", "Result", "RunTimeout", "SweepTable", "load_config", "run", "sweep"]
+
+#: How long ``swarm up`` gets to stop its processes and finish its log after the
+#: SIGINT of a run past its ``timeout_s`` (its own stop takes a few seconds: the
+#: nodes' grace, the router's close), before it is killed (s).
+STOP_GRACE_S = 30.0
 
 #: What a config may be given as: a TOML file's path, or one already loaded.
 ConfigLike = str | Path | Config
@@ -48,6 +55,20 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
     ``{"apf.k_att": 0.9, "followers.0.d": 1.5}``) applied and validated again; a
     :class:`ConfigError` (one line: file or ``overrides``, key, reason) otherwise."""
     return _with_overrides(_load_config(path), overrides, "overrides")
+
+
+class RunTimeout(TimeoutError):
+    """A run of :func:`run` that had not ended within its ``timeout_s`` and was stopped:
+    ``timeout_s``, ``out_dir`` (its folder, kept if ``out`` or ``record`` asked for one:
+    what it had logged, its processes' logs; else None) and ``launcher_pid`` (``swarm
+    up``'s process, stopped and reaped; None for an in-process run)."""
+
+    def __init__(self, message: str, timeout_s: float, out_dir: Path | None,
+                 launcher_pid: int | None) -> None:
+        super().__init__(message)
+        self.timeout_s = timeout_s
+        self.out_dir = out_dir
+        self.launcher_pid = launcher_pid
 
 
 @dataclass(frozen=True)
@@ -150,7 +171,8 @@ class Result:
 
 def run(config: ConfigLike, *, seed: int | None = None, law: str | None = None,
         overrides: Mapping[str, Any] | None = None, distributed: bool = False,
-        record: bool = False, out: str | Path | None = None) -> Result:
+        record: bool = False, out: str | Path | None = None,
+        timeout_s: float | None = None) -> Result:
     """Run ``config`` (a path or a loaded :class:`Config`) and return its :class:`Result`.
 
     ``seed``: the run seed (default ``sim.seed``); ``law``: every follower's law (as
@@ -159,13 +181,18 @@ def run(config: ConfigLike, *, seed: int | None = None, law: str | None = None,
     this process (``swarm up --in-process``); ``record``: write ``run.mcap``; ``out``: the
     run's folder (``config.toml``, ``result.json``, ``run.mcap`` if recorded; default
     with ``record``: ``runs/<name>-<time>/``, without: nothing is written).
+    ``timeout_s``: the wall-clock limit of the run (default: none); a run still going
+    then is stopped (a distributed one as Ctrl-C stops ``swarm up``: every process, its
+    log finished) and :class:`RunTimeout` raised.
     A bad config or argument is a :class:`ConfigError`; a run that does not converge
     is a :class:`Result` with ``succeeded`` False, not an error.
     """
+    if timeout_s is not None and not timeout_s > 0:
+        raise ConfigError(f"timeout_s: must be > 0 (got {timeout_s!r})")
     cfg, source = _config_of(config, seed, law, overrides)
     if distributed:
-        return _run_distributed(cfg, config, seed, law, overrides, record, out)
-    return _run_here(cfg, source, record, out)
+        return _run_distributed(cfg, config, seed, law, overrides, record, out, timeout_s)
+    return _run_here(cfg, source, record, out, timeout_s)
 
 
 def _config_of(config: ConfigLike, seed: int | None, law: str | None,
@@ -180,7 +207,24 @@ def _config_of(config: ConfigLike, seed: int | None, law: str | None,
     return _with_overrides(cfg, overrides, "overrides"), source
 
 
-def _run_here(cfg: Config, source: str, record: bool, out: str | Path | None) -> Result:
+class _PastDeadline(Exception):
+    """An in-process run past its ``timeout_s`` (raised from its per-tick callback)."""
+
+
+def _deadline(timeout_s: float | None) -> Callable[[object], None] | None:
+    """A per-tick callback that raises :class:`_PastDeadline` once ``timeout_s`` is up."""
+    if timeout_s is None:
+        return None
+    end = time.monotonic() + timeout_s
+
+    def check(_world: object) -> None:
+        if time.monotonic() > end:
+            raise _PastDeadline
+    return check
+
+
+def _run_here(cfg: Config, source: str, record: bool, out: str | Path | None,
+              timeout_s: float | None = None) -> Result:
     """The in-process run (``swarm up --in-process``), files only if asked for."""
     from swarm.config import to_scenario
     from swarm.files import write_text_atomic
@@ -199,10 +243,15 @@ def _run_here(cfg: Config, source: str, record: bool, out: str | Path | None) ->
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         write_text_atomic(out_dir / "config.toml", config_toml(cfg))
-    if record:
-        outcome = run_recorded(ctx, config_toml(cfg), None, None, keep_trajectory=True)
-    else:
-        outcome = run_in_process(sc, ctx.seed, keep_trajectory=True)
+    check = _deadline(timeout_s)
+    try:
+        if record:
+            outcome = run_recorded(ctx, config_toml(cfg), check, None, keep_trajectory=True)
+        else:
+            outcome = run_in_process(sc, ctx.seed, progress=check, keep_trajectory=True)
+    except _PastDeadline:
+        raise RunTimeout(f"the run had not ended within timeout_s = {timeout_s:g} s "
+                         "(stopped)", float(timeout_s or 0.0), out_dir, None) from None
     summary = build_result(ctx, outcome.done, outcome.wall_time_s, outcome.events,
                            {"path": [list(p) for p in outcome.path],
                             "mcap": "run.mcap" if record else None})
@@ -216,9 +265,12 @@ def _run_here(cfg: Config, source: str, record: bool, out: str | Path | None) ->
 
 def _run_distributed(cfg: Config, config: ConfigLike, seed: int | None,
                      law: str | None, overrides: Mapping[str, Any] | None, record: bool,
-                     out: str | Path | None) -> Result:
+                     out: str | Path | None, timeout_s: float | None = None) -> Result:
     """``swarm up`` as a child process; the trajectory from its log (a log is always
-    written: into a temporary folder, gone after, when neither ``record`` nor ``out``)."""
+    written: into a temporary folder, gone after, when neither ``record`` nor ``out``).
+    Its output goes to files of the temporary folder, not to pipes: a pipe is held open
+    by every process that inherited it, so a straggler of the run (its forkserver, a
+    node) could keep a reader waiting after ``swarm up`` itself had ended."""
     with tempfile.TemporaryDirectory(prefix="swarm-api-") as tmp:
         if isinstance(config, Config) or not Path(config).is_file():
             path = Path(tmp) / f"{cfg.name}.toml"
@@ -230,15 +282,43 @@ def _run_distributed(cfg: Config, config: ConfigLike, seed: int | None,
         if out is None and record:
             from swarm.runner.outputs import resolve_run_dir
             out_dir = resolve_run_dir(None, cfg.name)
-        done = subprocess.run([sys.executable, "-m", "swarm.cli", "up", *args, "--out",
-                               str(out_dir)], capture_output=True, text=True, check=False)
-        if done.returncode not in (0, 1):
-            last = done.stderr.strip().splitlines()
-            raise ConfigError(last[-1] if last else f"swarm up exited {done.returncode}")
+        kept = out is not None or record
+        code, pid, said = _up_child([sys.executable, "-m", "swarm.cli", "up", *args,
+                                     "--out", str(out_dir)], Path(tmp), timeout_s)
+        if code is None:
+            raise RunTimeout(f"swarm up had not ended within timeout_s = {timeout_s:g} s "
+                             "(stopped)" + (f"; its folder: {out_dir}" if kept else ""),
+                             float(timeout_s or 0.0), out_dir if kept else None, pid)
+        if code not in (0, 1):
+            raise ConfigError(said or f"swarm up exited {code}")
         summary = read_result(out_dir / "result.json")
         table = run_table(out_dir / "run.mcap")
-        kept = out is not None or record
     return Result(summary, table, out_dir if kept else None)
+
+
+def _up_child(argv: list[str], folder: Path, timeout_s: float | None
+              ) -> tuple[int | None, int, str]:
+    """Run ``argv`` (``swarm up``) with its output in files of ``folder``: its exit code
+    (None: still going after ``timeout_s``, then stopped: SIGINT, as Ctrl-C, and SIGKILL
+    after STOP_GRACE_S), its pid and the last line it wrote to stderr."""
+    with open(folder / "up.out", "wb") as out, open(folder / "up.err", "wb") as err:
+        child = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=out, stderr=err)
+        try:
+            code: int | None = child.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            code = None
+            child.send_signal(signal.SIGINT)
+            try:
+                child.wait(STOP_GRACE_S)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+        except BaseException:  # Ctrl-C here, or an error: the run does not outlive us
+            child.kill()
+            child.wait()
+            raise
+    lines = (folder / "up.err").read_text(encoding="utf-8", errors="replace").strip()
+    return code, child.pid, lines.splitlines()[-1] if lines else ""
 
 
 def _flags(seed: int | None, law: str | None, overrides: Mapping[str, Any] | None

@@ -3,7 +3,12 @@ same Result as the in-process run, bit for bit."""
 
 from __future__ import annotations
 
+import os
+import time
+from pathlib import Path
+
 import numpy as np
+import pytest
 
 import swarm
 from tests.conftest import CONFIGS
@@ -24,6 +29,47 @@ def test_a_distributed_run_is_the_in_process_run(tmp_path, monkeypatch):
     checked_result(there.summary.to_json_dict())
 
 
+def _processes_of(launcher: int) -> list[int]:
+    """The live processes a launcher's forkserver made (the forkserver, its nodes):
+    those whose environment names it (``SWARM_LAUNCHER_PID``); zombies hold nothing."""
+    mark = f"SWARM_LAUNCHER_PID={launcher}".encode()
+    found = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if not entry.name.isdigit() or \
+                    mark not in (entry / "environ").read_bytes().split(b"\0"):
+                continue
+            if (entry / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z":
+                found.append(int(entry.name))
+        except OSError:
+            continue
+    return found
+
+
+def _gone_within(launcher: int, limit_s: float) -> list[int]:
+    """What is left of the launcher's processes once none is, or ``limit_s`` has gone
+    by: the forkserver ends on its own after the launcher (its parent's death signal),
+    so it may outlive the launcher's exit by a moment."""
+    end = time.monotonic() + limit_s
+    while (left := _processes_of(launcher)) and time.monotonic() < end:
+        time.sleep(0.05)
+    return left
+
+
+def test_a_distributed_run_past_its_timeout_is_stopped_whole(tmp_path):
+    out = tmp_path / "run"
+    # swarm up's start alone (imports, the router, the forkserver) outlasts 1 s; and
+    # exp7 runs some 1,000 ticks on the bus after it
+    with pytest.raises(swarm.RunTimeout, match="timeout_s = 1 s") as err:
+        swarm.run(CONFIGS / "exp7.toml", distributed=True, out=out, timeout_s=1.0)
+    pid = err.value.launcher_pid
+    assert pid is not None and err.value.out_dir == out and str(out) in str(err.value)
+    with pytest.raises(ChildProcessError):
+        os.waitpid(pid, os.WNOHANG)  # reaped
+    assert _gone_within(pid, 10.0) == []  # no node, no forkserver outlives it
+    assert not (out / "result.json").exists()
+
+
 def test_a_distributed_run_of_a_loaded_config_keeps_its_folder(tmp_path):
     config = swarm.load_config(CONFIGS / "exp1.toml", overrides={"sim.max_time_s": 10.0})
     out = tmp_path / "run"
@@ -34,13 +80,15 @@ def test_a_distributed_run_of_a_loaded_config_keeps_its_folder(tmp_path):
     assert swarm.load_config(out / "config.toml").sim.max_time_s == 10.0
 
 
-def test_a_distributed_runs_own_metrics_are_the_in_process_ones(monkeypatch):
+def test_a_distributed_runs_own_metrics_are_the_in_process_ones(monkeypatch, tmp_path):
     from tests.conftest import ROOT
 
     monkeypatch.chdir(ROOT)  # world imports examples.my_metric from the current folder
     own = {"metrics.plugins": ["formation_rms", "examples.my_metric:closest_followers"]}
     here = swarm.run(CONFIGS / "exp7.toml", overrides=own)
-    there = swarm.run(CONFIGS / "exp7.toml", overrides=own, distributed=True)
+    # kept, and bounded: a run that hangs fails here with its processes' logs in out
+    there = swarm.run(CONFIGS / "exp7.toml", overrides=own, distributed=True,
+                      out=tmp_path / "run", timeout_s=150.0)
     assert there.summary.metric_errors == {} and set(there.metrics) == {
         "formation_rms_m", "closest_followers_m", "closest_followers_t_s"}
     assert there.metrics == here.metrics  # world computed them from the same poses

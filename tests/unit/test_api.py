@@ -89,6 +89,7 @@ def test_overrides_seed_and_law_are_those_of_the_command_line():
     (lambda: swarm.run(EXP1, law="nope"), "law: unknown law 'nope'"),
     (lambda: swarm.run(EXP1, seed=-1), "--seed: must be >= 0"),
     (lambda: swarm.load_config(CONFIGS / "nope.toml"), "nope.toml: cannot read"),
+    (lambda: swarm.run(EXP1, timeout_s=0), "timeout_s: must be > 0"),
 ])
 def test_bad_input_is_a_config_error_of_one_line(call, words):
     with pytest.raises(swarm.ConfigError) as err:
@@ -109,6 +110,20 @@ def test_nothing_is_written_unless_asked_for_and_out_holds_the_run(tmp_path, mon
     assert recorded.summary.mcap == "run.mcap"
     with pytest.raises(swarm.ConfigError, match="earlier run"):
         swarm.run(EXP1, out=out)  # not onto an earlier run's folder
+
+
+def test_a_run_past_its_timeout_is_stopped_with_its_log_finished(tmp_path):
+    from mcap.reader import make_reader
+
+    out = tmp_path / "run"
+    # exp7 takes ~1,000 ticks: far more than 0.01 s of wall time on any machine
+    with pytest.raises(swarm.RunTimeout, match=r"timeout_s = 0\.01 s") as err:
+        swarm.run(CONFIGS / "exp7.toml", record=True, out=out, timeout_s=0.01)
+    assert isinstance(err.value, TimeoutError) and err.value.launcher_pid is None
+    assert err.value.out_dir == out and err.value.timeout_s == 0.01
+    with open(out / "run.mcap", "rb") as f:  # finished: its summary is there
+        assert make_reader(f).get_summary() is not None
+    assert not (out / "result.json").exists()  # no result of a run that did not end
 
 
 def test_to_frame_is_the_parquet_exports_table(tmp_path):
