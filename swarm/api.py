@@ -15,8 +15,6 @@ suite) and versioned with the package; a change to one is a change to that page.
 
 from __future__ import annotations
 
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -35,16 +33,13 @@ from swarm.config import with_overrides as _with_overrides
 from swarm.logs.export.table import RunTable, run_table, trajectory_table
 from swarm.runner.result import Result as RunSummary
 from swarm.runner.result import Robot, read_result
+from swarm.runner.upchild import run_up_child
 
 if TYPE_CHECKING:
     import pandas as pd
 
 __all__ = ["ConfigError", "Result", "RunTimeout", "SweepTable", "load_config", "run", "sweep"]
 
-#: How long ``swarm up`` gets to stop its processes and finish its log after the
-#: SIGINT of a run past its ``timeout_s`` (its own stop takes a few seconds: the
-#: nodes' grace, the router's close), before it is killed (s).
-STOP_GRACE_S = 30.0
 
 #: What a config may be given as: a TOML file's path, or one already loaded.
 ConfigLike = str | Path | Config
@@ -268,9 +263,7 @@ def _run_distributed(cfg: Config, config: ConfigLike, seed: int | None,
                      out: str | Path | None, timeout_s: float | None = None) -> Result:
     """``swarm up`` as a child process; the trajectory from its log (a log is always
     written: into a temporary folder, gone after, when neither ``record`` nor ``out``).
-    Its output goes to files of the temporary folder, not to pipes: a pipe is held open
-    by every process that inherited it, so a straggler of the run (its forkserver, a
-    node) could keep a reader waiting after ``swarm up`` itself had ended."""
+    Bounded by ``timeout_s``, its output in files (:mod:`swarm.runner.upchild`)."""
     with tempfile.TemporaryDirectory(prefix="swarm-api-") as tmp:
         if isinstance(config, Config) or not Path(config).is_file():
             path = Path(tmp) / f"{cfg.name}.toml"
@@ -283,42 +276,17 @@ def _run_distributed(cfg: Config, config: ConfigLike, seed: int | None,
             from swarm.runner.outputs import resolve_run_dir
             out_dir = resolve_run_dir(None, cfg.name)
         kept = out is not None or record
-        code, pid, said = _up_child([sys.executable, "-m", "swarm.cli", "up", *args,
-                                     "--out", str(out_dir)], Path(tmp), timeout_s)
-        if code is None:
+        ended = run_up_child([sys.executable, "-m", "swarm.cli", "up", *args, "--out",
+                              str(out_dir)], timeout_s)
+        if ended.code is None:
             raise RunTimeout(f"swarm up had not ended within timeout_s = {timeout_s:g} s "
                              "(stopped)" + (f"; its folder: {out_dir}" if kept else ""),
-                             float(timeout_s or 0.0), out_dir if kept else None, pid)
-        if code not in (0, 1):
-            raise ConfigError(said or f"swarm up exited {code}")
+                             float(timeout_s or 0.0), out_dir if kept else None, ended.pid)
+        if ended.code not in (0, 1):
+            raise ConfigError(ended.last_line or f"swarm up exited {ended.code}")
         summary = read_result(out_dir / "result.json")
         table = run_table(out_dir / "run.mcap")
     return Result(summary, table, out_dir if kept else None)
-
-
-def _up_child(argv: list[str], folder: Path, timeout_s: float | None
-              ) -> tuple[int | None, int, str]:
-    """Run ``argv`` (``swarm up``) with its output in files of ``folder``: its exit code
-    (None: still going after ``timeout_s``, then stopped: SIGINT, as Ctrl-C, and SIGKILL
-    after STOP_GRACE_S), its pid and the last line it wrote to stderr."""
-    with open(folder / "up.out", "wb") as out, open(folder / "up.err", "wb") as err:
-        child = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=out, stderr=err)
-        try:
-            code: int | None = child.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            code = None
-            child.send_signal(signal.SIGINT)
-            try:
-                child.wait(STOP_GRACE_S)
-            except subprocess.TimeoutExpired:
-                child.kill()
-                child.wait()
-        except BaseException:  # Ctrl-C here, or an error: the run does not outlive us
-            child.kill()
-            child.wait()
-            raise
-    lines = (folder / "up.err").read_text(encoding="utf-8", errors="replace").strip()
-    return code, child.pid, lines.splitlines()[-1] if lines else ""
 
 
 def _flags(seed: int | None, law: str | None, overrides: Mapping[str, Any] | None

@@ -9,7 +9,8 @@ distributed point is ``swarm up`` itself, a child process started with the point
 flags, waited for on a thread.
 
 A run that takes longer than the wall-clock limit is stopped and reported
-(:data:`TIMED_OUT`): a child is killed, and its nodes die with it; an in-process run
+(:data:`TIMED_OUT`): a child is stopped as Ctrl-C stops it (killed if it has not ended
+30 s later: :mod:`swarm.runner.upchild`), its nodes with it; an in-process run
 checks the limit after every tick. A run that raises is reported with its last words
 (:data:`RAISED`), as a child's one-line error is: neither stops the sweep.
 """
@@ -17,7 +18,6 @@ checks the limit after every tick. A run that raises is reported with its last w
 from __future__ import annotations
 
 import multiprocessing
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -32,6 +32,7 @@ from swarm.runner.result import Result, read_result
 from swarm.runner.sweep.axes import BUILTINS
 from swarm.runner.sweep.grid import Point, toml_value
 from swarm.runner.sweep.table import Measures, RunRow, measure
+from swarm.runner.upchild import run_up_child
 
 #: The exit code a row records for a run stopped at the wall-clock limit.
 TIMED_OUT = -1000
@@ -141,16 +142,13 @@ def run_child(task: Task, plan: Plan) -> Done:
     cmd = [sys.executable, "-m", "swarm.cli", "up", str(plan.config_file),
            *up_flags(task.point, task.seed), "--out", str(task.run_dir), "--force",
            "--no-record"]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False,
-                              timeout=plan.run_timeout_s)
-    except subprocess.TimeoutExpired:  # killed; its nodes die with it (no orphan)
+    ended = run_up_child(cmd, plan.run_timeout_s)  # stopped at the limit, no orphan
+    if ended.code is None:
         return _done(task, TIMED_OUT, read_measures(task.run_dir))
     said = None
-    if proc.returncode not in (0, 1):
-        lines = proc.stderr.strip().splitlines()
-        said = lines[-1] if lines else "(nothing on stderr)"
-    return _done(task, proc.returncode, read_measures(task.run_dir), said)
+    if ended.code not in (0, 1):
+        said = ended.last_line or "(nothing on stderr)"
+    return _done(task, ended.code, read_measures(task.run_dir), said)
 
 
 def read_measures(run_dir: Path) -> Measures:
