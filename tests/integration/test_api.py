@@ -13,6 +13,7 @@ import pytest
 import swarm
 from tests.conftest import CONFIGS
 from tests.results import checked_result
+from tests.tiers import liveness_s
 
 
 def test_a_distributed_run_is_the_in_process_run(tmp_path, monkeypatch):
@@ -66,7 +67,7 @@ def test_a_distributed_run_past_its_timeout_is_stopped_whole(tmp_path):
     assert pid is not None and err.value.out_dir == out and str(out) in str(err.value)
     with pytest.raises(ChildProcessError):
         os.waitpid(pid, os.WNOHANG)  # reaped
-    assert _gone_within(pid, 10.0) == []  # no node, no forkserver outlives it
+    assert _gone_within(pid, liveness_s(10.0)) == []  # no node, no forkserver outlives it
     assert not (out / "result.json").exists()
 
 
@@ -88,7 +89,7 @@ def test_a_distributed_runs_own_metrics_are_the_in_process_ones(monkeypatch, tmp
     here = swarm.run(CONFIGS / "exp7.toml", overrides=own)
     # kept, and bounded: a run that hangs fails here with its processes' logs in out
     there = swarm.run(CONFIGS / "exp7.toml", overrides=own, distributed=True,
-                      out=tmp_path / "run", timeout_s=150.0)
+                      out=tmp_path / "run", timeout_s=liveness_s(150.0))
     assert there.summary.metric_errors == {} and set(there.metrics) == {
         "formation_rms_m", "closest_followers_m", "closest_followers_t_s"}
     assert there.metrics == here.metrics  # world computed them from the same poses
