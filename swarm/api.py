@@ -40,7 +40,6 @@ if TYPE_CHECKING:
 
 __all__ = ["ConfigError", "Result", "RunTimeout", "SweepTable", "load_config", "run", "sweep"]
 
-
 #: What a config may be given as: a TOML file's path, or one already loaded.
 ConfigLike = str | Path | Config
 
