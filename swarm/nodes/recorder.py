@@ -72,6 +72,9 @@ STOP_QUIET_S, STOP_DRAIN_S = 0.1, 1.0
 REPORT_EVERY_S = 1.0
 #: Niceness increment of the recorder process (0 to keep the priority).
 NICE = 5
+#: How long the recorder sleeps when its channels are empty (s): 5 or 10 ms gave exp7
+#: nothing beyond the noise (docs/benchmarks.md, measured decisions), and the shorter
+#: wait keeps the backlog in its channels smaller.
 _IDLE_S = 0.002
 
 
