@@ -91,6 +91,12 @@ EVENT_MAX_BYTES = 16 * 1024
 #: (kind, source) pairs are told apart; the others count together as ("*", "*").
 EVENTS_PER_SOURCE = 100
 MAX_EVENT_SOURCES = 1024
+#: World writes the run's outcome before it announces ``done``, and ends after it: the
+#: launcher ends the run on either. A ``done`` that has not come DONE_LATE_S after the
+#: outcome is there, from a world still up, is not waited for any longer (s): the run is
+#: over (a world stuck after it, a ``done`` lost on a congested bus, would otherwise
+#: have kept the launcher waiting without end).
+DONE_LATE_S = 10.0
 
 
 class WorldExited(Exception):
@@ -148,6 +154,7 @@ class Launcher:
     judged: set[tuple[str, int]] = field(default_factory=set)
     looked_at: float = 0.0  # when the launcher last looked for children that ended
     eager_until: float = 0.0  # until when it looks every EAGER_S (a token went)
+    outcome_seen: float | None = None  # when world's outcome file was first seen
     done: dict[str, Any] | None = None
     done_wall: float | None = None
     own_rejects: dict[str, int] = field(default_factory=dict)
@@ -247,6 +254,20 @@ class Launcher:
         except (OSError, ValueError):
             return
         self.done_wall = time.monotonic()
+
+    def take_late_outcome(self, now: float) -> None:
+        """The outcome from world's file once ``done`` is DONE_LATE_S late (``now``:
+        time.monotonic()); a notice says so."""
+        if self.done is not None or not self.outcome_path.exists():
+            return
+        if self.outcome_seen is None:
+            self.outcome_seen = now
+        elif now - self.outcome_seen >= DONE_LATE_S:
+            self.drain(0.0)  # world's last events first
+            self.take_outcome()
+            if self.done is not None:
+                self.view.notice(f"world's done had not come {DONE_LATE_S:.0f} s after "
+                                 "its outcome: the run is over")
 
     def read_final_counts(self) -> None:
         """Each node's final count of refused payloads, from the file it wrote as it
@@ -369,6 +390,7 @@ class Launcher:
                 self.drain(max(0.0, self.next_look() - time.monotonic()))
                 if self.done is None and time.monotonic() >= self.next_look():
                     self.judge_exits()
+                    self.take_late_outcome(time.monotonic())
                     self.looked_at = time.monotonic()
                 if time.monotonic() - last > REDRAW_S:
                     self.draw(live)

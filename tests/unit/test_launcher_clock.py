@@ -15,7 +15,14 @@ import zenoh
 from swarm.bus.codec import clock_msg, event_msg
 from swarm.bus.session import open_session
 from swarm.config import load_config, to_scenario
-from swarm.runner.distributed import DRAIN_MAX, EAGER_S, JUDGE_S, Launcher, read_newest_clock
+from swarm.runner.distributed import (
+    DONE_LATE_S,
+    DRAIN_MAX,
+    EAGER_S,
+    JUDGE_S,
+    Launcher,
+    read_newest_clock,
+)
 from swarm.runner.liveview import LiveView
 from tests.conftest import CONFIGS
 from tests.tiers import liveness_s
@@ -80,6 +87,23 @@ def test_the_launcher_looks_for_ended_children_sooner_once_a_token_goes() -> Non
     assert launcher.next_look() - launcher.looked_at == pytest.approx(EAGER_S)
     launcher.eager_until = time.monotonic()  # EAGER_FOR_S later
     assert launcher.next_look() - launcher.looked_at == pytest.approx(JUDGE_S)
+
+
+def test_a_done_that_does_not_come_after_worlds_outcome_is_not_waited_for(tmp_path) -> None:
+    launcher = Launcher(SimpleNamespace(run_id="r1", out_dir=tmp_path), None, None,  # type: ignore[arg-type]
+                        exp7_view())
+    launcher.take_late_outcome(0.0)
+    assert launcher.outcome_seen is None  # no outcome yet: nothing to wait on
+    (tmp_path / "outcome.json").write_text('{"reason": "converged"}')
+    launcher.inbox.put("swarm/r1/event/leave", event_msg(1.0, 20, {"robot": "f2"}))
+    launcher.take_late_outcome(100.0)
+    assert launcher.done is None and launcher.outcome_seen == 100.0  # done may be coming
+    launcher.take_late_outcome(100.0 + DONE_LATE_S - 0.01)
+    assert launcher.done is None
+    launcher.take_late_outcome(100.0 + DONE_LATE_S)
+    assert launcher.done == {"reason": "converged"}
+    assert [e["kind"] for e in launcher.events] == ["leave"]  # what came before, read first
+    assert any("done had not come" in n for n in launcher.view.notices)
 
 
 def test_a_flood_of_messages_is_read_at_most_drain_max_at_a_time() -> None:
