@@ -263,7 +263,8 @@ def _run_distributed(cfg: Config, config: ConfigLike, seed: int | None,
     """``swarm up`` as a child process; the trajectory from its log (a log is always
     written: into a temporary folder, gone after, when neither ``record`` nor ``out``).
     Bounded by ``timeout_s``, its output in files (:mod:`swarm.runner.upchild`)."""
-    with tempfile.TemporaryDirectory(prefix="swarm-api-") as tmp:
+    # a killed run's last processes may still be writing into it as it goes
+    with tempfile.TemporaryDirectory(prefix="swarm-api-", ignore_cleanup_errors=True) as tmp:
         if isinstance(config, Config) or not Path(config).is_file():
             path = Path(tmp) / f"{cfg.name}.toml"
             path.write_text(config_toml(cfg), encoding="utf-8")
@@ -277,7 +278,7 @@ def _run_distributed(cfg: Config, config: ConfigLike, seed: int | None,
         kept = out is not None or record
         ended = run_up_child([sys.executable, "-m", "swarm.cli", "up", *args, "--out",
                               str(out_dir)], timeout_s)
-        if ended.code is None:
+        if ended.timed_out:
             raise RunTimeout(f"swarm up had not ended within timeout_s = {timeout_s:g} s "
                              "(stopped)" + (f"; its folder: {out_dir}" if kept else ""),
                              float(timeout_s or 0.0), out_dir if kept else None, ended.pid)

@@ -138,9 +138,9 @@ def entry() -> None:
     if sys.argv[1:2] in (["node"], ["join"]):  # this process is one node
         from swarm.bus.session import use_node_runtime
         use_node_runtime()
-    if wanted(sys.argv[1:]):
-        start_node_server()  # it imports the node code while this one builds its parser
     try:
+        if wanted(sys.argv[1:]):
+            start_node_server()  # it imports the node code while this one builds its parser
         code = main()
     except SystemExit as exc:  # argparse's usage errors (2) and --help (0)
         code = exc.code if isinstance(exc.code, int) else \

@@ -263,9 +263,12 @@ class Launcher:
         if self.outcome_seen is None:
             self.outcome_seen = now
         elif now - self.outcome_seen >= DONE_LATE_S:
-            self.drain(0.0)  # world's last events first
+            self.drain(0.0)  # world's last events first (its done, if it has just come)
+            if self.done is not None:
+                return
             self.take_outcome()
             if self.done is not None:
+                self.done_wall = self.outcome_seen  # the run's end, for its pace
                 self.view.notice(f"world's done had not come {DONE_LATE_S:.0f} s after "
                                  "its outcome: the run is over")
 

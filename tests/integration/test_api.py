@@ -58,16 +58,30 @@ def _gone_within(launcher: int, limit_s: float) -> list[int]:
 
 
 def test_a_distributed_run_past_its_timeout_is_stopped_whole(tmp_path):
+    import json
+
+    from mcap.reader import make_reader
+
     out = tmp_path / "run"
-    # swarm up's start alone (imports, the router, the forkserver) outlasts 1 s; and
-    # exp7 runs some 1,000 ticks on the bus after it
-    with pytest.raises(swarm.RunTimeout, match="timeout_s = 1 s") as err:
-        swarm.run(CONFIGS / "exp7.toml", distributed=True, out=out, timeout_s=1.0)
+    # f1 hangs at t = 0.5 s for 120 s of wall, and world waits 60 s before it parks it:
+    # the run is inside its ticks, every process up, when the limit comes
+    hang = {"faults.hangs": [{"robot": "f1", "at_s": 0.5, "wall_s": 120.0}],
+            "sim.tick_deadline_s": 60.0}
+    limit = liveness_s(10.0)
+    with pytest.raises(swarm.RunTimeout, match="timeout_s = ") as err:
+        swarm.run(CONFIGS / "exp7.toml", overrides=hang, distributed=True, out=out,
+                  timeout_s=limit)
     pid = err.value.launcher_pid
     assert pid is not None and err.value.out_dir == out and str(out) in str(err.value)
     with pytest.raises(ChildProcessError):
         os.waitpid(pid, os.WNOHANG)  # reaped
     assert _gone_within(pid, liveness_s(10.0)) == []  # no node, no forkserver outlives it
+    nodes = json.loads((out / "pids.json").read_text())
+    assert {"world", "recorder", "leader", "f1"} <= set(nodes)
+    with open(out / "run.mcap", "rb") as f:  # the log finished: its summary is there
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count > 0
     assert not (out / "result.json").exists()
 
 

@@ -143,7 +143,7 @@ def run_child(task: Task, plan: Plan) -> Done:
            *up_flags(task.point, task.seed), "--out", str(task.run_dir), "--force",
            "--no-record"]
     ended = run_up_child(cmd, plan.run_timeout_s)  # stopped at the limit, no orphan
-    if ended.code is None:
+    if ended.timed_out:
         return _done(task, TIMED_OUT, read_measures(task.run_dir))
     said = None
     if ended.code not in (0, 1):
