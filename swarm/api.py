@@ -17,8 +17,7 @@ from __future__ import annotations
 
 import sys
 import tempfile
-import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -33,7 +32,7 @@ from swarm.config import with_overrides as _with_overrides
 from swarm.logs.export.table import RunTable, run_table, trajectory_table
 from swarm.runner.result import Result as RunSummary
 from swarm.runner.result import Robot, read_result
-from swarm.runner.upchild import run_up_child
+from swarm.runner.upchild import RAN_TO_THE_END, run_up_child
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -201,28 +200,12 @@ def _config_of(config: ConfigLike, seed: int | None, law: str | None,
     return _with_overrides(cfg, overrides, "overrides"), source
 
 
-class _PastDeadline(Exception):
-    """An in-process run past its ``timeout_s`` (raised from its per-tick callback)."""
-
-
-def _deadline(timeout_s: float | None) -> Callable[[object], None] | None:
-    """A per-tick callback that raises :class:`_PastDeadline` once ``timeout_s`` is up."""
-    if timeout_s is None:
-        return None
-    end = time.monotonic() + timeout_s
-
-    def check(_world: object) -> None:
-        if time.monotonic() > end:
-            raise _PastDeadline
-    return check
-
-
 def _run_here(cfg: Config, source: str, record: bool, out: str | Path | None,
               timeout_s: float | None = None) -> Result:
     """The in-process run (``swarm up --in-process``), files only if asked for."""
     from swarm.config import to_scenario
     from swarm.files import write_text_atomic
-    from swarm.runner.inprocess import run_in_process
+    from swarm.runner.inprocess import PastDeadline, run_in_process, wall_deadline
     from swarm.runner.options import check_out_dir
     from swarm.runner.outputs import RunContext, build_result, new_run_id, resolve_run_dir
     from swarm.runner.result import write_result
@@ -237,13 +220,13 @@ def _run_here(cfg: Config, source: str, record: bool, out: str | Path | None,
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         write_text_atomic(out_dir / "config.toml", config_toml(cfg))
-    check = _deadline(timeout_s)
+    check = None if timeout_s is None else wall_deadline(timeout_s)
     try:
         if record:
             outcome = run_recorded(ctx, config_toml(cfg), check, None, keep_trajectory=True)
         else:
             outcome = run_in_process(sc, ctx.seed, progress=check, keep_trajectory=True)
-    except _PastDeadline:
+    except PastDeadline:
         raise RunTimeout(f"the run had not ended within timeout_s = {timeout_s:g} s "
                          "(stopped)", float(timeout_s or 0.0), out_dir, None) from None
     summary = build_result(ctx, outcome.done, outcome.wall_time_s, outcome.events,
@@ -282,7 +265,7 @@ def _run_distributed(cfg: Config, config: ConfigLike, seed: int | None,
             raise RunTimeout(f"swarm up had not ended within timeout_s = {timeout_s:g} s "
                              "(stopped)" + (f"; its folder: {out_dir}" if kept else ""),
                              float(timeout_s or 0.0), out_dir if kept else None, ended.pid)
-        if ended.code not in (0, 1):
+        if ended.code not in RAN_TO_THE_END:
             raise ConfigError(ended.last_line or f"swarm up exited {ended.code}")
         summary = read_result(out_dir / "result.json")
         table = run_table(out_dir / "run.mcap")

@@ -170,6 +170,23 @@ class DirectIO:
             self.progress(self.world)
 
 
+class PastDeadline(Exception):
+    """An in-process run past its wall-clock limit (raised by :func:`wall_deadline`'s
+    callback, out of the run)."""
+
+
+def wall_deadline(limit_s: float) -> Callable[[World], None]:
+    """A ``progress`` callback for :func:`run_in_process` (or ``show`` for a recorded
+    run) that raises :class:`PastDeadline` once ``limit_s`` s of wall time have gone by
+    since it was made: the run stops between two ticks."""
+    end = time.monotonic() + limit_s
+
+    def check(_world: World) -> None:
+        if time.monotonic() > end:
+            raise PastDeadline
+    return check
+
+
 def run_in_process(sc: Scenario, seed: int, progress: Callable[[World], None] | None = None,
                    keep_trajectory: bool = True, sink: Sink | None = None,
                    batch: bool = True) -> RunOutcome:

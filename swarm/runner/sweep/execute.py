@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import multiprocessing
 import sys
-import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -32,7 +31,7 @@ from swarm.runner.result import Result, read_result
 from swarm.runner.sweep.axes import BUILTINS
 from swarm.runner.sweep.grid import Point, toml_value
 from swarm.runner.sweep.table import Measures, RunRow, measure
-from swarm.runner.upchild import run_up_child
+from swarm.runner.upchild import RAN_TO_THE_END, run_up_child
 
 #: The exit code a row records for a run stopped at the wall-clock limit.
 TIMED_OUT = -1000
@@ -78,23 +77,10 @@ def _done(task: Task, code: int, measures: Measures, said: str | None = None) ->
     return Done(task, RunRow(task.point.index, task.columns, task.seed, code, measures), said)
 
 
-class _TimedOut(Exception):
-    """The run went past its wall-clock limit."""
-
-
-def _deadline(limit_s: float) -> Callable[[Any], None]:
-    end = time.perf_counter() + limit_s
-
-    def check(_world: Any) -> None:
-        if time.perf_counter() > end:
-            raise _TimedOut
-    return check
-
-
 def run_here(task: Task, plan: Plan) -> Done:
     """The in-process run of ``task`` (``config.toml`` and ``result.json`` in its folder,
     if it has one)."""
-    from swarm.runner.inprocess import run_in_process
+    from swarm.runner.inprocess import PastDeadline, run_in_process, wall_deadline
     from swarm.runner.options import check_out_dir, clear_earlier_run
     from swarm.runner.outputs import RunContext, build_result, new_run_id
     from swarm.runner.result import write_result
@@ -109,13 +95,13 @@ def run_here(task: Task, plan: Plan) -> Done:
         sc = to_scenario(cfg)
         ctx = RunContext(cfg, sc, plan.source, out or Path(), cfg.sim.seed,
                          new_run_id(cfg.name), "in-process")
-        outcome = run_in_process(sc, ctx.seed, progress=_deadline(plan.run_timeout_s),
+        outcome = run_in_process(sc, ctx.seed, progress=wall_deadline(plan.run_timeout_s),
                                  keep_trajectory=False)
         result = build_result(ctx, outcome.done, outcome.wall_time_s, outcome.events,
                               {"path": [list(p) for p in outcome.path], "mcap": None})
         if out is not None:
             write_result(out / "result.json", result)
-    except _TimedOut:
+    except PastDeadline:
         return _done(task, TIMED_OUT, measure(None))
     except (ConfigError, OSError) as exc:  # what swarm up would say in one line, exit 2
         return _done(task, 2, measure(None), f"swarm: error: {exc}")
@@ -146,7 +132,7 @@ def run_child(task: Task, plan: Plan) -> Done:
     if ended.timed_out:
         return _done(task, TIMED_OUT, read_measures(task.run_dir))
     said = None
-    if ended.code not in (0, 1):
+    if ended.code not in RAN_TO_THE_END:
         said = ended.last_line or "(nothing on stderr)"
     return _done(task, ended.code, read_measures(task.run_dir), said)
 
