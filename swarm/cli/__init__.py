@@ -121,8 +121,10 @@ def entry() -> None:
     process's own. An error before the run leaves nothing behind: the forkserver
     ends with this process.
     """
+    from swarm.process import dump_stacks_on_signal
     from swarm.runner.nodeserver import remove_node_server_files, start_node_server, wanted
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    dump_stacks_on_signal()  # kill -USR1: where this process is (swarm.process)
     from swarm.bus.session import zenoh_runtime_refusal
     try:
         refusal = zenoh_runtime_refusal()  # the user's; before use_node_runtime sets ours

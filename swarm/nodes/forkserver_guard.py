@@ -18,6 +18,7 @@ import signal
 from types import FrameType
 
 from swarm.nodes import base
+from swarm.process import dump_stacks_on_signal
 
 #: The launcher's pid, which it puts in the forkserver's environment.
 LAUNCHER_PID_ENV = "SWARM_LAUNCHER_PID"
@@ -40,3 +41,4 @@ except base.NodeStopped:  # its launcher removes the folder as it exits (if not 
     os._exit(0)
 base.forkserver_pid = os.getpid()  # what each node forked from here checks its parent against
 signal.signal(signal.SIGTERM, _end)
+dump_stacks_on_signal()  # kill -USR1 (swarm.process); each node points it at its log

@@ -29,6 +29,7 @@ from swarm.nodes.base import (
     block_signals,
     exit_with_parent,
 )
+from swarm.process import dump_stacks_on_signal
 
 #: Every role; world waits for none of "viewer" (it declares no token) and for a pool's
 #: robots, not the pool (it declares a follower token per robot, none of its own).
@@ -125,6 +126,7 @@ def node_entry(opts: NodeOptions, log_path: str) -> None:
     os.dup2(fd, 1)
     os.dup2(fd, 2)
     os.close(fd)
+    dump_stacks_on_signal()  # to the log now (swarm.process)
     try:
         code = run_node(opts)
     except ConfigError as exc:

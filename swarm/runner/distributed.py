@@ -52,6 +52,7 @@ from swarm.runner.outputs import RunContext, recorder_exit
 from swarm.runner.pools import plan_pools
 from swarm.runner.router import open_router, router_error
 from swarm.runner.sessions import SESSIONS_PER_IDENTITY, SessionWatch
+from swarm.runner.stacks import launcher_stacks_to
 from swarm.runner.supervisor import (
     EXIT_GRACE_S,
     OUTCOME_FILE,
@@ -419,6 +420,7 @@ def up_distributed(ctx: RunContext, opts: UpOptions, console: Console) -> int:
             remove_made_folders(ctx.out_dir, made)
         raise ConfigError(router_error(opts, exc)) from None
     session, endpoint, secrets = bus.session, bus.endpoint, bus.secrets
+    launcher_stacks_to(ctx.out_dir / "logs")  # kill -USR1: where it is (swarm.runner.stacks)
     keys = Keys(ctx.run_id)
     effective = ctx.out_dir / "config.toml"
     write_text_atomic(effective, config_toml(ctx.cfg))

@@ -7,7 +7,9 @@ after ``swarm up`` itself had ended. A child still going at its time limit is
 stopped as Ctrl-C stops it (SIGINT: every process of the run stopped, its log
 finished), and killed if it has not ended STOP_GRACE_S later (its nodes then die with
 its forkserver, ``swarm.nodes.forkserver_guard``). So is a child whose caller is
-interrupted or fails while waiting: the run never outlives the call.
+interrupted or fails while waiting: the run never outlives the call. Before a run
+past its limit is stopped, each of its processes writes the stacks of its threads to
+its log (:mod:`swarm.runner.stacks`): where it was stuck.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+
+from swarm.runner.stacks import ask_for_stacks
 
 #: How long ``swarm up`` gets to stop its processes and finish its log after the
 #: SIGINT of a run past its limit (its own stop takes a few seconds: the nodes'
@@ -46,10 +50,11 @@ class UpExit:
 
 
 def run_up_child(argv: list[str], timeout_s: float | None,
-                 grace_s: float = STOP_GRACE_S) -> UpExit:
+                 grace_s: float = STOP_GRACE_S, out_dir: Path | None = None) -> UpExit:
     """Run ``argv`` (``python -m swarm.cli up ...``) to its end, or until ``timeout_s``
     (None: no limit) and then stop it (``grace_s``: SIGINT to SIGKILL); its output goes
-    to a temporary folder's files."""
+    to a temporary folder's files. With ``out_dir`` (the run's folder) each process of
+    a run past its limit first writes where it is to its log (:mod:`swarm.runner.stacks`)."""
     with tempfile.TemporaryDirectory(prefix="swarm-up-") as folder:
         err_path = Path(folder) / "stderr"
         with open(Path(folder) / "stdout", "wb") as out, open(err_path, "wb") as err:
@@ -59,6 +64,8 @@ def run_up_child(argv: list[str], timeout_s: float | None,
                 child.wait(timeout_s)
             except subprocess.TimeoutExpired:
                 stopped = True
+                if out_dir is not None:
+                    ask_for_stacks(out_dir, child.pid)
                 stop_child(child, grace_s)
             except BaseException:  # Ctrl-C here, or an error: the run does not outlive us
                 stop_child(child, grace_s)

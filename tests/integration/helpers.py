@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import subprocess
 import sys
+import tempfile
 import time
 import tomllib
 from collections.abc import Callable
@@ -13,8 +15,10 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import pytest
 import tomli_w
 
+from tests.integration.stuck import stuck_report
 from tests.results import load_result  # noqa: F401  (every test reading a result checks it)
 from tests.tiers import liveness_s
 
@@ -74,9 +78,34 @@ def swarm_env() -> dict[str, str]:
 
 
 def run_swarm(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    return subprocess.run(swarm_cmd(*args), capture_output=True, text=True,
-                          timeout=liveness_s(timeout),
-                          cwd=ROOT, env=swarm_env())
+    """Run ``swarm ARGS`` to its end; one that has not ended in ``timeout`` s (scaled:
+    :func:`liveness_s`) fails the test with where each of its processes was
+    (:func:`tests.integration.stuck.stuck_report`), and is killed (its nodes end with
+    it). Its output goes to files, not pipes: no process it leaves holds them."""
+    with tempfile.TemporaryDirectory(prefix="swarm-cmd-") as tmp:
+        out, err = Path(tmp, "stdout"), Path(tmp, "stderr")
+        with out.open("wb") as stdout, err.open("wb") as stderr:
+            proc = subprocess.Popen(swarm_cmd(*args), stdout=stdout, stderr=stderr,
+                                    cwd=ROOT, env=swarm_env())
+        try:
+            code = proc.wait(liveness_s(timeout))
+        except subprocess.TimeoutExpired:
+            report = stuck_report(_out_of(args), proc.pid, err)
+            proc.kill()
+            proc.wait()
+            pytest.fail(f"swarm {' '.join(args[:1])} did not end in {liveness_s(timeout):.0f} s;"
+                        f" where its processes were:\n{report}", pytrace=False)
+        return subprocess.CompletedProcess(swarm_cmd(*args), code,
+                                           out.read_text(errors="replace"),
+                                           err.read_text(errors="replace"))
+
+
+def _out_of(args: tuple[str, ...]) -> Path | None:
+    """The run folder ``--out`` names in ``args``, if any."""
+    for flag, value in itertools.pairwise(args):
+        if flag == "--out":
+            return Path(value)
+    return None
 
 
 def start_swarm(*args: str) -> subprocess.Popen:

@@ -12,6 +12,7 @@ import pytest
 
 import swarm
 from tests.conftest import CONFIGS
+from tests.integration.stuck import by_process, stacks_in_logs
 from tests.results import checked_result
 from tests.tiers import liveness_s
 
@@ -78,6 +79,11 @@ def test_a_distributed_run_past_its_timeout_is_stopped_whole(tmp_path):
     assert _gone_within(pid, liveness_s(10.0)) == []  # no node, no forkserver outlives it
     nodes = json.loads((out / "pids.json").read_text())
     assert {"world", "recorder", "leader", "f1"} <= set(nodes)
+    # each process said where it was before it was stopped: f1 inside its hang
+    where = by_process(stacks_in_logs(out))
+    assert set(where) >= {"launcher", "world", "f1"}, where
+    assert "\n  clock_loop (controller.py:" in where["f1"], where  # time.sleep: native
+    assert "pump (distributed.py:" in where["launcher"], where
     with open(out / "run.mcap", "rb") as f:  # the log finished: its summary is there
         summary = make_reader(f).get_summary()
     assert summary is not None and summary.statistics is not None
@@ -102,8 +108,12 @@ def test_a_distributed_runs_own_metrics_are_the_in_process_ones(monkeypatch, tmp
     own = {"metrics.plugins": ["formation_rms", "examples.my_metric:closest_followers"]}
     here = swarm.run(CONFIGS / "exp7.toml", overrides=own)
     # kept, and bounded: a run that hangs fails here with its processes' logs in out
-    there = swarm.run(CONFIGS / "exp7.toml", overrides=own, distributed=True,
-                      out=tmp_path / "run", timeout_s=liveness_s(150.0))
+    try:
+        there = swarm.run(CONFIGS / "exp7.toml", overrides=own, distributed=True,
+                          out=tmp_path / "run", timeout_s=liveness_s(150.0))
+    except swarm.RunTimeout as stuck:
+        pytest.fail(f"{stuck}; where its processes were:\n"
+                    f"{stacks_in_logs(tmp_path / 'run')}", pytrace=False)
     assert there.summary.metric_errors == {} and set(there.metrics) == {
         "formation_rms_m", "closest_followers_m", "closest_followers_t_s"}
     assert there.metrics == here.metrics  # world computed them from the same poses

@@ -128,7 +128,8 @@ def run_child(task: Task, plan: Plan) -> Done:
     cmd = [sys.executable, "-m", "swarm.cli", "up", str(plan.config_file),
            *up_flags(task.point, task.seed), "--out", str(task.run_dir), "--force",
            "--no-record"]
-    ended = run_up_child(cmd, plan.run_timeout_s)  # stopped at the limit, no orphan
+    # stopped at the limit (its processes' stacks in its logs first), no orphan
+    ended = run_up_child(cmd, plan.run_timeout_s, out_dir=task.run_dir)
     if ended.timed_out:
         return _done(task, TIMED_OUT, read_measures(task.run_dir))
     said = None
