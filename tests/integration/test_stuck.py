@@ -77,10 +77,12 @@ def test_a_thread_is_summed_up_by_its_innermost_frames(tmp_path):
         release.set()
         helper.join()
     lines = summarise_stacks((tmp_path / "dump").read_text())
-    # the main thread first, then the helper: threading's own frames left out
+    # the main thread first; the helper without threading's own frames (pytest-xdist
+    # has a thread of its own besides)
     assert lines[0].startswith("test_a_thread_is_summed_up_by_its_innermost_frames "
                                "(test_stuck.py:"), lines
-    assert "held (test_stuck.py:" in lines[1] and "threading.py" not in lines[1], lines
+    helper_line = next(line for line in lines if "held (test_stuck.py:" in line)
+    assert helper_line.startswith("held (") and "threading.py" not in helper_line, lines
     assert all(line.count(" < ") <= 3 for line in lines)
 
 
