@@ -108,9 +108,39 @@ def _out_of(args: tuple[str, ...]) -> Path | None:
     return None
 
 
-def start_swarm(*args: str) -> subprocess.Popen:
-    return subprocess.Popen(swarm_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=ROOT, env=swarm_env())
+class SwarmProcess(subprocess.Popen):
+    """A ``swarm`` command a test started (:func:`start_swarm`): a wait for it that
+    times out (``wait``, ``communicate``) raises TimeoutExpired as any Popen does, with
+    a note of where each process of its run was (``--out``'s folder:
+    :func:`tests.integration.stuck.stuck_report`), which pytest shows in the failure."""
+
+    def __init__(self, args: list[str], out_dir: Path | None, **kwargs: Any) -> None:
+        super().__init__(args, **kwargs)
+        self.out_dir = out_dir
+
+    def wait(self, timeout: float | None = None) -> int:
+        try:
+            return super().wait(timeout)
+        except subprocess.TimeoutExpired as exc:
+            self._note(exc)
+            raise
+
+    def communicate(self, input: Any = None, timeout: float | None = None) -> Any:
+        try:
+            return super().communicate(input, timeout)
+        except subprocess.TimeoutExpired as exc:
+            self._note(exc)
+            raise
+
+    def _note(self, exc: subprocess.TimeoutExpired) -> None:
+        if self.out_dir is not None and not getattr(exc, "swarm_noted", False):
+            exc.swarm_noted = True  # type: ignore[attr-defined]  # communicate waits too
+            exc.add_note(f"where its processes were:\n{stuck_report(self.out_dir, self.pid)}")
+
+
+def start_swarm(*args: str) -> SwarmProcess:
+    return SwarmProcess(swarm_cmd(*args), _out_of(args), stdout=subprocess.PIPE,
+                        stderr=subprocess.PIPE, text=True, cwd=ROOT, env=swarm_env())
 
 
 #: The names of zenoh's runtimes, as its threads are named (``rx-0``, ...).

@@ -8,6 +8,7 @@ temporary one, and CI shows the end of pytest's output, not the files.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import time
@@ -70,20 +71,26 @@ def _process_lines(name: str, pid: int | None, text: str) -> list[str]:
         [head, "  (no stacks)" if "Thread 0x" not in text else "  (every thread idle)"]
 
 
-def stuck_report(out_dir: Path | None, launcher_pid: int, launcher_stderr: Path) -> str:
+def stuck_report(out_dir: Path | None, launcher_pid: int,
+                 launcher_stderr: Path | None = None) -> str:
     """Every process of the run (the launcher and those of ``out_dir``'s ``pids.json``)
     asked for its stacks (:func:`swarm.runner.stacks.ask_for_stacks`), then a line per
     process (its state) and per thread. A launcher without its run folder yet writes
-    its stacks to ``launcher_stderr``."""
-    stderr_at = launcher_stderr.stat().st_size if launcher_stderr.exists() else 0
+    its stacks to ``launcher_stderr`` (None: a pipe, not read here)."""
+    if launcher_stderr is None and out_dir is None:
+        return "(no run folder: nothing to read)"
+    stderr_at = launcher_stderr.stat().st_size if launcher_stderr and launcher_stderr.exists() \
+        else 0
     if out_dir is None:
-        os.kill(launcher_pid, STACKS_SIGNAL)
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(launcher_pid, STACKS_SIGNAL)
         time.sleep(STACKS_WAIT_S)
         asked = {}
     else:
         asked = ask_for_stacks(out_dir, launcher_pid)
     lines = []
-    if "launcher" not in asked or not _read_from(asked["launcher"].log, asked["launcher"].offset):
+    if launcher_stderr is not None and ("launcher" not in asked or not _read_from(
+            asked["launcher"].log, asked["launcher"].offset)):
         lines += _process_lines("launcher", launcher_pid, _read_from(launcher_stderr, stderr_at))
     for name, one in asked.items():
         text = _read_from(one.log, one.offset)

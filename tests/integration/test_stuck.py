@@ -9,7 +9,14 @@ import time
 
 import pytest
 
-from tests.integration.helpers import config_variant, run_swarm, swarm_cmd, swarm_env
+from tests.integration.helpers import (
+    config_variant,
+    kill_if_running,
+    run_swarm,
+    start_swarm,
+    swarm_cmd,
+    swarm_env,
+)
 from tests.integration.stuck import by_process, stuck_report, summarise_stacks
 from tests.tiers import liveness_s
 
@@ -94,3 +101,16 @@ def test_a_command_that_does_not_end_fails_its_test_with_the_report(tmp_path):
     assert message.startswith("swarm up did not end in ")
     assert "\nworld (pid " in message and "\nf1 (pid " in message
     assert "\n  " in message  # a thread's line
+
+
+def test_a_wait_that_times_out_notes_where_the_run_was(tmp_path):
+    cfg = config_variant(tmp_path, "exp7", F1_HANGS)
+    proc = start_swarm("up", str(cfg), "--out", str(tmp_path / "run"))
+    try:
+        with pytest.raises(subprocess.TimeoutExpired) as waited:
+            proc.communicate(timeout=liveness_s(20.0))
+    finally:
+        kill_if_running(proc)
+    (note,) = waited.value.__notes__  # once, though communicate waits as well
+    assert note.startswith("where its processes were:\nlauncher (pid ")
+    assert "\nworld (pid " in note and "\nf1 (pid " in note
