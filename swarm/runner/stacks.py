@@ -57,7 +57,8 @@ def ask_for_stacks(out_dir: Path, launcher_pid: int,
     still running for their stacks and give them ``wait_s`` to write them; the
     processes asked, by name. A pid of ``pids.json`` is asked only while it is still
     one of the run's (its environment names the launcher), not a process that has
-    taken a freed pid since."""
+    taken a freed pid since; the launcher only once it has made its log (before it
+    has set its handler, SIGUSR1 would end it)."""
     try:
         pids = json.loads((out_dir / "pids.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -67,8 +68,8 @@ def ask_for_stacks(out_dir: Path, launcher_pid: int,
     asked: dict[str, Asked] = {}
     for name, pid in named.items():
         log = out_dir / "logs" / (LAUNCHER_LOG if name == "launcher" else f"{name}.log")
-        if not _of_the_run(pid, launcher_pid):
-            continue
+        if not _of_the_run(pid, launcher_pid) or (name == "launcher" and not log.exists()):
+            continue  # a launcher without its log may not take the signal yet: it would end
         offset = log.stat().st_size if log.exists() else 0
         with contextlib.suppress(ProcessLookupError):
             os.kill(pid, STACKS_SIGNAL)

@@ -114,3 +114,23 @@ def test_a_wait_that_times_out_notes_where_the_run_was(tmp_path):
     (note,) = waited.value.__notes__  # once, though communicate waits as well
     assert note.startswith("where its processes were:\nlauncher (pid ")
     assert "\nworld (pid " in note and "\nf1 (pid " in note
+
+
+def test_only_processes_of_the_run_are_asked_and_the_launcher_once_it_can_take_it(tmp_path):
+    """SIGUSR1 ends a process that has not set a handler for it: a launcher still
+    starting (no logs/launcher.log yet), or a pid of pids.json that another process has
+    taken since, is left alone."""
+    from swarm.runner.stacks import ask_for_stacks
+
+    starting = subprocess.Popen(["sleep", "30"])  # no handler for SIGUSR1: it would end
+    stranger = subprocess.Popen(["sleep", "30"])  # not of the run: no SWARM_LAUNCHER_PID
+    try:
+        (tmp_path / "pids.json").write_text(json.dumps({"launcher": starting.pid,
+                                                        "f1": stranger.pid}))
+        assert ask_for_stacks(tmp_path, starting.pid, wait_s=0.0) == {}
+        time.sleep(0.2)
+        assert starting.poll() is None and stranger.poll() is None
+    finally:
+        for proc in (starting, stranger):
+            proc.kill()
+            proc.wait()
