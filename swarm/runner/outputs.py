@@ -172,10 +172,19 @@ def _own_metrics(done: dict[str, Any]) -> dict[str, Any]:
             "metric_errors": dict(done.get("metric_errors") or {})}
 
 
+#: The recorder's liveliness token (``alive/recorder/recorder``), as world's ``leave``
+#: event names it.
+RECORDER_TOKEN = "recorder/recorder"
+
+
 def recorder_exit(events: list[dict[str, Any]]) -> dict[str, Any] | None:
-    """The event of a recorder whose log stops before the run's end, if any: its
-    ``process_exit`` (it died before the run ended), or ``recorder_stopped`` (it was
-    still logging when the launcher's wait for it ran out, and was stopped)."""
+    """The first event of a recorder whose log is not whole, if any: its
+    ``process_exit`` (it died before the run ended), world's ``leave`` of its token
+    (its session was lost during the run: a recorder frozen longer than the lease is
+    dropped by the router, and the ticks until it is back are missing from the log,
+    though it may log the run's end), or ``recorder_stopped`` (it was still logging
+    when the launcher's wait for it ran out, and was stopped)."""
     return next((e for e in events if (e["kind"] == "process_exit"
                                        and e["process"] == "recorder")
+                 or (e["kind"] == "leave" and e.get("token") == RECORDER_TOKEN)
                  or e["kind"] == "recorder_stopped"), None)

@@ -208,8 +208,10 @@ class Result(_Strict):
         "run (their numbers are not in rejected), each named once")
     mcap: str | None = Field(description="the log's file name; null: not recorded")
     mcap_complete: bool | None = Field(default=None, description=(
-        "distributed only: false when the recorder died before the end or was stopped "
-        "still logging (a process_exit or recorder_stopped event); null: not recorded"))
+        "distributed only: false when the recorder died before the end, lost its session "
+        "during the run (world's leave of recorder/recorder: ticks are missing) or was "
+        "stopped still logging (a process_exit, leave or recorder_stopped event); null: "
+        "not recorded"))
     real_time_factor: float | Absent = _absent(
         "distributed only: simulated s / wall s, start-up and shutdown included")
     startup_s: float | Absent = _absent(

@@ -6,6 +6,8 @@ import os
 import signal
 import time
 
+from swarm.bus.session import LEASE_MS
+from swarm.logs.verify import verify
 from tests.integration.helpers import NEAR_GOAL, config_variant, load_result, start_swarm
 from tests.integration.test_resilience import assert_in_bar, finish, wait_for_ticks
 
@@ -64,3 +66,25 @@ def test_a_follower_frozen_by_sigstop_is_detected_and_recovers_on_sigcont(tmp_pa
     assert all("f3" in (c["a"], c["b"]) for c in result["collisions"]), result["collisions"]
     for robot in result["robots"]:
         assert_in_bar(robot)
+
+
+def test_a_recorder_that_lost_its_session_is_no_whole_log(tmp_path):
+    """The recorder frozen (SIGSTOP) well past the lease: the router drops its session,
+    and what world put meanwhile is not in the log, though the recorder's session comes
+    back and it may log the run's end. result.json had called such a log whole
+    (``mcap_complete`` true over 800 missing ticks of exp7 at --rate 10)."""
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", exp7_with(tmp_path, {}), "--rate", "4", "--wait-for-joins",
+                       OPEN_UNTIL_S, "--out", str(run_dir))
+    pids = wait_for_ticks(run_dir)
+    os.kill(pids["recorder"], signal.SIGSTOP)
+    time.sleep(LEASE_MS / 1000 + 3.0)  # past the lease however late the router looks
+    os.kill(pids["recorder"], signal.SIGCONT)
+    _code, out = finish(proc)
+    result = load_result(run_dir)
+    lost = [e for e in result["events"]
+            if e["kind"] == "leave" and e.get("token") == "recorder/recorder"]
+    assert lost, result["events"]
+    assert result["mcap_complete"] is False and result["completed"], out
+    assert f"the recorder lost its session at t = {lost[0]['t']:.2f} s" in out, out
+    assert verify(run_dir / "run.mcap").missing is not None  # the gap, named

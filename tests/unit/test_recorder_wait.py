@@ -121,3 +121,13 @@ def test_a_dead_recorder_is_still_its_process_exit():
     events = [{"kind": "process_exit", "process": "f1", "exit_code": -9, "t": 1.0},
               {"kind": "process_exit", "process": "recorder", "exit_code": -9, "t": 2.0}]
     assert recorder_exit(events) is events[1]
+
+
+def test_a_recorder_whose_session_was_lost_mid_run_has_no_whole_log():
+    """World's leave of the recorder's token: the router dropped its session (frozen
+    longer than the lease); it came back and logged the end, with a gap before."""
+    events = [{"kind": "leave", "robot": "f2", "t": 3.0},
+              {"kind": "leave", "token": "planner/planner", "t": 4.0},
+              {"kind": "leave", "token": "recorder/recorder", "t": 44.05}]
+    assert recorder_exit(events) is events[2]
+    assert recorder_exit(events[:2]) is None
