@@ -260,7 +260,7 @@ def _run_distributed(cfg: Config, config: ConfigLike, seed: int | None,
             out_dir = resolve_run_dir(None, cfg.name)
         kept = out is not None or record
         ended = run_up_child([sys.executable, "-m", "swarm.cli", "up", *args, "--out",
-                              str(out_dir)], timeout_s, out_dir=out_dir)
+                              str(out_dir)], timeout_s, out_dir=out_dir if kept else None)
         if ended.timed_out:
             raise RunTimeout(f"swarm up had not ended within timeout_s = {timeout_s:g} s "
                              "(stopped)" + (f"; its folder: {out_dir}" if kept else ""),

@@ -7,15 +7,17 @@ reading, a machine under load). A shutdown step is therefore run under
 :func:`deadline`: if it has not finished after ``seconds``, the process exits with
 the code it would have had. What had to be written was written before.
 
-Every process of a run (the launcher, its forkserver, each node; ``swarm node`` and
-``swarm join``) writes the stack of each of its Python threads to its standard error
-on SIGUSR1 (:func:`dump_stacks_on_signal`): a node's is its log
+Every ``swarm`` process (the launcher, its forkserver and each node it forks, ``swarm
+node``, ``swarm join``) writes the stack of each of its Python threads to its standard
+error on SIGUSR1 (:func:`dump_stacks_on_signal`): a forked node's is its log
 (``logs/<name>.log``); the launcher writes to ``logs/launcher.log`` once its run folder
-is made, to the terminal before (:mod:`swarm.runner.stacks`). ``pids.json`` names them.
+is made, to the terminal before (:mod:`swarm.runner.stacks`). ``pids.json`` names the
+launcher and the nodes it forked.
 """
 
 from __future__ import annotations
 
+import contextlib
 import faulthandler
 import os
 import signal
@@ -47,14 +49,17 @@ def deadline(seconds: float, exit_code: int, what: str) -> Iterator[None]:
 STACKS_SIGNAL = signal.SIGUSR1
 
 
-def dump_stacks_on_signal(file: IO[Any] | None = None) -> None:
+def dump_stacks_on_signal(file: IO[Any] | int = 2) -> None:
     """On STACKS_SIGNAL write every Python thread's stack as it is now to ``file``
-    (None: standard error; faulthandler: from the signal handler, so even a thread
-    stuck in native code shows the call it is stuck in); the process goes on. Call it
-    again after standard error is pointed elsewhere (a node's log): the handler writes
-    to the descriptor it was given."""
-    faulthandler.register(STACKS_SIGNAL, file=sys.stderr if file is None else file,
-                          all_threads=True, chain=False)
+    (a file or a descriptor; 2: standard error, whatever it points to when the signal
+    comes: a node's log once ``node_entry`` has pointed it there); the process goes on.
+    faulthandler writes from the signal handler, so even a thread stuck in native code
+    shows the call it is stuck in; it reads the stacks without taking locks, so a
+    thread starting or ending in that moment could in rare cases crash the process
+    (Python's documented limit). A process whose handler cannot be set (no standard
+    error) goes on without it."""
+    with contextlib.suppress(ValueError, RuntimeError, OSError):
+        faulthandler.register(STACKS_SIGNAL, file=file, all_threads=True, chain=False)
 
 
 def interrupt_on_sigterm() -> None:

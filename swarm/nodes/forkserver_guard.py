@@ -41,4 +41,4 @@ except base.NodeStopped:  # its launcher removes the folder as it exits (if not 
     os._exit(0)
 base.forkserver_pid = os.getpid()  # what each node forked from here checks its parent against
 signal.signal(signal.SIGTERM, _end)
-dump_stacks_on_signal()  # kill -USR1 (swarm.process); each node points it at its log
+dump_stacks_on_signal()  # kill -USR1 (swarm.process): to fd 2, each forked node's log

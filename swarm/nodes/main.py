@@ -29,7 +29,6 @@ from swarm.nodes.base import (
     block_signals,
     exit_with_parent,
 )
-from swarm.process import dump_stacks_on_signal
 
 #: Every role; world waits for none of "viewer" (it declares no token) and for a pool's
 #: robots, not the pool (it declares a follower token per robot, none of its own).
@@ -125,8 +124,7 @@ def node_entry(opts: NodeOptions, log_path: str) -> None:
     fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o600)
     os.dup2(fd, 1)
     os.dup2(fd, 2)
-    os.close(fd)
-    dump_stacks_on_signal()  # to the log now (swarm.process)
+    os.close(fd)  # the forkserver's SIGUSR1 handler writes to fd 2: the log now
     try:
         code = run_node(opts)
     except ConfigError as exc:

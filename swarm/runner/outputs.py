@@ -178,13 +178,22 @@ RECORDER_TOKEN = "recorder/recorder"
 
 
 def recorder_exit(events: list[dict[str, Any]]) -> dict[str, Any] | None:
-    """The first event of a recorder whose log is not whole, if any: its
-    ``process_exit`` (it died before the run ended), world's ``leave`` of its token
-    (its session was lost during the run: a recorder frozen longer than the lease is
-    dropped by the router, and the ticks until it is back are missing from the log,
-    though it may log the run's end), or ``recorder_stopped`` (it was still logging
-    when the launcher's wait for it ran out, and was stopped)."""
-    return next((e for e in events if (e["kind"] == "process_exit"
-                                       and e["process"] == "recorder")
-                 or (e["kind"] == "leave" and e.get("token") == RECORDER_TOKEN)
-                 or e["kind"] == "recorder_stopped"), None)
+    """The event that says why a recorder's log is not whole, if any, in this order:
+    its ``process_exit`` (it died before the run ended; world's ``leave`` of its token
+    comes too, often first), world's ``leave`` of its token alone (its session was lost
+    during the run: a recorder frozen longer than the lease is dropped by the router,
+    and the ticks until it is back are missing from the log, though it may log the
+    run's end), or ``recorder_stopped`` (it was still logging when the launcher's wait
+    for it ran out, and was stopped)."""
+    ranked = [(rank, k, e) for k, e in enumerate(events)
+              if (rank := _recorder_loss_rank(e)) is not None]
+    return min(ranked, key=lambda r: (r[0], r[1]))[2] if ranked else None
+
+
+def _recorder_loss_rank(event: dict[str, Any]) -> int | None:
+    """Where ``event`` stands among :func:`recorder_exit`'s causes (None: no cause)."""
+    if event["kind"] == "process_exit" and event.get("process") == "recorder":
+        return 0
+    if event["kind"] == "leave" and event.get("token") == RECORDER_TOKEN:
+        return 1
+    return 2 if event["kind"] == "recorder_stopped" else None

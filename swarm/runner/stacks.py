@@ -19,11 +19,14 @@ from typing import IO
 
 from swarm.process import STACKS_SIGNAL, dump_stacks_on_signal
 from swarm.runner.nodeserver import LAUNCHER_PID_ENV
+from swarm.runner.supervisor import file_size
 
 #: The launcher's log in the run folder: where it writes its stacks.
 LAUNCHER_LOG = "launcher.log"
-#: How long the processes get to write their stacks (s).
-STACKS_WAIT_S = 1.0
+#: How long the processes get to write their stacks, at most (s; each takes
+#: milliseconds, a starved one longer), and how often their logs are looked at.
+STACKS_WAIT_S = 5.0
+ANSWER_POLL_S = 0.02
 
 _launcher_log: IO[bytes] | None = None  # kept open: faulthandler writes to its descriptor
 
@@ -44,7 +47,7 @@ def launcher_stacks_to(logs: Path) -> None:
 @dataclass(frozen=True)
 class Asked:
     """A process asked for its stacks: its ``pid``, its ``log``, and the log's size
-    before (``offset``: what it wrote since is the answer)."""
+    before (``offset``, -1 if there was none: what it wrote since is the answer)."""
 
     pid: int
     log: Path
@@ -54,11 +57,12 @@ class Asked:
 def ask_for_stacks(out_dir: Path, launcher_pid: int,
                    wait_s: float = STACKS_WAIT_S) -> dict[str, Asked]:
     """Ask the launcher ``launcher_pid`` and every node of ``out_dir``'s ``pids.json``
-    still running for their stacks and give them ``wait_s`` to write them; the
-    processes asked, by name. A pid of ``pids.json`` is asked only while it is still
-    one of the run's (its environment names the launcher), not a process that has
-    taken a freed pid since; the launcher only once it has made its log (before it
-    has set its handler, SIGUSR1 would end it)."""
+    still running for their stacks, and wait until each has written to its log (or
+    ``wait_s`` has passed); the processes asked, by name. A process is asked only if
+    it is still one of the run's (its environment names the launcher: not a process
+    that has taken a freed pid since) and has its handler set (the kernel says it
+    catches the signal, which would end one that does not: a launcher still starting).
+    A launcher hung before its run folder was made writes to its standard error."""
     try:
         pids = json.loads((out_dir / "pids.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -68,15 +72,30 @@ def ask_for_stacks(out_dir: Path, launcher_pid: int,
     asked: dict[str, Asked] = {}
     for name, pid in named.items():
         log = out_dir / "logs" / (LAUNCHER_LOG if name == "launcher" else f"{name}.log")
-        if not _of_the_run(pid, launcher_pid) or (name == "launcher" and not log.exists()):
-            continue  # a launcher without its log may not take the signal yet: it would end
-        offset = log.stat().st_size if log.exists() else 0
+        if not _of_the_run(pid, launcher_pid) or not catches_signal(pid, STACKS_SIGNAL):
+            continue
+        offset = file_size(log)
         with contextlib.suppress(ProcessLookupError):
             os.kill(pid, STACKS_SIGNAL)
             asked[name] = Asked(pid, log, offset)
-    if asked:
-        time.sleep(wait_s)
+    deadline = time.monotonic() + wait_s
+    while time.monotonic() < deadline and \
+            any(file_size(a.log) <= a.offset for n, a in asked.items() if n != "launcher"
+                or a.log.exists()):
+        time.sleep(ANSWER_POLL_S)
     return asked
+
+
+def catches_signal(pid: int, signum: int) -> bool:
+    """Whether process ``pid`` has a handler for ``signum`` (``SigCgt`` of its
+    ``/proc/<pid>/status``)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text(encoding="utf-8")
+        mask = next(line.split()[1] for line in status.splitlines()
+                    if line.startswith("SigCgt:"))
+        return bool(int(mask, 16) >> (signum - 1) & 1)
+    except (OSError, StopIteration, IndexError, ValueError):
+        return False
 
 
 def _of_the_run(pid: int, launcher_pid: int) -> bool:

@@ -14,6 +14,7 @@ its log (:mod:`swarm.runner.stacks`): where it was stuck.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import subprocess
 import tempfile
@@ -64,9 +65,12 @@ def run_up_child(argv: list[str], timeout_s: float | None,
                 child.wait(timeout_s)
             except subprocess.TimeoutExpired:
                 stopped = True
-                if out_dir is not None:
-                    ask_for_stacks(out_dir, child.pid)
-                stop_child(child, grace_s)
+                try:
+                    if out_dir is not None:
+                        with contextlib.suppress(Exception):  # a help, never in the way
+                            ask_for_stacks(out_dir, child.pid)
+                finally:  # a Ctrl-C in that wait too: the run does not outlive us
+                    stop_child(child, grace_s)
             except BaseException:  # Ctrl-C here, or an error: the run does not outlive us
                 stop_child(child, grace_s)
                 raise

@@ -81,18 +81,24 @@ def run_swarm(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess
     """Run ``swarm ARGS`` to its end; one that has not ended in ``timeout`` s (scaled:
     :func:`liveness_s`) fails the test with where each of its processes was
     (:func:`tests.integration.stuck.stuck_report`), and is killed (its nodes end with
-    it). Its output goes to files, not pipes: no process it leaves holds them."""
+    it). Its output goes to files, not pipes: no process it leaves holds them. Keep
+    ``timeout`` below the tier's own (300 s): pytest-timeout's failure has no report.
+    Whatever ends the wait (pytest-timeout, Ctrl-C), the command does not outlive it."""
     with tempfile.TemporaryDirectory(prefix="swarm-cmd-") as tmp:
         out, err = Path(tmp, "stdout"), Path(tmp, "stderr")
         with out.open("wb") as stdout, err.open("wb") as stderr:
             proc = subprocess.Popen(swarm_cmd(*args), stdout=stdout, stderr=stderr,
                                     cwd=ROOT, env=swarm_env())
+        report = None
         try:
             code = proc.wait(liveness_s(timeout))
         except subprocess.TimeoutExpired:
             report = stuck_report(_out_of(args), proc.pid, err)
-            proc.kill()
-            proc.wait()
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        if report is not None:
             pytest.fail(f"swarm {' '.join(args[:1])} did not end in {liveness_s(timeout):.0f} s;"
                         f" where its processes were:\n{report}", pytrace=False)
         return subprocess.CompletedProcess(swarm_cmd(*args), code,

@@ -15,7 +15,9 @@ import time
 from pathlib import Path
 
 from swarm.process import STACKS_SIGNAL
-from swarm.runner.stacks import STACKS_WAIT_S, ask_for_stacks
+from swarm.runner.stacks import ANSWER_POLL_S, STACKS_WAIT_S, ask_for_stacks, catches_signal
+from swarm.runner.supervisor import file_size
+from tests.tiers import liveness_s
 
 #: The frames of a thread's stack kept in its line, innermost first.
 FRAMES_SHOWN = 4
@@ -58,7 +60,7 @@ def _state(pid: int) -> str:
 def _read_from(path: Path, offset: int) -> str:
     try:
         with path.open("rb") as f:
-            f.seek(offset)
+            f.seek(max(offset, 0))
             return f.read().decode("utf-8", "replace")
     except OSError:
         return ""
@@ -68,7 +70,15 @@ def _process_lines(name: str, pid: int | None, text: str) -> list[str]:
     head = f"{name}:" if pid is None else f"{name} (pid {pid}, state {_state(pid)}):"
     stacks = summarise_stacks(text)
     return [head, *(f"  {thread}" for thread in stacks)] if stacks else \
-        [head, "  (no stacks)" if "Thread 0x" not in text else "  (every thread idle)"]
+        [head, "  (no stacks)" if not any(map(_THREAD.match, text.splitlines()))
+         else "  (every thread idle)"]
+
+
+def _wait_to_grow(path: Path, size: int) -> None:
+    """Until ``path`` is larger than ``size`` bytes, liveness_s(STACKS_WAIT_S) at most."""
+    deadline = time.monotonic() + liveness_s(STACKS_WAIT_S)
+    while file_size(path) <= size and time.monotonic() < deadline:
+        time.sleep(ANSWER_POLL_S)
 
 
 def stuck_report(out_dir: Path | None, launcher_pid: int,
@@ -82,12 +92,16 @@ def stuck_report(out_dir: Path | None, launcher_pid: int,
     stderr_at = launcher_stderr.stat().st_size if launcher_stderr and launcher_stderr.exists() \
         else 0
     if out_dir is None:
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(launcher_pid, STACKS_SIGNAL)
-        time.sleep(STACKS_WAIT_S)
+        if catches_signal(launcher_pid, STACKS_SIGNAL):
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(launcher_pid, STACKS_SIGNAL)
+            _wait_to_grow(launcher_stderr, stderr_at)  # type: ignore[arg-type]
         asked = {}
     else:
-        asked = ask_for_stacks(out_dir, launcher_pid)
+        asked = ask_for_stacks(out_dir, launcher_pid, wait_s=liveness_s(STACKS_WAIT_S))
+        if launcher_stderr is not None and "launcher" in asked and \
+                not asked["launcher"].log.exists():  # no run folder yet: its stderr
+            _wait_to_grow(launcher_stderr, stderr_at)
     lines = []
     if launcher_stderr is not None and ("launcher" not in asked or not _read_from(
             asked["launcher"].log, asked["launcher"].offset)):

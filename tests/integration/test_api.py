@@ -66,8 +66,8 @@ def test_a_distributed_run_past_its_timeout_is_stopped_whole(tmp_path):
     out = tmp_path / "run"
     # f1 hangs at t = 0.5 s for 120 s of wall, and world waits 60 s before it parks it:
     # the run is inside its ticks, every process up, when the limit comes
-    hang = {"faults.hangs": [{"robot": "f1", "at_s": 0.5, "wall_s": 120.0}],
-            "sim.tick_deadline_s": 60.0}
+    hang = {"faults.hangs": [{"robot": "f1", "at_s": 0.5, "wall_s": liveness_s(120.0)}],
+            "sim.tick_deadline_s": liveness_s(60.0)}
     limit = liveness_s(10.0)
     with pytest.raises(swarm.RunTimeout, match="timeout_s = ") as err:
         swarm.run(CONFIGS / "exp7.toml", overrides=hang, distributed=True, out=out,

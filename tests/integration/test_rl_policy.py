@@ -16,7 +16,7 @@ from tests.integration.helpers import assert_poses_equal_in_process, run_swarm
 def test_the_policy_of_the_env_runs_distributed_as_a_law(tmp_path):
     out = tmp_path / "run"
     done = run_swarm("up", str(CONFIGS / "exp7.toml"), "--law", "examples.rl_policy:Policy",
-                     "--out", str(out), timeout=300)
+                     "--out", str(out), timeout=240)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
     result = json.loads((out / "result.json").read_text())
     assert result["completed"] and not result["collisions"]

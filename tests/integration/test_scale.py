@@ -23,7 +23,7 @@ from tests.integration.helpers import (
 def test_swarm32_distributed_equals_in_process_bit_for_bit(tmp_path):
     cfg = config_variant(tmp_path, "swarm32", {"sim.max_time_s": 20.0})
     run_dir = tmp_path / "run"
-    r = run_swarm("up", str(cfg), "--out", str(run_dir), timeout=300)
+    r = run_swarm("up", str(cfg), "--out", str(run_dir), timeout=240)
     assert r.returncode == 1, r.stdout + r.stderr  # not converged: stopped at 20 s
     result = load_result(run_dir)
     assert len(result["robots"]) == 33 and not result["collisions"]

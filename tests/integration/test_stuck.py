@@ -22,8 +22,8 @@ from tests.tiers import liveness_s
 
 #: f1's loop sleeps from t = 0.5 s for 120 s of wall; world waits 60 s before it parks
 #: it: the run stands inside its ticks, every process up.
-F1_HANGS = {"faults.hangs": [{"robot": "f1", "at_s": 0.5, "wall_s": 120.0}],
-            "sim.tick_deadline_s": 60.0}
+F1_HANGS = {"faults.hangs": [{"robot": "f1", "at_s": 0.5, "wall_s": liveness_s(120.0)}],
+            "sim.tick_deadline_s": liveness_s(60.0)}
 #: f1's main thread in its hang: the loop's own frame innermost (time.sleep is native).
 IN_THE_HANG = "\n  clock_loop (controller.py:"
 
@@ -128,7 +128,7 @@ def test_only_processes_of_the_run_are_asked_and_the_launcher_once_it_can_take_i
         (tmp_path / "pids.json").write_text(json.dumps({"launcher": starting.pid,
                                                         "f1": stranger.pid}))
         assert ask_for_stacks(tmp_path, starting.pid, wait_s=0.0) == {}
-        time.sleep(0.2)
+        time.sleep(liveness_s(1.0))  # a signal sent would have ended them by now
         assert starting.poll() is None and stranger.poll() is None
     finally:
         for proc in (starting, stranger):

@@ -14,7 +14,7 @@ def test_small_sweep_writes_table_csv_and_figure(tmp_path):
     cfg = config_variant(tmp_path, "exp1", {"leader.goal": [5.0, 6.5, 0.0]})
     proc = run_swarm("sweep", str(cfg), "--latency", "0,0.1",
                      "--dropout", "0", "--seeds", "2", "--jobs", "2", "--out", str(out),
-                     timeout=300)
+                     timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     rows = list(csv.DictReader((out / "sweep.csv").read_text().splitlines()))
     assert [(r["latency_s"], r["seed"]) for r in rows] == [
@@ -102,7 +102,7 @@ def test_a_sweep_over_a_key_and_the_law_writes_their_columns_and_the_figure(tmp_
     out = tmp_path / "sweep"
     proc = run_swarm("sweep", str(CONFIGS / "exp1.toml"), "--set", "sim.max_time_s=60",
                      "--law", "apf,lphi", "--set", "apf.k_att=0.5,0.9", "--seeds", "1",
-                     "--jobs", "2", "--in-process", "--out", str(out), timeout=300)
+                     "--jobs", "2", "--in-process", "--out", str(out), timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     rows = list(csv.DictReader((out / "sweep.csv").read_text().splitlines()))
     assert list(rows[0])[:9] == ["latency_s", "jitter_s", "dropout", "pose_noise_m", "law",

@@ -131,3 +131,13 @@ def test_a_recorder_whose_session_was_lost_mid_run_has_no_whole_log():
               {"kind": "leave", "token": "recorder/recorder", "t": 44.05}]
     assert recorder_exit(events) is events[2]
     assert recorder_exit(events[:2]) is None
+
+
+def test_a_killed_recorder_is_its_exit_though_worlds_leave_came_first():
+    """World's leave of a killed recorder's token often reaches the launcher before the
+    exit status does (it comes through the forkserver)."""
+    events = [{"kind": "leave", "token": "recorder/recorder", "t": 9.9},
+              {"kind": "process_exit", "process": "recorder", "exit_code": -9, "t": 10.0},
+              {"kind": "recorder_stopped", "t": 20.0, "waited_s": 20.0}]
+    assert recorder_exit(events) is events[1]
+    assert recorder_exit([events[2], events[0]]) is events[0]  # the cause, not the stop
