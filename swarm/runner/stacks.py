@@ -19,7 +19,6 @@ from typing import IO
 
 from swarm.process import STACKS_SIGNAL, dump_stacks_on_signal
 from swarm.runner.nodeserver import LAUNCHER_PID_ENV
-from swarm.runner.supervisor import file_size
 
 #: The launcher's log in the run folder: where it writes its stacks.
 LAUNCHER_LOG = "launcher.log"
@@ -74,16 +73,26 @@ def ask_for_stacks(out_dir: Path, launcher_pid: int,
         log = out_dir / "logs" / (LAUNCHER_LOG if name == "launcher" else f"{name}.log")
         if not _of_the_run(pid, launcher_pid) or not catches_signal(pid, STACKS_SIGNAL):
             continue
-        offset = file_size(log)
+        offset = _log_size(log)
         with contextlib.suppress(ProcessLookupError):
             os.kill(pid, STACKS_SIGNAL)
             asked[name] = Asked(pid, log, offset)
     deadline = time.monotonic() + wait_s
     while time.monotonic() < deadline and \
-            any(file_size(a.log) <= a.offset for n, a in asked.items() if n != "launcher"
+            any(_log_size(a.log) <= a.offset for n, a in asked.items() if n != "launcher"
                 or a.log.exists()):
         time.sleep(ANSWER_POLL_S)
     return asked
+
+
+def _log_size(log: Path) -> int:
+    """``log``'s size in bytes, -1 while it does not exist (supervisor's ``file_size``,
+    not imported: that module brings zenoh and the node code into :func:`swarm.run`'s
+    process, which needs neither)."""
+    try:
+        return log.stat().st_size
+    except OSError:
+        return -1
 
 
 def catches_signal(pid: int, signum: int) -> bool:

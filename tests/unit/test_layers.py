@@ -226,3 +226,16 @@ def test_the_cycle_checker_sees_a_cycle_through_a_lazy_import(tmp_path):
     assert set(cycle) == {"pkg.a", "pkg.sub.b", "pkg.sub.c"}
     (pkg / "sub" / "c.py").write_text("def f():\n    from pkg import sub\n")
     assert import_cycle(import_graph(pkg)) is None
+
+
+@pytest.mark.integration
+def test_the_python_api_loads_no_bus_until_a_run_is_distributed():
+    """swarm.run in process needs neither zenoh nor the node code; a distributed run is
+    a child process (swarm.runner.upchild, which asks a stuck run for its stacks
+    without importing the supervisor's modules)."""
+    code = ("import sys, swarm.api, swarm.runner.upchild, swarm.runner.stacks\n"
+            "print(','.join(sorted(m for m in sys.modules if m.split('.')[0] == 'zenoh'\n"
+            "                      or m.startswith('swarm.nodes'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=SWARM.parent, check=True)
+    assert out.stdout.strip() == ""
