@@ -44,6 +44,22 @@ def import_every_swarm_module() -> None:
 
 import_every_swarm_module()
 
+
+def build_matplotlibs_font_list() -> None:
+    """Load matplotlib's font list before any test runs. On a machine where matplotlib
+    has never run (a fresh CI machine, a new user's), its first import of
+    ``font_manager`` builds the list and runs ``fc-list`` for it: inside a fast-tier
+    test that is a process started, which the tier refuses (tests/tiers.py), so every
+    fast test that made a figure first failed there. Built here, outside any test, it
+    is read from matplotlib's cache from then on."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.font_manager  # builds the list, or reads it from the cache
+
+
+build_matplotlibs_font_list()
+
 #: The tests stop processes with SIGINT, as Ctrl-C does. A suite started as a
 #: background job of a script (``nohup … &``) inherits SIGINT ignored, and so would
 #: every process it starts if this one kept it so: take it back (a handled signal is
