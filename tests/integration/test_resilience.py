@@ -32,6 +32,9 @@ from tests.integration.helpers import (
 from tests.tiers import liveness_s
 from tests.unit.test_fork import bus_from
 
+#: How long a run stays open for its joiners to start, connect and be admitted (s of
+#: wall time on an idle machine, scaled by liveness_s).
+JOINER_WALL_S = 12.0
 #: The documented bound on noticing a killed controller (docs/resilience.md).
 DETECTION_BOUND_S = 1.0
 
@@ -130,10 +133,11 @@ def two_followers_join_mid_run(tmp_path: Path) -> None:
     cfg = tmp_path / "two.toml"
     cfg.write_text(TWO_FOLLOWERS_NEAR)
     run_dir = tmp_path / "run"
-    # the two converge near t = 19 s: the run is kept open to 40 s (10 s of wall time)
-    # for the joiners to connect
-    proc = start_swarm("up", str(cfg), "--rate", "4", "--wait-for-joins", "40",
-                       "--out", str(run_dir))
+    # the two converge near t = 19 s: the run is kept open JOINER_WALL_S of wall time
+    # (at --rate 4) for the joiners to start and connect (it was 10 s: see
+    # a_scheduled_joiner_gone_before_its_tick, whose 6 s were too little once)
+    proc = start_swarm("up", str(cfg), "--rate", "4", "--wait-for-joins",
+                       f"{4 * liveness_s(JOINER_WALL_S):g}", "--out", str(run_dir))
     wait_for_ticks(run_dir)
     joins = [subprocess.Popen(swarm_cmd("join", str(run_dir), "--start", start, "--d", d,
                                         "--phi", phi, "--id", rid),
@@ -265,11 +269,15 @@ def a_scheduled_joiner_gone_before_its_tick(tmp_path: Path) -> None:
         "[sim]", "[sim]\ntick_deadline_s = 2.0").replace("at = 12.0", "at = 24.0"))
     run_dir = tmp_path / "run"
     # the others converge near t = 19 s, "late" is parked near t = 32 s (2 s of wall
-    # time after its tick): the run is kept open to 56 s (6 s of wall time more) for
-    # the joiner to connect
-    proc = start_swarm("up", str(cfg), "--rate", "4", "--wait-for-joins", "56",
+    # time after its tick): the run is kept open JOINER_WALL_S of wall time more (at
+    # --rate 4) for the joiner to start, connect and be admitted. 6 s had been too
+    # little once on a loaded machine (the integration tier and two busy loops on 2
+    # cores): the run ended "converged, but parked: late" with no request from the
+    # joiner yet.
+    hold_s = 32.0 + 4 * liveness_s(JOINER_WALL_S)
+    proc = start_swarm("up", str(cfg), "--rate", "4", "--wait-for-joins", f"{hold_s:g}",
                        "--out", str(run_dir))
-    joiner = None
+    joiner, joined = None, (None, "")
     try:
         pids = wait_for_ticks(run_dir)
         assert world_snapshot(run_dir)["tick"] < 280  # the join is at tick 480
@@ -284,8 +292,8 @@ def a_scheduled_joiner_gone_before_its_tick(tmp_path: Path) -> None:
     finally:
         kill_if_running(proc)
         if joiner is not None:
-            finish(joiner)
-    assert code == 0, out
+            joined = finish(joiner)
+    assert code == 0, (out, joined)
     result = load_result(run_dir)
     assert result["completed"] and result["parked"] == [] and result["collisions"] == []
     kinds = [(e["kind"], e.get("robot"), e.get("reason")) for e in result["events"]
