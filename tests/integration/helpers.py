@@ -32,6 +32,14 @@ ROOT = Path(__file__).resolve().parents[2]
 NEAR_GOAL: dict[str, Any] = {"leader.goal": [4.5, 5.5, 0.0]}
 
 
+#: How long a paced run is kept open (``--wait-for-joins``) for its joiners to start,
+#: connect and be admitted (s of wall time on an idle machine; scale it with
+#: liveness_s). 6 s had been too little once on a loaded machine (the integration
+#: tier and two busy loops on the 2 cores): a run ended "converged, but parked" before
+#: its joiner's request came.
+JOINER_WALL_S = 12.0
+
+
 def config_variant(folder: Path, base: str | Path, changes: dict[str, Any],
                    name: str | None = None) -> Path:
     """Config ``base`` (a name under configs/, or a path) with ``changes`` made, by

@@ -25,7 +25,6 @@ from swarm.bus.session import open_session
 from swarm.nodes.admission import SPAWN_BURST
 from swarm.nodes.world import VIEW_EVERY_S
 from tests.integration.helpers import (
-    NEAR_GOAL,
     assert_poses_equal_in_process,
     config_variant,
     load_result,
@@ -127,10 +126,14 @@ PER_KEY = 12
 
 
 def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
-    # exp7 with NEAR_GOAL at --rate 2: 10 s of wall time for a flood of about 3
-    cfg = config_variant(tmp_path, "exp7", NEAR_GOAL)
+    # exp7 at --rate 2: 26 s of wall time for a flood and its queries of about 3 (on an
+    # idle machine). With exp7's NEAR_GOAL (10 s) the run had converged and world had
+    # gone before the flood's ninth spawn query, which no one answered then, on a
+    # loaded machine (the integration tier and two busy loops on the 2 cores).
+    cfg = config_variant(tmp_path, "exp7", {})
     run_dir = tmp_path / "run"
-    proc = start_swarm("up", str(cfg), "--rate", "2", "--out", str(run_dir))
+    proc = start_swarm("up", str(cfg), "--rate", f"{2 / liveness_s(1.0):g}",
+                       "--out", str(run_dir))
     wait_for_ticks(run_dir)
     info = json.loads((run_dir / "run.json").read_text())
     prefix = f"swarm/{info['run_id']}"
@@ -162,10 +165,11 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
                                 congestion_control=zenoh.CongestionControl.BLOCK)
                     sent[leaf] = sent.get(leaf, 0) + 1
         assert PER_KEY <= SPAWN_BURST  # all read: none is refused unread as too many
-        for data in payloads("spawn", PER_KEY):
+        for k, data in enumerate(payloads("spawn", PER_KEY)):
             replies = list(session.get(f"{prefix}/spawn/j9", payload=data,
                                        timeout=liveness_s(5.0)))
-            assert replies and replies[0].ok is not None
+            assert replies and replies[0].ok is not None, \
+                f"no answer to spawn query {k} (the run still going: {proc.poll() is None})"
             assert msgpack.unpackb(replies[0].ok.payload.to_bytes())["ok"] is False
         for query in ("plan", "snapshot"):
             for data in payloads("spawn", 3):  # an unexpected payload is ignored

@@ -15,7 +15,7 @@ import sys
 
 import pytest
 
-from tests.integration.helpers import ROOT, load_result
+from tests.integration.helpers import JOINER_WALL_S, ROOT, load_result
 from tests.integration.test_resilience import TWO_FOLLOWERS_NEAR, finish, wait_for_ticks
 from tests.tiers import liveness_s
 
@@ -63,9 +63,11 @@ def test_a_follower_on_another_host_joins_over_the_network(two_hosts, tmp_path):
     cfg.write_text(TWO_FOLLOWERS_NEAR)
     run_dir = tmp_path / "run"
     swarm = [sys.executable, "-m", "swarm.cli"]
-    # the two converge near t = 19 s: kept open to 30 s (7.5 s of wall time) for the join
+    # the two converge near t = 19 s: kept open JOINER_WALL_S of wall time (at --rate 4)
+    # for the join
     up = subprocess.Popen(["ip", "netns", "exec", host_a, *swarm, "up", str(cfg), "--rate", "4",
-                           "--wait-for-joins", "30", "--secure", "--listen",
+                           "--wait-for-joins", f"{4 * liveness_s(JOINER_WALL_S):g}",
+                           "--secure", "--listen",
                            f"tls/{address}:7447", "--out", str(run_dir)],
                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for_ticks(run_dir)

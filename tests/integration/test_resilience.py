@@ -16,6 +16,7 @@ from swarm.logs.verify import verify
 from swarm.runner.outputs import ACCURACY_M, ACCURACY_RAD
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
+    JOINER_WALL_S,
     NEAR_GOAL,
     at_once,
     config_variant,
@@ -32,9 +33,6 @@ from tests.integration.helpers import (
 from tests.tiers import liveness_s
 from tests.unit.test_fork import bus_from
 
-#: How long a run stays open for its joiners to start, connect and be admitted (s of
-#: wall time on an idle machine, scaled by liveness_s).
-JOINER_WALL_S = 12.0
 #: The documented bound on noticing a killed controller (docs/resilience.md).
 DETECTION_BOUND_S = 1.0
 

@@ -30,6 +30,7 @@ from swarm.logs.perrobot import per_robot_messages
 from swarm.logs.reader import RunLog
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
+    JOINER_WALL_S,
     NEAR_GOAL,
     assert_poses_equal_in_process,
     config_variant,
@@ -43,6 +44,7 @@ from tests.integration.test_resilience import (
     finish,
     wait_for_ticks,
 )
+from tests.tiers import liveness_s
 
 
 def config_from(d: dict) -> zenoh.Config:
@@ -173,9 +175,10 @@ def test_a_joiner_gets_a_spare_identity_and_converges(tmp_path):
     cfg = tmp_path / "two.toml"
     cfg.write_text(TWO_FOLLOWERS_NEAR.replace('"exp7-two"', '"exp7-sec"'))
     run_dir = tmp_path / "run"
-    # the two converge near t = 19 s: kept open to 30 s (7.5 s of wall time) for the join
-    proc = start_swarm("up", str(cfg), "--secure", "--rate", "4", "--wait-for-joins", "30",
-                       "--out", str(run_dir))
+    # the two converge near t = 19 s: kept open JOINER_WALL_S of wall time (at --rate 4)
+    # for the join
+    proc = start_swarm("up", str(cfg), "--secure", "--rate", "4", "--wait-for-joins",
+                       f"{4 * liveness_s(JOINER_WALL_S):g}", "--out", str(run_dir))
     wait_for_ticks(run_dir)
     join = run_swarm("join", str(run_dir), "--start", "0.5,2.5,0", "--slot", "auto")
     code, out = finish(proc)
