@@ -31,7 +31,6 @@ from swarm.logs.reader import RunLog
 from tests.conftest import CONFIGS
 from tests.integration.helpers import (
     JOINER_WALL_S,
-    NEAR_GOAL,
     assert_poses_equal_in_process,
     config_variant,
     load_result,
@@ -58,11 +57,14 @@ def plain_config(endpoint: str) -> zenoh.Config:
 
 @pytest.fixture(scope="module")
 def secure_run(tmp_path_factory):
-    """exp7 with NEAR_GOAL at --rate 2: 10 s of wall time for an attack of about 4."""
+    """exp7 at --rate 2: 26 s of wall time (scaled by SWARM_TEST_SLOWDOWN) for an attack
+    of about 4 on an idle machine. (exp7 near its goal gave it 10 s: a flood of about 3
+    outlasted such a run on a loaded machine, test_fuzz_bus.)"""
     base = tmp_path_factory.mktemp("secure")
-    cfg = config_variant(base, "exp7", NEAR_GOAL)
+    cfg = config_variant(base, "exp7", {})
     run_dir = base / "run"
-    proc = start_swarm("up", str(cfg), "--secure", "--rate", "2", "--out", str(run_dir))
+    proc = start_swarm("up", str(cfg), "--secure", "--rate", f"{2 / liveness_s(1.0):g}",
+                       "--out", str(run_dir))
     wait_for_ticks(run_dir)
     info = json.loads((run_dir / "run.json").read_text())
     outcome = {"attempts": attack(run_dir, info, base)}
