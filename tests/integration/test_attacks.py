@@ -40,6 +40,7 @@ from tests.integration.helpers import (
     swarm_env,
 )
 from tests.integration.test_resilience import finish, wait_for_ticks
+from tests.tiers import liveness_s
 
 EXP7 = CONFIGS / "exp7.toml"
 #: Far from every robot's way in exp7 (map -6.5..13.5 x -0.5..10.5; the formation ends
@@ -68,6 +69,14 @@ def events_of(mcap: Path, kind: str) -> list[dict]:
 
 
 # -- the two attacked runs, side by side (paced runs: they mostly wait) -----------------
+#: The attacked runs' pace: exp7 at --rate 1 takes 53 s of wall time (scaled by
+#: SWARM_TEST_SLOWDOWN), for attacks of about 10 s on an idle machine. At --rate 2 (26
+#: s) the secure run had ended before its attack did on a loaded machine (the
+#: integration tier and two busy loops on the 2 cores): the attack's last sessions
+#: found no router.
+ATTACKED_RATE = f"{1 / liveness_s(1.0):g}"
+
+
 @pytest.fixture(scope="module")
 def attacks(tmp_path_factory):
     """The secure run and the plain run below, attacked at once (``at_once``)."""
@@ -83,12 +92,18 @@ def secure_attack(attacks):
 
 def attack_the_secure_run(folder: Path):
     run_dir = folder / "run"
-    proc = start_swarm("up", str(EXP7), "--secure", "--rate", "2", "--out", str(run_dir))
+    proc = start_swarm("up", str(EXP7), "--secure", "--rate", ATTACKED_RATE,
+                       "--out", str(run_dir))
     try:
         wait_for_ticks(run_dir)
         info = json.loads((run_dir / "run.json").read_text())
         assert hand_out(run_dir / "secrets", "j1") == "j1"  # the attacker's, as given
-        seen = attack_as_j1(run_dir, info)
+        try:
+            seen = attack_as_j1(run_dir, info)
+        except Exception as exc:
+            if proc.poll() is not None:
+                exc.add_note("the run had ended before the attack did")
+            raise
     finally:
         code, out = finish_or_stop(proc)
     return run_dir, info, seen, code, out
@@ -250,7 +265,8 @@ def plain_attack(attacks):
 
 def attack_the_plain_run(folder: Path):
     run_dir = folder / "runs" / "run"
-    proc = subprocess.Popen(swarm_cmd("up", str(EXP7), "--rate", "2", "--out", str(run_dir)),
+    proc = subprocess.Popen(swarm_cmd("up", str(EXP7), "--rate", ATTACKED_RATE,
+                                      "--out", str(run_dir)),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=swarm_env(), umask=0o022)
     seen: dict = {}
