@@ -13,7 +13,7 @@ import tomli_w
 
 from swarm.logs.replay import replay_log
 from tests.conftest import CONFIGS
-from tests.integration.helpers import run_swarm, start_swarm, swarm_cmd, swarm_env
+from tests.integration.helpers import JOINER_WALL_S, run_swarm, start_swarm, swarm_cmd, swarm_env
 from tests.integration.test_resilience import TWO_FOLLOWERS, finish, wait_for_ticks
 from tests.tiers import liveness_s
 
@@ -80,7 +80,10 @@ def test_a_follower_that_joined_by_hand_replays_identical(tmp_path):
     cfg = tmp_path / "two.toml"
     cfg.write_text(tomli_w.dumps(doc))
     run_dir = tmp_path / "run"
-    proc = start_swarm("up", str(cfg), "--rate", "4", "--out", str(run_dir))
+    # the 20 s simulated over JOINER_WALL_S of wall time (it was --rate 4, 5 s: a joiner
+    # took more than 6 s to be admitted once on a loaded machine, test_resilience)
+    rate = 20.0 / liveness_s(JOINER_WALL_S)
+    proc = start_swarm("up", str(cfg), "--rate", f"{rate:g}", "--out", str(run_dir))
     wait_for_ticks(run_dir)
     joiner = subprocess.Popen(swarm_cmd("join", str(run_dir), "--start", "0.5,2.5,0",
                                         "--d", "2.0", "--phi", "0.0", "--id", "f3"),
