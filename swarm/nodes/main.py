@@ -67,7 +67,9 @@ class NodeOptions:
     not up yet (:data:`~swarm.nodes.base.ROUTER_WAIT_S`); ``world_wait_s``: how long a
     node waits for world's token (:data:`~swarm.nodes.base.STARTUP_TIMEOUT_S`);
     ``robots``: a pool's followers (``robot`` is then the pool's own name, that of
-    its reports and, under ``--secure``, of its identity: :mod:`swarm.nodes.pool`).
+    its reports and, under ``--secure``, of its identity: :mod:`swarm.nodes.pool`);
+    ``pools``: world's, the followers of each pool of the run (a process's robots,
+    parked together when one of their tokens goes).
     ``restore``: a fork's world or controller starts from its part of the snapshot
     in this file (``swarm.runner.fork``: ``codec.restore_msg``); ``fork``: the
     recorder of a fork writes it as the log's ``fork`` metadata (parent run, file,
@@ -97,6 +99,7 @@ class NodeOptions:
     foxglove_port: int = 8765
     law: str | None = None
     robots: tuple[str, ...] = ()
+    pools: tuple[tuple[str, ...], ...] = ()
     restore: str | None = None
     fork: tuple[tuple[str, str], ...] = ()
     prelude: tuple[tuple[str, bytes], ...] = ()
@@ -207,7 +210,7 @@ def _run_role(node: Node, opts: NodeOptions, cfg: Config, sc: Scenario, seed: in
     if opts.role == "world":
         from swarm.nodes.world import run_world
         run_world(node, cfg, opts.rate, list(opts.expect), seed, opts.hold_open_s,
-                  opts.outcome, opts.issued, opts.restore)
+                  opts.outcome, opts.issued, opts.restore, opts.pools)
     elif opts.role == "planner":
         from swarm.nodes.planner import run_planner
         run_planner(node, sc)

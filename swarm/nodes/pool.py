@@ -13,7 +13,8 @@ Its commands of a tick go out as one burst, batched by zenoh, the last one expre
 (:func:`~swarm.bus.session.burst_publisher`): the same messages in fewer frames.
 It declares one token ``alive/follower/<robot>`` per robot and none of its own:
 world waits for and parks each robot by its token as before, and when the pool
-dies its session's tokens all go, so its robots are parked together.
+dies its session's tokens all go, so its robots are parked together (world knows
+each pool's robots from the launcher, and the first token to go parks them all).
 
 A robot's injected hang (``[[faults.hangs]]``) blocks the pool's one loop, and so
 every robot of the pool (its robots share the process, as they would share a

@@ -164,6 +164,8 @@ class WorldNode:
         node.on_liveliness(keys.alive_all, lambda token, alive: node.wake(
             Local("live", (keys.leaf(token)[1:], alive))))
         self.config_text = ""
+        #: robot -> the robots of its pool (one process, one session), if it is in one
+        self.pool_of: dict[str, tuple[str, ...]] = {}
 
         def on_spawn(query: zenoh.Query) -> None:
             node.wake(Local("spawn", query))
@@ -328,13 +330,22 @@ class WorldNode:
         self.live.discard(token)
         if self.ended:
             return  # the run is over: a process that leaves now ends with it, no loss
-        if role in ("leader", "follower") and (self.lockstep.park(robot)
-                                               or robot in self.stalled):
-            self.stalled.discard(robot)
-            kind = "leader_lost" if robot == "leader" else "leave"
-            self._event(kind, {"robot": robot, "wall": time.time()})
-        elif role not in ("leader", "follower"):
+        if role in ("leader", "follower"):
+            for lost in self._gone_with(robot):
+                if self.lockstep.park(lost) or lost in self.stalled:
+                    self.stalled.discard(lost)
+                    kind = "leader_lost" if lost == "leader" else "leave"
+                    self._event(kind, {"robot": lost, "wall": time.time()})
+        else:
             self._event("leave", {"token": token, "wall": time.time()})
+
+    def _gone_with(self, robot: str) -> list[str]:
+        """The robots whose controller went with ``robot``'s token: ``robot``, then the
+        rest of its pool (:attr:`pool_of`). A pool's tokens all go with its session, but
+        each comes to this loop on its own: on a loaded machine the second came a tick
+        after the first, and the pool's robots were parked a tick apart. A pool mate's
+        own token, when it comes, finds its robot parked already (no second event)."""
+        return [robot, *(r for r in self.pool_of.get(robot, ()) if r != robot)]
 
     def _required(self, robot: str, tick: int) -> bool:
         return f"{role_of(robot)}/{robot}" in self.live and self._driven(robot, tick)
@@ -578,9 +589,12 @@ class WorldNode:
 
 def run_world(node: Node, cfg: Config, rate: float | None, expect: list[str],
               seed: int, hold_open_s: float = 0.0, outcome: str | None = None,
-              issued: str | None = None, restore: str | None = None) -> None:
-    """Run world until the run is over (``outcome``, ``issued``, ``restore``: see
-    NodeOptions)."""
+              issued: str | None = None, restore: str | None = None,
+              pools: tuple[tuple[str, ...], ...] = ()) -> None:
+    """Run world until the run is over (``outcome``, ``issued``, ``restore``, ``pools``:
+    see NodeOptions)."""
     restored = None if restore is None else restored_lockstep(cfg, seed, hold_open_s, restore)
     node.announce()
-    WorldNode(node, cfg, rate, expect, seed, hold_open_s, outcome, issued, restored).run()
+    world = WorldNode(node, cfg, rate, expect, seed, hold_open_s, outcome, issued, restored)
+    world.pool_of = {robot: pool for pool in pools for robot in pool}
+    world.run()

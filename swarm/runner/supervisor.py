@@ -196,7 +196,8 @@ class Swarm:
         self.spawn("world", self.node("world", expect=tuple(expect), rate=self.rate,
                                       hold_open_s=self.hold_open_s,
                                       outcome=str(self.out_dir / OUTCOME_FILE),
-                                      issued=issued, restore=restore.get("world")))
+                                      issued=issued, restore=restore.get("world"),
+                                      pools=tuple((pools or {}).values())))
         pooled = {r for robots in (pools or {}).values() for r in robots}
         for robot in (r for r in controllers if r not in external and r not in pooled):
             role = "leader" if robot == "leader" else "follower"
