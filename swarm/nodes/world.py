@@ -128,7 +128,8 @@ def restored_lockstep(cfg: Config, seed: int, hold_open_s: float, restore: str) 
 class WorldNode:
     def __init__(self, node: Node, cfg: Config, rate: float | None, expect: list[str],
                  seed: int, hold_open_s: float = 0.0, outcome: str | None = None,
-                 issued: str | None = None, restored: Lockstep | None = None) -> None:
+                 issued: str | None = None, restored: Lockstep | None = None,
+                 pools: tuple[tuple[str, ...], ...] = ()) -> None:
         self.node = node
         self.outcome = outcome
         self.admission = Admission(None if issued is None else Path(issued))
@@ -165,7 +166,7 @@ class WorldNode:
             Local("live", (keys.leaf(token)[1:], alive))))
         self.config_text = ""
         #: robot -> the robots of its pool (one process, one session), if it is in one
-        self.pool_of: dict[str, tuple[str, ...]] = {}
+        self.pool_of = {robot: pool for pool in pools for robot in pool}
 
         def on_spawn(query: zenoh.Query) -> None:
             node.wake(Local("spawn", query))
@@ -595,6 +596,5 @@ def run_world(node: Node, cfg: Config, rate: float | None, expect: list[str],
     see NodeOptions)."""
     restored = None if restore is None else restored_lockstep(cfg, seed, hold_open_s, restore)
     node.announce()
-    world = WorldNode(node, cfg, rate, expect, seed, hold_open_s, outcome, issued, restored)
-    world.pool_of = {robot: pool for pool in pools for robot in pool}
-    world.run()
+    WorldNode(node, cfg, rate, expect, seed, hold_open_s, outcome, issued, restored,
+              pools).run()
