@@ -207,6 +207,7 @@ def test_a_join_or_token_under_a_driven_robots_name_parks_nothing(tmp_path):
             while (snap := world_snapshot(run_dir))["tick"] < gone + 40:
                 assert snap["parked"] == [], snap["parked"]
                 time.sleep(0.05)
+            stopped_at = snap["tick"]
     finally:
         proc.send_signal(signal.SIGINT)
         finish(proc)
@@ -214,8 +215,10 @@ def test_a_join_or_token_under_a_driven_robots_name_parks_nothing(tmp_path):
     assert "a robot named 'f1' is already in the run" in taken.stderr
     assert reserved.returncode == 2 and "--id: 'world' is no follower id" in reserved.stderr
     from swarm.logs.reader import iter_messages
+    # what came before the Ctrl-C: the launcher then stops every process at once, and
+    # world, still up, may log a token's end (seen: the planner's leave, ticks later)
     kinds = [m.topic.rsplit("/", 1)[1] for m in iter_messages(run_dir / "run.mcap")
-             if "/event/" in m.topic]
+             if "/event/" in m.topic and m.msg["tick"] <= stopped_at]
     assert "refused" in kinds  # world did refuse the join of f1
     assert not {"leave", "leader_lost", "stalled"} & set(kinds), kinds
     rejected = json.loads((run_dir / "logs" / "world.rejected.json").read_text())
