@@ -185,9 +185,8 @@ def recorder_exit(events: list[dict[str, Any]]) -> dict[str, Any] | None:
     and the ticks until it is back are missing from the log, though it may log the
     run's end), or ``recorder_stopped`` (it was still logging when the launcher's wait
     for it ran out, and was stopped)."""
-    ranked = [(rank, k, e) for k, e in enumerate(events)
-              if (rank := _recorder_loss_rank(e)) is not None]
-    return min(ranked, key=lambda r: (r[0], r[1]))[2] if ranked else None
+    causes = [(rank, e) for e in events if (rank := _recorder_loss_rank(e)) is not None]
+    return min(causes, key=lambda c: c[0])[1] if causes else None  # min: the first of a rank
 
 
 def _recorder_loss_rank(event: dict[str, Any]) -> int | None:
