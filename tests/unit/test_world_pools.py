@@ -8,20 +8,16 @@ from __future__ import annotations
 import types
 from types import SimpleNamespace
 
+from swarm.model.lockstep import Lockstep
 from swarm.nodes.world import WorldNode
 
 
-class Lockstep:
-    """The part of the model's Lockstep that parking reads: Lockstep.park's rule."""
-
-    def __init__(self, robots: list[str]) -> None:
-        self.robots, self.parked = robots, set()
-
-    def park(self, robot: str) -> bool:
-        if robot not in self.robots or robot in self.parked:
-            return False
-        self.parked.add(robot)
-        return True
+def lockstep(robots: list[str]) -> SimpleNamespace:
+    """The part of the model's Lockstep that parking reads, with its own ``park``."""
+    state = SimpleNamespace(world=SimpleNamespace(poses={r: (0.0, 0.0, 0.0) for r in robots}),
+                            parked=set(), leader_lost_at=None)
+    state.park = types.MethodType(Lockstep.park, state)
+    return state
 
 
 def world(pools: tuple[tuple[str, ...], ...] = ()) -> SimpleNamespace:
@@ -30,7 +26,7 @@ def world(pools: tuple[tuple[str, ...], ...] = ()) -> SimpleNamespace:
     events: list[tuple[str, str]] = []
     node = SimpleNamespace(
         live={"leader/leader", *(f"follower/{r}" for r in robots[1:])}, ended=False,
-        stalled=set(), lockstep=Lockstep(robots), events=events,
+        stalled=set(), lockstep=lockstep(robots), events=events,
         pool_of={robot: pool for pool in pools for robot in pool},
         node=SimpleNamespace(reject=lambda exc: None))
     node._event = lambda kind, body: events.append((kind, body["robot"]))
