@@ -33,7 +33,8 @@ from tests.integration.helpers import (
 from tests.tiers import liveness_s
 from tests.unit.test_fork import bus_from
 
-#: The documented bound on noticing a killed controller (docs/resilience.md).
+#: The documented bound on noticing a killed controller (docs/resilience.md), on an
+#: idle machine: scaled by SWARM_TEST_SLOWDOWN (liveness_s) like every wall-time budget.
 DETECTION_BOUND_S = 1.0
 
 TWO_FOLLOWERS = """
@@ -320,7 +321,7 @@ def test_killed_follower_is_detected_parked_and_the_others_complete(tmp_path):
     leave = [e for e in result["events"] if e["kind"] == "leave" and e.get("robot") == "f4"]
     assert len(leave) == 1
     delay = leave[0]["wall"] - killed_at
-    assert 0 <= delay < DETECTION_BOUND_S, f"detected after {delay:.3f} s"
+    assert 0 <= delay < liveness_s(DETECTION_BOUND_S), f"detected after {delay:.3f} s"
     for robot in result["robots"]:
         if robot["id"] != "f4":
             assert_in_bar(robot)

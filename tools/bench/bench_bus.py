@@ -2,7 +2,7 @@
 
     python tools/bench/bench_bus.py [--followers 1,4,16,64] [--ticks 300] [--transport tcp]
                                     [--repeat 1] [--cpu] [--method] [--json bus.json]
-                                    [--no-exp7] [--raw-low-latency]
+                                    [--no-exp7] [--raw-low-latency] [--raw-node-runtime]
 
 For each follower count N it runs, in the same session and on the same
 machine, (a) ``swarm up`` on the column scenario (leader + N follower
@@ -29,7 +29,9 @@ without the recorder) and the resident memory of one follower process. ``--json`
 also writes the rows (for ``plot_scale.py --bus``); ``--no-exp7`` leaves out exp7
 and the memory figure. swarm's direct links are low-latency ones
 (``swarm.bus.session.LOW_LATENCY``); the raw script's are zenoh's default, plain
-zenoh as a user would write it, unless ``--raw-low-latency``."""
+zenoh as a user would write it, unless ``--raw-low-latency``; and the raw script runs
+on zenoh's own runtime, unless ``--raw-node-runtime`` puts it on swarm's node runtime
+(``swarm.bus.session.NODE_RUNTIME``), which swarm's nodes run on."""
 
 from __future__ import annotations
 
@@ -55,7 +57,7 @@ import tomli_w  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from swarm.bus.session import free_tcp_port, open_session  # noqa: E402
+from swarm.bus.session import NODE_RUNTIME, free_tcp_port, open_session  # noqa: E402
 from swarm.config import load_config, to_scenario  # noqa: E402
 from swarm.runner.result import read_result  # noqa: E402
 from tools.bench.bench_scale import cpu_s, steady_cpu_of_run, steady_cpu_per_tick  # noqa: E402
@@ -146,6 +148,20 @@ def local_endpoint(transport: str, work: Path, name: str) -> str:
             else f"unixsock-stream/{work}/{name}.sock")
 
 
+#: Set by --raw-node-runtime: the raw script's processes run zenoh on swarm's node
+#: runtime (``ZENOH_RUNTIME``), as swarm's nodes do; the router (in this process, as
+#: the launcher's is in its own) keeps zenoh's default either way.
+RAW_NODE_RUNTIME = False
+
+
+def raw_env() -> dict[str, str]:
+    """The environment of the raw script's processes."""
+    env = dict(os.environ)
+    if RAW_NODE_RUNTIME and not env.get("ZENOH_RUNTIME", "").strip():
+        env["ZENOH_RUNTIME"] = NODE_RUNTIME
+    return env
+
+
 def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path,
              cpu: bool = False, method: Path | None = None
              ) -> tuple[float, dict[str, float], dict[str, Any] | None]:
@@ -165,11 +181,12 @@ def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path,
         robots = ["leader", *to_scenario(load_config(method)).follower_ids]
         ctrl_args = [["method-ctrl", str(method), endpoint, r] for r in robots]
         world_args = ["method-world", str(method), endpoint, str(ticks)]
+    env = raw_env()
     try:
-        procs += [subprocess.Popen([PY, RAW, *args, *world_link], text=True)
+        procs += [subprocess.Popen([PY, RAW, *args, *world_link], text=True, env=env)
                   for args in ctrl_args]
         world = subprocess.Popen([PY, RAW, *world_args, *world_link],
-                                 stdout=subprocess.PIPE, text=True)
+                                 stdout=subprocess.PIPE, text=True, env=env)
         procs.append(world)
         assert world.stdout is not None
         waited = time.monotonic()
@@ -304,6 +321,11 @@ def parse_args() -> argparse.Namespace:
                         help="the raw script's direct links on zenoh's low-latency "
                              "transport too, as swarm's are (the default is zenoh's own "
                              "transport: plain zenoh as a user would write it)")
+    parser.add_argument("--raw-node-runtime", action="store_true",
+                        help="the raw script's processes on swarm's node runtime too "
+                             "(ZENOH_RUNTIME = swarm.bus.session.NODE_RUNTIME: zenoh on "
+                             "one worker thread), as swarm's nodes run; the default is "
+                             "zenoh's own runtime")
     return parser.parse_args()
 
 
@@ -322,6 +344,7 @@ def make_tables(args: argparse.Namespace) -> Tables:
     table = Table(title=f"lockstep ticks/s, {args.ticks} ticks, every controller its own "
                         f"process, {args.transport}"
                         + ("; raw direct links low-latency" if args.raw_low_latency else "")
+                        + ("; raw on the node runtime" if args.raw_node_runtime else "")
                         + rounds)
     for col in ("followers", "framework star", "raw star", "framework / raw (star)",
                 "framework direct", "raw direct", "framework / raw (direct)",
@@ -424,6 +447,8 @@ def main() -> None:
     args = parse_args()
     if args.raw_low_latency:
         os.environ["RAW_LOW_LATENCY"] = "1"  # the raw script's processes read it
+    global RAW_NODE_RUNTIME
+    RAW_NODE_RUNTIME = args.raw_node_runtime
     rows: list[dict[str, Any]] = []
     console = Console()
     if not console.is_terminal:  # a file or a pipe: room for the tables' columns
