@@ -44,6 +44,7 @@ from typing import Any, NoReturn, TypeAlias
 
 import msgpack
 
+from swarm.bus.layouts import command_fields
 from swarm.model.posetable import BYTES_PER_POSE, PoseTable
 from swarm.model.scenario import MAX_ROBOTS as SCENARIO_MAX_ROBOTS
 from swarm.model.scenario import ROBOT_ID_PATTERN
@@ -214,6 +215,28 @@ class CmdMsg:
     obs_tick: int | None = None
     rx: LinkRx | None = None
     law_fault: LawFault | None = None
+
+
+_new = object.__new__
+_cmd_slots = tuple(getattr(CmdMsg, name).__set__ for name in
+                   ("tick", "t", "v_lin", "omega", "obs_tick", "rx", "law_fault"))
+
+
+def _cmd_of(tick: int, t: float, v_lin: float, omega: float, obs_tick: int,
+            rx: LinkRx | None) -> CmdMsg:
+    """``CmdMsg(tick, t, v_lin, omega, obs_tick, rx)``, its slots set directly: the same
+    value for half what its frozen ``__init__`` costs (an ``object.__setattr__`` call a
+    field), which world and the recorder paid a command each (the fast path's)."""
+    cmd = _new(CmdMsg)
+    s_tick, s_t, s_v, s_omega, s_obs, s_rx, s_fault = _cmd_slots
+    s_tick(cmd, tick)
+    s_t(cmd, t)
+    s_v(cmd, v_lin)
+    s_omega(cmd, omega)
+    s_obs(cmd, obs_tick)
+    s_rx(cmd, rx)
+    s_fault(cmd, None)
+    return cmd
 
 
 @dataclass(frozen=True, slots=True)
@@ -714,6 +737,58 @@ def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> Pos
     tick = _tick(_get(m, "poses", "tick"), "poses", "tick", tick_window)
     t = _time(_get(m, "poses", "t"), "poses", "t")
     bodies = _robot_map(_get(m, "poses", "robots"), "poses", "robots")
+    robots = _plain_entries(bodies, tick, t)
+    if robots is None:
+        robots = _entries(bodies, tick, t)
+    _extras(m, _POSES_FIELDS, "poses")
+    return PosesMsg(tick, t, robots, bodies)
+
+
+_pose_slots = tuple(getattr(PoseMsg, name).__set__ for name in
+                    ("tick", "t", "x", "y", "theta", "cmd_tick", "cmd_rx", "stale", "parked"))
+
+
+def _pose_of(tick: int, t: float, x: float, y: float, theta: float, cmd_tick: int
+             ) -> PoseMsg:
+    """``PoseMsg(tick, t, x, y, theta, cmd_tick)``, its slots set directly (as
+    :func:`_cmd_of` makes a command): the recorder made one a robot a tick."""
+    pose = _new(PoseMsg)
+    s_tick, s_t, s_x, s_y, s_theta, s_cmd_tick, s_rx, s_stale, s_parked = _pose_slots
+    s_tick(pose, tick)
+    s_t(pose, t)
+    s_x(pose, x)
+    s_y(pose, y)
+    s_theta(pose, theta)
+    s_cmd_tick(pose, cmd_tick)
+    s_rx(pose, None)
+    s_stale(pose, False)
+    s_parked(pose, False)
+    return pose
+
+
+def _plain_entries(bodies: Mapping[Any, Any], tick: int, t: float) -> dict[str, PoseMsg] | None:
+    """``poses``' entries if every one is as world puts it for a robot driven over a
+    perfect link (``x``, ``y``, ``theta`` as floats, ``cmd_tick`` of at most ``tick``,
+    nothing else), its id seen valid before and every position finite (their sum is
+    finite unless one is not, or it overflows: then :func:`_entries` decides); None
+    otherwise, so that :func:`_entries` finds the first refusal, as it would have."""
+    known, total = _KNOWN_IDS, 0.0
+    robots: dict[str, PoseMsg] = {}
+    for r, body in bodies.items():
+        if r not in known or type(body) is not dict or len(body) != 4:
+            return None
+        x, y, theta, cmd_tick = (body.get("x"), body.get("y"), body.get("theta"),
+                                 body.get("cmd_tick"))
+        if (type(x) is not float or type(y) is not float or type(theta) is not float
+                or type(cmd_tick) is not int or not -1 <= cmd_tick <= tick):
+            return None
+        total += x + y + theta
+        robots[r] = _pose_of(tick, t, x, y, theta, cmd_tick)
+    return robots if total - total == 0.0 else None
+
+
+def _entries(bodies: Mapping[Any, Any], tick: int, t: float) -> dict[str, PoseMsg]:
+    """``poses``' entries, each checked field by field (:func:`_pose_body`)."""
     robots: dict[str, PoseMsg] = {}
     for r, body in bodies.items():
         _robot(r, "poses", "robots")
@@ -724,8 +799,7 @@ def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> Pos
             raise Rejected("poses", f"robots.{r}.{own[0]}", "not a field of an entry (the "
                            "message's own)")
         robots[r] = _pose_body(body, "poses", f"robots.{r}.", tick, t, depth=3)
-    _extras(m, _POSES_FIELDS, "poses")
-    return PosesMsg(tick, t, robots, bodies)
+    return robots
 
 
 @dataclass(frozen=True, slots=True)
@@ -791,7 +865,31 @@ def decode_cmd(data: bytes, robot: str, v_bound_mps: float, omega_bound_radps: f
     The decoder never clamps: it returns what was sent or refuses it. The
     controllers saturate at their configured v_max/ω_max, so those are the
     natural bounds; pass looser ones (or ``math.inf``) to clamp in the model.
+
+    A command in the layout a controller of this version puts (:mod:`swarm.bus.
+    layouts`) whose values pass is read without a general decode; every other
+    payload, and one of that layout whose values would not pass, goes through
+    :func:`decode_cmd_fully`, which says why it is refused: the result is the same.
     """
+    fields = command_fields(data)
+    if fields is not None and robot in _KNOWN_IDS:
+        tick, t, v, omega, obs_tick, rx = fields
+        if (tick <= MAX_TICK and (tick_window is None
+                                  or tick_window[0] <= tick <= tick_window[1])
+                and obs_tick <= tick and t - t == 0.0 and t >= 0.0
+                and v - v == 0.0 and abs(v) <= v_bound_mps
+                and omega - omega == 0.0 and abs(omega) <= omega_bound_radps):
+            if rx is None:
+                return _cmd_of(tick, t, v, omega, obs_tick, None)
+            if rx[1] - rx[1] == 0.0 and rx[1] >= 0.0:
+                return _cmd_of(tick, t, v, omega, obs_tick, LinkRx(*rx))
+    return decode_cmd_fully(data, robot, v_bound_mps, omega_bound_radps, tick_window)
+
+
+def decode_cmd_fully(data: bytes, robot: str, v_bound_mps: float, omega_bound_radps: float,
+                     tick_window: tuple[int, int] | None = None) -> CmdMsg:
+    """:func:`decode_cmd` by the general path only: msgpack into a map, then each field
+    checked (what decides every payload that is not of a controller's layout)."""
     key = _key("cmd", robot)
     m = _unpack(data, key)
     tick = _tick(_get(m, key, "tick"), key, "tick", tick_window)

@@ -25,9 +25,13 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Iterator, Mapping
+from typing import TYPE_CHECKING
 
 from swarm.model.kinematics import Pose
 from swarm.model.tables import PoseDict, pose_arrays
+
+if TYPE_CHECKING:  # numpy is imported where it is used (a controller's decode needs none)
+    import numpy as np
 
 #: Bytes per robot in a clock's ``xyt``: x, y, θ as little-endian float64.
 BYTES_PER_POSE = 24
@@ -42,7 +46,7 @@ def unpack_xyt(count: int, data: bytes) -> tuple[float, ...]:
 class PoseTable(Mapping[str, Pose]):
     """Robot ``ids[i]`` is at ``flat[3i:3i + 3] = (x m, y m, θ rad)``; read-only."""
 
-    __slots__ = ("_index", "flat", "ids")
+    __slots__ = ("_arrays", "_index", "flat", "ids")
 
     def __init__(self, ids: tuple[str, ...], flat: tuple[float, ...],
                  index: dict[str, int] | None = None) -> None:
@@ -51,6 +55,7 @@ class PoseTable(Mapping[str, Pose]):
         self.ids = ids
         self.flat = flat
         self._index = index if index is not None else {r: i for i, r in enumerate(ids)}
+        self._arrays: tuple[list[str], np.ndarray] | None = None
 
     @classmethod
     def from_bytes(cls, ids: tuple[str, ...], data: bytes,
@@ -65,6 +70,17 @@ class PoseTable(Mapping[str, Pose]):
         if type(poses) is PoseDict:
             return pose_arrays(poses)[1].astype("<f8").tobytes()
         return struct.pack(f"<{3 * len(poses)}d", *(v for p in poses.values() for v in p))
+
+    def own_arrays(self) -> tuple[list[str], np.ndarray]:
+        """:func:`~swarm.model.tables.pose_arrays` of the table: the ids and the N × 3
+        array of ``flat`` (made once, read-only), the floats the mapping gives."""
+        if self._arrays is None:
+            import numpy as np
+
+            xyt = np.array(self.flat, dtype=np.float64).reshape(len(self.ids), 3)
+            xyt.setflags(write=False)
+            self._arrays = (list(self.ids), xyt)
+        return self._arrays
 
     def first_non_finite(self) -> tuple[int, int] | None:
         """(robot position, 0 x / 1 y / 2 θ) of the first NaN or ±inf, None if every

@@ -89,11 +89,17 @@ class PoseDict(_Kept):
 
 def pose_arrays(poses: Mapping[str, Pose]) -> tuple[list[str], np.ndarray]:
     """(the ids in order, N × 3 of their x, y, θ) of ``poses``: a :class:`PoseDict`'s
-    kept arrays, else made (read-only: they may be shared)."""
+    kept arrays, a mapping's own (its ``own_arrays()``: a clock's
+    :class:`~swarm.model.posetable.PoseTable`, from its floats in one call, not a
+    lookup a robot), else made (read-only: they may be shared)."""
     if type(poses) is PoseDict:
         kept = poses._arrays
         if kept is not None:
             return kept
+    own = getattr(type(poses), "own_arrays", None)
+    if own is not None:  # a mapping over a run of floats already (a clock's PoseTable)
+        arrays: tuple[list[str], np.ndarray] = own(poses)
+        return arrays
     import numpy as np
 
     n = len(poses)

@@ -22,6 +22,7 @@ import contextlib
 import sys
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -108,6 +109,26 @@ def relay_cost(robot: str, data: bytes) -> int:
     return len(data) + len(robot) + RELAY_ENTRY_BYTES
 
 
+@dataclass(frozen=True, slots=True)
+class CmdKey:
+    """What world keeps of one robot's ``cmd/<robot>`` key, so that a command costs it
+    no string work: the robot, the key kind (``cmd/<robot>``, its counts' and
+    refusals' name), the bounds a command of it is held to (:data:`PHYSICAL_FACTOR`
+    times the robot's limits) and what its entry of a ``cmds`` costs beside its payload
+    (:func:`relay_cost`)."""
+
+    robot: str
+    kind: str
+    v_bound_mps: float
+    omega_bound_radps: float
+    relay_bytes: int
+
+    @classmethod
+    def of(cls, robot: str, v_max_mps: float, omega_max_radps: float) -> CmdKey:
+        return cls(robot, f"cmd/{robot}", PHYSICAL_FACTOR * v_max_mps,
+                   PHYSICAL_FACTOR * omega_max_radps, relay_cost(robot, b""))
+
+
 def role_of(robot: str) -> str:
     return "leader" if robot == "leader" else "follower"
 
@@ -153,6 +174,8 @@ class WorldNode:
         # and their bytes
         self.relayed: list[tuple[str, bytes]] = []
         self.relayed_bytes = 0
+        self.cmd_keys: dict[str, CmdKey] = {}  # by the key a command came on: robots of the run
+        self.tokens: dict[str, str] = {}  # robot -> its controller's token, "role/robot"
         keys = node.keys
         self.clock_pub = publisher(node.session, keys.clock)
         self.view_pub = publisher(node.session, keys.view)
@@ -278,23 +301,29 @@ class WorldNode:
 
     def _take_command(self, item: Inbound) -> str | None:
         """Check one payload of ``cmd/<robot>`` and keep it; its robot, if taken."""
-        robot = self.node.keys.leaf(item.key)[1]
+        key = item.key
+        known = self.cmd_keys.get(key)
+        if known is None:
+            robot = self.node.keys.leaf(key)[1]
+            if robot not in self.world.poses:
+                return None  # a key of no robot of this run: nobody reads it
+            known = self.cmd_keys[key] = CmdKey.of(robot, *self.world.limits(robot))
+        robot, data = known.robot, item.data
         if robot not in self.world.poses:
-            return None  # a key of no robot of this run: nobody reads it
-        v_max, w_max = self.world.limits(robot)
+            return None
         try:
-            if len(item.data) > MAX_CMD_BYTES:
-                raise Rejected(f"cmd/{robot}", "payload", f"{len(item.data)} bytes, over "
+            if len(data) > MAX_CMD_BYTES:
+                raise Rejected(known.kind, "payload", f"{len(data)} bytes, over "
                                f"the {MAX_CMD_BYTES}-byte limit of a command")
-            cmd = decode_cmd(item.data, robot, PHYSICAL_FACTOR * v_max, PHYSICAL_FACTOR * w_max,
+            cmd = decode_cmd(data, robot, known.v_bound_mps, known.omega_bound_radps,
                              tick_window=(0, self.world.tick))
         except Rejected as exc:
             self.node.reject(exc)
             return None
         self.cmds[robot] = (cmd.tick, cmd.v_lin, cmd.omega)
-        self.lockstep.count(f"cmd/{robot}")  # taken in: what the log gets from world
-        self.relayed.append((robot, item.data))
-        self.relayed_bytes += relay_cost(robot, item.data)
+        self.lockstep.count(known.kind)  # taken in: what the log gets from world
+        self.relayed.append((robot, data))
+        self.relayed_bytes += len(data) + known.relay_bytes
         if self.relayed_bytes > RELAY_BYTES or len(self.relayed) >= MAX_ROBOTS:
             self._relay()  # a flood before tick 0, or a tick of very many robots
         if cmd.law_fault is not None and robot != "leader":
@@ -349,7 +378,10 @@ class WorldNode:
         return [robot, *(r for r in self.pool_of.get(robot, ()) if r != robot)]
 
     def _required(self, robot: str, tick: int) -> bool:
-        return f"{role_of(robot)}/{robot}" in self.live and self._driven(robot, tick)
+        token = self.tokens.get(robot)
+        if token is None:
+            token = self.tokens[robot] = f"{role_of(robot)}/{robot}"
+        return token in self.live and self._driven(robot, tick)
 
     def _driven(self, robot: str, tick: int) -> bool:
         """Whether world drives ``robot`` at ``tick``: due from then, and not parked."""

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from swarm.bus.codec import cmds_msg
 from swarm.bus.messages import MAX_PAYLOAD_BYTES, MAX_ROBOTS, decode_cmds
-from swarm.nodes.world import MAX_CMD_BYTES, relay_batches
+from swarm.nodes.world import MAX_CMD_BYTES, PHYSICAL_FACTOR, CmdKey, relay_batches, relay_cost
 
 ids = st.from_regex(r"[A-Za-z0-9_]{1,64}", fullmatch=True)
 
@@ -33,3 +33,14 @@ def test_the_worst_case_is_split_by_bytes_and_by_count():
         assert len(cmds_msg(0, 0.0, batch)) <= MAX_PAYLOAD_BYTES
     many = [("f1", b"")] * (MAX_ROBOTS + 1)
     assert [len(b) for b in relay_batches(many)] == [MAX_ROBOTS, 1]
+
+
+@given(ids, st.binary(max_size=200), st.floats(0.1, 10.0), st.floats(0.1, 10.0))
+def test_what_world_keeps_of_a_command_key_is_what_it_would_work_out(robot, data, v_max,
+                                                                     w_max):
+    """A command's kind, bounds and relay cost, kept by key: the same as worked out."""
+    key = CmdKey.of(robot, v_max, w_max)
+    assert key.robot == robot and key.kind == f"cmd/{robot}"
+    assert (key.v_bound_mps, key.omega_bound_radps) == (PHYSICAL_FACTOR * v_max,
+                                                        PHYSICAL_FACTOR * w_max)
+    assert len(data) + key.relay_bytes == relay_cost(robot, data)
