@@ -210,7 +210,8 @@ def poses_payloads(draw: st.DrawFn) -> bytes:
                             | st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3),
                                         st.floats(-4, 4)))
         if draw(st.integers(0, 3)):
-            notes[robot] = {"cmd_tick": draw(st.integers(-2, tick + 1))}
+            # (up to the largest integer msgpack holds: tick + 1 may be 2**64)
+            notes[robot] = {"cmd_tick": draw(st.integers(-2, min(tick + 1, 2**64 - 1)))}
         elif draw(st.booleans()):
             notes[robot] = draw(odd_notes)
     data = poses_msg(tick, draw(any_floats), poses, notes)
