@@ -68,8 +68,11 @@ Pools = Mapping[str, Sequence[str]]
 JOINERS = 8
 #: In a secrets folder: the names of its spare joiner identities (JSON, a list) ...
 SPARE_FILE = "joiners.json"
-#: ... and the folder holding a mark per spare identity handed out (:func:`hand_out`).
+#: ... and the folder holding a mark per spare identity handed out (:func:`hand_out`),
 ISSUED_DIR = "issued"
+#: ... and the folder holding a mark per identity world gave back (its robot parked, its
+#: joiner never announced itself): only ``swarm join --id`` takes one of those again.
+RETURNED_DIR = "returned"
 #: How often :func:`open_checked` looks for a router (s).
 POLL_S = 0.01
 #: How often :func:`open_checked` tries again while nothing listens at its endpoint (s).
@@ -229,10 +232,20 @@ def hand_out(secrets_dir: Path, name: str | None = None) -> str | None:
     given; mark it handed out (``issued/<name>``, made atomically: two joins at once
     never get the same one) and return its name, or None when ``name`` (or every one) is
     handed out already. World takes a spawn only from an identity handed out, and gives
-    one back when its robot is parked because its joiner never announced itself."""
-    issued = Path(secrets_dir) / ISSUED_DIR
+    one back when its robot is parked because its joiner never announced itself
+    (:func:`mark_returned`). Such an identity is handed out again only by ``name``
+    (``swarm join --id``): its robot is still in the run, and a spawn under it drives
+    that robot again, wherever the request asked to start (a plain join handed it had
+    taken over a squatter's robot and skipped the slot check)."""
+    root = Path(secrets_dir)
+    issued = root / ISSUED_DIR
     issued.mkdir(mode=0o700, exist_ok=True)
-    for spare in [name] if name is not None else spare_identities(secrets_dir):
+    if name is not None:
+        candidates = [name]
+    else:
+        candidates = [n for n in spare_identities(root)
+                      if not (root / RETURNED_DIR / n).exists()]
+    for spare in candidates:
         try:
             fd = os.open(issued / spare, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
         except FileExistsError:
@@ -241,6 +254,17 @@ def hand_out(secrets_dir: Path, name: str | None = None) -> str | None:
             fh.write(f"{os.getpid()} {time.time():.3f}\n")
         return spare
     return None
+
+
+def mark_returned(issued_dir: Path, name: str) -> None:
+    """World gives ``name`` back (its robot parked, its joiner never announced itself):
+    unmark it handed out and mark it returned (``returned/<name>`` beside ``issued``),
+    so that only ``swarm join --id <name>`` takes it again (:func:`hand_out`)."""
+    returned = Path(issued_dir).parent / RETURNED_DIR
+    returned.mkdir(mode=0o700, exist_ok=True)
+    fd = os.open(returned / name, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    os.close(fd)
+    (Path(issued_dir) / name).unlink(missing_ok=True)
 
 
 def give_back(secrets_dir: Path, name: str) -> None:

@@ -14,7 +14,8 @@ asks the :class:`Admission` here (docs/security.md, "Joiners"):
 - a world told where the issued identities are (``swarm up --secure``: the run's
   ``secrets/issued``) takes a spawn only from an identity ``swarm join`` has handed
   out, and frees it again (:meth:`Admission.free`) when its robot is parked because
-  its joiner never announced itself;
+  its joiner never announced itself: marked returned, it is handed out again only by
+  name (``swarm join --id``), since a spawn under it drives that robot again;
 - each robot key and each session may ask :data:`SPAWN_BURST` times at once, then once
   every :data:`SPAWN_REFILL_S`: a request beyond that is refused unread;
 - refusals become events, but of one robot key only the first :data:`EVENTS_FIRST`,
@@ -32,6 +33,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from swarm.bus.security import mark_returned
 
 #: Spawn requests each robot key and each session may make at once, and how often one
 #: more comes back (s of wall time): a person's join asks once.
@@ -154,4 +157,4 @@ class Admission:
             del self.bound[session]
         if self.issued is not None:
             with contextlib.suppress(OSError):
-                (self.issued / robot).unlink()
+                mark_returned(self.issued, robot)

@@ -108,7 +108,7 @@ RUN_FILES = ("result.json", "run.mcap", "config.toml", "run.json")
 RUN_LEFTOVERS = ("pids.json", "outcome.json")
 #: (folder, the files a run writes in it): emptied of those, removed if then empty.
 RUN_FOLDERS = (("logs", ("*.log", "*.rejected.json")),
-               ("secrets/issued", ("*",)),
+               ("secrets/issued", ("*",)), ("secrets/returned", ("*",)),
                ("secrets", ("*.pem", "*.key", "*.json5", "joiners.json")))
 
 

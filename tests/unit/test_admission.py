@@ -3,6 +3,7 @@ announced itself does to the run's outcome (swarm.model.lockstep)."""
 
 from __future__ import annotations
 
+from swarm.bus.security import RETURNED_DIR
 from swarm.config import load_config, to_scenario
 from swarm.model.formation import formation_slot
 from swarm.model.lockstep import Ending, Lockstep
@@ -78,8 +79,9 @@ def test_one_robot_per_session_and_only_an_identity_handed_out(tmp_path):
     assert strict.refusal("j3", me) is None
     assert strict.refusal("j4", me).startswith("identity 'j4' was not handed out")
     strict.admitted("j3", me)
-    strict.free("j3")  # its identity may be handed out again
+    strict.free("j3")  # its identity may be handed out again, by name (swarm join --id)
     assert not (issued / "j3").exists()
+    assert (tmp_path / RETURNED_DIR / "j3").exists()
 
 
 def test_too_many_requests_for_a_robot_or_from_a_session_are_refused_unread():

@@ -184,6 +184,25 @@ def test_spare_identities_are_handed_out_once_each(tmp_path):
     assert spare_identities(tmp_path) == []  # no spare list: none
 
 
+def test_an_identity_world_gave_back_is_handed_out_again_by_name_only(tmp_path):
+    """World gives back the identity of a joiner that never announced itself, but its
+    robot stays in the run, parked, and a spawn under that identity drives it again. A
+    plain ``swarm join`` handed it (in a loaded suite, the slot-theft join of
+    test_attacks) had taken over the squatter's robot, its slot unchecked: only
+    ``swarm join --id`` takes such an identity now."""
+    from swarm.bus.security import ISSUED_DIR, RETURNED_DIR, hand_out, mark_returned, run_roles
+    secrets = tmp_path / "secrets"
+    roles = run_roles(["f1"], joiners=3)
+    make_identities(secrets, list(roles))
+    write_configs(secrets, "tls/127.0.0.1:7447", roles, RUN)
+    assert hand_out(secrets) == "j1"
+    mark_returned(secrets / ISSUED_DIR, "j1")
+    assert not (secrets / ISSUED_DIR / "j1").exists()
+    assert stat.S_IMODE((secrets / RETURNED_DIR).stat().st_mode) == 0o700
+    assert [hand_out(secrets), hand_out(secrets), hand_out(secrets)] == ["j2", "j3", None]
+    assert hand_out(secrets, "j1") == "j1"  # by name: it drives its robot again
+
+
 def test_configs_are_clients_behind_a_deny_by_default_router(tmp_path):
     secrets = tmp_path / "s"
     proc = process_config(secrets, "f1", "tls/127.0.0.1:7447")
@@ -447,3 +466,24 @@ def test_a_process_certificate_cannot_pose_as_the_router(bus):
     with zenoh.open(zenoh.Config.from_json5(json.dumps(fake))):
         conf = zenoh.Config.from_json5(json.dumps(process_config(bus.secrets, "f1", endpoint)))
         _fails_fast(conf, endpoint, "TLS handshake failed")
+
+
+def test_force_onto_an_earlier_secure_run_clears_its_identity_marks(tmp_path):
+    """``--force`` onto an earlier --secure run: its marks go (issued/ and returned/), so
+    the new run's ``swarm join`` hands out j1 first again, and the secrets folder goes
+    once emptied; a file of someone else's stays, and so does its folder."""
+    from swarm.bus.security import ISSUED_DIR, RETURNED_DIR
+    from swarm.runner.options import clear_earlier_run
+    run = tmp_path / "run"
+    for folder, name in ((ISSUED_DIR, "j2"), (RETURNED_DIR, "j1")):
+        (run / "secrets" / folder).mkdir(parents=True)
+        (run / "secrets" / folder / name).write_text("")
+    (run / "result.json").write_text("{}")
+    clear_earlier_run(run)
+    assert not (run / "secrets").exists()
+    (run / "secrets" / RETURNED_DIR).mkdir(parents=True)
+    (run / "secrets" / RETURNED_DIR / "j1").write_text("")
+    (run / "secrets" / "notes.txt").write_text("mine")
+    (run / "result.json").write_text("{}")
+    clear_earlier_run(run)
+    assert sorted(p.name for p in (run / "secrets").iterdir()) == ["notes.txt"]
