@@ -262,8 +262,7 @@ def mark_returned(issued_dir: Path, name: str) -> None:
     so that only ``swarm join --id <name>`` takes it again (:func:`hand_out`)."""
     returned = Path(issued_dir).parent / RETURNED_DIR
     returned.mkdir(mode=0o700, exist_ok=True)
-    fd = os.open(returned / name, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    os.close(fd)
+    (returned / name).touch(mode=0o600)
     (Path(issued_dir) / name).unlink(missing_ok=True)
 
 

@@ -377,11 +377,15 @@ class WorldNode:
         own token, when it comes, finds its robot parked already (no second event)."""
         return [robot, *(r for r in self.pool_of.get(robot, ()) if r != robot)]
 
-    def _required(self, robot: str, tick: int) -> bool:
+    def _token(self, robot: str) -> str:
+        """The liveliness token ``role/robot`` of ``robot``'s controller (made once)."""
         token = self.tokens.get(robot)
         if token is None:
             token = self.tokens[robot] = f"{role_of(robot)}/{robot}"
-        return token in self.live and self._driven(robot, tick)
+        return token
+
+    def _required(self, robot: str, tick: int) -> bool:
+        return self._token(robot) in self.live and self._driven(robot, tick)
 
     def _driven(self, robot: str, tick: int) -> bool:
         """Whether world drives ``robot`` at ``tick``: due from then, and not parked."""
@@ -468,7 +472,7 @@ class WorldNode:
             body["counts"] = self.lockstep.done_counts()  # those refusals counted too
         if kind == "done" and self.outcome:
             write_json_atomic(Path(self.outcome), body)  # before anyone hears of it
-        if kind == "join" and f"{role_of(body['robot'])}/{body['robot']}" not in self.live:
+        if kind == "join" and self._token(body["robot"]) not in self.live:
             # a join of the config whose process is gone by its tick (or a hand join
             # not announced yet): parked after the deadline, not left undriven
             self._expect_announce(body["robot"])
@@ -600,7 +604,7 @@ class WorldNode:
         timer.start()
 
     def _unannounced(self, robot: str) -> None:
-        if self.ended or f"{role_of(robot)}/{robot}" in self.live:
+        if self.ended or self._token(robot) in self.live:
             return
         if robot not in self.world.poses:
             self._expect_announce(robot)  # not in the world yet: no tick since; wait on

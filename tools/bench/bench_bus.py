@@ -148,27 +148,25 @@ def local_endpoint(transport: str, work: Path, name: str) -> str:
             else f"unixsock-stream/{work}/{name}.sock")
 
 
-#: Set by --raw-node-runtime: the raw script's processes run zenoh on swarm's node
-#: runtime (``ZENOH_RUNTIME``), as swarm's nodes do; the router (in this process, as
-#: the launcher's is in its own) keeps zenoh's default either way.
-RAW_NODE_RUNTIME = False
-
-
-def raw_env() -> dict[str, str]:
-    """The environment of the raw script's processes."""
+def raw_env(node_runtime: bool) -> dict[str, str]:
+    """The environment of the raw script's processes: with ``node_runtime``
+    (--raw-node-runtime) zenoh on swarm's node runtime (``ZENOH_RUNTIME``), as swarm's
+    nodes run; the router (in this process, as the launcher's is in its own) keeps
+    zenoh's default either way."""
     env = dict(os.environ)
-    if RAW_NODE_RUNTIME and not env.get("ZENOH_RUNTIME", "").strip():
+    if node_runtime and not env.get("ZENOH_RUNTIME", "").strip():
         env["ZENOH_RUNTIME"] = NODE_RUNTIME
     return env
 
 
 def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path,
-             cpu: bool = False, method: Path | None = None
+             cpu: bool = False, method: Path | None = None, node_runtime: bool = False
              ) -> tuple[float, dict[str, float], dict[str, Any] | None]:
     """Ticks/s of the raw script, (``cpu``) its CPU per tick inside the lockstep (ms;
     ``world`` and all ``controllers``; the router, in this process beside the
     sampling, is not counted), and with ``method`` (the run's config) the raw script
-    running the paper's method of that config, whose final poses it also returns."""
+    running the paper's method of that config, whose final poses it also returns;
+    ``node_runtime``: on swarm's node runtime (:func:`raw_env`)."""
     endpoint = local_endpoint(transport, work, f"raw{n}-{topology}")
     world_link = ([local_endpoint(transport, work, f"raw{n}-world")]
                   if topology == "direct" else [])
@@ -181,7 +179,7 @@ def raw_rate(n: int, ticks: int, transport: str, topology: str, work: Path,
         robots = ["leader", *to_scenario(load_config(method)).follower_ids]
         ctrl_args = [["method-ctrl", str(method), endpoint, r] for r in robots]
         world_args = ["method-world", str(method), endpoint, str(ticks)]
-    env = raw_env()
+    env = raw_env(node_runtime)
     try:
         procs += [subprocess.Popen([PY, RAW, *args, *world_link], text=True, env=env)
                   for args in ctrl_args]
@@ -388,11 +386,12 @@ def measure(n: int, args: argparse.Namespace, work: Path, status: Any) -> Rounds
                 status.update(step + f"{side}, {topology}")
                 if side == "raw":
                     raw, raw_cpu, _ = raw_rate(n, args.ticks, args.transport, topology, work,
-                                               sample)
+                                               sample, node_runtime=args.raw_node_runtime)
                     continue
                 meth, meth_cpu, poses = raw_rate(n, args.ticks, args.transport, topology,
                                                  work, sample,
-                                                 method=column_config(n, args.ticks, work))
+                                                 method=column_config(n, args.ticks, work),
+                                                 node_runtime=args.raw_node_runtime)
                 check_same_poses(n, fw_poses, poses)
                 got.methods.append((fw, meth))
                 if fw_cpu and meth_cpu:
@@ -447,8 +446,6 @@ def main() -> None:
     args = parse_args()
     if args.raw_low_latency:
         os.environ["RAW_LOW_LATENCY"] = "1"  # the raw script's processes read it
-    global RAW_NODE_RUNTIME
-    RAW_NODE_RUNTIME = args.raw_node_runtime
     rows: list[dict[str, Any]] = []
     console = Console()
     if not console.is_terminal:  # a file or a pipe: room for the tables' columns
