@@ -252,6 +252,11 @@ def hand_out(secrets_dir: Path, name: str | None = None) -> str | None:
             continue
         with os.fdopen(fd, "w") as fh:
             fh.write(f"{os.getpid()} {time.time():.3f}\n")
+        if name is None and (root / RETURNED_DIR / spare).exists():
+            # world gave it back between the look above and the claim (mark_returned
+            # marks it returned before it unmarks it handed out): not a plain join's
+            (issued / spare).unlink(missing_ok=True)
+            continue
         return spare
     return None
 

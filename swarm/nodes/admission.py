@@ -66,10 +66,16 @@ class Buckets:
     _state: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def take(self, key: str) -> bool:
-        """Take a token of ``key``'s bucket; False when it is empty."""
-        if key not in self._state and len(self._state) >= MAX_KEYS:
-            key = "*"
+        """Take a token of ``key``'s bucket; False when it is empty. A new key when the
+        table is full first drops the buckets that have filled up again (one is then as a
+        new one): a joiner asking once a second under a new session id each time had
+        filled the table for good, and every other join shared the one bucket left."""
         now = self.clock()
+        if key not in self._state and len(self._state) >= MAX_KEYS:
+            self._state = {k: (tokens, then) for k, (tokens, then) in self._state.items()
+                           if tokens + (now - then) / self.refill_s < self.burst}
+            if len(self._state) >= MAX_KEYS:
+                key = "*"
         tokens, then = self._state.get(key, (float(self.burst), now))
         tokens = min(float(self.burst), tokens + (now - then) / self.refill_s)
         if tokens < 1.0:

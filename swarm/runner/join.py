@@ -42,9 +42,11 @@ from swarm.bus.messages import (
 )
 from swarm.bus.security import (
     CA_FILE,
+    ISSUED_DIR,
     SecureConnectError,
     give_back,
     hand_out,
+    mark_returned,
     spare_identities,
     write_private,
 )
@@ -245,6 +247,16 @@ def identity(args: JoinOptions) -> JoinIdentity:
     return JoinIdentity(str(secrets / f"{name}.json5"), name, secrets)
 
 
+def plain_hand_out_in_use(args: JoinOptions, ident: JoinIdentity, snap: Snapshot) -> bool:
+    """Whether a plain join (no ``--id``) was handed a spare identity whose robot is in
+    the run already: a spawn under it would drive that robot, where it is, its slot
+    unchecked. World's marks can say otherwise for a moment: a join that lost the
+    identity to one of ``--id`` gives back the mark the winner's robot went on under,
+    and world marks a squatter's identity returned only once it has parked it."""
+    return args.robot is None and ident.handed_out is not None and \
+        (ident.name in snap.poses or ident.name in snap.parked)
+
+
 def hand_out_folder(run_dir: Path, out: Path) -> str:
     """Hand out the next spare identity of the ``--secure`` run in ``run_dir`` to someone
     on another host: mark it handed out, and write what they need into the new folder
@@ -322,6 +334,12 @@ def _join(args: JoinOptions) -> None:
             except (ConfigError, tomllib.TOMLDecodeError) as exc:
                 raise JoinError(str(exc)) from None
             sc = to_scenario(cfg)
+            if plain_hand_out_in_use(args, ident, snap):
+                assert ident.handed_out is not None and ident.name is not None
+                mark_returned(ident.handed_out / ISSUED_DIR, ident.name)
+                raise JoinError(f"the spare identity handed out, {ident.name}, has a robot "
+                                f"in the run already (only swarm join --id {ident.name} "
+                                "drives it); join again for the next")
             node.robot = ident.name or default_joiner_id(snap.poses, sc.scheduled_join_ids)
             slot = choose_slot(args, snap, node.robot, sc)
             seed = cfg.sim.seed if args.seed is None else args.seed

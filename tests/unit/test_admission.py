@@ -43,6 +43,23 @@ def test_a_bucket_gives_a_burst_then_one_a_refill_and_keys_beyond_the_cap_share_
     assert [crowded.take(f"new{n}") for n in range(4)] == [True, True, True, False]
 
 
+def test_a_full_table_forgets_the_buckets_that_filled_up_again():
+    """A joiner asking once a second under a new session id each time fills the table;
+    the buckets that have filled up again since make room for a new key, so another
+    join keeps a bucket of its own (it had shared the overflow's with the flood)."""
+    clock = Clock()
+    buckets = Buckets(SPAWN_BURST, 1.0, clock)
+    for n in range(MAX_KEYS + SPAWN_BURST):  # the flood goes on past the table's size
+        assert buckets.take(f"session {n}")
+        clock.now += 1.0 / MAX_KEYS
+    assert [buckets.take("robot j2") for _ in range(SPAWN_BURST + 1)] == \
+        [True] * SPAWN_BURST + [False]  # a bucket of its own, full
+    crowded = Buckets(SPAWN_BURST, 1.0, Clock())  # no time passes: none fills up again
+    for n in range(MAX_KEYS + SPAWN_BURST):
+        crowded.take(f"session {n}")
+    assert not crowded.take("robot j2")  # the overflow's, which the flood emptied
+
+
 def test_refused_events_of_one_robot_are_coalesced_after_the_first_few():
     """5,703 refused spawn requests had made 5,703 events: after EVENTS_FIRST of one
     robot key, one a second goes out, standing for those held back."""

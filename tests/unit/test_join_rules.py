@@ -208,3 +208,28 @@ def test_a_spare_identity_is_handed_out_to_another_host_as_a_folder_of_its_own(t
     assert main(["join", str(run), "--hand-out", str(tmp_path / "c")]) == 2
     assert "every spare joiner identity of this run has been handed out" in \
         capsys.readouterr().err
+
+
+def test_a_plain_join_never_takes_an_identity_whose_robot_is_in_the_run(tmp_path):
+    """A plain join handed an identity whose robot is in the run (parked or driven) goes
+    no further: its spawn would drive that robot, slot unchecked. Seen in a review: a
+    join that lost j1 to a ``--id j1`` one gave back the mark the winner's robot went on
+    under, and the next plain join was handed j1. ``--id`` still drives its robot."""
+    from types import SimpleNamespace
+
+    from swarm.bus.messages import Snapshot
+    from swarm.runner.join import JoinIdentity, plain_hand_out_in_use
+
+    def snap(poses: dict, parked: tuple = ()) -> Snapshot:
+        return Snapshot(1.0, 20, "r1", "", poses, {}, parked, ())
+
+    pose = (0.0, 0.0, 0.0)
+    handed = JoinIdentity("j1.json5", "j1", tmp_path)
+    plain, by_id = SimpleNamespace(robot=None), SimpleNamespace(robot="j1")
+    assert plain_hand_out_in_use(plain, handed, snap({"leader": pose, "j1": pose}))
+    assert plain_hand_out_in_use(plain, handed, snap({"leader": pose}, parked=("j1",)))
+    assert not plain_hand_out_in_use(plain, handed, snap({"leader": pose}))
+    assert not plain_hand_out_in_use(by_id, JoinIdentity("j1.json5", "j1", None),
+                                     snap({"leader": pose, "j1": pose}))
+    assert not plain_hand_out_in_use(plain, JoinIdentity(None, None),  # a plain run's
+                                     snap({"leader": pose, "j1": pose}))

@@ -203,6 +203,30 @@ def test_an_identity_world_gave_back_is_handed_out_again_by_name_only(tmp_path):
     assert hand_out(secrets, "j1") == "j1"  # by name: it drives its robot again
 
 
+def test_an_identity_world_gives_back_while_a_plain_join_claims_it_is_not_that_joins(
+        tmp_path, monkeypatch):
+    """World gives j1 back (returned, then not handed out) after a plain join has looked
+    at the returned marks and before it claims j1: the join had got j1, returned mark
+    and all, and world would have answered its spawn as the parked robot's rejoin."""
+    from swarm.bus import security
+    secrets = tmp_path / "secrets"
+    roles = security.run_roles(["f1"], joiners=2)
+    make_identities(secrets, list(roles))
+    write_configs(secrets, "tls/127.0.0.1:7447", roles, RUN)
+    assert security.hand_out(secrets) == "j1"  # the squatter's
+    claim, real_open, freed = secrets / security.ISSUED_DIR / "j1", security.os.open, []
+
+    def world_frees_j1_first(path: object, flags: int, mode: int = 0o777) -> int:
+        if path == claim and not freed:  # the plain join's claim of j1, still marked
+            freed.append(True)
+            security.mark_returned(claim.parent, "j1")
+        return real_open(path, flags, mode)
+
+    monkeypatch.setattr(security.os, "open", world_frees_j1_first)
+    assert security.hand_out(secrets) == "j2" and freed
+    assert not (secrets / security.ISSUED_DIR / "j1").exists()  # its claim let go
+
+
 def test_configs_are_clients_behind_a_deny_by_default_router(tmp_path):
     secrets = tmp_path / "s"
     proc = process_config(secrets, "f1", "tls/127.0.0.1:7447")
