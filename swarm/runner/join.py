@@ -43,6 +43,7 @@ from swarm.bus.messages import (
 from swarm.bus.security import (
     CA_FILE,
     ISSUED_DIR,
+    RETURNED_DIR,
     SecureConnectError,
     give_back,
     hand_out,
@@ -241,9 +242,12 @@ def identity(args: JoinOptions) -> JoinIdentity:
         return JoinIdentity(str(conf), args.robot, secrets if mine else None)
     name = hand_out(secrets)
     if name is None:
+        returned = [n for n in spare if (secrets / RETURNED_DIR / n).exists()]
+        back = (f"; world gave back {', '.join(returned)} (each robot parked: --id jN "
+                "drives it again)") if returned else ""
         raise JoinError(f"every spare joiner identity of this secure run has been handed "
                         f"out ({len(spare)}: {', '.join(spare) or 'none made'}); --id jN "
-                        "uses one you were given")
+                        f"uses one you were given{back}")
     return JoinIdentity(str(secrets / f"{name}.json5"), name, secrets)
 
 

@@ -233,3 +233,25 @@ def test_a_plain_join_never_takes_an_identity_whose_robot_is_in_the_run(tmp_path
                                      snap({"leader": pose, "j1": pose}))
     assert not plain_hand_out_in_use(plain, JoinIdentity(None, None),  # a plain run's
                                      snap({"leader": pose, "j1": pose}))
+
+
+def test_a_plain_join_with_every_identity_out_names_those_world_gave_back(tmp_path):
+    """The plain join's refusal when none is left says which identities world gave back
+    (their robots parked), which only ``--id`` takes."""
+    import json
+    from types import SimpleNamespace
+
+    from swarm.bus.identities import make_identities
+    from swarm.bus.security import ISSUED_DIR, hand_out, mark_returned, run_roles, write_configs
+    from swarm.runner.join import identity
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.json").write_text(json.dumps({"run_id": "r1", "secure": True,
+                                              "endpoint": "tls/127.0.0.1:7447"}))
+    roles = run_roles(["f1"], joiners=2)
+    make_identities(run / "secrets", list(roles))
+    write_configs(run / "secrets", "tls/127.0.0.1:7447", roles, "r1")
+    assert [hand_out(run / "secrets"), hand_out(run / "secrets")] == ["j1", "j2"]
+    mark_returned(run / "secrets" / ISSUED_DIR, "j1")
+    with pytest.raises(JoinError, match=r"world gave back j1 \(each robot parked"):
+        identity(SimpleNamespace(zenoh_config=None, robot=None, target=str(run)))
