@@ -237,7 +237,9 @@ class WorldNode:
             return
         session = session_of(req.session)
         refusal = self.admission.too_often(robot, session) or \
-            self.admission.refusal(robot, session)
+            self.admission.refusal(robot, session) or (
+                f"{robot} stalled {self.admission.stalls[robot]} times: it is not driven "
+                "again in this run" if robot in self.admission.given_up else None)
         if refusal is None and robot in self.world.slots and robot in self.lockstep.parked:
             # a restarted follower: its robot is still there; drive it again
             self.admission.admitted(robot, session, added=False)
@@ -330,7 +332,7 @@ class WorldNode:
             # parked by the lockstep for good; a stalled one (its law was slow) stays so
             self.faults.setdefault(robot, {"law": cmd.law_fault.law,
                                            "reason": cmd.law_fault.reason})
-        elif robot in self.stalled and not self.ended:
+        elif robot in self.stalled and not self.ended and robot not in self.admission.given_up:
             self._unstall(robot)
         return robot
 
@@ -351,7 +353,7 @@ class WorldNode:
                 # due from the first clock published after we saw the token
                 self.required_from[robot] = max(self.required_from.get(robot, 0),
                                                 self.world.tick + 1)
-                if robot in self.lockstep.parked:
+                if robot in self.lockstep.parked and robot not in self.admission.given_up:
                     self.lockstep.unpark(robot)
                     self._event("rejoin", {"robot": robot, "wall": time.time()})
             return
@@ -584,8 +586,16 @@ class WorldNode:
         if waited < self.deadline_s:
             return
         for robot in sorted(self.world.poses):
-            if self._required(robot, tick) and self.cmds.get(robot, (-1,))[0] != tick and \
-                    self.lockstep.park(robot):
+            if not self._required(robot, tick) or self.cmds.get(robot, (-1,))[0] == tick:
+                continue
+            if self.admission.stalled(robot):  # a joiner's, too often: for good, apart
+                if self.lockstep.park_joiner(robot):
+                    self.stalled.discard(robot)
+                    self._event("leave", {"robot": robot, "reason": (
+                        f"stalled {self.admission.stalls[robot]} times: not driven again"),
+                        "waited_s": waited, "wall": time.time()})
+                continue
+            if self.lockstep.park(robot):
                 self.stalled.add(robot)
                 law = {} if robot == "leader" else {"law": self.lockstep.scenario.law_of(
                     robot).name}

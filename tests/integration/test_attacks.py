@@ -316,3 +316,70 @@ def test_a_run_folder_is_the_users_alone_whatever_the_umask(plain_attack):
     for path in found:
         want = 0o700 if path.is_dir() else 0o600
         assert stat.S_IMODE(path.stat().st_mode) == want, path
+
+
+# -- a joiner that stalls and comes back, again and again ---------------------------
+#: Far from every robot's way in exp7 with NEAR_GOAL (its map -6.5..8.5 x -0.5..10.5,
+#: the formation ending near (2..4.5, 4..7)).
+NEAR_GOAL_CORNER = [8.0, 10.0, 0.0]
+
+
+def test_a_joiner_that_stalls_again_and_again_is_given_up_and_fails_no_run(tmp_path):
+    """A joiner that stalled (no command within sim.tick_deadline_s), sent one command to
+    be driven again and stalled again held every tick for the whole deadline: one spare
+    identity set the run's pace (a review's finding). At its JOINER_STALLS-th stall its
+    robot is parked for good, apart; its commands, its token and its spawn bring it back
+    no more, and the configured swarm's run ends as its own."""
+    from swarm.bus.codec import cmd_msg
+    from swarm.nodes.admission import JOINER_STALLS
+    from tests.integration.test_watchdog import OPEN_UNTIL_S, exp7_with
+    run_dir = tmp_path / "run"
+    proc = start_swarm("up", exp7_with(tmp_path, {}), "--rate", "4", "--wait-for-joins",
+                       OPEN_UNTIL_S, "--out", str(run_dir))
+    try:
+        wait_for_ticks(run_dir)
+        info = json.loads((run_dir / "run.json").read_text())
+        run, events, clock = info["run_id"], [], {}
+        session = open_session("client", connect=[info["endpoint"]])
+        try:
+            session.declare_subscriber(f"swarm/{run}/event/*", lambda s: events.append(
+                (str(s.key_expr).rsplit("/", 1)[-1], msgpack.unpackb(s.payload.to_bytes()))))
+            session.declare_subscriber(f"swarm/{run}/clock", lambda s: clock.update(
+                msgpack.unpackb(s.payload.to_bytes())))
+            first = spawn(session, run, "j1", NEAR_GOAL_CORNER)[0]
+            assert first["ok"] is True, first
+            token = session.liveliness().declare_token(f"swarm/{run}/alive/follower/j1")
+
+            def seen(kind: str, n: int, what: str) -> list[dict]:
+                deadline = time.monotonic() + liveness_s(30.0)
+                while time.monotonic() < deadline:
+                    found = [b for k, b in list(events) if k == kind and b.get("robot") == "j1"]
+                    if len(found) >= n:
+                        return found
+                    time.sleep(0.02)
+                raise AssertionError(f"no {what}: {events[-8:]}")
+
+            for n in range(1, JOINER_STALLS):
+                seen("stalled", n, f"stall {n}")
+                session.put(f"swarm/{run}/cmd/j1", cmd_msg(clock["tick"], clock["t"], 0.0, 0.0))
+                seen("rejoin", n, f"rejoin {n}")
+            leave = seen("leave", 1, "giving up")[0]
+            assert leave["reason"] == f"stalled {JOINER_STALLS} times: not driven again"
+            session.put(f"swarm/{run}/cmd/j1", cmd_msg(clock["tick"], clock["t"], 0.0, 0.0))
+            token.undeclare()  # and back again: a token's return had unparked it
+            token = session.liveliness().declare_token(f"swarm/{run}/alive/follower/j1")
+            again = spawn(session, run, "j1", NEAR_GOAL_CORNER, sid="cc")[0]
+            assert again["ok"] is False and "not driven again" in again["reason"], again
+            time.sleep(liveness_s(1.0))
+            kinds = [k for k, b in events if b.get("robot") == "j1"]
+            assert kinds.count("rejoin") == JOINER_STALLS - 1, kinds
+            assert kinds.count("stalled") == JOINER_STALLS - 1, kinds
+            token.undeclare()
+        finally:
+            session.close()
+    finally:
+        code, out = finish(proc)
+    assert code == 0, out
+    result = load_result(run_dir)
+    assert result["completed"] and result["parked_joiners"] == ["j1"], result["parked"]
+    assert result["parked"] == []

@@ -11,6 +11,7 @@ from swarm.model.scenario import Slot
 from swarm.nodes.admission import (
     ANONYMOUS,
     EVENTS_FIRST,
+    JOINER_STALLS,
     MAX_EVENT_SOURCES,
     MAX_KEYS,
     SPAWN_BURST,
@@ -58,6 +59,18 @@ def test_a_full_table_forgets_the_buckets_that_filled_up_again():
     for n in range(MAX_KEYS + SPAWN_BURST):
         crowded.take(f"session {n}")
     assert not crowded.take("robot j2")  # the overflow's, which the flood emptied
+
+
+def test_a_joiner_that_stalls_too_often_is_given_up_and_a_robot_of_the_config_never():
+    """Each stall holds the lockstep for sim.tick_deadline_s; a joiner that stalled and
+    came back with one command each time made every tick last that long."""
+    admission = Admission()
+    admission.admitted("j1", "session a")
+    assert [admission.stalled("j1") for _ in range(JOINER_STALLS)] == \
+        [False] * (JOINER_STALLS - 1) + [True]
+    assert "j1" in admission.given_up and admission.stalled("j1")
+    assert not any(admission.stalled("f2") for _ in range(2 * JOINER_STALLS))
+    assert admission.given_up == {"j1"}
 
 
 def test_refused_events_of_one_robot_are_coalesced_after_the_first_few():
