@@ -172,6 +172,23 @@ def test_auto_slots_keep_clear_of_every_slot_world_holds(tmp_path):
         slots[f"j{n}"] = [slot.d, slot.phi]
 
 
+def secure_run_folder(tmp_path):
+    """The folder of a ``--secure`` run (run r1, its run.json and secrets: f1 and two
+    spare joiner identities), with no run behind it."""
+    import json
+
+    from swarm.bus.identities import make_identities
+    from swarm.bus.security import run_roles, write_configs
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.json").write_text(json.dumps({"run_id": "r1", "secure": True,
+                                              "endpoint": "tls/127.0.0.1:7447"}))
+    roles = run_roles(["f1"], joiners=2)
+    make_identities(run / "secrets", list(roles))
+    write_configs(run / "secrets", "tls/127.0.0.1:7447", roles, "r1")
+    return run
+
+
 def test_a_spare_identity_is_handed_out_to_another_host_as_a_folder_of_its_own(tmp_path,
                                                                                 capsys):
     """What one person on another host needs, and nothing else; the identity is marked
@@ -182,16 +199,9 @@ def test_a_spare_identity_is_handed_out_to_another_host_as_a_folder_of_its_own(t
 
     import zenoh
 
-    from swarm.bus.identities import make_identities
-    from swarm.bus.security import ISSUED_DIR, run_roles, write_configs
+    from swarm.bus.security import ISSUED_DIR
     from swarm.cli import main
-    run = tmp_path / "run"
-    run.mkdir()
-    (run / "run.json").write_text(json.dumps({"run_id": "r1", "secure": True,
-                                              "endpoint": "tls/127.0.0.1:7447"}))
-    roles = run_roles(["f1"], joiners=2)
-    make_identities(run / "secrets", list(roles))
-    write_configs(run / "secrets", "tls/127.0.0.1:7447", roles, "r1")
+    run = secure_run_folder(tmp_path)
     out = tmp_path / "for-ada"
     assert main(["join", str(run), "--hand-out", str(out)]) == 0
     assert "handed out j1 into" in capsys.readouterr().out
@@ -238,19 +248,11 @@ def test_a_plain_join_never_takes_an_identity_whose_robot_is_in_the_run(tmp_path
 def test_a_plain_join_with_every_identity_out_names_those_world_gave_back(tmp_path):
     """The plain join's refusal when none is left says which identities world gave back
     (their robots parked), which only ``--id`` takes."""
-    import json
     from types import SimpleNamespace
 
-    from swarm.bus.identities import make_identities
-    from swarm.bus.security import ISSUED_DIR, hand_out, mark_returned, run_roles, write_configs
+    from swarm.bus.security import ISSUED_DIR, hand_out, mark_returned
     from swarm.runner.join import identity
-    run = tmp_path / "run"
-    run.mkdir()
-    (run / "run.json").write_text(json.dumps({"run_id": "r1", "secure": True,
-                                              "endpoint": "tls/127.0.0.1:7447"}))
-    roles = run_roles(["f1"], joiners=2)
-    make_identities(run / "secrets", list(roles))
-    write_configs(run / "secrets", "tls/127.0.0.1:7447", roles, "r1")
+    run = secure_run_folder(tmp_path)
     assert [hand_out(run / "secrets"), hand_out(run / "secrets")] == ["j1", "j2"]
     mark_returned(run / "secrets" / ISSUED_DIR, "j1")
     with pytest.raises(JoinError, match=r"world gave back j1 \(each robot parked"):
