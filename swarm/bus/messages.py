@@ -330,7 +330,8 @@ class DoneEvent:
     min_separation_m: float
     min_obstacle_clearance_m: float
     lockstep_wall_s: float | None = None
-    #: robots a spawn request added whose joiner never announced itself: parked, not
+    #: robots a spawn request added whose joiner never announced itself (or that stalled
+    #: JOINER_STALLS times): parked, not
     #: of the configured swarm (they fail no run; absent from the payload when none)
     parked_joiners: tuple[str, ...] = ()
     #: how many messages world put on each key of the log, ``done`` included (None:

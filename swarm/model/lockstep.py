@@ -77,7 +77,8 @@ class Lockstep:
     world: World = field(init=False)
     input: WorldInput = field(init=False)
     parked: set[str] = field(default_factory=set)
-    #: parked robots a spawn request added whose joiner never announced itself: not of
+    #: parked robots a spawn request added whose joiner never announced itself (or that
+    #: stalled JOINER_STALLS times, swarm.nodes.admission): not of
     #: the configured swarm, so they fail no run (:meth:`park_joiner`)
     unannounced: set[str] = field(default_factory=set)
     leader_lost_at: float | None = None
@@ -287,8 +288,9 @@ class Lockstep:
 
     def park_joiner(self, robot: str) -> bool:
         """Park a robot that a spawn request added and whose joiner never announced
-        itself: it is held still like any parked robot, but it is no robot of the
-        configured swarm and fails no run (``parked_joiners`` of ``done``)."""
+        itself (or stalled too often: world's rule): it is held still like any parked
+        robot, but it is no robot of the configured swarm and fails no run
+        (``parked_joiners`` of ``done``)."""
         if not self.park(robot):
             return False
         self.unannounced.add(robot)

@@ -332,7 +332,7 @@ class WorldNode:
             # parked by the lockstep for good; a stalled one (its law was slow) stays so
             self.faults.setdefault(robot, {"law": cmd.law_fault.law,
                                            "reason": cmd.law_fault.reason})
-        elif robot in self.stalled and not self.ended and robot not in self.admission.given_up:
+        elif robot in self.stalled and not self.ended:  # (one given up is not: _stall)
             self._unstall(robot)
         return robot
 

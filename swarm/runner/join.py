@@ -243,8 +243,8 @@ def identity(args: JoinOptions) -> JoinIdentity:
     name = hand_out(secrets)
     if name is None:
         returned = [n for n in spare if (secrets / RETURNED_DIR / n).exists()]
-        back = (f"; world gave back {', '.join(returned)} (each robot parked: --id jN "
-                "drives it again)") if returned else ""
+        back = (f"; {', '.join(returned)} came back, whose robots are in the run (only "
+                "--id jN takes those)") if returned else ""
         raise JoinError(f"every spare joiner identity of this secure run has been handed "
                         f"out ({len(spare)}: {', '.join(spare) or 'none made'}); --id jN "
                         f"uses one you were given{back}")
@@ -322,6 +322,7 @@ def _join(args: JoinOptions) -> None:
     endpoint, run = resolve_target(args.target, args.run)
     ident = identity(args)
     added = False  # a robot under ident's name: the identity is the joiner's now
+    kept = False  # marked returned: no longer this join's mark to give back
 
     def spawn() -> None:
         nonlocal added
@@ -341,6 +342,7 @@ def _join(args: JoinOptions) -> None:
             if plain_hand_out_in_use(args, ident, snap):
                 assert ident.handed_out is not None and ident.name is not None
                 mark_returned(ident.handed_out / ISSUED_DIR, ident.name)
+                kept = True  # not this join's to give back now: a --id one may hold it
                 raise JoinError(f"the spare identity handed out, {ident.name}, has a robot "
                                 f"in the run already (only swarm join --id {ident.name} "
                                 "drives it); join again for the next")
@@ -359,7 +361,8 @@ def _join(args: JoinOptions) -> None:
         finally:
             node.close()
     finally:
-        if ident.handed_out is not None and ident.name is not None and not added:
+        if ident.handed_out is not None and ident.name is not None and not added \
+                and not kept:
             give_back(ident.handed_out, ident.name)  # no robot of it: the next join's
 
 

@@ -177,7 +177,8 @@ class Result(_Strict):
     reason: str
     parked: list[str] = Field(description="robots held still because their process went")
     parked_joiners: list[str] = Field(default_factory=list, description=(
-        "robots a spawn request added whose joiner never announced itself: parked too, "
+        "robots a spawn request added whose joiner never announced itself, or that stalled "
+        "3 times (JOINER_STALLS): parked too, "
         "but not of the configured swarm, so they fail no run"))
     sim_time_s: float
     wall_time_s: float

@@ -255,5 +255,6 @@ def test_a_plain_join_with_every_identity_out_names_those_world_gave_back(tmp_pa
     run = secure_run_folder(tmp_path)
     assert [hand_out(run / "secrets"), hand_out(run / "secrets")] == ["j1", "j2"]
     mark_returned(run / "secrets" / ISSUED_DIR, "j1")
-    with pytest.raises(JoinError, match=r"world gave back j1 \(each robot parked"):
+    with pytest.raises(JoinError, match=r"j1 came back, whose robots are in the run "
+                                        r"\(only --id jN"):
         identity(SimpleNamespace(zenoh_config=None, robot=None, target=str(run)))
