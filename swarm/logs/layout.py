@@ -38,7 +38,7 @@ import msgpack
 import numpy as np
 
 from swarm.bus.codec import encode
-from swarm.bus.messages import MAX_ROBOTS, ClockMsg, PosesMsg
+from swarm.bus.messages import MAX_ROBOTS, PosesMsg
 from swarm.model.posetable import BYTES_PER_POSE
 
 #: The version of the log's layout, in the ``swarm`` metadata record (``log_layout``);
@@ -81,17 +81,6 @@ def pose_entries(clock: Mapping[str, Any], notes: Mapping[str, Any]
     own = notes["notes"]
     return [(r, {"x": p[0], "y": p[1], "theta": p[2], **own.get(r, {})})
             for r, p in clock["poses"].items()]
-
-
-def agrees(clock: ClockMsg, poses: PosesMsg) -> bool:
-    """Whether ``poses`` holds the robots of ``clock`` (same tick), in its order, at
-    the same positions: then the log's clock and ``notes`` give back every entry."""
-    table = clock.poses
-    if list(poses.robots) != list(table.ids):
-        return False
-    flat = table.flat
-    return all((p.x, p.y, p.theta) == (flat[3 * i], flat[3 * i + 1], flat[3 * i + 2])
-               for i, p in enumerate(poses.robots.values()))
 
 
 # -- layout 3: the clock's and the commands' bytes as planes ------------------------

@@ -9,14 +9,21 @@ others (a log is read by tools that trust it).
 
 The log holds one record a tick of each lockstep message, whatever the run's
 size (:mod:`swarm.logs.layout`), the same bytes as the in-process run's log: the
-clock as it came; world's ``poses`` (every robot's pose and note of the tick, one
-message) as its ``notes`` record, the positions being the clock's (a ``poses``
-whose positions are not its clock's is refused and counted); and the commands
+clock, and world's ``poses`` (every robot's pose and note of the tick, one message)
+as its ``notes`` record; and the commands
 world relays (``cmds``: a controller's command crosses the bus once, to world; at
 128 followers the router had relayed 128 commands a tick to the recorder, each
 controller sent each command twice) regrouped into one ``cmds`` record a tick
 (:mod:`swarm.logs.batches`). A command world refused is counted there, and not
 logged.
+
+The recorder takes no clock from the bus: it writes each tick's clock from world's
+``poses`` of the tick (:func:`clock_of_poses`), which holds the same robots in the
+same order at the same positions, made by world from the same poses; the clock's
+bytes are those of world's clock. World's clock then goes to the controllers alone,
+not also to the router for the recorder: at exp7 every process used less CPU (9 %
+less in all), and the pools of 1,000 followers with the recorder ran at RTF
+1.39–1.46 instead of 1.09–1.24 (docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from swarm.bus.codec import clock_msg
 from swarm.bus.messages import (
     ClockMsg,
     CmdsMsg,
@@ -38,12 +46,13 @@ from swarm.bus.messages import (
     PosesMsg,
     Rejected,
     StatePart,
+    decode_clock,
     decode_cmd,
     decode_for_key,
     join_state,
 )
 from swarm.logs.batches import Batch, CommandBatches
-from swarm.logs.layout import agrees, notes_of_poses
+from swarm.logs.layout import notes_of_poses
 from swarm.logs.writer import Recording, RunLogWriter, write_run_metadata
 from swarm.nodes.base import Node, NodeStopped
 from swarm.nodes.reports import LatestReports
@@ -119,7 +128,7 @@ class Recorder:
         self.end: RunEnd | None = None  # once world's done is logged
         self.snapshots = SnapshotWatch()
         self._handlers: dict[type, Callable[[str, bytes, Any], bool]] = {
-            PosesMsg: self.on_poses, CmdsMsg: self.on_cmds, ClockMsg: self.on_clock}
+            PosesMsg: self.on_poses, CmdsMsg: self.on_cmds}
 
     def run(self) -> None:
         """Log until the log is whole (world's last ``cmds``, or :class:`RunEnd`'s rule),
@@ -167,14 +176,15 @@ class Recorder:
             self._handle(item)
 
     def on_poses(self, key: str, data: bytes, poses: PosesMsg) -> bool:
-        """World's ``poses``: its notes as the tick's ``notes`` record, once its positions
-        are its clock's (if that clock was logged: world puts the same poses in both)."""
-        clock = self.clock
-        if clock is not None and clock.tick == poses.tick and not agrees(clock, poses):
-            self.node.reject(Rejected("poses", "robots",
-                                      f"not the robots and poses of the clock of tick "
-                                      f"{poses.tick}"))
+        """World's ``poses``: the tick's clock (:func:`clock_of_poses`, :meth:`on_clock`),
+        then its notes as the tick's ``notes`` record."""
+        clock_data = clock_of_poses(poses)
+        try:
+            clock = decode_clock(clock_data)
+        except Rejected as exc:  # a poses no clock can be made of (none of world's)
+            self.node.reject(exc)
             return False
+        self.on_clock(self.node.keys.clock, clock_data, clock)
         self.recording.record(self.node.keys.notes, notes_of_poses(poses), poses.t)
         return False
 
@@ -223,6 +233,13 @@ def stopped_logging(idle: bool, asked_at: float, quiet_since: float) -> bool:
     return now - asked_at > STOP_DRAIN_S or (idle and now - quiet_since > STOP_QUIET_S)
 
 
+def clock_of_poses(poses: PosesMsg) -> bytes:
+    """The clock of ``poses``' tick: the bytes of world's clock, which world makes from
+    the same poses, in the same order, at the same time (``codec.clock_msg``)."""
+    return clock_msg(poses.tick, poses.t,
+                     {r: (p.x, p.y, p.theta) for r, p in poses.robots.items()})
+
+
 def write_batches(recording: Recording, node: Node, due: list[Batch]) -> None:
     """Log the per-tick ``cmds`` messages that are due (:mod:`swarm.logs.batches`)."""
     for _tick, t, payload in due:
@@ -237,9 +254,8 @@ class Streams:
     """The recorder's subscriptions, each a FIFO channel of zenoh's (filled on
     zenoh's receiving thread, no Python there), read in the order world put them.
 
-    ``<run>/*`` (``clock``, ``poses``, ``cmds``; a payload on another one-chunk key,
-    e.g. a query's, is refused and counted), ``event/*``, and ``path/*`` and
-    ``rejected/*``, which nothing depends on the order of. Not ``cmd/*``: world
+    ``poses`` and ``cmds`` (not the clock: :func:`clock_of_poses`), ``event/*``, and
+    ``path/*`` and ``rejected/*``, which nothing depends on the order of. Not ``cmd/*``: world
     relays the commands it takes in (``cmds``), so that a controller's command
     crosses the bus once (a subscription of ``<run>/**`` would have the router ask
     every controller for them).
@@ -248,22 +264,24 @@ class Streams:
     last is in, then checked whole (:func:`~swarm.bus.messages.join_state`) and logged
     (:class:`StateParts`).
 
-    The order that matters is an event's against the lockstep's messages (a
+    The order that matters is an event's, a ``poses``' and a ``cmds``' among them (a
     ``join`` before the clock world put after it: the scene of that clock shows
-    the joiner's slot, as in the in-process run). zenoh fills the channels in the
-    order messages arrive, so an event world put before a lockstep message is in
-    its channel by the time that message is in its own; and world stamps an event
-    with the tick it is at, so it comes first when its tick is at most the
-    lockstep message's (world puts the events of tick k, a ``join`` or a
-    collision, before the clock of tick k, after everything of tick k − 1). Each
-    channel's next message is checked as it is looked at, a bad one refused,
-    counted and skipped.
+    the joiner's slot, as in the in-process run; a tick's ``poses`` before the
+    ``cmds`` world put after it). zenoh fills the channels in the order messages
+    arrive, so a message world put before another is in its channel by the time the
+    other is in its own: the channels are looked at latest-put first (``cmds``,
+    ``poses``, events). World stamps each with the tick it is at, and within a tick
+    puts its events (a ``join``, a collision) first, then ``poses``, then ``cmds``
+    (after everything of tick k − 1): the next message is the one of the smallest
+    (tick, that rank). Each channel's next message is checked as it is looked at, a
+    bad one refused, counted and skipped.
     """
 
     def __init__(self, node: Node) -> None:
         keys = node.keys
         self._node = node
-        self._lockstep = node.channel(f"{keys.prefix}/*")
+        self._cmds = node.channel(keys.cmds)
+        self._poses = node.channel(keys.poses)
         self._events = node.channel(keys.event("*"))
         self._others = [node.channel(keys.path("*"))]
         self._states = node.channel(keys.state("*"))
@@ -272,8 +290,8 @@ class Streams:
         self._reports = LatestReports(REPORT_EVERY_S)
         self._ready: list[Checked] = []
         node.on_message(keys.rejected("*"), self._on_report)
-        self._lockstep_next: Checked | None = None
-        self._event_next: Checked | None = None
+        #: the next message of cmds, poses and events (looked at in that order), if in
+        self._next: list[Checked | None] = [None, None, None]
 
     def _on_report(self, key: str, data: bytes) -> None:
         """zenoh's thread: keep the newest report of its node (checked when logged)."""
@@ -308,16 +326,17 @@ class Streams:
             item = self._take(channel)
             if item is not None:
                 return item
-        if self._lockstep_next is None:
-            self._lockstep_next = self._take(self._lockstep)
-        if self._event_next is None:
-            self._event_next = self._take(self._events)
-        step, event = self._lockstep_next, self._event_next
-        if event is not None and (step is None or _tick(event) <= _tick(step)):
-            self._event_next = None
-            return event
-        self._lockstep_next = None
-        return step
+        waiting = self._next
+        for rank, channel in enumerate((self._cmds, self._poses, self._events)):
+            if waiting[rank] is None:
+                waiting[rank] = self._take(channel)
+        present = [(_tick(item), -rank, rank) for rank, item in enumerate(waiting)
+                   if item is not None]
+        if not present:
+            return None
+        rank = min(present)[2]
+        item, waiting[rank] = waiting[rank], None
+        return item
 
     def _take(self, channel: Any) -> Checked | None:
         while (sample := channel.try_recv()) is not None:

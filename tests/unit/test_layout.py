@@ -1,6 +1,6 @@
-"""The log's per-tick records (swarm/logs/layout.py): the recorder's ``notes`` from world's
-``poses`` are the in-process run's, byte for byte; a ``poses`` whose positions are not its
-clock's is refused and counted, not logged."""
+"""The log's per-tick records (swarm/logs/layout.py): the recorder's clock and ``notes``
+from world's ``poses`` are the in-process run's, byte for byte (it takes no clock from
+the bus)."""
 
 from __future__ import annotations
 
@@ -14,15 +14,15 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from swarm.bus.codec import clock_msg, cmd_msg, cmds_msg, poses_msg
-from swarm.bus.messages import decode_clock, decode_cmds, decode_poses
-from swarm.logs.layout import agrees, bus_payload, log_record, notes_msg, notes_of_poses
+from swarm.bus.messages import decode_cmds, decode_poses
+from swarm.logs.layout import bus_payload, log_record, notes_msg, notes_of_poses
 from swarm.logs.writer import Recording, RunLogWriter
-from swarm.nodes.recorder import Recorder
+from swarm.nodes.recorder import Recorder, clock_of_poses
 from tests.conftest import CONFIGS
 from tests.unit.test_recorder_end import FakeNode
 
 ROBOTS = ["leader", "f1", "f2", "late"]
-coordinate = st.floats(-1e3, 1e3, allow_nan=False)
+coordinate = st.floats(-1e3, 1e3, allow_nan=False)  # -0.0 and subnormals among them
 
 
 @st.composite
@@ -47,43 +47,43 @@ def test_the_recorders_notes_of_worlds_poses_are_the_in_process_records(case):
     world = decode_poses(poses_msg(tick, t, poses, notes))
     in_process = notes_msg(tick, t, {r: n for r in poses if (n := notes.get(r))})
     assert notes_of_poses(world) == in_process
-    assert agrees(decode_clock(clock_msg(tick, t, poses)), world)
+    assert clock_of_poses(world) == clock_msg(tick, t, poses)  # world's clock, its bytes
 
 
-def test_poses_agree_with_their_clock_only_for_the_same_robots_order_and_bits():
-    poses = {"leader": (1.0, 2.0, 0.5), "f1": (-1.0, 0.25, 3.0)}
-    clock = decode_clock(clock_msg(3, 0.15, poses))
-    assert agrees(clock, decode_poses(poses_msg(3, 0.15, poses, {})))
-    (bits,) = struct.unpack("<q", struct.pack("<d", 0.25))
+def test_the_clock_of_poses_is_worlds_clock_to_the_bit_and_in_its_order():
+    poses = {"f1": (-1.0, -0.0, 3.0), "leader": (1.0, 2.0, 5e-324)}  # -0, a subnormal
+    clock = clock_msg(3, 0.15, poses)
+    assert clock_of_poses(decode_poses(poses_msg(3, 0.15, poses, {}))) == clock
+    (bits,) = struct.unpack("<q", struct.pack("<d", 2.0))
     (next_up,) = struct.unpack("<d", struct.pack("<q", bits + 1))
-    for other in ({"leader": (1.0, 2.0, 0.5), "f1": (-1.0, next_up, 3.0)},  # one ulp
-                  {"f1": (-1.0, 0.25, 3.0), "leader": (1.0, 2.0, 0.5)},  # the order
-                  {"leader": (1.0, 2.0, 0.5)}):  # a robot fewer
-        assert not agrees(clock, decode_poses(poses_msg(3, 0.15, other, {})))
+    for other in ({"f1": (-1.0, -0.0, 3.0), "leader": (1.0, next_up, 5e-324)},  # one ulp
+                  {"leader": (1.0, 2.0, 5e-324), "f1": (-1.0, -0.0, 3.0)},  # the order
+                  {"f1": (-1.0, 0.0, 3.0), "leader": (1.0, 2.0, 5e-324)}):  # +0
+        assert clock_of_poses(decode_poses(poses_msg(3, 0.15, other, {}))) != clock
 
 
-def test_the_recorder_logs_notes_of_poses_that_agree_and_refuses_the_others(tmp_path):
+def test_the_recorder_logs_the_clock_and_notes_of_worlds_poses(tmp_path):
+    """World's clock goes to the controllers alone: the recorder writes each tick's clock
+    from world's ``poses`` (the same robots, order and positions), then its notes."""
     node, path = FakeNode(), tmp_path / "run.mcap"
     writer = RunLogWriter(path)
     recorder = Recorder(node, Recording(writer, (CONFIGS / "exp7.toml").read_text()))
     poses = {"leader": (1.0, 2.0, 0.5), "f1": (-1.0, 0.25, 3.0)}
-    moved = {**poses, "f1": (-1.0, 0.26, 3.0)}
     note = {"leader": {"cmd_tick": 4}, "f1": {"cmd_tick": 4, "stale": True}}
-    for tick, sent in ((5, poses), (6, moved)):
-        clock = clock_msg(tick, tick * 0.05, poses)
-        recorder.on_clock("swarm/r/clock", clock, decode_clock(clock))
-        data = poses_msg(tick, tick * 0.05, sent, note)
+    for tick in (5, 6):
+        data = poses_msg(tick, tick * 0.05, poses, note)
         recorder.on_poses("swarm/r/poses", data, decode_poses(data))
     relay = cmds_msg(6, 0.3, [(r, cmd_msg(5, 0.25, 0.1, 0.0)) for r in poses])
     recorder.on_cmds("swarm/r/cmds", relay, decode_cmds(relay))
     recorder.flush()
     writer.finish()
-    assert node.rejected == ["poses: robots: not the robots and poses of the clock of tick 6"]
+    assert node.rejected == []
     with open(path, "rb") as fh:
         logged = [(ch.topic, m.data) for _s, ch, m in make_reader(fh).iter_messages()
                   if ch.topic.startswith("swarm/")]
     assert [topic for topic, _ in logged] == ["swarm/r/clock", "swarm/r/notes",
-                                              "swarm/r/cmds", "swarm/r/clock"]  # by time
+                                              "swarm/r/cmds", "swarm/r/clock",
+                                              "swarm/r/notes"]  # by time
     assert logged[1][1] == notes_msg(5, 0.25, note)
     relayed = cmds_msg(5, 0.25, [(r, cmd_msg(5, 0.25, 0.1, 0.0)) for r in poses])
     assert logged[2][1] == log_record("cmds", relayed) != relayed  # as planes (layout 3)

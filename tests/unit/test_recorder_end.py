@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 from types import SimpleNamespace
 
-from swarm.bus.codec import clock_msg, event_msg
+from swarm.bus.codec import cmds_msg, event_msg, poses_msg
 from swarm.bus.keys import Keys
 from swarm.nodes.recorder import (
     QUIET_S,
@@ -82,8 +82,12 @@ class FakeNode:
         self.messages = callback
 
 
-def clock(tick: int) -> tuple[str, bytes]:
-    return "swarm/r/clock", clock_msg(tick, tick * 0.05, {"leader": (0.0, 0.0, 0.0)})
+def poses(tick: int) -> tuple[str, bytes]:
+    return "swarm/r/poses", poses_msg(tick, tick * 0.05, {"leader": (0.0, 0.0, 0.0)}, {})
+
+
+def cmds(tick: int) -> tuple[str, bytes]:
+    return "swarm/r/cmds", cmds_msg(tick, tick * 0.05, [])
 
 
 def event(kind: str, tick: int) -> tuple[str, bytes]:
@@ -91,18 +95,22 @@ def event(kind: str, tick: int) -> tuple[str, bytes]:
                                                                   "phi": 0.0})
 
 
-def test_an_event_comes_before_the_lockstep_message_of_its_tick_and_not_before_earlier():
+def test_an_event_comes_before_the_lockstep_messages_of_its_tick_and_poses_before_cmds():
+    """World puts a tick's events, then its ``poses``, then its ``cmds`` (the commands
+    taken in since the last): read from three channels, in that order again."""
     node = FakeNode()
     streams = Streams(node)
-    node.channels["swarm/r/*"].items += [clock(9), clock(10), ("swarm/r/poses", b"\xc1"),
-                                         clock(11)]
+    node.channels["swarm/r/poses"].items += [poses(9), poses(10), ("swarm/r/poses", b"\xc1"),
+                                             poses(11)]
+    node.channels["swarm/r/cmds"].items += [cmds(9), cmds(10), cmds(11), cmds(11)]
     node.channels["swarm/r/event/*"].items += [event("join", 10), event("collision", 11)]
     order = []
     while (item := streams.next()) is not None:
         order.append((item[0].rsplit("/", 1)[-1], item[2].tick))
-    assert order == [("clock", 9), ("join", 10), ("clock", 10), ("collision", 11),
-                     ("clock", 11)]
+    assert order == [("poses", 9), ("cmds", 9), ("join", 10), ("poses", 10), ("cmds", 10),
+                     ("collision", 11), ("poses", 11), ("cmds", 11), ("cmds", 11)]
     assert node.rejected and node.rejected[0].startswith("poses: payload")  # counted, skipped
+    assert "swarm/r/*" not in node.channels and "swarm/r/clock" not in node.channels
 
 
 def test_an_event_with_nothing_of_the_lockstep_in_comes_at_once():

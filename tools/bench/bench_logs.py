@@ -288,11 +288,12 @@ def record_as_the_recorder(path: Path, text: str, bus: list[tuple[str, bytes]]) 
     node = _BenchNode()
     writer = RunLogWriter(path)
     recorder = Recorder(node, Recording(writer, text))  # type: ignore[arg-type]
-    handlers = {ClockMsg: recorder.on_clock, PosesMsg: recorder.on_poses,
-                CmdsMsg: recorder.on_cmds}
+    handlers = {PosesMsg: recorder.on_poses, CmdsMsg: recorder.on_cmds}
     prefix = node.keys.prefix + "/"
     for leaf, data in bus:
         decoded = decode_for_key(leaf.split("/"), data)
+        if isinstance(decoded, ClockMsg):
+            continue  # the recorder takes none: it makes each from world's poses
         handlers.get(type(decoded), recorder.on_other)(prefix + leaf, data, decoded)
     recorder.flush()
     writer.finish()
