@@ -193,17 +193,17 @@ def test_a_flood_of_malformed_payloads_changes_nothing(tmp_path):
         assert rejected[robot] == {"clock": n, "lockstep/end": n}, (robot, rejected[robot])
     assert rejected["world"] == {**{f"cmd/{r}": n for r in ROBOTS}, "spawn": n}
     assert rejected["planner"] == {"event/start": n, "event/done": n}
-    # the recorder hears commands only from world (cmds), which refused the bad ones;
-    # pose/<robot> is no key of the bus: nobody listens there; notes, a channel of the
-    # log only, is refused by the recorder (its <run>/*); lockstep/ is for the
-    # controllers and the launcher only. Of rejected/<node> it reads a node's newest
-    # report only (each supersedes the last, swarm.nodes.reports): one at least, at
-    # most all of them
+    # the recorder hears commands only from world (cmds), which refused the bad ones,
+    # and no clock (it makes each from world's poses: the controllers refused those);
+    # pose/<robot> and notes (a channel of the log only) are no keys of the bus: nobody
+    # listens there; lockstep/ is for the controllers and the launcher only. Of
+    # rejected/<node> it reads a node's newest report only (each supersedes the last,
+    # swarm.nodes.reports): one at least, at most all of them
     recorder = dict(rejected["recorder"])
     reports = {leaf: recorder.pop(leaf, 0) for leaf in sent if leaf.startswith("rejected/")}
     assert all(1 <= count <= n for count in reports.values()), reports
-    assert recorder == {leaf: n for leaf in sent
-                        if leaf.split("/")[0] not in ("cmd", "pose", "lockstep", "rejected")}
+    assert recorder == {leaf: n for leaf in sent if leaf.split("/")[0] not in (
+        "cmd", "pose", "lockstep", "rejected", "clock", "notes")}
     # the launcher shows only the newest clock of lockstep/view (a ring of one, read as
     # it redraws): it counts the bad ones it read, at most all of them, as clocks
     # (tests/unit/test_launcher_clock); the controllers refuse those on lockstep/end;
