@@ -243,8 +243,7 @@ def hand_out(secrets_dir: Path, name: str | None = None) -> str | None:
     if name is not None:
         candidates = [name]
     else:
-        candidates = [n for n in spare_identities(root)
-                      if not (root / RETURNED_DIR / n).exists()]
+        candidates = [n for n in spare_identities(root) if not is_returned(root, n)]
     for spare in candidates:
         try:
             fd = os.open(issued / spare, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
@@ -252,13 +251,18 @@ def hand_out(secrets_dir: Path, name: str | None = None) -> str | None:
             continue
         with os.fdopen(fd, "w") as fh:
             fh.write(f"{os.getpid()} {time.time():.3f}\n")
-        if name is None and (root / RETURNED_DIR / spare).exists():
+        if name is None and is_returned(root, spare):
             # world gave it back between the look above and the claim (mark_returned
             # marks it returned before it unmarks it handed out): not a plain join's
             (issued / spare).unlink(missing_ok=True)
             continue
         return spare
     return None
+
+
+def is_returned(secrets_dir: Path, name: str) -> bool:
+    """Whether world gave ``name`` back (:func:`mark_returned`): only ``--id`` takes it."""
+    return (Path(secrets_dir) / RETURNED_DIR / name).exists()
 
 
 def mark_returned(issued_dir: Path, name: str) -> None:

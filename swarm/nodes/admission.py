@@ -149,6 +149,11 @@ class Admission:
             self.given_up.add(robot)
         return robot in self.given_up
 
+    def given_up_reason(self, robot: str) -> str | None:
+        """Why ``robot`` is not driven again (:meth:`stalled`), if it is not."""
+        return f"stalled {self.stalls[robot]} times: not driven again" \
+            if robot in self.given_up else None
+
     def too_often(self, robot: str, session: str | None = None) -> str | None:
         """Why this request is refused unread (asked too often), if it is."""
         if not self.buckets.take(f"robot {robot}"):

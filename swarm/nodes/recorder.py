@@ -123,7 +123,6 @@ class Recorder:
         self.node = node
         self.recording = recording
         self.batches = CommandBatches()
-        self.clock: ClockMsg | None = None  # the latest, for its tick's poses
         self.streams = Streams(node)
         self.end: RunEnd | None = None  # once world's done is logged
         self.snapshots = SnapshotWatch()
@@ -203,7 +202,6 @@ class Recorder:
 
     def on_clock(self, key: str, data: bytes, clock: ClockMsg) -> bool:
         """The clock, and the per-tick ``cmds`` batches it makes due."""
-        self.clock = clock
         self.recording.record(key, data, clock.t, {"tick": clock.tick, "poses": clock.poses})
         write_batches(self.recording, self.node,
                       self.batches.clock(clock.tick, clock.poses.ids))

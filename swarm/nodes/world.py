@@ -236,10 +236,10 @@ class WorldNode:
             query.reply(query.key_expr, encode({"ok": False, "reason": f"bad request: {exc}"}))
             return
         session = session_of(req.session)
+        given_up = self.admission.given_up_reason(robot)
         refusal = self.admission.too_often(robot, session) or \
             self.admission.refusal(robot, session) or (
-                f"{robot} stalled {self.admission.stalls[robot]} times: it is not driven "
-                "again in this run" if robot in self.admission.given_up else None)
+                f"{robot} {given_up} in this run" if given_up is not None else None)
         if refusal is None and robot in self.world.slots and robot in self.lockstep.parked:
             # a restarted follower: its robot is still there; drive it again
             self.admission.admitted(robot, session, added=False)
@@ -589,11 +589,10 @@ class WorldNode:
             if not self._required(robot, tick) or self.cmds.get(robot, (-1,))[0] == tick:
                 continue
             if self.admission.stalled(robot):  # a joiner's, too often: for good, apart
-                if self.lockstep.park_joiner(robot):
-                    self.stalled.discard(robot)
-                    self._event("leave", {"robot": robot, "reason": (
-                        f"stalled {self.admission.stalls[robot]} times: not driven again"),
-                        "waited_s": waited, "wall": time.time()})
+                if self.lockstep.park_joiner(robot):  # (driven till now: not among stalled)
+                    self._event("leave", {"robot": robot,
+                                          "reason": self.admission.given_up_reason(robot),
+                                          "waited_s": waited, "wall": time.time()})
                 continue
             if self.lockstep.park(robot):
                 self.stalled.add(robot)

@@ -43,10 +43,10 @@ from swarm.bus.messages import (
 from swarm.bus.security import (
     CA_FILE,
     ISSUED_DIR,
-    RETURNED_DIR,
     SecureConnectError,
     give_back,
     hand_out,
+    is_returned,
     mark_returned,
     spare_identities,
     write_private,
@@ -242,7 +242,7 @@ def identity(args: JoinOptions) -> JoinIdentity:
         return JoinIdentity(str(conf), args.robot, secrets if mine else None)
     name = hand_out(secrets)
     if name is None:
-        returned = [n for n in spare if (secrets / RETURNED_DIR / n).exists()]
+        returned = [n for n in spare if is_returned(secrets, n)]
         back = (f"; {', '.join(returned)} came back, whose robots are in the run (only "
                 "--id jN takes those)") if returned else ""
         raise JoinError(f"every spare joiner identity of this secure run has been handed "
