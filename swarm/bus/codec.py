@@ -78,14 +78,22 @@ def pose_msg(tick: int, t: float, pose: tuple[float, float, float],
 
 
 def poses_msg(tick: int, t: float, poses: Mapping[str, tuple[float, float, float]],
-              notes: Mapping[str, dict[str, Any]]) -> bytes:
+              notes: Mapping[str, dict[str, Any]],
+              cmds: Sequence[tuple[str, bytes]] = ()) -> bytes:
     """Every robot's pose of tick k with its note, in one message (``poses``): each
     entry of ``robots`` is what :func:`pose_msg` puts in ``pose/<robot>``, but
     ``tick`` and ``t``. One message a tick instead of one per robot; the recorder
-    writes each robot's ``pose/<robot>`` from it (:func:`pose_msg_of_body`)."""
-    return encode({"tick": tick, "t": t,
-                   "robots": {r: {"x": p[0], "y": p[1], "theta": p[2], **(notes.get(r) or {})}
-                              for r, p in poses.items()}})
+    writes each robot's ``pose/<robot>`` from it (:func:`pose_msg_of_body`).
+
+    ``cmds``: the commands world took in since its last relay, as a ``cmds`` message
+    carries them (:func:`cmds_msg`), when they ride in the tick's ``poses`` instead of
+    a message of their own (none: no ``cmds`` field)."""
+    body: dict[str, Any] = {"tick": tick, "t": t, "robots": {
+        r: {"x": p[0], "y": p[1], "theta": p[2], **(notes.get(r) or {})}
+        for r, p in poses.items()}}
+    if cmds:
+        body["cmds"] = [[r, data] for r, data in cmds]
+    return encode(body)
 
 
 def pose_msg_of_body(tick: int, t: float, body: Mapping[str, Any]) -> bytes:
@@ -132,6 +140,13 @@ _LONGEST_NOTE = {"cmd_tick": _LONGEST_TICK, "cmd_rx": {"dropped": True, "delay":
                  "stale": True, "parked": True}
 
 
+def poses_bytes_max(ids: Sequence[str]) -> int:
+    """How long ``poses`` of the robots ``ids`` can be without a relay, whatever its
+    tick, time, values and notes (every note full, each at its longest)."""
+    return len(poses_msg(_LONGEST_TICK, 0.0, dict.fromkeys(ids, (0.0, 0.0, 0.0)),
+                         dict.fromkeys(ids, _LONGEST_NOTE)))
+
+
 def largest_tick_bytes(ids: Sequence[str]) -> int:
     """How long the largest message world puts in a tick can be, for the robots ``ids``:
     the clock, ``poses`` (every note full) or ``cmds`` (a command of each robot, every
@@ -140,8 +155,7 @@ def largest_tick_bytes(ids: Sequence[str]) -> int:
     poses = dict.fromkeys(ids, (0.0, 0.0, 0.0))
     cmd = cmd_msg(_LONGEST_TICK, 0.0, 0.0, 0.0,
                   {"obs_tick": _LONGEST_TICK, "rx": {"dropped": True, "delay": 0.0}})
-    return max(len(clock_msg(_LONGEST_TICK, 0.0, poses)),
-               len(poses_msg(_LONGEST_TICK, 0.0, poses, dict.fromkeys(ids, _LONGEST_NOTE))),
+    return max(len(clock_msg(_LONGEST_TICK, 0.0, poses)), poses_bytes_max(ids),
                len(cmds_msg(_LONGEST_TICK, 0.0, [(r, cmd) for r in ids], last=True)))
 
 

@@ -191,12 +191,16 @@ class PoseMsg:
 @dataclass(frozen=True, slots=True)
 class PosesMsg:
     """``poses``: every robot's pose of tick k with its notes (one message a tick);
-    ``bodies``: each robot's entry as it came (its ``pose/<robot>`` body)."""
+    ``bodies``: each robot's entry as it came (its ``pose/<robot>`` body); ``cmds``:
+    the commands world took in since its last relay, when they ride here."""
 
     tick: int
     t: float
     robots: Mapping[str, PoseMsg]
     bodies: Mapping[str, Mapping[str, Any]]
+    #: the commands world relays in this ``poses`` (as a ``cmds`` message carries them;
+    #: each checked by its reader as the ``cmd/<robot>`` payload it is), if any
+    cmds: tuple[tuple[str, bytes], ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -718,7 +722,7 @@ def _pose_body(m: Mapping[Any, Any], key: str, prefix: str, tick: int, t: float,
     return msg
 
 
-_POSES_FIELDS = frozenset({"_v", "tick", "t", "robots"})
+_POSES_FIELDS = frozenset({"_v", "tick", "t", "robots", "cmds"})
 #: The fields of a message that an entry of ``poses`` may not carry: the recorder
 #: writes an entry as ``{_v, tick, t, **entry}``, so they would overwrite them.
 _MESSAGE_FIELDS = frozenset({"_v", "tick", "t"})
@@ -741,8 +745,11 @@ def decode_poses(data: bytes, tick_window: tuple[int, int] | None = None) -> Pos
     robots = _plain_entries(bodies, tick, t)
     if robots is None:
         robots = _entries(bodies, tick, t)
-    _extras(m, _POSES_FIELDS, "poses")
-    return PosesMsg(tick, t, robots, bodies)
+    raw = m.get("cmds", _MISSING)
+    cmds = () if raw is _MISSING else _relayed(raw, "poses")
+    if len(m) != 4 + (raw is not _MISSING):
+        _extras(m, _POSES_FIELDS, "poses")
+    return PosesMsg(tick, t, robots, bodies, cmds)
 
 
 _pose_slots = tuple(getattr(PoseMsg, name).__set__ for name in
@@ -924,24 +931,30 @@ def decode_cmds(data: bytes, tick_window: tuple[int, int] | None = None) -> Cmds
     m = _unpack(data, "cmds")
     tick = _tick(_get(m, "cmds", "tick"), "cmds", "tick", tick_window)
     t = _time(_get(m, "cmds", "t"), "cmds", "t")
-    raw = _get(m, "cmds", "cmds")
-    if type(raw) is not tuple:
-        raise Rejected("cmds", "cmds", f"expected an array of [robot, bin], got "
-                       f"{_kind_of(raw)}")
-    if len(raw) > MAX_ROBOTS:
-        raise Rejected("cmds", "cmds", f"{len(raw)} commands, over the cap of {MAX_ROBOTS}")
-    cmds = []
-    for i, entry in enumerate(raw):
-        if type(entry) is not tuple or len(entry) != 2:
-            raise Rejected("cmds", f"cmds[{i}]", f"expected [robot, bin], got {_arity(entry)}")
-        robot = _robot(entry[0], "cmds", f"cmds[{i}][0]")
-        if type(entry[1]) is not bytes:
-            raise Rejected("cmds", f"cmds[{i}][1]", f"expected bin, got {_kind_of(entry[1])}")
-        cmds.append((robot, entry[1]))
+    cmds = _relayed(_get(m, "cmds", "cmds"), "cmds")
     last = _bool(m.get("last", False), "cmds", "last")
     if len(m) != 4 + ("last" in m):
         _extras(m, _CMDS_FIELDS, "cmds")
-    return CmdsMsg(tick, t, tuple(cmds), last)
+    return CmdsMsg(tick, t, cmds, last)
+
+
+def _relayed(raw: Any, key: str) -> tuple[tuple[str, bytes], ...]:
+    """A relay's ``cmds`` field (of ``cmds``, or of ``poses``): ``[[robot, bin], ...]``,
+    at most MAX_ROBOTS of them, each ``bin`` only carried (see :func:`decode_cmds`)."""
+    if type(raw) is not tuple:
+        raise Rejected(key, "cmds", f"expected an array of [robot, bin], got "
+                       f"{_kind_of(raw)}")
+    if len(raw) > MAX_ROBOTS:
+        raise Rejected(key, "cmds", f"{len(raw)} commands, over the cap of {MAX_ROBOTS}")
+    cmds = []
+    for i, entry in enumerate(raw):
+        if type(entry) is not tuple or len(entry) != 2:
+            raise Rejected(key, f"cmds[{i}]", f"expected [robot, bin], got {_arity(entry)}")
+        robot = _robot(entry[0], key, f"cmds[{i}][0]")
+        if type(entry[1]) is not bytes:
+            raise Rejected(key, f"cmds[{i}][1]", f"expected bin, got {_kind_of(entry[1])}")
+        cmds.append((robot, entry[1]))
+    return tuple(cmds)
 
 
 def _key(kind: str, robot: str) -> str:

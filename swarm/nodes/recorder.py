@@ -11,7 +11,8 @@ The log holds one record a tick of each lockstep message, whatever the run's
 size (:mod:`swarm.logs.layout`), the same bytes as the in-process run's log: the
 clock, and world's ``poses`` (every robot's pose and note of the tick, one message)
 as its ``notes`` record; and the commands
-world relays (``cmds``: a controller's command crosses the bus once, to world; at
+world relays (in that ``poses``, or on ``cmds`` when they do not fit there: a
+controller's command crosses the bus once, to world; at
 128 followers the router had relayed 128 commands a tick to the recorder, each
 controller sent each command twice) regrouped into one ``cmds`` record a tick
 (:mod:`swarm.logs.batches`). A command world refused is counted there, and not
@@ -176,7 +177,8 @@ class Recorder:
 
     def on_poses(self, key: str, data: bytes, poses: PosesMsg) -> bool:
         """World's ``poses``: the tick's clock (:func:`clock_of_poses`, :meth:`on_clock`),
-        then its notes as the tick's ``notes`` record."""
+        then its notes as the tick's ``notes`` record, then the commands world relays in
+        it (as in a ``cmds`` world puts after it: :meth:`take_relay`)."""
         clock_data = clock_of_poses(poses)
         try:
             clock = decode_clock(clock_data)
@@ -185,12 +187,19 @@ class Recorder:
             return False
         self.on_clock(self.node.keys.clock, clock_data, clock)
         self.recording.record(self.node.keys.notes, notes_of_poses(poses), poses.t)
+        self.take_relay(poses.cmds)
         return False
 
     def on_cmds(self, key: str, data: bytes, cmds: CmdsMsg) -> bool:
         """World's relay of the commands it took in, batched by tick; True when it is
         world's last (the log is whole)."""
-        for robot, cmd_data in cmds.cmds:
+        self.take_relay(cmds.cmds)
+        return cmds.last and self.end is not None
+
+    def take_relay(self, relayed: Sequence[tuple[str, bytes]]) -> None:
+        """Commands world relays (robot, ``cmd/<robot>`` payload), each checked, into
+        their ticks' batches."""
+        for robot, cmd_data in relayed:
             try:
                 cmd = decode_cmd(cmd_data, robot, math.inf, math.inf)
             except Rejected as exc:  # world's relay of a payload it took in
@@ -198,7 +207,6 @@ class Recorder:
                 continue
             self.batches.add(robot, cmd.tick, cmd.t, cmd_data)
             self.snapshots.answered(robot, cmd.tick)
-        return cmds.last and self.end is not None
 
     def on_clock(self, key: str, data: bytes, clock: ClockMsg) -> bool:
         """The clock, and the per-tick ``cmds`` batches it makes due."""

@@ -34,6 +34,7 @@ from swarm.bus.codec import (
     encode,
     end_msg,
     event_msg,
+    poses_bytes_max,
     poses_msg,
     state_msgs,
 )
@@ -46,7 +47,7 @@ from swarm.bus.messages import (
     decode_spawn_request,
     is_robot_id,
 )
-from swarm.bus.session import low_latency_refusal, publisher
+from swarm.bus.session import LOW_LATENCY_MESSAGE_MAX, low_latency_refusal, publisher
 from swarm.config import Config, config_toml, to_scenario
 from swarm.files import write_json_atomic
 from swarm.model.lockstep import Lockstep, run_lockstep
@@ -78,6 +79,15 @@ MAX_CMD_BYTES = 4096
 #: limit), an entry counted as its payload, its robot id and RELAY_ENTRY_BYTES.
 RELAY_BYTES = MAX_PAYLOAD_BYTES // 2
 RELAY_ENTRY_BYTES = 8
+#: The relay rides in the tick's ``poses`` (one message, not two) when ``poses`` with it
+#: is sure to be at most this long: what a low-latency link carries, so that no run's
+#: largest message grows (:func:`~swarm.bus.session.low_latency_refusal`). At exp7 the
+#: second message a tick cost world's put, the router's forward and the recorder's
+#: receive: docs/benchmarks.md.
+POSES_RELAY_MAX = LOW_LATENCY_MESSAGE_MAX
+#: What the relay adds to ``poses`` beyond its entries' relay costs (:func:`relay_cost`,
+#: each more than its msgpack): the field's name and the array's header.
+POSES_RELAY_FIELD_BYTES = 10
 #: A command faster than this many times its robot's limits is no command of a
 #: controller of this run (they saturate at the limits): refused, not clamped.
 PHYSICAL_FACTOR = 10.0
@@ -102,6 +112,13 @@ def relay_batches(entries: list[tuple[str, bytes]]) -> list[list[tuple[str, byte
     if batch:
         batches.append(batch)
     return batches
+
+
+def relay_rides(poses_bytes_max: int, relayed_bytes: int) -> bool:
+    """Whether a relay of ``relayed_bytes`` (its entries' :func:`relay_cost`) rides in
+    a ``poses`` of at most ``poses_bytes_max`` bytes without it: ``poses`` with it is
+    then at most POSES_RELAY_MAX bytes."""
+    return poses_bytes_max + relayed_bytes + POSES_RELAY_FIELD_BYTES <= POSES_RELAY_MAX
 
 
 def relay_cost(robot: str, data: bytes) -> int:
@@ -174,6 +191,8 @@ class WorldNode:
         # and their bytes
         self.relayed: list[tuple[str, bytes]] = []
         self.relayed_bytes = 0
+        #: the robots of the last ``poses`` and how long their ``poses`` can be
+        self.poses_bound: tuple[tuple[str, ...], int] = ((), poses_bytes_max(()))
         self.cmd_keys: dict[str, CmdKey] = {}  # by the key a command came on: robots of the run
         self.tokens: dict[str, str] = {}  # robot -> its controller's token, "role/robot"
         keys = node.keys
@@ -486,8 +505,9 @@ class WorldNode:
     def publish(self, lockstep: Lockstep) -> None:
         """The clock first (the controllers wait for it), its copy on ``lockstep/view``
         if :data:`VIEW_EVERY_S` has passed, then one ``poses`` message (every robot's
-        pose and note of the tick, for the recorder) and the commands taken in since
-        the last clock (:meth:`_relay`)."""
+        pose and note of the tick, for the recorder) with the commands taken in since
+        the last relay (:meth:`_riding_relay`); if they do not fit there, on ``cmds``
+        after it (:meth:`_relay`)."""
         w = self.world
         t = w.time
         clock = clock_msg(w.tick, t, w.poses)
@@ -497,10 +517,24 @@ class WorldNode:
         if (now := time.monotonic()) - self.viewed >= VIEW_EVERY_S:
             self._copy_to_view()
             self.viewed = now
-        self.poses_pub.put(poses_msg(w.tick, t, w.poses, lockstep.notes))
+        self.poses_pub.put(poses_msg(w.tick, t, w.poses, lockstep.notes, self._riding_relay()))
         lockstep.count("poses")
         self.node.sim_t = t
         self._relay()
+
+    def _riding_relay(self) -> list[tuple[str, bytes]]:
+        """The commands taken in since the last relay, taken off to ride in this tick's
+        ``poses``, if ``poses`` with them is sure to be at most POSES_RELAY_MAX bytes
+        (:func:`~swarm.bus.codec.poses_bytes_max`, kept for the robots of the run); else
+        none (they go on ``cmds``)."""
+        ids = tuple(self.world.poses)
+        if ids != self.poses_bound[0]:
+            self.poses_bound = (ids, poses_bytes_max(ids))
+        riding = self.relayed
+        if not riding or not relay_rides(self.poses_bound[1], self.relayed_bytes):
+            return []
+        self.relayed, self.relayed_bytes = [], 0
+        return riding
 
     def _copy_to_view(self) -> None:
         """The newest clock to ``lockstep/view``, unless it went there already."""

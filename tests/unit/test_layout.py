@@ -93,6 +93,34 @@ def test_the_recorder_logs_the_clock_and_notes_of_worlds_poses(tmp_path):
 
 
 
+def test_a_relay_riding_in_poses_is_logged_as_one_world_put_on_cmds(tmp_path):
+    """World puts its relay in the tick's ``poses`` when it fits there: the log is the
+    same, byte for byte, as when it put the same commands on ``cmds`` after it."""
+    poses = {"leader": (1.0, 2.0, 0.5), "f1": (-1.0, 0.25, 3.0)}
+    relays = {tick: [(r, cmd_msg(tick - 1, (tick - 1) * 0.05, 0.1 * tick, 0.0)) for r in poses]
+              for tick in (5, 6, 7)}
+
+    def log_of(riding: bool) -> list[tuple[str, bytes]]:
+        node, path = FakeNode(), tmp_path / f"{riding}.mcap"
+        writer = RunLogWriter(path)
+        recorder = Recorder(node, Recording(writer, (CONFIGS / "exp7.toml").read_text()))
+        for tick, relay in relays.items():
+            data = poses_msg(tick, tick * 0.05, poses, {}, relay if riding else ())
+            recorder.on_poses("swarm/r/poses", data, decode_poses(data))
+            if not riding:
+                sent = cmds_msg(tick, tick * 0.05, relay)
+                recorder.on_cmds("swarm/r/cmds", sent, decode_cmds(sent))
+        recorder.flush()
+        writer.finish()
+        assert node.rejected == []
+        with open(path, "rb") as fh:
+            return [(ch.topic, m.data) for _s, ch, m in make_reader(fh).iter_messages()]
+
+    riding = log_of(True)
+    assert riding == log_of(False)
+    assert sum(topic == "swarm/r/cmds" for topic, _ in riding) == 3  # ticks 4, 5, 6
+
+
 # -- layout 3: the clock's and the commands' bytes as planes -----------------------
 def plain_rows(planes: bytes, width: int) -> bytes:
     """Byte planes back to rows, as docs/protocol.md says (no numpy)."""

@@ -155,6 +155,32 @@ def test_a_bad_entry_refuses_the_whole_poses_message(robots, reason):
     assert str(exc.value).startswith(reason), str(exc.value)
 
 
+@given(ticks, times, st.dictionaries(ids, poses3, max_size=6),
+       st.lists(st.tuples(ids, st.binary(max_size=64)), max_size=20))
+def test_poses_carries_worlds_relay_as_cmds_does(tick, t, poses, cmds):
+    """The commands world relays in a tick's ``poses`` come back as a ``cmds`` message of
+    them would give them: robot and bytes, in their order (none: no ``cmds`` field)."""
+    data = codec.poses_msg(tick, t, poses, {}, cmds)
+    assert m.decode_poses(data).cmds == m.decode_cmds(codec.cmds_msg(tick, t, cmds)).cmds
+    assert (b"\xa4cmds" in data) == bool(cmds)
+    assert m.decode_poses(data).robots == m.decode_poses(codec.poses_msg(tick, t, poses,
+                                                                         {})).robots
+
+
+@pytest.mark.parametrize(("cmds", "reason"), [
+    ({"f1": b"x"}, "poses: cmds: expected an array of [robot, bin], got map"),
+    ([["f1"]], "poses: cmds[0]: expected [robot, bin], got 1 element"),
+    ([["f1", b"x"], ["f 1", b"x"]], "poses: cmds[1][0]: not a robot id: 'f 1'"),
+    ([["f1", "x"]], "poses: cmds[0][1]: expected bin, got string"),
+])
+def test_a_bad_relayed_entry_refuses_the_whole_poses_message(cmds, reason):
+    data = encode({"tick": 5, "t": 0.25, "robots": {"f1": {"x": 1.0, "y": 2.0, "theta": 0.0}},
+                   "cmds": cmds})
+    with pytest.raises(Rejected) as exc:
+        m.decode_poses(data)
+    assert str(exc.value).startswith(reason), str(exc.value)
+
+
 @given(ticks.flatmap(lambda k: st.tuples(
            st.just(k), st.dictionaries(ids, st.tuples(poses3, pose_notes(k)), max_size=6))),
        times)
