@@ -3,7 +3,8 @@
     python tools/bench/bench_release.py --against fd1d86a [--pairs 150]
                                         [--config configs/exp7.toml] [--json out.json]
 
-``swarm up CONFIG`` (the default run: distributed, the recorder on, ``--rate max``) from
+``swarm up CONFIG`` (the default run: distributed, the recorder on, ``--rate max``; the
+console script's code, :data:`SWARM_COMMAND`) from
 this checkout and from the files of git revision ``--against`` (``git archive``, into a
 temporary folder; run by this interpreter with that folder first on ``PYTHONPATH``, so
 both sides have the same Python and the same packages), in pairs: which side goes first
@@ -44,6 +45,11 @@ from rich.console import Console  # noqa: E402
 from rich.progress import Progress  # noqa: E402
 from rich.table import Table  # noqa: E402
 
+#: The ``swarm`` console script, as pip writes it (``swarm.command:main``), run by ``-c`` so
+#: that the side's tree (the working folder, first on ``sys.path``) is the one imported:
+#: ``python -m swarm.cli`` starts the nodes' forkserver only after the command line's
+#: imports, a user's ``swarm`` before them.
+SWARM_COMMAND = "import sys; from swarm.command import main; sys.argv[0] = 'swarm'; main()"
 #: Bootstrap resamples of the pairs, and their seed (the interval is the same each time
 #: for the same pairs).
 RESAMPLES, SEED = 2000, 20211
@@ -123,7 +129,7 @@ def run_once(tree: Path | None, config: Path, out: Path) -> Run:
     """``swarm up config`` of one side, timed (:class:`Run`)."""
     shutil.rmtree(out, ignore_errors=True)
     start = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "swarm.cli", "up", str(config),
+    proc = subprocess.Popen([sys.executable, "-c", SWARM_COMMAND, "up", str(config),
                              "--rate", "max", "--out", str(out)],
                             cwd=tree or ROOT, env=side_env(tree),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
