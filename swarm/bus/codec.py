@@ -111,7 +111,7 @@ def cmd_msg(tick: int, t: float, v: float, omega: float,
 
 def cmds_msg(tick: int, t: float, cmds: Sequence[tuple[str, bytes]], last: bool = False
              ) -> bytes:
-    """The commands world took in since its last ``cmds`` (``(robot, cmd/<robot>
+    """The commands world took in since its last relay (``(robot, cmd/<robot>
     payload)``, in the order they came), put on at tick ``tick`` (sim time ``t`` s):
     the recorder logs each as the ``cmd/<robot>`` message it was, so the controllers'
     commands cross the bus once, to world, and not also to the recorder. ``last``:

@@ -543,7 +543,7 @@ class WorldNode:
             self.unviewed = None
 
     def _relay(self, last: bool = False) -> None:
-        """Put the commands taken in since the last ``cmds`` (if any, or if ``last``)
+        """Put the commands taken in since the last relay (if any, or if ``last``)
         on ``cmds``, as they came, at most :data:`RELAY_BYTES` of them a message: the
         recorder logs them as the ``cmd/<robot>`` messages they were. A command world
         refused is not among them (it is counted as refused). ``last``: the run's

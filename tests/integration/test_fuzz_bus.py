@@ -57,7 +57,7 @@ def pack(obj: object) -> bytes:
 
 def _wrong_arity(draw, kind: str) -> dict:
     """A field of ``kind`` with the wrong number or shape of parts."""
-    if kind == "cmds":  # an entry not [robot, bin]
+    if kind in ("cmds", "poses"):  # an entry not [robot, bin] (of a relay in poses too)
         return {"cmds": draw(st.sampled_from([[["f1"]], [["f1", "not bin"]], [[7, b"\x80"]],
                                               {"f1": b"\x80"}]))}
     if kind == "clock":  # a bin too short, an id twice, a NaN inside the bin
@@ -96,7 +96,7 @@ def invalid_payload(draw, kind: str) -> bytes:
         del m[field]
     elif defect == "huge_tick" and "tick" in m:
         m["tick"] = 2**63
-    elif defect == "arity" and kind in ("clock", "spawn", "cmds"):
+    elif defect == "arity" and kind in ("clock", "spawn", "cmds", "poses"):
         m.update(_wrong_arity(draw, kind))
     else:  # a value of the wrong type or not finite, in a field that needs a number
         numeric = [k for k, v in SHAPES[kind].items() if isinstance(v, float)] or ["t"]
@@ -119,6 +119,8 @@ def payloads(kind: str, n: int) -> tuple[bytes, ...]:
 
     collect()
     assert len(drawn) >= n
+    if kind == "poses":  # world's relay rides in poses: one with a bad entry in it, always
+        drawn[n - 1] = pack({"_v": 1, **SHAPES["poses"], "cmds": [["f1", "not bin"]]})
     return tuple(drawn[:n])
 
 

@@ -18,7 +18,10 @@ This machine's speed moves by tens of per cent within seconds, both sides alike,
 side's median is a weak figure: what is printed is each pair's ratio (this checkout /
 the release), their median, the middle half of them and a 95 % confidence interval of
 that median (bootstrap over the pairs, 2,000 resamples, a fixed seed). A claim "no
-slower" needs the interval's upper end at or below 1. The runs must all succeed.
+slower" needs the interval's upper end at or below 1. The runs must all succeed, and
+both sides' warm-ups must run the same number of ticks (the same work). A ``swarm``
+command exits without waiting for its forkserver, which then ends on its own: a next
+run may start while it does, on either side alike.
 """
 
 from __future__ import annotations
@@ -57,12 +60,13 @@ RESAMPLES, SEED = 2000, 20211
 
 @dataclass(frozen=True)
 class Run:
-    """One command's figures (s)."""
+    """One command's figures (s), and the run's ticks."""
 
     whole_s: float
     ticks_s: float
     cpu_s: float
     sim_s: float
+    ticks: int
 
 
 @dataclass(frozen=True)
@@ -141,7 +145,8 @@ def run_once(tree: Path | None, config: Path, out: Path) -> Run:
                          f"({proc.returncode}); see {out}")
     result = json.loads((out / "result.json").read_text())
     return Run(whole, result["ticks"] / result["lockstep_ticks_per_s"],
-               usage.ru_utime + usage.ru_stime, float(result["sim_time_s"]))
+               usage.ru_utime + usage.ru_stime, float(result["sim_time_s"]),
+               int(result["ticks"]))
 
 
 def compile_tree(tree: Path) -> None:
@@ -154,10 +159,15 @@ def measure(release: Path, config_name: str, pairs: int, work: Path,
     release's."""
     sides: dict[str, tuple[Path | None, Path]] = {
         "this": (None, ROOT / config_name), "release": (release, release / config_name)}
+    warm = {}
     for name, (tree, config) in sides.items():
         check_side(tree)
         compile_tree(tree or ROOT)
-        run_once(tree, config, work / name)  # the warm-up
+        warm[name] = run_once(tree, config, work / name)  # the warm-up
+    if len({run.ticks for run in warm.values()}) != 1:
+        raise SystemExit(f"bench_release: the two sides ran {warm['this'].ticks} and "
+                         f"{warm['release'].ticks} ticks of {config_name}: not the same "
+                         "work, no ratio")
     runs: dict[str, list[Run]] = {"this": [], "release": []}
     with Progress(console=console, transient=True) as progress:
         task = progress.add_task("pairs", total=pairs)
@@ -184,9 +194,8 @@ def table_of(this: list[Run], release: list[Run], rev: str) -> Table:
         table.add_row(label, f"{np.median(b):.3f} s", f"{np.median(a):.3f} s",
                       f"{q.median:.3f}x", f"{q.q25:.3f}-{q.q75:.3f}",
                       f"{q.low:.3f}-{q.high:.3f}", f"{q.lowest:.2f}-{q.highest:.2f}")
-    sim = this[0].sim_s
-    table.add_row("RTF, whole", f"{sim / np.median([r.whole_s for r in release]):.1f}",
-                  f"{sim / np.median([r.whole_s for r in this]):.1f}", "", "", "", "")
+    table.add_row("RTF, whole", f"{release[0].sim_s / np.median([r.whole_s for r in release]):.1f}",
+                  f"{this[0].sim_s / np.median([r.whole_s for r in this]):.1f}", "", "", "", "")
     return table
 
 
