@@ -36,7 +36,7 @@ from swarm.model.formation import slot_clash, slot_refusal
 from swarm.model.kinematics import Pose
 from swarm.model.metric_plugins import RunTrajectory, compute_metrics
 from swarm.model.metrics import ArrayMetrics, Metrics
-from swarm.model.runtime import WorldInput
+from swarm.model.runtime import NOTE_FIELDS, WorldInput
 from swarm.model.scenario import MAX_ROBOTS, RESERVED_IDS, FollowerSpec, Scenario, Slot
 from swarm.model.snapshot import (
     SNAPSHOT_VERSION,
@@ -62,6 +62,18 @@ class Ending:
 
     completed: bool
     reason: str
+
+
+def note(value: Any, field: str) -> dict[str, Any]:
+    """A robot's note of a snapshot: a map of plain values, of :data:`NOTE_FIELDS` only
+    (one holding ``x`` would overwrite the position in world's ``poses``); a
+    :class:`SnapshotError` names the first wrong field."""
+    data = plain(Fields(value, field).data, field)
+    other = sorted(set(data) - NOTE_FIELDS)
+    if other:
+        raise SnapshotError(f"{field}.{other[0]}", "not a field of a note (those: "
+                            f"{', '.join(sorted(NOTE_FIELDS))})")
+    return dict(data)
 
 
 @dataclass
@@ -175,8 +187,7 @@ class Lockstep:
         self.unannounced = {string(r, f.place("unannounced", i))
                             for i, r in enumerate(f.seq("unannounced"))}
         self.leader_lost_at = f.opt_number("leader_lost_at")
-        self.notes = {r: plain(Fields(row[1], f.place("notes", i, 1)).data,
-                               f.place("notes", i, 1))
+        self.notes = {r: note(row[1], f.place("notes", i, 1))
                       for i, (r, row) in enumerate(f.rows("notes", 2))}
         self.law_faults = {r: {"law": string(row[1], f.place("law_faults", i, 1)),
                                "reason": string(row[2], f.place("law_faults", i, 2))}

@@ -87,6 +87,11 @@ def link_for(plan: FaultPlan, name: str, seed: int) -> FaultyLink:
     return FaultyLink(name, plan.link(name), seed)
 
 
+#: The fields of a robot's note of a tick (what the network did to its command, and its
+#: state): nothing else, so that written into its ``poses`` entry a note never stands
+#: for the position it sits beside (``codec.poses_msg``).
+NOTE_FIELDS = frozenset({"cmd_tick", "cmd_rx", "stale", "parked"})
+
 class Stateful(Protocol):
     """What carries a controller's own state from tick to tick (its law, the leader's
     go-to-pose controller): a plain snapshot and its restore."""
@@ -315,7 +320,7 @@ class WorldInput:
                     parked: set[str] | frozenset[str]
                     ) -> tuple[dict[str, Command], dict[str, dict[str, Any]],
                                list[dict[str, Any]]]:
-        """:meth:`apply`, robot by robot."""
+        """:meth:`apply`, robot by robot (a note's fields: :data:`NOTE_FIELDS`)."""
         commands: dict[str, Command] = {}
         notes: dict[str, dict[str, Any]] = {}
         events: list[dict[str, Any]] = []

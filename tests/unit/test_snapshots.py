@@ -130,6 +130,10 @@ def test_a_newer_snapshot_is_refused_by_its_number():
     (("metrics", 0), ["leader", 0], "world.metrics[0]"),
     (("counts",), [["clock", -1]], "world.counts[0][1]"),
     (("tick",), 3, "world.tick"),
+    # a note with a position: written into world's poses it would move the robot there
+    (("notes",), [["f1", {"cmd_tick": 3, "x": 5.0}]], "world.notes[0][1].x"),
+    (("notes",), [["f1", {"cmd_tick": 3, "theta": 0.0, "stale": True}]],
+     "world.notes[0][1].theta"),
 ])
 def test_a_broken_field_is_named(path, value, field):
     sc, seed = scenario("apf")
