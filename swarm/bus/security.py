@@ -265,14 +265,27 @@ def is_returned(secrets_dir: Path, name: str) -> bool:
     return (Path(secrets_dir) / RETURNED_DIR / name).exists()
 
 
-def mark_returned(issued_dir: Path, name: str) -> None:
+def issued_mark(issued_dir: Path, name: str) -> bytes | None:
+    """What ``name``'s handed-out mark says (the claiming process and when,
+    :func:`hand_out`), or None if it is not marked."""
+    try:
+        return (Path(issued_dir) / name).read_bytes()
+    except OSError:
+        return None
+
+
+def mark_returned(issued_dir: Path, name: str, mark: bytes | None = None) -> None:
     """World gives ``name`` back (its robot parked, its joiner never announced itself):
     unmark it handed out and mark it returned (``returned/<name>`` beside ``issued``),
-    so that only ``swarm join --id <name>`` takes it again (:func:`hand_out`)."""
+    so that only ``swarm join --id <name>`` takes it again (:func:`hand_out`).
+    ``mark``: the handed-out mark the robot was added under (:func:`issued_mark`), if
+    known; a mark that says otherwise is a newer join's (``--id``, after this one's was
+    given back) and stays: unmarking it had that join's spawn refused as not handed out."""
     returned = Path(issued_dir).parent / RETURNED_DIR
     returned.mkdir(mode=0o700, exist_ok=True)
     (returned / name).touch(mode=0o600)
-    (Path(issued_dir) / name).unlink(missing_ok=True)
+    if mark is None or issued_mark(issued_dir, name) == mark:
+        (Path(issued_dir) / name).unlink(missing_ok=True)
 
 
 def give_back(secrets_dir: Path, name: str) -> None:

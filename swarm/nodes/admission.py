@@ -34,7 +34,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from swarm.bus.security import mark_returned
+from swarm.bus.security import issued_mark, mark_returned
 
 #: Spawn requests each robot key and each session may make at once, and how often one
 #: more comes back (s of wall time): a person's join asks once.
@@ -138,6 +138,8 @@ class Admission:
     #: again this run)
     stalls: dict[str, int] = field(default_factory=dict)
     given_up: set[str] = field(default_factory=set)
+    #: robot -> the handed-out mark its robot was added or driven again under (``issued``)
+    marks: dict[str, bytes] = field(default_factory=dict)
 
     def stalled(self, robot: str) -> bool:
         """``robot`` stalled once more; True when it is a robot added by hand and that
@@ -181,6 +183,8 @@ class Admission:
             self.bound[session] = robot
         if added:
             self.hand_joined.add(robot)
+        if self.issued is not None and (mark := issued_mark(self.issued, robot)) is not None:
+            self.marks[robot] = mark
 
     def free(self, robot: str) -> None:
         """``robot``'s joiner never announced itself: its session may add another and its
@@ -189,4 +193,4 @@ class Admission:
             del self.bound[session]
         if self.issued is not None:
             with contextlib.suppress(OSError):
-                mark_returned(self.issued, robot)
+                mark_returned(self.issued, robot, self.marks.pop(robot, None))

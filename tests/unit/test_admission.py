@@ -145,3 +145,27 @@ def test_an_unannounced_joiner_is_parked_apart_and_fails_no_run():
     lockstep.park_joiner("j1")
     lockstep.park("f1")
     assert lockstep.ending() == Ending(False, "converged, but parked: f1")
+
+
+def test_world_gives_back_only_the_mark_its_robot_was_added_under(tmp_path):
+    """j1's joiner never announced itself, and its mark had been given back meanwhile;
+    a ``swarm join --id j1`` has marked j1 since. World's give-back of the first robot
+    leaves the newer mark alone: unmarking it had that join's spawn refused as not
+    handed out."""
+    from swarm.bus.security import hand_out
+
+    secrets = tmp_path / "secrets"
+    issued = secrets / "issued"
+    issued.mkdir(parents=True)
+    (issued / "j1").write_text("1001 100.000\n")  # the first join's claim
+    admission = Admission(issued)
+    admission.admitted("j1", session_of("ab12"))
+    (issued / "j1").unlink()  # given back by that join
+    (issued / "j1").write_text("1002 105.000\n")  # a swarm join --id j1 since
+    admission.free("j1")  # the first robot: never announced
+    assert (issued / "j1").read_text() == "1002 105.000\n"
+    assert (secrets / RETURNED_DIR / "j1").exists()
+    assert hand_out(secrets, "j1") is None  # still the newer join's
+    admission.admitted("j1", session_of("cd34"))
+    admission.free("j1")  # that one never announced itself either: its own mark goes
+    assert not (issued / "j1").exists()
