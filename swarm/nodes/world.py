@@ -114,11 +114,11 @@ def relay_batches(entries: list[tuple[str, bytes]]) -> list[list[tuple[str, byte
     return batches
 
 
-def relay_rides(poses_bytes_max: int, relayed_bytes: int) -> bool:
+def relay_rides(poses_bytes: int, relayed_bytes: int) -> bool:
     """Whether a relay of ``relayed_bytes`` (its entries' :func:`relay_cost`) rides in
-    a ``poses`` of at most ``poses_bytes_max`` bytes without it: ``poses`` with it is
-    then at most POSES_RELAY_MAX bytes."""
-    return poses_bytes_max + relayed_bytes + POSES_RELAY_FIELD_BYTES <= POSES_RELAY_MAX
+    a ``poses`` of at most ``poses_bytes`` bytes without it (:func:`poses_bytes_max`):
+    ``poses`` with it is then at most POSES_RELAY_MAX bytes."""
+    return poses_bytes + relayed_bytes + POSES_RELAY_FIELD_BYTES <= POSES_RELAY_MAX
 
 
 def relay_cost(robot: str, data: bytes) -> int:
