@@ -274,13 +274,22 @@ def issued_mark(issued_dir: Path, name: str) -> bytes | None:
         return None
 
 
+def own_mark(issued_dir: Path, name: str) -> bytes | None:
+    """``name``'s handed-out mark if this process made it (:func:`hand_out` writes the
+    claiming process's pid first; no other process has that pid while this one runs)."""
+    mark = issued_mark(issued_dir, name)
+    return mark if mark is not None and \
+        mark.split(b" ", 1)[0] == str(os.getpid()).encode() else None
+
+
 def mark_returned(issued_dir: Path, name: str, mark: bytes | None = None) -> None:
     """World gives ``name`` back (its robot parked, its joiner never announced itself):
     unmark it handed out and mark it returned (``returned/<name>`` beside ``issued``),
     so that only ``swarm join --id <name>`` takes it again (:func:`hand_out`).
     ``mark``: the handed-out mark the robot was added under (:func:`issued_mark`), if
-    known; a mark that says otherwise is a newer join's (``--id``, after this one's was
-    given back) and stays: unmarking it had that join's spawn refused as not handed out."""
+    known (``b""``: none, every mark stays); a mark that says otherwise is a newer
+    join's (``--id``, after this one's was given back) and stays: unmarking it had that
+    join's spawn refused as not handed out."""
     returned = Path(issued_dir).parent / RETURNED_DIR
     returned.mkdir(mode=0o700, exist_ok=True)
     (returned / name).touch(mode=0o600)
@@ -289,8 +298,13 @@ def mark_returned(issued_dir: Path, name: str, mark: bytes | None = None) -> Non
 
 
 def give_back(secrets_dir: Path, name: str) -> None:
-    """Unmark ``name`` (:func:`hand_out`): a join that added no robot under it."""
-    (Path(secrets_dir) / ISSUED_DIR / name).unlink(missing_ok=True)
+    """Unmark ``name`` (:func:`hand_out`): a join that added no robot under it. Only this
+    process's own mark (:func:`own_mark`): world may have given the identity back
+    meanwhile (the join's robot added, its reply lost) and a ``swarm join --id`` marked
+    it since, whose mark this join had removed."""
+    issued = Path(secrets_dir) / ISSUED_DIR
+    if own_mark(issued, name) is not None:
+        (issued / name).unlink(missing_ok=True)
 
 
 # -- the ACL --------------------------------------------------------------------

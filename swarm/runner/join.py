@@ -48,6 +48,7 @@ from swarm.bus.security import (
     hand_out,
     is_returned,
     mark_returned,
+    own_mark,
     spare_identities,
     write_private,
 )
@@ -341,7 +342,9 @@ def _join(args: JoinOptions) -> None:
             sc = to_scenario(cfg)
             if plain_hand_out_in_use(args, ident, snap):
                 assert ident.handed_out is not None and ident.name is not None
-                mark_returned(ident.handed_out / ISSUED_DIR, ident.name)
+                issued = ident.handed_out / ISSUED_DIR
+                # its own claim; one world gave back and a --id join made since stays
+                mark_returned(issued, ident.name, own_mark(issued, ident.name) or b"")
                 kept = True  # not this join's to give back now: a --id one may hold it
                 raise JoinError(f"the spare identity handed out, {ident.name}, has a robot "
                                 f"in the run already (only swarm join --id {ident.name} "

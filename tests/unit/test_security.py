@@ -184,6 +184,38 @@ def test_spare_identities_are_handed_out_once_each(tmp_path):
     assert spare_identities(tmp_path) == []  # no spare list: none
 
 
+def test_a_join_gives_back_its_own_mark_only(tmp_path):
+    """A join whose spawn reply never came gives its identity back; world may have given
+    it back first (the robot added, its joiner never announced) and a ``swarm join --id``
+    marked it since: that mark stays (removed, that join's spawn had been refused as not
+    handed out)."""
+    from swarm.bus.security import (
+        ISSUED_DIR,
+        give_back,
+        hand_out,
+        mark_returned,
+        own_mark,
+        run_roles,
+    )
+    secrets = tmp_path / "secrets"
+    roles = run_roles(["f1"], joiners=2)
+    make_identities(secrets, list(roles))
+    write_configs(secrets, "tls/127.0.0.1:7447", roles, RUN)
+    issued = secrets / ISSUED_DIR
+    assert hand_out(secrets) == "j1" and own_mark(issued, "j1") is not None
+    mark_returned(issued, "j1")  # world gives it back
+    (issued / "j1").write_text("999999999 1.000\n")  # a swarm join --id j1, elsewhere
+    assert own_mark(issued, "j1") is None
+    give_back(secrets, "j1")
+    assert (issued / "j1").read_text() == "999999999 1.000\n"
+    mark_returned(issued, "j1", b"")  # a plain join's refusal, its claim gone: none goes
+    assert (issued / "j1").exists()
+    (issued / "j1").unlink()
+    assert hand_out(secrets, "j1") == "j1"
+    give_back(secrets, "j1")  # its own: gone
+    assert not (issued / "j1").exists()
+
+
 def test_an_identity_world_gave_back_is_handed_out_again_by_name_only(tmp_path):
     """World gives back the identity of a joiner that never announced itself, but its
     robot stays in the run, parked, and a spawn under that identity drives it again. A
