@@ -31,12 +31,16 @@ from swarm.runner.result import Result, read_result
 from swarm.runner.sweep.axes import BUILTINS
 from swarm.runner.sweep.grid import Point, toml_value
 from swarm.runner.sweep.table import Measures, RunRow, measure
-from swarm.runner.upchild import RAN_TO_THE_END, run_up_child
+from swarm.runner.upchild import RAN_TO_THE_END, UpExit, run_up_child
 
 #: The exit code a row records for a run stopped at the wall-clock limit.
 TIMED_OUT = -1000
 #: The exit code a row records for an in-process run that raised (its worker died).
 RAISED = -1001
+#: The exit code a row records for a ``swarm up`` that exited 0 or 1 (a run's own
+#: outcome) but left no ``result.json``: it ended before its run could (seen once in a
+#: loaded suite, its words then lost: they are the row's now).
+NO_RESULT = -1002
 
 
 @dataclass(frozen=True)
@@ -132,10 +136,20 @@ def run_child(task: Task, plan: Plan) -> Done:
     ended = run_up_child(cmd, plan.run_timeout_s, out_dir=task.run_dir)
     if ended.timed_out:
         return _done(task, TIMED_OUT, read_measures(task.run_dir))
-    said = None
+    code, said = child_outcome(ended, (task.run_dir / "result.json").is_file())
+    return _done(task, code, read_measures(task.run_dir), said)
+
+
+def child_outcome(ended: UpExit, has_result: bool) -> tuple[int, str | None]:
+    """A finished child's row code and what it said, if the row is to show it: a run's
+    own outcome (0, 1: :data:`RAN_TO_THE_END`) only with its ``result.json``, else
+    :data:`NO_RESULT` with its exit code and last words; any other code with them."""
+    said = ended.last_line or "(nothing on stderr)"
     if ended.code not in RAN_TO_THE_END:
-        said = ended.last_line or "(nothing on stderr)"
-    return _done(task, ended.code, read_measures(task.run_dir), said)
+        return ended.code, said
+    if not has_result:
+        return NO_RESULT, f"exit {ended.code} without a result.json: {said}"
+    return ended.code, None
 
 
 def read_measures(run_dir: Path) -> Measures:
