@@ -92,6 +92,7 @@ def link_for(plan: FaultPlan, name: str, seed: int) -> FaultyLink:
 #: for the position it sits beside (``codec.poses_msg``).
 NOTE_FIELDS = frozenset({"cmd_tick", "cmd_rx", "stale", "parked"})
 
+
 class Stateful(Protocol):
     """What carries a controller's own state from tick to tick (its law, the leader's
     go-to-pose controller): a plain snapshot and its restore."""

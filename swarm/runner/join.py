@@ -323,7 +323,6 @@ def _join(args: JoinOptions) -> None:
     endpoint, run = resolve_target(args.target, args.run)
     ident = identity(args)
     added = False  # a robot under ident's name: the identity is the joiner's now
-    kept = False  # marked returned: no longer this join's mark to give back
 
     def spawn() -> None:
         nonlocal added
@@ -345,7 +344,6 @@ def _join(args: JoinOptions) -> None:
                 issued = ident.handed_out / ISSUED_DIR
                 # its own claim; one world gave back and a --id join made since stays
                 mark_returned(issued, ident.name, own_mark(issued, ident.name) or b"")
-                kept = True  # not this join's to give back now: a --id one may hold it
                 raise JoinError(f"the spare identity handed out, {ident.name}, has a robot "
                                 f"in the run already (only swarm join --id {ident.name} "
                                 "drives it); join again for the next")
@@ -364,9 +362,10 @@ def _join(args: JoinOptions) -> None:
         finally:
             node.close()
     finally:
-        if ident.handed_out is not None and ident.name is not None and not added \
-                and not kept:
-            give_back(ident.handed_out, ident.name)  # no robot of it: the next join's
+        if ident.handed_out is not None and ident.name is not None and not added:
+            # no robot of it: the next join's (give_back takes this join's own mark only,
+            # none once it is marked returned above)
+            give_back(ident.handed_out, ident.name)
 
 
 def run_join(args: JoinOptions) -> int:
