@@ -33,6 +33,7 @@ import numpy as np
 
 from swarm.model.controllers import Command
 from swarm.model.formation import slot_clash, slot_refusal
+from swarm.model.joiners import Joiners
 from swarm.model.kinematics import Pose
 from swarm.model.metric_plugins import RunTrajectory, compute_metrics
 from swarm.model.metrics import ArrayMetrics, Metrics
@@ -90,9 +91,11 @@ class Lockstep:
     input: WorldInput = field(init=False)
     parked: set[str] = field(default_factory=set)
     #: parked robots a spawn request added whose joiner never announced itself (or that
-    #: stalled JOINER_STALLS times, swarm.nodes.admission): not of
+    #: stalled JOINER_STALLS times, swarm.model.joiners): not of
     #: the configured swarm, so they fail no run (:meth:`park_joiner`)
     unannounced: set[str] = field(default_factory=set)
+    #: the robots added by hand and world's rules for them (kept by swarm.nodes.world)
+    joiners: Joiners = field(default_factory=Joiners)
     leader_lost_at: float | None = None
     hold_open_s: float = 0.0
     notes: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -145,7 +148,8 @@ class Lockstep:
                 "notes": [[r, note] for r, note in self.notes.items()],
                 "law_faults": [[r, f["law"], f["reason"]] for r, f in self.law_faults.items()],
                 "pending": [[r, *p, s.d, s.phi, s.reference] for r, p, s in self._pending],
-                "counts": [[k, n] for k, n in sorted(self.counts.items())]}
+                "counts": [[k, n] for k, n in sorted(self.counts.items())],
+                "joiners": self.joiners.snapshot()}
 
     @classmethod
     def restored(cls, scenario: Scenario, seed: int, state: Mapping[str, Any],
@@ -154,7 +158,7 @@ class Lockstep:
         one with changes) and ``seed``; a :class:`SnapshotError` names the first field of
         ``state`` that is wrong. The joins of the scenario still to come are those at or
         after the snapshot's tick."""
-        check_version(state, "world")
+        layout = check_version(state, "world")
         f = Fields(state, "world")
         out = cls(scenario, seed, hold_open_s=hold_open_s)
         out.world.restore(f.sub("world"))
@@ -165,6 +169,8 @@ class Lockstep:
         out.input.restore(f, "links")
         out.metrics.restore(f, "metrics")
         out._restore_sets(f)
+        if layout >= 2:  # (layout 1 held no joiners' rules: none)
+            out.joiners.restore(f.sub("joiners"))
         out.schedule = {k: v for k, v in out.schedule.items() if k >= out.tick}
         return out
 

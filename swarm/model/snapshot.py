@@ -28,9 +28,13 @@ from typing import Any
 
 from swarm.model.kinematics import Pose
 
-#: The layout of the snapshots this code writes and reads. A field added, removed or
-#: given another meaning bumps it; an older release refuses a newer snapshot by it.
-SNAPSHOT_VERSION = 1
+#: The layout of the snapshots this code writes. A field added, removed or given
+#: another meaning bumps it; an older release refuses a newer snapshot by it. Layout 2
+#: added world's ``joiners`` (:mod:`swarm.model.joiners`).
+SNAPSHOT_VERSION = 2
+#: The layouts this code reads: its own, and layout 1 (without ``joiners``: a run of a
+#: release before them, which held its joiners' rules nowhere; read as none).
+SNAPSHOT_VERSIONS_READ = frozenset({1, 2})
 #: Deepest nesting a law's own state may have (its ``state()`` map is level 1).
 MAX_LAW_STATE_DEPTH = 8
 
@@ -44,8 +48,9 @@ class SnapshotError(ValueError):
         self.reason = reason
 
 
-def check_version(data: Any, what: str) -> None:
-    """``data`` is a snapshot map of :data:`SNAPSHOT_VERSION` (a newer one is refused)."""
+def check_version(data: Any, what: str) -> int:
+    """``data`` is a snapshot map of a layout this code reads
+    (:data:`SNAPSHOT_VERSIONS_READ`; a newer one is refused): that layout."""
     if not isinstance(data, Mapping):
         raise SnapshotError(what, "not a map")
     version = data.get("version")
@@ -55,9 +60,10 @@ def check_version(data: Any, what: str) -> None:
         raise SnapshotError(f"{what}.version", f"snapshot layout {version} is newer than "
                             f"this release reads ({SNAPSHOT_VERSION}): use the swarm that "
                             "wrote it")
-    if version != SNAPSHOT_VERSION:
+    if version not in SNAPSHOT_VERSIONS_READ:
         raise SnapshotError(f"{what}.version", f"snapshot layout {version}, this release "
-                            f"reads {SNAPSHOT_VERSION}")
+                            f"reads {', '.join(map(str, sorted(SNAPSHOT_VERSIONS_READ)))}")
+    return version
 
 
 def _kind(value: object) -> str:

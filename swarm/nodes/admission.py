@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from swarm.bus.security import issued_mark, mark_returned
+from swarm.model.joiners import Joiners
 
 #: Spawn requests each robot key and each session may make at once, and how often one
 #: more comes back (s of wall time): a person's join asks once.
@@ -47,13 +48,6 @@ MAX_KEYS = 256
 #: Most robot keys whose refused events are told apart: a flood under many names shares
 #: one budget once past them (a person's joins are refused under a few at most).
 MAX_EVENT_SOURCES = 16
-#: How many times a robot added by hand may stall (no command within
-#: ``sim.tick_deadline_s``): at its JOINER_STALLS-th stall it is parked for good, apart
-#: (``parked_joiners``, as one that never announced itself). Each stall holds the
-#: lockstep for the whole deadline, and a joiner that stalled, sent one command to be
-#: driven again and stalled again made every tick wait that long (a review's finding).
-#: A robot of the config is driven again after every stall: its process is the run's.
-JOINER_STALLS = 3
 #: The session of a request that names none.
 ANONYMOUS = "anonymous"
 
@@ -133,28 +127,11 @@ class Admission:
     events: Coalescer = field(default_factory=Coalescer)
     #: session -> the robot it added; the robots added by a request
     bound: dict[str, str] = field(default_factory=dict)
-    hand_joined: set[str] = field(default_factory=set)
-    #: robot added by hand -> how many times it stalled; those given up on (not driven
-    #: again this run)
-    stalls: dict[str, int] = field(default_factory=dict)
-    given_up: set[str] = field(default_factory=set)
+    #: the robots added by hand, their stalls and those given up on: world's lockstep's
+    #: (its snapshot carries them into a fork)
+    joiners: Joiners = field(default_factory=Joiners)
     #: robot -> the handed-out mark its robot was added or driven again under (``issued``)
     marks: dict[str, bytes] = field(default_factory=dict)
-
-    def stalled(self, robot: str) -> bool:
-        """``robot`` stalled once more; True when it is a robot added by hand and that
-        was its :data:`JOINER_STALLS`-th stall: it is not to be driven again."""
-        if robot not in self.hand_joined:
-            return False
-        self.stalls[robot] = self.stalls.get(robot, 0) + 1
-        if self.stalls[robot] >= JOINER_STALLS:
-            self.given_up.add(robot)
-        return robot in self.given_up
-
-    def given_up_reason(self, robot: str) -> str | None:
-        """Why ``robot`` is not driven again (:meth:`stalled`), if it is not."""
-        return f"stalled {self.stalls[robot]} times: not driven again" \
-            if robot in self.given_up else None
 
     def too_often(self, robot: str, session: str | None = None) -> str | None:
         """Why this request is refused unread (asked too often), if it is."""
@@ -182,7 +159,7 @@ class Admission:
         if session in self.bound or len(self.bound) < MAX_KEYS:
             self.bound[session] = robot
         if added:
-            self.hand_joined.add(robot)
+            self.joiners.added.add(robot)
         if self.issued is not None and (mark := issued_mark(self.issued, robot)) is not None:
             self.marks[robot] = mark
 

@@ -170,12 +170,13 @@ class WorldNode:
                  pools: tuple[tuple[str, ...], ...] = ()) -> None:
         self.node = node
         self.outcome = outcome
-        self.admission = Admission(None if issued is None else Path(issued))
         self.cfg = cfg
         self.pace = Pacer(rate)
         self.expect = expect  # tokens ("role/robot") that must be up before tick 0
         self.lockstep = Lockstep(to_scenario(cfg), seed, hold_open_s=hold_open_s) \
             if restored is None else restored  # a fork's (restored_lockstep)
+        self.admission = Admission(None if issued is None else Path(issued),
+                                   joiners=self.lockstep.joiners)
         self.ended = False  # "done" is out: processes that leave now end with the run
         self.deadline_s = cfg.sim.tick_deadline_s
         # (tick, wall time its wait for commands began) while world waits, else None:
@@ -255,7 +256,7 @@ class WorldNode:
             query.reply(query.key_expr, encode({"ok": False, "reason": f"bad request: {exc}"}))
             return
         session = session_of(req.session)
-        given_up = self.admission.given_up_reason(robot)
+        given_up = self.admission.joiners.given_up_reason(robot)
         refusal = self.admission.too_often(robot, session) or \
             self.admission.refusal(robot, session) or (
                 f"{robot} {given_up} in this run" if given_up is not None else None)
@@ -372,7 +373,7 @@ class WorldNode:
                 # due from the first clock published after we saw the token
                 self.required_from[robot] = max(self.required_from.get(robot, 0),
                                                 self.world.tick + 1)
-                if robot in self.lockstep.parked and robot not in self.admission.given_up:
+                if robot in self.lockstep.parked and robot not in self.admission.joiners.given_up:
                     self.lockstep.unpark(robot)
                     self._event("rejoin", {"robot": robot, "wall": time.time()})
             return
@@ -622,10 +623,10 @@ class WorldNode:
         for robot in sorted(self.world.poses):
             if not self._required(robot, tick) or self.cmds.get(robot, (-1,))[0] == tick:
                 continue
-            if self.admission.stalled(robot):  # a joiner's, too often: for good, apart
+            if self.admission.joiners.stalled(robot):  # a joiner's, too often: for good, apart
                 if self.lockstep.park_joiner(robot):  # (driven till now: not among stalled)
                     self._event("leave", {"robot": robot,
-                                          "reason": self.admission.given_up_reason(robot),
+                                          "reason": self.admission.joiners.given_up_reason(robot),
                                           "waited_s": waited, "wall": time.time()})
                 continue
             if self.lockstep.park(robot):
@@ -652,7 +653,7 @@ class WorldNode:
         if robot not in self.world.poses:
             self._expect_announce(robot)  # not in the world yet: no tick since; wait on
             return
-        joiner = robot in self.admission.hand_joined  # not a robot of the config
+        joiner = robot in self.admission.joiners.added  # not a robot of the config
         if self.lockstep.park_joiner(robot) if joiner else self.lockstep.park(robot):
             if joiner:  # its session may add another, its identity be handed out again
                 self.admission.free(robot)

@@ -331,7 +331,7 @@ def test_a_joiner_that_stalls_again_and_again_is_given_up_and_fails_no_run(tmp_p
     robot is parked for good, apart; its commands, its token and its spawn bring it back
     no more, and the configured swarm's run ends as its own."""
     from swarm.bus.codec import cmd_msg
-    from swarm.nodes.admission import JOINER_STALLS
+    from swarm.model.joiners import JOINER_STALLS
     from tests.integration.test_watchdog import OPEN_UNTIL_S, exp7_with
     run_dir = tmp_path / "run"
     proc = start_swarm("up", exp7_with(tmp_path, {}), "--rate", "4", "--wait-for-joins",
@@ -383,3 +383,21 @@ def test_a_joiner_that_stalls_again_and_again_is_given_up_and_fails_no_run(tmp_p
     result = load_result(run_dir)
     assert result["completed"] and result["parked_joiners"] == ["j1"], result["parked"]
     assert result["parked"] == []
+    assert_a_fork_keeps_j1_given_up(run_dir, exp7_with(tmp_path, {}), result["sim_time_s"],
+                                    leave["reason"])
+
+
+def assert_a_fork_keeps_j1_given_up(run_dir: Path, config: str, at_s: float, reason: str
+                                    ) -> None:
+    """World's snapshot holds its rules for j1, and a fork's world takes them up again: j1
+    stays given up on there, not a joiner with a new budget of stalls."""
+    from swarm.config import load_config, to_scenario
+    from swarm.logs.snapshots import read_snapshot
+    from swarm.model.joiners import JOINER_STALLS
+    from swarm.model.lockstep import Lockstep
+    snap = read_snapshot(run_dir / "run.mcap", at_s)
+    assert snap.world["joiners"] == {"added": ("j1",), "stalls": (("j1", JOINER_STALLS),),
+                                     "given_up": ("j1",)}, snap.world["joiners"]
+    cfg = load_config(config)
+    fork = Lockstep.restored(to_scenario(cfg), cfg.sim.seed, snap.world).joiners
+    assert fork.given_up == {"j1"} and fork.given_up_reason("j1") == reason

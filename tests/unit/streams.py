@@ -23,6 +23,11 @@ A clock is digested in the layout it had when the fixture was recorded (its
 poses as a map id → [x, y, θ], re-encoded from what the packed clock holds:
 :func:`clock_as_recorded`), so the fixture pins the poses and ticks a clock
 carries, bit for bit, not the layout that carries them.
+
+The snapshots' layout 2 (world's ``joiners``: the robots added by hand and its rules
+for them, empty in every in-process run; ``swarm.model.joiners``) changed
+``states_sha256`` and ``all_sha256``, and nothing else (checked for every case before
+the fixture was recorded again).
 """
 
 from __future__ import annotations

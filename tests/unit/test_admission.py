@@ -6,12 +6,12 @@ from __future__ import annotations
 from swarm.bus.security import RETURNED_DIR
 from swarm.config import load_config, to_scenario
 from swarm.model.formation import formation_slot
+from swarm.model.joiners import JOINER_STALLS
 from swarm.model.lockstep import Ending, Lockstep
 from swarm.model.scenario import Slot
 from swarm.nodes.admission import (
     ANONYMOUS,
     EVENTS_FIRST,
-    JOINER_STALLS,
     MAX_EVENT_SOURCES,
     MAX_KEYS,
     SPAWN_BURST,
@@ -66,11 +66,13 @@ def test_a_joiner_that_stalls_too_often_is_given_up_and_a_robot_of_the_config_ne
     came back with one command each time made every tick last that long."""
     admission = Admission()
     admission.admitted("j1", "session a")
-    assert [admission.stalled("j1") for _ in range(JOINER_STALLS)] == \
+    joiners = admission.joiners
+    assert [joiners.stalled("j1") for _ in range(JOINER_STALLS)] == \
         [False] * (JOINER_STALLS - 1) + [True]
-    assert "j1" in admission.given_up and admission.stalled("j1")
-    assert not any(admission.stalled("f2") for _ in range(2 * JOINER_STALLS))
-    assert admission.given_up == {"j1"}
+    assert "j1" in joiners.given_up and joiners.stalled("j1")
+    assert not any(joiners.stalled("f2") for _ in range(2 * JOINER_STALLS))
+    assert joiners.given_up == {"j1"}
+    assert joiners.given_up_reason("j1") == f"stalled {JOINER_STALLS} times: not driven again"
 
 
 def test_refused_events_of_one_robot_are_coalesced_after_the_first_few():

@@ -21,6 +21,7 @@ from swarm.bus.codec import decode, state_msgs
 from swarm.bus.messages import Rejected, decode_clock, decode_state_part, join_state
 from swarm.config import load_config, to_scenario, with_law, with_overrides
 from swarm.logs.snapshots import RunSnapshot
+from swarm.model.joiners import JOINER_STALLS, Joiners
 from swarm.model.lockstep import Lockstep
 from swarm.model.snapshot import SNAPSHOT_VERSION, SnapshotError
 from swarm.runner.fork import fork_in_process
@@ -134,6 +135,15 @@ def test_a_newer_snapshot_is_refused_by_its_number():
     (("notes",), [["f1", {"cmd_tick": 3, "x": 5.0}]], "world.notes[0][1].x"),
     (("notes",), [["f1", {"cmd_tick": 3, "theta": 0.0, "stale": True}]],
      "world.notes[0][1].theta"),
+    # world's rules for robots added by hand: a count past the budget, a robot stalled
+    # or given up on that no spawn added, a given-up one with stalls to spare
+    (("joiners", "stalls"), [["late", 4]], "world.joiners.stalls[0][0]"),
+    (("joiners",), {"added": ["j1"], "stalls": [["j1", 4]], "given_up": []},
+     "world.joiners.stalls[0][1]"),
+    (("joiners",), {"added": ["j1"], "stalls": [["j1", 2]], "given_up": ["j1"]},
+     "world.joiners.given_up[0]"),
+    (("joiners",), {"added": [7], "stalls": [], "given_up": []}, "world.joiners.added[0]"),
+    (("joiners",), None, "world.joiners"),
 ])
 def test_a_broken_field_is_named(path, value, field):
     sc, seed = scenario("apf")
@@ -145,6 +155,41 @@ def test_a_broken_field_is_named(path, value, field):
     with pytest.raises(SnapshotError) as err:
         Lockstep.restored(sc, seed, state)
     assert err.value.field == field
+
+
+def test_world_s_rules_for_robots_added_by_hand_go_into_its_snapshot_and_come_back():
+    """A fork goes on under the rules its parent had reached: a robot given up on is not
+    driven again, a joiner's stalls stay counted (the in-process run has no hand joins:
+    its snapshot holds them empty)."""
+    sc, seed = scenario("apf")
+    state = world_state()
+    assert state["joiners"] == {"added": [], "stalls": [], "given_up": []}
+    lockstep = Lockstep.restored(sc, seed, state)
+    joiners = lockstep.joiners
+    joiners.added |= {"j1", "j2"}
+    for _ in range(JOINER_STALLS):
+        joiners.stalled("j1")
+    joiners.stalled("j2")
+    state = msgpack.unpackb(msgpack.packb(lockstep.snapshot()))
+    assert state["joiners"] == {"added": ["j1", "j2"], "stalls": [["j1", JOINER_STALLS],
+                                                                  ["j2", 1]],
+                                "given_up": ["j1"]}
+    back = Lockstep.restored(sc, seed, state).joiners
+    assert back == joiners
+    assert back.given_up_reason("j1") is not None and back.given_up_reason("j2") is None
+    assert [back.stalled("j2") for _ in range(JOINER_STALLS - 1)] == [False, True]
+
+
+def test_a_snapshot_of_layout_1_is_read_without_joiners():
+    """A log of the release before world's snapshot held them still forks."""
+    sc, seed = scenario("apf")
+    state = world_state()
+    state["version"] = 1
+    del state["joiners"]
+    assert Lockstep.restored(sc, seed, state).joiners == Joiners()
+    state["version"] = 0
+    with pytest.raises(SnapshotError, match="layout 0, this release reads 1, 2"):
+        Lockstep.restored(sc, seed, state)
 
 
 def test_a_controller_refuses_another_robots_state_and_a_clock_not_at_hand():
