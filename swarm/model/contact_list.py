@@ -98,7 +98,9 @@ class ContactList:
         """No two robots can have closed in by ``skin`` since the list was made: every
         move differs from the mean move by less than half of it."""
         move = xy - self._origin
-        off = move - move.mean(axis=0)  # any common move serves; the mean is close to all
+        # any common move serves; the mean is close to all (np.mean's own, without its
+        # Python wrapper: a fifth of world's contact check at 65 robots)
+        off = move - move.sum(axis=0) / len(move)
         return 2.0 * float(np.hypot(off[:, 0], off[:, 1]).max()) + MOVE_SLACK_M < self.skin_m
 
     def _make(self, ids: list[str], xy: np.ndarray, reach: float) -> None:

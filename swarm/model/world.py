@@ -236,6 +236,8 @@ class World:
             ids, (v, w) = all_ids, given
         else:
             ids = [r for r in commands if r in self.poses]
+            if ids == all_ids:  # every robot's, in world's order (the world node's): the
+                ids = all_ids   # ids world keeps, which the metrics' last step measured
             vw = np.fromiter(chain.from_iterable(commands[r] for r in ids), np.float64,
                              2 * len(ids))
             v, w = vw[0::2], vw[1::2]
