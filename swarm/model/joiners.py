@@ -6,7 +6,7 @@ times, then it is parked for good (given up on: not driven again this run). Thes
 are world's state like its poses, so they are part of world's snapshot
 (:meth:`~swarm.model.lockstep.Lockstep.snapshot`): a fork of a run goes on under
 the rules its parent had reached (a robot given up on stays so, a joiner's stalls
-stay counted). A run without hand joins (every in-process run) keeps them empty.
+stay counted). A run without hand joins keeps them empty.
 """
 
 from __future__ import annotations
@@ -56,10 +56,11 @@ class Joiners:
                 "given_up": sorted(self.given_up)}
 
     def restore(self, f: Fields) -> None:
-        """Take up :meth:`snapshot`'s state again; a :class:`SnapshotError` names the
-        first field that is wrong (a stall count out of 1 .. JOINER_STALLS, a robot
-        stalled or given up on that was not added by hand, a given-up one with fewer
-        stalls)."""
+        """Take up :meth:`snapshot`'s state again; a :class:`SnapshotError` names a
+        field that is wrong (a stall count out of 1 .. JOINER_STALLS, a robot stalled or
+        given up on that was not added by hand, a given-up one with fewer stalls, one at
+        the budget not given up on). :meth:`Lockstep.restored` holds them to the rest
+        of world's snapshot."""
         added = {string(r, f.place("added", i)) for i, r in enumerate(f.seq("added"))}
         stalls: dict[str, int] = {}
         for i, (r, row) in enumerate(f.rows("stalls", 2)):
@@ -69,8 +70,14 @@ class Joiners:
         given_up = set()
         for i, r in enumerate(f.seq("given_up")):
             robot = string(r, f.place("given_up", i))
+            if robot not in added:
+                raise SnapshotError(f.place("given_up", i), f"{robot} was not added by hand")
             if stalls.get(robot, 0) < JOINER_STALLS:
                 raise SnapshotError(f.place("given_up", i), f"{robot} did not stall "
                                     f"{JOINER_STALLS} times")
             given_up.add(robot)
+        for i, (r, _row) in enumerate(f.rows("stalls", 2)):
+            if stalls[r] == JOINER_STALLS and r not in given_up:  # (stalled() does both)
+                raise SnapshotError(f.place("stalls", i, 1), f"{r} stalled {JOINER_STALLS} "
+                                    "times but is not given up on")
         self.added, self.stalls, self.given_up = added, stalls, given_up

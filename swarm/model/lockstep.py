@@ -169,10 +169,37 @@ class Lockstep:
         out.input.restore(f, "links")
         out.metrics.restore(f, "metrics")
         out._restore_sets(f)
-        if layout >= 2:  # (layout 1 held no joiners' rules: none)
-            out.joiners.restore(f.sub("joiners"))
+        out._restore_joiners(f, layout)
         out.schedule = {k: v for k, v in out.schedule.items() if k >= out.tick}
         return out
+
+    def _restore_joiners(self, f: Fields, layout: int) -> None:
+        """World's rules for the robots added by hand, held to the rest of the snapshot:
+        each is in the world (or spawning at the tick) and no robot of the scenario, one
+        given up on is parked apart (``unannounced``), and every robot parked apart is
+        one of them. Layout 1 held no rules: its robots added by hand are the world's
+        that the scenario does not name, with no stalls counted (what it did not keep is
+        lost)."""
+        ours = {"leader", *self.scenario.follower_ids, *self.scenario.scheduled_join_ids}
+        there = set(self.world.poses) | {r for r, _, _ in self._pending}
+        if layout < 2:
+            self.joiners.added = there - ours
+        else:
+            rules = f.sub("joiners")
+            self.joiners.restore(rules)
+            for i, r in enumerate(rules.seq("added")):
+                if r in ours or r not in there:
+                    raise SnapshotError(rules.place("added", i), f"{r} is a robot of the "
+                                        "config, not one added by hand" if r in ours else
+                                        f"{r} is not in the world")
+            for i, r in enumerate(rules.seq("given_up")):
+                if r not in self.unannounced:
+                    raise SnapshotError(rules.place("given_up", i), f"{r} is not parked "
+                                        "apart (world.unannounced)")
+        for i, r in enumerate(f.seq("unannounced")):
+            if r not in self.joiners.added:
+                raise SnapshotError(f.place("unannounced", i), f"{r} is no robot added by "
+                                    "hand")
 
     def take_history(self, clocks: Mapping[int, Mapping[str, Pose]]) -> None:
         """The poses of the ticks before a restored lockstep's (``clocks``: tick ->

@@ -15,8 +15,12 @@ log reads alone); it holds no ``event/start`` (the run started in its parent).
 Which controllers a fork has: one per robot whose controller put a snapshot at that
 tick (a robot whose controller was gone then stays parked, as it was), and one per
 scheduled join still to come. A fork of a parent with a follower that joined by hand
-(``swarm join``), or one driven by a controller of someone else's (``--external``,
-which puts no snapshot), is refused: neither is a robot the fork can restore.
+(``swarm join``) whose joiner was there at that tick (it put a snapshot), or one driven
+by a controller of someone else's (``--external``, which puts no snapshot), is
+refused: neither is a robot the fork can restore. A robot added by hand and parked
+then (its joiner gone, or given up on) stays parked in the fork, under world's rules
+for it (the snapshot's ``joiners``): ``swarm join --id`` may drive it again there
+unless it was given up on, and its stalls stay counted.
 """
 
 from __future__ import annotations

@@ -25,9 +25,9 @@ poses as a map id → [x, y, θ], re-encoded from what the packed clock holds:
 carries, bit for bit, not the layout that carries them.
 
 The snapshots' layout 2 (world's ``joiners``: the robots added by hand and its rules
-for them, empty in every in-process run; ``swarm.model.joiners``) changed
-``states_sha256`` and ``all_sha256``, and nothing else (checked for every case before
-the fixture was recorded again).
+for them, empty in a run without hand joins, as every case here is;
+``swarm.model.joiners``) changed ``states_sha256`` and ``all_sha256``, and nothing
+else (checked for every case before the fixture was recorded again).
 """
 
 from __future__ import annotations

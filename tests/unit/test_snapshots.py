@@ -23,6 +23,7 @@ from swarm.config import load_config, to_scenario, with_law, with_overrides
 from swarm.logs.snapshots import RunSnapshot
 from swarm.model.joiners import JOINER_STALLS, Joiners
 from swarm.model.lockstep import Lockstep
+from swarm.model.scenario import Slot
 from swarm.model.snapshot import SNAPSHOT_VERSION, SnapshotError
 from swarm.runner.fork import fork_in_process
 from swarm.runner.inprocess import run_in_process
@@ -143,6 +144,16 @@ def test_a_newer_snapshot_is_refused_by_its_number():
     (("joiners",), {"added": ["j1"], "stalls": [["j1", 2]], "given_up": ["j1"]},
      "world.joiners.given_up[0]"),
     (("joiners",), {"added": [7], "stalls": [], "given_up": []}, "world.joiners.added[0]"),
+    (("joiners",), {"added": ["j1"], "stalls": [["j1", 3]], "given_up": []},
+     "world.joiners.stalls[0][1]"),
+    (("joiners",), {"added": ["j1"], "stalls": [], "given_up": ["j2"]},
+     "world.joiners.given_up[0]"),
+    # held to the rest of world's snapshot: a robot of the config is no joiner (a
+    # crafted log had a follower given up on for good), one added is in the world,
+    # and every robot parked apart was added by hand
+    (("joiners", "added"), ["f1"], "world.joiners.added[0]"),
+    (("joiners", "added"), ["ghost"], "world.joiners.added[0]"),
+    (("unannounced",), ["f1"], "world.unannounced[0]"),
     (("joiners",), None, "world.joiners"),
 ])
 def test_a_broken_field_is_named(path, value, field):
@@ -166,9 +177,13 @@ def test_world_s_rules_for_robots_added_by_hand_go_into_its_snapshot_and_come_ba
     assert state["joiners"] == {"added": [], "stalls": [], "given_up": []}
     lockstep = Lockstep.restored(sc, seed, state)
     joiners = lockstep.joiners
-    joiners.added |= {"j1", "j2"}
+    for robot, y in (("j1", 10.0), ("j2", 9.0)):  # far from the others' way
+        lockstep.spawn(robot, (8.0, y, 0.0), Slot(3.0, 0.5, "leader"))
+        joiners.added.add(robot)
+    lockstep.begin_tick()  # the spawns join
     for _ in range(JOINER_STALLS):
         joiners.stalled("j1")
+    assert lockstep.park_joiner("j1")  # (world's node parks it so)
     joiners.stalled("j2")
     state = msgpack.unpackb(msgpack.packb(lockstep.snapshot()))
     assert state["joiners"] == {"added": ["j1", "j2"], "stalls": [["j1", JOINER_STALLS],
@@ -178,6 +193,11 @@ def test_world_s_rules_for_robots_added_by_hand_go_into_its_snapshot_and_come_ba
     assert back == joiners
     assert back.given_up_reason("j1") is not None and back.given_up_reason("j2") is None
     assert [back.stalled("j2") for _ in range(JOINER_STALLS - 1)] == [False, True]
+    # layout 1 held none: the robots added by hand are world's that the config does
+    # not name, their stalls lost
+    state["version"] = 1
+    del state["joiners"]
+    assert Lockstep.restored(sc, seed, state).joiners == Joiners(added={"j1", "j2"})
 
 
 def test_a_snapshot_of_layout_1_is_read_without_joiners():
