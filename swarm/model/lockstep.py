@@ -66,14 +66,32 @@ class Ending:
 
 
 def note(value: Any, field: str) -> dict[str, Any]:
-    """A robot's note of a snapshot: a map of plain values, of :data:`NOTE_FIELDS` only
-    (one holding ``x`` would overwrite the position in world's ``poses``); a
-    :class:`SnapshotError` names the first wrong field."""
+    """A robot's note of a snapshot: a map of :data:`NOTE_FIELDS` only (one holding
+    ``x`` would overwrite the position in world's ``poses``), each of the kind world
+    writes (``cmd_tick`` a tick or −1, ``cmd_rx`` ``{dropped, delay ≥ 0}``, ``stale``
+    and ``parked`` true or false), so that no note is longer than world's ``poses``
+    bound allows (:func:`swarm.bus.codec.poses_bytes_max`); a :class:`SnapshotError`
+    names the first wrong field."""
     data = plain(Fields(value, field).data, field)
     other = sorted(set(data) - NOTE_FIELDS)
     if other:
         raise SnapshotError(f"{field}.{other[0]}", "not a field of a note (those: "
                             f"{', '.join(sorted(NOTE_FIELDS))})")
+    f = Fields(data, field)
+    if "cmd_tick" in data:
+        f.integer("cmd_tick", -1)
+    for flag in ("stale", "parked"):
+        if flag in data:
+            f.flag(flag)
+    if "cmd_rx" in data:
+        rx = f.sub("cmd_rx")
+        extra = sorted(set(rx.data) - {"dropped", "delay"})
+        if extra:
+            raise SnapshotError(f"{rx.at}.{extra[0]}", "not a field of cmd_rx (those: "
+                                "delay, dropped)")
+        rx.flag("dropped")
+        if rx.number("delay") < 0.0:
+            raise SnapshotError(f"{rx.at}.delay", "a delay is >= 0 s")
     return dict(data)
 
 

@@ -136,6 +136,19 @@ def test_a_newer_snapshot_is_refused_by_its_number():
     (("notes",), [["f1", {"cmd_tick": 3, "x": 5.0}]], "world.notes[0][1].x"),
     (("notes",), [["f1", {"cmd_tick": 3, "theta": 0.0, "stale": True}]],
      "world.notes[0][1].theta"),
+    # each field of the kind world writes: a long value would make world's first poses
+    # longer than its bound (a low-latency link breaks on an oversized message)
+    (("notes",), [["f1", {"cmd_tick": "x" * 40_000}]], "world.notes[0][1].cmd_tick"),
+    (("notes",), [["f1", {"cmd_tick": -2}]], "world.notes[0][1].cmd_tick"),
+    (("notes",), [["f1", {"stale": 1}]], "world.notes[0][1].stale"),
+    (("notes",), [["f1", {"parked": [True] * 9_000}]], "world.notes[0][1].parked"),
+    (("notes",), [["f1", {"cmd_rx": {"dropped": True, "delay": 0.1, "why": "x"}}]],
+     "world.notes[0][1].cmd_rx.why"),
+    (("notes",), [["f1", {"cmd_rx": {"dropped": "yes", "delay": 0.1}}]],
+     "world.notes[0][1].cmd_rx.dropped"),
+    (("notes",), [["f1", {"cmd_rx": {"dropped": False, "delay": -0.1}}]],
+     "world.notes[0][1].cmd_rx.delay"),
+    (("notes",), [["f1", {"cmd_rx": [True, 0.1]}]], "world.notes[0][1].cmd_rx"),
     # world's rules for robots added by hand: a count past the budget, a robot stalled
     # or given up on that no spawn added, a given-up one with stalls to spare
     (("joiners", "stalls"), [["late", 4]], "world.joiners.stalls[0][0]"),
