@@ -144,6 +144,10 @@ class LawsSection(_Section):
 
 
 Prob = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1)]
+#: The longest latency or jitter a link may have (simulated s, about 11.6 days): any
+#: finite value had been taken, and one near 1e308 made a delay of +inf.
+MAX_DELAY_S = 1e6
+Delay = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=MAX_DELAY_S)]
 
 
 class BurstSection(_Section):
@@ -158,8 +162,8 @@ class BurstSection(_Section):
 class LinkFaultsSection(_Section):
     """Overrides for one link or group; a key left out keeps the [faults] value."""
 
-    latency_s: NonNeg | None = None
-    jitter_s: NonNeg | None = None
+    latency_s: Delay | None = None
+    jitter_s: Delay | None = None
     jitter: Literal["uniform", "normal"] | None = None
     dropout: Prob | None = None
     burst: BurstSection | None = None
@@ -181,8 +185,8 @@ class HangSection(_Section):
 class FaultsSection(_Section):
     """Simulated network faults; the values here apply to every link."""
 
-    latency_s: NonNeg = 0.0
-    jitter_s: NonNeg = 0.0
+    latency_s: Delay = 0.0
+    jitter_s: Delay = 0.0
     jitter: Literal["uniform", "normal"] = "uniform"
     dropout: Prob = 0.0
     burst: BurstSection | None = None
@@ -673,7 +677,7 @@ def with_fault_overrides(cfg: Config, *, latency: float | None = None,
                          pose_noise: float | None = None) -> Config:
     """Apply ``--latency/--jitter/--dropout/--seed`` (every link) and ``--preset`` to a
     config."""
-    checks = (("--latency", latency, 0.0, math.inf), ("--jitter", jitter, 0.0, math.inf),
+    checks = (("--latency", latency, 0.0, MAX_DELAY_S), ("--jitter", jitter, 0.0, MAX_DELAY_S),
               ("--dropout", dropout, 0.0, 1.0), ("--seed", seed, 0, math.inf),
               ("--pose-noise", pose_noise, 0.0, math.inf))
     for flag, value, lo, hi in checks:

@@ -158,10 +158,12 @@ class Delivery:
         return [self.seq, self.sent_t, self.deliver_t, pack(self.seq, self.payload)]
 
     @classmethod
-    def restored(cls, row: Any, field: str, unpack: Unpack) -> Delivery:
-        """A delivery from :meth:`snapshot`'s row (``field``: its place, for errors)."""
+    def restored(cls, row: Any, field: str, unpack: Unpack, before: int = 2**53 + 1
+                 ) -> Delivery:
+        """A delivery from :meth:`snapshot`'s row (``field``: its place, for errors), of a
+        message sent before tick ``before`` (the snapshot's: its ``seq`` is lower)."""
         seq, sent_t, deliver_t, payload = array(row, field, 4)
-        seq = integer(seq, f"{field}[0]")
+        seq = integer(seq, f"{field}[0]", 0, before - 1)
         return cls(seq, number(sent_t, f"{field}[1]"), number(deliver_t, f"{field}[2]"),
                    unpack(seq, payload, f"{field}[3]"))
 
@@ -242,15 +244,16 @@ class FaultyLink:
                 "dropped": self.dropped, "delivered": self.delivered,
                 "queue": [d.snapshot(pack) for d in self._queue]}
 
-    def restore(self, state: Fields, unpack: Unpack) -> None:
-        """Take up :meth:`snapshot`'s state again (the spec stays this link's own)."""
+    def restore(self, state: Fields, unpack: Unpack, before: int = 2**53 + 1) -> None:
+        """Take up :meth:`snapshot`'s state again (the spec stays this link's own); its
+        messages were sent before tick ``before``."""
         self._bad = state.flag("bad")
         self._last_deliver_t = state.number("last_deliver_t", infinite=True)
         if self._last_deliver_t == math.inf:
             raise SnapshotError(f"{state.at}.last_deliver_t", "+inf is no delivery time")
         self.dropped = state.integer("dropped")
         self.delivered = state.integer("delivered")
-        self._queue = deque(Delivery.restored(row, state.place("queue", i), unpack)
+        self._queue = deque(Delivery.restored(row, state.place("queue", i), unpack, before)
                             for i, row in enumerate(state.seq("queue")))
 
     def arrived(self, now: float, eps: float = 1e-9) -> list[Delivery]:
@@ -279,12 +282,14 @@ class NewestValue:
         return {"link": self.link.snapshot(pack),
                 "latest": None if self.latest is None else self.latest.snapshot(pack)}
 
-    def restore(self, state: Fields, unpack: Unpack) -> None:
-        """Take up :meth:`snapshot`'s state again."""
-        self.link.restore(state.sub("link"), unpack)
+    def restore(self, state: Fields, unpack: Unpack, before: int = 2**53 + 1) -> None:
+        """Take up :meth:`snapshot`'s state again: messages sent before tick ``before``
+        (one of a later tick would be taken for the newest until then, every note saying
+        so, and the link take no newer one)."""
+        self.link.restore(state.sub("link"), unpack, before)
         latest = state.get("latest")
         self.latest = None if latest is None else \
-            Delivery.restored(latest, f"{state.at}.latest", unpack)
+            Delivery.restored(latest, f"{state.at}.latest", unpack, before)
 
     def update(self, now: float) -> Delivery | None:
         """Take in what arrived by sim time ``now`` (s); the newest message, or None yet."""

@@ -65,13 +65,14 @@ class Ending:
     reason: str
 
 
-def note(value: Any, field: str) -> dict[str, Any]:
-    """A robot's note of a snapshot: a map of :data:`NOTE_FIELDS` only (one holding
-    ``x`` would overwrite the position in world's ``poses``), each of the kind world
-    writes (``cmd_tick`` a tick or −1, ``cmd_rx`` ``{dropped, delay ≥ 0}``, ``stale``
-    and ``parked`` true or false), so that no note is longer than world's ``poses``
-    bound allows (:func:`swarm.bus.codec.poses_bytes_max`); a :class:`SnapshotError`
-    names the first wrong field."""
+def note(value: Any, field: str, tick: int) -> dict[str, Any]:
+    """A robot's note of a snapshot of tick ``tick``: a map of :data:`NOTE_FIELDS` only
+    (one holding ``x`` would overwrite the position in world's ``poses``), each of the
+    kind world writes: ``cmd_tick`` a tick before ``tick`` or −1, ``cmd_rx``
+    ``{dropped: bool, delay: float ≥ 0}``, ``stale`` and ``parked`` true or false. So
+    no note is longer than world's ``poses`` bound allows
+    (:func:`swarm.bus.codec.poses_bytes_max`), and every one passes the bus's checks. A
+    :class:`SnapshotError` names the first wrong field."""
     data = plain(Fields(value, field).data, field)
     other = sorted(set(data) - NOTE_FIELDS)
     if other:
@@ -79,7 +80,7 @@ def note(value: Any, field: str) -> dict[str, Any]:
                             f"{', '.join(sorted(NOTE_FIELDS))})")
     f = Fields(data, field)
     if "cmd_tick" in data:
-        f.integer("cmd_tick", -1)
+        f.integer("cmd_tick", -1, tick - 1)  # (the notes of the step of tick - 1)
     for flag in ("stale", "parked"):
         if flag in data:
             f.flag(flag)
@@ -90,7 +91,10 @@ def note(value: Any, field: str) -> dict[str, Any]:
             raise SnapshotError(f"{rx.at}.{extra[0]}", "not a field of cmd_rx (those: "
                                 "delay, dropped)")
         rx.flag("dropped")
-        if rx.number("delay") < 0.0:
+        delay = rx.get("delay")
+        if type(delay) is not float:
+            raise SnapshotError(f"{rx.at}.delay", f"expected a float, got {type(delay).__name__}")
+        if not rx.number("delay") >= 0.0:
             raise SnapshotError(f"{rx.at}.delay", "a delay is >= 0 s")
     return dict(data)
 
@@ -184,7 +188,7 @@ class Lockstep:
             raise SnapshotError("world.tick", f"{f.integer('tick')}, but its world is at "
                                 f"tick {out.world.tick}")
         out.restored_at = out.world.tick
-        out.input.restore(f, "links")
+        out.input.restore(f, "links", out.world.tick)
         out.metrics.restore(f, "metrics")
         out._restore_sets(f)
         out._restore_joiners(f, layout)
@@ -238,7 +242,7 @@ class Lockstep:
         self.unannounced = {string(r, f.place("unannounced", i))
                             for i, r in enumerate(f.seq("unannounced"))}
         self.leader_lost_at = f.opt_number("leader_lost_at")
-        self.notes = {r: note(row[1], f.place("notes", i, 1))
+        self.notes = {r: note(row[1], f.place("notes", i, 1), self.world.tick)
                       for i, (r, row) in enumerate(f.rows("notes", 2))}
         self.law_faults = {r: {"law": string(row[1], f.place("law_faults", i, 1)),
                                "reason": string(row[2], f.place("law_faults", i, 2))}

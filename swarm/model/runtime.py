@@ -136,10 +136,12 @@ class ObservingController:
                 "inbox": self.inbox.snapshot(_poses_ref),
                 "policy": None if self.keeps is None else self.keeps.snapshot()}
 
-    def restore(self, state: Mapping[str, Any], poses_of: PosesOf) -> None:
-        """Take up :meth:`snapshot`'s state again; ``poses_of(tick)``: the poses of the
-        clock of that tick (the clocks its link held). A :class:`SnapshotError` names
-        the first field that is wrong."""
+    def restore(self, state: Mapping[str, Any], poses_of: PosesOf,
+                before: int = 2**53 + 1) -> None:
+        """Take up :meth:`snapshot`'s state again, a snapshot of tick ``before`` (it was
+        put before the clock of that tick was taken in: its link holds earlier clocks);
+        ``poses_of(tick)``: the poses of the clock of that tick (the clocks its link
+        held). A :class:`SnapshotError` names the first field that is wrong."""
         check_version(state, "state")
         f = Fields(state, "state")
         if f.text("robot") != self.robot:
@@ -154,7 +156,7 @@ class ObservingController:
                 raise SnapshotError(field, f"refers to the clock of tick {seq}, which is "
                                     "not at hand") from None
 
-        self.inbox.restore(f.sub("inbox"), unpack)
+        self.inbox.restore(f.sub("inbox"), unpack, before)
         policy = f.get("policy")
         if self.keeps is not None and policy is not None:
             self.keeps.restore(f.sub("policy"))
@@ -212,15 +214,16 @@ class CommandInbox:
         return {"stale": self.stale,
                 "inbox": self.inbox.snapshot(lambda _seq, cmd: [cmd[0], cmd[1]])}
 
-    def restore(self, state: Fields) -> None:
-        """Take up :meth:`snapshot`'s state again."""
+    def restore(self, state: Fields, before: int) -> None:
+        """Take up :meth:`snapshot`'s state again, a snapshot of tick ``before`` (every
+        command in it was sent at an earlier tick)."""
         def unpack(_seq: int, value: Any, field: str) -> Command:
             if type(value) not in (list, tuple) or len(value) != 2:
                 raise SnapshotError(field, "expected a command [v, omega]")
             return number(value[0], f"{field}[0]"), number(value[1], f"{field}[1]")
 
         self.stale = state.flag("stale")
-        self.inbox.restore(state.sub("inbox"), unpack)
+        self.inbox.restore(state.sub("inbox"), unpack, before)
 
 
 class WorldInput:
@@ -259,13 +262,14 @@ class WorldInput:
         self._settle()
         return [[robot, inbox.snapshot()] for robot, inbox in self.inboxes.items()]
 
-    def restore(self, rows: Fields, name: str) -> None:
-        """The links of :meth:`snapshot` (array ``name`` of ``rows``), in their order."""
+    def restore(self, rows: Fields, name: str, before: int) -> None:
+        """The links of :meth:`snapshot` (array ``name`` of ``rows``), in their order, of
+        a snapshot of tick ``before``."""
         self.inboxes = {}
         self._pending, self._pending_ticks = None, 0
         for i, (robot, row) in enumerate(rows.rows(name, 2)):
             inbox = CommandInbox(self.plan, robot, self.seed)
-            inbox.restore(Fields(row[1], rows.place(name, i, 1)))
+            inbox.restore(Fields(row[1], rows.place(name, i, 1)), before)
             inbox.perfect = inbox.perfect and self.at_once
             self.inboxes[robot] = inbox
         self._perfect = self.at_once and all(i.perfect for i in self.inboxes.values())

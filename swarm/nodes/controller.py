@@ -213,7 +213,8 @@ def restored(controller: ObservingController, snapshot: Restore, path: str
              ) -> ObservingController:
     """``controller`` restored from ``snapshot`` (read from ``path``)."""
     try:
-        controller.restore(snapshot.state.state, snapshot.clocks.__getitem__)
+        controller.restore(snapshot.state.state, snapshot.clocks.__getitem__,
+                           snapshot.state.tick)
     except SnapshotError as exc:
         raise NodeStopped(f"{path}: {exc}") from None
     return controller

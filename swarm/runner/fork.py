@@ -225,7 +225,7 @@ def restore_controllers(sc: Scenario, seed: int, lockstep: Lockstep, snap: RunSn
     for c in out:
         state = snap.controllers.get(c.robot)
         if state is not None:
-            c.restore(state, get)
+            c.restore(state, get, snap.tick)
     return out
 
 

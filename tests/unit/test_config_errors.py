@@ -64,6 +64,13 @@ CASES = {
                             "events[0].at: 1e+308 s is after the run's end"),
     "hang_of_nobody": (GOOD + "[[faults.hangs]]\nrobot = \"nosuch\"\nat_s = 1.0\n"
                        "wall_s = 1.0\n", "faults.hangs[0].robot: 'nosuch' is no robot"),
+    # a latency near the largest float made a delay of +inf (a review's finding)
+    "latency_past_the_cap": (GOOD + "[faults]\nlatency_s = 1.7e308\njitter_s = 1.7e308\n",
+                             "faults.latency_s: Input should be less than or equal to "
+                             "1000000"),
+    "link_jitter_past_the_cap": (GOOD + "[faults.links.\"leader->world\"]\n"
+                                 "jitter_s = 2e6\n",
+                                 "jitter_s: Input should be less than or equal to 1000000"),
 }
 
 

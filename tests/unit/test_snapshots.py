@@ -149,6 +149,15 @@ def test_a_newer_snapshot_is_refused_by_its_number():
     (("notes",), [["f1", {"cmd_rx": {"dropped": False, "delay": -0.1}}]],
      "world.notes[0][1].cmd_rx.delay"),
     (("notes",), [["f1", {"cmd_rx": [True, 0.1]}]], "world.notes[0][1].cmd_rx"),
+    # of a tick before the snapshot's (60): a later one was refused on the bus in every
+    # poses, and a command of it taken for the newest until then
+    (("notes",), [["f1", {"cmd_tick": 60}]], "world.notes[0][1].cmd_tick"),
+    (("notes",), [["f1", {"cmd_rx": {"dropped": False, "delay": 1}}]],
+     "world.notes[0][1].cmd_rx.delay"),
+    (("links", 0, 1, "inbox", "latest"), [60, 3.0, 3.0, [0.3, 0.0]],
+     "world.links[0][1].inbox.latest[0]"),
+    (("links", 0, 1, "inbox", "link", "queue"), [[61, 3.0, 3.1, [0.3, 0.0]]],
+     "world.links[0][1].inbox.link.queue[0][0]"),
     # world's rules for robots added by hand: a count past the budget, a robot stalled
     # or given up on that no spawn added, a given-up one with stalls to spare
     (("joiners", "stalls"), [["late", 4]], "world.joiners.stalls[0][0]"),
@@ -234,6 +243,13 @@ def test_a_controller_refuses_another_robots_state_and_a_clock_not_at_hand():
         f1.restore(snap.controllers["f2"], snap.clocks.__getitem__)
     with pytest.raises(SnapshotError, match="not at hand"):
         f1.restore(snap.controllers["f1"], {}.__getitem__)
+    # its link holds clocks before the snapshot's tick only (a later one would be acted on
+    # as the newest until then)
+    state = msgpack.unpackb(msgpack.packb(snap.controllers["f1"]))
+    state["inbox"]["latest"][0] = 60
+    with pytest.raises(SnapshotError) as err:
+        f1.restore(state, snap.clocks.__getitem__, 60)
+    assert err.value.field == "state.inbox.latest[0]"
 
 
 def test_a_snapshot_is_cut_into_parts_that_join_again():
