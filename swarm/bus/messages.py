@@ -372,6 +372,10 @@ class SpawnRequest:
     d: float
     phi: float
     session: str = ""
+    #: the handed-out mark the asking join made (``swarm.bus.security.hand_out``), b""
+    #: if it says none: a world that checks marks refuses a request whose mark is no
+    #: longer the identity's
+    mark: bytes = b""
 
 
 @dataclass(frozen=True, slots=True)
@@ -1234,7 +1238,9 @@ def _token(value: Any, key: str, field: str) -> str:
     return value  # type: ignore[no-any-return]  # _str above has checked it is a str
 
 
-_SPAWN_FIELDS = frozenset({"_v", "id", "start", "d", "phi", "session"})
+_SPAWN_FIELDS = frozenset({"_v", "id", "start", "d", "phi", "session", "mark"})
+#: The longest ``mark`` of a spawn request (bytes; ``hand_out`` writes "<pid> <time>\n").
+MAX_SPAWN_MARK_BYTES = 64
 
 
 def decode_spawn_request(data: bytes, robot: str) -> SpawnRequest:
@@ -1251,9 +1257,13 @@ def decode_spawn_request(data: bytes, robot: str) -> SpawnRequest:
     if type(session) is not str or _SESSION.fullmatch(session) is None:
         raise Rejected(key, "session", f"not a zenoh id: {_show(session)} (want 0-32 "
                                        "hex digits)")
+    mark = m.get("mark", b"")
+    if type(mark) is not bytes or len(mark) > MAX_SPAWN_MARK_BYTES:
+        raise Rejected(key, "mark", f"expected bin of at most {MAX_SPAWN_MARK_BYTES} bytes, "
+                                    f"got {_kind_of(mark)}")
     req = SpawnRequest(asked, _pose(_get(m, key, "start"), key, "start"),
                        _positive(_get(m, key, "d"), key, "d"),
-                       _num(_get(m, key, "phi"), key, "phi"), session)
+                       _num(_get(m, key, "phi"), key, "phi"), session, mark)
     _extras(m, _SPAWN_FIELDS, key)
     return req
 

@@ -143,24 +143,33 @@ class Admission:
                     f"then one every {SPAWN_REFILL_S:g} s)")
         return None
 
-    def refusal(self, robot: str, session: str) -> str | None:
-        """Why ``session`` may not add (or drive again) ``robot``, by these rules."""
-        if self.issued is not None and not (self.issued / robot).exists():
-            return (f"identity {robot!r} was not handed out (swarm join RUN_DIR hands out "
-                    "one of the run's spare identities)")
+    def refusal(self, robot: str, session: str, mark: bytes = b"") -> str | None:
+        """Why ``session`` may not add (or drive again) ``robot``, by these rules;
+        ``mark``: the handed-out mark the request says it was made under (b"": none)."""
+        if self.issued is not None:
+            held = issued_mark(self.issued, robot)
+            if held is None:
+                return (f"identity {robot!r} was not handed out (swarm join RUN_DIR hands "
+                        "out one of the run's spare identities)")
+            if mark and held != mark:  # a request older than the identity's latest claim
+                return (f"identity {robot!r} was handed out again since this request was "
+                        "made (the join that asked has given it up)")
         added = self.bound.get(session)
         if added is not None and added != robot:
             return f"this session added {added} already: one robot per session"
         return None
 
-    def admitted(self, robot: str, session: str, added: bool = True) -> None:
+    def admitted(self, robot: str, session: str, added: bool = True, mark: bytes = b"") -> None:
         """``session`` has added ``robot`` (``added``) or drives it, parked, again (a
-        robot of the config may be one: it stays one)."""
+        robot of the config may be one: it stays one); ``mark``: the request's, which
+        :meth:`refusal` found to be the identity's (b"": the identity's as world reads
+        it now)."""
         if session in self.bound or len(self.bound) < MAX_KEYS:
             self.bound[session] = robot
         if added:
             self.joiners.added.add(robot)
-        if self.issued is not None and (mark := issued_mark(self.issued, robot)) is not None:
+        if self.issued is not None and \
+                (mark := mark or issued_mark(self.issued, robot) or b""):
             self.marks[robot] = mark
 
     def free(self, robot: str) -> None:

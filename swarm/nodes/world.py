@@ -258,11 +258,11 @@ class WorldNode:
         session = session_of(req.session)
         given_up = self.admission.joiners.given_up_reason(robot)
         refusal = self.admission.too_often(robot, session) or \
-            self.admission.refusal(robot, session) or (
+            self.admission.refusal(robot, session, req.mark) or (
                 f"{robot} {given_up} in this run" if given_up is not None else None)
         if refusal is None and robot in self.world.slots and robot in self.lockstep.parked:
             # a restarted follower: its robot is still there; drive it again
-            self.admission.admitted(robot, session, added=False)
+            self.admission.admitted(robot, session, added=False, mark=req.mark)
             query.reply(query.key_expr, encode({"ok": True, "rejoin": True,
                                                 "tick": self.world.tick + 1}))
             return
@@ -272,7 +272,7 @@ class WorldNode:
             self._refuse(query, robot, refusal)
             return
         self.lockstep.spawn(robot, req.start, Slot(req.d, req.phi))
-        self.admission.admitted(robot, session)
+        self.admission.admitted(robot, session, mark=req.mark)
         self.required_from[robot] = self.world.tick + 1
         self._expect_announce(robot)
         query.reply(query.key_expr, encode({"ok": True, "rejoin": False,

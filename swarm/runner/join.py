@@ -188,11 +188,16 @@ def choose_slot(args: JoinOptions, snap: Snapshot, robot: str, sc: Scenario) -> 
     return Slot(d, phi)
 
 
-def ask_to_spawn(node: Node, start: tuple[float, float, float], slot: Slot, run: str) -> None:
+def ask_to_spawn(node: Node, start: tuple[float, float, float], slot: Slot, run: str,
+                 mark: bytes | None = None) -> None:
     """Ask world to add ``node.robot`` at ``start`` (on ``spawn/<robot>``, saying which
-    session asks); raises JoinError on a refusal."""
-    request = encode({"id": node.robot, "start": list(start), "d": slot.d, "phi": slot.phi,
-                      "session": str(node.session.info.zid())})
+    session asks, and ``mark``: the handed-out mark this join made, if it made one);
+    raises JoinError on a refusal."""
+    body: dict[str, object] = {"id": node.robot, "start": list(start), "d": slot.d,
+                               "phi": slot.phi, "session": str(node.session.info.zid())}
+    if mark:  # a world far behind its queue tells this request from a newer join's
+        body["mark"] = mark
+    request = encode(body)
     replies = [r.ok.payload.to_bytes()
                for r in node.session.get(node.keys.spawn(node.robot), payload=request,
                                          timeout=5.0)
@@ -326,7 +331,9 @@ def _join(args: JoinOptions) -> None:
 
     def spawn() -> None:
         nonlocal added
-        ask_to_spawn(node, args.start, slot, snap.run)
+        mark = None if ident.handed_out is None or ident.name is None else \
+            own_mark(ident.handed_out / ISSUED_DIR, ident.name)
+        ask_to_spawn(node, args.start, slot, snap.run, mark)
         added = True
 
     try:

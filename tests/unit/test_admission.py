@@ -149,6 +149,27 @@ def test_an_unannounced_joiner_is_parked_apart_and_fails_no_run():
     assert lockstep.ending() == Ending(False, "converged, but parked: f1")
 
 
+def test_a_request_made_under_a_mark_no_longer_the_identity_s_is_refused(tmp_path):
+    """A world more than a join's wait behind its queue took the first join's request
+    after that join had given j1 back and a ``swarm join --id j1`` had marked it: it
+    recorded the newer mark as the first robot's, and freeing that robot unmarked the
+    newer join's identity. The request says which mark it was made under."""
+    secrets = tmp_path / "secrets"
+    issued = secrets / "issued"
+    issued.mkdir(parents=True)
+    first, newer = b"1001 100.000\n", b"1002 105.000\n"
+    (issued / "j1").write_bytes(newer)  # the first join's claim, given back, then --id's
+    admission = Admission(issued)
+    stale = admission.refusal("j1", session_of("ab12"), first)
+    assert stale is not None and "handed out again since this request" in stale
+    assert admission.refusal("j1", session_of("cd34"), newer) is None
+    assert admission.refusal("j1", session_of("cd34")) is None  # one that says no mark
+    admission.admitted("j1", session_of("cd34"), mark=newer)
+    assert admission.marks["j1"] == newer
+    (issued / "j1").unlink()
+    assert "was not handed out" in (admission.refusal("j2", session_of("ef56"), first) or "")
+
+
 def test_world_gives_back_only_the_mark_its_robot_was_added_under(tmp_path):
     """j1's joiner never announced itself, and its mark had been given back meanwhile;
     a ``swarm join --id j1`` has marked j1 since. World's give-back of the first robot

@@ -362,6 +362,14 @@ def test_a_spawn_request_is_for_the_robot_of_its_key_and_may_say_its_session():
     for bad in ("XYZ", "0" * 33, 7):
         with pytest.raises(Rejected, match=r"^spawn: session: not a zenoh id"):
             decode_spawn_request(encode({**body, "session": bad}), "j2")
+    # and the handed-out mark its join made (a world far behind its queue tells an old
+    # request from a newer join's by it)
+    mark = b"4242 1766650000.123\n"
+    assert decode_spawn_request(encode({**body, "mark": mark}), "j2").mark == mark
+    assert decode_spawn_request(encode(body), "j2").mark == b""
+    for bad in ("4242 1766650000.123", b"x" * 65, 7):
+        with pytest.raises(Rejected, match=r"^spawn: mark: expected bin of at most 64"):
+            decode_spawn_request(encode({**body, "mark": bad}), "j2")
 
 
 def test_spawn_replies():
