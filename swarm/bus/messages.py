@@ -372,10 +372,10 @@ class SpawnRequest:
     d: float
     phi: float
     session: str = ""
-    #: the handed-out mark the asking join made (``swarm.bus.security.hand_out``), b""
-    #: if it says none: a world that checks marks refuses a request whose mark is no
-    #: longer the identity's
-    mark: bytes = b""
+    #: the handed-out mark the asking join made (``swarm.bus.security.hand_out``, as
+    #: text), "" if it says none: a world that checks marks refuses a request whose mark
+    #: is no longer the identity's
+    mark: str = ""
 
 
 @dataclass(frozen=True, slots=True)
@@ -1239,8 +1239,10 @@ def _token(value: Any, key: str, field: str) -> str:
 
 
 _SPAWN_FIELDS = frozenset({"_v", "id", "start", "d", "phi", "session", "mark"})
-#: The longest ``mark`` of a spawn request (bytes; ``hand_out`` writes "<pid> <time>\n").
-MAX_SPAWN_MARK_BYTES = 64
+#: The longest ``mark`` of a spawn request (characters; ``hand_out`` writes
+#: "<pid> <time>\n"). A str, not bin: a world of a release before the field ignores it
+#: as the plain unknown field it is to that world.
+MAX_SPAWN_MARK_CHARS = 64
 
 
 def decode_spawn_request(data: bytes, robot: str) -> SpawnRequest:
@@ -1257,10 +1259,12 @@ def decode_spawn_request(data: bytes, robot: str) -> SpawnRequest:
     if type(session) is not str or _SESSION.fullmatch(session) is None:
         raise Rejected(key, "session", f"not a zenoh id: {_show(session)} (want 0-32 "
                                        "hex digits)")
-    mark = m.get("mark", b"")
-    if type(mark) is not bytes or len(mark) > MAX_SPAWN_MARK_BYTES:
-        raise Rejected(key, "mark", f"expected bin of at most {MAX_SPAWN_MARK_BYTES} bytes, "
-                                    f"got {_kind_of(mark)}")
+    mark = m.get("mark", "")
+    if type(mark) is not str:
+        raise Rejected(key, "mark", f"expected a str, got {_kind_of(mark)}")
+    if len(mark) > MAX_SPAWN_MARK_CHARS:
+        raise Rejected(key, "mark", f"{len(mark)} characters, over the "
+                                    f"{MAX_SPAWN_MARK_CHARS}-character limit")
     req = SpawnRequest(asked, _pose(_get(m, key, "start"), key, "start"),
                        _positive(_get(m, key, "d"), key, "d"),
                        _num(_get(m, key, "phi"), key, "phi"), session, mark)

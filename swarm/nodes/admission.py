@@ -143,34 +143,35 @@ class Admission:
                     f"then one every {SPAWN_REFILL_S:g} s)")
         return None
 
-    def refusal(self, robot: str, session: str, mark: bytes = b"") -> str | None:
+    def refusal(self, robot: str, session: str, mark: str = "") -> str | None:
         """Why ``session`` may not add (or drive again) ``robot``, by these rules;
-        ``mark``: the handed-out mark the request says it was made under (b"": none)."""
+        ``mark``: the handed-out mark the request says it was made under ("": none)."""
         if self.issued is not None:
             held = issued_mark(self.issued, robot)
             if held is None:
                 return (f"identity {robot!r} was not handed out (swarm join RUN_DIR hands "
                         "out one of the run's spare identities)")
-            if mark and held != mark:  # a request older than the identity's latest claim
-                return (f"identity {robot!r} was handed out again since this request was "
-                        "made (the join that asked has given it up)")
+            if mark and held != mark.encode():  # not the identity's latest claim
+                return (f"identity {robot!r} is handed out under another mark than this "
+                        "request's (handed out again since it was made?)")
         added = self.bound.get(session)
         if added is not None and added != robot:
             return f"this session added {added} already: one robot per session"
         return None
 
-    def admitted(self, robot: str, session: str, added: bool = True, mark: bytes = b"") -> None:
+    def admitted(self, robot: str, session: str, added: bool = True, mark: str = "") -> None:
         """``session`` has added ``robot`` (``added``) or drives it, parked, again (a
         robot of the config may be one: it stays one); ``mark``: the request's, which
-        :meth:`refusal` found to be the identity's (b"": the identity's as world reads
-        it now)."""
+        :meth:`refusal` found to be the identity's ("": the identity's as world reads it
+        now, even an empty one a claim is still writing)."""
         if session in self.bound or len(self.bound) < MAX_KEYS:
             self.bound[session] = robot
         if added:
             self.joiners.added.add(robot)
-        if self.issued is not None and \
-                (mark := mark or issued_mark(self.issued, robot) or b""):
-            self.marks[robot] = mark
+        if self.issued is not None:
+            held = mark.encode() if mark else issued_mark(self.issued, robot)
+            if held is not None:
+                self.marks[robot] = held
 
     def free(self, robot: str) -> None:
         """``robot``'s joiner never announced itself: its session may add another and its

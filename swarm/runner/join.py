@@ -189,7 +189,7 @@ def choose_slot(args: JoinOptions, snap: Snapshot, robot: str, sc: Scenario) -> 
 
 
 def ask_to_spawn(node: Node, start: tuple[float, float, float], slot: Slot, run: str,
-                 mark: bytes | None = None) -> None:
+                 mark: str | None = None) -> None:
     """Ask world to add ``node.robot`` at ``start`` (on ``spawn/<robot>``, saying which
     session asks, and ``mark``: the handed-out mark this join made, if it made one);
     raises JoinError on a refusal."""
@@ -333,7 +333,8 @@ def _join(args: JoinOptions) -> None:
         nonlocal added
         mark = None if ident.handed_out is None or ident.name is None else \
             own_mark(ident.handed_out / ISSUED_DIR, ident.name)
-        ask_to_spawn(node, args.start, slot, snap.run, mark)
+        ask_to_spawn(node, args.start, slot, snap.run,
+                     None if mark is None else mark.decode("ascii", "replace"))
         added = True
 
     try:

@@ -47,7 +47,8 @@ SHAPES = {
     "event": {"t": 0.25, "tick": 5},
     "lockstep": {"t": 0.25, "tick": 5},  # lockstep/end; lockstep/view gets clock-shaped ones
     "rejected": {"t": 0.25, "node": "world", "totals": {}, "reason": ""},
-    "spawn": {"id": "j9", "start": [0.5, 2.5, 0.0], "d": 3.5, "phi": 0.0},
+    "spawn": {"id": "j9", "start": [0.5, 2.5, 0.0], "d": 3.5, "phi": 0.0,
+              "session": "ab12", "mark": "4242 1766650000.123\n"},
 }
 
 

@@ -157,17 +157,31 @@ def test_a_request_made_under_a_mark_no_longer_the_identity_s_is_refused(tmp_pat
     secrets = tmp_path / "secrets"
     issued = secrets / "issued"
     issued.mkdir(parents=True)
-    first, newer = b"1001 100.000\n", b"1002 105.000\n"
-    (issued / "j1").write_bytes(newer)  # the first join's claim, given back, then --id's
+    first, newer = "1001 100.000\n", "1002 105.000\n"
+    (issued / "j1").write_text(newer)  # the first join's claim, given back, then --id's
     admission = Admission(issued)
     stale = admission.refusal("j1", session_of("ab12"), first)
-    assert stale is not None and "handed out again since this request" in stale
+    assert stale is not None and "under another mark than this request's" in stale
     assert admission.refusal("j1", session_of("cd34"), newer) is None
     assert admission.refusal("j1", session_of("cd34")) is None  # one that says no mark
     admission.admitted("j1", session_of("cd34"), mark=newer)
-    assert admission.marks["j1"] == newer
-    (issued / "j1").unlink()
-    assert "was not handed out" in (admission.refusal("j2", session_of("ef56"), first) or "")
+    assert admission.marks["j1"] == newer.encode()
+    (issued / "j1").unlink()  # given up, not marked again: no mark is the request's
+    assert "was not handed out" in (admission.refusal("j1", session_of("ef56"), first) or "")
+
+
+def test_a_mark_still_being_written_is_kept_as_the_robot_s(tmp_path):
+    """A request that says no mark, taken while a claim has made the file but not yet
+    written it: world keeps the empty mark, so freeing that robot leaves the claim
+    written since (recording none had it unmark whatever the file said then)."""
+    issued = tmp_path / "secrets" / "issued"
+    issued.mkdir(parents=True)
+    (issued / "j1").write_bytes(b"")  # hand_out's O_EXCL create, before its write
+    admission = Admission(issued)
+    admission.admitted("j1", session_of("ab12"))
+    (issued / "j1").write_text("1002 105.000\n")  # the claim's write
+    admission.free("j1")
+    assert (issued / "j1").read_text() == "1002 105.000\n"
 
 
 def test_world_gives_back_only_the_mark_its_robot_was_added_under(tmp_path):

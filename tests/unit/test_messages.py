@@ -364,12 +364,14 @@ def test_a_spawn_request_is_for_the_robot_of_its_key_and_may_say_its_session():
             decode_spawn_request(encode({**body, "session": bad}), "j2")
     # and the handed-out mark its join made (a world far behind its queue tells an old
     # request from a newer join's by it)
-    mark = b"4242 1766650000.123\n"
+    mark = "4242 1766650000.123\n"
     assert decode_spawn_request(encode({**body, "mark": mark}), "j2").mark == mark
-    assert decode_spawn_request(encode(body), "j2").mark == b""
-    for bad in ("4242 1766650000.123", b"x" * 65, 7):
-        with pytest.raises(Rejected, match=r"^spawn: mark: expected bin of at most 64"):
+    assert decode_spawn_request(encode(body), "j2").mark == ""
+    for bad in (b"4242 1766650000.123", 7, None):
+        with pytest.raises(Rejected, match=r"^spawn: mark: expected a str"):
             decode_spawn_request(encode({**body, "mark": bad}), "j2")
+    with pytest.raises(Rejected, match=r"^spawn: mark: 65 characters, over the 64-char"):
+        decode_spawn_request(encode({**body, "mark": "x" * 65}), "j2")
 
 
 def test_spawn_replies():
