@@ -158,8 +158,7 @@ class Delivery:
         return [self.seq, self.sent_t, self.deliver_t, pack(self.seq, self.payload)]
 
     @classmethod
-    def restored(cls, row: Any, field: str, unpack: Unpack, before: int = 2**53 + 1
-                 ) -> Delivery:
+    def restored(cls, row: Any, field: str, unpack: Unpack, before: int) -> Delivery:
         """A delivery from :meth:`snapshot`'s row (``field``: its place, for errors), of a
         message sent before tick ``before`` (the snapshot's: its ``seq`` is lower)."""
         seq, sent_t, deliver_t, payload = array(row, field, 4)
@@ -244,7 +243,7 @@ class FaultyLink:
                 "dropped": self.dropped, "delivered": self.delivered,
                 "queue": [d.snapshot(pack) for d in self._queue]}
 
-    def restore(self, state: Fields, unpack: Unpack, before: int = 2**53 + 1) -> None:
+    def restore(self, state: Fields, unpack: Unpack, before: int) -> None:
         """Take up :meth:`snapshot`'s state again (the spec stays this link's own); its
         messages were sent before tick ``before``."""
         self._bad = state.flag("bad")
@@ -282,7 +281,7 @@ class NewestValue:
         return {"link": self.link.snapshot(pack),
                 "latest": None if self.latest is None else self.latest.snapshot(pack)}
 
-    def restore(self, state: Fields, unpack: Unpack, before: int = 2**53 + 1) -> None:
+    def restore(self, state: Fields, unpack: Unpack, before: int) -> None:
         """Take up :meth:`snapshot`'s state again: messages sent before tick ``before``
         (one of a later tick would be taken for the newest until then, every note saying
         so, and the link take no newer one)."""

@@ -63,7 +63,8 @@ class Joiners:
         of world's snapshot."""
         added = {string(r, f.place("added", i)) for i, r in enumerate(f.seq("added"))}
         stalls: dict[str, int] = {}
-        for i, (r, row) in enumerate(f.rows("stalls", 2)):
+        rows = f.rows("stalls", 2)
+        for i, (r, row) in enumerate(rows):
             if r not in added:
                 raise SnapshotError(f.place("stalls", i, 0), f"{r} was not added by hand")
             stalls[r] = integer(row[1], f.place("stalls", i, 1), 1, JOINER_STALLS)
@@ -76,7 +77,7 @@ class Joiners:
                 raise SnapshotError(f.place("given_up", i), f"{robot} did not stall "
                                     f"{JOINER_STALLS} times")
             given_up.add(robot)
-        for i, (r, _row) in enumerate(f.rows("stalls", 2)):
+        for i, (r, _row) in enumerate(rows):
             if stalls[r] == JOINER_STALLS and r not in given_up:  # (stalled() does both)
                 raise SnapshotError(f.place("stalls", i, 1), f"{r} stalled {JOINER_STALLS} "
                                     "times but is not given up on")

@@ -65,6 +65,10 @@ class Ending:
     reason: str
 
 
+#: The fields of a note's ``cmd_rx`` (what the link did to the command it holds).
+_RX_FIELDS = frozenset({"dropped", "delay"})
+
+
 def note(value: Any, field: str, tick: int) -> dict[str, Any]:
     """A robot's note of a snapshot of tick ``tick``: a map of :data:`NOTE_FIELDS` only
     (one holding ``x`` would overwrite the position in world's ``poses``), each of the
@@ -74,11 +78,8 @@ def note(value: Any, field: str, tick: int) -> dict[str, Any]:
     (:func:`swarm.bus.codec.poses_bytes_max`), and every one passes the bus's checks. A
     :class:`SnapshotError` names the first wrong field."""
     data = plain(Fields(value, field).data, field)
-    other = sorted(set(data) - NOTE_FIELDS)
-    if other:
-        raise SnapshotError(f"{field}.{other[0]}", "not a field of a note (those: "
-                            f"{', '.join(sorted(NOTE_FIELDS))})")
     f = Fields(data, field)
+    f.only(NOTE_FIELDS, "a note")
     if "cmd_tick" in data:
         f.integer("cmd_tick", -1, tick - 1)  # (the notes of the step of tick - 1)
     for flag in ("stale", "parked"):
@@ -86,10 +87,7 @@ def note(value: Any, field: str, tick: int) -> dict[str, Any]:
             f.flag(flag)
     if "cmd_rx" in data:
         rx = f.sub("cmd_rx")
-        extra = sorted(set(rx.data) - {"dropped", "delay"})
-        if extra:
-            raise SnapshotError(f"{rx.at}.{extra[0]}", "not a field of cmd_rx (those: "
-                                "delay, dropped)")
+        rx.only(_RX_FIELDS, "cmd_rx")
         rx.flag("dropped")
         delay = rx.get("delay")
         if type(delay) is not float:

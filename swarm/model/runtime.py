@@ -136,8 +136,7 @@ class ObservingController:
                 "inbox": self.inbox.snapshot(_poses_ref),
                 "policy": None if self.keeps is None else self.keeps.snapshot()}
 
-    def restore(self, state: Mapping[str, Any], poses_of: PosesOf,
-                before: int = 2**53 + 1) -> None:
+    def restore(self, state: Mapping[str, Any], poses_of: PosesOf, before: int) -> None:
         """Take up :meth:`snapshot`'s state again, a snapshot of tick ``before`` (it was
         put before the clock of that tick was taken in: its link holds earlier clocks);
         ``poses_of(tick)``: the poses of the clock of that tick (the clocks its link

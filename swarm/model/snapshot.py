@@ -138,6 +138,14 @@ class Fields:
             out.append((string(items[0], f"{at}[0]"), items))
         return out
 
+    def only(self, names: frozenset[str], what: str) -> None:
+        """The map holds fields of ``names`` only (``what`` it is, for the error): a
+        :class:`SnapshotError` names the first other one."""
+        other = sorted(set(self.data) - names)
+        if other:
+            raise SnapshotError(self._name(other[0]), f"not a field of {what} (those: "
+                                f"{', '.join(sorted(names))})")
+
     def place(self, name: str, i: int,
               j: int | None = None) -> str:
         """The dotted place of item ``i`` (item ``j`` of it) of array ``name``."""

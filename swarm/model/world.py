@@ -257,7 +257,7 @@ class World:
                                      self.noise)
         if self.drive is not None:
             v, w = self.drive.limit_each(v, w)
-        xyt = all_xyt if ids is all_ids or all_ids == ids else np.fromiter(
+        xyt = all_xyt if ids is all_ids else np.fromiter(  # (equal ids are world's: above)
             chain.from_iterable(self.poses[r] for r in ids), np.float64, 3 * n).reshape(n, 3)
         x, y, theta = step_unicycles(xyt[:, 0], xyt[:, 1], xyt[:, 2], v, w, self.dt)
         new = np.stack((x, y, theta), axis=1)

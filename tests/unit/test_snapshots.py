@@ -240,9 +240,9 @@ def test_a_controller_refuses_another_robots_state_and_a_clock_not_at_hand():
     from swarm.model.runtime import follower_observer
     f1 = follower_observer(sc, "f1", seed)
     with pytest.raises(SnapshotError, match="'f2', not 'f1'"):
-        f1.restore(snap.controllers["f2"], snap.clocks.__getitem__)
+        f1.restore(snap.controllers["f2"], snap.clocks.__getitem__, 60)
     with pytest.raises(SnapshotError, match="not at hand"):
-        f1.restore(snap.controllers["f1"], {}.__getitem__)
+        f1.restore(snap.controllers["f1"], {}.__getitem__, 60)
     # its link holds clocks before the snapshot's tick only (a later one would be acted on
     # as the newest until then)
     state = msgpack.unpackb(msgpack.packb(snap.controllers["f1"]))
